@@ -1,0 +1,1 @@
+//! solidtex quadric edge-collapse decimation with a certified geometric tolerance.

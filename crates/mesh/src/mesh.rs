@@ -1,0 +1,153 @@
+//! The flat shared mesh type.
+
+use glam::{DVec3, Vec3};
+
+/// A triangle mesh as flat arrays: vertex positions and triangles of three vertex indices.
+///
+/// Positions are `f32` (millimetres). STL stores `f32`, so the mesh in memory is bit for bit what
+/// is read and written: the print-readiness check of the in-memory mesh is the check of the file.
+/// Geometric computations that need more precision (predicates, quadrics, volumes) convert to
+/// `f64` locally.
+///
+/// Triangles are counter-clockwise seen from outside (right-hand rule gives the outward normal).
+/// No invariant beyond "every index is `< positions.len()`" is assumed by this type; topology
+/// checks live in the analysis modules.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Mesh {
+    /// Vertex positions in millimetres.
+    pub positions: Vec<Vec3>,
+    /// Triangles as indices into `positions`, counter-clockwise seen from outside.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// An axis-aligned bounding box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aabb {
+    /// Minimum corner.
+    pub min: Vec3,
+    /// Maximum corner.
+    pub max: Vec3,
+}
+
+impl Aabb {
+    /// The empty box (min = +inf, max = -inf); growing it by any point gives that point.
+    pub const EMPTY: Aabb = Aabb { min: Vec3::INFINITY, max: Vec3::NEG_INFINITY };
+
+    /// Grows the box to contain `p`.
+    pub fn grow(&mut self, p: Vec3) {
+        self.min = self.min.min(p);
+        self.max = self.max.max(p);
+    }
+
+    /// Size along each axis (zero or negative for an empty box).
+    pub fn size(&self) -> Vec3 {
+        self.max - self.min
+    }
+
+    /// Centre of the box.
+    pub fn center(&self) -> Vec3 {
+        (self.min + self.max) * 0.5
+    }
+
+    /// Whether the box contains no point.
+    pub fn is_empty(&self) -> bool {
+        self.min.x > self.max.x || self.min.y > self.max.y || self.min.z > self.max.z
+    }
+}
+
+impl Mesh {
+    /// Creates a mesh from its arrays.
+    pub fn new(positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Self {
+        Mesh { positions, triangles }
+    }
+
+    /// Number of triangles.
+    pub fn triangle_count(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// Number of vertices.
+    pub fn vertex_count(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// The three corner positions of triangle `t`.
+    #[inline]
+    pub fn corners(&self, t: usize) -> [Vec3; 3] {
+        let [a, b, c] = self.triangles[t];
+        [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
+    }
+
+    /// The three corner positions of triangle `t` in `f64`.
+    #[inline]
+    pub fn corners_f64(&self, t: usize) -> [DVec3; 3] {
+        self.corners(t).map(|p| p.as_dvec3())
+    }
+
+    /// Area-weighted (unnormalised) normal of triangle `t`, computed in `f64`: its length is
+    /// twice the triangle's area.
+    #[inline]
+    pub fn triangle_normal_f64(&self, t: usize) -> DVec3 {
+        let [a, b, c] = self.corners_f64(t);
+        (b - a).cross(c - a)
+    }
+
+    /// Bounding box of all vertex positions (including unreferenced ones).
+    pub fn bounding_box(&self) -> Aabb {
+        let mut bb = Aabb::EMPTY;
+        for &p in &self.positions {
+            bb.grow(p);
+        }
+        bb
+    }
+
+    /// Total surface area in mm², summed in `f64`.
+    pub fn area(&self) -> f64 {
+        (0..self.triangles.len()).map(|t| 0.5 * self.triangle_normal_f64(t).length()).sum()
+    }
+
+    /// Signed enclosed volume in mm³ (divergence theorem, `f64`), positive for a closed mesh
+    /// whose triangles face outwards. Meaningful only for closed meshes.
+    pub fn signed_volume(&self) -> f64 {
+        // Relative to the bounding-box centre, to keep the sum well-conditioned far from origin.
+        let o = self.bounding_box().center().as_dvec3();
+        (0..self.triangles.len())
+            .map(|t| {
+                let [a, b, c] = self.corners_f64(t).map(|p| p - o);
+                a.dot(b.cross(c)) / 6.0
+            })
+            .sum()
+    }
+
+    /// Applies `f` to every position.
+    pub fn transform_positions(&mut self, f: impl Fn(Vec3) -> Vec3 + Sync) {
+        for p in &mut self.positions {
+            *p = f(*p);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::primitives;
+
+    #[test]
+    fn unit_cube_area_and_volume() {
+        let m = primitives::box_mesh(Vec3::ZERO, Vec3::new(1.0, 2.0, 3.0), 1);
+        assert!((m.area() - 2.0 * (2.0 + 3.0 + 6.0)).abs() < 1e-9);
+        assert!((m.signed_volume() - 6.0).abs() < 1e-9);
+        let bb = m.bounding_box();
+        assert_eq!(bb.min, Vec3::ZERO);
+        assert_eq!(bb.max, Vec3::new(1.0, 2.0, 3.0));
+    }
+
+    #[test]
+    fn empty_box_is_empty() {
+        assert!(Aabb::EMPTY.is_empty());
+        let mut b = Aabb::EMPTY;
+        b.grow(Vec3::ONE);
+        assert!(!b.is_empty());
+        assert_eq!(b.size(), Vec3::ZERO);
+    }
+}

@@ -1,0 +1,83 @@
+//! Shared conventions for algorithm parameters.
+//!
+//! Every stage exposes a `Params` struct (serde, `deny_unknown_fields`, documented defaults and
+//! units) that is both its Rust API and its JSON pipeline form. After deserialisation, semantic
+//! checks (ranges, consistency) go through [`Validate`], which names the offending field by its
+//! path relative to the struct (e.g. `pattern.height`); the pipeline prefixes the stage's path.
+
+use std::fmt;
+
+/// A parameter that parsed but is out of range or inconsistent.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub struct InvalidParam {
+    /// Dotted path of the field relative to the params struct, e.g. `pattern.height`.
+    pub field: String,
+    /// What is wrong, with the allowed range where there is one.
+    pub message: String,
+}
+
+impl fmt::Display for InvalidParam {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.field, self.message)
+    }
+}
+
+impl InvalidParam {
+    /// Builds an error for `field`.
+    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        InvalidParam { field: field.into(), message: message.into() }
+    }
+
+    /// Prefixes the field path with `parent` (`parent.field`).
+    pub fn within(mut self, parent: &str) -> Self {
+        self.field = if self.field.is_empty() {
+            parent.to_owned()
+        } else {
+            format!("{parent}.{}", self.field)
+        };
+        self
+    }
+}
+
+/// Semantic validation of a parameter struct after parsing.
+pub trait Validate {
+    /// Checks ranges and consistency; the first problem found is returned.
+    fn validate(&self) -> Result<(), InvalidParam>;
+}
+
+/// Checks that `value` is finite and within `[min, max]`, naming `field` otherwise.
+pub fn check_range(field: &str, value: f64, min: f64, max: f64, unit: &str) -> Result<(), InvalidParam> {
+    if !value.is_finite() || value < min || value > max {
+        return Err(InvalidParam::new(
+            field,
+            format!("must be between {min} and {max} {unit}, got {value}").trim_end().to_owned(),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks that `value` is finite and strictly positive, at most `max`.
+pub fn check_positive(field: &str, value: f64, max: f64, unit: &str) -> Result<(), InvalidParam> {
+    if !value.is_finite() || value <= 0.0 || value > max {
+        return Err(InvalidParam::new(
+            field,
+            format!("must be greater than 0 and at most {max} {unit}, got {value}"),
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn range_errors_name_field_and_bounds() {
+        let e = check_range("height", f64::NAN, 0.0, 5.0, "mm").unwrap_err();
+        assert_eq!(e.field, "height");
+        assert!(e.message.contains("between 0 and 5 mm"), "{}", e.message);
+        assert_eq!(e.within("pattern").to_string(), "pattern.height: must be between 0 and 5 mm, got NaN");
+        assert!(check_positive("l", 0.0, 1.0, "mm").is_err());
+        assert!(check_positive("l", 0.5, 1.0, "mm").is_ok());
+    }
+}

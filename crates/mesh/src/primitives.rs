@@ -1,0 +1,219 @@
+//! Small procedural meshes for tests, fixtures and benchmarks.
+//!
+//! Every generator returns a welded, watertight, outward-oriented mesh (except [`grid_plate`],
+//! which is open by design), deterministic for given arguments.
+
+use std::collections::HashMap;
+
+use glam::{DVec3, Vec3};
+
+use crate::Mesh;
+
+/// An axis-aligned box from `min` to `max`, each face a regular grid of `n × n` cells split into
+/// two triangles each (`12·n²` triangles). `box_mesh(ZERO, 20³, 11)` is the study's 20 mm cube of
+/// 1 452 triangles.
+pub fn box_mesh(min: Vec3, max: Vec3, n: u32) -> Mesh {
+    box_mesh_cells(min, max, [n, n, n])
+}
+
+/// An axis-aligned box with `cells[i]` grid cells along axis `i` on every face.
+pub fn box_mesh_cells(min: Vec3, max: Vec3, cells: [u32; 3]) -> Mesh {
+    let cells = cells.map(|c| c.max(1));
+    let mut builder = LatticeBuilder::default();
+    let lattice_point = |i: [u32; 3]| -> Vec3 {
+        let mut p = [0.0f32; 3];
+        for a in 0..3 {
+            // Exact endpoints: the faces meet on identical coordinates.
+            p[a] = if i[a] == cells[a] {
+                max[a]
+            } else {
+                min[a] + (max[a] - min[a]) * i[a] as f32 / cells[a] as f32
+            };
+        }
+        Vec3::from(p)
+    };
+    for axis in 0..3 {
+        let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+        for side in [0, cells[axis]] {
+            let outward = if side == 0 { -1.0 } else { 1.0 };
+            for a in 0..cells[u] {
+                for b in 0..cells[v] {
+                    let corner = |da: u32, db: u32| {
+                        let mut i = [0u32; 3];
+                        i[axis] = side;
+                        i[u] = a + da;
+                        i[v] = b + db;
+                        i
+                    };
+                    let q = [corner(0, 0), corner(1, 0), corner(1, 1), corner(0, 1)]
+                        .map(|i| builder.vertex(i, lattice_point(i)));
+                    builder.quad(q, axis, outward);
+                }
+            }
+        }
+    }
+    builder.mesh
+}
+
+/// A cube of edge `size` with one corner at the origin and about `size / edge` cells per edge.
+pub fn cube(size: f32, edge: f32) -> Mesh {
+    let n = (size / edge).round().max(1.0) as u32;
+    box_mesh(Vec3::ZERO, Vec3::splat(size), n)
+}
+
+/// An open square plate in the plane `z = 0` from `(0, 0)` to `(size, size)`, `n × n` cells,
+/// facing +Z.
+pub fn grid_plate(size: f32, n: u32) -> Mesh {
+    let n = n.max(1);
+    let mut positions = Vec::with_capacity(((n + 1) * (n + 1)) as usize);
+    for j in 0..=n {
+        for i in 0..=n {
+            positions.push(Vec3::new(size * i as f32 / n as f32, size * j as f32 / n as f32, 0.0));
+        }
+    }
+    let id = |i: u32, j: u32| j * (n + 1) + i;
+    let mut triangles = Vec::with_capacity((2 * n * n) as usize);
+    for j in 0..n {
+        for i in 0..n {
+            triangles.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            triangles.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    Mesh::new(positions, triangles)
+}
+
+/// A UV sphere of `radius` centred at `center`, with `segments` around and `rings` from pole to
+/// pole.
+pub fn uv_sphere(center: Vec3, radius: f32, segments: u32, rings: u32) -> Mesh {
+    let (segments, rings) = (segments.max(3), rings.max(2));
+    let mut positions = vec![center + Vec3::new(0.0, 0.0, radius)];
+    for r in 1..rings {
+        let theta = std::f64::consts::PI * r as f64 / rings as f64;
+        for s in 0..segments {
+            let phi = std::f64::consts::TAU * s as f64 / segments as f64;
+            let d = DVec3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos());
+            positions.push(center + (d * radius as f64).as_vec3());
+        }
+    }
+    positions.push(center - Vec3::new(0.0, 0.0, radius));
+    let south = positions.len() as u32 - 1;
+    let ring = |r: u32, s: u32| 1 + (r - 1) * segments + (s % segments);
+    let mut triangles = Vec::new();
+    for s in 0..segments {
+        triangles.push([0, ring(1, s), ring(1, s + 1)]);
+        triangles.push([south, ring(rings - 1, s + 1), ring(rings - 1, s)]);
+    }
+    for r in 1..rings - 1 {
+        for s in 0..segments {
+            let (a, b, c, d) = (ring(r, s), ring(r, s + 1), ring(r + 1, s + 1), ring(r + 1, s));
+            triangles.push([a, d, c]);
+            triangles.push([a, c, b]);
+        }
+    }
+    Mesh::new(positions, triangles)
+}
+
+/// A closed cylinder around the Z axis from `z = 0` to `z = height`, `segments` around,
+/// `stacks` along the axis, capped with fans.
+pub fn cylinder(radius: f32, height: f32, segments: u32, stacks: u32) -> Mesh {
+    let (segments, stacks) = (segments.max(3), stacks.max(1));
+    let mut positions = Vec::new();
+    for k in 0..=stacks {
+        let z = if k == stacks { height } else { height * k as f32 / stacks as f32 };
+        for s in 0..segments {
+            let phi = std::f64::consts::TAU * s as f64 / segments as f64;
+            positions.push(Vec3::new(
+                (radius as f64 * phi.cos()) as f32,
+                (radius as f64 * phi.sin()) as f32,
+                z,
+            ));
+        }
+    }
+    let bottom = positions.len() as u32;
+    positions.push(Vec3::ZERO);
+    positions.push(Vec3::new(0.0, 0.0, height));
+    let top = bottom + 1;
+    let at = |k: u32, s: u32| k * segments + (s % segments);
+    let mut triangles = Vec::new();
+    for k in 0..stacks {
+        for s in 0..segments {
+            let (a, b, c, d) = (at(k, s), at(k, s + 1), at(k + 1, s + 1), at(k + 1, s));
+            triangles.push([a, b, c]);
+            triangles.push([a, c, d]);
+        }
+    }
+    for s in 0..segments {
+        triangles.push([bottom, at(0, s + 1), at(0, s)]);
+        triangles.push([top, at(stacks, s), at(stacks, s + 1)]);
+    }
+    Mesh::new(positions, triangles)
+}
+
+/// Welds lattice points into vertices while building a box surface.
+#[derive(Default)]
+struct LatticeBuilder {
+    ids: HashMap<[u32; 3], u32>,
+    mesh: Mesh,
+}
+
+impl LatticeBuilder {
+    fn vertex(&mut self, key: [u32; 3], p: Vec3) -> u32 {
+        *self.ids.entry(key).or_insert_with(|| {
+            self.mesh.positions.push(p);
+            self.mesh.positions.len() as u32 - 1
+        })
+    }
+
+    /// Adds quad `q` (in lattice order) as two triangles facing `outward` along `axis`.
+    fn quad(&mut self, q: [u32; 4], axis: usize, outward: f32) {
+        let p = q.map(|i| self.mesh.positions[i as usize]);
+        let n = (p[1] - p[0]).cross(p[2] - p[0]);
+        let [a, b, c, d] = if n[axis] * outward > 0.0 { q } else { [q[0], q[3], q[2], q[1]] };
+        self.mesh.triangles.push([a, b, c]);
+        self.mesh.triangles.push([a, c, d]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn directed_edges_unique_and_paired(m: &Mesh) -> bool {
+        let mut edges = std::collections::HashSet::new();
+        for t in &m.triangles {
+            for k in 0..3 {
+                if !edges.insert((t[k], t[(k + 1) % 3])) {
+                    return false;
+                }
+            }
+        }
+        edges.iter().all(|&(a, b)| edges.contains(&(b, a)))
+    }
+
+    #[test]
+    fn study_cube_has_1452_triangles_and_is_closed() {
+        let m = box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11);
+        assert_eq!(m.triangle_count(), 1452);
+        assert_eq!(m.vertex_count(), 6 * 11 * 11 + 2);
+        assert!(directed_edges_unique_and_paired(&m));
+        assert!((m.signed_volume() - 8000.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn sphere_and_cylinder_are_closed_and_outward() {
+        let s = uv_sphere(Vec3::ZERO, 15.0, 32, 16);
+        assert!(directed_edges_unique_and_paired(&s));
+        assert!(s.signed_volume() > 0.9 * 4.0 / 3.0 * std::f64::consts::PI * 15f64.powi(3));
+        let c = cylinder(10.0, 30.0, 48, 3);
+        assert!(directed_edges_unique_and_paired(&c));
+        let exact = std::f64::consts::PI * 100.0 * 30.0;
+        assert!(c.signed_volume() > 0.98 * exact && c.signed_volume() < exact);
+    }
+
+    #[test]
+    fn plate_faces_up() {
+        let p = grid_plate(10.0, 4);
+        assert_eq!(p.triangle_count(), 32);
+        assert!((0..p.triangle_count()).all(|t| p.triangle_normal_f64(t).z > 0.0));
+    }
+}

@@ -1,0 +1,1 @@
+//! solidtex JSON pipelines: parse, validate into a plan, run stages in order.

@@ -1,0 +1,1 @@
+//! solidtex vertex setup: one displacement direction per vertex, smooth near sharp edges.

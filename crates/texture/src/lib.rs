@@ -1,0 +1,1 @@
+//! solidtex solid textures: procedural height fields f(p), masks, and the texture stage.

@@ -1,0 +1,5 @@
+//! The `solidtex` command line.
+
+fn main() -> anyhow::Result<()> {
+    anyhow::bail!("solidtex: no command implemented yet")
+}
