@@ -1,1 +1,320 @@
 //! solidtex quadric edge-collapse decimation with a certified geometric tolerance.
+//!
+//! [`decimate`] reduces a mesh by Garland–Heckbert quadric edge collapses (SIGGRAPH 1997) in a
+//! priority queue, under a guarantee: the two-sided Hausdorff distance between the output and
+//! the input is at most [`DecimateParams::tolerance`]. The guarantee is kept by a conservative
+//! bound tracked on samples during the collapses (see `docs/decimate.md`) and verified
+//! afterwards by [`hausdorff()`], whose measured value is the report's `max_deviation`.
+//! Topology is never damaged: link condition, bounded normal rotation, no folds, minimum triangle
+//! quality, sharp features and boundaries kept, no new self-intersections.
+//!
+//! Main items: [`DecimateParams`], [`decimate`], [`DecimateReport`], [`DecimateError`],
+//! [`hausdorff()`] and [`HausdorffReport`].
+
+mod collapse;
+mod fast;
+mod geom;
+mod hausdorff;
+mod params;
+mod quadric;
+mod queue;
+mod table;
+
+use serde::Serialize;
+use solidtex_mesh::bvh::TriangleBvh;
+use solidtex_mesh::intersect::{count_self_intersections, self_intersections_with};
+use solidtex_mesh::params::{InvalidParam, Validate};
+use solidtex_mesh::topology::analyze;
+use solidtex_mesh::{Mesh, Progress};
+
+pub use collapse::Rejected;
+pub use hausdorff::{HausdorffReport, for_each_sample, hausdorff, hausdorff_with};
+pub use params::DecimateParams;
+
+/// Which simplifier produced the output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// The certified quadric decimator of this crate.
+    Quadric,
+    /// meshoptimizer's simplifier, verified by this crate's measurement and checks.
+    Meshopt,
+}
+
+/// What a decimation achieved.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DecimateReport {
+    /// Triangles of the input.
+    pub triangles_in: usize,
+    /// Triangles of the output.
+    pub triangles_out: usize,
+    /// Fraction of the triangles removed, `1 − out / in`.
+    pub reduction: f64,
+    /// The tolerance asked for, mm.
+    pub tolerance: f64,
+    /// Measured two-sided Hausdorff distance between output and input, mm (BVH, vertices plus
+    /// face samples at the input's mean edge length).
+    pub max_deviation: f64,
+    /// Root mean square of the measured sample distances, mm.
+    pub rms_deviation: f64,
+    /// Largest measured distance from the input to the output, mm.
+    pub deviation_input_to_output: f64,
+    /// Largest measured distance from the output to the input, mm.
+    pub deviation_output_to_input: f64,
+    /// The conservative bound tracked during the collapses over all tracked samples, mm.
+    pub bound: f64,
+    /// Edge collapses performed.
+    pub collapses: u64,
+    /// Collapses rejected, by rule.
+    pub rejected: Rejected,
+    /// Which simplifier produced the output.
+    pub mode: Mode,
+    /// Decimation passes run (a pass is repeated with a tighter internal budget or frozen
+    /// regions if its measured result misses the tolerance or has new self-intersections).
+    pub attempts: u32,
+    /// Whether the output is closed and manifold (true whenever the input was).
+    pub watertight: bool,
+    /// Intersecting triangle pairs in the output (0 unless the input had some).
+    pub self_intersections: usize,
+}
+
+/// Why a decimation failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DecimateError {
+    /// A parameter is out of range.
+    #[error("invalid decimate parameter: {0}")]
+    InvalidParams(#[from] InvalidParam),
+    /// Every pass missed the tolerance when measured (not expected: the tracked bound keeps a
+    /// margin); the best measured deviation is given.
+    #[error(
+        "measured deviation {measured} mm (input to output {input_to_output}, output to input \
+         {output_to_input}) exceeds the tolerance {tolerance} mm after {attempts} passes"
+    )]
+    ToleranceNotMet {
+        /// Measured deviation of the last pass, mm.
+        measured: f64,
+        /// Its input → output part, mm.
+        input_to_output: f64,
+        /// Its output → input part, mm.
+        output_to_input: f64,
+        /// Requested tolerance, mm.
+        tolerance: f64,
+        /// Passes run.
+        attempts: u32,
+    },
+    /// The output would have self-intersections or topology defects that the input did not have.
+    #[error("decimation could not avoid new defects after {attempts} passes: {defect}")]
+    NewDefects {
+        /// What is wrong with the best output.
+        defect: String,
+        /// Passes run.
+        attempts: u32,
+    },
+}
+
+/// Passes of the quadric decimator before giving up.
+const MAX_ATTEMPTS: u32 = 4;
+/// Share of the tolerance the tracked bound may use on the first pass; the rest covers the
+/// interpolation between samples.
+const FIRST_BUDGET: f64 = 0.85;
+
+/// Decimates `mesh` within `params.tolerance` (two-sided Hausdorff distance, mm).
+///
+/// The tracked bound keeps every tracked sample within a budget below the tolerance; the result
+/// is then measured with [`hausdorff`] and checked for watertightness and self-intersections. A
+/// pass that misses is repeated with a smaller budget (or with the offending regions frozen), so
+/// an `Ok` result always has a measured `max_deviation ≤ tolerance`.
+pub fn decimate(
+    mesh: &Mesh,
+    params: &DecimateParams,
+    progress: &dyn Progress,
+) -> Result<(Mesh, DecimateReport), DecimateError> {
+    params.validate()?;
+    let tol = params.tolerance as f64;
+    let target = target_triangles(mesh.triangles.len(), params);
+    // Output samples every half input edge, but no denser than the tolerance needs: between
+    // samples 5·tol apart a surface of curvature κ sags by κ·(5·tol)²/8, a few % of tol for the
+    // curvatures a tolerance-bound decimation keeps.
+    let out_spacing = (0.5 * mean_edge_length(mesh)).max(5.0 * tol) as f32;
+    let settings_for = |budget: f64| collapse::Settings {
+        tol_in2: (budget * tol).powi(2),
+        tol_out2: (budget * tol).powi(2),
+        cos_feature: (params.feature_angle as f64).to_radians().cos(),
+        cos_rotation: (params.max_normal_rotation as f64).to_radians().cos(),
+        min_quality: params.min_quality as f64,
+        sample_spacing: out_spacing as f64,
+        target_triangles: target,
+    };
+    let mut budget = FIRST_BUDGET;
+    let mut frozen = vec![false; mesh.positions.len()];
+    let input_checks = || rayon::join(|| analyze(mesh), || TriangleBvh::build(mesh));
+    // The collapse loop is serial: the input's BVH and topology are built beside it.
+    let ((input_topology, input_bvh), mut first) = if params.fast {
+        (input_checks(), None)
+    } else {
+        let (checks, out) = rayon::join(input_checks, || {
+            collapse::run(mesh, settings_for(budget), &frozen, progress)
+        });
+        (checks, Some(out))
+    };
+    let mut input_intersects: Option<bool> = None;
+    // The measure samples the input at every vertex, edge midpoint and centroid (the tracked
+    // bound follows vertices and edge midpoints), and the output more densely than the tracked
+    // bound does.
+    let verify = Verifier { input: mesh, input_bvh: &input_bvh, spacing: 0.7 * out_spacing, tol };
+    if params.fast
+        && let Some(r) = fast::run(mesh, target, &verify, input_topology.watertight, progress)
+    {
+        return Ok(r);
+    }
+    let mut last_error = None;
+    for attempt in 1..=MAX_ATTEMPTS {
+        let out = match first.take() {
+            Some(out) => out,
+            None => collapse::run(mesh, settings_for(budget), &frozen, progress),
+        };
+        progress.phase("decimate: measure", None);
+        let m = verify.measure(&out.mesh);
+        progress.phase("decimate: verify", None);
+        let watertight = analyze(&out.mesh).watertight;
+        let pairs = self_intersections_with(&out.mesh, &m.bvh);
+        progress.phase("decimate: done", None);
+        let new_pairs = !pairs.is_empty()
+            && !*input_intersects
+                .get_or_insert_with(|| count_self_intersections(mesh, &input_bvh, Some(1)) > 0);
+        if m.report.max > tol {
+            budget *= 0.95 * tol / m.report.max;
+            last_error = Some(DecimateError::ToleranceNotMet {
+                measured: m.report.max,
+                input_to_output: m.report.b_to_a,
+                output_to_input: m.report.a_to_b,
+                tolerance: tol,
+                attempts: attempt,
+            });
+            continue;
+        }
+        if input_topology.watertight && !watertight {
+            last_error = Some(DecimateError::NewDefects {
+                defect: "output is not watertight".into(),
+                attempts: attempt,
+            });
+            break;
+        }
+        if new_pairs {
+            freeze_around(&out, &pairs, &input_bvh, mesh, tol as f32, &mut frozen);
+            last_error = Some(DecimateError::NewDefects {
+                defect: format!("{} intersecting triangle pairs", pairs.len()),
+                attempts: attempt,
+            });
+            continue;
+        }
+        let report = DecimateReport {
+            triangles_in: mesh.triangles.len(),
+            triangles_out: out.mesh.triangles.len(),
+            reduction: reduction(mesh, &out.mesh),
+            tolerance: tol,
+            max_deviation: m.report.max,
+            rms_deviation: m.report.rms,
+            deviation_input_to_output: m.report.b_to_a,
+            deviation_output_to_input: m.report.a_to_b,
+            bound: out.bound,
+            collapses: out.collapses,
+            rejected: out.rejected,
+            mode: Mode::Quadric,
+            attempts: attempt,
+            watertight,
+            self_intersections: pairs.len(),
+        };
+        return Ok((out.mesh, report));
+    }
+    Err(last_error.unwrap_or(DecimateError::NewDefects {
+        defect: "no pass ran".into(),
+        attempts: 0,
+    }))
+}
+
+/// Measurement of a candidate output against the input.
+pub(crate) struct Verifier<'a> {
+    pub input: &'a Mesh,
+    pub input_bvh: &'a TriangleBvh,
+    pub spacing: f32,
+    pub tol: f64,
+}
+
+pub(crate) struct Measured {
+    pub report: HausdorffReport,
+    pub bvh: TriangleBvh,
+}
+
+impl Verifier<'_> {
+    pub fn measure(&self, out: &Mesh) -> Measured {
+        let bvh = TriangleBvh::build(out);
+        let report = hausdorff_with(
+            out,
+            &bvh,
+            self.spacing,
+            self.input,
+            self.input_bvh,
+            f32::INFINITY,
+            self.tol as f32,
+        );
+        Measured { report, bvh }
+    }
+}
+
+fn target_triangles(n: usize, p: &DecimateParams) -> usize {
+    let by_ratio = p
+        .target_ratio
+        .map_or(0, |r| (r as f64 * n as f64).ceil() as usize);
+    let by_count = p.target_triangles.map_or(0, |t| t as usize);
+    by_ratio.max(by_count)
+}
+
+pub(crate) fn reduction(input: &Mesh, out: &Mesh) -> f64 {
+    if input.triangles.is_empty() {
+        0.0
+    } else {
+        1.0 - out.triangles.len() as f64 / input.triangles.len() as f64
+    }
+}
+
+fn mean_edge_length(m: &Mesh) -> f64 {
+    if m.triangles.is_empty() {
+        return 0.0;
+    }
+    let sum: f64 = (0..m.triangles.len())
+        .map(|t| {
+            let [a, b, c] = m.corners_f64(t);
+            (b - a).length() + (c - b).length() + (a - c).length()
+        })
+        .sum();
+    sum / (3 * m.triangles.len()) as f64
+}
+
+/// Freezes the input vertices under the output triangles of intersecting pairs (plus the
+/// tolerance), so the next pass leaves those regions as they were.
+fn freeze_around(
+    out: &collapse::Outcome,
+    pairs: &[[u32; 2]],
+    input_bvh: &TriangleBvh,
+    input: &Mesh,
+    tol: f32,
+    frozen: &mut [bool],
+) {
+    for &t in pairs.iter().flatten() {
+        let mut bb = solidtex_mesh::Aabb::EMPTY;
+        for p in out.mesh.corners(t as usize) {
+            bb.grow(p);
+        }
+        let pad = solidtex_mesh::Vec3::splat(tol + 0.5 * bb.size().max_element());
+        let bb = solidtex_mesh::Aabb {
+            min: bb.min - pad,
+            max: bb.max + pad,
+        };
+        input_bvh.for_each_in_aabb(&bb, |it| {
+            for &v in &input.triangles[it as usize] {
+                frozen[v as usize] = true;
+            }
+        });
+    }
+}

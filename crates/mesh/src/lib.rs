@@ -10,12 +10,51 @@
 //! - [`progress`]: the [`Progress`](progress::Progress) trait through which libraries report
 //!   long-running work (they never print).
 //! - [`params`]: the [`Validate`](params::Validate) convention shared by every stage's `Params`.
+//! - [`predicates`]: exact orientation predicates on the stored `f32` coordinates.
+//! - [`adjacency`]: linear-time edge table (faces per edge), vertex fans, components,
+//!   degenerate-triangle classification — the pieces other stages reuse.
+//! - [`topology`]: the [`Topology`](topology::Topology) report (`analyze`): open / non-manifold
+//!   edges and vertices, winding, components with Euler characteristic and genus, degenerate and
+//!   duplicate triangles.
+//! - [`stats`]: edge-length and angle statistics.
+//! - [`bvh`]: [`TriangleBvh`](bvh::TriangleBvh) on `obvhs` — closest point (optionally bounded or
+//!   filtered), ray cast, box overlap.
+//! - [`triangle`]: closest point on / ray hit of one triangle (`f64`).
+//! - [`intersect`]: exact triangle–triangle intersection and the parallel mesh
+//!   self-intersection query.
+//! - [`check`]: the print-readiness verdict with reasons (`solidtex check`).
+//!
+//! Geometric decisions (degenerate, coplanar, intersecting) are exact: they use orientation
+//! predicates on the stored `f32` coordinates, never a tolerance. Measurements (distances, areas,
+//! volumes, angles) are computed in `f64`.
+//!
+//! ```
+//! use solidtex_mesh::{CheckParams, TriangleBvh, Vec3, check, primitives};
+//!
+//! let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11);
+//! let report = check(&cube, &CheckParams::default());
+//! assert!(report.print_ready, "{:?}", report.reasons);
+//!
+//! let bvh = TriangleBvh::build(&cube);
+//! let hit = bvh.closest_point(Vec3::new(10.0, 10.0, 25.0)).unwrap();
+//! assert!((hit.distance - 5.0).abs() < 1e-5 && hit.point.z == 20.0);
+//! ```
 
+pub mod adjacency;
+pub mod bvh;
+pub mod check;
+pub mod intersect;
 pub mod mesh;
 pub mod params;
+pub mod predicates;
 pub mod primitives;
 pub mod progress;
+pub mod stats;
+pub mod topology;
+pub mod triangle;
 
+pub use bvh::TriangleBvh;
+pub use check::{CheckParams, CheckReport, check};
 pub use mesh::{Aabb, Mesh};
 pub use progress::{NoProgress, Progress};
 

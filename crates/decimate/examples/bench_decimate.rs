@@ -1,0 +1,301 @@
+//! Decimation benchmark, side by side in one run: this crate's certified quadric decimator,
+//! meshoptimizer (verified by the same measure) and PyMeshLab's quadric edge collapse (searched
+//! for the fraction that gives the same measured Hausdorff distance).
+//!
+//! Input: the 20 mm cube remeshed at `L` (grid cells of `L` mm) and textured with 0.5 mm high
+//! bumps (wavelength 2.5 mm, faded out within 1 mm of the cube's edges); tolerance 0.01 mm.
+//!
+//! ```text
+//! cargo run --release -p solidtex-decimate --example bench_decimate -- [L ...] [--no-pml] [--pml-iters N]
+//! ```
+//! Times are CPU seconds of the process (both cores count) and wall seconds; the machine is
+//! shared, so compare the ratios measured in the same run.
+#![allow(clippy::print_stdout)]
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Instant;
+
+use meshopt::{SimplifyOptions, VertexDataAdapter, simplify, typed_to_bytes};
+use solidtex_decimate::{DecimateParams, decimate, hausdorff_with};
+use solidtex_mesh::bvh::TriangleBvh;
+use solidtex_mesh::check::{CheckParams, check};
+use solidtex_mesh::intersect::count_self_intersections;
+use solidtex_mesh::topology::analyze;
+use solidtex_mesh::{Mesh, NoProgress};
+
+const TOL: f32 = 0.01;
+
+/// CPU seconds (user + system) of this process so far.
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let after = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|s| s.parse::<f64>().ok()).unwrap_or(0.0);
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+fn timed<T>(f: impl FnOnce() -> T) -> (T, f64, f64) {
+    let (c0, t0) = (cpu_seconds(), Instant::now());
+    let r = f();
+    (r, cpu_seconds() - c0, t0.elapsed().as_secs_f64())
+}
+
+/// Our measure of `out` against `input` (the same one the stage reports).
+fn measure(out: &Mesh, input: &Mesh, input_bvh: &TriangleBvh, spacing: f32) -> f64 {
+    let bvh = TriangleBvh::build(out);
+    // Same sampling as the stage's own measure: output every `spacing`, input at vertices,
+    // edge midpoints and centroids.
+    hausdorff_with(out, &bvh, spacing, input, input_bvh, f32::INFINITY, TOL).max
+}
+
+fn sound(out: &Mesh) -> bool {
+    let t = analyze(out);
+    t.watertight && t.edge_manifold && t.vertex_manifold && {
+        let bvh = TriangleBvh::build(out);
+        count_self_intersections(out, &bvh, Some(1)) == 0
+    }
+}
+
+fn meshopt_simplify(m: &Mesh, err: f32) -> Mesh {
+    let idx: Vec<u32> = m.triangles.iter().flatten().copied().collect();
+    let adapter = VertexDataAdapter::new(typed_to_bytes(&m.positions), 12, 0).expect("positions");
+    let out = simplify(
+        &idx,
+        &adapter,
+        0,
+        err,
+        SimplifyOptions::LockBorder | SimplifyOptions::ErrorAbsolute,
+        None,
+    );
+    let mut remap = vec![u32::MAX; m.positions.len()];
+    let mut mesh = Mesh::default();
+    for t in out.chunks_exact(3) {
+        mesh.triangles.push([0, 1, 2].map(|k| {
+            let v = t[k] as usize;
+            if remap[v] == u32::MAX {
+                remap[v] = mesh.positions.len() as u32;
+                mesh.positions.push(m.positions[v]);
+            }
+            remap[v]
+        }));
+    }
+    mesh
+}
+
+#[derive(Debug, Default, Clone, Copy)]
+struct PmlRun {
+    fraction: f64,
+    tris: usize,
+    ours: f64,
+    theirs: f64,
+    cpu: f64,
+    wall: f64,
+}
+
+fn pymeshlab(
+    stl: &Path,
+    fraction: f64,
+    input: &Mesh,
+    input_bvh: &TriangleBvh,
+    spacing: f32,
+) -> Option<PmlRun> {
+    let dir = stl.parent()?;
+    let out = Command::new("python3")
+        .args([
+            "/work/shared/tools/peer_decimate.py",
+            stl.to_str()?,
+            "--fraction",
+            &format!("{fraction:.5}"),
+        ])
+        .args(["--tools", "pymeshlab", "--outdir", dir.to_str()?])
+        .output()
+        .ok()?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().find(|l| l.contains("pymeshlab"))?;
+    let v: serde_json::Value = serde_json::from_str(line).ok()?;
+    let path = v["out"].as_str()?;
+    let dec = read_binary_stl(Path::new(path))?;
+    Some(PmlRun {
+        fraction,
+        tris: dec.triangles.len(),
+        ours: measure(&dec, input, input_bvh, spacing),
+        theirs: v["hausdorff_max"].as_f64()?,
+        cpu: v["cpu_s"].as_f64()?,
+        wall: v["seconds"].as_f64()?,
+    })
+}
+
+/// Minimal binary STL writer (the bench must not depend on the STL crate's state).
+fn write_binary_stl(path: &Path, m: &Mesh) -> std::io::Result<()> {
+    let mut buf = Vec::with_capacity(84 + 50 * m.triangles.len());
+    buf.extend_from_slice(&[0u8; 80]);
+    buf.extend_from_slice(&(m.triangles.len() as u32).to_le_bytes());
+    for t in 0..m.triangles.len() {
+        let c = m.corners(t);
+        let n = m.triangle_normal_f64(t).normalize_or_zero().as_vec3();
+        for v in [n, c[0], c[1], c[2]] {
+            for x in v.to_array() {
+                buf.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+        buf.extend_from_slice(&[0, 0]);
+    }
+    std::fs::write(path, buf)
+}
+
+/// Minimal binary STL reader with an exact weld (sort by coordinates).
+fn read_binary_stl(path: &Path) -> Option<Mesh> {
+    let b = std::fs::read(path).ok()?;
+    let n = u32::from_le_bytes(b.get(80..84)?.try_into().ok()?) as usize;
+    let f = |o: usize| f32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+    let mut corners = Vec::with_capacity(3 * n);
+    for t in 0..n {
+        let o = 84 + 50 * t + 12;
+        for k in 0..3 {
+            let p = o + 12 * k;
+            corners.push(solidtex_mesh::Vec3::new(f(p), f(p + 4), f(p + 8)));
+        }
+    }
+    let key = |p: &solidtex_mesh::Vec3| p.to_array().map(f32::to_bits);
+    let mut order: Vec<u32> = (0..corners.len() as u32).collect();
+    order.sort_unstable_by_key(|&i| key(&corners[i as usize]));
+    let mut id = vec![0u32; corners.len()];
+    let mut mesh = Mesh::default();
+    for (j, &i) in order.iter().enumerate() {
+        if j == 0 || key(&corners[order[j - 1] as usize]) != key(&corners[i as usize]) {
+            mesh.positions.push(corners[i as usize]);
+        }
+        id[i as usize] = mesh.positions.len() as u32 - 1;
+    }
+    mesh.triangles = id.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    Some(mesh)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let no_pml = args.iter().any(|a| a == "--no-pml");
+    let pml_iters: usize = args
+        .iter()
+        .position(|a| a == "--pml-iters")
+        .and_then(|i| args.get(i + 1)?.parse().ok())
+        .unwrap_or(5);
+    let mut sizes: Vec<f32> = args
+        .iter()
+        .filter_map(|a| a.parse().ok())
+        .filter(|&l: &f32| l < 1.0)
+        .collect();
+    if sizes.is_empty() {
+        sizes = vec![0.1, 0.05];
+    }
+    let tmp = std::env::temp_dir().join("solidtex_bench_decimate");
+    std::fs::create_dir_all(&tmp).expect("temp dir");
+    println!("tolerance {TOL} mm; times: CPU s / wall s");
+    for l in sizes {
+        let n = (20.0 / l).round() as u32;
+        let input = common::textured_cube(20.0, n, 0.5, 2.5, 1.0);
+        let spacing = 0.7 * (0.5 * l).max(5.0 * TOL);
+        println!(
+            "\n== 20 mm cube at {l} mm, textured 0.5 mm: {} triangles",
+            input.triangles.len()
+        );
+        let input_bvh = TriangleBvh::build(&input);
+
+        // This crate.
+        let params = DecimateParams::with_tolerance(TOL);
+        let ((out, rep), cpu, wall) =
+            timed(|| decimate(&input, &params, &NoProgress).expect("decimate"));
+        let ready = check(&out, &CheckParams::default()).print_ready;
+        println!(
+            "solidtex-decimate: {} tris, reduction {:.1} %, Hausdorff {:.5} mm (bound {:.5}), print-ready {ready}, {cpu:.2} / {wall:.2} s, passes {}",
+            rep.triangles_out,
+            100.0 * rep.reduction,
+            rep.max_deviation,
+            rep.bound,
+            rep.attempts
+        );
+        println!("  rejected {:?}", rep.rejected);
+
+        // meshopt: strongest verified result over a sweep of its (under-reported) error target.
+        let mut best: Option<(f32, usize, f64, f64, f64)> = None;
+        let (mut sweep_cpu, mut sweep_wall) = (0.0, 0.0);
+        for f in [1.0f32, 0.5, 0.25, 0.125, 0.0625] {
+            let ((m, c, w), vc, vw) = timed(|| timed(|| meshopt_simplify(&input, f * TOL)));
+            let (ok, h) = {
+                let h = measure(&m, &input, &input_bvh, spacing);
+                (h <= TOL as f64 && sound(&m), h)
+            };
+            sweep_cpu += vc;
+            sweep_wall += vw;
+            println!(
+                "  meshopt error {:.4}: {} tris, Hausdorff {h:.5}, verified {ok}, simplify {c:.2} / {w:.2} s",
+                f * TOL,
+                m.triangles.len()
+            );
+            if ok && best.is_none_or(|b| m.triangles.len() < b.1) {
+                // Cost of one verified call: simplify, measure and checks.
+                best = Some((f * TOL, m.triangles.len(), h, vc, vw));
+            }
+        }
+        match best {
+            Some((e, tris, h, c, w)) => println!(
+                "meshopt verified: error {e:.4}: {tris} tris, Hausdorff {h:.5}, simplify+verify {c:.2} / {w:.2} s (sweep {sweep_cpu:.2} / {sweep_wall:.2} s); ours/meshopt tris {:.3}, time ratio (CPU) {:.2}",
+                rep.triangles_out as f64 / tris as f64,
+                cpu / c
+            ),
+            None => println!("meshopt verified: none of the sweep passed"),
+        }
+
+        if no_pml {
+            continue;
+        }
+        // PyMeshLab: bisection on the fraction for the same measured Hausdorff distance.
+        let stl = tmp.join(format!("cube_tex_{l}.stl"));
+        write_binary_stl(&stl, &input).expect("write stl");
+        let target = rep.max_deviation;
+        let (mut lo, mut hi) = (0.02f64, 0.9f64);
+        let mut f = (1.0 - rep.reduction).clamp(lo, hi);
+        let mut runs = Vec::new();
+        for _ in 0..pml_iters {
+            let Some(r) = pymeshlab(&stl, f, &input, &input_bvh, spacing) else {
+                println!("PyMeshLab: run failed (is pymeshlab installed?)");
+                break;
+            };
+            println!(
+                "  PyMeshLab fraction {:.4}: {} tris, Hausdorff ours {:.5} / theirs {:.5}, {:.2} / {:.2} s",
+                r.fraction, r.tris, r.ours, r.theirs, r.cpu, r.wall
+            );
+            runs.push(r);
+            if r.ours > target {
+                lo = f;
+            } else {
+                hi = f;
+            }
+            f = 0.5 * (lo + hi);
+        }
+        // The fewest triangles PyMeshLab needed to be at or under our measured distance.
+        if let Some(r) = runs
+            .iter()
+            .filter(|r| r.ours <= target)
+            .min_by_key(|r| r.tris)
+        {
+            println!(
+                "PyMeshLab at equal Hausdorff: fraction {:.4}, {} tris (ours/PyMeshLab {:.3}), {:.2} / {:.2} s; time ratio ours/PyMeshLab (CPU) {:.3}",
+                r.fraction,
+                r.tris,
+                rep.triangles_out as f64 / r.tris as f64,
+                r.cpu,
+                r.wall,
+                cpu / r.cpu
+            );
+        } else if let Some(r) = runs.last() {
+            println!(
+                "PyMeshLab: no run reached our Hausdorff {target:.5}; last {} tris at {:.5}",
+                r.tris, r.ours
+            );
+        }
+    }
+}

@@ -1,0 +1,83 @@
+//! Fast mode: meshoptimizer's simplifier, trusted only after this crate's own checks.
+//!
+//! meshoptimizer's reported error was measured here 3–4× below the real Hausdorff distance and
+//! it can create non-manifold edges at strong reductions, so its result is measured with the BVH
+//! and checked (watertight, manifold, no self-intersections); on a miss the error target is
+//! halved and the simplifier run again, and after a few misses the caller falls back to the
+//! quadric decimator.
+
+use meshopt::{SimplifyOptions, VertexDataAdapter, simplify, typed_to_bytes};
+use solidtex_mesh::intersect::count_self_intersections;
+use solidtex_mesh::topology::analyze;
+use solidtex_mesh::{Mesh, Progress};
+
+use crate::{DecimateReport, Mode, Rejected, Verifier, reduction};
+
+/// Error targets tried, as fractions of the tolerance.
+const TRIES: [f64; 4] = [0.5, 0.25, 0.125, 0.0625];
+
+/// The verified meshopt result, or `None` if no try passed the checks.
+pub(crate) fn run(
+    mesh: &Mesh,
+    target: usize,
+    verify: &Verifier<'_>,
+    watertight_in: bool,
+    progress: &dyn Progress,
+) -> Option<(Mesh, DecimateReport)> {
+    let indices: Vec<u32> = mesh.triangles.iter().flatten().copied().collect();
+    let adapter = VertexDataAdapter::new(typed_to_bytes(&mesh.positions), 12, 0).ok()?;
+    for (attempt, f) in TRIES.iter().enumerate() {
+        progress.phase("decimate: meshopt", None);
+        let err = (f * verify.tol) as f32;
+        let opts = SimplifyOptions::LockBorder | SimplifyOptions::ErrorAbsolute;
+        let out_idx = simplify(&indices, &adapter, target * 3, err, opts, None);
+        let out = compact(mesh, &out_idx);
+        let m = verify.measure(&out);
+        let topo = analyze(&out);
+        let sound =
+            topo.edge_manifold && topo.vertex_manifold && (!watertight_in || topo.watertight);
+        if m.report.max > verify.tol
+            || !sound
+            || count_self_intersections(&out, &m.bvh, Some(1)) > 0
+        {
+            continue;
+        }
+        let report = DecimateReport {
+            triangles_in: mesh.triangles.len(),
+            triangles_out: out.triangles.len(),
+            reduction: reduction(mesh, &out),
+            tolerance: verify.tol,
+            max_deviation: m.report.max,
+            rms_deviation: m.report.rms,
+            deviation_input_to_output: m.report.b_to_a,
+            deviation_output_to_input: m.report.a_to_b,
+            bound: m.report.max,
+            collapses: 0,
+            rejected: Rejected::default(),
+            mode: Mode::Meshopt,
+            attempts: attempt as u32 + 1,
+            watertight: topo.watertight,
+            self_intersections: 0,
+        };
+        return Some((out, report));
+    }
+    None
+}
+
+/// The triangles of `idx` with only the vertices they reference.
+pub(crate) fn compact(mesh: &Mesh, idx: &[u32]) -> Mesh {
+    let mut remap = vec![u32::MAX; mesh.positions.len()];
+    let mut out = Mesh::default();
+    for tri in idx.chunks_exact(3) {
+        let t = [0, 1, 2].map(|k| {
+            let v = tri[k] as usize;
+            if remap[v] == u32::MAX {
+                remap[v] = out.positions.len() as u32;
+                out.positions.push(mesh.positions[v]);
+            }
+            remap[v]
+        });
+        out.triangles.push(t);
+    }
+    out
+}

@@ -1,0 +1,119 @@
+//! Small geometric kernels in `f64`: point–triangle distance and triangle quality.
+
+use glam::DVec3;
+
+/// Squared distance from `p` to the closed triangle `(a, b, c)`.
+///
+/// Voronoi-region walk of Ericson, *Real-Time Collision Detection* §5.1.5: the closest point is a
+/// vertex, a point on an edge or the projection into the interior; degenerate triangles fall into
+/// the vertex and edge regions, so the result is always finite.
+#[inline]
+pub fn point_triangle_dist2(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
+    let ab = b - a;
+    let ac = c - a;
+    let ap = p - a;
+    let d1 = ab.dot(ap);
+    let d2 = ac.dot(ap);
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return ap.length_squared();
+    }
+    let bp = p - b;
+    let d3 = ab.dot(bp);
+    let d4 = ac.dot(bp);
+    if d3 >= 0.0 && d4 <= d3 {
+        return bp.length_squared();
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let v = d1 / (d1 - d3);
+        return (ap - ab * v).length_squared();
+    }
+    let cp = p - c;
+    let d5 = ab.dot(cp);
+    let d6 = ac.dot(cp);
+    if d6 >= 0.0 && d5 <= d6 {
+        return cp.length_squared();
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let w = d2 / (d2 - d6);
+        return (ap - ac * w).length_squared();
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return (bp - (c - b) * w).length_squared();
+    }
+    let denom = 1.0 / (va + vb + vc);
+    let v = vb * denom;
+    let w = vc * denom;
+    (ap - ab * v - ac * w).length_squared()
+}
+
+/// Shape quality `4√3·area / Σ edge²`: 1 for an equilateral triangle, 0 for a degenerate one.
+#[inline]
+pub fn triangle_quality(a: DVec3, b: DVec3, c: DVec3) -> f64 {
+    let n = (b - a).cross(c - a);
+    let s = (b - a).length_squared() + (c - b).length_squared() + (a - c).length_squared();
+    if s <= 0.0 {
+        return 0.0;
+    }
+    2.0 * 3f64.sqrt() * n.length() / s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Brute force: minimum over a dense barycentric grid.
+    fn brute(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
+        let n = 200;
+        let mut best = f64::INFINITY;
+        for i in 0..=n {
+            for j in 0..=(n - i) {
+                let (u, v) = (i as f64 / n as f64, j as f64 / n as f64);
+                let q = a + (b - a) * u + (c - a) * v;
+                best = best.min((p - q).length_squared());
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn matches_brute_force_in_every_region() {
+        let (a, b, c) = (
+            DVec3::ZERO,
+            DVec3::new(2.0, 0.0, 0.0),
+            DVec3::new(0.5, 1.5, 0.0),
+        );
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 6.0 - 3.0
+        };
+        for _ in 0..300 {
+            let p = DVec3::new(rnd(), rnd(), rnd() * 0.5);
+            let exact = point_triangle_dist2(p, a, b, c).sqrt();
+            let approx = brute(p, a, b, c).sqrt();
+            // The grid overestimates by at most half its spacing times the edge length.
+            assert!(
+                exact <= approx + 1e-12 && approx - exact < 0.02,
+                "{p}: {exact} vs {approx}"
+            );
+        }
+    }
+
+    #[test]
+    fn quality_of_equilateral_and_needle() {
+        let q = triangle_quality(
+            DVec3::ZERO,
+            DVec3::X,
+            DVec3::new(0.5, 3f64.sqrt() / 2.0, 0.0),
+        );
+        assert!((q - 1.0).abs() < 1e-12);
+        assert!(triangle_quality(DVec3::ZERO, DVec3::X, DVec3::new(0.5, 1e-4, 0.0)) < 1e-3);
+        assert_eq!(triangle_quality(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO), 0.0);
+    }
+}

@@ -1,0 +1,162 @@
+//! Two-sided Hausdorff distance between two meshes, measured with the BVH.
+//!
+//! Each direction samples the first mesh's vertices and a barycentric lattice on each of its
+//! triangles (edge points included), fine enough that no sample is farther than `spacing` from
+//! its lattice neighbours, and queries the exact closest point of the other mesh for each.
+//! Sampling measures the Hausdorff distance from below; with `spacing` at the input's edge length
+//! the measure catches every feature the input can represent.
+
+use rayon::prelude::*;
+use serde::Serialize;
+use solidtex_mesh::bvh::TriangleBvh;
+use solidtex_mesh::{Mesh, Vec3};
+
+/// Measured deviation between two meshes, in mm.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct HausdorffReport {
+    /// Two-sided Hausdorff distance: the larger of the two directions.
+    pub max: f64,
+    /// Largest distance from a sample of the first mesh to the second.
+    pub a_to_b: f64,
+    /// Largest distance from a sample of the second mesh to the first.
+    pub b_to_a: f64,
+    /// Root mean square of all sample distances, both directions.
+    pub rms: f64,
+    /// Number of samples measured, both directions.
+    pub samples: u64,
+}
+
+/// One direction: `(max, sum of squares, count)`.
+#[derive(Debug, Clone, Copy, Default)]
+struct Partial {
+    max: f64,
+    sum2: f64,
+    n: u64,
+}
+
+impl Partial {
+    fn add(mut self, d: f64) -> Self {
+        self.max = self.max.max(d);
+        self.sum2 += d * d;
+        self.n += 1;
+        self
+    }
+
+    fn merge(self, o: Partial) -> Partial {
+        Partial {
+            max: self.max.max(o.max),
+            sum2: self.sum2 + o.sum2,
+            n: self.n + o.n,
+        }
+    }
+}
+
+/// Two-sided Hausdorff distance between `a` and `b`, sampling triangles every `spacing` mm
+/// (at least the edge midpoints and the centroid of every triangle).
+pub fn hausdorff(a: &Mesh, b: &Mesh, spacing: f32) -> HausdorffReport {
+    let (bvh_a, bvh_b) = rayon::join(|| TriangleBvh::build(a), || TriangleBvh::build(b));
+    hausdorff_with(a, &bvh_a, spacing, b, &bvh_b, spacing, f32::INFINITY)
+}
+
+/// [`hausdorff`] with BVHs already built for both meshes and a sample spacing for each.
+/// `expected` is a distance most samples
+/// are expected to be within (e.g. the tolerance): queries first search within it, which prunes
+/// the BVH walk, and only the samples farther away pay for an unbounded search. The result does
+/// not depend on `expected`.
+pub fn hausdorff_with(
+    a: &Mesh,
+    bvh_a: &TriangleBvh,
+    spacing_a: f32,
+    b: &Mesh,
+    bvh_b: &TriangleBvh,
+    spacing_b: f32,
+    expected: f32,
+) -> HausdorffReport {
+    let (ab, ba) = rayon::join(
+        || one_sided(a, bvh_b, spacing_a, expected),
+        || one_sided(b, bvh_a, spacing_b, expected),
+    );
+    let all = ab.merge(ba);
+    HausdorffReport {
+        max: ab.max.max(ba.max),
+        a_to_b: ab.max,
+        b_to_a: ba.max,
+        rms: if all.n > 0 {
+            (all.sum2 / all.n as f64).sqrt()
+        } else {
+            0.0
+        },
+        samples: all.n,
+    }
+}
+
+/// Largest distance from the samples of `from` to the surface in `to`.
+fn one_sided(from: &Mesh, to: &TriangleBvh, spacing: f32, expected: f32) -> Partial {
+    // A search bounded by `limit` prunes the BVH; if nothing is that near, search unbounded.
+    let dist = |p: Vec3, limit: f32| {
+        to.closest_point_within(p, limit)
+            .or_else(|| to.closest_point(p))
+            .map_or(f64::INFINITY, |c| c.distance as f64)
+    };
+    let referenced = referenced_vertices(from);
+    let verts = (0..from.positions.len())
+        .into_par_iter()
+        .filter(|&v| referenced[v])
+        .fold(Partial::default, |acc, v| {
+            acc.add(dist(from.positions[v], expected))
+        })
+        .reduce(Partial::default, Partial::merge);
+    let faces = (0..from.triangles.len())
+        .into_par_iter()
+        .fold(Partial::default, |mut acc, t| {
+            // Consecutive samples are close: the distance is 1-Lipschitz, so the previous
+            // sample's distance plus the step bounds the next search tightly.
+            let mut prev: Option<(Vec3, f64)> = None;
+            for_each_sample(from.corners(t), spacing, |p| {
+                let limit = match prev {
+                    Some((q, d)) => (d + p.distance(q) as f64) as f32 * (1.0 + 1e-5) + 1e-6,
+                    None => expected,
+                };
+                let d = dist(p, limit);
+                prev = Some((p, d));
+                acc = acc.add(d);
+            });
+            acc
+        })
+        .reduce(Partial::default, Partial::merge);
+    verts.merge(faces)
+}
+
+fn referenced_vertices(m: &Mesh) -> Vec<bool> {
+    let mut r = vec![false; m.positions.len()];
+    for &v in m.triangles.iter().flatten() {
+        r[v as usize] = true;
+    }
+    r
+}
+
+/// Calls `f` on the centroid and on the non-corner points of a barycentric lattice of the
+/// triangle with `k = max(2, ⌈longest edge / spacing⌉)` divisions per edge.
+pub fn for_each_sample(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(Vec3)) {
+    let [a, b, cc] = c.map(|p| p.as_dvec3());
+    f(((a + b + cc) / 3.0).as_vec3());
+    let longest = (b - a)
+        .length()
+        .max((cc - b).length())
+        .max((a - cc).length());
+    let k = ((longest / spacing.max(1e-6) as f64).ceil() as u32).clamp(2, 4096);
+    for i in 0..=k {
+        for j in 0..=(k - i) {
+            let l = k - i - j;
+            if i == k || j == k || l == k {
+                continue; // corners are measured as vertices
+            }
+            let (u, v, w) = (
+                i as f64 / k as f64,
+                j as f64 / k as f64,
+                l as f64 / k as f64,
+            );
+            f((a * u + b * v + cc * w).as_vec3());
+        }
+    }
+}

@@ -1,0 +1,77 @@
+//! A bucketed priority queue over non-negative `f32` costs.
+//!
+//! Buckets are the top 16 bits of the cost's IEEE bits (sign, exponent and 7 mantissa bits),
+//! which order like the costs themselves, so popping the lowest non-empty bucket gives the
+//! cheapest entries to within 1 % of relative cost; inside a bucket the order is last in, first
+//! out. Pushes and pops are O(1) amortised with sequential memory access, where a binary heap of
+//! millions of entries pays a cache miss per level.
+
+/// Bucket count: every finite non-negative `f32` has a bucket.
+const BUCKETS: usize = 1 << 15;
+
+/// The queue.
+#[derive(Debug)]
+pub struct BucketQueue<T> {
+    buckets: Vec<Vec<T>>,
+    cursor: usize,
+}
+
+impl<T> BucketQueue<T> {
+    /// An empty queue.
+    pub fn new() -> Self {
+        BucketQueue {
+            buckets: (0..BUCKETS).map(|_| Vec::new()).collect(),
+            cursor: BUCKETS,
+        }
+    }
+
+    fn bucket(cost: f32) -> usize {
+        // Negative zero, NaN and infinity land in the first or last bucket.
+        let bits = if cost > 0.0 { cost.to_bits() } else { 0 };
+        ((bits >> 16) as usize).min(BUCKETS - 1)
+    }
+
+    /// Adds `item` with `cost`.
+    pub fn push(&mut self, cost: f32, item: T) {
+        let b = Self::bucket(cost);
+        self.buckets[b].push(item);
+        self.cursor = self.cursor.min(b);
+    }
+
+    /// Removes an entry of (nearly) the lowest cost.
+    pub fn pop(&mut self) -> Option<T> {
+        while self.cursor < BUCKETS {
+            if let Some(x) = self.buckets[self.cursor].pop() {
+                return Some(x);
+            }
+            self.cursor += 1;
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pops_in_cost_order_to_one_percent() {
+        let mut q = BucketQueue::new();
+        let costs = [5.0f32, 0.0, 1e-9, 3.0, 1e6, 2.0, 2.001, 0.5];
+        for (i, &c) in costs.iter().enumerate() {
+            q.push(c, i);
+        }
+        let mut last = -1.0f32;
+        let mut n = 0;
+        while let Some(i) = q.pop() {
+            assert!(costs[i] >= last * 0.99, "{} after {last}", costs[i]);
+            last = costs[i];
+            n += 1;
+            if n == 3 {
+                q.push(0.1, 99); // a push below the current cost is popped next
+                assert_eq!(q.pop(), Some(99));
+            }
+        }
+        assert_eq!(n, costs.len());
+    }
+}

@@ -1,0 +1,175 @@
+//! Decimation properties on small procedural meshes, checked by independent means.
+
+mod common;
+
+use common::{brute_one_sided, closed_manifold, textured_cube};
+use solidtex_decimate::{DecimateParams, Mode, decimate, hausdorff};
+use solidtex_mesh::check::{CheckParams, check};
+use solidtex_mesh::primitives::{box_mesh, grid_plate, uv_sphere};
+use solidtex_mesh::topology::analyze;
+use solidtex_mesh::{NoProgress, Vec3};
+
+fn run(
+    m: &solidtex_mesh::Mesh,
+    p: &DecimateParams,
+) -> (solidtex_mesh::Mesh, solidtex_decimate::DecimateReport) {
+    decimate(m, p, &NoProgress).expect("decimation succeeds")
+}
+
+#[test]
+fn textured_cube_within_tolerance_by_brute_force_and_print_ready() {
+    let input = textured_cube(6.0, 30, 0.3, 4.0, 1.0);
+    assert!(check(&input, &CheckParams::default()).print_ready);
+    let tol = 0.01;
+    let (out, r) = run(&input, &DecimateParams::with_tolerance(tol));
+    assert!(r.reduction >= 0.5, "reduction {}", r.reduction);
+    assert_eq!(r.triangles_out, out.triangles.len());
+    assert!(r.max_deviation <= tol as f64, "{r:?}");
+    // Independent measure: brute force over every triangle, random samples.
+    let fwd = brute_one_sided(&out, &input, 4);
+    let back = brute_one_sided(&input, &out, 1);
+    let brute = fwd.max(back);
+    assert!(
+        brute <= tol as f64 * 1.0001,
+        "brute-force Hausdorff {brute}"
+    );
+    // The BVH measure and the brute force agree to a fraction of the tolerance.
+    assert!(
+        (brute - r.max_deviation).abs() <= 0.25 * tol as f64,
+        "{brute} vs {}",
+        r.max_deviation
+    );
+    let c = check(&out, &CheckParams::default());
+    assert!(c.print_ready, "{:?}", c.reasons);
+    assert!(closed_manifold(&out));
+    assert_eq!(analyze(&out).euler_characteristic, 2);
+    assert!((out.signed_volume() - input.signed_volume()).abs() < tol as f64 * input.area());
+}
+
+#[test]
+fn flat_plate_reduces_massively_and_keeps_its_boundary() {
+    let input = grid_plate(10.0, 40);
+    let (out, r) = run(&input, &DecimateParams::with_tolerance(0.001));
+    assert!(r.reduction > 0.9, "{r:?}");
+    assert!(r.max_deviation <= 0.001);
+    // Same area and the same square outline: every boundary vertex lies on the square's border.
+    assert!((out.area() - 100.0).abs() < 1e-3, "area {}", out.area());
+    let topo = analyze(&out);
+    assert!(topo.edge_manifold && topo.consistently_oriented && topo.components == 1);
+    for p in &out.positions {
+        assert!(p.z == 0.0 && p.x >= 0.0 && p.x <= 10.0 && p.y >= 0.0 && p.y <= 10.0);
+    }
+    for c in [
+        Vec3::ZERO,
+        Vec3::new(10.0, 0.0, 0.0),
+        Vec3::new(0.0, 10.0, 0.0),
+        Vec3::new(10.0, 10.0, 0.0),
+    ] {
+        assert!(out.positions.contains(&c), "corner {c} lost");
+    }
+    assert!((0..out.triangles.len()).all(|t| out.triangle_normal_f64(t).z > 0.0));
+}
+
+#[test]
+fn plain_cube_keeps_corners_and_edges() {
+    let input = box_mesh(Vec3::ZERO, Vec3::splat(10.0), 20);
+    let (out, r) = run(&input, &DecimateParams::with_tolerance(0.005));
+    assert!(r.reduction > 0.9, "{r:?}");
+    for i in 0..8 {
+        let c = Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32) * 10.0;
+        assert!(out.positions.contains(&c), "corner {c} lost");
+    }
+    // Every output vertex is on the cube's surface (on at least one face plane).
+    for p in &out.positions {
+        let on = (0..3).any(|a| p[a].abs() < 1e-4 || (p[a] - 10.0).abs() < 1e-4);
+        assert!(on, "{p} off the surface");
+    }
+    assert!((out.signed_volume() - 1000.0).abs() < 1e-3);
+    assert!(check(&out, &CheckParams::default()).print_ready);
+}
+
+#[test]
+fn sphere_keeps_genus_and_tolerance() {
+    let input = uv_sphere(Vec3::splat(1.0), 5.0, 96, 48);
+    let tol = 0.02;
+    let (out, r) = run(&input, &DecimateParams::with_tolerance(tol));
+    assert!(r.reduction > 0.5, "{r:?}");
+    assert_eq!(analyze(&out).euler_characteristic, 2);
+    assert!(closed_manifold(&out));
+    // Independent: every output vertex stays within the tolerance of the exact sphere shell the
+    // input spans (input vertices on the sphere, chords at most the input's sagitta inside).
+    let sagitta = 5.0 * (1.0 - (std::f64::consts::PI / 96.0).cos());
+    for p in &out.positions {
+        let r = (p.as_dvec3() - glam::DVec3::splat(1.0)).length();
+        assert!(
+            r <= 5.0 + tol as f64 + 1e-5 && r >= 5.0 - sagitta - tol as f64 - 1e-5,
+            "radius {r}"
+        );
+    }
+    assert!(r.max_deviation <= tol as f64);
+    assert!(check(&out, &CheckParams::default()).print_ready);
+}
+
+#[test]
+fn target_stops_early() {
+    let input = grid_plate(10.0, 20);
+    let p = DecimateParams {
+        target_ratio: Some(0.5),
+        ..DecimateParams::with_tolerance(0.01)
+    };
+    let (out, _) = run(&input, &p);
+    assert!(
+        out.triangles.len() >= 400 && out.triangles.len() <= 402,
+        "{}",
+        out.triangles.len()
+    );
+    let p = DecimateParams {
+        target_triangles: Some(100),
+        ..DecimateParams::with_tolerance(0.01)
+    };
+    let (out, _) = run(&input, &p);
+    assert!(out.triangles.len() >= 100 && out.triangles.len() <= 102);
+}
+
+#[test]
+fn fast_mode_is_verified() {
+    let input = textured_cube(10.0, 40, 0.5, 2.5, 1.0);
+    let tol = 0.01;
+    let p = DecimateParams {
+        fast: true,
+        ..DecimateParams::with_tolerance(tol)
+    };
+    let (out, r) = run(&input, &p);
+    assert!(r.max_deviation <= tol as f64);
+    assert!(matches!(r.mode, Mode::Meshopt | Mode::Quadric));
+    assert!(check(&out, &CheckParams::default()).print_ready);
+    let h = hausdorff(&out, &input, 0.05);
+    assert!(h.max <= tol as f64);
+}
+
+#[test]
+fn hausdorff_of_offset_plates_is_the_offset() {
+    let a = grid_plate(4.0, 8);
+    let mut b = grid_plate(4.0, 3);
+    b.transform_positions(|p| p + Vec3::new(0.0, 0.0, 0.3));
+    let h = hausdorff(&a, &b, 0.1);
+    assert!(
+        (h.max - 0.3).abs() < 1e-6 && (h.rms - 0.3).abs() < 1e-6,
+        "{h:?}"
+    );
+    // One plate shifted sideways by 1 mm: the far strips are at distance 1 in both directions.
+    let mut c = grid_plate(4.0, 5);
+    c.transform_positions(|p| p + Vec3::new(1.0, 0.0, 0.0));
+    let h = hausdorff(&a, &c, 0.1);
+    assert!(
+        (h.a_to_b - 1.0).abs() < 1e-6 && (h.b_to_a - 1.0).abs() < 1e-6,
+        "{h:?}"
+    );
+}
+
+#[test]
+fn invalid_params_are_rejected() {
+    let input = grid_plate(1.0, 2);
+    let err = decimate(&input, &DecimateParams::with_tolerance(-1.0), &NoProgress).unwrap_err();
+    assert!(err.to_string().contains("tolerance"), "{err}");
+}

@@ -1,0 +1,226 @@
+//! The print-readiness check behind `solidtex check`.
+//!
+//! A mesh is **print-ready** when all of these hold:
+//! - it has at least one triangle, every index is in range and every position is finite;
+//! - watertight: every edge is used by exactly two triangles;
+//! - vertex-manifold: every vertex has a single fan of triangles;
+//! - consistently oriented: the two triangles on every edge wind oppositely;
+//! - outward: the total signed volume is positive (inner shells of hollow parts are legitimately
+//!   negative, so components are not required to be positive one by one — as in `validate.py`);
+//! - no degenerate triangle (repeated vertex index or exactly zero area) and no duplicate;
+//! - no self-intersection in the exact sense of [`crate::intersect`] (when enabled).
+//!
+//! Each failed condition adds a human-readable reason naming the first offending place.
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use crate::adjacency::EdgeTable;
+use crate::bvh::TriangleBvh;
+use crate::intersect::self_intersections_with_edges;
+use crate::params::{InvalidParam, Validate};
+use crate::topology::{Topology, analyze_with};
+use crate::{Mesh, Vec3};
+
+/// Parameters of the `check` stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CheckParams {
+    /// Test for self-intersections (exact, with the BVH). Default `true`; turning it off makes
+    /// the check purely topological and the verdict ignores intersections.
+    #[serde(default = "default_true")]
+    pub self_intersections: bool,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+impl Default for CheckParams {
+    fn default() -> Self {
+        CheckParams { self_intersections: true }
+    }
+}
+
+impl Validate for CheckParams {
+    fn validate(&self) -> Result<(), InvalidParam> {
+        Ok(())
+    }
+}
+
+/// What the check found.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct CheckReport {
+    /// All conditions hold.
+    pub print_ready: bool,
+    /// One sentence per failed condition, naming the first offending place.
+    pub reasons: Vec<String>,
+    /// Triangles.
+    pub triangles: usize,
+    /// Vertices.
+    pub vertices: usize,
+    /// Every edge used by exactly two triangles.
+    pub watertight: bool,
+    /// No edge used by more than two triangles.
+    pub edge_manifold: bool,
+    /// Every vertex has one fan.
+    pub vertex_manifold: bool,
+    /// Opposite winding across every manifold edge.
+    pub consistently_oriented: bool,
+    /// Total signed volume is positive.
+    pub outward: bool,
+    /// Total signed volume in mm³.
+    pub volume: f64,
+    /// Components whose own signed volume is negative (inner shells, or inside-out parts).
+    pub negative_volume_components: usize,
+    /// Open edges.
+    pub open_edges: usize,
+    /// Non-manifold edges.
+    pub non_manifold_edges: usize,
+    /// Non-manifold vertices.
+    pub non_manifold_vertices: usize,
+    /// Inconsistently wound edges.
+    pub inconsistent_edges: usize,
+    /// Degenerate triangles.
+    pub degenerate: usize,
+    /// Duplicate triangles.
+    pub duplicate: usize,
+    /// Intersecting triangle pairs (`None` when not tested).
+    pub self_intersecting_pairs: Option<usize>,
+    /// Distinct triangles in intersecting pairs (`None` when not tested).
+    pub self_intersecting_triangles: Option<usize>,
+    /// The first intersecting pair, if any.
+    pub first_self_intersection: Option<[u32; 2]>,
+    /// Vertices with a NaN or infinite coordinate.
+    pub non_finite_vertices: usize,
+    /// Triangle indices pointing past the vertex array.
+    pub invalid_indices: usize,
+    /// Connected components.
+    pub components: usize,
+}
+
+/// Runs the check. Never panics on bad indices or coordinates: they are reported.
+pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
+    let mut r =
+        CheckReport { triangles: mesh.triangles.len(), vertices: mesh.positions.len(), ..Default::default() };
+    let nv = mesh.positions.len() as u32;
+    r.invalid_indices = mesh.triangles.iter().flatten().filter(|&&v| v >= nv).count();
+    r.non_finite_vertices = mesh.positions.iter().filter(|p| !p.is_finite()).count();
+    if mesh.triangles.is_empty() {
+        r.reasons.push("the mesh has no triangles".into());
+    }
+    if r.invalid_indices > 0 {
+        r.reasons.push(format!("{} triangle corners index past the {} vertices", r.invalid_indices, nv));
+    }
+    if r.non_finite_vertices > 0 {
+        let v = mesh.positions.iter().position(|p| !p.is_finite()).unwrap_or(0);
+        r.reasons.push(format!(
+            "{} vertices with non-finite coordinates (first: vertex {v})",
+            r.non_finite_vertices
+        ));
+    }
+    if !r.reasons.is_empty() {
+        return r;
+    }
+
+    // Topology (linear, mostly sequential) overlaps the BVH build (parallel); then the
+    // self-intersection scan; then the verdict.
+    let want_bvh = params.self_intersections;
+    let ((edges, topo), bvh) = rayon::join(
+        || {
+            let edges = EdgeTable::build(mesh);
+            let topo = analyze_with(mesh, &edges);
+            (edges, topo)
+        },
+        || want_bvh.then(|| TriangleBvh::build(mesh)),
+    );
+    r.volume = mesh.signed_volume();
+    fill_from_topology(&mut r, &topo, mesh);
+    if let Some(bvh) = bvh {
+        let pairs = self_intersections_with_edges(mesh, &bvh, &edges);
+        let mut tris: Vec<u32> = pairs.iter().flatten().copied().collect();
+        tris.sort_unstable();
+        tris.dedup();
+        r.self_intersecting_pairs = Some(pairs.len());
+        r.self_intersecting_triangles = Some(tris.len());
+        r.first_self_intersection = pairs.first().copied();
+        if let Some(&[i, j]) = pairs.first() {
+            let c = mesh.corners(i as usize);
+            r.reasons.push(format!(
+                "{} self-intersecting triangle pairs ({} triangles; first: triangles {i} and {j} near {})",
+                pairs.len(),
+                tris.len(),
+                fmt_point((c[0] + c[1] + c[2]) / 3.0)
+            ));
+        }
+    }
+    r.print_ready = r.reasons.is_empty();
+    r
+}
+
+fn fmt_point(p: Vec3) -> String {
+    format!("({:.4}, {:.4}, {:.4})", p.x, p.y, p.z)
+}
+
+fn at_vertex(mesh: &Mesh, v: u32) -> String {
+    format!("vertex {v} {}", fmt_point(mesh.positions[v as usize]))
+}
+
+fn fill_from_topology(r: &mut CheckReport, t: &Topology, mesh: &Mesh) {
+    r.watertight = t.watertight;
+    r.edge_manifold = t.edge_manifold;
+    r.vertex_manifold = t.vertex_manifold;
+    r.consistently_oriented = t.consistently_oriented;
+    r.outward = r.volume > 0.0;
+    r.negative_volume_components = t.component_info.iter().filter(|c| c.signed_volume < 0.0).count();
+    r.open_edges = t.open_edges;
+    r.non_manifold_edges = t.non_manifold_edges;
+    r.non_manifold_vertices = t.non_manifold_vertices;
+    r.inconsistent_edges = t.inconsistent_edges;
+    r.degenerate = t.degenerate_triangles;
+    r.duplicate = t.duplicate_triangles;
+    r.components = t.components;
+    let edge_at = |e: Option<[u32; 2]>| e.map(|[a, _]| at_vertex(mesh, a)).unwrap_or_default();
+    if t.open_edges > 0 {
+        r.reasons.push(format!("{} open edges (first at {})", t.open_edges, edge_at(t.first.open_edge)));
+    }
+    if t.non_manifold_edges > 0 {
+        r.reasons.push(format!(
+            "{} non-manifold edges used by more than two triangles (first at {})",
+            t.non_manifold_edges,
+            edge_at(t.first.non_manifold_edge)
+        ));
+    }
+    if t.non_manifold_vertices > 0 {
+        let v = t.first.non_manifold_vertex.map(|v| at_vertex(mesh, v)).unwrap_or_default();
+        r.reasons.push(format!("{} non-manifold vertices (first: {v})", t.non_manifold_vertices));
+    }
+    if t.inconsistent_edges > 0 {
+        r.reasons.push(format!(
+            "{} edges with inconsistent winding, some triangles are flipped (first at {})",
+            t.inconsistent_edges,
+            edge_at(t.first.inconsistent_edge)
+        ));
+    }
+    if !r.outward {
+        r.reasons.push(format!("signed volume {:.6} mm³ is not positive: the mesh is inside-out", r.volume));
+    }
+    if t.degenerate_triangles > 0 {
+        let f = t.first.degenerate_triangle.unwrap_or(0);
+        r.reasons.push(format!(
+            "{} degenerate triangles ({} with a repeated vertex, {} with zero area; first: triangle {f} at {})",
+            t.degenerate_triangles,
+            t.repeated_vertex_triangles,
+            t.zero_area_triangles,
+            at_vertex(mesh, mesh.triangles[f as usize][0])
+        ));
+    }
+    if t.duplicate_triangles > 0 {
+        let f = t.first.duplicate_triangle.unwrap_or(0);
+        r.reasons.push(format!(
+            "{} duplicate triangles (first: triangle {f} at {})",
+            t.duplicate_triangles,
+            at_vertex(mesh, mesh.triangles[f as usize][0])
+        ));
+    }
+}

@@ -1,0 +1,233 @@
+//! Exact triangle–triangle test against an independent exact reference, the mesh query against
+//! brute force, and the named cases (folds, plates, closed solids).
+
+mod common;
+
+use proptest::prelude::*;
+use solidtex_mesh::intersect::{
+    count_self_intersections, mesh_triangles_intersect, self_intersections, self_intersections_among,
+    triangles_intersect,
+};
+use solidtex_mesh::predicates::collinear;
+use solidtex_mesh::{Mesh, TriangleBvh, Vec3, primitives};
+
+fn v(x: f32, y: f32, z: f32) -> Vec3 {
+    Vec3::new(x, y, z)
+}
+
+const A: [u32; 3] = [0, 1, 2];
+const B: [u32; 3] = [3, 4, 5];
+
+#[test]
+fn fold_across_shared_edge_is_caught() {
+    // Two triangles on edge (0,0,0)-(1,0,0); the second folded flat onto the first.
+    let t0 = [v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(0.3, 1.0, 0.0)];
+    let t1 = [v(1.0, 0.0, 0.0), v(0.0, 0.0, 0.0), v(0.7, 0.5, 0.0)];
+    assert!(triangles_intersect(t0, [0, 1, 2], t1, [1, 0, 3]));
+    // Unfolded (other side of the edge): a flat plate, no intersection.
+    let t2 = [v(1.0, 0.0, 0.0), v(0.0, 0.0, 0.0), v(0.7, -0.5, 0.0)];
+    assert!(!triangles_intersect(t0, [0, 1, 2], t2, [1, 0, 3]));
+    // Folded to a tiny but non-zero dihedral angle: the two only share the edge.
+    let t3 = [v(1.0, 0.0, 0.0), v(0.0, 0.0, 0.0), v(0.7, 0.5, 1e-6)];
+    assert!(!triangles_intersect(t0, [0, 1, 2], t3, [1, 0, 3]));
+    // Same positions without shared ids: they touch along the edge, which counts.
+    assert!(triangles_intersect(t0, A, t2, B));
+    // The same as two-triangle meshes (a BVH whose root is a leaf).
+    let fold = Mesh::new(vec![t0[0], t0[1], t0[2], t1[2]], vec![[0, 1, 2], [1, 0, 3]]);
+    assert_eq!(self_intersections(&fold), vec![[0, 1]]);
+    let plate = Mesh::new(vec![t0[0], t0[1], t0[2], t2[2]], vec![[0, 1, 2], [1, 0, 3]]);
+    assert!(self_intersections(&plate).is_empty());
+}
+
+#[test]
+fn shared_vertex_cases() {
+    let t0 = [v(0.0, 0.0, 0.0), v(2.0, 0.0, 0.0), v(0.0, 2.0, 0.0)];
+    // Fan neighbour in the same plane, no overlap.
+    let t1 = [v(0.0, 0.0, 0.0), v(0.0, -2.0, 0.0), v(2.0, -1.0, 0.0)];
+    assert!(!triangles_intersect(t0, [0, 1, 2], t1, [0, 3, 4]));
+    // Coplanar wedges overlapping.
+    let t2 = [v(0.0, 0.0, 0.0), v(2.0, 1.0, 0.0), v(3.0, -1.0, 0.0)];
+    assert!(triangles_intersect(t0, [0, 1, 2], t2, [0, 3, 4]));
+    // Edge along the other's edge, same direction.
+    let t3 = [v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(0.0, -1.0, 0.0)];
+    assert!(triangles_intersect(t0, [0, 1, 2], t3, [0, 3, 4]));
+    // Opposite edge pierces the other triangle.
+    let t4 = [v(0.0, 0.0, 0.0), v(0.5, 0.5, -1.0), v(0.5, 0.5, 1.0)];
+    assert!(triangles_intersect(t0, [0, 1, 2], t4, [0, 3, 4]));
+    // Standing up on the shared vertex only.
+    let t5 = [v(0.0, 0.0, 0.0), v(-1.0, 0.0, 1.0), v(0.0, -1.0, 1.0)];
+    assert!(!triangles_intersect(t0, [0, 1, 2], t5, [0, 3, 4]));
+}
+
+#[test]
+fn separate_triangles_touching_or_crossing() {
+    let t0 = [v(0.0, 0.0, 0.0), v(2.0, 0.0, 0.0), v(0.0, 2.0, 0.0)];
+    let crossing = [v(0.5, 0.5, -1.0), v(0.5, 0.5, 1.0), v(3.0, 3.0, 0.5)];
+    assert!(triangles_intersect(t0, A, crossing, B));
+    let above = [v(0.5, 0.5, 0.1), v(1.5, 0.5, 0.1), v(0.5, 1.5, 0.1)];
+    assert!(!triangles_intersect(t0, A, above, B));
+    let resting = [v(0.5, 0.5, 0.0), v(1.5, 0.5, 1.0), v(0.5, 1.5, 1.0)];
+    assert!(triangles_intersect(t0, A, resting, B));
+    // Tiny valid triangles far from the origin are handled exactly.
+    let o = v(1000.0, 1000.0, 1000.0);
+    let e = 1000.0 * f32::EPSILON;
+    let s0 = [o, o + v(e, 0.0, 0.0), o + v(0.0, e, 0.0)];
+    let s1 = [o + v(e, e, 0.0), o + v(2.0 * e, e, 0.0), o + v(e, 2.0 * e, 0.0)];
+    assert!(!triangles_intersect(s0, A, s1, B));
+    let s2 = [o + v(0.0, 0.0, -e), o + v(0.0, 0.0, e), o + v(e, e, 0.0)];
+    assert!(triangles_intersect(s0, A, s2, B));
+    // Degenerate triangles are never reported.
+    let seg = [v(0.5, 0.5, -1.0), v(0.5, 0.5, 1.0), v(0.5, 0.5, 0.0)];
+    assert!(!triangles_intersect(t0, A, seg, B));
+}
+
+/// Small integer coordinates make coplanar, collinear and touching configurations frequent.
+fn coord() -> impl Strategy<Value = f32> {
+    (-3i32..=3).prop_map(|x| x as f32)
+}
+
+fn point() -> impl Strategy<Value = Vec3> {
+    (coord(), coord(), coord()).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+}
+
+fn flat_point() -> impl Strategy<Value = Vec3> {
+    (coord(), coord()).prop_map(|(x, y)| Vec3::new(x, y, 0.0))
+}
+
+fn check_pair(t0: [Vec3; 3], ids0: [u32; 3], t1: [Vec3; 3], ids1: [u32; 3]) -> Result<(), TestCaseError> {
+    if collinear(t0[0], t0[1], t0[2]) || collinear(t1[0], t1[1], t1[2]) {
+        // Degenerate triangles are never reported (the reference needs proper ones).
+        prop_assert!(!triangles_intersect(t0, ids0, t1, ids1));
+        return Ok(());
+    }
+    let want = common::reference_intersect(t0, ids0, t1, ids1);
+    prop_assert_eq!(
+        triangles_intersect(t0, ids0, t1, ids1),
+        want,
+        "{:?} {:?} / {:?} {:?}",
+        t0,
+        ids0,
+        t1,
+        ids1
+    );
+    prop_assert_eq!(triangles_intersect(t1, ids1, t0, ids0), want, "symmetry");
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(3000))]
+
+    #[test]
+    fn no_shared_vertex_matches_reference(a in point(), b in point(), c in point(), d in point(), e in point(), f in point()) {
+        check_pair([a, b, c], A, [d, e, f], B)?;
+    }
+
+    #[test]
+    fn coplanar_matches_reference(a in flat_point(), b in flat_point(), c in flat_point(), d in flat_point(), e in flat_point(), f in flat_point()) {
+        check_pair([a, b, c], A, [d, e, f], B)?;
+        // The same positions with one or two corners declared shared where they coincide.
+        check_pair([a, b, c], A, [a, e, f], [0, 4, 5])?;
+        check_pair([a, b, c], A, [b, a, f], [1, 0, 5])?;
+    }
+
+    #[test]
+    fn shared_vertex_matches_reference(a in point(), b in point(), c in point(), e in point(), f in point(), rot in 0usize..3) {
+        let mut t1 = [a, e, f];
+        let mut ids1 = [0, 4, 5];
+        t1.rotate_left(rot);
+        ids1.rotate_left(rot);
+        check_pair([a, b, c], A, t1, ids1)?;
+    }
+
+    #[test]
+    fn shared_edge_matches_reference(a in point(), b in point(), c in point(), f in flat_point(), flip in any::<bool>()) {
+        let (t1, ids1) = if flip { ([b, a, f], [1, 0, 5]) } else { ([a, f, b], [0, 5, 1]) };
+        check_pair([a, b, c], A, t1, ids1)?;
+    }
+}
+
+fn brute_force(mesh: &Mesh) -> Vec<[u32; 2]> {
+    let n = mesh.triangles.len() as u32;
+    let mut out = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            if mesh_triangles_intersect(mesh, i, j) {
+                out.push([i, j]);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn closed_solids_and_plates_have_none() {
+    for m in [
+        primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11),
+        primitives::box_mesh(Vec3::ZERO, Vec3::ONE, 1),
+        primitives::uv_sphere(Vec3::ZERO, 15.0, 24, 12),
+        primitives::cylinder(10.0, 30.0, 32, 3),
+        primitives::grid_plate(10.0, 12),
+    ] {
+        assert!(self_intersections(&m).is_empty());
+        let bvh = TriangleBvh::build(&m);
+        assert_eq!(count_self_intersections(&m, &bvh, None), 0);
+    }
+}
+
+#[test]
+fn overlapping_shells_match_brute_force() {
+    let (_, m) = common::bad_fixtures().into_iter().find(|(n, _)| *n == "overlap").unwrap();
+    let pairs = self_intersections(&m);
+    assert!(!pairs.is_empty());
+    assert_eq!(pairs, brute_force(&m));
+    let bvh = TriangleBvh::build(&m);
+    assert_eq!(count_self_intersections(&m, &bvh, None), pairs.len());
+    assert!(count_self_intersections(&m, &bvh, Some(1)) >= 1);
+    // Restricted to a subset: exactly the pairs touching it.
+    let subset = [3u32, 17, 60, 80];
+    let want: Vec<[u32; 2]> =
+        pairs.iter().copied().filter(|p| subset.contains(&p[0]) || subset.contains(&p[1])).collect();
+    assert_eq!(self_intersections_among(&m, &bvh, &subset), want);
+}
+
+#[test]
+fn folded_plate_vertex_is_found() {
+    // Slide one interior vertex of a flat plate in its plane past its neighbours: its fan folds
+    // over them, coplanar — the case MeshLab's test misses.
+    let mut m = primitives::grid_plate(4.0, 4);
+    let v = 2 * 5 + 2; // (2, 2)
+    m.positions[v] = Vec3::new(3.5, 2.0, 0.0);
+    let pairs = self_intersections(&m);
+    assert!(!pairs.is_empty());
+    assert_eq!(pairs, brute_force(&m));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(150))]
+
+    #[test]
+    fn random_soup_matches_brute_force(
+        pts in prop::collection::vec(point(), 8..20),
+        tris in prop::collection::vec((0u32..20, 0u32..20, 0u32..20), 5..40),
+    ) {
+        let n = pts.len() as u32;
+        let triangles: Vec<[u32; 3]> = tris.iter().map(|&(a, b, c)| [a % n, b % n, c % n]).collect();
+        let m = Mesh::new(pts, triangles);
+        prop_assert_eq!(self_intersections(&m), brute_force(&m));
+        let bvh = TriangleBvh::build(&m);
+        let all: Vec<u32> = (0..m.triangles.len() as u32).collect();
+        prop_assert_eq!(self_intersections_among(&m, &bvh, &all), brute_force(&m));
+    }
+
+    #[test]
+    fn random_flat_soup_matches_brute_force(
+        pts in prop::collection::vec(flat_point(), 8..20),
+        tris in prop::collection::vec((0u32..20, 0u32..20, 0u32..20), 5..40),
+    ) {
+        // All coplanar: exercises the flat-patch shortcut (wedge and 2D separating-axis tests).
+        let n = pts.len() as u32;
+        let triangles: Vec<[u32; 3]> = tris.iter().map(|&(a, b, c)| [a % n, b % n, c % n]).collect();
+        let m = Mesh::new(pts, triangles);
+        prop_assert_eq!(self_intersections(&m), brute_force(&m));
+    }
+}

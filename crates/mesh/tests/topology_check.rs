@@ -1,0 +1,249 @@
+//! Topology analysis and the print-readiness verdict: the defect cases of
+//! `make_fixtures.py --bad`, good primitives, and random meshes against a HashMap brute force.
+
+mod common;
+
+use std::collections::{HashMap, HashSet};
+
+use proptest::prelude::*;
+use solidtex_mesh::adjacency::{EdgeTable, components, vertex_fans};
+use solidtex_mesh::stats::{angle_stats, edge_length_stats};
+use solidtex_mesh::topology::analyze;
+use solidtex_mesh::{CheckParams, Mesh, Vec3, check, primitives};
+
+#[test]
+fn good_primitives_are_print_ready() {
+    for (name, m) in [
+        ("cube20_grid", primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11)),
+        ("cube20_12", primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 1)),
+        ("sphere", primitives::uv_sphere(Vec3::ZERO, 15.0, 32, 16)),
+        ("cylinder", primitives::cylinder(10.0, 30.0, 64, 1)),
+    ] {
+        let r = check(&m, &CheckParams::default());
+        assert!(r.print_ready, "{name}: {:?}", r.reasons);
+        assert_eq!(r.self_intersecting_pairs, Some(0));
+        let t = analyze(&m);
+        assert_eq!(t.components, 1);
+        assert_eq!(t.euler_characteristic, 2, "{name}");
+        assert_eq!(t.component_info[0].genus, Some(0));
+        assert!(t.component_info[0].closed);
+        assert!((t.component_info[0].signed_volume - m.signed_volume()).abs() < 1e-6 * m.signed_volume());
+    }
+}
+
+#[test]
+fn open_plate_is_not_print_ready() {
+    let m = primitives::grid_plate(10.0, 4);
+    let r = check(&m, &CheckParams::default());
+    assert!(!r.print_ready);
+    assert_eq!(r.open_edges, 16);
+    assert!(
+        r.reasons[0].starts_with("16 open edges (first at vertex 0 (0.0000, 0.0000, 0.0000))"),
+        "{:?}",
+        r.reasons
+    );
+    let t = analyze(&m);
+    assert_eq!(t.euler_characteristic, 1); // a disc
+    assert_eq!(t.component_info[0].genus, None);
+    assert!(t.vertex_manifold && t.consistently_oriented);
+}
+
+#[test]
+fn defect_fixtures_fail_for_the_right_reason() {
+    for (name, m) in common::bad_fixtures() {
+        let r = check(&m, &CheckParams::default());
+        assert!(!r.print_ready, "{name} must fail");
+        let (flag, word) = match name {
+            "open" => (!r.watertight && r.open_edges > 0, "open edges"),
+            "flipped_face" => (!r.consistently_oriented && r.inconsistent_edges == 3, "inconsistent winding"),
+            "inside_out" => (!r.outward && r.volume < 0.0, "inside-out"),
+            "bowtie_vertex" => (
+                r.watertight && r.non_manifold_vertices == 1 && r.non_manifold_edges == 0,
+                "non-manifold vertices",
+            ),
+            "shared_edge" => (r.non_manifold_edges == 2, "non-manifold edges"),
+            "overlap" => (r.self_intersecting_pairs.unwrap() > 0 && r.watertight, "self-intersecting"),
+            "degenerate" => (r.degenerate == 1 && r.watertight && r.consistently_oriented, "degenerate"),
+            _ => unreachable!(),
+        };
+        assert!(flag, "{name}: {r:#?}");
+        assert!(r.reasons.iter().any(|s| s.contains(word)), "{name}: {:?}", r.reasons);
+        // Only the intended defect, with two known companions: the 4-face edge also splits its
+        // end vertices' fans; the sliver's midpoint sits on a cube edge, so the two halves of
+        // the split triangle touch the neighbouring face along half its edge (a T-junction),
+        // which is contact beyond shared vertices. The bowtie cubes touch only at their shared
+        // vertex, the shared-edge cubes only along their shared edge.
+        let expected_reasons = if name == "shared_edge" || name == "degenerate" { 2 } else { 1 };
+        assert_eq!(r.reasons.len(), expected_reasons, "{name}: {:?}", r.reasons);
+    }
+}
+
+#[test]
+fn self_intersection_test_can_be_disabled() {
+    let (_, m) = common::bad_fixtures().into_iter().find(|(n, _)| *n == "overlap").unwrap();
+    let r = check(&m, &CheckParams { self_intersections: false });
+    assert!(r.print_ready && r.self_intersecting_pairs.is_none());
+    let p: CheckParams = serde_json::from_str("{}").unwrap();
+    assert!(p.self_intersections);
+    assert!(serde_json::from_str::<CheckParams>(r#"{"self_intersection": true}"#).is_err());
+}
+
+#[test]
+fn bad_input_is_reported_not_panicking() {
+    let r = check(&Mesh::default(), &CheckParams::default());
+    assert!(!r.print_ready && r.reasons[0].contains("no triangles"));
+    let mut m = primitives::box_mesh(Vec3::ZERO, Vec3::ONE, 1);
+    m.triangles[0][1] = 99;
+    assert!(check(&m, &CheckParams::default()).reasons[0].contains("index past"));
+    let mut m = primitives::box_mesh(Vec3::ZERO, Vec3::ONE, 1);
+    m.positions[3].x = f32::NAN;
+    assert!(check(&m, &CheckParams::default()).reasons[0].contains("non-finite"));
+}
+
+#[test]
+fn genus_of_a_torus_and_duplicates() {
+    // A square torus: a 4×4 grid with wrap-around in both directions, embedded in 3D.
+    let n = 8u32;
+    let mut pos = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            let (u, v) =
+                (i as f32 / n as f32 * std::f32::consts::TAU, j as f32 / n as f32 * std::f32::consts::TAU);
+            pos.push(Vec3::new((3.0 + v.cos()) * u.cos(), (3.0 + v.cos()) * u.sin(), v.sin()));
+        }
+    }
+    let id = |i: u32, j: u32| (i % n) * n + (j % n);
+    let mut tris = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            tris.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            tris.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    let mut m = Mesh::new(pos, tris);
+    let t = analyze(&m);
+    assert!(t.watertight && t.vertex_manifold && t.consistently_oriented);
+    assert_eq!(t.euler_characteristic, 0);
+    assert_eq!(t.component_info[0].genus, Some(1));
+    assert!(check(&m, &CheckParams::default()).print_ready);
+    // A duplicated triangle (reversed) is a duplicate, makes 3 non-manifold edges, intersects.
+    let d = m.triangles[5];
+    m.triangles.push([d[0], d[2], d[1]]);
+    let r = check(&m, &CheckParams::default());
+    assert_eq!(r.duplicate, 1);
+    assert_eq!(r.non_manifold_edges, 3);
+    assert_eq!(r.first_self_intersection, Some([5, 128]));
+}
+
+#[test]
+fn stats_of_a_unit_cube() {
+    let m = primitives::box_mesh(Vec3::ZERO, Vec3::ONE, 1);
+    let e = edge_length_stats(&m);
+    assert_eq!(e.count, 18);
+    assert!((e.min - 1.0).abs() < 1e-12 && (e.max - 2f64.sqrt()).abs() < 1e-12);
+    let mean = (12.0 + 6.0 * 2f64.sqrt()) / 18.0;
+    assert!((e.mean - mean).abs() < 1e-12);
+    let var = (12.0 * (1.0 - mean).powi(2) + 6.0 * (2f64.sqrt() - mean).powi(2)) / 18.0;
+    assert!((e.std - var.sqrt()).abs() < 1e-9);
+    let a = angle_stats(&m);
+    assert!((a.min - 45.0).abs() < 1e-9 && (a.p01_min - 45.0).abs() < 1e-9 && (a.max - 90.0).abs() < 1e-9);
+}
+
+/// HashMap brute force of the edge counts, winding and components.
+struct Brute {
+    open: usize,
+    manifold: usize,
+    non_manifold: usize,
+    inconsistent: usize,
+    components: usize,
+    duplicates: usize,
+}
+
+fn brute(m: &Mesh) -> Brute {
+    let good: Vec<[u32; 3]> =
+        m.triangles.iter().copied().filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2]).collect();
+    let mut dir: HashMap<(u32, u32), Vec<(u32, u32)>> = HashMap::new();
+    for t in &good {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            dir.entry((a.min(b), a.max(b))).or_default().push((a, b));
+        }
+    }
+    let count = |c: usize| dir.values().filter(|v| v.len() == c).count();
+    let inconsistent = dir.values().filter(|v| v.len() == 2 && v[0] == v[1]).count();
+    // Components by repeated relaxation of labels (simple, slow, independent).
+    let mut label: HashMap<u32, u32> = good.iter().flatten().map(|&v| (v, v)).collect();
+    loop {
+        let mut changed = false;
+        for t in &good {
+            let l = t.iter().map(|v| label[v]).min().unwrap();
+            for v in t {
+                if label[v] != l {
+                    label.insert(*v, l);
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    let components = label.values().collect::<HashSet<_>>().len();
+    let mut seen = HashSet::new();
+    let duplicates = good
+        .iter()
+        .filter(|t| {
+            let mut s = **t;
+            s.sort();
+            !seen.insert(s)
+        })
+        .count();
+    Brute {
+        open: count(1),
+        manifold: count(2),
+        non_manifold: dir.values().filter(|v| v.len() > 2).count(),
+        inconsistent,
+        components,
+        duplicates,
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    #[test]
+    fn random_meshes_match_brute_force(
+        nv in 3u32..16,
+        tris in prop::collection::vec((0u32..16, 0u32..16, 0u32..16), 1..30),
+    ) {
+        let pos: Vec<Vec3> = (0..nv).map(|i| Vec3::new(i as f32, (i * i % 7) as f32, (i % 3) as f32)).collect();
+        let triangles: Vec<[u32; 3]> = tris.iter().map(|&(a, b, c)| [a % nv, b % nv, c % nv]).collect();
+        let m = Mesh::new(pos, triangles);
+        let t = analyze(&m);
+        let b = brute(&m);
+        prop_assert_eq!(t.open_edges, b.open);
+        prop_assert_eq!(t.manifold_edges, b.manifold);
+        prop_assert_eq!(t.non_manifold_edges, b.non_manifold);
+        prop_assert_eq!(t.inconsistent_edges, b.inconsistent);
+        prop_assert_eq!(t.components, b.components);
+        prop_assert_eq!(t.duplicate_triangles, b.duplicates);
+        // Edge table: every half-edge of a proper triangle is on the edge with its endpoints.
+        let e = EdgeTable::build(&m);
+        for (h, &ei) in e.edge_of_halfedge.iter().enumerate() {
+            let tri = m.triangles[h / 3];
+            if tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2] {
+                continue;
+            }
+            let (a, c) = (tri[h % 3], tri[(h % 3 + 1) % 3]);
+            prop_assert_eq!(e.edges[ei as usize].vertices, [a.min(c), a.max(c)]);
+            prop_assert!(e.halfedges_of(ei).contains(&(h as u32)));
+        }
+        // Fans: a vertex in a single closed or open fan has one; the total number of fans is at
+        // least the number of used vertices.
+        let fans = vertex_fans(&m, &e);
+        let comps = components(&m);
+        for (v, &f) in fans.iter().enumerate() {
+            prop_assert_eq!(f > 0, comps.vertex_label[v] != u32::MAX);
+        }
+    }
+}

@@ -1,0 +1,107 @@
+//! Errors of parsing and planning a pipeline: every one names where it is.
+
+/// A pipeline that cannot be run as written, found before any mesh is processed.
+///
+/// Every variant says where the problem is: a line and column for JSON syntax, a JSON path such as
+/// `stages[1].pattern.height` for everything else.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PipelineError {
+    /// The text is not JSON.
+    #[error("JSON syntax error at line {line}, column {column}: {message}")]
+    Syntax {
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// What the JSON parser expected.
+        message: String,
+    },
+    /// A value has the wrong type, is unknown, missing, out of range or out of order.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// JSON path of the offending value, e.g. `stages[1].pattern.height`.
+        path: String,
+        /// What is wrong, with the allowed values or range where there is one.
+        message: String,
+    },
+    /// A `--set PATH=VALUE` override that cannot be applied.
+    #[error("override `{assignment}`: {message}")]
+    Override {
+        /// The assignment as given.
+        assignment: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// The plan's estimate exceeds the triangle budget.
+    #[error(
+        "{path} ({stage}): estimated {triangles} triangles after this stage ({stl_mb:.0} MB as \
+         binary STL, about {memory_mb:.0} MB of memory while it runs) exceeds the budget of \
+         {limit} triangles; raise the limit with --max-triangles {suggested} if the machine can \
+         take it"
+    )]
+    OverBudget {
+        /// JSON path of the stage, e.g. `stages[0]`.
+        path: String,
+        /// Stage name.
+        stage: &'static str,
+        /// Estimated triangles after the stage.
+        triangles: u64,
+        /// Estimated binary STL size after the stage, MB.
+        stl_mb: f64,
+        /// Estimated peak memory of the stage, MB.
+        memory_mb: f64,
+        /// The budget in force.
+        limit: u64,
+        /// A limit that would admit this plan.
+        suggested: u64,
+    },
+}
+
+impl PipelineError {
+    /// Builds an [`PipelineError::Invalid`].
+    pub fn invalid(path: impl Into<String>, message: impl Into<String>) -> Self {
+        PipelineError::Invalid {
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+
+    /// The JSON path the error refers to, if it has one.
+    pub fn path(&self) -> Option<&str> {
+        match self {
+            PipelineError::Invalid { path, .. } | PipelineError::OverBudget { path, .. } => {
+                Some(path)
+            }
+            PipelineError::Syntax { .. } | PipelineError::Override { .. } => None,
+        }
+    }
+}
+
+/// Joins a parent JSON path and a child path from `serde_path_to_error` or
+/// [`InvalidParam`](solidtex_mesh::params::InvalidParam) (`a.b`, `[2].c`, or empty).
+pub(crate) fn join_path(parent: &str, child: &str) -> String {
+    let child = child.trim_start_matches('.');
+    match (parent.is_empty(), child.is_empty()) {
+        (_, true) => parent.to_owned(),
+        (true, false) => child.to_owned(),
+        (false, false) if child.starts_with('[') => format!("{parent}{child}"),
+        (false, false) => format!("{parent}.{child}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paths_join_with_dots_and_brackets() {
+        assert_eq!(
+            join_path("stages[1]", "pattern.height"),
+            "stages[1].pattern.height"
+        );
+        assert_eq!(join_path("stages[1]", "."), "stages[1]");
+        assert_eq!(join_path("stages[1]", "offset[2]"), "stages[1].offset[2]");
+        assert_eq!(join_path("stages", "[0]"), "stages[0]");
+        assert_eq!(join_path("", "stages"), "stages");
+    }
+}

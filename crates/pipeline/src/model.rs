@@ -1,0 +1,102 @@
+//! The pipeline file: [`Pipeline`] and its [`Stage`]s.
+//!
+//! The stage table below is the one place that lists the stages: it generates the [`Stage`] enum
+//! (serde's internally tagged form `{"stage": "name", ...params}`, used for serialising and for
+//! the JSON Schema), the list of names, and the dispatch to each stage's
+//! [`StageOp`](crate::StageOp) and parser.
+
+use schemars::JsonSchema;
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::stage::StageOp;
+use crate::stages::check::CheckParams;
+use crate::stages::decimate::DecimateParams;
+use crate::stages::place_on_bed::PlaceOnBedParams;
+use crate::stages::remesh::RemeshParams;
+use crate::stages::repair::RepairParams;
+use crate::stages::rotate::RotateParams;
+use crate::stages::scale::ScaleParams;
+use crate::stages::texture::TextureParams;
+use crate::stages::translate::TranslateParams;
+
+/// A pipeline: stages run in order on one mesh.
+#[derive(Debug, Serialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Pipeline {
+    /// Optional URI or path of the JSON Schema (ignored; lets editors validate the file).
+    #[serde(rename = "$schema", default, skip_serializing_if = "Option::is_none")]
+    pub schema: Option<String>,
+    /// What the pipeline is for (free text, optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// The stages, run in order (at least one).
+    pub stages: Vec<Stage>,
+}
+
+/// Declares the stage table: `Variant(Params) = "name"`.
+macro_rules! stage_table {
+    ($( $(#[$doc:meta])* $variant:ident($params:ty) = $name:literal, )+) => {
+        /// One stage of a pipeline: `{"stage": "<name>", ...parameters}`.
+        #[derive(Debug, Serialize, JsonSchema)]
+        #[serde(tag = "stage", deny_unknown_fields)]
+        pub enum Stage {
+            $( $(#[$doc])* #[serde(rename = $name)] $variant($params), )+
+        }
+
+        impl Stage {
+            /// Every stage name, in table order.
+            pub const NAMES: &'static [&'static str] = &[$($name),+];
+
+            /// This stage's name (its `"stage"` value).
+            pub fn name(&self) -> &'static str {
+                match self { $( Stage::$variant(_) => $name, )+ }
+            }
+
+            /// The stage's behaviour.
+            pub fn op(&self) -> &dyn StageOp {
+                match self { $( Stage::$variant(p) => p, )+ }
+            }
+
+            /// Deserialises the parameters of stage `name` (the object without its `"stage"`
+            /// key); `None` for an unknown name.
+            pub(crate) fn from_params(
+                name: &str,
+                params: Value,
+            ) -> Option<Result<Stage, serde_path_to_error::Error<serde_json::Error>>> {
+                match name {
+                    $( $name => Some(serde_path_to_error::deserialize(params).map(Stage::$variant)), )+
+                    _ => None,
+                }
+            }
+        }
+    };
+}
+
+stage_table! {
+    /// Print-readiness check; stops the pipeline (exit 1, nothing written) if it fails.
+    Check(CheckParams) = "check",
+    /// Resize by a factor or to a target size.
+    Scale(ScaleParams) = "scale",
+    /// Move by an offset in mm.
+    Translate(TranslateParams) = "translate",
+    /// Turn about the X, then Y, then Z axis.
+    Rotate(RotateParams) = "rotate",
+    /// Lowest point to z = 0, centred in x and y.
+    PlaceOnBed(PlaceOnBedParams) = "place_on_bed",
+    /// Fix small defects: weld, degenerate and duplicate triangles, orientation, small holes.
+    Repair(RepairParams) = "repair",
+    /// Isotropic remeshing to a target edge length, keeping sharp features.
+    Remesh(RemeshParams) = "remesh",
+    /// Displace vertices by a procedural texture, `p' = p + m(p)·f(p)·n`.
+    Texture(TextureParams) = "texture",
+    /// Quadric edge-collapse decimation within a certified tolerance.
+    Decimate(DecimateParams) = "decimate",
+}
+
+impl Pipeline {
+    /// The JSON Schema of the pipeline format.
+    pub fn json_schema() -> Value {
+        serde_json::to_value(schemars::schema_for!(Pipeline)).unwrap_or(Value::Null)
+    }
+}

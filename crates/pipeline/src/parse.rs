@@ -1,0 +1,485 @@
+//! Parsing in two steps, so that every error names its JSON path.
+//!
+//! serde's internally tagged enums buffer each stage before deserialising its variant, which
+//! loses the path inside the stage (an error in `stages[1].pattern.height` would be reported at
+//! `stages[1]`). So the text is first read into a [`serde_json::Value`] (syntax errors with line
+//! and column), then each stage's `"stage"` key is read by hand and the rest of the object is
+//! deserialised into that stage's `Params` with `serde_path_to_error`, the path prefixed with
+//! `stages[i]`. Unknown fields are still rejected (`deny_unknown_fields` on every `Params`).
+
+use serde::Deserialize;
+use serde_json::Value;
+
+use crate::error::{PipelineError, join_path};
+use crate::model::{Pipeline, Stage};
+
+/// The path used for errors about the pipeline object itself.
+pub const ROOT_PATH: &str = "(top level)";
+
+/// The top level, with stages still raw.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPipeline {
+    #[serde(rename = "$schema", default)]
+    schema: Option<String>,
+    #[serde(default)]
+    description: Option<String>,
+    stages: Vec<Value>,
+}
+
+/// Reads JSON text into a value; syntax errors carry line and column.
+pub fn parse_json(text: &str) -> Result<Value, PipelineError> {
+    serde_json::from_str(text).map_err(|e| PipelineError::Syntax {
+        line: e.line(),
+        column: e.column(),
+        message: strip_position(&e.to_string()),
+    })
+}
+
+/// serde_json appends " at line L column C"; the error carries those separately.
+fn strip_position(message: &str) -> String {
+    match message.rfind(" at line ") {
+        Some(i) => message[..i].to_owned(),
+        None => message.to_owned(),
+    }
+}
+
+impl Pipeline {
+    /// Parses a pipeline from JSON text.
+    pub fn from_json_str(text: &str) -> Result<Pipeline, PipelineError> {
+        Pipeline::from_value(parse_json(text)?)
+    }
+
+    /// Parses a pipeline from a JSON value (e.g. after `--set` overrides).
+    pub fn from_value(value: Value) -> Result<Pipeline, PipelineError> {
+        if !value.is_object() {
+            return Err(PipelineError::invalid(
+                ROOT_PATH,
+                format!(
+                    "a pipeline is a JSON object with a \"stages\" array, got {}",
+                    kind_of(&value)
+                ),
+            ));
+        }
+        let raw: RawPipeline = serde_path_to_error::deserialize(value).map_err(|e| {
+            let path = join_path("", &e.path().to_string());
+            let path = if path.is_empty() {
+                ROOT_PATH.to_owned()
+            } else {
+                path
+            };
+            PipelineError::invalid(path, e.into_inner().to_string())
+        })?;
+        let stages = raw
+            .stages
+            .into_iter()
+            .enumerate()
+            .map(|(i, v)| parse_stage(&format!("stages[{i}]"), v))
+            .collect::<Result<_, _>>()?;
+        Ok(Pipeline {
+            schema: raw.schema,
+            description: raw.description,
+            stages,
+        })
+    }
+}
+
+/// Parses one stage object found at `path`.
+fn parse_stage(path: &str, value: Value) -> Result<Stage, PipelineError> {
+    let Value::Object(mut map) = value else {
+        return Err(PipelineError::invalid(
+            path,
+            format!(
+                "a stage is an object such as {{\"stage\": \"check\"}}, got {}",
+                kind_of(&value)
+            ),
+        ));
+    };
+    let name = match map.remove("stage") {
+        Some(Value::String(name)) => name,
+        Some(other) => {
+            return Err(PipelineError::invalid(
+                format!("{path}.stage"),
+                format!(
+                    "must be a string naming the stage ({}), got {}",
+                    known_stages(),
+                    kind_of(&other)
+                ),
+            ));
+        }
+        None => {
+            return Err(PipelineError::invalid(
+                path,
+                format!("missing field `stage` (one of {})", known_stages()),
+            ));
+        }
+    };
+    match Stage::from_params(&name, Value::Object(map)) {
+        None => Err(PipelineError::invalid(
+            format!("{path}.stage"),
+            unknown_stage_message(&name),
+        )),
+        Some(Err(e)) => {
+            let inner_path = join_path(path, &e.path().to_string());
+            Err(PipelineError::invalid(
+                inner_path,
+                e.into_inner().to_string(),
+            ))
+        }
+        Some(Ok(stage)) => Ok(stage),
+    }
+}
+
+fn known_stages() -> String {
+    Stage::NAMES.join(", ")
+}
+
+fn unknown_stage_message(name: &str) -> String {
+    let closest = Stage::NAMES
+        .iter()
+        .min_by_key(|n| edit_distance(name, n))
+        .copied();
+    match closest {
+        Some(c) if edit_distance(name, c) <= 2 => {
+            format!(
+                "unknown stage `{name}` (did you mean `{c}`?); known stages: {}",
+                known_stages()
+            )
+        }
+        _ => format!("unknown stage `{name}`; known stages: {}", known_stages()),
+    }
+}
+
+/// Levenshtein distance, for "did you mean" hints on short names.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diag = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let next = (diag + usize::from(ca != cb))
+                .min(row[j] + 1)
+                .min(row[j + 1] + 1);
+            diag = row[j + 1];
+            row[j + 1] = next;
+        }
+    }
+    row[b.len()]
+}
+
+/// A short name of a JSON value's type, for messages.
+pub(crate) fn kind_of(v: &Value) -> &'static str {
+    match v {
+        Value::Null => "null",
+        Value::Bool(_) => "a boolean",
+        Value::Number(_) => "a number",
+        Value::String(_) => "a string",
+        Value::Array(_) => "an array",
+        Value::Object(_) => "an object",
+    }
+}
+
+/// One step of an override path.
+#[derive(Debug, Clone, PartialEq)]
+enum Step {
+    Key(String),
+    Index(usize),
+}
+
+/// Applies `PATH=VALUE` (e.g. `stages[1].pattern.height=0.8`) to a pipeline document.
+///
+/// `VALUE` is read as JSON (`0.8`, `true`, `[1, 2, 3]`, `"text"`); anything that is not JSON is
+/// taken as a string, so `stages[0].pivot=center` works without quotes. Missing object keys along
+/// the path are created; array indices must exist. The result is validated like the file.
+pub fn apply_override(doc: &mut Value, assignment: &str) -> Result<(), PipelineError> {
+    let fail = |message: String| PipelineError::Override {
+        assignment: assignment.to_owned(),
+        message,
+    };
+    let (path, raw_value) = assignment
+        .split_once('=')
+        .ok_or_else(|| fail("expected PATH=VALUE, e.g. stages[1].pattern.height=0.8".into()))?;
+    let steps = parse_override_path(path.trim()).map_err(fail)?;
+    let value =
+        serde_json::from_str(raw_value).unwrap_or_else(|_| Value::String(raw_value.to_owned()));
+    let (last, parents) = steps
+        .split_last()
+        .ok_or_else(|| fail("empty path".into()))?;
+    let mut here = doc;
+    let mut walked = String::new();
+    for step in parents {
+        here = descend(here, step, &walked).map_err(&fail)?;
+        push_step(&mut walked, step);
+    }
+    match (last, here) {
+        (Step::Key(k), Value::Object(map)) => {
+            map.insert(k.clone(), value);
+        }
+        (Step::Index(i), Value::Array(items)) if *i < items.len() => items[*i] = value,
+        (Step::Index(i), Value::Array(items)) => {
+            return Err(fail(format!(
+                "index {i} out of range: `{}` has {} entries",
+                display(&walked),
+                items.len()
+            )));
+        }
+        (_, other) => {
+            return Err(fail(format!(
+                "`{}` is {}, which has no `{}`",
+                display(&walked),
+                kind_of(other),
+                path
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn display(walked: &str) -> &str {
+    if walked.is_empty() { ROOT_PATH } else { walked }
+}
+
+fn push_step(walked: &mut String, step: &Step) {
+    match step {
+        Step::Key(k) if walked.is_empty() => walked.push_str(k),
+        Step::Key(k) => {
+            walked.push('.');
+            walked.push_str(k);
+        }
+        Step::Index(i) => walked.push_str(&format!("[{i}]")),
+    }
+}
+
+fn descend<'a>(here: &'a mut Value, step: &Step, walked: &str) -> Result<&'a mut Value, String> {
+    match (step, here) {
+        (Step::Key(k), Value::Object(map)) => Ok(map
+            .entry(k.clone())
+            .or_insert_with(|| Value::Object(Default::default()))),
+        (Step::Index(i), Value::Array(items)) => {
+            let n = items.len();
+            items.get_mut(*i).ok_or_else(|| {
+                format!(
+                    "index {i} out of range: `{}` has {n} entries",
+                    display(walked)
+                )
+            })
+        }
+        (Step::Key(k), other) => Err(format!(
+            "`{}` is {}, not an object with `{k}`",
+            display(walked),
+            kind_of(other)
+        )),
+        (Step::Index(i), other) => Err(format!(
+            "`{}` is {}, not an array with [{i}]",
+            display(walked),
+            kind_of(other)
+        )),
+    }
+}
+
+/// `stages[1].pattern.height` → `[Key(stages), Index(1), Key(pattern), Key(height)]`.
+fn parse_override_path(path: &str) -> Result<Vec<Step>, String> {
+    let mut steps = Vec::new();
+    let mut rest = path;
+    let bad = || format!("cannot read the path `{path}`: write it like stages[1].pattern.height");
+    while !rest.is_empty() {
+        if let Some(after) = rest.strip_prefix('[') {
+            let close = after.find(']').ok_or_else(bad)?;
+            steps.push(Step::Index(
+                after[..close].trim().parse().map_err(|_| bad())?,
+            ));
+            rest = &after[close + 1..];
+        } else {
+            let r = if steps.is_empty() {
+                rest
+            } else {
+                rest.strip_prefix('.').ok_or_else(bad)?
+            };
+            let end = r.find(['.', '[']).unwrap_or(r.len());
+            if end == 0 {
+                return Err(bad());
+            }
+            steps.push(Step::Key(r[..end].to_owned()));
+            rest = &r[end..];
+        }
+    }
+    Ok(steps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn err(text: &str) -> PipelineError {
+        Pipeline::from_json_str(text).unwrap_err()
+    }
+
+    fn invalid(path: &str, contains: &str, e: PipelineError) {
+        match e {
+            PipelineError::Invalid { path: p, message } => {
+                assert_eq!(p, path, "{message}");
+                assert!(message.contains(contains), "{message:?} lacks {contains:?}");
+            }
+            other => panic!("expected Invalid at {path}, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn parses_a_valid_pipeline() {
+        let p = Pipeline::from_json_str(
+            r#"{"description": "d", "stages": [{"stage": "rotate", "degrees": [0, 0, 90]},
+                {"stage": "place_on_bed"}, {"stage": "check"}]}"#,
+        )
+        .unwrap();
+        let names: Vec<_> = p.stages.iter().map(Stage::name).collect();
+        assert_eq!(names, ["rotate", "place_on_bed", "check"]);
+        assert_eq!(p.description.as_deref(), Some("d"));
+    }
+
+    #[test]
+    fn serialised_stages_round_trip_with_their_tag() {
+        let text = r#"{"stages": [{"stage": "translate", "offset": [1, 2, 3]}, {"stage": "scale", "factor": 2}]}"#;
+        let p = Pipeline::from_json_str(text).unwrap();
+        let v = serde_json::to_value(&p).unwrap();
+        assert_eq!(v["stages"][0]["stage"], "translate");
+        assert_eq!(v["stages"][1]["factor"], 2.0);
+        let again = Pipeline::from_value(v.clone()).unwrap();
+        assert_eq!(serde_json::to_value(&again).unwrap(), v);
+        for (stage, name) in p.stages.iter().zip(["translate", "scale"]) {
+            assert_eq!(stage.name(), name);
+        }
+    }
+
+    #[test]
+    fn syntax_errors_have_line_and_column() {
+        match err("{\n  \"stages\": [\n    {\"stage\": \"check\"},,\n  ]\n}") {
+            PipelineError::Syntax { line, column, .. } => assert_eq!((line, column), (3, 24)),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn errors_inside_a_stage_keep_their_full_path() {
+        invalid(
+            "stages[1].offset[2]",
+            "invalid type: string",
+            err(
+                r#"{"stages": [{"stage": "check"}, {"stage": "translate", "offset": [0, 0, "x"]}]}"#,
+            ),
+        );
+        invalid(
+            "stages[0].degrees",
+            "invalid length 2",
+            err(r#"{"stages": [{"stage": "rotate", "degrees": [0, 90]}]}"#),
+        );
+        invalid(
+            "stages[0].pivot",
+            "unknown variant `middle`",
+            err(r#"{"stages": [{"stage": "scale", "factor": 2, "pivot": "middle"}]}"#),
+        );
+    }
+
+    #[test]
+    fn unknown_fields_are_rejected_inside_stages_and_at_the_top() {
+        invalid(
+            "stages[0].factr",
+            "unknown field `factr`",
+            err(r#"{"stages": [{"stage": "scale", "factr": 2}]}"#),
+        );
+        invalid(
+            "stages[0].z",
+            "unknown field `z`",
+            err(r#"{"stages": [{"stage": "place_on_bed", "z": 1}]}"#),
+        );
+        invalid(
+            "stage",
+            "unknown field `stage`",
+            err(r#"{"stage": "check", "stages": []}"#),
+        );
+    }
+
+    #[test]
+    fn unknown_missing_and_malformed_stages() {
+        invalid(
+            "stages[0].stage",
+            "did you mean `check`",
+            err(r#"{"stages": [{"stage": "chek"}]}"#),
+        );
+        invalid(
+            "stages[0].stage",
+            "known stages: check, scale",
+            err(r#"{"stages": [{"stage": "paint"}]}"#),
+        );
+        invalid(
+            "stages[0]",
+            "missing field `stage`",
+            err(r#"{"stages": [{"factor": 2}]}"#),
+        );
+        invalid(
+            "stages[0].stage",
+            "must be a string",
+            err(r#"{"stages": [{"stage": 3}]}"#),
+        );
+        invalid(
+            "stages[1]",
+            "got a string",
+            err(r#"{"stages": [{"stage": "check"}, "check"]}"#),
+        );
+        invalid(
+            "stages[0]",
+            "missing field `offset`",
+            err(r#"{"stages": [{"stage": "translate"}]}"#),
+        );
+        invalid(
+            ROOT_PATH,
+            "missing field `stages`",
+            err(r#"{"description": "x"}"#),
+        );
+        invalid(ROOT_PATH, "got an array", err(r#"[]"#));
+        invalid("stages", "invalid type: map", err(r#"{"stages": {}}"#));
+    }
+
+    #[test]
+    fn overrides_set_existing_and_new_values() {
+        let mut doc = json!({"stages": [{"stage": "scale", "factor": 2}, {"stage": "rotate", "degrees": [0, 0, 0]}]});
+        apply_override(&mut doc, "stages[0].factor=3.5").unwrap();
+        apply_override(&mut doc, "stages[0].pivot=center").unwrap();
+        apply_override(&mut doc, "stages[1].degrees[2]=90").unwrap();
+        apply_override(&mut doc, "description=hello world").unwrap();
+        assert_eq!(doc["stages"][0]["factor"], 3.5);
+        assert_eq!(doc["stages"][0]["pivot"], "center");
+        assert_eq!(doc["stages"][1]["degrees"], json!([0, 0, 90]));
+        assert_eq!(doc["description"], "hello world");
+        Pipeline::from_value(doc).unwrap();
+    }
+
+    #[test]
+    fn bad_overrides_say_why() {
+        let mut doc = json!({"stages": [{"stage": "scale", "factor": 2}]});
+        let msg = |d: &mut Value, a: &str| apply_override(d, a).unwrap_err().to_string();
+        assert!(
+            msg(&mut doc, "stages[3].factor=1")
+                .contains("index 3 out of range: `stages` has 1 entries")
+        );
+        assert!(msg(&mut doc, "stages[0].factor.x=1").contains("`stages[0].factor` is a number"));
+        assert!(msg(&mut doc, "stages[0]factor").contains("expected PATH=VALUE"));
+        assert!(msg(&mut doc, "stages[0]factor=1").contains("cannot read the path"));
+        assert!(msg(&mut doc, "stages[x]=1").contains("cannot read the path"));
+        // A well-formed override of the wrong type fails later, in validation, with its path.
+        apply_override(&mut doc, "stages[0].factor=big").unwrap();
+        invalid(
+            "stages[0].factor",
+            "invalid type: string \"big\"",
+            Pipeline::from_value(doc).unwrap_err(),
+        );
+    }
+
+    #[test]
+    fn edit_distance_is_levenshtein() {
+        assert_eq!(edit_distance("chek", "check"), 1);
+        assert_eq!(edit_distance("", "abc"), 3);
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+    }
+}

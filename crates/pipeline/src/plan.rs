@@ -1,0 +1,385 @@
+//! Semantic validation: from a parsed [`Pipeline`] to a [`Plan`] that can run.
+//!
+//! Three checks, all before any mesh is processed, all naming their JSON path:
+//! 1. every stage's parameters pass [`Validate`](solidtex_mesh::params::Validate) (ranges,
+//!    consistency);
+//! 2. the stage order makes sense ([`order_rules`]): refused when it cannot give a useful result,
+//!    warned when it is merely unusual;
+//! 3. once the input's size is known, the estimated triangles after each stage stay within the
+//!    [`Budget`] ([`Plan::check_budget`]).
+
+use serde::Serialize;
+
+use crate::error::{PipelineError, join_path};
+use crate::estimate::{DEFAULT_MAX_TRIANGLES, MeshEstimate};
+use crate::model::Pipeline;
+use crate::stage::StageRole;
+
+/// Limits a plan must stay within.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Budget {
+    /// Largest estimated triangle count after any stage.
+    pub max_triangles: u64,
+}
+
+impl Default for Budget {
+    fn default() -> Self {
+        Budget {
+            max_triangles: DEFAULT_MAX_TRIANGLES,
+        }
+    }
+}
+
+/// Something unusual about a plan that does not stop it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct PlanWarning {
+    /// JSON path of the stage concerned.
+    pub path: String,
+    /// What is unusual and what to do instead.
+    pub message: String,
+}
+
+impl std::fmt::Display for PlanWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.path, self.message)
+    }
+}
+
+/// A validated pipeline.
+#[derive(Debug)]
+pub struct Plan {
+    pipeline: Pipeline,
+    warnings: Vec<PlanWarning>,
+}
+
+/// The estimate after one stage.
+#[derive(Debug, Clone, Serialize)]
+pub struct StageEstimate {
+    /// Stage name.
+    pub stage: &'static str,
+    /// Estimated triangles after the stage.
+    pub triangles: u64,
+    /// Estimated binary STL size after the stage, MB.
+    pub stl_mb: f64,
+    /// Estimated peak memory while the stage runs, MB.
+    pub peak_memory_mb: f64,
+    /// The full estimate.
+    #[serde(skip)]
+    pub mesh: MeshEstimate,
+}
+
+impl Plan {
+    /// Validates every stage's parameters and the stage order.
+    pub fn new(pipeline: Pipeline) -> Result<Plan, PipelineError> {
+        for (i, stage) in pipeline.stages.iter().enumerate() {
+            stage.op().validate().map_err(|e| {
+                PipelineError::invalid(join_path(&format!("stages[{i}]"), &e.field), e.message)
+            })?;
+        }
+        let roles: Vec<(&str, StageRole)> = pipeline
+            .stages
+            .iter()
+            .map(|s| (s.name(), s.op().role()))
+            .collect();
+        let warnings = order_rules(&roles)?;
+        Ok(Plan { pipeline, warnings })
+    }
+
+    /// The pipeline this plan runs.
+    pub fn pipeline(&self) -> &Pipeline {
+        &self.pipeline
+    }
+
+    /// Unusual but accepted things about the stage order.
+    pub fn warnings(&self) -> &[PlanWarning] {
+        &self.warnings
+    }
+
+    /// Estimates the mesh after every stage, starting from `input`.
+    pub fn estimate(&self, input: &MeshEstimate) -> Vec<StageEstimate> {
+        let mut state = *input;
+        self.pipeline
+            .stages
+            .iter()
+            .map(|stage| {
+                state = stage.op().estimate(&state);
+                StageEstimate {
+                    stage: stage.name(),
+                    triangles: state.triangles.ceil().max(0.0) as u64,
+                    stl_mb: state.stl_bytes() / 1e6,
+                    peak_memory_mb: state.peak_bytes / 1e6,
+                    mesh: state,
+                }
+            })
+            .collect()
+    }
+
+    /// Estimates every stage and refuses the first one beyond `budget`.
+    pub fn check_budget(
+        &self,
+        input: &MeshEstimate,
+        budget: &Budget,
+    ) -> Result<Vec<StageEstimate>, PipelineError> {
+        let estimates = self.estimate(input);
+        if let Some((i, e)) = estimates
+            .iter()
+            .enumerate()
+            .find(|(_, e)| e.triangles > budget.max_triangles)
+        {
+            return Err(PipelineError::OverBudget {
+                path: format!("stages[{i}]"),
+                stage: e.stage,
+                triangles: e.triangles,
+                stl_mb: e.stl_mb,
+                memory_mb: e.peak_memory_mb,
+                limit: budget.max_triangles,
+                suggested: round_up_2_digits(e.triangles),
+            });
+        }
+        Ok(estimates)
+    }
+}
+
+/// `n` rounded up to two significant digits (a readable limit that admits `n`).
+fn round_up_2_digits(n: u64) -> u64 {
+    let mut scale = 1u64;
+    while n / scale >= 100 {
+        scale *= 10;
+    }
+    n.div_ceil(scale) * scale
+}
+
+/// The stage-order rules, on `(name, role)` per stage.
+///
+/// Refused:
+/// - an empty pipeline;
+/// - `texture` after `decimate` with no `remesh` between: decimation leaves large triangles on
+///   flat and gently curved regions, too coarse to carry any texture.
+///
+/// Warned:
+/// - `texture` with no `remesh` before it: the texture is sampled only at the input's vertices;
+/// - `remesh` after `texture`: re-sampling smooths relief finer than the edge length;
+/// - `remesh` after `decimate`: undoes the decimation;
+/// - a geometry-changing stage (remesh, texture, decimate, repair) after the last `check`, or
+///   with no `check` at all: the output would be written unverified.
+pub fn order_rules(stages: &[(&str, StageRole)]) -> Result<Vec<PlanWarning>, PipelineError> {
+    use StageRole::*;
+    if stages.is_empty() {
+        return Err(PipelineError::invalid(
+            "stages",
+            "a pipeline needs at least one stage, e.g. [{\"stage\": \"check\"}]",
+        ));
+    }
+    let path = |i: usize| format!("stages[{i}]");
+    let last_before = |i: usize, role: StageRole| stages[..i].iter().rposition(|s| s.1 == role);
+    let mut warnings = Vec::new();
+    let mut warn = |i: usize, message: String| {
+        warnings.push(PlanWarning {
+            path: path(i),
+            message,
+        })
+    };
+    for (i, &(name, role)) in stages.iter().enumerate() {
+        match role {
+            Texture => {
+                let decimate = last_before(i, Decimate);
+                let remesh = last_before(i, Remesh);
+                if let Some(d) = decimate.filter(|&d| remesh.is_none_or(|r| r < d)) {
+                    return Err(PipelineError::invalid(
+                        format!("{}.stage", path(i)),
+                        format!(
+                            "`{name}` after `{}` ({}) with no remesh between: the decimated mesh \
+                             is too coarse to carry a texture; decimate after texturing, or \
+                             remesh before texturing",
+                            stages[d].0,
+                            path(d)
+                        ),
+                    ));
+                }
+                if remesh.is_none() {
+                    warn(
+                        i,
+                        format!(
+                            "`{name}` with no remesh before it: the texture is sampled only at the \
+                             input's vertices; add {{\"stage\": \"remesh\", \"edge_length\": …}} first \
+                             unless the input is already fine and uniform"
+                        ),
+                    );
+                }
+            }
+            Remesh => {
+                if let Some(t) = last_before(i, Texture) {
+                    warn(
+                        i,
+                        format!(
+                            "`{name}` after `{}` ({}) re-samples the textured surface and smooths \
+                             relief finer than the edge length",
+                            stages[t].0,
+                            path(t)
+                        ),
+                    );
+                }
+                if let Some(d) = last_before(i, Decimate) {
+                    warn(
+                        i,
+                        format!(
+                            "`{name}` after `{}` ({}) undoes the decimation",
+                            stages[d].0,
+                            path(d)
+                        ),
+                    );
+                }
+            }
+            Check | Placement | Decimate | Repair => {}
+        }
+    }
+    let last_check = stages.iter().rposition(|s| s.1 == Check);
+    let unverified = stages
+        .iter()
+        .enumerate()
+        .skip(last_check.map_or(0, |c| c + 1))
+        .filter(|(_, s)| !matches!(s.1, Check | Placement));
+    for (i, &(name, _)) in unverified {
+        let message = match last_check {
+            Some(c) => format!(
+                "`{name}` runs after the last check ({}): its result is written without a \
+                 print-readiness check; add {{\"stage\": \"check\"}} at the end",
+                path(c)
+            ),
+            None => format!(
+                "no check stage: the result of `{name}` is written without a print-readiness \
+                 check; add {{\"stage\": \"check\"}} at the end"
+            ),
+        };
+        warn(i, message);
+    }
+    Ok(warnings)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use StageRole::*;
+
+    fn rules(roles: &[StageRole]) -> Result<Vec<PlanWarning>, PipelineError> {
+        let named: Vec<(&str, StageRole)> = roles
+            .iter()
+            .map(|&r| {
+                let name = match r {
+                    Check => "check",
+                    Placement => "scale",
+                    Remesh => "remesh",
+                    Texture => "texture",
+                    Decimate => "decimate",
+                    Repair => "repair",
+                };
+                (name, r)
+            })
+            .collect();
+        order_rules(&named)
+    }
+
+    #[test]
+    fn the_study_order_is_clean() {
+        assert_eq!(
+            rules(&[Placement, Remesh, Texture, Decimate, Check]).unwrap(),
+            vec![]
+        );
+        assert_eq!(rules(&[Check]).unwrap(), vec![]);
+        assert_eq!(
+            rules(&[Placement, Placement, Check, Placement]).unwrap(),
+            vec![]
+        );
+    }
+
+    #[test]
+    fn texture_after_decimate_is_refused_unless_remeshed_between() {
+        let e = rules(&[Remesh, Decimate, Texture, Check]).unwrap_err();
+        assert_eq!(e.path(), Some("stages[2].stage"));
+        assert!(
+            e.to_string().contains("after `decimate` (stages[1])"),
+            "{e}"
+        );
+        let w = rules(&[Decimate, Remesh, Texture, Check]).unwrap();
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].message.contains("undoes the decimation"));
+    }
+
+    #[test]
+    fn unusual_orders_are_warned_with_their_path() {
+        let w = rules(&[Texture, Check]).unwrap();
+        assert_eq!(w.len(), 1);
+        assert_eq!(w[0].path, "stages[0]");
+        assert!(w[0].message.contains("no remesh before it"));
+        let w = rules(&[Remesh, Texture, Remesh, Check]).unwrap();
+        assert_eq!(w.len(), 1);
+        assert!(w[0].message.contains("smooths relief"), "{w:?}");
+        let w = rules(&[Remesh, Check, Decimate]).unwrap();
+        assert_eq!(w[0].path, "stages[2]");
+        assert!(w[0].message.contains("after the last check (stages[1])"));
+        let w = rules(&[Remesh]).unwrap();
+        assert!(w[0].message.contains("no check stage"));
+    }
+
+    #[test]
+    fn empty_pipelines_are_refused() {
+        assert_eq!(rules(&[]).unwrap_err().path(), Some("stages"));
+    }
+
+    #[test]
+    fn suggested_limits_are_round() {
+        assert_eq!(round_up_2_digits(88_612_345), 89_000_000);
+        assert_eq!(round_up_2_digits(99), 99);
+        assert_eq!(round_up_2_digits(101), 110);
+    }
+
+    #[test]
+    fn ranges_are_checked_with_the_stage_path() {
+        let p = Pipeline::from_json_str(
+            r#"{"stages": [{"stage": "check"}, {"stage": "rotate", "degrees": [0, 0, 720]}]}"#,
+        )
+        .unwrap();
+        let e = Plan::new(p).unwrap_err();
+        assert_eq!(e.path(), Some("stages[1].degrees[2]"));
+        assert!(
+            e.to_string()
+                .contains("between -360 and 360 degrees, got 720"),
+            "{e}"
+        );
+        let p = Pipeline::from_json_str(r#"{"stages": [{"stage": "scale"}]}"#).unwrap();
+        assert_eq!(Plan::new(p).unwrap_err().path(), Some("stages[0]"));
+    }
+
+    #[test]
+    fn placement_estimates_follow_the_box() {
+        let p = Pipeline::from_json_str(
+            r#"{"stages": [{"stage": "scale", "factor": 2}, {"stage": "rotate", "degrees": [0, 0, 90]},
+                {"stage": "place_on_bed"}]}"#,
+        )
+        .unwrap();
+        let plan = Plan::new(p).unwrap();
+        let cube = solidtex_mesh::primitives::box_mesh(
+            solidtex_mesh::Vec3::new(1.0, 1.0, 1.0),
+            solidtex_mesh::Vec3::new(21.0, 11.0, 6.0),
+            4,
+        );
+        let est = plan.estimate(&MeshEstimate::of_mesh(&cube));
+        assert_eq!(est.len(), 3);
+        assert!(est.iter().all(|e| e.triangles == 192));
+        let last = est[2].mesh;
+        assert!((last.area_mm2 - 4.0 * cube.area()).abs() < 1e-6);
+        let size = last.size();
+        assert!(
+            (size[0] - 20.0).abs() < 1e-9
+                && (size[1] - 40.0).abs() < 1e-9
+                && (size[2] - 10.0).abs() < 1e-9
+        );
+        assert_eq!(last.bbox_min[2], 0.0);
+        let budget = Budget { max_triangles: 100 };
+        let e = plan
+            .check_budget(&MeshEstimate::of_mesh(&cube), &budget)
+            .unwrap_err();
+        assert_eq!(e.path(), Some("stages[0]"));
+        assert!(e.to_string().contains("--max-triangles 200"), "{e}");
+    }
+}

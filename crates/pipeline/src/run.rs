@@ -1,0 +1,314 @@
+//! Running a [`Plan`]: stages in order, timed, with a report.
+
+use std::time::Instant;
+
+use serde::Serialize;
+use serde_json::{Map, Value};
+use solidtex_mesh::{Mesh, NoProgress, Progress};
+
+use crate::estimate::MeshEstimate;
+use crate::plan::Plan;
+use crate::stage::StageError;
+use crate::summary::MeshSummary;
+
+/// Receives the run's events: the CLI shows progress bars and summaries with it.
+pub trait RunObserver {
+    /// Stage `index` (of `count`) named `stage` starts; returns the progress sink for it.
+    fn stage_started(
+        &mut self,
+        index: usize,
+        count: usize,
+        stage: &'static str,
+    ) -> Box<dyn Progress>;
+    /// A stage finished (successfully or not).
+    fn stage_finished(&mut self, _record: &StageRecord) {}
+}
+
+/// A [`RunObserver`] that ignores everything.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Quiet;
+
+impl RunObserver for Quiet {
+    fn stage_started(&mut self, _: usize, _: usize, _: &'static str) -> Box<dyn Progress> {
+        Box::new(NoProgress)
+    }
+}
+
+/// The report of a run: `{"input": …, "stages": [...], "output": …}`.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    /// The input mesh.
+    pub input: MeshSummary,
+    /// One entry per stage that ran, in order.
+    pub stages: Vec<StageRecord>,
+    /// The output mesh; `null` when a stage stopped the run.
+    pub output: Option<MeshSummary>,
+}
+
+/// One stage's entry in the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct StageRecord {
+    /// Stage name.
+    pub stage: &'static str,
+    /// Wall time, seconds.
+    pub seconds: f64,
+    /// Triangles before the stage.
+    pub triangles_in: usize,
+    /// Triangles after the stage (equal to `triangles_in` when it failed).
+    pub triangles_out: usize,
+    /// The plan's estimate of `triangles_out`.
+    pub estimated_triangles: u64,
+    /// `"ok"` or `"failed"`.
+    pub status: StageStatus,
+    /// What the stage achieved, flattened (e.g. `max_deviation`).
+    #[serde(flatten)]
+    pub metrics: Map<String, Value>,
+}
+
+/// Whether a stage succeeded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StageStatus {
+    /// It produced its mesh.
+    Ok,
+    /// It stopped the pipeline.
+    Failed,
+}
+
+/// Keys of a [`StageRecord`] that stage metrics may not override.
+const RESERVED_KEYS: [&str; 6] = [
+    "stage",
+    "seconds",
+    "triangles_in",
+    "triangles_out",
+    "estimated_triangles",
+    "status",
+];
+
+/// A stage stopped the run.
+#[derive(Debug, thiserror::Error)]
+#[error("stages[{index}] ({stage}): {error}")]
+pub struct RunFailure {
+    /// Index of the stage.
+    pub index: usize,
+    /// Its name.
+    pub stage: &'static str,
+    /// Why it stopped.
+    pub error: StageError,
+    /// The report up to and including the failed stage.
+    pub report: RunReport,
+}
+
+impl RunFailure {
+    /// Whether the run stopped because a check found the mesh not print-ready.
+    pub fn is_check_failure(&self) -> bool {
+        matches!(self.error, StageError::CheckFailed { .. })
+    }
+}
+
+impl Plan {
+    /// Runs every stage on `mesh`, in order. Stops at the first failure.
+    pub fn run(
+        &self,
+        mesh: Mesh,
+        observer: &mut dyn RunObserver,
+    ) -> Result<(Mesh, RunReport), Box<RunFailure>> {
+        let estimates = self.estimate(&MeshEstimate::of_mesh(&mesh));
+        let mut report = RunReport {
+            input: MeshSummary::of(&mesh),
+            stages: Vec::new(),
+            output: None,
+        };
+        let stages = &self.pipeline().stages;
+        let mut mesh = mesh;
+        for (index, (stage, estimate)) in stages.iter().zip(&estimates).enumerate() {
+            let progress = observer.stage_started(index, stages.len(), stage.name());
+            let triangles_in = mesh.triangle_count();
+            let start = Instant::now();
+            let result = stage.op().run(mesh, progress.as_ref());
+            let seconds = start.elapsed().as_secs_f64();
+            let mut record = StageRecord {
+                stage: stage.name(),
+                seconds,
+                triangles_in,
+                triangles_out: triangles_in,
+                estimated_triangles: estimate.triangles,
+                status: StageStatus::Ok,
+                metrics: Map::new(),
+            };
+            match result {
+                Ok(out) => {
+                    record.triangles_out = out.mesh.triangle_count();
+                    record.metrics = without_reserved(out.metrics);
+                    observer.stage_finished(&record);
+                    report.stages.push(record);
+                    mesh = out.mesh;
+                }
+                Err(error) => {
+                    record.status = StageStatus::Failed;
+                    if let StageError::CheckFailed { metrics, .. } = &error {
+                        record.metrics = without_reserved(metrics.clone());
+                    }
+                    observer.stage_finished(&record);
+                    report.stages.push(record);
+                    return Err(Box::new(RunFailure {
+                        index,
+                        stage: stage.name(),
+                        error,
+                        report,
+                    }));
+                }
+            }
+        }
+        report.output = Some(MeshSummary::of(&mesh));
+        Ok((mesh, report))
+    }
+}
+
+fn without_reserved(mut metrics: Map<String, Value>) -> Map<String, Value> {
+    for k in RESERVED_KEYS {
+        metrics.remove(k);
+    }
+    metrics
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Pipeline;
+    use solidtex_mesh::Vec3;
+    use solidtex_mesh::primitives::{box_mesh, grid_plate};
+
+    fn plan(json: &str) -> Plan {
+        Plan::new(Pipeline::from_json_str(json).unwrap()).unwrap()
+    }
+
+    /// Records what the runner tells its observer.
+    #[derive(Default)]
+    struct Recorder {
+        started: Vec<(usize, usize, &'static str)>,
+        finished: Vec<(&'static str, StageStatus)>,
+    }
+
+    impl RunObserver for Recorder {
+        fn stage_started(
+            &mut self,
+            index: usize,
+            count: usize,
+            stage: &'static str,
+        ) -> Box<dyn Progress> {
+            self.started.push((index, count, stage));
+            Box::new(NoProgress)
+        }
+        fn stage_finished(&mut self, record: &StageRecord) {
+            self.finished.push((record.stage, record.status));
+        }
+    }
+
+    #[test]
+    fn stages_run_in_order_and_report_their_metrics() {
+        let p = plan(
+            r#"{"stages": [{"stage": "scale", "factor": 2}, {"stage": "translate", "offset": [0, 0, 5]},
+                {"stage": "check"}]}"#,
+        );
+        let mut rec = Recorder::default();
+        let (mesh, report) = p.run(box_mesh(Vec3::ZERO, Vec3::ONE, 2), &mut rec).unwrap();
+        assert_eq!(mesh.bounding_box().min, Vec3::new(0.0, 0.0, 5.0));
+        assert_eq!(mesh.bounding_box().max, Vec3::new(2.0, 2.0, 7.0));
+        assert_eq!(
+            rec.started,
+            vec![(0, 3, "scale"), (1, 3, "translate"), (2, 3, "check")]
+        );
+        assert_eq!(report.stages.len(), 3);
+        assert_eq!(
+            report.stages[0].metrics["factors"],
+            serde_json::json!([2.0, 2.0, 2.0])
+        );
+        assert_eq!(report.stages[2].metrics["print_ready"], true);
+        assert!(
+            report
+                .stages
+                .iter()
+                .all(|s| s.triangles_in == 48 && s.triangles_out == 48)
+        );
+        assert!(
+            report
+                .stages
+                .iter()
+                .all(|s| s.estimated_triangles == 48 && s.seconds >= 0.0)
+        );
+        let out = report.output.unwrap();
+        assert!((out.volume_mm3 - 8.0).abs() < 1e-9);
+        assert!((report.input.volume_mm3 - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_failed_check_stops_the_run_with_the_report_so_far() {
+        let p = plan(
+            r#"{"stages": [{"stage": "place_on_bed"}, {"stage": "check"}, {"stage": "scale", "factor": 2}]}"#,
+        );
+        let mut rec = Recorder::default();
+        let failure = p.run(grid_plate(10.0, 3), &mut rec).unwrap_err();
+        assert!(failure.is_check_failure());
+        assert_eq!((failure.index, failure.stage), (1, "check"));
+        assert!(
+            failure
+                .to_string()
+                .starts_with("stages[1] (check): the mesh is not print-ready"),
+            "{failure}"
+        );
+        assert_eq!(
+            rec.finished,
+            vec![
+                ("place_on_bed", StageStatus::Ok),
+                ("check", StageStatus::Failed)
+            ]
+        );
+        assert_eq!(failure.report.stages.len(), 2);
+        assert_eq!(failure.report.stages[1].metrics["watertight"], false);
+        assert!(failure.report.output.is_none());
+    }
+
+    #[test]
+    fn stage_errors_are_not_check_failures() {
+        let p = plan(r#"{"stages": [{"stage": "scale", "size": [1, 1, 1]}]}"#);
+        let failure = p.run(grid_plate(10.0, 3), &mut Quiet).unwrap_err();
+        assert!(!failure.is_check_failure());
+        assert!(
+            failure.to_string().contains("no extent along z"),
+            "{failure}"
+        );
+    }
+
+    #[test]
+    fn remesh_estimates_use_the_equilateral_tiling() {
+        let p = plan(
+            r#"{"stages": [{"stage": "remesh", "edge_length": 0.1}, {"stage": "decimate", "tolerance": 0.01}, {"stage": "check"}]}"#,
+        );
+        let cube = box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11);
+        let est = p.estimate(&MeshEstimate::of_mesh(&cube));
+        let expected = 4.0 * 2400.0 / (3f64.sqrt() * 0.01);
+        assert!(
+            (est[0].triangles as f64 - expected).abs() <= 1.0,
+            "{}",
+            est[0].triangles
+        );
+        assert!((est[0].mesh.edge_length - 0.1).abs() < 1e-6);
+        // Decimation's estimate is an upper bound: no reduction assumed.
+        assert_eq!(est[1].triangles, est[0].triangles);
+        // Remesh working memory dominates: 250 B per output triangle plus both meshes.
+        assert!(est[0].peak_memory_mb > 250.0 * expected / 1e6);
+        let budget = crate::Budget {
+            max_triangles: 500_000,
+        };
+        let e = p
+            .check_budget(&MeshEstimate::of_mesh(&cube), &budget)
+            .unwrap_err();
+        assert_eq!(e.path(), Some("stages[0]"));
+        assert!(
+            e.to_string()
+                .contains("(remesh): estimated 554257 triangles"),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,30 @@
+//! `decimate`: glue to [`solidtex_decimate::decimate`].
+
+use solidtex_mesh::{Mesh, Progress};
+
+use crate::estimate::MeshEstimate;
+use crate::stage::{StageError, StageOp, StageOutput, StageRole};
+
+pub use solidtex_decimate::DecimateParams;
+
+/// Working memory of the decimator per input triangle: quadrics, edge heap, BVH of the input,
+/// error samples (a generous figure).
+const DECIMATE_BYTES_PER_TRIANGLE: f64 = 200.0;
+
+impl StageOp for DecimateParams {
+    fn role(&self) -> StageRole {
+        StageRole::Decimate
+    }
+
+    /// How far the tolerance lets the mesh shrink is not known in advance: the estimate is the
+    /// input's count (an upper bound, the safe side for the budget).
+    fn estimate(&self, before: &MeshEstimate) -> MeshEstimate {
+        before.with_triangles(before.triangles, DECIMATE_BYTES_PER_TRIANGLE)
+    }
+
+    fn run(&self, mesh: Mesh, progress: &dyn Progress) -> Result<StageOutput, StageError> {
+        let (out, report) = solidtex_decimate::decimate(&mesh, self, progress)
+            .map_err(|e| StageError::Failed(e.into()))?;
+        Ok(StageOutput::new(out, &report))
+    }
+}

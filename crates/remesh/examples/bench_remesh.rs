@@ -1,0 +1,118 @@
+//! Remeshing benchmark on the study cube (and any STL), optionally side by side with PyMeshLab.
+//!
+//! ```text
+//! cargo run --release -p solidtex-remesh --example bench_remesh -- [--peer] [--iterations N] L... [--stl FILE]
+//! ```
+//! Prints one JSON line per run: wall time, output size and the report; with `--peer`, runs
+//! `../shared/tools/peer_remesh.py` on the same input and L right after and prints its line and
+//! the time ratio. For peak memory, run one L under `/usr/bin/time -v`.
+#![allow(clippy::print_stdout)]
+
+use std::io::Write;
+use std::time::Instant;
+
+use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
+use solidtex_remesh::{RemeshParams, remesh};
+
+fn write_stl(path: &str, m: &Mesh) {
+    let mut out = Vec::with_capacity(84 + 50 * m.triangle_count());
+    out.extend_from_slice(&[0u8; 80]);
+    out.extend_from_slice(&(m.triangle_count() as u32).to_le_bytes());
+    for t in 0..m.triangle_count() {
+        let n = m.triangle_normal_f64(t).normalize_or_zero().as_vec3();
+        for v in std::iter::once(n).chain(m.corners(t)) {
+            for c in v.to_array() {
+                out.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        out.extend_from_slice(&[0, 0]);
+    }
+    std::fs::File::create(path).and_then(|mut f| f.write_all(&out)).expect("write STL");
+}
+
+fn read_stl(path: &str) -> Mesh {
+    let mut f = std::fs::File::open(path).expect("open STL");
+    let stl = stl_io::read_stl(&mut f).expect("read STL");
+    Mesh::new(
+        stl.vertices.iter().map(|v| Vec3::new(v[0], v[1], v[2])).collect(),
+        stl.faces.iter().map(|f| f.vertices.map(|i| i as u32)).collect(),
+    )
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut peer = false;
+    let mut iterations = 10;
+    let mut stl: Option<String> = None;
+    let mut out_dir: Option<String> = None;
+    let mut lengths = Vec::new();
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--peer" => peer = true,
+            "--iterations" => iterations = it.next().expect("N").parse().expect("N"),
+            "--stl" => stl = it.next().cloned(),
+            "--out" => out_dir = it.next().cloned(),
+            l => lengths.push(l.parse::<f32>().expect("edge length")),
+        }
+    }
+    let (name, input) = match &stl {
+        Some(p) => (p.clone(), read_stl(p)),
+        None => ("cube20_grid".to_owned(), primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11)),
+    };
+    let input_path = format!("/tmp/bench_remesh_input_{}.stl", std::process::id());
+    if peer {
+        write_stl(&input_path, &input);
+    }
+    let mut times = Vec::new();
+    for &l in &lengths {
+        let params = RemeshParams { iterations, ..RemeshParams::new(l) };
+        let t0 = Instant::now();
+        let (out, report) = remesh(&input, &params, &NoProgress).expect("remesh");
+        let secs = t0.elapsed().as_secs_f64();
+        times.push((out.triangle_count() as f64, secs));
+        println!(
+            "{{\"tool\": \"solidtex\", \"input\": \"{name}\", \"L\": {l}, \"seconds\": {secs:.3}, \"threads\": {}, \"report\": {}}}",
+            rayon::current_num_threads(),
+            serde_json::to_string(&report).expect("json")
+        );
+        if let Some(dir) = &out_dir {
+            write_stl(&format!("{dir}/solidtex_{l}.stl"), &out);
+        }
+        if peer {
+            let peer_out = format!("/tmp/bench_remesh_peer_{}.stl", std::process::id());
+            let o = std::process::Command::new("python3")
+                .args(["/work/shared/tools/peer_remesh.py", &input_path, &l.to_string(), &iterations.to_string(), &peer_out])
+                .output()
+                .expect("run peer_remesh.py");
+            let line = String::from_utf8_lossy(&o.stdout).trim().to_owned();
+            println!("{line}");
+            let peer_cpu = line
+                .split("\"cpu_s\": ")
+                .nth(1)
+                .and_then(|s| s.split(',').next())
+                .and_then(|s| s.parse::<f64>().ok());
+            let peer_wall = line
+                .split("\"seconds\": ")
+                .nth(1)
+                .and_then(|s| s.split(',').next())
+                .and_then(|s| s.parse::<f64>().ok());
+            if let (Some(c), Some(w)) = (peer_cpu, peer_wall) {
+                println!("{{\"L\": {l}, \"ratio_wall\": {:.2}, \"ratio_peer_cpu_over_our_wall\": {:.2}}}", w / secs, c / secs);
+            }
+            let _ = std::fs::remove_file(&peer_out);
+        }
+    }
+    if times.len() >= 2 {
+        // Least-squares slope of log(time) against log(triangles).
+        let pts: Vec<(f64, f64)> = times.iter().map(|&(n, t)| (n.ln(), t.ln())).collect();
+        let mx = pts.iter().map(|p| p.0).sum::<f64>() / pts.len() as f64;
+        let my = pts.iter().map(|p| p.1).sum::<f64>() / pts.len() as f64;
+        let slope = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
+            / pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+        println!("{{\"fitted_exponent\": {slope:.3}, \"points\": {:?}}}", times);
+    }
+    if peer {
+        let _ = std::fs::remove_file(&input_path);
+    }
+}

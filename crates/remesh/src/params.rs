@@ -1,0 +1,72 @@
+//! Parameters of the remesh stage.
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+use solidtex_mesh::params::{InvalidParam, Validate, check_positive, check_range};
+
+/// Isotropic remeshing parameters (the `remesh` pipeline stage).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RemeshParams {
+    /// Target edge length L, mm. Required; (0, 1000].
+    pub edge_length: f32,
+    /// Number of split / collapse / flip / relax iterations. Default 10; at most 100.
+    #[serde(default = "default_iterations")]
+    pub iterations: u32,
+    /// Edges whose dihedral angle (between face normals) exceeds this are sharp features,
+    /// degrees. Default 45; [0, 180] (180 detects only boundaries).
+    #[serde(default = "default_feature_angle")]
+    pub feature_angle: f32,
+    /// Refuse to start when the estimated output exceeds this many triangles. Default: no limit
+    /// (the pipeline applies its own budget).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_triangles: Option<u64>,
+}
+
+fn default_iterations() -> u32 {
+    10
+}
+
+fn default_feature_angle() -> f32 {
+    45.0
+}
+
+impl RemeshParams {
+    /// Parameters with the given edge length (mm) and every other field at its default.
+    pub fn new(edge_length: f32) -> Self {
+        RemeshParams {
+            edge_length,
+            iterations: default_iterations(),
+            feature_angle: default_feature_angle(),
+            max_triangles: None,
+        }
+    }
+}
+
+impl Validate for RemeshParams {
+    fn validate(&self) -> Result<(), InvalidParam> {
+        check_positive("edge_length", self.edge_length as f64, 1000.0, "mm")?;
+        check_range("iterations", self.iterations as f64, 0.0, 100.0, "")?;
+        check_range("feature_angle", self.feature_angle as f64, 0.0, 180.0, "degrees")?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_and_ranges() {
+        let p: RemeshParams = serde_json::from_str(r#"{"edge_length": 0.1}"#).unwrap();
+        assert_eq!(p, RemeshParams::new(0.1));
+        assert!(p.validate().is_ok());
+        assert!(serde_json::from_str::<RemeshParams>(r#"{"edge_length": 0.1, "foo": 1}"#).is_err());
+        assert!(serde_json::from_str::<RemeshParams>(r#"{"iterations": 3}"#).is_err());
+        let e = RemeshParams::new(0.0).validate().unwrap_err();
+        assert_eq!(e.field, "edge_length");
+        let mut p = RemeshParams::new(0.1);
+        p.feature_angle = 200.0;
+        assert_eq!(p.validate().unwrap_err().field, "feature_angle");
+    }
+}

@@ -1,0 +1,217 @@
+//! The remeshing driver and its sweeps over the corner table.
+
+use solidtex_mesh::params::Validate;
+use solidtex_mesh::{Mesh, Progress};
+
+use crate::lines::{LineBuffers, resample_lines};
+use crate::relax::{RelaxBuffers, relax_and_project};
+use crate::stats::{RemeshReport, angle_stats, edge_stats, max_deviation};
+use crate::surface::{Kind, Surface};
+use crate::table::{Table, next};
+use crate::{RemeshError, RemeshParams, estimate_triangles};
+
+/// Remeshes `mesh` isotropically to `params.edge_length`, keeping sharp features, with every
+/// vertex on the input surface. The input must be an oriented manifold (closed or open); exactly
+/// coincident vertices are welded and triangles with a repeated corner dropped first.
+pub fn remesh(
+    mesh: &Mesh,
+    params: &RemeshParams,
+    progress: &dyn Progress,
+) -> Result<(Mesh, RemeshReport), RemeshError> {
+    params.validate()?;
+    let l = params.edge_length as f64;
+    if let Some(limit) = params.max_triangles {
+        let estimate = estimate_triangles(mesh.area(), params.edge_length);
+        if estimate > limit {
+            return Err(RemeshError::TooManyTriangles { estimate, limit, edge_length: params.edge_length });
+        }
+    }
+    progress.phase("remesh: analyse input", None);
+    let surface = Surface::build(mesh, params.feature_angle)?;
+    let mut table = Table::from_surface(&surface);
+    debug_check(&table, "build");
+    let (lo2, hi2) = ((0.8 * l).powi(2), (4.0 / 3.0 * l).powi(2));
+    let mut buffers = RelaxBuffers::default();
+    let mut line_buffers = LineBuffers::default();
+
+    progress.phase("remesh: refine", None);
+    flip_bad_triangles(&mut table);
+    prerefine(&mut table, &surface, hi2);
+    table.reorder();
+    debug_check(&table, "prerefine");
+    relax_and_project(&mut table, &surface, &mut buffers, false);
+
+    progress.phase("remesh: iterate", Some(params.iterations as u64));
+    for _ in 0..params.iterations {
+        let (lo2_now, hi2_now) = density_thresholds(&table, l, lo2, hi2);
+        resample_lines(&mut table, &surface, l, hi2, &mut line_buffers);
+        debug_check(&table, "lines");
+        split_long_edges(&mut table, &surface, hi2_now, hi2);
+        debug_check(&table, "split");
+        collapse_short_edges(&mut table, lo2_now, lo2, hi2);
+        debug_check(&table, "collapse");
+        flip_for_valence(&mut table);
+        flip_bad_triangles(&mut table);
+        debug_check(&table, "flip");
+        relax_and_project(&mut table, &surface, &mut buffers, true);
+        debug_check(&table, "relax");
+        progress.advance(1);
+    }
+
+    progress.phase("remesh: measure", None);
+    let out = table.to_mesh();
+    let (edge_length, feature_edges) = edge_stats(&table);
+    let (min_angle_deg, angle_p01_deg) = angle_stats(&out);
+    let report = RemeshReport {
+        triangles_in: mesh.triangle_count(),
+        triangles_out: out.triangle_count(),
+        edge_length,
+        min_angle_deg,
+        angle_p01_deg,
+        max_deviation: max_deviation(&table, &surface),
+        iterations: params.iterations,
+        feature_edges,
+        feature_corners: table.kind.iter().filter(|k| **k == Kind::Corner).count(),
+        degenerate_dropped: surface.dropped_degenerate,
+    };
+    Ok((out, report))
+}
+
+/// Botsch & Kobbelt's band [4/5·L, 4/3·L] has a whole range of stable densities; the
+/// refinement lands anywhere in a factor of 2 of the target. While the mean edge is off by more
+/// than 3 %, the band is shifted towards the side that corrects it (collapse more when too fine,
+/// split more when too coarse), by the measured ratio, within [L·0.8, L] and [L·1.15, L·4/3].
+fn density_thresholds(t: &Table, l: f64, lo2: f64, hi2: f64) -> (f64, f64) {
+    let mean = edge_stats(t).0.mean;
+    let ratio = l / mean;
+    if (ratio - 1.0).abs() < 0.03 {
+        return (lo2, hi2);
+    }
+    let lo = (0.8 * l * ratio.max(1.0)).min(l);
+    let hi = (4.0 / 3.0 * l * ratio.min(1.0)).max(1.15 * l);
+    (lo * lo, hi * hi)
+}
+
+/// Longest-edge bisection in sweeps of decreasing threshold (each sweep splits edges longer than
+/// 1/√2 of the current longest), down to the split threshold.
+fn prerefine(t: &mut Table, s: &Surface, hi2: f64) {
+    loop {
+        let longest2 = (0..t.face_count())
+            .filter(|&f| t.face_alive(f))
+            .map(|f| t.len2(3 * f).max(t.len2(3 * f + 1)).max(t.len2(3 * f + 2)))
+            .fold(0.0, f64::max);
+        if longest2 <= hi2 {
+            return;
+        }
+        let thr2 = hi2.max(0.5 * longest2 * 1.0001);
+        let mut splits = 0;
+        let mut f = 0;
+        while f < t.face_count() {
+            if t.face_alive(f) {
+                let h = (0..3).map(|k| 3 * f + k).max_by(|&x, &y| t.len2(x).total_cmp(&t.len2(y))).unwrap_or(3 * f);
+                if t.len2(h) > thr2 && splittable(t, h) {
+                    t.split(h, s);
+                    splits += 1;
+                }
+            }
+            f += 1;
+        }
+        debug_check(t, "prerefine sweep");
+        if splits == 0 && thr2 <= hi2 {
+            return;
+        }
+    }
+}
+
+/// Degenerate (collinear) triangles are never split: that only makes more of them. They come
+/// only from the input and are flipped away by [`flip_bad_triangles`] first.
+fn splittable(t: &Table, h: u32) -> bool {
+    let ok = |g: u32| {
+        let f = 3 * (g / 3);
+        let [a, b, c] = [f, f + 1, f + 2].map(|k| t.p(t.vert[k as usize]));
+        crate::ops::quality(a, b, c) > 1e-6
+    };
+    let o = t.opp[h as usize];
+    ok(h) && (o == crate::surface::NONE || ok(o))
+}
+
+/// Botsch & Kobbelt step 1: split every edge longer than 4/3·L at its midpoint.
+/// Feature edges keep the fixed 4/3·L (`hi2_line`), like collapses: the line resampling sets
+/// their count.
+fn split_long_edges(t: &mut Table, s: &Surface, hi2: f64, hi2_line: f64) {
+    let mut f = 0;
+    while f < t.face_count() {
+        for k in 0..3 {
+            let h = 3 * f + k;
+            let limit = if t.eline[h as usize] == crate::surface::NONE { hi2 } else { hi2_line.max(hi2) };
+            if t.face_alive(f) && t.len2(h) > limit {
+                if t.face_alive(f) && !splittable(t, h) {
+                    continue;
+                }
+                t.split(h, s);
+            }
+        }
+        f += 1;
+    }
+}
+
+/// Step 2: collapse edges shorter than 4/5·L, removing the less constrained end first.
+/// Feature edges keep the fixed 4/5·L (`lo2_line`): their count is set by the line resampling.
+fn collapse_short_edges(t: &mut Table, lo2: f64, lo2_line: f64, hi2: f64) {
+    for f in 0..t.face_count() {
+        for k in 0..3 {
+            let h = 3 * f + k;
+            if !t.face_alive(f) {
+                continue;
+            }
+            let limit = if t.eline[h as usize] == crate::surface::NONE { lo2 } else { lo2_line.min(lo2) };
+            if t.len2(h) >= limit {
+                continue;
+            }
+            let (a, b) = (t.vert[h as usize], t.vert[next(h) as usize]);
+            let remove_a_first = t.kind[a as usize] <= t.kind[b as usize];
+            let _ = t.try_collapse(h, !remove_a_first, hi2) || t.try_collapse(h, remove_a_first, hi2);
+        }
+    }
+}
+
+/// Step 3: flip edges that bring the four vertices' valences closer to their targets.
+fn flip_for_valence(t: &mut Table) {
+    for h in 0..t.vert.len() as u32 {
+        let o = t.opp[h as usize];
+        if o != crate::surface::NONE && o > h && t.face_alive(h / 3) {
+            t.try_flip(h);
+        }
+    }
+}
+
+fn debug_check(t: &Table, what: &str) {
+    #[cfg(debug_assertions)]
+    if let Err(e) = t.validate() {
+        panic!("after {what}: {e}");
+    }
+    let _ = (t, what);
+}
+
+/// Below this shape quality (about a 30° smallest angle) a triangle's edges are flipped if that
+/// improves it.
+const BAD_QUALITY: f64 = 0.85;
+
+/// Step 3b: flips around badly shaped triangles, whatever the valences say.
+fn flip_bad_triangles(t: &mut Table) {
+    for f in 0..t.face_count() {
+        if !t.face_alive(f) {
+            continue;
+        }
+        let [a, b, c] = [0, 1, 2].map(|k| t.p(t.vert[(3 * f + k) as usize]));
+        if crate::ops::quality(a, b, c) >= BAD_QUALITY {
+            continue;
+        }
+        for k in 0..3 {
+            if t.try_flip_for_quality(3 * f + k) {
+                break;
+            }
+        }
+    }
+}
+

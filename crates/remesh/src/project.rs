@@ -1,0 +1,166 @@
+//! Projection onto the input surface, restricted to a vertex's own patch or feature line.
+//!
+//! Vertices move by less than an edge length per pass, so projection walks from the vertex's
+//! previous input triangle (its *home*) to neighbouring triangles of the same patch while that
+//! brings the closest point nearer, instead of a global query. Planar patches and straight lines
+//! project in closed form (exactly, which keeps a CAD cube's faces and edges exact).
+
+use glam::DVec3;
+
+use crate::surface::{NONE, Surface};
+
+/// Where on a triangle the closest point lies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Region {
+    Inside,
+    /// On the boundary (edge or vertex).
+    Border,
+}
+
+/// Closest point on triangle (a, b, c) to p (Ericson, *Real-Time Collision Detection*, 5.1.5).
+pub(crate) fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, Region) {
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return (a, Region::Border);
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return (b, Region::Border);
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let v = d1 / (d1 - d3);
+        return (a + ab * v, Region::Border);
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return (c, Region::Border);
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let w = d2 / (d2 - d6);
+        return (a + ac * w, Region::Border);
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return (b + (c - b) * w, Region::Border);
+    }
+    let denom = 1.0 / (va + vb + vc);
+    let (v, w) = (vb * denom, vc * denom);
+    if !denom.is_finite() {
+        // Degenerate triangle: fall back to its first corner.
+        return (a, Region::Border);
+    }
+    (a + ab * v + ac * w, Region::Inside)
+}
+
+/// Closest point to `p` on the surface of `patch`, walking from input triangle `home`.
+pub(crate) fn onto_patch(s: &Surface, patch: u32, p: DVec3, home: u32) -> (DVec3, u32) {
+    if let Some((n, d)) = s.patch_plane[patch as usize] {
+        return (p - n * (n.dot(p) - d), home);
+    }
+    let [a, b, c] = s.tri_pos(home);
+    let (mut best, mut region) = closest_on_triangle(p, a, b, c);
+    let mut best_d = (best - p).length_squared();
+    let mut best_t = home;
+    for _ in 0..64 {
+        if region == Region::Inside {
+            break;
+        }
+        let from = best_t;
+        for v in s.tris[from as usize] {
+            for &t in s.tris_around(v) {
+                if t == best_t || s.tri_patch[t as usize] != patch {
+                    continue;
+                }
+                let [a, b, c] = s.tri_pos(t);
+                let (q, r) = closest_on_triangle(p, a, b, c);
+                let d = (q - p).length_squared();
+                if d < best_d * (1.0 - 1e-12) || (d <= best_d && r == Region::Inside && region != Region::Inside) {
+                    (best, region, best_d, best_t) = (q, r, d, t);
+                }
+            }
+        }
+        if best_t == from {
+            break;
+        }
+    }
+    (best, best_t)
+}
+
+/// Closest point to `p` on line `l`, walking from segment `seg`.
+pub(crate) fn onto_line(s: &Surface, l: u32, p: DVec3, seg: u32) -> (DVec3, u32) {
+    let line = s.lines[l as usize];
+    let pts = s.line_points(l);
+    if line.straight {
+        let (a, b) = (pts[0], pts[pts.len() - 1]);
+        return (closest_on_segment(p, a, b).0, seg);
+    }
+    let nseg = line.segments();
+    let seg_pts = |i: u32| (pts[i as usize], pts[((i + 1) % line.len) as usize]);
+    let (a, b) = seg_pts(seg);
+    let (mut best, mut t) = closest_on_segment(p, a, b);
+    let mut best_d = (best - p).length_squared();
+    let mut best_s = seg;
+    for _ in 0..nseg {
+        // Step towards the end the closest point sits on.
+        let cand = if t <= 0.0 {
+            if best_s > 0 { best_s - 1 } else if line.closed { nseg - 1 } else { NONE }
+        } else if t >= 1.0 {
+            if best_s + 1 < nseg { best_s + 1 } else if line.closed { 0 } else { NONE }
+        } else {
+            NONE
+        };
+        if cand == NONE {
+            break;
+        }
+        let (a, b) = seg_pts(cand);
+        let (q, tq) = closest_on_segment(p, a, b);
+        let d = (q - p).length_squared();
+        if d >= best_d {
+            break;
+        }
+        (best, t, best_d, best_s) = (q, tq, d, cand);
+    }
+    (best, best_s)
+}
+
+fn closest_on_segment(p: DVec3, a: DVec3, b: DVec3) -> (DVec3, f64) {
+    let ab = b - a;
+    let l2 = ab.length_squared();
+    if l2 == 0.0 {
+        return (a, 0.5);
+    }
+    let t = ((p - a).dot(ab) / l2).clamp(0.0, 1.0);
+    // Exact endpoints at the ends keep corners bit-exact.
+    let q = if t == 0.0 { a } else if t == 1.0 { b } else { a + ab * t };
+    (q, t)
+}
+
+/// The segment of line `l` nearest to `p` (linear scan; used only for new vertices on edges
+/// between two corners, i.e. rarely and on short lines).
+pub(crate) fn segment_near(s: &Surface, l: u32, p: DVec3) -> u32 {
+    let line = s.lines[l as usize];
+    if line.straight {
+        return 0;
+    }
+    let pts = s.line_points(l);
+    (0..line.segments())
+        .map(|i| {
+            let (a, b) = (pts[i as usize], pts[((i + 1) % line.len) as usize]);
+            (i, (closest_on_segment(p, a, b).0 - p).length_squared())
+        })
+        .min_by(|x, y| x.1.total_cmp(&y.1))
+        .map_or(0, |x| x.0)
+}
+
+/// An input triangle of `patch` next to segment `seg` of line `l`.
+pub(crate) fn segment_triangle(s: &Surface, l: u32, seg: u32, patch: u32) -> Option<u32> {
+    let line = s.lines[l as usize];
+    let ends = [seg, (seg + 1) % line.len].map(|i| s.line_vid[(line.start + i) as usize]);
+    ends.into_iter().find_map(|v| s.patch_tri_at_vertex(v, patch))
+}

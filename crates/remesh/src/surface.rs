@@ -1,0 +1,503 @@
+//! The input surface, analysed once: cleaned connectivity, sharp features and patches.
+//!
+//! Every output vertex stays on this surface. Smooth vertices project onto the triangles of their
+//! own *patch* (a connected region bounded by feature edges), so a vertex never jumps across a
+//! thin wall; feature vertices project onto their own feature *line* (a polyline of input feature
+//! edges between two corners, or a closed loop); corners never move.
+
+use glam::DVec3;
+use solidtex_mesh::Mesh;
+
+use crate::RemeshError;
+
+/// Marks "no element" in every `u32` id array of this crate.
+pub(crate) const NONE: u32 = u32::MAX;
+
+/// How a vertex may move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+#[repr(u8)]
+pub(crate) enum Kind {
+    /// Moves on its patch.
+    Smooth = 0,
+    /// Moves along its feature line.
+    Line = 1,
+    /// Fixed.
+    Corner = 2,
+    /// Deleted (on the free list).
+    Dead = 3,
+}
+
+/// A feature polyline: `points[start..start + len]`, closed loops repeat no point.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Line {
+    pub start: u32,
+    pub len: u32,
+    pub closed: bool,
+    /// All points on the segment from the first to the last point (projection is then exact).
+    pub straight: bool,
+    /// Arc length, mm (including the closing segment of a loop).
+    pub length: f64,
+}
+
+impl Line {
+    /// Number of segments.
+    pub fn segments(&self) -> u32 {
+        if self.closed { self.len } else { self.len - 1 }
+    }
+}
+
+/// The analysed input surface.
+#[derive(Debug)]
+pub(crate) struct Surface {
+    pub pos: Vec<DVec3>,
+    pub tris: Vec<[u32; 3]>,
+    /// Twin of each input half-edge `3·t + k` (from corner `k` to `k + 1`), or [`NONE`].
+    pub opp: Vec<u32>,
+    /// Vertex → incident triangles, CSR.
+    pub vtri_off: Vec<u32>,
+    pub vtri: Vec<u32>,
+    pub tri_patch: Vec<u32>,
+    /// `Some((unit normal, offset))` for a planar patch.
+    pub patch_plane: Vec<Option<(DVec3, f64)>>,
+    /// Line of each input half-edge, or [`NONE`] if the edge is not a feature.
+    pub edge_line: Vec<u32>,
+    pub vkind: Vec<Kind>,
+    /// For line vertices: (line, index of the point on the line).
+    pub vline: Vec<(u32, u32)>,
+    pub lines: Vec<Line>,
+    pub line_pts: Vec<DVec3>,
+    /// Input vertex of each line point.
+    pub line_vid: Vec<u32>,
+    /// Arc length from the line's first point to each point.
+    pub line_cum: Vec<f64>,
+    /// Triangles dropped because two of their corners were the same vertex after welding.
+    pub dropped_degenerate: usize,
+    /// Triangles kept although their three distinct corners are collinear.
+    pub zero_area: usize,
+}
+
+impl Surface {
+    /// Welds exactly equal positions, drops triangles with repeated corners and builds the
+    /// adjacency; fails on non-manifold or inconsistently oriented input.
+    pub fn build(mesh: &Mesh, feature_angle_deg: f32) -> Result<Surface, RemeshError> {
+        let (pos, tris, dropped) = weld(mesh);
+        if tris.is_empty() {
+            return Err(RemeshError::EmptyMesh);
+        }
+        let (vtri_off, vtri) = vertex_triangles(pos.len(), &tris);
+        let opp = match_twins(&tris, &vtri_off, &vtri)?;
+        check_vertex_manifold(&tris, &opp, &vtri_off)?;
+        let mut s = Surface {
+            pos,
+            tris,
+            opp,
+            vtri_off,
+            vtri,
+            tri_patch: Vec::new(),
+            patch_plane: Vec::new(),
+            edge_line: Vec::new(),
+            vkind: Vec::new(),
+            vline: Vec::new(),
+            lines: Vec::new(),
+            line_pts: Vec::new(),
+            line_vid: Vec::new(),
+            line_cum: Vec::new(),
+            dropped_degenerate: dropped,
+            zero_area: 0,
+        };
+        let feature = s.detect_feature_edges(feature_angle_deg);
+        s.classify_vertices(&feature, feature_angle_deg);
+        s.trace_lines(&feature);
+        s.grow_patches();
+        Ok(s)
+    }
+
+    pub fn tri_pos(&self, t: u32) -> [DVec3; 3] {
+        self.tris[t as usize].map(|v| self.pos[v as usize])
+    }
+
+    pub fn tris_around(&self, v: u32) -> &[u32] {
+        &self.vtri[self.vtri_off[v as usize] as usize..self.vtri_off[v as usize + 1] as usize]
+    }
+
+    /// A triangle of `patch` incident to input vertex `v`, if any.
+    pub fn patch_tri_at_vertex(&self, v: u32, patch: u32) -> Option<u32> {
+        self.tris_around(v).iter().copied().find(|&t| self.tri_patch[t as usize] == patch)
+    }
+
+    /// Arc-length parameter of `p` (on segment `seg`) along line `l`.
+    pub fn line_param(&self, l: u32, seg: u32, p: DVec3) -> f64 {
+        let line = self.lines[l as usize];
+        let pts = self.line_points(l);
+        if line.straight {
+            return (p - pts[0]).length();
+        }
+        self.line_cum[(line.start + seg) as usize] + (p - pts[seg as usize]).length()
+    }
+
+    /// The point at arc length `u` along line `l` and its segment.
+    pub fn line_point_at(&self, l: u32, u: f64) -> (DVec3, u32) {
+        let line = self.lines[l as usize];
+        let pts = self.line_points(l);
+        let u = if line.closed { u.rem_euclid(line.length) } else { u.clamp(0.0, line.length) };
+        if line.straight {
+            let (a, b) = (pts[0], pts[pts.len() - 1]);
+            return (a + (b - a) * (u / line.length), 0);
+        }
+        let cum = &self.line_cum[line.start as usize..(line.start + line.len) as usize];
+        let seg = (cum.partition_point(|&c| c <= u).max(1) - 1).min(line.segments() as usize - 1);
+        let (a, b) = (pts[seg], pts[(seg + 1) % line.len as usize]);
+        let seg_len = (b - a).length();
+        let f = if seg_len > 0.0 { ((u - cum[seg]) / seg_len).clamp(0.0, 1.0) } else { 0.0 };
+        (a + (b - a) * f, seg as u32)
+    }
+
+    pub fn line_points(&self, l: u32) -> &[DVec3] {
+        let line = self.lines[l as usize];
+        &self.line_pts[line.start as usize..(line.start + line.len) as usize]
+    }
+
+    /// Boundary edges and edges whose dihedral angle exceeds the feature angle.
+    fn detect_feature_edges(&mut self, feature_angle_deg: f32) -> Vec<bool> {
+        let normals: Vec<DVec3> = (0..self.tris.len() as u32)
+            .map(|t| {
+                let [a, b, c] = self.tri_pos(t);
+                (b - a).cross(c - a)
+            })
+            .collect();
+        let scale = normals.iter().map(|n| n.length()).fold(0.0, f64::max);
+        // Collinear triangles have no normal: their edges are not features (documented limit).
+        let degenerate = |n: DVec3| n.length() <= 1e-12 * scale;
+        self.zero_area = normals.iter().filter(|n| degenerate(**n)).count();
+        let cos_limit = (feature_angle_deg as f64).to_radians().cos();
+        (0..self.opp.len())
+            .map(|h| {
+                let o = self.opp[h];
+                if o == NONE {
+                    return true;
+                }
+                let (n0, n1) = (normals[h / 3], normals[o as usize / 3]);
+                if degenerate(n0) || degenerate(n1) {
+                    return false;
+                }
+                n0.normalize().dot(n1.normalize()) < cos_limit
+            })
+            .collect()
+    }
+
+    /// Corners: vertices with other than two feature edges, or two that turn sharply.
+    fn classify_vertices(&mut self, feature: &[bool], feature_angle_deg: f32) {
+        let n = self.pos.len();
+        let mut count = vec![0u32; n];
+        let mut dirs = vec![[DVec3::ZERO; 2]; n];
+        for (h, _) in feature.iter().enumerate().filter(|(_, f)| **f) {
+            let (a, b) = self.edge(h as u32);
+            // Each interior feature edge has two half-edges: count it from its smaller end pair once.
+            if self.opp[h] != NONE && self.opp[h] < h as u32 {
+                continue;
+            }
+            for (v, w) in [(a, b), (b, a)] {
+                let k = count[v as usize] as usize;
+                if k < 2 {
+                    dirs[v as usize][k] = (self.pos[w as usize] - self.pos[v as usize]).normalize_or_zero();
+                }
+                count[v as usize] += 1;
+            }
+        }
+        let cos_turn = (feature_angle_deg as f64).to_radians().cos();
+        self.vkind = (0..n)
+            .map(|v| match count[v] {
+                0 => Kind::Smooth,
+                // Straight through: the two directions are opposite.
+                2 if -dirs[v][0].dot(dirs[v][1]) >= cos_turn => Kind::Line,
+                _ => Kind::Corner,
+            })
+            .collect();
+        // Unreferenced vertices never appear in the output; mark them dead.
+        for v in 0..n {
+            if self.vtri_off[v] == self.vtri_off[v + 1] {
+                self.vkind[v] = Kind::Dead;
+            }
+        }
+    }
+
+    /// (from, to) of input half-edge `h`.
+    pub fn edge(&self, h: u32) -> (u32, u32) {
+        let t = self.tris[h as usize / 3];
+        let k = h as usize % 3;
+        (t[k], t[(k + 1) % 3])
+    }
+
+    /// Chains feature edges into polylines between corners, then closed loops.
+    fn trace_lines(&mut self, feature: &[bool]) {
+        let n = self.pos.len();
+        // Per vertex, its feature half-edges leaving it (both halves of interior feature edges).
+        let mut off = vec![0u32; n + 1];
+        let leaving = |h: usize, visit: &mut dyn FnMut(u32, u32)| {
+            let (a, b) = self.edge(h as u32);
+            visit(a, h as u32);
+            if self.opp[h] == NONE {
+                // A boundary edge is walked from both ends; record it at its head too.
+                visit(b, h as u32);
+            }
+        };
+        for h in (0..feature.len()).filter(|&h| feature[h]) {
+            leaving(h, &mut |v, _| off[v as usize + 1] += 1);
+        }
+        for v in 0..n {
+            off[v + 1] += off[v];
+        }
+        let mut fill = off.clone();
+        let mut adj = vec![0u32; off[n] as usize];
+        for h in (0..feature.len()).filter(|&h| feature[h]) {
+            leaving(h, &mut |v, h| {
+                adj[fill[v as usize] as usize] = h;
+                fill[v as usize] += 1;
+            });
+        }
+        self.edge_line = vec![NONE; feature.len()];
+        self.vline = vec![(NONE, NONE); n];
+        let starts: Vec<u32> = (0..n as u32).filter(|&v| self.vkind[v as usize] == Kind::Corner).collect();
+        let loops: Vec<u32> = (0..n as u32).filter(|&v| self.vkind[v as usize] == Kind::Line).collect();
+        for (pass, list) in [starts, loops].into_iter().enumerate() {
+            for v0 in list {
+                for i in off[v0 as usize]..off[v0 as usize + 1] {
+                    let h0 = adj[i as usize];
+                    if self.edge_line[h0 as usize] == NONE && (pass == 0 || self.vline[v0 as usize].0 == NONE) {
+                        self.walk_line(v0, h0, &off, &adj);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Walks one line from `v0` along feature half-edge `h0` until a corner or back to `v0`.
+    fn walk_line(&mut self, v0: u32, h0: u32, off: &[u32], adj: &[u32]) {
+        let id = self.lines.len() as u32;
+        let start = self.line_pts.len() as u32;
+        let (mut v, mut h) = (v0, h0);
+        loop {
+            if self.vkind[v as usize] == Kind::Line {
+                self.vline[v as usize] = (id, self.line_pts.len() as u32 - start);
+            }
+            self.push_point(v);
+            self.mark_edge(h, id);
+            let (a, b) = self.edge(h);
+            let w = if a == v { b } else { a };
+            if w == v0 || self.vkind[w as usize] != Kind::Line {
+                let closed = w == v0 && self.vkind[w as usize] == Kind::Line;
+                if !closed {
+                    self.push_point(w);
+                }
+                break;
+            }
+            v = w;
+            let next = (off[v as usize]..off[v as usize + 1])
+                .map(|i| adj[i as usize])
+                .find(|&g| self.edge_line[g as usize] == NONE);
+            match next {
+                Some(g) => h = g,
+                None => {
+                    self.push_point(v);
+                    self.vline[v as usize] = (id, self.line_pts.len() as u32 - 1 - start);
+                    break;
+                }
+            }
+        }
+        let len = self.line_pts.len() as u32 - start;
+        let closed = len >= 3 && self.vkind[v0 as usize] == Kind::Line;
+        let pts = self.line_pts[start as usize..].to_vec();
+        let (p0, p1) = (pts[0], pts[pts.len() - 1]);
+        let axis = (p1 - p0).normalize_or_zero();
+        let tol = 1e-9 * (p1 - p0).length().max(1e-30);
+        let straight = !closed
+            && axis != DVec3::ZERO
+            && pts.iter().all(|&p| (p - p0 - axis * axis.dot(p - p0)).length() <= tol);
+        let mut length = 0.0;
+        for i in 0..len as usize {
+            self.line_cum.push(length);
+            let j = if i + 1 < len as usize { i + 1 } else if closed { 0 } else { break };
+            length += (pts[j] - pts[i]).length();
+        }
+        self.lines.push(Line { start, len, closed, straight, length });
+    }
+
+    fn push_point(&mut self, v: u32) {
+        self.line_pts.push(self.pos[v as usize]);
+        self.line_vid.push(v);
+    }
+
+    fn mark_edge(&mut self, h: u32, id: u32) {
+        self.edge_line[h as usize] = id;
+        let o = self.opp[h as usize];
+        if o != NONE {
+            self.edge_line[o as usize] = id;
+        }
+    }
+
+    /// Flood-fills triangles across non-feature edges; records the plane of planar patches.
+    fn grow_patches(&mut self) {
+        let nt = self.tris.len();
+        self.tri_patch = vec![NONE; nt];
+        let mut stack = Vec::new();
+        let mut members = Vec::new();
+        for seed in 0..nt {
+            if self.tri_patch[seed] != NONE {
+                continue;
+            }
+            let id = self.patch_plane.len() as u32;
+            self.tri_patch[seed] = id;
+            stack.push(seed as u32);
+            members.clear();
+            while let Some(t) = stack.pop() {
+                members.push(t);
+                for k in 0..3 {
+                    let h = 3 * t as usize + k;
+                    let o = self.opp[h];
+                    if o != NONE && self.edge_line[h] == NONE && self.tri_patch[o as usize / 3] == NONE {
+                        self.tri_patch[o as usize / 3] = id;
+                        stack.push(o / 3);
+                    }
+                }
+            }
+            self.patch_plane.push(self.plane_of(&members));
+        }
+    }
+
+    /// The plane through all triangles of a patch, if they are coplanar to 1e-7 of its size.
+    fn plane_of(&self, members: &[u32]) -> Option<(DVec3, f64)> {
+        let mut n = DVec3::ZERO;
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for &t in members {
+            let [a, b, c] = self.tri_pos(t);
+            n += (b - a).cross(c - a);
+            for p in [a, b, c] {
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+        }
+        let n = n.try_normalize()?;
+        let p0 = self.pos[self.tris[members[0] as usize][0] as usize];
+        let d = n.dot(p0);
+        let tol = 1e-7 * (hi - lo).length();
+        let flat = members.iter().all(|&t| self.tri_pos(t).iter().all(|p| (n.dot(*p) - d).abs() <= tol));
+        flat.then_some((n, d))
+    }
+}
+
+/// Exact weld by sorting positions; drops triangles with a repeated corner.
+fn weld(mesh: &Mesh) -> (Vec<DVec3>, Vec<[u32; 3]>, usize) {
+    let n = mesh.positions.len();
+    let key = |i: u32| {
+        let p = mesh.positions[i as usize];
+        // -0.0 and 0.0 are the same point.
+        [p.x + 0.0, p.y + 0.0, p.z + 0.0].map(f32::to_bits)
+    };
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    order.sort_unstable_by_key(|&i| key(i));
+    let mut remap = vec![0u32; n];
+    let mut pos = Vec::with_capacity(n);
+    for (j, &i) in order.iter().enumerate() {
+        if j == 0 || key(i) != key(order[j - 1]) {
+            pos.push(mesh.positions[i as usize].as_dvec3());
+        }
+        remap[i as usize] = pos.len() as u32 - 1;
+    }
+    let mut tris = Vec::with_capacity(mesh.triangles.len());
+    let mut dropped = 0;
+    for t in &mesh.triangles {
+        let t = t.map(|v| remap[v as usize]);
+        if t[0] == t[1] || t[1] == t[2] || t[2] == t[0] {
+            dropped += 1;
+        } else {
+            tris.push(t);
+        }
+    }
+    (pos, tris, dropped)
+}
+
+fn vertex_triangles(nv: usize, tris: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
+    let mut off = vec![0u32; nv + 1];
+    for t in tris {
+        for &v in t {
+            off[v as usize + 1] += 1;
+        }
+    }
+    for v in 0..nv {
+        off[v + 1] += off[v];
+    }
+    let mut fill = off.clone();
+    let mut list = vec![0u32; off[nv] as usize];
+    for (i, t) in tris.iter().enumerate() {
+        for &v in t {
+            list[fill[v as usize] as usize] = i as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    (off, list)
+}
+
+/// Twin half-edges through the vertex → triangle lists (no hashing).
+fn match_twins(tris: &[[u32; 3]], off: &[u32], list: &[u32]) -> Result<Vec<u32>, RemeshError> {
+    let mut opp = vec![NONE; 3 * tris.len()];
+    for (t, tri) in tris.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            let (mut same, mut twin, mut twins) = (0, NONE, 0);
+            for &u in &list[off[b as usize] as usize..off[b as usize + 1] as usize] {
+                let tu = tris[u as usize];
+                for j in 0..3 {
+                    let (x, y) = (tu[j], tu[(j + 1) % 3]);
+                    if x == b && y == a {
+                        twin = 3 * u + j as u32;
+                        twins += 1;
+                    } else if x == a && y == b {
+                        same += 1;
+                    }
+                }
+            }
+            if same > 1 || twins > 1 {
+                return Err(RemeshError::NonManifold { edges: 1, what: "edge shared by more than two triangles or oriented inconsistently" });
+            }
+            opp[3 * t + k] = twin;
+        }
+    }
+    Ok(opp)
+}
+
+/// Each vertex's triangles must form one fan (no bow-tie vertices).
+fn check_vertex_manifold(tris: &[[u32; 3]], opp: &[u32], off: &[u32]) -> Result<(), RemeshError> {
+    let nv = off.len() - 1;
+    let mut first = vec![NONE; nv];
+    for (h, _) in opp.iter().enumerate() {
+        let v = tris[h / 3][h % 3] as usize;
+        // Prefer a boundary half-edge as the start so the rotation covers the whole fan.
+        if first[v] == NONE || opp[h] == NONE {
+            first[v] = h as u32;
+        }
+    }
+    let mut bad = 0;
+    for v in 0..nv {
+        if first[v] == NONE {
+            continue;
+        }
+        let (start, mut h, mut seen) = (first[v], first[v], 0u32);
+        loop {
+            seen += 1;
+            let p = if h % 3 == 0 { h + 2 } else { h - 1 };
+            let o = opp[p as usize];
+            if o == NONE || o == start || seen > off[v + 1] - off[v] {
+                break;
+            }
+            h = o;
+        }
+        if seen != off[v + 1] - off[v] {
+            bad += 1;
+        }
+    }
+    if bad > 0 {
+        return Err(RemeshError::NonManifold { edges: bad, what: "vertices whose triangles form more than one fan" });
+    }
+    Ok(())
+}

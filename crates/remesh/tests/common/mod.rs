@@ -1,0 +1,181 @@
+//! Independent checks of remesh output: brute force and analytic, sharing no code with the crate.
+#![allow(dead_code)]
+
+use std::collections::HashMap;
+
+use glam::DVec3;
+use solidtex_mesh::Mesh;
+
+/// Topology summary computed from scratch with hash maps.
+#[derive(Debug, PartialEq)]
+pub struct Topology {
+    pub components: usize,
+    pub euler: i64,
+    pub boundary_edges: usize,
+    /// Directed edges used twice, edges with more than two triangles, bow-tie vertices.
+    pub defects: usize,
+}
+
+pub fn topology(m: &Mesh) -> Topology {
+    let mut directed: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut defects = 0;
+    for t in &m.triangles {
+        for k in 0..3 {
+            let e = (t[k], t[(k + 1) % 3]);
+            *directed.entry(e).or_default() += 1;
+        }
+        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+            defects += 1;
+        }
+    }
+    defects += directed.values().filter(|&&c| c > 1).count();
+    let boundary_edges = directed.keys().filter(|&&(a, b)| !directed.contains_key(&(b, a))).count();
+    let edges = directed.keys().filter(|&&(a, b)| a < b || !directed.contains_key(&(b, a))).count();
+    let used: std::collections::HashSet<u32> = m.triangles.iter().flatten().copied().collect();
+    // Every vertex's opposite edges must chain into one fan.
+    let mut fans: HashMap<u32, Vec<(u32, u32)>> = HashMap::new();
+    for t in &m.triangles {
+        for k in 0..3 {
+            fans.entry(t[k]).or_default().push((t[(k + 1) % 3], t[(k + 2) % 3]));
+        }
+    }
+    for (_, fan) in fans {
+        let next: HashMap<u32, u32> = fan.iter().copied().collect();
+        let targets: std::collections::HashSet<u32> = fan.iter().map(|e| e.1).collect();
+        let start = fan.iter().map(|e| e.0).find(|a| !targets.contains(a)).unwrap_or(fan[0].0);
+        let (mut v, mut n) = (start, 0);
+        while let Some(&w) = next.get(&v) {
+            n += 1;
+            v = w;
+            if v == start || n > fan.len() {
+                break;
+            }
+        }
+        if n != fan.len() {
+            defects += 1;
+        }
+    }
+    // Components by union-find over triangle corners.
+    let mut parent: Vec<u32> = (0..m.positions.len() as u32).collect();
+    fn find(p: &mut [u32], mut x: u32) -> u32 {
+        while p[x as usize] != x {
+            p[x as usize] = p[p[x as usize] as usize];
+            x = p[x as usize];
+        }
+        x
+    }
+    for t in &m.triangles {
+        for k in 1..3 {
+            let (a, b) = (find(&mut parent, t[0]), find(&mut parent, t[k]));
+            parent[a as usize] = b;
+        }
+    }
+    let roots: std::collections::HashSet<u32> = used.iter().map(|&v| find(&mut parent, v)).collect();
+    Topology {
+        components: roots.len(),
+        euler: used.len() as i64 - edges as i64 + m.triangles.len() as i64,
+        boundary_edges,
+        defects,
+    }
+}
+
+/// (mean, std, min, max) over unique undirected edges.
+pub fn edge_lengths(m: &Mesh) -> (f64, f64, f64, f64) {
+    let mut seen = std::collections::HashSet::new();
+    let mut ls = Vec::new();
+    for t in &m.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]));
+            if seen.insert((a, b)) {
+                ls.push((m.positions[a as usize].as_dvec3() - m.positions[b as usize].as_dvec3()).length());
+            }
+        }
+    }
+    let n = ls.len() as f64;
+    let mean = ls.iter().sum::<f64>() / n;
+    let std = (ls.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / n).sqrt();
+    (mean, std, ls.iter().copied().fold(f64::INFINITY, f64::min), ls.iter().copied().fold(0.0, f64::max))
+}
+
+/// Per-triangle smallest angle (degrees), from the law of cosines.
+pub fn min_angles(m: &Mesh) -> Vec<f64> {
+    m.triangles
+        .iter()
+        .map(|t| {
+            let p = t.map(|v| m.positions[v as usize].as_dvec3());
+            let l = [(p[1] - p[2]).length(), (p[2] - p[0]).length(), (p[0] - p[1]).length()];
+            (0..3)
+                .map(|k| {
+                    let (a, b, c) = (l[k], l[(k + 1) % 3], l[(k + 2) % 3]);
+                    ((b * b + c * c - a * a) / (2.0 * b * c)).clamp(-1.0, 1.0).acos().to_degrees()
+                })
+                .fold(180.0, f64::min)
+        })
+        .collect()
+}
+
+pub fn percentile(mut v: Vec<f64>, q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q) as usize]
+}
+
+/// Distance from `p` to triangle (a, b, c): plane distance when the foot is inside (barycentric
+/// test), otherwise the nearest of the three edges.
+pub fn point_triangle_distance(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
+    let n = (b - a).cross(c - a);
+    let n2 = n.length_squared();
+    if n2 > 0.0 {
+        let foot = p - n * (n.dot(p - a) / n2);
+        let inside = [(a, b), (b, c), (c, a)].iter().all(|&(u, v)| (v - u).cross(foot - u).dot(n) >= 0.0);
+        if inside {
+            return (p - foot).length();
+        }
+    }
+    let seg = |u: DVec3, v: DVec3| {
+        let d = v - u;
+        let t = if d.length_squared() > 0.0 { ((p - u).dot(d) / d.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+        (p - (u + d * t)).length()
+    };
+    seg(a, b).min(seg(b, c)).min(seg(c, a))
+}
+
+/// Largest distance of any output vertex to the input surface, brute force.
+pub fn max_vertex_deviation(input: &Mesh, out: &Mesh) -> f64 {
+    out.positions
+        .iter()
+        .map(|p| {
+            let p = p.as_dvec3();
+            (0..input.triangle_count())
+                .map(|t| {
+                    let [a, b, c] = input.corners_f64(t);
+                    point_triangle_distance(p, a, b, c)
+                })
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Output triangles whose normal disagrees (by more than 60°) with the input triangle nearest to
+/// their centroid, or that have zero area.
+pub fn flipped_or_degenerate(input: &Mesh, out: &Mesh) -> usize {
+    (0..out.triangle_count())
+        .filter(|&t| {
+            let [a, b, c] = out.corners_f64(t);
+            let n = (b - a).cross(c - a);
+            if n.length() == 0.0 {
+                return true;
+            }
+            let g = (a + b + c) / 3.0;
+            let nearest = (0..input.triangle_count())
+                .map(|u| {
+                    let [x, y, z] = input.corners_f64(u);
+                    (point_triangle_distance(g, x, y, z), u)
+                })
+                .min_by(|x, y| x.0.total_cmp(&y.0))
+                .unwrap()
+                .1;
+            let ni = input.triangle_normal_f64(nearest);
+            n.normalize().dot(ni.normalize()) < 0.5
+        })
+        .count()
+}

@@ -1,0 +1,246 @@
+//! Remeshing tests: every property is measured here by independent means (brute force or
+//! analytic), not by the crate's own report.
+
+mod common;
+
+use common::*;
+use glam::DVec3;
+use solidtex_mesh::params::Validate;
+use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
+use solidtex_remesh::{RemeshError, RemeshParams, estimate_triangles, remesh};
+
+fn run(m: &Mesh, l: f32) -> (Mesh, solidtex_remesh::RemeshReport) {
+    remesh(m, &RemeshParams::new(l), &NoProgress).expect("remesh")
+}
+
+/// Distance from p to the surface of the box [0, s]³ (p inside or on it).
+fn box_distance(p: DVec3, s: f64) -> f64 {
+    let inside = [p.x, p.y, p.z].iter().map(|&c| c.min(s - c)).fold(f64::INFINITY, f64::min);
+    let outside = (p - p.clamp(DVec3::ZERO, DVec3::splat(s))).length();
+    if outside > 0.0 { outside } else { inside.abs() }
+}
+
+/// Outward normal of the cube face a point (on the surface) belongs to, if it is on exactly one.
+fn cube_face_normal(p: DVec3, s: f64) -> DVec3 {
+    let mut n = DVec3::ZERO;
+    for a in 0..3 {
+        if p[a].abs() < 1e-4 {
+            n[a] = -1.0;
+        } else if (p[a] - s).abs() < 1e-4 {
+            n[a] = 1.0;
+        }
+    }
+    n
+}
+
+fn check_quality(out: &Mesh, l: f64, min_deg: f64, p01_deg: f64) {
+    let (mean, std, _, _) = edge_lengths(out);
+    assert!((mean / l - 1.0).abs() <= 0.05, "mean edge {mean} vs L {l}");
+    assert!(std / mean <= 0.15, "std/mean {}", std / mean);
+    let angles = min_angles(out);
+    let min = angles.iter().copied().fold(180.0, f64::min);
+    assert!(min >= min_deg, "min angle {min}");
+    let p01 = percentile(angles, 0.01);
+    assert!(p01 >= p01_deg, "1st percentile angle {p01}");
+}
+
+fn check_cube(input: &Mesh, out: &Mesh, s: f64) {
+    let topo = topology(out);
+    assert_eq!(topo, Topology { components: 1, euler: 2, boundary_edges: 0, defects: 0 });
+    // Every vertex on the surface.
+    let dev = out.positions.iter().map(|p| box_distance(p.as_dvec3(), s)).fold(0.0, f64::max);
+    assert!(dev <= 1e-4, "deviation {dev}");
+    // The 8 corners, bit for bit.
+    for c in 0..8 {
+        let corner = Vec3::new((c & 1) as f32, ((c >> 1) & 1) as f32, ((c >> 2) & 1) as f32) * s as f32;
+        assert!(out.positions.contains(&corner), "corner {corner} missing");
+    }
+    // The 12 edges straight and complete: output edges lying on a cube edge add up to 12·s.
+    let on_edge = |p: DVec3| (0..3).filter(|&a| p[a] == 0.0 || p[a] == s).count() >= 2;
+    let mut seen = std::collections::HashSet::new();
+    let mut length = 0.0;
+    for t in &out.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]));
+            let (pa, pb) = (out.positions[a as usize].as_dvec3(), out.positions[b as usize].as_dvec3());
+            let same_line = (0..3).filter(|&ax| pa[ax] == pb[ax] && (pa[ax] == 0.0 || pa[ax] == s)).count() >= 2;
+            if on_edge(pa) && on_edge(pb) && same_line && seen.insert((a, b)) {
+                length += (pa - pb).length();
+            }
+        }
+    }
+    assert!((length - 12.0 * s).abs() < 1e-3, "cube edges covered by {length} mm of output edges");
+    // No flipped or degenerate triangle: normal along its face's outward axis.
+    for t in 0..out.triangle_count() {
+        let [a, b, c] = out.corners_f64(t);
+        let n = (b - a).cross(c - a);
+        let face = cube_face_normal((a + b + c) / 3.0, s);
+        assert!(n.length() > 0.0 && n.normalize().dot(face) > 0.99, "triangle {t} flipped or off-face");
+    }
+    let _ = input;
+}
+
+#[test]
+fn study_cube_at_half_millimetre() {
+    let input = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11);
+    let (out, report) = run(&input, 0.5);
+    check_cube(&input, &out, 20.0);
+    check_quality(&out, 0.5, 25.0, 35.0);
+    let (mean, ..) = edge_lengths(&out);
+    assert!((report.edge_length.mean - mean).abs() < 1e-6);
+    assert_eq!(report.triangles_out, out.triangle_count());
+    assert_eq!(report.feature_corners, 8);
+    assert!(report.max_deviation <= 1e-4);
+}
+
+#[test]
+fn twelve_triangle_cube_becomes_fine_and_uniform() {
+    let input = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 1);
+    assert_eq!(input.triangle_count(), 12);
+    let (out, _) = run(&input, 1.0);
+    check_cube(&input, &out, 20.0);
+    check_quality(&out, 1.0, 25.0, 35.0);
+    let estimate = estimate_triangles(2400.0, 1.0) as f64;
+    let ratio = out.triangle_count() as f64 / estimate;
+    assert!((0.85..1.2).contains(&ratio), "{} triangles for an estimate of {estimate}", out.triangle_count());
+}
+
+#[test]
+fn small_box_with_unequal_sides() {
+    let input = primitives::box_mesh_cells(Vec3::ZERO, Vec3::new(5.0, 3.0, 2.0), [3, 2, 1]);
+    let (out, _) = run(&input, 0.25);
+    let topo = topology(&out);
+    assert_eq!(topo, Topology { components: 1, euler: 2, boundary_edges: 0, defects: 0 });
+    let dev = max_vertex_deviation(&input, &out);
+    assert!(dev <= 1e-4, "deviation {dev}");
+    // Faces only 8 edges across: the rows beside the 12 feature lines are a large share of the
+    // triangles, so the 1st percentile is a little below the study cube's.
+    check_quality(&out, 0.25, 25.0, 33.0);
+}
+
+#[test]
+fn open_plate_keeps_its_boundary() {
+    let input = primitives::grid_plate(10.0, 4);
+    let (out, _) = run(&input, 0.5);
+    let topo = topology(&out);
+    assert_eq!(topo.components, 1);
+    assert_eq!(topo.euler, 1, "still a disk");
+    assert_eq!(topo.defects, 0);
+    assert!(out.positions.iter().all(|p| p.z == 0.0));
+    // The boundary is the square: every boundary vertex on it, its length 40 mm.
+    let mut directed = std::collections::HashSet::new();
+    for t in &out.triangles {
+        for k in 0..3 {
+            directed.insert((t[k], t[(k + 1) % 3]));
+        }
+    }
+    let on_square = |p: Vec3| p.x == 0.0 || p.x == 10.0 || p.y == 0.0 || p.y == 10.0;
+    let mut perimeter = 0.0;
+    for &(a, b) in &directed {
+        if !directed.contains(&(b, a)) {
+            let (pa, pb) = (out.positions[a as usize], out.positions[b as usize]);
+            assert!(on_square(pa) && on_square(pb), "boundary left the square at {pa} {pb}");
+            perimeter += (pa.as_dvec3() - pb.as_dvec3()).length();
+        }
+    }
+    assert!((perimeter - 40.0).abs() < 1e-4, "perimeter {perimeter}");
+    for corner in [Vec3::ZERO, Vec3::new(10.0, 0.0, 0.0), Vec3::new(0.0, 10.0, 0.0), Vec3::new(10.0, 10.0, 0.0)] {
+        assert!(out.positions.contains(&corner));
+    }
+    assert!(out.triangles.iter().all(|t| {
+        let [a, b, c] = t.map(|v| out.positions[v as usize].as_dvec3());
+        (b - a).cross(c - a).z > 0.0
+    }));
+    check_quality(&out, 0.5, 25.0, 35.0);
+}
+
+#[test]
+fn cylinder_keeps_rims_and_surface() {
+    let input = primitives::cylinder(10.0, 30.0, 48, 3);
+    let (out, report) = run(&input, 1.0);
+    let topo = topology(&out);
+    assert_eq!(topo, Topology { components: 1, euler: 2, boundary_edges: 0, defects: 0 });
+    let dev = max_vertex_deviation(&input, &out);
+    assert!(dev <= 1e-4, "deviation {dev}");
+    assert_eq!(flipped_or_degenerate(&input, &out), 0);
+    // Both rims are closed feature loops: vertices on a cap's plane and on the side wall (the
+    // first 48·3·2 input triangles), spaced about L apart.
+    let side = Mesh::new(input.positions.clone(), input.triangles[..48 * 3 * 2].to_vec());
+    let rim = out
+        .positions
+        .iter()
+        .filter(|p| (p.z == 0.0 || p.z == 30.0) && max_vertex_deviation(&side, &Mesh::new(vec![**p], vec![])) <= 1e-5)
+        .count();
+    let expected = 2.0 * std::f64::consts::TAU * 10.0 / 1.0;
+    assert!((rim as f64 - expected).abs() < 0.1 * expected, "{rim} rim vertices");
+    assert_eq!(report.feature_corners, 0);
+    check_quality(&out, 1.0, 25.0, 35.0);
+}
+
+#[test]
+fn sphere_stays_on_its_surface() {
+    let input = primitives::uv_sphere(Vec3::ZERO, 15.0, 32, 16);
+    let (out, _) = run(&input, 1.0);
+    let topo = topology(&out);
+    assert_eq!(topo, Topology { components: 1, euler: 2, boundary_edges: 0, defects: 0 });
+    let dev = max_vertex_deviation(&input, &out);
+    assert!(dev <= 1e-4, "deviation {dev}");
+    assert_eq!(flipped_or_degenerate(&input, &out), 0);
+    assert!((out.signed_volume() / input.signed_volume() - 1.0).abs() < 0.01);
+    check_quality(&out, 1.0, 25.0, 35.0);
+}
+
+#[test]
+fn degenerate_triangles_are_dropped_and_reported() {
+    let mut input = primitives::box_mesh(Vec3::ZERO, Vec3::splat(4.0), 2);
+    let [a, b, _] = input.triangles[0];
+    input.triangles.push([a, a, b]);
+    // An exact duplicate vertex is welded too.
+    input.positions.push(input.positions[0]);
+    let (out, report) = run(&input, 0.5);
+    assert_eq!(report.degenerate_dropped, 1);
+    let topo = topology(&out);
+    assert_eq!(topo, Topology { components: 1, euler: 2, boundary_edges: 0, defects: 0 });
+}
+
+#[test]
+fn two_components_stay_two() {
+    let mut input = primitives::box_mesh(Vec3::ZERO, Vec3::splat(3.0), 2);
+    let other = primitives::box_mesh(Vec3::splat(5.0), Vec3::splat(7.0), 1);
+    let base = input.positions.len() as u32;
+    input.positions.extend(&other.positions);
+    input.triangles.extend(other.triangles.iter().map(|t| t.map(|v| v + base)));
+    let (out, _) = run(&input, 0.3);
+    let topo = topology(&out);
+    assert_eq!(topo, Topology { components: 2, euler: 4, boundary_edges: 0, defects: 0 });
+}
+
+#[test]
+fn non_manifold_input_is_refused() {
+    // Three triangles on one edge.
+    let m = Mesh::new(
+        vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z, Vec3::new(1.0, 1.0, 1.0)],
+        vec![[0, 1, 2], [1, 0, 3], [0, 1, 4]],
+    );
+    assert!(matches!(remesh(&m, &RemeshParams::new(0.5), &NoProgress), Err(RemeshError::NonManifold { .. })));
+    assert!(matches!(remesh(&Mesh::default(), &RemeshParams::new(0.5), &NoProgress), Err(RemeshError::EmptyMesh)));
+}
+
+#[test]
+fn params_are_validated_and_budget_is_guarded() {
+    let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 1);
+    let err = remesh(&cube, &RemeshParams::new(-1.0), &NoProgress).unwrap_err();
+    assert!(matches!(err, RemeshError::Invalid(ref e) if e.field == "edge_length"));
+    let mut p = RemeshParams::new(0.01);
+    p.max_triangles = Some(1_000_000);
+    match remesh(&cube, &p, &NoProgress) {
+        Err(RemeshError::TooManyTriangles { estimate, .. }) => {
+            assert_eq!(estimate, estimate_triangles(2400.0, 0.01));
+        }
+        other => panic!("expected the budget guard, got {other:?}"),
+    }
+    assert!(RemeshParams::new(0.1).validate().is_ok());
+    // Equilateral tiling: area / (√3/4·L²).
+    let e = estimate_triangles(2400.0, 0.1) as f64;
+    assert!((e - 2400.0 / (3f64.sqrt() / 4.0 * 0.01)).abs() <= 1.0);
+}

@@ -1,0 +1,106 @@
+//! Repairs STL files and writes the results, for measuring and for cross-checking with
+//! `shared/tools/validate.py`:
+//!
+//! `cargo run --release -p solidtex-repair --example repair_stl -- OUT_DIR [PARAMS_JSON] IN.stl...`
+//!
+//! Prints one JSON line per file: the report (or the refusal) and the seconds of the repair call.
+#![allow(clippy::print_stdout)]
+
+use std::path::Path;
+use std::time::Instant;
+
+use solidtex_mesh::{Mesh, Vec3};
+use solidtex_repair::{RepairParams, repair};
+
+fn read(path: &Path) -> Mesh {
+    let mut f = std::fs::File::open(path).expect("open input");
+    let m = stl_io::read_stl(&mut f).expect("parse STL");
+    Mesh::new(
+        m.vertices.iter().map(|v| Vec3::from(v.0)).collect(),
+        m.faces
+            .iter()
+            .map(|f| f.vertices.map(|i| i as u32))
+            .collect(),
+    )
+}
+
+fn write(path: &Path, m: &Mesh) {
+    let tris: Vec<stl_io::Triangle> = (0..m.triangle_count())
+        .map(|t| {
+            let n = m.triangle_normal_f64(t).normalize_or_zero().as_vec3();
+            stl_io::Triangle {
+                normal: stl_io::Normal::new(n.to_array()),
+                vertices: m.corners(t).map(|p| stl_io::Vertex::new(p.to_array())),
+            }
+        })
+        .collect();
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path).expect("create output"));
+    stl_io::write_stl(&mut f, tris.iter()).expect("write STL");
+}
+
+/// Records how long each phase took.
+#[derive(Debug, Default)]
+struct Timer(std::sync::Mutex<Vec<(String, Instant)>>);
+
+impl solidtex_mesh::Progress for Timer {
+    fn phase(&self, name: &str, _total: Option<u64>) {
+        self.0
+            .lock()
+            .unwrap()
+            .push((name.to_owned(), Instant::now()));
+    }
+}
+
+impl Timer {
+    fn json(&self, end: Instant) -> String {
+        let v = self.0.lock().unwrap();
+        let parts: Vec<String> = (0..v.len())
+            .map(|i| {
+                let stop = v.get(i + 1).map_or(end, |n| n.1);
+                format!(
+                    "\"{}\":{:.4}",
+                    v[i].0.trim_start_matches("repair: "),
+                    (stop - v[i].1).as_secs_f64()
+                )
+            })
+            .collect();
+        format!("{{{}}}", parts.join(","))
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let out_dir = Path::new(&args[0]);
+    let (params, files) = match args.get(1) {
+        Some(a) if a.trim_start().starts_with('{') => (
+            serde_json::from_str::<RepairParams>(a).expect("params JSON"),
+            &args[2..],
+        ),
+        _ => (RepairParams::default(), &args[1..]),
+    };
+    std::fs::create_dir_all(out_dir).expect("output dir");
+    for file in files {
+        let path = Path::new(file);
+        let mesh = read(path);
+        let timer = Timer::default();
+        let start = Instant::now();
+        let result = repair(&mesh, &params, &timer);
+        let end = Instant::now();
+        let seconds = (end - start).as_secs_f64();
+        let phases = timer.json(end);
+        let name = path.file_name().unwrap().to_string_lossy();
+        match result {
+            Ok((out, report)) => {
+                write(&out_dir.join(&*name), &out);
+                let r = serde_json::to_string(&report).unwrap();
+                println!(
+                    "{{\"file\":\"{name}\",\"seconds\":{seconds:.4},\"phases\":{phases},\"report\":{r}}}"
+                );
+            }
+            Err(e) => println!(
+                "{{\"file\":\"{name}\",\"seconds\":{seconds:.4},\"refused\":{:?}}}",
+                e.to_string()
+            ),
+        }
+    }
+}

@@ -1,0 +1,165 @@
+//! Hole filling: boundary loops, size limits, one triangulated patch per loop.
+
+use glam::{DVec3, Vec3};
+
+use crate::report::{FilledHole, RepairError};
+use crate::table::{NONE, Table, next};
+use crate::triangulate::triangulate_loop;
+
+/// A boundary loop: vertices in the mesh's boundary direction (each `loop[i] → loop[i+1]` is a
+/// boundary half-edge).
+pub(crate) type Loop = Vec<u32>;
+
+/// The boundary loops of the live triangles. Every vertex must be manifold (one fan), so each
+/// boundary vertex has exactly one outgoing boundary half-edge and the loops are well defined.
+pub(crate) fn boundary_loops(table: &Table) -> Vec<Loop> {
+    let mut seen = vec![false; table.twin.len()];
+    let mut loops = Vec::new();
+    for h0 in 0..table.twin.len() as u32 {
+        if seen[h0 as usize] || table.twin(h0) != NONE || !table.alive[(h0 / 3) as usize] {
+            continue;
+        }
+        let mut lp = Vec::new();
+        let mut h = h0;
+        loop {
+            seen[h as usize] = true;
+            lp.push(table.origin(h));
+            // The boundary half-edge leaving dest(h): turn round dest(h) until the twin is missing.
+            let mut g = next(h);
+            let mut guard = 0;
+            while table.twin(g) != NONE && guard < 4096 {
+                g = next(table.twin(g));
+                guard += 1;
+            }
+            h = g;
+            if h == h0 || seen[h as usize] || lp.len() > table.twin.len() {
+                break;
+            }
+        }
+        loops.push(lp);
+    }
+    loops
+}
+
+fn diameter(positions: &[Vec3], lp: &Loop) -> f32 {
+    let mut d2 = 0f32;
+    for (i, &a) in lp.iter().enumerate() {
+        for &b in &lp[i + 1..] {
+            d2 = d2.max(positions[a as usize].distance_squared(positions[b as usize]));
+        }
+    }
+    d2.sqrt()
+}
+
+/// Refuses the largest hole beyond the limits, naming its size and a vertex.
+pub(crate) fn check_limits(
+    positions: &[Vec3],
+    loops: &[Loop],
+    max_edges: u32,
+    max_diameter: f32,
+) -> Result<(), RepairError> {
+    let mut worst: Option<(usize, f32, u32)> = None;
+    for lp in loops {
+        let d = if lp.len() > max_edges as usize {
+            f32::INFINITY
+        } else {
+            diameter(positions, lp)
+        };
+        if lp.len() > max_edges as usize || d > max_diameter {
+            let d = if d.is_finite() {
+                d
+            } else {
+                lp_bbox_diagonal(positions, lp)
+            };
+            if worst.is_none_or(|w| lp.len() > w.0) {
+                worst = Some((lp.len(), d, lp[0]));
+            }
+        }
+    }
+    match worst {
+        None => Ok(()),
+        Some((edges, diameter, vertex)) => Err(RepairError::HoleTooLarge {
+            edges,
+            diameter,
+            max_edges,
+            max_diameter,
+            vertex,
+            position: positions[vertex as usize],
+            holes: loops.len(),
+        }),
+    }
+}
+
+/// Bounding-box diagonal of a loop: a cheap stand-in for the diameter of huge loops, which are
+/// refused anyway.
+fn lp_bbox_diagonal(positions: &[Vec3], lp: &Loop) -> f32 {
+    let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+    for &v in lp {
+        lo = lo.min(positions[v as usize]);
+        hi = hi.max(positions[v as usize]);
+    }
+    lo.distance(hi)
+}
+
+/// Fills every loop, appending vertices to `positions` and patch triangles to `out`.
+pub(crate) fn fill(
+    table: &Table,
+    loops: &[Loop],
+    positions: &mut Vec<Vec3>,
+    out: &mut Vec<[u32; 3]>,
+    refine: bool,
+) -> Result<Vec<FilledHole>, RepairError> {
+    let mut filled = Vec::with_capacity(loops.len());
+    let (mut fan, mut ring) = (Vec::new(), Vec::new());
+    for lp in loops {
+        // The patch runs against the boundary direction so its edges pair with the mesh's.
+        let poly: Vec<u32> = lp.iter().rev().copied().collect();
+        let n = poly.len();
+        let pts: Vec<DVec3> = poly
+            .iter()
+            .map(|&v| positions[v as usize].as_dvec3())
+            .collect();
+        // Chords that are already mesh edges: looked up in each loop vertex's ring.
+        let mut existing = Vec::new();
+        for (i, &v) in poly.iter().enumerate() {
+            table.ring(v, &mut fan, &mut ring);
+            for (j, &w) in poly.iter().enumerate() {
+                if j > i && ring.contains(&w) {
+                    existing.push((i, j));
+                }
+            }
+        }
+        let forbidden = |i: usize, j: usize| existing.contains(&(i.min(j), i.max(j)));
+        let patch = triangulate_loop(&pts, &forbidden, refine).ok_or(RepairError::HoleNotFillable {
+            edges: n,
+            vertex: poly[0],
+            position: positions[poly[0] as usize],
+            reason: "every triangulation would reuse an existing edge or the loop is too long for the \
+                     minimum-area fallback",
+        })?;
+        let base = positions.len() as u32;
+        positions.extend(patch.new_points.iter().map(|p| p.as_vec3()));
+        let global = |i: u32| {
+            if (i as usize) < n {
+                poly[i as usize]
+            } else {
+                base + i - n as u32
+            }
+        };
+        out.extend(patch.triangles.iter().map(|t| t.map(global)));
+        let mean_edge = (0..n)
+            .map(|i| pts[i].distance(pts[(i + 1) % n]))
+            .sum::<f64>()
+            / n as f64;
+        filled.push(FilledHole {
+            edges: n,
+            diameter: diameter(positions, lp),
+            mean_edge: mean_edge as f32,
+            triangles: patch.triangles.len(),
+            vertices_added: patch.new_points.len(),
+            method: patch.method,
+            at: positions[poly[0] as usize].to_array(),
+        });
+    }
+    Ok(filled)
+}

@@ -1,0 +1,317 @@
+//! solidtex repair of real-world input.
+//!
+//! [`repair`] takes a [`Mesh`] as read from an STL file and either returns a closed, manifold,
+//! consistently and outwardly oriented mesh without degenerate or duplicate triangles, with a
+//! [`RepairReport`] of exactly what changed, or refuses with a [`RepairError`] that names the
+//! defect and where it is (vertex indices of the input and coordinates).
+//!
+//! The passes, in order (each a function of its own module):
+//! 1. weld bit-identical vertices ([`clean`]);
+//! 2. delete triangles that repeat a vertex ([`clean`]);
+//! 3. delete duplicate triangles ([`clean`]);
+//! 4. build the half-edge table, refusing non-manifold edges and vertices ([`table`]);
+//! 5. make each shell's winding consistent ([`orient`]);
+//! 6. remove zero-area triangles by edge collapses and flips ([`degenerate`]);
+//! 7. fill the holes within the size limits ([`holes`], [`triangulate`]), then clean the patches
+//!    once more with pass 6;
+//! 8. turn each shell outward by containment parity ([`orient`]);
+//! 9. verify that no boundary is left and no triangles intersect (exact test of
+//!    `solidtex_mesh::intersect`), drop unreferenced vertices.
+//!
+//! What is refused rather than repaired, and why, is described in `docs/repair.md`.
+//!
+//! ```
+//! use solidtex_mesh::{NoProgress, Vec3, primitives};
+//! use solidtex_repair::{RepairParams, repair};
+//!
+//! // A 20 mm cube (2.5 mm cells) with one facet missing and another one flipped.
+//! let mut mesh = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 8);
+//! mesh.triangles.remove(10);
+//! mesh.triangles[20].swap(1, 2);
+//! let (fixed, report) = repair(&mesh, &RepairParams::default(), &NoProgress).unwrap();
+//! assert_eq!(report.holes_filled.len(), 1);
+//! assert_eq!(report.flipped_faces, 1);
+//! assert!((fixed.signed_volume() - 8000.0).abs() < 1e-3);
+//! ```
+
+mod clean;
+mod degenerate;
+mod holes;
+mod orient;
+pub mod params;
+pub mod report;
+mod table;
+mod triangulate;
+
+use glam::Vec3;
+use solidtex_mesh::params::Validate;
+use solidtex_mesh::{Mesh, Progress};
+
+pub use params::RepairParams;
+pub use report::{FilledHole, RepairError, RepairReport};
+
+use degenerate::Rule;
+use table::{NONE, Table};
+
+/// Repairs `mesh` as far as `params` allow; see the crate documentation for the passes.
+pub fn repair(
+    mesh: &Mesh,
+    params: &RepairParams,
+    progress: &dyn Progress,
+) -> Result<(Mesh, RepairReport), RepairError> {
+    params.validate()?;
+    check_input(mesh)?;
+    let mut report = RepairReport {
+        triangles_in: mesh.triangle_count(),
+        vertices_in: mesh.vertex_count(),
+        volume_in: mesh.signed_volume(),
+        ..RepairReport::default()
+    };
+    let mut positions = mesh.positions.clone();
+    let mut tris = mesh.triangles.clone();
+
+    progress.phase("repair: weld and clean", None);
+    if params.weld {
+        report.vertices_welded = clean::weld_identical(&positions, &mut tris);
+    }
+    let rule = degeneracy_rule(&positions, &tris, params);
+    if let Some(t) = tris
+        .iter()
+        .find(|t| clean::repeats_vertex(t))
+        .filter(|_| !params.remove_degenerate)
+    {
+        return Err(unresolved(
+            &positions,
+            *t,
+            tris.iter().filter(|t| clean::repeats_vertex(t)).count(),
+        ));
+    }
+    report.repeated_vertex_triangles = clean::drop_repeated_vertex(&mut tris);
+    if params.remove_duplicates {
+        report.duplicates_removed = clean::drop_duplicates(&mut tris);
+    }
+    report.zero_area_triangles = tris
+        .iter()
+        .filter(|t| degenerate::is_degenerate(&positions, **t, rule))
+        .count();
+
+    progress.phase("repair: edge table", None);
+    let mut table = build_table(tris, &positions)?;
+    progress.phase("repair: orientation", None);
+    table = unify_orientation(table, &positions, params, &mut report)?;
+    progress.phase("repair: vertex fans", None);
+    if let Some((vertex, fans)) = table.non_manifold_vertex() {
+        return Err(RepairError::NonManifoldVertex {
+            vertex,
+            position: positions[vertex as usize],
+            fans,
+        });
+    }
+
+    progress.phase(
+        "repair: degenerate triangles",
+        Some(report.zero_area_triangles as u64),
+    );
+    if params.remove_degenerate {
+        // A degenerate triangle on a hole's rim may need the patch to flip against: with
+        // filling on, those wait for the second run of this pass.
+        remove_degenerate(&mut table, &positions, rule, params.fill_holes, &mut report)?;
+    }
+
+    progress.phase("repair: holes", None);
+    let loops = holes::boundary_loops(&table);
+    if params.fill_holes && !loops.is_empty() {
+        holes::check_limits(
+            &positions,
+            &loops,
+            params.max_hole_edges,
+            params.max_hole_diameter,
+        )?;
+        let mut patches = Vec::new();
+        report.holes_filled = holes::fill(
+            &table,
+            &loops,
+            &mut positions,
+            &mut patches,
+            params.refine_holes,
+        )?;
+        table
+            .append(&patches, positions.len())
+            .map_err(|e| nm(&positions, e))?;
+        if params.remove_degenerate {
+            remove_degenerate(&mut table, &positions, rule, false, &mut report)?;
+        }
+        if let Some(e) = open_edge(&table, &positions) {
+            return Err(e);
+        }
+    }
+
+    progress.phase("repair: outward shells", None);
+    let shells = orient::shells(&table, &positions);
+    report.shells = shells.len();
+    if params.orient {
+        // Reverses whole shells in place; the twin links are not needed after this.
+        report.shells_reoriented = orient::make_outward(&shells, &mut table.tris, &positions);
+    }
+    let tris = table.live_triangles();
+
+    progress.phase("repair: self-intersections", None);
+    let pairs =
+        solidtex_mesh::intersect::self_intersections(&Mesh::new(positions.clone(), tris.clone()));
+    report.self_intersecting_pairs = Some(pairs.len());
+    if let (Some(&[i, j]), true) = (pairs.first(), params.refuse_self_intersections) {
+        let (first, second) = (tris[i as usize], tris[j as usize]);
+        let position = first.iter().map(|&v| positions[v as usize]).sum::<Vec3>() / 3.0;
+        return Err(RepairError::SelfIntersecting {
+            pairs: pairs.len(),
+            first,
+            second,
+            position,
+        });
+    }
+
+    let (out, dropped) = clean::compact(&positions, &tris);
+    report.unreferenced_vertices_removed = dropped;
+    report.degenerate_removed = report.repeated_vertex_triangles + report.zero_area_triangles;
+    report.triangles_out = out.triangle_count();
+    report.vertices_out = out.vertex_count();
+    report.volume_out = out.signed_volume();
+    Ok((out, report))
+}
+
+/// Indices in range and finite coordinates, before anything else looks at the mesh.
+fn check_input(mesh: &Mesh) -> Result<(), RepairError> {
+    let n = mesh.positions.len();
+    for (triangle, t) in mesh.triangles.iter().enumerate() {
+        if let Some(&index) = t.iter().find(|&&v| v as usize >= n) {
+            return Err(RepairError::IndexOutOfRange {
+                triangle,
+                index,
+                vertex_count: n,
+            });
+        }
+    }
+    if let Some(v) = mesh.positions.iter().position(|p| !p.is_finite()) {
+        return Err(RepairError::NonFinite {
+            vertex: v as u32,
+            position: mesh.positions[v],
+        });
+    }
+    Ok(())
+}
+
+/// The degeneracy rule of the check: area at most `ratio · d²`, `d` the bounding-box diagonal of
+/// the referenced vertices. Twice the area is compared (|cross product|), with a margin of 2 so
+/// that the check's own rounding never finds one that this pass let through.
+fn degeneracy_rule(positions: &[Vec3], tris: &[[u32; 3]], params: &RepairParams) -> Rule {
+    let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+    for t in tris {
+        for &v in t {
+            lo = lo.min(positions[v as usize]);
+            hi = hi.max(positions[v as usize]);
+        }
+    }
+    let d2 = if lo.x <= hi.x {
+        lo.as_dvec3().distance_squared(hi.as_dvec3())
+    } else {
+        0.0
+    };
+    Rule {
+        area2_eps: 2.0 * 2.0 * params.degenerate_area_ratio * d2,
+        collapse_length: params.collapse_length as f64,
+    }
+}
+
+fn nm(positions: &[Vec3], e: table::NonManifoldEdge) -> RepairError {
+    RepairError::NonManifoldEdge {
+        a: e.a,
+        b: e.b,
+        pa: positions[e.a as usize],
+        pb: positions[e.b as usize],
+        faces: e.faces,
+    }
+}
+
+fn build_table(tris: Vec<[u32; 3]>, positions: &[Vec3]) -> Result<Table, RepairError> {
+    Table::build(tris, positions.len()).map_err(|e| nm(positions, e))
+}
+
+fn unresolved(positions: &[Vec3], t: [u32; 3], remaining: usize) -> RepairError {
+    let [p0, p1, p2] = t.map(|v| positions[v as usize]);
+    RepairError::DegenerateUnresolved {
+        vertices: t,
+        p0,
+        p1,
+        p2,
+        remaining,
+    }
+}
+
+/// Pass 5: consistent winding per shell (or, with `orient` off, a refusal if it is not).
+fn unify_orientation(
+    table: Table,
+    positions: &[Vec3],
+    params: &RepairParams,
+    report: &mut RepairReport,
+) -> Result<Table, RepairError> {
+    let edge = |a: u32, b: u32| (a, b, positions[a as usize], positions[b as usize]);
+    if !params.orient {
+        let bad = (0..table.twin.len() as u32)
+            .find(|&h| table.twin(h) != NONE && table.origin(h) == table.origin(table.twin(h)));
+        return match bad {
+            None => Ok(table),
+            Some(h) => {
+                let (a, b, pa, pb) = edge(table.origin(h), table.dest(h));
+                Err(RepairError::InconsistentOrientation { a, b, pa, pb })
+            }
+        };
+    }
+    let mut table = table;
+    match orient::unify(&mut table) {
+        Err((a, b)) => {
+            let (a, b, pa, pb) = edge(a, b);
+            Err(RepairError::NonOrientable { a, b, pa, pb })
+        }
+        Ok(flipped) => {
+            report.flipped_faces = flipped;
+            Ok(table)
+        }
+    }
+}
+
+/// Pass 6, refusing what it cannot remove (except, with `defer_rim`, triangles on a boundary).
+fn remove_degenerate(
+    table: &mut Table,
+    positions: &[Vec3],
+    rule: Rule,
+    defer_rim: bool,
+    report: &mut RepairReport,
+) -> Result<(), RepairError> {
+    let (stats, mut left) = degenerate::remove_zero_area(table, positions, rule);
+    report.edges_collapsed += stats.collapsed;
+    report.edges_flipped += stats.flipped;
+    report.max_collapse_length = report.max_collapse_length.max(stats.max_collapse_length);
+    if defer_rim {
+        left.retain(|&t| (0..3).all(|k| table.twin(3 * t + k) != NONE));
+    }
+    match left.first() {
+        None => Ok(()),
+        Some(&t) => Err(unresolved(positions, table.tris[t as usize], left.len())),
+    }
+}
+
+/// The first boundary edge left, as an error.
+fn open_edge(table: &Table, positions: &[Vec3]) -> Option<RepairError> {
+    let open: Vec<u32> = (0..table.twin.len() as u32)
+        .filter(|&h| table.alive[(h / 3) as usize] && table.twin(h) == NONE)
+        .collect();
+    let &h = open.first()?;
+    let (a, b) = (table.origin(h), table.dest(h));
+    Some(RepairError::OpenShell {
+        a,
+        b,
+        pa: positions[a as usize],
+        pb: positions[b as usize],
+        open_edges: open.len(),
+    })
+}

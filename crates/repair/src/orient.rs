@@ -1,0 +1,181 @@
+//! Shell orientation: consistent winding by breadth-first search over manifold edges, then
+//! every shell outward by containment parity.
+//!
+//! A closed shell that no other shell contains must have positive signed volume; a shell inside
+//! one other shell (a cavity) negative; inside two, positive again; and so on. Containment is
+//! decided by the generalised winding number of one of the shell's vertices with respect to each
+//! other closed shell (|w| ≈ 1 inside, ≈ 0 outside), which does not depend on that other
+//! shell's current orientation. Shells are assumed not to intersect (that is refused elsewhere).
+
+use glam::{DVec3, Vec3};
+
+use crate::table::{NONE, Table};
+
+/// A shell's triangles and its bounding box.
+#[derive(Debug, Clone)]
+pub(crate) struct Shell {
+    pub triangles: Vec<u32>,
+    pub min: DVec3,
+    pub max: DVec3,
+}
+
+/// The connected shells (triangles joined through paired edges) of the live triangles.
+pub(crate) fn shells(table: &Table, positions: &[Vec3]) -> Vec<Shell> {
+    let n = table.tris.len();
+    let mut label = vec![NONE; n];
+    let mut out = Vec::new();
+    let mut stack = Vec::new();
+    for seed in 0..n {
+        if !table.alive[seed] || label[seed] != NONE {
+            continue;
+        }
+        let id = out.len() as u32;
+        let mut shell = Shell {
+            triangles: Vec::new(),
+            min: DVec3::INFINITY,
+            max: DVec3::NEG_INFINITY,
+        };
+        label[seed] = id;
+        stack.push(seed as u32);
+        while let Some(t) = stack.pop() {
+            shell.triangles.push(t);
+            for k in 0..3 {
+                let p = positions[table.tris[t as usize][k] as usize].as_dvec3();
+                shell.min = shell.min.min(p);
+                shell.max = shell.max.max(p);
+                let g = table.twin(3 * t + k as u32);
+                if g != NONE && label[(g / 3) as usize] == NONE {
+                    label[(g / 3) as usize] = id;
+                    stack.push(g / 3);
+                }
+            }
+        }
+        out.push(shell);
+    }
+    out
+}
+
+/// Reverses triangles so that every paired edge is traversed in opposite directions by its two
+/// triangles. Within each shell the smaller of the two consistent classes is reversed. Returns
+/// the number of triangles reversed, or the first edge where the shell is non-orientable.
+pub(crate) fn unify(table: &mut Table) -> Result<usize, (u32, u32)> {
+    let n = table.tris.len();
+    // flip[t]: 0 keep, 1 reverse, NONE unvisited.
+    let mut flip = vec![NONE; n];
+    let mut reversed = 0;
+    let mut stack = Vec::new();
+    let mut members = Vec::new();
+    for seed in 0..n {
+        if !table.alive[seed] || flip[seed] != NONE {
+            continue;
+        }
+        members.clear();
+        flip[seed] = 0;
+        stack.push(seed as u32);
+        while let Some(t) = stack.pop() {
+            members.push(t);
+            for k in 0..3u32 {
+                let h = 3 * t + k;
+                let g = table.twin(h);
+                if g == NONE {
+                    continue;
+                }
+                // Same origin on both sides = same direction = one of them must be reversed.
+                let same = table.origin(h) == table.origin(g);
+                let want = flip[t as usize] ^ u32::from(same);
+                let u = (g / 3) as usize;
+                if flip[u] == NONE {
+                    flip[u] = want;
+                    stack.push(u as u32);
+                } else if flip[u] != want {
+                    return Err((table.origin(h), table.dest(h)));
+                }
+            }
+        }
+        let ones = members.iter().filter(|&&t| flip[t as usize] == 1).count();
+        let invert = 2 * ones > members.len();
+        for &t in &members {
+            if (flip[t as usize] == 1) != invert {
+                reverse_in_place(table, t);
+                reversed += 1;
+            }
+        }
+    }
+    Ok(reversed)
+}
+
+/// Reverses triangle `t` = `(a, b, c)` into `(a, c, b)`, keeping the twin links right: its new
+/// edges 0 (`a→c`) and 2 (`b→a`) are its old edges 2 and 0; edge 1 stays in place.
+fn reverse_in_place(table: &mut Table, t: u32) {
+    let [a, b, c] = table.tris[t as usize];
+    table.tris[t as usize] = [a, c, b];
+    let (x0, x2) = (table.twin(3 * t), table.twin(3 * t + 2));
+    table.link(3 * t, x2);
+    table.link(3 * t + 2, x0);
+    table.touch(t);
+}
+
+/// Signed volume of a shell (relative to `o`, for conditioning).
+fn shell_volume(shell: &Shell, tris: &[[u32; 3]], positions: &[Vec3], o: DVec3) -> f64 {
+    shell
+        .triangles
+        .iter()
+        .map(|&t| {
+            let [a, b, c] = tris[t as usize].map(|v| positions[v as usize].as_dvec3() - o);
+            a.dot(b.cross(c)) / 6.0
+        })
+        .sum()
+}
+
+/// Generalised winding number of `p` with respect to a shell (van Oosterom–Strackee solid angles).
+fn winding_number(p: DVec3, shell: &Shell, tris: &[[u32; 3]], positions: &[Vec3]) -> f64 {
+    let mut omega = 0.0;
+    for &t in &shell.triangles {
+        let [a, b, c] = tris[t as usize].map(|v| positions[v as usize].as_dvec3() - p);
+        let (la, lb, lc) = (a.length(), b.length(), c.length());
+        let num = a.dot(b.cross(c));
+        let den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
+        omega += 2.0 * num.atan2(den);
+    }
+    omega / (4.0 * std::f64::consts::PI)
+}
+
+/// Reverses whole shells so that each faces outwards by containment parity. Returns the number
+/// of shells reversed.
+pub(crate) fn make_outward(shells: &[Shell], tris: &mut [[u32; 3]], positions: &[Vec3]) -> usize {
+    let o = shells
+        .iter()
+        .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), s| {
+            (lo.min(s.min), hi.max(s.max))
+        });
+    let o = (o.0 + o.1) * 0.5;
+    let mut reversed = 0;
+    let mut wanted_positive = Vec::with_capacity(shells.len());
+    for (i, s) in shells.iter().enumerate() {
+        let probe = positions[tris[s.triangles[0] as usize][0] as usize].as_dvec3();
+        let depth = shells
+            .iter()
+            .enumerate()
+            .filter(|&(j, r)| {
+                // A nested shell lies wholly inside its container's box: checking the boxes
+                // first is cheap and keeps overlapping (intersecting) shells from counting.
+                j != i
+                    && s.min.cmpge(r.min).all()
+                    && s.max.cmple(r.max).all()
+                    && winding_number(probe, r, tris, positions).abs() > 0.5
+            })
+            .count();
+        wanted_positive.push(depth % 2 == 0);
+    }
+    for (s, &positive) in shells.iter().zip(&wanted_positive) {
+        let v = shell_volume(s, tris, positions, o);
+        if (v > 0.0) != positive && v != 0.0 {
+            for &t in &s.triangles {
+                let [a, b, c] = tris[t as usize];
+                tris[t as usize] = [a, c, b];
+            }
+            reversed += 1;
+        }
+    }
+    reversed
+}

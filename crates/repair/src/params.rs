@@ -1,0 +1,122 @@
+//! Parameters of the repair stage.
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+use solidtex_mesh::params::{InvalidParam, Validate, check_positive, check_range};
+
+/// What the repair stage may change, and how far. Every field is optional in JSON; the default
+/// is given in each field's documentation. Lengths are millimetres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct RepairParams {
+    /// Merge vertices whose coordinates are bit-identical (`-0.0` and `+0.0` are the same).
+    /// This is the weld the STL reader and the checkers do, so it is safe. Default `true`.
+    pub weld: bool,
+    /// Remove triangles that repeat a vertex, and zero-area triangles by collapsing their
+    /// (near-)zero-length edges or flipping the long edge of caps. Default `true`.
+    pub remove_degenerate: bool,
+    /// A triangle is degenerate when it repeats a vertex or its area is at most
+    /// `degenerate_area_ratio · d²`, `d` the bounding-box diagonal: the same rule as `check`
+    /// and `validate.py` (default `1e-12`).
+    pub degenerate_area_ratio: f64,
+    /// A degenerate triangle whose shortest edge is at most this long (mm) is removed by
+    /// collapsing that edge, which moves one vertex by at most this distance; longer ones
+    /// (caps: a vertex lying on the opposite edge) are removed by flipping their longest edge,
+    /// which moves nothing. Default `0.01` mm.
+    pub collapse_length: f32,
+    /// Remove duplicate triangles (same three vertices): one copy of the majority orientation
+    /// is kept, none when both orientations occur equally often (a zero-thickness fin).
+    /// Default `true`.
+    pub remove_duplicates: bool,
+    /// Make the orientation of every shell consistent and outward. Default `true`.
+    pub orient: bool,
+    /// Fill holes (boundary loops) that are within both limits below; a larger hole is refused.
+    /// Default `true`.
+    pub fill_holes: bool,
+    /// Largest hole to fill, in boundary edges. Default `64`.
+    pub max_hole_edges: u32,
+    /// Largest hole to fill: the greatest distance between two of its boundary vertices (mm).
+    /// Default `5` mm.
+    pub max_hole_diameter: f32,
+    /// Insert interior vertices into each hole patch so its edges approach the mean edge
+    /// length of the hole's boundary (instead of a fan of slivers). Default `true`.
+    pub refine_holes: bool,
+    /// Refuse input whose triangles intersect each other (repair cannot untangle them).
+    /// When `false` the pairs are only counted in the report. Default `true`.
+    pub refuse_self_intersections: bool,
+}
+
+impl Default for RepairParams {
+    fn default() -> Self {
+        RepairParams {
+            weld: true,
+            remove_degenerate: true,
+            degenerate_area_ratio: 1e-12,
+            collapse_length: 0.01,
+            remove_duplicates: true,
+            orient: true,
+            fill_holes: true,
+            max_hole_edges: 64,
+            max_hole_diameter: 5.0,
+            refine_holes: true,
+            refuse_self_intersections: true,
+        }
+    }
+}
+
+impl Validate for RepairParams {
+    fn validate(&self) -> Result<(), InvalidParam> {
+        check_range(
+            "degenerate_area_ratio",
+            self.degenerate_area_ratio,
+            0.0,
+            1e-3,
+            "",
+        )?;
+        check_range(
+            "collapse_length",
+            self.collapse_length as f64,
+            0.0,
+            1.0,
+            "mm",
+        )?;
+        if self.max_hole_edges < 3 || self.max_hole_edges > 100_000 {
+            return Err(InvalidParam::new(
+                "max_hole_edges",
+                format!("must be between 3 and 100000, got {}", self.max_hole_edges),
+            ));
+        }
+        check_positive(
+            "max_hole_diameter",
+            self.max_hole_diameter as f64,
+            1e6,
+            "mm",
+        )?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_round_trip_and_unknown_fields_are_refused() {
+        let p: RepairParams = serde_json::from_str("{}").unwrap();
+        assert_eq!(p, RepairParams::default());
+        assert!(p.validate().is_ok());
+        let p: RepairParams = serde_json::from_str(r#"{"max_hole_edges": 12}"#).unwrap();
+        assert_eq!(p.max_hole_edges, 12);
+        assert!(serde_json::from_str::<RepairParams>(r#"{"max_holes": 1}"#).is_err());
+        let bad = RepairParams {
+            max_hole_diameter: -1.0,
+            ..RepairParams::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "max_hole_diameter");
+        let bad = RepairParams {
+            max_hole_edges: 2,
+            ..RepairParams::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "max_hole_edges");
+    }
+}

@@ -1,0 +1,181 @@
+//! What the repair stage changed, and why it refuses.
+
+use glam::Vec3;
+use serde::Serialize;
+use solidtex_mesh::params::InvalidParam;
+
+/// Exactly what [`repair`](crate::repair) changed. Vertex and triangle counts are of the mesh as
+/// given and as returned.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct RepairReport {
+    /// Triangles of the input.
+    pub triangles_in: usize,
+    /// Triangles of the output.
+    pub triangles_out: usize,
+    /// Vertices of the input (including unreferenced ones).
+    pub vertices_in: usize,
+    /// Vertices of the output (all referenced).
+    pub vertices_out: usize,
+    /// Vertices merged into an earlier vertex with bit-identical coordinates.
+    pub vertices_welded: usize,
+    /// Degenerate triangles of the input (after the weld) that are gone from the output: those
+    /// repeating a vertex plus the zero-area ones.
+    pub degenerate_removed: usize,
+    /// Of those, triangles that repeated a vertex (deleted: they cover nothing).
+    pub repeated_vertex_triangles: usize,
+    /// Of those, zero-area triangles with three distinct vertices.
+    pub zero_area_triangles: usize,
+    /// Edges collapsed to remove needles and tiny triangles.
+    pub edges_collapsed: usize,
+    /// Largest distance a vertex moved in a collapse (mm).
+    pub max_collapse_length: f32,
+    /// Edges flipped to remove caps.
+    pub edges_flipped: usize,
+    /// Duplicate triangles removed.
+    pub duplicates_removed: usize,
+    /// Connected shells of the output.
+    pub shells: usize,
+    /// Triangles reversed to make each shell's orientation consistent.
+    pub flipped_faces: usize,
+    /// Shells reversed as a whole to face outwards.
+    pub shells_reoriented: usize,
+    /// The holes that were filled, in the order found.
+    pub holes_filled: Vec<FilledHole>,
+    /// Vertices dropped because no triangle uses them any more (includes those merged by the
+    /// weld and removed by collapses, and any unreferenced in the input).
+    pub unreferenced_vertices_removed: usize,
+    /// Signed volume of the input (mm³, meaningful if it was closed and consistent).
+    pub volume_in: f64,
+    /// Signed volume of the output (mm³).
+    pub volume_out: f64,
+    /// Intersecting triangle pairs found in the output (`None` when not checked).
+    pub self_intersecting_pairs: Option<usize>,
+}
+
+/// One filled hole.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FilledHole {
+    /// Boundary edges of the hole.
+    pub edges: usize,
+    /// Greatest distance between two boundary vertices (mm).
+    pub diameter: f32,
+    /// Mean boundary edge length (mm): the target edge length of the patch.
+    pub mean_edge: f32,
+    /// Triangles of the patch.
+    pub triangles: usize,
+    /// Vertices inserted inside the patch.
+    pub vertices_added: usize,
+    /// How it was triangulated: `"cdt"` (constrained Delaunay on the best-fit plane) or
+    /// `"min_area"` (minimum-area triangulation of the 3D loop, when the projection overlaps).
+    pub method: &'static str,
+    /// One boundary vertex's position, to find the hole.
+    pub at: [f32; 3],
+}
+
+/// Why the mesh cannot be repaired safely. Vertex indices are those of the input mesh.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RepairError {
+    /// A parameter is out of range.
+    #[error("invalid repair parameter {0}")]
+    InvalidParams(#[from] InvalidParam),
+    /// A triangle refers to a vertex that does not exist.
+    #[error(
+        "triangle {triangle} refers to vertex {index}, but the mesh has {vertex_count} vertices"
+    )]
+    IndexOutOfRange {
+        triangle: usize,
+        index: u32,
+        vertex_count: usize,
+    },
+    /// A vertex coordinate is NaN or infinite.
+    #[error("vertex {vertex} has a non-finite position {position}")]
+    NonFinite { vertex: u32, position: Vec3 },
+    /// More than two triangles share an edge: splitting it would leave coincident vertices
+    /// that any checker welds back, so it is refused.
+    #[error(
+        "non-manifold edge between vertices {a} at {pa} and {b} at {pb}: used by {faces} triangles \
+         (repair cannot split it into separate surfaces)"
+    )]
+    NonManifoldEdge {
+        a: u32,
+        b: u32,
+        pa: Vec3,
+        pb: Vec3,
+        faces: usize,
+    },
+    /// A vertex joins several separate fans of triangles (a bowtie).
+    #[error("non-manifold vertex {vertex} at {position}: joins {fans} separate fans of triangles")]
+    NonManifoldVertex {
+        vertex: u32,
+        position: Vec3,
+        fans: usize,
+    },
+    /// A shell is non-orientable (a Möbius-like strip), found at this edge.
+    #[error(
+        "non-orientable shell: its orientation cannot be made consistent at the edge {a} at {pa} – {b} at {pb}"
+    )]
+    NonOrientable { a: u32, b: u32, pa: Vec3, pb: Vec3 },
+    /// `orient` is off but a pass that needs consistent orientation found it inconsistent.
+    #[error("inconsistent orientation at the edge {a} at {pa} – {b} at {pb} (enable `orient`)")]
+    InconsistentOrientation { a: u32, b: u32, pa: Vec3, pb: Vec3 },
+    /// A hole is larger than the limits.
+    #[error(
+        "hole too large to fill: {edges} boundary edges (limit {max_edges}), diameter {diameter:.3} mm \
+         (limit {max_diameter} mm), at vertex {vertex} at {position}; {holes} hole(s) in all"
+    )]
+    HoleTooLarge {
+        edges: usize,
+        diameter: f32,
+        max_edges: u32,
+        max_diameter: f32,
+        vertex: u32,
+        position: Vec3,
+        holes: usize,
+    },
+    /// A hole could not be triangulated without creating a non-manifold edge.
+    #[error(
+        "hole of {edges} boundary edges at vertex {vertex} at {position} cannot be filled: {reason}"
+    )]
+    HoleNotFillable {
+        edges: usize,
+        vertex: u32,
+        position: Vec3,
+        reason: &'static str,
+    },
+    /// The mesh still has boundary edges after filling (filling was off or refused).
+    #[error(
+        "open shell: boundary edge between vertices {a} at {pa} and {b} at {pb} ({open_edges} open edges in all)"
+    )]
+    OpenShell {
+        a: u32,
+        b: u32,
+        pa: Vec3,
+        pb: Vec3,
+        open_edges: usize,
+    },
+    /// A degenerate triangle could be neither collapsed nor flipped away.
+    #[error(
+        "degenerate triangle with vertices {vertices:?} at {p0}, {p1}, {p2} cannot be removed \
+         without changing the shape or the topology ({remaining} degenerate triangle(s) left)"
+    )]
+    DegenerateUnresolved {
+        vertices: [u32; 3],
+        p0: Vec3,
+        p1: Vec3,
+        p2: Vec3,
+        remaining: usize,
+    },
+    /// Triangles of the (repaired) mesh intersect each other. Repair does not move geometry,
+    /// so these are the input's own intersections (or, rarely, a hole patch running into the
+    /// surface).
+    #[error(
+        "self-intersecting surface: {pairs} intersecting triangle pair(s), e.g. the triangles with \
+         vertices {first:?} and {second:?} near {position} (repair cannot untangle them)"
+    )]
+    SelfIntersecting {
+        pairs: usize,
+        first: [u32; 3],
+        second: [u32; 3],
+        position: Vec3,
+    },
+}

@@ -1,0 +1,516 @@
+//! Procedural defect cases: each is repaired (checked by brute force) or refused with a message
+//! that names the defect and where it is.
+
+mod common;
+
+use common::*;
+use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
+use solidtex_repair::{RepairError, RepairParams, repair};
+
+fn cube() -> Mesh {
+    primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 4)
+}
+
+fn run(m: &Mesh) -> Result<(Mesh, solidtex_repair::RepairReport), RepairError> {
+    repair(m, &RepairParams::default(), &NoProgress)
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+#[test]
+fn clean_mesh_is_unchanged() {
+    let m = cube();
+    let (out, r) = run(&m).unwrap();
+    assert_eq!(out, m);
+    assert_eq!(r.triangles_in, r.triangles_out);
+    assert_eq!(
+        (
+            r.degenerate_removed,
+            r.duplicates_removed,
+            r.flipped_faces,
+            r.shells_reoriented
+        ),
+        (0, 0, 0, 0)
+    );
+    assert!(r.holes_filled.is_empty());
+    assert_eq!(r.shells, 1);
+}
+
+#[test]
+fn cube_missing_one_triangle_is_filled_flat() {
+    let mut m = cube();
+    m.triangles.remove(7);
+    assert_eq!(open_edges(&m), 3);
+    // The hole is 7.07 mm across (a 5 mm cell's diagonal): beyond the 5 mm default.
+    assert!(matches!(
+        run(&m),
+        Err(RepairError::HoleTooLarge { edges: 3, .. })
+    ));
+    let p = RepairParams {
+        max_hole_diameter: 8.0,
+        ..RepairParams::default()
+    };
+    let (out, r) = repair(&m, &p, &NoProgress).unwrap();
+    assert!(closed_and_consistent(&out));
+    assert_eq!(r.holes_filled.len(), 1);
+    assert_eq!(r.holes_filled[0].edges, 3);
+    assert!(
+        rel(out.signed_volume(), 8000.0) < 1e-6,
+        "volume {}",
+        out.signed_volume()
+    );
+    assert_eq!(out.triangle_count(), cube().triangle_count());
+}
+
+/// A UV sphere whose north-pole fan (`segments` triangles) is removed: a planar loop.
+fn sphere_with_pole_hole(segments: u32) -> (Mesh, f64) {
+    let full = primitives::uv_sphere(Vec3::ZERO, 15.0, segments, 16);
+    let mut m = full.clone();
+    m.triangles.retain(|t| !t.contains(&0));
+    // The removed fan is a pyramid over the planar ring polygon: the flat fill loses exactly it.
+    let ring: Vec<_> = (1..=segments)
+        .map(|i| full.positions[i as usize].as_dvec3())
+        .collect();
+    let apex = full.positions[0].as_dvec3();
+    let c = ring.iter().copied().sum::<glam::DVec3>() / ring.len() as f64;
+    let pyramid: f64 = (0..ring.len())
+        .map(|i| {
+            (ring[i] - apex)
+                .dot((ring[(i + 1) % ring.len()] - apex).cross(c - apex))
+                .abs()
+                / 6.0
+        })
+        .sum();
+    (m, full.signed_volume() - pyramid)
+}
+
+#[test]
+fn sphere_with_20_edge_hole_is_filled_refined_and_closed() {
+    let (m, expected) = sphere_with_pole_hole(20);
+    let params = RepairParams {
+        max_hole_diameter: 10.0,
+        ..RepairParams::default()
+    };
+    let (out, r) = repair(&m, &params, &NoProgress).unwrap();
+    assert!(closed_and_consistent(&out));
+    assert_eq!(degenerate_count(&out), 0);
+    let h = &r.holes_filled[0];
+    assert_eq!((r.holes_filled.len(), h.edges, h.method), (1, 20, "cdt"));
+    assert!(h.vertices_added > 5, "refined patch expected, got {h:?}");
+    assert!(
+        rel(out.signed_volume(), expected) < 1e-5,
+        "{} vs {expected}",
+        out.signed_volume()
+    );
+    // Patch edges approach the loop's mean edge length: no fan of slivers.
+    let patch_tris: Vec<[u32; 3]> = out
+        .triangles
+        .iter()
+        .copied()
+        .filter(|t| t.iter().all(|&v| out.positions[v as usize].z > 14.0))
+        .collect();
+    assert_eq!(patch_tris.len(), h.triangles);
+    let (mut sum, mut cnt, mut min_angle) = (0.0f64, 0usize, 180.0f64);
+    for t in &patch_tris {
+        let p = t.map(|v| out.positions[v as usize].as_dvec3());
+        for k in 0..3 {
+            let (a, b, c) = (p[k], p[(k + 1) % 3], p[(k + 2) % 3]);
+            sum += a.distance(b);
+            cnt += 1;
+            min_angle = min_angle.min((b - a).angle_between(c - a).to_degrees());
+        }
+    }
+    let mean = sum / cnt as f64;
+    assert!(
+        mean > 0.6 * h.mean_edge as f64 && mean < 1.5 * h.mean_edge as f64,
+        "mean {mean} vs {}",
+        h.mean_edge
+    );
+    assert!(min_angle > 15.0, "min angle {min_angle}");
+}
+
+#[test]
+fn non_planar_hole_on_the_side_of_a_sphere_is_filled() {
+    let full = primitives::uv_sphere(Vec3::ZERO, 15.0, 32, 16);
+    let mut m = full.clone();
+    // Remove the triangles whose centroid lies within ~12° of +x: a curved, non-planar hole.
+    m.triangles.retain(|t| {
+        let c = t.iter().map(|&v| m.positions[v as usize]).sum::<Vec3>() / 3.0;
+        c.normalize().x < 0.978
+    });
+    let removed = full.triangle_count() - m.triangle_count();
+    assert!(removed >= 4);
+    let params = RepairParams {
+        max_hole_diameter: 12.0,
+        ..RepairParams::default()
+    };
+    let (out, r) = repair(&m, &params, &NoProgress).unwrap();
+    assert!(closed_and_consistent(&out));
+    assert_eq!(degenerate_count(&out), 0);
+    assert_eq!(r.holes_filled.len(), 1);
+    // The membrane lies inside the sphere but outside the hole's chord planes: volume between.
+    let v = out.signed_volume();
+    assert!(
+        v <= full.signed_volume() && v > 0.995 * full.signed_volume(),
+        "{v}"
+    );
+}
+
+#[test]
+fn one_flipped_face_is_turned_back() {
+    let mut m = cube();
+    m.triangles[5].swap(1, 2);
+    let (out, r) = run(&m).unwrap();
+    assert_eq!(r.flipped_faces, 1);
+    assert_eq!(r.shells_reoriented, 0);
+    assert!(closed_and_consistent(&out));
+    assert!(rel(out.signed_volume(), 8000.0) < 1e-9);
+}
+
+#[test]
+fn inside_out_cube_is_turned_outward() {
+    let mut m = cube();
+    for t in &mut m.triangles {
+        t.swap(1, 2);
+    }
+    assert!(m.signed_volume() < 0.0);
+    let (out, r) = run(&m).unwrap();
+    assert_eq!((r.flipped_faces, r.shells_reoriented), (0, 1));
+    assert!(rel(out.signed_volume(), 8000.0) < 1e-9);
+}
+
+#[test]
+fn nested_shell_becomes_a_cavity() {
+    let outer = cube();
+    let inner = primitives::box_mesh(Vec3::splat(5.0), Vec3::splat(15.0), 2);
+    let mut m = outer.clone();
+    let base = m.positions.len() as u32;
+    m.positions.extend(&inner.positions);
+    m.triangles
+        .extend(inner.triangles.iter().map(|t| t.map(|v| v + base)));
+    let (out, r) = run(&m).unwrap();
+    assert_eq!((r.shells, r.shells_reoriented), (2, 1));
+    assert!(
+        rel(out.signed_volume(), 8000.0 - 1000.0) < 1e-9,
+        "{}",
+        out.signed_volume()
+    );
+}
+
+#[test]
+fn duplicate_triangles_and_fins_are_removed() {
+    let mut m = cube();
+    let t = m.triangles[3];
+    m.triangles.push(t); // same orientation copy
+    let fin = [0, 5, 9];
+    m.triangles.push(fin); // a fin: both orientations of a new triangle
+    m.triangles.push([0, 9, 5]);
+    let (out, r) = run(&m).unwrap();
+    assert_eq!(r.duplicates_removed, 3);
+    assert_eq!(duplicate_count(&out), 0);
+    assert_eq!(out.triangle_count(), cube().triangle_count());
+    assert!(closed_and_consistent(&out));
+}
+
+/// The make_fixtures.py degenerate case: edge a–b of one triangle split at `m`, plus the cap
+/// `(m, a, b)` which keeps the mesh closed.
+fn cap_at(f: f32) -> Mesh {
+    let mut m = cube();
+    let [a, b, c] = m.triangles[0];
+    let (pa, pb) = (m.positions[a as usize], m.positions[b as usize]);
+    let mid = m.positions.len() as u32;
+    m.positions.push(pa + (pb - pa) * f);
+    m.triangles.remove(0);
+    m.triangles.extend([[a, mid, c], [mid, b, c], [mid, a, b]]);
+    m
+}
+
+#[test]
+fn zero_area_cap_is_flipped_away() {
+    let m = cap_at(0.5);
+    assert!(closed_and_consistent(&m));
+    assert_eq!(degenerate_count(&m), 1);
+    let (out, r) = run(&m).unwrap();
+    assert_eq!(
+        (r.zero_area_triangles, r.edges_flipped, r.edges_collapsed),
+        (1, 1, 0)
+    );
+    assert_eq!(degenerate_count(&out), 0);
+    assert!(closed_and_consistent(&out));
+    assert!(rel(out.signed_volume(), 8000.0) < 1e-9);
+    assert_eq!(out.triangle_count(), m.triangle_count());
+}
+
+#[test]
+fn zero_area_needle_is_collapsed() {
+    // m is 2 µm from a on a 5 mm edge: the short edge collapses.
+    let m = cap_at(0.0004);
+    assert_eq!(degenerate_count(&m), 1);
+    let (out, r) = run(&m).unwrap();
+    assert_eq!((r.edges_collapsed, r.edges_flipped), (1, 0));
+    assert!(r.max_collapse_length < 0.003);
+    assert_eq!(degenerate_count(&out), 0);
+    assert!(closed_and_consistent(&out));
+    assert_eq!(out.triangle_count(), cube().triangle_count());
+    assert!(rel(out.signed_volume(), 8000.0) < 1e-9);
+}
+
+#[test]
+fn repeated_vertex_triangles_are_deleted() {
+    let mut m = cube();
+    m.triangles.push([3, 3, 7]);
+    m.triangles.push([4, 9, 4]);
+    let (out, r) = run(&m).unwrap();
+    assert_eq!((r.repeated_vertex_triangles, r.degenerate_removed), (2, 2));
+    assert_eq!(out, cube());
+}
+
+#[test]
+fn unwelded_copies_are_welded_and_unreferenced_vertices_dropped() {
+    let mut m = cube();
+    let n = m.positions.len() as u32;
+    // Give triangle 0 its own copies of its corners, and add one stray vertex.
+    let t0 = m.triangles[0];
+    m.positions.extend(t0.map(|v| m.positions[v as usize]));
+    m.triangles[0] = [n, n + 1, n + 2];
+    m.positions.push(Vec3::splat(99.0));
+    let (out, r) = run(&m).unwrap();
+    assert_eq!(r.vertices_welded, 3);
+    assert_eq!(r.unreferenced_vertices_removed, 4);
+    assert!(all_vertices_referenced(&out));
+    assert_eq!(out, cube());
+}
+
+#[test]
+fn huge_hole_is_refused_naming_its_size_and_a_vertex() {
+    let mut m = cube();
+    // Remove the whole z = 20 face: a 16-edge loop 28 mm across.
+    m.triangles
+        .retain(|t| !t.iter().all(|&v| m.positions[v as usize].z == 20.0));
+    let err = run(&m).unwrap_err();
+    let msg = err.to_string();
+    match err {
+        RepairError::HoleTooLarge {
+            edges,
+            diameter,
+            position,
+            ..
+        } => {
+            assert_eq!(edges, 16);
+            assert!((diameter - 20.0 * 2f32.sqrt()).abs() < 1e-3);
+            assert_eq!(position.z, 20.0);
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(
+        msg.contains("16 boundary edges") && msg.contains("limit 64") && msg.contains("20]"),
+        "{msg}"
+    );
+    // With larger limits it is filled (flat, exactly the missing volume back).
+    let p = RepairParams {
+        max_hole_diameter: 30.0,
+        ..RepairParams::default()
+    };
+    let (out, _) = repair(&m, &p, &NoProgress).unwrap();
+    assert!(closed_and_consistent(&out));
+    assert!(rel(out.signed_volume(), 8000.0) < 1e-6);
+}
+
+#[test]
+fn holes_are_left_open_when_filling_is_off() {
+    let mut m = cube();
+    m.triangles.remove(7);
+    let p = RepairParams {
+        fill_holes: false,
+        ..RepairParams::default()
+    };
+    let (out, r) = repair(&m, &p, &NoProgress).unwrap();
+    assert_eq!(open_edges(&out), 3);
+    assert!(r.holes_filled.is_empty());
+}
+
+/// Two copies of `cube()`, the second moved by `offset`.
+fn two_cubes(offset: Vec3) -> Mesh {
+    let a = cube();
+    let mut m = a.clone();
+    let base = m.positions.len() as u32;
+    m.positions.extend(a.positions.iter().map(|&p| p + offset));
+    m.triangles
+        .extend(a.triangles.iter().map(|t| t.map(|v| v + base)));
+    m
+}
+
+#[test]
+fn edge_shared_by_four_faces_is_refused() {
+    let err = run(&two_cubes(Vec3::new(20.0, 20.0, 0.0))).unwrap_err();
+    let msg = err.to_string();
+    assert!(
+        matches!(err, RepairError::NonManifoldEdge { faces: 4, pa, pb, .. } if pa.x == 20.0 && pb.x == 20.0 && pa.y == 20.0),
+        "{msg}"
+    );
+    assert!(msg.contains("used by 4 triangles"), "{msg}");
+}
+
+#[test]
+fn bowtie_vertex_is_refused() {
+    let err = run(&two_cubes(Vec3::splat(20.0))).unwrap_err();
+    assert!(
+        matches!(err, RepairError::NonManifoldVertex { fans: 2, position, .. } if position == Vec3::splat(20.0)),
+        "{err}"
+    );
+    assert!(err.to_string().contains("[20, 20, 20]"), "{err}");
+}
+
+#[test]
+fn invalid_input_and_params_are_refused() {
+    let mut m = cube();
+    m.triangles[2][1] = 10_000;
+    assert!(matches!(
+        run(&m),
+        Err(RepairError::IndexOutOfRange {
+            triangle: 2,
+            index: 10_000,
+            ..
+        })
+    ));
+    let p = RepairParams {
+        collapse_length: -1.0,
+        ..RepairParams::default()
+    };
+    assert!(matches!(
+        repair(&cube(), &p, &NoProgress),
+        Err(RepairError::InvalidParams(_))
+    ));
+}
+
+#[test]
+fn overlapping_shells_are_refused_as_self_intersecting() {
+    let err = run(&two_cubes(Vec3::splat(7.0))).unwrap_err();
+    assert!(
+        matches!(err, RepairError::SelfIntersecting { pairs, .. } if pairs > 0),
+        "{err}"
+    );
+    // Allowed, the pairs are counted and nothing else changes.
+    let p = RepairParams {
+        refuse_self_intersections: false,
+        ..RepairParams::default()
+    };
+    let (out, r) = repair(&two_cubes(Vec3::splat(7.0)), &p, &NoProgress).unwrap();
+    assert!(r.self_intersecting_pairs.unwrap() > 0);
+    assert!(out == two_cubes(Vec3::splat(7.0)), "changed");
+}
+
+#[test]
+fn mobius_strip_is_refused_as_non_orientable() {
+    let n = 24;
+    let mut positions = Vec::new();
+    for i in 0..n {
+        let a = std::f32::consts::TAU * i as f32 / n as f32;
+        let (c, s) = (a.cos(), a.sin());
+        for w in [-1.0f32, 1.0] {
+            let (r, z) = (10.0 + w * (a / 2.0).cos(), w * (a / 2.0).sin());
+            positions.push(Vec3::new(r * c, r * s, z));
+        }
+    }
+    let mut triangles = Vec::new();
+    for i in 0..n {
+        let (a, b) = (2 * i as u32, 2 * i as u32 + 1);
+        // The last quad joins back with the sides swapped: the half twist.
+        let (c, d) = if i + 1 < n { (a + 2, b + 2) } else { (1, 0) };
+        triangles.push([a, c, d]);
+        triangles.push([a, d, b]);
+    }
+    let err = run(&Mesh::new(positions, triangles)).unwrap_err();
+    assert!(matches!(err, RepairError::NonOrientable { .. }), "{err}");
+    assert!(err.to_string().contains("non-orientable"), "{err}");
+}
+
+#[test]
+fn with_orient_off_inconsistent_winding_is_refused_not_changed() {
+    let mut m = cube();
+    m.triangles[5].swap(1, 2);
+    let p = RepairParams {
+        orient: false,
+        ..RepairParams::default()
+    };
+    let err = repair(&m, &p, &NoProgress).unwrap_err();
+    assert!(
+        matches!(err, RepairError::InconsistentOrientation { .. }),
+        "{err}"
+    );
+    // A consistent but inside-out cube is returned as it is.
+    let mut m = cube();
+    for t in &mut m.triangles {
+        t.swap(1, 2);
+    }
+    let (out, r) = repair(&m, &p, &NoProgress).unwrap();
+    assert_eq!((out, r.shells_reoriented), (m, 0));
+}
+
+#[test]
+fn caps_on_every_edge_of_every_triangle_are_removed() {
+    let clean = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 2);
+    for t in 0..clean.triangles.len() {
+        for rot in 0..3 {
+            let mut m = clean.clone();
+            let mut tri = m.triangles[t];
+            tri.rotate_left(rot);
+            let [a, b, c] = tri;
+            let mid = m.positions.len() as u32;
+            let (pa, pb) = (m.positions[a as usize], m.positions[b as usize]);
+            m.positions.push((pa + pb) * 0.5);
+            m.triangles[t] = [a, mid, c];
+            m.triangles.extend([[mid, b, c], [mid, a, b]]);
+            let (out, r) = run(&m).unwrap_or_else(|e| panic!("triangle {t} rotation {rot}: {e}"));
+            assert_eq!((r.edges_flipped, degenerate_count(&out)), (1, 0));
+            assert!(closed_and_consistent(&out));
+            assert!(rel(out.signed_volume(), 8000.0) < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn cap_on_the_rim_of_a_hole_is_removed_after_the_fill() {
+    // The cap's long edge a–b borders a hole (its neighbour is missing): no flip is possible
+    // until the hole's patch is there to flip against.
+    let mut m = cap_at(0.5);
+    let [a, b, _] = cube().triangles[0];
+    let neighbour = m
+        .triangles
+        .iter()
+        .position(|t| {
+            t.contains(&a)
+                && t.contains(&b)
+                && t.len() == 3
+                && !t.contains(&(m.positions.len() as u32 - 1))
+        })
+        .unwrap();
+    m.triangles.remove(neighbour);
+    let p = RepairParams {
+        max_hole_diameter: 10.0,
+        ..RepairParams::default()
+    };
+    let (out, r) = repair(&m, &p, &NoProgress).unwrap();
+    assert_eq!(r.holes_filled.len(), 1);
+    assert_eq!(degenerate_count(&out), 0);
+    assert!(closed_and_consistent(&out));
+    assert!(rel(out.signed_volume(), 8000.0) < 1e-6);
+    // With filling off the cap cannot be removed, and that is said.
+    let p = RepairParams {
+        fill_holes: false,
+        ..RepairParams::default()
+    };
+    let err = repair(&m, &p, &NoProgress).unwrap_err();
+    assert!(
+        matches!(err, RepairError::DegenerateUnresolved { remaining: 1, .. }),
+        "{err}"
+    );
+}
+
+#[test]
+fn empty_mesh_passes_through() {
+    let (out, r) = run(&Mesh::default()).unwrap();
+    assert_eq!((out.triangle_count(), r.shells), (0, 0));
+}

@@ -1,0 +1,85 @@
+//! A uniform hash grid over 3-D cells, built once per query pass (also used by the texture
+//! stage's mask falloff).
+//!
+//! Entries are sorted by (cell, item), so the items of a cell come out in ascending order and
+//! every sum over them is independent of thread count. Lookups are one hash probe per cell; no
+//! allocation happens per query.
+
+use glam::DVec3;
+use rayon::prelude::*;
+use rustc_hash::{FxHashMap, FxHashSet};
+
+/// Integer cell coordinates.
+pub type Cell = [i32; 3];
+
+/// Packs a cell into a hash key (21 bits per axis: unique over ±10⁶ cells, i.e. kilometres at
+/// the sub-millimetre cell sizes used here).
+#[inline]
+pub fn key(c: Cell) -> u64 {
+    const M: u64 = (1 << 21) - 1;
+    ((c[0] as u64 & M) << 42) | ((c[1] as u64 & M) << 21) | (c[2] as u64 & M)
+}
+
+/// The cell of `p` for cells of size `1 / inv`.
+#[inline]
+pub fn cell_of(p: DVec3, inv: f64) -> Cell {
+    [(p.x * inv).floor() as i32, (p.y * inv).floor() as i32, (p.z * inv).floor() as i32]
+}
+
+/// Items bucketed by cell.
+#[derive(Debug)]
+pub struct HashGrid<T = u32> {
+    /// Inverse cell size.
+    pub inv: f64,
+    ranges: FxHashMap<u64, (u32, u32)>,
+    items: Vec<T>,
+}
+
+impl HashGrid<u32> {
+    /// Builds the grid from `(cell key, item)` pairs (any order).
+    pub fn build(inv: f64, entries: Vec<(u64, u32)>) -> Self {
+        Self::build_with(inv, entries, |id| id)
+    }
+}
+
+impl<T: Send> HashGrid<T> {
+    /// Builds the grid from `(cell key, id)` pairs (any order), storing `item(id)` per entry:
+    /// the items of a cell are contiguous and in ascending id order.
+    pub fn build_with(inv: f64, mut entries: Vec<(u64, u32)>, item: impl Fn(u32) -> T + Sync) -> Self {
+        entries.par_sort_unstable();
+        let mut ranges = FxHashMap::default();
+        let mut start = 0usize;
+        for i in 1..=entries.len() {
+            if i == entries.len() || entries[i].0 != entries[start].0 {
+                ranges.insert(entries[start].0, (start as u32, i as u32));
+                start = i;
+            }
+        }
+        let items = entries.par_iter().map(|&(_, id)| item(id)).collect();
+        HashGrid { inv, ranges, items }
+    }
+
+    /// Items in cell `c`, ascending.
+    #[inline]
+    pub fn get(&self, c: Cell) -> &[T] {
+        match self.ranges.get(&key(c)) {
+            Some(&(a, b)) => &self.items[a as usize..b as usize],
+            None => &[],
+        }
+    }
+}
+
+/// The set of cells within `dilate` cells (Chebyshev) of any cell in `seeds`.
+pub fn dilated_cells(seeds: &[Cell], dilate: i32) -> FxHashSet<u64> {
+    let mut set = FxHashSet::default();
+    for c in seeds {
+        for dx in -dilate..=dilate {
+            for dy in -dilate..=dilate {
+                for dz in -dilate..=dilate {
+                    set.insert(key([c[0] + dx, c[1] + dy, c[2] + dz]));
+                }
+            }
+        }
+    }
+    set
+}

@@ -1,0 +1,138 @@
+//! Writing: mesh checks, binary/ASCII encoding, atomic replacement of the target file.
+
+use std::fs;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use rayon::prelude::*;
+use solidtex_mesh::Mesh;
+
+use crate::error::StlError;
+use crate::{StlFormat, ascii, binary};
+
+/// Triangles encoded per batch: bounds the encode buffer (3.2 MB) for any mesh size.
+const BATCH_TRIANGLES: usize = 64 * 1024;
+
+/// Writes `mesh` to `path` atomically: the data goes to a temporary file in the target
+/// directory, is flushed to disk, and is then renamed over `path`. On any error the temporary
+/// file is removed and an existing `path` is untouched. A new file gets mode 0644 (Unix); a
+/// replaced file keeps its permissions.
+pub fn write_stl(path: &Path, mesh: &Mesh, format: StlFormat) -> Result<(), StlError> {
+    let file = path.display().to_string();
+    check_mesh(mesh, format, &file)?;
+    if path.is_dir() {
+        return Err(StlError::IsDirectory { file });
+    }
+    let werr = |source| StlError::Write {
+        file: file.clone(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".solidtex-")
+        .suffix(".stl.tmp")
+        .tempfile_in(dir)
+        .map_err(werr)?;
+    {
+        let mut w = BufWriter::with_capacity(1 << 20, tmp.as_file_mut());
+        encode(&mut w, mesh, format).map_err(werr)?;
+        w.flush().map_err(werr)?;
+    }
+    let permissions = match fs::metadata(path) {
+        Ok(existing) => existing.permissions(),
+        Err(_) => default_permissions(tmp.as_file()).map_err(werr)?,
+    };
+    tmp.as_file().set_permissions(permissions).map_err(werr)?;
+    tmp.as_file().sync_all().map_err(werr)?;
+    // `persist` renames within one directory (atomic on POSIX); on failure `tmp` is dropped
+    // and deleted.
+    tmp.persist(path).map_err(|e| werr(e.error))?;
+    Ok(())
+}
+
+#[cfg(unix)]
+fn default_permissions(_file: &fs::File) -> std::io::Result<fs::Permissions> {
+    use std::os::unix::fs::PermissionsExt;
+    Ok(fs::Permissions::from_mode(0o644))
+}
+
+#[cfg(not(unix))]
+fn default_permissions(file: &fs::File) -> std::io::Result<fs::Permissions> {
+    Ok(file.metadata()?.permissions())
+}
+
+/// Writes `mesh` as STL to `writer` (not atomic: the writer sees the data as it is produced).
+/// Errors name the target as `<stream>`.
+pub fn write_stl_to(
+    writer: &mut impl Write,
+    mesh: &Mesh,
+    format: StlFormat,
+) -> Result<(), StlError> {
+    let file = "<stream>";
+    check_mesh(mesh, format, file)?;
+    encode(writer, mesh, format).map_err(|source| StlError::Write {
+        file: file.to_owned(),
+        source,
+    })
+}
+
+/// Every index in range, every referenced coordinate finite, the count fits the format.
+fn check_mesh(mesh: &Mesh, format: StlFormat, file: &str) -> Result<(), StlError> {
+    if format == StlFormat::Binary && mesh.triangles.len() as u64 > u64::from(u32::MAX) {
+        return Err(StlError::TooManyTriangles {
+            file: file.to_owned(),
+            triangles: mesh.triangles.len() as u64,
+            max: u64::from(u32::MAX),
+        });
+    }
+    let nv = mesh.positions.len();
+    let bad = mesh
+        .triangles
+        .par_iter()
+        .enumerate()
+        .find_first(|(_, tri)| {
+            tri.iter()
+                .any(|&v| (v as usize) >= nv || !mesh.positions[v as usize].is_finite())
+        });
+    let Some((t, tri)) = bad else { return Ok(()) };
+    let (c, v) = tri
+        .iter()
+        .enumerate()
+        .find(|&(_, &v)| (v as usize) >= nv || !mesh.positions[v as usize].is_finite())
+        .map(|(c, &v)| (c, v as usize))
+        .unwrap_or_default();
+    let problem = if v >= nv {
+        format!("triangle {t} corner {c} refers to vertex {v}, but the mesh has {nv} vertices")
+    } else {
+        format!(
+            "triangle {t} corner {c}: vertex {v} has a non-finite coordinate {}",
+            mesh.positions[v]
+        )
+    };
+    Err(StlError::InvalidMesh {
+        file: file.to_owned(),
+        problem,
+    })
+}
+
+/// Encodes a checked mesh.
+fn encode(w: &mut impl Write, mesh: &Mesh, format: StlFormat) -> std::io::Result<()> {
+    match format {
+        StlFormat::Ascii => ascii::write(w, mesh, "solidtex"),
+        StlFormat::Binary => {
+            w.write_all(&binary::header())?;
+            w.write_all(&(mesh.triangles.len() as u32).to_le_bytes())?;
+            let mut buf = vec![0u8; binary::RECORD_LEN * BATCH_TRIANGLES.min(mesh.triangles.len())];
+            for first in (0..mesh.triangles.len()).step_by(BATCH_TRIANGLES) {
+                let count = BATCH_TRIANGLES.min(mesh.triangles.len() - first);
+                let out = &mut buf[..binary::RECORD_LEN * count];
+                binary::encode(mesh, first, out);
+                w.write_all(out)?;
+            }
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,357 @@
+//! Masks: the per-vertex weight `m ∈ [0, 1]` in `p' = p + m·f(p)·n`.
+//!
+//! Passes: **mark** masked vertices (bed faces, facing cone, box, half-space, z-range), then
+//! **blend**: with a `falloff`, unmasked vertices within `falloff` of a masked one get
+//! `m = smoothstep(distance / falloff)`. Masked vertices always get exactly `m = 0`, so they do
+//! not move at all. The weights stay an explicit array so later passes (local attenuation against
+//! self-intersection) can reduce them further.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+use solidtex_mesh::Mesh;
+use solidtex_mesh::params::{InvalidParam, Validate, check_range};
+use solidtex_setup::grid::{HashGrid, cell_of, dilated_cells, key};
+
+/// Faces within this many degrees of straight down count as bed faces.
+pub const BED_ANGLE_DEG: f64 = 5.0;
+/// Bed faces lie within this distance (mm) above the part's lowest z.
+pub const BED_TOLERANCE: f64 = 1e-3;
+
+/// An axis-aligned box region.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct BoxRegion {
+    /// Minimum corner (mm).
+    pub min: [f64; 3],
+    /// Maximum corner (mm).
+    pub max: [f64; 3],
+}
+
+/// A half-space region: the points `p` with `(p − point)·normal ≥ 0`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct HalfSpace {
+    /// A point on the bounding plane (mm).
+    pub point: [f64; 3],
+    /// Normal of the plane, pointing into the region (any non-zero length).
+    pub normal: [f64; 3],
+}
+
+/// Which vertices keep their position.
+///
+/// Every given selector (`facing`, `box`, `half_space`, `z_range`) marks a region as **masked**
+/// (left unchanged); a vertex in any of them is masked. `invert: true` flips the selectors:
+/// only vertices in at least one region are textured. The `bed` mask is applied on top and is
+/// never inverted. Example: `{"facing": [0, 0, -1], "within_deg": 30}` leaves every surface
+/// facing within 30° of straight down untextured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MaskParams {
+    /// Keep the bed face flat: the down-facing faces (within 5°) at the part's lowest z (within
+    /// 1e-3 mm) are masked, and no vertex is moved below that z (displaced vertices are clamped
+    /// to it). Default true; `false` turns both off.
+    #[serde(default = "default_true")]
+    pub bed: bool,
+    /// Cone axis (any non-zero length): vertices whose normal lies within `within_deg` of it are
+    /// masked. Default: none.
+    #[serde(default)]
+    pub facing: Option<[f64; 3]>,
+    /// Half-angle of the `facing` cone (degrees). Default 30.
+    #[serde(default = "default_within")]
+    pub within_deg: f64,
+    /// Box region (mm), masked. Default: none.
+    #[serde(default, rename = "box")]
+    pub region_box: Option<BoxRegion>,
+    /// Half-space region, masked. Default: none.
+    #[serde(default)]
+    pub half_space: Option<HalfSpace>,
+    /// `[z_min, z_max]` (mm): vertices with z in this range are masked. Default: none.
+    #[serde(default)]
+    pub z_range: Option<[f64; 2]>,
+    /// Texture only inside the selector regions instead of outside them. Default false.
+    #[serde(default)]
+    pub invert: bool,
+    /// Blend distance (mm): the weight rises from 0 at a masked vertex to 1 at this distance,
+    /// smoothly (smoothstep). Default 0 (hard edge).
+    #[serde(default)]
+    pub falloff: f64,
+}
+
+fn default_true() -> bool {
+    true
+}
+fn default_within() -> f64 {
+    30.0
+}
+
+impl Default for MaskParams {
+    fn default() -> Self {
+        MaskParams {
+            bed: true,
+            facing: None,
+            within_deg: default_within(),
+            region_box: None,
+            half_space: None,
+            z_range: None,
+            invert: false,
+            falloff: 0.0,
+        }
+    }
+}
+
+fn check_direction(field: &str, v: [f64; 3]) -> Result<(), InvalidParam> {
+    let d = DVec3::from(v);
+    if !d.is_finite() || d.length() == 0.0 {
+        return Err(InvalidParam::new(field, "must be a finite, non-zero vector"));
+    }
+    Ok(())
+}
+
+impl Validate for MaskParams {
+    fn validate(&self) -> Result<(), InvalidParam> {
+        if let Some(f) = self.facing {
+            check_direction("facing", f)?;
+        }
+        check_range("within_deg", self.within_deg, 0.0, 180.0, "degrees")?;
+        if let Some(b) = self.region_box {
+            for a in 0..3 {
+                check_range(&format!("box.min[{a}]"), b.min[a], -1e6, 1e6, "mm")?;
+                check_range(&format!("box.max[{a}]"), b.max[a], b.min[a], 1e6, "mm (at least box.min)")?;
+            }
+        }
+        if let Some(h) = self.half_space {
+            check_direction("half_space.normal", h.normal)?;
+            for a in 0..3 {
+                check_range(&format!("half_space.point[{a}]"), h.point[a], -1e6, 1e6, "mm")?;
+            }
+        }
+        if let Some([lo, hi]) = self.z_range {
+            check_range("z_range[0]", lo, -1e6, 1e6, "mm")?;
+            check_range("z_range[1]", hi, lo, 1e6, "mm (at least z_range[0])")?;
+        }
+        check_range("falloff", self.falloff, 0.0, 1000.0, "mm")
+    }
+}
+
+impl MaskParams {
+    fn has_selectors(&self) -> bool {
+        self.facing.is_some() || self.region_box.is_some() || self.half_space.is_some() || self.z_range.is_some()
+    }
+
+    /// Whether any selector region contains vertex `p` with normal `n`.
+    fn selected(&self, p: DVec3, n: Vec3) -> bool {
+        if let Some(axis) = self.facing {
+            let axis = DVec3::from(axis).normalize();
+            if n != Vec3::ZERO && n.as_dvec3().dot(axis) >= self.within_deg.to_radians().cos() {
+                return true;
+            }
+        }
+        if let Some(b) = self.region_box {
+            if p.cmpge(DVec3::from(b.min)).all() && p.cmple(DVec3::from(b.max)).all() {
+                return true;
+            }
+        }
+        if let Some(h) = self.half_space {
+            if (p - DVec3::from(h.point)).dot(DVec3::from(h.normal)) >= 0.0 {
+                return true;
+            }
+        }
+        if let Some([lo, hi]) = self.z_range {
+            if p.z >= lo && p.z <= hi {
+                return true;
+            }
+        }
+        false
+    }
+}
+
+/// The result of the mask pass.
+#[derive(Debug, Clone)]
+pub(crate) struct Weights {
+    pub weights: Vec<f32>,
+    /// The bed plane z when the bed mask is on.
+    pub bed_z: Option<f32>,
+    /// Number of bed faces found.
+    pub bed_faces: usize,
+}
+
+/// Computes the per-vertex weights. `normals` are the (unsmoothed) vertex normals, needed only
+/// by the `facing` selector.
+pub(crate) fn weights(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>) -> Weights {
+    let n = mesh.positions.len();
+    let masked: Vec<AtomicBool> = (0..n).map(|_| AtomicBool::new(false)).collect();
+    let (bed_z, bed_faces) = if params.bed { mark_bed(mesh, &masked) } else { (None, 0) };
+    if params.has_selectors() {
+        mesh.positions.par_iter().enumerate().for_each(|(v, p)| {
+            let normal = normals.map_or(Vec3::ZERO, |ns| ns[v]);
+            if params.selected(p.as_dvec3(), normal) != params.invert {
+                masked[v].store(true, Ordering::Relaxed);
+            }
+        });
+    }
+    let masked: Vec<bool> = masked.into_iter().map(AtomicBool::into_inner).collect();
+    let weights = if params.falloff > 0.0 {
+        blend(mesh, &masked, params.falloff)
+    } else {
+        masked.par_iter().map(|&m| if m { 0.0 } else { 1.0 }).collect()
+    };
+    Weights { weights, bed_z, bed_faces }
+}
+
+/// Marks the vertices of bed faces; returns the bed z (the lowest z of any triangle corner) and
+/// the number of bed faces.
+fn mark_bed(mesh: &Mesh, masked: &[AtomicBool]) -> (Option<f32>, usize) {
+    let zmin = mesh
+        .triangles
+        .par_iter()
+        .flat_map_iter(|t| t.iter().map(|&v| mesh.positions[v as usize].z))
+        .reduce(|| f32::INFINITY, f32::min);
+    if !zmin.is_finite() {
+        return (None, 0);
+    }
+    let cos = BED_ANGLE_DEG.to_radians().cos();
+    let limit = zmin as f64 + BED_TOLERANCE;
+    let faces = (0..mesh.triangles.len())
+        .into_par_iter()
+        .filter(|&t| {
+            let corners = mesh.corners_f64(t);
+            let n = mesh.triangle_normal_f64(t);
+            let len = n.length();
+            let is_bed = len > 0.0 && -n.z / len >= cos && corners.iter().all(|c| c.z <= limit);
+            if is_bed {
+                for &v in &mesh.triangles[t] {
+                    masked[v as usize].store(true, Ordering::Relaxed);
+                }
+            }
+            is_bed
+        })
+        .count();
+    (Some(zmin), faces)
+}
+
+/// Weights with a smooth transition: `smoothstep(dist / falloff)` to the nearest masked vertex
+/// on the border of the masked region (masked vertices sharing a triangle with unmasked ones).
+fn blend(mesh: &Mesh, masked: &[bool], falloff: f64) -> Vec<f32> {
+    let mut border: Vec<u32> = mesh
+        .triangles
+        .par_iter()
+        .flat_map_iter(|t| {
+            let mixed = t.iter().any(|&v| masked[v as usize]) && t.iter().any(|&v| !masked[v as usize]);
+            t.iter().copied().filter(move |&v| mixed && masked[v as usize])
+        })
+        .collect();
+    border.par_sort_unstable();
+    border.dedup();
+    let inv = 1.0 / falloff;
+    let cell = |v: u32| cell_of(mesh.positions[v as usize].as_dvec3(), inv);
+    let grid = HashGrid::build(inv, border.iter().map(|&v| (key(cell(v)), v)).collect());
+    let mut seeds: Vec<_> = border.iter().map(|&v| cell(v)).collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    let near = dilated_cells(&seeds, 1);
+    (0..mesh.positions.len())
+        .into_par_iter()
+        .map(|v| {
+            if masked[v] {
+                return 0.0;
+            }
+            let p = mesh.positions[v].as_dvec3();
+            let c = cell_of(p, inv);
+            if !near.contains(&key(c)) {
+                return 1.0;
+            }
+            let mut best = falloff * falloff;
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dz in -1..=1 {
+                        for &b in grid.get([c[0] + dx, c[1] + dy, c[2] + dz]) {
+                            best = best.min((mesh.positions[b as usize].as_dvec3() - p).length_squared());
+                        }
+                    }
+                }
+            }
+            crate::patterns::smoothstep(best.sqrt() / falloff) as f32
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use solidtex_mesh::primitives;
+
+    #[test]
+    fn bed_mask_marks_exactly_the_bottom_face() {
+        let m = primitives::box_mesh(Vec3::new(0.0, 0.0, 2.0), Vec3::new(4.0, 4.0, 6.0), 8);
+        let w = weights(&m, &MaskParams::default(), None);
+        assert_eq!(w.bed_z, Some(2.0));
+        assert_eq!(w.bed_faces, 2 * 64);
+        for (p, &m) in m.positions.iter().zip(&w.weights) {
+            assert_eq!(m == 0.0, p.z == 2.0, "{p}");
+        }
+        let off = weights(&m, &MaskParams { bed: false, ..MaskParams::default() }, None);
+        assert!(off.weights.iter().all(|&m| m == 1.0));
+        assert_eq!(off.bed_z, None);
+    }
+
+    #[test]
+    fn selectors_union_and_invert() {
+        let m = primitives::box_mesh(Vec3::ZERO, Vec3::splat(4.0), 8);
+        let normals = solidtex_setup::vertex_normals(&m);
+        let params = MaskParams {
+            bed: false,
+            facing: Some([0.0, 0.0, 1.0]),
+            within_deg: 10.0,
+            z_range: Some([-1.0, 0.5]),
+            ..MaskParams::default()
+        };
+        let w = weights(&m, &params, Some(&normals));
+        for (p, &m) in m.positions.iter().zip(&w.weights) {
+            // Top face interior (normal +Z; the top edges have 45° normals) or z ≤ 0.5.
+            let top_interior = p.z == 4.0 && p.x > 0.0 && p.x < 4.0 && p.y > 0.0 && p.y < 4.0;
+            assert_eq!(m == 0.0, top_interior || p.z <= 0.5, "{p}");
+        }
+        let inv = weights(&m, &MaskParams { invert: true, ..params }, Some(&normals));
+        for (a, b) in w.weights.iter().zip(&inv.weights) {
+            assert_eq!(*a, 1.0 - *b);
+        }
+    }
+
+    #[test]
+    fn box_and_half_space() {
+        let m = primitives::grid_plate(4.0, 8);
+        let params = MaskParams {
+            bed: false,
+            region_box: Some(BoxRegion { min: [0.0, 0.0, -1.0], max: [1.0, 1.0, 1.0] }),
+            half_space: Some(HalfSpace { point: [3.0, 0.0, 0.0], normal: [1.0, 0.0, 0.0] }),
+            ..MaskParams::default()
+        };
+        let w = weights(&m, &params, None);
+        for (p, &m) in m.positions.iter().zip(&w.weights) {
+            assert_eq!(m == 0.0, (p.x <= 1.0 && p.y <= 1.0) || p.x >= 3.0, "{p}");
+        }
+    }
+
+    #[test]
+    fn falloff_is_smoothstep_of_distance() {
+        let m = primitives::grid_plate(4.0, 40); // 0.1 mm
+        let params = MaskParams {
+            bed: false,
+            half_space: Some(HalfSpace { point: [1.0, 0.0, 0.0], normal: [-1.0, 0.0, 0.0] }),
+            falloff: 0.5,
+            ..MaskParams::default()
+        };
+        let w = weights(&m, &params, None);
+        for (p, &m) in m.positions.iter().zip(&w.weights) {
+            // Masked: x ≤ 1; the border vertices sit at x = 1.
+            let dist = (p.x as f64 - 1.0).max(0.0);
+            let t = (dist / 0.5).min(1.0);
+            let e = if p.x <= 1.0 { 0.0 } else { t * t * (3.0 - 2.0 * t) };
+            assert!((m as f64 - e).abs() < 1e-5, "{p}: {m} vs {e}");
+        }
+    }
+}

@@ -1,0 +1,158 @@
+//! `scales`: fish/reptile scales (the study's point-location texture).
+//!
+//! Sites on the close-packed lattice of cell `2s × √3s × √3s` (see [`crate::lattice`]), sphere
+//! radius `a = s`. With `r` the distance to the nearest site:
+//! `d = h·(√(1 − r²/a²) − 1/2)` for `r ≤ a`, `−h/2` outside (**Interpretation**: the value at
+//! `r = a`, keeping `f` continuous). Concave scales negate `d`. Waviness perturbs the point
+//! before location by `w·s·(sin(z/s), sin(1.5·z/s), sin(2·y/s))` (**Interpretation** of the
+//! study's `w·s·(z/s, 1.5·z/s, 2·y/s) mod 2π`).
+
+use glam::{DVec3, Vec3};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+use solidtex_mesh::params::{InvalidParam, Validate, check_positive, check_range};
+
+use crate::HeightField;
+use crate::frame::{Frame, FrameXform};
+use crate::lattice::nearest_close_packed;
+
+/// Parameters of `scales`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ScalesParams {
+    /// Feature size `s` (mm): sphere radius; the lattice cell is `2s × √3s × √3s`. Required.
+    pub size: f64,
+    /// Height `h` (mm): peak-to-valley height of a scale. Required.
+    pub height: f64,
+    /// Concave scales (negated relief). Default false.
+    #[serde(default)]
+    pub concave: bool,
+    /// Waviness `w ∈ [0, 1]`: strength of the smooth perturbation before point location.
+    /// Default 0.
+    #[serde(default)]
+    pub waviness: f64,
+    /// Texture frame. Default: world axes.
+    #[serde(default)]
+    pub frame: Option<Frame>,
+}
+
+impl Validate for ScalesParams {
+    fn validate(&self) -> Result<(), InvalidParam> {
+        check_positive("size", self.size, 1000.0, "mm")?;
+        check_positive("height", self.height, 100.0, "mm")?;
+        check_range("waviness", self.waviness, 0.0, 1.0, "")
+    }
+}
+
+impl ScalesParams {
+    /// Compiles the evaluator.
+    pub fn build(&self) -> Scales {
+        Scales {
+            s: self.size,
+            h: if self.concave { -self.height } else { self.height },
+            w: self.waviness,
+            frame: FrameXform::new(self.frame.as_ref()),
+        }
+    }
+}
+
+/// Compiled `scales` evaluator.
+#[derive(Debug, Clone)]
+pub struct Scales {
+    s: f64,
+    /// Signed height (negative for concave).
+    h: f64,
+    w: f64,
+    frame: FrameXform,
+}
+
+impl Scales {
+    /// `d` at a point given in frame coordinates.
+    #[inline]
+    pub fn height_local(&self, mut q: DVec3) -> f64 {
+        let s = self.s;
+        if self.w > 0.0 {
+            let ws = self.w * s;
+            q += DVec3::new((q.z / s).sin(), (1.5 * q.z / s).sin(), (2.0 * q.y / s).sin()) * ws;
+        }
+        let (r2, _) = nearest_close_packed(q, 2.0 * s);
+        let t = 1.0 - r2 / (s * s);
+        let profile = if t > 0.0 { t.sqrt() - 0.5 } else { -0.5 };
+        self.h * profile
+    }
+}
+
+impl HeightField for Scales {
+    fn height(&self, p: Vec3) -> f32 {
+        self.height_local(self.frame.apply(p.as_dvec3())) as f32
+    }
+    fn max_abs_height(&self) -> f32 {
+        (0.5 * self.h.abs()) as f32
+    }
+    fn smallest_feature(&self) -> f32 {
+        self.s as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scales(s: f64, h: f64, concave: bool) -> Scales {
+        ScalesParams { size: s, height: h, concave, waviness: 0.0, frame: None }.build()
+    }
+
+    #[test]
+    fn hand_computed_points() {
+        let (s, h) = (1.5, 0.6);
+        let f = scales(s, h, false);
+        let r3 = 3f64.sqrt();
+        // Lattice sites: +h/2.
+        for site in [DVec3::ZERO, DVec3::new(2.0 * s, 0.0, 0.0), DVec3::new(s, r3 * s, 0.0), DVec3::new(s, 0.0, r3 * s), DVec3::new(0.0, r3 * s, r3 * s)] {
+            assert!((f.height_local(site) - h / 2.0).abs() < 1e-12, "{site}");
+        }
+        // r = s/2 from a site: h(√(3/4) − 1/2).
+        let e = h * (0.75f64.sqrt() - 0.5);
+        assert!((f.height_local(DVec3::new(0.5 * s, 0.0, 0.0)) - e).abs() < 1e-12);
+        // Nearest site in the neighbouring row, not the cell origin: 0.1·√3·s from (s, √3s, 0).
+        let q = DVec3::new(s, 0.9 * r3 * s, 0.0);
+        let e = h * ((1.0 - 0.03f64).sqrt() - 0.5);
+        assert!((f.height_local(q) - e).abs() < 1e-12);
+        // A hole between spheres (nearest site 1.22·s away): −h/2.
+        let q = DVec3::new(s, 0.5 * r3 * s, 0.5 * r3 * s);
+        assert_eq!(f.height_local(q), -h / 2.0);
+        // Concave negates.
+        let c = scales(s, h, true);
+        assert!((c.height_local(DVec3::ZERO) + h / 2.0).abs() < 1e-12);
+        assert_eq!(c.height_local(q), h / 2.0);
+    }
+
+    #[test]
+    fn periodic_over_the_lattice() {
+        let (s, h) = (0.8, 0.4);
+        let f = scales(s, h, false);
+        let r3 = 3f64.sqrt();
+        let periods = [DVec3::new(2.0 * s, 0.0, 0.0), DVec3::new(s, r3 * s, 0.0), DVec3::new(s, 0.0, r3 * s)];
+        for n in 0..500 {
+            let t = n as f64;
+            let q = DVec3::new((t * 0.37).sin() * 3.0, (t * 0.91).cos() * 3.0, t * 0.013);
+            for per in periods {
+                assert!((f.height_local(q) - f.height_local(q + per * 3.0)).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn continuous_and_bounded_with_waviness() {
+        let f = ScalesParams { size: 1.0, height: 0.5, concave: false, waviness: 0.7, frame: None }.build();
+        let mut prev = f.height_local(DVec3::new(-3.0, 0.3, 0.7));
+        for n in 1..60000 {
+            let q = DVec3::new(-3.0 + n as f64 * 1e-4, 0.3, 0.7);
+            let d = f.height_local(q);
+            assert!((-0.25..=0.25).contains(&d));
+            // The cap profile has unbounded slope at its rim: √ behaviour, |Δd| ≤ h·√(2Δr/a).
+            assert!((d - prev).abs() <= 0.5 * (2.0f64 * 1e-4).sqrt() + 1e-9, "jump at {q}");
+            prev = d;
+        }
+    }
+}

@@ -1,0 +1,274 @@
+//! The texture stage: setup → heights → weights → apply.
+
+use rayon::prelude::*;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+use solidtex_mesh::params::{InvalidParam, Validate, check_range};
+use solidtex_mesh::{Mesh, Progress, Vec3};
+use solidtex_setup::{SetupParams, SetupReport, displacement_directions, vertex_normals};
+
+use crate::masks::{self, MaskParams};
+use crate::{HeightField, Pattern};
+
+/// Default smoothing radius as a multiple of `max |d|`. The issue's measurement: 0.35 mm for
+/// `max |d| = 0.25` mm (1.4×) makes the 20 mm cube print-ready.
+pub const RADIUS_PER_MAX_HEIGHT: f64 = 2.0;
+
+/// Displacement directions near sharp edges.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DirectionSmoothing {
+    /// Radius (mm) of the ball over which face normals are averaged near sharp edges; must
+    /// exceed `max |d|` for convex edges not to fold. `0` turns smoothing off (plain vertex
+    /// normals). Default `1.5 · max |d|` of the pattern.
+    #[serde(default)]
+    pub radius: Option<f64>,
+    /// Dihedral angle (degrees) from which an edge counts as sharp. Default 30.
+    #[serde(default = "default_feature_angle")]
+    pub feature_angle_deg: f64,
+}
+
+fn default_feature_angle() -> f64 {
+    30.0
+}
+
+impl Default for DirectionSmoothing {
+    fn default() -> Self {
+        DirectionSmoothing { radius: None, feature_angle_deg: default_feature_angle() }
+    }
+}
+
+/// Parameters of the texture stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TextureParams {
+    /// The pattern `f`. Required.
+    pub pattern: Pattern,
+    /// Where the texture applies. Default: everywhere except the bed face.
+    #[serde(default)]
+    pub mask: MaskParams,
+    /// Direction field near sharp edges. Default: smoothing radius `1.5 · max |d|`.
+    #[serde(default)]
+    pub direction_smoothing: DirectionSmoothing,
+}
+
+impl Validate for TextureParams {
+    fn validate(&self) -> Result<(), InvalidParam> {
+        self.pattern.validate().map_err(|e| e.within("pattern"))?;
+        self.mask.validate().map_err(|e| e.within("mask"))?;
+        let s = &self.direction_smoothing;
+        if let Some(r) = s.radius {
+            check_range("direction_smoothing.radius", r, 0.0, 100.0, "mm")?;
+        }
+        check_range("direction_smoothing.feature_angle_deg", s.feature_angle_deg, 1.0, 179.0, "degrees")
+    }
+}
+
+/// Errors of the texture stage.
+#[derive(Debug, thiserror::Error)]
+pub enum TextureError {
+    /// A parameter is out of range.
+    #[error("invalid texture parameter: {0}")]
+    InvalidParam(#[from] InvalidParam),
+    /// A vertex position is NaN or infinite.
+    #[error("vertex {vertex} has a non-finite position")]
+    NonFinite {
+        /// Index of the first offending vertex.
+        vertex: usize,
+    },
+}
+
+/// The three per-vertex arrays of `p' = p + m·f·n`, plus the bed clamp.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Field {
+    /// Unit displacement directions `n` (zero where undefined).
+    pub directions: Vec<Vec3>,
+    /// Heights `f(p)` (mm).
+    pub heights: Vec<f32>,
+    /// Mask weights `m ∈ [0, 1]`; 0 means the vertex stays exactly where it is.
+    pub weights: Vec<f32>,
+    /// With the bed mask on: displaced vertices are clamped to `z ≥ bed_z`.
+    pub bed_z: Option<f32>,
+}
+
+/// What the stage did.
+#[derive(Debug, Clone, PartialEq, Serialize, JsonSchema)]
+pub struct TextureReport {
+    /// Pattern kind.
+    pub pattern: String,
+    /// Number of vertices.
+    pub vertices: usize,
+    /// Vertices whose position changed.
+    pub displaced_vertices: usize,
+    /// Vertices with weight 0 (left exactly unchanged).
+    pub masked_vertices: usize,
+    /// Vertices with a weight strictly between 0 and 1 (falloff).
+    pub blended_vertices: usize,
+    /// Vertices whose displaced z was clamped up to the bed plane.
+    pub clamped_vertices: usize,
+    /// Smallest applied displacement `m·f` (mm).
+    pub min_displacement: f32,
+    /// Largest applied displacement `m·f` (mm).
+    pub max_displacement: f32,
+    /// The pattern's bound of `|f|` (mm).
+    pub max_abs_height: f32,
+    /// The pattern's smallest feature (mm).
+    pub smallest_feature: f32,
+    /// Mean edge length of the input mesh (mm).
+    pub mean_edge_length: f32,
+    /// Edge length needed to resolve the pattern: a quarter of its smallest feature (mm).
+    pub needed_edge_length: f32,
+    /// Bed faces found (with the bed mask on).
+    pub bed_faces: usize,
+    /// The direction setup.
+    pub setup: SetupReport,
+    /// Human-readable warnings (resolution too coarse, undefined normals, ...).
+    pub warnings: Vec<String>,
+}
+
+/// Computes `n`, `f` and `m` for every vertex without moving anything.
+pub fn displacement_field(
+    mesh: &Mesh,
+    params: &TextureParams,
+    progress: &dyn Progress,
+) -> Result<(Field, SetupReport), TextureError> {
+    params.validate()?;
+    if let Some(vertex) = mesh.positions.iter().position(|p| !p.is_finite()) {
+        return Err(TextureError::NonFinite { vertex });
+    }
+    let field = params.pattern.height_field();
+    let (directions, setup) = directions(mesh, params, field.max_abs_height(), progress);
+    progress.phase("evaluate texture", Some(mesh.positions.len() as u64));
+    let heights = heights(mesh, field.as_ref());
+    progress.advance(mesh.positions.len() as u64);
+    progress.phase("masks", None);
+    let normals = params.mask.facing.is_some().then(|| vertex_normals(mesh));
+    let w = masks::weights(mesh, &params.mask, normals.as_deref());
+    Ok((Field { directions, heights, weights: w.weights, bed_z: w.bed_z }, setup))
+}
+
+/// Moves every vertex by `m·f·n` (computed in `f64`, rounded once). Vertices with `m = 0`, `f = 0`
+/// or no direction keep their exact position; with `bed_z` set, displaced vertices are clamped to
+/// `z ≥ bed_z`. Triangles are unchanged.
+pub fn apply(mesh: &Mesh, field: &Field) -> Mesh {
+    apply_counted(mesh, field).0
+}
+
+fn apply_counted(mesh: &Mesh, field: &Field) -> (Mesh, usize) {
+    let moved: Vec<(Vec3, bool)> = mesh
+        .positions
+        .par_iter()
+        .enumerate()
+        .map(|(v, &p)| {
+            let d = field.weights[v] as f64 * field.heights[v] as f64;
+            let n = field.directions[v];
+            if d == 0.0 || n == Vec3::ZERO {
+                return (p, false);
+            }
+            let mut q = (p.as_dvec3() + n.as_dvec3() * d).as_vec3();
+            let mut clamped = false;
+            if let Some(z) = field.bed_z {
+                if q.z < z {
+                    q.z = z;
+                    clamped = true;
+                }
+            }
+            (q, clamped)
+        })
+        .collect();
+    let clamped = moved.iter().filter(|m| m.1).count();
+    (Mesh::new(moved.into_iter().map(|m| m.0).collect(), mesh.triangles.clone()), clamped)
+}
+
+/// The texture stage: displaces `mesh` by `params.pattern` along smoothed normals, masked.
+pub fn texture(
+    mesh: &Mesh,
+    params: &TextureParams,
+    progress: &dyn Progress,
+) -> Result<(Mesh, TextureReport), TextureError> {
+    let (field, setup) = displacement_field(mesh, params, progress)?;
+    progress.phase("displace", Some(mesh.positions.len() as u64));
+    let (out, clamped_vertices) = apply_counted(mesh, &field);
+    progress.advance(mesh.positions.len() as u64);
+    let report = report(mesh, &out, params, &field, setup, clamped_vertices);
+    Ok((out, report))
+}
+
+fn directions(
+    mesh: &Mesh,
+    params: &TextureParams,
+    max_abs: f32,
+    progress: &dyn Progress,
+) -> (Vec<Vec3>, SetupReport) {
+    let s = &params.direction_smoothing;
+    let radius = s.radius.unwrap_or(RADIUS_PER_MAX_HEIGHT * max_abs as f64);
+    let setup = SetupParams {
+        smoothing_radius: Some(radius as f32),
+        feature_angle_deg: s.feature_angle_deg as f32,
+    };
+    displacement_directions(mesh, &setup, progress)
+}
+
+fn heights(mesh: &Mesh, field: &dyn HeightField) -> Vec<f32> {
+    mesh.positions.par_iter().with_min_len(4096).map(|&p| field.height(p)).collect()
+}
+
+fn report(
+    mesh: &Mesh,
+    out: &Mesh,
+    params: &TextureParams,
+    field: &Field,
+    setup: SetupReport,
+    clamped_vertices: usize,
+) -> TextureReport {
+    let hf = params.pattern.height_field();
+    let applied = |v: usize| field.weights[v] * field.heights[v];
+    let (min_d, max_d) = (0..mesh.positions.len())
+        .into_par_iter()
+        .map(|v| (applied(v), applied(v)))
+        .reduce(|| (f32::INFINITY, f32::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+    let smallest = hf.smallest_feature();
+    let needed = 0.25 * smallest;
+    let mut warnings = Vec::new();
+    if setup.mean_edge_length > needed {
+        warnings.push(format!(
+            "mesh too coarse for the pattern: mean edge length {:.3} mm exceeds a quarter of its \
+             smallest feature ({smallest:.3} mm); remesh to {needed:.3} mm or finer",
+            setup.mean_edge_length
+        ));
+    }
+    if setup.zero_direction_vertices > 0 {
+        warnings.push(format!(
+            "{} vertices have no defined normal (isolated or only zero-area triangles) and were not moved",
+            setup.zero_direction_vertices
+        ));
+    }
+    let bed_faces = masks_bed_faces(mesh, params);
+    if params.mask.bed && bed_faces == 0 && !mesh.triangles.is_empty() {
+        warnings.push("bed mask on, but no down-facing face at the lowest z: nothing kept flat".into());
+    }
+    TextureReport {
+        pattern: params.pattern.kind().into(),
+        vertices: mesh.positions.len(),
+        displaced_vertices: mesh.positions.par_iter().zip(&out.positions).filter(|(a, b)| a != b).count(),
+        masked_vertices: field.weights.par_iter().filter(|&&w| w == 0.0).count(),
+        blended_vertices: field.weights.par_iter().filter(|&&w| w > 0.0 && w < 1.0).count(),
+        clamped_vertices,
+        min_displacement: if min_d.is_finite() { min_d } else { 0.0 },
+        max_displacement: if max_d.is_finite() { max_d } else { 0.0 },
+        max_abs_height: hf.max_abs_height(),
+        smallest_feature: smallest,
+        mean_edge_length: setup.mean_edge_length,
+        needed_edge_length: needed,
+        bed_faces,
+        setup,
+        warnings,
+    }
+}
+
+fn masks_bed_faces(mesh: &Mesh, params: &TextureParams) -> usize {
+    if !params.mask.bed {
+        return 0;
+    }
+    masks::weights(mesh, &MaskParams { facing: None, region_box: None, half_space: None, z_range: None, falloff: 0.0, ..params.mask.clone() }, None).bed_faces
+}

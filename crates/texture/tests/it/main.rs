@@ -1,0 +1,8 @@
+//! End-to-end tests of the texture stage, one module per topic.
+
+mod common;
+mod continuity;
+mod determinism;
+mod masks;
+mod plate;
+mod print_ready;

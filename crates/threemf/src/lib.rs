@@ -1,0 +1,36 @@
+//! solidtex 3MF I/O: the format slicers open by default, 5–10× smaller than binary STL.
+//!
+//! - [`write_3mf`] writes a [`Mesh`] as one mesh object in one build item, unit millimetre,
+//!   streaming the XML through deflate; coordinates are written with the shortest decimal that
+//!   reads back as the same `f32`, so a write → read round trip is exact.
+//! - [`read_3mf`] reads the package's root model (found through `_rels/.rels`), instantiates
+//!   every build item — objects, nested components (also in other model parts, as the
+//!   production extension allows) with their transforms composed, mirrored ones re-oriented —
+//!   converts to millimetres and merges everything into one [`Mesh`]. Objects of type `support`
+//!   or `other` are not part of the printed model and are left out.
+//!
+//! Errors ([`ThreeMfError`]) name the file and say what is wrong: not a ZIP package, no model
+//! part, malformed XML (with the part and byte offset), index out of range, non-finite values.
+//!
+//! Written with `zip` and `quick-xml` rather than the `threemf` crate: that crate builds the
+//! whole XML document in memory through serde, writes `f32` coordinates widened to `f64` (17
+//! digits instead of ≤ 9, bigger files), reads every `*.model` part instead of following the
+//! relationships, applies no build transforms and reports errors without positions.
+
+mod error;
+mod parse;
+mod read;
+mod write;
+
+pub use error::{ErrorKind, InvalidMesh, ThreeMfError};
+pub use read::{read_3mf, read_3mf_from};
+pub use solidtex_mesh::Mesh;
+pub use write::{write_3mf, write_3mf_to};
+
+/// XML namespace of the 3MF core specification.
+pub(crate) const CORE_NAMESPACE: &str = "http://schemas.microsoft.com/3dmanufacturing/core/2015/02";
+/// Relationship type of the package's root 3D model part.
+pub(crate) const MODEL_RELATIONSHIP_TYPE: &str =
+    "http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel";
+/// Name of the model part that [`write_3mf`] writes (the conventional one).
+pub(crate) const MODEL_PART: &str = "3D/3dmodel.model";

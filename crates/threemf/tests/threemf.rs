@@ -1,0 +1,387 @@
+//! 3MF tests: exact round trip, size against binary STL, transforms and units, bad inputs, and
+//! that PrusaSlicer opens what we write.
+
+use std::io::{Cursor, Write};
+use std::path::Path;
+
+use solidtex_3mf::{ErrorKind, InvalidMesh, read_3mf, read_3mf_from, write_3mf, write_3mf_to};
+use solidtex_mesh::primitives::{box_mesh, uv_sphere};
+use solidtex_mesh::{Mesh, Vec3};
+
+const CORE: &str = "http://schemas.microsoft.com/3dmanufacturing/core/2015/02";
+
+/// A package with the given parts (name, content), written with the zip crate directly.
+fn package(parts: &[(&str, &str)]) -> Vec<u8> {
+    let mut zip = zip::ZipWriter::new(Cursor::new(Vec::new()));
+    for (name, content) in parts {
+        zip.start_file(*name, zip::write::SimpleFileOptions::default())
+            .unwrap();
+        zip.write_all(content.as_bytes()).unwrap();
+    }
+    zip.finish().unwrap().into_inner()
+}
+
+const RELS: &str = r#"<?xml version="1.0" encoding="UTF-8"?><Relationships xmlns="http://schemas.openxmlformats.org/package/2006/relationships"><Relationship Target="/3D/3dmodel.model" Id="rel0" Type="http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel"/></Relationships>"#;
+
+/// A model part: `resources` and `build` are inner XML.
+fn model(unit: &str, resources: &str, build: &str) -> String {
+    format!(
+        r#"<?xml version="1.0" encoding="UTF-8"?><model unit="{unit}" xmlns="{CORE}"><resources>{resources}</resources><build>{build}</build></model>"#
+    )
+}
+
+/// The unit tetrahedron (outward, volume 1/6) as a 3MF `<object>`.
+fn tetra_object(id: u32) -> String {
+    format!(
+        r#"<object id="{id}" type="model"><mesh><vertices><vertex x="0" y="0" z="0"/><vertex x="1" y="0" z="0"/><vertex x="0" y="1" z="0"/><vertex x="0" y="0" z="1"/></vertices><triangles><triangle v1="0" v2="2" v3="1"/><triangle v1="0" v2="1" v3="3"/><triangle v1="0" v2="3" v3="2"/><triangle v1="1" v2="2" v3="3"/></triangles></mesh></object>"#
+    )
+}
+
+fn read_model(model_xml: &str) -> Result<Mesh, solidtex_3mf::ThreeMfError> {
+    read_3mf_from(Cursor::new(package(&[
+        ("_rels/.rels", RELS),
+        ("3D/3dmodel.model", model_xml),
+    ])))
+}
+
+/// A mesh with coordinates that need all nine significant digits, plus special values.
+fn awkward_mesh() -> Mesh {
+    let mut m = uv_sphere(Vec3::new(0.1, -0.2, 0.3), 7.3, 40, 20);
+    m.transform_positions(|p| p * 1.000_000_1 + Vec3::splat(1e-3));
+    m.positions[0] = Vec3::new(-0.0, 1e-7, 3.402_823e38);
+    m.positions[1] = Vec3::new(f32::MIN_POSITIVE, 1.0e-42, -123_456.79); // includes a subnormal
+    m.positions[2] = Vec3::new(0.1, 1.0 / 3.0, 16_777_217.0);
+    m
+}
+
+#[test]
+fn write_then_read_gives_identical_bits() {
+    let mesh = awkward_mesh();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("awkward.3mf");
+    write_3mf(&path, &mesh).unwrap();
+    let back = read_3mf(&path).unwrap();
+    assert_eq!(back.triangles, mesh.triangles);
+    assert_eq!(back.positions.len(), mesh.positions.len());
+    for (a, b) in mesh.positions.iter().zip(&back.positions) {
+        assert_eq!(
+            a.to_array().map(f32::to_bits),
+            b.to_array().map(f32::to_bits)
+        );
+    }
+    // Atomic write: only the final file is left.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    // The package has the parts a consumer looks for, and the unit.
+    let mut zip = zip::ZipArchive::new(std::fs::File::open(&path).unwrap()).unwrap();
+    for part in ["[Content_Types].xml", "_rels/.rels", "3D/3dmodel.model"] {
+        assert!(zip.by_name(part).is_ok(), "{part}");
+    }
+    let mut xml = String::new();
+    std::io::Read::read_to_string(&mut zip.by_name("3D/3dmodel.model").unwrap(), &mut xml).unwrap();
+    assert!(xml.contains(r#"unit="millimeter""#));
+}
+
+#[test]
+fn is_several_times_smaller_than_binary_stl() {
+    // A finely tessellated, irregularly displaced box: coordinates with full f32 digits, as
+    // after remeshing and texturing.
+    let mut m = box_mesh(Vec3::ZERO, Vec3::new(40.0, 20.0, 30.0), 60);
+    m.transform_positions(|p| {
+        p + Vec3::splat(0.3 * (p.x * 1.37).sin() * (p.y * 0.91 + p.z * 1.13).cos())
+    });
+    let bytes = write_3mf_to(Cursor::new(Vec::new()), &m)
+        .unwrap()
+        .into_inner();
+    let stl = 84 + 50 * m.triangle_count();
+    let ratio = stl as f64 / bytes.len() as f64;
+    assert!(
+        ratio > 3.0,
+        "binary STL {stl} B, 3MF {} B: ratio {ratio:.2}",
+        bytes.len()
+    );
+    assert_eq!(read_3mf_from(Cursor::new(bytes)).unwrap(), m);
+}
+
+#[test]
+fn build_transforms_units_and_components_are_applied() {
+    // Item 1: translated by (10, 0, 0). Item 2: mirrored in x (its winding must be reversed).
+    // Object 3: components = object 1 scaled by 2. Unit: centimetre (×10 to millimetres).
+    let resources = format!(
+        r#"{}<object id="3"><components><component objectid="1" transform="2 0 0 0 2 0 0 0 2 0 0 5"/></components></object>"#,
+        tetra_object(1)
+    );
+    let build = r#"<item objectid="1" transform="1 0 0 0 1 0 0 0 1 10 0 0"/><item objectid="1" transform="-1 0 0 0 1 0 0 0 1 0 0 0"/><item objectid="3"/>"#;
+    let m = read_model(&model("centimeter", &resources, build)).unwrap();
+    assert_eq!((m.vertex_count(), m.triangle_count()), (12, 12));
+    // Expected positions computed by hand: tetra corners (0,0,0), x, y, z.
+    let corners = [Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z];
+    for (k, c) in corners.iter().enumerate() {
+        assert_eq!(m.positions[k], (*c + Vec3::new(10.0, 0.0, 0.0)) * 10.0);
+        assert_eq!(m.positions[4 + k], Vec3::new(-c.x, c.y, c.z) * 10.0);
+        assert_eq!(
+            m.positions[8 + k],
+            (*c * 2.0 + Vec3::new(0.0, 0.0, 5.0)) * 10.0
+        );
+    }
+    // Every copy keeps outward orientation: volume = (1/6)·10³·(1 + 1 + 8).
+    assert!(
+        (m.signed_volume() - 1000.0 / 6.0 * 10.0).abs() < 1e-3,
+        "{}",
+        m.signed_volume()
+    );
+}
+
+#[test]
+fn support_objects_are_left_out_and_other_parts_are_followed() {
+    let support = tetra_object(2).replace(r#"type="model""#, r#"type="support""#);
+    let root = format!(
+        r#"<?xml version="1.0"?><model unit="millimeter" xmlns="{CORE}" xmlns:p="http://schemas.microsoft.com/3dmanufacturing/production/2015/06"><resources>{support}<object id="5"><components><component p:path="/3D/Objects/a.model" objectid="7" transform="1 0 0 0 1 0 0 0 1 0 0 3"/></components></object></resources><build><item objectid="2"/><item objectid="5"/></build></model>"#
+    );
+    let other = model("millimeter", &tetra_object(7), "");
+    let bytes = package(&[
+        ("_rels/.rels", RELS),
+        ("3D/3dmodel.model", &root),
+        ("3D/Objects/a.model", &other),
+    ]);
+    let m = read_3mf_from(Cursor::new(bytes)).unwrap();
+    assert_eq!(m.triangle_count(), 4);
+    assert_eq!(m.positions[3], Vec3::new(0.0, 0.0, 4.0));
+}
+
+#[test]
+fn prefixed_core_elements_and_missing_relationships_are_accepted() {
+    let xml = model("millimeter", &tetra_object(1), r#"<item objectid="1"/>"#)
+        .replace(
+            &format!(r#"xmlns="{CORE}""#),
+            &format!(r#"xmlns:c="{CORE}""#),
+        )
+        .replace('<', "<c:")
+        .replace("<c:/", "</c:")
+        .replace("<c:?xml", "<?xml");
+    // No _rels/.rels: found by the conventional part name.
+    let m = read_3mf_from(Cursor::new(package(&[("3D/3dmodel.model", &xml)]))).unwrap();
+    assert_eq!(m.triangle_count(), 4);
+}
+
+fn err_of(model_xml: &str) -> (ErrorKind, String) {
+    let e = read_model(model_xml).unwrap_err();
+    let text = e.to_string();
+    (e.kind, text)
+}
+
+#[test]
+fn bad_inputs_give_clear_errors_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let not_zip = dir.path().join("notes.3mf");
+    std::fs::write(&not_zip, "solid ascii stl, not a zip").unwrap();
+    let e = read_3mf(&not_zip).unwrap_err().to_string();
+    assert!(
+        e.starts_with(&format!(
+            "{}: not a readable 3MF (ZIP) package",
+            not_zip.display()
+        )),
+        "{e}"
+    );
+    let e = read_3mf(&dir.path().join("absent.3mf"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("absent.3mf"), "{e}");
+
+    let no_model = dir.path().join("empty.3mf");
+    std::fs::write(&no_model, package(&[("readme.txt", "hello")])).unwrap();
+    let e = read_3mf(&no_model).unwrap_err();
+    assert!(matches!(e.kind, ErrorKind::NoModelPart), "{e}");
+    assert!(e.to_string().contains("empty.3mf: no 3D model part"), "{e}");
+
+    // Malformed XML: a vertex element is not closed; the position points near it.
+    let good = model("millimeter", &tetra_object(1), r#"<item objectid="1"/>"#);
+    let broken = good.replacen(
+        r#"<vertex x="1" y="0" z="0"/>"#,
+        r#"<vertex x="1" y="0" z="0">"#,
+        1,
+    );
+    let (kind, text) = err_of(&broken);
+    let ErrorKind::Xml { part, position, .. } = kind else {
+        panic!("{text}")
+    };
+    assert_eq!(part, "3D/3dmodel.model");
+    assert!(position as usize > good.find("<vertex").unwrap(), "{text}");
+    assert!(
+        text.contains("<reader>: malformed XML in `3D/3dmodel.model` at byte"),
+        "{text}"
+    );
+
+    let (kind, text) = err_of(&good.replace(r#"v1="1" v2="2" v3="3""#, r#"v1="1" v2="2" v3="4""#));
+    assert!(
+        matches!(
+            kind,
+            ErrorKind::IndexOutOfRange {
+                triangle: 3,
+                index: 4,
+                vertex_count: 4,
+                ..
+            }
+        ),
+        "{text}"
+    );
+    assert!(
+        text.contains("triangle 3 refers to vertex 4, but the object has 4 vertices"),
+        "{text}"
+    );
+
+    let (kind, text) = err_of(&good.replacen(r#"x="1""#, r#"x="NaN""#, 1));
+    assert!(
+        matches!(kind, ErrorKind::NonFinite { vertex: 1, .. }),
+        "{text}"
+    );
+    let (kind, text) = err_of(&good.replacen(r#"x="1""#, r#"x="1,5""#, 1));
+    assert!(
+        matches!(kind, ErrorKind::Xml { .. })
+            && text.contains(r#"vertex 1: x="1,5" is not a number"#),
+        "{text}"
+    );
+    let (kind, text) = err_of(&good.replace(r#"objectid="1""#, r#"objectid="9""#));
+    assert!(
+        matches!(kind, ErrorKind::UnknownObject { object: 9, .. }),
+        "{text}"
+    );
+    let (kind, _) = err_of(&model("millimeter", &tetra_object(1), ""));
+    assert!(matches!(kind, ErrorKind::EmptyBuild));
+    let (kind, _) = err_of(&good.replace("millimeter", "furlong"));
+    assert!(matches!(kind, ErrorKind::UnknownUnit(u) if u == "furlong"));
+    let (kind, text) = err_of(&good.replace(
+        r#"<item objectid="1"/>"#,
+        r#"<item objectid="1" transform="1 0 0"/>"#,
+    ));
+    assert!(
+        matches!(kind, ErrorKind::Xml { .. }) && text.contains("transform"),
+        "{text}"
+    );
+    let cyclic = model(
+        "millimeter",
+        r#"<object id="1"><components><component objectid="2"/></components></object><object id="2"><components><component objectid="1"/></components></object>"#,
+        r#"<item objectid="1"/>"#,
+    );
+    assert!(matches!(
+        err_of(&cyclic).0,
+        ErrorKind::ComponentCycle { .. }
+    ));
+    let (kind, text) = err_of(&good[..good.len() - 30]);
+    assert!(matches!(kind, ErrorKind::Xml { .. }), "{text}");
+}
+
+#[test]
+fn unwritable_meshes_and_paths_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("x.3mf");
+    let e = write_3mf(&path, &Mesh::default()).unwrap_err();
+    assert!(
+        matches!(e.kind, ErrorKind::InvalidMesh(InvalidMesh::Empty)),
+        "{e}"
+    );
+    let mut m = box_mesh(Vec3::ZERO, Vec3::ONE, 1);
+    m.positions[3].y = f32::INFINITY;
+    let e = write_3mf(&path, &m).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("vertex 3 has a non-finite coordinate"),
+        "{e}"
+    );
+    let mut m = box_mesh(Vec3::ZERO, Vec3::ONE, 1);
+    m.triangles[2][0] = 8;
+    assert!(matches!(
+        write_3mf(&path, &m).unwrap_err().kind,
+        ErrorKind::InvalidMesh(InvalidMesh::IndexOutOfRange { triangle: 2, .. })
+    ));
+    assert!(!path.exists());
+    let e = write_3mf(
+        Path::new("/nonexistent-dir/x.3mf"),
+        &box_mesh(Vec3::ZERO, Vec3::ONE, 1),
+    )
+    .unwrap_err();
+    assert!(e.to_string().starts_with("/nonexistent-dir/x.3mf: "), "{e}");
+}
+
+#[test]
+#[allow(clippy::print_stdout)] // the skip notice is the point (shown with --nocapture)
+fn prusa_slicer_opens_the_written_file() {
+    let slicer = "prusa-slicer";
+    if std::process::Command::new(slicer)
+        .arg("--help")
+        .output()
+        .is_err()
+    {
+        println!(
+            "SKIPPED prusa_slicer_opens_the_written_file: `{slicer}` is not installed (apt-get install prusa-slicer)"
+        );
+        return;
+    }
+    let mut mesh = box_mesh(Vec3::new(-5.0, 0.0, 0.0), Vec3::new(15.0, 10.0, 5.0), 8);
+    mesh.transform_positions(|p| p + Vec3::splat(0.05 * (p.x * 2.1).sin() * (p.y * 1.7).cos()));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("box.3mf");
+    write_3mf(&path, &mesh).unwrap();
+    let out = std::process::Command::new(slicer)
+        .arg("--info")
+        .arg(&path)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{slicer} --info failed: {}\n{stdout}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let value = |key: &str| -> f64 {
+        let line = stdout
+            .lines()
+            .find(|l| l.starts_with(key))
+            .unwrap_or_else(|| panic!("no `{key}` in:\n{stdout}"));
+        line.split('=').nth(1).unwrap().trim().parse().unwrap()
+    };
+    assert_eq!(value("number_of_facets") as usize, mesh.triangle_count());
+    assert!(stdout.contains("manifold = yes"), "{stdout}");
+    let bb = mesh.bounding_box().size();
+    assert!(
+        (value("size_x") - bb.x as f64).abs() < 1e-3
+            && (value("size_z") - bb.z as f64).abs() < 1e-3,
+        "{stdout}"
+    );
+    assert!(
+        (value("volume") - mesh.signed_volume()).abs() < 1e-3 * mesh.signed_volume(),
+        "{stdout}"
+    );
+}
+
+/// A writer that fails once `limit` bytes have been written.
+struct FailingWriter {
+    inner: Cursor<Vec<u8>>,
+    limit: u64,
+}
+
+impl Write for FailingWriter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.inner.position() + buf.len() as u64 > self.limit {
+            return Err(std::io::Error::other("disk full"));
+        }
+        self.inner.write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl std::io::Seek for FailingWriter {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.inner.seek(pos)
+    }
+}
+
+#[test]
+fn a_write_error_midway_is_reported_not_hung() {
+    // Several XML chunks' worth, so the formatter thread is blocked sending when the error hits.
+    let m = box_mesh(Vec3::ZERO, Vec3::splat(10.0), 80);
+    let w = FailingWriter { inner: Cursor::new(Vec::new()), limit: 20_000 };
+    let e = write_3mf_to(w, &m).err().expect("the write must fail");
+    assert!(e.to_string().contains("disk full"), "{e}");
+}

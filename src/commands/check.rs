@@ -1,0 +1,44 @@
+//! `solidtex check FILE [--json]`: print-readiness, exit 0 or 1.
+
+use serde::Serialize;
+use solidtex_mesh::check::{CheckParams, CheckReport, check};
+
+use super::Outcome;
+use crate::cli::CheckArgs;
+use crate::ui;
+
+#[derive(Serialize)]
+struct CheckJson<'a> {
+    file: String,
+    #[serde(flatten)]
+    report: &'a CheckReport,
+}
+
+pub fn run(args: &CheckArgs) -> anyhow::Result<Outcome> {
+    let mesh = solidtex_stl::read_stl(&args.file)?;
+    let report = check(&mesh, &CheckParams::default());
+    let file = args.file.display().to_string();
+    if args.json {
+        ui::out(&serde_json::to_string_pretty(&CheckJson {
+            file,
+            report: &report,
+        })?);
+    } else if report.print_ready {
+        ui::out(&format!(
+            "{file}: print-ready ({} triangles)",
+            report.triangles
+        ));
+    } else {
+        let mut text = format!("{file}: NOT print-ready");
+        for reason in &report.reasons {
+            text.push_str("\n  - ");
+            text.push_str(reason);
+        }
+        ui::out(&text);
+    }
+    Ok(if report.print_ready {
+        Outcome::Success
+    } else {
+        Outcome::CheckFailed
+    })
+}

@@ -1,0 +1,137 @@
+//! `solidtex info FILE [--json]`: what the mesh is, without a verdict.
+
+use serde::Serialize;
+use solidtex_mesh::stats::{AngleStats, EdgeStats, angle_stats, edge_length_stats};
+use solidtex_mesh::topology::analyze;
+use solidtex_pipeline::MeshSummary;
+use solidtex_pipeline::summary::BoxSummary;
+use solidtex_stl::{ReadOptions, StlFormat, read_stl_with};
+
+use super::Outcome;
+use crate::cli::InfoArgs;
+use crate::ui;
+
+/// The `--json` object. Keys are stable: add, never rename.
+#[derive(Serialize)]
+struct InfoJson {
+    file: String,
+    format: StlFormat,
+    bytes: u64,
+    triangles: usize,
+    vertices: usize,
+    edges: usize,
+    bbox: BoxSummary,
+    area_mm2: f64,
+    volume_mm3: f64,
+    components: usize,
+    watertight: bool,
+    edge_manifold: bool,
+    vertex_manifold: bool,
+    consistently_oriented: bool,
+    outward: bool,
+    open_edges: usize,
+    non_manifold_edges: usize,
+    non_manifold_vertices: usize,
+    inconsistent_edges: usize,
+    degenerate_triangles: usize,
+    duplicate_triangles: usize,
+    unreferenced_vertices: usize,
+    euler_characteristic: i64,
+    edge_length: EdgeStats,
+    angles: AngleStats,
+}
+
+pub fn run(args: &InfoArgs) -> anyhow::Result<Outcome> {
+    let (mesh, read) = read_stl_with(&args.file, &ReadOptions::default())?;
+    let topo = analyze(&mesh);
+    let summary = MeshSummary::of(&mesh);
+    let info = InfoJson {
+        file: args.file.display().to_string(),
+        format: read.format,
+        bytes: read.bytes,
+        triangles: topo.triangles,
+        vertices: topo.vertices,
+        edges: topo.edges,
+        bbox: summary.bbox,
+        area_mm2: summary.area_mm2,
+        volume_mm3: summary.volume_mm3,
+        components: topo.components,
+        watertight: topo.watertight,
+        edge_manifold: topo.edge_manifold,
+        vertex_manifold: topo.vertex_manifold,
+        consistently_oriented: topo.consistently_oriented,
+        outward: summary.volume_mm3 > 0.0,
+        open_edges: topo.open_edges,
+        non_manifold_edges: topo.non_manifold_edges,
+        non_manifold_vertices: topo.non_manifold_vertices,
+        inconsistent_edges: topo.inconsistent_edges,
+        degenerate_triangles: topo.degenerate_triangles,
+        duplicate_triangles: topo.duplicate_triangles,
+        unreferenced_vertices: topo.unreferenced_vertices,
+        euler_characteristic: topo.euler_characteristic,
+        edge_length: edge_length_stats(&mesh),
+        angles: angle_stats(&mesh),
+    };
+    if args.json {
+        ui::out(&serde_json::to_string_pretty(&info)?);
+    } else {
+        ui::out(&text(&info));
+    }
+    Ok(Outcome::Success)
+}
+
+fn yes_no(b: bool) -> &'static str {
+    if b { "yes" } else { "no" }
+}
+
+fn text(i: &InfoJson) -> String {
+    let [sx, sy, sz] = i.bbox.size;
+    let [x0, y0, z0] = i.bbox.min;
+    let [x1, y1, z1] = i.bbox.max;
+    let format = match i.format {
+        StlFormat::Binary => "binary",
+        StlFormat::Ascii => "ASCII",
+    };
+    let winding = if i.consistently_oriented {
+        if i.outward {
+            "consistent, outward"
+        } else {
+            "consistent, inward (negative volume)"
+        }
+    } else {
+        "inconsistent"
+    };
+    let e = &i.edge_length;
+    let a = &i.angles;
+    [
+        format!(
+            "file                   {} ({format} STL, {} bytes)",
+            i.file, i.bytes
+        ),
+        format!("triangles              {}", i.triangles),
+        format!("vertices (welded)      {}", i.vertices),
+        format!(
+            "bounding box           [{x0:.4}, {y0:.4}, {z0:.4}] .. [{x1:.4}, {y1:.4}, {z1:.4}] mm"
+        ),
+        format!("size                   {sx:.4} × {sy:.4} × {sz:.4} mm"),
+        format!("area                   {:.4} mm²", i.area_mm2),
+        format!("volume                 {:.4} mm³", i.volume_mm3),
+        format!("components             {}", i.components),
+        format!("watertight             {}", yes_no(i.watertight)),
+        format!("open edges             {}", i.open_edges),
+        format!("non-manifold edges     {}", i.non_manifold_edges),
+        format!("non-manifold vertices  {}", i.non_manifold_vertices),
+        format!("degenerate triangles   {}", i.degenerate_triangles),
+        format!("duplicate triangles    {}", i.duplicate_triangles),
+        format!("winding                {winding}"),
+        format!(
+            "edge length            min {:.4}  mean {:.4} ± {:.4}  max {:.4} mm ({} edges)",
+            e.min, e.mean, e.std, e.max, e.count
+        ),
+        format!(
+            "angles                 min {:.2}°  1st percentile {:.2}°  max {:.2}°",
+            a.min, a.p01_min, a.max
+        ),
+    ]
+    .join("\n")
+}

@@ -1,0 +1,143 @@
+//! Progress on the terminal: an indicatif spinner or bar per stage, implementing the libraries'
+//! [`Progress`] trait; a one-line summary per stage with `-v`; nothing when stderr is not a
+//! terminal or with `--quiet`.
+
+use std::io::IsTerminal;
+use std::time::Duration;
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use solidtex_mesh::{NoProgress, Progress};
+use solidtex_pipeline::{RunObserver, StageRecord};
+
+use crate::config::Verbosity;
+use crate::ui;
+
+/// Forwards a stage's progress events to its bar.
+struct BarProgress {
+    bar: ProgressBar,
+}
+
+impl Progress for BarProgress {
+    fn phase(&self, name: &str, total: Option<u64>) {
+        match total {
+            Some(n) => {
+                self.bar.set_style(bar_style());
+                self.bar.set_length(n);
+                self.bar.set_position(0);
+            }
+            None => self.bar.set_style(spinner_style()),
+        }
+        self.bar.set_message(name.to_owned());
+    }
+
+    fn advance(&self, n: u64) {
+        self.bar.inc(n);
+    }
+}
+
+fn spinner_style() -> ProgressStyle {
+    ProgressStyle::with_template("{spinner} {prefix} {elapsed:>4} {msg}")
+        .unwrap_or_else(|_| ProgressStyle::default_spinner())
+}
+
+fn bar_style() -> ProgressStyle {
+    ProgressStyle::with_template("{spinner} {prefix} {elapsed:>4} [{bar:30}] {percent:>3}% {msg}")
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> ")
+}
+
+/// The CLI's [`RunObserver`].
+pub struct CliObserver {
+    verbosity: Verbosity,
+    bars: bool,
+    current: Option<ProgressBar>,
+    index: usize,
+    count: usize,
+}
+
+impl CliObserver {
+    /// Bars only when stderr is a terminal and not `--quiet`.
+    pub fn new(verbosity: Verbosity) -> Self {
+        let bars = verbosity != Verbosity::Quiet && std::io::stderr().is_terminal();
+        CliObserver {
+            verbosity,
+            bars,
+            current: None,
+            index: 0,
+            count: 0,
+        }
+    }
+}
+
+impl RunObserver for CliObserver {
+    fn stage_started(
+        &mut self,
+        index: usize,
+        count: usize,
+        stage: &'static str,
+    ) -> Box<dyn Progress> {
+        (self.index, self.count) = (index, count);
+        if !self.bars {
+            return Box::new(NoProgress);
+        }
+        let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+        bar.set_style(spinner_style());
+        bar.set_prefix(format!("[{}/{count}] {stage}", index + 1));
+        bar.enable_steady_tick(Duration::from_millis(100));
+        self.current = Some(bar.clone());
+        Box::new(BarProgress { bar })
+    }
+
+    fn stage_finished(&mut self, record: &StageRecord) {
+        if let Some(bar) = self.current.take() {
+            bar.finish_and_clear();
+        }
+        if self.verbosity == Verbosity::Verbose {
+            ui::note(&stage_line(self.index, self.count, record));
+        }
+        // Stages report their own warnings (e.g. a mesh too coarse for a texture) as metrics.
+        if self.verbosity != Verbosity::Quiet {
+            let warnings = record.metrics.get("warnings").and_then(|w| w.as_array());
+            for w in warnings.into_iter().flatten().filter_map(|w| w.as_str()) {
+                ui::warning(&format!("stages[{}] ({}): {w}", self.index, record.stage));
+            }
+        }
+    }
+}
+
+/// Metrics shown on the `-v` line, in this order, when a stage reports them.
+const SUMMARY_KEYS: &[&str] = &[
+    "print_ready",
+    "self_intersecting_pairs",
+    "factors",
+    "offset",
+    "size",
+    "min_angle_deg",
+    "max_deviation",
+    "displaced_vertices",
+    "max_displacement",
+    "reduction",
+];
+
+/// `[2/4] scale        0.001 s  1452 → 1452 triangles  factors=[2,2,2]`.
+fn stage_line(index: usize, count: usize, r: &StageRecord) -> String {
+    let status = match r.status {
+        solidtex_pipeline::StageStatus::Ok => "",
+        solidtex_pipeline::StageStatus::Failed => "  FAILED",
+    };
+    let mut line = format!(
+        "[{}/{count}] {:<12} {:>8.3} s  {} → {} triangles{status}",
+        index + 1,
+        r.stage,
+        r.seconds,
+        r.triangles_in,
+        r.triangles_out
+    );
+    // The metrics that say most about each stage, when present.
+    for key in SUMMARY_KEYS {
+        if let Some(v) = r.metrics.get(*key) {
+            line.push_str(&format!("  {key}={v}"));
+        }
+    }
+    line
+}

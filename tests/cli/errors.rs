@@ -1,0 +1,436 @@
+//! One test per error class: message, exit code 2 (1 for a failed check), and no output file.
+
+use crate::support::*;
+
+/// Runs pipeline text `json` on the cube; asserts exit 2, the fragments, and no output.
+#[track_caller]
+fn refused(json: &str, fragments: &[&str]) {
+    let (out, dir, _, _) = run_inline(json, CUBE, &[]);
+    out.assert_fails(2, fragments);
+    assert_only(dir.path(), &["p.json"]);
+}
+
+#[test]
+fn unreadable_pipeline_file() {
+    let dir = tempdir();
+    let output = dir.path().join("out.stl");
+    let missing = dir.path().join("missing.json");
+    let out = solidtex(&[
+        "run",
+        missing.to_str().unwrap(),
+        CUBE,
+        "-o",
+        output.to_str().unwrap(),
+    ]);
+    out.assert_fails(
+        2,
+        &[
+            "cannot read pipeline file",
+            "missing.json",
+            "no such file",
+            "check_only",
+        ],
+    );
+    // A directory, and a file that is not UTF-8 text.
+    let out = solidtex(&[
+        "run",
+        dir.path().to_str().unwrap(),
+        CUBE,
+        "-o",
+        output.to_str().unwrap(),
+    ]);
+    out.assert_fails(2, &["is a directory"]);
+    let binary = dir.path().join("binary.json");
+    std::fs::write(&binary, [0xff, 0xfe, 0x00, 0x7b]).unwrap();
+    let out = solidtex(&[
+        "run",
+        binary.to_str().unwrap(),
+        CUBE,
+        "-o",
+        output.to_str().unwrap(),
+    ]);
+    out.assert_fails(2, &["cannot read pipeline file", "binary.json", "UTF-8"]);
+    assert_only(dir.path(), &["binary.json"]);
+}
+
+#[test]
+fn syntax_error_has_line_and_column() {
+    refused(
+        "{\n  \"stages\": [\n    {\"stage\": \"check\"},,\n  ]\n}",
+        &["p.json", "JSON syntax error at line 3, column 24"],
+    );
+    refused("", &["JSON syntax error at line 1, column 0", "EOF"]);
+}
+
+#[test]
+fn unknown_stage_lists_the_known_ones() {
+    refused(
+        r#"{"stages": [{"stage": "check"}, {"stage": "paint"}]}"#,
+        &[
+            "stages[1].stage",
+            "unknown stage `paint`",
+            "known stages: check, scale, translate, rotate, place_on_bed",
+        ],
+    );
+    refused(
+        r#"{"stages": [{"stage": "chek"}]}"#,
+        &["stages[0].stage", "did you mean `check`?"],
+    );
+}
+
+#[test]
+fn unknown_field_names_its_path() {
+    refused(
+        r#"{"stages": [{"stage": "check"}, {"stage": "scale", "factr": 2}]}"#,
+        &[
+            "stages[1].factr",
+            "unknown field `factr`",
+            "expected one of `factor`",
+        ],
+    );
+    refused(
+        r#"{"stages": [{"stage": "check"}], "extra": 1}"#,
+        &["extra: unknown field `extra`"],
+    );
+}
+
+#[test]
+fn wrong_type_names_its_path() {
+    refused(
+        r#"{"stages": [{"stage": "translate", "offset": [0, 0, "1"]}]}"#,
+        &[
+            "stages[0].offset[2]",
+            "invalid type: string \"1\", expected f64",
+        ],
+    );
+    refused(
+        r#"{"stages": [{"stage": "place_on_bed", "center": "yes"}]}"#,
+        &[
+            "stages[0].center",
+            "invalid type: string \"yes\", expected a boolean",
+        ],
+    );
+}
+
+#[test]
+fn out_of_range_value_gives_the_range() {
+    refused(
+        r#"{"stages": [{"stage": "rotate", "degrees": [0, 0, 720]}]}"#,
+        &[
+            "stages[0].degrees[2]",
+            "must be between -360 and 360 degrees, got 720",
+        ],
+    );
+    refused(
+        r#"{"stages": [{"stage": "scale", "factor": 0}]}"#,
+        &[
+            "stages[0].factor",
+            "must be greater than 0 and at most 1000",
+        ],
+    );
+    refused(
+        r#"{"stages": [{"stage": "scale", "factor": 2, "longest_side": 10}]}"#,
+        &[
+            "stages[0]",
+            "exactly one of `factor`, `size` and `longest_side`",
+        ],
+    );
+}
+
+#[test]
+fn missing_required_value_is_named() {
+    refused(
+        r#"{"stages": [{"stage": "translate"}]}"#,
+        &["stages[0]", "missing field `offset`"],
+    );
+    refused(
+        r#"{"stages": [{"factor": 2}]}"#,
+        &["stages[0]", "missing field `stage`"],
+    );
+    refused(
+        r#"{"description": "no stages"}"#,
+        &["missing field `stages`"],
+    );
+    refused(
+        r#"{"stages": []}"#,
+        &["stages: a pipeline needs at least one stage"],
+    );
+}
+
+#[test]
+fn unknown_preset_lists_the_known_ones() {
+    let dir = tempdir();
+    let output = dir.path().join("out.stl");
+    let out = solidtex(&[
+        "run",
+        "remesh_everything",
+        CUBE,
+        "-o",
+        output.to_str().unwrap(),
+    ]);
+    out.assert_fails(
+        2,
+        &[
+            "unknown preset `remesh_everything`",
+            "check_only",
+            "place_on_bed",
+        ],
+    );
+    let out = solidtex(&["presets", "nope"]);
+    out.assert_fails(2, &["unknown preset `nope`", "known presets: check_only"]);
+    assert_only(dir.path(), &[]);
+}
+
+/// What each bad-input fixture's message must say, beyond naming the file.
+fn expected_stl_problem(name: &str) -> &'static str {
+    match name {
+        "empty.stl" => "empty",
+        "too_short.stl" => "shorter than the 84-byte binary STL header",
+        "directory.stl" => "is a directory",
+        "nan_coordinate.stl" => "is NaN at byte offset",
+        "inf_coordinate.stl" => "is inf at byte offset",
+        "ascii_inf_coordinate.stl" => "is inf at line",
+        n if n.contains("count") || n == "trailing_garbage.stl" => "header claims",
+        n if n.starts_with("ascii_") => ": line ",
+        _ => "",
+    }
+}
+
+#[test]
+fn stl_reader_errors_for_every_bad_fixture() {
+    let mut bad: Vec<_> = std::fs::read_dir(repo("fixtures/bad"))
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "stl"))
+        .collect();
+    bad.sort();
+    assert!(bad.len() >= 10, "fixtures/bad has only {} cases", bad.len());
+    for path in bad {
+        let name = path.file_name().unwrap().to_str().unwrap().to_owned();
+        let rel = format!("fixtures/bad/{name}");
+        let problem = expected_stl_problem(&name);
+        for cmd in ["info", "check"] {
+            solidtex(&[cmd, &rel]).assert_fails(2, &["error: ", &rel, problem]);
+        }
+        let dir = tempdir();
+        let output = dir.path().join("out.stl");
+        let out = solidtex(&["run", "check_only", &rel, "-o", output.to_str().unwrap()]);
+        out.assert_fails(2, &[&rel, problem]);
+        assert_only(dir.path(), &[]);
+    }
+}
+
+#[test]
+fn output_over_the_input_is_refused() {
+    let dir = tempdir();
+    let input = dir.path().join("in.stl");
+    std::fs::copy(repo(CUBE), &input).unwrap();
+    std::fs::create_dir(dir.path().join("sub")).unwrap();
+    let original = std::fs::read(&input).unwrap();
+    let same = [
+        input.display().to_string(),
+        dir.path().join("sub/../in.stl").display().to_string(),
+        dir.path().join("./in.stl").display().to_string(),
+    ];
+    for output in &same {
+        let out = solidtex(&["run", "place_on_bed", input.to_str().unwrap(), "-o", output]);
+        out.assert_fails(2, &["refusing to write the output over the input file"]);
+    }
+    #[cfg(unix)]
+    {
+        let link = dir.path().join("link.stl");
+        std::os::unix::fs::symlink(&input, &link).unwrap();
+        let out = solidtex(&[
+            "run",
+            "place_on_bed",
+            link.to_str().unwrap(),
+            "-o",
+            input.to_str().unwrap(),
+        ]);
+        out.assert_fails(2, &["refusing to write the output over the input file"]);
+        let hard = dir.path().join("hard.stl");
+        std::fs::hard_link(&input, &hard).unwrap();
+        let out = solidtex(&[
+            "run",
+            "place_on_bed",
+            input.to_str().unwrap(),
+            "-o",
+            hard.to_str().unwrap(),
+        ]);
+        out.assert_fails(2, &["refusing to write the output over the input file"]);
+        std::fs::remove_file(link).unwrap();
+        std::fs::remove_file(hard).unwrap();
+    }
+    assert_eq!(std::fs::read(&input).unwrap(), original, "input changed");
+    assert_only(dir.path(), &["in.stl", "sub"]);
+}
+
+#[test]
+fn budget_is_enforced_with_the_estimate_and_the_flag() {
+    let dir = tempdir();
+    let output = dir.path().join("out.stl");
+    let out = solidtex(&[
+        "run",
+        "place_on_bed",
+        CUBE,
+        "-o",
+        output.to_str().unwrap(),
+        "--max-triangles",
+        "1000",
+    ]);
+    out.assert_fails(
+        2,
+        &[
+            "stages[0] (place_on_bed)",
+            "estimated 1452 triangles",
+            "budget of 1000",
+            "--max-triangles 1500",
+        ],
+    );
+    assert_only(dir.path(), &[]);
+    // Raising the limit as the message says makes the plan pass.
+    solidtex(&[
+        "run",
+        "place_on_bed",
+        CUBE,
+        "-o",
+        output.to_str().unwrap(),
+        "--max-triangles",
+        "1500",
+    ])
+    .assert_ok();
+}
+
+#[test]
+fn bad_overrides_and_output_formats() {
+    let dir = tempdir();
+    let output = dir.path().join("out.stl");
+    let o = output.to_str().unwrap();
+    solidtex(&[
+        "run",
+        "place_on_bed",
+        CUBE,
+        "-o",
+        o,
+        "--set",
+        "stages[5].center=false",
+    ])
+    .assert_fails(
+        2,
+        &[
+            "override `stages[5].center=false`",
+            "index 5 out of range: `stages` has 2 entries",
+        ],
+    );
+    solidtex(&[
+        "run",
+        "place_on_bed",
+        CUBE,
+        "-o",
+        o,
+        "--set",
+        "stages[0].center=maybe",
+    ])
+    .assert_fails(2, &["stages[0].center", "invalid type: string \"maybe\""]);
+    solidtex(&[
+        "run",
+        "place_on_bed",
+        CUBE,
+        "-o",
+        o,
+        "--set",
+        "stages[0].bed_center",
+    ])
+    .assert_fails(2, &["expected PATH=VALUE"]);
+    let obj = dir.path().join("out.obj");
+    solidtex(&["run", "place_on_bed", CUBE, "-o", obj.to_str().unwrap()])
+        .assert_fails(2, &["unsupported output format `.obj`"]);
+    assert_only(dir.path(), &[]);
+}
+
+#[test]
+fn failed_check_exits_1_writes_no_output_but_the_report() {
+    let dir = tempdir();
+    let output = dir.path().join("out.stl");
+    let report = dir.path().join("report.json");
+    let out = solidtex(&[
+        "run",
+        "place_on_bed",
+        "fixtures/defects/bad_open.stl",
+        "-o",
+        output.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    out.assert_fails(
+        1,
+        &[
+            "stages[1] (check)",
+            "not print-ready",
+            "open edges",
+            "nothing written",
+        ],
+    );
+    assert_only(dir.path(), &["report.json"]);
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(r["output"], serde_json::Value::Null);
+    assert_eq!(r["stages"][0]["status"], "ok");
+    assert_eq!(r["stages"][1]["status"], "failed");
+    assert_eq!(r["stages"][1]["watertight"], false);
+    assert!(r["error"].as_str().unwrap().contains("not print-ready"));
+}
+
+#[test]
+fn missing_input_mesh() {
+    let dir = tempdir();
+    let output = dir.path().join("out.stl");
+    solidtex(&[
+        "run",
+        "check_only",
+        "fixtures/nope.stl",
+        "-o",
+        output.to_str().unwrap(),
+    ])
+    .assert_fails(2, &["fixtures/nope.stl: cannot read"]);
+    assert_only(dir.path(), &[]);
+}
+
+#[test]
+fn remesh_beyond_the_default_budget_is_refused_before_any_work() {
+    let dir = tempdir();
+    let output = dir.path().join("out.stl");
+    // 2 400 mm² at 0.01 mm: 4·2400/(√3·0.0001) = 55 425 626 triangles > 50 M (the f32 edge
+    // length 0.01 is a hair below 0.01, hence a few more).
+    let out = solidtex(&[
+        "run",
+        "remesh_0.1",
+        CUBE,
+        "-o",
+        output.to_str().unwrap(),
+        "--set",
+        "stages[0].edge_length=0.01",
+    ]);
+    out.assert_fails(
+        2,
+        &[
+            "stages[0] (remesh): estimated 554256",
+            "budget of 50000000",
+            "--max-triangles 56000000",
+        ],
+    );
+    assert_only(dir.path(), &[]);
+}
+
+#[test]
+fn report_over_the_input_or_output_is_refused() {
+    let dir = tempdir();
+    let output = dir.path().join("out.stl");
+    let o = output.to_str().unwrap();
+    solidtex(&["run", "check_only", CUBE, "-o", o, "--report", CUBE])
+        .assert_fails(2, &["would overwrite the input file"]);
+    solidtex(&["run", "check_only", CUBE, "-o", o, "--report", o])
+        .assert_fails(2, &["would overwrite the output file"]);
+    assert_only(dir.path(), &[]);
+}

@@ -1,0 +1,10 @@
+//! Integration tests of the `solidtex` binary, one module per topic. The binary is the one cargo
+//! built for this test run (`CARGO_BIN_EXE_solidtex`), run from the repository root.
+
+mod docs;
+mod errors;
+mod help;
+mod info_check;
+mod pipelines;
+mod regression;
+mod support;
