@@ -434,3 +434,23 @@ fn report_over_the_input_or_output_is_refused() {
         .assert_fails(2, &["would overwrite the output file"]);
     assert_only(dir.path(), &[]);
 }
+
+#[test]
+fn errors_inside_a_texture_pattern_name_the_full_path() {
+    // The pattern is an internally tagged enum (by `kind`), whose inner paths serde loses; the
+    // parser recovers them.
+    refused(
+        r#"{"stages": [{"stage": "check"}, {"stage": "texture",
+            "pattern": {"kind": "dots", "diameter": 4, "height": "tall", "spacing": 5}}]}"#,
+        &["stages[1].pattern.height: invalid type: string \"tall\", expected f64"],
+    );
+    refused(
+        r#"{"stages": [{"stage": "texture", "pattern": {"kind": "dots", "diameter": 4, "height": 0.5,
+            "spacing": 5, "hieght": 1}}]}"#,
+        &["stages[0].pattern.hieght: unknown field `hieght`"],
+    );
+    refused(
+        r#"{"stages": [{"stage": "texture", "pattern": {"kind": "dotz"}}]}"#,
+        &["stages[0].pattern.kind", "unknown variant `dotz`", "`dots`"],
+    );
+}

@@ -22,8 +22,10 @@ fn read_binary_stl(path: &Path) -> Option<Mesh> {
         return None;
     }
     let f = |o: usize| f32::from_le_bytes(b[o..o + 4].try_into().unwrap());
-    let corners: Vec<Vec3> =
-        (0..3 * n).map(|i| 84 + 50 * (i / 3) + 12 + 12 * (i % 3)).map(|o| Vec3::new(f(o), f(o + 4), f(o + 8))).collect();
+    let corners: Vec<Vec3> = (0..3 * n)
+        .map(|i| 84 + 50 * (i / 3) + 12 + 12 * (i % 3))
+        .map(|o| Vec3::new(f(o), f(o + 4), f(o + 8)))
+        .collect();
     let key = |p: &Vec3| p.to_array().map(f32::to_bits);
     let mut order: Vec<u32> = (0..corners.len() as u32).collect();
     order.sort_unstable_by_key(|&i| key(&corners[i as usize]));
@@ -35,8 +37,11 @@ fn read_binary_stl(path: &Path) -> Option<Mesh> {
         }
         id[i as usize] = mesh.positions.len() as u32 - 1;
     }
-    mesh.triangles =
-        id.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2]).collect();
+    mesh.triangles = id
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
+        .collect();
     Some(mesh)
 }
 
@@ -44,7 +49,11 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let dir = args.first().map_or("/work/shared/models", String::as_str);
     let tol: f32 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(0.01);
-    let mut files: Vec<_> = std::fs::read_dir(dir).expect("models folder").flatten().map(|e| e.path()).collect();
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .expect("models folder")
+        .flatten()
+        .map(|e| e.path())
+        .collect();
     files.retain(|p| p.extension().is_some_and(|e| e == "stl"));
     files.sort();
     for path in files {

@@ -355,7 +355,11 @@ impl<'a> Decimator<'a> {
                 let p = self.pos[v as usize].as_dvec3();
                 let [a, b] = ends.map(|w| self.pos[w as usize].as_dvec3());
                 let (da, db) = ((p - a).normalize_or_zero(), (b - p).normalize_or_zero());
-                if da.dot(db) < self.s.cos_feature { Class::Fixed } else { Class::Crease }
+                if da.dot(db) < self.s.cos_feature {
+                    Class::Fixed
+                } else {
+                    Class::Crease
+                }
             }
             _ => Class::Fixed,
         }

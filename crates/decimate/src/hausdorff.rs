@@ -135,8 +135,12 @@ fn referenced_vertices(m: &Mesh) -> Vec<bool> {
     r
 }
 
+/// Most lattice divisions per triangle edge (about 2 000 samples): very long CAD triangles are
+/// sampled more coarsely than `spacing` rather than with millions of points.
+pub const MAX_DIVISIONS: u32 = 64;
+
 /// Calls `f` on the centroid and on the non-corner points of a barycentric lattice of the
-/// triangle with `k = max(2, ⌈longest edge / spacing⌉)` divisions per edge.
+/// triangle with `k = clamp(⌈longest edge / spacing⌉, 2, MAX_DIVISIONS)` divisions per edge.
 pub fn for_each_sample(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(Vec3)) {
     let [a, b, cc] = c.map(|p| p.as_dvec3());
     f(((a + b + cc) / 3.0).as_vec3());
@@ -144,7 +148,7 @@ pub fn for_each_sample(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(Vec3)) {
         .length()
         .max((cc - b).length())
         .max((a - cc).length());
-    let k = ((longest / spacing.max(1e-6) as f64).ceil() as u32).clamp(2, 4096);
+    let k = ((longest / spacing.max(1e-6) as f64).ceil() as u32).clamp(2, MAX_DIVISIONS);
     for i in 0..=k {
         for j in 0..=(k - i) {
             let l = k - i - j;

@@ -132,10 +132,10 @@ pub fn decimate(
     params.validate()?;
     let tol = params.tolerance as f64;
     let target = target_triangles(mesh.triangles.len(), params);
-    // Output samples every half input edge, but no denser than the tolerance needs: between
-    // samples 5·tol apart a surface of curvature κ sags by κ·(5·tol)²/8, a few % of tol for the
-    // curvatures a tolerance-bound decimation keeps.
-    let out_spacing = (0.5 * mean_edge_length(mesh)).max(5.0 * tol) as f32;
+    // Output samples every 5·tol: between samples that far apart a surface of curvature κ sags by
+    // κ·(5·tol)²/8, a few % of tol for the curvatures a tolerance-bound decimation keeps (and
+    // half the edge of the 0.1 mm remeshes).
+    let out_spacing = (5.0 * tol) as f32;
     let settings_for = |budget: f64| collapse::Settings {
         tol_in2: (budget * tol).powi(2),
         tol_out2: (budget * tol).powi(2),
@@ -161,7 +161,12 @@ pub fn decimate(
     // The measure samples the input at every vertex, edge midpoint and centroid (the tracked
     // bound follows vertices and edge midpoints), and the output more densely than the tracked
     // bound does.
-    let verify = Verifier { input: mesh, input_bvh: &input_bvh, spacing: 0.7 * out_spacing, tol };
+    let verify = Verifier {
+        input: mesh,
+        input_bvh: &input_bvh,
+        spacing: 0.7 * out_spacing,
+        tol,
+    };
     if params.fast
         && let Some(r) = fast::run(mesh, target, &verify, input_topology.watertight, progress)
     {
@@ -276,19 +281,6 @@ pub(crate) fn reduction(input: &Mesh, out: &Mesh) -> f64 {
     } else {
         1.0 - out.triangles.len() as f64 / input.triangles.len() as f64
     }
-}
-
-fn mean_edge_length(m: &Mesh) -> f64 {
-    if m.triangles.is_empty() {
-        return 0.0;
-    }
-    let sum: f64 = (0..m.triangles.len())
-        .map(|t| {
-            let [a, b, c] = m.corners_f64(t);
-            (b - a).length() + (c - b).length() + (a - c).length()
-        })
-        .sum();
-    sum / (3 * m.triangles.len()) as f64
 }
 
 /// Freezes the input vertices under the output triangles of intersecting pairs (plus the

@@ -27,7 +27,7 @@
 //! [`self_intersections`] enumerates candidate pairs with a BVH self-join (simultaneous
 //! traversal of node pairs, split into independent tasks run in parallel with rayon), keeps the
 //! pairs whose exact triangle boxes overlap, and tests each once. Triangles of one *flat patch*
-//! (edge-connected, exactly coplanar: [`flat_patches`](crate::adjacency::flat_patches)) are
+//! (edge-connected, exactly coplanar: [`flat_patches`]) are
 //! tested in the patch's 2D projection with their orientations precomputed, which makes flat
 //! CAD faces as cheap as curved regions. The result is exactly the set of pairs `(i, j)` for
 //! which [`triangles_intersect`] holds (tested against the O(n²) brute force).

@@ -7,7 +7,7 @@
 //! Other modules:
 //! - [`primitives`]: small procedural meshes (grid cube, sphere, cylinder, plate) for tests,
 //!   fixtures and benchmarks.
-//! - [`progress`]: the [`Progress`](progress::Progress) trait through which libraries report
+//! - [`progress`]: the [`Progress`] trait through which libraries report
 //!   long-running work (they never print).
 //! - [`params`]: the [`Validate`](params::Validate) convention shared by every stage's `Params`.
 //! - [`predicates`]: exact orientation predicates on the stored `f32` coordinates.
@@ -17,12 +17,12 @@
 //!   edges and vertices, winding, components with Euler characteristic and genus, degenerate and
 //!   duplicate triangles.
 //! - [`stats`]: edge-length and angle statistics.
-//! - [`bvh`]: [`TriangleBvh`](bvh::TriangleBvh) on `obvhs` — closest point (optionally bounded or
+//! - [`bvh`]: [`TriangleBvh`] on `obvhs` — closest point (optionally bounded or
 //!   filtered), ray cast, box overlap.
 //! - [`triangle`]: closest point on / ray hit of one triangle (`f64`).
 //! - [`intersect`]: exact triangle–triangle intersection and the parallel mesh
 //!   self-intersection query.
-//! - [`check`]: the print-readiness verdict with reasons (`solidtex check`).
+//! - [`check`](mod@check): the print-readiness verdict with reasons (`solidtex check`).
 //!
 //! Geometric decisions (degenerate, coplanar, intersecting) are exact: they use orientation
 //! predicates on the stored `f32` coordinates, never a tolerance. Measurements (distances, areas,

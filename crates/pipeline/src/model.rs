@@ -38,6 +38,8 @@ pub struct Pipeline {
 macro_rules! stage_table {
     ($( $(#[$doc:meta])* $variant:ident($params:ty) = $name:literal, )+) => {
         /// One stage of a pipeline: `{"stage": "<name>", ...parameters}`.
+        // A pipeline holds a handful of stages: boxing the large ones would buy nothing.
+        #[allow(clippy::large_enum_variant)]
         #[derive(Debug, Serialize, JsonSchema)]
         #[serde(tag = "stage", deny_unknown_fields)]
         pub enum Stage {

@@ -114,20 +114,120 @@ fn parse_stage(path: &str, value: Value) -> Result<Stage, PipelineError> {
             ));
         }
     };
-    match Stage::from_params(&name, Value::Object(map)) {
+    let params = Value::Object(map);
+    match Stage::from_params(&name, params.clone()) {
         None => Err(PipelineError::invalid(
             format!("{path}.stage"),
             unknown_stage_message(&name),
         )),
         Some(Err(e)) => {
-            let inner_path = join_path(path, &e.path().to_string());
-            Err(PipelineError::invalid(
-                inner_path,
-                e.into_inner().to_string(),
-            ))
+            let message = e.inner().to_string();
+            let mut inner_path = join_path(path, &e.path().to_string());
+            if let Some(at) = value_at(&params, e.path()) {
+                inner_path.push_str(&locate_offender(at, &message).unwrap_or_default());
+            }
+            Err(PipelineError::invalid(inner_path, message))
         }
         Some(Ok(stage)) => Ok(stage),
     }
+}
+
+/// The value at a `serde_path_to_error` path inside `root`.
+fn value_at<'a>(root: &'a Value, path: &serde_path_to_error::Path) -> Option<&'a Value> {
+    use serde_path_to_error::Segment;
+    path.iter().try_fold(root, |v, seg| match seg {
+        Segment::Seq { index } => v.get(*index),
+        Segment::Map { key } => v.get(key.as_str()),
+        Segment::Enum { .. } | Segment::Unknown => Some(v),
+    })
+}
+
+/// serde buffers internally tagged enums nested in a stage (a texture's `pattern`, tagged by
+/// `kind`) and then loses the path inside them: an error in `pattern.height` comes back at
+/// `pattern`. When the error names the offending key (`unknown field `x``) or value
+/// (`invalid type: string "x"`, `invalid length 2`) and exactly one place below the reported one
+/// matches it, that place's relative path (`.height`, `.frame.origin[2]`) is returned.
+fn locate_offender(at: &Value, message: &str) -> Option<String> {
+    if !(at.is_object() || at.is_array()) {
+        return None;
+    }
+    let mut hits = Vec::new();
+    if let Some(rest) = message.strip_prefix("unknown field `") {
+        let key = rest.split('`').next()?;
+        find_paths(at, String::new(), &mut |p, v| {
+            if v.as_object().is_some_and(|m| m.contains_key(key)) {
+                hits.push(format!("{p}.{key}"));
+            }
+        });
+    } else {
+        let matches = offender_matcher(message)?;
+        find_paths(at, String::new(), &mut |p, v| {
+            if !p.is_empty() && matches(v) {
+                hits.push(p.to_owned());
+            }
+        });
+    }
+    (hits.len() == 1).then(|| hits.remove(0))
+}
+
+/// Calls `f(relative_path, value)` on `v` and everything below it.
+fn find_paths(v: &Value, path: String, f: &mut dyn FnMut(&str, &Value)) {
+    f(&path, v);
+    match v {
+        Value::Object(m) => m
+            .iter()
+            .for_each(|(k, x)| find_paths(x, format!("{path}.{k}"), f)),
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .for_each(|(i, x)| find_paths(x, format!("{path}[{i}]"), f)),
+        _ => {}
+    }
+}
+
+/// A test for the value an error message complains about.
+type Matcher = Box<dyn Fn(&Value) -> bool>;
+
+/// A predicate for the value serde's message complains about, if the message says which.
+fn offender_matcher(message: &str) -> Option<Matcher> {
+    if let Some(rest) = message.strip_prefix("invalid length ") {
+        let n: usize = rest
+            .split(|c: char| !c.is_ascii_digit())
+            .next()?
+            .parse()
+            .ok()?;
+        return Some(Box::new(move |v| {
+            v.as_array().is_some_and(|a| a.len() == n)
+        }));
+    }
+    let rest = message
+        .strip_prefix("invalid type: ")
+        .or_else(|| message.strip_prefix("invalid value: "))?;
+    // Between the first pair of quotes (`"` for strings, backticks for other scalars).
+    let quoted = |q: char| {
+        let start = rest.find(q)? + 1;
+        let len = rest[start..].find(q)?;
+        Some(rest[start..start + len].to_owned())
+    };
+    let kind = rest.split([' ', ',']).next()?;
+    Some(match kind {
+        "string" => {
+            let text = quoted('"')?;
+            Box::new(move |v| v.as_str() == Some(text.as_str()))
+        }
+        "integer" | "floating" => {
+            let number: f64 = quoted('`')?.parse().ok()?;
+            Box::new(move |v| v.as_f64() == Some(number))
+        }
+        "boolean" => {
+            let b = quoted('`')? == "true";
+            Box::new(move |v| v.as_bool() == Some(b))
+        }
+        "null" => Box::new(Value::is_null),
+        "sequence" => Box::new(Value::is_array),
+        "map" => Box::new(Value::is_object),
+        _ => return None,
+    })
 }
 
 fn known_stages() -> String {
@@ -473,6 +573,46 @@ mod tests {
             "stages[0].factor",
             "invalid type: string \"big\"",
             Pipeline::from_value(doc).unwrap_err(),
+        );
+    }
+
+    #[test]
+    fn offenders_inside_buffered_enums_are_located() {
+        let at = json!({"kind": "dots", "diameter": 4, "height": "x", "frame": {"origin": [0, 0, true]}});
+        let at_msg = |m: &str| locate_offender(&at, m);
+        assert_eq!(
+            at_msg("invalid type: string \"x\", expected f64").as_deref(),
+            Some(".height")
+        );
+        assert_eq!(
+            at_msg("unknown field `diameter`, expected …").as_deref(),
+            Some(".diameter")
+        );
+        assert_eq!(
+            at_msg("invalid type: boolean `true`, expected f64").as_deref(),
+            Some(".frame.origin[2]")
+        );
+        assert_eq!(
+            at_msg("invalid length 3, expected 2").as_deref(),
+            Some(".frame.origin")
+        );
+        assert_eq!(
+            at_msg("invalid type: integer `4`, expected a string").as_deref(),
+            Some(".diameter")
+        );
+        // Ambiguous or unnamed offenders leave the path as serde gave it.
+        let two = json!({"a": 1.5, "b": 1.5});
+        assert_eq!(
+            locate_offender(
+                &two,
+                "invalid type: floating point `1.5`, expected a string"
+            ),
+            None
+        );
+        assert_eq!(locate_offender(&two, "missing field `c`"), None);
+        assert_eq!(
+            locate_offender(&json!(3), "invalid type: integer `3`"),
+            None
         );
     }
 

@@ -128,7 +128,7 @@ fn views_show_the_expected_extent_and_aspect() {
         let other = if right { x0 + 2 } else { x1 - 2 };
         let spans = (y0..=y1).filter(|&y| img.pixel(other, y) != BG).count() as u32;
         assert!(
-            spans + 2 >= y1 - y0 + 1,
+            spans + 2 > y1 - y0,
             "{view}: {spans} of {}",
             y1 - y0 + 1
         );

@@ -1,11 +1,12 @@
 //! Remeshing benchmark on the study cube (and any STL), optionally side by side with PyMeshLab.
 //!
 //! ```text
-//! cargo run --release -p solidtex-remesh --example bench_remesh -- [--peer] [--iterations N] L... [--stl FILE]
+//! cargo run --release -p solidtex-remesh --example bench_remesh -- [--peer] [--check] [--iterations N] L... [--stl FILE]
 //! ```
 //! Prints one JSON line per run: wall time, output size and the report; with `--peer`, runs
 //! `../shared/tools/peer_remesh.py` on the same input and L right after and prints its line and
-//! the time ratio. For peak memory, run one L under `/usr/bin/time -v`.
+//! the time ratio. With `--check`, also runs `solidtex_mesh::check` on the input and each output
+//! (print-readiness, self-intersecting pairs; not timed). For peak memory, run one L under `/usr/bin/time -v`.
 #![allow(clippy::print_stdout)]
 
 use std::io::Write;
@@ -42,6 +43,7 @@ fn read_stl(path: &str) -> Mesh {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut peer = false;
+    let mut check = false;
     let mut iterations = 10;
     let mut stl: Option<String> = None;
     let mut out_dir: Option<String> = None;
@@ -50,6 +52,7 @@ fn main() {
     while let Some(a) = it.next() {
         match a.as_str() {
             "--peer" => peer = true,
+            "--check" => check = true,
             "--iterations" => iterations = it.next().expect("N").parse().expect("N"),
             "--stl" => stl = it.next().cloned(),
             "--out" => out_dir = it.next().cloned(),
@@ -64,6 +67,16 @@ fn main() {
     if peer {
         write_stl(&input_path, &input);
     }
+    let summary = |m: &Mesh| {
+        let r = solidtex_mesh::check::check(m, &solidtex_mesh::check::CheckParams::default());
+        format!(
+            "{{\"print_ready\": {}, \"watertight\": {}, \"vertex_manifold\": {}, \"self_intersecting_pairs\": {:?}, \"reasons\": {:?}}}",
+            r.print_ready, r.watertight, r.vertex_manifold, r.self_intersecting_pairs, r.reasons
+        )
+    };
+    if check {
+        println!("{{\"input_check\": {}}}", summary(&input));
+    }
     let mut times = Vec::new();
     for &l in &lengths {
         let params = RemeshParams { iterations, ..RemeshParams::new(l) };
@@ -76,6 +89,9 @@ fn main() {
             rayon::current_num_threads(),
             serde_json::to_string(&report).expect("json")
         );
+        if check {
+            println!("{{\"L\": {l}, \"output_check\": {}}}", summary(&out));
+        }
         if let Some(dir) = &out_dir {
             write_stl(&format!("{dir}/solidtex_{l}.stl"), &out);
         }

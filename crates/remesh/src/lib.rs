@@ -45,7 +45,7 @@ use solidtex_mesh::params::InvalidParam;
 /// (√3/4·L²). Used by the pipeline's budget guard before any work is done.
 pub fn estimate_triangles(area_mm2: f64, edge_length: f32) -> u64 {
     let l = edge_length as f64;
-    if !(l > 0.0) || !area_mm2.is_finite() || area_mm2 <= 0.0 {
+    if !l.is_finite() || l <= 0.0 || !area_mm2.is_finite() || area_mm2 <= 0.0 {
         return 0;
     }
     (area_mm2 / (3f64.sqrt() / 4.0 * l * l)).ceil() as u64

@@ -9,7 +9,7 @@
 
 use crate::ops::move_ok;
 use crate::surface::{Kind, NONE, Surface};
-use crate::table::{Table, next, prev};
+use crate::table::{Table, prev};
 
 /// Scratch state reused across lines and iterations.
 #[derive(Debug, Default)]
@@ -218,6 +218,7 @@ fn place_evenly(t: &mut Table, s: &Surface, l: u32, buf: &LineBuffers) {
             continue;
         }
         let p = t.p(v);
+        let reference = t.ring_normal(v);
         let goal = u0 + (u1 - u0) * i as f64 / n as f64;
         // Back off towards the current position where the full step would spoil a triangle.
         for f in [1.0, 0.5, 0.25] {
@@ -225,7 +226,7 @@ fn place_evenly(t: &mut Table, s: &Surface, l: u32, buf: &LineBuffers) {
             let mut ok = true;
             t.for_each_out(v, |h| {
                 let (x, y) = (t.p(t.to(h)), t.p(t.vert[prev(h) as usize]));
-                ok &= move_ok([p, x, y], [q, x, y]);
+                ok &= move_ok([p, x, y], [q, x, y], reference);
             });
             if ok {
                 t.pos[v as usize] = q;
@@ -234,5 +235,4 @@ fn place_evenly(t: &mut Table, s: &Surface, l: u32, buf: &LineBuffers) {
             }
         }
     }
-    let _ = next;
 }

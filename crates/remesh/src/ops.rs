@@ -119,12 +119,7 @@ impl Table {
         let vi = v as usize;
         let found = match self.kind[vi] {
             Kind::Smooth => Some(self.home[vi]),
-            Kind::Line => {
-                let (l, seg) = (self.tag[vi], self.home[vi]);
-                let line = s.lines[l as usize];
-                let _ = line;
-                crate::project::segment_triangle(s, l, seg, patch)
-            }
+            Kind::Line => crate::project::segment_triangle(s, self.tag[vi], self.home[vi], patch),
             Kind::Corner => s.patch_tri_at_vertex(self.home[vi], patch),
             Kind::Dead => None,
         };
@@ -177,6 +172,16 @@ impl Table {
         true
     }
 
+    /// Area-weighted normal of the triangles around `v` (not normalised).
+    pub fn ring_normal(&self, v: u32) -> DVec3 {
+        let p = self.p(v);
+        let mut n = DVec3::ZERO;
+        self.for_each_out(v, |h| {
+            n += (self.p(self.to(h)) - p).cross(self.p(self.vert[prev(h) as usize]) - p);
+        });
+        n
+    }
+
     /// The common neighbours of `a` and `b` are exactly the `expected` apexes of the edge.
     fn link_condition(&mut self, a: u32, b: u32, expected: u32) -> bool {
         self.stamp = self.stamp.wrapping_add(1);
@@ -210,13 +215,14 @@ impl Table {
             if !ok {
                 return false;
             }
+            let reference = self.ring_normal(rm) + self.ring_normal(keep);
             self.for_each_out(v, |g| {
                 let f = g / 3;
                 if !ok || f == f0 || f == f1 {
                     return;
                 }
                 let (px, py) = (self.p(self.to(g)), self.p(self.vert[prev(g) as usize]));
-                ok = move_ok([pv, px, py], [target, px, py]);
+                ok = move_ok([pv, px, py], [target, px, py], reference);
             });
             if !ok {
                 return false;
@@ -412,10 +418,22 @@ pub(crate) fn quality(a: DVec3, b: DVec3, c: DVec3) -> f64 {
 
 /// Moving triangle `old` to `new` keeps its orientation and does not make it badly shaped.
 #[inline]
-pub(crate) fn move_ok(old: [DVec3; 3], new: [DVec3; 3]) -> bool {
+pub(crate) fn move_ok(old: [DVec3; 3], new: [DVec3; 3], reference: DVec3) -> bool {
     let n_old = (old[1] - old[0]).cross(old[2] - old[0]);
     let n_new = (new[1] - new[0]).cross(new[2] - new[0]);
-    normals_agree(n_old, n_new) && quality(new[0], new[1], new[2]) >= quality(old[0], old[1], old[2]).min(MIN_QUALITY)
+    let q_old = quality(old[0], old[1], old[2]);
+    // A sliver's own normal is noise: judge it against the one-ring's normal instead, so that
+    // slivers do not lock each other in place (the teapot's 0° triangles).
+    let oriented = normals_agree(n_old, n_new) || (q_old < MIN_QUALITY && normals_agree(reference, n_new));
+    oriented && quality(new[0], new[1], new[2]) >= q_old.min(MIN_QUALITY)
+}
+
+/// The triangle keeps its orientation when `old` moves to `new` (judged against `reference`,
+/// the one-ring normal, when the old triangle is a sliver).
+pub(crate) fn orientation_ok(old: [DVec3; 3], new: [DVec3; 3], reference: DVec3) -> bool {
+    let n_old = (old[1] - old[0]).cross(old[2] - old[0]);
+    let n_new = (new[1] - new[0]).cross(new[2] - new[0]);
+    normals_agree(n_old, n_new) || (quality(old[0], old[1], old[2]) < MIN_QUALITY && normals_agree(reference, n_new))
 }
 
 /// `new` is a non-degenerate normal within about 60° of `old`.

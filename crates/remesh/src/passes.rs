@@ -49,6 +49,7 @@ pub fn remesh(
         split_long_edges(&mut table, &surface, hi2_now, hi2);
         debug_check(&table, "split");
         collapse_short_edges(&mut table, lo2_now, lo2, hi2);
+        collapse_needles(&mut table, hi2);
         debug_check(&table, "collapse");
         flip_for_valence(&mut table);
         flip_bad_triangles(&mut table);
@@ -58,6 +59,25 @@ pub fn remesh(
         progress.advance(1);
     }
 
+    // Clean-up: the last relaxation may have left needles next to feature lines and moves it
+    // refused; remove the needles, then project every vertex once more (projection only).
+    collapse_needles(&mut table, hi2);
+    flip_bad_triangles(&mut table);
+    debug_check(&table, "final clean-up");
+    relax_and_project(&mut table, &surface, &mut buffers, false);
+    if std::env::var("RDBG").is_ok() {
+        for f in 0..table.face_count() {
+            if !table.face_alive(f) { continue; }
+            let vs = [0, 1, 2].map(|k| table.vert[(3 * f + k) as usize]);
+            let [a, b, c] = vs.map(|v| table.p(v));
+            if crate::ops::quality(a, b, c) < 0.05 {
+                let ks = vs.map(|v| table.kind[v as usize]);
+                let ls = [0, 1, 2].map(|k| table.len2(3 * f + k).sqrt());
+                let fl = [0, 1, 2].map(|k| table.eline[(3 * f + k) as usize] != crate::surface::NONE);
+                eprintln!("SLV {ks:?} {ls:?} {fl:?}");
+            }
+        }
+    }
     progress.phase("remesh: measure", None);
     let out = table.to_mesh();
     let (edge_length, feature_edges) = edge_stats(&table);
@@ -117,7 +137,7 @@ fn prerefine(t: &mut Table, s: &Surface, hi2: f64) {
             f += 1;
         }
         debug_check(t, "prerefine sweep");
-        if splits == 0 && thr2 <= hi2 {
+        if splits == 0 {
             return;
         }
     }
@@ -193,8 +213,8 @@ fn debug_check(t: &Table, what: &str) {
     let _ = (t, what);
 }
 
-/// Below this shape quality (about a 30° smallest angle) a triangle's edges are flipped if that
-/// improves it.
+/// Below this shape quality (1 is equilateral; a right isosceles triangle is 0.87) a triangle's
+/// edges are flipped if that improves it.
 const BAD_QUALITY: f64 = 0.85;
 
 /// Step 3b: flips around badly shaped triangles, whatever the valences say.
@@ -215,3 +235,38 @@ fn flip_bad_triangles(t: &mut Table) {
     }
 }
 
+
+/// Below this shape quality (about 8° minimum angle) a triangle with a short edge is a needle.
+const NEEDLE_QUALITY: f64 = 0.15;
+
+/// Collapses the shortest edge of every needle (a triangle of quality < [`NEEDLE_QUALITY`] whose
+/// shortest edge is under half its longest), whatever its length against L: needles come from
+/// short input feature lines, collinear input triangles and projections, and the band test
+/// alone never removes an edge of, say, 0.6·L next to a 1.2·L one.
+fn collapse_needles(t: &mut Table, hi2: f64) {
+    for f in 0..t.face_count() {
+        if !t.face_alive(f) {
+            continue;
+        }
+        let [a, b, c] = [0, 1, 2].map(|k| t.p(t.vert[(3 * f + k) as usize]));
+        if crate::ops::quality(a, b, c) >= NEEDLE_QUALITY {
+            continue;
+        }
+        let mut hs = [3 * f, 3 * f + 1, 3 * f + 2];
+        hs.sort_by(|&x, &y| t.len2(x).total_cmp(&t.len2(y)));
+        if t.len2(hs[0]) > 0.25 * t.len2(hs[2]) {
+            continue;
+        }
+        for h in hs {
+            let (a, b) = (t.vert[h as usize], t.vert[next(h) as usize]);
+            let remove_a_first = t.kind[a as usize] <= t.kind[b as usize];
+            if t.try_collapse(h, !remove_a_first, hi2) || t.try_collapse(h, remove_a_first, hi2) {
+                break;
+            }
+            // Only the short edges are candidates; the longest stays.
+            if h == hs[1] {
+                break;
+            }
+        }
+    }
+}

@@ -67,7 +67,7 @@ pub(crate) fn onto_patch(s: &Surface, patch: u32, p: DVec3, home: u32) -> (DVec3
     let (mut best, mut region) = closest_on_triangle(p, a, b, c);
     let mut best_d = (best - p).length_squared();
     let mut best_t = home;
-    for _ in 0..64 {
+    for _ in 0..16 {
         if region == Region::Inside {
             break;
         }
@@ -87,6 +87,19 @@ pub(crate) fn onto_patch(s: &Surface, patch: u32, p: DVec3, home: u32) -> (DVec3
         }
         if best_t == from {
             break;
+        }
+    }
+    // The walk finds a local minimum; on curved patches of many small triangles it can stop
+    // at the wrong one. The BVH, bounded by the walk's distance (cheap when the walk was right),
+    // finds the true closest point of the patch.
+    let bound = best_d.sqrt() as f32 * (1.0 + 1e-5) + 1e-6;
+    if let Some(hit) = s.bvh.closest_point_filtered(p.as_vec3(), bound, |t| s.tri_patch[t as usize] == patch) {
+        if hit.triangle != best_t {
+            let [a, b, c] = s.tri_pos(hit.triangle);
+            let (q, _) = closest_on_triangle(p, a, b, c);
+            if (q - p).length_squared() < best_d {
+                return (q, hit.triangle);
+            }
         }
     }
     (best, best_t)

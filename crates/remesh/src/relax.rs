@@ -9,7 +9,7 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
-use crate::ops::move_ok;
+use crate::ops::{move_ok, orientation_ok};
 use crate::project::{onto_line, onto_patch};
 use crate::surface::{Kind, NONE, Surface};
 use crate::table::{Table, prev};
@@ -52,9 +52,17 @@ pub(crate) fn relax_and_project(t: &mut Table, s: &Surface, buf: &mut RelaxBuffe
                 return false;
             }
             let mut ok = true;
+            let reference = t.ring_normal(v);
             t.for_each_out(v, |h| {
                 let (x, y) = (t.to(h) as usize, t.vert[prev(h) as usize] as usize);
-                ok &= move_ok([t.pos[vi], t.pos[x], t.pos[y]], [target[vi].0, target[x].0, target[y].0]);
+                let (old, new) = ([t.pos[vi], t.pos[x], t.pos[y]], [target[vi].0, target[x].0, target[y].0]);
+                // Projection-only moves are tiny and restore the surface: only orientation counts.
+                ok &= if relax { move_ok(old, new, reference) } else { orientation_ok(old, new, reference) };
+                if !relax && std::env::var("RDBG").is_ok() && !orientation_ok(old, new, reference) && (target[vi].0 - t.pos[vi]).length() > 0.005 {
+                    let n0 = (old[1] - old[0]).cross(old[2] - old[0]).normalize();
+                    let n1 = (new[1] - new[0]).cross(new[2] - new[0]).normalize();
+                    eprintln!("REJ ang {} q {} {} moves {:?}", n0.dot(n1).acos().to_degrees(), crate::ops::quality(old[0], old[1], old[2]), crate::ops::quality(new[0], new[1], new[2]), [0,1,2].map(|k| (new[k]-old[k]).length()));
+                }
             });
             ok
         })

@@ -4,7 +4,6 @@ use rayon::prelude::*;
 use serde::Serialize;
 use solidtex_mesh::Mesh;
 
-use crate::project::closest_on_triangle;
 use crate::surface::{Kind, NONE, Surface};
 use crate::table::Table;
 
@@ -86,38 +85,13 @@ pub(crate) fn angle_stats(m: &Mesh) -> (f64, f64) {
     (min, p01)
 }
 
-/// Largest distance of any live vertex, rounded to f32, from the input point it projects to.
+/// Largest distance of any live vertex, rounded to f32 as it is output, from the whole input
+/// surface (any patch), by the BVH: a measurement, independent of the projection.
 pub(crate) fn max_deviation(t: &Table, s: &Surface) -> f64 {
     (0..t.pos.len())
         .into_par_iter()
-        .map(|v| {
-            let p = t.pos[v].as_vec3().as_dvec3();
-            let home = t.home[v];
-            match t.kind[v] {
-                Kind::Dead => 0.0,
-                Kind::Corner => (p - s.pos[home as usize]).length(),
-                Kind::Line => {
-                    let l = t.tag[v];
-                    let line = s.lines[l as usize];
-                    let pts = s.line_points(l);
-                    let (a, b) = if line.straight {
-                        (pts[0], pts[pts.len() - 1])
-                    } else {
-                        (pts[home as usize], pts[((home + 1) % line.len) as usize])
-                    };
-                    let ab = b - a;
-                    let u = ((p - a).dot(ab) / ab.length_squared().max(1e-300)).clamp(0.0, 1.0);
-                    (p - (a + ab * u)).length()
-                }
-                Kind::Smooth => {
-                    let patch = t.fpatch[(t.vout[v] / 3) as usize];
-                    if let Some((n, d)) = s.patch_plane[patch as usize] {
-                        return (n.dot(p) - d).abs();
-                    }
-                    let [a, b, c] = s.tri_pos(home);
-                    (closest_on_triangle(p, a, b, c).0 - p).length()
-                }
-            }
-        })
+        .filter(|&v| t.kind[v] != Kind::Dead)
+        .map(|v| (v, s.bvh.closest_point(t.pos[v].as_vec3()).map_or(0.0, |c| c.distance as f64)))
+        .map(|(v, d)| { if std::env::var("RDBG").is_ok() && d > 0.005 { let own = if t.kind[v] == Kind::Smooth { let patch = t.fpatch[(t.vout[v] / 3) as usize]; (crate::project::onto_patch(s, patch, t.pos[v], t.home[v]).0 - t.pos[v]).length() } else { -1.0 }; eprintln!("DBG dev {d} own {own} {:?} {:?}", t.kind[v], t.pos[v]); } d })
         .reduce(|| 0.0, f64::max)
 }

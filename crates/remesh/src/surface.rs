@@ -7,6 +7,7 @@
 
 use glam::DVec3;
 use solidtex_mesh::Mesh;
+use solidtex_mesh::bvh::TriangleBvh;
 
 use crate::RemeshError;
 
@@ -74,6 +75,9 @@ pub(crate) struct Surface {
     pub dropped_degenerate: usize,
     /// Triangles kept although their three distinct corners are collinear.
     pub zero_area: usize,
+    /// BVH over `tris` (same indices): the fallback of the projection walk and the measure of
+    /// the report's deviation.
+    pub bvh: TriangleBvh,
 }
 
 impl Surface {
@@ -87,6 +91,8 @@ impl Surface {
         let (vtri_off, vtri) = vertex_triangles(pos.len(), &tris);
         let opp = match_twins(&tris, &vtri_off, &vtri)?;
         check_vertex_manifold(&tris, &opp, &vtri_off)?;
+        // Welded positions are the input's f32 values, so this BVH sees the input exactly.
+        let bvh = TriangleBvh::build(&Mesh::new(pos.iter().map(|p| p.as_vec3()).collect(), tris.clone()));
         let mut s = Surface {
             pos,
             tris,
@@ -104,6 +110,7 @@ impl Surface {
             line_cum: Vec::new(),
             dropped_degenerate: dropped,
             zero_area: 0,
+            bvh,
         };
         let feature = s.detect_feature_edges(feature_angle_deg);
         s.classify_vertices(&feature, feature_angle_deg);

@@ -7,7 +7,7 @@
 //! element and nothing is hashed.
 
 use glam::DVec3;
-use solidtex_mesh::{Mesh, Vec3};
+use solidtex_mesh::Mesh;
 
 use crate::surface::{Kind, NONE, Surface};
 
@@ -18,7 +18,7 @@ pub(crate) fn next(h: u32) -> u32 {
 
 #[inline]
 pub(crate) fn prev(h: u32) -> u32 {
-    if h % 3 == 0 { h + 2 } else { h - 1 }
+    if h.is_multiple_of(3) { h + 2 } else { h - 1 }
 }
 
 #[derive(Debug)]
@@ -263,7 +263,7 @@ impl Table {
                 let v = self.vert[(3 * f + k) as usize] as usize;
                 if remap[v] == NONE {
                     remap[v] = positions.len() as u32;
-                    positions.push(Vec3::from(self.pos[v].as_vec3()));
+                    positions.push(self.pos[v].as_vec3());
                 }
                 remap[v]
             });

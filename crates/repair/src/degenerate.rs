@@ -161,7 +161,6 @@ fn flip(
     if g == NONE {
         return false;
     }
-    let (t, t2) = (h / 3, g / 3);
     let (a, b, c, d) = (
         table.origin(h),
         table.dest(h),
@@ -185,17 +184,7 @@ fn flip(
     {
         return false;
     }
-    let (x, y) = (table.twin(next(h)), table.twin(prev(h))); // across b–c, c–a
-    let (z, w) = (table.twin(next(g)), table.twin(prev(g))); // across a–d, d–b
-    table.tris[t as usize] = [c, a, d];
-    table.tris[t2 as usize] = [c, d, b];
-    table.link(3 * t, y);
-    table.link(3 * t + 1, z);
-    table.link(3 * t + 2, 3 * t2);
-    table.link(3 * t2 + 1, w);
-    table.link(3 * t2 + 2, x);
-    table.touch(t);
-    table.touch(t2);
+    let (t, t2) = table.flip_edge(h);
     touched.extend([t, t2]);
     true
 }

@@ -9,10 +9,10 @@
 //! 1. weld bit-identical vertices ([`clean`]);
 //! 2. delete triangles that repeat a vertex ([`clean`]);
 //! 3. delete duplicate triangles ([`clean`]);
-//! 4. build the half-edge table, refusing non-manifold edges and vertices ([`table`]);
-//! 5. make each shell's winding consistent ([`orient`]);
+//! 4. build the half-edge table, refusing non-manifold edges ([`table`]);
+//! 5. make each shell's winding consistent ([`orient`]), then refuse non-manifold vertices;
 //! 6. remove zero-area triangles by edge collapses and flips ([`degenerate`]);
-//! 7. fill the holes within the size limits ([`holes`], [`triangulate`]), then clean the patches
+//! 7. fill the holes within the size limits ([`holes`], [`triangulate`], [`refine`]), then clean the patches
 //!    once more with pass 6;
 //! 8. turn each shell outward by containment parity ([`orient`]);
 //! 9. verify that no boundary is left and no triangles intersect (exact test of
@@ -39,6 +39,7 @@ mod degenerate;
 mod holes;
 mod orient;
 pub mod params;
+mod refine;
 pub mod report;
 mod table;
 mod triangulate;

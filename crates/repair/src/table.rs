@@ -137,6 +137,32 @@ impl Table {
         Ok(())
     }
 
+    /// Flips the edge of interior half-edge `h` (`a→b` in `(a, b, c)`, twin `b→a` in
+    /// `(b, a, d)`) into `c–d`, giving `(c, a, d)` and `(c, d, b)` in the same two slots. The
+    /// caller has checked that the twin exists, `c != d` and `c–d` is not an edge yet.
+    pub fn flip_edge(&mut self, h: u32) -> (u32, u32) {
+        let g = self.twin(h);
+        let (t, t2) = (h / 3, g / 3);
+        let (a, b, c, d) = (
+            self.origin(h),
+            self.dest(h),
+            self.origin(prev(h)),
+            self.origin(prev(g)),
+        );
+        let (x, y) = (self.twin(next(h)), self.twin(prev(h))); // across b–c, c–a
+        let (z, w) = (self.twin(next(g)), self.twin(prev(g))); // across a–d, d–b
+        self.tris[t as usize] = [c, a, d];
+        self.tris[t2 as usize] = [c, d, b];
+        self.link(3 * t, y);
+        self.link(3 * t + 1, z);
+        self.link(3 * t + 2, 3 * t2);
+        self.link(3 * t2 + 1, w);
+        self.link(3 * t2 + 2, x);
+        self.touch(t);
+        self.touch(t2);
+        (t, t2)
+    }
+
     /// Origin vertex of half-edge `h`.
     #[inline]
     pub fn origin(&self, h: u32) -> u32 {

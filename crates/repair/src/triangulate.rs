@@ -8,6 +8,7 @@
 //! projection overlaps itself: the minimum-area triangulation of the 3D loop by dynamic
 //! programming (Barequet & Sharir; Liepa 2003, "Filling holes in meshes").
 
+use crate::refine::refine_patch;
 use glam::DVec3;
 use robust::{Coord, orient2d};
 use spade::{
@@ -33,7 +34,24 @@ pub(crate) fn triangulate_loop(
     forbidden: &dyn Fn(usize, usize) -> bool,
     refine: bool,
 ) -> Option<Patch> {
-    planar_cdt(pts, forbidden, refine).or_else(|| min_area(pts, forbidden))
+    planar_cdt(pts, forbidden, refine).or_else(|| {
+        let patch = min_area(pts, forbidden)?;
+        if !refine {
+            return Some(patch);
+        }
+        let n = pts.len();
+        let mean_edge = (0..n)
+            .map(|i| pts[i].distance(pts[(i + 1) % n]))
+            .sum::<f64>()
+            / n as f64;
+        let mut all = pts.to_vec();
+        let triangles = refine_patch(&mut all, patch.triangles, n, mean_edge, forbidden);
+        Some(Patch {
+            triangles,
+            new_points: all.split_off(n),
+            method: patch.method,
+        })
+    })
 }
 
 /// Best-fit plane of a loop: centroid, unit Newell normal and an in-plane basis.
@@ -379,18 +397,49 @@ mod tests {
 
     #[test]
     fn overlapping_projection_falls_back_to_min_area() {
-        // A loop that doubles back on itself in every projection: a "bent" 3D zig-zag.
+        // A zig-zag loop visited in a self-overlapping order: no simple projection.
         let pts: Vec<DVec3> = (0..8)
             .map(|i| {
                 let a = std::f64::consts::TAU * i as f64 / 8.0;
-                DVec3::new(a.cos(), a.sin(), if i % 2 == 0 { 3.0 } else { -3.0 })
+                DVec3::new(
+                    10.0 * a.cos(),
+                    10.0 * a.sin(),
+                    if i % 2 == 0 { 1.0 } else { -1.0 },
+                )
             })
             .collect();
         let mut q = pts.clone();
         q.swap(1, 5); // self-overlapping order
-        assert!(triangulate_loop(&q, &|_, _| false, true).is_some());
         let p = min_area(&q, &|_, _| false).unwrap();
         assert_eq!(p.triangles.len(), 6);
+        // Refined: a disk again (Euler count), every loop edge used once, smaller triangles.
+        let r = triangulate_loop(&q, &|_, _| false, true).unwrap();
+        assert_eq!(r.method, "min_area");
+        let s = r.new_points.len();
+        assert!(s > 0);
+        assert_eq!(r.triangles.len(), q.len() - 2 + 2 * s);
+        let mut edges = std::collections::HashMap::new();
+        for t in &r.triangles {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                *edges.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+            }
+        }
+        for i in 0..q.len() as u32 {
+            let j = (i + 1) % q.len() as u32;
+            assert_eq!(edges[&(i.min(j), i.max(j))], 1, "loop edge {i}-{j}");
+        }
+        assert!(
+            edges
+                .iter()
+                .all(|(&(a, b), &c)| c == 2 || (b == a + 1 || (a == 0 && b == q.len() as u32 - 1)))
+        );
+        let (a_min, _) = area(&p, &q);
+        let (a_ref, _) = area(&r, &q);
+        assert!(
+            a_ref < 1.2 * a_min,
+            "smoothing keeps the membrane small: {a_ref} vs {a_min}"
+        );
     }
 
     #[test]

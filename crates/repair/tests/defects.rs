@@ -7,18 +7,6 @@ use common::*;
 use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
 use solidtex_repair::{RepairError, RepairParams, repair};
 
-fn cube() -> Mesh {
-    primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 4)
-}
-
-fn run(m: &Mesh) -> Result<(Mesh, solidtex_repair::RepairReport), RepairError> {
-    repair(m, &RepairParams::default(), &NoProgress)
-}
-
-fn rel(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs()
-}
-
 #[test]
 fn clean_mesh_is_unchanged() {
     let m = cube();
@@ -36,126 +24,6 @@ fn clean_mesh_is_unchanged() {
     );
     assert!(r.holes_filled.is_empty());
     assert_eq!(r.shells, 1);
-}
-
-#[test]
-fn cube_missing_one_triangle_is_filled_flat() {
-    let mut m = cube();
-    m.triangles.remove(7);
-    assert_eq!(open_edges(&m), 3);
-    // The hole is 7.07 mm across (a 5 mm cell's diagonal): beyond the 5 mm default.
-    assert!(matches!(
-        run(&m),
-        Err(RepairError::HoleTooLarge { edges: 3, .. })
-    ));
-    let p = RepairParams {
-        max_hole_diameter: 8.0,
-        ..RepairParams::default()
-    };
-    let (out, r) = repair(&m, &p, &NoProgress).unwrap();
-    assert!(closed_and_consistent(&out));
-    assert_eq!(r.holes_filled.len(), 1);
-    assert_eq!(r.holes_filled[0].edges, 3);
-    assert!(
-        rel(out.signed_volume(), 8000.0) < 1e-6,
-        "volume {}",
-        out.signed_volume()
-    );
-    assert_eq!(out.triangle_count(), cube().triangle_count());
-}
-
-/// A UV sphere whose north-pole fan (`segments` triangles) is removed: a planar loop.
-fn sphere_with_pole_hole(segments: u32) -> (Mesh, f64) {
-    let full = primitives::uv_sphere(Vec3::ZERO, 15.0, segments, 16);
-    let mut m = full.clone();
-    m.triangles.retain(|t| !t.contains(&0));
-    // The removed fan is a pyramid over the planar ring polygon: the flat fill loses exactly it.
-    let ring: Vec<_> = (1..=segments)
-        .map(|i| full.positions[i as usize].as_dvec3())
-        .collect();
-    let apex = full.positions[0].as_dvec3();
-    let c = ring.iter().copied().sum::<glam::DVec3>() / ring.len() as f64;
-    let pyramid: f64 = (0..ring.len())
-        .map(|i| {
-            (ring[i] - apex)
-                .dot((ring[(i + 1) % ring.len()] - apex).cross(c - apex))
-                .abs()
-                / 6.0
-        })
-        .sum();
-    (m, full.signed_volume() - pyramid)
-}
-
-#[test]
-fn sphere_with_20_edge_hole_is_filled_refined_and_closed() {
-    let (m, expected) = sphere_with_pole_hole(20);
-    let params = RepairParams {
-        max_hole_diameter: 10.0,
-        ..RepairParams::default()
-    };
-    let (out, r) = repair(&m, &params, &NoProgress).unwrap();
-    assert!(closed_and_consistent(&out));
-    assert_eq!(degenerate_count(&out), 0);
-    let h = &r.holes_filled[0];
-    assert_eq!((r.holes_filled.len(), h.edges, h.method), (1, 20, "cdt"));
-    assert!(h.vertices_added > 5, "refined patch expected, got {h:?}");
-    assert!(
-        rel(out.signed_volume(), expected) < 1e-5,
-        "{} vs {expected}",
-        out.signed_volume()
-    );
-    // Patch edges approach the loop's mean edge length: no fan of slivers.
-    let patch_tris: Vec<[u32; 3]> = out
-        .triangles
-        .iter()
-        .copied()
-        .filter(|t| t.iter().all(|&v| out.positions[v as usize].z > 14.0))
-        .collect();
-    assert_eq!(patch_tris.len(), h.triangles);
-    let (mut sum, mut cnt, mut min_angle) = (0.0f64, 0usize, 180.0f64);
-    for t in &patch_tris {
-        let p = t.map(|v| out.positions[v as usize].as_dvec3());
-        for k in 0..3 {
-            let (a, b, c) = (p[k], p[(k + 1) % 3], p[(k + 2) % 3]);
-            sum += a.distance(b);
-            cnt += 1;
-            min_angle = min_angle.min((b - a).angle_between(c - a).to_degrees());
-        }
-    }
-    let mean = sum / cnt as f64;
-    assert!(
-        mean > 0.6 * h.mean_edge as f64 && mean < 1.5 * h.mean_edge as f64,
-        "mean {mean} vs {}",
-        h.mean_edge
-    );
-    assert!(min_angle > 15.0, "min angle {min_angle}");
-}
-
-#[test]
-fn non_planar_hole_on_the_side_of_a_sphere_is_filled() {
-    let full = primitives::uv_sphere(Vec3::ZERO, 15.0, 32, 16);
-    let mut m = full.clone();
-    // Remove the triangles whose centroid lies within ~12° of +x: a curved, non-planar hole.
-    m.triangles.retain(|t| {
-        let c = t.iter().map(|&v| m.positions[v as usize]).sum::<Vec3>() / 3.0;
-        c.normalize().x < 0.978
-    });
-    let removed = full.triangle_count() - m.triangle_count();
-    assert!(removed >= 4);
-    let params = RepairParams {
-        max_hole_diameter: 12.0,
-        ..RepairParams::default()
-    };
-    let (out, r) = repair(&m, &params, &NoProgress).unwrap();
-    assert!(closed_and_consistent(&out));
-    assert_eq!(degenerate_count(&out), 0);
-    assert_eq!(r.holes_filled.len(), 1);
-    // The membrane lies inside the sphere but outside the hole's chord planes: volume between.
-    let v = out.signed_volume();
-    assert!(
-        v <= full.signed_volume() && v > 0.995 * full.signed_volume(),
-        "{v}"
-    );
 }
 
 #[test]
@@ -214,19 +82,6 @@ fn duplicate_triangles_and_fins_are_removed() {
     assert!(closed_and_consistent(&out));
 }
 
-/// The make_fixtures.py degenerate case: edge a–b of one triangle split at `m`, plus the cap
-/// `(m, a, b)` which keeps the mesh closed.
-fn cap_at(f: f32) -> Mesh {
-    let mut m = cube();
-    let [a, b, c] = m.triangles[0];
-    let (pa, pb) = (m.positions[a as usize], m.positions[b as usize]);
-    let mid = m.positions.len() as u32;
-    m.positions.push(pa + (pb - pa) * f);
-    m.triangles.remove(0);
-    m.triangles.extend([[a, mid, c], [mid, b, c], [mid, a, b]]);
-    m
-}
-
 #[test]
 fn zero_area_cap_is_flipped_away() {
     let m = cap_at(0.5);
@@ -281,54 +136,6 @@ fn unwelded_copies_are_welded_and_unreferenced_vertices_dropped() {
     assert_eq!(r.unreferenced_vertices_removed, 4);
     assert!(all_vertices_referenced(&out));
     assert_eq!(out, cube());
-}
-
-#[test]
-fn huge_hole_is_refused_naming_its_size_and_a_vertex() {
-    let mut m = cube();
-    // Remove the whole z = 20 face: a 16-edge loop 28 mm across.
-    m.triangles
-        .retain(|t| !t.iter().all(|&v| m.positions[v as usize].z == 20.0));
-    let err = run(&m).unwrap_err();
-    let msg = err.to_string();
-    match err {
-        RepairError::HoleTooLarge {
-            edges,
-            diameter,
-            position,
-            ..
-        } => {
-            assert_eq!(edges, 16);
-            assert!((diameter - 20.0 * 2f32.sqrt()).abs() < 1e-3);
-            assert_eq!(position.z, 20.0);
-        }
-        other => panic!("{other:?}"),
-    }
-    assert!(
-        msg.contains("16 boundary edges") && msg.contains("limit 64") && msg.contains("20]"),
-        "{msg}"
-    );
-    // With larger limits it is filled (flat, exactly the missing volume back).
-    let p = RepairParams {
-        max_hole_diameter: 30.0,
-        ..RepairParams::default()
-    };
-    let (out, _) = repair(&m, &p, &NoProgress).unwrap();
-    assert!(closed_and_consistent(&out));
-    assert!(rel(out.signed_volume(), 8000.0) < 1e-6);
-}
-
-#[test]
-fn holes_are_left_open_when_filling_is_off() {
-    let mut m = cube();
-    m.triangles.remove(7);
-    let p = RepairParams {
-        fill_holes: false,
-        ..RepairParams::default()
-    };
-    let (out, r) = repair(&m, &p, &NoProgress).unwrap();
-    assert_eq!(open_edges(&out), 3);
-    assert!(r.holes_filled.is_empty());
 }
 
 /// Two copies of `cube()`, the second moved by `offset`.
@@ -469,44 +276,6 @@ fn caps_on_every_edge_of_every_triangle_are_removed() {
             assert!(rel(out.signed_volume(), 8000.0) < 1e-9);
         }
     }
-}
-
-#[test]
-fn cap_on_the_rim_of_a_hole_is_removed_after_the_fill() {
-    // The cap's long edge a–b borders a hole (its neighbour is missing): no flip is possible
-    // until the hole's patch is there to flip against.
-    let mut m = cap_at(0.5);
-    let [a, b, _] = cube().triangles[0];
-    let neighbour = m
-        .triangles
-        .iter()
-        .position(|t| {
-            t.contains(&a)
-                && t.contains(&b)
-                && t.len() == 3
-                && !t.contains(&(m.positions.len() as u32 - 1))
-        })
-        .unwrap();
-    m.triangles.remove(neighbour);
-    let p = RepairParams {
-        max_hole_diameter: 10.0,
-        ..RepairParams::default()
-    };
-    let (out, r) = repair(&m, &p, &NoProgress).unwrap();
-    assert_eq!(r.holes_filled.len(), 1);
-    assert_eq!(degenerate_count(&out), 0);
-    assert!(closed_and_consistent(&out));
-    assert!(rel(out.signed_volume(), 8000.0) < 1e-6);
-    // With filling off the cap cannot be removed, and that is said.
-    let p = RepairParams {
-        fill_holes: false,
-        ..RepairParams::default()
-    };
-    let err = repair(&m, &p, &NoProgress).unwrap_err();
-    assert!(
-        matches!(err, RepairError::DegenerateUnresolved { remaining: 1, .. }),
-        "{err}"
-    );
 }
 
 #[test]

@@ -14,9 +14,14 @@ use solidtex_setup::{SetupParams, displacement_directions, vertex_normals};
 fn cpu_seconds() -> f64 {
     let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
     let after = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<f64> = after.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+    let f: Vec<f64> = after
+        .split_whitespace()
+        .filter_map(|x| x.parse().ok())
+        .collect();
     // After the command: state (not numeric, skipped), ppid, ..., utime (10th number), stime.
-    f.get(10).zip(f.get(11)).map_or(0.0, |(u, s)| (u + s) / 100.0)
+    f.get(10)
+        .zip(f.get(11))
+        .map_or(0.0, |(u, s)| (u + s) / 100.0)
 }
 
 /// Best wall time of `repeats` runs, and the mean CPU seconds per run.
@@ -39,7 +44,17 @@ fn main() {
     println!("M v/s = vertices per wall second; M v/cpu-s·2 = 2-core rate without other load");
     println!(
         "{:>9} {:>9} {:>7} {:>7} {:>7} {:>11} {:>8} {:>7} {:>7} {:>11} {:>8}",
-        "vertices", "triangles", "normals", "cpu s", "M v/s", "M v/cpu-s·2", "dirs s", "cpu s", "M v/s", "M v/cpu-s·2", "smoothed"
+        "vertices",
+        "triangles",
+        "normals",
+        "cpu s",
+        "M v/s",
+        "M v/cpu-s·2",
+        "dirs s",
+        "cpu s",
+        "M v/s",
+        "M v/cpu-s·2",
+        "smoothed"
     );
     for target in [500_000u32, 2_000_000, 8_000_000] {
         // 6·n² + 2 vertices for an n-cell box.
@@ -48,9 +63,16 @@ fn main() {
         let nv = mesh.positions.len();
         let (t_normals, c_normals) = best_of(repeats, || vertex_normals(&mesh));
         // Smoothing radius 0.5 mm (a 0.25 mm texture): the band along the 12 edges.
-        let params = SetupParams { smoothing_radius: Some(0.5), ..SetupParams::default() };
-        let (t_dirs, c_dirs) = best_of(repeats, || displacement_directions(&mesh, &params, &NoProgress));
-        let smoothed = displacement_directions(&mesh, &params, &NoProgress).1.smoothed_vertices;
+        let params = SetupParams {
+            smoothing_radius: Some(0.5),
+            ..SetupParams::default()
+        };
+        let (t_dirs, c_dirs) = best_of(repeats, || {
+            displacement_directions(&mesh, &params, &NoProgress)
+        });
+        let smoothed = displacement_directions(&mesh, &params, &NoProgress)
+            .1
+            .smoothed_vertices;
         let m = nv as f64 / 1e6;
         println!(
             "{nv:>9} {:>9} {t_normals:>7.3} {c_normals:>7.3} {:>7.1} {:>11.1} {t_dirs:>8.3} {c_dirs:>7.3} {:>7.1} {:>11.1} {smoothed:>8}",

@@ -23,7 +23,11 @@ pub fn key(c: Cell) -> u64 {
 /// The cell of `p` for cells of size `1 / inv`.
 #[inline]
 pub fn cell_of(p: DVec3, inv: f64) -> Cell {
-    [(p.x * inv).floor() as i32, (p.y * inv).floor() as i32, (p.z * inv).floor() as i32]
+    [
+        (p.x * inv).floor() as i32,
+        (p.y * inv).floor() as i32,
+        (p.z * inv).floor() as i32,
+    ]
 }
 
 /// Items bucketed by cell.
@@ -45,7 +49,11 @@ impl HashGrid<u32> {
 impl<T: Send> HashGrid<T> {
     /// Builds the grid from `(cell key, id)` pairs (any order), storing `item(id)` per entry:
     /// the items of a cell are contiguous and in ascending id order.
-    pub fn build_with(inv: f64, mut entries: Vec<(u64, u32)>, item: impl Fn(u32) -> T + Sync) -> Self {
+    pub fn build_with(
+        inv: f64,
+        mut entries: Vec<(u64, u32)>,
+        item: impl Fn(u32) -> T + Sync,
+    ) -> Self {
         entries.par_sort_unstable();
         let mut ranges = FxHashMap::default();
         let mut start = 0usize;

@@ -43,7 +43,10 @@ fn default_feature_angle() -> f32 {
 
 impl Default for SetupParams {
     fn default() -> Self {
-        SetupParams { smoothing_radius: None, feature_angle_deg: default_feature_angle() }
+        SetupParams {
+            smoothing_radius: None,
+            feature_angle_deg: default_feature_angle(),
+        }
     }
 }
 
@@ -52,7 +55,13 @@ impl Validate for SetupParams {
         if let Some(r) = self.smoothing_radius {
             check_range("smoothing_radius", r as f64, 0.0, 100.0, "mm")?;
         }
-        check_range("feature_angle_deg", self.feature_angle_deg as f64, 1.0, 179.0, "degrees")
+        check_range(
+            "feature_angle_deg",
+            self.feature_angle_deg as f64,
+            1.0,
+            179.0,
+            "degrees",
+        )
     }
 }
 
@@ -87,7 +96,9 @@ pub fn displacement_directions(
     let mut dirs = vertex_normals(mesh);
     progress.advance(mesh.triangles.len() as u64);
     let (mean_edge, max_edge) = edge_stats(mesh);
-    let radius = params.smoothing_radius.map_or(3.0 * mean_edge, |r| r as f64);
+    let radius = params
+        .smoothing_radius
+        .map_or(3.0 * mean_edge, |r| r as f64);
     let counts = smoothing::smooth_near_features(
         mesh,
         &mut dirs,

@@ -40,11 +40,11 @@ pub(crate) fn fast_atan2_upper(y: f32, x: f32) -> f32 {
     }
     let a = mn / mx;
     let s = a * a;
-    let poly = ((((((0.006_811_796 * s - 0.033_604_212) * s + 0.079_623_635) * s - 0.132_333_38)
+    let poly = ((((((0.006_811_796 * s - 0.033_604_212) * s + 0.079_623_64) * s - 0.132_333_38)
         * s
         + 0.198_078_14)
         * s
-        - 0.333_173_68)
+        - 0.333_173_7)
         * s
         + 0.999_996_1)
         * a;
@@ -68,7 +68,11 @@ pub fn vertex_normals(mesh: &Mesh) -> Vec<Vec3> {
         .map(|s| {
             let v = DVec3::new(s[0] as f64, s[1] as f64, s[2] as f64);
             let len = v.length();
-            if len > 0.0 { (v / len).as_vec3() } else { Vec3::ZERO }
+            if len > 0.0 {
+                (v / len).as_vec3()
+            } else {
+                Vec3::ZERO
+            }
         })
         .collect()
 }
@@ -94,16 +98,19 @@ fn accumulate_fixed(mesh: &Mesh) -> Vec<[i32; 3]> {
         return vec![[0; 3]; n];
     };
     if !partials.is_empty() {
-        total.par_chunks_mut(1 << 14).enumerate().for_each(|(c, out)| {
-            let (base, len) = (c << 14, out.len());
-            for part in &partials {
-                for (o, p) in out.iter_mut().zip(&part[base..base + len]) {
-                    for a in 0..3 {
-                        o[a] = o[a].wrapping_add(p[a]);
+        total
+            .par_chunks_mut(1 << 14)
+            .enumerate()
+            .for_each(|(c, out)| {
+                let (base, len) = (c << 14, out.len());
+                for part in &partials {
+                    for (o, p) in out.iter_mut().zip(&part[base..base + len]) {
+                        for a in 0..3 {
+                            o[a] = o[a].wrapping_add(p[a]);
+                        }
                     }
                 }
-            }
-        });
+            });
     }
     total
 }
@@ -145,7 +152,10 @@ mod tests {
             for r in [1e-3, 1.0, 250.0] {
                 let (y, x) = ((r * phi.sin()).max(0.0) as f32, (r * phi.cos()) as f32);
                 let e = (y as f64).atan2(x as f64);
-                assert!((fast_atan2_upper(y, x) as f64 - e).abs() < 1e-6, "phi = {phi}");
+                assert!(
+                    (fast_atan2_upper(y, x) as f64 - e).abs() < 1e-6,
+                    "phi = {phi}"
+                );
             }
         }
     }
@@ -200,8 +210,13 @@ mod tests {
 
     #[test]
     fn degenerate_and_isolated_vertices_are_zero_not_nan() {
-        let positions =
-            vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::splat(5.0), Vec3::new(2.0, 0.0, 0.0)];
+        let positions = vec![
+            Vec3::ZERO,
+            Vec3::X,
+            Vec3::Y,
+            Vec3::splat(5.0),
+            Vec3::new(2.0, 0.0, 0.0),
+        ];
         // Triangle 1 is degenerate (collinear); vertex 3 is isolated.
         let m = Mesh::new(positions, vec![[0, 1, 2], [0, 1, 4]]);
         let n = vertex_normals(&m);
@@ -214,8 +229,14 @@ mod tests {
     #[test]
     fn independent_of_thread_count() {
         let m = primitives::uv_sphere(Vec3::new(3.0, 1.0, 2.0), 7.0, 400, 200);
-        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-        let three = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let three = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
         let a = one.install(|| vertex_normals(&m));
         // 160 k triangles: three accumulation chunks in the 3-thread pool, one in the other.
         let b = three.install(|| vertex_normals(&m));

@@ -43,17 +43,28 @@ pub(crate) fn smooth_near_features(
     progress: &dyn Progress,
 ) -> SmoothingCounts {
     let features = mark_features(mesh, normals, feature_angle_deg);
-    let mut counts = SmoothingCounts { feature_vertices: features.len(), smoothed_vertices: 0 };
+    let mut counts = SmoothingCounts {
+        feature_vertices: features.len(),
+        smoothed_vertices: 0,
+    };
     if features.is_empty() || radius <= 0.0 {
         return counts;
     }
-    progress.phase("smooth directions near sharp edges", Some(mesh.positions.len() as u64));
+    progress.phase(
+        "smooth directions near sharp edges",
+        Some(mesh.positions.len() as u64),
+    );
     // Cells of size 2R: candidates (within 2R of a feature) lie in the cells next to a feature
     // cell; faces a candidate's ball reaches have their centroid within 2 cells.
     let inv_feature = 1.0 / (2.0 * radius);
     let feature_cell = |v: u32| cell_of(pos(mesh, v), inv_feature);
-    let feature_grid =
-        HashGrid::build(inv_feature, features.iter().map(|&v| (key(feature_cell(v)), v)).collect());
+    let feature_grid = HashGrid::build(
+        inv_feature,
+        features
+            .iter()
+            .map(|&v| (key(feature_cell(v)), v))
+            .collect(),
+    );
     let mut seed_cells: Vec<_> = features.iter().map(|&v| feature_cell(v)).collect();
     seed_cells.sort_unstable();
     seed_cells.dedup();
@@ -67,7 +78,11 @@ pub(crate) fn smooth_near_features(
         .with_min_len(4096)
         .map(|p| {
             let k = key(cell_of(p.as_dvec3(), inv_feature));
-            if near.contains(&k) { 2 } else { reach.contains(&k) as u8 }
+            if near.contains(&k) {
+                2
+            } else {
+                reach.contains(&k) as u8
+            }
         })
         .collect();
     let any_large = max_edge > 0.5 * radius;
@@ -138,7 +153,10 @@ impl FaceSets {
                 }
                 let corners = mesh.corners_f64(t as usize);
                 let c = (corners[0] + corners[1] + corners[2]) / 3.0;
-                let spread = corners.iter().map(|&q| (q - c).length_squared()).fold(0.0, f64::max);
+                let spread = corners
+                    .iter()
+                    .map(|&q| (q - c).length_squared())
+                    .fold(0.0, f64::max);
                 let large = spread > 0.25 * radius * radius;
                 // Large faces may reach a ball from a far-away centroid: always keep them.
                 (large || reached).then(|| (key(cell_of(c, SURFELS_PER_RADIUS * inv)), t, large))
@@ -149,7 +167,10 @@ impl FaceSets {
         let large = (!large_ids.is_empty()).then(|| {
             let sub = Mesh::new(
                 mesh.positions.clone(),
-                large_ids.iter().map(|&t| mesh.triangles[t as usize]).collect(),
+                large_ids
+                    .iter()
+                    .map(|&t| mesh.triangles[t as usize])
+                    .collect(),
             );
             (TriangleBvh::build(&sub), large_ids)
         });
@@ -182,12 +203,20 @@ impl FaceSets {
             let area_cap = std::f64::consts::PI * r2;
             let mut hits = Vec::new();
             let pr = Vec3::splat(radius as f32);
-            bvh.for_each_in_aabb(&Aabb { min: pf - pr, max: pf + pr }, |k| hits.push(ids[k as usize]));
+            bvh.for_each_in_aabb(
+                &Aabb {
+                    min: pf - pr,
+                    max: pf + pr,
+                },
+                |k| hits.push(ids[k as usize]),
+            );
             hits.sort_unstable(); // summation order independent of the BVH layout
             for t in hits {
                 let [a, b, c] = mesh.corners_f64(t as usize);
                 let q = (closest_point_on_triangle(p, a, b, c).0 - p).length_squared() * inv_r2;
-                let Some(n) = face_unit_normal(mesh, t as usize) else { continue };
+                let Some(n) = face_unit_normal(mesh, t as usize) else {
+                    continue;
+                };
                 if q < 1.0 {
                     let area = 0.5 * (b - a).cross(c - a).length();
                     sum += n * (area.min(area_cap) * (1.0 - q) * (1.0 - q));
@@ -202,7 +231,11 @@ impl FaceSets {
 /// Groups the small faces of `classified` (`(surfel cell key, face, large)`) into surfels and
 /// buckets them in cells of size `radius`. Deterministic: faces are summed in (cell, id) order.
 fn surfels(mesh: &Mesh, classified: &[(u64, u32, bool)], radius: f64) -> HashGrid<Surfel> {
-    let mut entries: Vec<(u64, u32)> = classified.iter().filter(|e| !e.2).map(|e| (e.0, e.1)).collect();
+    let mut entries: Vec<(u64, u32)> = classified
+        .iter()
+        .filter(|e| !e.2)
+        .map(|e| (e.0, e.1))
+        .collect();
     entries.par_sort_unstable();
     let mut starts: Vec<usize> = (0..entries.len())
         .into_par_iter()

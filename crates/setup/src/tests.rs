@@ -5,7 +5,10 @@ use solidtex_mesh::NoProgress;
 use solidtex_mesh::primitives;
 
 fn directions(mesh: &Mesh, radius: f32) -> (Vec<Vec3>, SetupReport) {
-    let params = SetupParams { smoothing_radius: Some(radius), ..SetupParams::default() };
+    let params = SetupParams {
+        smoothing_radius: Some(radius),
+        ..SetupParams::default()
+    };
     displacement_directions(mesh, &params, &NoProgress)
 }
 
@@ -96,8 +99,14 @@ fn smooth_sphere_has_no_features_and_radial_directions() {
 #[test]
 fn deterministic_across_thread_counts() {
     let m = primitives::box_mesh(Vec3::ZERO, Vec3::splat(5.0), 40);
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    let four = rayon::ThreadPoolBuilder::new().num_threads(4).build().unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let four = rayon::ThreadPoolBuilder::new()
+        .num_threads(4)
+        .build()
+        .unwrap();
     let a = one.install(|| directions(&m, 0.3));
     let b = four.install(|| directions(&m, 0.3));
     assert_eq!(a, b);
@@ -120,7 +129,10 @@ fn params_validate_and_parse() {
     let p: SetupParams = serde_json::from_str(r#"{"smoothing_radius": 0.4}"#).unwrap();
     assert_eq!(p.feature_angle_deg, 30.0);
     assert!(p.validate().is_ok());
-    let bad = SetupParams { smoothing_radius: Some(-1.0), ..p };
+    let bad = SetupParams {
+        smoothing_radius: Some(-1.0),
+        ..p
+    };
     assert_eq!(bad.validate().unwrap_err().field, "smoothing_radius");
     assert!(serde_json::from_str::<SetupParams>(r#"{"radius": 1}"#).is_err());
 }
@@ -132,7 +144,6 @@ fn mean_edge_length_of_a_grid() {
     let e = (0.2 + 0.1 * 2f64.sqrt()) / 3.0;
     assert!((mean_edge_length(&m) - e).abs() < 1e-7);
 }
-
 
 #[test]
 fn coarse_mesh_uses_closest_points_of_large_faces() {

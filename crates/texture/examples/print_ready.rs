@@ -34,12 +34,23 @@ fn main() {
     let plain = args.iter().any(|a| a == "plain");
     std::fs::create_dir_all(&out).unwrap();
     let mesh = primitives::box_mesh(Vec3::ZERO, Vec3::splat(size), cells);
-    println!("cube {size} mm, {} triangles, edge {:.3} mm", mesh.triangle_count(), size / cells as f32);
-    println!("{:<8} {:>9} {:>7} {:>7} {:>9} {:>6}  {}", "pattern", "seconds", "min d", "max d", "selfint", "ready", "warnings");
+    println!(
+        "cube {size} mm, {} triangles, edge {:.3} mm",
+        mesh.triangle_count(),
+        size / cells as f32
+    );
+    println!(
+        "{:<8} {:>9} {:>7} {:>7} {:>9} {:>6}  warnings",
+        "pattern", "seconds", "min d", "max d", "selfint", "ready"
+    );
     for (name, json) in sane_patterns() {
-        let mut params: TextureParams = serde_json::from_str(&format!(r#"{{"pattern": {json}}}"#)).unwrap();
+        let mut params: TextureParams =
+            serde_json::from_str(&format!(r#"{{"pattern": {json}}}"#)).unwrap();
         if plain {
-            params.direction_smoothing = DirectionSmoothing { radius: Some(0.0), ..Default::default() };
+            params.direction_smoothing = DirectionSmoothing {
+                radius: Some(0.0),
+                ..Default::default()
+            };
         }
         let t = Instant::now();
         let (textured, rep) = texture(&mesh, &params, &PhaseTimer(Instant::now().into())).unwrap();
@@ -61,13 +72,37 @@ fn main() {
 /// Default-ish parameters per pattern for a 20 mm part.
 pub fn sane_patterns() -> Vec<(&'static str, &'static str)> {
     vec![
-        ("scales", r#"{"kind": "scales", "size": 1.0, "height": 0.5}"#),
-        ("dots", r#"{"kind": "dots", "diameter": 2.0, "height": 0.4, "spacing": 2.5}"#),
-        ("dimples", r#"{"kind": "dimples", "diameter": 3.0, "diameter_jitter": 1.0, "depth": 0.4, "spacing": 4.0, "seed": 1}"#),
-        ("wood", r#"{"kind": "wood", "width": 0.8, "depth": 0.3, "spacing": 2.0, "rotation": [10, 20, 0], "turbulence": 0.5, "seed": 2}"#),
-        ("marble", r#"{"kind": "marble", "spacing": 4.0, "depth": 0.5, "width": 1.0, "turbulence": 0.5, "pitch": 20, "yaw": 30, "seed": 3}"#),
-        ("noise", r#"{"kind": "noise", "amplitude": 0.3, "feature_size": 2.0, "octaves": 3, "seed": 4}"#),
-        ("knurl", r#"{"kind": "knurl", "pitch": 1.5, "depth": 0.3, "angle": 30}"#),
-        ("cells", r#"{"kind": "cells", "cell_size": 3.0, "depth": 0.3, "seed": 5}"#),
+        (
+            "scales",
+            r#"{"kind": "scales", "size": 1.0, "height": 0.5}"#,
+        ),
+        (
+            "dots",
+            r#"{"kind": "dots", "diameter": 2.0, "height": 0.4, "spacing": 2.5}"#,
+        ),
+        (
+            "dimples",
+            r#"{"kind": "dimples", "diameter": 3.0, "diameter_jitter": 1.0, "depth": 0.4, "spacing": 4.0, "seed": 1}"#,
+        ),
+        (
+            "wood",
+            r#"{"kind": "wood", "width": 0.8, "depth": 0.3, "spacing": 2.0, "rotation": [10, 20, 0], "turbulence": 0.5, "seed": 2}"#,
+        ),
+        (
+            "marble",
+            r#"{"kind": "marble", "spacing": 4.0, "depth": 0.5, "width": 1.0, "turbulence": 0.5, "pitch": 20, "yaw": 30, "seed": 3}"#,
+        ),
+        (
+            "noise",
+            r#"{"kind": "noise", "amplitude": 0.3, "feature_size": 2.0, "octaves": 3, "seed": 4}"#,
+        ),
+        (
+            "knurl",
+            r#"{"kind": "knurl", "pitch": 1.5, "depth": 0.3, "angle": 30}"#,
+        ),
+        (
+            "cells",
+            r#"{"kind": "cells", "cell_size": 3.0, "depth": 0.3, "seed": 5}"#,
+        ),
     ]
 }

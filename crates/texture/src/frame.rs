@@ -24,7 +24,13 @@ impl Validate for Frame {
     fn validate(&self) -> Result<(), InvalidParam> {
         for a in 0..3 {
             check_range(&format!("origin[{a}]"), self.origin[a], -1e6, 1e6, "mm")?;
-            check_range(&format!("rotation[{a}]"), self.rotation[a], -360.0, 360.0, "degrees")?;
+            check_range(
+                &format!("rotation[{a}]"),
+                self.rotation[a],
+                -360.0,
+                360.0,
+                "degrees",
+            )?;
         }
         Ok(())
     }
@@ -48,7 +54,11 @@ pub(crate) struct FrameXform {
 impl FrameXform {
     pub fn new(frame: Option<&Frame>) -> Self {
         match frame {
-            None => FrameXform { origin: DVec3::ZERO, inverse: DMat3::IDENTITY, identity: true },
+            None => FrameXform {
+                origin: DVec3::ZERO,
+                inverse: DMat3::IDENTITY,
+                identity: true,
+            },
             Some(f) => FrameXform {
                 origin: DVec3::from(f.origin),
                 inverse: rotation_xyz(f.rotation).transpose(),
@@ -60,7 +70,11 @@ impl FrameXform {
     /// World point → frame coordinates.
     #[inline]
     pub fn apply(&self, p: DVec3) -> DVec3 {
-        if self.identity { p } else { self.inverse * (p - self.origin) }
+        if self.identity {
+            p
+        } else {
+            self.inverse * (p - self.origin)
+        }
     }
 }
 
@@ -70,7 +84,10 @@ mod tests {
 
     #[test]
     fn frame_maps_its_axes_to_unit_vectors() {
-        let f = Frame { origin: [1.0, 2.0, 3.0], rotation: [0.0, 0.0, 90.0] };
+        let f = Frame {
+            origin: [1.0, 2.0, 3.0],
+            rotation: [0.0, 0.0, 90.0],
+        };
         let x = FrameXform::new(Some(&f));
         // Frame X axis = world +Y after a 90° turn about Z.
         let q = x.apply(DVec3::new(1.0, 3.0, 3.0));

@@ -81,7 +81,11 @@ mod tests {
     fn nearest_site_matches_brute_force() {
         for n in 0..3000 {
             let t = n as f64;
-            let q = DVec3::new((t * 0.731).sin() * 4.0, (t * 0.377).cos() * 4.0, (t * 0.173).sin() * 4.0);
+            let q = DVec3::new(
+                (t * 0.731).sin() * 4.0,
+                (t * 0.377).cos() * 4.0,
+                (t * 0.173).sin() * 4.0,
+            );
             let (d2, _) = nearest_close_packed(q, 1.3);
             assert!((d2 - brute(q, 1.3)).abs() < 1e-12, "{q}");
         }
@@ -95,7 +99,10 @@ mod tests {
             let side = 2 * r + 1;
             let inner = if r == 0 { 0 } else { (2 * r - 1).pow(3) };
             assert_eq!(seen.len() as i64, side.pow(3) - inner);
-            assert!(seen.iter().all(|c| (c[0] - 5).abs().max((c[1] + 2).abs()).max((c[2] - 7).abs()) == r));
+            assert!(
+                seen.iter()
+                    .all(|c| (c[0] - 5).abs().max((c[1] + 2).abs()).max((c[2] - 7).abs()) == r)
+            );
         }
     }
 }

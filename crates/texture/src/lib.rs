@@ -24,8 +24,8 @@ pub use frame::Frame;
 pub use masks::MaskParams;
 pub use patterns::Pattern;
 pub use stage::{
-    DirectionSmoothing, Field, TextureError, TextureParams, TextureReport, apply, displacement_field,
-    texture,
+    DirectionSmoothing, Field, TextureError, TextureParams, TextureReport, apply,
+    displacement_field, texture,
 };
 
 use solidtex_mesh::Vec3;

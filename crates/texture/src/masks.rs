@@ -106,7 +106,10 @@ impl Default for MaskParams {
 fn check_direction(field: &str, v: [f64; 3]) -> Result<(), InvalidParam> {
     let d = DVec3::from(v);
     if !d.is_finite() || d.length() == 0.0 {
-        return Err(InvalidParam::new(field, "must be a finite, non-zero vector"));
+        return Err(InvalidParam::new(
+            field,
+            "must be a finite, non-zero vector",
+        ));
     }
     Ok(())
 }
@@ -120,13 +123,25 @@ impl Validate for MaskParams {
         if let Some(b) = self.region_box {
             for a in 0..3 {
                 check_range(&format!("box.min[{a}]"), b.min[a], -1e6, 1e6, "mm")?;
-                check_range(&format!("box.max[{a}]"), b.max[a], b.min[a], 1e6, "mm (at least box.min)")?;
+                check_range(
+                    &format!("box.max[{a}]"),
+                    b.max[a],
+                    b.min[a],
+                    1e6,
+                    "mm (at least box.min)",
+                )?;
             }
         }
         if let Some(h) = self.half_space {
             check_direction("half_space.normal", h.normal)?;
             for a in 0..3 {
-                check_range(&format!("half_space.point[{a}]"), h.point[a], -1e6, 1e6, "mm")?;
+                check_range(
+                    &format!("half_space.point[{a}]"),
+                    h.point[a],
+                    -1e6,
+                    1e6,
+                    "mm",
+                )?;
             }
         }
         if let Some([lo, hi]) = self.z_range {
@@ -139,7 +154,10 @@ impl Validate for MaskParams {
 
 impl MaskParams {
     fn has_selectors(&self) -> bool {
-        self.facing.is_some() || self.region_box.is_some() || self.half_space.is_some() || self.z_range.is_some()
+        self.facing.is_some()
+            || self.region_box.is_some()
+            || self.half_space.is_some()
+            || self.z_range.is_some()
     }
 
     /// Whether any selector region contains vertex `p` with normal `n`.
@@ -150,22 +168,14 @@ impl MaskParams {
                 return true;
             }
         }
-        if let Some(b) = self.region_box {
-            if p.cmpge(DVec3::from(b.min)).all() && p.cmple(DVec3::from(b.max)).all() {
-                return true;
-            }
-        }
-        if let Some(h) = self.half_space {
-            if (p - DVec3::from(h.point)).dot(DVec3::from(h.normal)) >= 0.0 {
-                return true;
-            }
-        }
-        if let Some([lo, hi]) = self.z_range {
-            if p.z >= lo && p.z <= hi {
-                return true;
-            }
-        }
-        false
+        let in_box = self.region_box.is_some_and(|b| {
+            p.cmpge(DVec3::from(b.min)).all() && p.cmple(DVec3::from(b.max)).all()
+        });
+        let in_half = self
+            .half_space
+            .is_some_and(|h| (p - DVec3::from(h.point)).dot(DVec3::from(h.normal)) >= 0.0);
+        let in_z = self.z_range.is_some_and(|[lo, hi]| p.z >= lo && p.z <= hi);
+        in_box || in_half || in_z
     }
 }
 
@@ -184,7 +194,11 @@ pub(crate) struct Weights {
 pub(crate) fn weights(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>) -> Weights {
     let n = mesh.positions.len();
     let masked: Vec<AtomicBool> = (0..n).map(|_| AtomicBool::new(false)).collect();
-    let (bed_z, bed_faces) = if params.bed { mark_bed(mesh, &masked) } else { (None, 0) };
+    let (bed_z, bed_faces) = if params.bed {
+        mark_bed(mesh, &masked)
+    } else {
+        (None, 0)
+    };
     if params.has_selectors() {
         mesh.positions.par_iter().enumerate().for_each(|(v, p)| {
             let normal = normals.map_or(Vec3::ZERO, |ns| ns[v]);
@@ -197,9 +211,16 @@ pub(crate) fn weights(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>
     let weights = if params.falloff > 0.0 {
         blend(mesh, &masked, params.falloff)
     } else {
-        masked.par_iter().map(|&m| if m { 0.0 } else { 1.0 }).collect()
+        masked
+            .par_iter()
+            .map(|&m| if m { 0.0 } else { 1.0 })
+            .collect()
     };
-    Weights { weights, bed_z, bed_faces }
+    Weights {
+        weights,
+        bed_z,
+        bed_faces,
+    }
 }
 
 /// Marks the vertices of bed faces; returns the bed z (the lowest z of any triangle corner) and
@@ -240,8 +261,11 @@ fn blend(mesh: &Mesh, masked: &[bool], falloff: f64) -> Vec<f32> {
         .triangles
         .par_iter()
         .flat_map_iter(|t| {
-            let mixed = t.iter().any(|&v| masked[v as usize]) && t.iter().any(|&v| !masked[v as usize]);
-            t.iter().copied().filter(move |&v| mixed && masked[v as usize])
+            let mixed =
+                t.iter().any(|&v| masked[v as usize]) && t.iter().any(|&v| !masked[v as usize]);
+            t.iter()
+                .copied()
+                .filter(move |&v| mixed && masked[v as usize])
         })
         .collect();
     border.par_sort_unstable();
@@ -269,7 +293,8 @@ fn blend(mesh: &Mesh, masked: &[bool], falloff: f64) -> Vec<f32> {
                 for dy in -1..=1 {
                     for dz in -1..=1 {
                         for &b in grid.get([c[0] + dx, c[1] + dy, c[2] + dz]) {
-                            best = best.min((mesh.positions[b as usize].as_dvec3() - p).length_squared());
+                            best = best
+                                .min((mesh.positions[b as usize].as_dvec3() - p).length_squared());
                         }
                     }
                 }
@@ -293,7 +318,14 @@ mod tests {
         for (p, &m) in m.positions.iter().zip(&w.weights) {
             assert_eq!(m == 0.0, p.z == 2.0, "{p}");
         }
-        let off = weights(&m, &MaskParams { bed: false, ..MaskParams::default() }, None);
+        let off = weights(
+            &m,
+            &MaskParams {
+                bed: false,
+                ..MaskParams::default()
+            },
+            None,
+        );
         assert!(off.weights.iter().all(|&m| m == 1.0));
         assert_eq!(off.bed_z, None);
     }
@@ -315,7 +347,14 @@ mod tests {
             let top_interior = p.z == 4.0 && p.x > 0.0 && p.x < 4.0 && p.y > 0.0 && p.y < 4.0;
             assert_eq!(m == 0.0, top_interior || p.z <= 0.5, "{p}");
         }
-        let inv = weights(&m, &MaskParams { invert: true, ..params }, Some(&normals));
+        let inv = weights(
+            &m,
+            &MaskParams {
+                invert: true,
+                ..params
+            },
+            Some(&normals),
+        );
         for (a, b) in w.weights.iter().zip(&inv.weights) {
             assert_eq!(*a, 1.0 - *b);
         }
@@ -326,8 +365,14 @@ mod tests {
         let m = primitives::grid_plate(4.0, 8);
         let params = MaskParams {
             bed: false,
-            region_box: Some(BoxRegion { min: [0.0, 0.0, -1.0], max: [1.0, 1.0, 1.0] }),
-            half_space: Some(HalfSpace { point: [3.0, 0.0, 0.0], normal: [1.0, 0.0, 0.0] }),
+            region_box: Some(BoxRegion {
+                min: [0.0, 0.0, -1.0],
+                max: [1.0, 1.0, 1.0],
+            }),
+            half_space: Some(HalfSpace {
+                point: [3.0, 0.0, 0.0],
+                normal: [1.0, 0.0, 0.0],
+            }),
             ..MaskParams::default()
         };
         let w = weights(&m, &params, None);
@@ -341,7 +386,10 @@ mod tests {
         let m = primitives::grid_plate(4.0, 40); // 0.1 mm
         let params = MaskParams {
             bed: false,
-            half_space: Some(HalfSpace { point: [1.0, 0.0, 0.0], normal: [-1.0, 0.0, 0.0] }),
+            half_space: Some(HalfSpace {
+                point: [1.0, 0.0, 0.0],
+                normal: [-1.0, 0.0, 0.0],
+            }),
             falloff: 0.5,
             ..MaskParams::default()
         };
@@ -350,7 +398,11 @@ mod tests {
             // Masked: x ≤ 1; the border vertices sit at x = 1.
             let dist = (p.x as f64 - 1.0).max(0.0);
             let t = (dist / 0.5).min(1.0);
-            let e = if p.x <= 1.0 { 0.0 } else { t * t * (3.0 - 2.0 * t) };
+            let e = if p.x <= 1.0 {
+                0.0
+            } else {
+                t * t * (3.0 - 2.0 * t)
+            };
             assert!((m as f64 - e).abs() < 1e-5, "{p}: {m} vs {e}");
         }
     }

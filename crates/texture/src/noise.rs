@@ -9,7 +9,8 @@
 /// same cell.
 #[inline]
 pub fn hash(cell: [i64; 3], seed: u64, stream: u64) -> u64 {
-    let mut h = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ stream.wrapping_mul(0xD6E8_FEB8_6659_FD93);
+    let mut h =
+        seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ stream.wrapping_mul(0xD6E8_FEB8_6659_FD93);
     h ^= (cell[0] as u64).wrapping_mul(0x8CB9_2BA7_2F3D_8DD7);
     h = mix(h);
     h ^= (cell[1] as u64).wrapping_mul(0xA076_1D64_78BD_642F);
@@ -52,7 +53,8 @@ pub fn value_noise(p: [f64; 3], seed: u64) -> f64 {
     let f = [p[0] - i[0], p[1] - i[1], p[2] - i[2]];
     let w = f.map(fade);
     let c = i.map(|c| c as i64);
-    let corner = |dx: i64, dy: i64, dz: i64| signed(hash([c[0] + dx, c[1] + dy, c[2] + dz], seed, 0));
+    let corner =
+        |dx: i64, dy: i64, dz: i64| signed(hash([c[0] + dx, c[1] + dy, c[2] + dz], seed, 0));
     let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
     let x00 = lerp(corner(0, 0, 0), corner(1, 0, 0), w[0]);
     let x10 = lerp(corner(0, 1, 0), corner(1, 1, 0), w[0]);
@@ -69,7 +71,11 @@ pub fn turbulence(p: [f64; 3], octaves: u32, seed: u64) -> f64 {
     let (mut sum, mut norm, mut amp, mut freq) = (0.0, 0.0, 1.0, 1.0);
     for i in 0..octaves.max(1) {
         let q = p.map(|c| c * freq);
-        sum += amp * value_noise(q, seed.wrapping_add(0x51_7CC1_B727_220A_u64.wrapping_mul(i as u64)));
+        sum += amp
+            * value_noise(
+                q,
+                seed.wrapping_add(0x51_7CC1_B727_220A_u64.wrapping_mul(i as u64)),
+            );
         norm += amp;
         amp *= 0.5;
         freq *= 2.0;
@@ -90,7 +96,11 @@ mod tests {
         let mut lo: f64 = 0.0;
         let mut hi: f64 = 0.0;
         for k in 0..20000 {
-            let p = [k as f64 * 0.0137, (k as f64 * 0.711).sin() * 9.0, k as f64 * -0.0031];
+            let p = [
+                k as f64 * 0.0137,
+                (k as f64 * 0.711).sin() * 9.0,
+                k as f64 * -0.0031,
+            ];
             let t = turbulence(p, 5, 3);
             assert!((-1.0..=1.0).contains(&t));
             lo = lo.min(t);

@@ -34,7 +34,10 @@ fn default_feature_angle() -> f64 {
 
 impl Default for DirectionSmoothing {
     fn default() -> Self {
-        DirectionSmoothing { radius: None, feature_angle_deg: default_feature_angle() }
+        DirectionSmoothing {
+            radius: None,
+            feature_angle_deg: default_feature_angle(),
+        }
     }
 }
 
@@ -60,7 +63,13 @@ impl Validate for TextureParams {
         if let Some(r) = s.radius {
             check_range("direction_smoothing.radius", r, 0.0, 100.0, "mm")?;
         }
-        check_range("direction_smoothing.feature_angle_deg", s.feature_angle_deg, 1.0, 179.0, "degrees")
+        check_range(
+            "direction_smoothing.feature_angle_deg",
+            s.feature_angle_deg,
+            1.0,
+            179.0,
+            "degrees",
+        )
     }
 }
 
@@ -132,6 +141,15 @@ pub fn displacement_field(
     params: &TextureParams,
     progress: &dyn Progress,
 ) -> Result<(Field, SetupReport), TextureError> {
+    field_and_bed(mesh, params, progress).map(|(f, s, _)| (f, s))
+}
+
+/// [`displacement_field`] plus the number of bed faces found.
+fn field_and_bed(
+    mesh: &Mesh,
+    params: &TextureParams,
+    progress: &dyn Progress,
+) -> Result<(Field, SetupReport, usize), TextureError> {
     params.validate()?;
     if let Some(vertex) = mesh.positions.iter().position(|p| !p.is_finite()) {
         return Err(TextureError::NonFinite { vertex });
@@ -144,7 +162,16 @@ pub fn displacement_field(
     progress.phase("masks", None);
     let normals = params.mask.facing.is_some().then(|| vertex_normals(mesh));
     let w = masks::weights(mesh, &params.mask, normals.as_deref());
-    Ok((Field { directions, heights, weights: w.weights, bed_z: w.bed_z }, setup))
+    Ok((
+        Field {
+            directions,
+            heights,
+            weights: w.weights,
+            bed_z: w.bed_z,
+        },
+        setup,
+        w.bed_faces,
+    ))
 }
 
 /// Moves every vertex by `m·f·n` (computed in `f64`, rounded once). Vertices with `m = 0`, `f = 0`
@@ -167,17 +194,21 @@ fn apply_counted(mesh: &Mesh, field: &Field) -> (Mesh, usize) {
             }
             let mut q = (p.as_dvec3() + n.as_dvec3() * d).as_vec3();
             let mut clamped = false;
-            if let Some(z) = field.bed_z {
-                if q.z < z {
-                    q.z = z;
-                    clamped = true;
-                }
+            if let Some(z) = field.bed_z.filter(|&z| q.z < z) {
+                q.z = z;
+                clamped = true;
             }
             (q, clamped)
         })
         .collect();
     let clamped = moved.iter().filter(|m| m.1).count();
-    (Mesh::new(moved.into_iter().map(|m| m.0).collect(), mesh.triangles.clone()), clamped)
+    (
+        Mesh::new(
+            moved.into_iter().map(|m| m.0).collect(),
+            mesh.triangles.clone(),
+        ),
+        clamped,
+    )
 }
 
 /// The texture stage: displaces `mesh` by `params.pattern` along smoothed normals, masked.
@@ -186,11 +217,16 @@ pub fn texture(
     params: &TextureParams,
     progress: &dyn Progress,
 ) -> Result<(Mesh, TextureReport), TextureError> {
-    let (field, setup) = displacement_field(mesh, params, progress)?;
+    let (field, setup, bed_faces) = field_and_bed(mesh, params, progress)?;
     progress.phase("displace", Some(mesh.positions.len() as u64));
     let (out, clamped_vertices) = apply_counted(mesh, &field);
     progress.advance(mesh.positions.len() as u64);
-    let report = report(mesh, &out, params, &field, setup, clamped_vertices);
+    let counts = Counts {
+        setup,
+        clamped_vertices,
+        bed_faces,
+    };
+    let report = report(mesh, &out, params, &field, counts);
     Ok((out, report))
 }
 
@@ -210,7 +246,18 @@ fn directions(
 }
 
 fn heights(mesh: &Mesh, field: &dyn HeightField) -> Vec<f32> {
-    mesh.positions.par_iter().with_min_len(4096).map(|&p| field.height(p)).collect()
+    mesh.positions
+        .par_iter()
+        .with_min_len(4096)
+        .map(|&p| field.height(p))
+        .collect()
+}
+
+/// Figures gathered by the passes, for the report.
+struct Counts {
+    setup: SetupReport,
+    clamped_vertices: usize,
+    bed_faces: usize,
 }
 
 fn report(
@@ -218,15 +265,22 @@ fn report(
     out: &Mesh,
     params: &TextureParams,
     field: &Field,
-    setup: SetupReport,
-    clamped_vertices: usize,
+    counts: Counts,
 ) -> TextureReport {
+    let Counts {
+        setup,
+        clamped_vertices,
+        bed_faces,
+    } = counts;
     let hf = params.pattern.height_field();
     let applied = |v: usize| field.weights[v] * field.heights[v];
     let (min_d, max_d) = (0..mesh.positions.len())
         .into_par_iter()
         .map(|v| (applied(v), applied(v)))
-        .reduce(|| (f32::INFINITY, f32::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+        .reduce(
+            || (f32::INFINITY, f32::NEG_INFINITY),
+            |a, b| (a.0.min(b.0), a.1.max(b.1)),
+        );
     let smallest = hf.smallest_feature();
     let needed = 0.25 * smallest;
     let mut warnings = Vec::new();
@@ -243,16 +297,25 @@ fn report(
             setup.zero_direction_vertices
         ));
     }
-    let bed_faces = masks_bed_faces(mesh, params);
     if params.mask.bed && bed_faces == 0 && !mesh.triangles.is_empty() {
-        warnings.push("bed mask on, but no down-facing face at the lowest z: nothing kept flat".into());
+        warnings
+            .push("bed mask on, but no down-facing face at the lowest z: nothing kept flat".into());
     }
     TextureReport {
         pattern: params.pattern.kind().into(),
         vertices: mesh.positions.len(),
-        displaced_vertices: mesh.positions.par_iter().zip(&out.positions).filter(|(a, b)| a != b).count(),
+        displaced_vertices: mesh
+            .positions
+            .par_iter()
+            .zip(&out.positions)
+            .filter(|(a, b)| a != b)
+            .count(),
         masked_vertices: field.weights.par_iter().filter(|&&w| w == 0.0).count(),
-        blended_vertices: field.weights.par_iter().filter(|&&w| w > 0.0 && w < 1.0).count(),
+        blended_vertices: field
+            .weights
+            .par_iter()
+            .filter(|&&w| w > 0.0 && w < 1.0)
+            .count(),
         clamped_vertices,
         min_displacement: if min_d.is_finite() { min_d } else { 0.0 },
         max_displacement: if max_d.is_finite() { max_d } else { 0.0 },
@@ -264,11 +327,4 @@ fn report(
         setup,
         warnings,
     }
-}
-
-fn masks_bed_faces(mesh: &Mesh, params: &TextureParams) -> usize {
-    if !params.mask.bed {
-        return 0;
-    }
-    masks::weights(mesh, &MaskParams { facing: None, region_box: None, half_space: None, z_range: None, falloff: 0.0, ..params.mask.clone() }, None).bed_faces
 }

@@ -7,8 +7,8 @@ use crate::stage::{StageError, StageOp, StageOutput, StageRole, metrics_of};
 
 pub use solidtex_mesh::check::CheckParams;
 
-/// Working memory of the check per triangle: edge table and BVH (a generous figure).
-const CHECK_BYTES_PER_TRIANGLE: f64 = 120.0;
+/// Working memory of the check per triangle: edge table and BVH.
+const CHECK_BYTES_PER_TRIANGLE: f64 = 150.0;
 
 impl StageOp for CheckParams {
     fn role(&self) -> StageRole {

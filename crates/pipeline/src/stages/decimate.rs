@@ -8,8 +8,9 @@ use crate::stage::{StageError, StageOp, StageOutput, StageRole};
 pub use solidtex_decimate::DecimateParams;
 
 /// Working memory of the decimator per input triangle: quadrics, edge heap, BVH of the input,
-/// error samples (a generous figure).
-const DECIMATE_BYTES_PER_TRIANGLE: f64 = 200.0;
+/// error samples. Calibrated: decimating the cube remeshed at 0.1 mm (530 k triangles) peaked at
+/// 247 MB resident (release build), ≈ 465 B per triangle in all.
+const DECIMATE_BYTES_PER_TRIANGLE: f64 = 430.0;
 
 impl StageOp for DecimateParams {
     fn role(&self) -> StageRole {

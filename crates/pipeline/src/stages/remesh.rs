@@ -7,8 +7,10 @@ use crate::stage::{StageError, StageOp, StageOutput, StageRole};
 
 pub use solidtex_remesh::RemeshParams;
 
-/// Peak working memory of the remesher per output triangle (the remesh issue's ceiling).
-const REMESH_BYTES_PER_TRIANGLE: f64 = 250.0;
+/// Working memory of the remesher per output triangle. Calibrated: remesh + check of the 20 mm
+/// cube at 0.1 mm (530 k triangles) peaked at 222 MB resident (release build), ≈ 420 B per
+/// triangle in all, of which 36 B are the two meshes.
+const REMESH_BYTES_PER_TRIANGLE: f64 = 350.0;
 
 impl StageOp for RemeshParams {
     fn role(&self) -> StageRole {

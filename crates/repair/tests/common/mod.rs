@@ -86,3 +86,33 @@ pub fn shared_model(name: &str) -> std::path::PathBuf {
         .join("../../../shared/models")
         .join(name)
 }
+
+// Fixtures shared by the defect and hole tests.
+
+use solidtex_mesh::{NoProgress, primitives};
+use solidtex_repair::{RepairError, RepairParams, RepairReport, repair};
+
+pub fn cube() -> Mesh {
+    primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 4)
+}
+
+pub fn run(m: &Mesh) -> Result<(Mesh, RepairReport), RepairError> {
+    repair(m, &RepairParams::default(), &NoProgress)
+}
+
+pub fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+/// The make_fixtures.py degenerate case: edge a–b of one triangle split at `m`, plus the cap
+/// `(m, a, b)` which keeps the mesh closed.
+pub fn cap_at(f: f32) -> Mesh {
+    let mut m = cube();
+    let [a, b, c] = m.triangles[0];
+    let (pa, pb) = (m.positions[a as usize], m.positions[b as usize]);
+    let mid = m.positions.len() as u32;
+    m.positions.push(pa + (pb - pa) * f);
+    m.triangles.remove(0);
+    m.triangles.extend([[a, mid, c], [mid, b, c], [mid, a, b]]);
+    m
+}

@@ -51,7 +51,12 @@ impl Validate for CellsParams {
         check_positive("depth", self.depth, 100.0, "mm")?;
         check_range("jitter", self.jitter, 0.0, 1.0, "")?;
         if let Some(g) = self.groove_width {
-            check_positive("groove_width", g, self.cell_size, "mm (at most the cell size)")?;
+            check_positive(
+                "groove_width",
+                g,
+                self.cell_size,
+                "mm (at most the cell size)",
+            )?;
         }
         Ok(())
     }
@@ -91,7 +96,8 @@ impl Cells {
             unit(hash(c, self.seed, 2)),
             unit(hash(c, self.seed, 3)),
         );
-        (DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) + DVec3::splat(0.5) + (u - 0.5) * self.j) * self.c
+        (DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) + DVec3::splat(0.5) + (u - 0.5) * self.j)
+            * self.c
     }
 
     /// Distances `(F1, F2)` to the nearest and second-nearest site.
@@ -148,7 +154,15 @@ mod tests {
     use super::*;
 
     fn cells(j: f64) -> Cells {
-        CellsParams { cell_size: 2.0, depth: 0.3, jitter: j, groove_width: None, seed: 4, frame: None }.build()
+        CellsParams {
+            cell_size: 2.0,
+            depth: 0.3,
+            jitter: j,
+            groove_width: None,
+            seed: 4,
+            frame: None,
+        }
+        .build()
     }
 
     #[test]
@@ -167,7 +181,10 @@ mod tests {
             }
             d.sort_by(f64::total_cmp);
             let (f1, f2) = f.nearest_two(q);
-            assert!((f1 - d[0]).abs() < 1e-12 && (f2 - d[1]).abs() < 1e-12, "{q}");
+            assert!(
+                (f1 - d[0]).abs() < 1e-12 && (f2 - d[1]).abs() < 1e-12,
+                "{q}"
+            );
         }
     }
 
@@ -184,7 +201,9 @@ mod tests {
         // Periodic with the lattice when regular.
         for k in 0..200 {
             let q = DVec3::new(k as f64 * 0.047, 0.3, -0.8);
-            assert!((f.height_local(q) - f.height_local(q + DVec3::new(4.0, -2.0, 6.0))).abs() < 1e-12);
+            assert!(
+                (f.height_local(q) - f.height_local(q + DVec3::new(4.0, -2.0, 6.0))).abs() < 1e-12
+            );
         }
     }
 }

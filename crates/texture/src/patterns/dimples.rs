@@ -44,11 +44,20 @@ pub struct DimplesParams {
 impl Validate for DimplesParams {
     fn validate(&self) -> Result<(), InvalidParam> {
         check_positive("diameter", self.diameter, 1000.0, "mm")?;
-        check_range("diameter_jitter", self.diameter_jitter, 0.0, 0.99 * self.diameter, "mm (below the diameter)")?;
+        check_range(
+            "diameter_jitter",
+            self.diameter_jitter,
+            0.0,
+            0.99 * self.diameter,
+            "mm (below the diameter)",
+        )?;
         check_positive("depth", self.depth, 100.0, "mm")?;
         check_positive("spacing", self.spacing, 2000.0, "mm")?;
         if self.spacing * 8.0 < self.diameter + self.diameter_jitter {
-            return Err(InvalidParam::new("spacing", "must be at least 1/8 of the largest diameter"));
+            return Err(InvalidParam::new(
+                "spacing",
+                "must be at least 1/8 of the largest diameter",
+            ));
         }
         if let Some(rim) = self.rim {
             let r_min = 0.5 * (self.diameter - self.diameter_jitter);
@@ -102,7 +111,10 @@ impl Dimples {
             unit(hash(c, self.seed, 3)),
         );
         let site = (DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) + u) * self.spacing;
-        (site, 0.5 * (self.d + self.j * signed(hash(c, self.seed, 4))))
+        (
+            site,
+            0.5 * (self.d + self.j * signed(hash(c, self.seed, 4))),
+        )
     }
 
     /// `d` at a point in frame coordinates.
@@ -146,7 +158,16 @@ mod tests {
     use super::*;
 
     fn dimples(seed: u64) -> Dimples {
-        DimplesParams { diameter: 5.0, diameter_jitter: 1.5, depth: 0.4, spacing: 7.0, rim: None, seed, frame: None }.build()
+        DimplesParams {
+            diameter: 5.0,
+            diameter_jitter: 1.5,
+            depth: 0.4,
+            spacing: 7.0,
+            rim: None,
+            seed,
+            frame: None,
+        }
+        .build()
     }
 
     #[test]
@@ -159,9 +180,13 @@ mod tests {
         // rim = min(0.4, 1.75/2) = 0.4. Half-way up the rim (t = 0.5): −depth/2, unless a
         // neighbouring dimple overlaps that point.
         let q = site + DVec3::new(radius - 0.2, 0.0, 0.0);
-        let others = (-1..=1).flat_map(|x| (-1..=1).flat_map(move |y| (-1..=1).map(move |z| [x, y, z])))
+        let others = (-1..=1)
+            .flat_map(|x| (-1..=1).flat_map(move |y| (-1..=1).map(move |z| [x, y, z])))
             .filter(|c| *c != [0, 0, 0])
-            .all(|c| { let (s, r) = f.site(c); (q - s).length() >= r });
+            .all(|c| {
+                let (s, r) = f.site(c);
+                (q - s).length() >= r
+            });
         if others {
             assert!((f.height_local(q) + 0.2).abs() < 1e-12);
         }
@@ -199,7 +224,11 @@ mod tests {
     #[test]
     fn seed_changes_the_pattern_reproducibly() {
         let q = DVec3::new(1.0, 2.0, 3.0);
-        let samples = |s| (0..200).map(|k| dimples(s).height_local(q + DVec3::X * k as f64 * 0.3)).collect::<Vec<_>>();
+        let samples = |s| {
+            (0..200)
+                .map(|k| dimples(s).height_local(q + DVec3::X * k as f64 * 0.3))
+                .collect::<Vec<_>>()
+        };
         assert_eq!(samples(1), samples(1));
         assert_ne!(samples(1), samples(2));
     }

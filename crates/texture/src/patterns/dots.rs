@@ -60,7 +60,13 @@ impl Validate for DotsParams {
         if self.height == 0.0 {
             return Err(InvalidParam::new("height", "must not be 0"));
         }
-        check_range("spacing", self.spacing, self.diameter, 2000.0, "mm (at least the diameter)")?;
+        check_range(
+            "spacing",
+            self.spacing,
+            self.diameter,
+            2000.0,
+            "mm (at least the diameter)",
+        )?;
         if let Some(rim) = self.rim {
             check_positive("rim", rim, 0.5 * self.diameter, "mm (at most the radius)")?;
         }
@@ -108,7 +114,9 @@ impl Dots {
         }
         let hh = self.h.abs();
         let unsigned = match self.profile {
-            DotProfile::Cap => ((self.sphere * self.sphere - r2).sqrt() - (self.sphere - hh)).max(0.0),
+            DotProfile::Cap => {
+                ((self.sphere * self.sphere - r2).sqrt() - (self.sphere - hh)).max(0.0)
+            }
             DotProfile::Flat => {
                 let r = r2.sqrt();
                 let inner = self.a - self.rim;
@@ -148,7 +156,15 @@ mod tests {
     use super::*;
 
     fn dots(profile: DotProfile, h: f64) -> Dots {
-        DotsParams { diameter: 4.0, height: h, spacing: 5.0, profile, rim: None, frame: None }.build()
+        DotsParams {
+            diameter: 4.0,
+            height: h,
+            spacing: 5.0,
+            profile,
+            rim: None,
+            frame: None,
+        }
+        .build()
     }
 
     #[test]
@@ -164,7 +180,9 @@ mod tests {
         let n = DVec3::new(2.5, 2.5 * 3f64.sqrt(), 0.0);
         assert!((f.height_local(n) - 0.5).abs() < 1e-12);
         // Negative height sinks.
-        assert!((dots(DotProfile::Cap, -0.5).height_local(DVec3::new(1.0, 0.0, 0.0)) + e).abs() < 1e-12);
+        assert!(
+            (dots(DotProfile::Cap, -0.5).height_local(DVec3::new(1.0, 0.0, 0.0)) + e).abs() < 1e-12
+        );
     }
 
     #[test]

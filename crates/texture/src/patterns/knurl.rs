@@ -52,7 +52,10 @@ impl KnurlParams {
         Knurl {
             p: self.pitch,
             h: self.depth,
-            normals: [DVec3::new(-t.sin(), t.cos(), 0.0), DVec3::new(t.sin(), t.cos(), 0.0)],
+            normals: [
+                DVec3::new(-t.sin(), t.cos(), 0.0),
+                DVec3::new(t.sin(), t.cos(), 0.0),
+            ],
             frame: FrameXform::new(self.frame.as_ref()),
         }
     }
@@ -77,7 +80,9 @@ impl Knurl {
     /// `d` at a point in frame coordinates.
     #[inline]
     pub fn height_local(&self, q: DVec3) -> f64 {
-        let g = self.groove(q.dot(self.normals[0])).max(self.groove(q.dot(self.normals[1])));
+        let g = self
+            .groove(q.dot(self.normals[0]))
+            .max(self.groove(q.dot(self.normals[1])));
         -self.h * g
     }
 }
@@ -100,7 +105,13 @@ mod tests {
 
     #[test]
     fn hand_computed() {
-        let f = KnurlParams { pitch: 1.0, depth: 0.2, angle: 45.0, frame: None }.build();
+        let f = KnurlParams {
+            pitch: 1.0,
+            depth: 0.2,
+            angle: 45.0,
+            frame: None,
+        }
+        .build();
         // The origin lies on a groove of both families.
         assert_eq!(f.height_local(DVec3::ZERO), -0.2);
         // With θ = 45°, n± = (∓1, 1, 0)/√2. Point (0, √2/2, 0): u± = 0.5 → half-way between
@@ -122,7 +133,13 @@ mod tests {
 
     #[test]
     fn periodic_along_both_families() {
-        let f = KnurlParams { pitch: 0.8, depth: 0.2, angle: 30.0, frame: None }.build();
+        let f = KnurlParams {
+            pitch: 0.8,
+            depth: 0.2,
+            angle: 30.0,
+            frame: None,
+        }
+        .build();
         // Translating by P along n₊ and by P along n₋ shifts each u by a multiple of P only if
         // the other family is unchanged: use the lattice vectors P/sin(2θ)·(cos θ, ±sin θ, 0).
         let t = 30f64.to_radians();

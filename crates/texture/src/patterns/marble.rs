@@ -131,7 +131,18 @@ mod tests {
     use super::*;
 
     fn marble(tau: f64, pitch: f64, yaw: f64) -> Marble {
-        MarbleParams { spacing: 4.0, depth: 0.5, width: None, turbulence: tau, octaves: 4, pitch, yaw, seed: 1, frame: None }.build()
+        MarbleParams {
+            spacing: 4.0,
+            depth: 0.5,
+            width: None,
+            turbulence: tau,
+            octaves: 4,
+            pitch,
+            yaw,
+            seed: 1,
+            frame: None,
+        }
+        .build()
     }
 
     #[test]

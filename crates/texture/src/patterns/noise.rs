@@ -97,7 +97,14 @@ mod tests {
 
     #[test]
     fn one_octave_hits_lattice_values() {
-        let f = NoiseParams { amplitude: 0.3, feature_size: 2.0, octaves: 1, seed: 5, frame: None }.build();
+        let f = NoiseParams {
+            amplitude: 0.3,
+            feature_size: 2.0,
+            octaves: 1,
+            seed: 5,
+            frame: None,
+        }
+        .build();
         for (i, j, k) in [(0, 0, 0), (1, -2, 3), (-4, 5, 0)] {
             let q = DVec3::new(i as f64, j as f64, k as f64) * 2.0;
             let e = 0.3 * signed(hash([i, j, k], 5, 0));
@@ -107,7 +114,14 @@ mod tests {
 
     #[test]
     fn bounded_by_amplitude() {
-        let f = NoiseParams { amplitude: 0.3, feature_size: 1.0, octaves: 6, seed: 2, frame: None }.build();
+        let f = NoiseParams {
+            amplitude: 0.3,
+            feature_size: 1.0,
+            octaves: 6,
+            seed: 2,
+            frame: None,
+        }
+        .build();
         for k in 0..10000 {
             let q = DVec3::new(k as f64 * 0.0173, (k as f64 * 0.03).sin(), -0.4);
             assert!(f.height_local(q).abs() <= 0.3);

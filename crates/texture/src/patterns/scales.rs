@@ -49,7 +49,11 @@ impl ScalesParams {
     pub fn build(&self) -> Scales {
         Scales {
             s: self.size,
-            h: if self.concave { -self.height } else { self.height },
+            h: if self.concave {
+                -self.height
+            } else {
+                self.height
+            },
             w: self.waviness,
             frame: FrameXform::new(self.frame.as_ref()),
         }
@@ -73,7 +77,11 @@ impl Scales {
         let s = self.s;
         if self.w > 0.0 {
             let ws = self.w * s;
-            q += DVec3::new((q.z / s).sin(), (1.5 * q.z / s).sin(), (2.0 * q.y / s).sin()) * ws;
+            q += DVec3::new(
+                (q.z / s).sin(),
+                (1.5 * q.z / s).sin(),
+                (2.0 * q.y / s).sin(),
+            ) * ws;
         }
         let (r2, _) = nearest_close_packed(q, 2.0 * s);
         let t = 1.0 - r2 / (s * s);
@@ -99,7 +107,14 @@ mod tests {
     use super::*;
 
     fn scales(s: f64, h: f64, concave: bool) -> Scales {
-        ScalesParams { size: s, height: h, concave, waviness: 0.0, frame: None }.build()
+        ScalesParams {
+            size: s,
+            height: h,
+            concave,
+            waviness: 0.0,
+            frame: None,
+        }
+        .build()
     }
 
     #[test]
@@ -108,7 +123,13 @@ mod tests {
         let f = scales(s, h, false);
         let r3 = 3f64.sqrt();
         // Lattice sites: +h/2.
-        for site in [DVec3::ZERO, DVec3::new(2.0 * s, 0.0, 0.0), DVec3::new(s, r3 * s, 0.0), DVec3::new(s, 0.0, r3 * s), DVec3::new(0.0, r3 * s, r3 * s)] {
+        for site in [
+            DVec3::ZERO,
+            DVec3::new(2.0 * s, 0.0, 0.0),
+            DVec3::new(s, r3 * s, 0.0),
+            DVec3::new(s, 0.0, r3 * s),
+            DVec3::new(0.0, r3 * s, r3 * s),
+        ] {
             assert!((f.height_local(site) - h / 2.0).abs() < 1e-12, "{site}");
         }
         // r = s/2 from a site: h(√(3/4) − 1/2).
@@ -132,7 +153,11 @@ mod tests {
         let (s, h) = (0.8, 0.4);
         let f = scales(s, h, false);
         let r3 = 3f64.sqrt();
-        let periods = [DVec3::new(2.0 * s, 0.0, 0.0), DVec3::new(s, r3 * s, 0.0), DVec3::new(s, 0.0, r3 * s)];
+        let periods = [
+            DVec3::new(2.0 * s, 0.0, 0.0),
+            DVec3::new(s, r3 * s, 0.0),
+            DVec3::new(s, 0.0, r3 * s),
+        ];
         for n in 0..500 {
             let t = n as f64;
             let q = DVec3::new((t * 0.37).sin() * 3.0, (t * 0.91).cos() * 3.0, t * 0.013);
@@ -144,14 +169,24 @@ mod tests {
 
     #[test]
     fn continuous_and_bounded_with_waviness() {
-        let f = ScalesParams { size: 1.0, height: 0.5, concave: false, waviness: 0.7, frame: None }.build();
+        let f = ScalesParams {
+            size: 1.0,
+            height: 0.5,
+            concave: false,
+            waviness: 0.7,
+            frame: None,
+        }
+        .build();
         let mut prev = f.height_local(DVec3::new(-3.0, 0.3, 0.7));
         for n in 1..60000 {
             let q = DVec3::new(-3.0 + n as f64 * 1e-4, 0.3, 0.7);
             let d = f.height_local(q);
             assert!((-0.25..=0.25).contains(&d));
             // The cap profile has unbounded slope at its rim: √ behaviour, |Δd| ≤ h·√(2Δr/a).
-            assert!((d - prev).abs() <= 0.5 * (2.0f64 * 1e-4).sqrt() + 1e-9, "jump at {q}");
+            assert!(
+                (d - prev).abs() <= 0.5 * (2.0f64 * 1e-4).sqrt() + 1e-9,
+                "jump at {q}"
+            );
             prev = d;
         }
     }

@@ -60,10 +60,21 @@ pub struct WoodParams {
 impl Validate for WoodParams {
     fn validate(&self) -> Result<(), InvalidParam> {
         check_positive("spacing", self.spacing, 1000.0, "mm")?;
-        check_positive("width", self.width, self.spacing, "mm (at most the spacing)")?;
+        check_positive(
+            "width",
+            self.width,
+            self.spacing,
+            "mm (at most the spacing)",
+        )?;
         check_positive("depth", self.depth, 100.0, "mm")?;
         for a in 0..3 {
-            check_range(&format!("rotation[{a}]"), self.rotation[a], -360.0, 360.0, "degrees")?;
+            check_range(
+                &format!("rotation[{a}]"),
+                self.rotation[a],
+                -360.0,
+                360.0,
+                "degrees",
+            )?;
         }
         check_range("offset", self.offset, -1e5, 1e5, "mm")?;
         check_range("anisotropy", self.anisotropy, 0.0, 1.0, "")?;
@@ -147,7 +158,11 @@ impl HeightField for Wood {
     }
     fn smallest_feature(&self) -> f32 {
         let ridge = self.s - self.w;
-        let s = if ridge > 0.0 { self.w.min(ridge) } else { self.w };
+        let s = if ridge > 0.0 {
+            self.w.min(ridge)
+        } else {
+            self.w
+        };
         (s / self.stretch) as f32
     }
 }
@@ -174,12 +189,23 @@ mod tests {
     #[test]
     fn without_rotation_depends_only_on_r_and_takes_0_and_minus_h() {
         let f = plain(1.0, 2.0).build(); // groove centred at r = 1 (mod 2), flank 0.25
-        for (r, e) in [(0.0, 0.0), (1.0, -0.3), (3.0, -0.3), (0.4, 0.0), (0.75, -0.3), (0.625, -0.15), (1.4, -0.12)] {
+        for (r, e) in [
+            (0.0, 0.0),
+            (1.0, -0.3),
+            (3.0, -0.3),
+            (0.4, 0.0),
+            (0.75, -0.3),
+            (0.625, -0.15),
+            (1.4, -0.12),
+        ] {
             for k in 0..16 {
                 let phi = k as f64 * 0.4;
                 for z in [-3.0, 0.0, 7.5] {
                     let q = DVec3::new(r * phi.cos(), r * phi.sin(), z);
-                    assert!((f.height_local(q) - e).abs() < 1e-12, "r {r} phi {phi} z {z}");
+                    assert!(
+                        (f.height_local(q) - e).abs() < 1e-12,
+                        "r {r} phi {phi} z {z}"
+                    );
                 }
             }
         }

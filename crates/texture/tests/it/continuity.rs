@@ -49,6 +49,9 @@ fn displacement_is_continuous_across_cube_edges() {
             }
         }
         assert!(inside > 0.0, "{name}");
-        assert!(across <= 1.05 * inside, "{name}: step slope {across} across edges vs {inside} inside faces");
+        assert!(
+            across <= 1.05 * inside,
+            "{name}: step slope {across} across edges vs {inside} inside faces"
+        );
     }
 }

@@ -7,8 +7,14 @@ use crate::common::{PATTERNS, params, run};
 #[test]
 fn identical_output_on_1_and_3_threads() {
     let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(5.0), 40);
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    let three = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let three = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap();
     for (name, json) in PATTERNS {
         let p = params(json, "");
         let a = one.install(|| run(&cube, &p));

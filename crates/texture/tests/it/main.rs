@@ -4,5 +4,6 @@ mod common;
 mod continuity;
 mod determinism;
 mod masks;
+mod params;
 mod plate;
 mod print_ready;

@@ -23,14 +23,20 @@ fn bed_face_stays_flat_and_nothing_goes_below_it() {
     assert!(out.positions.iter().any(|p| p.z < 1.0));
     // With it, side-face vertices next to the bottom edge (whose smoothed directions tilt
     // downwards) are clamped rather than pushed below the plane.
-    let (_, rep) = run(&cube, &params(PATTERNS[5].1, ""));
+    // Dots 0.5 mm high centred on the bottom edge (a lattice layer at z = 1 via the frame).
+    let dots = r#"{"kind": "dots", "diameter": 2.0, "height": 0.5, "spacing": 2.5, "frame": {"origin": [0, 0, 1]}}"#;
+    let (out, rep) = run(&cube, &params(dots, ""));
     assert!(rep.clamped_vertices > 0);
+    assert!(out.positions.iter().all(|p| p.z >= 1.0));
+    let (out, _) = run(&cube, &params(dots, r#""mask": {"bed": false}"#));
+    assert!(out.positions.iter().any(|p| p.z < 1.0));
 }
 
 #[test]
 fn facing_and_region_masks_leave_vertices_exactly_unchanged() {
     let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(4.0), 40);
-    let mask = r#""mask": {"bed": false, "facing": [0, 0, 1], "within_deg": 10, "z_range": [-1, 1]}"#;
+    let mask =
+        r#""mask": {"bed": false, "facing": [0, 0, 1], "within_deg": 10, "z_range": [-1, 1]}"#;
     let (out, rep) = run(&cube, &params(PATTERNS[5].1, mask));
     let mut unchanged = 0;
     for (a, b) in cube.positions.iter().zip(&out.positions) {
@@ -53,8 +59,12 @@ fn falloff_blends_between_masked_and_full_displacement() {
     let (out, rep) = run(&plate, &p);
     assert!(rep.blended_vertices > 0);
     for (a, b) in plate.positions.iter().zip(&out.positions) {
-        let t = ((a.x - 2.0).max(0.0)).min(1.0);
-        let m = if a.x <= 2.0 { 0.0 } else { t * t * (3.0 - 2.0 * t) };
+        let t = (a.x - 2.0).clamp(0.0, 1.0);
+        let m = if a.x <= 2.0 {
+            0.0
+        } else {
+            t * t * (3.0 - 2.0 * t)
+        };
         assert!(((b.z - a.z) - m * f.height(*a)).abs() < 1e-5, "{a}");
     }
 }

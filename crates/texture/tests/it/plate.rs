@@ -16,9 +16,16 @@ fn plate_displacement_equals_f_for_every_pattern() {
         for (a, b) in plate.positions.iter().zip(&out.positions) {
             assert_eq!((a.x, a.y), (b.x, b.y), "{name}");
             let e = f.height(*a);
-            assert!(((b.z - a.z) - e).abs() <= 1e-5, "{name} at {a}: {} vs {e}", b.z - a.z);
+            assert!(
+                ((b.z - a.z) - e).abs() <= 1e-5,
+                "{name} at {a}: {} vs {e}",
+                b.z - a.z
+            );
         }
-        assert!(rep.max_displacement - rep.min_displacement > 0.05, "{name} is flat");
+        assert!(
+            rep.max_displacement - rep.min_displacement > 0.05,
+            "{name} is flat"
+        );
     }
 }
 
@@ -57,7 +64,11 @@ fn coarse_mesh_warns_with_the_needed_edge_length() {
     let plate = primitives::grid_plate(8.0, 8); // 1 mm edges, scales of 1 mm need 0.25 mm
     let (_, rep) = run(&plate, &params(PATTERNS[0].1, ""));
     assert_eq!(rep.needed_edge_length, 0.25);
-    assert!(rep.warnings.iter().any(|w| w.contains("0.250 mm")), "{:?}", rep.warnings);
+    assert!(
+        rep.warnings.iter().any(|w| w.contains("0.250 mm")),
+        "{:?}",
+        rep.warnings
+    );
     let fine = primitives::grid_plate(2.0, 20);
     let (_, rep) = run(&fine, &params(PATTERNS[0].1, r#""mask": {"bed": false}"#));
     assert!(rep.warnings.is_empty(), "{:?}", rep.warnings);

@@ -20,7 +20,10 @@ fn every_pattern_on_a_cube_is_print_ready() {
 fn plain_normals_fold_where_smoothed_directions_do_not() {
     let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(6.0), 60); // 0.1 mm
     let scales = PATTERNS[0].1; // 0.5 mm high: |d| up to 0.25 mm
-    let (plain, _) = run(&cube, &params(scales, r#""direction_smoothing": {"radius": 0}"#));
+    let (plain, _) = run(
+        &cube,
+        &params(scales, r#""direction_smoothing": {"radius": 0}"#),
+    );
     let (smooth, rep) = run(&cube, &params(scales, ""));
     assert!((rep.setup.smoothing_radius - 0.5).abs() < 1e-6);
     assert!(self_intersections(&plain).len() > 50);
