@@ -25,7 +25,7 @@ use solidtex_mesh::bvh::TriangleBvh;
 use solidtex_mesh::check::{CheckParams, check};
 use solidtex_mesh::intersect::count_self_intersections;
 use solidtex_mesh::topology::analyze;
-use solidtex_mesh::{Mesh, NoProgress};
+use solidtex_mesh::Mesh;
 
 const TOL: f32 = 0.01;
 
@@ -36,6 +36,30 @@ fn cpu_seconds() -> f64 {
     let f: Vec<&str> = after.split_whitespace().collect();
     let ticks = |i: usize| f.get(i).and_then(|s| s.parse::<f64>().ok()).unwrap_or(0.0);
     (ticks(11) + ticks(12)) / 100.0
+}
+
+/// Records the CPU second at which each phase starts (to split the stage's time).
+struct PhaseTimes(std::sync::Mutex<Vec<(String, f64)>>);
+
+impl solidtex_mesh::Progress for PhaseTimes {
+    fn phase(&self, name: &str, _total: Option<u64>) {
+        if let Ok(mut v) = self.0.lock() {
+            v.push((name.to_string(), cpu_seconds()));
+        }
+    }
+}
+
+impl PhaseTimes {
+    /// "phase cpu-s" pairs, each phase's CPU seconds up to the next one (or `end`).
+    fn summary(&self, end: f64) -> String {
+        let v = self.0.lock().map(|v| v.clone()).unwrap_or_default();
+        let mut out = String::new();
+        for (i, (name, t)) in v.iter().enumerate() {
+            let next = v.get(i + 1).map_or(end, |n| n.1);
+            out += &format!(" {}={:.2}", name.trim_start_matches("decimate: "), next - t);
+        }
+        out
+    }
 }
 
 fn timed<T>(f: impl FnOnce() -> T) -> (T, f64, f64) {
@@ -206,8 +230,10 @@ fn main() {
 
         // This crate.
         let params = DecimateParams::with_tolerance(TOL);
+        let phases = PhaseTimes(std::sync::Mutex::new(Vec::new()));
         let ((out, rep), cpu, wall) =
-            timed(|| decimate(&input, &params, &NoProgress).expect("decimate"));
+            timed(|| decimate(&input, &params, &phases).expect("decimate"));
+        let phase_cpu = phases.summary(cpu_seconds());
         let ready = check(&out, &CheckParams::default()).print_ready;
         println!(
             "solidtex-decimate: {} tris, reduction {:.1} %, Hausdorff {:.5} mm (bound {:.5}), print-ready {ready}, {cpu:.2} / {wall:.2} s, passes {}",
@@ -218,6 +244,7 @@ fn main() {
             rep.attempts
         );
         println!("  rejected {:?}", rep.rejected);
+        println!("  phases (CPU s, both threads):{phase_cpu}");
 
         // meshopt: strongest verified result over a sweep of its (under-reported) error target.
         let mut best: Option<(f32, usize, f64, f64, f64)> = None;

@@ -110,11 +110,15 @@ fn one_sided(from: &Mesh, to: &TriangleBvh, spacing: f32, expected: f32) -> Part
         .into_par_iter()
         .fold(Partial::default, |mut acc, t| {
             // Consecutive samples are close: the distance is 1-Lipschitz, so the previous
-            // sample's distance plus the step bounds the next search tightly.
+            // sample's distance plus the step bounds the next search. The step can exceed
+            // `expected` (samples farther apart than the tolerance), so the smaller of the two
+            // bounds prunes; a miss falls back to the unbounded search, the result is exact.
             let mut prev: Option<(Vec3, f64)> = None;
             for_each_sample(from.corners(t), spacing, |p| {
                 let limit = match prev {
-                    Some((q, d)) => (d + p.distance(q) as f64) as f32 * (1.0 + 1e-5) + 1e-6,
+                    Some((q, d)) => {
+                        ((d + p.distance(q) as f64) as f32 * (1.0 + 1e-5) + 1e-6).min(expected)
+                    }
                     None => expected,
                 };
                 let d = dist(p, limit);

@@ -98,23 +98,30 @@ fn main() {
         if peer {
             let peer_out = format!("/tmp/bench_remesh_peer_{}.stl", std::process::id());
             let o = std::process::Command::new("python3")
-                .args(["/work/shared/tools/peer_remesh.py", &input_path, &l.to_string(), &iterations.to_string(), &peer_out])
+                .args([
+                    "/work/shared/tools/peer_remesh.py",
+                    &input_path,
+                    &l.to_string(),
+                    &iterations.to_string(),
+                    &peer_out,
+                ])
                 .output()
                 .expect("run peer_remesh.py");
             let line = String::from_utf8_lossy(&o.stdout).trim().to_owned();
             println!("{line}");
-            let peer_cpu = line
-                .split("\"cpu_s\": ")
-                .nth(1)
-                .and_then(|s| s.split(',').next())
-                .and_then(|s| s.parse::<f64>().ok());
+            let peer_cpu =
+                line.split("\"cpu_s\": ").nth(1).and_then(|s| s.split(',').next()).and_then(|s| s.parse::<f64>().ok());
             let peer_wall = line
                 .split("\"seconds\": ")
                 .nth(1)
                 .and_then(|s| s.split(',').next())
                 .and_then(|s| s.parse::<f64>().ok());
             if let (Some(c), Some(w)) = (peer_cpu, peer_wall) {
-                println!("{{\"L\": {l}, \"ratio_wall\": {:.2}, \"ratio_peer_cpu_over_our_wall\": {:.2}}}", w / secs, c / secs);
+                println!(
+                    "{{\"L\": {l}, \"ratio_wall\": {:.2}, \"ratio_peer_cpu_over_our_wall\": {:.2}}}",
+                    w / secs,
+                    c / secs
+                );
             }
             let _ = std::fs::remove_file(&peer_out);
         }

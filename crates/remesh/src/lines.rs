@@ -36,7 +36,8 @@ pub(crate) fn resample_lines(t: &mut Table, s: &Surface, l: f64, hi2: f64, buf: 
     }
     for line in 0..s.lines.len() as u32 {
         let info = s.lines[line as usize];
-        let start = if info.closed { buf.rep[line as usize] } else { buf.corner[s.line_vid[info.start as usize] as usize] };
+        let start =
+            if info.closed { buf.rep[line as usize] } else { buf.corner[s.line_vid[info.start as usize] as usize] };
         if start == NONE {
             continue;
         }
@@ -218,7 +219,6 @@ fn place_evenly(t: &mut Table, s: &Surface, l: u32, buf: &LineBuffers) {
             continue;
         }
         let p = t.p(v);
-        let reference = t.ring_normal(v);
         let goal = u0 + (u1 - u0) * i as f64 / n as f64;
         // Back off towards the current position where the full step would spoil a triangle.
         for f in [1.0, 0.5, 0.25] {
@@ -226,7 +226,7 @@ fn place_evenly(t: &mut Table, s: &Surface, l: u32, buf: &LineBuffers) {
             let mut ok = true;
             t.for_each_out(v, |h| {
                 let (x, y) = (t.p(t.to(h)), t.p(t.vert[prev(h) as usize]));
-                ok &= move_ok([p, x, y], [q, x, y], reference);
+                ok &= move_ok([p, x, y], [q, x, y], || t.ring_normal(v));
             });
             if ok {
                 t.pos[v as usize] = q;

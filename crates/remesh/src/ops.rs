@@ -215,7 +215,7 @@ impl Table {
             if !ok {
                 return false;
             }
-            let reference = self.ring_normal(rm) + self.ring_normal(keep);
+            let reference = || self.ring_normal(rm) + self.ring_normal(keep);
             self.for_each_out(v, |g| {
                 let f = g / 3;
                 if !ok || f == f0 || f == f1 {
@@ -418,22 +418,22 @@ pub(crate) fn quality(a: DVec3, b: DVec3, c: DVec3) -> f64 {
 
 /// Moving triangle `old` to `new` keeps its orientation and does not make it badly shaped.
 #[inline]
-pub(crate) fn move_ok(old: [DVec3; 3], new: [DVec3; 3], reference: DVec3) -> bool {
+pub(crate) fn move_ok(old: [DVec3; 3], new: [DVec3; 3], reference: impl FnOnce() -> DVec3) -> bool {
     let n_old = (old[1] - old[0]).cross(old[2] - old[0]);
     let n_new = (new[1] - new[0]).cross(new[2] - new[0]);
     let q_old = quality(old[0], old[1], old[2]);
     // A sliver's own normal is noise: judge it against the one-ring's normal instead, so that
     // slivers do not lock each other in place (the teapot's 0° triangles).
-    let oriented = normals_agree(n_old, n_new) || (q_old < MIN_QUALITY && normals_agree(reference, n_new));
+    let oriented = normals_agree(n_old, n_new) || (q_old < MIN_QUALITY && normals_agree(reference(), n_new));
     oriented && quality(new[0], new[1], new[2]) >= q_old.min(MIN_QUALITY)
 }
 
-/// The triangle keeps its orientation when `old` moves to `new` (judged against `reference`,
-/// the one-ring normal, when the old triangle is a sliver).
+/// The triangle stays oriented when `old` moves to `new`: its normal stays within 60° of the
+/// old one or of `reference` (the input surface's normal where the vertex lands).
 pub(crate) fn orientation_ok(old: [DVec3; 3], new: [DVec3; 3], reference: DVec3) -> bool {
     let n_old = (old[1] - old[0]).cross(old[2] - old[0]);
     let n_new = (new[1] - new[0]).cross(new[2] - new[0]);
-    normals_agree(n_old, n_new) || (quality(old[0], old[1], old[2]) < MIN_QUALITY && normals_agree(reference, n_new))
+    normals_agree(n_old, n_new) || normals_agree(reference, n_new)
 }
 
 /// `new` is a non-degenerate normal within about 60° of `old`.

@@ -64,19 +64,8 @@ pub fn remesh(
     collapse_needles(&mut table, hi2);
     flip_bad_triangles(&mut table);
     debug_check(&table, "final clean-up");
-    relax_and_project(&mut table, &surface, &mut buffers, false);
-    if std::env::var("RDBG").is_ok() {
-        for f in 0..table.face_count() {
-            if !table.face_alive(f) { continue; }
-            let vs = [0, 1, 2].map(|k| table.vert[(3 * f + k) as usize]);
-            let [a, b, c] = vs.map(|v| table.p(v));
-            if crate::ops::quality(a, b, c) < 0.05 {
-                let ks = vs.map(|v| table.kind[v as usize]);
-                let ls = [0, 1, 2].map(|k| table.len2(3 * f + k).sqrt());
-                let fl = [0, 1, 2].map(|k| table.eline[(3 * f + k) as usize] != crate::surface::NONE);
-                eprintln!("SLV {ks:?} {ls:?} {fl:?}");
-            }
-        }
+    for _ in 0..2 {
+        relax_and_project(&mut table, &surface, &mut buffers, false);
     }
     progress.phase("remesh: measure", None);
     let out = table.to_mesh();
@@ -88,7 +77,7 @@ pub fn remesh(
         edge_length,
         min_angle_deg,
         angle_p01_deg,
-        max_deviation: max_deviation(&table, &surface),
+        max_deviation: max_deviation(&table, &surface, 0.1 * params.edge_length),
         iterations: params.iterations,
         feature_edges,
         feature_corners: table.kind.iter().filter(|k| **k == Kind::Corner).count(),
@@ -234,7 +223,6 @@ fn flip_bad_triangles(t: &mut Table) {
         }
     }
 }
-
 
 /// Below this shape quality (about 8° minimum angle) a triangle with a short edge is a needle.
 const NEEDLE_QUALITY: f64 = 0.15;

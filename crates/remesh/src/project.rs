@@ -1,9 +1,10 @@
 //! Projection onto the input surface, restricted to a vertex's own patch or feature line.
 //!
-//! Vertices move by less than an edge length per pass, so projection walks from the vertex's
-//! previous input triangle (its *home*) to neighbouring triangles of the same patch while that
-//! brings the closest point nearer, instead of a global query. Planar patches and straight lines
-//! project in closed form (exactly, which keeps a CAD cube's faces and edges exact).
+//! Vertices move by less than an edge length per pass, so projection first walks from the
+//! vertex's previous input triangle (its *home*) to neighbouring triangles of the same patch
+//! while that brings the closest point nearer. The walk only finds a local minimum (on the Voron
+//! cube it ended up to 3.8 mm off), so a patch-filtered BVH query bounded by the walk's distance
+//! then confirms or corrects it. Planar patches and straight lines project in closed form (exactly, which keeps a CAD cube's faces and edges exact).
 
 use glam::DVec3;
 
@@ -93,13 +94,12 @@ pub(crate) fn onto_patch(s: &Surface, patch: u32, p: DVec3, home: u32) -> (DVec3
     // at the wrong one. The BVH, bounded by the walk's distance (cheap when the walk was right),
     // finds the true closest point of the patch.
     let bound = best_d.sqrt() as f32 * (1.0 + 1e-5) + 1e-6;
-    if let Some(hit) = s.bvh.closest_point_filtered(p.as_vec3(), bound, |t| s.tri_patch[t as usize] == patch) {
-        if hit.triangle != best_t {
-            let [a, b, c] = s.tri_pos(hit.triangle);
-            let (q, _) = closest_on_triangle(p, a, b, c);
-            if (q - p).length_squared() < best_d {
-                return (q, hit.triangle);
-            }
+    let hit = s.bvh.closest_point_filtered(p.as_vec3(), bound, |t| s.tri_patch[t as usize] == patch);
+    if let Some(hit) = hit.filter(|h| h.triangle != best_t) {
+        let [a, b, c] = s.tri_pos(hit.triangle);
+        let (q, _) = closest_on_triangle(p, a, b, c);
+        if (q - p).length_squared() < best_d {
+            return (q, hit.triangle);
         }
     }
     (best, best_t)

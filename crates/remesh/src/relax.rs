@@ -52,31 +52,31 @@ pub(crate) fn relax_and_project(t: &mut Table, s: &Surface, buf: &mut RelaxBuffe
                 return false;
             }
             let mut ok = true;
-            let reference = t.ring_normal(v);
+            // Projection-only: judge against the input's normal where the vertex lands, so a
+            // fold left by refused moves is undone rather than kept.
+            let reference = if !relax && t.kind[vi] == Kind::Smooth {
+                let [a, b, c] = s.tri_pos(target[vi].1);
+                (b - a).cross(c - a)
+            } else {
+                DVec3::ZERO
+            };
             t.for_each_out(v, |h| {
                 let (x, y) = (t.to(h) as usize, t.vert[prev(h) as usize] as usize);
                 let (old, new) = ([t.pos[vi], t.pos[x], t.pos[y]], [target[vi].0, target[x].0, target[y].0]);
                 // Projection-only moves are tiny and restore the surface: only orientation counts.
-                ok &= if relax { move_ok(old, new, reference) } else { orientation_ok(old, new, reference) };
-                if !relax && std::env::var("RDBG").is_ok() && !orientation_ok(old, new, reference) && (target[vi].0 - t.pos[vi]).length() > 0.005 {
-                    let n0 = (old[1] - old[0]).cross(old[2] - old[0]).normalize();
-                    let n1 = (new[1] - new[0]).cross(new[2] - new[0]).normalize();
-                    eprintln!("REJ ang {} q {} {} moves {:?}", n0.dot(n1).acos().to_degrees(), crate::ops::quality(old[0], old[1], old[2]), crate::ops::quality(new[0], new[1], new[2]), [0,1,2].map(|k| (new[k]-old[k]).length()));
-                }
+                ok &= if relax { move_ok(old, new, || t.ring_normal(v)) } else { orientation_ok(old, new, reference) };
             });
             ok
         })
         .collect_into_vec(&mut buf.keep);
-    t.pos
-        .par_iter_mut()
-        .zip(t.home.par_iter_mut())
-        .zip(buf.target.par_iter().zip(buf.keep.par_iter()))
-        .for_each(|((p, home), (&(q, h), &keep))| {
+    t.pos.par_iter_mut().zip(t.home.par_iter_mut()).zip(buf.target.par_iter().zip(buf.keep.par_iter())).for_each(
+        |((p, home), (&(q, h), &keep))| {
             if keep {
                 *p = q;
                 *home = h;
             }
-        });
+        },
+    );
 }
 
 /// Area-weighted centroid of the one-ring triangles, moved back into the tangent plane.

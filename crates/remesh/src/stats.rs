@@ -33,8 +33,9 @@ pub struct RemeshReport {
     pub min_angle_deg: f64,
     /// 1st percentile of the per-triangle minimum angles, degrees.
     pub angle_p01_deg: f64,
-    /// Largest distance of an output vertex (as stored, f32) from the input surface, mm: the
-    /// distance to the point of the input it was projected on, an upper bound of the true one.
+    /// Largest distance of an output vertex (as stored, f32) from the input surface, mm,
+    /// measured by a BVH closest-point query over the whole input (not the projection's own
+    /// bookkeeping).
     pub max_deviation: f64,
     /// Iterations run.
     pub iterations: u32,
@@ -87,11 +88,16 @@ pub(crate) fn angle_stats(m: &Mesh) -> (f64, f64) {
 
 /// Largest distance of any live vertex, rounded to f32 as it is output, from the whole input
 /// surface (any patch), by the BVH: a measurement, independent of the projection.
-pub(crate) fn max_deviation(t: &Table, s: &Surface) -> f64 {
+/// `near` (mm) bounds the first query, which prunes the BVH hard; farther vertices get an
+/// unbounded one.
+pub(crate) fn max_deviation(t: &Table, s: &Surface, near: f32) -> f64 {
     (0..t.pos.len())
         .into_par_iter()
         .filter(|&v| t.kind[v] != Kind::Dead)
-        .map(|v| (v, s.bvh.closest_point(t.pos[v].as_vec3()).map_or(0.0, |c| c.distance as f64)))
-        .map(|(v, d)| { if std::env::var("RDBG").is_ok() && d > 0.005 { let own = if t.kind[v] == Kind::Smooth { let patch = t.fpatch[(t.vout[v] / 3) as usize]; (crate::project::onto_patch(s, patch, t.pos[v], t.home[v]).0 - t.pos[v]).length() } else { -1.0 }; eprintln!("DBG dev {d} own {own} {:?} {:?}", t.kind[v], t.pos[v]); } d })
+        .map(|v| {
+            let p = t.pos[v].as_vec3();
+            let hit = s.bvh.closest_point_within(p, near).or_else(|| s.bvh.closest_point(p));
+            hit.map_or(0.0, |c| c.distance as f64)
+        })
         .reduce(|| 0.0, f64::max)
 }

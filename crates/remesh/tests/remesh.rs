@@ -244,3 +244,34 @@ fn params_are_validated_and_budget_is_guarded() {
     let e = estimate_triangles(2400.0, 0.1) as f64;
     assert!((e - 2400.0 / (3f64.sqrt() / 4.0 * 0.01)).abs() <= 1.0);
 }
+
+/// A real CAD export (`../shared/models/voron_design_cube_v7.stl`: text engraved in the faces,
+/// holes, chamfers, slivers in the input) at a coarse L: closed, manifold, print-ready by the
+/// mesh crate's exact check, every vertex within L/10 of the input by the BVH.
+#[test]
+fn voron_design_cube_is_print_ready_and_on_the_surface() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/models/voron_design_cube_v7.stl");
+    let mut f = std::fs::File::open(path).expect("open the Voron cube model");
+    let stl = stl_io::read_stl(&mut f).expect("read STL");
+    let input = Mesh::new(
+        stl.vertices.iter().map(|v| Vec3::new(v[0], v[1], v[2])).collect(),
+        stl.faces.iter().map(|f| f.vertices.map(|i| i as u32)).collect(),
+    );
+    let l = 1.0;
+    let (out, _) = run(&input, l);
+    let check = solidtex_mesh::check::check(&out, &solidtex_mesh::check::CheckParams::default());
+    assert!(check.print_ready, "{:?}", check.reasons);
+    assert_eq!(check.self_intersecting_pairs, Some(0));
+    let topo = topology(&out);
+    assert_eq!((topo.boundary_edges, topo.defects), (0, 0));
+    assert_eq!(topo.components, topology(&input).components);
+    assert_eq!(topo.euler, topology(&input).euler);
+    let bvh = solidtex_mesh::bvh::TriangleBvh::build(&input);
+    let dev = out.positions.iter().map(|&p| bvh.closest_point(p).expect("closest").distance).fold(0.0f32, f32::max);
+    assert!(dev <= l / 10.0, "deviation {dev}");
+    // The input has features closer together than L (text, chamfers): honest bound, measured
+    // 1.26°; 1st percentile 19.6°.
+    let angles = min_angles(&out);
+    let min = angles.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(min >= 1.0, "min angle {min}");
+}

@@ -133,7 +133,8 @@ fn cross_check(path: &Path) {
 #[test]
 fn agrees_with_stl_io_on_shared_models_and_fixtures() {
     let mut checked = 0;
-    let models = Path::new("/work/shared/models");
+    // `shared/` lies beside the repository, on developer machines and in CI alike.
+    let models = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/models"));
     if let Ok(entries) = std::fs::read_dir(models) {
         for e in entries {
             let path = e.unwrap().path();

@@ -14,6 +14,7 @@
 //! sequential generator, so the output is bit-identical for any thread count and vertex order.
 
 pub mod frame;
+pub mod guard;
 pub mod lattice;
 pub mod masks;
 pub mod noise;
@@ -21,6 +22,7 @@ pub mod patterns;
 mod stage;
 
 pub use frame::Frame;
+pub use guard::{GuardParams, GuardReport};
 pub use masks::MaskParams;
 pub use patterns::Pattern;
 pub use stage::{

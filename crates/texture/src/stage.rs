@@ -7,6 +7,7 @@ use solidtex_mesh::params::{InvalidParam, Validate, check_range};
 use solidtex_mesh::{Mesh, Progress, Vec3};
 use solidtex_setup::{SetupParams, SetupReport, displacement_directions, vertex_normals};
 
+use crate::guard::{self, GuardParams, GuardReport};
 use crate::masks::{self, MaskParams};
 use crate::{HeightField, Pattern};
 
@@ -53,12 +54,16 @@ pub struct TextureParams {
     /// Direction field near sharp edges. Default: smoothing radius `1.5 · max |d|`.
     #[serde(default)]
     pub direction_smoothing: DirectionSmoothing,
+    /// The print-ready guard (wall/gap caps, intersection attenuation). Default: on.
+    #[serde(default)]
+    pub guard: GuardParams,
 }
 
 impl Validate for TextureParams {
     fn validate(&self) -> Result<(), InvalidParam> {
         self.pattern.validate().map_err(|e| e.within("pattern"))?;
         self.mask.validate().map_err(|e| e.within("mask"))?;
+        self.guard.validate().map_err(|e| e.within("guard"))?;
         let s = &self.direction_smoothing;
         if let Some(r) = s.radius {
             check_range("direction_smoothing.radius", r, 0.0, 100.0, "mm")?;
@@ -131,6 +136,8 @@ pub struct TextureReport {
     pub bed_faces: usize,
     /// The direction setup.
     pub setup: SetupReport,
+    /// What the print-ready guard did (`enabled: false` and zeros when off).
+    pub guard: GuardReport,
     /// Human-readable warnings (resolution too coarse, undefined normals, ...).
     pub warnings: Vec<String>,
 }
@@ -181,25 +188,28 @@ pub fn apply(mesh: &Mesh, field: &Field) -> Mesh {
     apply_counted(mesh, field).0
 }
 
+/// Vertex `v` moved by `m·f·n` (with the bed clamp), and whether it was clamped. The one place
+/// the displacement formula lives, shared by [`apply`] and the guard's local re-apply.
+pub(crate) fn displaced_position(mesh: &Mesh, field: &Field, v: usize) -> (Vec3, bool) {
+    let p = mesh.positions[v];
+    let d = field.weights[v] as f64 * field.heights[v] as f64;
+    let n = field.directions[v];
+    if d == 0.0 || n == Vec3::ZERO {
+        return (p, false);
+    }
+    let mut q = (p.as_dvec3() + n.as_dvec3() * d).as_vec3();
+    let mut clamped = false;
+    if let Some(z) = field.bed_z.filter(|&z| q.z < z) {
+        q.z = z;
+        clamped = true;
+    }
+    (q, clamped)
+}
+
 fn apply_counted(mesh: &Mesh, field: &Field) -> (Mesh, usize) {
-    let moved: Vec<(Vec3, bool)> = mesh
-        .positions
-        .par_iter()
-        .enumerate()
-        .map(|(v, &p)| {
-            let d = field.weights[v] as f64 * field.heights[v] as f64;
-            let n = field.directions[v];
-            if d == 0.0 || n == Vec3::ZERO {
-                return (p, false);
-            }
-            let mut q = (p.as_dvec3() + n.as_dvec3() * d).as_vec3();
-            let mut clamped = false;
-            if let Some(z) = field.bed_z.filter(|&z| q.z < z) {
-                q.z = z;
-                clamped = true;
-            }
-            (q, clamped)
-        })
+    let moved: Vec<(Vec3, bool)> = (0..mesh.positions.len())
+        .into_par_iter()
+        .map(|v| displaced_position(mesh, field, v))
         .collect();
     let clamped = moved.iter().filter(|m| m.1).count();
     (
@@ -217,14 +227,33 @@ pub fn texture(
     params: &TextureParams,
     progress: &dyn Progress,
 ) -> Result<(Mesh, TextureReport), TextureError> {
-    let (field, setup, bed_faces) = field_and_bed(mesh, params, progress)?;
-    progress.phase("displace", Some(mesh.positions.len() as u64));
-    let (out, clamped_vertices) = apply_counted(mesh, &field);
-    progress.advance(mesh.positions.len() as u64);
+    let (mut field, setup, bed_faces) = field_and_bed(mesh, params, progress)?;
+    let (out, clamped_vertices, guard) = if params.guard.enabled {
+        let max_abs = params.pattern.height_field().max_abs_height();
+        let (out, g) = guard::guard(
+            mesh,
+            &mut field,
+            &params.guard,
+            max_abs,
+            setup.mean_edge_length,
+            progress,
+        );
+        let clamped = (0..mesh.positions.len())
+            .into_par_iter()
+            .filter(|&v| displaced_position(mesh, &field, v).1)
+            .count();
+        (out, clamped, g)
+    } else {
+        progress.phase("displace", Some(mesh.positions.len() as u64));
+        let (out, clamped) = apply_counted(mesh, &field);
+        progress.advance(mesh.positions.len() as u64);
+        (out, clamped, GuardReport::default())
+    };
     let counts = Counts {
         setup,
         clamped_vertices,
         bed_faces,
+        guard,
     };
     let report = report(mesh, &out, params, &field, counts);
     Ok((out, report))
@@ -258,6 +287,7 @@ struct Counts {
     setup: SetupReport,
     clamped_vertices: usize,
     bed_faces: usize,
+    guard: GuardReport,
 }
 
 fn report(
@@ -271,6 +301,7 @@ fn report(
         setup,
         clamped_vertices,
         bed_faces,
+        guard,
     } = counts;
     let hf = params.pattern.height_field();
     let applied = |v: usize| field.weights[v] * field.heights[v];
@@ -289,6 +320,18 @@ fn report(
             "mesh too coarse for the pattern: mean edge length {:.3} mm exceeds a quarter of its \
              smallest feature ({smallest:.3} mm); remesh to {needed:.3} mm or finer",
             setup.mean_edge_length
+        ));
+    }
+    if guard.input_intersecting_pairs > 0 {
+        warnings.push(format!(
+            "the input mesh itself has {} self-intersecting triangle pairs (left undisplaced there)",
+            guard.input_intersecting_pairs
+        ));
+    }
+    if guard.intersecting_pairs_after > 0 {
+        warnings.push(format!(
+            "guard: {} self-intersecting pairs remain after {} rounds",
+            guard.intersecting_pairs_after, guard.rounds
         ));
     }
     if setup.zero_direction_vertices > 0 {
@@ -325,6 +368,7 @@ fn report(
         needed_edge_length: needed,
         bed_faces,
         setup,
+        guard,
         warnings,
     }
 }

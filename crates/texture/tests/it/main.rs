@@ -3,6 +3,7 @@
 mod common;
 mod continuity;
 mod determinism;
+mod guard;
 mod masks;
 mod params;
 mod plate;

@@ -22,7 +22,11 @@ fn plain_normals_fold_where_smoothed_directions_do_not() {
     let scales = PATTERNS[0].1; // 0.5 mm high: |d| up to 0.25 mm
     let (plain, _) = run(
         &cube,
-        &params(scales, r#""direction_smoothing": {"radius": 0}"#),
+        // The guard would repair the folds: off, to see what smoothing alone does.
+        &params(
+            scales,
+            r#""direction_smoothing": {"radius": 0}, "guard": {"enabled": false}"#,
+        ),
     );
     let (smooth, rep) = run(&cube, &params(scales, ""));
     assert!((rep.setup.smoothing_radius - 0.5).abs() < 1e-6);

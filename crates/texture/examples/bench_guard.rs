@@ -1,0 +1,103 @@
+//! Extra cost of the print-ready guard on a 2 M-triangle cube with no conflicts
+//! (`box_mesh(.., 410)`, 40 mm, ≈ 0.1 mm cells): the texture stage with the guard off and on,
+//! same run, best wall time of REPEATS, and CPU seconds per run (the machine is shared).
+//!
+//! `cargo run --release -p solidtex-texture --example bench_guard [-- REPEATS]`
+#![allow(clippy::print_stdout)]
+
+use std::sync::Mutex;
+use std::time::Instant;
+
+use solidtex_mesh::{NoProgress, Progress, Vec3, primitives};
+use solidtex_texture::{TextureParams, texture};
+
+/// CPU seconds (user + system) of this process so far (`/proc/self/stat`, 10 ms ticks).
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let after = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<f64> = after
+        .split_whitespace()
+        .filter_map(|x| x.parse().ok())
+        .collect();
+    f.get(10)
+        .zip(f.get(11))
+        .map_or(0.0, |(u, s)| (u + s) / 100.0)
+}
+
+fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, f64, T) {
+    let cpu0 = cpu_seconds();
+    let mut best = f64::INFINITY;
+    let mut last = None;
+    for _ in 0..repeats {
+        let t = Instant::now();
+        let r = f();
+        best = best.min(t.elapsed().as_secs_f64());
+        last = Some(r);
+    }
+    let r = last.expect("repeats ≥ 1");
+    (best, (cpu_seconds() - cpu0) / repeats as f64, r)
+}
+
+/// Wall time per phase of one run.
+struct Phases(Mutex<Vec<(String, Instant)>>);
+
+impl Progress for Phases {
+    fn phase(&self, name: &str, _total: Option<u64>) {
+        self.0.lock().unwrap().push((name.into(), Instant::now()));
+    }
+}
+
+impl Phases {
+    fn print(&self, end: Instant) {
+        let v = self.0.lock().unwrap();
+        for (i, (name, t)) in v.iter().enumerate() {
+            let next = v.get(i + 1).map_or(end, |n| n.1);
+            println!("    {name:<28} {:.2} s", (next - *t).as_secs_f64());
+        }
+    }
+}
+
+fn main() {
+    let repeats: usize = std::env::args().nth(1).map_or(2, |s| s.parse().unwrap());
+    let mesh = primitives::box_mesh(Vec3::ZERO, Vec3::splat(40.0), 410);
+    println!(
+        "cube 40 mm, {} triangles, {} vertices, {} threads",
+        mesh.triangles.len(),
+        mesh.positions.len(),
+        rayon::current_num_threads()
+    );
+    // The last case has many conflicts: plain normals fold all 12 edges of the cube.
+    let scales = r#"{"kind": "scales", "size": 1.0, "height": 0.5}"#;
+    let noise =
+        r#"{"kind": "noise", "amplitude": 0.3, "feature_size": 2.0, "octaves": 3, "seed": 4}"#;
+    let plain = r#", "direction_smoothing": {"radius": 0}"#;
+    for (pattern, extra) in [(scales, ""), (noise, ""), (scales, plain)] {
+        let p = |on: bool| -> TextureParams {
+            serde_json::from_str(&format!(
+                r#"{{"pattern": {pattern}, "guard": {{"enabled": {on}}}{extra}}}"#
+            ))
+            .unwrap()
+        };
+        let (off_wall, off_cpu, (a, _)) =
+            best_of(repeats, || texture(&mesh, &p(false), &NoProgress).unwrap());
+        let (on_wall, on_cpu, (b, rep)) =
+            best_of(repeats, || texture(&mesh, &p(true), &NoProgress).unwrap());
+        let g = &rep.guard;
+        println!("{pattern}{extra}");
+        println!(
+            "  guard off: {off_wall:.2} s wall, {off_cpu:.2} s CPU | on: {on_wall:.2} s wall, {on_cpu:.2} s CPU \
+             | extra {:+.0} % wall, {:+.0} % CPU | identical output: {} | attenuated {}, pairs \
+             before {}, after {}, rounds {}",
+            100.0 * (on_wall / off_wall - 1.0),
+            100.0 * (on_cpu / off_cpu - 1.0),
+            a.positions == b.positions,
+            g.vertices_attenuated,
+            g.intersecting_pairs_before,
+            g.intersecting_pairs_after,
+            g.rounds
+        );
+        let phases = Phases(Mutex::new(Vec::new()));
+        texture(&mesh, &p(true), &phases).unwrap();
+        phases.print(Instant::now());
+    }
+}

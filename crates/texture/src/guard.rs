@@ -1,0 +1,524 @@
+//! The print-ready guard: attenuates the displacement locally so the textured surface never
+//! self-intersects and keeps walls and gaps (issue 7).
+//!
+//! Two passes on the [`Field`], both only ever *lower* weights `m` (the texture is never moved
+//! sideways or re-triangulated, and `f(p)` is untouched everywhere):
+//! 1. [`limit_by_wall_thickness`]: a short ray per displaced vertex on the undisplaced mesh —
+//!    along `−n` for inward displacement (the wall behind it), along `+n` for outward (a facing
+//!    surface: slot, bore). The displacement is capped so the wall stays `≥ min_wall` and the gap
+//!    `≥ min_gap`, assuming the opposite side moves towards it by `max|f|·m` (its bound).
+//! 2. [`resolve_intersections`]: apply, find intersecting triangle pairs with the BVH, lower the
+//!    weights around them with a smooth kernel, re-apply and re-check locally, repeat; after
+//!    `max_rounds` halvings the region is set to weight 0 (the undisplaced surface). Pairs that
+//!    remain between undisplaced triangles are the input's own intersections and are reported as
+//!    such. A final full scan confirms the result.
+//!
+//! Where no conflict is found no weight changes, so the output is bit-identical to the unguarded
+//! stage.
+
+use rayon::prelude::*;
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+use solidtex_mesh::intersect::{self_intersections_among, self_intersections_with};
+use solidtex_mesh::params::{InvalidParam, Validate, check_range};
+use solidtex_mesh::{Aabb, Mesh, Progress, TriangleBvh, Vec3};
+
+use crate::stage::{Field, displaced_position};
+
+/// Extra rounds after `max_rounds` in which the offending region is zeroed outright.
+const ZERO_ROUNDS: u32 = 4;
+/// Weight factor at the centre of the kernel in an ordinary round.
+const ROUND_FACTOR: f32 = 0.5;
+
+/// Parameters of the print-ready guard (`texture.guard`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct GuardParams {
+    /// Run the guard. Default `true`.
+    #[serde(default = "default_enabled")]
+    pub enabled: bool,
+    /// Smallest gap (mm) the displaced surface may leave to a facing part of itself. Default
+    /// `0.1 · max |f|` of the pattern.
+    #[serde(default)]
+    pub min_gap: Option<f64>,
+    /// Smallest wall thickness (mm) an inward displacement may leave. Default 0.8 (two FDM
+    /// perimeters of a 0.4 mm nozzle).
+    #[serde(default = "default_min_wall")]
+    pub min_wall: f64,
+    /// Radius (mm) of the smooth weight reduction around an intersection. Default 3 × the mean
+    /// edge length.
+    #[serde(default)]
+    pub falloff: Option<f64>,
+    /// Halving rounds before an offending region is set to weight 0. Default 8.
+    #[serde(default = "default_max_rounds")]
+    pub max_rounds: u32,
+}
+
+fn default_enabled() -> bool {
+    true
+}
+fn default_min_wall() -> f64 {
+    0.8
+}
+fn default_max_rounds() -> u32 {
+    8
+}
+
+impl Default for GuardParams {
+    fn default() -> Self {
+        GuardParams {
+            enabled: true,
+            min_gap: None,
+            min_wall: default_min_wall(),
+            falloff: None,
+            max_rounds: default_max_rounds(),
+        }
+    }
+}
+
+impl Validate for GuardParams {
+    fn validate(&self) -> Result<(), InvalidParam> {
+        if let Some(g) = self.min_gap {
+            check_range("min_gap", g, 0.0, 100.0, "mm")?;
+        }
+        check_range("min_wall", self.min_wall, 0.0, 100.0, "mm")?;
+        if let Some(f) = self.falloff {
+            check_range("falloff", f, 0.0, 100.0, "mm")?;
+        }
+        check_range("max_rounds", self.max_rounds as f64, 0.0, 64.0, "rounds")
+    }
+}
+
+/// What the guard did.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, JsonSchema)]
+pub struct GuardReport {
+    /// Whether the guard ran.
+    pub enabled: bool,
+    /// Vertices whose weight was lowered (by either pass).
+    pub vertices_attenuated: usize,
+    /// Largest relative attenuation `1 − m_after / m_before` (0 = none, 1 = flattened).
+    pub max_attenuation: f32,
+    /// Vertices capped by the wall-thickness rays.
+    pub wall_limited_vertices: usize,
+    /// Vertices capped by the gap rays.
+    pub gap_limited_vertices: usize,
+    /// Intersecting triangle pairs after the ray pass, before resolution.
+    pub intersecting_pairs_before: usize,
+    /// Intersecting pairs left in the output that the guard caused or could not resolve (0).
+    pub intersecting_pairs_after: usize,
+    /// Intersecting pairs between undisplaced triangles: the input's own intersections.
+    pub input_intersecting_pairs: usize,
+    /// Smallest wall (mm) seen by the inward rays after capping, counting the opposite side's
+    /// applied displacement; `None` when no ray found a wall thinner than `min_wall + max|f|`.
+    pub min_wall_after: Option<f32>,
+    /// Resolution rounds run.
+    pub rounds: u32,
+    /// The `min_gap`, `min_wall` and `falloff` used (mm).
+    pub min_gap: f32,
+    /// See `min_gap`.
+    pub min_wall: f32,
+    /// See `min_gap`.
+    pub falloff: f32,
+}
+
+/// Runs both passes on `field` (weights lowered in place) and returns the displaced mesh.
+/// `max_abs` is the pattern's bound of `|f|`, `mean_edge` the mesh's mean edge length (mm).
+pub fn guard(
+    mesh: &Mesh,
+    field: &mut Field,
+    params: &GuardParams,
+    max_abs: f32,
+    mean_edge: f32,
+    progress: &dyn Progress,
+) -> (Mesh, GuardReport) {
+    let mut report = GuardReport {
+        enabled: true,
+        min_gap: params.min_gap.map_or(0.1 * max_abs, |g| g as f32),
+        min_wall: params.min_wall as f32,
+        falloff: params.falloff.map_or(3.0 * mean_edge, |f| f as f32),
+        ..GuardReport::default()
+    };
+    let original = field.weights.clone();
+    progress.phase("guard: build BVH", None);
+    let bvh = TriangleBvh::build(mesh);
+    progress.phase("guard: wall thickness", Some(mesh.positions.len() as u64));
+    limit_by_wall_thickness(mesh, &bvh, field, max_abs, mean_edge, &mut report);
+    progress.advance(mesh.positions.len() as u64);
+    progress.phase("guard: self-intersections", None);
+    let out = resolve_intersections(mesh, bvh, field, params.max_rounds, &mut report);
+    let (count, max_att) = original
+        .par_iter()
+        .zip(&field.weights)
+        .filter(|(a, b)| b < a)
+        .map(|(&a, &b)| (1usize, 1.0 - b / a))
+        .reduce(|| (0, 0.0), |x, y| (x.0 + y.0, x.1.max(y.1)));
+    report.vertices_attenuated = count;
+    report.max_attenuation = max_att;
+    (out, report)
+}
+
+/// A vertex's wall or gap ray, kept for the after-capping wall estimate.
+struct WallHit {
+    vertex: u32,
+    t: f32,
+    triangle: u32,
+}
+
+/// Pass 1: caps `|m·f|` by the wall thickness behind inward-moving vertices and by the gap in
+/// front of outward-moving ones (rays on the undisplaced mesh `bvh`).
+pub fn limit_by_wall_thickness(
+    mesh: &Mesh,
+    bvh: &TriangleBvh,
+    field: &mut Field,
+    max_abs: f32,
+    mean_edge: f32,
+    report: &mut GuardReport,
+) {
+    let (min_wall, min_gap) = (report.min_wall, report.min_gap);
+    let eps = 1e-3 * mean_edge.max(1e-6);
+    let w0 = &field.weights;
+    // The opposite side's bound: it may move towards us by at most max|f| times its weight.
+    let opposite = |tri: u32| {
+        let t = mesh.triangles[tri as usize];
+        max_abs * t.iter().map(|&u| w0[u as usize]).fold(0.0f32, f32::max)
+    };
+    let caps: Vec<(f32, u8, Option<WallHit>)> = (0..mesh.positions.len())
+        .into_par_iter()
+        .with_min_len(1024)
+        .map(|v| {
+            let d = w0[v] * field.heights[v];
+            let n = field.directions[v];
+            if d == 0.0 || n == Vec3::ZERO {
+                return (1.0, 0, None);
+            }
+            let (dir, margin, kind) = if d < 0.0 {
+                (-n, min_wall, 1u8)
+            } else {
+                (n, min_gap, 2u8)
+            };
+            let a = d.abs();
+            let Some((t, tri)) =
+                first_foreign_hit(mesh, bvh, v as u32, dir, eps, margin + a + max_abs)
+            else {
+                return (1.0, 0, None);
+            };
+            let o = opposite(tri);
+            // Both sides take a share of the budget proportional to their displacement: the
+            // two capped displacements sum to at most the budget.
+            let allowed = (t - margin).max(0.0) * a / (a + o);
+            let hit = (kind == 1).then_some(WallHit {
+                vertex: v as u32,
+                t,
+                triangle: tri,
+            });
+            if allowed < a {
+                (allowed / a, kind, hit)
+            } else {
+                (1.0, 0, hit)
+            }
+        })
+        .collect();
+    let mut hits = Vec::new();
+    for (v, (factor, kind, hit)) in caps.into_iter().enumerate() {
+        if kind != 0 {
+            field.weights[v] *= factor;
+            if kind == 1 {
+                report.wall_limited_vertices += 1;
+            } else {
+                report.gap_limited_vertices += 1;
+            }
+        }
+        hits.extend(hit);
+    }
+    let inward = |u: u32| (-(field.weights[u as usize] * field.heights[u as usize])).max(0.0);
+    report.min_wall_after = hits
+        .iter()
+        .map(|h| {
+            let opp = mesh.triangles[h.triangle as usize]
+                .iter()
+                .map(|&u| inward(u))
+                .fold(0.0, f32::max);
+            h.t - inward(h.vertex) - opp
+        })
+        .reduce(f32::min);
+}
+
+/// First hit of the ray from vertex `v` along `dir` within `(eps, t_max]`, skipping triangles
+/// incident to `v` (its own 1-ring, which the ray may graze at `t ≈ 0`).
+fn first_foreign_hit(
+    mesh: &Mesh,
+    bvh: &TriangleBvh,
+    v: u32,
+    dir: Vec3,
+    eps: f32,
+    t_max: f32,
+) -> Option<(f32, u32)> {
+    let origin = mesh.positions[v as usize];
+    let mut t_min = eps;
+    for _ in 0..8 {
+        let hit = bvh.ray_cast(origin, dir, t_min, t_max)?;
+        if !mesh.triangles[hit.triangle as usize].contains(&v) {
+            return Some((hit.t, hit.triangle));
+        }
+        t_min = hit.t;
+    }
+    None
+}
+
+/// Pass 2: applies `field`, then lowers weights around intersecting pairs until none remain
+/// (see the module docs). `bvh` is the undisplaced mesh's BVH; it is refitted to the output.
+pub fn resolve_intersections(
+    mesh: &Mesh,
+    mut bvh: TriangleBvh,
+    field: &mut Field,
+    max_rounds: u32,
+    report: &mut GuardReport,
+) -> Mesh {
+    let mut out = Mesh::new(
+        (0..mesh.positions.len())
+            .into_par_iter()
+            .map(|v| displaced_position(mesh, field, v).0)
+            .collect(),
+        mesh.triangles.clone(),
+    );
+    bvh.refit(&out);
+    // Largest displacement: a vertex within ρ of a seed's undisplaced position is displaced to
+    // within ρ + reach of it, so the one (refitted) BVH answers the neighbourhood queries.
+    let reach = (0..mesh.positions.len())
+        .into_par_iter()
+        .map(|v| out.positions[v].distance(mesh.positions[v]))
+        .reduce(|| 0.0, f32::max);
+    let mut pairs = full_scan(mesh, &out, field, &bvh);
+    report.intersecting_pairs_before = pairs.len();
+    let mut local = false;
+    let mut rounds = 0;
+    let (active, input) = loop {
+        // A pair between two undisplaced triangles is the input's own: weights cannot fix it.
+        let is_static = |t: u32| {
+            mesh.triangles[t as usize]
+                .iter()
+                .all(|&u| out.positions[u as usize] == mesh.positions[u as usize])
+        };
+        let (input, active): (Vec<[u32; 2]>, Vec<[u32; 2]>) = pairs
+            .iter()
+            .partition(|p| is_static(p[0]) && is_static(p[1]));
+        if active.is_empty() && local {
+            // Local re-checks only see pairs touching changed triangles: confirm with a full scan.
+            pairs = full_scan(mesh, &out, field, &bvh);
+            local = false;
+            continue;
+        }
+        if active.is_empty() || rounds >= max_rounds + ZERO_ROUNDS {
+            break (active.len(), input.len());
+        }
+        let strength = if rounds < max_rounds {
+            ROUND_FACTOR
+        } else {
+            1.0
+        };
+        let changed = attenuate(mesh, &bvh, field, &active, report.falloff, reach, strength);
+        let affected = reapply(mesh, field, &mut out, &changed);
+        bvh.refit(&out);
+        pairs = self_intersections_among(&out, &bvh, &affected);
+        local = true;
+        rounds += 1;
+    };
+    report.intersecting_pairs_after = active;
+    report.input_intersecting_pairs = input;
+    report.rounds = rounds;
+    out
+}
+
+/// Smallest planar patch worth certifying (smaller ones are simply scanned).
+const MIN_PATCH: usize = 64;
+/// At most this many patches are compared pairwise; the smaller rest is scanned.
+const MAX_PATCHES: usize = 512;
+
+/// All intersecting pairs of the displaced mesh `out` (`bvh` refitted to it), skipping the pairs
+/// that provably cannot intersect: both triangles in one *planar patch*. A patch is a set of
+/// triangles whose undisplaced corners lie exactly in one plane `n·p = c` (equal in `f64`) and
+/// whose corners all move along the same direction `n` (bitwise; `|n·normal| > 0.5`, no bed
+/// clamp). Moving along `n` keeps each point's projection onto the plane `⊥ n`, so the displaced
+/// patch is the graph of a function over that plane's (injective) triangulation: it cannot
+/// intersect itself. Patches whose displaced boxes overlap another patch's box are scanned like
+/// any other triangle. On a box-like part this skips all but the bands along the edges.
+fn full_scan(mesh: &Mesh, out: &Mesh, field: &Field, bvh: &TriangleBvh) -> Vec<[u32; 2]> {
+    let clamped: Vec<bool> = (0..mesh.positions.len())
+        .into_par_iter()
+        .map(|v| field.bed_z.is_some() && displaced_position(mesh, field, v).1)
+        .collect();
+    // Patch key per triangle: direction bits and plane offset bits.
+    let key = |t: usize| -> Option<[u32; 5]> {
+        let [a, b, c] = mesh.triangles[t].map(|v| v as usize);
+        let n = field.directions[a];
+        if n == Vec3::ZERO || field.directions[b] != n || field.directions[c] != n {
+            return None;
+        }
+        if clamped[a] || clamped[b] || clamped[c] {
+            return None;
+        }
+        let nd = n.as_dvec3();
+        let off = mesh.positions[a].as_dvec3().dot(nd);
+        if mesh.positions[b].as_dvec3().dot(nd) != off
+            || mesh.positions[c].as_dvec3().dot(nd) != off
+        {
+            return None;
+        }
+        let normal = mesh.triangle_normal_f64(t);
+        let len = normal.length();
+        // Also rejects zero-area (and NaN) triangles: the comparison is false for them.
+        if normal.dot(nd).abs().partial_cmp(&(0.5 * len)) != Some(std::cmp::Ordering::Greater)
+            || len == 0.0
+        {
+            return None;
+        }
+        let o = off.to_bits();
+        Some([
+            n.x.to_bits(),
+            n.y.to_bits(),
+            n.z.to_bits(),
+            (o >> 32) as u32,
+            o as u32,
+        ])
+    };
+    let mut keyed: Vec<([u32; 5], u32)> = (0..mesh.triangles.len())
+        .into_par_iter()
+        .filter_map(|t| key(t).map(|k| (k, t as u32)))
+        .collect();
+    keyed.par_sort_unstable();
+    // Patches as runs of equal keys, with their displaced boxes; largest first.
+    let mut patches: Vec<(usize, usize, Aabb)> = Vec::new();
+    let mut start = 0;
+    while start < keyed.len() {
+        let mut end = start;
+        while end < keyed.len() && keyed[end].0 == keyed[start].0 {
+            end += 1;
+        }
+        if end - start >= MIN_PATCH {
+            let aabb = keyed[start..end]
+                .par_iter()
+                .fold(
+                    || Aabb::EMPTY,
+                    |mut b, &(_, t)| {
+                        out.corners(t as usize).iter().for_each(|&p| b.grow(p));
+                        b
+                    },
+                )
+                .reduce(
+                    || Aabb::EMPTY,
+                    |a, b| Aabb {
+                        min: a.min.min(b.min),
+                        max: a.max.max(b.max),
+                    },
+                );
+            patches.push((start, end, aabb));
+        }
+        start = end;
+    }
+    patches.sort_by_key(|p| std::cmp::Reverse(p.1 - p.0));
+    patches.truncate(MAX_PATCHES);
+    let overlap = |a: &Aabb, b: &Aabb| a.min.cmple(b.max).all() && a.max.cmpge(b.min).all();
+    let isolated: Vec<&(usize, usize, Aabb)> = patches
+        .iter()
+        .enumerate()
+        .filter(|(i, p)| {
+            patches
+                .iter()
+                .enumerate()
+                .all(|(j, q)| *i == j || !overlap(&p.2, &q.2))
+        })
+        .map(|(_, p)| p)
+        .collect();
+    let mut skip = vec![false; mesh.triangles.len()];
+    for &&(s, e, _) in &isolated {
+        keyed[s..e]
+            .iter()
+            .for_each(|&(_, t)| skip[t as usize] = true);
+    }
+    let rest: Vec<u32> = (0..mesh.triangles.len() as u32)
+        .into_par_iter()
+        .filter(|&t| !skip[t as usize])
+        .collect();
+    if rest.len() * 2 > mesh.triangles.len() {
+        return self_intersections_with(out, bvh);
+    }
+    // Every possibly intersecting pair has a triangle outside the isolated patches.
+    self_intersections_among(out, bvh, &rest)
+}
+
+/// Lowers the weights of the vertices within `falloff` (undisplaced distance) of any vertex of
+/// the offending pairs: `m ← m · (1 − strength·k(ρ/falloff))`, `k(x) = (1 − x²)²`, taking the
+/// strongest reduction over all seeds (continuous, no step). Seeds themselves get
+/// `1 − strength`. `bvh` describes the displaced mesh, whose vertices are at most `reach` from
+/// their undisplaced positions. Returns the vertices whose weight changed, sorted.
+fn attenuate(
+    mesh: &Mesh,
+    bvh: &TriangleBvh,
+    field: &mut Field,
+    pairs: &[[u32; 2]],
+    falloff: f32,
+    reach: f32,
+    strength: f32,
+) -> Vec<u32> {
+    let mut seeds: Vec<u32> = pairs
+        .iter()
+        .flat_map(|p| p.iter().flat_map(|&t| mesh.triangles[t as usize]))
+        .collect();
+    seeds.par_sort_unstable();
+    seeds.dedup();
+    let r = falloff.max(0.0);
+    let mut touched: Vec<(u32, f32)> = seeds
+        .par_iter()
+        .fold(Vec::new, |mut acc, &s| {
+            let c = mesh.positions[s as usize];
+            acc.push((s, 1.0));
+            if r > 0.0 {
+                let e = Vec3::splat(r + reach);
+                let aabb = Aabb {
+                    min: c - e,
+                    max: c + e,
+                };
+                bvh.for_each_in_aabb(&aabb, |t| {
+                    for u in mesh.triangles[t as usize] {
+                        let x = mesh.positions[u as usize].distance(c) / r;
+                        if x < 1.0 {
+                            let k = (1.0 - x * x) * (1.0 - x * x);
+                            acc.push((u, k));
+                        }
+                    }
+                });
+            }
+            acc
+        })
+        .reduce(Vec::new, |mut a, mut b| {
+            a.append(&mut b);
+            a
+        });
+    // Strongest kernel value per vertex (sort by vertex, then by k descending).
+    touched.par_sort_unstable_by(|a, b| a.0.cmp(&b.0).then(b.1.total_cmp(&a.1)));
+    touched.dedup_by_key(|e| e.0);
+    let mut changed = Vec::with_capacity(touched.len());
+    for (u, k) in touched {
+        let w = &mut field.weights[u as usize];
+        let new = *w * (1.0 - strength * k);
+        if new < *w {
+            *w = new;
+            changed.push(u);
+        }
+    }
+    changed
+}
+
+/// Recomputes the positions of `changed` vertices in `out`; returns the triangles incident to
+/// them (the only ones whose intersections can have changed).
+fn reapply(mesh: &Mesh, field: &Field, out: &mut Mesh, changed: &[u32]) -> Vec<u32> {
+    let mut flag = vec![false; mesh.positions.len()];
+    for &u in changed {
+        out.positions[u as usize] = displaced_position(mesh, field, u as usize).0;
+        flag[u as usize] = true;
+    }
+    (0..mesh.triangles.len() as u32)
+        .into_par_iter()
+        .filter(|&t| mesh.triangles[t as usize].iter().any(|&u| flag[u as usize]))
+        .collect()
+}

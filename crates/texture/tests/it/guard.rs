@@ -1,0 +1,266 @@
+//! The print-ready guard on procedural hard cases: an L-bracket's inside corner, a 0.8 mm wall,
+//! a 1 mm slot. Without the guard a texture at a depth comparable to the feature folds the
+//! surface (asserted); with it the output passes `check` (independent exact predicates).
+
+use std::collections::HashMap;
+
+use solidtex_mesh::intersect::self_intersections;
+use solidtex_mesh::{CheckParams, Mesh, Vec3, check, primitives};
+
+use crate::common::{PATTERNS, params, run};
+
+/// The boundary of a union of grid cells (`filled(i, j, k)`, cube cells of edge `h` mm), welded
+/// on the lattice: watertight, outward, and manifold when no two cells touch along an edge only.
+fn voxels(dims: [u32; 3], h: f32, filled: impl Fn(i32, i32, i32) -> bool) -> Mesh {
+    let inside = |c: [i32; 3]| {
+        (0..3).all(|a| c[a] >= 0 && c[a] < dims[a] as i32) && filled(c[0], c[1], c[2])
+    };
+    let mut index: HashMap<[i32; 3], u32> = HashMap::new();
+    let mut mesh = Mesh::default();
+    let mut vertex = |l: [i32; 3], mesh: &mut Mesh| {
+        *index.entry(l).or_insert_with(|| {
+            mesh.positions
+                .push(Vec3::new(l[0] as f32, l[1] as f32, l[2] as f32) * h);
+            mesh.positions.len() as u32 - 1
+        })
+    };
+    for i in 0..dims[0] as i32 {
+        for j in 0..dims[1] as i32 {
+            for k in 0..dims[2] as i32 {
+                let c = [i, j, k];
+                if !inside(c) {
+                    continue;
+                }
+                for a in 0..3 {
+                    for s in [-1, 1] {
+                        let mut nb = c;
+                        nb[a] += s;
+                        if inside(nb) {
+                            continue;
+                        }
+                        let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+                        let corner = |du: i32, dv: i32| {
+                            let mut l = c;
+                            l[a] += (s + 1) / 2;
+                            l[u] += du;
+                            l[v] += dv;
+                            l
+                        };
+                        // (u, v) counter-clockwise about +a; reversed for the −a face.
+                        let mut q = [corner(0, 0), corner(1, 0), corner(1, 1), corner(0, 1)]
+                            .map(|l| vertex(l, &mut mesh));
+                        if s < 0 {
+                            q.reverse();
+                        }
+                        mesh.triangles.push([q[0], q[1], q[2]]);
+                        mesh.triangles.push([q[0], q[2], q[3]]);
+                    }
+                }
+            }
+        }
+    }
+    mesh
+}
+
+/// An L-bracket: 10 × 10 mm outline, 3 mm arms, 4 mm tall, 0.5 mm cells; inside corner at
+/// (3, 3) along z.
+fn l_bracket() -> Mesh {
+    voxels([20, 20, 8], 0.5, |i, j, _| i < 6 || j < 6)
+}
+
+/// A 0.8 mm wall standing on the bed: 8 × 0.8 × 6 mm, 0.4 mm cells.
+fn thin_wall() -> Mesh {
+    voxels([20, 2, 15], 0.4, |_, _, _| true)
+}
+
+/// A 6 × 4 × 5 mm block with a 1 mm slot (x from 2.5 to 3.5, z above 1.5) through y.
+fn slotted_block() -> Mesh {
+    voxels([12, 8, 10], 0.5, |i, _, k| !((5..7).contains(&i) && k >= 3))
+}
+
+fn with_guard(pattern: &str, on: bool) -> solidtex_texture::TextureParams {
+    params(pattern, &format!(r#""guard": {{"enabled": {on}}}"#))
+}
+
+/// Directions smoothed over only 0.5 mm: the inside corner's normals converge within reach of
+/// the 1.2 mm dots, so raised features on both sides run into each other.
+fn l_params(pattern: &str, on: bool) -> solidtex_texture::TextureParams {
+    params(
+        pattern,
+        &format!(r#""guard": {{"enabled": {on}}}, "direction_smoothing": {{"radius": 0.5}}"#),
+    )
+}
+
+/// Unguarded: intersecting; guarded: print-ready, zero pairs after, report consistent.
+fn assert_guard_fixes(
+    name: &str,
+    mesh: &Mesh,
+    pattern: &str,
+    make: fn(&str, bool) -> solidtex_texture::TextureParams,
+) -> solidtex_texture::TextureReport {
+    assert!(
+        check(mesh, &CheckParams::default()).print_ready,
+        "{name}: test mesh not print-ready"
+    );
+    let (bare, _) = run(mesh, &make(pattern, false));
+    let before = self_intersections(&bare).len();
+    assert!(
+        before > 0,
+        "{name}: the unguarded texture should self-intersect"
+    );
+    let (out, rep) = run(mesh, &make(pattern, true));
+    let c = check(&out, &CheckParams::default());
+    assert!(c.print_ready, "{name}: {:?} {:?}", c.reasons, rep.guard);
+    let g = &rep.guard;
+    assert!(g.enabled && g.vertices_attenuated > 0, "{name}: {g:?}");
+    assert_eq!(g.intersecting_pairs_after, 0, "{name}");
+    assert_eq!(g.input_intersecting_pairs, 0, "{name}");
+    assert!(
+        g.max_attenuation > 0.0 && g.max_attenuation <= 1.0,
+        "{name}: {g:?}"
+    );
+    rep
+}
+
+#[test]
+fn l_bracket_inside_corner() {
+    let dots = r#"{"kind": "dots", "diameter": 2.0, "height": 1.2, "spacing": 2.0}"#;
+    let rep = assert_guard_fixes("l-bracket dots", &l_bracket(), dots, l_params);
+    assert!(rep.guard.rounds > 0, "{:?}", rep.guard);
+}
+
+#[test]
+fn thin_wall_keeps_min_wall() {
+    // Dimples 0.6 mm deep on both faces of a 0.8 mm wall cut through it.
+    let dimples = r#"{"kind": "dimples", "diameter": 2.0, "depth": 0.6, "spacing": 2.0}"#;
+    let mesh = thin_wall();
+    let p = params(dimples, r#""guard": {"min_wall": 0.4}"#);
+    let (bare, _) = run(&mesh, &with_guard(dimples, false));
+    assert!(!self_intersections(&bare).is_empty());
+    let (out, rep) = run(&mesh, &p);
+    let c = check(&out, &CheckParams::default());
+    assert!(c.print_ready, "{:?} {:?}", c.reasons, rep.guard);
+    assert!(rep.guard.wall_limited_vertices > 0);
+    // Independent wall measure: away from the rims (where directions tilt, 2·max|f| = 1.2 mm),
+    // the vertices of the two big faces (y = 0 and y = 0.8) at the same (x, z) stay at least
+    // min_wall apart in y (up to f32 rounding).
+    let mut front = HashMap::new();
+    for (v, p) in mesh.positions.iter().enumerate() {
+        if p.y == 0.0 && p.x > 1.5 && p.x < 6.5 && p.z > 1.5 && p.z < 4.5 {
+            front.insert(
+                ((p.x * 10.0).round() as i32, (p.z * 10.0).round() as i32),
+                v,
+            );
+        }
+    }
+    let mut pairs = 0;
+    for (v, p) in mesh.positions.iter().enumerate() {
+        let key = ((p.x * 10.0).round() as i32, (p.z * 10.0).round() as i32);
+        if let Some(&u) = front.get(&key).filter(|_| (p.y - 0.8).abs() < 1e-6) {
+            let gap = out.positions[v].y - out.positions[u].y;
+            assert!(gap >= 0.4 - 1e-4, "wall {gap} at {p}");
+            pairs += 1;
+        }
+    }
+    assert!(pairs > 50, "{pairs}");
+    // The report's estimate measures along tilted rays near the rims: same bound, looser slack.
+    let w = rep.guard.min_wall_after.expect("rays found the wall");
+    assert!(w >= 0.4 - 2e-3, "{w}");
+}
+
+#[test]
+fn slot_keeps_a_gap() {
+    // Dots 0.8 mm high on both walls of a 1 mm slot meet in the middle.
+    let dots = r#"{"kind": "dots", "diameter": 2.0, "height": 0.8, "spacing": 2.0}"#;
+    let rep = assert_guard_fixes("slot dots", &slotted_block(), dots, with_guard);
+    assert!(rep.guard.gap_limited_vertices > 0, "{:?}", rep.guard);
+}
+
+#[test]
+fn every_pattern_on_the_l_bracket_is_print_ready_with_the_guard() {
+    let mesh = l_bracket();
+    for (name, json) in PATTERNS {
+        for p in [with_guard(json, true), l_params(json, true)] {
+            let (out, rep) = run(&mesh, &p);
+            let c = check(&out, &CheckParams::default());
+            assert!(c.print_ready, "{name}: {:?} {:?}", c.reasons, rep.guard);
+        }
+    }
+}
+
+#[test]
+fn guard_only_lowers_weights_near_the_conflict() {
+    let dots = r#"{"kind": "dots", "diameter": 2.0, "height": 1.2, "spacing": 2.0}"#;
+    let mesh = l_bracket();
+    let (bare, _) = run(&mesh, &l_params(dots, false));
+    let (out, rep) = run(&mesh, &l_params(dots, true));
+    let corner = |p: Vec3| Vec3::new(p.x - 3.0, p.y - 3.0, 0.0).length();
+    let reach = 1.2 * 2.0 + rep.guard.falloff + 1.0; // directions, kernel, slack
+    let mut changed = 0;
+    for v in 0..mesh.positions.len() {
+        let p = mesh.positions[v];
+        let (a, b) = (bare.positions[v] - p, out.positions[v] - p);
+        if corner(p) > reach && p.z > 1.5 {
+            assert_eq!(
+                bare.positions[v], out.positions[v],
+                "vertex {v} at {p} moved"
+            );
+        }
+        // Same direction and height, only a smaller factor: b = s·a with s ∈ [0, 1].
+        if a != b {
+            changed += 1;
+            let s = b.dot(a) / a.length_squared();
+            assert!((-1e-5..=1.0 + 1e-5).contains(&s), "{s}");
+            assert!((b - a * s).length() < 1e-4, "{a} {b}");
+        }
+    }
+    assert!(changed > 0 && changed <= rep.guard.vertices_attenuated);
+}
+
+#[test]
+fn no_conflict_means_bit_identical() {
+    let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(10.0), 50);
+    for (name, json) in PATTERNS {
+        let (bare, _) = run(&cube, &with_guard(json, false));
+        let (out, rep) = run(&cube, &with_guard(json, true));
+        assert_eq!(rep.guard.vertices_attenuated, 0, "{name}: {:?}", rep.guard);
+        assert_eq!(rep.guard.intersecting_pairs_before, 0, "{name}");
+        assert!(bare.positions == out.positions, "{name}");
+    }
+}
+
+#[test]
+fn guard_repairs_plain_normal_folds_at_convex_edges() {
+    // Plain vertex normals fold every cube edge under 0.5 mm scales (see print_ready.rs); the
+    // guard flattens the texture there instead.
+    let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(6.0), 30); // 0.2 mm
+    let scales = PATTERNS[0].1;
+    let plain = r#""direction_smoothing": {"radius": 0}"#;
+    let (bare, _) = run(
+        &cube,
+        &params(
+            scales,
+            &format!(r#"{plain}, "guard": {{"enabled": false}}"#),
+        ),
+    );
+    assert!(!self_intersections(&bare).is_empty());
+    let (out, rep) = run(&cube, &params(scales, plain));
+    let c = check(&out, &CheckParams::default());
+    assert!(c.print_ready, "{:?} {:?}", c.reasons, rep.guard);
+    assert!(rep.guard.intersecting_pairs_before > 0 && rep.guard.intersecting_pairs_after == 0);
+    // Face centres, farther than the falloff plus the texture height from any edge, untouched.
+    let far = (0..cube.positions.len())
+        .filter(|&v| {
+            let p = cube.positions[v];
+            let m = p.min_element().min((Vec3::splat(6.0) - p).min_element());
+            let second = {
+                let mut d = [p.x, p.y, p.z, 6.0 - p.x, 6.0 - p.y, 6.0 - p.z];
+                d.sort_by(f32::total_cmp);
+                d[1]
+            };
+            m == 0.0 && second > 1.0 + rep.guard.falloff + 0.5
+        })
+        .collect::<Vec<_>>();
+    assert!(!far.is_empty());
+    assert!(far.iter().all(|&v| out.positions[v] == bare.positions[v]));
+}
