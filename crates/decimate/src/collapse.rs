@@ -105,6 +105,8 @@ enum Class {
 struct NewFace {
     t: u32,
     p: [DVec3; 3],
+    /// Unit normal: the distance to the plane bounds the distance to the triangle from below.
+    n: DVec3,
 }
 
 /// Why a collapse was refused.

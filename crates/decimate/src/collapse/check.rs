@@ -122,7 +122,11 @@ impl Decimator<'_> {
             }
             min_new = min_new.min(triangle_quality(p, b, c));
             min_old = min_old.min(triangle_quality(a, b, c));
-            faces.push(NewFace { t: f, p: [p, b, c] });
+            faces.push(NewFace {
+                t: f,
+                p: [p, b, c],
+                n: n_new / ln,
+            });
         }
         if result.is_ok() && min_new < self.s.min_quality && min_new < min_old {
             result = Err(Reject::Quality);
@@ -156,6 +160,12 @@ impl Decimator<'_> {
                 }
                 if best.0 > 0.25 * self.s.tol_in2 && best.0 > self.pt_d2[pt as usize] as f64 {
                     for (k, nf) in self.faces.iter().enumerate() {
+                        // The plane distance bounds the triangle distance from below: a face
+                        // whose plane is already farther than the best cannot win.
+                        let dp = nf.n.dot(q - nf.p[0]);
+                        if dp * dp >= best.0 {
+                            continue;
+                        }
                         let d2 = point_triangle_dist2(q, nf.p[0], nf.p[1], nf.p[2]);
                         if d2 < best.0 {
                             best = (d2, k as u32);
@@ -190,10 +200,13 @@ impl Decimator<'_> {
             let [_, b, c] = nf.p;
             let longest = (b - p).length().max((c - p).length()).max((c - b).length());
             let k = ((longest / spacing).ceil() as u32).clamp(2, MAX_LATTICE);
-            let mut at = anchor;
             // Lattice points i·(b−p)/k + j·(c−p)/k, corners excluded; the link edge (i + j = k)
-            // belongs to an older triangle and was sampled when that one was made.
+            // belongs to an older triangle and was sampled when that one was made. Each walk
+            // starts where the previous sample's ended, a row's first where the previous row's
+            // first ended: a lattice step away, so walks are short.
+            let mut row = anchor;
             for i in 0..k {
+                let mut at = row;
                 for j in 0..(k - i) {
                     if i == 0 && j == 0 {
                         continue;
@@ -201,9 +214,11 @@ impl Decimator<'_> {
                     let s = p + (b - p) * (i as f64 / k as f64) + (c - p) * (j as f64 / k as f64);
                     let (t, d2) = self.walk(at, s, tol2).ok_or(Reject::TolOut)?;
                     at = t;
+                    if j == 0 {
+                        row = t;
+                    }
                     worst = worst.max(d2);
                 }
-                at = anchor;
             }
         }
         self.bound_out2 = self.bound_out2.max(worst);
