@@ -21,11 +21,11 @@ use std::time::Instant;
 
 use meshopt::{SimplifyOptions, VertexDataAdapter, simplify, typed_to_bytes};
 use solidtex_decimate::{DecimateParams, decimate, hausdorff_with};
+use solidtex_mesh::Mesh;
 use solidtex_mesh::bvh::TriangleBvh;
 use solidtex_mesh::check::{CheckParams, check};
 use solidtex_mesh::intersect::count_self_intersections;
 use solidtex_mesh::topology::analyze;
-use solidtex_mesh::Mesh;
 
 const TOL: f32 = 0.01;
 

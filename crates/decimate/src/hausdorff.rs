@@ -106,6 +106,9 @@ fn one_sided(from: &Mesh, to: &TriangleBvh, spacing: f32, expected: f32) -> Part
             acc.add(dist(from.positions[v], expected))
         })
         .reduce(Partial::default, Partial::merge);
+    if spacing == f32::INFINITY {
+        return verts.merge(centroids_and_midpoints(from, &dist, expected));
+    }
     let faces = (0..from.triangles.len())
         .into_par_iter()
         .fold(Partial::default, |mut acc, t| {
@@ -129,6 +132,43 @@ fn one_sided(from: &Mesh, to: &TriangleBvh, spacing: f32, expected: f32) -> Part
         })
         .reduce(Partial::default, Partial::merge);
     verts.merge(faces)
+}
+
+/// The samples of `for_each_sample` with an infinite spacing (centroids and edge midpoints),
+/// each shared edge's midpoint measured once instead of once per triangle.
+fn centroids_and_midpoints(
+    from: &Mesh,
+    dist: &(impl Fn(Vec3, f32) -> f64 + Sync),
+    expected: f32,
+) -> Partial {
+    let centroids = (0..from.triangles.len())
+        .into_par_iter()
+        .fold(Partial::default, |acc, t| {
+            let [a, b, c] = from.corners(t).map(|p| p.as_dvec3());
+            acc.add(dist(((a + b + c) / 3.0).as_vec3(), expected))
+        })
+        .reduce(Partial::default, Partial::merge);
+    // Undirected edges by sorting (no hashing).
+    let mut edges: Vec<u64> = from
+        .triangles
+        .par_iter()
+        .flat_map_iter(|t| {
+            (0..3).map(move |k| {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                (u64::from(a.min(b)) << 32) | u64::from(a.max(b))
+            })
+        })
+        .collect();
+    edges.par_sort_unstable();
+    edges.dedup();
+    let midpoints = edges
+        .par_iter()
+        .fold(Partial::default, |acc, &e| {
+            let [a, b] = [e >> 32, e & 0xffff_ffff].map(|v| from.positions[v as usize].as_dvec3());
+            acc.add(dist(((a + b) * 0.5).as_vec3(), expected))
+        })
+        .reduce(Partial::default, Partial::merge);
+    centroids.merge(midpoints)
 }
 
 fn referenced_vertices(m: &Mesh) -> Vec<bool> {

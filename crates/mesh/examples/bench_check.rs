@@ -16,15 +16,29 @@ use solidtex_mesh::{CheckParams, Mesh, TriangleBvh, Vec3, check, primitives};
 /// CPU seconds used by this process so far (all threads), from /proc; 0 where unavailable.
 fn cpu_seconds() -> f64 {
     let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let fields: Vec<&str> = stat.rsplit(')').next().unwrap_or("").split_whitespace().collect();
-    let ticks = |i: usize| fields.get(i).and_then(|s| s.parse::<f64>().ok()).unwrap_or(0.0);
+    let fields: Vec<&str> = stat
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    let ticks = |i: usize| {
+        fields
+            .get(i)
+            .and_then(|s| s.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
     (ticks(11) + ticks(12)) / 100.0
 }
 
 fn time<T>(label: &str, f: impl FnOnce() -> T) -> T {
     let (t, c) = (Instant::now(), cpu_seconds());
     let r = f();
-    println!("  {label:<36} {:>7.3} s wall {:>7.2} s cpu", t.elapsed().as_secs_f64(), cpu_seconds() - c);
+    println!(
+        "  {label:<36} {:>7.3} s wall {:>7.2} s cpu",
+        t.elapsed().as_secs_f64(),
+        cpu_seconds() - c
+    );
     r
 }
 
@@ -38,8 +52,12 @@ fn bench(name: &str, m: &Mesh) {
     time("edge table", || EdgeTable::build(m));
     let topo = time("topology analyze (incl. edge table)", || analyze(m));
     let bvh = time("BVH build", || TriangleBvh::build(m));
-    let pairs = time("self-intersections (BVH given)", || self_intersections_with(m, &bvh));
-    let report = time("check (topology + BVH + self-int.)", || check(m, &CheckParams::default()));
+    let pairs = time("self-intersections (BVH given)", || {
+        self_intersections_with(m, &bvh)
+    });
+    let report = time("check (topology + BVH + self-int.)", || {
+        check(m, &CheckParams::default())
+    });
     println!(
         "  -> print_ready {}, watertight {}, pairs {}, genus {:?}",
         report.print_ready,
@@ -55,14 +73,20 @@ fn bench(name: &str, m: &Mesh) {
     let pts: Vec<Vec3> = (0..n)
         .map(|i| {
             let h = (i as u32).wrapping_mul(2654435761);
-            let j = Vec3::new((h & 1023) as f32, ((h >> 10) & 1023) as f32, ((h >> 20) & 1023) as f32)
-                / 1023.0
+            let j = Vec3::new(
+                (h & 1023) as f32,
+                ((h >> 10) & 1023) as f32,
+                ((h >> 20) & 1023) as f32,
+            ) / 1023.0
                 - 0.5;
             m.positions[i * step] + j * (0.02 * size)
         })
         .collect();
     let t = Instant::now();
-    let s: f64 = pts.par_iter().map(|&p| bvh.closest_point(p).map_or(0.0, |c| c.distance as f64)).sum();
+    let s: f64 = pts
+        .par_iter()
+        .map(|&p| bvh.closest_point(p).map_or(0.0, |c| c.distance as f64))
+        .sum();
     let dt = t.elapsed().as_secs_f64();
     println!(
         "  closest_point x{n} (parallel)       {dt:>8.3} s  = {:.2} µs/query/thread  (sum {s:.1})",
@@ -72,7 +96,10 @@ fn bench(name: &str, m: &Mesh) {
     let k = n / 4;
     let s: f64 = pts[..k]
         .iter()
-        .map(|&p| bvh.closest_point_within(p, 0.01 * size).map_or(0.0, |c| c.distance as f64))
+        .map(|&p| {
+            bvh.closest_point_within(p, 0.01 * size)
+                .map_or(0.0, |c| c.distance as f64)
+        })
         .sum();
     let dt = t.elapsed().as_secs_f64();
     println!(
@@ -81,7 +108,10 @@ fn bench(name: &str, m: &Mesh) {
     );
     let c = m.bounding_box().center();
     let t = Instant::now();
-    let hits = pts.par_iter().filter(|&&p| bvh.ray_cast(c, p - c, 0.0, 10.0).is_some()).count();
+    let hits = pts
+        .par_iter()
+        .filter(|&&p| bvh.ray_cast(c, p - c, 0.0, 10.0).is_some())
+        .count();
     let dt = t.elapsed().as_secs_f64();
     println!(
         "  ray_cast x{n} (parallel)            {dt:>8.3} s  = {:.2} µs/ray/thread  ({hits} hits)",
@@ -90,10 +120,17 @@ fn bench(name: &str, m: &Mesh) {
 }
 
 fn main() {
-    let cells: u32 = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(410);
-    let m = time("build box mesh", || primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), cells));
+    let cells: u32 = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(410);
+    let m = time("build box mesh", || {
+        primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), cells)
+    });
     bench("box", &m);
     let seg = ((m.triangles.len() / 2) as f64).sqrt() as u32;
-    let s = time("build sphere mesh", || primitives::uv_sphere(Vec3::ZERO, 15.0, seg, seg));
+    let s = time("build sphere mesh", || {
+        primitives::uv_sphere(Vec3::ZERO, 15.0, seg, seg)
+    });
     bench("sphere", &s);
 }

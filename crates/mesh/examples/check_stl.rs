@@ -19,13 +19,18 @@ fn read(path: &str) -> std::io::Result<Mesh> {
         .iter()
         .map(|v| {
             let p = Vec3::new(v[0] + 0.0, v[1] + 0.0, v[2] + 0.0);
-            *ids.entry(p.to_array().map(f32::to_bits)).or_insert_with(|| {
-                m.positions.push(p);
-                m.positions.len() as u32 - 1
-            })
+            *ids.entry(p.to_array().map(f32::to_bits))
+                .or_insert_with(|| {
+                    m.positions.push(p);
+                    m.positions.len() as u32 - 1
+                })
         })
         .collect();
-    m.triangles = stl.faces.iter().map(|f| f.vertices.map(|v| remap[v])).collect();
+    m.triangles = stl
+        .faces
+        .iter()
+        .map(|f| f.vertices.map(|v| remap[v]))
+        .collect();
     Ok(m)
 }
 

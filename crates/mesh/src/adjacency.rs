@@ -110,7 +110,10 @@ impl EdgeTable {
             buckets.push(b);
             rest = r;
         }
-        buckets.par_iter_mut().with_min_len(4096).for_each(|b| b.sort_unstable_by_key(|&h| key(h)));
+        buckets
+            .par_iter_mut()
+            .with_min_len(4096)
+            .for_each(|b| b.sort_unstable_by_key(|&h| key(h)));
         drop(buckets);
         let mut edges = Vec::with_capacity(halfedges.len() / 2 + 1);
         let mut edge_of_halfedge = vec![NONE; 3 * tris.len()];
@@ -129,10 +132,18 @@ impl EdgeTable {
             for &h in &halfedges[i..j] {
                 edge_of_halfedge[h as usize] = e;
             }
-            edges.push(Edge { vertices: [lo, hi], first: i as u32, count: (j - i) as u32 });
+            edges.push(Edge {
+                vertices: [lo, hi],
+                first: i as u32,
+                count: (j - i) as u32,
+            });
             i = j;
         }
-        EdgeTable { edges, halfedges, edge_of_halfedge }
+        EdgeTable {
+            edges,
+            halfedges,
+            edge_of_halfedge,
+        }
     }
 
     /// Number of edges.
@@ -178,7 +189,9 @@ pub(crate) struct UnionFind {
 
 impl UnionFind {
     pub(crate) fn new(n: usize) -> Self {
-        UnionFind { parent: (0..n as u32).collect() }
+        UnionFind {
+            parent: (0..n as u32).collect(),
+        }
     }
 
     #[inline]
@@ -214,7 +227,10 @@ pub fn vertex_fans(mesh: &Mesh, edges: &EdgeTable) -> Vec<u32> {
         if e.count != 2 {
             continue;
         }
-        let (h1, h2) = (edges.halfedges[e.first as usize], edges.halfedges[e.first as usize + 1]);
+        let (h1, h2) = (
+            edges.halfedges[e.first as usize],
+            edges.halfedges[e.first as usize + 1],
+        );
         let next = |h: u32| h - h % 3 + (h % 3 + 1) % 3;
         let vert = |c: u32| tris[(c / 3) as usize][(c % 3) as usize];
         let (from1, to1, from2, to2) = (h1, next(h1), h2, next(h2));
@@ -283,9 +299,19 @@ pub fn components(mesh: &Mesh) -> Components {
     let triangle_label = mesh
         .triangles
         .iter()
-        .map(|t| if has_repeated_vertex(t) { NONE } else { vertex_label[t[0] as usize] })
+        .map(|t| {
+            if has_repeated_vertex(t) {
+                NONE
+            } else {
+                vertex_label[t[0] as usize]
+            }
+        })
         .collect();
-    Components { count: count as usize, vertex_label, triangle_label }
+    Components {
+        count: count as usize,
+        vertex_label,
+        triangle_label,
+    }
 }
 
 /// Flat patches: triangles joined across manifold edges whose two triangles are exactly
@@ -294,14 +320,20 @@ pub fn components(mesh: &Mesh) -> Components {
 /// triangles is transitive). Zero-area and repeated-vertex triangles get [`NONE`].
 pub fn flat_patches(mesh: &Mesh, edges: &EdgeTable) -> Vec<u32> {
     let tris = &mesh.triangles;
-    let proper: Vec<bool> = (0..tris.len()).into_par_iter().map(|t| degeneracy(mesh, t).is_none()).collect();
+    let proper: Vec<bool> = (0..tris.len())
+        .into_par_iter()
+        .map(|t| degeneracy(mesh, t).is_none())
+        .collect();
     // Coplanar manifold edges, tested in parallel; the unions are sequential.
     let joins: Vec<(u32, u32)> = edges
         .edges
         .par_iter()
         .filter(|e| e.count == 2)
         .filter_map(|e| {
-            let (h1, h2) = (edges.halfedges[e.first as usize], edges.halfedges[e.first as usize + 1]);
+            let (h1, h2) = (
+                edges.halfedges[e.first as usize],
+                edges.halfedges[e.first as usize + 1],
+            );
             let (t1, t2) = (h1 / 3, h2 / 3);
             if !proper[t1 as usize] || !proper[t2 as usize] {
                 return None;
@@ -315,5 +347,7 @@ pub fn flat_patches(mesh: &Mesh, edges: &EdgeTable) -> Vec<u32> {
     for (a, b) in joins {
         uf.union(a, b);
     }
-    (0..tris.len() as u32).map(|t| if proper[t as usize] { uf.find(t) } else { NONE }).collect()
+    (0..tris.len() as u32)
+        .map(|t| if proper[t as usize] { uf.find(t) } else { NONE })
+        .collect()
 }

@@ -93,7 +93,11 @@ struct Stack<T: Copy + Default> {
 impl<T: Copy + Default> Stack<T> {
     #[inline(always)]
     fn new() -> Self {
-        Stack { inline: [T::default(); INLINE_STACK], len: 0, spill: Vec::new() }
+        Stack {
+            inline: [T::default(); INLINE_STACK],
+            len: 0,
+            spill: Vec::new(),
+        }
     }
     #[inline(always)]
     fn push(&mut self, v: T) {
@@ -141,18 +145,30 @@ fn box_distance2(b: &BAabb, p: Vec3A) -> f32 {
 impl TriangleBvh {
     /// Builds the BVH over all triangles of `mesh` (in parallel). Every index must be in range.
     pub fn build(mesh: &Mesh) -> Self {
-        let corners: Vec<[Vec3; 3]> =
-            (0..mesh.triangles.len()).into_par_iter().map(|t| mesh.corners(t)).collect();
+        let corners: Vec<[Vec3; 3]> = (0..mesh.triangles.len())
+            .into_par_iter()
+            .map(|t| mesh.corners(t))
+            .collect();
         if corners.is_empty() {
-            return TriangleBvh { bvh: Bvh2::default(), corners };
+            return TriangleBvh {
+                bvh: Bvh2::default(),
+                corners,
+            };
         }
         let boxes: Vec<BAabb> = corners.par_iter().map(padded_aabb).collect();
         // very_fast_build with small leaves: cheap reinsertion, and leaves of at most 4
         // triangles keep the closest-point and pair tests per visited leaf low (measured best
         // of obvhs' presets for build + self-intersection + closest-point together).
-        let preset = BvhBuildParams { max_prims_per_leaf: 4, ..BvhBuildParams::very_fast_build() };
+        let preset = BvhBuildParams {
+            max_prims_per_leaf: 4,
+            ..BvhBuildParams::very_fast_build()
+        };
         let bvh = build_bvh2(&boxes, preset, &mut Duration::default());
-        let corners = bvh.primitive_indices.par_iter().map(|&t| corners[t as usize]).collect();
+        let corners = bvh
+            .primitive_indices
+            .par_iter()
+            .map(|&t| corners[t as usize])
+            .collect();
         TriangleBvh { bvh, corners }
     }
 
@@ -163,19 +179,30 @@ impl TriangleBvh {
     /// # Panics
     /// If `mesh` has a different number of triangles than the BVH was built with.
     pub fn refit(&mut self, mesh: &Mesh) {
-        assert_eq!(mesh.triangles.len(), self.corners.len(), "refit needs the same triangles");
+        assert_eq!(
+            mesh.triangles.len(),
+            self.corners.len(),
+            "refit needs the same triangles"
+        );
         let ids = &self.bvh.primitive_indices;
-        self.corners.par_iter_mut().zip(ids.par_iter()).for_each(|(c, &t)| {
-            *c = mesh.corners(t as usize);
-        });
+        self.corners
+            .par_iter_mut()
+            .zip(ids.par_iter())
+            .for_each(|(c, &t)| {
+                *c = mesh.corners(t as usize);
+            });
         let corners = &self.corners;
-        self.bvh.nodes.par_iter_mut().filter(|n| n.is_leaf()).for_each(|n| {
-            let mut b = BAabb::INVALID;
-            for s in n.first_index..n.first_index + n.prim_count {
-                b = b.union(&padded_aabb(&corners[s as usize]));
-            }
-            n.set_aabb(b);
-        });
+        self.bvh
+            .nodes
+            .par_iter_mut()
+            .filter(|n| n.is_leaf())
+            .for_each(|n| {
+                let mut b = BAabb::INVALID;
+                for s in n.first_index..n.first_index + n.prim_count {
+                    b = b.union(&padded_aabb(&corners[s as usize]));
+                }
+                n.set_aabb(b);
+            });
         self.bvh.refit_all();
     }
 
@@ -237,7 +264,10 @@ impl TriangleBvh {
             let (l, r) = (na.first_index, na.first_index + 1);
             push((l, l));
             push((r, r));
-            if nodes[l as usize].aabb().intersect_aabb(nodes[r as usize].aabb()) {
+            if nodes[l as usize]
+                .aabb()
+                .intersect_aabb(nodes[r as usize].aabb())
+            {
                 push((l, r));
             }
             return true;
@@ -246,7 +276,8 @@ impl TriangleBvh {
             return false;
         }
         // Split the node with the larger box (a leaf is never split).
-        let split_a = nb.is_leaf() || (!na.is_leaf() && na.aabb().half_area() >= nb.aabb().half_area());
+        let split_a =
+            nb.is_leaf() || (!na.is_leaf() && na.aabb().half_area() >= nb.aabb().half_area());
         let (keep, split) = if split_a { (nb, na) } else { (na, nb) };
         let keep_i = if split_a { b } else { a };
         for c in [split.first_index, split.first_index + 1] {
@@ -335,7 +366,12 @@ impl TriangleBvh {
         self.closest_impl(p, max_distance, filter)
     }
 
-    fn closest_impl(&self, p: Vec3, max_distance: f32, filter: impl Fn(u32) -> bool) -> Option<ClosestPoint> {
+    fn closest_impl(
+        &self,
+        p: Vec3,
+        max_distance: f32,
+        filter: impl Fn(u32) -> bool,
+    ) -> Option<ClosestPoint> {
         let nodes = &self.bvh.nodes;
         if nodes.is_empty() || max_distance.is_nan() || max_distance < 0.0 {
             return None;
@@ -382,7 +418,11 @@ impl TriangleBvh {
                 };
                 let (l, r) = (&nodes[i as usize], &nodes[i as usize + 1]);
                 let (dl, dr) = (box_distance2(l.aabb(), pa), box_distance2(r.aabb(), pa));
-                let (near, dn, far, df) = if dl <= dr { (l, dl, r, dr) } else { (r, dr, l, dl) };
+                let (near, dn, far, df) = if dl <= dr {
+                    (l, dl, r, dr)
+                } else {
+                    (r, dr, l, dl)
+                };
                 // Leaves are tested at once (their test is the work); inner nodes are descended
                 // nearest first, the farther one waits on the stack with its box distance.
                 if (dn as f64) <= best_d2 {
@@ -420,7 +460,12 @@ impl TriangleBvh {
         {
             return None;
         }
-        let ray = Ray::new(Vec3A::from(origin), Vec3A::from(dir), t_min, t_max.next_up());
+        let ray = Ray::new(
+            Vec3A::from(origin),
+            Vec3A::from(dir),
+            t_min,
+            t_max.next_up(),
+        );
         let (o, d) = (origin.as_dvec3(), dir.as_dvec3());
         let mut hit = BRayHit::none();
         let found = self.bvh.ray_traverse(ray, &mut hit, |_, slot| {
@@ -430,7 +475,10 @@ impl TriangleBvh {
                 _ => f32::INFINITY,
             }
         });
-        found.then(|| RayHit { triangle: self.bvh.primitive_indices[hit.primitive_id as usize], t: hit.t })
+        found.then(|| RayHit {
+            triangle: self.bvh.primitive_indices[hit.primitive_id as usize],
+            t: hit.t,
+        })
     }
 
     /// Calls `f(t)` once for every triangle `t` whose bounding box overlaps `aabb` (closed boxes:

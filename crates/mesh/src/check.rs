@@ -38,7 +38,9 @@ fn default_true() -> bool {
 
 impl Default for CheckParams {
     fn default() -> Self {
-        CheckParams { self_intersections: true }
+        CheckParams {
+            self_intersections: true,
+        }
     }
 }
 
@@ -101,19 +103,34 @@ pub struct CheckReport {
 
 /// Runs the check. Never panics on bad indices or coordinates: they are reported.
 pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
-    let mut r =
-        CheckReport { triangles: mesh.triangles.len(), vertices: mesh.positions.len(), ..Default::default() };
+    let mut r = CheckReport {
+        triangles: mesh.triangles.len(),
+        vertices: mesh.positions.len(),
+        ..Default::default()
+    };
     let nv = mesh.positions.len() as u32;
-    r.invalid_indices = mesh.triangles.iter().flatten().filter(|&&v| v >= nv).count();
+    r.invalid_indices = mesh
+        .triangles
+        .iter()
+        .flatten()
+        .filter(|&&v| v >= nv)
+        .count();
     r.non_finite_vertices = mesh.positions.iter().filter(|p| !p.is_finite()).count();
     if mesh.triangles.is_empty() {
         r.reasons.push("the mesh has no triangles".into());
     }
     if r.invalid_indices > 0 {
-        r.reasons.push(format!("{} triangle corners index past the {} vertices", r.invalid_indices, nv));
+        r.reasons.push(format!(
+            "{} triangle corners index past the {} vertices",
+            r.invalid_indices, nv
+        ));
     }
     if r.non_finite_vertices > 0 {
-        let v = mesh.positions.iter().position(|p| !p.is_finite()).unwrap_or(0);
+        let v = mesh
+            .positions
+            .iter()
+            .position(|p| !p.is_finite())
+            .unwrap_or(0);
         r.reasons.push(format!(
             "{} vertices with non-finite coordinates (first: vertex {v})",
             r.non_finite_vertices
@@ -172,7 +189,11 @@ fn fill_from_topology(r: &mut CheckReport, t: &Topology, mesh: &Mesh) {
     r.vertex_manifold = t.vertex_manifold;
     r.consistently_oriented = t.consistently_oriented;
     r.outward = r.volume > 0.0;
-    r.negative_volume_components = t.component_info.iter().filter(|c| c.signed_volume < 0.0).count();
+    r.negative_volume_components = t
+        .component_info
+        .iter()
+        .filter(|c| c.signed_volume < 0.0)
+        .count();
     r.open_edges = t.open_edges;
     r.non_manifold_edges = t.non_manifold_edges;
     r.non_manifold_vertices = t.non_manifold_vertices;
@@ -182,7 +203,11 @@ fn fill_from_topology(r: &mut CheckReport, t: &Topology, mesh: &Mesh) {
     r.components = t.components;
     let edge_at = |e: Option<[u32; 2]>| e.map(|[a, _]| at_vertex(mesh, a)).unwrap_or_default();
     if t.open_edges > 0 {
-        r.reasons.push(format!("{} open edges (first at {})", t.open_edges, edge_at(t.first.open_edge)));
+        r.reasons.push(format!(
+            "{} open edges (first at {})",
+            t.open_edges,
+            edge_at(t.first.open_edge)
+        ));
     }
     if t.non_manifold_edges > 0 {
         r.reasons.push(format!(
@@ -192,8 +217,15 @@ fn fill_from_topology(r: &mut CheckReport, t: &Topology, mesh: &Mesh) {
         ));
     }
     if t.non_manifold_vertices > 0 {
-        let v = t.first.non_manifold_vertex.map(|v| at_vertex(mesh, v)).unwrap_or_default();
-        r.reasons.push(format!("{} non-manifold vertices (first: {v})", t.non_manifold_vertices));
+        let v = t
+            .first
+            .non_manifold_vertex
+            .map(|v| at_vertex(mesh, v))
+            .unwrap_or_default();
+        r.reasons.push(format!(
+            "{} non-manifold vertices (first: {v})",
+            t.non_manifold_vertices
+        ));
     }
     if t.inconsistent_edges > 0 {
         r.reasons.push(format!(
@@ -203,7 +235,10 @@ fn fill_from_topology(r: &mut CheckReport, t: &Topology, mesh: &Mesh) {
         ));
     }
     if !r.outward {
-        r.reasons.push(format!("signed volume {:.6} mm³ is not positive: the mesh is inside-out", r.volume));
+        r.reasons.push(format!(
+            "signed volume {:.6} mm³ is not positive: the mesh is inside-out",
+            r.volume
+        ));
     }
     if t.degenerate_triangles > 0 {
         let f = t.first.degenerate_triangle.unwrap_or(0);

@@ -57,7 +57,12 @@ pub fn triangles_intersect(t0: [Vec3; 3], ids0: [u32; 3], t1: [Vec3; 3], ids1: [
 /// [`triangles_intersect`] for triangles `i` and `j` of `mesh`.
 pub fn mesh_triangles_intersect(mesh: &Mesh, i: u32, j: u32) -> bool {
     let (i, j) = (i as usize, j as usize);
-    triangles_intersect(mesh.corners(i), mesh.triangles[i], mesh.corners(j), mesh.triangles[j])
+    triangles_intersect(
+        mesh.corners(i),
+        mesh.triangles[i],
+        mesh.corners(j),
+        mesh.triangles[j],
+    )
 }
 
 /// The intersection test for two triangles known to have non-zero area; `coplanar` may be set
@@ -134,26 +139,39 @@ fn vertex_pair_intersects(t0: &[Vec3; 3], t1: &[Vec3; 3], coplanar: bool) -> boo
     if sc == sd && sc != 0 {
         return false;
     }
-    segment_meets_triangle(t0[1], t0[2], sa, sb, t1) || segment_meets_triangle(t1[1], t1[2], sc, sd, t0)
+    segment_meets_triangle(t0[1], t0[2], sa, sb, t1)
+        || segment_meets_triangle(t1[1], t1[2], sc, sd, t0)
 }
 
 /// Coplanar triangles `(v, a, b)` and `(v, c, d)` meet beyond `v` iff their wedges at `v` (closed
 /// angular sectors under 180°) share a direction, i.e. iff an edge direction of one lies in the
 /// other's closed wedge.
 fn coplanar_wedges_overlap(t0: &[Vec3; 3], t1: &[Vec3; 3]) -> bool {
-    let Some(p) = projection_of(t0[0], t0[1], t0[2]) else { return false };
+    let Some(p) = projection_of(t0[0], t0[1], t0[2]) else {
+        return false;
+    };
     let v = t0[0];
     // Counter-clockwise wedges in this projection.
-    let (a, b) = if p.orient2d(v, t0[1], t0[2]) > 0 { (t0[1], t0[2]) } else { (t0[2], t0[1]) };
-    let (c, d) = if p.orient2d(v, t1[1], t1[2]) > 0 { (t1[1], t1[2]) } else { (t1[2], t1[1]) };
-    let inside = |lo: Vec3, hi: Vec3, x: Vec3| p.orient2d(v, lo, x) >= 0 && p.orient2d(v, x, hi) >= 0;
+    let (a, b) = if p.orient2d(v, t0[1], t0[2]) > 0 {
+        (t0[1], t0[2])
+    } else {
+        (t0[2], t0[1])
+    };
+    let (c, d) = if p.orient2d(v, t1[1], t1[2]) > 0 {
+        (t1[1], t1[2])
+    } else {
+        (t1[2], t1[1])
+    };
+    let inside =
+        |lo: Vec3, hi: Vec3, x: Vec3| p.orient2d(v, lo, x) >= 0 && p.orient2d(v, x, hi) >= 0;
     inside(a, b, c) || inside(a, b, d) || inside(c, d, a) || inside(c, d, b)
 }
 
 /// No shared vertex: any common point.
 fn disjoint_pair_intersects(t0: &[Vec3; 3], t1: &[Vec3; 3], coplanar: bool) -> bool {
     if coplanar {
-        return projection_of(t0[0], t0[1], t0[2]).is_some_and(|p| coplanar_triangles_meet(p, t0, t1));
+        return projection_of(t0[0], t0[1], t0[2])
+            .is_some_and(|p| coplanar_triangles_meet(p, t0, t1));
     }
     let d = t1.map(|q| orient3d(t0[0], t0[1], t0[2], q));
     if same_strict_sign(d) {
@@ -193,7 +211,11 @@ fn segment_meets_triangle(p: Vec3, q: Vec3, sp: i8, sq: i8, t: &[Vec3; 3]) -> bo
     }
     // The segment reaches the plane at one point; it is in the triangle iff the line pq passes
     // the three edges on the same side (zero = through an edge or vertex).
-    let s = [orient3d(p, q, t[0], t[1]), orient3d(p, q, t[1], t[2]), orient3d(p, q, t[2], t[0])];
+    let s = [
+        orient3d(p, q, t[0], t[1]),
+        orient3d(p, q, t[1], t[2]),
+        orient3d(p, q, t[2], t[0]),
+    ];
     s.iter().all(|&x| x >= 0) || s.iter().all(|&x| x <= 0)
 }
 
@@ -239,7 +261,11 @@ pub fn self_intersections_with(mesh: &Mesh, bvh: &TriangleBvh) -> Vec<[u32; 2]> 
 
 /// [`self_intersections_with`] reusing the mesh's [`EdgeTable`] (it finds the flat patches whose
 /// pairs skip the 3D predicates).
-pub fn self_intersections_with_edges(mesh: &Mesh, bvh: &TriangleBvh, edges: &EdgeTable) -> Vec<[u32; 2]> {
+pub fn self_intersections_with_edges(
+    mesh: &Mesh,
+    bvh: &TriangleBvh,
+    edges: &EdgeTable,
+) -> Vec<[u32; 2]> {
     let (mut pairs, _) = scan(mesh, bvh, edges, usize::MAX, true);
     pairs.par_sort_unstable();
     pairs
@@ -248,12 +274,23 @@ pub fn self_intersections_with_edges(mesh: &Mesh, bvh: &TriangleBvh, edges: &Edg
 /// Number of intersecting pairs, stopping early once `limit` pairs are found (then the result is
 /// at least `limit`, not an exact count). `None` counts all.
 pub fn count_self_intersections(mesh: &Mesh, bvh: &TriangleBvh, limit: Option<usize>) -> usize {
-    scan(mesh, bvh, &EdgeTable::build(mesh), limit.unwrap_or(usize::MAX), false).1
+    scan(
+        mesh,
+        bvh,
+        &EdgeTable::build(mesh),
+        limit.unwrap_or(usize::MAX),
+        false,
+    )
+    .1
 }
 
 /// The intersecting pairs `[i, j]` (`i < j`, sorted, each once) that involve at least one of
 /// `triangles` — for re-checking after a local change. `bvh` must describe the current mesh.
-pub fn self_intersections_among(mesh: &Mesh, bvh: &TriangleBvh, triangles: &[u32]) -> Vec<[u32; 2]> {
+pub fn self_intersections_among(
+    mesh: &Mesh,
+    bvh: &TriangleBvh,
+    triangles: &[u32],
+) -> Vec<[u32; 2]> {
     let mut pairs: Vec<[u32; 2]> = triangles
         .par_iter()
         .fold(Vec::new, |mut out, &t| {
@@ -272,7 +309,9 @@ pub fn self_intersections_among(mesh: &Mesh, bvh: &TriangleBvh, triangles: &[u32
                     }
                     let c1 = bvh.slot_corners(s);
                     let (lo1, hi1) = triangle_aabb(c1);
-                    if !(lo1.cmple(hi).all() && hi1.cmpge(lo).all()) || collinear(c1[0], c1[1], c1[2]) {
+                    if !(lo1.cmple(hi).all() && hi1.cmpge(lo).all())
+                        || collinear(c1[0], c1[1], c1[2])
+                    {
                         continue;
                     }
                     if intersect_nondegenerate(&c0, ids0, c1, mesh.triangles[u as usize], false) {
@@ -340,7 +379,9 @@ fn flat_pair_intersects(
             } else {
                 (t1[(k1 + 2) % 3], t1[(k1 + 1) % 3])
             };
-            let inside = |lo: Vec3, hi: Vec3, x: Vec3| p.orient2d(v, lo, x) >= 0 && p.orient2d(v, x, hi) >= 0;
+            let inside = |lo: Vec3, hi: Vec3, x: Vec3| {
+                p.orient2d(v, lo, x) >= 0 && p.orient2d(v, x, hi) >= 0
+            };
             inside(a, b, c) || inside(a, b, d) || inside(c, d, a) || inside(c, d, b)
         }
         2 => {
@@ -348,7 +389,9 @@ fn flat_pair_intersects(
             // The third corners are on the same side iff the two triangles, written from that
             // directed edge, have the same orientation: t1 runs the edge the same way (then its
             // own orientation is the side) or the opposite way (then the side is reversed).
-            let k = (0..3).find(|&k| m[k].is_some() && m[(k + 1) % 3].is_some()).unwrap_or(0);
+            let k = (0..3)
+                .find(|&k| m[k].is_some() && m[(k + 1) % 3].is_some())
+                .unwrap_or(0);
             let (j, jn) = (m[k].unwrap_or(0), m[(k + 1) % 3].unwrap_or(0));
             let same_direction = jn == (j + 1) % 3;
             o0 == if same_direction { o1 } else { -o1 }
@@ -377,18 +420,30 @@ fn scan(
         .map(|&t| {
             let p = patch[t as usize];
             if p == NONE {
-                return SlotInfo { ids: [u32::MAX; 3], patch: NONE, proj: 0, orient: 0 };
+                return SlotInfo {
+                    ids: [u32::MAX; 3],
+                    patch: NONE,
+                    proj: 0,
+                    orient: 0,
+                };
             }
             let root = mesh.corners(p as usize);
             let proj = projection_of(root[0], root[1], root[2]).unwrap_or(Projection::ALL[0]);
             let c = mesh.corners(t as usize);
             let orient = proj.orient2d(c[0], c[1], c[2]);
-            SlotInfo { ids: mesh.triangles[t as usize], patch: p, proj: proj.index(), orient }
+            SlotInfo {
+                ids: mesh.triangles[t as usize],
+                patch: p,
+                proj: proj.index(),
+                orient,
+            }
         })
         .collect();
     drop(patch);
-    let boxes: Vec<(Vec3, Vec3)> =
-        (0..slots.len() as u32).into_par_iter().map(|s| triangle_aabb(bvh.slot_corners(s))).collect();
+    let boxes: Vec<(Vec3, Vec3)> = (0..slots.len() as u32)
+        .into_par_iter()
+        .map(|s| triangle_aabb(bvh.slot_corners(s)))
+        .collect();
     let total = AtomicUsize::new(0);
     let tasks = bvh.self_join_tasks(4 * 64 * rayon::current_num_threads());
     let pairs = tasks
@@ -407,7 +462,8 @@ fn scan(
                     for s1 in start..first1 + count1 {
                         let i1 = ids[s1 as usize];
                         let (lo1, hi1) = boxes[s1 as usize];
-                        if i1.ids[0] == u32::MAX || !(lo1.cmple(hi0).all() && hi1.cmpge(lo0).all()) {
+                        if i1.ids[0] == u32::MAX || !(lo1.cmple(hi0).all() && hi1.cmpge(lo0).all())
+                        {
                             continue;
                         }
                         let (c0, c1) = (bvh.slot_corners(s0), bvh.slot_corners(s1));

@@ -31,7 +31,10 @@ pub struct Aabb {
 
 impl Aabb {
     /// The empty box (min = +inf, max = -inf); growing it by any point gives that point.
-    pub const EMPTY: Aabb = Aabb { min: Vec3::INFINITY, max: Vec3::NEG_INFINITY };
+    pub const EMPTY: Aabb = Aabb {
+        min: Vec3::INFINITY,
+        max: Vec3::NEG_INFINITY,
+    };
 
     /// Grows the box to contain `p`.
     pub fn grow(&mut self, p: Vec3) {
@@ -58,7 +61,10 @@ impl Aabb {
 impl Mesh {
     /// Creates a mesh from its arrays.
     pub fn new(positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Self {
-        Mesh { positions, triangles }
+        Mesh {
+            positions,
+            triangles,
+        }
     }
 
     /// Number of triangles.
@@ -75,7 +81,11 @@ impl Mesh {
     #[inline]
     pub fn corners(&self, t: usize) -> [Vec3; 3] {
         let [a, b, c] = self.triangles[t];
-        [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
+        [
+            self.positions[a as usize],
+            self.positions[b as usize],
+            self.positions[c as usize],
+        ]
     }
 
     /// The three corner positions of triangle `t` in `f64`.
@@ -103,7 +113,9 @@ impl Mesh {
 
     /// Total surface area in mm², summed in `f64`.
     pub fn area(&self) -> f64 {
-        (0..self.triangles.len()).map(|t| 0.5 * self.triangle_normal_f64(t).length()).sum()
+        (0..self.triangles.len())
+            .map(|t| 0.5 * self.triangle_normal_f64(t).length())
+            .sum()
     }
 
     /// Signed enclosed volume in mm³ (divergence theorem, `f64`), positive for a closed mesh

@@ -25,7 +25,10 @@ impl fmt::Display for InvalidParam {
 impl InvalidParam {
     /// Builds an error for `field`.
     pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
-        InvalidParam { field: field.into(), message: message.into() }
+        InvalidParam {
+            field: field.into(),
+            message: message.into(),
+        }
     }
 
     /// Prefixes the field path with `parent` (`parent.field`).
@@ -46,11 +49,19 @@ pub trait Validate {
 }
 
 /// Checks that `value` is finite and within `[min, max]`, naming `field` otherwise.
-pub fn check_range(field: &str, value: f64, min: f64, max: f64, unit: &str) -> Result<(), InvalidParam> {
+pub fn check_range(
+    field: &str,
+    value: f64,
+    min: f64,
+    max: f64,
+    unit: &str,
+) -> Result<(), InvalidParam> {
     if !value.is_finite() || value < min || value > max {
         return Err(InvalidParam::new(
             field,
-            format!("must be between {min} and {max} {unit}, got {value}").trim_end().to_owned(),
+            format!("must be between {min} and {max} {unit}, got {value}")
+                .trim_end()
+                .to_owned(),
         ));
     }
     Ok(())
@@ -76,7 +87,10 @@ mod tests {
         let e = check_range("height", f64::NAN, 0.0, 5.0, "mm").unwrap_err();
         assert_eq!(e.field, "height");
         assert!(e.message.contains("between 0 and 5 mm"), "{}", e.message);
-        assert_eq!(e.within("pattern").to_string(), "pattern.height: must be between 0 and 5 mm, got NaN");
+        assert_eq!(
+            e.within("pattern").to_string(),
+            "pattern.height: must be between 0 and 5 mm, got NaN"
+        );
         assert!(check_positive("l", 0.0, 1.0, "mm").is_err());
         assert!(check_positive("l", 0.5, 1.0, "mm").is_ok());
     }

@@ -10,7 +10,11 @@ use robust::{Coord, Coord3D};
 
 #[inline(always)]
 fn c3(p: Vec3) -> Coord3D<f64> {
-    Coord3D { x: p.x as f64, y: p.y as f64, z: p.z as f64 }
+    Coord3D {
+        x: p.x as f64,
+        y: p.y as f64,
+        z: p.z as f64,
+    }
 }
 
 /// Sign (-1, 0, +1) of the orientation of `d` relative to the plane through `a`, `b`, `c`:
@@ -22,8 +26,13 @@ fn c3(p: Vec3) -> Coord3D<f64> {
 /// case of flat regions), and `robust`'s adaptive exact predicate otherwise.
 #[inline]
 pub fn orient3d(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> i8 {
-    let [ad, bd, cd] =
-        [a, b, c].map(|p| [p.x as f64 - d.x as f64, p.y as f64 - d.y as f64, p.z as f64 - d.z as f64]);
+    let [ad, bd, cd] = [a, b, c].map(|p| {
+        [
+            p.x as f64 - d.x as f64,
+            p.y as f64 - d.y as f64,
+            p.z as f64 - d.z as f64,
+        ]
+    });
     let bc = bd[0] * cd[1] - cd[0] * bd[1];
     let ca = cd[0] * ad[1] - ad[0] * cd[1];
     let ab = ad[0] * bd[1] - bd[0] * ad[1];
@@ -120,8 +129,11 @@ pub struct Projection {
 
 impl Projection {
     /// The three coordinate planes, dropping z, x and y in turn.
-    pub const ALL: [Projection; 3] =
-        [Projection { u: 0, v: 1 }, Projection { u: 1, v: 2 }, Projection { u: 2, v: 0 }];
+    pub const ALL: [Projection; 3] = [
+        Projection { u: 0, v: 1 },
+        Projection { u: 1, v: 2 },
+        Projection { u: 2, v: 0 },
+    ];
 
     /// Index of this projection in [`Projection::ALL`] (for compact storage).
     pub fn index(self) -> u8 {
@@ -134,7 +146,10 @@ impl Projection {
 
     #[inline(always)]
     fn project(self, p: Vec3) -> Coord<f64> {
-        Coord { x: p[self.u] as f64, y: p[self.v] as f64 }
+        Coord {
+            x: p[self.u] as f64,
+            y: p[self.v] as f64,
+        }
     }
 
     /// Exact sign of the 2D orientation of the projected points (+1 counter-clockwise).
@@ -161,12 +176,19 @@ impl Projection {
         let (u, v) = (self.u, self.v);
         let pairs = [(a[u], c[u]), (b[u], c[u]), (a[v], c[v]), (b[v], c[v])];
         let d = pairs.map(|(x, y)| x as f64 - y as f64);
-        let exact = pairs.iter().zip(&d).all(|(&(x, y), &r)| two_diff_tail(x as f64, y as f64, r) == 0.0);
+        let exact = pairs
+            .iter()
+            .zip(&d)
+            .all(|(&(x, y), &r)| two_diff_tail(x as f64, y as f64, r) == 0.0);
         if exact && let Some([acx, bcx, acy, bcy]) = to_integers::<4>(&d, 62) {
             let det = acx as i128 * bcy as i128 - acy as i128 * bcx as i128;
             return det.signum() as i8;
         }
-        sign(robust::orient2d(self.project(a), self.project(b), self.project(c)))
+        sign(robust::orient2d(
+            self.project(a),
+            self.project(b),
+            self.project(c),
+        ))
     }
 }
 
@@ -209,7 +231,9 @@ pub fn collinear(a: Vec3, b: Vec3, c: Vec3) -> bool {
     // Collinear in 3D iff all three coordinate projections are collinear. The fast path (the
     // first projection with a clearly non-zero determinant) settles almost every triangle.
     dominant_projection(a, b, c).is_none()
-        && [(0, 1), (1, 2), (2, 0)].into_iter().all(|(u, v)| Projection { u, v }.orient2d(a, b, c) == 0)
+        && [(0, 1), (1, 2), (2, 0)]
+            .into_iter()
+            .all(|(u, v)| Projection { u, v }.orient2d(a, b, c) == 0)
 }
 
 /// The projection dropping the largest component of the float normal, when the filter proves
@@ -218,7 +242,11 @@ pub fn collinear(a: Vec3, b: Vec3, c: Vec3) -> bool {
 fn dominant_projection(a: Vec3, b: Vec3, c: Vec3) -> Option<Projection> {
     let (ab, ac) = (b.as_dvec3() - a.as_dvec3(), c.as_dvec3() - a.as_dvec3());
     // Normal components are the 2D determinants of the projections onto yz, zx, xy.
-    let terms = [(ab.y * ac.z, ab.z * ac.y), (ab.z * ac.x, ab.x * ac.z), (ab.x * ac.y, ab.y * ac.x)];
+    let terms = [
+        (ab.y * ac.z, ab.z * ac.y),
+        (ab.z * ac.x, ab.x * ac.z),
+        (ab.x * ac.y, ab.y * ac.x),
+    ];
     let mut best: Option<(f64, usize)> = None;
     for (k, (l, r)) in terms.into_iter().enumerate() {
         let det = (l - r).abs();

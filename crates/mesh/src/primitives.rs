@@ -68,7 +68,11 @@ pub fn grid_plate(size: f32, n: u32) -> Mesh {
     let mut positions = Vec::with_capacity(((n + 1) * (n + 1)) as usize);
     for j in 0..=n {
         for i in 0..=n {
-            positions.push(Vec3::new(size * i as f32 / n as f32, size * j as f32 / n as f32, 0.0));
+            positions.push(Vec3::new(
+                size * i as f32 / n as f32,
+                size * j as f32 / n as f32,
+                0.0,
+            ));
         }
     }
     let id = |i: u32, j: u32| j * (n + 1) + i;
@@ -91,7 +95,11 @@ pub fn uv_sphere(center: Vec3, radius: f32, segments: u32, rings: u32) -> Mesh {
         let theta = std::f64::consts::PI * r as f64 / rings as f64;
         for s in 0..segments {
             let phi = std::f64::consts::TAU * s as f64 / segments as f64;
-            let d = DVec3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos());
+            let d = DVec3::new(
+                theta.sin() * phi.cos(),
+                theta.sin() * phi.sin(),
+                theta.cos(),
+            );
             positions.push(center + (d * radius as f64).as_vec3());
         }
     }
@@ -105,7 +113,12 @@ pub fn uv_sphere(center: Vec3, radius: f32, segments: u32, rings: u32) -> Mesh {
     }
     for r in 1..rings - 1 {
         for s in 0..segments {
-            let (a, b, c, d) = (ring(r, s), ring(r, s + 1), ring(r + 1, s + 1), ring(r + 1, s));
+            let (a, b, c, d) = (
+                ring(r, s),
+                ring(r, s + 1),
+                ring(r + 1, s + 1),
+                ring(r + 1, s),
+            );
             triangles.push([a, d, c]);
             triangles.push([a, c, b]);
         }
@@ -119,7 +132,11 @@ pub fn cylinder(radius: f32, height: f32, segments: u32, stacks: u32) -> Mesh {
     let (segments, stacks) = (segments.max(3), stacks.max(1));
     let mut positions = Vec::new();
     for k in 0..=stacks {
-        let z = if k == stacks { height } else { height * k as f32 / stacks as f32 };
+        let z = if k == stacks {
+            height
+        } else {
+            height * k as f32 / stacks as f32
+        };
         for s in 0..segments {
             let phi = std::f64::consts::TAU * s as f64 / segments as f64;
             positions.push(Vec3::new(
@@ -168,7 +185,11 @@ impl LatticeBuilder {
     fn quad(&mut self, q: [u32; 4], axis: usize, outward: f32) {
         let p = q.map(|i| self.mesh.positions[i as usize]);
         let n = (p[1] - p[0]).cross(p[2] - p[0]);
-        let [a, b, c, d] = if n[axis] * outward > 0.0 { q } else { [q[0], q[3], q[2], q[1]] };
+        let [a, b, c, d] = if n[axis] * outward > 0.0 {
+            q
+        } else {
+            [q[0], q[3], q[2], q[1]]
+        };
         self.mesh.triangles.push([a, b, c]);
         self.mesh.triangles.push([a, c, d]);
     }

@@ -65,7 +65,13 @@ pub fn edge_length_stats_with(mesh: &Mesh, edges: &EdgeTable) -> EdgeStats {
         );
     let mean = sum / n as f64;
     let var = (sum2 / n as f64 - mean * mean).max(0.0);
-    EdgeStats { count: n, min, max, mean, std: var.sqrt() }
+    EdgeStats {
+        count: n,
+        min,
+        max,
+        mean,
+        std: var.sqrt(),
+    }
 }
 
 /// The three angles of triangle `t` in degrees (robust `atan2` form, exact 0° / 180° for
@@ -97,5 +103,11 @@ pub fn angle_stats(mesh: &Mesh) -> AngleStats {
     let mean_min = mins.iter().sum::<f64>() / mins.len() as f64;
     let rank = (0.01 * (mins.len() - 1) as f64).round() as usize;
     let (_, p01, _) = mins.select_nth_unstable_by(rank, f64::total_cmp);
-    AngleStats { triangles: per.len(), min, p01_min: *p01, mean_min, max }
+    AngleStats {
+        triangles: per.len(),
+        min,
+        p01_min: *p01,
+        mean_min,
+        max,
+    }
 }

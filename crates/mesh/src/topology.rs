@@ -124,7 +124,11 @@ pub fn analyze(mesh: &Mesh) -> Topology {
 /// [`analyze`] reusing an already built [`EdgeTable`] of `mesh`.
 pub fn analyze_with(mesh: &Mesh, edges: &EdgeTable) -> Topology {
     let tris = &mesh.triangles;
-    let mut r = Topology { triangles: tris.len(), vertices: mesh.positions.len(), ..Default::default() };
+    let mut r = Topology {
+        triangles: tris.len(),
+        vertices: mesh.positions.len(),
+        ..Default::default()
+    };
 
     // Pass 1: degenerate triangles.
     for t in 0..tris.len() {
@@ -171,7 +175,10 @@ pub fn analyze_with(mesh: &Mesh, edges: &EdgeTable) -> Topology {
             continue;
         }
         let key = sorted(*tri);
-        if edges.faces_of(e).any(|u| (u as usize) < t && sorted(tris[u as usize]) == key) {
+        if edges
+            .faces_of(e)
+            .any(|u| (u as usize) < t && sorted(tris[u as usize]) == key)
+        {
             r.duplicate_triangles += 1;
             r.first.duplicate_triangle.get_or_insert(t as u32);
         }
@@ -252,7 +259,8 @@ fn component_details(
             non_manifold[l] += (e.count > 2) as usize;
             let h = edges.halfedges[e.first as usize];
             bad[l] |= e.count == 2
-                && halfedge_from(mesh, h) == halfedge_from(mesh, edges.halfedges[e.first as usize + 1]);
+                && halfedge_from(mesh, h)
+                    == halfedge_from(mesh, edges.halfedges[e.first as usize + 1]);
         }
     }
     for (l, c) in info.iter_mut().enumerate() {

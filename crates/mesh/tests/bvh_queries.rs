@@ -29,7 +29,12 @@ fn brute_ray(m: &Mesh, o: Vec3, d: Vec3, t_min: f32, t_max: f32) -> Option<(u32,
             }
             let s = n.dot(a - o) / den;
             let x = o + d * s;
-            let w = [(c - b).cross(x - b), (a - c).cross(x - c), (b - a).cross(x - a)].map(|v| v.dot(n));
+            let w = [
+                (c - b).cross(x - b),
+                (a - c).cross(x - c),
+                (b - a).cross(x - a),
+            ]
+            .map(|v| v.dot(n));
             let inside = w.iter().all(|&v| v >= -1e-9 * n.length_squared());
             (inside && s > t_min as f64 && s <= t_max as f64).then_some((t as u32, s))
         })
@@ -93,7 +98,9 @@ proptest! {
 fn closest_point_matches_brute_force() {
     let mut rng = 12345u64;
     let mut next = || {
-        rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        rng = rng
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((rng >> 11) as f64 / (1u64 << 53) as f64) as f32
     };
     for m in test_meshes() {
@@ -105,7 +112,11 @@ fn closest_point_matches_brute_force() {
                 + Vec3::new(next(), next(), next()) * (bb.size() + Vec3::splat(10.0));
             let got = bvh.closest_point(p).unwrap();
             let (_, want) = brute_closest(&m, p, |_| true).unwrap();
-            assert!((got.distance as f64 - want).abs() < 1e-5, "{p}: {} vs {want}", got.distance);
+            assert!(
+                (got.distance as f64 - want).abs() < 1e-5,
+                "{p}: {} vs {want}",
+                got.distance
+            );
             assert!(((got.point - p).length() as f64 - want).abs() < 1e-4);
             // The reported triangle and barycentric coordinates reproduce the point.
             let [a, b, c] = m.corners(got.triangle as usize);
@@ -116,20 +127,28 @@ fn closest_point_matches_brute_force() {
             assert!(bvh.closest_point_within(p, r * 1.001 + 1e-6).is_some());
             assert!(bvh.closest_point_within(p, r * 0.999 - 1e-6).is_none());
             // Filtered: only even triangles.
-            let got = bvh.closest_point_filtered(p, f32::INFINITY, |t| t % 2 == 0).unwrap();
+            let got = bvh
+                .closest_point_filtered(p, f32::INFINITY, |t| t % 2 == 0)
+                .unwrap();
             let (_, want) = brute_closest(&m, p, |t| t % 2 == 0).unwrap();
             assert_eq!(got.triangle % 2, 0);
             assert!((got.distance as f64 - want).abs() < 1e-5);
         }
     }
-    assert!(TriangleBvh::build(&Mesh::default()).closest_point(Vec3::ZERO).is_none());
+    assert!(
+        TriangleBvh::build(&Mesh::default())
+            .closest_point(Vec3::ZERO)
+            .is_none()
+    );
 }
 
 #[test]
 fn ray_cast_matches_brute_force() {
     let mut rng = 99u64;
     let mut next = || {
-        rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        rng = rng
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((rng >> 11) as f64 / (1u64 << 53) as f64) as f32 * 2.0 - 1.0
     };
     for m in test_meshes() {
@@ -169,7 +188,10 @@ fn aabb_query_matches_brute_force() {
         for k in 0..50 {
             let f = k as f32 / 50.0;
             let lo = bb.min + bb.size() * Vec3::new(f, 1.0 - f, 0.5 * f);
-            let q = Aabb { min: lo, max: lo + bb.size() * 0.2 };
+            let q = Aabb {
+                min: lo,
+                max: lo + bb.size() * 0.2,
+            };
             let mut got = Vec::new();
             bvh.for_each_in_aabb(&q, |t| got.push(t));
             got.sort_unstable();
@@ -191,7 +213,11 @@ fn refit_follows_moved_vertices() {
     let mut bvh = TriangleBvh::build(&m);
     m.transform_positions(|p| p * 1.5 + Vec3::X);
     bvh.refit(&m);
-    for p in [Vec3::ZERO, Vec3::new(9.0, 0.0, 0.0), Vec3::new(0.0, -12.0, 3.0)] {
+    for p in [
+        Vec3::ZERO,
+        Vec3::new(9.0, 0.0, 0.0),
+        Vec3::new(0.0, -12.0, 3.0),
+    ] {
         let got = bvh.closest_point(p).unwrap();
         let (_, want) = brute_closest(&m, p, |_| true).unwrap();
         assert!((got.distance as f64 - want).abs() < 1e-5);

@@ -5,8 +5,8 @@ mod common;
 
 use proptest::prelude::*;
 use solidtex_mesh::intersect::{
-    count_self_intersections, mesh_triangles_intersect, self_intersections, self_intersections_among,
-    triangles_intersect,
+    count_self_intersections, mesh_triangles_intersect, self_intersections,
+    self_intersections_among, triangles_intersect,
 };
 use solidtex_mesh::predicates::collinear;
 use solidtex_mesh::{Mesh, TriangleBvh, Vec3, primitives};
@@ -72,7 +72,11 @@ fn separate_triangles_touching_or_crossing() {
     let o = v(1000.0, 1000.0, 1000.0);
     let e = 1000.0 * f32::EPSILON;
     let s0 = [o, o + v(e, 0.0, 0.0), o + v(0.0, e, 0.0)];
-    let s1 = [o + v(e, e, 0.0), o + v(2.0 * e, e, 0.0), o + v(e, 2.0 * e, 0.0)];
+    let s1 = [
+        o + v(e, e, 0.0),
+        o + v(2.0 * e, e, 0.0),
+        o + v(e, 2.0 * e, 0.0),
+    ];
     assert!(!triangles_intersect(s0, A, s1, B));
     let s2 = [o + v(0.0, 0.0, -e), o + v(0.0, 0.0, e), o + v(e, e, 0.0)];
     assert!(triangles_intersect(s0, A, s2, B));
@@ -94,7 +98,12 @@ fn flat_point() -> impl Strategy<Value = Vec3> {
     (coord(), coord()).prop_map(|(x, y)| Vec3::new(x, y, 0.0))
 }
 
-fn check_pair(t0: [Vec3; 3], ids0: [u32; 3], t1: [Vec3; 3], ids1: [u32; 3]) -> Result<(), TestCaseError> {
+fn check_pair(
+    t0: [Vec3; 3],
+    ids0: [u32; 3],
+    t1: [Vec3; 3],
+    ids1: [u32; 3],
+) -> Result<(), TestCaseError> {
     if collinear(t0[0], t0[1], t0[2]) || collinear(t1[0], t1[1], t1[2]) {
         // Degenerate triangles are never reported (the reference needs proper ones).
         prop_assert!(!triangles_intersect(t0, ids0, t1, ids1));
@@ -176,7 +185,10 @@ fn closed_solids_and_plates_have_none() {
 
 #[test]
 fn overlapping_shells_match_brute_force() {
-    let (_, m) = common::bad_fixtures().into_iter().find(|(n, _)| *n == "overlap").unwrap();
+    let (_, m) = common::bad_fixtures()
+        .into_iter()
+        .find(|(n, _)| *n == "overlap")
+        .unwrap();
     let pairs = self_intersections(&m);
     assert!(!pairs.is_empty());
     assert_eq!(pairs, brute_force(&m));
@@ -185,8 +197,11 @@ fn overlapping_shells_match_brute_force() {
     assert!(count_self_intersections(&m, &bvh, Some(1)) >= 1);
     // Restricted to a subset: exactly the pairs touching it.
     let subset = [3u32, 17, 60, 80];
-    let want: Vec<[u32; 2]> =
-        pairs.iter().copied().filter(|p| subset.contains(&p[0]) || subset.contains(&p[1])).collect();
+    let want: Vec<[u32; 2]> = pairs
+        .iter()
+        .copied()
+        .filter(|p| subset.contains(&p[0]) || subset.contains(&p[1]))
+        .collect();
     assert_eq!(self_intersections_among(&m, &bvh, &subset), want);
 }
 

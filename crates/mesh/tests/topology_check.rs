@@ -14,8 +14,14 @@ use solidtex_mesh::{CheckParams, Mesh, Vec3, check, primitives};
 #[test]
 fn good_primitives_are_print_ready() {
     for (name, m) in [
-        ("cube20_grid", primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11)),
-        ("cube20_12", primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 1)),
+        (
+            "cube20_grid",
+            primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11),
+        ),
+        (
+            "cube20_12",
+            primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 1),
+        ),
         ("sphere", primitives::uv_sphere(Vec3::ZERO, 15.0, 32, 16)),
         ("cylinder", primitives::cylinder(10.0, 30.0, 64, 1)),
     ] {
@@ -27,7 +33,10 @@ fn good_primitives_are_print_ready() {
         assert_eq!(t.euler_characteristic, 2, "{name}");
         assert_eq!(t.component_info[0].genus, Some(0));
         assert!(t.component_info[0].closed);
-        assert!((t.component_info[0].signed_volume - m.signed_volume()).abs() < 1e-6 * m.signed_volume());
+        assert!(
+            (t.component_info[0].signed_volume - m.signed_volume()).abs()
+                < 1e-6 * m.signed_volume()
+        );
     }
 }
 
@@ -55,33 +64,58 @@ fn defect_fixtures_fail_for_the_right_reason() {
         assert!(!r.print_ready, "{name} must fail");
         let (flag, word) = match name {
             "open" => (!r.watertight && r.open_edges > 0, "open edges"),
-            "flipped_face" => (!r.consistently_oriented && r.inconsistent_edges == 3, "inconsistent winding"),
+            "flipped_face" => (
+                !r.consistently_oriented && r.inconsistent_edges == 3,
+                "inconsistent winding",
+            ),
             "inside_out" => (!r.outward && r.volume < 0.0, "inside-out"),
             "bowtie_vertex" => (
                 r.watertight && r.non_manifold_vertices == 1 && r.non_manifold_edges == 0,
                 "non-manifold vertices",
             ),
             "shared_edge" => (r.non_manifold_edges == 2, "non-manifold edges"),
-            "overlap" => (r.self_intersecting_pairs.unwrap() > 0 && r.watertight, "self-intersecting"),
-            "degenerate" => (r.degenerate == 1 && r.watertight && r.consistently_oriented, "degenerate"),
+            "overlap" => (
+                r.self_intersecting_pairs.unwrap() > 0 && r.watertight,
+                "self-intersecting",
+            ),
+            "degenerate" => (
+                r.degenerate == 1 && r.watertight && r.consistently_oriented,
+                "degenerate",
+            ),
             _ => unreachable!(),
         };
         assert!(flag, "{name}: {r:#?}");
-        assert!(r.reasons.iter().any(|s| s.contains(word)), "{name}: {:?}", r.reasons);
+        assert!(
+            r.reasons.iter().any(|s| s.contains(word)),
+            "{name}: {:?}",
+            r.reasons
+        );
         // Only the intended defect, with two known companions: the 4-face edge also splits its
         // end vertices' fans; the sliver's midpoint sits on a cube edge, so the two halves of
         // the split triangle touch the neighbouring face along half its edge (a T-junction),
         // which is contact beyond shared vertices. The bowtie cubes touch only at their shared
         // vertex, the shared-edge cubes only along their shared edge.
-        let expected_reasons = if name == "shared_edge" || name == "degenerate" { 2 } else { 1 };
+        let expected_reasons = if name == "shared_edge" || name == "degenerate" {
+            2
+        } else {
+            1
+        };
         assert_eq!(r.reasons.len(), expected_reasons, "{name}: {:?}", r.reasons);
     }
 }
 
 #[test]
 fn self_intersection_test_can_be_disabled() {
-    let (_, m) = common::bad_fixtures().into_iter().find(|(n, _)| *n == "overlap").unwrap();
-    let r = check(&m, &CheckParams { self_intersections: false });
+    let (_, m) = common::bad_fixtures()
+        .into_iter()
+        .find(|(n, _)| *n == "overlap")
+        .unwrap();
+    let r = check(
+        &m,
+        &CheckParams {
+            self_intersections: false,
+        },
+    );
     assert!(r.print_ready && r.self_intersecting_pairs.is_none());
     let p: CheckParams = serde_json::from_str("{}").unwrap();
     assert!(p.self_intersections);
@@ -107,9 +141,15 @@ fn genus_of_a_torus_and_duplicates() {
     let mut pos = Vec::new();
     for i in 0..n {
         for j in 0..n {
-            let (u, v) =
-                (i as f32 / n as f32 * std::f32::consts::TAU, j as f32 / n as f32 * std::f32::consts::TAU);
-            pos.push(Vec3::new((3.0 + v.cos()) * u.cos(), (3.0 + v.cos()) * u.sin(), v.sin()));
+            let (u, v) = (
+                i as f32 / n as f32 * std::f32::consts::TAU,
+                j as f32 / n as f32 * std::f32::consts::TAU,
+            );
+            pos.push(Vec3::new(
+                (3.0 + v.cos()) * u.cos(),
+                (3.0 + v.cos()) * u.sin(),
+                v.sin(),
+            ));
         }
     }
     let id = |i: u32, j: u32| (i % n) * n + (j % n);
@@ -146,7 +186,11 @@ fn stats_of_a_unit_cube() {
     let var = (12.0 * (1.0 - mean).powi(2) + 6.0 * (2f64.sqrt() - mean).powi(2)) / 18.0;
     assert!((e.std - var.sqrt()).abs() < 1e-9);
     let a = angle_stats(&m);
-    assert!((a.min - 45.0).abs() < 1e-9 && (a.p01_min - 45.0).abs() < 1e-9 && (a.max - 90.0).abs() < 1e-9);
+    assert!(
+        (a.min - 45.0).abs() < 1e-9
+            && (a.p01_min - 45.0).abs() < 1e-9
+            && (a.max - 90.0).abs() < 1e-9
+    );
 }
 
 /// HashMap brute force of the edge counts, winding and components.
@@ -160,8 +204,12 @@ struct Brute {
 }
 
 fn brute(m: &Mesh) -> Brute {
-    let good: Vec<[u32; 3]> =
-        m.triangles.iter().copied().filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2]).collect();
+    let good: Vec<[u32; 3]> = m
+        .triangles
+        .iter()
+        .copied()
+        .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
+        .collect();
     let mut dir: HashMap<(u32, u32), Vec<(u32, u32)>> = HashMap::new();
     for t in &good {
         for k in 0..3 {
@@ -170,7 +218,10 @@ fn brute(m: &Mesh) -> Brute {
         }
     }
     let count = |c: usize| dir.values().filter(|v| v.len() == c).count();
-    let inconsistent = dir.values().filter(|v| v.len() == 2 && v[0] == v[1]).count();
+    let inconsistent = dir
+        .values()
+        .filter(|v| v.len() == 2 && v[0] == v[1])
+        .count();
     // Components by repeated relaxation of labels (simple, slow, independent).
     let mut label: HashMap<u32, u32> = good.iter().flatten().map(|&v| (v, v)).collect();
     loop {

@@ -127,11 +127,7 @@ fn views_show_the_expected_extent_and_aspect() {
         // The column on the other side is the main box: it spans the box's full height.
         let other = if right { x0 + 2 } else { x1 - 2 };
         let spans = (y0..=y1).filter(|&y| img.pixel(other, y) != BG).count() as u32;
-        assert!(
-            spans + 2 > y1 - y0,
-            "{view}: {spans} of {}",
-            y1 - y0 + 1
-        );
+        assert!(spans + 2 > y1 - y0, "{view}: {spans} of {}", y1 - y0 + 1);
         // ... while the tab covers only part of it (3 of 10 mm, or 2 of 5 mm).
         assert!(
             (rows.len() as u32) < (y1 - y0 + 1) * 7 / 10,

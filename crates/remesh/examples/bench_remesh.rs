@@ -28,15 +28,23 @@ fn write_stl(path: &str, m: &Mesh) {
         }
         out.extend_from_slice(&[0, 0]);
     }
-    std::fs::File::create(path).and_then(|mut f| f.write_all(&out)).expect("write STL");
+    std::fs::File::create(path)
+        .and_then(|mut f| f.write_all(&out))
+        .expect("write STL");
 }
 
 fn read_stl(path: &str) -> Mesh {
     let mut f = std::fs::File::open(path).expect("open STL");
     let stl = stl_io::read_stl(&mut f).expect("read STL");
     Mesh::new(
-        stl.vertices.iter().map(|v| Vec3::new(v[0], v[1], v[2])).collect(),
-        stl.faces.iter().map(|f| f.vertices.map(|i| i as u32)).collect(),
+        stl.vertices
+            .iter()
+            .map(|v| Vec3::new(v[0], v[1], v[2]))
+            .collect(),
+        stl.faces
+            .iter()
+            .map(|f| f.vertices.map(|i| i as u32))
+            .collect(),
     )
 }
 
@@ -61,7 +69,10 @@ fn main() {
     }
     let (name, input) = match &stl {
         Some(p) => (p.clone(), read_stl(p)),
-        None => ("cube20_grid".to_owned(), primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11)),
+        None => (
+            "cube20_grid".to_owned(),
+            primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11),
+        ),
     };
     let input_path = format!("/tmp/bench_remesh_input_{}.stl", std::process::id());
     if peer {
@@ -79,7 +90,10 @@ fn main() {
     }
     let mut times = Vec::new();
     for &l in &lengths {
-        let params = RemeshParams { iterations, ..RemeshParams::new(l) };
+        let params = RemeshParams {
+            iterations,
+            ..RemeshParams::new(l)
+        };
         let t0 = Instant::now();
         let (out, report) = remesh(&input, &params, &NoProgress).expect("remesh");
         let secs = t0.elapsed().as_secs_f64();
@@ -109,8 +123,11 @@ fn main() {
                 .expect("run peer_remesh.py");
             let line = String::from_utf8_lossy(&o.stdout).trim().to_owned();
             println!("{line}");
-            let peer_cpu =
-                line.split("\"cpu_s\": ").nth(1).and_then(|s| s.split(',').next()).and_then(|s| s.parse::<f64>().ok());
+            let peer_cpu = line
+                .split("\"cpu_s\": ")
+                .nth(1)
+                .and_then(|s| s.split(',').next())
+                .and_then(|s| s.parse::<f64>().ok());
             let peer_wall = line
                 .split("\"seconds\": ")
                 .nth(1)
@@ -133,7 +150,10 @@ fn main() {
         let my = pts.iter().map(|p| p.1).sum::<f64>() / pts.len() as f64;
         let slope = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
             / pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
-        println!("{{\"fitted_exponent\": {slope:.3}, \"points\": {:?}}}", times);
+        println!(
+            "{{\"fitted_exponent\": {slope:.3}, \"points\": {:?}}}",
+            times
+        );
     }
     if peer {
         let _ = std::fs::remove_file(&input_path);

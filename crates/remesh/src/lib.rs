@@ -69,7 +69,9 @@ pub enum RemeshError {
         what: &'static str,
     },
     /// The estimated output exceeds `max_triangles`.
-    #[error("remeshing to {edge_length} mm would give about {estimate} triangles, over the limit of {limit}")]
+    #[error(
+        "remeshing to {edge_length} mm would give about {estimate} triangles, over the limit of {limit}"
+    )]
     TooManyTriangles {
         /// Estimated output triangle count ([`estimate_triangles`]).
         estimate: u64,

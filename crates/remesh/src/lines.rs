@@ -36,8 +36,11 @@ pub(crate) fn resample_lines(t: &mut Table, s: &Surface, l: f64, hi2: f64, buf: 
     }
     for line in 0..s.lines.len() as u32 {
         let info = s.lines[line as usize];
-        let start =
-            if info.closed { buf.rep[line as usize] } else { buf.corner[s.line_vid[info.start as usize] as usize] };
+        let start = if info.closed {
+            buf.rep[line as usize]
+        } else {
+            buf.corner[s.line_vid[info.start as usize] as usize]
+        };
         if start == NONE {
             continue;
         }
@@ -114,12 +117,17 @@ fn collect_chain(t: &Table, s: &Surface, l: u32, start: u32, buf: &mut LineBuffe
         (prev_v, cur) = (cur, nxt);
     }
     let raw = |v: u32| -> f64 {
-        if t.kind[v as usize] == Kind::Line { s.line_param(l, t.home[v as usize], t.p(v)) } else { 0.0 }
+        if t.kind[v as usize] == Kind::Line {
+            s.line_param(l, t.home[v as usize], t.p(v))
+        } else {
+            0.0
+        }
     };
     buf.param.clear();
     if info.closed {
         let len = info.length;
-        let forward = buf.chain.len() < 2 || (raw(buf.chain[1]) - raw(buf.chain[0])).rem_euclid(len) < 0.5 * len;
+        let forward = buf.chain.len() < 2
+            || (raw(buf.chain[1]) - raw(buf.chain[0])).rem_euclid(len) < 0.5 * len;
         if !forward {
             buf.chain[1..].reverse();
         }

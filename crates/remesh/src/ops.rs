@@ -18,10 +18,21 @@ impl Table {
     pub fn split(&mut self, h: u32, s: &Surface) -> u32 {
         let (h0, h1, h2) = (h, next(h), prev(h));
         let g0 = self.opp[h0 as usize];
-        let (a, b, c) = (self.vert[h0 as usize], self.vert[h1 as usize], self.vert[h2 as usize]);
+        let (a, b, c) = (
+            self.vert[h0 as usize],
+            self.vert[h1 as usize],
+            self.vert[h2 as usize],
+        );
         let line = self.eline[h0 as usize];
         let mid = 0.5 * (self.p(a) + self.p(b));
-        let m = self.new_vertex(mid, if line == NONE { Kind::Smooth } else { Kind::Line });
+        let m = self.new_vertex(
+            mid,
+            if line == NONE {
+                Kind::Smooth
+            } else {
+                Kind::Line
+            },
+        );
         let patch = self.fpatch[(h0 / 3) as usize];
         self.assign_home(m, a, b, c, line, patch, s);
 
@@ -134,8 +145,16 @@ impl Table {
         let ho = self.opp[h as usize];
         let (h1, h2) = (next(h), prev(h));
         let c = self.vert[h2 as usize];
-        let (g1, g2) = if ho == NONE { (NONE, NONE) } else { (next(ho), prev(ho)) };
-        let d = if ho == NONE { NONE } else { self.vert[g2 as usize] };
+        let (g1, g2) = if ho == NONE {
+            (NONE, NONE)
+        } else {
+            (next(ho), prev(ho))
+        };
+        let d = if ho == NONE {
+            NONE
+        } else {
+            self.vert[g2 as usize]
+        };
         let line = self.eline[h as usize];
         // Features: corners never move; a line vertex only along its own line.
         match self.kind[rm as usize] {
@@ -146,7 +165,8 @@ impl Table {
                 if self.eline[h1 as usize] != NONE && self.eline[h2 as usize] != NONE {
                     return false;
                 }
-                if ho != NONE && self.eline[g1 as usize] != NONE && self.eline[g2 as usize] != NONE {
+                if ho != NONE && self.eline[g1 as usize] != NONE && self.eline[g2 as usize] != NONE
+                {
                     return false;
                 }
             }
@@ -159,9 +179,21 @@ impl Table {
             return false;
         }
         // Two smooth vertices meet half way (Botsch & Kobbelt); otherwise the constrained end stays.
-        let both_smooth = self.kind[rm as usize] == Kind::Smooth && self.kind[keep as usize] == Kind::Smooth;
-        let target = if both_smooth { 0.5 * (self.p(a) + self.p(b)) } else { self.p(keep) };
-        if !self.collapse_geometry_ok(rm, keep, target, h / 3, if ho == NONE { NONE } else { ho / 3 }, hi2) {
+        let both_smooth =
+            self.kind[rm as usize] == Kind::Smooth && self.kind[keep as usize] == Kind::Smooth;
+        let target = if both_smooth {
+            0.5 * (self.p(a) + self.p(b))
+        } else {
+            self.p(keep)
+        };
+        if !self.collapse_geometry_ok(
+            rm,
+            keep,
+            target,
+            h / 3,
+            if ho == NONE { NONE } else { ho / 3 },
+            hi2,
+        ) {
             return false;
         }
         if !self.link_condition(a, b, if ho == NONE { 1 } else { 2 }) {
@@ -200,7 +232,15 @@ impl Table {
 
     /// Moving `rm` and `keep` to `target` leaves no long edge and no flipped or degenerate
     /// triangle.
-    fn collapse_geometry_ok(&self, rm: u32, keep: u32, target: DVec3, f0: u32, f1: u32, hi2: f64) -> bool {
+    fn collapse_geometry_ok(
+        &self,
+        rm: u32,
+        keep: u32,
+        target: DVec3,
+        f0: u32,
+        f1: u32,
+        hi2: f64,
+    ) -> bool {
         let mut ok = true;
         for (v, other) in [(rm, keep), (keep, rm)] {
             let pv = self.p(v);
@@ -280,7 +320,11 @@ impl Table {
     /// Makes `x1` and `x2` twins (the two outer edges of a collapsed triangle merge); the merged
     /// edge is a feature if either was.
     fn merge_twins(&mut self, x1: u32, x2: u32, h1: u32, h2: u32) {
-        let e = if self.eline[h1 as usize] != NONE { self.eline[h1 as usize] } else { self.eline[h2 as usize] };
+        let e = if self.eline[h1 as usize] != NONE {
+            self.eline[h1 as usize]
+        } else {
+            self.eline[h2 as usize]
+        };
         if x1 != NONE {
             self.opp[x1 as usize] = x2;
             self.eline[x1 as usize] = e;
@@ -413,7 +457,11 @@ const MIN_QUALITY: f64 = 0.12;
 #[inline]
 pub(crate) fn quality(a: DVec3, b: DVec3, c: DVec3) -> f64 {
     let s = (b - a).length_squared() + (c - b).length_squared() + (a - c).length_squared();
-    if s == 0.0 { 0.0 } else { 2.0 * 3f64.sqrt() * (b - a).cross(c - a).length() / s }
+    if s == 0.0 {
+        0.0
+    } else {
+        2.0 * 3f64.sqrt() * (b - a).cross(c - a).length() / s
+    }
 }
 
 /// Moving triangle `old` to `new` keeps its orientation and does not make it badly shaped.
@@ -424,7 +472,8 @@ pub(crate) fn move_ok(old: [DVec3; 3], new: [DVec3; 3], reference: impl FnOnce()
     let q_old = quality(old[0], old[1], old[2]);
     // A sliver's own normal is noise: judge it against the one-ring's normal instead, so that
     // slivers do not lock each other in place (the teapot's 0° triangles).
-    let oriented = normals_agree(n_old, n_new) || (q_old < MIN_QUALITY && normals_agree(reference(), n_new));
+    let oriented =
+        normals_agree(n_old, n_new) || (q_old < MIN_QUALITY && normals_agree(reference(), n_new));
     oriented && quality(new[0], new[1], new[2]) >= q_old.min(MIN_QUALITY)
 }
 

@@ -47,7 +47,13 @@ impl Validate for RemeshParams {
     fn validate(&self) -> Result<(), InvalidParam> {
         check_positive("edge_length", self.edge_length as f64, 1000.0, "mm")?;
         check_range("iterations", self.iterations as f64, 0.0, 100.0, "")?;
-        check_range("feature_angle", self.feature_angle as f64, 0.0, 180.0, "degrees")?;
+        check_range(
+            "feature_angle",
+            self.feature_angle as f64,
+            0.0,
+            180.0,
+            "degrees",
+        )?;
         Ok(())
     }
 }

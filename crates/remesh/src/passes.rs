@@ -23,7 +23,11 @@ pub fn remesh(
     if let Some(limit) = params.max_triangles {
         let estimate = estimate_triangles(mesh.area(), params.edge_length);
         if estimate > limit {
-            return Err(RemeshError::TooManyTriangles { estimate, limit, edge_length: params.edge_length });
+            return Err(RemeshError::TooManyTriangles {
+                estimate,
+                limit,
+                edge_length: params.edge_length,
+            });
         }
     }
     progress.phase("remesh: analyse input", None);
@@ -117,7 +121,10 @@ fn prerefine(t: &mut Table, s: &Surface, hi2: f64) {
         let mut f = 0;
         while f < t.face_count() {
             if t.face_alive(f) {
-                let h = (0..3).map(|k| 3 * f + k).max_by(|&x, &y| t.len2(x).total_cmp(&t.len2(y))).unwrap_or(3 * f);
+                let h = (0..3)
+                    .map(|k| 3 * f + k)
+                    .max_by(|&x, &y| t.len2(x).total_cmp(&t.len2(y)))
+                    .unwrap_or(3 * f);
                 if t.len2(h) > thr2 && splittable(t, h) {
                     t.split(h, s);
                     splits += 1;
@@ -152,7 +159,11 @@ fn split_long_edges(t: &mut Table, s: &Surface, hi2: f64, hi2_line: f64) {
     while f < t.face_count() {
         for k in 0..3 {
             let h = 3 * f + k;
-            let limit = if t.eline[h as usize] == crate::surface::NONE { hi2 } else { hi2_line.max(hi2) };
+            let limit = if t.eline[h as usize] == crate::surface::NONE {
+                hi2
+            } else {
+                hi2_line.max(hi2)
+            };
             if t.face_alive(f) && t.len2(h) > limit {
                 if t.face_alive(f) && !splittable(t, h) {
                     continue;
@@ -173,13 +184,18 @@ fn collapse_short_edges(t: &mut Table, lo2: f64, lo2_line: f64, hi2: f64) {
             if !t.face_alive(f) {
                 continue;
             }
-            let limit = if t.eline[h as usize] == crate::surface::NONE { lo2 } else { lo2_line.min(lo2) };
+            let limit = if t.eline[h as usize] == crate::surface::NONE {
+                lo2
+            } else {
+                lo2_line.min(lo2)
+            };
             if t.len2(h) >= limit {
                 continue;
             }
             let (a, b) = (t.vert[h as usize], t.vert[next(h) as usize]);
             let remove_a_first = t.kind[a as usize] <= t.kind[b as usize];
-            let _ = t.try_collapse(h, !remove_a_first, hi2) || t.try_collapse(h, remove_a_first, hi2);
+            let _ =
+                t.try_collapse(h, !remove_a_first, hi2) || t.try_collapse(h, remove_a_first, hi2);
         }
     }
 }

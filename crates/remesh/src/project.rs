@@ -81,7 +81,9 @@ pub(crate) fn onto_patch(s: &Surface, patch: u32, p: DVec3, home: u32) -> (DVec3
                 let [a, b, c] = s.tri_pos(t);
                 let (q, r) = closest_on_triangle(p, a, b, c);
                 let d = (q - p).length_squared();
-                if d < best_d * (1.0 - 1e-12) || (d <= best_d && r == Region::Inside && region != Region::Inside) {
+                if d < best_d * (1.0 - 1e-12)
+                    || (d <= best_d && r == Region::Inside && region != Region::Inside)
+                {
                     (best, region, best_d, best_t) = (q, r, d, t);
                 }
             }
@@ -94,7 +96,9 @@ pub(crate) fn onto_patch(s: &Surface, patch: u32, p: DVec3, home: u32) -> (DVec3
     // at the wrong one. The BVH, bounded by the walk's distance (cheap when the walk was right),
     // finds the true closest point of the patch.
     let bound = best_d.sqrt() as f32 * (1.0 + 1e-5) + 1e-6;
-    let hit = s.bvh.closest_point_filtered(p.as_vec3(), bound, |t| s.tri_patch[t as usize] == patch);
+    let hit = s
+        .bvh
+        .closest_point_filtered(p.as_vec3(), bound, |t| s.tri_patch[t as usize] == patch);
     if let Some(hit) = hit.filter(|h| h.triangle != best_t) {
         let [a, b, c] = s.tri_pos(hit.triangle);
         let (q, _) = closest_on_triangle(p, a, b, c);
@@ -122,9 +126,21 @@ pub(crate) fn onto_line(s: &Surface, l: u32, p: DVec3, seg: u32) -> (DVec3, u32)
     for _ in 0..nseg {
         // Step towards the end the closest point sits on.
         let cand = if t <= 0.0 {
-            if best_s > 0 { best_s - 1 } else if line.closed { nseg - 1 } else { NONE }
+            if best_s > 0 {
+                best_s - 1
+            } else if line.closed {
+                nseg - 1
+            } else {
+                NONE
+            }
         } else if t >= 1.0 {
-            if best_s + 1 < nseg { best_s + 1 } else if line.closed { 0 } else { NONE }
+            if best_s + 1 < nseg {
+                best_s + 1
+            } else if line.closed {
+                0
+            } else {
+                NONE
+            }
         } else {
             NONE
         };
@@ -150,7 +166,13 @@ fn closest_on_segment(p: DVec3, a: DVec3, b: DVec3) -> (DVec3, f64) {
     }
     let t = ((p - a).dot(ab) / l2).clamp(0.0, 1.0);
     // Exact endpoints at the ends keep corners bit-exact.
-    let q = if t == 0.0 { a } else if t == 1.0 { b } else { a + ab * t };
+    let q = if t == 0.0 {
+        a
+    } else if t == 1.0 {
+        b
+    } else {
+        a + ab * t
+    };
     (q, t)
 }
 
@@ -175,5 +197,6 @@ pub(crate) fn segment_near(s: &Surface, l: u32, p: DVec3) -> u32 {
 pub(crate) fn segment_triangle(s: &Surface, l: u32, seg: u32, patch: u32) -> Option<u32> {
     let line = s.lines[l as usize];
     let ends = [seg, (seg + 1) % line.len].map(|i| s.line_vid[(line.start + i) as usize]);
-    ends.into_iter().find_map(|v| s.patch_tri_at_vertex(v, patch))
+    ends.into_iter()
+        .find_map(|v| s.patch_tri_at_vertex(v, patch))
 }

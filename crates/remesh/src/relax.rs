@@ -62,21 +62,30 @@ pub(crate) fn relax_and_project(t: &mut Table, s: &Surface, buf: &mut RelaxBuffe
             };
             t.for_each_out(v, |h| {
                 let (x, y) = (t.to(h) as usize, t.vert[prev(h) as usize] as usize);
-                let (old, new) = ([t.pos[vi], t.pos[x], t.pos[y]], [target[vi].0, target[x].0, target[y].0]);
+                let (old, new) = (
+                    [t.pos[vi], t.pos[x], t.pos[y]],
+                    [target[vi].0, target[x].0, target[y].0],
+                );
                 // Projection-only moves are tiny and restore the surface: only orientation counts.
-                ok &= if relax { move_ok(old, new, || t.ring_normal(v)) } else { orientation_ok(old, new, reference) };
+                ok &= if relax {
+                    move_ok(old, new, || t.ring_normal(v))
+                } else {
+                    orientation_ok(old, new, reference)
+                };
             });
             ok
         })
         .collect_into_vec(&mut buf.keep);
-    t.pos.par_iter_mut().zip(t.home.par_iter_mut()).zip(buf.target.par_iter().zip(buf.keep.par_iter())).for_each(
-        |((p, home), (&(q, h), &keep))| {
+    t.pos
+        .par_iter_mut()
+        .zip(t.home.par_iter_mut())
+        .zip(buf.target.par_iter().zip(buf.keep.par_iter()))
+        .for_each(|((p, home), (&(q, h), &keep))| {
             if keep {
                 *p = q;
                 *home = h;
             }
-        },
-    );
+        });
 }
 
 /// Area-weighted centroid of the one-ring triangles, moved back into the tangent plane.
@@ -106,7 +115,11 @@ fn line_target(t: &Table, v: u32) -> DVec3 {
     let mut k = 0;
     t.for_each_neighbor(v, |x, h| {
         // The closing neighbour of a boundary fan is a boundary (feature) edge by definition.
-        let feature = if h == NONE { true } else { t.eline[h as usize] == line };
+        let feature = if h == NONE {
+            true
+        } else {
+            t.eline[h as usize] == line
+        };
         if feature {
             if k < 2 {
                 ends[k] = x;

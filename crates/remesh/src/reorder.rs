@@ -51,10 +51,20 @@ impl Table {
         for (i, &(_, f)) in faces.iter().enumerate() {
             fmap[f as usize] = i as u32;
         }
-        let hmap = |h: u32| if h == NONE { NONE } else { 3 * fmap[(h / 3) as usize] + h % 3 };
+        let hmap = |h: u32| {
+            if h == NONE {
+                NONE
+            } else {
+                3 * fmap[(h / 3) as usize] + h % 3
+            }
+        };
         let nf = faces.len();
-        let (mut vert, mut opp, mut eline, mut fpatch) =
-            (vec![0; 3 * nf], vec![0; 3 * nf], vec![0; 3 * nf], vec![0; nf]);
+        let (mut vert, mut opp, mut eline, mut fpatch) = (
+            vec![0; 3 * nf],
+            vec![0; 3 * nf],
+            vec![0; 3 * nf],
+            vec![0; nf],
+        );
         for (i, &(_, f)) in faces.iter().enumerate() {
             fpatch[i] = self.fpatch[f as usize];
             for k in 0..3 {

@@ -52,18 +52,44 @@ pub(crate) fn edge_stats(t: &Table) -> (EdgeLengthStats, usize) {
     let nh = t.vert.len() as u32;
     let (n, sum, sum2, min, max, features) = (0..nh)
         .into_par_iter()
-        .filter(|&h| t.vert[h as usize] != NONE && (t.opp[h as usize] == NONE || t.opp[h as usize] > h))
+        .filter(|&h| {
+            t.vert[h as usize] != NONE && (t.opp[h as usize] == NONE || t.opp[h as usize] > h)
+        })
         .map(|h| {
             let l = t.len2(h).sqrt();
-            (1usize, l, l * l, l, l, (t.eline[h as usize] != NONE) as usize)
+            (
+                1usize,
+                l,
+                l * l,
+                l,
+                l,
+                (t.eline[h as usize] != NONE) as usize,
+            )
         })
         .reduce(
             || (0, 0.0, 0.0, f64::INFINITY, 0.0, 0),
-            |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3.min(b.3), a.4.max(b.4), a.5 + b.5),
+            |a, b| {
+                (
+                    a.0 + b.0,
+                    a.1 + b.1,
+                    a.2 + b.2,
+                    a.3.min(b.3),
+                    a.4.max(b.4),
+                    a.5 + b.5,
+                )
+            },
         );
     let mean = sum / n.max(1) as f64;
     let std = (sum2 / n.max(1) as f64 - mean * mean).max(0.0).sqrt();
-    (EdgeLengthStats { mean, std, min, max }, features)
+    (
+        EdgeLengthStats {
+            mean,
+            std,
+            min,
+            max,
+        },
+        features,
+    )
 }
 
 /// (minimum angle, 1st percentile of per-triangle minimum angles), degrees.
@@ -73,7 +99,10 @@ pub(crate) fn angle_stats(m: &Mesh) -> (f64, f64) {
         .map(|t| {
             let [a, b, c] = m.corners_f64(t);
             let ang = |p: glam::DVec3, q: glam::DVec3, r: glam::DVec3| (q - p).angle_between(r - p);
-            ang(a, b, c).min(ang(b, c, a)).min(ang(c, a, b)).to_degrees() as f32
+            ang(a, b, c)
+                .min(ang(b, c, a))
+                .min(ang(c, a, b))
+                .to_degrees() as f32
         })
         .collect();
     if mins.is_empty() {
@@ -96,7 +125,10 @@ pub(crate) fn max_deviation(t: &Table, s: &Surface, near: f32) -> f64 {
         .filter(|&v| t.kind[v] != Kind::Dead)
         .map(|v| {
             let p = t.pos[v].as_vec3();
-            let hit = s.bvh.closest_point_within(p, near).or_else(|| s.bvh.closest_point(p));
+            let hit = s
+                .bvh
+                .closest_point_within(p, near)
+                .or_else(|| s.bvh.closest_point(p));
             hit.map_or(0.0, |c| c.distance as f64)
         })
         .reduce(|| 0.0, f64::max)

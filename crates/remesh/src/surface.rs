@@ -92,7 +92,10 @@ impl Surface {
         let opp = match_twins(&tris, &vtri_off, &vtri)?;
         check_vertex_manifold(&tris, &opp, &vtri_off)?;
         // Welded positions are the input's f32 values, so this BVH sees the input exactly.
-        let bvh = TriangleBvh::build(&Mesh::new(pos.iter().map(|p| p.as_vec3()).collect(), tris.clone()));
+        let bvh = TriangleBvh::build(&Mesh::new(
+            pos.iter().map(|p| p.as_vec3()).collect(),
+            tris.clone(),
+        ));
         let mut s = Surface {
             pos,
             tris,
@@ -129,7 +132,10 @@ impl Surface {
 
     /// A triangle of `patch` incident to input vertex `v`, if any.
     pub fn patch_tri_at_vertex(&self, v: u32, patch: u32) -> Option<u32> {
-        self.tris_around(v).iter().copied().find(|&t| self.tri_patch[t as usize] == patch)
+        self.tris_around(v)
+            .iter()
+            .copied()
+            .find(|&t| self.tri_patch[t as usize] == patch)
     }
 
     /// Arc-length parameter of `p` (on segment `seg`) along line `l`.
@@ -146,7 +152,11 @@ impl Surface {
     pub fn line_point_at(&self, l: u32, u: f64) -> (DVec3, u32) {
         let line = self.lines[l as usize];
         let pts = self.line_points(l);
-        let u = if line.closed { u.rem_euclid(line.length) } else { u.clamp(0.0, line.length) };
+        let u = if line.closed {
+            u.rem_euclid(line.length)
+        } else {
+            u.clamp(0.0, line.length)
+        };
         if line.straight {
             let (a, b) = (pts[0], pts[pts.len() - 1]);
             return (a + (b - a) * (u / line.length), 0);
@@ -155,7 +165,11 @@ impl Surface {
         let seg = (cum.partition_point(|&c| c <= u).max(1) - 1).min(line.segments() as usize - 1);
         let (a, b) = (pts[seg], pts[(seg + 1) % line.len as usize]);
         let seg_len = (b - a).length();
-        let f = if seg_len > 0.0 { ((u - cum[seg]) / seg_len).clamp(0.0, 1.0) } else { 0.0 };
+        let f = if seg_len > 0.0 {
+            ((u - cum[seg]) / seg_len).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         (a + (b - a) * f, seg as u32)
     }
 
@@ -206,7 +220,8 @@ impl Surface {
             for (v, w) in [(a, b), (b, a)] {
                 let k = count[v as usize] as usize;
                 if k < 2 {
-                    dirs[v as usize][k] = (self.pos[w as usize] - self.pos[v as usize]).normalize_or_zero();
+                    dirs[v as usize][k] =
+                        (self.pos[w as usize] - self.pos[v as usize]).normalize_or_zero();
                 }
                 count[v as usize] += 1;
             }
@@ -264,13 +279,19 @@ impl Surface {
         }
         self.edge_line = vec![NONE; feature.len()];
         self.vline = vec![(NONE, NONE); n];
-        let starts: Vec<u32> = (0..n as u32).filter(|&v| self.vkind[v as usize] == Kind::Corner).collect();
-        let loops: Vec<u32> = (0..n as u32).filter(|&v| self.vkind[v as usize] == Kind::Line).collect();
+        let starts: Vec<u32> = (0..n as u32)
+            .filter(|&v| self.vkind[v as usize] == Kind::Corner)
+            .collect();
+        let loops: Vec<u32> = (0..n as u32)
+            .filter(|&v| self.vkind[v as usize] == Kind::Line)
+            .collect();
         for (pass, list) in [starts, loops].into_iter().enumerate() {
             for v0 in list {
                 for i in off[v0 as usize]..off[v0 as usize + 1] {
                     let h0 = adj[i as usize];
-                    if self.edge_line[h0 as usize] == NONE && (pass == 0 || self.vline[v0 as usize].0 == NONE) {
+                    if self.edge_line[h0 as usize] == NONE
+                        && (pass == 0 || self.vline[v0 as usize].0 == NONE)
+                    {
                         self.walk_line(v0, h0, &off, &adj);
                     }
                 }
@@ -319,14 +340,28 @@ impl Surface {
         let tol = 1e-9 * (p1 - p0).length().max(1e-30);
         let straight = !closed
             && axis != DVec3::ZERO
-            && pts.iter().all(|&p| (p - p0 - axis * axis.dot(p - p0)).length() <= tol);
+            && pts
+                .iter()
+                .all(|&p| (p - p0 - axis * axis.dot(p - p0)).length() <= tol);
         let mut length = 0.0;
         for i in 0..len as usize {
             self.line_cum.push(length);
-            let j = if i + 1 < len as usize { i + 1 } else if closed { 0 } else { break };
+            let j = if i + 1 < len as usize {
+                i + 1
+            } else if closed {
+                0
+            } else {
+                break;
+            };
             length += (pts[j] - pts[i]).length();
         }
-        self.lines.push(Line { start, len, closed, straight, length });
+        self.lines.push(Line {
+            start,
+            len,
+            closed,
+            straight,
+            length,
+        });
     }
 
     fn push_point(&mut self, v: u32) {
@@ -361,7 +396,10 @@ impl Surface {
                 for k in 0..3 {
                     let h = 3 * t as usize + k;
                     let o = self.opp[h];
-                    if o != NONE && self.edge_line[h] == NONE && self.tri_patch[o as usize / 3] == NONE {
+                    if o != NONE
+                        && self.edge_line[h] == NONE
+                        && self.tri_patch[o as usize / 3] == NONE
+                    {
                         self.tri_patch[o as usize / 3] = id;
                         stack.push(o / 3);
                     }
@@ -388,7 +426,9 @@ impl Surface {
         let p0 = self.pos[self.tris[members[0] as usize][0] as usize];
         let d = n.dot(p0);
         let tol = 1e-7 * (hi - lo).length();
-        let flat = members.iter().all(|&t| self.tri_pos(t).iter().all(|p| (n.dot(*p) - d).abs() <= tol));
+        let flat = members
+            .iter()
+            .all(|&t| self.tri_pos(t).iter().all(|p| (n.dot(*p) - d).abs() <= tol));
         flat.then_some((n, d))
     }
 }
@@ -465,7 +505,10 @@ fn match_twins(tris: &[[u32; 3]], off: &[u32], list: &[u32]) -> Result<Vec<u32>,
                 }
             }
             if same > 1 || twins > 1 {
-                return Err(RemeshError::NonManifold { edges: 1, what: "edge shared by more than two triangles or oriented inconsistently" });
+                return Err(RemeshError::NonManifold {
+                    edges: 1,
+                    what: "edge shared by more than two triangles or oriented inconsistently",
+                });
             }
             opp[3 * t + k] = twin;
         }
@@ -504,7 +547,10 @@ fn check_vertex_manifold(tris: &[[u32; 3]], opp: &[u32], off: &[u32]) -> Result<
         }
     }
     if bad > 0 {
-        return Err(RemeshError::NonManifold { edges: bad, what: "vertices whose triangles form more than one fan" });
+        return Err(RemeshError::NonManifold {
+            edges: bad,
+            what: "vertices whose triangles form more than one fan",
+        });
     }
     Ok(())
 }

@@ -303,7 +303,12 @@ impl Table {
                 if crate::ops::quality(self.p(v), self.p(w), self.p(u)) < 1e-6 {
                     return Err(format!(
                         "degenerate face {f}: {v} {:?} {:?}, {w} {:?} {:?}, {u} {:?} {:?}",
-                        self.kind[v as usize], self.p(v), self.kind[w as usize], self.p(w), self.kind[u as usize], self.p(u)
+                        self.kind[v as usize],
+                        self.p(v),
+                        self.kind[w as usize],
+                        self.p(w),
+                        self.kind[u as usize],
+                        self.p(u)
                     ));
                 }
             }
@@ -312,7 +317,9 @@ impl Table {
                 && self.kind[w as usize] == Kind::Line
                 && self.tag[v as usize] == self.tag[w as usize]
             {
-                return Err(format!("non-feature edge {h} joins line vertices {v} {w} of one line"));
+                return Err(format!(
+                    "non-feature edge {h} joins line vertices {v} {w} of one line"
+                ));
             }
             if self.kind[v as usize] == Kind::Dead {
                 return Err(format!("face {f} uses dead vertex {v}"));
@@ -324,7 +331,10 @@ impl Table {
                 continue;
             }
             if !self.pos[vi].is_finite() {
-                return Err(format!("vertex {v} ({:?}) at {:?}", self.kind[vi], self.pos[vi]));
+                return Err(format!(
+                    "vertex {v} ({:?}) at {:?}",
+                    self.kind[vi], self.pos[vi]
+                ));
             }
             let h = self.vout[vi];
             if h == NONE || !self.face_alive(h / 3) || self.vert[h as usize] != v {
@@ -337,7 +347,10 @@ impl Table {
                         outs.push((g, self.to(g), self.opp[g as usize]));
                     }
                 }
-                return Err(format!("boundary invariant of {v} broken: onb {} vout {h} opp {} outs {outs:?}", self.onb[vi], self.opp[h as usize]));
+                return Err(format!(
+                    "boundary invariant of {v} broken: onb {} vout {h} opp {} outs {outs:?}",
+                    self.onb[vi], self.opp[h as usize]
+                ));
             }
             let mut n = 0;
             let mut lines = 0;
@@ -351,10 +364,18 @@ impl Table {
                 lines += 1;
             }
             if n != self.val[vi] as usize {
-                return Err(format!("valence of {v}: stored {} counted {n}", self.val[vi]));
+                return Err(format!(
+                    "valence of {v}: stored {} counted {n}",
+                    self.val[vi]
+                ));
             }
-            if (self.kind[vi] == Kind::Line) != (lines == 2 && self.kind[vi] != Kind::Corner) && self.kind[vi] != Kind::Corner {
-                return Err(format!("line vertex {v} ({:?}) has {lines} feature edges", self.kind[vi]));
+            if (self.kind[vi] == Kind::Line) != (lines == 2 && self.kind[vi] != Kind::Corner)
+                && self.kind[vi] != Kind::Corner
+            {
+                return Err(format!(
+                    "line vertex {v} ({:?}) has {lines} feature edges",
+                    self.kind[vi]
+                ));
             }
         }
         Ok(())

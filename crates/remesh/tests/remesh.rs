@@ -15,7 +15,10 @@ fn run(m: &Mesh, l: f32) -> (Mesh, solidtex_remesh::RemeshReport) {
 
 /// Distance from p to the surface of the box [0, s]³ (p inside or on it).
 fn box_distance(p: DVec3, s: f64) -> f64 {
-    let inside = [p.x, p.y, p.z].iter().map(|&c| c.min(s - c)).fold(f64::INFINITY, f64::min);
+    let inside = [p.x, p.y, p.z]
+        .iter()
+        .map(|&c| c.min(s - c))
+        .fold(f64::INFINITY, f64::min);
     let outside = (p - p.clamp(DVec3::ZERO, DVec3::splat(s))).length();
     if outside > 0.0 { outside } else { inside.abs() }
 }
@@ -46,13 +49,26 @@ fn check_quality(out: &Mesh, l: f64, min_deg: f64, p01_deg: f64) {
 
 fn check_cube(input: &Mesh, out: &Mesh, s: f64) {
     let topo = topology(out);
-    assert_eq!(topo, Topology { components: 1, euler: 2, boundary_edges: 0, defects: 0 });
+    assert_eq!(
+        topo,
+        Topology {
+            components: 1,
+            euler: 2,
+            boundary_edges: 0,
+            defects: 0
+        }
+    );
     // Every vertex on the surface.
-    let dev = out.positions.iter().map(|p| box_distance(p.as_dvec3(), s)).fold(0.0, f64::max);
+    let dev = out
+        .positions
+        .iter()
+        .map(|p| box_distance(p.as_dvec3(), s))
+        .fold(0.0, f64::max);
     assert!(dev <= 1e-4, "deviation {dev}");
     // The 8 corners, bit for bit.
     for c in 0..8 {
-        let corner = Vec3::new((c & 1) as f32, ((c >> 1) & 1) as f32, ((c >> 2) & 1) as f32) * s as f32;
+        let corner =
+            Vec3::new((c & 1) as f32, ((c >> 1) & 1) as f32, ((c >> 2) & 1) as f32) * s as f32;
         assert!(out.positions.contains(&corner), "corner {corner} missing");
     }
     // The 12 edges straight and complete: output edges lying on a cube edge add up to 12·s.
@@ -62,20 +78,32 @@ fn check_cube(input: &Mesh, out: &Mesh, s: f64) {
     for t in &out.triangles {
         for k in 0..3 {
             let (a, b) = (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]));
-            let (pa, pb) = (out.positions[a as usize].as_dvec3(), out.positions[b as usize].as_dvec3());
-            let same_line = (0..3).filter(|&ax| pa[ax] == pb[ax] && (pa[ax] == 0.0 || pa[ax] == s)).count() >= 2;
+            let (pa, pb) = (
+                out.positions[a as usize].as_dvec3(),
+                out.positions[b as usize].as_dvec3(),
+            );
+            let same_line = (0..3)
+                .filter(|&ax| pa[ax] == pb[ax] && (pa[ax] == 0.0 || pa[ax] == s))
+                .count()
+                >= 2;
             if on_edge(pa) && on_edge(pb) && same_line && seen.insert((a, b)) {
                 length += (pa - pb).length();
             }
         }
     }
-    assert!((length - 12.0 * s).abs() < 1e-3, "cube edges covered by {length} mm of output edges");
+    assert!(
+        (length - 12.0 * s).abs() < 1e-3,
+        "cube edges covered by {length} mm of output edges"
+    );
     // No flipped or degenerate triangle: normal along its face's outward axis.
     for t in 0..out.triangle_count() {
         let [a, b, c] = out.corners_f64(t);
         let n = (b - a).cross(c - a);
         let face = cube_face_normal((a + b + c) / 3.0, s);
-        assert!(n.length() > 0.0 && n.normalize().dot(face) > 0.99, "triangle {t} flipped or off-face");
+        assert!(
+            n.length() > 0.0 && n.normalize().dot(face) > 0.99,
+            "triangle {t} flipped or off-face"
+        );
     }
     let _ = input;
 }
@@ -102,7 +130,11 @@ fn twelve_triangle_cube_becomes_fine_and_uniform() {
     check_quality(&out, 1.0, 25.0, 35.0);
     let estimate = estimate_triangles(2400.0, 1.0) as f64;
     let ratio = out.triangle_count() as f64 / estimate;
-    assert!((0.85..1.2).contains(&ratio), "{} triangles for an estimate of {estimate}", out.triangle_count());
+    assert!(
+        (0.85..1.2).contains(&ratio),
+        "{} triangles for an estimate of {estimate}",
+        out.triangle_count()
+    );
 }
 
 #[test]
@@ -110,7 +142,15 @@ fn small_box_with_unequal_sides() {
     let input = primitives::box_mesh_cells(Vec3::ZERO, Vec3::new(5.0, 3.0, 2.0), [3, 2, 1]);
     let (out, _) = run(&input, 0.25);
     let topo = topology(&out);
-    assert_eq!(topo, Topology { components: 1, euler: 2, boundary_edges: 0, defects: 0 });
+    assert_eq!(
+        topo,
+        Topology {
+            components: 1,
+            euler: 2,
+            boundary_edges: 0,
+            defects: 0
+        }
+    );
     let dev = max_vertex_deviation(&input, &out);
     assert!(dev <= 1e-4, "deviation {dev}");
     // Faces only 8 edges across: the rows beside the 12 feature lines are a large share of the
@@ -139,12 +179,20 @@ fn open_plate_keeps_its_boundary() {
     for &(a, b) in &directed {
         if !directed.contains(&(b, a)) {
             let (pa, pb) = (out.positions[a as usize], out.positions[b as usize]);
-            assert!(on_square(pa) && on_square(pb), "boundary left the square at {pa} {pb}");
+            assert!(
+                on_square(pa) && on_square(pb),
+                "boundary left the square at {pa} {pb}"
+            );
             perimeter += (pa.as_dvec3() - pb.as_dvec3()).length();
         }
     }
     assert!((perimeter - 40.0).abs() < 1e-4, "perimeter {perimeter}");
-    for corner in [Vec3::ZERO, Vec3::new(10.0, 0.0, 0.0), Vec3::new(0.0, 10.0, 0.0), Vec3::new(10.0, 10.0, 0.0)] {
+    for corner in [
+        Vec3::ZERO,
+        Vec3::new(10.0, 0.0, 0.0),
+        Vec3::new(0.0, 10.0, 0.0),
+        Vec3::new(10.0, 10.0, 0.0),
+    ] {
         assert!(out.positions.contains(&corner));
     }
     assert!(out.triangles.iter().all(|t| {
@@ -159,20 +207,37 @@ fn cylinder_keeps_rims_and_surface() {
     let input = primitives::cylinder(10.0, 30.0, 48, 3);
     let (out, report) = run(&input, 1.0);
     let topo = topology(&out);
-    assert_eq!(topo, Topology { components: 1, euler: 2, boundary_edges: 0, defects: 0 });
+    assert_eq!(
+        topo,
+        Topology {
+            components: 1,
+            euler: 2,
+            boundary_edges: 0,
+            defects: 0
+        }
+    );
     let dev = max_vertex_deviation(&input, &out);
     assert!(dev <= 1e-4, "deviation {dev}");
     assert_eq!(flipped_or_degenerate(&input, &out), 0);
     // Both rims are closed feature loops: vertices on a cap's plane and on the side wall (the
     // first 48·3·2 input triangles), spaced about L apart.
-    let side = Mesh::new(input.positions.clone(), input.triangles[..48 * 3 * 2].to_vec());
+    let side = Mesh::new(
+        input.positions.clone(),
+        input.triangles[..48 * 3 * 2].to_vec(),
+    );
     let rim = out
         .positions
         .iter()
-        .filter(|p| (p.z == 0.0 || p.z == 30.0) && max_vertex_deviation(&side, &Mesh::new(vec![**p], vec![])) <= 1e-5)
+        .filter(|p| {
+            (p.z == 0.0 || p.z == 30.0)
+                && max_vertex_deviation(&side, &Mesh::new(vec![**p], vec![])) <= 1e-5
+        })
         .count();
     let expected = 2.0 * std::f64::consts::TAU * 10.0 / 1.0;
-    assert!((rim as f64 - expected).abs() < 0.1 * expected, "{rim} rim vertices");
+    assert!(
+        (rim as f64 - expected).abs() < 0.1 * expected,
+        "{rim} rim vertices"
+    );
     assert_eq!(report.feature_corners, 0);
     check_quality(&out, 1.0, 25.0, 35.0);
 }
@@ -182,7 +247,15 @@ fn sphere_stays_on_its_surface() {
     let input = primitives::uv_sphere(Vec3::ZERO, 15.0, 32, 16);
     let (out, _) = run(&input, 1.0);
     let topo = topology(&out);
-    assert_eq!(topo, Topology { components: 1, euler: 2, boundary_edges: 0, defects: 0 });
+    assert_eq!(
+        topo,
+        Topology {
+            components: 1,
+            euler: 2,
+            boundary_edges: 0,
+            defects: 0
+        }
+    );
     let dev = max_vertex_deviation(&input, &out);
     assert!(dev <= 1e-4, "deviation {dev}");
     assert_eq!(flipped_or_degenerate(&input, &out), 0);
@@ -200,7 +273,15 @@ fn degenerate_triangles_are_dropped_and_reported() {
     let (out, report) = run(&input, 0.5);
     assert_eq!(report.degenerate_dropped, 1);
     let topo = topology(&out);
-    assert_eq!(topo, Topology { components: 1, euler: 2, boundary_edges: 0, defects: 0 });
+    assert_eq!(
+        topo,
+        Topology {
+            components: 1,
+            euler: 2,
+            boundary_edges: 0,
+            defects: 0
+        }
+    );
 }
 
 #[test]
@@ -209,21 +290,43 @@ fn two_components_stay_two() {
     let other = primitives::box_mesh(Vec3::splat(5.0), Vec3::splat(7.0), 1);
     let base = input.positions.len() as u32;
     input.positions.extend(&other.positions);
-    input.triangles.extend(other.triangles.iter().map(|t| t.map(|v| v + base)));
+    input
+        .triangles
+        .extend(other.triangles.iter().map(|t| t.map(|v| v + base)));
     let (out, _) = run(&input, 0.3);
     let topo = topology(&out);
-    assert_eq!(topo, Topology { components: 2, euler: 4, boundary_edges: 0, defects: 0 });
+    assert_eq!(
+        topo,
+        Topology {
+            components: 2,
+            euler: 4,
+            boundary_edges: 0,
+            defects: 0
+        }
+    );
 }
 
 #[test]
 fn non_manifold_input_is_refused() {
     // Three triangles on one edge.
     let m = Mesh::new(
-        vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z, Vec3::new(1.0, 1.0, 1.0)],
+        vec![
+            Vec3::ZERO,
+            Vec3::X,
+            Vec3::Y,
+            Vec3::Z,
+            Vec3::new(1.0, 1.0, 1.0),
+        ],
         vec![[0, 1, 2], [1, 0, 3], [0, 1, 4]],
     );
-    assert!(matches!(remesh(&m, &RemeshParams::new(0.5), &NoProgress), Err(RemeshError::NonManifold { .. })));
-    assert!(matches!(remesh(&Mesh::default(), &RemeshParams::new(0.5), &NoProgress), Err(RemeshError::EmptyMesh)));
+    assert!(matches!(
+        remesh(&m, &RemeshParams::new(0.5), &NoProgress),
+        Err(RemeshError::NonManifold { .. })
+    ));
+    assert!(matches!(
+        remesh(&Mesh::default(), &RemeshParams::new(0.5), &NoProgress),
+        Err(RemeshError::EmptyMesh)
+    ));
 }
 
 #[test]
@@ -250,12 +353,21 @@ fn params_are_validated_and_budget_is_guarded() {
 /// mesh crate's exact check, every vertex within L/10 of the input by the BVH.
 #[test]
 fn voron_design_cube_is_print_ready_and_on_the_surface() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/models/voron_design_cube_v7.stl");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/models/voron_design_cube_v7.stl"
+    );
     let mut f = std::fs::File::open(path).expect("open the Voron cube model");
     let stl = stl_io::read_stl(&mut f).expect("read STL");
     let input = Mesh::new(
-        stl.vertices.iter().map(|v| Vec3::new(v[0], v[1], v[2])).collect(),
-        stl.faces.iter().map(|f| f.vertices.map(|i| i as u32)).collect(),
+        stl.vertices
+            .iter()
+            .map(|v| Vec3::new(v[0], v[1], v[2]))
+            .collect(),
+        stl.faces
+            .iter()
+            .map(|f| f.vertices.map(|i| i as u32))
+            .collect(),
     );
     let l = 1.0;
     let (out, _) = run(&input, l);
@@ -267,7 +379,11 @@ fn voron_design_cube_is_print_ready_and_on_the_surface() {
     assert_eq!(topo.components, topology(&input).components);
     assert_eq!(topo.euler, topology(&input).euler);
     let bvh = solidtex_mesh::bvh::TriangleBvh::build(&input);
-    let dev = out.positions.iter().map(|&p| bvh.closest_point(p).expect("closest").distance).fold(0.0f32, f32::max);
+    let dev = out
+        .positions
+        .iter()
+        .map(|&p| bvh.closest_point(p).expect("closest").distance)
+        .fold(0.0f32, f32::max);
     assert!(dev <= l / 10.0, "deviation {dev}");
     // The input has features closer together than L (text, chamfers): honest bound, measured
     // 1.26°; 1st percentile 19.6°.

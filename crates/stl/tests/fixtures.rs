@@ -134,7 +134,10 @@ fn cross_check(path: &Path) {
 fn agrees_with_stl_io_on_shared_models_and_fixtures() {
     let mut checked = 0;
     // `shared/` lies beside the repository, on developer machines and in CI alike.
-    let models = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/models"));
+    let models = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/models"
+    ));
     if let Ok(entries) = std::fs::read_dir(models) {
         for e in entries {
             let path = e.unwrap().path();

@@ -381,7 +381,10 @@ impl std::io::Seek for FailingWriter {
 fn a_write_error_midway_is_reported_not_hung() {
     // Several XML chunks' worth, so the formatter thread is blocked sending when the error hits.
     let m = box_mesh(Vec3::ZERO, Vec3::splat(10.0), 80);
-    let w = FailingWriter { inner: Cursor::new(Vec::new()), limit: 20_000 };
+    let w = FailingWriter {
+        inner: Cursor::new(Vec::new()),
+        limit: 20_000,
+    };
     let e = write_3mf_to(w, &m).err().expect("the write must fail");
     assert!(e.to_string().contains("disk full"), "{e}");
 }

@@ -13,7 +13,8 @@ fn two(a: &Mesh, offset: Vec3) -> Mesh {
     let mut m = a.clone();
     let n = a.positions.len() as u32;
     m.positions.extend(a.positions.iter().map(|&p| p + offset));
-    m.triangles.extend(a.triangles.iter().map(|t| t.map(|v| v + n)));
+    m.triangles
+        .extend(a.triangles.iter().map(|t| t.map(|v| v + n)));
     m
 }
 
@@ -25,13 +26,18 @@ pub fn weld(m: &Mesh) -> Mesh {
         .positions
         .iter()
         .map(|p| {
-            *ids.entry(p.to_array().map(f32::to_bits)).or_insert_with(|| {
-                out.positions.push(*p);
-                out.positions.len() as u32 - 1
-            })
+            *ids.entry(p.to_array().map(f32::to_bits))
+                .or_insert_with(|| {
+                    out.positions.push(*p);
+                    out.positions.len() as u32 - 1
+                })
         })
         .collect();
-    out.triangles = m.triangles.iter().map(|t| t.map(|v| remap[v as usize])).collect();
+    out.triangles = m
+        .triangles
+        .iter()
+        .map(|t| t.map(|v| remap[v as usize]))
+        .collect();
     out
 }
 
@@ -39,7 +45,10 @@ pub fn weld(m: &Mesh) -> Mesh {
 pub fn bad_fixtures() -> Vec<(&'static str, Mesh)> {
     let c = cube2();
     let mut out = Vec::new();
-    out.push(("open", Mesh::new(c.positions.clone(), c.triangles[2..].to_vec())));
+    out.push((
+        "open",
+        Mesh::new(c.positions.clone(), c.triangles[2..].to_vec()),
+    ));
     let mut f = c.clone();
     f.triangles[5].reverse();
     out.push(("flipped_face", f));
@@ -52,7 +61,8 @@ pub fn bad_fixtures() -> Vec<(&'static str, Mesh)> {
     let [a, b, cc] = c.triangles[0];
     let mut d = c.clone();
     let m = d.positions.len() as u32;
-    d.positions.push((c.positions[a as usize] + c.positions[b as usize]) / 2.0);
+    d.positions
+        .push((c.positions[a as usize] + c.positions[b as usize]) / 2.0);
     d.triangles = c.triangles[1..].to_vec();
     d.triangles.extend([[a, m, cc], [m, b, cc], [m, a, b]]);
     out.push(("degenerate", d));
@@ -90,8 +100,14 @@ impl Q {
 /// columns are independent and the system is consistent.
 fn solve(a: &[[i128; 6]; 5], b: &[i128; 5], cols: &[usize]) -> Option<Vec<Q>> {
     let n = cols.len();
-    let mut m: Vec<Vec<Q>> =
-        (0..5).map(|r| cols.iter().map(|&c| Q(a[r][c], 1)).chain([Q(b[r], 1)]).collect()).collect();
+    let mut m: Vec<Vec<Q>> = (0..5)
+        .map(|r| {
+            cols.iter()
+                .map(|&c| Q(a[r][c], 1))
+                .chain([Q(b[r], 1)])
+                .collect()
+        })
+        .collect();
     let mut row = 0;
     for col in 0..n {
         let p = (row..5).find(|&r| !m[r][col].is_zero())?;
@@ -138,11 +154,17 @@ pub fn reference_intersect(t0: [Vec3; 3], ids0: [u32; 3], t1: [Vec3; 3], ids1: [
         if cols.len() > 5 {
             continue;
         }
-        let Some(x) = solve(&a, &b, &cols) else { continue };
+        let Some(x) = solve(&a, &b, &cols) else {
+            continue;
+        };
         if x.iter().any(|q| q.0 < 0) {
             continue;
         }
-        if cols.iter().zip(&x).any(|(&c, q)| c < 3 && !shared[c] && q.0 > 0) {
+        if cols
+            .iter()
+            .zip(&x)
+            .any(|(&c, q)| c < 3 && !shared[c] && q.0 > 0)
+        {
             return true;
         }
     }

@@ -29,20 +29,32 @@ pub fn topology(m: &Mesh) -> Topology {
         }
     }
     defects += directed.values().filter(|&&c| c > 1).count();
-    let boundary_edges = directed.keys().filter(|&&(a, b)| !directed.contains_key(&(b, a))).count();
-    let edges = directed.keys().filter(|&&(a, b)| a < b || !directed.contains_key(&(b, a))).count();
+    let boundary_edges = directed
+        .keys()
+        .filter(|&&(a, b)| !directed.contains_key(&(b, a)))
+        .count();
+    let edges = directed
+        .keys()
+        .filter(|&&(a, b)| a < b || !directed.contains_key(&(b, a)))
+        .count();
     let used: std::collections::HashSet<u32> = m.triangles.iter().flatten().copied().collect();
     // Every vertex's opposite edges must chain into one fan.
     let mut fans: HashMap<u32, Vec<(u32, u32)>> = HashMap::new();
     for t in &m.triangles {
         for k in 0..3 {
-            fans.entry(t[k]).or_default().push((t[(k + 1) % 3], t[(k + 2) % 3]));
+            fans.entry(t[k])
+                .or_default()
+                .push((t[(k + 1) % 3], t[(k + 2) % 3]));
         }
     }
     for (_, fan) in fans {
         let next: HashMap<u32, u32> = fan.iter().copied().collect();
         let targets: std::collections::HashSet<u32> = fan.iter().map(|e| e.1).collect();
-        let start = fan.iter().map(|e| e.0).find(|a| !targets.contains(a)).unwrap_or(fan[0].0);
+        let start = fan
+            .iter()
+            .map(|e| e.0)
+            .find(|a| !targets.contains(a))
+            .unwrap_or(fan[0].0);
         let (mut v, mut n) = (start, 0);
         while let Some(&w) = next.get(&v) {
             n += 1;
@@ -70,7 +82,8 @@ pub fn topology(m: &Mesh) -> Topology {
             parent[a as usize] = b;
         }
     }
-    let roots: std::collections::HashSet<u32> = used.iter().map(|&v| find(&mut parent, v)).collect();
+    let roots: std::collections::HashSet<u32> =
+        used.iter().map(|&v| find(&mut parent, v)).collect();
     Topology {
         components: roots.len(),
         euler: used.len() as i64 - edges as i64 + m.triangles.len() as i64,
@@ -87,14 +100,22 @@ pub fn edge_lengths(m: &Mesh) -> (f64, f64, f64, f64) {
         for k in 0..3 {
             let (a, b) = (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]));
             if seen.insert((a, b)) {
-                ls.push((m.positions[a as usize].as_dvec3() - m.positions[b as usize].as_dvec3()).length());
+                ls.push(
+                    (m.positions[a as usize].as_dvec3() - m.positions[b as usize].as_dvec3())
+                        .length(),
+                );
             }
         }
     }
     let n = ls.len() as f64;
     let mean = ls.iter().sum::<f64>() / n;
     let std = (ls.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / n).sqrt();
-    (mean, std, ls.iter().copied().fold(f64::INFINITY, f64::min), ls.iter().copied().fold(0.0, f64::max))
+    (
+        mean,
+        std,
+        ls.iter().copied().fold(f64::INFINITY, f64::min),
+        ls.iter().copied().fold(0.0, f64::max),
+    )
 }
 
 /// Per-triangle smallest angle (degrees), from the law of cosines.
@@ -103,11 +124,18 @@ pub fn min_angles(m: &Mesh) -> Vec<f64> {
         .iter()
         .map(|t| {
             let p = t.map(|v| m.positions[v as usize].as_dvec3());
-            let l = [(p[1] - p[2]).length(), (p[2] - p[0]).length(), (p[0] - p[1]).length()];
+            let l = [
+                (p[1] - p[2]).length(),
+                (p[2] - p[0]).length(),
+                (p[0] - p[1]).length(),
+            ];
             (0..3)
                 .map(|k| {
                     let (a, b, c) = (l[k], l[(k + 1) % 3], l[(k + 2) % 3]);
-                    ((b * b + c * c - a * a) / (2.0 * b * c)).clamp(-1.0, 1.0).acos().to_degrees()
+                    ((b * b + c * c - a * a) / (2.0 * b * c))
+                        .clamp(-1.0, 1.0)
+                        .acos()
+                        .to_degrees()
                 })
                 .fold(180.0, f64::min)
         })
@@ -126,14 +154,20 @@ pub fn point_triangle_distance(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
     let n2 = n.length_squared();
     if n2 > 0.0 {
         let foot = p - n * (n.dot(p - a) / n2);
-        let inside = [(a, b), (b, c), (c, a)].iter().all(|&(u, v)| (v - u).cross(foot - u).dot(n) >= 0.0);
+        let inside = [(a, b), (b, c), (c, a)]
+            .iter()
+            .all(|&(u, v)| (v - u).cross(foot - u).dot(n) >= 0.0);
         if inside {
             return (p - foot).length();
         }
     }
     let seg = |u: DVec3, v: DVec3| {
         let d = v - u;
-        let t = if d.length_squared() > 0.0 { ((p - u).dot(d) / d.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+        let t = if d.length_squared() > 0.0 {
+            ((p - u).dot(d) / d.length_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         (p - (u + d * t)).length()
     };
     seg(a, b).min(seg(b, c)).min(seg(c, a))
