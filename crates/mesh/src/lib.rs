@@ -23,6 +23,7 @@
 //! - [`intersect`]: exact triangle–triangle intersection and the parallel mesh
 //!   self-intersection query.
 //! - [`check`](mod@check): the print-readiness verdict with reasons (`solidtex check`).
+//! - [`bench`]: CPU-time and per-phase timing helpers for the benchmark binaries.
 //!
 //! Geometric decisions (degenerate, coplanar, intersecting) are exact: they use orientation
 //! predicates on the stored `f32` coordinates, never a tolerance. Measurements (distances, areas,
@@ -41,6 +42,7 @@
 //! ```
 
 pub mod adjacency;
+pub mod bench;
 pub mod bvh;
 pub mod check;
 pub mod intersect;

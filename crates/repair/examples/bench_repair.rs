@@ -10,6 +10,7 @@
 
 use std::time::Instant;
 
+use solidtex_mesh::bench::PhaseTimer;
 use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
 use solidtex_repair::{RepairParams, repair};
 
@@ -44,34 +45,14 @@ fn with_defects(clean: &Mesh, defects: usize) -> Mesh {
     m
 }
 
-/// Records how long each phase took.
-#[derive(Debug, Default)]
-struct Timer(std::sync::Mutex<Vec<(String, Instant)>>);
-
-impl solidtex_mesh::Progress for Timer {
-    fn phase(&self, name: &str, _total: Option<u64>) {
-        self.0
-            .lock()
-            .unwrap()
-            .push((name.to_owned(), Instant::now()));
-    }
-}
-
-impl Timer {
-    fn json(&self, end: Instant) -> String {
-        let v = self.0.lock().unwrap();
-        let parts: Vec<String> = (0..v.len())
-            .map(|i| {
-                let stop = v.get(i + 1).map_or(end, |n| n.1);
-                format!(
-                    "\"{}\":{:.4}",
-                    v[i].0.trim_start_matches("repair: "),
-                    (stop - v[i].1).as_secs_f64()
-                )
-            })
-            .collect();
-        format!("{{{}}}", parts.join(","))
-    }
+/// Seconds per repair phase as a JSON object.
+fn phases_json(timer: &PhaseTimer, end: Instant) -> String {
+    let parts: Vec<String> = timer
+        .phases(end)
+        .iter()
+        .map(|(name, secs)| format!("\"{}\":{secs:.4}", name.trim_start_matches("repair: ")))
+        .collect();
+    format!("{{{}}}", parts.join(","))
 }
 
 fn main() {
@@ -94,11 +75,11 @@ fn main() {
         refuse_self_intersections: false,
         ..params
     };
-    let timer = Timer::default();
+    let timer = PhaseTimer::default();
     let t2 = Instant::now();
     repair(&broken, &fast, &timer).expect("broken box");
     let t_no_si = t2.elapsed().as_secs_f64();
-    println!("{}", timer.json(Instant::now()));
+    println!("{}", phases_json(&timer, Instant::now()));
     println!(
         "{{\"triangles\":{},\"defects_each\":{defects},\"clean_s\":{t_clean:.3},\"broken_s\":{t_broken:.3},\
          \"broken_without_selfint_s\":{t_no_si:.3},\"holes_filled\":{},\"flipped_faces\":{},\"duplicates_removed\":{},\

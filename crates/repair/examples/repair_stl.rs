@@ -9,6 +9,7 @@
 use std::path::Path;
 use std::time::Instant;
 
+use solidtex_mesh::bench::PhaseTimer;
 use solidtex_mesh::{Mesh, Vec3};
 use solidtex_repair::{RepairParams, repair};
 
@@ -38,34 +39,14 @@ fn write(path: &Path, m: &Mesh) {
     stl_io::write_stl(&mut f, tris.iter()).expect("write STL");
 }
 
-/// Records how long each phase took.
-#[derive(Debug, Default)]
-struct Timer(std::sync::Mutex<Vec<(String, Instant)>>);
-
-impl solidtex_mesh::Progress for Timer {
-    fn phase(&self, name: &str, _total: Option<u64>) {
-        self.0
-            .lock()
-            .unwrap()
-            .push((name.to_owned(), Instant::now()));
-    }
-}
-
-impl Timer {
-    fn json(&self, end: Instant) -> String {
-        let v = self.0.lock().unwrap();
-        let parts: Vec<String> = (0..v.len())
-            .map(|i| {
-                let stop = v.get(i + 1).map_or(end, |n| n.1);
-                format!(
-                    "\"{}\":{:.4}",
-                    v[i].0.trim_start_matches("repair: "),
-                    (stop - v[i].1).as_secs_f64()
-                )
-            })
-            .collect();
-        format!("{{{}}}", parts.join(","))
-    }
+/// Seconds per repair phase as a JSON object.
+fn phases_json(timer: &PhaseTimer, end: Instant) -> String {
+    let parts: Vec<String> = timer
+        .phases(end)
+        .iter()
+        .map(|(name, secs)| format!("\"{}\":{secs:.4}", name.trim_start_matches("repair: ")))
+        .collect();
+    format!("{{{}}}", parts.join(","))
 }
 
 fn main() {
@@ -82,12 +63,12 @@ fn main() {
     for file in files {
         let path = Path::new(file);
         let mesh = read(path);
-        let timer = Timer::default();
+        let timer = PhaseTimer::default();
         let start = Instant::now();
         let result = repair(&mesh, &params, &timer);
         let end = Instant::now();
         let seconds = (end - start).as_secs_f64();
-        let phases = timer.json(end);
+        let phases = phases_json(&timer, end);
         let name = path.file_name().unwrap().to_string_lossy();
         match result {
             Ok((out, report)) => {

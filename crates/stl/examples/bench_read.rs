@@ -14,24 +14,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use glam::Vec3;
+use solidtex_mesh::bench::cpu_seconds;
 use solidtex_mesh::{Mesh, primitives};
 use solidtex_stl::{ReadOptions, StlFormat, WeldMethod, read_stl_with, write_stl};
-
-/// Process CPU seconds (all threads) so far, or 0 where /proc is missing.
-fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
-    let rest = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<f64> = rest
-        .split_whitespace()
-        .map(|x| x.parse().unwrap_or(0.0))
-        .collect();
-    if f.len() > 13 {
-        (f[11] + f[12]) / 100.0
-    } else {
-        0.0
-    }
-}
 
 struct Timing {
     median: f64,
