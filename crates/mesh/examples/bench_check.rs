@@ -42,6 +42,9 @@ fn time<T>(label: &str, f: impl FnOnce() -> T) -> T {
     r
 }
 
+/// A BVH builder under test.
+type Builder = fn(&Mesh) -> TriangleBvh;
+
 fn bench(name: &str, m: &Mesh) {
     println!(
         "{name}: {} triangles, {} vertices, {} threads",
@@ -51,20 +54,32 @@ fn bench(name: &str, m: &Mesh) {
     );
     time("edge table", || EdgeTable::build(m));
     let topo = time("topology analyze (incl. edge table)", || analyze(m));
-    let bvh = time("BVH build", || TriangleBvh::build(m));
-    let pairs = time("self-intersections (BVH given)", || {
-        self_intersections_with(m, &bvh)
-    });
     let report = time("check (topology + BVH + self-int.)", || {
         check(m, &CheckParams::default())
     });
     println!(
-        "  -> print_ready {}, watertight {}, pairs {}, genus {:?}",
+        "  -> print_ready {}, watertight {}, genus {:?}",
         report.print_ready,
         topo.watertight,
-        pairs.len(),
         topo.component_info.first().and_then(|c| c.genus)
     );
+    let builders: [(&str, Builder); 2] = [
+        ("PLOC (build)", TriangleBvh::build),
+        ("Morton (build_morton)", TriangleBvh::build_morton),
+    ];
+    for (name, build) in builders {
+        println!("  {name}:");
+        let bvh = time("BVH build", || build(m));
+        let pairs = time("self-intersections (BVH given)", || {
+            self_intersections_with(m, &bvh)
+        });
+        println!("  -> pairs {}", pairs.len());
+        queries(m, &bvh);
+    }
+}
+
+/// Closest-point and ray queries on `bvh` (over `m`).
+fn queries(m: &Mesh, bvh: &TriangleBvh) {
     // Query points: a subsample of the vertices, pushed off the surface by a pseudo-random
     // offset of up to ±0.5 mean edge lengths per axis (like remesh projection after relaxation).
     let size = 100.0 * solidtex_mesh::stats::edge_length_stats(m).mean as f32;

@@ -2,8 +2,10 @@
 //! stages need: closest point (remesh projection, decimation distance bounds), ray cast (wall
 //! thickness), box overlap (intersection candidates).
 //!
-//! Built with `obvhs` (PLOC builder, binary BVH); obvhs has no closest-point query, so that one is
-//! a branch-and-bound walk over its public nodes: children are visited nearest box first, and a
+//! Two builders fill obvhs' binary BVH layout: [`TriangleBvh::build`] (obvhs' PLOC with its leaf
+//! collapse) and [`TriangleBvh::build_morton`] / [`TriangleBvh::build_subset`] (a Morton-order
+//! linear BVH, `bvh/morton.rs`). obvhs has no closest-point query, so that one is a
+//! branch-and-bound walk over its public nodes: children are visited nearest box first, and a
 //! subtree is skipped when its box is farther than the best triangle found so far.
 //!
 //! Guarantees:
@@ -20,9 +22,14 @@
 //! as it was at [`TriangleBvh::build`] (or the last [`TriangleBvh::refit`]). It is `Send + Sync`:
 //! queries take `&self` and run from many rayon threads at once.
 //!
-//! Cost (2 M triangles, release, one thread on a loaded 2-core machine, see
-//! `examples/bench_check.rs`): build ≈ 1 s CPU; [`TriangleBvh::closest_point_within`] with a bound
-//! of a few edge lengths ≈ 1–3 µs per query. Prefer the bounded query when a bound is known (remesh
+//! Cost (2 M triangles, release, loaded 2-core machine, `examples/bench_check.rs`, CPU s): PLOC
+//! build 0.86 (box) / 0.94 (sphere), of which obvhs' leaf collapse is about half; Morton build
+//! 0.32 / 0.32. The self-join costs the same on both trees (1.50 / 1.50 s on the box, 1.10 /
+//! 1.21 s on the sphere); closest-point queries were up to ≈ 1.8× slower on the Morton tree on
+//! the sphere (wall time, noisy), so the stages that issue millions of them (remesh, decimate)
+//! keep [`TriangleBvh::build`], while one-shot self-joins (`check`, the texture guard) use the
+//! Morton build. [`TriangleBvh::closest_point_within`] with a bound of a few edge lengths ≈ 1–3 µs
+//! per query. Prefer the bounded query when a bound is known (remesh
 //! projection: a few target edge lengths): it prunes far more than the unbounded one.
 
 use std::time::Duration;
@@ -35,6 +42,9 @@ use obvhs::{
     ray::{Ray, RayHit as BRayHit},
 };
 use rayon::prelude::*;
+
+mod join;
+mod morton;
 
 pub use crate::triangle::closest_point_on_triangle;
 use crate::triangle::ray_triangle;
@@ -69,6 +79,8 @@ pub struct TriangleBvh {
     bvh: Bvh2,
     /// Triangle corners in BVH slot order: slot `s` holds triangle `bvh.primitive_indices[s]`.
     corners: Vec<[Vec3; 3]>,
+    /// Triangles of the mesh the BVH was built for (more than `corners.len()` for a subset).
+    source_triangles: usize,
 }
 
 impl std::fmt::Debug for TriangleBvh {
@@ -129,7 +141,7 @@ pub(crate) fn triangle_aabb(c: &[Vec3; 3]) -> (Vec3, Vec3) {
 
 /// The triangle box padded outwards by a few ulps of its largest coordinate, so `f32` rounding in
 /// box tests never loses a triangle.
-fn padded_aabb(c: &[Vec3; 3]) -> BAabb {
+pub(crate) fn padded_aabb(c: &[Vec3; 3]) -> BAabb {
     let (lo, hi) = triangle_aabb(c);
     let scale = lo.abs().max(hi.abs()).max_element().max(1e-30);
     let pad = Vec3::splat(scale * 4.0 * f32::EPSILON);
@@ -153,6 +165,7 @@ impl TriangleBvh {
             return TriangleBvh {
                 bvh: Bvh2::default(),
                 corners,
+                source_triangles: 0,
             };
         }
         let boxes: Vec<BAabb> = corners.par_iter().map(padded_aabb).collect();
@@ -169,19 +182,47 @@ impl TriangleBvh {
             .par_iter()
             .map(|&t| corners[t as usize])
             .collect();
-        TriangleBvh { bvh, corners }
+        TriangleBvh {
+            bvh,
+            corners,
+            source_triangles: mesh.triangles.len(),
+        }
+    }
+
+    /// Builds the BVH over all triangles of `mesh` in Morton order (a linear BVH, see
+    /// [`morton`]): about 4× cheaper in CPU than [`Self::build`], with somewhat looser
+    /// boxes. Same queries, same guarantees; meant for one-shot work where the build dominates.
+    pub fn build_morton(mesh: &Mesh) -> Self {
+        let all: Vec<u32> = (0..mesh.triangles.len() as u32).collect();
+        Self::build_subset(mesh, &all)
+    }
+
+    /// A Morton-order BVH over only `triangles` (indices into `mesh`, each at most once): queries
+    /// see just those triangles and report their indices in `mesh`. [`Self::refit`] takes the
+    /// whole mesh.
+    pub fn build_subset(mesh: &Mesh, triangles: &[u32]) -> Self {
+        let corners: Vec<[Vec3; 3]> = triangles
+            .par_iter()
+            .map(|&t| mesh.corners(t as usize))
+            .collect();
+        let (bvh, corners) = morton::build(corners, triangles);
+        TriangleBvh {
+            bvh,
+            corners,
+            source_triangles: mesh.triangles.len(),
+        }
     }
 
     /// Updates the BVH after the mesh's vertices moved (same triangles, same order): node boxes
     /// are refitted, the tree shape is kept. Queries stay exact; they get slower if vertices moved
-    /// far relative to the triangle size (rebuild then).
+    /// far relative to the triangle size (rebuild then). A subset BVH refits its own triangles.
     ///
     /// # Panics
-    /// If `mesh` has a different number of triangles than the BVH was built with.
+    /// If `mesh` has a different number of triangles than the BVH was built for.
     pub fn refit(&mut self, mesh: &Mesh) {
         assert_eq!(
             mesh.triangles.len(),
-            self.corners.len(),
+            self.source_triangles,
             "refit needs the same triangles"
         );
         let ids = &self.bvh.primitive_indices;
@@ -206,7 +247,7 @@ impl TriangleBvh {
         self.bvh.refit_all();
     }
 
-    /// Number of triangles in the BVH.
+    /// Number of triangles in the BVH (the subset's size for [`Self::build_subset`]).
     pub fn triangle_count(&self) -> usize {
         self.corners.len()
     }
@@ -226,93 +267,6 @@ impl TriangleBvh {
     /// Original triangle indices in slot order.
     pub(crate) fn slot_triangles(&self) -> &[u32] {
         &self.bvh.primitive_indices
-    }
-
-    /// Independent node pairs covering the BVH self-join: every pair of leaves with overlapping
-    /// boxes (and every leaf with itself) is reached from exactly one task by [`Self::self_join`].
-    /// Expanded breadth-first until there are about `want` tasks, for parallel work.
-    pub(crate) fn self_join_tasks(&self, want: usize) -> Vec<(u32, u32)> {
-        let nodes = &self.bvh.nodes;
-        if nodes.is_empty() {
-            return Vec::new();
-        }
-        let mut tasks = vec![(0u32, 0u32)];
-        let mut done = Vec::new(); // leaf–leaf pairs cannot be split further
-        while !tasks.is_empty() && tasks.len() + done.len() < want {
-            let mut next = Vec::with_capacity(tasks.len() * 3);
-            for (a, b) in tasks {
-                if !self.split_pair(a, b, |p| next.push(p)) {
-                    done.push((a, b));
-                }
-            }
-            tasks = next;
-        }
-        tasks.extend(done);
-        tasks
-    }
-
-    /// Pushes the children pairs of node pair `(a, b)` that may hold overlapping leaves; `false`
-    /// if the pair is a leaf pair (nothing to split).
-    #[inline]
-    fn split_pair(&self, a: u32, b: u32, mut push: impl FnMut((u32, u32))) -> bool {
-        let nodes = &self.bvh.nodes;
-        let (na, nb) = (&nodes[a as usize], &nodes[b as usize]);
-        if a == b {
-            if na.is_leaf() {
-                return false;
-            }
-            let (l, r) = (na.first_index, na.first_index + 1);
-            push((l, l));
-            push((r, r));
-            if nodes[l as usize]
-                .aabb()
-                .intersect_aabb(nodes[r as usize].aabb())
-            {
-                push((l, r));
-            }
-            return true;
-        }
-        if na.is_leaf() && nb.is_leaf() {
-            return false;
-        }
-        // Split the node with the larger box (a leaf is never split).
-        let split_a =
-            nb.is_leaf() || (!na.is_leaf() && na.aabb().half_area() >= nb.aabb().half_area());
-        let (keep, split) = if split_a { (nb, na) } else { (na, nb) };
-        let keep_i = if split_a { b } else { a };
-        for c in [split.first_index, split.first_index + 1] {
-            if nodes[c as usize].aabb().intersect_aabb(keep.aabb()) {
-                push(if split_a { (c, keep_i) } else { (keep_i, c) });
-            }
-        }
-        true
-    }
-
-    /// Runs the self-join below node pair `(a, b)` (from [`Self::self_join_tasks`]): calls
-    /// `f(first0, count0, first1, count1)` for every pair of leaves with overlapping boxes, once
-    /// per unordered pair; a leaf paired with itself comes as `first0 == first1`. Stops early
-    /// when `stop()` turns true.
-    pub(crate) fn self_join(
-        &self,
-        a: u32,
-        b: u32,
-        stop: impl Fn() -> bool,
-        mut f: impl FnMut(u32, u32, u32, u32),
-    ) {
-        let nodes = &self.bvh.nodes;
-        let mut stack: Stack<(u32, u32)> = Stack::new();
-        stack.push((a, b));
-        let mut steps = 0u32;
-        while let Some((a, b)) = stack.pop() {
-            if !self.split_pair(a, b, |p| stack.push(p)) {
-                let (na, nb) = (&nodes[a as usize], &nodes[b as usize]);
-                f(na.first_index, na.prim_count, nb.first_index, nb.prim_count);
-                steps += 1;
-                if steps.is_multiple_of(1024) && stop() {
-                    return;
-                }
-            }
-        }
     }
 
     /// Calls `f(first_slot, slot_count)` for every leaf whose box overlaps `query`.

@@ -141,7 +141,8 @@ pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
     }
 
     // Topology (linear, mostly sequential) overlaps the BVH build (parallel); then the
-    // self-intersection scan; then the verdict.
+    // self-intersection scan; then the verdict. The Morton-order BVH: a third of PLOC's build
+    // CPU, and the self-join on it costs the same (examples/bench_check.rs).
     let want_bvh = params.self_intersections;
     let ((edges, topo), bvh) = rayon::join(
         || {
@@ -149,7 +150,7 @@ pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
             let topo = analyze_with(mesh, &edges);
             (edges, topo)
         },
-        || want_bvh.then(|| TriangleBvh::build(mesh)),
+        || want_bvh.then(|| TriangleBvh::build_morton(mesh)),
     );
     r.volume = mesh.signed_volume();
     fill_from_topology(&mut r, &topo, mesh);

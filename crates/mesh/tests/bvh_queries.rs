@@ -41,6 +41,11 @@ fn brute_ray(m: &Mesh, o: Vec3, d: Vec3, t_min: f32, t_max: f32) -> Option<(u32,
         .min_by(|x, y| x.1.total_cmp(&y.1))
 }
 
+/// Both builders: every query must give the same answers on either tree.
+fn builds(m: &Mesh) -> Vec<TriangleBvh> {
+    vec![TriangleBvh::build(m), TriangleBvh::build_morton(m)]
+}
+
 fn test_meshes() -> Vec<Mesh> {
     vec![
         primitives::uv_sphere(Vec3::new(1.0, 2.0, 3.0), 10.0, 20, 10),
@@ -103,8 +108,10 @@ fn closest_point_matches_brute_force() {
             .wrapping_add(1442695040888963407);
         ((rng >> 11) as f64 / (1u64 << 53) as f64) as f32
     };
-    for m in test_meshes() {
-        let bvh = TriangleBvh::build(&m);
+    for (m, bvh) in test_meshes()
+        .into_iter()
+        .flat_map(|m| builds(&m).into_iter().map(move |b| (m.clone(), b)))
+    {
         assert_eq!(bvh.triangle_count(), m.triangles.len());
         let bb = m.bounding_box();
         for _ in 0..300 {
@@ -151,8 +158,10 @@ fn ray_cast_matches_brute_force() {
             .wrapping_add(1442695040888963407);
         ((rng >> 11) as f64 / (1u64 << 53) as f64) as f32 * 2.0 - 1.0
     };
-    for m in test_meshes() {
-        let bvh = TriangleBvh::build(&m);
+    for (m, bvh) in test_meshes()
+        .into_iter()
+        .flat_map(|m| builds(&m).into_iter().map(move |b| (m.clone(), b)))
+    {
         let c = m.bounding_box().center();
         let mut hits = 0;
         for _ in 0..300 {
@@ -182,8 +191,10 @@ fn ray_cast_matches_brute_force() {
 
 #[test]
 fn aabb_query_matches_brute_force() {
-    for m in test_meshes() {
-        let bvh = TriangleBvh::build(&m);
+    for (m, bvh) in test_meshes()
+        .into_iter()
+        .flat_map(|m| builds(&m).into_iter().map(move |b| (m.clone(), b)))
+    {
         let bb = m.bounding_box();
         for k in 0..50 {
             let f = k as f32 / 50.0;
@@ -209,17 +220,84 @@ fn aabb_query_matches_brute_force() {
 
 #[test]
 fn refit_follows_moved_vertices() {
-    let mut m = primitives::uv_sphere(Vec3::ZERO, 5.0, 16, 8);
-    let mut bvh = TriangleBvh::build(&m);
-    m.transform_positions(|p| p * 1.5 + Vec3::X);
-    bvh.refit(&m);
-    for p in [
-        Vec3::ZERO,
-        Vec3::new(9.0, 0.0, 0.0),
-        Vec3::new(0.0, -12.0, 3.0),
-    ] {
-        let got = bvh.closest_point(p).unwrap();
-        let (_, want) = brute_closest(&m, p, |_| true).unwrap();
-        assert!((got.distance as f64 - want).abs() < 1e-5);
+    let m0 = primitives::uv_sphere(Vec3::ZERO, 5.0, 16, 8);
+    for mut bvh in builds(&m0) {
+        let mut m = m0.clone();
+        m.transform_positions(|p| p * 1.5 + Vec3::X);
+        bvh.refit(&m);
+        for p in [
+            Vec3::ZERO,
+            Vec3::new(9.0, 0.0, 0.0),
+            Vec3::new(0.0, -12.0, 3.0),
+        ] {
+            let got = bvh.closest_point(p).unwrap();
+            let (_, want) = brute_closest(&m, p, |_| true).unwrap();
+            assert!((got.distance as f64 - want).abs() < 1e-5);
+        }
     }
+}
+
+#[test]
+fn subset_bvh_sees_only_its_triangles() {
+    let mut m = primitives::uv_sphere(Vec3::ZERO, 5.0, 24, 12);
+    let keep = |t: u32| t % 3 != 1;
+    let subset: Vec<u32> = (0..m.triangles.len() as u32).filter(|&t| keep(t)).collect();
+    let mut bvh = TriangleBvh::build_subset(&m, &subset);
+    assert_eq!(bvh.triangle_count(), subset.len());
+    for round in 0..2 {
+        for k in 0..60 {
+            let f = k as f32 / 60.0 * std::f32::consts::TAU;
+            let p = Vec3::new(f.cos() * 7.0, f.sin() * 3.0, 4.0 * (2.0 * f).sin());
+            let got = bvh.closest_point(p).unwrap();
+            let (t, want) = brute_closest(&m, p, keep).unwrap();
+            assert!(
+                keep(got.triangle),
+                "{round} {p}: {} not in subset",
+                got.triangle
+            );
+            assert!((got.distance as f64 - want).abs() < 1e-5, "{round} {p} {t}");
+            let q = Aabb {
+                min: p - Vec3::splat(2.0),
+                max: p + Vec3::splat(2.0),
+            };
+            let mut seen = Vec::new();
+            bvh.for_each_in_aabb(&q, |t| seen.push(t));
+            seen.sort_unstable();
+            let want: Vec<u32> = subset
+                .iter()
+                .copied()
+                .filter(|&t| {
+                    let c = m.corners(t as usize);
+                    let (l, h) = (c[0].min(c[1]).min(c[2]), c[0].max(c[1]).max(c[2]));
+                    l.cmple(q.max).all() && h.cmpge(q.min).all()
+                })
+                .collect();
+            assert_eq!(seen, want);
+        }
+        // Refit takes the whole mesh and follows its moved vertices.
+        m.transform_positions(|p| p * 0.7 - Vec3::Y);
+        bvh.refit(&m);
+    }
+}
+
+#[test]
+fn morton_tree_finds_the_same_intersections() {
+    use solidtex_mesh::intersect::{self_intersections_among, self_intersections_with};
+    // Two overlapping spheres in one mesh: a ring of intersecting pairs.
+    let mut m = primitives::uv_sphere(Vec3::ZERO, 5.0, 32, 16);
+    let b = primitives::uv_sphere(Vec3::new(6.0, 1.0, 0.5), 4.0, 28, 14);
+    let off = m.positions.len() as u32;
+    m.positions.extend(&b.positions);
+    m.triangles
+        .extend(b.triangles.iter().map(|t| t.map(|v| v + off)));
+    let want = self_intersections_with(&m, &TriangleBvh::build(&m));
+    assert!(want.len() > 20, "{}", want.len());
+    assert_eq!(
+        self_intersections_with(&m, &TriangleBvh::build_morton(&m)),
+        want
+    );
+    // A subset tree answers the pairs touching the subset, as long as it holds their partners.
+    let all: Vec<u32> = (0..m.triangles.len() as u32).collect();
+    let sub = TriangleBvh::build_subset(&m, &all);
+    assert_eq!(self_intersections_among(&m, &sub, &all), want);
 }

@@ -38,21 +38,28 @@ fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, f64, T) {
     (best, (cpu_seconds() - cpu0) / repeats as f64, r)
 }
 
-/// Wall time per phase of one run.
-struct Phases(Mutex<Vec<(String, Instant)>>);
+/// Wall and CPU time per phase of one run.
+struct Phases(Mutex<Vec<(String, Instant, f64)>>);
 
 impl Progress for Phases {
     fn phase(&self, name: &str, _total: Option<u64>) {
-        self.0.lock().unwrap().push((name.into(), Instant::now()));
+        self.0
+            .lock()
+            .unwrap()
+            .push((name.into(), Instant::now(), cpu_seconds()));
     }
 }
 
 impl Phases {
-    fn print(&self, end: Instant) {
+    fn print(&self, end: Instant, end_cpu: f64) {
         let v = self.0.lock().unwrap();
-        for (i, (name, t)) in v.iter().enumerate() {
-            let next = v.get(i + 1).map_or(end, |n| n.1);
-            println!("    {name:<28} {:.2} s", (next - *t).as_secs_f64());
+        for (i, (name, t, c)) in v.iter().enumerate() {
+            let (next, next_cpu) = v.get(i + 1).map_or((end, end_cpu), |n| (n.1, n.2));
+            println!(
+                "    {name:<36} {:>5.2} s wall {:>5.2} s CPU",
+                (next - *t).as_secs_f64(),
+                next_cpu - c
+            );
         }
     }
 }
@@ -72,32 +79,40 @@ fn main() {
         r#"{"kind": "noise", "amplitude": 0.3, "feature_size": 2.0, "octaves": 3, "seed": 4}"#;
     let plain = r#", "direction_smoothing": {"radius": 0}"#;
     for (pattern, extra) in [(scales, ""), (noise, ""), (scales, plain)] {
-        let p = |on: bool| -> TextureParams {
+        let p = |on: bool, cert: bool| -> TextureParams {
             serde_json::from_str(&format!(
-                r#"{{"pattern": {pattern}, "guard": {{"enabled": {on}}}{extra}}}"#
+                r#"{{"pattern": {pattern}, "guard": {{"enabled": {on}, "certificate": {cert}}}{extra}}}"#
             ))
             .unwrap()
         };
-        let (off_wall, off_cpu, (a, _)) =
-            best_of(repeats, || texture(&mesh, &p(false), &NoProgress).unwrap());
-        let (on_wall, on_cpu, (b, rep)) =
-            best_of(repeats, || texture(&mesh, &p(true), &NoProgress).unwrap());
-        let g = &rep.guard;
+        let (off_wall, off_cpu, (a, _)) = best_of(repeats, || {
+            texture(&mesh, &p(false, true), &NoProgress).unwrap()
+        });
         println!("{pattern}{extra}");
-        println!(
-            "  guard off: {off_wall:.2} s wall, {off_cpu:.2} s CPU | on: {on_wall:.2} s wall, {on_cpu:.2} s CPU \
-             | extra {:+.0} % wall, {:+.0} % CPU | identical output: {} | attenuated {}, pairs \
-             before {}, after {}, rounds {}",
-            100.0 * (on_wall / off_wall - 1.0),
-            100.0 * (on_cpu / off_cpu - 1.0),
-            a.positions == b.positions,
-            g.vertices_attenuated,
-            g.intersecting_pairs_before,
-            g.intersecting_pairs_after,
-            g.rounds
-        );
+        println!("  guard off: {off_wall:.2} s wall, {off_cpu:.2} s CPU");
+        for cert in [true, false] {
+            let (on_wall, on_cpu, (b, rep)) = best_of(repeats, || {
+                texture(&mesh, &p(true, cert), &NoProgress).unwrap()
+            });
+            let g = &rep.guard;
+            println!(
+                "  guard on, certificate {cert}: {on_wall:.2} s wall, {on_cpu:.2} s CPU | guard/texture \
+                 CPU {:.2} (extra {:+.0} % CPU, {:+.0} % wall) | identical output: {} | rays {}, \
+                 scanned triangles {} | attenuated {}, pairs before {}, after {}, rounds {}",
+                on_cpu / off_cpu - 1.0,
+                100.0 * (on_cpu / off_cpu - 1.0),
+                100.0 * (on_wall / off_wall - 1.0),
+                a.positions == b.positions,
+                g.rays_cast,
+                g.triangles_scanned,
+                g.vertices_attenuated,
+                g.intersecting_pairs_before,
+                g.intersecting_pairs_after,
+                g.rounds
+            );
+        }
         let phases = Phases(Mutex::new(Vec::new()));
-        texture(&mesh, &p(true), &phases).unwrap();
-        phases.print(Instant::now());
+        texture(&mesh, &p(true, true), &phases).unwrap();
+        phases.print(Instant::now(), cpu_seconds());
     }
 }

@@ -1,29 +1,57 @@
 //! Texture stage throughput on a 2 M-vertex cube (0.1 mm grid) for `scales`, `wood` with
-//! turbulence and `noise`: the whole stage (`texture`: setup with edge smoothing, evaluation,
-//! masks, displacement) and the evaluation of `f` alone.
+//! turbulence and `noise`: the whole stage without and with the print-ready guard, the CPU
+//! seconds of each pass, and the evaluation of `f` alone.
 //!
-//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS]`
+//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS [PATTERN]]`
+//!
+//! The machine is shared: rates are given per CPU-second (`M v/cpu-s·2` is the 2-core rate the
+//! CPU time implies), next to wall time. Per-pass CPU comes from the per-thread run times in
+//! `/proc/self/task/*/schedstat` (nanoseconds; the rayon workers live for the whole process).
 #![allow(clippy::print_stdout)]
 
+use std::sync::Mutex;
 use std::time::Instant;
 
 use rayon::prelude::*;
-use solidtex_mesh::{NoProgress, Vec3, primitives};
+use solidtex_mesh::{Mesh, NoProgress, Progress, Vec3, primitives};
 use solidtex_texture::{TextureParams, texture};
 
-/// CPU seconds (user + system) of this process so far (`/proc/self/stat`, 10 ms ticks).
+/// CPU seconds (user + system) of all live threads of this process.
 fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let after = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<f64> = after
-        .split_whitespace()
-        .filter_map(|x| x.parse().ok())
-        .collect();
-    f.get(10)
-        .zip(f.get(11))
-        .map_or(0.0, |(u, s)| (u + s) / 100.0)
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return 0.0;
+    };
+    tasks
+        .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("schedstat")).ok())
+        .filter_map(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .sum::<f64>()
+        * 1e-9
 }
 
+/// Records the CPU time at each phase start: CPU seconds per pass.
+#[derive(Default)]
+struct CpuPhases(Mutex<Vec<(String, f64)>>);
+
+impl Progress for CpuPhases {
+    fn phase(&self, name: &str, _total: Option<u64>) {
+        let now = cpu_seconds();
+        self.0.lock().unwrap().push((name.to_owned(), now));
+    }
+}
+
+impl CpuPhases {
+    fn finish(self, end: f64) -> Vec<(String, f64)> {
+        let v = self.0.into_inner().unwrap();
+        (0..v.len())
+            .map(|i| {
+                let stop = v.get(i + 1).map_or(end, |n| n.1);
+                (v[i].0.clone(), stop - v[i].1)
+            })
+            .collect()
+    }
+}
+
+/// Best wall time and mean CPU seconds of `repeats` runs.
 fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, f64) {
     let cpu0 = cpu_seconds();
     let wall = (0..repeats)
@@ -36,61 +64,86 @@ fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, f64) {
     (wall, (cpu_seconds() - cpu0) / repeats as f64)
 }
 
+/// Mean CPU seconds per phase over `repeats` runs of the stage.
+fn phases(mesh: &Mesh, params: &TextureParams, repeats: usize) -> Vec<(String, f64)> {
+    let mut total: Vec<(String, f64)> = Vec::new();
+    for _ in 0..repeats {
+        let p = CpuPhases::default();
+        std::hint::black_box(texture(mesh, params, &p).unwrap());
+        let run = p.finish(cpu_seconds());
+        if total.is_empty() {
+            total = run;
+        } else {
+            for (t, r) in total.iter_mut().zip(run) {
+                t.1 += r.1;
+            }
+        }
+    }
+    total.iter_mut().for_each(|t| t.1 /= repeats as f64);
+    total
+}
+
+const PATTERNS: [(&str, &str); 3] = [
+    (
+        "scales",
+        r#"{"kind": "scales", "size": 1.0, "height": 0.5}"#,
+    ),
+    (
+        "wood",
+        r#"{"kind": "wood", "width": 0.8, "depth": 0.3, "spacing": 2.0, "rotation": [10, 20, 0], "turbulence": 0.5, "seed": 2}"#,
+    ),
+    (
+        "noise",
+        r#"{"kind": "noise", "amplitude": 0.3, "feature_size": 2.0, "octaves": 4, "seed": 4}"#,
+    ),
+];
+
 fn main() {
-    let repeats: usize = std::env::args().nth(1).map_or(3, |s| s.parse().unwrap());
+    let mut args = std::env::args().skip(1);
+    let repeats: usize = args.next().map_or(3, |s| s.parse().unwrap());
+    let only = args.next();
     let mesh = primitives::box_mesh(Vec3::ZERO, Vec3::splat(57.7), 577);
     let m = mesh.positions.len() as f64 / 1e6;
     println!(
-        "cube 57.7 mm at 0.1 mm: {:.2} M vertices, {} threads",
+        "cube 57.7 mm at 0.1 mm: {:.2} M vertices, {} threads; wall = best of {repeats}, cpu = mean",
         m,
         rayon::current_num_threads()
     );
+    println!("M v/cpu-s·2 = 2-core rate from CPU time (the machine is shared)");
     println!(
-        "wall = best of {repeats}; M v/cpu-s·2 = 2-core rate from CPU time (machine is shared)"
+        "{:<7} {:<12} {:>8} {:>8} {:>7} {:>11}",
+        "pattern", "what", "wall s", "cpu s", "M v/s", "M v/cpu-s·2"
     );
-    println!(
-        "{:<7} {:>9} {:>8} {:>7} {:>11} {:>9} {:>8} {:>7} {:>11}",
-        "pattern",
-        "stage s",
-        "cpu s",
-        "M v/s",
-        "M v/cpu-s·2",
-        "f only s",
-        "cpu s",
-        "M v/s",
-        "M v/cpu-s·2"
-    );
-    for (name, json) in [
-        (
-            "scales",
-            r#"{"kind": "scales", "size": 1.0, "height": 0.5}"#,
-        ),
-        (
-            "wood",
-            r#"{"kind": "wood", "width": 0.8, "depth": 0.3, "spacing": 2.0, "rotation": [10, 20, 0], "turbulence": 0.5, "seed": 2}"#,
-        ),
-        (
-            "noise",
-            r#"{"kind": "noise", "amplitude": 0.3, "feature_size": 2.0, "octaves": 4, "seed": 4}"#,
-        ),
-    ] {
-        let params: TextureParams =
+    let row = |name: &str, what: &str, wall: f64, cpu: f64| {
+        println!(
+            "{name:<7} {what:<12} {wall:>8.3} {cpu:>8.3} {:>7.1} {:>11.1}",
+            m / wall,
+            2.0 * m / cpu
+        );
+    };
+    for (name, json) in PATTERNS {
+        if only.as_deref().is_some_and(|o| o != name) {
+            continue;
+        }
+        let guarded: TextureParams =
             serde_json::from_str(&format!(r#"{{"pattern": {json}}}"#)).unwrap();
-        let (stage, stage_cpu) = best_of(repeats, || texture(&mesh, &params, &NoProgress).unwrap());
-        let field = params.pattern.height_field();
-        let (eval, eval_cpu) = best_of(repeats, || {
+        let mut unguarded = guarded.clone();
+        unguarded.guard.enabled = false;
+        let (wall, cpu) = best_of(repeats, || texture(&mesh, &unguarded, &NoProgress).unwrap());
+        row(name, "stage", wall, cpu);
+        for (phase, cpu) in phases(&mesh, &unguarded, repeats) {
+            println!("{:<7}   {phase:<38} {cpu:>8.3}", "");
+        }
+        let field = guarded.pattern.height_field();
+        let (wall, cpu) = best_of(repeats, || {
             mesh.positions
                 .par_iter()
                 .with_min_len(4096)
                 .map(|&p| field.height(p))
                 .collect::<Vec<f32>>()
         });
-        println!(
-            "{name:<7} {stage:>9.3} {stage_cpu:>8.3} {:>7.1} {:>11.1} {eval:>9.3} {eval_cpu:>8.3} {:>7.1} {:>11.1}",
-            m / stage,
-            2.0 * m / stage_cpu,
-            m / eval,
-            2.0 * m / eval_cpu
-        );
+        row(name, "f only", wall, cpu);
+        let (wall, cpu) = best_of(1, || texture(&mesh, &guarded, &NoProgress).unwrap());
+        row(name, "stage+guard", wall, cpu);
     }
 }

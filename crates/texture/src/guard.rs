@@ -14,6 +14,11 @@
 //!    such. A final full scan confirms the result. Full scans skip the pairs inside planar
 //!    patches, which cannot intersect (`guard_scan`).
 //!
+//! Before both, a flat-patch certificate (`guard_cert`) marks the vertices whose ray and the
+//! triangles whose pair tests provably find nothing; the BVH is built over the rest and what it
+//! can reach only, and only the rest is cast and tested. Where conflicts are found, the
+//! resolution rounds work on a BVH over the whole displaced mesh, as without the certificate.
+//!
 //! Where no conflict is found no weight changes, so the output is bit-identical to the unguarded
 //! stage.
 
@@ -24,6 +29,7 @@ use solidtex_mesh::intersect::self_intersections_among;
 use solidtex_mesh::params::{InvalidParam, Validate, check_range};
 use solidtex_mesh::{Aabb, Mesh, Progress, TriangleBvh, Vec3};
 
+use crate::guard_cert::{Certificate, certify, flagged_pairs};
 use crate::guard_scan::full_scan;
 use crate::stage::{Field, displaced_position};
 
@@ -54,6 +60,11 @@ pub struct GuardParams {
     /// Halving rounds before an offending region is set to weight 0. Default 8.
     #[serde(default = "default_max_rounds")]
     pub max_rounds: u32,
+    /// Skip the rays and pair tests that the flat-patch certificate proves empty (same result,
+    /// less work; see docs/textures.md). `false` runs the exact queries everywhere. Default
+    /// `true`.
+    #[serde(default = "default_enabled")]
+    pub certificate: bool,
 }
 
 fn default_enabled() -> bool {
@@ -74,6 +85,7 @@ impl Default for GuardParams {
             min_wall: default_min_wall(),
             falloff: None,
             max_rounds: default_max_rounds(),
+            certificate: true,
         }
     }
 }
@@ -115,6 +127,16 @@ pub struct GuardReport {
     pub min_wall_after: Option<f32>,
     /// Resolution rounds run.
     pub rounds: u32,
+    /// Vertices whose ray the certificate could not skip (all displaced ones without it). A work
+    /// counter, not an outcome: kept out of the serialized stage metrics (and the regression
+    /// fixtures), like `triangles_scanned`.
+    #[serde(skip)]
+    #[schemars(skip)]
+    pub rays_cast: usize,
+    /// Triangles whose pairs the certificate could not rule out (all without it).
+    #[serde(skip)]
+    #[schemars(skip)]
+    pub triangles_scanned: usize,
     /// The `min_gap`, `min_wall` and `falloff` used (mm).
     pub min_gap: f32,
     /// See `min_gap`.
@@ -141,13 +163,36 @@ pub fn guard(
         ..GuardReport::default()
     };
     let original = field.weights.clone();
+    let reach = reach(field, max_abs, &report);
+    let mut cert = params
+        .certificate
+        .then(|| certify(mesh, field, reach, progress));
     progress.phase("guard: build BVH", None);
-    let bvh = TriangleBvh::build(mesh);
+    let mut bvh = match &cert {
+        Some(c) => TriangleBvh::build_subset(mesh, &c.support),
+        None => TriangleBvh::build_morton(mesh),
+    };
     progress.phase("guard: wall thickness", Some(mesh.positions.len() as u64));
-    limit_by_wall_thickness(mesh, &bvh, field, max_abs, mean_edge, &mut report);
+    let needed = cert.as_ref().map(|c| c.ray_needed.as_slice());
+    limit_by_wall_thickness(mesh, &bvh, field, max_abs, mean_edge, needed, &mut report);
     progress.advance(mesh.positions.len() as u64);
+    // Capped weights change the lateral gradients the axis-plane patches rest on: certify the
+    // pair tests again on the capped field (the reach only shrank).
+    if cert.is_some() && report.wall_limited_vertices + report.gap_limited_vertices > 0 {
+        let again = certify(mesh, field, reach, progress);
+        progress.phase("guard: build BVH", None);
+        bvh = TriangleBvh::build_subset(mesh, &again.support);
+        cert = Some(again);
+    }
     progress.phase("guard: self-intersections", None);
-    let out = resolve_intersections(mesh, bvh, field, params.max_rounds, &mut report);
+    let out = resolve_intersections(
+        mesh,
+        bvh,
+        cert.as_ref(),
+        field,
+        params.max_rounds,
+        &mut report,
+    );
     let (count, max_att) = original
         .par_iter()
         .zip(&field.weights)
@@ -159,6 +204,26 @@ pub fn guard(
     (out, report)
 }
 
+/// The reach `R` the certificate must cover: the longest wall/gap ray of pass 1 and twice the
+/// largest displacement (mm).
+fn reach(field: &Field, max_abs: f32, report: &GuardReport) -> f32 {
+    (0..field.weights.len())
+        .into_par_iter()
+        .map(|v| {
+            let d = field.weights[v] * field.heights[v];
+            if d == 0.0 || field.directions[v] == Vec3::ZERO {
+                return 0.0;
+            }
+            let margin = if d < 0.0 {
+                report.min_wall
+            } else {
+                report.min_gap
+            };
+            (margin + d.abs() + max_abs).max(2.0 * d.abs())
+        })
+        .reduce(|| 0.0, f32::max)
+}
+
 /// A vertex's wall or gap ray, kept for the after-capping wall estimate.
 struct WallHit {
     vertex: u32,
@@ -167,13 +232,15 @@ struct WallHit {
 }
 
 /// Pass 1: caps `|m·f|` by the wall thickness behind inward-moving vertices and by the gap in
-/// front of outward-moving ones (rays on the undisplaced mesh `bvh`).
+/// front of outward-moving ones (rays on the undisplaced mesh `bvh`). With `needed`, only the
+/// vertices marked there cast a ray (the others are certified to hit nothing).
 pub fn limit_by_wall_thickness(
     mesh: &Mesh,
     bvh: &TriangleBvh,
     field: &mut Field,
     max_abs: f32,
     mean_edge: f32,
+    needed: Option<&[bool]>,
     report: &mut GuardReport,
 ) {
     let (min_wall, min_gap) = (report.min_wall, report.min_gap);
@@ -190,7 +257,7 @@ pub fn limit_by_wall_thickness(
         .map(|v| {
             let d = w0[v] * field.heights[v];
             let n = field.directions[v];
-            if d == 0.0 || n == Vec3::ZERO {
+            if d == 0.0 || n == Vec3::ZERO || needed.is_some_and(|r| !r[v]) {
                 return (1.0, 0, None);
             }
             let (dir, margin, kind) = if d < 0.0 {
@@ -220,6 +287,14 @@ pub fn limit_by_wall_thickness(
             }
         })
         .collect();
+    report.rays_cast = (0..mesh.positions.len())
+        .into_par_iter()
+        .filter(|&v| {
+            w0[v] * field.heights[v] != 0.0
+                && field.directions[v] != Vec3::ZERO
+                && needed.is_none_or(|r| r[v])
+        })
+        .count();
     let mut hits = Vec::new();
     for (v, (factor, kind, hit)) in caps.into_iter().enumerate() {
         if kind != 0 {
@@ -268,10 +343,12 @@ fn first_foreign_hit(
 }
 
 /// Pass 2: applies `field`, then lowers weights around intersecting pairs until none remain
-/// (see the module docs). `bvh` is the undisplaced mesh's BVH; it is refitted to the output.
-pub fn resolve_intersections(
+/// (see the module docs). `bvh` is the undisplaced mesh's BVH (over `cert`'s support when
+/// given); it is refitted to the output, or replaced by a full one when conflicts are found.
+pub(crate) fn resolve_intersections(
     mesh: &Mesh,
     mut bvh: TriangleBvh,
+    cert: Option<&Certificate>,
     field: &mut Field,
     max_rounds: u32,
     report: &mut GuardReport,
@@ -290,8 +367,30 @@ pub fn resolve_intersections(
         .into_par_iter()
         .map(|v| out.positions[v].distance(mesh.positions[v]))
         .reduce(|| 0.0, f32::max);
-    let mut pairs = full_scan(mesh, &out, field, &bvh);
+    // The certificate holds if no vertex moved farther than it assumed (the bed clamp could).
+    let cert = cert.filter(|c| 2.0 * reach <= c.reach);
+    let full = bvh.triangle_count() == mesh.triangles.len();
+    let mut pairs = match cert {
+        Some(c) => {
+            report.triangles_scanned = c.flagged.len();
+            flagged_pairs(&out, &bvh, c)
+        }
+        None => {
+            if !full {
+                bvh = TriangleBvh::build_morton(&out);
+            }
+            report.triangles_scanned = mesh.triangles.len();
+            full_scan(mesh, &out, field, &bvh)
+        }
+    };
     report.intersecting_pairs_before = pairs.len();
+    if pairs.is_empty() {
+        return out;
+    }
+    // Rounds need neighbourhoods and re-checks anywhere: a BVH over the whole displaced mesh.
+    if bvh.triangle_count() != mesh.triangles.len() {
+        bvh = TriangleBvh::build_morton(&out);
+    }
     let mut local = false;
     let mut rounds = 0;
     let (active, input) = loop {

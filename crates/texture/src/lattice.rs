@@ -10,6 +10,22 @@ use glam::DVec3;
 
 const HALF_SQRT3: f64 = 0.866_025_403_784_438_6;
 
+/// `x.floor()` without the `floor` library call it is on x86-64 targets without SSE4.1 (the
+/// default): truncate, then step down for negative non-integers. Exact for `|x| < 2^63`;
+/// beyond that (or NaN) it saturates like `as i64`, far outside any part.
+#[inline(always)]
+pub fn floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x { t - 1.0 } else { t }
+}
+
+/// The nearest integer to `x`, ties upwards (`floor(x + ½)`): for the nearest lattice site
+/// either neighbour of a tie is equally near.
+#[inline(always)]
+pub fn round(x: f64) -> f64 {
+    floor(x + 0.5)
+}
+
 /// Squared distance from `q` to the nearest site of the close-packed lattice of nearest-neighbour
 /// distance `a`, and that site.
 ///
@@ -19,14 +35,14 @@ const HALF_SQRT3: f64 = 0.866_025_403_784_438_6;
 #[inline]
 pub fn nearest_close_packed(q: DVec3, a: f64) -> (f64, DVec3) {
     let row = HALF_SQRT3 * a;
-    let j0 = (q.y / row).floor() as i64;
-    let k0 = (q.z / row).floor() as i64;
+    let j0 = floor(q.y / row) as i64;
+    let k0 = floor(q.z / row) as i64;
     let mut best = (f64::INFINITY, DVec3::ZERO);
     for j in j0..=j0 + 1 {
         for k in k0..=k0 + 1 {
             let shift = ((j + k).rem_euclid(2)) as f64 * 0.5;
             // Nearest site along the row: x = (i + shift)·a.
-            let i = (q.x / a - shift).round();
+            let i = round(q.x / a - shift);
             let site = DVec3::new((i + shift) * a, j as f64 * row, k as f64 * row);
             let d2 = (q - site).length_squared();
             if d2 < best.0 {
@@ -75,6 +91,26 @@ mod tests {
             }
         }
         best
+    }
+
+    #[test]
+    fn fast_floor_and_round() {
+        for x in [
+            -3.5,
+            -2.0,
+            -1e-300,
+            -0.0,
+            0.0,
+            0.3,
+            0.5,
+            2.5,
+            7.0,
+            -7.25,
+            1e15 + 0.5,
+        ] {
+            assert_eq!(floor(x), x.floor(), "{x}");
+            assert_eq!(round(x), (x + 0.5).floor(), "{x}");
+        }
     }
 
     #[test]

@@ -6,8 +6,6 @@
 //! not move at all. The weights stay an explicit array so later passes (local attenuation against
 //! self-intersection) can reduce them further.
 
-use std::sync::atomic::{AtomicBool, Ordering};
-
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use schemars::JsonSchema;
@@ -192,22 +190,23 @@ pub(crate) struct Weights {
 /// Computes the per-vertex weights. `normals` are the (unsmoothed) vertex normals, needed only
 /// by the `facing` selector.
 pub(crate) fn weights(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>) -> Weights {
-    let n = mesh.positions.len();
-    let masked: Vec<AtomicBool> = (0..n).map(|_| AtomicBool::new(false)).collect();
+    let mut masked = vec![false; mesh.positions.len()];
+    if params.has_selectors() {
+        masked
+            .par_iter_mut()
+            .zip(&mesh.positions)
+            .enumerate()
+            .with_min_len(1 << 12)
+            .for_each(|(v, (m, p))| {
+                let normal = normals.map_or(Vec3::ZERO, |ns| ns[v]);
+                *m = params.selected(p.as_dvec3(), normal) != params.invert;
+            });
+    }
     let (bed_z, bed_faces) = if params.bed {
-        mark_bed(mesh, &masked)
+        mark_bed(mesh, &mut masked)
     } else {
         (None, 0)
     };
-    if params.has_selectors() {
-        mesh.positions.par_iter().enumerate().for_each(|(v, p)| {
-            let normal = normals.map_or(Vec3::ZERO, |ns| ns[v]);
-            if params.selected(p.as_dvec3(), normal) != params.invert {
-                masked[v].store(true, Ordering::Relaxed);
-            }
-        });
-    }
-    let masked: Vec<bool> = masked.into_iter().map(AtomicBool::into_inner).collect();
     let weights = if params.falloff > 0.0 {
         blend(mesh, &masked, params.falloff)
     } else {
@@ -225,33 +224,94 @@ pub(crate) fn weights(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>
 
 /// Marks the vertices of bed faces; returns the bed z (the lowest z of any triangle corner) and
 /// the number of bed faces.
-fn mark_bed(mesh: &Mesh, masked: &[AtomicBool]) -> (Option<f32>, usize) {
-    let zmin = mesh
-        .triangles
+///
+/// One pass over the vertices classifies them against the lowest vertex z (`2`: at it, `1`:
+/// within the bed tolerance above it); one pass over the triangles then reads three bytes per
+/// face and computes a normal only for the faces with every corner that low. If no triangle
+/// uses a vertex at the lowest z (an isolated vertex below the part), the bed z is recomputed
+/// from the triangle corners and the pass repeated.
+fn mark_bed(mesh: &Mesh, masked: &mut [bool]) -> (Option<f32>, usize) {
+    let zmin_vertices = mesh
+        .positions
         .par_iter()
-        .flat_map_iter(|t| t.iter().map(|&v| mesh.positions[v as usize].z))
+        .with_min_len(1 << 14)
+        .map(|p| p.z)
         .reduce(|| f32::INFINITY, f32::min);
+    let (zmin, beds) = match bed_faces(mesh, zmin_vertices) {
+        Some(beds) => (zmin_vertices, beds),
+        None => {
+            let zmin = mesh
+                .triangles
+                .par_iter()
+                .with_min_len(1 << 14)
+                .map(|t| {
+                    t.iter()
+                        .map(|&v| mesh.positions[v as usize].z)
+                        .fold(f32::INFINITY, f32::min)
+                })
+                .reduce(|| f32::INFINITY, f32::min);
+            if !zmin.is_finite() {
+                return (None, 0);
+            }
+            (zmin, bed_faces(mesh, zmin).unwrap_or_default())
+        }
+    };
+    for &t in &beds {
+        for &v in &mesh.triangles[t as usize] {
+            masked[v as usize] = true;
+        }
+    }
+    (Some(zmin), beds.len())
+}
+
+/// The bed faces (ascending) for bed height `zmin`, or `None` if no triangle has a corner at
+/// `zmin`.
+fn bed_faces(mesh: &Mesh, zmin: f32) -> Option<Vec<u32>> {
     if !zmin.is_finite() {
-        return (None, 0);
+        return None;
     }
     let cos = BED_ANGLE_DEG.to_radians().cos();
     let limit = zmin as f64 + BED_TOLERANCE;
-    let faces = (0..mesh.triangles.len())
-        .into_par_iter()
-        .filter(|&t| {
-            let corners = mesh.corners_f64(t);
-            let n = mesh.triangle_normal_f64(t);
-            let len = n.length();
-            let is_bed = len > 0.0 && -n.z / len >= cos && corners.iter().all(|c| c.z <= limit);
-            if is_bed {
-                for &v in &mesh.triangles[t] {
-                    masked[v as usize].store(true, Ordering::Relaxed);
-                }
+    let level: Vec<u8> = mesh
+        .positions
+        .par_iter()
+        .with_min_len(1 << 14)
+        .map(|p| {
+            if p.z == zmin {
+                2
+            } else {
+                (p.z as f64 <= limit) as u8
             }
-            is_bed
         })
-        .count();
-    (Some(zmin), faces)
+        .collect();
+    let (beds, touches): (Vec<u32>, bool) = mesh
+        .triangles
+        .par_iter()
+        .enumerate()
+        .with_min_len(1 << 14)
+        .fold(
+            || (Vec::new(), false),
+            |(mut beds, touches), (t, tri)| {
+                let l = tri.map(|v| level[v as usize]);
+                let touches = touches || l.contains(&2);
+                if l.iter().all(|&x| x > 0) {
+                    let n = mesh.triangle_normal_f64(t);
+                    let len = n.length();
+                    if len > 0.0 && -n.z / len >= cos {
+                        beds.push(t as u32);
+                    }
+                }
+                (beds, touches)
+            },
+        )
+        .reduce(
+            || (Vec::new(), false),
+            |(mut a, ta), (b, tb)| {
+                a.extend(b);
+                (a, ta || tb)
+            },
+        );
+    touches.then_some(beds)
 }
 
 /// Weights with a smooth transition: `smoothstep(dist / falloff)` to the nearest masked vertex

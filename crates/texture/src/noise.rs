@@ -49,7 +49,7 @@ fn fade(t: f64) -> f64 {
 /// result is C² and always within `[-1, 1]`.
 #[inline]
 pub fn value_noise(p: [f64; 3], seed: u64) -> f64 {
-    let i = p.map(|c| c.floor());
+    let i = p.map(crate::lattice::floor);
     let f = [p[0] - i[0], p[1] - i[1], p[2] - i[2]];
     let w = f.map(fade);
     let c = i.map(|c| c as i64);

@@ -21,7 +21,7 @@ pub const RADIUS_PER_MAX_HEIGHT: f64 = 2.0;
 pub struct DirectionSmoothing {
     /// Radius (mm) of the ball over which face normals are averaged near sharp edges; must
     /// exceed `max |d|` for convex edges not to fold. `0` turns smoothing off (plain vertex
-    /// normals). Default `1.5 · max |d|` of the pattern.
+    /// normals). Default `2 · max |d|` of the pattern ([`RADIUS_PER_MAX_HEIGHT`]).
     #[serde(default)]
     pub radius: Option<f64>,
     /// Dihedral angle (degrees) from which an edge counts as sharp. Default 30.
@@ -51,7 +51,7 @@ pub struct TextureParams {
     /// Where the texture applies. Default: everywhere except the bed face.
     #[serde(default)]
     pub mask: MaskParams,
-    /// Direction field near sharp edges. Default: smoothing radius `1.5 · max |d|`.
+    /// Direction field near sharp edges. Default: smoothing radius `2 · max |d|`.
     #[serde(default)]
     pub direction_smoothing: DirectionSmoothing,
     /// The print-ready guard (wall/gap caps, intersection attenuation). Default: on.
@@ -158,7 +158,12 @@ fn field_and_bed(
     progress: &dyn Progress,
 ) -> Result<(Field, SetupReport, usize), TextureError> {
     params.validate()?;
-    if let Some(vertex) = mesh.positions.iter().position(|p| !p.is_finite()) {
+    if let Some(vertex) = mesh
+        .positions
+        .par_iter()
+        .with_min_len(1 << 14)
+        .position_first(|p| !p.is_finite())
+    {
         return Err(TextureError::NonFinite { vertex });
     }
     let field = params.pattern.height_field();
@@ -206,19 +211,24 @@ pub(crate) fn displaced_position(mesh: &Mesh, field: &Field, v: usize) -> (Vec3,
     (q, clamped)
 }
 
+/// [`apply`] and the number of clamped vertices, in one pass writing the new positions in place.
 fn apply_counted(mesh: &Mesh, field: &Field) -> (Mesh, usize) {
-    let moved: Vec<(Vec3, bool)> = (0..mesh.positions.len())
-        .into_par_iter()
-        .map(|v| displaced_position(mesh, field, v))
-        .collect();
-    let clamped = moved.iter().filter(|m| m.1).count();
-    (
-        Mesh::new(
-            moved.into_iter().map(|m| m.0).collect(),
-            mesh.triangles.clone(),
-        ),
-        clamped,
-    )
+    const CHUNK: usize = 1 << 13;
+    let mut positions = vec![Vec3::ZERO; mesh.positions.len()];
+    let clamped = positions
+        .par_chunks_mut(CHUNK)
+        .enumerate()
+        .map(|(c, out)| {
+            let mut clamped = 0;
+            for (i, o) in out.iter_mut().enumerate() {
+                let (q, was_clamped) = displaced_position(mesh, field, c * CHUNK + i);
+                *o = q;
+                clamped += was_clamped as usize;
+            }
+            clamped
+        })
+        .sum();
+    (Mesh::new(positions, mesh.triangles.clone()), clamped)
 }
 
 /// The texture stage: displaces `mesh` by `params.pattern` along smoothed normals, masked.
@@ -290,6 +300,57 @@ struct Counts {
     guard: GuardReport,
 }
 
+/// Per-vertex figures of the report, gathered in one pass.
+#[derive(Debug, Clone, Copy)]
+struct Tally {
+    displaced: usize,
+    masked: usize,
+    blended: usize,
+    min_d: f32,
+    max_d: f32,
+}
+
+impl Tally {
+    const EMPTY: Tally = Tally {
+        displaced: 0,
+        masked: 0,
+        blended: 0,
+        min_d: f32::INFINITY,
+        max_d: f32::NEG_INFINITY,
+    };
+
+    fn merge(self, o: Tally) -> Tally {
+        Tally {
+            displaced: self.displaced + o.displaced,
+            masked: self.masked + o.masked,
+            blended: self.blended + o.blended,
+            min_d: self.min_d.min(o.min_d),
+            max_d: self.max_d.max(o.max_d),
+        }
+    }
+}
+
+fn tally(mesh: &Mesh, out: &Mesh, field: &Field) -> Tally {
+    (0..mesh.positions.len())
+        .into_par_iter()
+        .with_min_len(1 << 13)
+        .fold(
+            || Tally::EMPTY,
+            |t, v| {
+                let w = field.weights[v];
+                let d = w * field.heights[v];
+                Tally {
+                    displaced: t.displaced + (mesh.positions[v] != out.positions[v]) as usize,
+                    masked: t.masked + (w == 0.0) as usize,
+                    blended: t.blended + (w > 0.0 && w < 1.0) as usize,
+                    min_d: t.min_d.min(d),
+                    max_d: t.max_d.max(d),
+                }
+            },
+        )
+        .reduce(|| Tally::EMPTY, Tally::merge)
+}
+
 fn report(
     mesh: &Mesh,
     out: &Mesh,
@@ -304,14 +365,8 @@ fn report(
         guard,
     } = counts;
     let hf = params.pattern.height_field();
-    let applied = |v: usize| field.weights[v] * field.heights[v];
-    let (min_d, max_d) = (0..mesh.positions.len())
-        .into_par_iter()
-        .map(|v| (applied(v), applied(v)))
-        .reduce(
-            || (f32::INFINITY, f32::NEG_INFINITY),
-            |a, b| (a.0.min(b.0), a.1.max(b.1)),
-        );
+    let tally = tally(mesh, out, field);
+    let (min_d, max_d) = (tally.min_d, tally.max_d);
     let smallest = hf.smallest_feature();
     let needed = 0.25 * smallest;
     let mut warnings = Vec::new();
@@ -347,18 +402,9 @@ fn report(
     TextureReport {
         pattern: params.pattern.kind().into(),
         vertices: mesh.positions.len(),
-        displaced_vertices: mesh
-            .positions
-            .par_iter()
-            .zip(&out.positions)
-            .filter(|(a, b)| a != b)
-            .count(),
-        masked_vertices: field.weights.par_iter().filter(|&&w| w == 0.0).count(),
-        blended_vertices: field
-            .weights
-            .par_iter()
-            .filter(|&&w| w > 0.0 && w < 1.0)
-            .count(),
+        displaced_vertices: tally.displaced,
+        masked_vertices: tally.masked,
+        blended_vertices: tally.blended,
         clamped_vertices,
         min_displacement: if min_d.is_finite() { min_d } else { 0.0 },
         max_displacement: if max_d.is_finite() { max_d } else { 0.0 },

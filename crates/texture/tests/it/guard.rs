@@ -264,3 +264,61 @@ fn guard_repairs_plain_normal_folds_at_convex_edges() {
     assert!(!far.is_empty());
     assert!(far.iter().all(|&v| out.positions[v] == bare.positions[v]));
 }
+
+/// The guard with and without the flat-patch certificate: same output bit for bit, same report
+/// except the work counters.
+fn assert_certificate_neutral(name: &str, mesh: &Mesh, p: &solidtex_texture::TextureParams) {
+    let mut exact = p.clone();
+    exact.guard.certificate = false;
+    let (a, ra) = run(mesh, p);
+    let (b, rb) = run(mesh, &exact);
+    assert!(a.positions == b.positions, "{name}: outputs differ");
+    let (mut ga, mut gb) = (ra.guard.clone(), rb.guard.clone());
+    assert!(ga.rays_cast <= gb.rays_cast, "{name}");
+    assert!(ga.triangles_scanned <= gb.triangles_scanned, "{name}");
+    assert_eq!(gb.triangles_scanned, mesh.triangles.len(), "{name}");
+    (
+        ga.rays_cast,
+        gb.rays_cast,
+        ga.triangles_scanned,
+        gb.triangles_scanned,
+    ) = (0, 0, 0, 0);
+    assert_eq!(ga, gb, "{name}");
+}
+
+#[test]
+fn certificate_changes_nothing_on_the_hard_cases() {
+    let dots = r#"{"kind": "dots", "diameter": 2.0, "height": 1.2, "spacing": 2.0}"#;
+    assert_certificate_neutral("l-bracket dots", &l_bracket(), &l_params(dots, true));
+    let slot_dots = r#"{"kind": "dots", "diameter": 2.0, "height": 0.8, "spacing": 2.0}"#;
+    assert_certificate_neutral("slot", &slotted_block(), &with_guard(slot_dots, true));
+    let dimples = r#"{"kind": "dimples", "diameter": 2.0, "depth": 0.6, "spacing": 2.0}"#;
+    let wall = params(dimples, r#""guard": {"min_wall": 0.4}"#);
+    assert_certificate_neutral("thin wall", &thin_wall(), &wall);
+    let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(6.0), 30);
+    let plain = params(PATTERNS[0].1, r#""direction_smoothing": {"radius": 0}"#);
+    assert_certificate_neutral("plain-normal cube", &cube, &plain);
+    for (name, json) in PATTERNS {
+        assert_certificate_neutral(name, &l_bracket(), &with_guard(json, true));
+    }
+}
+
+#[test]
+fn certificate_skips_the_flat_interior_of_a_box() {
+    // 20 mm cube, 0.4 mm cells: only the bands along the 12 edges need rays and pair tests.
+    let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 50);
+    for (name, json) in PATTERNS {
+        let p = with_guard(json, true);
+        assert_certificate_neutral(name, &cube, &p);
+        let (_, rep) = run(&cube, &p);
+        let g = &rep.guard;
+        assert_eq!(g.intersecting_pairs_before, 0, "{name}");
+        assert!(
+            g.triangles_scanned * 2 < cube.triangles.len(),
+            "{name}: {} of {} scanned",
+            g.triangles_scanned,
+            cube.triangles.len()
+        );
+        assert!(g.rays_cast * 2 < rep.displaced_vertices, "{name}: {g:?}");
+    }
+}
