@@ -4,24 +4,55 @@
 //! `cargo run --release -p solidtex-setup --example bench_normals [-- REPEATS]`
 #![allow(clippy::print_stdout)]
 
+use std::sync::Mutex;
 use std::time::Instant;
 
-use solidtex_mesh::{NoProgress, Vec3, primitives};
+use solidtex_mesh::{Mesh, NoProgress, Progress, Vec3, primitives};
 use solidtex_setup::{SetupParams, displacement_directions, vertex_normals};
 
-/// CPU time (user + system) of this process so far, in seconds (Linux `/proc/self/stat`,
-/// 10 ms ticks). The machine is shared: wall time alone mixes in other processes' load.
+/// CPU seconds (user + system) of all live threads of this process, from the per-thread run
+/// times in `/proc/self/task/*/schedstat` (nanoseconds; the rayon workers live for the whole
+/// process). The machine is shared: wall time alone mixes in other processes' load.
 fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let after = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<f64> = after
-        .split_whitespace()
-        .filter_map(|x| x.parse().ok())
-        .collect();
-    // After the command: state (not numeric, skipped), ppid, ..., utime (10th number), stime.
-    f.get(10)
-        .zip(f.get(11))
-        .map_or(0.0, |(u, s)| (u + s) / 100.0)
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return 0.0;
+    };
+    tasks
+        .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("schedstat")).ok())
+        .filter_map(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .sum::<f64>()
+        * 1e-9
+}
+
+/// Records the CPU time at each phase start: CPU seconds per pass.
+#[derive(Default)]
+struct CpuPhases(Mutex<Vec<(String, f64)>>);
+
+impl Progress for CpuPhases {
+    fn phase(&self, name: &str, _total: Option<u64>) {
+        let now = cpu_seconds();
+        self.0.lock().unwrap().push((name.to_owned(), now));
+    }
+}
+
+/// Mean CPU seconds per phase of `displacement_directions` over `repeats` runs.
+fn phases(mesh: &Mesh, params: &SetupParams, repeats: usize) -> Vec<(String, f64)> {
+    let mut total: Vec<(String, f64)> = Vec::new();
+    for _ in 0..repeats {
+        let p = CpuPhases::default();
+        std::hint::black_box(displacement_directions(mesh, params, &p));
+        let end = cpu_seconds();
+        let v = p.0.into_inner().unwrap();
+        for i in 0..v.len() {
+            let cpu = v.get(i + 1).map_or(end, |n| n.1) - v[i].1;
+            match total.get_mut(i) {
+                Some(t) => t.1 += cpu,
+                None => total.push((v[i].0.clone(), cpu)),
+            }
+        }
+    }
+    total.iter_mut().for_each(|t| t.1 /= repeats as f64);
+    total
 }
 
 /// Best wall time of `repeats` runs, and the mean CPU seconds per run.
@@ -82,5 +113,8 @@ fn main() {
             m / t_dirs,
             2.0 * m / c_dirs,
         );
+        for (phase, cpu) in phases(&mesh, &params, repeats) {
+            println!("{:>9}   {phase:<40} cpu {cpu:>7.3} s", "");
+        }
     }
 }

@@ -8,7 +8,9 @@
 //!   fold the surface (see the `smoothing` module docs).
 //! - [`mean_edge_length`]: the mesh resolution figure used for defaults and warnings.
 
+mod band;
 pub mod grid;
+mod lanes;
 mod normals;
 mod smoothing;
 
@@ -93,57 +95,36 @@ pub fn displacement_directions(
     progress: &dyn Progress,
 ) -> (Vec<Vec3>, SetupReport) {
     progress.phase("vertex normals", Some(mesh.triangles.len() as u64));
-    let mut dirs = vertex_normals(mesh);
+    let cos_half = (0.5 * params.feature_angle_deg as f64).to_radians().cos();
+    let pass = normals::vertex_pass(mesh, Some(cos_half));
     progress.advance(mesh.triangles.len() as u64);
-    let (mean_edge, max_edge) = edge_stats(mesh);
+    let mut dirs = pass.normals;
     let radius = params
         .smoothing_radius
-        .map_or(3.0 * mean_edge, |r| r as f64);
-    let counts = smoothing::smooth_near_features(
+        .unwrap_or(3.0 * pass.mean_edge as f32);
+    let smoothed_vertices = smoothing::smooth_near_features(
         mesh,
         &mut dirs,
+        &pass.features,
         radius,
-        params.feature_angle_deg as f64,
-        max_edge,
+        pass.max_edge,
         progress,
     );
     let report = SetupReport {
         vertices: mesh.positions.len(),
-        feature_vertices: counts.feature_vertices,
-        smoothed_vertices: counts.smoothed_vertices,
+        feature_vertices: pass.features.len(),
+        smoothed_vertices,
         zero_direction_vertices: dirs.par_iter().filter(|d| **d == Vec3::ZERO).count(),
-        smoothing_radius: radius as f32,
-        mean_edge_length: mean_edge as f32,
+        smoothing_radius: radius,
+        mean_edge_length: pass.mean_edge as f32,
     };
     (dirs, report)
 }
 
 /// Mean length (mm) of the triangle edges (each interior edge counted from both sides, which
-/// does not change the mean on a closed mesh). Deterministic: summed in fixed-size chunks.
+/// does not change the mean on a closed mesh). Deterministic: summed in fixed point.
 pub fn mean_edge_length(mesh: &Mesh) -> f64 {
-    edge_stats(mesh).0
-}
-
-/// Mean and maximum edge length (mm), one deterministic pass.
-fn edge_stats(mesh: &Mesh) -> (f64, f64) {
-    if mesh.triangles.is_empty() {
-        return (0.0, 0.0);
-    }
-    let chunk_sums: Vec<(f64, f64)> = mesh
-        .triangles
-        .par_chunks(4096)
-        .enumerate()
-        .map(|(c, tris)| {
-            (0..tris.len()).fold((0.0, 0.0), |(sum, max): (f64, f64), k| {
-                let [a, b, c] = mesh.corners_f64(c * 4096 + k);
-                let l = [(a - b).length(), (b - c).length(), (c - a).length()];
-                (sum + l[0] + l[1] + l[2], max.max(l[0]).max(l[1]).max(l[2]))
-            })
-        })
-        .collect();
-    let sum: f64 = chunk_sums.iter().map(|c| c.0).sum();
-    let max = chunk_sums.iter().map(|c| c.1).fold(0.0, f64::max);
-    (sum / (3 * mesh.triangles.len()) as f64, max)
+    normals::vertex_pass(mesh, None).mean_edge
 }
 
 #[cfg(test)]

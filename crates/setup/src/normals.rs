@@ -12,6 +12,8 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use solidtex_mesh::Mesh;
 
+use crate::lanes::{self, F8};
+
 /// Fixed-point scale of the accumulator: 2^22 units per radian·unit-normal component. A vertex
 /// would need an angle sum of 512 rad (80 full turns) to overflow the `i32`; the quantisation
 /// step (2.4e-7) is at the `f32` precision of the result.
@@ -31,14 +33,14 @@ pub(crate) fn face_unit_normal(mesh: &Mesh, t: usize) -> Option<DVec3> {
 /// `atan2(y, x)` for `y ≥ 0` (result in `[0, π]`), absolute error below 1e-6 rad: `atan(a)` on
 /// `[0, 1]` as `a·P(a²)` with a degree-6 polynomial fitted for minimum maximum error
 /// (2.5e-7 rad before `f32` rounding). Several times faster than `f32::atan2`.
-#[inline]
+///
+/// The scalar reference of [`crate::lanes::atan2_upper`], which the accumulation uses.
+#[cfg(test)]
 pub(crate) fn fast_atan2_upper(y: f32, x: f32) -> f32 {
     let ax = x.abs();
-    let (mn, mx) = if y < ax { (y, ax) } else { (ax, y) };
-    if mx == 0.0 {
-        return 0.0;
-    }
-    let a = mn / mx;
+    let (mn, mx) = (y.min(ax), y.max(ax));
+    // mx = 0 only for y = x = 0: then mn = 0 and the result is 0.
+    let a = mn / mx.max(f32::MIN_POSITIVE);
     let s = a * a;
     let poly = ((((((0.006_811_796 * s - 0.033_604_212) * s + 0.079_623_64) * s - 0.132_333_38)
         * s
@@ -48,10 +50,11 @@ pub(crate) fn fast_atan2_upper(y: f32, x: f32) -> f32 {
         * s
         + 0.999_996_1)
         * a;
-    let mut r = poly;
-    if y > ax {
-        r = std::f32::consts::FRAC_PI_2 - r;
-    }
+    let r = if y > ax {
+        std::f32::consts::FRAC_PI_2 - poly
+    } else {
+        poly
+    };
     if x < 0.0 { std::f32::consts::PI - r } else { r }
 }
 
@@ -63,81 +66,224 @@ pub(crate) fn fast_atan2_upper(y: f32, x: f32) -> f32 {
 ///
 /// Linear time and memory (one fixed-point accumulator per vertex and worker thread).
 pub fn vertex_normals(mesh: &Mesh) -> Vec<Vec3> {
-    let sums = accumulate_fixed(mesh);
-    sums.par_iter()
-        .map(|s| {
-            let v = DVec3::new(s[0] as f64, s[1] as f64, s[2] as f64);
-            let len = v.length();
-            if len > 0.0 {
-                (v / len).as_vec3()
-            } else {
-                Vec3::ZERO
-            }
-        })
-        .collect()
+    vertex_pass(mesh, None).normals
 }
 
-/// Sums `angle · unit normal` per vertex in fixed point, one partial buffer per chunk of
-/// triangles, then reduces the partial buffers in parallel over vertex ranges.
-fn accumulate_fixed(mesh: &Mesh) -> Vec<[i32; 3]> {
+/// What one pass over the triangles gives: normals, feature vertices, edge statistics.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct VertexPass {
+    /// Angle-weighted unit normals (zero where undefined).
+    pub normals: Vec<Vec3>,
+    /// Vertices on a sharp feature, ascending (empty when no feature angle was given).
+    pub features: Vec<u32>,
+    /// Mean edge length (mm), each edge counted once per incident triangle.
+    pub mean_edge: f64,
+    /// Longest edge (mm).
+    pub max_edge: f64,
+}
+
+/// Normals, features and edge statistics in one pass over the triangles and one over the
+/// vertices.
+///
+/// Feature test (`cos_half = cos(feature angle / 2)`): a vertex is on a sharp feature when the
+/// angle-weighted mean of its unit face normals is shorter than `cos_half`, i.e.
+/// `|Σ θ·n| < cos_half · Σ θ`. On a straight dihedral edge of angle `φ` each side spans exactly
+/// `π` of corner angle, so the mean has length `cos(φ/2)` whatever the tessellation: the vertex
+/// is a feature exactly when `φ` exceeds the feature angle. The sums come out of the normal
+/// accumulation for free (no second pass over the faces).
+pub(crate) fn vertex_pass(mesh: &Mesh, cos_half: Option<f64>) -> VertexPass {
+    let n = mesh.positions.len();
+    let (partials, edges) = accumulate_fixed(mesh);
+    let mut normals = vec![Vec3::ZERO; n];
+    let features: Vec<u32> = normals
+        .par_chunks_mut(REDUCE_CHUNK)
+        .enumerate()
+        .flat_map_iter(|(c, out)| reduce_chunk(&partials, c * REDUCE_CHUNK, out, cos_half))
+        .collect();
+    let t = mesh.triangles.len();
+    VertexPass {
+        normals,
+        features,
+        mean_edge: if t == 0 {
+            0.0
+        } else {
+            edges.sum as f64 / EDGE_SCALE / (3 * t) as f64
+        },
+        max_edge: edges.max as f64,
+    }
+}
+
+/// Sums the partial buffers for the vertices from `base` on, normalises into `out` and returns
+/// the feature vertices among them.
+#[inline(never)] // its own symbol in profiles; called once per chunk
+fn reduce_chunk(
+    partials: &[Vec<[i32; 4]>],
+    base: usize,
+    out: &mut [Vec3],
+    cos_half: Option<f64>,
+) -> Vec<u32> {
+    let mut feats = Vec::new();
+    let parts: Vec<&[[i32; 4]]> = partials
+        .iter()
+        .map(|p| &p[base..base + out.len()])
+        .collect();
+    for (i, o) in out.iter_mut().enumerate() {
+        let mut s = [0i32; 4];
+        for part in &parts {
+            for a in 0..4 {
+                s[a] = s[a].wrapping_add(part[i][a]);
+            }
+        }
+        let d = DVec3::new(s[0] as f64, s[1] as f64, s[2] as f64);
+        let len = d.length();
+        if len > 0.0 {
+            *o = (d / len).as_vec3();
+            if cos_half.is_some_and(|c| len < c * s[3] as f64) {
+                feats.push((base + i) as u32);
+            }
+        }
+    }
+    feats
+}
+
+/// Vertices per chunk of the reduction pass.
+const REDUCE_CHUNK: usize = 1 << 14;
+
+/// Fixed-point scale of the edge-length sums of the blocks (units per mm). Integer sums are
+/// associative, so the mean is the same for any chunking; a `u128` cannot overflow.
+const EDGE_SCALE: f64 = 4_294_967_296.0;
+
+/// Edge-length sum (fixed point) and maximum of a run of triangles.
+#[derive(Debug, Default, Clone, Copy)]
+struct EdgeStats {
+    sum: u128,
+    max: f32,
+}
+
+/// Sums `[angle · unit normal, angle]` per vertex in fixed point, one partial buffer per chunk
+/// of triangles (the caller reduces them), and the edge statistics.
+fn accumulate_fixed(mesh: &Mesh) -> (Vec<Vec<[i32; 4]>>, EdgeStats) {
     let n = mesh.positions.len();
     let threads = rayon::current_num_threads().max(1);
-    let chunk = mesh.triangles.len().div_ceil(threads).max(MIN_CHUNK);
-    let mut partials: Vec<Vec<[i32; 3]>> = mesh
+    // Chunks are whole blocks, so every block (and its edge sum) is the same for any chunking.
+    let chunk = mesh
+        .triangles
+        .len()
+        .div_ceil(threads)
+        .max(MIN_CHUNK)
+        .next_multiple_of(BLOCK);
+    let parts: Vec<(Vec<[i32; 4]>, EdgeStats)> = mesh
         .triangles
         .par_chunks(chunk)
         .map(|tris| {
-            let mut acc = vec![[0i32; 3]; n];
-            for tri in tris {
-                add_triangle(&mesh.positions, tri, &mut acc);
+            let mut acc = vec![[0i32; 4]; n];
+            let mut stats = EdgeStats::default();
+            for block in tris.chunks(BLOCK) {
+                add_block(&mesh.positions, block, &mut acc, &mut stats);
             }
-            acc
+            (acc, stats)
         })
         .collect();
-    let Some(mut total) = partials.pop() else {
-        return vec![[0; 3]; n];
-    };
-    if !partials.is_empty() {
-        total
-            .par_chunks_mut(1 << 14)
-            .enumerate()
-            .for_each(|(c, out)| {
-                let (base, len) = (c << 14, out.len());
-                for part in &partials {
-                    for (o, p) in out.iter_mut().zip(&part[base..base + len]) {
-                        for a in 0..3 {
-                            o[a] = o[a].wrapping_add(p[a]);
-                        }
-                    }
-                }
-            });
+    let mut edges = EdgeStats::default();
+    for (_, s) in &parts {
+        edges.sum += s.sum;
+        edges.max = edges.max.max(s.max);
     }
-    total
+    (parts.into_iter().map(|p| p.0).collect(), edges)
 }
 
-/// Adds `angle_k · unit normal` of one triangle to its three corners. The corner angle is
-/// `atan2(|e₁ × e₂|, e₁ · e₂)`, where `|e₁ × e₂|` is the same for all three corners (twice the
-/// area): one square root per triangle. Computed in `f32`: the differences of `f32` positions
-/// are exact to one rounding, so the relative error stays ~1e-7 however far from the origin.
-#[inline]
-fn add_triangle(positions: &[Vec3], tri: &[u32; 3], acc: &mut [[i32; 3]]) {
-    let p = tri.map(|v| positions[v as usize]);
-    let e = [p[1] - p[0], p[2] - p[1], p[0] - p[2]];
-    let n = e[0].cross(-e[2]);
-    let twice_area = n.length();
-    if !(twice_area > 0.0 && twice_area.is_finite()) {
-        return;
+/// Triangles per block of the vectorised accumulation.
+const BLOCK: usize = 64;
+
+/// Adds `[angle_k · unit normal, angle_k]` of up to [`BLOCK`] triangles to their corners and
+/// their edge lengths to `stats`, eight triangles at a time.
+#[inline(never)] // its own symbol in profiles; called once per 64 triangles
+fn add_block(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut [[i32; 4]], stats: &mut EdgeStats) {
+    let mut lengths = F8::splat(0.0);
+    let mut longest = F8::splat(0.0);
+    for group in tris.chunks(lanes::N) {
+        let (len, max) = add_group(positions, group, acc);
+        lengths = lengths + len;
+        longest = longest.max(max);
     }
-    let unit = n * (FIXED_SCALE / twice_area);
-    // Corner k lies between edge e[k] (outgoing) and e[k+2] reversed (incoming).
+    // The block's sum in a fixed order, then in fixed point: associative across blocks.
+    let sum: f64 = lengths.0.iter().map(|&x| x as f64).sum();
+    stats.sum += (sum * EDGE_SCALE) as u128;
+    stats.max = longest.0.iter().copied().fold(stats.max, f32::max);
+}
+
+/// One group of up to eight triangles, in three steps so the arithmetic runs on whole lanes:
+/// gather the corners (unused lanes stay zero: zero area, no contribution), compute every weight
+/// branch-free, scatter. Returns the lanes' edge-length sums and maxima.
+///
+/// The corner angle is `atan2(|e₁ × e₂|, e₁ · e₂)`, where `|e₁ × e₂|` is the same for all three
+/// corners (twice the area): one square root per triangle. Computed in `f32`: the differences
+/// of `f32` positions are exact to one rounding, so the relative error stays ~1e-7 however far
+/// from the origin.
+#[inline(always)]
+fn add_group(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut [[i32; 4]]) -> (F8, F8) {
+    let zero = F8::splat(0.0);
+    // p[corner][axis]
+    let mut p = [[zero; 3]; 3];
+    for (l, tri) in tris.iter().enumerate() {
+        for k in 0..3 {
+            let q = positions[tri[k] as usize];
+            p[k][0].0[l] = q.x;
+            p[k][1].0[l] = q.y;
+            p[k][2].0[l] = q.z;
+        }
+    }
+    #[inline(always)]
+    fn sub(a: &[F8; 3], b: &[F8; 3]) -> [F8; 3] {
+        [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+    }
+    #[inline(always)]
+    fn dot(a: &[F8; 3], b: &[F8; 3]) -> F8 {
+        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    }
+    let e = [sub(&p[1], &p[0]), sub(&p[2], &p[1]), sub(&p[0], &p[2])];
+    let len = [
+        dot(&e[0], &e[0]).sqrt(),
+        dot(&e[1], &e[1]).sqrt(),
+        dot(&e[2], &e[2]).sqrt(),
+    ];
+    // n = e0 × (p2 − p0)
+    let (a, b) = (&e[0], &sub(&p[2], &p[0]));
+    let nrm = [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ];
+    let twice_area = dot(&nrm, &nrm).sqrt();
+    let valid = twice_area
+        .gt(zero)
+        .and(twice_area.lt(F8::splat(f32::INFINITY)));
+    let scale = valid.select(F8::splat(FIXED_SCALE) / twice_area, zero);
+    let unit = [
+        valid.select(nrm[0] * scale, zero),
+        valid.select(nrm[1] * scale, zero),
+        valid.select(nrm[2] * scale, zero),
+    ];
+    // w[corner][component]; corner k lies between edge e[k] (outgoing) and e[k+2] reversed.
+    let mut w = [[[0i32; lanes::N]; 4]; 3];
     for k in 0..3 {
-        let cos_dot = -e[k].dot(e[(k + 2) % 3]);
-        let w = unit * fast_atan2_upper(twice_area, cos_dot);
-        let slot = &mut acc[tri[k] as usize];
-        slot[0] = slot[0].wrapping_add(w.x as i32);
-        slot[1] = slot[1].wrapping_add(w.y as i32);
-        slot[2] = slot[2].wrapping_add(w.z as i32);
+        let cos_dot = -dot(&e[k], &e[(k + 2) % 3]);
+        let angle = valid.select(lanes::atan2_upper(twice_area, cos_dot), zero);
+        // Finite and below π·2^22 < 2^31 in magnitude (unit vectors of length 2^22).
+        for c in 0..3 {
+            w[k][c] = (unit[c] * angle).to_i32_in_range();
+        }
+        w[k][3] = (angle * FIXED_SCALE).to_i32_in_range();
     }
+    for (l, tri) in tris.iter().enumerate() {
+        for k in 0..3 {
+            let slot = &mut acc[tri[k] as usize];
+            for c in 0..4 {
+                slot[c] = slot[c].wrapping_add(w[k][c][l]);
+            }
+        }
+    }
+    (len[0] + len[1] + len[2], len[0].max(len[1]).max(len[2]))
 }
 
 #[cfg(test)]

@@ -4,166 +4,161 @@
 //! the two sides by a displacement `d` along them folds the surface there whenever `|d|` is
 //! larger than the edge length. Near sharp edges the direction is therefore replaced by the
 //! average of the face normals over a ball of radius `R > max |d|` around the vertex, which
-//! turns the direction over a band of width `~2R` instead of one edge:
+//! turns the direction over a band of width `~2R` instead of one edge.
 //!
-//! 1. **mark features**: a vertex is on a sharp feature when one of its faces deviates from its
-//!    vertex normal by more than half the feature angle;
-//! 2. **find candidates**: vertices in grid cells near a feature vertex (one hash probe each);
-//! 3. **bucket faces** near features: small faces aggregated into surfels (cells of `R/4`),
-//!    stored in a hash grid of cell size `R`;
-//! 4. **average** for every vertex within `2R` of a feature vertex: surfel normals (sums of unit
-//!    normal × area) weighted by `(1 − (ρ/R)²)²` (ρ: distance to the surfel's centroid; faces
-//!    wider than `R/2` count with `min(area, πR²)` at their closest point), blended with
-//!    the vertex normal by a smoothstep in the distance to the nearest feature vertex, from full
-//!    average within `R` to the plain vertex normal at `2R`. Everywhere else the direction is the
+//! The feature vertices come from the normal pass (`normals::vertex_pass`). Then:
+//! 1. **band** (`band::find`): one grid probe per vertex marks the candidates (possibly within
+//!    `2R` of a feature vertex) and the corners of faces their balls can reach;
+//! 2. **surfels**: the reached faces, small ones aggregated per cell of `R/4` into a surfel
+//!    (area-weighted centroid, sum of unit normal × area); faces wider than `R/2` (only in
+//!    meshes far coarser than the radius) are kept whole for a BVH closest-point query;
+//! 3. **average**, cell by cell of the band grid: the feature vertices within `2R` and the
+//!    surfels within `R` of the cell are gathered once into flat arrays, then for each
+//!    candidate the distance `δ` to the nearest feature vertex and the ball average
+//!    `Σ N_s·(1 − ρ²/R²)²` (ρ: distance to the surfel centroid) are plain loops over them. The
+//!    direction is blended with the vertex normal by a smoothstep in `δ`: the full average
+//!    within `R`, the plain vertex normal from `2R` on. Everywhere else the direction is the
 //!    vertex normal unchanged — on a flat face exactly the face normal.
+//!
+//! Every sum runs over arrays in a fixed order (faces by id within a surfel, surfels by cell and
+//! position), so the result is identical for any thread count.
 
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
+use rustc_hash::FxHashMap;
 use solidtex_mesh::bvh::closest_point_on_triangle;
 use solidtex_mesh::{Aabb, Mesh, Progress, TriangleBvh};
 
-use crate::grid::{HashGrid, cell_of, dilated_cells, key};
+use crate::band::{self, Band, CellGrid, OUTSIDE};
+use crate::lanes::{self, F8};
 use crate::normals::face_unit_normal;
 
-/// What the smoothing pass did.
-#[derive(Debug, Default, Clone, Copy)]
-pub(crate) struct SmoothingCounts {
-    pub feature_vertices: usize,
-    pub smoothed_vertices: usize,
-}
+/// Surfel cells per band cell and axis: small faces are aggregated in cells of `R / 4`.
+const SUB: f32 = 4.0;
 
-/// Replaces `normals` near sharp features by ball-averaged face normals of radius `radius`.
+/// Replaces `normals` near the sharp `features` by ball-averaged face normals of radius
+/// `radius`; returns the number of vertices changed.
 pub(crate) fn smooth_near_features(
     mesh: &Mesh,
     normals: &mut [Vec3],
-    radius: f64,
-    feature_angle_deg: f64,
+    features: &[u32],
+    radius: f32,
     max_edge: f64,
     progress: &dyn Progress,
-) -> SmoothingCounts {
-    let features = mark_features(mesh, normals, feature_angle_deg);
-    let mut counts = SmoothingCounts {
-        feature_vertices: features.len(),
-        smoothed_vertices: 0,
-    };
-    if features.is_empty() || radius <= 0.0 {
-        return counts;
+) -> usize {
+    if features.is_empty() || radius.is_nan() || radius <= 0.0 {
+        return 0;
     }
-    progress.phase(
-        "smooth directions near sharp edges",
-        Some(mesh.positions.len() as u64),
-    );
-    // Cells of size 2R: candidates (within 2R of a feature) lie in the cells next to a feature
-    // cell; faces a candidate's ball reaches have their centroid within 2 cells.
-    let inv_feature = 1.0 / (2.0 * radius);
-    let feature_cell = |v: u32| cell_of(pos(mesh, v), inv_feature);
-    let feature_grid = HashGrid::build(
-        inv_feature,
-        features
-            .iter()
-            .map(|&v| (key(feature_cell(v)), v))
-            .collect(),
-    );
-    let mut seed_cells: Vec<_> = features.iter().map(|&v| feature_cell(v)).collect();
-    seed_cells.sort_unstable();
-    seed_cells.dedup();
-    let near = dilated_cells(&seed_cells, 1);
-    let reach = dilated_cells(&seed_cells, 2);
-    // One hash probe per vertex; faces are then classified only if a corner is in reach (a
-    // centroid within 3R of a feature has its corners within 4R when faces are small).
-    let in_reach: Vec<u8> = mesh
-        .positions
-        .par_iter()
-        .with_min_len(4096)
-        .map(|p| {
-            let k = key(cell_of(p.as_dvec3(), inv_feature));
-            if near.contains(&k) {
-                2
-            } else {
-                reach.contains(&k) as u8
-            }
-        })
-        .collect();
-    let any_large = max_edge > 0.5 * radius;
-    let faces = FaceSets::build(mesh, radius, &in_reach, any_large);
-
-    let smoothed: Vec<(u32, Vec3)> = (0..mesh.positions.len() as u32)
-        .into_par_iter()
-        .with_min_len(1024)
-        .filter(|&v| in_reach[v as usize] == 2)
-        .filter_map(|v| {
-            let p = pos(mesh, v);
-            let dist = nearest_distance(mesh, &feature_grid, p, 2.0 * radius)?;
-            let avg = faces.ball_average(mesh, p, radius)?;
-            let b = 1.0 - smoothstep(radius, 2.0 * radius, dist);
-            let n = normals[v as usize].as_dvec3();
-            let dir = (n * (1.0 - b) + avg * b).normalize_or_zero();
-            (dir != DVec3::ZERO).then(|| (v, dir.as_vec3()))
-        })
-        .collect();
-    counts.smoothed_vertices = smoothed.len();
+    progress.phase("smoothing: band", Some(mesh.positions.len() as u64));
+    let band = band::find(mesh, features, radius);
+    progress.phase("smoothing: surfels", None);
+    let any_large = max_edge > 0.5 * radius as f64;
+    let faces = Faces::build(mesh, &band, radius, any_large);
+    progress.phase("smoothing: average", Some(band.candidates.len() as u64));
+    let feature_grid = FeatureGrid::build(mesh, features, &band.grid);
+    let smoothed = average(mesh, normals, &band, &faces, &feature_grid, radius);
+    let count = smoothed.len();
     for (v, dir) in smoothed {
         normals[v as usize] = dir;
     }
-    progress.advance(mesh.positions.len() as u64);
-    counts
+    progress.advance(band.candidates.len() as u64);
+    count
 }
 
-#[inline]
-fn pos(mesh: &Mesh, v: u32) -> DVec3 {
-    mesh.positions[v as usize].as_dvec3()
-}
-
-/// Surfel cells per smoothing radius: small faces are aggregated in cells of `R / 4`.
-const SURFELS_PER_RADIUS: f64 = 4.0;
-
-/// Small faces as the ball average sees them: aggregated per cell of size `R/4` into a surfel
-/// with the area-weighted centroid and the sum of unit normal × area. A ball of radius `R` then
-/// visits ~50 surfels per sheet of surface instead of thousands of faces; the surfels are fixed
-/// points, so the kernel-weighted average stays a smooth function of the query point. Stored
-/// contiguously per cell of size `R`, so a query streams through memory.
-#[derive(Debug, Clone, Copy)]
-struct Surfel {
-    centroid: Vec3,
-    weighted_normal: Vec3,
-}
-
-/// The faces near features, split by size: faces whose corners are all within `R/2` of their
-/// centroid go into surfels; larger ones (only in meshes far coarser than the smoothing radius)
-/// are found with a BVH and measured at their closest point.
-struct FaceSets {
-    small: HashGrid<Surfel>,
+/// Faces as the ball averages see them.
+struct Faces {
+    /// Surfels in band-cell order, structure of arrays.
+    surfels: Surfels,
+    /// Band cell index → range of its surfels.
+    ranges: FxHashMap<u32, (u32, u32)>,
+    /// Faces wider than `R/2`, with their ids (only in meshes coarser than `R/2`).
     large: Option<(TriangleBvh, Vec<u32>)>,
 }
 
-impl FaceSets {
-    /// `in_reach[v] > 0` marks vertices within 2 feature cells; `any_large`: whether the mesh
-    /// has edges longer than `R/2` (else no face needs the closest-point path).
-    fn build(mesh: &Mesh, radius: f64, in_reach: &[u8], any_large: bool) -> Self {
-        let inv = 1.0 / radius;
-        let classified: Vec<(u64, u32, bool)> = (0..mesh.triangles.len() as u32)
+/// Surfel centroids and weighted normals (sum of unit normal × area), one array per coordinate
+/// so the averaging loops are plain, vectorisable arithmetic.
+#[derive(Debug, Default, Clone)]
+struct Surfels {
+    c: [Vec<f32>; 3],
+    n: [Vec<f32>; 3],
+}
+
+impl Surfels {
+    fn len(&self) -> usize {
+        self.c[0].len()
+    }
+    fn clear(&mut self) {
+        self.c.iter_mut().chain(&mut self.n).for_each(Vec::clear);
+    }
+    fn push(&mut self, c: Vec3, n: Vec3) {
+        for a in 0..3 {
+            self.c[a].push(c[a]);
+            self.n[a].push(n[a]);
+        }
+    }
+    fn extend_from(&mut self, other: &Surfels, i: usize) {
+        for a in 0..3 {
+            self.c[a].push(other.c[a][i]);
+            self.n[a].push(other.n[a][i]);
+        }
+    }
+    /// Pads to a multiple of [`LANES`] with entries too far away to count.
+    fn pad(&mut self) {
+        while !self.len().is_multiple_of(LANES) {
+            self.push(Vec3::splat(FAR), Vec3::ZERO);
+        }
+    }
+}
+
+/// A coordinate no query point comes near (its square stays finite in `f32`).
+const FAR: f32 = 1e18;
+
+impl Faces {
+    /// Collects the faces with a corner in reach: small ones into surfels keyed by
+    /// `(band cell, sub-cell)`, large ones (all of them when `any_large`, since they may reach
+    /// a ball from far away) into a BVH.
+    fn build(mesh: &Mesh, band: &Band, radius: f32, any_large: bool) -> Self {
+        let grid = &band.grid;
+        let sub_inv = grid.inv * SUB;
+        let large_spread2 = 0.25 * radius * radius;
+        // (key << 32 | face) for small faces, face | LARGE for large ones.
+        const LARGE: u64 = 1 << 63;
+        let mut entries: Vec<u64> = (0..mesh.triangles.len() as u32)
             .into_par_iter()
             .with_min_len(4096)
             .filter_map(|t| {
                 let tri = mesh.triangles[t as usize];
-                let reached = tri.iter().any(|&v| in_reach[v as usize] > 0);
+                let reached = tri.iter().any(|&v| band.class[v as usize] != OUTSIDE);
                 if !reached && !any_large {
                     return None;
                 }
-                let corners = mesh.corners_f64(t as usize);
-                let c = (corners[0] + corners[1] + corners[2]) / 3.0;
-                let spread = corners
+                let p = tri.map(|v| mesh.positions[v as usize]);
+                let c = (p[0] + p[1] + p[2]) / 3.0;
+                let spread = p
                     .iter()
                     .map(|&q| (q - c).length_squared())
-                    .fold(0.0, f64::max);
-                let large = spread > 0.25 * radius * radius;
-                // Large faces may reach a ball from a far-away centroid: always keep them.
-                (large || reached).then(|| (key(cell_of(c, SURFELS_PER_RADIUS * inv)), t, large))
+                    .fold(0.0, f32::max);
+                if spread > large_spread2 {
+                    return Some(LARGE | t as u64);
+                }
+                if !reached {
+                    return None;
+                }
+                let lin = grid
+                    .index(grid.cell(c))
+                    .filter(|&l| band.centroid_in_reach(l))?;
+                let s = c * sub_inv;
+                let sub = |a: usize| band::floor(s[a]).rem_euclid(SUB as i32) as u32;
+                let key = (lin << 6) | (sub(2) << 4) | (sub(1) << 2) | sub(0);
+                Some(((key as u64) << 32) | t as u64)
             })
             .collect();
-        let small = surfels(mesh, &classified, radius);
-        let large_ids: Vec<u32> = classified.iter().filter(|e| e.2).map(|e| e.1).collect();
+        // Ascending in face id already: a stable sort by key gives (key, face) order, with the
+        // large faces (top bit) last.
+        band::sort_by_high_word(&mut entries, 32);
+        let split = entries.partition_point(|&e| e & LARGE == 0);
+        let large_ids: Vec<u32> = entries[split..].iter().map(|&e| e as u32).collect();
+        let (surfels, ranges) = surfels(mesh, &entries[..split]);
         let large = (!large_ids.is_empty()).then(|| {
             let sub = Mesh::new(
                 mesh.positions.clone(),
@@ -174,81 +169,66 @@ impl FaceSets {
             );
             (TriangleBvh::build(&sub), large_ids)
         });
-        FaceSets { small, large }
+        Faces {
+            surfels,
+            ranges,
+            large,
+        }
     }
 
-    /// Kernel-weighted average of the unit face normals within `radius` of `p`, normalised, or
-    /// `None` if no face is in reach. Weight: `area · (1 − (ρ/R)²)²`.
-    fn ball_average(&self, mesh: &Mesh, p: DVec3, radius: f64) -> Option<DVec3> {
-        let r2 = radius * radius;
-        let inv_r2 = 1.0 / r2;
-        let lo = cell_of(p - DVec3::splat(radius), self.small.inv);
-        let hi = cell_of(p + DVec3::splat(radius), self.small.inv);
+    /// Kernel-weighted sum over the large faces within `radius` of `p` (weight
+    /// `min(area, πR²)·(1 − ρ²/R²)²`, ρ: distance to the closest point), in face-id order.
+    fn large_sum(&self, mesh: &Mesh, p: Vec3, radius: f32, hits: &mut Vec<u32>) -> Vec3 {
+        let Some((bvh, ids)) = &self.large else {
+            return Vec3::ZERO;
+        };
+        let (pd, r2) = (p.as_dvec3(), (radius as f64).powi(2));
+        let area_cap = std::f64::consts::PI * r2;
+        hits.clear();
+        let pr = Vec3::splat(radius);
+        bvh.for_each_in_aabb(
+            &Aabb {
+                min: p - pr,
+                max: p + pr,
+            },
+            |k| hits.push(ids[k as usize]),
+        );
+        hits.sort_unstable(); // summation order independent of the BVH layout
         let mut sum = DVec3::ZERO;
-        let pf = p.as_vec3();
-        for x in lo[0]..=hi[0] {
-            for y in lo[1]..=hi[1] {
-                for z in lo[2]..=hi[2] {
-                    for f in self.small.get([x, y, z]) {
-                        // Surfel weights are areas capped at πR² by construction (≤ cell area).
-                        let q = (f.centroid - pf).length_squared() as f64 * inv_r2;
-                        if q < 1.0 {
-                            sum += f.weighted_normal.as_dvec3() * ((1.0 - q) * (1.0 - q));
-                        }
-                    }
-                }
+        for &t in hits.iter() {
+            let [a, b, c] = mesh.corners_f64(t as usize);
+            let q = (closest_point_on_triangle(pd, a, b, c).0 - pd).length_squared() / r2;
+            let Some(n) = face_unit_normal(mesh, t as usize) else {
+                continue;
+            };
+            if q < 1.0 {
+                let area = 0.5 * (b - a).cross(c - a).length();
+                sum += n * (area.min(area_cap) * (1.0 - q) * (1.0 - q));
             }
         }
-        if let Some((bvh, ids)) = &self.large {
-            let area_cap = std::f64::consts::PI * r2;
-            let mut hits = Vec::new();
-            let pr = Vec3::splat(radius as f32);
-            bvh.for_each_in_aabb(
-                &Aabb {
-                    min: pf - pr,
-                    max: pf + pr,
-                },
-                |k| hits.push(ids[k as usize]),
-            );
-            hits.sort_unstable(); // summation order independent of the BVH layout
-            for t in hits {
-                let [a, b, c] = mesh.corners_f64(t as usize);
-                let q = (closest_point_on_triangle(p, a, b, c).0 - p).length_squared() * inv_r2;
-                let Some(n) = face_unit_normal(mesh, t as usize) else {
-                    continue;
-                };
-                if q < 1.0 {
-                    let area = 0.5 * (b - a).cross(c - a).length();
-                    sum += n * (area.min(area_cap) * (1.0 - q) * (1.0 - q));
-                }
-            }
-        }
-        let n = sum.normalize_or_zero();
-        (n != DVec3::ZERO).then_some(n)
+        sum.as_vec3()
     }
 }
 
-/// Groups the small faces of `classified` (`(surfel cell key, face, large)`) into surfels and
-/// buckets them in cells of size `radius`. Deterministic: faces are summed in (cell, id) order.
-fn surfels(mesh: &Mesh, classified: &[(u64, u32, bool)], radius: f64) -> HashGrid<Surfel> {
-    let mut entries: Vec<(u64, u32)> = classified
-        .iter()
-        .filter(|e| !e.2)
-        .map(|e| (e.0, e.1))
-        .collect();
-    entries.par_sort_unstable();
+/// Aggregates the sorted `(key << 32 | face)` entries into surfels (faces summed in id order, in
+/// `f64`), and the range of surfels of every band cell (`key >> 6`).
+fn surfels(mesh: &Mesh, entries: &[u64]) -> (Surfels, FxHashMap<u32, (u32, u32)>) {
+    let key = |i: usize| (entries[i] >> 32) as u32;
     let mut starts: Vec<usize> = (0..entries.len())
         .into_par_iter()
-        .filter(|&i| i == 0 || entries[i].0 != entries[i - 1].0)
+        .with_min_len(4096)
+        .filter(|&i| i == 0 || key(i) != key(i - 1))
         .collect();
     starts.push(entries.len());
-    let surfels: Vec<Surfel> = starts
+    let built: Vec<(u32, Vec3, Vec3)> = starts
         .par_windows(2)
+        .with_min_len(256)
         .filter_map(|w| {
             let (mut normal, mut centroid, mut area_sum) = (DVec3::ZERO, DVec3::ZERO, 0.0);
-            for &(_, t) in &entries[w[0]..w[1]] {
-                let corners = mesh.corners_f64(t as usize);
-                let n = mesh.triangle_normal_f64(t as usize);
+            for &e in &entries[w[0]..w[1]] {
+                let t = e as u32 as usize;
+                let corners = mesh.corners_f64(t);
+                let n = mesh.triangle_normal_f64(t);
                 let area = 0.5 * n.length();
                 if !(area > 0.0 && area.is_finite()) {
                     continue;
@@ -257,67 +237,218 @@ fn surfels(mesh: &Mesh, classified: &[(u64, u32, bool)], radius: f64) -> HashGri
                 centroid += (corners[0] + corners[1] + corners[2]) * (area / 3.0);
                 area_sum += area;
             }
-            (area_sum > 0.0).then(|| Surfel {
-                centroid: (centroid / area_sum).as_vec3(),
-                weighted_normal: normal.as_vec3(),
+            (area_sum > 0.0).then(|| {
+                (
+                    key(w[0]) >> 6,
+                    (centroid / area_sum).as_vec3(),
+                    normal.as_vec3(),
+                )
             })
         })
         .collect();
-    let inv = 1.0 / radius;
-    let keyed = surfels
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (key(cell_of(s.centroid.as_dvec3(), inv)), i as u32))
-        .collect();
-    HashGrid::build_with(inv, keyed, |i| surfels[i as usize])
+    let mut out = Surfels::default();
+    let mut ranges = FxHashMap::default();
+    let mut start = 0usize;
+    for (i, (cell, c, n)) in built.iter().enumerate() {
+        out.push(*c, *n);
+        if i + 1 == built.len() || built[i + 1].0 != *cell {
+            ranges.insert(*cell, (start as u32, i as u32 + 1));
+            start = i + 1;
+        }
+    }
+    (out, ranges)
 }
 
-/// Sorted list of vertices where an incident face normal deviates from the vertex normal by
-/// more than half of `feature_angle_deg` (on a dihedral edge of exactly that angle the vertex
-/// normal bisects the two faces).
-fn mark_features(mesh: &Mesh, normals: &[Vec3], feature_angle_deg: f64) -> Vec<u32> {
-    let cos_half = (0.5 * feature_angle_deg).to_radians().cos();
-    let mut flagged: Vec<u32> = (0..mesh.triangles.len())
+/// Feature vertices bucketed in cells of twice the band cell (`≥ 2R`): the features within
+/// `2R` of a band cell lie in the 27 buckets around it.
+struct FeatureGrid {
+    cells: FxHashMap<[i32; 3], (u32, u32)>,
+    points: Vec<Vec3>,
+}
+
+impl FeatureGrid {
+    fn build(mesh: &Mesh, features: &[u32], grid: &CellGrid) -> Self {
+        let mut keyed: Vec<([i32; 3], u32)> = features
+            .par_iter()
+            .map(|&v| {
+                (
+                    grid.cell(mesh.positions[v as usize])
+                        .map(|c| c.div_euclid(2)),
+                    v,
+                )
+            })
+            .collect();
+        keyed.par_sort_unstable();
+        let mut cells = FxHashMap::default();
+        let mut start = 0usize;
+        for i in 0..keyed.len() {
+            if i + 1 == keyed.len() || keyed[i + 1].0 != keyed[i].0 {
+                cells.insert(keyed[i].0, (start as u32, i as u32 + 1));
+                start = i + 1;
+            }
+        }
+        let points = keyed
+            .iter()
+            .map(|&(_, v)| mesh.positions[v as usize])
+            .collect();
+        FeatureGrid { cells, points }
+    }
+}
+
+/// Per-thread gather buffers, reused from cell to cell.
+#[derive(Default)]
+struct Scratch {
+    features: [Vec<f32>; 3],
+    surfels: Surfels,
+    hits: Vec<u32>,
+}
+
+/// The new direction of every candidate that gets one (within `2R` of a feature, some face in
+/// its ball), processed one band cell at a time.
+fn average(
+    mesh: &Mesh,
+    normals: &[Vec3],
+    band: &Band,
+    faces: &Faces,
+    feature_grid: &FeatureGrid,
+    radius: f32,
+) -> Vec<(u32, Vec3)> {
+    let cand = &band.candidates;
+    let cell_of = |i: usize| (cand[i] >> 32) as u32;
+    let mut starts: Vec<usize> = (0..cand.len())
         .into_par_iter()
-        .flat_map_iter(|t| {
-            let n = face_unit_normal(mesh, t);
-            let tri = mesh.triangles[t];
-            (0..3).filter_map(move |k| {
-                let n = n?;
-                let v = tri[k];
-                let vn = normals[v as usize].as_dvec3();
-                (vn != DVec3::ZERO && n.dot(vn) < cos_half).then_some(v)
-            })
-        })
+        .with_min_len(4096)
+        .filter(|&i| i == 0 || cell_of(i) != cell_of(i - 1))
         .collect();
-    flagged.par_sort_unstable();
-    flagged.dedup();
-    flagged
+    starts.push(cand.len());
+    let grid = &band.grid;
+    let b = 1.0 / grid.inv;
+    // Slack for the rounding of the cell computation.
+    let slack = 1e-3 * b;
+    let (reach2, feature_reach2) = ((radius + slack).powi(2), (2.0 * radius + slack).powi(2));
+    let inv_r2 = 1.0 / (radius * radius);
+    let limit2 = 4.0 * radius * radius;
+    starts
+        .par_windows(2)
+        .map_init(Scratch::default, |s, w| {
+            let c = grid.coords(cell_of(w[0]));
+            let lo = Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32) * b;
+            let hi = lo + Vec3::splat(b);
+            let box_dist2 = |p: Vec3| (lo - p).max(p - hi).max(Vec3::ZERO).length_squared();
+            gather_features(s, feature_grid, c, |p| box_dist2(p) < feature_reach2);
+            let mut out = Vec::new();
+            if s.features[0].is_empty() {
+                return out;
+            }
+            gather_surfels(s, faces, grid, c, |p| box_dist2(p) < reach2);
+            for &e in &cand[w[0]..w[1]] {
+                let v = e as u32;
+                let p = mesh.positions[v as usize];
+                let d2 = nearest2(&s.features, p);
+                if d2 >= limit2 {
+                    continue;
+                }
+                let sum =
+                    ball_sum(&s.surfels, p, inv_r2) + faces.large_sum(mesh, p, radius, &mut s.hits);
+                let avg = sum.normalize_or_zero();
+                if avg == Vec3::ZERO {
+                    continue;
+                }
+                let t = smoothstep(radius, 2.0 * radius, d2.sqrt());
+                let dir = (normals[v as usize] * t + avg * (1.0 - t)).normalize_or_zero();
+                if dir != Vec3::ZERO {
+                    out.push((v, dir));
+                }
+            }
+            out
+        })
+        .flatten_iter()
+        .collect()
 }
 
-/// Distance from `p` to the nearest feature vertex, if one is closer than `limit` (the grid's
-/// cell size, so the 27 cells around `p` contain every such vertex).
-fn nearest_distance(mesh: &Mesh, grid: &HashGrid, p: DVec3, limit: f64) -> Option<f64> {
-    let c = cell_of(p, grid.inv);
-    let mut best = limit * limit;
-    let mut found = false;
-    for dx in -1..=1 {
+fn gather_features(s: &mut Scratch, g: &FeatureGrid, c: [i32; 3], keep: impl Fn(Vec3) -> bool) {
+    s.features.iter_mut().for_each(Vec::clear);
+    let h = c.map(|x| x.div_euclid(2));
+    for dz in -1..=1 {
         for dy in -1..=1 {
-            for dz in -1..=1 {
-                for &v in grid.get([c[0] + dx, c[1] + dy, c[2] + dz]) {
-                    let d2 = (pos(mesh, v) - p).length_squared();
-                    if d2 < best {
-                        best = d2;
-                        found = true;
+            for dx in -1..=1 {
+                let Some(&(a, b)) = g.cells.get(&[h[0] + dx, h[1] + dy, h[2] + dz]) else {
+                    continue;
+                };
+                for &p in &g.points[a as usize..b as usize] {
+                    if keep(p) {
+                        for k in 0..3 {
+                            s.features[k].push(p[k]);
+                        }
                     }
                 }
             }
         }
     }
-    found.then(|| best.sqrt())
+    while !s.features[0].len().is_multiple_of(LANES) {
+        s.features.iter_mut().for_each(|f| f.push(FAR));
+    }
 }
 
-fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
+fn gather_surfels(
+    s: &mut Scratch,
+    faces: &Faces,
+    grid: &CellGrid,
+    c: [i32; 3],
+    keep: impl Fn(Vec3) -> bool,
+) {
+    s.surfels.clear();
+    for dz in -1..=1 {
+        for dy in -1..=1 {
+            for dx in -1..=1 {
+                let Some(lin) = grid.index([c[0] + dx, c[1] + dy, c[2] + dz]) else {
+                    continue;
+                };
+                let Some(&(a, b)) = faces.ranges.get(&lin) else {
+                    continue;
+                };
+                let all = &faces.surfels;
+                for i in a as usize..b as usize {
+                    if keep(Vec3::new(all.c[0][i], all.c[1][i], all.c[2][i])) {
+                        s.surfels.extend_from(all, i);
+                    }
+                }
+            }
+        }
+    }
+    s.surfels.pad();
+}
+
+/// Lanes of the averaging loops: independent partial sums, combined in a fixed order.
+const LANES: usize = lanes::N;
+
+/// Squared distance from `p` to the nearest of the (padded) points.
+fn nearest2(pts: &[Vec<f32>; 3], p: Vec3) -> f32 {
+    let mut best = F8::splat(f32::INFINITY);
+    for i in (0..pts[0].len()).step_by(LANES) {
+        let d = [0, 1, 2].map(|a| F8::load(&pts[a], i) - p[a]);
+        best = best.min(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    }
+    best.0.iter().copied().fold(f32::INFINITY, f32::min)
+}
+
+/// `Σ N_s·(1 − ρ²/R²)²` over the (padded) surfels with `ρ < R`.
+fn ball_sum(s: &Surfels, p: Vec3, inv_r2: f32) -> Vec3 {
+    let zero = F8::splat(0.0);
+    let mut acc = [zero; 3];
+    for i in (0..s.len()).step_by(LANES) {
+        let d = [0, 1, 2].map(|a| F8::load(&s.c[a], i) - p[a]);
+        let q = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) * inv_r2;
+        let u = F8::splat(1.0) - q;
+        let w = q.lt(F8::splat(1.0)).select(u * u, zero);
+        for (acc, n) in acc.iter_mut().zip(&s.n) {
+            *acc = *acc + w * F8::load(n, i);
+        }
+    }
+    Vec3::new(acc[0].sum(), acc[1].sum(), acc[2].sum())
+}
+
+fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
     let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }

@@ -1,0 +1,234 @@
+//! Eight `f32` lanes with element-wise operations written as fixed-length loops, which the
+//! compiler turns into SIMD instructions on any target (no intrinsics, no `unsafe`). The
+//! arithmetic passes read as plain formulas on `F8` values.
+
+// Index loops over the lanes are the form the vectoriser reliably turns into SIMD.
+#![allow(clippy::needless_range_loop)]
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// Number of lanes.
+pub(crate) const N: usize = 8;
+
+/// Eight `f32` lanes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct F8(pub [f32; N]);
+
+macro_rules! binop {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl $tr for F8 {
+            type Output = F8;
+            #[inline(always)]
+            fn $f(self, o: F8) -> F8 {
+                let mut r = [0.0; N];
+                for i in 0..N {
+                    r[i] = self.0[i] $op o.0[i];
+                }
+                F8(r)
+            }
+        }
+        impl $tr<f32> for F8 {
+            type Output = F8;
+            #[inline(always)]
+            fn $f(self, o: f32) -> F8 {
+                self.$f(F8::splat(o))
+            }
+        }
+    };
+}
+binop!(Add, add, +);
+binop!(Sub, sub, -);
+binop!(Mul, mul, *);
+binop!(Div, div, /);
+
+impl Neg for F8 {
+    type Output = F8;
+    #[inline(always)]
+    fn neg(self) -> F8 {
+        F8::splat(0.0) - self
+    }
+}
+
+/// A lane mask (all bits set or clear per lane, as the comparisons produce).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct M8([u32; N]);
+
+impl F8 {
+    #[inline(always)]
+    pub fn splat(x: f32) -> F8 {
+        F8([x; N])
+    }
+
+    /// Lanes `i .. i + N` of `s`.
+    #[inline(always)]
+    pub fn load(s: &[f32], i: usize) -> F8 {
+        let mut r = [0.0; N];
+        r.copy_from_slice(&s[i..i + N]);
+        F8(r)
+    }
+
+    #[inline(always)]
+    fn zip(self, o: F8, f: impl Fn(f32, f32) -> f32) -> F8 {
+        let mut r = [0.0; N];
+        for i in 0..N {
+            r[i] = f(self.0[i], o.0[i]);
+        }
+        F8(r)
+    }
+
+    #[inline(always)]
+    fn cmp(self, o: F8, f: impl Fn(f32, f32) -> bool) -> M8 {
+        let mut r = [0u32; N];
+        for i in 0..N {
+            r[i] = if f(self.0[i], o.0[i]) { u32::MAX } else { 0 };
+        }
+        M8(r)
+    }
+
+    /// Minimum per lane (`minps` semantics: the second operand when either is NaN).
+    #[inline(always)]
+    pub fn min(self, o: F8) -> F8 {
+        self.zip(o, |a, b| if a < b { a } else { b })
+    }
+
+    /// Maximum per lane (`maxps` semantics).
+    #[inline(always)]
+    pub fn max(self, o: F8) -> F8 {
+        self.zip(o, |a, b| if a > b { a } else { b })
+    }
+
+    #[inline(always)]
+    pub fn abs(self) -> F8 {
+        let mut r = self.0;
+        for x in &mut r {
+            *x = f32::from_bits(x.to_bits() & 0x7fff_ffff);
+        }
+        F8(r)
+    }
+
+    #[inline(always)]
+    pub fn sqrt(self) -> F8 {
+        let mut r = self.0;
+        for x in &mut r {
+            *x = x.sqrt();
+        }
+        F8(r)
+    }
+
+    #[inline(always)]
+    pub fn lt(self, o: F8) -> M8 {
+        self.cmp(o, |a, b| a < b)
+    }
+
+    #[inline(always)]
+    pub fn gt(self, o: F8) -> M8 {
+        self.cmp(o, |a, b| a > b)
+    }
+
+    /// Truncates towards zero, for lanes known to be finite and within `±2^31`: those
+    /// become one vector conversion (the saturating `as` does not vectorise on every target).
+    /// Other lanes are first mapped into range (NaN → 0, clamped to `±2^30`), so the result
+    /// is always defined.
+    #[inline(always)]
+    pub fn to_i32_in_range(self) -> [i32; N] {
+        const LIMIT: f32 = 1_073_741_824.0;
+        let mut r = [0i32; N];
+        for i in 0..N {
+            let x = self.0[i];
+            let x = if x.is_nan() { 0.0 } else { x };
+            let x = if x > LIMIT { LIMIT } else { x };
+            let x = if x < -LIMIT { -LIMIT } else { x };
+            // SAFETY: `x` is finite and |x| ≤ 2^30, representable as i32 after truncation.
+            r[i] = unsafe { x.to_int_unchecked::<i32>() };
+        }
+        r
+    }
+
+    /// Sum of the lanes in a fixed order.
+    #[inline(always)]
+    pub fn sum(self) -> f32 {
+        self.0.iter().sum()
+    }
+}
+
+impl M8 {
+    /// `a` where the mask is set, else `b`.
+    #[inline(always)]
+    pub fn select(self, a: F8, b: F8) -> F8 {
+        let mut r = [0.0; N];
+        for i in 0..N {
+            r[i] = f32::from_bits((a.0[i].to_bits() & self.0[i]) | (b.0[i].to_bits() & !self.0[i]));
+        }
+        F8(r)
+    }
+
+    /// Both masks set.
+    #[inline(always)]
+    pub fn and(self, o: M8) -> M8 {
+        let mut r = self.0;
+        for i in 0..N {
+            r[i] &= o.0[i];
+        }
+        M8(r)
+    }
+}
+
+/// [`crate::normals::fast_atan2_upper`] on eight lanes (`y ≥ 0`).
+#[inline(always)]
+pub(crate) fn atan2_upper(y: F8, x: F8) -> F8 {
+    let ax = x.abs();
+    let (mn, mx) = (y.min(ax), y.max(ax));
+    let a = mn / mx.max(F8::splat(f32::MIN_POSITIVE));
+    let s = a * a;
+    let poly = ((((((s * 0.006_811_796 - 0.033_604_212) * s + 0.079_623_64) * s - 0.132_333_38)
+        * s
+        + 0.198_078_14)
+        * s
+        - 0.333_173_7)
+        * s
+        + 0.999_996_1)
+        * a;
+    let r = y
+        .gt(ax)
+        .select(F8::splat(std::f32::consts::FRAC_PI_2) - poly, poly);
+    x.lt(F8::splat(0.0))
+        .select(F8::splat(std::f32::consts::PI) - r, r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lanes_match_scalar() {
+        let y = F8([0.0, 1e-3, 1.0, 2.0, 250.0, 0.5, 3.0, 0.0]);
+        let x = F8([0.0, -1.0, 1.0, -2.0, 3.0, -0.0, -7.0, -1.0]);
+        let r = atan2_upper(y, x);
+        for i in 0..N {
+            assert_eq!(
+                r.0[i],
+                crate::normals::fast_atan2_upper(y.0[i], x.0[i]),
+                "lane {i}"
+            );
+        }
+        let m = y.gt(x);
+        assert_eq!(m.select(y, x).0, y.max(x).0);
+        let v = F8([-1.5, 2.5, -0.0, 7.9, -7.9, 0.0, 1e9, -1e9]);
+        let e = [-1, 2, 0, 7, -7, 0, 1_000_000_000, -1_000_000_000];
+        assert_eq!(v.to_i32_in_range(), e);
+        let odd = F8([
+            f32::NAN,
+            f32::INFINITY,
+            -f32::INFINITY,
+            3e9,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ]);
+        assert_eq!(
+            odd.to_i32_in_range()[..4],
+            [0, 1 << 30, -(1 << 30), 1 << 30]
+        );
+    }
+}
