@@ -1,21 +1,23 @@
 //! The quadric edge-collapse loop with a tracked, conservative tolerance bound.
 //!
 //! Passes: build the corner table and classify feature edges, fill the quadrics, rank every
-//! edge, then pop collapses in order of quadric cost; each is checked (feature rules, link
-//! condition, normal rotation and folds, triangle quality, tolerance both ways) and applied, and
-//! the edges around the surviving vertex are ranked again (lazy deletion: entries carry version
-//! stamps of their endpoints).
+//! edge, then take collapses in order of quadric cost, in batches whose regions are disjoint
+//! (`batch`): each is checked in parallel (feature rules and bed plane lock, link condition,
+//! normal rotation and folds, triangle quality, tolerance both ways; `check`), the ones that pass
+//! are applied in order, and the edges around each surviving vertex are ranked again (lazy
+//! deletion: entries carry version stamps of their endpoints).
 //!
-//! The tolerance bound is tracked on two sets of sample points, each with an upper bound on its
-//! distance, so a collapse is accepted only when every sample stays within the tolerance:
-//! - input → output: every input vertex, edge midpoint and triangle centroid belongs to one
+//! The tolerance bound is tracked on sample points, each with an upper bound on its distance,
+//! so a collapse is accepted only when every sample stays within the budget:
+//! - input → output: every input vertex (and, on a careful pass, edge midpoint) belongs to one
 //!   output triangle, with its distance to it (an upper bound of its distance to the output). A
 //!   collapse reassigns the samples of the triangles it replaces to a near new triangle.
-//! - output → input: the new vertex and a lattice of points on every new triangle are located on
-//!   the input by a greedy walk over input triangles from the anchor triangle of the new vertex;
-//!   the distance to the triangle reached bounds the distance to the input.
+//! - output → input: the new vertex, every edge from it (certified along its whole length by the
+//!   convexity of the distance to one input triangle) and the centroids (on a careful pass a
+//!   lattice) of the new triangles are located on the input by greedy walks over input
+//!   triangles; the distance to the triangle reached bounds the distance to the input.
 //!
-//! Between the samples the margin kept below the tolerance covers the interpolation; the stage
+//! Inside the triangles the margin kept below the tolerance covers the interpolation; the stage
 //! measures the result afterwards with [`hausdorff`](crate::hausdorff).
 
 use glam::{DVec3, Vec3};
@@ -26,6 +28,8 @@ use solidtex_mesh::{Mesh, Progress};
 use crate::quadric::Quadric;
 use crate::queue::BucketQueue;
 use crate::table::{NONE, Table, next, prev};
+use batch::Claims;
+use check::Scratch;
 
 /// Collapses rejected by each rule.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
@@ -34,6 +38,8 @@ pub struct Rejected {
     pub link: u64,
     /// Sharp feature or boundary rules (corners fixed, feature vertices move only along lines).
     pub feature: u64,
+    /// Bed plane lock: the collapse would move a vertex off the lowest plane.
+    pub bed: u64,
     /// A triangle's normal would rotate more than `max_normal_rotation`.
     pub normal_flip: u64,
     /// A new triangle would fold onto its neighbour across an edge.
@@ -63,6 +69,12 @@ pub(crate) struct Settings {
     pub sample_spacing: f64,
     /// Stop when this many triangles are left.
     pub target_triangles: usize,
+    /// Bed plane lock: no vertex goes below the input's lowest `z`, and vertices on it stay on it.
+    pub bed_lock: bool,
+    /// Careful sampling: input edge midpoints are tracked besides the input vertices, and the
+    /// whole lattice of every new triangle is located on the input, not only the edges from the
+    /// new vertex and the centroid.
+    pub careful: bool,
 }
 
 /// What the loop achieved.
@@ -81,18 +93,29 @@ const FOLD_COS: f64 = -0.766;
 const PREFILTER: f64 = 1.0;
 /// Most lattice divisions per edge of a new triangle's output → input samples.
 const MAX_LATTICE: u32 = 12;
+/// Most divisions of an edge from the new vertex.
+const MAX_SPOKE: u32 = 32;
+/// Halvings of a piece of an edge that no single input triangle certifies.
+const SPLITS: u32 = 8;
 /// Greedy walks give up after this many steps (the collapse is then rejected).
 const MAX_WALK: usize = 512;
 /// Weight of feature constraint planes relative to face planes (per mm² of edge length²).
 const FEATURE_WEIGHT: f64 = 10.0;
 
-/// A ranked edge: half-edge and the versions of its endpoints when it was ranked.
-#[derive(Clone, Copy, PartialEq, Eq)]
+/// A ranked edge: half-edge, the versions of its endpoints when it was ranked and its queue key
+/// (to put it back when a batch defers it).
+#[derive(Clone, Copy)]
 struct Entry {
     h: u32,
     vu: u32,
     vv: u32,
+    key: f32,
 }
+
+/// Collapses checked together: the cheapest current entries whose regions (both ends and their
+/// neighbours) are disjoint, so their checks read nothing another one writes and run in
+/// parallel; they are then applied one after the other.
+const BATCH: usize = 64;
 
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Class {
@@ -114,6 +137,7 @@ struct NewFace {
 enum Reject {
     Link,
     Feature,
+    Bed,
     NormalFlip,
     Fold,
     Quality,
@@ -141,17 +165,13 @@ struct Decimator<'a> {
     pt_d2: Vec<f32>,
     /// Input triangle near each vertex, where output → input walks start.
     anchor: Vec<u32>,
-    mark: Vec<u32>,
-    stamp: u32,
+    /// The input's lowest `z` when the bed plane is locked.
+    bed_z: Option<f32>,
     live: usize,
     rejected: Rejected,
     bound_out2: f64,
-    // Scratch, reused by every collapse.
-    fan_u: Vec<u32>,
-    fan_v: Vec<u32>,
+    /// Scratch of `apply`.
     fan_w: Vec<u32>,
-    faces: Vec<NewFace>,
-    pts: Vec<(u32, u32, f32)>,
 }
 
 /// Runs the collapse loop on `mesh`.
@@ -161,35 +181,38 @@ pub(crate) fn run(mesh: &Mesh, s: Settings, frozen: &[bool], progress: &dyn Prog
     let mut heap = d.rank_all();
     progress.phase("decimate: collapse", Some(mesh.triangles.len() as u64));
     let mut collapses = 0u64;
-    let mut fan = Vec::new();
-    while let Some(e) = heap.pop() {
-        // A collapse removes up to two triangles: stop while at least the target is left.
-        if d.live < s.target_triangles + 2 {
+    let mut scratch: Vec<Scratch> = (0..BATCH).map(|_| Scratch::default()).collect();
+    let mut batch: Vec<(u32, Vec3)> = Vec::with_capacity(BATCH);
+    let mut deferred = Vec::new();
+    let mut claimed = Claims::new(mesh.positions.len());
+    let mut survivors = Vec::with_capacity(BATCH);
+    // A collapse removes up to two triangles: stop while at least the target is left.
+    while d.live >= s.target_triangles + 2 {
+        d.gather(&mut heap, &mut batch, &mut deferred, &mut claimed);
+        if batch.is_empty() {
             break;
         }
-        if !d.current(&e) {
-            continue;
-        }
-        let Ok((p, cost)) = d.plan(e.h, &mut fan) else {
-            continue;
-        };
-        // Cheap pre-filter: when the new vertex's mean squared distance to the planes of the
-        // faces it stands for exceeds the budget, the sample check would almost surely fail.
-        let (u, v) = (d.t.vert[e.h as usize] as usize, d.t.target(e.h) as usize);
-        if cost > PREFILTER * s.tol_in2 * (d.quad[u].area() + d.quad[v].area()) {
-            d.count(Reject::TolIn);
-            continue;
-        }
-        match d.try_collapse(e.h, p) {
-            Ok(v) => {
-                collapses += 1;
-                if collapses.is_multiple_of(4096) {
-                    progress.advance(8192);
+        let results: Vec<Result<(), Reject>> = batch
+            .par_iter()
+            .zip(scratch.par_iter_mut())
+            .with_min_len(4)
+            .map(|(&(h, p), sc)| d.check(h, p, sc))
+            .collect();
+        survivors.clear();
+        for ((&(h, p), r), sc) in batch.iter().zip(results).zip(&scratch) {
+            match r {
+                Ok(()) if d.live >= s.target_triangles + 2 => {
+                    survivors.push(d.apply(h, p, sc));
+                    collapses += 1;
+                    if collapses.is_multiple_of(4096) {
+                        progress.advance(8192);
+                    }
                 }
-                d.rank_around(v, &mut heap, &mut fan);
+                Ok(()) => {}
+                Err(r) => d.count(r),
             }
-            Err(r) => d.count(r),
         }
+        d.rank_around(&survivors, &mut heap);
     }
     let bound_in2 = d.pt_d2.iter().fold(0f32, |m, &x| m.max(x)) as f64;
     Outcome {
@@ -222,7 +245,7 @@ impl<'a> Decimator<'a> {
         }
         // Edge midpoints: where the output bends, the input points under an output ridge are
         // farther from it than the input's vertices and centroids.
-        for h in 0..3 * nt as u32 {
+        for h in 0..if s.careful { 3 * nt as u32 } else { 0 } {
             let o = t.opp[h as usize];
             if o == NONE || h < o {
                 let (a, b) = (
@@ -249,17 +272,12 @@ impl<'a> Decimator<'a> {
             next_pt,
             sample,
             anchor,
-            mark: vec![0; nv],
-            stamp: 0,
+            bed_z: s.bed_lock.then(|| lowest_z(mesh)),
             live: nt,
             rejected: Rejected::default(),
             bound_out2: 0.0,
             t,
-            fan_u: Vec::new(),
-            fan_v: Vec::new(),
             fan_w: Vec::new(),
-            faces: Vec::new(),
-            pts: Vec::new(),
         };
         d.class = (0..nv as u32)
             .into_par_iter()
@@ -271,18 +289,17 @@ impl<'a> Decimator<'a> {
     /// Ranks every edge once (in parallel) into the queue.
     fn rank_all(&self) -> BucketQueue<Entry> {
         let nh = self.t.vert.len() as u32;
-        let entries: Vec<(f32, Entry)> = (0..nh)
+        let entries: Vec<Entry> = (0..nh)
             .into_par_iter()
             .filter(|&h| {
                 let o = self.t.opp[h as usize];
                 self.t.vert[h as usize] != NONE && (o == NONE || h < o)
             })
-            .map_init(Vec::new, |fan, h| self.entry(h, fan))
-            .flatten_iter()
+            .filter_map(|h| self.entry(h))
             .collect();
         let mut q = BucketQueue::new();
-        for (cost, e) in entries.into_iter().rev() {
-            q.push(cost, e);
+        for e in entries.into_iter().rev() {
+            q.push(e.key, e);
         }
         q
     }
@@ -290,41 +307,22 @@ impl<'a> Decimator<'a> {
     /// The queue entry of `h` with its cost: the quadric error, plus a tie-break by squared
     /// length far below any error that matters (flat regions, where the quadric is zero,
     /// collapse short edges first and stay well shaped).
-    fn entry(&self, h: u32, fan: &mut Vec<u32>) -> Option<(f32, Entry)> {
-        let (_, cost) = self.plan(h, fan).ok()?;
+    fn entry(&self, h: u32) -> Option<Entry> {
+        let (_, cost) = self.plan(h).ok()?;
         let (u, v) = (self.t.vert[h as usize], self.t.target(h));
         let len2 = self.pos[u as usize].distance_squared(self.pos[v as usize]) as f64;
         let key = cost + 1e-3 * self.s.tol_in2 * len2;
-        Some((
-            key as f32,
-            Entry {
-                h,
-                vu: self.ver[u as usize],
-                vv: self.ver[v as usize],
-            },
-        ))
+        Some(Entry {
+            h,
+            vu: self.ver[u as usize],
+            vv: self.ver[v as usize],
+            key: key as f32,
+        })
     }
 
     fn current(&self, e: &Entry) -> bool {
         let u = self.t.vert[e.h as usize];
         u != NONE && self.ver[u as usize] == e.vu && self.ver[self.t.target(e.h) as usize] == e.vv
-    }
-
-    /// Re-ranks every edge of `v` after a collapse.
-    fn rank_around(&self, v: u32, heap: &mut BucketQueue<Entry>, fan: &mut Vec<u32>) {
-        let mut own = Vec::new();
-        self.t.fan(v, &mut own);
-        for &g in &own {
-            if let Some((c, e)) = self.entry(g, fan) {
-                heap.push(c, e);
-            }
-            let inc = prev(g);
-            if self.t.opp[inc as usize] == NONE
-                && let Some((c, e)) = self.entry(inc, fan)
-            {
-                heap.push(c, e);
-            }
-        }
     }
 
     /// Feature class of `v` from its incident edges (cached in `self.class`).
@@ -368,16 +366,23 @@ impl<'a> Decimator<'a> {
     }
 
     /// Placement of the collapse of `h` under the feature rules, with its quadric cost.
-    fn plan(&self, h: u32, fan: &mut Vec<u32>) -> Result<(Vec3, f64), Reject> {
+    fn plan(&self, h: u32) -> Result<(Vec3, f64), Reject> {
         let (u, v) = (self.t.vert[h as usize], self.t.target(h));
         if self.frozen[u as usize] || self.frozen[v as usize] {
             return Err(Reject::Feature);
         }
-        let _ = fan;
+        let placed = self.plan_features(u, v, self.t.feature[h as usize])?;
+        match self.bed_z {
+            Some(z0) => self.keep_bed(u, v, z0, placed),
+            None => Ok(placed),
+        }
+    }
+
+    /// Placement under the feature rules alone.
+    fn plan_features(&self, u: u32, v: u32, on_feature: bool) -> Result<(Vec3, f64), Reject> {
         let (cu, cv) = (self.class[u as usize], self.class[v as usize]);
         let (pu, pv) = (self.pos[u as usize], self.pos[v as usize]);
         let q = self.quad[u as usize] + self.quad[v as usize];
-        let on_feature = self.t.feature[h as usize];
         let fixed = |p: Vec3| Ok((p, q.eval(p.as_dvec3())));
         match (cu, cv) {
             (Class::Fixed, Class::Fixed) => Err(Reject::Feature),
@@ -403,11 +408,56 @@ impl<'a> Decimator<'a> {
         }
     }
 
+    /// Bed plane lock on a planned placement: a vertex on the plane `z = z0` (the input's
+    /// lowest, the print bed) only merges into a position on it, and no placement goes below it.
+    /// Positions on the plane hold exactly `z0`, so membership is a comparison, kept by every
+    /// collapse (endpoints and midpoints of two bed vertices have `z = z0` exactly).
+    fn keep_bed(
+        &self,
+        u: u32,
+        v: u32,
+        z0: f32,
+        (p, c): (Vec3, f64),
+    ) -> Result<(Vec3, f64), Reject> {
+        let (pu, pv) = (self.pos[u as usize], self.pos[v as usize]);
+        let (bu, bv) = (pu.z == z0, pv.z == z0);
+        let q = self.quad[u as usize] + self.quad[v as usize];
+        if !bu && !bv {
+            if p.z >= z0 {
+                return Ok((p, c));
+            }
+            // Only a free optimum can dip below the bed (endpoints and midpoints cannot).
+            let p = Vec3::new(p.x, p.y, z0);
+            return Ok((p, q.eval(p.as_dvec3())));
+        }
+        if p.z == z0 {
+            return Ok((p, c));
+        }
+        // The placement leaves the bed: only a choice between the ends (and their midpoint)
+        // can fall back to the ends on the bed.
+        let (cu, cv) = (self.class[u as usize], self.class[v as usize]);
+        let choice = matches!(
+            (cu, cv),
+            (Class::Free, Class::Free) | (Class::Crease, Class::Crease)
+        );
+        if !choice {
+            return Err(Reject::Bed);
+        }
+        let m = ((pu.as_dvec3() + pv.as_dvec3()) * 0.5).as_vec3();
+        [(pu, bu), (pv, bv), (m, bu && bv)]
+            .into_iter()
+            .filter(|&(x, on)| on && x.z == z0)
+            .map(|(x, _)| (x, q.eval(x.as_dvec3())))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .ok_or(Reject::Bed)
+    }
+
     fn count(&mut self, r: Reject) {
         let c = &mut self.rejected;
         match r {
             Reject::Link => c.link += 1,
             Reject::Feature => c.feature += 1,
+            Reject::Bed => c.bed += 1,
             Reject::NormalFlip => c.normal_flip += 1,
             Reject::Fold => c.fold += 1,
             Reject::Quality => c.quality += 1,
@@ -415,6 +465,14 @@ impl<'a> Decimator<'a> {
             Reject::TolOut => c.tolerance_output += 1,
         }
     }
+}
+
+/// Lowest `z` of the referenced vertices (`+∞` for an empty mesh).
+fn lowest_z(mesh: &Mesh) -> f32 {
+    mesh.triangles
+        .par_iter()
+        .flat_map_iter(|t| t.iter().map(|&v| mesh.positions[v as usize].z))
+        .reduce(|| f32::INFINITY, f32::min)
 }
 
 fn best_of(q: &Quadric, a: Vec3, b: Vec3) -> (Vec3, f64) {
@@ -472,4 +530,41 @@ fn vertex_quadrics(t: &Table, mesh: &Mesh) -> Vec<Quadric> {
         .collect()
 }
 
+mod batch;
 mod check;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use solidtex_mesh::NoProgress;
+    use solidtex_mesh::primitives::uv_sphere;
+
+    fn settings(careful: bool) -> Settings {
+        Settings {
+            tol_in2: 0.004f64.powi(2),
+            tol_out2: 0.003f64.powi(2),
+            cos_feature: 45f64.to_radians().cos(),
+            cos_rotation: 60f64.to_radians().cos(),
+            min_quality: 0.1,
+            sample_spacing: 0.025,
+            target_triangles: 0,
+            bed_lock: true,
+            careful,
+        }
+    }
+
+    /// Both sampling modes keep their tracked bound within the budgets, and the exact measure
+    /// of the result stays near them.
+    #[test]
+    fn tracked_bound_holds_in_both_modes() {
+        let input = uv_sphere(glam::Vec3::ZERO, 2.0, 64, 32);
+        for careful in [false, true] {
+            let s = settings(careful);
+            let out = run(&input, s, &vec![false; input.positions.len()], &NoProgress);
+            assert!(out.collapses > 0);
+            assert!(out.bound <= 0.004 + 1e-9, "{careful}: bound {}", out.bound);
+            let h = crate::hausdorff(&out.mesh, &input, 0.01);
+            assert!(h.b_to_a <= 0.005 && h.a_to_b <= 0.005, "{careful}: {h:?}");
+        }
+    }
+}

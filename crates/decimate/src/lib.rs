@@ -136,7 +136,7 @@ pub fn decimate(
     // κ·(5·tol)²/8, a few % of tol for the curvatures a tolerance-bound decimation keeps (and
     // half the edge of the 0.1 mm remeshes).
     let out_spacing = (5.0 * tol) as f32;
-    let settings_for = |budget: f64| collapse::Settings {
+    let settings_for = |budget: f64, careful: bool| collapse::Settings {
         tol_in2: (budget * tol).powi(2),
         tol_out2: (budget * tol).powi(2),
         cos_feature: (params.feature_angle as f64).to_radians().cos(),
@@ -144,6 +144,8 @@ pub fn decimate(
         min_quality: params.min_quality as f64,
         sample_spacing: out_spacing as f64,
         target_triangles: target,
+        bed_lock: params.bed_lock,
+        careful,
     };
     let mut budget = FIRST_BUDGET;
     let mut frozen = vec![false; mesh.positions.len()];
@@ -153,7 +155,7 @@ pub fn decimate(
         (input_checks(), None)
     } else {
         let (checks, out) = rayon::join(input_checks, || {
-            collapse::run(mesh, settings_for(budget), &frozen, progress)
+            collapse::run(mesh, settings_for(budget, false), &frozen, progress)
         });
         (checks, Some(out))
     };
@@ -176,7 +178,8 @@ pub fn decimate(
     for attempt in 1..=MAX_ATTEMPTS {
         let out = match first.take() {
             Some(out) => out,
-            None => collapse::run(mesh, settings_for(budget), &frozen, progress),
+            // A repeated pass samples carefully.
+            None => collapse::run(mesh, settings_for(budget, attempt > 1), &frozen, progress),
         };
         progress.phase("decimate: measure", None);
         let m = verify.measure(&out.mesh);

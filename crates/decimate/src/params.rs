@@ -38,6 +38,14 @@ pub struct DecimateParams {
     /// falls back to the quadric decimator otherwise. Default false.
     #[serde(default)]
     pub fast: bool,
+    /// Bed plane lock: no vertex goes below the input's lowest `z` (the face printed on the
+    /// bed), and vertices lying exactly on that plane stay exactly on it. Default true.
+    #[serde(default = "default_bed_lock")]
+    pub bed_lock: bool,
+}
+
+fn default_bed_lock() -> bool {
+    true
 }
 
 fn default_feature_angle() -> f32 {
@@ -63,6 +71,7 @@ impl DecimateParams {
             min_quality: default_min_quality(),
             max_normal_rotation: default_max_normal_rotation(),
             fast: false,
+            bed_lock: default_bed_lock(),
         }
     }
 }

@@ -2,30 +2,21 @@
 
 use glam::{DVec3, Vec3};
 
-use super::{Decimator, FOLD_COS, MAX_LATTICE, MAX_WALK, NewFace, Reject};
+use super::{Decimator, FOLD_COS, MAX_LATTICE, MAX_SPOKE, MAX_WALK, NewFace, Reject, SPLITS};
 use crate::geom::{point_triangle_dist2, triangle_quality};
 use crate::table::{NONE, next, prev};
 
 impl Decimator<'_> {
-    /// Checks the collapse of half-edge `h` to position `p` and applies it if every rule
-    /// passes; returns the surviving vertex.
-    pub(super) fn try_collapse(&mut self, h: u32, p: Vec3) -> Result<u32, Reject> {
-        let mut fan_u = std::mem::take(&mut self.fan_u);
-        let mut fan_v = std::mem::take(&mut self.fan_v);
+    /// Checks the collapse of half-edge `h` to position `p` against every rule without changing
+    /// anything; on success `sc` holds what [`Decimator::apply`] needs.
+    pub(super) fn check(&self, h: u32, p: Vec3, sc: &mut Scratch) -> Result<(), Reject> {
         let (u, v) = (self.t.vert[h as usize], self.t.target(h));
-        self.t.fan(u, &mut fan_u);
-        self.t.fan(v, &mut fan_v);
-        let result = self
-            .check_link(h, &fan_u, &fan_v)
-            .and_then(|()| self.check_shape(h, p, &fan_u, &fan_v))
-            .and_then(|()| self.check_input_samples(h, &fan_u, &fan_v))
-            .and_then(|()| self.check_output_samples(u, v, p));
-        if let Ok(anchor) = result {
-            self.apply(h, p, &fan_u, &fan_v, anchor);
-        }
-        self.fan_u = fan_u;
-        self.fan_v = fan_v;
-        result.map(|_| v)
+        self.t.fan(u, &mut sc.fan_u);
+        self.t.fan(v, &mut sc.fan_v);
+        self.check_link(h, sc)?;
+        self.check_shape(h, p, sc)?;
+        self.check_input_samples(h, sc)?;
+        self.check_output_samples(u, v, p, sc)
     }
 
     fn is_boundary(&self, fan: &[u32]) -> bool {
@@ -35,14 +26,14 @@ impl Decimator<'_> {
 
     /// Link condition (Dey et al.): the common neighbours of `u` and `v` are exactly the apexes
     /// of the edge's triangles; no ears, no boundary pinches, no valence-3 apex.
-    fn check_link(&mut self, h: u32, fan_u: &[u32], fan_v: &[u32]) -> Result<(), Reject> {
+    fn check_link(&self, h: u32, sc: &mut Scratch) -> Result<(), Reject> {
         let t = &self.t;
         let ho = t.opp[h as usize];
         let ear = |g: u32| t.opp[next(g) as usize] == NONE && t.opp[prev(g) as usize] == NONE;
         if ear(h) || (ho != NONE && ear(ho)) {
             return Err(Reject::Link);
         }
-        if ho != NONE && self.is_boundary(fan_u) && self.is_boundary(fan_v) {
+        if ho != NONE && self.is_boundary(&sc.fan_u) && self.is_boundary(&sc.fan_v) {
             return Err(Reject::Link);
         }
         let u = t.vert[h as usize];
@@ -52,20 +43,26 @@ impl Decimator<'_> {
         } else {
             NONE
         };
-        self.stamp = self.stamp.wrapping_add(2);
-        let (seen, counted) = (self.stamp, self.stamp.wrapping_add(1));
-        for &g in fan_u {
-            self.mark[self.t.target(g) as usize] = seen;
-            self.mark[self.t.vert[prev(g) as usize] as usize] = seen;
+        // Neighbours of u (fans are a dozen long: a sorted list beats a vertex-sized mark array
+        // and keeps the check free of shared state).
+        let ring = &mut sc.ring;
+        ring.clear();
+        for &g in &sc.fan_u {
+            ring.push(t.target(g));
+            ring.push(t.vert[prev(g) as usize]);
         }
+        ring.sort_unstable();
+        ring.dedup();
         let mut common = 0;
-        for &g in fan_v {
-            for w in [self.t.target(g), self.t.vert[prev(g) as usize]] {
-                if w != u && self.mark[w as usize] == seen {
+        for &g in &sc.fan_v {
+            for w in [t.target(g), t.vert[prev(g) as usize]] {
+                if w != u
+                    && let Ok(i) = ring.binary_search(&w)
+                {
                     if w != a && w != b {
                         return Err(Reject::Link);
                     }
-                    self.mark[w as usize] = counted;
+                    ring.remove(i);
                     common += 1;
                 }
             }
@@ -74,27 +71,31 @@ impl Decimator<'_> {
             return Err(Reject::Link);
         }
         // A closed apex of valence 3 would be left with two triangles back to back.
-        let mut fan_w = std::mem::take(&mut self.fan_w);
-        let mut bad = false;
         for apex in [a, b] {
             if apex != NONE {
-                self.t.fan(apex, &mut fan_w);
-                bad |= fan_w.len() <= 3 && !self.is_boundary(&fan_w);
+                t.fan(apex, &mut sc.fan_w);
+                if sc.fan_w.len() <= 3 && !self.is_boundary(&sc.fan_w) {
+                    return Err(Reject::Link);
+                }
             }
         }
-        self.fan_w = fan_w;
-        if bad { Err(Reject::Link) } else { Ok(()) }
+        Ok(())
     }
 
     /// Builds the new triangles into `self.faces` and checks normal rotation, folds and quality.
-    fn check_shape(&mut self, h: u32, p: Vec3, fan_u: &[u32], fan_v: &[u32]) -> Result<(), Reject> {
+    fn check_shape(&self, h: u32, p: Vec3, sc: &mut Scratch) -> Result<(), Reject> {
         let (t0, t1) = self.edge_faces(h);
         let p = p.as_dvec3();
-        let mut faces = std::mem::take(&mut self.faces);
+        let Scratch {
+            fan_u,
+            fan_v,
+            faces,
+            ..
+        } = sc;
         faces.clear();
         let (mut min_new, mut min_old) = (f64::INFINITY, f64::INFINITY);
         let mut result = Ok(());
-        for &g in fan_u.iter().chain(fan_v) {
+        for &g in fan_u.iter().chain(fan_v.iter()) {
             let f = g / 3;
             if f == t0 || f == t1 {
                 continue;
@@ -131,23 +132,28 @@ impl Decimator<'_> {
         if result.is_ok() && min_new < self.s.min_quality && min_new < min_old {
             result = Err(Reject::Quality);
         }
-        self.faces = faces;
         result
     }
 
     /// Reassigns the input vertices of the replaced triangles to the nearest new triangle; every
     /// one must stay within the tolerance.
-    fn check_input_samples(&mut self, h: u32, fan_u: &[u32], fan_v: &[u32]) -> Result<(), Reject> {
+    fn check_input_samples(&self, h: u32, sc: &mut Scratch) -> Result<(), Reject> {
         let (t0, t1) = self.edge_faces(h);
-        let mut pts = std::mem::take(&mut self.pts);
+        let Scratch {
+            fan_u,
+            fan_v,
+            faces,
+            pts,
+            ..
+        } = sc;
         pts.clear();
         let mut result = Ok(());
-        'faces: for (i, &g) in fan_u.iter().chain(fan_v).enumerate() {
+        'faces: for (i, &g) in fan_u.iter().chain(fan_v.iter()).enumerate() {
             let f = g / 3;
             if i >= fan_u.len() && (f == t0 || f == t1) {
                 continue; // already visited from u's side
             }
-            let own = self.faces.iter().position(|nf| nf.t == f);
+            let own = faces.iter().position(|nf| nf.t == f);
             let mut pt = self.head[f as usize];
             while pt != NONE {
                 let q = self.sample[pt as usize].as_dvec3();
@@ -155,11 +161,11 @@ impl Decimator<'_> {
                 // budget or no worse than before; otherwise the nearest new triangle takes it.
                 let mut best = (f64::INFINITY, 0u32);
                 if let Some(k) = own {
-                    let nf = &self.faces[k];
+                    let nf = &faces[k];
                     best = (point_triangle_dist2(q, nf.p[0], nf.p[1], nf.p[2]), k as u32);
                 }
                 if best.0 > 0.25 * self.s.tol_in2 && best.0 > self.pt_d2[pt as usize] as f64 {
-                    for (k, nf) in self.faces.iter().enumerate() {
+                    for (k, nf) in faces.iter().enumerate() {
                         // The plane distance bounds the triangle distance from below: a face
                         // whose plane is already farther than the best cannot win.
                         let dp = nf.n.dot(q - nf.p[0]);
@@ -180,14 +186,26 @@ impl Decimator<'_> {
                 pt = self.next_pt[pt as usize];
             }
         }
-        self.pts = pts;
         result
     }
 
-    /// Locates the new vertex and a barycentric lattice of samples (spacing
-    /// `Settings::sample_spacing`) on every new triangle on the input; returns the input triangle
-    /// near the new vertex.
-    fn check_output_samples(&mut self, u: u32, v: u32, p: Vec3) -> Result<u32, Reject> {
+    /// Locates the new vertex, every edge from it and samples inside every new triangle on the
+    /// input; stores the input triangle near the new vertex in `sc.anchor`.
+    ///
+    /// Each edge from the new vertex is certified along its whole length, not only at its
+    /// samples: the distance to one input triangle is convex along a segment, so a piece whose
+    /// two ends are within the budget of the same input triangle is within it everywhere.
+    /// Consecutive samples (spacing `Settings::sample_spacing`) that share no such triangle are
+    /// split in halves, a few times at most; output edges bridging an input crease are where
+    /// sampling alone misses the largest distances. Inside the triangles: the centroid, or on a
+    /// careful pass a barycentric lattice.
+    fn check_output_samples(
+        &self,
+        u: u32,
+        v: u32,
+        p: Vec3,
+        sc: &mut Scratch,
+    ) -> Result<(), Reject> {
         let p = p.as_dvec3();
         let tol2 = self.s.tol_out2;
         let (anchor, d2p) = self
@@ -196,33 +214,92 @@ impl Decimator<'_> {
             .ok_or(Reject::TolOut)?;
         let mut worst = d2p;
         let spacing = self.s.sample_spacing;
-        for nf in &self.faces {
+        // Each edge from the new vertex once (it borders two new triangles).
+        sc.spokes.clear();
+        for nf in &sc.faces {
+            for w in [nf.p[1], nf.p[2]] {
+                if !sc.spokes.contains(&w) {
+                    sc.spokes.push(w);
+                }
+            }
+        }
+        for &w in &sc.spokes {
+            let k = (((w - p).length() / spacing).ceil() as u32).clamp(1, MAX_SPOKE);
+            let (mut a, mut ta) = (p, anchor);
+            for j in 1..=k {
+                let b = if j == k {
+                    w
+                } else {
+                    p + (w - p) * (j as f64 / k as f64)
+                };
+                let (tb, d2) = self.walk(ta, b, tol2).ok_or(Reject::TolOut)?;
+                worst = worst.max(d2);
+                self.certify_segment([(a, ta), (b, tb)], tol2, SPLITS, &mut worst)?;
+                (a, ta) = (b, tb);
+            }
+        }
+        for nf in &sc.faces {
             let [_, b, c] = nf.p;
+            if !self.s.careful {
+                let (_, d2) = self
+                    .walk(anchor, (p + b + c) / 3.0, tol2)
+                    .ok_or(Reject::TolOut)?;
+                worst = worst.max(d2);
+                continue;
+            }
             let longest = (b - p).length().max((c - p).length()).max((c - b).length());
-            let k = ((longest / spacing).ceil() as u32).clamp(2, MAX_LATTICE);
-            // Lattice points i·(b−p)/k + j·(c−p)/k, corners excluded; the link edge (i + j = k)
-            // belongs to an older triangle and was sampled when that one was made. Each walk
+            let k = ((longest / spacing).ceil() as u32).clamp(3, MAX_LATTICE);
+            // Interior lattice points i·(b−p)/k + j·(c−p)/k, i, j ≥ 1, i + j < k. Each walk
             // starts where the previous sample's ended, a row's first where the previous row's
             // first ended: a lattice step away, so walks are short.
             let mut row = anchor;
-            for i in 0..k {
+            for i in 1..k {
                 let mut at = row;
-                for j in 0..(k - i) {
-                    if i == 0 && j == 0 {
-                        continue;
-                    }
+                for j in 1..(k - i) {
                     let s = p + (b - p) * (i as f64 / k as f64) + (c - p) * (j as f64 / k as f64);
                     let (t, d2) = self.walk(at, s, tol2).ok_or(Reject::TolOut)?;
                     at = t;
-                    if j == 0 {
+                    if j == 1 {
                         row = t;
                     }
                     worst = worst.max(d2);
                 }
             }
         }
-        self.bound_out2 = self.bound_out2.max(worst);
-        Ok(anchor)
+        sc.anchor = anchor;
+        sc.worst_out2 = worst;
+        Ok(())
+    }
+
+    /// Certifies that the segment between two located points is within `sqrt(tol2)` of the
+    /// input: one end is within it of the other end's triangle (convexity), or both halves are,
+    /// splitting at most `splits` more times.
+    fn certify_segment(
+        &self,
+        [(a, ta), (b, tb)]: [(DVec3, u32); 2],
+        tol2: f64,
+        splits: u32,
+        worst: &mut f64,
+    ) -> Result<(), Reject> {
+        let covers = |t: u32, p: DVec3| self.input_dist2(t, p) <= tol2;
+        if ta == tb || covers(ta, b) || covers(tb, a) {
+            return Ok(());
+        }
+        // A walk stops at the first triangle within the budget, often not the nearest one, and
+        // then the test fails where a nearer triangle would pass: descend to the nearest.
+        let (ta, _) = self.descend(ta, a);
+        let (tb, _) = self.descend(tb, b);
+        if ta == tb || covers(ta, b) || covers(tb, a) {
+            return Ok(());
+        }
+        if splits == 0 {
+            return Err(Reject::TolOut);
+        }
+        let m = (a + b) * 0.5;
+        let (tm, d2) = self.walk(ta, m, tol2).ok_or(Reject::TolOut)?;
+        *worst = worst.max(d2);
+        self.certify_segment([(a, ta), (m, tm)], tol2, splits - 1, worst)?;
+        self.certify_segment([(m, tm), (b, tb)], tol2, splits - 1, worst)
     }
 
     /// Greedy descent over input triangles from `t` towards `s`, stopping at the first triangle
@@ -231,6 +308,8 @@ impl Decimator<'_> {
     /// edge neighbour ties, to the nearest triangle around the triangle's corners.
     fn walk(&self, mut t: u32, s: DVec3, tol2: f64) -> Option<(u32, f64)> {
         let mut d2 = self.input_dist2(t, s);
+        // The triangle the walk came from is farther than the current one: never a step.
+        let mut from = NONE;
         for _ in 0..MAX_WALK {
             if d2 <= tol2 {
                 return Some((t, d2));
@@ -238,8 +317,11 @@ impl Decimator<'_> {
             let mut best = (NONE, d2);
             for k in 0..3 {
                 let o = self.in_opp[3 * t as usize + k];
-                if o != NONE {
+                if o != NONE && o / 3 != from {
                     let dn = self.input_dist2(o / 3, s);
+                    if dn <= tol2 {
+                        return Some((o / 3, dn));
+                    }
                     if dn < best.1 {
                         best = (o / 3, dn);
                     }
@@ -253,9 +335,33 @@ impl Decimator<'_> {
             if best.0 == NONE {
                 return None;
             }
+            from = t;
             (t, d2) = best;
         }
         None
+    }
+
+    /// Greedy descent from `t` over edge neighbours to a locally nearest input triangle to `s`,
+    /// with its squared distance.
+    fn descend(&self, mut t: u32, s: DVec3) -> (u32, f64) {
+        let mut d2 = self.input_dist2(t, s);
+        for _ in 0..MAX_WALK {
+            let mut best = (NONE, d2);
+            for k in 0..3 {
+                let o = self.in_opp[3 * t as usize + k];
+                if o != NONE {
+                    let dn = self.input_dist2(o / 3, s);
+                    if dn < best.1 {
+                        best = (o / 3, dn);
+                    }
+                }
+            }
+            if best.0 == NONE {
+                break;
+            }
+            (t, d2) = best;
+        }
+        (t, d2)
     }
 
     /// Improves `best` with the input triangles around the vertex of input corner `c`.
@@ -301,12 +407,14 @@ impl Decimator<'_> {
         (h / 3, if ho != NONE { ho / 3 } else { NONE })
     }
 
-    fn apply(&mut self, h: u32, p: Vec3, fan_u: &[u32], fan_v: &[u32], anchor: u32) {
-        for &g in fan_u.iter().chain(fan_v) {
+    /// Applies the collapse of `h` to `p` checked into `sc` by [`Decimator::check`] (nothing
+    /// in its region may have changed since); returns the surviving vertex.
+    pub(super) fn apply(&mut self, h: u32, p: Vec3, sc: &Scratch) -> u32 {
+        for &g in sc.fan_u.iter().chain(&sc.fan_v) {
             self.head[(g / 3) as usize] = NONE;
         }
-        for &(pt, k, d2) in &self.pts {
-            let f = self.faces[k as usize].t as usize;
+        for &(pt, k, d2) in &sc.pts {
+            let f = sc.faces[k as usize].t as usize;
             self.next_pt[pt as usize] = self.head[f];
             self.head[f] = pt;
             self.pt_d2[pt as usize] = d2;
@@ -320,7 +428,7 @@ impl Decimator<'_> {
             NONE
         };
         self.live -= if ho != NONE { 2 } else { 1 };
-        self.t.collapse(h, fan_u);
+        self.t.collapse(h, &sc.fan_u);
         // Merged edges may change the feature class of the survivor and the apexes.
         let mut fan = std::mem::take(&mut self.fan_w);
         for w in [v, a, b] {
@@ -333,6 +441,27 @@ impl Decimator<'_> {
         self.quad[v as usize] = self.quad[u as usize] + self.quad[v as usize];
         self.ver[u as usize] += 1;
         self.ver[v as usize] += 1;
-        self.anchor[v as usize] = anchor;
+        self.anchor[v as usize] = sc.anchor;
+        self.bound_out2 = self.bound_out2.max(sc.worst_out2);
+        v
     }
+}
+
+/// Per-thread working memory of one collapse check, and what its application needs.
+#[derive(Default)]
+pub(super) struct Scratch {
+    pub fan_u: Vec<u32>,
+    pub fan_v: Vec<u32>,
+    fan_w: Vec<u32>,
+    ring: Vec<u32>,
+    /// Far ends of the edges from the new vertex.
+    spokes: Vec<DVec3>,
+    /// The triangles the collapse would create.
+    faces: Vec<NewFace>,
+    /// Input samples of the replaced triangles: sample, index into `faces`, squared bound.
+    pts: Vec<(u32, u32, f32)>,
+    /// Input triangle near the new vertex.
+    anchor: u32,
+    /// Largest squared output → input bound of the check.
+    worst_out2: f64,
 }
