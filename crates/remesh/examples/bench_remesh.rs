@@ -1,19 +1,21 @@
 //! Remeshing benchmark on the study cube (and any STL), optionally side by side with PyMeshLab.
 //!
 //! ```text
-//! cargo run --release -p solidtex-remesh --example bench_remesh -- [--peer] [--check] [--iterations N] L... [--stl FILE]
+//! cargo run --release -p solidtex-remesh --example bench_remesh -- [--peer] [--check] [--planar auto|mixed|off] [--iterations N] L... [--stl FILE]
 //! ```
 //! Prints one JSON line per run: wall time, output size and the report; with `--peer`, runs
 //! `../shared/tools/peer_remesh.py` on the same input and L right after and prints its line and
 //! the time ratio. With `--check`, also runs `solidtex_mesh::check` on the input and each output
 //! (print-readiness, self-intersecting pairs; not timed). For peak memory, run one L under `/usr/bin/time -v`.
+//! `--planar` sets `RemeshParams::planar` (default `auto`: the study cube takes the planar fast
+//! path; `off` measures the iterations).
 #![allow(clippy::print_stdout)]
 
 use std::io::Write;
 use std::time::Instant;
 
 use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
-use solidtex_remesh::{RemeshParams, remesh};
+use solidtex_remesh::{PlanarMode, RemeshParams, remesh};
 
 fn write_stl(path: &str, m: &Mesh) {
     let mut out = Vec::with_capacity(84 + 50 * m.triangle_count());
@@ -48,11 +50,29 @@ fn read_stl(path: &str) -> Mesh {
     )
 }
 
+/// User + system CPU seconds of this process so far (all threads), from /proc/self/stat
+/// (fields 14 and 15, in clock ticks of 1/100 s); 0 where unavailable.
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // The command name (field 2) may contain spaces; count from the closing parenthesis.
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<f64> = rest
+        .split_whitespace()
+        .map(|x| x.parse().unwrap_or(0.0))
+        .collect();
+    if f.len() > 13 {
+        (f[11] + f[12]) / 100.0
+    } else {
+        0.0
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut peer = false;
     let mut check = false;
     let mut iterations = 10;
+    let mut planar = PlanarMode::Auto;
     let mut stl: Option<String> = None;
     let mut out_dir: Option<String> = None;
     let mut lengths = Vec::new();
@@ -61,8 +81,17 @@ fn main() {
         match a.as_str() {
             "--peer" => peer = true,
             "--check" => check = true,
+            // The iterative remesher alone, without the planar fast path.
+            "--no-planar" => planar = PlanarMode::Off,
             "--iterations" => iterations = it.next().expect("N").parse().expect("N"),
             "--stl" => stl = it.next().cloned(),
+            "--planar" => {
+                planar = match it.next().map(String::as_str) {
+                    Some("off") => PlanarMode::Off,
+                    Some("mixed") => PlanarMode::Mixed,
+                    _ => PlanarMode::Auto,
+                }
+            }
             "--out" => out_dir = it.next().cloned(),
             l => lengths.push(l.parse::<f32>().expect("edge length")),
         }
@@ -92,14 +121,16 @@ fn main() {
     for &l in &lengths {
         let params = RemeshParams {
             iterations,
+            planar,
             ..RemeshParams::new(l)
         };
-        let t0 = Instant::now();
+        let (t0, c0) = (Instant::now(), cpu_seconds());
         let (out, report) = remesh(&input, &params, &NoProgress).expect("remesh");
         let secs = t0.elapsed().as_secs_f64();
-        times.push((out.triangle_count() as f64, secs));
+        let cpu = cpu_seconds() - c0;
+        times.push((out.triangle_count() as f64, cpu));
         println!(
-            "{{\"tool\": \"solidtex\", \"input\": \"{name}\", \"L\": {l}, \"seconds\": {secs:.3}, \"threads\": {}, \"report\": {}}}",
+            "{{\"tool\": \"solidtex\", \"input\": \"{name}\", \"L\": {l}, \"seconds\": {secs:.3}, \"cpu_s\": {cpu:.2}, \"threads\": {}, \"report\": {}}}",
             rayon::current_num_threads(),
             serde_json::to_string(&report).expect("json")
         );
@@ -135,9 +166,10 @@ fn main() {
                 .and_then(|s| s.parse::<f64>().ok());
             if let (Some(c), Some(w)) = (peer_cpu, peer_wall) {
                 println!(
-                    "{{\"L\": {l}, \"ratio_wall\": {:.2}, \"ratio_peer_cpu_over_our_wall\": {:.2}}}",
+                    "{{\"L\": {l}, \"ratio_wall\": {:.2}, \"ratio_peer_cpu_over_our_wall\": {:.2}, \"ratio_cpu\": {:.2}}}",
                     w / secs,
-                    c / secs
+                    c / secs,
+                    c / cpu.max(1e-9)
                 );
             }
             let _ = std::fs::remove_file(&peer_out);
@@ -151,7 +183,7 @@ fn main() {
         let slope = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
             / pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
         println!(
-            "{{\"fitted_exponent\": {slope:.3}, \"points\": {:?}}}",
+            "{{\"fitted_exponent_cpu\": {slope:.3}, \"points_triangles_cpu_s\": {:?}}}",
             times
         );
     }

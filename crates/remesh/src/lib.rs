@@ -18,15 +18,19 @@
 //! the constrained variant of the scheme (feature vertices slide along their feature polylines,
 //! corners are fixed) as in pmp-library's and CGAL's implementations.
 //!
-//! Modules, one concern each: `surface` (input analysis: weld, adjacency, features, patches),
+//! Modules, one concern each: `clean` (input clean-up: weld, tiny edges, caps), `surface` (input
+//! analysis: adjacency, features, patches),
 //! `table` (the private corner table), `ops` (split / collapse / flip with their checks),
 //! `project` (patch- and line-restricted projection), `relax` (parallel tangential
-//! relaxation), `passes` (the sweeps and the driver), `stats` (the report's measurements).
+//! relaxation), `passes` (the sweeps and the driver), `stats` (the report's measurements), `planar` (the
+//! lattice + constrained Delaunay fast path for all-planar inputs).
 
+mod clean;
 mod lines;
 mod ops;
 mod params;
 mod passes;
+mod planar;
 mod project;
 mod relax;
 mod reorder;
@@ -34,11 +38,57 @@ mod stats;
 mod surface;
 mod table;
 
-pub use params::RemeshParams;
-pub use passes::remesh;
+pub use params::{PlanarMode, RemeshParams};
 pub use stats::{EdgeLengthStats, RemeshReport};
 
-use solidtex_mesh::params::InvalidParam;
+use solidtex_mesh::params::{InvalidParam, Validate};
+use solidtex_mesh::{Mesh, Progress};
+
+/// Remeshes `mesh` isotropically to `params.edge_length`, keeping sharp features, with every
+/// vertex on the input surface. The input must be an oriented manifold (closed or open); exactly
+/// coincident vertices are welded and triangles with a repeated corner dropped first.
+///
+/// With [`PlanarMode::Auto`], an input whose every patch is planar (a polyhedral CAD part) is
+/// meshed directly by the `planar` module (its report then says `iterations: 0`); with
+/// [`PlanarMode::Mixed`], closed inputs with planar and curved patches are split (curved part
+/// iterated, planar patches meshed around it); anything else, or a result that fails its own
+/// checks, goes through the incremental iterations.
+pub fn remesh(
+    mesh: &Mesh,
+    params: &RemeshParams,
+    progress: &dyn Progress,
+) -> Result<(Mesh, RemeshReport), RemeshError> {
+    params.validate()?;
+    if let Some(limit) = params.max_triangles {
+        let estimate = estimate_triangles(mesh.area(), params.edge_length);
+        if estimate > limit {
+            return Err(RemeshError::TooManyTriangles {
+                estimate,
+                limit,
+                edge_length: params.edge_length,
+            });
+        }
+    }
+    if params.planar != PlanarMode::Off
+        && let Some(done) = planar::remesh_planar(mesh, params, progress)?
+    {
+        return Ok(done);
+    }
+    passes::remesh(mesh, params, progress)
+}
+
+/// The planar fast path with its band (in lattice spacings) and relaxation rounds given, for
+/// the benchmark's parameter sweeps only; `Ok(None)` when it does not apply.
+#[doc(hidden)]
+pub fn remesh_planar_experiment(
+    mesh: &Mesh,
+    params: &RemeshParams,
+    band: f64,
+    relax_rounds: u32,
+) -> Result<Option<(Mesh, RemeshReport)>, RemeshError> {
+    params.validate()?;
+    planar::remesh_planar_with(mesh, params, &solidtex_mesh::NoProgress, band, relax_rounds)
+}
 
 /// Estimated number of output triangles for a surface of `area_mm2` remeshed to edge length
 /// `edge_length` (mm): the area divided by that of an equilateral triangle of side L

@@ -16,6 +16,36 @@ const MIN_NORMAL_COS: f64 = 0.5;
 impl Table {
     /// Splits the edge of half-edge `h` at its midpoint. Returns the new vertex.
     pub fn split(&mut self, h: u32, s: &Surface) -> u32 {
+        let m = self.split_at_midpoint(h, s);
+        self.project_new(m, s);
+        m
+    }
+
+    /// Moves the new vertex `m` onto the surface at once, unless a triangle around it would
+    /// turn over: the midpoint of a long edge across a fillet or a concave outline can be far
+    /// off (0.27 mm on the spur gear at L = 0.4), and relaxation may refuse the projection later.
+    fn project_new(&mut self, m: u32, s: &Surface) {
+        let mi = m as usize;
+        let mid = self.pos[mi];
+        let patch = self.fpatch[(self.vout[mi] / 3) as usize];
+        let (q, home) = if self.kind[mi] == Kind::Line {
+            crate::project::onto_line(s, self.tag[mi], mid, self.home[mi])
+        } else {
+            crate::project::onto_patch(s, patch, mid, self.home[mi])
+        };
+        let mut ok = true;
+        self.for_each_out(m, |g| {
+            let (x, y) = (self.p(self.to(g)), self.p(self.vert[prev(g) as usize]));
+            ok &= normals_agree((x - mid).cross(y - mid), (x - q).cross(y - q))
+                && quality(q, x, y) >= quality(mid, x, y).min(MIN_QUALITY);
+        });
+        if ok {
+            self.pos[mi] = q;
+            self.home[mi] = home;
+        }
+    }
+
+    fn split_at_midpoint(&mut self, h: u32, s: &Surface) -> u32 {
         let (h0, h1, h2) = (h, next(h), prev(h));
         let g0 = self.opp[h0 as usize];
         let (a, b, c) = (
@@ -140,6 +170,12 @@ impl Table {
     /// Collapses the edge of `h` = (a → b), removing `b` into `a` if `keep_origin`, else `a`
     /// into `b`, when every check passes. `hi2` is the squared split threshold.
     pub fn try_collapse(&mut self, h: u32, keep_origin: bool, hi2: f64) -> bool {
+        self.try_collapse_to(h, keep_origin, hi2, true)
+    }
+
+    /// [`Table::try_collapse`]; with `midpoint = false` the kept vertex never moves (for removing a
+    /// vertex that is off the surface into a neighbour that is on it).
+    pub fn try_collapse_to(&mut self, h: u32, keep_origin: bool, hi2: f64, midpoint: bool) -> bool {
         let (a, b) = (self.vert[h as usize], self.to(h));
         let (rm, keep) = if keep_origin { (b, a) } else { (a, b) };
         let ho = self.opp[h as usize];
@@ -181,7 +217,7 @@ impl Table {
         // Two smooth vertices meet half way (Botsch & Kobbelt); otherwise the constrained end stays.
         let both_smooth =
             self.kind[rm as usize] == Kind::Smooth && self.kind[keep as usize] == Kind::Smooth;
-        let target = if both_smooth {
+        let target = if both_smooth && midpoint {
             0.5 * (self.p(a) + self.p(b))
         } else {
             self.p(keep)
@@ -199,9 +235,40 @@ impl Table {
         if !self.link_condition(a, b, if ho == NONE { 1 } else { 2 }) {
             return false;
         }
+        if self.makes_chord(rm, keep) {
+            return false;
+        }
         self.collapse(h, rm, keep, c, d);
         self.pos[keep as usize] = target;
         true
+    }
+
+    /// `a` and `b` are vertices of one feature line: an edge between them that is not a line
+    /// edge is a *chord*, and the triangle between a chord and the line flattens as the line
+    /// vertices slide (the spur gear's flanks: thousands of 0° triangles).
+    #[inline]
+    pub fn same_line(&self, a: u32, b: u32) -> bool {
+        self.kind[a as usize] == Kind::Line
+            && self.kind[b as usize] == Kind::Line
+            && self.tag[a as usize] == self.tag[b as usize]
+    }
+
+    /// Merging `rm` into `keep` would join `keep` to a vertex of its own line by a chord.
+    fn makes_chord(&self, rm: u32, keep: u32) -> bool {
+        if self.kind[keep as usize] != Kind::Line {
+            return false;
+        }
+        let mut chord = false;
+        self.for_each_neighbor(rm, |x, h| {
+            if x != keep && self.same_line(keep, x) && (h == NONE || self.eline[h as usize] == NONE)
+            {
+                // Unless `keep` and `x` are already line neighbours (then the edges merge).
+                let mut joined = false;
+                self.for_each_neighbor(keep, |y, _| joined |= y == x);
+                chord |= !joined;
+            }
+        });
+        chord
     }
 
     /// Area-weighted normal of the triangles around `v` (not normalised).
@@ -343,7 +410,8 @@ impl Table {
         }
         let (a, b) = (self.vert[h as usize], self.to(h));
         let (c, d) = (self.vert[prev(h) as usize], self.vert[prev(ho) as usize]);
-        if c == d || self.val[a as usize] <= 3 || self.val[b as usize] <= 3 {
+        if c == d || self.val[a as usize] <= 3 || self.val[b as usize] <= 3 || self.same_line(c, d)
+        {
             return false;
         }
         let dev = |v: u32, delta: i32| {
@@ -376,7 +444,8 @@ impl Table {
         }
         let (a, b) = (self.vert[h as usize], self.to(h));
         let (c, d) = (self.vert[prev(h) as usize], self.vert[prev(ho) as usize]);
-        if c == d || self.val[a as usize] <= 3 || self.val[b as usize] <= 3 {
+        if c == d || self.val[a as usize] <= 3 || self.val[b as usize] <= 3 || self.same_line(c, d)
+        {
             return false;
         }
         let (pa, pb, pc, pd) = (self.p(a), self.p(b), self.p(c), self.p(d));

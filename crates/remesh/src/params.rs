@@ -21,6 +21,27 @@ pub struct RemeshParams {
     /// (the pipeline applies its own budget).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_triangles: Option<u64>,
+    /// The planar fast path: `"auto"` (default) meshes inputs whose every patch (region bounded
+    /// by feature edges) is planar directly, with a hexagonal lattice and a constrained Delaunay
+    /// triangulation per patch, and iterates otherwise; `"mixed"` (experimental) also splits
+    /// closed inputs with planar and curved patches: the curved part is iterated, the planar
+    /// patches are meshed around its boundary; `"off"` always iterates. Whatever does not check
+    /// out falls back to the iterations. See `docs/remesh.md` for the measured reasons.
+    #[serde(default)]
+    pub planar: PlanarMode,
+}
+
+/// Whether [`RemeshParams::planar`] may replace the iterations.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum PlanarMode {
+    /// Use the planar fast path when every patch is planar (and the result checks out).
+    #[default]
+    Auto,
+    /// Also split inputs with planar and curved patches (experimental).
+    Mixed,
+    /// Always run the incremental iterations.
+    Off,
 }
 
 fn default_iterations() -> u32 {
@@ -39,6 +60,7 @@ impl RemeshParams {
             iterations: default_iterations(),
             feature_angle: default_feature_angle(),
             max_triangles: None,
+            planar: PlanarMode::default(),
         }
     }
 }
@@ -74,5 +96,12 @@ mod tests {
         let mut p = RemeshParams::new(0.1);
         p.feature_angle = 200.0;
         assert_eq!(p.validate().unwrap_err().field, "feature_angle");
+        let p: RemeshParams =
+            serde_json::from_str(r#"{"edge_length": 0.1, "planar": "off"}"#).unwrap();
+        assert_eq!(p.planar, PlanarMode::Off);
+        assert!(
+            serde_json::from_str::<RemeshParams>(r#"{"edge_length": 0.1, "planar": "on"}"#)
+                .is_err()
+        );
     }
 }

@@ -31,14 +31,16 @@ pub fn remesh(
         }
     }
     progress.phase("remesh: analyse input", None);
-    let surface = Surface::build(mesh, params.feature_angle)?;
+    // Input edges under L/50 and caps under L/500 are invisible at edge length L but spoil
+    // normals and features (see `clean`); L/5 merged too much (the Voron cube's engraving).
+    let surface = Surface::build(mesh, params.feature_angle, 0.02 * l)?;
     let mut table = Table::from_surface(&surface);
-    debug_check(&table, "build");
     let (lo2, hi2) = ((0.8 * l).powi(2), (4.0 / 3.0 * l).powi(2));
     let mut buffers = RelaxBuffers::default();
     let mut line_buffers = LineBuffers::default();
 
     progress.phase("remesh: refine", None);
+    debug_check(&table, "build");
     flip_bad_triangles(&mut table);
     prerefine(&mut table, &surface, hi2);
     table.reorder();
@@ -71,6 +73,9 @@ pub fn remesh(
     for _ in 0..2 {
         relax_and_project(&mut table, &surface, &mut buffers, false);
     }
+    collapse_strays(&mut table, &surface, 0.05 * l, hi2);
+    crate::relax::polish(&mut table, &surface, 32.0, 3);
+    debug_check(&table, "polish");
     progress.phase("remesh: measure", None);
     let out = table.to_mesh();
     let (edge_length, feature_edges) = edge_stats(&table);
@@ -246,7 +251,8 @@ const NEEDLE_QUALITY: f64 = 0.15;
 /// Collapses the shortest edge of every needle (a triangle of quality < [`NEEDLE_QUALITY`] whose
 /// shortest edge is under half its longest), whatever its length against L: needles come from
 /// short input feature lines, collinear input triangles and projections, and the band test
-/// alone never removes an edge of, say, 0.6·L next to a 1.2·L one.
+/// alone never removes an edge of, say, 0.6·L next to a 1.2·L one. Other bad triangles are
+/// caps (an apex near its opposite edge); see [`collapse_cap_apex`].
 fn collapse_needles(t: &mut Table, hi2: f64) {
     for f in 0..t.face_count() {
         if !t.face_alive(f) {
@@ -259,6 +265,7 @@ fn collapse_needles(t: &mut Table, hi2: f64) {
         let mut hs = [3 * f, 3 * f + 1, 3 * f + 2];
         hs.sort_by(|&x, &y| t.len2(x).total_cmp(&t.len2(y)));
         if t.len2(hs[0]) > 0.25 * t.len2(hs[2]) {
+            collapse_cap_apex(t, hs[2], hi2);
             continue;
         }
         for h in hs {
@@ -269,6 +276,59 @@ fn collapse_needles(t: &mut Table, hi2: f64) {
             }
             // Only the short edges are candidates; the longest stays.
             if h == hs[1] {
+                break;
+            }
+        }
+    }
+}
+
+/// A cap whose long edge cannot be flipped (a feature edge, or the flip is refused) keeps its
+/// apex on that edge: smooth vertices of a patch narrower than L are projected onto the patch's
+/// border, i.e. onto the feature line, and flatten their triangles (spur gear: 0° triangles on
+/// every flank). The apex is merged into the nearer end of the long edge instead.
+fn collapse_cap_apex(t: &mut Table, long: u32, hi2: f64) {
+    if t.try_flip_for_quality(long) {
+        return;
+    }
+    // Half-edges apex → a and b → apex of the cap's face.
+    let (to_a, from_b) = (crate::table::prev(long), next(long));
+    let apex = t.vert[to_a as usize];
+    if t.kind[apex as usize] == Kind::Corner {
+        return;
+    }
+    let mut order = [(to_a, true), (from_b, false)];
+    if t.len2(from_b) < t.len2(to_a) {
+        order.swap(0, 1);
+    }
+    for (h, apex_is_origin) in order {
+        // Remove the apex: keep the other end.
+        if t.try_collapse(h, !apex_is_origin, hi2) {
+            return;
+        }
+    }
+}
+
+/// Removes smooth vertices still farther than `tol` from their patch after the final
+/// projections (their projection was refused because a triangle around them would fold: a
+/// split midpoint across a concave outline), each by a collapse into a neighbour, which stays
+/// where it is (on the surface).
+fn collapse_strays(t: &mut Table, s: &Surface, tol: f64, hi2: f64) {
+    let tol2 = tol * tol;
+    for v in 0..t.pos.len() as u32 {
+        let vi = v as usize;
+        if t.kind[vi] != Kind::Smooth {
+            continue;
+        }
+        let patch = t.fpatch[(t.vout[vi] / 3) as usize];
+        let (q, _) = crate::project::onto_patch(s, patch, t.pos[vi], t.home[vi]);
+        if (q - t.pos[vi]).length_squared() <= tol2 {
+            continue;
+        }
+        let mut outs = Vec::new();
+        t.for_each_out(v, |h| outs.push(h));
+        for h in outs {
+            // h leaves v: keep its head.
+            if t.try_collapse_to(h, false, hi2, false) {
                 break;
             }
         }

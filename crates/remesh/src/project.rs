@@ -62,8 +62,27 @@ pub(crate) fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DV
 /// Closest point to `p` on the surface of `patch`, walking from input triangle `home`.
 pub(crate) fn onto_patch(s: &Surface, patch: u32, p: DVec3, home: u32) -> (DVec3, u32) {
     if let Some((n, d)) = s.patch_plane[patch as usize] {
-        return (p - n * (n.dot(p) - d), home);
+        // In closed form onto the plane (exact on a CAD face), but clamped to the face: a
+        // relaxed vertex can leave a non-convex face across its outline (spur gear at L = 0.4:
+        // a bottom-face vertex 0.27 mm out in a tooth gap). The face's own triangle holds it in
+        // the common case, one closest-point test.
+        let q = p - n * (n.dot(p) - d);
+        let [a, b, c] = s.tri_pos(home);
+        if closest_on_triangle(q, a, b, c).1 == Region::Inside {
+            return (q, home);
+        }
+        let (r, t) = walk_patch(s, patch, q, home);
+        return if (r - q).length_squared() <= 1e-20 * (1.0 + q.length_squared()) {
+            (q, t)
+        } else {
+            (r, t)
+        };
     }
+    walk_patch(s, patch, p, home)
+}
+
+/// Closest point to `p` on `patch`: a walk from `home`, confirmed by the BVH.
+fn walk_patch(s: &Surface, patch: u32, p: DVec3, home: u32) -> (DVec3, u32) {
     let [a, b, c] = s.tri_pos(home);
     let (mut best, mut region) = closest_on_triangle(p, a, b, c);
     let mut best_d = (best - p).length_squared();

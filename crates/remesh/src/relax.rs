@@ -19,7 +19,16 @@ use crate::table::{Table, prev};
 pub(crate) struct RelaxBuffers {
     target: Vec<(DVec3, u32)>,
     keep: Vec<bool>,
+    /// Per face: [`FACE_OK`], [`FACE_BAD`] or [`FACE_ASK_VERTEX`].
+    face: Vec<u8>,
 }
+
+const FACE_OK: u8 = 0;
+const FACE_BAD: u8 = 1;
+/// A sliver that turned: acceptable if it agrees with the moving vertex's one-ring normal.
+const FACE_ASK_VERTEX: u8 = 2;
+/// As in `ops`: below this a triangle may not be made unless it was already worse.
+const MIN_QUALITY: f64 = 0.12;
 
 /// One relaxation + projection pass; `relax = false` only projects.
 pub(crate) fn relax_and_project(t: &mut Table, s: &Surface, buf: &mut RelaxBuffers, relax: bool) {
@@ -43,6 +52,35 @@ pub(crate) fn relax_and_project(t: &mut Table, s: &Surface, buf: &mut RelaxBuffe
         })
         .collect_into_vec(&mut buf.target);
     let target = &buf.target;
+    // Each triangle is judged once with all three corners moved (the same test for all three);
+    // only slivers need their vertex's one-ring as the reference (see `move_ok`). This was a
+    // quarter of the whole run when every vertex re-tested its six triangles.
+    if relax {
+        (0..t.face_count())
+            .into_par_iter()
+            .map(|f| {
+                if !t.face_alive(f) {
+                    return FACE_OK;
+                }
+                let [a, b, c] = [0, 1, 2].map(|k| t.vert[(3 * f + k) as usize] as usize);
+                let old = [t.pos[a], t.pos[b], t.pos[c]];
+                let new = [target[a].0, target[b].0, target[c].0];
+                let n_old = (old[1] - old[0]).cross(old[2] - old[0]);
+                let n_new = (new[1] - new[0]).cross(new[2] - new[0]);
+                let q_old = crate::ops::quality(old[0], old[1], old[2]);
+                let shape_ok =
+                    crate::ops::quality(new[0], new[1], new[2]) >= q_old.min(MIN_QUALITY);
+                if crate::ops::normals_agree(n_old, n_new) && shape_ok {
+                    FACE_OK
+                } else if q_old < MIN_QUALITY && shape_ok {
+                    FACE_ASK_VERTEX
+                } else {
+                    FACE_BAD
+                }
+            })
+            .collect_into_vec(&mut buf.face);
+    }
+    let face = &buf.face;
     // A move is kept only if no triangle around the vertex flips with every neighbour moved too.
     (0..nv as u32)
         .into_par_iter()
@@ -52,6 +90,21 @@ pub(crate) fn relax_and_project(t: &mut Table, s: &Surface, buf: &mut RelaxBuffe
                 return false;
             }
             let mut ok = true;
+            if relax {
+                t.for_each_out(v, |h| {
+                    ok &= match face[(h / 3) as usize] {
+                        FACE_OK => true,
+                        FACE_BAD => false,
+                        _ => {
+                            let (x, y) = (t.to(h) as usize, t.vert[prev(h) as usize] as usize);
+                            let old = [t.pos[vi], t.pos[x], t.pos[y]];
+                            let new = [target[vi].0, target[x].0, target[y].0];
+                            move_ok(old, new, || t.ring_normal(v))
+                        }
+                    };
+                });
+                return ok;
+            }
             // Projection-only: judge against the input's normal where the vertex lands, so a
             // fold left by refused moves is undone rather than kept.
             let reference = if !relax && t.kind[vi] == Kind::Smooth {
@@ -67,11 +120,7 @@ pub(crate) fn relax_and_project(t: &mut Table, s: &Surface, buf: &mut RelaxBuffe
                     [target[vi].0, target[x].0, target[y].0],
                 );
                 // Projection-only moves are tiny and restore the surface: only orientation counts.
-                ok &= if relax {
-                    move_ok(old, new, || t.ring_normal(v))
-                } else {
-                    orientation_ok(old, new, reference)
-                };
+                ok &= orientation_ok(old, new, reference);
             });
             ok
         })
@@ -134,4 +183,82 @@ fn line_target(t: &Table, v: u32) -> DVec3 {
     let p = t.p(v);
     let dir = (b - a).normalize_or_zero();
     p + dir * dir.dot(0.5 * (a + b) - p)
+}
+
+/// Smallest angle of triangle (a, b, c), as its cosine's complement: returns the largest
+/// cosine of the three angles (larger means a smaller minimum angle).
+fn max_cos(a: DVec3, b: DVec3, c: DVec3) -> f64 {
+    let cos = |p: DVec3, q: DVec3, r: DVec3| {
+        let (x, y) = (q - p, r - p);
+        x.dot(y) / (x.length() * y.length()).max(1e-300)
+    };
+    cos(a, b, c).max(cos(b, c, a)).max(cos(c, a, b))
+}
+
+/// Largest cosine of any angle around `v` if it were at `p`, and whether all its triangles keep
+/// their orientation.
+fn ring_max_cos(t: &Table, v: u32, p: DVec3) -> (f64, bool) {
+    let old = t.p(v);
+    let (mut worst, mut oriented) = (-1.0f64, true);
+    t.for_each_out(v, |h| {
+        let (x, y) = (t.p(t.to(h)), t.p(t.vert[prev(h) as usize]));
+        worst = worst.max(max_cos(p, x, y));
+        oriented &= crate::ops::normals_agree((x - old).cross(y - old), (x - p).cross(y - p));
+    });
+    (worst, oriented)
+}
+
+/// Local polish after the iterations, one vertex at a time (Gauss–Seidel): every non-corner
+/// vertex of a triangle whose smallest angle is under `min_deg` moves to its relaxation target,
+/// projected, if that raises the smallest angle of its one-ring. The global Jacobi relaxation
+/// leaves a few such triangles beside feature lines (the study cube read from its STL file:
+/// one triangle of 24.7° among 530 k); this touches only them.
+pub(crate) fn polish(t: &mut Table, s: &Surface, min_deg: f64, rounds: usize) {
+    let cos_limit = min_deg.to_radians().cos();
+    for _ in 0..rounds {
+        let mut moved = 0;
+        for f in 0..t.face_count() {
+            if !t.face_alive(f) {
+                continue;
+            }
+            let vs = [0, 1, 2].map(|k| t.vert[(3 * f + k) as usize]);
+            let [a, b, c] = vs.map(|v| t.p(v));
+            if max_cos(a, b, c) <= cos_limit {
+                continue;
+            }
+            for v in vs {
+                let vi = v as usize;
+                let p = t.p(v);
+                let goal = match t.kind[vi] {
+                    Kind::Smooth => smooth_target(t, v),
+                    Kind::Line => line_target(t, v),
+                    Kind::Corner | Kind::Dead => continue,
+                };
+                let (mut best, _) = ring_max_cos(t, v, p);
+                let mut choice = None;
+                // The full step and shorter or longer ones: the relaxation target is the
+                // centroid, not the best position for the worst angle.
+                for f in [1.0, 0.5, 1.5, 2.0] {
+                    let q = p + (goal - p) * f;
+                    let (q, home) = if t.kind[vi] == Kind::Smooth {
+                        onto_patch(s, t.fpatch[(t.vout[vi] / 3) as usize], q, t.home[vi])
+                    } else {
+                        onto_line(s, t.tag[vi], q, t.home[vi])
+                    };
+                    let (after, oriented) = ring_max_cos(t, v, q);
+                    if oriented && after < best {
+                        (best, choice) = (after, Some((q, home)));
+                    }
+                }
+                if let Some((q, home)) = choice {
+                    t.pos[vi] = q;
+                    t.home[vi] = home;
+                    moved += 1;
+                }
+            }
+        }
+        if moved == 0 {
+            break;
+        }
+    }
 }

@@ -120,15 +120,15 @@ pub(crate) fn angle_stats(m: &Mesh) -> (f64, f64) {
 /// `near` (mm) bounds the first query, which prunes the BVH hard; farther vertices get an
 /// unbounded one.
 pub(crate) fn max_deviation(t: &Table, s: &Surface, near: f32) -> f64 {
+    let bvh = s.input_bvh.as_ref().unwrap_or(&s.bvh);
     (0..t.pos.len())
         .into_par_iter()
         .filter(|&v| t.kind[v] != Kind::Dead)
         .map(|v| {
             let p = t.pos[v].as_vec3();
-            let hit = s
-                .bvh
+            let hit = bvh
                 .closest_point_within(p, near)
-                .or_else(|| s.bvh.closest_point(p));
+                .or_else(|| bvh.closest_point(p));
             hit.map_or(0.0, |c| c.distance as f64)
         })
         .reduce(|| 0.0, f64::max)

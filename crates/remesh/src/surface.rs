@@ -75,16 +75,20 @@ pub(crate) struct Surface {
     pub dropped_degenerate: usize,
     /// Triangles kept although their three distinct corners are collinear.
     pub zero_area: usize,
-    /// BVH over `tris` (same indices): the fallback of the projection walk and the measure of
-    /// the report's deviation.
+    /// BVH over `tris` (same indices): the fallback of the projection walk.
     pub bvh: TriangleBvh,
+    /// BVH over the input as given, when the clean-up changed it: the report's deviation is
+    /// measured against the input, not against the cleaned surface.
+    pub input_bvh: Option<TriangleBvh>,
 }
 
 impl Surface {
-    /// Welds exactly equal positions, drops triangles with repeated corners and builds the
-    /// adjacency; fails on non-manifold or inconsistently oriented input.
-    pub fn build(mesh: &Mesh, feature_angle_deg: f32) -> Result<Surface, RemeshError> {
-        let (pos, tris, dropped) = weld(mesh);
+    /// Cleans the input (exact weld, tiny edges merged and caps flipped within `tol` mm, see
+    /// `clean`) and builds the adjacency; fails on non-manifold or inconsistently oriented input.
+    pub fn build(mesh: &Mesh, feature_angle_deg: f32, tol: f64) -> Result<Surface, RemeshError> {
+        let cleaned = crate::clean::clean(mesh, tol);
+        let input_bvh = (cleaned.merged + cleaned.flipped > 0).then(|| TriangleBvh::build(mesh));
+        let (pos, tris, dropped) = (cleaned.pos, cleaned.tris, cleaned.dropped);
         if tris.is_empty() {
             return Err(RemeshError::EmptyMesh);
         }
@@ -114,6 +118,7 @@ impl Surface {
             dropped_degenerate: dropped,
             zero_area: 0,
             bvh,
+            input_bvh,
         };
         let feature = s.detect_feature_edges(feature_angle_deg);
         s.classify_vertices(&feature, feature_angle_deg);
@@ -433,38 +438,7 @@ impl Surface {
     }
 }
 
-/// Exact weld by sorting positions; drops triangles with a repeated corner.
-fn weld(mesh: &Mesh) -> (Vec<DVec3>, Vec<[u32; 3]>, usize) {
-    let n = mesh.positions.len();
-    let key = |i: u32| {
-        let p = mesh.positions[i as usize];
-        // -0.0 and 0.0 are the same point.
-        [p.x + 0.0, p.y + 0.0, p.z + 0.0].map(f32::to_bits)
-    };
-    let mut order: Vec<u32> = (0..n as u32).collect();
-    order.sort_unstable_by_key(|&i| key(i));
-    let mut remap = vec![0u32; n];
-    let mut pos = Vec::with_capacity(n);
-    for (j, &i) in order.iter().enumerate() {
-        if j == 0 || key(i) != key(order[j - 1]) {
-            pos.push(mesh.positions[i as usize].as_dvec3());
-        }
-        remap[i as usize] = pos.len() as u32 - 1;
-    }
-    let mut tris = Vec::with_capacity(mesh.triangles.len());
-    let mut dropped = 0;
-    for t in &mesh.triangles {
-        let t = t.map(|v| remap[v as usize]);
-        if t[0] == t[1] || t[1] == t[2] || t[2] == t[0] {
-            dropped += 1;
-        } else {
-            tris.push(t);
-        }
-    }
-    (pos, tris, dropped)
-}
-
-fn vertex_triangles(nv: usize, tris: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
+pub(crate) fn vertex_triangles(nv: usize, tris: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
     let mut off = vec![0u32; nv + 1];
     for t in tris {
         for &v in t {
@@ -486,7 +460,11 @@ fn vertex_triangles(nv: usize, tris: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
 }
 
 /// Twin half-edges through the vertex → triangle lists (no hashing).
-fn match_twins(tris: &[[u32; 3]], off: &[u32], list: &[u32]) -> Result<Vec<u32>, RemeshError> {
+pub(crate) fn match_twins(
+    tris: &[[u32; 3]],
+    off: &[u32],
+    list: &[u32],
+) -> Result<Vec<u32>, RemeshError> {
     let mut opp = vec![NONE; 3 * tris.len()];
     for (t, tri) in tris.iter().enumerate() {
         for k in 0..3 {
@@ -517,7 +495,11 @@ fn match_twins(tris: &[[u32; 3]], off: &[u32], list: &[u32]) -> Result<Vec<u32>,
 }
 
 /// Each vertex's triangles must form one fan (no bow-tie vertices).
-fn check_vertex_manifold(tris: &[[u32; 3]], opp: &[u32], off: &[u32]) -> Result<(), RemeshError> {
+pub(crate) fn check_vertex_manifold(
+    tris: &[[u32; 3]],
+    opp: &[u32],
+    off: &[u32],
+) -> Result<(), RemeshError> {
     let nv = off.len() - 1;
     let mut first = vec![NONE; nv];
     for (h, _) in opp.iter().enumerate() {

@@ -312,15 +312,9 @@ impl Table {
                     ));
                 }
             }
-            if self.eline[h as usize] == NONE
-                && self.kind[v as usize] == Kind::Line
-                && self.kind[w as usize] == Kind::Line
-                && self.tag[v as usize] == self.tag[w as usize]
-            {
-                return Err(format!(
-                    "non-feature edge {h} joins line vertices {v} {w} of one line"
-                ));
-            }
+            // Chords (non-feature edges between two vertices of one line) come with CAD input
+            // (fan-triangulated faces) and are kept: splitting them all made folds on the
+            // pulley and the gear. The operators never create new ones (`Table::same_line`).
             if self.kind[v as usize] == Kind::Dead {
                 return Err(format!("face {f} uses dead vertex {v}"));
             }

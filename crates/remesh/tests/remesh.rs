@@ -391,3 +391,120 @@ fn voron_design_cube_is_print_ready_and_on_the_surface() {
     let min = angles.iter().copied().fold(f64::INFINITY, f64::min);
     assert!(min >= 1.0, "min angle {min}");
 }
+
+/// The iterative remesher alone (these inputs are all-planar, which the planar fast path would
+/// otherwise take).
+fn run_iterative(m: &Mesh, l: f32) -> (Mesh, solidtex_remesh::RemeshReport) {
+    let mut params = RemeshParams::new(l);
+    params.planar = solidtex_remesh::PlanarMode::Off;
+    remesh(m, &params, &NoProgress).expect("remesh")
+}
+
+/// Print-ready by the mesh crate's exact check (closed, manifold, no degenerate triangle, no
+/// self-intersection), same topology as the input, every vertex within `tol` of it.
+fn check_clean(input: &Mesh, out: &Mesh, tol: f64) {
+    let check = solidtex_mesh::check::check(out, &solidtex_mesh::check::CheckParams::default());
+    assert!(check.print_ready, "{:?}", check.reasons);
+    assert_eq!(check.self_intersecting_pairs, Some(0));
+    let (ti, to) = (topology(input), topology(out));
+    assert_eq!((to.boundary_edges, to.defects), (0, 0));
+    assert_eq!((to.components, to.euler), (ti.components, ti.euler));
+    let dev = max_vertex_deviation(input, out);
+    assert!(dev <= tol, "deviation {dev}");
+    assert_eq!(flipped_or_degenerate(input, out), 0);
+}
+
+/// A triangular prism whose 60° corner is cut by a facet of width `w`: two vertical feature
+/// lines `w` apart (each turns 60°), the situation of the spur gear's flanks.
+fn cut_corner_prism(w: f64) -> Mesh {
+    let (s, h) = (10.0, 3f64.sqrt() / 2.0);
+    prism(
+        &[
+            [0.0, 0.0],
+            [s - w, 0.0],
+            [s - w / 2.0, w * h],
+            [s / 2.0, s * h],
+        ],
+        5.0,
+    )
+}
+
+/// Feature lines far closer than L/2: below L/50 the input clean-up merges them; at L/10 the
+/// remesher has to live with two lines one tenth of an edge apart. Before the clean-up and the
+/// chord and cap handling (this session) such inputs gave 0° triangles and folds.
+#[test]
+fn feature_lines_closer_than_the_edge_length() {
+    let l = 0.5;
+    for w in [0.004, 0.05] {
+        let input = cut_corner_prism(w);
+        let (out, _) = run_iterative(&input, l as f32);
+        // A merged facet is replaced by one sharp edge: the surface moves by up to its width.
+        let tol = if w < 0.02 * l { w } else { 1e-3 };
+        check_clean(&input, &out, tol);
+        // A facet kept as a strip of width w between two lines spaced L along it cannot have
+        // angles above atan(w / L) (5.7° for w = L/10); a merged one has no such bound.
+        let bound = if w < 0.02 * l {
+            20.0
+        } else {
+            0.75 * (w / l).atan().to_degrees()
+        };
+        let min = min_angle(&out);
+        assert!(min >= bound, "w = {w}: min angle {min}");
+        // Everything else is well shaped: thin triangles only at the cut corner (x, y) ≈ (10, 0).
+        let angles = min_angles(&out);
+        let stray = (0..out.triangle_count())
+            .filter(|&t| angles[t] < 20.0)
+            .filter(|&t| {
+                let [a, b, c] = out.corners_f64(t);
+                let g = (a + b + c) / 3.0;
+                (g.x - 10.0).hypot(g.y) > l
+            })
+            .count();
+        assert_eq!(stray, 0, "w = {w}: thin triangles away from the cut corner");
+    }
+}
+
+/// A cylinder of 120 facets with fan-triangulated caps: every cap triangle has a chord, and the
+/// rim line is resampled under them (the chord triangles flattened to 0° before).
+#[test]
+fn fan_caps_with_chords_stay_clean() {
+    let poly: Vec<[f64; 2]> = (0..120)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / 120.0;
+            [4.0 * a.cos(), 4.0 * a.sin()]
+        })
+        .collect();
+    let input = prism(&poly, 3.0);
+    let (out, _) = run_iterative(&input, 0.4);
+    check_clean(&input, &out, 1e-3);
+    let min = min_angle(&out);
+    assert!(min >= 20.0, "min angle {min}");
+}
+
+/// Input vertices a few f32 ulps apart (a CAD export's duplicate points, the spur gear's 184
+/// zero-area triangles): a tiny edge and a zero-height cap in a face are cleaned up, not kept.
+#[test]
+fn near_duplicate_input_vertices_are_merged() {
+    // A square plate (open) whose bottom edge has a point 1e-5 mm from a corner and another
+    // exactly on the edge (a cap).
+    let p = |x: f32, y: f32| Vec3::new(x, y, 0.0);
+    let positions = vec![
+        p(0.0, 0.0),
+        p(1e-5, 0.0),
+        p(2.0, 0.0),
+        p(4.0, 0.0),
+        p(4.0, 4.0),
+        p(0.0, 4.0),
+    ];
+    let triangles = vec![[0, 1, 5], [1, 2, 5], [2, 4, 5], [2, 3, 4]];
+    let input = Mesh::new(positions, triangles);
+    let (out, report) = run_iterative(&input, 0.5);
+    let topo = topology(&out);
+    assert_eq!((topo.components, topo.euler, topo.defects), (1, 1, 0));
+    assert_eq!(flipped_or_degenerate(&input, &out), 0);
+    assert!(max_vertex_deviation(&input, &out) <= 1e-6);
+    // The tiny edge is gone: nothing near 1e-5 mm is left.
+    assert!(report.edge_length.min > 0.1, "{:?}", report.edge_length);
+    let min = min_angle(&out);
+    assert!(min >= 25.0, "min angle {min}");
+}

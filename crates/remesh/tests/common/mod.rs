@@ -213,3 +213,33 @@ pub fn flipped_or_degenerate(input: &Mesh, out: &Mesh) -> usize {
         })
         .count()
 }
+
+/// A closed prism over the counter-clockwise polygon `poly` (xy, mm), from z = 0 to `height`:
+/// each side a rectangle of two triangles from bottom to top, each cap a fan from the
+/// polygon's first point, the way CAD exporters write planar faces: long thin triangles and
+/// chords (edges between two outline vertices that are not outline edges).
+pub fn prism(poly: &[[f64; 2]], height: f64) -> Mesh {
+    let n = poly.len() as u32;
+    let mut positions = Vec::new();
+    for z in [0.0, height] {
+        for p in poly {
+            positions.push(glam::Vec3::new(p[0] as f32, p[1] as f32, z as f32));
+        }
+    }
+    let mut triangles = Vec::new();
+    for i in 0..n {
+        let j = (i + 1) % n;
+        triangles.push([i, j, n + j]);
+        triangles.push([i, n + j, n + i]);
+    }
+    for i in 1..n - 1 {
+        triangles.push([0, i + 1, i]);
+        triangles.push([n, n + i, n + i + 1]);
+    }
+    Mesh::new(positions, triangles)
+}
+
+/// Smallest angle of any triangle, degrees.
+pub fn min_angle(m: &Mesh) -> f64 {
+    min_angles(m).into_iter().fold(180.0, f64::min)
+}

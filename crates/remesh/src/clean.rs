@@ -1,0 +1,297 @@
+//! Input clean-up before the analysis: exact weld, merge of vertices joined by input edges
+//! shorter than a tolerance, and flips that remove *caps* (a corner within the tolerance of its
+//! opposite edge).
+//!
+//! CAD exports carry clusters of vertices a few f32 ulps apart (the spur gear: 184 collinear
+//! triangles with edges of 1.5e-5 mm, 1 184 triangles less than 1e-5 mm high). Such triangles
+//! have no usable normal, so feature edges through them were lost, feature lines broke into
+//! fragments of corners, and the output kept zero-area triangles and folds there. Merging the
+//! tiny edges and flipping the caps moves the surface by less than the tolerance (the flip of a
+//! cap's longest edge re-splits the neighbour at the cap's apex: the same surface when the apex
+//! is exactly on the edge). Anything that would make the input non-manifold is not done: the
+//! merge falls back to the exact weld, a flip is skipped.
+
+use glam::DVec3;
+use solidtex_mesh::Mesh;
+
+use crate::surface::NONE;
+
+/// The cleaned input.
+#[derive(Debug)]
+pub(crate) struct Cleaned {
+    pub pos: Vec<DVec3>,
+    pub tris: Vec<[u32; 3]>,
+    /// Triangles dropped because two corners were the same vertex after the exact weld.
+    pub dropped: usize,
+    /// Vertices merged into a neighbour closer than the tolerance.
+    pub merged: usize,
+    /// Cap triangles flipped away.
+    pub flipped: usize,
+}
+
+/// Cleans `mesh` with tolerance `tol` (mm).
+pub(crate) fn clean(mesh: &Mesh, tol: f64) -> Cleaned {
+    let (pos, tris, dropped) = weld(mesh);
+    // The largest tolerance that keeps the input an oriented manifold wins.
+    let (tris, merged) = [1.0, 0.25, 0.025]
+        .iter()
+        .find_map(|f| merge_short_edges(&pos, &tris, f * tol))
+        .unwrap_or((tris, 0));
+    let mut out = Cleaned {
+        pos,
+        tris,
+        dropped,
+        merged,
+        flipped: 0,
+    };
+    out.flipped = flip_caps(&out.pos, &mut out.tris, 0.1 * tol);
+    out
+}
+
+/// Exact weld by sorting positions; drops triangles with repeated corners.
+fn weld(mesh: &Mesh) -> (Vec<DVec3>, Vec<[u32; 3]>, usize) {
+    let n = mesh.positions.len();
+    let key = |i: u32| {
+        let p = mesh.positions[i as usize];
+        // -0.0 and 0.0 are the same point.
+        [p.x + 0.0, p.y + 0.0, p.z + 0.0].map(f32::to_bits)
+    };
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    order.sort_unstable_by_key(|&i| key(i));
+    let mut remap = vec![0u32; n];
+    let mut pos = Vec::with_capacity(n);
+    for (j, &i) in order.iter().enumerate() {
+        if j == 0 || key(i) != key(order[j - 1]) {
+            pos.push(mesh.positions[i as usize].as_dvec3());
+        }
+        remap[i as usize] = pos.len() as u32 - 1;
+    }
+    let mut tris = Vec::with_capacity(mesh.triangles.len());
+    let mut dropped = 0;
+    for t in &mesh.triangles {
+        let t = t.map(|v| remap[v as usize]);
+        if t[0] == t[1] || t[1] == t[2] || t[2] == t[0] {
+            dropped += 1;
+        } else {
+            tris.push(t);
+        }
+    }
+    (pos, tris, dropped)
+}
+
+fn find(parent: &mut [u32], mut x: u32) -> u32 {
+    while parent[x as usize] != x {
+        parent[x as usize] = parent[parent[x as usize] as usize];
+        x = parent[x as usize];
+    }
+    x
+}
+
+/// Merges the ends of input edges shorter than `tol`, shortest first, as long as every merged
+/// cluster fits in a box of diagonal `tol` (union-find along edges only, so distinct sheets that
+/// merely come close never merge). Each cluster takes the position of one of its own vertices,
+/// so every vertex stays exactly on the input. Triangles that lose a corner are dropped, and
+/// pairs of opposite triangles on the same three vertices (a collapsed pillow) cancel. `None`
+/// when nothing is short, or when the result would not be an oriented manifold or would turn a
+/// triangle over.
+fn merge_short_edges(pos: &[DVec3], tris: &[[u32; 3]], tol: f64) -> Option<(Vec<[u32; 3]>, usize)> {
+    let tol2 = tol * tol;
+    let mut edges: Vec<(f64, u32, u32)> = Vec::new();
+    for t in tris {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let d2 = (pos[a as usize] - pos[b as usize]).length_squared();
+            if a < b && d2 < tol2 {
+                edges.push((d2, a, b));
+            }
+        }
+    }
+    if edges.is_empty() {
+        return None;
+    }
+    edges.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+    let mut parent: Vec<u32> = (0..pos.len() as u32).collect();
+    let mut boxes: Vec<(DVec3, DVec3)> = pos.iter().map(|&p| (p, p)).collect();
+    let mut merged = 0;
+    for &(_, a, b) in &edges {
+        let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+        if ra == rb {
+            continue;
+        }
+        let (la, ha) = boxes[ra as usize];
+        let (lb, hb) = boxes[rb as usize];
+        let (lo, hi) = (la.min(lb), ha.max(hb));
+        if (hi - lo).length_squared() > tol2 {
+            continue;
+        }
+        // The smaller id stays: deterministic.
+        let (keep, rm) = (ra.min(rb), ra.max(rb));
+        parent[rm as usize] = keep;
+        boxes[keep as usize] = (lo, hi);
+        merged += 1;
+    }
+    let mut out: Vec<[u32; 3]> = Vec::with_capacity(tris.len());
+    for t in tris {
+        let m = t.map(|v| find(&mut parent, v));
+        if m[0] == m[1] || m[1] == m[2] || m[2] == m[0] {
+            continue;
+        }
+        if m != *t {
+            let normal = |t: [u32; 3]| {
+                let [a, b, c] = t.map(|v| pos[v as usize]);
+                (b - a).cross(c - a)
+            };
+            if normal(m).dot(normal(*t)) < 0.0 {
+                return None;
+            }
+        }
+        out.push(m);
+    }
+    // Cancel opposite duplicates; refuse same-orientation duplicates.
+    let canon = |t: &[u32; 3]| {
+        let mut s = *t;
+        s.sort_unstable();
+        s
+    };
+    let parity = |t: &[u32; 3]| {
+        // Even rotation of the sorted triple or not.
+        let s = canon(t);
+        let r = t.iter().position(|&v| v == s[0]).unwrap_or(0);
+        t[(r + 1) % 3] == s[1]
+    };
+    let mut order: Vec<u32> = (0..out.len() as u32).collect();
+    order.sort_unstable_by_key(|&i| canon(&out[i as usize]));
+    let mut remove = vec![false; out.len()];
+    let mut i = 0;
+    while i < order.len() {
+        let mut j = i + 1;
+        while j < order.len() && canon(&out[order[j] as usize]) == canon(&out[order[i] as usize]) {
+            j += 1;
+        }
+        match j - i {
+            1 => {}
+            2 if parity(&out[order[i] as usize]) != parity(&out[order[i + 1] as usize]) => {
+                remove[order[i] as usize] = true;
+                remove[order[i + 1] as usize] = true;
+            }
+            _ => return None,
+        }
+        i = j;
+    }
+    let mut k = 0;
+    out.retain(|_| {
+        k += 1;
+        !remove[k - 1]
+    });
+    manifold(pos.len(), &out).then_some((out, merged))
+}
+
+/// Every edge has at most one twin, consistently oriented, and every vertex one fan.
+fn manifold(nv: usize, tris: &[[u32; 3]]) -> bool {
+    let (off, list) = crate::surface::vertex_triangles(nv, tris);
+    match crate::surface::match_twins(tris, &off, &list) {
+        Ok(opp) => crate::surface::check_vertex_manifold(tris, &opp, &off).is_ok(),
+        Err(_) => false,
+    }
+}
+
+#[inline]
+fn nxt(h: u32) -> u32 {
+    if h % 3 == 2 { h - 2 } else { h + 1 }
+}
+
+#[inline]
+fn prv(h: u32) -> u32 {
+    if h.is_multiple_of(3) { h + 2 } else { h - 1 }
+}
+
+/// Flips the longest edge of every cap (the opposite corner within `tol` of it) with its
+/// neighbour, when the new diagonal does not exist yet; a few sweeps, as a flip can make the
+/// neighbour a cap in turn. Returns the number of flips.
+fn flip_caps(pos: &[DVec3], tris: &mut [[u32; 3]], tol: f64) -> usize {
+    let (off, list) = crate::surface::vertex_triangles(pos.len(), tris);
+    let Ok(mut opp) = crate::surface::match_twins(tris, &off, &list) else {
+        return 0;
+    };
+    let vert = |tris: &[[u32; 3]], h: u32| tris[h as usize / 3][h as usize % 3];
+    let mut flips = 0;
+    for _ in 0..8 {
+        let mut changed = false;
+        for f in 0..tris.len() as u32 {
+            let p = tris[f as usize].map(|v| pos[v as usize]);
+            let len2 = [0, 1, 2].map(|k| (p[(k + 1) % 3] - p[k]).length_squared());
+            let k = (0..3)
+                .max_by(|&x, &y| len2[x].total_cmp(&len2[y]))
+                .unwrap_or(0);
+            let (a, b, c) = (p[k], p[(k + 1) % 3], p[(k + 2) % 3]);
+            let height = (b - a).cross(c - a).length() / len2[k].sqrt().max(1e-300);
+            if height >= tol {
+                continue;
+            }
+            let h = 3 * f + k as u32;
+            let g = opp[h as usize];
+            if g == NONE {
+                continue;
+            }
+            let (vc, vd) = (vert(tris, prv(h)), vert(tris, prv(g)));
+            if vc == vd || fan_contains(tris, &opp, prv(h), vd) {
+                continue;
+            }
+            // (a, b, c) + (b, a, d) → (d, b, c) + (c, a, d), as in the corner-table flip.
+            let (h2, g2) = (prv(h), prv(g));
+            let (xh2, xg2) = (opp[h2 as usize], opp[g2 as usize]);
+            tris[h as usize / 3][h as usize % 3] = vd;
+            tris[g as usize / 3][g as usize % 3] = vc;
+            let mut link = |x: u32, y: u32| {
+                opp[x as usize] = y;
+                if y != NONE {
+                    opp[y as usize] = x;
+                }
+            };
+            link(h, xg2);
+            link(g, xh2);
+            link(h2, g2);
+            flips += 1;
+            changed = true;
+        }
+        if !changed {
+            break;
+        }
+    }
+    flips
+}
+
+/// `d` is a neighbour of `c`; `e` is a half-edge leaving `c`. Rotates both ways around `c`
+/// through the twins (the input is manifold here).
+fn fan_contains(tris: &[[u32; 3]], opp: &[u32], e: u32, d: u32) -> bool {
+    let vert = |h: u32| tris[h as usize / 3][h as usize % 3];
+    let mut h = e;
+    loop {
+        if vert(nxt(h)) == d || vert(prv(h)) == d {
+            return true;
+        }
+        let o = opp[prv(h) as usize];
+        if o == NONE {
+            break;
+        }
+        if o == e {
+            return false;
+        }
+        h = o;
+    }
+    // Open fan: the other way from the start.
+    let mut h = e;
+    loop {
+        let o = opp[h as usize];
+        if o == NONE {
+            return false;
+        }
+        h = nxt(o);
+        if vert(nxt(h)) == d || vert(prv(h)) == d {
+            return true;
+        }
+        if h == e {
+            return false;
+        }
+    }
+}
