@@ -4,10 +4,12 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use solidtex_mesh::params::Validate;
 use solidtex_pipeline::Budget;
-use solidtex_stl::StlFormat;
+use solidtex_preview::{ColorMode, PreviewParams, parse_size};
 
-use crate::cli::RunArgs;
+use crate::cli::{PreviewArgs, RunArgs};
+use crate::mesh_io::{MeshFormat, output_format};
 use crate::presets;
 
 /// Where the pipeline comes from.
@@ -17,6 +19,8 @@ pub enum PipelineSource {
     File(PathBuf),
     /// A preset embedded in the binary.
     Preset(&'static str),
+    /// A pipeline built by `solidtex texture` (its JSON text).
+    Generated(String),
 }
 
 impl PipelineSource {
@@ -25,6 +29,7 @@ impl PipelineSource {
         match self {
             PipelineSource::File(p) => p.display().to_string(),
             PipelineSource::Preset(name) => format!("preset {name}"),
+            PipelineSource::Generated(_) => "texture".to_owned(),
         }
     }
 
@@ -34,6 +39,7 @@ impl PipelineSource {
             PipelineSource::File(p) => std::fs::read_to_string(p)
                 .with_context(|| format!("cannot read pipeline file {}", p.display())),
             PipelineSource::Preset(name) => Ok(presets::find(name).unwrap_or_default().to_owned()),
+            PipelineSource::Generated(text) => Ok(text.clone()),
         }
     }
 }
@@ -55,26 +61,120 @@ pub struct RunConfig {
     pub pipeline: PipelineSource,
     pub input: PathBuf,
     pub output: PathBuf,
-    pub format: StlFormat,
+    pub format: MeshFormat,
     pub report: Option<PathBuf>,
+    pub preview: Option<PreviewTarget>,
     pub overrides: Vec<String>,
     pub budget: Budget,
     pub verbosity: Verbosity,
+    /// Stop after the plan and its estimate.
+    pub dry_run: bool,
+    /// What `solidtex texture` chose (written into the report).
+    pub choices: Option<serde_json::Value>,
 }
 
 impl RunConfig {
     /// Resolves the pipeline source, the output format and refuses overwriting the input.
     pub fn from_args(args: RunArgs) -> Result<RunConfig> {
         let pipeline = resolve_pipeline(&args.pipeline)?;
-        let format = output_format(&args.output, args.ascii)?;
-        if same_file(&args.input, &args.output) {
+        let outputs = Outputs::check(
+            &args.input,
+            &args.output,
+            args.ascii,
+            args.report.as_deref(),
+            &args.preview,
+        )?;
+        let verbosity = verbosity(args.quiet, args.verbose);
+        if args.max_triangles == 0 {
+            bail!("--max-triangles must be at least 1");
+        }
+        Ok(RunConfig {
+            pipeline,
+            input: args.input,
+            output: args.output,
+            format: outputs.format,
+            report: args.report,
+            preview: outputs.preview,
+            overrides: args.set,
+            dry_run: args.dry_run,
+            choices: None,
+            budget: Budget {
+                max_triangles: args.max_triangles,
+            },
+            verbosity,
+        })
+    }
+}
+
+/// `--preview FILE.png` of `run` and `texture`: where, and how to render.
+#[derive(Debug, Clone)]
+pub struct PreviewTarget {
+    pub path: PathBuf,
+    pub params: PreviewParams,
+}
+
+/// The preview options shared by `preview`, `run --preview` and `texture --preview`.
+#[derive(Debug, Clone, Default)]
+pub struct PreviewOptions {
+    pub view: Option<String>,
+    pub size: Option<String>,
+    pub color: Option<String>,
+}
+
+impl PreviewOptions {
+    /// Renderer parameters from the flags (defaults where absent), validated.
+    /// `flag` is the flags' common prefix (`--` or `--preview-`), for messages.
+    pub fn params(&self, flag: &str) -> Result<PreviewParams> {
+        let mut params = PreviewParams::default();
+        if let Some(v) = &self.view {
+            params.view = v.parse().map_err(|e| anyhow::anyhow!("{flag}view: {e}"))?;
+        }
+        if let Some(s) = &self.size {
+            let (w, h) = parse_size(s).map_err(|e| anyhow::anyhow!("{flag}size: {e}"))?;
+            (params.width, params.height) = (w, h);
+        }
+        if let Some(c) = &self.color {
+            params.color = match c.trim().to_ascii_lowercase().as_str() {
+                "shade" | "shaded" => ColorMode::Shaded,
+                "curvature" => ColorMode::Curvature,
+                "displacement" => ColorMode::Displacement,
+                other => bail!(
+                    "{flag}color: unknown colour mode `{other}`, expected shade, curvature or displacement"
+                ),
+            };
+        }
+        params
+            .validate()
+            .map_err(|e| anyhow::anyhow!("preview parameter {e}"))?;
+        Ok(params)
+    }
+}
+
+/// The files a `run` or `texture` command writes, checked before any work: known formats, and
+/// no file written over the input or over another output.
+#[derive(Debug)]
+pub struct Outputs {
+    pub format: MeshFormat,
+    pub preview: Option<PreviewTarget>,
+}
+
+impl Outputs {
+    pub fn check(
+        input: &Path,
+        output: &Path,
+        ascii: bool,
+        report: Option<&Path>,
+        preview: &PreviewArgs,
+    ) -> Result<Outputs> {
+        let format = output_format(output, ascii)?;
+        if same_file(input, output) {
             bail!(
                 "refusing to write the output over the input file {} (give another -o OUTPUT)",
-                args.input.display()
+                input.display()
             );
         }
-        if let Some(report) = &args.report {
-            for (what, other) in [("input", &args.input), ("output", &args.output)] {
+        if let Some(report) = report {
+            for (what, other) in [("input", input), ("output", output)] {
                 if same_file(other, report) {
                     bail!(
                         "the report {} would overwrite the {what} file",
@@ -83,26 +183,80 @@ impl RunConfig {
                 }
             }
         }
-        let verbosity = match (args.quiet, args.verbose) {
-            (true, _) => Verbosity::Quiet,
-            (false, true) => Verbosity::Verbose,
-            (false, false) => Verbosity::Normal,
+        let preview = match &preview.preview {
+            None => {
+                if preview.preview_view.is_some()
+                    || preview.preview_size.is_some()
+                    || preview.preview_color.is_some()
+                {
+                    bail!(
+                        "--preview-view, --preview-size and --preview-color shape the --preview picture: give --preview FILE.png too"
+                    );
+                }
+                None
+            }
+            Some(path) => {
+                check_png_path(path)?;
+                let mut others = vec![("input", input), ("output", output)];
+                if let Some(r) = report {
+                    others.push(("report", r));
+                }
+                for (what, other) in others {
+                    if same_file(other, path) {
+                        bail!(
+                            "the preview {} would overwrite the {what} file",
+                            path.display()
+                        );
+                    }
+                }
+                let params = PreviewOptions {
+                    view: preview.preview_view.clone(),
+                    size: preview.preview_size.clone(),
+                    color: preview.preview_color.clone(),
+                }
+                .params("--preview-")?;
+                if params.color == ColorMode::Displacement {
+                    bail!(
+                        "--color displacement is only available in `solidtex preview MESH --reference BASE` (after decimation the pipeline's displacement has no per-vertex form); use shade or curvature"
+                    );
+                }
+                Some(PreviewTarget {
+                    path: path.clone(),
+                    params,
+                })
+            }
         };
-        if args.max_triangles == 0 {
-            bail!("--max-triangles must be at least 1");
-        }
-        Ok(RunConfig {
-            pipeline,
-            input: args.input,
-            output: args.output,
-            format,
-            report: args.report,
-            overrides: args.set,
-            budget: Budget {
-                max_triangles: args.max_triangles,
-            },
-            verbosity,
-        })
+        Ok(Outputs { format, preview })
+    }
+}
+
+/// A preview file must end in `.png`.
+pub fn check_png_path(path: &Path) -> Result<()> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if ext.as_deref() != Some("png") {
+        bail!(
+            "cannot write the preview {}: give it a .png extension",
+            path.display()
+        );
+    }
+    if path.is_dir() {
+        bail!(
+            "cannot write the preview {}: it is a directory",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// `-q` / `-v` → a [`Verbosity`].
+pub fn verbosity(quiet: bool, verbose: bool) -> Verbosity {
+    match (quiet, verbose) {
+        (true, _) => Verbosity::Quiet,
+        (false, true) => Verbosity::Verbose,
+        (false, false) => Verbosity::Normal,
     }
 }
 
@@ -130,26 +284,6 @@ fn resolve_pipeline(arg: &str) -> Result<PipelineSource> {
         "unknown preset `{arg}` and no such file; known presets: {} (or give a path to a .json file)",
         presets::names()
     )
-}
-
-/// The STL encoding for `output`: `.stl` is binary unless `--ascii`.
-fn output_format(output: &Path, ascii: bool) -> Result<StlFormat> {
-    let ext = output
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    match ext.as_deref() {
-        Some("stl") if ascii => Ok(StlFormat::Ascii),
-        Some("stl") => Ok(StlFormat::Binary),
-        Some(other) => bail!(
-            "cannot write {}: unsupported output format `.{other}` (supported: .stl)",
-            output.display()
-        ),
-        None => bail!(
-            "cannot write {}: give the output an .stl extension",
-            output.display()
-        ),
-    }
 }
 
 /// Whether `a` and `b` name the same file: same canonical path, or (on Unix) the same inode, so
@@ -186,25 +320,6 @@ fn canonical_target(p: &Path) -> Option<PathBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn output_formats_come_from_the_extension() {
-        assert_eq!(
-            output_format(Path::new("a.stl"), false).unwrap(),
-            StlFormat::Binary
-        );
-        assert_eq!(
-            output_format(Path::new("a.STL"), true).unwrap(),
-            StlFormat::Ascii
-        );
-        assert!(
-            output_format(Path::new("a.obj"), false)
-                .unwrap_err()
-                .to_string()
-                .contains(".obj")
-        );
-        assert!(output_format(Path::new("a"), false).is_err());
-    }
 
     #[test]
     fn same_file_sees_through_relative_paths() {

@@ -4,8 +4,10 @@
 mod cli;
 mod commands;
 mod config;
+mod mesh_io;
 mod presets;
 mod progress;
+mod texture_cli;
 mod ui;
 
 use std::process::ExitCode;

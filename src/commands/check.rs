@@ -15,7 +15,7 @@ struct CheckJson<'a> {
 }
 
 pub fn run(args: &CheckArgs) -> anyhow::Result<Outcome> {
-    let mesh = solidtex_stl::read_stl(&args.file)?;
+    let mesh = crate::mesh_io::read_mesh(&args.file)?;
     let report = check(&mesh, &CheckParams::default());
     let file = args.file.display().to_string();
     if args.json {

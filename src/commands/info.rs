@@ -5,17 +5,17 @@ use solidtex_mesh::stats::{AngleStats, EdgeStats, angle_stats, edge_length_stats
 use solidtex_mesh::topology::analyze;
 use solidtex_pipeline::MeshSummary;
 use solidtex_pipeline::summary::BoxSummary;
-use solidtex_stl::{ReadOptions, StlFormat, read_stl_with};
 
 use super::Outcome;
 use crate::cli::InfoArgs;
+use crate::mesh_io::{MeshFormat, read_mesh_with_format};
 use crate::ui;
 
 /// The `--json` object. Keys are stable: add, never rename.
 #[derive(Serialize)]
 struct InfoJson {
     file: String,
-    format: StlFormat,
+    format: MeshFormat,
     bytes: u64,
     triangles: usize,
     vertices: usize,
@@ -42,13 +42,13 @@ struct InfoJson {
 }
 
 pub fn run(args: &InfoArgs) -> anyhow::Result<Outcome> {
-    let (mesh, read) = read_stl_with(&args.file, &ReadOptions::default())?;
+    let (mesh, format, bytes) = read_mesh_with_format(&args.file)?;
     let topo = analyze(&mesh);
     let summary = MeshSummary::of(&mesh);
     let info = InfoJson {
         file: args.file.display().to_string(),
-        format: read.format,
-        bytes: read.bytes,
+        format,
+        bytes,
         triangles: topo.triangles,
         vertices: topo.vertices,
         edges: topo.edges,
@@ -88,10 +88,7 @@ fn text(i: &InfoJson) -> String {
     let [sx, sy, sz] = i.bbox.size;
     let [x0, y0, z0] = i.bbox.min;
     let [x1, y1, z1] = i.bbox.max;
-    let format = match i.format {
-        StlFormat::Binary => "binary",
-        StlFormat::Ascii => "ASCII",
-    };
+    let format = i.format.label();
     let winding = if i.consistently_oriented {
         if i.outward {
             "consistent, outward"
@@ -105,7 +102,7 @@ fn text(i: &InfoJson) -> String {
     let a = &i.angles;
     [
         format!(
-            "file                   {} ({format} STL, {} bytes)",
+            "file                   {} ({format}, {} bytes)",
             i.file, i.bytes
         ),
         format!("triangles              {}", i.triangles),

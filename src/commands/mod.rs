@@ -3,8 +3,10 @@
 mod check;
 mod info;
 mod presets;
+mod preview;
 mod run;
 mod schema;
+mod texture;
 
 use std::process::ExitCode;
 
@@ -40,6 +42,8 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<Outcome> {
         Command::Info(args) => info::run(&args),
         Command::Check(args) => check::run(&args),
         Command::Run(args) => run::run(args),
+        Command::Preview(args) => preview::run(&args),
+        Command::Texture(args) => texture::run(*args),
         Command::Schema(args) => schema::run(&args),
         Command::Presets(args) => presets::run(&args),
     }

@@ -13,9 +13,12 @@ use solidtex_pipeline::{
     MeshEstimate, MeshSummary, Pipeline, Plan, RunReport, StageEstimate, apply_override, parse_json,
 };
 
-use super::Outcome;
+use solidtex_mesh::Mesh;
+
+use super::{Outcome, preview};
 use crate::cli::RunArgs;
 use crate::config::{RunConfig, Verbosity};
+use crate::mesh_io::{read_mesh, write_mesh};
 use crate::progress::CliObserver;
 use crate::ui;
 
@@ -23,6 +26,9 @@ use crate::ui;
 #[derive(Serialize)]
 struct ReportJson<'a> {
     pipeline: String,
+    /// `solidtex texture` only: the automatic choices and why.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    choices: Option<&'a serde_json::Value>,
     input: &'a MeshSummary,
     stages: &'a [solidtex_pipeline::StageRecord],
     output: Option<&'a MeshSummary>,
@@ -40,32 +46,77 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
             ui::warning(&format!("pipeline {label}: {w}"));
         }
     }
-
-    let mesh = solidtex_stl::read_stl(&config.input)?;
+    let mesh = read_mesh(&config.input)?;
     let estimates = plan
         .check_budget(&MeshEstimate::of_mesh(&mesh), &config.budget)
         .with_context(|| format!("pipeline {label}"))?;
     if config.verbosity == Verbosity::Verbose {
         print_estimates(&estimates);
     }
+    if config.dry_run {
+        if config.verbosity != Verbosity::Quiet {
+            ui::note(&format!(
+                "dry run: pipeline {label} is valid for {} ({} triangles) and within the budget; nothing run, nothing written",
+                config.input.display(),
+                mesh.triangles.len()
+            ));
+        }
+        return Ok(Outcome::Success);
+    }
+    execute(&config, &plan, mesh)
+}
 
+/// Runs a checked plan on the input mesh and writes the output (then the preview and the
+/// report). Nothing is written unless every stage succeeded; the preview is rendered before the
+/// output is written, so a rendering problem leaves no file behind.
+pub fn execute(config: &RunConfig, plan: &Plan, mesh: Mesh) -> Result<Outcome> {
+    let label = config.pipeline.label();
     let mut observer = CliObserver::new(config.verbosity);
     let warnings: Vec<String> = plan.warnings().iter().map(ToString::to_string).collect();
     match plan.run(mesh, &mut observer) {
         Ok((mesh, mut report)) => {
-            solidtex_stl::write_stl(&config.output, &mesh, config.format)?;
-            name_files(&mut report, &config);
+            let picture = match &config.preview {
+                Some(p) => Some((&p.path, preview::render_result(&mesh, &p.params)?)),
+                None => None,
+            };
+            write_mesh(&config.output, &mesh, config.format)?;
+            if let Some((path, image)) = &picture
+                && let Err(e) = preview::write_result(path, image)
+            {
+                // The output and its preview go together: no output without the picture asked for.
+                let _ = std::fs::remove_file(&config.output);
+                return Err(e.context(format!(
+                    "nothing written to {} either",
+                    config.output.display()
+                )));
+            }
+            name_files(&mut report, config);
             if let Some(path) = &config.report {
-                write_report(path, &label, &report, warnings, None)?;
+                write_report(path, config, &report, warnings, None)?;
+            }
+            // `run` stays silent off a terminal (scripts); `texture` talks to a person.
+            let announce = config.verbosity == Verbosity::Verbose
+                || (config.choices.is_some() && config.verbosity == Verbosity::Normal);
+            if announce {
+                let written = std::iter::once(&config.output)
+                    .chain(picture.as_ref().map(|(p, _)| *p))
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(" and ");
+                ui::note(&format!(
+                    "wrote {written} ({} triangles, {})",
+                    mesh.triangles.len(),
+                    config.format.label()
+                ));
             }
             Ok(Outcome::Success)
         }
         Err(failure) => {
             let message = format!("{label}: {failure}");
             let mut report = failure.report.clone();
-            name_files(&mut report, &config);
+            name_files(&mut report, config);
             if let Some(path) = &config.report {
-                write_report(path, &label, &report, warnings, Some(message.clone()))?;
+                write_report(path, config, &report, warnings, Some(message.clone()))?;
             }
             if failure.is_check_failure() {
                 ui::error(&format!(
@@ -102,7 +153,7 @@ fn name_files(report: &mut RunReport, config: &RunConfig) {
     }
 }
 
-fn print_estimates(estimates: &[StageEstimate]) {
+pub fn print_estimates(estimates: &[StageEstimate]) {
     for (i, e) in estimates.iter().enumerate() {
         ui::note(&format!(
             "plan [{}/{}] {:<12} ~{} triangles, ~{:.1} MB STL, ~{:.1} MB peak memory",
@@ -119,13 +170,14 @@ fn print_estimates(estimates: &[StageEstimate]) {
 /// Writes the report next to its final name, then renames, so a reader never sees half a file.
 fn write_report(
     path: &Path,
-    label: &str,
+    config: &RunConfig,
     report: &RunReport,
     warnings: Vec<String>,
     error: Option<String>,
 ) -> Result<()> {
     let json = ReportJson {
-        pipeline: label.to_owned(),
+        pipeline: config.pipeline.label(),
+        choices: config.choices.as_ref(),
         input: &report.input,
         stages: &report.stages,
         output: report.output.as_ref(),

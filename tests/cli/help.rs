@@ -4,7 +4,9 @@ use crate::support::*;
 
 #[test]
 fn every_command_has_help_with_an_example() {
-    for cmd in ["info", "check", "run", "schema", "presets"] {
+    for cmd in [
+        "info", "check", "run", "texture", "preview", "schema", "presets",
+    ] {
         let out = solidtex(&[cmd, "--help"]);
         out.assert_ok();
         assert!(

@@ -143,9 +143,19 @@ fn every_shipped_pipeline_runs_end_to_end_on_the_cube() {
                 mesh.signed_volume()
             );
         } else {
+            // Raised dots add volume; dimples and veins are depressions and remove some.
+            let pattern = pipeline["stages"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|s| s["stage"] == "texture")
+                .map(|s| s["pattern"].clone())
+                .unwrap();
+            let raised = pattern["kind"] == "dots" && pattern["height"].as_f64().unwrap() > 0.0;
+            let change = mesh.signed_volume() - input.signed_volume();
             assert!(
-                mesh.signed_volume() > input.signed_volume(),
-                "{name}: raised dots add volume"
+                if raised { change > 1.0 } else { change < -1.0 },
+                "{name}: volume change {change} mm³ for pattern {pattern}"
             );
         }
         solidtex(&["check", out_path.to_str().unwrap()]).assert_ok();

@@ -30,6 +30,7 @@
 //!    calling `remesh` and wrapping its report with [`StageOutput::new`]);
 //! 3. one line in the stage table: `Remesh(RemeshParams) = "remesh",`.
 
+pub mod auto;
 pub mod error;
 pub mod estimate;
 mod model;

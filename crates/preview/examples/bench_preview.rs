@@ -2,6 +2,10 @@
 //! field, rendered at 1200 × 900 in several configurations.
 //!
 //! `cargo run --release -p solidtex-preview --example bench_preview [-- OUT.png]`
+//!
+//! Prints wall time (best of 3) and CPU time (user + system of the process, mean of the 3 runs,
+//! from `/proc/self/stat`), since wall time is meaningless on a shared machine. The target is
+//! ≤ 2 s for 2 M triangles.
 
 #![allow(clippy::print_stdout)] // a benchmark/sample program reports on stdout
 
@@ -73,6 +77,7 @@ fn main() {
     for (name, params, with_scalars) in &configs {
         let runs = 3;
         let mut best = f64::INFINITY;
+        let cpu0 = cpu_seconds();
         for _ in 0..runs {
             let t = Instant::now();
             let img =
@@ -80,7 +85,9 @@ fn main() {
             best = best.min(t.elapsed().as_secs_f64());
             std::hint::black_box(img);
         }
-        println!("{name:<40} best of {runs}: {best:.3} s");
+        let cpu = cpu_seconds().zip(cpu0).map(|(b, a)| (b - a) / runs as f64);
+        let cpu = cpu.map_or("n/a".to_owned(), |c| format!("{c:.3}"));
+        println!("{name:<40} wall best of {runs}: {best:.3} s   CPU mean: {cpu} s");
     }
     let img = render(&mesh, &base, None).expect("render");
     let t = Instant::now();
@@ -91,4 +98,15 @@ fn main() {
         img.height,
         t.elapsed().as_secs_f64()
     );
+}
+
+/// User + system CPU seconds of this process so far (Linux `/proc/self/stat`, 100 ticks a
+/// second on every common kernel configuration), or `None` elsewhere.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
 }

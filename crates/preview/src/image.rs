@@ -43,9 +43,9 @@ impl Image {
 /// Writes `image` as a PNG file, atomically: it is encoded into a temporary file next to `path`
 /// which is then renamed over `path`, so a failed write never leaves a truncated image.
 pub fn write_png(path: &Path, image: &Image) -> Result<(), PreviewError> {
-    let io_err = |source: std::io::Error| PreviewError::Io {
+    let io_err = |error: std::io::Error| PreviewError::Io {
         path: path.to_owned(),
-        source,
+        error,
     };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -55,16 +55,37 @@ pub fn write_png(path: &Path, image: &Image) -> Result<(), PreviewError> {
         .prefix(".solidtex-preview")
         .suffix(".png.tmp")
         .tempfile_in(dir)
-        .map_err(io_err)?;
+        // Without tempfile's own "at path <temporary name>": the message names `path` already.
+        .map_err(|e| io_err(std::io::Error::new(e.kind(), e.kind().to_string())))?;
     let mut out = BufWriter::new(tmp.as_file());
     image
         .encode_png(&mut out)
-        .map_err(|source| PreviewError::Encode {
+        .map_err(|error| PreviewError::Encode {
             path: path.to_owned(),
-            source,
+            error,
         })?;
     out.flush().map_err(io_err)?;
     drop(out);
+    let permissions = final_permissions(path, tmp.as_file()).map_err(io_err)?;
+    tmp.as_file().set_permissions(permissions).map_err(io_err)?;
     tmp.persist(path).map_err(|e| io_err(e.error))?;
     Ok(())
+}
+
+/// Permissions of the finished file: those of the file it replaces, else 0644 on Unix (the
+/// temporary file is created 0600, which is not what a user expects of an output).
+fn final_permissions(path: &Path, tmp: &std::fs::File) -> std::io::Result<std::fs::Permissions> {
+    if let Ok(existing) = std::fs::metadata(path) {
+        return Ok(existing.permissions());
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = tmp;
+        Ok(std::fs::Permissions::from_mode(0o644))
+    }
+    #[cfg(not(unix))]
+    {
+        Ok(tmp.metadata()?.permissions())
+    }
 }

@@ -72,23 +72,22 @@ pub enum PreviewError {
     /// More triangles than the renderer's ids can tell apart (2³¹ − 1).
     #[error("too many triangles to render ({0})")]
     TooManyTriangles(usize),
-    /// Creating, writing or renaming the PNG file failed.
-    #[error("writing {}: {source}", path.display())]
+    /// Creating, writing or renaming the PNG file failed. (The cause is in the message and not
+    /// a `source()`, so chain-printing reporters do not say it twice.)
+    #[error("writing {}: {error}", path.display())]
     Io {
         /// The PNG file.
         path: PathBuf,
         /// The I/O error.
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// PNG encoding failed.
-    #[error("encoding PNG {}: {source}", path.display())]
+    #[error("encoding PNG {}: {error}", path.display())]
     Encode {
         /// The PNG file.
         path: PathBuf,
         /// The encoder's error.
-        #[source]
-        source: png::EncodingError,
+        error: png::EncodingError,
     },
 }
 

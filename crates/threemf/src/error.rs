@@ -9,8 +9,8 @@ use std::path::PathBuf;
 pub struct ThreeMfError {
     /// The 3MF file (or the name given for a reader or writer).
     pub path: PathBuf,
-    /// What is wrong.
-    #[source]
+    /// What is wrong. Not a `source()`: the message already contains it, and error reporters
+    /// that print the chain (`{:#}` of anyhow) would say it twice.
     pub kind: ErrorKind,
 }
 

@@ -51,8 +51,30 @@ pub fn write_3mf(path: &Path, mesh: &Mesh) -> Result<(), ThreeMfError> {
         .map_err(|e| err(e.into()))?;
     let out = write_package(BufWriter::with_capacity(1 << 20, tmp.as_file()), mesh).map_err(err)?;
     out.into_inner().map_err(|e| err(e.into_error().into()))?;
+    let permissions = final_permissions(path, tmp.as_file()).map_err(|e| err(e.into()))?;
+    tmp.as_file()
+        .set_permissions(permissions)
+        .map_err(|e| err(e.into()))?;
     tmp.persist(path).map_err(|e| err(e.error.into()))?;
     Ok(())
+}
+
+/// Permissions of the finished file: those of the file it replaces, else 0644 on Unix (the
+/// temporary file is created 0600, which is not what a user expects of an output).
+fn final_permissions(path: &Path, tmp: &std::fs::File) -> std::io::Result<std::fs::Permissions> {
+    if let Ok(existing) = std::fs::metadata(path) {
+        return Ok(existing.permissions());
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = tmp;
+        Ok(std::fs::Permissions::from_mode(0o644))
+    }
+    #[cfg(not(unix))]
+    {
+        Ok(tmp.metadata()?.permissions())
+    }
 }
 
 /// Writes `mesh` as a 3MF package into `writer` and returns the writer. Errors name the file as

@@ -1,0 +1,257 @@
+//! Automatic parameters: from a pattern and a print process to a texture pipeline.
+//!
+//! [`texture_pipeline`] is what `solidtex texture` runs. It chooses
+//! - the remesh edge length `L` from the pattern's smallest lateral feature (a quarter of it, the
+//!   texture stage's own resolution rule, with a margin), never finer than the process can print (half its
+//!   lateral resolution) and never coarser than [`MAX_EDGE_LENGTH`];
+//! - the decimation tolerance from the relief: [`TOLERANCE_PER_RELIEF`] of it, at most half a
+//!   layer height (an error the process cannot show);
+//!
+//! and returns the pipeline as a JSON document (`repair → remesh → texture → decimate → check`),
+//! which is exactly what a user can save and give to `solidtex run`, with the [`AutoChoice`]s and
+//! the process warnings (features finer than two lateral resolutions, relief below one layer).
+
+mod process;
+
+use serde::Serialize;
+use serde_json::{Value, json};
+use solidtex_mesh::params::Validate;
+use solidtex_texture::Pattern;
+
+pub use process::{Process, ProcessProfile};
+
+use crate::error::{PipelineError, join_path};
+
+/// Coarsest edge length chosen (mm): beyond it the part's own curvature, not the texture,
+/// decides how fine the mesh must be, and 1 mm is what a slicer needs for smooth walls.
+pub const MAX_EDGE_LENGTH: f64 = 1.0;
+/// Edge length per smallest feature. The texture stage warns when the mean edge exceeds a
+/// quarter of the smallest feature, and a remeshed mean edge lands a few per cent above the
+/// target `L` (measured: 0.764 mm for `L = 0.75`), hence the margin below 0.25.
+pub const EDGE_PER_FEATURE: f64 = 0.22;
+/// The texture stage's resolution rule: mean edge at most this fraction of the smallest feature.
+pub const STAGE_EDGE_PER_FEATURE: f64 = 0.25;
+/// Decimation tolerance per relief height (2 %): invisible next to the relief.
+pub const TOLERANCE_PER_RELIEF: f64 = 0.02;
+/// Smallest tolerance chosen (mm), about 60 f32 ulps at 250 mm from the origin.
+pub const MIN_TOLERANCE: f64 = 0.001;
+
+/// Inputs of [`texture_pipeline`] besides the pattern.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AutoParams {
+    /// The print process.
+    pub process: ProcessProfile,
+    /// Remesh edge length (mm) instead of the automatic choice.
+    pub edge_length: Option<f64>,
+    /// Decimation tolerance (mm) instead of the automatic choice.
+    pub tolerance: Option<f64>,
+    /// Start with a `repair` stage. Default true.
+    pub repair: bool,
+}
+
+impl AutoParams {
+    /// Automatic choices for `process`.
+    pub fn new(process: ProcessProfile) -> Self {
+        AutoParams {
+            process,
+            edge_length: None,
+            tolerance: None,
+            repair: true,
+        }
+    }
+}
+
+/// What [`texture_pipeline`] chose, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AutoChoice {
+    /// Pattern kind.
+    pub pattern: &'static str,
+    /// The pattern's smallest lateral feature (mm).
+    pub smallest_feature: f64,
+    /// Peak-to-valley relief of the pattern (mm).
+    pub relief: f64,
+    /// The process the choices are for.
+    pub process: ProcessProfile,
+    /// Remesh edge length (mm).
+    pub edge_length: f64,
+    /// Why this edge length.
+    pub edge_length_rule: String,
+    /// Decimation tolerance (mm).
+    pub tolerance: f64,
+    /// Why this tolerance.
+    pub tolerance_rule: String,
+    /// What the process will not reproduce well, and what the choices could not honour.
+    pub warnings: Vec<String>,
+}
+
+/// Builds the pipeline for texturing with `pattern` (the JSON of a pattern, `{"kind": ...}`).
+///
+/// Errors name the JSON path inside the pattern (`pattern.height`). The returned document is a
+/// complete pipeline; parse it with [`Pipeline::from_value`](crate::Pipeline::from_value).
+pub fn texture_pipeline(
+    pattern: &Value,
+    params: &AutoParams,
+) -> Result<(Value, AutoChoice), PipelineError> {
+    params
+        .process
+        .validate()
+        .map_err(|e| PipelineError::invalid(e.field, e.message))?;
+    let typed = parse_pattern(pattern)?;
+    let field = typed.height_field();
+    let smallest = field.smallest_feature() as f64;
+    let relief = relief(&typed);
+    let process = &params.process;
+
+    let (edge_length, edge_length_rule) = match params.edge_length {
+        Some(l) => {
+            check_length("edge_length", l, 1000.0)?;
+            (l, "given".to_owned())
+        }
+        None => choose_edge_length(smallest, process),
+    };
+    let (tolerance, tolerance_rule) = match params.tolerance {
+        Some(t) => {
+            check_length("tolerance", t, 100.0)?;
+            (t, "given".to_owned())
+        }
+        None => choose_tolerance(relief, process),
+    };
+    let mut warnings = process.warnings(smallest, relief);
+    if edge_length > STAGE_EDGE_PER_FEATURE * smallest {
+        warnings.push(format!(
+            "edge length {edge_length} mm is coarser than a quarter of the smallest feature \
+             ({:.3} mm): the texture will be under-sampled",
+            STAGE_EDGE_PER_FEATURE * smallest
+        ));
+    }
+
+    let mut stages = Vec::new();
+    if params.repair {
+        stages.push(json!({"stage": "repair"}));
+    }
+    stages.push(json!({"stage": "remesh", "edge_length": edge_length}));
+    stages.push(json!({"stage": "texture", "pattern": pattern}));
+    stages.push(json!({"stage": "decimate", "tolerance": tolerance}));
+    stages.push(json!({"stage": "check"}));
+    let description = format!(
+        "solidtex texture: {} for {} (layer {} mm, {} {} mm): remesh {edge_length} mm, decimate within {tolerance} mm, check",
+        typed.kind(),
+        process.process.name(),
+        process.layer_height,
+        process.process.lateral_name(),
+        process.lateral_resolution,
+    );
+    let doc = json!({"description": description, "stages": stages});
+    let choice = AutoChoice {
+        pattern: typed.kind(),
+        smallest_feature: smallest,
+        relief,
+        process: process.clone(),
+        edge_length,
+        edge_length_rule,
+        tolerance,
+        tolerance_rule,
+        warnings,
+    };
+    Ok((doc, choice))
+}
+
+/// The pattern JSON → a validated [`Pattern`], errors at `pattern.<field>`.
+fn parse_pattern(pattern: &Value) -> Result<Pattern, PipelineError> {
+    let typed: Pattern = serde_path_to_error::deserialize(pattern).map_err(|e| {
+        let path = join_path("pattern", &e.path().to_string());
+        PipelineError::invalid(path, e.into_inner().to_string())
+    })?;
+    typed
+        .validate()
+        .map_err(|e| PipelineError::invalid(join_path("pattern", &e.field), e.message))?;
+    Ok(typed)
+}
+
+fn check_length(name: &str, v: f64, max: f64) -> Result<(), PipelineError> {
+    if !(v.is_finite() && v > 0.0 && v <= max) {
+        return Err(PipelineError::invalid(
+            name,
+            format!("must be in (0, {max}] mm, got {v}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Peak-to-valley height of the relief (mm): the pattern's height or depth.
+pub fn relief(pattern: &Pattern) -> f64 {
+    match pattern {
+        Pattern::Scales(p) => p.height.abs(),
+        Pattern::Dots(p) => p.height.abs(),
+        Pattern::Dimples(p) => p.depth,
+        Pattern::Wood(p) => p.depth,
+        Pattern::Marble(p) => p.depth,
+        Pattern::Noise(p) => 2.0 * p.amplitude,
+        Pattern::Knurl(p) => p.depth,
+        Pattern::Cells(p) => p.depth,
+    }
+}
+
+/// `L = clamp(0.22 · smallest, lateral/2, 1 mm)`, rounded down to two significant digits.
+fn choose_edge_length(smallest: f64, process: &ProcessProfile) -> (f64, String) {
+    let wanted = EDGE_PER_FEATURE * smallest;
+    let floor = 0.5 * process.lateral_resolution;
+    let (l, rule) = if wanted < floor {
+        (
+            floor,
+            format!(
+                "half the {} ({floor} mm): 0.22 × the smallest feature ({wanted:.3} mm) is finer than the process prints",
+                process.process.lateral_name()
+            ),
+        )
+    } else if wanted > MAX_EDGE_LENGTH {
+        (
+            MAX_EDGE_LENGTH,
+            format!("the largest automatic edge length ({MAX_EDGE_LENGTH} mm)"),
+        )
+    } else {
+        (
+            wanted,
+            format!(
+                "0.22 × the smallest feature ({smallest:.3} mm), just under the quarter the texture needs"
+            ),
+        )
+    };
+    (round_down_2(l), rule)
+}
+
+/// `t = max(min(2 % of the relief, layer/2), 0.001 mm)`, rounded down to two significant digits.
+fn choose_tolerance(relief: f64, process: &ProcessProfile) -> (f64, String) {
+    let wanted = TOLERANCE_PER_RELIEF * relief;
+    let cap = 0.5 * process.layer_height;
+    let (t, rule) = if wanted > cap {
+        (
+            cap,
+            format!("half a layer ({cap} mm), below 2 % of the relief ({wanted:.4} mm)"),
+        )
+    } else {
+        (wanted, format!("2 % of the relief ({relief} mm)"))
+    };
+    if t < MIN_TOLERANCE {
+        return (
+            MIN_TOLERANCE,
+            format!("the smallest automatic tolerance ({MIN_TOLERANCE} mm)"),
+        );
+    }
+    (round_down_2(t), rule)
+}
+
+/// `x` rounded down to two significant digits (0.4375 → 0.43), so printed pipelines read well.
+fn round_down_2(x: f64) -> f64 {
+    if !(x.is_finite() && x > 0.0) {
+        return x;
+    }
+    let e = x.log10().floor() as i32 - 1;
+    let scale = 10f64.powi(-e);
+    let r = (x * scale * (1.0 + 1e-12)).floor() / scale;
+    // Re-parse through the shortest decimal so the JSON shows `0.43`, not `0.42999999999999994`.
+    format!("{r:.*}", (-e).max(0) as usize).parse().unwrap_or(r)
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,121 @@
+use serde_json::json;
+
+use super::*;
+use crate::{Pipeline, Plan};
+
+fn fff() -> AutoParams {
+    AutoParams::new(Process::Fff.profile())
+}
+
+#[test]
+fn edge_length_is_a_quarter_of_the_smallest_feature() {
+    // Scales of size 3: the smallest feature is the sphere radius, 3 mm → L = 0.22 · 3.
+    let (doc, c) =
+        texture_pipeline(&json!({"kind": "scales", "size": 3, "height": 0.6}), &fff()).unwrap();
+    assert_eq!(c.smallest_feature, 3.0);
+    assert_eq!(c.edge_length, 0.66);
+    assert_eq!(
+        doc["stages"][1],
+        json!({"stage": "remesh", "edge_length": 0.66})
+    );
+    // 2 % of 0.6 mm = 0.012 mm, below half a 0.2 mm layer.
+    assert_eq!(c.tolerance, 0.012);
+    assert!(c.warnings.is_empty(), "{:?}", c.warnings);
+}
+
+#[test]
+fn the_document_is_a_valid_pipeline_in_the_expected_order() {
+    let (doc, _) = texture_pipeline(
+        &json!({"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5}),
+        &fff(),
+    )
+    .unwrap();
+    let names: Vec<&str> = doc["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["stage"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["repair", "remesh", "texture", "decimate", "check"]);
+    let plan = Plan::new(Pipeline::from_value(doc).unwrap()).unwrap();
+    assert!(plan.warnings().is_empty());
+}
+
+#[test]
+fn the_process_bounds_edge_length_and_tolerance() {
+    // Knurl of pitch 0.4: smallest feature 0.2 → wanted L = 0.044, but FFF prints no finer than
+    // half a 0.4 mm nozzle.
+    let knurl = json!({"kind": "knurl", "pitch": 0.4, "depth": 0.1});
+    let (_, c) = texture_pipeline(&knurl, &fff()).unwrap();
+    assert_eq!(c.edge_length, 0.2);
+    assert_eq!(c.warnings.len(), 3, "{:?}", c.warnings);
+    assert!(c.warnings[0].contains("finer than 2 nozzle widths"));
+    assert!(c.warnings[1].contains("less than one layer"));
+    assert!(c.warnings[2].contains("under-sampled"));
+    // The same on PolyJet: fine enough, no warnings.
+    let (_, c) = texture_pipeline(&knurl, &AutoParams::new(Process::Polyjet.profile())).unwrap();
+    assert_eq!(c.edge_length, 0.044);
+    assert!(c.warnings.is_empty(), "{:?}", c.warnings);
+    // A 2 mm relief on PolyJet: 2 % would be 0.04 mm, capped at half a 0.016 mm layer.
+    let deep = json!({"kind": "scales", "size": 3, "height": 2.0});
+    let (_, c) = texture_pipeline(&deep, &AutoParams::new(Process::Polyjet.profile())).unwrap();
+    assert_eq!(c.tolerance, 0.008);
+    // Large features: L capped at 1 mm.
+    let big = json!({"kind": "scales", "size": 5, "height": 1});
+    assert_eq!(texture_pipeline(&big, &fff()).unwrap().1.edge_length, 1.0);
+}
+
+#[test]
+fn explicit_choices_win_and_are_checked() {
+    let p = AutoParams {
+        edge_length: Some(0.3),
+        tolerance: Some(0.02),
+        repair: false,
+        ..fff()
+    };
+    let (doc, c) =
+        texture_pipeline(&json!({"kind": "scales", "size": 3, "height": 0.6}), &p).unwrap();
+    assert_eq!((c.edge_length, c.tolerance), (0.3, 0.02));
+    assert_eq!(doc["stages"][0]["stage"], "remesh");
+    let bad = AutoParams {
+        edge_length: Some(-1.0),
+        ..fff()
+    };
+    let e = texture_pipeline(&json!({"kind": "scales", "size": 3, "height": 0.6}), &bad);
+    assert_eq!(e.unwrap_err().path(), Some("edge_length"));
+}
+
+#[test]
+fn pattern_errors_name_the_field() {
+    let e = texture_pipeline(&json!({"kind": "scales", "size": 3}), &fff()).unwrap_err();
+    assert!(e.to_string().contains("height"), "{e}");
+    let e = texture_pipeline(
+        &json!({"kind": "scales", "size": -3, "height": 0.6}),
+        &fff(),
+    )
+    .unwrap_err();
+    assert_eq!(e.path(), Some("pattern.size"), "{e}");
+    let e = texture_pipeline(&json!({"kind": "paisley"}), &fff()).unwrap_err();
+    assert!(e.to_string().contains("paisley"), "{e}");
+    let bad_process = AutoParams::new(ProcessProfile {
+        layer_height: 0.0,
+        ..Process::Fff.profile()
+    });
+    let e = texture_pipeline(
+        &json!({"kind": "scales", "size": 3, "height": 0.6}),
+        &bad_process,
+    )
+    .unwrap_err();
+    assert_eq!(e.path(), Some("layer_height"));
+}
+
+#[test]
+fn rounding_keeps_two_significant_digits() {
+    assert_eq!(round_down_2(0.4375), 0.43);
+    assert_eq!(round_down_2(0.012), 0.012);
+    assert_eq!(round_down_2(0.25), 0.25);
+    assert_eq!(round_down_2(1.0), 1.0);
+    assert_eq!(round_down_2(0.0999999), 0.099);
+    assert_eq!("fff".parse::<Process>().unwrap(), Process::Fff);
+    assert!("laser".parse::<Process>().is_err());
+}

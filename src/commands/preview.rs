@@ -1,0 +1,91 @@
+//! `solidtex preview MESH -o FILE.png`: a shaded software rendering, and the `--preview` picture
+//! of `run` and `texture`.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use rayon::prelude::*;
+use solidtex_mesh::Mesh;
+use solidtex_mesh::bvh::TriangleBvh;
+use solidtex_preview::{ColorMode, Image, PreviewParams, render, write_png};
+
+use super::Outcome;
+use crate::cli::PreviewCmdArgs;
+use crate::config::{PreviewOptions, check_png_path, same_file};
+use crate::mesh_io::read_mesh;
+use crate::ui;
+
+pub fn run(args: &PreviewCmdArgs) -> Result<Outcome> {
+    // Everything that needs no mesh is refused first.
+    check_png_path(&args.output)?;
+    for input in std::iter::once(&args.mesh).chain(args.reference.as_ref()) {
+        if same_file(input, &args.output) {
+            bail!(
+                "refusing to write the preview over the input file {} (give another -o FILE.png)",
+                input.display()
+            );
+        }
+    }
+    let params = PreviewOptions {
+        view: args.view.clone(),
+        size: args.size.clone(),
+        color: args.color.clone(),
+    }
+    .params("--")?;
+    match (params.color, &args.reference) {
+        (ColorMode::Displacement, None) => bail!(
+            "--color displacement needs --reference MESH (the untextured part): the colour is the signed distance from it"
+        ),
+        (ColorMode::Displacement, Some(_)) | (_, None) => {}
+        (_, Some(_)) => bail!("--reference is used only with --color displacement"),
+    }
+
+    let mesh = read_mesh(&args.mesh)?;
+    let scalars = match &args.reference {
+        Some(reference) => {
+            let base = read_mesh(reference)?;
+            Some(signed_distances(&mesh, &base))
+        }
+        None => None,
+    };
+    let image = render(&mesh, &params, scalars.as_deref())
+        .with_context(|| format!("cannot render {}", args.mesh.display()))?;
+    write_png(&args.output, &image)?;
+    ui::note(&format!(
+        "wrote {} ({}×{}, {} view, {} triangles)",
+        args.output.display(),
+        params.width,
+        params.height,
+        params.view,
+        mesh.triangles.len()
+    ));
+    Ok(Outcome::Success)
+}
+
+/// Renders `mesh` for a `--preview` file; the caller writes it once the mesh is written.
+pub fn render_result(mesh: &Mesh, params: &PreviewParams) -> Result<Image> {
+    render(mesh, params, None).context("cannot render the preview")
+}
+
+/// Writes a rendered `--preview` picture.
+pub fn write_result(path: &Path, image: &Image) -> Result<()> {
+    write_png(path, image)?;
+    Ok(())
+}
+
+/// Signed distance (mm) of every vertex of `mesh` from the surface of `base`: positive on the
+/// side its closest triangle faces (outside), negative inside.
+fn signed_distances(mesh: &Mesh, base: &Mesh) -> Vec<f32> {
+    let bvh = TriangleBvh::build(base);
+    mesh.positions
+        .par_iter()
+        .map(|&p| match bvh.closest_point(p) {
+            Some(c) => {
+                let n = base.triangle_normal_f64(c.triangle as usize);
+                let side = (p - c.point).as_dvec3().dot(n);
+                if side < 0.0 { -c.distance } else { c.distance }
+            }
+            None => 0.0,
+        })
+        .collect()
+}

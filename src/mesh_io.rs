@@ -1,0 +1,135 @@
+//! Mesh files by extension: `.3mf` through `solidtex-3mf`, anything else as STL (binary or
+//! ASCII, detected by `solidtex-stl`). The one place the CLI reads or writes a mesh.
+
+use std::path::Path;
+
+use anyhow::{Result, bail};
+use serde::Serialize;
+use solidtex_mesh::Mesh;
+use solidtex_stl::{ReadOptions, StlFormat, read_stl_with};
+
+/// A mesh file format, as read or to be written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MeshFormat {
+    /// Binary STL.
+    Binary,
+    /// ASCII STL.
+    Ascii,
+    /// 3MF package (unit millimetre when written).
+    #[serde(rename = "3mf")]
+    ThreeMf,
+}
+
+impl MeshFormat {
+    /// How to name the format in text output.
+    pub fn label(self) -> &'static str {
+        match self {
+            MeshFormat::Binary => "binary STL",
+            MeshFormat::Ascii => "ASCII STL",
+            MeshFormat::ThreeMf => "3MF",
+        }
+    }
+}
+
+impl From<StlFormat> for MeshFormat {
+    fn from(f: StlFormat) -> Self {
+        match f {
+            StlFormat::Binary => MeshFormat::Binary,
+            StlFormat::Ascii => MeshFormat::Ascii,
+        }
+    }
+}
+
+/// Lower-case extension of `path`, if any.
+fn extension(path: &Path) -> Option<String> {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+}
+
+/// Whether `path` names a 3MF file (by its extension).
+pub fn is_3mf(path: &Path) -> bool {
+    extension(path).as_deref() == Some("3mf")
+}
+
+/// Reads a mesh: 3MF for `.3mf`, STL otherwise. Returns the mesh, its format and the file size.
+pub fn read_mesh_with_format(path: &Path) -> Result<(Mesh, MeshFormat, u64)> {
+    if is_3mf(path) {
+        if path.is_dir() {
+            bail!("cannot read {}: it is a directory", path.display());
+        }
+        let mesh = solidtex_3mf::read_3mf(path)?;
+        let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+        if mesh.triangles.is_empty() {
+            bail!("{}: the 3MF model has no triangles", path.display());
+        }
+        return Ok((mesh, MeshFormat::ThreeMf, bytes));
+    }
+    let (mesh, read) = read_stl_with(path, &ReadOptions::default())?;
+    Ok((mesh, read.format.into(), read.bytes))
+}
+
+/// Reads a mesh: 3MF for `.3mf`, STL otherwise.
+pub fn read_mesh(path: &Path) -> Result<Mesh> {
+    read_mesh_with_format(path).map(|(mesh, _, _)| mesh)
+}
+
+/// The format to write `output` in: from its extension (`.stl`, `.3mf`), ASCII STL with
+/// `ascii`. Refused before any work is done.
+pub fn output_format(output: &Path, ascii: bool) -> Result<MeshFormat> {
+    match extension(output).as_deref() {
+        Some("stl") if ascii => Ok(MeshFormat::Ascii),
+        Some("stl") => Ok(MeshFormat::Binary),
+        Some("3mf") if ascii => bail!(
+            "cannot write {}: --ascii applies to STL only, not to .3mf",
+            output.display()
+        ),
+        Some("3mf") => Ok(MeshFormat::ThreeMf),
+        Some(other) => bail!(
+            "cannot write {}: unsupported output format `.{other}` (supported: .stl, .3mf)",
+            output.display()
+        ),
+        None => bail!(
+            "cannot write {}: give the output an .stl or .3mf extension",
+            output.display()
+        ),
+    }
+}
+
+/// Writes `mesh` to `path` in `format`, atomically (both writers go through a temporary file).
+pub fn write_mesh(path: &Path, mesh: &Mesh, format: MeshFormat) -> Result<()> {
+    match format {
+        MeshFormat::Binary => solidtex_stl::write_stl(path, mesh, StlFormat::Binary)?,
+        MeshFormat::Ascii => solidtex_stl::write_stl(path, mesh, StlFormat::Ascii)?,
+        MeshFormat::ThreeMf => {
+            if path.is_dir() {
+                bail!("cannot write {}: it is a directory", path.display());
+            }
+            solidtex_3mf::write_3mf(path, mesh)?
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn output_formats_come_from_the_extension() {
+        let f = |p: &str, a| output_format(Path::new(p), a);
+        assert_eq!(f("a.stl", false).unwrap(), MeshFormat::Binary);
+        assert_eq!(f("a.STL", true).unwrap(), MeshFormat::Ascii);
+        assert_eq!(f("a.3mf", false).unwrap(), MeshFormat::ThreeMf);
+        assert_eq!(f("dir/a.3MF", false).unwrap(), MeshFormat::ThreeMf);
+        assert!(
+            f("a.3mf", true)
+                .unwrap_err()
+                .to_string()
+                .contains("--ascii")
+        );
+        assert!(f("a.obj", false).unwrap_err().to_string().contains(".obj"));
+        assert!(f("a", false).is_err());
+    }
+}

@@ -1,0 +1,276 @@
+//! Raw arguments of `solidtex texture` and their translation into a pattern JSON document and
+//! automatic-parameter inputs. The choices themselves are made by
+//! [`solidtex_pipeline::auto`].
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use serde_json::{Map, Value, json};
+use solidtex_pipeline::DEFAULT_MAX_TRIANGLES;
+use solidtex_pipeline::auto::{AutoParams, Process};
+
+use crate::cli::PreviewArgs;
+
+pub const TEXTURE_EXAMPLES: &str = "\
+Builds and runs the pipeline repair → remesh → texture → decimate → check, choosing
+  - the remesh edge length: 0.22 × the pattern's smallest feature (just under the quarter the
+    texture needs), never finer than half the process's lateral resolution, at most 1 mm;
+  - the decimation tolerance: 2 % of the relief, at most half a layer height;
+prints what it chose, warns when the process cannot reproduce the texture (features finer than
+2 nozzle widths / laser spots, relief below one layer), and writes OUTPUT (.stl or .3mf) only if
+the result is print-ready. --print-pipeline prints the equivalent pipeline JSON and exits:
+save it and use `solidtex run` to go further.
+
+Patterns, what --size and --height mean for each, and their defaults (mm):
+  scales   size = sphere radius (3),     height (0.6)
+  dots     size = diameter (4),          height (0.5),  spacing (1.25 × size)
+  dimples  size = mean diameter (5),     depth (0.5),   spacing (1.4 × size), jitter (0.3 × size)
+  wood     size = ring spacing (3),      depth (0.4),   width (0.4 × size)
+  marble   size = vein spacing (4),      depth (0.5)
+  noise    size = feature size (4),      height = 2 × amplitude (0.8)
+  knurl    size = pitch (2),             depth (0.4)
+  cells    size = cell size (4),         depth (0.4)
+--height and --depth are the same thing (the relief). Any other field of the pattern (see
+docs/textures.md or `solidtex schema`): -p FIELD=VALUE, or the whole pattern with --pattern-json.
+
+Processes (layer height / lateral resolution, mm): fff 0.2 / 0.4 nozzle (default),
+sls 0.1 / 0.3 laser spot, polyjet 0.016 / 0.042 voxel, sla 0.05 / 0.14 laser spot;
+--layer-height and --nozzle override either value.
+
+Examples:
+  $ solidtex texture part.stl -o part_scales.3mf --pattern scales --size 3 --height 0.6
+  $ solidtex texture part.stl -o part.stl --pattern dots --size 4 --height 0.5 --process polyjet
+  $ solidtex texture part.3mf -o marble.3mf --pattern marble -p yaw=30 --preview marble.png
+  $ solidtex texture part.stl -o out.stl --pattern-json '{\"kind\": \"cells\", \"cell_size\": 5,
+        \"depth\": 0.5}'
+  $ solidtex texture part.stl -o out.stl --pattern wood --print-pipeline > wood.json
+  $ solidtex run wood.json part.stl -o out.stl";
+
+/// `solidtex texture`.
+#[derive(Debug, Args)]
+#[command(group = clap::ArgGroup::new("what").required(true).args(["pattern", "pattern_json"]))]
+pub struct TextureArgs {
+    /// The input mesh: STL (binary or ASCII) or 3MF.
+    pub input: PathBuf,
+    /// The output file: .stl (binary unless --ascii) or .3mf. Not needed with --print-pipeline.
+    #[arg(
+        short,
+        long,
+        value_name = "OUTPUT",
+        required_unless_present = "print_pipeline"
+    )]
+    pub output: Option<PathBuf>,
+    /// The pattern: scales, dots, dimples, wood, marble, noise, knurl or cells.
+    #[arg(long, value_name = "KIND")]
+    pub pattern: Option<String>,
+    /// The whole pattern as JSON, e.g. '{"kind": "scales", "size": 2, "height": 0.5}'.
+    #[arg(long, value_name = "JSON", conflicts_with_all = ["pattern", "size", "height", "depth", "spacing", "param"])]
+    pub pattern_json: Option<String>,
+    /// The pattern's main size in mm (see the table below).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub size: Option<f64>,
+    /// The relief in mm: height of scales and dots, depth of grooves and dimples.
+    #[arg(
+        long,
+        value_name = "MM",
+        conflicts_with = "depth",
+        allow_negative_numbers = true
+    )]
+    pub height: Option<f64>,
+    /// Same as --height.
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub depth: Option<f64>,
+    /// Centre distance of dots and dimples in mm.
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub spacing: Option<f64>,
+    /// Any other pattern field, FIELD=VALUE (VALUE is JSON). Repeatable.
+    #[arg(short = 'p', long = "param", value_name = "FIELD=VALUE")]
+    pub param: Vec<String>,
+    /// Print process: fff, sls, polyjet or sla.
+    #[arg(long, value_name = "PROCESS", default_value = "fff")]
+    pub process: String,
+    /// Layer height in mm (overrides the process's).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub layer_height: Option<f64>,
+    /// Nozzle width / lateral resolution in mm (overrides the process's).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub nozzle: Option<f64>,
+    /// Remesh edge length in mm instead of the automatic choice.
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub edge_length: Option<f64>,
+    /// Decimation tolerance in mm instead of the automatic choice.
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub tolerance: Option<f64>,
+    /// Leave out the repair stage (for inputs known to be clean).
+    #[arg(long)]
+    pub no_repair: bool,
+    /// Print the pipeline JSON that would run (accepted by `solidtex run`) and exit.
+    #[arg(long)]
+    pub print_pipeline: bool,
+    /// Also write a JSON report: the choices, per-stage metrics and timing.
+    #[arg(long, value_name = "REPORT.json")]
+    pub report: Option<PathBuf>,
+    /// Write ASCII STL instead of binary.
+    #[arg(long)]
+    pub ascii: bool,
+    /// Also render the result to a PNG picture.
+    #[command(flatten)]
+    pub preview: PreviewArgs,
+    /// Refuse when the estimated triangle count after any stage exceeds this.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_TRIANGLES)]
+    pub max_triangles: u64,
+    /// Print nothing but errors.
+    #[arg(short, long)]
+    pub quiet: bool,
+    /// Print a one-line summary per stage.
+    #[arg(short, long, conflicts_with = "quiet")]
+    pub verbose: bool,
+}
+
+impl TextureArgs {
+    /// The pattern as JSON: `--pattern-json` as given, or `--pattern` with its flags and the
+    /// defaults of the table in the help.
+    pub fn pattern_json(&self) -> Result<Value> {
+        if let Some(text) = &self.pattern_json {
+            let v: Value =
+                serde_json::from_str(text).context("--pattern-json is not valid JSON")?;
+            if !v.is_object() {
+                bail!("--pattern-json must be a JSON object with a \"kind\", got {v}");
+            }
+            return Ok(v);
+        }
+        let kind = self
+            .pattern
+            .as_deref()
+            .unwrap_or_default()
+            .trim()
+            .to_ascii_lowercase();
+        let relief = self.height.or(self.depth);
+        let mut obj = defaults(&kind, self.size, relief)?;
+        if let Some(s) = self.spacing {
+            if !obj.contains_key("spacing") {
+                bail!("--spacing does not apply to pattern `{kind}` (dots and dimples take it)");
+            }
+            obj.insert("spacing".into(), json!(s));
+        }
+        for assignment in &self.param {
+            let (key, value) = assignment.split_once('=').with_context(|| {
+                format!("-p {assignment}: expected FIELD=VALUE, e.g. -p seed=3")
+            })?;
+            let key = key.trim();
+            if key.is_empty() || key == "kind" {
+                bail!("-p {assignment}: give a pattern field other than `kind` (use --pattern)");
+            }
+            // A bare word is a string (`-p profile=flat`).
+            let value = serde_json::from_str(value.trim())
+                .unwrap_or_else(|_| Value::String(value.trim().to_owned()));
+            obj.insert(key.to_owned(), value);
+        }
+        Ok(Value::Object(obj))
+    }
+
+    /// Process profile and overrides → inputs of the automatic choices.
+    pub fn auto_params(&self) -> Result<AutoParams> {
+        let process: Process = self
+            .process
+            .parse()
+            .map_err(|e| anyhow::anyhow!("--process: {e}"))?;
+        let mut profile = process.profile();
+        if let Some(l) = self.layer_height {
+            profile.layer_height = l;
+        }
+        if let Some(n) = self.nozzle {
+            profile.lateral_resolution = n;
+        }
+        let check = |flag: &str, v: f64, max: f64| -> Result<()> {
+            if !(v.is_finite() && v > 0.0 && v <= max) {
+                bail!("{flag} must be in (0, {max}] mm, got {v}");
+            }
+            Ok(())
+        };
+        check("--layer-height", profile.layer_height, 2.0)?;
+        check("--nozzle", profile.lateral_resolution, 5.0)?;
+        if let Some(l) = self.edge_length {
+            check("--edge-length", l, 1000.0)?;
+        }
+        if let Some(t) = self.tolerance {
+            check("--tolerance", t, 100.0)?;
+        }
+        Ok(AutoParams {
+            process: profile,
+            edge_length: self.edge_length,
+            tolerance: self.tolerance,
+            repair: !self.no_repair,
+        })
+    }
+}
+
+/// The pattern object of `kind` with its defaults, `size` and `relief` (mm) applied.
+fn defaults(kind: &str, size: Option<f64>, relief: Option<f64>) -> Result<Map<String, Value>> {
+    if let Some(v) = size
+        && !(v.is_finite() && v > 0.0)
+    {
+        bail!("--size must be a positive number of mm, got {v}");
+    }
+    // Only dots can be sunk with a negative height (scales take `-p concave=true`).
+    if let Some(v) = relief
+        && !(v.is_finite() && (v > 0.0 || (kind == "dots" && v < 0.0)))
+    {
+        bail!(
+            "--height / --depth must be a positive number of mm (negative only for dots), got {v}"
+        );
+    }
+    // Derived values rounded to a micrometre, so the printed pipeline reads `7.0`, not
+    // `7.000000000000001`.
+    let s = |d: f64| (size.unwrap_or(d) * 1e6).round() / 1e6;
+    let h = |d: f64| relief.unwrap_or(d);
+    let r = |x: f64| (x * 1e6).round() / 1e6;
+    let v = match kind {
+        "scales" => json!({"size": s(3.0), "height": h(0.6)}),
+        "dots" => json!({"diameter": s(4.0), "height": h(0.5), "spacing": r(1.25 * s(4.0))}),
+        "dimples" => json!({
+            "diameter": s(5.0), "diameter_jitter": r(0.3 * s(5.0)), "depth": h(0.5),
+            "spacing": r(1.4 * s(5.0))
+        }),
+        "wood" => json!({"spacing": s(3.0), "width": r(0.4 * s(3.0)), "depth": h(0.4)}),
+        "marble" => json!({"spacing": s(4.0), "depth": h(0.5)}),
+        "noise" => json!({"feature_size": s(4.0), "amplitude": r(0.5 * h(0.8))}),
+        "knurl" => json!({"pitch": s(2.0), "depth": h(0.4)}),
+        "cells" => json!({"cell_size": s(4.0), "depth": h(0.4)}),
+        other => bail!(
+            "--pattern: unknown pattern `{other}`, expected one of scales, dots, dimples, wood, marble, noise, knurl, cells"
+        ),
+    };
+    let mut obj = Map::new();
+    obj.insert("kind".into(), json!(kind));
+    if let Value::Object(fields) = v {
+        obj.extend(fields);
+    }
+    Ok(obj)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_pattern_has_defaults_and_the_flags_land_in_its_fields() {
+        for kind in [
+            "scales", "dots", "dimples", "wood", "marble", "noise", "knurl", "cells",
+        ] {
+            let obj = defaults(kind, None, None).unwrap();
+            assert_eq!(obj["kind"], kind);
+        }
+        let obj = defaults("dots", Some(2.0), Some(0.3)).unwrap();
+        assert_eq!(obj["diameter"], 2.0);
+        assert_eq!(obj["spacing"], 2.5);
+        assert_eq!(obj["height"], 0.3);
+        assert_eq!(
+            defaults("noise", None, Some(1.0)).unwrap()["amplitude"],
+            0.5
+        );
+        assert!(defaults("paisley", None, None).is_err());
+        assert!(defaults("scales", Some(-1.0), None).is_err());
+    }
+}

@@ -1,0 +1,244 @@
+//! `solidtex texture`: the choices it prints, the pipeline it prints (which `solidtex run`
+//! accepts and which gives the same bytes), process warnings, the budget refusal, and errors.
+//! Coarse patterns on the 12-triangle cube keep each run well under a second of work.
+
+use serde_json::Value;
+use solidtex_mesh::check::{CheckParams, check};
+
+use crate::support::*;
+use crate::threemf::{prusa_info, prusa_slicer};
+
+const CUBE12: &str = "fixtures/cube20_12.stl";
+/// Scales 5 mm, 0.8 mm high: remeshed at 1 mm (the automatic cap), a few thousand triangles.
+const SCALES: [&str; 6] = ["--pattern", "scales", "--size", "5", "--height", "0.8"];
+
+fn texture(extra: &[&str]) -> Output {
+    let mut args = vec!["texture", CUBE12];
+    args.extend_from_slice(extra);
+    solidtex(&args)
+}
+
+#[test]
+fn prints_its_choices_and_writes_a_print_ready_textured_mesh() {
+    let dir = tempdir();
+    let out = dir.path().join("t.stl");
+    let report = dir.path().join("r.json");
+    let mut args = vec![
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+    ];
+    args.extend(SCALES);
+    let r = texture(&args);
+    r.assert_ok();
+    let rep: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(rep["choices"]["edge_length"], 1.0);
+    assert_eq!(rep["choices"]["process"]["process"], "fff");
+    assert_eq!(rep["stages"].as_array().unwrap().len(), 5);
+    for fragment in [
+        "pattern scales: smallest feature 5.000 mm, relief 0.800 mm",
+        "process fff: layer 0.2 mm, nozzle width 0.4 mm",
+        "remesh edge length 1 mm",
+        "decimate tolerance 0.016 mm (2 % of the relief",
+    ] {
+        assert!(
+            r.stderr.contains(fragment),
+            "lacks {fragment:?}:\n{}",
+            r.stderr
+        );
+    }
+    // Checked independently of the binary's own check: print-ready, and textured: the scales
+    // reach about h/2 = 0.4 mm beyond the cube's side walls, the bed face stays at z = 0.
+    let mesh = read_mesh(&out);
+    assert!(check(&mesh, &CheckParams::default()).print_ready);
+    let bb = mesh.bounding_box();
+    assert_eq!(bb.min.z, 0.0);
+    assert!(bb.max.x > 20.2 && bb.max.x < 20.45, "{bb:?}");
+}
+
+#[test]
+fn the_printed_pipeline_runs_in_solidtex_run_and_gives_the_same_bytes() {
+    let dir = tempdir();
+    let mut args = vec!["--print-pipeline"];
+    args.extend(SCALES);
+    let printed = texture(&args);
+    printed.assert_ok();
+    let doc: Value = printed.json();
+    let names: Vec<&str> = doc["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["stage"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["repair", "remesh", "texture", "decimate", "check"]);
+    assert_eq!(doc["stages"][1]["edge_length"], 1.0);
+    assert_eq!(doc["stages"][3]["tolerance"], 0.016);
+    let pipeline = write(dir.path(), "p.json", &printed.stdout);
+    let via_run = dir.path().join("run.stl");
+    solidtex(&[
+        "run",
+        pipeline.to_str().unwrap(),
+        CUBE12,
+        "-o",
+        via_run.to_str().unwrap(),
+    ])
+    .assert_ok();
+    let direct = dir.path().join("direct.stl");
+    let mut args = vec!["-o", direct.to_str().unwrap(), "-q"];
+    args.extend(SCALES);
+    texture(&args).assert_ok();
+    assert_eq!(
+        std::fs::read(&via_run).unwrap(),
+        std::fs::read(&direct).unwrap()
+    );
+}
+
+#[test]
+fn process_profiles_warn_about_what_they_cannot_print() {
+    let knurl = [
+        "--pattern",
+        "knurl",
+        "--size",
+        "0.4",
+        "--depth",
+        "0.1",
+        "--print-pipeline",
+    ];
+    let r = texture(&knurl);
+    r.assert_ok();
+    assert!(
+        r.stderr.contains("finer than 2 nozzle widths"),
+        "{}",
+        r.stderr
+    );
+    assert!(
+        r.stderr.contains("less than one layer (0.2 mm)"),
+        "{}",
+        r.stderr
+    );
+    let mut poly = knurl.to_vec();
+    poly.extend(["--process", "polyjet"]);
+    let r = texture(&poly);
+    r.assert_ok();
+    assert!(!r.stderr.contains("warning"), "{}", r.stderr);
+    assert_eq!(r.json()["stages"][1]["edge_length"], 0.044);
+    // Explicit settings override the profile and show in the choices.
+    let mut own = knurl.to_vec();
+    own.extend(["--layer-height", "0.05", "--nozzle", "0.1"]);
+    let r = texture(&own);
+    assert!(
+        r.stderr.contains("layer 0.05 mm, nozzle width 0.1 mm"),
+        "{}",
+        r.stderr
+    );
+    assert!(!r.stderr.contains("less than one layer"), "{}", r.stderr);
+}
+
+#[test]
+fn refuses_plans_over_the_triangle_budget_and_writes_nothing() {
+    let dir = tempdir();
+    let out = dir.path().join("t.3mf");
+    let mut args = vec!["-o", out.to_str().unwrap(), "--max-triangles", "1000"];
+    args.extend(SCALES);
+    texture(&args).assert_fails(
+        2,
+        &[
+            "refusing to texture",
+            "remeshing at 1 mm",
+            "--max-triangles 1000",
+            "nothing written",
+        ],
+    );
+    assert_only(dir.path(), &[]);
+}
+
+#[test]
+fn bad_arguments_name_the_problem_and_write_nothing() {
+    let dir = tempdir();
+    let out = dir.path().join("t.stl");
+    let o = out.to_str().unwrap();
+    let cases: [(&[&str], &str); 10] = [
+        (
+            &["-o", o, "--pattern", "paisley"],
+            "unknown pattern `paisley`",
+        ),
+        (
+            &["-o", o, "--pattern", "scales", "--process", "laser"],
+            "unknown process `laser`",
+        ),
+        (
+            &["-o", o, "--pattern-json", "{kind: scales"],
+            "--pattern-json is not valid JSON",
+        ),
+        (
+            &[
+                "-o",
+                o,
+                "--pattern-json",
+                r#"{"kind": "scales", "size": 3}"#,
+            ],
+            "height",
+        ),
+        (
+            &["-o", o, "--pattern", "scales", "--size", "-1"],
+            "--size must be a positive",
+        ),
+        (
+            &["-o", o, "--pattern", "scales", "--spacing", "4"],
+            "--spacing does not apply",
+        ),
+        (
+            &["-o", o, "--pattern", "scales", "-p", "colour=3"],
+            "colour",
+        ),
+        (
+            &["-o", o, "--pattern", "dots", "-p", "spacing=1"],
+            "pattern.spacing",
+        ),
+        (
+            &["-o", o, "--pattern", "scales", "--layer-height", "0"],
+            "--layer-height must be",
+        ),
+        (
+            &["-o", CUBE12, "--pattern", "scales"],
+            "over the input file",
+        ),
+    ];
+    for (args, message) in cases {
+        texture(args).assert_fails(2, &[message]);
+    }
+    // Usage errors (clap): no pattern at all, or both forms.
+    assert_eq!(texture(&["-o", o]).code, 2);
+    assert_eq!(
+        texture(&["-o", o, "--pattern", "dots", "--pattern-json", "{}"]).code,
+        2
+    );
+    assert_only(dir.path(), &[]);
+}
+
+#[test]
+#[allow(clippy::print_stderr)] // a skipped test says so
+fn the_textured_3mf_opens_in_prusa_slicer() {
+    let Some(slicer) = prusa_slicer() else {
+        eprintln!(
+            "SKIPPED the_textured_3mf_opens_in_prusa_slicer: prusa-slicer is not on the PATH"
+        );
+        return;
+    };
+    let dir = tempdir();
+    let out = dir.path().join("t.3mf");
+    let mut args = vec!["-o", out.to_str().unwrap()];
+    args.extend(SCALES);
+    texture(&args).assert_ok();
+    let info = prusa_info(&slicer, &out);
+    let mesh = solidtex_3mf::read_3mf(&out).unwrap();
+    assert_eq!(
+        info["number_of_facets"],
+        mesh.triangle_count().to_string(),
+        "{info:?}"
+    );
+    assert_eq!(info["manifold"], "yes", "{info:?}");
+    let volume: f64 = info["volume"].parse().unwrap();
+    assert!((volume - mesh.signed_volume()).abs() < 0.5, "{info:?}");
+}
