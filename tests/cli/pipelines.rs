@@ -294,3 +294,26 @@ fn verbose_prints_one_line_per_stage_and_quiet_nothing() {
     q.assert_ok();
     assert_eq!(q.stderr, "");
 }
+
+#[test]
+fn the_final_mesh_is_checked_before_it_is_written_unless_the_pipeline_opts_out() {
+    // A translation leaves the cube with the missing face open: with no check stage in the
+    // pipeline, the appended final check must still refuse to write it.
+    let open = "fixtures/defects/bad_open.stl";
+    let unchecked = r#"{"stages": [{"stage": "translate", "offset": [1, 0, 0]}]}"#;
+    let (out, dir, path, report) = run_inline(unchecked, open, &[]);
+    out.assert_fails(1, &["open edges"]);
+    assert!(!path.exists(), "an open mesh was written");
+    let json: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(json["stages"][1]["stage"], "check", "{json}");
+    drop(dir);
+
+    let opted_out = r#"{"final_check": false,
+        "stages": [{"stage": "translate", "offset": [1, 0, 0]}]}"#;
+    let (out, _dir, path, _) = run_inline(opted_out, open, &[]);
+    out.assert_ok();
+    let written = read_mesh(&path);
+    let input = read_mesh(&repo(open));
+    assert_eq!(written.triangles.len(), input.triangles.len());
+    assert!((written.positions[0].x - input.positions[0].x - 1.0).abs() < 1e-6);
+}

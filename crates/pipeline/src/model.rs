@@ -32,6 +32,16 @@ pub struct Pipeline {
     pub description: Option<String>,
     /// The stages, run in order (at least one).
     pub stages: Vec<Stage>,
+    /// Check the final mesh before it is written (default `true`): when the pipeline does not
+    /// end with a `check` (only placement stages may follow it), the plan appends one with its
+    /// default parameters, so nothing that is not print-ready is ever written. `false` writes the
+    /// result unchecked (with a warning), e.g. for open surfaces or one-stage regression runs.
+    #[serde(default = "default_final_check")]
+    pub final_check: bool,
+}
+
+fn default_final_check() -> bool {
+    true
 }
 
 /// Declares the stage table: `Variant(Params) = "name"`.

@@ -25,6 +25,12 @@ struct RawPipeline {
     #[serde(default)]
     description: Option<String>,
     stages: Vec<Value>,
+    #[serde(default = "default_final_check")]
+    final_check: bool,
+}
+
+fn default_final_check() -> bool {
+    true
 }
 
 /// Reads JSON text into a value; syntax errors carry line and column.
@@ -80,6 +86,7 @@ impl Pipeline {
             schema: raw.schema,
             description: raw.description,
             stages,
+            final_check: raw.final_check,
         })
     }
 }

@@ -12,8 +12,9 @@ use serde::Serialize;
 
 use crate::error::{PipelineError, join_path};
 use crate::estimate::{DEFAULT_MAX_TRIANGLES, MeshEstimate};
-use crate::model::Pipeline;
+use crate::model::{Pipeline, Stage};
 use crate::stage::StageRole;
+use crate::stages::check::CheckParams;
 
 /// Limits a plan must stay within.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -50,6 +51,8 @@ impl std::fmt::Display for PlanWarning {
 pub struct Plan {
     pipeline: Pipeline,
     warnings: Vec<PlanWarning>,
+    /// The plan appended the final `check` itself ([`Pipeline::final_check`]).
+    implicit_check: bool,
 }
 
 /// The estimate after one stage.
@@ -69,20 +72,37 @@ pub struct StageEstimate {
 }
 
 impl Plan {
-    /// Validates every stage's parameters and the stage order.
-    pub fn new(pipeline: Pipeline) -> Result<Plan, PipelineError> {
+    /// Validates every stage's parameters and the stage order, and appends the final check
+    /// unless the pipeline ends with one or opts out ([`Pipeline::final_check`]).
+    pub fn new(mut pipeline: Pipeline) -> Result<Plan, PipelineError> {
         for (i, stage) in pipeline.stages.iter().enumerate() {
             stage.op().validate().map_err(|e| {
                 PipelineError::invalid(join_path(&format!("stages[{i}]"), &e.field), e.message)
             })?;
         }
-        let roles: Vec<(&str, StageRole)> = pipeline
+        let mut roles: Vec<(&str, StageRole)> = pipeline
             .stages
             .iter()
             .map(|s| (s.name(), s.op().role()))
             .collect();
+        let implicit_check = pipeline.final_check && !roles.is_empty() && !ends_checked(&roles);
+        if implicit_check {
+            roles.push(("check", StageRole::Check));
+        }
         let warnings = order_rules(&roles)?;
-        Ok(Plan { pipeline, warnings })
+        if implicit_check {
+            pipeline.stages.push(Stage::Check(CheckParams::default()));
+        }
+        Ok(Plan {
+            pipeline,
+            warnings,
+            implicit_check,
+        })
+    }
+
+    /// Whether the last stage is a `check` the plan appended (the pipeline had none at its end).
+    pub fn implicit_check(&self) -> bool {
+        self.implicit_check
     }
 
     /// The pipeline this plan runs.
@@ -147,6 +167,16 @@ fn round_up_2_digits(n: u64) -> u64 {
         scale *= 10;
     }
     n.div_ceil(scale) * scale
+}
+
+/// Whether a `check` runs after every stage that changes the geometry or topology (only
+/// placement stages, which move the mesh rigidly or scale it, may follow it).
+fn ends_checked(roles: &[(&str, StageRole)]) -> bool {
+    roles
+        .iter()
+        .rev()
+        .find(|(_, role)| *role != StageRole::Placement)
+        .is_some_and(|(_, role)| *role == StageRole::Check)
 }
 
 /// The stage-order rules, on `(name, role)` per stage.
@@ -321,6 +351,33 @@ mod tests {
         assert!(w[0].message.contains("no check stage"));
     }
 
+    fn stage_names(plan: &Plan) -> Vec<&'static str> {
+        plan.pipeline().stages.iter().map(|s| s.name()).collect()
+    }
+
+    #[test]
+    fn a_final_check_is_appended_unless_the_pipeline_ends_checked_or_opts_out() {
+        let plan = |text: &str| Plan::new(Pipeline::from_json_str(text).unwrap()).unwrap();
+        let p = plan(r#"{"stages": [{"stage": "remesh", "edge_length": 0.5}]}"#);
+        assert!(p.implicit_check());
+        assert_eq!(stage_names(&p), ["remesh", "check"]);
+        assert!(p.warnings().is_empty(), "{:?}", p.warnings());
+        // Checked, then only placed: nothing to add.
+        let p = plan(r#"{"stages": [{"stage": "check"}, {"stage": "place_on_bed"}]}"#);
+        assert!(!p.implicit_check());
+        assert_eq!(stage_names(&p), ["check", "place_on_bed"]);
+        // A decimation after the check is checked again.
+        let p =
+            plan(r#"{"stages": [{"stage": "check"}, {"stage": "decimate", "tolerance": 0.01}]}"#);
+        assert_eq!(stage_names(&p), ["check", "decimate", "check"]);
+        // Opting out writes unchecked, with the warning that says so.
+        let p =
+            plan(r#"{"final_check": false, "stages": [{"stage": "remesh", "edge_length": 0.5}]}"#);
+        assert!(!p.implicit_check());
+        assert_eq!(stage_names(&p), ["remesh"]);
+        assert!(p.warnings()[0].message.contains("no check stage"));
+    }
+
     #[test]
     fn empty_pipelines_are_refused() {
         assert_eq!(rules(&[]).unwrap_err().path(), Some("stages"));
@@ -364,7 +421,9 @@ mod tests {
             4,
         );
         let est = plan.estimate(&MeshEstimate::of_mesh(&cube));
-        assert_eq!(est.len(), 3);
+        // The three placements and the final check the plan appended.
+        assert_eq!(est.len(), 4);
+        assert_eq!(est[3].stage, "check");
         assert!(est.iter().all(|e| e.triangles == 192));
         let last = est[2].mesh;
         assert!((last.area_mm2 - 4.0 * cube.area()).abs() < 1e-6);
