@@ -13,7 +13,10 @@ use solidtex_pipeline::{
     MeshEstimate, MeshSummary, Pipeline, Plan, RunReport, StageEstimate, apply_override, parse_json,
 };
 
+use std::io::Write;
+
 use solidtex_mesh::Mesh;
+use solidtex_mesh::atomic_file::write_atomically;
 
 use super::{Outcome, preview};
 use crate::cli::RunArgs;
@@ -167,7 +170,7 @@ pub fn print_estimates(estimates: &[StageEstimate]) {
     }
 }
 
-/// Writes the report next to its final name, then renames, so a reader never sees half a file.
+/// Writes the report atomically, so a reader never sees half a file.
 fn write_report(
     path: &Path,
     config: &RunConfig,
@@ -185,16 +188,10 @@ fn write_report(
         error,
     };
     let text = serde_json::to_string_pretty(&json)? + "\n";
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    let cleanup = |e: std::io::Error| {
-        let _ = std::fs::remove_file(&tmp);
+    let fail = |e: std::io::Error| {
         anyhow::Error::new(e).context(format!("cannot write the report {}", path.display()))
     };
-    std::fs::write(&tmp, text).map_err(cleanup)?;
-    std::fs::rename(&tmp, path).map_err(cleanup)?;
-    Ok(())
+    write_atomically(path, ".json.tmp", fail, |w| {
+        w.write_all(text.as_bytes()).map_err(fail)
+    })
 }

@@ -24,6 +24,8 @@
 //!   self-intersection query.
 //! - [`check`](mod@check): the print-readiness verdict with reasons (`solidtex check`).
 //! - [`bench`]: CPU-time and per-phase timing helpers for the benchmark binaries.
+//! - [`atomic_file`]: atomic replacement of an output file, shared by the STL, 3MF and PNG
+//!   writers.
 //!
 //! Geometric decisions (degenerate, coplanar, intersecting) are exact: they use orientation
 //! predicates on the stored `f32` coordinates, never a tolerance. Measurements (distances, areas,
@@ -41,6 +43,7 @@
 //! assert!((hit.distance - 5.0).abs() < 1e-5 && hit.point.z == 20.0);
 //! ```
 
+pub mod atomic_file;
 pub mod adjacency;
 pub mod bench;
 pub mod bvh;

@@ -1,6 +1,7 @@
 //! The rendered image and its PNG encoding.
 
-use std::io::{BufWriter, Write};
+use solidtex_mesh::atomic_file::write_atomically;
+use std::io::Write;
 use std::path::Path;
 
 use crate::PreviewError;
@@ -47,45 +48,10 @@ pub fn write_png(path: &Path, image: &Image) -> Result<(), PreviewError> {
         path: path.to_owned(),
         error,
     };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let tmp = tempfile::Builder::new()
-        .prefix(".solidtex-preview")
-        .suffix(".png.tmp")
-        .tempfile_in(dir)
-        // Without tempfile's own "at path <temporary name>": the message names `path` already.
-        .map_err(|e| io_err(std::io::Error::new(e.kind(), e.kind().to_string())))?;
-    let mut out = BufWriter::new(tmp.as_file());
-    image
-        .encode_png(&mut out)
-        .map_err(|error| PreviewError::Encode {
+    write_atomically(path, ".png.tmp", io_err, |out| {
+        image.encode_png(out).map_err(|error| PreviewError::Encode {
             path: path.to_owned(),
             error,
-        })?;
-    out.flush().map_err(io_err)?;
-    drop(out);
-    let permissions = final_permissions(path, tmp.as_file()).map_err(io_err)?;
-    tmp.as_file().set_permissions(permissions).map_err(io_err)?;
-    tmp.persist(path).map_err(|e| io_err(e.error))?;
-    Ok(())
-}
-
-/// Permissions of the finished file: those of the file it replaces, else 0644 on Unix (the
-/// temporary file is created 0600, which is not what a user expects of an output).
-fn final_permissions(path: &Path, tmp: &std::fs::File) -> std::io::Result<std::fs::Permissions> {
-    if let Ok(existing) = std::fs::metadata(path) {
-        return Ok(existing.permissions());
-    }
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let _ = tmp;
-        Ok(std::fs::Permissions::from_mode(0o644))
-    }
-    #[cfg(not(unix))]
-    {
-        Ok(tmp.metadata()?.permissions())
-    }
+        })
+    })
 }

@@ -1,11 +1,11 @@
 //! Writing: mesh checks, binary/ASCII encoding, atomic replacement of the target file.
 
-use std::fs;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::Path;
 
 use rayon::prelude::*;
 use solidtex_mesh::Mesh;
+use solidtex_mesh::atomic_file::write_atomically;
 
 use crate::error::StlError;
 use crate::{StlFormat, ascii, binary};
@@ -27,41 +27,9 @@ pub fn write_stl(path: &Path, mesh: &Mesh, format: StlFormat) -> Result<(), StlE
         file: file.clone(),
         source,
     };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".solidtex-")
-        .suffix(".stl.tmp")
-        .tempfile_in(dir)
-        .map_err(werr)?;
-    {
-        let mut w = BufWriter::with_capacity(1 << 20, tmp.as_file_mut());
-        encode(&mut w, mesh, format).map_err(werr)?;
-        w.flush().map_err(werr)?;
-    }
-    let permissions = match fs::metadata(path) {
-        Ok(existing) => existing.permissions(),
-        Err(_) => default_permissions(tmp.as_file()).map_err(werr)?,
-    };
-    tmp.as_file().set_permissions(permissions).map_err(werr)?;
-    tmp.as_file().sync_all().map_err(werr)?;
-    // `persist` renames within one directory (atomic on POSIX); on failure `tmp` is dropped
-    // and deleted.
-    tmp.persist(path).map_err(|e| werr(e.error))?;
-    Ok(())
-}
-
-#[cfg(unix)]
-fn default_permissions(_file: &fs::File) -> std::io::Result<fs::Permissions> {
-    use std::os::unix::fs::PermissionsExt;
-    Ok(fs::Permissions::from_mode(0o644))
-}
-
-#[cfg(not(unix))]
-fn default_permissions(file: &fs::File) -> std::io::Result<fs::Permissions> {
-    Ok(file.metadata()?.permissions())
+    write_atomically(path, ".stl.tmp", werr, |w| {
+        encode(w, mesh, format).map_err(werr)
+    })
 }
 
 /// Writes `mesh` as STL to `writer` (not atomic: the writer sees the data as it is produced).

@@ -5,7 +5,8 @@
 //! shortest round-trip formatting of `f32`, so reading the file back gives the same bits, and a
 //! coordinate costs no more digits than it needs.
 
-use std::io::{BufWriter, Seek, Write};
+use solidtex_mesh::atomic_file::write_atomically;
+use std::io::{Seek, Write};
 use std::path::Path;
 use std::sync::mpsc;
 
@@ -40,41 +41,12 @@ const CONTENT_TYPES: &str = concat!(
 pub fn write_3mf(path: &Path, mesh: &Mesh) -> Result<(), ThreeMfError> {
     let err = |kind: ErrorKind| ThreeMfError::new(path, kind);
     check_mesh(mesh).map_err(|e| err(ErrorKind::InvalidMesh(e)))?;
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let tmp = tempfile::Builder::new()
-        .prefix(".solidtex-3mf")
-        .suffix(".3mf.tmp")
-        .tempfile_in(dir)
-        .map_err(|e| err(e.into()))?;
-    let out = write_package(BufWriter::with_capacity(1 << 20, tmp.as_file()), mesh).map_err(err)?;
-    out.into_inner().map_err(|e| err(e.into_error().into()))?;
-    let permissions = final_permissions(path, tmp.as_file()).map_err(|e| err(e.into()))?;
-    tmp.as_file()
-        .set_permissions(permissions)
-        .map_err(|e| err(e.into()))?;
-    tmp.persist(path).map_err(|e| err(e.error.into()))?;
-    Ok(())
-}
-
-/// Permissions of the finished file: those of the file it replaces, else 0644 on Unix (the
-/// temporary file is created 0600, which is not what a user expects of an output).
-fn final_permissions(path: &Path, tmp: &std::fs::File) -> std::io::Result<std::fs::Permissions> {
-    if let Ok(existing) = std::fs::metadata(path) {
-        return Ok(existing.permissions());
-    }
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let _ = tmp;
-        Ok(std::fs::Permissions::from_mode(0o644))
-    }
-    #[cfg(not(unix))]
-    {
-        Ok(tmp.metadata()?.permissions())
-    }
+    write_atomically(
+        path,
+        ".3mf.tmp",
+        |e| err(e.into()),
+        |out| write_package(out, mesh).map(drop).map_err(err),
+    )
 }
 
 /// Writes `mesh` as a 3MF package into `writer` and returns the writer. Errors name the file as
