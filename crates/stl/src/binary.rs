@@ -159,10 +159,13 @@ pub(crate) fn facet_normal(corners: [Vec3; 3]) -> Vec3 {
     }
 }
 
-/// The 80-byte header naming the tool and version.
+/// The 80-byte header naming the tool and version. It must not start with `solid` (readers that
+/// sniff the format by that word would take the file for ASCII) and is padded with NUL bytes
+/// (admesh, behind the shared validator, prints the header as a C string and runs past a
+/// space-padded one).
 pub(crate) fn header() -> [u8; 80] {
-    let mut h = [b' '; 80];
-    let text = format!("solidtex {} binary STL", env!("CARGO_PKG_VERSION"));
+    let mut h = [0u8; 80];
+    let text = format!("binary STL written by solidtex {}", env!("CARGO_PKG_VERSION"));
     let len = text.len().min(80);
     h[..len].copy_from_slice(&text.as_bytes()[..len]);
     h
