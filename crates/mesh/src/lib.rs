@@ -24,6 +24,8 @@
 //!   self-intersection query.
 //! - [`check`](mod@check): the print-readiness verdict with reasons (`solidtex check`).
 //! - [`bench`]: CPU-time and per-phase timing helpers for the benchmark binaries.
+//! - [`order`]: spatially coherent triangle and vertex order (Morton curve), for output
+//!   formats that compress.
 //! - [`atomic_file`]: atomic replacement of an output file, shared by the STL, 3MF and PNG
 //!   writers.
 //!
@@ -50,6 +52,7 @@ pub mod bvh;
 pub mod check;
 pub mod intersect;
 pub mod mesh;
+pub mod order;
 pub mod params;
 pub mod predicates;
 pub mod primitives;

@@ -6,48 +6,23 @@
 
 #![allow(clippy::print_stdout)] // a benchmark reports on stdout
 
-use std::collections::HashMap;
 use std::io::{Cursor, Read, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use solidtex_3mf::{read_3mf, write_3mf};
+use solidtex_mesh::order::spatially_ordered;
 use solidtex_mesh::primitives::box_mesh;
 use solidtex_mesh::{Mesh, Vec3};
 
-/// Minimal binary STL reader with exact welding (only for this benchmark).
-fn read_binary_stl(path: &Path) -> Mesh {
-    let bytes = std::fs::read(path).expect("read stl");
-    let n = u32::from_le_bytes(bytes[80..84].try_into().unwrap()) as usize;
-    assert_eq!(
-        bytes.len(),
-        84 + 50 * n,
-        "{} is not a binary STL",
-        path.display()
-    );
-    let mut ids: HashMap<[u32; 3], u32> = HashMap::new();
-    let mut mesh = Mesh::default();
-    for t in 0..n {
-        let rec = &bytes[84 + 50 * t..];
-        let mut tri = [0u32; 3];
-        for (k, v) in tri.iter_mut().enumerate() {
-            let f =
-                |i: usize| f32::from_le_bytes(rec[12 + 12 * k + 4 * i..][..4].try_into().unwrap());
-            let p = Vec3::new(f(0), f(1), f(2));
-            *v = *ids
-                .entry(p.to_array().map(f32::to_bits))
-                .or_insert_with(|| {
-                    mesh.positions.push(p);
-                    mesh.positions.len() as u32 - 1
-                });
-        }
-        mesh.triangles.push(tri);
-    }
-    mesh
+/// Measures `mesh` as given and in the spatial order `solidtex` writes 3MF in.
+fn measure(name: &str, mesh: &Mesh, dir: &Path) {
+    measure_one(name, mesh, dir);
+    measure_one(&format!("{name} (ordered)"), &spatially_ordered(mesh), dir);
 }
 
-fn measure(name: &str, mesh: &Mesh, dir: &Path) {
-    let path = dir.join(format!("{name}.3mf"));
+fn measure_one(name: &str, mesh: &Mesh, dir: &Path) {
+    let path = dir.join(format!("{}.3mf", name.replace(' ', "_")));
     let t = Instant::now();
     write_3mf(&path, mesh).expect("write");
     let write_s = t.elapsed().as_secs_f64();
@@ -114,7 +89,7 @@ fn main() {
     for f in &files {
         measure(
             &f.file_stem().unwrap().to_string_lossy(),
-            &read_binary_stl(f),
+            &solidtex_stl::read_stl(f).expect("read stl"),
             dir.path(),
         );
     }
@@ -123,5 +98,5 @@ fn main() {
     big.transform_positions(|p| p + (p - Vec3::splat(10.0)).normalize() * bump(p));
     // Kept in /tmp, to be opened in a slicer (`prusa-slicer --info /tmp/displaced_box_410.3mf`).
     measure("displaced_box_410", &big, Path::new("/tmp"));
-    deflate_levels(Path::new("/tmp/displaced_box_410.3mf"));
+    deflate_levels(Path::new("/tmp/displaced_box_410_(ordered).3mf"));
 }
