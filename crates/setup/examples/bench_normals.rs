@@ -68,6 +68,16 @@ fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, f64) {
     (wall, (cpu_seconds() - cpu0) / repeats as f64)
 }
 
+/// Exponent `k` of the least-squares fit `y = c·x^k` (log–log).
+fn fitted_exponent(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    let (lx, ly): (Vec<f64>, Vec<f64>) = points.iter().map(|&(x, y)| (x.ln(), y.ln())).unzip();
+    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
+    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
+    sxy / sxx
+}
+
 fn main() {
     let repeats: usize = std::env::args().nth(1).map_or(5, |s| s.parse().unwrap());
     println!("threads: {}", rayon::current_num_threads());
@@ -87,6 +97,7 @@ fn main() {
         "M v/cpu-s·2",
         "smoothed"
     );
+    let (mut fit_normals, mut fit_dirs) = (Vec::new(), Vec::new());
     for target in [500_000u32, 2_000_000, 8_000_000] {
         // 6·n² + 2 vertices for an n-cell box.
         let n = ((target as f64 / 6.0).sqrt()).round() as u32;
@@ -105,6 +116,8 @@ fn main() {
             .1
             .smoothed_vertices;
         let m = nv as f64 / 1e6;
+        fit_normals.push((nv as f64, c_normals));
+        fit_dirs.push((nv as f64, c_dirs));
         println!(
             "{nv:>9} {:>9} {t_normals:>7.3} {c_normals:>7.3} {:>7.1} {:>11.1} {t_dirs:>8.3} {c_dirs:>7.3} {:>7.1} {:>11.1} {smoothed:>8}",
             mesh.triangles.len(),
@@ -117,4 +130,9 @@ fn main() {
             println!("{:>9}   {phase:<40} cpu {cpu:>7.3} s", "");
         }
     }
+    println!(
+        "fitted exponent cpu ∝ vertices^k: normals k = {:.3}, directions k = {:.3} (1 = linear)",
+        fitted_exponent(&fit_normals),
+        fitted_exponent(&fit_dirs)
+    );
 }

@@ -2,7 +2,8 @@
 //! (`box_mesh(.., 410)`, 40 mm, ≈ 0.1 mm cells): the texture stage with the guard off and on,
 //! same run, best wall time of REPEATS, and CPU seconds per run (the machine is shared).
 //!
-//! `cargo run --release -p solidtex-texture --example bench_guard [-- REPEATS]`
+//! `cargo run --release -p solidtex-texture --example bench_guard [-- REPEATS [CASE]]`, CASE one
+//! of `scales`, `noise`, `plain` (scales along plain normals: many conflicts); default all.
 #![allow(clippy::print_stdout)]
 
 use std::sync::Mutex;
@@ -66,6 +67,7 @@ impl Phases {
 
 fn main() {
     let repeats: usize = std::env::args().nth(1).map_or(2, |s| s.parse().unwrap());
+    let only = std::env::args().nth(2);
     let mesh = primitives::box_mesh(Vec3::ZERO, Vec3::splat(40.0), 410);
     println!(
         "cube 40 mm, {} triangles, {} vertices, {} threads",
@@ -78,7 +80,15 @@ fn main() {
     let noise =
         r#"{"kind": "noise", "amplitude": 0.3, "feature_size": 2.0, "octaves": 3, "seed": 4}"#;
     let plain = r#", "direction_smoothing": {"radius": 0}"#;
-    for (pattern, extra) in [(scales, ""), (noise, ""), (scales, plain)] {
+    let cases = [
+        ("scales", scales, ""),
+        ("noise", noise, ""),
+        ("plain", scales, plain),
+    ];
+    for (name, pattern, extra) in cases {
+        if only.as_deref().is_some_and(|o| o != name) {
+            continue;
+        }
         let p = |on: bool, cert: bool| -> TextureParams {
             serde_json::from_str(&format!(
                 r#"{{"pattern": {pattern}, "guard": {{"enabled": {on}, "certificate": {cert}}}{extra}}}"#

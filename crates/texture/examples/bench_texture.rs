@@ -1,8 +1,10 @@
 //! Texture stage throughput on a 2 M-vertex cube (0.1 mm grid) for `scales`, `wood` with
 //! turbulence and `noise`: the whole stage without and with the print-ready guard, the CPU
-//! seconds of each pass, and the evaluation of `f` alone.
+//! seconds of each pass, and the evaluation of `f` alone. Then the scaling table: the whole
+//! stage (guard off) on cubes of 0.5 M, 2 M and 8 M vertices, with the exponent `k` of the
+//! least-squares fit `cpu ∝ vertices^k` (1 = linear; issue 4).
 //!
-//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS [PATTERN]]`
+//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS [PATTERN [scaling|noscaling]]]`
 //!
 //! The machine is shared: rates are given per CPU-second (`M v/cpu-s·2` is the 2-core rate the
 //! CPU time implies), next to wall time. Per-pass CPU comes from the per-thread run times in
@@ -98,11 +100,67 @@ const PATTERNS: [(&str, &str); 3] = [
     ),
 ];
 
+/// A closed cube of about `target` vertices on a 0.1 mm grid (`6·n² + 2` vertices).
+fn cube(target: f64) -> Mesh {
+    let n = (target / 6.0).sqrt().round() as u32;
+    primitives::box_mesh(Vec3::ZERO, Vec3::splat(0.1 * n as f32), n)
+}
+
+/// Exponent `k` of the least-squares fit `y = c·x^k` (log–log).
+fn fitted_exponent(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    let (lx, ly): (Vec<f64>, Vec<f64>) = points.iter().map(|&(x, y)| (x.ln(), y.ln())).unzip();
+    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
+    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
+    sxy / sxx
+}
+
+/// The whole stage (guard off) on 0.5 M, 2 M and 8 M vertices: CPU seconds, 2-core rate and the
+/// fitted exponent per pattern.
+fn scaling(repeats: usize, only: Option<&str>) {
+    let sizes = [0.5e6, 2e6, 8e6];
+    println!();
+    println!("scaling, whole stage without guard (cpu = mean of {repeats}):");
+    println!(
+        "{:<7} {:>10} {:>8} {:>11}",
+        "pattern", "vertices", "cpu s", "M v/cpu-s·2"
+    );
+    let mut points: Vec<Vec<(f64, f64)>> = vec![Vec::new(); PATTERNS.len()];
+    for target in sizes {
+        let mesh = cube(target);
+        let nv = mesh.positions.len() as f64;
+        for (i, (name, json)) in PATTERNS.iter().enumerate() {
+            if only.is_some_and(|o| o != *name) {
+                continue;
+            }
+            let mut params: TextureParams =
+                serde_json::from_str(&format!(r#"{{"pattern": {json}}}"#)).unwrap();
+            params.guard.enabled = false;
+            let (_, cpu) = best_of(repeats, || texture(&mesh, &params, &NoProgress).unwrap());
+            println!(
+                "{name:<7} {nv:>10} {cpu:>8.3} {:>11.1}",
+                2.0 * nv / 1e6 / cpu
+            );
+            points[i].push((nv, cpu));
+        }
+    }
+    for ((name, _), p) in PATTERNS.iter().zip(&points) {
+        if p.len() > 1 {
+            println!(
+                "{name:<7} fitted exponent cpu ∝ vertices^k: k = {:.3}",
+                fitted_exponent(p)
+            );
+        }
+    }
+}
+
 fn main() {
     let mut args = std::env::args().skip(1);
     let repeats: usize = args.next().map_or(3, |s| s.parse().unwrap());
-    let only = args.next();
-    let mesh = primitives::box_mesh(Vec3::ZERO, Vec3::splat(57.7), 577);
+    let only = args.next().filter(|s| s != "all");
+    let with_scaling = args.next().is_none_or(|s| s != "noscaling");
+    let mesh = cube(2e6);
     let m = mesh.positions.len() as f64 / 1e6;
     println!(
         "cube 57.7 mm at 0.1 mm: {:.2} M vertices, {} threads; wall = best of {repeats}, cpu = mean",
@@ -145,5 +203,9 @@ fn main() {
         row(name, "f only", wall, cpu);
         let (wall, cpu) = best_of(1, || texture(&mesh, &guarded, &NoProgress).unwrap());
         row(name, "stage+guard", wall, cpu);
+    }
+    drop(mesh);
+    if with_scaling {
+        scaling(repeats, only.as_deref());
     }
 }

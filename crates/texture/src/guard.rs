@@ -184,7 +184,6 @@ pub fn guard(
         bvh = TriangleBvh::build_subset(mesh, &again.support);
         cert = Some(again);
     }
-    progress.phase("guard: self-intersections", None);
     let out = resolve_intersections(
         mesh,
         bvh,
@@ -192,6 +191,7 @@ pub fn guard(
         field,
         params.max_rounds,
         &mut report,
+        progress,
     );
     let (count, max_att) = original
         .par_iter()
@@ -343,8 +343,10 @@ fn first_foreign_hit(
 }
 
 /// Pass 2: applies `field`, then lowers weights around intersecting pairs until none remain
-/// (see the module docs). `bvh` is the undisplaced mesh's BVH (over `cert`'s support when
+/// (see the module docs). `bvh` is the undisplaced mesh's BVH (over `cert`'s ray support when
 /// given); it is refitted to the output, or replaced by a full one when conflicts are found.
+/// With a certificate, the first scan tests only the flagged triangles, on a BVH of the pair
+/// support.
 pub(crate) fn resolve_intersections(
     mesh: &Mesh,
     mut bvh: TriangleBvh,
@@ -352,7 +354,9 @@ pub(crate) fn resolve_intersections(
     field: &mut Field,
     max_rounds: u32,
     report: &mut GuardReport,
+    progress: &dyn Progress,
 ) -> Mesh {
+    progress.phase("guard: apply", None);
     let mut out = Mesh::new(
         (0..mesh.positions.len())
             .into_par_iter()
@@ -360,7 +364,6 @@ pub(crate) fn resolve_intersections(
             .collect(),
         mesh.triangles.clone(),
     );
-    bvh.refit(&out);
     // Largest displacement: a vertex within ρ of a seed's undisplaced position is displaced to
     // within ρ + reach of it, so the one (refitted) BVH answers the neighbourhood queries.
     let reach = (0..mesh.positions.len())
@@ -368,17 +371,25 @@ pub(crate) fn resolve_intersections(
         .map(|v| out.positions[v].distance(mesh.positions[v]))
         .reduce(|| 0.0, f32::max);
     // The certificate holds if no vertex moved farther than it assumed (the bed clamp could).
-    let cert = cert.filter(|c| 2.0 * reach <= c.reach);
+    let cert = cert.filter(|c| 2.0 * reach <= c.reach && 2.0 * reach <= c.pair_reach);
     let full = bvh.triangle_count() == mesh.triangles.len();
+    progress.phase("guard: self-intersections", None);
+    // `bvh` (the rays' one, over the undisplaced mesh) describes `out` only once refitted.
+    let mut refitted = false;
     let mut pairs = match cert {
         Some(c) => {
             report.triangles_scanned = c.flagged.len();
-            flagged_pairs(&out, &bvh, c)
+            // The pair tests reach only the pair support: a smaller BVH, built on `out`.
+            let pair_bvh = TriangleBvh::build_subset(&out, &c.pair_support);
+            flagged_pairs(&out, &pair_bvh, c)
         }
         None => {
-            if !full {
+            if full {
+                bvh.refit(&out);
+            } else {
                 bvh = TriangleBvh::build_morton(&out);
             }
+            refitted = true;
             report.triangles_scanned = mesh.triangles.len();
             full_scan(mesh, &out, field, &bvh)
         }
@@ -387,9 +398,12 @@ pub(crate) fn resolve_intersections(
     if pairs.is_empty() {
         return out;
     }
+    progress.phase("guard: resolution rounds", None);
     // Rounds need neighbourhoods and re-checks anywhere: a BVH over the whole displaced mesh.
     if bvh.triangle_count() != mesh.triangles.len() {
         bvh = TriangleBvh::build_morton(&out);
+    } else if !refitted {
+        bvh.refit(&out);
     }
     let mut local = false;
     let mut rounds = 0;

@@ -31,9 +31,13 @@
 //!   the angular separation of any non-degenerate triangulation; the pipeline's `check` stage
 //!   still runs the exact full test on the output.
 //!
-//! Triangles with a cell that is not certified are *flagged*: only their pairs are tested. Their
-//! partners, and everything an uncertified vertex's ray can reach, overlap a cell within `k` of
-//! an uncertified cell: the *support*, the only triangles the BVH needs. On a box-like part the
+//! The pair part needs only the reach `2D ≤ R`: with `kp = ⌈2D/s⌉ ≤ k`, a triangle is
+//! *flagged* when one of its cells is not *pair-certified* (pure with one key within `kp`), and
+//! only flagged triangles' pairs are tested. Their partners overlap a cell within `kp` of a
+//! pair-uncertified one: the *pair support*, the BVH of the pair tests. Everything an
+//! uncertified vertex's ray can reach overlaps a cell within `k` of an uncertified cell: the
+//! (ray) *support*, the BVH of the rays. `D` is measured on the displaced corners exactly as the
+//! guard measures the applied displacement, which must not exceed it. On a box-like part the
 //! flagged region is the band within about `R` of the sharp edges, where two planes meet; on a
 //! curved part nothing is flat and everything is flagged (the certificate then only costs its
 //! grid).
@@ -54,6 +58,12 @@ const MIXED: u32 = u32::MAX - 1;
 const MAX_CELLS: usize = 1 << 23;
 /// Target cells per `R`: finer cells hug the flagged band more tightly but cost more passes.
 const CELLS_PER_REACH: f32 = 4.0;
+/// Cell class bits of [`certify`].
+const FLAGGED: u8 = 4;
+/// See [`FLAGGED`].
+const PAIR_SUPPORT: u8 = 2;
+/// See [`FLAGGED`].
+const RAY_SUPPORT: u8 = 1;
 /// No patch: the key of a triangle that is not flat or not moved along its plane normal.
 const NO_KEY: [u32; 5] = [u32::MAX; 5];
 
@@ -63,10 +73,15 @@ pub(crate) struct Certificate {
     pub ray_needed: Vec<bool>,
     /// Triangles whose pairs must be tested.
     pub flagged: Vec<u32>,
-    /// Triangles the rays and pair tests of the flagged part can reach.
+    /// Triangles the rays of the uncertified vertices can reach.
     pub support: Vec<u32>,
+    /// Triangles the pair tests of the flagged ones can reach (flagged included).
+    pub pair_support: Vec<u32>,
     /// The reach `R` the certificate holds for (mm).
     pub reach: f32,
+    /// The pair reach `2D` the pair part holds for (mm): the displaced mesh's largest vertex
+    /// displacement must not exceed half of it.
+    pub pair_reach: f32,
 }
 
 /// The uniform grid over the mesh's box.
@@ -242,21 +257,49 @@ pub(crate) fn certify(
             axis_plane_key(mesh, field, &moved, t).unwrap_or_else(|| key(mesh, field, t))
         })
         .collect();
+    // Two displaced triangles can only meet if the originals are within 2D (D: the largest
+    // displacement, measured exactly as the guard later measures the applied one), which is
+    // usually far below R: the pair part gets its own, smaller neighbourhood radius.
+    let largest = mesh
+        .positions
+        .par_iter()
+        .zip(&moved)
+        .map(|(p, q)| q.distance(*p))
+        .reduce(|| 0.0, f32::max);
+    let (pair_reach, kp) = match grid.radius(2.0 * largest) {
+        kp if kp <= k => (2.0 * largest, kp),
+        _ => (reach, k),
+    };
+    drop(moved);
     progress.phase("guard: certificate: grid", None);
     let vcells = grid.vertex_cells(mesh);
     let state = patch_ids(register(mesh, &grid, &vcells, &keys), &keys);
     drop(keys);
     progress.phase("guard: certificate: dilate", None);
-    let certified = dilate_states(&grid, state, k);
-    // Uncertified cells (2), and the cells within k of them (1).
-    let open: Vec<bool> = certified.par_iter().map(|&s| s == MIXED).collect();
-    let near_open = dilate_flags(&grid, open.clone(), k);
-    let class: Vec<u8> = open
+    // Cells whose ray neighbourhood (k) is not certified; cells whose pair neighbourhood (kp)
+    // is not: a subset, since a larger window is mixed whenever a smaller one is.
+    // Box windows compose (radius kp, then k − kp, is radius k) and the combination is
+    // associative: the k-window states come from the kp-window ones at the cost of k − kp.
+    let pair_states = dilate_states(&grid, state, kp);
+    let pair_open: Vec<bool> = pair_states.par_iter().map(|&s| s == MIXED).collect();
+    let open: Vec<bool> = dilate_states(&grid, pair_states, k - kp)
         .par_iter()
-        .zip(&near_open)
-        .map(|(&o, &n)| if o { 2 } else { n as u8 })
+        .map(|&s| s == MIXED)
         .collect();
-    drop(near_open);
+    // Cell class bits: FLAGGED (pair-open), PAIR_SUPPORT (within kp of a pair-open cell: every
+    // partner of a flagged triangle touches one) and RAY_SUPPORT (within k of a ray-open cell:
+    // everything an uncertified vertex's ray can reach).
+    let near_open = dilate_flags(&grid, open.clone(), k);
+    let near_pair = dilate_flags(&grid, pair_open.clone(), kp);
+    let class: Vec<u8> = (0..grid.cells())
+        .into_par_iter()
+        .map(|c| {
+            (pair_open[c] as u8 * FLAGGED)
+                | (near_pair[c] as u8 * PAIR_SUPPORT)
+                | (near_open[c] as u8 * RAY_SUPPORT)
+        })
+        .collect();
+    drop((near_open, near_pair, pair_open));
     progress.phase("guard: certificate: select", None);
     let triangle_class: Vec<u8> = (0..mesh.triangles.len())
         .into_par_iter()
@@ -267,20 +310,21 @@ pub(crate) fn certify(
             for z in lo[2]..=hi[2] {
                 for y in lo[1]..=hi[1] {
                     for x in lo[0]..=hi[0] {
-                        c = c.max(class[grid.index([x, y, z])]);
+                        c |= class[grid.index([x, y, z])];
                     }
                 }
             }
             c
         })
         .collect();
-    let with_class = |min: u8| -> Vec<u32> {
+    let with_class = |bit: u8| -> Vec<u32> {
         (0..mesh.triangles.len() as u32)
             .into_par_iter()
-            .filter(|&t| triangle_class[t as usize] >= min)
+            .filter(|&t| triangle_class[t as usize] & bit != 0)
             .collect()
     };
-    let (flagged, support) = (with_class(2), with_class(1));
+    let flagged = with_class(FLAGGED);
+    let (support, pair_support) = (with_class(RAY_SUPPORT), with_class(PAIR_SUPPORT));
     let ray_needed = mesh
         .positions
         .par_iter()
@@ -292,7 +336,9 @@ pub(crate) fn certify(
         ray_needed,
         flagged,
         support,
+        pair_support,
         reach,
+        pair_reach,
     }
 }
 
@@ -431,7 +477,7 @@ fn dilate<T: Copy + Send + Sync>(
 }
 
 /// The intersecting pairs `[i, j]` (`i < j`, sorted) of the displaced mesh `out` that involve a
-/// flagged triangle; `bvh` is the support's BVH refitted to `out`. By the certificate these are
+/// flagged triangle; `bvh` is a BVH of the pair support over `out`. By the certificate these are
 /// all of `out`'s intersecting pairs except, possibly, overlaps already present in the input
 /// inside one flat patch.
 pub(crate) fn flagged_pairs(out: &Mesh, bvh: &TriangleBvh, cert: &Certificate) -> Vec<[u32; 2]> {
@@ -471,7 +517,15 @@ mod tests {
                 }
             })
             .collect();
-        for k in 0..3 {
+        // Composed windows (how `certify` gets the ray windows from the pair ones) equal the
+        // direct one, itself checked against brute force below.
+        for k1 in 0..3 {
+            for k2 in 0..3 {
+                let composed = dilate_states(&grid, dilate_states(&grid, state.clone(), k1), k2);
+                assert_eq!(composed, dilate_states(&grid, state.clone(), k1 + k2));
+            }
+        }
+        for k in 0..5 {
             let got = dilate_states(&grid, state.clone(), k);
             let flags: Vec<bool> = state.iter().map(|&s| s == MIXED).collect();
             let got_flags = dilate_flags(&grid, flags.clone(), k);
