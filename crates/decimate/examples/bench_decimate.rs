@@ -6,8 +6,10 @@
 //! bumps (wavelength 2.5 mm, faded out within 1 mm of the cube's edges); tolerance 0.01 mm.
 //!
 //! ```text
-//! cargo run --release -p solidtex-decimate --example bench_decimate -- [L ...] [--no-pml] [--pml-iters N]
+//! cargo run --release -p solidtex-decimate --example bench_decimate -- [L ...] [--stl IN.stl] [--no-pml] [--pml-iters N]
 //! ```
+//! With `--stl`, the input is that (binary) STL instead of the procedural cubes, e.g. the
+//! pipeline's own pre-decimate mesh saved by `solidtex run` with a pipeline without `decimate`.
 //! Times are CPU seconds of the process (both cores count) and wall seconds; the machine is
 //! shared, so compare the ratios measured in the same run.
 #![allow(clippy::print_stdout)]
@@ -212,20 +214,33 @@ fn main() {
         .filter_map(|a| a.parse().ok())
         .filter(|&l: &f32| l < 1.0)
         .collect();
-    if sizes.is_empty() {
+    let stl_in = args
+        .iter()
+        .position(|a| a == "--stl")
+        .and_then(|i| args.get(i + 1))
+        .map(std::path::PathBuf::from);
+    if sizes.is_empty() && stl_in.is_none() {
         sizes = vec![0.1, 0.05];
+    }
+    // Inputs: the procedural cubes, then the STL if given (L = 0 marks it).
+    let mut inputs: Vec<(String, f32, Mesh)> = sizes
+        .iter()
+        .map(|&l| {
+            let n = (20.0 / l).round() as u32;
+            let m = common::textured_cube(20.0, n, 0.5, 2.5, 1.0);
+            (format!("20 mm cube at {l} mm, textured 0.5 mm"), l, m)
+        })
+        .collect();
+    if let Some(p) = &stl_in {
+        let m = read_binary_stl(p).expect("readable binary STL");
+        inputs.push((p.display().to_string(), 0.0, m));
     }
     let tmp = std::env::temp_dir().join("solidtex_bench_decimate");
     std::fs::create_dir_all(&tmp).expect("temp dir");
     println!("tolerance {TOL} mm; times: CPU s / wall s");
-    for l in sizes {
-        let n = (20.0 / l).round() as u32;
-        let input = common::textured_cube(20.0, n, 0.5, 2.5, 1.0);
+    for (name, l, input) in inputs {
         let spacing = 0.7 * (0.5 * l).max(5.0 * TOL);
-        println!(
-            "\n== 20 mm cube at {l} mm, textured 0.5 mm: {} triangles",
-            input.triangles.len()
-        );
+        println!("\n== {name}: {} triangles", input.triangles.len());
         let input_bvh = TriangleBvh::build(&input);
 
         // This crate.
@@ -280,8 +295,14 @@ fn main() {
             continue;
         }
         // PyMeshLab: bisection on the fraction for the same measured Hausdorff distance.
-        let stl = tmp.join(format!("cube_tex_{l}.stl"));
-        write_binary_stl(&stl, &input).expect("write stl");
+        let stl = match (&stl_in, l == 0.0) {
+            (Some(p), true) => p.clone(),
+            _ => {
+                let p = tmp.join(format!("cube_tex_{l}.stl"));
+                write_binary_stl(&p, &input).expect("write stl");
+                p
+            }
+        };
         let target = rep.max_deviation;
         let (mut lo, mut hi) = (0.02f64, 0.9f64);
         let mut f = (1.0 - rep.reduction).clamp(lo, hi);

@@ -94,7 +94,12 @@ const PREFILTER: f64 = 1.0;
 /// Most lattice divisions per edge of a new triangle's output → input samples.
 const MAX_LATTICE: u32 = 12;
 /// Most divisions of an edge from the new vertex.
-const MAX_SPOKE: u32 = 32;
+const MAX_SPOKE: u32 = 64;
+/// Step of the samples on an edge from the new vertex, as a share of `sample_spacing`. The
+/// certificate covers the whole edge at any step, so this only trades walks for failed
+/// certificates (descents and splits): on the scales-textured 0.05 mm cube 0.5 took 8–10 % less
+/// CPU than 1 (and 0.25 or 2 more).
+const SPOKE_STEP: f64 = 0.5;
 /// Halvings of a piece of an edge that no single input triangle certifies.
 const SPLITS: u32 = 8;
 /// Greedy walks give up after this many steps (the collapse is then rejected).
@@ -488,16 +493,22 @@ fn best_of(q: &Quadric, a: Vec3, b: Vec3) -> (Vec3, f64) {
 
 /// Flags edges whose dihedral angle exceeds the feature angle (boundaries are flagged already).
 fn mark_sharp_edges(t: &mut Table, mesh: &Mesh, cos_feature: f64) {
-    let normal = |h: u32| {
-        mesh.triangle_normal_f64((h / 3) as usize)
-            .normalize_or_zero()
-    };
-    for h in 0..t.vert.len() as u32 {
-        let o = t.opp[h as usize];
-        if o != NONE && h < o && normal(h).dot(normal(o)) < cos_feature {
-            t.feature[h as usize] = true;
-            t.feature[o as usize] = true;
-        }
+    // Each face normal once (an edge test needs two), in parallel.
+    let normals: Vec<DVec3> = (0..mesh.triangles.len())
+        .into_par_iter()
+        .map(|f| mesh.triangle_normal_f64(f).normalize_or_zero())
+        .collect();
+    let normal = |h: u32| normals[(h / 3) as usize];
+    let sharp: Vec<bool> = (0..t.vert.len() as u32)
+        .into_par_iter()
+        .map(|h| {
+            let o = t.opp[h as usize];
+            o != NONE && normal(h).dot(normal(o)) < cos_feature
+        })
+        .collect();
+    // Both twins see the same pair of normals, so `sharp` is symmetric.
+    for (f, s) in t.feature.iter_mut().zip(sharp) {
+        *f |= s;
     }
 }
 

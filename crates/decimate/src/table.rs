@@ -5,6 +5,7 @@
 //! on a boundary or a non-manifold edge). Dead triangles have `vert[3t] == NONE`.
 
 use glam::Vec3;
+use rayon::prelude::*;
 use solidtex_mesh::Mesh;
 
 /// The absent id.
@@ -61,27 +62,30 @@ impl Table {
             fill[v as usize] += 1;
         }
         let target = |h: u32| vert[next(h) as usize];
-        let mut opp = vec![NONE; nh];
-        let mut feature = vec![false; nh];
-        for h in 0..nh as u32 {
-            let (a, b) = (vert[h as usize], target(h));
-            let outs_b = &by_src[start[b as usize] as usize..start[b as usize + 1] as usize];
-            let outs_a = &by_src[start[a as usize] as usize..start[a as usize + 1] as usize];
-            let mut twin = NONE;
-            let mut twins = 0;
-            for &g in outs_b {
-                if target(g) == a {
-                    twin = g;
-                    twins += 1;
+        // Twins by scanning the target's outgoing half-edges: independent per half-edge, so in
+        // parallel (both cores; this is the largest serial part of the preparation otherwise).
+        let (opp, feature): (Vec<u32>, Vec<bool>) = (0..nh as u32)
+            .into_par_iter()
+            .map(|h| {
+                let (a, b) = (vert[h as usize], target(h));
+                let outs_b = &by_src[start[b as usize] as usize..start[b as usize + 1] as usize];
+                let outs_a = &by_src[start[a as usize] as usize..start[a as usize + 1] as usize];
+                let mut twin = NONE;
+                let mut twins = 0;
+                for &g in outs_b {
+                    if target(g) == a {
+                        twin = g;
+                        twins += 1;
+                    }
                 }
-            }
-            let same = outs_a.iter().filter(|&&g| target(g) == b).count();
-            if twins == 1 && same == 1 && a != b {
-                opp[h as usize] = twin;
-            } else {
-                feature[h as usize] = true;
-            }
-        }
+                let same = outs_a.iter().filter(|&&g| target(g) == b).count();
+                if twins == 1 && same == 1 && a != b {
+                    (twin, false)
+                } else {
+                    (NONE, true)
+                }
+            })
+            .unzip();
         let mut t = Table {
             vert,
             opp,
@@ -96,17 +100,17 @@ impl Table {
                 t.out[v] = h;
             }
         }
-        let mut fan = Vec::new();
-        for v in 0..nv {
-            if t.out[v] == NONE {
-                continue;
-            }
-            t.fan(v as u32, &mut fan);
-            let corners = (start[v + 1] - start[v]) as usize;
-            if fan.len() != corners {
-                t.pinned[v] = true;
-            }
-        }
+        let pinned: Vec<bool> = (0..nv)
+            .into_par_iter()
+            .map_init(Vec::new, |fan, v| {
+                if t.out[v] == NONE {
+                    return false;
+                }
+                t.fan(v as u32, fan);
+                fan.len() != (start[v + 1] - start[v]) as usize
+            })
+            .collect();
+        t.pinned = pinned;
         t
     }
 

@@ -223,3 +223,25 @@ fn bed_plane_stays_exactly_flat_and_nothing_goes_below() {
     }
     assert!(check(&out, &CheckParams::default()).print_ready);
 }
+
+/// The collapse checks run in parallel batches and the preparation is parallel too; the result
+/// must not depend on how many threads run them (same triangles, same positions, bit for bit).
+#[test]
+fn result_does_not_depend_on_thread_count() {
+    let input = textured_cube(4.0, 24, 0.3, 2.0, 0.5);
+    let params = DecimateParams::with_tolerance(0.01);
+    let in_pool = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool")
+            .install(|| run(&input, &params))
+    };
+    let (one, r1) = in_pool(1);
+    let (three, r3) = in_pool(3);
+    assert!(r1.collapses > 500, "{r1:?}");
+    assert_eq!(one.triangles, three.triangles);
+    assert_eq!(one.positions, three.positions);
+    assert_eq!(r1.max_deviation, r3.max_deviation);
+    assert_eq!(r1.collapses, r3.collapses);
+}

@@ -2,7 +2,9 @@
 
 use glam::{DVec3, Vec3};
 
-use super::{Decimator, FOLD_COS, MAX_LATTICE, MAX_SPOKE, MAX_WALK, NewFace, Reject, SPLITS};
+use super::{
+    Decimator, FOLD_COS, MAX_LATTICE, MAX_SPOKE, MAX_WALK, NewFace, Reject, SPLITS, SPOKE_STEP,
+};
 use crate::geom::{point_triangle_dist2, triangle_quality};
 use crate::table::{NONE, next, prev};
 
@@ -224,18 +226,31 @@ impl Decimator<'_> {
             }
         }
         for &w in &sc.spokes {
-            let k = (((w - p).length() / spacing).ceil() as u32).clamp(1, MAX_SPOKE);
-            let (mut a, mut ta) = (p, anchor);
+            let k = (((w - p).length() / (SPOKE_STEP * spacing)).ceil() as u32).clamp(1, MAX_SPOKE);
+            let mut at_a = Located {
+                x: p,
+                t: anchor,
+                d2: d2p,
+                nearest: false,
+            };
             for j in 1..=k {
                 let b = if j == k {
                     w
                 } else {
                     p + (w - p) * (j as f64 / k as f64)
                 };
-                let (tb, d2) = self.walk(ta, b, tol2).ok_or(Reject::TolOut)?;
+                // The walk's first distance is also the certificate's first test.
+                let ab2 = self.input_dist2(at_a.t, b);
+                let (tb, d2) = self.walk_from(at_a.t, ab2, b, tol2).ok_or(Reject::TolOut)?;
                 worst = worst.max(d2);
-                self.certify_segment([(a, ta), (b, tb)], tol2, SPLITS, &mut worst)?;
-                (a, ta) = (b, tb);
+                let at_b = Located {
+                    x: b,
+                    t: tb,
+                    d2,
+                    nearest: false,
+                };
+                self.certify_segment(at_a, at_b, Some(ab2), tol2, SPLITS, &mut worst)?;
+                at_a = at_b;
             }
         }
         for nf in &sc.faces {
@@ -272,42 +287,89 @@ impl Decimator<'_> {
     }
 
     /// Certifies that the segment between two located points is within `sqrt(tol2)` of the
-    /// input: one end is within it of the other end's triangle (convexity), or both halves are,
-    /// splitting at most `splits` more times.
+    /// input, splitting it in halves at most `splits` more times.
+    ///
+    /// The distance to one input triangle is convex along a segment, so on the segment it is
+    /// at most the linear interpolation of its values at the ends; the distance to the input is
+    /// at most the smaller of those two lines (one per end's triangle), whose largest value is
+    /// at an end or where the lines cross (`two_line_bound`). When that fails with the
+    /// triangles the walks stopped at (the first within the budget, often not the nearest),
+    /// both ends descend to their nearest triangle and the test is repeated before splitting.
     fn certify_segment(
         &self,
-        [(a, ta), (b, tb)]: [(DVec3, u32); 2],
+        a: Located,
+        b: Located,
+        ab2: Option<f64>,
         tol2: f64,
         splits: u32,
         worst: &mut f64,
     ) -> Result<(), Reject> {
-        let covers = |t: u32, p: DVec3| self.input_dist2(t, p) <= tol2;
-        if ta == tb || covers(ta, b) || covers(tb, a) {
+        if a.t == b.t || self.pair_covers(a, b, ab2, tol2) {
             return Ok(());
         }
-        // A walk stops at the first triangle within the budget, often not the nearest one, and
-        // then the test fails where a nearer triangle would pass: descend to the nearest.
-        let (ta, _) = self.descend(ta, a);
-        let (tb, _) = self.descend(tb, b);
-        if ta == tb || covers(ta, b) || covers(tb, a) {
+        // An end already descended (by a split of the same piece) is at its local minimum.
+        let (a2, b2) = (self.descended(a), self.descended(b));
+        let ab2 = ab2.filter(|_| a2.t == a.t);
+        let (a, b) = (a2, b2);
+        if a.t == b.t || self.pair_covers(a, b, ab2, tol2) {
             return Ok(());
         }
         if splits == 0 {
             return Err(Reject::TolOut);
         }
-        let m = (a + b) * 0.5;
-        let (tm, d2) = self.walk(ta, m, tol2).ok_or(Reject::TolOut)?;
+        let m = (a.x + b.x) * 0.5;
+        let am2 = self.input_dist2(a.t, m);
+        let (tm, d2) = self.walk_from(a.t, am2, m, tol2).ok_or(Reject::TolOut)?;
         *worst = worst.max(d2);
-        self.certify_segment([(a, ta), (m, tm)], tol2, splits - 1, worst)?;
-        self.certify_segment([(m, tm), (b, tb)], tol2, splits - 1, worst)
+        let m = Located {
+            x: m,
+            t: tm,
+            d2,
+            nearest: false,
+        };
+        self.certify_segment(a, m, Some(am2), tol2, splits - 1, worst)?;
+        self.certify_segment(m, b, None, tol2, splits - 1, worst)
+    }
+
+    /// `l` moved to its locally nearest input triangle.
+    fn descended(&self, l: Located) -> Located {
+        if l.nearest {
+            return l;
+        }
+        let (t, d2) = self.descend(l.t, l.x);
+        Located {
+            x: l.x,
+            t,
+            d2,
+            nearest: true,
+        }
+    }
+
+    /// Whether the triangles of the two ends together cover the segment between them (see
+    /// [`Decimator::certify_segment`]).
+    /// `ab2` is the squared distance from `b` to `a`'s triangle if already known.
+    fn pair_covers(&self, a: Located, b: Located, ab2: Option<f64>, tol2: f64) -> bool {
+        let ab2 = ab2.unwrap_or_else(|| self.input_dist2(a.t, b.x));
+        if ab2 <= tol2 {
+            return true; // a's triangle alone covers the segment
+        }
+        let ba2 = self.input_dist2(b.t, a.x);
+        if ba2 <= tol2 {
+            return true;
+        }
+        two_line_bound([a.d2.sqrt(), ab2.sqrt()], [ba2.sqrt(), b.d2.sqrt()]) <= tol2.sqrt()
     }
 
     /// Greedy descent over input triangles from `t` towards `s`, stopping at the first triangle
     /// within `sqrt(tol2)` of `s`: an upper bound of the distance from `s` to the input. Steps go
     /// to the nearest edge neighbour, or, where the nearest point is a shared vertex and every
     /// edge neighbour ties, to the nearest triangle around the triangle's corners.
-    fn walk(&self, mut t: u32, s: DVec3, tol2: f64) -> Option<(u32, f64)> {
-        let mut d2 = self.input_dist2(t, s);
+    fn walk(&self, t: u32, s: DVec3, tol2: f64) -> Option<(u32, f64)> {
+        self.walk_from(t, self.input_dist2(t, s), s, tol2)
+    }
+
+    /// [`Decimator::walk`] with the squared distance `d2` from `s` to the start triangle known.
+    fn walk_from(&self, mut t: u32, mut d2: f64, s: DVec3, tol2: f64) -> Option<(u32, f64)> {
         // The triangle the walk came from is farther than the current one: never a step.
         let mut from = NONE;
         for _ in 0..MAX_WALK {
@@ -447,6 +509,38 @@ impl Decimator<'_> {
     }
 }
 
+/// A point located on the input: the input triangle found for it and the squared distance to
+/// that triangle (an upper bound of the squared distance to the input).
+#[derive(Clone, Copy)]
+struct Located {
+    x: DVec3,
+    t: u32,
+    d2: f64,
+    /// Whether `t` is a local minimum of the distance (a greedy descent ended there).
+    nearest: bool,
+}
+
+/// Largest value over `s ∈ [0, 1]` of the smaller of two lines, the first from `l0[0]` to
+/// `l0[1]`, the second from `l1[0]` to `l1[1]`: at an end, or where they cross.
+fn two_line_bound(l0: [f64; 2], l1: [f64; 2]) -> f64 {
+    let at = |s: f64| {
+        let a = l0[0] + (l0[1] - l0[0]) * s;
+        let b = l1[0] + (l1[1] - l1[0]) * s;
+        a.min(b)
+    };
+    let mut best = at(0.0).max(at(1.0));
+    // Difference of the lines: (l0 − l1)(s) = d0 + (d1 − d0)·s.
+    let (d0, d1) = (l0[0] - l1[0], l0[1] - l1[1]);
+    if d0 * d1 < 0.0 {
+        let s = d0 / (d0 - d1);
+        // Guard the rounding of the crossing: evaluate both lines there and take the larger.
+        let a = l0[0] + (l0[1] - l0[0]) * s;
+        let b = l1[0] + (l1[1] - l1[0]) * s;
+        best = best.max(a.max(b));
+    }
+    best
+}
+
 /// Per-thread working memory of one collapse check, and what its application needs.
 #[derive(Default)]
 pub(super) struct Scratch {
@@ -464,4 +558,33 @@ pub(super) struct Scratch {
     anchor: u32,
     /// Largest squared output → input bound of the check.
     worst_out2: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::two_line_bound;
+
+    /// The closed form against a dense scan of `min` of the two lines.
+    #[test]
+    fn two_line_bound_matches_a_scan() {
+        let cases = [
+            ([0.0, 2.0], [2.0, 0.0], 1.0),
+            ([0.1, 0.3], [0.5, 0.2], 0.26),
+            ([0.4, 0.4], [0.1, 0.9], 0.4),
+            ([0.0, 1.0], [0.5, 0.5], 0.5),
+            ([0.2, 0.9], [0.9, 0.8], 0.8125),
+        ];
+        for (l0, l1, expected) in cases {
+            let scan = (0..=10_000)
+                .map(|i| i as f64 / 10_000.0)
+                .map(|s| (l0[0] + (l0[1] - l0[0]) * s).min(l1[0] + (l1[1] - l1[0]) * s))
+                .fold(f64::NEG_INFINITY, f64::max);
+            let got = two_line_bound(l0, l1);
+            assert!((got - expected).abs() < 1e-12, "{l0:?} {l1:?}: {got}");
+            assert!(
+                got >= scan - 1e-12 && got <= scan + 1e-3,
+                "{got} vs scan {scan}"
+            );
+        }
+    }
 }
