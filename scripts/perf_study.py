@@ -45,7 +45,35 @@ def pipeline(l):
                        {"stage": "check"}]}
 
 
-def measure_one(binary, work, l, peer):
+def iterative_pipeline(l):
+    # The cube's six faces are planar, so the default remesh takes its planar fast path (a
+    # hexagonal lattice per face); the study's and PyMeshLab's remeshers iterate. This run times
+    # solidtex's iterative remesher on the same input, so the peer ratio compares like with like.
+    return {"description": f"perf study: cube remeshed to {l} mm by the iterations (planar off)",
+            "final_check": False,
+            "stages": [{"stage": "remesh", "edge_length": l, "planar": "off"}]}
+
+
+def measure_iterative(binary, work, l):
+    pj = os.path.join(work, f"pipe_iter_{l}.json")
+    with open(pj, "w") as f:
+        json.dump(iterative_pipeline(l), f)
+    out = os.path.join(work, f"cube_iter_{l}.stl")
+    r = measure.run_solidtex(binary, pj, CUBE, out, os.path.join(work, f"report_iter_{l}.json"))
+    it = dict(rc=r["rc"], cpu_s=r["cpu_s"], wall_s=r["wall_s"], peak_mb=r["peak_mb"],
+              remesh_cpu_s=phase(r, "remesh"), load_before=r["load_before"])
+    st = {x["stage"]: x for x in (r["report"] or {}).get("stages", [])}
+    if "remesh" in st:
+        it["tris"] = st["remesh"]["triangles_out"]
+        it["min_angle"] = st["remesh"].get("min_angle_deg")
+    if r["rc"] != 0:
+        it["error"] = r["stderr"][-800:]
+    if os.path.exists(out):
+        os.remove(out)
+    return it
+
+
+def measure_one(binary, work, l, peer, iterative=False):
     pj = os.path.join(work, f"pipe_{l}.json")
     with open(pj, "w") as f:
         json.dump(pipeline(l), f)
@@ -71,6 +99,8 @@ def measure_one(binary, work, l, peer):
         row["error"] = r["stderr"][-1500:]
     if os.path.exists(out):
         os.remove(out)
+    if iterative:
+        row["iter"] = measure_iterative(binary, work, l)
     if peer:
         pout = os.path.join(work, f"peer_{l}.stl")
         lb = measure.loadavg()
@@ -90,7 +120,7 @@ def measure_one(binary, work, l, peer):
 
 
 def phase(row, name, key="cpu_s"):
-    for p in row["phases"]:
+    for p in row.get("phases", []):
         if p["name"] == name:
             return p[key]
     return None
@@ -119,6 +149,14 @@ def fits(rows):
             f = fit(xs, ys)
             if f:
                 res[f"{s}.{key}"] = f
+    it = [r for r in ok if (r.get("iter") or {}).get("remesh_cpu_s")]
+    f = fit([r["remesh_mb"] for r in it], [r["iter"]["remesh_cpu_s"] for r in it])
+    if f:
+        res["remesh_iter.cpu_s"] = f
+    xs2 = [r["remesh_mb"] for r in ok]
+    f = fit(xs2, [(phase(r, "remesh") or 0) + (phase(r, "texture") or 0) for r in ok])
+    if f:
+        res["remesh+texture.cpu_s"] = f
     pr = [r for r in ok if r.get("peer", {}).get("filter_cpu_s")]
     f = fit([r["remesh_mb"] for r in pr], [r["peer"]["filter_cpu_s"] for r in pr])
     if f:
@@ -149,50 +187,83 @@ def dirty_note(modified):
     return f" plus uncommitted changes in {', '.join(sorted(parts))}" if parts else ""
 
 
+def at(fitted, x):
+    a, c, _ = fitted
+    return c * x ** a
+
+
 def markdown(res):
     rows, meta = res["rows"], res["meta"]
     f = fits(rows)
-    out = [f"Measured {meta['date']} on {meta['cpus']} cores shared with other work; commit "
+    loads = [r["load_before"][0] for r in rows] + [r["load_after"][0] for r in rows]
+    out = [f"Measured {meta['date']} on {meta['cpus']} cores shared with other engineers' builds and "
+           f"benchmarks (load average {min(loads):.1f}–{max(loads):.1f} during the runs, so wall times are "
+           f"inflated by an unknown factor: compare CPU seconds); commit "
            f"`{meta['build']['commit']}`{dirty_note(meta['build']['modified'])} (binary built "
            f"{meta['build']['binary_mtime']}). Pattern `{json.dumps(PATTERN)}`; decimate tolerance "
            f"0.01 mm; PyMeshLab `meshing_isotropic_explicit_remeshing`, 10 iterations, same L. "
            f"CPU = user + system seconds of all threads; peak = resident high-water mark.", ""]
-    out += ["### CPU seconds per stage, peak memory, and PyMeshLab in the same run", "",
+    out += ["### CPU seconds per stage of `solidtex run` (remesh → texture → decimate → check → write)", "",
             "| L mm | remeshed triangles | remeshed STL MB | load | remesh | texture | decimate | check | write "
-            "| total CPU s | wall s | peak MB | load avg | out MB | PyMeshLab remesh CPU s | its triangles | its peak MB "
-            "| remesh CPU ratio PyMeshLab / solidtex | same, per output triangle |",
-            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+            "| total CPU s | wall s | peak MB | load avg before→after | decimated triangles | out MB | print-ready |",
+            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---:|"]
     for r in rows:
-        pe = r.get("peer", {})
-        ratio = (pe["filter_cpu_s"] / phase(r, "remesh")) if pe.get("filter_cpu_s") and phase(r, "remesh") else None
-        per_tri = ratio * r["remesh_tris"] / pe["tris"] if ratio and pe.get("tris") else None
         out.append("| " + " | ".join([
             fmt(r["l"], 3), fmt(r.get("remesh_tris")), fmt(r.get("remesh_mb"), 1),
             *[fmt(phase(r, s)) for s in STAGES],
             fmt(r["cpu_s"]), fmt(r["wall_s"], 1), fmt(r["peak_mb"], 0),
-            f"{r['load_before'][0]:.1f}→{r['load_after'][0]:.1f}", fmt(r.get("out_mb"), 1),
-            fmt(pe.get("filter_cpu_s")) if pe else "not run", fmt(pe.get("tris")) if pe else "—",
-            fmt(pe.get("peak_mb"), 0) if pe else "—",
+            f"{r['load_before'][0]:.1f}→{r['load_after'][0]:.1f}", fmt(r.get("decimated_tris")),
+            fmt(r.get("out_mb"), 1),
+            "✓" if r.get("print_ready") else ("error: " + r["error"].strip().splitlines()[-1][:120].replace("|", "/")
+                                              if r.get("error") else "✗")]) + " |")
+    out += ["", "### Remeshing: solidtex (planar fast path, and iterations) against PyMeshLab, same run", "",
+            "| L mm | solidtex default CPU s (planar path) | solidtex `planar: off` CPU s | its triangles | its min angle ° "
+            "| PyMeshLab CPU s | its triangles | its min angle ° | its peak MB | PyMeshLab / solidtex `off` CPU | same, per output triangle |",
+            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        it, pe = r.get("iter") or {}, r.get("peer") or {}
+        ic = it.get("remesh_cpu_s")
+        ratio = pe["filter_cpu_s"] / ic if pe.get("filter_cpu_s") and ic else None
+        per_tri = ratio * it["tris"] / pe["tris"] if ratio and pe.get("tris") and it.get("tris") else None
+        out.append("| " + " | ".join([
+            fmt(r["l"], 3), fmt(phase(r, "remesh")), fmt(ic) if it else "not run", fmt(it.get("tris")),
+            fmt(it.get("min_angle"), 1), (fmt(pe.get("filter_cpu_s")) if pe.get("filter_cpu_s") else
+             f"> {pe['process_cpu_s']:.0f} (stopped unfinished)" if pe.get("error") else "not run"),
+            fmt(pe.get("tris")),
+            fmt(pe.get("min_angle"), 1), fmt(pe.get("peak_mb"), 0),
             (f"{ratio:.1f}×" if ratio else "—"), (f"{per_tri:.1f}×" if per_tri else "—")]) + " |")
     out += ["", "### Peak memory per stage (MB)", "",
-            "| L mm | remeshed triangles | load | remesh | texture | decimate | check | write | bytes per remeshed triangle |",
-            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+            "| L mm | remeshed triangles | load | remesh | texture | decimate | check | write | whole run | bytes per remeshed triangle |",
+            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         bpt = (r["peak_mb"] * 2 ** 20 / r["remesh_tris"]) if r.get("remesh_tris") else None
         out.append("| " + " | ".join([fmt(r["l"], 3), fmt(r.get("remesh_tris")),
                                        *[fmt(phase(r, s, "peak_mb"), 0) for s in STAGES],
-                                       fmt(bpt, 0)]) + " |")
+                                       fmt(r["peak_mb"], 0), fmt(bpt, 0)]) + " |")
     out += ["", f"### Fitted exponents (log-log least squares over the runs ≥ {FIT_MIN_MB:g} MB remeshed)", "",
-            "| quantity | exponent (CPU s ∝ size^a) | runs | study |", "|---|---:|---:|---|"]
-    study = {"remesh": "remesh ∝ size^1.3", "texture": "setup ∝ size² (setup is inside our texture stage)"}
-    for s in STAGES + ["total"]:
+            "| quantity | exponent a (CPU s ∝ size^a) | runs | fitted CPU s at 100 MB | study |",
+            "|---|---:|---:|---:|---|"]
+    study = {"remesh": "remesh ∝ size^1.3", "remesh_iter": "remesh ∝ size^1.3",
+             "texture": "setup ∝ size² (the vertex setup is inside our texture stage)",
+             "remesh+texture": "remesh + setup ≤ 2 h (7 200 s) at 100 MB"}
+    names = {"remesh": "remesh (default: planar path)", "remesh_iter": "remesh, `planar: off` (iterations)",
+             "texture": "texture (setup + displacement + guard)", "remesh+texture": "remesh + texture",
+             "pymeshlab": "PyMeshLab remesh", "total": "whole run"}
+    for s in ["load", "remesh", "remesh_iter", "texture", "remesh+texture", "decimate", "check", "write",
+              "total", "pymeshlab"]:
         k = f"{s}.cpu_s"
         if k in f:
-            out.append(f"| {s} CPU | {f[k][0]:.2f} | {f[k][2]} | {study.get(s, '')} |")
-    if "pymeshlab.cpu_s" in f:
-        out.append(f"| PyMeshLab remesh CPU | {f['pymeshlab.cpu_s'][0]:.2f} | {f['pymeshlab.cpu_s'][2]} | |")
+            out.append(f"| {names.get(s, s)} CPU | {f[k][0]:.2f} | {f[k][2]} | {fmt(at(f[k], 100.0), 1)} "
+                       f"| {study.get(s, '')} |")
     if "total.peak_mb" in f:
-        out.append(f"| peak memory | {f['total.peak_mb'][0]:.2f} | {f['total.peak_mb'][2]} | |")
+        out.append(f"| peak memory | {f['total.peak_mb'][0]:.2f} | {f['total.peak_mb'][2]} | "
+                   f"{fmt(at(f['total.peak_mb'], 100.0), 0)} MB | |")
+    if "remesh+texture.cpu_s" in f:
+        v = at(f["remesh+texture.cpu_s"], 100.0)
+        out += ["", f"At 100 MB the fitted remesh + texture CPU time is {v:.1f} s against the study's "
+                f"\"at most about 2 hours\" for remesh + setup, {fmt(7200 / v, 0)}× less; the study ran on a "
+                f"different (low-end) PC, so this ratio is indicative and the exponents are what compare "
+                f"directly."]
     top = max((r for r in rows if r.get("remesh_tris")), key=lambda r: r["remesh_tris"], default=None)
     if top:
         dom = max((p for p in top["phases"]), key=lambda p: p["cpu_s"])
@@ -201,7 +272,9 @@ def markdown(res):
                 f"{top['cpu_s']:.1f} CPU s, {top['peak_mb'] / 1024:.2f} GB peak**, load average "
                 f"{top['load_before'][0]:.1f} at the start; the largest stage is {dom['name']} "
                 f"({dom['cpu_s']:.1f} CPU s, {100 * dom['cpu_s'] / max(top['cpu_s'], 1e-9):.0f} %). "
-                f"Target: ≤ 60 s wall, ≤ 6 GB."]
+                f"Issue 8's target: ≤ 60 s wall, ≤ 6 GB on 2 cores; on this shared machine only "
+                f"CPU s / 2 ({top['cpu_s'] / 2:.1f} s, the wall time of two unshared cores at best) "
+                f"is comparable with it."]
     return "\n".join(out)
 
 
@@ -217,8 +290,12 @@ def plot(res, path):
               "check": "tab:purple", "write": "tab:brown"}
     for s in STAGES:
         ax.loglog(x, [max(phase(r, s) or 0, 0.01) for r in rows], marker=marks[s], color=colors[s],
-                  label=f"solidtex {s}" + (" (floor 0.01)" if s == "load" else ""))
+                  label=f"solidtex {s}" + {"load": " (floor 0.01)", "remesh": " (planar path)"}.get(s, ""))
     ax.loglog(x, [r["cpu_s"] for r in rows], "k-", lw=2, label="solidtex total")
+    it = [r for r in rows if (r.get("iter") or {}).get("remesh_cpu_s")]
+    if it:
+        ax.loglog([r["remesh_mb"] for r in it], [r["iter"]["remesh_cpu_s"] for r in it], "-", color="tab:cyan",
+                  marker="o", label="solidtex remesh, planar off")
     pr = [r for r in rows if r.get("peer", {}).get("filter_cpu_s")]
     if pr:
         ax.loglog([r["remesh_mb"] for r in pr], [r["peer"]["filter_cpu_s"] for r in pr], "--", color="tab:red",
@@ -271,6 +348,8 @@ def main():
     ap.add_argument("--lengths", default=",".join(map(str, DEFAULT_LENGTHS)))
     ap.add_argument("--peer-min-l", type=float, default=0.05,
                     help="run PyMeshLab for L >= this (default 0.05 mm); 0 disables")
+    ap.add_argument("--iter-min-l", type=float, default=0.028,
+                    help="also time the remesh with planar off for L >= this (default 0.028 mm); 0 disables")
     ap.add_argument("--work", default="/tmp/solidtex_perf")
     ap.add_argument("--update-doc", action="store_true")
     ap.add_argument("--plot-only", action="store_true", help="re-plot WORK/results.json")
@@ -293,12 +372,14 @@ def main():
                              build=build, pattern=PATTERN), rows=[])
         for l in [float(v) for v in a.lengths.split(",")]:
             peer = a.peer_min_l > 0 and l >= a.peer_min_l - 1e-9
-            row = measure_one(binary, a.work, l, peer)
+            iterative = a.iter_min_l > 0 and l >= a.iter_min_l - 1e-9
+            row = measure_one(binary, a.work, l, peer, iterative)
             res["rows"].append(row)
             pe = row.get("peer", {})
             print(f"L={l}: {row.get('remesh_tris')} tris, rc={row['rc']}, cpu {row['cpu_s']} s, wall "
                   f"{row['wall_s']} s, peak {row['peak_mb']} MB, stages "
                   + " ".join(f"{p['name']}={p['cpu_s']}" for p in row["phases"])
+                  + (f"; planar off remesh cpu {row['iter'].get('remesh_cpu_s')}" if row.get("iter") else "")
                   + (f"; pymeshlab cpu {pe.get('filter_cpu_s')} s peak {pe.get('peak_mb')} MB" if pe else ""),
                   flush=True)
             with open(rpath, "w") as f:
