@@ -24,45 +24,13 @@ use std::time::Instant;
 use meshopt::{SimplifyOptions, VertexDataAdapter, simplify, typed_to_bytes};
 use solidtex_decimate::{DecimateParams, decimate, hausdorff_with};
 use solidtex_mesh::Mesh;
+use solidtex_mesh::bench::{PhaseTimer, cpu_seconds};
 use solidtex_mesh::bvh::TriangleBvh;
 use solidtex_mesh::check::{CheckParams, check};
 use solidtex_mesh::intersect::count_self_intersections;
 use solidtex_mesh::topology::analyze;
 
 const TOL: f32 = 0.01;
-
-/// CPU seconds (user + system) of this process so far.
-fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let after = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<&str> = after.split_whitespace().collect();
-    let ticks = |i: usize| f.get(i).and_then(|s| s.parse::<f64>().ok()).unwrap_or(0.0);
-    (ticks(11) + ticks(12)) / 100.0
-}
-
-/// Records the CPU second at which each phase starts (to split the stage's time).
-struct PhaseTimes(std::sync::Mutex<Vec<(String, f64)>>);
-
-impl solidtex_mesh::Progress for PhaseTimes {
-    fn phase(&self, name: &str, _total: Option<u64>) {
-        if let Ok(mut v) = self.0.lock() {
-            v.push((name.to_string(), cpu_seconds()));
-        }
-    }
-}
-
-impl PhaseTimes {
-    /// "phase cpu-s" pairs, each phase's CPU seconds up to the next one (or `end`).
-    fn summary(&self, end: f64) -> String {
-        let v = self.0.lock().map(|v| v.clone()).unwrap_or_default();
-        let mut out = String::new();
-        for (i, (name, t)) in v.iter().enumerate() {
-            let next = v.get(i + 1).map_or(end, |n| n.1);
-            out += &format!(" {}={:.2}", name.trim_start_matches("decimate: "), next - t);
-        }
-        out
-    }
-}
 
 fn timed<T>(f: impl FnOnce() -> T) -> (T, f64, f64) {
     let (c0, t0) = (cpu_seconds(), Instant::now());
@@ -144,7 +112,7 @@ fn pymeshlab(
     let line = text.lines().find(|l| l.contains("pymeshlab"))?;
     let v: serde_json::Value = serde_json::from_str(line).ok()?;
     let path = v["out"].as_str()?;
-    let dec = read_binary_stl(Path::new(path))?;
+    let dec = solidtex_stl::read_stl(Path::new(path)).ok()?;
     Some(PmlRun {
         fraction,
         tris: dec.triangles.len(),
@@ -153,52 +121,6 @@ fn pymeshlab(
         cpu: v["cpu_s"].as_f64()?,
         wall: v["seconds"].as_f64()?,
     })
-}
-
-/// Minimal binary STL writer (the bench must not depend on the STL crate's state).
-fn write_binary_stl(path: &Path, m: &Mesh) -> std::io::Result<()> {
-    let mut buf = Vec::with_capacity(84 + 50 * m.triangles.len());
-    buf.extend_from_slice(&[0u8; 80]);
-    buf.extend_from_slice(&(m.triangles.len() as u32).to_le_bytes());
-    for t in 0..m.triangles.len() {
-        let c = m.corners(t);
-        let n = m.triangle_normal_f64(t).normalize_or_zero().as_vec3();
-        for v in [n, c[0], c[1], c[2]] {
-            for x in v.to_array() {
-                buf.extend_from_slice(&x.to_le_bytes());
-            }
-        }
-        buf.extend_from_slice(&[0, 0]);
-    }
-    std::fs::write(path, buf)
-}
-
-/// Minimal binary STL reader with an exact weld (sort by coordinates).
-fn read_binary_stl(path: &Path) -> Option<Mesh> {
-    let b = std::fs::read(path).ok()?;
-    let n = u32::from_le_bytes(b.get(80..84)?.try_into().ok()?) as usize;
-    let f = |o: usize| f32::from_le_bytes(b[o..o + 4].try_into().unwrap());
-    let mut corners = Vec::with_capacity(3 * n);
-    for t in 0..n {
-        let o = 84 + 50 * t + 12;
-        for k in 0..3 {
-            let p = o + 12 * k;
-            corners.push(solidtex_mesh::Vec3::new(f(p), f(p + 4), f(p + 8)));
-        }
-    }
-    let key = |p: &solidtex_mesh::Vec3| p.to_array().map(f32::to_bits);
-    let mut order: Vec<u32> = (0..corners.len() as u32).collect();
-    order.sort_unstable_by_key(|&i| key(&corners[i as usize]));
-    let mut id = vec![0u32; corners.len()];
-    let mut mesh = Mesh::default();
-    for (j, &i) in order.iter().enumerate() {
-        if j == 0 || key(&corners[order[j - 1] as usize]) != key(&corners[i as usize]) {
-            mesh.positions.push(corners[i as usize]);
-        }
-        id[i as usize] = mesh.positions.len() as u32 - 1;
-    }
-    mesh.triangles = id.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-    Some(mesh)
 }
 
 fn main() {
@@ -232,7 +154,7 @@ fn main() {
         })
         .collect();
     if let Some(p) = &stl_in {
-        let m = read_binary_stl(p).expect("readable binary STL");
+        let m = solidtex_stl::read_stl(p).expect("readable STL");
         inputs.push((p.display().to_string(), 0.0, m));
     }
     let tmp = std::env::temp_dir().join("solidtex_bench_decimate");
@@ -245,10 +167,10 @@ fn main() {
 
         // This crate.
         let params = DecimateParams::with_tolerance(TOL);
-        let phases = PhaseTimes(std::sync::Mutex::new(Vec::new()));
+        let phases = PhaseTimer::default();
         let ((out, rep), cpu, wall) =
             timed(|| decimate(&input, &params, &phases).expect("decimate"));
-        let phase_cpu = phases.summary(cpu_seconds());
+        let phase_cpu = phases.cpu_summary(cpu_seconds(), "decimate: ");
         let ready = check(&out, &CheckParams::default()).print_ready;
         println!(
             "solidtex-decimate: {} tris, reduction {:.1} %, Hausdorff {:.5} mm (bound {:.5}), print-ready {ready}, {cpu:.2} / {wall:.2} s, passes {}",
@@ -299,7 +221,8 @@ fn main() {
             (Some(p), true) => p.clone(),
             _ => {
                 let p = tmp.join(format!("cube_tex_{l}.stl"));
-                write_binary_stl(&p, &input).expect("write stl");
+                solidtex_stl::write_stl(&p, &input, solidtex_stl::StlFormat::Binary)
+                    .expect("write stl");
                 p
             }
         };

@@ -7,43 +7,11 @@
 //! ```
 #![allow(clippy::print_stdout)]
 
-use std::path::Path;
 use std::time::Instant;
 
 use solidtex_decimate::{DecimateParams, decimate, hausdorff};
+use solidtex_mesh::NoProgress;
 use solidtex_mesh::check::{CheckParams, check};
-use solidtex_mesh::{Mesh, NoProgress, Vec3};
-
-/// Minimal binary STL reader with an exact weld; drops triangles with repeated corners.
-fn read_binary_stl(path: &Path) -> Option<Mesh> {
-    let b = std::fs::read(path).ok()?;
-    let n = u32::from_le_bytes(b.get(80..84)?.try_into().ok()?) as usize;
-    if b.len() < 84 + 50 * n {
-        return None;
-    }
-    let f = |o: usize| f32::from_le_bytes(b[o..o + 4].try_into().unwrap());
-    let corners: Vec<Vec3> = (0..3 * n)
-        .map(|i| 84 + 50 * (i / 3) + 12 + 12 * (i % 3))
-        .map(|o| Vec3::new(f(o), f(o + 4), f(o + 8)))
-        .collect();
-    let key = |p: &Vec3| p.to_array().map(f32::to_bits);
-    let mut order: Vec<u32> = (0..corners.len() as u32).collect();
-    order.sort_unstable_by_key(|&i| key(&corners[i as usize]));
-    let mut id = vec![0u32; corners.len()];
-    let mut mesh = Mesh::default();
-    for (j, &i) in order.iter().enumerate() {
-        if j == 0 || key(&corners[order[j - 1] as usize]) != key(&corners[i as usize]) {
-            mesh.positions.push(corners[i as usize]);
-        }
-        id[i as usize] = mesh.positions.len() as u32 - 1;
-    }
-    mesh.triangles = id
-        .chunks_exact(3)
-        .map(|c| [c[0], c[1], c[2]])
-        .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
-        .collect();
-    Some(mesh)
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -58,7 +26,7 @@ fn main() {
     files.sort();
     for path in files {
         let name = path.file_name().unwrap().to_string_lossy();
-        let Some(m) = read_binary_stl(&path) else {
+        let Ok(m) = solidtex_stl::read_stl(&path) else {
             println!("{name}: unreadable");
             continue;
         };

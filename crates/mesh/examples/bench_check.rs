@@ -9,27 +9,10 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 use solidtex_mesh::adjacency::EdgeTable;
+use solidtex_mesh::bench::cpu_seconds;
 use solidtex_mesh::intersect::self_intersections_with;
 use solidtex_mesh::topology::analyze;
 use solidtex_mesh::{CheckParams, Mesh, TriangleBvh, Vec3, check, primitives};
-
-/// CPU seconds used by this process so far (all threads), from /proc; 0 where unavailable.
-fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let fields: Vec<&str> = stat
-        .rsplit(')')
-        .next()
-        .unwrap_or("")
-        .split_whitespace()
-        .collect();
-    let ticks = |i: usize| {
-        fields
-            .get(i)
-            .and_then(|s| s.parse::<f64>().ok())
-            .unwrap_or(0.0)
-    };
-    (ticks(11) + ticks(12)) / 100.0
-}
 
 fn time<T>(label: &str, f: impl FnOnce() -> T) -> T {
     let (t, c) = (Instant::now(), cpu_seconds());

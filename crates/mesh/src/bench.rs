@@ -65,18 +65,20 @@ pub fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> Timing {
     }
 }
 
-/// A [`Progress`] that records when each phase started, to report seconds per phase.
+/// A [`Progress`] that records when each phase started (wall clock and process CPU time), to
+/// report seconds per phase.
 #[derive(Debug, Default)]
-pub struct PhaseTimer(Mutex<Vec<(String, Instant)>>);
+pub struct PhaseTimer(Mutex<Vec<(String, Instant, f64)>>);
 
 impl Progress for PhaseTimer {
     fn phase(&self, name: &str, _total: Option<u64>) {
-        self.lock().push((name.to_owned(), Instant::now()));
+        self.lock()
+            .push((name.to_owned(), Instant::now(), cpu_seconds()));
     }
 }
 
 impl PhaseTimer {
-    fn lock(&self) -> std::sync::MutexGuard<'_, Vec<(String, Instant)>> {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Vec<(String, Instant, f64)>> {
         // A panic while holding the lock cannot leave the list inconsistent: keep using it.
         self.0
             .lock()
@@ -88,10 +90,32 @@ impl PhaseTimer {
         let v = self.lock();
         v.iter()
             .enumerate()
-            .map(|(i, (name, start))| {
+            .map(|(i, (name, start, _))| {
                 let stop = v.get(i + 1).map_or(end, |next| next.1);
                 (name.clone(), (stop - *start).as_secs_f64())
             })
+            .collect()
+    }
+
+    /// CPU seconds per phase, in order, each phase ending where the next starts (the last at
+    /// `end`, a [`cpu_seconds`] reading).
+    pub fn cpu_phases(&self, end: f64) -> Vec<(String, f64)> {
+        let v = self.lock();
+        v.iter()
+            .enumerate()
+            .map(|(i, (name, _, start))| {
+                let stop = v.get(i + 1).map_or(end, |next| next.2);
+                (name.clone(), stop - start)
+            })
+            .collect()
+    }
+
+    /// `" name=seconds"` per phase of [`cpu_phases`](Self::cpu_phases), `prefix` removed from
+    /// the names: one line for a benchmark's output.
+    pub fn cpu_summary(&self, end: f64, prefix: &str) -> String {
+        self.cpu_phases(end)
+            .iter()
+            .map(|(name, s)| format!(" {}={s:.2}", name.trim_start_matches(prefix)))
             .collect()
     }
 }

@@ -12,6 +12,7 @@
 use std::time::Instant;
 
 use solidtex_mesh::Vec3;
+use solidtex_mesh::bench::cpu_seconds;
 use solidtex_mesh::primitives::box_mesh;
 use solidtex_preview::{BackFaces, ColorMode, PreviewParams, View, render, write_png};
 
@@ -85,9 +86,8 @@ fn main() {
             best = best.min(t.elapsed().as_secs_f64());
             std::hint::black_box(img);
         }
-        let cpu = cpu_seconds().zip(cpu0).map(|(b, a)| (b - a) / runs as f64);
-        let cpu = cpu.map_or("n/a".to_owned(), |c| format!("{c:.3}"));
-        println!("{name:<40} wall best of {runs}: {best:.3} s   CPU mean: {cpu} s");
+        let cpu = (cpu_seconds() - cpu0) / runs as f64;
+        println!("{name:<40} wall best of {runs}: {best:.3} s   CPU mean: {cpu:.3} s");
     }
     let img = render(&mesh, &base, None).expect("render");
     let t = Instant::now();
@@ -98,15 +98,4 @@ fn main() {
         img.height,
         t.elapsed().as_secs_f64()
     );
-}
-
-/// User + system CPU seconds of this process so far (Linux `/proc/self/stat`, 100 ticks a
-/// second on every common kernel configuration), or `None` elsewhere.
-fn cpu_seconds() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
-    let rest = &stat[stat.rfind(')')? + 2..];
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
-    Some(ticks / 100.0)
 }
