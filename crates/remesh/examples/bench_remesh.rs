@@ -14,6 +14,7 @@
 use std::io::Write;
 use std::time::Instant;
 
+use solidtex_mesh::bench::cpu_seconds;
 use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
 use solidtex_remesh::{PlanarMode, RemeshParams, remesh};
 
@@ -48,23 +49,6 @@ fn read_stl(path: &str) -> Mesh {
             .map(|f| f.vertices.map(|i| i as u32))
             .collect(),
     )
-}
-
-/// User + system CPU seconds of this process so far (all threads), from /proc/self/stat
-/// (fields 14 and 15, in clock ticks of 1/100 s); 0 where unavailable.
-fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    // The command name (field 2) may contain spaces; count from the closing parenthesis.
-    let rest = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<f64> = rest
-        .split_whitespace()
-        .map(|x| x.parse().unwrap_or(0.0))
-        .collect();
-    if f.len() > 13 {
-        (f[11] + f[12]) / 100.0
-    } else {
-        0.0
-    }
 }
 
 fn main() {

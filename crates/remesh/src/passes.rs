@@ -159,21 +159,39 @@ fn splittable(t: &Table, h: u32) -> bool {
 /// Botsch & Kobbelt step 1: split every edge longer than 4/3·L at its midpoint.
 /// Feature edges keep the fixed 4/3·L (`hi2_line`), like collapses: the line resampling sets
 /// their count.
+///
+/// Each face splits only its longest edge over the limit, and only when no longer such edge is in
+/// the face across it (that one goes first; the face is visited again after each split).
+/// Splitting a shorter edge of a thin triangle cuts off a thinner one: on a rounded block's
+/// walls a chain of such splits beside one long edge halved the quality each time until the
+/// triangles were collinear (a debug-build invariant failure, "degenerate face").
 fn split_long_edges(t: &mut Table, s: &Surface, hi2: f64, hi2_line: f64) {
+    let limit = |t: &Table, h: u32| {
+        if t.eline[h as usize] == crate::surface::NONE {
+            hi2
+        } else {
+            hi2_line.max(hi2)
+        }
+    };
+    // The longest half-edge of face f over its limit, with its squared length.
+    let candidate = |t: &Table, f: u32| {
+        (0..3)
+            .map(|k| 3 * f + k)
+            .filter(|&h| t.len2(h) > limit(t, h))
+            .map(|h| (h, t.len2(h)))
+            .max_by(|x, y| x.1.total_cmp(&y.1))
+    };
     let mut f = 0;
     while f < t.face_count() {
-        for k in 0..3 {
-            let h = 3 * f + k;
-            let limit = if t.eline[h as usize] == crate::surface::NONE {
-                hi2
-            } else {
-                hi2_line.max(hi2)
-            };
-            if t.face_alive(f) && t.len2(h) > limit {
-                if t.face_alive(f) && !splittable(t, h) {
-                    continue;
-                }
+        if t.face_alive(f)
+            && let Some((h, l2)) = candidate(t, f)
+        {
+            let o = t.opp[h as usize];
+            let first = o == crate::surface::NONE
+                || candidate(t, o / 3).is_none_or(|(g, m2)| g == o || m2 <= l2);
+            if first && splittable(t, h) {
                 t.split(h, s);
+                continue;
             }
         }
         f += 1;

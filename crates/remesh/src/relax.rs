@@ -125,6 +125,7 @@ pub(crate) fn relax_and_project(t: &mut Table, s: &Surface, buf: &mut RelaxBuffe
             ok
         })
         .collect_into_vec(&mut buf.keep);
+    settle(t, &buf.target, &mut buf.keep, relax);
     t.pos
         .par_iter_mut()
         .zip(t.home.par_iter_mut())
@@ -135,6 +136,60 @@ pub(crate) fn relax_and_project(t: &mut Table, s: &Surface, buf: &mut RelaxBuffe
                 *home = h;
             }
         });
+}
+
+/// The tests above judge each triangle with all three corners moved; when one corner's move is
+/// refused (by another of its triangles) and the others go ahead, the triangle ends up in a
+/// state nobody checked. Two neighbours moving onto one point of a zig-zag cap's sliver
+/// (rounded block, L = 0.25) made a zero-area triangle that way (a debug-build invariant
+/// failure). Every triangle is checked as it will really be, and one made nearly degenerate
+/// refuses the moves of all its corners, until nothing changes (refusals only grow, and the
+/// unmoved mesh is valid, so this ends; in practice one or two rounds on a few triangles).
+///
+/// Only degeneracy is refused here, which no later pass repairs. Also refusing mixed triangles
+/// that turn over, or applying the relaxation's whole shape rule, froze vertices that the next
+/// passes needed to move: 3 self-intersecting pairs on the Voron cube at L = 1, a 0.92° needle
+/// between feature lines L/10 apart (tests `voron_design_cube_…`, `feature_lines_closer_…`).
+/// Quality under which [`settle`] refuses to make a triangle (about a 0.06° smallest angle).
+const SETTLE_QUALITY: f64 = 1e-3;
+
+fn settle(t: &Table, target: &[(DVec3, u32)], keep: &mut [bool], relax: bool) {
+    let bad = |f: u32, keep: &[bool]| -> bool {
+        if !t.face_alive(f) {
+            return false;
+        }
+        let vs = [0, 1, 2].map(|k| t.vert[(3 * f + k) as usize] as usize);
+        // Cheap exits (perf: this pass was 6 % of the study cube's iterations without them):
+        // nothing moves, or a relaxation triangle with all three moved, which the per-face
+        // test above already held to a stricter shape rule.
+        if !vs.iter().any(|&v| keep[v] && target[v].0 != t.pos[v])
+            || (relax && vs.iter().all(|&v| keep[v]))
+        {
+            return false;
+        }
+        let old = vs.map(|v| t.pos[v]);
+        let new = vs.map(|v| if keep[v] { target[v].0 } else { t.pos[v] });
+        let q_old = crate::ops::quality(old[0], old[1], old[2]);
+        crate::ops::quality(new[0], new[1], new[2]) < q_old.min(SETTLE_QUALITY)
+    };
+    let mut faces: Vec<u32> = (0..t.face_count())
+        .into_par_iter()
+        .filter(|&f| bad(f, keep))
+        .collect();
+    while !faces.is_empty() {
+        let mut touched = Vec::new();
+        for &f in &faces {
+            for k in 0..3 {
+                let v = t.vert[(3 * f + k) as usize];
+                if std::mem::replace(&mut keep[v as usize], false) {
+                    t.for_each_out(v, |h| touched.push(h / 3));
+                }
+            }
+        }
+        touched.sort_unstable();
+        touched.dedup();
+        faces = touched.into_iter().filter(|&f| bad(f, keep)).collect();
+    }
 }
 
 /// Area-weighted centroid of the one-ring triangles, moved back into the tangent plane.

@@ -85,7 +85,7 @@ pub(crate) fn remesh_planar_with(
         return Ok(None);
     };
     let (out, run_edges) = assemble(&layout, &patches);
-    if !topology_matches(&surface, &out, &layout) {
+    if !topology_matches(&surface, &out, &layout) || !area_matches(mesh, &out) {
         return Ok(None);
     }
     progress.phase("remesh: measure", None);
@@ -115,6 +115,15 @@ pub(crate) fn remesh_planar_with(
         degenerate_dropped: surface.dropped_degenerate,
     };
     Ok(Some((out, report)))
+}
+
+/// The patches tile the input's faces exactly, so the areas agree to rounding. The topology check
+/// alone would accept a patch whose inside/outside flood went wrong in a way that keeps the
+/// Euler characteristic (a region covered twice, or a hole filled while another face is left
+/// out); this costs one pass over the triangles.
+fn area_matches(input: &Mesh, out: &Mesh) -> bool {
+    let (a, b) = (input.area(), out.area());
+    (a - b).abs() <= 1e-5 * a.max(f64::MIN_POSITIVE)
 }
 
 /// Global points (input vertices that are used, run points) then every patch's interior points;

@@ -243,3 +243,91 @@ pub fn prism(poly: &[[f64; 2]], height: f64) -> Mesh {
 pub fn min_angle(m: &Mesh) -> f64 {
     min_angles(m).into_iter().fold(180.0, f64::min)
 }
+
+/// How a prism's flat caps are triangulated (CAD exporters use all three).
+#[derive(Clone, Copy, Debug)]
+pub enum Caps {
+    /// A fan from the polygon's first point (chords from one outline vertex).
+    FirstFan,
+    /// A fan from an extra vertex at the centroid (valence n at the centre).
+    CentreFan,
+    /// A zig-zag strip between the two halves of the outline (long thin triangles).
+    ZigZag,
+}
+
+/// A closed prism over the counter-clockwise polygon `poly` (xy, mm, convex for `CentreFan`
+/// and `ZigZag`), from z = 0 to `height`, with caps triangulated as `caps`.
+pub fn prism_caps(poly: &[[f64; 2]], height: f64, caps: Caps) -> Mesh {
+    let n = poly.len() as u32;
+    let mut positions = Vec::new();
+    for z in [0.0, height] {
+        for p in poly {
+            positions.push(glam::Vec3::new(p[0] as f32, p[1] as f32, z as f32));
+        }
+    }
+    let mut triangles = Vec::new();
+    for i in 0..n {
+        let j = (i + 1) % n;
+        triangles.push([i, j, n + j]);
+        triangles.push([i, n + j, n + i]);
+    }
+    // Cap triangles as counter-clockwise (seen from +z) triples of outline indices, or
+    // `n` for the centre; the bottom cap gets them reversed.
+    let mut cap: Vec<[u32; 3]> = Vec::new();
+    match caps {
+        Caps::FirstFan => (1..n - 1).for_each(|i| cap.push([0, i, i + 1])),
+        Caps::CentreFan => (0..n).for_each(|i| cap.push([n, i, (i + 1) % n])),
+        Caps::ZigZag => {
+            // Walk inwards from both ends of the outline: 0, 1, n-1, 2, n-2, ...
+            let (mut lo, mut hi) = (0u32, n - 1);
+            let mut step_lo = true;
+            let mut next_lo = 1u32;
+            while next_lo < hi {
+                if step_lo {
+                    cap.push([lo, next_lo, hi]);
+                    lo = next_lo;
+                    next_lo = lo + 1;
+                } else {
+                    cap.push([lo, hi - 1, hi]);
+                    hi -= 1;
+                }
+                step_lo = !step_lo;
+            }
+        }
+    }
+    if matches!(caps, Caps::CentreFan) {
+        let c = poly
+            .iter()
+            .fold([0.0, 0.0], |s, p| [s[0] + p[0], s[1] + p[1]]);
+        let c = [c[0] / n as f64, c[1] / n as f64];
+        positions.push(glam::Vec3::new(c[0] as f32, c[1] as f32, 0.0));
+        positions.push(glam::Vec3::new(c[0] as f32, c[1] as f32, height as f32));
+    }
+    let (bottom_c, top_c) = (2 * n, 2 * n + 1);
+    for [a, b, c] in cap {
+        let lift = |v: u32, top: bool| match (v == n, top) {
+            (true, false) => bottom_c,
+            (true, true) => top_c,
+            (false, false) => v,
+            (false, true) => v + n,
+        };
+        triangles.push([lift(a, true), lift(b, true), lift(c, true)]);
+        triangles.push([lift(a, false), lift(c, false), lift(b, false)]);
+    }
+    Mesh::new(positions, triangles)
+}
+
+/// A w × d rectangle (counter-clockwise) whose four corners are rounded with radius `r` in
+/// `segments` facets per quarter circle, or chamfered when `segments` is 1.
+pub fn rounded_rectangle(w: f64, d: f64, r: f64, segments: usize) -> Vec<[f64; 2]> {
+    let centres = [[w - r, r], [w - r, d - r], [r, d - r], [r, r]];
+    let mut poly = Vec::new();
+    for (q, c) in centres.iter().enumerate() {
+        let start = -std::f64::consts::FRAC_PI_2 + q as f64 * std::f64::consts::FRAC_PI_2;
+        for s in 0..=segments {
+            let a = start + std::f64::consts::FRAC_PI_2 * s as f64 / segments as f64;
+            poly.push([c[0] + r * a.cos(), c[1] + r * a.sin()]);
+        }
+    }
+    poly
+}
