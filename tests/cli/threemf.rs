@@ -11,12 +11,15 @@ fn read_3mf(p: &Path) -> solidtex_mesh::Mesh {
     solidtex_3mf::read_3mf(p).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Triangles as their corner coordinates, in order: equal for two meshes with the same
-/// triangles whatever the vertex numbering.
+/// Triangles as their corner coordinates (corner order kept, so orientation counts), sorted:
+/// equal for two meshes with the same triangles whatever the vertex numbering and triangle
+/// order (3MF output is written in a spatial order that compresses better).
 fn corners(m: &solidtex_mesh::Mesh) -> Vec<[[u32; 3]; 3]> {
-    (0..m.triangle_count())
+    let mut c: Vec<_> = (0..m.triangle_count())
         .map(|t| m.corners(t).map(|p| p.to_array().map(f32::to_bits)))
-        .collect()
+        .collect();
+    c.sort_unstable();
+    c
 }
 
 #[test]
@@ -26,7 +29,7 @@ fn run_writes_3mf_that_reads_back_to_the_same_mesh_and_is_smaller_than_stl() {
     let stl = dir.path().join("cube.stl");
     solidtex(&["run", "check_only", CUBE, "-o", out.to_str().unwrap()]).assert_ok();
     solidtex(&["run", "check_only", CUBE, "-o", stl.to_str().unwrap()]).assert_ok();
-    // Read with the 3MF library (not the binary): exactly the input mesh, bit for bit.
+    // Read with the 3MF library (not the binary): exactly the input's triangles, bit for bit.
     assert_eq!(corners(&read_3mf(&out)), corners(&read_mesh(&repo(CUBE))));
     let (a, b) = (
         std::fs::metadata(&out).unwrap().len(),
