@@ -392,4 +392,31 @@ mod tests {
         r.triangles.reverse();
         assert_eq!(a, vertex_normals(&r));
     }
+
+    #[test]
+    fn vertex_numbering_does_not_change_the_normals() {
+        // An interleaving renumbering of the vertices moves every partial sum to another
+        // slot and chunk boundary; the normals must follow the vertices exactly.
+        let m = primitives::uv_sphere(Vec3::new(1.0, -2.0, 0.5), 5.0, 400, 200);
+        let n = m.positions.len();
+        let new_id = |v: usize| if v % 2 == 0 { v / 2 } else { n - 1 - v / 2 };
+        let mut positions = vec![Vec3::ZERO; n];
+        for (v, &p) in m.positions.iter().enumerate() {
+            positions[new_id(v)] = p;
+        }
+        let triangles = m
+            .triangles
+            .iter()
+            .map(|t| t.map(|v| new_id(v as usize) as u32))
+            .collect();
+        let permuted = Mesh::new(positions, triangles);
+        let three = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        let (a, b) = three.install(|| (vertex_normals(&m), vertex_normals(&permuted)));
+        for v in 0..n {
+            assert_eq!(a[v], b[new_id(v)], "vertex {v}");
+        }
+    }
 }

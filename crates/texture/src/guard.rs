@@ -9,10 +9,12 @@
 //!    `≥ min_gap`, assuming the opposite side moves towards it by `max|f|·m` (its bound).
 //! 2. [`resolve_intersections`]: apply, find intersecting triangle pairs with the BVH, lower the
 //!    weights around them with a smooth kernel, re-apply and re-check locally, repeat; after
-//!    `max_rounds` halvings the region is set to weight 0 (the undisplaced surface). Pairs that
-//!    remain between undisplaced triangles are the input's own intersections and are reported as
-//!    such. A final full scan confirms the result. Full scans skip the pairs inside planar
-//!    patches, which cannot intersect (`guard_scan`).
+//!    `max_rounds` halvings the region is set to weight 0 (the undisplaced surface), round after
+//!    round until no new pair is left (this terminates, see [`ZERO_ROUNDS`]). A pair whose two
+//!    triangles intersect on the undisplaced mesh too is the input's own: no weight can remove
+//!    it (weight 0 *is* the input), so it is not attenuated and is reported separately
+//!    (`input_intersecting_pairs`). A final full scan confirms the result. Full scans skip the
+//!    pairs inside planar patches, which cannot intersect (`guard_scan`).
 //!
 //! Before both, a flat-patch certificate (`guard_cert`) marks the vertices whose ray and the
 //! triangles whose pair tests provably find nothing; the BVH is built over the rest and what it
@@ -25,7 +27,7 @@
 use rayon::prelude::*;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-use solidtex_mesh::intersect::self_intersections_among;
+use solidtex_mesh::intersect::{mesh_triangles_intersect, self_intersections_among};
 use solidtex_mesh::params::{InvalidParam, Validate, check_range};
 use solidtex_mesh::{Aabb, Mesh, Progress, TriangleBvh, Vec3};
 
@@ -33,8 +35,15 @@ use crate::guard_cert::{Certificate, certify, flagged_pairs};
 use crate::guard_scan::full_scan;
 use crate::stage::{Field, displaced_position};
 
-/// Extra rounds after `max_rounds` in which the offending region is zeroed outright.
+/// Rounds after `max_rounds` in which the offending region is zeroed outright (seeds to 0, the
+/// falloff around them fully). Each such round sets every vertex of every new pair to weight 0,
+/// and a new pair always has a displaced vertex (else it would be the input's own pair), so each
+/// round flattens at least one more vertex: the rounds terminate. They are capped at
+/// `ZERO_ROUNDS + MAX_EXTRA_ZERO_ROUNDS` only as a safety net, after which the whole field is
+/// set to 0 (the input surface, which has no new pair).
 const ZERO_ROUNDS: u32 = 4;
+/// See [`ZERO_ROUNDS`].
+const MAX_EXTRA_ZERO_ROUNDS: u32 = 256;
 /// Weight factor at the centre of the kernel in an ordinary round.
 const ROUND_FACTOR: f32 = 0.5;
 
@@ -120,7 +129,10 @@ pub struct GuardReport {
     pub intersecting_pairs_before: usize,
     /// Intersecting pairs left in the output that the guard caused or could not resolve (0).
     pub intersecting_pairs_after: usize,
-    /// Intersecting pairs between undisplaced triangles: the input's own intersections.
+    /// Intersecting pairs left in the output whose two triangles intersect on the undisplaced
+    /// input too: the input's own, which the texture neither caused nor can fix (the input is not
+    /// print-ready). Only those the guard's scans reach (near displaced triangles) are counted;
+    /// the `check` stage counts all.
     pub input_intersecting_pairs: usize,
     /// Smallest wall (mm) seen by the inward rays after capping, counting the opposite side's
     /// applied displacement; `None` when no ray found a wall thinner than `min_wall + max|f|`.
@@ -408,22 +420,24 @@ pub(crate) fn resolve_intersections(
     let mut local = false;
     let mut rounds = 0;
     let (active, input) = loop {
-        // A pair between two undisplaced triangles is the input's own: weights cannot fix it.
-        let is_static = |t: u32| {
-            mesh.triangles[t as usize]
-                .iter()
-                .all(|&u| out.positions[u as usize] == mesh.positions[u as usize])
-        };
-        let (input, active): (Vec<[u32; 2]>, Vec<[u32; 2]>) = pairs
-            .iter()
-            .partition(|p| is_static(p[0]) && is_static(p[1]));
+        let (input, active) = split_input_pairs(mesh, &out, &pairs);
         if active.is_empty() && local {
             // Local re-checks only see pairs touching changed triangles: confirm with a full scan.
             pairs = full_scan(mesh, &out, field, &bvh);
             local = false;
             continue;
         }
-        if active.is_empty() || rounds >= max_rounds + ZERO_ROUNDS {
+        if active.is_empty() {
+            break (active.len(), input.len());
+        }
+        if rounds >= max_rounds + ZERO_ROUNDS + MAX_EXTRA_ZERO_ROUNDS {
+            // Safety net (not reached in practice: every zero round flattens at least one more
+            // vertex): the undisplaced surface has no pair the input lacks.
+            field.weights.par_iter_mut().for_each(|w| *w = 0.0);
+            out = mesh.clone();
+            bvh.refit(&out);
+            pairs = full_scan(mesh, &out, field, &bvh);
+            let (input, active) = split_input_pairs(mesh, &out, &pairs);
             break (active.len(), input.len());
         }
         let strength = if rounds < max_rounds {
@@ -442,6 +456,24 @@ pub(crate) fn resolve_intersections(
     report.input_intersecting_pairs = input;
     report.rounds = rounds;
     out
+}
+
+/// Splits intersecting pairs of the displaced mesh `out` into the input's own (the same two
+/// triangles intersect on the undisplaced `mesh` too: no weight can remove them, since weight 0
+/// *is* the input) and the new ones the texture made (the guard must resolve them).
+fn split_input_pairs(
+    mesh: &Mesh,
+    out: &Mesh,
+    pairs: &[[u32; 2]],
+) -> (Vec<[u32; 2]>, Vec<[u32; 2]>) {
+    let is_static = |t: u32| {
+        mesh.triangles[t as usize]
+            .iter()
+            .all(|&u| out.positions[u as usize] == mesh.positions[u as usize])
+    };
+    pairs.par_iter().partition(|p| {
+        (is_static(p[0]) && is_static(p[1])) || mesh_triangles_intersect(mesh, p[0], p[1])
+    })
 }
 
 /// Lowers the weights of the vertices within `falloff` (undisplaced distance) of any vertex of
@@ -519,4 +551,69 @@ fn reapply(mesh: &Mesh, field: &Field, out: &mut Mesh, changed: &[u32]) -> Vec<u
         .into_par_iter()
         .filter(|&t| mesh.triangles[t as usize].iter().any(|&u| flag[u as usize]))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use solidtex_mesh::intersect::self_intersections;
+    use solidtex_mesh::{NoProgress, primitives};
+
+    /// Pass 2 alone (no ray caps to keep the sides apart, no halving rounds) on two boxes that
+    /// cross at a shallow angle — the input's own intersections, which a bumpy texture moves
+    /// around. It must end with no pair the input lacks (independent exact count) and report
+    /// the rest as the input's.
+    #[test]
+    fn zero_rounds_end_with_only_the_inputs_pairs() {
+        let a = primitives::box_mesh(Vec3::ZERO, Vec3::splat(8.0), 40);
+        let (sin, cos) = 1f32.to_radians().sin_cos();
+        let shift = Vec3::new(2.1, 0.3, 7.8);
+        let mut mesh = a.clone();
+        let base = a.positions.len() as u32;
+        mesh.positions.extend(
+            a.positions
+                .iter()
+                .map(|p| Vec3::new(p.x, p.y * cos - p.z * sin, p.y * sin + p.z * cos) + shift),
+        );
+        mesh.triangles
+            .extend(a.triangles.iter().map(|t| t.map(|v| v + base)));
+        let centre = |v: usize| {
+            if (v as u32) < base {
+                Vec3::splat(4.0)
+            } else {
+                let c = Vec3::splat(4.0);
+                Vec3::new(c.x, c.y * cos - c.z * sin, c.y * sin + c.z * cos) + shift
+            }
+        };
+        let n = mesh.positions.len();
+        let mut field = Field {
+            directions: (0..n)
+                .map(|v| (mesh.positions[v] - centre(v)).normalize())
+                .collect(),
+            heights: mesh
+                .positions
+                .iter()
+                .map(|p| 0.8 * (3.0 * p.x).sin() * (3.0 * p.y).cos())
+                .collect(),
+            weights: vec![1.0; n],
+            bed_z: None,
+        };
+        let input: std::collections::HashSet<[u32; 2]> =
+            self_intersections(&mesh).into_iter().collect();
+        assert!(!input.is_empty());
+        let mut report = GuardReport {
+            falloff: 0.3,
+            ..GuardReport::default()
+        };
+        let bvh = TriangleBvh::build_morton(&mesh);
+        let out = resolve_intersections(&mesh, bvh, None, &mut field, 0, &mut report, &NoProgress);
+        let pairs = self_intersections(&out);
+        let new = pairs.iter().filter(|p| !input.contains(*p)).count();
+        assert_eq!(new, 0, "{report:?}");
+        assert_eq!(report.intersecting_pairs_after, 0, "{report:?}");
+        assert!(report.input_intersecting_pairs > 0, "{report:?}");
+        assert!(report.intersecting_pairs_before > 0, "{report:?}");
+        // Not all flattened: the far side of box a keeps its texture.
+        assert!(field.weights.iter().filter(|&&w| w == 1.0).count() > n / 4);
+    }
 }

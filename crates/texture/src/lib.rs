@@ -15,6 +15,7 @@
 
 pub mod frame;
 pub mod guard;
+mod displace;
 mod guard_cert;
 mod guard_scan;
 pub mod lattice;

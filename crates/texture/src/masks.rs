@@ -187,9 +187,44 @@ pub(crate) struct Weights {
     pub bed_faces: usize,
 }
 
-/// Computes the per-vertex weights. `normals` are the (unsmoothed) vertex normals, needed only
-/// by the `facing` selector.
-pub(crate) fn weights(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>) -> Weights {
+/// The mask before the weights are materialised: which vertices are masked, and the blended
+/// weights when there is a falloff. The fused displacement pass reads it directly (no full-size
+/// weight array for the common hard-edged mask).
+#[derive(Debug, Clone)]
+pub(crate) struct Marks {
+    /// Masked vertices (`m = 0`); `None` when nothing is masked.
+    pub masked: Option<Vec<bool>>,
+    /// The blended weights (with a `falloff`); then they, not `masked`, are the weights.
+    pub blended: Option<Vec<f32>>,
+    /// The bed plane z when the bed mask is on.
+    pub bed_z: Option<f32>,
+    /// Number of bed faces found.
+    pub bed_faces: usize,
+}
+
+impl Marks {
+    /// The weight `m` of vertex `v`.
+    #[inline]
+    pub fn weight(&self, v: usize) -> f32 {
+        match (&self.blended, &self.masked) {
+            (Some(w), _) => w[v],
+            (None, Some(m)) if m[v] => 0.0,
+            _ => 1.0,
+        }
+    }
+}
+
+/// Marks the masked vertices (and blends them with a falloff). `normals` are the (unsmoothed)
+/// vertex normals, needed only by the `facing` selector.
+pub(crate) fn marks(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>) -> Marks {
+    if !params.has_selectors() && !params.bed {
+        return Marks {
+            masked: None,
+            blended: None,
+            bed_z: None,
+            bed_faces: 0,
+        };
+    }
     let mut masked = vec![false; mesh.positions.len()];
     if params.has_selectors() {
         masked
@@ -207,18 +242,31 @@ pub(crate) fn weights(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>
     } else {
         (None, 0)
     };
-    let weights = if params.falloff > 0.0 {
-        blend(mesh, &masked, params.falloff)
-    } else {
-        masked
+    let blended = (params.falloff > 0.0).then(|| blend(mesh, &masked, params.falloff));
+    Marks {
+        masked: Some(masked),
+        blended,
+        bed_z,
+        bed_faces,
+    }
+}
+
+/// Computes the per-vertex weights. `normals` are the (unsmoothed) vertex normals, needed only
+/// by the `facing` selector.
+pub(crate) fn weights(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>) -> Weights {
+    let marks = marks(mesh, params, normals);
+    let weights = match (marks.blended, marks.masked) {
+        (Some(w), _) => w,
+        (None, Some(masked)) => masked
             .par_iter()
             .map(|&m| if m { 0.0 } else { 1.0 })
-            .collect()
+            .collect(),
+        (None, None) => vec![1.0; mesh.positions.len()],
     };
     Weights {
         weights,
-        bed_z,
-        bed_faces,
+        bed_z: marks.bed_z,
+        bed_faces: marks.bed_faces,
     }
 }
 

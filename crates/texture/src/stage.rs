@@ -7,6 +7,7 @@ use solidtex_mesh::params::{InvalidParam, Validate, check_range};
 use solidtex_mesh::{Mesh, Progress, Vec3};
 use solidtex_setup::{SetupParams, SetupReport, displacement_directions, vertex_normals};
 
+use crate::displace;
 use crate::guard::{self, GuardParams, GuardReport};
 use crate::masks::{self, MaskParams};
 use crate::{HeightField, Pattern};
@@ -90,6 +91,18 @@ pub enum TextureError {
         /// Index of the first offending vertex.
         vertex: usize,
     },
+    /// The guard left self-intersections the input did not have. Unreachable by design (its
+    /// last resort is `m = 0`, the input itself); kept so that no code path can return such a
+    /// mesh without an error.
+    #[error(
+        "the texture guard left {pairs} new self-intersecting triangle pairs after {rounds} rounds"
+    )]
+    Unresolved {
+        /// New intersecting pairs left.
+        pairs: usize,
+        /// Resolution rounds run.
+        rounds: u32,
+    },
 }
 
 /// The three per-vertex arrays of `p' = p + m·f·n`, plus the bed clamp.
@@ -157,15 +170,7 @@ fn field_and_bed(
     params: &TextureParams,
     progress: &dyn Progress,
 ) -> Result<(Field, SetupReport, usize), TextureError> {
-    params.validate()?;
-    if let Some(vertex) = mesh
-        .positions
-        .par_iter()
-        .with_min_len(1 << 14)
-        .position_first(|p| !p.is_finite())
-    {
-        return Err(TextureError::NonFinite { vertex });
-    }
+    check_input(mesh, params)?;
     let field = params.pattern.height_field();
     let (directions, setup) = directions(mesh, params, field.max_abs_height(), progress);
     progress.phase("evaluate texture", Some(mesh.positions.len() as u64));
@@ -184,6 +189,20 @@ fn field_and_bed(
         setup,
         w.bed_faces,
     ))
+}
+
+/// Valid parameters and finite positions.
+fn check_input(mesh: &Mesh, params: &TextureParams) -> Result<(), TextureError> {
+    params.validate()?;
+    if let Some(vertex) = mesh
+        .positions
+        .par_iter()
+        .with_min_len(1 << 14)
+        .position_first(|p| !p.is_finite())
+    {
+        return Err(TextureError::NonFinite { vertex });
+    }
+    Ok(())
 }
 
 /// Moves every vertex by `m·f·n` (computed in `f64`, rounded once). Vertices with `m = 0`, `f = 0`
@@ -237,36 +256,67 @@ pub fn texture(
     params: &TextureParams,
     progress: &dyn Progress,
 ) -> Result<(Mesh, TextureReport), TextureError> {
+    if !params.guard.enabled {
+        return texture_unguarded(mesh, params, progress);
+    }
     let (mut field, setup, bed_faces) = field_and_bed(mesh, params, progress)?;
-    let (out, clamped_vertices, guard) = if params.guard.enabled {
-        let max_abs = params.pattern.height_field().max_abs_height();
-        let (out, g) = guard::guard(
-            mesh,
-            &mut field,
-            &params.guard,
-            max_abs,
-            setup.mean_edge_length,
-            progress,
-        );
-        let clamped = (0..mesh.positions.len())
-            .into_par_iter()
-            .filter(|&v| displaced_position(mesh, &field, v).1)
-            .count();
-        (out, clamped, g)
-    } else {
-        progress.phase("displace", Some(mesh.positions.len() as u64));
-        let (out, clamped) = apply_counted(mesh, &field);
-        progress.advance(mesh.positions.len() as u64);
-        (out, clamped, GuardReport::default())
-    };
+    let max_abs = params.pattern.height_field().max_abs_height();
+    let (out, guard) = guard::guard(
+        mesh,
+        &mut field,
+        &params.guard,
+        max_abs,
+        setup.mean_edge_length,
+        progress,
+    );
+    if guard.intersecting_pairs_after > 0 {
+        return Err(TextureError::Unresolved {
+            pairs: guard.intersecting_pairs_after,
+            rounds: guard.rounds,
+        });
+    }
+    let clamped_vertices = (0..mesh.positions.len())
+        .into_par_iter()
+        .filter(|&v| displaced_position(mesh, &field, v).1)
+        .count();
     let counts = Counts {
         setup,
         clamped_vertices,
         bed_faces,
         guard,
+        tally: tally(mesh, &out, &field),
     };
-    let report = report(mesh, &out, params, &field, counts);
+    let report = report(mesh, params, counts);
     Ok((out, report))
+}
+
+/// The stage without the guard: directions, masks, then one fused pass for `f`, the displaced
+/// positions and the tally (no height or weight arrays). Bit-identical to
+/// [`displacement_field`] followed by [`apply`].
+fn texture_unguarded(
+    mesh: &Mesh,
+    params: &TextureParams,
+    progress: &dyn Progress,
+) -> Result<(Mesh, TextureReport), TextureError> {
+    check_input(mesh, params)?;
+    let field = params.pattern.height_field();
+    let (dirs, setup) = directions(mesh, params, field.max_abs_height(), progress);
+    progress.phase("masks", None);
+    let normals = params.mask.facing.is_some().then(|| vertex_normals(mesh));
+    let marks = masks::marks(mesh, &params.mask, normals.as_deref());
+    drop(normals);
+    progress.phase("displace", Some(mesh.positions.len() as u64));
+    let d = displace::displace(&mesh.positions, &dirs, field.as_ref(), &marks);
+    progress.advance(mesh.positions.len() as u64);
+    let counts = Counts {
+        setup,
+        clamped_vertices: d.clamped,
+        bed_faces: marks.bed_faces,
+        guard: GuardReport::default(),
+        tally: d.tally,
+    };
+    let report = report(mesh, params, counts);
+    Ok((Mesh::new(d.positions, mesh.triangles.clone()), report))
 }
 
 fn directions(
@@ -298,20 +348,21 @@ struct Counts {
     clamped_vertices: usize,
     bed_faces: usize,
     guard: GuardReport,
+    tally: Tally,
 }
 
 /// Per-vertex figures of the report, gathered in one pass.
 #[derive(Debug, Clone, Copy)]
-struct Tally {
-    displaced: usize,
-    masked: usize,
-    blended: usize,
-    min_d: f32,
-    max_d: f32,
+pub(crate) struct Tally {
+    pub displaced: usize,
+    pub masked: usize,
+    pub blended: usize,
+    pub min_d: f32,
+    pub max_d: f32,
 }
 
 impl Tally {
-    const EMPTY: Tally = Tally {
+    pub const EMPTY: Tally = Tally {
         displaced: 0,
         masked: 0,
         blended: 0,
@@ -319,7 +370,7 @@ impl Tally {
         max_d: f32::NEG_INFINITY,
     };
 
-    fn merge(self, o: Tally) -> Tally {
+    pub fn merge(self, o: Tally) -> Tally {
         Tally {
             displaced: self.displaced + o.displaced,
             masked: self.masked + o.masked,
@@ -351,21 +402,15 @@ fn tally(mesh: &Mesh, out: &Mesh, field: &Field) -> Tally {
         .reduce(|| Tally::EMPTY, Tally::merge)
 }
 
-fn report(
-    mesh: &Mesh,
-    out: &Mesh,
-    params: &TextureParams,
-    field: &Field,
-    counts: Counts,
-) -> TextureReport {
+fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport {
     let Counts {
         setup,
         clamped_vertices,
         bed_faces,
         guard,
+        tally,
     } = counts;
     let hf = params.pattern.height_field();
-    let tally = tally(mesh, out, field);
     let (min_d, max_d) = (tally.min_d, tally.max_d);
     let smallest = hf.smallest_feature();
     let needed = 0.25 * smallest;
@@ -379,14 +424,9 @@ fn report(
     }
     if guard.input_intersecting_pairs > 0 {
         warnings.push(format!(
-            "the input mesh itself has {} self-intersecting triangle pairs (left undisplaced there)",
+            "the input mesh itself has at least {} self-intersecting triangle pairs, so it is not \
+             print-ready whatever the texture does (the texture added none); repair or re-export it",
             guard.input_intersecting_pairs
-        ));
-    }
-    if guard.intersecting_pairs_after > 0 {
-        warnings.push(format!(
-            "guard: {} self-intersecting pairs remain after {} rounds",
-            guard.intersecting_pairs_after, guard.rounds
         ));
     }
     if setup.zero_direction_vertices > 0 {
@@ -406,8 +446,9 @@ fn report(
         masked_vertices: tally.masked,
         blended_vertices: tally.blended,
         clamped_vertices,
-        min_displacement: if min_d.is_finite() { min_d } else { 0.0 },
-        max_displacement: if max_d.is_finite() { max_d } else { 0.0 },
+        // `+ 0.0` turns `-0.0` into `+0.0`: which zero `f32::min/max` keep is unspecified.
+        min_displacement: if min_d.is_finite() { min_d + 0.0 } else { 0.0 },
+        max_displacement: if max_d.is_finite() { max_d + 0.0 } else { 0.0 },
         max_abs_height: hf.max_abs_height(),
         smallest_feature: smallest,
         mean_edge_length: setup.mean_edge_length,

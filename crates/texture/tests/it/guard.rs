@@ -322,3 +322,109 @@ fn certificate_skips_the_flat_interior_of_a_box() {
         assert!(g.rays_cast * 2 < rep.displaced_vertices, "{name}: {g:?}");
     }
 }
+
+/// Thin fins close together (the honeycomb vase's failure mode, F5): 0.4 mm fins 0.4 mm apart
+/// on a base plate, 0.4 mm cells. A 0.6 mm deep texture pushes each fin through itself and into
+/// its neighbours; the guard must leave no intersecting pair (independent exact count).
+#[test]
+fn thin_fins_close_together_end_with_zero_pairs() {
+    let fins = voxels([12, 10, 12], 0.4, |i, _, k| k < 2 || i % 2 == 1);
+    assert!(check(&fins, &CheckParams::default()).print_ready);
+    for (name, json) in [
+        (
+            "dots",
+            r#"{"kind": "dots", "diameter": 1.2, "height": 0.6, "spacing": 1.2}"#,
+        ),
+        (
+            "dimples",
+            r#"{"kind": "dimples", "diameter": 1.2, "depth": 0.6, "spacing": 1.2}"#,
+        ),
+        (
+            "noise",
+            r#"{"kind": "noise", "amplitude": 0.6, "feature_size": 1.0, "seed": 4}"#,
+        ),
+    ] {
+        let (bare, _) = run(&fins, &with_guard(json, false));
+        assert!(
+            !self_intersections(&bare).is_empty(),
+            "{name}: no conflict to resolve"
+        );
+        // Few halving rounds: the zero rounds must finish the job on their own.
+        for rounds in [0, 8] {
+            let p = params(json, &format!(r#""guard": {{"max_rounds": {rounds}}}"#));
+            let (out, rep) = run(&fins, &p);
+            let pairs = self_intersections(&out);
+            assert!(
+                pairs.is_empty(),
+                "{name} {rounds}: {} pairs {:?}",
+                pairs.len(),
+                rep.guard
+            );
+            assert_eq!(rep.guard.intersecting_pairs_after, 0, "{name} {rounds}");
+            assert_eq!(rep.guard.input_intersecting_pairs, 0, "{name} {rounds}");
+        }
+    }
+}
+
+/// Two 10 mm blocks of 0.4 mm cells interpenetrating (two shells whose walls cross, like the
+/// vase's own intersections, F4); block b is tilted by 3° so its bottom crosses a's top at a
+/// shallow angle, where a small displacement moves the crossing far (the vase's thin walls). The
+/// texture cannot remove those pairs, so the guard must report them as the input's
+/// (`input_intersecting_pairs`), add none (every pair of the output also intersects on the
+/// input, by the independent exact count), leave `intersecting_pairs_after` at 0, and keep
+/// texturing away from the crossing.
+#[test]
+fn input_self_intersections_are_reported_not_blamed_on_the_texture() {
+    let a = voxels([25, 25, 25], 0.4, |_, _, _| true);
+    let (sin, cos) = 3f32.to_radians().sin_cos();
+    let shift = Vec3::new(2.1, 0.3, 9.95);
+    let b = Mesh::new(
+        a.positions
+            .iter()
+            .map(|p| Vec3::new(p.x, p.y * cos - p.z * sin, p.y * sin + p.z * cos) + shift)
+            .collect(),
+        a.triangles.clone(),
+    );
+    let mut mesh = a.clone();
+    let base = mesh.positions.len() as u32;
+    mesh.positions.extend(&b.positions);
+    mesh.triangles
+        .extend(b.triangles.iter().map(|t| t.map(|v| v + base)));
+    let input: std::collections::HashSet<[u32; 2]> =
+        self_intersections(&mesh).into_iter().collect();
+    assert!(!input.is_empty());
+    for (name, json) in PATTERNS {
+        let p = with_guard(json, true);
+        let (out, rep) = run(&mesh, &p);
+        let g = &rep.guard;
+        let pairs = self_intersections(&out);
+        let new: Vec<_> = pairs.iter().filter(|p| !input.contains(*p)).collect();
+        assert!(new.is_empty(), "{name}: {} new pairs {g:?}", new.len());
+        assert_eq!(g.intersecting_pairs_after, 0, "{name}: {g:?}");
+        assert!(
+            g.input_intersecting_pairs > 0 && g.input_intersecting_pairs <= pairs.len(),
+            "{name}: {} of {} {g:?}",
+            g.input_intersecting_pairs,
+            pairs.len()
+        );
+        assert!(
+            rep.warnings.iter().any(|w| w.contains("input mesh itself")),
+            "{name}: {:?}",
+            rep.warnings
+        );
+        // More than 2 mm below block b, block a's result is its guarded texture alone (same
+        // bed, so the same masks).
+        let (alone, _) = run(&a, &p);
+        let mut n = 0;
+        for v in 0..a.positions.len() {
+            if mesh.positions[v].z < 7.5 {
+                assert_eq!(
+                    out.positions[v], alone.positions[v],
+                    "{name}: far vertex {v}"
+                );
+                n += 1;
+            }
+        }
+        assert!(n > 100, "{n}");
+    }
+}
