@@ -170,7 +170,7 @@ fn main() {
         let phases = PhaseTimer::default();
         let ((out, rep), cpu, wall) =
             timed(|| decimate(&input, &params, &phases).expect("decimate"));
-        let phase_cpu = phases.cpu_summary(cpu_seconds(), "decimate: ");
+        let phase_cpu = phases.cpu_summary("decimate: ");
         let ready = check(&out, &CheckParams::default()).print_ready;
         println!(
             "solidtex-decimate: {} tris, reduction {:.1} %, Hausdorff {:.5} mm (bound {:.5}), print-ready {ready}, {cpu:.2} / {wall:.2} s, passes {}",

@@ -28,7 +28,7 @@ fn main() {
     let (c0, t0) = (cpu_seconds(), Instant::now());
     let result = decimate(&m, &DecimateParams::with_tolerance(tol), &phases);
     let (cpu, wall) = (cpu_seconds() - c0, t0.elapsed().as_secs_f64());
-    let split = phases.cpu_summary(c0 + cpu, "decimate: ");
+    let split = phases.cpu_summary("decimate: ");
     match result {
         Ok((out, r)) => {
             let ready = check(&out, &CheckParams::default()).print_ready;

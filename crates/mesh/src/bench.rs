@@ -28,6 +28,23 @@ pub fn cpu_seconds() -> f64 {
         .map_or(0.0, |(user, system)| (user + system) / 100.0)
 }
 
+/// CPU seconds of the live threads of this process, at nanosecond resolution (the per-thread
+/// run times in Linux `/proc/self/task/*/schedstat`); 0 where missing.
+///
+/// Fine enough for phases of a few milliseconds, which the 10 ms ticks of [`cpu_seconds`] are
+/// not; but a thread that exits takes its time with it, so differences are only meaningful
+/// while the measured threads live on (the rayon pool lives for the whole process).
+pub fn live_threads_cpu_seconds() -> f64 {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return 0.0;
+    };
+    tasks
+        .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("schedstat")).ok())
+        .filter_map(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .sum::<f64>()
+        * 1e-9
+}
+
 /// Wall and CPU time of one closure run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Timing {
@@ -65,15 +82,15 @@ pub fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> Timing {
     }
 }
 
-/// A [`Progress`] that records when each phase started (wall clock and process CPU time), to
-/// report seconds per phase.
+/// A [`Progress`] that records when each phase started (wall clock, and CPU time of the live
+/// threads by [`live_threads_cpu_seconds`]), to report seconds per phase.
 #[derive(Debug, Default)]
 pub struct PhaseTimer(Mutex<Vec<(String, Instant, f64)>>);
 
 impl Progress for PhaseTimer {
     fn phase(&self, name: &str, _total: Option<u64>) {
         self.lock()
-            .push((name.to_owned(), Instant::now(), cpu_seconds()));
+            .push((name.to_owned(), Instant::now(), live_threads_cpu_seconds()));
     }
 }
 
@@ -97,9 +114,9 @@ impl PhaseTimer {
             .collect()
     }
 
-    /// CPU seconds per phase, in order, each phase ending where the next starts (the last at
-    /// `end`, a [`cpu_seconds`] reading).
-    pub fn cpu_phases(&self, end: f64) -> Vec<(String, f64)> {
+    /// CPU seconds per phase, in order, each phase ending where the next starts (the last now).
+    pub fn cpu_phases(&self) -> Vec<(String, f64)> {
+        let end = live_threads_cpu_seconds();
         let v = self.lock();
         v.iter()
             .enumerate()
@@ -112,17 +129,57 @@ impl PhaseTimer {
 
     /// `" name=seconds"` per phase of [`cpu_phases`](Self::cpu_phases), `prefix` removed from
     /// the names: one line for a benchmark's output.
-    pub fn cpu_summary(&self, end: f64, prefix: &str) -> String {
-        self.cpu_phases(end)
+    pub fn cpu_summary(&self, prefix: &str) -> String {
+        self.cpu_phases()
             .iter()
             .map(|(name, s)| format!(" {}={s:.2}", name.trim_start_matches(prefix)))
             .collect()
     }
 }
 
+/// Mean CPU seconds per phase over `repeats` runs of `run`, which reports its phases to the
+/// timer it is given (phases matched by position; the runs must report the same phases).
+pub fn mean_cpu_phases(repeats: usize, mut run: impl FnMut(&PhaseTimer)) -> Vec<(String, f64)> {
+    let repeats = repeats.max(1);
+    let mut total: Vec<(String, f64)> = Vec::new();
+    for _ in 0..repeats {
+        let timer = PhaseTimer::default();
+        run(&timer);
+        let phases = timer.cpu_phases();
+        if total.is_empty() {
+            total = phases;
+        } else {
+            for (t, p) in total.iter_mut().zip(phases) {
+                t.1 += p.1;
+            }
+        }
+    }
+    total.iter_mut().for_each(|t| t.1 /= repeats as f64);
+    total
+}
+
+/// Exponent `k` of the least-squares fit `y = c·x^k` to `(x, y)` points (log–log): 1 means
+/// linear cost, the study's setup had 2.
+pub fn fitted_exponent(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    let (lx, ly): (Vec<f64>, Vec<f64>) = points.iter().map(|&(x, y)| (x.ln(), y.ln())).unzip();
+    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
+    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
+    sxy / sxx
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_fitted_exponent_recovers_a_power_law() {
+        let points: Vec<(f64, f64)> = [1.0, 4.0, 16.0].iter().map(|&x| (x, 3.0 * x * x)).collect();
+        assert!((fitted_exponent(&points) - 2.0).abs() < 1e-12);
+        let linear = [(0.5e6, 0.16), (2e6, 0.64), (8e6, 2.56)];
+        assert!((fitted_exponent(&linear) - 1.0).abs() < 1e-9);
+    }
 
     #[test]
     fn cpu_time_grows_with_busy_work() {

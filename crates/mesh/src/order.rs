@@ -13,8 +13,8 @@ use crate::{Mesh, Vec3};
 /// Bits per axis of the Morton code (3 × 21 = 63 bits).
 const AXIS_BITS: u32 = 21;
 
-/// Spreads the low 21 bits of `x` to every third bit.
-fn spread(x: u64) -> u64 {
+/// Spreads the low 21 bits of `x` to every third bit (one axis of a 63-bit Morton code).
+pub(crate) fn spread(x: u64) -> u64 {
     let mut x = x & 0x1f_ffff;
     x = (x | x << 32) & 0x1f_0000_0000_ffff;
     x = (x | x << 16) & 0x1f_0000_ff00_00ff;

@@ -11,78 +11,22 @@
 //! `/proc/self/task/*/schedstat` (nanoseconds; the rayon workers live for the whole process).
 #![allow(clippy::print_stdout)]
 
-use std::sync::Mutex;
-use std::time::Instant;
-
 use rayon::prelude::*;
-use solidtex_mesh::{Mesh, NoProgress, Progress, Vec3, primitives};
+use solidtex_mesh::bench::{self, fitted_exponent};
+use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
 use solidtex_texture::{TextureParams, texture};
 
-/// CPU seconds (user + system) of all live threads of this process.
-fn cpu_seconds() -> f64 {
-    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
-        return 0.0;
-    };
-    tasks
-        .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("schedstat")).ok())
-        .filter_map(|s| s.split_whitespace().next()?.parse::<f64>().ok())
-        .sum::<f64>()
-        * 1e-9
-}
-
-/// Records the CPU time at each phase start: CPU seconds per pass.
-#[derive(Default)]
-struct CpuPhases(Mutex<Vec<(String, f64)>>);
-
-impl Progress for CpuPhases {
-    fn phase(&self, name: &str, _total: Option<u64>) {
-        let now = cpu_seconds();
-        self.0.lock().unwrap().push((name.to_owned(), now));
-    }
-}
-
-impl CpuPhases {
-    fn finish(self, end: f64) -> Vec<(String, f64)> {
-        let v = self.0.into_inner().unwrap();
-        (0..v.len())
-            .map(|i| {
-                let stop = v.get(i + 1).map_or(end, |n| n.1);
-                (v[i].0.clone(), stop - v[i].1)
-            })
-            .collect()
-    }
-}
-
 /// Best wall time and mean CPU seconds of `repeats` runs.
-fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, f64) {
-    let cpu0 = cpu_seconds();
-    let wall = (0..repeats)
-        .map(|_| {
-            let t = Instant::now();
-            std::hint::black_box(f());
-            t.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min);
-    (wall, (cpu_seconds() - cpu0) / repeats as f64)
+fn best_of<T>(repeats: usize, f: impl FnMut() -> T) -> (f64, f64) {
+    let t = bench::best_of(repeats, f);
+    (t.wall, t.cpu)
 }
 
 /// Mean CPU seconds per phase over `repeats` runs of the stage.
 fn phases(mesh: &Mesh, params: &TextureParams, repeats: usize) -> Vec<(String, f64)> {
-    let mut total: Vec<(String, f64)> = Vec::new();
-    for _ in 0..repeats {
-        let p = CpuPhases::default();
-        std::hint::black_box(texture(mesh, params, &p).unwrap());
-        let run = p.finish(cpu_seconds());
-        if total.is_empty() {
-            total = run;
-        } else {
-            for (t, r) in total.iter_mut().zip(run) {
-                t.1 += r.1;
-            }
-        }
-    }
-    total.iter_mut().for_each(|t| t.1 /= repeats as f64);
-    total
+    bench::mean_cpu_phases(repeats, |p| {
+        std::hint::black_box(texture(mesh, params, p).unwrap());
+    })
 }
 
 const PATTERNS: [(&str, &str); 3] = [
@@ -104,16 +48,6 @@ const PATTERNS: [(&str, &str); 3] = [
 fn cube(target: f64) -> Mesh {
     let n = (target / 6.0).sqrt().round() as u32;
     primitives::box_mesh(Vec3::ZERO, Vec3::splat(0.1 * n as f32), n)
-}
-
-/// Exponent `k` of the least-squares fit `y = c·x^k` (log–log).
-fn fitted_exponent(points: &[(f64, f64)]) -> f64 {
-    let n = points.len() as f64;
-    let (lx, ly): (Vec<f64>, Vec<f64>) = points.iter().map(|&(x, y)| (x.ln(), y.ln())).unzip();
-    let (mx, my) = (lx.iter().sum::<f64>() / n, ly.iter().sum::<f64>() / n);
-    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
-    let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
-    sxy / sxx
 }
 
 /// The whole stage (guard off) on 0.5 M, 2 M and 8 M vertices: CPU seconds, 2-core rate and the

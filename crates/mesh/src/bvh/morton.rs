@@ -22,20 +22,10 @@ use obvhs::{aabb::Aabb as BAabb, bvh2::Bvh2, bvh2::node::Bvh2Node};
 use rayon::prelude::*;
 
 use super::padded_aabb;
+use crate::order::spread;
 
 /// Most triangles per leaf (as `TriangleBvh::build`'s preset).
 const LEAF: u32 = 4;
-
-/// Spreads the low 21 bits of `x` to every third bit.
-fn spread(x: u64) -> u64 {
-    let mut x = x & 0x1f_ffff;
-    x = (x | x << 32) & 0x1f_0000_0000_ffff;
-    x = (x | x << 16) & 0x1f_0000_ff00_00ff;
-    x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
-    x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
-    x = (x | x << 2) & 0x1249_2492_4924_9249;
-    x
-}
 
 /// Builds the tree over `corners` (triangle `ids[i]` has corners `corners[i]`); returns it with
 /// the corners in slot order.
