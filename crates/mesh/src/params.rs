@@ -22,6 +22,31 @@ impl fmt::Display for InvalidParam {
     }
 }
 
+/// Parses a case-insensitive `name` into the item of `all` at its position in `names` (the two
+/// lists run in parallel), as the command line gives names; `field` names the parameter in the
+/// error, which lists every accepted name.
+pub fn parse_name<T: Copy>(
+    name: &str,
+    names: &[&str],
+    all: &[T],
+    field: &str,
+) -> Result<T, InvalidParam> {
+    let wanted = name.trim().to_ascii_lowercase();
+    names
+        .iter()
+        .position(|&n| n == wanted)
+        .and_then(|i| all.get(i).copied())
+        .ok_or_else(|| {
+            InvalidParam::new(
+                field,
+                format!(
+                    "unknown {field} `{name}`, expected one of {}",
+                    names.join(", ")
+                ),
+            )
+        })
+}
+
 impl InvalidParam {
     /// Builds an error for `field`.
     pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {

@@ -5,7 +5,7 @@ use std::str::FromStr;
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-use solidtex_mesh::params::{InvalidParam, Validate, check_range};
+use solidtex_mesh::params::{InvalidParam, Validate, check_range, parse_name};
 
 /// Upper bound on `width × height × supersampling²` (memory: 8 bytes per sample per thread).
 pub const MAX_SAMPLES: u64 = 1 << 26;
@@ -140,20 +140,7 @@ impl FromStr for View {
 
     /// Parses a view name (`iso`, `front`, …), as given to `--view`.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let name = s.trim().to_ascii_lowercase();
-        Self::NAMES
-            .iter()
-            .position(|&n| n == name)
-            .map(|i| Self::ALL[i])
-            .ok_or_else(|| {
-                InvalidParam::new(
-                    "view",
-                    format!(
-                        "unknown view `{s}`, expected one of {}",
-                        Self::NAMES.join(", ")
-                    ),
-                )
-            })
+        parse_name(s, &Self::NAMES, &Self::ALL, "view")
     }
 }
 

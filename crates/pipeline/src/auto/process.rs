@@ -8,7 +8,7 @@ use std::fmt;
 use std::str::FromStr;
 
 use serde::Serialize;
-use solidtex_mesh::params::{InvalidParam, Validate, check_positive};
+use solidtex_mesh::params::{InvalidParam, Validate, check_positive, parse_name};
 
 /// A family of print processes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -70,20 +70,7 @@ impl FromStr for Process {
     type Err = InvalidParam;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let name = s.trim().to_ascii_lowercase();
-        Self::NAMES
-            .iter()
-            .position(|&n| n == name)
-            .map(|i| Self::ALL[i])
-            .ok_or_else(|| {
-                InvalidParam::new(
-                    "process",
-                    format!(
-                        "unknown process `{s}`, expected one of {}",
-                        Self::NAMES.join(", ")
-                    ),
-                )
-            })
+        parse_name(s, &Self::NAMES, &Self::ALL, "process")
     }
 }
 
