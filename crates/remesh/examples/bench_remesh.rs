@@ -15,7 +15,7 @@ use std::io::Write;
 use std::time::Instant;
 
 use solidtex_mesh::bench::cpu_seconds;
-use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
+use solidtex_mesh::{Mesh, Vec3, primitives};
 use solidtex_remesh::{PlanarMode, RemeshParams, remesh};
 
 fn write_stl(path: &str, m: &Mesh) {
@@ -109,12 +109,14 @@ fn main() {
             ..RemeshParams::new(l)
         };
         let (t0, c0) = (Instant::now(), cpu_seconds());
-        let (out, report) = remesh(&input, &params, &NoProgress).expect("remesh");
+        let phases = solidtex_mesh::bench::PhaseTimer::default();
+        let (out, report) = remesh(&input, &params, &phases).expect("remesh");
         let secs = t0.elapsed().as_secs_f64();
         let cpu = cpu_seconds() - c0;
         times.push((out.triangle_count() as f64, cpu));
         println!(
-            "{{\"tool\": \"solidtex\", \"input\": \"{name}\", \"L\": {l}, \"seconds\": {secs:.3}, \"cpu_s\": {cpu:.2}, \"threads\": {}, \"report\": {}}}",
+            "{{\"tool\": \"solidtex\", \"input\": \"{name}\", \"L\": {l}, \"seconds\": {secs:.3}, \"cpu_s\": {cpu:.2}, \"cpu_phases\": \"{}\", \"threads\": {}, \"report\": {}}}",
+            phases.cpu_summary("remesh: ").trim(),
             rayon::current_num_threads(),
             serde_json::to_string(&report).expect("json")
         );

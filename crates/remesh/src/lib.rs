@@ -22,7 +22,7 @@
 //! analysis: adjacency, features, patches),
 //! `table` (the private corner table), `ops` (split / collapse / flip with their checks),
 //! `project` (patch- and line-restricted projection), `relax` (parallel tangential
-//! relaxation), `passes` (the sweeps and the driver), `stats` (the report's measurements), `planar` (the
+//! relaxation), `passes` (the sweeps and the driver), `untangle` (the final self-intersection repair), `stats` (the report's measurements), `planar` (the
 //! lattice + constrained Delaunay fast path for all-planar inputs).
 
 mod clean;
@@ -37,6 +37,7 @@ mod reorder;
 mod stats;
 mod surface;
 mod table;
+mod untangle;
 
 pub use params::{PlanarMode, RemeshParams};
 pub use stats::{EdgeLengthStats, RemeshReport};

@@ -1,7 +1,8 @@
 //! The remeshing driver and its sweeps over the corner table.
 
+use solidtex_mesh::intersect::count_self_intersections;
 use solidtex_mesh::params::Validate;
-use solidtex_mesh::{Mesh, Progress};
+use solidtex_mesh::{Mesh, Progress, TriangleBvh};
 
 use crate::lines::{LineBuffers, resample_lines};
 use crate::relax::{RelaxBuffers, relax_and_project};
@@ -76,6 +77,9 @@ pub fn remesh(
     collapse_strays(&mut table, &surface, 0.05 * l, hi2);
     crate::relax::polish(&mut table, &surface, 32.0, 3);
     debug_check(&table, "polish");
+    progress.phase("remesh: untangle", None);
+    let untangled = crate::untangle::untangle(&mut table, &surface, l, UNTANGLE_ROUNDS);
+    debug_check(&table, "untangle");
     progress.phase("remesh: measure", None);
     let out = table.to_mesh();
     let (edge_length, feature_edges) = edge_stats(&table);
@@ -91,9 +95,21 @@ pub fn remesh(
         feature_edges,
         feature_corners: table.kind.iter().filter(|k| **k == Kind::Corner).count(),
         degenerate_dropped: surface.dropped_degenerate,
+        input_self_intersecting_pairs: Some(count_self_intersections(
+            mesh,
+            &TriangleBvh::build(mesh),
+            None,
+        )),
+        untangle_pairs_before: Some(untangled.pairs_before),
+        self_intersecting_pairs: Some(untangled.pairs_after),
+        untangled_vertices: Some(untangled.vertices_moved),
+        untangle_splits: Some(untangled.splits),
     };
     Ok((out, report))
 }
+
+/// Rounds of the final `untangle` pass (each: up to 3 sweeps of local moves, then a re-count).
+const UNTANGLE_ROUNDS: usize = 6;
 
 /// Botsch & Kobbelt's band [4/5·L, 4/3·L] has a whole range of stable densities; the
 /// refinement lands anywhere in a factor of 2 of the target. While the mean edge is off by more
@@ -146,7 +162,7 @@ fn prerefine(t: &mut Table, s: &Surface, hi2: f64) {
 
 /// Degenerate (collinear) triangles are never split: that only makes more of them. They come
 /// only from the input and are flipped away by [`flip_bad_triangles`] first.
-fn splittable(t: &Table, h: u32) -> bool {
+pub(crate) fn splittable(t: &Table, h: u32) -> bool {
     let ok = |g: u32| {
         let f = 3 * (g / 3);
         let [a, b, c] = [f, f + 1, f + 2].map(|k| t.p(t.vert[k as usize]));

@@ -193,7 +193,7 @@ fn settle(t: &Table, target: &[(DVec3, u32)], keep: &mut [bool], relax: bool) {
 }
 
 /// Area-weighted centroid of the one-ring triangles, moved back into the tangent plane.
-fn smooth_target(t: &Table, v: u32) -> DVec3 {
+pub(crate) fn smooth_target(t: &Table, v: u32) -> DVec3 {
     let p = t.p(v);
     let (mut centroid, mut area, mut normal) = (DVec3::ZERO, 0.0, DVec3::ZERO);
     t.for_each_out(v, |h| {
@@ -213,7 +213,7 @@ fn smooth_target(t: &Table, v: u32) -> DVec3 {
 }
 
 /// Midpoint of the two feature neighbours, along the line's tangent.
-fn line_target(t: &Table, v: u32) -> DVec3 {
+pub(crate) fn line_target(t: &Table, v: u32) -> DVec3 {
     let line = t.tag[v as usize];
     let mut ends = [NONE; 2];
     let mut k = 0;
@@ -252,7 +252,7 @@ fn max_cos(a: DVec3, b: DVec3, c: DVec3) -> f64 {
 
 /// Largest cosine of any angle around `v` if it were at `p`, and whether all its triangles keep
 /// their orientation.
-fn ring_max_cos(t: &Table, v: u32, p: DVec3) -> (f64, bool) {
+pub(crate) fn ring_max_cos(t: &Table, v: u32, p: DVec3) -> (f64, bool) {
     let old = t.p(v);
     let (mut worst, mut oriented) = (-1.0f64, true);
     t.for_each_out(v, |h| {

@@ -45,6 +45,23 @@ pub struct RemeshReport {
     pub feature_corners: usize,
     /// Input triangles dropped because two corners were the same vertex after an exact weld.
     pub degenerate_dropped: usize,
+    /// Self-intersecting triangle pairs of the input as given (exact count; the remesher is not
+    /// to blame for these). This and the `untangle` fields below are `None` (left out of the
+    /// JSON) on the planar paths, which neither count nor run the pass.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub input_self_intersecting_pairs: Option<usize>,
+    /// Self-intersecting pairs the iterations left before the final `untangle` pass.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub untangle_pairs_before: Option<usize>,
+    /// Self-intersecting triangle pairs of the output (exact count after `untangle`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub self_intersecting_pairs: Option<usize>,
+    /// Distinct vertices the `untangle` pass moved.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub untangled_vertices: Option<usize>,
+    /// Edges the `untangle` pass split (where moves alone left pairs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub untangle_splits: Option<usize>,
 }
 
 /// Edge lengths (each edge once) of the table.

@@ -21,7 +21,7 @@ pub(crate) fn prev(h: u32) -> u32 {
     if h.is_multiple_of(3) { h + 2 } else { h - 1 }
 }
 
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub(crate) struct Table {
     pub vert: Vec<u32>,
     pub opp: Vec<u32>,

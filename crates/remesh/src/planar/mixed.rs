@@ -99,6 +99,11 @@ pub(crate) fn remesh_mixed(
         feature_edges: own_run_edges + curved_report.feature_edges,
         feature_corners: layout.corners,
         degenerate_dropped: s.dropped_degenerate,
+        input_self_intersecting_pairs: None,
+        untangle_pairs_before: None,
+        self_intersecting_pairs: None,
+        untangled_vertices: None,
+        untangle_splits: None,
     };
     Ok(Some((out, report)))
 }

@@ -113,6 +113,11 @@ pub(crate) fn remesh_planar_with(
         feature_edges: run_edges.n,
         feature_corners: layout.corners,
         degenerate_dropped: surface.dropped_degenerate,
+        input_self_intersecting_pairs: None,
+        untangle_pairs_before: None,
+        self_intersecting_pairs: None,
+        untangled_vertices: None,
+        untangle_splits: None,
     };
     Ok(Some((out, report)))
 }
