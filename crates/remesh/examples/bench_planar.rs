@@ -12,55 +12,25 @@
 //! `box_mesh(0, 20³, 11)` (1 452 triangles).
 #![allow(clippy::print_stdout)]
 
-use std::io::Write;
 use std::time::Instant;
 
+use solidtex_mesh::bench::cpu_seconds;
 use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
 use solidtex_remesh::{PlanarMode, RemeshParams, RemeshReport, remesh, remesh_planar_experiment};
 
-/// User + system CPU seconds of this process so far.
-fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
-    let rest = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<f64> = rest
-        .split_whitespace()
-        .map(|x| x.parse().unwrap_or(0.0))
-        .collect();
-    (f.get(11).copied().unwrap_or(0.0) + f.get(12).copied().unwrap_or(0.0)) / 100.0
-}
-
+/// Reads an STL (binary or ASCII, exact weld) with solidtex's reader.
 fn read_stl(path: &str) -> Mesh {
-    let mut f = std::fs::File::open(path).expect("open STL");
-    let stl = stl_io::read_stl(&mut f).expect("read STL");
-    Mesh::new(
-        stl.vertices
-            .iter()
-            .map(|v| Vec3::new(v[0], v[1], v[2]))
-            .collect(),
-        stl.faces
-            .iter()
-            .map(|f| f.vertices.map(|i| i as u32))
-            .collect(),
-    )
+    solidtex_stl::read_stl(std::path::Path::new(path)).expect("read STL")
 }
 
+/// Writes a binary STL with solidtex's writer.
 fn write_stl(path: &str, m: &Mesh) {
-    let mut out = Vec::with_capacity(84 + 50 * m.triangle_count());
-    out.extend_from_slice(&[0u8; 80]);
-    out.extend_from_slice(&(m.triangle_count() as u32).to_le_bytes());
-    for t in 0..m.triangle_count() {
-        let n = m.triangle_normal_f64(t).normalize_or_zero().as_vec3();
-        for v in std::iter::once(n).chain(m.corners(t)) {
-            for c in v.to_array() {
-                out.extend_from_slice(&c.to_le_bytes());
-            }
-        }
-        out.extend_from_slice(&[0, 0]);
-    }
-    std::fs::File::create(path)
-        .and_then(|mut f| f.write_all(&out))
-        .expect("write STL");
+    solidtex_stl::write_stl(
+        std::path::Path::new(path),
+        m,
+        solidtex_stl::StlFormat::Binary,
+    )
+    .expect("write STL");
 }
 
 fn check_line(m: &Mesh) -> String {

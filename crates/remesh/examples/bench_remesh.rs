@@ -11,44 +11,25 @@
 //! path; `off` measures the iterations).
 #![allow(clippy::print_stdout)]
 
-use std::io::Write;
 use std::time::Instant;
 
 use solidtex_mesh::bench::cpu_seconds;
 use solidtex_mesh::{Mesh, Vec3, primitives};
 use solidtex_remesh::{PlanarMode, RemeshParams, remesh};
 
-fn write_stl(path: &str, m: &Mesh) {
-    let mut out = Vec::with_capacity(84 + 50 * m.triangle_count());
-    out.extend_from_slice(&[0u8; 80]);
-    out.extend_from_slice(&(m.triangle_count() as u32).to_le_bytes());
-    for t in 0..m.triangle_count() {
-        let n = m.triangle_normal_f64(t).normalize_or_zero().as_vec3();
-        for v in std::iter::once(n).chain(m.corners(t)) {
-            for c in v.to_array() {
-                out.extend_from_slice(&c.to_le_bytes());
-            }
-        }
-        out.extend_from_slice(&[0, 0]);
-    }
-    std::fs::File::create(path)
-        .and_then(|mut f| f.write_all(&out))
-        .expect("write STL");
+/// Reads an STL (binary or ASCII, exact weld) with solidtex's reader.
+fn read_stl(path: &str) -> Mesh {
+    solidtex_stl::read_stl(std::path::Path::new(path)).expect("read STL")
 }
 
-fn read_stl(path: &str) -> Mesh {
-    let mut f = std::fs::File::open(path).expect("open STL");
-    let stl = stl_io::read_stl(&mut f).expect("read STL");
-    Mesh::new(
-        stl.vertices
-            .iter()
-            .map(|v| Vec3::new(v[0], v[1], v[2]))
-            .collect(),
-        stl.faces
-            .iter()
-            .map(|f| f.vertices.map(|i| i as u32))
-            .collect(),
+/// Writes a binary STL with solidtex's writer.
+fn write_stl(path: &str, m: &Mesh) {
+    solidtex_stl::write_stl(
+        std::path::Path::new(path),
+        m,
+        solidtex_stl::StlFormat::Binary,
     )
+    .expect("write STL");
 }
 
 fn main() {
