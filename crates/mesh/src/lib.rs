@@ -45,8 +45,8 @@
 //! assert!((hit.distance - 5.0).abs() < 1e-5 && hit.point.z == 20.0);
 //! ```
 
-pub mod atomic_file;
 pub mod adjacency;
+pub mod atomic_file;
 pub mod bench;
 pub mod bvh;
 pub mod check;

@@ -399,7 +399,13 @@ mod tests {
         // slot and chunk boundary; the normals must follow the vertices exactly.
         let m = primitives::uv_sphere(Vec3::new(1.0, -2.0, 0.5), 5.0, 400, 200);
         let n = m.positions.len();
-        let new_id = |v: usize| if v.is_multiple_of(2) { v / 2 } else { n - 1 - v / 2 };
+        let new_id = |v: usize| {
+            if v.is_multiple_of(2) {
+                v / 2
+            } else {
+                n - 1 - v / 2
+            }
+        };
         let mut positions = vec![Vec3::ZERO; n];
         for (v, &p) in m.positions.iter().enumerate() {
             positions[new_id(v)] = p;

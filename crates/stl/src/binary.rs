@@ -165,7 +165,10 @@ pub(crate) fn facet_normal(corners: [Vec3; 3]) -> Vec3 {
 /// space-padded one).
 pub(crate) fn header() -> [u8; 80] {
     let mut h = [0u8; 80];
-    let text = format!("binary STL written by solidtex {}", env!("CARGO_PKG_VERSION"));
+    let text = format!(
+        "binary STL written by solidtex {}",
+        env!("CARGO_PKG_VERSION")
+    );
     let len = text.len().min(80);
     h[..len].copy_from_slice(&text.as_bytes()[..len]);
     h

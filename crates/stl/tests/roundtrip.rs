@@ -87,7 +87,10 @@ fn binary_header_and_facet_normals() {
     let mut bytes = Vec::new();
     write_stl_to(&mut bytes, &mesh, StlFormat::Binary).unwrap();
     let header = String::from_utf8_lossy(&bytes[..80]);
-    let text = format!("binary STL written by solidtex {}", env!("CARGO_PKG_VERSION"));
+    let text = format!(
+        "binary STL written by solidtex {}",
+        env!("CARGO_PKG_VERSION")
+    );
     assert!(header.starts_with(&text), "{header}");
     // NUL padding, and never a leading `solid` that format sniffers take for ASCII.
     assert!(bytes[text.len()..80].iter().all(|&b| b == 0), "{header}");

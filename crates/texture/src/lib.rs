@@ -13,9 +13,9 @@
 //! Randomness: every random value is a seeded hash of a lattice cell ([`noise`]), never a
 //! sequential generator, so the output is bit-identical for any thread count and vertex order.
 
+mod displace;
 pub mod frame;
 pub mod guard;
-mod displace;
 mod guard_cert;
 mod guard_scan;
 pub mod lattice;
