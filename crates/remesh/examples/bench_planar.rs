@@ -12,26 +12,13 @@
 //! `box_mesh(0, 20³, 11)` (1 452 triangles).
 #![allow(clippy::print_stdout)]
 
+use std::path::Path;
 use std::time::Instant;
 
 use solidtex_mesh::bench::cpu_seconds;
 use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
 use solidtex_remesh::{PlanarMode, RemeshParams, RemeshReport, remesh, remesh_planar_experiment};
-
-/// Reads an STL (binary or ASCII, exact weld) with solidtex's reader.
-fn read_stl(path: &str) -> Mesh {
-    solidtex_stl::read_stl(std::path::Path::new(path)).expect("read STL")
-}
-
-/// Writes a binary STL with solidtex's writer.
-fn write_stl(path: &str, m: &Mesh) {
-    solidtex_stl::write_stl(
-        std::path::Path::new(path),
-        m,
-        solidtex_stl::StlFormat::Binary,
-    )
-    .expect("write STL");
-}
+use solidtex_stl::StlFormat;
 
 fn check_line(m: &Mesh) -> String {
     let r = solidtex_mesh::check::check(m, &solidtex_mesh::check::CheckParams::default());
@@ -61,7 +48,10 @@ fn main() {
         }
     }
     let (name, input) = match &stl {
-        Some(p) => (p.clone(), read_stl(p)),
+        Some(p) => (
+            p.clone(),
+            solidtex_stl::read_stl(Path::new(p)).expect("read STL"),
+        ),
         None => (
             "cube20_grid".to_owned(),
             primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11),
@@ -124,7 +114,12 @@ fn main() {
                 );
             }
             if let Some(dir) = &out_dir {
-                write_stl(&format!("{dir}/{mode}_{l}.stl"), &out);
+                solidtex_stl::write_stl(
+                    Path::new(&format!("{dir}/{mode}_{l}.stl")),
+                    &out,
+                    StlFormat::Binary,
+                )
+                .expect("write STL");
             }
         }
     }

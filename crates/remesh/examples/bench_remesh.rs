@@ -11,26 +11,13 @@
 //! path; `off` measures the iterations).
 #![allow(clippy::print_stdout)]
 
+use std::path::Path;
 use std::time::Instant;
 
 use solidtex_mesh::bench::cpu_seconds;
 use solidtex_mesh::{Mesh, Vec3, primitives};
 use solidtex_remesh::{PlanarMode, RemeshParams, remesh};
-
-/// Reads an STL (binary or ASCII, exact weld) with solidtex's reader.
-fn read_stl(path: &str) -> Mesh {
-    solidtex_stl::read_stl(std::path::Path::new(path)).expect("read STL")
-}
-
-/// Writes a binary STL with solidtex's writer.
-fn write_stl(path: &str, m: &Mesh) {
-    solidtex_stl::write_stl(
-        std::path::Path::new(path),
-        m,
-        solidtex_stl::StlFormat::Binary,
-    )
-    .expect("write STL");
-}
+use solidtex_stl::StlFormat;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -62,7 +49,10 @@ fn main() {
         }
     }
     let (name, input) = match &stl {
-        Some(p) => (p.clone(), read_stl(p)),
+        Some(p) => (
+            p.clone(),
+            solidtex_stl::read_stl(Path::new(p)).expect("read STL"),
+        ),
         None => (
             "cube20_grid".to_owned(),
             primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11),
@@ -70,7 +60,8 @@ fn main() {
     };
     let input_path = format!("/tmp/bench_remesh_input_{}.stl", std::process::id());
     if peer {
-        write_stl(&input_path, &input);
+        solidtex_stl::write_stl(Path::new(&input_path), &input, StlFormat::Binary)
+            .expect("write STL");
     }
     let summary = |m: &Mesh| {
         let r = solidtex_mesh::check::check(m, &solidtex_mesh::check::CheckParams::default());
@@ -105,7 +96,12 @@ fn main() {
             println!("{{\"L\": {l}, \"output_check\": {}}}", summary(&out));
         }
         if let Some(dir) = &out_dir {
-            write_stl(&format!("{dir}/solidtex_{l}.stl"), &out);
+            solidtex_stl::write_stl(
+                Path::new(&format!("{dir}/solidtex_{l}.stl")),
+                &out,
+                StlFormat::Binary,
+            )
+            .expect("write STL");
         }
         if peer {
             let peer_out = format!("/tmp/bench_remesh_peer_{}.stl", std::process::id());
