@@ -25,8 +25,10 @@ use rayon::prelude::*;
 use serde::Serialize;
 use solidtex_mesh::{Mesh, Progress};
 
+use crate::measure::Seeds;
 use crate::quadric::Quadric;
 use crate::queue::BucketQueue;
+use crate::surface::Surface;
 use crate::table::{NONE, Table, next, prev};
 use batch::Claims;
 use check::Scratch;
@@ -50,6 +52,20 @@ pub struct Rejected {
     pub tolerance_input: u64,
     /// A sample of a new triangle would be farther than the tolerance from the input.
     pub tolerance_output: u64,
+}
+
+/// What every pass reads of the input: its corner table and its surface for walks.
+pub(crate) struct Input {
+    pub table: Table,
+    pub surface: Surface,
+}
+
+impl Input {
+    pub(crate) fn new(mesh: &Mesh) -> Input {
+        let table = Table::build(mesh);
+        let surface = Surface::new(mesh, table.opp.clone());
+        Input { table, surface }
+    }
 }
 
 /// Internal settings derived from the parameters.
@@ -81,6 +97,8 @@ pub(crate) struct Settings {
 #[derive(Debug, Clone)]
 pub(crate) struct Outcome {
     pub mesh: Mesh,
+    /// Where the final measure starts its searches.
+    pub seeds: Seeds,
     pub collapses: u64,
     pub rejected: Rejected,
     /// Largest tracked upper bound over all samples, mm.
@@ -102,8 +120,6 @@ const MAX_SPOKE: u32 = 64;
 const SPOKE_STEP: f64 = 0.5;
 /// Halvings of a piece of an edge that no single input triangle certifies.
 const SPLITS: u32 = 8;
-/// Greedy walks give up after this many steps (the collapse is then rejected).
-const MAX_WALK: usize = 512;
 /// Weight of feature constraint planes relative to face planes (per mm² of edge length²).
 const FEATURE_WEIGHT: f64 = 10.0;
 
@@ -154,7 +170,10 @@ struct Decimator<'a> {
     input: &'a Mesh,
     /// Vertices no collapse may touch (regions a previous pass could not keep intersection-free).
     frozen: &'a [bool],
-    in_opp: Vec<u32>,
+    /// The input, for the output → input walks.
+    surf: &'a Surface,
+    /// One outgoing half-edge of each input vertex in the input's table.
+    in_table_out: &'a [u32],
     s: Settings,
     pos: Vec<Vec3>,
     t: Table,
@@ -180,9 +199,15 @@ struct Decimator<'a> {
 }
 
 /// Runs the collapse loop on `mesh`.
-pub(crate) fn run(mesh: &Mesh, s: Settings, frozen: &[bool], progress: &dyn Progress) -> Outcome {
+pub(crate) fn run(
+    mesh: &Mesh,
+    input: &Input,
+    s: Settings,
+    frozen: &[bool],
+    progress: &dyn Progress,
+) -> Outcome {
     progress.phase("decimate: prepare", None);
-    let mut d = Decimator::new(mesh, s, frozen);
+    let mut d = Decimator::new(mesh, input, s, frozen);
     let mut heap = d.rank_all();
     progress.phase("decimate: collapse", Some(mesh.triangles.len() as u64));
     let mut collapses = 0u64;
@@ -220,8 +245,10 @@ pub(crate) fn run(mesh: &Mesh, s: Settings, frozen: &[bool], progress: &dyn Prog
         d.rank_around(&survivors, &mut heap);
     }
     let bound_in2 = d.pt_d2.iter().fold(0f32, |m, &x| m.max(x)) as f64;
+    let (mesh, seeds) = d.output();
     Outcome {
-        mesh: d.t.to_mesh(&d.pos),
+        mesh,
+        seeds,
         collapses,
         rejected: d.rejected,
         bound: bound_in2.max(d.bound_out2).sqrt(),
@@ -229,8 +256,8 @@ pub(crate) fn run(mesh: &Mesh, s: Settings, frozen: &[bool], progress: &dyn Prog
 }
 
 impl<'a> Decimator<'a> {
-    fn new(mesh: &'a Mesh, s: Settings, frozen: &'a [bool]) -> Self {
-        let mut t = Table::build(mesh);
+    fn new(mesh: &'a Mesh, input: &'a Input, s: Settings, frozen: &'a [bool]) -> Self {
+        let mut t = input.table.clone();
         mark_sharp_edges(&mut t, mesh, s.cos_feature);
         let nv = mesh.positions.len();
         let nt = mesh.triangles.len();
@@ -267,7 +294,8 @@ impl<'a> Decimator<'a> {
             class: Vec::new(),
             input: mesh,
             frozen,
-            in_opp: t.opp.clone(),
+            surf: &input.surface,
+            in_table_out: &input.table.out,
             s,
             pos: mesh.positions.clone(),
             quad,
@@ -543,6 +571,7 @@ fn vertex_quadrics(t: &Table, mesh: &Mesh) -> Vec<Quadric> {
 
 mod batch;
 mod check;
+mod output;
 
 #[cfg(test)]
 mod tests {
@@ -571,7 +600,14 @@ mod tests {
         let input = uv_sphere(glam::Vec3::ZERO, 2.0, 64, 32);
         for careful in [false, true] {
             let s = settings(careful);
-            let out = run(&input, s, &vec![false; input.positions.len()], &NoProgress);
+            let side = Input::new(&input);
+            let out = run(
+                &input,
+                &side,
+                s,
+                &vec![false; input.positions.len()],
+                &NoProgress,
+            );
             assert!(out.collapses > 0);
             assert!(out.bound <= 0.004 + 1e-9, "{careful}: bound {}", out.bound);
             let h = crate::hausdorff(&out.mesh, &input, 0.01);

@@ -28,21 +28,26 @@ pub struct HausdorffReport {
 
 /// One direction: `(max, sum of squares, count)`.
 #[derive(Debug, Clone, Copy, Default)]
-struct Partial {
+pub(crate) struct Partial {
     max: f64,
     sum2: f64,
     n: u64,
 }
 
 impl Partial {
-    fn add(mut self, d: f64) -> Self {
+    pub(crate) fn add(mut self, d: f64) -> Self {
         self.max = self.max.max(d);
         self.sum2 += d * d;
         self.n += 1;
         self
     }
 
-    fn merge(self, o: Partial) -> Partial {
+    /// These statistics with the maximum replaced by `max`.
+    pub(crate) fn with_max(self, max: f64) -> Partial {
+        Partial { max, ..self }
+    }
+
+    pub(crate) fn merge(self, o: Partial) -> Partial {
         Partial {
             max: self.max.max(o.max),
             sum2: self.sum2 + o.sum2,
@@ -76,6 +81,11 @@ pub fn hausdorff_with(
         || one_sided(a, bvh_b, spacing_a, expected),
         || one_sided(b, bvh_a, spacing_b, expected),
     );
+    report(ab, ba)
+}
+
+/// The report of the two directions `a → b` and `b → a`.
+pub(crate) fn report(ab: Partial, ba: Partial) -> HausdorffReport {
     let all = ab.merge(ba);
     HausdorffReport {
         max: ab.max.max(ba.max),

@@ -15,9 +15,11 @@ mod collapse;
 mod fast;
 mod geom;
 mod hausdorff;
+mod measure;
 mod params;
 mod quadric;
 mod queue;
+mod surface;
 mod table;
 
 use serde::Serialize;
@@ -151,13 +153,14 @@ pub fn decimate(
     let mut frozen = vec![false; mesh.positions.len()];
     let input_checks = || rayon::join(|| analyze(mesh), || TriangleBvh::build(mesh));
     // The collapse loop is serial: the input's BVH and topology are built beside it.
-    let ((input_topology, input_bvh), mut first) = if params.fast {
-        (input_checks(), None)
+    let ((input_topology, input_bvh), (input, mut first)) = if params.fast {
+        rayon::join(input_checks, || (collapse::Input::new(mesh), None))
     } else {
-        let (checks, out) = rayon::join(input_checks, || {
-            collapse::run(mesh, settings_for(budget, false), &frozen, progress)
-        });
-        (checks, Some(out))
+        rayon::join(input_checks, || {
+            let input = collapse::Input::new(mesh);
+            let out = collapse::run(mesh, &input, settings_for(budget, false), &frozen, progress);
+            (input, Some(out))
+        })
     };
     let mut input_intersects: Option<bool> = None;
     // The measure samples the input at every vertex, edge midpoint and centroid (the tracked
@@ -179,10 +182,16 @@ pub fn decimate(
         let out = match first.take() {
             Some(out) => out,
             // A repeated pass samples carefully.
-            None => collapse::run(mesh, settings_for(budget, attempt > 1), &frozen, progress),
+            None => collapse::run(
+                mesh,
+                &input,
+                settings_for(budget, attempt > 1),
+                &frozen,
+                progress,
+            ),
         };
         progress.phase("decimate: measure", None);
-        let m = verify.measure(&out.mesh);
+        let m = verify.measure_seeded(&out, &input);
         progress.phase("decimate: verify", None);
         let watertight = analyze(&out.mesh).watertight;
         let pairs = self_intersections_with(&out.mesh, &m.bvh);
@@ -242,6 +251,7 @@ pub fn decimate(
 }
 
 /// Measurement of a candidate output against the input.
+#[derive(Clone, Copy)]
 pub(crate) struct Verifier<'a> {
     pub input: &'a Mesh,
     pub input_bvh: &'a TriangleBvh,
@@ -255,6 +265,16 @@ pub(crate) struct Measured {
 }
 
 impl Verifier<'_> {
+    /// The measure of the collapse loop's result, its searches seeded by the loop's tracking
+    /// (`measure`): the same samples and, above half the tolerance, the same exact values as
+    /// [`Verifier::measure`].
+    pub fn measure_seeded(&self, out: &collapse::Outcome, input: &collapse::Input) -> Measured {
+        let bvh = TriangleBvh::build(&out.mesh);
+        let report = measure::measure_seeded(&out.mesh, &bvh, &out.seeds, self, input);
+        Measured { report, bvh }
+    }
+
+    /// The measure of any candidate output (exact BVH searches for every sample).
     pub fn measure(&self, out: &Mesh) -> Measured {
         let bvh = TriangleBvh::build(out);
         let report = hausdorff_with(

@@ -4,7 +4,6 @@
 //! `vert[h]` to `vert[next(h)]`, whose twin in the neighbouring triangle is `opp[h]` (or [`NONE`]
 //! on a boundary or a non-manifold edge). Dead triangles have `vert[3t] == NONE`.
 
-use glam::Vec3;
 use rayon::prelude::*;
 use solidtex_mesh::Mesh;
 
@@ -257,26 +256,5 @@ impl Table {
                 return;
             }
         }
-    }
-
-    /// Live triangles and referenced vertices as a compact [`Mesh`].
-    pub fn to_mesh(&self, positions: &[Vec3]) -> Mesh {
-        let mut remap = vec![NONE; positions.len()];
-        let mut out = Mesh::default();
-        for t in 0..(self.vert.len() / 3) as u32 {
-            if !self.alive(t) {
-                continue;
-            }
-            let tri = [0, 1, 2].map(|k| {
-                let v = self.vert[3 * t as usize + k] as usize;
-                if remap[v] == NONE {
-                    remap[v] = out.positions.len() as u32;
-                    out.positions.push(positions[v]);
-                }
-                remap[v]
-            });
-            out.triangles.push(tri);
-        }
-        out
     }
 }

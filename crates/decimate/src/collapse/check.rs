@@ -2,9 +2,7 @@
 
 use glam::{DVec3, Vec3};
 
-use super::{
-    Decimator, FOLD_COS, MAX_LATTICE, MAX_SPOKE, MAX_WALK, NewFace, Reject, SPLITS, SPOKE_STEP,
-};
+use super::{Decimator, FOLD_COS, MAX_LATTICE, MAX_SPOKE, NewFace, Reject, SPLITS, SPOKE_STEP};
 use crate::geom::{point_triangle_dist2, triangle_quality};
 use crate::table::{NONE, next, prev};
 
@@ -211,8 +209,9 @@ impl Decimator<'_> {
         let p = p.as_dvec3();
         let tol2 = self.s.tol_out2;
         let (anchor, d2p) = self
+            .surf
             .walk(self.anchor[v as usize], p, tol2)
-            .or_else(|| self.walk(self.anchor[u as usize], p, tol2))
+            .or_else(|| self.surf.walk(self.anchor[u as usize], p, tol2))
             .ok_or(Reject::TolOut)?;
         let mut worst = d2p;
         let spacing = self.s.sample_spacing;
@@ -240,8 +239,11 @@ impl Decimator<'_> {
                     p + (w - p) * (j as f64 / k as f64)
                 };
                 // The walk's first distance is also the certificate's first test.
-                let ab2 = self.input_dist2(at_a.t, b);
-                let (tb, d2) = self.walk_from(at_a.t, ab2, b, tol2).ok_or(Reject::TolOut)?;
+                let ab2 = self.surf.dist2(at_a.t, b);
+                let (tb, d2) = self
+                    .surf
+                    .walk_from(at_a.t, ab2, b, tol2)
+                    .ok_or(Reject::TolOut)?;
                 worst = worst.max(d2);
                 let at_b = Located {
                     x: b,
@@ -257,6 +259,7 @@ impl Decimator<'_> {
             let [_, b, c] = nf.p;
             if !self.s.careful {
                 let (_, d2) = self
+                    .surf
                     .walk(anchor, (p + b + c) / 3.0, tol2)
                     .ok_or(Reject::TolOut)?;
                 worst = worst.max(d2);
@@ -272,7 +275,7 @@ impl Decimator<'_> {
                 let mut at = row;
                 for j in 1..(k - i) {
                     let s = p + (b - p) * (i as f64 / k as f64) + (c - p) * (j as f64 / k as f64);
-                    let (t, d2) = self.walk(at, s, tol2).ok_or(Reject::TolOut)?;
+                    let (t, d2) = self.surf.walk(at, s, tol2).ok_or(Reject::TolOut)?;
                     at = t;
                     if j == 1 {
                         row = t;
@@ -318,8 +321,11 @@ impl Decimator<'_> {
             return Err(Reject::TolOut);
         }
         let m = (a.x + b.x) * 0.5;
-        let am2 = self.input_dist2(a.t, m);
-        let (tm, d2) = self.walk_from(a.t, am2, m, tol2).ok_or(Reject::TolOut)?;
+        let am2 = self.surf.dist2(a.t, m);
+        let (tm, d2) = self
+            .surf
+            .walk_from(a.t, am2, m, tol2)
+            .ok_or(Reject::TolOut)?;
         *worst = worst.max(d2);
         let m = Located {
             x: m,
@@ -336,7 +342,7 @@ impl Decimator<'_> {
         if l.nearest {
             return l;
         }
-        let (t, d2) = self.descend(l.t, l.x);
+        let (t, d2) = self.surf.descend(l.t, l.x);
         Located {
             x: l.x,
             t,
@@ -349,114 +355,15 @@ impl Decimator<'_> {
     /// [`Decimator::certify_segment`]).
     /// `ab2` is the squared distance from `b` to `a`'s triangle if already known.
     fn pair_covers(&self, a: Located, b: Located, ab2: Option<f64>, tol2: f64) -> bool {
-        let ab2 = ab2.unwrap_or_else(|| self.input_dist2(a.t, b.x));
+        let ab2 = ab2.unwrap_or_else(|| self.surf.dist2(a.t, b.x));
         if ab2 <= tol2 {
             return true; // a's triangle alone covers the segment
         }
-        let ba2 = self.input_dist2(b.t, a.x);
+        let ba2 = self.surf.dist2(b.t, a.x);
         if ba2 <= tol2 {
             return true;
         }
         two_line_bound([a.d2.sqrt(), ab2.sqrt()], [ba2.sqrt(), b.d2.sqrt()]) <= tol2.sqrt()
-    }
-
-    /// Greedy descent over input triangles from `t` towards `s`, stopping at the first triangle
-    /// within `sqrt(tol2)` of `s`: an upper bound of the distance from `s` to the input. Steps go
-    /// to the nearest edge neighbour, or, where the nearest point is a shared vertex and every
-    /// edge neighbour ties, to the nearest triangle around the triangle's corners.
-    fn walk(&self, t: u32, s: DVec3, tol2: f64) -> Option<(u32, f64)> {
-        self.walk_from(t, self.input_dist2(t, s), s, tol2)
-    }
-
-    /// [`Decimator::walk`] with the squared distance `d2` from `s` to the start triangle known.
-    fn walk_from(&self, mut t: u32, mut d2: f64, s: DVec3, tol2: f64) -> Option<(u32, f64)> {
-        // The triangle the walk came from is farther than the current one: never a step.
-        let mut from = NONE;
-        for _ in 0..MAX_WALK {
-            if d2 <= tol2 {
-                return Some((t, d2));
-            }
-            let mut best = (NONE, d2);
-            for k in 0..3 {
-                let o = self.in_opp[3 * t as usize + k];
-                if o != NONE && o / 3 != from {
-                    let dn = self.input_dist2(o / 3, s);
-                    if dn <= tol2 {
-                        return Some((o / 3, dn));
-                    }
-                    if dn < best.1 {
-                        best = (o / 3, dn);
-                    }
-                }
-            }
-            if best.0 == NONE {
-                for k in 0..3 {
-                    self.input_fan_best(3 * t + k, s, &mut best);
-                }
-            }
-            if best.0 == NONE {
-                return None;
-            }
-            from = t;
-            (t, d2) = best;
-        }
-        None
-    }
-
-    /// Greedy descent from `t` over edge neighbours to a locally nearest input triangle to `s`,
-    /// with its squared distance.
-    fn descend(&self, mut t: u32, s: DVec3) -> (u32, f64) {
-        let mut d2 = self.input_dist2(t, s);
-        for _ in 0..MAX_WALK {
-            let mut best = (NONE, d2);
-            for k in 0..3 {
-                let o = self.in_opp[3 * t as usize + k];
-                if o != NONE {
-                    let dn = self.input_dist2(o / 3, s);
-                    if dn < best.1 {
-                        best = (o / 3, dn);
-                    }
-                }
-            }
-            if best.0 == NONE {
-                break;
-            }
-            (t, d2) = best;
-        }
-        (t, d2)
-    }
-
-    /// Improves `best` with the input triangles around the vertex of input corner `c`.
-    fn input_fan_best(&self, c: u32, s: DVec3, best: &mut (u32, f64)) {
-        let mut consider = |h: u32| {
-            let d = self.input_dist2(h / 3, s);
-            if d < best.1 {
-                *best = (h / 3, d);
-            }
-        };
-        let mut h = c;
-        for _ in 0..64 {
-            let o = self.in_opp[prev(h) as usize];
-            if o == NONE || o == c {
-                break;
-            }
-            h = o;
-            consider(h);
-        }
-        let mut h = c;
-        for _ in 0..64 {
-            let o = self.in_opp[h as usize];
-            if o == NONE || next(o) == c {
-                break;
-            }
-            h = next(o);
-            consider(h);
-        }
-    }
-
-    fn input_dist2(&self, t: u32, s: DVec3) -> f64 {
-        let [a, b, c] = self.input.corners_f64(t as usize);
-        point_triangle_dist2(s, a, b, c)
     }
 
     fn pos_of(&self, v: u32) -> DVec3 {

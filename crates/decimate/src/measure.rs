@@ -1,0 +1,272 @@
+//! The stage's final measure, seeded by the collapse loop.
+//!
+//! Same samples as [`hausdorff_with`](crate::hausdorff_with) (output: vertices plus a lattice
+//! every `spacing`; input: vertices, edge midpoints, centroids), but each sample's distance is
+//! first bounded by a greedy descent over the other mesh's triangles, starting where the
+//! collapse loop tracked it (an input vertex's output triangle, an output vertex's input anchor)
+//! or where the previous sample of the same triangle ended. A descent returns the distance to
+//! one triangle: an upper bound of the distance to the surface, and almost always the distance
+//! itself. The largest distance is then made exact: the samples whose bound is above
+//! [`EXACT_ABOVE`] of the tolerance are taken in decreasing order of their bounds and measured
+//! by an exact BVH search until the next bound is no larger than the largest exact distance
+//! found (no remaining sample can exceed it). So each direction's maximum is the exact maximum
+//! over the samples whenever it is above that share of the tolerance, and an upper bound
+//! otherwise; the RMS is that of the bounds. The tracking only decides where the searches
+//! start: a wrong seed makes a descent longer or its bound larger, never smaller than the
+//! truth.
+
+use glam::DVec3;
+use rayon::prelude::*;
+use solidtex_mesh::Mesh;
+use solidtex_mesh::bvh::TriangleBvh;
+
+use crate::Verifier;
+use crate::collapse::Input;
+use crate::hausdorff::{HausdorffReport, Partial, for_each_sample, report};
+use crate::surface::Surface;
+use crate::table::NONE;
+
+/// Share of the tolerance above which a descent's distance is replaced by the exact one.
+pub(crate) const EXACT_ABOVE: f64 = 0.5;
+
+/// Where the searches of the measure start, from the collapse loop's tracking.
+#[derive(Debug, Clone)]
+pub(crate) struct Seeds {
+    /// Output triangle each input vertex was tracked on (`NONE` for unreferenced vertices).
+    pub vertex_face: Vec<u32>,
+    /// An input triangle near each output vertex.
+    pub vertex_anchor: Vec<u32>,
+    /// An input triangle near each output triangle.
+    pub face_anchor: Vec<u32>,
+    /// Edge twins of the output (`3·t + k`, `NONE` on boundaries).
+    pub opp: Vec<u32>,
+}
+
+/// One side of the measure: a surface to descend on and its BVH for the exact searches.
+struct Target<'a> {
+    surface: &'a Surface,
+    bvh: &'a TriangleBvh,
+    exact_above: f64,
+}
+
+/// A sample whose bound may be the largest distance: bound, position.
+type Candidate = (f32, glam::Vec3);
+
+/// Bounds of one direction's samples: their statistics and the candidates for the maximum.
+#[derive(Default)]
+struct Bounds {
+    partial: Partial,
+    /// Largest bound of the samples that are not candidates.
+    below: f64,
+    candidates: Vec<Candidate>,
+}
+
+impl Bounds {
+    fn merge(mut self, mut o: Bounds) -> Bounds {
+        self.partial = self.partial.merge(o.partial);
+        self.below = self.below.max(o.below);
+        self.candidates.append(&mut o.candidates);
+        self
+    }
+}
+
+impl Target<'_> {
+    /// Upper bound of the distance from `p` to the target, searched from triangle `seed`, and
+    /// the triangle where the next nearby sample should start; recorded in `acc`.
+    fn bound(&self, seed: u32, p: DVec3, acc: &mut Bounds) -> u32 {
+        let (d, t) = if seed == NONE {
+            self.exact(p, f32::INFINITY)
+        } else {
+            let (t, d2) = self.surface.descend(seed, p);
+            (d2.sqrt(), t)
+        };
+        acc.partial = acc.partial.add(d);
+        if d > self.exact_above {
+            acc.candidates.push((d as f32, p.as_vec3()));
+        } else {
+            acc.below = acc.below.max(d);
+        }
+        t
+    }
+
+    /// Exact distance from `p` to the target by a BVH search within `limit` (or unbounded if
+    /// nothing is that near), and the triangle it lies on.
+    fn exact(&self, p: DVec3, limit: f32) -> (f64, u32) {
+        let q = p.as_vec3();
+        self.bvh
+            .closest_point_within(q, limit)
+            .or_else(|| self.bvh.closest_point(q))
+            .map_or((f64::INFINITY, NONE), |c| (c.distance as f64, c.triangle))
+    }
+
+    /// The largest distance of a direction: exact searches of the candidates in decreasing
+    /// order of their bounds, until the next bound cannot exceed the largest distance found.
+    fn maximum(&self, mut b: Bounds) -> Partial {
+        b.candidates
+            .par_sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then(x.1.x.total_cmp(&y.1.x)));
+        // The other samples are within their bounds, all at most `below`.
+        let mut max = b.below;
+        for &(d, p) in &b.candidates {
+            // `d` is the f64 bound rounded to f32: allow for the rounding.
+            if d as f64 * (1.0 + 1e-6) <= max {
+                break;
+            }
+            max = max.max(self.exact(p.as_dvec3(), d * (1.0 + 1e-5) + 1e-6).0);
+        }
+        b.partial.with_max(max)
+    }
+}
+
+/// Measures `out` (with its BVH and seeds) against the input, both directions.
+pub(crate) fn measure_seeded(
+    out: &Mesh,
+    out_bvh: &TriangleBvh,
+    seeds: &Seeds,
+    verifier: &Verifier,
+    input_side: &Input,
+) -> HausdorffReport {
+    let Verifier {
+        input,
+        input_bvh,
+        spacing,
+        tol,
+    } = *verifier;
+    let out_surface = Surface::new(out, seeds.opp.clone());
+    let exact_above = EXACT_ABOVE * tol;
+    let to_input = Target {
+        surface: &input_side.surface,
+        bvh: input_bvh,
+        exact_above,
+    };
+    let to_output = Target {
+        surface: &out_surface,
+        bvh: out_bvh,
+        exact_above,
+    };
+    let (ab, ba) = rayon::join(
+        || output_to_input(out, seeds, spacing, &to_input),
+        || input_to_output(input, input_side, seeds, &to_output),
+    );
+    report(ab, ba)
+}
+
+/// Output vertices and a lattice on every output triangle, against the input.
+fn output_to_input(out: &Mesh, seeds: &Seeds, spacing: f32, to: &Target) -> Partial {
+    let verts = (0..out.positions.len())
+        .into_par_iter()
+        .fold(Bounds::default, |mut acc, v| {
+            let p = out.positions[v].as_dvec3();
+            to.bound(seeds.vertex_anchor[v], p, &mut acc);
+            acc
+        })
+        .reduce(Bounds::default, Bounds::merge);
+    let faces = (0..out.triangles.len())
+        .into_par_iter()
+        .fold(Bounds::default, |mut acc, t| {
+            let mut seed = seeds.face_anchor[t];
+            for_each_sample(out.corners(t), spacing, |p| {
+                seed = to.bound(seed, p.as_dvec3(), &mut acc);
+            });
+            acc
+        })
+        .reduce(Bounds::default, Bounds::merge);
+    to.maximum(verts.merge(faces))
+}
+
+/// Input vertices, edge midpoints (each edge once) and centroids, against the output.
+fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Partial {
+    let referenced = |v: u32| side.table.out[v as usize] != NONE;
+    let seed = |v: u32| seeds.vertex_face[v as usize];
+    let verts = (0..input.positions.len() as u32)
+        .into_par_iter()
+        .filter(|&v| referenced(v))
+        .fold(Bounds::default, |mut acc, v| {
+            to.bound(seed(v), input.positions[v as usize].as_dvec3(), &mut acc);
+            acc
+        })
+        .reduce(Bounds::default, Bounds::merge);
+    let faces = (0..input.triangles.len())
+        .into_par_iter()
+        .fold(Bounds::default, |mut acc, t| {
+            let tri = input.triangles[t];
+            let [a, b, c] = input.corners(t).map(|p| p.as_dvec3());
+            to.bound(seed(tri[0]), (a + b + c) / 3.0, &mut acc);
+            for (k, (p, q)) in [(a, b), (b, c), (c, a)].into_iter().enumerate() {
+                if side.surface.is_edge_representative(3 * t as u32 + k as u32) {
+                    to.bound(seed(tri[k]), (p + q) * 0.5, &mut acc);
+                }
+            }
+            acc
+        })
+        .reduce(Bounds::default, Bounds::merge);
+    to.maximum(verts.merge(faces))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::collapse::{Settings, run};
+    use crate::hausdorff_with;
+    use solidtex_mesh::NoProgress;
+    use solidtex_mesh::primitives::uv_sphere;
+
+    /// The seeded measure gives the exact measure's maxima, whatever the seeds: the loop's own,
+    /// or all pointing at one far triangle (longer descents, more exact searches).
+    #[test]
+    fn seeded_maxima_equal_the_exact_measure() {
+        let input = uv_sphere(glam::Vec3::ZERO, 2.0, 96, 48);
+        let tol = 0.004;
+        let s = Settings {
+            tol_in2: (0.85 * tol) * (0.85 * tol),
+            tol_out2: (0.85 * tol) * (0.85 * tol),
+            cos_feature: 45f64.to_radians().cos(),
+            cos_rotation: 60f64.to_radians().cos(),
+            min_quality: 0.1,
+            sample_spacing: 5.0 * tol,
+            target_triangles: 0,
+            bed_lock: false,
+            careful: false,
+        };
+        let side = Input::new(&input);
+        let out = run(
+            &input,
+            &side,
+            s,
+            &vec![false; input.positions.len()],
+            &NoProgress,
+        );
+        assert!(out.mesh.triangles.len() < input.triangles.len() / 2);
+        let (in_bvh, out_bvh) = (TriangleBvh::build(&input), TriangleBvh::build(&out.mesh));
+        let spacing = 0.7 * 5.0 * tol as f32;
+        let exact = hausdorff_with(
+            &out.mesh,
+            &out_bvh,
+            spacing,
+            &input,
+            &in_bvh,
+            f32::INFINITY,
+            tol as f32,
+        );
+        let verifier = Verifier {
+            input: &input,
+            input_bvh: &in_bvh,
+            spacing,
+            tol,
+        };
+        let mut bad = out.seeds.clone();
+        bad.vertex_face
+            .iter_mut()
+            .filter(|f| **f != NONE)
+            .for_each(|f| *f = 0);
+        bad.vertex_anchor.fill(0);
+        bad.face_anchor.fill(0);
+        for seeds in [&out.seeds, &bad] {
+            let m = measure_seeded(&out.mesh, &out_bvh, seeds, &verifier, &side);
+            assert!(exact.a_to_b > EXACT_ABOVE * tol && exact.b_to_a > EXACT_ABOVE * tol);
+            assert!((m.a_to_b - exact.a_to_b).abs() < 1e-6, "{m:?} vs {exact:?}");
+            assert!((m.b_to_a - exact.b_to_a).abs() < 1e-6, "{m:?} vs {exact:?}");
+            assert_eq!(m.samples, exact.samples);
+            assert!(m.rms >= exact.rms * (1.0 - 1e-6), "{m:?} vs {exact:?}");
+        }
+    }
+}
