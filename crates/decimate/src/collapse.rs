@@ -218,7 +218,13 @@ pub(crate) fn run(
     let mut survivors = Vec::with_capacity(BATCH);
     // A collapse removes up to two triangles: stop while at least the target is left.
     while d.live >= s.target_triangles + 2 {
-        d.gather(&mut heap, &mut batch, &mut deferred, &mut claimed);
+        d.gather(
+            &mut heap,
+            &mut batch,
+            &mut deferred,
+            &mut claimed,
+            &mut scratch,
+        );
         if batch.is_empty() {
             break;
         }

@@ -1,13 +1,13 @@
 //! Small geometric kernels in `f64`: point–triangle distance and triangle quality.
 
-use glam::DVec3;
+use glam::{DVec3, Vec3A};
 
 /// Squared distance from `p` to the closed triangle `(a, b, c)`.
 ///
 /// Voronoi-region walk of Ericson, *Real-Time Collision Detection* §5.1.5: the closest point is a
 /// vertex, a point on an edge or the projection into the interior; degenerate triangles fall into
 /// the vertex and edge regions, so the result is always finite.
-#[inline]
+#[inline(always)]
 pub fn point_triangle_dist2(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
     let ab = b - a;
     let ac = c - a;
@@ -43,6 +43,50 @@ pub fn point_triangle_dist2(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
     if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
         let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
         return (bp - (c - b) * w).length_squared();
+    }
+    let denom = 1.0 / (va + vb + vc);
+    let v = vb * denom;
+    let w = vc * denom;
+    (ap - ab * v - ac * w).length_squared()
+}
+
+/// Squared distance from the point at `ap` (relative to the triangle's first corner) to the
+/// triangle with edges `ab` and `ac` from that corner: the same Voronoi-region walk as
+/// [`point_triangle_dist2`], in `f32` lanes. Relative to the corner, the operands are a few
+/// edge lengths long, so `f32` keeps about 1e-7 of the distance: far below any tolerance.
+#[inline(always)]
+pub fn point_triangle_dist2_rel(ap: Vec3A, ab: Vec3A, ac: Vec3A) -> f32 {
+    let d1 = ab.dot(ap);
+    let d2 = ac.dot(ap);
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return ap.length_squared();
+    }
+    let bp = ap - ab;
+    let d3 = ab.dot(bp);
+    let d4 = ac.dot(bp);
+    if d3 >= 0.0 && d4 <= d3 {
+        return bp.length_squared();
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let v = d1 / (d1 - d3);
+        return (ap - ab * v).length_squared();
+    }
+    let cp = ap - ac;
+    let d5 = ab.dot(cp);
+    let d6 = ac.dot(cp);
+    if d6 >= 0.0 && d5 <= d6 {
+        return cp.length_squared();
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let w = d2 / (d2 - d6);
+        return (ap - ac * w).length_squared();
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return (bp - (ac - ab) * w).length_squared();
     }
     let denom = 1.0 / (va + vb + vc);
     let v = vb * denom;
@@ -101,6 +145,38 @@ mod tests {
             assert!(
                 exact <= approx + 1e-12 && approx - exact < 0.02,
                 "{p}: {exact} vs {approx}"
+            );
+        }
+    }
+
+    /// The relative `f32` form agrees with the `f64` one to `f32` precision, here on a small
+    /// triangle far from the origin (as on a part 100 mm across).
+    #[test]
+    fn relative_f32_form_matches_f64() {
+        let o = DVec3::new(100.0, -80.0, 40.0);
+        let (a, b, c) = (
+            o,
+            o + DVec3::new(0.2, 0.0, 0.01),
+            o + DVec3::new(0.05, 0.15, -0.02),
+        );
+        let mut seed = 777u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 0.6 - 0.3
+        };
+        for _ in 0..1000 {
+            let p = o + DVec3::new(rnd(), rnd(), rnd() * 0.1);
+            let exact = point_triangle_dist2(p, a, b, c).sqrt();
+            let rel = point_triangle_dist2_rel(
+                (p - a).as_vec3a(),
+                (b - a).as_vec3a(),
+                (c - a).as_vec3a(),
+            ) as f64;
+            assert!(
+                (rel.sqrt() - exact).abs() <= 1e-7 * (1.0 + exact),
+                "{p}: {rel} vs {exact}"
             );
         }
     }

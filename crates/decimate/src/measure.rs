@@ -11,7 +11,10 @@
 //! by an exact BVH search until the next bound is no larger than the largest exact distance
 //! found (no remaining sample can exceed it). So each direction's maximum is the exact maximum
 //! over the samples whenever it is above that share of the tolerance, and an upper bound
-//! otherwise; the RMS is that of the bounds. The tracking only decides where the searches
+//! otherwise. The RMS is that of the bounds: a descent stops at the first triangle within
+//! [`STOP_WITHIN`] of the tolerance, so a bound exceeds its distance by less than that share
+//! of the tolerance (most samples are that near their first triangle: one distance instead of a
+//! neighbourhood's). The tracking only decides where the searches
 //! start: a wrong seed makes a descent longer or its bound larger, never smaller than the
 //! truth.
 
@@ -28,6 +31,8 @@ use crate::table::NONE;
 
 /// Share of the tolerance above which a descent's distance is replaced by the exact one.
 pub(crate) const EXACT_ABOVE: f64 = 0.5;
+/// Share of the tolerance within which a descent stops at the first triangle that near.
+const STOP_WITHIN: f64 = 0.1;
 
 /// Where the searches of the measure start, from the collapse loop's tracking.
 #[derive(Debug, Clone)]
@@ -47,6 +52,9 @@ struct Target<'a> {
     surface: &'a Surface,
     bvh: &'a TriangleBvh,
     exact_above: f64,
+    /// A descent stops at the first triangle this near (squared): such a sample's bound is
+    /// within `STOP_WITHIN` of the tolerance of its distance, far below the maximum.
+    stop2: f64,
 }
 
 /// A sample whose bound may be the largest distance: bound, position.
@@ -77,7 +85,7 @@ impl Target<'_> {
         let (d, t) = if seed == NONE {
             self.exact(p, f32::INFINITY)
         } else {
-            let (t, d2) = self.surface.descend(seed, p);
+            let (t, d2) = self.surface.locate(seed, p, self.stop2);
             (d2.sqrt(), t)
         };
         acc.partial = acc.partial.add(d);
@@ -137,11 +145,13 @@ pub(crate) fn measure_seeded(
         surface: &input_side.surface,
         bvh: input_bvh,
         exact_above,
+        stop2: (STOP_WITHIN * tol).powi(2),
     };
     let to_output = Target {
         surface: &out_surface,
         bvh: out_bvh,
         exact_above,
+        stop2: (STOP_WITHIN * tol).powi(2),
     };
     let (ab, ba) = rayon::join(
         || output_to_input(out, seeds, spacing, &to_input),

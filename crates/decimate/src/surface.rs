@@ -3,13 +3,14 @@
 //! The collapse checks locate points on the input by walking from a nearby triangle instead of
 //! searching a BVH from its root, and the final measure seeds its searches the same way. Each
 //! triangle's corners are stored together (36 bytes, one cache line at most two) rather than
-//! behind an index triple, because the walks read many triangles and little else.
+//! behind an index triple, because the walks read many triangles and little else; the
+//! distances are computed relative to a corner in `f32` lanes.
 
-use glam::{DVec3, Vec3};
+use glam::{DVec3, Vec3A};
 use rayon::prelude::*;
 use solidtex_mesh::Mesh;
 
-use crate::geom::point_triangle_dist2;
+use crate::geom::point_triangle_dist2_rel;
 use crate::table::{NONE, next, prev};
 
 /// Greedy walks give up after this many steps.
@@ -17,7 +18,8 @@ pub(crate) const MAX_WALK: usize = 512;
 
 /// Corners and edge twins of a triangle mesh.
 pub(crate) struct Surface {
-    corners: Vec<[Vec3; 3]>,
+    /// Per triangle: its first corner and the edges from it to the other two.
+    corners: Vec<[Vec3A; 3]>,
     /// Twin half-edge of each half-edge `3·t + k` (from corner `k` to `k + 1`), `NONE` on
     /// boundary and non-manifold edges.
     opp: Vec<u32>,
@@ -29,16 +31,20 @@ impl Surface {
         debug_assert_eq!(opp.len(), 3 * mesh.triangles.len());
         let corners = (0..mesh.triangles.len())
             .into_par_iter()
-            .map(|t| mesh.corners(t))
+            .map(|t| {
+                let [a, b, c] = mesh.corners(t).map(Vec3A::from);
+                [a, b - a, c - a]
+            })
             .collect();
         Surface { corners, opp }
     }
 
-    /// Squared distance from `s` to triangle `t`.
+    /// Squared distance from `s` to triangle `t` (see [`point_triangle_dist2_rel`]).
     #[inline]
     pub(crate) fn dist2(&self, t: u32, s: DVec3) -> f64 {
-        let [a, b, c] = self.corners[t as usize].map(|p| p.as_dvec3());
-        point_triangle_dist2(s, a, b, c)
+        let [a, ab, ac] = self.corners[t as usize];
+        let ap = (s - a.as_dvec3()).as_vec3a();
+        point_triangle_dist2_rel(ap, ab, ac) as f64
     }
 
     /// Greedy walk from `t` towards `s`, stopping at the first triangle within `sqrt(tol2)` of
@@ -113,6 +119,33 @@ impl Surface {
         (t, d2)
     }
 
+    /// [`Surface::descend`] that stops early at the first triangle within `sqrt(stop2)` of `s`:
+    /// the distance returned is then an upper bound that may exceed the nearest distance, by at
+    /// most `sqrt(stop2)`.
+    pub(crate) fn locate(&self, mut t: u32, s: DVec3, stop2: f64) -> (u32, f64) {
+        let mut d2 = self.dist2(t, s);
+        for _ in 0..MAX_WALK {
+            if d2 <= stop2 {
+                break;
+            }
+            let mut best = (NONE, d2);
+            for k in 0..3 {
+                let o = self.opp[3 * t as usize + k];
+                if o != NONE {
+                    let dn = self.dist2(o / 3, s);
+                    if dn < best.1 {
+                        best = (o / 3, dn);
+                    }
+                }
+            }
+            if best.0 == NONE {
+                break;
+            }
+            (t, d2) = best;
+        }
+        (t, d2)
+    }
+
     /// Improves `best` with the triangles around the vertex of corner `c`.
     fn fan_best(&self, c: u32, s: DVec3, best: &mut (u32, f64)) {
         let mut consider = |h: u32| {
@@ -162,7 +195,7 @@ mod tests {
     /// the truth, never below.
     #[test]
     fn descent_is_an_upper_bound_and_mostly_exact() {
-        let m = uv_sphere(Vec3::ZERO, 2.0, 48, 24);
+        let m = uv_sphere(glam::Vec3::ZERO, 2.0, 48, 24);
         let s = Surface::new(&m, Table::build(&m).opp);
         let brute = |p: DVec3| {
             (0..m.triangles.len() as u32)

@@ -4,6 +4,7 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
+use super::check::Scratch;
 use super::{BATCH, Decimator, Entry, PREFILTER, Reject};
 use crate::queue::BucketQueue;
 use crate::table::{NONE, prev};
@@ -29,13 +30,14 @@ impl Claims {
 impl Decimator<'_> {
     /// Fills `batch` with the cheapest current collapses (placement planned, pre-filter passed)
     /// whose regions do not overlap; entries that overlap one already taken go back into the
-    /// queue.
+    /// queue. The fans of each taken edge's ends are left in its slot of `scratch`.
     pub(super) fn gather(
         &mut self,
         heap: &mut BucketQueue<Entry>,
         batch: &mut Vec<(u32, Vec3)>,
         deferred: &mut Vec<Entry>,
         claimed: &mut Claims,
+        scratch: &mut [Scratch],
     ) {
         batch.clear();
         claimed.now = claimed.now.wrapping_add(1);
@@ -61,7 +63,8 @@ impl Decimator<'_> {
                 self.count(Reject::TolIn);
                 continue;
             }
-            if self.claim(e.h, claimed) {
+            let sc = &mut scratch[batch.len()];
+            if self.claim(e.h, claimed, &mut sc.fan_u, &mut sc.fan_v) {
                 batch.push((e.h, p));
             } else {
                 deferred.push(e);
@@ -73,21 +76,25 @@ impl Decimator<'_> {
     }
 
     /// Claims the region of the collapse of `h` (both ends and their neighbours) for the
-    /// batch, unless a collapse already in the batch claimed part of it.
-    fn claim(&mut self, h: u32, claimed: &mut Claims) -> bool {
+    /// batch, unless a collapse already in the batch claimed part of it; the fans of the ends
+    /// go to `fan_u` and `fan_v`.
+    fn claim(
+        &mut self,
+        h: u32,
+        claimed: &mut Claims,
+        fan_u: &mut Vec<u32>,
+        fan_v: &mut Vec<u32>,
+    ) -> bool {
         let (u, v) = (self.t.vert[h as usize], self.t.target(h));
-        let mut fan = std::mem::take(&mut self.fan_w);
         claimed.region.clear();
-        for w in [u, v] {
-            self.t.fan(w, &mut fan);
-            // Each triangle of the fan gives its two other corners; `w` is a neighbour's.
-            for &g in &fan {
-                claimed
-                    .region
-                    .extend([self.t.target(g), self.t.vert[prev(g) as usize]]);
-            }
+        self.t.fan(u, fan_u);
+        self.t.fan(v, fan_v);
+        // Each triangle of a fan gives its two other corners; the end is a neighbour's.
+        for &g in fan_u.iter().chain(fan_v.iter()) {
+            claimed
+                .region
+                .extend([self.t.target(g), self.t.vert[prev(g) as usize]]);
         }
-        self.fan_w = fan;
         let now = claimed.now;
         let free = claimed
             .region

@@ -8,11 +8,15 @@ use crate::table::{NONE, next, prev};
 
 impl Decimator<'_> {
     /// Checks the collapse of half-edge `h` to position `p` against every rule without changing
-    /// anything; on success `sc` holds what [`Decimator::apply`] needs.
+    /// anything; on success `sc` holds what [`Decimator::apply`] needs. `sc.fan_u` and
+    /// `sc.fan_v` must hold the current fans of the edge's ends (the batch's claim made them).
     pub(super) fn check(&self, h: u32, p: Vec3, sc: &mut Scratch) -> Result<(), Reject> {
         let (u, v) = (self.t.vert[h as usize], self.t.target(h));
-        self.t.fan(u, &mut sc.fan_u);
-        self.t.fan(v, &mut sc.fan_v);
+        debug_assert!(
+            sc.fan_u
+                .first()
+                .is_some_and(|&g| self.t.vert[g as usize] == u)
+        );
         self.check_link(h, sc)?;
         self.check_shape(h, p, sc)?;
         self.check_input_samples(h, sc)?;
