@@ -85,7 +85,8 @@ impl Target<'_> {
         let (d, t) = if seed == NONE {
             self.exact(p, f32::INFINITY)
         } else {
-            let (t, d2) = self.surface.locate(seed, p, self.stop2);
+            let far2 = self.exact_above * self.exact_above;
+            let (t, d2) = self.surface.locate(seed, p, self.stop2, far2);
             (d2.sqrt(), t)
         };
         acc.partial = acc.partial.add(d);

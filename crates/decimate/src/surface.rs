@@ -119,10 +119,13 @@ impl Surface {
         (t, d2)
     }
 
-    /// [`Surface::descend`] that stops early at the first triangle within `sqrt(stop2)` of `s`:
-    /// the distance returned is then an upper bound that may exceed the nearest distance, by at
-    /// most `sqrt(stop2)`.
-    pub(crate) fn locate(&self, mut t: u32, s: DVec3, stop2: f64) -> (u32, f64) {
+    /// Greedy descent from `t` towards `s` over edge neighbours, stopping early at the first
+    /// triangle within `sqrt(stop2)` of `s`. Where no edge neighbour is nearer and the distance
+    /// is still above `sqrt(far2)`, the descent goes on around the corners, so a long walk
+    /// across a flat region does not stop beside a vertex (nearer local minima are left as
+    /// they are: they are almost always the nearest triangle, and the fans cost a dozen
+    /// distances). The distance returned is the distance to one triangle: an upper bound.
+    pub(crate) fn locate(&self, mut t: u32, s: DVec3, stop2: f64, far2: f64) -> (u32, f64) {
         let mut d2 = self.dist2(t, s);
         for _ in 0..MAX_WALK {
             if d2 <= stop2 {
@@ -136,6 +139,11 @@ impl Surface {
                     if dn < best.1 {
                         best = (o / 3, dn);
                     }
+                }
+            }
+            if best.0 == NONE && d2 > far2 {
+                for k in 0..3 {
+                    self.fan_best(3 * t + k, s, &mut best);
                 }
             }
             if best.0 == NONE {
