@@ -15,8 +15,9 @@
 //! 7. fill the holes within the size limits ([`holes`], [`triangulate`], [`refine`]), then clean the patches
 //!    once more with pass 6;
 //! 8. turn each shell outward by containment parity ([`orient`]);
-//! 9. verify that no boundary is left and no triangles intersect (exact test of
-//!    `solidtex_mesh::intersect`), drop unreferenced vertices.
+//! 9. find intersecting triangles (exact test of `solidtex_mesh::intersect`) and, within a
+//!    bounded change of shape, cut them out with a ring of neighbours and re-fill the holes
+//!    ([`untangle`], after MeshFix), refusing what is left; drop unreferenced vertices.
 //!
 //! What is refused rather than repaired, and why, is described in `docs/repair.md`.
 //!
@@ -43,13 +44,14 @@ mod refine;
 pub mod report;
 mod table;
 mod triangulate;
+mod untangle;
 
 use glam::Vec3;
 use solidtex_mesh::params::Validate;
 use solidtex_mesh::{Mesh, Progress};
 
 pub use params::RepairParams;
-pub use report::{FilledHole, RepairError, RepairReport};
+pub use report::{FilledHole, RepairError, RepairReport, SelfIntersectionRemoval};
 
 use degenerate::Rule;
 use table::{NONE, Table};
@@ -154,11 +156,50 @@ pub fn repair(
         // Reverses whole shells in place; the twin links are not needed after this.
         report.shells_reoriented = orient::make_outward(&shells, &mut table.tris, &positions);
     }
-    let tris = table.live_triangles();
+    let mut tris = table.live_triangles();
 
     progress.phase("repair: self-intersections", None);
-    let pairs =
+    let mut pairs =
         solidtex_mesh::intersect::self_intersections(&Mesh::new(positions.clone(), tris.clone()));
+    if !pairs.is_empty() && params.remove_self_intersections {
+        progress.phase(
+            "repair: remove self-intersections",
+            Some(pairs.len() as u64),
+        );
+        // On a copy: with `refuse_self_intersections` off a refusal leaves the surface as it was.
+        let mut new_positions = positions.clone();
+        match untangle::untangle(
+            &mut new_positions,
+            tris.clone(),
+            pairs.clone(),
+            rule,
+            params.refine_holes,
+            params.max_self_intersection_deviation,
+        ) {
+            Ok(u) => {
+                report.self_intersections_removed = Some(SelfIntersectionRemoval {
+                    pairs_in: pairs.len(),
+                    rounds: u.rounds,
+                    triangles_removed: u.triangles_removed,
+                    triangles_added: u.triangles_added,
+                    holes_filled: u.holes_filled,
+                    max_deviation: u.max_deviation,
+                    deviation_at: u.deviation_at.to_array(),
+                    sample_spacing: u.sample_spacing,
+                });
+                positions = new_positions;
+                tris = u.tris;
+                // The removal tested its patches; one full scan more makes the verdict of this
+                // pass independent of that bookkeeping.
+                pairs = solidtex_mesh::intersect::self_intersections(&Mesh::new(
+                    positions.clone(),
+                    tris.clone(),
+                ));
+            }
+            Err(e) if params.refuse_self_intersections => return Err(e),
+            Err(e) => report.self_intersections_kept_because = Some(e.to_string()),
+        }
+    }
     report.self_intersecting_pairs = Some(pairs.len());
     if let (Some(&[i, j]), true) = (pairs.first(), params.refuse_self_intersections) {
         let (first, second) = (tris[i as usize], tris[j as usize]);

@@ -41,8 +41,20 @@ pub struct RepairParams {
     /// Insert interior vertices into each hole patch so its edges approach the mean edge
     /// length of the hole's boundary (instead of a fan of slivers). Default `true`.
     pub refine_holes: bool,
-    /// Refuse input whose triangles intersect each other (repair cannot untangle them).
-    /// When `false` the pairs are only counted in the report. Default `true`.
+    /// Remove intersecting triangle pairs within one shell: the pairs and a ring of neighbours
+    /// are deleted and the holes filled, with a wider ring until nothing intersects, as long as
+    /// the surface moves at most `max_self_intersection_deviation` (`docs/repair.md`).
+    /// Intersections between separate shells (overlapping solids) are not removed. Default
+    /// `true`: it only acts on input that would otherwise be refused or not print-ready, and
+    /// what it changed is reported (`self_intersections_removed`).
+    pub remove_self_intersections: bool,
+    /// Largest change of shape `remove_self_intersections` may make: the two-sided Hausdorff
+    /// distance between the surface before and after (mm). Beyond it the input is refused (or,
+    /// with `refuse_self_intersections: false`, left as it was). Default `0.2` mm: one typical
+    /// layer height and half a typical nozzle width, below what a print can show.
+    pub max_self_intersection_deviation: f32,
+    /// Refuse input whose triangles still intersect each other after the removal above (or
+    /// without it). When `false` the pairs are only counted in the report. Default `true`.
     pub refuse_self_intersections: bool,
 }
 
@@ -59,6 +71,8 @@ impl Default for RepairParams {
             max_hole_edges: 64,
             max_hole_diameter: 5.0,
             refine_holes: true,
+            remove_self_intersections: true,
+            max_self_intersection_deviation: 0.2,
             refuse_self_intersections: true,
         }
     }
@@ -92,6 +106,12 @@ impl Validate for RepairParams {
             1e6,
             "mm",
         )?;
+        check_positive(
+            "max_self_intersection_deviation",
+            self.max_self_intersection_deviation as f64,
+            1e6,
+            "mm",
+        )?;
         Ok(())
     }
 }
@@ -118,5 +138,16 @@ mod tests {
             ..RepairParams::default()
         };
         assert_eq!(bad.validate().unwrap_err().field, "max_hole_edges");
+        let bad = RepairParams {
+            max_self_intersection_deviation: 0.0,
+            ..RepairParams::default()
+        };
+        assert_eq!(
+            bad.validate().unwrap_err().field,
+            "max_self_intersection_deviation"
+        );
+        let p: RepairParams =
+            serde_json::from_str(r#"{"remove_self_intersections": false}"#).unwrap();
+        assert!(!p.remove_self_intersections && p.refuse_self_intersections);
     }
 }

@@ -50,6 +50,40 @@ pub struct RepairReport {
     pub volume_out: f64,
     /// Intersecting triangle pairs found in the output (`None` when not checked).
     pub self_intersecting_pairs: Option<usize>,
+    /// What `remove_self_intersections` changed (`None`, and absent from the JSON, when the
+    /// input had no intersecting pairs or the option is off).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub self_intersections_removed: Option<SelfIntersectionRemoval>,
+    /// Why the input's intersecting pairs were left in place with `remove_self_intersections`
+    /// on but `refuse_self_intersections` off (the refusal message); `None` (absent from the
+    /// JSON) otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub self_intersections_kept_because: Option<String>,
+}
+
+/// The removal of the input's own self-intersections: what was deleted and re-filled, and how far
+/// the surface moved.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SelfIntersectionRemoval {
+    /// Intersecting triangle pairs before the removal.
+    pub pairs_in: usize,
+    /// Rounds run: round `k` deleted the triangles still intersecting plus `k` vertex rings.
+    pub rounds: usize,
+    /// Triangles of the surface before the removal that were deleted (a patch may re-create a
+    /// few of them; they count here and in `triangles_added`).
+    pub triangles_removed: usize,
+    /// Triangles of the output made by the removal (the patches, and neighbours the degenerate
+    /// pass edited).
+    pub triangles_added: usize,
+    /// Holes cut and filled, over all rounds.
+    pub holes_filled: usize,
+    /// Two-sided Hausdorff distance between the surface before and after (mm), sampled on the
+    /// changed triangles at most `sample_spacing` apart.
+    pub max_deviation: f32,
+    /// Where `max_deviation` is reached (a sample point, mm).
+    pub deviation_at: [f32; 3],
+    /// Spacing of the deviation samples (mm): half of `max_self_intersection_deviation`.
+    pub sample_spacing: f32,
 }
 
 /// One filled hole.
@@ -165,17 +199,55 @@ pub enum RepairError {
         p2: Vec3,
         remaining: usize,
     },
-    /// Triangles of the (repaired) mesh intersect each other. Repair does not move geometry,
-    /// so these are the input's own intersections (or, rarely, a hole patch running into the
-    /// surface).
+    /// Triangles of the (repaired) mesh intersect each other and `remove_self_intersections` is
+    /// off. Repair does not move geometry otherwise, so these are the input's own intersections
+    /// (or, rarely, a hole patch running into the surface).
     #[error(
         "self-intersecting surface: {pairs} intersecting triangle pair(s), e.g. the triangles with \
-         vertices {first:?} and {second:?} near {position} (repair cannot untangle them)"
+         vertices {first:?} and {second:?} near {position} (enable `remove_self_intersections` to \
+         cut and re-fill them)"
     )]
     SelfIntersecting {
         pairs: usize,
         first: [u32; 3],
         second: [u32; 3],
         position: Vec3,
+    },
+    /// Removing the self-intersections would move the surface further than the limit.
+    #[error(
+        "removing the {pairs} self-intersecting triangle pair(s) would change the shape by \
+         {deviation:.4} mm near {position} after {rounds} round(s), more than \
+         `max_self_intersection_deviation` = {limit} mm"
+    )]
+    SelfIntersectionFixTooLarge {
+        pairs: usize,
+        deviation: f32,
+        limit: f32,
+        position: Vec3,
+        rounds: usize,
+    },
+    /// Separate shells intersect each other: overlapping solids need a union, which repair does
+    /// not do; cutting and re-filling cannot separate them.
+    #[error(
+        "self-intersecting surface: {between_shells} of the {pairs} intersecting triangle pair(s) are \
+         between different shells, e.g. near {position}: overlapping solids need a boolean union, \
+         which repair does not do"
+    )]
+    SelfIntersectingShells {
+        pairs: usize,
+        between_shells: usize,
+        position: Vec3,
+    },
+    /// The self-intersections could not be cut out and re-filled.
+    #[error(
+        "could not remove the {pairs} self-intersecting triangle pair(s): {reason} (round {rounds}, \
+         {left} pair(s) left, e.g. near {position})"
+    )]
+    SelfIntersectionUnresolved {
+        pairs: usize,
+        left: usize,
+        rounds: usize,
+        position: Vec3,
+        reason: &'static str,
     },
 }

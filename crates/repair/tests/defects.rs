@@ -194,7 +194,20 @@ fn invalid_input_and_params_are_refused() {
 
 #[test]
 fn overlapping_shells_are_refused_as_self_intersecting() {
+    // Cutting and re-filling cannot separate two solids (a union would): refused before
+    // anything changes, naming the cause.
     let err = run(&two_cubes(Vec3::splat(7.0))).unwrap_err();
+    assert!(
+        matches!(err, RepairError::SelfIntersectingShells { pairs, between_shells, .. }
+            if pairs > 0 && between_shells == pairs),
+        "{err}"
+    );
+    assert!(err.to_string().contains("union"), "{err}");
+    let off = RepairParams {
+        remove_self_intersections: false,
+        ..RepairParams::default()
+    };
+    let err = repair(&two_cubes(Vec3::splat(7.0)), &off, &NoProgress).unwrap_err();
     assert!(
         matches!(err, RepairError::SelfIntersecting { pairs, .. } if pairs > 0),
         "{err}"

@@ -1,5 +1,5 @@
 //! The shared real-world models with degenerate triangles come out closed, without degenerate
-//! triangles, with the same volume.
+//! triangles, with the same volume; the self-intersecting ones come out without intersections.
 
 mod common;
 
@@ -34,10 +34,14 @@ fn spur_gear_loses_its_72_repeated_vertex_and_all_zero_area_triangles() {
 
 #[test]
 fn honeycomb_vase_loses_its_96_degenerate_triangles() {
-    // The vase also has a few genuinely intersecting facets in its relief (MeshLab finds 9
-    // faces too): by default that is refused, naming a place; counted when allowed.
+    // The vase also has 78 intersecting pairs (its folded top fan and two folds in the relief):
+    // refused without `remove_self_intersections`, counted when let through.
     let m = read_stl(&shared_model("curved_honeycomb_vase.stl"));
-    let err = repair(&m, &RepairParams::default(), &NoProgress).unwrap_err();
+    let off = RepairParams {
+        remove_self_intersections: false,
+        ..RepairParams::default()
+    };
+    let err = repair(&m, &off, &NoProgress).unwrap_err();
     assert!(matches!(err, RepairError::SelfIntersecting { .. }), "{err}");
     assert!(
         err.to_string().contains("intersecting triangle pair"),
@@ -45,7 +49,34 @@ fn honeycomb_vase_loses_its_96_degenerate_triangles() {
     );
     let params = RepairParams {
         refuse_self_intersections: false,
-        ..RepairParams::default()
+        ..off
     };
     check_model("curved_honeycomb_vase.stl", 96, &params);
+}
+
+/// The two self-intersecting models come out clean with the default parameters, within the
+/// default deviation (0.2 mm). About 0.2 s (teapot) and 3 s (vase) of CPU in release.
+#[test]
+fn teapot_and_vase_self_intersections_are_removed_by_default() {
+    for (name, pairs_in) in [("utah_teapot.stl", 35), ("curved_honeycomb_vase.stl", 78)] {
+        let m = read_stl(&shared_model(name));
+        let (out, r) = repair(&m, &RepairParams::default(), &NoProgress)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let removal = r
+            .self_intersections_removed
+            .clone()
+            .expect("removal reported");
+        assert_eq!(removal.pairs_in, pairs_in, "{name}");
+        assert!(removal.max_deviation <= 0.2, "{name}: {removal:?}");
+        assert!(
+            solidtex_mesh::intersect::self_intersections(&out).is_empty(),
+            "{name}"
+        );
+        assert!(closed_and_consistent(&out), "{name}");
+        assert_eq!(degenerate_count(&out), 0, "{name}");
+        assert_eq!(duplicate_count(&out), 0, "{name}");
+        assert!(all_vertices_referenced(&out), "{name}");
+        let (v0, v1) = (m.signed_volume(), out.signed_volume());
+        assert!(((v1 - v0) / v0).abs() < 1e-4, "{name}: volume {v0} -> {v1}");
+    }
 }

@@ -1,0 +1,191 @@
+//! `remove_self_intersections` on procedural meshes that self-intersect the way the shared
+//! models do: a planar face triangulated as a fan that folds over a non-convex outline (the vase's
+//! top), and a fold of a curved surface (the teapot's lid rim, the vase's relief). Each must fail
+//! without the option and come out closed, consistent and free of intersections with it, within
+//! the reported deviation.
+
+mod common;
+
+use common::*;
+use solidtex_mesh::intersect::self_intersections;
+use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
+use solidtex_repair::{RepairError, RepairParams, repair};
+
+fn off() -> RepairParams {
+    RepairParams {
+        remove_self_intersections: false,
+        ..RepairParams::default()
+    }
+}
+
+/// A prism of height `h` over a 24-gon of radius 10 whose vertex 2 is pulled in to radius 9.25,
+/// just inside the chord from vertex 0 to vertex 3 (at 9.32 in that direction): the outline is
+/// non-convex there. The bottom is a fan from the centre (correct), the top a fan from vertex 0,
+/// whose triangle (0, 2, 3) turns over and overlaps (0, 3, 4) in the plane, and (0, 3, 4)
+/// pokes 0.07 mm out through the side walls: the vase's top in small.
+fn prism_with_folded_top(h: f32) -> Mesh {
+    let n = 24u32;
+    let outline: Vec<Vec3> = (0..n)
+        .map(|i| {
+            let a = i as f32 * std::f32::consts::TAU / n as f32;
+            let r = if i == 2 { 9.25 } else { 10.0 };
+            Vec3::new(r * a.cos(), r * a.sin(), 0.0)
+        })
+        .collect();
+    let mut positions: Vec<Vec3> = outline.clone(); // bottom ring 0..n
+    positions.extend(outline.iter().map(|p| *p + Vec3::Z * h)); // top ring n..2n
+    positions.push(Vec3::ZERO); // bottom centre
+    let c = 2 * n;
+    let mut tris = Vec::new();
+    for i in 0..n {
+        let j = (i + 1) % n;
+        tris.push([c, j, i]);
+        tris.push([i, j, n + j]);
+        tris.push([i, n + j, n + i]);
+    }
+    for i in 1..n - 1 {
+        tris.push([n, n + i, n + i + 1]);
+    }
+    Mesh::new(positions, tris)
+}
+
+#[test]
+fn folded_fan_on_a_flat_face_is_retriangulated_in_its_plane() {
+    let m = prism_with_folded_top(5.0);
+    assert!(closed_and_consistent(&m));
+    let pairs_in = self_intersections(&m).len();
+    assert!(pairs_in > 0, "the fixture must self-intersect");
+    let err = repair(&m, &off(), &NoProgress).unwrap_err();
+    assert!(matches!(err, RepairError::SelfIntersecting { .. }), "{err}");
+
+    let (out, r) = repair(&m, &RepairParams::default(), &NoProgress).unwrap();
+    let removal = r
+        .self_intersections_removed
+        .clone()
+        .expect("removal reported");
+    assert_eq!(removal.pairs_in, pairs_in);
+    assert!(
+        removal.triangles_removed >= 2 && removal.triangles_added >= 2,
+        "{removal:?}"
+    );
+    assert_eq!(r.self_intersecting_pairs, Some(0));
+    assert!(self_intersections(&out).is_empty());
+    assert!(closed_and_consistent(&out));
+    assert_eq!(degenerate_count(&out), 0);
+    assert!(all_vertices_referenced(&out));
+    // Re-triangulated in its plane: every vertex stays on the bottom or the top plane. What
+    // moved is the flap of (0, 3, 4) outside the outline: at most its 0.07 mm depth.
+    assert!(out.positions.iter().all(|p| p.z == 0.0 || p.z == 5.0));
+    assert!(
+        removal.max_deviation > 0.0 && removal.max_deviation < 0.08,
+        "{removal:?}"
+    );
+    // The fan's layers summed to the outline's area, so the volume is unchanged.
+    assert!(rel(out.signed_volume(), m.signed_volume()) < 1e-6);
+}
+
+/// A UV sphere (radius 20, about 2 mm edges) with one equator vertex pushed along the equator
+/// past its neighbour: its fan turns over and crosses the neighbour's triangles.
+fn sphere_with_fold() -> (Mesh, u32) {
+    let mut m = primitives::uv_sphere(Vec3::ZERO, 20.0, 64, 32);
+    // The vertex closest to (20, 0, 0) and the one closest to its neighbour along +y.
+    let closest = |m: &Mesh, q: Vec3| {
+        (0..m.vertex_count() as u32)
+            .min_by(|&a, &b| {
+                let (da, db) = (
+                    m.positions[a as usize].distance(q),
+                    m.positions[b as usize].distance(q),
+                );
+                da.total_cmp(&db)
+            })
+            .unwrap()
+    };
+    let v = closest(&m, Vec3::new(20.0, 0.0, 0.0));
+    let p = m.positions[v as usize];
+    let step = std::f32::consts::TAU / 64.0;
+    let target = Vec3::new(20.0 * (1.5 * step).cos(), 20.0 * (1.5 * step).sin(), p.z);
+    m.positions[v as usize] = target;
+    (m, v)
+}
+
+#[test]
+fn fold_of_a_curved_surface_is_cut_out_and_refilled_within_the_limit() {
+    let (m, _) = sphere_with_fold();
+    assert!(closed_and_consistent(&m));
+    let pairs_in = self_intersections(&m).len();
+    assert!(pairs_in > 0, "the fixture must self-intersect");
+    let err = repair(&m, &off(), &NoProgress).unwrap_err();
+    assert!(matches!(err, RepairError::SelfIntersecting { .. }), "{err}");
+
+    let params = RepairParams {
+        max_self_intersection_deviation: 1.0,
+        ..RepairParams::default()
+    };
+    let (out, r) = repair(&m, &params, &NoProgress).unwrap();
+    let removal = r
+        .self_intersections_removed
+        .clone()
+        .expect("removal reported");
+    assert!(removal.triangles_removed > 0, "{removal:?}");
+    assert!(
+        removal.max_deviation > 0.0 && removal.max_deviation <= 1.0,
+        "{removal:?}"
+    );
+    assert!(self_intersections(&out).is_empty());
+    assert!(closed_and_consistent(&out));
+    assert_eq!(degenerate_count(&out), 0);
+    assert!(all_vertices_referenced(&out));
+    // Every output vertex lies within the reported deviation of the folded input surface (a
+    // brute-force check on the vertices: the sphere's vertices or the fold's).
+    let far = out
+        .positions
+        .iter()
+        .map(|p| (p.length() - 20.0).abs())
+        .fold(0.0f32, f32::max);
+    assert!(far < 1.0, "a vertex {far} mm off the sphere");
+    assert!(rel(out.signed_volume(), m.signed_volume()) < 1e-2);
+}
+
+#[test]
+fn a_fix_beyond_the_deviation_limit_is_refused_or_left_in_place() {
+    let (m, _) = sphere_with_fold();
+    let params = RepairParams {
+        max_self_intersection_deviation: 1e-4,
+        ..RepairParams::default()
+    };
+    let err = repair(&m, &params, &NoProgress).unwrap_err();
+    match &err {
+        RepairError::SelfIntersectionFixTooLarge {
+            deviation, limit, ..
+        } => assert!(deviation > limit, "{err}"),
+        e => panic!("unexpected {e}"),
+    }
+    assert!(
+        err.to_string().contains("max_self_intersection_deviation"),
+        "{err}"
+    );
+    // Let through: the surface is left exactly as it was, the pairs counted, the reason kept.
+    let params = RepairParams {
+        refuse_self_intersections: false,
+        ..params
+    };
+    let (out, r) = repair(&m, &params, &NoProgress).unwrap();
+    assert!(out == m, "changed");
+    assert!(r.self_intersecting_pairs.unwrap() > 0);
+    assert!(r.self_intersections_removed.is_none());
+    assert!(
+        r.self_intersections_kept_because
+            .as_deref()
+            .is_some_and(|s| s.contains("would change the shape")),
+        "{r:?}"
+    );
+}
+
+#[test]
+fn clean_input_is_not_touched_by_the_removal() {
+    let m = primitives::uv_sphere(Vec3::ZERO, 20.0, 64, 32);
+    let (out, r) = repair(&m, &RepairParams::default(), &NoProgress).unwrap();
+    assert!(out == m);
+    assert!(r.self_intersections_removed.is_none());
+    assert_eq!(r.self_intersecting_pairs, Some(0));
+}
