@@ -1,6 +1,8 @@
 //! Eight `f32` lanes with element-wise operations written as fixed-length loops, which the
-//! compiler turns into SIMD instructions on any target (no intrinsics, no `unsafe`). The
-//! arithmetic passes read as plain formulas on `F8` values.
+//! compiler turns into SIMD instructions on any target (no intrinsics). The arithmetic passes
+//! read as plain formulas on `F8` values. The hottest loops (normal accumulation, ball sums)
+//! also have a copy compiled with AVX2 enabled, chosen at run time ([`avx2`]): on SSE2 each
+//! `F8` operation is two 4-lane instructions, on AVX2 one.
 
 // Index loops over the lanes are the form the vectoriser reliably turns into SIMD.
 #![allow(clippy::needless_range_loop)]
@@ -9,6 +11,23 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// Number of lanes.
 pub(crate) const N: usize = 8;
+
+/// Whether the hot loops may run their AVX2 copies (eight lanes per instruction instead of
+/// four). The copies are the same source compiled with AVX2 enabled (FMA stays off and Rust
+/// never contracts `a * b + c`), so every lane sees the same IEEE operations in the same order
+/// and the results are bit-identical with or without it.
+#[inline]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))] // only the x86-64 paths ask
+pub(crate) fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
 
 /// Eight `f32` lanes.
 #[derive(Debug, Clone, Copy, PartialEq)]

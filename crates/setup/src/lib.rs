@@ -14,7 +14,6 @@ mod lanes;
 mod normals;
 mod smoothing;
 
-use rayon::prelude::*;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use solidtex_mesh::params::{InvalidParam, Validate, check_range};
@@ -102,7 +101,8 @@ pub fn displacement_directions(
     let radius = params
         .smoothing_radius
         .unwrap_or(3.0 * pass.mean_edge as f32);
-    let smoothed_vertices = smoothing::smooth_near_features(
+    // The smoothing only writes non-zero directions; it reports how many were zero before.
+    let (smoothed_vertices, zeros_replaced) = smoothing::smooth_near_features(
         mesh,
         &mut dirs,
         &pass.features,
@@ -114,7 +114,7 @@ pub fn displacement_directions(
         vertices: mesh.positions.len(),
         feature_vertices: pass.features.len(),
         smoothed_vertices,
-        zero_direction_vertices: dirs.par_iter().filter(|d| **d == Vec3::ZERO).count(),
+        zero_direction_vertices: pass.zero_normals - zeros_replaced,
         smoothing_radius: radius,
         mean_edge_length: pass.mean_edge as f32,
     };

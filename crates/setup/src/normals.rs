@@ -76,6 +76,8 @@ pub(crate) struct VertexPass {
     pub normals: Vec<Vec3>,
     /// Vertices on a sharp feature, ascending (empty when no feature angle was given).
     pub features: Vec<u32>,
+    /// Vertices whose normal is zero (no contributing triangle, or cancelling contributions).
+    pub zero_normals: usize,
     /// Mean edge length (mm), each edge counted once per incident triangle.
     pub mean_edge: f64,
     /// Longest edge (mm).
@@ -95,15 +97,19 @@ pub(crate) fn vertex_pass(mesh: &Mesh, cos_half: Option<f64>) -> VertexPass {
     let n = mesh.positions.len();
     let (partials, edges) = accumulate_fixed(mesh);
     let mut normals = vec![Vec3::ZERO; n];
-    let features: Vec<u32> = normals
+    let chunks: Vec<(Vec<u32>, usize)> = normals
         .par_chunks_mut(REDUCE_CHUNK)
         .enumerate()
-        .flat_map_iter(|(c, out)| reduce_chunk(&partials, c * REDUCE_CHUNK, out, cos_half))
+        .map(|(c, out)| reduce_chunk(&partials, c * REDUCE_CHUNK, out, cos_half))
         .collect();
+    drop(partials);
+    let zero_normals = chunks.iter().map(|c| c.1).sum();
+    let features = chunks.into_iter().flat_map(|c| c.0).collect();
     let t = mesh.triangles.len();
     VertexPass {
         normals,
         features,
+        zero_normals,
         mean_edge: if t == 0 {
             0.0
         } else {
@@ -114,15 +120,16 @@ pub(crate) fn vertex_pass(mesh: &Mesh, cos_half: Option<f64>) -> VertexPass {
 }
 
 /// Sums the partial buffers for the vertices from `base` on, normalises into `out` and returns
-/// the feature vertices among them.
+/// the feature vertices among them and the number of zero normals.
 #[inline(never)] // its own symbol in profiles; called once per chunk
 fn reduce_chunk(
     partials: &[Vec<[i32; 4]>],
     base: usize,
     out: &mut [Vec3],
     cos_half: Option<f64>,
-) -> Vec<u32> {
+) -> (Vec<u32>, usize) {
     let mut feats = Vec::new();
+    let mut zeros = 0;
     let parts: Vec<&[[i32; 4]]> = partials
         .iter()
         .map(|p| &p[base..base + out.len()])
@@ -141,9 +148,11 @@ fn reduce_chunk(
             if cos_half.is_some_and(|c| len < c * s[3] as f64) {
                 feats.push((base + i) as u32);
             }
+        } else {
+            zeros += 1;
         }
     }
-    feats
+    (feats, zeros)
 }
 
 /// Vertices per chunk of the reduction pass.
@@ -178,9 +187,7 @@ fn accumulate_fixed(mesh: &Mesh) -> (Vec<Vec<[i32; 4]>>, EdgeStats) {
         .map(|tris| {
             let mut acc = vec![[0i32; 4]; n];
             let mut stats = EdgeStats::default();
-            for block in tris.chunks(BLOCK) {
-                add_block(&mesh.positions, block, &mut acc, &mut stats);
-            }
+            add_run(&mesh.positions, tris, &mut acc, &mut stats);
             (acc, stats)
         })
         .collect();
@@ -195,9 +202,46 @@ fn accumulate_fixed(mesh: &Mesh) -> (Vec<Vec<[i32; 4]>>, EdgeStats) {
 /// Triangles per block of the vectorised accumulation.
 const BLOCK: usize = 64;
 
+/// Adds a run of triangles block by block, with the AVX2 copy of the loop when the CPU has it
+/// (same bits, see [`lanes::avx2`]).
+#[inline(never)] // its own symbol in profiles
+fn add_run(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut [[i32; 4]], stats: &mut EdgeStats) {
+    #[cfg(target_arch = "x86_64")]
+    if lanes::avx2() {
+        // SAFETY: the CPU supports AVX2 (checked at run time just above).
+        unsafe { add_run_avx2(positions, tris, acc, stats) };
+        return;
+    }
+    add_run_generic(positions, tris, acc, stats);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)] // its own symbol in profiles
+fn add_run_avx2(
+    positions: &[Vec3],
+    tris: &[[u32; 3]],
+    acc: &mut [[i32; 4]],
+    stats: &mut EdgeStats,
+) {
+    add_run_generic(positions, tris, acc, stats);
+}
+
+#[inline(always)] // into `add_run` and `add_run_avx2`
+fn add_run_generic(
+    positions: &[Vec3],
+    tris: &[[u32; 3]],
+    acc: &mut [[i32; 4]],
+    stats: &mut EdgeStats,
+) {
+    for block in tris.chunks(BLOCK) {
+        add_block(positions, block, acc, stats);
+    }
+}
+
 /// Adds `[angle_k · unit normal, angle_k]` of up to [`BLOCK`] triangles to their corners and
 /// their edge lengths to `stats`, eight triangles at a time.
-#[inline(never)] // its own symbol in profiles; called once per 64 triangles
+#[inline(always)] // into both copies of `add_run`
 fn add_block(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut [[i32; 4]], stats: &mut EdgeStats) {
     let mut lengths = F8::splat(0.0);
     let mut longest = F8::splat(0.0);
@@ -290,6 +334,28 @@ fn add_group(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut [[i32; 4]]) -> (F8
 mod tests {
     use super::*;
     use solidtex_mesh::primitives;
+
+    /// The AVX2 copy of the accumulation gives exactly the generic copy's sums (every lane the
+    /// same IEEE operations), so the output does not depend on the CPU.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_accumulation_is_bit_identical() {
+        if !lanes::avx2() {
+            return; // nothing to compare on this CPU
+        }
+        let m = primitives::uv_sphere(Vec3::new(3.0, -1.0, 2.5), 6.0, 97, 61);
+        let n = m.positions.len();
+        // A run that is not a whole number of blocks or groups exercises the partial lanes.
+        let tris = &m.triangles[..m.triangles.len() - 5];
+        let (mut a, mut sa) = (vec![[0i32; 4]; n], EdgeStats::default());
+        let (mut b, mut sb) = (vec![[0i32; 4]; n], EdgeStats::default());
+        add_run_generic(&m.positions, tris, &mut a, &mut sa);
+        // SAFETY: AVX2 is available (checked above).
+        unsafe { add_run_avx2(&m.positions, tris, &mut b, &mut sb) };
+        assert_eq!(a, b);
+        assert_eq!((sa.sum, sa.max.to_bits()), (sb.sum, sb.max.to_bits()));
+        assert!(a.iter().any(|s| s[3] != 0));
+    }
 
     #[test]
     fn fast_atan2_matches_std() {

@@ -37,7 +37,8 @@ use crate::normals::face_unit_normal;
 const SUB: f32 = 4.0;
 
 /// Replaces `normals` near the sharp `features` by ball-averaged face normals of radius
-/// `radius`; returns the number of vertices changed.
+/// `radius`; returns the number of vertices changed, and how many of them had a zero normal
+/// (every new direction is non-zero).
 pub(crate) fn smooth_near_features(
     mesh: &Mesh,
     normals: &mut [Vec3],
@@ -45,9 +46,9 @@ pub(crate) fn smooth_near_features(
     radius: f32,
     max_edge: f64,
     progress: &dyn Progress,
-) -> usize {
+) -> (usize, usize) {
     if features.is_empty() || radius.is_nan() || radius <= 0.0 {
-        return 0;
+        return (0, 0);
     }
     progress.phase("smoothing: band", Some(mesh.positions.len() as u64));
     let band = band::find(mesh, features, radius);
@@ -58,11 +59,14 @@ pub(crate) fn smooth_near_features(
     let feature_grid = FeatureGrid::build(mesh, features, &band.grid);
     let smoothed = average(mesh, normals, &band, &faces, &feature_grid, radius);
     let count = smoothed.len();
+    let mut were_zero = 0;
     for (v, dir) in smoothed {
-        normals[v as usize] = dir;
+        let n = &mut normals[v as usize];
+        were_zero += (*n == Vec3::ZERO) as usize;
+        *n = dir;
     }
     progress.advance(band.candidates.len() as u64);
-    count
+    (count, were_zero)
 }
 
 /// Faces as the ball averages see them.
@@ -422,28 +426,72 @@ fn gather_surfels(
 /// Lanes of the averaging loops: independent partial sums, combined in a fixed order.
 const LANES: usize = lanes::N;
 
-/// Squared distance from `p` to the nearest of the (padded) points.
+/// Squared distance from `p` to the nearest of the (padded) points (the AVX2 copy when the CPU
+/// has it: same bits, see [`lanes::avx2`]).
 fn nearest2(pts: &[Vec<f32>; 3], p: Vec3) -> f32 {
+    #[cfg(target_arch = "x86_64")]
+    if lanes::avx2() {
+        // SAFETY: the CPU supports AVX2 (checked at run time just above).
+        return unsafe { nearest2_avx2(pts, p) };
+    }
+    nearest2_generic(pts, p)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn nearest2_avx2(pts: &[Vec<f32>; 3], p: Vec3) -> f32 {
+    nearest2_generic(pts, p)
+}
+
+#[inline(always)] // into both copies of `nearest2`
+fn nearest2_generic(pts: &[Vec<f32>; 3], p: Vec3) -> f32 {
     let mut best = F8::splat(f32::INFINITY);
     for i in (0..pts[0].len()).step_by(LANES) {
-        let d = [0, 1, 2].map(|a| F8::load(&pts[a], i) - p[a]);
-        best = best.min(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        // Spelled out per axis: `[0, 1, 2].map(..)` does not fully inline into SIMD code.
+        let (dx, dy, dz) = (
+            F8::load(&pts[0], i) - p.x,
+            F8::load(&pts[1], i) - p.y,
+            F8::load(&pts[2], i) - p.z,
+        );
+        best = best.min(dx * dx + dy * dy + dz * dz);
     }
     best.0.iter().copied().fold(f32::INFINITY, f32::min)
 }
 
-/// `Σ N_s·(1 − ρ²/R²)²` over the (padded) surfels with `ρ < R`.
+/// `Σ N_s·(1 − ρ²/R²)²` over the (padded) surfels with `ρ < R` (the AVX2 copy when the CPU
+/// has it: same bits, see [`lanes::avx2`]).
 fn ball_sum(s: &Surfels, p: Vec3, inv_r2: f32) -> Vec3 {
+    #[cfg(target_arch = "x86_64")]
+    if lanes::avx2() {
+        // SAFETY: the CPU supports AVX2 (checked at run time just above).
+        return unsafe { ball_sum_avx2(s, p, inv_r2) };
+    }
+    ball_sum_generic(s, p, inv_r2)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn ball_sum_avx2(s: &Surfels, p: Vec3, inv_r2: f32) -> Vec3 {
+    ball_sum_generic(s, p, inv_r2)
+}
+
+#[inline(always)] // into both copies of `ball_sum`
+fn ball_sum_generic(s: &Surfels, p: Vec3, inv_r2: f32) -> Vec3 {
     let zero = F8::splat(0.0);
     let mut acc = [zero; 3];
     for i in (0..s.len()).step_by(LANES) {
-        let d = [0, 1, 2].map(|a| F8::load(&s.c[a], i) - p[a]);
-        let q = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) * inv_r2;
+        // Spelled out per axis: `[0, 1, 2].map(..)` does not fully inline into SIMD code.
+        let (dx, dy, dz) = (
+            F8::load(&s.c[0], i) - p.x,
+            F8::load(&s.c[1], i) - p.y,
+            F8::load(&s.c[2], i) - p.z,
+        );
+        let q = (dx * dx + dy * dy + dz * dz) * inv_r2;
         let u = F8::splat(1.0) - q;
         let w = q.lt(F8::splat(1.0)).select(u * u, zero);
-        for (acc, n) in acc.iter_mut().zip(&s.n) {
-            *acc = *acc + w * F8::load(n, i);
-        }
+        acc[0] = acc[0] + w * F8::load(&s.n[0], i);
+        acc[1] = acc[1] + w * F8::load(&s.n[1], i);
+        acc[2] = acc[2] + w * F8::load(&s.n[2], i);
     }
     Vec3::new(acc[0].sum(), acc[1].sum(), acc[2].sum())
 }
@@ -451,4 +499,47 @@ fn ball_sum(s: &Surfels, p: Vec3, inv_r2: f32) -> Vec3 {
 fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
     let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AVX2 copies of the averaging loops give exactly the generic copies' results.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_loops_are_bit_identical() {
+        if !lanes::avx2() {
+            return; // nothing to compare on this CPU
+        }
+        let mut s = Surfels::default();
+        let mut pts: [Vec<f32>; 3] = Default::default();
+        for i in 0..203u32 {
+            let t = i as f32;
+            let c = Vec3::new((t * 0.37).sin(), (t * 0.11).cos(), (t * 0.05).sin() * 0.4);
+            s.push(c, Vec3::new(c.y, -c.x, 1.0 + 0.1 * t.sin()));
+            for a in 0..3 {
+                pts[a].push(c[a] * 1.7);
+            }
+        }
+        s.pad();
+        while !pts[0].len().is_multiple_of(LANES) {
+            pts.iter_mut().for_each(|f| f.push(FAR));
+        }
+        for q in [
+            Vec3::ZERO,
+            Vec3::new(0.3, -0.2, 0.1),
+            Vec3::new(-0.7, 0.5, -0.2),
+        ] {
+            // SAFETY: AVX2 is available (checked above).
+            let (b, n) = unsafe { (ball_sum_avx2(&s, q, 1.9), nearest2_avx2(&pts, q)) };
+            let a = ball_sum_generic(&s, q, 1.9);
+            assert_eq!(
+                a.to_array().map(f32::to_bits),
+                b.to_array().map(f32::to_bits)
+            );
+            assert_ne!(a, Vec3::ZERO);
+            assert_eq!(nearest2_generic(&pts, q).to_bits(), n.to_bits());
+        }
+    }
 }

@@ -4,7 +4,9 @@
 //! stage (guard off) on cubes of 0.5 M, 2 M and 8 M vertices, with the exponent `k` of the
 //! least-squares fit `cpu ∝ vertices^k` (1 = linear; issue 4).
 //!
-//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS [PATTERN [scaling|noscaling]]]`
+//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS [PATTERN [scaling|noscaling|profile]]]`
+//!
+//! `profile` runs only the unguarded stage `REPEATS` times (for `perf record`).
 //!
 //! The machine is shared: rates are given per CPU-second (`M v/cpu-s·2` is the 2-core rate the
 //! CPU time implies), next to wall time. Per-pass CPU comes from the per-thread run times in
@@ -93,8 +95,20 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let repeats: usize = args.next().map_or(3, |s| s.parse().unwrap());
     let only = args.next().filter(|s| s != "all");
-    let with_scaling = args.next().is_none_or(|s| s != "noscaling");
+    let mode = args.next();
+    let with_scaling = mode.as_deref().is_none_or(|s| s != "noscaling");
     let mesh = cube(2e6);
+    if mode.as_deref() == Some("profile") {
+        // Only the unguarded stage, `repeats` times: for `perf record` / callgrind.
+        let name = only.as_deref().unwrap_or("scales");
+        let (_, json) = PATTERNS.iter().find(|(n, _)| *n == name).unwrap();
+        let mut params: TextureParams =
+            serde_json::from_str(&format!(r#"{{"pattern": {json}}}"#)).unwrap();
+        params.guard.enabled = false;
+        let (wall, cpu) = best_of(repeats, || texture(&mesh, &params, &NoProgress).unwrap());
+        println!("{name} stage: wall {wall:.3} s, cpu {cpu:.3} s (mean of {repeats})");
+        return;
+    }
     let m = mesh.positions.len() as f64 / 1e6;
     println!(
         "cube 57.7 mm at 0.1 mm: {:.2} M vertices, {} threads; wall = best of {repeats}, cpu = mean",

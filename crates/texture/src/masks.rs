@@ -332,33 +332,34 @@ fn bed_faces(mesh: &Mesh, zmin: f32) -> Option<Vec<u32>> {
             }
         })
         .collect();
-    let (beds, touches): (Vec<u32>, bool) = mesh
+    // Chunks of triangles, each scanned by a plain loop that leaves most faces after three byte
+    // loads (a corner above the tolerance); chunk results concatenate in triangle order.
+    const CHUNK: usize = 1 << 14;
+    let parts: Vec<(Vec<u32>, bool)> = mesh
         .triangles
-        .par_iter()
+        .par_chunks(CHUNK)
         .enumerate()
-        .with_min_len(1 << 14)
-        .fold(
-            || (Vec::new(), false),
-            |(mut beds, touches), (t, tri)| {
+        .map(|(c, tris)| {
+            let (mut beds, mut touches) = (Vec::new(), false);
+            for (i, tri) in tris.iter().enumerate() {
                 let l = tri.map(|v| level[v as usize]);
-                let touches = touches || l.contains(&2);
-                if l.iter().all(|&x| x > 0) {
-                    let n = mesh.triangle_normal_f64(t);
-                    let len = n.length();
-                    if len > 0.0 && -n.z / len >= cos {
-                        beds.push(t as u32);
-                    }
+                // Levels are 0, 1 or 2: bit 1 of the union says a corner is at `zmin`.
+                touches |= (l[0] | l[1] | l[2]) & 2 != 0;
+                if l[0] == 0 || l[1] == 0 || l[2] == 0 {
+                    continue;
                 }
-                (beds, touches)
-            },
-        )
-        .reduce(
-            || (Vec::new(), false),
-            |(mut a, ta), (b, tb)| {
-                a.extend(b);
-                (a, ta || tb)
-            },
-        );
+                let t = c * CHUNK + i;
+                let n = mesh.triangle_normal_f64(t);
+                let len = n.length();
+                if len > 0.0 && -n.z / len >= cos {
+                    beds.push(t as u32);
+                }
+            }
+            (beds, touches)
+        })
+        .collect();
+    let touches = parts.iter().any(|p| p.1);
+    let beds = parts.into_iter().flat_map(|p| p.0).collect();
     touches.then_some(beds)
 }
 
