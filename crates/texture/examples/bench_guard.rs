@@ -2,8 +2,10 @@
 //! (`box_mesh(.., 410)`, 40 mm, ≈ 0.1 mm cells): the texture stage with the guard off and on,
 //! same run, best wall time of REPEATS, and CPU seconds per run (the machine is shared).
 //!
-//! `cargo run --release -p solidtex-texture --example bench_guard [-- REPEATS [CASE]]`, CASE one
-//! of `scales`, `noise`, `plain` (scales along plain normals: many conflicts); default all.
+//! `cargo run --release -p solidtex-texture --example bench_guard [-- REPEATS [CASE [cert]]]`,
+//! CASE one of `scales`, `noise`, `plain` (scales along plain normals: many conflicts); default
+//! all. A third argument `cert` skips the `certificate: false` runs. CPU figures are the best
+//! of REPEATS runs.
 #![allow(clippy::print_stdout)]
 
 use std::sync::Mutex;
@@ -25,18 +27,19 @@ fn cpu_seconds() -> f64 {
         .map_or(0.0, |(u, s)| (u + s) / 100.0)
 }
 
+/// Best wall and best CPU seconds over `repeats` runs, and the last result.
 fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, f64, T) {
-    let cpu0 = cpu_seconds();
-    let mut best = f64::INFINITY;
+    let (mut best, mut best_cpu) = (f64::INFINITY, f64::INFINITY);
     let mut last = None;
     for _ in 0..repeats {
-        let t = Instant::now();
+        let (t, cpu0) = (Instant::now(), cpu_seconds());
         let r = f();
         best = best.min(t.elapsed().as_secs_f64());
+        best_cpu = best_cpu.min(cpu_seconds() - cpu0);
         last = Some(r);
     }
     let r = last.expect("repeats ≥ 1");
-    (best, (cpu_seconds() - cpu0) / repeats as f64, r)
+    (best, best_cpu, r)
 }
 
 /// Wall and CPU time per phase of one run.
@@ -67,7 +70,8 @@ impl Phases {
 
 fn main() {
     let repeats: usize = std::env::args().nth(1).map_or(2, |s| s.parse().unwrap());
-    let only = std::env::args().nth(2);
+    let only = std::env::args().nth(2).filter(|s| s != "all");
+    let cert_only = std::env::args().nth(3).is_some_and(|s| s == "cert");
     let mesh = primitives::box_mesh(Vec3::ZERO, Vec3::splat(40.0), 410);
     println!(
         "cube 40 mm, {} triangles, {} vertices, {} threads",
@@ -101,6 +105,9 @@ fn main() {
         println!("{pattern}{extra}");
         println!("  guard off: {off_wall:.2} s wall, {off_cpu:.2} s CPU");
         for cert in [true, false] {
+            if cert_only && !cert {
+                continue;
+            }
             let (on_wall, on_cpu, (b, rep)) = best_of(repeats, || {
                 texture(&mesh, &p(true, cert), &NoProgress).unwrap()
             });
@@ -109,7 +116,7 @@ fn main() {
                 "  guard on, certificate {cert}: {on_wall:.2} s wall, {on_cpu:.2} s CPU | guard/texture \
                  CPU {:.2} (extra {:+.0} % CPU, {:+.0} % wall) | identical output: {} | rays {}, \
                  scanned triangles {} | attenuated {}, pairs before {}, after {}, rounds {}",
-                on_cpu / off_cpu - 1.0,
+                on_cpu / off_cpu,
                 100.0 * (on_cpu / off_cpu - 1.0),
                 100.0 * (on_wall / off_wall - 1.0),
                 a.positions == b.positions,

@@ -17,9 +17,10 @@
 //!    pairs inside planar patches, which cannot intersect (`guard_scan`).
 //!
 //! Before both, a flat-patch certificate (`guard_cert`) marks the vertices whose ray and the
-//! triangles whose pair tests provably find nothing; the BVH is built over the rest and what it
-//! can reach only, and only the rest is cast and tested. Where conflicts are found, the
-//! resolution rounds work on a BVH over the whole displaced mesh, as without the certificate.
+//! triangles whose pair tests provably find nothing; only the rest is cast (on a BVH of what
+//! those rays can reach) and tested (pairs of two flagged triangles). Where conflicts are found,
+//! the resolution rounds work on a BVH over the whole displaced mesh, as without the
+//! certificate, and the final confirmation uses a fresh certificate of the attenuated field.
 //!
 //! Where no conflict is found no weight changes, so the output is bit-identical to the unguarded
 //! stage.
@@ -176,30 +177,35 @@ pub fn guard(
     };
     let original = field.weights.clone();
     let reach = reach(field, max_abs, &report);
+    let rays = Rays {
+        max_abs,
+        min_wall: report.min_wall,
+        min_gap: report.min_gap,
+    };
     let mut cert = params
         .certificate
-        .then(|| certify(mesh, field, reach, progress));
+        .then(|| certify(mesh, field, reach, Some(&rays), progress));
     progress.phase("guard: build BVH", None);
-    let mut bvh = match &cert {
+    let bvh = match &cert {
         Some(c) => TriangleBvh::build_subset(mesh, &c.support),
         None => TriangleBvh::build_morton(mesh),
     };
     progress.phase("guard: wall thickness", Some(mesh.positions.len() as u64));
     let needed = cert.as_ref().map(|c| c.ray_needed.as_slice());
-    limit_by_wall_thickness(mesh, &bvh, field, max_abs, mean_edge, needed, &mut report);
+    limit_by_wall_thickness(mesh, &bvh, field, &rays, mean_edge, needed, &mut report);
     progress.advance(mesh.positions.len() as u64);
     // Capped weights change the lateral gradients the axis-plane patches rest on: certify the
-    // pair tests again on the capped field (the reach only shrank).
+    // pair tests again on the capped field (the reach only shrank; no rays are left to cast).
     if cert.is_some() && report.wall_limited_vertices + report.gap_limited_vertices > 0 {
-        let again = certify(mesh, field, reach, progress);
-        progress.phase("guard: build BVH", None);
-        bvh = TriangleBvh::build_subset(mesh, &again.support);
-        cert = Some(again);
+        cert = Some(certify(mesh, field, reach, None, progress));
     }
+    // The certificate displaced every vertex by the current weights already: reuse that.
+    let moved = cert.as_mut().map(|c| std::mem::take(&mut c.moved));
     let out = resolve_intersections(
         mesh,
         bvh,
         cert.as_ref(),
+        moved,
         field,
         params.max_rounds,
         &mut report,
@@ -236,6 +242,53 @@ fn reach(field: &Field, max_abs: f32, report: &GuardReport) -> f32 {
         .reduce(|| 0.0, f32::max)
 }
 
+/// The wall/gap rays of pass 1: which vertex casts one, in which direction, how far. Shared by
+/// the pass and the certificate, which must bound exactly the segments the pass casts.
+pub(crate) struct Rays {
+    /// The pattern's bound of `|f|` (mm): how far the opposite side may come towards us.
+    pub max_abs: f32,
+    /// See [`GuardReport::min_wall`].
+    pub min_wall: f32,
+    /// See [`GuardReport::min_gap`].
+    pub min_gap: f32,
+}
+
+/// One vertex's ray: along `dir` from the undisplaced vertex, up to `t_max`.
+pub(crate) struct Ray {
+    pub dir: Vec3,
+    pub t_max: f32,
+    /// `min_wall` (inward) or `min_gap` (outward).
+    margin: f32,
+    /// 1: wall (inward), 2: gap (outward).
+    kind: u8,
+    /// `|m·f|` (mm).
+    a: f32,
+}
+
+impl Rays {
+    /// The ray vertex `v` casts on the field's current weights (`None`: not displaced).
+    pub(crate) fn ray(&self, field: &Field, v: usize) -> Option<Ray> {
+        let d = field.weights[v] * field.heights[v];
+        let n = field.directions[v];
+        if d == 0.0 || n == Vec3::ZERO {
+            return None;
+        }
+        let (dir, margin, kind) = if d < 0.0 {
+            (-n, self.min_wall, 1u8)
+        } else {
+            (n, self.min_gap, 2u8)
+        };
+        let a = d.abs();
+        Some(Ray {
+            dir,
+            t_max: margin + a + self.max_abs,
+            margin,
+            kind,
+            a,
+        })
+    }
+}
+
 /// A vertex's wall or gap ray, kept for the after-capping wall estimate.
 struct WallHit {
     vertex: u32,
@@ -244,73 +297,60 @@ struct WallHit {
 }
 
 /// Pass 1: caps `|m·f|` by the wall thickness behind inward-moving vertices and by the gap in
-/// front of outward-moving ones (rays on the undisplaced mesh `bvh`). With `needed`, only the
-/// vertices marked there cast a ray (the others are certified to hit nothing).
-pub fn limit_by_wall_thickness(
+/// front of outward-moving ones (rays on the undisplaced mesh `bvh`, see [`Rays`]). With
+/// `needed`, only the vertices marked there cast a ray (the others are certified to hit
+/// nothing).
+pub(crate) fn limit_by_wall_thickness(
     mesh: &Mesh,
     bvh: &TriangleBvh,
     field: &mut Field,
-    max_abs: f32,
+    rays: &Rays,
     mean_edge: f32,
     needed: Option<&[bool]>,
     report: &mut GuardReport,
 ) {
-    let (min_wall, min_gap) = (report.min_wall, report.min_gap);
     let eps = 1e-3 * mean_edge.max(1e-6);
     let w0 = &field.weights;
     // The opposite side's bound: it may move towards us by at most max|f| times its weight.
     let opposite = |tri: u32| {
         let t = mesh.triangles[tri as usize];
-        max_abs * t.iter().map(|&u| w0[u as usize]).fold(0.0f32, f32::max)
+        rays.max_abs * t.iter().map(|&u| w0[u as usize]).fold(0.0f32, f32::max)
     };
-    let caps: Vec<(f32, u8, Option<WallHit>)> = (0..mesh.positions.len())
+    // The vertices that cast (all displaced ones without a certificate), ascending.
+    let cast: Vec<u32> = (0..mesh.positions.len() as u32)
         .into_par_iter()
-        .with_min_len(1024)
-        .map(|v| {
-            let d = w0[v] * field.heights[v];
-            let n = field.directions[v];
-            if d == 0.0 || n == Vec3::ZERO || needed.is_some_and(|r| !r[v]) {
-                return (1.0, 0, None);
-            }
-            let (dir, margin, kind) = if d < 0.0 {
-                (-n, min_wall, 1u8)
-            } else {
-                (n, min_gap, 2u8)
-            };
-            let a = d.abs();
-            let Some((t, tri)) =
-                first_foreign_hit(mesh, bvh, v as u32, dir, eps, margin + a + max_abs)
-            else {
-                return (1.0, 0, None);
-            };
+        .filter(|&v| needed.is_none_or(|r| r[v as usize]))
+        .filter(|&v| rays.ray(field, v as usize).is_some())
+        .collect();
+    report.rays_cast = cast.len();
+    // Per hit: the vertex, its cap factor and kind (0: not capped), and the wall hit.
+    let caps: Vec<(u32, f32, u8, Option<WallHit>)> = cast
+        .par_iter()
+        .with_min_len(256)
+        .filter_map(|&v| {
+            let ray = rays.ray(field, v as usize)?;
+            let (t, tri) = first_foreign_hit(mesh, bvh, v, ray.dir, eps, ray.t_max)?;
+            let (a, kind) = (ray.a, ray.kind);
             let o = opposite(tri);
             // Both sides take a share of the budget proportional to their displacement: the
             // two capped displacements sum to at most the budget.
-            let allowed = (t - margin).max(0.0) * a / (a + o);
+            let allowed = (t - ray.margin).max(0.0) * a / (a + o);
             let hit = (kind == 1).then_some(WallHit {
-                vertex: v as u32,
+                vertex: v,
                 t,
                 triangle: tri,
             });
-            if allowed < a {
-                (allowed / a, kind, hit)
+            Some(if allowed < a {
+                (v, allowed / a, kind, hit)
             } else {
-                (1.0, 0, hit)
-            }
+                (v, 1.0, 0, hit)
+            })
         })
         .collect();
-    report.rays_cast = (0..mesh.positions.len())
-        .into_par_iter()
-        .filter(|&v| {
-            w0[v] * field.heights[v] != 0.0
-                && field.directions[v] != Vec3::ZERO
-                && needed.is_none_or(|r| r[v])
-        })
-        .count();
     let mut hits = Vec::new();
-    for (v, (factor, kind, hit)) in caps.into_iter().enumerate() {
+    for (v, factor, kind, hit) in caps {
         if kind != 0 {
-            field.weights[v] *= factor;
+            field.weights[v as usize] *= factor;
             if kind == 1 {
                 report.wall_limited_vertices += 1;
             } else {
@@ -359,23 +399,26 @@ fn first_foreign_hit(
 /// given); it is refitted to the output, or replaced by a full one when conflicts are found.
 /// With a certificate, the first scan tests only the flagged triangles, on a BVH of the pair
 /// support.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn resolve_intersections(
     mesh: &Mesh,
     mut bvh: TriangleBvh,
     cert: Option<&Certificate>,
+    moved: Option<Vec<Vec3>>,
     field: &mut Field,
     max_rounds: u32,
     report: &mut GuardReport,
     progress: &dyn Progress,
 ) -> Mesh {
     progress.phase("guard: apply", None);
-    let mut out = Mesh::new(
+    // `moved`: the displaced positions on the current weights, when already computed.
+    let positions = moved.unwrap_or_else(|| {
         (0..mesh.positions.len())
             .into_par_iter()
             .map(|v| displaced_position(mesh, field, v).0)
-            .collect(),
-        mesh.triangles.clone(),
-    );
+            .collect()
+    });
+    let mut out = Mesh::new(positions, mesh.triangles.clone());
     // Largest displacement: a vertex within ρ of a seed's undisplaced position is displaced to
     // within ρ + reach of it, so the one (refitted) BVH answers the neighbourhood queries.
     let reach = (0..mesh.positions.len())
@@ -384,6 +427,8 @@ pub(crate) fn resolve_intersections(
         .reduce(|| 0.0, f32::max);
     // The certificate holds if no vertex moved farther than it assumed (the bed clamp could).
     let cert = cert.filter(|c| 2.0 * reach <= c.reach && 2.0 * reach <= c.pair_reach);
+    // The confirmation scan after the rounds may use a fresh certificate of the same reach.
+    let cert_reach = cert.map(|c| c.reach);
     let full = bvh.triangle_count() == mesh.triangles.len();
     progress.phase("guard: self-intersections", None);
     // `bvh` (the rays' one, over the undisplaced mesh) describes `out` only once refitted.
@@ -391,9 +436,11 @@ pub(crate) fn resolve_intersections(
     let mut pairs = match cert {
         Some(c) => {
             report.triangles_scanned = c.flagged.len();
-            // The pair tests reach only the pair support: a smaller BVH, built on `out`.
-            let pair_bvh = TriangleBvh::build_subset(&out, &c.pair_support);
-            flagged_pairs(&out, &pair_bvh, c)
+            // A certified triangle intersects nothing, so only pairs of two flagged triangles
+            // are tested: a BVH of the flagged ones, built on `out`.
+            let pair_bvh = TriangleBvh::build_subset(&out, &c.flagged);
+            progress.phase("guard: pair tests", None);
+            flagged_pairs(mesh, &out, &pair_bvh, c)
         }
         None => {
             if full {
@@ -423,7 +470,9 @@ pub(crate) fn resolve_intersections(
         let (input, active) = split_input_pairs(mesh, &out, &pairs);
         if active.is_empty() && local {
             // Local re-checks only see pairs touching changed triangles: confirm with a full scan.
-            pairs = full_scan(mesh, &out, field, &bvh);
+            progress.phase("guard: confirmation scan", None);
+            pairs = confirmation_scan(mesh, &out, field, &bvh, cert_reach, progress);
+            progress.phase("guard: resolution rounds", None);
             local = false;
             continue;
         }
@@ -456,6 +505,36 @@ pub(crate) fn resolve_intersections(
     report.input_intersecting_pairs = input;
     report.rounds = rounds;
     out
+}
+
+/// All intersecting pairs of `out` (the displacement by `field`'s current weights; `bvh` over the
+/// whole of it), for the confirmation after the rounds. With `cert_reach` (the guard runs with the
+/// certificate), the pair part of the certificate is computed again on the attenuated field (the
+/// lowered weights change the lateral gradients the axis-plane patches rest on) and only the
+/// flagged triangles are tested, as in the first scan; otherwise, or when the displacement
+/// exceeds what it assumed, the full scan.
+fn confirmation_scan(
+    mesh: &Mesh,
+    out: &Mesh,
+    field: &Field,
+    bvh: &TriangleBvh,
+    cert_reach: Option<f32>,
+    progress: &dyn Progress,
+) -> Vec<[u32; 2]> {
+    let Some(reach) = cert_reach else {
+        return full_scan(mesh, out, field, bvh);
+    };
+    let cert = certify(mesh, field, reach, None, progress);
+    progress.phase("guard: confirmation scan", None);
+    let moved = (0..mesh.positions.len())
+        .into_par_iter()
+        .map(|v| out.positions[v].distance(mesh.positions[v]))
+        .reduce(|| 0.0, f32::max);
+    if 2.0 * moved > cert.reach || 2.0 * moved > cert.pair_reach {
+        return full_scan(mesh, out, field, bvh);
+    }
+    let pair_bvh = TriangleBvh::build_subset(out, &cert.flagged);
+    flagged_pairs(mesh, out, &pair_bvh, &cert)
 }
 
 /// Splits intersecting pairs of the displaced mesh `out` into the input's own (the same two
@@ -606,7 +685,16 @@ mod tests {
             ..GuardReport::default()
         };
         let bvh = TriangleBvh::build_morton(&mesh);
-        let out = resolve_intersections(&mesh, bvh, None, &mut field, 0, &mut report, &NoProgress);
+        let out = resolve_intersections(
+            &mesh,
+            bvh,
+            None,
+            None,
+            &mut field,
+            0,
+            &mut report,
+            &NoProgress,
+        );
         let pairs = self_intersections(&out);
         let new = pairs.iter().filter(|p| !input.contains(*p)).count();
         assert_eq!(new, 0, "{report:?}");

@@ -11,36 +11,39 @@
 //!   crossing that plane, and a lateral-displacement gradient of norm `< 1` on every triangle, so
 //!   that `x ↦ x + L(x)` is injective along covered segments: again a graph over the plane.
 //!
-//! No triangle with a corner the bed clamp may move is in a patch. Let `R` bound both the longest
-//! wall/gap ray and twice the largest displacement `D` (a displaced triangle stays within `D` of
-//! the original, so two displaced triangles can only meet if the originals are within `2D`).
+//! No triangle with a corner the bed clamp may move is in a patch. Let `D` be the largest
+//! displacement (a displaced triangle stays within `D` of the original, so two displaced
+//! triangles can only meet if the originals are within `2D`) and `R ≥ 2D` also bound the longest
+//! wall/gap ray; `R` sets the cell size.
 //!
-//! Space is cut into cubic cells of edge `s` and every triangle is registered in the cells its
-//! (slightly padded) box overlaps; a cell is *pure* when all its triangles share one patch key.
-//! With `k = ⌈R/s⌉`, a point within `R` of a point of cell `c` lies in a cell within `k` of `c`
-//! (per axis). A cell is *certified* when every cell within `k` of it is pure with the same key
-//! (or empty). Then:
-//! - a vertex `v` in a certified cell: every triangle its ray (length `≤ R`) can reach lies in
-//!   `v`'s patch, in one plane through `v` that the ray crosses, so it leaves the plane at once
-//!   (`t > 0`): no hit, exactly what the ray cast would return;
-//! - a triangle `T` whose cells are all certified: every triangle within `2D ≤ R` of it is in
-//!   `T`'s patch `P` (for a closed manifold surface, a gap in `P` within reach would put another
-//!   patch's triangle there). The displaced `P` is a graph over `P`'s own (non-overlapping)
-//!   triangulation, so two of its triangles meet only where the originals do (a shared vertex or
-//!   edge): no intersection. Up to the `f32` rounding of the displaced coordinates, far below
-//!   the angular separation of any non-degenerate triangulation; the pipeline's `check` stage
-//!   still runs the exact full test on the output.
+//! Space is cut into cubic cells of edge `s ≈ R/4` and every triangle is registered in the cells
+//! its (slightly padded) box overlaps; a cell is *pure* when all its triangles share one patch
+//! key. With `kp = ⌈2D/s⌉`, everything within `2D` of a cell lies in cells within `kp` of it (per
+//! axis).
+//! - **Pairs**: a triangle is *flagged* when one of its cells has an impure cell within `kp`.
+//!   An unflagged triangle `T` has only triangles of its own patch `P` within `2D`; the displaced
+//!   `P` is a graph over `P`'s own (non-overlapping) triangulation, so two of its triangles meet
+//!   only where the originals do (a shared vertex or edge): `T` intersects nothing. So only pairs
+//!   of two flagged triangles are tested ([`flagged_pairs`], a BVH of the flagged ones), and a
+//!   pair whose joint box has only cells pure with one key is cleared by the same argument
+//!   ([`same_patch_pair`]). For the axis-plane kind the graph argument needs the segment between
+//!   two points of `P` to stay on `P`: where it would leave it, the boundary edge has a second
+//!   triangle of another key in a cell on the way, which is then impure — on a surface where
+//!   every edge has a second triangle. That premise is checked locally ([`open_vertices`]):
+//!   triangles at a vertex with unmatched half-edges get no axis-plane key. The constant-
+//!   direction kind needs no premise (projections are kept pair by pair).
+//! - **Rays** (per ray, [`ray_cells`]): a ray can only hit triangles registered in the cells of
+//!   its segment's box; if those are empty or pure with one key and the vertex's own cell is not
+//!   empty, all of them lie in the plane through the vertex, which the ray crosses at `t = 0`:
+//!   no hit, exactly what the ray cast would return. The rays' BVH holds the triangles in the
+//!   cells of the remaining rays' boxes. No premise on the mesh.
 //!
-//! The pair part needs only the reach `2D ≤ R`: with `kp = ⌈2D/s⌉ ≤ k`, a triangle is
-//! *flagged* when one of its cells is not *pair-certified* (pure with one key within `kp`), and
-//! only flagged triangles' pairs are tested. Their partners overlap a cell within `kp` of a
-//! pair-uncertified one: the *pair support*, the BVH of the pair tests. Everything an
-//! uncertified vertex's ray can reach overlaps a cell within `k` of an uncertified cell: the
-//! (ray) *support*, the BVH of the rays. `D` is measured on the displaced corners exactly as the
-//! guard measures the applied displacement, which must not exceed it. On a box-like part the
-//! flagged region is the band within about `R` of the sharp edges, where two planes meet; on a
-//! curved part nothing is flat and everything is flagged (the certificate then only costs its
-//! grid).
+//! Up to the `f32` rounding of the displaced coordinates, far below the angular separation of
+//! any non-degenerate triangulation; the pipeline's `check` stage still runs the exact full test
+//! on the output. `D` is measured on the displaced corners exactly as the guard measures the
+//! applied displacement, which must not exceed it. On a box-like part the flagged region is the
+//! band within about `2D + s` of the sharp edges, where two planes meet; on a curved part nothing
+//! is flat and everything is flagged (the certificate then only costs its grid).
 
 use std::sync::atomic::{AtomicU32, Ordering};
 
@@ -48,6 +51,7 @@ use rayon::prelude::*;
 use solidtex_mesh::intersect::triangles_intersect;
 use solidtex_mesh::{Mesh, Progress, TriangleBvh, Vec3};
 
+use crate::guard::Rays;
 use crate::stage::{Field, displaced_position};
 
 /// Cell state: no triangle yet.
@@ -61,27 +65,35 @@ const CELLS_PER_REACH: f32 = 4.0;
 /// Cell class bits of [`certify`].
 const FLAGGED: u8 = 4;
 /// See [`FLAGGED`].
-const PAIR_SUPPORT: u8 = 2;
-/// See [`FLAGGED`].
 const RAY_SUPPORT: u8 = 1;
 /// No patch: the key of a triangle that is not flat or not moved along its plane normal.
-const NO_KEY: [u32; 5] = [u32::MAX; 5];
+const NO_KEY: u64 = u64::MAX;
+/// Tag bits of an axis-plane key (`(tag | axis << 32 | coordinate bits)`: exact, one word).
+const AXIS_TAG: u64 = 1 << 62;
+/// Tag bits of a constant-direction key (`tag | dense id` of its exact 160-bit plane key).
+const FLAT_TAG: u64 = 2 << 62;
+/// A constant-direction triangle whose dense id is not assigned yet.
+const FLAT_PENDING: u64 = u64::MAX - 1;
 
 /// What the certificate leaves for the exact queries.
 pub(crate) struct Certificate {
-    /// Per vertex: its ray may hit something (cast it).
+    /// Per vertex: its ray may hit something (cast it). Empty when certified without rays.
     pub ray_needed: Vec<bool>,
+    /// Every vertex displaced by the weights certified (taken by the guard as its output).
+    pub moved: Vec<Vec3>,
     /// Triangles whose pairs must be tested.
     pub flagged: Vec<u32>,
     /// Triangles the rays of the uncertified vertices can reach.
     pub support: Vec<u32>,
-    /// Triangles the pair tests of the flagged ones can reach (flagged included).
-    pub pair_support: Vec<u32>,
     /// The reach `R` the certificate holds for (mm).
     pub reach: f32,
     /// The pair reach `2D` the pair part holds for (mm): the displaced mesh's largest vertex
     /// displacement must not exceed half of it.
     pub pair_reach: f32,
+    /// The grid and its undilated cell states (EMPTY, MIXED or a patch id), for the per-pair
+    /// test of [`same_patch_pair`].
+    grid: Grid,
+    state: Vec<u32>,
 }
 
 /// The uniform grid over the mesh's box.
@@ -120,9 +132,17 @@ impl Grid {
         self.dims[0] * self.dims[1] * self.dims[2]
     }
     /// Cell coordinates of `p`, clamped to the grid (monotone in each coordinate).
+    #[inline]
     fn coord(&self, p: Vec3) -> [usize; 3] {
-        let q = ((p - self.origin) * self.inv).floor();
-        [0, 1, 2].map(|a| (q[a].max(0.0) as usize).min(self.dims[a] - 1))
+        // For `q ≥ 0` truncation is `floor`; negatives and NaN go to 0 either way (`max`), so this
+        // is `floor(q).max(0)` without the (non-inlined, without SSE 4.1) `floorf` calls.
+        let q = (p - self.origin) * self.inv;
+        let c = |x: f32, n: usize| (x.max(0.0) as usize).min(n - 1);
+        [
+            c(q.x, self.dims[0]),
+            c(q.y, self.dims[1]),
+            c(q.z, self.dims[2]),
+        ]
     }
     fn index(&self, c: [usize; 3]) -> usize {
         (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
@@ -132,51 +152,85 @@ impl Grid {
     fn radius(&self, r: f32) -> usize {
         ((r + 4.0 * self.pad) * 1.001 * self.inv).ceil() as usize
     }
-    /// Per vertex, the cell ranges of `p ± pad`. A triangle's (padded) box covers exactly the
-    /// cells between its corners' smallest and largest ones (`coord` is monotone).
-    fn vertex_cells(&self, mesh: &Mesh) -> Vec<[[u32; 3]; 2]> {
+    /// The cell range of triangle `tri`'s box padded by `pad` (of the undisplaced `mesh`): the
+    /// cells between those of its corners' `p ± pad` (`coord` and `x ↦ fl(x ± pad)` are
+    /// monotone, so this is the union of the corners' padded ranges).
+    #[inline]
+    fn range(&self, mesh: &Mesh, tri: [u32; 3]) -> ([usize; 3], [usize; 3]) {
+        let [a, b, c] = tri.map(|v| mesh.positions[v as usize]);
         let pad = Vec3::splat(self.pad);
-        mesh.positions
-            .par_iter()
-            .map(|&p| [p - pad, p + pad].map(|q| self.coord(q).map(|c| c as u32)))
-            .collect()
-    }
-    /// The cell range of triangle `t`'s padded box, from [`Self::vertex_cells`].
-    fn range(cells: &[[[u32; 3]; 2]], tri: [u32; 3]) -> ([usize; 3], [usize; 3]) {
-        let [a, b, c] = tri.map(|v| cells[v as usize]);
-        let lo = [0, 1, 2].map(|i| a[0][i].min(b[0][i]).min(c[0][i]) as usize);
-        let hi = [0, 1, 2].map(|i| a[1][i].max(b[1][i]).max(c[1][i]) as usize);
-        (lo, hi)
+        (
+            self.coord(a.min(b).min(c) - pad),
+            self.coord(a.max(b).max(c) + pad),
+        )
     }
 }
 
-/// Patch key of triangle `t` ([`NO_KEY`] when it belongs to no flat patch): direction bits and
-/// plane offset bits, as in `guard_scan`. (The caller excludes corners the bed clamp may move.)
-fn key(mesh: &Mesh, field: &Field, t: usize) -> [u32; 5] {
+/// Constant-direction key of triangle `t` (`None` when it is not flat or not moved along its
+/// plane normal): direction bits and plane offset bits, as in `guard_scan`. (The caller excludes
+/// corners the bed clamp may move.)
+fn flat_key(mesh: &Mesh, field: &Field, t: usize) -> Option<[u32; 5]> {
     let [a, b, c] = mesh.triangles[t].map(|v| v as usize);
     let n = field.directions[a];
     if n == Vec3::ZERO || field.directions[b] != n || field.directions[c] != n {
-        return NO_KEY;
+        return None;
     }
     let nd = n.as_dvec3();
     let off = mesh.positions[a].as_dvec3().dot(nd);
     if mesh.positions[b].as_dvec3().dot(nd) != off || mesh.positions[c].as_dvec3().dot(nd) != off {
-        return NO_KEY;
+        return None;
     }
     let normal = mesh.triangle_normal_f64(t);
     let len = normal.length();
     // Also rejects zero-area (and NaN) triangles: the comparison is false for them.
     if normal.dot(nd).abs().partial_cmp(&(0.5 * len)) != Some(std::cmp::Ordering::Greater) {
-        return NO_KEY;
+        return None;
     }
     let o = off.to_bits();
-    [
+    Some([
         n.x.to_bits(),
         n.y.to_bits(),
         n.z.to_bits(),
         (o >> 32) as u32,
         o as u32,
-    ]
+    ])
+}
+
+/// The local premise of the axis-plane patches: per vertex, whether its half-edges may be
+/// unmatched. A corner `a` of triangle `(a, b, c)` has the out-neighbour `b` and the
+/// in-neighbour `c`; `a`'s residue is `Σ h(out) − Σ h(in)` (wrapping, `h` a 64-bit mix of the
+/// index). Around a vertex of a closed, consistently oriented surface the fan telescopes to 0
+/// (each `a → w` is matched by a `w → a`). A vertex on a boundary (an open fan `w₀ … w_k`) has
+/// the residue `h(w₀) − h(w_k) ≠ 0`, always (`h` is a bijection); several open fans, a
+/// non-manifold or inconsistently oriented edge leave a non-zero sum unless the mixed hashes
+/// cancel exactly (probability about 2⁻⁶⁴ per vertex). Such a vertex is *open*: no triangle
+/// touching it gets an axis-plane key, so every boundary edge lies on a triangle of another key
+/// (or none), whose cells are mixed — which is what the coverage argument of the axis-plane
+/// patches needs (docs/textures.md, "The flat-patch certificate").
+fn open_vertices(mesh: &Mesh) -> Vec<bool> {
+    use std::sync::atomic::AtomicU64;
+    // splitmix64's finaliser: a bijection on u64, so distinct indices never share a hash.
+    let h = |v: u32| {
+        let mut z = (v as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    };
+    let residue: Vec<AtomicU64> = (0..mesh.positions.len())
+        .into_par_iter()
+        .map(|_| AtomicU64::new(0))
+        .collect();
+    mesh.triangles.par_chunks(4096).for_each(|chunk| {
+        for &[a, b, c] in chunk {
+            for (v, out, inn) in [(a, b, c), (b, c, a), (c, a, b)] {
+                residue[v as usize].fetch_add(h(out).wrapping_sub(h(inn)), Ordering::Relaxed);
+            }
+        }
+    });
+    residue
+        .into_par_iter()
+        .map(|r| r.into_inner() != 0)
+        .collect()
 }
 
 /// Largest allowed Frobenius norm of a triangle's lateral-displacement gradient (below 1, with
@@ -189,7 +243,7 @@ const MAX_LATERAL_GRADIENT: f64 = 0.99;
 /// originals, in the plane's two coordinates) has a gradient of Frobenius norm below 1. Within
 /// such a patch `x ↦ x + L(x)` is a contraction-perturbed identity, hence injective along any
 /// segment the patch covers: the displaced patch is a graph over its plane (module docs).
-fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Option<[u32; 5]> {
+fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Option<u64> {
     let tri = mesh.triangles[t].map(|v| v as usize);
     let [pa, pb, pc] = tri.map(|v| mesh.positions[v]);
     let axis = (0..3).find(|&i| pa[i] == pb[i] && pa[i] == pc[i])?;
@@ -197,14 +251,26 @@ fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Optio
         return None;
     }
     let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
-    let d = |v: usize, i: usize| moved[v][i] as f64 - mesh.positions[v][i] as f64;
     let e = |x: Vec3, i: usize| x[i] as f64 - pa[i] as f64;
-    // Edge matrix E = [b − a, c − a] and lateral differences F = [L_b − L_a, L_c − L_a].
+    // Edge matrix E = [b − a, c − a] (exact differences and products: `det` is 0 exactly for a
+    // degenerate triangle, which belongs to no patch).
     let (e00, e01, e10, e11) = (e(pb, u), e(pc, u), e(pb, w), e(pc, w));
     let det = e00 * e11 - e01 * e10;
     if det == 0.0 || !det.is_finite() {
         return None;
     }
+    // Directions along the axis exactly (the interior of an axis-aligned face): the displaced
+    // in-plane coordinates are the original ones bit for bit (`p + 0·d` rounds to `p`), so the
+    // lateral displacement and its gradient are 0 (a non-finite displacement is left to the
+    // general test below, which rejects it).
+    if tri.iter().all(|&v| {
+        let n = field.directions[v];
+        n[u] == 0.0 && n[w] == 0.0 && (field.weights[v] * field.heights[v]).is_finite()
+    }) {
+        return Some(AXIS_TAG | (axis as u64) << 32 | pa[axis].to_bits() as u64);
+    }
+    // Lateral differences F = [L_b − L_a, L_c − L_a].
+    let d = |v: usize, i: usize| moved[v][i] as f64 - mesh.positions[v][i] as f64;
     let [a, b, c] = tri;
     let (f00, f01) = (d(b, u) - d(a, u), d(c, u) - d(a, u));
     let (f10, f11) = (d(b, w) - d(a, w), d(c, w) - d(a, w));
@@ -221,19 +287,20 @@ fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Optio
     if frobenius2.partial_cmp(&limit) != Some(std::cmp::Ordering::Less) {
         return None;
     }
-    // The first word is a NaN pattern, which no finite direction's bits (flat keys) can be.
-    Some([u32::MAX - 2 - axis as u32, pa[axis].to_bits(), 0, 0, 0])
+    Some(AXIS_TAG | (axis as u64) << 32 | pa[axis].to_bits() as u64)
 }
 
 /// Runs the certificate for reach `reach` (mm) on the field's current weights (which the guard
-/// only lowers afterwards: a smaller displacement along the same `n` keeps every argument).
+/// only lowers afterwards: a smaller displacement along the same `n` keeps every argument), and,
+/// with `rays`, decides which vertices' rays must be cast.
 pub(crate) fn certify(
     mesh: &Mesh,
     field: &Field,
     reach: f32,
+    rays: Option<&Rays>,
     progress: &dyn Progress,
 ) -> Certificate {
-    progress.phase("guard: certificate: patch keys", None);
+    progress.phase("guard: certificate: displace", None);
     let grid = Grid::new(mesh, reach);
     let k = grid.radius(reach);
     // A vertex may end up clamped for some lowered weight if it is clamped now or starts below
@@ -248,15 +315,46 @@ pub(crate) fn certify(
             (q, maybe)
         })
         .unzip();
-    let keys: Vec<[u32; 5]> = (0..mesh.triangles.len())
+    // The axis-plane argument needs every edge of the patch to have a second triangle (see
+    // `open_vertices`): a corner with unmatched edges falls back to the constant-direction key,
+    // which needs no such premise.
+    progress.phase("guard: certificate: premise", None);
+    let open = open_vertices(mesh);
+    progress.phase("guard: certificate: patch keys", None);
+    let mut keys: Vec<u64> = (0..mesh.triangles.len())
         .into_par_iter()
         .map(|t| {
-            if mesh.triangles[t].iter().any(|&v| maybe_clamped[v as usize]) {
+            let tri = mesh.triangles[t];
+            if tri.iter().any(|&v| maybe_clamped[v as usize]) {
                 return NO_KEY;
             }
-            axis_plane_key(mesh, field, &moved, t).unwrap_or_else(|| key(mesh, field, t))
+            tri.iter()
+                .all(|&v| !open[v as usize])
+                .then(|| axis_plane_key(mesh, field, &moved, t))
+                .flatten()
+                .unwrap_or_else(|| match flat_key(mesh, field, t) {
+                    Some(_) => FLAT_PENDING,
+                    None => NO_KEY,
+                })
         })
         .collect();
+    drop(open);
+    // Constant-direction keys are 160 bits: give each distinct one a dense id (exact compare).
+    let mut flat: Vec<([u32; 5], u32)> = keys
+        .par_iter()
+        .enumerate()
+        .filter(|(_, k)| **k == FLAT_PENDING)
+        .filter_map(|(t, _)| flat_key(mesh, field, t).map(|k| (k, t as u32)))
+        .collect();
+    flat.par_sort_unstable();
+    let mut id = 0u64;
+    for (i, &(k, t)) in flat.iter().enumerate() {
+        if i > 0 && flat[i - 1].0 != k {
+            id += 1;
+        }
+        keys[t as usize] = FLAT_TAG | id;
+    }
+    drop(flat);
     // Two displaced triangles can only meet if the originals are within 2D (D: the largest
     // displacement, measured exactly as the guard later measures the applied one), which is
     // usually far below R: the pair part gets its own, smaller neighbourhood radius.
@@ -270,81 +368,151 @@ pub(crate) fn certify(
         kp if kp <= k => (2.0 * largest, kp),
         _ => (reach, k),
     };
-    drop(moved);
     progress.phase("guard: certificate: grid", None);
-    let vcells = grid.vertex_cells(mesh);
-    let state = patch_ids(register(mesh, &grid, &vcells, &keys), &keys);
+    let state = patch_ids(register(mesh, &grid, &keys), &keys);
     drop(keys);
     progress.phase("guard: certificate: dilate", None);
-    // Cells whose ray neighbourhood (k) is not certified; cells whose pair neighbourhood (kp)
-    // is not: a subset, since a larger window is mixed whenever a smaller one is.
-    // Box windows compose (radius kp, then k − kp, is radius k) and the combination is
-    // associative: the k-window states come from the kp-window ones at the cost of k − kp.
+    let undilated = state.clone();
+    // Per cell, the combined state of the cells within kp: MIXED there means the cell's pair
+    // neighbourhood is not certified.
     let pair_states = dilate_states(&grid, state, kp);
-    let pair_open: Vec<bool> = pair_states.par_iter().map(|&s| s == MIXED).collect();
-    let open: Vec<bool> = dilate_states(&grid, pair_states, k - kp)
-        .par_iter()
-        .map(|&s| s == MIXED)
-        .collect();
-    // Cell class bits: FLAGGED (pair-open), PAIR_SUPPORT (within kp of a pair-open cell: every
-    // partner of a flagged triangle touches one) and RAY_SUPPORT (within k of a ray-open cell:
-    // everything an uncertified vertex's ray can reach).
-    let near_open = dilate_flags(&grid, open.clone(), k);
-    let near_pair = dilate_flags(&grid, pair_open.clone(), kp);
+    progress.phase("guard: certificate: rays", None);
+    let (ray_needed, ray_cells) = match rays {
+        Some(rays) => ray_cells(mesh, field, &grid, &undilated, (&pair_states, kp), rays),
+        None => (Vec::new(), vec![false; grid.cells()]),
+    };
+    // Cell class bits: FLAGGED (pair-open: its kp-window is mixed) and RAY_SUPPORT (on an
+    // uncertified ray's segment: everything that ray can hit).
     let class: Vec<u8> = (0..grid.cells())
         .into_par_iter()
-        .map(|c| {
-            (pair_open[c] as u8 * FLAGGED)
-                | (near_pair[c] as u8 * PAIR_SUPPORT)
-                | (near_open[c] as u8 * RAY_SUPPORT)
-        })
+        .map(|c| ((pair_states[c] == MIXED) as u8 * FLAGGED) | (ray_cells[c] as u8 * RAY_SUPPORT))
         .collect();
-    drop((near_open, near_pair, pair_open));
+    drop((pair_states, ray_cells));
     progress.phase("guard: certificate: select", None);
-    let triangle_class: Vec<u8> = (0..mesh.triangles.len())
+    // One pass: each triangle's class is the union of its cells'; the two lists in order.
+    let (flagged, support) = (0..mesh.triangles.len() as u32)
         .into_par_iter()
         .with_min_len(4096)
-        .map(|t| {
-            let (lo, hi) = Grid::range(&vcells, mesh.triangles[t]);
-            let mut c = 0;
-            for z in lo[2]..=hi[2] {
+        .fold(
+            || (Vec::new(), Vec::new()),
+            |(mut flagged, mut support), t| {
+                let (lo, hi) = grid.range(mesh, mesh.triangles[t as usize]);
+                let mut c = 0;
+                for z in lo[2]..=hi[2] {
+                    for y in lo[1]..=hi[1] {
+                        for x in lo[0]..=hi[0] {
+                            c |= class[grid.index([x, y, z])];
+                        }
+                    }
+                }
+                if c & FLAGGED != 0 {
+                    flagged.push(t);
+                }
+                if c & RAY_SUPPORT != 0 {
+                    support.push(t);
+                }
+                (flagged, support)
+            },
+        )
+        .reduce(
+            || (Vec::new(), Vec::new()),
+            |(mut f0, mut s0), (mut f1, mut s1)| {
+                f0.append(&mut f1);
+                s0.append(&mut s1);
+                (f0, s0)
+            },
+        );
+    Certificate {
+        ray_needed,
+        moved,
+        flagged,
+        support,
+        reach,
+        pair_reach,
+        grid,
+        state: undilated,
+    }
+}
+
+/// The ray part of the certificate, per ray rather than per cell window: vertex `v`'s ray (the
+/// segment `p + t·dir`, `t ≤ t_max`, exactly as pass 1 casts it, see [`Rays`]) can only hit
+/// triangles registered in the cells of the segment's (padded) box. When those cells are empty
+/// or pure with one patch key, and `v`'s own cell is not empty (so `v`'s triangles, hence `v`,
+/// are in that patch's plane), every triangle within reach lies in the plane through `p` that the
+/// ray crosses (`|n·normal| > ½` for both kinds): it leaves the plane at `t = 0 < eps`, no hit.
+/// Needs no premise on the mesh (closed or not). Returns which vertices must cast their ray, and
+/// the cells of those rays' boxes (the triangles there are the rays' BVH).
+/// `window` (the states dilated by `kp`) is a shortcut: a ray whose box stays within `kp` cells
+/// of its vertex's cell, where that window is pure, is clear without visiting the cells.
+fn ray_cells(
+    mesh: &Mesh,
+    field: &Field,
+    grid: &Grid,
+    state: &[u32],
+    window: (&[u32], usize),
+    rays: &Rays,
+) -> (Vec<bool>, Vec<bool>) {
+    let (window, kp) = window;
+    let marks: Vec<std::sync::atomic::AtomicBool> = (0..grid.cells())
+        .into_par_iter()
+        .map(|_| std::sync::atomic::AtomicBool::new(false))
+        .collect();
+    let needed: Vec<bool> = (0..mesh.positions.len())
+        .into_par_iter()
+        .with_min_len(4096)
+        .map(|v| {
+            let Some(ray) = rays.ray(field, v) else {
+                return false;
+            };
+            let p = mesh.positions[v];
+            let q = p + ray.dir * ray.t_max;
+            // The segment's box, padded for the rounding of `q` and of the hit test.
+            let pad = Vec3::splat(grid.pad + 1e-4 * ray.t_max.abs());
+            let (lo, hi) = (grid.coord(p.min(q) - pad), grid.coord(p.max(q) + pad));
+            let own = grid.coord(p);
+            let id = match state[grid.index(own)] {
+                EMPTY | MIXED => EMPTY,
+                s => s,
+            };
+            let within = (0..3).all(|a| own[a] - lo[a] <= kp && hi[a] - own[a] <= kp);
+            if id != EMPTY && within && window[grid.index(own)] == id {
+                return false;
+            }
+            let mut clear = id != EMPTY;
+            'cells: for z in lo[2]..=hi[2] {
                 for y in lo[1]..=hi[1] {
                     for x in lo[0]..=hi[0] {
-                        c |= class[grid.index([x, y, z])];
+                        match state[grid.index([x, y, z])] {
+                            EMPTY => {}
+                            s if s == id => {}
+                            _ => {
+                                clear = false;
+                                break 'cells;
+                            }
+                        }
                     }
                 }
             }
-            c
+            if clear {
+                return false;
+            }
+            for z in lo[2]..=hi[2] {
+                for y in lo[1]..=hi[1] {
+                    for x in lo[0]..=hi[0] {
+                        marks[grid.index([x, y, z])].store(true, Ordering::Relaxed);
+                    }
+                }
+            }
+            true
         })
         .collect();
-    let with_class = |bit: u8| -> Vec<u32> {
-        (0..mesh.triangles.len() as u32)
-            .into_par_iter()
-            .filter(|&t| triangle_class[t as usize] & bit != 0)
-            .collect()
-    };
-    let flagged = with_class(FLAGGED);
-    let (support, pair_support) = (with_class(RAY_SUPPORT), with_class(PAIR_SUPPORT));
-    let ray_needed = mesh
-        .positions
-        .par_iter()
-        .map(|&p| open[grid.index(grid.coord(p))])
-        .collect();
-    // (A vertex's own cell, not its padded range: its ray argument needs only the cells within
-    // k of one cell holding it, and `coord(p)` is one.)
-    Certificate {
-        ray_needed,
-        flagged,
-        support,
-        pair_support,
-        reach,
-        pair_reach,
-    }
+    let marks = marks.into_iter().map(|m| m.into_inner()).collect();
+    (needed, marks)
 }
 
 /// Registers every triangle in the cells its box overlaps; returns the cell states (EMPTY,
 /// MIXED, or a triangle whose key all of the cell's triangles share).
-fn register(mesh: &Mesh, grid: &Grid, vcells: &[[[u32; 3]; 2]], keys: &[[u32; 5]]) -> Vec<u32> {
+fn register(mesh: &Mesh, grid: &Grid, keys: &[u64]) -> Vec<u32> {
     let cells: Vec<AtomicU32> = (0..grid.cells())
         .into_par_iter()
         .map(|_| AtomicU32::new(EMPTY))
@@ -374,11 +542,12 @@ fn register(mesh: &Mesh, grid: &Grid, vcells: &[[[u32; 3]; 2]], keys: &[[u32; 5]
     };
     // Consecutive triangles mostly share cell and patch: skip the atomics then (the cell already
     // holds that patch, or is mixed, which adding an equal key does not change).
-    let triangles: Vec<u32> = (0..mesh.triangles.len() as u32).collect();
-    triangles.par_chunks(4096).for_each(|chunk| {
+    const CHUNK: usize = 4096;
+    let n = mesh.triangles.len();
+    (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|chunk| {
         let mut last = (usize::MAX, NO_KEY);
-        for &t in chunk {
-            let (lo, hi) = Grid::range(vcells, mesh.triangles[t as usize]);
+        for t in (chunk * CHUNK) as u32..((chunk + 1) * CHUNK).min(n) as u32 {
+            let (lo, hi) = grid.range(mesh, mesh.triangles[t as usize]);
             for z in lo[2]..=hi[2] {
                 for y in lo[1]..=hi[1] {
                     for x in lo[0]..=hi[0] {
@@ -398,8 +567,8 @@ fn register(mesh: &Mesh, grid: &Grid, vcells: &[[[u32; 3]; 2]], keys: &[[u32; 5]
 
 /// Replaces each pure cell's representative triangle by a dense id of its patch key, so that
 /// equal patches compare as equal integers.
-fn patch_ids(mut state: Vec<u32>, keys: &[[u32; 5]]) -> Vec<u32> {
-    let mut distinct: Vec<[u32; 5]> = state
+fn patch_ids(mut state: Vec<u32>, keys: &[u64]) -> Vec<u32> {
+    let mut distinct: Vec<u64> = state
         .par_iter()
         .filter(|&&s| s < MIXED)
         .map(|&s| keys[s as usize])
@@ -424,7 +593,8 @@ fn dilate_states(grid: &Grid, state: Vec<u32>, k: usize) -> Vec<u32> {
     dilate(grid, state, k, EMPTY, combine)
 }
 
-/// Per cell, whether any cell within `k` is set.
+/// Per cell, whether any cell within `k` is set (checks [`dilate`] in the tests).
+#[cfg(test)]
 fn dilate_flags(grid: &Grid, flags: Vec<bool>, k: usize) -> Vec<bool> {
     dilate(grid, flags, k, false, |a, b| a || b)
 }
@@ -476,21 +646,60 @@ fn dilate<T: Copy + Send + Sync>(
     z
 }
 
-/// The intersecting pairs `[i, j]` (`i < j`, sorted) of the displaced mesh `out` that involve a
-/// flagged triangle; `bvh` is a BVH of the pair support over `out`. By the certificate these are
-/// all of `out`'s intersecting pairs except, possibly, overlaps already present in the input
-/// inside one flat patch.
-pub(crate) fn flagged_pairs(out: &Mesh, bvh: &TriangleBvh, cert: &Certificate) -> Vec<[u32; 2]> {
-    let mut flag = vec![false; out.triangles.len()];
-    cert.flagged.iter().for_each(|&t| flag[t as usize] = true);
+/// The intersecting pairs `[i, j]` (`i < j`, sorted) of the displaced mesh `out` among the
+/// flagged triangles of the undisplaced `mesh`; `bvh` is a BVH of the flagged triangles over
+/// `out`. A certified (not
+/// flagged) triangle has only same-patch triangles within reach and intersects none of them, so
+/// these are all of `out`'s intersecting pairs except, possibly, overlaps already present in the
+/// input inside one flat patch. Pairs that [`same_patch_pair`] clears skip the exact test.
+pub(crate) fn flagged_pairs(
+    mesh: &Mesh,
+    out: &Mesh,
+    bvh: &TriangleBvh,
+    cert: &Certificate,
+) -> Vec<[u32; 2]> {
     let tri = &out.triangles;
     let mut pairs = bvh.overlapping_pairs(|i, j, ci, cj| {
-        let hit = (flag[i as usize] || flag[j as usize])
-            && triangles_intersect(*ci, tri[i as usize], *cj, tri[j as usize]);
+        let (ti, tj) = (tri[i as usize], tri[j as usize]);
+        let hit = !same_patch_pair(mesh, cert, ti, tj) && triangles_intersect(*ci, ti, *cj, tj);
         hit.then_some([i.min(j), i.max(j)])
     });
     pairs.par_sort_unstable();
     pairs
+}
+
+/// Whether the pair of (undisplaced) triangles `a`, `b` provably does not intersect when
+/// displaced, by the flat-patch argument applied to this one pair: every cell of the box around
+/// both (their cell ranges joined) is empty or pure with one patch key `K`. Then both are in
+/// `K`'s plane, and every segment `[p, q]` from a point of `a` to a point of `b` (inside that box)
+/// is covered by `K`'s triangles: where it would leave them, a closed manifold surface has a
+/// triangle of another key on the boundary edge, in a cell of the box, which would then be mixed.
+/// Along a covered segment the lateral displacement is a contraction (gradient `< 0.99`, zero
+/// for a constant direction), so `p + L(p) = q + L(q)` forces `p = q`: the displaced triangles
+/// meet only where the originals do (a shared vertex or edge). This is the certificate's own
+/// argument with the pair's box instead of a `kp`-window, so it clears most same-face pairs in
+/// the flagged bands along sharp edges; same premises (closed input, no overlap inside a patch).
+fn same_patch_pair(mesh: &Mesh, cert: &Certificate, a: [u32; 3], b: [u32; 3]) -> bool {
+    let (lo0, hi0) = cert.grid.range(mesh, a);
+    let (lo1, hi1) = cert.grid.range(mesh, b);
+    let lo = [0, 1, 2].map(|i| lo0[i].min(lo1[i]));
+    let hi = [0, 1, 2].map(|i| hi0[i].max(hi1[i]));
+    let mut id = EMPTY;
+    for z in lo[2]..=hi[2] {
+        for y in lo[1]..=hi[1] {
+            for x in lo[0]..=hi[0] {
+                match cert.state[cert.grid.index([x, y, z])] {
+                    EMPTY => {}
+                    MIXED => return false,
+                    s if id == EMPTY => id = s,
+                    s if s != id => return false,
+                    _ => {}
+                }
+            }
+        }
+    }
+    // Both triangles are registered in their cells, so a cleared pair has seen its key.
+    id != EMPTY
 }
 
 #[cfg(test)]

@@ -428,3 +428,95 @@ fn input_self_intersections_are_reported_not_blamed_on_the_texture() {
         assert!(n > 100, "{n}");
     }
 }
+
+/// A cylinder (Ø 8 mm, 4 mm tall) with a small bore (Ø ≈ 1.5 mm) along z, 0.5 mm cells: the
+/// bore's walls face each other across 1–1.5 mm.
+fn bored_cylinder() -> Mesh {
+    voxels([16, 16, 8], 0.5, |i, j, _| {
+        let r2 = (i as f32 - 7.5).powi(2) + (j as f32 - 7.5).powi(2);
+        r2 <= 7.5 * 7.5 && r2 > 1.5 * 1.5
+    })
+}
+
+#[test]
+fn small_bore_stays_open() {
+    // Dots 0.8 mm high on the bore's walls grow into each other across it.
+    let dots = r#"{"kind": "dots", "diameter": 1.5, "height": 0.8, "spacing": 1.5}"#;
+    let mesh = bored_cylinder();
+    let rep = assert_guard_fixes("bore dots", &mesh, dots, with_guard);
+    assert!(rep.guard.gap_limited_vertices > 0, "{:?}", rep.guard);
+    assert_certificate_neutral("bore", &mesh, &with_guard(dots, true));
+}
+
+/// Two open sheets in one plane (z = 0) with a 0.2 mm gap between them, moved along directions
+/// tilted 40° towards the gap: both halves slide across it and overlap (coplanar) at the same
+/// height. All their triangles share the axis-plane key `z = 0` with a zero lateral gradient,
+/// so without the certificate's local premise check (every edge has a second triangle: the
+/// sheets' rims are open) the whole plane would be one certified patch, no pair would be
+/// tested and the overlap would be let through. With it the rim triangles get no key, the gap
+/// is flagged and the guard resolves the overlap: the output must not self-intersect
+/// (independent exact count) and must equal the uncertified guard's bit for bit.
+#[test]
+fn open_sheets_are_not_certified_as_one_patch() {
+    use solidtex_mesh::NoProgress;
+    use solidtex_texture::guard::{GuardParams, guard};
+    use solidtex_texture::{Field, apply};
+    let n = 20u32;
+    let h = 0.2f32;
+    let mut mesh = Mesh::default();
+    for x0 in [0.0f32, 4.0 + 0.2] {
+        let base = mesh.positions.len() as u32;
+        for j in 0..=n {
+            for i in 0..=n {
+                mesh.positions
+                    .push(Vec3::new(x0 + i as f32 * h, j as f32 * h, 0.0));
+            }
+        }
+        let id = |i: u32, j: u32| base + j * (n + 1) + i;
+        for j in 0..n {
+            for i in 0..n {
+                mesh.triangles
+                    .push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                mesh.triangles
+                    .push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+    }
+    let (sin, cos) = 40f32.to_radians().sin_cos();
+    let field = Field {
+        directions: mesh
+            .positions
+            .iter()
+            .map(|p| {
+                let towards_gap = if p.x < 4.1 { sin } else { -sin };
+                Vec3::new(towards_gap, 0.0, cos)
+            })
+            .collect(),
+        heights: vec![0.5; mesh.positions.len()],
+        weights: vec![1.0; mesh.positions.len()],
+        bed_z: None,
+    };
+    let bare = apply(&mesh, &field);
+    assert!(
+        !self_intersections(&bare).is_empty(),
+        "the sheets should overlap"
+    );
+    let mut outputs = Vec::new();
+    for certificate in [true, false] {
+        let mut f = field.clone();
+        let p = GuardParams {
+            certificate,
+            ..GuardParams::default()
+        };
+        let (out, rep) = guard(&mesh, &mut f, &p, 0.5, h, &NoProgress);
+        let pairs = self_intersections(&out);
+        assert!(
+            pairs.is_empty(),
+            "certificate {certificate}: {} pairs left, {rep:?}",
+            pairs.len()
+        );
+        assert!(rep.intersecting_pairs_before > 0, "{certificate}: {rep:?}");
+        outputs.push(out.positions);
+    }
+    assert!(outputs[0] == outputs[1], "certificate changed the output");
+}
