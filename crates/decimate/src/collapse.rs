@@ -149,6 +149,8 @@ enum Class {
 struct NewFace {
     t: u32,
     p: [DVec3; 3],
+    /// Edges `p[1] − p[0]` and `p[2] − p[0]` in `f32` lanes, for the relative distance kernel.
+    edges: [glam::Vec3A; 2],
     /// Unit normal: the distance to the plane bounds the distance to the triangle from below.
     n: DVec3,
 }

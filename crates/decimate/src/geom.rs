@@ -1,13 +1,14 @@
-//! Small geometric kernels in `f64`: point–triangle distance and triangle quality.
+//! Small geometric kernels: point–triangle distance and triangle quality.
 
 use glam::{DVec3, Vec3A};
 
-/// Squared distance from `p` to the closed triangle `(a, b, c)`.
+/// Squared distance from `p` to the closed triangle `(a, b, c)`, in `f64`: the reference the
+/// tests hold [`point_triangle_dist2_rel`] (which the decimator uses) to.
 ///
 /// Voronoi-region walk of Ericson, *Real-Time Collision Detection* §5.1.5: the closest point is a
 /// vertex, a point on an edge or the projection into the interior; degenerate triangles fall into
 /// the vertex and edge regions, so the result is always finite.
-#[inline(always)]
+#[cfg(test)]
 pub fn point_triangle_dist2(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
     let ab = b - a;
     let ac = c - a;

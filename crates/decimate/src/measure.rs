@@ -55,6 +55,8 @@ struct Target<'a> {
     /// A descent stops at the first triangle this near (squared): such a sample's bound is
     /// within `STOP_WITHIN` of the tolerance of its distance, far below the maximum.
     stop2: f64,
+    /// A descent stuck farther than this (squared; the tolerance) goes on around corners.
+    far2: f64,
 }
 
 /// A sample whose bound may be the largest distance: bound, position.
@@ -85,8 +87,7 @@ impl Target<'_> {
         let (d, t) = if seed == NONE {
             self.exact(p, f32::INFINITY)
         } else {
-            let far2 = self.exact_above * self.exact_above;
-            let (t, d2) = self.surface.locate(seed, p, self.stop2, far2);
+            let (t, d2) = self.surface.locate(seed, p, self.stop2, self.far2);
             (d2.sqrt(), t)
         };
         acc.partial = acc.partial.add(d);
@@ -147,12 +148,14 @@ pub(crate) fn measure_seeded(
         bvh: input_bvh,
         exact_above,
         stop2: (STOP_WITHIN * tol).powi(2),
+        far2: tol * tol,
     };
     let to_output = Target {
         surface: &out_surface,
         bvh: out_bvh,
         exact_above,
         stop2: (STOP_WITHIN * tol).powi(2),
+        far2: tol * tol,
     };
     let (ab, ba) = rayon::join(
         || output_to_input(out, seeds, spacing, &to_input),

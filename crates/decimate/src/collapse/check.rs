@@ -3,7 +3,7 @@
 use glam::{DVec3, Vec3};
 
 use super::{Decimator, FOLD_COS, MAX_LATTICE, MAX_SPOKE, NewFace, Reject, SPLITS, SPOKE_STEP};
-use crate::geom::{point_triangle_dist2, triangle_quality};
+use crate::geom::{point_triangle_dist2_rel, triangle_quality};
 use crate::table::{NONE, next, prev};
 
 impl Decimator<'_> {
@@ -130,6 +130,7 @@ impl Decimator<'_> {
             faces.push(NewFace {
                 t: f,
                 p: [p, b, c],
+                edges: [(b - p).as_vec3a(), (c - p).as_vec3a()],
                 n: n_new / ln,
             });
         }
@@ -166,7 +167,7 @@ impl Decimator<'_> {
                 let mut best = (f64::INFINITY, 0u32);
                 if let Some(k) = own {
                     let nf = &faces[k];
-                    best = (point_triangle_dist2(q, nf.p[0], nf.p[1], nf.p[2]), k as u32);
+                    best = (nf.dist2(q), k as u32);
                 }
                 if best.0 > 0.25 * self.s.tol_in2 && best.0 > self.pt_d2[pt as usize] as f64 {
                     for (k, nf) in faces.iter().enumerate() {
@@ -176,7 +177,7 @@ impl Decimator<'_> {
                         if dp * dp >= best.0 {
                             continue;
                         }
-                        let d2 = point_triangle_dist2(q, nf.p[0], nf.p[1], nf.p[2]);
+                        let d2 = nf.dist2(q);
                         if d2 < best.0 {
                             best = (d2, k as u32);
                         }
@@ -417,6 +418,15 @@ impl Decimator<'_> {
         self.anchor[v as usize] = sc.anchor;
         self.bound_out2 = self.bound_out2.max(sc.worst_out2);
         v
+    }
+}
+
+impl NewFace {
+    /// Squared distance from `q` to this triangle (relative `f32` kernel, as the walks use).
+    #[inline]
+    fn dist2(&self, q: DVec3) -> f64 {
+        let [ab, ac] = self.edges;
+        point_triangle_dist2_rel((q - self.p[0]).as_vec3a(), ab, ac) as f64
     }
 }
 
