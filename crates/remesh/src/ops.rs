@@ -176,6 +176,24 @@ impl Table {
     /// [`Table::try_collapse`]; with `midpoint = false` the kept vertex never moves (for removing a
     /// vertex that is off the surface into a neighbour that is on it).
     pub fn try_collapse_to(&mut self, h: u32, keep_origin: bool, hi2: f64, midpoint: bool) -> bool {
+        match self.collapse_plan(h, keep_origin, hi2, midpoint) {
+            Some(plan) => {
+                self.apply_collapse(plan);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Every check of [`Table::try_collapse_to`], without changing anything: the collapse to
+    /// make, or `None` if it is not allowed.
+    pub fn collapse_plan(
+        &mut self,
+        h: u32,
+        keep_origin: bool,
+        hi2: f64,
+        midpoint: bool,
+    ) -> Option<CollapsePlan> {
         let (a, b) = (self.vert[h as usize], self.to(h));
         let (rm, keep) = if keep_origin { (b, a) } else { (a, b) };
         let ho = self.opp[h as usize];
@@ -194,25 +212,25 @@ impl Table {
         let line = self.eline[h as usize];
         // Features: corners never move; a line vertex only along its own line.
         match self.kind[rm as usize] {
-            Kind::Corner | Kind::Dead => return false,
-            Kind::Line if line == NONE || line != self.tag[rm as usize] => return false,
+            Kind::Corner | Kind::Dead => return None,
+            Kind::Line if line == NONE || line != self.tag[rm as usize] => return None,
             Kind::Line => {
                 // Two feature edges of one triangle would fold into one: never.
                 if self.eline[h1 as usize] != NONE && self.eline[h2 as usize] != NONE {
-                    return false;
+                    return None;
                 }
                 if ho != NONE && self.eline[g1 as usize] != NONE && self.eline[g2 as usize] != NONE
                 {
-                    return false;
+                    return None;
                 }
             }
             Kind::Smooth => {}
         }
         if self.onb[a as usize] && self.onb[b as usize] && ho != NONE {
-            return false;
+            return None;
         }
         if self.val[c as usize] <= 3 || (d != NONE && self.val[d as usize] <= 3) {
-            return false;
+            return None;
         }
         // Two smooth vertices meet half way (Botsch & Kobbelt); otherwise the constrained end stays.
         let both_smooth =
@@ -222,25 +240,63 @@ impl Table {
         } else {
             self.p(keep)
         };
-        if !self.collapse_geometry_ok(
-            rm,
-            keep,
-            target,
-            h / 3,
-            if ho == NONE { NONE } else { ho / 3 },
-            hi2,
-        ) {
-            return false;
+        let f1 = if ho == NONE { NONE } else { ho / 3 };
+        if !self.collapse_geometry_ok(rm, keep, target, h / 3, f1, hi2) {
+            return None;
         }
         if !self.link_condition(a, b, if ho == NONE { 1 } else { 2 }) {
-            return false;
+            return None;
         }
         if self.makes_chord(rm, keep) {
-            return false;
+            return None;
         }
+        Some(CollapsePlan {
+            h,
+            rm,
+            keep,
+            c,
+            d,
+            target,
+        })
+    }
+
+    /// Makes a collapse that [`Table::collapse_plan`] allowed (nothing changed since).
+    pub fn apply_collapse(&mut self, plan: CollapsePlan) {
+        let CollapsePlan {
+            h,
+            rm,
+            keep,
+            c,
+            d,
+            target,
+        } = plan;
         self.collapse(h, rm, keep, c, d);
         self.pos[keep as usize] = target;
-        true
+    }
+
+    /// Largest angle cosine (the smallest angle) of the triangles around `plan.rm` and
+    /// `plan.keep` after the collapse.
+    pub fn collapse_max_cos(&self, plan: &CollapsePlan) -> f64 {
+        let (f0, f1) = (plan.h / 3, self.opp[plan.h as usize]);
+        let f1 = if f1 == NONE { NONE } else { f1 / 3 };
+        let mut after = -1.0f64;
+        let at = |v: u32| {
+            if v == plan.rm || v == plan.keep {
+                plan.target
+            } else {
+                self.p(v)
+            }
+        };
+        for v in [plan.rm, plan.keep] {
+            self.for_each_out(v, |g| {
+                let f = g / 3;
+                if f != f0 && f != f1 {
+                    let (x, y) = (self.to(g), self.vert[prev(g) as usize]);
+                    after = after.max(max_cos(plan.target, at(x), at(y)));
+                }
+            });
+        }
+        after
     }
 
     /// `a` and `b` are vertices of one feature line: an edge between them that is not a line
@@ -463,9 +519,42 @@ impl Table {
         true
     }
 
+    /// If the interior non-feature edge of `h` may be flipped (the checks of
+    /// [`Table::try_flip_for_quality`] but its improvement rule): the largest angle cosine of
+    /// its two triangles after the flip.
+    pub fn flip_max_cos(&self, h: u32) -> Option<f64> {
+        let ho = self.opp[h as usize];
+        if ho == NONE || self.eline[h as usize] != NONE {
+            return None;
+        }
+        let (a, b) = (self.vert[h as usize], self.to(h));
+        let (c, d) = (self.vert[prev(h) as usize], self.vert[prev(ho) as usize]);
+        if c == d || self.val[a as usize] <= 3 || self.val[b as usize] <= 3 || self.same_line(c, d)
+        {
+            return None;
+        }
+        if !self.flip_geometry_ok(a, b, c, d) {
+            return None;
+        }
+        let mut adjacent = false;
+        self.for_each_neighbor(c, |x, _| adjacent |= x == d);
+        if adjacent {
+            return None;
+        }
+        let (pa, pb, pc, pd) = (self.p(a), self.p(b), self.p(c), self.p(d));
+        Some(max_cos(pd, pb, pc).max(max_cos(pc, pa, pd)))
+    }
+
     /// The new diagonal (c, d) gives two well-oriented triangles on a nearly flat quad.
     pub fn flip_geometry_ok(&self, a: u32, b: u32, c: u32, d: u32) -> bool {
         let (pa, pb, pc, pd) = (self.p(a), self.p(b), self.p(c), self.p(d));
+        if self.flip_tol.is_finite() {
+            let x = (pb - pa).cross(pd - pc);
+            let gap = (pc - pa).dot(x).abs();
+            if gap > self.flip_tol * x.length() {
+                return false;
+            }
+        }
         let n1 = (pb - pa).cross(pc - pa);
         let n2 = (pa - pb).cross(pd - pb);
         let m1 = (pb - pd).cross(pc - pd);
@@ -516,6 +605,33 @@ impl Table {
         self.val[c as usize] += 1;
         self.val[d as usize] += 1;
     }
+}
+
+/// A collapse that every check allowed (see [`Table::collapse_plan`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CollapsePlan {
+    /// The collapsed half-edge.
+    h: u32,
+    /// The removed vertex.
+    pub rm: u32,
+    /// The kept vertex.
+    pub keep: u32,
+    /// Apexes of the two removed triangles (`d` is [`NONE`] on a boundary).
+    c: u32,
+    d: u32,
+    /// Where the kept vertex ends up.
+    pub target: DVec3,
+}
+
+/// The largest cosine of the three angles of triangle (a, b, c): larger means a smaller
+/// minimum angle.
+#[inline]
+pub(crate) fn max_cos(a: DVec3, b: DVec3, c: DVec3) -> f64 {
+    let cos = |p: DVec3, q: DVec3, r: DVec3| {
+        let (x, y) = (q - p, r - p);
+        x.dot(y) / (x.length() * y.length()).max(1e-300)
+    };
+    cos(a, b, c).max(cos(b, c, a)).max(cos(c, a, b))
 }
 
 /// Below this shape quality a triangle may not be made (unless it was already worse): about a

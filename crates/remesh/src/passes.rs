@@ -42,7 +42,14 @@ pub fn remesh(
 
     progress.phase("remesh: refine", None);
     debug_check(&table, "build");
+    // The input's triangles are long (a CAD face fan: 15 mm on the drive frame), and a quality
+    // flip across a crease just under the feature angle (its 45° chamfer) puts the new
+    // diagonal inside the solid; the refinement's midpoints on it were up to 0.7 mm off and
+    // some were never projected back (a 0.625 mm stray, 94 self-intersecting pairs). At this
+    // stage a flip may move the surface by at most L/50, the clean-up's tolerance.
+    table.flip_tol = PRE_FLIP_TOL * l;
     flip_bad_triangles(&mut table);
+    table.flip_tol = f64::INFINITY;
     prerefine(&mut table, &surface, hi2);
     table.reorder();
     debug_check(&table, "prerefine");
@@ -75,6 +82,7 @@ pub fn remesh(
         relax_and_project(&mut table, &surface, &mut buffers, false);
     }
     collapse_strays(&mut table, &surface, 0.05 * l, hi2);
+    repair_small_angles(&mut table, hi2, REPAIR_DEG);
     crate::relax::polish(&mut table, &surface, 32.0, 3);
     debug_check(&table, "polish");
     progress.phase("remesh: untangle", None);
@@ -107,6 +115,9 @@ pub fn remesh(
     };
     Ok((out, report))
 }
+
+/// Largest distance between old and new diagonal of the flips before the refinement, in L.
+const PRE_FLIP_TOL: f64 = 0.02;
 
 /// Rounds of the final `untangle` pass (each: up to 3 sweeps of local moves, then a re-count).
 const UNTANGLE_ROUNDS: usize = 6;
@@ -231,12 +242,26 @@ fn collapse_short_edges(t: &mut Table, lo2: f64, lo2_line: f64, hi2: f64) {
             if t.len2(h) >= limit {
                 continue;
             }
-            let (a, b) = (t.vert[h as usize], t.vert[next(h) as usize]);
-            let remove_a_first = t.kind[a as usize] <= t.kind[b as usize];
-            let _ =
-                t.try_collapse(h, !remove_a_first, hi2) || t.try_collapse(h, remove_a_first, hi2);
+            // Each edge once per sweep, from the half-edge seen first: the twin's visit would
+            // repeat the same tests (perf: a quarter of this pass on the study cube).
+            let o = t.opp[h as usize];
+            if o != crate::surface::NONE && o < h {
+                continue;
+            }
+            let _ = try_collapse_either(t, h, hi2);
         }
     }
+}
+
+/// Collapses the edge of `h`, removing the less constrained end first, else the other. Between
+/// two smooth vertices the second try would be the first again (both meet at the midpoint:
+/// the same target, rings and checks), so it is not made.
+fn try_collapse_either(t: &mut Table, h: u32, hi2: f64) -> bool {
+    let (a, b) = (t.vert[h as usize], t.vert[next(h) as usize]);
+    let (ka, kb) = (t.kind[a as usize], t.kind[b as usize]);
+    let remove_a_first = ka <= kb;
+    t.try_collapse(h, !remove_a_first, hi2)
+        || (!(ka == Kind::Smooth && kb == Kind::Smooth) && t.try_collapse(h, remove_a_first, hi2))
 }
 
 /// Step 3: flip edges that bring the four vertices' valences closer to their targets.
@@ -303,9 +328,7 @@ fn collapse_needles(t: &mut Table, hi2: f64) {
             continue;
         }
         for h in hs {
-            let (a, b) = (t.vert[h as usize], t.vert[next(h) as usize]);
-            let remove_a_first = t.kind[a as usize] <= t.kind[b as usize];
-            if t.try_collapse(h, !remove_a_first, hi2) || t.try_collapse(h, remove_a_first, hi2) {
+            if try_collapse_either(t, h, hi2) {
                 break;
             }
             // Only the short edges are candidates; the longest stays.
@@ -366,5 +389,166 @@ fn collapse_strays(t: &mut Table, s: &Surface, tol: f64, hi2: f64) {
                 break;
             }
         }
+    }
+}
+
+/// Triangles under this smallest angle (degrees) get [`repair_small_angles`].
+const REPAIR_DEG: f64 = 30.0;
+
+/// Topological repair of the few triangles that are still badly shaped after the iterations
+/// (the study cube read from its STL: one 24.7° triangle beside an edge; needles beside
+/// valence-3 vertices on the models). For each triangle whose smallest angle is under
+/// `min_deg`, every legal flip of its edges and every legal collapse that removes one of its
+/// non-corner vertices into a neighbour (which stays where it is, on the surface) is evaluated
+/// by the smallest angle of the triangles it leaves; the best one is made if that raises the
+/// smallest angle of the region it changes. Removing a valence-3 vertex is such a collapse, and
+/// a needle whose own edges cannot collapse (valence-3 apex, link condition) usually has a
+/// vertex that can. Each change strictly raises the local minimum, so this ends.
+fn repair_small_angles(t: &mut Table, hi2: f64, min_deg: f64) {
+    let cos_limit = min_deg.to_radians().cos();
+    for _ in 0..3 {
+        let mut changed = 0;
+        for f in 0..t.face_count() {
+            if !t.face_alive(f) {
+                continue;
+            }
+            let vs = [0, 1, 2].map(|k| t.vert[(3 * f + k) as usize]);
+            let [a, b, c] = vs.map(|v| t.p(v));
+            let worst = crate::ops::max_cos(a, b, c);
+            if worst <= cos_limit {
+                continue;
+            }
+            // (new worst cosine, what to do): only changes whose new triangles all beat this
+            // face (which is in the changed region, so the region's minimum rises).
+            let mut best: Option<(f64, Repair)> = None;
+            let mut consider = |after: f64, op: Repair| {
+                if after < worst - 1e-9 && best.as_ref().is_none_or(|b| after < b.0) {
+                    best = Some((after, op));
+                }
+            };
+            for k in 0..3 {
+                if let Some(after) = t.flip_max_cos(3 * f + k) {
+                    consider(after, Repair::Flip(3 * f + k));
+                }
+            }
+            for v in vs {
+                if t.kind[v as usize] == Kind::Corner {
+                    continue;
+                }
+                let mut outs = Vec::new();
+                t.for_each_out(v, |h| outs.push(h));
+                for h in outs {
+                    if let Some(plan) = t.collapse_plan(h, false, hi2, false) {
+                        consider(t.collapse_max_cos(&plan), Repair::Collapse(plan));
+                    }
+                }
+            }
+            match best {
+                Some((_, Repair::Flip(h))) => t.flip(h),
+                Some((_, Repair::Collapse(plan))) => t.apply_collapse(plan),
+                None => continue,
+            }
+            changed += 1;
+        }
+        debug_check(t, "repair small angles");
+        if changed == 0 {
+            break;
+        }
+    }
+}
+
+/// A change chosen by [`repair_small_angles`].
+enum Repair {
+    Flip(u32),
+    Collapse(crate::ops::CollapsePlan),
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3;
+    use solidtex_mesh::Mesh;
+
+    use super::*;
+
+    /// A flat 4 × 4 mm plate (open, z = 0) of right isosceles triangles, 0.5 mm grid, with one
+    /// triangle replaced by three around an extra point `p` (a valence-3 vertex).
+    fn plate_with_point(p: [f32; 2]) -> (Surface, Table) {
+        let n = 8u32;
+        let mut positions = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                positions.push(Vec3::new(0.5 * i as f32, 0.5 * j as f32, 0.0));
+            }
+        }
+        let id = |i: u32, j: u32| j * (n + 1) + i;
+        let mut triangles = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                triangles.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                triangles.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        // Cell (3, 3)'s lower triangle (1.5, 1.5), (2, 1.5), (2, 2) gets the extra point.
+        let k = (2 * (3 * n + 3)) as usize;
+        let [a, b, c] = triangles[k];
+        let q = positions.len() as u32;
+        positions.push(Vec3::new(p[0], p[1], 0.0));
+        triangles[k] = [a, b, q];
+        triangles.push([b, c, q]);
+        triangles.push([c, a, q]);
+        let s = Surface::build(&Mesh::new(positions, triangles), 45.0, 1e-4).expect("surface");
+        let t = Table::from_surface(&s);
+        (s, t)
+    }
+
+    fn min_angle_deg(t: &Table) -> f64 {
+        (0..t.face_count())
+            .filter(|&f| t.face_alive(f))
+            .map(|f| {
+                let [a, b, c] = [0, 1, 2].map(|k| t.p(t.vert[(3 * f + k) as usize]));
+                crate::ops::max_cos(a, b, c).acos().to_degrees()
+            })
+            .fold(180.0, f64::min)
+    }
+
+    fn live_faces_on_plane(t: &Table) -> bool {
+        (0..t.pos.len())
+            .filter(|&v| t.kind[v] != Kind::Dead)
+            .all(|v| t.pos[v].z == 0.0)
+    }
+
+    #[test]
+    fn needles_at_a_valence_three_vertex_are_removed() {
+        // The extra point 0.03 mm from corner (1.5, 1.5): two needles of about 2°.
+        let (_, mut t) = plate_with_point([1.53, 1.51]);
+        assert!(min_angle_deg(&t) < 5.0);
+        let faces = t.live_faces();
+        repair_small_angles(&mut t, (4.0f64 / 3.0 * 0.5).powi(2), 30.0);
+        t.validate().expect("valid table");
+        assert_eq!(t.live_faces(), faces - 2, "the valence-3 vertex is removed");
+        assert!(min_angle_deg(&t) >= 44.9, "{}", min_angle_deg(&t));
+        assert!(live_faces_on_plane(&t));
+    }
+
+    #[test]
+    fn cap_beside_a_long_edge_is_repaired() {
+        // The extra point just inside the diagonal of the cell: a cap (apex near its long edge).
+        let (_, mut t) = plate_with_point([1.76, 1.74]);
+        let before = min_angle_deg(&t);
+        assert!(before < 5.0, "{before}");
+        repair_small_angles(&mut t, (4.0f64 / 3.0 * 0.5).powi(2), 30.0);
+        t.validate().expect("valid table");
+        let after = min_angle_deg(&t);
+        assert!(after >= 25.0, "{before} -> {after}");
+        assert!(live_faces_on_plane(&t));
+    }
+
+    #[test]
+    fn well_shaped_mesh_is_left_alone() {
+        let (_, mut t) = plate_with_point([1.85, 1.65]);
+        let before = (t.vert.clone(), t.pos.clone());
+        let angle = min_angle_deg(&t);
+        repair_small_angles(&mut t, (4.0f64 / 3.0 * 0.5).powi(2), angle - 1.0);
+        assert_eq!((t.vert.clone(), t.pos.clone()), before);
     }
 }

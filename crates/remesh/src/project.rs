@@ -113,7 +113,11 @@ fn walk_patch(s: &Surface, patch: u32, p: DVec3, home: u32) -> (DVec3, u32) {
     }
     // The walk finds a local minimum; on curved patches of many small triangles it can stop
     // at the wrong one. The BVH, bounded by the walk's distance (cheap when the walk was right),
-    // finds the true closest point of the patch.
+    // finds the true closest point of the patch, unless the walk already ended on the surface
+    // (within `confirm_beyond`: the relaxation's small late steps on smooth patches).
+    if best_d <= s.confirm_beyond * s.confirm_beyond {
+        return (best, best_t);
+    }
     let bound = best_d.sqrt() as f32 * (1.0 + 1e-5) + 1e-6;
     let hit = s
         .bvh

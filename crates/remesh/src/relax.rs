@@ -9,7 +9,7 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
-use crate::ops::{move_ok, orientation_ok};
+use crate::ops::{max_cos, move_ok, orientation_ok};
 use crate::project::{onto_line, onto_patch};
 use crate::surface::{Kind, NONE, Surface};
 use crate::table::{Table, prev};
@@ -162,8 +162,9 @@ fn settle(t: &Table, target: &[(DVec3, u32)], keep: &mut [bool], relax: bool) {
         // Cheap exits (perf: this pass was 6 % of the study cube's iterations without them):
         // nothing moves, or a relaxation triangle with all three moved, which the per-face
         // test above already held to a stricter shape rule.
-        if !vs.iter().any(|&v| keep[v] && target[v].0 != t.pos[v])
-            || (relax && vs.iter().all(|&v| keep[v]))
+        // The all-moved test first: it reads only `keep`, and holds for most triangles.
+        if (relax && vs.iter().all(|&v| keep[v]))
+            || !vs.iter().any(|&v| keep[v] && target[v].0 != t.pos[v])
         {
             return false;
         }
@@ -238,16 +239,6 @@ pub(crate) fn line_target(t: &Table, v: u32) -> DVec3 {
     let p = t.p(v);
     let dir = (b - a).normalize_or_zero();
     p + dir * dir.dot(0.5 * (a + b) - p)
-}
-
-/// Smallest angle of triangle (a, b, c), as its cosine's complement: returns the largest
-/// cosine of the three angles (larger means a smaller minimum angle).
-fn max_cos(a: DVec3, b: DVec3, c: DVec3) -> f64 {
-    let cos = |p: DVec3, q: DVec3, r: DVec3| {
-        let (x, y) = (q - p, r - p);
-        x.dot(y) / (x.length() * y.length()).max(1e-300)
-    };
-    cos(a, b, c).max(cos(b, c, a)).max(cos(c, a, b))
 }
 
 /// Largest cosine of any angle around `v` if it were at `p`, and whether all its triangles keep

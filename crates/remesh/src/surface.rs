@@ -77,6 +77,11 @@ pub(crate) struct Surface {
     pub zero_area: usize,
     /// BVH over `tris` (same indices): the fallback of the projection walk.
     pub bvh: TriangleBvh,
+    /// A projection walk that ends this close to the surface (mm; 1/20 of the clean-up
+    /// tolerance, L/1000 on the iterative path) is not confirmed by the BVH: a wrong local
+    /// minimum that near is still on the surface within it, and the confirmation was 18 % of
+    /// the run on a sphere.
+    pub confirm_beyond: f64,
     /// BVH over the input as given, when the clean-up changed it: the report's deviation is
     /// measured against the input, not against the cleaned surface.
     pub input_bvh: Option<TriangleBvh>,
@@ -118,6 +123,7 @@ impl Surface {
             dropped_degenerate: dropped,
             zero_area: 0,
             bvh,
+            confirm_beyond: tol / 20.0,
             input_bvh,
         };
         let feature = s.detect_feature_edges(feature_angle_deg);

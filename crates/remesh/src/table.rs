@@ -44,6 +44,10 @@ pub(crate) struct Table {
     /// Scratch marks for link-condition tests.
     pub mark: Vec<u32>,
     pub stamp: u32,
+    /// Largest distance (mm) between the old and the new diagonal of a flipped quad (a flip
+    /// across a crease below the feature angle cuts through the solid by that much); infinite
+    /// except while the driver's pre-refinement flips run.
+    pub flip_tol: f64,
 }
 
 impl Table {
@@ -68,6 +72,7 @@ impl Table {
             free_verts: Vec::new(),
             mark: vec![0; nv],
             stamp: 0,
+            flip_tol: f64::INFINITY,
         };
         for h in 0..3 * nf as u32 {
             let v = t.vert[h as usize] as usize;

@@ -508,3 +508,45 @@ fn near_duplicate_input_vertices_are_merged() {
     let min = min_angle(&out);
     assert!(min >= 25.0, "min angle {min}");
 }
+
+/// One of the shared real models (`../shared/models`).
+fn read_model(name: &str) -> Mesh {
+    let path = format!(
+        "{}/../../../shared/models/{name}.stl",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let mut f = std::fs::File::open(&path).expect("open the model");
+    let stl = stl_io::read_stl(&mut f).expect("read STL");
+    Mesh::new(
+        stl.vertices
+            .iter()
+            .map(|v| Vec3::new(v[0], v[1], v[2]))
+            .collect(),
+        stl.faces
+            .iter()
+            .map(|f| f.vertices.map(|i| i as u32))
+            .collect(),
+    )
+}
+
+/// The Voron drive frame has a 45° chamfer beside its bottom face, exactly at the feature
+/// angle, so that crease is smooth, and both faces are fans of 15 mm triangles. The quality
+/// flips before the refinement used to flip across it; the new diagonal ran through the solid,
+/// refinement midpoints on it were far inside, and some were never projected back: one vertex
+/// 0.469 mm off the surface at L = 0.4 (0.625 mm at 0.3). Those flips may now move the
+/// surface by L/50 at most.
+#[test]
+fn drive_frame_chamfer_beside_long_fans_stays_on_the_surface() {
+    let input = read_model("voron2_a_drive_frame_upper");
+    let l = 0.4;
+    let (out, _) = run(&input, l);
+    let check = solidtex_mesh::check::check(&out, &solidtex_mesh::check::CheckParams::default());
+    assert!(check.print_ready, "{:?}", check.reasons);
+    let bvh = solidtex_mesh::bvh::TriangleBvh::build(&input);
+    let dev = out
+        .positions
+        .iter()
+        .map(|&p| bvh.closest_point(p).expect("closest").distance)
+        .fold(0.0f32, f32::max);
+    assert!(dev <= l / 10.0, "deviation {dev}");
+}
