@@ -30,7 +30,7 @@ use crate::quadric::Quadric;
 use crate::queue::BucketQueue;
 use crate::surface::Surface;
 use crate::table::{NONE, Table, next, prev};
-use batch::Claims;
+use batch::{Claims, Prep};
 use check::Scratch;
 
 /// Collapses rejected by each rule.
@@ -217,6 +217,7 @@ pub(crate) fn run(
     let mut batch: Vec<(u32, Vec3)> = Vec::with_capacity(BATCH);
     let mut deferred = Vec::new();
     let mut claimed = Claims::new(mesh.positions.len());
+    let mut preps: Vec<Prep> = (0..BATCH).map(|_| Prep::default()).collect();
     let mut survivors = Vec::with_capacity(BATCH);
     // A collapse removes up to two triangles: stop while at least the target is left.
     while d.live >= s.target_triangles + 2 {
@@ -226,6 +227,7 @@ pub(crate) fn run(
             &mut deferred,
             &mut claimed,
             &mut scratch,
+            &mut preps,
         );
         if batch.is_empty() {
             break;

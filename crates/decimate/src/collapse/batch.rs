@@ -13,8 +13,6 @@ use crate::table::{NONE, prev};
 pub(super) struct Claims {
     stamp: Vec<u32>,
     now: u32,
-    /// Scratch: the region of the collapse being claimed.
-    region: Vec<u32>,
 }
 
 impl Claims {
@@ -22,15 +20,42 @@ impl Claims {
         Claims {
             stamp: vec![0; n],
             now: 0,
-            region: Vec::new(),
         }
     }
+
+    /// Claims `region` for the current batch unless part of it is claimed already.
+    fn take(&mut self, region: &[u32]) -> bool {
+        let now = self.now;
+        let free = region.iter().all(|&x| self.stamp[x as usize] != now);
+        if free {
+            for &x in region {
+                self.stamp[x as usize] = now;
+            }
+        }
+        free
+    }
+}
+
+/// A popped entry prepared for its claim (in parallel): its placement, whether the pre-filter
+/// passed, the fans of its ends and its region.
+#[derive(Default)]
+pub(super) struct Prep {
+    entry: Option<Entry>,
+    placed: Option<Vec3>,
+    prefiltered: bool,
+    fan_u: Vec<u32>,
+    fan_v: Vec<u32>,
+    region: Vec<u32>,
 }
 
 impl Decimator<'_> {
     /// Fills `batch` with the cheapest current collapses (placement planned, pre-filter passed)
     /// whose regions do not overlap; entries that overlap one already taken go back into the
     /// queue. The fans of each taken edge's ends are left in its slot of `scratch`.
+    ///
+    /// Entries are popped as many at a time as the batch has free slots and prepared in
+    /// parallel (placement, fans, region: reads only); the claims are then made one after the
+    /// other in the order of the queue, so the batch is the one a serial loop would gather.
     pub(super) fn gather(
         &mut self,
         heap: &mut BucketQueue<Entry>,
@@ -38,6 +63,7 @@ impl Decimator<'_> {
         deferred: &mut Vec<Entry>,
         claimed: &mut Claims,
         scratch: &mut [Scratch],
+        preps: &mut [Prep],
     ) {
         batch.clear();
         claimed.now = claimed.now.wrapping_add(1);
@@ -45,29 +71,42 @@ impl Decimator<'_> {
             claimed.stamp.fill(0);
             claimed.now = 1;
         }
-        while batch.len() < BATCH {
-            let Some(e) = heap.pop() else { break };
-            if !self.current(&e) {
-                continue;
+        loop {
+            let free = BATCH - batch.len();
+            let mut n = 0;
+            while n < free {
+                let Some(e) = heap.pop() else { break };
+                if self.current(&e) {
+                    preps[n].entry = Some(e);
+                    n += 1;
+                }
             }
-            let Ok((p, cost)) = self.plan(e.h) else {
-                continue;
-            };
-            // Cheap pre-filter: when the new vertex's mean squared distance to the planes of the
-            // faces it stands for exceeds the budget, the sample check would almost surely fail.
-            let (u, v) = (
-                self.t.vert[e.h as usize] as usize,
-                self.t.target(e.h) as usize,
-            );
-            if cost > PREFILTER * self.s.tol_in2 * (self.quad[u].area() + self.quad[v].area()) {
-                self.count(Reject::TolIn);
-                continue;
+            if n == 0 {
+                break;
             }
-            let sc = &mut scratch[batch.len()];
-            if self.claim(e.h, claimed, &mut sc.fan_u, &mut sc.fan_v) {
-                batch.push((e.h, p));
-            } else {
-                deferred.push(e);
+            let this = &*self;
+            preps[..n]
+                .par_iter_mut()
+                .with_min_len(8)
+                .for_each(|prep| this.prepare(prep));
+            for prep in &mut preps[..n] {
+                let e = prep.entry.take().expect("prepared entry");
+                let Some(p) = prep.placed else { continue };
+                if !prep.prefiltered {
+                    self.count(Reject::TolIn);
+                    continue;
+                }
+                if claimed.take(&prep.region) {
+                    let sc = &mut scratch[batch.len()];
+                    std::mem::swap(&mut sc.fan_u, &mut prep.fan_u);
+                    std::mem::swap(&mut sc.fan_v, &mut prep.fan_v);
+                    batch.push((e.h, p));
+                } else {
+                    deferred.push(e);
+                }
+            }
+            if batch.len() == BATCH {
+                break;
             }
         }
         for e in deferred.drain(..) {
@@ -75,37 +114,29 @@ impl Decimator<'_> {
         }
     }
 
-    /// Claims the region of the collapse of `h` (both ends and their neighbours) for the
-    /// batch, unless a collapse already in the batch claimed part of it; the fans of the ends
-    /// go to `fan_u` and `fan_v`.
-    fn claim(
-        &mut self,
-        h: u32,
-        claimed: &mut Claims,
-        fan_u: &mut Vec<u32>,
-        fan_v: &mut Vec<u32>,
-    ) -> bool {
+    /// Plans the entry of `prep`, runs the pre-filter and collects the fans of its ends and
+    /// its region (both ends and their neighbours).
+    fn prepare(&self, prep: &mut Prep) {
+        let h = prep.entry.expect("entry to prepare").h;
+        prep.placed = None;
+        let Ok((p, cost)) = self.plan(h) else { return };
+        prep.placed = Some(p);
+        // Cheap pre-filter: when the new vertex's mean squared distance to the planes of the
+        // faces it stands for exceeds the budget, the sample check would almost surely fail.
         let (u, v) = (self.t.vert[h as usize], self.t.target(h));
-        claimed.region.clear();
-        self.t.fan(u, fan_u);
-        self.t.fan(v, fan_v);
+        let area = self.quad[u as usize].area() + self.quad[v as usize].area();
+        prep.prefiltered = cost <= PREFILTER * self.s.tol_in2 * area;
+        if !prep.prefiltered {
+            return;
+        }
+        self.t.fan(u, &mut prep.fan_u);
+        self.t.fan(v, &mut prep.fan_v);
         // Each triangle of a fan gives its two other corners; the end is a neighbour's.
-        for &g in fan_u.iter().chain(fan_v.iter()) {
-            claimed
-                .region
+        prep.region.clear();
+        for &g in prep.fan_u.iter().chain(prep.fan_v.iter()) {
+            prep.region
                 .extend([self.t.target(g), self.t.vert[prev(g) as usize]]);
         }
-        let now = claimed.now;
-        let free = claimed
-            .region
-            .iter()
-            .all(|&x| claimed.stamp[x as usize] != now);
-        if free {
-            for &x in &claimed.region {
-                claimed.stamp[x as usize] = now;
-            }
-        }
-        free
     }
 
     /// Re-ranks every edge of the `survivors` of a batch (in parallel).
