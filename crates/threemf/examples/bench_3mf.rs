@@ -1,5 +1,6 @@
 //! 3MF size and speed: real models (binary STL, welded exactly) and a ~2 M-triangle displaced
-//! box as after remeshing and texturing; plus the deflate level trade-off on the model part.
+//! box as after remeshing and texturing; plus, for each, the deflate level trade-off on the
+//! ordered model part.
 //!
 //! `cargo run --release -p solidtex-3mf --example bench_3mf [-- FILE.stl ...]`
 //! (default: every `*.stl` in /work/shared/models). Leaves /tmp/displaced_box_410.3mf behind.
@@ -18,7 +19,9 @@ use solidtex_mesh::{Mesh, Vec3};
 /// Measures `mesh` as given and in the spatial order `solidtex` writes 3MF in.
 fn measure(name: &str, mesh: &Mesh, dir: &Path) {
     measure_one(name, mesh, dir);
-    measure_one(&format!("{name} (ordered)"), &spatially_ordered(mesh), dir);
+    let ordered = format!("{name} (ordered)");
+    measure_one(&ordered, &spatially_ordered(mesh), dir);
+    deflate_levels(&dir.join(format!("{}.3mf", ordered.replace(' ', "_"))));
 }
 
 fn measure_one(name: &str, mesh: &Mesh, dir: &Path) {
@@ -56,7 +59,7 @@ fn deflate_levels(file: &Path) {
         xml.len(),
         t.elapsed().as_secs_f64()
     );
-    for level in [1, 3, 6, 9] {
+    for level in [1, 2, 3, 4, 5, 6, 9] {
         let t = Instant::now();
         let mut w = zip::ZipWriter::new(Cursor::new(Vec::new()));
         let opts = zip::write::SimpleFileOptions::default()
@@ -98,5 +101,4 @@ fn main() {
     big.transform_positions(|p| p + (p - Vec3::splat(10.0)).normalize() * bump(p));
     // Kept in /tmp, to be opened in a slicer (`prusa-slicer --info /tmp/displaced_box_410.3mf`).
     measure("displaced_box_410", &big, Path::new("/tmp"));
-    deflate_levels(Path::new("/tmp/displaced_box_410_(ordered).3mf"));
 }

@@ -1,4 +1,7 @@
-//! solidtex 3MF I/O: the format slicers open by default, 5–10× smaller than binary STL.
+//! solidtex 3MF I/O: the format slicers open by default, about 4–6× smaller than binary STL
+//! (measured by `examples/bench_3mf.rs`: 3.7× for a decimated textured cube, whose coordinates
+//! carry all nine digits; 6.2× for an undecimated 0.1 mm remesh; 3.9–4.8× for real models in
+//! the Morton order `solidtex` writes them in).
 //!
 //! - [`write_3mf`] writes a [`Mesh`] as one mesh object in one build item, unit millimetre,
 //!   streaming the XML through deflate; coordinates are written with the shortest decimal that

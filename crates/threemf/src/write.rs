@@ -17,11 +17,15 @@ use zip::{CompressionMethod, ZipWriter};
 use crate::error::{ErrorKind, InvalidMesh, ThreeMfError};
 use crate::{CORE_NAMESPACE, MODEL_PART, MODEL_RELATIONSHIP_TYPE};
 
-/// Deflate level of the model part. Measured on the XML of a 2 M-triangle displaced box
-/// (149 MB, `examples/bench_3mf.rs`): level 1 is 45 MB in 0.58× the time of level 3
-/// (25.5 MB); level 6 is 3.6 % smaller than level 3 for 1.7× its time; level 9 2 % smaller
-/// again for 10× its time.
-const DEFLATE_LEVEL: i64 = 3;
+/// Deflate level of the model part (zlib-rs). Measured by `examples/bench_3mf.rs` on the
+/// spatially ordered model XML of three meshes (a decimated dots cube, 0.95 MB of XML; a
+/// 0.1 mm remeshed cube, 37 MB; a 2 M-triangle displaced box, 149 MB), size relative to level 3
+/// and deflate wall time (noisy shared machine) relative to level 3:
+/// level 4 −2 % / −3 % / −1.5 % for 1.4–1.7×; level 5 −4 % / −8 % / −4 % for 1.5–1.9×;
+/// level 6 no smaller than 5 for 3–4× its time; level 9 −8 % / −14 % / −8 % for 7–13×.
+/// Level 5 is where the size stops paying for the time. (Levels 1–3 are zlib's greedy
+/// matcher, 4 and up the lazy one.)
+const DEFLATE_LEVEL: i64 = 5;
 /// Model XML bytes buffered before they go to the compressor.
 const CHUNK: usize = 1 << 16;
 /// Above this estimated part size, write ZIP64 records (a part over 4 GiB needs them).
