@@ -4,7 +4,9 @@
 //! stage (guard off) on cubes of 0.5 M, 2 M and 8 M vertices, with the exponent `k` of the
 //! least-squares fit `cpu ∝ vertices^k` (1 = linear; issue 4).
 //!
-//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS [PATTERN [scaling|noscaling|profile]]]`
+//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS [PATTERN [scaling|noscaling|profile|profile_owned]]]`
+//!
+//! `stage owned` is [`texture_owned`] (the triangle list moved, not copied).
 //!
 //! `profile` runs only the unguarded stage `REPEATS` times (for `perf record`).
 //!
@@ -16,7 +18,7 @@
 use rayon::prelude::*;
 use solidtex_mesh::bench::{self, fitted_exponent};
 use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
-use solidtex_texture::{TextureParams, texture};
+use solidtex_texture::{TextureParams, texture, texture_owned};
 
 /// Best wall time and mean CPU seconds of `repeats` runs.
 fn best_of<T>(repeats: usize, f: impl FnMut() -> T) -> (f64, f64) {
@@ -98,6 +100,20 @@ fn main() {
     let mode = args.next();
     let with_scaling = mode.as_deref().is_none_or(|s| s != "noscaling");
     let mesh = cube(2e6);
+    if mode.as_deref() == Some("profile_owned") {
+        // As `profile`, through `texture_owned` (copies made before the clock starts).
+        let name = only.as_deref().unwrap_or("scales");
+        let (_, json) = PATTERNS.iter().find(|(n, _)| *n == name).unwrap();
+        let mut params: TextureParams =
+            serde_json::from_str(&format!(r#"{{"pattern": {json}}}"#)).unwrap();
+        params.guard.enabled = false;
+        let mut copies: Vec<Mesh> = (0..repeats.max(1)).map(|_| mesh.clone()).collect();
+        let (wall, cpu) = best_of(repeats, || {
+            texture_owned(copies.pop().unwrap(), &params, &NoProgress).unwrap()
+        });
+        println!("{name} stage owned: wall {wall:.3} s, cpu {cpu:.3} s (mean of {repeats})");
+        return;
+    }
     if mode.as_deref() == Some("profile") {
         // Only the unguarded stage, `repeats` times: for `perf record` / callgrind.
         let name = only.as_deref().unwrap_or("scales");
@@ -137,6 +153,12 @@ fn main() {
         unguarded.guard.enabled = false;
         let (wall, cpu) = best_of(repeats, || texture(&mesh, &unguarded, &NoProgress).unwrap());
         row(name, "stage", wall, cpu);
+        // The owned entry point (the pipeline's case): copies made before the clock starts.
+        let mut copies: Vec<Mesh> = (0..repeats.max(1)).map(|_| mesh.clone()).collect();
+        let (wall, cpu) = best_of(repeats, || {
+            texture_owned(copies.pop().unwrap(), &unguarded, &NoProgress).unwrap()
+        });
+        row(name, "stage owned", wall, cpu);
         for (phase, cpu) in phases(&mesh, &unguarded, repeats) {
             println!("{:<7}   {phase:<38} {cpu:>8.3}", "");
         }

@@ -25,15 +25,17 @@ pub(crate) struct Displaced {
 }
 
 /// Moves every vertex by `m·f·n` with `m` from `marks`, `f` from `field` and `n` from `dirs`.
+/// `dirs` is consumed: each direction is read once, just before its slot receives the new
+/// position, so its buffer is the output (no second 24 MB array to allocate and first-touch).
 pub(crate) fn displace(
     positions: &[Vec3],
-    dirs: &[Vec3],
+    mut dirs: Vec<Vec3>,
     field: &dyn HeightField,
     marks: &Marks,
 ) -> Displaced {
-    let mut out = vec![Vec3::ZERO; positions.len()];
+    assert_eq!(dirs.len(), positions.len());
     let bed_z = marks.bed_z;
-    let (tally, clamped) = out
+    let (tally, clamped) = dirs
         .par_chunks_mut(CHUNK)
         .enumerate()
         .map(|(c, out)| {
@@ -58,7 +60,7 @@ pub(crate) fn displace(
                 t.min_d = t.min_d.min(wd);
                 t.max_d = t.max_d.max(wd);
                 let d = w as f64 * h as f64;
-                let n = dirs[v];
+                let n = *o;
                 let q = if d == 0.0 || n == Vec3::ZERO {
                     p
                 } else {
@@ -79,7 +81,7 @@ pub(crate) fn displace(
             |(a, ca), (b, cb)| (a.merge(b), ca + cb),
         );
     Displaced {
-        positions: out,
+        positions: dirs,
         tally,
         clamped,
     }
@@ -89,7 +91,7 @@ pub(crate) fn displace(
 mod tests {
     use solidtex_mesh::{NoProgress, primitives};
 
-    use crate::{TextureParams, apply, displacement_field, texture};
+    use crate::{TextureParams, apply, displacement_field, texture, texture_owned};
 
     /// The fused unguarded pass writes exactly the positions of the field-then-apply path (the
     /// guard's), bit for bit, with the bed clamp, a falloff blend and a hard selector.
@@ -109,6 +111,16 @@ mod tests {
             let expected = apply(&m, &field);
             let (out, report) = texture(&m, &params, &NoProgress).unwrap();
             assert_eq!(out.triangles, expected.triangles);
+            let (owned, owned_report) = texture_owned(m.clone(), &params, &NoProgress).unwrap();
+            assert_eq!(owned_report, report);
+            assert_eq!(owned.triangles, expected.triangles);
+            assert!(
+                owned
+                    .positions
+                    .iter()
+                    .zip(&out.positions)
+                    .all(|(a, b)| a.to_array().map(f32::to_bits) == b.to_array().map(f32::to_bits))
+            );
             for (a, b) in out.positions.iter().zip(&expected.positions) {
                 assert_eq!(
                     a.to_array().map(f32::to_bits),

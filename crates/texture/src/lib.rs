@@ -30,7 +30,7 @@ pub use masks::MaskParams;
 pub use patterns::Pattern;
 pub use stage::{
     DirectionSmoothing, Field, TextureError, TextureParams, TextureReport, apply,
-    displacement_field, texture,
+    displacement_field, texture, texture_owned,
 };
 
 use solidtex_mesh::Vec3;

@@ -194,15 +194,35 @@ fn field_and_bed(
 /// Valid parameters and finite positions.
 fn check_input(mesh: &Mesh, params: &TextureParams) -> Result<(), TextureError> {
     params.validate()?;
-    if let Some(vertex) = mesh
-        .positions
-        .par_iter()
-        .with_min_len(1 << 14)
-        .position_first(|p| !p.is_finite())
-    {
+    if let Some(vertex) = first_non_finite(&mesh.positions) {
         return Err(TextureError::NonFinite { vertex });
     }
     Ok(())
+}
+
+/// Index of the first non-finite position. A plain scan per chunk (the sum of the coordinates is
+/// finite iff all are; no early exit inside a chunk), then the smallest chunk hit: `position_first`'s
+/// per-item machinery cost several per cent of the unguarded stage.
+fn first_non_finite(positions: &[Vec3]) -> Option<usize> {
+    const CHUNK: usize = 1 << 14;
+    positions
+        .par_chunks(CHUNK)
+        .enumerate()
+        .filter_map(|(c, ps)| {
+            // Any NaN or infinite coordinate makes `x + y + z` non-finite (`inf - inf` is NaN), so
+            // this branch-free test never misses one; an overflowing sum of finite coordinates is
+            // a false alarm the exact search below discards.
+            let suspect = ps
+                .iter()
+                .fold(false, |bad, p| bad | !(p.x + p.y + p.z).is_finite());
+            if !suspect {
+                return None;
+            }
+            ps.iter()
+                .position(|p| !p.is_finite())
+                .map(|i| c * CHUNK + i)
+        })
+        .min()
 }
 
 /// Moves every vertex by `m·f·n` (computed in `f64`, rounded once). Vertices with `m = 0`, `f = 0`
@@ -257,7 +277,8 @@ pub fn texture(
     progress: &dyn Progress,
 ) -> Result<(Mesh, TextureReport), TextureError> {
     if !params.guard.enabled {
-        return texture_unguarded(mesh, params, progress);
+        let (positions, report) = texture_unguarded(mesh, params, progress)?;
+        return Ok((Mesh::new(positions, mesh.triangles.clone()), report));
     }
     let (mut field, setup, bed_faces) = field_and_bed(mesh, params, progress)?;
     let max_abs = params.pattern.height_field().max_abs_height();
@@ -290,14 +311,30 @@ pub fn texture(
     Ok((out, report))
 }
 
+/// [`texture`] for a caller that owns `mesh` and no longer needs it: the output keeps the input's
+/// triangle list instead of copying it (48 MB at 2 M vertices) and, with the guard off, the input
+/// positions are freed once displaced. Same output, bit for bit; on error the mesh is dropped.
+pub fn texture_owned(
+    mesh: Mesh,
+    params: &TextureParams,
+    progress: &dyn Progress,
+) -> Result<(Mesh, TextureReport), TextureError> {
+    if params.guard.enabled {
+        return texture(&mesh, params, progress);
+    }
+    let (positions, report) = texture_unguarded(&mesh, params, progress)?;
+    Ok((Mesh::new(positions, mesh.triangles), report))
+}
+
 /// The stage without the guard: directions, masks, then one fused pass for `f`, the displaced
 /// positions and the tally (no height or weight arrays). Bit-identical to
-/// [`displacement_field`] followed by [`apply`].
+/// [`displacement_field`] followed by [`apply`]. Returns the new positions; the triangles are
+/// the input's (copied or moved by the caller).
 fn texture_unguarded(
     mesh: &Mesh,
     params: &TextureParams,
     progress: &dyn Progress,
-) -> Result<(Mesh, TextureReport), TextureError> {
+) -> Result<(Vec<Vec3>, TextureReport), TextureError> {
     check_input(mesh, params)?;
     let field = params.pattern.height_field();
     let (dirs, setup) = directions(mesh, params, field.max_abs_height(), progress);
@@ -306,7 +343,8 @@ fn texture_unguarded(
     let marks = masks::marks(mesh, &params.mask, normals.as_deref());
     drop(normals);
     progress.phase("displace", Some(mesh.positions.len() as u64));
-    let d = displace::displace(&mesh.positions, &dirs, field.as_ref(), &marks);
+    // `dirs` is handed over: its buffer becomes the output positions (no 24 MB first touch).
+    let d = displace::displace(&mesh.positions, dirs, field.as_ref(), &marks);
     progress.advance(mesh.positions.len() as u64);
     let counts = Counts {
         setup,
@@ -316,7 +354,7 @@ fn texture_unguarded(
         tally: d.tally,
     };
     let report = report(mesh, params, counts);
-    Ok((Mesh::new(d.positions, mesh.triangles.clone()), report))
+    Ok((d.positions, report))
 }
 
 fn directions(
@@ -457,5 +495,26 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
         setup,
         guard,
         warnings,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The chunked scan finds the first non-finite position across chunks, and finite
+    /// coordinates whose sum overflows (the scan's false alarm) are not reported.
+    #[test]
+    fn first_non_finite_finds_the_first_and_ignores_overflowing_sums() {
+        let n = 3 * (1 << 14) + 5;
+        let mut ps = vec![Vec3::splat(1.0); n];
+        assert_eq!(first_non_finite(&ps), None);
+        ps[7] = Vec3::splat(f32::MAX);
+        assert_eq!(first_non_finite(&ps), None);
+        ps[(1 << 14) + 3] = Vec3::new(1.0, f32::NEG_INFINITY, 1.0);
+        ps[2 * (1 << 14) + 1].z = f32::NAN;
+        assert_eq!(first_non_finite(&ps), Some((1 << 14) + 3));
+        ps[(1 << 14) + 2] = Vec3::new(f32::INFINITY, f32::NEG_INFINITY, 0.0);
+        assert_eq!(first_non_finite(&ps), Some((1 << 14) + 2));
     }
 }

@@ -23,7 +23,7 @@ impl StageOp for TextureParams {
     }
 
     fn run(&self, mesh: Mesh, progress: &dyn Progress) -> Result<StageOutput, StageError> {
-        let (out, report) = solidtex_texture::texture(&mesh, self, progress)
+        let (out, report) = solidtex_texture::texture_owned(mesh, self, progress)
             .map_err(|e| StageError::Failed(e.into()))?;
         Ok(StageOutput::new(out, &report))
     }
