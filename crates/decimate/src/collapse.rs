@@ -584,19 +584,36 @@ mod check;
 mod output;
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use solidtex_mesh::NoProgress;
     use solidtex_mesh::primitives::uv_sphere;
 
-    fn settings(careful: bool) -> Settings {
+    /// One collapse loop over `input` with nothing frozen, for tests.
+    pub(crate) fn run_for_test(input: &Mesh, side: &Input, s: Settings) -> Outcome {
+        run(
+            input,
+            side,
+            s,
+            &vec![false; input.positions.len()],
+            &NoProgress,
+        )
+    }
+
+    /// Settings for tests: budgets `tol_in` and `tol_out` (mm), samples every `spacing`.
+    pub(crate) fn settings_for_test(
+        tol_in: f64,
+        tol_out: f64,
+        spacing: f64,
+        careful: bool,
+    ) -> Settings {
         Settings {
-            tol_in2: 0.004f64.powi(2),
-            tol_out2: 0.003f64.powi(2),
+            tol_in2: tol_in * tol_in,
+            tol_out2: tol_out * tol_out,
             cos_feature: 45f64.to_radians().cos(),
             cos_rotation: 60f64.to_radians().cos(),
             min_quality: 0.1,
-            sample_spacing: 0.025,
+            sample_spacing: spacing,
             target_triangles: 0,
             bed_lock: true,
             careful,
@@ -609,15 +626,9 @@ mod tests {
     fn tracked_bound_holds_in_both_modes() {
         let input = uv_sphere(glam::Vec3::ZERO, 2.0, 64, 32);
         for careful in [false, true] {
-            let s = settings(careful);
+            let s = settings_for_test(0.004, 0.003, 0.025, careful);
             let side = Input::new(&input);
-            let out = run(
-                &input,
-                &side,
-                s,
-                &vec![false; input.positions.len()],
-                &NoProgress,
-            );
+            let out = run_for_test(&input, &side, s);
             assert!(out.collapses > 0);
             assert!(out.bound <= 0.004 + 1e-9, "{careful}: bound {}", out.bound);
             let h = crate::hausdorff(&out.mesh, &input, 0.01);

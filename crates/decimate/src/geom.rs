@@ -2,58 +2,11 @@
 
 use glam::{DVec3, Vec3A};
 
-/// Squared distance from `p` to the closed triangle `(a, b, c)`, in `f64`: the reference the
-/// tests hold [`point_triangle_dist2_rel`] (which the decimator uses) to.
-///
-/// Voronoi-region walk of Ericson, *Real-Time Collision Detection* §5.1.5: the closest point is a
-/// vertex, a point on an edge or the projection into the interior; degenerate triangles fall into
-/// the vertex and edge regions, so the result is always finite.
-#[cfg(test)]
-pub fn point_triangle_dist2(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
-    let ab = b - a;
-    let ac = c - a;
-    let ap = p - a;
-    let d1 = ab.dot(ap);
-    let d2 = ac.dot(ap);
-    if d1 <= 0.0 && d2 <= 0.0 {
-        return ap.length_squared();
-    }
-    let bp = p - b;
-    let d3 = ab.dot(bp);
-    let d4 = ac.dot(bp);
-    if d3 >= 0.0 && d4 <= d3 {
-        return bp.length_squared();
-    }
-    let vc = d1 * d4 - d3 * d2;
-    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        let v = d1 / (d1 - d3);
-        return (ap - ab * v).length_squared();
-    }
-    let cp = p - c;
-    let d5 = ab.dot(cp);
-    let d6 = ac.dot(cp);
-    if d6 >= 0.0 && d5 <= d6 {
-        return cp.length_squared();
-    }
-    let vb = d5 * d2 - d1 * d6;
-    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        let w = d2 / (d2 - d6);
-        return (ap - ac * w).length_squared();
-    }
-    let va = d3 * d6 - d5 * d4;
-    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-        return (bp - (c - b) * w).length_squared();
-    }
-    let denom = 1.0 / (va + vb + vc);
-    let v = vb * denom;
-    let w = vc * denom;
-    (ap - ab * v - ac * w).length_squared()
-}
-
 /// Squared distance from the point at `ap` (relative to the triangle's first corner) to the
-/// triangle with edges `ab` and `ac` from that corner: the same Voronoi-region walk as
-/// [`point_triangle_dist2`], in `f32` lanes. Relative to the corner, the operands are a few
+/// triangle with edges `ab` and `ac` from that corner, in `f32` lanes: the Voronoi-region walk
+/// of Ericson, *Real-Time Collision Detection* §5.1.5 (the closest point is a vertex, a point on
+/// an edge or the projection into the interior; degenerate triangles fall into the vertex and
+/// edge regions, so the result is always finite). Relative to the corner, the operands are a few
 /// edge lengths long, so `f32` keeps about 1e-7 of the distance: far below any tolerance.
 #[inline(always)]
 pub fn point_triangle_dist2_rel(ap: Vec3A, ab: Vec3A, ac: Vec3A) -> f32 {
@@ -109,6 +62,31 @@ pub fn triangle_quality(a: DVec3, b: DVec3, c: DVec3) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Reference in `f64` by another route: the plane distance when the projection falls inside
+    /// (barycentric signs), else the nearest of the three edges as segments.
+    fn point_triangle_dist2(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
+        let n = (b - a).cross(c - a);
+        let inside = [(a, b), (b, c), (c, a)]
+            .iter()
+            .all(|&(x, y)| (y - x).cross(p - x).dot(n) >= 0.0);
+        if inside && n.length_squared() > 0.0 {
+            let h = (p - a).dot(n);
+            return h * h / n.length_squared();
+        }
+        [(a, b), (b, c), (c, a)]
+            .iter()
+            .map(|&(x, y)| {
+                let d = y - x;
+                let t = if d.length_squared() > 0.0 {
+                    ((p - x).dot(d) / d.length_squared()).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                (p - (x + d * t)).length_squared()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
 
     /// Brute force: minimum over a dense barycentric grid.
     fn brute(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {

@@ -219,9 +219,8 @@ fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Pa
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::collapse::{Settings, run};
+    use crate::collapse::tests::{run_for_test, settings_for_test};
     use crate::hausdorff_with;
-    use solidtex_mesh::NoProgress;
     use solidtex_mesh::primitives::uv_sphere;
 
     /// The seeded measure gives the exact measure's maxima, whatever the seeds: the loop's own,
@@ -230,25 +229,9 @@ mod tests {
     fn seeded_maxima_equal_the_exact_measure() {
         let input = uv_sphere(glam::Vec3::ZERO, 2.0, 96, 48);
         let tol = 0.004;
-        let s = Settings {
-            tol_in2: (0.85 * tol) * (0.85 * tol),
-            tol_out2: (0.85 * tol) * (0.85 * tol),
-            cos_feature: 45f64.to_radians().cos(),
-            cos_rotation: 60f64.to_radians().cos(),
-            min_quality: 0.1,
-            sample_spacing: 5.0 * tol,
-            target_triangles: 0,
-            bed_lock: false,
-            careful: false,
-        };
+        let s = settings_for_test(0.85 * tol, 0.85 * tol, 5.0 * tol, false);
         let side = Input::new(&input);
-        let out = run(
-            &input,
-            &side,
-            s,
-            &vec![false; input.positions.len()],
-            &NoProgress,
-        );
+        let out = run_for_test(&input, &side, s);
         assert!(out.mesh.triangles.len() < input.triangles.len() / 2);
         let (in_bvh, out_bvh) = (TriangleBvh::build(&input), TriangleBvh::build(&out.mesh));
         let spacing = 0.7 * 5.0 * tol as f32;

@@ -98,25 +98,9 @@ impl Surface {
 
     /// Greedy descent from `t` over edge neighbours to a locally nearest triangle to `s`, with
     /// its squared distance (an upper bound of the squared distance to the surface).
-    pub(crate) fn descend(&self, mut t: u32, s: DVec3) -> (u32, f64) {
-        let mut d2 = self.dist2(t, s);
-        for _ in 0..MAX_WALK {
-            let mut best = (NONE, d2);
-            for k in 0..3 {
-                let o = self.opp[3 * t as usize + k];
-                if o != NONE {
-                    let dn = self.dist2(o / 3, s);
-                    if dn < best.1 {
-                        best = (o / 3, dn);
-                    }
-                }
-            }
-            if best.0 == NONE {
-                break;
-            }
-            (t, d2) = best;
-        }
-        (t, d2)
+    pub(crate) fn descend(&self, t: u32, s: DVec3) -> (u32, f64) {
+        // Stopping within 0 never stops early: no neighbour is nearer than a distance of 0.
+        self.locate(t, s, 0.0, f64::INFINITY)
     }
 
     /// Greedy descent from `t` towards `s` over edge neighbours, stopping early at the first
