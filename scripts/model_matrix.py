@@ -4,13 +4,18 @@
   python3 scripts/model_matrix.py [--build] [--models gt2,cube] [--patterns scales,dots]
                                   [--work /tmp/solidtex_matrix] [--update-doc] [--table-only]
 
-Each model is run through `repair` (self-intersection refusal off, so inputs that already
-intersect get through and are reported) → `remesh` at the model's L → `texture` (guard on, the
+Each model is run through `repair` with its defaults (an input's own self-intersections are cut
+out and re-filled within `max_self_intersection_deviation`, 0.2 mm, and what that changed is
+reported; beyond it the input is refused) → `remesh` at the model's L → `texture` (guard on, the
 defaults) with each pattern, plus an untextured row ("none": repair → remesh only) that tells
 defects of the input or of the remesh from those of the texture. Every written mesh is judged by
 `solidtex check` (the same function and parameters as the pipeline's `check` stage, on the same
 f32 mesh that was written) AND by `../shared/tools/validate.py` (independent: numpy topology,
 MeshLab's self-intersection test, manifold3d, admesh, PrusaSlicer). The raw inputs are judged too.
+
+--keep-input-intersections runs the pipeline of the first tables (issue 7, before the repair
+removed self-intersections): `repair` with `remove_self_intersections` and
+`refuse_self_intersections` off, so an input that intersects gets through as it is.
 
 Writes WORK/results.json and, with --update-doc, the generated section of docs/print-ready.md
 (between the `model_matrix` markers).
@@ -76,8 +81,14 @@ def scaled(pattern, k):
     return out
 
 
+# Set by --keep-input-intersections: the repair stage of the first tables.
+REPAIR = {"stage": "repair"}
+KEEP_INPUT_INTERSECTIONS = {"stage": "repair", "remove_self_intersections": False,
+                            "refuse_self_intersections": False}
+
+
 def pipeline(l, pattern, check=True):
-    stages = [{"stage": "repair", "refuse_self_intersections": False},
+    stages = [dict(REPAIR),
               {"stage": "remesh", "edge_length": l}]
     if pattern is not None:
         stages.append({"stage": "texture", "pattern": pattern})
@@ -144,7 +155,9 @@ def run_cell(binary, work, model, spec, pname):
     if "repair" in st:
         s = st["repair"]
         cell["repair"] = {k2: s.get(k2) for k2 in ("degenerate_removed", "duplicates_removed", "flipped_faces",
-                                                   "holes_filled", "self_intersecting_pairs")}
+                                                   "holes_filled", "self_intersecting_pairs",
+                                                   "self_intersections_removed",
+                                                   "self_intersections_kept_because")}
     if "remesh" in st:
         cell["remesh_tris"] = st["remesh"]["triangles_out"]
         cell["remesh_s"] = st["remesh"]["seconds"]
@@ -262,6 +275,27 @@ def markdown(res):
         out.append(f"| {m} | {fmt(i['triangles'])} | {'✓' if i['check']['print_ready'] else '✗'} | "
                    f"{'✓' if i['validate']['printable'] else '✗'} | "
                    + "; ".join([short(r) for r in i["check"]["reasons"]] + (["validate.py: " + "; ".join(i["validate"]["reasons"])] if i["validate"]["reasons"] else [])) + " |")
+    out += ["", "### What `repair` changed (untextured cells)", "",
+            "Pipeline's repair stage: " + f"`{json.dumps(meta.get('repair', {'stage': 'repair'}))}`. "
+            "Self-intersections: pairs in the input, triangles removed / added, and the two-sided "
+            "Hausdorff distance the removal moved the surface (`self_intersections_removed`).", "",
+            "| model | degenerate removed | duplicates removed | holes filled | pairs removed | triangles removed / added "
+            "| deviation mm | at | pairs left |", "|---|---:|---:|---:|---:|---:|---:|---|---:|"]
+    for c in cells:
+        if c["pattern"] != "none" or "repair" not in c:
+            continue
+        rp = c["repair"]
+        si = rp.get("self_intersections_removed") or {}
+        at = si.get("deviation_at")
+        out.append("| " + " | ".join([
+            c["model"], fmt(rp.get("degenerate_removed")), fmt(rp.get("duplicates_removed")),
+            fmt(len(rp.get("holes_filled") or [])), fmt(si.get("pairs_in")) if si else "0",
+            f"{fmt(si.get('triangles_removed'))} / {fmt(si.get('triangles_added'))}" if si else "—",
+            fmt(si.get("max_deviation"), 3) if si else "—",
+            "(" + ", ".join(f"{x:.1f}" for x in at) + ")" if at else "—",
+            fmt(rp.get("self_intersecting_pairs"))
+            + (f" ({rp['self_intersections_kept_because']})" if rp.get("self_intersections_kept_because") else "")])
+            + " |")
     out += ["", "### Patterns", "",
             "Parameters at pattern scale k = 1; with k = 0.5 (pulley, gear, teapot) every length is halved "
             "and every height halved but kept at 0.3 mm or more.", "",
@@ -312,7 +346,13 @@ def main():
     ap.add_argument("--table-only", action="store_true", help="re-print WORK/results.json")
     ap.add_argument("--merge", default="", help="with --table-only: comma-separated results.json files of "
                     "runs made in parallel (other --models) with the same binary, combined into one table")
+    ap.add_argument("--keep-input-intersections", action="store_true",
+                    help="repair with remove_self_intersections and refuse_self_intersections off "
+                    "(the pipeline of the first tables)")
     a = ap.parse_args()
+    if a.keep_input_intersections:
+        REPAIR.clear()
+        REPAIR.update(KEEP_INPUT_INTERSECTIONS)
     os.makedirs(a.work, exist_ok=True)
     rpath = os.path.join(a.work, "results.json")
     if a.table_only:
@@ -331,7 +371,8 @@ def main():
     else:
         binary, build = measure.snapshot_binary(REPO, a.work, a.build, a.bin)
         res = dict(meta=dict(date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), cpus=os.cpu_count(),
-                             build=build, models=MODELS, patterns=PATTERNS), inputs={}, cells=[])
+                             build=build, models=MODELS, patterns=PATTERNS, repair=REPAIR),
+                   inputs={}, cells=[])
         for item in filter(None, a.edge.split(",")):
             key, val = item.split("=")
             for m in MODELS:
