@@ -9,25 +9,16 @@
 //! clusters of triangles joined by intersecting pairs.
 #![allow(clippy::print_stdout)]
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use std::collections::{HashMap, VecDeque};
 use std::path::Path;
 
 use solidtex_mesh::adjacency::components;
 use solidtex_mesh::predicates::orient3d;
-use solidtex_mesh::{Mesh, NoProgress, Vec3};
+use solidtex_mesh::{NoProgress, Vec3};
 use solidtex_repair::{RepairParams, repair};
-
-fn read(path: &Path) -> Mesh {
-    let mut f = std::fs::File::open(path).expect("open input");
-    let m = stl_io::read_stl(&mut f).expect("parse STL");
-    Mesh::new(
-        m.vertices.iter().map(|v| Vec3::from(v.0)).collect(),
-        m.faces
-            .iter()
-            .map(|f| f.vertices.map(|i| i as u32))
-            .collect(),
-    )
-}
 
 fn min_angle_deg(c: [Vec3; 3]) -> f64 {
     let c = c.map(|p| p.as_dvec3());
@@ -65,7 +56,7 @@ fn hops(adj: &[Vec<u32>], a: u32, b: u32, limit: usize) -> Option<usize> {
 
 fn main() {
     for file in std::env::args().skip(1) {
-        let input = read(Path::new(&file));
+        let input = common::read_stl(Path::new(&file));
         let params = RepairParams {
             refuse_self_intersections: false,
             ..RepairParams::default()

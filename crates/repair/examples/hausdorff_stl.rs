@@ -8,23 +8,14 @@
 //! the other whole surface. Prints one JSON line.
 #![allow(clippy::print_stdout)]
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use std::collections::HashSet;
 use std::path::Path;
 
 use rayon::prelude::*;
 use solidtex_mesh::{Mesh, TriangleBvh, Vec3};
-
-fn read(path: &Path) -> Mesh {
-    let mut f = std::fs::File::open(path).expect("open input");
-    let m = stl_io::read_stl(&mut f).expect("parse STL");
-    Mesh::new(
-        m.vertices.iter().map(|v| Vec3::from(v.0)).collect(),
-        m.faces
-            .iter()
-            .map(|f| f.vertices.map(|i| i as u32))
-            .collect(),
-    )
-}
 
 fn key(m: &Mesh, t: usize) -> [[u32; 3]; 3] {
     let mut k = m.corners(t).map(|p| p.to_array().map(f32::to_bits));
@@ -67,7 +58,10 @@ fn one_side(a: &Mesh, b: &Mesh, spacing: f32) -> (f32, Vec3, usize) {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let spacing: f32 = args[0].parse().expect("spacing");
-    let (a, b) = (read(Path::new(&args[1])), read(Path::new(&args[2])));
+    let (a, b) = (
+        common::read_stl(Path::new(&args[1])),
+        common::read_stl(Path::new(&args[2])),
+    );
     let (ab, at_ab, na) = one_side(&a, &b, spacing);
     let (ba, at_ba, nb) = one_side(&b, &a, spacing);
     println!(

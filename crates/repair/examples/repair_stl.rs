@@ -6,24 +6,15 @@
 //! Prints one JSON line per file: the report (or the refusal) and the seconds of the repair call.
 #![allow(clippy::print_stdout)]
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use std::path::Path;
 use std::time::Instant;
 
+use solidtex_mesh::Mesh;
 use solidtex_mesh::bench::PhaseTimer;
-use solidtex_mesh::{Mesh, Vec3};
 use solidtex_repair::{RepairParams, repair};
-
-fn read(path: &Path) -> Mesh {
-    let mut f = std::fs::File::open(path).expect("open input");
-    let m = stl_io::read_stl(&mut f).expect("parse STL");
-    Mesh::new(
-        m.vertices.iter().map(|v| Vec3::from(v.0)).collect(),
-        m.faces
-            .iter()
-            .map(|f| f.vertices.map(|i| i as u32))
-            .collect(),
-    )
-}
 
 fn write(path: &Path, m: &Mesh) {
     let tris: Vec<stl_io::Triangle> = (0..m.triangle_count())
@@ -62,7 +53,7 @@ fn main() {
     std::fs::create_dir_all(out_dir).expect("output dir");
     for file in files {
         let path = Path::new(file);
-        let mesh = read(path);
+        let mesh = common::read_stl(path);
         let timer = PhaseTimer::default();
         let start = Instant::now();
         let result = repair(&mesh, &params, &timer);
