@@ -353,22 +353,7 @@ fn params_are_validated_and_budget_is_guarded() {
 /// mesh crate's exact check, every vertex within L/10 of the input by the BVH.
 #[test]
 fn voron_design_cube_is_print_ready_and_on_the_surface() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models/voron_design_cube_v7.stl"
-    );
-    let mut f = std::fs::File::open(path).expect("open the Voron cube model");
-    let stl = stl_io::read_stl(&mut f).expect("read STL");
-    let input = Mesh::new(
-        stl.vertices
-            .iter()
-            .map(|v| Vec3::new(v[0], v[1], v[2]))
-            .collect(),
-        stl.faces
-            .iter()
-            .map(|f| f.vertices.map(|i| i as u32))
-            .collect(),
-    );
+    let input = read_model("voron_design_cube_v7");
     let l = 1.0;
     let (out, _) = run(&input, l);
     let check = solidtex_mesh::check::check(&out, &solidtex_mesh::check::CheckParams::default());
