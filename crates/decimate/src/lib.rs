@@ -157,7 +157,17 @@ pub fn decimate(
     };
     let mut budget = FIRST_BUDGET;
     let mut frozen = vec![false; mesh.positions.len()];
-    let input_checks = || rayon::join(|| analyze(mesh), || TriangleBvh::build(mesh));
+    // Without the fast mode, the input's BVH serves only the measure's few exact searches and
+    // a self-intersection count on failure: the Morton build is ~2.7× cheaper and its slower
+    // closest-point queries do not matter there (the fast mode measures every sample with it).
+    let input_bvh = || {
+        if params.fast {
+            TriangleBvh::build(mesh)
+        } else {
+            TriangleBvh::build_morton(mesh)
+        }
+    };
+    let input_checks = || rayon::join(|| analyze(mesh), input_bvh);
     // The collapse loop is serial: the input's BVH and topology are built beside it.
     let ((input_topology, input_bvh), (input, mut first)) = if params.fast {
         rayon::join(input_checks, || (collapse::Input::new(mesh), None))
