@@ -264,24 +264,38 @@ pub fn order_rules(stages: &[(&str, StageRole)]) -> Result<Vec<PlanWarning>, Pip
         }
     }
     let last_check = stages.iter().rposition(|s| s.1 == Check);
-    let unverified = stages
+    let unverified: Vec<(usize, &str)> = stages
         .iter()
         .enumerate()
         .skip(last_check.map_or(0, |c| c + 1))
-        .filter(|(_, s)| !matches!(s.1, Check | Placement));
-    for (i, &(name, _)) in unverified {
-        let message = match last_check {
-            Some(c) => format!(
-                "`{name}` runs after the last check ({}): its result is written without a \
-                 print-readiness check; add {{\"stage\": \"check\"}} at the end",
-                path(c)
-            ),
-            None => format!(
-                "no check stage: the result of `{name}` is written without a print-readiness \
-                 check; add {{\"stage\": \"check\"}} at the end"
-            ),
-        };
-        warn(i, message);
+        .filter(|(_, s)| !matches!(s.1, Check | Placement))
+        .map(|(i, s)| (i, s.0))
+        .collect();
+    match last_check {
+        Some(c) => {
+            for &(i, name) in &unverified {
+                warn(
+                    i,
+                    format!(
+                        "`{name}` runs after the last check ({}): its result is written without \
+                         a print-readiness check; add {{\"stage\": \"check\"}} at the end",
+                        path(c)
+                    ),
+                );
+            }
+        }
+        // No check at all: one warning, at the last stage whose result goes unchecked.
+        None => {
+            if let Some(&(i, name)) = unverified.last() {
+                warn(
+                    i,
+                    format!(
+                        "no check stage: the result of `{name}` is written without a \
+                         print-readiness check; add {{\"stage\": \"check\"}} at the end"
+                    ),
+                );
+            }
+        }
     }
     Ok(warnings)
 }
@@ -348,6 +362,11 @@ mod tests {
         assert_eq!(w[0].path, "stages[2]");
         assert!(w[0].message.contains("after the last check (stages[1])"));
         let w = rules(&[Remesh]).unwrap();
+        assert!(w[0].message.contains("no check stage"));
+        // No check at all: one warning, naming the last unchecked stage.
+        let w = rules(&[Remesh, Texture, Decimate]).unwrap();
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert_eq!(w[0].path, "stages[2]");
         assert!(w[0].message.contains("no check stage"));
     }
 
