@@ -198,6 +198,7 @@ struct Decimator<'a> {
     bound_out2: f64,
     /// Scratch of `apply`.
     fan_w: Vec<u32>,
+    far_w: Vec<u32>,
 }
 
 /// Runs the collapse loop on `mesh`.
@@ -254,6 +255,7 @@ pub(crate) fn run(
         }
         d.rank_around(&survivors, &mut heap);
     }
+    debug_assert!(d.classes_are_current(), "a stale feature class");
     let bound_in2 = d.pt_d2.iter().fold(0f32, |m, &x| m.max(x)) as f64;
     let (mesh, seeds) = d.output();
     Outcome {
@@ -321,6 +323,7 @@ impl<'a> Decimator<'a> {
             bound_out2: 0.0,
             t,
             fan_w: Vec::new(),
+            far_w: Vec::new(),
         };
         d.class = (0..nv as u32)
             .into_par_iter()
@@ -366,6 +369,14 @@ impl<'a> Decimator<'a> {
     fn current(&self, e: &Entry) -> bool {
         let u = self.t.vert[e.h as usize];
         u != NONE && self.ver[u as usize] == e.vu && self.ver[self.t.target(e.h) as usize] == e.vv
+    }
+
+    /// Whether every live vertex's cached class is the one its edges give now (debug check).
+    fn classes_are_current(&self) -> bool {
+        let mut fan = Vec::new();
+        (0..self.class.len() as u32)
+            .filter(|&v| self.t.out[v as usize] != NONE)
+            .all(|v| self.classify(v, &mut fan) == self.class[v as usize])
     }
 
     /// Feature class of `v` from its incident edges (cached in `self.class`).

@@ -15,6 +15,8 @@ use crate::table::{NONE, next, prev};
 
 /// Greedy walks give up after this many steps.
 pub(crate) const MAX_WALK: usize = 512;
+/// A march across the input under one segment gives up after this many triangles.
+const MAX_MARCH: usize = 256;
 
 /// Corners and edge twins of a triangle mesh.
 pub(crate) struct Surface {
@@ -92,6 +94,57 @@ impl Surface {
             }
             from = t;
             (t, d2) = best;
+        }
+        None
+    }
+
+    /// Certifies the whole segment from `a` to `b` by marching across the triangles under it,
+    /// starting on `t` (near `a`): returns the largest squared distance of the certificate, or
+    /// `None` if it exceeds `tol2` or the march cannot go on (a boundary, a degenerate triangle,
+    /// too many steps).
+    ///
+    /// The segment is cut where its projection onto the current triangle's plane leaves the
+    /// triangle; the piece before the cut is covered by that triangle. The distance to one
+    /// triangle is convex along a segment, so on the piece it is at most the larger of its
+    /// values at the piece's ends: both are computed, for the triangle the piece belongs to, and
+    /// must be within `tol2`. Where the cuts fall only decides how tight the bound is, never
+    /// whether it holds. (At a cut the projection is on the shared edge, whose point is in both
+    /// triangles, so the next triangle is no farther there: the cuts are where the bound is
+    /// taken, and it is about the distance to the surface there.)
+    pub(crate) fn march(&self, mut t: u32, a: DVec3, b: DVec3, tol2: f64) -> Option<f64> {
+        let mut worst = self.dist2(t, a);
+        if worst > tol2 {
+            return None;
+        }
+        let dir = b - a;
+        let mut s = 0.0f64;
+        // Local index of the edge the march came in by (never the way out).
+        let mut entry = 3usize;
+        for _ in 0..MAX_MARCH {
+            let [c0, ab, ac] = self.corners[t as usize];
+            let (cut, k) = exit_parameter(
+                ab,
+                ac,
+                (a - c0.as_dvec3()).as_vec3a(),
+                dir.as_vec3a(),
+                entry,
+            );
+            let cut = (cut as f64).max(s);
+            if k == 3 || cut >= 1.0 {
+                let d2 = self.dist2(t, b);
+                return (d2 <= tol2).then_some(worst.max(d2));
+            }
+            let x = a + dir * cut;
+            let o = self.opp[3 * t as usize + k];
+            if o == NONE {
+                return None;
+            }
+            let d2 = self.dist2(t, x).max(self.dist2(o / 3, x));
+            if d2 > tol2 {
+                return None;
+            }
+            worst = worst.max(d2);
+            (t, s, entry) = (o / 3, cut, (o % 3) as usize);
         }
         None
     }
@@ -174,6 +227,36 @@ impl Surface {
     }
 }
 
+/// Where the segment `q + s·d` (relative to a triangle's first corner; `s ∈ [0, 1]` over the
+/// whole segment) leaves the triangle with edges `ab`, `ac`, projected onto its plane: the
+/// smallest `s` at which a barycentric coordinate falls to zero, and the local index of the edge
+/// crossed there (`k` runs from corner `k` to `k + 1`). Edge `skip` is never the way out. Index
+/// 3 when the projection never leaves (the direction is along the normal) or the triangle is
+/// degenerate (then `s` is infinite, and the caller's end test decides).
+#[inline]
+fn exit_parameter(ab: Vec3A, ac: Vec3A, q: Vec3A, d: Vec3A, skip: usize) -> (f32, usize) {
+    let n = ab.cross(ac);
+    let nn = n.dot(n);
+    if !(nn > 0.0) {
+        return (f32::INFINITY, 3);
+    }
+    // Coordinates along ab and ac of the projection: u = ((q × ac)·n)/|n|², v = ((ab × q)·n)/|n|².
+    let (u0, v0) = (q.cross(ac).dot(n), ab.cross(q).dot(n));
+    let (du, dv) = (d.cross(ac).dot(n), ab.cross(d).dot(n));
+    let mut best = (f32::INFINITY, 3);
+    // Edge 0 (corner 0 → 1) is v = 0, edge 1 is u + v = 1, edge 2 is u = 0.
+    let lanes = [(v0, dv), (nn - u0 - v0, -(du + dv)), (u0, du)];
+    for (k, (c0, dc)) in lanes.into_iter().enumerate() {
+        if k != skip && dc < 0.0 {
+            let s = -c0 / dc;
+            if s < best.0 {
+                best = (s, k);
+            }
+        }
+    }
+    best
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -224,5 +307,100 @@ mod tests {
             exact_hits >= 36,
             "only {exact_hits} of 40 descents reached the nearest"
         );
+    }
+
+    /// The march's bound is never below the largest distance along the segment (checked by a
+    /// brute-force scan of 400 points per segment), on a sphere it is close to it (it succeeds
+    /// within 1.25 × the true largest distance for almost all segments), and it refuses a
+    /// segment that leaves the surface. Segments run across a sphere and across the sharp edges
+    /// of a box.
+    #[test]
+    fn march_bounds_the_whole_segment() {
+        use solidtex_mesh::primitives::box_mesh;
+        let meshes = [
+            uv_sphere(glam::Vec3::ZERO, 2.0, 48, 24),
+            box_mesh(glam::Vec3::splat(-1.5), glam::Vec3::splat(1.5), 12),
+        ];
+        for (smooth, m) in [true, false].into_iter().zip(&meshes) {
+            let s = Surface::new(m, Table::build(m).opp);
+            let nearest = |p: DVec3| {
+                (0..m.triangles.len() as u32)
+                    .map(|t| (s.dist2(t, p), t))
+                    .fold((f64::INFINITY, NONE), |a, b| if b.0 < a.0 { b } else { a })
+            };
+            let (mut tight, mut total) = (0, 0);
+            for i in 0..60 {
+                let x = i as f64 * 0.37;
+                // Two points near the surface about 0.2–0.9 mm apart, slightly off it.
+                let dir = DVec3::new(x.cos(), x.sin(), (1.7 * x).sin()).normalize();
+                let side = dir.cross(DVec3::new(0.3, -0.5, 0.8)).normalize();
+                let a0 = dir * 1.95;
+                let b0 = (dir + side * (0.1 + 0.35 * (x * 2.3).sin().abs())).normalize() * 2.0;
+                let (a, b) = (
+                    nearest_point(m, a0, 0.01 * x.sin()),
+                    nearest_point(m, b0, -0.015),
+                );
+                let worst = (0..=400)
+                    .map(|j| nearest(a + (b - a) * (j as f64 / 400.0)).0)
+                    .fold(0.0, f64::max);
+                let start = nearest(a).1;
+                total += 1;
+                if let Some(bound) = s.march(start, a, b, 1.0) {
+                    assert!(
+                        bound >= worst * (1.0 - 1e-5) - 1e-12,
+                        "{a} → {b}: {bound} < {worst}"
+                    );
+                }
+                if s.march(start, a, b, worst * 1.5625 + 1e-10).is_some() {
+                    tight += 1;
+                }
+            }
+            // Under a convex crease (a chord across the box's edge runs inside it) the projection
+            // never leaves the first face and the bound is loose: the collapse check then falls
+            // back to samples along the edge.
+            if smooth {
+                assert!(
+                    tight >= total * 9 / 10,
+                    "only {tight} of {total} certified at 1.25×"
+                );
+            }
+            // A segment ending 0.5 mm off the surface is refused at a budget of 0.1 mm.
+            let a = nearest_point(m, DVec3::new(0.0, 0.0, 2.0), 0.0);
+            assert!(s.march(nearest(a).1, a, a * 1.3, 0.01).is_none());
+        }
+    }
+
+    /// The point of `m` nearest to `p`, moved `off` mm along the normal of its triangle.
+    fn nearest_point(m: &Mesh, p: DVec3, off: f64) -> DVec3 {
+        let mut best = (f64::INFINITY, DVec3::ZERO);
+        for t in 0..m.triangles.len() {
+            let [a, b, c] = m.corners(t).map(|v| v.as_dvec3());
+            let q = closest_on_triangle(p, a, b, c);
+            let d = q.distance_squared(p);
+            if d < best.0 {
+                best = (d, q + (b - a).cross(c - a).normalize() * off);
+            }
+        }
+        best.1
+    }
+
+    /// Closest point of a triangle by dense barycentric search refined in the plane (tests only).
+    fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+        let n = (b - a).cross(c - a);
+        let q = p - n * ((p - a).dot(n) / n.length_squared());
+        let inside = [(a, b), (b, c), (c, a)]
+            .iter()
+            .all(|&(x, y)| (y - x).cross(q - x).dot(n) >= 0.0);
+        if inside {
+            return q;
+        }
+        [(a, b), (b, c), (c, a)]
+            .iter()
+            .map(|&(x, y)| {
+                let t = ((p - x).dot(y - x) / (y - x).length_squared()).clamp(0.0, 1.0);
+                x + (y - x) * t
+            })
+            .min_by(|u, v| u.distance_squared(p).total_cmp(&v.distance_squared(p)))
+            .unwrap()
     }
 }

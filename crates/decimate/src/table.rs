@@ -36,6 +36,10 @@ pub struct Table {
     pub feature: Vec<bool>,
     /// Vertices whose fan is not a single disc or half-disc (non-manifold input): never moved.
     pub pinned: Vec<bool>,
+    /// Vertices on an edge without a twin (boundary or non-manifold), whose fans may be open:
+    /// the others' `out` never needs rewinding. A collapse passes it from the removed vertex to
+    /// the survivor (an apex keeps its own: the link condition leaves no ear).
+    pub open: Vec<bool>,
 }
 
 impl Table {
@@ -85,12 +89,20 @@ impl Table {
                 }
             })
             .unzip();
+        let mut open = vec![false; nv];
+        for (h, &o) in opp.iter().enumerate() {
+            if o == NONE {
+                open[vert[h] as usize] = true;
+                open[target(h as u32) as usize] = true;
+            }
+        }
         let mut t = Table {
             vert,
             opp,
             out: vec![NONE; nv],
             feature,
             pinned: vec![false; nv],
+            open,
         };
         for h in 0..nh as u32 {
             let v = t.vert[h as usize] as usize;
@@ -123,6 +135,27 @@ impl Table {
     #[inline]
     pub fn target(&self, h: u32) -> u32 {
         self.vert[next(h) as usize]
+    }
+
+    /// Whether the fan of `v` is closed and has at most `k` triangles (walks at most `k` steps
+    /// instead of the whole fan).
+    pub fn closed_fan_at_most(&self, v: u32, k: usize) -> bool {
+        let h0 = self.out[v as usize];
+        if h0 == NONE {
+            return false;
+        }
+        let mut h = h0;
+        for _ in 0..k {
+            let o = self.opp[prev(h) as usize];
+            if o == NONE {
+                return false;
+            }
+            h = o;
+            if h == h0 {
+                return true;
+            }
+        }
+        false
     }
 
     /// The outgoing half-edges (one per incident triangle) of vertex `v`, into `fan`.
@@ -192,6 +225,7 @@ impl Table {
         }
         self.out[a as usize] = a_out;
         self.out[v as usize] = v_out;
+        self.open[v as usize] |= self.open[u as usize];
         // Boundary vertices keep `out` at the start of their fan so walks stay one-sided.
         self.rewind(a);
         self.rewind(v);
@@ -241,7 +275,7 @@ impl Table {
     /// Moves `out[w]` to the first half-edge of `w`'s fan if the fan is open.
     fn rewind(&mut self, w: u32) {
         let h0 = self.out[w as usize];
-        if h0 == NONE {
+        if h0 == NONE || !self.open[w as usize] {
             return;
         }
         let mut h = h0;

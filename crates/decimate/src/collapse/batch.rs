@@ -9,10 +9,13 @@ use super::{BATCH, Decimator, Entry, PREFILTER, Reject};
 use crate::queue::BucketQueue;
 use crate::table::{NONE, prev};
 
-/// Vertices claimed by the collapses of the current batch (a stamp per vertex).
+/// Vertices claimed by the collapses of the current batch (a stamp per vertex), and the ends of
+/// the entries popped in the current round of a gather (another stamp).
 pub(super) struct Claims {
     stamp: Vec<u32>,
     now: u32,
+    pending: Vec<u32>,
+    round: u32,
 }
 
 impl Claims {
@@ -20,7 +23,41 @@ impl Claims {
         Claims {
             stamp: vec![0; n],
             now: 0,
+            pending: vec![0; n],
+            round: 0,
         }
+    }
+
+    /// Starts a new batch.
+    fn next_batch(&mut self) {
+        self.now = self.now.wrapping_add(1);
+        if self.now == 0 {
+            self.stamp.fill(0);
+            self.now = 1;
+        }
+    }
+
+    /// Starts a new round of pops.
+    fn next_round(&mut self) {
+        self.round = self.round.wrapping_add(1);
+        if self.round == 0 {
+            self.pending.fill(0);
+            self.round = 1;
+        }
+    }
+
+    /// Whether the edge `u`–`v` may still join the batch: neither end is claimed by it or is an
+    /// end of an entry popped in this round (either way their regions would overlap). If so,
+    /// both ends are marked for the round.
+    fn admit(&mut self, u: u32, v: u32) -> bool {
+        let busy =
+            |x: u32| self.stamp[x as usize] == self.now || self.pending[x as usize] == self.round;
+        if busy(u) || busy(v) {
+            return false;
+        }
+        self.pending[u as usize] = self.round;
+        self.pending[v as usize] = self.round;
+        true
     }
 
     /// Claims `region` for the current batch unless part of it is claimed already.
@@ -66,19 +103,24 @@ impl Decimator<'_> {
         preps: &mut [Prep],
     ) {
         batch.clear();
-        claimed.now = claimed.now.wrapping_add(1);
-        if claimed.now == 0 {
-            claimed.stamp.fill(0);
-            claimed.now = 1;
-        }
+        claimed.next_batch();
         loop {
             let free = BATCH - batch.len();
             let mut n = 0;
+            claimed.next_round();
             while n < free {
                 let Some(e) = heap.pop() else { break };
-                if self.current(&e) {
+                if !self.current(&e) {
+                    continue;
+                }
+                // An entry sharing an end with a claimed or popped one would overlap it: defer
+                // it before paying for its preparation (edges around one survivor come out of
+                // the queue together).
+                if claimed.admit(self.t.vert[e.h as usize], self.t.target(e.h)) {
                     preps[n].entry = Some(e);
                     n += 1;
+                } else {
+                    deferred.push(e);
                 }
             }
             if n == 0 {

@@ -76,11 +76,8 @@ impl Decimator<'_> {
         }
         // A closed apex of valence 3 would be left with two triangles back to back.
         for apex in [a, b] {
-            if apex != NONE {
-                t.fan(apex, &mut sc.fan_w);
-                if sc.fan_w.len() <= 3 && !self.is_boundary(&sc.fan_w) {
-                    return Err(Reject::Link);
-                }
+            if apex != NONE && t.closed_fan_at_most(apex, 3) {
+                return Err(Reject::Link);
             }
         }
         Ok(())
@@ -230,6 +227,12 @@ impl Decimator<'_> {
             }
         }
         for &w in &sc.spokes {
+            // The march certifies most edges at once; where it cannot, samples along the edge
+            // with descents and splits may still find a certificate.
+            if let Some(d2) = self.surf.march(anchor, p, w, tol2) {
+                worst = worst.max(d2);
+                continue;
+            }
             let k = (((w - p).length() / (SPOKE_STEP * spacing)).ceil() as u32).clamp(1, MAX_SPOKE);
             let mut at_a = Located {
                 x: p,
@@ -402,16 +405,46 @@ impl Decimator<'_> {
             NONE
         };
         self.live -= if ho != NONE { 2 } else { 1 };
+        // Without feature edges at either end (and closed fans) no class changes: the survivor
+        // stays free and the apexes keep their feature edges and lines.
+        let featureless = !self.t.open[u as usize]
+            && !self.t.open[v as usize]
+            && sc
+                .fan_u
+                .iter()
+                .chain(&sc.fan_v)
+                .all(|&g| !self.t.feature[g as usize]);
         self.t.collapse(h, &sc.fan_u);
-        // Merged edges may change the feature class of the survivor and the apexes.
-        let mut fan = std::mem::take(&mut self.fan_w);
-        for w in [v, a, b] {
-            if w != NONE {
-                self.class[w as usize] = self.classify(w, &mut fan);
-            }
-        }
-        self.fan_w = fan;
         self.pos[v as usize] = p;
+        if !featureless {
+            // Merged edges may change the feature class of the survivor and the apexes, and the
+            // survivor's move changes the turn of the feature lines at its feature neighbours.
+            let mut fan = std::mem::take(&mut self.fan_w);
+            let mut far = std::mem::take(&mut self.far_w);
+            far.clear();
+            self.t.fan(v, &mut fan);
+            for &g in &fan {
+                if self.t.feature[g as usize] {
+                    far.push(self.t.target(g));
+                }
+                let inc = prev(g) as usize;
+                if self.t.opp[inc] == NONE && self.t.feature[inc] {
+                    far.push(self.t.vert[inc]);
+                }
+            }
+            for w in [v, a, b].into_iter().chain(far.iter().copied()) {
+                if w != NONE {
+                    self.class[w as usize] = self.classify(w, &mut fan);
+                }
+            }
+            self.fan_w = fan;
+            self.far_w = far;
+        }
+        debug_assert!(
+            !featureless
+                || self.class[v as usize] == super::Class::Free
+                || self.t.pinned[v as usize]
+        );
         self.quad[v as usize] = self.quad[u as usize] + self.quad[v as usize];
         self.ver[u as usize] += 1;
         self.ver[v as usize] += 1;
@@ -467,7 +500,6 @@ fn two_line_bound(l0: [f64; 2], l1: [f64; 2]) -> f64 {
 pub(super) struct Scratch {
     pub fan_u: Vec<u32>,
     pub fan_v: Vec<u32>,
-    fan_w: Vec<u32>,
     ring: Vec<u32>,
     /// Far ends of the edges from the new vertex.
     spokes: Vec<DVec3>,
