@@ -106,13 +106,13 @@ impl Surface {
     /// The segment is cut where its projection onto the current triangle's plane leaves the
     /// triangle; the piece before the cut is covered by that triangle. The distance to one
     /// triangle is convex along a segment, so on the piece it is at most the larger of its
-    /// values at the piece's ends: both are computed, for the triangle the piece belongs to, and
-    /// must be within `tol2`. Where the cuts fall only decides how tight the bound is, never
-    /// whether it holds. (At a cut the projection is on the shared edge, whose point is in both
-    /// triangles, so the next triangle is no farther there: the cuts are where the bound is
-    /// taken, and it is about the distance to the surface there.)
-    pub(crate) fn march(&self, mut t: u32, a: DVec3, b: DVec3, tol2: f64) -> Option<f64> {
-        let mut worst = self.dist2(t, a);
+    /// values at the piece's ends, and each must be within `tol2`. At a cut both the piece
+    /// before and the piece after are bounded by the distance to the edge crossed there, which
+    /// belongs to both triangles (and is where the nearer one's nearest point is, up to
+    /// rounding). Where the cuts fall only decides how tight the bound is, never whether it
+    /// holds. `d2a` is the squared distance from `a` to `t`.
+    pub(crate) fn march(&self, mut t: u32, d2a: f64, a: DVec3, b: DVec3, tol2: f64) -> Option<f64> {
+        let mut worst = d2a;
         if worst > tol2 {
             return None;
         }
@@ -139,7 +139,7 @@ impl Surface {
             if o == NONE {
                 return None;
             }
-            let d2 = self.dist2(t, x).max(self.dist2(o / 3, x));
+            let d2 = edge_dist2(ab, ac, k, (x - c0.as_dvec3()).as_vec3a()) as f64;
             if d2 > tol2 {
                 return None;
             }
@@ -225,6 +225,25 @@ impl Surface {
         let o = self.opp[h as usize];
         o == NONE || h < o
     }
+}
+
+/// Squared distance from `q` (relative to a triangle's first corner) to the triangle's edge `k`
+/// (from corner `k` to `k + 1`; corners `0`, `ab`, `ac`).
+#[inline]
+fn edge_dist2(ab: Vec3A, ac: Vec3A, k: usize, q: Vec3A) -> f32 {
+    let (e0, e1) = match k {
+        0 => (Vec3A::ZERO, ab),
+        1 => (ab, ac),
+        _ => (ac, Vec3A::ZERO),
+    };
+    let d = e1 - e0;
+    let dd = d.dot(d);
+    let s = if dd > 0.0 {
+        ((q - e0).dot(d) / dd).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (q - e0 - d * s).length_squared()
 }
 
 /// Where the segment `q + s·d` (relative to a triangle's first corner; `s ∈ [0, 1]` over the
@@ -345,13 +364,15 @@ mod tests {
                     .fold(0.0, f64::max);
                 let start = nearest(a).1;
                 total += 1;
-                if let Some(bound) = s.march(start, a, b, 1.0) {
+                if let Some(bound) = s.march(start, s.dist2(start, a), a, b, 1.0) {
                     assert!(
                         bound >= worst * (1.0 - 1e-5) - 1e-12,
                         "{a} → {b}: {bound} < {worst}"
                     );
                 }
-                if s.march(start, a, b, worst * 1.5625 + 1e-10).is_some() {
+                if s.march(start, s.dist2(start, a), a, b, worst * 1.5625 + 1e-10)
+                    .is_some()
+                {
                     tight += 1;
                 }
             }
@@ -366,7 +387,10 @@ mod tests {
             }
             // A segment ending 0.5 mm off the surface is refused at a budget of 0.1 mm.
             let a = nearest_point(m, DVec3::new(0.0, 0.0, 2.0), 0.0);
-            assert!(s.march(nearest(a).1, a, a * 1.3, 0.01).is_none());
+            assert!(
+                s.march(nearest(a).1, nearest(a).0, a, a * 1.3, 0.01)
+                    .is_none()
+            );
         }
     }
 

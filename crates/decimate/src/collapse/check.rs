@@ -229,7 +229,7 @@ impl Decimator<'_> {
         for &w in &sc.spokes {
             // The march certifies most edges at once; where it cannot, samples along the edge
             // with descents and splits may still find a certificate.
-            if let Some(d2) = self.surf.march(anchor, p, w, tol2) {
+            if let Some(d2) = self.surf.march(anchor, d2p, p, w, tol2) {
                 worst = worst.max(d2);
                 continue;
             }
