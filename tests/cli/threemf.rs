@@ -11,12 +11,19 @@ fn read_3mf(p: &Path) -> solidtex_mesh::Mesh {
     solidtex_3mf::read_3mf(p).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Triangles as their corner coordinates (corner order kept, so orientation counts), sorted:
-/// equal for two meshes with the same triangles whatever the vertex numbering and triangle
-/// order (3MF output is written in a spatial order that compresses better).
+/// Triangles as their corner coordinates, each in its smallest rotation (a rotation keeps the
+/// orientation, so orientation counts), sorted: equal for two meshes with the same triangles
+/// whatever the vertex numbering, triangle order and corner rotation (3MF output is written in
+/// an order that compresses better, see `solidtex_3mf::WriteOrder`).
 fn corners(m: &solidtex_mesh::Mesh) -> Vec<[[u32; 3]; 3]> {
     let mut c: Vec<_> = (0..m.triangle_count())
-        .map(|t| m.corners(t).map(|p| p.to_array().map(f32::to_bits)))
+        .map(|t| {
+            let c = m.corners(t).map(|p| p.to_array().map(f32::to_bits));
+            [c, [c[1], c[2], c[0]], [c[2], c[0], c[1]]]
+                .into_iter()
+                .min()
+                .unwrap()
+        })
         .collect();
     c.sort_unstable();
     c

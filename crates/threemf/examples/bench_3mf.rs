@@ -1,9 +1,11 @@
 //! 3MF size and speed: real models (binary STL, welded exactly) and a ~2 M-triangle displaced
-//! box as after remeshing and texturing; plus, for each, the deflate level trade-off on the
-//! ordered model part.
+//! box as after remeshing and texturing, each written as `solidtex` wrote it before session 5
+//! (Morton order as given, deflate level 5) and with the writer's defaults (compact order,
+//! deflate level 7 up to 100 k triangles), in the same run;
+//! with `LEVELS=1`, also the deflate level trade-off on the compact model part.
 //!
 //! `cargo run --release -p solidtex-3mf --example bench_3mf [-- FILE.stl ...]`
-//! (default: every `*.stl` in /work/shared/models). Leaves /tmp/displaced_box_410.3mf behind.
+//! (default: every `*.stl` in /work/shared/models; `NO_BOX=1` skips the box). Leaves /tmp/displaced_box_410_*.3mf behind.
 
 #![allow(clippy::print_stdout)] // a benchmark reports on stdout
 
@@ -11,38 +13,83 @@ use std::io::{Cursor, Read, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use solidtex_3mf::{read_3mf, write_3mf};
+use solidtex_3mf::{WriteOptions, WriteOrder, read_3mf, write_3mf_with};
+use solidtex_mesh::bench::best_of;
 use solidtex_mesh::order::spatially_ordered;
 use solidtex_mesh::primitives::box_mesh;
 use solidtex_mesh::{Mesh, Vec3};
 
-/// Measures `mesh` as given and in the spatial order `solidtex` writes 3MF in.
-fn measure(name: &str, mesh: &Mesh, dir: &Path) {
-    measure_one(name, mesh, dir);
-    let ordered = format!("{name} (ordered)");
-    measure_one(&ordered, &spatially_ordered(mesh), dir);
-    deflate_levels(&dir.join(format!("{}.3mf", ordered.replace(' ', "_"))));
+/// Each triangle as its corner positions (bits), in its smallest rotation (which keeps the
+/// orientation), sorted: equal for meshes with the same triangles.
+fn triangle_set(m: &Mesh) -> Vec<[[u32; 3]; 3]> {
+    let mut c: Vec<_> = (0..m.triangle_count())
+        .map(|t| {
+            let c = m.corners(t).map(|p| p.to_array().map(f32::to_bits));
+            // The smallest rotation, not the one starting at the smallest corner: a triangle
+            // with a repeated corner has two rotations starting there.
+            [c, [c[1], c[2], c[0]], [c[2], c[0], c[1]]]
+                .into_iter()
+                .min()
+                .unwrap()
+        })
+        .collect();
+    c.sort_unstable();
+    c
 }
 
-fn measure_one(name: &str, mesh: &Mesh, dir: &Path) {
-    let path = dir.join(format!("{}.3mf", name.replace(' ', "_")));
-    let t = Instant::now();
-    write_3mf(&path, mesh).expect("write");
-    let write_s = t.elapsed().as_secs_f64();
+/// Measures `mesh` written the way `solidtex` wrote 3MF before session 5 (Morton order as
+/// given, `before`) and with the default compact order (`after`), in the same run.
+fn measure(name: &str, mesh: &Mesh, dir: &Path) {
+    let stl = 84 + 50 * mesh.triangle_count() as u64;
+    println!(
+        "{name}: {} tri, {} vtx, binary STL {stl} B",
+        mesh.triangle_count(),
+        mesh.vertex_count()
+    );
+    let morton = spatially_ordered(mesh);
+    // Level 5 was the only level before session 5.
+    let given = WriteOptions {
+        order: WriteOrder::AsGiven,
+        deflate_level: Some(5),
+    };
+    let before = measure_one(&format!("{name}_before"), &morton, &given, dir, stl);
+    let after = measure_one(
+        &format!("{name}_after"),
+        mesh,
+        &WriteOptions::default(),
+        dir,
+        stl,
+    );
+    println!(
+        "  after / before: {:.3} of the size ({:+.1} %)",
+        after as f64 / before as f64,
+        100.0 * (after as f64 / before as f64 - 1.0)
+    );
+    if std::env::var_os("LEVELS").is_some() {
+        deflate_levels(&dir.join(format!("{name}_after.3mf")));
+    }
+}
+
+fn measure_one(name: &str, mesh: &Mesh, opts: &WriteOptions, dir: &Path, stl: u64) -> u64 {
+    let path = dir.join(format!("{name}.3mf"));
+    let write = best_of(3, || write_3mf_with(&path, mesh, opts).expect("write"));
     let size = std::fs::metadata(&path).unwrap().len();
     let t = Instant::now();
     let back = read_3mf(&path).expect("read");
     let read_s = t.elapsed().as_secs_f64();
-    assert_eq!(&back, mesh, "round trip of {name}");
-    let stl = 84 + 50 * mesh.triangle_count() as u64;
-    println!(
-        "{name:<34} {:>9} tri {:>9} vtx  STL {:>10} B  3MF {:>9} B  ratio {:>5.2}  write {write_s:.3} s  read {read_s:.3} s",
-        mesh.triangle_count(),
-        mesh.vertex_count(),
-        stl,
-        size,
-        stl as f64 / size as f64
+    assert_eq!(
+        triangle_set(&back),
+        triangle_set(mesh),
+        "round trip of {name}"
     );
+    println!(
+        "  {:<8} 3MF {size:>9} B  ratio {:>5.2}  write {:.3} s wall (best of 3), {:.3} s CPU (mean)  read {read_s:.3} s",
+        format!("{:?}", opts.order),
+        stl as f64 / size as f64,
+        write.wall,
+        write.cpu,
+    );
+    size
 }
 
 /// Re-compresses the model part of `file` at several deflate levels.
@@ -59,18 +106,21 @@ fn deflate_levels(file: &Path) {
         xml.len(),
         t.elapsed().as_secs_f64()
     );
-    for level in [1, 2, 3, 4, 5, 6, 9] {
-        let t = Instant::now();
-        let mut w = zip::ZipWriter::new(Cursor::new(Vec::new()));
-        let opts = zip::write::SimpleFileOptions::default()
-            .compression_method(zip::CompressionMethod::Deflated)
-            .compression_level(Some(level));
-        w.start_file("m", opts).unwrap();
-        w.write_all(&xml).unwrap();
-        let n = w.finish().unwrap().into_inner().len();
+    for level in [1, 2, 3, 4, 5, 6, 7, 8, 9] {
+        let deflate = || {
+            let mut w = zip::ZipWriter::new(Cursor::new(Vec::new()));
+            let opts = zip::write::SimpleFileOptions::default()
+                .compression_method(zip::CompressionMethod::Deflated)
+                .compression_level(Some(level));
+            w.start_file("m", opts).unwrap();
+            w.write_all(&xml).unwrap();
+            w.finish().unwrap().into_inner().len()
+        };
+        let n = deflate();
+        let t = best_of(3, deflate);
         println!(
-            "  deflate level {level}: {n:>10} B  {:.3} s",
-            t.elapsed().as_secs_f64()
+            "  deflate level {level}: {n:>10} B  {:.3} s wall (best of 3), {:.3} s CPU (mean)",
+            t.wall, t.cpu
         );
     }
 }
@@ -96,9 +146,12 @@ fn main() {
             dir.path(),
         );
     }
+    if std::env::var_os("NO_BOX").is_some() {
+        return;
+    }
     let mut big = box_mesh(Vec3::ZERO, Vec3::splat(20.0), 410);
     let bump = |p: Vec3| 0.15 * ((p.x * 1.9).sin() + (p.y * 1.9).sin() + (p.z * 1.9).sin());
     big.transform_positions(|p| p + (p - Vec3::splat(10.0)).normalize() * bump(p));
-    // Kept in /tmp, to be opened in a slicer (`prusa-slicer --info /tmp/displaced_box_410.3mf`).
+    // Kept in /tmp, to be opened in a slicer (`prusa-slicer --info /tmp/displaced_box_410_after.3mf`).
     measure("displaced_box_410", &big, Path::new("/tmp"));
 }

@@ -97,6 +97,9 @@ pub enum ErrorKind {
     /// A mesh to write is not writable as 3MF.
     #[error("cannot write this mesh: {0}")]
     InvalidMesh(InvalidMesh),
+    /// A deflate level outside what the writer supports.
+    #[error("cannot write with deflate level {0}: the levels are 1 (fastest) to 9 (smallest)")]
+    DeflateLevel(u8),
 }
 
 /// Why a mesh cannot be written.

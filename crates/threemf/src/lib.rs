@@ -1,11 +1,15 @@
-//! solidtex 3MF I/O: the format slicers open by default, about 4–6× smaller than binary STL
-//! (measured by `examples/bench_3mf.rs`: 3.7× for a decimated textured cube, whose coordinates
-//! carry all nine digits; 6.2× for an undecimated 0.1 mm remesh; 3.9–4.8× for real models in
-//! the Morton order `solidtex` writes them in).
+//! solidtex 3MF I/O: the format slicers open by default, about 4–7× smaller than binary STL
+//! (measured by `examples/bench_3mf.rs`: 4.1× for a small decimated textured cube and 4.8–5.2×
+//! for the 240 k-triangle decimated outputs of the study presets, whose coordinates carry up
+//! to nine digits; 6.1× for the large-dimple preset; 7.0× for an undecimated 0.1 mm remesh;
+//! 4.3–6.5× for real models).
 //!
 //! - [`write_3mf`] writes a [`Mesh`] as one mesh object in one build item, unit millimetre,
 //!   streaming the XML through deflate; coordinates are written with the shortest decimal that
-//!   reads back as the same `f32`, so a write → read round trip is exact.
+//!   reads back as the same `f32`. By default the vertices and triangles are reordered and each
+//!   triangle's corners rotated for size ([`WriteOrder::Compact`]): reading the file back gives
+//!   the same triangles with the same orientation, bit for bit, numbered differently;
+//!   [`WriteOrder::AsGiven`] keeps the mesh index for index ([`write_3mf_with`]).
 //! - [`read_3mf`] reads the package's root model (found through `_rels/.rels`), instantiates
 //!   every build item — objects, nested components (also in other model parts, as the
 //!   production extension allows) with their transforms composed, mirrored ones re-oriented —
@@ -28,7 +32,9 @@ mod write;
 pub use error::{ErrorKind, InvalidMesh, ThreeMfError};
 pub use read::{read_3mf, read_3mf_from};
 pub use solidtex_mesh::Mesh;
-pub use write::{write_3mf, write_3mf_to};
+pub use write::{
+    WriteOptions, WriteOrder, write_3mf, write_3mf_to, write_3mf_to_with, write_3mf_with,
+};
 
 /// XML namespace of the 3MF core specification.
 pub(crate) const CORE_NAMESPACE: &str = "http://schemas.microsoft.com/3dmanufacturing/core/2015/02";

@@ -4,7 +4,12 @@
 use std::io::{Cursor, Write};
 use std::path::Path;
 
-use solidtex_3mf::{ErrorKind, InvalidMesh, read_3mf, read_3mf_from, write_3mf, write_3mf_to};
+use proptest::prelude::*;
+use solidtex_3mf::{
+    ErrorKind, InvalidMesh, WriteOptions, WriteOrder, read_3mf, read_3mf_from, write_3mf,
+    write_3mf_to, write_3mf_to_with, write_3mf_with,
+};
+use solidtex_mesh::order::spatially_ordered;
 use solidtex_mesh::primitives::{box_mesh, uv_sphere};
 use solidtex_mesh::{Mesh, Vec3};
 
@@ -44,6 +49,51 @@ fn read_model(model_xml: &str) -> Result<Mesh, solidtex_3mf::ThreeMfError> {
     ])))
 }
 
+const AS_GIVEN: WriteOptions = WriteOptions {
+    order: WriteOrder::AsGiven,
+    deflate_level: None,
+};
+
+/// A triangle as its corner positions (bits) in its smallest rotation: the same for every
+/// rotation of the corners (which keeps the orientation), different for the reversed triangle.
+/// The smallest rotation rather than the one starting at the smallest corner, which is
+/// ambiguous for a triangle with a repeated corner.
+fn canonical(c: [Vec3; 3]) -> [[u32; 3]; 3] {
+    let c = c.map(|p| p.to_array().map(f32::to_bits));
+    [c, [c[1], c[2], c[0]], [c[2], c[0], c[1]]]
+        .into_iter()
+        .min()
+        .unwrap()
+}
+
+/// The mesh's triangles as a sorted list of [`canonical`] corner triples: equal for two meshes
+/// with the same triangles, whatever their numbering, order and corner rotation.
+fn triangle_set(m: &Mesh) -> Vec<[[u32; 3]; 3]> {
+    let mut t: Vec<_> = (0..m.triangle_count())
+        .map(|t| canonical(m.corners(t)))
+        .collect();
+    t.sort_unstable();
+    t
+}
+
+/// The vertex positions (bits), sorted.
+fn position_set(m: &Mesh) -> Vec<[u32; 3]> {
+    let mut p: Vec<_> = m
+        .positions
+        .iter()
+        .map(|p| p.to_array().map(f32::to_bits))
+        .collect();
+    p.sort_unstable();
+    p
+}
+
+fn round_trip(m: &Mesh, opts: &WriteOptions) -> Mesh {
+    let bytes = write_3mf_to_with(Cursor::new(Vec::new()), m, opts)
+        .unwrap()
+        .into_inner();
+    read_3mf_from(Cursor::new(bytes)).unwrap()
+}
+
 /// A mesh with coordinates that need all nine significant digits, plus special values.
 fn awkward_mesh() -> Mesh {
     let mut m = uv_sphere(Vec3::new(0.1, -0.2, 0.3), 7.3, 40, 20);
@@ -59,7 +109,7 @@ fn write_then_read_gives_identical_bits() {
     let mesh = awkward_mesh();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("awkward.3mf");
-    write_3mf(&path, &mesh).unwrap();
+    write_3mf_with(&path, &mesh, &AS_GIVEN).unwrap();
     let back = read_3mf(&path).unwrap();
     assert_eq!(back.triangles, mesh.triangles);
     assert_eq!(back.positions.len(), mesh.positions.len());
@@ -79,6 +129,104 @@ fn write_then_read_gives_identical_bits() {
     let mut xml = String::new();
     std::io::Read::read_to_string(&mut zip.by_name("3D/3dmodel.model").unwrap(), &mut xml).unwrap();
     assert!(xml.contains(r#"unit="millimeter""#));
+    // The default (compact) order: the same triangles and positions, bit for bit.
+    write_3mf(&path, &mesh).unwrap();
+    let back = read_3mf(&path).unwrap();
+    assert_eq!(triangle_set(&back), triangle_set(&mesh));
+    assert_eq!(position_set(&back), position_set(&mesh));
+}
+
+#[test]
+fn the_compact_order_keeps_every_triangle_with_its_orientation() {
+    // The unit tetrahedron, outward, its triangles in a scrambled order and corner rotation,
+    // plus an unreferenced vertex (index 2).
+    let p = |x: f32, y: f32, z: f32| Vec3::new(x, y, z);
+    let mesh = Mesh::new(
+        vec![
+            p(0.0, 1.0, 0.0),
+            p(1.0, 0.0, 0.0),
+            p(7.0, 7.0, 7.0),
+            p(0.0, 0.0, 1.0),
+            p(0.0, 0.0, 0.0),
+        ],
+        vec![[3, 1, 0], [4, 3, 0], [1, 3, 4], [0, 1, 4]],
+    );
+    assert!((mesh.signed_volume() - 1.0 / 6.0).abs() < 1e-9);
+    let back = round_trip(&mesh, &WriteOptions::default());
+    // Hand-checked: each face of the outward tetrahedron, counter-clockwise seen from outside.
+    let mut faces = vec![
+        canonical([p(0.0, 0.0, 0.0), p(0.0, 1.0, 0.0), p(1.0, 0.0, 0.0)]), // z = 0
+        canonical([p(0.0, 0.0, 0.0), p(0.0, 0.0, 1.0), p(0.0, 1.0, 0.0)]), // x = 0
+        canonical([p(0.0, 0.0, 0.0), p(1.0, 0.0, 0.0), p(0.0, 0.0, 1.0)]), // y = 0
+        canonical([p(0.0, 0.0, 1.0), p(1.0, 0.0, 0.0), p(0.0, 1.0, 0.0)]), // slanted
+    ];
+    faces.sort_unstable();
+    assert_eq!(triangle_set(&mesh), faces);
+    assert_eq!(triangle_set(&back), faces);
+    // The comparison sees orientation: the mirrored tetrahedron does not match.
+    let mut flipped = back.clone();
+    flipped.triangles.iter_mut().for_each(|t| t.swap(1, 2));
+    assert_ne!(triangle_set(&flipped), faces);
+    assert!((back.signed_volume() - 1.0 / 6.0).abs() < 1e-9);
+    // The unreferenced vertex is kept, last.
+    assert_eq!(back.vertex_count(), 5);
+    assert_eq!(back.positions[4], p(7.0, 7.0, 7.0));
+    assert_eq!(position_set(&back), position_set(&mesh));
+}
+
+/// Coordinates as a decimated, textured mesh has them (up to nine digits) and awkward ones:
+/// signed zeros, a subnormal, huge values. Drawn from a small pool, so some positions repeat
+/// at different indices (as in an unwelded mesh).
+fn awkward_coordinate() -> impl Strategy<Value = f32> {
+    prop_oneof![
+        (-2000i32..2000).prop_map(|i| i as f32 * 0.013_717_3),
+        Just(0.0f32),
+        Just(-0.0f32),
+        Just(1.0e-42f32),
+        Just(3.402_823e38f32),
+        Just(-123_456.79f32),
+    ]
+}
+
+/// Meshes of 1–60 vertices and 1–120 triangles, with repeated corners (degenerate triangles),
+/// repeated triangles and unreferenced vertices.
+fn any_mesh() -> impl Strategy<Value = Mesh> {
+    proptest::collection::vec(
+        (
+            awkward_coordinate(),
+            awkward_coordinate(),
+            awkward_coordinate(),
+        ),
+        1..60,
+    )
+    .prop_flat_map(|positions| {
+        let n = positions.len() as u32;
+        (
+            Just(positions),
+            proptest::collection::vec((0..n, 0..n, 0..n), 1..120),
+        )
+    })
+    .prop_map(|(positions, triangles)| {
+        Mesh::new(
+            positions
+                .into_iter()
+                .map(|(x, y, z)| Vec3::new(x, y, z))
+                .collect(),
+            triangles.into_iter().map(|(a, b, c)| [a, b, c]).collect(),
+        )
+    })
+}
+
+proptest! {
+    #[test]
+    fn any_mesh_reads_back_as_the_same_triangles(mesh in any_mesh()) {
+        let back = round_trip(&mesh, &WriteOptions::default());
+        prop_assert_eq!(back.triangle_count(), mesh.triangle_count());
+        prop_assert_eq!(triangle_set(&back), triangle_set(&mesh));
+        prop_assert_eq!(position_set(&back), position_set(&mesh));
+        // Written as given, it reads back index for index.
+        prop_assert_eq!(round_trip(&mesh, &AS_GIVEN), mesh);
+    }
 }
 
 #[test]
@@ -99,7 +247,19 @@ fn is_several_times_smaller_than_binary_stl() {
         "binary STL {stl} B, 3MF {} B: ratio {ratio:.2}",
         bytes.len()
     );
-    assert_eq!(read_3mf_from(Cursor::new(bytes)).unwrap(), m);
+    // Smaller than the same mesh in Morton order written as given (what `solidtex` wrote
+    // before the compact order).
+    let morton = write_3mf_to_with(Cursor::new(Vec::new()), &spatially_ordered(&m), &AS_GIVEN)
+        .unwrap()
+        .into_inner();
+    assert!(
+        (bytes.len() as f64) < 0.97 * morton.len() as f64,
+        "compact {} B vs Morton {} B",
+        bytes.len(),
+        morton.len()
+    );
+    let back = read_3mf_from(Cursor::new(bytes)).unwrap();
+    assert_eq!(triangle_set(&back), triangle_set(&m));
 }
 
 #[test]
@@ -300,6 +460,19 @@ fn unwritable_meshes_and_paths_are_refused() {
     )
     .unwrap_err();
     assert!(e.to_string().starts_with("/nonexistent-dir/x.3mf: "), "{e}");
+    for level in [0, 10] {
+        let opts = WriteOptions {
+            deflate_level: Some(level),
+            ..WriteOptions::default()
+        };
+        let e = write_3mf_with(&path, &box_mesh(Vec3::ZERO, Vec3::ONE, 1), &opts).unwrap_err();
+        assert!(
+            matches!(e.kind, ErrorKind::DeflateLevel(l) if l == level),
+            "{e}"
+        );
+        assert!(e.to_string().contains("levels are 1 (fastest) to 9"), "{e}");
+        assert!(!path.exists());
+    }
 }
 
 #[test]
