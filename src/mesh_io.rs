@@ -106,9 +106,9 @@ pub fn write_mesh(path: &Path, mesh: &Mesh, format: MeshFormat) -> Result<()> {
             if path.is_dir() {
                 bail!("cannot write {}: it is a directory", path.display());
             }
-            // The same triangles in an order that deflate compresses ~25 % better (a pure
-            // permutation: the file holds exactly the mesh that was checked).
-            solidtex_3mf::write_3mf(path, &solidtex_mesh::order::spatially_ordered(mesh))?
+            // The writer orders the triangles for deflate itself (a pure permutation: the file
+            // holds exactly the mesh that was checked).
+            solidtex_3mf::write_3mf(path, mesh)?
         }
     }
     Ok(())
