@@ -145,6 +145,15 @@ enum Class {
     Fixed,
 }
 
+/// An input sample tracked on an output triangle: position, squared distance bound to that
+/// triangle, next sample of the same triangle. Kept together: the checks read all three.
+#[derive(Clone, Copy)]
+struct Sample {
+    p: Vec3,
+    d2: f32,
+    next: u32,
+}
+
 #[derive(Clone, Copy)]
 struct NewFace {
     t: u32,
@@ -183,12 +192,10 @@ struct Decimator<'a> {
     ver: Vec<u32>,
     /// Feature class of each vertex, kept current by the collapses.
     class: Vec<Class>,
-    /// Input samples (vertices, then edge midpoints): position, first sample of each output
-    /// triangle, next sample of the same triangle, squared distance bound.
-    sample: Vec<Vec3>,
+    /// Input samples (vertices, then edge midpoints), and the first sample of each output
+    /// triangle.
+    sample: Vec<Sample>,
     head: Vec<u32>,
-    next_pt: Vec<u32>,
-    pt_d2: Vec<f32>,
     /// Input triangle near each vertex, where output → input walks start.
     anchor: Vec<u32>,
     /// The input's lowest `z` when the bed plane is locked.
@@ -256,7 +263,7 @@ pub(crate) fn run(
         d.rank_around(&survivors, &mut heap);
     }
     debug_assert!(d.classes_are_current(), "a stale feature class");
-    let bound_in2 = d.pt_d2.iter().fold(0f32, |m, &x| m.max(x)) as f64;
+    let bound_in2 = d.sample.iter().fold(0f32, |m, x| m.max(x.d2)) as f64;
     let (mesh, seeds) = d.output();
     Outcome {
         mesh,
@@ -274,15 +281,22 @@ impl<'a> Decimator<'a> {
         let nv = mesh.positions.len();
         let nt = mesh.triangles.len();
         let quad = vertex_quadrics(&t, mesh);
-        let mut sample = mesh.positions.clone();
+        let mut sample: Vec<Sample> = mesh
+            .positions
+            .iter()
+            .map(|&p| Sample {
+                p,
+                d2: 0.0,
+                next: NONE,
+            })
+            .collect();
         let mut head = vec![NONE; nt];
-        let mut next_pt = vec![NONE; sample.len()];
         let mut anchor = vec![NONE; nv];
         for v in 0..nv {
             let h = t.out[v];
             if h != NONE {
                 let f = h / 3;
-                next_pt[v] = head[f as usize];
+                sample[v].next = head[f as usize];
                 head[f as usize] = v as u32;
                 anchor[v] = f;
             }
@@ -297,9 +311,13 @@ impl<'a> Decimator<'a> {
                     mesh.positions[t.target(h) as usize],
                 );
                 let f = (h / 3) as usize;
-                next_pt.push(head[f]);
-                head[f] = sample.len() as u32;
-                sample.push(((a.as_dvec3() + b.as_dvec3()) * 0.5).as_vec3());
+                let p = ((a.as_dvec3() + b.as_dvec3()) * 0.5).as_vec3();
+                sample.push(Sample {
+                    p,
+                    d2: 0.0,
+                    next: head[f],
+                });
+                head[f] = sample.len() as u32 - 1;
             }
         }
         let mut d = Decimator {
@@ -313,8 +331,6 @@ impl<'a> Decimator<'a> {
             quad,
             ver: vec![0; nv],
             head,
-            pt_d2: vec![0.0; next_pt.len()],
-            next_pt,
             sample,
             anchor,
             bed_z: s.bed_lock.then(|| lowest_z(mesh)),

@@ -158,7 +158,8 @@ impl Decimator<'_> {
             let own = faces.iter().position(|nf| nf.t == f);
             let mut pt = self.head[f as usize];
             while pt != NONE {
-                let q = self.sample[pt as usize].as_dvec3();
+                let sp = self.sample[pt as usize];
+                let q = sp.p.as_dvec3();
                 // Staying on its own (moved) triangle is good enough if that is well within the
                 // budget or no worse than before; otherwise the nearest new triangle takes it.
                 let mut best = (f64::INFINITY, 0u32);
@@ -166,7 +167,7 @@ impl Decimator<'_> {
                     let nf = &faces[k];
                     best = (nf.dist2(q), k as u32);
                 }
-                if best.0 > 0.25 * self.s.tol_in2 && best.0 > self.pt_d2[pt as usize] as f64 {
+                if best.0 > 0.25 * self.s.tol_in2 && best.0 > sp.d2 as f64 {
                     for (k, nf) in faces.iter().enumerate() {
                         // The plane distance bounds the triangle distance from below: a face
                         // whose plane is already farther than the best cannot win.
@@ -185,7 +186,7 @@ impl Decimator<'_> {
                     break 'faces;
                 }
                 pts.push((pt, best.1, best.0 as f32));
-                pt = self.next_pt[pt as usize];
+                pt = sp.next;
             }
         }
         result
@@ -392,9 +393,9 @@ impl Decimator<'_> {
         }
         for &(pt, k, d2) in &sc.pts {
             let f = sc.faces[k as usize].t as usize;
-            self.next_pt[pt as usize] = self.head[f];
+            self.sample[pt as usize].next = self.head[f];
             self.head[f] = pt;
-            self.pt_d2[pt as usize] = d2;
+            self.sample[pt as usize].d2 = d2;
         }
         let (u, v) = (self.t.vert[h as usize], self.t.target(h));
         let ho = self.t.opp[h as usize];

@@ -55,7 +55,7 @@ impl Decimator<'_> {
                         face_anchor[f as usize] = self.in_out_face(pt);
                     }
                 }
-                pt = self.next_pt[pt as usize];
+                pt = self.sample[pt as usize].next;
             }
             if face_anchor[f as usize] == NONE {
                 face_anchor[f as usize] = self.anchor[self.t.vert[3 * t] as usize];
