@@ -17,6 +17,9 @@ use solidtex_mesh::Mesh;
 /// below 2^25, which leaves room for the surfel keys (`cell << 6 | sub-cell` in 31 bits).
 const MAX_CELLS: u64 = 1 << 25;
 
+/// [`CellGrid::indices`] of a point outside the grid (no cell has this index: cells < 2^25).
+pub(crate) const NO_CELL: u32 = u32::MAX;
+
 /// Per-vertex classification.
 pub(crate) const OUTSIDE: u8 = 0;
 /// Corner of a face a candidate's ball may reach.
@@ -46,15 +49,78 @@ impl CellGrid {
     /// Linear index of absolute cell `c`, if inside the grid.
     #[inline]
     pub fn index(&self, c: [i32; 3]) -> Option<u32> {
-        let mut lin = 0i64;
-        for a in (0..3).rev() {
-            let r = c[a] - self.origin[a];
-            if r < 0 || r >= self.dims[a] {
-                return None;
-            }
-            lin = lin * self.dims[a] as i64 + r as i64;
+        // Offsets from the origin as `u32`: a cell below the origin wraps to a huge value, so
+        // one unsigned comparison per axis tests both ends (dims < 2^25, see `MAX_CELLS`).
+        let r = [0, 1, 2].map(|a| c[a].wrapping_sub(self.origin[a]) as u32);
+        let d = self.dims.map(|x| x as u32);
+        let inside = (r[0] < d[0]) & (r[1] < d[1]) & (r[2] < d[2]);
+        inside.then(|| (r[2] * d[1] + r[1]) * d[0] + r[0])
+    }
+
+    /// `index(cell(p))` of every point, [`NO_CELL`] outside the grid (the AVX2 copy when the
+    /// CPU has it: the same cells).
+    pub fn indices(&self, ps: &[Vec3], out: &mut [u32]) {
+        assert_eq!(ps.len(), out.len());
+        #[cfg(target_arch = "x86_64")]
+        if crate::lanes::avx2() {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { self.indices_avx2(ps, out) };
+            return;
         }
-        Some(lin as u32)
+        for (o, &p) in out.iter_mut().zip(ps) {
+            *o = self.index(self.cell(p)).unwrap_or(NO_CELL);
+        }
+    }
+
+    /// [`CellGrid::indices`] eight points at a time: `floor` by `vroundps` equals [`floor`]
+    /// for `|x| < 2^31`; blocks with a coordinate beyond (or NaN), where the scalar conversion
+    /// saturates, take the scalar path.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn indices_avx2(&self, ps: &[Vec3], out: &mut [u32]) {
+        use std::arch::x86_64::*;
+        let inv = _mm256_set1_ps(self.inv);
+        let limit = _mm256_set1_ps(2_147_483_520.0); // the largest f32 below 2^31
+        let sign = _mm256_set1_ps(-0.0);
+        let origin = self.origin.map(|x| _mm256_set1_epi32(x));
+        let d = self.dims.map(|x| _mm256_set1_epi32(x));
+        let last = self.dims.map(|x| _mm256_set1_epi32(x - 1));
+        let mut blocks = ps.chunks_exact(8);
+        let mut outs = out.chunks_exact_mut(8);
+        for (p8, o8) in (&mut blocks).zip(&mut outs) {
+            let axis = |a: usize| {
+                let v: [f32; 8] = std::array::from_fn(|l| p8[l][a]);
+                // SAFETY: `v` holds eight `f32`.
+                _mm256_mul_ps(unsafe { _mm256_loadu_ps(v.as_ptr()) }, inv)
+            };
+            let q = [axis(0), axis(1), axis(2)];
+            let small = |x: __m256| _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_andnot_ps(sign, x), limit);
+            let ok = _mm256_and_ps(_mm256_and_ps(small(q[0]), small(q[1])), small(q[2]));
+            if _mm256_movemask_ps(ok) != 0xff {
+                for (o, &p) in o8.iter_mut().zip(p8) {
+                    *o = self.index(self.cell(p)).unwrap_or(NO_CELL);
+                }
+                continue;
+            }
+            // r = cell − origin (wrapping, as `index`); inside iff r ≤ dims − 1 unsigned.
+            let r = [0, 1, 2].map(|a| {
+                let c = _mm256_cvttps_epi32(_mm256_floor_ps(q[a]));
+                _mm256_sub_epi32(c, origin[a])
+            });
+            let inside =
+                [0, 1, 2].map(|a| _mm256_cmpeq_epi32(_mm256_min_epu32(r[a], last[a]), r[a]));
+            let inside = _mm256_and_si256(_mm256_and_si256(inside[0], inside[1]), inside[2]);
+            let lin = _mm256_add_epi32(
+                _mm256_mullo_epi32(_mm256_add_epi32(_mm256_mullo_epi32(r[2], d[1]), r[1]), d[0]),
+                r[0],
+            );
+            let lin = _mm256_or_si256(lin, _mm256_andnot_si256(inside, _mm256_set1_epi32(-1)));
+            // SAFETY: `o8` holds eight `u32`.
+            unsafe { _mm256_storeu_si256(o8.as_mut_ptr().cast(), lin) };
+        }
+        for (o, &p) in outs.into_remainder().iter_mut().zip(blocks.remainder()) {
+            *o = self.index(self.cell(p)).unwrap_or(NO_CELL);
+        }
     }
 
     /// Absolute cell coordinates of linear index `lin`.
@@ -67,7 +133,7 @@ impl CellGrid {
         [x + self.origin[0], y + self.origin[1], z + self.origin[2]]
     }
 
-    fn cells(&self) -> usize {
+    pub fn cells(&self) -> usize {
         self.dims.iter().map(|&d| d as usize).product()
     }
 }
@@ -111,11 +177,15 @@ pub(crate) fn find(mesh: &Mesh, features: &[u32], radius: f32) -> Band {
         .enumerate()
         .map(|(c, out)| {
             let mut found = Vec::new();
+            let base = c * CHUNK;
+            let mut lins = [0u32; CHUNK];
+            let lins = &mut lins[..out.len()];
+            grid.indices(&mesh.positions[base..base + out.len()], lins);
             for (i, o) in out.iter_mut().enumerate() {
-                let v = c * CHUNK + i;
-                let Some(lin) = grid.index(grid.cell(mesh.positions[v])) else {
+                let (v, lin) = (base + i, lins[i]);
+                if lin == NO_CELL {
                     continue;
-                };
+                }
                 if bit(&cand, lin) {
                     *o = CANDIDATE;
                     found.push(((lin as u64) << 32) | v as u64);
@@ -170,16 +240,21 @@ fn grid_for(mesh: &Mesh, features: &[u32], radius: f32) -> CellGrid {
     }
 }
 
-/// Stable sort of `v` by the low `bits` bits of each entry's high 32-bit word: a
-/// least-significant-digit radix sort with 11-bit digits, linear in `v.len()`. Entries that come
+/// Stable sort of `v` by the low `bits` bits of each entry's high 32-bit word (the higher bits
+/// must be zero): a least-significant-digit radix sort with digits of at most 14 bits (as few
+/// passes as that allows: a 28-bit key takes two), linear in `v.len()`. Entries that come
 /// ascending in their low word end up ascending in the whole `u64`.
 pub(crate) fn sort_by_high_word(v: &mut Vec<u64>, bits: u32) {
-    const DIGIT: u32 = 11;
+    if bits == 0 {
+        return;
+    }
+    let passes = bits.div_ceil(14);
+    let digit_bits = bits.div_ceil(passes);
     let mut tmp = vec![0u64; v.len()];
     let mut shift = 32;
     while shift < 32 + bits {
-        let digit = |x: u64| ((x >> shift) & ((1 << DIGIT) - 1)) as usize;
-        let mut offsets = vec![0usize; 1 << DIGIT];
+        let digit = |x: u64| ((x >> shift) & ((1 << digit_bits) - 1)) as usize;
+        let mut offsets = vec![0usize; 1 << digit_bits];
         for &x in v.iter() {
             offsets[digit(x)] += 1;
         }
@@ -193,7 +268,7 @@ pub(crate) fn sort_by_high_word(v: &mut Vec<u64>, bits: u32) {
             offsets[d] += 1;
         }
         std::mem::swap(v, &mut tmp);
-        shift += DIGIT;
+        shift += digit_bits;
     }
 }
 
@@ -260,19 +335,58 @@ mod tests {
 
     #[test]
     fn radix_sort_is_a_stable_sort_by_the_high_word() {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut v: Vec<u64> = (0..5000u64)
-            .map(|i| {
-                state ^= state << 13;
-                state ^= state >> 7;
-                state ^= state << 17;
-                ((state % 300_000) << 32) | i
-            })
-            .collect();
-        let mut expected = v.clone();
-        expected.sort_unstable();
-        sort_by_high_word(&mut v, 19);
-        assert_eq!(v, expected);
+        // One, two (14-bit digits) and three passes.
+        for (modulus, bits) in [
+            (1_000u64, 10),
+            (300_000, 19),
+            (200_000_000, 28),
+            (1 << 32, 32),
+        ] {
+            let mut state = 0x2545_f491_4f6c_dd1du64;
+            let mut v: Vec<u64> = (0..5000u64)
+                .map(|i| {
+                    state ^= state << 13;
+                    state ^= state >> 7;
+                    state ^= state << 17;
+                    ((state % modulus) << 32) | i
+                })
+                .collect();
+            let mut expected = v.clone();
+            expected.sort_unstable();
+            sort_by_high_word(&mut v, bits);
+            assert_eq!(v, expected, "{bits} bits");
+        }
+    }
+
+    #[test]
+    fn batched_indices_match_scalar() {
+        let g = CellGrid {
+            inv: 2.5,
+            origin: [-7, 3, -2],
+            dims: [40, 9, 17],
+        };
+        let mut ps = Vec::new();
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for i in 0..1003 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let u = |k: u32| ((state >> (k * 16)) & 0xffff) as f32 / 65535.0;
+            let p = Vec3::new(u(0) * 24.0 - 6.0, u(1) * 8.0 - 1.0, u(2) * 10.0 - 3.0);
+            ps.push(match i % 97 {
+                5 => Vec3::new(1e12, p.y, p.z),
+                6 => Vec3::new(p.x, -3e10, p.z),
+                7 => Vec3::new(p.x, p.y, f32::NAN),
+                8 => Vec3::new(-2.8, 1.2, -0.8), // exactly on cell corners
+                _ => p,
+            });
+        }
+        let mut out = vec![0u32; ps.len()];
+        g.indices(&ps, &mut out);
+        for (p, &o) in ps.iter().zip(&out) {
+            assert_eq!(o, g.index(g.cell(*p)).unwrap_or(NO_CELL), "{p}");
+        }
+        assert!(out.contains(&NO_CELL) && out.iter().any(|&o| o != NO_CELL));
     }
 
     #[test]

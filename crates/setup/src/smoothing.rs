@@ -74,7 +74,7 @@ struct Faces {
     /// Surfels in band-cell order, structure of arrays.
     surfels: Surfels,
     /// Band cell index → range of its surfels.
-    ranges: FxHashMap<u32, (u32, u32)>,
+    ranges: SurfelIndex,
     /// Faces wider than `R/2`, with their ids (only in meshes coarser than `R/2`).
     large: Option<(TriangleBvh, Vec<u32>)>,
 }
@@ -100,10 +100,30 @@ impl Surfels {
             self.n[a].push(n[a]);
         }
     }
-    fn extend_from(&mut self, other: &Surfels, i: usize) {
-        for a in 0..3 {
-            self.c[a].push(other.c[a][i]);
-            self.n[a].push(other.n[a][i]);
+    /// Appends the surfels of `other` in `range` whose centroid passes `keep`, in order
+    /// (branch-free: every one is written, the kept ones advance the end).
+    fn extend_kept(
+        &mut self,
+        other: &Surfels,
+        range: std::ops::Range<usize>,
+        keep: impl Fn(Vec3) -> bool,
+    ) {
+        let start = self.len();
+        let end = start + range.len();
+        for v in self.c.iter_mut().chain(&mut self.n) {
+            v.resize(end, 0.0);
+        }
+        let mut n = start;
+        for i in range {
+            let c = Vec3::new(other.c[0][i], other.c[1][i], other.c[2][i]);
+            for a in 0..3 {
+                self.c[a][n] = c[a];
+                self.n[a][n] = other.n[a][i];
+            }
+            n += keep(c) as usize;
+        }
+        for v in self.c.iter_mut().chain(&mut self.n) {
+            v.truncate(n);
         }
     }
     /// Pads to a multiple of [`LANES`] with entries too far away to count.
@@ -158,11 +178,17 @@ impl Faces {
             })
             .collect();
         // Ascending in face id already: a stable sort by key gives (key, face) order, with the
-        // large faces (top bit) last.
-        band::sort_by_high_word(&mut entries, 32);
+        // large faces (top bit) last. Small-face keys are below `cells << 6`, so without large
+        // faces fewer key bits (radix passes) suffice.
+        let key_bits = if any_large {
+            32
+        } else {
+            32 - ((grid.cells() << 6) as u32 - 1).leading_zeros()
+        };
+        band::sort_by_high_word(&mut entries, key_bits);
         let split = entries.partition_point(|&e| e & LARGE == 0);
         let large_ids: Vec<u32> = entries[split..].iter().map(|&e| e as u32).collect();
-        let (surfels, ranges) = surfels(mesh, &entries[..split]);
+        let (surfels, ranges) = surfels(mesh, &entries[..split], grid);
         let large = (!large_ids.is_empty()).then(|| {
             let sub = Mesh::new(
                 mesh.positions.clone(),
@@ -214,9 +240,67 @@ impl Faces {
     }
 }
 
+/// The surfels of any run of consecutive band cells (by linear index) as one range of the
+/// cell-ordered surfel arrays: a bitmap of the cells that have surfels, its rank per 64-bit word,
+/// and the first surfel of each such cell. A gather reads the three cells `x − 1 ..= x + 1` of a
+/// grid row with two rank queries instead of three hash lookups; the surfels come out in the
+/// same order (cell by cell, each cell's in array order).
+struct SurfelIndex {
+    /// Bit per grid cell: the cell has surfels.
+    bits: Vec<u64>,
+    /// Set bits in the words before each word.
+    word_rank: Vec<u32>,
+    /// Index of the first surfel of the `r`-th cell with surfels; one more entry, the total.
+    starts: Vec<u32>,
+}
+
+impl SurfelIndex {
+    /// From the (ascending) band cell of every surfel.
+    fn build(cells: impl Iterator<Item = u32>, grid_cells: usize) -> Self {
+        let mut bits = vec![0u64; grid_cells.div_ceil(64) + 1];
+        let mut starts = Vec::new();
+        let mut prev = None;
+        let mut total = 0u32;
+        for cell in cells {
+            if prev != Some(cell) {
+                bits[(cell >> 6) as usize] |= 1 << (cell & 63);
+                starts.push(total);
+                prev = Some(cell);
+            }
+            total += 1;
+        }
+        starts.push(total);
+        let mut word_rank = Vec::with_capacity(bits.len());
+        let mut rank = 0u32;
+        for w in &bits {
+            word_rank.push(rank);
+            rank += w.count_ones();
+        }
+        SurfelIndex {
+            bits,
+            word_rank,
+            starts,
+        }
+    }
+
+    /// Number of cells with surfels below cell `lin` (`lin ≤` the grid's cell count).
+    #[inline]
+    fn rank(&self, lin: u32) -> usize {
+        let w = (lin >> 6) as usize;
+        let below = self.bits[w] & ((1u64 << (lin & 63)) - 1);
+        (self.word_rank[w] + below.count_ones()) as usize
+    }
+
+    /// The surfels of cells `lo ..= hi`, as an index range.
+    #[inline]
+    fn range(&self, lo: u32, hi: u32) -> std::ops::Range<usize> {
+        self.starts[self.rank(lo)] as usize..self.starts[self.rank(hi + 1)] as usize
+    }
+}
+
 /// Aggregates the sorted `(key << 32 | face)` entries into surfels (faces summed in id order, in
-/// `f64`), and the range of surfels of every band cell (`key >> 6`).
-fn surfels(mesh: &Mesh, entries: &[u64]) -> (Surfels, FxHashMap<u32, (u32, u32)>) {
+/// `f64`), and the index of the surfels of every band cell (`key >> 6`).
+fn surfels(mesh: &Mesh, entries: &[u64], grid: &CellGrid) -> (Surfels, SurfelIndex) {
     let key = |i: usize| (entries[i] >> 32) as u32;
     let mut starts: Vec<usize> = (0..entries.len())
         .into_par_iter()
@@ -229,7 +313,9 @@ fn surfels(mesh: &Mesh, entries: &[u64]) -> (Surfels, FxHashMap<u32, (u32, u32)>
         .with_min_len(256)
         .filter_map(|w| {
             let (mut normal, mut centroid, mut area_sum) = (DVec3::ZERO, DVec3::ZERO, 0.0);
-            for &e in &entries[w[0]..w[1]] {
+            for (i, &e) in entries.iter().enumerate().take(w[1]).skip(w[0]) {
+                // The faces come in cell order, scattered over the mesh.
+                prefetch_face(mesh, entries, i);
                 let t = e as u32 as usize;
                 let corners = mesh.corners_f64(t);
                 let n = mesh.triangle_normal_f64(t);
@@ -251,16 +337,39 @@ fn surfels(mesh: &Mesh, entries: &[u64]) -> (Surfels, FxHashMap<u32, (u32, u32)>
         })
         .collect();
     let mut out = Surfels::default();
-    let mut ranges = FxHashMap::default();
-    let mut start = 0usize;
-    for (i, (cell, c, n)) in built.iter().enumerate() {
+    for (_, c, n) in &built {
         out.push(*c, *n);
-        if i + 1 == built.len() || built[i + 1].0 != *cell {
-            ranges.insert(*cell, (start as u32, i as u32 + 1));
-            start = i + 1;
+    }
+    let index = SurfelIndex::build(built.iter().map(|b| b.0), grid.cells());
+    (out, index)
+}
+
+/// A hint to fetch the cache line of `x` (no effect on any result).
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: prefetching is only a hint, and the address is that of a live value.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+            (x as *const T).cast(),
+        )
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
+/// Prefetch hints for the aggregation's face accesses: the triangle of the face eight entries
+/// ahead, the corners of the one four ahead.
+#[inline(always)]
+fn prefetch_face(mesh: &Mesh, entries: &[u64], i: usize) {
+    if let Some(&e) = entries.get(i + 8) {
+        prefetch(&mesh.triangles[e as u32 as usize]);
+    }
+    if let Some(&e) = entries.get(i + 4) {
+        for &v in &mesh.triangles[e as u32 as usize] {
+            prefetch(&mesh.positions[v as usize]);
         }
     }
-    (out, ranges)
 }
 
 /// Feature vertices bucketed in cells of twice the band cell (`≥ 2R`): the features within
@@ -303,6 +412,11 @@ impl FeatureGrid {
 #[derive(Default)]
 struct Scratch {
     features: [Vec<f32>; 3],
+    /// The feature bucket the pool below was gathered around, and the features of its 27
+    /// neighbouring buckets in gather order, unfiltered: consecutive band cells mostly share
+    /// the bucket, so the hash lookups are done once per bucket.
+    feature_bucket: Option<[i32; 3]>,
+    feature_pool: Vec<Vec3>,
     surfels: Surfels,
     hits: Vec<u32>,
 }
@@ -345,7 +459,12 @@ fn average(
                 return out;
             }
             gather_surfels(s, faces, grid, c, |p| box_dist2(p) < reach2);
-            for &e in &cand[w[0]..w[1]] {
+            for (i, &e) in cand.iter().enumerate().take(w[1]).skip(w[0]) {
+                // Candidates come in cell order, scattered over the vertex arrays.
+                if let Some(&ahead) = cand.get(i + 8) {
+                    prefetch(&mesh.positions[ahead as u32 as usize]);
+                    prefetch(&normals[ahead as u32 as usize]);
+                }
                 let v = e as u32;
                 let p = mesh.positions[v as usize];
                 let d2 = nearest2(&s.features, p);
@@ -371,21 +490,26 @@ fn average(
 }
 
 fn gather_features(s: &mut Scratch, g: &FeatureGrid, c: [i32; 3], keep: impl Fn(Vec3) -> bool) {
-    s.features.iter_mut().for_each(Vec::clear);
     let h = c.map(|x| x.div_euclid(2));
-    for dz in -1..=1 {
-        for dy in -1..=1 {
-            for dx in -1..=1 {
-                let Some(&(a, b)) = g.cells.get(&[h[0] + dx, h[1] + dy, h[2] + dz]) else {
-                    continue;
-                };
-                for &p in &g.points[a as usize..b as usize] {
-                    if keep(p) {
-                        for k in 0..3 {
-                            s.features[k].push(p[k]);
-                        }
+    if s.feature_bucket != Some(h) {
+        s.feature_pool.clear();
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    if let Some(&(a, b)) = g.cells.get(&[h[0] + dx, h[1] + dy, h[2] + dz]) {
+                        s.feature_pool
+                            .extend_from_slice(&g.points[a as usize..b as usize]);
                     }
                 }
+            }
+        }
+        s.feature_bucket = Some(h);
+    }
+    s.features.iter_mut().for_each(Vec::clear);
+    for &p in &s.feature_pool {
+        if keep(p) {
+            for k in 0..3 {
+                s.features[k].push(p[k]);
             }
         }
     }
@@ -402,22 +526,19 @@ fn gather_surfels(
     keep: impl Fn(Vec3) -> bool,
 ) {
     s.surfels.clear();
+    // The cells x − 1 ..= x + 1 inside the grid: consecutive linear indices in every row.
+    let x0 = (c[0] - 1).max(grid.origin[0]);
+    let x1 = (c[0] + 1).min(grid.origin[0] + grid.dims[0] - 1);
     for dz in -1..=1 {
         for dy in -1..=1 {
-            for dx in -1..=1 {
-                let Some(lin) = grid.index([c[0] + dx, c[1] + dy, c[2] + dz]) else {
-                    continue;
-                };
-                let Some(&(a, b)) = faces.ranges.get(&lin) else {
-                    continue;
-                };
-                let all = &faces.surfels;
-                for i in a as usize..b as usize {
-                    if keep(Vec3::new(all.c[0][i], all.c[1][i], all.c[2][i])) {
-                        s.surfels.extend_from(all, i);
-                    }
-                }
-            }
+            let (Some(lo), Some(hi)) = (
+                grid.index([x0, c[1] + dy, c[2] + dz]),
+                grid.index([x1, c[1] + dy, c[2] + dz]),
+            ) else {
+                continue;
+            };
+            s.surfels
+                .extend_kept(&faces.surfels, faces.ranges.range(lo, hi), &keep);
         }
     }
     s.surfels.pad();
@@ -440,7 +561,40 @@ fn nearest2(pts: &[Vec<f32>; 3], p: Vec3) -> f32 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn nearest2_avx2(pts: &[Vec<f32>; 3], p: Vec3) -> f32 {
-    nearest2_generic(pts, p)
+    use std::arch::x86_64::*;
+    let len = pts[0].len();
+    assert!(len.is_multiple_of(LANES) && pts[1].len() == len && pts[2].len() == len);
+    let (px, py, pz) = (
+        _mm256_set1_ps(p.x),
+        _mm256_set1_ps(p.y),
+        _mm256_set1_ps(p.z),
+    );
+    let mut best = _mm256_set1_ps(f32::INFINITY);
+    for i in (0..len).step_by(LANES) {
+        // SAFETY: `i + 8 ≤ len` for all three arrays (asserted above).
+        let (x, y, z) = unsafe {
+            (
+                _mm256_loadu_ps(pts[0].as_ptr().add(i)),
+                _mm256_loadu_ps(pts[1].as_ptr().add(i)),
+                _mm256_loadu_ps(pts[2].as_ptr().add(i)),
+            )
+        };
+        let (dx, dy, dz) = (
+            _mm256_sub_ps(x, px),
+            _mm256_sub_ps(y, py),
+            _mm256_sub_ps(z, pz),
+        );
+        let d2 = _mm256_add_ps(
+            _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
+            _mm256_mul_ps(dz, dz),
+        );
+        // `F8::min(best, d2)`: `best` where `best < d2`, else `d2`, as `minps` does.
+        best = _mm256_min_ps(best, d2);
+    }
+    let mut lanes = [0.0f32; LANES];
+    // SAFETY: `lanes` holds eight `f32`.
+    unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), best) };
+    lanes.iter().copied().fold(f32::INFINITY, f32::min)
 }
 
 #[inline(always)] // into both copies of `nearest2`
@@ -472,7 +626,46 @@ fn ball_sum(s: &Surfels, p: Vec3, inv_r2: f32) -> Vec3 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn ball_sum_avx2(s: &Surfels, p: Vec3, inv_r2: f32) -> Vec3 {
-    ball_sum_generic(s, p, inv_r2)
+    use std::arch::x86_64::*;
+    let len = s.len();
+    assert!(len.is_multiple_of(LANES) && s.c.iter().chain(&s.n).all(|v| v.len() == len));
+    let (px, py, pz) = (
+        _mm256_set1_ps(p.x),
+        _mm256_set1_ps(p.y),
+        _mm256_set1_ps(p.z),
+    );
+    let (inv, one) = (_mm256_set1_ps(inv_r2), _mm256_set1_ps(1.0));
+    let mut acc = [_mm256_setzero_ps(); 3];
+    for i in (0..len).step_by(LANES) {
+        // SAFETY: `i + 8 ≤ len` for all six arrays (asserted above).
+        let load = |v: &Vec<f32>| unsafe { _mm256_loadu_ps(v.as_ptr().add(i)) };
+        let (dx, dy, dz) = (
+            _mm256_sub_ps(load(&s.c[0]), px),
+            _mm256_sub_ps(load(&s.c[1]), py),
+            _mm256_sub_ps(load(&s.c[2]), pz),
+        );
+        // The generic copy's operations in its order: ((dx² + dy²) + dz²)·inv_r2, (1 − q)²
+        // where q < 1 (a bit mask, as `M8::select` with zero), w·n added per axis.
+        let q = _mm256_mul_ps(
+            _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
+                _mm256_mul_ps(dz, dz),
+            ),
+            inv,
+        );
+        let u = _mm256_sub_ps(one, q);
+        let w = _mm256_and_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(q, one), _mm256_mul_ps(u, u));
+        for (a, n) in acc.iter_mut().zip(&s.n) {
+            *a = _mm256_add_ps(*a, _mm256_mul_ps(w, load(n)));
+        }
+    }
+    let sum = |v: __m256| {
+        let mut lanes = F8::splat(0.0);
+        // SAFETY: `lanes.0` holds eight `f32`.
+        unsafe { _mm256_storeu_ps(lanes.0.as_mut_ptr(), v) };
+        lanes.sum()
+    };
+    Vec3::new(sum(acc[0]), sum(acc[1]), sum(acc[2]))
 }
 
 #[inline(always)] // into both copies of `ball_sum`

@@ -5,7 +5,7 @@
 //! `cargo run --release -p solidtex-texture --example bench_guard [-- REPEATS [CASE [cert]]]`,
 //! CASE one of `scales`, `noise`, `plain` (scales along plain normals: many conflicts); default
 //! all. A third argument `cert` skips the `certificate: false` runs. CPU figures are the best
-//! of REPEATS runs.
+//! of REPEATS runs; the phase table is each phase's best CPU over REPEATS more runs.
 #![allow(clippy::print_stdout)]
 
 use std::sync::Mutex;
@@ -55,16 +55,16 @@ impl Progress for Phases {
 }
 
 impl Phases {
-    fn print(&self, end: Instant, end_cpu: f64) {
+    /// Per phase name: (wall, CPU) seconds of this run, in order.
+    fn times(&self, end: Instant, end_cpu: f64) -> Vec<(String, f64, f64)> {
         let v = self.0.lock().unwrap();
-        for (i, (name, t, c)) in v.iter().enumerate() {
-            let (next, next_cpu) = v.get(i + 1).map_or((end, end_cpu), |n| (n.1, n.2));
-            println!(
-                "    {name:<36} {:>5.2} s wall {:>5.2} s CPU",
-                (next - *t).as_secs_f64(),
-                next_cpu - c
-            );
-        }
+        v.iter()
+            .enumerate()
+            .map(|(i, (name, t, c))| {
+                let (next, next_cpu) = v.get(i + 1).map_or((end, end_cpu), |n| (n.1, n.2));
+                (name.clone(), (next - *t).as_secs_f64(), next_cpu - c)
+            })
+            .collect()
     }
 }
 
@@ -128,8 +128,31 @@ fn main() {
                 g.rounds
             );
         }
-        let phases = Phases(Mutex::new(Vec::new()));
-        texture(&mesh, &p(true, true), &phases).unwrap();
-        phases.print(Instant::now(), cpu_seconds());
+        // Per phase, the best CPU (and its wall) over REPEATS runs: phases are short, so single
+        // runs are dominated by the other users' load.
+        let mut best: Vec<(String, f64, f64)> = Vec::new();
+        for _ in 0..repeats {
+            let phases = Phases(Mutex::new(Vec::new()));
+            texture(&mesh, &p(true, true), &phases).unwrap();
+            let times = phases.times(Instant::now(), cpu_seconds());
+            if best.is_empty() {
+                best = times;
+            } else {
+                for (b, t) in best.iter_mut().zip(times) {
+                    if t.2 < b.2 {
+                        *b = t;
+                    }
+                }
+            }
+        }
+        let guard: f64 = best
+            .iter()
+            .filter(|b| b.0.starts_with("guard"))
+            .map(|b| b.2)
+            .sum();
+        for (name, wall, cpu) in &best {
+            println!("    {name:<36} {wall:>5.2} s wall {cpu:>5.3} s CPU");
+        }
+        println!("    sum of the guard phases (best each)  {guard:>5.3} s CPU");
     }
 }

@@ -4,11 +4,12 @@
 //! stage (guard off) on cubes of 0.5 M, 2 M and 8 M vertices, with the exponent `k` of the
 //! least-squares fit `cpu ∝ vertices^k` (1 = linear; issue 4).
 //!
-//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS [PATTERN [scaling|noscaling|profile|profile_owned]]]`
+//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS [PATTERN [scaling|noscaling|profile|profile_owned|phases]]]`
 //!
 //! `stage owned` is [`texture_owned`] (the triangle list moved, not copied).
 //!
-//! `profile` runs only the unguarded stage `REPEATS` times (for `perf record`).
+//! `profile` runs only the unguarded stage `REPEATS` times (for `perf record`); `phases` prints
+//! wall and CPU seconds per pass of [`texture_owned`] (guard off).
 //!
 //! The machine is shared: rates are given per CPU-second (`M v/cpu-s·2` is the 2-core rate the
 //! CPU time implies), next to wall time. Per-pass CPU comes from the per-thread run times in
@@ -17,7 +18,7 @@
 
 use rayon::prelude::*;
 use solidtex_mesh::bench::{self, fitted_exponent};
-use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
+use solidtex_mesh::{Mesh, NoProgress, Progress, Vec3, primitives};
 use solidtex_texture::{TextureParams, texture, texture_owned};
 
 /// Best wall time and mean CPU seconds of `repeats` runs.
@@ -93,6 +94,51 @@ fn scaling(repeats: usize, only: Option<&str>) {
     }
 }
 
+/// Wall and CPU seconds per phase of [`texture_owned`] (guard off), mean of `repeats` runs; the
+/// wall column shows which passes leave a core idle. `(start)` is the time before the first
+/// phase (validation, input scan), `(end)` the report after the last.
+fn owned_phases(mesh: &Mesh, name: &str, repeats: usize) {
+    let (_, json) = PATTERNS.iter().find(|(n, _)| *n == name).unwrap();
+    let mut params: TextureParams =
+        serde_json::from_str(&format!(r#"{{"pattern": {json}}}"#)).unwrap();
+    params.guard.enabled = false;
+    let repeats = repeats.max(1);
+    let mut total: Vec<(String, f64, f64)> = Vec::new();
+    for _ in 0..repeats {
+        let copy = mesh.clone();
+        let timer = bench::PhaseTimer::default();
+        timer.phase("(start)", None);
+        let out = texture_owned(copy, &params, &timer).unwrap();
+        timer.phase("(end)", None);
+        let end = std::time::Instant::now();
+        let walls = timer.phases(end);
+        let cpus = timer.cpu_phases();
+        drop(out);
+        let rows: Vec<(String, f64, f64)> = walls
+            .into_iter()
+            .zip(cpus)
+            .map(|((n, w), (_, c))| (n, w, c))
+            .collect();
+        if total.is_empty() {
+            total = rows;
+        } else {
+            for (t, r) in total.iter_mut().zip(rows) {
+                t.1 += r.1;
+                t.2 += r.2;
+            }
+        }
+    }
+    let r = repeats as f64;
+    println!("{name} texture_owned phases, mean of {repeats}: wall s, cpu s");
+    let (mut w, mut c) = (0.0, 0.0);
+    for (n, tw, tc) in &total {
+        println!("  {n:<24} {:>7.4} {:>7.4}", tw / r, tc / r);
+        w += tw / r;
+        c += tc / r;
+    }
+    println!("  {:<24} {w:>7.4} {c:>7.4}", "total");
+}
+
 fn main() {
     let mut args = std::env::args().skip(1);
     let repeats: usize = args.next().map_or(3, |s| s.parse().unwrap());
@@ -100,6 +146,10 @@ fn main() {
     let mode = args.next();
     let with_scaling = mode.as_deref().is_none_or(|s| s != "noscaling");
     let mesh = cube(2e6);
+    if mode.as_deref() == Some("phases") {
+        owned_phases(&mesh, only.as_deref().unwrap_or("scales"), repeats);
+        return;
+    }
     if mode.as_deref() == Some("profile_owned") {
         // As `profile`, through `texture_owned` (copies made before the clock starts).
         let name = only.as_deref().unwrap_or("scales");
@@ -171,6 +221,15 @@ fn main() {
                 .collect::<Vec<f32>>()
         });
         row(name, "f only", wall, cpu);
+        // The same through the batch method the stage uses (`HeightField::heights`).
+        let (wall, cpu) = best_of(repeats, || {
+            let mut out = vec![0.0f32; mesh.positions.len()];
+            out.par_chunks_mut(4096)
+                .zip(mesh.positions.par_chunks(4096))
+                .for_each(|(o, ps)| field.heights(ps, o));
+            out
+        });
+        row(name, "f batch", wall, cpu);
         let (wall, cpu) = best_of(1, || texture(&mesh, &guarded, &NoProgress).unwrap());
         row(name, "stage+guard", wall, cpu);
     }

@@ -17,6 +17,46 @@ use crate::stage::Tally;
 /// Vertices per work item.
 const CHUNK: usize = 1 << 13;
 
+/// Vertices per batch of `f` evaluations ([`HeightField::heights`]).
+const BATCH: usize = 256;
+
+/// One batch's weights and the heights of its unmasked vertices, on the stack.
+struct Batch {
+    weights: [f32; BATCH],
+    points: [Vec3; BATCH],
+    heights: [f32; BATCH],
+    unmasked: usize,
+}
+
+impl Batch {
+    fn new() -> Self {
+        Batch {
+            weights: [0.0; BATCH],
+            points: [Vec3::ZERO; BATCH],
+            heights: [0.0; BATCH],
+            unmasked: 0,
+        }
+    }
+
+    /// The weights of vertices `base..base + ps.len()` and `f` at the unmasked ones (in
+    /// vertex order; `f` is not evaluated where `m = 0`).
+    fn evaluate(&mut self, ps: &[Vec3], base: usize, field: &dyn HeightField, marks: &Marks) {
+        let mut n = 0;
+        for (i, &p) in ps.iter().enumerate() {
+            let w = marks.weight(base + i);
+            self.weights[i] = w;
+            self.points[n] = p;
+            n += (w != 0.0) as usize;
+        }
+        self.unmasked = n;
+        field.heights(&self.points[..n], &mut self.heights[..n]);
+    }
+
+    fn heights(&self) -> &[f32] {
+        &self.heights[..self.unmasked]
+    }
+}
+
 /// New positions, the tally of `m·f` and the number of clamped vertices.
 pub(crate) struct Displaced {
     pub positions: Vec<Vec3>,
@@ -39,40 +79,45 @@ pub(crate) fn displace(
         .par_chunks_mut(CHUNK)
         .enumerate()
         .map(|(c, out)| {
-            let base = c * CHUNK;
             let mut t = Tally::EMPTY;
             let mut clamped = 0;
-            for (i, o) in out.iter_mut().enumerate() {
-                let v = base + i;
-                let p = positions[v];
-                let w = marks.weight(v);
-                if w == 0.0 {
-                    // Masked: exactly unchanged, `m·f = 0` (f is not evaluated).
-                    *o = p;
-                    t.masked += 1;
-                    t.min_d = t.min_d.min(0.0);
-                    t.max_d = t.max_d.max(0.0);
-                    continue;
-                }
-                let h = field.height(p);
-                t.blended += (w < 1.0) as usize;
-                let wd = w * h;
-                t.min_d = t.min_d.min(wd);
-                t.max_d = t.max_d.max(wd);
-                let d = w as f64 * h as f64;
-                let n = *o;
-                let q = if d == 0.0 || n == Vec3::ZERO {
-                    p
-                } else {
-                    let mut q = (p.as_dvec3() + n.as_dvec3() * d).as_vec3();
-                    if let Some(z) = bed_z.filter(|&z| q.z < z) {
-                        q.z = z;
-                        clamped += 1;
+            let mut batch = Batch::new();
+            for (b, block) in out.chunks_mut(BATCH).enumerate() {
+                let base = c * CHUNK + b * BATCH;
+                let ps = &positions[base..base + block.len()];
+                batch.evaluate(ps, base, field, marks);
+                let mut heights = batch.heights().iter();
+                for (i, o) in block.iter_mut().enumerate() {
+                    let p = ps[i];
+                    let w = batch.weights[i];
+                    if w == 0.0 {
+                        // Masked: exactly unchanged, `m·f = 0` (f is not evaluated).
+                        *o = p;
+                        t.masked += 1;
+                        t.min_d = t.min_d.min(0.0);
+                        t.max_d = t.max_d.max(0.0);
+                        continue;
                     }
-                    q
-                };
-                t.displaced += (q != p) as usize;
-                *o = q;
+                    let h = *heights.next().expect("one height per unmasked vertex");
+                    t.blended += (w < 1.0) as usize;
+                    let wd = w * h;
+                    t.min_d = t.min_d.min(wd);
+                    t.max_d = t.max_d.max(wd);
+                    let d = w as f64 * h as f64;
+                    let n = *o;
+                    let q = if d == 0.0 || n == Vec3::ZERO {
+                        p
+                    } else {
+                        let mut q = (p.as_dvec3() + n.as_dvec3() * d).as_vec3();
+                        if let Some(z) = bed_z.filter(|&z| q.z < z) {
+                            q.z = z;
+                            clamped += 1;
+                        }
+                        q
+                    };
+                    t.displaced += (q != p) as usize;
+                    *o = q;
+                }
             }
             (t, clamped)
         })

@@ -18,7 +18,8 @@
 //!
 //! Before both, a flat-patch certificate (`guard_cert`) marks the vertices whose ray and the
 //! triangles whose pair tests provably find nothing; only the rest is cast (on a BVH of what
-//! those rays can reach) and tested (pairs of two flagged triangles). Where conflicts are found,
+//! those rays can reach) and tested (pairs of two flagged triangles, most of them cleared by the
+//! premise-free filters of `guard_sep` before the exact test). Where conflicts are found,
 //! the resolution rounds work on a BVH over the whole displaced mesh, as without the
 //! certificate, and the final confirmation uses a fresh certificate of the attenuated field.
 //!
@@ -34,6 +35,7 @@ use solidtex_mesh::{Aabb, Mesh, Progress, TriangleBvh, Vec3};
 
 use crate::guard_cert::{Certificate, certify, flagged_pairs};
 use crate::guard_scan::full_scan;
+use crate::guard_sep::embedded_stars;
 use crate::stage::{Field, displaced_position};
 
 /// Rounds after `max_rounds` in which the offending region is zeroed outright (seeds to 0, the
@@ -440,7 +442,8 @@ pub(crate) fn resolve_intersections(
             // are tested: a BVH of the flagged ones, built on `out`.
             let pair_bvh = TriangleBvh::build_subset(&out, &c.flagged);
             progress.phase("guard: pair tests", None);
-            flagged_pairs(mesh, &out, &pair_bvh, c)
+            let stars = embedded_stars(&out, &field.directions, &c.flagged);
+            flagged_pairs(&out, &pair_bvh, &stars)
         }
         None => {
             if full {
@@ -534,7 +537,8 @@ fn confirmation_scan(
         return full_scan(mesh, out, field, bvh);
     }
     let pair_bvh = TriangleBvh::build_subset(out, &cert.flagged);
-    flagged_pairs(mesh, out, &pair_bvh, &cert)
+    let stars = embedded_stars(out, &field.directions, &cert.flagged);
+    flagged_pairs(out, &pair_bvh, &stars)
 }
 
 /// Splits intersecting pairs of the displaced mesh `out` into the input's own (the same two

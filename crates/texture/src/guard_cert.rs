@@ -24,10 +24,11 @@
 //!   An unflagged triangle `T` has only triangles of its own patch `P` within `2D`; the displaced
 //!   `P` is a graph over `P`'s own (non-overlapping) triangulation, so two of its triangles meet
 //!   only where the originals do (a shared vertex or edge): `T` intersects nothing. So only pairs
-//!   of two flagged triangles are tested ([`flagged_pairs`], a BVH of the flagged ones), and a
-//!   pair whose joint box has only cells pure with one key is cleared by the same argument
-//!   ([`same_patch_pair`]). For the axis-plane kind the graph argument needs the segment between
-//!   two points of `P` to stay on `P`: where it would leave it, the boundary edge has a second
+//!   of two flagged triangles are tested ([`flagged_pairs`], a BVH of the flagged ones; most
+//!   candidates share a vertex with an embedded star or are separated in a coordinate
+//!   projection, `guard_sep`, which needs no premise, and skip the exact test). For the
+//!   axis-plane kind the graph argument needs the segment between two points of `P` to stay on
+//!   `P`: where it would leave it, the boundary edge has a second
 //!   triangle of another key in a cell on the way, which is then impure — on a surface where
 //!   every edge has a second triangle. That premise is checked locally ([`open_vertices`]):
 //!   triangles at a vertex with unmatched half-edges get no axis-plane key. The constant-
@@ -52,6 +53,9 @@ use solidtex_mesh::intersect::triangles_intersect;
 use solidtex_mesh::{Mesh, Progress, TriangleBvh, Vec3};
 
 use crate::guard::Rays;
+#[cfg(doc)]
+use crate::guard_sep::embedded_stars;
+use crate::guard_sep::projected_apart;
 use crate::stage::{Field, displaced_position};
 
 /// Cell state: no triangle yet.
@@ -74,6 +78,10 @@ const AXIS_TAG: u64 = 1 << 62;
 const FLAT_TAG: u64 = 2 << 62;
 /// A constant-direction triangle whose dense id is not assigned yet.
 const FLAT_PENDING: u64 = u64::MAX - 1;
+/// Vertex code bit of [`certify`]: the bed clamp may move the vertex.
+const CLAMPED: u8 = 0x80;
+/// Vertex code bit of [`certify`]: the vertex has unmatched half-edges ([`open_vertices`]).
+const OPEN: u8 = 0x40;
 
 /// What the certificate leaves for the exact queries.
 pub(crate) struct Certificate {
@@ -90,10 +98,6 @@ pub(crate) struct Certificate {
     /// The pair reach `2D` the pair part holds for (mm): the displaced mesh's largest vertex
     /// displacement must not exceed half of it.
     pub pair_reach: f32,
-    /// The grid and its undilated cell states (EMPTY, MIXED or a patch id), for the per-pair
-    /// test of [`same_patch_pair`].
-    grid: Grid,
-    state: Vec<u32>,
 }
 
 /// The uniform grid over the mesh's box.
@@ -290,6 +294,24 @@ fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Optio
     Some(AXIS_TAG | (axis as u64) << 32 | pa[axis].to_bits() as u64)
 }
 
+/// [`axis_plane_key`] for a triangle whose three corners all move exactly along `axis` (checked
+/// per vertex by the caller, with finite displacements): the same key when its corners share
+/// that coordinate and it is not degenerate, `None` (try the general test) otherwise. A
+/// non-degenerate triangle shares at most one coordinate, so `axis` is the axis the general
+/// test would find, its direction test passes and its lateral displacement is 0.
+#[inline]
+fn axis_fast_key(mesh: &Mesh, tri: [u32; 3], axis: usize) -> Option<u64> {
+    let [pa, pb, pc] = tri.map(|v| mesh.positions[v as usize]);
+    if pa[axis] != pb[axis] || pa[axis] != pc[axis] {
+        return None;
+    }
+    let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
+    let e = |x: Vec3, i: usize| x[i] as f64 - pa[i] as f64;
+    let det = e(pb, u) * e(pc, w) - e(pc, u) * e(pb, w);
+    (det != 0.0 && det.is_finite())
+        .then(|| AXIS_TAG | (axis as u64) << 32 | pa[axis].to_bits() as u64)
+}
+
 /// Runs the certificate for reach `reach` (mm) on the field's current weights (which the guard
 /// only lowers afterwards: a smaller displacement along the same `n` keeps every argument), and,
 /// with `rays`, decides which vertices' rays must be cast.
@@ -305,14 +327,22 @@ pub(crate) fn certify(
     let k = grid.radius(reach);
     // A vertex may end up clamped for some lowered weight if it is clamped now or starts below
     // the bed (the clamp is monotone in the weight otherwise).
-    let (moved, maybe_clamped): (Vec<Vec3>, Vec<bool>) = (0..mesh.positions.len())
+    // Per vertex, a code byte: CLAMPED (may be moved by the bed clamp), OPEN (set below), and
+    // in the low bits `1 + axis` when its direction is exactly along that axis with a finite
+    // displacement (the axis-plane fast path of `axis_plane_key`, decided once per vertex).
+    let (moved, mut code): (Vec<Vec3>, Vec<u8>) = (0..mesh.positions.len())
         .into_par_iter()
         .map(|v| {
             let (q, clamped) = displaced_position(mesh, field, v);
             let maybe = field.bed_z.is_some_and(|z| {
                 field.weights[v] * field.heights[v] != 0.0 && (mesh.positions[v].z < z || clamped)
             });
-            (q, maybe)
+            let n = field.directions[v];
+            let finite = (field.weights[v] * field.heights[v]).is_finite();
+            let axis = (0..3).find(|&a| {
+                finite && n[(a + 1) % 3] == 0.0 && n[(a + 2) % 3] == 0.0 && n[a].abs() > 0.5
+            });
+            (q, (maybe as u8 * CLAMPED) | axis.map_or(0, |a| 1 + a as u8))
         })
         .unzip();
     // The axis-plane argument needs every edge of the patch to have a second triangle (see
@@ -320,16 +350,29 @@ pub(crate) fn certify(
     // which needs no such premise.
     progress.phase("guard: certificate: premise", None);
     let open = open_vertices(mesh);
+    code.par_iter_mut()
+        .zip(&open)
+        .for_each(|(c, &o)| *c |= o as u8 * OPEN);
     progress.phase("guard: certificate: patch keys", None);
     let mut keys: Vec<u64> = (0..mesh.triangles.len())
         .into_par_iter()
+        .with_min_len(4096)
         .map(|t| {
             let tri = mesh.triangles[t];
-            if tri.iter().any(|&v| maybe_clamped[v as usize]) {
+            let c = tri.map(|v| code[v as usize]);
+            if (c[0] | c[1] | c[2]) & CLAMPED != 0 {
                 return NO_KEY;
             }
-            tri.iter()
-                .all(|&v| !open[v as usize])
+            let closed = (c[0] | c[1] | c[2]) & OPEN == 0;
+            if closed
+                && c[0] != 0
+                && c[0] == c[1]
+                && c[1] == c[2]
+                && let Some(k) = axis_fast_key(mesh, tri, (c[0] - 1) as usize)
+            {
+                return k;
+            }
+            closed
                 .then(|| axis_plane_key(mesh, field, &moved, t))
                 .flatten()
                 .unwrap_or_else(|| match flat_key(mesh, field, t) {
@@ -429,8 +472,6 @@ pub(crate) fn certify(
         support,
         reach,
         pair_reach,
-        grid,
-        state: undilated,
     }
 }
 
@@ -647,59 +688,25 @@ fn dilate<T: Copy + Send + Sync>(
 }
 
 /// The intersecting pairs `[i, j]` (`i < j`, sorted) of the displaced mesh `out` among the
-/// flagged triangles of the undisplaced `mesh`; `bvh` is a BVH of the flagged triangles over
-/// `out`. A certified (not
+/// flagged triangles; `bvh` is a BVH of the flagged triangles over `out`. A certified (not
 /// flagged) triangle has only same-patch triangles within reach and intersects none of them, so
 /// these are all of `out`'s intersecting pairs except, possibly, overlaps already present in the
-/// input inside one flat patch. Pairs that [`same_patch_pair`] clears skip the exact test.
-pub(crate) fn flagged_pairs(
-    mesh: &Mesh,
-    out: &Mesh,
-    bvh: &TriangleBvh,
-    cert: &Certificate,
-) -> Vec<[u32; 2]> {
+/// input inside one flat patch. Pairs whose projections onto a coordinate plane are separated
+/// ([`projected_apart`], a test on the pair alone, no premise) skip the exact test, and so do
+/// pairs sharing a vertex whose star of flagged triangles is embedded (`stars`, from
+/// [`embedded_stars`] over the same flagged triangles of `out`).
+pub(crate) fn flagged_pairs(out: &Mesh, bvh: &TriangleBvh, stars: &[bool]) -> Vec<[u32; 2]> {
     let tri = &out.triangles;
     let mut pairs = bvh.overlapping_pairs(|i, j, ci, cj| {
         let (ti, tj) = (tri[i as usize], tri[j as usize]);
-        let hit = !same_patch_pair(mesh, cert, ti, tj) && triangles_intersect(*ci, ti, *cj, tj);
+        if ti.iter().any(|&v| stars[v as usize] && tj.contains(&v)) {
+            return None;
+        }
+        let hit = !projected_apart(ci, ti, cj, tj) && triangles_intersect(*ci, ti, *cj, tj);
         hit.then_some([i.min(j), i.max(j)])
     });
     pairs.par_sort_unstable();
     pairs
-}
-
-/// Whether the pair of (undisplaced) triangles `a`, `b` provably does not intersect when
-/// displaced, by the flat-patch argument applied to this one pair: every cell of the box around
-/// both (their cell ranges joined) is empty or pure with one patch key `K`. Then both are in
-/// `K`'s plane, and every segment `[p, q]` from a point of `a` to a point of `b` (inside that box)
-/// is covered by `K`'s triangles: where it would leave them, a closed manifold surface has a
-/// triangle of another key on the boundary edge, in a cell of the box, which would then be mixed.
-/// Along a covered segment the lateral displacement is a contraction (gradient `< 0.99`, zero
-/// for a constant direction), so `p + L(p) = q + L(q)` forces `p = q`: the displaced triangles
-/// meet only where the originals do (a shared vertex or edge). This is the certificate's own
-/// argument with the pair's box instead of a `kp`-window, so it clears most same-face pairs in
-/// the flagged bands along sharp edges; same premises (closed input, no overlap inside a patch).
-fn same_patch_pair(mesh: &Mesh, cert: &Certificate, a: [u32; 3], b: [u32; 3]) -> bool {
-    let (lo0, hi0) = cert.grid.range(mesh, a);
-    let (lo1, hi1) = cert.grid.range(mesh, b);
-    let lo = [0, 1, 2].map(|i| lo0[i].min(lo1[i]));
-    let hi = [0, 1, 2].map(|i| hi0[i].max(hi1[i]));
-    let mut id = EMPTY;
-    for z in lo[2]..=hi[2] {
-        for y in lo[1]..=hi[1] {
-            for x in lo[0]..=hi[0] {
-                match cert.state[cert.grid.index([x, y, z])] {
-                    EMPTY => {}
-                    MIXED => return false,
-                    s if id == EMPTY => id = s,
-                    s if s != id => return false,
-                    _ => {}
-                }
-            }
-        }
-    }
-    // Both triangles are registered in their cells, so a cleared pair has seen its key.
-    id != EMPTY
 }
 
 #[cfg(test)]

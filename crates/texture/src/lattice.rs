@@ -53,6 +53,93 @@ pub fn nearest_close_packed(q: DVec3, a: f64) -> (f64, DVec3) {
     best
 }
 
+/// Largest `|x/a|`, `|y/row|`, `|z/row|` for which [`nearest_close_packed_x4`] runs: below it the
+/// lattice indices are exact integers in `f64`, as they are in the `i64` arithmetic of
+/// [`nearest_close_packed`] (which saturates only far beyond).
+const X4_LIMIT: f64 = (1u64 << 50) as f64;
+
+/// [`nearest_close_packed`]'s squared distance for four points at once (coordinates by axis), in
+/// AVX lanes, bit for bit the scalar result: the same IEEE operations in the same order on each
+/// lane (no FMA), with the row and layer indices as exact integer-valued `f64` instead of `i64`
+/// and `min` for the strict `<` of the scalar loop (the same value: distances are never NaN
+/// here). `None` (the caller falls back to the scalar function) when a coordinate is NaN or
+/// so large that the indices would not be exact integers.
+///
+/// Of the four candidate rows `(j0 + dj, k0 + dk)`, the two with `dj = dk` share the row shift
+/// `((j0 + k0) mod 2)/2`, the two others the opposite one, so two nearest-site searches along X
+/// serve all four rows.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+pub unsafe fn nearest_close_packed_x4(q: [[f64; 4]; 3], a: f64) -> Option<[f64; 4]> {
+    use std::arch::x86_64::*;
+    let row = HALF_SQRT3 * a;
+    // SAFETY: each `q[a]` holds four `f64` (unaligned loads).
+    let (qx, qy, qz) = unsafe {
+        (
+            _mm256_loadu_pd(q[0].as_ptr()),
+            _mm256_loadu_pd(q[1].as_ptr()),
+            _mm256_loadu_pd(q[2].as_ptr()),
+        )
+    };
+    let (va, vrow) = (_mm256_set1_pd(a), _mm256_set1_pd(row));
+    // The same quotients as the scalar `q.x / a`, `q.y / row`, `q.z / row`.
+    let (x, y, z) = (
+        _mm256_div_pd(qx, va),
+        _mm256_div_pd(qy, vrow),
+        _mm256_div_pd(qz, vrow),
+    );
+    let sign = _mm256_set1_pd(-0.0);
+    let lim = _mm256_set1_pd(X4_LIMIT);
+    let inside = |v: __m256d| _mm256_cmp_pd::<_CMP_LT_OQ>(_mm256_andnot_pd(sign, v), lim);
+    let ok = _mm256_and_pd(_mm256_and_pd(inside(x), inside(y)), inside(z));
+    if _mm256_movemask_pd(ok) != 0b1111 {
+        return None;
+    }
+    let (half, one) = (_mm256_set1_pd(0.5), _mm256_set1_pd(1.0));
+    let j0 = _mm256_floor_pd(y);
+    let k0 = _mm256_floor_pd(z);
+    let j1 = _mm256_add_pd(j0, one);
+    let k1 = _mm256_add_pd(k0, one);
+    // (j0 + k0) mod 2 ∈ {0, 1}, exact for integers below 2^52.
+    let jk = _mm256_add_pd(j0, k0);
+    let parity = _mm256_sub_pd(
+        jk,
+        _mm256_mul_pd(
+            _mm256_set1_pd(2.0),
+            _mm256_floor_pd(_mm256_mul_pd(jk, half)),
+        ),
+    );
+    let shift_even = _mm256_mul_pd(parity, half); // rows (j0, k0) and (j0 + 1, k0 + 1)
+    let shift_odd = _mm256_sub_pd(half, shift_even); // rows (j0, k0 + 1) and (j0 + 1, k0)
+    // Scalar: i = round(q.x / a − shift) = floor((q.x / a − shift) + ½); site x = (i + shift)·a.
+    let dx = |shift: __m256d| {
+        let i = _mm256_floor_pd(_mm256_add_pd(_mm256_sub_pd(x, shift), half));
+        _mm256_sub_pd(qx, _mm256_mul_pd(_mm256_add_pd(i, shift), va))
+    };
+    let (dx_even, dx_odd) = (dx(shift_even), dx(shift_odd));
+    let d = |j: __m256d, v: __m256d| _mm256_sub_pd(v, _mm256_mul_pd(j, vrow));
+    let (dy0, dy1, dz0, dz1) = (d(j0, qy), d(j1, qy), d(k0, qz), d(k1, qz));
+    // `length_squared`: (dx² + dy²) + dz².
+    let len2 = |dx: __m256d, dy: __m256d, dz: __m256d| {
+        _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
+            _mm256_mul_pd(dz, dz),
+        )
+    };
+    let best = _mm256_min_pd(
+        _mm256_min_pd(len2(dx_even, dy0, dz0), len2(dx_odd, dy0, dz1)),
+        _mm256_min_pd(len2(dx_odd, dy1, dz0), len2(dx_even, dy1, dz1)),
+    );
+    let mut out = [0.0; 4];
+    // SAFETY: `out` holds four `f64` (unaligned store).
+    unsafe { _mm256_storeu_pd(out.as_mut_ptr(), best) };
+    Some(out)
+}
+
 /// Calls `visit` for every integer cell at Chebyshev distance exactly `r` from `c`.
 #[inline]
 pub fn for_each_cell_in_ring(c: [i64; 3], r: i64, mut visit: impl FnMut([i64; 3])) {

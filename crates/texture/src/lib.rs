@@ -18,6 +18,7 @@ pub mod frame;
 pub mod guard;
 mod guard_cert;
 mod guard_scan;
+mod guard_sep;
 pub mod lattice;
 pub mod masks;
 pub mod noise;
@@ -39,6 +40,15 @@ use solidtex_mesh::Vec3;
 pub trait HeightField: Sync + Send {
     /// `f(p)` (mm; positive moves outwards along the normal).
     fn height(&self, p: Vec3) -> f32;
+    /// `f` at each of `ps` into `out` (same length): exactly the values of
+    /// [`height`](Self::height), bit for bit. Patterns override it to evaluate several points
+    /// at once (SIMD lanes); the passes over all vertices call it on blocks.
+    fn heights(&self, ps: &[Vec3], out: &mut [f32]) {
+        assert_eq!(ps.len(), out.len());
+        for (o, p) in out.iter_mut().zip(ps) {
+            *o = self.height(*p);
+        }
+    }
     /// An upper bound of `|f|` over all of space (mm).
     fn max_abs_height(&self) -> f32;
     /// The smallest lateral feature the mesh must resolve (mm); the stage warns when the mean

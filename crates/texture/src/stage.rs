@@ -372,12 +372,14 @@ fn directions(
     displacement_directions(mesh, &setup, progress)
 }
 
+/// `f` at every vertex, in blocks through the pattern's batch method.
 fn heights(mesh: &Mesh, field: &dyn HeightField) -> Vec<f32> {
-    mesh.positions
-        .par_iter()
-        .with_min_len(4096)
-        .map(|&p| field.height(p))
-        .collect()
+    const BLOCK: usize = 4096;
+    let mut out = vec![0.0; mesh.positions.len()];
+    out.par_chunks_mut(BLOCK)
+        .zip(mesh.positions.par_chunks(BLOCK))
+        .for_each(|(o, ps)| field.heights(ps, o));
+    out
 }
 
 /// Figures gathered by the passes, for the report.

@@ -15,6 +15,8 @@ use solidtex_mesh::params::{InvalidParam, Validate, check_positive, check_range}
 use crate::HeightField;
 use crate::frame::{Frame, FrameXform};
 use crate::lattice::nearest_close_packed;
+#[cfg(target_arch = "x86_64")]
+use crate::lattice::nearest_close_packed_x4;
 
 /// Parameters of `scales`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -73,7 +75,14 @@ pub struct Scales {
 impl Scales {
     /// `d` at a point given in frame coordinates.
     #[inline]
-    pub fn height_local(&self, mut q: DVec3) -> f64 {
+    pub fn height_local(&self, q: DVec3) -> f64 {
+        let (r2, _) = nearest_close_packed(self.wavy(q), 2.0 * self.s);
+        self.profile(r2)
+    }
+
+    /// The point after the waviness perturbation (unchanged without waviness).
+    #[inline(always)]
+    fn wavy(&self, mut q: DVec3) -> DVec3 {
         let s = self.s;
         if self.w > 0.0 {
             let ws = self.w * s;
@@ -83,16 +92,71 @@ impl Scales {
                 (2.0 * q.y / s).sin(),
             ) * ws;
         }
-        let (r2, _) = nearest_close_packed(q, 2.0 * s);
+        q
+    }
+
+    /// `d` for the squared distance `r2` to the nearest site.
+    #[inline(always)]
+    fn profile(&self, r2: f64) -> f64 {
+        let s = self.s;
         let t = 1.0 - r2 / (s * s);
         let profile = if t > 0.0 { t.sqrt() - 0.5 } else { -0.5 };
         self.h * profile
+    }
+
+    /// [`HeightField::heights`] four points at a time: frame and waviness per point, the site
+    /// search in AVX lanes ([`nearest_close_packed_x4`]), the profile per point (the same code
+    /// as [`Scales::height_local`], so the same bits).
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn heights_avx(&self, ps: &[Vec3], out: &mut [f32]) {
+        let a = 2.0 * self.s;
+        let mut blocks = ps.chunks_exact(4);
+        let mut outs = out.chunks_exact_mut(4);
+        for (p4, o4) in (&mut blocks).zip(&mut outs) {
+            let mut q = [[0.0; 4]; 3];
+            for (l, p) in p4.iter().enumerate() {
+                let v = self.wavy(self.frame.apply(p.as_dvec3()));
+                (q[0][l], q[1][l], q[2][l]) = (v.x, v.y, v.z);
+            }
+            // SAFETY: the caller guarantees AVX.
+            match unsafe { nearest_close_packed_x4(q, a) } {
+                Some(r2) => {
+                    for (o, r2) in o4.iter_mut().zip(r2) {
+                        *o = self.profile(r2) as f32;
+                    }
+                }
+                None => {
+                    for (o, p) in o4.iter_mut().zip(p4) {
+                        *o = self.height(*p);
+                    }
+                }
+            }
+        }
+        for (o, p) in outs.into_remainder().iter_mut().zip(blocks.remainder()) {
+            *o = self.height(*p);
+        }
     }
 }
 
 impl HeightField for Scales {
     fn height(&self, p: Vec3) -> f32 {
         self.height_local(self.frame.apply(p.as_dvec3())) as f32
+    }
+    fn heights(&self, ps: &[Vec3], out: &mut [f32]) {
+        assert_eq!(ps.len(), out.len());
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU supports AVX (checked just above).
+            unsafe { self.heights_avx(ps, out) };
+            return;
+        }
+        for (o, p) in out.iter_mut().zip(ps) {
+            *o = self.height(*p);
+        }
     }
     fn max_abs_height(&self) -> f32 {
         (0.5 * self.h.abs()) as f32
@@ -146,6 +210,50 @@ mod tests {
         let c = scales(s, h, true);
         assert!((c.height_local(DVec3::ZERO) + h / 2.0).abs() < 1e-12);
         assert_eq!(c.height_local(q), h / 2.0);
+    }
+
+    /// The batch method gives exactly `height` at every point: with and without frame and
+    /// waviness, concave, for far points (the scalar fallback) and NaN, in full and partial
+    /// blocks.
+    #[test]
+    fn batch_heights_are_bit_identical() {
+        let frame = Frame {
+            origin: [1.5, -2.0, 0.25],
+            rotation: [10.0, 20.0, -35.0],
+        };
+        for (waviness, frame, concave) in [
+            (0.0, None, false),
+            (0.6, None, true),
+            (0.3, Some(frame), false),
+        ] {
+            let f = ScalesParams {
+                size: 0.9,
+                height: 0.4,
+                concave,
+                waviness,
+                frame,
+            }
+            .build();
+            let mut ps: Vec<Vec3> = (0..1001)
+                .map(|n| {
+                    let t = n as f32;
+                    Vec3::new(
+                        (t * 0.37).sin() * 6.0,
+                        (t * 0.91).cos() * 6.0,
+                        t * 0.013 - 5.0,
+                    )
+                })
+                .collect();
+            ps[9] = Vec3::new(3e17, 1.0, 2.0);
+            ps[10] = Vec3::new(1.0, f32::MAX, -2.0);
+            ps[11] = Vec3::new(1.0, 2.0, f32::NAN);
+            ps[12] = Vec3::new(0.0, -0.0, 0.0);
+            let mut out = vec![0.0; ps.len()];
+            f.heights(&ps, &mut out);
+            for (p, o) in ps.iter().zip(&out) {
+                assert_eq!(o.to_bits(), f.height(*p).to_bits(), "{p}");
+            }
+        }
     }
 
     #[test]
