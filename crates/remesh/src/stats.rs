@@ -115,11 +115,16 @@ pub(crate) fn angle_stats(m: &Mesh) -> (f64, f64) {
         .into_par_iter()
         .map(|t| {
             let [a, b, c] = m.corners_f64(t);
-            let ang = |p: glam::DVec3, q: glam::DVec3, r: glam::DVec3| (q - p).angle_between(r - p);
-            ang(a, b, c)
-                .min(ang(b, c, a))
-                .min(ang(c, a, b))
-                .to_degrees() as f32
+            // The cosine `angle_between` takes the arc cosine of; the smallest angle has the
+            // largest, so one `acos` per triangle instead of three (session 5: the three were
+            // ~20 % of the planar path at 7 M triangles). NaN (a zero-length edge) is skipped
+            // by `max` as it was by `min`.
+            let cos = |p: glam::DVec3, q: glam::DVec3, r: glam::DVec3| {
+                let (u, v) = (q - p, r - p);
+                u.dot(v) / (u.length_squared() * v.length_squared()).sqrt()
+            };
+            let x = cos(a, b, c).max(cos(b, c, a)).max(cos(c, a, b));
+            x.clamp(-1.0, 1.0).acos().to_degrees() as f32
         })
         .collect();
     if mins.is_empty() {

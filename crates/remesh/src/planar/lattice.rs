@@ -4,11 +4,23 @@
 
 use glam::DVec2;
 
+/// Kept lattice points with their lattice coordinates: point `k` is column `cols[k]` of row
+/// `j` at `(shift(j) + cols[k]·h, j·h·√3/2)`, `shift(j)` = `h/2` on odd rows, else 0.
+#[derive(Debug, Default)]
+pub(crate) struct Lattice {
+    pub points: Vec<DVec2>,
+    pub cols: Vec<i32>,
+    /// `(j, first point of the row)` for every row that has points, in increasing `j`; the
+    /// points of a row are in increasing column.
+    pub rows: Vec<(i64, u32)>,
+}
+
 /// Lattice points inside the closed polygon(s) `segs` (any orientation, holes allowed), in
 /// row-major order.
-pub(crate) fn points_inside(segs: &[[DVec2; 2]], h: f64, gap: f64) -> Vec<DVec2> {
+pub(crate) fn points_inside(segs: &[[DVec2; 2]], h: f64, gap: f64) -> Lattice {
+    let mut out = Lattice::default();
     if segs.is_empty() {
-        return Vec::new();
+        return out;
     }
     let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
     for s in segs {
@@ -20,7 +32,7 @@ pub(crate) fn points_inside(segs: &[[DVec2; 2]], h: f64, gap: f64) -> Vec<DVec2>
     let row_h = h * 3f64.sqrt() / 2.0;
     let (j0, j1) = ((lo.y / row_h).ceil() as i64, (hi.y / row_h).floor() as i64);
     if j1 < j0 {
-        return Vec::new();
+        return out;
     }
     let rows = (j1 - j0 + 1) as usize;
     // Row crossings, bucketed by row: each segment only visits the rows it spans.
@@ -43,10 +55,10 @@ pub(crate) fn points_inside(segs: &[[DVec2; 2]], h: f64, gap: f64) -> Vec<DVec2>
         }
     }
     let grid = SegmentGrid::new(segs, lo, hi, gap);
-    let mut out = Vec::new();
     for (r, xs) in crossings.iter_mut().enumerate() {
         xs.sort_unstable_by(f64::total_cmp);
         let j = j0 + r as i64;
+        let first = out.points.len() as u32;
         let y = j as f64 * row_h;
         let shift = if j.rem_euclid(2) == 1 { 0.5 * h } else { 0.0 };
         for pair in xs.chunks_exact(2) {
@@ -57,12 +69,43 @@ pub(crate) fn points_inside(segs: &[[DVec2; 2]], h: f64, gap: f64) -> Vec<DVec2>
             for i in i0..=i1 {
                 let p = DVec2::new(shift + i as f64 * h, y);
                 if !grid.near(p, segs) {
-                    out.push(p);
+                    out.points.push(p);
+                    out.cols.push(i as i32);
                 }
             }
         }
+        if out.points.len() as u32 > first {
+            out.rows.push((j, first));
+        }
     }
     out
+}
+
+/// The segments within `gap` of a point, in O(1): see [`SegmentGrid`].
+pub(crate) struct NearTest<'a> {
+    grid: SegmentGrid,
+    segs: &'a [[DVec2; 2]],
+}
+
+impl<'a> NearTest<'a> {
+    pub fn new(segs: &'a [[DVec2; 2]], gap: f64) -> NearTest<'a> {
+        let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+        for s in segs {
+            for p in s {
+                lo = lo.min(*p);
+                hi = hi.max(*p);
+            }
+        }
+        NearTest {
+            grid: SegmentGrid::new(segs, lo, hi, gap),
+            segs,
+        }
+    }
+
+    /// `p` is within `gap` of a segment.
+    pub fn near(&self, p: DVec2) -> bool {
+        self.grid.near(p, self.segs)
+    }
 }
 
 /// Uniform grid of cell size `gap` over the segments, each segment listed in every cell its

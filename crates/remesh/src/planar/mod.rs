@@ -5,15 +5,18 @@
 //! each run subdivided once into `round(length / L)` equal segments whose points both
 //! neighbouring patches share, so the result is conforming and watertight by construction);
 //! mesh every patch in parallel in its own 2-D frame (`patch`: a hexagonal lattice of spacing ≈ L,
-//! `lattice`, minus the points within a band of the boundary, then spade's constrained Delaunay
-//! triangulation, keeping the triangles inside the patch by parity across constraint edges;
-//! `relax`: a few rounds of tangential relaxation of the seam band, each followed by a fresh
-//! triangulation); lift back onto the exact plane; check the result's topology against the
-//! input's; measure the report like the iterative path.
+//! `lattice`, minus the points within a band of the boundary; `interior`: the lattice triangles
+//! far from the boundary written down directly, they are the triangulation's own; spade's
+//! constrained Delaunay triangulation of the rest, the band along the boundary, keeping the
+//! triangles inside the patch by parity across constraint edges; `relax`: a few rounds of
+//! tangential relaxation of the seam band, each followed by a fresh triangulation of the band);
+//! lift back onto the exact plane; check the result's topology against the input's; measure the
+//! report like the iterative path.
 //!
 //! Constrained Delaunay triangulation: L. P. Chew, *Constrained Delaunay triangulations*,
 //! Algorithmica 4, 1989; the implementation is the `spade` crate's bulk loader.
 
+mod interior;
 mod lattice;
 mod layout;
 mod mixed;
@@ -150,23 +153,39 @@ fn assemble(layout: &Layout, patches: &[PatchMesh]) -> (Mesh, EdgeSums) {
             run_edges.add((layout.pos[w[0] as usize] - layout.pos[w[1] as usize]).length());
         }
     }
-    let total: usize = patches.iter().map(|p| p.interior.len()).sum();
-    positions.reserve(total);
-    let mut triangles = Vec::with_capacity(patches.iter().map(|p| p.tris.len()).sum());
+    // Every patch fills its own slices of the output, in parallel (this was serial, ~8 % of the
+    // wall time at 7 M triangles); the layout is the same as appending patch by patch.
+    let fixed = positions.len();
+    positions.resize(
+        fixed + patches.iter().map(|p| p.interior.len()).sum::<usize>(),
+        Vec3::ZERO,
+    );
+    let mut triangles = vec![[0u32; 3]; patches.iter().map(|p| p.tris.len()).sum()];
+    let mut jobs = Vec::with_capacity(patches.len());
+    let (mut pos_rest, mut tri_rest) = (&mut positions[fixed..], &mut triangles[..]);
+    let mut base = fixed as u32;
     for p in patches {
-        let base = positions.len() as u32;
+        let (pos_p, pos_next) = std::mem::take(&mut pos_rest).split_at_mut(p.interior.len());
+        let (tri_p, tri_next) = std::mem::take(&mut tri_rest).split_at_mut(p.tris.len());
+        jobs.push((p, base, pos_p, tri_p));
+        base += p.interior.len() as u32;
+        (pos_rest, tri_rest) = (pos_next, tri_next);
+    }
+    jobs.into_par_iter().for_each(|(p, base, pos_p, tri_p)| {
+        for (o, q) in pos_p.iter_mut().zip(&p.interior) {
+            *o = q.as_vec3();
+        }
         let nb = p.boundary.len() as u32;
-        positions.extend(p.interior.iter().map(|q| q.as_vec3()));
-        triangles.extend(p.tris.iter().map(|t| {
-            t.map(|i| {
+        for (o, t) in tri_p.iter_mut().zip(&p.tris) {
+            *o = t.map(|i| {
                 if i < nb {
                     remap[p.boundary[i as usize] as usize]
                 } else {
                     base + i - nb
                 }
-            })
-        }));
-    }
+            });
+        }
+    });
     (Mesh::new(positions, triangles), run_edges)
 }
 
@@ -237,17 +256,158 @@ pub(crate) fn topology_matches(s: &Surface, out: &Mesh, layout: &Layout) -> bool
         && euler(nv, out.triangles.len(), boundary) == euler(used_in, s.tris.len(), boundary_in)
 }
 
-/// Largest distance of an output vertex (as stored, f32) from the whole input surface, by the
-/// BVH: the same measurement as the iterative path's report.
+/// Vertices per chunk of [`max_deviation`]'s passes: fixed, so which vertex bounds which does
+/// not depend on the thread count.
+const DEVIATION_CHUNK: usize = 4096;
+
+/// Largest distance of an output vertex (as stored, f32) from the whole input surface: exactly
+/// the maximum of one BVH closest-point query per vertex (the iterative path's measurement),
+/// with far fewer queries. Consecutive output vertices are neighbours (runs, then lattice rows),
+/// so the triangle the last query found usually holds the next vertex's closest point too: the
+/// distance to it (`bound`, computed as the BVH computes it) is never below the BVH's answer,
+/// and equal to it when that triangle is the nearest. Pass 1 queries the BVH only where that
+/// closest point is on the triangle's outline (or no query was made yet in the chunk) and keeps
+/// the largest exact distance `m` and the largest bound; if some bound exceeds `m`, pass 2
+/// queries those vertices, largest bound first, until the next bound is at most the running
+/// maximum (session 5: the per-vertex query was ~30 % of the 350 MB case's remesh).
 pub(crate) fn max_deviation(out: &Mesh, s: &Surface, near: f32) -> f64 {
-    out.positions
-        .par_iter()
-        .map(|&p| {
-            let hit = s
-                .bvh
-                .closest_point_within(p, near)
-                .or_else(|| s.bvh.closest_point(p));
-            hit.map_or(0.0, |c| c.distance as f64)
+    let exact = |p: Vec3| {
+        s.bvh
+            .closest_point_within(p, near)
+            .or_else(|| s.bvh.closest_point(p))
+    };
+    let corner = |v: u32| s.pos[v as usize].as_vec3().as_dvec3();
+    let bound = |p: Vec3, t: u32| {
+        let [a, b, c] = s.tris[t as usize].map(corner);
+        let pd = p.as_dvec3();
+        let (q, bary) = solidtex_mesh::triangle::closest_point_on_triangle(pd, a, b, c);
+        bary.iter()
+            .all(|&x| x > 0.0)
+            .then(|| (q - pd).length() as f32 as f64)
+    };
+    // One chunk: `on_bound(vertex, bound)` for every vertex that got only a bound; returns the
+    // largest exact distance.
+    let scan = |first: usize, chunk: &[Vec3], on_bound: &mut dyn FnMut(usize, f64)| {
+        let (mut m, mut hint) = (0.0f64, None);
+        for (k, &p) in chunk.iter().enumerate() {
+            if let Some(u) = hint.and_then(|t| bound(p, t)) {
+                on_bound(first + k, u);
+            } else if let Some(hit) = exact(p) {
+                m = m.max(hit.distance as f64);
+                hint = Some(hit.triangle);
+            }
+        }
+        m
+    };
+    let (m, largest_bound) = out
+        .positions
+        .par_chunks(DEVIATION_CHUNK)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let mut b = 0.0f64;
+            let m = scan(c * DEVIATION_CHUNK, chunk, &mut |_, u| b = b.max(u));
+            (m, b)
         })
-        .reduce(|| 0.0, f64::max)
+        .reduce(|| (0.0, 0.0), |x, y| (x.0.max(y.0), x.1.max(y.1)));
+    if largest_bound <= m {
+        return m;
+    }
+    let mut pending: Vec<(f64, usize)> = out
+        .positions
+        .par_chunks(DEVIATION_CHUNK)
+        .enumerate()
+        .flat_map_iter(|(c, chunk)| {
+            let mut over = Vec::new();
+            scan(c * DEVIATION_CHUNK, chunk, &mut |v, u| {
+                if u > m {
+                    over.push((u, v));
+                }
+            });
+            over
+        })
+        .collect();
+    pending.par_sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
+    let mut m = m;
+    for batch in pending.chunks(DEVIATION_CHUNK) {
+        if batch[0].0 <= m {
+            break;
+        }
+        let got = batch
+            .par_iter()
+            .filter(|&&(u, _)| u > m)
+            .map(|&(_, v)| exact(out.positions[v]).map_or(0.0, |c| c.distance as f64))
+            .reduce(|| 0.0, f64::max);
+        m = m.max(got);
+    }
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use solidtex_mesh::primitives;
+
+    /// The hinted maximum is exactly the maximum of one BVH query per vertex: points over a
+    /// tilted box's faces in runs of neighbours (as the output is ordered), off the surface by
+    /// pseudo-random amounts, a few far off.
+    #[test]
+    fn max_deviation_equals_one_query_per_vertex() {
+        let rot = glam::Quat::from_euler(glam::EulerRot::XYZ, 0.3, 0.5, 0.7);
+        let mut input = primitives::box_mesh(Vec3::ZERO, Vec3::splat(10.0), 3);
+        for p in &mut input.positions {
+            *p = rot * *p;
+        }
+        let s = Surface::build(&input, 45.0, 1e-4).expect("surface");
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut rnd = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut pts = Vec::new();
+        for t in 0..input.triangle_count() {
+            let [a, b, c] = input.corners_f64(t);
+            let n = (b - a).cross(c - a).normalize();
+            for i in 0..40 {
+                for j in 0..40 - i {
+                    let (u, v) = ((i as f64 + 0.3) / 41.0, (j as f64 + 0.3) / 41.0);
+                    let off = if rnd() < 0.001 { 0.7 } else { 1e-3 * rnd() };
+                    let sign = if rnd() < 0.5 { -1.0 } else { 1.0 };
+                    pts.push((a + (b - a) * u + (c - a) * v + n * (sign * off)).as_vec3());
+                }
+            }
+        }
+        assert!(pts.len() > 10 * DEVIATION_CHUNK);
+        let out = Mesh::new(pts, Vec::new());
+        let near = 0.01;
+        let brute = out
+            .positions
+            .iter()
+            .map(|&p| {
+                let hit = s
+                    .bvh
+                    .closest_point_within(p, near)
+                    .or_else(|| s.bvh.closest_point(p));
+                hit.map_or(0.0, |c| c.distance as f64)
+            })
+            .fold(0.0, f64::max);
+        assert!(brute > 0.5);
+        assert_eq!(max_deviation(&out, &s, near), brute);
+        // Without the far points the maximum is one of the small offsets.
+        let near_only = Mesh::new(
+            out.positions
+                .iter()
+                .copied()
+                .filter(|&p| s.bvh.closest_point(p).is_some_and(|c| c.distance < 0.01))
+                .collect(),
+            Vec::new(),
+        );
+        let brute = near_only
+            .positions
+            .iter()
+            .map(|&p| s.bvh.closest_point(p).map_or(0.0, |c| c.distance as f64))
+            .fold(0.0, f64::max);
+        assert_eq!(max_deviation(&near_only, &s, near), brute);
+    }
 }

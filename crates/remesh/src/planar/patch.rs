@@ -5,6 +5,7 @@
 use glam::{DVec2, DVec3};
 use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
 
+use super::interior::Core;
 use super::layout::{Layout, Patch};
 use super::relax::relax_band;
 
@@ -125,20 +126,25 @@ pub(crate) fn mesh_patch(
         .collect();
     let lattice = super::lattice::points_inside(&segs, spacing, band * spacing);
     let nb = bpts.len();
+    let rounds = if lattice.points.is_empty() {
+        0
+    } else {
+        relax_rounds
+    };
+    let core = super::interior::split(&lattice, &segs, CORE_GAP * spacing, nb);
     let mut pts2: Vec<DVec2> = bpts;
-    pts2.extend_from_slice(&lattice);
+    pts2.extend_from_slice(&lattice.points);
+    drop(lattice);
 
-    let mut tris = triangulate(&pts2, nb, &constraints)?;
-    if relax_rounds > 0 && !lattice.is_empty() {
-        relax_band(
-            &mut pts2,
-            &mut tris,
-            nb,
-            spacing,
-            relax_rounds,
-            &constraints,
-        )?;
-    }
+    let tris = if core.tris.is_empty() {
+        mesh_whole(&mut pts2, nb, &constraints, rounds)?
+    } else {
+        match mesh_band(&mut pts2, nb, &constraints, core, rounds) {
+            Some(t) => t,
+            // The relaxation reached the core (or the band failed): do it the plain way.
+            None => mesh_whole(&mut pts2, nb, &constraints, rounds)?,
+        }
+    };
 
     let interior: Vec<DVec3> = pts2[nb..].iter().map(|&q| frame.to_3d(q)).collect();
     let pos3 = |i: u32| {
@@ -170,6 +176,63 @@ pub(crate) fn mesh_patch(
         tris,
         inner_edges,
     })
+}
+
+/// Lattice points at least this far from the boundary (in lattice spacings) may be corners of
+/// core triangles (`interior.rs`). The relaxation moves the vertices of the two rings next to the
+/// boundary (points from 0.6 spacings, rows √3/2 apart: within about 3.6 spacings, each inside
+/// its one-ring), and a core triangle's circumcircle reaches 1.16 spacings from its corners, so
+/// at 6 the moved points stay clear of every core circumcircle and the band's triangulation is
+/// the whole patch's. A relaxation that reaches the outline anyway falls back to the whole.
+const CORE_GAP: f64 = 6.0;
+
+/// The whole patch triangulated (and relaxed) at once: boundary points `0..nb`, lattice after.
+fn mesh_whole(
+    pts: &mut [DVec2],
+    nb: usize,
+    constraints: &[[usize; 2]],
+    rounds: u32,
+) -> Option<Vec<[u32; 3]>> {
+    let mut tris = triangulate(pts, nb, &[], constraints)?;
+    if rounds > 0 {
+        relax_band(pts, &mut tris, nb, rounds, constraints, &[])?;
+    }
+    Some(tris)
+}
+
+/// Only the band triangulated (and relaxed), with the core's outline as constraints: the core's
+/// own triangles, then the band's; `pts` is only written on success.
+fn mesh_band(
+    pts: &mut [DVec2],
+    nb: usize,
+    constraints: &[[usize; 2]],
+    core: Core,
+    rounds: u32,
+) -> Option<Vec<[u32; 3]>> {
+    // Band ids: the boundary keeps its ids (`band` starts with `0..nb`), so do its constraints.
+    let index = |v: u32| core.band.binary_search(&v).ok();
+    let mut band_constraints = constraints.to_vec();
+    for e in &core.outline {
+        band_constraints.push([index(e[0])?, index(e[1])?]);
+    }
+    let mut band_pts: Vec<DVec2> = core.band.iter().map(|&v| pts[v as usize]).collect();
+    let mut tris = triangulate(&band_pts, nb, &core.on_outline, &band_constraints)?;
+    if rounds > 0 {
+        relax_band(
+            &mut band_pts,
+            &mut tris,
+            nb,
+            rounds,
+            &band_constraints,
+            &core.on_outline,
+        )?;
+    }
+    for (&v, &q) in core.band.iter().zip(&band_pts) {
+        pts[v as usize] = q;
+    }
+    let mut out = core.tris;
+    out.extend(tris.iter().map(|t| t.map(|k| core.band[k as usize])));
+    Some(out)
 }
 
 /// The frame along the patch's longest run; lattice spacing is that run's own spacing (so the
@@ -218,10 +281,13 @@ fn frame_of(layout: &Layout, p: &Patch, l: f64) -> Option<(Frame, f64)> {
 
 /// Constrained Delaunay triangulation of `pts` with `constraints`, keeping the triangles on the
 /// inner side of the constraints (parity from the convex hull). Triangles are counter-clockwise
-/// in the frame, that is, oriented like the input around the patch normal.
+/// in the frame, that is, oriented like the input around the patch normal. Points `0..nb` are
+/// on the boundary, the others strictly inside the patch, except those marked in `on_outline`
+/// (empty: none), which are on the boundary of a hole left for the core (`interior.rs`).
 pub(crate) fn triangulate(
     pts: &[DVec2],
     nb: usize,
+    on_outline: &[bool],
     constraints: &[[usize; 2]],
 ) -> Option<Vec<[u32; 3]>> {
     // spade refuses magnitudes below ~1.8e-43; such values are rounding noise of a zero.
@@ -240,14 +306,16 @@ pub(crate) fn triangulate(
         return None;
     }
     // 0 = unknown, 1 = outside, 2 = inside; index 0 is the outer face. A triangle with a
-    // lattice vertex (id >= `nb`, strictly inside the patch) is inside: no triangle crosses a
-    // constraint, and none can contain a hole (its vertices would be inside the triangle).
-    // Only the triangles between boundary points need the parity flood, which starts from
+    // lattice vertex (id >= `nb`, strictly inside the patch, not on the core's outline) is
+    // inside: no triangle crosses a constraint, and none can contain a hole (its vertices would
+    // be inside the triangle). Only the triangles between boundary and outline points need the
+    // parity flood (crossing the outline, like the boundary, changes side), which starts from
     // known neighbours and so touches only them.
     let mut state = vec![0u8; cdt.num_all_faces()];
     state[0] = 1;
+    let inside = |v: usize| v >= nb && !on_outline.get(v).copied().unwrap_or(false);
     for f in cdt.inner_faces() {
-        if f.vertices().iter().any(|v| v.fix().index() >= nb) {
+        if f.vertices().iter().any(|v| inside(v.fix().index())) {
             state[f.fix().index()] = 2;
         }
     }
@@ -298,4 +366,84 @@ pub(crate) fn triangulate(
         .map(|f| f.vertices().map(|v| v.fix().index() as u32))
         .collect();
     (!tris.is_empty()).then_some(tris)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Boundary points of closed polygons, each edge subdivided at about `h`, with their
+    /// constraint edges.
+    fn outline(polys: &[&[(f64, f64)]], h: f64) -> (Vec<DVec2>, Vec<[usize; 2]>) {
+        let (mut pts, mut cons) = (Vec::new(), Vec::new());
+        for poly in polys {
+            let first = pts.len();
+            for k in 0..poly.len() {
+                let (a, b) = (
+                    DVec2::from(poly[k]),
+                    DVec2::from(poly[(k + 1) % poly.len()]),
+                );
+                let n = ((b - a).length() / h).round().max(1.0) as usize;
+                for s in 0..n {
+                    pts.push(a + (b - a) * (s as f64 / n as f64));
+                }
+            }
+            let m = pts.len() - first;
+            cons.extend((0..m).map(|k| [first + k, first + (k + 1) % m]));
+        }
+        (pts, cons)
+    }
+
+    fn canonical(tris: &[[u32; 3]]) -> Vec<[u32; 3]> {
+        let mut v: Vec<[u32; 3]> = tris
+            .iter()
+            .map(|t| {
+                let k = (0..3).min_by_key(|&k| t[k]).unwrap_or(0);
+                [t[k], t[(k + 1) % 3], t[(k + 2) % 3]]
+            })
+            .collect();
+        v.sort_unstable();
+        v
+    }
+
+    /// The core's closed-form triangles plus the band's triangulation are the whole patch's
+    /// constrained Delaunay triangulation, after the seam relaxation too: an L-shaped patch
+    /// (reflex corner) with a square hole and a slanted edge.
+    #[test]
+    fn band_and_core_triangulate_like_the_whole_patch() {
+        let h = 0.25;
+        let outer: &[(f64, f64)] = &[
+            (0.0, 0.0),
+            (12.0, 0.0),
+            (12.0, 5.0),
+            (6.0, 6.5),
+            (5.0, 12.0),
+            (0.0, 12.0),
+        ];
+        let hole: &[(f64, f64)] = &[(2.0, 2.0), (2.0, 4.0), (4.0, 4.0), (4.0, 2.0)];
+        let (bpts, constraints) = outline(&[outer, hole], h);
+        let segs: Vec<[DVec2; 2]> = constraints
+            .iter()
+            .map(|c| [bpts[c[0]], bpts[c[1]]])
+            .collect();
+        let lattice = crate::planar::lattice::points_inside(&segs, h, 0.6 * h);
+        let nb = bpts.len();
+        let mut whole: Vec<DVec2> = bpts;
+        whole.extend_from_slice(&lattice.points);
+        let mut banded = whole.clone();
+        let core = crate::planar::interior::split(&lattice, &segs, CORE_GAP * h, nb);
+        assert!(core.tris.len() > 500 && !core.outline.is_empty());
+        let core_tris = core.tris.len();
+        let a = mesh_whole(&mut whole, nb, &constraints, 1).expect("whole");
+        let b = mesh_band(&mut banded, nb, &constraints, core, 1).expect("band");
+        assert!(b.len() > core_tris);
+        assert_eq!(canonical(&a), canonical(&b));
+        // The same points moved the same way, up to the order of the centroid sums.
+        let worst = whole
+            .iter()
+            .zip(&banded)
+            .map(|(p, q)| (*p - *q).length())
+            .fold(0.0, f64::max);
+        assert!(worst <= 1e-12, "relaxed positions differ by {worst}");
+    }
 }

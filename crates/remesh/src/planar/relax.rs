@@ -9,14 +9,16 @@ use glam::DVec2;
 use super::patch::triangulate;
 
 /// Relaxes the band of interior vertices (ids `>= nb`) near the boundary of the 2-D patch mesh
-/// `pts`/`tris`, re-triangulating after every round; `None` if a re-triangulation fails.
+/// `pts`/`tris`, re-triangulating after every round; `None` if a re-triangulation fails, or if
+/// a vertex marked in `on_outline` (the core's outline, whose triangles are not all in `tris`;
+/// empty: none) is within the two rings.
 pub(crate) fn relax_band(
     pts: &mut [DVec2],
     tris: &mut Vec<[u32; 3]>,
     nb: usize,
-    _h: f64,
     rounds: u32,
     constraints: &[[usize; 2]],
+    on_outline: &[bool],
 ) -> Option<()> {
     let n = pts.len();
     for _ in 0..rounds {
@@ -35,6 +37,9 @@ pub(crate) fn relax_band(
                     }
                 }
             }
+        }
+        if (nb..n).any(|v| ring[v] <= 2 && on_outline.get(v).copied().unwrap_or(false)) {
+            return None;
         }
         let moved: Vec<(usize, DVec2)> = (nb..n)
             .filter(|&v| ring[v] <= 2)
@@ -68,7 +73,7 @@ pub(crate) fn relax_band(
         for (v, p) in moved {
             pts[v] = p;
         }
-        *tris = triangulate(pts, nb, constraints)?;
+        *tris = triangulate(pts, nb, on_outline, constraints)?;
     }
     Some(())
 }
