@@ -256,7 +256,8 @@ fn edge_dist2(ab: Vec3A, ac: Vec3A, k: usize, q: Vec3A) -> f32 {
 fn exit_parameter(ab: Vec3A, ac: Vec3A, q: Vec3A, d: Vec3A, skip: usize) -> (f32, usize) {
     let n = ab.cross(ac);
     let nn = n.dot(n);
-    if !(nn > 0.0) {
+    // Degenerate (or NaN): no plane to project onto.
+    if nn.is_nan() || nn <= 0.0 {
         return (f32::INFINITY, 3);
     }
     // Coordinates along ab and ac of the projection: u = ((q × ac)·n)/|n|², v = ((ab × q)·n)/|n|².
