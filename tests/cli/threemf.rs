@@ -11,24 +11,6 @@ fn read_3mf(p: &Path) -> solidtex_mesh::Mesh {
     solidtex_3mf::read_3mf(p).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Triangles as their corner coordinates, each in its smallest rotation (a rotation keeps the
-/// orientation, so orientation counts), sorted: equal for two meshes with the same triangles
-/// whatever the vertex numbering, triangle order and corner rotation (3MF output is written in
-/// an order that compresses better, see `solidtex_3mf::WriteOrder`).
-fn corners(m: &solidtex_mesh::Mesh) -> Vec<[[u32; 3]; 3]> {
-    let mut c: Vec<_> = (0..m.triangle_count())
-        .map(|t| {
-            let c = m.corners(t).map(|p| p.to_array().map(f32::to_bits));
-            [c, [c[1], c[2], c[0]], [c[2], c[0], c[1]]]
-                .into_iter()
-                .min()
-                .unwrap()
-        })
-        .collect();
-    c.sort_unstable();
-    c
-}
-
 #[test]
 fn run_writes_3mf_that_reads_back_to_the_same_mesh_and_is_smaller_than_stl() {
     let dir = tempdir();
@@ -37,7 +19,10 @@ fn run_writes_3mf_that_reads_back_to_the_same_mesh_and_is_smaller_than_stl() {
     solidtex(&["run", "check_only", CUBE, "-o", out.to_str().unwrap()]).assert_ok();
     solidtex(&["run", "check_only", CUBE, "-o", stl.to_str().unwrap()]).assert_ok();
     // Read with the 3MF library (not the binary): exactly the input's triangles, bit for bit.
-    assert_eq!(corners(&read_3mf(&out)), corners(&read_mesh(&repo(CUBE))));
+    assert_eq!(
+        read_3mf(&out).oriented_triangle_set(),
+        read_mesh(&repo(CUBE)).oriented_triangle_set()
+    );
     let (a, b) = (
         std::fs::metadata(&out).unwrap().len(),
         std::fs::metadata(&stl).unwrap().len(),
@@ -68,7 +53,10 @@ fn a_3mf_is_accepted_wherever_a_mesh_is_read() {
     let dir = tempdir();
     let stl = dir.path().join("t.stl");
     solidtex(&["run", "check_only", tetra, "-o", stl.to_str().unwrap()]).assert_ok();
-    assert_eq!(corners(&read_mesh(&stl)), corners(&read_3mf(&repo(tetra))));
+    assert_eq!(
+        read_mesh(&stl).oriented_triangle_set(),
+        read_3mf(&repo(tetra)).oriented_triangle_set()
+    );
     let text = solidtex(&["info", tetra]);
     assert!(text.stdout.contains("(3MF, "), "{}", text.stdout);
 }

@@ -88,6 +88,26 @@ impl Mesh {
         ]
     }
 
+    /// The triangles as a sorted list of corner-position triples (`f32` bits), each in its
+    /// smallest rotation (which keeps the orientation): equal for two meshes with the same
+    /// oriented triangles, whatever their vertex numbering, triangle order and corner rotation,
+    /// and different when a triangle is reversed. (The smallest rotation rather than the one
+    /// starting at the smallest corner, which is ambiguous for a triangle with a repeated
+    /// corner.) Used to check writers that reorder a mesh.
+    pub fn oriented_triangle_set(&self) -> Vec<[[u32; 3]; 3]> {
+        let mut set: Vec<_> = (0..self.triangles.len())
+            .map(|t| {
+                let c = self.corners(t).map(|p| p.to_array().map(f32::to_bits));
+                [c, [c[1], c[2], c[0]], [c[2], c[0], c[1]]]
+                    .into_iter()
+                    .min()
+                    .expect("three rotations")
+            })
+            .collect();
+        set.sort_unstable();
+        set
+    }
+
     /// The three corner positions of triangle `t` in `f64`.
     #[inline]
     pub fn corners_f64(&self, t: usize) -> [DVec3; 3] {

@@ -19,24 +19,6 @@ use solidtex_mesh::order::spatially_ordered;
 use solidtex_mesh::primitives::box_mesh;
 use solidtex_mesh::{Mesh, Vec3};
 
-/// Each triangle as its corner positions (bits), in its smallest rotation (which keeps the
-/// orientation), sorted: equal for meshes with the same triangles.
-fn triangle_set(m: &Mesh) -> Vec<[[u32; 3]; 3]> {
-    let mut c: Vec<_> = (0..m.triangle_count())
-        .map(|t| {
-            let c = m.corners(t).map(|p| p.to_array().map(f32::to_bits));
-            // The smallest rotation, not the one starting at the smallest corner: a triangle
-            // with a repeated corner has two rotations starting there.
-            [c, [c[1], c[2], c[0]], [c[2], c[0], c[1]]]
-                .into_iter()
-                .min()
-                .unwrap()
-        })
-        .collect();
-    c.sort_unstable();
-    c
-}
-
 /// Measures `mesh` written the way `solidtex` wrote 3MF before session 5 (Morton order as
 /// given, `before`) and with the default compact order (`after`), in the same run.
 fn measure(name: &str, mesh: &Mesh, dir: &Path) {
@@ -78,8 +60,8 @@ fn measure_one(name: &str, mesh: &Mesh, opts: &WriteOptions, dir: &Path, stl: u6
     let back = read_3mf(&path).expect("read");
     let read_s = t.elapsed().as_secs_f64();
     assert_eq!(
-        triangle_set(&back),
-        triangle_set(mesh),
+        back.oriented_triangle_set(),
+        mesh.oriented_triangle_set(),
         "round trip of {name}"
     );
     println!(

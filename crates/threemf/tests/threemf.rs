@@ -66,14 +66,10 @@ fn canonical(c: [Vec3; 3]) -> [[u32; 3]; 3] {
         .unwrap()
 }
 
-/// The mesh's triangles as a sorted list of [`canonical`] corner triples: equal for two meshes
-/// with the same triangles, whatever their numbering, order and corner rotation.
+/// The mesh's triangles as a sorted list of corner triples (`Mesh::oriented_triangle_set`, checked
+/// against [`canonical`] by hand below).
 fn triangle_set(m: &Mesh) -> Vec<[[u32; 3]; 3]> {
-    let mut t: Vec<_> = (0..m.triangle_count())
-        .map(|t| canonical(m.corners(t)))
-        .collect();
-    t.sort_unstable();
-    t
+    m.oriented_triangle_set()
 }
 
 /// The vertex positions (bits), sorted.
