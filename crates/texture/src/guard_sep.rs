@@ -219,18 +219,22 @@ mod tests {
     use super::*;
     use solidtex_mesh::intersect::triangles_intersect;
 
+    /// A seeded xorshift generator of integers below `n` (reproducible random cases).
+    fn xorshift(mut x: u32) -> impl FnMut(u32) -> u32 {
+        move |n| {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            x % n
+        }
+    }
+
     /// Never "apart" for a pair that intersects, on random pairs from a small integer lattice
     /// (many touching, coplanar and shared-corner configurations), and "apart" for most pairs
     /// that do not (the filter is useful, not just sound).
     #[test]
     fn never_clears_an_intersecting_pair() {
-        let mut x = 0x9e37_79b9u32;
-        let mut rnd = |n: u32| {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
-            x % n
-        };
+        let mut rnd = xorshift(0x9e37_79b9);
         let (mut apart, mut disjoint, mut meeting) = (0, 0, 0);
         for i in 0..200_000u32 {
             // Corners on a 5³ lattice, some flattened onto z = 0 (coplanar pairs).
@@ -301,13 +305,7 @@ mod tests {
     /// ordered fans are mostly reported embedded.
     #[test]
     fn embedded_stars_have_no_intersecting_pair() {
-        let mut x = 0x2545_f491u32;
-        let mut rnd = |n: u32| {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
-            x % n
-        };
+        let mut rnd = xorshift(0x2545_f491);
         let (mut embedded, mut ordered, mut intersecting) = (0, 0, 0);
         for case in 0..8_000u32 {
             let k = 3 + rnd(6) as usize;
