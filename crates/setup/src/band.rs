@@ -272,13 +272,13 @@ pub(crate) fn sort_by_high_word(v: &mut Vec<u64>, bits: u32) {
     }
 }
 
-/// `x.floor() as i32` without the library call `floorf` is on
-/// targets without SSE4.1
-/// (saturating like `as i32`).
+/// `x.floor() as i32` without the library call `floorf` is on targets without SSE4.1. Like
+/// `as i32` it saturates, except below `i32::MIN`, where the step down wraps to `i32::MAX` as
+/// the AVX2 lanes do (either is far outside any grid, which callers test by wrapping too).
 #[inline(always)]
 pub(crate) fn floor(x: f32) -> i32 {
     let t = x as i32;
-    t - ((t as f32) > x) as i32
+    t.wrapping_sub(((t as f32) > x) as i32)
 }
 
 #[inline]
