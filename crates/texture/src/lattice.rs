@@ -35,8 +35,11 @@ pub fn round(x: f64) -> f64 {
 #[inline]
 pub fn nearest_close_packed(q: DVec3, a: f64) -> (f64, DVec3) {
     let row = HALF_SQRT3 * a;
-    let j0 = floor(q.y / row) as i64;
-    let k0 = floor(q.z / row) as i64;
+    // Clamped so that `j0 + 1` and `j + k` cannot overflow for absurdly far (or NaN) points;
+    // any part is far inside this range.
+    const FAR: i64 = 1 << 60;
+    let j0 = (floor(q.y / row) as i64).clamp(-FAR, FAR);
+    let k0 = (floor(q.z / row) as i64).clamp(-FAR, FAR);
     let mut best = (f64::INFINITY, DVec3::ZERO);
     for j in j0..=j0 + 1 {
         for k in k0..=k0 + 1 {
