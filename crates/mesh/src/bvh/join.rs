@@ -5,6 +5,9 @@
 use rayon::prelude::*;
 
 use super::{Stack, TriangleBvh, triangle_aabb};
+
+/// Leaves up to this many triangles have their boxes computed once per leaf pair.
+const LEAF_BOXES: usize = 16;
 use crate::Vec3;
 
 impl TriangleBvh {
@@ -113,13 +116,25 @@ impl TriangleBvh {
                     b,
                     || false,
                     |first0, count0, first1, count1| {
+                        // The second leaf's boxes once, not once per triangle of the first.
+                        let mut boxes = [(Vec3::ZERO, Vec3::ZERO); LEAF_BOXES];
+                        let cached = count1 as usize <= LEAF_BOXES;
+                        if cached {
+                            for (k, b) in boxes.iter_mut().take(count1 as usize).enumerate() {
+                                *b = triangle_aabb(&self.corners[first1 as usize + k]);
+                            }
+                        }
                         for s0 in first0..first0 + count0 {
                             let c0 = &self.corners[s0 as usize];
                             let (lo0, hi0) = triangle_aabb(c0);
                             let start = if first1 == first0 { s0 + 1 } else { first1 };
                             for s1 in start..first1 + count1 {
                                 let c1 = &self.corners[s1 as usize];
-                                let (lo1, hi1) = triangle_aabb(c1);
+                                let (lo1, hi1) = if cached {
+                                    boxes[(s1 - first1) as usize]
+                                } else {
+                                    triangle_aabb(c1)
+                                };
                                 if lo1.cmple(hi0).all() && hi1.cmpge(lo0).all() {
                                     out.extend(f(ids[s0 as usize], ids[s1 as usize], c0, c1));
                                 }
