@@ -81,8 +81,13 @@ fn projection_for(t0: &[Vec3; 3], t1: &[Vec3; 3]) -> Projection {
         let n = (t[1] - t[0]).cross(t[2] - t[0]).abs();
         n / (n.x + n.y + n.z).max(f32::MIN_POSITIVE)
     };
-    let n = normal(t0).min(normal(t1));
-    // Dropping x keeps (y, z), dropping y keeps (z, x), dropping z keeps (x, y).
+    dropping_largest(normal(t0).min(normal(t1)))
+}
+
+/// The coordinate projection dropping the largest component of `n` (non-negative components):
+/// dropping x keeps (y, z), dropping y keeps (z, x), dropping z keeps (x, y).
+#[inline]
+fn dropping_largest(n: Vec3) -> Projection {
     if n.x >= n.y && n.x >= n.z {
         Projection { u: 1, v: 2 }
     } else if n.y >= n.z {
@@ -131,14 +136,7 @@ fn wedges_apart(p: Projection, x: &[Vec3; 3], y: &[Vec3; 3]) -> bool {
 /// component of its displacement direction (any fixed choice per vertex is sound).
 #[inline]
 fn vertex_projection(n: Vec3) -> Projection {
-    let n = n.abs();
-    if n.x >= n.y && n.x >= n.z {
-        Projection { u: 1, v: 2 }
-    } else if n.y >= n.z {
-        Projection { u: 2, v: 0 }
-    } else {
-        Projection { u: 0, v: 1 }
-    }
+    dropping_largest(n.abs())
 }
 
 /// Per vertex: whether the triangles of `triangles` (indices into `out`, the displaced mesh)
