@@ -73,9 +73,7 @@ fn scaling(repeats: usize, only: Option<&str>) {
             if only.is_some_and(|o| o != *name) {
                 continue;
             }
-            let mut params: TextureParams =
-                serde_json::from_str(&format!(r#"{{"pattern": {json}}}"#)).unwrap();
-            params.guard.enabled = false;
+            let params = unguarded(json);
             let (_, cpu) = best_of(repeats, || texture(&mesh, &params, &NoProgress).unwrap());
             println!(
                 "{name:<7} {nv:>10} {cpu:>8.3} {:>11.1}",
@@ -94,14 +92,28 @@ fn scaling(repeats: usize, only: Option<&str>) {
     }
 }
 
+/// The stage's parameters for the pattern `json` with the print-ready guard off.
+fn unguarded(json: &str) -> TextureParams {
+    let mut params: TextureParams =
+        serde_json::from_str(&format!(r#"{{"pattern": {json}}}"#)).unwrap();
+    params.guard.enabled = false;
+    params
+}
+
+/// [`unguarded`] for the catalogue entry `name` of [`PATTERNS`].
+fn unguarded_named(name: &str) -> TextureParams {
+    let (_, json) = PATTERNS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .unwrap_or_else(|| panic!("unknown pattern {name}"));
+    unguarded(json)
+}
+
 /// Wall and CPU seconds per phase of [`texture_owned`] (guard off), mean of `repeats` runs; the
 /// wall column shows which passes leave a core idle. `(start)` is the time before the first
 /// phase (validation, input scan), `(end)` the report after the last.
 fn owned_phases(mesh: &Mesh, name: &str, repeats: usize) {
-    let (_, json) = PATTERNS.iter().find(|(n, _)| *n == name).unwrap();
-    let mut params: TextureParams =
-        serde_json::from_str(&format!(r#"{{"pattern": {json}}}"#)).unwrap();
-    params.guard.enabled = false;
+    let params = unguarded_named(name);
     let repeats = repeats.max(1);
     let mut total: Vec<(String, f64, f64)> = Vec::new();
     for _ in 0..repeats {
@@ -153,10 +165,7 @@ fn main() {
     if mode.as_deref() == Some("profile_owned") {
         // As `profile`, through `texture_owned` (copies made before the clock starts).
         let name = only.as_deref().unwrap_or("scales");
-        let (_, json) = PATTERNS.iter().find(|(n, _)| *n == name).unwrap();
-        let mut params: TextureParams =
-            serde_json::from_str(&format!(r#"{{"pattern": {json}}}"#)).unwrap();
-        params.guard.enabled = false;
+        let params = unguarded_named(name);
         let mut copies: Vec<Mesh> = (0..repeats.max(1)).map(|_| mesh.clone()).collect();
         let (wall, cpu) = best_of(repeats, || {
             texture_owned(copies.pop().unwrap(), &params, &NoProgress).unwrap()
@@ -167,10 +176,7 @@ fn main() {
     if mode.as_deref() == Some("profile") {
         // Only the unguarded stage, `repeats` times: for `perf record` / callgrind.
         let name = only.as_deref().unwrap_or("scales");
-        let (_, json) = PATTERNS.iter().find(|(n, _)| *n == name).unwrap();
-        let mut params: TextureParams =
-            serde_json::from_str(&format!(r#"{{"pattern": {json}}}"#)).unwrap();
-        params.guard.enabled = false;
+        let params = unguarded_named(name);
         let (wall, cpu) = best_of(repeats, || texture(&mesh, &params, &NoProgress).unwrap());
         println!("{name} stage: wall {wall:.3} s, cpu {cpu:.3} s (mean of {repeats})");
         return;
