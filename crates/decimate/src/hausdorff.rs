@@ -20,26 +20,41 @@ pub struct HausdorffReport {
     pub a_to_b: f64,
     /// Largest distance from a sample of the second mesh to the first.
     pub b_to_a: f64,
-    /// Root mean square of all sample distances, both directions.
+    /// Root mean square of the sample distances, both directions (the stage's own measure
+    /// leaves the interior lattice of the output's triangles out of it: see `measure.rs`).
     pub rms: f64,
     /// Number of samples measured, both directions.
     pub samples: u64,
 }
 
-/// One direction: `(max, sum of squares, count)`.
+/// One direction: the maximum and count of all samples, and the sum of squares and count of
+/// those that enter the RMS.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Partial {
     max: f64,
-    sum2: f64,
     n: u64,
+    sum2: f64,
+    n_rms: u64,
 }
 
 impl Partial {
+    /// A sample that enters both the maximum and the RMS.
     pub(crate) fn add(mut self, d: f64) -> Self {
-        self.max = self.max.max(d);
         self.sum2 += d * d;
+        self.n_rms += 1;
+        self.add_to_max(d)
+    }
+
+    /// A sample that enters only the maximum (its distance may be an upper bound).
+    pub(crate) fn add_to_max(mut self, d: f64) -> Self {
+        self.max = self.max.max(d);
         self.n += 1;
         self
+    }
+
+    /// The largest distance.
+    pub(crate) fn max(&self) -> f64 {
+        self.max
     }
 
     /// These statistics with the maximum replaced by `max`.
@@ -50,8 +65,9 @@ impl Partial {
     pub(crate) fn merge(self, o: Partial) -> Partial {
         Partial {
             max: self.max.max(o.max),
-            sum2: self.sum2 + o.sum2,
             n: self.n + o.n,
+            sum2: self.sum2 + o.sum2,
+            n_rms: self.n_rms + o.n_rms,
         }
     }
 }
@@ -91,8 +107,8 @@ pub(crate) fn report(ab: Partial, ba: Partial) -> HausdorffReport {
         max: ab.max.max(ba.max),
         a_to_b: ab.max,
         b_to_a: ba.max,
-        rms: if all.n > 0 {
-            (all.sum2 / all.n as f64).sqrt()
+        rms: if all.n_rms > 0 {
+            (all.sum2 / all.n_rms as f64).sqrt()
         } else {
             0.0
         },
@@ -198,12 +214,21 @@ pub const MAX_DIVISIONS: u32 = 64;
 pub fn for_each_sample(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(Vec3)) {
     let [a, b, cc] = c.map(|p| p.as_dvec3());
     f(((a + b + cc) / 3.0).as_vec3());
+    for_each_lattice_point(c, spacing, |p, _| f(p));
+}
+
+/// The lattice points of [`for_each_sample`] (without the centroid), in the same order, row by
+/// row: `f(p, first)` with `first` set on each row's first point. Consecutive points of a row
+/// are one lattice step apart, and so are the first points of consecutive rows.
+pub(crate) fn for_each_lattice_point(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(Vec3, bool)) {
+    let [a, b, cc] = c.map(|p| p.as_dvec3());
     let longest = (b - a)
         .length()
         .max((cc - b).length())
         .max((a - cc).length());
     let k = ((longest / spacing.max(1e-6) as f64).ceil() as u32).clamp(2, MAX_DIVISIONS);
     for i in 0..=k {
+        let mut first = true;
         for j in 0..=(k - i) {
             let l = k - i - j;
             if i == k || j == k || l == k {
@@ -214,7 +239,8 @@ pub fn for_each_sample(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(Vec3)) {
                 j as f64 / k as f64,
                 l as f64 / k as f64,
             );
-            f((a * u + b * v + cc * w).as_vec3());
+            f((a * u + b * v + cc * w).as_vec3(), first);
+            first = false;
         }
     }
 }

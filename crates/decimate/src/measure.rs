@@ -4,19 +4,27 @@
 //! every `spacing`; input: vertices, edge midpoints, centroids), but each sample's distance is
 //! first bounded by a greedy descent over the other mesh's triangles, starting where the
 //! collapse loop tracked it (an input vertex's output triangle, an output vertex's input anchor)
-//! or where the previous sample of the same triangle ended. A descent returns the distance to
-//! one triangle: an upper bound of the distance to the surface, and almost always the distance
-//! itself. The largest distance is then made exact: the samples whose bound is above
-//! [`EXACT_ABOVE`] of the tolerance are taken in decreasing order of their bounds and measured
-//! by an exact BVH search until the next bound is no larger than the largest exact distance
-//! found (no remaining sample can exceed it). So each direction's maximum is the exact maximum
-//! over the samples whenever it is above that share of the tolerance, and an upper bound
-//! otherwise. The RMS is that of the bounds: a descent stops at the first triangle within
-//! [`STOP_WITHIN`] of the tolerance, so a bound exceeds its distance by less than that share
-//! of the tolerance (most samples are that near their first triangle: one distance instead of a
-//! neighbourhood's). The tracking only decides where the searches
-//! start: a wrong seed makes a descent longer or its bound larger, never smaller than the
-//! truth.
+//! or where a neighbouring sample of the same triangle ended (the previous one in a lattice row,
+//! the previous row's first for a row's first). A descent returns the distance to one triangle:
+//! an upper bound of the distance to the surface, and almost always the distance itself. The
+//! largest distance is then made exact: the samples whose bound is above [`EXACT_ABOVE`] of the
+//! tolerance are taken in decreasing order of their bounds and measured by an exact BVH search
+//! until the next bound is no larger than the largest exact distance found (no remaining sample
+//! can exceed it). So each direction's maximum is the exact maximum over the samples whenever it
+//! is above that share of the tolerance, and an upper bound otherwise.
+//!
+//! The RMS is that of the bounds of the *RMS samples*: every sample except the interior lattice
+//! of the output's triangles (output vertices and centroids; every input sample). Their descents
+//! stop at the first triangle within [`STOP_WITHIN`] of the tolerance, so a bound exceeds its
+//! distance by less than that share of the tolerance. The interior lattice (about three
+//! quarters of the samples) enters only the maximum, and its descents stop at the first triangle
+//! within [`EXACT_ABOVE`] of the tolerance: such a sample cannot be a candidate for the maximum,
+//! and most are that near the triangle where the previous one ended (one distance instead of a
+//! descent to a local minimum; 11 % fewer instructions for the whole stage on the 0.2 mm scales
+//! cube). A candidate never stopped early, so it is a descent's local minimum either way.
+//!
+//! The tracking only decides where the searches start: a wrong seed makes a descent longer or
+//! its bound larger, never smaller than the truth.
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -25,7 +33,7 @@ use solidtex_mesh::bvh::TriangleBvh;
 
 use crate::Verifier;
 use crate::collapse::Input;
-use crate::hausdorff::{HausdorffReport, Partial, for_each_sample, report};
+use crate::hausdorff::{HausdorffReport, Partial, for_each_lattice_point, report};
 use crate::surface::Surface;
 use crate::table::NONE;
 
@@ -52,8 +60,8 @@ struct Target<'a> {
     surface: &'a Surface,
     bvh: &'a TriangleBvh,
     exact_above: f64,
-    /// A descent stops at the first triangle this near (squared): such a sample's bound is
-    /// within `STOP_WITHIN` of the tolerance of its distance, far below the maximum.
+    /// A descent of an RMS sample stops at the first triangle this near (squared): its bound
+    /// is within `STOP_WITHIN` of the tolerance of its distance, far below the maximum.
     stop2: f64,
     /// A descent stuck farther than this (squared; the tolerance) goes on around corners.
     far2: f64,
@@ -61,6 +69,17 @@ struct Target<'a> {
 
 /// A sample whose bound may be the largest distance: bound, position.
 type Candidate = (f32, glam::Vec3);
+
+/// How the samples of one pass are bounded.
+#[derive(Clone, Copy)]
+struct Pass {
+    /// The samples enter the RMS.
+    rms: bool,
+    /// A descent stops at the first triangle this near (squared).
+    stop2: f64,
+    /// Samples whose bound is above this are candidates for the maximum.
+    above: f64,
+}
 
 /// Bounds of one direction's samples: their statistics and the candidates for the maximum.
 #[derive(Default)]
@@ -81,22 +100,58 @@ impl Bounds {
 }
 
 impl Target<'_> {
+    /// The pass of the RMS samples: descents stop within `STOP_WITHIN` of the tolerance.
+    fn fine(&self) -> Pass {
+        Pass {
+            rms: true,
+            stop2: self.stop2,
+            above: self.exact_above,
+        }
+    }
+
+    /// The pass of samples that enter only the maximum, once `known` (an exact distance of a
+    /// sample) is known: a descent stops at the first triangle within the larger of `known`
+    /// and `EXACT_ABOVE` of the tolerance, since no nearer triangle could change the maximum,
+    /// and only bounds above it are candidates.
+    fn coarse(&self, known: f64) -> Pass {
+        let above = self.exact_above.max(known);
+        Pass {
+            rms: false,
+            stop2: above * above,
+            above,
+        }
+    }
+
     /// Upper bound of the distance from `p` to the target, searched from triangle `seed`, and
     /// the triangle where the next nearby sample should start; recorded in `acc`.
-    fn bound(&self, seed: u32, p: DVec3, acc: &mut Bounds) -> u32 {
-        let (d, t) = if seed == NONE {
-            self.exact(p, f32::INFINITY)
+    fn bound(&self, seed: u32, p: DVec3, pass: Pass, acc: &mut Bounds) -> u32 {
+        let (d, t) = self.distance(seed, p, pass);
+        self.record(d, p, pass, acc);
+        t
+    }
+
+    /// Upper bound of the distance from `p` to the target, searched from triangle `seed` (an
+    /// exact search without one), and the triangle it ends on.
+    fn distance(&self, seed: u32, p: DVec3, pass: Pass) -> (f64, u32) {
+        if seed == NONE {
+            return self.exact(p, f32::INFINITY);
+        }
+        let (t, d2) = self.surface.locate(seed, p, pass.stop2, self.far2);
+        (d2.sqrt(), t)
+    }
+
+    /// Records the bound `d` of the sample at `p` in `acc`.
+    fn record(&self, d: f64, p: DVec3, pass: Pass, acc: &mut Bounds) {
+        acc.partial = if pass.rms {
+            acc.partial.add(d)
         } else {
-            let (t, d2) = self.surface.locate(seed, p, self.stop2, self.far2);
-            (d2.sqrt(), t)
+            acc.partial.add_to_max(d)
         };
-        acc.partial = acc.partial.add(d);
-        if d > self.exact_above {
+        if d > pass.above {
             acc.candidates.push((d as f32, p.as_vec3()));
         } else {
             acc.below = acc.below.max(d);
         }
-        t
     }
 
     /// Exact distance from `p` to the target by a BVH search within `limit` (or unbounded if
@@ -164,38 +219,72 @@ pub(crate) fn measure_seeded(
     report(ab, ba)
 }
 
-/// Output vertices and a lattice on every output triangle, against the input.
+/// Output vertices and a lattice on every output triangle, against the input: first the
+/// vertices and centroids (the RMS samples), whose exact maximum then lets the lattice's
+/// descents stop early.
 fn output_to_input(out: &Mesh, seeds: &Seeds, spacing: f32, to: &Target) -> Partial {
+    let fine = to.fine();
     let verts = (0..out.positions.len())
         .into_par_iter()
         .fold(Bounds::default, |mut acc, v| {
             let p = out.positions[v].as_dvec3();
-            to.bound(seeds.vertex_anchor[v], p, &mut acc);
+            to.bound(seeds.vertex_anchor[v], p, fine, &mut acc);
             acc
         })
         .reduce(Bounds::default, Bounds::merge);
-    let faces = (0..out.triangles.len())
+    let centre = |t: usize| {
+        let [a, b, c] = out.corners(t).map(|p| p.as_dvec3());
+        (a + b + c) / 3.0
+    };
+    let located: Vec<(f64, u32)> = (0..out.triangles.len())
+        .into_par_iter()
+        .map(|t| to.distance(seeds.face_anchor[t], centre(t), fine))
+        .collect();
+    let centroids = located
+        .par_iter()
+        .enumerate()
+        .fold(Bounds::default, |mut acc, (t, &(d, _))| {
+            to.record(d, centre(t), fine, &mut acc);
+            acc
+        })
+        .reduce(Bounds::default, Bounds::merge);
+    let first = to.maximum(verts.merge(centroids));
+    let coarse = to.coarse(first.max());
+    let lattice = (0..out.triangles.len())
         .into_par_iter()
         .fold(Bounds::default, |mut acc, t| {
-            let mut seed = seeds.face_anchor[t];
-            for_each_sample(out.corners(t), spacing, |p| {
-                seed = to.bound(seed, p.as_dvec3(), &mut acc);
+            // Each row starts where the previous row's first sample ended, every other sample
+            // where the previous one did: one lattice step away, so the descents are short.
+            let start = located[t].1;
+            let (mut row, mut seed) = (start, start);
+            for_each_lattice_point(out.corners(t), spacing, |p, first| {
+                let from = if first { row } else { seed };
+                seed = to.bound(from, p.as_dvec3(), coarse, &mut acc);
+                if first {
+                    row = seed;
+                }
             });
             acc
         })
         .reduce(Bounds::default, Bounds::merge);
-    to.maximum(verts.merge(faces))
+    first.merge(to.maximum(lattice))
 }
 
 /// Input vertices, edge midpoints (each edge once) and centroids, against the output.
 fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Partial {
     let referenced = |v: u32| side.table.out[v as usize] != NONE;
     let seed = |v: u32| seeds.vertex_face[v as usize];
+    let fine = to.fine();
     let verts = (0..input.positions.len() as u32)
         .into_par_iter()
         .filter(|&v| referenced(v))
         .fold(Bounds::default, |mut acc, v| {
-            to.bound(seed(v), input.positions[v as usize].as_dvec3(), &mut acc);
+            to.bound(
+                seed(v),
+                input.positions[v as usize].as_dvec3(),
+                fine,
+                &mut acc,
+            );
             acc
         })
         .reduce(Bounds::default, Bounds::merge);
@@ -204,10 +293,10 @@ fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Pa
         .fold(Bounds::default, |mut acc, t| {
             let tri = input.triangles[t];
             let [a, b, c] = input.corners(t).map(|p| p.as_dvec3());
-            to.bound(seed(tri[0]), (a + b + c) / 3.0, &mut acc);
+            to.bound(seed(tri[0]), (a + b + c) / 3.0, fine, &mut acc);
             for (k, (p, q)) in [(a, b), (b, c), (c, a)].into_iter().enumerate() {
                 if side.surface.is_edge_representative(3 * t as u32 + k as u32) {
-                    to.bound(seed(tri[k]), (p + q) * 0.5, &mut acc);
+                    to.bound(seed(tri[k]), (p + q) * 0.5, fine, &mut acc);
                 }
             }
             acc
@@ -257,13 +346,50 @@ mod tests {
             .for_each(|f| *f = 0);
         bad.vertex_anchor.fill(0);
         bad.face_anchor.fill(0);
-        for seeds in [&out.seeds, &bad] {
+        let rms = exact_rms_of_rms_samples(&out.mesh, &out_bvh, &input, &in_bvh);
+        for (seeds, good) in [(&out.seeds, true), (&bad, false)] {
             let m = measure_seeded(&out.mesh, &out_bvh, seeds, &verifier, &side);
             assert!(exact.a_to_b > EXACT_ABOVE * tol && exact.b_to_a > EXACT_ABOVE * tol);
             assert!((m.a_to_b - exact.a_to_b).abs() < 1e-6, "{m:?} vs {exact:?}");
             assert!((m.b_to_a - exact.b_to_a).abs() < 1e-6, "{m:?} vs {exact:?}");
             assert_eq!(m.samples, exact.samples);
-            assert!(m.rms >= exact.rms * (1.0 - 1e-6), "{m:?} vs {exact:?}");
+            // The RMS of bounds is at least the exact RMS of the same samples, and with the
+            // loop's seeds within the descents' stopping distance of it.
+            assert!(m.rms >= rms * (1.0 - 1e-6), "{m:?} vs exact RMS {rms}");
+            if good {
+                assert!(m.rms <= rms + STOP_WITHIN * tol, "{m:?} vs exact RMS {rms}");
+            }
         }
+    }
+
+    /// Exact RMS (BVH searches) of the RMS samples: output vertices and centroids, input
+    /// vertices, centroids and edge midpoints (each edge once).
+    fn exact_rms_of_rms_samples(
+        out: &Mesh,
+        out_bvh: &TriangleBvh,
+        input: &Mesh,
+        in_bvh: &TriangleBvh,
+    ) -> f64 {
+        let centroid = |m: &Mesh, t: usize| m.corners(t).iter().sum::<glam::Vec3>() / 3.0;
+        let mut d2 = Vec::new();
+        let mut near = |bvh: &TriangleBvh, p: glam::Vec3| {
+            d2.push((bvh.closest_point(p).expect("nonempty").distance as f64).powi(2));
+        };
+        for (m, other) in [(out, in_bvh), (input, out_bvh)] {
+            m.positions.iter().for_each(|&p| near(other, p));
+            (0..m.triangles.len()).for_each(|t| near(other, centroid(m, t)));
+        }
+        let mut edges: Vec<(u32, u32)> = input
+            .triangles
+            .iter()
+            .flat_map(|t| (0..3).map(move |k| (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]))))
+            .collect();
+        edges.sort_unstable();
+        edges.dedup();
+        for (a, b) in edges {
+            let p = (input.positions[a as usize] + input.positions[b as usize]) * 0.5;
+            near(out_bvh, p);
+        }
+        (d2.iter().sum::<f64>() / d2.len() as f64).sqrt()
     }
 }

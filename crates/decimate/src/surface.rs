@@ -164,6 +164,8 @@ impl Surface {
     /// distances). The distance returned is the distance to one triangle: an upper bound.
     pub(crate) fn locate(&self, mut t: u32, s: DVec3, stop2: f64, far2: f64) -> (u32, f64) {
         let mut d2 = self.dist2(t, s);
+        // The triangle the descent came from is farther than the current one: never a step.
+        let mut from = NONE;
         for _ in 0..MAX_WALK {
             if d2 <= stop2 {
                 break;
@@ -171,8 +173,11 @@ impl Surface {
             let mut best = (NONE, d2);
             for k in 0..3 {
                 let o = self.opp[3 * t as usize + k];
-                if o != NONE {
+                if o != NONE && o / 3 != from {
                     let dn = self.dist2(o / 3, s);
+                    if dn <= stop2 {
+                        return (o / 3, dn);
+                    }
                     if dn < best.1 {
                         best = (o / 3, dn);
                     }
@@ -186,6 +191,7 @@ impl Surface {
             if best.0 == NONE {
                 break;
             }
+            from = t;
             (t, d2) = best;
         }
         (t, d2)
