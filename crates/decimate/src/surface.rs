@@ -98,10 +98,17 @@ impl Surface {
         None
     }
 
+    /// [`Surface::march_noting`] without the noted triangle (for tests).
+    #[cfg(test)]
+    pub(crate) fn march(&self, t: u32, d2a: f64, a: DVec3, b: DVec3, tol2: f64) -> Option<f64> {
+        self.march_noting(t, d2a, a, b, tol2, 0.0).map(|(d2, _)| d2)
+    }
+
     /// Certifies the whole segment from `a` to `b` by marching across the triangles under it,
-    /// starting on `t` (near `a`): returns the largest squared distance of the certificate, or
-    /// `None` if it exceeds `tol2` or the march cannot go on (a boundary, a degenerate triangle,
-    /// too many steps).
+    /// starting on `t` (near `a`): returns the largest squared distance of the certificate and
+    /// the triangle under the point at parameter `at` (`a + (b − a)·at`, `at` in `[0, 1]`; a
+    /// start for walks to points near it), or `None` if it exceeds `tol2` or the march cannot
+    /// go on (a boundary, a degenerate triangle, too many steps).
     ///
     /// The segment is cut where its projection onto the current triangle's plane leaves the
     /// triangle; the piece before the cut is covered by that triangle. The distance to one
@@ -111,13 +118,22 @@ impl Surface {
     /// belongs to both triangles (and is where the nearer one's nearest point is, up to
     /// rounding). Where the cuts fall only decides how tight the bound is, never whether it
     /// holds. `d2a` is the squared distance from `a` to `t`.
-    pub(crate) fn march(&self, mut t: u32, d2a: f64, a: DVec3, b: DVec3, tol2: f64) -> Option<f64> {
+    pub(crate) fn march_noting(
+        &self,
+        mut t: u32,
+        d2a: f64,
+        a: DVec3,
+        b: DVec3,
+        tol2: f64,
+        at: f64,
+    ) -> Option<(f64, u32)> {
         let mut worst = d2a;
         if worst > tol2 {
             return None;
         }
         let dir = b - a;
         let mut s = 0.0f64;
+        let mut noted = None;
         // Local index of the edge the march came in by (never the way out).
         let mut entry = 3usize;
         for _ in 0..MAX_MARCH {
@@ -132,7 +148,10 @@ impl Surface {
             let cut = (cut as f64).max(s);
             if k == 3 || cut >= 1.0 {
                 let d2 = self.dist2(t, b);
-                return (d2 <= tol2).then_some(worst.max(d2));
+                return (d2 <= tol2).then_some((worst.max(d2), noted.unwrap_or(t)));
+            }
+            if noted.is_none() && cut >= at {
+                noted = Some(t);
             }
             let x = a + dir * cut;
             let o = self.opp[3 * t as usize + k];

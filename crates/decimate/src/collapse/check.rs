@@ -218,20 +218,23 @@ impl Decimator<'_> {
             .ok_or(Reject::TolOut)?;
         let mut worst = d2p;
         let spacing = self.s.sample_spacing;
-        // Each edge from the new vertex once (it borders two new triangles).
+        // Each edge from the new vertex once (it borders two new triangles), with the input
+        // triangle under its midpoint (where the walks to the centroids beside it start).
         sc.spokes.clear();
         for nf in &sc.faces {
             for w in [nf.p[1], nf.p[2]] {
-                if !sc.spokes.contains(&w) {
-                    sc.spokes.push(w);
+                if !sc.spokes.iter().any(|s| s.0 == w) {
+                    sc.spokes.push((w, anchor));
                 }
             }
         }
-        for &w in &sc.spokes {
+        for (w, mid) in sc.spokes.iter_mut() {
+            let w = *w;
             // The march certifies most edges at once; where it cannot, samples along the edge
             // with descents and splits may still find a certificate.
-            if let Some(d2) = self.surf.march(anchor, d2p, p, w, tol2) {
+            if let Some((d2, t)) = self.surf.march_noting(anchor, d2p, p, w, tol2, 0.5) {
                 worst = worst.max(d2);
+                *mid = t;
                 continue;
             }
             let k = (((w - p).length() / (SPOKE_STEP * spacing)).ceil() as u32).clamp(1, MAX_SPOKE);
@@ -267,9 +270,12 @@ impl Decimator<'_> {
         for nf in &sc.faces {
             let [_, b, c] = nf.p;
             if !self.s.careful {
+                // The centroid is nearer the middle of an edge from the new vertex than the
+                // new vertex itself (0.29 against 0.58 edge lengths in an equilateral triangle).
+                let start = sc.spokes.iter().find(|s| s.0 == b).map_or(anchor, |s| s.1);
                 let (_, d2) = self
                     .surf
-                    .walk(anchor, (p + b + c) / 3.0, tol2)
+                    .walk(start, (p + b + c) / 3.0, tol2)
                     .ok_or(Reject::TolOut)?;
                 worst = worst.max(d2);
                 continue;
@@ -502,8 +508,9 @@ pub(super) struct Scratch {
     pub fan_u: Vec<u32>,
     pub fan_v: Vec<u32>,
     ring: Vec<u32>,
-    /// Far ends of the edges from the new vertex.
-    spokes: Vec<DVec3>,
+    /// Far ends of the edges from the new vertex, each with the input triangle under its
+    /// midpoint (the new vertex's where no march found one).
+    spokes: Vec<(DVec3, u32)>,
     /// The triangles the collapse would create.
     faces: Vec<NewFace>,
     /// Input samples of the replaced triangles: sample, index into `faces`, squared bound.
