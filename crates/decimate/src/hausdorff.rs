@@ -46,9 +46,14 @@ impl Partial {
     }
 
     /// A sample that enters only the maximum (its distance may be an upper bound).
-    pub(crate) fn add_to_max(mut self, d: f64) -> Self {
+    pub(crate) fn add_to_max(self, d: f64) -> Self {
+        self.add_many_to_max(1, d)
+    }
+
+    /// `count` samples that enter only the maximum, all within `d`.
+    pub(crate) fn add_many_to_max(mut self, count: u64, d: f64) -> Self {
         self.max = self.max.max(d);
-        self.n += 1;
+        self.n += count;
         self
     }
 
@@ -214,33 +219,36 @@ pub const MAX_DIVISIONS: u32 = 64;
 pub fn for_each_sample(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(Vec3)) {
     let [a, b, cc] = c.map(|p| p.as_dvec3());
     f(((a + b + cc) / 3.0).as_vec3());
-    for_each_lattice_point(c, spacing, |p, _| f(p));
+    for_each_lattice_row(c, spacing, |row| row.iter().for_each(|&p| f(p)));
 }
 
 /// The lattice points of [`for_each_sample`] (without the centroid), in the same order, row by
-/// row: `f(p, first)` with `first` set on each row's first point. Consecutive points of a row
-/// are one lattice step apart, and so are the first points of consecutive rows.
-pub(crate) fn for_each_lattice_point(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(Vec3, bool)) {
+/// row: `f(row)` with the points of one row (points `i·(a)/k + j·(b)/k + l·(c)/k` of one `i`).
+/// A row's points lie on one segment, evenly spaced in order, and the first points of
+/// consecutive rows are one lattice step apart.
+pub(crate) fn for_each_lattice_row(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(&[Vec3])) {
     let [a, b, cc] = c.map(|p| p.as_dvec3());
     let longest = (b - a)
         .length()
         .max((cc - b).length())
         .max((a - cc).length());
     let k = ((longest / spacing.max(1e-6) as f64).ceil() as u32).clamp(2, MAX_DIVISIONS);
-    for i in 0..=k {
-        let mut first = true;
+    let mut row = [Vec3::ZERO; MAX_DIVISIONS as usize + 1];
+    for i in 0..k {
+        let mut n = 0;
         for j in 0..=(k - i) {
             let l = k - i - j;
-            if i == k || j == k || l == k {
-                continue; // corners are measured as vertices
+            if j == k || l == k {
+                continue; // corners are measured as vertices (the corner `i == k` has no row)
             }
             let (u, v, w) = (
                 i as f64 / k as f64,
                 j as f64 / k as f64,
                 l as f64 / k as f64,
             );
-            f((a * u + b * v + cc * w).as_vec3(), first);
-            first = false;
+            row[n] = (a * u + b * v + cc * w).as_vec3();
+            n += 1;
         }
+        f(&row[..n]);
     }
 }

@@ -33,7 +33,7 @@ use solidtex_mesh::bvh::TriangleBvh;
 
 use crate::Verifier;
 use crate::collapse::Input;
-use crate::hausdorff::{HausdorffReport, Partial, for_each_lattice_point, report};
+use crate::hausdorff::{HausdorffReport, Partial, for_each_lattice_row, report};
 use crate::surface::Surface;
 use crate::table::NONE;
 
@@ -127,6 +127,39 @@ impl Target<'_> {
     fn bound(&self, seed: u32, p: DVec3, pass: Pass, acc: &mut Bounds) -> u32 {
         let (d, t) = self.distance(seed, p, pass);
         self.record(d, p, pass, acc);
+        t
+    }
+
+    /// Bounds the samples of a lattice `row` (evenly spaced points on one segment) in `acc`,
+    /// starting from triangle `seed`; returns the triangle of the row's first point.
+    ///
+    /// Past the first point, the whole row is first marched across the target
+    /// ([`Surface::march_noting`]): a certificate that the segment, and so every point of the
+    /// row, is within the pass's `above`, which leaves the maximum unchanged. A row the march
+    /// cannot certify is sampled point by point, each descent starting where the previous one
+    /// ended.
+    fn bound_row(&self, seed: u32, row: &[glam::Vec3], pass: Pass, acc: &mut Bounds) -> u32 {
+        let Some((&first, rest)) = row.split_first() else {
+            return seed;
+        };
+        let p = first.as_dvec3();
+        let (d, t) = self.distance(seed, p, pass);
+        self.record(d, p, pass, acc);
+        if let (Some(&last), false) = (rest.last(), pass.rms)
+            && d <= pass.above
+            && t != NONE
+            && let Some((w2, _)) =
+                self.surface
+                    .march_noting(t, d * d, p, last.as_dvec3(), pass.stop2, 0.0)
+        {
+            acc.partial = acc.partial.add_many_to_max(rest.len() as u64, w2.sqrt());
+            acc.below = acc.below.max(w2.sqrt());
+            return t;
+        }
+        let mut at = t;
+        for &q in rest {
+            at = self.bound(at, q.as_dvec3(), pass, acc);
+        }
         t
     }
 
@@ -255,14 +288,9 @@ fn output_to_input(out: &Mesh, seeds: &Seeds, spacing: f32, to: &Target) -> Part
         .fold(Bounds::default, |mut acc, t| {
             // Each row starts where the previous row's first sample ended, every other sample
             // where the previous one did: one lattice step away, so the descents are short.
-            let start = located[t].1;
-            let (mut row, mut seed) = (start, start);
-            for_each_lattice_point(out.corners(t), spacing, |p, first| {
-                let from = if first { row } else { seed };
-                seed = to.bound(from, p.as_dvec3(), coarse, &mut acc);
-                if first {
-                    row = seed;
-                }
+            let mut row_seed = located[t].1;
+            for_each_lattice_row(out.corners(t), spacing, |row| {
+                row_seed = to.bound_row(row_seed, row, coarse, &mut acc);
             });
             acc
         })
@@ -360,6 +388,68 @@ mod tests {
                 assert!(m.rms <= rms + STOP_WITHIN * tol, "{m:?} vs exact RMS {rms}");
             }
         }
+    }
+
+    /// A flat coarse plate against a fine one with a narrow bump inside one coarse triangle,
+    /// away from its corners, edges and centroid: the largest output → input distance lies in
+    /// the interior lattice, and the rows certified by marches and the rows sampled point by
+    /// point must still give the exact maximum.
+    #[test]
+    fn lattice_rows_keep_the_exact_maximum() {
+        let mut input = solidtex_mesh::primitives::grid_plate(4.0, 160);
+        for p in &mut input.positions {
+            let r2 = (p.x - 1.6).powi(2) + (p.y - 0.5).powi(2);
+            p.z = 0.005 * (-r2 / (2.0 * 0.1f32.powi(2))).exp();
+        }
+        let out = solidtex_mesh::primitives::grid_plate(4.0, 2);
+        let tol = 0.006;
+        let (in_bvh, out_bvh) = (TriangleBvh::build(&input), TriangleBvh::build(&out));
+        let spacing = 0.7 * 5.0 * tol as f32;
+        let exact = hausdorff_with(
+            &out,
+            &out_bvh,
+            spacing,
+            &input,
+            &in_bvh,
+            f32::INFINITY,
+            tol as f32,
+        );
+        // Vertices and centroids alone stay below the lattice's maximum here.
+        let near = |p: glam::Vec3| in_bvh.closest_point(p).expect("nonempty").distance as f64;
+        let coarse_max = out
+            .positions
+            .iter()
+            .map(|&p| near(p))
+            .chain(
+                (0..out.triangles.len())
+                    .map(|t| near(out.corners(t).iter().sum::<glam::Vec3>() / 3.0)),
+            )
+            .fold(0.0, f64::max);
+        assert!(exact.a_to_b > EXACT_ABOVE * tol, "{exact:?}");
+        assert!(
+            exact.a_to_b > coarse_max * 1.05,
+            "{exact:?} vs {coarse_max}"
+        );
+        let side = Input::new(&input);
+        let nearest = |p: glam::Vec3| in_bvh.closest_point(p).expect("nonempty").triangle;
+        let seeds = Seeds {
+            vertex_face: vec![NONE; input.positions.len()],
+            vertex_anchor: out.positions.iter().map(|&p| nearest(p)).collect(),
+            face_anchor: (0..out.triangles.len())
+                .map(|t| nearest(out.corners(t)[0]))
+                .collect(),
+            opp: crate::table::Table::build(&out).opp,
+        };
+        let verifier = Verifier {
+            input: &input,
+            input_bvh: &in_bvh,
+            spacing,
+            tol,
+        };
+        let m = measure_seeded(&out, &out_bvh, &seeds, &verifier, &side);
+        assert!((m.a_to_b - exact.a_to_b).abs() < 1e-6, "{m:?} vs {exact:?}");
+        assert!((m.b_to_a - exact.b_to_a).abs() < 1e-6, "{m:?} vs {exact:?}");
+        assert_eq!(m.samples, exact.samples);
     }
 
     /// Exact RMS (BVH searches) of the RMS samples: output vertices and centroids, input
