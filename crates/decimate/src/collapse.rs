@@ -162,6 +162,10 @@ struct NewFace {
     edges: [glam::Vec3A; 2],
     /// Unit normal: the distance to the plane bounds the distance to the triangle from below.
     n: DVec3,
+    /// Whether the collapse changes the triangle's geometry: `false` on the side of the end
+    /// whose position the new vertex takes, where the triangle keeps its three corners (its
+    /// samples keep their bounds and its edges and interior their certificates).
+    moved: bool,
 }
 
 /// Why a collapse was refused.

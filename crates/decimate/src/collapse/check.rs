@@ -96,11 +96,18 @@ impl Decimator<'_> {
         faces.clear();
         let (mut min_new, mut min_old) = (f64::INFINITY, f64::INFINITY);
         let mut result = Ok(());
-        for &g in fan_u.iter().chain(fan_v.iter()) {
+        // A placement at an end's position (a fixed end, a crease, the bed, an endpoint chosen
+        // over the optimum: 47 % of the checks on the 0.05 mm scales cube) leaves that end's
+        // triangles as they are.
+        let still_u = p.as_vec3() == self.pos[self.t.vert[h as usize] as usize];
+        let still_v = p.as_vec3() == self.pos[self.t.target(h) as usize];
+        let n_u = fan_u.len();
+        for (i, &g) in fan_u.iter().chain(fan_v.iter()).enumerate() {
             let f = g / 3;
             if f == t0 || f == t1 {
                 continue;
             }
+            let moved = if i < n_u { !still_u } else { !still_v };
             let [a, b, c] = [g, next(g), prev(g)].map(|k| self.pos_of(self.t.vert[k as usize]));
             let n_old = (b - a).cross(c - a);
             let n_new = (b - p).cross(c - p);
@@ -129,6 +136,7 @@ impl Decimator<'_> {
                 p: [p, b, c],
                 edges: [(b - p).as_vec3a(), (c - p).as_vec3a()],
                 n: n_new / ln,
+                moved,
             });
         }
         if result.is_ok() && min_new < self.s.min_quality && min_new < min_old {
@@ -156,6 +164,9 @@ impl Decimator<'_> {
                 continue; // already visited from u's side
             }
             let own = faces.iter().position(|nf| nf.t == f);
+            if own.is_some_and(|k| !faces[k].moved) {
+                continue; // the triangle keeps its corners, its samples their bounds
+            }
             let mut pt = self.head[f as usize];
             while pt != NONE {
                 let sp = self.sample[pt as usize];
@@ -220,15 +231,21 @@ impl Decimator<'_> {
         let spacing = self.s.sample_spacing;
         // Each edge from the new vertex once (it borders two new triangles), with the input
         // triangle under its midpoint (where the walks to the centroids beside it start).
+        // An edge of a triangle that keeps its corners is an edge of the output already,
+        // certified by the collapse that made it (or an edge of the input).
         sc.spokes.clear();
         for nf in &sc.faces {
             for w in [nf.p[1], nf.p[2]] {
-                if !sc.spokes.iter().any(|s| s.0 == w) {
-                    sc.spokes.push((w, anchor));
+                match sc.spokes.iter_mut().find(|s| s.0 == w) {
+                    Some(s) => s.2 &= nf.moved,
+                    None => sc.spokes.push((w, anchor, nf.moved)),
                 }
             }
         }
-        for (w, mid) in sc.spokes.iter_mut() {
+        for (w, mid, new) in sc.spokes.iter_mut() {
+            if !*new {
+                continue;
+            }
             let w = *w;
             // The march certifies most edges at once; where it cannot, samples along the edge
             // with descents and splits may still find a certificate.
@@ -267,12 +284,17 @@ impl Decimator<'_> {
                 at_a = at_b;
             }
         }
-        for nf in &sc.faces {
+        for nf in sc.faces.iter().filter(|nf| nf.moved) {
             let [_, b, c] = nf.p;
             if !self.s.careful {
                 // The centroid is nearer the middle of an edge from the new vertex than the
                 // new vertex itself (0.29 against 0.58 edge lengths in an equilateral triangle).
-                let start = sc.spokes.iter().find(|s| s.0 == b).map_or(anchor, |s| s.1);
+                let start = sc
+                    .spokes
+                    .iter()
+                    .find(|s| s.0 == b && s.2)
+                    .or_else(|| sc.spokes.iter().find(|s| s.0 == c))
+                    .map_or(anchor, |s| s.1);
                 let (_, d2) = self
                     .surf
                     .walk(start, (p + b + c) / 3.0, tol2)
@@ -394,8 +416,15 @@ impl Decimator<'_> {
     /// Applies the collapse of `h` to `p` checked into `sc` by [`Decimator::check`] (nothing
     /// in its region may have changed since); returns the surviving vertex.
     pub(super) fn apply(&mut self, h: u32, p: Vec3, sc: &Scratch) -> u32 {
-        for &g in sc.fan_u.iter().chain(&sc.fan_v) {
-            self.head[(g / 3) as usize] = NONE;
+        // The samples of the removed and moved triangles were reassigned (into `sc.pts`); a
+        // triangle that keeps its corners keeps its own.
+        let (t0, t1) = self.edge_faces(h);
+        for f in [t0, t1]
+            .into_iter()
+            .filter(|&f| f != NONE)
+            .chain(sc.faces.iter().filter(|nf| nf.moved).map(|nf| nf.t))
+        {
+            self.head[f as usize] = NONE;
         }
         for &(pt, k, d2) in &sc.pts {
             let f = sc.faces[k as usize].t as usize;
@@ -509,8 +538,9 @@ pub(super) struct Scratch {
     pub fan_v: Vec<u32>,
     ring: Vec<u32>,
     /// Far ends of the edges from the new vertex, each with the input triangle under its
-    /// midpoint (the new vertex's where no march found one).
-    spokes: Vec<(DVec3, u32)>,
+    /// midpoint (the new vertex's where no march found one) and whether the edge is new (not
+    /// an edge of a triangle that keeps its corners).
+    spokes: Vec<(DVec3, u32, bool)>,
     /// The triangles the collapse would create.
     faces: Vec<NewFace>,
     /// Input samples of the replaced triangles: sample, index into `faces`, squared bound.
