@@ -167,17 +167,20 @@ pub fn decimate(
             TriangleBvh::build_morton(mesh)
         }
     };
-    let input_checks = || rayon::join(|| analyze(mesh), input_bvh);
-    // The collapse loop is serial: the input's BVH and topology are built beside it.
-    let ((input_topology, input_bvh), (input, mut first)) = if params.fast {
-        rayon::join(input_checks, || (collapse::Input::new(mesh), None))
+    // The collapse loop is serial: the input's BVH is built beside it.
+    let (input_bvh, (input, mut first)) = if params.fast {
+        rayon::join(input_bvh, || (collapse::Input::new(mesh), None))
     } else {
-        rayon::join(input_checks, || {
+        rayon::join(input_bvh, || {
             let input = collapse::Input::new(mesh);
             let out = collapse::run(mesh, &input, settings_for(budget, false), &frozen, progress);
             (input, Some(out))
         })
     };
+    // Closed: every edge has exactly one twin in the corner table (two triangles, opposite
+    // directions). Such an input must give a closed output (`analyze` of the whole input
+    // again cost 5 % of the stage's CPU on the 0.1 mm scales cube).
+    let input_closed = input.table.is_closed();
     let mut input_intersects: Option<bool> = None;
     // The measure samples the input at every vertex, edge midpoint and centroid (the tracked
     // bound follows vertices and edge midpoints), and the output more densely than the tracked
@@ -189,7 +192,7 @@ pub fn decimate(
         tol,
     };
     if params.fast
-        && let Some(r) = fast::run(mesh, target, &verify, input_topology.watertight, progress)
+        && let Some(r) = fast::run(mesh, target, &verify, input_closed, progress)
     {
         return Ok(r);
     }
@@ -226,7 +229,7 @@ pub fn decimate(
             });
             continue;
         }
-        if input_topology.watertight && !watertight {
+        if input_closed && !watertight {
             last_error = Some(DecimateError::NewDefects {
                 defect: "output is not watertight".into(),
                 attempts: attempt,

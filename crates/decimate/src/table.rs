@@ -125,6 +125,12 @@ impl Table {
         t
     }
 
+    /// Whether every edge has a twin: each is shared by exactly two triangles in opposite
+    /// directions (closed, edge-manifold and consistently oriented).
+    pub fn is_closed(&self) -> bool {
+        self.opp.par_iter().all(|&o| o != NONE)
+    }
+
     /// Whether triangle `t` is alive.
     #[inline]
     pub fn alive(&self, t: u32) -> bool {
@@ -290,5 +296,24 @@ impl Table {
                 return;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use solidtex_mesh::primitives::{box_mesh, grid_plate};
+
+    /// Closed means every edge has exactly one twin: a box is, an open plate is not, and
+    /// neither is a box with one triangle turned the wrong way (its edges have no opposite
+    /// half-edges, although every edge still has two triangles).
+    #[test]
+    fn closed_needs_a_twin_for_every_edge() {
+        let cube = box_mesh(glam::Vec3::ZERO, glam::Vec3::ONE, 3);
+        assert!(Table::build(&cube).is_closed());
+        assert!(!Table::build(&grid_plate(1.0, 3)).is_closed());
+        let mut flipped = cube.clone();
+        flipped.triangles[5].swap(1, 2);
+        assert!(!Table::build(&flipped).is_closed());
     }
 }
