@@ -5,27 +5,15 @@
 //! `cargo run --release -p solidtex-texture --example bench_guard [-- REPEATS [CASE [cert]]]`,
 //! CASE one of `scales`, `noise`, `plain` (scales along plain normals: many conflicts); default
 //! all. A third argument `cert` skips the `certificate: false` runs. CPU figures are the best
-//! of REPEATS runs; the phase table is each phase's best CPU over REPEATS more runs.
+//! of REPEATS runs; the phase table is each phase's best CPU over REPEATS more runs (per-thread
+//! run times, nanosecond resolution: `solidtex_mesh::bench::PhaseTimer`).
 #![allow(clippy::print_stdout)]
 
-use std::sync::Mutex;
 use std::time::Instant;
 
-use solidtex_mesh::{NoProgress, Progress, Vec3, primitives};
+use solidtex_mesh::bench::{PhaseTimer, cpu_seconds};
+use solidtex_mesh::{NoProgress, Vec3, primitives};
 use solidtex_texture::{TextureParams, texture};
-
-/// CPU seconds (user + system) of this process so far (`/proc/self/stat`, 10 ms ticks).
-fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let after = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<f64> = after
-        .split_whitespace()
-        .filter_map(|x| x.parse().ok())
-        .collect();
-    f.get(10)
-        .zip(f.get(11))
-        .map_or(0.0, |(u, s)| (u + s) / 100.0)
-}
 
 /// Best wall and best CPU seconds over `repeats` runs, and the last result.
 fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, f64, T) {
@@ -40,32 +28,6 @@ fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, f64, T) {
     }
     let r = last.expect("repeats ≥ 1");
     (best, best_cpu, r)
-}
-
-/// Wall and CPU time per phase of one run.
-struct Phases(Mutex<Vec<(String, Instant, f64)>>);
-
-impl Progress for Phases {
-    fn phase(&self, name: &str, _total: Option<u64>) {
-        self.0
-            .lock()
-            .unwrap()
-            .push((name.into(), Instant::now(), cpu_seconds()));
-    }
-}
-
-impl Phases {
-    /// Per phase name: (wall, CPU) seconds of this run, in order.
-    fn times(&self, end: Instant, end_cpu: f64) -> Vec<(String, f64, f64)> {
-        let v = self.0.lock().unwrap();
-        v.iter()
-            .enumerate()
-            .map(|(i, (name, t, c))| {
-                let (next, next_cpu) = v.get(i + 1).map_or((end, end_cpu), |n| (n.1, n.2));
-                (name.clone(), (next - *t).as_secs_f64(), next_cpu - c)
-            })
-            .collect()
-    }
 }
 
 fn main() {
@@ -132,9 +94,15 @@ fn main() {
         // runs are dominated by the other users' load.
         let mut best: Vec<(String, f64, f64)> = Vec::new();
         for _ in 0..repeats {
-            let phases = Phases(Mutex::new(Vec::new()));
-            texture(&mesh, &p(true, true), &phases).unwrap();
-            let times = phases.times(Instant::now(), cpu_seconds());
+            let timer = PhaseTimer::default();
+            texture(&mesh, &p(true, true), &timer).unwrap();
+            let end = Instant::now();
+            let times: Vec<(String, f64, f64)> = timer
+                .phases(end)
+                .into_iter()
+                .zip(timer.cpu_phases())
+                .map(|((name, wall), (_, cpu))| (name, wall, cpu))
+                .collect();
             if best.is_empty() {
                 best = times;
             } else {

@@ -170,6 +170,21 @@ pub fn guard(
     mean_edge: f32,
     progress: &dyn Progress,
 ) -> (Mesh, GuardReport) {
+    let (out, report, _) = guard_counted(mesh, field, params, max_abs, mean_edge, progress);
+    (out, report)
+}
+
+/// [`guard`], and the number of vertices the bed clamp moves on the final field (the flag of
+/// `displaced_position`), which the stage reports: taken from the certificate when its
+/// displacement is the output (no pair found), counted otherwise.
+pub(crate) fn guard_counted(
+    mesh: &Mesh,
+    field: &mut Field,
+    params: &GuardParams,
+    max_abs: f32,
+    mean_edge: f32,
+    progress: &dyn Progress,
+) -> (Mesh, GuardReport, usize) {
     let mut report = GuardReport {
         enabled: true,
         min_gap: params.min_gap.map_or(0.1 * max_abs, |g| g as f32),
@@ -202,7 +217,10 @@ pub fn guard(
         cert = Some(certify(mesh, field, reach, None, progress));
     }
     // The certificate displaced every vertex by the current weights already: reuse that.
-    let moved = cert.as_mut().map(|c| std::mem::take(&mut c.moved));
+    let moved = cert
+        .as_mut()
+        .map(|c| (std::mem::take(&mut c.moved), c.largest));
+    let certified_clamped = cert.as_ref().map(|c| c.clamped);
     let out = resolve_intersections(
         mesh,
         bvh,
@@ -221,7 +239,15 @@ pub fn guard(
         .reduce(|| (0, 0.0), |x, y| (x.0 + y.0, x.1.max(y.1)));
     report.vertices_attenuated = count;
     report.max_attenuation = max_att;
-    (out, report)
+    // No pair: the output is the certificate's displacement, on the same weights.
+    let clamped = match certified_clamped {
+        Some(c) if report.intersecting_pairs_before == 0 => c,
+        _ => (0..mesh.positions.len())
+            .into_par_iter()
+            .filter(|&v| displaced_position(mesh, field, v).1)
+            .count(),
+    };
+    (out, report, clamped)
 }
 
 /// The reach `R` the certificate must cover: the longest wall/gap ray of pass 1 and twice the
@@ -399,34 +425,42 @@ fn first_foreign_hit(
 /// Pass 2: applies `field`, then lowers weights around intersecting pairs until none remain
 /// (see the module docs). `bvh` is the undisplaced mesh's BVH (over `cert`'s ray support when
 /// given); it is refitted to the output, or replaced by a full one when conflicts are found.
-/// With a certificate, the first scan tests only the flagged triangles, on a BVH of the pair
-/// support.
+/// With a certificate, the first scan tests only pairs of flagged triangles (`guard_join`).
+/// `moved`: the displaced positions on the current weights and their largest displacement, when
+/// the certificate computed them already.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn resolve_intersections(
     mesh: &Mesh,
     mut bvh: TriangleBvh,
     cert: Option<&Certificate>,
-    moved: Option<Vec<Vec3>>,
+    moved: Option<(Vec<Vec3>, f32)>,
     field: &mut Field,
     max_rounds: u32,
     report: &mut GuardReport,
     progress: &dyn Progress,
 ) -> Mesh {
     progress.phase("guard: apply", None);
-    // `moved`: the displaced positions on the current weights, when already computed.
-    let positions = moved.unwrap_or_else(|| {
-        (0..mesh.positions.len())
-            .into_par_iter()
-            .map(|v| displaced_position(mesh, field, v).0)
-            .collect()
-    });
+    // `moved`: the displaced positions on the current weights and their largest displacement
+    // (`max |p' − p|`, the same measure as below), when already computed.
+    let (positions, largest) = match moved {
+        Some((p, d)) => (p, Some(d)),
+        None => (
+            (0..mesh.positions.len())
+                .into_par_iter()
+                .map(|v| displaced_position(mesh, field, v).0)
+                .collect(),
+            None,
+        ),
+    };
     let mut out = Mesh::new(positions, mesh.triangles.clone());
     // Largest displacement: a vertex within ρ of a seed's undisplaced position is displaced to
     // within ρ + reach of it, so the one (refitted) BVH answers the neighbourhood queries.
-    let reach = (0..mesh.positions.len())
-        .into_par_iter()
-        .map(|v| out.positions[v].distance(mesh.positions[v]))
-        .reduce(|| 0.0, f32::max);
+    let reach = largest.unwrap_or_else(|| {
+        (0..mesh.positions.len())
+            .into_par_iter()
+            .map(|v| out.positions[v].distance(mesh.positions[v]))
+            .reduce(|| 0.0, f32::max)
+    });
     // The certificate holds if no vertex moved farther than it assumed (the bed clamp could).
     let cert = cert.filter(|c| 2.0 * reach <= c.reach && 2.0 * reach <= c.pair_reach);
     // The confirmation scan after the rounds may use a fresh certificate of the same reach.
@@ -439,11 +473,10 @@ pub(crate) fn resolve_intersections(
         Some(c) => {
             report.triangles_scanned = c.flagged.len();
             // A certified triangle intersects nothing, so only pairs of two flagged triangles
-            // are tested: a BVH of the flagged ones, built on `out`.
-            let pair_bvh = TriangleBvh::build_subset(&out, &c.flagged);
-            progress.phase("guard: pair tests", None);
+            // are tested.
             let stars = embedded_stars(&out, &field.directions, &c.flagged);
-            flagged_pairs(&out, &pair_bvh, &stars)
+            progress.phase("guard: pair tests", None);
+            flagged_pairs(&out, &c.flagged, &stars)
         }
         None => {
             if full {
@@ -536,9 +569,8 @@ fn confirmation_scan(
     if 2.0 * moved > cert.reach || 2.0 * moved > cert.pair_reach {
         return full_scan(mesh, out, field, bvh);
     }
-    let pair_bvh = TriangleBvh::build_subset(out, &cert.flagged);
     let stars = embedded_stars(out, &field.directions, &cert.flagged);
-    flagged_pairs(out, &pair_bvh, &stars)
+    flagged_pairs(out, &cert.flagged, &stars)
 }
 
 /// Splits intersecting pairs of the displaced mesh `out` into the input's own (the same two
@@ -641,6 +673,51 @@ mod tests {
     use super::*;
     use solidtex_mesh::intersect::self_intersections;
     use solidtex_mesh::{NoProgress, primitives};
+
+    /// The clamped-vertex count the guard hands to the stage equals a recount on the final field
+    /// (`displaced_position`'s flag), with and without the certificate, on a box whose bottom
+    /// face starts below the bed: its vertices moving down (radial directions) are clamped,
+    /// some moving up end above the bed and are not. No conflict, so the certified run takes the
+    /// count from the certificate.
+    #[test]
+    fn clamped_count_matches_a_recount() {
+        let mesh = primitives::box_mesh(Vec3::ZERO, Vec3::splat(5.0), 25);
+        let n = mesh.positions.len();
+        let field = Field {
+            directions: mesh
+                .positions
+                .iter()
+                .map(|p| (*p - Vec3::splat(2.5)).normalize())
+                .collect(),
+            heights: mesh
+                .positions
+                .iter()
+                .map(|p| 0.25 * (4.0 * p.x).sin() * (3.0 * p.y).cos())
+                .collect(),
+            weights: vec![1.0; n],
+            bed_z: Some(0.05),
+        };
+        for certificate in [true, false] {
+            let mut f = field.clone();
+            let params = GuardParams {
+                certificate,
+                ..GuardParams::default()
+            };
+            let (out, report, clamped) =
+                guard_counted(&mesh, &mut f, &params, 0.25, 0.2, &NoProgress);
+            let recount = (0..n)
+                .filter(|&v| displaced_position(&mesh, &f, v).1)
+                .count();
+            assert_eq!(report.intersecting_pairs_before, 0, "{report:?}");
+            assert!(clamped > 0);
+            assert_eq!(clamped, recount, "certificate {certificate}");
+            // Some bottom vertices rose above the bed on their own (not clamped).
+            let risen = (0..n)
+                .filter(|&v| mesh.positions[v].z < 0.05 && out.positions[v].z > 0.05)
+                .count();
+            assert!(risen > 0);
+        }
+    }
 
     /// Pass 2 alone (no ray caps to keep the sides apart, no halving rounds) on two boxes that
     /// cross at a shallow angle — the input's own intersections, which a bumpy texture moves

@@ -24,7 +24,7 @@
 //!   An unflagged triangle `T` has only triangles of its own patch `P` within `2D`; the displaced
 //!   `P` is a graph over `P`'s own (non-overlapping) triangulation, so two of its triangles meet
 //!   only where the originals do (a shared vertex or edge): `T` intersects nothing. So only pairs
-//!   of two flagged triangles are tested ([`flagged_pairs`], a BVH of the flagged ones; most
+//!   of two flagged triangles are tested ([`flagged_pairs`], a grid of the flagged ones; most
 //!   candidates share a vertex with an embedded star or are separated in a coordinate
 //!   projection, `guard_sep`, which needs no premise, and skip the exact test). For the
 //!   axis-plane kind the graph argument needs the segment between two points of `P` to stay on
@@ -50,9 +50,10 @@ use std::sync::atomic::{AtomicU32, Ordering};
 
 use rayon::prelude::*;
 use solidtex_mesh::intersect::triangles_intersect;
-use solidtex_mesh::{Mesh, Progress, TriangleBvh, Vec3};
+use solidtex_mesh::{Mesh, Progress, Vec3};
 
 use crate::guard::Rays;
+use crate::guard_join::box_pairs;
 #[cfg(doc)]
 use crate::guard_sep::embedded_stars;
 use crate::guard_sep::projected_apart;
@@ -82,6 +83,9 @@ const FLAT_PENDING: u64 = u64::MAX - 1;
 const CLAMPED: u8 = 0x80;
 /// Vertex code bit of [`certify`]: the vertex has unmatched half-edges ([`open_vertices`]).
 const OPEN: u8 = 0x40;
+/// Vertex code bit of [`certify`], counted and cleared before the keys: the bed clamp moved the
+/// vertex in `moved` (implies [`CLAMPED`]).
+const CLAMPED_NOW: u8 = 0x20;
 
 /// What the certificate leaves for the exact queries.
 pub(crate) struct Certificate {
@@ -89,6 +93,10 @@ pub(crate) struct Certificate {
     pub ray_needed: Vec<bool>,
     /// Every vertex displaced by the weights certified (taken by the guard as its output).
     pub moved: Vec<Vec3>,
+    /// Vertices the bed clamp moved in `moved` (the stage reports it).
+    pub clamped: usize,
+    /// The largest vertex displacement in `moved` (mm), `max |moved − p|`.
+    pub largest: f32,
     /// Triangles whose pairs must be tested.
     pub flagged: Vec<u32>,
     /// Triangles the rays of the uncertified vertices can reach.
@@ -342,9 +350,14 @@ pub(crate) fn certify(
             let axis = (0..3).find(|&a| {
                 finite && n[(a + 1) % 3] == 0.0 && n[(a + 2) % 3] == 0.0 && n[a].abs() > 0.5
             });
-            (q, (maybe as u8 * CLAMPED) | axis.map_or(0, |a| 1 + a as u8))
+            let now = clamped as u8 * CLAMPED_NOW;
+            (
+                q,
+                now | (maybe as u8 * CLAMPED) | axis.map_or(0, |a| 1 + a as u8),
+            )
         })
         .unzip();
+    let clamped = code.par_iter().filter(|&&c| c & CLAMPED_NOW != 0).count();
     // The axis-plane argument needs every edge of the patch to have a second triangle (see
     // `open_vertices`): a corner with unmatched edges falls back to the constant-direction key,
     // which needs no such premise.
@@ -352,7 +365,7 @@ pub(crate) fn certify(
     let open = open_vertices(mesh);
     code.par_iter_mut()
         .zip(&open)
-        .for_each(|(c, &o)| *c |= o as u8 * OPEN);
+        .for_each(|(c, &o)| *c = (*c & !CLAMPED_NOW) | (o as u8 * OPEN));
     progress.phase("guard: certificate: patch keys", None);
     let mut keys: Vec<u64> = (0..mesh.triangles.len())
         .into_par_iter()
@@ -468,6 +481,8 @@ pub(crate) fn certify(
     Certificate {
         ray_needed,
         moved,
+        clamped,
+        largest,
         flagged,
         support,
         reach,
@@ -688,18 +703,19 @@ fn dilate<T: Copy + Send + Sync>(
 }
 
 /// The intersecting pairs `[i, j]` (`i < j`, sorted) of the displaced mesh `out` among the
-/// flagged triangles; `bvh` is a BVH of the flagged triangles over `out`. A certified (not
+/// `flagged` triangles (the pairs with overlapping boxes from [`box_pairs`]). A certified (not
 /// flagged) triangle has only same-patch triangles within reach and intersects none of them, so
 /// these are all of `out`'s intersecting pairs except, possibly, overlaps already present in the
 /// input inside one flat patch. Pairs whose projections onto a coordinate plane are separated
 /// ([`projected_apart`], a test on the pair alone, no premise) skip the exact test, and so do
 /// pairs sharing a vertex whose star of flagged triangles is embedded (`stars`, from
 /// [`embedded_stars`] over the same flagged triangles of `out`).
-pub(crate) fn flagged_pairs(out: &Mesh, bvh: &TriangleBvh, stars: &[bool]) -> Vec<[u32; 2]> {
+pub(crate) fn flagged_pairs(out: &Mesh, flagged: &[u32], stars: &[bool]) -> Vec<[u32; 2]> {
     let tri = &out.triangles;
-    let mut pairs = bvh.overlapping_pairs(|i, j, ci, cj| {
+    let mut pairs = box_pairs(out, flagged, |i, j, ci, cj| {
         let (ti, tj) = (tri[i as usize], tri[j as usize]);
-        if ti.iter().any(|&v| stars[v as usize] && tj.contains(&v)) {
+        // Shared corner first (no memory access), then its star.
+        if ti.iter().any(|&v| tj.contains(&v) && stars[v as usize]) {
             return None;
         }
         let hit = !projected_apart(ci, ti, cj, tj) && triangles_intersect(*ci, ti, *cj, tj);

@@ -282,7 +282,7 @@ pub fn texture(
     }
     let (mut field, setup, bed_faces) = field_and_bed(mesh, params, progress)?;
     let max_abs = params.pattern.height_field().max_abs_height();
-    let (out, guard) = guard::guard(
+    let (out, guard, clamped_vertices) = guard::guard_counted(
         mesh,
         &mut field,
         &params.guard,
@@ -296,10 +296,6 @@ pub fn texture(
             rounds: guard.rounds,
         });
     }
-    let clamped_vertices = (0..mesh.positions.len())
-        .into_par_iter()
-        .filter(|&v| displaced_position(mesh, &field, v).1)
-        .count();
     let counts = Counts {
         setup,
         clamped_vertices,
