@@ -11,7 +11,7 @@
 
 use glam::{IVec3, Vec3};
 use rayon::prelude::*;
-use solidtex_mesh::Mesh;
+use solidtex_mesh::{Aabb, Mesh};
 
 /// Largest number of cells of the dense grid (bits per bitmap; 4 MiB each). Cell indices stay
 /// below 2^25, which leaves room for the surfel keys (`cell << 6 | sub-cell` in 31 bits).
@@ -149,13 +149,57 @@ pub(crate) struct Band {
     /// Cells within `⌈3R/b⌉` of a feature cell: they hold every centroid within `R` of a
     /// candidate that is within `2R` of a feature vertex.
     centroid_cells: Vec<u64>,
+    /// Cells within `⌈3.5R/b⌉` of a feature cell: every vertex not [`OUTSIDE`] lies in one.
+    reach: Vec<u64>,
 }
+
+/// Box tests give up (answer "maybe") beyond this many cells, or coordinates beyond this many
+/// cell sizes (where `floor` would no longer be exact in `i32`).
+const BOX_TEST_CELLS: i64 = 4096;
+const BOX_TEST_FAR: f32 = 1.0e9;
 
 impl Band {
     /// Whether a face with its centroid in cell `lin` can be in a candidate's ball.
     #[inline]
     pub fn centroid_in_reach(&self, lin: u32) -> bool {
         bit(&self.centroid_cells, lin)
+    }
+
+    /// Whether a vertex inside box `b` can be anything but [`OUTSIDE`]: `false` only when no
+    /// reach cell overlaps the box. The vertex probe computes `floor(p · inv)` per axis, which
+    /// is monotonic in `p`, so a vertex in the box lies in a cell between those of the box's
+    /// corners.
+    pub fn box_may_reach(&self, b: &Aabb) -> bool {
+        let g = &self.grid;
+        let (lo, hi) = (b.min * g.inv, b.max * g.inv);
+        // Also true for non-finite boxes (NaN compares false).
+        if !(lo.abs().max_element() < BOX_TEST_FAR && hi.abs().max_element() < BOX_TEST_FAR) {
+            return true;
+        }
+        let mut c0 = [0i32; 3];
+        let mut c1 = [0i32; 3];
+        let mut cells = 1i64;
+        for a in 0..3 {
+            c0[a] = floor(lo[a]).max(g.origin[a]);
+            c1[a] = floor(hi[a]).min(g.origin[a] + g.dims[a] - 1);
+            if c0[a] > c1[a] {
+                return false; // the box misses the grid: every vertex in it is outside
+            }
+            cells *= (c1[a] - c0[a] + 1) as i64;
+        }
+        if cells > BOX_TEST_CELLS {
+            return true;
+        }
+        let row = (c1[0] - c0[0] + 1) as u32;
+        for z in c0[2]..=c1[2] {
+            for y in c0[1]..=c1[1] {
+                let start = g.index([c0[0], y, z]).expect("clamped to the grid");
+                if any_in_run(&self.reach, start, row) {
+                    return true;
+                }
+            }
+        }
+        false
     }
 }
 
@@ -204,6 +248,7 @@ pub(crate) fn find(mesh: &Mesh, features: &[u32], radius: f32) -> Band {
         class,
         candidates,
         centroid_cells,
+        reach,
     }
 }
 
@@ -312,10 +357,14 @@ fn dilated_bitmap(grid: &CellGrid, mesh: &Mesh, features: &[u32], d: i32) -> Vec
     bits
 }
 
-/// Sets `len` consecutive bits from `start`.
-fn set_run(bits: &mut [u64], start: u32, len: u32) {
-    let (mut i, end) = (start, start + len);
-    while i < end {
+/// The word index and mask of each word of the run of `len` bits from `start`.
+fn run_words(start: u32, len: u32) -> impl Iterator<Item = (usize, u64)> {
+    let end = start + len;
+    let mut i = start;
+    std::iter::from_fn(move || {
+        if i >= end {
+            return None;
+        }
         let word = (i >> 6) as usize;
         let lo = i & 63;
         let n = (64 - lo).min(end - i);
@@ -324,14 +373,59 @@ fn set_run(bits: &mut [u64], start: u32, len: u32) {
         } else {
             ((1u64 << n) - 1) << lo
         };
-        bits[word] |= mask;
         i += n;
+        Some((word, mask))
+    })
+}
+
+/// Whether any of `len` consecutive bits from `start` is set.
+fn any_in_run(bits: &[u64], start: u32, len: u32) -> bool {
+    run_words(start, len).any(|(w, m)| bits[w] & m != 0)
+}
+
+/// Sets `len` consecutive bits from `start`.
+fn set_run(bits: &mut [u64], start: u32, len: u32) {
+    for (w, m) in run_words(start, len) {
+        bits[w] |= m;
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A block the box test rejects has no corner the band reaches (so skipping it in the
+    /// surfel collection changes nothing), and the test does reject blocks.
+    #[test]
+    fn rejected_blocks_hold_no_reached_vertex() {
+        let mut m = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 100);
+        m.triangles.rotate_left(1000);
+        let pass = crate::normals::vertex_pass(&m, Some(15f64.to_radians().cos()));
+        let band = find(&m, &pass.features, 0.3);
+        let boxes = pass.blocks.boxes();
+        let mut rejected = 0;
+        for (b, bx) in boxes.iter().enumerate() {
+            if band.box_may_reach(bx) {
+                continue;
+            }
+            rejected += 1;
+            for t in pass.blocks.triangles(b, m.triangles.len()) {
+                for &v in &m.triangles[t] {
+                    assert_eq!(band.class[v as usize], OUTSIDE, "block {b}");
+                }
+            }
+        }
+        assert!(
+            rejected > boxes.len() / 4 && rejected < boxes.len(),
+            "{rejected}"
+        );
+        assert!(band.box_may_reach(&crate::TriangleBlocks::UNBOUNDED));
+        let far = Aabb {
+            min: Vec3::splat(1e6),
+            max: Vec3::splat(1e6 + 1.0),
+        };
+        assert!(!band.box_may_reach(&far));
+    }
 
     #[test]
     fn radix_sort_is_a_stable_sort_by_the_high_word() {
@@ -407,5 +501,13 @@ mod tests {
         set_run(&mut bits, 60, 70);
         let ones: Vec<u32> = (0..256).filter(|&i| bit(&bits, i)).collect();
         assert_eq!(ones, (60..130).collect::<Vec<_>>());
+        for (start, len, any) in [
+            (0, 60, false),
+            (0, 61, true),
+            (129, 3, true),
+            (130, 126, false),
+        ] {
+            assert_eq!(any_in_run(&bits, start, len), any, "{start} {len}");
+        }
     }
 }

@@ -7,11 +7,15 @@
 //!   where it is the ball-averaged face normal so that displacements up to that radius do not
 //!   fold the surface (see the `smoothing` module docs).
 //! - [`mean_edge_length`]: the mesh resolution figure used for defaults and warnings.
+//! - [`TriangleBlocks`]: bounding boxes of runs of consecutive triangles, so that passes over
+//!   the faces of one region skip the rest a block at a time.
 
 mod band;
+mod blocks;
 pub mod grid;
 mod lanes;
 mod normals;
+mod reduce;
 mod smoothing;
 
 use schemars::JsonSchema;
@@ -19,6 +23,7 @@ use serde::{Deserialize, Serialize};
 use solidtex_mesh::params::{InvalidParam, Validate, check_range};
 use solidtex_mesh::{Mesh, Progress, Vec3};
 
+pub use blocks::TriangleBlocks;
 pub use normals::vertex_normals;
 
 /// Parameters of the displacement-direction setup.
@@ -93,6 +98,17 @@ pub fn displacement_directions(
     params: &SetupParams,
     progress: &dyn Progress,
 ) -> (Vec<Vec3>, SetupReport) {
+    let (dirs, report, _) = displacement_directions_and_blocks(mesh, params, progress);
+    (dirs, report)
+}
+
+/// [`displacement_directions`], plus the bounding boxes of the triangle blocks that the normal
+/// pass computes on the way (for later passes that need only some of the faces).
+pub fn displacement_directions_and_blocks(
+    mesh: &Mesh,
+    params: &SetupParams,
+    progress: &dyn Progress,
+) -> (Vec<Vec3>, SetupReport, TriangleBlocks) {
     progress.phase("vertex normals", Some(mesh.triangles.len() as u64));
     let cos_half = (0.5 * params.feature_angle_deg as f64).to_radians().cos();
     let pass = normals::vertex_pass(mesh, Some(cos_half));
@@ -106,6 +122,7 @@ pub fn displacement_directions(
         mesh,
         &mut dirs,
         &pass.features,
+        &pass.blocks,
         radius,
         pass.max_edge,
         progress,
@@ -118,7 +135,7 @@ pub fn displacement_directions(
         smoothing_radius: radius,
         mean_edge_length: pass.mean_edge as f32,
     };
-    (dirs, report)
+    (dirs, report, pass.blocks)
 }
 
 /// Mean length (mm) of the triangle edges (each interior edge counted from both sides, which

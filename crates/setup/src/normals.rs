@@ -10,9 +10,11 @@
 
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
-use solidtex_mesh::Mesh;
+use solidtex_mesh::{Aabb, Mesh};
 
+use crate::blocks::{self, TriangleBlocks};
 use crate::lanes::{self, F8};
+use crate::reduce;
 
 /// Fixed-point scale of the accumulator: 2^22 units per radian·unit-normal component. A vertex
 /// would need an angle sum of 512 rad (80 full turns) to overflow the `i32`; the quantisation
@@ -82,6 +84,8 @@ pub(crate) struct VertexPass {
     pub mean_edge: f64,
     /// Longest edge (mm).
     pub max_edge: f64,
+    /// Bounding boxes of the triangle blocks.
+    pub blocks: TriangleBlocks,
 }
 
 /// Normals, features and edge statistics in one pass over the triangles and one over the
@@ -95,12 +99,12 @@ pub(crate) struct VertexPass {
 /// accumulation for free (no second pass over the faces).
 pub(crate) fn vertex_pass(mesh: &Mesh, cos_half: Option<f64>) -> VertexPass {
     let n = mesh.positions.len();
-    let (partials, edges) = accumulate_fixed(mesh);
+    let (partials, edges, blocks) = accumulate_fixed(mesh);
     let mut normals = vec![Vec3::ZERO; n];
     let chunks: Vec<(Vec<u32>, usize)> = normals
         .par_chunks_mut(REDUCE_CHUNK)
         .enumerate()
-        .map(|(c, out)| reduce_chunk(&partials, c * REDUCE_CHUNK, out, cos_half))
+        .map(|(c, out)| reduce::reduce_chunk(&partials, c * REDUCE_CHUNK, out, cos_half))
         .collect();
     drop(partials);
     let zero_normals = chunks.iter().map(|c| c.1).sum();
@@ -116,43 +120,8 @@ pub(crate) fn vertex_pass(mesh: &Mesh, cos_half: Option<f64>) -> VertexPass {
             edges.sum as f64 / EDGE_SCALE / (3 * t) as f64
         },
         max_edge: edges.max as f64,
+        blocks,
     }
-}
-
-/// Sums the partial buffers for the vertices from `base` on, normalises into `out` and returns
-/// the feature vertices among them and the number of zero normals.
-#[inline(never)] // its own symbol in profiles; called once per chunk
-fn reduce_chunk(
-    partials: &[Vec<[i32; 4]>],
-    base: usize,
-    out: &mut [Vec3],
-    cos_half: Option<f64>,
-) -> (Vec<u32>, usize) {
-    let mut feats = Vec::new();
-    let mut zeros = 0;
-    let parts: Vec<&[[i32; 4]]> = partials
-        .iter()
-        .map(|p| &p[base..base + out.len()])
-        .collect();
-    for (i, o) in out.iter_mut().enumerate() {
-        let mut s = [0i32; 4];
-        for part in &parts {
-            for a in 0..4 {
-                s[a] = s[a].wrapping_add(part[i][a]);
-            }
-        }
-        let d = DVec3::new(s[0] as f64, s[1] as f64, s[2] as f64);
-        let len = d.length();
-        if len > 0.0 {
-            *o = (d / len).as_vec3();
-            if cos_half.is_some_and(|c| len < c * s[3] as f64) {
-                feats.push((base + i) as u32);
-            }
-        } else {
-            zeros += 1;
-        }
-    }
-    (feats, zeros)
 }
 
 /// Vertices per chunk of the reduction pass.
@@ -170,8 +139,8 @@ struct EdgeStats {
 }
 
 /// Sums `[angle · unit normal, angle]` per vertex in fixed point, one partial buffer per chunk
-/// of triangles (the caller reduces them), and the edge statistics.
-fn accumulate_fixed(mesh: &Mesh) -> (Vec<Vec<[i32; 4]>>, EdgeStats) {
+/// of triangles (the caller reduces them), the edge statistics and the blocks' boxes.
+fn accumulate_fixed(mesh: &Mesh) -> (Vec<Vec<[i32; 4]>>, EdgeStats, TriangleBlocks) {
     let n = mesh.positions.len();
     let threads = rayon::current_num_threads().max(1);
     // Chunks are whole blocks, so every block (and its edge sum) is the same for any chunking.
@@ -181,38 +150,51 @@ fn accumulate_fixed(mesh: &Mesh) -> (Vec<Vec<[i32; 4]>>, EdgeStats) {
         .div_ceil(threads)
         .max(MIN_CHUNK)
         .next_multiple_of(BLOCK);
-    let parts: Vec<(Vec<[i32; 4]>, EdgeStats)> = mesh
+    let parts: Vec<(Vec<[i32; 4]>, EdgeStats, Vec<Aabb>)> = mesh
         .triangles
         .par_chunks(chunk)
         .map(|tris| {
             let mut acc = vec![[0i32; 4]; n];
             let mut stats = EdgeStats::default();
-            add_run(&mesh.positions, tris, &mut acc, &mut stats);
-            (acc, stats)
+            let mut boxes = Vec::with_capacity(tris.len().div_ceil(BLOCK));
+            add_run(&mesh.positions, tris, &mut acc, &mut stats, &mut boxes);
+            (acc, stats, boxes)
         })
         .collect();
     let mut edges = EdgeStats::default();
-    for (_, s) in &parts {
+    for (_, s, _) in &parts {
         edges.sum += s.sum;
         edges.max = edges.max.max(s.max);
     }
-    (parts.into_iter().map(|p| p.0).collect(), edges)
+    let mut boxes = Vec::with_capacity(mesh.triangles.len().div_ceil(BLOCK));
+    let mut sums = Vec::with_capacity(parts.len());
+    for (acc, _, b) in parts {
+        boxes.extend(b);
+        sums.push(acc);
+    }
+    (sums, edges, TriangleBlocks::from_boxes(boxes))
 }
 
-/// Triangles per block of the vectorised accumulation.
-const BLOCK: usize = 64;
+/// Triangles per block of the vectorised accumulation (one bounding box each).
+const BLOCK: usize = TriangleBlocks::SIZE;
 
 /// Adds a run of triangles block by block, with the AVX2 copy of the loop when the CPU has it
 /// (same bits, see [`lanes::avx2`]).
 #[inline(never)] // its own symbol in profiles
-fn add_run(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut [[i32; 4]], stats: &mut EdgeStats) {
+fn add_run(
+    positions: &[Vec3],
+    tris: &[[u32; 3]],
+    acc: &mut [[i32; 4]],
+    stats: &mut EdgeStats,
+    boxes: &mut Vec<Aabb>,
+) {
     #[cfg(target_arch = "x86_64")]
     if lanes::avx2() {
         // SAFETY: the CPU supports AVX2 (checked at run time just above).
-        unsafe { add_run_avx2(positions, tris, acc, stats) };
+        unsafe { add_run_avx2(positions, tris, acc, stats, boxes) };
         return;
     }
-    add_run_generic(positions, tris, acc, stats);
+    add_run_generic(positions, tris, acc, stats, boxes);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -223,8 +205,9 @@ fn add_run_avx2(
     tris: &[[u32; 3]],
     acc: &mut [[i32; 4]],
     stats: &mut EdgeStats,
+    boxes: &mut Vec<Aabb>,
 ) {
-    add_run_generic(positions, tris, acc, stats);
+    add_run_generic(positions, tris, acc, stats, boxes);
 }
 
 #[inline(always)] // into `add_run` and `add_run_avx2`
@@ -233,39 +216,93 @@ fn add_run_generic(
     tris: &[[u32; 3]],
     acc: &mut [[i32; 4]],
     stats: &mut EdgeStats,
+    boxes: &mut Vec<Aabb>,
 ) {
     for block in tris.chunks(BLOCK) {
-        add_block(positions, block, acc, stats);
+        boxes.push(add_block(positions, block, acc, stats));
     }
 }
 
 /// Adds `[angle_k · unit normal, angle_k]` of up to [`BLOCK`] triangles to their corners and
-/// their edge lengths to `stats`, eight triangles at a time.
+/// their edge lengths to `stats`, eight triangles at a time; returns the block's bounding box.
 #[inline(always)] // into both copies of `add_run`
-fn add_block(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut [[i32; 4]], stats: &mut EdgeStats) {
+fn add_block(
+    positions: &[Vec3],
+    tris: &[[u32; 3]],
+    acc: &mut [[i32; 4]],
+    stats: &mut EdgeStats,
+) -> Aabb {
     let mut lengths = F8::splat(0.0);
     let mut longest = F8::splat(0.0);
+    // Per group, the lanes' corner ranges, reduced once per block (accumulators kept live
+    // across the groups would crowd the registers the group needs).
+    let mut ranges = [[F8::splat(0.0); 6]; BLOCK / lanes::N];
+    let mut full = 0;
+    let mut partial = Aabb::EMPTY;
+    let mut partial_finite = true;
     for group in tris.chunks(lanes::N) {
-        let (len, max) = add_group(positions, group, acc);
-        lengths = lengths + len;
-        longest = longest.max(max);
+        let g = add_group(positions, group, acc);
+        lengths = lengths + g.lengths;
+        longest = longest.max(g.longest);
+        if group.len() == lanes::N {
+            ranges[full] = g.range;
+            full += 1;
+        } else {
+            // The unused lanes hold zeros: the short last group is boxed per triangle.
+            for tri in group {
+                partial_finite &=
+                    blocks::grow_triangle(&mut partial, tri.map(|v| positions[v as usize]));
+            }
+        }
     }
     // The block's sum in a fixed order, then in fixed point: associative across blocks.
     let sum: f64 = lengths.0.iter().map(|&x| x as f64).sum();
     stats.sum += (sum * EDGE_SCALE) as u128;
     stats.max = longest.0.iter().copied().fold(stats.max, f32::max);
+    // A NaN coordinate may be lost in the ranges, but it makes two edge lengths NaN: the
+    // block's length sum tells.
+    let mut r = [F8::splat(f32::INFINITY); 6];
+    for g in &ranges[..full] {
+        for a in 0..6 {
+            r[a] = g[a].min(r[a]);
+        }
+    }
+    let lane_min = |v: F8| v.0.iter().copied().fold(f32::INFINITY, f32::min);
+    let mut b = Aabb {
+        min: Vec3::new(lane_min(r[0]), lane_min(r[1]), lane_min(r[2])),
+        max: -Vec3::new(lane_min(r[3]), lane_min(r[4]), lane_min(r[5])),
+    };
+    if !partial.is_empty() {
+        b.grow(partial.min);
+        b.grow(partial.max);
+    }
+    let finite = partial_finite
+        && b.min.is_finite()
+        && b.max.is_finite()
+        && !lengths.0.iter().any(|x| x.is_nan());
+    if finite { b } else { TriangleBlocks::UNBOUNDED }
+}
+
+/// What [`add_group`] hands back to its block.
+struct Group {
+    /// Per lane, the sum and the maximum of the triangle's three edge lengths.
+    lengths: F8,
+    longest: F8,
+    /// Per lane, the lowest corner coordinate per axis, then the negated highest (unused lanes
+    /// zero).
+    range: [F8; 6],
 }
 
 /// One group of up to eight triangles, in three steps so the arithmetic runs on whole lanes:
 /// gather the corners (unused lanes stay zero: zero area, no contribution), compute every weight
-/// branch-free, scatter. Returns the lanes' edge-length sums and maxima.
+/// branch-free, scatter. Returns the lanes' edge-length sums and maxima, and corner ranges.
 ///
 /// The corner angle is `atan2(|e₁ × e₂|, e₁ · e₂)`, where `|e₁ × e₂|` is the same for all three
 /// corners (twice the area): one square root per triangle. Computed in `f32`: the differences
 /// of `f32` positions are exact to one rounding, so the relative error stays ~1e-7 however far
 /// from the origin.
 #[inline(always)]
-fn add_group(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut [[i32; 4]]) -> (F8, F8) {
+fn add_group(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut [[i32; 4]]) -> Group {
     let zero = F8::splat(0.0);
     // p[corner][axis]
     let mut p = [[zero; 3]; 3];
@@ -327,7 +364,18 @@ fn add_group(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut [[i32; 4]]) -> (F8
             }
         }
     }
-    (len[0] + len[1] + len[2], len[0].max(len[1]).max(len[2]))
+    Group {
+        lengths: len[0] + len[1] + len[2],
+        longest: len[0].max(len[1]).max(len[2]),
+        range: [
+            p[0][0].min(p[1][0]).min(p[2][0]),
+            p[0][1].min(p[1][1]).min(p[2][1]),
+            p[0][2].min(p[1][2]).min(p[2][2]),
+            -(p[0][0].max(p[1][0]).max(p[2][0])),
+            -(p[0][1].max(p[1][1]).max(p[2][1])),
+            -(p[0][2].max(p[1][2]).max(p[2][2])),
+        ],
+    }
 }
 
 #[cfg(test)]
@@ -347,14 +395,31 @@ mod tests {
         let n = m.positions.len();
         // A run that is not a whole number of blocks or groups exercises the partial lanes.
         let tris = &m.triangles[..m.triangles.len() - 5];
-        let (mut a, mut sa) = (vec![[0i32; 4]; n], EdgeStats::default());
-        let (mut b, mut sb) = (vec![[0i32; 4]; n], EdgeStats::default());
-        add_run_generic(&m.positions, tris, &mut a, &mut sa);
+        let (mut a, mut sa, mut ba) = (vec![[0i32; 4]; n], EdgeStats::default(), Vec::new());
+        let (mut b, mut sb, mut bb) = (vec![[0i32; 4]; n], EdgeStats::default(), Vec::new());
+        add_run_generic(&m.positions, tris, &mut a, &mut sa, &mut ba);
         // SAFETY: AVX2 is available (checked above).
-        unsafe { add_run_avx2(&m.positions, tris, &mut b, &mut sb) };
+        unsafe { add_run_avx2(&m.positions, tris, &mut b, &mut sb, &mut bb) };
         assert_eq!(a, b);
         assert_eq!((sa.sum, sa.max.to_bits()), (sb.sum, sb.max.to_bits()));
+        assert_eq!(ba, bb);
         assert!(a.iter().any(|s| s[3] != 0));
+    }
+
+    /// The boxes the normal pass computes on the way are those of `TriangleBlocks::of`, for a
+    /// triangle count that leaves a short last group and any chunking.
+    #[test]
+    fn pass_blocks_equal_the_standalone_blocks() {
+        let mut m = primitives::uv_sphere(Vec3::new(-2.0, 0.5, 7.0), 3.0, 300, 150);
+        m.triangles.truncate(m.triangles.len() - 13);
+        m.triangles.swap(5, 70_000); // one block with a far triangle
+        let three = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        let expected = TriangleBlocks::of(&m);
+        assert_eq!(vertex_pass(&m, None).blocks, expected);
+        assert_eq!(three.install(|| vertex_pass(&m, None).blocks), expected);
     }
 
     #[test]

@@ -30,6 +30,7 @@ use solidtex_mesh::bvh::closest_point_on_triangle;
 use solidtex_mesh::{Aabb, Mesh, Progress, TriangleBvh};
 
 use crate::band::{self, Band, CellGrid, OUTSIDE};
+use crate::blocks::TriangleBlocks;
 use crate::lanes::{self, F8};
 use crate::normals::face_unit_normal;
 
@@ -43,6 +44,7 @@ pub(crate) fn smooth_near_features(
     mesh: &Mesh,
     normals: &mut [Vec3],
     features: &[u32],
+    blocks: &TriangleBlocks,
     radius: f32,
     max_edge: f64,
     progress: &dyn Progress,
@@ -54,7 +56,7 @@ pub(crate) fn smooth_near_features(
     let band = band::find(mesh, features, radius);
     progress.phase("smoothing: surfels", None);
     let any_large = max_edge > 0.5 * radius as f64;
-    let faces = Faces::build(mesh, &band, radius, any_large);
+    let faces = Faces::build(mesh, &band, blocks, radius, any_large);
     progress.phase("smoothing: average", Some(band.candidates.len() as u64));
     let feature_grid = FeatureGrid::build(mesh, features, &band.grid);
     let smoothed = average(mesh, normals, &band, &faces, &feature_grid, radius);
@@ -140,41 +142,61 @@ const FAR: f32 = 1e18;
 impl Faces {
     /// Collects the faces with a corner in reach: small ones into surfels keyed by
     /// `(band cell, sub-cell)`, large ones (all of them when `any_large`, since they may reach
-    /// a ball from far away) into a BVH.
-    fn build(mesh: &Mesh, band: &Band, radius: f32, any_large: bool) -> Self {
+    /// a ball from far away) into a BVH. Without large faces, only the triangle blocks whose box
+    /// overlaps a reach cell are read.
+    fn build(
+        mesh: &Mesh,
+        band: &Band,
+        blocks: &TriangleBlocks,
+        radius: f32,
+        any_large: bool,
+    ) -> Self {
         let grid = &band.grid;
         let sub_inv = grid.inv * SUB;
         let large_spread2 = 0.25 * radius * radius;
         // (key << 32 | face) for small faces, face | LARGE for large ones.
         const LARGE: u64 = 1 << 63;
-        let mut entries: Vec<u64> = (0..mesh.triangles.len() as u32)
+        let boxes = blocks.boxes();
+        let triangles = mesh.triangles.len();
+        assert_eq!(boxes.len(), triangles.div_ceil(TriangleBlocks::SIZE));
+        let entry = |t: u32| {
+            let tri = mesh.triangles[t as usize];
+            let reached = tri.iter().any(|&v| band.class[v as usize] != OUTSIDE);
+            if !reached && !any_large {
+                return None;
+            }
+            let p = tri.map(|v| mesh.positions[v as usize]);
+            let c = (p[0] + p[1] + p[2]) / 3.0;
+            let spread = p
+                .iter()
+                .map(|&q| (q - c).length_squared())
+                .fold(0.0, f32::max);
+            if spread > large_spread2 {
+                return Some(LARGE | t as u64);
+            }
+            if !reached {
+                return None;
+            }
+            let lin = grid
+                .index(grid.cell(c))
+                .filter(|&l| band.centroid_in_reach(l))?;
+            let s = c * sub_inv;
+            let sub = |a: usize| band::floor(s[a]).rem_euclid(SUB as i32) as u32;
+            let key = (lin << 6) | (sub(2) << 4) | (sub(1) << 2) | sub(0);
+            Some(((key as u64) << 32) | t as u64)
+        };
+        // Blocks in order and faces in order within them: the entries come ascending in face id.
+        let mut entries: Vec<u64> = (0..boxes.len())
             .into_par_iter()
-            .with_min_len(4096)
-            .filter_map(|t| {
-                let tri = mesh.triangles[t as usize];
-                let reached = tri.iter().any(|&v| band.class[v as usize] != OUTSIDE);
-                if !reached && !any_large {
-                    return None;
-                }
-                let p = tri.map(|v| mesh.positions[v as usize]);
-                let c = (p[0] + p[1] + p[2]) / 3.0;
-                let spread = p
-                    .iter()
-                    .map(|&q| (q - c).length_squared())
-                    .fold(0.0, f32::max);
-                if spread > large_spread2 {
-                    return Some(LARGE | t as u64);
-                }
-                if !reached {
-                    return None;
-                }
-                let lin = grid
-                    .index(grid.cell(c))
-                    .filter(|&l| band.centroid_in_reach(l))?;
-                let s = c * sub_inv;
-                let sub = |a: usize| band::floor(s[a]).rem_euclid(SUB as i32) as u32;
-                let key = (lin << 6) | (sub(2) << 4) | (sub(1) << 2) | sub(0);
-                Some(((key as u64) << 32) | t as u64)
+            .with_min_len(64)
+            .flat_map_iter(|b| {
+                let near = any_large || band.box_may_reach(&boxes[b]);
+                let faces = if near {
+                    blocks.triangles(b, triangles)
+                } else {
+                    0..0
+                };
+                faces.filter_map(move |t| entry(t as u32))
             })
             .collect();
         // Ascending in face id already: a stable sort by key gives (key, face) order, with the

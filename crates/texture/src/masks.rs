@@ -12,6 +12,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use solidtex_mesh::Mesh;
 use solidtex_mesh::params::{InvalidParam, Validate, check_range};
+use solidtex_setup::TriangleBlocks;
 use solidtex_setup::grid::{HashGrid, cell_of, dilated_cells, key};
 
 /// Faces within this many degrees of straight down count as bed faces.
@@ -215,8 +216,14 @@ impl Marks {
 }
 
 /// Marks the masked vertices (and blends them with a falloff). `normals` are the (unsmoothed)
-/// vertex normals, needed only by the `facing` selector.
-pub(crate) fn marks(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>) -> Marks {
+/// vertex normals, needed only by the `facing` selector; `blocks` are the mesh's triangle
+/// blocks (the bed search reads only those that reach down to the bed).
+pub(crate) fn marks(
+    mesh: &Mesh,
+    params: &MaskParams,
+    normals: Option<&[Vec3]>,
+    blocks: &TriangleBlocks,
+) -> Marks {
     if !params.has_selectors() && !params.bed {
         return Marks {
             masked: None,
@@ -238,7 +245,7 @@ pub(crate) fn marks(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>) 
             });
     }
     let (bed_z, bed_faces) = if params.bed {
-        mark_bed(mesh, &mut masked)
+        mark_bed(mesh, &mut masked, blocks)
     } else {
         (None, 0)
     };
@@ -251,10 +258,14 @@ pub(crate) fn marks(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>) 
     }
 }
 
-/// Computes the per-vertex weights. `normals` are the (unsmoothed) vertex normals, needed only
-/// by the `facing` selector.
-pub(crate) fn weights(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>) -> Weights {
-    let marks = marks(mesh, params, normals);
+/// Computes the per-vertex weights (arguments as [`marks`]).
+pub(crate) fn weights(
+    mesh: &Mesh,
+    params: &MaskParams,
+    normals: Option<&[Vec3]>,
+    blocks: &TriangleBlocks,
+) -> Weights {
+    let marks = marks(mesh, params, normals, blocks);
     let weights = match (marks.blended, marks.masked) {
         (Some(w), _) => w,
         (None, Some(masked)) => masked
@@ -270,40 +281,17 @@ pub(crate) fn weights(mesh: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>
     }
 }
 
-/// Marks the vertices of bed faces; returns the bed z (the lowest z of any triangle corner) and
-/// the number of bed faces.
+/// Marks the vertices of bed faces; returns the bed z (the lowest z of any triangle corner,
+/// `+0.0` for a zero of either sign) and the number of bed faces. Isolated vertices do not
+/// count: the part rests on its faces.
 ///
-/// One pass over the vertices classifies them against the lowest vertex z (`2`: at it, `1`:
-/// within the bed tolerance above it); one pass over the triangles then reads three bytes per
-/// face and computes a normal only for the faces with every corner that low. If no triangle
-/// uses a vertex at the lowest z (an isolated vertex below the part), the bed z is recomputed
-/// from the triangle corners and the pass repeated.
-fn mark_bed(mesh: &Mesh, masked: &mut [bool]) -> (Option<f32>, usize) {
-    let zmin_vertices = mesh
-        .positions
-        .par_iter()
-        .with_min_len(1 << 14)
-        .map(|p| p.z)
-        .reduce(|| f32::INFINITY, f32::min);
-    let (zmin, beds) = match bed_faces(mesh, zmin_vertices) {
-        Some(beds) => (zmin_vertices, beds),
-        None => {
-            let zmin = mesh
-                .triangles
-                .par_iter()
-                .with_min_len(1 << 14)
-                .map(|t| {
-                    t.iter()
-                        .map(|&v| mesh.positions[v as usize].z)
-                        .fold(f32::INFINITY, f32::min)
-                })
-                .reduce(|| f32::INFINITY, f32::min);
-            if !zmin.is_finite() {
-                return (None, 0);
-            }
-            (zmin, bed_faces(mesh, zmin).unwrap_or_default())
-        }
+/// Both come from the triangle blocks: the bed z is the lowest of their boxes, and only the
+/// blocks whose box reaches down to the bed tolerance are read, face by face.
+fn mark_bed(mesh: &Mesh, masked: &mut [bool], blocks: &TriangleBlocks) -> (Option<f32>, usize) {
+    let Some(zmin) = blocks.min_z().filter(|z| z.is_finite()) else {
+        return (None, 0);
     };
+    let beds = bed_faces(mesh, zmin, blocks);
     for &t in &beds {
         for &v in &mesh.triangles[t as usize] {
             masked[v as usize] = true;
@@ -312,55 +300,52 @@ fn mark_bed(mesh: &Mesh, masked: &mut [bool]) -> (Option<f32>, usize) {
     (Some(zmin), beds.len())
 }
 
-/// The bed faces (ascending) for bed height `zmin`, or `None` if no triangle has a corner at
-/// `zmin`.
-fn bed_faces(mesh: &Mesh, zmin: f32) -> Option<Vec<u32>> {
-    if !zmin.is_finite() {
-        return None;
-    }
+/// The bed faces for bed height `zmin`, ascending: every corner within the bed tolerance above
+/// `zmin` and the normal within [`BED_ANGLE_DEG`] of straight down.
+fn bed_faces(mesh: &Mesh, zmin: f32, blocks: &TriangleBlocks) -> Vec<u32> {
     let cos = BED_ANGLE_DEG.to_radians().cos();
     let limit = zmin as f64 + BED_TOLERANCE;
-    let level: Vec<u8> = mesh
-        .positions
-        .par_iter()
-        .with_min_len(1 << 14)
-        .map(|p| {
-            if p.z == zmin {
-                2
-            } else {
-                (p.z as f64 <= limit) as u8
-            }
-        })
-        .collect();
-    // Chunks of triangles, each scanned by a plain loop that leaves most faces after three byte
-    // loads (a corner above the tolerance); chunk results concatenate in triangle order.
-    const CHUNK: usize = 1 << 14;
-    let parts: Vec<(Vec<u32>, bool)> = mesh
-        .triangles
-        .par_chunks(CHUNK)
-        .enumerate()
-        .map(|(c, tris)| {
-            let (mut beds, mut touches) = (Vec::new(), false);
-            for (i, tri) in tris.iter().enumerate() {
-                let l = tri.map(|v| level[v as usize]);
-                // Levels are 0, 1 or 2: bit 1 of the union says a corner is at `zmin`.
-                touches |= (l[0] | l[1] | l[2]) & 2 != 0;
-                if l[0] == 0 || l[1] == 0 || l[2] == 0 {
+    let low = |v: u32| mesh.positions[v as usize].z as f64 <= limit;
+    let boxes = blocks.boxes();
+    let triangles = mesh.triangles.len();
+    assert_eq!(boxes.len(), triangles.div_ceil(TriangleBlocks::SIZE));
+    // Blocks in order, faces in order within them: the result is ascending.
+    let parts: Vec<Vec<u32>> = (0..boxes.len())
+        .into_par_iter()
+        .with_min_len(256)
+        .filter(|&b| boxes[b].min.z as f64 <= limit)
+        .map(|b| {
+            let mut beds = Vec::new();
+            for t in blocks.triangles(b, triangles) {
+                let [a, b, c] = mesh.triangles[t];
+                if !(low(a) && low(b) && low(c)) {
                     continue;
                 }
-                let t = c * CHUNK + i;
-                let n = mesh.triangle_normal_f64(t);
-                let len = n.length();
-                if len > 0.0 && -n.z / len >= cos {
+                if faces_down(mesh.triangle_normal_f64(t), cos) {
                     beds.push(t as u32);
                 }
             }
-            (beds, touches)
+            beds
         })
         .collect();
-    let touches = parts.iter().any(|p| p.1);
-    let beds = parts.into_iter().flat_map(|p| p.0).collect();
-    touches.then_some(beds)
+    parts.concat()
+}
+
+/// Whether the area normal `n` lies within the angle of cosine `cos > 0` of straight down:
+/// `|n| > 0` and `−n.z / |n| ≥ cos`. A face exactly parallel to the bed (`n = (0, 0, n_z)`,
+/// `n_z < 0`, the common case) passes without the square root and division: then
+/// `|n| = √(fl(n_z²)) = |n_z|` exactly (for binary floating point without underflow or
+/// overflow) and the quotient is 1.
+#[inline]
+fn faces_down(n: DVec3, cos: f64) -> bool {
+    if n.z >= 0.0 {
+        return false; // −n.z / |n| ≤ 0 < cos (and NaN fails both ways)
+    }
+    if n.x == 0.0 && n.y == 0.0 && (1e-150..1e150).contains(&-n.z) {
+        return true;
+    }
+    let len = n.length();
+    len > 0.0 && -n.z / len >= cos
 }
 
 /// Weights with a smooth transition: `smoothstep(dist / falloff)` to the nearest masked vertex
@@ -417,6 +402,80 @@ fn blend(mesh: &Mesh, masked: &[bool], falloff: f64) -> Vec<f32> {
 mod tests {
     use super::*;
     use solidtex_mesh::primitives;
+
+    /// The shortcut for faces parallel to the bed gives the full formula's answer.
+    #[test]
+    fn faces_down_matches_the_formula() {
+        let cos = BED_ANGLE_DEG.to_radians().cos();
+        let full = |n: DVec3| {
+            let len = n.length();
+            len > 0.0 && -n.z / len >= cos
+        };
+        let mut state = 0x853c_49e6_748f_ea9bu64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut cases = vec![
+            DVec3::ZERO,
+            DVec3::new(0.0, 0.0, -1e-200),
+            DVec3::new(0.0, 0.0, -1e200),
+            DVec3::new(0.0, 0.0, -0.0),
+            DVec3::new(0.0, 0.0, f64::NAN),
+            DVec3::new(1e-9, 0.0, -1.0),
+            DVec3::new(0.0, 0.0, -3.7),
+        ];
+        for _ in 0..20_000 {
+            let z = -(next() * 10.0).powi(3);
+            cases.push(DVec3::new(0.0, 0.0, z));
+            let t = next() * 0.2;
+            cases.push(DVec3::new(t * z * next(), -t * z * next(), z));
+        }
+        for n in cases {
+            assert_eq!(faces_down(n, cos), full(n), "{n}");
+        }
+    }
+
+    /// [`super::weights`] with the mesh's triangle blocks computed alone.
+    fn weights(m: &Mesh, params: &MaskParams, normals: Option<&[Vec3]>) -> Weights {
+        super::weights(m, params, normals, &TriangleBlocks::of(m))
+    }
+
+    /// The bed from the blocks is the bed of a plain scan of all faces: with the triangle
+    /// list reversed and rotated (blocks mixing bottom and side faces), and an isolated vertex
+    /// below the part, which does not lower the bed.
+    #[test]
+    fn bed_from_blocks_equals_a_scan_of_all_faces() {
+        let mut m = primitives::box_mesh(Vec3::new(-1.0, 0.0, -3.0), Vec3::new(3.0, 2.0, 1.0), 12);
+        m.triangles.reverse();
+        m.triangles.rotate_left(37);
+        m.positions.push(Vec3::new(0.0, 0.0, -9.0));
+        let w = weights(&m, &MaskParams::default(), None);
+        assert_eq!(w.bed_z, Some(-3.0));
+        let cos = BED_ANGLE_DEG.to_radians().cos();
+        let expected: Vec<usize> = (0..m.triangles.len())
+            .filter(|&t| {
+                let n = m.triangle_normal_f64(t).normalize();
+                m.corners(t)
+                    .iter()
+                    .all(|p| p.z as f64 <= -3.0 + BED_TOLERANCE)
+                    && -n.z >= cos
+            })
+            .collect();
+        assert_eq!(w.bed_faces, expected.len());
+        assert_eq!(expected.len(), 2 * 144);
+        let mut bed_vertices = vec![false; m.positions.len()];
+        for &t in &expected {
+            for &v in &m.triangles[t] {
+                bed_vertices[v as usize] = true;
+            }
+        }
+        for (v, &wv) in w.weights.iter().enumerate() {
+            assert_eq!(wv == 0.0, bed_vertices[v], "vertex {v}");
+        }
+    }
 
     #[test]
     fn bed_mask_marks_exactly_the_bottom_face() {

@@ -5,7 +5,9 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use solidtex_mesh::params::{InvalidParam, Validate, check_range};
 use solidtex_mesh::{Mesh, Progress, Vec3};
-use solidtex_setup::{SetupParams, SetupReport, displacement_directions, vertex_normals};
+use solidtex_setup::{
+    SetupParams, SetupReport, TriangleBlocks, displacement_directions_and_blocks, vertex_normals,
+};
 
 use crate::displace;
 use crate::guard::{self, GuardParams, GuardReport};
@@ -172,13 +174,13 @@ fn field_and_bed(
 ) -> Result<(Field, SetupReport, usize), TextureError> {
     check_input(mesh, params)?;
     let field = params.pattern.height_field();
-    let (directions, setup) = directions(mesh, params, field.max_abs_height(), progress);
+    let (directions, setup, blocks) = directions(mesh, params, field.max_abs_height(), progress);
     progress.phase("evaluate texture", Some(mesh.positions.len() as u64));
     let heights = heights(mesh, field.as_ref());
     progress.advance(mesh.positions.len() as u64);
     progress.phase("masks", None);
     let normals = params.mask.facing.is_some().then(|| vertex_normals(mesh));
-    let w = masks::weights(mesh, &params.mask, normals.as_deref());
+    let w = masks::weights(mesh, &params.mask, normals.as_deref(), &blocks);
     Ok((
         Field {
             directions,
@@ -333,10 +335,10 @@ fn texture_unguarded(
 ) -> Result<(Vec<Vec3>, TextureReport), TextureError> {
     check_input(mesh, params)?;
     let field = params.pattern.height_field();
-    let (dirs, setup) = directions(mesh, params, field.max_abs_height(), progress);
+    let (dirs, setup, blocks) = directions(mesh, params, field.max_abs_height(), progress);
     progress.phase("masks", None);
     let normals = params.mask.facing.is_some().then(|| vertex_normals(mesh));
-    let marks = masks::marks(mesh, &params.mask, normals.as_deref());
+    let marks = masks::marks(mesh, &params.mask, normals.as_deref(), &blocks);
     drop(normals);
     progress.phase("displace", Some(mesh.positions.len() as u64));
     // `dirs` is handed over: its buffer becomes the output positions (no 24 MB first touch).
@@ -353,19 +355,20 @@ fn texture_unguarded(
     Ok((d.positions, report))
 }
 
+/// The displacement directions, and the triangle blocks the masks use.
 fn directions(
     mesh: &Mesh,
     params: &TextureParams,
     max_abs: f32,
     progress: &dyn Progress,
-) -> (Vec<Vec3>, SetupReport) {
+) -> (Vec<Vec3>, SetupReport, TriangleBlocks) {
     let s = &params.direction_smoothing;
     let radius = s.radius.unwrap_or(RADIUS_PER_MAX_HEIGHT * max_abs as f64);
     let setup = SetupParams {
         smoothing_radius: Some(radius as f32),
         feature_angle_deg: s.feature_angle_deg as f32,
     };
-    displacement_directions(mesh, &setup, progress)
+    displacement_directions_and_blocks(mesh, &setup, progress)
 }
 
 /// `f` at every vertex, in blocks through the pattern's batch method.
