@@ -55,10 +55,14 @@ pub struct DecimateReport {
     pub reduction: f64,
     /// The tolerance asked for, mm.
     pub tolerance: f64,
-    /// Measured two-sided Hausdorff distance between output and input, mm (BVH, vertices plus
-    /// face samples at the input's mean edge length).
+    /// Measured two-sided Hausdorff distance between output and input, mm: input vertices,
+    /// edge midpoints and centroids against the output, output vertices and a lattice every
+    /// 3.5 × the tolerance against the input (exact above half the tolerance).
     pub max_deviation: f64,
-    /// Root mean square of the measured sample distances, mm.
+    /// Root mean square of the measured sample distances, mm: of upper bounds (each the
+    /// distance to a nearest or locally nearest triangle) over the measure's vertices, edge
+    /// midpoints and centroids, leaving out the interior lattice of the output's triangles;
+    /// in fast mode the exact RMS of all samples.
     pub rms_deviation: f64,
     /// Largest measured distance from the input to the output, mm.
     pub deviation_input_to_output: f64,
@@ -177,10 +181,13 @@ pub fn decimate(
             (input, Some(out))
         })
     };
-    // Closed: every edge has exactly one twin in the corner table (two triangles, opposite
-    // directions). Such an input must give a closed output (`analyze` of the whole input
-    // again cost 5 % of the stage's CPU on the 0.1 mm scales cube).
-    let input_closed = input.table.is_closed();
+    // A watertight input must give a watertight output. Closed (every edge has exactly one
+    // twin in the corner table: two triangles, opposite directions) implies watertight, and
+    // settles it for the usual input without `analyze` of the whole input (5 % of the stage's
+    // CPU on the 0.1 mm scales cube).
+    // An input with an inconsistently wound or a vertex-repeating triangle is not closed in
+    // that sense but may still be watertight: then the whole analysis decides.
+    let input_closed = input.table.is_closed() || analyze(mesh).watertight;
     let mut input_intersects: Option<bool> = None;
     // The measure samples the input at every vertex, edge midpoint and centroid (the tracked
     // bound follows vertices and edge midpoints), and the output more densely than the tracked

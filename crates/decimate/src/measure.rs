@@ -15,13 +15,15 @@
 //!
 //! The RMS is that of the bounds of the *RMS samples*: every sample except the interior lattice
 //! of the output's triangles (output vertices and centroids; every input sample). Their descents
-//! stop at the first triangle within [`STOP_WITHIN`] of the tolerance, so a bound exceeds its
-//! distance by less than that share of the tolerance. The interior lattice (about three
-//! quarters of the samples) enters only the maximum, and its descents stop at the first triangle
-//! within [`EXACT_ABOVE`] of the tolerance: such a sample cannot be a candidate for the maximum,
-//! and most are that near the triangle where the previous one ended (one distance instead of a
-//! descent to a local minimum; 11 % fewer instructions for the whole stage on the 0.2 mm scales
-//! cube). A candidate never stopped early, so it is a descent's local minimum either way.
+//! stop at the first triangle within [`STOP_WITHIN`] of the tolerance or at a local minimum of
+//! the distance (almost always the nearest triangle), so the RMS is never below theirs. The
+//! interior lattice (about three quarters of the samples) enters only the maximum. It is measured
+//! after the vertices and centroids of its direction, whose exact maximum `M` is then known:
+//! each row (its points lie evenly on one segment) is first marched across the target from its
+//! first point ([`Surface::march_noting`]), and a row certified within `max(M, tol/2)` needs
+//! none of its other points measured; otherwise its descents stop at the first triangle within
+//! that distance, since no nearer triangle could change the maximum. A candidate never stopped
+//! early, so it is a descent's local minimum either way.
 //!
 //! The tracking only decides where the searches start: a wrong seed makes a descent longer or
 //! its bound larger, never smaller than the truth.

@@ -108,7 +108,8 @@ impl Surface {
     /// starting on `t` (near `a`): returns the largest squared distance of the certificate and
     /// the triangle under the point at parameter `at` (`a + (b − a)·at`, `at` in `[0, 1]`; a
     /// start for walks to points near it), or `None` if it exceeds `tol2` or the march cannot
-    /// go on (a boundary, a degenerate triangle, too many steps).
+    /// go on (a boundary, too many steps). A degenerate triangle (no plane to project onto)
+    /// ends the march: it covers the rest of the segment, by the same convexity.
     ///
     /// The segment is cut where its projection onto the current triangle's plane leaves the
     /// triangle; the piece before the cut is covered by that triangle. The distance to one

@@ -73,12 +73,11 @@ impl Claims {
     }
 }
 
-/// A popped entry prepared for its claim (in parallel): its placement, whether the pre-filter
-/// passed, the fans of its ends and its region.
+/// A popped entry prepared for its claim (in parallel): whether the pre-filter passed, the fans
+/// of its ends and its region.
 #[derive(Default)]
 pub(super) struct Prep {
     entry: Option<Entry>,
-    placed: Option<Vec3>,
     prefiltered: bool,
     fan_u: Vec<u32>,
     fan_v: Vec<u32>,
@@ -133,7 +132,6 @@ impl Decimator<'_> {
                 .for_each(|prep| this.prepare(prep));
             for prep in &mut preps[..n] {
                 let e = prep.entry.take().expect("prepared entry");
-                let Some(p) = prep.placed else { continue };
                 if !prep.prefiltered {
                     self.count(Reject::TolIn);
                     continue;
@@ -142,7 +140,7 @@ impl Decimator<'_> {
                     let sc = &mut scratch[batch.len()];
                     std::mem::swap(&mut sc.fan_u, &mut prep.fan_u);
                     std::mem::swap(&mut sc.fan_v, &mut prep.fan_v);
-                    batch.push((e.h, p));
+                    batch.push((e.h, e.p));
                 } else {
                     deferred.push(e);
                 }
@@ -156,13 +154,17 @@ impl Decimator<'_> {
         }
     }
 
-    /// Plans the entry of `prep`, runs the pre-filter and collects the fans of its ends and
-    /// its region (both ends and their neighbours).
+    /// Runs the pre-filter on the planned placement of the entry of `prep` (current, so its
+    /// plan still holds) and collects the fans of its ends and its region (both ends and their
+    /// neighbours).
     fn prepare(&self, prep: &mut Prep) {
-        let h = prep.entry.expect("entry to prepare").h;
-        prep.placed = None;
-        let Ok((p, cost)) = self.plan(h) else { return };
-        prep.placed = Some(p);
+        let e = prep.entry.expect("entry to prepare");
+        debug_assert!(
+            self.plan(e.h)
+                .is_ok_and(|(p, c)| p == e.p && c as f32 == e.cost),
+            "a stale planned placement"
+        );
+        let (h, cost) = (e.h, e.cost as f64);
         // Cheap pre-filter: when the new vertex's mean squared distance to the planes of the
         // faces it stands for exceeds the budget, the sample check would almost surely fail.
         let (u, v) = (self.t.vert[h as usize], self.t.target(h));

@@ -414,8 +414,9 @@ impl Decimator<'_> {
     }
 
     /// Applies the collapse of `h` to `p` checked into `sc` by [`Decimator::check`] (nothing
-    /// in its region may have changed since); returns the surviving vertex.
-    pub(super) fn apply(&mut self, h: u32, p: Vec3, sc: &Scratch) -> u32 {
+    /// in its region may have changed since); adds to `changed` the surviving vertex and every
+    /// vertex whose feature class changed, whose edges must be ranked again.
+    pub(super) fn apply(&mut self, h: u32, p: Vec3, sc: &Scratch, changed: &mut Vec<u32>) {
         // The samples of the removed and moved triangles were reassigned (into `sc.pts`); a
         // triangle that keeps its corners keeps its own.
         let (t0, t1) = self.edge_faces(h);
@@ -470,7 +471,15 @@ impl Decimator<'_> {
             }
             for w in [v, a, b].into_iter().chain(far.iter().copied()) {
                 if w != NONE {
-                    self.class[w as usize] = self.classify(w, &mut fan);
+                    let class = self.classify(w, &mut fan);
+                    // The placements planned for w's edges follow its class: a new class makes
+                    // them stale (the survivor is stamped below anyway).
+                    if class != self.class[w as usize] && w != v {
+                        self.stamp += 1;
+                        self.ver[w as usize] = self.stamp;
+                        changed.push(w);
+                    }
+                    self.class[w as usize] = class;
                 }
             }
             self.fan_w = fan;
@@ -482,11 +491,12 @@ impl Decimator<'_> {
                 || self.t.pinned[v as usize]
         );
         self.quad[v as usize] = self.quad[u as usize] + self.quad[v as usize];
-        self.ver[u as usize] += 1;
-        self.ver[v as usize] += 1;
+        self.stamp += 1;
+        self.ver[u as usize] = self.stamp;
+        self.ver[v as usize] = self.stamp;
         self.anchor[v as usize] = sc.anchor;
         self.bound_out2 = self.bound_out2.max(sc.worst_out2);
-        v
+        changed.push(v);
     }
 }
 
