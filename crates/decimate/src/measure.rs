@@ -353,16 +353,7 @@ mod tests {
         let out = run_for_test(&input, &side, s);
         assert!(out.mesh.triangles.len() < input.triangles.len() / 2);
         let (in_bvh, out_bvh) = (TriangleBvh::build(&input), TriangleBvh::build(&out.mesh));
-        let spacing = 0.7 * 5.0 * tol as f32;
-        let exact = hausdorff_with(
-            &out.mesh,
-            &out_bvh,
-            spacing,
-            &input,
-            &in_bvh,
-            f32::INFINITY,
-            tol as f32,
-        );
+        let (spacing, exact) = exact_measure(&out.mesh, &out_bvh, &input, &in_bvh, tol);
         let verifier = Verifier {
             input: &input,
             input_bvh: &in_bvh,
@@ -406,16 +397,7 @@ mod tests {
         let out = solidtex_mesh::primitives::grid_plate(4.0, 2);
         let tol = 0.006;
         let (in_bvh, out_bvh) = (TriangleBvh::build(&input), TriangleBvh::build(&out));
-        let spacing = 0.7 * 5.0 * tol as f32;
-        let exact = hausdorff_with(
-            &out,
-            &out_bvh,
-            spacing,
-            &input,
-            &in_bvh,
-            f32::INFINITY,
-            tol as f32,
-        );
+        let (spacing, exact) = exact_measure(&out, &out_bvh, &input, &in_bvh, tol);
         // Vertices and centroids alone stay below the lattice's maximum here.
         let near = |p: glam::Vec3| in_bvh.closest_point(p).expect("nonempty").distance as f64;
         let coarse_max = out
@@ -452,6 +434,28 @@ mod tests {
         assert!((m.a_to_b - exact.a_to_b).abs() < 1e-6, "{m:?} vs {exact:?}");
         assert!((m.b_to_a - exact.b_to_a).abs() < 1e-6, "{m:?} vs {exact:?}");
         assert_eq!(m.samples, exact.samples);
+    }
+
+    /// The stage's sample spacing for `tol` and the exact measure (BVH searches for every
+    /// sample) of `out` against `input` with it.
+    fn exact_measure(
+        out: &Mesh,
+        out_bvh: &TriangleBvh,
+        input: &Mesh,
+        in_bvh: &TriangleBvh,
+        tol: f64,
+    ) -> (f32, HausdorffReport) {
+        let spacing = 0.7 * 5.0 * tol as f32;
+        let exact = hausdorff_with(
+            out,
+            out_bvh,
+            spacing,
+            input,
+            in_bvh,
+            f32::INFINITY,
+            tol as f32,
+        );
+        (spacing, exact)
     }
 
     /// Exact RMS (BVH searches) of the RMS samples: output vertices and centroids, input

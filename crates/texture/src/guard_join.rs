@@ -185,14 +185,16 @@ fn pack(c: [u32; 3]) -> u64 {
 mod tests {
     use super::*;
 
-    /// A seeded xorshift generator of integers below `n`.
-    fn xorshift(mut x: u32) -> impl FnMut(u32) -> u32 {
-        move |n| {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
-            x % n
-        }
+    use crate::guard_sep::tests::xorshift;
+
+    /// The bounding box of each of the triangles `tris`.
+    fn boxes_of(mesh: &Mesh, tris: &[u32]) -> Vec<(Vec3, Vec3)> {
+        tris.iter()
+            .map(|&t| {
+                let c = mesh.corners(t as usize);
+                (c[0].min(c[1]).min(c[2]), c[0].max(c[1]).max(c[2]))
+            })
+            .collect()
     }
 
     /// All overlapping box pairs by brute force, as sorted `[i, j]`, `i < j`.
@@ -274,13 +276,7 @@ mod tests {
                 .overlapping_pairs(|i, j, _, _| Some([i.min(j), i.max(j)]));
             bvh.sort_unstable();
             assert_eq!(got, bvh, "case {case}");
-            let boxes: Vec<(Vec3, Vec3)> = tris
-                .iter()
-                .map(|&t| {
-                    let c = mesh.corners(t as usize);
-                    (c[0].min(c[1]).min(c[2]), c[0].max(c[1]).max(c[2]))
-                })
-                .collect();
+            let boxes = boxes_of(&mesh, &tris);
             grid_used += CellGrid::new(&boxes).is_some() as usize;
         }
         assert!(grid_used > 200, "{grid_used}");
@@ -312,13 +308,7 @@ mod tests {
             .collect();
         let mesh = Mesh::new(positions, triangles);
         let tris: Vec<u32> = (0..mesh.triangles.len() as u32).collect();
-        let boxes: Vec<(Vec3, Vec3)> = tris
-            .iter()
-            .map(|&t| {
-                let c = mesh.corners(t as usize);
-                (c[0].min(c[1]).min(c[2]), c[0].max(c[1]).max(c[2]))
-            })
-            .collect();
+        let boxes = boxes_of(&mesh, &tris);
         let grid = CellGrid::new(&boxes).expect("grid");
         let cells: usize = boxes
             .iter()

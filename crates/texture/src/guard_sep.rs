@@ -213,12 +213,12 @@ fn mix(v: u32) -> u64 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use solidtex_mesh::intersect::triangles_intersect;
 
     /// A seeded xorshift generator of integers below `n` (reproducible random cases).
-    fn xorshift(mut x: u32) -> impl FnMut(u32) -> u32 {
+    pub(crate) fn xorshift(mut x: u32) -> impl FnMut(u32) -> u32 {
         move |n| {
             x ^= x << 13;
             x ^= x >> 17;
