@@ -11,7 +11,9 @@
 //! With `--stl`, the input is that (binary) STL instead of the procedural cubes, e.g. the
 //! pipeline's own pre-decimate mesh saved by `solidtex run` with a pipeline without `decimate`.
 //! Times are CPU seconds of the process (both cores count) and wall seconds; the machine is
-//! shared, so compare the ratios measured in the same run.
+//! shared, so compare the ratios measured in the same run. The last lines of each input give
+//! issue 6's two time ratios: ours against meshopt's fastest simplify call (target ≤ 2) and
+//! against PyMeshLab reducing the same input to 35 % (target ≤ 1/5).
 #![allow(clippy::print_stdout)]
 
 #[path = "../tests/common/mod.rs"]
@@ -186,6 +188,7 @@ fn main() {
         // meshopt: strongest verified result over a sweep of its (under-reported) error target.
         let mut best: Option<(f32, usize, f64, f64, f64)> = None;
         let (mut sweep_cpu, mut sweep_wall) = (0.0, 0.0);
+        let (mut fastest_cpu, mut fastest_wall) = (f64::INFINITY, f64::INFINITY);
         for f in [1.0f32, 0.5, 0.25, 0.125, 0.0625] {
             let ((m, c, w), vc, vw) = timed(|| timed(|| meshopt_simplify(&input, f * TOL)));
             let (ok, h) = {
@@ -194,6 +197,7 @@ fn main() {
             };
             sweep_cpu += vc;
             sweep_wall += vw;
+            (fastest_cpu, fastest_wall) = (fastest_cpu.min(c), fastest_wall.min(w));
             println!(
                 "  meshopt error {:.4}: {} tris, Hausdorff {h:.5}, verified {ok}, simplify {c:.2} / {w:.2} s",
                 f * TOL,
@@ -212,6 +216,12 @@ fn main() {
             ),
             None => println!("meshopt verified: none of the sweep passed"),
         }
+        // Issue 6's second time target: within 2× of meshopt (its fastest simplify call).
+        println!(
+            "ours/meshopt fastest call: CPU {:.2}, wall {:.2} (target ≤ 2)",
+            cpu / fastest_cpu,
+            wall / fastest_wall
+        );
 
         if no_pml {
             continue;
@@ -266,6 +276,16 @@ fn main() {
             println!(
                 "PyMeshLab: no run reached our Hausdorff {target:.5}; last {} tris at {:.5}",
                 r.tris, r.ours
+            );
+        }
+        // Issue 6's time reference: PyMeshLab to 35 % of the input (target: ours ≤ 1/5 of it).
+        if let Some(r) = pymeshlab(&stl, 0.35, &input, &input_bvh, spacing) {
+            println!(
+                "PyMeshLab reference, fraction 0.35: {} tris, {:.2} / {:.2} s; ours/reference (CPU) {:.3} (target ≤ 0.2)",
+                r.tris,
+                r.cpu,
+                r.wall,
+                cpu / r.cpu
             );
         }
     }
