@@ -13,8 +13,8 @@
 //! can exceed it). So each direction's maximum is the exact maximum over the samples whenever it
 //! is above that share of the tolerance, and an upper bound otherwise.
 //!
-//! The RMS is that of the bounds of the *RMS samples*: every sample except the interior lattice
-//! of the output's triangles (output vertices and centroids; every input sample). Their descents
+//! The RMS is that of the bounds of the *RMS samples*: the vertices of both meshes and the
+//! output's centroids. Their descents
 //! stop at the first triangle within [`STOP_WITHIN`] of the tolerance or at a local minimum of
 //! the distance (almost always the nearest triangle), so the RMS is never below theirs. The
 //! interior lattice (about three quarters of the samples) enters only the maximum. It is measured
@@ -23,7 +23,10 @@
 //! first point ([`Surface::march_noting`]), and a row certified within `max(M, tol/2)` needs
 //! none of its other points measured; otherwise its descents stop at the first triangle within
 //! that distance, since no nearer triangle could change the maximum. A candidate never stopped
-//! early, so it is a descent's local minimum either way.
+//! early, so it is a descent's local minimum either way. The input's centroids and edge
+//! midpoints likewise enter only the maximum, after the input vertices' exact maximum `M`: an
+//! input triangle whose three corners start from one output triangle is within the largest of
+//! their distances to it (convexity), and needs no search when that is within `max(M, tol/2)`.
 //!
 //! The tracking only decides where the searches start: a wrong seed makes a descent longer or
 //! its bound larger, never smaller than the truth.
@@ -318,21 +321,50 @@ fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Pa
             acc
         })
         .reduce(Bounds::default, Bounds::merge);
+    let first = to.maximum(verts);
+    let coarse = to.coarse(first.max());
+    // Each vertex's distance to its seed triangle. Where a triangle's three corners share one,
+    // the distance to that triangle is convex over it, so its centroid and edge midpoints are
+    // within the largest of the three: no search needed when that is within the pass's limit.
+    let at_seed: Vec<f64> = (0..input.positions.len() as u32)
+        .into_par_iter()
+        .map(|v| match seed(v) {
+            NONE => f64::INFINITY,
+            f => to
+                .surface
+                .dist2(f, input.positions[v as usize].as_dvec3())
+                .sqrt(),
+        })
+        .collect();
     let faces = (0..input.triangles.len())
         .into_par_iter()
         .fold(Bounds::default, |mut acc, t| {
             let tri = input.triangles[t];
+            let representative =
+                |k: usize| side.surface.is_edge_representative(3 * t as u32 + k as u32);
+            let f = seed(tri[0]);
+            let shared = f != NONE && seed(tri[1]) == f && seed(tri[2]) == f;
+            let bound = tri
+                .map(|v| at_seed[v as usize])
+                .into_iter()
+                .fold(0.0, f64::max);
+            if shared && bound <= coarse.above {
+                let count = 1 + (0..3).filter(|&k| representative(k)).count() as u64;
+                acc.partial = acc.partial.add_many_to_max(count, bound);
+                acc.below = acc.below.max(bound);
+                return acc;
+            }
             let [a, b, c] = input.corners(t).map(|p| p.as_dvec3());
-            to.bound(seed(tri[0]), (a + b + c) / 3.0, fine, &mut acc);
+            to.bound(f, (a + b + c) / 3.0, coarse, &mut acc);
             for (k, (p, q)) in [(a, b), (b, c), (c, a)].into_iter().enumerate() {
-                if side.surface.is_edge_representative(3 * t as u32 + k as u32) {
-                    to.bound(seed(tri[k]), (p + q) * 0.5, fine, &mut acc);
+                if representative(k) {
+                    to.bound(seed(tri[k]), (p + q) * 0.5, coarse, &mut acc);
                 }
             }
             acc
         })
         .reduce(Bounds::default, Bounds::merge);
-    to.maximum(verts.merge(faces))
+    first.merge(to.maximum(faces))
 }
 
 #[cfg(test)]
@@ -459,7 +491,7 @@ mod tests {
     }
 
     /// Exact RMS (BVH searches) of the RMS samples: output vertices and centroids, input
-    /// vertices, centroids and edge midpoints (each edge once).
+    /// vertices.
     fn exact_rms_of_rms_samples(
         out: &Mesh,
         out_bvh: &TriangleBvh,
@@ -471,21 +503,9 @@ mod tests {
         let mut near = |bvh: &TriangleBvh, p: glam::Vec3| {
             d2.push((bvh.closest_point(p).expect("nonempty").distance as f64).powi(2));
         };
-        for (m, other) in [(out, in_bvh), (input, out_bvh)] {
-            m.positions.iter().for_each(|&p| near(other, p));
-            (0..m.triangles.len()).for_each(|t| near(other, centroid(m, t)));
-        }
-        let mut edges: Vec<(u32, u32)> = input
-            .triangles
-            .iter()
-            .flat_map(|t| (0..3).map(move |k| (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]))))
-            .collect();
-        edges.sort_unstable();
-        edges.dedup();
-        for (a, b) in edges {
-            let p = (input.positions[a as usize] + input.positions[b as usize]) * 0.5;
-            near(out_bvh, p);
-        }
+        out.positions.iter().for_each(|&p| near(in_bvh, p));
+        (0..out.triangles.len()).for_each(|t| near(in_bvh, centroid(out, t)));
+        input.positions.iter().for_each(|&p| near(out_bvh, p));
         (d2.iter().sum::<f64>() / d2.len() as f64).sqrt()
     }
 }
