@@ -21,7 +21,7 @@ pub struct HausdorffReport {
     /// Largest distance from a sample of the second mesh to the first.
     pub b_to_a: f64,
     /// Root mean square of the sample distances, both directions (the stage's own measure
-    /// leaves the interior lattice of the output's triangles out of it: see `measure.rs`).
+    /// takes it over the vertices of both meshes and the output's centroids: see `measure.rs`).
     pub rms: f64,
     /// Number of samples measured, both directions.
     pub samples: u64,

@@ -25,8 +25,9 @@
 //! that distance, since no nearer triangle could change the maximum. A candidate never stopped
 //! early, so it is a descent's local minimum either way. The input's centroids and edge
 //! midpoints likewise enter only the maximum, after the input vertices' exact maximum `M`: an
-//! input triangle whose three corners start from one output triangle is within the largest of
-//! their distances to it (convexity), and needs no search when that is within `max(M, tol/2)`.
+//! input triangle whose three corners were bounded by one output triangle is within the
+//! largest of their distances to it (convexity), and needs no search when that is within
+//! `max(M, tol/2)`.
 //!
 //! The tracking only decides where the searches start: a wrong seed makes a descent longer or
 //! its bound larger, never smaller than the truth.
@@ -65,8 +66,8 @@ struct Target<'a> {
     surface: &'a Surface,
     bvh: &'a TriangleBvh,
     exact_above: f64,
-    /// A descent of an RMS sample stops at the first triangle this near (squared): its bound
-    /// is within `STOP_WITHIN` of the tolerance of its distance, far below the maximum.
+    /// A descent of an RMS sample stops at the first triangle this near (squared), or else at
+    /// a local minimum of the distance.
     stop2: f64,
     /// A descent stuck farther than this (squared; the tolerance) goes on around corners.
     far2: f64,
@@ -305,60 +306,49 @@ fn output_to_input(out: &Mesh, seeds: &Seeds, spacing: f32, to: &Target) -> Part
 
 /// Input vertices, edge midpoints (each edge once) and centroids, against the output.
 fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Partial {
-    let referenced = |v: u32| side.table.out[v as usize] != NONE;
-    let seed = |v: u32| seeds.vertex_face[v as usize];
     let fine = to.fine();
-    let verts = (0..input.positions.len() as u32)
+    let point = |v: u32| input.positions[v as usize].as_dvec3();
+    // Each referenced vertex's bound and the output triangle it is the distance to.
+    let located: Vec<(f64, u32)> = (0..input.positions.len() as u32)
         .into_par_iter()
-        .filter(|&v| referenced(v))
-        .fold(Bounds::default, |mut acc, v| {
-            to.bound(
-                seed(v),
-                input.positions[v as usize].as_dvec3(),
-                fine,
-                &mut acc,
-            );
+        .map(|v| match side.table.out[v as usize] {
+            NONE => (f64::INFINITY, NONE),
+            _ => to.distance(seeds.vertex_face[v as usize], point(v), fine),
+        })
+        .collect();
+    let verts = located
+        .par_iter()
+        .enumerate()
+        .filter(|(_, l)| l.1 != NONE)
+        .fold(Bounds::default, |mut acc, (v, &(d, _))| {
+            to.record(d, point(v as u32), fine, &mut acc);
             acc
         })
         .reduce(Bounds::default, Bounds::merge);
     let first = to.maximum(verts);
     let coarse = to.coarse(first.max());
-    // Each vertex's distance to its seed triangle. Where a triangle's three corners share one,
-    // the distance to that triangle is convex over it, so its centroid and edge midpoints are
-    // within the largest of the three: no search needed when that is within the pass's limit.
-    let at_seed: Vec<f64> = (0..input.positions.len() as u32)
-        .into_par_iter()
-        .map(|v| match seed(v) {
-            NONE => f64::INFINITY,
-            f => to
-                .surface
-                .dist2(f, input.positions[v as usize].as_dvec3())
-                .sqrt(),
-        })
-        .collect();
+    // Where a triangle's three corners were bounded by the same output triangle, the distance
+    // to that triangle is convex over it, so its centroid and edge midpoints are within the
+    // largest of the three: no search needed when that is within the pass's limit.
     let faces = (0..input.triangles.len())
         .into_par_iter()
         .fold(Bounds::default, |mut acc, t| {
             let tri = input.triangles[t];
             let representative =
                 |k: usize| side.surface.is_edge_representative(3 * t as u32 + k as u32);
-            let f = seed(tri[0]);
-            let shared = f != NONE && seed(tri[1]) == f && seed(tri[2]) == f;
-            let bound = tri
-                .map(|v| at_seed[v as usize])
-                .into_iter()
-                .fold(0.0, f64::max);
-            if shared && bound <= coarse.above {
+            let [la, lb, lc] = tri.map(|v| located[v as usize]);
+            let bound = la.0.max(lb.0).max(lc.0);
+            if la.1 != NONE && lb.1 == la.1 && lc.1 == la.1 && bound <= coarse.above {
                 let count = 1 + (0..3).filter(|&k| representative(k)).count() as u64;
                 acc.partial = acc.partial.add_many_to_max(count, bound);
                 acc.below = acc.below.max(bound);
                 return acc;
             }
             let [a, b, c] = input.corners(t).map(|p| p.as_dvec3());
-            to.bound(f, (a + b + c) / 3.0, coarse, &mut acc);
+            to.bound(la.1, (a + b + c) / 3.0, coarse, &mut acc);
             for (k, (p, q)) in [(a, b), (b, c), (c, a)].into_iter().enumerate() {
                 if representative(k) {
-                    to.bound(seed(tri[k]), (p + q) * 0.5, coarse, &mut acc);
+                    to.bound(located[tri[k] as usize].1, (p + q) * 0.5, coarse, &mut acc);
                 }
             }
             acc
@@ -415,38 +405,23 @@ mod tests {
         }
     }
 
-    /// A flat coarse plate against a fine one with a narrow bump inside one coarse triangle,
-    /// away from its corners, edges and centroid: the largest output → input distance lies in
-    /// the interior lattice, and the rows certified by marches and the rows sampled point by
-    /// point must still give the exact maximum.
-    #[test]
-    fn lattice_rows_keep_the_exact_maximum() {
-        let mut input = solidtex_mesh::primitives::grid_plate(4.0, 160);
-        for p in &mut input.positions {
-            let r2 = (p.x - 1.6).powi(2) + (p.y - 0.5).powi(2);
-            p.z = 0.005 * (-r2 / (2.0 * 0.1f32.powi(2))).exp();
+    /// The 4 mm plate on `n × n` cells with a narrow Gaussian bump (`height` mm, σ 0.1 mm) at
+    /// `(x, y)`.
+    fn bumped_plate(n: u32, (x, y): (f32, f32), height: f32) -> Mesh {
+        let mut m = solidtex_mesh::primitives::grid_plate(4.0, n);
+        for p in &mut m.positions {
+            let r2 = (p.x - x).powi(2) + (p.y - y).powi(2);
+            p.z = height * (-r2 / (2.0 * 0.1f32.powi(2))).exp();
         }
-        let out = solidtex_mesh::primitives::grid_plate(4.0, 2);
-        let tol = 0.006;
-        let (in_bvh, out_bvh) = (TriangleBvh::build(&input), TriangleBvh::build(&out));
-        let (spacing, exact) = exact_measure(&out, &out_bvh, &input, &in_bvh, tol);
-        // Vertices and centroids alone stay below the lattice's maximum here.
-        let near = |p: glam::Vec3| in_bvh.closest_point(p).expect("nonempty").distance as f64;
-        let coarse_max = out
-            .positions
-            .iter()
-            .map(|&p| near(p))
-            .chain(
-                (0..out.triangles.len())
-                    .map(|t| near(out.corners(t).iter().sum::<glam::Vec3>() / 3.0)),
-            )
-            .fold(0.0, f64::max);
-        assert!(exact.a_to_b > EXACT_ABOVE * tol, "{exact:?}");
-        assert!(
-            exact.a_to_b > coarse_max * 1.05,
-            "{exact:?} vs {coarse_max}"
-        );
-        let side = Input::new(&input);
+        m
+    }
+
+    /// The seeded measure of `out` against `input` (seeds from exact searches: the input's
+    /// vertices unseeded, the output's anchors on the nearest input triangle) and the exact one.
+    fn seeded_and_exact(out: &Mesh, input: &Mesh, tol: f64) -> (HausdorffReport, HausdorffReport) {
+        let (in_bvh, out_bvh) = (TriangleBvh::build(input), TriangleBvh::build(out));
+        let (spacing, exact) = exact_measure(out, &out_bvh, input, &in_bvh, tol);
+        let side = Input::new(input);
         let nearest = |p: glam::Vec3| in_bvh.closest_point(p).expect("nonempty").triangle;
         let seeds = Seeds {
             vertex_face: vec![NONE; input.positions.len()],
@@ -454,17 +429,82 @@ mod tests {
             face_anchor: (0..out.triangles.len())
                 .map(|t| nearest(out.corners(t)[0]))
                 .collect(),
-            opp: crate::table::Table::build(&out).opp,
+            opp: crate::table::Table::build(out).opp,
         };
         let verifier = Verifier {
-            input: &input,
+            input,
             input_bvh: &in_bvh,
             spacing,
             tol,
         };
-        let m = measure_seeded(&out, &out_bvh, &seeds, &verifier, &side);
+        (
+            measure_seeded(out, &out_bvh, &seeds, &verifier, &side),
+            exact,
+        )
+    }
+
+    /// Largest exact distance from the vertices and centroids of `m` to `other`.
+    fn vertex_and_centroid_max(m: &Mesh, other: &Mesh) -> f64 {
+        let bvh = TriangleBvh::build(other);
+        let near = |p: glam::Vec3| bvh.closest_point(p).expect("nonempty").distance as f64;
+        m.positions
+            .iter()
+            .map(|&p| near(p))
+            .chain(
+                (0..m.triangles.len()).map(|t| near(m.corners(t).iter().sum::<glam::Vec3>() / 3.0)),
+            )
+            .fold(0.0, f64::max)
+    }
+
+    /// A flat coarse plate against a fine one with a narrow bump inside one coarse triangle,
+    /// away from its corners, edges and centroid: the largest output → input distance lies in
+    /// the interior lattice, and the rows certified by marches and the rows sampled point by
+    /// point must still give the exact maximum.
+    #[test]
+    fn lattice_rows_keep_the_exact_maximum() {
+        let input = bumped_plate(160, (1.6, 0.5), 0.005);
+        let out = solidtex_mesh::primitives::grid_plate(4.0, 2);
+        let tol = 0.006;
+        let (m, exact) = seeded_and_exact(&out, &input, tol);
+        // Vertices and centroids alone stay below the lattice's maximum here.
+        let coarse_max = vertex_and_centroid_max(&out, &input);
+        assert!(exact.a_to_b > EXACT_ABOVE * tol, "{exact:?}");
+        assert!(
+            exact.a_to_b > coarse_max * 1.05,
+            "{exact:?} vs {coarse_max}"
+        );
         assert!((m.a_to_b - exact.a_to_b).abs() < 1e-6, "{m:?} vs {exact:?}");
         assert!((m.b_to_a - exact.b_to_a).abs() < 1e-6, "{m:?} vs {exact:?}");
+        assert_eq!(m.samples, exact.samples);
+    }
+
+    /// A coarse flat input against a fine output with a narrow dent under the centroid of one
+    /// input triangle: the largest input → output distance is at that centroid, whose corners
+    /// lie on the output (on different output triangles, so the convexity shortcut must not
+    /// apply), and it must be found exactly.
+    #[test]
+    fn input_centroids_keep_the_exact_maximum() {
+        let input = solidtex_mesh::primitives::grid_plate(4.0, 2);
+        let out = bumped_plate(160, (4.0 / 3.0, 2.0 / 3.0), -0.005);
+        let tol = 0.006;
+        let (m, exact) = seeded_and_exact(&out, &input, tol);
+        let vertex_max = input
+            .positions
+            .iter()
+            .map(|&p| {
+                TriangleBvh::build(&out)
+                    .closest_point(p)
+                    .expect("nonempty")
+                    .distance
+            })
+            .fold(0.0f32, f32::max) as f64;
+        assert!(exact.b_to_a > EXACT_ABOVE * tol, "{exact:?}");
+        assert!(
+            exact.b_to_a > vertex_max + 0.5 * tol,
+            "{exact:?} vs {vertex_max}"
+        );
+        assert!((m.b_to_a - exact.b_to_a).abs() < 1e-6, "{m:?} vs {exact:?}");
+        assert!((m.a_to_b - exact.a_to_b).abs() < 1e-6, "{m:?} vs {exact:?}");
         assert_eq!(m.samples, exact.samples);
     }
 
