@@ -48,80 +48,47 @@ impl Table {
     /// fan are pinned.
     pub fn build(mesh: &Mesh) -> Table {
         let nv = mesh.positions.len();
-        let nh = mesh.triangles.len() * 3;
         let vert: Vec<u32> = mesh.triangles.iter().flatten().copied().collect();
-        // Outgoing half-edges grouped by source vertex (counting sort, no hashing).
-        let mut start = vec![0u32; nv + 1];
-        for &v in &vert {
-            start[v as usize + 1] += 1;
-        }
-        for i in 0..nv {
-            start[i + 1] += start[i];
-        }
-        let mut fill = start.clone();
-        let mut by_src = vec![0u32; nh];
-        for (h, &v) in vert.iter().enumerate() {
-            by_src[fill[v as usize] as usize] = h as u32;
-            fill[v as usize] += 1;
-        }
-        let target = |h: u32| vert[next(h) as usize];
-        // Twins by scanning the target's outgoing half-edges: independent per half-edge, so in
-        // parallel (both cores; this is the largest serial part of the preparation otherwise).
-        let (opp, feature): (Vec<u32>, Vec<bool>) = (0..nh as u32)
+        let outs = BySource::new(&mesh.triangles, nv);
+        let opp = twins(&vert, &outs);
+        let feature = opp.par_iter().map(|&o| o == NONE).collect();
+        // Per vertex, from its own outgoing half-edges: the `out` half-edge (the first one, or
+        // the last one without a twin, which starts a boundary fan so walks need one
+        // direction) and whether an edge at it has no twin (the one into the vertex in a
+        // triangle is the previous corner of the one out of it).
+        let (out, open): (Vec<u32>, Vec<bool>) = (0..nv)
             .into_par_iter()
-            .map(|h| {
-                let (a, b) = (vert[h as usize], target(h));
-                let outs_b = &by_src[start[b as usize] as usize..start[b as usize + 1] as usize];
-                let outs_a = &by_src[start[a as usize] as usize..start[a as usize + 1] as usize];
-                let mut twin = NONE;
-                let mut twins = 0;
-                for &g in outs_b {
-                    if target(g) == a {
-                        twin = g;
-                        twins += 1;
+            .map(|v| {
+                let mut out = NONE;
+                let mut open = false;
+                for &h in outs.of(v) {
+                    let bare = opp[h as usize] == NONE;
+                    if out == NONE || bare {
+                        out = h;
                     }
+                    open |= bare || opp[prev(h) as usize] == NONE;
                 }
-                let same = outs_a.iter().filter(|&&g| target(g) == b).count();
-                if twins == 1 && same == 1 && a != b {
-                    (twin, false)
-                } else {
-                    (NONE, true)
-                }
+                (out, open)
             })
             .unzip();
-        let mut open = vec![false; nv];
-        for (h, &o) in opp.iter().enumerate() {
-            if o == NONE {
-                open[vert[h] as usize] = true;
-                open[target(h as u32) as usize] = true;
-            }
-        }
         let mut t = Table {
             vert,
             opp,
-            out: vec![NONE; nv],
+            out,
             feature,
-            pinned: vec![false; nv],
+            pinned: Vec::new(),
             open,
         };
-        for h in 0..nh as u32 {
-            let v = t.vert[h as usize] as usize;
-            // Prefer a half-edge that starts a boundary fan, so walks need one direction.
-            if t.out[v] == NONE || t.opp[h as usize] == NONE {
-                t.out[v] = h;
-            }
-        }
-        let pinned: Vec<bool> = (0..nv)
+        t.pinned = (0..nv)
             .into_par_iter()
             .map_init(Vec::new, |fan, v| {
                 if t.out[v] == NONE {
                     return false;
                 }
                 t.fan(v as u32, fan);
-                fan.len() != (start[v + 1] - start[v]) as usize
+                fan.len() != outs.of(v).len()
             })
             .collect();
-        t.pinned = pinned;
         t
     }
 
@@ -299,10 +266,241 @@ impl Table {
     }
 }
 
+/// Outgoing half-edges grouped by source vertex (a counting sort, no hashing; increasing
+/// half-edge within a vertex), each with its target beside it: the twin search then scans a
+/// few contiguous targets instead of looking each candidate's target up in the corner array.
+struct BySource {
+    /// Slots of vertex `v`: `start[v]..start[v + 1]`.
+    start: Vec<u32>,
+    /// Target vertex of each slot's half-edge.
+    target: Vec<u32>,
+    /// Half-edge of each slot.
+    half: Vec<u32>,
+}
+
+impl BySource {
+    fn new(triangles: &[[u32; 3]], nv: usize) -> BySource {
+        let mut start = vec![0u32; nv + 1];
+        for &v in triangles.iter().flatten() {
+            start[v as usize + 1] += 1;
+        }
+        for i in 0..nv {
+            start[i + 1] += start[i];
+        }
+        let nh = 3 * triangles.len();
+        let (mut target, mut half) = (vec![0u32; nh], vec![0u32; nh]);
+        let mut fill = start.clone();
+        for (t, tri) in triangles.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                let slot = fill[a as usize] as usize;
+                target[slot] = b;
+                half[slot] = (3 * t + k) as u32;
+                fill[a as usize] += 1;
+            }
+        }
+        BySource {
+            start,
+            target,
+            half,
+        }
+    }
+
+    /// Slots of vertex `v`.
+    #[inline]
+    fn slots(&self, v: usize) -> std::ops::Range<usize> {
+        self.start[v] as usize..self.start[v + 1] as usize
+    }
+
+    /// Outgoing half-edges of vertex `v`.
+    #[inline]
+    fn of(&self, v: usize) -> &[u32] {
+        &self.half[self.slots(v)]
+    }
+
+    /// The only half-edge from `a` to `b`, or `NONE` if there is none or more than one.
+    #[inline]
+    fn only(&self, a: u32, b: u32) -> u32 {
+        let r = self.slots(a as usize);
+        let mut found = NONE;
+        for (i, &t) in self.target[r.clone()].iter().enumerate() {
+            if t == b {
+                if found != NONE {
+                    return NONE;
+                }
+                found = self.half[r.start + i];
+            }
+        }
+        found
+    }
+}
+
+/// Twins of every half-edge: `h` from `a` to `b` and `g` are twins if `g` is the only
+/// half-edge from `b` to `a` and `h` the only one from `a` to `b`. Each half-edge searches
+/// only the reverse direction; the uniqueness of its own direction is the result of its
+/// candidate's search.
+fn twins(vert: &[u32], outs: &BySource) -> Vec<u32> {
+    let reverse: Vec<u32> = (0..vert.len() as u32)
+        .into_par_iter()
+        .map(|h| {
+            let (a, b) = (vert[h as usize], vert[next(h) as usize]);
+            if a == b { NONE } else { outs.only(b, a) }
+        })
+        .collect();
+    reverse
+        .par_iter()
+        .enumerate()
+        .map(|(h, &g)| {
+            if g != NONE && reverse[g as usize] == h as u32 {
+                g
+            } else {
+                NONE
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use solidtex_mesh::primitives::{box_mesh, grid_plate};
+
+    /// The table by the definitions, by brute force: twins by scanning every half-edge, `out`
+    /// the first half-edge of a vertex or its last one without a twin, `open` for both ends of
+    /// a half-edge without one, pinned where the fan misses some of the vertex's corners.
+    fn brute_force(mesh: &Mesh) -> Table {
+        let nv = mesh.positions.len();
+        let vert: Vec<u32> = mesh.triangles.iter().flatten().copied().collect();
+        let nh = vert.len() as u32;
+        let target = |h: u32| vert[next(h) as usize];
+        let count = |a: u32, b: u32| {
+            (0..nh)
+                .filter(|&g| vert[g as usize] == a && target(g) == b)
+                .count()
+        };
+        let opp: Vec<u32> = (0..nh)
+            .map(|h| {
+                let (a, b) = (vert[h as usize], target(h));
+                match (0..nh).find(|&g| vert[g as usize] == b && target(g) == a) {
+                    Some(g) if a != b && count(a, b) == 1 && count(b, a) == 1 => g,
+                    _ => NONE,
+                }
+            })
+            .collect();
+        let mut out = vec![NONE; nv];
+        let mut open = vec![false; nv];
+        for h in 0..nh {
+            let v = vert[h as usize] as usize;
+            if out[v] == NONE || opp[h as usize] == NONE {
+                out[v] = h;
+            }
+            if opp[h as usize] == NONE {
+                open[v] = true;
+                open[target(h) as usize] = true;
+            }
+        }
+        let feature = opp.iter().map(|&o| o == NONE).collect();
+        let mut t = Table {
+            vert,
+            opp,
+            out,
+            feature,
+            pinned: vec![false; nv],
+            open,
+        };
+        let mut fan = Vec::new();
+        t.pinned = (0..nv)
+            .map(|v| {
+                t.fan(v as u32, &mut fan);
+                let corners = t.vert.iter().filter(|&&w| w as usize == v).count();
+                t.out[v] != NONE && fan.len() != corners
+            })
+            .collect();
+        t
+    }
+
+    /// A small pseudo-random generator (xorshift), so the test needs no dependency.
+    struct Rng(u64);
+
+    impl Rng {
+        fn below(&mut self, n: u32) -> u32 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 % n as u64) as u32
+        }
+    }
+
+    fn assert_same(a: &Table, b: &Table, what: &str) {
+        assert_eq!(a.vert, b.vert, "{what}: vert");
+        assert_eq!(a.opp, b.opp, "{what}: opp");
+        assert_eq!(a.out, b.out, "{what}: out");
+        assert_eq!(a.feature, b.feature, "{what}: feature");
+        assert_eq!(a.open, b.open, "{what}: open");
+        assert_eq!(a.pinned, b.pinned, "{what}: pinned");
+        assert_eq!(a.is_closed(), b.is_closed(), "{what}: closed");
+    }
+
+    /// The table equals the brute-force one on closed, open, non-manifold, inconsistently
+    /// wound and degenerate meshes: a box and a plate with triangles flipped, removed,
+    /// duplicated and pinched, and triangles on random vertices (repeated corners included).
+    #[test]
+    fn build_matches_brute_force() {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let (mut open, mut pinned, mut closed) = (0, 0, 0);
+        for case in 0..60 {
+            let mut m = if case % 2 == 0 {
+                box_mesh(glam::Vec3::ZERO, glam::Vec3::ONE, 3)
+            } else {
+                grid_plate(1.0, 4)
+            };
+            let nv = m.positions.len() as u32;
+            let edits = case / 4;
+            for _ in 0..edits {
+                let t = rng.below(m.triangles.len() as u32) as usize;
+                match rng.below(5) {
+                    0 => m.triangles[t].swap(1, 2),
+                    1 => {
+                        m.triangles.swap_remove(t);
+                    }
+                    2 => {
+                        let tri = m.triangles[t];
+                        m.triangles.push(tri);
+                    }
+                    3 => m.triangles[t][rng.below(3) as usize] = rng.below(nv),
+                    _ => {
+                        let tri = [rng.below(nv), rng.below(nv), rng.below(nv)];
+                        m.triangles.push(tri);
+                    }
+                }
+            }
+            let (fast, slow) = (Table::build(&m), brute_force(&m));
+            assert_same(&fast, &slow, &format!("case {case}"));
+            open += fast.open.iter().filter(|&&o| o).count();
+            pinned += fast.pinned.iter().filter(|&&p| p).count();
+            closed += usize::from(fast.is_closed());
+        }
+        for case in 0..40 {
+            let nv = 4 + rng.below(12);
+            let positions = (0..nv)
+                .map(|i| glam::Vec3::new(i as f32, 0.0, 0.0))
+                .collect();
+            let triangles = (0..1 + rng.below(24))
+                .map(|_| [rng.below(nv), rng.below(nv), rng.below(nv)])
+                .collect();
+            let m = Mesh::new(positions, triangles);
+            assert_same(
+                &Table::build(&m),
+                &brute_force(&m),
+                &format!("random {case}"),
+            );
+        }
+        // The cases cover what they claim: closed ones, open edges and pinched fans.
+        assert!(
+            closed >= 2 && open > 100 && pinned > 5,
+            "{closed} {open} {pinned}"
+        );
+    }
 
     /// Closed means every edge has exactly one twin: a box is, an open plate is not, and
     /// neither is a box with one triangle turned the wrong way (its edges have no opposite
