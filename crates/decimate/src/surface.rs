@@ -133,19 +133,15 @@ impl Surface {
             return None;
         }
         let dir = b - a;
+        let dir32 = dir.as_vec3a();
         let mut s = 0.0f64;
         let mut noted = None;
         // Local index of the edge the march came in by (never the way out).
         let mut entry = 3usize;
         for _ in 0..MAX_MARCH {
             let [c0, ab, ac] = self.corners[t as usize];
-            let (cut, k) = exit_parameter(
-                ab,
-                ac,
-                (a - c0.as_dvec3()).as_vec3a(),
-                dir.as_vec3a(),
-                entry,
-            );
+            let q = (a - c0.as_dvec3()).as_vec3a();
+            let (cut, k) = exit_parameter(ab, ac, q, dir32, entry);
             let cut = (cut as f64).max(s);
             if k == 3 || cut >= 1.0 {
                 let d2 = self.dist2(t, b);
@@ -154,12 +150,13 @@ impl Surface {
             if noted.is_none() && cut >= at {
                 noted = Some(t);
             }
-            let x = a + dir * cut;
             let o = self.opp[3 * t as usize + k];
             if o == NONE {
                 return None;
             }
-            let d2 = edge_dist2(ab, ac, k, (x - c0.as_dvec3()).as_vec3a()) as f64;
+            // The cut point relative to the corner, in the lanes of the exit test (rounded as
+            // much as the point itself would be on its way to `f32`).
+            let d2 = edge_dist2(ab, ac, k, q + dir32 * cut as f32) as f64;
             if d2 > tol2 {
                 return None;
             }
@@ -286,9 +283,11 @@ fn exit_parameter(ab: Vec3A, ac: Vec3A, q: Vec3A, d: Vec3A, skip: usize) -> (f32
     if nn.is_nan() || nn <= 0.0 {
         return (f32::INFINITY, 3);
     }
-    // Coordinates along ab and ac of the projection: u = ((q × ac)·n)/|n|², v = ((ab × q)·n)/|n|².
-    let (u0, v0) = (q.cross(ac).dot(n), ab.cross(q).dot(n));
-    let (du, dv) = (d.cross(ac).dot(n), ab.cross(d).dot(n));
+    // Coordinates along ab and ac of the projection: u = ((q × ac)·n)/|n|² = (q·(ac × n))/|n|²,
+    // v = ((ab × q)·n)/|n|² = (q·(n × ab))/|n|²: two cross products shared by q and d.
+    let (gu, gv) = (ac.cross(n), n.cross(ab));
+    let (u0, v0) = (q.dot(gu), q.dot(gv));
+    let (du, dv) = (d.dot(gu), d.dot(gv));
     let mut best = (f32::INFINITY, 3);
     // Edge 0 (corner 0 → 1) is v = 0, edge 1 is u + v = 1, edge 2 is u = 0.
     let lanes = [(v0, dv), (nn - u0 - v0, -(du + dv)), (u0, du)];
