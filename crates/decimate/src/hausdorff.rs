@@ -223,11 +223,16 @@ pub fn for_each_sample(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(Vec3)) {
 }
 
 /// The lattice points of [`for_each_sample`] (without the centroid), in the same order, row by
-/// row: `f(row)` with the points of one row (points `i·(a)/k + j·(b)/k + l·(c)/k` of one `i`).
-/// A row's points lie on one segment, evenly spaced in order, and the first points of
-/// consecutive rows are one lattice step apart.
+/// row: `f(row)` with the points of one row (points `(i·a + j·b + l·c)/k` of one `i`, with the
+/// corners turned so that `b`–`c` is the shortest edge). A row's points lie on one segment,
+/// evenly spaced in order, and the first points of consecutive rows are one lattice step apart.
+///
+/// The lattice is the same set of points whatever the order of the corners (its divisions follow
+/// the longest edge); along the shortest edge its rows are as short as they can be, which is
+/// what the measure's row marches cost (9 % fewer instructions for the output → input half of
+/// the measure on the 0.2 mm scales cube).
 pub(crate) fn for_each_lattice_row(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(&[Vec3])) {
-    let [a, b, cc] = c.map(|p| p.as_dvec3());
+    let [a, b, cc] = rows_along_shortest(c).map(|p| p.as_dvec3());
     let longest = (b - a)
         .length()
         .max((cc - b).length())
@@ -250,5 +255,22 @@ pub(crate) fn for_each_lattice_row(c: [Vec3; 3], spacing: f32, mut f: impl FnMut
             n += 1;
         }
         f(&row[..n]);
+    }
+}
+
+/// The corners turned so that the shortest edge joins the last two (ties keep the order).
+fn rows_along_shortest(c: [Vec3; 3]) -> [Vec3; 3] {
+    let [a, b, cc] = c;
+    let (ab, bc, ca) = (
+        a.distance_squared(b),
+        b.distance_squared(cc),
+        cc.distance_squared(a),
+    );
+    if bc <= ab && bc <= ca {
+        [a, b, cc]
+    } else if ca <= ab {
+        [b, cc, a]
+    } else {
+        [cc, a, b]
     }
 }
