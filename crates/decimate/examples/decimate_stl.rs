@@ -2,7 +2,7 @@
 //! decimator alone (save the pre-decimate mesh once with a pipeline without the decimate stage).
 //!
 //! ```text
-//! cargo run --release -p solidtex-decimate --example decimate_stl -- IN.stl [TOL] [-o OUT.stl]
+//! cargo run --release -p solidtex-decimate --example decimate_stl -- IN.stl [TOL] [--ratio R] [--two-phase] [-o OUT.stl]
 //! ```
 #![allow(clippy::print_stdout)]
 
@@ -17,16 +17,26 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let input = args
         .first()
-        .expect("usage: decimate_stl IN.stl [TOL] [-o OUT.stl]");
+        .expect("usage: decimate_stl IN.stl [TOL] [--ratio R] [--two-phase] [-o OUT.stl]");
     let tol: f32 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(0.01);
     let out_path = args
         .iter()
         .position(|a| a == "-o")
         .and_then(|i| args.get(i + 1));
+    let ratio: Option<f32> = args
+        .iter()
+        .position(|a| a == "--ratio")
+        .and_then(|i| args.get(i + 1))
+        .and_then(|s| s.parse().ok());
     let m = solidtex_stl::read_stl(Path::new(input)).expect("readable STL");
+    let params = DecimateParams {
+        target_ratio: ratio,
+        two_phase: args.iter().any(|a| a == "--two-phase"),
+        ..DecimateParams::with_tolerance(tol)
+    };
     let phases = PhaseTimer::default();
     let (c0, t0) = (cpu_seconds(), Instant::now());
-    let result = decimate(&m, &DecimateParams::with_tolerance(tol), &phases);
+    let result = decimate(&m, &params, &phases);
     let (cpu, wall) = (cpu_seconds() - c0, t0.elapsed().as_secs_f64());
     let split = phases.cpu_summary("decimate: ");
     match result {
@@ -45,7 +55,10 @@ fn main() {
                 r.bound,
                 r.attempts
             );
-            println!("  collapses {}, rejected {:?}", r.collapses, r.rejected);
+            println!(
+                "  mode {:?}, collapses {}, rejected {:?}",
+                r.mode, r.collapses, r.rejected
+            );
             println!("  phases (CPU s):{split}");
             if let Some(p) = out_path {
                 solidtex_stl::write_stl(Path::new(p), &out, solidtex_stl::StlFormat::Binary)

@@ -21,6 +21,7 @@ mod quadric;
 mod queue;
 mod surface;
 mod table;
+mod two_phase;
 
 use serde::Serialize;
 use solidtex_mesh::bvh::TriangleBvh;
@@ -42,6 +43,9 @@ pub enum Mode {
     Quadric,
     /// meshoptimizer's simplifier, verified by this crate's measurement and checks.
     Meshopt,
+    /// An uncertified quadric prepass, measured against the input, then the certified
+    /// decimator on its result within the tolerance left (`two_phase`).
+    TwoPhase,
 }
 
 /// What a decimation achieved.
@@ -141,25 +145,8 @@ pub fn decimate(
     // remesh left its triangles in patch order). A pure permutation: the same surface.
     let ordered = spatially_ordered(mesh);
     let mesh = &ordered;
-    let tol = params.tolerance as f64;
     let target = target_triangles(mesh.triangles.len(), params);
-    // Output samples every 5·tol: between samples that far apart a surface of curvature κ sags by
-    // κ·(5·tol)²/8, a few % of tol for the curvatures a tolerance-bound decimation keeps (and
-    // half the edge of the 0.1 mm remeshes).
-    let out_spacing = (5.0 * tol) as f32;
-    let settings_for = |budget: f64, careful: bool| collapse::Settings {
-        tol_in2: (budget * tol).powi(2),
-        tol_out2: (budget * tol).powi(2),
-        cos_feature: (params.feature_angle as f64).to_radians().cos(),
-        cos_rotation: (params.max_normal_rotation as f64).to_radians().cos(),
-        min_quality: params.min_quality as f64,
-        sample_spacing: out_spacing as f64,
-        target_triangles: target,
-        bed_lock: params.bed_lock,
-        careful,
-    };
-    let mut budget = FIRST_BUDGET;
-    let mut frozen = vec![false; mesh.positions.len()];
+    let tol = params.tolerance as f64;
     // Without the fast mode, the input's BVH serves only the measure's few exact searches and
     // a self-intersection count on failure: the Morton build is ~2.7× cheaper and its slower
     // closest-point queries do not matter there (the fast mode measures every sample with it).
@@ -170,109 +157,204 @@ pub fn decimate(
             TriangleBvh::build_morton(mesh)
         }
     };
+    if params.two_phase && !params.fast {
+        // The prepass is serial like the collapse loop: the input's BVH is built beside it.
+        let (input_bvh, (input, pre)) = rayon::join(input_bvh, || {
+            let input = collapse::Input::new(mesh);
+            let pre = two_phase::prepass(mesh, &input, params, target, progress);
+            (input, pre)
+        });
+        let stage = Stage::new(mesh, &input, &input_bvh, params, target);
+        if let Some(done) = two_phase::finish(&stage, pre, progress) {
+            return Ok(done);
+        }
+        // Something missed: the direct path decides.
+        return stage
+            .certified(None, progress)
+            .map(|(out, r)| (out.mesh, r));
+    }
     // The collapse loop is serial: the input's BVH is built beside it.
-    let (input_bvh, (input, mut first)) = if params.fast {
+    let (input_bvh, (input, first)) = if params.fast {
         rayon::join(input_bvh, || (collapse::Input::new(mesh), None))
     } else {
         rayon::join(input_bvh, || {
             let input = collapse::Input::new(mesh);
-            let out = collapse::run(mesh, &input, settings_for(budget, false), &frozen, progress);
+            let s = settings(params, tol, target, FIRST_BUDGET, false);
+            let frozen = vec![false; mesh.positions.len()];
+            let out = collapse::run(mesh, &input, s, &frozen, progress);
             (input, Some(out))
         })
     };
-    // A watertight input must give a watertight output. Closed (every edge has exactly one
-    // twin in the corner table: two triangles, opposite directions) implies watertight, and
-    // settles it for the usual input without `analyze` of the whole input (5 % of the stage's
-    // CPU on the 0.1 mm scales cube).
-    // An input with an inconsistently wound or a vertex-repeating triangle is not closed in
-    // that sense but may still be watertight: then the whole analysis decides.
-    let input_closed = input.table.is_closed() || analyze(mesh).watertight;
-    let mut input_intersects: Option<bool> = None;
-    // The measure samples the input at every vertex, edge midpoint and centroid (the tracked
-    // bound follows vertices and edge midpoints), and the output more densely than the tracked
-    // bound does.
-    let verify = Verifier {
-        input: mesh,
-        input_bvh: &input_bvh,
-        spacing: 0.7 * out_spacing,
-        tol,
-    };
+    let stage = Stage::new(mesh, &input, &input_bvh, params, target);
     if params.fast
-        && let Some(r) = fast::run(mesh, target, &verify, input_closed, progress)
+        && let Some(r) = fast::run(mesh, target, &stage.verify, stage.input_closed, progress)
     {
         return Ok(r);
     }
-    let mut last_error = None;
-    for attempt in 1..=MAX_ATTEMPTS {
-        let out = match first.take() {
-            Some(out) => out,
-            // A repeated pass samples carefully.
-            None => collapse::run(
-                mesh,
-                &input,
-                settings_for(budget, attempt > 1),
-                &frozen,
-                progress,
-            ),
-        };
-        progress.phase("decimate: measure", None);
-        let m = verify.measure_seeded(&out, &input);
-        progress.phase("decimate: verify", None);
-        let watertight = analyze(&out.mesh).watertight;
-        let pairs = self_intersections_with(&out.mesh, &m.bvh);
-        progress.phase("decimate: done", None);
-        let new_pairs = !pairs.is_empty()
-            && !*input_intersects
-                .get_or_insert_with(|| count_self_intersections(mesh, &input_bvh, Some(1)) > 0);
-        if m.report.max > tol {
-            budget *= 0.95 * tol / m.report.max;
-            last_error = Some(DecimateError::ToleranceNotMet {
-                measured: m.report.max,
-                input_to_output: m.report.b_to_a,
-                output_to_input: m.report.a_to_b,
-                tolerance: tol,
-                attempts: attempt,
-            });
-            continue;
-        }
-        if input_closed && !watertight {
-            last_error = Some(DecimateError::NewDefects {
-                defect: "output is not watertight".into(),
-                attempts: attempt,
-            });
-            break;
-        }
-        if new_pairs {
-            freeze_around(&out, &pairs, &input_bvh, mesh, tol as f32, &mut frozen);
-            last_error = Some(DecimateError::NewDefects {
-                defect: format!("{} intersecting triangle pairs", pairs.len()),
-                attempts: attempt,
-            });
-            continue;
-        }
-        let report = DecimateReport {
-            triangles_in: mesh.triangles.len(),
-            triangles_out: out.mesh.triangles.len(),
-            reduction: reduction(mesh, &out.mesh),
-            tolerance: tol,
-            max_deviation: m.report.max,
-            rms_deviation: m.report.rms,
-            deviation_input_to_output: m.report.b_to_a,
-            deviation_output_to_input: m.report.a_to_b,
-            bound: out.bound,
-            collapses: out.collapses,
-            rejected: out.rejected,
-            mode: Mode::Quadric,
-            attempts: attempt,
-            watertight,
-            self_intersections: pairs.len(),
-        };
-        return Ok((out.mesh, report));
+    stage
+        .certified(first, progress)
+        .map(|(out, r)| (out.mesh, r))
+}
+
+/// The settings of a collapse pass with the given share of the tolerance as its budget.
+fn settings(
+    params: &DecimateParams,
+    tol: f64,
+    target: usize,
+    budget: f64,
+    careful: bool,
+) -> collapse::Settings {
+    // Output samples every 5·tol: between samples that far apart a surface of curvature κ sags by
+    // κ·(5·tol)²/8, a few % of tol for the curvatures a tolerance-bound decimation keeps (and
+    // half the edge of the 0.1 mm remeshes).
+    collapse::Settings {
+        tol_in2: (budget * tol).powi(2),
+        tol_out2: (budget * tol).powi(2),
+        cos_feature: (params.feature_angle as f64).to_radians().cos(),
+        cos_rotation: (params.max_normal_rotation as f64).to_radians().cos(),
+        min_quality: params.min_quality as f64,
+        sample_spacing: (5.0 * tol) as f32 as f64,
+        target_triangles: target,
+        bed_lock: params.bed_lock,
+        careful,
+        certify: true,
     }
-    Err(last_error.unwrap_or(DecimateError::NewDefects {
-        defect: "no pass ran".into(),
-        attempts: 0,
-    }))
+}
+
+/// One decimation problem: an (ordered) input with what every pass reads of it.
+pub(crate) struct Stage<'a> {
+    pub mesh: &'a Mesh,
+    pub input: &'a collapse::Input,
+    pub input_bvh: &'a TriangleBvh,
+    pub params: &'a DecimateParams,
+    pub tol: f64,
+    pub target: usize,
+    /// Whether the input is watertight (then the output must be).
+    pub input_closed: bool,
+    pub verify: Verifier<'a>,
+}
+
+impl<'a> Stage<'a> {
+    pub(crate) fn new(
+        mesh: &'a Mesh,
+        input: &'a collapse::Input,
+        input_bvh: &'a TriangleBvh,
+        params: &'a DecimateParams,
+        target: usize,
+    ) -> Self {
+        let tol = params.tolerance as f64;
+        // A watertight input must give a watertight output. Closed (every edge has exactly one
+        // twin in the corner table: two triangles, opposite directions) implies watertight, and
+        // settles it for the usual input without `analyze` of the whole input (5 % of the
+        // stage's CPU on the 0.1 mm scales cube). An input with an inconsistently wound or a
+        // vertex-repeating triangle is not closed in that sense but may still be watertight:
+        // then the whole analysis decides.
+        let input_closed = input.table.is_closed() || analyze(mesh).watertight;
+        // The measure samples the input at every vertex, edge midpoint and centroid (the tracked
+        // bound follows vertices and edge midpoints), and the output more densely than the
+        // tracked bound does.
+        let verify = Verifier {
+            input: mesh,
+            input_bvh,
+            spacing: 0.7 * (5.0 * tol) as f32,
+            tol,
+        };
+        Stage {
+            mesh,
+            input,
+            input_bvh,
+            params,
+            tol,
+            target,
+            input_closed,
+            verify,
+        }
+    }
+
+    /// Whether the input has intersecting triangle pairs.
+    pub(crate) fn input_intersects(&self) -> bool {
+        count_self_intersections(self.mesh, self.input_bvh, Some(1)) > 0
+    }
+
+    /// The certified decimator: passes of the collapse loop (the first one given, or run here),
+    /// each measured and checked, until one meets the tolerance without new defects.
+    pub(crate) fn certified(
+        &self,
+        mut first: Option<collapse::Outcome>,
+        progress: &dyn Progress,
+    ) -> Result<(collapse::Outcome, DecimateReport), DecimateError> {
+        let (mesh, tol) = (self.mesh, self.tol);
+        let mut budget = FIRST_BUDGET;
+        let mut frozen = vec![false; mesh.positions.len()];
+        let mut input_intersects: Option<bool> = None;
+        let mut last_error = None;
+        for attempt in 1..=MAX_ATTEMPTS {
+            let out = match first.take() {
+                Some(out) => out,
+                // A repeated pass samples carefully.
+                None => {
+                    let s = settings(self.params, tol, self.target, budget, attempt > 1);
+                    collapse::run(mesh, self.input, s, &frozen, progress)
+                }
+            };
+            progress.phase("decimate: measure", None);
+            let m = self.verify.measure_seeded(&out, self.input);
+            progress.phase("decimate: verify", None);
+            let watertight = analyze(&out.mesh).watertight;
+            let pairs = self_intersections_with(&out.mesh, &m.bvh);
+            progress.phase("decimate: done", None);
+            let new_pairs = !pairs.is_empty()
+                && !*input_intersects.get_or_insert_with(|| self.input_intersects());
+            if m.report.max > tol {
+                budget *= 0.95 * tol / m.report.max;
+                last_error = Some(DecimateError::ToleranceNotMet {
+                    measured: m.report.max,
+                    input_to_output: m.report.b_to_a,
+                    output_to_input: m.report.a_to_b,
+                    tolerance: tol,
+                    attempts: attempt,
+                });
+                continue;
+            }
+            if self.input_closed && !watertight {
+                last_error = Some(DecimateError::NewDefects {
+                    defect: "output is not watertight".into(),
+                    attempts: attempt,
+                });
+                break;
+            }
+            if new_pairs {
+                freeze_around(&out, &pairs, self.input_bvh, mesh, tol as f32, &mut frozen);
+                last_error = Some(DecimateError::NewDefects {
+                    defect: format!("{} intersecting triangle pairs", pairs.len()),
+                    attempts: attempt,
+                });
+                continue;
+            }
+            let report = DecimateReport {
+                triangles_in: mesh.triangles.len(),
+                triangles_out: out.mesh.triangles.len(),
+                reduction: reduction(mesh, &out.mesh),
+                tolerance: tol,
+                max_deviation: m.report.max,
+                rms_deviation: m.report.rms,
+                deviation_input_to_output: m.report.b_to_a,
+                deviation_output_to_input: m.report.a_to_b,
+                bound: out.bound,
+                collapses: out.collapses,
+                rejected: out.rejected,
+                mode: Mode::Quadric,
+                attempts: attempt,
+                watertight,
+                self_intersections: pairs.len(),
+            };
+            return Ok((out, report));
+        }
+        Err(last_error.unwrap_or(DecimateError::NewDefects {
+            defect: "no pass ran".into(),
+            attempts: 0,
+        }))
+    }
 }
 
 /// Measurement of a candidate output against the input.

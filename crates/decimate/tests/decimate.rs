@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{brute_one_sided, closed_manifold, textured_cube};
+use common::{bed_area, brute_one_sided, closed_manifold, cube_on_bed, textured_cube};
 use solidtex_decimate::{DecimateParams, Mode, decimate, hausdorff};
 use solidtex_mesh::check::{CheckParams, check};
 use solidtex_mesh::primitives::{box_mesh, grid_plate, uv_sphere};
@@ -172,37 +172,6 @@ fn invalid_params_are_rejected() {
     let input = grid_plate(1.0, 2);
     let err = decimate(&input, &DecimateParams::with_tolerance(-1.0), &NoProgress).unwrap_err();
     assert!(err.to_string().contains("tolerance"), "{err}");
-}
-
-/// A textured cube standing on a flat bed face: the bumps of the bottom face are cut off at
-/// `z = 0`, the other faces keep them, and the side vertices are jittered up and down (as a
-/// remesher leaves them), so some lie a hair above the bed.
-fn cube_on_bed() -> solidtex_mesh::Mesh {
-    let mut m = textured_cube(6.0, 30, 0.3, 4.0, 0.1);
-    m.transform_positions(|p| {
-        // A hash of the position: deterministic jitter in [-0.5, 0.5).
-        let mut seed = p.to_array().iter().fold(0x2545f4914f6cdd1du64, |h, c| {
-            (h ^ u64::from(c.to_bits())).wrapping_mul(0x9e3779b97f4a7c15)
-        });
-        seed ^= seed >> 29;
-        let r = (seed >> 11) as f32 / (1u64 << 53) as f32 - 0.5;
-        let side = p.z > 0.0 && p.z < 6.0 && (p.x <= 0.0 || p.x >= 6.0 || p.y <= 0.0 || p.y >= 6.0);
-        let z = if side {
-            (p.z + 0.19 * r).max(1e-3)
-        } else {
-            p.z
-        };
-        Vec3::new(p.x, p.y, z.max(0.0))
-    });
-    m
-}
-
-/// Area of the triangles lying exactly on the plane `z = 0`.
-fn bed_area(m: &solidtex_mesh::Mesh) -> f64 {
-    (0..m.triangles.len())
-        .filter(|&t| m.corners(t).iter().all(|p| p.z == 0.0))
-        .map(|t| 0.5 * m.triangle_normal_f64(t).length())
-        .sum()
 }
 
 #[test]

@@ -109,3 +109,39 @@ pub fn closed_manifold(m: &Mesh) -> bool {
     let dup = e.windows(2).any(|w| w[0] == w[1]);
     !dup && e.iter().all(|&(a, b)| e.binary_search(&(b, a)).is_ok())
 }
+
+/// A textured cube standing on a flat bed face: the bumps of the bottom face are cut off at
+/// `z = 0`, the other faces keep them, and the side vertices are jittered up and down (as a
+/// remesher leaves them), so some lie a hair above the bed.
+pub fn cube_on_bed() -> Mesh {
+    cube_on_bed_with(30)
+}
+
+/// [`cube_on_bed`] with `n` cells per edge.
+pub fn cube_on_bed_with(n: u32) -> Mesh {
+    let mut m = textured_cube(6.0, n, 0.3, 4.0, 0.1);
+    m.transform_positions(|p| {
+        // A hash of the position: deterministic jitter in [-0.5, 0.5).
+        let mut seed = p.to_array().iter().fold(0x2545f4914f6cdd1du64, |h, c| {
+            (h ^ u64::from(c.to_bits())).wrapping_mul(0x9e3779b97f4a7c15)
+        });
+        seed ^= seed >> 29;
+        let r = (seed >> 11) as f32 / (1u64 << 53) as f32 - 0.5;
+        let side = p.z > 0.0 && p.z < 6.0 && (p.x <= 0.0 || p.x >= 6.0 || p.y <= 0.0 || p.y >= 6.0);
+        let z = if side {
+            (p.z + 0.19 * r).max(1e-3)
+        } else {
+            p.z
+        };
+        Vec3::new(p.x, p.y, z.max(0.0))
+    });
+    m
+}
+
+/// Area of the triangles lying exactly on the plane `z = 0`.
+pub fn bed_area(m: &Mesh) -> f64 {
+    (0..m.triangles.len())
+        .filter(|&t| m.corners(t).iter().all(|p| p.z == 0.0))
+        .map(|t| 0.5 * m.triangle_normal_f64(t).length())
+        .sum()
+}
