@@ -3,11 +3,8 @@
 //! `check`), reduction, measured Hausdorff distance and an independent re-measure.
 //!
 //! ```text
-//! cargo run --release -p solidtex-decimate --example decimate_models -- [DIR] [TOL] [--two-phase]
+//! cargo run --release -p solidtex-decimate --example decimate_models -- [DIR] [TOL]
 //! ```
-//!
-//! `--two-phase` runs the two-phase mode (`DecimateParams::two_phase`) instead of the direct
-//! path; the line then also says which path produced the output.
 #![allow(clippy::print_stdout)]
 
 use std::time::Instant;
@@ -17,10 +14,8 @@ use solidtex_mesh::NoProgress;
 use solidtex_mesh::check::{CheckParams, check};
 
 fn main() {
-    let all: Vec<String> = std::env::args().skip(1).collect();
-    let two_phase = all.iter().any(|a| a == "--two-phase");
-    let args: Vec<&String> = all.iter().filter(|a| *a != "--two-phase").collect();
-    let dir = args.first().map_or("/work/shared/models", |s| s.as_str());
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let dir = args.first().map_or("/work/shared/models", String::as_str);
     let tol: f32 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(0.01);
     let mut files: Vec<_> = std::fs::read_dir(dir)
         .expect("models folder")
@@ -37,23 +32,18 @@ fn main() {
         };
         let ready_in = check(&m, &CheckParams::default()).print_ready;
         let t = Instant::now();
-        let params = DecimateParams {
-            two_phase,
-            ..DecimateParams::with_tolerance(tol)
-        };
-        match decimate(&m, &params, &NoProgress) {
+        match decimate(&m, &DecimateParams::with_tolerance(tol), &NoProgress) {
             Ok((out, r)) => {
                 let secs = t.elapsed().as_secs_f64();
                 let ready_out = check(&out, &CheckParams::default()).print_ready;
                 let again = hausdorff(&out, &m, 0.25 * tol.max(0.01)).max;
                 println!(
-                    "{name}: {} -> {} tris ({:.1} %), Hausdorff {:.5} (re-measured {again:.5}), print-ready {ready_in} -> {ready_out}, passes {}, {:?}, {secs:.2} s",
+                    "{name}: {} -> {} tris ({:.1} %), Hausdorff {:.5} (re-measured {again:.5}), print-ready {ready_in} -> {ready_out}, passes {}, {secs:.2} s",
                     r.triangles_in,
                     r.triangles_out,
                     100.0 * r.reduction,
                     r.max_deviation,
-                    r.attempts,
-                    r.mode
+                    r.attempts
                 );
             }
             Err(e) => println!("{name}: {e}"),

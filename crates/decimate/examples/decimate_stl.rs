@@ -2,7 +2,7 @@
 //! decimator alone (save the pre-decimate mesh once with a pipeline without the decimate stage).
 //!
 //! ```text
-//! cargo run --release -p solidtex-decimate --example decimate_stl -- IN.stl [TOL] [--ratio R] [--two-phase] [-o OUT.stl]
+//! cargo run --release -p solidtex-decimate --example decimate_stl -- IN.stl [TOL] [--ratio R] [-o OUT.stl]
 //! ```
 #![allow(clippy::print_stdout)]
 
@@ -17,7 +17,7 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let input = args
         .first()
-        .expect("usage: decimate_stl IN.stl [TOL] [--ratio R] [--two-phase] [-o OUT.stl]");
+        .expect("usage: decimate_stl IN.stl [TOL] [--ratio R] [-o OUT.stl]");
     let tol: f32 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(0.01);
     let out_path = args
         .iter()
@@ -31,7 +31,6 @@ fn main() {
     let m = solidtex_stl::read_stl(Path::new(input)).expect("readable STL");
     let params = DecimateParams {
         target_ratio: ratio,
-        two_phase: args.iter().any(|a| a == "--two-phase"),
         ..DecimateParams::with_tolerance(tol)
     };
     let phases = PhaseTimer::default();

@@ -91,11 +91,6 @@ pub(crate) struct Settings {
     /// whole lattice of every new triangle is located on the input, not only the edges from the
     /// new vertex and the centroid.
     pub careful: bool,
-    /// Certify the output → input direction (locate the new vertex, its edges and the new
-    /// triangles on the input). Without (the two-phase mode's prepass, `two_phase.rs`), the input
-    /// samples are tracked and checked against `tol_in2` and the new vertex is located within
-    /// `tol_out2`, but its edges and triangles are not: the result must be measured.
-    pub certify: bool,
 }
 
 /// What the loop achieved.
@@ -703,7 +698,6 @@ pub(crate) mod tests {
             target_triangles: 0,
             bed_lock: true,
             careful,
-            certify: true,
         }
     }
 

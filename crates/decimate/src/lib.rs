@@ -21,7 +21,6 @@ mod quadric;
 mod queue;
 mod surface;
 mod table;
-mod two_phase;
 
 use serde::Serialize;
 use solidtex_mesh::bvh::TriangleBvh;
@@ -43,9 +42,6 @@ pub enum Mode {
     Quadric,
     /// meshoptimizer's simplifier, verified by this crate's measurement and checks.
     Meshopt,
-    /// An uncertified quadric prepass, measured against the input, then the certified
-    /// decimator on its result within the tolerance left (`two_phase`).
-    TwoPhase,
 }
 
 /// What a decimation achieved.
@@ -157,22 +153,6 @@ pub fn decimate(
             TriangleBvh::build_morton(mesh)
         }
     };
-    if params.two_phase && !params.fast {
-        // The prepass is serial like the collapse loop: the input's BVH is built beside it.
-        let (input_bvh, (input, pre)) = rayon::join(input_bvh, || {
-            let input = collapse::Input::new(mesh);
-            let pre = two_phase::prepass(mesh, &input, params, target, progress);
-            (input, pre)
-        });
-        let stage = Stage::new(mesh, &input, &input_bvh, params, target);
-        if let Some(done) = two_phase::finish(&stage, pre, progress) {
-            return Ok(done);
-        }
-        // Something missed: the direct path decides.
-        return stage
-            .certified(None, progress)
-            .map(|(out, r)| (out.mesh, r));
-    }
     // The collapse loop is serial: the input's BVH is built beside it.
     let (input_bvh, (input, first)) = if params.fast {
         rayon::join(input_bvh, || (collapse::Input::new(mesh), None))
@@ -217,7 +197,6 @@ fn settings(
         target_triangles: target,
         bed_lock: params.bed_lock,
         careful,
-        certify: true,
     }
 }
 

@@ -42,15 +42,6 @@ pub struct DecimateParams {
     /// bed), and vertices lying exactly on that plane stay exactly on it. Default true.
     #[serde(default = "default_bed_lock")]
     pub bed_lock: bool,
-    /// Two-phase mode: an uncertified quadric prepass (same topology, shape, feature and bed
-    /// rules, no tolerance tracking) to a quarter of the triangles, measured against the input,
-    /// then the certified decimator on its result within the tolerance left (the Hausdorff
-    /// distance obeys the triangle inequality), and the output measured against the input. Falls
-    /// back to the direct path if anything misses. Ignored with `fast`. Default false. Measured
-    /// no faster than the direct path (`docs/decimate.md`), so it is a switch for comparisons in
-    /// code only, not part of the JSON form.
-    #[serde(skip)]
-    pub two_phase: bool,
 }
 
 fn default_bed_lock() -> bool {
@@ -81,7 +72,6 @@ impl DecimateParams {
             max_normal_rotation: default_max_normal_rotation(),
             fast: false,
             bed_lock: default_bed_lock(),
-            two_phase: false,
         }
     }
 }

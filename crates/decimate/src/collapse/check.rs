@@ -20,24 +20,7 @@ impl Decimator<'_> {
         self.check_link(h, sc)?;
         self.check_shape(h, p, sc)?;
         self.check_input_samples(h, sc)?;
-        if !self.s.certify {
-            return self.check_new_vertex(u, v, p, sc);
-        }
         self.check_output_samples(u, v, p, sc)
-    }
-
-    /// Output → input for a prepass: the new vertex only (its edges and triangles are not
-    /// located on the input), which also gives its anchor.
-    fn check_new_vertex(&self, u: u32, v: u32, p: Vec3, sc: &mut Scratch) -> Result<(), Reject> {
-        let (p, tol2) = (p.as_dvec3(), self.s.tol_out2);
-        let (anchor, d2) = self
-            .surf
-            .walk(self.anchor[v as usize], p, tol2)
-            .or_else(|| self.surf.walk(self.anchor[u as usize], p, tol2))
-            .ok_or(Reject::TolOut)?;
-        sc.anchor = anchor;
-        sc.worst_out2 = d2;
-        Ok(())
     }
 
     fn is_boundary(&self, fan: &[u32]) -> bool {
