@@ -111,21 +111,31 @@ impl Surfels {
         keep: impl Fn(Vec3) -> bool,
     ) {
         let start = self.len();
-        let end = start + range.len();
+        let count = range.len();
         for v in self.c.iter_mut().chain(&mut self.n) {
-            v.resize(end, 0.0);
+            v.resize(start + count, 0.0);
         }
-        let mut n = start;
-        for i in range {
-            let c = Vec3::new(other.c[0][i], other.c[1][i], other.c[2][i]);
-            for a in 0..3 {
-                self.c[a][n] = c[a];
-                self.n[a][n] = other.n[a][i];
-            }
+        // Six slices of exactly `count` entries each way: the loop below indexes them without
+        // bounds checks (they were most of its instructions).
+        let [sx, sy, sz] = other.c.each_ref().map(|v| &v[range.clone()]);
+        let [snx, sny, snz] = other.n.each_ref().map(|v| &v[range.clone()]);
+        let [dx, dy, dz] = self.c.each_mut().map(|v| &mut v[start..]);
+        let [dnx, dny, dnz] = self.n.each_mut().map(|v| &mut v[start..]);
+        let mut n = 0;
+        for i in 0..count {
+            let c = Vec3::new(sx[i], sy[i], sz[i]);
+            // `n ≤ i`, so `min` changes nothing; it shows the compiler that `n < count`.
+            let j = n.min(i);
+            dx[j] = c.x;
+            dy[j] = c.y;
+            dz[j] = c.z;
+            dnx[j] = snx[i];
+            dny[j] = sny[i];
+            dnz[j] = snz[i];
             n += keep(c) as usize;
         }
         for v in self.c.iter_mut().chain(&mut self.n) {
-            v.truncate(n);
+            v.truncate(start + n);
         }
     }
     /// Pads to a multiple of [`LANES`] with entries too far away to count.
@@ -480,7 +490,9 @@ fn average(
             if s.features[0].is_empty() {
                 return out;
             }
-            gather_surfels(s, faces, grid, c, |p| box_dist2(p) < reach2);
+            // Gathered at the first candidate within 2R of a feature vertex: on the 2 M-vertex
+            // cube about a quarter of the cells have none.
+            let mut gathered = false;
             for (i, &e) in cand.iter().enumerate().take(w[1]).skip(w[0]) {
                 // Candidates come in cell order, scattered over the vertex arrays.
                 if let Some(&ahead) = cand.get(i + 8) {
@@ -492,6 +504,10 @@ fn average(
                 let d2 = nearest2(&s.features, p);
                 if d2 >= limit2 {
                     continue;
+                }
+                if !gathered {
+                    gather_surfels(s, faces, grid, c, |p| box_dist2(p) < reach2);
+                    gathered = true;
                 }
                 let sum =
                     ball_sum(&s.surfels, p, inv_r2) + faces.large_sum(mesh, p, radius, &mut s.hits);
@@ -719,6 +735,46 @@ fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `extend_kept` appends exactly the kept surfels of the range, in order, after what the
+    /// array held: none, some, all of a range kept.
+    #[test]
+    fn extend_kept_appends_the_kept_surfels_in_order() {
+        let mut src = Surfels::default();
+        for i in 0..50u32 {
+            let t = i as f32;
+            src.push(Vec3::new(t, -t, 0.5 * t), Vec3::new(1.0, t * t, -t));
+        }
+        let mut out = Surfels::default();
+        out.push(Vec3::splat(7.0), Vec3::ONE);
+        let mut expected: Vec<(Vec3, Vec3)> = vec![(Vec3::splat(7.0), Vec3::ONE)];
+        type Keep = fn(Vec3) -> bool;
+        let keeps: [(std::ops::Range<usize>, Keep); 4] = [
+            (3..40, |c| (c.x as u32) % 3 != 1),
+            (10..20, |_| false),
+            (0..50, |_| true),
+            (45..45, |_| true),
+        ];
+        for (range, keep) in keeps {
+            out.extend_kept(&src, range.clone(), keep);
+            for i in range {
+                let c = Vec3::new(src.c[0][i], src.c[1][i], src.c[2][i]);
+                if keep(c) {
+                    expected.push((c, Vec3::new(src.n[0][i], src.n[1][i], src.n[2][i])));
+                }
+            }
+            let got: Vec<(Vec3, Vec3)> = (0..out.len())
+                .map(|i| {
+                    (
+                        Vec3::new(out.c[0][i], out.c[1][i], out.c[2][i]),
+                        Vec3::new(out.n[0][i], out.n[1][i], out.n[2][i]),
+                    )
+                })
+                .collect();
+            assert_eq!(got, expected);
+        }
+        assert_eq!(out.len(), 1 + 25 + 50);
+    }
 
     /// The AVX2 copies of the averaging loops give exactly the generic copies' results.
     #[cfg(target_arch = "x86_64")]

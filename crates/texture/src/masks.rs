@@ -305,7 +305,6 @@ fn mark_bed(mesh: &Mesh, masked: &mut [bool], blocks: &TriangleBlocks) -> (Optio
 fn bed_faces(mesh: &Mesh, zmin: f32, blocks: &TriangleBlocks) -> Vec<u32> {
     let cos = BED_ANGLE_DEG.to_radians().cos();
     let limit = zmin as f64 + BED_TOLERANCE;
-    let low = |v: u32| mesh.positions[v as usize].z as f64 <= limit;
     let boxes = blocks.boxes();
     let triangles = mesh.triangles.len();
     assert_eq!(boxes.len(), triangles.div_ceil(TriangleBlocks::SIZE));
@@ -317,11 +316,12 @@ fn bed_faces(mesh: &Mesh, zmin: f32, blocks: &TriangleBlocks) -> Vec<u32> {
         .map(|b| {
             let mut beds = Vec::new();
             for t in blocks.triangles(b, triangles) {
-                let [a, b, c] = mesh.triangles[t];
-                if !(low(a) && low(b) && low(c)) {
+                // The corners are read once for both tests; `n` is `Mesh::triangle_normal_f64`.
+                let [a, b, c] = mesh.triangles[t].map(|v| mesh.positions[v as usize].as_dvec3());
+                if !(a.z <= limit && b.z <= limit && c.z <= limit) {
                     continue;
                 }
-                if faces_down(mesh.triangle_normal_f64(t), cos) {
+                if faces_down((b - a).cross(c - a), cos) {
                     beds.push(t as u32);
                 }
             }
