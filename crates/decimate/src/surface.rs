@@ -154,9 +154,11 @@ impl Surface {
             if o == NONE {
                 return None;
             }
-            // The cut point relative to the corner, in the lanes of the exit test (rounded as
-            // much as the point itself would be on its way to `f32`).
-            let d2 = edge_dist2(ab, ac, k, q + dir32 * cut as f32) as f64;
+            // The cut point in `f64`, then relative to the corner: its rounding scales with the
+            // triangle, not with the segment (`q + dir·cut` in `f32` strays off the segment by
+            // ~1e-7 of its length, which a long segment would make a gap in the certificate).
+            let x = a + dir * cut;
+            let d2 = edge_dist2(ab, ac, k, (x - c0.as_dvec3()).as_vec3a()) as f64;
             if d2 > tol2 {
                 return None;
             }

@@ -162,3 +162,67 @@ fn coarse_mesh_uses_closest_points_of_large_faces() {
         }
     }
 }
+
+/// The smoothed field against its definition computed by brute force, face by face: within
+/// `2R` of a feature vertex, the plain vertex normal blended by the smoothstep in `δ` with the
+/// ball average `Σ n_f·A_f·(1 − ρ²/R²)²` over every face whose centroid is within `R`
+/// (`ρ`: distance to the centroid); elsewhere the plain normal exactly. The stage aggregates
+/// faces into surfels of `R/4` (here about 1.5 faces across), so directions agree to a small
+/// angle, not bit for bit: 3.3° at most, next to the cube's corners where one surfel cell holds
+/// faces of three sides. Losing surfels turns them by far more (dropping the surfels of every
+/// other band cell: 35°).
+#[test]
+fn smoothed_directions_match_a_brute_force_ball_average() {
+    let (size, r) = (4.0f32, 0.6f32);
+    let m = primitives::box_mesh(Vec3::ZERO, Vec3::splat(size), 40); // 0.1 mm
+    let (got, rep) = directions(&m, r);
+    let plain = vertex_normals(&m);
+    assert!(rep.smoothed_vertices > 0);
+    // The cube's feature vertices: those on two or three faces (its edges and corners).
+    let features: Vec<Vec3> = m
+        .positions
+        .iter()
+        .copied()
+        .filter(|&p| cube_face_axes(p, size).abs().element_sum() >= 2.0)
+        .collect();
+    let faces: Vec<(Vec3, Vec3)> = (0..m.triangles.len())
+        .map(|t| {
+            let [a, b, c] = m.corners(t);
+            let cross = (b - a).cross(c - a);
+            ((a + b + c) / 3.0, cross * 0.5) // centroid, unit normal × area
+        })
+        .collect();
+    let smoothstep = |x: f32| {
+        let t = ((x - r) / r).clamp(0.0, 1.0);
+        t * t * (3.0 - 2.0 * t)
+    };
+    let mut worst = 0.0f32;
+    let mut compared = 0;
+    for (v, &p) in m.positions.iter().enumerate().step_by(3) {
+        let delta = features
+            .iter()
+            .map(|f| f.distance(p))
+            .fold(f32::INFINITY, f32::min);
+        if delta >= 2.0 * r {
+            assert_eq!(got[v], plain[v], "at {p}, {delta} mm from the edges");
+            continue;
+        }
+        let sum: Vec3 = faces
+            .iter()
+            .filter_map(|&(c, n)| {
+                let q = c.distance_squared(p) / (r * r);
+                (q < 1.0).then(|| n * (1.0 - q) * (1.0 - q))
+            })
+            .sum();
+        let t = smoothstep(delta);
+        let want = (plain[v] * t + sum.normalize() * (1.0 - t)).normalize();
+        let angle = want.dot(got[v]).clamp(-1.0, 1.0).acos().to_degrees();
+        worst = worst.max(angle);
+        compared += 1;
+        assert!(angle < 4.0, "at {p}: {} against {want}, {angle}°", got[v]);
+    }
+    assert!(
+        compared > 1000 && worst > 0.0,
+        "{compared} compared, worst {worst}°"
+    );
+}
