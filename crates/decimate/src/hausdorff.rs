@@ -274,3 +274,53 @@ fn rows_along_shortest(c: [Vec3; 3]) -> [Vec3; 3] {
         [cc, a, b]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The samples of a triangle, sorted, with the corners given in `order`.
+    fn samples(c: [Vec3; 3], order: [usize; 3], spacing: f32) -> Vec<Vec3> {
+        let mut s = Vec::new();
+        for_each_sample(order.map(|i| c[i]), spacing, |p| s.push(p));
+        s.sort_by(|a, b| a.to_array().partial_cmp(&b.to_array()).unwrap());
+        s
+    }
+
+    /// Whatever the order of its corners, a triangle gives the same samples (up to an `f32`
+    /// rounding of each): the lattice rows may run along any edge, the set does not change.
+    #[test]
+    fn samples_do_not_depend_on_the_corner_order() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut compared = 0;
+        for _ in 0..300 {
+            let origin = Vec3::new(next(), next(), next()) * 100.0;
+            let scale = 0.05 + 5.0 * next();
+            let c = [(); 3].map(|_| origin + Vec3::new(next(), next(), next()) * scale);
+            let spacing = 0.03 + 0.5 * next();
+            let reference = samples(c, [0, 1, 2], spacing);
+            for order in [[1, 2, 0], [2, 0, 1], [0, 2, 1], [2, 1, 0]] {
+                let other = samples(c, order, spacing);
+                assert_eq!(other.len(), reference.len(), "{c:?} spacing {spacing}");
+                // Sorted lexicographically, a 1-ulp move can swap two points of equal x:
+                // match each point to its nearest in the other set instead.
+                let ulp = 4.0 * f32::EPSILON * (origin.abs().max_element() + 2.0 * scale);
+                for p in &other {
+                    let d = reference
+                        .iter()
+                        .map(|q| q.distance(*p))
+                        .fold(f32::INFINITY, f32::min);
+                    assert!(d <= ulp, "{p} is {d} from every sample of {c:?}");
+                    compared += 1;
+                }
+            }
+        }
+        assert!(compared > 10_000, "{compared}");
+    }
+}

@@ -55,7 +55,9 @@ impl Table {
         // Per vertex, from its own outgoing half-edges: the `out` half-edge (the first one, or
         // the last one without a twin, which starts a boundary fan so walks need one
         // direction) and whether an edge at it has no twin (the one into the vertex in a
-        // triangle is the previous corner of the one out of it).
+        // triangle is the previous corner of the one out of it; that test is implied by the
+        // outgoing one, since a vertex has as many incoming as outgoing half-edges and twins
+        // pair them, but it states the definition and costs nothing measurable).
         let (out, open): (Vec<u32>, Vec<bool>) = (0..nv)
             .into_par_iter()
             .map(|v| {

@@ -12,8 +12,9 @@
 //! 2. **surfels**: the reached faces, small ones aggregated per cell of `R/4` into a surfel
 //!    (area-weighted centroid, sum of unit normal × area); faces wider than `R/2` (only in
 //!    meshes far coarser than the radius) are kept whole for a BVH closest-point query;
-//! 3. **average**, cell by cell of the band grid: the feature vertices within `2R` and the
-//!    surfels within `R` of the cell are gathered once into flat arrays, then for each
+//! 3. **average**, cell by cell of the band grid: the feature vertices within `2R` and (once
+//!    a candidate is within `2R` of one of them) the surfels within `R` of the cell are
+//!    gathered once into flat arrays, then for each
 //!    candidate the distance `δ` to the nearest feature vertex and the ball average
 //!    `Σ N_s·(1 − ρ²/R²)²` (ρ: distance to the surfel centroid) are plain loops over them. The
 //!    direction is blended with the vertex normal by a smoothstep in `δ`: the full average
