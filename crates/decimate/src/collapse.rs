@@ -495,6 +495,12 @@ impl<'a> Decimator<'a> {
         if self.frozen[u as usize] || self.frozen[v as usize] {
             return Err(Reject::Feature);
         }
+        // A pinned vertex (its corners form more than one fan: surfaces touching there) is no
+        // end of a collapse: `Table::collapse` would relabel only the fan it walks, leaving the
+        // others on a removed vertex, and the link condition sees only that fan's neighbours.
+        if self.t.pinned[u as usize] || self.t.pinned[v as usize] {
+            return Err(Reject::Link);
+        }
         let placed = self.plan_features(u, v, self.t.feature[h as usize])?;
         match self.bed_z {
             Some(z0) => self.keep_bed(u, v, z0, placed),

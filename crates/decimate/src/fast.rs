@@ -45,7 +45,7 @@ pub(crate) fn run(
         let report = DecimateReport {
             triangles_in: mesh.triangles.len(),
             triangles_out: out.triangles.len(),
-            reduction: reduction(mesh, &out),
+            reduction: reduction(mesh.triangles.len(), out.triangles.len()),
             tolerance: verify.tol,
             max_deviation: m.report.max,
             rms_deviation: m.report.rms,

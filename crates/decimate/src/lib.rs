@@ -47,7 +47,8 @@ pub enum Mode {
 /// What a decimation achieved.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DecimateReport {
-    /// Triangles of the input.
+    /// Triangles of the input (those with a repeated vertex included, which the stage drops:
+    /// they have no area).
     pub triangles_in: usize,
     /// Triangles of the output.
     pub triangles_out: usize,
@@ -139,9 +140,17 @@ pub fn decimate(
     // Every pass walks the mesh by adjacency: with triangles and vertices in Morton order those
     // walks stay in cache (measured: 27 % less CPU on a remeshed, textured cube whose planar
     // remesh left its triangles in patch order). A pure permutation: the same surface.
-    let ordered = spatially_ordered(mesh);
+    let mut ordered = spatially_ordered(mesh);
+    // A triangle with a repeated vertex is a segment or a point, no part of the surface
+    // (`analyze` leaves it out of every edge and fan). In the corner table it would add
+    // half-edges to the edge it lies on, leaving that edge without twins and the fans of its
+    // ends split; dropped, the surface is the same and a watertight input's table is closed.
+    ordered
+        .triangles
+        .retain(|&[a, b, c]| a != b && b != c && c != a);
+    let n_in = mesh.triangles.len();
     let mesh = &ordered;
-    let target = target_triangles(mesh.triangles.len(), params);
+    let target = target_triangles(n_in, params);
     let tol = params.tolerance as f64;
     // Without the fast mode, the input's BVH serves only the measure's few exact searches and
     // a self-intersection count on failure: the Morton build is ~2.7× cheaper and its slower
@@ -167,13 +176,22 @@ pub fn decimate(
     };
     let stage = Stage::new(mesh, &input, &input_bvh, params, target);
     if params.fast
-        && let Some(r) = fast::run(mesh, target, &stage.verify, stage.input_closed, progress)
+        && let Some((out, r)) = fast::run(mesh, target, &stage.verify, stage.input_closed, progress)
     {
-        return Ok(r);
+        return Ok((out, counted_from(n_in, r)));
     }
     stage
         .certified(first, progress)
-        .map(|(out, r)| (out.mesh, r))
+        .map(|(out, r)| (out.mesh, counted_from(n_in, r)))
+}
+
+/// The report with the triangles of the caller's input (dropped degenerate ones included).
+fn counted_from(triangles_in: usize, r: DecimateReport) -> DecimateReport {
+    DecimateReport {
+        triangles_in,
+        reduction: reduction(triangles_in, r.triangles_out),
+        ..r
+    }
 }
 
 /// The settings of a collapse pass with the given share of the tolerance as its budget.
@@ -225,9 +243,9 @@ impl<'a> Stage<'a> {
         // A watertight input must give a watertight output. Closed (every edge has exactly one
         // twin in the corner table: two triangles, opposite directions) implies watertight, and
         // settles it for the usual input without `analyze` of the whole input (5 % of the
-        // stage's CPU on the 0.1 mm scales cube). An input with an inconsistently wound or a
-        // vertex-repeating triangle is not closed in that sense but may still be watertight:
-        // then the whole analysis decides.
+        // stage's CPU on the 0.1 mm scales cube). An input with an inconsistently wound
+        // triangle is not closed in that sense but may still be watertight: then the whole
+        // analysis decides (triangles with a repeated vertex are already gone).
         let input_closed = input.table.is_closed() || analyze(mesh).watertight;
         // The measure samples the input at every vertex, edge midpoint and centroid (the tracked
         // bound follows vertices and edge midpoints), and the output more densely than the
@@ -313,7 +331,7 @@ impl<'a> Stage<'a> {
             let report = DecimateReport {
                 triangles_in: mesh.triangles.len(),
                 triangles_out: out.mesh.triangles.len(),
-                reduction: reduction(mesh, &out.mesh),
+                reduction: reduction(mesh.triangles.len(), out.mesh.triangles.len()),
                 tolerance: tol,
                 max_deviation: m.report.max,
                 rms_deviation: m.report.rms,
@@ -384,11 +402,12 @@ fn target_triangles(n: usize, p: &DecimateParams) -> usize {
     by_ratio.max(by_count)
 }
 
-pub(crate) fn reduction(input: &Mesh, out: &Mesh) -> f64 {
-    if input.triangles.is_empty() {
+/// `1 − out / in`, 0 for an empty input.
+pub(crate) fn reduction(triangles_in: usize, triangles_out: usize) -> f64 {
+    if triangles_in == 0 {
         0.0
     } else {
-        1.0 - out.triangles.len() as f64 / input.triangles.len() as f64
+        1.0 - triangles_out as f64 / triangles_in as f64
     }
 }
 

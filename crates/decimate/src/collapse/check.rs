@@ -74,9 +74,10 @@ impl Decimator<'_> {
         if common != if ho != NONE { 2 } else { 1 } {
             return Err(Reject::Link);
         }
-        // A closed apex of valence 3 would be left with two triangles back to back.
+        // A closed apex of valence 3 would be left with two triangles back to back. A pinned
+        // apex has several fans, and the walk from its `out` may be in another one: refused.
         for apex in [a, b] {
-            if apex != NONE && t.closed_fan_at_most(apex, 3) {
+            if apex != NONE && (t.pinned[apex as usize] || t.closed_fan_at_most(apex, 3)) {
                 return Err(Reject::Link);
             }
         }
