@@ -38,11 +38,12 @@ fn main() {
                 let ready_out = check(&out, &CheckParams::default()).print_ready;
                 let again = hausdorff(&out, &m, 0.25 * tol.max(0.01)).max;
                 println!(
-                    "{name}: {} -> {} tris ({:.1} %), Hausdorff {:.5} (re-measured {again:.5}), print-ready {ready_in} -> {ready_out}, passes {}, {secs:.2} s",
+                    "{name}: {} -> {} tris ({:.1} %), Hausdorff {:.5} (re-measured {again:.5}), RMS {:.5}, print-ready {ready_in} -> {ready_out}, passes {}, {secs:.2} s",
                     r.triangles_in,
                     r.triangles_out,
                     100.0 * r.reduction,
                     r.max_deviation,
+                    r.rms_deviation,
                     r.attempts
                 );
             }

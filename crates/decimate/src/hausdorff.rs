@@ -45,6 +45,13 @@ impl Partial {
         self.add_to_max(d)
     }
 
+    /// A sample already counted by [`Partial::add_to_max`] that enters the RMS as well.
+    pub(crate) fn add_to_rms(mut self, d: f64) -> Self {
+        self.sum2 += d * d;
+        self.n_rms += 1;
+        self
+    }
+
     /// A sample that enters only the maximum (its distance may be an upper bound).
     pub(crate) fn add_to_max(self, d: f64) -> Self {
         self.add_many_to_max(1, d)

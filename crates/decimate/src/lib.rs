@@ -61,8 +61,9 @@ pub struct DecimateReport {
     /// 3.5 × the tolerance against the input (exact above half the tolerance).
     pub max_deviation: f64,
     /// Root mean square of the measured sample distances, mm: of upper bounds (each the
-    /// distance to a nearest or locally nearest triangle) over the vertices of both meshes and
-    /// the output's centroids; in fast mode the exact RMS of all samples.
+    /// distance to a nearest or locally nearest triangle, or the exact distance of a sample
+    /// searched for the maximum) over the vertices of both meshes and the output's centroids,
+    /// never above `max_deviation`; in fast mode the exact RMS of all samples.
     pub rms_deviation: f64,
     /// Largest measured distance from the input to the output, mm.
     pub deviation_input_to_output: f64,

@@ -73,8 +73,9 @@ struct Target<'a> {
     far2: f64,
 }
 
-/// A sample whose bound may be the largest distance: bound, position.
-type Candidate = (f32, glam::Vec3);
+/// A sample whose bound may be the largest distance: bound, position, whether it enters the
+/// RMS (then it does so in [`Target::maximum`], at its exact distance if it is searched).
+type Candidate = (f32, glam::Vec3, bool);
 
 /// How the samples of one pass are bounded.
 #[derive(Clone, Copy)]
@@ -181,14 +182,15 @@ impl Target<'_> {
 
     /// Records the bound `d` of the sample at `p` in `acc`.
     fn record(&self, d: f64, p: DVec3, pass: Pass, acc: &mut Bounds) {
-        acc.partial = if pass.rms {
-            acc.partial.add(d)
-        } else {
-            acc.partial.add_to_max(d)
-        };
         if d > pass.above {
-            acc.candidates.push((d as f32, p.as_vec3()));
+            acc.partial = acc.partial.add_to_max(d);
+            acc.candidates.push((d as f32, p.as_vec3(), pass.rms));
         } else {
+            acc.partial = if pass.rms {
+                acc.partial.add(d)
+            } else {
+                acc.partial.add_to_max(d)
+            };
             acc.below = acc.below.max(d);
         }
     }
@@ -205,17 +207,30 @@ impl Target<'_> {
 
     /// The largest distance of a direction: exact searches of the candidates in decreasing
     /// order of their bounds, until the next bound cannot exceed the largest distance found.
+    /// The candidates that enter the RMS do so with their exact distance where searched, and
+    /// with their bound otherwise (then at most the maximum): a descent stuck in a far local
+    /// minimum (thin walls, gear teeth) would otherwise put a bound far above every real
+    /// distance into the RMS (0.17 mm against a maximum of 0.0084 mm on the shared vase).
     fn maximum(&self, mut b: Bounds) -> Partial {
         b.candidates
             .par_sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then(x.1.x.total_cmp(&y.1.x)));
         // The other samples are within their bounds, all at most `below`.
         let mut max = b.below;
-        for &(d, p) in &b.candidates {
+        let mut searched = 0;
+        for &(d, p, rms) in &b.candidates {
             // `d` is the f64 bound rounded to f32: allow for the rounding.
             if d as f64 * (1.0 + 1e-6) <= max {
                 break;
             }
-            max = max.max(self.exact(p.as_dvec3(), d * (1.0 + 1e-5) + 1e-6).0);
+            let exact = self.exact(p.as_dvec3(), d * (1.0 + 1e-5) + 1e-6).0;
+            max = max.max(exact);
+            if rms {
+                b.partial = b.partial.add_to_rms(exact);
+            }
+            searched += 1;
+        }
+        for &(d, _, _) in b.candidates[searched..].iter().filter(|c| c.2) {
+            b.partial = b.partial.add_to_rms(d as f64);
         }
         b.partial.with_max(max)
     }

@@ -34,7 +34,8 @@ pub struct Table {
     /// Whether the edge of each half-edge is a feature (sharp, boundary or non-manifold) edge;
     /// kept equal on both twins.
     pub feature: Vec<bool>,
-    /// Vertices whose fan is not a single disc or half-disc (non-manifold input): never moved.
+    /// Vertices whose fan is not a single disc or half-disc (non-manifold input): no collapse
+    /// removes them, merges into them or has them as an apex (the fan walk sees one fan only).
     pub pinned: Vec<bool>,
     /// Vertices on an edge without a twin (boundary or non-manifold), whose fans may be open:
     /// the others' `out` never needs rewinding. A collapse passes it from the removed vertex to

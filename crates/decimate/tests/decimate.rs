@@ -214,3 +214,32 @@ fn result_does_not_depend_on_thread_count() {
     assert_eq!(r1.max_deviation, r3.max_deviation);
     assert_eq!(r1.collapses, r3.collapses);
 }
+
+/// The RMS is of upper bounds, but never above the maximum: on a real model whose thin walls
+/// leave some input vertices' descents in far local minima (the shared honeycomb vase), those
+/// samples enter the RMS at their exact distance (it was 0.17 mm against a maximum of
+/// 0.0084 mm before). Checked against the exact RMS of an independent measure as well.
+#[test]
+fn rms_stays_below_the_maximum_on_a_thin_walled_model() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/models/curved_honeycomb_vase.stl"
+    );
+    let m = solidtex_stl::read_stl(std::path::Path::new(path)).expect("the shared vase model");
+    let tol = 0.01;
+    let (out, r) = decimate(&m, &DecimateParams::with_tolerance(tol), &NoProgress).unwrap();
+    assert!(r.max_deviation <= tol as f64);
+    assert!(
+        r.rms_deviation <= r.max_deviation,
+        "RMS {} above the maximum {}",
+        r.rms_deviation,
+        r.max_deviation
+    );
+    let exact = hausdorff(&out, &m, 0.2);
+    assert!(
+        r.rms_deviation <= 10.0 * exact.rms.max(1e-6),
+        "RMS {} against the exact {}",
+        r.rms_deviation,
+        exact.rms
+    );
+}
