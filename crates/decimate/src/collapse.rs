@@ -501,18 +501,25 @@ impl<'a> Decimator<'a> {
         if self.t.pinned[u as usize] || self.t.pinned[v as usize] {
             return Err(Reject::Link);
         }
-        let placed = self.plan_features(u, v, self.t.feature[h as usize])?;
+        // One sum for both rules: `plan` runs for every edge re-ranked.
+        let q = self.quad[u as usize] + self.quad[v as usize];
+        let placed = self.plan_features(u, v, &q, self.t.feature[h as usize])?;
         match self.bed_z {
-            Some(z0) => self.keep_bed(u, v, z0, placed),
+            Some(z0) => self.keep_bed(u, v, z0, &q, placed),
             None => Ok(placed),
         }
     }
 
-    /// Placement under the feature rules alone.
-    fn plan_features(&self, u: u32, v: u32, on_feature: bool) -> Result<(Vec3, f64), Reject> {
+    /// Placement under the feature rules alone; `q` is the sum of the ends' quadrics.
+    fn plan_features(
+        &self,
+        u: u32,
+        v: u32,
+        q: &Quadric,
+        on_feature: bool,
+    ) -> Result<(Vec3, f64), Reject> {
         let (cu, cv) = (self.class[u as usize], self.class[v as usize]);
         let (pu, pv) = (self.pos[u as usize], self.pos[v as usize]);
-        let q = self.quad[u as usize] + self.quad[v as usize];
         let fixed = |p: Vec3| Ok((p, q.eval(p.as_dvec3())));
         match (cu, cv) {
             (Class::Fixed, Class::Fixed) => Err(Reject::Feature),
@@ -521,7 +528,7 @@ impl<'a> Decimator<'a> {
             (_, Class::Fixed) => fixed(pv),
             (Class::Crease, Class::Free) => fixed(pu),
             (Class::Free, Class::Crease) => fixed(pv),
-            (Class::Crease, Class::Crease) => Ok(best_of(&q, pu, pv)),
+            (Class::Crease, Class::Crease) => Ok(best_of(q, pu, pv)),
             (Class::Free, Class::Free) => {
                 let (a, b) = (pu.as_dvec3(), pv.as_dvec3());
                 let len = (a - b).length();
@@ -532,7 +539,7 @@ impl<'a> Decimator<'a> {
                         let c = q.eval(o.as_dvec3());
                         Ok((o, c))
                     }
-                    _ => Ok(best_of(&q, pu, pv)),
+                    _ => Ok(best_of(q, pu, pv)),
                 }
             }
         }
@@ -547,11 +554,11 @@ impl<'a> Decimator<'a> {
         u: u32,
         v: u32,
         z0: f32,
+        q: &Quadric,
         (p, c): (Vec3, f64),
     ) -> Result<(Vec3, f64), Reject> {
         let (pu, pv) = (self.pos[u as usize], self.pos[v as usize]);
         let (bu, bv) = (pu.z == z0, pv.z == z0);
-        let q = self.quad[u as usize] + self.quad[v as usize];
         if !bu && !bv {
             if p.z >= z0 {
                 return Ok((p, c));

@@ -183,26 +183,35 @@ impl Decimator<'_> {
         }
     }
 
-    /// Re-ranks every edge of the `survivors` of a batch (in parallel).
+    /// Re-ranks every edge of the `survivors` of a batch (in parallel), pushing the entries in
+    /// the order of the survivors and their fans (the queue is last in, first out per bucket).
+    ///
+    /// Survivors go in chunks, each with one fan and one entry list: a list per survivor and a
+    /// flattening collect cost more than the planning of a small batch.
     pub(super) fn rank_around(&self, survivors: &[u32], heap: &mut BucketQueue<Entry>) {
-        let entries: Vec<Entry> = survivors
-            .par_iter()
-            .map_init(Vec::new, |own, &v| {
-                self.t.fan(v, own);
-                let mut out = Vec::with_capacity(own.len() + 1);
-                for &g in own.iter() {
-                    out.extend(self.entry(g));
-                    let inc = prev(g);
-                    if self.t.opp[inc as usize] == NONE {
-                        out.extend(self.entry(inc));
+        let lists: Vec<Vec<Entry>> = survivors
+            .par_chunks(RANK_CHUNK)
+            .map(|chunk| {
+                let mut own = Vec::new();
+                let mut out = Vec::with_capacity(8 * chunk.len());
+                for &v in chunk {
+                    self.t.fan(v, &mut own);
+                    for &g in own.iter() {
+                        out.extend(self.entry(g));
+                        let inc = prev(g);
+                        if self.t.opp[inc as usize] == NONE {
+                            out.extend(self.entry(inc));
+                        }
                     }
                 }
                 out
             })
-            .flatten_iter()
             .collect();
-        for e in entries {
+        for e in lists.into_iter().flatten() {
             heap.push(e.key, e);
         }
     }
 }
+
+/// Survivors ranked by one task of [`Decimator::rank_around`].
+const RANK_CHUNK: usize = 8;
