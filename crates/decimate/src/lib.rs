@@ -203,20 +203,24 @@ fn settings(
     budget: f64,
     careful: bool,
 ) -> collapse::Settings {
-    // Output samples every 5·tol: between samples that far apart a surface of curvature κ sags by
-    // κ·(5·tol)²/8, a few % of tol for the curvatures a tolerance-bound decimation keeps (and
-    // half the edge of the 0.1 mm remeshes).
     collapse::Settings {
         tol_in2: (budget * tol).powi(2),
         tol_out2: (budget * tol).powi(2),
         cos_feature: (params.feature_angle as f64).to_radians().cos(),
         cos_rotation: (params.max_normal_rotation as f64).to_radians().cos(),
         min_quality: params.min_quality as f64,
-        sample_spacing: (5.0 * tol) as f32 as f64,
+        sample_spacing: out_spacing(tol) as f64,
         target_triangles: target,
         bed_lock: params.bed_lock,
         careful,
     }
+}
+
+/// Spacing of the output samples the collapses track, mm: between samples `5·tol` apart a
+/// surface of curvature κ sags by κ·(5·tol)²/8, a few % of tol for the curvatures a
+/// tolerance-bound decimation keeps (and half the edge of the 0.1 mm remeshes).
+fn out_spacing(tol: f64) -> f32 {
+    (5.0 * tol) as f32
 }
 
 /// One decimation problem: an (ordered) input with what every pass reads of it.
@@ -254,7 +258,7 @@ impl<'a> Stage<'a> {
         let verify = Verifier {
             input: mesh,
             input_bvh,
-            spacing: 0.7 * (5.0 * tol) as f32,
+            spacing: 0.7 * out_spacing(tol),
             tol,
         };
         Stage {
