@@ -286,11 +286,10 @@ fn rows_along_shortest(c: [Vec3; 3]) -> [Vec3; 3] {
 mod tests {
     use super::*;
 
-    /// The samples of a triangle, sorted, with the corners given in `order`.
+    /// The samples of a triangle with the corners given in `order`.
     fn samples(c: [Vec3; 3], order: [usize; 3], spacing: f32) -> Vec<Vec3> {
         let mut s = Vec::new();
         for_each_sample(order.map(|i| c[i]), spacing, |p| s.push(p));
-        s.sort_by(|a, b| a.to_array().partial_cmp(&b.to_array()).unwrap());
         s
     }
 
@@ -315,8 +314,8 @@ mod tests {
             for order in [[1, 2, 0], [2, 0, 1], [0, 2, 1], [2, 1, 0]] {
                 let other = samples(c, order, spacing);
                 assert_eq!(other.len(), reference.len(), "{c:?} spacing {spacing}");
-                // Sorted lexicographically, a 1-ulp move can swap two points of equal x:
-                // match each point to its nearest in the other set instead.
+                // Each point within rounding of one of the other order's (equal counts, so the
+                // sets match up to 1-ulp moves).
                 let ulp = 4.0 * f32::EPSILON * (origin.abs().max_element() + 2.0 * scale);
                 for p in &other {
                     let d = reference
