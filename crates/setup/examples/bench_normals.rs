@@ -1,7 +1,12 @@
 //! Throughput of `vertex_normals` and `displacement_directions` on cubes of 0.5 M, 2 M and 8 M
 //! vertices, to show linear time (the study's setup grew with the square of the size).
 //!
-//! `cargo run --release -p solidtex-setup --example bench_normals [-- REPEATS]`
+//! `cargo run --release -p solidtex-setup --example bench_normals [-- REPEATS [normals|interleaved]]`
+//!
+//! With `normals`, only `vertex_normals` on the 2 M-vertex cube, `REPEATS` times (for profilers
+//! and A/B runs of the normal pass). `interleaved` does the same with the vertices renumbered
+//! `v → v/2` (even) and `n − 1 − v/2` (odd), so that every run of triangles uses both ends of the
+//! vertex array: the worst case of the pass's vertex windows (see `reduce.rs`).
 #![allow(clippy::print_stdout)]
 
 use solidtex_mesh::bench::{self, fitted_exponent};
@@ -21,8 +26,36 @@ fn phases(mesh: &Mesh, params: &SetupParams, repeats: usize) -> Vec<(String, f64
     })
 }
 
+/// `mesh` with vertex `v` renumbered `v/2` (even `v`) or `n − 1 − v/2` (odd `v`).
+fn interleaved(mesh: &Mesh) -> Mesh {
+    let n = mesh.positions.len() as u32;
+    let id = |v: u32| {
+        if v.is_multiple_of(2) {
+            v / 2
+        } else {
+            n - 1 - v / 2
+        }
+    };
+    let mut positions = vec![Vec3::ZERO; n as usize];
+    for (v, &p) in mesh.positions.iter().enumerate() {
+        positions[id(v as u32) as usize] = p;
+    }
+    let triangles = mesh.triangles.iter().map(|t| t.map(id)).collect();
+    Mesh::new(positions, triangles)
+}
+
 fn main() {
     let repeats: usize = std::env::args().nth(1).map_or(5, |s| s.parse().unwrap());
+    if let Some(mode @ ("normals" | "interleaved")) = std::env::args().nth(2).as_deref() {
+        let n = ((2e6 / 6.0f64).sqrt()).round() as u32;
+        let mut mesh = primitives::box_mesh(Vec3::ZERO, Vec3::splat(0.1 * n as f32), n);
+        if mode == "interleaved" {
+            mesh = interleaved(&mesh);
+        }
+        let (wall, cpu) = best_of(repeats, || vertex_normals(&mesh));
+        println!("{mode} 2 M: wall {wall:.4} s (best), cpu {cpu:.4} s (mean of {repeats})");
+        return;
+    }
     println!("threads: {}", rayon::current_num_threads());
     println!("wall: best of {repeats}; cpu: mean CPU-seconds per run (user+sys, all threads);");
     println!("M v/s = vertices per wall second; M v/cpu-s·2 = 2-core rate without other load");

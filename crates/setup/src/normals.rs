@@ -6,7 +6,8 @@
 //!
 //! Determinism: the per-corner contributions are accumulated as 32-bit fixed-point integers.
 //! Integer addition is associative, so the sum — and therefore every output bit — is the same
-//! for any thread count and any chunking of the triangle list.
+//! for any thread count, any chunking of the triangle list, and whichever chunk's window or
+//! spill list (see `reduce.rs`) held a contribution.
 
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -14,7 +15,7 @@ use solidtex_mesh::{Aabb, Mesh};
 
 use crate::blocks::{self, TriangleBlocks};
 use crate::lanes::{self, F8};
-use crate::reduce;
+use crate::reduce::{self, Sum, Window};
 
 /// Fixed-point scale of the accumulator: 2^22 units per radian·unit-normal component. A vertex
 /// would need an angle sum of 512 rad (80 full turns) to overflow the `i32`; the quantisation
@@ -66,7 +67,9 @@ pub(crate) fn fast_atan2_upper(y: f32, x: f32) -> f32 {
 /// or only degenerate neighbours), or whose contributions cancel, gets `Vec3::ZERO`: a texture
 /// applied along it leaves the vertex where it is. The result never contains NaN.
 ///
-/// Linear time and memory (one fixed-point accumulator per vertex and worker thread).
+/// Linear time and memory: one fixed-point accumulator per vertex that a chunk of triangles
+/// reaches (about one per vertex when the vertex numbering follows the triangle order, as in
+/// remeshed, loaded or generated meshes; one per vertex and chunk at worst).
 pub fn vertex_normals(mesh: &Mesh) -> Vec<Vec3> {
     vertex_pass(mesh, None).normals
 }
@@ -99,14 +102,24 @@ pub(crate) struct VertexPass {
 /// accumulation for free (no second pass over the faces).
 pub(crate) fn vertex_pass(mesh: &Mesh, cos_half: Option<f64>) -> VertexPass {
     let n = mesh.positions.len();
-    let (partials, edges, blocks) = accumulate_fixed(mesh);
-    let mut normals = vec![Vec3::ZERO; n];
-    let chunks: Vec<(Vec<u32>, usize)> = normals
+    let (mut windows, edges, blocks) = accumulate_fixed(mesh);
+    let mut spills: Vec<(u32, Sum)> = windows
+        .iter_mut()
+        .flat_map(|w| std::mem::take(&mut w.spills))
+        .collect();
+    spills.sort_unstable_by_key(|s| s.0);
+    let views: Vec<(&[Sum], usize)> = windows.iter().map(Window::slots).collect();
+    // Written once, by the reduction (no zeroing first).
+    let mut normals: Vec<Vec3> = Vec::with_capacity(n);
+    let chunks: Vec<(Vec<u32>, usize)> = normals.spare_capacity_mut()[..n]
         .par_chunks_mut(REDUCE_CHUNK)
         .enumerate()
-        .map(|(c, out)| reduce::reduce_chunk(&partials, c * REDUCE_CHUNK, out, cos_half))
+        .map(|(c, out)| reduce::reduce_chunk(&views, &spills, c * REDUCE_CHUNK, out, cos_half))
         .collect();
-    drop(partials);
+    // SAFETY: `reduce_chunk` wrote every element of its chunk, and the chunks cover `..n`.
+    unsafe { normals.set_len(n) };
+    drop(views);
+    drop(windows);
     let zero_normals = chunks.iter().map(|c| c.1).sum();
     let features = chunks.into_iter().flat_map(|c| c.0).collect();
     let t = mesh.triangles.len();
@@ -138,9 +151,9 @@ struct EdgeStats {
     max: f32,
 }
 
-/// Sums `[angle · unit normal, angle]` per vertex in fixed point, one partial buffer per chunk
-/// of triangles (the caller reduces them), the edge statistics and the blocks' boxes.
-fn accumulate_fixed(mesh: &Mesh) -> (Vec<Vec<[i32; 4]>>, EdgeStats, TriangleBlocks) {
+/// Sums `[angle · unit normal, angle]` per vertex in fixed point, one window per chunk of
+/// triangles (the caller reduces them), the edge statistics and the blocks' boxes.
+fn accumulate_fixed(mesh: &Mesh) -> (Vec<Window>, EdgeStats, TriangleBlocks) {
     let n = mesh.positions.len();
     let threads = rayon::current_num_threads().max(1);
     // Chunks are whole blocks, so every block (and its edge sum) is the same for any chunking.
@@ -150,11 +163,11 @@ fn accumulate_fixed(mesh: &Mesh) -> (Vec<Vec<[i32; 4]>>, EdgeStats, TriangleBloc
         .div_ceil(threads)
         .max(MIN_CHUNK)
         .next_multiple_of(BLOCK);
-    let parts: Vec<(Vec<[i32; 4]>, EdgeStats, Vec<Aabb>)> = mesh
+    let parts: Vec<(Window, EdgeStats, Vec<Aabb>)> = mesh
         .triangles
         .par_chunks(chunk)
         .map(|tris| {
-            let mut acc = vec![[0i32; 4]; n];
+            let mut acc = Window::new(n, tris.len());
             let mut stats = EdgeStats::default();
             let mut boxes = Vec::with_capacity(tris.len().div_ceil(BLOCK));
             add_run(&mesh.positions, tris, &mut acc, &mut stats, &mut boxes);
@@ -184,7 +197,7 @@ const BLOCK: usize = TriangleBlocks::SIZE;
 fn add_run(
     positions: &[Vec3],
     tris: &[[u32; 3]],
-    acc: &mut [[i32; 4]],
+    acc: &mut Window,
     stats: &mut EdgeStats,
     boxes: &mut Vec<Aabb>,
 ) {
@@ -203,7 +216,7 @@ fn add_run(
 fn add_run_avx2(
     positions: &[Vec3],
     tris: &[[u32; 3]],
-    acc: &mut [[i32; 4]],
+    acc: &mut Window,
     stats: &mut EdgeStats,
     boxes: &mut Vec<Aabb>,
 ) {
@@ -214,12 +227,58 @@ fn add_run_avx2(
 fn add_run_generic(
     positions: &[Vec3],
     tris: &[[u32; 3]],
-    acc: &mut [[i32; 4]],
+    acc: &mut Window,
     stats: &mut EdgeStats,
     boxes: &mut Vec<Aabb>,
 ) {
     for block in tris.chunks(BLOCK) {
-        boxes.push(add_block(positions, block, acc, stats));
+        let (min, max) = block
+            .as_flattened()
+            .iter()
+            .fold((u32::MAX, 0), |(a, b), &v| (a.min(v), b.max(v)));
+        let b = if acc.cover(min as usize, max as usize) {
+            let (slots, lo, _) = acc.parts_mut();
+            add_block(positions, block, &mut Inside { slots, lo }, stats)
+        } else {
+            let (slots, lo, spills) = acc.parts_mut();
+            add_block(positions, block, &mut Mixed { slots, lo, spills }, stats)
+        };
+        boxes.push(b);
+    }
+}
+
+/// Where the corner sums of a block go.
+trait Sink {
+    fn add(&mut self, v: u32, w: Sum);
+}
+
+/// Into a window that holds every corner of the block (checked once per block).
+struct Inside<'a> {
+    slots: &'a mut [Sum],
+    lo: usize,
+}
+
+impl Sink for Inside<'_> {
+    #[inline(always)]
+    fn add(&mut self, v: u32, w: Sum) {
+        reduce::add(&mut self.slots[(v as usize).wrapping_sub(self.lo)], &w);
+    }
+}
+
+/// Into a window, or its spill list for the corners outside.
+struct Mixed<'a> {
+    slots: &'a mut [Sum],
+    lo: usize,
+    spills: &'a mut Vec<(u32, Sum)>,
+}
+
+impl Sink for Mixed<'_> {
+    #[inline(always)]
+    fn add(&mut self, v: u32, w: Sum) {
+        match self.slots.get_mut((v as usize).wrapping_sub(self.lo)) {
+            Some(s) => reduce::add(s, &w),
+            None => self.spills.push((v, w)),
+        }
     }
 }
 
@@ -229,7 +288,7 @@ fn add_run_generic(
 fn add_block(
     positions: &[Vec3],
     tris: &[[u32; 3]],
-    acc: &mut [[i32; 4]],
+    acc: &mut impl Sink,
     stats: &mut EdgeStats,
 ) -> Aabb {
     let mut lengths = F8::splat(0.0);
@@ -302,7 +361,7 @@ struct Group {
 /// of `f32` positions are exact to one rounding, so the relative error stays ~1e-7 however far
 /// from the origin.
 #[inline(always)]
-fn add_group(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut [[i32; 4]]) -> Group {
+fn add_group(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut impl Sink) -> Group {
     let zero = F8::splat(0.0);
     // p[corner][axis]
     let mut p = [[zero; 3]; 3];
@@ -358,10 +417,7 @@ fn add_group(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut [[i32; 4]]) -> Gro
     }
     for (l, tri) in tris.iter().enumerate() {
         for k in 0..3 {
-            let slot = &mut acc[tri[k] as usize];
-            for c in 0..4 {
-                slot[c] = slot[c].wrapping_add(w[k][c][l]);
-            }
+            acc.add(tri[k], [w[k][0][l], w[k][1][l], w[k][2][l], w[k][3][l]]);
         }
     }
     Group {
@@ -395,15 +451,69 @@ mod tests {
         let n = m.positions.len();
         // A run that is not a whole number of blocks or groups exercises the partial lanes.
         let tris = &m.triangles[..m.triangles.len() - 5];
-        let (mut a, mut sa, mut ba) = (vec![[0i32; 4]; n], EdgeStats::default(), Vec::new());
-        let (mut b, mut sb, mut bb) = (vec![[0i32; 4]; n], EdgeStats::default(), Vec::new());
+        let t = tris.len();
+        let (mut a, mut sa, mut ba) = (Window::new(n, t), EdgeStats::default(), Vec::new());
+        let (mut b, mut sb, mut bb) = (Window::new(n, t), EdgeStats::default(), Vec::new());
         add_run_generic(&m.positions, tris, &mut a, &mut sa, &mut ba);
         // SAFETY: AVX2 is available (checked above).
         unsafe { add_run_avx2(&m.positions, tris, &mut b, &mut sb, &mut bb) };
+        let (a, b) = (a.dense(), b.dense());
         assert_eq!(a, b);
         assert_eq!((sa.sum, sa.max.to_bits()), (sb.sum, sb.max.to_bits()));
         assert_eq!(ba, bb);
         assert!(a.iter().any(|s| s[3] != 0));
+    }
+
+    /// The windows and spills of a multi-chunk pass add up to the sums of one full-size array
+    /// over all triangles: on a cube, whose later chunks spill the edges they share with faces
+    /// listed long before, and on a sphere numbered so that the first chunk jumps between both
+    /// ends of the vertex array, which makes its window give up spilling and take every corner.
+    #[test]
+    fn windows_and_spills_sum_as_one_full_array() {
+        let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 200);
+        let sphere = primitives::uv_sphere(Vec3::new(1.0, -2.0, 0.5), 5.0, 400, 200);
+        let n = sphere.positions.len();
+        let new_id = |v: u32| {
+            if v.is_multiple_of(2) {
+                v / 2
+            } else {
+                n as u32 - 1 - v / 2
+            }
+        };
+        let mut positions = vec![Vec3::ZERO; n];
+        for (v, &p) in sphere.positions.iter().enumerate() {
+            positions[new_id(v as u32) as usize] = p;
+        }
+        let triangles = sphere.triangles.iter().map(|t| t.map(new_id)).collect();
+        let shuffled = Mesh::new(positions, triangles);
+        let three = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        for (m, far) in [(&cube, false), (&shuffled, true)] {
+            let n = m.positions.len();
+            let mut full = Window::full(n);
+            let (mut stats, mut boxes) = (EdgeStats::default(), Vec::new());
+            add_run_generic(
+                &m.positions,
+                &m.triangles,
+                &mut full,
+                &mut stats,
+                &mut boxes,
+            );
+            let (windows, _, _) = three.install(|| accumulate_fixed(m));
+            assert!(windows.len() >= 3);
+            let mut sum = vec![[0i32; 4]; n];
+            for w in &windows {
+                for (s, d) in sum.iter_mut().zip(w.dense()) {
+                    reduce::add(s, &d);
+                }
+            }
+            assert_eq!(sum, full.dense());
+            // The cube's later chunks spill the edges of the first faces.
+            assert!(far || windows[1..].iter().all(|w| !w.spills.is_empty()));
+            assert_eq!(windows.iter().any(Window::takes_all), far);
+        }
     }
 
     /// The boxes the normal pass computes on the way are those of `TriangleBlocks::of`, for a

@@ -4,12 +4,14 @@
 //! stage (guard off) on cubes of 0.5 M, 2 M and 8 M vertices, with the exponent `k` of the
 //! least-squares fit `cpu ∝ vertices^k` (1 = linear; issue 4).
 //!
-//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS [PATTERN [scaling|noscaling|profile|profile_owned|phases]]]`
+//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS [PATTERN [scaling|noscaling|profile|profile_owned|phases|phases_owned]]]`
 //!
 //! `stage owned` is [`texture_owned`] (the triangle list moved, not copied).
 //!
 //! `profile` runs only the unguarded stage `REPEATS` times (for `perf record`); `phases` prints
-//! wall and CPU seconds per pass of [`texture_owned`] (guard off).
+//! wall and CPU seconds per pass of [`texture_owned`] (guard off), cloning the mesh before each
+//! run (fresh memory, so more page faults); `phases_owned` makes the copies up front, as
+//! `profile_owned` does.
 //!
 //! The machine is shared: rates are given per CPU-second (`M v/cpu-s·2` is the 2-core rate the
 //! CPU time implies), next to wall time. Per-pass CPU comes from the per-thread run times in
@@ -111,13 +113,17 @@ fn unguarded_named(name: &str) -> TextureParams {
 
 /// Wall and CPU seconds per phase of [`texture_owned`] (guard off), mean of `repeats` runs; the
 /// wall column shows which passes leave a core idle. `(start)` is the time before the first
-/// phase (validation, input scan), `(end)` the report after the last.
-fn owned_phases(mesh: &Mesh, name: &str, repeats: usize) {
+/// phase (validation, input scan), `(end)` the report after the last. With `up_front`, all
+/// copies of the mesh are made before the first run instead of one before each.
+fn owned_phases(mesh: &Mesh, name: &str, repeats: usize, up_front: bool) {
     let params = unguarded_named(name);
     let repeats = repeats.max(1);
     let mut total: Vec<(String, f64, f64)> = Vec::new();
+    let mut copies: Vec<Mesh> = (0..if up_front { repeats } else { 0 })
+        .map(|_| mesh.clone())
+        .collect();
     for _ in 0..repeats {
-        let copy = mesh.clone();
+        let copy = copies.pop().unwrap_or_else(|| mesh.clone());
         let timer = bench::PhaseTimer::default();
         timer.phase("(start)", None);
         let out = texture_owned(copy, &params, &timer).unwrap();
@@ -141,7 +147,12 @@ fn owned_phases(mesh: &Mesh, name: &str, repeats: usize) {
         }
     }
     let r = repeats as f64;
-    println!("{name} texture_owned phases, mean of {repeats}: wall s, cpu s");
+    let copies = if up_front {
+        "copies up front"
+    } else {
+        "a copy per run"
+    };
+    println!("{name} texture_owned phases ({copies}), mean of {repeats}: wall s, cpu s");
     let (mut w, mut c) = (0.0, 0.0);
     for (n, tw, tc) in &total {
         println!("  {n:<24} {:>7.4} {:>7.4}", tw / r, tc / r);
@@ -158,8 +169,9 @@ fn main() {
     let mode = args.next();
     let with_scaling = mode.as_deref().is_none_or(|s| s != "noscaling");
     let mesh = cube(2e6);
-    if mode.as_deref() == Some("phases") {
-        owned_phases(&mesh, only.as_deref().unwrap_or("scales"), repeats);
+    if let Some(m @ ("phases" | "phases_owned")) = mode.as_deref() {
+        let name = only.as_deref().unwrap_or("scales");
+        owned_phases(&mesh, name, repeats, m == "phases_owned");
         return;
     }
     if mode.as_deref() == Some("profile_owned") {
