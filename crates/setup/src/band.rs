@@ -147,10 +147,13 @@ pub(crate) struct Band {
     /// `(cell index << 32) | vertex` of every candidate, ascending.
     pub candidates: Vec<u64>,
     /// Cells within `⌈3R/b⌉` of a feature cell: they hold every centroid within `R` of a
-    /// candidate that is within `2R` of a feature vertex.
+    /// candidate that is within `2R` of a feature vertex. [`Band::narrow`] cuts them down to
+    /// the cells the averaging reads.
     centroid_cells: Vec<u64>,
     /// Cells within `⌈3.5R/b⌉` of a feature cell: every vertex not [`OUTSIDE`] lies in one.
     reach: Vec<u64>,
+    /// Whether [`Band::narrow`] ran.
+    narrowed: bool,
 }
 
 /// Box tests give up (answer "maybe") beyond this many cells, or coordinates beyond this many
@@ -165,11 +168,46 @@ impl Band {
         bit(&self.centroid_cells, lin)
     }
 
+    /// Keeps only the centroid cells within one cell (Chebyshev) of an `active` cell (linear
+    /// indices): the cells with a candidate within `2R` of a feature vertex, the only ones whose
+    /// candidates get a ball average. Their gather reads the surfels of the 3 × 3 × 3 cells
+    /// around them and nothing else, so every surfel it reads is still built, from the same
+    /// faces. On a cube at `b = R` the candidates of the third cell from an edge are all `2R` or
+    /// more away: a quarter of the centroid cells go.
+    pub fn narrow(&mut self, active: &[u32]) {
+        let near = dilated_cells(&self.grid, active, 1);
+        for (c, n) in self.centroid_cells.iter_mut().zip(near) {
+            *c &= n;
+        }
+        self.narrowed = true;
+    }
+
+    /// Whether a face with its corners inside box `b` can have its centroid in a centroid cell
+    /// (after [`Band::narrow`]; before, [`Band::box_may_reach`]). The centroid lies in the box
+    /// but for the `f32` rounding of `(a + b + c) / 3` (below `2⁻²¹` of the largest coordinate),
+    /// so the box is widened by `10⁻⁵` of its largest coordinate before the cell test.
+    pub fn box_may_hold_kept_centroids(&self, b: &Aabb) -> bool {
+        if !self.narrowed {
+            return self.box_may_reach(b);
+        }
+        let m = Vec3::splat(1e-5 * b.min.abs().max(b.max.abs()).max_element());
+        let wide = Aabb {
+            min: b.min - m,
+            max: b.max + m,
+        };
+        self.box_overlaps(&self.centroid_cells, &wide)
+    }
+
     /// Whether a vertex inside box `b` can be anything but [`OUTSIDE`]: `false` only when no
     /// reach cell overlaps the box. The vertex probe computes `floor(p · inv)` per axis, which
     /// is monotonic in `p`, so a vertex in the box lies in a cell between those of the box's
     /// corners.
     pub fn box_may_reach(&self, b: &Aabb) -> bool {
+        self.box_overlaps(&self.reach, b)
+    }
+
+    /// Whether box `b` overlaps a cell set in `bits` ("maybe" for non-finite or huge boxes).
+    fn box_overlaps(&self, bits: &[u64], b: &Aabb) -> bool {
         let g = &self.grid;
         let (lo, hi) = (b.min * g.inv, b.max * g.inv);
         // Also true for non-finite boxes (NaN compares false).
@@ -194,7 +232,7 @@ impl Band {
         for z in c0[2]..=c1[2] {
             for y in c0[1]..=c1[1] {
                 let start = g.index([c0[0], y, z]).expect("clamped to the grid");
-                if any_in_run(&self.reach, start, row) {
+                if any_in_run(bits, start, row) {
                     return true;
                 }
             }
@@ -249,6 +287,7 @@ pub(crate) fn find(mesh: &Mesh, features: &[u32], radius: f32) -> Band {
         candidates,
         centroid_cells,
         reach,
+        narrowed: false,
     }
 }
 
@@ -331,8 +370,7 @@ fn bit(bits: &[u64], lin: u32) -> bool {
     bits[(lin >> 6) as usize] >> (lin & 63) & 1 != 0
 }
 
-/// Bitmap of the cells within `d` cells (Chebyshev) of a cell holding a feature vertex: rows of
-/// `2d + 1` bits set per distinct feature cell.
+/// Bitmap of the cells within `d` cells (Chebyshev) of a cell holding a feature vertex.
 fn dilated_bitmap(grid: &CellGrid, mesh: &Mesh, features: &[u32], d: i32) -> Vec<u64> {
     let mut seeds: Vec<u32> = features
         .par_iter()
@@ -340,8 +378,14 @@ fn dilated_bitmap(grid: &CellGrid, mesh: &Mesh, features: &[u32], d: i32) -> Vec
         .collect();
     seeds.par_sort_unstable();
     seeds.dedup();
+    dilated_cells(grid, &seeds, d)
+}
+
+/// Bitmap of the cells within `d` cells (Chebyshev) of one of `seeds` (linear indices): rows of
+/// `2d + 1` bits set per seed.
+fn dilated_cells(grid: &CellGrid, seeds: &[u32], d: i32) -> Vec<u64> {
     let mut bits = vec![0u64; grid.cells().div_ceil(64)];
-    for &s in &seeds {
+    for &s in seeds {
         let c = grid.coords(s);
         let x0 = (c[0] - d).max(grid.origin[0]);
         let x1 = (c[0] + d).min(grid.origin[0] + grid.dims[0] - 1);
@@ -425,6 +469,79 @@ mod tests {
             max: Vec3::splat(1e6 + 1.0),
         };
         assert!(!band.box_may_reach(&far));
+    }
+
+    /// The indices of the set bits, ascending.
+    fn set_bits(bits: &[u64]) -> impl Iterator<Item = u32> + '_ {
+        bits.iter().enumerate().flat_map(|(w, &word)| {
+            let mut rest = word;
+            std::iter::from_fn(move || {
+                (rest != 0).then(|| {
+                    let i = rest.trailing_zeros();
+                    rest &= rest - 1;
+                    (w as u32) << 6 | i
+                })
+            })
+        })
+    }
+
+    /// `narrow` keeps exactly the centroid cells within one cell of an active cell, and the
+    /// tight block test then rejects more blocks than the reach test, none of them holding a
+    /// face whose centroid is in a kept cell.
+    #[test]
+    fn narrowing_keeps_the_cells_next_to_active_cells() {
+        let mut m = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::splat(12.0), 120);
+        m.triangles.rotate_left(1000);
+        let radius = 0.3;
+        let pass = crate::normals::vertex_pass(&m, Some(15f64.to_radians().cos()));
+        let mut band = find(&m, &pass.features, radius);
+        let before = band.centroid_cells.clone();
+        let mut cells: Vec<u32> = band.candidates.iter().map(|&e| (e >> 32) as u32).collect();
+        cells.dedup();
+        // Every other cell of the band around the upper edges: the lower ones lose all theirs.
+        let g = band.grid.clone();
+        let upper = |&lin: &u32| g.coords(lin)[2] as f32 > 6.0 * g.inv;
+        let active: Vec<u32> = cells.iter().copied().filter(upper).step_by(2).collect();
+        band.narrow(&active);
+        let active_coords: std::collections::HashSet<[i32; 3]> =
+            active.iter().map(|&a| g.coords(a)).collect();
+        let mut kept = 0;
+        for lin in 0..g.cells() as u32 {
+            let c = g.coords(lin);
+            let next_to_active = (0..27).any(|k| {
+                let d = [k % 3 - 1, k / 3 % 3 - 1, k / 9 - 1];
+                active_coords.contains(&[c[0] + d[0], c[1] + d[1], c[2] + d[2]])
+            });
+            let want = bit(&before, lin) && next_to_active;
+            assert_eq!(band.centroid_in_reach(lin), want, "cell {c:?}");
+            kept += want as usize;
+        }
+        let all = set_bits(&before).count();
+        assert!(kept > 0 && kept < all, "{kept} of {all}");
+        let boxes = pass.blocks.boxes();
+        let (mut rejected, mut rejected_before) = (0, 0);
+        for (b, bx) in boxes.iter().enumerate() {
+            rejected_before += !band.box_may_reach(bx) as usize;
+            if band.box_may_hold_kept_centroids(bx) {
+                continue;
+            }
+            rejected += 1;
+            for t in pass.blocks.triangles(b, m.triangles.len()) {
+                let p = m.corners(t);
+                let c = (p[0] + p[1] + p[2]) / 3.0;
+                let lin = g.index(g.cell(c));
+                assert!(!lin.is_some_and(|l| band.centroid_in_reach(l)), "face {t}");
+            }
+        }
+        assert!(rejected > rejected_before, "{rejected} {rejected_before}");
+        // A box that ends exactly where a kept cell starts may hold a centroid rounded into it.
+        let c = g.coords(set_bits(&band.centroid_cells).next().unwrap());
+        let lo = Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32) / g.inv;
+        let touching = Aabb {
+            min: lo - Vec3::splat(0.5 / g.inv),
+            max: lo,
+        };
+        assert!(band.box_may_hold_kept_centroids(&touching));
     }
 
     #[test]

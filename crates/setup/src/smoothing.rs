@@ -8,15 +8,19 @@
 //!
 //! The feature vertices come from the normal pass (`normals::vertex_pass`). Then:
 //! 1. **band** (`band::find`): one grid probe per vertex marks the candidates (possibly within
-//!    `2R` of a feature vertex) and the corners of faces their balls can reach;
-//! 2. **surfels**: the reached faces, small ones aggregated per cell of `R/4` into a surfel
-//!    (area-weighted centroid, sum of unit normal × area); faces wider than `R/2` (only in
-//!    meshes far coarser than the radius) are kept whole for a BVH closest-point query;
-//! 3. **average**, cell by cell of the band grid: the feature vertices within `2R` and (once
-//!    a candidate is within `2R` of one of them) the surfels within `R` of the cell are
-//!    gathered once into flat arrays, then for each
-//!    candidate the distance `δ` to the nearest feature vertex and the ball average
-//!    `Σ N_s·(1 − ρ²/R²)²` (ρ: distance to the surfel centroid) are plain loops over them. The
+//!    `2R` of a feature vertex) and the corners of faces their balls can reach; then each
+//!    candidate's distance `δ` to the nearest feature vertex (a plain loop over the feature
+//!    vertices within `2R` of its band cell, gathered once per cell). The **active** cells,
+//!    those with a candidate at `δ < 2R`, are the only ones whose candidates get a ball
+//!    average, and they read surfels from their 27 neighbouring cells only, so the band is
+//!    narrowed to those (`Band::narrow`);
+//! 2. **surfels**: the faces with a centroid in a kept cell, small ones aggregated per cell of
+//!    `R/4` into a surfel (area-weighted centroid, sum of unit normal × area); faces wider than
+//!    `R/2` (only in meshes far coarser than the radius) are kept whole for a BVH
+//!    closest-point query;
+//! 3. **average**, active cell by active cell: the surfels within `R` of the cell are gathered
+//!    once into flat arrays, then for each candidate at `δ < 2R` the ball average
+//!    `Σ N_s·(1 − ρ²/R²)²` (ρ: distance to the surfel centroid) is a plain loop over them. The
 //!    direction is blended with the vertex normal by a smoothstep in `δ`: the full average
 //!    within `R`, the plain vertex normal from `2R` on. Everywhere else the direction is the
 //!    vertex normal unchanged — on a flat face exactly the face normal.
@@ -50,17 +54,46 @@ pub(crate) fn smooth_near_features(
     max_edge: f64,
     progress: &dyn Progress,
 ) -> (usize, usize) {
+    let narrow = true;
+    smooth(
+        mesh, normals, features, blocks, radius, max_edge, progress, narrow,
+    )
+}
+
+/// [`smooth_near_features`], with the band narrowed to the cells the averaging reads or not
+/// (the same result; the tests compare both).
+#[allow(clippy::too_many_arguments)]
+fn smooth(
+    mesh: &Mesh,
+    normals: &mut [Vec3],
+    features: &[u32],
+    blocks: &TriangleBlocks,
+    radius: f32,
+    max_edge: f64,
+    progress: &dyn Progress,
+    narrow: bool,
+) -> (usize, usize) {
     if features.is_empty() || radius.is_nan() || radius <= 0.0 {
         return (0, 0);
     }
     progress.phase("smoothing: band", Some(mesh.positions.len() as u64));
-    let band = band::find(mesh, features, radius);
+    let mut band = band::find(mesh, features, radius);
+    let feature_grid = FeatureGrid::build(mesh, features, &band.grid);
+    let cells = CandidateCells::find(&band);
+    let dist2 = feature_distances2(mesh, &band, &feature_grid, radius);
+    let limit2 = 4.0 * radius * radius;
+    let active = cells.active(&dist2, limit2);
+    if narrow {
+        let active_cells: Vec<u32> = active.iter().map(|&w| cells.cell(w)).collect();
+        band.narrow(&active_cells);
+    }
     progress.phase("smoothing: surfels", None);
     let any_large = max_edge > 0.5 * radius as f64;
     let faces = Faces::build(mesh, &band, blocks, radius, any_large);
     progress.phase("smoothing: average", Some(band.candidates.len() as u64));
-    let feature_grid = FeatureGrid::build(mesh, features, &band.grid);
-    let smoothed = average(mesh, normals, &band, &faces, &feature_grid, radius);
+    let smoothed = average(
+        mesh, normals, &band, &faces, &cells, &active, &dist2, radius,
+    );
     let count = smoothed.len();
     let mut were_zero = 0;
     for (v, dir) in smoothed {
@@ -74,16 +107,26 @@ pub(crate) fn smooth_near_features(
 
 /// Faces as the ball averages see them.
 struct Faces {
-    /// Surfels in band-cell order, structure of arrays.
-    surfels: Surfels,
+    /// Surfels in band-cell order.
+    surfels: Vec<Surfel>,
     /// Band cell index → range of its surfels.
     ranges: SurfelIndex,
     /// Faces wider than `R/2`, with their ids (only in meshes coarser than `R/2`).
     large: Option<(TriangleBvh, Vec<u32>)>,
 }
 
-/// Surfel centroids and weighted normals (sum of unit normal × area), one array per coordinate
-/// so the averaging loops are plain, vectorisable arithmetic.
+/// A surfel as built: its band cell, the area-weighted centroid of its faces and their weighted
+/// normal (sum of unit normal × area). One record per surfel, so a gather reads one cache line
+/// where it would read six arrays.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Surfel {
+    cell: u32,
+    c: Vec3,
+    n: Vec3,
+}
+
+/// Gathered surfel centroids and weighted normals, one array per coordinate so the averaging
+/// loops are plain, vectorisable arithmetic.
 #[derive(Debug, Default, Clone)]
 struct Surfels {
     c: [Vec<f32>; 3],
@@ -103,37 +146,29 @@ impl Surfels {
             self.n[a].push(n[a]);
         }
     }
-    /// Appends the surfels of `other` in `range` whose centroid passes `keep`, in order
-    /// (branch-free: every one is written, the kept ones advance the end).
-    fn extend_kept(
-        &mut self,
-        other: &Surfels,
-        range: std::ops::Range<usize>,
-        keep: impl Fn(Vec3) -> bool,
-    ) {
+    /// Appends the surfels of `src` whose centroid passes `keep`, in order (branch-free: every
+    /// one is written, the kept ones advance the end).
+    fn extend_kept(&mut self, src: &[Surfel], keep: impl Fn(Vec3) -> bool) {
         let start = self.len();
-        let count = range.len();
+        let count = src.len();
         for v in self.c.iter_mut().chain(&mut self.n) {
             v.resize(start + count, 0.0);
         }
-        // Six slices of exactly `count` entries each way: the loop below indexes them without
-        // bounds checks (they were most of its instructions).
-        let [sx, sy, sz] = other.c.each_ref().map(|v| &v[range.clone()]);
-        let [snx, sny, snz] = other.n.each_ref().map(|v| &v[range.clone()]);
+        // Six slices of exactly `count` entries: the loop below indexes them without bounds
+        // checks (they were most of its instructions).
         let [dx, dy, dz] = self.c.each_mut().map(|v| &mut v[start..]);
         let [dnx, dny, dnz] = self.n.each_mut().map(|v| &mut v[start..]);
         let mut n = 0;
-        for i in 0..count {
-            let c = Vec3::new(sx[i], sy[i], sz[i]);
-            // `n ≤ i`, so `min` changes nothing; it shows the compiler that `n < count`.
-            let j = n.min(i);
-            dx[j] = c.x;
-            dy[j] = c.y;
-            dz[j] = c.z;
-            dnx[j] = snx[i];
-            dny[j] = sny[i];
-            dnz[j] = snz[i];
-            n += keep(c) as usize;
+        for (i, s) in src.iter().enumerate() {
+            // `n ≤ i < count`, so `min` changes nothing; it shows the compiler that `n < count`.
+            let j = n.min(i).min(count - 1);
+            dx[j] = s.c.x;
+            dy[j] = s.c.y;
+            dz[j] = s.c.z;
+            dnx[j] = s.n.x;
+            dny[j] = s.n.y;
+            dnz[j] = s.n.z;
+            n += keep(s.c) as usize;
         }
         for v in self.c.iter_mut().chain(&mut self.n) {
             v.truncate(start + n);
@@ -151,10 +186,10 @@ impl Surfels {
 const FAR: f32 = 1e18;
 
 impl Faces {
-    /// Collects the faces with a corner in reach: small ones into surfels keyed by
-    /// `(band cell, sub-cell)`, large ones (all of them when `any_large`, since they may reach
-    /// a ball from far away) into a BVH. Without large faces, only the triangle blocks whose box
-    /// overlaps a reach cell are read.
+    /// Collects the faces with a corner in reach: small ones with their centroid in a centroid
+    /// cell of the band into surfels keyed by `(band cell, sub-cell)`, large ones (all of them
+    /// when `any_large`, since they may reach a ball from far away) into a BVH. Without large
+    /// faces, only the triangle blocks whose box may hold such a centroid are read.
     fn build(
         mesh: &Mesh,
         band: &Band,
@@ -169,6 +204,24 @@ impl Faces {
         const LARGE: u64 = 1 << 63;
         let boxes = blocks.boxes();
         let triangles = mesh.triangles.len();
+        // Without long edges, a block inside `|x| ≤ 10⁴·R` holds no large face: every corner is
+        // within `R/3` of its face's exact centroid, and the `f32` rounding of the centroid and
+        // of the spread stays below `10⁻²·R` there, so the spread stays below `(R/2)²`. Such a
+        // block is read only when the centroid of one of its faces can be in a kept centroid
+        // cell; others (and every block when there are long edges) whenever a corner may be in
+        // reach.
+        let tight_limit = 1.0e4 * radius;
+        let near = |b: &Aabb| {
+            if any_large {
+                return true;
+            }
+            let small = b.min.abs().max(b.max.abs()).max_element() <= tight_limit;
+            if small {
+                band.box_may_hold_kept_centroids(b)
+            } else {
+                band.box_may_reach(b)
+            }
+        };
         assert_eq!(boxes.len(), triangles.div_ceil(TriangleBlocks::SIZE));
         let entry = |t: u32| {
             let tri = mesh.triangles[t as usize];
@@ -201,8 +254,7 @@ impl Faces {
             .into_par_iter()
             .with_min_len(64)
             .flat_map_iter(|b| {
-                let near = any_large || band.box_may_reach(&boxes[b]);
-                let faces = if near {
+                let faces = if near(&boxes[b]) {
                     blocks.triangles(b, triangles)
                 } else {
                     0..0
@@ -333,7 +385,7 @@ impl SurfelIndex {
 
 /// Aggregates the sorted `(key << 32 | face)` entries into surfels (faces summed in id order, in
 /// `f64`), and the index of the surfels of every band cell (`key >> 6`).
-fn surfels(mesh: &Mesh, entries: &[u64], grid: &CellGrid) -> (Surfels, SurfelIndex) {
+fn surfels(mesh: &Mesh, entries: &[u64], grid: &CellGrid) -> (Vec<Surfel>, SurfelIndex) {
     let key = |i: usize| (entries[i] >> 32) as u32;
     let mut starts: Vec<usize> = (0..entries.len())
         .into_par_iter()
@@ -341,7 +393,7 @@ fn surfels(mesh: &Mesh, entries: &[u64], grid: &CellGrid) -> (Surfels, SurfelInd
         .filter(|&i| i == 0 || key(i) != key(i - 1))
         .collect();
     starts.push(entries.len());
-    let built: Vec<(u32, Vec3, Vec3)> = starts
+    let built: Vec<Surfel> = starts
         .par_windows(2)
         .with_min_len(256)
         .filter_map(|w| {
@@ -360,21 +412,15 @@ fn surfels(mesh: &Mesh, entries: &[u64], grid: &CellGrid) -> (Surfels, SurfelInd
                 centroid += (corners[0] + corners[1] + corners[2]) * (area / 3.0);
                 area_sum += area;
             }
-            (area_sum > 0.0).then(|| {
-                (
-                    key(w[0]) >> 6,
-                    (centroid / area_sum).as_vec3(),
-                    normal.as_vec3(),
-                )
+            (area_sum > 0.0).then(|| Surfel {
+                cell: key(w[0]) >> 6,
+                c: (centroid / area_sum).as_vec3(),
+                n: normal.as_vec3(),
             })
         })
         .collect();
-    let mut out = Surfels::default();
-    for (_, c, n) in &built {
-        out.push(*c, *n);
-    }
-    let index = SurfelIndex::build(built.iter().map(|b| b.0), grid.cells());
-    (out, index)
+    let index = SurfelIndex::build(built.iter().map(|s| s.cell), grid.cells());
+    (built, index)
 }
 
 /// A hint to fetch the cache line of `x` (no effect on any result).
@@ -444,6 +490,8 @@ impl FeatureGrid {
 /// Per-thread gather buffers, reused from cell to cell.
 #[derive(Default)]
 struct Scratch {
+    /// The band cell the features below were gathered for.
+    cell: Option<u32>,
     features: [Vec<f32>; 3],
     /// The feature bucket the pool below was gathered around, and the features of its 27
     /// neighbouring buckets in gather order, unfiltered: consecutive band cells mostly share
@@ -454,62 +502,136 @@ struct Scratch {
     hits: Vec<u32>,
 }
 
+/// The candidates grouped by band cell: `starts[w] .. starts[w + 1]` are the candidates of
+/// the `w`-th cell that has any, `cells[w]` its linear index.
+struct CandidateCells {
+    starts: Vec<usize>,
+    cells: Vec<u32>,
+}
+
+impl CandidateCells {
+    fn find(band: &Band) -> Self {
+        let cand = &band.candidates[..];
+        let cell_of = |i: usize| (cand[i] >> 32) as u32;
+        let mut starts: Vec<usize> = (0..cand.len())
+            .into_par_iter()
+            .with_min_len(4096)
+            .filter(|&i| i == 0 || cell_of(i) != cell_of(i - 1))
+            .collect();
+        let cells = starts.iter().map(|&i| cell_of(i)).collect();
+        starts.push(cand.len());
+        CandidateCells { starts, cells }
+    }
+
+    /// Linear index of the `w`-th cell.
+    fn cell(&self, w: usize) -> u32 {
+        self.cells[w]
+    }
+
+    /// The candidate index range of the `w`-th cell.
+    fn range(&self, w: usize) -> std::ops::Range<usize> {
+        self.starts[w]..self.starts[w + 1]
+    }
+
+    /// The cells (ascending `w`) with a candidate whose squared feature distance is below
+    /// `limit2`.
+    fn active(&self, dist2: &[(Vec3, f32)], limit2: f32) -> Vec<usize> {
+        (0..self.cells.len())
+            .into_par_iter()
+            .with_min_len(64)
+            .filter(|&w| dist2[self.range(w)].iter().any(|&(_, d2)| d2 < limit2))
+            .collect()
+    }
+}
+
+/// Every candidate's position and squared distance to the nearest feature vertex within `2R`
+/// of its band cell (infinity when there is none; `4R²` or more means "none within `2R`"), in
+/// candidate order: the averaging then reads them in sequence.
+fn feature_distances2(
+    mesh: &Mesh,
+    band: &Band,
+    feature_grid: &FeatureGrid,
+    radius: f32,
+) -> Vec<(Vec3, f32)> {
+    let grid = &band.grid;
+    let b = 1.0 / grid.inv;
+    // Slack for the rounding of the cell computation.
+    let feature_reach2 = (2.0 * radius + 1e-3 * b).powi(2);
+    let cand = &band.candidates;
+    cand.par_iter()
+        .enumerate()
+        .with_min_len(1024)
+        .map_init(Scratch::default, |s, (i, &e)| {
+            let lin = (e >> 32) as u32;
+            if s.cell != Some(lin) {
+                let (lo, hi) = cell_box(grid, lin);
+                let box_dist2 = |p: Vec3| (lo - p).max(p - hi).max(Vec3::ZERO).length_squared();
+                gather_features(s, feature_grid, grid.coords(lin), |p| {
+                    box_dist2(p) < feature_reach2
+                });
+                s.cell = Some(lin);
+            }
+            // Candidates come in cell order, scattered over the vertex array.
+            if let Some(&ahead) = cand.get(i + 8) {
+                prefetch(&mesh.positions[ahead as u32 as usize]);
+            }
+            let p = mesh.positions[e as u32 as usize];
+            if s.features[0].is_empty() {
+                return (p, f32::INFINITY);
+            }
+            (p, nearest2(&s.features, p))
+        })
+        .collect()
+}
+
+/// Corners of band cell `lin`.
+fn cell_box(grid: &CellGrid, lin: u32) -> (Vec3, Vec3) {
+    let c = grid.coords(lin);
+    let b = 1.0 / grid.inv;
+    let lo = Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32) * b;
+    (lo, lo + Vec3::splat(b))
+}
+
 /// The new direction of every candidate that gets one (within `2R` of a feature, some face in
-/// its ball), processed one band cell at a time.
+/// its ball), processed one `active` band cell at a time; `dist2`: the squared feature
+/// distances of the candidates, with their positions.
+#[allow(clippy::too_many_arguments)]
 fn average(
     mesh: &Mesh,
     normals: &[Vec3],
     band: &Band,
     faces: &Faces,
-    feature_grid: &FeatureGrid,
+    cells: &CandidateCells,
+    active: &[usize],
+    dist2: &[(Vec3, f32)],
     radius: f32,
 ) -> Vec<(u32, Vec3)> {
     let cand = &band.candidates;
-    let cell_of = |i: usize| (cand[i] >> 32) as u32;
-    let mut starts: Vec<usize> = (0..cand.len())
-        .into_par_iter()
-        .with_min_len(4096)
-        .filter(|&i| i == 0 || cell_of(i) != cell_of(i - 1))
-        .collect();
-    starts.push(cand.len());
     let grid = &band.grid;
     let b = 1.0 / grid.inv;
     // Slack for the rounding of the cell computation.
-    let slack = 1e-3 * b;
-    let (reach2, feature_reach2) = ((radius + slack).powi(2), (2.0 * radius + slack).powi(2));
+    let reach2 = (radius + 1e-3 * b).powi(2);
     let inv_r2 = 1.0 / (radius * radius);
     let limit2 = 4.0 * radius * radius;
-    starts
-        .par_windows(2)
-        .map_init(Scratch::default, |s, w| {
-            let c = grid.coords(cell_of(w[0]));
-            let lo = Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32) * b;
-            let hi = lo + Vec3::splat(b);
+    active
+        .par_iter()
+        .map_init(Scratch::default, |s, &w| {
+            let lin = cells.cell(w);
+            let (lo, hi) = cell_box(grid, lin);
             let box_dist2 = |p: Vec3| (lo - p).max(p - hi).max(Vec3::ZERO).length_squared();
-            gather_features(s, feature_grid, c, |p| box_dist2(p) < feature_reach2);
+            gather_surfels(s, faces, grid, grid.coords(lin), |p| box_dist2(p) < reach2);
             let mut out = Vec::new();
-            if s.features[0].is_empty() {
-                return out;
-            }
-            // Gathered at the first candidate within 2R of a feature vertex: on the 2 M-vertex
-            // cube about a quarter of the cells have none.
-            let mut gathered = false;
-            for (i, &e) in cand.iter().enumerate().take(w[1]).skip(w[0]) {
-                // Candidates come in cell order, scattered over the vertex arrays.
-                if let Some(&ahead) = cand.get(i + 8) {
-                    prefetch(&mesh.positions[ahead as u32 as usize]);
-                    prefetch(&normals[ahead as u32 as usize]);
-                }
-                let v = e as u32;
-                let p = mesh.positions[v as usize];
-                let d2 = nearest2(&s.features, p);
+            let range = cells.range(w);
+            for i in range.clone() {
+                let (p, d2) = dist2[i];
                 if d2 >= limit2 {
                     continue;
                 }
-                if !gathered {
-                    gather_surfels(s, faces, grid, c, |p| box_dist2(p) < reach2);
-                    gathered = true;
+                // Candidates come in cell order, scattered over the normal array.
+                if let Some(&ahead) = cand[..range.end].get(i + 8) {
+                    prefetch(&normals[ahead as u32 as usize]);
                 }
+                let v = cand[i] as u32;
                 let sum =
                     ball_sum(&s.surfels, p, inv_r2) + faces.large_sum(mesh, p, radius, &mut s.hits);
                 let avg = sum.normalize_or_zero();
@@ -577,7 +699,7 @@ fn gather_surfels(
                 continue;
             };
             s.surfels
-                .extend_kept(&faces.surfels, faces.ranges.range(lo, hi), &keep);
+                .extend_kept(&faces.surfels[faces.ranges.range(lo, hi)], &keep);
         }
     }
     s.surfels.pad();
@@ -741,11 +863,16 @@ mod tests {
     /// array held: none, some, all of a range kept.
     #[test]
     fn extend_kept_appends_the_kept_surfels_in_order() {
-        let mut src = Surfels::default();
-        for i in 0..50u32 {
-            let t = i as f32;
-            src.push(Vec3::new(t, -t, 0.5 * t), Vec3::new(1.0, t * t, -t));
-        }
+        let src: Vec<Surfel> = (0..50u32)
+            .map(|i| {
+                let t = i as f32;
+                Surfel {
+                    cell: i / 4,
+                    c: Vec3::new(t, -t, 0.5 * t),
+                    n: Vec3::new(1.0, t * t, -t),
+                }
+            })
+            .collect();
         let mut out = Surfels::default();
         out.push(Vec3::splat(7.0), Vec3::ONE);
         let mut expected: Vec<(Vec3, Vec3)> = vec![(Vec3::splat(7.0), Vec3::ONE)];
@@ -757,11 +884,10 @@ mod tests {
             (45..45, |_| true),
         ];
         for (range, keep) in keeps {
-            out.extend_kept(&src, range.clone(), keep);
-            for i in range {
-                let c = Vec3::new(src.c[0][i], src.c[1][i], src.c[2][i]);
-                if keep(c) {
-                    expected.push((c, Vec3::new(src.n[0][i], src.n[1][i], src.n[2][i])));
+            out.extend_kept(&src[range.clone()], keep);
+            for s in &src[range] {
+                if keep(s.c) {
+                    expected.push((s.c, s.n));
                 }
             }
             let got: Vec<(Vec3, Vec3)> = (0..out.len())
@@ -775,6 +901,67 @@ mod tests {
             assert_eq!(got, expected);
         }
         assert_eq!(out.len(), 1 + 25 + 50);
+    }
+
+    /// Narrowing the band to the cells the averaging reads changes no bit of the directions:
+    /// on a cube with and without long edges (all blocks read), its triangles shuffled
+    /// between blocks, rotated off the axes, and next to a far-away smooth ball (coordinates
+    /// beyond the bound of the tight block test).
+    #[test]
+    fn narrowed_band_gives_the_same_directions() {
+        use solidtex_mesh::primitives::box_mesh;
+        let fine = box_mesh(Vec3::ZERO, Vec3::splat(6.0), 60);
+        let mut shuffled = fine.clone();
+        shuffled.triangles.rotate_left(777);
+        shuffled.triangles.swap(5, 9000);
+        let mut rotated = fine.clone();
+        let q = glam::Quat::from_euler(glam::EulerRot::XYZ, 0.3, -0.5, 0.7);
+        rotated.positions.iter_mut().for_each(|p| *p = q * *p);
+        let mut far = fine.clone();
+        let ball = solidtex_mesh::primitives::uv_sphere(Vec3::splat(1.0e4), 1.0, 64, 32);
+        let offset = far.positions.len() as u32;
+        far.positions.extend(&ball.positions);
+        far.triangles
+            .extend(ball.triangles.iter().map(|t| t.map(|v| v + offset)));
+        let mut mixed = fine.clone();
+        let coarse = box_mesh(Vec3::splat(7.0), Vec3::splat(9.0), 2);
+        let offset = mixed.positions.len() as u32;
+        mixed.positions.extend(&coarse.positions);
+        mixed
+            .triangles
+            .extend(coarse.triangles.iter().map(|t| t.map(|v| v + offset)));
+        for (name, m) in [
+            ("fine", &fine),
+            ("shuffled", &shuffled),
+            ("rotated", &rotated),
+            ("far", &far),
+            ("mixed", &mixed),
+        ] {
+            let pass = crate::normals::vertex_pass(m, Some(15f64.to_radians().cos()));
+            for radius in [0.25f32, 0.4] {
+                let run = |narrow: bool| {
+                    let mut n = pass.normals.clone();
+                    let counts = smooth(
+                        m,
+                        &mut n,
+                        &pass.features,
+                        &pass.blocks,
+                        radius,
+                        pass.max_edge,
+                        &solidtex_mesh::NoProgress,
+                        narrow,
+                    );
+                    (counts, n)
+                };
+                let (full, narrowed) = (run(false), run(true));
+                assert!(full.0.0 > 1000, "{name}: {:?}", full.0);
+                assert_eq!(full.0, narrowed.0, "{name} R {radius}");
+                let bits = |n: &[Vec3]| -> Vec<[u32; 3]> {
+                    n.iter().map(|v| v.to_array().map(f32::to_bits)).collect()
+                };
+                assert!(bits(&full.1) == bits(&narrowed.1), "{name} R {radius}");
+            }
+        }
     }
 
     /// The AVX2 copies of the averaging loops give exactly the generic copies' results.
