@@ -535,24 +535,25 @@ impl CandidateCells {
 
     /// The cells (ascending `w`) with a candidate whose squared feature distance is below
     /// `limit2`.
-    fn active(&self, dist2: &[(Vec3, f32)], limit2: f32) -> Vec<usize> {
+    fn active(&self, dist2: &[f32], limit2: f32) -> Vec<usize> {
         (0..self.cells.len())
             .into_par_iter()
             .with_min_len(64)
-            .filter(|&w| dist2[self.range(w)].iter().any(|&(_, d2)| d2 < limit2))
+            .filter(|&w| dist2[self.range(w)].iter().any(|&d2| d2 < limit2))
             .collect()
     }
 }
 
-/// Every candidate's position and squared distance to the nearest feature vertex within `2R`
-/// of its band cell (infinity when there is none; `4R²` or more means "none within `2R`"), in
-/// candidate order: the averaging then reads them in sequence.
+/// Every candidate's squared distance to the nearest feature vertex within `2R` of its band
+/// cell (infinity when there is none; `4R²` or more means "none within `2R`"), in candidate
+/// order. Only the distances are kept: keeping the positions too (a 4× larger fresh array, so
+/// `average` reads them in sequence) measured slower than reading them again there.
 fn feature_distances2(
     mesh: &Mesh,
     band: &Band,
     feature_grid: &FeatureGrid,
     radius: f32,
-) -> Vec<(Vec3, f32)> {
+) -> Vec<f32> {
     let grid = &band.grid;
     let b = 1.0 / grid.inv;
     // Slack for the rounding of the cell computation.
@@ -575,11 +576,10 @@ fn feature_distances2(
             if let Some(&ahead) = cand.get(i + 8) {
                 prefetch(&mesh.positions[ahead as u32 as usize]);
             }
-            let p = mesh.positions[e as u32 as usize];
             if s.features[0].is_empty() {
-                return (p, f32::INFINITY);
+                return f32::INFINITY;
             }
-            (p, nearest2(&s.features, p))
+            nearest2(&s.features, mesh.positions[e as u32 as usize])
         })
         .collect()
 }
@@ -594,7 +594,7 @@ fn cell_box(grid: &CellGrid, lin: u32) -> (Vec3, Vec3) {
 
 /// The new direction of every candidate that gets one (within `2R` of a feature, some face in
 /// its ball), processed one `active` band cell at a time; `dist2`: the squared feature
-/// distances of the candidates, with their positions.
+/// distances of the candidates.
 #[allow(clippy::too_many_arguments)]
 fn average(
     mesh: &Mesh,
@@ -603,7 +603,7 @@ fn average(
     faces: &Faces,
     cells: &CandidateCells,
     active: &[usize],
-    dist2: &[(Vec3, f32)],
+    dist2: &[f32],
     radius: f32,
 ) -> Vec<(u32, Vec3)> {
     let cand = &band.candidates;
@@ -623,15 +623,17 @@ fn average(
             let mut out = Vec::new();
             let range = cells.range(w);
             for i in range.clone() {
-                let (p, d2) = dist2[i];
+                let d2 = dist2[i];
                 if d2 >= limit2 {
                     continue;
                 }
-                // Candidates come in cell order, scattered over the normal array.
+                // Candidates come in cell order, scattered over the vertex arrays.
                 if let Some(&ahead) = cand[..range.end].get(i + 8) {
+                    prefetch(&mesh.positions[ahead as u32 as usize]);
                     prefetch(&normals[ahead as u32 as usize]);
                 }
                 let v = cand[i] as u32;
+                let p = mesh.positions[v as usize];
                 let sum =
                     ball_sum(&s.surfels, p, inv_r2) + faces.large_sum(mesh, p, radius, &mut s.hits);
                 let avg = sum.normalize_or_zero();
