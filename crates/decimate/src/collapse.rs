@@ -714,6 +714,70 @@ pub(crate) mod tests {
         }
     }
 
+    /// Every input vertex is within the tracked bound of the output triangle it ends on
+    /// (distances by brute force in `f64`), and that bound within the budget, in both sampling
+    /// modes. The surface is bumpy enough that many vertices end beyond half the budget from
+    /// their triangle, where a sample stays on its own triangle without a search for the
+    /// nearest: fails if a sample is moved without its distance or with a smaller one (in a
+    /// debug build the loop's own consistency check fails first).
+    #[test]
+    fn input_vertices_stay_within_the_bound_of_their_triangle() {
+        let mut input = uv_sphere(glam::Vec3::ZERO, 2.0, 96, 48);
+        input.transform_positions(|p| p * (1.0 + 0.004 * (7.0 * p.x).sin() * (5.0 * p.y).cos()));
+        let tol_in = 0.004;
+        for careful in [false, true] {
+            let s = settings_for_test(tol_in, 0.003, 0.025, careful);
+            let out = run_for_test(&input, &Input::new(&input), s);
+            assert!(
+                out.mesh.triangles.len() < input.triangles.len() / 2,
+                "{careful}: {} triangles left",
+                out.mesh.triangles.len()
+            );
+            assert!(
+                out.bound <= tol_in * (1.0 + 1e-6),
+                "{careful}: {}",
+                out.bound
+            );
+            let mut beyond_half = 0;
+            for (v, &f) in out.seeds.vertex_face.iter().enumerate() {
+                if f == NONE {
+                    continue; // an unreferenced vertex
+                }
+                let [a, b, c] = out.mesh.corners(f as usize).map(|x| x.as_dvec3());
+                let d = dist_point_triangle(input.positions[v].as_dvec3(), a, b, c);
+                assert!(
+                    d <= out.bound + 1e-6,
+                    "{careful}: vertex {v} at {d} > {}",
+                    out.bound
+                );
+                beyond_half += usize::from(d > 0.5 * tol_in);
+            }
+            assert!(beyond_half > 200, "{careful}: only {beyond_half}");
+        }
+    }
+
+    /// Distance from `p` to triangle `abc`: to the plane when the projection falls inside, else
+    /// to the nearest edge (an `f64` reference independent of the `f32` kernel).
+    fn dist_point_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
+        let n = (b - a).cross(c - a);
+        let edges = [(a, b), (b, c), (c, a)];
+        let inside = edges
+            .iter()
+            .all(|&(x, y)| (y - x).cross(p - x).dot(n) >= 0.0);
+        if inside && n.length_squared() > 0.0 {
+            return ((p - a).dot(n) / n.length()).abs();
+        }
+        edges
+            .iter()
+            .map(|&(x, y)| {
+                let d = y - x;
+                let t =
+                    ((p - x).dot(d) / d.length_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
+                p.distance(x + d * t)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
     /// Both sampling modes keep their tracked bound within the budgets, and the exact measure
     /// of the result stays near them.
     #[test]

@@ -60,10 +60,15 @@ impl Claims {
         true
     }
 
+    /// Whether a vertex of `region` is claimed by the current batch already.
+    fn overlaps(&self, region: &[u32]) -> bool {
+        region.iter().any(|&x| self.stamp[x as usize] == self.now)
+    }
+
     /// Claims `region` for the current batch unless part of it is claimed already.
     fn take(&mut self, region: &[u32]) -> bool {
         let now = self.now;
-        let free = region.iter().all(|&x| self.stamp[x as usize] != now);
+        let free = !self.overlaps(region);
         if free {
             for &x in region {
                 self.stamp[x as usize] = now;
@@ -74,11 +79,13 @@ impl Claims {
 }
 
 /// A popped entry prepared for its claim (in parallel): whether the pre-filter passed, the fans
-/// of its ends and its region.
+/// of its ends and its region, or whether the region overlaps a claim of an earlier round
+/// (then the second fan is not walked).
 #[derive(Default)]
 pub(super) struct Prep {
     entry: Option<Entry>,
     prefiltered: bool,
+    overlaps: bool,
     fan_u: Vec<u32>,
     fan_v: Vec<u32>,
     region: Vec<u32>,
@@ -125,18 +132,18 @@ impl Decimator<'_> {
             if n == 0 {
                 break;
             }
-            let this = &*self;
+            let (this, claims) = (&*self, &*claimed);
             preps[..n]
                 .par_iter_mut()
                 .with_min_len(8)
-                .for_each(|prep| this.prepare(prep));
+                .for_each(|prep| this.prepare(prep, claims));
             for prep in &mut preps[..n] {
                 let e = prep.entry.take().expect("prepared entry");
                 if !prep.prefiltered {
                     self.count(Reject::TolIn);
                     continue;
                 }
-                if claimed.take(&prep.region) {
+                if !prep.overlaps && claimed.take(&prep.region) {
                     let sc = &mut scratch[batch.len()];
                     std::mem::swap(&mut sc.fan_u, &mut prep.fan_u);
                     std::mem::swap(&mut sc.fan_v, &mut prep.fan_v);
@@ -156,8 +163,11 @@ impl Decimator<'_> {
 
     /// Runs the pre-filter on the planned placement of the entry of `prep` (current, so its
     /// plan still holds) and collects the fans of its ends and its region (both ends and their
-    /// neighbours).
-    fn prepare(&self, prep: &mut Prep) {
+    /// neighbours). Claims only grow within a batch, so a region that overlaps those of the
+    /// earlier rounds (`claims`, read-only here) would be deferred by its claim anyway: the
+    /// first end's neighbours are tested before the second fan is walked (on the 0.2 mm scales
+    /// cube 79 k of 136 k preparations were for entries then deferred).
+    fn prepare(&self, prep: &mut Prep, claims: &Claims) {
         let e = prep.entry.expect("entry to prepare");
         debug_assert!(
             self.plan(e.h)
@@ -173,11 +183,19 @@ impl Decimator<'_> {
         if !prep.prefiltered {
             return;
         }
-        self.t.fan(u, &mut prep.fan_u);
-        self.t.fan(v, &mut prep.fan_v);
         // Each triangle of a fan gives its two other corners; the end is a neighbour's.
         prep.region.clear();
-        for &g in prep.fan_u.iter().chain(prep.fan_v.iter()) {
+        self.t.fan(u, &mut prep.fan_u);
+        for &g in prep.fan_u.iter() {
+            prep.region
+                .extend([self.t.target(g), self.t.vert[prev(g) as usize]]);
+        }
+        prep.overlaps = claims.overlaps(&prep.region);
+        if prep.overlaps {
+            return;
+        }
+        self.t.fan(v, &mut prep.fan_v);
+        for &g in prep.fan_v.iter() {
             prep.region
                 .extend([self.t.target(g), self.t.vert[prev(g) as usize]]);
         }

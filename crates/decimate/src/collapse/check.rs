@@ -95,7 +95,7 @@ impl Decimator<'_> {
             ..
         } = sc;
         faces.clear();
-        let (mut min_new, mut min_old) = (f64::INFINITY, f64::INFINITY);
+        let mut min_new = f64::INFINITY;
         let mut result = Ok(());
         // A placement at an end's position (a fixed end, a crease, the bed, an endpoint chosen
         // over the optimum: 47 % of the checks on the 0.05 mm scales cube) leaves that end's
@@ -131,7 +131,6 @@ impl Decimator<'_> {
                 }
             }
             min_new = min_new.min(triangle_quality(p, b, c));
-            min_old = min_old.min(triangle_quality(a, b, c));
             faces.push(NewFace {
                 t: f,
                 p: [p, b, c],
@@ -140,14 +139,28 @@ impl Decimator<'_> {
                 moved,
             });
         }
-        if result.is_ok() && min_new < self.s.min_quality && min_new < min_old {
+        // The old triangles' quality matters only for a poor new one (rarely): computed then.
+        if result.is_ok()
+            && min_new < self.s.min_quality
+            && min_new < self.old_quality(fan_u.iter().chain(fan_v.iter()), t0, t1)
+        {
             result = Err(Reject::Quality);
         }
         result
     }
 
-    /// Reassigns the input vertices of the replaced triangles to the nearest new triangle; every
-    /// one must stay within the tolerance.
+    /// Lowest quality of the fan triangles `fan` other than `t0` and `t1`.
+    fn old_quality<'f>(&self, fan: impl Iterator<Item = &'f u32>, t0: u32, t1: u32) -> f64 {
+        fan.filter(|&&g| g / 3 != t0 && g / 3 != t1)
+            .map(|&g| {
+                let [a, b, c] = [g, next(g), prev(g)].map(|k| self.pos_of(self.t.vert[k as usize]));
+                triangle_quality(a, b, c)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Reassigns the input samples of the replaced triangles to new triangles (a moved triangle
+    /// keeps its own if they stay within the budget); every one must stay within the budget.
     fn check_input_samples(&self, h: u32, sc: &mut Scratch) -> Result<(), Reject> {
         let (t0, t1) = self.edge_faces(h);
         let Scratch {
@@ -172,14 +185,15 @@ impl Decimator<'_> {
             while pt != NONE {
                 let sp = self.sample[pt as usize];
                 let q = sp.p.as_dvec3();
-                // Staying on its own (moved) triangle is good enough if that is well within the
-                // budget or no worse than before; otherwise the nearest new triangle takes it.
+                // Its own (moved) triangle keeps it if that is within the budget; otherwise the
+                // first new triangle within the budget takes it (the accept-or-refuse answer is
+                // the same as the nearest's, and looking no further saves the other distances).
                 let mut best = (f64::INFINITY, 0u32);
                 if let Some(k) = own {
                     let nf = &faces[k];
                     best = (nf.dist2(q), k as u32);
                 }
-                if best.0 > 0.25 * self.s.tol_in2 && best.0 > sp.d2 as f64 {
+                if best.0 > self.s.tol_in2 {
                     for (k, nf) in faces.iter().enumerate() {
                         // The plane distance bounds the triangle distance from below: a face
                         // whose plane is already farther than the best cannot win.
@@ -190,6 +204,9 @@ impl Decimator<'_> {
                         let d2 = nf.dist2(q);
                         if d2 < best.0 {
                             best = (d2, k as u32);
+                            if d2 <= self.s.tol_in2 {
+                                break;
+                            }
                         }
                     }
                 }
