@@ -718,8 +718,9 @@ pub(crate) mod tests {
     /// (distances by brute force in `f64`), and that bound within the budget, in both sampling
     /// modes. The surface is bumpy enough that many vertices end beyond half the budget from
     /// their triangle, where a sample stays on its own triangle without a search for the
-    /// nearest: fails if a sample is moved without its distance or with a smaller one (in a
-    /// debug build the loop's own consistency check fails first).
+    /// nearest: fails if a sample ends farther from its triangle than the tracked maximum (a
+    /// stored bound smaller than its own distance but within that maximum is caught only by the
+    /// loop's consistency check, in a debug build).
     #[test]
     fn input_vertices_stay_within_the_bound_of_their_triangle() {
         let mut input = uv_sphere(glam::Vec3::ZERO, 2.0, 96, 48);

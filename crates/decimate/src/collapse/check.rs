@@ -186,8 +186,9 @@ impl Decimator<'_> {
                 let sp = self.sample[pt as usize];
                 let q = sp.p.as_dvec3();
                 // Its own (moved) triangle keeps it if that is within the budget; otherwise the
-                // first new triangle within the budget takes it (the accept-or-refuse answer is
-                // the same as the nearest's, and looking no further saves the other distances).
+                // first new triangle within the budget takes it (this collapse's answer is the
+                // same as with the nearest, and looking no further saves the other distances;
+                // a sample may so rest on a farther triangle, which later checks see).
                 let mut best = (f64::INFINITY, 0u32);
                 if let Some(k) = own {
                     let nf = &faces[k];
