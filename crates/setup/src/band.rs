@@ -13,6 +13,8 @@ use glam::{IVec3, Vec3};
 use rayon::prelude::*;
 use solidtex_mesh::{Aabb, Mesh};
 
+use crate::radix;
+
 /// Largest number of cells of the dense grid (bits per bitmap; 4 MiB each). Cell indices stay
 /// below 2^25, which leaves room for the surfel keys (`cell << 6 | sub-cell` in 31 bits).
 const MAX_CELLS: u64 = 1 << 25;
@@ -248,10 +250,19 @@ pub(crate) fn find(mesh: &Mesh, features: &[u32], radius: f32) -> Band {
     // Cells (Chebyshev) a point within 2R (3.5R) of a feature vertex can be away from its cell.
     let d_cand = (2.0 * radius / b + 1e-3).ceil() as i32;
     let d_reach = (3.5 * radius / b + 1e-3).ceil() as i32;
-    let cand = dilated_bitmap(&grid, mesh, features, d_cand);
-    let reach = dilated_bitmap(&grid, mesh, features, d_reach);
     let d_centroid = (3.0 * radius / b + 1e-3).ceil() as i32;
-    let centroid_cells = dilated_bitmap(&grid, mesh, features, d_centroid);
+    let seeds = feature_cells(&grid, mesh, features);
+    // Three sequential dilations side by side; the widest (reach) alone against the other two
+    // balances two threads (work grows with the square of the dilation).
+    let (reach, (cand, centroid_cells)) = rayon::join(
+        || dilated_cells(&grid, &seeds, d_reach),
+        || {
+            rayon::join(
+                || dilated_cells(&grid, &seeds, d_cand),
+                || dilated_cells(&grid, &seeds, d_centroid),
+            )
+        },
+    );
     let mut class = vec![OUTSIDE; mesh.positions.len()];
     const CHUNK: usize = 1 << 13;
     let parts: Vec<Vec<u64>> = class
@@ -278,9 +289,10 @@ pub(crate) fn find(mesh: &Mesh, features: &[u32], radius: f32) -> Band {
             found
         })
         .collect();
-    let mut candidates = parts.concat();
-    // Already ascending in vertex order: a stable sort by cell gives (cell, vertex) order.
-    sort_by_high_word(&mut candidates, 32 - (grid.cells() as u32).leading_zeros());
+    // Each part is ascending in vertex order, and the parts are in order: a stable sort by
+    // cell gives (cell, vertex) order.
+    let candidates =
+        radix::sort_parts_by_high_word(&parts, 32 - (grid.cells() as u32).leading_zeros());
     Band {
         grid,
         class,
@@ -324,38 +336,6 @@ fn grid_for(mesh: &Mesh, features: &[u32], radius: f32) -> CellGrid {
     }
 }
 
-/// Stable sort of `v` by the low `bits` bits of each entry's high 32-bit word (the higher bits
-/// must be zero): a least-significant-digit radix sort with digits of at most 14 bits (as few
-/// passes as that allows: a 28-bit key takes two), linear in `v.len()`. Entries that come
-/// ascending in their low word end up ascending in the whole `u64`.
-pub(crate) fn sort_by_high_word(v: &mut Vec<u64>, bits: u32) {
-    if bits == 0 {
-        return;
-    }
-    let passes = bits.div_ceil(14);
-    let digit_bits = bits.div_ceil(passes);
-    let mut tmp = vec![0u64; v.len()];
-    let mut shift = 32;
-    while shift < 32 + bits {
-        let digit = |x: u64| ((x >> shift) & ((1 << digit_bits) - 1)) as usize;
-        let mut offsets = vec![0usize; 1 << digit_bits];
-        for &x in v.iter() {
-            offsets[digit(x)] += 1;
-        }
-        let mut sum = 0;
-        for o in &mut offsets {
-            (*o, sum) = (sum, sum + *o);
-        }
-        for &x in v.iter() {
-            let d = digit(x);
-            tmp[offsets[d]] = x;
-            offsets[d] += 1;
-        }
-        std::mem::swap(v, &mut tmp);
-        shift += digit_bits;
-    }
-}
-
 /// `x.floor() as i32` without the library call `floorf` is on targets without SSE4.1. Like
 /// `as i32` it saturates, except below `i32::MIN`, where the step down wraps to `i32::MAX` as
 /// the AVX2 lanes do (either is far outside any grid, which callers test by wrapping too).
@@ -370,15 +350,15 @@ fn bit(bits: &[u64], lin: u32) -> bool {
     bits[(lin >> 6) as usize] >> (lin & 63) & 1 != 0
 }
 
-/// Bitmap of the cells within `d` cells (Chebyshev) of a cell holding a feature vertex.
-fn dilated_bitmap(grid: &CellGrid, mesh: &Mesh, features: &[u32], d: i32) -> Vec<u64> {
+/// The cells holding a feature vertex (linear indices, ascending, each once).
+fn feature_cells(grid: &CellGrid, mesh: &Mesh, features: &[u32]) -> Vec<u32> {
     let mut seeds: Vec<u32> = features
         .par_iter()
         .filter_map(|&v| grid.index(grid.cell(mesh.positions[v as usize])))
         .collect();
     seeds.par_sort_unstable();
     seeds.dedup();
-    dilated_cells(grid, &seeds, d)
+    seeds
 }
 
 /// Bitmap of the cells within `d` cells (Chebyshev) of one of `seeds` (linear indices): rows of
@@ -542,31 +522,6 @@ mod tests {
             max: lo,
         };
         assert!(band.box_may_hold_kept_centroids(&touching));
-    }
-
-    #[test]
-    fn radix_sort_is_a_stable_sort_by_the_high_word() {
-        // One, two (14-bit digits) and three passes.
-        for (modulus, bits) in [
-            (1_000u64, 10),
-            (300_000, 19),
-            (200_000_000, 28),
-            (1 << 32, 32),
-        ] {
-            let mut state = 0x2545_f491_4f6c_dd1du64;
-            let mut v: Vec<u64> = (0..5000u64)
-                .map(|i| {
-                    state ^= state << 13;
-                    state ^= state >> 7;
-                    state ^= state << 17;
-                    ((state % modulus) << 32) | i
-                })
-                .collect();
-            let mut expected = v.clone();
-            expected.sort_unstable();
-            sort_by_high_word(&mut v, bits);
-            assert_eq!(v, expected, "{bits} bits");
-        }
     }
 
     #[test]

@@ -15,6 +15,7 @@ mod blocks;
 pub mod grid;
 mod lanes;
 mod normals;
+mod radix;
 mod reduce;
 mod smoothing;
 

@@ -38,6 +38,7 @@ use crate::band::{self, Band, CellGrid, OUTSIDE};
 use crate::blocks::TriangleBlocks;
 use crate::lanes::{self, F8};
 use crate::normals::face_unit_normal;
+use crate::radix;
 
 /// Surfel cells per band cell and axis: small faces are aggregated in cells of `R / 4`.
 const SUB: f32 = 4.0;
@@ -95,14 +96,41 @@ fn smooth(
         mesh, normals, &band, &faces, &cells, &active, &dist2, radius,
     );
     let count = smoothed.len();
-    let mut were_zero = 0;
-    for (v, dir) in smoothed {
-        let n = &mut normals[v as usize];
-        were_zero += (*n == Vec3::ZERO) as usize;
-        *n = dir;
-    }
+    let were_zero = write_directions(normals, &smoothed);
     progress.advance(band.candidates.len() as u64);
     (count, were_zero)
+}
+
+/// Writes the `(vertex, direction)` pairs (each vertex at most once) into `normals`; returns
+/// how many of the replaced normals were zero. The vertices are split into one range per
+/// thread, each writing its own slice from a scan of all pairs: the pairs come in cell order,
+/// so a single writer was a sequential section of random writes.
+fn write_directions(normals: &mut [Vec3], smoothed: &[(u32, Vec3)]) -> usize {
+    let groups = rayon::current_num_threads()
+        .min(smoothed.len() >> 15)
+        .max(1);
+    write_directions_in(normals, smoothed, groups)
+}
+
+/// [`write_directions`] with the vertices split into `groups` ranges.
+fn write_directions_in(normals: &mut [Vec3], smoothed: &[(u32, Vec3)], groups: usize) -> usize {
+    let step = normals.len().div_ceil(groups).max(1);
+    normals
+        .par_chunks_mut(step)
+        .enumerate()
+        .map(|(k, out)| {
+            let base = k * step;
+            let mut were_zero = 0;
+            for &(v, dir) in smoothed {
+                // Vertices below `base` wrap to huge offsets: one test for both ends.
+                if let Some(n) = out.get_mut((v as usize).wrapping_sub(base)) {
+                    were_zero += (*n == Vec3::ZERO) as usize;
+                    *n = dir;
+                }
+            }
+            were_zero
+        })
+        .sum()
 }
 
 /// Faces as the ball averages see them.
@@ -250,16 +278,16 @@ impl Faces {
             Some(((key as u64) << 32) | t as u64)
         };
         // Blocks in order and faces in order within them: the entries come ascending in face id.
-        let mut entries: Vec<u64> = (0..boxes.len())
-            .into_par_iter()
-            .with_min_len(64)
-            .flat_map_iter(|b| {
-                let faces = if near(&boxes[b]) {
-                    blocks.triangles(b, triangles)
-                } else {
-                    0..0
-                };
-                faces.filter_map(move |t| entry(t as u32))
+        // Kept in parts of 64 blocks: the sort reads them (no serial concatenation).
+        let block_ids: Vec<usize> = (0..boxes.len()).collect();
+        let parts: Vec<Vec<u64>> = block_ids
+            .par_chunks(64)
+            .map(|bs| {
+                bs.iter()
+                    .filter(|&&b| near(&boxes[b]))
+                    .flat_map(|&b| blocks.triangles(b, triangles))
+                    .filter_map(|t| entry(t as u32))
+                    .collect()
             })
             .collect();
         // Ascending in face id already: a stable sort by key gives (key, face) order, with the
@@ -270,7 +298,8 @@ impl Faces {
         } else {
             32 - ((grid.cells() << 6) as u32 - 1).leading_zeros()
         };
-        band::sort_by_high_word(&mut entries, key_bits);
+        let entries = radix::sort_parts_by_high_word(&parts, key_bits);
+        drop(parts);
         let split = entries.partition_point(|&e| e & LARGE == 0);
         let large_ids: Vec<u32> = entries[split..].iter().map(|&e| e as u32).collect();
         let (surfels, ranges) = surfels(mesh, &entries[..split], grid);
@@ -393,10 +422,12 @@ fn surfels(mesh: &Mesh, entries: &[u64], grid: &CellGrid) -> (Vec<Surfel>, Surfe
         .filter(|&i| i == 0 || key(i) != key(i - 1))
         .collect();
     starts.push(entries.len());
-    let built: Vec<Surfel> = starts
+    // Indexed (one slot per key, written in place by every thread), then compacted: a
+    // `filter_map` collect appends the threads' pieces on one thread.
+    let slots: Vec<Option<Surfel>> = starts
         .par_windows(2)
         .with_min_len(256)
-        .filter_map(|w| {
+        .map(|w| {
             let (mut normal, mut centroid, mut area_sum) = (DVec3::ZERO, DVec3::ZERO, 0.0);
             for (i, &e) in entries.iter().enumerate().take(w[1]).skip(w[0]) {
                 // The faces come in cell order, scattered over the mesh.
@@ -419,6 +450,15 @@ fn surfels(mesh: &Mesh, entries: &[u64], grid: &CellGrid) -> (Vec<Surfel>, Surfe
             })
         })
         .collect();
+    let built: Vec<Surfel> = if slots.par_iter().all(Option::is_some) {
+        // Indexed again, so written in place.
+        slots
+            .into_par_iter()
+            .map(|s| s.expect("checked above"))
+            .collect()
+    } else {
+        slots.into_iter().flatten().collect()
+    };
     let index = SurfelIndex::build(built.iter().map(|s| s.cell), grid.cells());
     (built, index)
 }
@@ -860,6 +900,44 @@ fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Split over any number of vertex ranges (more than vertices too), the directions land
+    /// where one writer puts them, and the zero normals they replace are counted once.
+    #[test]
+    fn directions_are_written_the_same_for_any_split() {
+        let n = 1000;
+        let normals: Vec<Vec3> = (0..n)
+            .map(|i| {
+                if i % 7 == 0 {
+                    Vec3::ZERO
+                } else {
+                    Vec3::new(i as f32, 1.0, 0.0)
+                }
+            })
+            .collect();
+        // Every third vertex, in a scrambled order (as cell order scrambles them).
+        let smoothed: Vec<(u32, Vec3)> = (0..n as u32)
+            .map(|i| (i * 389) % n as u32)
+            .filter(|v| v % 3 == 0)
+            .map(|v| (v, Vec3::new(0.0, 0.0, v as f32 + 0.5)))
+            .collect();
+        let mut expected = normals.clone();
+        let mut zeros = 0;
+        for &(v, d) in &smoothed {
+            zeros += (expected[v as usize] == Vec3::ZERO) as usize;
+            expected[v as usize] = d;
+        }
+        assert!(zeros > 0);
+        for groups in [1, 2, 3, 7, 2000] {
+            let mut out = normals.clone();
+            assert_eq!(
+                write_directions_in(&mut out, &smoothed, groups),
+                zeros,
+                "{groups}"
+            );
+            assert_eq!(out, expected, "{groups} groups");
+        }
+    }
 
     /// `extend_kept` appends exactly the kept surfels of the range, in order, after what the
     /// array held: none, some, all of a range kept.

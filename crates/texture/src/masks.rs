@@ -6,6 +6,8 @@
 //! not move at all. The weights stay an explicit array so later passes (local attenuation against
 //! self-intersection) can reduce them further.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use schemars::JsonSchema;
@@ -232,23 +234,29 @@ pub(crate) fn marks(
             bed_faces: 0,
         };
     }
-    let mut masked = vec![false; mesh.positions.len()];
-    if params.has_selectors() {
-        masked
-            .par_iter_mut()
-            .zip(&mesh.positions)
-            .enumerate()
+    // Atomic flags so that the bed faces found in parallel mark their corners in parallel
+    // (every store writes `true`: the result does not depend on the order).
+    let n = mesh.positions.len();
+    let flags: Vec<AtomicBool> = if params.has_selectors() {
+        (0..n)
+            .into_par_iter()
             .with_min_len(1 << 12)
-            .for_each(|(v, (m, p))| {
+            .map(|v| {
                 let normal = normals.map_or(Vec3::ZERO, |ns| ns[v]);
-                *m = params.selected(p.as_dvec3(), normal) != params.invert;
-            });
-    }
+                let p = mesh.positions[v].as_dvec3();
+                AtomicBool::new(params.selected(p, normal) != params.invert)
+            })
+            .collect()
+    } else {
+        (0..n).map(|_| AtomicBool::new(false)).collect()
+    };
     let (bed_z, bed_faces) = if params.bed {
-        mark_bed(mesh, &mut masked, blocks)
+        mark_bed(mesh, &flags, blocks)
     } else {
         (None, 0)
     };
+    // Same layout: collected in place (no new allocation).
+    let masked: Vec<bool> = flags.into_iter().map(AtomicBool::into_inner).collect();
     let blended = (params.falloff > 0.0).then(|| blend(mesh, &masked, params.falloff));
     Marks {
         masked: Some(masked),
@@ -287,48 +295,46 @@ pub(crate) fn weights(
 ///
 /// Both come from the triangle blocks: the bed z is the lowest of their boxes, and only the
 /// blocks whose box reaches down to the bed tolerance are read, face by face.
-fn mark_bed(mesh: &Mesh, masked: &mut [bool], blocks: &TriangleBlocks) -> (Option<f32>, usize) {
+fn mark_bed(mesh: &Mesh, masked: &[AtomicBool], blocks: &TriangleBlocks) -> (Option<f32>, usize) {
     let Some(zmin) = blocks.min_z().filter(|z| z.is_finite()) else {
         return (None, 0);
     };
-    let beds = bed_faces(mesh, zmin, blocks);
-    for &t in &beds {
-        for &v in &mesh.triangles[t as usize] {
-            masked[v as usize] = true;
-        }
-    }
-    (Some(zmin), beds.len())
+    let beds = mark_bed_faces(mesh, zmin, blocks, masked);
+    (Some(zmin), beds)
 }
 
-/// The bed faces for bed height `zmin`, ascending: every corner within the bed tolerance above
-/// `zmin` and the normal within [`BED_ANGLE_DEG`] of straight down.
-fn bed_faces(mesh: &Mesh, zmin: f32, blocks: &TriangleBlocks) -> Vec<u32> {
+/// Marks the corners of the bed faces for bed height `zmin` (every corner within the bed
+/// tolerance above `zmin` and the normal within [`BED_ANGLE_DEG`] of straight down) and returns
+/// how many there are.
+fn mark_bed_faces(mesh: &Mesh, zmin: f32, blocks: &TriangleBlocks, masked: &[AtomicBool]) -> usize {
     let cos = BED_ANGLE_DEG.to_radians().cos();
     let limit = zmin as f64 + BED_TOLERANCE;
     let boxes = blocks.boxes();
     let triangles = mesh.triangles.len();
     assert_eq!(boxes.len(), triangles.div_ceil(TriangleBlocks::SIZE));
-    // Blocks in order, faces in order within them: the result is ascending.
-    let parts: Vec<Vec<u32>> = (0..boxes.len())
+    (0..boxes.len())
         .into_par_iter()
         .with_min_len(256)
         .filter(|&b| boxes[b].min.z as f64 <= limit)
         .map(|b| {
-            let mut beds = Vec::new();
+            let mut beds = 0;
             for t in blocks.triangles(b, triangles) {
+                let tri = mesh.triangles[t];
                 // The corners are read once for both tests; `n` is `Mesh::triangle_normal_f64`.
-                let [a, b, c] = mesh.triangles[t].map(|v| mesh.positions[v as usize].as_dvec3());
+                let [a, b, c] = tri.map(|v| mesh.positions[v as usize].as_dvec3());
                 if !(a.z <= limit && b.z <= limit && c.z <= limit) {
                     continue;
                 }
                 if faces_down((b - a).cross(c - a), cos) {
-                    beds.push(t as u32);
+                    beds += 1;
+                    for v in tri {
+                        masked[v as usize].store(true, Ordering::Relaxed);
+                    }
                 }
             }
             beds
         })
-        .collect();
-    parts.concat()
+        .sum()
 }
 
 /// Whether the area normal `n` lies within the angle of cosine `cos > 0` of straight down:
