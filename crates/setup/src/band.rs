@@ -514,7 +514,8 @@ mod tests {
             }
         }
         assert!(rejected > rejected_before, "{rejected} {rejected_before}");
-        // A box that ends exactly where a kept cell starts may hold a centroid rounded into it.
+        // A box that ends exactly where a kept cell starts touches it (closed test; the
+        // rounding of centroids across a cell face is the next test's).
         let c = g.coords(set_bits(&band.centroid_cells).next().unwrap());
         let lo = Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32) / g.inv;
         let touching = Aabb {
@@ -522,6 +523,49 @@ mod tests {
             max: lo,
         };
         assert!(band.box_may_hold_kept_centroids(&touching));
+    }
+
+    /// A face whose corners lie just below a kept cell (in `z`) can have its `f32` centroid
+    /// rounded up into that cell, so the block test must answer "maybe" for a box that ends in
+    /// the cell below: the test fails without the widening of `box_may_hold_kept_centroids`.
+    #[test]
+    fn a_centroid_rounded_into_a_kept_cell_keeps_its_block() {
+        let m = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::splat(12.0), 120);
+        let pass = crate::normals::vertex_pass(&m, Some(15f64.to_radians().cos()));
+        let mut band = find(&m, &pass.features, 0.3);
+        let mut cells: Vec<u32> = band.candidates.iter().map(|&e| (e >> 32) as u32).collect();
+        cells.dedup();
+        band.narrow(&cells);
+        let g = band.grid.clone();
+        let kept = |c: [i32; 3]| g.index(c).is_some_and(|l| band.centroid_in_reach(l));
+        let mut found = 0;
+        for lin in set_bits(&band.centroid_cells) {
+            let c = g.coords(lin);
+            let below = [c[0], c[1], c[2] - 1];
+            if kept(below) || c[2] <= 0 {
+                continue;
+            }
+            let (x, y) = ((c[0] as f32 + 0.5) / g.inv, (c[1] as f32 + 0.5) / g.inv);
+            // The largest z whose cell is the one below, and a few ulps under it.
+            let mut z = c[2] as f32 / g.inv;
+            while g.cell(Vec3::new(x, y, z))[2] >= c[2] {
+                z = f32::from_bits(z.to_bits() - 1);
+            }
+            for _ in 0..4 {
+                let p = Vec3::new(x, y, z);
+                let centroid = (p + p + p) / 3.0;
+                if g.cell(p) == below && g.cell(centroid) == c {
+                    found += 1;
+                    let bx = Aabb { min: p, max: p };
+                    assert!(
+                        band.box_may_hold_kept_centroids(&bx),
+                        "cell {c:?} at z = {z}"
+                    );
+                }
+                z = f32::from_bits(z.to_bits() - 1);
+            }
+        }
+        assert!(found > 0, "no centroid rounds into a kept cell");
     }
 
     #[test]
