@@ -682,6 +682,7 @@ pub(crate) mod tests {
     use super::*;
     use solidtex_mesh::NoProgress;
     use solidtex_mesh::primitives::uv_sphere;
+    use solidtex_mesh::triangle::closest_point_on_triangle;
 
     /// One collapse loop over `input` with nothing frozen, for tests.
     pub(crate) fn run_for_test(input: &Mesh, side: &Input, s: Settings) -> Outcome {
@@ -745,7 +746,9 @@ pub(crate) mod tests {
                     continue; // an unreferenced vertex
                 }
                 let [a, b, c] = out.mesh.corners(f as usize).map(|x| x.as_dvec3());
-                let d = dist_point_triangle(input.positions[v].as_dvec3(), a, b, c);
+                // An `f64` reference independent of the loop's `f32` kernel.
+                let q = input.positions[v].as_dvec3();
+                let d = q.distance(closest_point_on_triangle(q, a, b, c).0);
                 assert!(
                     d <= out.bound + 1e-6,
                     "{careful}: vertex {v} at {d} > {}",
@@ -755,28 +758,6 @@ pub(crate) mod tests {
             }
             assert!(beyond_half > 200, "{careful}: only {beyond_half}");
         }
-    }
-
-    /// Distance from `p` to triangle `abc`: to the plane when the projection falls inside, else
-    /// to the nearest edge (an `f64` reference independent of the `f32` kernel).
-    fn dist_point_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
-        let n = (b - a).cross(c - a);
-        let edges = [(a, b), (b, c), (c, a)];
-        let inside = edges
-            .iter()
-            .all(|&(x, y)| (y - x).cross(p - x).dot(n) >= 0.0);
-        if inside && n.length_squared() > 0.0 {
-            return ((p - a).dot(n) / n.length()).abs();
-        }
-        edges
-            .iter()
-            .map(|&(x, y)| {
-                let d = y - x;
-                let t =
-                    ((p - x).dot(d) / d.length_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
-                p.distance(x + d * t)
-            })
-            .fold(f64::INFINITY, f64::min)
     }
 
     /// Both sampling modes keep their tracked bound within the budgets, and the exact measure
