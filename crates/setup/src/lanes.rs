@@ -214,6 +214,101 @@ pub(crate) fn atan2_upper(y: F8, x: F8) -> F8 {
         .select(F8::splat(std::f32::consts::PI) - r, r)
 }
 
+/// The lane transposes of the normal pass in AVX2 registers: the corner positions of eight
+/// triangles into lanes, and a corner's four sums out of lanes into one row per triangle. The
+/// portable code moves every value through the stack instead (72 scalar stores a group, read
+/// back as vectors, which the CPU cannot forward from the stores). Only data moves here, so the
+/// arithmetic, and every bit of the result, is the portable code's.
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx2_lanes {
+    use std::arch::x86_64::*;
+
+    use glam::Vec3;
+
+    use super::{F8, N};
+
+    /// `p[corner][axis]` of the `N` triangles `tris`, loading each corner as four floats
+    /// (`x, y, z` and the next vertex's `x`, which is dropped).
+    ///
+    /// # Safety
+    /// The CPU supports AVX2, and `v + 1 < positions.len()` for every corner `v` of `tris`.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(crate) unsafe fn corners(positions: &[Vec3], tris: &[[u32; 3]; N]) -> [[F8; 3]; 3] {
+        const { assert!(size_of::<Vec3>() == 12) };
+        let row = |v: u32| {
+            // SAFETY: `Vec3` is three `f32` (`repr(C)`, 12 bytes); the 16 bytes from vertex `v`
+            // end inside vertex `v + 1`, which exists (the caller's guarantee).
+            unsafe { _mm_loadu_ps(positions.as_ptr().add(v as usize).cast::<f32>()) }
+        };
+        let lanes = |mut x: __m256| {
+            // An empty `asm` hides where the lanes came from: seeing the shuffles, LLVM splits
+            // the arithmetic that follows back into scalar instructions.
+            // SAFETY: the template is empty; the value stays in its register.
+            unsafe {
+                std::arch::asm!("/* {0} */", inout(ymm_reg) x, options(pure, nomem, nostack))
+            };
+            // SAFETY: `__m256` and `[f32; 8]` have the same size and no invalid values.
+            F8(unsafe { std::mem::transmute::<__m256, [f32; N]>(x) })
+        };
+        let mut p = [[F8::splat(0.0); 3]; 3];
+        for (k, pk) in p.iter_mut().enumerate() {
+            // Triangles l and l + 4 in the low and high half of register l.
+            let a: [__m256; 4] = std::array::from_fn(|l| {
+                _mm256_insertf128_ps::<1>(
+                    _mm256_castps128_ps256(row(tris[l][k])),
+                    row(tris[l + 4][k]),
+                )
+            });
+            // A 4 × 4 transpose in each half.
+            let xy01 = _mm256_unpacklo_ps(a[0], a[1]);
+            let zw01 = _mm256_unpackhi_ps(a[0], a[1]);
+            let xy23 = _mm256_unpacklo_ps(a[2], a[3]);
+            let zw23 = _mm256_unpackhi_ps(a[2], a[3]);
+            *pk = [
+                lanes(_mm256_shuffle_ps::<0x44>(xy01, xy23)),
+                lanes(_mm256_shuffle_ps::<0xee>(xy01, xy23)),
+                lanes(_mm256_shuffle_ps::<0x44>(zw01, zw23)),
+            ];
+        }
+        p
+    }
+
+    /// The rows `[c₀, c₁, c₂, c₃]` of the eight lanes of `c` (a 4 × 8 transpose).
+    ///
+    /// # Safety
+    /// The CPU supports AVX2.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(crate) unsafe fn rows(c: &[[i32; N]; 4]) -> [[i32; 4]; N] {
+        // SAFETY: `[i32; 8]` and `__m256i` have the same size.
+        let v = c.map(|x| unsafe { std::mem::transmute::<[i32; N], __m256i>(x) });
+        let c01_lo = _mm256_unpacklo_epi32(v[0], v[1]);
+        let c01_hi = _mm256_unpackhi_epi32(v[0], v[1]);
+        let c23_lo = _mm256_unpacklo_epi32(v[2], v[3]);
+        let c23_hi = _mm256_unpackhi_epi32(v[2], v[3]);
+        // Lanes (0, 4), (1, 5), (2, 6), (3, 7) in the two halves of each.
+        let pairs = [
+            _mm256_unpacklo_epi64(c01_lo, c23_lo),
+            _mm256_unpackhi_epi64(c01_lo, c23_lo),
+            _mm256_unpacklo_epi64(c01_hi, c23_hi),
+            _mm256_unpackhi_epi64(c01_hi, c23_hi),
+        ];
+        let row = |x: __m128i| {
+            // SAFETY: `__m128i` and `[i32; 4]` have the same size and no invalid values.
+            unsafe { std::mem::transmute::<__m128i, [i32; 4]>(x) }
+        };
+        std::array::from_fn(|l| {
+            let p = pairs[l % 4];
+            if l < 4 {
+                row(_mm256_castsi256_si128(p))
+            } else {
+                row(_mm256_extracti128_si256::<1>(p))
+            }
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -207,7 +207,7 @@ fn add_run(
         unsafe { add_run_avx2(positions, tris, acc, stats, boxes) };
         return;
     }
-    add_run_generic(positions, tris, acc, stats, boxes);
+    add_run_generic::<false>(positions, tris, acc, stats, boxes);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -220,11 +220,14 @@ fn add_run_avx2(
     stats: &mut EdgeStats,
     boxes: &mut Vec<Aabb>,
 ) {
-    add_run_generic(positions, tris, acc, stats, boxes);
+    add_run_generic::<true>(positions, tris, acc, stats, boxes);
 }
 
+/// With `AVX2` (only in the copy compiled with it), full blocks whose corners all have a next
+/// vertex move their lanes through registers ([`lanes::avx2_lanes`]); the arithmetic is the
+/// same code either way.
 #[inline(always)] // into `add_run` and `add_run_avx2`
-fn add_run_generic(
+fn add_run_generic<const AVX2: bool>(
     positions: &[Vec3],
     tris: &[[u32; 3]],
     acc: &mut Window,
@@ -236,12 +239,20 @@ fn add_run_generic(
             .as_flattened()
             .iter()
             .fold((u32::MAX, 0), |(a, b), &v| (a.min(v), b.max(v)));
+        // The register loads read one float past the last corner.
+        let fast = AVX2 && block.len() == BLOCK && (max as usize) + 1 < positions.len();
         let b = if acc.cover(min as usize, max as usize) {
             let (slots, lo, _) = acc.parts_mut();
-            add_block(positions, block, &mut Inside { slots, lo }, stats)
+            // SAFETY: the sink gets the corners of `block`, which lie in `[min, max]`.
+            let sink = &mut unsafe { Inside::new(slots, lo, min, max) };
+            if fast {
+                add_block::<true>(positions, block, sink, stats)
+            } else {
+                add_block::<false>(positions, block, sink, stats)
+            }
         } else {
             let (slots, lo, spills) = acc.parts_mut();
-            add_block(positions, block, &mut Mixed { slots, lo, spills }, stats)
+            add_block::<false>(positions, block, &mut Mixed { slots, lo, spills }, stats)
         };
         boxes.push(b);
     }
@@ -252,16 +263,42 @@ trait Sink {
     fn add(&mut self, v: u32, w: Sum);
 }
 
-/// Into a window that holds every corner of the block (checked once per block).
+/// Into a window that holds every corner of the block: checked once per block, so the adds
+/// index without a bounds check (a quarter of the scatter's instructions).
 struct Inside<'a> {
-    slots: &'a mut [Sum],
-    lo: usize,
+    /// Where vertex 0's slot would be (out of the window unless `lo = 0`; only ever offset by
+    /// a corner inside the window before it is dereferenced).
+    origin: *mut Sum,
+    /// The block's lowest and highest corner.
+    min: u32,
+    max: u32,
+    slots: std::marker::PhantomData<&'a mut [Sum]>,
+}
+
+impl<'a> Inside<'a> {
+    /// The sink for a block whose corners lie in `[min, max]`, which must lie in the window
+    /// `slots` of first vertex `lo` (asserted).
+    ///
+    /// # Safety
+    /// Only corners `v ∈ [min, max]` may be added.
+    unsafe fn new(slots: &'a mut [Sum], lo: usize, min: u32, max: u32) -> Self {
+        assert!(lo <= min as usize && (max as usize) < lo + slots.len());
+        Inside {
+            origin: slots.as_mut_ptr().wrapping_sub(lo),
+            min,
+            max,
+            slots: std::marker::PhantomData,
+        }
+    }
 }
 
 impl Sink for Inside<'_> {
     #[inline(always)]
     fn add(&mut self, v: u32, w: Sum) {
-        reduce::add(&mut self.slots[(v as usize).wrapping_sub(self.lo)], &w);
+        debug_assert!((self.min..=self.max).contains(&v));
+        // SAFETY: `lo ≤ min ≤ v ≤ max < lo + slots.len()` (`new`'s assertion and contract), so
+        // the slot is in `slots`, which this sink borrows mutably.
+        reduce::add(unsafe { &mut *self.origin.wrapping_add(v as usize) }, &w);
     }
 }
 
@@ -285,7 +322,9 @@ impl Sink for Mixed<'_> {
 /// Adds `[angle_k · unit normal, angle_k]` of up to [`BLOCK`] triangles to their corners and
 /// their edge lengths to `stats`, eight triangles at a time; returns the block's bounding box.
 #[inline(always)] // into both copies of `add_run`
-fn add_block(
+///
+/// `FAST`: the lanes move through AVX2 registers (see [`add_group`]).
+fn add_block<const FAST: bool>(
     positions: &[Vec3],
     tris: &[[u32; 3]],
     acc: &mut impl Sink,
@@ -300,7 +339,7 @@ fn add_block(
     let mut partial = Aabb::EMPTY;
     let mut partial_finite = true;
     for group in tris.chunks(lanes::N) {
-        let g = add_group(positions, group, acc);
+        let g = add_group::<FAST>(positions, group, acc);
         lengths = lengths + g.lengths;
         longest = longest.max(g.longest);
         if group.len() == lanes::N {
@@ -360,9 +399,32 @@ struct Group {
 /// corners (twice the area): one square root per triangle. Computed in `f32`: the differences
 /// of `f32` positions are exact to one rounding, so the relative error stays ~1e-7 however far
 /// from the origin.
+///
+/// `FAST` (only from the copy compiled with AVX2, for a full group whose corners `v` all have
+/// `v + 1 < positions.len()`): the lanes move through registers ([`lanes::avx2_lanes`]) instead
+/// of the stack. The arithmetic is the same code.
 #[inline(always)]
-fn add_group(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut impl Sink) -> Group {
+fn add_group<const FAST: bool>(
+    positions: &[Vec3],
+    tris: &[[u32; 3]],
+    acc: &mut impl Sink,
+) -> Group {
     let zero = F8::splat(0.0);
+    #[cfg(target_arch = "x86_64")]
+    if FAST {
+        let tris: &[[u32; 3]; lanes::N] = tris.try_into().expect("a full group");
+        // SAFETY: `FAST` comes from the AVX2 copy, for corners with a next vertex (above).
+        let p = unsafe { lanes::avx2_lanes::corners(positions, tris) };
+        let (w, g) = group_weights(&p);
+        for k in 0..3 {
+            // SAFETY: as above.
+            let rows = unsafe { lanes::avx2_lanes::rows(&w[k]) };
+            for (l, tri) in tris.iter().enumerate() {
+                acc.add(tri[k], rows[l]);
+            }
+        }
+        return g;
+    }
     // p[corner][axis]
     let mut p = [[zero; 3]; 3];
     for (l, tri) in tris.iter().enumerate() {
@@ -373,6 +435,20 @@ fn add_group(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut impl Sink) -> Grou
             p[k][2].0[l] = q.z;
         }
     }
+    let (w, g) = group_weights(&p);
+    for (l, tri) in tris.iter().enumerate() {
+        for k in 0..3 {
+            acc.add(tri[k], [w[k][0][l], w[k][1][l], w[k][2][l], w[k][3][l]]);
+        }
+    }
+    g
+}
+
+/// The fixed-point corner sums `w[corner][component]` of a group from its corners
+/// `p[corner][axis]`, and its lengths and ranges (see [`add_group`]).
+#[inline(always)]
+fn group_weights(p: &[[F8; 3]; 3]) -> ([[[i32; lanes::N]; 4]; 3], Group) {
+    let zero = F8::splat(0.0);
     #[inline(always)]
     fn sub(a: &[F8; 3], b: &[F8; 3]) -> [F8; 3] {
         [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
@@ -415,12 +491,7 @@ fn add_group(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut impl Sink) -> Grou
         }
         w[k][3] = (angle * FIXED_SCALE).to_i32_in_range();
     }
-    for (l, tri) in tris.iter().enumerate() {
-        for k in 0..3 {
-            acc.add(tri[k], [w[k][0][l], w[k][1][l], w[k][2][l], w[k][3][l]]);
-        }
-    }
-    Group {
+    let g = Group {
         lengths: len[0] + len[1] + len[2],
         longest: len[0].max(len[1]).max(len[2]),
         range: [
@@ -431,7 +502,8 @@ fn add_group(positions: &[Vec3], tris: &[[u32; 3]], acc: &mut impl Sink) -> Grou
             -(p[0][1].max(p[1][1]).max(p[2][1])),
             -(p[0][2].max(p[1][2]).max(p[2][2])),
         ],
-    }
+    };
+    (w, g)
 }
 
 #[cfg(test)]
@@ -454,7 +526,7 @@ mod tests {
         let t = tris.len();
         let (mut a, mut sa, mut ba) = (Window::new(n, t), EdgeStats::default(), Vec::new());
         let (mut b, mut sb, mut bb) = (Window::new(n, t), EdgeStats::default(), Vec::new());
-        add_run_generic(&m.positions, tris, &mut a, &mut sa, &mut ba);
+        add_run_generic::<false>(&m.positions, tris, &mut a, &mut sa, &mut ba);
         // SAFETY: AVX2 is available (checked above).
         unsafe { add_run_avx2(&m.positions, tris, &mut b, &mut sb, &mut bb) };
         let (a, b) = (a.dense(), b.dense());
@@ -494,7 +566,7 @@ mod tests {
             let n = m.positions.len();
             let mut full = Window::full(n);
             let (mut stats, mut boxes) = (EdgeStats::default(), Vec::new());
-            add_run_generic(
+            add_run_generic::<false>(
                 &m.positions,
                 &m.triangles,
                 &mut full,

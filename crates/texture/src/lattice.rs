@@ -79,7 +79,6 @@ const X4_LIMIT: f64 = (1u64 << 50) as f64;
 #[inline]
 pub unsafe fn nearest_close_packed_x4(q: [[f64; 4]; 3], a: f64) -> Option<[f64; 4]> {
     use std::arch::x86_64::*;
-    let row = HALF_SQRT3 * a;
     // SAFETY: each `q[a]` holds four `f64` (unaligned loads).
     let (qx, qy, qz) = unsafe {
         (
@@ -88,6 +87,27 @@ pub unsafe fn nearest_close_packed_x4(q: [[f64; 4]; 3], a: f64) -> Option<[f64; 
             _mm256_loadu_pd(q[2].as_ptr()),
         )
     };
+    let best = nearest_close_packed_lanes(qx, qy, qz, a)?;
+    let mut out = [0.0; 4];
+    // SAFETY: `out` holds four `f64` (unaligned store).
+    unsafe { _mm256_storeu_pd(out.as_mut_ptr(), best) };
+    Some(out)
+}
+
+/// [`nearest_close_packed_x4`] on coordinates already in registers (a caller that builds the
+/// lanes in registers avoids storing them as scalars and reloading them as vectors, a load the
+/// CPU cannot forward from the stores).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+pub(crate) fn nearest_close_packed_lanes(
+    qx: std::arch::x86_64::__m256d,
+    qy: std::arch::x86_64::__m256d,
+    qz: std::arch::x86_64::__m256d,
+    a: f64,
+) -> Option<std::arch::x86_64::__m256d> {
+    use std::arch::x86_64::*;
+    let row = HALF_SQRT3 * a;
     let (va, vrow) = (_mm256_set1_pd(a), _mm256_set1_pd(row));
     // The same quotients as the scalar `q.x / a`, `q.y / row`, `q.z / row`.
     let (x, y, z) = (
@@ -133,14 +153,10 @@ pub unsafe fn nearest_close_packed_x4(q: [[f64; 4]; 3], a: f64) -> Option<[f64; 
             _mm256_mul_pd(dz, dz),
         )
     };
-    let best = _mm256_min_pd(
+    Some(_mm256_min_pd(
         _mm256_min_pd(len2(dx_even, dy0, dz0), len2(dx_odd, dy0, dz1)),
         _mm256_min_pd(len2(dx_odd, dy1, dz0), len2(dx_even, dy1, dz1)),
-    );
-    let mut out = [0.0; 4];
-    // SAFETY: `out` holds four `f64` (unaligned store).
-    unsafe { _mm256_storeu_pd(out.as_mut_ptr(), best) };
-    Some(out)
+    ))
 }
 
 /// Calls `visit` for every integer cell at Chebyshev distance exactly `r` from `c`.

@@ -206,8 +206,8 @@ pub(crate) struct Marks {
 }
 
 impl Marks {
-    /// The weight `m` of vertex `v`.
-    #[inline]
+    /// The weight `m` of vertex `v` (the displacement pass computes the same per batch).
+    #[cfg(test)]
     pub fn weight(&self, v: usize) -> f32 {
         match (&self.blended, &self.masked) {
             (Some(w), _) => w[v],

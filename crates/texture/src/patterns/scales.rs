@@ -16,7 +16,7 @@ use crate::HeightField;
 use crate::frame::{Frame, FrameXform};
 use crate::lattice::nearest_close_packed;
 #[cfg(target_arch = "x86_64")]
-use crate::lattice::nearest_close_packed_x4;
+use crate::lattice::{nearest_close_packed_lanes, nearest_close_packed_x4};
 
 /// Parameters of `scales`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -58,6 +58,13 @@ impl ScalesParams {
             },
             w: self.waviness,
             frame: FrameXform::new(self.frame.as_ref()),
+            // The conditions under which `FrameXform::apply` and `Scales::wavy` return the
+            // point unchanged.
+            plain: self
+                .frame
+                .as_ref()
+                .is_none_or(|f| f.origin == [0.0; 3] && f.rotation == [0.0; 3])
+                && !(self.waviness > 0.0),
         }
     }
 }
@@ -70,6 +77,8 @@ pub struct Scales {
     h: f64,
     w: f64,
     frame: FrameXform,
+    /// No frame and no waviness: the site search takes the points as they are.
+    plain: bool,
 }
 
 impl Scales {
@@ -113,17 +122,33 @@ impl Scales {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     unsafe fn heights_avx(&self, ps: &[Vec3], out: &mut [f32]) {
+        use std::arch::x86_64::*;
         let a = 2.0 * self.s;
         let mut blocks = ps.chunks_exact(4);
         let mut outs = out.chunks_exact_mut(4);
         for (p4, o4) in (&mut blocks).zip(&mut outs) {
-            let mut q = [[0.0; 4]; 3];
-            for (l, p) in p4.iter().enumerate() {
-                let v = self.wavy(self.frame.apply(p.as_dvec3()));
-                (q[0][l], q[1][l], q[2][l]) = (v.x, v.y, v.z);
-            }
-            // SAFETY: the caller guarantees AVX.
-            match unsafe { nearest_close_packed_x4(q, a) } {
+            let r2 = if self.plain {
+                // The lanes built in registers: `f32 → f64` is exact, as `as_dvec3`.
+                let lanes = |c: fn(&Vec3) -> f32| {
+                    _mm256_cvtps_pd(_mm_set_ps(c(&p4[3]), c(&p4[2]), c(&p4[1]), c(&p4[0])))
+                };
+                let (x, y, z) = (lanes(|p| p.x), lanes(|p| p.y), lanes(|p| p.z));
+                nearest_close_packed_lanes(x, y, z, a).map(|r2| {
+                    let mut out = [0.0; 4];
+                    // SAFETY: `out` holds four `f64` (unaligned store).
+                    unsafe { _mm256_storeu_pd(out.as_mut_ptr(), r2) };
+                    out
+                })
+            } else {
+                let mut q = [[0.0; 4]; 3];
+                for (l, p) in p4.iter().enumerate() {
+                    let v = self.wavy(self.frame.apply(p.as_dvec3()));
+                    (q[0][l], q[1][l], q[2][l]) = (v.x, v.y, v.z);
+                }
+                // SAFETY: the caller guarantees AVX.
+                unsafe { nearest_close_packed_x4(q, a) }
+            };
+            match r2 {
                 Some(r2) => {
                     for (o, r2) in o4.iter_mut().zip(r2) {
                         *o = self.profile(r2) as f32;
