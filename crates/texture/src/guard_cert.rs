@@ -16,37 +16,35 @@
 //! triangles can only meet if the originals are within `2D`) and `R ≥ 2D` also bound the longest
 //! wall/gap ray; `R` sets the cell size.
 //!
-//! Space is cut into cubic cells of edge `s ≈ R/4` and every triangle is registered in the cells
-//! its (slightly padded) box overlaps; a cell is *pure* when all its triangles share one patch
-//! key. With `kp = ⌈2D/s⌉`, everything within `2D` of a cell lies in cells within `kp` of it (per
-//! axis).
-//! - **Pairs**: a triangle is *flagged* when one of its cells has an impure cell within `kp`.
-//!   An unflagged triangle `T` has only triangles of its own patch `P` within `2D`; the displaced
-//!   `P` is a graph over `P`'s own (non-overlapping) triangulation, so two of its triangles meet
-//!   only where the originals do (a shared vertex or edge): `T` intersects nothing. So only pairs
-//!   of two flagged triangles are tested ([`flagged_pairs`], a grid of the flagged ones; most
-//!   candidates share a vertex with an embedded star or are separated in a coordinate
-//!   projection, `guard_sep`, which needs no premise, and skip the exact test). For the
-//!   axis-plane kind the graph argument needs the segment between two points of `P` to stay on
-//!   `P`: where it would leave it, the boundary edge has a second
-//!   triangle of another key in a cell on the way, which is then impure — on a surface where
+//! Which triangles have a triangle of another key (or none) within `2D`, and which rays can
+//! meet one, is decided on runs of consecutive triangles (`guard_runs`, exact box distances, a
+//! coarse grid of the runs as a shortcut):
+//! - **Pairs**: a triangle is *flagged* when a run of another key (or none) has its box within
+//!   `2D` of the triangle's box on every axis. An unflagged triangle `T` has only triangles of
+//!   its own patch `P` within `2D`; the displaced `P` is a graph over `P`'s own
+//!   (non-overlapping) triangulation, so two of its triangles meet only where the originals do
+//!   (a shared vertex or edge): `T` intersects nothing. So only pairs of two flagged triangles
+//!   are tested ([`flagged_pairs`], a grid of the flagged ones; most candidates share a vertex
+//!   with an embedded star or are separated in a coordinate projection, `guard_sep`, which needs
+//!   no premise, and skip the exact test). For the axis-plane kind the graph argument needs the
+//!   segment between two points of `P` to stay on `P`: where it would leave it, the boundary
+//!   edge has a second triangle of another key within `2D`, which flags `T` — on a surface where
 //!   every edge has a second triangle. That premise is checked locally ([`open_vertices`]):
 //!   triangles at a vertex with unmatched half-edges get no axis-plane key. The constant-
 //!   direction kind needs no premise (projections are kept pair by pair).
-//! - **Rays** (per ray, [`ray_cells`]): a ray can only hit triangles registered in the cells of
-//!   its segment's box; if those are empty or pure with one key and the vertex's own cell is not
-//!   empty, all of them lie in the plane through the vertex, which the ray crosses at `t = 0`:
-//!   no hit, exactly what the ray cast would return. The rays' BVH holds the triangles in the
-//!   cells of the remaining rays' boxes. No premise on the mesh.
+//! - **Rays**: a ray can only hit triangles whose boxes meet its segment's box; if all of those
+//!   have the key of one of the vertex's own triangles, they lie in the plane through the vertex,
+//!   which the ray crosses at `t = 0`: no hit, exactly what the ray cast would return. The rays'
+//!   BVH holds the triangles the remaining rays' segment boxes meet. No premise on the mesh.
 //!
 //! Up to the `f32` rounding of the displaced coordinates, far below the angular separation of
 //! any non-degenerate triangulation; the pipeline's `check` stage still runs the exact full test
 //! on the output. `D` is measured on the displaced corners exactly as the guard measures the
 //! applied displacement, which must not exceed it. On a box-like part the flagged region is the
 //! band within about `2D + s` of the sharp edges, where two planes meet; on a curved part nothing
-//! is flat and everything is flagged (the certificate then only costs its grid).
+//! is flat and everything is flagged (the certificate then only costs its runs).
 
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::atomic::Ordering;
 
 use rayon::prelude::*;
 use solidtex_mesh::intersect::triangles_intersect;
@@ -54,25 +52,22 @@ use solidtex_mesh::{Mesh, Progress, Vec3};
 
 use crate::guard::Rays;
 use crate::guard_join::box_pairs;
+use crate::guard_runs::{Classes, classify, runs};
 #[cfg(doc)]
 use crate::guard_sep::embedded_stars;
 use crate::guard_sep::projected_apart;
 use crate::stage::{Field, displaced_position};
 
-/// Cell state: no triangle yet.
+/// Cell state of the dilation test: no triangle.
+#[cfg(test)]
 const EMPTY: u32 = u32::MAX;
-/// Cell state: triangles of more than one patch, or a triangle of none.
+/// Cell state of the dilation test: more than one patch.
+#[cfg(test)]
 const MIXED: u32 = u32::MAX - 1;
-/// Most cells of the grid (4 bytes each, plus two flag copies); coarser cells stay correct.
-const MAX_CELLS: usize = 1 << 23;
-/// Target cells per `R`: finer cells hug the flagged band more tightly but cost more passes.
-const CELLS_PER_REACH: f32 = 4.0;
-/// Cell class bits of [`certify`].
-const FLAGGED: u8 = 4;
-/// See [`FLAGGED`].
-const RAY_SUPPORT: u8 = 1;
+/// Most cells of the run grid (8 bytes each, plus two copies); coarser cells stay correct.
+const MAX_CELLS: usize = 1 << 21;
 /// No patch: the key of a triangle that is not flat or not moved along its plane normal.
-const NO_KEY: u64 = u64::MAX;
+pub(crate) const NO_KEY: u64 = u64::MAX;
 /// Tag bits of an axis-plane key (`(tag | axis << 32 | coordinate bits)`: exact, one word).
 const AXIS_TAG: u64 = 1 << 62;
 /// Tag bits of a constant-direction key (`tag | dense id` of its exact 160-bit plane key).
@@ -108,24 +103,26 @@ pub(crate) struct Certificate {
     pub pair_reach: f32,
 }
 
-/// The uniform grid over the mesh's box.
-struct Grid {
+/// A uniform grid over the mesh's box.
+pub(crate) struct Grid {
     origin: Vec3,
     inv: f32,
-    dims: [usize; 3],
+    pub dims: [usize; 3],
     /// A few ulps of the largest coordinate: points are registered over `p ± pad`, so rounding
     /// in the cell coordinates never drops a cell an exact point touches.
-    pad: f32,
+    pub pad: f32,
 }
 
 impl Grid {
-    fn new(mesh: &Mesh, reach: f32) -> Grid {
+    /// Cells of about `reach / cells_per_reach` (`radius(reach)` is then `cells_per_reach`,
+    /// rounded up), coarser when there would be more than [`MAX_CELLS`].
+    pub(crate) fn new(mesh: &Mesh, reach: f32, cells_per_reach: f32) -> Grid {
         let bb = mesh.bounding_box();
         let size = bb.size().max(Vec3::splat(1e-6));
         let pad = bb.min.abs().max(bb.max.abs()).max_element() * 8.0 * f32::EPSILON;
-        // Slightly over R / CELLS_PER_REACH, so that `radius(reach)` is exactly CELLS_PER_REACH.
+        // Slightly over R / cells_per_reach, so that `radius(reach)` is exactly CELLS_PER_REACH.
         let reach = reach + 4.0 * pad;
-        let mut s = (reach * 1.002 / CELLS_PER_REACH).max(1e-6 * size.max_element());
+        let mut s = (reach * 1.002 / cells_per_reach).max(1e-6 * size.max_element());
         loop {
             let dims = (size / s).ceil().as_uvec3().max(glam::UVec3::ONE) + 1;
             let cells = dims.x as usize * dims.y as usize * dims.z as usize;
@@ -140,12 +137,12 @@ impl Grid {
             s *= 1.25;
         }
     }
-    fn cells(&self) -> usize {
+    pub(crate) fn cells(&self) -> usize {
         self.dims[0] * self.dims[1] * self.dims[2]
     }
     /// Cell coordinates of `p`, clamped to the grid (monotone in each coordinate).
     #[inline]
-    fn coord(&self, p: Vec3) -> [usize; 3] {
+    pub(crate) fn coord(&self, p: Vec3) -> [usize; 3] {
         // For `q ≥ 0` truncation is `floor`; negatives and NaN go to 0 either way (`max`), so this
         // is `floor(q).max(0)` without the (non-inlined, without SSE 4.1) `floorf` calls.
         let q = (p - self.origin) * self.inv;
@@ -156,25 +153,13 @@ impl Grid {
             c(q.z, self.dims[2]),
         ]
     }
-    fn index(&self, c: [usize; 3]) -> usize {
+    pub(crate) fn index(&self, c: [usize; 3]) -> usize {
         (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
     }
     /// Neighbourhood radius in cells that covers the distance `r`, with slack for the rounding
     /// of a vertex's own (unpadded) cell coordinate: a few `pad`, and 0.1 %.
-    fn radius(&self, r: f32) -> usize {
+    pub(crate) fn radius(&self, r: f32) -> usize {
         ((r + 4.0 * self.pad) * 1.001 * self.inv).ceil() as usize
-    }
-    /// The cell range of triangle `tri`'s box padded by `pad` (of the undisplaced `mesh`): the
-    /// cells between those of its corners' `p ± pad` (`coord` and `x ↦ fl(x ± pad)` are
-    /// monotone, so this is the union of the corners' padded ranges).
-    #[inline]
-    fn range(&self, mesh: &Mesh, tri: [u32; 3]) -> ([usize; 3], [usize; 3]) {
-        let [a, b, c] = tri.map(|v| mesh.positions[v as usize]);
-        let pad = Vec3::splat(self.pad);
-        (
-            self.coord(a.min(b).min(c) - pad),
-            self.coord(a.max(b).max(c) + pad),
-        )
     }
 }
 
@@ -331,8 +316,6 @@ pub(crate) fn certify(
     progress: &dyn Progress,
 ) -> Certificate {
     progress.phase("guard: certificate: displace", None);
-    let grid = Grid::new(mesh, reach);
-    let k = grid.radius(reach);
     // A vertex may end up clamped for some lowered weight if it is clamped now or starts below
     // the bed (the clamp is monotone in the weight otherwise).
     // Per vertex, a code byte: CLAMPED (may be moved by the bed clamp), OPEN (set below), and
@@ -420,64 +403,17 @@ pub(crate) fn certify(
         .zip(&moved)
         .map(|(p, q)| q.distance(*p))
         .reduce(|| 0.0, f32::max);
-    let (pair_reach, kp) = match grid.radius(2.0 * largest) {
-        kp if kp <= k => (2.0 * largest, kp),
-        _ => (reach, k),
-    };
-    progress.phase("guard: certificate: grid", None);
-    let state = patch_ids(register(mesh, &grid, &keys), &keys);
+    let pair_reach = 2.0 * largest;
+    progress.phase("guard: certificate: runs", None);
+    let runs = runs(mesh, &keys, 0.5 * reach);
     drop(keys);
-    progress.phase("guard: certificate: dilate", None);
-    let undilated = state.clone();
-    // Per cell, the combined state of the cells within kp: MIXED there means the cell's pair
-    // neighbourhood is not certified.
-    let pair_states = dilate_states(&grid, state, kp);
-    progress.phase("guard: certificate: rays", None);
-    let (ray_needed, ray_cells) = match rays {
-        Some(rays) => ray_cells(mesh, field, &grid, &undilated, (&pair_states, kp), rays),
-        None => (Vec::new(), vec![false; grid.cells()]),
-    };
-    // Cell class bits: FLAGGED (pair-open: its kp-window is mixed) and RAY_SUPPORT (on an
-    // uncertified ray's segment: everything that ray can hit).
-    let class: Vec<u8> = (0..grid.cells())
-        .into_par_iter()
-        .map(|c| ((pair_states[c] == MIXED) as u8 * FLAGGED) | (ray_cells[c] as u8 * RAY_SUPPORT))
-        .collect();
-    drop((pair_states, ray_cells));
-    progress.phase("guard: certificate: select", None);
-    // One pass: each triangle's class is the union of its cells'; the two lists in order.
-    let (flagged, support) = (0..mesh.triangles.len() as u32)
-        .into_par_iter()
-        .with_min_len(4096)
-        .fold(
-            || (Vec::new(), Vec::new()),
-            |(mut flagged, mut support), t| {
-                let (lo, hi) = grid.range(mesh, mesh.triangles[t as usize]);
-                let mut c = 0;
-                for z in lo[2]..=hi[2] {
-                    for y in lo[1]..=hi[1] {
-                        for x in lo[0]..=hi[0] {
-                            c |= class[grid.index([x, y, z])];
-                        }
-                    }
-                }
-                if c & FLAGGED != 0 {
-                    flagged.push(t);
-                }
-                if c & RAY_SUPPORT != 0 {
-                    support.push(t);
-                }
-                (flagged, support)
-            },
-        )
-        .reduce(
-            || (Vec::new(), Vec::new()),
-            |(mut f0, mut s0), (mut f1, mut s1)| {
-                f0.append(&mut f1);
-                s0.append(&mut s1);
-                (f0, s0)
-            },
-        );
+    progress.phase("guard: certificate: classify", None);
+    let classes = classify(mesh, field, &runs, pair_reach, reach, rays, progress);
+    let Classes {
+        flagged,
+        ray_needed,
+        support,
+    } = classes;
     Certificate {
         ray_needed,
         moved,
@@ -490,155 +426,9 @@ pub(crate) fn certify(
     }
 }
 
-/// The ray part of the certificate, per ray rather than per cell window: vertex `v`'s ray (the
-/// segment `p + t·dir`, `t ≤ t_max`, exactly as pass 1 casts it, see [`Rays`]) can only hit
-/// triangles registered in the cells of the segment's (padded) box. When those cells are empty
-/// or pure with one patch key, and `v`'s own cell is not empty (so `v`'s triangles, hence `v`,
-/// are in that patch's plane), every triangle within reach lies in the plane through `p` that the
-/// ray crosses (`|n·normal| > ½` for both kinds): it leaves the plane at `t = 0 < eps`, no hit.
-/// Needs no premise on the mesh (closed or not). Returns which vertices must cast their ray, and
-/// the cells of those rays' boxes (the triangles there are the rays' BVH).
-/// `window` (the states dilated by `kp`) is a shortcut: a ray whose box stays within `kp` cells
-/// of its vertex's cell, where that window is pure, is clear without visiting the cells.
-fn ray_cells(
-    mesh: &Mesh,
-    field: &Field,
-    grid: &Grid,
-    state: &[u32],
-    window: (&[u32], usize),
-    rays: &Rays,
-) -> (Vec<bool>, Vec<bool>) {
-    let (window, kp) = window;
-    let marks: Vec<std::sync::atomic::AtomicBool> = (0..grid.cells())
-        .into_par_iter()
-        .map(|_| std::sync::atomic::AtomicBool::new(false))
-        .collect();
-    let needed: Vec<bool> = (0..mesh.positions.len())
-        .into_par_iter()
-        .with_min_len(4096)
-        .map(|v| {
-            let Some(ray) = rays.ray(field, v) else {
-                return false;
-            };
-            let p = mesh.positions[v];
-            let q = p + ray.dir * ray.t_max;
-            // The segment's box, padded for the rounding of `q` and of the hit test.
-            let pad = Vec3::splat(grid.pad + 1e-4 * ray.t_max.abs());
-            let (lo, hi) = (grid.coord(p.min(q) - pad), grid.coord(p.max(q) + pad));
-            let own = grid.coord(p);
-            let id = match state[grid.index(own)] {
-                EMPTY | MIXED => EMPTY,
-                s => s,
-            };
-            let within = (0..3).all(|a| own[a] - lo[a] <= kp && hi[a] - own[a] <= kp);
-            if id != EMPTY && within && window[grid.index(own)] == id {
-                return false;
-            }
-            let mut clear = id != EMPTY;
-            'cells: for z in lo[2]..=hi[2] {
-                for y in lo[1]..=hi[1] {
-                    for x in lo[0]..=hi[0] {
-                        match state[grid.index([x, y, z])] {
-                            EMPTY => {}
-                            s if s == id => {}
-                            _ => {
-                                clear = false;
-                                break 'cells;
-                            }
-                        }
-                    }
-                }
-            }
-            if clear {
-                return false;
-            }
-            for z in lo[2]..=hi[2] {
-                for y in lo[1]..=hi[1] {
-                    for x in lo[0]..=hi[0] {
-                        marks[grid.index([x, y, z])].store(true, Ordering::Relaxed);
-                    }
-                }
-            }
-            true
-        })
-        .collect();
-    let marks = marks.into_iter().map(|m| m.into_inner()).collect();
-    (needed, marks)
-}
-
-/// Registers every triangle in the cells its box overlaps; returns the cell states (EMPTY,
-/// MIXED, or a triangle whose key all of the cell's triangles share).
-fn register(mesh: &Mesh, grid: &Grid, keys: &[u64]) -> Vec<u32> {
-    let cells: Vec<AtomicU32> = (0..grid.cells())
-        .into_par_iter()
-        .map(|_| AtomicU32::new(EMPTY))
-        .collect();
-    let add = |c: usize, t: u32| {
-        let cell = &cells[c];
-        if keys[t as usize] == NO_KEY {
-            cell.store(MIXED, Ordering::Relaxed);
-            return;
-        }
-        loop {
-            let cur = cell.load(Ordering::Relaxed);
-            if cur == MIXED || (cur != EMPTY && keys[cur as usize] == keys[t as usize]) {
-                return;
-            }
-            if cur != EMPTY {
-                cell.store(MIXED, Ordering::Relaxed);
-                return;
-            }
-            if cell
-                .compare_exchange(EMPTY, t, Ordering::Relaxed, Ordering::Relaxed)
-                .is_ok()
-            {
-                return;
-            }
-        }
-    };
-    // Consecutive triangles mostly share cell and patch: skip the atomics then (the cell already
-    // holds that patch, or is mixed, which adding an equal key does not change).
-    const CHUNK: usize = 4096;
-    let n = mesh.triangles.len();
-    (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|chunk| {
-        let mut last = (usize::MAX, NO_KEY);
-        for t in (chunk * CHUNK) as u32..((chunk + 1) * CHUNK).min(n) as u32 {
-            let (lo, hi) = grid.range(mesh, mesh.triangles[t as usize]);
-            for z in lo[2]..=hi[2] {
-                for y in lo[1]..=hi[1] {
-                    for x in lo[0]..=hi[0] {
-                        let c = grid.index([x, y, z]);
-                        let k = keys[t as usize];
-                        if (c, k) != last || k == NO_KEY {
-                            add(c, t);
-                            last = (c, k);
-                        }
-                    }
-                }
-            }
-        }
-    });
-    cells.into_iter().map(AtomicU32::into_inner).collect()
-}
-
-/// Replaces each pure cell's representative triangle by a dense id of its patch key, so that
-/// equal patches compare as equal integers.
-fn patch_ids(mut state: Vec<u32>, keys: &[u64]) -> Vec<u32> {
-    let mut distinct: Vec<u64> = state
-        .par_iter()
-        .filter(|&&s| s < MIXED)
-        .map(|&s| keys[s as usize])
-        .collect();
-    distinct.par_sort_unstable();
-    distinct.dedup();
-    state.par_iter_mut().filter(|s| **s < MIXED).for_each(|s| {
-        *s = distinct.partition_point(|k| *k < keys[*s as usize]) as u32;
-    });
-    state
-}
-
 /// Per cell, the combined state of all cells within `k` (Chebyshev): EMPTY, one patch id, or
 /// MIXED. The combination is associative, so three 1D passes do it.
+#[cfg(test)]
 fn dilate_states(grid: &Grid, state: Vec<u32>, k: usize) -> Vec<u32> {
     let combine = |a: u32, b: u32| match (a, b) {
         (EMPTY, x) | (x, EMPTY) => x,
@@ -658,7 +448,7 @@ fn dilate_flags(grid: &Grid, flags: Vec<bool>, k: usize) -> Vec<bool> {
 /// Separable box filter of radius `k` with an associative, commutative `combine` whose
 /// identity is `none`: along x within rows, along y within z-slabs, along z across slabs (the
 /// inner loops always run over contiguous x).
-fn dilate<T: Copy + Send + Sync>(
+pub(crate) fn dilate<T: Copy + Send + Sync>(
     grid: &Grid,
     v: Vec<T>,
     k: usize,

@@ -1,0 +1,498 @@
+//! The certificate's neighbourhood part on *runs* of triangles instead of a per-triangle cell
+//! grid (session 9, docs/textures.md "The flat-patch certificate").
+//!
+//! A run is a maximal stretch of at most [`RUN_LEN`] consecutive triangles with one patch key,
+//! with the exact box of their corners. Meshes whose triangle order follows the surface (grids,
+//! remeshed output) give small runs, and most of them lie in the middle of a flat patch: then
+//! every run within reach has the same key, which a coarse grid of the runs (cells of `R`)
+//! shows for the whole run at once, and none of its triangles is read again. Only the runs near
+//! another key (the bands along sharp edges, non-flat triangles) are looked at triangle by
+//! triangle, against the short list of their *foreign* runs (another key, or none) within
+//! reach, with the exact box distances:
+//! - a triangle is **flagged** (its pairs are tested) when a foreign run's box is within `2D` of
+//!   its box on every axis: otherwise every triangle within `2D` has its own key, which is what
+//!   the flat-patch argument needs (see `guard_cert`);
+//! - a vertex's ray may be **skipped** when it is a corner of a keyed triangle `T` and no
+//!   foreign run's box meets the ray's (padded) segment box: every triangle the ray could hit
+//!   then has `T`'s key, lies in `T`'s plane through the vertex, which the ray crosses at
+//!   `t = 0` (no hit). A vertex is cast as soon as one of its triangles cannot skip it
+//!   (conservative: casting is always exact).
+//!
+//! Nothing here needs a premise on the mesh beyond the keys' own (`guard_cert`); a shuffled
+//! triangle order only makes the runs short and the boxes large (more work, same answer).
+
+use rayon::prelude::*;
+use solidtex_mesh::{Mesh, Progress, Vec3};
+
+use crate::guard::Rays;
+use crate::guard_cert::{Grid, NO_KEY, dilate};
+use crate::stage::Field;
+
+/// Most triangles per run: longer runs mean fewer boxes but coarser ones (a run near an edge is
+/// looked at triangle by triangle as a whole).
+pub(crate) const RUN_LEN: usize = 32;
+/// Run-grid cells per reach `R`: finer cells leave fewer runs near another key to be looked
+/// at triangle by triangle, at more cells to dilate.
+const CELLS_PER_REACH: f32 = 2.0;
+/// Run-grid state: no run in the cell.
+const EMPTY: u64 = u64::MAX - 2;
+/// Run-grid state: runs of several keys, or of none. (`NO_KEY` itself.)
+const MIXED: u64 = NO_KEY;
+
+/// A run of consecutive triangles `start..end` sharing `key`, and their box.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Run {
+    pub lo: Vec3,
+    pub hi: Vec3,
+    pub key: u64,
+    pub start: u32,
+    pub end: u32,
+}
+
+/// The runs of `keys` (per triangle) on `mesh`, in triangle order, each at most `max_extent`
+/// wide (consecutive triangles need not be neighbours: a grid's next row starts at the far side).
+pub(crate) fn runs(mesh: &Mesh, keys: &[u64], max_extent: f32) -> Vec<Run> {
+    const CHUNK: usize = 4096;
+    let per_chunk: Vec<Vec<Run>> = mesh
+        .triangles
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(c, tris)| {
+            let mut out = Vec::with_capacity(tris.len() / RUN_LEN + 8);
+            let base = c * CHUNK;
+            let mut cur: Option<Run> = None;
+            for (i, tri) in tris.iter().enumerate() {
+                let t = (base + i) as u32;
+                let [a, b, d] = tri.map(|v| mesh.positions[v as usize]);
+                let (lo, hi) = (a.min(b).min(d), a.max(b).max(d));
+                let key = keys[t as usize];
+                match &mut cur {
+                    Some(r)
+                        if r.key == key
+                            && (t - r.start) < RUN_LEN as u32
+                            && (r.hi.max(hi) - r.lo.min(lo)).max_element() <= max_extent =>
+                    {
+                        r.lo = r.lo.min(lo);
+                        r.hi = r.hi.max(hi);
+                        r.end = t + 1;
+                    }
+                    _ => {
+                        out.extend(cur.take());
+                        cur = Some(Run {
+                            lo,
+                            hi,
+                            key,
+                            start: t,
+                            end: t + 1,
+                        });
+                    }
+                }
+            }
+            out.extend(cur);
+            out
+        })
+        .collect();
+    per_chunk.concat()
+}
+
+/// What [`classify`] leaves for the exact queries.
+pub(crate) struct Classes {
+    /// Triangles whose pairs must be tested, ascending.
+    pub flagged: Vec<u32>,
+    /// Per vertex: cast its ray (empty without `rays`).
+    pub ray_needed: Vec<bool>,
+    /// Triangles the cast rays can reach, ascending.
+    pub support: Vec<u32>,
+}
+
+/// Whether boxes `a` and `b` are within `r` of each other on every axis (`pad` absorbs the
+/// rounding of the comparison: `false` means they are more than `r` apart on some axis).
+#[inline]
+fn within(a: (Vec3, Vec3), b: (Vec3, Vec3), r: f32) -> bool {
+    let e = Vec3::splat(r);
+    (b.0.cmple(a.1 + e) & a.0.cmple(b.1 + e)).all()
+}
+
+/// Flags triangles and rays from the runs (module docs). `pair_reach` is `2D`, `reach` the
+/// longest ray (`≥ pair_reach` not required), `pad` a few ulps of the largest coordinate.
+pub(crate) fn classify(
+    mesh: &Mesh,
+    field: &Field,
+    runs: &[Run],
+    pair_reach: f32,
+    reach: f32,
+    rays: Option<&Rays>,
+    progress: &dyn Progress,
+) -> Classes {
+    let reach = reach.max(pair_reach);
+    let grid = Grid::new(mesh, reach, CELLS_PER_REACH);
+    let pad = grid.pad;
+    let k = grid.radius(reach);
+    let range = |lo: Vec3, hi: Vec3| {
+        let p = Vec3::splat(pad);
+        (grid.coord(lo - p), grid.coord(hi + p))
+    };
+    // The runs registered in each cell (those whose padded box meets it), ascending, by a
+    // counting sort; and each cell's state (EMPTY, the one key of its runs, or MIXED).
+    let ranges: Vec<([usize; 3], [usize; 3])> = runs
+        .par_iter()
+        .with_min_len(1024)
+        .map(|r| range(r.lo, r.hi))
+        .collect();
+    let cells_of = |(lo, hi): ([usize; 3], [usize; 3])| {
+        let grid = &grid;
+        (lo[2]..=hi[2]).flat_map(move |z| {
+            (lo[1]..=hi[1]).flat_map(move |y| (lo[0]..=hi[0]).map(move |x| grid.index([x, y, z])))
+        })
+    };
+    let mut starts = vec![0u32; grid.cells() + 1];
+    let mut state = vec![EMPTY; grid.cells()];
+    for (r, &rg) in runs.iter().zip(&ranges) {
+        for c in cells_of(rg) {
+            starts[c + 1] += 1;
+            state[c] = match state[c] {
+                EMPTY => r.key,
+                s if s == r.key => s,
+                _ => MIXED,
+            };
+        }
+    }
+    for c in 0..grid.cells() {
+        starts[c + 1] += starts[c];
+    }
+    let mut fill = starts.clone();
+    let mut entries = vec![0u32; starts[grid.cells()] as usize];
+    for (i, &rg) in ranges.iter().enumerate() {
+        for c in cells_of(rg) {
+            entries[fill[c] as usize] = i as u32;
+            fill[c] += 1;
+        }
+    }
+    drop((fill, ranges));
+    let cell_runs = |c: usize| &entries[starts[c] as usize..starts[c + 1] as usize];
+    let combine = |a: u64, b: u64| match (a, b) {
+        (EMPTY, x) | (x, EMPTY) => x,
+        (a, b) if a == b => a,
+        _ => MIXED,
+    };
+    progress.phase("guard: certificate: run window", None);
+    let pair_r = pair_reach * 1.001 + 2.0 * pad;
+    // Per cell, the combined state of the cells within the pair reach and within the ray reach
+    // (`kp ≤ k`; windows compose): a run whose cells all see only its own key there has no
+    // foreign run within that reach.
+    let kp = grid.radius(pair_r).min(k);
+    let pair_window = dilate(&grid, state.clone(), kp, EMPTY, combine);
+    let window = dilate(&grid, pair_window.clone(), k - kp, EMPTY, combine);
+    progress.phase("guard: certificate: near runs", None);
+    // Per uncertified run: its flagged triangles, the vertices it cannot clear, and the box of
+    // those vertices' segments.
+    type Out = (Vec<u32>, Vec<u32>, Option<(Vec3, Vec3)>);
+    let per_run: Vec<(u32, Out)> = runs
+        .par_iter()
+        .enumerate()
+        .with_min_len(64)
+        .filter_map(|(i, r)| {
+            let (lo, hi) = range(r.lo, r.hi);
+            let (mut pure, mut pair_pure) = (r.key != NO_KEY, r.key != NO_KEY);
+            for z in lo[2]..=hi[2] {
+                for y in lo[1]..=hi[1] {
+                    for x in lo[0]..=hi[0] {
+                        let c = grid.index([x, y, z]);
+                        pure &= window[c] == r.key;
+                        pair_pure &= pair_window[c] == r.key;
+                    }
+                }
+            }
+            if pure {
+                return None;
+            }
+            // The foreign runs (another key, or none) whose boxes meet `b`: only cells that
+            // are not pure with this key can hold one.
+            let foreign = |b: (Vec3, Vec3)| -> Vec<(Vec3, Vec3)> {
+                let (lo, hi) = range(b.0, b.1);
+                let mut found: Vec<u32> = Vec::new();
+                for z in lo[2]..=hi[2] {
+                    for y in lo[1]..=hi[1] {
+                        for x in lo[0]..=hi[0] {
+                            let c = grid.index([x, y, z]);
+                            if state[c] == r.key || state[c] == EMPTY {
+                                continue;
+                            }
+                            for &s in cell_runs(c) {
+                                let o = &runs[s as usize];
+                                if (o.key != r.key || o.key == NO_KEY)
+                                    && within(b, (o.lo, o.hi), 0.0)
+                                {
+                                    found.push(s);
+                                }
+                            }
+                        }
+                    }
+                }
+                found.sort_unstable();
+                found.dedup();
+                found
+                    .iter()
+                    .map(|&s| (runs[s as usize].lo, runs[s as usize].hi))
+                    .collect()
+            };
+            let mut flagged = Vec::new();
+            let near = match r.key {
+                _ if pair_pure || r.key == NO_KEY => Vec::new(),
+                _ => foreign((r.lo - Vec3::splat(pair_r), r.hi + Vec3::splat(pair_r))),
+            };
+            if r.key == NO_KEY || !near.is_empty() {
+                for t in r.start..r.end {
+                    let [a, b, c] = mesh.triangles[t as usize].map(|v| mesh.positions[v as usize]);
+                    let tb = (a.min(b).min(c), a.max(b).max(c));
+                    if r.key == NO_KEY || near.iter().any(|&o| within(tb, o, pair_r)) {
+                        flagged.push(t);
+                    }
+                }
+            }
+            let mut needed = Vec::new();
+            let mut reach_box: Option<(Vec3, Vec3)> = None;
+            if let Some(rays) = rays {
+                // The run's corners and their segments; only the foreign runs meeting the hull
+                // of those segments can stop one.
+                let mut corners: Vec<u32> = (r.start..r.end)
+                    .flat_map(|t| mesh.triangles[t as usize])
+                    .collect();
+                corners.sort_unstable();
+                corners.dedup();
+                let segs: Vec<(u32, (Vec3, Vec3))> = corners
+                    .iter()
+                    .filter_map(|&v| Some((v, segment_box(mesh, field, rays, v as usize, pad)?)))
+                    .collect();
+                let hull = segs.iter().fold(None, |h: Option<(Vec3, Vec3)>, &(_, s)| {
+                    Some(h.map_or(s, |h| (h.0.min(s.0), h.1.max(s.1))))
+                });
+                let hit = match hull {
+                    Some(h) if r.key != NO_KEY => foreign(h),
+                    _ => Vec::new(),
+                };
+                for (v, seg) in segs {
+                    if r.key == NO_KEY || hit.iter().any(|&o| within(seg, o, 0.0)) {
+                        needed.push(v);
+                        reach_box = Some(match reach_box {
+                            Some((l, h)) => (l.min(seg.0), h.max(seg.1)),
+                            None => seg,
+                        });
+                    }
+                }
+            }
+            Some((i as u32, (flagged, needed, reach_box)))
+        })
+        .collect();
+    let flagged: Vec<u32> = per_run
+        .iter()
+        .flat_map(|(_, o)| o.0.iter().copied())
+        .collect();
+    let Some(_) = rays else {
+        return Classes {
+            flagged,
+            ray_needed: Vec::new(),
+            support: Vec::new(),
+        };
+    };
+    let mut ray_needed = vec![false; mesh.positions.len()];
+    for (_, o) in &per_run {
+        for &v in &o.1 {
+            ray_needed[v as usize] = true;
+        }
+    }
+    progress.phase("guard: certificate: ray support", None);
+    // The rays' BVH: every triangle whose box meets the segment box of an uncertified run's
+    // rays (a ray can only hit a triangle whose box meets its segment's).
+    // A ray cast from a run of key K starts in K's plane and leaves it at t = 0: the triangles
+    // of K cannot give it a hit (t ≥ eps) and stay out of its support.
+    let mut support: Vec<u32> = per_run
+        .par_iter()
+        .filter_map(|&(r, ref o)| Some((runs[r as usize].key, o.2?)))
+        .flat_map_iter(|(own, seg)| {
+            let (lo, hi) = range(seg.0, seg.1);
+            let mut near: Vec<u32> = Vec::new();
+            for z in lo[2]..=hi[2] {
+                for y in lo[1]..=hi[1] {
+                    for x in lo[0]..=hi[0] {
+                        for &s in cell_runs(grid.index([x, y, z])) {
+                            let o = &runs[s as usize];
+                            if (o.key != own || own == NO_KEY) && within(seg, (o.lo, o.hi), 0.0) {
+                                near.push(s);
+                            }
+                        }
+                    }
+                }
+            }
+            near.sort_unstable();
+            near.dedup();
+            let mut tris = Vec::new();
+            for s in near {
+                let o = &runs[s as usize];
+                for t in o.start..o.end {
+                    let [a, b, c] = mesh.triangles[t as usize].map(|v| mesh.positions[v as usize]);
+                    if within(seg, (a.min(b).min(c), a.max(b).max(c)), 0.0) {
+                        tris.push(t);
+                    }
+                }
+            }
+            tris
+        })
+        .collect();
+    support.par_sort_unstable();
+    support.dedup();
+    Classes {
+        flagged,
+        ray_needed,
+        support,
+    }
+}
+
+/// The box of vertex `v`'s ray segment (exactly the one pass 1 casts), padded for the rounding
+/// of its far end and of the hit test; `None` when `v` casts none.
+#[inline]
+fn segment_box(
+    mesh: &Mesh,
+    field: &Field,
+    rays: &Rays,
+    v: usize,
+    pad: f32,
+) -> Option<(Vec3, Vec3)> {
+    let ray = rays.ray(field, v)?;
+    let p = mesh.positions[v];
+    let q = p + ray.dir * ray.t_max;
+    let e = Vec3::splat(pad + 1e-4 * ray.t_max.abs());
+    Some((p.min(q) - e, p.max(q) + e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use solidtex_mesh::primitives;
+
+    /// Box of triangle `t`'s corners.
+    fn tri_box(mesh: &Mesh, t: usize) -> (Vec3, Vec3) {
+        let [a, b, c] = mesh.corners(t);
+        (a.min(b).min(c), a.max(b).max(c))
+    }
+
+    /// Two boxes 0.3 mm apart (their facing faces are different patches within the pair reach),
+    /// part of the triangle order reversed (runs then jump across the mesh), some triangles
+    /// without a key. The run classification must flag every triangle that has a triangle of
+    /// another key (or none) within the pair reach, cast every ray whose segment meets a
+    /// triangle of another key than each of its vertex's triangles, and put in the support every
+    /// triangle a cast ray's segment box meets: the per-triangle rule, by brute force.
+    #[test]
+    fn runs_cover_the_per_triangle_rule() {
+        let a = primitives::box_mesh(Vec3::ZERO, Vec3::splat(8.0), 20);
+        let mut mesh = a.clone();
+        let base = a.positions.len() as u32;
+        let shift = Vec3::new(8.3, 0.7, -0.4);
+        mesh.positions
+            .extend(a.positions.iter().map(|p| *p + shift));
+        mesh.triangles
+            .extend(a.triangles.iter().map(|t| t.map(|v| v + base)));
+        let n = mesh.triangles.len();
+        mesh.triangles[n / 3..n / 2].reverse();
+        let keys: Vec<u64> = (0..n)
+            .map(|t| {
+                let [p, q, r] = mesh.corners(t);
+                let axis = (0..3).find(|&i| p[i] == q[i] && p[i] == r[i]).unwrap();
+                if t % 997 == 5 {
+                    NO_KEY
+                } else {
+                    (axis as u64) << 32 | p[axis].to_bits() as u64
+                }
+            })
+            .collect();
+        let centre = |v: usize| {
+            if (v as u32) < base {
+                Vec3::splat(4.0)
+            } else {
+                Vec3::splat(4.0) + shift
+            }
+        };
+        let nv = mesh.positions.len();
+        let field = Field {
+            directions: (0..nv)
+                .map(|v| (mesh.positions[v] - centre(v)).normalize())
+                .collect(),
+            heights: (0..nv)
+                .map(|v| if v % 3 == 0 { -0.25 } else { 0.25 })
+                .collect(),
+            weights: vec![1.0; nv],
+            bed_z: None,
+        };
+        let rays = Rays {
+            max_abs: 0.25,
+            min_wall: 0.8,
+            min_gap: 0.05,
+        };
+        let (pair_reach, reach) = (0.5, 1.1);
+        let runs = runs(&mesh, &keys, 0.5 * reach);
+        let got = classify(
+            &mesh,
+            &field,
+            &runs,
+            pair_reach,
+            reach,
+            Some(&rays),
+            &solidtex_mesh::NoProgress,
+        );
+        let boxes: Vec<(Vec3, Vec3)> = (0..n).map(|t| tri_box(&mesh, t)).collect();
+        let flagged: std::collections::HashSet<u32> = got.flagged.iter().copied().collect();
+        let support: std::collections::HashSet<u32> = got.support.iter().copied().collect();
+        for t in 0..n {
+            let want = keys[t] == NO_KEY
+                || (0..n).any(|f| {
+                    (keys[f] != keys[t] || keys[f] == NO_KEY)
+                        && within(boxes[t], boxes[f], pair_reach)
+                });
+            if want {
+                assert!(flagged.contains(&(t as u32)), "triangle {t} not flagged");
+            }
+        }
+        // Incident triangles per vertex.
+        let mut star = vec![Vec::new(); nv];
+        for (t, tri) in mesh.triangles.iter().enumerate() {
+            for &v in tri {
+                star[v as usize].push(t);
+            }
+        }
+        let grid = Grid::new(&mesh, reach, CELLS_PER_REACH);
+        let mut cast = 0;
+        for (v, around) in star.iter().enumerate() {
+            let Some(seg) = segment_box(&mesh, &field, &rays, v, grid.pad) else {
+                continue;
+            };
+            let clear = around.iter().any(|&t| {
+                keys[t] != NO_KEY
+                    && (0..n).all(|f| keys[f] == keys[t] || !within(seg, boxes[f], 0.0))
+            });
+            if !clear {
+                assert!(got.ray_needed[v], "vertex {v} must cast");
+            }
+            if got.ray_needed[v] {
+                cast += 1;
+                // A triangle of a patch whose plane holds `v` gives no hit at t ≥ eps.
+                let planes: Vec<u64> = around
+                    .iter()
+                    .map(|&t| keys[t])
+                    .filter(|&k| k != NO_KEY)
+                    .collect();
+                for f in 0..n {
+                    if within(seg, boxes[f], 0.0) && !planes.contains(&keys[f]) {
+                        assert!(support.contains(&(f as u32)), "{f} not in {v}'s support");
+                    }
+                }
+            }
+        }
+        // Not vacuous: the facing faces are flagged and cast, the far faces are not.
+        assert!(cast > 0 && cast < nv / 2, "{cast} of {nv}");
+        let f = got.flagged.len();
+        assert!(f > 0 && f < n / 2, "{f} of {n} flagged");
+        let mut sorted = got.flagged.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, got.flagged);
+    }
+}
