@@ -404,6 +404,16 @@ fn run_words(start: u32, len: u32) -> impl Iterator<Item = (usize, u64)> {
 
 /// Whether any of `len` consecutive bits from `start` is set.
 fn any_in_run(bits: &[u64], start: u32, len: u32) -> bool {
+    // Runs within one word (most of the box tests' rows) without the word iterator.
+    let (w, lo) = ((start >> 6) as usize, start & 63);
+    if lo + len <= 64 {
+        let m = if len == 64 {
+            u64::MAX
+        } else {
+            ((1u64 << len) - 1) << lo
+        };
+        return bits[w] & m != 0;
+    }
     run_words(start, len).any(|(w, m)| bits[w] & m != 0)
 }
 
@@ -624,6 +634,19 @@ mod tests {
             (130, 126, false),
         ] {
             assert_eq!(any_in_run(&bits, start, len), any, "{start} {len}");
+        }
+        // Every run within, across and ending at word boundaries, against bit-by-bit tests.
+        let mut sparse = vec![0u64; 4];
+        for i in [3u32, 63, 64, 130, 191, 200] {
+            sparse[(i >> 6) as usize] |= 1 << (i & 63);
+        }
+        for b in [&bits, &sparse] {
+            for start in 0..256u32 {
+                for len in 0..=(256 - start).min(140) {
+                    let want = (start..start + len).any(|i| bit(b, i));
+                    assert_eq!(any_in_run(b, start, len), want, "{start} {len}");
+                }
+            }
         }
     }
 }

@@ -2,7 +2,8 @@
 //! compiler turns into SIMD instructions on any target (no intrinsics). The arithmetic passes
 //! read as plain formulas on `F8` values. The hottest loops (normal accumulation, ball sums)
 //! also have a copy compiled with AVX2 enabled, chosen at run time ([`avx2`]): on SSE2 each
-//! `F8` operation is two 4-lane instructions, on AVX2 one.
+//! `F8` operation is two 4-lane instructions, on AVX2 one. Only the lane transposes of the
+//! normal pass's AVX2 copy use intrinsics ([`avx2_lanes`]): they move data, never compute.
 
 // Index loops over the lanes are the form the vectoriser reliably turns into SIMD.
 #![allow(clippy::needless_range_loop)]

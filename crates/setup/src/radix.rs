@@ -1,10 +1,12 @@
 //! The stable radix sort of the band's candidates and of the surfel entries, split over threads.
 //!
 //! Both sorts were sequential sections of the stage (about 7 ms of its ~100 ms wall time on the
-//! 2 M-vertex cube). Each pass is split over contiguous ranges of digits of about equal counts:
-//! a group's output is one contiguous slice, so the groups write disjoint memory with no shared
-//! writes, and each reads the whole input in order (stable). Same result as one thread, bit
-//! for bit.
+//! 2 M-vertex cube). Each pass splits the input into one contiguous range per thread (a
+//! **group**): the groups count their digits, and the output is cut, digit by digit and within
+//! a digit group by group, into disjoint slices, so each group scatters its own range into its
+//! own slices with no shared writes, and the order of equal digits is the input order (stable).
+//! Same result as one thread, bit for bit; every entry is read twice per pass whatever the
+//! number of threads.
 
 use rayon::prelude::*;
 
@@ -29,31 +31,31 @@ pub(crate) fn sort_parts_by_high_word(parts: &[Vec<u64>], bits: u32) -> Vec<u64>
     sort_in_groups(&slices, bits, groups_for(n))
 }
 
-/// Digit groups (threads) for `n` entries.
+/// Input groups (threads) for `n` entries.
 fn groups_for(n: usize) -> usize {
     rayon::current_num_threads().min(n / MIN_PER_GROUP).max(1)
 }
 
-/// The sort of the concatenated `parts` (`bits > 0`) with each scatter split into `groups`
-/// digit ranges.
+/// The sort of the concatenated `parts` (`bits > 0`) with each pass split into `groups`
+/// contiguous input ranges.
 fn sort_in_groups(parts: &[&[u64]], bits: u32, groups: usize) -> Vec<u64> {
     let passes = bits.div_ceil(MAX_DIGIT_BITS);
     let digit_bits = bits.div_ceil(passes);
     let mask = (1u64 << digit_bits) - 1;
-    let pass = |parts: &[&[u64]], out: &mut [u64], p: u32| {
+    let pass = |input: &[Vec<&[u64]>], out: &mut [u64], p: u32| {
         let shift = 32 + p * digit_bits;
         let digit = move |x: u64| ((x >> shift) & mask) as usize;
-        let starts = digit_starts(parts, 1 << digit_bits, digit);
-        scatter(parts, out, &starts, groups, digit);
+        scatter(input, out, 1 << digit_bits, digit);
     };
     let mut out = zeroed(parts.iter().map(|s| s.len()).sum());
-    pass(parts, &mut out, 0);
+    pass(&split_parts(parts, groups), &mut out, 0);
     if passes == 1 {
         return out;
     }
     let mut tmp = zeroed(out.len());
     for p in 1..passes {
-        pass(&chunks(&out, groups), &mut tmp, p);
+        let input: Vec<Vec<&[u64]>> = chunks(&out, groups).into_iter().map(|c| vec![c]).collect();
+        pass(&input, &mut tmp, p);
         std::mem::swap(&mut out, &mut tmp);
     }
     out
@@ -72,91 +74,82 @@ fn chunks(v: &[u64], groups: usize) -> Vec<&[u64]> {
     v.chunks(v.len().div_ceil(groups).max(1)).collect()
 }
 
-/// Where each digit's entries start in the output (`digits + 1` entries, the last the total).
-/// Counted per part in parallel, then summed: integer counts, any split gives the same.
-fn digit_starts(
-    parts: &[&[u64]],
+/// `parts` (in order) cut into `groups` runs of consecutive parts of about equal entry counts.
+fn split_parts<'a>(parts: &[&'a [u64]], groups: usize) -> Vec<Vec<&'a [u64]>> {
+    let n: usize = parts.iter().map(|s| s.len()).sum();
+    let mut out: Vec<Vec<&[u64]>> = vec![Vec::new(); groups];
+    let mut before = 0;
+    for part in parts {
+        // The group of the part's first entry.
+        let g = (before * groups / n.max(1)).min(groups - 1);
+        out[g].push(part);
+        before += part.len();
+    }
+    out
+}
+
+/// One stable counting-sort pass of the concatenated groups of parts into `out`: each group
+/// counts its digits; `out` is cut into one slice per (digit, group), digit-major, so each
+/// group scatters its entries, in order, into its own slices.
+fn scatter(
+    input: &[Vec<&[u64]>],
+    out: &mut [u64],
     digits: usize,
     digit: impl Fn(u64) -> usize + Sync,
-) -> Vec<usize> {
-    let count = |mut c: Vec<usize>, part: &&[u64]| {
-        for &x in *part {
-            c[digit(x)] += 1;
+) {
+    let count = |group: &Vec<&[u64]>| {
+        let mut c = vec![0usize; digits];
+        for part in group {
+            for &x in *part {
+                c[digit(x)] += 1;
+            }
         }
         c
     };
-    let mut counts = if parts.len() > 1 {
-        parts
-            .par_iter()
-            .fold(|| vec![0usize; digits], count)
-            .reduce_with(|mut a, b| {
-                a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
-                a
-            })
-            .expect("more than one part")
+    let counts: Vec<Vec<usize>> = if input.len() > 1 {
+        input.par_iter().map(count).collect()
     } else {
-        parts.iter().fold(vec![0usize; digits], count)
+        input.iter().map(count).collect()
     };
-    let mut sum = 0;
-    for c in &mut counts {
-        (*c, sum) = (sum, sum + *c);
-    }
-    counts.push(sum);
-    counts
-}
-
-/// One stable counting-sort pass from the concatenated `parts` into `out`: the digits are cut
-/// into `groups` contiguous ranges of about `out.len() / groups` entries each; a group scans
-/// all of the input in order and writes only its digits, into its own slice of `out`.
-fn scatter(
-    parts: &[&[u64]],
-    out: &mut [u64],
-    starts: &[usize],
-    groups: usize,
-    digit: impl Fn(u64) -> usize + Sync,
-) {
-    let (digits, n) = (starts.len() - 1, out.len());
-    // Digit `cuts[g]` is the first of group `g`: the first whose start reaches its share.
-    let mut cuts: Vec<usize> = (0..groups)
-        .map(|g| starts.partition_point(|&s| s < g * n / groups).min(digits))
-        .collect();
-    cuts[0] = 0;
-    cuts.push(digits);
-    let mut slices = Vec::with_capacity(groups);
-    let mut rest = out;
-    for g in 0..groups {
-        let len = starts[cuts[g + 1]] - starts[cuts[g]];
-        let (head, tail) = rest.split_at_mut(len);
-        slices.push((cuts[g], cuts[g + 1], head));
-        rest = tail;
-    }
-    let fill = |(lo, hi, slice): (usize, usize, &mut [u64])| {
-        let base = starts[lo];
-        let mut next: Vec<usize> = starts[lo..hi].iter().map(|&s| s - base).collect();
-        for part in parts {
-            if lo == 0 && hi == digits {
-                for &x in *part {
-                    let d = digit(x);
-                    slice[next[d]] = x;
-                    next[d] += 1;
-                }
-                continue;
-            }
+    if let [group] = input {
+        // One group: plain offsets into `out`.
+        let mut next = counts[0].clone();
+        let mut sum = 0;
+        for c in &mut next {
+            (*c, sum) = (sum, sum + *c);
+        }
+        for part in group {
             for &x in *part {
-                // Digits below `lo` wrap to huge values: one test for both ends.
-                let d = digit(x).wrapping_sub(lo);
-                if d < next.len() {
-                    slice[next[d]] = x;
-                    next[d] += 1;
-                }
+                let d = digit(x);
+                out[next[d]] = x;
+                next[d] += 1;
+            }
+        }
+        return;
+    }
+    let mut slices: Vec<Vec<&mut [u64]>> = (0..input.len())
+        .map(|_| Vec::with_capacity(digits))
+        .collect();
+    let mut rest = out;
+    for d in 0..digits {
+        for (g, c) in counts.iter().enumerate() {
+            let (head, tail) = rest.split_at_mut(c[d]);
+            slices[g].push(head);
+            rest = tail;
+        }
+    }
+    assert!(rest.is_empty(), "the counts cover the output");
+    let fill = |(group, mut slices): (&Vec<&[u64]>, Vec<&mut [u64]>)| {
+        let mut next = vec![0usize; digits];
+        for part in group {
+            for &x in *part {
+                let d = digit(x);
+                slices[d][next[d]] = x;
+                next[d] += 1;
             }
         }
     };
-    if groups > 1 {
-        slices.into_par_iter().for_each(fill);
-    } else {
-        slices.into_iter().for_each(fill);
-    }
+    input.par_iter().zip(slices).for_each(fill);
 }
 
 #[cfg(test)]

@@ -55,14 +55,15 @@ pub(crate) fn smooth_near_features(
     max_edge: f64,
     progress: &dyn Progress,
 ) -> (usize, usize) {
-    let narrow = true;
+    let shortcuts = true;
     smooth(
-        mesh, normals, features, blocks, radius, max_edge, progress, narrow,
+        mesh, normals, features, blocks, radius, max_edge, progress, shortcuts,
     )
 }
 
-/// [`smooth_near_features`], with the band narrowed to the cells the averaging reads or not
-/// (the same result; the tests compare both).
+/// [`smooth_near_features`], with or without the `shortcuts`: the band narrowed to the cells
+/// the averaging reads, and the short face test of [`tight_entries`] (the same result; the
+/// tests compare both).
 #[allow(clippy::too_many_arguments)]
 fn smooth(
     mesh: &Mesh,
@@ -72,7 +73,7 @@ fn smooth(
     radius: f32,
     max_edge: f64,
     progress: &dyn Progress,
-    narrow: bool,
+    shortcuts: bool,
 ) -> (usize, usize) {
     if features.is_empty() || radius.is_nan() || radius <= 0.0 {
         return (0, 0);
@@ -84,13 +85,13 @@ fn smooth(
     let dist2 = feature_distances2(mesh, &band, &feature_grid, radius);
     let limit2 = 4.0 * radius * radius;
     let active = cells.active(&dist2, limit2);
-    if narrow {
+    if shortcuts {
         let active_cells: Vec<u32> = active.iter().map(|&w| cells.cell(w)).collect();
         band.narrow(&active_cells);
     }
     progress.phase("smoothing: surfels", None);
     let any_large = max_edge > 0.5 * radius as f64;
-    let faces = Faces::build(mesh, &band, blocks, radius, any_large);
+    let faces = Faces::build(mesh, &band, blocks, radius, any_large, shortcuts);
     progress.phase("smoothing: average", Some(band.candidates.len() as u64));
     let smoothed = average(
         mesh, normals, &band, &faces, &cells, &active, &dist2, radius,
@@ -137,6 +138,8 @@ fn write_directions_in(normals: &mut [Vec3], smoothed: &[(u32, Vec3)], groups: u
 struct Faces {
     /// Surfels in band-cell order.
     surfels: Vec<Surfel>,
+    /// The same, one array per coordinate (the AVX2 gather reads eight at a time).
+    soa: Surfels,
     /// Band cell index → range of its surfels.
     ranges: SurfelIndex,
     /// Faces wider than `R/2`, with their ids (only in meshes coarser than `R/2`).
@@ -202,6 +205,100 @@ impl Surfels {
             v.truncate(start + n);
         }
     }
+    /// The records' centroids and normals as arrays (filled in parallel).
+    fn of(src: &[Surfel]) -> Self {
+        let mut out = Surfels::default();
+        for v in out.c.iter_mut().chain(&mut out.n) {
+            v.resize(src.len(), 0.0);
+        }
+        const STEP: usize = 4096;
+        let [cx, cy, cz] = out.c.each_mut().map(|v| v.par_chunks_mut(STEP));
+        let [nx, ny, nz] = out.n.each_mut().map(|v| v.par_chunks_mut(STEP));
+        (src.par_chunks(STEP), cx, cy, cz, nx, ny, nz)
+            .into_par_iter()
+            .for_each(|(src, cx, cy, cz, nx, ny, nz)| {
+                for (i, s) in src.iter().enumerate() {
+                    (cx[i], cy[i], cz[i]) = (s.c.x, s.c.y, s.c.z);
+                    (nx[i], ny[i], nz[i]) = (s.n.x, s.n.y, s.n.z);
+                }
+            });
+        out
+    }
+
+    /// [`Surfels::extend_kept`] of `src[range]` with `keep` = "the centroid is nearer than
+    /// `√reach2` to the box `lo..hi`" ([`box_dist2`]), eight surfels at a time: the same
+    /// comparisons on the same `f32` values, so the same surfels in the same order.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn extend_near_box_avx2(
+        &mut self,
+        src: &Surfels,
+        range: std::ops::Range<usize>,
+        (lo, hi): (Vec3, Vec3),
+        reach2: f32,
+    ) {
+        use std::arch::x86_64::*;
+        let start = self.len();
+        let end = range.end;
+        assert!(src.c.iter().chain(&src.n).all(|v| v.len() >= end));
+        for v in self.c.iter_mut().chain(&mut self.n) {
+            v.reserve(range.len() + LANES);
+        }
+        let (lov, hiv) = (
+            [lo.x, lo.y, lo.z].map(|x| _mm256_set1_ps(x)),
+            [hi.x, hi.y, hi.z].map(|x| _mm256_set1_ps(x)),
+        );
+        let (r2, zero) = (_mm256_set1_ps(reach2), _mm256_setzero_ps());
+        let mut n = 0; // kept so far
+        let mut i = range.start;
+        while i + LANES <= end {
+            // SAFETY: `i + 8 ≤ end ≤` every source array's length (asserted above).
+            let load = |v: &Vec<f32>| unsafe { _mm256_loadu_ps(v.as_ptr().add(i)) };
+            // `box_dist2`'s operations in its order: per axis `max(max(lo − p, p − hi), 0)`
+            // (`maxps` keeps its first operand exactly where it is greater, as `Vec3::max`),
+            // then `(dx² + dy²) + dz²`.
+            let d = |a: usize| {
+                let p = load(&src.c[a]);
+                let m = _mm256_max_ps(_mm256_sub_ps(lov[a], p), _mm256_sub_ps(p, hiv[a]));
+                _mm256_max_ps(m, zero)
+            };
+            let (dx, dy, dz) = (d(0), d(1), d(2));
+            let d2 = _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)),
+                _mm256_mul_ps(dz, dz),
+            );
+            let m = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(d2, r2)) as usize;
+            if m != 0 {
+                // SAFETY: the table row holds eight `u32`.
+                let idx = unsafe { _mm256_loadu_si256(COMPRESS[m].as_ptr().cast()) };
+                for (dst, from) in self
+                    .c
+                    .iter_mut()
+                    .chain(&mut self.n)
+                    .zip(src.c.iter().chain(&src.n))
+                {
+                    let v = _mm256_permutevar8x32_ps(load(from), idx);
+                    // SAFETY: `start + n + 8 ≤ start + range.len() + 8` is within the capacity
+                    // reserved above (`n ≤ i − range.start`); only the first `n` written
+                    // entries become part of the array.
+                    unsafe { _mm256_storeu_ps(dst.as_mut_ptr().add(start + n), v) };
+                }
+                n += m.count_ones() as usize;
+            }
+            i += LANES;
+        }
+        // SAFETY: the entries below `start + n` are written (above) and `f32` has no drop.
+        for v in self.c.iter_mut().chain(&mut self.n) {
+            unsafe { v.set_len(start + n) };
+        }
+        for j in i..end {
+            let c = Vec3::new(src.c[0][j], src.c[1][j], src.c[2][j]);
+            if box_dist2(c, lo, hi) < reach2 {
+                self.push(c, Vec3::new(src.n[0][j], src.n[1][j], src.n[2][j]));
+            }
+        }
+    }
+
     /// Pads to a multiple of [`LANES`] with entries too far away to count.
     fn pad(&mut self) {
         while !self.len().is_multiple_of(LANES) {
@@ -212,6 +309,32 @@ impl Surfels {
 
 /// A coordinate no query point comes near (its square stays finite in `f32`).
 const FAR: f32 = 1e18;
+
+/// For each 8-bit mask, the indices of its set bits first (ascending): the lane permutation
+/// that packs the kept lanes of a vector to its front.
+#[cfg(target_arch = "x86_64")]
+const COMPRESS: [[u32; 8]; 256] = {
+    let mut t = [[0u32; 8]; 256];
+    let mut m = 0;
+    while m < 256 {
+        let (mut k, mut b) = (0, 0);
+        while b < 8 {
+            if (m >> b) & 1 == 1 {
+                t[m][k] = b as u32;
+                k += 1;
+            }
+            b += 1;
+        }
+        m += 1;
+    }
+    t
+};
+
+/// Squared distance from `p` to the box `lo..hi` (zero inside).
+#[inline(always)]
+fn box_dist2(p: Vec3, lo: Vec3, hi: Vec3) -> f32 {
+    (lo - p).max(p - hi).max(Vec3::ZERO).length_squared()
+}
 
 impl Faces {
     /// Collects the faces with a corner in reach: small ones with their centroid in a centroid
@@ -224,6 +347,7 @@ impl Faces {
         blocks: &TriangleBlocks,
         radius: f32,
         any_large: bool,
+        shortcuts: bool,
     ) -> Self {
         let grid = &band.grid;
         let sub_inv = grid.inv * SUB;
@@ -239,12 +363,13 @@ impl Faces {
         // cell; others (and every block when there are long edges) whenever a corner may be in
         // reach.
         let tight_limit = 1.0e4 * radius;
-        let near = |b: &Aabb| {
+        let tight = |b: &Aabb| {
+            shortcuts && !any_large && b.min.abs().max(b.max.abs()).max_element() <= tight_limit
+        };
+        let near = |b: &Aabb, tight: bool| {
             if any_large {
-                return true;
-            }
-            let small = b.min.abs().max(b.max.abs()).max_element() <= tight_limit;
-            if small {
+                true
+            } else if tight {
                 band.box_may_hold_kept_centroids(b)
             } else {
                 band.box_may_reach(b)
@@ -283,11 +408,26 @@ impl Faces {
         let parts: Vec<Vec<u64>> = block_ids
             .par_chunks(64)
             .map(|bs| {
-                bs.iter()
-                    .filter(|&&b| near(&boxes[b]))
-                    .flat_map(|&b| blocks.triangles(b, triangles))
-                    .filter_map(|t| entry(t as u32))
-                    .collect()
+                let mut out = Vec::new();
+                for &b in bs {
+                    let is_tight = tight(&boxes[b]);
+                    if !near(&boxes[b], is_tight) {
+                        continue;
+                    }
+                    out.reserve(TriangleBlocks::SIZE);
+                    let faces = blocks.triangles(b, triangles);
+                    if is_tight {
+                        tight_entries(mesh, band, sub_inv, faces, &mut out);
+                        debug_assert!(blocks.triangles(b, triangles).all(|t| {
+                            let p = mesh.corners(t);
+                            let c = (p[0] + p[1] + p[2]) / 3.0;
+                            p.iter().all(|&q| (q - c).length_squared() <= large_spread2)
+                        }));
+                    } else {
+                        out.extend(faces.filter_map(|t| entry(t as u32)));
+                    }
+                }
+                out
             })
             .collect();
         // Ascending in face id already: a stable sort by key gives (key, face) order, with the
@@ -313,8 +453,10 @@ impl Faces {
             );
             (TriangleBvh::build(&sub), large_ids)
         });
+        let soa = Surfels::of(&surfels);
         Faces {
             surfels,
+            soa,
             ranges,
             large,
         }
@@ -352,6 +494,52 @@ impl Faces {
         }
         sum.as_vec3()
     }
+}
+
+/// The `(key << 32 | face)` entries of the small faces `faces` (a block without large faces,
+/// inside `|x| ≤ 10⁴·R`) with a corner in reach and their centroid in a kept centroid cell, in
+/// face order: the entries [`Faces::build`]'s general test gives there, in fewer steps. The
+/// band cell is the sub-cell index shifted by two bits: `c · (4·inv)` is `4·(c · inv)` exactly
+/// (a power-of-two scaling), and `⌊⌊4y⌋ / 4⌋ = ⌊y⌋`, with `|4y| < 2³¹` this close to the
+/// origin (`inv ≤ 1/R`).
+fn tight_entries(
+    mesh: &Mesh,
+    band: &Band,
+    sub_inv: f32,
+    faces: std::ops::Range<usize>,
+    out: &mut Vec<u64>,
+) {
+    let grid = &band.grid;
+    let (positions, class) = (&mesh.positions[..], &band.class[..]);
+    for (t, tri) in mesh.triangles[faces.clone()].iter().enumerate() {
+        let t = faces.start + t;
+        let p = tri.map(|v| positions[v as usize]);
+        let c = (p[0] + p[1] + p[2]) / 3.0;
+        let s = c * sub_inv;
+        let f = [floor_small(s.x), floor_small(s.y), floor_small(s.z)];
+        let Some(lin) = grid.index(f.map(|x| x >> 2)) else {
+            continue;
+        };
+        if !band.centroid_in_reach(lin) {
+            continue;
+        }
+        if tri.iter().all(|&v| class[v as usize] == OUTSIDE) {
+            continue;
+        }
+        let sub = f.map(|x| (x & 3) as u32);
+        let key = (lin << 6) | (sub[2] << 4) | (sub[1] << 2) | sub[0];
+        out.push(((key as u64) << 32) | t as u64);
+    }
+}
+
+/// [`band::floor`] of an `x` with `|x| < 2³⁰` (the sub-cell coordinates of a tight block,
+/// `|x| ≤ 4·10⁴`): the conversion needs no saturation.
+#[inline(always)]
+fn floor_small(x: f32) -> i32 {
+    debug_assert!(x.abs() < 1.0e9, "{x}");
+    // SAFETY: `x` is finite and far inside the `i32` range (see above).
+    let t: i32 = unsafe { x.to_int_unchecked() };
+    t - ((t as f32) > x) as i32
 }
 
 /// The surfels of any run of consecutive band cells (by linear index) as one range of the
@@ -416,49 +604,60 @@ impl SurfelIndex {
 /// `f64`), and the index of the surfels of every band cell (`key >> 6`).
 fn surfels(mesh: &Mesh, entries: &[u64], grid: &CellGrid) -> (Vec<Surfel>, SurfelIndex) {
     let key = |i: usize| (entries[i] >> 32) as u32;
+    // Per chunk, then joined: a parallel `filter` collect costs more than the scan itself.
     let mut starts: Vec<usize> = (0..entries.len())
+        .step_by(1 << 14)
+        .collect::<Vec<_>>()
         .into_par_iter()
-        .with_min_len(4096)
-        .filter(|&i| i == 0 || key(i) != key(i - 1))
-        .collect();
+        .map(|lo| {
+            let hi = (lo + (1 << 14)).min(entries.len());
+            (lo..hi)
+                .filter(|&i| i == 0 || key(i) != key(i - 1))
+                .collect::<Vec<usize>>()
+        })
+        .collect::<Vec<_>>()
+        .concat();
     starts.push(entries.len());
-    // Indexed (one slot per key, written in place by every thread), then compacted: a
-    // `filter_map` collect appends the threads' pieces on one thread.
-    let slots: Vec<Option<Surfel>> = starts
+    // Indexed (one record per key, written in place by every thread); keys whose faces all
+    // have zero area are marked and removed after (a `filter_map` collect appends the threads'
+    // pieces on one thread).
+    const EMPTY: u32 = u32::MAX;
+    let mut built: Vec<Surfel> = starts
         .par_windows(2)
         .with_min_len(256)
         .map(|w| {
             let (mut normal, mut centroid, mut area_sum) = (DVec3::ZERO, DVec3::ZERO, 0.0);
-            for (i, &e) in entries.iter().enumerate().take(w[1]).skip(w[0]) {
+            for i in w[0]..w[1] {
                 // The faces come in cell order, scattered over the mesh.
                 prefetch_face(mesh, entries, i);
-                let t = e as u32 as usize;
-                let corners = mesh.corners_f64(t);
-                let n = mesh.triangle_normal_f64(t);
+                let t = entries[i] as u32 as usize;
+                // `Mesh::corners_f64` and `Mesh::triangle_normal_f64`, with the corners read
+                // once.
+                let [a, b, c] = mesh.triangles[t].map(|v| mesh.positions[v as usize].as_dvec3());
+                let n = (b - a).cross(c - a);
                 let area = 0.5 * n.length();
                 if !(area > 0.0 && area.is_finite()) {
                     continue;
                 }
                 normal += n * 0.5; // unit normal × area
-                centroid += (corners[0] + corners[1] + corners[2]) * (area / 3.0);
+                centroid += (a + b + c) * (area / 3.0);
                 area_sum += area;
             }
-            (area_sum > 0.0).then(|| Surfel {
-                cell: key(w[0]) >> 6,
+            let cell = if area_sum > 0.0 {
+                key(w[0]) >> 6
+            } else {
+                EMPTY
+            };
+            Surfel {
+                cell,
                 c: (centroid / area_sum).as_vec3(),
                 n: normal.as_vec3(),
-            })
+            }
         })
         .collect();
-    let built: Vec<Surfel> = if slots.par_iter().all(Option::is_some) {
-        // Indexed again, so written in place.
-        slots
-            .into_par_iter()
-            .map(|s| s.expect("checked above"))
-            .collect()
-    } else {
-        slots.into_iter().flatten().collect()
-    };
+    if built.par_iter().any(|s| s.cell == EMPTY) {
+        built.retain(|s| s.cell != EMPTY);
+    }
     let index = SurfelIndex::build(built.iter().map(|s| s.cell), grid.cells());
     (built, index)
 }
@@ -657,9 +856,8 @@ fn average(
         .par_iter()
         .map_init(Scratch::default, |s, &w| {
             let lin = cells.cell(w);
-            let (lo, hi) = cell_box(grid, lin);
-            let box_dist2 = |p: Vec3| (lo - p).max(p - hi).max(Vec3::ZERO).length_squared();
-            gather_surfels(s, faces, grid, grid.coords(lin), |p| box_dist2(p) < reach2);
+            let bx = cell_box(grid, lin);
+            gather_surfels(s, faces, grid, grid.coords(lin), bx, reach2);
             let mut out = Vec::new();
             let range = cells.range(w);
             for i in range.clone() {
@@ -721,13 +919,17 @@ fn gather_features(s: &mut Scratch, g: &FeatureGrid, c: [i32; 3], keep: impl Fn(
     }
 }
 
+/// Gathers into `s.surfels` the surfels of the 27 cells around cell `c` whose centroid is
+/// nearer than `√reach2` to the box `bx` (cell by cell, each in array order), padded.
 fn gather_surfels(
     s: &mut Scratch,
     faces: &Faces,
     grid: &CellGrid,
     c: [i32; 3],
-    keep: impl Fn(Vec3) -> bool,
+    bx: (Vec3, Vec3),
+    reach2: f32,
 ) {
+    let avx2 = lanes::avx2();
     s.surfels.clear();
     // The cells x − 1 ..= x + 1 inside the grid: consecutive linear indices in every row.
     let x0 = (c[0] - 1).max(grid.origin[0]);
@@ -740,8 +942,19 @@ fn gather_surfels(
             ) else {
                 continue;
             };
+            let range = faces.ranges.range(lo, hi);
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: the CPU supports AVX2 (checked above).
+                unsafe {
+                    s.surfels
+                        .extend_near_box_avx2(&faces.soa, range, bx, reach2)
+                };
+                continue;
+            }
+            let _ = avx2;
             s.surfels
-                .extend_kept(&faces.surfels[faces.ranges.range(lo, hi)], &keep);
+                .extend_kept(&faces.surfels[range], |p| box_dist2(p, bx.0, bx.1) < reach2);
         }
     }
     s.surfels.pad();
@@ -983,12 +1196,13 @@ mod tests {
         assert_eq!(out.len(), 1 + 25 + 50);
     }
 
-    /// Narrowing the band to the cells the averaging reads changes no bit of the directions:
-    /// on a cube with and without long edges (all blocks read), its triangles shuffled
-    /// between blocks, rotated off the axes, and next to a far-away smooth ball (coordinates
-    /// beyond the bound of the tight block test).
+    /// The shortcuts (the band narrowed to the cells the averaging reads, the short face test
+    /// of [`tight_entries`]) change no bit of the directions: on a cube with and without long
+    /// edges (all blocks read), its triangles shuffled between blocks, rotated off the axes,
+    /// and next to a far-away smooth ball (coordinates beyond the bound of the tight block
+    /// test).
     #[test]
-    fn narrowed_band_gives_the_same_directions() {
+    fn shortcuts_give_the_same_directions() {
         use solidtex_mesh::primitives::box_mesh;
         let fine = box_mesh(Vec3::ZERO, Vec3::splat(6.0), 60);
         let mut shuffled = fine.clone();
@@ -1019,7 +1233,7 @@ mod tests {
         ] {
             let pass = crate::normals::vertex_pass(m, Some(15f64.to_radians().cos()));
             for radius in [0.25f32, 0.4] {
-                let run = |narrow: bool| {
+                let run = |shortcuts: bool| {
                     let mut n = pass.normals.clone();
                     let counts = smooth(
                         m,
@@ -1029,19 +1243,67 @@ mod tests {
                         radius,
                         pass.max_edge,
                         &solidtex_mesh::NoProgress,
-                        narrow,
+                        shortcuts,
                     );
                     (counts, n)
                 };
-                let (full, narrowed) = (run(false), run(true));
+                let (full, short) = (run(false), run(true));
                 assert!(full.0.0 > 1000, "{name}: {:?}", full.0);
-                assert_eq!(full.0, narrowed.0, "{name} R {radius}");
+                assert_eq!(full.0, short.0, "{name} R {radius}");
                 let bits = |n: &[Vec3]| -> Vec<[u32; 3]> {
                     n.iter().map(|v| v.to_array().map(f32::to_bits)).collect()
                 };
-                assert!(bits(&full.1) == bits(&narrowed.1), "{name} R {radius}");
+                assert!(bits(&full.1) == bits(&short.1), "{name} R {radius}");
             }
         }
+    }
+
+    /// The AVX2 gather keeps exactly the surfels the generic one keeps, in order, for ranges of
+    /// any length and offset and boxes that keep none, some or all of them (centroids on the
+    /// box faces and at the reach distance included).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_gather_keeps_the_same_surfels() {
+        if !lanes::avx2() {
+            return; // nothing to compare on this CPU
+        }
+        let records: Vec<Surfel> = (0..300u32)
+            .map(|i| {
+                let t = i as f32;
+                let c = match i % 23 {
+                    0 => Vec3::new(1.0, 0.5, 0.25), // on the faces of the first box
+                    1 => Vec3::new(1.5, 0.5, 0.5),  // at the reach of the first box
+                    _ => Vec3::new((t * 0.37).sin(), (t * 0.11).cos(), (t * 0.05).sin()) * 1.6,
+                };
+                Surfel {
+                    cell: i / 5,
+                    c,
+                    n: Vec3::new(t, -t, 1.0),
+                }
+            })
+            .collect();
+        let soa = Surfels::of(&records);
+        let boxes = [
+            (Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 1.0, 1.0), 0.25),
+            (Vec3::new(-0.5, -0.2, 0.0), Vec3::new(0.5, 0.3, 0.4), 0.6),
+            (Vec3::splat(5.0), Vec3::splat(6.0), 0.1),
+            (Vec3::splat(-9.0), Vec3::splat(9.0), 1.0),
+        ];
+        let mut kept = [0usize; 2];
+        for (lo, hi, reach2) in boxes {
+            for range in [0..300, 0..7, 3..11, 5..300, 17..18, 40..40, 100..233] {
+                let (mut a, mut b) = (Surfels::default(), Surfels::default());
+                a.push(Vec3::ONE, Vec3::ONE);
+                b.push(Vec3::ONE, Vec3::ONE);
+                a.extend_kept(&records[range.clone()], |p| box_dist2(p, lo, hi) < reach2);
+                // SAFETY: AVX2 is available (checked above).
+                unsafe { b.extend_near_box_avx2(&soa, range.clone(), (lo, hi), reach2) };
+                assert_eq!(a.c, b.c, "{range:?}");
+                assert_eq!(a.n, b.n, "{range:?}");
+                kept[(a.len() - 1 == range.len()) as usize] += (a.len() > 1) as usize;
+            }
+        }
+        assert!(kept[0] > 0 && kept[1] > 0, "{kept:?}"); // some ranges partly, some fully kept
     }
 
     /// The AVX2 copies of the averaging loops give exactly the generic copies' results.

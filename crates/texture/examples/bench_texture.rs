@@ -4,14 +4,15 @@
 //! stage (guard off) on cubes of 0.5 M, 2 M and 8 M vertices, with the exponent `k` of the
 //! least-squares fit `cpu ∝ vertices^k` (1 = linear; issue 4).
 //!
-//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS [PATTERN [scaling|noscaling|profile|profile_owned|phases|phases_owned]]]`
+//! `cargo run --release -p solidtex-texture --example bench_texture [-- REPEATS [PATTERN [scaling|noscaling|profile|profile_owned|phases|phases_owned|heights]]]`
 //!
 //! `stage owned` is [`texture_owned`] (the triangle list moved, not copied).
 //!
 //! `profile` runs only the unguarded stage `REPEATS` times (for `perf record`); `phases` prints
 //! wall and CPU seconds per pass of [`texture_owned`] (guard off), cloning the mesh before each
 //! run (fresh memory, so more page faults); `phases_owned` makes the copies up front, as
-//! `profile_owned` does.
+//! `profile_owned` does. `heights` times `f` alone over all vertices, in the displacement
+//! pass's batches of 256.
 //!
 //! The machine is shared: rates are given per CPU-second (`M v/cpu-s·2` is the 2-core rate the
 //! CPU time implies), next to wall time. Per-pass CPU comes from the per-thread run times in
@@ -172,6 +173,24 @@ fn main() {
     if let Some(m @ ("phases" | "phases_owned")) = mode.as_deref() {
         let name = only.as_deref().unwrap_or("scales");
         owned_phases(&mesh, name, repeats, m == "phases_owned");
+        return;
+    }
+    if mode.as_deref() == Some("heights") {
+        // `f` alone over all vertices, in the displacement pass's batches of 256.
+        let name = only.as_deref().unwrap_or("scales");
+        let field = unguarded_named(name).pattern.height_field();
+        let mut out = vec![0.0f32; mesh.positions.len()];
+        let (wall, cpu) = best_of(repeats, || {
+            out.par_chunks_mut(1 << 13)
+                .zip(mesh.positions.par_chunks(1 << 13))
+                .for_each(|(o, ps)| {
+                    for (o, ps) in o.chunks_mut(256).zip(ps.chunks(256)) {
+                        field.heights(ps, o);
+                    }
+                });
+            std::hint::black_box(&out);
+        });
+        println!("{name} f alone: wall {wall:.4} s, cpu {cpu:.4} s (mean of {repeats})");
         return;
     }
     if mode.as_deref() == Some("profile_owned") {

@@ -198,7 +198,8 @@ fn move_unmasked_avx2(
     use std::arch::x86_64::*;
     let n = out.len() / 4 * 4;
     assert!(ps.len() == out.len() && batch.unmasked == out.len() && out.len() <= BATCH);
-    let lanes = |v: &[Vec3], c: fn(&Vec3) -> f32| _mm_set_ps(c(&v[3]), c(&v[2]), c(&v[1]), c(&v[0]));
+    let lanes =
+        |v: &[Vec3], c: fn(&Vec3) -> f32| _mm_set_ps(c(&v[3]), c(&v[2]), c(&v[1]), c(&v[0]));
     let (clamp, bed) = match bed_z {
         Some(z) => (true, _mm_set1_ps(z)),
         None => (false, _mm_setzero_ps()),

@@ -64,7 +64,7 @@ impl ScalesParams {
                 .frame
                 .as_ref()
                 .is_none_or(|f| f.origin == [0.0; 3] && f.rotation == [0.0; 3])
-                && !(self.waviness > 0.0),
+                && (self.waviness <= 0.0 || self.waviness.is_nan()),
         }
     }
 }
