@@ -1,10 +1,11 @@
 //! The certificate's neighbourhood part on *runs* of triangles instead of a per-triangle cell
 //! grid (session 9, docs/textures.md "The flat-patch certificate").
 //!
-//! A run is a maximal stretch of at most [`RUN_LEN`] consecutive triangles with one patch key,
-//! with the exact box of their corners. Meshes whose triangle order follows the surface (grids,
-//! remeshed output) give small runs, and most of them lie in the middle of a flat patch: then
-//! every run within reach has the same key, which a coarse grid of the runs (cells of `R`)
+//! A run is a maximal stretch of at most [`RUN_LEN`] consecutive triangles with one patch key
+//! and a box at most `R/2` wide, with the exact box of their corners. Meshes whose triangle
+//! order follows the surface (grids, remeshed output) give small runs, and most of them lie in
+//! the middle of a flat patch: then
+//! every run within reach has the same key, which a coarse grid of the runs (cells of `R/2`)
 //! shows for the whole run at once, and none of its triangles is read again. Only the runs near
 //! another key (the bands along sharp edges, non-flat triangles) are looked at triangle by
 //! triangle, against the short list of their *foreign* runs (another key, or none) within
@@ -114,7 +115,7 @@ fn within(a: (Vec3, Vec3), b: (Vec3, Vec3), r: f32) -> bool {
 }
 
 /// Flags triangles and rays from the runs (module docs). `pair_reach` is `2D`, `reach` the
-/// longest ray (`≥ pair_reach` not required), `pad` a few ulps of the largest coordinate.
+/// longest ray (the larger of the two sets the run grid's cells).
 pub(crate) fn classify(
     mesh: &Mesh,
     field: &Field,
