@@ -385,10 +385,38 @@ mod tests {
     /// triangle a cast ray's segment box meets: the per-triangle rule, by brute force.
     #[test]
     fn runs_cover_the_per_triangle_rule() {
-        let a = primitives::box_mesh(Vec3::ZERO, Vec3::splat(8.0), 20);
+        check_runs_rule(
+            Vec3::splat(8.0),
+            Vec3::new(8.3, 0.7, -0.4),
+            (0.5, 1.1),
+            true,
+        );
+    }
+
+    /// Two slabs 0.8 mm apart, beyond the pair reach (0.1) but within the rays' reach (1.3, the
+    /// longest ray `min_wall + 2·max_abs`): only the ray window can keep their facing faces'
+    /// runs uncertified, so this case fails if runs are certified by the pair window alone.
+    #[test]
+    fn runs_cover_the_rays_beyond_the_pair_reach() {
+        check_runs_rule(
+            Vec3::new(8.0, 8.0, 1.0),
+            Vec3::new(8.8, 0.7, -0.4),
+            (0.1, 1.3),
+            false,
+        );
+    }
+
+    /// The brute-force comparison of both tests: box `size` and its copy moved by `shift`,
+    /// `(pair_reach, reach)`; `some_flagged`: the pair rule must flag something.
+    fn check_runs_rule(
+        size: Vec3,
+        shift: Vec3,
+        (pair_reach, reach): (f32, f32),
+        some_flagged: bool,
+    ) {
+        let a = primitives::box_mesh(Vec3::ZERO, size, 20);
         let mut mesh = a.clone();
         let base = a.positions.len() as u32;
-        let shift = Vec3::new(8.3, 0.7, -0.4);
         mesh.positions
             .extend(a.positions.iter().map(|p| *p + shift));
         mesh.triangles
@@ -408,9 +436,9 @@ mod tests {
             .collect();
         let centre = |v: usize| {
             if (v as u32) < base {
-                Vec3::splat(4.0)
+                0.5 * size
             } else {
-                Vec3::splat(4.0) + shift
+                0.5 * size + shift
             }
         };
         let nv = mesh.positions.len();
@@ -429,7 +457,6 @@ mod tests {
             min_wall: 0.8,
             min_gap: 0.05,
         };
-        let (pair_reach, reach) = (0.5, 1.1);
         let runs = runs(&mesh, &keys, 0.5 * reach);
         let got = classify(
             &mesh,
@@ -491,7 +518,7 @@ mod tests {
         // Not vacuous: the facing faces are flagged and cast, the far faces are not.
         assert!(cast > 0 && cast < nv / 2, "{cast} of {nv}");
         let f = got.flagged.len();
-        assert!(f > 0 && f < n / 2, "{f} of {n} flagged");
+        assert!((f > 0 || !some_flagged) && f < n / 2, "{f} of {n} flagged");
         let mut sorted = got.flagged.clone();
         sorted.sort_unstable();
         assert_eq!(sorted, got.flagged);
