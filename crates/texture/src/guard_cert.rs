@@ -41,7 +41,8 @@
 //! any non-degenerate triangulation; the pipeline's `check` stage still runs the exact full test
 //! on the output. `D` is measured on the displaced corners exactly as the guard measures the
 //! applied displacement, which must not exceed it. On a box-like part the flagged region is the
-//! band within about `2D + s` of the sharp edges, where two planes meet; on a curved part nothing
+//! band within about `2D` of the boxes of other keys' runs along the sharp edges, where two
+//! planes meet; on a curved part nothing
 //! is flat and everything is flagged (the certificate then only costs its runs).
 
 use std::sync::atomic::Ordering;
@@ -202,8 +203,8 @@ fn flat_key(mesh: &Mesh, field: &Field, t: usize) -> Option<[u32; 5]> {
 /// non-manifold or inconsistently oriented edge leave a non-zero sum unless the mixed hashes
 /// cancel exactly (probability about 2⁻⁶⁴ per vertex). Such a vertex is *open*: no triangle
 /// touching it gets an axis-plane key, so every boundary edge lies on a triangle of another key
-/// (or none), whose cells are mixed — which is what the coverage argument of the axis-plane
-/// patches needs (docs/textures.md, "The flat-patch certificate").
+/// (or none), which flags the patch triangles within `2D` of it — which is what the coverage
+/// argument of the axis-plane patches needs (docs/textures.md, "The flat-patch certificate").
 fn open_vertices(mesh: &Mesh) -> Vec<bool> {
     use std::sync::atomic::AtomicU64;
     // splitmix64's finaliser: a bijection on u64, so distinct indices never share a hash.

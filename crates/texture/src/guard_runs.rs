@@ -106,8 +106,8 @@ pub(crate) struct Classes {
     pub support: Vec<u32>,
 }
 
-/// Whether boxes `a` and `b` are within `r` of each other on every axis (`pad` absorbs the
-/// rounding of the comparison: `false` means they are more than `r` apart on some axis).
+/// Whether boxes `a` and `b` are within `r` of each other on every axis (`false`: more than `r`
+/// apart on some axis). No slack of its own: the callers widen `r` or the boxes for rounding.
 #[inline]
 fn within(a: (Vec3, Vec3), b: (Vec3, Vec3), r: f32) -> bool {
     let e = Vec3::splat(r);
