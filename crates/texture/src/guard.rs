@@ -185,6 +185,15 @@ pub(crate) fn guard_counted(
     mean_edge: f32,
     progress: &dyn Progress,
 ) -> (Mesh, GuardReport, usize) {
+    // The certificate's ray reach (a displacement of at most `|f|` along each direction) needs
+    // unit directions, as `Field` promises: checked in debug builds (the tests).
+    debug_assert!(
+        field.directions.iter().all(|d| {
+            let l2 = d.length_squared();
+            l2 == 0.0 || (l2 - 1.0).abs() < 1e-3
+        }),
+        "guard: a displacement direction is neither unit nor zero"
+    );
     let mut report = GuardReport {
         enabled: true,
         min_gap: params.min_gap.map_or(0.1 * max_abs, |g| g as f32),

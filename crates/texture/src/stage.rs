@@ -110,7 +110,8 @@ pub enum TextureError {
 /// The three per-vertex arrays of `p' = p + m·f·n`, plus the bed clamp.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Field {
-    /// Unit displacement directions `n` (zero where undefined).
+    /// Unit displacement directions `n` (zero where undefined). The guard relies on it: its
+    /// certificate bounds how far a vertex moves by `|m·f|`.
     pub directions: Vec<Vec3>,
     /// Heights `f(p)` (mm).
     pub heights: Vec<f32>,
