@@ -90,6 +90,8 @@ impl CellGrid {
         let mut blocks = ps.chunks_exact(8);
         let mut outs = out.chunks_exact_mut(8);
         for (p8, o8) in (&mut blocks).zip(&mut outs) {
+            // A lane-by-lane copy: three `vpgatherdd` of the 24 floats cut this loop's
+            // instructions by a third but measured slower (gathers are slow on the test CPU).
             let axis = |a: usize| {
                 let v: [f32; 8] = std::array::from_fn(|l| p8[l][a]);
                 // SAFETY: `v` holds eight `f32`.
@@ -268,26 +270,18 @@ pub(crate) fn find(mesh: &Mesh, features: &[u32], radius: f32) -> Band {
     let parts: Vec<Vec<u64>> = class
         .par_chunks_mut(CHUNK)
         .enumerate()
-        .map(|(c, out)| {
-            let mut found = Vec::new();
-            let base = c * CHUNK;
-            let mut lins = [0u32; CHUNK];
-            let lins = &mut lins[..out.len()];
-            grid.indices(&mesh.positions[base..base + out.len()], lins);
-            for (i, o) in out.iter_mut().enumerate() {
-                let (v, lin) = (base + i, lins[i]);
-                if lin == NO_CELL {
-                    continue;
-                }
-                if bit(&cand, lin) {
-                    *o = CANDIDATE;
-                    found.push(((lin as u64) << 32) | v as u64);
-                } else if bit(&reach, lin) {
-                    *o = REACH;
-                }
-            }
-            found
-        })
+        // One cell buffer per rayon job, not a fresh zeroed one per chunk.
+        .map_init(
+            || vec![0u32; CHUNK],
+            |lins, (c, out)| {
+                let mut found = Vec::new();
+                let base = c * CHUNK;
+                let lins = &mut lins[..out.len()];
+                grid.indices(&mesh.positions[base..base + out.len()], lins);
+                classify(lins, &cand, &reach, base as u32, out, &mut found);
+                found
+            },
+        )
         .collect();
     // Each part is ascending in vertex order, and the parts are in order: a stable sort by
     // cell gives (cell, vertex) order.
@@ -301,6 +295,117 @@ pub(crate) fn find(mesh: &Mesh, features: &[u32], radius: f32) -> Band {
         reach,
         narrowed: false,
     }
+}
+
+/// Sets `out[i]` to [`CANDIDATE`] when cell `lins[i]` is in `cand`, else to [`REACH`] when it
+/// is in `reach` (cells [`NO_CELL`] and the rest left as they are), and appends
+/// `(cell << 32) | (base + i)` of every candidate to `found`, ascending in `i` (the AVX2 copy
+/// when the CPU has it: the same classes and entries).
+fn classify(
+    lins: &[u32],
+    cand: &[u64],
+    reach: &[u64],
+    base: u32,
+    out: &mut [u8],
+    found: &mut Vec<u64>,
+) {
+    assert_eq!(lins.len(), out.len());
+    #[cfg(target_arch = "x86_64")]
+    if crate::lanes::avx2() {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        unsafe { classify_avx2(lins, cand, reach, base, out, found) };
+        return;
+    }
+    classify_scalar(lins, cand, reach, base, out, found);
+}
+
+fn classify_scalar(
+    lins: &[u32],
+    cand: &[u64],
+    reach: &[u64],
+    base: u32,
+    out: &mut [u8],
+    found: &mut Vec<u64>,
+) {
+    for (i, (o, &lin)) in out.iter_mut().zip(lins).enumerate() {
+        if lin == NO_CELL {
+            continue;
+        }
+        if bit(cand, lin) {
+            *o = CANDIDATE;
+            found.push(((lin as u64) << 32) | (base + i as u32) as u64);
+        } else if bit(reach, lin) {
+            *o = REACH;
+        }
+    }
+}
+
+/// [`classify_scalar`] eight cells at a time: the bits come from masked 32-bit gathers (bit
+/// `lin` of a `u64` bitmap is bit `lin & 31` of its `u32` word `lin >> 5` on little-endian
+/// x86), and a block whose cells are all outside `reach` is skipped after one gather — most
+/// vertices are far from every feature. `cand ⊆ reach` is not assumed: the class is
+/// `max(2·cand, reach)`, which is the scalar choice.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn classify_avx2(
+    lins: &[u32],
+    cand: &[u64],
+    reach: &[u64],
+    base: u32,
+    out: &mut [u8],
+    found: &mut Vec<u64>,
+) {
+    use std::arch::x86_64::*;
+    // Word indices `lin >> 5` of cells inside the grid are below 2^20 (cells < 2^25), so they
+    // are valid positive i32 gather offsets; NO_CELL lanes are masked off and read nothing.
+    let words = |bits: &[u64]| bits.as_ptr().cast::<i32>();
+    let (cand_w, reach_w) = (words(cand), words(reach));
+    let none = _mm256_set1_epi32(-1);
+    let one = _mm256_set1_epi32(1);
+    let thirty_one = _mm256_set1_epi32(31);
+    // Byte 0 of each 32-bit lane to bytes 0..4 of its 128-bit half.
+    let pick = _mm256_setr_epi8(
+        0, 4, 8, 12, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, 0, 4, 8, 12, -1, -1, -1, -1,
+        -1, -1, -1, -1, -1, -1, -1, -1,
+    );
+    let mut blocks = lins.chunks_exact(8);
+    let mut outs = out.chunks_exact_mut(8);
+    let mut i0 = 0u32;
+    for (l8, o8) in (&mut blocks).zip(&mut outs) {
+        // SAFETY: `l8` holds eight `u32`.
+        let lin = unsafe { _mm256_loadu_si256(l8.as_ptr().cast()) };
+        let inside = _mm256_xor_si256(_mm256_cmpeq_epi32(lin, none), none);
+        let w = _mm256_srli_epi32::<5>(lin);
+        let sh = _mm256_and_si256(lin, thirty_one);
+        let zero = _mm256_setzero_si256();
+        // SAFETY: every unmasked offset is a word of the bitmap (see above).
+        let r = unsafe { _mm256_mask_i32gather_epi32::<4>(zero, reach_w, w, inside) };
+        let r = _mm256_and_si256(_mm256_srlv_epi32(r, sh), one);
+        if _mm256_testz_si256(r, r) == 0 {
+            // SAFETY: as above.
+            let c = unsafe { _mm256_mask_i32gather_epi32::<4>(zero, cand_w, w, inside) };
+            let c = _mm256_and_si256(_mm256_srlv_epi32(c, sh), one);
+            let class = _mm256_max_epu32(_mm256_slli_epi32::<1>(c), r);
+            // `class` is 0 exactly where the scalar loop leaves the byte: keep those bytes.
+            let bytes = _mm256_shuffle_epi8(class, pick);
+            let lo = _mm256_extract_epi32::<0>(bytes) as u32 as u64;
+            let hi = _mm256_extract_epi32::<4>(bytes) as u32 as u64;
+            let new = lo | hi << 32;
+            let old = u64::from_le_bytes(o8.try_into().expect("eight bytes"));
+            let keep = !(new | new >> 1) & 0x0101_0101_0101_0101;
+            let keep = keep * 0xff;
+            o8.copy_from_slice(&((old & keep) | new).to_le_bytes());
+            let mut m = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_slli_epi32::<31>(c))) as u32;
+            while m != 0 {
+                let l = m.trailing_zeros() as usize;
+                m &= m - 1;
+                found.push(((l8[l] as u64) << 32) | (base + i0 + l as u32) as u64);
+            }
+        }
+        i0 += 8;
+    }
+    let rest = blocks.remainder();
+    classify_scalar(rest, cand, reach, base + i0, outs.into_remainder(), found);
 }
 
 /// The grid over the features' bounding box plus the reach margin, with cells of size `R`
@@ -361,14 +466,23 @@ fn feature_cells(grid: &CellGrid, mesh: &Mesh, features: &[u32]) -> Vec<u32> {
     seeds
 }
 
-/// Bitmap of the cells within `d` cells (Chebyshev) of one of `seeds` (linear indices): rows of
-/// `2d + 1` bits set per seed.
+/// Bitmap of the cells within `d` cells (Chebyshev) of one of `seeds` (linear indices,
+/// ascending): rows of `2d + 1` bits set per seed. Seeds that follow each other along x (a run
+/// of consecutive indices in one grid row, as along an x-parallel edge) set their rows once,
+/// over the union of their x ranges: the same bits.
 fn dilated_cells(grid: &CellGrid, seeds: &[u32], d: i32) -> Vec<u64> {
     let mut bits = vec![0u64; grid.cells().div_ceil(64)];
-    for &s in seeds {
-        let c = grid.coords(s);
+    let mut i = 0;
+    while i < seeds.len() {
+        let c = grid.coords(seeds[i]);
+        let mut j = i + 1;
+        while j < seeds.len() && seeds[j] == seeds[j - 1] + 1 && grid.coords(seeds[j])[0] > c[0] {
+            j += 1;
+        }
+        let last_x = c[0] + (j - 1 - i) as i32;
+        i = j;
         let x0 = (c[0] - d).max(grid.origin[0]);
-        let x1 = (c[0] + d).min(grid.origin[0] + grid.dims[0] - 1);
+        let x1 = (last_x + d).min(grid.origin[0] + grid.dims[0] - 1);
         for dz in -d..=d {
             for dy in -d..=d {
                 let Some(start) = grid.index([x0, c[1] + dy, c[2] + dz]) else {
@@ -576,6 +690,100 @@ mod tests {
             }
         }
         assert!(found > 0, "no centroid rounds into a kept cell");
+    }
+
+    /// The AVX2 classification gives the scalar classes and candidate entries, bit for bit:
+    /// cells in both bitmaps, in `reach` only, in `cand` only (not a subset here), in neither,
+    /// [`NO_CELL`], cells at word ends, every length mod 8 and bytes set before the call.
+    #[test]
+    fn batched_classes_match_scalar() {
+        let cells = 64 * 40 + 17;
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let bitmap = |next: &mut dyn FnMut() -> u64, dense: bool| -> Vec<u64> {
+            (0..(cells as usize).div_ceil(64))
+                .map(|_| {
+                    if dense {
+                        next()
+                    } else {
+                        next() & next() & next()
+                    }
+                })
+                .collect()
+        };
+        let (cand, reach) = (bitmap(&mut next, false), bitmap(&mut next, true));
+        let lins: Vec<u32> = (0..1003u32)
+            .map(|i| match next() % 11 {
+                0 => NO_CELL,
+                1 => (i % 41) * 64 + 63,
+                2 => (i % 41) * 64,
+                _ => (next() % cells as u64) as u32,
+            })
+            .collect();
+        let (mut hit_both, mut hit_reach) = (0, 0);
+        for len in [0usize, 1, 7, 8, 9, 64, 1003] {
+            for start in [0usize, 3] {
+                let l = &lins[start..(start + len).min(lins.len())];
+                let before: Vec<u8> = (0..l.len()).map(|i| (i % 5 == 0) as u8 * 7).collect();
+                let (mut want, mut got) = (before.clone(), before.clone());
+                let (mut fw, mut fg) = (vec![1u64], vec![1u64]);
+                classify_scalar(l, &cand, &reach, 5000, &mut want, &mut fw);
+                classify(l, &cand, &reach, 5000, &mut got, &mut fg);
+                assert_eq!(got, want, "{start} {len}");
+                assert_eq!(fg, fw, "{start} {len}");
+                hit_both += want.iter().filter(|&&c| c == CANDIDATE).count();
+                hit_reach += want.iter().filter(|&&c| c == REACH).count();
+            }
+        }
+        assert!(hit_both > 100 && hit_reach > 100, "{hit_both} {hit_reach}");
+        // Some candidate cells are outside `reach`, and some lanes see neither bitmap.
+        assert!(
+            lins.iter()
+                .any(|&l| l != NO_CELL && bit(&cand, l) && !bit(&reach, l))
+        );
+        assert!(
+            lins.iter()
+                .any(|&l| l != NO_CELL && !bit(&cand, l) && !bit(&reach, l))
+        );
+    }
+
+    /// The dilation with merged x runs sets the same bits as one seed at a time, on seeds
+    /// with runs along x, runs broken by a row end, single seeds and grid borders.
+    #[test]
+    fn merged_dilation_matches_per_seed_dilation() {
+        let g = CellGrid {
+            inv: 1.0,
+            origin: [-4, 2, -3],
+            dims: [23, 11, 9],
+        };
+        let mut seeds: Vec<u32> = Vec::new();
+        let mut state = 0x853c_49e6_748f_ea9bu64;
+        for _ in 0..60 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let start = (state % g.cells() as u64) as u32;
+            let len = (state >> 40) as u32 % 9;
+            seeds.extend((start..start + len).filter(|&s| (s as usize) < g.cells()));
+        }
+        seeds.extend([0, 22, 23, 24, 45, 46, g.cells() as u32 - 1]);
+        seeds.sort_unstable();
+        seeds.dedup();
+        for d in [0, 1, 2, 4] {
+            let mut want = vec![0u64; g.cells().div_ceil(64)];
+            for &s in &seeds {
+                let one = dilated_cells(&g, &[s], d);
+                for (w, o) in want.iter_mut().zip(one) {
+                    *w |= o;
+                }
+            }
+            assert_eq!(dilated_cells(&g, &seeds, d), want, "d = {d}");
+        }
     }
 
     #[test]
