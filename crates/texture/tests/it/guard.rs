@@ -520,3 +520,101 @@ fn open_sheets_are_not_certified_as_one_patch() {
     }
     assert!(outputs[0] == outputs[1], "certificate changed the output");
 }
+
+/// A copy of `mesh` with its triangles in a pseudo-random order and each triangle's corners
+/// rotated (orientation kept).
+fn shuffled_copy(mesh: &Mesh, seed: u64) -> Mesh {
+    let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut next = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        s
+    };
+    let mut tris = mesh.triangles.clone();
+    for i in (1..tris.len()).rev() {
+        let j = (next() % (i as u64 + 1)) as usize;
+        tris.swap(i, j);
+    }
+    for t in &mut tris {
+        let r = (next() % 3) as usize;
+        t.rotate_left(r);
+    }
+    Mesh::new(mesh.positions.clone(), tris)
+}
+
+/// A copy of `mesh` moved by `d`.
+fn translated_copy(mesh: &Mesh, d: Vec3) -> Mesh {
+    Mesh::new(
+        mesh.positions.iter().map(|p| *p + d).collect(),
+        mesh.triangles.clone(),
+    )
+}
+
+/// The certificate (runs over consecutive triangles) gives the exact path's output whatever the
+/// triangle order and far from the origin: every hard case shuffled twice, moved, and both.
+#[test]
+fn certificate_is_neutral_on_shuffled_and_far_hard_cases() {
+    let dots = r#"{"kind": "dots", "diameter": 2.0, "height": 1.2, "spacing": 2.0}"#;
+    let slot_dots = r#"{"kind": "dots", "diameter": 2.0, "height": 0.8, "spacing": 2.0}"#;
+    let dimples = r#"{"kind": "dimples", "diameter": 2.0, "depth": 0.6, "spacing": 2.0}"#;
+    let bore_dots = r#"{"kind": "dots", "diameter": 1.5, "height": 0.8, "spacing": 1.5}"#;
+    let fin_dots = r#"{"kind": "dots", "diameter": 1.2, "height": 0.6, "spacing": 1.2}"#;
+    let fins = voxels([12, 10, 12], 0.4, |i, _, k| k < 2 || i % 2 == 1);
+    let cases: Vec<(&str, Mesh, solidtex_texture::TextureParams)> = vec![
+        ("l-bracket dots", l_bracket(), l_params(dots, true)),
+        ("slot", slotted_block(), with_guard(slot_dots, true)),
+        (
+            "thin wall",
+            thin_wall(),
+            params(dimples, r#""guard": {"min_wall": 0.4}"#),
+        ),
+        ("bore", bored_cylinder(), with_guard(bore_dots, true)),
+        ("fins", fins, with_guard(fin_dots, true)),
+    ];
+    for (name, mesh, p) in &cases {
+        for seed in [1u64, 2] {
+            let m = shuffled_copy(mesh, seed);
+            assert_certificate_neutral(&format!("{name} shuffled {seed}"), &m, p);
+        }
+        let far = translated_copy(mesh, Vec3::new(3000.0, -1500.0, 700.0));
+        assert_certificate_neutral(&format!("{name} far"), &far, p);
+        let far = shuffled_copy(&far, 3);
+        assert_certificate_neutral(&format!("{name} far shuffled"), &far, p);
+    }
+    for (name, json) in PATTERNS {
+        let m = shuffled_copy(&l_bracket(), 7);
+        assert_certificate_neutral(
+            &format!("{name} shuffled l-bracket"),
+            &m,
+            &with_guard(json, true),
+        );
+    }
+}
+
+/// The guarded output and report (conflicts resolved) do not depend on the thread count.
+#[test]
+fn guarded_output_is_independent_of_the_thread_count() {
+    let dots = r#"{"kind": "dots", "diameter": 2.0, "height": 1.2, "spacing": 2.0}"#;
+    let fin_dots = r#"{"kind": "dots", "diameter": 1.2, "height": 0.6, "spacing": 1.2}"#;
+    let fins = voxels([12, 10, 12], 0.4, |i, _, k| k < 2 || i % 2 == 1);
+    for (name, mesh, p) in [
+        ("l", shuffled_copy(&l_bracket(), 4), l_params(dots, true)),
+        ("fins", fins, with_guard(fin_dots, true)),
+    ] {
+        let at = |k: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(k)
+                .build()
+                .unwrap()
+                .install(|| run(&mesh, &p))
+        };
+        let one = at(1);
+        assert!(one.1.guard.intersecting_pairs_before > 0);
+        for k in [2, 3, 5] {
+            let o = at(k);
+            assert!(o.0.positions == one.0.positions, "{name} {k}");
+            assert_eq!(o.1, one.1, "{name} {k}");
+        }
+    }
+}
