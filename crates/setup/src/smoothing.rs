@@ -1343,4 +1343,60 @@ mod tests {
             assert_eq!(nearest2_generic(&pts, q).to_bits(), n.to_bits());
         }
     }
+
+    /// The smoothed directions (and the normal pass) are the same for 1, 2, 3 and 5 threads, on a
+    /// cube in grid order and with its triangle order rotated.
+    #[test]
+    fn directions_are_the_same_for_any_thread_count() {
+        use solidtex_mesh::primitives::box_mesh;
+        let fine = box_mesh(Vec3::ZERO, Vec3::splat(6.0), 60);
+        let mut shuffled = fine.clone();
+        shuffled.triangles.rotate_left(777);
+        shuffled.triangles.swap(5, 9000);
+        for m in [&fine, &shuffled] {
+            let pass = crate::normals::vertex_pass(m, Some(15f64.to_radians().cos()));
+            let run = |threads: usize| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                pool.install(|| {
+                    let mut n = pass.normals.clone();
+                    let c = smooth(
+                        m,
+                        &mut n,
+                        &pass.features,
+                        &pass.blocks,
+                        0.4,
+                        pass.max_edge,
+                        &solidtex_mesh::NoProgress,
+                        true,
+                    );
+                    (
+                        c,
+                        n.iter()
+                            .map(|v| v.to_array().map(f32::to_bits))
+                            .collect::<Vec<_>>(),
+                    )
+                })
+            };
+            let one = run(1);
+            assert!(one.0.0 > 1000);
+            for k in [2, 3, 5] {
+                assert!(run(k) == one, "{k} threads");
+            }
+            // The normal pass too.
+            let p1 = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .unwrap()
+                .install(|| crate::normals::vertex_pass(m, Some(15f64.to_radians().cos())));
+            let b = |v: &[Vec3]| {
+                v.iter()
+                    .map(|v| v.to_array().map(f32::to_bits))
+                    .collect::<Vec<_>>()
+            };
+            assert!(b(&p1.normals) == b(&pass.normals));
+        }
+    }
 }
