@@ -59,12 +59,6 @@ use crate::guard_sep::embedded_stars;
 use crate::guard_sep::projected_apart;
 use crate::stage::{Field, displaced_position};
 
-/// Cell state of the dilation test: no triangle.
-#[cfg(test)]
-const EMPTY: u32 = u32::MAX;
-/// Cell state of the dilation test: more than one patch.
-#[cfg(test)]
-const MIXED: u32 = u32::MAX - 1;
 /// Most cells of the run grid (8 bytes each, plus two copies); coarser cells stay correct.
 const MAX_CELLS: usize = 1 << 21;
 /// No patch: the key of a triangle that is not flat or not moved along its plane normal.
@@ -427,25 +421,6 @@ pub(crate) fn certify(
     }
 }
 
-/// Per cell, the combined state of all cells within `k` (Chebyshev): EMPTY, one patch id, or
-/// MIXED. The combination is associative, so three 1D passes do it.
-#[cfg(test)]
-fn dilate_states(grid: &Grid, state: Vec<u32>, k: usize) -> Vec<u32> {
-    let combine = |a: u32, b: u32| match (a, b) {
-        (EMPTY, x) | (x, EMPTY) => x,
-        (MIXED, _) | (_, MIXED) => MIXED,
-        (a, b) if a == b => a,
-        _ => MIXED,
-    };
-    dilate(grid, state, k, EMPTY, combine)
-}
-
-/// Per cell, whether any cell within `k` is set (checks [`dilate`] in the tests).
-#[cfg(test)]
-fn dilate_flags(grid: &Grid, flags: Vec<bool>, k: usize) -> Vec<bool> {
-    dilate(grid, flags, k, false, |a, b| a || b)
-}
-
 /// Separable box filter of radius `k` with an associative, commutative `combine` whose
 /// identity is `none`: along x within rows, along y within z-slabs, along z across slabs (the
 /// inner loops always run over contiguous x).
@@ -519,6 +494,27 @@ pub(crate) fn flagged_pairs(out: &Mesh, flagged: &[u32], stars: &[bool]) -> Vec<
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Cell states of the dilation test: no triangle, more than one patch (else a patch id).
+    const EMPTY: u32 = u32::MAX;
+    const MIXED: u32 = u32::MAX - 1;
+
+    /// Per cell, the combined state of all cells within `k` (Chebyshev): EMPTY, one patch id,
+    /// or MIXED, the combination the run windows use.
+    fn dilate_states(grid: &Grid, state: Vec<u32>, k: usize) -> Vec<u32> {
+        let combine = |a: u32, b: u32| match (a, b) {
+            (EMPTY, x) | (x, EMPTY) => x,
+            (MIXED, _) | (_, MIXED) => MIXED,
+            (a, b) if a == b => a,
+            _ => MIXED,
+        };
+        dilate(grid, state, k, EMPTY, combine)
+    }
+
+    /// Per cell, whether any cell within `k` is set.
+    fn dilate_flags(grid: &Grid, flags: Vec<bool>, k: usize) -> Vec<bool> {
+        dilate(grid, flags, k, false, |a, b| a || b)
+    }
 
     /// The separable dilation equals the brute-force combination over each Chebyshev window.
     #[test]
