@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use solidtex_mesh::params::Validate;
+use solidtex_mesh::params::{InvalidParam, Validate};
 use solidtex_pipeline::Budget;
 use solidtex_preview::{ColorMode, PreviewParams, parse_size};
 
@@ -127,10 +127,13 @@ impl PreviewOptions {
     pub fn params(&self, flag: &str) -> Result<PreviewParams> {
         let mut params = PreviewParams::default();
         if let Some(v) = &self.view {
-            params.view = v.parse().map_err(|e| anyhow::anyhow!("{flag}view: {e}"))?;
+            params.view = v
+                .parse()
+                .map_err(|e: InvalidParam| anyhow::anyhow!("{flag}view: {}", e.message))?;
         }
         if let Some(s) = &self.size {
-            let (w, h) = parse_size(s).map_err(|e| anyhow::anyhow!("{flag}size: {e}"))?;
+            let (w, h) = parse_size(s)
+                .map_err(|e: InvalidParam| anyhow::anyhow!("{flag}size: {}", e.message))?;
             (params.width, params.height) = (w, h);
         }
         if let Some(c) = &self.color {
@@ -167,6 +170,7 @@ impl Outputs {
         preview: &PreviewArgs,
     ) -> Result<Outputs> {
         let format = output_format(output, ascii)?;
+        check_writable("output", output)?;
         if same_file(input, output) {
             bail!(
                 "refusing to write the output over the input file {} (give another -o OUTPUT)",
@@ -174,6 +178,7 @@ impl Outputs {
             );
         }
         if let Some(report) = report {
+            check_writable("report", report)?;
             for (what, other) in [("input", input), ("output", output)] {
                 if same_file(other, report) {
                     bail!(
@@ -197,6 +202,7 @@ impl Outputs {
             }
             Some(path) => {
                 check_png_path(path)?;
+                check_writable("preview", path)?;
                 let mut others = vec![("input", input), ("output", output)];
                 if let Some(r) = report {
                     others.push(("report", r));
@@ -227,6 +233,54 @@ impl Outputs {
             }
         };
         Ok(Outputs { format, preview })
+    }
+}
+
+/// Refuses, before any work, a file that could not be written at the end: a directory in its
+/// place, or a directory that is missing, not a directory, or takes no new file (the writers
+/// create a temporary file beside the target and rename it). The probe file is removed again.
+pub fn check_writable(what: &str, path: &Path) -> Result<()> {
+    let name = path.display();
+    if path.is_dir() {
+        bail!("cannot write the {what} {name}: it is a directory");
+    }
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    match std::fs::metadata(dir) {
+        Ok(m) if m.is_dir() => {}
+        Ok(_) => bail!(
+            "cannot write the {what} {name}: {} is not a directory",
+            dir.display()
+        ),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => bail!(
+            "cannot write the {what} {name}: the directory {} does not exist",
+            dir.display()
+        ),
+        Err(e) => bail!(
+            "cannot write the {what} {name}: cannot open the directory {}: {e}",
+            dir.display()
+        ),
+    }
+    let stamp = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    let probe = dir.join(format!(".solidtex-probe-{}-{stamp}", std::process::id()));
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(file) => {
+            drop(file);
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => bail!(
+            "cannot write the {what} {name}: cannot create a file in {}: {e}",
+            dir.display()
+        ),
     }
 }
 

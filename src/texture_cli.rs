@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde_json::{Map, Value, json};
+use solidtex_mesh::params::InvalidParam;
 use solidtex_pipeline::DEFAULT_MAX_TRIANGLES;
 use solidtex_pipeline::auto::{AutoParams, Process};
 
@@ -175,7 +176,7 @@ impl TextureArgs {
         let process: Process = self
             .process
             .parse()
-            .map_err(|e| anyhow::anyhow!("--process: {e}"))?;
+            .map_err(|e: InvalidParam| anyhow::anyhow!("--process: {}", e.message))?;
         let mut profile = process.profile();
         if let Some(l) = self.layer_height {
             profile.layer_height = l;

@@ -11,13 +11,14 @@ use solidtex_preview::{ColorMode, Image, PreviewParams, render, write_png};
 
 use super::Outcome;
 use crate::cli::PreviewCmdArgs;
-use crate::config::{PreviewOptions, check_png_path, same_file};
+use crate::config::{PreviewOptions, check_png_path, check_writable, same_file};
 use crate::mesh_io::read_mesh;
 use crate::ui;
 
 pub fn run(args: &PreviewCmdArgs) -> Result<Outcome> {
     // Everything that needs no mesh is refused first.
     check_png_path(&args.output)?;
+    check_writable("preview", &args.output)?;
     for input in std::iter::once(&args.mesh).chain(args.reference.as_ref()) {
         if same_file(input, &args.output) {
             bail!(

@@ -94,8 +94,19 @@ pub fn execute(config: &RunConfig, plan: &Plan, mesh: Mesh) -> Result<Outcome> {
                 )));
             }
             name_files(&mut report, config);
-            if let Some(path) = &config.report {
-                write_report(path, config, &report, warnings, None)?;
+            if let Some(path) = &config.report
+                && let Err(e) = write_report(path, config, &report, warnings, None)
+            {
+                // As with the preview: a script that sees the failure must not find a mesh
+                // without the report it asked for.
+                let _ = std::fs::remove_file(&config.output);
+                if let Some((picture, _)) = &picture {
+                    let _ = std::fs::remove_file(picture);
+                }
+                return Err(e.context(format!(
+                    "nothing written to {} either",
+                    config.output.display()
+                )));
             }
             // `run` stays silent off a terminal (scripts); `texture` talks to a person.
             let announce = config.verbosity == Verbosity::Verbose

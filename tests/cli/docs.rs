@@ -204,3 +204,30 @@ fn every_stage_and_parameter_is_documented_and_nothing_else() {
         }
     }
 }
+
+/// Every `description` string in `v`, recursively.
+fn descriptions<'a>(v: &'a Value, out: &mut Vec<&'a str>) {
+    match v {
+        Value::Object(m) => {
+            for (k, x) in m {
+                match (k.as_str(), x) {
+                    ("description", Value::String(s)) => out.push(s),
+                    _ => descriptions(x, out),
+                }
+            }
+        }
+        Value::Array(a) => a.iter().for_each(|x| descriptions(x, out)),
+        _ => {}
+    }
+}
+
+#[test]
+fn schema_descriptions_hold_no_rustdoc_links() {
+    // An editor shows these texts to the user; `[`Name`]` is only a link in rustdoc.
+    let schema = solidtex(&["schema"]).json();
+    let mut texts = Vec::new();
+    descriptions(&schema, &mut texts);
+    assert!(texts.len() > 50, "only {} descriptions", texts.len());
+    let links: Vec<&&str> = texts.iter().filter(|t| t.contains("[`")).collect();
+    assert!(links.is_empty(), "rustdoc links in the schema: {links:#?}");
+}

@@ -454,3 +454,83 @@ fn errors_inside_a_texture_pattern_name_the_full_path() {
         &["stages[0].pattern.kind", "unknown variant `dotz`", "`dots`"],
     );
 }
+
+#[test]
+fn a_missing_input_names_the_reason_once() {
+    let dir = tempdir();
+    let output = dir.path().join("out.stl");
+    let out = solidtex(&["info", "fixtures/nope.stl"]);
+    out.assert_fails(2, &["fixtures/nope.stl: cannot read", "No such file"]);
+    assert_eq!(
+        out.stderr.matches("No such file").count(),
+        1,
+        "{}",
+        out.stderr
+    );
+    let out = solidtex(&[
+        "run",
+        "check_only",
+        "fixtures/nope.stl",
+        "-o",
+        output.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        out.stderr.matches("No such file").count(),
+        1,
+        "{}",
+        out.stderr
+    );
+    assert_only(dir.path(), &[]);
+}
+
+#[test]
+fn an_output_directory_that_does_not_exist_is_refused_before_the_input_is_read() {
+    let dir = tempdir();
+    let missing = dir.path().join("no_such_dir");
+    // The input is broken too: the error about the output proves it came first.
+    for (flag, path) in [
+        ("-o", missing.join("out.stl")),
+        ("--report", missing.join("r.json")),
+        ("--preview", missing.join("p.png")),
+    ] {
+        let output = dir.path().join("out.stl");
+        let mut args = vec![
+            "run".to_owned(),
+            "check_only".to_owned(),
+            "fixtures/bad/empty.stl".to_owned(),
+            "-o".to_owned(),
+            output.to_str().unwrap().to_owned(),
+        ];
+        if flag == "-o" {
+            args[4] = path.to_str().unwrap().to_owned();
+        } else {
+            args.extend([flag.to_owned(), path.to_str().unwrap().to_owned()]);
+        }
+        let what = match flag {
+            "-o" => "output",
+            "--report" => "report",
+            _ => "preview",
+        };
+        let out = solidtex(&args);
+        out.assert_fails(
+            2,
+            &[
+                &format!("cannot write the {what}"),
+                &format!("the directory {} does not exist", missing.display()),
+            ],
+        );
+        assert!(!out.stderr.contains("file is empty"), "{}", out.stderr);
+        assert_only(dir.path(), &[]);
+    }
+    // A file where the directory should be.
+    let file = write(dir.path(), "plain.txt", "x");
+    let out = solidtex(&[
+        "run",
+        "check_only",
+        CUBE,
+        "-o",
+        file.join("out.stl").to_str().unwrap(),
+    ]);
+    out.assert_fails(2, &["cannot write the output", "is not a directory"]);
+    assert_only(dir.path(), &["plain.txt"]);
+}

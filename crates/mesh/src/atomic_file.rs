@@ -28,8 +28,9 @@ pub fn write_atomically<E>(
         .prefix(".solidtex-")
         .suffix(suffix)
         .tempfile_in(dir)
-        // Without tempfile's "at path <temporary name>": the caller's message names `path`.
-        .map_err(|e| io_error(io::Error::new(e.kind(), e.kind().to_string())))?;
+        // Without tempfile's "at path <temporary name>": the caller's message names `path`,
+        // this one the directory, which is what a user has to fix.
+        .map_err(|e| io_error(io::Error::new(e.kind(), cannot_create_in(dir, e.kind()))))?;
     {
         let mut out = BufWriter::with_capacity(1 << 20, tmp.as_file());
         write(&mut out)?;
@@ -42,6 +43,19 @@ pub fn write_atomically<E>(
     tmp.as_file().sync_all().map_err(&io_error)?;
     tmp.persist(path).map_err(|e| io_error(e.error))?;
     Ok(())
+}
+
+/// Why no file can be created in `dir`, in the words a user acts on.
+fn cannot_create_in(dir: &Path, kind: io::ErrorKind) -> String {
+    let dir = dir.display();
+    match kind {
+        io::ErrorKind::NotFound => format!("the directory {dir} does not exist"),
+        io::ErrorKind::NotADirectory => format!("{dir} is not a directory"),
+        io::ErrorKind::PermissionDenied => format!("no permission to create a file in {dir}"),
+        io::ErrorKind::ReadOnlyFilesystem => format!("{dir} is on a read-only file system"),
+        io::ErrorKind::StorageFull => format!("no space left in {dir}"),
+        other => format!("cannot create a file in {dir}: {other}"),
+    }
 }
 
 /// Permissions of the finished file: those of the file it replaces, else 0644 on Unix (the
@@ -97,5 +111,20 @@ mod tests {
             let mode = fs::metadata(&path).unwrap().permissions().mode() & 0o777;
             assert_eq!(mode, 0o644);
         }
+    }
+
+    #[test]
+    fn a_missing_directory_is_named_once() {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = dir.path().join("no_such_dir");
+        let path = missing.join("out.bin");
+        let e = write_atomically(&path, ".tmp", |e| e, |w| w.write_all(b"data")).unwrap_err();
+        assert_eq!(e.kind(), io::ErrorKind::NotFound);
+        let text = e.to_string();
+        assert_eq!(
+            text,
+            format!("the directory {} does not exist", missing.display())
+        );
+        assert!(!path.exists());
     }
 }

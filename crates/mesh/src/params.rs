@@ -84,9 +84,11 @@ pub fn check_range(
     if !value.is_finite() || value < min || value > max {
         return Err(InvalidParam::new(
             field,
-            format!("must be between {min} and {max} {unit}, got {value}")
-                .trim_end()
-                .to_owned(),
+            format!(
+                "must be between {min} and {max}{}, got {}",
+                spaced(unit),
+                shortest(value)
+            ),
         ));
     }
     Ok(())
@@ -97,10 +99,34 @@ pub fn check_positive(field: &str, value: f64, max: f64, unit: &str) -> Result<(
     if !value.is_finite() || value <= 0.0 || value > max {
         return Err(InvalidParam::new(
             field,
-            format!("must be greater than 0 and at most {max} {unit}, got {value}"),
+            format!(
+                "must be greater than 0 and at most {max}{}, got {}",
+                spaced(unit),
+                shortest(value)
+            ),
         ));
     }
     Ok(())
+}
+
+/// ` unit`, or nothing for a unitless bound.
+fn spaced(unit: &str) -> String {
+    if unit.is_empty() {
+        String::new()
+    } else {
+        format!(" {unit}")
+    }
+}
+
+/// `value` as the user most likely wrote it: fields parsed as `f32` arrive here widened
+/// (`0.1` as `0.10000000149011612`), so a value that is exactly an `f32` prints as one.
+fn shortest(value: f64) -> String {
+    let narrow = value as f32;
+    if f64::from(narrow) == value {
+        narrow.to_string()
+    } else {
+        value.to_string()
+    }
 }
 
 #[cfg(test)]
@@ -117,6 +143,19 @@ mod tests {
             "pattern.height: must be between 0 and 5 mm, got NaN"
         );
         assert!(check_positive("l", 0.0, 1.0, "mm").is_err());
+        // Unitless bounds without a stray space; an f32 field's value as it was written.
+        let e = check_range("waviness", 5.0, 0.0, 1.0, "").unwrap_err();
+        assert_eq!(e.message, "must be between 0 and 1, got 5");
+        let e = check_positive("tolerance", f64::from(-0.1f32), 100.0, "mm").unwrap_err();
+        assert_eq!(
+            e.message,
+            "must be greater than 0 and at most 100 mm, got -0.1"
+        );
+        let e = check_positive("factor", 0.0, 1000.0, "").unwrap_err();
+        assert_eq!(e.message, "must be greater than 0 and at most 1000, got 0");
+        // A genuine f64 keeps its digits.
+        let e = check_range("x", 0.1, 0.2, 1.0, "mm").unwrap_err();
+        assert_eq!(e.message, "must be between 0.2 and 1 mm, got 0.1");
         assert!(check_positive("l", 0.5, 1.0, "mm").is_ok());
     }
 }

@@ -31,7 +31,7 @@ pub struct RemeshParams {
     pub planar: PlanarMode,
 }
 
-/// Whether [`RemeshParams::planar`] may replace the iterations.
+/// Whether the planar fast path (`planar`) may replace the iterations.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum PlanarMode {

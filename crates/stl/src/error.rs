@@ -87,8 +87,10 @@ impl fmt::Display for AsciiProblem {
 /// is: a byte offset for binary STL, a line number for ASCII STL.
 #[derive(Debug, thiserror::Error)]
 pub enum StlError {
-    /// The path cannot be opened, inspected or memory-mapped.
-    #[error("{file}: cannot read: {source}")]
+    /// The path cannot be opened, inspected or memory-mapped. The operating system's reason is
+    /// the error's `source` (not repeated in the message: error-chain reporters such as
+    /// anyhow's `{:#}` print it after the message).
+    #[error("{file}: cannot read")]
     Io {
         /// The file.
         file: String,
@@ -184,8 +186,9 @@ pub enum StlError {
         /// What is wrong with the mesh.
         problem: String,
     },
-    /// Creating, writing or renaming the output failed; an existing file is untouched.
-    #[error("{file}: cannot write: {source}")]
+    /// Creating, writing or renaming the output failed; an existing file is untouched. The
+    /// reason is the error's `source`, as for [`StlError::Io`].
+    #[error("{file}: cannot write")]
     Write {
         /// The target file.
         file: String,

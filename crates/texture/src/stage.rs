@@ -24,7 +24,7 @@ pub const RADIUS_PER_MAX_HEIGHT: f64 = 2.0;
 pub struct DirectionSmoothing {
     /// Radius (mm) of the ball over which face normals are averaged near sharp edges; must
     /// exceed `max |d|` for convex edges not to fold. `0` turns smoothing off (plain vertex
-    /// normals). Default `2 · max |d|` of the pattern ([`RADIUS_PER_MAX_HEIGHT`]).
+    /// normals). Default `2 · max |d|` of the pattern.
     #[serde(default)]
     pub radius: Option<f64>,
     /// Dihedral angle (degrees) from which an edge counts as sharp. Default 30.
