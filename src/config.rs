@@ -135,6 +135,14 @@ impl PreviewOptions {
             let (w, h) = parse_size(s)
                 .map_err(|e: InvalidParam| anyhow::anyhow!("{flag}size: {}", e.message))?;
             (params.width, params.height) = (w, h);
+            // The CLI has no supersampling flag: large pictures get fewer samples per pixel
+            // instead of a refusal naming a setting the user cannot change.
+            while params.supersampling > 1
+                && u64::from(w) * u64::from(h) * u64::from(params.supersampling).pow(2)
+                    > solidtex_preview::MAX_SAMPLES
+            {
+                params.supersampling -= 1;
+            }
         }
         if let Some(c) = &self.color {
             params.color = match c.trim().to_ascii_lowercase().as_str() {
@@ -373,6 +381,23 @@ fn canonical_target(p: &Path) -> Option<PathBuf> {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn large_previews_take_fewer_samples_instead_of_a_refusal() {
+        let opts = |size: &str| PreviewOptions {
+            size: Some(size.to_owned()),
+            ..PreviewOptions::default()
+        };
+        let p = opts("1200x900").params("--").unwrap();
+        assert_eq!(p.supersampling, 2);
+        // 8192² pixels: only one sample each fits the renderer's bound.
+        let p = opts("8192x8192").params("--").unwrap();
+        assert_eq!((p.width, p.height, p.supersampling), (8192, 8192, 1));
+        let p = opts("4097x4096").params("--preview-").unwrap();
+        assert_eq!(p.supersampling, 1);
+        assert!(opts("8193x100").params("--").is_err());
+    }
+
     use super::*;
 
     #[test]

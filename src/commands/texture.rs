@@ -6,8 +6,11 @@
 //! `solidtex run` would run the printed JSON.
 
 use anyhow::{Context, Result, bail};
+use solidtex_mesh::Mesh;
 use solidtex_pipeline::auto::{AutoChoice, texture_pipeline};
-use solidtex_pipeline::{Budget, MeshEstimate, Pipeline, PipelineError, Plan};
+use solidtex_pipeline::{
+    Budget, MAX_RUNNABLE_TRIANGLES, MeshEstimate, Pipeline, PipelineError, Plan,
+};
 
 use super::Outcome;
 use super::run::{execute, print_estimates};
@@ -77,16 +80,32 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
             suggested,
             stage,
             ..
-        }) => bail!(
-            "refusing to texture {}: remeshing at {} mm would make about {} triangles \
-             ({stl_mb:.0} MB as binary STL, about {memory_mb:.0} MB of memory in {stage}), more \
-             than --max-triangles {limit}; use a larger pattern (--size), a coarser \
-             --edge-length, or --max-triangles {suggested} if the machine can take it; \
-             nothing written",
-            config.input.display(),
-            choice.edge_length,
-            millions(triangles),
-        ),
+        }) => {
+            let what = if stage == "remesh" {
+                format!("remeshing at {} mm would make", choice.edge_length)
+            } else {
+                format!("the {stage} stage would hold")
+            };
+            let advice = match suggested {
+                Some(n) => format!(
+                    "use a larger pattern (--size), a coarser --edge-length, or \
+                     --max-triangles {n} if the machine can take it"
+                ),
+                None => format!(
+                    "no machine can run that (over {} M triangles): use a larger pattern \
+                     (--size) or a coarser --edge-length{}",
+                    MAX_RUNNABLE_TRIANGLES / 1_000_000,
+                    size_hint(&mesh)
+                ),
+            };
+            bail!(
+                "refusing to texture {}: {what} about {} triangles ({stl_mb:.0} MB as binary \
+                 STL, about {memory_mb:.0} MB of memory in {stage}), more than \
+                 --max-triangles {limit}; {advice}; nothing written",
+                config.input.display(),
+                millions(triangles),
+            )
+        }
         Err(e) => return Err(e.into()),
     };
     if verbosity == Verbosity::Verbose {
@@ -112,11 +131,28 @@ fn millions(n: u64) -> String {
     }
 }
 
+/// A note on an input far larger than any printer: wrong units or a corrupt coordinate are then
+/// more likely than a real part (empty for ordinary sizes).
+fn size_hint(mesh: &Mesh) -> String {
+    let b = mesh.bounding_box();
+    let extent = b.size().max_element();
+    if !b.is_empty() && extent > 10_000.0 {
+        format!(
+            "; the input is {extent:.3e} mm across: is it in the wrong units, or is a \
+             coordinate corrupt?"
+        )
+    } else {
+        String::new()
+    }
+}
+
 fn print_choice(c: &AutoChoice) {
     let p = &c.process;
     ui::note(&format!(
-        "pattern {}: smallest feature {:.3} mm, relief {:.3} mm",
-        c.pattern, c.smallest_feature, c.relief
+        "pattern {}: smallest feature {} mm, relief {} mm",
+        c.pattern,
+        solidtex_pipeline::auto::mm(c.smallest_feature),
+        solidtex_pipeline::auto::mm(c.relief)
     ));
     ui::note(&format!(
         "process {}: layer {} mm, {} {} mm",

@@ -534,3 +534,25 @@ fn an_output_directory_that_does_not_exist_is_refused_before_the_input_is_read()
     out.assert_fails(2, &["cannot write the output", "is not a directory"]);
     assert_only(dir.path(), &["plain.txt"]);
 }
+
+#[test]
+fn a_stage_limit_is_refused_before_any_work_and_by_a_dry_run() {
+    // The remesh stage's own `max_triangles` is compared with the plan's estimate (about 5 500
+    // triangles for the 20 mm cube at 1 mm), so `--dry-run` refuses what the run would.
+    let json = r#"{"stages": [{"stage": "remesh", "edge_length": 1, "max_triangles": 100}]}"#;
+    for extra in [&[][..], &["--dry-run"][..]] {
+        let (out, dir, _, _) = run_inline(json, "fixtures/cube20_12.stl", extra);
+        out.assert_fails(
+            2,
+            &["stages[0] (remesh)", "exceeds its own max_triangles of 100"],
+        );
+        assert_only(dir.path(), &["p.json"]);
+    }
+    // A limit of 1 000 000 admits it.
+    let json = r#"{"stages": [{"stage": "remesh", "edge_length": 1, "max_triangles": 1000000}]}"#;
+    let (out, _dir, _, _) = run_inline(json, "fixtures/cube20_12.stl", &["--dry-run"]);
+    out.assert_ok();
+    // 0 would refuse everything: rejected as a parameter.
+    let json = r#"{"stages": [{"stage": "remesh", "edge_length": 1, "max_triangles": 0}]}"#;
+    refused(json, &["stages[0].max_triangles", "at least 1"]);
+}

@@ -32,12 +32,27 @@ pub enum PipelineError {
         /// What is wrong with it.
         message: String,
     },
+    /// The plan's estimate exceeds a stage's own triangle limit (remesh `max_triangles`).
+    #[error(
+        "{path} ({stage}): estimated {triangles} triangles after this stage exceeds its own \
+         max_triangles of {limit}; raise {path}.max_triangles or use a coarser edge length"
+    )]
+    OverStageLimit {
+        /// JSON path of the stage, e.g. `stages[0]`.
+        path: String,
+        /// Stage name.
+        stage: &'static str,
+        /// Estimated triangles after the stage.
+        triangles: u64,
+        /// The stage's `max_triangles`.
+        limit: u64,
+    },
     /// The plan's estimate exceeds the triangle budget.
     #[error(
         "{path} ({stage}): estimated {triangles} triangles after this stage ({stl_mb:.0} MB as \
          binary STL, about {memory_mb:.0} MB of memory while it runs) exceeds the budget of \
-         {limit} triangles; raise the limit with --max-triangles {suggested} if the machine can \
-         take it"
+         {limit} triangles; {}",
+        budget_advice(*.suggested)
     )]
     OverBudget {
         /// JSON path of the stage, e.g. `stages[0]`.
@@ -52,9 +67,26 @@ pub enum PipelineError {
         memory_mb: f64,
         /// The budget in force.
         limit: u64,
-        /// A limit that would admit this plan.
-        suggested: u64,
+        /// A limit that would admit this plan; `None` when no machine could run it (more than
+        /// [`MAX_RUNNABLE_TRIANGLES`]), so raising the limit is no advice.
+        suggested: Option<u64>,
     },
+}
+
+/// Beyond this many triangles a plan is not worth a `--max-triangles` hint: about 1 TB of
+/// memory at the stages' few hundred bytes per triangle, and past the `u32` corner indices of
+/// the mesh type soon after.
+pub const MAX_RUNNABLE_TRIANGLES: u64 = 2_000_000_000;
+
+/// The end of an over-budget message: how to admit the plan, if anything can.
+fn budget_advice(suggested: Option<u64>) -> String {
+    match suggested {
+        Some(n) => format!("raise the limit with --max-triangles {n} if the machine can take it"),
+        None => format!(
+            "that is more than any machine can run (over {MAX_RUNNABLE_TRIANGLES} triangles): \
+             use a coarser edge length, or check the input's units and size"
+        ),
+    }
 }
 
 impl PipelineError {
@@ -69,9 +101,9 @@ impl PipelineError {
     /// The JSON path the error refers to, if it has one.
     pub fn path(&self) -> Option<&str> {
         match self {
-            PipelineError::Invalid { path, .. } | PipelineError::OverBudget { path, .. } => {
-                Some(path)
-            }
+            PipelineError::Invalid { path, .. }
+            | PipelineError::OverBudget { path, .. }
+            | PipelineError::OverStageLimit { path, .. } => Some(path),
             PipelineError::Syntax { .. } | PipelineError::Override { .. } => None,
         }
     }

@@ -41,7 +41,7 @@ pub mod stage;
 pub mod stages;
 pub mod summary;
 
-pub use error::PipelineError;
+pub use error::{MAX_RUNNABLE_TRIANGLES, PipelineError};
 pub use estimate::{DEFAULT_MAX_TRIANGLES, MeshEstimate};
 pub use model::{Pipeline, Stage};
 pub use parse::{apply_override, parse_json};

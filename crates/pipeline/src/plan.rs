@@ -10,7 +10,7 @@
 
 use serde::Serialize;
 
-use crate::error::{PipelineError, join_path};
+use crate::error::{MAX_RUNNABLE_TRIANGLES, PipelineError, join_path};
 use crate::estimate::{DEFAULT_MAX_TRIANGLES, MeshEstimate};
 use crate::model::{Pipeline, Stage};
 use crate::stage::StageRole;
@@ -141,6 +141,18 @@ impl Plan {
         budget: &Budget,
     ) -> Result<Vec<StageEstimate>, PipelineError> {
         let estimates = self.estimate(input);
+        for (i, (stage, e)) in self.pipeline.stages.iter().zip(&estimates).enumerate() {
+            if let Some(limit) = stage.op().triangle_limit()
+                && e.triangles > limit
+            {
+                return Err(PipelineError::OverStageLimit {
+                    path: format!("stages[{i}]"),
+                    stage: e.stage,
+                    triangles: e.triangles,
+                    limit,
+                });
+            }
+        }
         if let Some((i, e)) = estimates
             .iter()
             .enumerate()
@@ -153,7 +165,8 @@ impl Plan {
                 stl_mb: e.stl_mb,
                 memory_mb: e.peak_memory_mb,
                 limit: budget.max_triangles,
-                suggested: round_up_2_digits(e.triangles),
+                suggested: (e.triangles <= MAX_RUNNABLE_TRIANGLES)
+                    .then(|| round_up_2_digits(e.triangles)),
             });
         }
         Ok(estimates)

@@ -43,6 +43,13 @@ pub trait StageOp: Validate {
     /// The mesh after this stage, estimated from the mesh before it (before any work is done).
     fn estimate(&self, before: &MeshEstimate) -> MeshEstimate;
 
+    /// The stage's own limit on its output's triangles, if it has one (remesh's
+    /// `max_triangles`): the plan compares it with [`StageOp::estimate`] before any work, so a
+    /// dry run refuses what the run would.
+    fn triangle_limit(&self) -> Option<u64> {
+        None
+    }
+
     /// Runs the stage. The mesh is moved in, so stages that work in place need not copy it.
     fn run(&self, mesh: Mesh, progress: &dyn Progress) -> Result<StageOutput, StageError>;
 }

@@ -112,12 +112,18 @@ pub enum RemeshError {
     #[error("the mesh has no non-degenerate triangle")]
     EmptyMesh,
     /// The input is not an oriented 2-manifold (with or without boundary).
-    #[error("the mesh is not an oriented manifold: {edges} {what}")]
+    #[error(
+        "the mesh is not an oriented manifold: {what}, the first at ({:.4}, {:.4}, {:.4}) mm \
+         ({count} found); the repair stage fixes most such defects",
+        .at[0], .at[1], .at[2]
+    )]
     NonManifold {
         /// How many offending elements were found (at least this many).
-        edges: usize,
+        count: usize,
         /// What kind of defect.
         what: &'static str,
+        /// Position (mm) of the first offending vertex (an end of the edge, or the bow-tie).
+        at: [f32; 3],
     },
     /// The estimated output exceeds `max_triangles`.
     #[error(

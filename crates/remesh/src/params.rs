@@ -76,6 +76,13 @@ impl Validate for RemeshParams {
             180.0,
             "degrees",
         )?;
+        if self.max_triangles == Some(0) {
+            // A limit of 0 refuses every input: certainly not what was meant.
+            return Err(InvalidParam::new(
+                "max_triangles",
+                "must be at least 1 (leave it out for no limit), got 0",
+            ));
+        }
         Ok(())
     }
 }

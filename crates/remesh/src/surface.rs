@@ -98,8 +98,14 @@ impl Surface {
             return Err(RemeshError::EmptyMesh);
         }
         let (vtri_off, vtri) = vertex_triangles(pos.len(), &tris);
-        let opp = match_twins(&tris, &vtri_off, &vtri)?;
-        check_vertex_manifold(&tris, &opp, &vtri_off)?;
+        // The checks know the welded vertex ids only; the message needs the place.
+        let locate = |d: Defect| RemeshError::NonManifold {
+            count: d.count,
+            what: d.what,
+            at: pos[d.vertex as usize].as_vec3().to_array(),
+        };
+        let opp = match_twins(&tris, &vtri_off, &vtri).map_err(locate)?;
+        check_vertex_manifold(&tris, &opp, &vtri_off).map_err(locate)?;
         // Welded positions are the input's f32 values, so this BVH sees the input exactly.
         let bvh = TriangleBvh::build(&Mesh::new(
             pos.iter().map(|p| p.as_vec3()).collect(),
@@ -470,7 +476,7 @@ pub(crate) fn match_twins(
     tris: &[[u32; 3]],
     off: &[u32],
     list: &[u32],
-) -> Result<Vec<u32>, RemeshError> {
+) -> Result<Vec<u32>, Defect> {
     let mut opp = vec![NONE; 3 * tris.len()];
     for (t, tri) in tris.iter().enumerate() {
         for k in 0..3 {
@@ -489,9 +495,10 @@ pub(crate) fn match_twins(
                 }
             }
             if same > 1 || twins > 1 {
-                return Err(RemeshError::NonManifold {
-                    edges: 1,
-                    what: "edge shared by more than two triangles or oriented inconsistently",
+                return Err(Defect {
+                    count: 1,
+                    what: "an edge shared by more than two triangles or oriented inconsistently",
+                    vertex: a,
                 });
             }
             opp[3 * t + k] = twin;
@@ -500,12 +507,23 @@ pub(crate) fn match_twins(
     Ok(opp)
 }
 
+/// A topology defect of the welded input, before it is located for the user.
+#[derive(Debug)]
+pub(crate) struct Defect {
+    /// How many were found (at least).
+    count: usize,
+    /// What kind, for the message.
+    what: &'static str,
+    /// The first offending vertex (welded id).
+    vertex: u32,
+}
+
 /// Each vertex's triangles must form one fan (no bow-tie vertices).
 pub(crate) fn check_vertex_manifold(
     tris: &[[u32; 3]],
     opp: &[u32],
     off: &[u32],
-) -> Result<(), RemeshError> {
+) -> Result<(), Defect> {
     let nv = off.len() - 1;
     let mut first = vec![NONE; nv];
     for (h, _) in opp.iter().enumerate() {
@@ -515,7 +533,7 @@ pub(crate) fn check_vertex_manifold(
             first[v] = h as u32;
         }
     }
-    let mut bad = 0;
+    let (mut bad, mut first_bad) = (0, 0);
     for v in 0..nv {
         if first[v] == NONE {
             continue;
@@ -531,13 +549,17 @@ pub(crate) fn check_vertex_manifold(
             h = o;
         }
         if seen != off[v + 1] - off[v] {
+            if bad == 0 {
+                first_bad = v as u32;
+            }
             bad += 1;
         }
     }
     if bad > 0 {
-        return Err(RemeshError::NonManifold {
-            edges: bad,
-            what: "vertices whose triangles form more than one fan",
+        return Err(Defect {
+            count: bad,
+            what: "a vertex whose triangles form more than one fan (a bow-tie)",
+            vertex: first_bad,
         });
     }
     Ok(())

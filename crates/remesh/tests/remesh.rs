@@ -319,10 +319,28 @@ fn non_manifold_input_is_refused() {
         ],
         vec![[0, 1, 2], [1, 0, 3], [0, 1, 4]],
     );
-    assert!(matches!(
-        remesh(&m, &RemeshParams::new(0.5), &NoProgress),
-        Err(RemeshError::NonManifold { .. })
-    ));
+    let e = remesh(&m, &RemeshParams::new(0.5), &NoProgress).unwrap_err();
+    assert!(matches!(e, RemeshError::NonManifold { .. }), "{e:?}");
+    // The message says what and where: an end of the shared edge (0, 0, 0)–(1, 0, 0).
+    let text = e.to_string();
+    assert!(text.contains("more than two triangles"), "{text}");
+    assert!(
+        text.contains("(0.0000, 0.0000, 0.0000) mm")
+            || text.contains("(1.0000, 0.0000, 0.0000) mm"),
+        "{text}"
+    );
+    assert!(text.contains("repair stage"), "{text}");
+    // A bow-tie: two tetrahedra sharing only vertex 0, located there.
+    let tet = |o: Vec3| -> Vec<Vec3> { vec![o, o + Vec3::X, o + Vec3::Y, o + Vec3::Z] };
+    let mut ps = tet(Vec3::ZERO);
+    ps.extend(tet(Vec3::ZERO).into_iter().skip(1).map(|p| -p));
+    let faces = |a: u32, b: u32, c: u32, d: u32| [[a, c, b], [a, b, d], [a, d, c], [b, c, d]];
+    let mut ts = faces(0, 1, 2, 3).to_vec();
+    ts.extend(faces(0, 4, 5, 6));
+    let e = remesh(&Mesh::new(ps, ts), &RemeshParams::new(0.5), &NoProgress).unwrap_err();
+    let text = e.to_string();
+    assert!(text.contains("bow-tie"), "{text}");
+    assert!(text.contains("(0.0000, 0.0000, 0.0000) mm"), "{text}");
     assert!(matches!(
         remesh(&Mesh::default(), &RemeshParams::new(0.5), &NoProgress),
         Err(RemeshError::EmptyMesh)

@@ -469,6 +469,21 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
             guard.input_intersecting_pairs
         ));
     }
+    if guard.vertices_attenuated > 0 {
+        // The texture the user asked for is not what they get there: say so, not only in the
+        // report's numbers.
+        warnings.push(format!(
+            "the print-ready guard lowered the texture at {} of {} vertices (by up to {:.0} %; \
+             {} capped by a thin wall, {} by a narrow gap, {} intersecting triangle pairs \
+             resolved) so the part stays printable; a smaller height or pattern keeps it whole",
+            guard.vertices_attenuated,
+            mesh.positions.len(),
+            100.0 * guard.max_attenuation,
+            guard.wall_limited_vertices,
+            guard.gap_limited_vertices,
+            guard.intersecting_pairs_before
+        ));
+    }
     if setup.zero_direction_vertices > 0 {
         warnings.push(format!(
             "{} vertices have no defined normal (isolated or only zero-area triangles) and were not moved",
@@ -518,5 +533,47 @@ mod tests {
         assert_eq!(first_non_finite(&ps), Some((1 << 14) + 3));
         ps[(1 << 14) + 2] = Vec3::new(f32::INFINITY, f32::NEG_INFINITY, 0.0);
         assert_eq!(first_non_finite(&ps), Some((1 << 14) + 2));
+    }
+
+    /// The guard's attenuation reaches the user as a warning, with the report's numbers; a
+    /// texture the guard leaves alone gets none.
+    #[test]
+    fn attenuation_is_warned_about() {
+        let cube = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::splat(6.0), 30);
+        let p = |extra: &str| -> TextureParams {
+            serde_json::from_str(&format!(
+                r#"{{"pattern": {{"kind": "scales", "size": 1.0, "height": 0.5}}{extra}}}"#
+            ))
+            .unwrap()
+        };
+        let lowered = |r: &TextureReport| {
+            r.warnings
+                .iter()
+                .filter(|w| w.contains("guard lowered the texture"))
+                .cloned()
+                .collect::<Vec<_>>()
+        };
+        // Plain normals fold the cube's edges: the guard attenuates.
+        let (_, r) = texture(
+            &cube,
+            &p(r#", "direction_smoothing": {"radius": 0}"#),
+            &solidtex_mesh::NoProgress,
+        )
+        .unwrap();
+        assert!(r.guard.vertices_attenuated > 0, "{:?}", r.guard);
+        let w = lowered(&r);
+        assert_eq!(w.len(), 1, "{:?}", r.warnings);
+        let expected = format!(
+            "at {} of {} vertices",
+            r.guard.vertices_attenuated,
+            cube.positions.len()
+        );
+        assert!(w[0].contains(&expected), "{}", w[0]);
+        let pairs = format!("{} intersecting", r.guard.intersecting_pairs_before);
+        assert!(w[0].contains(&pairs), "{}", w[0]);
+        // Smoothed directions: nothing to attenuate, nothing said.
+        let (_, r) = texture(&cube, &p(""), &solidtex_mesh::NoProgress).unwrap();
+        assert_eq!(r.guard.vertices_attenuated, 0);
+        assert!(lowered(&r).is_empty(), "{:?}", r.warnings);
     }
 }

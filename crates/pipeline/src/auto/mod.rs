@@ -120,8 +120,9 @@ pub fn texture_pipeline(
     if edge_length > STAGE_EDGE_PER_FEATURE * smallest {
         warnings.push(format!(
             "edge length {edge_length} mm is coarser than a quarter of the smallest feature \
-             ({:.3} mm): the texture will be under-sampled",
-            STAGE_EDGE_PER_FEATURE * smallest
+             ({} mm / 4 = {} mm): the texture will be under-sampled",
+            mm(smallest),
+            mm(STAGE_EDGE_PER_FEATURE * smallest)
         ));
     }
 
@@ -192,6 +193,16 @@ pub fn relief(pattern: &Pattern) -> f64 {
     }
 }
 
+/// A length in mm for messages: three decimals, or three significant digits below 0.01 mm (so
+/// 0.0025 does not print as 0.003 or 0.002).
+pub fn mm(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || x.abs() >= 0.01 {
+        return format!("{x:.3}");
+    }
+    let decimals = (2 - x.abs().log10().floor() as i32).clamp(3, 12) as usize;
+    format!("{x:.decimals$}")
+}
+
 /// `L = clamp(0.22 · smallest, lateral/2, 1 mm)`, rounded down to two significant digits.
 fn choose_edge_length(smallest: f64, process: &ProcessProfile) -> (f64, String) {
     let wanted = EDGE_PER_FEATURE * smallest;
@@ -200,8 +211,10 @@ fn choose_edge_length(smallest: f64, process: &ProcessProfile) -> (f64, String) 
         (
             floor,
             format!(
-                "half the {} ({floor} mm): 0.22 × the smallest feature ({wanted:.3} mm) is finer than the process prints",
-                process.process.lateral_name()
+                "half the {} ({floor} mm): 0.22 × the smallest feature ({} mm) = {} mm is finer than the process prints",
+                process.process.lateral_name(),
+                mm(smallest),
+                mm(wanted)
             ),
         )
     } else if wanted > MAX_EDGE_LENGTH {
@@ -213,7 +226,8 @@ fn choose_edge_length(smallest: f64, process: &ProcessProfile) -> (f64, String) 
         (
             wanted,
             format!(
-                "0.22 × the smallest feature ({smallest:.3} mm), just under the quarter the texture needs"
+                "0.22 × the smallest feature ({} mm), just under the quarter the texture needs",
+                mm(smallest)
             ),
         )
     };

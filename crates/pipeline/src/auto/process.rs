@@ -104,9 +104,10 @@ impl ProcessProfile {
         let min_feature = Self::MIN_FEATURE_WIDTHS * self.lateral_resolution;
         if smallest_feature < min_feature {
             out.push(format!(
-                "the texture's smallest feature ({smallest_feature:.3} mm) is finer than 2 {}s \
+                "the texture's smallest feature ({} mm) is finer than 2 {}s \
                  ({min_feature:.3} mm) of {}: it will print blurred or not at all; use a larger \
                  pattern or a finer process",
+                super::mm(smallest_feature),
                 self.process.lateral_name(),
                 self.process.name().to_uppercase()
             ));

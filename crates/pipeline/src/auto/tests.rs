@@ -119,3 +119,33 @@ fn rounding_keeps_two_significant_digits() {
     assert_eq!("fff".parse::<Process>().unwrap(), Process::Fff);
     assert!("laser".parse::<Process>().is_err());
 }
+
+#[test]
+fn small_lengths_in_messages_keep_their_digits() {
+    assert_eq!(mm(3.0), "3.000");
+    assert_eq!(mm(0.0125), "0.013");
+    assert_eq!(mm(0.0025), "0.00250");
+    assert_eq!(mm(0.00055), "0.000550");
+    assert_eq!(mm(0.0), "0.000");
+    // Dots 0.01 mm wide on FFF: the floor branch names the feature and the product apart, and
+    // the under-sampling warning the quarter, each with its own digits.
+    let tiny = json!({"kind": "dots", "diameter": 0.01, "height": 0.5, "spacing": 0.02});
+    let (_, c) = texture_pipeline(&tiny, &fff()).unwrap();
+    let s = c.smallest_feature;
+    assert!(s < 0.01, "{s}");
+    assert!(
+        c.edge_length_rule
+            .contains(&format!("({} mm) = {} mm", mm(s), mm(0.22 * s))),
+        "{}",
+        c.edge_length_rule
+    );
+    let under = c
+        .warnings
+        .iter()
+        .find(|w| w.contains("under-sampled"))
+        .unwrap();
+    assert!(
+        under.contains(&format!("({} mm / 4 = {} mm)", mm(s), mm(s / 4.0))),
+        "{under}"
+    );
+}

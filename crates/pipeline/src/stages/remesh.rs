@@ -26,6 +26,10 @@ impl StageOp for RemeshParams {
         }
     }
 
+    fn triangle_limit(&self) -> Option<u64> {
+        self.max_triangles
+    }
+
     fn run(&self, mesh: Mesh, progress: &dyn Progress) -> Result<StageOutput, StageError> {
         let (out, report) = solidtex_remesh::remesh(&mesh, self, progress)
             .map_err(|e| StageError::Failed(e.into()))?;
