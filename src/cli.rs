@@ -19,7 +19,7 @@ const MAIN_EXAMPLES: &str = "\
 Exit codes: 0 success (or print-ready), 1 check failed (not print-ready), 2 invalid input or usage.
 
 Examples:
-  solidtex texture part.stl -o textured.3mf --pattern scales --size 3 --height 0.6 --preview look.png
+  solidtex texture part.stl -o textured.3mf --pattern scales --preview look.png
   solidtex info part.3mf
   solidtex check part.stl --json
   solidtex run place_on_bed part.stl -o placed.stl --report report.json

@@ -55,6 +55,13 @@ pub fn is_3mf(path: &Path) -> bool {
 
 /// Reads a mesh: 3MF for `.3mf`, STL otherwise. Returns the mesh, its format and the file size.
 pub fn read_mesh_with_format(path: &Path) -> Result<(Mesh, MeshFormat, u64)> {
+    // `-` is the usual name for standard input (STL only: 3MF is chosen by extension).
+    if path == Path::new("-") {
+        if cfg!(unix) {
+            return read_mesh_with_format(Path::new("/dev/stdin"));
+        }
+        bail!("reading a mesh from standard input (`-`) is only supported on Unix");
+    }
     if is_3mf(path) {
         if path.is_dir() {
             bail!("cannot read {}: it is a directory", path.display());

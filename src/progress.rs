@@ -115,8 +115,19 @@ const SUMMARY_KEYS: &[&str] = &[
     "min_angle_deg",
     "max_deviation",
     "displaced_vertices",
+    "min_displacement",
     "max_displacement",
     "reduction",
+];
+
+/// Counters of what a stage changed, shown on the `-v` line only when non-zero (an array
+/// counts its items): what `repair` fixed is otherwise invisible in `46 → 50 triangles`.
+const CHANGE_KEYS: &[&str] = &[
+    "degenerate_removed",
+    "duplicates_removed",
+    "flipped_faces",
+    "shells_reoriented",
+    "holes_filled",
 ];
 
 /// `[2/4] scale        0.001 s  1452 → 1452 triangles  factors=[2,2,2]`.
@@ -139,5 +150,46 @@ fn stage_line(index: usize, count: usize, r: &StageRecord) -> String {
             line.push_str(&format!("  {key}={v}"));
         }
     }
+    for key in CHANGE_KEYS {
+        let n = match r.metrics.get(*key) {
+            Some(serde_json::Value::Array(a)) => a.len() as u64,
+            Some(v) => v.as_u64().unwrap_or(0),
+            None => 0,
+        };
+        if n > 0 {
+            line.push_str(&format!("  {key}={n}"));
+        }
+    }
     line
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stage_line_shows_what_repair_changed() {
+        let metrics = serde_json::json!({
+            "self_intersecting_pairs": 0,
+            "degenerate_removed": 3,
+            "flipped_faces": 0,
+            "holes_filled": [{"edges": 4}, {"edges": 6}],
+        });
+        let record = StageRecord {
+            stage: "repair",
+            seconds: 0.004,
+            triangles_in: 46,
+            triangles_out: 50,
+            estimated_triangles: 46,
+            status: solidtex_pipeline::StageStatus::Ok,
+            metrics: metrics.as_object().unwrap().clone(),
+        };
+        let line = stage_line(0, 2, &record);
+        assert!(line.starts_with("[1/2] repair"), "{line}");
+        assert!(line.contains("46 → 50 triangles"), "{line}");
+        assert!(line.contains("self_intersecting_pairs=0"), "{line}");
+        assert!(line.contains("degenerate_removed=3"), "{line}");
+        assert!(line.contains("holes_filled=2"), "{line}");
+        assert!(!line.contains("flipped_faces"), "{line}");
+    }
 }

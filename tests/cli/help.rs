@@ -45,3 +45,24 @@ fn usage_errors_exit_2() {
     }
     assert!(!repo("x.stl").exists());
 }
+
+#[test]
+fn example_commands_are_not_wrapped() {
+    // clap wraps long help lines when stdout is not a terminal; a wrapped example pasted into a
+    // shell runs its tail as a second command. Every example line must start a command.
+    // (The commands' own help has prose between its examples; the main help lists commands.)
+    for args in [&["--help"][..]] {
+        let out = solidtex(args);
+        out.assert_ok();
+        let examples = out.stdout.split_once("Examples:").map_or("", |(_, e)| e);
+        let lines: Vec<&str> = examples.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert!(!lines.is_empty(), "{args:?}: no examples");
+        for l in lines {
+            let l = l.trim_start();
+            assert!(
+                l.starts_with("solidtex ") || l.starts_with("$ solidtex ") || l.starts_with('#'),
+                "{args:?}: example line {l:?} does not start a command"
+            );
+        }
+    }
+}

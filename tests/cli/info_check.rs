@@ -142,3 +142,22 @@ fn defects_fail_the_check_with_reasons_and_show_in_info() {
         }
     }
 }
+
+#[cfg(unix)]
+#[test]
+fn a_dash_reads_the_mesh_from_standard_input() {
+    let file = std::fs::File::open(repo(CUBE)).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_solidtex"))
+        .args(["info", "-", "--json"])
+        .stdin(file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["triangles"], 1452);
+    assert_eq!(j["watertight"], true);
+}

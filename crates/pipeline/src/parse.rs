@@ -35,6 +35,8 @@ fn default_final_check() -> bool {
 
 /// Reads JSON text into a value; syntax errors carry line and column.
 pub fn parse_json(text: &str) -> Result<Value, PipelineError> {
+    // Windows editors may start a UTF-8 file with a byte-order mark, which JSON does not allow.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     serde_json::from_str(text).map_err(|e| PipelineError::Syntax {
         line: e.line(),
         column: e.column(),
@@ -431,6 +433,17 @@ mod tests {
             }
             other => panic!("expected Invalid at {path}, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_skipped() {
+        let text = "\u{feff}{\"stages\": [{\"stage\": \"check\"}]}";
+        assert_eq!(
+            parse_json(text).unwrap(),
+            json!({"stages": [{"stage": "check"}]})
+        );
+        // Only at the start: elsewhere it is a syntax error as before.
+        assert!(parse_json("{\"stages\": \u{feff}[]}").is_err());
     }
 
     #[test]

@@ -154,8 +154,10 @@ pub enum RepairError {
     InconsistentOrientation { a: u32, b: u32, pa: Vec3, pb: Vec3 },
     /// A hole is larger than the limits.
     #[error(
-        "hole too large to fill: {edges} boundary edges (limit {max_edges}), diameter {diameter:.3} mm \
-         (limit {max_diameter} mm), at vertex {vertex} at {position}; {holes} hole(s) in all"
+        "hole too large to fill: {edges} boundary edges (limit `max_hole_edges` = {max_edges}), \
+         diameter {diameter:.3} mm (limit `max_hole_diameter` = {max_diameter} mm), at vertex \
+         {vertex} at {position}; {holes} hole(s) in all; raise the repair stage's limits to fill \
+         it, or close the part in CAD"
     )]
     HoleTooLarge {
         edges: usize,

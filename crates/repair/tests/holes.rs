@@ -149,7 +149,10 @@ fn huge_hole_is_refused_naming_its_size_and_a_vertex() {
         other => panic!("{other:?}"),
     }
     assert!(
-        msg.contains("16 boundary edges") && msg.contains("limit 64") && msg.contains("20]"),
+        msg.contains("16 boundary edges")
+            && msg.contains("`max_hole_edges` = 64")
+            && msg.contains("`max_hole_diameter` = 5 mm")
+            && msg.contains("20]"),
         "{msg}"
     );
     // With larger limits it is filled (flat, exactly the missing volume back).
