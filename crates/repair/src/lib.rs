@@ -154,7 +154,21 @@ pub fn repair(
     report.shells = shells.len();
     if params.orient {
         // Reverses whole shells in place; the twin links are not needed after this.
-        report.shells_reoriented = orient::make_outward(&shells, &mut table.tris, &positions);
+        let (reversed, cavities) = orient::make_outward(&shells, &mut table.tris, &positions);
+        report.shells_reoriented = reversed;
+        for c in cavities {
+            // Nested solids are ambiguous in STL (a slicer may union them); say what was chosen.
+            report.warnings.push(format!(
+                "a shell of {:.3} mm³ near ({:.3}, {:.3}, {:.3}) faced outwards but lies inside \
+                 another shell: it was reversed into a cavity (the signed volume drops by {:.3} \
+                 mm³); if it is meant as solid, merge the two bodies in CAD or set `orient` off",
+                c.volume,
+                c.at.x,
+                c.at.y,
+                c.at.z,
+                2.0 * c.volume
+            ));
+        }
     }
     let mut tris = table.live_triangles();
 

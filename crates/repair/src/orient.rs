@@ -140,16 +140,30 @@ fn winding_number(p: DVec3, shell: &Shell, tris: &[[u32; 3]], positions: &[Vec3]
     omega / (4.0 * std::f64::consts::PI)
 }
 
+/// A shell that faced outwards like a solid of its own but lies inside another shell, so
+/// containment parity made it a cavity: the part's volume changed meaning.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct MadeCavity {
+    /// Its volume before the reversal (mm³, positive).
+    pub volume: f64,
+    /// A point of it (its first triangle's first corner).
+    pub at: Vec3,
+}
+
 /// Reverses whole shells so that each faces outwards by containment parity. Returns the number
-/// of shells reversed.
-pub(crate) fn make_outward(shells: &[Shell], tris: &mut [[u32; 3]], positions: &[Vec3]) -> usize {
+/// of shells reversed and those of them that were solids made cavities.
+pub(crate) fn make_outward(
+    shells: &[Shell],
+    tris: &mut [[u32; 3]],
+    positions: &[Vec3],
+) -> (usize, Vec<MadeCavity>) {
     let o = shells
         .iter()
         .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), s| {
             (lo.min(s.min), hi.max(s.max))
         });
     let o = (o.0 + o.1) * 0.5;
-    let mut reversed = 0;
+    let (mut reversed, mut cavities) = (0, Vec::new());
     let mut wanted_positive = Vec::with_capacity(shells.len());
     for (i, s) in shells.iter().enumerate() {
         let probe = positions[tris[s.triangles[0] as usize][0] as usize].as_dvec3();
@@ -170,6 +184,10 @@ pub(crate) fn make_outward(shells: &[Shell], tris: &mut [[u32; 3]], positions: &
     for (s, &positive) in shells.iter().zip(&wanted_positive) {
         let v = shell_volume(s, tris, positions, o);
         if (v > 0.0) != positive && v != 0.0 {
+            if v > 0.0 {
+                let at = positions[tris[s.triangles[0] as usize][0] as usize];
+                cavities.push(MadeCavity { volume: v, at });
+            }
             for &t in &s.triangles {
                 let [a, b, c] = tris[t as usize];
                 tris[t as usize] = [a, c, b];
@@ -177,5 +195,5 @@ pub(crate) fn make_outward(shells: &[Shell], tris: &mut [[u32; 3]], positions: &
             reversed += 1;
         }
     }
-    reversed
+    (reversed, cavities)
 }

@@ -59,6 +59,9 @@ pub struct RepairReport {
     /// JSON) otherwise.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub self_intersections_kept_because: Option<String>,
+    /// Changes a user should know about even though the output is valid (e.g. a nested
+    /// outward shell turned into a cavity).
+    pub warnings: Vec<String>,
 }
 
 /// The removal of the input's own self-intersections: what was deleted and re-filled, and how far

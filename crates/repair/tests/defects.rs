@@ -65,6 +65,21 @@ fn nested_shell_becomes_a_cavity() {
         "{}",
         out.signed_volume()
     );
+    // The change of meaning is said: one warning, with the inner shell's volume.
+    assert_eq!(r.warnings.len(), 1, "{:?}", r.warnings);
+    assert!(r.warnings[0].contains("cavity"), "{}", r.warnings[0]);
+    assert!(r.warnings[0].contains("1000.000 mm³"), "{}", r.warnings[0]);
+    // Already a cavity (inner shell inwards): nothing reversed, nothing said.
+    let (again, r) = run(&out).unwrap();
+    assert_eq!(r.shells_reoriented, 0);
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+    assert!(rel(again.signed_volume(), 7000.0) < 1e-9);
+    // An inside-out part reversed to face outwards is no cavity: no warning.
+    let mut flipped = cube();
+    for t in &mut flipped.triangles {
+        t.swap(1, 2);
+    }
+    assert!(run(&flipped).unwrap().1.warnings.is_empty());
 }
 
 #[test]
