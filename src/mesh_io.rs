@@ -66,15 +66,57 @@ pub fn read_mesh_with_format(path: &Path) -> Result<(Mesh, MeshFormat, u64)> {
         if path.is_dir() {
             bail!("cannot read {}: it is a directory", path.display());
         }
-        let mesh = solidtex_3mf::read_3mf(path)?;
+        let mesh = solidtex_3mf::read_3mf(path).map_err(|e| with_sniffed_format(path, e.into()))?;
         let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
         if mesh.triangles.is_empty() {
             bail!("{}: the 3MF model has no triangles", path.display());
         }
         return Ok((mesh, MeshFormat::ThreeMf, bytes));
     }
-    let (mesh, read) = read_stl_with(path, &ReadOptions::default())?;
+    let (mesh, read) = read_stl_with(path, &ReadOptions::default())
+        .map_err(|e| with_sniffed_format(path, e.into()))?;
     Ok((mesh, read.format.into(), read.bytes))
+}
+
+/// What the first bytes of a file say it is, when that is not what its extension claims.
+fn sniffed_format(head: &[u8]) -> Option<&'static str> {
+    if head.starts_with(b"PK\x03\x04") {
+        return Some("a ZIP package (a 3MF file?): give it the .3mf extension");
+    }
+    let text = std::str::from_utf8(head).ok()?;
+    let first = text
+        .lines()
+        .map(str::trim_start)
+        .find(|l| !l.is_empty() && !l.starts_with('#'))?;
+    if first.starts_with("v ") || first.starts_with("vn ") || first.starts_with("mtllib") {
+        return Some("an OBJ file: solidtex reads STL and 3MF; export one of those");
+    }
+    if first.starts_with("ply") {
+        return Some("a PLY file: solidtex reads STL and 3MF; export one of those");
+    }
+    if first.starts_with("solid") {
+        return Some("an ASCII STL file: give it the .stl extension");
+    }
+    None
+}
+
+/// Adds to a read error what the file looks like, if its first bytes show another format.
+fn with_sniffed_format(path: &Path, error: anyhow::Error) -> anyhow::Error {
+    let mut head = [0u8; 512];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .unwrap_or(0);
+    let looks = sniffed_format(&head[..n]);
+    // An STL read as STL, or a ZIP read as 3MF, is no news.
+    let own = match looks {
+        Some(l) if l.starts_with("an ASCII STL") => !is_3mf(path),
+        Some(l) if l.starts_with("a ZIP") => is_3mf(path),
+        _ => false,
+    };
+    match looks {
+        Some(l) if !own => error.context(format!("{} looks like {l}", path.display())),
+        _ => error,
+    }
 }
 
 /// Reads a mesh: 3MF for `.3mf`, STL otherwise.
@@ -124,6 +166,29 @@ pub fn write_mesh(path: &Path, mesh: &Mesh, format: MeshFormat) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn other_formats_are_recognised_by_their_first_bytes() {
+        assert!(sniffed_format(b"PK\x03\x04rest").unwrap().contains(".3mf"));
+        assert!(
+            sniffed_format(b"# made by x\nv 0 0 0\nv 1 0 0\n")
+                .unwrap()
+                .contains("OBJ")
+        );
+        assert!(
+            sniffed_format(b"ply\nformat ascii 1.0\n")
+                .unwrap()
+                .contains("PLY")
+        );
+        assert!(
+            sniffed_format(b"solid cube\n facet")
+                .unwrap()
+                .contains(".stl")
+        );
+        // A binary STL header is nothing else.
+        assert_eq!(sniffed_format(&[0u8; 84]), None);
+        assert_eq!(sniffed_format(b"binary STL written by x\0\0"), None);
+    }
 
     #[test]
     fn output_formats_come_from_the_extension() {

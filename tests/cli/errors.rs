@@ -556,3 +556,32 @@ fn a_stage_limit_is_refused_before_any_work_and_by_a_dry_run() {
     let json = r#"{"stages": [{"stage": "remesh", "edge_length": 1, "max_triangles": 0}]}"#;
     refused(json, &["stages[0].max_triangles", "at least 1"]);
 }
+
+#[test]
+fn a_file_in_another_format_is_named_for_what_it_is() {
+    let dir = tempdir();
+    let zip = dir.path().join("real3mf.stl");
+    std::fs::write(
+        &zip,
+        b"PK\x03\x04\x14\x00\x00\x00\x08\x00 not an STL at all, 3MF inside",
+    )
+    .unwrap();
+    let obj = write(
+        dir.path(),
+        "tri.stl",
+        "# exported\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+    );
+    let stl_as_3mf = dir.path().join("cube.3mf");
+    std::fs::copy(repo("fixtures/ascii/cube20_12_ascii.stl"), &stl_as_3mf).unwrap();
+    for (path, says) in [
+        (&zip, "looks like a ZIP package (a 3MF file?)"),
+        (&obj, "looks like an OBJ file"),
+        (&stl_as_3mf, "looks like an ASCII STL file"),
+    ] {
+        solidtex(&["info", path.to_str().unwrap()]).assert_fails(2, &[says]);
+    }
+    // A broken STL stays a broken STL: no guess added.
+    let out = solidtex(&["info", "fixtures/bad/count_too_large.stl"]);
+    out.assert_fails(2, &["count_too_large.stl"]);
+    assert!(!out.stderr.contains("looks like"), "{}", out.stderr);
+}

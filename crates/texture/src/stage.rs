@@ -442,6 +442,41 @@ fn tally(mesh: &Mesh, out: &Mesh, field: &Field) -> Tally {
         .reduce(|| Tally::EMPTY, Tally::merge)
 }
 
+/// Mistakes of scale a slicer would flag: a part smaller than one texture feature (exported in
+/// inches or metres?), a relief out of proportion with the part, a part so far from the origin
+/// that `f32` coordinates are coarse.
+fn scale_warnings(mesh: &Mesh, max_abs_height: f32, smallest_feature: f32) -> Vec<String> {
+    let mut out = Vec::new();
+    let b = mesh.bounding_box();
+    if b.is_empty() {
+        return out;
+    }
+    let size = b.size();
+    let (smallest_side, largest_side) = (size.min_element(), size.max_element());
+    if largest_side < smallest_feature {
+        out.push(format!(
+            "the part is only {largest_side:.3} mm across, smaller than one texture feature \
+             ({smallest_feature:.3} mm): was it exported in other units (inches: scale by 25.4)?"
+        ));
+    } else if max_abs_height > 0.25 * smallest_side && smallest_side > 0.0 {
+        out.push(format!(
+            "the texture moves the surface by up to {max_abs_height:.3} mm, more than a quarter \
+             of the part's smallest size ({smallest_side:.3} mm): a typo in the height, or other \
+             units?"
+        ));
+    }
+    let far = b.min.abs().max(b.max.abs()).max_element();
+    // Spacing of f32 values at `far`: 2^-23 of the largest power of two below it.
+    let ulp = far * f32::EPSILON;
+    if ulp > 1e-3 {
+        out.push(format!(
+            "the part lies up to {far:.0} mm from the origin, where coordinates are only about \
+             {ulp:.4} mm apart: move it near the origin first (`place_on_bed`)"
+        ));
+    }
+    out
+}
+
 fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport {
     let Counts {
         setup,
@@ -490,6 +525,7 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
             setup.zero_direction_vertices
         ));
     }
+    warnings.extend(scale_warnings(mesh, hf.max_abs_height(), smallest));
     if params.mask.bed && bed_faces == 0 && !mesh.triangles.is_empty() {
         warnings
             .push("bed mask on, but no down-facing face at the lowest z: nothing kept flat".into());
@@ -575,5 +611,25 @@ mod tests {
         let (_, r) = texture(&cube, &p(""), &solidtex_mesh::NoProgress).unwrap();
         assert_eq!(r.guard.vertices_attenuated, 0);
         assert!(lowered(&r).is_empty(), "{:?}", r.warnings);
+    }
+
+    #[test]
+    fn mistakes_of_scale_are_warned_about() {
+        use solidtex_mesh::primitives::box_mesh;
+        let cube = |lo: Vec3, side: f32| box_mesh(lo, lo + Vec3::splat(side), 2);
+        // The 20 mm cube with 0.5 mm of relief and 1 mm features: nothing to say.
+        assert!(scale_warnings(&cube(Vec3::ZERO, 20.0), 0.5, 1.0).is_empty());
+        // Exported in inches: 0.79 mm across, smaller than a 1 mm feature.
+        let w = scale_warnings(&cube(Vec3::ZERO, 0.787), 0.5, 1.0);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].contains("inches"), "{}", w[0]);
+        // 6 mm of relief on a 20 mm cube (0.6 typed as 6?).
+        let w = scale_warnings(&cube(Vec3::ZERO, 20.0), 6.0, 4.0);
+        assert!(w.len() == 1 && w[0].contains("a quarter"), "{w:?}");
+        // 90 m from the origin: f32 steps of about 0.008 mm.
+        let w = scale_warnings(&cube(Vec3::splat(90_000.0), 20.0), 0.5, 1.0);
+        assert!(w.len() == 1 && w[0].contains("place_on_bed"), "{w:?}");
+        // 1 m away is fine (steps of 0.06 µm).
+        assert!(scale_warnings(&cube(Vec3::splat(1_000.0), 20.0), 0.5, 1.0).is_empty());
     }
 }
