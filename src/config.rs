@@ -342,8 +342,9 @@ fn resolve_pipeline(arg: &str) -> Result<PipelineSource> {
             presets::names()
         );
     }
+    let hint = presets::did_you_mean(arg);
     bail!(
-        "unknown preset `{arg}` and no such file; known presets: {} (or give a path to a .json file)",
+        "unknown preset `{arg}`{hint} and no such file; known presets: {} (or give a path to a .json file)",
         presets::names()
     )
 }

@@ -18,3 +18,10 @@ pub fn names() -> String {
         .collect::<Vec<_>>()
         .join(", ")
 }
+
+/// ` (did you mean `NAME`?)` for a near miss of a preset name, else nothing.
+pub fn did_you_mean(name: &str) -> String {
+    let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
+    solidtex_pipeline::closest_name(name, &names)
+        .map_or(String::new(), |c| format!(" (did you mean `{c}`?)"))
+}

@@ -15,7 +15,20 @@ struct CheckJson<'a> {
 }
 
 pub fn run(args: &CheckArgs) -> anyhow::Result<Outcome> {
-    let mesh = crate::mesh_io::read_mesh(&args.file)?;
+    let mesh = match crate::mesh_io::read_mesh(&args.file) {
+        Ok(mesh) => mesh,
+        Err(e) => {
+            if args.json {
+                // A script reading stdout still gets an answer (and the usual stderr line).
+                ui::out(&serde_json::to_string_pretty(&serde_json::json!({
+                    "file": args.file.display().to_string(),
+                    "print_ready": false,
+                    "error": format!("{e:#}"),
+                }))?);
+            }
+            return Err(e);
+        }
+    };
     let report = check(&mesh, &CheckParams::default());
     let file = args.file.display().to_string();
     if args.json {

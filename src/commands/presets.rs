@@ -10,7 +10,8 @@ pub fn run(args: &PresetsArgs) -> anyhow::Result<Outcome> {
     if let Some(name) = &args.name {
         let Some(text) = presets::find(name) else {
             bail!(
-                "unknown preset `{name}`; known presets: {}",
+                "unknown preset `{name}`{}; known presets: {}",
+                presets::did_you_mean(name),
                 presets::names()
             );
         };

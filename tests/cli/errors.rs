@@ -178,6 +178,13 @@ fn unknown_preset_lists_the_known_ones() {
     );
     let out = solidtex(&["presets", "nope"]);
     out.assert_fails(2, &["unknown preset `nope`", "known presets: check_only"]);
+    assert!(!out.stderr.contains("did you mean"), "{}", out.stderr);
+    // A near miss gets the name it was probably meant to be.
+    let out = solidtex(&["run", "texture_dot", CUBE, "-o", output.to_str().unwrap()]);
+    out.assert_fails(
+        2,
+        &["unknown preset `texture_dot` (did you mean `texture_dots`?)"],
+    );
     assert_only(dir.path(), &[]);
 }
 

@@ -161,3 +161,16 @@ fn a_dash_reads_the_mesh_from_standard_input() {
     assert_eq!(j["triangles"], 1452);
     assert_eq!(j["watertight"], true);
 }
+
+#[test]
+fn check_json_answers_on_stdout_even_when_the_file_is_unreadable() {
+    let out = solidtex(&["check", "fixtures/bad/empty.stl", "--json"]);
+    out.assert_fails(2, &["file is empty"]);
+    let j = out.json();
+    assert_eq!(j["print_ready"], false);
+    assert_eq!(j["file"], "fixtures/bad/empty.stl");
+    assert!(
+        j["error"].as_str().unwrap().contains("file is empty"),
+        "{j}"
+    );
+}

@@ -44,7 +44,7 @@ pub mod summary;
 pub use error::{MAX_RUNNABLE_TRIANGLES, PipelineError};
 pub use estimate::{DEFAULT_MAX_TRIANGLES, MeshEstimate};
 pub use model::{Pipeline, Stage};
-pub use parse::{apply_override, parse_json};
+pub use parse::{apply_override, closest_name, parse_json};
 pub use plan::{Budget, Plan, PlanWarning, StageEstimate, order_rules};
 pub use run::{Quiet, RunFailure, RunObserver, RunReport, StageRecord, StageStatus};
 pub use stage::{StageError, StageOp, StageOutput, StageRole, metrics_of};

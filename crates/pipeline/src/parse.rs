@@ -243,13 +243,18 @@ fn known_stages() -> String {
     Stage::NAMES.join(", ")
 }
 
-fn unknown_stage_message(name: &str) -> String {
-    let closest = Stage::NAMES
+/// The name of `names` within two edits of `name` (the closest), for "did you mean" hints.
+pub fn closest_name<'a>(name: &str, names: &[&'a str]) -> Option<&'a str> {
+    names
         .iter()
         .min_by_key(|n| edit_distance(name, n))
-        .copied();
-    match closest {
-        Some(c) if edit_distance(name, c) <= 2 => {
+        .copied()
+        .filter(|c| edit_distance(name, c) <= 2)
+}
+
+fn unknown_stage_message(name: &str) -> String {
+    match closest_name(name, &Stage::NAMES) {
+        Some(c) => {
             format!(
                 "unknown stage `{name}` (did you mean `{c}`?); known stages: {}",
                 known_stages()
