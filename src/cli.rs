@@ -102,7 +102,10 @@ const SCHEMA_EXAMPLES: &str = "\
 Example:
   $ solidtex schema > pipeline.schema.json
   then put \"$schema\": \"pipeline.schema.json\" in a pipeline file to get completion and
-  validation in editors.";
+  validation in editors.
+The schema checks names and types (and that there is at least one stage); parameter ranges and
+their combinations are checked by solidtex itself: `solidtex run PIPELINE IN -o OUT --dry-run`
+checks everything without running.";
 
 const PRESETS_EXAMPLES: &str = "\
 Example:

@@ -231,3 +231,13 @@ fn schema_descriptions_hold_no_rustdoc_links() {
     let links: Vec<&&str> = texts.iter().filter(|t| t.contains("[`")).collect();
     assert!(links.is_empty(), "rustdoc links in the schema: {links:#?}");
 }
+
+#[test]
+fn the_schema_asks_for_at_least_one_stage() {
+    let schema = solidtex(&["schema"]).json();
+    assert_eq!(
+        schema["properties"]["stages"]["minItems"], 1,
+        "{}",
+        schema["properties"]["stages"]
+    );
+}

@@ -31,6 +31,7 @@ pub struct Pipeline {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
     /// The stages, run in order (at least one).
+    #[schemars(length(min = 1))]
     pub stages: Vec<Stage>,
     /// Check the final mesh before it is written (default `true`): when the pipeline does not
     /// end with a `check` (only placement stages may follow it), the plan appends one with its
