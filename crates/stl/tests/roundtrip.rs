@@ -215,7 +215,10 @@ fn write_errors_are_reported_not_panicked() {
     }
     for format in [StlFormat::Binary, StlFormat::Ascii] {
         let e = write_stl_to(&mut Failing(100), &mesh, format).unwrap_err();
-        assert!(e.to_string().contains("disk full"), "{e}");
+        assert!(e.to_string().contains("cannot write"), "{e}");
+        // The reason is the error's source (error-chain reporters print it after the message).
+        let source = std::error::Error::source(&e).expect("the I/O error as the source");
+        assert!(source.to_string().contains("disk full"), "{source}");
     }
 }
 
