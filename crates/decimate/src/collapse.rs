@@ -63,7 +63,7 @@ pub(crate) struct Input {
 impl Input {
     pub(crate) fn new(mesh: &Mesh) -> Input {
         let table = Table::build(mesh);
-        let surface = Surface::new(mesh, table.opp.clone());
+        let surface = Surface::new(mesh, &table.opp);
         Input { table, surface }
     }
 }
@@ -145,6 +145,19 @@ struct Entry {
 /// parallel; they are then applied one after the other.
 const BATCH: usize = 64;
 
+/// What planning and the queue read of a vertex besides its position and quadric.
+#[derive(Clone, Copy)]
+struct VertexState {
+    /// Version stamp (see [`Entry`]).
+    ver: u32,
+    /// Feature class, kept current by the collapses.
+    class: Class,
+    /// Its corners form more than one fan (see `Table::pinned`).
+    pinned: bool,
+    /// No collapse may touch it (a region a previous pass could not keep intersection-free).
+    frozen: bool,
+}
+
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Class {
     Free,
@@ -190,8 +203,6 @@ enum Reject {
 
 struct Decimator<'a> {
     input: &'a Mesh,
-    /// Vertices no collapse may touch (regions a previous pass could not keep intersection-free).
-    frozen: &'a [bool],
     /// The input, for the output → input walks.
     surf: &'a Surface,
     /// One outgoing half-edge of each input vertex in the input's table.
@@ -200,11 +211,11 @@ struct Decimator<'a> {
     pos: Vec<Vec3>,
     t: Table,
     quad: Vec<Quadric>,
-    /// Version stamp of each vertex (see [`Entry`]); `stamp` is the last one issued.
-    ver: Vec<u32>,
+    /// Version stamp, feature class and flags of each vertex, together: planning and the
+    /// queue's currency test read them all, and apart they cost a cache miss each.
+    vs: Vec<VertexState>,
+    /// The last version stamp issued (see [`Entry`]).
     stamp: u32,
-    /// Feature class of each vertex, kept current by the collapses.
-    class: Vec<Class>,
     /// Input samples (vertices, then edge midpoints), and the first sample of each output
     /// triangle.
     sample: Vec<Sample>,
@@ -337,16 +348,22 @@ impl<'a> Decimator<'a> {
                 head[f] = sample.len() as u32 - 1;
             }
         }
+        let vs = (0..nv)
+            .map(|v| VertexState {
+                ver: 0,
+                class: Class::Free,
+                pinned: t.pinned[v],
+                frozen: frozen[v],
+            })
+            .collect();
         let mut d = Decimator {
-            class: Vec::new(),
+            vs,
             input: mesh,
-            frozen,
             surf: &input.surface,
             in_table_out: &input.table.out,
             s,
             pos: mesh.positions.clone(),
             quad,
-            ver: vec![0; nv],
             stamp: 0,
             head,
             sample,
@@ -359,10 +376,13 @@ impl<'a> Decimator<'a> {
             fan_w: Vec::new(),
             far_w: Vec::new(),
         };
-        d.class = (0..nv as u32)
+        let class: Vec<Class> = (0..nv as u32)
             .into_par_iter()
             .map_init(Vec::new, |fan, v| d.classify(v, fan))
             .collect();
+        for (x, c) in d.vs.iter_mut().zip(class) {
+            x.class = c;
+        }
         d
     }
 
@@ -394,8 +414,8 @@ impl<'a> Decimator<'a> {
         let key = cost + 1e-3 * self.s.tol_in2 * len2;
         Some(Entry {
             h,
-            vu: self.ver[u as usize],
-            vv: self.ver[v as usize],
+            vu: self.vs[u as usize].ver,
+            vv: self.vs[v as usize].ver,
             key: key as f32,
             p,
             cost: cost as f32,
@@ -404,15 +424,17 @@ impl<'a> Decimator<'a> {
 
     fn current(&self, e: &Entry) -> bool {
         let u = self.t.vert[e.h as usize];
-        u != NONE && self.ver[u as usize] == e.vu && self.ver[self.t.target(e.h) as usize] == e.vv
+        u != NONE
+            && self.vs[u as usize].ver == e.vu
+            && self.vs[self.t.target(e.h) as usize].ver == e.vv
     }
 
     /// Whether every live vertex's cached class is the one its edges give now (debug check).
     fn classes_are_current(&self) -> bool {
         let mut fan = Vec::new();
-        (0..self.class.len() as u32)
+        (0..self.vs.len() as u32)
             .filter(|&v| self.t.out[v as usize] != NONE)
-            .all(|v| self.classify(v, &mut fan) == self.class[v as usize])
+            .all(|v| self.classify(v, &mut fan) == self.vs[v as usize].class)
     }
 
     /// Whether every tracked input sample is on exactly one live output triangle, within its
@@ -451,7 +473,7 @@ impl<'a> Decimator<'a> {
 
     /// Feature class of `v` from its incident edges (cached in `self.class`).
     fn classify(&self, v: u32, fan: &mut Vec<u32>) -> Class {
-        if self.t.pinned[v as usize] {
+        if self.vs[v as usize].pinned {
             return Class::Fixed;
         }
         self.t.fan(v, fan);
@@ -492,13 +514,14 @@ impl<'a> Decimator<'a> {
     /// Placement of the collapse of `h` under the feature rules, with its quadric cost.
     fn plan(&self, h: u32) -> Result<(Vec3, f64), Reject> {
         let (u, v) = (self.t.vert[h as usize], self.t.target(h));
-        if self.frozen[u as usize] || self.frozen[v as usize] {
+        let (su, sv) = (self.vs[u as usize], self.vs[v as usize]);
+        if su.frozen || sv.frozen {
             return Err(Reject::Feature);
         }
         // A pinned vertex (its corners form more than one fan: surfaces touching there) is no
         // end of a collapse: `Table::collapse` would relabel only the fan it walks, leaving the
         // others on a removed vertex, and the link condition sees only that fan's neighbours.
-        if self.t.pinned[u as usize] || self.t.pinned[v as usize] {
+        if su.pinned || sv.pinned {
             return Err(Reject::Link);
         }
         // One sum for both rules: `plan` runs for every edge re-ranked.
@@ -518,7 +541,7 @@ impl<'a> Decimator<'a> {
         q: &Quadric,
         on_feature: bool,
     ) -> Result<(Vec3, f64), Reject> {
-        let (cu, cv) = (self.class[u as usize], self.class[v as usize]);
+        let (cu, cv) = (self.vs[u as usize].class, self.vs[v as usize].class);
         let (pu, pv) = (self.pos[u as usize], self.pos[v as usize]);
         let fixed = |p: Vec3| Ok((p, q.eval(p.as_dvec3())));
         match (cu, cv) {
@@ -572,7 +595,7 @@ impl<'a> Decimator<'a> {
         }
         // The placement leaves the bed: only a choice between the ends (and their midpoint)
         // can fall back to the ends on the bed.
-        let (cu, cv) = (self.class[u as usize], self.class[v as usize]);
+        let (cu, cv) = (self.vs[u as usize].class, self.vs[v as usize].class);
         let choice = matches!(
             (cu, cv),
             (Class::Free, Class::Free) | (Class::Crease, Class::Crease)
@@ -758,6 +781,36 @@ pub(crate) mod tests {
             }
             assert!(beyond_half > 200, "{careful}: only {beyond_half}");
         }
+    }
+
+    /// Frozen vertices (a region an earlier pass could not keep free of intersections) are
+    /// neither removed nor moved, while the rest of the mesh is reduced: fails if the loop's
+    /// per-vertex state loses the mask.
+    #[test]
+    fn frozen_vertices_stay_where_they_are() {
+        let input = uv_sphere(glam::Vec3::ZERO, 2.0, 64, 32);
+        let frozen: Vec<bool> = input.positions.iter().map(|p| p.z > 0.5).collect();
+        let s = settings_for_test(0.004, 0.003, 0.025, false);
+        let out = run(&input, &Input::new(&input), s, &frozen, &NoProgress);
+        let kept: std::collections::HashSet<[u32; 3]> = out
+            .mesh
+            .positions
+            .iter()
+            .map(|p| p.to_array().map(f32::to_bits))
+            .collect();
+        let mut n = 0;
+        for (p, _) in input.positions.iter().zip(&frozen).filter(|x| *x.1) {
+            assert!(kept.contains(&p.to_array().map(f32::to_bits)), "{p} moved");
+            n += 1;
+        }
+        assert!(n > 100, "{n} frozen");
+        let below = |m: &Mesh| m.positions.iter().filter(|p| p.z < 0.0).count();
+        assert!(
+            4 * below(&out.mesh) < 3 * below(&input),
+            "{} of {} vertices below the frozen cap left",
+            below(&out.mesh),
+            below(&input)
+        );
     }
 
     /// Both sampling modes keep their tracked bound within the budgets, and the exact measure

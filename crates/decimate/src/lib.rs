@@ -17,6 +17,7 @@ mod geom;
 mod hausdorff;
 mod measure;
 mod params;
+mod prefetch;
 mod quadric;
 mod queue;
 mod surface;

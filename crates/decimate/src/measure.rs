@@ -250,7 +250,7 @@ pub(crate) fn measure_seeded(
         spacing,
         tol,
     } = *verifier;
-    let out_surface = Surface::new(out, seeds.opp.clone());
+    let out_surface = Surface::new(out, &seeds.opp);
     let exact_above = EXACT_ABOVE * tol;
     let to_input = Target {
         surface: &input_side.surface,

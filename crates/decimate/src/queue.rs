@@ -38,6 +38,15 @@ impl<T> BucketQueue<T> {
         self.cursor = self.cursor.min(b);
     }
 
+    /// The entry that `pop` returns `k + 1` calls from now (`peek(0)` is the next one) if no
+    /// push comes between, when the current bucket holds it; `None` otherwise. For prefetching
+    /// what the next entries point to.
+    #[inline]
+    pub fn peek(&self, k: usize) -> Option<&T> {
+        let b = self.buckets.get(self.cursor)?;
+        b.len().checked_sub(k + 1).map(|i| &b[i])
+    }
+
     /// Removes an entry of (nearly) the lowest cost.
     pub fn pop(&mut self) -> Option<T> {
         while self.cursor < BUCKETS {
@@ -73,5 +82,23 @@ mod tests {
             }
         }
         assert_eq!(n, costs.len());
+    }
+
+    /// `peek(k)` is what the `k + 1`-th pop returns while the bucket lasts, then `None`.
+    #[test]
+    fn peek_sees_the_next_pops_of_the_bucket() {
+        let mut q = BucketQueue::new();
+        for i in 0..5 {
+            q.push(1.0, i);
+        }
+        q.push(2.0, 99);
+        assert_eq!(q.pop(), Some(4));
+        let ahead: Vec<Option<i32>> = (0..5).map(|k| q.peek(k).copied()).collect();
+        assert_eq!(ahead, [Some(3), Some(2), Some(1), Some(0), None]);
+        for &next in &ahead[..4] {
+            assert_eq!(q.pop(), next);
+        }
+        assert_eq!(q.pop(), Some(99));
+        assert_eq!(q.peek(0), None);
     }
 }

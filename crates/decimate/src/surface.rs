@@ -2,9 +2,10 @@
 //!
 //! The collapse checks locate points on the input by walking from a nearby triangle instead of
 //! searching a BVH from its root, and the final measure seeds its searches the same way. Each
-//! triangle's corners are stored together (36 bytes, one cache line at most two) rather than
-//! behind an index triple, because the walks read many triangles and little else; the
-//! distances are computed relative to a corner in `f32` lanes.
+//! triangle's corners and edge twins are stored together in one cache line rather than behind
+//! an index triple and in a twin array, because every step of a walk or march reads both for
+//! the triangle it is on (and little else): one miss per triangle instead of two or three on a
+//! large mesh. The distances are computed relative to a corner in `f32` lanes.
 
 use glam::{DVec3, Vec3A};
 use rayon::prelude::*;
@@ -20,31 +21,47 @@ const MAX_MARCH: usize = 256;
 
 /// Corners and edge twins of a triangle mesh.
 pub(crate) struct Surface {
-    /// Per triangle: its first corner and the edges from it to the other two.
-    corners: Vec<[Vec3A; 3]>,
-    /// Twin half-edge of each half-edge `3·t + k` (from corner `k` to `k + 1`), `NONE` on
-    /// boundary and non-manifold edges.
-    opp: Vec<u32>,
+    tri: Vec<Tri>,
+}
+
+/// One triangle of a [`Surface`], in one cache line.
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+struct Tri {
+    /// Its first corner and the edges from it to the other two.
+    corners: [Vec3A; 3],
+    /// Twin half-edge of each of its half-edges `3·t + k` (from corner `k` to `k + 1`), `NONE`
+    /// on boundary and non-manifold edges.
+    opp: [u32; 3],
 }
 
 impl Surface {
     /// The surface of `mesh` with the twins `opp` of its corner table.
-    pub(crate) fn new(mesh: &Mesh, opp: Vec<u32>) -> Surface {
+    pub(crate) fn new(mesh: &Mesh, opp: &[u32]) -> Surface {
         debug_assert_eq!(opp.len(), 3 * mesh.triangles.len());
-        let corners = (0..mesh.triangles.len())
+        let tri = (0..mesh.triangles.len())
             .into_par_iter()
             .map(|t| {
                 let [a, b, c] = mesh.corners(t).map(Vec3A::from);
-                [a, b - a, c - a]
+                Tri {
+                    corners: [a, b - a, c - a],
+                    opp: [opp[3 * t], opp[3 * t + 1], opp[3 * t + 2]],
+                }
             })
             .collect();
-        Surface { corners, opp }
+        Surface { tri }
+    }
+
+    /// Twin of half-edge `h` (`NONE` if it has none).
+    #[inline]
+    fn opp(&self, h: u32) -> u32 {
+        self.tri[(h / 3) as usize].opp[(h % 3) as usize]
     }
 
     /// Squared distance from `s` to triangle `t` (see [`point_triangle_dist2_rel`]).
     #[inline]
     pub(crate) fn dist2(&self, t: u32, s: DVec3) -> f64 {
-        let [a, ab, ac] = self.corners[t as usize];
+        let [a, ab, ac] = self.tri[t as usize].corners;
         let ap = (s - a.as_dvec3()).as_vec3a();
         point_triangle_dist2_rel(ap, ab, ac) as f64
     }
@@ -73,7 +90,7 @@ impl Surface {
             }
             let mut best = (NONE, d2);
             for k in 0..3 {
-                let o = self.opp[3 * t as usize + k];
+                let o = self.tri[t as usize].opp[k];
                 if o != NONE && o / 3 != from {
                     let dn = self.dist2(o / 3, s);
                     if dn <= tol2 {
@@ -139,7 +156,10 @@ impl Surface {
         // Local index of the edge the march came in by (never the way out).
         let mut entry = 3usize;
         for _ in 0..MAX_MARCH {
-            let [c0, ab, ac] = self.corners[t as usize];
+            let Tri {
+                corners: [c0, ab, ac],
+                opp,
+            } = self.tri[t as usize];
             let q = (a - c0.as_dvec3()).as_vec3a();
             let (cut, k) = exit_parameter(ab, ac, q, dir32, entry);
             let cut = (cut as f64).max(s);
@@ -150,7 +170,7 @@ impl Surface {
             if noted.is_none() && cut >= at {
                 noted = Some(t);
             }
-            let o = self.opp[3 * t as usize + k];
+            let o = opp[k];
             if o == NONE {
                 return None;
             }
@@ -191,7 +211,7 @@ impl Surface {
             }
             let mut best = (NONE, d2);
             for k in 0..3 {
-                let o = self.opp[3 * t as usize + k];
+                let o = self.tri[t as usize].opp[k];
                 if o != NONE && o / 3 != from {
                     let dn = self.dist2(o / 3, s);
                     if dn <= stop2 {
@@ -226,7 +246,7 @@ impl Surface {
         };
         let mut h = c;
         for _ in 0..64 {
-            let o = self.opp[prev(h) as usize];
+            let o = self.opp(prev(h));
             if o == NONE || o == c {
                 break;
             }
@@ -235,7 +255,7 @@ impl Surface {
         }
         let mut h = c;
         for _ in 0..64 {
-            let o = self.opp[h as usize];
+            let o = self.opp(h);
             if o == NONE || next(o) == c {
                 break;
             }
@@ -247,7 +267,7 @@ impl Surface {
     /// The half-edges `h` that stand for their undirected edge: boundary ones and the lower of
     /// each twin pair.
     pub(crate) fn is_edge_representative(&self, h: u32) -> bool {
-        let o = self.opp[h as usize];
+        let o = self.opp(h);
         o == NONE || h < o
     }
 }
@@ -308,6 +328,24 @@ fn exit_parameter(ab: Vec3A, ac: Vec3A, q: Vec3A, d: Vec3A, skip: usize) -> (f32
 mod tests {
     use super::*;
     use crate::table::Table;
+
+    /// The one-line records hold each triangle's corners and the table's twin of each of its
+    /// half-edges, boundary edges included (an open plate).
+    #[test]
+    fn records_hold_the_corners_and_the_twins() {
+        let m = solidtex_mesh::primitives::grid_plate(3.0, 7);
+        let table = Table::build(&m);
+        let s = Surface::new(&m, &table.opp);
+        assert!(table.opp.contains(&NONE) && table.opp.iter().any(|&o| o != NONE));
+        for h in 0..table.opp.len() as u32 {
+            assert_eq!(s.opp(h), table.opp[h as usize], "half-edge {h}");
+        }
+        for t in 0..m.triangles.len() {
+            let [a, b, c] = m.corners(t).map(Vec3A::from);
+            assert_eq!(s.tri[t].corners, [a, b - a, c - a], "triangle {t}");
+        }
+        assert_eq!(std::mem::size_of::<Tri>(), 64);
+    }
     use solidtex_mesh::primitives::uv_sphere;
 
     /// Walks and descents never under-estimate (every distance they return is the distance to
@@ -318,7 +356,7 @@ mod tests {
     #[test]
     fn descent_is_an_upper_bound_and_mostly_exact() {
         let m = uv_sphere(glam::Vec3::ZERO, 2.0, 48, 24);
-        let s = Surface::new(&m, Table::build(&m).opp);
+        let s = Surface::new(&m, &Table::build(&m).opp);
         let brute = |p: DVec3| {
             (0..m.triangles.len() as u32)
                 .map(|t| (s.dist2(t, p), t))
@@ -369,7 +407,7 @@ mod tests {
             box_mesh(glam::Vec3::splat(-1.5), glam::Vec3::splat(1.5), 12),
         ];
         for (smooth, m) in [true, false].into_iter().zip(&meshes) {
-            let s = Surface::new(m, Table::build(m).opp);
+            let s = Surface::new(m, &Table::build(m).opp);
             let nearest = |p: DVec3| {
                 (0..m.triangles.len() as u32)
                     .map(|t| (s.dist2(t, p), t))

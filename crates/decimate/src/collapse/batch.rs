@@ -6,6 +6,8 @@ use rayon::prelude::*;
 
 use super::check::Scratch;
 use super::{BATCH, Decimator, Entry, PREFILTER, Reject};
+use crate::prefetch::{prefetch, prefetch_span};
+use crate::quadric::Quadric;
 use crate::queue::BucketQueue;
 use crate::table::{NONE, prev};
 
@@ -115,6 +117,7 @@ impl Decimator<'_> {
             let mut n = 0;
             claimed.next_round();
             while n < free {
+                self.prefetch_ahead(heap, claimed);
                 let Some(e) = heap.pop() else { break };
                 if !self.current(&e) {
                     continue;
@@ -158,6 +161,26 @@ impl Decimator<'_> {
         }
         for e in deferred.drain(..) {
             heap.push(e.key, e);
+        }
+    }
+
+    /// Asks for what the pops a few entries ahead will read: the corner of one
+    /// `PREFETCH_FAR` pops ahead, and the version stamps and claims of the ends of one
+    /// `PREFETCH_NEAR` ahead (its corner was asked for earlier). Entries come out of the queue
+    /// in cost order, scattered over the mesh, and each pop's test waits on two dependent
+    /// loads otherwise.
+    #[inline]
+    fn prefetch_ahead(&self, heap: &BucketQueue<Entry>, claims: &Claims) {
+        if let Some(e) = heap.peek(PREFETCH_FAR) {
+            prefetch(&self.t.vert, e.h as usize);
+        }
+        if let Some(e) = heap.peek(PREFETCH_NEAR) {
+            for x in [self.t.vert[e.h as usize], self.t.target(e.h)] {
+                let x = x as usize; // `NONE` is out of range: no prefetch
+                prefetch(&self.vs, x);
+                prefetch(&claims.stamp, x);
+                prefetch(&claims.pending, x);
+            }
         }
     }
 
@@ -214,6 +237,13 @@ impl Decimator<'_> {
                 let mut out = Vec::with_capacity(8 * chunk.len());
                 for &v in chunk {
                     self.t.fan(v, &mut own);
+                    // The neighbours' quadrics and stamps are cold (the check read only their
+                    // positions): asked for together, their misses overlap.
+                    for &g in own.iter() {
+                        let w = self.t.target(g) as usize;
+                        prefetch_span(&self.quad, w, std::mem::size_of::<Quadric>());
+                        prefetch(&self.vs, w);
+                    }
                     for &g in own.iter() {
                         out.extend(self.entry(g));
                         let inc = prev(g);
@@ -230,6 +260,11 @@ impl Decimator<'_> {
         }
     }
 }
+
+/// How far ahead in the queue `Decimator::prefetch_ahead` asks for an entry's corner, and for
+/// its ends' stamps.
+const PREFETCH_FAR: usize = 8;
+const PREFETCH_NEAR: usize = 4;
 
 /// Survivors ranked by one task of [`Decimator::rank_around`].
 const RANK_CHUNK: usize = 8;

@@ -4,6 +4,7 @@ use glam::{DVec3, Vec3};
 
 use super::{Decimator, FOLD_COS, MAX_LATTICE, MAX_SPOKE, NewFace, Reject, SPLITS, SPOKE_STEP};
 use crate::geom::{point_triangle_dist2_rel, triangle_quality};
+use crate::prefetch::prefetch;
 use crate::table::{NONE, next, prev};
 
 impl Decimator<'_> {
@@ -17,6 +18,15 @@ impl Decimator<'_> {
                 .first()
                 .is_some_and(|&g| self.t.vert[g as usize] == u)
         );
+        // What the shape and sample checks read of the fans, asked for before the link check
+        // so that the misses overlap with it and with each other.
+        for &g in sc.fan_u.iter().chain(&sc.fan_v) {
+            prefetch(&self.head, (g / 3) as usize);
+            prefetch(&self.t.opp, next(g) as usize);
+            prefetch(&self.pos, self.t.target(g) as usize);
+        }
+        prefetch(&self.anchor, u as usize);
+        prefetch(&self.anchor, v as usize);
         self.check_link(h, sc)?;
         self.check_shape(h, p, sc)?;
         self.check_input_samples(h, sc)?;
@@ -77,7 +87,7 @@ impl Decimator<'_> {
         // A closed apex of valence 3 would be left with two triangles back to back. A pinned
         // apex has several fans, and the walk from its `out` may be in another one: refused.
         for apex in [a, b] {
-            if apex != NONE && (t.pinned[apex as usize] || t.closed_fan_at_most(apex, 3)) {
+            if apex != NONE && (self.vs[apex as usize].pinned || t.closed_fan_at_most(apex, 3)) {
                 return Err(Reject::Link);
             }
         }
@@ -493,12 +503,13 @@ impl Decimator<'_> {
                     let class = self.classify(w, &mut fan);
                     // The placements planned for w's edges follow its class: a new class makes
                     // them stale (the survivor is stamped below anyway).
-                    if class != self.class[w as usize] && w != v {
+                    let sw = &mut self.vs[w as usize];
+                    if class != sw.class && w != v {
                         self.stamp += 1;
-                        self.ver[w as usize] = self.stamp;
+                        sw.ver = self.stamp;
                         changed.push(w);
                     }
-                    self.class[w as usize] = class;
+                    sw.class = class;
                 }
             }
             self.fan_w = fan;
@@ -506,13 +517,13 @@ impl Decimator<'_> {
         }
         debug_assert!(
             !featureless
-                || self.class[v as usize] == super::Class::Free
-                || self.t.pinned[v as usize]
+                || self.vs[v as usize].class == super::Class::Free
+                || self.vs[v as usize].pinned
         );
         self.quad[v as usize] = self.quad[u as usize] + self.quad[v as usize];
         self.stamp += 1;
-        self.ver[u as usize] = self.stamp;
-        self.ver[v as usize] = self.stamp;
+        self.vs[u as usize].ver = self.stamp;
+        self.vs[v as usize].ver = self.stamp;
         self.anchor[v as usize] = sc.anchor;
         self.bound_out2 = self.bound_out2.max(sc.worst_out2);
         changed.push(v);
