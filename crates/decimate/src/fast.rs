@@ -16,16 +16,50 @@ use crate::{DecimateReport, Mode, Rejected, Verifier, reduction};
 /// Error targets tried, as fractions of the tolerance.
 const TRIES: [f64; 4] = [0.5, 0.25, 0.125, 0.0625];
 
-/// The verified meshopt result, or `None` if no try passed the checks.
+/// A try whose measured distance is not below this share of the previous try's ends the
+/// mode: meshopt has stalled (its `f32` floor), and each further try costs a full measure.
+const STALL: f64 = 0.8;
+
+/// Why no meshopt result was used.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct FastMiss {
+    /// Simplifier runs made (each measured and checked).
+    pub tries: u32,
+    /// The smallest measured distance among them (mm; infinite if none was measured).
+    pub best: f64,
+    /// Why the last one failed.
+    pub why: &'static str,
+}
+
+impl FastMiss {
+    /// The warning for the report of the quadric decimator that ran instead.
+    pub(crate) fn warning(&self, tolerance: f64) -> String {
+        format!(
+            "fast: meshoptimizer's result failed verification in {} tries (best measured \
+             distance {:.4} mm against the tolerance {tolerance} mm; last: {}), so the certified \
+             quadric decimator ran instead; leave `fast` off for such meshes",
+            self.tries, self.best, self.why
+        )
+    }
+}
+
+/// The verified meshopt result, or why there is none.
 pub(crate) fn run(
     mesh: &Mesh,
     target: usize,
     verify: &Verifier<'_>,
     watertight_in: bool,
     progress: &dyn Progress,
-) -> Option<(Mesh, DecimateReport)> {
+) -> Result<(Mesh, DecimateReport), FastMiss> {
     let indices: Vec<u32> = mesh.triangles.iter().flatten().copied().collect();
-    let adapter = VertexDataAdapter::new(typed_to_bytes(&mesh.positions), 12, 0).ok()?;
+    let mut miss = FastMiss {
+        tries: 0,
+        best: f64::INFINITY,
+        why: "no usable vertex data",
+    };
+    let Ok(adapter) = VertexDataAdapter::new(typed_to_bytes(&mesh.positions), 12, 0) else {
+        return Err(miss);
+    };
     for (attempt, f) in TRIES.iter().enumerate() {
         progress.phase("decimate: meshopt", None);
         let err = (f * verify.tol) as f32;
@@ -36,10 +70,22 @@ pub(crate) fn run(
         let topo = analyze(&out);
         let sound =
             topo.edge_manifold && topo.vertex_manifold && (!watertight_in || topo.watertight);
-        if m.report.max > verify.tol
-            || !sound
-            || count_self_intersections(&out, &m.bvh, Some(1)) > 0
-        {
+        let previous = miss.best;
+        miss.tries += 1;
+        miss.best = miss.best.min(m.report.max);
+        miss.why = if m.report.max > verify.tol {
+            "distance above the tolerance"
+        } else if !sound {
+            "non-manifold or open output"
+        } else if count_self_intersections(&out, &m.bvh, Some(1)) > 0 {
+            "self-intersections"
+        } else {
+            ""
+        };
+        if !miss.why.is_empty() {
+            if m.report.max > verify.tol && m.report.max > STALL * previous {
+                break;
+            }
             continue;
         }
         let report = DecimateReport {
@@ -58,10 +104,11 @@ pub(crate) fn run(
             attempts: attempt as u32 + 1,
             watertight: topo.watertight,
             self_intersections: 0,
+            warnings: Vec::new(),
         };
-        return Some((out, report));
+        return Ok((out, report));
     }
-    None
+    Err(miss)
 }
 
 /// The triangles of `idx` with only the vertices they reference.

@@ -85,6 +85,9 @@ pub struct DecimateReport {
     pub watertight: bool,
     /// Intersecting triangle pairs in the output (0 unless the input had some).
     pub self_intersections: usize,
+    /// What a user should know about how the result came about (e.g. `fast` fell back to the
+    /// quadric decimator).
+    pub warnings: Vec<String>,
 }
 
 /// Why a decimation failed.
@@ -177,14 +180,18 @@ pub fn decimate(
         })
     };
     let stage = Stage::new(mesh, &input, &input_bvh, params, target);
-    if params.fast
-        && let Some((out, r)) = fast::run(mesh, target, &stage.verify, stage.input_closed, progress)
-    {
-        return Ok((out, counted_from(n_in, r)));
+    let mut warnings = Vec::new();
+    if params.fast {
+        match fast::run(mesh, target, &stage.verify, stage.input_closed, progress) {
+            Ok((out, r)) => return Ok((out, counted_from(n_in, r))),
+            Err(miss) => warnings.push(miss.warning(stage.verify.tol)),
+        }
     }
-    stage
-        .certified(first, progress)
-        .map(|(out, r)| (out.mesh, counted_from(n_in, r)))
+    stage.certified(first, progress).map(|(out, r)| {
+        let mut r = counted_from(n_in, r);
+        r.warnings.extend(warnings);
+        (out.mesh, r)
+    })
 }
 
 /// The report with the triangles of the caller's input (dropped degenerate ones included).
@@ -350,6 +357,7 @@ impl<'a> Stage<'a> {
                 attempts: attempt,
                 watertight,
                 self_intersections: pairs.len(),
+                warnings: Vec::new(),
             };
             return Ok((out, report));
         }

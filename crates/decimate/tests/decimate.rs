@@ -145,6 +145,21 @@ fn fast_mode_is_verified() {
     assert!(check(&out, &CheckParams::default()).print_ready);
     let h = hausdorff(&out, &input, 0.05);
     assert!(h.max <= tol as f64);
+    // A fallback is said, with meshopt's best distance; a meshopt result needs no word.
+    match r.mode {
+        Mode::Quadric => {
+            assert_eq!(r.warnings.len(), 1, "{:?}", r.warnings);
+            assert!(
+                r.warnings[0].contains("fast: meshoptimizer"),
+                "{}",
+                r.warnings[0]
+            );
+        }
+        Mode::Meshopt => assert!(r.warnings.is_empty(), "{:?}", r.warnings),
+    }
+    // Without `fast` nothing is said.
+    let (_, r) = run(&input, &DecimateParams::with_tolerance(tol));
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
 }
 
 #[test]
