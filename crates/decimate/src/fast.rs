@@ -16,8 +16,9 @@ use crate::{DecimateReport, Mode, Rejected, Verifier, reduction};
 /// Error targets tried, as fractions of the tolerance.
 const TRIES: [f64; 4] = [0.5, 0.25, 0.125, 0.0625];
 
-/// A try whose measured distance is not below this share of the previous try's ends the
-/// mode: meshopt has stalled (its `f32` floor), and each further try costs a full measure.
+/// A failed try whose measured distance is not below this share of the best before it ends the
+/// mode: a tighter error target no longer brings meshopt closer (its `f32` floor), and each
+/// further try costs a full measure.
 const STALL: f64 = 0.8;
 
 /// Why no meshopt result was used.
@@ -36,9 +37,9 @@ impl FastMiss {
     pub(crate) fn warning(&self, tolerance: f64) -> String {
         format!(
             "fast: meshoptimizer's result failed verification in {} tries (best measured \
-             distance {:.4} mm against the tolerance {tolerance} mm; last: {}), so the certified \
+             distance {:.4} mm against the tolerance {} mm; last: {}), so the certified \
              quadric decimator ran instead; leave `fast` off for such meshes",
-            self.tries, self.best, self.why
+            self.tries, self.best, tolerance as f32, self.why
         )
     }
 }
@@ -83,7 +84,10 @@ pub(crate) fn run(
             ""
         };
         if !miss.why.is_empty() {
-            if m.report.max > verify.tol && m.report.max > STALL * previous {
+            // No closer result from a tighter target: the next will not help either.
+            // (The slack of a thousandth of the tolerance: distances at rounding level, e.g.
+            // exact faces failing on topology, count as not closer.)
+            if m.report.max + 1e-3 * verify.tol >= STALL * previous {
                 break;
             }
             continue;
