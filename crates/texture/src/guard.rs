@@ -7,6 +7,9 @@
 //!    along `−n` for inward displacement (the wall behind it), along `+n` for outward (a facing
 //!    surface: slot, bore). The displacement is capped so the wall stays `≥ min_wall` and the gap
 //!    `≥ min_gap`, assuming the opposite side moves towards it by `max|f|·m` (its bound).
+//!    Then [`thicken_walls`] casts the inward rays again on the displaced surface and lowers the
+//!    weights smoothly where a wall still came out thinner than `min_wall`: the other side of a
+//!    wedge moves along its own normal, oblique to the ray, and its own ray may miss this side.
 //! 2. [`resolve_intersections`]: apply, find intersecting triangle pairs with the BVH, lower the
 //!    weights around them with a smooth kernel, re-apply and re-check locally, repeat; after
 //!    `max_rounds` halvings the region is set to weight 0 (the undisplaced surface), round after
@@ -47,6 +50,17 @@ use crate::stage::{Field, displaced_position};
 const ZERO_ROUNDS: u32 = 4;
 /// See [`ZERO_ROUNDS`].
 const MAX_EXTRA_ZERO_ROUNDS: u32 = 256;
+/// Hits on the vertex's own side a re-cast wall ray ([`other_side_hit`]) skips before it gives
+/// up.
+const MAX_SKIPPED_HITS: usize = 16;
+/// Smallest cosine between a wall ray and the undisplaced normal of the face it leaves the solid
+/// through for that face to count as the other side of a wall (about 84° from the normal).
+const MIN_EXIT_COS: f32 = 0.1;
+/// Slack of the wall re-check, relative to `min_wall`: a wall counts as thin below
+/// `min(min_wall, input wall) − WALL_SLACK · min_wall`.
+const WALL_SLACK: f32 = 0.01;
+/// Cells per axis of the grid that selects the triangles near the re-cast wall rays, at most.
+const GRID_CELLS: u32 = 128;
 /// Weight factor at the centre of the kernel in an ordinary round.
 const ROUND_FACTOR: f32 = 0.5;
 
@@ -124,7 +138,8 @@ pub struct GuardReport {
     pub vertices_attenuated: usize,
     /// Largest relative attenuation `1 − m_after / m_before` (0 = none, 1 = flattened).
     pub max_attenuation: f32,
-    /// Vertices capped by the wall-thickness rays.
+    /// Vertices capped by the wall-thickness rays, or lowered by their re-check on the displaced
+    /// surface.
     pub wall_limited_vertices: usize,
     /// Vertices capped by the gap rays.
     pub gap_limited_vertices: usize,
@@ -137,8 +152,11 @@ pub struct GuardReport {
     /// print-ready). Only those the guard's scans reach (near displaced triangles) are counted;
     /// the `check` stage counts all.
     pub input_intersecting_pairs: usize,
-    /// Smallest wall (mm) seen by the inward rays after capping, counting the opposite side's
-    /// applied displacement; `None` when no ray found a wall thinner than `min_wall + max|f|`.
+    /// Thinnest wall (mm) of the output along the guard's inward rays: each cast again from the
+    /// displaced vertex, in the same direction, on the displaced triangles of the wall's other
+    /// side (where the ray leaves the input's solid); `None` when none is thinner than
+    /// `min_wall + max|f|`. Below `min_wall` only where the input's own wall along that ray is
+    /// thinner (the texture does not thin it by more than 1 % of `min_wall`).
     pub min_wall_after: Option<f32>,
     /// Resolution rounds run.
     pub rounds: u32,
@@ -218,11 +236,25 @@ pub(crate) fn guard_counted(
     };
     progress.phase("guard: wall thickness", Some(mesh.positions.len() as u64));
     let needed = cert.as_ref().map(|c| c.ray_needed.as_slice());
-    limit_by_wall_thickness(mesh, &bvh, field, &rays, mean_edge, needed, &mut report);
+    let walls = limit_by_wall_thickness(mesh, &bvh, field, &rays, mean_edge, needed, &mut report);
     progress.advance(mesh.positions.len() as u64);
+    progress.phase("guard: walls on the displaced surface", None);
+    let recheck = WallCheck {
+        min_wall: report.min_wall,
+        report_reach: report.min_wall + max_abs,
+        falloff: report.falloff,
+        max_rounds: params.max_rounds,
+        mean_edge,
+    };
+    let thick = thicken_walls(mesh, field, &walls, &recheck);
+    report.wall_limited_vertices += thick.lowered;
     // Capped weights change the lateral gradients the axis-plane patches rest on: certify the
     // pair tests again on the capped field (the reach only shrank; no rays are left to cast).
-    if cert.is_some() && report.wall_limited_vertices + report.gap_limited_vertices > 0 {
+    // (`thick.changed` too: the certificate's displaced positions become the output below, so
+    // any lowered weight must make them stale, whether or not a counter saw it.)
+    if cert.is_some()
+        && (thick.changed || report.wall_limited_vertices + report.gap_limited_vertices > 0)
+    {
         cert = Some(certify(mesh, field, reach, None, progress));
     }
     // The certificate displaced every vertex by the current weights already: reuse that.
@@ -248,6 +280,13 @@ pub(crate) fn guard_counted(
         .reduce(|| (0, 0.0), |x, y| (x.0 + y.0, x.1.max(y.1)));
     report.vertices_attenuated = count;
     report.max_attenuation = max_att;
+    // Unchanged weights since the re-check's first measure: the output is what it measured.
+    report.min_wall_after = if !thick.changed && report.intersecting_pairs_before == 0 {
+        thick.first_thinnest
+    } else {
+        progress.phase("guard: walls after", None);
+        thinnest_wall(mesh, &out, field, &walls, recheck.report_reach, mean_edge)
+    };
     // No pair: the output is the certificate's displacement, on the same weights.
     let clamped = match certified_clamped {
         Some(c) if report.intersecting_pairs_before == 0 => c,
@@ -326,17 +365,11 @@ impl Rays {
     }
 }
 
-/// A vertex's wall or gap ray, kept for the after-capping wall estimate.
-struct WallHit {
-    vertex: u32,
-    t: f32,
-    triangle: u32,
-}
-
 /// Pass 1: caps `|m·f|` by the wall thickness behind inward-moving vertices and by the gap in
 /// front of outward-moving ones (rays on the undisplaced mesh `bvh`, see [`Rays`]). With
 /// `needed`, only the vertices marked there cast a ray (the others are certified to hit
-/// nothing).
+/// nothing). Returns the inward rays cast, by ascending vertex: the rays [`thicken_walls`] and
+/// [`thinnest_wall`] cast again on the displaced surface.
 pub(crate) fn limit_by_wall_thickness(
     mesh: &Mesh,
     bvh: &TriangleBvh,
@@ -345,7 +378,7 @@ pub(crate) fn limit_by_wall_thickness(
     mean_edge: f32,
     needed: Option<&[bool]>,
     report: &mut GuardReport,
-) {
+) -> Vec<WallRay> {
     let eps = 1e-3 * mean_edge.max(1e-6);
     let w0 = &field.weights;
     // The opposite side's bound: it may move towards us by at most max|f| times its weight.
@@ -360,23 +393,24 @@ pub(crate) fn limit_by_wall_thickness(
         .filter(|&v| rays.ray(field, v as usize).is_some())
         .collect();
     report.rays_cast = cast.len();
-    // Per hit: the vertex, its cap factor and kind (0: not capped), and the wall hit.
-    let caps: Vec<(u32, f32, u8, Option<WallHit>)> = cast
+    // Per ray: the vertex, its cap factor and kind (0: not capped), and for an inward ray the
+    // distance to the wall (infinite: none within reach).
+    let caps: Vec<(u32, f32, u8, Option<f32>)> = cast
         .par_iter()
         .with_min_len(256)
         .filter_map(|&v| {
             let ray = rays.ray(field, v as usize)?;
-            let (t, tri) = first_foreign_hit(mesh, bvh, v, ray.dir, eps, ray.t_max)?;
+            let Some((t, tri)) = first_foreign_hit(mesh, bvh, v, ray.dir, eps, ray.t_max) else {
+                // No wall within reach of the input, but the other side of a wedge may still
+                // come closer on the displaced surface: the re-check casts it again.
+                return (ray.kind == 1).then_some((v, 1.0, 0, Some(f32::INFINITY)));
+            };
             let (a, kind) = (ray.a, ray.kind);
             let o = opposite(tri);
             // Both sides take a share of the budget proportional to their displacement: the
             // two capped displacements sum to at most the budget.
             let allowed = (t - ray.margin).max(0.0) * a / (a + o);
-            let hit = (kind == 1).then_some(WallHit {
-                vertex: v,
-                t,
-                triangle: tri,
-            });
+            let hit = (kind == 1).then_some(t);
             Some(if allowed < a {
                 (v, allowed / a, kind, hit)
             } else {
@@ -384,7 +418,7 @@ pub(crate) fn limit_by_wall_thickness(
             })
         })
         .collect();
-    let mut hits = Vec::new();
+    let mut walls = Vec::new();
     for (v, factor, kind, hit) in caps {
         if kind != 0 {
             field.weights[v as usize] *= factor;
@@ -394,19 +428,271 @@ pub(crate) fn limit_by_wall_thickness(
                 report.gap_limited_vertices += 1;
             }
         }
-        hits.extend(hit);
+        if let Some(t) = hit {
+            walls.push(WallRay {
+                vertex: v,
+                t,
+                capped: kind != 0,
+            });
+        }
     }
-    let inward = |u: u32| (-(field.weights[u as usize] * field.heights[u as usize])).max(0.0);
-    report.min_wall_after = hits
+    walls
+}
+
+/// An inward ray of pass 1: the vertex, the distance `t` (mm) to the first triangle on the
+/// undisplaced mesh (infinite when none within reach), and whether pass 1 capped the vertex.
+pub(crate) struct WallRay {
+    vertex: u32,
+    t: f32,
+    capped: bool,
+}
+
+/// The settings of the wall re-check ([`thicken_walls`]).
+struct WallCheck {
+    min_wall: f32,
+    /// How far the measure for `min_wall_after` looks (`min_wall + max|f|`, mm).
+    report_reach: f32,
+    falloff: f32,
+    max_rounds: u32,
+    mean_edge: f32,
+}
+
+/// The wall ray of vertex `v` cast again from its displaced position in `out`, in the same
+/// direction `−n`, up to `t_max`: the first hit on the other side of the wall, skipping the
+/// vertex's own 1-ring and its own side's relief. The other side is where the ray leaves the
+/// input's solid: the hit triangle's *undisplaced* face points along the ray, by more than
+/// [`MIN_EXIT_COS`]. The own side's relief (a cell rim the ray grazes) faces against the ray on
+/// the input, whatever its displaced shape: a feature of the texture, not a wall. A face parallel
+/// to the ray (the side of a step the ray runs along, where `−n` does not point into the solid)
+/// bounds no wall either. A ray that keeps hitting its own side is dropped (`None`).
+fn other_side_hit(
+    mesh: &Mesh,
+    out: &Mesh,
+    bvh: &TriangleBvh,
+    field: &Field,
+    v: u32,
+    eps: f32,
+    t_max: f32,
+) -> Option<(f32, u32)> {
+    let dir = -field.directions[v as usize];
+    let origin = out.positions[v as usize];
+    let mut t_min = eps;
+    for _ in 0..MAX_SKIPPED_HITS {
+        let hit = bvh.ray_cast(origin, dir, t_min, t_max)?;
+        let tri = mesh.triangles[hit.triangle as usize];
+        let [a, b, c] = tri.map(|u| mesh.positions[u as usize]);
+        let normal = (b - a).cross(c - a).normalize_or_zero();
+        if !tri.contains(&v) && normal.dot(dir) > MIN_EXIT_COS {
+            return Some((hit.t, hit.triangle));
+        }
+        t_min = hit.t;
+    }
+    None
+}
+
+/// `mesh` displaced by `field`'s current weights, and the largest displacement (mm).
+fn displaced(mesh: &Mesh, field: &Field) -> (Mesh, f32) {
+    let positions: Vec<Vec3> = (0..mesh.positions.len())
+        .into_par_iter()
+        .map(|v| displaced_position(mesh, field, v).0)
+        .collect();
+    let largest = positions
+        .par_iter()
+        .zip(&mesh.positions)
+        .map(|(q, p)| q.distance(*p))
+        .reduce(|| 0.0, f32::max);
+    (Mesh::new(positions, mesh.triangles.clone()), largest)
+}
+
+/// A BVH over the triangles of `out` whose boxes meet the cells of a coarse grid that the segment
+/// of one of the `walls` rays (from the displaced vertex along `−n`, `len` long) meets: a
+/// superset of the triangles the re-cast rays can hit. The grid spans the segments' union box,
+/// at most [`GRID_CELLS`] cells per axis and no finer than the longest segment box, so marking
+/// the segments and testing each triangle's box are a few lookups in a bitmap.
+fn near_rays_bvh(out: &Mesh, field: &Field, walls: &[WallRay], len: f32) -> TriangleBvh {
+    let boxes: Vec<Aabb> = walls
         .iter()
-        .map(|h| {
-            let opp = mesh.triangles[h.triangle as usize]
-                .iter()
-                .map(|&u| inward(u))
-                .fold(0.0, f32::max);
-            h.t - inward(h.vertex) - opp
+        .map(|w| {
+            let a = out.positions[w.vertex as usize];
+            let b = a - field.directions[w.vertex as usize] * len;
+            Aabb {
+                min: a.min(b),
+                max: a.max(b),
+            }
         })
-        .reduce(f32::min);
+        .collect();
+    let union = boxes.iter().fold(Aabb::EMPTY, |u, b| Aabb {
+        min: u.min.min(b.min),
+        max: u.max.max(b.max),
+    });
+    let longest = boxes
+        .iter()
+        .map(|b| (b.max - b.min).max_element())
+        .fold(0.0f32, f32::max);
+    let cell = longest
+        .max((union.max - union.min).max_element() / GRID_CELLS as f32)
+        .max(1e-3);
+    let dims = ((union.max - union.min) / cell).floor().as_uvec3() + 1;
+    let cell_of = |p: Vec3| {
+        ((p - union.min) / cell)
+            .floor()
+            .clamp(Vec3::ZERO, (dims - 1).as_vec3())
+            .as_uvec3()
+    };
+    let index = |c: glam::UVec3| ((c.z * dims.y + c.y) * dims.x + c.x) as usize;
+    let mut occupied = vec![false; (dims.x * dims.y * dims.z) as usize];
+    for b in &boxes {
+        let (lo, hi) = (cell_of(b.min), cell_of(b.max));
+        for z in lo.z..=hi.z {
+            for y in lo.y..=hi.y {
+                for x in lo.x..=hi.x {
+                    occupied[index(glam::UVec3::new(x, y, z))] = true;
+                }
+            }
+        }
+    }
+    let meets = |t: &[u32; 3]| {
+        let [a, b, c] = t.map(|u| out.positions[u as usize]);
+        let (min, max) = (a.min(b).min(c), a.max(b).max(c));
+        if !(min.cmple(union.max).all() && union.min.cmple(max).all()) {
+            return false;
+        }
+        let (lo, hi) = (cell_of(min), cell_of(max));
+        (lo.z..=hi.z).any(|z| {
+            (lo.y..=hi.y).any(|y| (lo.x..=hi.x).any(|x| occupied[index(glam::UVec3::new(x, y, z))]))
+        })
+    };
+    let near: Vec<u32> = (0..out.triangles.len() as u32)
+        .into_par_iter()
+        .with_min_len(4096)
+        .filter(|&t| meets(&out.triangles[t as usize]))
+        .collect();
+    TriangleBvh::build_subset(out, &near)
+}
+
+/// Pass 1b: re-casts the inward rays of pass 1 on the displaced surface and lowers the weights
+/// around every ray whose wall came out thinner than `min_wall` (or than the input's own wall
+/// `t` along that ray, if thinner; both less [`WALL_SLACK`]), with the smooth kernel of the
+/// intersection rounds, until none is left. Pass 1 budgets each side by its own ray, but the
+/// other side of a wedge (a taper, a fin, a chamfered rib) moves along *its* normal, oblique to
+/// this ray (1/cos of the angle farther along it), and its own ray may miss this side
+/// altogether, so the caps alone can leave a wall far thinner than `min_wall` (the Voron frame:
+/// 0.09 mm), even where this ray found no wall within reach on the input. `max_rounds`
+/// halvings, then zeroing rounds: each flattens the ray's vertex and the hit triangle, and a hit
+/// closer than `t` needs a displaced vertex (the input's first hit is at `t`), so the rounds
+/// end; they are capped like the intersection rounds. Returns the vertices lowered here that
+/// pass 1 had not capped, and the first measure's thinnest wall. Nothing runs without inward
+/// rays; until a thin wall is found, the BVH covers only the triangles near the rays.
+fn thicken_walls(
+    mesh: &Mesh,
+    field: &mut Field,
+    walls: &[WallRay],
+    check: &WallCheck,
+) -> Thickened {
+    let mut result = Thickened {
+        lowered: 0,
+        changed: false,
+        first_thinnest: None,
+    };
+    if walls.is_empty() {
+        return result;
+    }
+    let eps = 1e-3 * check.mean_edge.max(1e-6);
+    // Where the input's wall is thinner than min_wall, the texture may not thin it further; a
+    // slack of 1 % of min_wall (far below print resolution) lets the halving rounds settle
+    // instead of chasing float-sized remainders.
+    let tol = eps.max(WALL_SLACK * check.min_wall);
+    let (mut out, reach) = displaced(mesh, field);
+    let mut bvh = near_rays_bvh(&out, field, walls, check.report_reach);
+    let mut full = false;
+    let mut lowered = vec![false; mesh.positions.len()];
+    // Rays still to cast: all in the first round, then only those found thin (lowering weights
+    // moves both sides back towards the input; the final measure reports any wall left thin).
+    let mut pending: Vec<&WallRay> = walls.iter().collect();
+    for round in 0..check.max_rounds + ZERO_ROUNDS + MAX_EXTRA_ZERO_ROUNDS {
+        // Cast as far as the report looks: the first round's thinnest wall is `min_wall_after`
+        // when no weight changes afterwards.
+        let hits: Vec<(&WallRay, f32, u32)> = pending
+            .par_iter()
+            .with_min_len(256)
+            .filter_map(|&w| {
+                let (t, tri) =
+                    other_side_hit(mesh, &out, &bvh, field, w.vertex, eps, check.report_reach)?;
+                Some((w, t, tri))
+            })
+            .collect();
+        if round == 0 {
+            result.first_thinnest = hits.iter().map(|h| h.1).reduce(f32::min);
+        }
+        let thin: Vec<(&WallRay, u32)> = hits
+            .into_iter()
+            .filter(|&(w, t, _)| t < check.min_wall.min(w.t) - tol)
+            .map(|(w, _, tri)| (w, tri))
+            .collect();
+        if thin.is_empty() {
+            break;
+        }
+        result.changed = true;
+        // The kernel's neighbourhoods and the later re-casts need the whole displaced mesh.
+        if !full {
+            bvh = TriangleBvh::build_morton(&out);
+            full = true;
+        }
+        let seeds: Vec<u32> = thin
+            .iter()
+            .flat_map(|&(w, t)| std::iter::once(w.vertex).chain(mesh.triangles[t as usize]))
+            .collect();
+        pending = thin.iter().map(|&(w, _)| w).collect();
+        let strength = if round < check.max_rounds {
+            ROUND_FACTOR
+        } else {
+            1.0
+        };
+        let changed = lower_around(mesh, &bvh, field, seeds, check.falloff, reach, strength);
+        for &u in &changed {
+            out.positions[u as usize] = displaced_position(mesh, field, u as usize).0;
+            lowered[u as usize] = true;
+        }
+        bvh.refit(&out);
+    }
+    for w in walls.iter().filter(|w| w.capped) {
+        lowered[w.vertex as usize] = false;
+    }
+    result.lowered = lowered.iter().filter(|&&l| l).count();
+    result
+}
+
+/// What [`thicken_walls`] did.
+struct Thickened {
+    /// Vertices it lowered that pass 1 had not capped.
+    lowered: usize,
+    /// Whether it changed any weight.
+    changed: bool,
+    /// The thinnest wall its first measure found, up to `report_reach` (before any change).
+    first_thinnest: Option<f32>,
+}
+
+/// The thinnest wall of the output `out` (the displacement by `field`'s final weights) along the
+/// inward rays of pass 1, each cast again from the displaced vertex on the displaced triangles
+/// of the wall's other side ([`other_side_hit`]), up to `reach`; `None` when none is that close.
+fn thinnest_wall(
+    mesh: &Mesh,
+    out: &Mesh,
+    field: &Field,
+    walls: &[WallRay],
+    reach: f32,
+    mean_edge: f32,
+) -> Option<f32> {
+    if walls.is_empty() {
+        return None;
+    }
+    let eps = 1e-3 * mean_edge.max(1e-6);
+    let bvh = near_rays_bvh(out, field, walls, reach);
+    walls
+        .par_iter()
+        .with_min_len(256)
+        .filter_map(|w| other_side_hit(mesh, out, &bvh, field, w.vertex, eps, reach).map(|h| h.0))
+        .reduce_with(f32::min)
 }
 
 /// First hit of the ray from vertex `v` along `dir` within `(eps, t_max]`, skipping triangles
@@ -614,10 +900,23 @@ fn attenuate(
     reach: f32,
     strength: f32,
 ) -> Vec<u32> {
-    let mut seeds: Vec<u32> = pairs
+    let seeds: Vec<u32> = pairs
         .iter()
         .flat_map(|p| p.iter().flat_map(|&t| mesh.triangles[t as usize]))
         .collect();
+    lower_around(mesh, bvh, field, seeds, falloff, reach, strength)
+}
+
+/// [`attenuate`] around the vertices `seeds` (any order, duplicates allowed).
+fn lower_around(
+    mesh: &Mesh,
+    bvh: &TriangleBvh,
+    field: &mut Field,
+    mut seeds: Vec<u32>,
+    falloff: f32,
+    reach: f32,
+    strength: f32,
+) -> Vec<u32> {
     seeds.par_sort_unstable();
     seeds.dedup();
     let r = falloff.max(0.0);

@@ -31,7 +31,10 @@
 //!   edge has a second triangle of another key within `2D`, which flags `T` — on a surface where
 //!   every edge has a second triangle. That premise is checked locally ([`open_vertices`]):
 //!   triangles at a vertex with unmatched half-edges get no axis-plane key. The constant-
-//!   direction kind needs no premise (projections are kept pair by pair).
+//!   direction kind needs no premise (projections are kept pair by pair). A flagged triangle
+//!   of an axis-plane patch whose foreign runs all lie in one other axis plane is cleared
+//!   after all when a plane through the crease separates its displaced corners from theirs
+//!   (`guard_crease`, the crease rule).
 //! - **Rays**: a ray can only hit triangles whose boxes meet its segment's box; if all of those
 //!   have the key of one of the vertex's own triangles, they lie in the plane through the vertex,
 //!   which the ray crosses at `t = 0`: no hit, exactly what the ray cast would return. The rays'
@@ -52,6 +55,7 @@ use solidtex_mesh::intersect::triangles_intersect;
 use solidtex_mesh::{Mesh, Progress, Vec3};
 
 use crate::guard::Rays;
+use crate::guard_crease::Crease;
 use crate::guard_join::box_pairs;
 use crate::guard_runs::{Classes, classify, runs};
 #[cfg(doc)]
@@ -64,7 +68,7 @@ const MAX_CELLS: usize = 1 << 21;
 /// No patch: the key of a triangle that is not flat or not moved along its plane normal.
 pub(crate) const NO_KEY: u64 = u64::MAX;
 /// Tag bits of an axis-plane key (`(tag | axis << 32 | coordinate bits)`: exact, one word).
-const AXIS_TAG: u64 = 1 << 62;
+pub(crate) const AXIS_TAG: u64 = 1 << 62;
 /// Tag bits of a constant-direction key (`tag | dense id` of its exact 160-bit plane key).
 const FLAT_TAG: u64 = 2 << 62;
 /// A constant-direction triangle whose dense id is not assigned yet.
@@ -300,14 +304,27 @@ fn axis_fast_key(mesh: &Mesh, tri: [u32; 3], axis: usize) -> Option<u64> {
         .then(|| AXIS_TAG | (axis as u64) << 32 | pa[axis].to_bits() as u64)
 }
 
-/// Runs the certificate for reach `reach` (mm) on the field's current weights (which the guard
-/// only lowers afterwards: a smaller displacement along the same `n` keeps every argument), and,
-/// with `rays`, decides which vertices' rays must be cast.
+/// Runs the certificate for reach `reach` (mm) on the field's current weights, and, with
+/// `rays`, decides which vertices' rays must be cast. A certificate holds for the weights it was
+/// computed on only: the crease rule's separations are of the displaced corners, which lowering
+/// weights moves, so after any attenuation certify again (as the guard does).
 pub(crate) fn certify(
     mesh: &Mesh,
     field: &Field,
     reach: f32,
     rays: Option<&Rays>,
+    progress: &dyn Progress,
+) -> Certificate {
+    certify_with(mesh, field, reach, rays, true, progress)
+}
+
+/// [`certify`], with the crease rule (`guard_crease`) on or off (the tests compare both).
+pub(crate) fn certify_with(
+    mesh: &Mesh,
+    field: &Field,
+    reach: f32,
+    rays: Option<&Rays>,
+    with_crease: bool,
     progress: &dyn Progress,
 ) -> Certificate {
     progress.phase("guard: certificate: displace", None);
@@ -403,7 +420,19 @@ pub(crate) fn certify(
     let runs = runs(mesh, &keys, 0.5 * reach);
     drop(keys);
     progress.phase("guard: certificate: classify", None);
-    let classes = classify(mesh, field, &runs, pair_reach, reach, rays, progress);
+    let crease = with_crease
+        .then(|| Crease::new(mesh, &moved, largest))
+        .flatten();
+    let classes = classify(
+        mesh,
+        field,
+        &runs,
+        pair_reach,
+        reach,
+        rays,
+        crease.as_ref(),
+        progress,
+    );
     let Classes {
         flagged,
         ray_needed,

@@ -12,7 +12,9 @@
 //! reach, with the exact box distances:
 //! - a triangle is **flagged** (its pairs are tested) when a foreign run's box is within `2D` of
 //!   its box on every axis: otherwise every triangle within `2D` has its own key, which is what
-//!   the flat-patch argument needs (see `guard_cert`);
+//!   the flat-patch argument needs (see `guard_cert`); a flagged triangle is cleared again
+//!   when the crease rule (`guard_crease`) proves it meets nothing (a whole run at once when
+//!   it can);
 //! - a vertex's ray may be **skipped** when it is a corner of a keyed triangle `T` and no
 //!   foreign run's box meets the ray's (padded) segment box: every triangle the ray could hit
 //!   then has `T`'s key, lies in `T`'s plane through the vertex, which the ray crosses at
@@ -27,6 +29,7 @@ use solidtex_mesh::{Mesh, Progress, Vec3};
 
 use crate::guard::Rays;
 use crate::guard_cert::{Grid, NO_KEY, dilate};
+use crate::guard_crease::{Crease, RunTable};
 use crate::stage::Field;
 
 /// Most triangles per run: longer runs mean fewer boxes but coarser ones (a run near an edge is
@@ -114,8 +117,10 @@ fn within(a: (Vec3, Vec3), b: (Vec3, Vec3), r: f32) -> bool {
     (b.0.cmple(a.1 + e) & a.0.cmple(b.1 + e)).all()
 }
 
-/// Flags triangles and rays from the runs (module docs). `pair_reach` is `2D`, `reach` the
+/// Flags triangles and rays from the runs (module docs). `crease`: clear flagged triangles by
+/// the crease rule (`guard_crease`) where it applies. `pair_reach` is `2D`, `reach` the
 /// longest ray (the larger of the two sets the run grid's cells).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn classify(
     mesh: &Mesh,
     field: &Field,
@@ -123,6 +128,7 @@ pub(crate) fn classify(
     pair_reach: f32,
     reach: f32,
     rays: Option<&Rays>,
+    crease: Option<&Crease>,
     progress: &dyn Progress,
 ) -> Classes {
     let reach = reach.max(pair_reach);
@@ -188,7 +194,7 @@ pub(crate) fn classify(
     // Per uncertified run: its flagged triangles, the vertices it cannot clear, and the box of
     // those vertices' segments.
     type Out = (Vec<u32>, Vec<u32>, Option<(Vec3, Vec3)>);
-    let per_run: Vec<(u32, Out)> = runs
+    let open: Vec<(u32, bool)> = runs
         .par_iter()
         .enumerate()
         .with_min_len(64)
@@ -204,12 +210,20 @@ pub(crate) fn classify(
                     }
                 }
             }
-            if pure {
-                return None;
-            }
+            (!pure).then_some((i as u32, pair_pure))
+        })
+        .collect();
+    // The crease rule's per-run data, for the runs not pure within the pair window: a run
+    // foreign to another within the pair reach sees that run's key there (`RunTable::new`).
+    let table = crease.map(|c| RunTable::new(c, runs, &open));
+    let per_run: Vec<(u32, Out)> = open
+        .par_iter()
+        .with_min_len(16)
+        .map(|&(i, pair_pure)| {
+            let r = &runs[i as usize];
             // The foreign runs (another key, or none) whose boxes meet `b`: only cells that
             // are not pure with this key can hold one.
-            let foreign = |b: (Vec3, Vec3)| -> Vec<(Vec3, Vec3)> {
+            let foreign = |b: (Vec3, Vec3)| -> Vec<u32> {
                 let (lo, hi) = range(b.0, b.1);
                 let mut found: Vec<u32> = Vec::new();
                 for z in lo[2]..=hi[2] {
@@ -233,20 +247,27 @@ pub(crate) fn classify(
                 found.sort_unstable();
                 found.dedup();
                 found
-                    .iter()
-                    .map(|&s| (runs[s as usize].lo, runs[s as usize].hi))
-                    .collect()
             };
+            let boxed = |s: u32| (runs[s as usize].lo, runs[s as usize].hi);
             let mut flagged = Vec::new();
             let near = match r.key {
                 _ if pair_pure || r.key == NO_KEY => Vec::new(),
                 _ => foreign((r.lo - Vec3::splat(pair_r), r.hi + Vec3::splat(pair_r))),
             };
-            if r.key == NO_KEY || !near.is_empty() {
+            if r.key == NO_KEY {
+                flagged.extend(r.start..r.end);
+            } else if !near.is_empty() && !table.as_ref().is_some_and(|c| c.clears_run(i, r, &near))
+            {
+                // A triangle with a foreign run within the pair reach is flagged unless the
+                // crease rule clears it against exactly those runs.
+                let mut rel: Vec<u32> = Vec::new();
                 for t in r.start..r.end {
                     let [a, b, c] = mesh.triangles[t as usize].map(|v| mesh.positions[v as usize]);
                     let tb = (a.min(b).min(c), a.max(b).max(c));
-                    if r.key == NO_KEY || near.iter().any(|&o| within(tb, o, pair_r)) {
+                    rel.clear();
+                    rel.extend(near.iter().filter(|&&o| within(tb, boxed(o), pair_r)));
+                    if !rel.is_empty() && !table.as_ref().is_some_and(|c| c.clears(t, r.key, &rel))
+                    {
                         flagged.push(t);
                     }
                 }
@@ -273,7 +294,7 @@ pub(crate) fn classify(
                     _ => Vec::new(),
                 };
                 for (v, seg) in segs {
-                    if r.key == NO_KEY || hit.iter().any(|&o| within(seg, o, 0.0)) {
+                    if r.key == NO_KEY || hit.iter().any(|&o| within(seg, boxed(o), 0.0)) {
                         needed.push(v);
                         reach_box = Some(match reach_box {
                             Some((l, h)) => (l.min(seg.0), h.max(seg.1)),
@@ -282,7 +303,7 @@ pub(crate) fn classify(
                     }
                 }
             }
-            Some((i as u32, (flagged, needed, reach_box)))
+            (i, (flagged, needed, reach_box))
         })
         .collect();
     let flagged: Vec<u32> = per_run
@@ -465,6 +486,7 @@ mod tests {
             pair_reach,
             reach,
             Some(&rays),
+            None,
             &solidtex_mesh::NoProgress,
         );
         let boxes: Vec<(Vec3, Vec3)> = (0..n).map(|t| tri_box(&mesh, t)).collect();

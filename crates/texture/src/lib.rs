@@ -17,6 +17,7 @@ mod displace;
 pub mod frame;
 pub mod guard;
 mod guard_cert;
+mod guard_crease;
 mod guard_join;
 mod guard_runs;
 mod guard_scan;

@@ -4,6 +4,7 @@ mod common;
 mod continuity;
 mod determinism;
 mod guard;
+mod guard_wall;
 mod masks;
 mod params;
 mod plate;

@@ -1,0 +1,137 @@
+//! The guard's walls on the displaced surface: a wedge, whose two faces meet each other's inward
+//! rays at 50°. Each face's ray cap budgets the other side by its displacement, but the other
+//! face moves along its own normal, so along this ray it comes 1/cos 50° ≈ 1.56 times as far:
+//! the caps alone leave walls far thinner than `min_wall` (0.2 mm here). The re-check on the
+//! displaced surface must keep every wall at `min_wall`, measured independently (brute-force ray
+//! casts against the displaced triangles), and `min_wall_after` must report that wall.
+
+use solidtex_mesh::{CheckParams, Mesh, NoProgress, Vec3, check, primitives};
+use solidtex_texture::displacement_field;
+
+use crate::common::{params, run};
+
+/// A 6 × 8 × 6 mm box (0.25 mm cells) tapered in y: `y ← y · (1 − 0.15 x)`, so the face y = 0
+/// stays flat and the opposite face tilts to `y = 8 − 1.2 x` (0.8 mm thick at x = 6), at
+/// atan(1.2) ≈ 50° to it.
+fn wedge() -> Mesh {
+    let mut mesh = primitives::box_mesh_cells(Vec3::ZERO, Vec3::new(6.0, 8.0, 6.0), [24, 32, 24]);
+    for p in &mut mesh.positions {
+        p.y *= 1.0 - 0.15 * p.x;
+    }
+    mesh
+}
+
+/// First `t > 0` where `origin + t·dir` meets triangle `abc` (Möller–Trumbore in `f64`).
+fn ray_triangle(origin: Vec3, dir: Vec3, [a, b, c]: [Vec3; 3]) -> Option<f64> {
+    let (o, d) = (origin.as_dvec3(), dir.as_dvec3());
+    let (a, b, c) = (a.as_dvec3(), b.as_dvec3(), c.as_dvec3());
+    let (e1, e2) = (b - a, c - a);
+    let p = d.cross(e2);
+    let det = e1.dot(p);
+    if det.abs() < 1e-15 {
+        return None;
+    }
+    let s = o - a;
+    let u = s.dot(p) / det;
+    let q = s.cross(e1);
+    let v = d.dot(q) / det;
+    let t = e2.dot(q) / det;
+    (u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t > 0.0).then_some(t)
+}
+
+/// Whether `p` lies on the flat face (`true`) or on the tilted one (`false`).
+fn on_face(p: Vec3, flat: bool) -> bool {
+    if flat {
+        p.y == 0.0
+    } else {
+        (p.y - (8.0 - 1.2 * p.x)).abs() < 1e-4
+    }
+}
+
+/// Nearest hit of the ray from vertex `v` of `m` along `dir` on the triangles `tris` of `m`.
+fn nearest(m: &Mesh, tris: &[[u32; 3]], v: usize, dir: Vec3) -> f64 {
+    tris.iter()
+        .filter_map(|t| ray_triangle(m.positions[v], dir, t.map(|u| m.positions[u as usize])))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The walls across the wedge: from each vertex of one face (1 mm from the rims in z and from
+/// x = 0) along its inward direction `−n`, the nearest triangle of the other face (told by its
+/// undisplaced vertices), on the input and on the output. Returns the smallest margin
+/// `wall_out − min(min_wall, wall_in)` with its two walls, the thinnest output wall, and the
+/// number of rays.
+fn wall_across(
+    mesh: &Mesh,
+    out: &Mesh,
+    directions: &[Vec3],
+    min_wall: f64,
+    from_flat: bool,
+) -> ((f64, f64, f64), f64, usize) {
+    let other: Vec<[u32; 3]> = mesh
+        .triangles
+        .iter()
+        .filter(|t| {
+            t.iter()
+                .all(|&u| on_face(mesh.positions[u as usize], !from_flat))
+        })
+        .copied()
+        .collect();
+    assert!(!other.is_empty());
+    let mut worst = (f64::INFINITY, 0.0, 0.0);
+    let mut thinnest = f64::INFINITY;
+    let mut rays = 0;
+    for (v, p) in mesh.positions.iter().enumerate() {
+        if !on_face(*p, from_flat) || p.x < 1.0 || !(1.0..=5.0).contains(&p.z) {
+            continue;
+        }
+        let wall_in = nearest(mesh, &other, v, -directions[v]);
+        let wall_out = nearest(out, &other, v, -directions[v]);
+        let margin = wall_out - min_wall.min(wall_in);
+        if margin < worst.0 {
+            worst = (margin, wall_in, wall_out);
+        }
+        thinnest = thinnest.min(wall_out);
+        rays += 1;
+    }
+    (worst, thinnest, rays)
+}
+
+#[test]
+fn wedge_keeps_min_wall_on_the_displaced_surface() {
+    let mesh = wedge();
+    assert!(check(&mesh, &CheckParams::default()).print_ready);
+    let cells = r#"{"kind": "cells", "cell_size": 3.0, "depth": 1.0}"#;
+    for certificate in [true, false] {
+        let p = params(
+            cells,
+            &format!(r#""guard": {{"certificate": {certificate}}}"#),
+        );
+        let (out, rep) = run(&mesh, &p);
+        let c = check(&out, &CheckParams::default());
+        assert!(c.print_ready, "{:?} {:?}", c.reasons, rep.guard);
+        let min_wall = rep.guard.min_wall as f64;
+        let (field, _) = displacement_field(&mesh, &p, &NoProgress).unwrap();
+        let mut wall = f64::INFINITY;
+        for from_flat in [true, false] {
+            let ((margin, wall_in, wall_out), thinnest, rays) =
+                wall_across(&mesh, &out, &field.directions, min_wall, from_flat);
+            assert!(rays > 200, "{rays}");
+            // At least min_wall, or the input's own wall along the ray where that is thinner.
+            assert!(
+                margin >= -1e-3,
+                "certificate {certificate}, from the flat face {from_flat}: wall {wall_out} \
+                 (input {wall_in}) {:?}",
+                rep.guard
+            );
+            wall = wall.min(thinnest);
+        }
+        // The report measures these rays and more: never thicker than the thinnest of them,
+        // and no thinner than min_wall (the wedge's thin end, 0.8 mm, is not thinner).
+        let after = rep
+            .guard
+            .min_wall_after
+            .expect("the rays found the wedge's walls") as f64;
+        assert!(after <= wall + 1e-4, "{after} vs {wall}");
+        assert!(after >= min_wall - 1e-3, "{after} {:?}", rep.guard);
+    }
+}
