@@ -83,12 +83,18 @@ fn sniffed_format(head: &[u8]) -> Option<&'static str> {
     if head.starts_with(b"PK\x03\x04") {
         return Some("a ZIP package (a 3MF file?): give it the .3mf extension");
     }
-    let text = std::str::from_utf8(head).ok()?;
+    // The 512 bytes may end inside a multi-byte character: keep the valid part.
+    let text = match std::str::from_utf8(head) {
+        Ok(t) => t,
+        Err(e) => std::str::from_utf8(&head[..e.valid_up_to()]).ok()?,
+    };
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let first = text
         .lines()
         .map(str::trim_start)
         .find(|l| !l.is_empty() && !l.starts_with('#'))?;
-    if first.starts_with("v ") || first.starts_with("vn ") || first.starts_with("mtllib") {
+    let obj = ["v ", "vn ", "vt ", "f ", "o ", "g ", "mtllib"];
+    if obj.iter().any(|k| first.starts_with(k)) {
         return Some("an OBJ file: solidtex reads STL and 3MF; export one of those");
     }
     if first.starts_with("ply") {

@@ -23,6 +23,7 @@ pub fn run(args: &CheckArgs) -> anyhow::Result<Outcome> {
                 ui::out(&serde_json::to_string_pretty(&serde_json::json!({
                     "file": args.file.display().to_string(),
                     "print_ready": false,
+                    "reasons": [format!("{e:#}")],
                     "error": format!("{e:#}"),
                 }))?);
             }

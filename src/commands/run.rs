@@ -98,13 +98,14 @@ pub fn execute(config: &RunConfig, plan: &Plan, mesh: Mesh) -> Result<Outcome> {
                 && let Err(e) = write_report(path, config, &report, warnings, None)
             {
                 // As with the preview: a script that sees the failure must not find a mesh
-                // without the report it asked for.
+                // without the report it asked for (a previous file of that name is gone too:
+                // the new mesh had replaced it).
                 let _ = std::fs::remove_file(&config.output);
                 if let Some((picture, _)) = &picture {
                     let _ = std::fs::remove_file(picture);
                 }
                 return Err(e.context(format!(
-                    "nothing written to {} either",
+                    "the output {} was removed again",
                     config.output.display()
                 )));
             }

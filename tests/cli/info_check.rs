@@ -173,4 +173,6 @@ fn check_json_answers_on_stdout_even_when_the_file_is_unreadable() {
         j["error"].as_str().unwrap().contains("file is empty"),
         "{j}"
     );
+    let reason = j["reasons"][0].as_str().unwrap();
+    assert!(reason.contains("file is empty"), "{j}");
 }

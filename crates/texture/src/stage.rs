@@ -452,21 +452,25 @@ fn scale_warnings(mesh: &Mesh, max_abs_height: f32, smallest_feature: f32) -> Ve
         return out;
     }
     let size = b.size();
-    let (smallest_side, largest_side) = (size.min_element(), size.max_element());
+    // The middle side, not the smallest: a thin plate (a coaster 2 mm thick) carries reliefs
+    // of half its thickness legitimately.
+    let mut sides = size.to_array();
+    sides.sort_by(f32::total_cmp);
+    let (middle_side, largest_side) = (sides[1], sides[2]);
     if largest_side < smallest_feature {
         out.push(format!(
             "the part is only {largest_side:.3} mm across, smaller than one texture feature \
              ({smallest_feature:.3} mm): was it exported in other units (inches: scale by 25.4)?"
         ));
-    } else if max_abs_height > 0.25 * smallest_side && smallest_side > 0.0 {
+    } else if max_abs_height > 0.25 * middle_side && middle_side > 0.0 {
         out.push(format!(
             "the texture moves the surface by up to {max_abs_height:.3} mm, more than a quarter \
-             of the part's smallest size ({smallest_side:.3} mm): a typo in the height, or other \
+             of the part's middle size ({middle_side:.3} mm): a typo in the height, or other \
              units?"
         ));
     }
     let far = b.min.abs().max(b.max.abs()).max_element();
-    // Spacing of f32 values at `far`: 2^-23 of the largest power of two below it.
+    // Spacing of f32 values near `far`, within a factor 2 (`far·2^-23`).
     let ulp = far * f32::EPSILON;
     if ulp > 1e-3 {
         out.push(format!(
@@ -626,6 +630,9 @@ mod tests {
         // 6 mm of relief on a 20 mm cube (0.6 typed as 6?).
         let w = scale_warnings(&cube(Vec3::ZERO, 20.0), 6.0, 4.0);
         assert!(w.len() == 1 && w[0].contains("a quarter"), "{w:?}");
+        // A 100 × 100 × 2 mm coaster with 0.6 mm of relief is a normal part.
+        let coaster = box_mesh(Vec3::ZERO, Vec3::new(100.0, 100.0, 2.0), 2);
+        assert!(scale_warnings(&coaster, 0.6, 3.0).is_empty());
         // 90 m from the origin: f32 steps of about 0.008 mm.
         let w = scale_warnings(&cube(Vec3::splat(90_000.0), 20.0), 0.5, 1.0);
         assert!(w.len() == 1 && w[0].contains("place_on_bed"), "{w:?}");
