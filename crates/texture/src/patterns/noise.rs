@@ -86,14 +86,55 @@ impl HeightField for Noise {
         self.a as f32
     }
     fn smallest_feature(&self) -> f32 {
-        (self.f / (1u64 << (self.octaves - 1)) as f64) as f32
+        (self.f / (1u64 << (visible_octaves(self.octaves) - 1)) as f64) as f32
     }
 }
+
+/// Octaves that carry at least [`VISIBLE_SHARE`] of the amplitude: octave `i`'s share is
+/// `2^-i / Σ_{j<k} 2^-j`, so at most the first three whatever `k`. Finer octaves add a relief
+/// under a tenth of `A` (±0.03 mm for the CLI's default noise), which no resolution or process
+/// warning should be driven by.
+fn visible_octaves(octaves: u32) -> u32 {
+    let total: f64 = (0..octaves).map(|i| 0.5f64.powi(i as i32)).sum();
+    (0..octaves)
+        .filter(|&i| 0.5f64.powi(i as i32) / total >= VISIBLE_SHARE)
+        .count()
+        .max(1) as u32
+}
+
+/// The share of the amplitude an octave needs to count for the smallest feature.
+const VISIBLE_SHARE: f64 = 0.1;
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::noise::{hash, signed};
+
+    #[test]
+    fn the_smallest_feature_is_the_finest_visible_octave() {
+        assert_eq!(visible_octaves(1), 1);
+        assert_eq!(visible_octaves(2), 2);
+        // Shares 4/7, 2/7, 1/7: all three carry more than a tenth.
+        assert_eq!(visible_octaves(3), 3);
+        // The fourth octave's share is 1/15 < 0.1, the eighth's 1/255.
+        assert_eq!(visible_octaves(4), 3);
+        assert_eq!(visible_octaves(8), 3);
+        let f = |octaves| {
+            NoiseParams {
+                amplitude: 0.4,
+                feature_size: 4.0,
+                octaves,
+                seed: 0,
+                frame: None,
+            }
+            .build()
+            .smallest_feature()
+        };
+        assert_eq!(f(1), 4.0);
+        assert_eq!(f(2), 2.0);
+        assert_eq!(f(4), 1.0);
+        assert_eq!(f(8), 1.0);
+    }
 
     #[test]
     fn one_octave_hits_lattice_values() {
@@ -126,6 +167,7 @@ mod tests {
             let q = DVec3::new(k as f64 * 0.0173, (k as f64 * 0.03).sin(), -0.4);
             assert!(f.height_local(q).abs() <= 0.3);
         }
-        assert_eq!(f.smallest_feature(), 1.0 / 32.0);
+        // Six octaves, of which the first three carry a tenth of the amplitude or more.
+        assert_eq!(f.smallest_feature(), 1.0 / 4.0);
     }
 }
