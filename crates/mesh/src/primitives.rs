@@ -195,6 +195,61 @@ impl LatticeBuilder {
     }
 }
 
+/// The boundary of a union of grid cells (`filled(i, j, k)` for `0 ≤ i < dims[0]` …, cube cells
+/// of edge `h` mm from the origin), welded on the lattice: watertight, outward, and manifold when
+/// no two cells touch along an edge or at a corner only. Procedural hard cases for tests (inside
+/// corners, thin walls, slots, steps) are unions of cells.
+pub fn voxel_boundary(dims: [u32; 3], h: f32, filled: impl Fn(i32, i32, i32) -> bool) -> Mesh {
+    let inside = |c: [i32; 3]| {
+        (0..3).all(|a| c[a] >= 0 && c[a] < dims[a] as i32) && filled(c[0], c[1], c[2])
+    };
+    let mut index: HashMap<[i32; 3], u32> = HashMap::new();
+    let mut mesh = Mesh::default();
+    let mut vertex = |l: [i32; 3], mesh: &mut Mesh| {
+        *index.entry(l).or_insert_with(|| {
+            mesh.positions
+                .push(Vec3::new(l[0] as f32, l[1] as f32, l[2] as f32) * h);
+            mesh.positions.len() as u32 - 1
+        })
+    };
+    for i in 0..dims[0] as i32 {
+        for j in 0..dims[1] as i32 {
+            for k in 0..dims[2] as i32 {
+                let c = [i, j, k];
+                if !inside(c) {
+                    continue;
+                }
+                for a in 0..3 {
+                    for s in [-1, 1] {
+                        let mut nb = c;
+                        nb[a] += s;
+                        if inside(nb) {
+                            continue;
+                        }
+                        let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+                        let corner = |du: i32, dv: i32| {
+                            let mut l = c;
+                            l[a] += (s + 1) / 2;
+                            l[u] += du;
+                            l[v] += dv;
+                            l
+                        };
+                        // (u, v) counter-clockwise about +a; reversed for the −a face.
+                        let mut q = [corner(0, 0), corner(1, 0), corner(1, 1), corner(0, 1)]
+                            .map(|l| vertex(l, &mut mesh));
+                        if s < 0 {
+                            q.reverse();
+                        }
+                        mesh.triangles.push([q[0], q[1], q[2]]);
+                        mesh.triangles.push([q[0], q[2], q[3]]);
+                    }
+                }
+            }
+        }
+    }
+    mesh
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -294,58 +294,15 @@ impl<'c, 'a> RunTable<'c, 'a> {
 
 #[cfg(test)]
 mod tests {
-    use std::collections::HashMap;
-
     use solidtex_mesh::intersect::self_intersections;
     use solidtex_mesh::{Mesh, NoProgress, Vec3};
 
     use crate::guard_cert::certify_with;
     use crate::stage::Field;
 
-    /// The boundary of a union of `h`-mm grid cells (`filled(i, j, k)`), welded on the lattice:
-    /// watertight and outward.
+    /// The boundary of a union of `h`-mm grid cells (`filled(i, j, k)`): watertight, outward.
     fn voxels(dims: [i32; 3], h: f32, filled: impl Fn(i32, i32, i32) -> bool) -> Mesh {
-        let inside =
-            |c: [i32; 3]| (0..3).all(|a| c[a] >= 0 && c[a] < dims[a]) && filled(c[0], c[1], c[2]);
-        let mut index: HashMap<[i32; 3], u32> = HashMap::new();
-        let mut mesh = Mesh::default();
-        for i in 0..dims[0] {
-            for j in 0..dims[1] {
-                for k in 0..dims[2] {
-                    let c = [i, j, k];
-                    if !inside(c) {
-                        continue;
-                    }
-                    for a in 0..3 {
-                        for s in [-1, 1] {
-                            let mut nb = c;
-                            nb[a] += s;
-                            if inside(nb) {
-                                continue;
-                            }
-                            let (u, v) = ((a + 1) % 3, (a + 2) % 3);
-                            let mut q = [(0, 0), (1, 0), (1, 1), (0, 1)].map(|(du, dv)| {
-                                let mut l = c;
-                                l[a] += (s + 1) / 2;
-                                l[u] += du;
-                                l[v] += dv;
-                                *index.entry(l).or_insert_with(|| {
-                                    mesh.positions
-                                        .push(Vec3::new(l[0] as f32, l[1] as f32, l[2] as f32) * h);
-                                    mesh.positions.len() as u32 - 1
-                                })
-                            });
-                            if s < 0 {
-                                q.reverse();
-                            }
-                            mesh.triangles.push([q[0], q[1], q[2]]);
-                            mesh.triangles.push([q[0], q[2], q[3]]);
-                        }
-                    }
-                }
-            }
-        }
-        mesh
+        solidtex_mesh::primitives::voxel_boundary(dims.map(|d| d.max(0) as u32), h, filled)
     }
 
     /// Directions: the normalised sum of the normals of the triangles whose centroid is within
