@@ -101,7 +101,7 @@ fn sniffed_format(head: &[u8]) -> Option<&'static str> {
         return Some("a PLY file: solidtex reads STL and 3MF; export one of those");
     }
     if first.starts_with("solid") {
-        return Some("an ASCII STL file: give it the .stl extension");
+        return Some("an STL file: give it the .stl extension");
     }
     None
 }
@@ -115,7 +115,7 @@ fn with_sniffed_format(path: &Path, error: anyhow::Error) -> anyhow::Error {
     let looks = sniffed_format(&head[..n]);
     // An STL read as STL, or a ZIP read as 3MF, is no news.
     let own = match looks {
-        Some(l) if l.starts_with("an ASCII STL") => !is_3mf(path),
+        Some(l) if l.starts_with("an STL") => !is_3mf(path),
         Some(l) if l.starts_with("a ZIP") => is_3mf(path),
         _ => false,
     };

@@ -583,7 +583,7 @@ fn a_file_in_another_format_is_named_for_what_it_is() {
     for (path, says) in [
         (&zip, "looks like a ZIP package (a 3MF file?)"),
         (&obj, "looks like an OBJ file"),
-        (&stl_as_3mf, "looks like an ASCII STL file"),
+        (&stl_as_3mf, "looks like an STL file"),
     ] {
         solidtex(&["info", path.to_str().unwrap()]).assert_fails(2, &[says]);
     }
