@@ -155,8 +155,10 @@ pub struct GuardReport {
     /// Thinnest wall (mm) of the output along the guard's inward rays: each cast again from the
     /// displaced vertex, in the same direction, on the displaced triangles of the wall's other
     /// side (where the ray leaves the input's solid); `None` when none is thinner than
-    /// `min_wall + max|f|`. Below `min_wall` only where the input's own wall along that ray is
-    /// thinner (the texture does not thin it by more than 1 % of `min_wall`).
+    /// `min_wall + max|f|`. Of the walls this exit rule sees, below `min_wall` only where the
+    /// input's own wall along that ray is thinner (the texture does not thin it by more than 1 %
+    /// of `min_wall`); a far side met at a grazing angle of its undisplaced face is not seen
+    /// (docs/textures.md, pass 1b limits).
     pub min_wall_after: Option<f32>,
     /// Resolution rounds run.
     pub rounds: u32,
