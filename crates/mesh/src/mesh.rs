@@ -122,13 +122,25 @@ impl Mesh {
         (b - a).cross(c - a)
     }
 
-    /// Bounding box of all vertex positions (including unreferenced ones).
+    /// Bounding box of all vertex positions (including unreferenced ones). In parallel over
+    /// chunks (min and max are exact, so the result does not depend on the split): the texture
+    /// stage's report takes it on every run.
     pub fn bounding_box(&self) -> Aabb {
-        let mut bb = Aabb::EMPTY;
-        for &p in &self.positions {
-            bb.grow(p);
-        }
-        bb
+        use rayon::prelude::*;
+        let of = |ps: &[Vec3]| {
+            let mut bb = Aabb::EMPTY;
+            for &p in ps {
+                bb.grow(p);
+            }
+            bb
+        };
+        self.positions.par_chunks(1 << 16).map(of).reduce(
+            || Aabb::EMPTY,
+            |a, b| Aabb {
+                min: a.min.min(b.min),
+                max: a.max.max(b.max),
+            },
+        )
     }
 
     /// Total surface area in mm², summed in `f64`.
