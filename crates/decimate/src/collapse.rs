@@ -62,7 +62,11 @@ pub(crate) struct Input {
 
 impl Input {
     pub(crate) fn new(mesh: &Mesh) -> Input {
-        let table = Table::build(mesh);
+        Input::with_table(mesh, Table::build(mesh))
+    }
+
+    /// The input with its corner table built already.
+    pub(crate) fn with_table(mesh: &Mesh, table: Table) -> Input {
         let surface = Surface::new(mesh, &table.opp);
         Input { table, surface }
     }
@@ -241,69 +245,94 @@ pub(crate) fn run(
     progress: &dyn Progress,
 ) -> Outcome {
     progress.phase("decimate: prepare", None);
-    let mut d = Decimator::new(mesh, input, s, frozen);
-    let mut heap = d.rank_all();
+    let mut d = Decimator::new(mesh, input, s, frozen, bed_plane(mesh, s));
+    let heap = d.rank_edges(|_, _| true);
     progress.phase("decimate: collapse", Some(mesh.triangles.len() as u64));
-    let mut collapses = 0u64;
-    let mut scratch: Vec<Scratch> = (0..BATCH).map(|_| Scratch::default()).collect();
-    let mut batch: Vec<(u32, Vec3)> = Vec::with_capacity(BATCH);
-    let mut deferred = Vec::new();
-    let mut claimed = Claims::new(mesh.positions.len());
-    let mut preps: Vec<Prep> = (0..BATCH).map(|_| Prep::default()).collect();
-    let mut survivors = Vec::with_capacity(BATCH);
-    // A collapse removes up to two triangles: stop while at least the target is left.
-    while d.live >= s.target_triangles + 2 {
-        d.gather(
-            &mut heap,
-            &mut batch,
-            &mut deferred,
-            &mut claimed,
-            &mut scratch,
-            &mut preps,
-        );
-        if batch.is_empty() {
-            break;
-        }
-        let results: Vec<Result<(), Reject>> = batch
-            .par_iter()
-            .zip(scratch.par_iter_mut())
-            .with_min_len(4)
-            .map(|(&(h, p), sc)| d.check(h, p, sc))
-            .collect();
-        survivors.clear();
-        for ((&(h, p), r), sc) in batch.iter().zip(results).zip(&scratch) {
-            match r {
-                Ok(()) if d.live >= s.target_triangles + 2 => {
-                    d.apply(h, p, sc, &mut survivors);
-                    collapses += 1;
-                    if collapses.is_multiple_of(4096) {
-                        progress.advance(8192);
-                    }
-                }
-                Ok(()) => {}
-                Err(r) => d.count(r),
-            }
-        }
-        d.rank_around(&survivors, &mut heap);
-    }
-    debug_assert!(d.classes_are_current(), "a stale feature class");
-    debug_assert!(
-        d.samples_are_consistent(),
-        "an input sample lost or out of bounds"
-    );
-    let bound_in2 = d.sample.iter().fold(0f32, |m, x| m.max(x.d2)) as f64;
-    let (mesh, seeds) = d.output();
-    Outcome {
-        mesh,
-        seeds,
-        collapses,
-        rejected: d.rejected,
-        bound: bound_in2.max(d.bound_out2).sqrt(),
-    }
+    let collapses = d.collapse_all(heap, progress);
+    d.finish(collapses)
+}
+
+/// The bed plane's `z` when the lock is on: the lowest `z` of the input.
+fn bed_plane(mesh: &Mesh, s: Settings) -> Option<f32> {
+    s.bed_lock.then(|| lowest_z(mesh))
 }
 
 impl<'a> Decimator<'a> {
-    fn new(mesh: &'a Mesh, input: &'a Input, s: Settings, frozen: &'a [bool]) -> Self {
+    /// Takes collapses from `heap` in batches until the target is reached or nothing is left;
+    /// returns how many were applied.
+    fn collapse_all(&mut self, mut heap: BucketQueue<Entry>, progress: &dyn Progress) -> u64 {
+        let target = self.s.target_triangles;
+        let mut collapses = 0u64;
+        let mut scratch: Vec<Scratch> = (0..BATCH).map(|_| Scratch::default()).collect();
+        let mut batch: Vec<(u32, Vec3)> = Vec::with_capacity(BATCH);
+        let mut deferred = Vec::new();
+        let mut claimed = Claims::new(self.pos.len());
+        let mut preps: Vec<Prep> = (0..BATCH).map(|_| Prep::default()).collect();
+        let mut survivors = Vec::with_capacity(BATCH);
+        // A collapse removes up to two triangles: stop while at least the target is left.
+        while self.live >= target + 2 {
+            self.gather(
+                &mut heap,
+                &mut batch,
+                &mut deferred,
+                &mut claimed,
+                &mut scratch,
+                &mut preps,
+            );
+            if batch.is_empty() {
+                break;
+            }
+            let this = &*self;
+            let results: Vec<Result<(), Reject>> = batch
+                .par_iter()
+                .zip(scratch.par_iter_mut())
+                .with_min_len(4)
+                .map(|(&(h, p), sc)| this.check(h, p, sc))
+                .collect();
+            survivors.clear();
+            for ((&(h, p), r), sc) in batch.iter().zip(results).zip(&scratch) {
+                match r {
+                    Ok(()) if self.live >= target + 2 => {
+                        self.apply(h, p, sc, &mut survivors);
+                        collapses += 1;
+                        if collapses.is_multiple_of(4096) {
+                            progress.advance(8192);
+                        }
+                    }
+                    Ok(()) => {}
+                    Err(r) => self.count(r),
+                }
+            }
+            self.rank_around(&survivors, &mut heap);
+        }
+        collapses
+    }
+
+    /// The loop's result, after the debug checks of its bookkeeping.
+    fn finish(self, collapses: u64) -> Outcome {
+        debug_assert!(self.classes_are_current(), "a stale feature class");
+        debug_assert!(
+            self.samples_are_consistent(),
+            "an input sample lost or out of bounds"
+        );
+        let bound_in2 = self.sample.iter().fold(0f32, |m, x| m.max(x.d2)) as f64;
+        let (mesh, seeds) = self.output();
+        Outcome {
+            mesh,
+            seeds,
+            collapses,
+            rejected: self.rejected,
+            bound: bound_in2.max(self.bound_out2).sqrt(),
+        }
+    }
+
+    fn new(
+        mesh: &'a Mesh,
+        input: &'a Input,
+        s: Settings,
+        frozen: &[bool],
+        bed_z: Option<f32>,
+    ) -> Self {
         let mut t = input.table.clone();
         mark_sharp_edges(&mut t, mesh, s.cos_feature);
         let nv = mesh.positions.len();
@@ -368,7 +397,7 @@ impl<'a> Decimator<'a> {
             head,
             sample,
             anchor,
-            bed_z: s.bed_lock.then(|| lowest_z(mesh)),
+            bed_z,
             live: nt,
             rejected: Rejected::default(),
             bound_out2: 0.0,
@@ -376,24 +405,31 @@ impl<'a> Decimator<'a> {
             fan_w: Vec::new(),
             far_w: Vec::new(),
         };
-        let class: Vec<Class> = (0..nv as u32)
-            .into_par_iter()
-            .map_init(Vec::new, |fan, v| d.classify(v, fan))
-            .collect();
-        for (x, c) in d.vs.iter_mut().zip(class) {
-            x.class = c;
-        }
+        d.classify_all();
         d
     }
 
-    /// Ranks every edge once (in parallel) into the queue.
-    fn rank_all(&self) -> BucketQueue<Entry> {
+    /// Sets every vertex's feature class from its edges (in parallel).
+    fn classify_all(&mut self) {
+        let this = &*self;
+        let class: Vec<Class> = (0..self.vs.len() as u32)
+            .into_par_iter()
+            .map_init(Vec::new, |fan, v| this.classify(v, fan))
+            .collect();
+        for (x, c) in self.vs.iter_mut().zip(class) {
+            x.class = c;
+        }
+    }
+
+    /// Ranks once (in parallel) into a new queue every edge whose ends `u`, `v` pass `keep`.
+    fn rank_edges(&self, keep: impl Fn(u32, u32) -> bool + Sync) -> BucketQueue<Entry> {
         let nh = self.t.vert.len() as u32;
         let entries: Vec<Entry> = (0..nh)
             .into_par_iter()
             .filter(|&h| {
                 let o = self.t.opp[h as usize];
-                self.t.vert[h as usize] != NONE && (o == NONE || h < o)
+                let u = self.t.vert[h as usize];
+                u != NONE && (o == NONE || h < o) && keep(u, self.t.target(h))
             })
             .filter_map(|h| self.entry(h))
             .collect();
@@ -443,20 +479,12 @@ impl<'a> Decimator<'a> {
         let mut seen = vec![false; self.sample.len()];
         let nt = self.head.len() as u32;
         for t in (0..nt).filter(|&t| self.t.alive(t)) {
-            let [a, b, c] = [0, 1, 2].map(|k| self.pos[self.t.vert[3 * t as usize + k] as usize]);
+            let corners = [0, 1, 2].map(|k| self.pos[self.t.vert[3 * t as usize + k] as usize]);
             let mut pt = self.head[t as usize];
             while pt != NONE {
                 let sp = self.sample[pt as usize];
-                let d2 = crate::geom::point_triangle_dist2_rel(
-                    (sp.p - a).into(),
-                    (b - a).into(),
-                    (c - a).into(),
-                );
-                // The bound was computed relative to another corner: allow for the rounding of
-                // the coordinates (a few ulps of their magnitude).
-                let slack = 8.0 * f32::EPSILON * a.abs().max(b.abs()).max(c.abs()).max_element();
                 if std::mem::replace(&mut seen[pt as usize], true)
-                    || d2.sqrt() > sp.d2.sqrt() + slack
+                    || !bound_holds(sp.d2, sp.p, corners)
                 {
                     return false;
                 }
@@ -627,6 +655,25 @@ impl<'a> Decimator<'a> {
     }
 }
 
+/// Whether the squared bound `d2` covers the distance from `q` to the triangle `corners`
+/// (debug check): against the exact distance in `f64`, with a few ulps of the coordinates'
+/// magnitude for the rounding of the `f32` kernel that computed the bound.
+///
+/// Not against that kernel evaluated again: its barycentric weights lose most of their digits
+/// relative to a corner with a small angle (on slivers: up to 2.7e-3 mm too high on the GT2
+/// pulley at 0.01 mm, where the bound, computed from the new vertex, was within 1e-7 mm of the
+/// exact distance), and the check, relative to the first corner, then flagged correct bounds.
+fn bound_holds(d2: f32, q: Vec3, corners: [Vec3; 3]) -> bool {
+    let [a, b, c] = corners.map(Vec3::as_dvec3);
+    let q = q.as_dvec3();
+    let (near, _) = solidtex_mesh::triangle::closest_point_on_triangle(q, a, b, c);
+    let magnitude = corners
+        .iter()
+        .fold(0f32, |m, p| m.max(p.abs().max_element()));
+    let slack = 8.0 * f32::EPSILON * magnitude;
+    q.distance(near) <= (d2 as f64).sqrt() + slack as f64
+}
+
 /// Lowest `z` of the referenced vertices (`+∞` for an empty mesh).
 fn lowest_z(mesh: &Mesh) -> f32 {
     mesh.triangles
@@ -669,35 +716,41 @@ fn mark_sharp_edges(t: &mut Table, mesh: &Mesh, cos_feature: f64) {
 
 /// Area-weighted face plane quadrics plus constraint planes along feature edges, per vertex.
 fn vertex_quadrics(t: &Table, mesh: &Mesh) -> Vec<Quadric> {
-    let pos = |v: u32| mesh.positions[v as usize].as_dvec3();
     (0..mesh.positions.len() as u32)
         .into_par_iter()
         .map_init(Vec::new, |fan, v| {
-            let mut q = Quadric::default();
-            t.fan(v, fan);
-            for &g in fan.iter() {
-                let [a, b, c] = [g, next(g), prev(g)].map(|k| pos(t.vert[k as usize]));
-                let n = (b - a).cross(c - a);
-                let area = 0.5 * n.length();
-                let n = n.normalize_or_zero();
-                q += Quadric::face(n, a, area);
-                // Constraint planes through the feature edges at v, perpendicular to each face
-                // beside them.
-                for (e, p0, p1) in [(g, a, b), (prev(g), c, a)] {
-                    if t.feature[e as usize] {
-                        let d = p1 - p0;
-                        let m = d.cross(n).normalize_or_zero();
-                        q += Quadric::plane(m, p0, FEATURE_WEIGHT * d.length_squared());
-                    }
-                }
-            }
-            q
+            vertex_quadric(t, &mesh.positions, v, fan)
         })
         .collect()
 }
 
+/// The quadric of vertex `v` from its fan in `t` (see [`vertex_quadrics`]).
+fn vertex_quadric(t: &Table, positions: &[Vec3], v: u32, fan: &mut Vec<u32>) -> Quadric {
+    let pos = |v: u32| positions[v as usize].as_dvec3();
+    let mut q = Quadric::default();
+    t.fan(v, fan);
+    for &g in fan.iter() {
+        let [a, b, c] = [g, next(g), prev(g)].map(|k| pos(t.vert[k as usize]));
+        let n = (b - a).cross(c - a);
+        let area = 0.5 * n.length();
+        let n = n.normalize_or_zero();
+        q += Quadric::face(n, a, area);
+        // Constraint planes through the feature edges at v, perpendicular to each face beside
+        // them.
+        for (e, p0, p1) in [(g, a, b), (prev(g), c, a)] {
+            if t.feature[e as usize] {
+                let d = p1 - p0;
+                let m = d.cross(n).normalize_or_zero();
+                q += Quadric::plane(m, p0, FEATURE_WEIGHT * d.length_squared());
+            }
+        }
+    }
+    q
+}
+
 mod batch;
 mod check;
+pub(crate) mod chunks;
 mod output;
 
 #[cfg(test)]
@@ -781,6 +834,59 @@ pub(crate) mod tests {
             }
             assert!(beyond_half > 200, "{careful}: only {beyond_half}");
         }
+    }
+
+    /// Finely faceted cylinders (facets 0.025 mm wide, as on the flanks of the shared GT2
+    /// pulley) decimate, without the quality floor, into slivers with input vertices on their
+    /// long edges: every vertex stays within the tracked bound of its triangle. Fails in a debug
+    /// build if the loop's consistency check re-evaluates the bounds with its `f32` kernel
+    /// (up to 5e-3 mm off on these slivers) instead of the exact distance.
+    #[test]
+    fn samples_on_slivers_stay_within_their_bound() {
+        let tol = 0.0085;
+        for (radius, height, segments, stacks) in [(0.2, 3.5, 50, 7), (0.4, 7.0, 100, 13)] {
+            let input = solidtex_mesh::primitives::cylinder(radius, height, segments, stacks);
+            let s = Settings {
+                min_quality: 0.0,
+                ..settings_for_test(tol, tol, 0.05, false)
+            };
+            let out = run_for_test(&input, &Input::new(&input), s);
+            assert!(
+                out.mesh.triangles.len() < input.triangles.len() / 2,
+                "{radius}: {} triangles left",
+                out.mesh.triangles.len()
+            );
+            assert!(out.bound <= tol * (1.0 + 1e-6), "{radius}: {}", out.bound);
+            for (v, &f) in out.seeds.vertex_face.iter().enumerate() {
+                assert_ne!(f, NONE, "{radius}: vertex {v} on no triangle");
+                let [a, b, c] = out.mesh.corners(f as usize).map(|x| x.as_dvec3());
+                let q = input.positions[v].as_dvec3();
+                let d = q.distance(closest_point_on_triangle(q, a, b, c).0);
+                assert!(d <= out.bound + 1e-6, "{radius}: vertex {v} at {d}");
+            }
+        }
+    }
+
+    /// The consistency check's test accepts a correct bound of a point on a sliver's long edge
+    /// (the case the `f32` kernel relative to the sliver's first corner put 3.8e-5 mm away, on
+    /// the GT2 pulley) and rejects a bound below the exact distance.
+    #[test]
+    fn bound_holds_against_the_exact_distance() {
+        let corners = [
+            Vec3::new(-5.3439417, -2.9623232, 4.6153846),
+            Vec3::new(-5.326376, -2.980884, 5.6923075),
+            Vec3::new(-5.3439417, -2.9623232, 6.230769),
+        ];
+        let on_edge = Vec3::new(-5.3439417, -2.9623232, 5.1538463);
+        assert!(bound_holds(0.0, on_edge, corners));
+        // 1e-4 mm off the triangle in its plane, beyond the long edge (vertical, from the first
+        // corner to the third), on the side away from the second corner.
+        let [a, b, _] = corners;
+        let away = Vec3::new(a.x - b.x, a.y - b.y, 0.0).normalize();
+        let d = 1e-4f32;
+        let off = on_edge + away * d;
+        assert!(!bound_holds((0.5 * d).powi(2), off, corners));
+        assert!(bound_holds((1.01 * d).powi(2), off, corners));
     }
 
     /// Frozen vertices (a region an earlier pass could not keep free of intersections) are

@@ -126,6 +126,9 @@ pub enum DecimateError {
 
 /// Passes of the quadric decimator before giving up.
 const MAX_ATTEMPTS: u32 = 4;
+/// Triangles per chunk of the first pass (`collapse::chunks`): meshes with fewer than twice as
+/// many run in one piece.
+const CHUNK_TRIANGLES: usize = 250_000;
 /// Share of the tolerance the tracked bound may use on the first pass; the rest covers the
 /// interpolation between samples.
 const FIRST_BUDGET: f64 = 0.85;
@@ -167,15 +170,13 @@ pub fn decimate(
             TriangleBvh::build_morton(mesh)
         }
     };
-    // The collapse loop is serial: the input's BVH is built beside it.
+    // The input's BVH is built beside the collapse loop's first pass.
     let (input_bvh, (input, first)) = if params.fast {
         rayon::join(input_bvh, || (collapse::Input::new(mesh), None))
     } else {
         rayon::join(input_bvh, || {
-            let input = collapse::Input::new(mesh);
             let s = settings(params, tol, target, FIRST_BUDGET, false);
-            let frozen = vec![false; mesh.positions.len()];
-            let out = collapse::run(mesh, &input, s, &frozen, progress);
+            let (input, out) = collapse::chunks::run(mesh, s, CHUNK_TRIANGLES, progress);
             (input, Some(out))
         })
     };
