@@ -14,7 +14,6 @@
 mod collapse;
 mod fast;
 mod geom;
-mod hausdorff;
 mod measure;
 mod params;
 mod prefetch;
@@ -32,8 +31,8 @@ use solidtex_mesh::topology::analyze;
 use solidtex_mesh::{Mesh, Progress};
 
 pub use collapse::Rejected;
-pub use hausdorff::{HausdorffReport, for_each_sample, hausdorff, hausdorff_with};
 pub use params::DecimateParams;
+pub use solidtex_mesh::hausdorff::{HausdorffReport, for_each_sample, hausdorff, hausdorff_with};
 
 /// Which simplifier produced the output.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

@@ -39,9 +39,9 @@ use solidtex_mesh::bvh::TriangleBvh;
 
 use crate::Verifier;
 use crate::collapse::Input;
-use crate::hausdorff::{HausdorffReport, Partial, for_each_lattice_row, report};
 use crate::surface::Surface;
 use crate::table::NONE;
+use solidtex_mesh::hausdorff::{HausdorffReport, Partial, for_each_lattice_row, report};
 
 /// Share of the tolerance above which a descent's distance is replaced by the exact one.
 pub(crate) const EXACT_ABOVE: f64 = 0.5;
@@ -187,7 +187,7 @@ impl Target<'_> {
             acc.candidates.push((d as f32, p.as_vec3(), pass.rms));
         } else {
             acc.partial = if pass.rms {
-                acc.partial.add(d)
+                acc.partial.add_sample(d)
             } else {
                 acc.partial.add_to_max(d)
             };

@@ -230,6 +230,25 @@ fn result_does_not_depend_on_thread_count() {
     assert_eq!(r1.collapses, r3.collapses);
 }
 
+/// The shared GT2 pulley at 0.01 mm: its flanks are slivers (up to 7 mm long, 0.025 mm wide),
+/// where the collapse loop's consistency check (debug builds), re-evaluating the tracked bounds
+/// with the loop's `f32` distance kernel, flagged correct bounds ("an input sample lost or out of
+/// bounds"). Fails in a debug build with that check; the result is measured independently too.
+#[test]
+fn pulley_slivers_keep_the_tracked_bound_consistent() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/models/gt2_pulley_20t.stl"
+    );
+    let m = solidtex_stl::read_stl(std::path::Path::new(path)).expect("the shared pulley model");
+    let tol = 0.01;
+    let (out, r) = run(&m, &DecimateParams::with_tolerance(tol));
+    assert!(r.reduction >= 0.5, "reduction {}", r.reduction);
+    assert!(r.max_deviation <= tol as f64, "{r:?}");
+    let exact = hausdorff(&out, &m, 0.2);
+    assert!(exact.max <= tol as f64, "{exact:?}");
+}
+
 /// The RMS is of upper bounds, but never above the maximum: on a real model whose thin walls
 /// leave some input vertices' descents in far local minima (the shared honeycomb vase), those
 /// samples enter the RMS at their exact distance (it was 0.17 mm against a maximum of

@@ -50,6 +50,7 @@ pub mod atomic_file;
 pub mod bench;
 pub mod bvh;
 pub mod check;
+pub mod hausdorff;
 pub mod intersect;
 pub mod mesh;
 pub mod order;

@@ -6,7 +6,7 @@ use solidtex_mesh::{Mesh, Progress, TriangleBvh};
 
 use crate::lines::{LineBuffers, resample_lines};
 use crate::relax::{RelaxBuffers, relax_and_project};
-use crate::stats::{RemeshReport, angle_stats, edge_stats, max_deviation};
+use crate::stats::{RemeshReport, angle_stats, edge_stats, surface_deviation};
 use crate::surface::{Kind, Surface};
 use crate::table::{Table, next};
 use crate::{RemeshError, RemeshParams, estimate_triangles};
@@ -98,7 +98,12 @@ pub fn remesh(
         edge_length,
         min_angle_deg,
         angle_p01_deg,
-        max_deviation: max_deviation(&table, &surface, 0.1 * params.edge_length),
+        max_deviation: surface_deviation(
+            &out,
+            mesh,
+            surface.input_bvh.as_ref().unwrap_or(&surface.bvh),
+            0.1 * params.edge_length,
+        ),
         iterations: params.iterations,
         feature_edges,
         feature_corners: table.kind.iter().filter(|k| **k == Kind::Corner).count(),

@@ -3,8 +3,10 @@
 use rayon::prelude::*;
 use serde::Serialize;
 use solidtex_mesh::Mesh;
+use solidtex_mesh::bvh::TriangleBvh;
+use solidtex_mesh::hausdorff::hausdorff_with;
 
-use crate::surface::{Kind, NONE, Surface};
+use crate::surface::NONE;
 use crate::table::Table;
 
 /// Edge-length statistics over unique edges, mm.
@@ -33,9 +35,11 @@ pub struct RemeshReport {
     pub min_angle_deg: f64,
     /// 1st percentile of the per-triangle minimum angles, degrees.
     pub angle_p01_deg: f64,
-    /// Largest distance of an output vertex (as stored, f32) from the input surface, mm,
-    /// measured by a BVH closest-point query over the whole input (not the projection's own
-    /// bookkeeping).
+    /// Two-sided distance between the output and the input surface, mm, measured with the BVH
+    /// (not the projection's own bookkeeping) at samples: the output's vertices, edge midpoints
+    /// and centroids against the input and the input's against the output. On the planar
+    /// paths every output triangle lies in one input face's plane, inside it, so the vertices'
+    /// distances are the measure (see docs/remesh.md).
     pub max_deviation: f64,
     /// Iterations run.
     pub iterations: u32,
@@ -137,21 +141,20 @@ pub(crate) fn angle_stats(m: &Mesh) -> (f64, f64) {
     (min, p01)
 }
 
-/// Largest distance of any live vertex, rounded to f32 as it is output, from the whole input
-/// surface (any patch), by the BVH: a measurement, independent of the projection.
-/// `near` (mm) bounds the first query, which prunes the BVH hard; farther vertices get an
-/// unbounded one.
-pub(crate) fn max_deviation(t: &Table, s: &Surface, near: f32) -> f64 {
-    let bvh = s.input_bvh.as_ref().unwrap_or(&s.bvh);
-    (0..t.pos.len())
-        .into_par_iter()
-        .filter(|&v| t.kind[v] != Kind::Dead)
-        .map(|v| {
-            let p = t.pos[v].as_vec3();
-            let hit = bvh
-                .closest_point_within(p, near)
-                .or_else(|| bvh.closest_point(p));
-            hit.map_or(0.0, |c| c.distance as f64)
-        })
-        .reduce(|| 0.0, f64::max)
+/// Two-sided distance between the output and the input surface, mm, measured at samples
+/// with the BVHs: the output's vertices (as stored, `f32`), edge midpoints and centroids
+/// against the input, and the input's against the output. The vertices lie on the input by
+/// construction; a chord across a fillet or a cut-off corner shows only at the other samples.
+/// `near` (mm) bounds the first query of each sample, which prunes the walk; farther samples get
+/// an unbounded one.
+pub(crate) fn surface_deviation(
+    out: &Mesh,
+    input: &Mesh,
+    input_bvh: &TriangleBvh,
+    near: f32,
+) -> f64 {
+    // Only the input's samples query the output: the cheaper Morton build.
+    let out_bvh = TriangleBvh::build_morton(out);
+    let inf = f32::INFINITY;
+    hausdorff_with(out, &out_bvh, inf, input, input_bvh, inf, near).max
 }

@@ -553,3 +553,30 @@ fn drive_frame_chamfer_beside_long_fans_stays_on_the_surface() {
         .fold(0.0f32, f32::max);
     assert!(dev <= l / 10.0, "deviation {dev}");
 }
+
+/// The report's `max_deviation` is the surface's, not only the vertices': on a finely faceted
+/// sphere remeshed coarsely, the vertices lie on the input but the chords between them sag
+/// below it by about L²/(8r). Measured independently against the analytic sphere at every
+/// output centroid and edge midpoint (the input's own facets are within r·(1 − cos(π/64)) of
+/// it), the report agrees within that faceting error and is far above the vertices' distance.
+#[test]
+fn max_deviation_measures_the_chords_not_only_the_vertices() {
+    let r = 2.0;
+    let input = primitives::uv_sphere(Vec3::ZERO, r as f32, 128, 64);
+    let (out, report) = run(&input, 0.5);
+    let depth = |p: DVec3| r - p.length();
+    let mut sag = 0f64;
+    for t in 0..out.triangle_count() {
+        let [a, b, c] = out.corners_f64(t);
+        for p in [(a + b + c) / 3.0, (a + b) / 2.0, (b + c) / 2.0, (c + a) / 2.0] {
+            sag = sag.max(depth(p));
+        }
+    }
+    let facets = r * (1.0 - (std::f64::consts::PI / 64.0).cos());
+    assert!(sag > 0.01, "chords sag by only {sag} mm");
+    assert!(
+        (report.max_deviation - sag).abs() <= facets + 1e-4,
+        "report {} mm, chords {sag} mm (facets {facets} mm)",
+        report.max_deviation
+    );
+}

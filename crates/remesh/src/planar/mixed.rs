@@ -94,7 +94,10 @@ pub(crate) fn remesh_mixed(
         },
         min_angle_deg,
         angle_p01_deg,
-        max_deviation: max_deviation(&out, s, 0.1 * params.edge_length),
+        // The planar part's triangles lie in their faces (its vertices measure it); the curved
+        // part's surface measure is against its share of the input, an upper bound.
+        max_deviation: max_deviation(&out, s, 0.1 * params.edge_length)
+            .max(curved_report.max_deviation),
         iterations: curved_report.iterations,
         feature_edges: own_run_edges + curved_report.feature_edges,
         feature_corners: layout.corners,

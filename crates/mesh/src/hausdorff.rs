@@ -6,10 +6,10 @@
 //! Sampling measures the Hausdorff distance from below; with `spacing` at the input's edge length
 //! the measure catches every feature the input can represent.
 
+use crate::bvh::TriangleBvh;
+use crate::{Mesh, Vec3};
 use rayon::prelude::*;
 use serde::Serialize;
-use solidtex_mesh::bvh::TriangleBvh;
-use solidtex_mesh::{Mesh, Vec3};
 
 /// Measured deviation between two meshes, in mm.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
@@ -20,17 +20,18 @@ pub struct HausdorffReport {
     pub a_to_b: f64,
     /// Largest distance from a sample of the second mesh to the first.
     pub b_to_a: f64,
-    /// Root mean square of the sample distances, both directions (the stage's own measure
-    /// takes it over the vertices of both meshes and the output's centroids: see `measure.rs`).
+    /// Root mean square of the sample distances, both directions (the decimate stage's own
+    /// measure takes it over the vertices of both meshes and the output's centroids).
     pub rms: f64,
     /// Number of samples measured, both directions.
     pub samples: u64,
 }
 
 /// One direction: the maximum and count of all samples, and the sum of squares and count of
-/// those that enter the RMS.
+/// those that enter the RMS (for measures that sample in their own way, as the decimate
+/// stage's seeded measure does).
 #[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct Partial {
+pub struct Partial {
     max: f64,
     n: u64,
     sum2: f64,
@@ -39,42 +40,42 @@ pub(crate) struct Partial {
 
 impl Partial {
     /// A sample that enters both the maximum and the RMS.
-    pub(crate) fn add(mut self, d: f64) -> Self {
+    pub fn add_sample(mut self, d: f64) -> Self {
         self.sum2 += d * d;
         self.n_rms += 1;
         self.add_to_max(d)
     }
 
     /// A sample already counted by [`Partial::add_to_max`] that enters the RMS as well.
-    pub(crate) fn add_to_rms(mut self, d: f64) -> Self {
+    pub fn add_to_rms(mut self, d: f64) -> Self {
         self.sum2 += d * d;
         self.n_rms += 1;
         self
     }
 
     /// A sample that enters only the maximum (its distance may be an upper bound).
-    pub(crate) fn add_to_max(self, d: f64) -> Self {
+    pub fn add_to_max(self, d: f64) -> Self {
         self.add_many_to_max(1, d)
     }
 
     /// `count` samples that enter only the maximum, all within `d`.
-    pub(crate) fn add_many_to_max(mut self, count: u64, d: f64) -> Self {
+    pub fn add_many_to_max(mut self, count: u64, d: f64) -> Self {
         self.max = self.max.max(d);
         self.n += count;
         self
     }
 
     /// The largest distance.
-    pub(crate) fn max(&self) -> f64 {
+    pub fn max(&self) -> f64 {
         self.max
     }
 
     /// These statistics with the maximum replaced by `max`.
-    pub(crate) fn with_max(self, max: f64) -> Partial {
+    pub fn with_max(self, max: f64) -> Partial {
         Partial { max, ..self }
     }
 
-    pub(crate) fn merge(self, o: Partial) -> Partial {
+    pub fn merge(self, o: Partial) -> Partial {
         Partial {
             max: self.max.max(o.max),
             n: self.n + o.n,
@@ -113,7 +114,7 @@ pub fn hausdorff_with(
 }
 
 /// The report of the two directions `a → b` and `b → a`.
-pub(crate) fn report(ab: Partial, ba: Partial) -> HausdorffReport {
+pub fn report(ab: Partial, ba: Partial) -> HausdorffReport {
     let all = ab.merge(ba);
     HausdorffReport {
         max: ab.max.max(ba.max),
@@ -141,7 +142,7 @@ fn one_sided(from: &Mesh, to: &TriangleBvh, spacing: f32, expected: f32) -> Part
         .into_par_iter()
         .filter(|&v| referenced[v])
         .fold(Partial::default, |acc, v| {
-            acc.add(dist(from.positions[v], expected))
+            acc.add_sample(dist(from.positions[v], expected))
         })
         .reduce(Partial::default, Partial::merge);
     if spacing == f32::INFINITY {
@@ -164,7 +165,7 @@ fn one_sided(from: &Mesh, to: &TriangleBvh, spacing: f32, expected: f32) -> Part
                 };
                 let d = dist(p, limit);
                 prev = Some((p, d));
-                acc = acc.add(d);
+                acc = acc.add_sample(d);
             });
             acc
         })
@@ -183,7 +184,7 @@ fn centroids_and_midpoints(
         .into_par_iter()
         .fold(Partial::default, |acc, t| {
             let [a, b, c] = from.corners(t).map(|p| p.as_dvec3());
-            acc.add(dist(((a + b + c) / 3.0).as_vec3(), expected))
+            acc.add_sample(dist(((a + b + c) / 3.0).as_vec3(), expected))
         })
         .reduce(Partial::default, Partial::merge);
     // Undirected edges by sorting (no hashing).
@@ -203,7 +204,7 @@ fn centroids_and_midpoints(
         .par_iter()
         .fold(Partial::default, |acc, &e| {
             let [a, b] = [e >> 32, e & 0xffff_ffff].map(|v| from.positions[v as usize].as_dvec3());
-            acc.add(dist(((a + b) * 0.5).as_vec3(), expected))
+            acc.add_sample(dist(((a + b) * 0.5).as_vec3(), expected))
         })
         .reduce(Partial::default, Partial::merge);
     centroids.merge(midpoints)
@@ -238,7 +239,7 @@ pub fn for_each_sample(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(Vec3)) {
 /// the longest edge); along the shortest edge its rows are as short as they can be, which is
 /// what the measure's row marches cost (9 % fewer instructions for the output → input half of
 /// the measure on the 0.2 mm scales cube).
-pub(crate) fn for_each_lattice_row(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(&[Vec3])) {
+pub fn for_each_lattice_row(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(&[Vec3])) {
     let [a, b, cc] = rows_along_shortest(c).map(|p| p.as_dvec3());
     let longest = (b - a)
         .length()
