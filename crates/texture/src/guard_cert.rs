@@ -8,7 +8,8 @@
 //!   unit `n` (bitwise equal; `|n·normal| > ½`): the key of `guard_scan`. Moving along `n` keeps
 //!   each point's projection on the plane, so the displaced patch is a graph over it;
 //! - *axis plane* ([`axis_plane_key`]): corners sharing one coordinate bit for bit, directions
-//!   crossing that plane, and a lateral-displacement gradient of norm `< 1` on every triangle, so
+//!   crossing that plane, and a lateral-displacement gradient `G` with `uᵀ·G·u > −1` for every
+//!   unit `u` on every triangle (no direction compressed to nothing or folded back), so
 //!   that `x ↦ x + L(x)` is injective along covered segments: again a graph over the plane.
 //!
 //! No triangle with a corner the bed clamp may move is in a patch. Let `D` be the largest
@@ -48,8 +49,6 @@
 //! planes meet; on a curved part nothing
 //! is flat and everything is flagged (the certificate then only costs its runs).
 
-use std::sync::atomic::Ordering;
-
 use rayon::prelude::*;
 use solidtex_mesh::intersect::triangles_intersect;
 use solidtex_mesh::{Mesh, Progress, Vec3};
@@ -77,9 +76,6 @@ const FLAT_PENDING: u64 = u64::MAX - 1;
 const CLAMPED: u8 = 0x80;
 /// Vertex code bit of [`certify`]: the vertex has unmatched half-edges ([`open_vertices`]).
 const OPEN: u8 = 0x40;
-/// Vertex code bit of [`certify`], counted and cleared before the keys: the bed clamp moved the
-/// vertex in `moved` (implies [`CLAMPED`]).
-const CLAMPED_NOW: u8 = 0x20;
 
 /// What the certificate leaves for the exact queries.
 pub(crate) struct Certificate {
@@ -204,7 +200,6 @@ fn flat_key(mesh: &Mesh, field: &Field, t: usize) -> Option<[u32; 5]> {
 /// (or none), which flags the patch triangles within `2D` of it — which is what the coverage
 /// argument of the axis-plane patches needs (docs/textures.md, "The flat-patch certificate").
 fn open_vertices(mesh: &Mesh) -> Vec<bool> {
-    use std::sync::atomic::AtomicU64;
     // splitmix64's finaliser: a bijection on u64, so distinct indices never share a hash.
     let h = |v: u32| {
         let mut z = (v as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -212,33 +207,51 @@ fn open_vertices(mesh: &Mesh) -> Vec<bool> {
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         z ^ (z >> 31)
     };
-    let residue: Vec<AtomicU64> = (0..mesh.positions.len())
-        .into_par_iter()
-        .map(|_| AtomicU64::new(0))
-        .collect();
-    mesh.triangles.par_chunks(4096).for_each(|chunk| {
-        for &[a, b, c] in chunk {
-            for (v, out, inn) in [(a, b, c), (b, c, a), (c, a, b)] {
-                residue[v as usize].fetch_add(h(out).wrapping_sub(h(inn)), Ordering::Relaxed);
+    // One plain array per part of the triangles (a part per thread, at most MAX_PARTS: 8 bytes
+    // per vertex each), summed per vertex at the end: the sums wrap, so the order does not
+    // matter, and plain adds cost about half of the atomic ones (a locked add per corner).
+    const MAX_PARTS: usize = 4;
+    let nv = mesh.positions.len();
+    let n_parts = rayon::current_num_threads().clamp(1, MAX_PARTS);
+    let per = mesh.triangles.len().div_ceil(n_parts).max(1);
+    let parts: Vec<Vec<u64>> = mesh
+        .triangles
+        .par_chunks(per)
+        .map(|part| {
+            let mut residue = vec![0u64; nv];
+            for &[a, b, c] in part {
+                for (v, out, inn) in [(a, b, c), (b, c, a), (c, a, b)] {
+                    let r = &mut residue[v as usize];
+                    *r = r.wrapping_add(h(out).wrapping_sub(h(inn)));
+                }
             }
-        }
-    });
-    residue
+            residue
+        })
+        .collect();
+    (0..nv)
         .into_par_iter()
-        .map(|r| r.into_inner() != 0)
+        .with_min_len(4096)
+        .map(|v| parts.iter().fold(0u64, |s, p| s.wrapping_add(p[v])) != 0)
         .collect()
 }
 
-/// Largest allowed Frobenius norm of a triangle's lateral-displacement gradient (below 1, with
+/// Largest allowed compression of a triangle's lateral displacement: every unit `u` of its
+/// plane must have `uᵀ·G·u > −MAX_LATERAL_COMPRESSION` (`G` the gradient of `L`; below 1, with
 /// room for the `f64` rounding of its computation).
-const MAX_LATERAL_GRADIENT: f64 = 0.99;
+const MAX_LATERAL_COMPRESSION: f64 = 0.99;
 
 /// Key of an *axis-plane patch*: triangle `t` lies exactly in a plane `x_axis = c` (its three
 /// corners share that coordinate bit for bit), every corner's direction crosses the plane
 /// (`|n_axis| > ½`), and its lateral displacement `L` (the displaced corners `moved` minus the
-/// originals, in the plane's two coordinates) has a gradient of Frobenius norm below 1. Within
-/// such a patch `x ↦ x + L(x)` is a contraction-perturbed identity, hence injective along any
-/// segment the patch covers: the displaced patch is a graph over its plane (module docs).
+/// originals, in the plane's two coordinates) has a gradient `G` with `uᵀ·G·u > −1` for every
+/// unit `u` (the smallest eigenvalue of its symmetric part above −1). Within such a patch
+/// `x ↦ x + L(x)` is injective along any segment the patch covers: for `x ≠ y` on it,
+/// `φ(s) = (x − y)·(z + L(z))` at `z = y + s·(x − y)` has the derivative
+/// `|x − y|²·(1 + ûᵀ·G·û) > 0` on every triangle the segment crosses (`L` is continuous and
+/// linear on each), so `φ(1) > φ(0)` and `x + L(x) ≠ y + L(y)`: the displaced patch is a graph
+/// over its plane (module docs). (Until session 11 the test was a Frobenius norm `‖G‖ < 1`,
+/// which implies this one: `|uᵀ·G·u| ≤ ‖G‖`; steep patterns along rotating directions often
+/// have `‖G‖ ≥ 1` from a shear that never folds.)
 fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Option<u64> {
     let tri = mesh.triangles[t].map(|v| v as usize);
     let [pa, pb, pc] = tri.map(|v| mesh.positions[v]);
@@ -277,10 +290,17 @@ fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Optio
         (f10 * e11 - f11 * e10) / det,
         (-f10 * e01 + f11 * e00) / det,
     ];
-    let frobenius2: f64 = g.iter().map(|x| x * x).sum();
-    // NaN (a non-finite displacement) fails too.
-    let limit = MAX_LATERAL_GRADIENT * MAX_LATERAL_GRADIENT;
-    if frobenius2.partial_cmp(&limit) != Some(std::cmp::Ordering::Less) {
+    // Smallest eigenvalue of the symmetric part `m − r` (`m` the mean of the diagonal,
+    // `r = √(((g₀₀ − g₁₁)/2)² + ((g₀₁ + g₁₀)/2)²)`) above `−MAX_LATERAL_COMPRESSION`, i.e.
+    // `a = m + MAX_LATERAL_COMPRESSION > r`, without the square root. NaN (a non-finite
+    // displacement) fails both comparisons.
+    let (m, h, o) = (
+        0.5 * (g[0] + g[3]),
+        0.5 * (g[0] - g[3]),
+        0.5 * (g[1] + g[2]),
+    );
+    let a = m + MAX_LATERAL_COMPRESSION;
+    if !(a > 0.0 && a * a > h * h + o * o) {
         return None;
     }
     Some(AXIS_TAG | (axis as u64) << 32 | pa[axis].to_bits() as u64)
@@ -293,15 +313,26 @@ fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Optio
 /// test would find, its direction test passes and its lateral displacement is 0.
 #[inline]
 fn axis_fast_key(mesh: &Mesh, tri: [u32; 3], axis: usize) -> Option<u64> {
-    let [pa, pb, pc] = tri.map(|v| mesh.positions[v as usize]);
-    if pa[axis] != pb[axis] || pa[axis] != pc[axis] {
+    // One copy per axis: with constant coordinate indices the corners' components are plain
+    // loads (a run-time index goes through `Vec3`'s checked `Index`, most of this pass's cost).
+    match axis {
+        0 => axis_fast_key_on::<0>(mesh, tri),
+        1 => axis_fast_key_on::<1>(mesh, tri),
+        _ => axis_fast_key_on::<2>(mesh, tri),
+    }
+}
+
+/// [`axis_fast_key`] for `axis = A`.
+#[inline(always)]
+fn axis_fast_key_on<const A: usize>(mesh: &Mesh, tri: [u32; 3]) -> Option<u64> {
+    let [pa, pb, pc] = tri.map(|v| mesh.positions[v as usize].to_array());
+    if pa[A] != pb[A] || pa[A] != pc[A] {
         return None;
     }
-    let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
-    let e = |x: Vec3, i: usize| x[i] as f64 - pa[i] as f64;
+    let (u, w) = ((A + 1) % 3, (A + 2) % 3);
+    let e = |x: [f32; 3], i: usize| x[i] as f64 - pa[i] as f64;
     let det = e(pb, u) * e(pc, w) - e(pc, u) * e(pb, w);
-    (det != 0.0 && det.is_finite())
-        .then(|| AXIS_TAG | (axis as u64) << 32 | pa[axis].to_bits() as u64)
+    (det != 0.0 && det.is_finite()).then(|| AXIS_TAG | (A as u64) << 32 | pa[A].to_bits() as u64)
 }
 
 /// Runs the certificate for reach `reach` (mm) on the field's current weights, and, with
@@ -333,26 +364,47 @@ pub(crate) fn certify_with(
     // Per vertex, a code byte: CLAMPED (may be moved by the bed clamp), OPEN (set below), and
     // in the low bits `1 + axis` when its direction is exactly along that axis with a finite
     // displacement (the axis-plane fast path of `axis_plane_key`, decided once per vertex).
-    let (moved, mut code): (Vec<Vec3>, Vec<u8>) = (0..mesh.positions.len())
-        .into_par_iter()
-        .map(|v| {
-            let (q, clamped) = displaced_position(mesh, field, v);
-            let maybe = field.bed_z.is_some_and(|z| {
-                field.weights[v] * field.heights[v] != 0.0 && (mesh.positions[v].z < z || clamped)
-            });
-            let n = field.directions[v];
-            let finite = (field.weights[v] * field.heights[v]).is_finite();
-            let axis = (0..3).find(|&a| {
-                finite && n[(a + 1) % 3] == 0.0 && n[(a + 2) % 3] == 0.0 && n[a].abs() > 0.5
-            });
-            let now = clamped as u8 * CLAMPED_NOW;
-            (
-                q,
-                now | (maybe as u8 * CLAMPED) | axis.map_or(0, |a| 1 + a as u8),
-            )
+    // One pass writes both arrays in place and also counts the clamped vertices and takes the
+    // largest displacement `max |moved − p|` (each a sweep of its own before).
+    const CHUNK: usize = 1 << 13;
+    let nv = mesh.positions.len();
+    let (mut moved, mut code) = (vec![Vec3::ZERO; nv], vec![0u8; nv]);
+    let (clamped, largest) = moved
+        .par_chunks_mut(CHUNK)
+        .zip(code.par_chunks_mut(CHUNK))
+        .enumerate()
+        .map(|(k, (moved, code))| {
+            let (mut clamped_now, mut largest) = (0usize, 0.0f32);
+            for (i, (q_out, c_out)) in moved.iter_mut().zip(code.iter_mut()).enumerate() {
+                let v = k * CHUNK + i;
+                let (q, clamped) = displaced_position(mesh, field, v);
+                let p = mesh.positions[v];
+                let d = field.weights[v] * field.heights[v];
+                let maybe = field
+                    .bed_z
+                    .is_some_and(|z| d != 0.0 && (p.z < z || clamped));
+                let n = field.directions[v];
+                // The one axis (if any) the direction is exactly along (`|n_a| > ½`, the other
+                // two components 0), with a finite displacement.
+                let axis = if !d.is_finite() {
+                    0
+                } else if n.y == 0.0 && n.z == 0.0 && n.x.abs() > 0.5 {
+                    1
+                } else if n.z == 0.0 && n.x == 0.0 && n.y.abs() > 0.5 {
+                    2
+                } else if n.x == 0.0 && n.y == 0.0 && n.z.abs() > 0.5 {
+                    3
+                } else {
+                    0
+                };
+                *q_out = q;
+                *c_out = (maybe as u8 * CLAMPED) | axis;
+                clamped_now += clamped as usize;
+                largest = largest.max(q.distance(p));
+            }
+            (clamped_now, largest)
         })
-        .unzip();
-    let clamped = code.par_iter().filter(|&&c| c & CLAMPED_NOW != 0).count();
+        .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1.max(b.1)));
     // The axis-plane argument needs every edge of the patch to have a second triangle (see
     // `open_vertices`): a corner with unmatched edges falls back to the constant-direction key,
     // which needs no such premise.
@@ -360,7 +412,7 @@ pub(crate) fn certify_with(
     let open = open_vertices(mesh);
     code.par_iter_mut()
         .zip(&open)
-        .for_each(|(c, &o)| *c = (*c & !CLAMPED_NOW) | (o as u8 * OPEN));
+        .for_each(|(c, &o)| *c |= o as u8 * OPEN);
     progress.phase("guard: certificate: patch keys", None);
     let mut keys: Vec<u64> = (0..mesh.triangles.len())
         .into_par_iter()
@@ -407,14 +459,9 @@ pub(crate) fn certify_with(
     }
     drop(flat);
     // Two displaced triangles can only meet if the originals are within 2D (D: the largest
-    // displacement, measured exactly as the guard later measures the applied one), which is
-    // usually far below R: the pair part gets its own, smaller neighbourhood radius.
-    let largest = mesh
-        .positions
-        .par_iter()
-        .zip(&moved)
-        .map(|(p, q)| q.distance(*p))
-        .reduce(|| 0.0, f32::max);
+    // displacement, measured exactly as the guard later measures the applied one, in the
+    // displacement pass above), which is usually far below R: the pair part gets its own,
+    // smaller neighbourhood radius.
     let pair_reach = 2.0 * largest;
     progress.phase("guard: certificate: runs", None);
     let runs = runs(mesh, &keys, 0.5 * reach);
@@ -523,6 +570,7 @@ pub(crate) fn flagged_pairs(out: &Mesh, flagged: &[u32], stars: &[bool]) -> Vec<
 #[cfg(test)]
 mod tests {
     use super::*;
+    use solidtex_mesh::NoProgress;
 
     /// Cell states of the dilation test: no triangle, more than one patch (else a patch id).
     const EMPTY: u32 = u32::MAX;
@@ -543,6 +591,129 @@ mod tests {
     /// Per cell, whether any cell within `k` is set.
     fn dilate_flags(grid: &Grid, flags: Vec<bool>, k: usize) -> Vec<bool> {
         dilate(grid, flags, k, false, |a, b| a || b)
+    }
+
+    /// One triangle in the plane `z = 1` (legs 0.1 mm) whose corners move by `0.1·e_z` plus the
+    /// lateral displacement with gradient `g` (rows: `L_x`, `L_y`; columns: `∂x`, `∂y`), along
+    /// tilted directions (so the exact-axis shortcut does not apply): its axis-plane key.
+    fn key_with_gradient(g: [[f32; 2]; 2]) -> Option<u64> {
+        let positions = vec![
+            Vec3::new(0.0, 0.0, 1.0),
+            Vec3::new(0.1, 0.0, 1.0),
+            Vec3::new(0.0, 0.1, 1.0),
+        ];
+        let mesh = Mesh::new(positions.clone(), vec![[0, 1, 2]]);
+        let moved: Vec<Vec3> = positions
+            .iter()
+            .map(|&p| {
+                let (x, y) = (p.x, p.y);
+                let l = Vec3::new(g[0][0] * x + g[0][1] * y, g[1][0] * x + g[1][1] * y, 0.1);
+                p + l
+            })
+            .collect();
+        let field = Field {
+            directions: vec![Vec3::new(0.3, 0.2, 0.9).normalize(); 3],
+            heights: vec![0.1; 3],
+            weights: vec![1.0; 3],
+            bed_z: None,
+        };
+        axis_plane_key(&mesh, &field, &moved, 0)
+    }
+
+    /// The lateral condition: a shear or rotation with `‖G‖ > 1` that folds nothing keeps its
+    /// key; compressing one direction to (nearly) nothing, or folding it back, loses it, with
+    /// the margin of `MAX_LATERAL_COMPRESSION`. Fails if the bound is weakened past −0.995.
+    #[test]
+    fn lateral_key_rejects_compression_to_a_fold() {
+        // Kept: a shear (‖G‖ = 1.5), a rotation by 80° (`I + G`, ‖G‖ = 1.8), a stretch, −0.985.
+        let c = 80f32.to_radians().cos();
+        let sn = 80f32.to_radians().sin();
+        for g in [
+            [[0.0, 1.5], [0.0, 0.0]],
+            [[c - 1.0, -sn], [sn, c - 1.0]],
+            [[2.0, 0.0], [0.0, 3.0]],
+            [[-0.985, 0.0], [0.0, 0.0]],
+        ] {
+            assert!(key_with_gradient(g).is_some(), "{g:?} must keep its key");
+        }
+        // Lost: −0.995 along x (inside the margin), exactly −1 (collapses), −1.5 (folds back),
+        // a rotation by 100° (uᵀGu < −1 along x), and a shear plus compression whose symmetric
+        // part has its smallest eigenvalue below −1 although each entry is above −1.
+        let c = 100f32.to_radians().cos();
+        let sn = 100f32.to_radians().sin();
+        for g in [
+            [[-0.995, 0.0], [0.0, 0.0]],
+            [[-1.0, 0.0], [0.0, 0.5]],
+            [[-1.5, 0.0], [0.0, 0.0]],
+            [[c - 1.0, -sn], [sn, c - 1.0]],
+            [[-0.8, 0.9], [0.9, -0.8]],
+        ] {
+            assert!(key_with_gradient(g).is_none(), "{g:?} must lose its key");
+        }
+    }
+
+    /// A fold inside one face: the top of a 14 × 16 × 8 mm box moves along directions tilted
+    /// in x that turn from +x to −x across a 1 mm band (`uᵀGu` down to −1.65 there), by
+    /// heights growing away from the band, so that the parts on both sides of it cross above
+    /// it. The band loses its key, which flags the crossing triangles (more than `2D` from every
+    /// other face): every triangle of an intersecting pair (independent exact count) must be
+    /// flagged. Fails if the band keeps its key (the lateral condition dropped or weakened).
+    #[test]
+    fn a_fold_inside_a_face_is_flagged() {
+        let mesh = solidtex_mesh::primitives::box_mesh_cells(
+            Vec3::ZERO,
+            Vec3::new(14.0, 16.0, 8.0),
+            [70, 80, 40],
+        );
+        let top = |p: Vec3| p.z == 8.0;
+        let field = Field {
+            directions: mesh
+                .positions
+                .iter()
+                .map(|&p| {
+                    if !top(p) {
+                        return Vec3::Z;
+                    }
+                    let s = (-1.2 * (p.x - 7.0)).clamp(-0.6, 0.6);
+                    Vec3::new(s, 0.0, (1.0 - s * s).sqrt())
+                })
+                .collect(),
+            heights: mesh
+                .positions
+                .iter()
+                .map(|&p| {
+                    if top(p) {
+                        1.0 + 0.5 * ((p.x - 7.0) * (p.x - 7.0)).min(1.44)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+            weights: vec![1.0; mesh.positions.len()],
+            bed_z: None,
+        };
+        let cert = certify_with(&mesh, &field, 4.0, None, true, &NoProgress);
+        let out = Mesh::new(cert.moved.clone(), mesh.triangles.clone());
+        let pairs = solidtex_mesh::intersect::self_intersections(&out);
+        let flagged: std::collections::HashSet<u32> = cert.flagged.iter().copied().collect();
+        // The crossing is far from the other faces (y in the middle): only the band flags it.
+        let far = |t: u32| {
+            let [a, b, c] = mesh.corners(t as usize);
+            let y = (a.y + b.y + c.y) / 3.0;
+            top(a) && top(b) && top(c) && (5.0..11.0).contains(&y)
+        };
+        assert!(
+            pairs.iter().flatten().any(|&t| far(t)),
+            "the top face must fold far from the other faces"
+        );
+        for p in &pairs {
+            for t in p {
+                assert!(
+                    flagged.contains(t),
+                    "triangle {t} of pair {p:?} not flagged"
+                );
+            }
+        }
     }
 
     /// The separable dilation equals the brute-force combination over each Chebyshev window.

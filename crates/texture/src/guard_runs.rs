@@ -175,7 +175,7 @@ pub(crate) fn classify(
             fill[c] += 1;
         }
     }
-    drop((fill, ranges));
+    drop(fill);
     let cell_runs = |c: usize| &entries[starts[c] as usize..starts[c + 1] as usize];
     let combine = |a: u64, b: u64| match (a, b) {
         (EMPTY, x) | (x, EMPTY) => x,
@@ -193,13 +193,12 @@ pub(crate) fn classify(
     progress.phase("guard: certificate: near runs", None);
     // Per uncertified run: its flagged triangles, the vertices it cannot clear, and the box of
     // those vertices' segments.
-    type Out = (Vec<u32>, Vec<u32>, Option<(Vec3, Vec3)>);
     let open: Vec<(u32, bool)> = runs
         .par_iter()
         .enumerate()
         .with_min_len(64)
         .filter_map(|(i, r)| {
-            let (lo, hi) = range(r.lo, r.hi);
+            let (lo, hi) = ranges[i];
             let (mut pure, mut pair_pure) = (r.key != NO_KEY, r.key != NO_KEY);
             for z in lo[2]..=hi[2] {
                 for y in lo[1]..=hi[1] {
@@ -216,99 +215,120 @@ pub(crate) fn classify(
     // The crease rule's per-run data, for the runs not pure within the pair window: a run
     // foreign to another within the pair reach sees that run's key there (`RunTable::new`).
     let table = crease.map(|c| RunTable::new(c, runs, &open));
-    let per_run: Vec<(u32, Out)> = open
-        .par_iter()
-        .with_min_len(16)
-        .map(|&(i, pair_pure)| {
-            let r = &runs[i as usize];
-            // The foreign runs (another key, or none) whose boxes meet `b`: only cells that
-            // are not pure with this key can hold one.
-            let foreign = |b: (Vec3, Vec3)| -> Vec<u32> {
-                let (lo, hi) = range(b.0, b.1);
-                let mut found: Vec<u32> = Vec::new();
-                for z in lo[2]..=hi[2] {
-                    for y in lo[1]..=hi[1] {
-                        for x in lo[0]..=hi[0] {
-                            let c = grid.index([x, y, z]);
-                            if state[c] == r.key || state[c] == EMPTY {
-                                continue;
-                            }
-                            for &s in cell_runs(c) {
-                                let o = &runs[s as usize];
-                                if (o.key != r.key || o.key == NO_KEY)
-                                    && within(b, (o.lo, o.hi), 0.0)
-                                {
-                                    found.push(s);
-                                }
+    // The runs of `key` foreign to it (another key, or none; `skip_pure`: `key` is not NO_KEY,
+    // so that a cell whose runs all have `key`, or an empty one, holds none) whose boxes meet
+    // `b`, each once: a run is taken in its *owner* cell only, the per-axis max of the lower
+    // cells of the two ranges (`coord` is monotone, so that cell is `coord(max(lo_b, lo_o) −
+    // pad)`, and `max(lo_b, lo_o) ≤ min(hi_b, hi_o)` for boxes that meet: it lies in both
+    // ranges, and it holds that run, so it is not skipped). Appended to `out`, in cell order.
+    let foreign = |b: (Vec3, Vec3), key: u64, skip_pure: bool, out: &mut Vec<u32>| {
+        let (lo, hi) = range(b.0, b.1);
+        for z in lo[2]..=hi[2] {
+            for y in lo[1]..=hi[1] {
+                for x in lo[0]..=hi[0] {
+                    let c = grid.index([x, y, z]);
+                    if skip_pure && (state[c] == key || state[c] == EMPTY) {
+                        continue;
+                    }
+                    for &s in cell_runs(c) {
+                        let o = &runs[s as usize];
+                        if (o.key != key || o.key == NO_KEY) && within(b, (o.lo, o.hi), 0.0) {
+                            let ol = ranges[s as usize].0;
+                            if lo[0].max(ol[0]) == x
+                                && lo[1].max(ol[1]) == y
+                                && lo[2].max(ol[2]) == z
+                            {
+                                out.push(s);
                             }
                         }
                     }
                 }
-                found.sort_unstable();
-                found.dedup();
-                found
-            };
-            let boxed = |s: u32| (runs[s as usize].lo, runs[s as usize].hi);
-            let mut flagged = Vec::new();
-            let near = match r.key {
-                _ if pair_pure || r.key == NO_KEY => Vec::new(),
-                _ => foreign((r.lo - Vec3::splat(pair_r), r.hi + Vec3::splat(pair_r))),
-            };
+            }
+        }
+    };
+    let boxed = |s: u32| (runs[s as usize].lo, runs[s as usize].hi);
+    /// One rayon job's output (runs in order) and its scratch buffers.
+    #[derive(Default)]
+    struct Acc {
+        flagged: Vec<u32>,
+        needed: Vec<u32>,
+        /// Per run with a cast ray: its key and the box of its cast segments.
+        reach: Vec<(u64, (Vec3, Vec3))>,
+        near: Vec<u32>,
+        hit: Vec<u32>,
+        rel: Vec<u32>,
+        corners: Vec<u32>,
+        segs: Vec<(u32, (Vec3, Vec3))>,
+    }
+    let per_job: Vec<Acc> = open
+        .par_iter()
+        .with_min_len(16)
+        .fold(Acc::default, |mut acc, &(i, pair_pure)| {
+            let r = &runs[i as usize];
+            acc.near.clear();
+            if !pair_pure && r.key != NO_KEY {
+                let e = Vec3::splat(pair_r);
+                foreign((r.lo - e, r.hi + e), r.key, true, &mut acc.near);
+            }
+            let near = &acc.near;
             if r.key == NO_KEY {
-                flagged.extend(r.start..r.end);
-            } else if !near.is_empty() && !table.as_ref().is_some_and(|c| c.clears_run(i, r, &near))
+                acc.flagged.extend(r.start..r.end);
+            } else if !near.is_empty() && !table.as_ref().is_some_and(|c| c.clears_run(i, r, near))
             {
                 // A triangle with a foreign run within the pair reach is flagged unless the
                 // crease rule clears it against exactly those runs.
-                let mut rel: Vec<u32> = Vec::new();
+                let rel = &mut acc.rel;
                 for t in r.start..r.end {
                     let [a, b, c] = mesh.triangles[t as usize].map(|v| mesh.positions[v as usize]);
                     let tb = (a.min(b).min(c), a.max(b).max(c));
                     rel.clear();
                     rel.extend(near.iter().filter(|&&o| within(tb, boxed(o), pair_r)));
-                    if !rel.is_empty() && !table.as_ref().is_some_and(|c| c.clears(t, r.key, &rel))
-                    {
-                        flagged.push(t);
+                    if !rel.is_empty() && !table.as_ref().is_some_and(|c| c.clears(t, r.key, rel)) {
+                        acc.flagged.push(t);
                     }
                 }
             }
-            let mut needed = Vec::new();
-            let mut reach_box: Option<(Vec3, Vec3)> = None;
             if let Some(rays) = rays {
                 // The run's corners and their segments; only the foreign runs meeting the hull
                 // of those segments can stop one.
-                let mut corners: Vec<u32> = (r.start..r.end)
-                    .flat_map(|t| mesh.triangles[t as usize])
-                    .collect();
+                let corners = &mut acc.corners;
+                corners.clear();
+                corners.extend((r.start..r.end).flat_map(|t| mesh.triangles[t as usize]));
                 corners.sort_unstable();
                 corners.dedup();
-                let segs: Vec<(u32, (Vec3, Vec3))> = corners
-                    .iter()
-                    .filter_map(|&v| Some((v, segment_box(mesh, field, rays, v as usize, pad)?)))
-                    .collect();
+                let segs = &mut acc.segs;
+                segs.clear();
+                segs.extend(
+                    corners.iter().filter_map(|&v| {
+                        Some((v, segment_box(mesh, field, rays, v as usize, pad)?))
+                    }),
+                );
                 let hull = segs.iter().fold(None, |h: Option<(Vec3, Vec3)>, &(_, s)| {
                     Some(h.map_or(s, |h| (h.0.min(s.0), h.1.max(s.1))))
                 });
-                let hit = match hull {
-                    Some(h) if r.key != NO_KEY => foreign(h),
-                    _ => Vec::new(),
-                };
-                for (v, seg) in segs {
-                    if r.key == NO_KEY || hit.iter().any(|&o| within(seg, boxed(o), 0.0)) {
-                        needed.push(v);
+                acc.hit.clear();
+                if let Some(h) = hull.filter(|_| r.key != NO_KEY) {
+                    foreign(h, r.key, true, &mut acc.hit);
+                }
+                let mut reach_box: Option<(Vec3, Vec3)> = None;
+                for &(v, seg) in segs.iter() {
+                    if r.key == NO_KEY || acc.hit.iter().any(|&o| within(seg, boxed(o), 0.0)) {
+                        acc.needed.push(v);
                         reach_box = Some(match reach_box {
                             Some((l, h)) => (l.min(seg.0), h.max(seg.1)),
                             None => seg,
                         });
                     }
                 }
+                acc.reach.extend(reach_box.map(|b| (r.key, b)));
             }
-            (i, (flagged, needed, reach_box))
+            acc
         })
         .collect();
-    let flagged: Vec<u32> = per_run
+    // Jobs in run order, runs in triangle order: ascending.
+    let flagged: Vec<u32> = per_job
         .iter()
-        .flat_map(|(_, o)| o.0.iter().copied())
+        .flat_map(|o| o.flagged.iter().copied())
         .collect();
     let Some(_) = rays else {
         return Classes {
@@ -318,8 +338,8 @@ pub(crate) fn classify(
         };
     };
     let mut ray_needed = vec![false; mesh.positions.len()];
-    for (_, o) in &per_run {
-        for &v in &o.1 {
+    for o in &per_job {
+        for &v in &o.needed {
             ray_needed[v as usize] = true;
         }
     }
@@ -328,26 +348,17 @@ pub(crate) fn classify(
     // rays (a ray can only hit a triangle whose box meets its segment's).
     // A ray cast from a run of key K starts in K's plane and leaves it at t = 0: the triangles
     // of K cannot give it a hit (t ≥ eps) and stay out of its support.
-    let mut support: Vec<u32> = per_run
+    let reach_boxes: Vec<(u64, (Vec3, Vec3))> = per_job
+        .iter()
+        .flat_map(|o| o.reach.iter().copied())
+        .collect();
+    drop(per_job);
+    let mut support: Vec<u32> = reach_boxes
         .par_iter()
-        .filter_map(|&(r, ref o)| Some((runs[r as usize].key, o.2?)))
-        .flat_map_iter(|(own, seg)| {
-            let (lo, hi) = range(seg.0, seg.1);
+        .flat_map_iter(|&(own, seg)| {
+            // Runs of another key than `own` (every run when `own` has none), each once.
             let mut near: Vec<u32> = Vec::new();
-            for z in lo[2]..=hi[2] {
-                for y in lo[1]..=hi[1] {
-                    for x in lo[0]..=hi[0] {
-                        for &s in cell_runs(grid.index([x, y, z])) {
-                            let o = &runs[s as usize];
-                            if (o.key != own || own == NO_KEY) && within(seg, (o.lo, o.hi), 0.0) {
-                                near.push(s);
-                            }
-                        }
-                    }
-                }
-            }
-            near.sort_unstable();
-            near.dedup();
+            foreign(seg, own, false, &mut near);
             let mut tris = Vec::new();
             for s in near {
                 let o = &runs[s as usize];
