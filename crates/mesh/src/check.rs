@@ -5,8 +5,10 @@
 //! - watertight: every edge is used by exactly two triangles;
 //! - vertex-manifold: every vertex has a single fan of triangles;
 //! - consistently oriented: the two triangles on every edge wind oppositely;
-//! - outward: the total signed volume is positive (inner shells of hollow parts are legitimately
-//!   negative, so components are not required to be positive one by one — as in `validate.py`);
+//! - outward: the total signed volume is positive beyond rounding, and every shell faces the
+//!   way its nesting asks (`crate::nesting`: inner shells of hollow parts are legitimately
+//!   negative, but a shell that no other contains, or one inside a cavity, must be positive —
+//!   the rule `repair` orients by);
 //! - no degenerate triangle (repeated vertex index or exactly zero area) and no duplicate;
 //! - no self-intersection in the exact sense of [`crate::intersect`] (when enabled).
 //!
@@ -18,9 +20,11 @@ use serde::{Deserialize, Serialize};
 use crate::adjacency::EdgeTable;
 use crate::bvh::TriangleBvh;
 use crate::intersect::self_intersections_with_edges;
+use crate::nesting::{ShellProbe, nesting_depths, winding_number};
 use crate::params::{InvalidParam, Validate};
 use crate::topology::{Topology, analyze_with};
 use crate::{Mesh, Vec3};
+use glam::DVec3;
 
 /// Parameters of the `check` stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -69,7 +73,8 @@ pub struct CheckReport {
     pub vertex_manifold: bool,
     /// Opposite winding across every manifold edge.
     pub consistently_oriented: bool,
-    /// Total signed volume is positive.
+    /// Total signed volume is positive (beyond rounding), and every shell faces the way its
+    /// nesting asks (one inside no other shell, or inside a cavity, faces outwards).
     pub outward: bool,
     /// Total signed volume in mm³.
     pub volume: f64,
@@ -154,6 +159,12 @@ pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
     );
     r.volume = mesh.signed_volume();
     fill_from_topology(&mut r, &topo, mesh);
+    if topo.watertight && topo.consistently_oriented && topo.components > 1 {
+        for reason in inside_out_shells(mesh) {
+            r.outward = false;
+            r.reasons.push(reason);
+        }
+    }
     if let Some(bvh) = bvh {
         let pairs = self_intersections_with_edges(mesh, &bvh, &edges);
         let mut tris: Vec<u32> = pairs.iter().flatten().copied().collect();
@@ -176,6 +187,63 @@ pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
     r
 }
 
+/// One message per shell that faces inwards though no other shell contains it, or though it
+/// lies inside a cavity (an even number of shells contain it): a body with its normals inside
+/// out. A shell facing outwards inside another solid (overlapping bodies) is not flagged.
+fn inside_out_shells(mesh: &Mesh) -> Vec<String> {
+    let comps = crate::adjacency::components(mesh);
+    let n = comps.count;
+    let mut triangles: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for (t, &l) in comps.triangle_label.iter().enumerate() {
+        if (l as usize) < n {
+            triangles[l as usize].push(t as u32);
+        }
+    }
+    let o = mesh.bounding_box().center().as_dvec3();
+    let corners = |t: u32| mesh.corners_f64(t as usize);
+    let probes: Vec<ShellProbe> = triangles
+        .iter()
+        .map(|ts| {
+            let (mut min, mut max) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+            for p in ts.iter().flat_map(|&t| corners(t)) {
+                (min, max) = (min.min(p), max.max(p));
+            }
+            ShellProbe {
+                min,
+                max,
+                probe: corners(ts[0])[0],
+            }
+        })
+        .collect();
+    let depths = nesting_depths(&probes, |j, p| {
+        winding_number(p, triangles[j].iter().map(|&t| corners(t)))
+    });
+    let mut out = Vec::new();
+    for (i, (ts, depth)) in triangles.iter().zip(depths).enumerate() {
+        let volume: f64 = ts
+            .iter()
+            .map(|&t| {
+                let [a, b, c] = corners(t).map(|p| p - o);
+                a.dot(b.cross(c)) / 6.0
+            })
+            .sum();
+        if volume < 0.0 && depth % 2 == 0 {
+            let where_ = if depth == 0 {
+                "and no other shell contains it".to_string()
+            } else {
+                format!("inside a cavity ({depth} shells contain it)")
+            };
+            out.push(format!(
+                "shell {} of {n} ({} triangles, near {}) is inside-out: signed volume {volume:.6} mm³ {where_}",
+                i + 1,
+                ts.len(),
+                fmt_point(probes[i].probe.as_vec3())
+            ));
+        }
+    }
+    out
+}
+
 fn fmt_point(p: Vec3) -> String {
     format!("({:.4}, {:.4}, {:.4})", p.x, p.y, p.z)
 }
@@ -189,7 +257,9 @@ fn fill_from_topology(r: &mut CheckReport, t: &Topology, mesh: &Mesh) {
     r.edge_manifold = t.edge_manifold;
     r.vertex_manifold = t.vertex_manifold;
     r.consistently_oriented = t.consistently_oriented;
-    r.outward = r.volume > 0.0;
+    // Zero within rounding is not positive: two equal shells, one inside-out, sum to ~1e-12.
+    let bbox = mesh.bounding_box().size().as_dvec3();
+    r.outward = r.volume > 1e-9 * bbox.x * bbox.y * bbox.z;
     r.negative_volume_components = t
         .component_info
         .iter()

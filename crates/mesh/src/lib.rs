@@ -53,6 +53,7 @@ pub mod check;
 pub mod hausdorff;
 pub mod intersect;
 pub mod mesh;
+pub mod nesting;
 pub mod order;
 pub mod params;
 pub mod predicates;

@@ -298,3 +298,76 @@ proptest! {
         }
     }
 }
+
+/// The union of meshes as one mesh (vertices renumbered), each optionally inside-out.
+fn union(parts: &[(Mesh, bool)]) -> Mesh {
+    let mut out = Mesh::default();
+    for (m, inverted) in parts {
+        let base = out.positions.len() as u32;
+        out.positions.extend(&m.positions);
+        out.triangles.extend(m.triangles.iter().map(|&[a, b, c]| {
+            let t = [a + base, b + base, c + base];
+            if *inverted { [t[0], t[2], t[1]] } else { t }
+        }));
+    }
+    out
+}
+
+/// Shell orientation follows nesting, as repair orients: a body facing inwards beside another
+/// (equal sizes, so the total volume is zero but for rounding; or smaller, so the total is
+/// positive) and one facing inwards inside a cavity are not print-ready, and the message names
+/// the shell; a hollow part (its cavity inside-out by design) and a solid inside that cavity
+/// are.
+#[test]
+fn a_shell_facing_inwards_is_refused_unless_it_is_a_cavity() {
+    let cube = |lo: f32, hi: f32| primitives::box_mesh(Vec3::splat(lo), Vec3::splat(hi), 2);
+    let moved = |m: Mesh, dx: f32| {
+        let mut m = m;
+        m.transform_positions(|p| p + Vec3::new(dx, 0.0, 0.0));
+        m
+    };
+    let params = CheckParams::default();
+    let equal = union(&[
+        (cube(0.0, 20.0), false),
+        (moved(cube(0.0, 20.0), 30.0), true),
+    ]);
+    let smaller = union(&[
+        (cube(0.0, 20.0), false),
+        (moved(cube(0.0, 5.0), 30.0), true),
+    ]);
+    let hollow = union(&[(cube(0.0, 30.0), false), (cube(5.0, 25.0), true)]);
+    let solid_in_cavity = union(&[
+        (cube(0.0, 30.0), false),
+        (cube(5.0, 25.0), true),
+        (cube(10.0, 20.0), false),
+    ]);
+    let inverted_in_cavity = union(&[
+        (cube(0.0, 30.0), false),
+        (cube(5.0, 25.0), true),
+        (cube(10.0, 20.0), true),
+    ]);
+    for (name, m) in [("equal", &equal), ("smaller", &smaller)] {
+        let r = check(m, &params);
+        assert!(!r.print_ready && !r.outward, "{name}: {:?}", r.reasons);
+        assert!(
+            r.reasons
+                .iter()
+                .any(|s| s.contains("shell 2 of 2") && s.contains("no other shell contains it")),
+            "{name}: {:?}",
+            r.reasons
+        );
+    }
+    for (name, m) in [("hollow", &hollow), ("solid in cavity", &solid_in_cavity)] {
+        let r = check(m, &params);
+        assert!(r.print_ready, "{name}: {:?}", r.reasons);
+    }
+    let r = check(&inverted_in_cavity, &params);
+    assert!(!r.print_ready, "{:?}", r.reasons);
+    assert!(
+        r.reasons
+            .iter()
+            .any(|s| s.contains("inside a cavity (2 shells contain it)")),
+        "{:?}",
+        r.reasons
+    );
+}

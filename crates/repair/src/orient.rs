@@ -2,12 +2,12 @@
 //! every shell outward by containment parity.
 //!
 //! A closed shell that no other shell contains must have positive signed volume; a shell inside
-//! one other shell (a cavity) negative; inside two, positive again; and so on. Containment is
-//! decided by the generalised winding number of one of the shell's vertices with respect to each
-//! other closed shell (|w| ≈ 1 inside, ≈ 0 outside), which does not depend on that other
-//! shell's current orientation. Shells are assumed not to intersect (that is refused elsewhere).
+//! one other shell (a cavity) negative; inside two, positive again; and so on
+//! (`solidtex_mesh::nesting`, the rule `check` applies too). Shells are assumed not to intersect
+//! (that is refused elsewhere).
 
 use glam::{DVec3, Vec3};
+use solidtex_mesh::nesting::{ShellProbe, nesting_depths, winding_number};
 
 use crate::table::{NONE, Table};
 
@@ -127,19 +127,6 @@ fn shell_volume(shell: &Shell, tris: &[[u32; 3]], positions: &[Vec3], o: DVec3) 
         .sum()
 }
 
-/// Generalised winding number of `p` with respect to a shell (van Oosterom–Strackee solid angles).
-fn winding_number(p: DVec3, shell: &Shell, tris: &[[u32; 3]], positions: &[Vec3]) -> f64 {
-    let mut omega = 0.0;
-    for &t in &shell.triangles {
-        let [a, b, c] = tris[t as usize].map(|v| positions[v as usize].as_dvec3() - p);
-        let (la, lb, lc) = (a.length(), b.length(), c.length());
-        let num = a.dot(b.cross(c));
-        let den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
-        omega += 2.0 * num.atan2(den);
-    }
-    omega / (4.0 * std::f64::consts::PI)
-}
-
 /// A shell that faced outwards like a solid of its own but lies inside another shell, so
 /// containment parity made it a cavity: the part's volume changed meaning.
 #[derive(Debug, Clone, PartialEq)]
@@ -164,23 +151,22 @@ pub(crate) fn make_outward(
         });
     let o = (o.0 + o.1) * 0.5;
     let (mut reversed, mut cavities) = (0, Vec::new());
-    let mut wanted_positive = Vec::with_capacity(shells.len());
-    for (i, s) in shells.iter().enumerate() {
-        let probe = positions[tris[s.triangles[0] as usize][0] as usize].as_dvec3();
-        let depth = shells
-            .iter()
-            .enumerate()
-            .filter(|&(j, r)| {
-                // A nested shell lies wholly inside its container's box: checking the boxes
-                // first is cheap and keeps overlapping (intersecting) shells from counting.
-                j != i
-                    && s.min.cmpge(r.min).all()
-                    && s.max.cmple(r.max).all()
-                    && winding_number(probe, r, tris, positions).abs() > 0.5
-            })
-            .count();
-        wanted_positive.push(depth % 2 == 0);
-    }
+    let probes: Vec<ShellProbe> = shells
+        .iter()
+        .map(|s| ShellProbe {
+            min: s.min,
+            max: s.max,
+            probe: positions[tris[s.triangles[0] as usize][0] as usize].as_dvec3(),
+        })
+        .collect();
+    let shared: &[[u32; 3]] = tris;
+    let corners = |t: &u32| shared[*t as usize].map(|v| positions[v as usize].as_dvec3());
+    let wanted_positive: Vec<bool> = nesting_depths(&probes, |j, p| {
+        winding_number(p, shells[j].triangles.iter().map(corners))
+    })
+    .into_iter()
+    .map(|depth| depth % 2 == 0)
+    .collect();
     for (s, &positive) in shells.iter().zip(&wanted_positive) {
         let v = shell_volume(s, tris, positions, o);
         if (v > 0.0) != positive && v != 0.0 {
