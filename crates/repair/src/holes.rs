@@ -59,7 +59,7 @@ pub(crate) fn check_limits(
     max_diameter: f32,
 ) -> Result<(), RepairError> {
     let mut worst: Option<(usize, f32, u32)> = None;
-    for lp in loops {
+    for lp in loops.iter().filter(|lp| !is_missing_facet(positions, lp)) {
         let d = if lp.len() > max_edges as usize {
             f32::INFINITY
         } else {
@@ -88,6 +88,30 @@ pub(crate) fn check_limits(
             holes: loops.len(),
         }),
     }
+}
+
+/// Whether a loop is one missing facet: three edges, or four in one plane (within 1e-4 of its
+/// size), around a non-zero area. Its filling is the facet itself (for four, either diagonal of a
+/// plane quadrilateral), so it is filled whatever its size: the commonest defect of coarse CAD
+/// exports, where one facet can span the part.
+fn is_missing_facet(positions: &[Vec3], lp: &Loop) -> bool {
+    let p: Vec<DVec3> = lp
+        .iter()
+        .map(|&v| positions[v as usize].as_dvec3())
+        .collect();
+    if !(3..=4).contains(&p.len()) {
+        return false;
+    }
+    // Twice the vector area (Newell), and the loop's size.
+    let area2 = (0..p.len())
+        .map(|i| p[i].cross(p[(i + 1) % p.len()]))
+        .sum::<DVec3>();
+    let size = diameter(positions, lp) as f64;
+    if area2.length() <= 1e-9 * size * size {
+        return false;
+    }
+    let n = area2.normalize();
+    p.iter().all(|&q| (q - p[0]).dot(n).abs() <= 1e-4 * size)
 }
 
 /// Bounding-box diagonal of a loop: a cheap stand-in for the diameter of huge loops, which are

@@ -7,30 +7,50 @@ use common::*;
 use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
 use solidtex_repair::{RepairError, RepairParams, repair};
 
+/// One missing facet (a 3-edge hole, or a plane 4-edge one) has one filling, the facet: it is
+/// filled whatever its size (here 7.07 mm across, beyond the 5 mm default diameter), flat, with
+/// exactly the missing volume back. A loop of five edges that size is still refused.
 #[test]
-fn cube_missing_one_triangle_is_filled_flat() {
+fn a_missing_facet_is_filled_whatever_its_size() {
     let mut m = cube();
     m.triangles.remove(7);
     assert_eq!(open_edges(&m), 3);
-    // The hole is 7.07 mm across (a 5 mm cell's diagonal): beyond the 5 mm default.
-    assert!(matches!(
-        run(&m),
-        Err(RepairError::HoleTooLarge { edges: 3, .. })
-    ));
-    let p = RepairParams {
-        max_hole_diameter: 8.0,
-        ..RepairParams::default()
-    };
-    let (out, r) = repair(&m, &p, &NoProgress).unwrap();
+    let (out, r) = run(&m).unwrap();
     assert!(closed_and_consistent(&out));
     assert_eq!(r.holes_filled.len(), 1);
     assert_eq!(r.holes_filled[0].edges, 3);
+    assert!(r.holes_filled[0].diameter > 7.0);
     assert!(
         rel(out.signed_volume(), 8000.0) < 1e-6,
         "volume {}",
         out.signed_volume()
     );
     assert_eq!(out.triangle_count(), cube().triangle_count());
+    // Both triangles of one grid cell: a plane quadrilateral.
+    let shares_edge = |a: &[u32; 3], b: &[u32; 3]| a.iter().filter(|v| b.contains(v)).count() == 2;
+    let full = cube();
+    let t = full.triangles[7];
+    let (_, &pair) = (full.triangles.iter().enumerate())
+        .find(|&(u, x)| u != 7 && shares_edge(x, &t))
+        .unwrap();
+    let mut quad = full.clone();
+    quad.triangles.retain(|x| *x != t && *x != pair);
+    assert_eq!(open_edges(&quad), 4);
+    let (out, r) = run(&quad).unwrap();
+    assert!(closed_and_consistent(&out));
+    assert_eq!(r.holes_filled[0].edges, 4);
+    assert!(rel(out.signed_volume(), 8000.0) < 1e-6);
+    // One more triangle beside the hole: a 5-edge loop over 7 mm across is beyond the limit.
+    let mut five = quad.clone();
+    let u = (0..five.triangles.len())
+        .find(|&u| shares_edge(&five.triangles[u], &t) || shares_edge(&five.triangles[u], &pair))
+        .unwrap();
+    five.triangles.remove(u);
+    assert_eq!(open_edges(&five), 5);
+    assert!(matches!(
+        run(&five),
+        Err(RepairError::HoleTooLarge { edges: 5, .. })
+    ));
 }
 
 /// A UV sphere whose north-pole fan (`segments` triangles) is removed: a planar loop.
