@@ -7,9 +7,10 @@
 //!    along `−n` for inward displacement (the wall behind it), along `+n` for outward (a facing
 //!    surface: slot, bore). The displacement is capped so the wall stays `≥ min_wall` and the gap
 //!    `≥ min_gap`, assuming the opposite side moves towards it by `max|f|·m` (its bound).
-//!    Then [`thicken_walls`] casts the inward rays again on the displaced surface and lowers the
-//!    weights smoothly where a wall still came out thinner than `min_wall`: the other side of a
-//!    wedge moves along its own normal, oblique to the ray, and its own ray may miss this side.
+//!    Then [`thicken_walls`] (`guard_wall`) casts the inward rays again on the displaced
+//!    surface and lowers the weights smoothly where a wall still came out thinner than
+//!    `min_wall`: the other side of a wedge moves along its own normal, oblique to the ray, and
+//!    its own ray may miss this side.
 //! 2. [`resolve_intersections`]: apply, find intersecting triangle pairs with the BVH, lower the
 //!    weights around them with a smooth kernel, re-apply and re-check locally, repeat; after
 //!    `max_rounds` halvings the region is set to weight 0 (the undisplaced surface), round after
@@ -39,6 +40,7 @@ use solidtex_mesh::{Aabb, Mesh, Progress, TriangleBvh, Vec3};
 use crate::guard_cert::{Certificate, certify, flagged_pairs};
 use crate::guard_scan::full_scan;
 use crate::guard_sep::embedded_stars;
+use crate::guard_wall::{WallCheck, WallRay, rings, thicken_walls, thinnest_wall};
 use crate::stage::{Field, displaced_position};
 
 /// Rounds after `max_rounds` in which the offending region is zeroed outright (seeds to 0, the
@@ -47,22 +49,11 @@ use crate::stage::{Field, displaced_position};
 /// round flattens at least one more vertex: the rounds terminate. They are capped at
 /// `ZERO_ROUNDS + MAX_EXTRA_ZERO_ROUNDS` only as a safety net, after which the whole field is
 /// set to 0 (the input surface, which has no new pair).
-const ZERO_ROUNDS: u32 = 4;
+pub(crate) const ZERO_ROUNDS: u32 = 4;
 /// See [`ZERO_ROUNDS`].
-const MAX_EXTRA_ZERO_ROUNDS: u32 = 256;
-/// Hits on the vertex's own side a re-cast wall ray ([`other_side_hit`]) skips before it gives
-/// up.
-const MAX_SKIPPED_HITS: usize = 16;
-/// Smallest cosine between a wall ray and the undisplaced normal of the face it leaves the solid
-/// through for that face to count as the other side of a wall (about 84° from the normal).
-const MIN_EXIT_COS: f32 = 0.1;
-/// Slack of the wall re-check, relative to `min_wall`: a wall counts as thin below
-/// `min(min_wall, input wall) − WALL_SLACK · min_wall`.
-const WALL_SLACK: f32 = 0.01;
-/// Cells per axis of the grid that selects the triangles near the re-cast wall rays, at most.
-const GRID_CELLS: u32 = 128;
+pub(crate) const MAX_EXTRA_ZERO_ROUNDS: u32 = 256;
 /// Weight factor at the centre of the kernel in an ordinary round.
-const ROUND_FACTOR: f32 = 0.5;
+pub(crate) const ROUND_FACTOR: f32 = 0.5;
 
 /// Parameters of the print-ready guard (`texture.guard`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -152,13 +143,15 @@ pub struct GuardReport {
     /// print-ready). Only those the guard's scans reach (near displaced triangles) are counted;
     /// the `check` stage counts all.
     pub input_intersecting_pairs: usize,
-    /// Thinnest wall (mm) of the output along the guard's inward rays: each cast again from the
-    /// displaced vertex, in the same direction, on the displaced triangles of the wall's other
-    /// side (where the ray leaves the input's solid); `None` when none is thinner than
-    /// `min_wall + max|f|`. Of the walls this exit rule sees, below `min_wall` only where the
-    /// input's own wall along that ray is thinner (the texture does not thin it by more than 1 %
-    /// of `min_wall`); a far side met at a grazing angle of its undisplaced face is not seen
-    /// (docs/textures.md, pass 1b limits).
+    /// Thinnest wall (mm) of the output along the inward rays pass 1 cast: from each displaced
+    /// vertex along its `−n`, the distance to the first displaced triangle that the re-check
+    /// counts as the wall's other side (the ray leaves the displaced solid there and the
+    /// triangle's undisplaced face opposes one around the vertex, `guard_wall`); `None` when
+    /// none is within `min_wall + max|f|`. Below `min_wall` where the input's own wall along the
+    /// ray is thinner (the texture thins it by less than 1 % of `min_wall`), or where the
+    /// re-check's rounds hit their cap or the intersection rounds after it thinned a wall again.
+    /// Not in it: the rays the certificate skipped, faces at 84° or more to the vertex's faces
+    /// and direction (docs/textures.md, pass 1b).
     pub min_wall_after: Option<f32>,
     /// Resolution rounds run.
     pub rounds: u32,
@@ -248,7 +241,8 @@ pub(crate) fn guard_counted(
         max_rounds: params.max_rounds,
         mean_edge,
     };
-    let thick = thicken_walls(mesh, field, &walls, &recheck);
+    let rings = rings(mesh, &walls);
+    let thick = thicken_walls(mesh, field, &walls, &rings, &recheck);
     report.wall_limited_vertices += thick.lowered;
     // Capped weights change the lateral gradients the axis-plane patches rest on: certify the
     // pair tests again on the capped field (the reach only shrank; no rays are left to cast).
@@ -287,7 +281,15 @@ pub(crate) fn guard_counted(
         thick.first_thinnest
     } else {
         progress.phase("guard: walls after", None);
-        thinnest_wall(mesh, &out, field, &walls, recheck.report_reach, mean_edge)
+        thinnest_wall(
+            mesh,
+            &out,
+            field,
+            &walls,
+            &rings,
+            recheck.report_reach,
+            mean_edge,
+        )
     };
     // No pair: the output is the certificate's displacement, on the same weights.
     let clamped = match certified_clamped {
@@ -439,262 +441,6 @@ pub(crate) fn limit_by_wall_thickness(
         }
     }
     walls
-}
-
-/// An inward ray of pass 1: the vertex, the distance `t` (mm) to the first triangle on the
-/// undisplaced mesh (infinite when none within reach), and whether pass 1 capped the vertex.
-pub(crate) struct WallRay {
-    vertex: u32,
-    t: f32,
-    capped: bool,
-}
-
-/// The settings of the wall re-check ([`thicken_walls`]).
-struct WallCheck {
-    min_wall: f32,
-    /// How far the measure for `min_wall_after` looks (`min_wall + max|f|`, mm).
-    report_reach: f32,
-    falloff: f32,
-    max_rounds: u32,
-    mean_edge: f32,
-}
-
-/// The wall ray of vertex `v` cast again from its displaced position in `out`, in the same
-/// direction `−n`, up to `t_max`: the first hit on the other side of the wall, skipping the
-/// vertex's own 1-ring and its own side's relief. The other side is where the ray leaves the
-/// input's solid: the hit triangle's *undisplaced* face points along the ray, by more than
-/// [`MIN_EXIT_COS`]. The own side's relief (a cell rim the ray grazes) faces against the ray on
-/// the input, whatever its displaced shape: a feature of the texture, not a wall. A face parallel
-/// to the ray (the side of a step the ray runs along, where `−n` does not point into the solid)
-/// bounds no wall either. A ray that keeps hitting its own side is dropped (`None`).
-fn other_side_hit(
-    mesh: &Mesh,
-    out: &Mesh,
-    bvh: &TriangleBvh,
-    field: &Field,
-    v: u32,
-    eps: f32,
-    t_max: f32,
-) -> Option<(f32, u32)> {
-    let dir = -field.directions[v as usize];
-    let origin = out.positions[v as usize];
-    let mut t_min = eps;
-    for _ in 0..MAX_SKIPPED_HITS {
-        let hit = bvh.ray_cast(origin, dir, t_min, t_max)?;
-        let tri = mesh.triangles[hit.triangle as usize];
-        let [a, b, c] = tri.map(|u| mesh.positions[u as usize]);
-        let normal = (b - a).cross(c - a).normalize_or_zero();
-        if !tri.contains(&v) && normal.dot(dir) > MIN_EXIT_COS {
-            return Some((hit.t, hit.triangle));
-        }
-        t_min = hit.t;
-    }
-    None
-}
-
-/// `mesh` displaced by `field`'s current weights, and the largest displacement (mm).
-fn displaced(mesh: &Mesh, field: &Field) -> (Mesh, f32) {
-    let positions: Vec<Vec3> = (0..mesh.positions.len())
-        .into_par_iter()
-        .map(|v| displaced_position(mesh, field, v).0)
-        .collect();
-    let largest = positions
-        .par_iter()
-        .zip(&mesh.positions)
-        .map(|(q, p)| q.distance(*p))
-        .reduce(|| 0.0, f32::max);
-    (Mesh::new(positions, mesh.triangles.clone()), largest)
-}
-
-/// A BVH over the triangles of `out` whose boxes meet the cells of a coarse grid that the segment
-/// of one of the `walls` rays (from the displaced vertex along `−n`, `len` long) meets: a
-/// superset of the triangles the re-cast rays can hit. The grid spans the segments' union box,
-/// at most [`GRID_CELLS`] cells per axis and no finer than the longest segment box, so marking
-/// the segments and testing each triangle's box are a few lookups in a bitmap.
-fn near_rays_bvh(out: &Mesh, field: &Field, walls: &[WallRay], len: f32) -> TriangleBvh {
-    let boxes: Vec<Aabb> = walls
-        .iter()
-        .map(|w| {
-            let a = out.positions[w.vertex as usize];
-            let b = a - field.directions[w.vertex as usize] * len;
-            Aabb {
-                min: a.min(b),
-                max: a.max(b),
-            }
-        })
-        .collect();
-    let union = boxes.iter().fold(Aabb::EMPTY, |u, b| Aabb {
-        min: u.min.min(b.min),
-        max: u.max.max(b.max),
-    });
-    let longest = boxes
-        .iter()
-        .map(|b| (b.max - b.min).max_element())
-        .fold(0.0f32, f32::max);
-    let cell = longest
-        .max((union.max - union.min).max_element() / GRID_CELLS as f32)
-        .max(1e-3);
-    let dims = ((union.max - union.min) / cell).floor().as_uvec3() + 1;
-    let cell_of = |p: Vec3| {
-        ((p - union.min) / cell)
-            .floor()
-            .clamp(Vec3::ZERO, (dims - 1).as_vec3())
-            .as_uvec3()
-    };
-    let index = |c: glam::UVec3| ((c.z * dims.y + c.y) * dims.x + c.x) as usize;
-    let mut occupied = vec![false; (dims.x * dims.y * dims.z) as usize];
-    for b in &boxes {
-        let (lo, hi) = (cell_of(b.min), cell_of(b.max));
-        for z in lo.z..=hi.z {
-            for y in lo.y..=hi.y {
-                for x in lo.x..=hi.x {
-                    occupied[index(glam::UVec3::new(x, y, z))] = true;
-                }
-            }
-        }
-    }
-    let meets = |t: &[u32; 3]| {
-        let [a, b, c] = t.map(|u| out.positions[u as usize]);
-        let (min, max) = (a.min(b).min(c), a.max(b).max(c));
-        if !(min.cmple(union.max).all() && union.min.cmple(max).all()) {
-            return false;
-        }
-        let (lo, hi) = (cell_of(min), cell_of(max));
-        (lo.z..=hi.z).any(|z| {
-            (lo.y..=hi.y).any(|y| (lo.x..=hi.x).any(|x| occupied[index(glam::UVec3::new(x, y, z))]))
-        })
-    };
-    let near: Vec<u32> = (0..out.triangles.len() as u32)
-        .into_par_iter()
-        .with_min_len(4096)
-        .filter(|&t| meets(&out.triangles[t as usize]))
-        .collect();
-    TriangleBvh::build_subset(out, &near)
-}
-
-/// Pass 1b: re-casts the inward rays of pass 1 on the displaced surface and lowers the weights
-/// around every ray whose wall came out thinner than `min_wall` (or than the input's own wall
-/// `t` along that ray, if thinner; both less [`WALL_SLACK`]), with the smooth kernel of the
-/// intersection rounds, until none is left. Pass 1 budgets each side by its own ray, but the
-/// other side of a wedge (a taper, a fin, a chamfered rib) moves along *its* normal, oblique to
-/// this ray (1/cos of the angle farther along it), and its own ray may miss this side
-/// altogether, so the caps alone can leave a wall far thinner than `min_wall` (the Voron frame:
-/// 0.09 mm), even where this ray found no wall within reach on the input. `max_rounds`
-/// halvings, then zeroing rounds: each flattens the ray's vertex and the hit triangle, and a hit
-/// closer than `t` needs a displaced vertex (the input's first hit is at `t`), so the rounds
-/// end; they are capped like the intersection rounds. Returns the vertices lowered here that
-/// pass 1 had not capped, and the first measure's thinnest wall. Nothing runs without inward
-/// rays; until a thin wall is found, the BVH covers only the triangles near the rays.
-fn thicken_walls(
-    mesh: &Mesh,
-    field: &mut Field,
-    walls: &[WallRay],
-    check: &WallCheck,
-) -> Thickened {
-    let mut result = Thickened {
-        lowered: 0,
-        changed: false,
-        first_thinnest: None,
-    };
-    if walls.is_empty() {
-        return result;
-    }
-    let eps = 1e-3 * check.mean_edge.max(1e-6);
-    // Where the input's wall is thinner than min_wall, the texture may not thin it further; a
-    // slack of 1 % of min_wall (far below print resolution) lets the halving rounds settle
-    // instead of chasing float-sized remainders.
-    let tol = eps.max(WALL_SLACK * check.min_wall);
-    let (mut out, reach) = displaced(mesh, field);
-    let mut bvh = near_rays_bvh(&out, field, walls, check.report_reach);
-    let mut full = false;
-    let mut lowered = vec![false; mesh.positions.len()];
-    // Rays still to cast: all in the first round, then only those found thin (lowering weights
-    // moves both sides back towards the input; the final measure reports any wall left thin).
-    let mut pending: Vec<&WallRay> = walls.iter().collect();
-    for round in 0..check.max_rounds + ZERO_ROUNDS + MAX_EXTRA_ZERO_ROUNDS {
-        // Cast as far as the report looks: the first round's thinnest wall is `min_wall_after`
-        // when no weight changes afterwards.
-        let hits: Vec<(&WallRay, f32, u32)> = pending
-            .par_iter()
-            .with_min_len(256)
-            .filter_map(|&w| {
-                let (t, tri) =
-                    other_side_hit(mesh, &out, &bvh, field, w.vertex, eps, check.report_reach)?;
-                Some((w, t, tri))
-            })
-            .collect();
-        if round == 0 {
-            result.first_thinnest = hits.iter().map(|h| h.1).reduce(f32::min);
-        }
-        let thin: Vec<(&WallRay, u32)> = hits
-            .into_iter()
-            .filter(|&(w, t, _)| t < check.min_wall.min(w.t) - tol)
-            .map(|(w, _, tri)| (w, tri))
-            .collect();
-        if thin.is_empty() {
-            break;
-        }
-        result.changed = true;
-        // The kernel's neighbourhoods and the later re-casts need the whole displaced mesh.
-        if !full {
-            bvh = TriangleBvh::build_morton(&out);
-            full = true;
-        }
-        let seeds: Vec<u32> = thin
-            .iter()
-            .flat_map(|&(w, t)| std::iter::once(w.vertex).chain(mesh.triangles[t as usize]))
-            .collect();
-        pending = thin.iter().map(|&(w, _)| w).collect();
-        let strength = if round < check.max_rounds {
-            ROUND_FACTOR
-        } else {
-            1.0
-        };
-        let changed = lower_around(mesh, &bvh, field, seeds, check.falloff, reach, strength);
-        for &u in &changed {
-            out.positions[u as usize] = displaced_position(mesh, field, u as usize).0;
-            lowered[u as usize] = true;
-        }
-        bvh.refit(&out);
-    }
-    for w in walls.iter().filter(|w| w.capped) {
-        lowered[w.vertex as usize] = false;
-    }
-    result.lowered = lowered.iter().filter(|&&l| l).count();
-    result
-}
-
-/// What [`thicken_walls`] did.
-struct Thickened {
-    /// Vertices it lowered that pass 1 had not capped.
-    lowered: usize,
-    /// Whether it changed any weight.
-    changed: bool,
-    /// The thinnest wall its first measure found, up to `report_reach` (before any change).
-    first_thinnest: Option<f32>,
-}
-
-/// The thinnest wall of the output `out` (the displacement by `field`'s final weights) along the
-/// inward rays of pass 1, each cast again from the displaced vertex on the displaced triangles
-/// of the wall's other side ([`other_side_hit`]), up to `reach`; `None` when none is that close.
-fn thinnest_wall(
-    mesh: &Mesh,
-    out: &Mesh,
-    field: &Field,
-    walls: &[WallRay],
-    reach: f32,
-    mean_edge: f32,
-) -> Option<f32> {
-    if walls.is_empty() {
-        return None;
-    }
-    let eps = 1e-3 * mean_edge.max(1e-6);
-    let bvh = near_rays_bvh(out, field, walls, reach);
-    walls
-        .par_iter()
-        .with_min_len(256)
-        .filter_map(|w| other_side_hit(mesh, out, &bvh, field, w.vertex, eps, reach).map(|h| h.0))
-        .reduce_with(f32::min)
 }
 
 /// First hit of the ray from vertex `v` along `dir` within `(eps, t_max]`, skipping triangles
@@ -910,7 +656,7 @@ fn attenuate(
 }
 
 /// [`attenuate`] around the vertices `seeds` (any order, duplicates allowed).
-fn lower_around(
+pub(crate) fn lower_around(
     mesh: &Mesh,
     bvh: &TriangleBvh,
     field: &mut Field,

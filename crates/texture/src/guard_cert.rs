@@ -300,7 +300,11 @@ fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Optio
         0.5 * (g[1] + g[2]),
     );
     let a = m + MAX_LATERAL_COMPRESSION;
-    if !(a > 0.0 && a * a > h * h + o * o) {
+    // The margin below −1 must cover the `f64` rounding of `G`, about 2ε·κ(E)·‖G‖ for a
+    // triangle of aspect ratio κ: with ‖G‖ under 10⁶ (no remeshed part comes near) it does for
+    // κ < 10⁷ (review11b).
+    let bounded = m.abs() < 1e6 && h * h + o * o < 1e12;
+    if !(bounded && a > 0.0 && a * a > h * h + o * o) {
         return None;
     }
     Some(AXIS_TAG | (axis as u64) << 32 | pa[axis].to_bits() as u64)

@@ -22,6 +22,7 @@ mod guard_join;
 mod guard_runs;
 mod guard_scan;
 mod guard_sep;
+mod guard_wall;
 pub mod lattice;
 pub mod masks;
 pub mod noise;

@@ -3,7 +3,8 @@
 //! face moves along its own normal, so along this ray it comes 1/cos 50° ≈ 1.56 times as far:
 //! the caps alone leave walls far thinner than `min_wall` (0.2 mm here). The re-check on the
 //! displaced surface must keep every wall at `min_wall`, measured independently (brute-force ray
-//! casts against the displaced triangles), and `min_wall_after` must report that wall.
+//! casts against the displaced triangles), and `min_wall_after` must report that wall. The same
+//! on a steeper wedge (67°), whose far side the re-cast rays meet at a grazing angle.
 
 use solidtex_mesh::{CheckParams, Mesh, NoProgress, Vec3, check, primitives};
 use solidtex_texture::displacement_field;
@@ -14,9 +15,16 @@ use crate::common::{params, run};
 /// stays flat and the opposite face tilts to `y = 8 − 1.2 x` (0.8 mm thick at x = 6), at
 /// atan(1.2) ≈ 50° to it.
 fn wedge() -> Mesh {
-    let mut mesh = primitives::box_mesh_cells(Vec3::ZERO, Vec3::new(6.0, 8.0, 6.0), [24, 32, 24]);
+    wedge_with(0.15, 6.0)
+}
+
+/// The box `x_len × 8 × 6` mm (0.25 mm cells) tapered by `y ← y · (1 − k x)` (the tilted face
+/// `y = 8 − 8k·x`).
+fn wedge_with(k: f32, x_len: f32) -> Mesh {
+    let cells = [(4.0 * x_len) as u32, 32, 24];
+    let mut mesh = primitives::box_mesh_cells(Vec3::ZERO, Vec3::new(x_len, 8.0, 6.0), cells);
     for p in &mut mesh.positions {
-        p.y *= 1.0 - 0.15 * p.x;
+        p.y *= 1.0 - k * p.x;
     }
     mesh
 }
@@ -40,11 +48,11 @@ fn ray_triangle(origin: Vec3, dir: Vec3, [a, b, c]: [Vec3; 3]) -> Option<f64> {
 }
 
 /// Whether `p` lies on the flat face (`true`) or on the tilted one (`false`).
-fn on_face(p: Vec3, flat: bool) -> bool {
+fn on_face(p: Vec3, flat: bool, slope: f32) -> bool {
     if flat {
         p.y == 0.0
     } else {
-        (p.y - (8.0 - 1.2 * p.x)).abs() < 1e-4
+        (p.y - (8.0 - slope * p.x)).abs() < 1e-4
     }
 }
 
@@ -66,13 +74,14 @@ fn wall_across(
     directions: &[Vec3],
     min_wall: f64,
     from_flat: bool,
+    slope: f32,
 ) -> ((f64, f64, f64), f64, usize) {
     let other: Vec<[u32; 3]> = mesh
         .triangles
         .iter()
         .filter(|t| {
             t.iter()
-                .all(|&u| on_face(mesh.positions[u as usize], !from_flat))
+                .all(|&u| on_face(mesh.positions[u as usize], !from_flat, slope))
         })
         .copied()
         .collect();
@@ -81,7 +90,7 @@ fn wall_across(
     let mut thinnest = f64::INFINITY;
     let mut rays = 0;
     for (v, p) in mesh.positions.iter().enumerate() {
-        if !on_face(*p, from_flat) || p.x < 1.0 || !(1.0..=5.0).contains(&p.z) {
+        if !on_face(*p, from_flat, slope) || p.x < 1.0 || !(1.0..=5.0).contains(&p.z) {
             continue;
         }
         let wall_in = nearest(mesh, &other, v, -directions[v]);
@@ -98,24 +107,38 @@ fn wall_across(
 
 #[test]
 fn wedge_keeps_min_wall_on_the_displaced_surface() {
-    let mesh = wedge();
-    assert!(check(&mesh, &CheckParams::default()).print_ready);
+    walls_kept(&wedge(), 1.2);
+}
+
+/// review10: the same at 67° (slope 2.4, 3 mm long, 0.8 mm at the thin end). Failed with
+/// session 10's exit rule (the hit's undisplaced face pointing along the ray): walls of 0.36 mm
+/// from the thin end's edge and 0.70 mm from the flat face at x = 2.5 (input: no wall within
+/// reach), where the re-cast ray meets the displaced other side at a grazing angle to its
+/// undisplaced normal; the rule now decides the exit on the displaced triangle and the side by
+/// the faces around the vertex.
+#[test]
+fn steep_wedge_keeps_min_wall_on_the_displaced_surface() {
+    walls_kept(&wedge_with(0.3, 3.0), 2.4);
+}
+
+fn walls_kept(mesh: &Mesh, slope: f32) {
+    assert!(check(mesh, &CheckParams::default()).print_ready);
     let cells = r#"{"kind": "cells", "cell_size": 3.0, "depth": 1.0}"#;
     for certificate in [true, false] {
         let p = params(
             cells,
             &format!(r#""guard": {{"certificate": {certificate}}}"#),
         );
-        let (out, rep) = run(&mesh, &p);
+        let (out, rep) = run(mesh, &p);
         let c = check(&out, &CheckParams::default());
         assert!(c.print_ready, "{:?} {:?}", c.reasons, rep.guard);
         let min_wall = rep.guard.min_wall as f64;
-        let (field, _) = displacement_field(&mesh, &p, &NoProgress).unwrap();
+        let (field, _) = displacement_field(mesh, &p, &NoProgress).unwrap();
         let mut wall = f64::INFINITY;
         for from_flat in [true, false] {
             let ((margin, wall_in, wall_out), thinnest, rays) =
-                wall_across(&mesh, &out, &field.directions, min_wall, from_flat);
-            assert!(rays > 200, "{rays}");
+                wall_across(mesh, &out, &field.directions, min_wall, from_flat, slope);
+            assert!(rays > 100, "{rays}");
             // At least min_wall, or the input's own wall along the ray where that is thinner.
             assert!(
                 margin >= -1e-3,
