@@ -72,13 +72,14 @@ Example:
   exit code 1, and the reasons as a JSON array";
 
 const RUN_EXAMPLES: &str = "\
-PIPELINE is a path to a .json file or the name of a preset (see `solidtex presets`).
+PIPELINE is a path to a .json file, the name of a preset (see `solidtex presets`), or `-` to read
+it from standard input (not together with an input mesh `-`).
 The output is written (atomically) only if every stage succeeded; a failed check stage exits 1
 and writes nothing. The input file is never overwritten.
 
 Example:
   $ solidtex run place_on_bed fixtures/cube20_grid.stl -o placed.stl --report report.json -v
-  $ solidtex run my_pipeline.json part.stl -o out.stl --set 'stages[0].degrees=[90, 0, 0]'
+  $ solidtex run my_pipeline.json part.stl -o out.stl --set 'stages[0].bed_center=[125, 105]'
   $ solidtex run pipelines/check_only.json part.stl -o copy.stl --ascii
   $ solidtex run texture_dots fixtures/cube20_grid.stl -o cube_dots.3mf --preview cube_dots.png
   $ solidtex run study_large_dimples fixtures/part_170x85x30.stl -o big.3mf --dry-run -v
@@ -103,9 +104,9 @@ Example:
   $ solidtex schema > pipeline.schema.json
   then put \"$schema\": \"pipeline.schema.json\" in a pipeline file to get completion and
   validation in editors.
-The schema checks names and types (and that there is at least one stage); parameter ranges and
-their combinations are checked by solidtex itself: `solidtex run PIPELINE IN -o OUT --dry-run`
-checks everything without running.";
+The schema checks names, types, at least one stage and the parameter ranges (except the texture
+stage's); those and combinations of values are checked by solidtex itself:
+`solidtex run PIPELINE IN -o OUT --dry-run` checks everything without running.";
 
 const PRESETS_EXAMPLES: &str = "\
 Example:
@@ -115,7 +116,7 @@ Example:
 /// `solidtex info`.
 #[derive(Debug, Args)]
 pub struct InfoArgs {
-    /// The mesh file: STL (binary or ASCII) or 3MF.
+    /// The mesh file: STL (binary or ASCII) or 3MF; `-` reads it from standard input.
     pub file: PathBuf,
     /// Print one JSON object instead of text.
     #[arg(long)]
@@ -125,7 +126,7 @@ pub struct InfoArgs {
 /// `solidtex check`.
 #[derive(Debug, Args)]
 pub struct CheckArgs {
-    /// The mesh file: STL (binary or ASCII) or 3MF.
+    /// The mesh file: STL (binary or ASCII) or 3MF; `-` reads it from standard input.
     pub file: PathBuf,
     /// Print one JSON object (with "print_ready" and "reasons") instead of text.
     #[arg(long)]
@@ -135,9 +136,9 @@ pub struct CheckArgs {
 /// `solidtex run`.
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// Pipeline: a .json file, or the name of a preset.
+    /// Pipeline: a .json file, the name of a preset, or `-` for standard input.
     pub pipeline: String,
-    /// The input mesh: STL (binary or ASCII) or 3MF.
+    /// The input mesh: STL (binary or ASCII) or 3MF; `-` reads it from standard input.
     pub input: PathBuf,
     /// The output file: .stl (binary unless --ascii) or .3mf.
     #[arg(short, long, value_name = "OUTPUT")]
@@ -159,7 +160,8 @@ pub struct RunArgs {
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_TRIANGLES)]
     pub max_triangles: u64,
     /// Validate the pipeline, read the input and check the size estimate, then stop: run
-    /// nothing, write nothing. With -v, prints the estimate after each stage.
+    /// nothing, write nothing (the output directories are checked by their permissions only,
+    /// without the probe file a real run creates). With -v, prints the estimate after each stage.
     #[arg(long)]
     pub dry_run: bool,
     /// Print nothing but errors.

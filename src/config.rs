@@ -9,7 +9,7 @@ use solidtex_pipeline::Budget;
 use solidtex_preview::{ColorMode, PreviewParams, parse_size};
 
 use crate::cli::{PreviewArgs, RunArgs};
-use crate::mesh_io::{MeshFormat, output_format};
+use crate::mesh_io::{MeshFormat, STDIN, output_format};
 use crate::presets;
 
 /// Where the pipeline comes from.
@@ -21,6 +21,8 @@ pub enum PipelineSource {
     Preset(&'static str),
     /// A pipeline built by `solidtex texture` (its JSON text).
     Generated(String),
+    /// Standard input (`-`), e.g. `solidtex texture … --print-pipeline | solidtex run - …`.
+    Stdin,
 }
 
 impl PipelineSource {
@@ -30,6 +32,7 @@ impl PipelineSource {
             PipelineSource::File(p) => p.display().to_string(),
             PipelineSource::Preset(name) => format!("preset {name}"),
             PipelineSource::Generated(_) => "texture".to_owned(),
+            PipelineSource::Stdin => "(standard input)".to_owned(),
         }
     }
 
@@ -40,6 +43,20 @@ impl PipelineSource {
                 .with_context(|| format!("cannot read pipeline file {}", p.display())),
             PipelineSource::Preset(name) => Ok(presets::find(name).unwrap_or_default().to_owned()),
             PipelineSource::Generated(text) => Ok(text.clone()),
+            PipelineSource::Stdin => {
+                use std::io::{IsTerminal, Read};
+                let mut stdin = std::io::stdin();
+                if stdin.is_terminal() {
+                    bail!(
+                        "the pipeline `-` means standard input, which is a terminal: pipe the JSON in (e.g. `solidtex texture part.stl --pattern dots --print-pipeline | solidtex run - part.stl -o out.stl`) or give a file"
+                    );
+                }
+                let mut text = String::new();
+                stdin
+                    .read_to_string(&mut text)
+                    .context("cannot read the pipeline from standard input")?;
+                Ok(text)
+            }
         }
     }
 }
@@ -77,12 +94,24 @@ impl RunConfig {
     /// Resolves the pipeline source, the output format and refuses overwriting the input.
     pub fn from_args(args: RunArgs) -> Result<RunConfig> {
         let pipeline = resolve_pipeline(&args.pipeline)?;
+        if args.pipeline == STDIN && args.input == Path::new(STDIN) {
+            bail!(
+                "the pipeline and the input cannot both come from standard input (`-`): give one of them as a file"
+            );
+        }
+        // A dry run writes nothing, not even the probe file that shows a directory takes files.
+        let probe = if args.dry_run {
+            Probe::Permissions
+        } else {
+            Probe::CreateFile
+        };
         let outputs = Outputs::check(
             &args.input,
             &args.output,
             args.ascii,
             args.report.as_deref(),
             &args.preview,
+            probe,
         )?;
         let verbosity = verbosity(args.quiet, args.verbose);
         if args.max_triangles == 0 {
@@ -176,9 +205,10 @@ impl Outputs {
         ascii: bool,
         report: Option<&Path>,
         preview: &PreviewArgs,
+        probe: Probe,
     ) -> Result<Outputs> {
         let format = output_format(output, ascii)?;
-        check_writable("output", output)?;
+        check_writable("output", output, probe)?;
         if same_file(input, output) {
             bail!(
                 "refusing to write the output over the input file {} (give another -o OUTPUT)",
@@ -186,7 +216,7 @@ impl Outputs {
             );
         }
         if let Some(report) = report {
-            check_writable("report", report)?;
+            check_writable("report", report, probe)?;
             for (what, other) in [("input", input), ("output", output)] {
                 if same_file(other, report) {
                     bail!(
@@ -210,7 +240,7 @@ impl Outputs {
             }
             Some(path) => {
                 check_png_path(path)?;
-                check_writable("preview", path)?;
+                check_writable("preview", path, probe)?;
                 let mut others = vec![("input", input), ("output", output)];
                 if let Some(r) = report {
                     others.push(("report", r));
@@ -244,20 +274,45 @@ impl Outputs {
     }
 }
 
-/// Refuses, before any work, a file that could not be written at the end: a directory in its
-/// place, or a directory that is missing, not a directory, or takes no new file (the writers
-/// create a temporary file beside the target and rename it). The probe file is removed again.
-pub fn check_writable(what: &str, path: &Path) -> Result<()> {
+/// How [`check_writable`] finds out whether a directory takes new files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Probe {
+    /// Create and remove an empty file: the only test that sees every reason (permissions,
+    /// ACLs, read-only mounts).
+    CreateFile,
+    /// Look at the permission bits only, for a dry run that must leave the directory untouched.
+    Permissions,
+}
+
+/// Refuses, before any work, a file that could not be written at the end: a name ending in a
+/// path separator, a directory in its place, or a directory that is missing, not a directory,
+/// or takes no new file (the writers create a temporary file beside the target and rename it).
+pub fn check_writable(what: &str, path: &Path, probe: Probe) -> Result<()> {
     let name = path.display();
     if path.is_dir() {
         bail!("cannot write the {what} {name}: it is a directory");
+    }
+    // `Path` drops a trailing `/` (`out/` has the file name `out`), so look at the text.
+    if path
+        .as_os_str()
+        .to_string_lossy()
+        .ends_with(std::path::is_separator)
+    {
+        let example = match what {
+            "report" => "report.json",
+            "preview" => "preview.png",
+            _ => "out.stl",
+        };
+        bail!(
+            "cannot write the {what} {name}: the name ends with a path separator, so it names a directory; give a file name, e.g. {name}{example}"
+        );
     }
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    match std::fs::metadata(dir) {
-        Ok(m) if m.is_dir() => {}
+    let meta = match std::fs::metadata(dir) {
+        Ok(m) if m.is_dir() => m,
         Ok(_) => bail!(
             "cannot write the {what} {name}: {} is not a directory",
             dir.display()
@@ -270,6 +325,15 @@ pub fn check_writable(what: &str, path: &Path) -> Result<()> {
             "cannot write the {what} {name}: cannot open the directory {}: {e}",
             dir.display()
         ),
+    };
+    if probe == Probe::Permissions {
+        if meta.permissions().readonly() {
+            bail!(
+                "cannot write the {what} {name}: the directory {} is read-only",
+                dir.display()
+            );
+        }
+        return Ok(());
     }
     let stamp = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -324,6 +388,9 @@ pub fn verbosity(quiet: bool, verbose: bool) -> Verbosity {
 
 /// A path to an existing file, else a preset name, else an error listing the presets.
 fn resolve_pipeline(arg: &str) -> Result<PipelineSource> {
+    if arg == STDIN {
+        return Ok(PipelineSource::Stdin);
+    }
     let path = Path::new(arg);
     if path.is_dir() {
         bail!("cannot read pipeline file {arg}: it is a directory");

@@ -4,6 +4,7 @@
 mod cli;
 mod commands;
 mod config;
+mod memory;
 mod mesh_io;
 mod presets;
 mod progress;

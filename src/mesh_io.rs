@@ -3,10 +3,10 @@
 
 use std::path::Path;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use solidtex_mesh::Mesh;
-use solidtex_stl::{ReadOptions, StlFormat, read_stl_with};
+use solidtex_stl::{ReadOptions, StlFormat, read_stl_bytes_with, read_stl_with};
 
 /// A mesh file format, as read or to be written.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -53,14 +53,25 @@ pub fn is_3mf(path: &Path) -> bool {
     extension(path).as_deref() == Some("3mf")
 }
 
+/// The usual name for standard input, as a mesh or pipeline argument.
+pub const STDIN: &str = "-";
+
+/// How messages name standard input.
+const STDIN_NAME: &str = "standard input";
+
+/// How to name a mesh argument in messages: its path, or "standard input" for `-`.
+pub fn display_name(path: &Path) -> String {
+    if path == Path::new(STDIN) {
+        STDIN_NAME.to_owned()
+    } else {
+        path.display().to_string()
+    }
+}
+
 /// Reads a mesh: 3MF for `.3mf`, STL otherwise. Returns the mesh, its format and the file size.
 pub fn read_mesh_with_format(path: &Path) -> Result<(Mesh, MeshFormat, u64)> {
-    // `-` is the usual name for standard input (STL only: 3MF is chosen by extension).
-    if path == Path::new("-") {
-        if cfg!(unix) {
-            return read_mesh_with_format(Path::new("/dev/stdin"));
-        }
-        bail!("reading a mesh from standard input (`-`) is only supported on Unix");
+    if path == Path::new(STDIN) {
+        return read_stdin();
     }
     if is_3mf(path) {
         if path.is_dir() {
@@ -75,12 +86,67 @@ pub fn read_mesh_with_format(path: &Path) -> Result<(Mesh, MeshFormat, u64)> {
     }
     let (mesh, read) = read_stl_with(path, &ReadOptions::default())
         .map_err(|e| with_sniffed_format(path, e.into()))?;
+    refuse_empty(&mesh, &path.display().to_string())?;
     Ok((mesh, read.format.into(), read.bytes))
 }
 
+/// Reads a mesh piped into standard input: a 3MF package (it has no extension to go by, so by
+/// its ZIP signature) or STL.
+fn read_stdin() -> Result<(Mesh, MeshFormat, u64)> {
+    use std::io::{IsTerminal, Read};
+    let mut stdin = std::io::stdin();
+    if stdin.is_terminal() {
+        bail!(
+            "the input `-` means standard input, which is a terminal: pipe a mesh in (e.g. `solidtex info - < part.stl`) or give a file name"
+        );
+    }
+    let mut bytes = Vec::new();
+    stdin
+        .read_to_end(&mut bytes)
+        .with_context(|| format!("cannot read {STDIN_NAME}"))?;
+    if bytes.is_empty() {
+        bail!("{STDIN_NAME} is empty: no mesh was piped in");
+    }
+    let size = bytes.len() as u64;
+    if bytes.starts_with(ZIP_SIGNATURE) {
+        let mesh = solidtex_3mf::read_3mf_from(std::io::Cursor::new(bytes)).map_err(|mut e| {
+            e.path = STDIN_NAME.into();
+            e
+        })?;
+        if mesh.triangles.is_empty() {
+            bail!("{STDIN_NAME}: the 3MF model has no triangles");
+        }
+        return Ok((mesh, MeshFormat::ThreeMf, size));
+    }
+    let (mesh, read) =
+        read_stl_bytes_with(&bytes, STDIN_NAME, &ReadOptions::default()).map_err(|e| {
+            let error = anyhow::Error::from(e);
+            match sniffed_format(&bytes[..bytes.len().min(512)]) {
+                Some(l) if !l.starts_with("an STL") => {
+                    error.context(format!("{STDIN_NAME} looks like {l}"))
+                }
+                _ => error,
+            }
+        })?;
+    refuse_empty(&mesh, STDIN_NAME)?;
+    Ok((mesh, read.format.into(), read.bytes))
+}
+
+/// A well-formed STL without a triangle (`solid x` / `endsolid x`, or a binary count of 0) is
+/// nothing to print or measure: refused like an empty 3MF model, by every command alike.
+fn refuse_empty(mesh: &Mesh, name: &str) -> Result<()> {
+    if mesh.triangles.is_empty() {
+        bail!("{name}: the STL file has no triangles: nothing to print");
+    }
+    Ok(())
+}
+
+/// The first bytes of every ZIP archive, so of every 3MF package.
+const ZIP_SIGNATURE: &[u8] = b"PK\x03\x04";
+
 /// What the first bytes of a file say it is, when that is not what its extension claims.
 fn sniffed_format(head: &[u8]) -> Option<&'static str> {
-    if head.starts_with(b"PK\x03\x04") {
+    if head.starts_with(ZIP_SIGNATURE) {
         return Some("a ZIP package (a 3MF file?): give it the .3mf extension");
     }
     // The 512 bytes may end inside a multi-byte character: keep the valid part.

@@ -147,8 +147,17 @@ fn stage_line(index: usize, count: usize, r: &StageRecord) -> String {
     // The metrics that say most about each stage, when present.
     for key in SUMMARY_KEYS {
         if let Some(v) = r.metrics.get(*key) {
-            line.push_str(&format!("  {key}={v}"));
+            line.push_str(&format!("  {key}={}", short(v)));
         }
+    }
+    // repair's removal of self-intersections is an object, shown when it did something.
+    if let Some(removed) = r.metrics.get("self_intersections_removed")
+        && let Some(pairs) = removed["pairs_in"].as_u64().filter(|&n| n > 0)
+    {
+        line.push_str(&format!(
+            "  self_intersections_removed={pairs} (moved ≤ {} mm)",
+            short(&removed["max_deviation"])
+        ));
     }
     for key in CHANGE_KEYS {
         let n = match r.metrics.get(*key) {
@@ -163,9 +172,59 @@ fn stage_line(index: usize, count: usize, r: &StageRecord) -> String {
     line
 }
 
+/// A metric for the one-line summary: numbers to four significant digits (`36.72`, not
+/// `36.72293472290039`; `-125`, not `-124.99999618530273`), arrays item by item.
+fn short(v: &serde_json::Value) -> String {
+    use serde_json::Value;
+    match v {
+        Value::Number(n) if n.is_f64() => {
+            let x = n.as_f64().unwrap_or(f64::NAN);
+            if x == 0.0 || !x.is_finite() {
+                return format!("{x}");
+            }
+            let exponent = x.abs().log10().floor() as i32;
+            if !(-3..6).contains(&exponent) {
+                let text = format!("{x:.3e}");
+                let (mantissa, exp) = text.split_once('e').unwrap_or((&text, "0"));
+                let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
+                return format!("{mantissa}e{exp}");
+            }
+            let decimals = (3 - exponent).max(0) as usize;
+            let text = format!("{x:.decimals$}");
+            if text.contains('.') {
+                text.trim_end_matches('0').trim_end_matches('.').to_owned()
+            } else {
+                text
+            }
+        }
+        Value::Array(items) => {
+            let parts: Vec<String> = items.iter().map(short).collect();
+            format!("[{}]", parts.join(","))
+        }
+        other => other.to_string(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn summary_numbers_have_four_significant_digits() {
+        let s = |v: serde_json::Value| short(&v);
+        assert_eq!(s(serde_json::json!(36.72293472290039)), "36.72");
+        assert_eq!(s(serde_json::json!(3.55964579644083e-15)), "3.56e-15");
+        assert_eq!(
+            s(serde_json::json!([-124.99999618530273, -105.0, 0.0])),
+            "[-125,-105,0]"
+        );
+        assert_eq!(s(serde_json::json!(0.9743887610196725)), "0.9744");
+        assert_eq!(s(serde_json::json!(0.0085)), "0.0085");
+        assert_eq!(s(serde_json::json!(1234567.0)), "1.235e6");
+        // Integers and booleans as they are.
+        assert_eq!(s(serde_json::json!(1452)), "1452");
+        assert_eq!(s(serde_json::json!(true)), "true");
+    }
 
     #[test]
     fn the_stage_line_shows_what_repair_changed() {
@@ -174,6 +233,7 @@ mod tests {
             "degenerate_removed": 3,
             "flipped_faces": 0,
             "holes_filled": [{"edges": 4}, {"edges": 6}],
+            "self_intersections_removed": {"pairs_in": 35, "max_deviation": 0.05612345},
         });
         let record = StageRecord {
             stage: "repair",
@@ -191,5 +251,9 @@ mod tests {
         assert!(line.contains("degenerate_removed=3"), "{line}");
         assert!(line.contains("holes_filled=2"), "{line}");
         assert!(!line.contains("flipped_faces"), "{line}");
+        assert!(
+            line.contains("self_intersections_removed=35 (moved ≤ 0.05612 mm)"),
+            "{line}"
+        );
     }
 }

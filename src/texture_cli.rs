@@ -52,7 +52,7 @@ Examples:
 #[derive(Debug, Args)]
 #[command(group = clap::ArgGroup::new("what").required(true).args(["pattern", "pattern_json"]))]
 pub struct TextureArgs {
-    /// The input mesh: STL (binary or ASCII) or 3MF.
+    /// The input mesh: STL (binary or ASCII) or 3MF; `-` reads it from standard input.
     pub input: PathBuf,
     /// The output file: .stl (binary unless --ascii) or .3mf. Not needed with --print-pipeline.
     #[arg(
@@ -103,7 +103,8 @@ pub struct TextureArgs {
     /// Decimation tolerance in mm instead of the automatic choice.
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub tolerance: Option<f64>,
-    /// Leave out the repair stage (for inputs known to be clean).
+    /// Leave out the repair stage (for inputs known to be clean: an open, non-manifold or
+    /// inside-out input is then refused before any work).
     #[arg(long)]
     pub no_repair: bool,
     /// Print the pipeline JSON that would run (accepted by `solidtex run`) and exit.
@@ -163,6 +164,21 @@ impl TextureArgs {
             if key.is_empty() || key == "kind" {
                 bail!("-p {assignment}: give a pattern field other than `kind` (use --pattern)");
             }
+            // A field a flag has set already: which one wins would be a guess.
+            let flags = [
+                ("--size", self.size, size_field(&kind)),
+                ("--height / --depth", relief, relief_field(&kind)),
+                ("--spacing", self.spacing, Some("spacing")),
+            ];
+            for (flag, given, field) in flags {
+                if let Some(v) = given
+                    && field == Some(key)
+                {
+                    bail!(
+                        "-p {assignment} and {flag} {v} both set the {kind} pattern's `{key}`: give one of them"
+                    );
+                }
+            }
             // A bare word is a string (`-p profile=flat`).
             let value = serde_json::from_str(value.trim())
                 .unwrap_or_else(|_| Value::String(value.trim().to_owned()));
@@ -207,6 +223,34 @@ impl TextureArgs {
     }
 }
 
+/// The field of pattern `kind` that `--size` sets.
+fn size_field(kind: &str) -> Option<&'static str> {
+    Some(match kind {
+        "scales" => "size",
+        "dots" | "dimples" => "diameter",
+        "wood" | "marble" => "spacing",
+        "noise" => "feature_size",
+        "knurl" => "pitch",
+        "cells" => "cell_size",
+        _ => return None,
+    })
+}
+
+/// The field of pattern `kind` that `--height` / `--depth` sets.
+fn relief_field(kind: &str) -> Option<&'static str> {
+    Some(match kind {
+        "scales" | "dots" => "height",
+        "noise" => "amplitude",
+        "dimples" | "wood" | "marble" | "knurl" | "cells" => "depth",
+        _ => return None,
+    })
+}
+
+/// The pattern kinds, as `--pattern` takes them.
+const KINDS: [&str; 8] = [
+    "scales", "dots", "dimples", "wood", "marble", "noise", "knurl", "cells",
+];
+
 /// The pattern object of `kind` with its defaults, `size` and `relief` (mm) applied.
 fn defaults(kind: &str, size: Option<f64>, relief: Option<f64>) -> Result<Map<String, Value>> {
     if let Some(v) = size
@@ -239,9 +283,15 @@ fn defaults(kind: &str, size: Option<f64>, relief: Option<f64>) -> Result<Map<St
         "noise" => json!({"feature_size": s(4.0), "amplitude": r(0.5 * h(0.8))}),
         "knurl" => json!({"pitch": s(2.0), "depth": h(0.4)}),
         "cells" => json!({"cell_size": s(4.0), "depth": h(0.4)}),
-        other => bail!(
-            "--pattern: unknown pattern `{other}`, expected one of scales, dots, dimples, wood, marble, noise, knurl, cells"
-        ),
+        other => {
+            let hint = solidtex_pipeline::closest_name(other, &KINDS)
+                .map(|k| format!(" (did you mean `{k}`?)"))
+                .unwrap_or_default();
+            bail!(
+                "--pattern: unknown pattern `{other}`{hint}, expected one of {}",
+                KINDS.join(", ")
+            )
+        }
     };
     let mut obj = Map::new();
     obj.insert("kind".into(), json!(kind));
@@ -257,12 +307,15 @@ mod tests {
 
     #[test]
     fn every_pattern_has_defaults_and_the_flags_land_in_its_fields() {
-        for kind in [
-            "scales", "dots", "dimples", "wood", "marble", "noise", "knurl", "cells",
-        ] {
+        for kind in KINDS {
             let obj = defaults(kind, None, None).unwrap();
             assert_eq!(obj["kind"], kind);
+            // The fields the flags set exist in every pattern.
+            assert!(obj.contains_key(size_field(kind).unwrap()), "{kind}");
+            assert!(obj.contains_key(relief_field(kind).unwrap()), "{kind}");
         }
+        let e = defaults("dot", None, None).unwrap_err().to_string();
+        assert!(e.contains("did you mean `dots`?"), "{e}");
         let obj = defaults("dots", Some(2.0), Some(0.3)).unwrap();
         assert_eq!(obj["diameter"], 2.0);
         assert_eq!(obj["spacing"], 2.5);

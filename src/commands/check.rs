@@ -31,10 +31,10 @@ pub fn run(args: &CheckArgs) -> anyhow::Result<Outcome> {
         }
     };
     let report = check(&mesh, &CheckParams::default());
-    let file = args.file.display().to_string();
+    let file = crate::mesh_io::display_name(&args.file);
     if args.json {
         ui::out(&serde_json::to_string_pretty(&CheckJson {
-            file,
+            file: args.file.display().to_string(),
             report: &report,
         })?);
     } else if report.print_ready {

@@ -6,9 +6,11 @@ use solidtex_mesh::topology::analyze;
 use solidtex_pipeline::MeshSummary;
 use solidtex_pipeline::summary::BoxSummary;
 
+use std::path::Path;
+
 use super::Outcome;
 use crate::cli::InfoArgs;
-use crate::mesh_io::{MeshFormat, read_mesh_with_format};
+use crate::mesh_io::{MeshFormat, display_name, read_mesh_with_format};
 use crate::ui;
 
 /// The `--json` object. Keys are stable: add, never rename.
@@ -103,7 +105,8 @@ fn text(i: &InfoJson) -> String {
     [
         format!(
             "file                   {} ({format}, {} bytes)",
-            i.file, i.bytes
+            display_name(Path::new(&i.file)),
+            i.bytes
         ),
         format!("triangles              {}", i.triangles),
         format!("vertices (welded)      {}", i.vertices),

@@ -11,14 +11,30 @@ use solidtex_preview::{ColorMode, Image, PreviewParams, render, write_png};
 
 use super::Outcome;
 use crate::cli::PreviewCmdArgs;
-use crate::config::{PreviewOptions, check_png_path, check_writable, same_file};
-use crate::mesh_io::read_mesh;
+use crate::config::{PreviewOptions, Probe, check_png_path, check_writable, same_file};
+use crate::mesh_io::{STDIN, read_mesh};
 use crate::ui;
+
+/// Smallest and largest finite value, as the renderer scales the displacement colours.
+fn finite_range(values: &[f32]) -> Option<[f32; 2]> {
+    values
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold(None, |r, &v| match r {
+            None => Some([v, v]),
+            Some([lo, hi]) => Some([lo.min(v), hi.max(v)]),
+        })
+}
 
 pub fn run(args: &PreviewCmdArgs) -> Result<Outcome> {
     // Everything that needs no mesh is refused first.
     check_png_path(&args.output)?;
-    check_writable("preview", &args.output)?;
+    check_writable("preview", &args.output, Probe::CreateFile)?;
+    if args.mesh == Path::new(STDIN) && args.reference.as_deref() == Some(Path::new(STDIN)) {
+        bail!(
+            "the mesh and --reference cannot both come from standard input (`-`): give one of them as a file"
+        );
+    }
     for input in std::iter::once(&args.mesh).chain(args.reference.as_ref()) {
         if same_file(input, &args.output) {
             bail!(
@@ -60,6 +76,15 @@ pub fn run(args: &PreviewCmdArgs) -> Result<Outcome> {
         params.view,
         mesh.triangles.len()
     ));
+    // The picture has no legend: say what its colours mean in mm.
+    if let Some(values) = &scalars
+        && let Some([lo, hi]) = params.color_range.or_else(|| finite_range(values))
+    {
+        ui::note(&format!(
+            "colour scale: dark purple {lo:+.3} mm … yellow {hi:+.3} mm (signed distance from {}, outward positive)",
+            crate::mesh_io::display_name(args.reference.as_deref().unwrap_or(Path::new("")))
+        ));
+    }
     Ok(Outcome::Success)
 }
 

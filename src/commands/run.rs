@@ -21,7 +21,8 @@ use solidtex_mesh::atomic_file::write_atomically;
 use super::{Outcome, preview};
 use crate::cli::RunArgs;
 use crate::config::{RunConfig, Verbosity};
-use crate::mesh_io::{read_mesh, write_mesh};
+use crate::memory::{self, Memory};
+use crate::mesh_io::{display_name, read_mesh, write_mesh};
 use crate::progress::CliObserver;
 use crate::ui;
 
@@ -42,7 +43,7 @@ struct ReportJson<'a> {
 
 pub fn run(args: RunArgs) -> Result<Outcome> {
     let config = RunConfig::from_args(args)?;
-    let plan = load_plan(&config)?;
+    let mut plan = load_plan(&config)?;
     let label = config.pipeline.label();
     if config.verbosity != Verbosity::Quiet {
         for w in plan.warnings() {
@@ -50,9 +51,11 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
         }
     }
     let mesh = read_mesh(&config.input)?;
+    let input = MeshEstimate::of_mesh(&mesh);
     let estimates = plan
-        .check_budget(&MeshEstimate::of_mesh(&mesh), &config.budget)
+        .check_budget(&input, &config.budget)
         .with_context(|| format!("pipeline {label}"))?;
+    warn_before_running(&mut plan, &input, &estimates, &config)?;
     if config.verbosity == Verbosity::Verbose {
         print_estimates(&estimates);
     }
@@ -60,7 +63,7 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
         if config.verbosity != Verbosity::Quiet {
             ui::note(&format!(
                 "dry run: pipeline {label} is valid for {} ({} triangles) and within the budget; nothing run, nothing written",
-                config.input.display(),
+                display_name(&config.input),
                 mesh.triangles.len()
             ));
         }
@@ -75,9 +78,9 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
 pub fn execute(config: &RunConfig, plan: &Plan, mesh: Mesh) -> Result<Outcome> {
     let label = config.pipeline.label();
     let mut observer = CliObserver::new(config.verbosity);
-    let warnings: Vec<String> = plan.warnings().iter().map(ToString::to_string).collect();
     match plan.run(mesh, &mut observer) {
         Ok((mesh, mut report)) => {
+            let warnings = all_warnings(plan, &report);
             let picture = match &config.preview {
                 Some(p) => Some((&p.path, preview::render_result(&mesh, &p.params)?)),
                 None => None,
@@ -129,6 +132,7 @@ pub fn execute(config: &RunConfig, plan: &Plan, mesh: Mesh) -> Result<Outcome> {
         Err(failure) => {
             let message = format!("{label}: {failure}");
             let mut report = failure.report.clone();
+            let warnings = all_warnings(plan, &report);
             name_files(&mut report, config);
             if let Some(path) = &config.report {
                 write_report(path, config, &report, warnings, Some(message.clone()))?;
@@ -147,6 +151,50 @@ pub fn execute(config: &RunConfig, plan: &Plan, mesh: Mesh) -> Result<Outcome> {
             }
         }
     }
+}
+
+/// Once the input is known, before any work: refuses a plan that needs more memory than the
+/// machine has, and prints the warnings about memory and about a part far from the origin,
+/// keeping them with the plan's warnings for the report.
+pub fn warn_before_running(
+    plan: &mut Plan,
+    input: &MeshEstimate,
+    estimates: &[StageEstimate],
+    config: &RunConfig,
+) -> Result<()> {
+    let label = config.pipeline.label();
+    let memory = match Memory::of_this_machine() {
+        Some(m) => memory::check(estimates, m).with_context(|| format!("pipeline {label}"))?,
+        None => None,
+    };
+    for w in plan
+        .precision_warning(input, estimates)
+        .into_iter()
+        .chain(memory)
+    {
+        if config.verbosity != Verbosity::Quiet {
+            ui::warning(&format!("pipeline {label}: {w}"));
+        }
+        plan.push_warning(w);
+    }
+    Ok(())
+}
+
+/// Every warning of a run for the report: the plan's, then each stage's with its path (the
+/// stages print theirs as they finish; a script reading the report sees them here at once).
+fn all_warnings(plan: &Plan, report: &RunReport) -> Vec<String> {
+    let stage_warnings = report.stages.iter().enumerate().flat_map(|(i, record)| {
+        let list = record.metrics.get("warnings").and_then(|w| w.as_array());
+        list.into_iter()
+            .flatten()
+            .filter_map(|w| w.as_str())
+            .map(move |w| format!("stages[{i}] ({}): {w}", record.stage))
+    });
+    plan.warnings()
+        .iter()
+        .map(ToString::to_string)
+        .chain(stage_warnings)
+        .collect()
 }
 
 /// Pipeline text → JSON → overrides → parsed → validated plan.

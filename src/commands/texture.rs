@@ -13,9 +13,9 @@ use solidtex_pipeline::{
 };
 
 use super::Outcome;
-use super::run::{execute, print_estimates};
-use crate::config::{Outputs, PipelineSource, RunConfig, Verbosity, verbosity};
-use crate::mesh_io::read_mesh;
+use super::run::{execute, print_estimates, warn_before_running};
+use crate::config::{Outputs, PipelineSource, Probe, RunConfig, Verbosity, verbosity};
+use crate::mesh_io::{display_name, read_mesh};
 use crate::texture_cli::TextureArgs;
 use crate::ui;
 
@@ -26,10 +26,24 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
     }
     let pattern = args.pattern_json()?;
     let auto = args.auto_params()?;
-    let (doc, choice) = texture_pipeline(&pattern, &auto).context("cannot build the pipeline")?;
+    let (doc, choice) = texture_pipeline(&pattern, &auto)
+        .map_err(|e| {
+            let missing = e.to_string().contains("missing field");
+            let error = anyhow::Error::new(e);
+            if missing && args.pattern_json.is_some() {
+                // The flags' defaults apply to --pattern only.
+                error.context(
+                    "--pattern-json takes the whole pattern, every required field included \
+                     (the --pattern defaults do not apply)",
+                )
+            } else {
+                error
+            }
+        })
+        .context("cannot build the pipeline")?;
     let text = serde_json::to_string_pretty(&doc)? + "\n";
     // The same parser and validation as `solidtex run`, so the printed JSON is what runs.
-    let plan = Pipeline::from_value(doc)
+    let mut plan = Pipeline::from_value(doc)
         .and_then(Plan::new)
         .context("the generated pipeline is invalid (please report this)")?;
 
@@ -49,6 +63,7 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         args.ascii,
         args.report.as_deref(),
         &args.preview,
+        Probe::CreateFile,
     )?;
     let config = RunConfig {
         pipeline: PipelineSource::Generated(text),
@@ -70,7 +85,12 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
     if verbosity != Verbosity::Quiet {
         print_choice(&choice);
     }
-    let estimates = match plan.check_budget(&MeshEstimate::of_mesh(&mesh), &config.budget) {
+    refuse_a_part_smaller_than_a_feature(&mesh, &choice, &config)?;
+    if args.no_repair {
+        refuse_what_repair_would_fix(&mesh, &config)?;
+    }
+    let input = MeshEstimate::of_mesh(&mesh);
+    let estimates = match plan.check_budget(&input, &config.budget) {
         Ok(e) => e,
         Err(PipelineError::OverBudget {
             triangles,
@@ -108,6 +128,7 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         }
         Err(e) => return Err(e.into()),
     };
+    warn_before_running(&mut plan, &input, &estimates, &config)?;
     if verbosity == Verbosity::Verbose {
         print_estimates(&estimates);
     } else if verbosity == Verbosity::Normal
@@ -133,6 +154,69 @@ fn millions(n: u64) -> String {
 
 /// A note on an input far larger than any printer: wrong units or a corrupt coordinate are then
 /// more likely than a real part (empty for ordinary sizes).
+/// A part smaller than one feature of the pattern would come out untextured (a 0.02 mm cube: 12
+/// triangles in, 12 out) after all the work: almost always a part exported in other units.
+fn refuse_a_part_smaller_than_a_feature(
+    mesh: &Mesh,
+    choice: &AutoChoice,
+    config: &RunConfig,
+) -> Result<()> {
+    let b = mesh.bounding_box();
+    let extent = f64::from(b.size().max_element());
+    if b.is_empty() || extent >= choice.smallest_feature {
+        return Ok(());
+    }
+    // The unit that brings the part closest to a typical 50 mm.
+    let typical = |f: f64| (extent * f / 50.0).log10().abs();
+    let (unit, factor) = [("inches", 25.4), ("metres", 1000.0)]
+        .into_iter()
+        .min_by(|a, b| typical(a.1).total_cmp(&typical(b.1)))
+        .unwrap_or(("inches", 25.4));
+    bail!(
+        "refusing to texture {}: the part is only {} mm across, smaller than one feature of the \
+         pattern ({} mm), so nothing would be textured; was it exported in {unit}? Scale it first \
+         (`solidtex run` with {{\"stage\": \"scale\", \"factor\": {factor}}}), or give a smaller \
+         --size; nothing written",
+        display_name(&config.input),
+        solidtex_pipeline::auto::mm(extent),
+        solidtex_pipeline::auto::mm(choice.smallest_feature),
+    )
+}
+
+/// With `--no-repair` nothing fixes the input, and the final check would refuse a broken one
+/// only after every stage ran: its exact topological tests (open, non-manifold, misoriented,
+/// inside-out) come first. Degenerate triangles are left to that check (its area rule).
+fn refuse_what_repair_would_fix(mesh: &Mesh, config: &RunConfig) -> Result<()> {
+    let t = solidtex_mesh::topology::analyze(mesh);
+    let mut defects = Vec::new();
+    if !t.watertight {
+        defects.push(format!("{} open edges", t.open_edges));
+    }
+    if !t.edge_manifold || !t.vertex_manifold {
+        defects.push(format!(
+            "{} non-manifold edges and {} non-manifold vertices",
+            t.non_manifold_edges, t.non_manifold_vertices
+        ));
+    }
+    if !t.consistently_oriented {
+        defects.push(format!(
+            "{} inconsistently oriented edges",
+            t.inconsistent_edges
+        ));
+    } else if mesh.signed_volume() < 0.0 {
+        defects.push("inside-out (negative volume)".to_owned());
+    }
+    if defects.is_empty() {
+        return Ok(());
+    }
+    bail!(
+        "refusing to texture {} with --no-repair: the input is not print-ready ({}), which the \
+         repair stage would fix; drop --no-repair; nothing written",
+        display_name(&config.input),
+        defects.join(", ")
+    )
+}
+
 fn size_hint(mesh: &Mesh) -> String {
     let b = mesh.bounding_box();
     let extent = b.size().max_element();

@@ -9,13 +9,14 @@ use crate::support::*;
 
 /// A documented parameter row: `| `name` | type | default | unit | range | meaning |`.
 #[derive(Debug)]
-struct Row {
-    type_cell: String,
-    default_cell: String,
+pub(crate) struct Row {
+    pub type_cell: String,
+    pub default_cell: String,
+    pub range_cell: String,
 }
 
 /// Sections `### `stage`` (and `## The file` as "(file)") → their parameter rows.
-fn documented() -> BTreeMap<String, BTreeMap<String, Row>> {
+pub(crate) fn documented() -> BTreeMap<String, BTreeMap<String, Row>> {
     let text = std::fs::read_to_string(repo("docs/pipelines.md")).expect("docs/pipelines.md");
     let mut sections = BTreeMap::new();
     let mut current: Option<String> = None;
@@ -32,6 +33,7 @@ fn documented() -> BTreeMap<String, BTreeMap<String, Row>> {
             let row = Row {
                 type_cell: cells[1].to_owned(),
                 default_cell: cells[2].to_owned(),
+                range_cell: cells[4].to_owned(),
             };
             sections
                 .entry(section.clone())
@@ -44,7 +46,7 @@ fn documented() -> BTreeMap<String, BTreeMap<String, Row>> {
 
 /// The object definition a property refers to (`$ref`, or `anyOf: [$ref, null]` for an optional
 /// one), when it is an object with properties.
-fn object_def<'a>(schema: &'a Value, p: &'a Value) -> Option<&'a Value> {
+pub(crate) fn object_def<'a>(schema: &'a Value, p: &'a Value) -> Option<&'a Value> {
     let target = |r: &'a Value| {
         r.get("$ref")
             .and_then(Value::as_str)

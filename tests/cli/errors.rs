@@ -100,7 +100,7 @@ fn wrong_type_names_its_path() {
         r#"{"stages": [{"stage": "translate", "offset": [0, 0, "1"]}]}"#,
         &[
             "stages[0].offset[2]",
-            "invalid type: string \"1\", expected f64",
+            "invalid type: string \"1\", expected a number",
         ],
     );
     refused(
@@ -449,7 +449,7 @@ fn errors_inside_a_texture_pattern_name_the_full_path() {
     refused(
         r#"{"stages": [{"stage": "check"}, {"stage": "texture",
             "pattern": {"kind": "dots", "diameter": 4, "height": "tall", "spacing": 5}}]}"#,
-        &["stages[1].pattern.height: invalid type: string \"tall\", expected f64"],
+        &["stages[1].pattern.height: invalid type: string \"tall\", expected a number"],
     );
     refused(
         r#"{"stages": [{"stage": "texture", "pattern": {"kind": "dots", "diameter": 4, "height": 0.5,
@@ -591,4 +591,21 @@ fn a_file_in_another_format_is_named_for_what_it_is() {
     let out = solidtex(&["info", "fixtures/bad/count_too_large.stl"]);
     out.assert_fails(2, &["count_too_large.stl"]);
     assert!(!out.stderr.contains("looks like"), "{}", out.stderr);
+}
+
+#[test]
+fn a_field_given_twice_is_refused_with_its_place() {
+    // JSON keeps the last of repeated keys; solidtex refuses them instead of guessing.
+    refused(
+        r#"{"stages": [{"stage": "check"}], "stages": []}"#,
+        &["stages: duplicate field `stages` (line 1, column 41)"],
+    );
+    refused(
+        "{\"stages\": [{\"stage\": \"check\"},\n  {\"stage\": \"remesh\", \"edge_length\": 1, \"edge_length\": 2}]}",
+        &["stages[1].edge_length: duplicate field `edge_length` in stage `remesh` (line 2, column"],
+    );
+    refused(
+        r#"{"stages": [{"stage": "texture", "pattern": {"kind": "dots", "diameter": 4, "height": 0.5, "height": 5, "spacing": 5}}]}"#,
+        &["stages[0].pattern.height: duplicate field `height` in stage `texture`"],
+    );
 }

@@ -84,7 +84,7 @@ fn curvature_and_displacement_colours_render() {
     // Displacement from a reference: the sphere against itself is zero everywhere (one colour);
     // against the cube it varies.
     let disp = dir.path().join("d.png");
-    solidtex(&[
+    let out = solidtex(&[
         "preview",
         CUBE,
         "-o",
@@ -95,8 +95,25 @@ fn curvature_and_displacement_colours_render() {
         "fixtures/sphere_r15.stl",
         "--size",
         "64x64",
-    ])
-    .assert_ok();
+    ]);
+    out.assert_ok();
+    // The picture has no legend: the range of its colours is printed.
+    let scale = out
+        .stderr
+        .lines()
+        .find_map(|l| l.split_once("colour scale: dark purple "))
+        .unwrap_or_else(|| panic!("no colour scale:\n{}", out.stderr))
+        .1;
+    let mm: Vec<f32> = scale
+        .split(" mm")
+        .take(2)
+        .map(|t| t.trim_start_matches(" … yellow ").parse().unwrap())
+        .collect();
+    assert!(mm[0] < mm[1], "{scale}");
+    assert!(
+        scale.contains("signed distance from fixtures/sphere_r15.stl"),
+        "{scale}"
+    );
     assert!(
         decode(&disp).2.iter().any(|p| p[0] != p[2]),
         "coloured, not grey"

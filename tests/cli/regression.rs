@@ -90,7 +90,18 @@ fn measure(name: &str, case: &Value) -> BTreeMap<String, Value> {
     let (out, _dir, _, report) = run_inline(&pipeline, input, &[]);
     let code = case["exit_code"].as_i64().unwrap_or(0) as i32;
     assert_eq!(out.code, code, "{name}: exit code; stderr:\n{}", out.stderr);
-    let report: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let mut report: Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    // The top-level `warnings` repeats each stage's (`stages[1] (texture): …`), which are
+    // compared where they come from, under `stages[i].warnings`; the plan's own stay.
+    if let Some(list) = report["warnings"].as_array_mut() {
+        let copied = |w: &str| {
+            w.strip_prefix("stages[")
+                .map(|r| r.trim_start_matches(|c: char| c.is_ascii_digit()))
+                .is_some_and(|r| r.starts_with("] ("))
+        };
+        list.retain(|w| !w.as_str().is_some_and(copied));
+    }
     let mut metrics = BTreeMap::new();
     flatten("", &report, &mut metrics);
     metrics

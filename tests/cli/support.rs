@@ -143,3 +143,30 @@ pub fn run_inline(
     args.extend(extra.iter().map(|s| s.to_string()));
     (solidtex(&args), dir, out, report)
 }
+
+/// Runs `solidtex ARGS` in the repository root with `input` on its standard input.
+pub fn solidtex_with_stdin<S: AsRef<std::ffi::OsStr>>(args: &[S], input: &[u8]) -> Output {
+    use std::io::Write;
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_solidtex"))
+        .args(args)
+        .current_dir(root())
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run solidtex");
+    let mut stdin = child.stdin.take().expect("stdin");
+    let input = input.to_vec();
+    // From a thread: the child may exit (or fill its output pipes) before reading it all.
+    let writer = std::thread::spawn(move || {
+        let _ = stdin.write_all(&input);
+    });
+    let out = child.wait_with_output().expect("wait for solidtex");
+    writer.join().expect("stdin writer");
+    Output {
+        code: out.status.code().unwrap_or(-1),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}

@@ -242,3 +242,116 @@ fn the_textured_3mf_opens_in_prusa_slicer() {
     let volume: f64 = info["volume"].parse().unwrap();
     assert!((volume - mesh.signed_volume()).abs() < 0.5, "{info:?}");
 }
+
+#[test]
+fn a_field_set_by_a_flag_and_by_p_is_refused() {
+    // Which of the two would win is a guess: say so instead.
+    for (flag, value, field) in [
+        ("--size", "5", "diameter"),
+        ("--height", "0.4", "height"),
+        ("--spacing", "6", "spacing"),
+    ] {
+        let p = format!("{field}=3");
+        let out = solidtex(&[
+            "texture",
+            "fixtures/cube20_12.stl",
+            "--pattern",
+            "dots",
+            flag,
+            value,
+            "-p",
+            &p,
+            "--print-pipeline",
+        ]);
+        out.assert_fails(2, &[&format!("-p {p} and {flag}"), &format!("`{field}`")]);
+    }
+    // Without the flag, -p sets it.
+    let out = solidtex(&[
+        "texture",
+        "fixtures/cube20_12.stl",
+        "--pattern",
+        "dots",
+        "-p",
+        "diameter=3",
+        "--print-pipeline",
+    ]);
+    out.assert_ok();
+    assert_eq!(out.json()["stages"][2]["pattern"]["diameter"], 3);
+}
+
+#[test]
+fn a_part_smaller_than_one_feature_is_refused_with_the_likely_unit() {
+    // The 20 mm cube exported in metres (0.02 mm) and in inches (0.787 mm), textured with 4 mm
+    // dots: nothing could be textured.
+    let dir = tempdir();
+    for (factor, unit, hint) in [(0.001, "metres", "1000"), (1.0 / 25.4, "inches", "25.4")] {
+        let small = dir.path().join(format!("small_{unit}.stl"));
+        let scale = format!(r#"{{"stages": [{{"stage": "scale", "factor": {factor}}}]}}"#);
+        let p = write(dir.path(), "scale.json", &scale);
+        let s = small.to_str().unwrap();
+        solidtex(&[
+            "run",
+            p.to_str().unwrap(),
+            "fixtures/cube20_12.stl",
+            "-o",
+            s,
+        ])
+        .assert_ok();
+        let output = dir.path().join("t.stl");
+        let out = solidtex(&[
+            "texture",
+            s,
+            "-o",
+            output.to_str().unwrap(),
+            "--pattern",
+            "dots",
+        ]);
+        out.assert_fails(
+            2,
+            &[
+                "smaller than one feature of the pattern",
+                &format!("exported in {unit}?"),
+                &format!("\"factor\": {hint}"),
+            ],
+        );
+        assert!(!output.exists());
+    }
+}
+
+#[test]
+fn no_repair_on_a_broken_input_is_refused_before_any_stage() {
+    let dir = tempdir();
+    let output = dir.path().join("t.stl");
+    for (file, says) in [
+        ("fixtures/defects/bad_inside_out.stl", "inside-out"),
+        ("fixtures/defects/bad_open.stl", "open edges"),
+    ] {
+        let out = solidtex(&[
+            "texture",
+            file,
+            "-o",
+            output.to_str().unwrap(),
+            "--pattern",
+            "dots",
+            "--no-repair",
+            "-v",
+        ]);
+        out.assert_fails(2, &[says, "drop --no-repair"]);
+        assert!(!out.stderr.contains("[1/"), "a stage ran:\n{}", out.stderr);
+        assert_only(dir.path(), &[]);
+    }
+    // A clean input goes through.
+    let out = solidtex(&[
+        "texture",
+        "fixtures/cube20_12.stl",
+        "-o",
+        output.to_str().unwrap(),
+        "--pattern",
+        "dots",
+        "--size",
+        "8",
+        "--no-repair",
+        "-q",
+    ]);
+    out.assert_ok();
+}

@@ -11,10 +11,12 @@ use solidtex_mesh::params::{InvalidParam, Validate, check_positive, check_range}
 pub struct DecimateParams {
     /// Certified geometric tolerance in mm: the two-sided Hausdorff distance between the output
     /// and the input is at most this. Required; `(0, 100]`.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 100))]
     pub tolerance: f32,
     /// Optional additional stop: keep at least this fraction of the input triangles, `(0, 1]`.
     /// The tolerance always applies; default none (reduce as far as the tolerance allows).
     #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1))]
     pub target_ratio: Option<f32>,
     /// Optional additional stop: keep at least this many triangles. Default none.
     #[serde(default)]
@@ -23,15 +25,18 @@ pub struct DecimateParams {
     /// move along their feature lines, feature corners never move, and feature edges add
     /// constraint planes to the quadrics. Default 45°, `[1, 180]` (180 disables detection).
     #[serde(default = "default_feature_angle")]
+    #[schemars(range(min = 1, max = 180))]
     pub feature_angle: f32,
     /// Minimum triangle quality `4√3·area / Σ edge²` (1 = equilateral) that a collapse may create
     /// (a collapse may also keep quality at least as good as the worst triangle it replaces).
     /// Default 0.1, `[0, 0.9]`.
     #[serde(default = "default_min_quality")]
+    #[schemars(range(min = 0, max = 0.9))]
     pub min_quality: f32,
     /// Largest rotation in degrees of any triangle's normal in one collapse (no flips or folds).
     /// Default 60°, `[1, 90]`.
     #[serde(default = "default_max_normal_rotation")]
+    #[schemars(range(min = 1, max = 90))]
     pub max_normal_rotation: f32,
     /// Fast mode: meshoptimizer's simplifier, accepted only if the measured Hausdorff distance,
     /// topology and self-intersection checks pass (the tolerance is then tightened and retried);

@@ -31,6 +31,7 @@
 //! 3. one line in the stage table: `Remesh(RemeshParams) = "remesh",`.
 
 pub mod auto;
+mod duplicates;
 pub mod error;
 pub mod estimate;
 mod model;

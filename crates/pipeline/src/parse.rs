@@ -5,11 +5,14 @@
 //! `stages[1]`). So the text is first read into a [`serde_json::Value`] (syntax errors with line
 //! and column), then each stage's `"stage"` key is read by hand and the rest of the object is
 //! deserialised into that stage's `Params` with `serde_path_to_error`, the path prefixed with
-//! `stages[i]`. Unknown fields are still rejected (`deny_unknown_fields` on every `Params`).
+//! `stages[i]`. Unknown fields are still rejected (`deny_unknown_fields` on every `Params`), and
+//! so are repeated keys, which a `Value` would silently collapse to the last one
+//! ([`duplicates`](crate::duplicates)).
 
 use serde::Deserialize;
 use serde_json::Value;
 
+use crate::duplicates::{Duplicate, first_duplicate};
 use crate::error::{PipelineError, join_path};
 use crate::model::{Pipeline, Stage};
 
@@ -37,11 +40,37 @@ fn default_final_check() -> bool {
 pub fn parse_json(text: &str) -> Result<Value, PipelineError> {
     // Windows editors may start a UTF-8 file with a byte-order mark, which JSON does not allow.
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    serde_json::from_str(text).map_err(|e| PipelineError::Syntax {
+    let value = serde_json::from_str(text).map_err(|e| PipelineError::Syntax {
         line: e.line(),
         column: e.column(),
         message: strip_position(&e.to_string()),
-    })
+    })?;
+    match first_duplicate(text) {
+        Some(d) => Err(duplicate_error(&value, &d)),
+        None => Ok(value),
+    }
+}
+
+/// A repeated key, named by its path, its stage and where it is in the text.
+fn duplicate_error(value: &Value, d: &Duplicate) -> PipelineError {
+    let path = join_path(&d.object, &d.key);
+    // `stages[N]…`: name the stage by its `stage` value (the last one, if that is repeated).
+    let stage = d
+        .object
+        .strip_prefix("stages[")
+        .and_then(|rest| rest.split(']').next())
+        .and_then(|i| i.parse::<usize>().ok())
+        .and_then(|i| value["stages"][i]["stage"].as_str())
+        .map(|name| format!(" in stage `{name}`"))
+        .unwrap_or_default();
+    PipelineError::invalid(
+        path,
+        format!(
+            "duplicate field `{}`{stage} (line {}, column {}): give each field once (JSON would \
+             silently keep the last)",
+            d.key, d.line, d.column
+        ),
+    )
 }
 
 /// serde_json appends " at line L column C"; the error carries those separately.
@@ -76,7 +105,7 @@ impl Pipeline {
             } else {
                 path
             };
-            PipelineError::invalid(path, e.into_inner().to_string())
+            PipelineError::invalid(path, plain_types(&e.into_inner().to_string()))
         })?;
         let stages = raw
             .stages
@@ -135,10 +164,38 @@ fn parse_stage(path: &str, value: Value) -> Result<Stage, PipelineError> {
             if let Some(at) = value_at(&params, e.path()) {
                 inner_path.push_str(&locate_offender(at, &message).unwrap_or_default());
             }
-            Err(PipelineError::invalid(inner_path, message))
+            Err(PipelineError::invalid(inner_path, plain_types(&message)))
         }
         Some(Ok(stage)) => Ok(stage),
     }
+}
+
+/// serde's messages name Rust types (`expected f32`, `expected struct GuardParams`): say what
+/// the JSON needs instead.
+pub(crate) fn plain_types(message: &str) -> String {
+    if let Some(hinted) = suggest_variant(message) {
+        return hinted;
+    }
+    let Some((head, expected)) = message.rsplit_once(", expected ") else {
+        return message.to_owned();
+    };
+    let plain = match expected {
+        "f32" | "f64" => "a number",
+        "u8" | "u16" | "u32" | "u64" | "usize" => "a whole number, 0 or more",
+        "i32" | "i64" => "a whole number",
+        e if e.starts_with("struct ") => "an object",
+        _ => return message.to_owned(),
+    };
+    format!("{head}, expected {plain}")
+}
+
+/// serde's "unknown variant" message with a "did you mean" hint, when one name is close.
+fn suggest_variant(message: &str) -> Option<String> {
+    let rest = message.strip_prefix("unknown variant `")?;
+    let (given, expected) = rest.split_once("`, expected ")?;
+    let names: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
+    let close = closest_name(given, &names)?;
+    Some(format!("{message} (did you mean `{close}`?)"))
 }
 
 /// The value at a `serde_path_to_error` path inside `root`.
@@ -452,6 +509,34 @@ mod tests {
     }
 
     #[test]
+    fn duplicate_fields_are_refused_with_path_stage_and_position() {
+        invalid(
+            "stages",
+            "duplicate field `stages` (line 1, column",
+            err(r#"{"stages": [{"stage": "check"}], "stages": []}"#),
+        );
+        invalid(
+            "stages[1].edge_length",
+            "duplicate field `edge_length` in stage `remesh` (line 2, column",
+            err(
+                "{\"stages\": [{\"stage\": \"check\"},\n {\"stage\": \"remesh\", \"edge_length\": 1, \"edge_length\": 2}]}",
+            ),
+        );
+        invalid(
+            "stages[0].pattern.height",
+            "duplicate field `height` in stage `texture`",
+            err(
+                r#"{"stages": [{"stage": "texture", "pattern": {"kind": "dots", "height": 0.5, "height": 0.6}}]}"#,
+            ),
+        );
+        // A syntax error comes first, as before.
+        assert!(matches!(
+            err(r#"{"stages": [], "stages": [],}"#),
+            PipelineError::Syntax { .. }
+        ));
+    }
+
+    #[test]
     fn parses_a_valid_pipeline() {
         let p = Pipeline::from_json_str(
             r#"{"description": "d", "stages": [{"stage": "rotate", "degrees": [0, 0, 90]},
@@ -639,6 +724,36 @@ mod tests {
             locate_offender(&json!(3), "invalid type: integer `3`"),
             None
         );
+    }
+
+    #[test]
+    fn type_errors_name_json_types_not_rust_ones() {
+        invalid(
+            "stages[0].edge_length",
+            "invalid type: string \"0.5\", expected a number",
+            err(r#"{"stages": [{"stage": "remesh", "edge_length": "0.5"}]}"#),
+        );
+        invalid(
+            "stages[0].iterations",
+            "invalid value: integer `-1`, expected a whole number, 0 or more",
+            err(r#"{"stages": [{"stage": "remesh", "edge_length": 1, "iterations": -1}]}"#),
+        );
+        assert_eq!(
+            plain_types("invalid type: boolean `false`, expected struct GuardParams"),
+            "invalid type: boolean `false`, expected an object"
+        );
+        assert_eq!(
+            plain_types("unknown variant `centre`, expected `origin` or `center`"),
+            "unknown variant `centre`, expected `origin` or `center` (did you mean `center`?)"
+        );
+        invalid(
+            "stages[0].pattern.kind",
+            "(did you mean `dots`?)",
+            err(r#"{"stages": [{"stage": "texture", "pattern": {"kind": "dot"}}]}"#),
+        );
+        // Messages that already speak JSON stay as they are.
+        let m = "invalid length 2, expected an array of length 3";
+        assert_eq!(plain_types(m), m);
     }
 
     #[test]

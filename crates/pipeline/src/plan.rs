@@ -134,6 +134,55 @@ impl Plan {
             .collect()
     }
 
+    /// Adds a warning found once the input is known ([`Plan::precision_warning`]).
+    pub fn push_warning(&mut self, warning: PlanWarning) {
+        self.warnings.push(warning);
+    }
+
+    /// A warning when the part lies so far from the origin that `f32` coordinates there are
+    /// coarser than a tenth of a remesh stage's edge length or a decimate stage's tolerance:
+    /// those stages then fight rounding (at 90 km a 0.01 mm decimation took 6× the time and kept
+    /// 4× the triangles). Only the first such stage is named; `estimates` are
+    /// [`Plan::estimate`]'s for `input`, so placement stages before it count.
+    pub fn precision_warning(
+        &self,
+        input: &MeshEstimate,
+        estimates: &[StageEstimate],
+    ) -> Option<PlanWarning> {
+        let before = std::iter::once(input).chain(estimates.iter().map(|e| &e.mesh));
+        self.pipeline
+            .stages
+            .iter()
+            .zip(before)
+            .enumerate()
+            .find_map(|(i, (stage, state))| {
+                // The f32 value as written (0.01, not 0.009999999776482582).
+                let (what, written) = match stage {
+                    Stage::Remesh(p) => ("edge length", p.edge_length),
+                    Stage::Decimate(p) => ("tolerance", p.tolerance),
+                    _ => return None,
+                };
+                let scale = f64::from(written);
+                let far = state
+                    .bbox_min
+                    .iter()
+                    .chain(&state.bbox_max)
+                    .fold(0.0f64, |m, c| m.max(c.abs()));
+                // Spacing of f32 values near `far`, within a factor 2.
+                let spacing = far * f64::from(f32::EPSILON);
+                (spacing > 0.1 * scale).then(|| PlanWarning {
+                    path: format!("stages[{i}]"),
+                    message: format!(
+                        "`{}`: the part lies up to {far:.0} mm from the origin, where coordinates \
+                         are only about {spacing:.2e} mm apart, more than a tenth of the {what} \
+                         ({written} mm): the stage will be slow and imprecise; move the part near \
+                         the origin first (a `place_on_bed` stage before it)",
+                        stage.name()
+                    ),
+                })
+            })
+    }
+
     /// Estimates every stage and refuses the first one beyond `budget`.
     pub fn check_budget(
         &self,
@@ -334,6 +383,33 @@ mod tests {
             })
             .collect();
         order_rules(&named)
+    }
+
+    #[test]
+    fn a_part_far_from_the_origin_is_warned_at_the_first_stage_it_hurts() {
+        use solidtex_mesh::{Vec3, primitives::box_mesh};
+        let warning = |text: &str, at: f32| {
+            let plan = Plan::new(Pipeline::from_json_str(text).unwrap()).unwrap();
+            let mesh = box_mesh(Vec3::splat(at), Vec3::splat(at + 20.0), 2);
+            let input = MeshEstimate::of_mesh(&mesh);
+            plan.precision_warning(&input, &plan.estimate(&input))
+        };
+        let decimate = r#"{"stages": [{"stage": "remesh", "edge_length": 1}, {"stage": "decimate", "tolerance": 0.01}]}"#;
+        // At 90 km f32 coordinates are 0.0107 mm apart: a 0.01 mm tolerance cannot be held,
+        // a 1 mm edge length still can (0.1 mm is the limit).
+        let w = warning(decimate, 90_000.0).expect("a warning");
+        assert_eq!(w.path, "stages[1]");
+        assert!(w.message.contains("tolerance (0.01 mm)"), "{}", w.message);
+        assert!(w.message.contains("place_on_bed"), "{}", w.message);
+        // 800 mm away (a large bed): 1e-4 mm apart, fine.
+        assert_eq!(warning(decimate, 800.0), None);
+        // Placed on the bed first, the decimate stage works near the origin.
+        let placed =
+            r#"{"stages": [{"stage": "place_on_bed"}, {"stage": "decimate", "tolerance": 0.01}]}"#;
+        assert_eq!(warning(placed, 90_000.0), None);
+        // Moved away by the pipeline itself: its remesh is named.
+        let moved = r#"{"stages": [{"stage": "translate", "offset": [0, 0, 99000]}, {"stage": "remesh", "edge_length": 0.05}]}"#;
+        assert_eq!(warning(moved, 0.0).unwrap().path, "stages[1]");
     }
 
     #[test]

@@ -9,17 +9,21 @@ use solidtex_mesh::params::{InvalidParam, Validate, check_positive, check_range}
 #[serde(deny_unknown_fields)]
 pub struct RemeshParams {
     /// Target edge length L, mm. Required; (0, 1000].
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1000))]
     pub edge_length: f32,
     /// Number of split / collapse / flip / relax iterations. Default 10; at most 100.
     #[serde(default = "default_iterations")]
+    #[schemars(range(max = 100))]
     pub iterations: u32,
     /// Edges whose dihedral angle (between face normals) exceeds this are sharp features,
     /// degrees. Default 45; [0, 180] (180 detects only boundaries).
     #[serde(default = "default_feature_angle")]
+    #[schemars(range(min = 0, max = 180))]
     pub feature_angle: f32,
     /// Refuse to start when the estimated output exceeds this many triangles. Default: no limit
     /// (the pipeline applies its own budget).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(range(min = 1))]
     pub max_triangles: Option<u64>,
     /// The planar fast path: `"auto"` (default) meshes inputs whose every patch (region bounded
     /// by feature edges) is planar directly, with a hexagonal lattice and a constrained Delaunay

@@ -18,11 +18,13 @@ pub struct RepairParams {
     /// A triangle is degenerate when it repeats a vertex or its area is at most
     /// `degenerate_area_ratio · d²`, `d` the bounding-box diagonal: the same rule as `check`
     /// and `validate.py` (default `1e-12`).
+    #[schemars(range(min = 0, max = 1e-3))]
     pub degenerate_area_ratio: f64,
     /// A degenerate triangle whose shortest edge is at most this long (mm) is removed by
     /// collapsing that edge, which moves one vertex by at most this distance; longer ones
     /// (caps: a vertex lying on the opposite edge) are removed by flipping their longest edge,
     /// which moves nothing. Default `0.01` mm.
+    #[schemars(range(min = 0, max = 1))]
     pub collapse_length: f32,
     /// Remove duplicate triangles (same three vertices): one copy of the majority orientation
     /// is kept, none when both orientations occur equally often (a zero-thickness fin).
@@ -34,9 +36,11 @@ pub struct RepairParams {
     /// Default `true`.
     pub fill_holes: bool,
     /// Largest hole to fill, in boundary edges. Default `64`.
+    #[schemars(range(min = 3, max = 100_000))]
     pub max_hole_edges: u32,
     /// Largest hole to fill: the greatest distance between two of its boundary vertices (mm).
     /// Default `5` mm.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1e6))]
     pub max_hole_diameter: f32,
     /// Insert interior vertices into each hole patch so its edges approach the mean edge
     /// length of the hole's boundary (instead of a fan of slivers). Default `true`.
@@ -52,6 +56,7 @@ pub struct RepairParams {
     /// distance between the surface before and after (mm). Beyond it the input is refused (or,
     /// with `refuse_self_intersections: false`, left as it was). Default `0.2` mm: one typical
     /// layer height and half a typical nozzle width, below what a print can show.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1e6))]
     pub max_self_intersection_deviation: f32,
     /// Refuse input whose triangles still intersect each other after the removal above (or
     /// without it). When `false` the pairs are only counted in the report. Default `true`.

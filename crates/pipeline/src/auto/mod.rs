@@ -33,6 +33,9 @@ pub const EDGE_PER_FEATURE: f64 = 0.22;
 pub const STAGE_EDGE_PER_FEATURE: f64 = 0.25;
 /// Decimation tolerance per relief height (2 %): invisible next to the relief.
 pub const TOLERANCE_PER_RELIEF: f64 = 0.02;
+/// A decimation tolerance above this fraction of the relief is warned about: the texture may
+/// be flattened.
+pub const TOLERANCE_LIMIT_PER_RELIEF: f64 = 0.5;
 /// Smallest tolerance chosen (mm), about 60 f32 ulps at 250 mm from the origin.
 pub const MIN_TOLERANCE: f64 = 0.001;
 
@@ -117,6 +120,16 @@ pub fn texture_pipeline(
         None => choose_tolerance(relief, process),
     };
     let mut warnings = process.warnings(smallest, relief);
+    // Only a given tolerance can be this large (the automatic one is 2 % of the relief): 50 for
+    // 0.05 decimates the texture away and still passes every check.
+    if tolerance > TOLERANCE_LIMIT_PER_RELIEF * relief {
+        warnings.push(format!(
+            "decimate tolerance {tolerance} mm is more than half the {} mm relief: decimation \
+             may flatten the texture (leave out the tolerance for {} mm)",
+            mm(relief),
+            choose_tolerance(relief, process).0
+        ));
+    }
     if edge_length > STAGE_EDGE_PER_FEATURE * smallest {
         warnings.push(format!(
             "edge length {edge_length} mm is coarser than a quarter of the smallest feature \
@@ -161,7 +174,7 @@ pub fn texture_pipeline(
 fn parse_pattern(pattern: &Value) -> Result<Pattern, PipelineError> {
     let typed: Pattern = serde_path_to_error::deserialize(pattern).map_err(|e| {
         let path = join_path("pattern", &e.path().to_string());
-        PipelineError::invalid(path, e.into_inner().to_string())
+        PipelineError::invalid(path, crate::parse::plain_types(&e.into_inner().to_string()))
     })?;
     typed
         .validate()

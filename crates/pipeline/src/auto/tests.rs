@@ -149,3 +149,22 @@ fn small_lengths_in_messages_keep_their_digits() {
         "{under}"
     );
 }
+
+#[test]
+fn a_given_tolerance_above_half_the_relief_is_warned() {
+    let dots = json!({"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5});
+    let mut params = fff();
+    params.tolerance = Some(50.0);
+    let (_, c) = texture_pipeline(&dots, &params).unwrap();
+    assert_eq!(c.tolerance, 50.0);
+    assert_eq!(c.warnings.len(), 1, "{:?}", c.warnings);
+    assert!(
+        c.warnings[0].contains("tolerance 50 mm is more than half the 0.500 mm relief"),
+        "{}",
+        c.warnings[0]
+    );
+    // Half the relief is still accepted silently.
+    params.tolerance = Some(0.25);
+    let (_, c) = texture_pipeline(&dots, &params).unwrap();
+    assert!(c.warnings.is_empty(), "{:?}", c.warnings);
+}

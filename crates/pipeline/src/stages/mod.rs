@@ -40,6 +40,14 @@ impl Pivot {
     }
 }
 
+/// Schema transform for an array field whose items must be greater than 0 (`range` can only say
+/// "at least"): `exclusiveMinimum: 0` on the items, as `Validate` checks them.
+pub(crate) fn positive_items(schema: &mut schemars::Schema) {
+    if let Some(items) = schema.get_mut("items").and_then(|v| v.as_object_mut()) {
+        items.insert("exclusiveMinimum".into(), 0.into());
+    }
+}
+
 /// Maps every position through `f` in `f64`, rounding once to `f32`, in parallel.
 pub(crate) fn map_positions(mesh: &mut Mesh, f: impl Fn(DVec3) -> DVec3 + Sync) {
     mesh.positions

@@ -21,6 +21,7 @@ pub struct PlaceOnBedParams {
     /// Point `[x, y]` of the bed the part is centred on, mm (default `[0, 0]`; each within
     /// ±100 000 mm).
     #[serde(default)]
+    #[schemars(inner(range(min = -MAX_OFFSET_MM, max = MAX_OFFSET_MM)))]
     pub bed_center: [f64; 2],
 }
 

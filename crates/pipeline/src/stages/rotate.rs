@@ -22,6 +22,7 @@ use crate::stage::{StageError, StageOp, StageOutput, StageRole};
 pub struct RotateParams {
     /// Angles `[x, y, z]` in degrees, each within ±360, applied about the fixed X axis first,
     /// then Y, then Z (right-hand rule). Required.
+    #[schemars(inner(range(min = -360, max = 360)))]
     pub degrees: [f64; 3],
     /// Fixed point of the rotation: `"origin"` (default) or `"center"` (of the bounding box).
     #[serde(default)]

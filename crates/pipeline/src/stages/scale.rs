@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use solidtex_mesh::params::{InvalidParam, Validate, check_positive};
 use solidtex_mesh::{Mesh, Progress};
 
-use super::{Pivot, bbox_size, map_box, map_positions};
+use super::{Pivot, bbox_size, map_box, map_positions, positive_items};
 use crate::estimate::MeshEstimate;
 use crate::stage::{StageError, StageOp, StageOutput, StageRole};
 
@@ -22,14 +22,17 @@ pub struct ScaleParams {
     /// Uniform scale factor, dimensionless, greater than 0 and at most 1000 (e.g. 25.4 turns a
     /// model drawn in inches into millimetres).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = MAX_FACTOR))]
     pub factor: Option<f64>,
     /// Target bounding-box size `[x, y, z]`, mm, each greater than 0 and at most 10 000. Each axis
     /// is scaled on its own, so a part whose proportions differ is stretched.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(inner(range(max = MAX_SIZE_MM)), transform = positive_items)]
     pub size: Option<[f64; 3]>,
     /// Target length of the longest bounding-box side, mm, greater than 0 and at most 10 000;
     /// uniform scaling.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = MAX_SIZE_MM))]
     pub longest_side: Option<f64>,
     /// Fixed point of the scaling: `"origin"` (default) or `"center"` (of the bounding box).
     #[serde(default)]

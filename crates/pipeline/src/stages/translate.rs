@@ -17,6 +17,7 @@ pub const MAX_OFFSET_MM: f64 = 100_000.0;
 #[serde(deny_unknown_fields)]
 pub struct TranslateParams {
     /// Offset `[x, y, z]` added to every vertex, mm. Required. Each component within ±100 000 mm.
+    #[schemars(inner(range(min = -MAX_OFFSET_MM, max = MAX_OFFSET_MM)))]
     pub offset: [f64; 3],
 }
 

@@ -1,0 +1,171 @@
+//! `-` for standard input (mesh and pipeline), output names that end in a path separator, and a
+//! dry run that leaves the output directories untouched.
+
+use std::time::{Duration, SystemTime};
+
+use crate::support::*;
+
+#[test]
+fn a_mesh_on_standard_input_is_named_standard_input() {
+    let cube = std::fs::read(repo(CUBE)).unwrap();
+    let out = solidtex_with_stdin(&["check", "-"], &cube);
+    out.assert_ok();
+    assert!(
+        out.stdout.starts_with("standard input: print-ready"),
+        "{}",
+        out.stdout
+    );
+    for (input, says) in [
+        (&b""[..], "standard input is empty"),
+        (
+            &b"this is not a mesh but it is long enough to be more than a header"[..],
+            "standard input:",
+        ),
+        (
+            &b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"[..],
+            "standard input looks like an OBJ file",
+        ),
+    ] {
+        let out = solidtex_with_stdin(&["info", "-"], input);
+        out.assert_fails(2, &[says]);
+        assert!(!out.stderr.contains("/dev/stdin"), "{}", out.stderr);
+    }
+}
+
+#[test]
+fn a_3mf_package_on_standard_input_is_read_as_3mf() {
+    // No extension to go by: the ZIP signature decides.
+    let dir = tempdir();
+    let package = dir.path().join("cube.3mf");
+    solidtex(&["run", "check_only", CUBE, "-o", package.to_str().unwrap()]).assert_ok();
+    let out = solidtex_with_stdin(&["info", "-", "--json"], &std::fs::read(&package).unwrap());
+    out.assert_ok();
+    let j = out.json();
+    assert_eq!(j["format"], "3mf");
+    assert_eq!(j["triangles"], 1452);
+}
+
+#[test]
+fn a_pipeline_on_standard_input_runs_like_a_file() {
+    let dir = tempdir();
+    let output = dir.path().join("out.stl");
+    let o = output.to_str().unwrap();
+    let pipeline = br#"{"stages": [{"stage": "translate", "offset": [1, 2, 3]}]}"#;
+    solidtex_with_stdin(&["run", "-", CUBE, "-o", o], pipeline).assert_ok();
+    let bb = read_mesh(&output).bounding_box();
+    assert_eq!(bb.min.to_array(), [1.0, 2.0, 3.0]);
+    // Its errors name where it came from.
+    let out = solidtex_with_stdin(
+        &["run", "-", CUBE, "-o", o, "--dry-run"],
+        br#"{"stages": [{"stage": "check"}], "stages": []}"#,
+    );
+    out.assert_fails(2, &["pipeline (standard input): stages: duplicate field"]);
+    // One standard input cannot hold both.
+    let out = solidtex_with_stdin(&["run", "-", "-", "-o", o], pipeline);
+    out.assert_fails(2, &["cannot both come from standard input"]);
+}
+
+#[test]
+fn a_name_ending_in_a_separator_is_refused_before_the_input_is_read() {
+    let dir = tempdir();
+    let d = dir.path().display();
+    let output = format!("{d}/out.stl");
+    // `Path` would see `nodir/` as the file `nodir`, write there... and fail at the end.
+    for (flag, path, what) in [
+        ("-o", format!("{d}/out.stl/"), "output"),
+        ("--report", format!("{d}/nodir/"), "report"),
+        ("--preview", format!("{d}/p.png/"), "preview"),
+    ] {
+        let mut args = vec!["run", "check_only", "fixtures/bad/empty.stl"];
+        if flag == "-o" {
+            args.extend(["-o", &path]);
+        } else {
+            args.extend(["-o", &output, flag, &path]);
+        }
+        let out = solidtex(&args);
+        out.assert_fails(
+            2,
+            &[
+                &format!("cannot write the {what} {path}"),
+                "ends with a path separator",
+            ],
+        );
+        assert!(!out.stderr.contains("file is empty"), "{}", out.stderr);
+        assert_only(dir.path(), &[]);
+    }
+}
+
+#[test]
+fn a_dry_run_leaves_the_output_directory_untouched() {
+    let dir = tempdir();
+    let out_dir = dir.path().join("out");
+    std::fs::create_dir(&out_dir).unwrap();
+    // An old time stamp: creating and removing a probe file would set it to now.
+    let old = SystemTime::UNIX_EPOCH + Duration::from_secs(1_000_000_000);
+    std::fs::File::open(&out_dir)
+        .unwrap()
+        .set_modified(old)
+        .unwrap();
+    let path = |name: &str| out_dir.join(name).to_str().unwrap().to_owned();
+    let out = solidtex(&[
+        "run",
+        "check_only",
+        CUBE,
+        "-o",
+        &path("out.stl"),
+        "--report",
+        &path("r.json"),
+        "--preview",
+        &path("p.png"),
+        "--dry-run",
+    ]);
+    out.assert_ok();
+    assert_only(&out_dir, &[]);
+    let modified = std::fs::metadata(&out_dir).unwrap().modified().unwrap();
+    assert_eq!(modified, old, "the dry run changed {}", out_dir.display());
+}
+
+#[cfg(unix)]
+#[test]
+fn a_dry_run_refuses_a_read_only_directory_by_its_permissions() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempdir();
+    let ro = dir.path().join("ro");
+    std::fs::create_dir(&ro).unwrap();
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+    let output = ro.join("out.stl");
+    let out = solidtex(&[
+        "run",
+        "check_only",
+        CUBE,
+        "-o",
+        output.to_str().unwrap(),
+        "--dry-run",
+    ]);
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o755)).unwrap();
+    out.assert_fails(2, &["cannot write the output", "is read-only"]);
+}
+
+#[test]
+fn an_stl_without_triangles_is_refused_by_every_command() {
+    let dir = tempdir();
+    let mut binary = vec![0u8; 84];
+    binary[..5].copy_from_slice(b"empty");
+    let binary_path = dir.path().join("zero.stl");
+    std::fs::write(&binary_path, &binary).unwrap();
+    let ascii = write(dir.path(), "zero_ascii.stl", "solid t\nendsolid t\n");
+    let png = dir.path().join("p.png");
+    let out_stl = dir.path().join("o.stl");
+    for file in [&binary_path, &ascii] {
+        let f = file.to_str().unwrap();
+        for args in [
+            vec!["info", f],
+            vec!["check", f],
+            vec!["run", "check_only", f, "-o", out_stl.to_str().unwrap()],
+            vec!["preview", f, "-o", png.to_str().unwrap()],
+        ] {
+            solidtex(&args).assert_fails(2, &[&format!("{f}: the STL file has no triangles")]);
+        }
+    }
+    assert_only(dir.path(), &["zero.stl", "zero_ascii.stl"]);
+}

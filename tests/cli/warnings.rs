@@ -1,0 +1,85 @@
+//! Warnings reach the user before the work and the report at its top level.
+
+use serde_json::Value;
+
+use crate::support::*;
+
+fn report_json(path: &std::path::Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn the_report_lists_every_stage_warning_at_the_top() {
+    // A texture on the unremeshed cube: the plan warns (no remesh before it), the stage too
+    // (mesh too coarse for the pattern).
+    let (out, _dir, _, report) = run_inline(
+        r#"{"stages": [{"stage": "texture", "pattern": {"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5}}]}"#,
+        CUBE,
+        &[],
+    );
+    out.assert_ok();
+    assert!(out.stderr.contains("mesh too coarse"), "{}", out.stderr);
+    let r = report_json(&report);
+    let top: Vec<&str> = r["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_str().unwrap())
+        .collect();
+    assert!(
+        top[0].starts_with("stages[0]: `texture` with no remesh"),
+        "{top:?}"
+    );
+    let stage = r["stages"][0]["warnings"][0].as_str().unwrap();
+    assert!(stage.starts_with("mesh too coarse"), "{stage}");
+    assert!(
+        top.contains(&format!("stages[0] (texture): {stage}").as_str()),
+        "{top:?}"
+    );
+}
+
+#[test]
+fn a_part_far_from_the_origin_is_warned_before_the_stage_that_suffers() {
+    // 90 km out, f32 coordinates are 0.011 mm apart: a 0.01 mm tolerance cannot be held.
+    let far = r#"{"stages": [{"stage": "translate", "offset": [90000, 90000, 0]},
+        {"stage": "decimate", "tolerance": 0.01}]}"#;
+    let (out, _dir, _, _) = run_inline(far, "fixtures/cube20_12.stl", &["--dry-run"]);
+    out.assert_ok();
+    let line = out
+        .stderr
+        .lines()
+        .find(|l| l.starts_with("warning") && l.contains("from the origin"))
+        .unwrap_or_else(|| panic!("no warning:\n{}", out.stderr));
+    assert!(line.contains("stages[1]: `decimate`"), "{line}");
+    assert!(line.contains("tolerance (0.01 mm)"), "{line}");
+    let (out, _dir, _, report) = run_inline(far, "fixtures/cube20_12.stl", &[]);
+    out.assert_ok();
+    let top = report_json(&report)["warnings"].to_string();
+    assert!(top.contains("from the origin"), "{top}");
+    // Placed on the bed first: nothing to say.
+    let placed = r#"{"stages": [{"stage": "translate", "offset": [90000, 90000, 0]},
+        {"stage": "place_on_bed"}, {"stage": "decimate", "tolerance": 0.01}]}"#;
+    let (out, _dir, _, _) = run_inline(placed, "fixtures/cube20_12.stl", &["--dry-run"]);
+    out.assert_ok();
+    assert!(!out.stderr.contains("from the origin"), "{}", out.stderr);
+}
+
+#[test]
+fn a_tolerance_above_half_the_relief_is_warned() {
+    let out = solidtex(&[
+        "texture",
+        "fixtures/cube20_12.stl",
+        "--pattern",
+        "dots",
+        "--tolerance",
+        "50",
+        "--print-pipeline",
+    ]);
+    out.assert_ok();
+    assert!(
+        out.stderr.lines().any(|l| l.starts_with("warning")
+            && l.contains("tolerance 50 mm is more than half the 0.500 mm relief")),
+        "{}",
+        out.stderr
+    );
+}
