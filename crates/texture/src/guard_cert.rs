@@ -281,6 +281,20 @@ fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Optio
     // Lateral differences F = [L_b − L_a, L_c − L_a].
     let d = |v: usize, i: usize| moved[v][i] as f64 - mesh.positions[v][i] as f64;
     let [a, b, c] = tri;
+    // The margin of MAX_LATERAL_COMPRESSION covers the f64 rounding of G only while the
+    // triangle is not tiny against its coordinates: each rounding of `moved − p` and of the
+    // products F·adj(E) is at most about `ε·X·|E|` (`X` the largest coordinate magnitude),
+    // which `1/det` turns into an error of G of order `ε·X·e_max/|det|` (a loose constant:
+    // a few thousand), ≤ 1e-3 here whatever ‖G‖ (review11b).
+    let x_max = tri
+        .iter()
+        .flat_map(|&v| [moved[v], mesh.positions[v]])
+        .fold(0.0f32, |m, q| m.max(q.abs().max_element())) as f64;
+    let e_max = e00.abs().max(e01.abs()).max(e10.abs()).max(e11.abs());
+    let tiny = 1e-9 * x_max * e_max;
+    if det.abs().is_nan() || tiny.is_nan() || det.abs() <= tiny {
+        return None;
+    }
     let (f00, f01) = (d(b, u) - d(a, u), d(c, u) - d(a, u));
     let (f10, f11) = (d(b, w) - d(a, w), d(c, w) - d(a, w));
     // G = F · E⁻¹, E⁻¹ = [[e11, −e01], [−e10, e00]] / det.
@@ -784,5 +798,152 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// review11b: random fields on non-convex voxel parts (an L, a plate with a square through
+    /// hole, a U), with lateral waves strong enough that many kept axis-plane triangles have
+    /// `‖G‖_F ≥ 0.99` (the regime the session-11 lateral rule newly certifies): every triangle
+    /// of an intersecting pair of the displaced mesh (independent exact count) must be flagged,
+    /// with and without the crease rule.
+    #[test]
+    fn random_shear_fields_on_nonconvex_parts_flag_every_intersection() {
+        type Shape = fn(i32, i32, i32) -> bool;
+        let shapes: [(&str, [u32; 3], Shape); 3] = [
+            ("L", [40, 40, 6], |i, j, _| !(i >= 20 && j >= 20)),
+            ("hole", [40, 40, 6], |i, j, _| {
+                !((14..26).contains(&i) && (14..26).contains(&j))
+            }),
+            ("U", [40, 30, 12], |i, _, k| {
+                !((14..26).contains(&i) && k >= 4)
+            }),
+        ];
+        let mut seed = 0x9E37_79B9_7F4A_7C15u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let (mut pairs_total, mut pairs_keyed, mut wide_kept) = (0usize, 0usize, 0usize);
+        for case in 0..24 {
+            let (name, dims, filled) = shapes[case % 3];
+            let mesh = solidtex_mesh::primitives::voxel_boundary(dims, 0.1, filled);
+            // Per vertex: the sum of its faces' normals (tilted along the creases) plus a
+            // lateral wave, normalised; heights around `h0` with a wave of amplitude `h1`.
+            let mut normal = vec![Vec3::ZERO; mesh.positions.len()];
+            for &[a, b, c] in &mesh.triangles {
+                let [pa, pb, pc] = [a, b, c].map(|v| mesh.positions[v as usize]);
+                let n = (pb - pa).cross(pc - pa).normalize();
+                for v in [a, b, c] {
+                    normal[v as usize] += n;
+                }
+            }
+            let amp = 0.2 + 0.35 * rnd();
+            let k = 8.0 + 17.0 * rnd();
+            let ph = [rnd(), rnd(), rnd(), rnd()].map(|x| std::f32::consts::TAU * x);
+            let h0 = 0.2 * (2.0 * rnd() - 1.0);
+            let h1 = 0.1 * rnd();
+            let k2 = 2.0 + 13.0 * rnd();
+            let directions: Vec<Vec3> = mesh
+                .positions
+                .iter()
+                .zip(&normal)
+                .map(|(p, n)| {
+                    let wave = Vec3::new(
+                        (k * p.y + ph[0]).sin(),
+                        (k * p.z + ph[1]).sin(),
+                        (k * p.x + ph[2]).sin(),
+                    );
+                    (n.normalize() + amp * wave).normalize()
+                })
+                .collect();
+            let heights: Vec<f32> = mesh
+                .positions
+                .iter()
+                .map(|p| h0 + h1 * (k2 * (p.x - 0.7 * p.y + 0.3 * p.z) + ph[3]).sin())
+                .collect();
+            let field = Field {
+                weights: vec![1.0; mesh.positions.len()],
+                directions,
+                heights,
+                bed_z: None,
+            };
+            let d = field.heights.iter().fold(0.0f32, |m, h| m.max(h.abs()));
+            let reach = 2.0 * d + 0.9;
+            for with_crease in [true, false] {
+                let cert = certify_with(&mesh, &field, reach, None, with_crease, &NoProgress);
+                let out = Mesh::new(cert.moved.clone(), mesh.triangles.clone());
+                let flagged: std::collections::HashSet<u32> =
+                    cert.flagged.iter().copied().collect();
+                let keyed = |t: u32| axis_plane_key(&mesh, &field, &cert.moved, t as usize);
+                let pairs = solidtex_mesh::intersect::self_intersections(&out);
+                for p in &pairs {
+                    pairs_total += 1;
+                    pairs_keyed += p.iter().any(|&t| keyed(t).is_some()) as usize;
+                    for t in p {
+                        assert!(
+                            flagged.contains(t),
+                            "case {case} ({name}, crease {with_crease}): triangle {t} of \
+                             intersecting pair {p:?} not flagged"
+                        );
+                    }
+                }
+                if with_crease {
+                    // Kept triangles whose gradient the old rule (Frobenius < 0.99) rejected.
+                    for t in 0..mesh.triangles.len() {
+                        if keyed(t as u32).is_none() {
+                            continue;
+                        }
+                        let tri = mesh.triangles[t].map(|v| v as usize);
+                        let [pa, pb, pc] = tri.map(|v| mesh.positions[v]);
+                        let axis = (0..3).find(|&i| pa[i] == pb[i] && pa[i] == pc[i]).unwrap();
+                        let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
+                        let e = |x: Vec3, i: usize| x[i] as f64 - pa[i] as f64;
+                        let (e00, e01, e10, e11) = (e(pb, u), e(pc, u), e(pb, w), e(pc, w));
+                        let det = e00 * e11 - e01 * e10;
+                        let dd = |v: usize, i: usize| {
+                            cert.moved[v][i] as f64 - mesh.positions[v][i] as f64
+                        };
+                        let [a, b, c] = tri;
+                        let (f00, f01) = (dd(b, u) - dd(a, u), dd(c, u) - dd(a, u));
+                        let (f10, f11) = (dd(b, w) - dd(a, w), dd(c, w) - dd(a, w));
+                        let g = [
+                            (f00 * e11 - f01 * e10) / det,
+                            (-f00 * e01 + f01 * e00) / det,
+                            (f10 * e11 - f11 * e10) / det,
+                            (-f10 * e01 + f11 * e00) / det,
+                        ];
+                        wide_kept += (g.iter().map(|x| x * x).sum::<f64>() >= 0.99 * 0.99) as usize;
+                    }
+                }
+            }
+        }
+        assert!(
+            pairs_total > 0 && pairs_keyed > 0 && wide_kept > 0,
+            "pairs {pairs_total}, with a keyed triangle {pairs_keyed}, wide kept {wide_kept}"
+        );
+    }
+
+    /// review11b: a triangle smaller than the `f64` rounding of its displaced coordinates
+    /// (2⁻⁶⁰ mm legs at the origin, all three corners moved to one point 0.1 mm away: `L = −x`
+    /// up to a constant, `G = −I`, the triangle collapses). `moved − p` rounds `p` away, so the
+    /// computed `G` is 0: the key must still be refused (today it is kept, by the old rule too).
+    #[test]
+    fn a_collapsed_micro_triangle_gets_no_axis_key() {
+        let s = 2f32.powi(-60);
+        let positions = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(s, 0.0, 0.0),
+            Vec3::new(0.0, s, 0.0),
+        ];
+        let mesh = Mesh::new(positions, vec![[0, 1, 2]]);
+        let moved = vec![Vec3::new(0.03, 0.02, 0.09); 3];
+        let field = Field {
+            directions: vec![Vec3::new(0.3, 0.2, 0.9).normalize(); 3],
+            heights: vec![0.1; 3],
+            weights: vec![1.0; 3],
+            bed_z: None,
+        };
+        assert!(axis_plane_key(&mesh, &field, &moved, 0).is_none());
     }
 }
