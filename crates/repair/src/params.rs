@@ -39,7 +39,8 @@ pub struct RepairParams {
     #[schemars(range(min = 3, max = 100_000))]
     pub max_hole_edges: u32,
     /// Largest hole to fill: the greatest distance between two of its boundary vertices (mm).
-    /// Default `5` mm.
+    /// A missing facet (three boundary edges, or four in one plane) is filled whatever its
+    /// size. Default `5` mm.
     #[schemars(extend("exclusiveMinimum" = 0), range(max = 1e6))]
     pub max_hole_diameter: f32,
     /// Insert interior vertices into each hole patch so its edges approach the mean edge

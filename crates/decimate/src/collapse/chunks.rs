@@ -13,9 +13,9 @@
 //! their link edges are all the chunk's own. The triangles at a cut vertex therefore keep their
 //! three corners, and the chunks' outputs meet along the cuts as the input did.
 //!
-//! Measured (the 0.05 mm scales cube, 2.2 M triangles, see docs/decimate.md): two chunks run
-//! side by side take half the wall time of one loop over the whole mesh; the collapses left
-//! around the cuts are few.
+//! Measured on the 0.05 mm scales cube (2.2 M triangles, 8 chunks; docs/decimate.md, "Chunks,
+//! session 11"): on two threads 22 % less wall time and 20 % less CPU than the batches alone,
+//! 0.08 % more triangles; the joined loop takes 18 k collapses around the cuts.
 
 use glam::Vec3;
 use rayon::prelude::*;
