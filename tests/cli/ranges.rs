@@ -197,18 +197,9 @@ fn pipeline_with(stage: &str, name: &str, v: Value, items: Option<u64>) -> Value
     json!({"stages": [obj]})
 }
 
-/// Parameters whose range `crates/texture` checks but does not (yet) put in the schema; their
-/// documented range is still checked against the binary, and against the schema once it is there.
-const SCHEMA_GAPS: &[&str] = &[
-    "texture.mask.within_deg",
-    "texture.mask.falloff",
-    "texture.direction_smoothing.radius",
-    "texture.direction_smoothing.feature_angle_deg",
-    "texture.guard.min_gap",
-    "texture.guard.min_wall",
-    "texture.guard.falloff",
-    "texture.guard.max_rounds",
-];
+/// Parameters whose documented range is checked against the binary but not against the schema
+/// (none since session 11, when the texture stage's ranges went into the schema too).
+const SCHEMA_GAPS: &[&str] = &[];
 
 #[test]
 fn documented_ranges_are_in_the_schema_and_enforced_by_the_binary() {

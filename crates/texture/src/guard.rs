@@ -65,17 +65,21 @@ pub struct GuardParams {
     /// Smallest gap (mm) the displaced surface may leave to a facing part of itself. Default
     /// `0.1 · max |f|` of the pattern.
     #[serde(default)]
+    #[schemars(range(min = 0, max = 100))]
     pub min_gap: Option<f64>,
     /// Smallest wall thickness (mm) an inward displacement may leave. Default 0.8 (two FDM
     /// perimeters of a 0.4 mm nozzle).
     #[serde(default = "default_min_wall")]
+    #[schemars(range(min = 0, max = 100))]
     pub min_wall: f64,
     /// Radius (mm) of the smooth weight reduction around an intersection. Default 3 × the mean
     /// edge length.
     #[serde(default)]
+    #[schemars(range(min = 0, max = 100))]
     pub falloff: Option<f64>,
     /// Halving rounds before an offending region is set to weight 0. Default 8.
     #[serde(default = "default_max_rounds")]
+    #[schemars(range(max = 64))]
     pub max_rounds: u32,
     /// Skip the rays and pair tests that the flat-patch certificate proves empty (same result,
     /// less work; see docs/textures.md). `false` runs the exact queries everywhere. Default

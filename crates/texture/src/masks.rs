@@ -63,6 +63,7 @@ pub struct MaskParams {
     pub facing: Option<[f64; 3]>,
     /// Half-angle of the `facing` cone (degrees). Default 30.
     #[serde(default = "default_within")]
+    #[schemars(range(min = 0, max = 180))]
     pub within_deg: f64,
     /// Box region (mm), masked. Default: none.
     #[serde(default, rename = "box")]
@@ -79,6 +80,7 @@ pub struct MaskParams {
     /// Blend distance (mm): the weight rises from 0 at a masked vertex to 1 at this distance,
     /// smoothly (smoothstep). Default 0 (hard edge).
     #[serde(default)]
+    #[schemars(range(min = 0))]
     pub falloff: f64,
 }
 

@@ -26,9 +26,11 @@ pub struct DirectionSmoothing {
     /// exceed `max |d|` for convex edges not to fold. `0` turns smoothing off (plain vertex
     /// normals). Default `2 · max |d|` of the pattern.
     #[serde(default)]
+    #[schemars(range(min = 0, max = 100))]
     pub radius: Option<f64>,
     /// Dihedral angle (degrees) from which an edge counts as sharp. Default 30.
     #[serde(default = "default_feature_angle")]
+    #[schemars(range(min = 1, max = 179))]
     pub feature_angle_deg: f64,
 }
 
