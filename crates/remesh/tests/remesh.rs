@@ -568,7 +568,12 @@ fn max_deviation_measures_the_chords_not_only_the_vertices() {
     let mut sag = 0f64;
     for t in 0..out.triangle_count() {
         let [a, b, c] = out.corners_f64(t);
-        for p in [(a + b + c) / 3.0, (a + b) / 2.0, (b + c) / 2.0, (c + a) / 2.0] {
+        for p in [
+            (a + b + c) / 3.0,
+            (a + b) / 2.0,
+            (b + c) / 2.0,
+            (c + a) / 2.0,
+        ] {
             sag = sag.max(depth(p));
         }
     }
