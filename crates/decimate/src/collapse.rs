@@ -236,6 +236,21 @@ struct Decimator<'a> {
     far_w: Vec<u32>,
 }
 
+/// What the loop changes as it goes, apart from the per-vertex state: the output's corner
+/// table, positions and quadrics, the input samples and the first of each triangle, the anchors
+/// of the walks, and the counts.
+struct LoopState {
+    t: Table,
+    pos: Vec<Vec3>,
+    quad: Vec<Quadric>,
+    sample: Vec<Sample>,
+    head: Vec<u32>,
+    anchor: Vec<u32>,
+    live: usize,
+    rejected: Rejected,
+    bound_out2: f64,
+}
+
 /// Runs the collapse loop on `mesh`.
 pub(crate) fn run(
     mesh: &Mesh,
@@ -377,7 +392,42 @@ impl<'a> Decimator<'a> {
                 head[f] = sample.len() as u32 - 1;
             }
         }
-        let vs = (0..nv)
+        let state = LoopState {
+            t,
+            pos: mesh.positions.clone(),
+            quad,
+            sample,
+            head,
+            anchor,
+            live: nt,
+            rejected: Rejected::default(),
+            bound_out2: 0.0,
+        };
+        Decimator::assemble(mesh, input, s, frozen, bed_z, state)
+    }
+
+    /// The decimator over `mesh` with the loop state `state` (built from the input by `new`,
+    /// or joined from the chunks' by `chunks`), its vertices classified.
+    fn assemble(
+        mesh: &'a Mesh,
+        input: &'a Input,
+        s: Settings,
+        frozen: &[bool],
+        bed_z: Option<f32>,
+        state: LoopState,
+    ) -> Self {
+        let LoopState {
+            t,
+            pos,
+            quad,
+            sample,
+            head,
+            anchor,
+            live,
+            rejected,
+            bound_out2,
+        } = state;
+        let vs = (0..pos.len())
             .map(|v| VertexState {
                 ver: 0,
                 class: Class::Free,
@@ -391,16 +441,16 @@ impl<'a> Decimator<'a> {
             surf: &input.surface,
             in_table_out: &input.table.out,
             s,
-            pos: mesh.positions.clone(),
+            pos,
             quad,
             stamp: 0,
             head,
             sample,
             anchor,
             bed_z,
-            live: nt,
-            rejected: Rejected::default(),
-            bound_out2: 0.0,
+            live,
+            rejected,
+            bound_out2,
             t,
             fan_w: Vec::new(),
             far_w: Vec::new(),

@@ -22,7 +22,7 @@ use rayon::prelude::*;
 use solidtex_mesh::{Mesh, Progress};
 
 use super::{
-    Decimator, Input, Outcome, Rejected, Sample, Settings, VertexState, bed_plane, vertex_quadric,
+    Decimator, Input, LoopState, Outcome, Rejected, Sample, Settings, bed_plane, vertex_quadric,
 };
 use crate::quadric::Quadric;
 use crate::table::{NONE, Table};
@@ -320,37 +320,19 @@ impl<'a> Decimator<'a> {
         let live = (0..mesh.triangles.len() as u32)
             .filter(|&f| t.alive(f))
             .count();
-        let vs = t
-            .pinned
-            .iter()
-            .map(|&pinned| VertexState {
-                ver: 0,
-                class: super::Class::Free,
-                pinned,
-                frozen: false,
-            })
-            .collect();
-        let mut d = Decimator {
-            vs,
-            input: mesh,
-            surf: &input.surface,
-            in_table_out: &input.table.out,
-            s,
+        let state = LoopState {
+            t,
             pos,
             quad,
-            stamp: 0,
-            head,
             sample,
+            head,
             anchor,
-            bed_z,
             live,
             rejected,
             bound_out2,
-            t,
-            fan_w: Vec::new(),
-            far_w: Vec::new(),
         };
-        d.classify_all();
+        let frozen = vec![false; nv];
+        let d = Decimator::assemble(mesh, input, s, &frozen, bed_z, state);
         (d, collapses)
     }
 }
