@@ -160,7 +160,7 @@ pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
     r.volume = mesh.signed_volume();
     fill_from_topology(&mut r, &topo, mesh);
     if topo.watertight && topo.consistently_oriented && topo.components > 1 {
-        for reason in inside_out_shells(mesh) {
+        for reason in inside_out_shells(mesh, &topo) {
             r.outward = false;
             r.reasons.push(reason);
         }
@@ -190,16 +190,17 @@ pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
 /// One message per shell that faces inwards though no other shell contains it, or though it
 /// lies inside a cavity (an even number of shells contain it): a body with its normals inside
 /// out. A shell facing outwards inside another solid (overlapping bodies) is not flagged.
-fn inside_out_shells(mesh: &Mesh) -> Vec<String> {
+/// Shells are the components of `topo` (the same labels), with their signed volumes from it;
+/// only the ones it details (the first `MAX_COMPONENT_DETAILS`) are judged.
+fn inside_out_shells(mesh: &Mesh, topo: &Topology) -> Vec<String> {
     let comps = crate::adjacency::components(mesh);
-    let n = comps.count;
+    let n = comps.count.min(topo.component_info.len());
     let mut triangles: Vec<Vec<u32>> = vec![Vec::new(); n];
     for (t, &l) in comps.triangle_label.iter().enumerate() {
         if (l as usize) < n {
             triangles[l as usize].push(t as u32);
         }
     }
-    let o = mesh.bounding_box().center().as_dvec3();
     let corners = |t: u32| mesh.corners_f64(t as usize);
     let probes: Vec<ShellProbe> = triangles
         .iter()
@@ -220,13 +221,7 @@ fn inside_out_shells(mesh: &Mesh) -> Vec<String> {
     });
     let mut out = Vec::new();
     for (i, (ts, depth)) in triangles.iter().zip(depths).enumerate() {
-        let volume: f64 = ts
-            .iter()
-            .map(|&t| {
-                let [a, b, c] = corners(t).map(|p| p - o);
-                a.dot(b.cross(c)) / 6.0
-            })
-            .sum();
+        let volume = topo.component_info[i].signed_volume;
         if volume < 0.0 && depth % 2 == 0 {
             let where_ = if depth == 0 {
                 "and no other shell contains it".to_string()
