@@ -13,6 +13,17 @@
 //! their link edges are all the chunk's own. The triangles at a cut vertex therefore keep their
 //! three corners, and the chunks' outputs meet along the cuts as the input did.
 //!
+//! The joined state is compacted: the chunks leave about 6 % of the triangles, so it holds
+//! only the live triangles and the vertices they use, each renumbered in the mesh's order; the
+//! samples keep the input's vertex numbers and the anchors the input's triangles (the joined
+//! loop walks the whole input's surface, as before). A renumbering that keeps the order changes
+//! no decision of the loop — its queue is filled in half-edge order, `h < o` picks the same
+//! half-edge of an edge, the claims see the same sets — so the output, and the bound, are those
+//! of the state in the mesh's numbering (byte-identical on the 0.05 mm scales cube); the joined
+//! loop certifies every collapse against the whole input either way. Its arrays, its ranking
+//! and its output pass are then about 6 % of the mesh's, where the serial join wrote about
+//! 190 MB of fresh memory on one core (docs/decimate.md, "Chunks, session 12").
+//!
 //! Measured on the 0.05 mm scales cube (2.2 M triangles, 8 chunks; docs/decimate.md, "Chunks,
 //! session 11"): on two threads 22 % less wall time and 20 % less CPU than the batches alone,
 //! 0.08 % more triangles; the joined loop takes 18 k collapses around the cuts.
@@ -31,6 +42,10 @@ use crate::table::{NONE, Table};
 struct Cuts {
     /// First triangle of each chunk, then the number of triangles.
     starts: Vec<u32>,
+    /// The first chunk whose triangles use each vertex (`NONE` for an unreferenced one): the
+    /// only one for a vertex off the cuts, the one whose sample and anchor the join keeps for
+    /// a vertex on a cut.
+    owner: Vec<u32>,
     /// Vertices used by triangles of more than one chunk.
     border: Vec<bool>,
     /// The border vertices and their neighbours: no collapse of a chunk touches them.
@@ -48,11 +63,29 @@ struct Piece {
     pos: Vec<Vec3>,
     quad: Vec<Quadric>,
     anchor: Vec<u32>,
-    /// Each vertex sample's triangle and squared bound (`NONE` for an unreferenced vertex).
-    at: Vec<(u32, f32)>,
+    /// The vertices the chunk owns (see `Cuts::owner`) in increasing mesh numbering, with their
+    /// own numbers and the next sample on the same triangle (mesh numbering, `NONE` at the end
+    /// of the list): the joined state's sample lists, each in decreasing vertex order.
+    owned: Vec<Owned>,
+    /// The first sample on each of the chunk's triangles (mesh numbering).
+    head: Vec<u32>,
+    /// Each live triangle's rank among the chunk's live triangles (`NONE` for a removed one),
+    /// and their number.
+    rank: Vec<u32>,
+    live: usize,
     collapses: u64,
     rejected: Rejected,
     bound_out2: f64,
+}
+
+/// A vertex a chunk owns: its mesh and chunk numbers, and the next sample of its list.
+#[derive(Clone, Copy)]
+struct Owned {
+    v: u32,
+    lv: u32,
+    next: u32,
+    /// Squared bound of its sample (0 for a vertex without one, as the input has it).
+    d2: f32,
 }
 
 /// The first pass of the loop over `mesh` in chunks of about `chunk_triangles` triangles, or
@@ -78,21 +111,34 @@ pub(crate) fn run(
     let cuts = cut(mesh, chunks);
     let bed_z = bed_plane(mesh, s);
     progress.phase("decimate: collapse", Some(n as u64));
-    // The input's surface (for the joined loop and the measure) is built beside the chunks.
-    let (input, pieces) = rayon::join(
-        || Input::with_table(mesh, table),
-        || {
-            (0..chunks)
-                .into_par_iter()
-                .map(|c| reduce_chunk(mesh, &cuts, c, s, bed_z, progress))
-                .collect::<Vec<Piece>>()
-        },
-    );
-    let (mut d, collapses) = Decimator::join(mesh, &input, s, bed_z, &cuts, pieces);
-    let heap = d.rank_edges(|u, v| cuts.zone[u as usize] || cuts.zone[v as usize]);
+    let (input, pieces) = reduce_chunks(mesh, table, &cuts, s, bed_z, progress);
+    let (mut d, collapses, vmap) = Decimator::join(mesh, &input, s, bed_z, &cuts, pieces);
+    let zone = |v: u32| cuts.zone[vmap[v as usize] as usize];
+    let heap = d.rank_edges(|u, v| zone(u) || zone(v));
     let more = d.collapse_all(heap, progress);
     let out = d.finish(collapses + more);
     (input, out)
+}
+
+/// Reduces every chunk (in parallel); returns the input, whose surface (for the joined loop
+/// and the measure) is built beside the chunks, with the chunks' states in order.
+fn reduce_chunks(
+    mesh: &Mesh,
+    table: Table,
+    cuts: &Cuts,
+    s: Settings,
+    bed_z: Option<f32>,
+    progress: &dyn Progress,
+) -> (Input, Vec<Piece>) {
+    rayon::join(
+        || Input::with_table(mesh, table),
+        || {
+            (0..cuts.starts.len() - 1)
+                .into_par_iter()
+                .map(|c| reduce_chunk(mesh, cuts, c, s, bed_z, progress))
+                .collect()
+        },
+    )
 }
 
 /// Cuts the triangle order into `chunks` ranges of equal size and marks the vertices at the
@@ -118,6 +164,7 @@ fn cut(mesh: &Mesh, chunks: usize) -> Cuts {
     let zone = grow(mesh, &frozen);
     Cuts {
         starts,
+        owner: first,
         border,
         frozen,
         zone,
@@ -179,39 +226,88 @@ fn reduce_chunk(
     let mut d = Decimator::new(&sub, &input, s, &frozen, bed_z);
     let heap = d.rank_edges(|_, _| true);
     let collapses = d.collapse_all(heap, progress);
-    d.into_piece(first, vmap, collapses)
+    d.into_piece(first, vmap, &cuts.owner, c as u32, collapses)
 }
 
 impl<'a> Decimator<'a> {
-    /// The state the chunk's loop leaves, with its numbering.
-    fn into_piece(self, first: u32, vmap: Vec<u32>, collapses: u64) -> Piece {
-        let mut at = vec![(NONE, 0.0); self.sample.len()];
+    /// The state the chunk's loop leaves, with its numbering, and the sample lists of the
+    /// vertices it owns (chunk `c` in `owner`) as the joined state will hold them.
+    fn into_piece(
+        self,
+        first: u32,
+        vmap: Vec<u32>,
+        owner: &[u32],
+        c: u32,
+        collapses: u64,
+    ) -> Piece {
+        // Each sample's triangle (the loop keeps lists per triangle, not a triangle per sample).
+        let mut at = vec![NONE; self.sample.len()];
         for (t, &h) in self.head.iter().enumerate() {
             let mut pt = h;
             while pt != NONE {
-                let sp = self.sample[pt as usize];
-                at[pt as usize] = (t as u32, sp.d2);
-                pt = sp.next;
+                at[pt as usize] = t as u32;
+                pt = self.sample[pt as usize].next;
             }
         }
+        let mut owned: Vec<Owned> = vmap
+            .iter()
+            .enumerate()
+            .filter(|&(_, &v)| owner[v as usize] == c)
+            .map(|(lv, &v)| Owned {
+                v,
+                lv: lv as u32,
+                next: NONE,
+                d2: 0.0,
+            })
+            .collect();
+        owned.sort_unstable_by_key(|o| o.v);
+        // Pushed in increasing order, each list ends up in decreasing order.
+        let mut head = vec![NONE; self.head.len()];
+        for o in &mut owned {
+            let t = at[o.lv as usize];
+            if t != NONE {
+                o.next = std::mem::replace(&mut head[t as usize], o.v);
+                o.d2 = self.sample[o.lv as usize].d2;
+            }
+        }
+        let mut live = 0;
+        let rank = (0..self.head.len() as u32)
+            .map(|t| {
+                if !self.t.alive(t) {
+                    return NONE;
+                }
+                live += 1;
+                live as u32 - 1
+            })
+            .collect();
         Piece {
             first,
             vmap,
+            rank,
+            live,
             t: self.t,
             pos: self.pos,
             quad: self.quad,
             anchor: self.anchor,
-            at,
+            owned,
+            head,
             collapses,
             rejected: self.rejected,
             bound_out2: self.bound_out2,
         }
     }
 
-    /// The loop state over the whole mesh from the chunks' states: their triangles, twins,
-    /// positions, quadrics and samples in the mesh's numbering; at the cuts, whose triangles are
-    /// unchanged, the input's twins and the feature flags and quadrics the whole mesh gives.
-    /// Returns the chunks' collapses too.
+    /// The loop state over the whole mesh from the chunks' states, compacted: their live
+    /// triangles, in the mesh's order, and the vertices they use, in the mesh's order, with
+    /// their twins, positions, quadrics and anchors; at the cuts, whose triangles are unchanged,
+    /// the input's twins and the feature flags and quadrics the whole mesh gives. The samples
+    /// keep the mesh's numbering (input vertices), the anchors the input's triangles. Returns
+    /// the chunks' collapses and each vertex's number in the mesh.
+    ///
+    /// Both renumberings keep the order, so the joined loop takes the collapses it would take
+    /// on the state in the mesh's numbering, and the output is the same; but its arrays are
+    /// about 6 % of the mesh's (the chunks removed 94 % of the triangles), not 190 MB of fresh
+    /// memory to write on one core, and its ranking, loop and output pass see only them.
     fn join(
         mesh: &'a Mesh,
         input: &'a Input,
@@ -219,97 +315,137 @@ impl<'a> Decimator<'a> {
         bed_z: Option<f32>,
         cuts: &Cuts,
         pieces: Vec<Piece>,
-    ) -> (Self, u64) {
-        let (nv, nh) = (mesh.positions.len(), 3 * mesh.triangles.len());
+    ) -> (Self, u64, Vec<u32>) {
+        let nv = mesh.positions.len();
         let g = &input.table;
-        let mut t = Table {
-            vert: vec![NONE; nh],
-            opp: vec![NONE; nh],
-            out: g.out.clone(),
-            feature: vec![false; nh],
-            pinned: g.pinned.clone(),
-            open: g.open.clone(),
-        };
-        let mut pos = mesh.positions.clone();
-        let mut quad = vec![Quadric::default(); nv];
-        let mut anchor = vec![NONE; nv];
-        let mut at = vec![(NONE, 0f32); nv];
-        let (mut collapses, mut rejected, mut bound_out2) = (0, Rejected::default(), 0f64);
         let cos_feature = s.cos_feature;
         let normal = |f: u32| mesh.triangle_normal_f64(f as usize).normalize_or_zero();
-        // Half-edges: each piece fills its own range of triangles (in parallel).
-        let ranges: Vec<usize> = pieces.iter().map(|p| 3 * p.first as usize).collect();
-        let slices = split_ranges(&mut t.vert, &ranges)
-            .zip(split_ranges(&mut t.opp, &ranges))
-            .zip(split_ranges(&mut t.feature, &ranges));
-        pieces.par_iter().zip(slices.collect::<Vec<_>>()).for_each(
-            |(p, ((vert, opp), feature))| {
-                let h0 = 3 * p.first;
-                for (lh, &lv) in p.t.vert.iter().enumerate() {
-                    if lv == NONE {
-                        continue;
-                    }
-                    vert[lh] = p.vmap[lv as usize];
-                    let lo = p.t.opp[lh];
-                    if lo != NONE {
-                        opp[lh] = h0 + lo;
-                        feature[lh] = p.t.feature[lh];
-                    } else {
-                        // An edge along a cut (the input is closed): its triangles are unchanged.
-                        let gh = h0 + lh as u32;
-                        let o = g.opp[gh as usize];
-                        opp[lh] = o;
-                        feature[lh] = normal(gh / 3).dot(normal(o / 3)) < cos_feature;
-                    }
-                }
-            },
-        );
-        // Vertices: in the order of the pieces, so a vertex at a cut gets the first one's
-        // sample and anchor.
-        for p in pieces {
-            let h0 = 3 * p.first;
-            let tri = |lt: u32| if lt == NONE { NONE } else { p.first + lt };
-            for (lv, &v) in p.vmap.iter().enumerate() {
-                let v = v as usize;
-                if anchor[v] == NONE {
-                    anchor[v] = tri(p.anchor[lv]);
-                }
-                if at[v].0 == NONE && p.at[lv].0 != NONE {
-                    at[v] = (tri(p.at[lv].0), p.at[lv].1);
-                }
-                if cuts.border[v] {
-                    continue;
-                }
-                pos[v] = p.pos[lv];
-                quad[v] = p.quad[lv];
-                anchor[v] = tri(p.anchor[lv]);
-                let lout = p.t.out[lv];
-                t.out[v] = if lout == NONE { NONE } else { h0 + lout };
-                t.open[v] = p.t.open[lv];
+        // Where each vertex is in the piece that owns it (the pieces' owned vertices are
+        // disjoint but scattered over the numbering), and the live vertices' new numbers.
+        let mut slot = vec![0u32; nv];
+        for p in &pieces {
+            for (i, o) in p.owned.iter().enumerate() {
+                slot[o.v as usize] = i as u32;
             }
-            collapses += p.collapses;
-            add_rejected(&mut rejected, &p.rejected);
-            bound_out2 = bound_out2.max(p.bound_out2);
         }
-        let quad_at_cuts: Vec<(usize, Quadric)> = (0..nv)
-            .into_par_iter()
-            .filter(|&v| cuts.border[v])
-            .map_init(Vec::new, |fan, v| {
-                (v, vertex_quadric(&t, &pos, v as u32, fan))
+        let owned = |v: usize| {
+            let c = cuts.owner[v];
+            (c != NONE).then(|| {
+                let p = &pieces[c as usize];
+                (p, p.owned[slot[v] as usize])
+            })
+        };
+        let mut new_v = vec![NONE; nv];
+        let mut vmap = Vec::new();
+        for (v, id) in new_v.iter_mut().enumerate() {
+            // A vertex on a cut keeps its triangles; one off the cuts lives while its chunk
+            // left it a corner.
+            if owned(v).is_some_and(|(p, o)| cuts.border[v] || p.t.out[o.lv as usize] != NONE) {
+                *id = vmap.len() as u32;
+                vmap.push(v as u32);
+            }
+        }
+        // New triangle numbers: the pieces' live triangles in order.
+        let offsets: Vec<u32> = pieces
+            .iter()
+            .scan(0, |at, p| {
+                let o = *at;
+                *at += p.live as u32;
+                Some(o)
             })
             .collect();
-        for (v, q) in quad_at_cuts {
-            quad[v] = q;
-        }
-        let mut head = vec![NONE; mesh.triangles.len()];
-        let sample = (0..nv)
-            .map(|v| {
-                let (f, d2) = at[v];
-                let mut next = NONE;
-                if f != NONE {
-                    next = head[f as usize];
-                    head[f as usize] = v as u32;
+        let nt = pieces.iter().map(|p| p.live).sum::<usize>();
+        let piece_of = |f: u32| cuts.starts.partition_point(|&x| x <= f) - 1;
+        // A half-edge of chunk `c` (`new_h`) or of the mesh (`global_h`) in the new numbering.
+        let new_h = |c: usize, lh: u32| {
+            let p = &pieces[c];
+            3 * (offsets[c] + p.rank[(lh / 3) as usize]) + lh % 3
+        };
+        let global_h = |h: u32| {
+            let c = piece_of(h / 3);
+            new_h(c, h - 3 * pieces[c].first)
+        };
+        let mut vert = vec![0u32; 3 * nt];
+        let mut opp = vec![0u32; 3 * nt];
+        let mut feature = vec![false; 3 * nt];
+        let mut head = vec![0u32; nt];
+        let corners: Vec<usize> = offsets.iter().map(|&o| 3 * o as usize).collect();
+        let firsts: Vec<usize> = offsets.iter().map(|&o| o as usize).collect();
+        let slices = split_ranges(&mut vert, &corners)
+            .zip(split_ranges(&mut opp, &corners))
+            .zip(split_ranges(&mut feature, &corners))
+            .zip(split_ranges(&mut head, &firsts));
+        pieces
+            .par_iter()
+            .enumerate()
+            .zip(slices.collect::<Vec<_>>())
+            .for_each(|((c, p), (((vert, opp), feature), head))| {
+                let h0 = 3 * p.first;
+                let mut k = 0;
+                for (lt, &r) in p.rank.iter().enumerate() {
+                    if r == NONE {
+                        continue;
+                    }
+                    head[r as usize] = p.head[lt];
+                    for lh in 3 * lt..3 * lt + 3 {
+                        vert[k] = new_v[p.vmap[p.t.vert[lh] as usize] as usize];
+                        let lo = p.t.opp[lh];
+                        if lo != NONE {
+                            opp[k] = new_h(c, lo);
+                            feature[k] = p.t.feature[lh];
+                        } else {
+                            // An edge along a cut (the input is closed): its triangles are
+                            // unchanged.
+                            let gh = h0 + lh as u32;
+                            let o = g.opp[gh as usize];
+                            opp[k] = global_h(o);
+                            feature[k] = normal(gh / 3).dot(normal(o / 3)) < cos_feature;
+                        }
+                        k += 1;
+                    }
                 }
+            });
+        // Off the cuts, the owner's state; on them, the input's (their triangles are
+        // unchanged) but the first chunk's anchor.
+        let each = |f: &(dyn Fn(usize, &Piece, Owned) -> u32 + Sync)| -> Vec<u32> {
+            vmap.par_iter()
+                .map(|&v| {
+                    let (p, o) = owned(v as usize).expect("a live vertex has an owner");
+                    f(v as usize, p, o)
+                })
+                .collect()
+        };
+        let out = each(&|v, p, o| {
+            if cuts.border[v] {
+                global_h(g.out[v])
+            } else {
+                let lout = p.t.out[o.lv as usize];
+                new_h(cuts.owner[v] as usize, lout)
+            }
+        });
+        let anchor = each(&|_, p, o| match p.anchor[o.lv as usize] {
+            NONE => NONE,
+            lt => p.first + lt,
+        });
+        let open: Vec<bool> = vmap
+            .par_iter()
+            .map(|&v| match owned(v as usize) {
+                Some((p, o)) if !cuts.border[v as usize] => p.t.open[o.lv as usize],
+                _ => g.open[v as usize],
+            })
+            .collect();
+        let pinned: Vec<bool> = vmap.iter().map(|&v| g.pinned[v as usize]).collect();
+        let pos: Vec<Vec3> = vmap
+            .par_iter()
+            .map(|&v| match owned(v as usize) {
+                Some((p, o)) if !cuts.border[v as usize] => p.pos[o.lv as usize],
+                _ => mesh.positions[v as usize],
+            })
+            .collect();
+        let sample: Vec<Sample> = (0..nv)
+            .into_par_iter()
+            .map(|v| {
+                let (d2, next) = owned(v).map_or((0.0, NONE), |(_, o)| (o.d2, o.next));
                 Sample {
                     p: mesh.positions[v],
                     d2,
@@ -317,9 +453,36 @@ impl<'a> Decimator<'a> {
                 }
             })
             .collect();
-        let live = (0..mesh.triangles.len() as u32)
-            .filter(|&f| t.alive(f))
-            .count();
+        let t = Table {
+            vert,
+            opp,
+            out,
+            feature,
+            pinned,
+            open,
+        };
+        // The quadrics of the vertices on the cuts are the whole mesh's, from their fans in
+        // the joined table.
+        let quad: Vec<Quadric> = (0..vmap.len())
+            .into_par_iter()
+            .map_init(Vec::new, |fan, nv| {
+                let v = vmap[nv] as usize;
+                match owned(v) {
+                    _ if cuts.border[v] => vertex_quadric(&t, &pos, nv as u32, fan),
+                    Some((p, o)) => p.quad[o.lv as usize],
+                    None => unreachable!("a live vertex has an owner"),
+                }
+            })
+            .collect();
+        let (mut collapses, mut rejected, mut bound_out2) = (0, Rejected::default(), 0f64);
+        for p in &pieces {
+            collapses += p.collapses;
+            add_rejected(&mut rejected, &p.rejected);
+            bound_out2 = bound_out2.max(p.bound_out2);
+        }
+        drop(slot);
+        drop(new_v);
+        pieces.into_par_iter().for_each(drop);
         let state = LoopState {
             t,
             pos,
@@ -327,13 +490,13 @@ impl<'a> Decimator<'a> {
             sample,
             head,
             anchor,
-            live,
+            live: nt,
             rejected,
             bound_out2,
         };
-        let frozen = vec![false; nv];
+        let frozen = vec![false; vmap.len()];
         let d = Decimator::assemble(mesh, input, s, &frozen, bed_z, state);
-        (d, collapses)
+        (d, collapses, vmap)
     }
 }
 
@@ -422,6 +585,48 @@ mod tests {
             "{kept} of {} vertices at the cuts kept",
             at_cuts.len()
         );
+    }
+
+    /// The joined state, compacted, is a closed corner table in the mesh's order: every live
+    /// half-edge's twin points back and runs the other way, every vertex's outgoing half-edge
+    /// starts at it, the vertices on the cuts are where the input has them, every input sample
+    /// is on one triangle within its bound and every class is current. Fails if a twin across a
+    /// cut or inside a chunk, or a sample list, is renumbered wrongly.
+    #[test]
+    fn joined_state_is_a_consistent_table() {
+        let input = bumpy_sphere();
+        let s = settings_for_test(0.004, 0.004, 0.02, false);
+        let cuts = cut(&input, 4);
+        let bed_z = bed_plane(&input, s);
+        let table = Table::build(&input);
+        let (side, pieces) = reduce_chunks(&input, table, &cuts, s, bed_z, &NoProgress);
+        let (d, collapses, vmap) = Decimator::join(&input, &side, s, bed_z, &cuts, pieces);
+        assert!(collapses > 0);
+        assert!(vmap.windows(2).all(|w| w[0] < w[1]), "order not kept");
+        let t = &d.t;
+        let nh = t.vert.len() as u32;
+        assert_eq!(d.live as u32 * 3, nh);
+        assert!(d.live < input.triangles.len() / 2, "{} live", d.live);
+        for h in 0..nh {
+            let o = t.opp[h as usize];
+            assert_ne!(o, NONE, "half-edge {h} without a twin");
+            assert_eq!(t.opp[o as usize], h);
+            assert_eq!(t.vert[h as usize], t.target(o));
+            assert_eq!(t.target(h), t.vert[o as usize]);
+        }
+        let mut on_cuts = 0;
+        for (v, &gv) in vmap.iter().enumerate() {
+            let h = t.out[v];
+            assert_ne!(h, NONE);
+            assert_eq!(t.vert[h as usize], v as u32);
+            if cuts.border[gv as usize] {
+                assert_eq!(d.pos[v], input.positions[gv as usize]);
+                on_cuts += 1;
+            }
+        }
+        assert!(on_cuts > 200, "{on_cuts} vertices on the cuts");
+        assert!(d.samples_are_consistent());
+        assert!(d.classes_are_current());
     }
 
     /// The chunks are cut by size, not by threads: one thread and three give the same output.
