@@ -47,16 +47,90 @@ impl Decimator<'_> {
         if ear(h) || (ho != NONE && ear(ho)) {
             return Err(Reject::Link);
         }
-        if ho != NONE && self.is_boundary(&sc.fan_u) && self.is_boundary(&sc.fan_v) {
+        let (u, v) = (t.vert[h as usize], t.target(h));
+        // Only a vertex flagged open can have a fan with a boundary (see `Table::open`).
+        let (open_u, open_v) = (t.open[u as usize], t.open[v as usize]);
+        debug_assert!(
+            open_u || !self.is_boundary(&sc.fan_u),
+            "a boundary at a closed vertex"
+        );
+        debug_assert!(
+            open_v || !self.is_boundary(&sc.fan_v),
+            "a boundary at a closed vertex"
+        );
+        if ho != NONE
+            && open_u
+            && open_v
+            && self.is_boundary(&sc.fan_u)
+            && self.is_boundary(&sc.fan_v)
+        {
             return Err(Reject::Link);
         }
-        let u = t.vert[h as usize];
         let a = t.vert[prev(h) as usize];
         let b = if ho != NONE {
             t.vert[prev(ho) as usize]
         } else {
             NONE
         };
+        let expected = if ho != NONE { 2 } else { 1 };
+        // Both fans closed (the usual case): each neighbour is the target of exactly one
+        // half-edge of the fan (a second u → w half-edge would leave the edge without a twin),
+        // so the two lists of targets need no sorting, and a fan is a few entries long.
+        let common = if !open_u && !open_v {
+            self.common_neighbours_closed(u, a, b, sc)
+        } else {
+            self.common_neighbours(u, a, b, sc)
+        };
+        debug_assert_eq!(
+            common.is_ok_and(|n| n == expected),
+            self.common_neighbours(u, a, b, sc)
+                .is_ok_and(|n| n == expected),
+            "the closed fans' link test differs from the general one"
+        );
+        if common? != expected {
+            return Err(Reject::Link);
+        }
+        // A closed apex of valence 3 would be left with two triangles back to back. A pinned
+        // apex has several fans, and the walk from its `out` may be in another one: refused.
+        for apex in [a, b] {
+            if apex != NONE && (self.vs[apex as usize].pinned || t.closed_fan_at_most(apex, 3)) {
+                return Err(Reject::Link);
+            }
+        }
+        Ok(())
+    }
+
+    /// The number of common neighbours of `u` and the other end of the edge (fans in `sc`),
+    /// an error if one is neither apex `a` nor `b`; for fans with every twin (see
+    /// [`Decimator::common_neighbours`] for any fans).
+    fn common_neighbours_closed(
+        &self,
+        u: u32,
+        a: u32,
+        b: u32,
+        sc: &mut Scratch,
+    ) -> Result<usize, Reject> {
+        let t = &self.t;
+        let ring = &mut sc.ring;
+        ring.clear();
+        ring.extend(sc.fan_u.iter().map(|&g| t.target(g)));
+        let mut common = 0;
+        for &g in &sc.fan_v {
+            let w = t.target(g);
+            if w != u && ring.contains(&w) {
+                if w != a && w != b {
+                    return Err(Reject::Link);
+                }
+                common += 1;
+            }
+        }
+        Ok(common)
+    }
+
+    /// [`Decimator::common_neighbours_closed`] for any fans: a neighbour may be a half-edge's
+    /// target, the previous corner's vertex, or both.
+    fn common_neighbours(&self, u: u32, a: u32, b: u32, sc: &mut Scratch) -> Result<usize, Reject> {
+        let t = &self.t;
         // Neighbours of u (fans are a dozen long: a sorted list beats a vertex-sized mark array
         // and keeps the check free of shared state).
         let ring = &mut sc.ring;
@@ -81,17 +155,7 @@ impl Decimator<'_> {
                 }
             }
         }
-        if common != if ho != NONE { 2 } else { 1 } {
-            return Err(Reject::Link);
-        }
-        // A closed apex of valence 3 would be left with two triangles back to back. A pinned
-        // apex has several fans, and the walk from its `out` may be in another one: refused.
-        for apex in [a, b] {
-            if apex != NONE && (self.vs[apex as usize].pinned || t.closed_fan_at_most(apex, 3)) {
-                return Err(Reject::Link);
-            }
-        }
-        Ok(())
+        Ok(common)
     }
 
     /// Builds the new triangles into `self.faces` and checks normal rotation, folds and quality.
