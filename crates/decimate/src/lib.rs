@@ -385,16 +385,16 @@ pub(crate) struct Measured {
 impl Verifier<'_> {
     /// The measure of the collapse loop's result, its searches seeded by the loop's tracking
     /// (`measure`): the same samples and, above half the tolerance, the same exact values as
-    /// [`Verifier::measure`].
+    /// [`Verifier::measure_with`].
     pub fn measure_seeded(&self, out: &collapse::Outcome, input: &collapse::Input) -> Measured {
         let bvh = TriangleBvh::build(&out.mesh);
         let report = measure::measure_seeded(&out.mesh, &bvh, &out.seeds, self, input);
         Measured { report, bvh }
     }
 
-    /// The measure of any candidate output (exact BVH searches for every sample).
-    pub fn measure(&self, out: &Mesh) -> Measured {
-        let bvh = TriangleBvh::build(out);
+    /// The measure of any candidate output, with its BVH already built (exact BVH searches for
+    /// every sample).
+    pub fn measure_with(&self, out: &Mesh, bvh: TriangleBvh) -> Measured {
         let report = hausdorff_with(
             out,
             &bvh,

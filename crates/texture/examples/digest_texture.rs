@@ -51,6 +51,9 @@ fn main() {
                 }
                 let mut params: TextureParams = serde_json::from_str(json).unwrap();
                 params.guard.enabled = guard;
+                // The raw models are coarser than most patterns' features: the digest follows
+                // what the stage does to them anyway (the scale checks would refuse them).
+                params.force = true;
                 let (out, report) = texture(mesh, &params, &NoProgress).unwrap();
                 let mut h = DefaultHasher::new();
                 format!("{report:?}").hash(&mut h);
