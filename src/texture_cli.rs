@@ -19,8 +19,10 @@ Builds and runs the pipeline repair → remesh → texture → decimate → chec
     texture needs), never finer than half the process's lateral resolution, at most 1 mm;
   - the decimation tolerance: 2 % of the relief, at most half a layer height;
 prints what it chose, warns when the process cannot reproduce the texture (features finer than
-2 nozzle widths / laser spots, relief below one layer), and writes OUTPUT (.stl or .3mf) only if
-the result is print-ready. --print-pipeline prints the equivalent pipeline JSON and exits:
+2 nozzle widths / laser spots, relief below one layer), refuses before any work a pattern the
+mesh cannot carry (smallest feature under a quarter of the edge length, relief over 10× the
+smallest feature or over half the part; --force textures anyway), and writes OUTPUT (.stl or
+.3mf) only if the result is print-ready. --print-pipeline prints the equivalent pipeline JSON and exits:
 save it and use `solidtex run` to go further.
 
 Patterns, what --size and --height mean for each, and their defaults (mm):
@@ -107,6 +109,11 @@ pub struct TextureArgs {
     /// inside-out input is then refused before any work).
     #[arg(long)]
     pub no_repair: bool,
+    /// Texture even a pattern the scale checks refuse (features finer than a quarter of the
+    /// mesh's edges, a relief over 10× the smallest feature or over half the part): the refusal
+    /// becomes a warning and the texture stage gets `"force": true`.
+    #[arg(long)]
+    pub force: bool,
     /// Print the pipeline JSON that would run (accepted by `solidtex run`) and exit.
     #[arg(long)]
     pub print_pipeline: bool,
@@ -219,6 +226,7 @@ impl TextureArgs {
             edge_length: self.edge_length,
             tolerance: self.tolerance,
             repair: !self.no_repair,
+            force: self.force,
         })
     }
 }

@@ -1,6 +1,7 @@
 //! `solidtex info FILE [--json]`: what the mesh is, without a verdict.
 
 use serde::Serialize;
+use solidtex_mesh::extent::{fmt_mm, implausible_extent};
 use solidtex_mesh::stats::{AngleStats, EdgeStats, angle_stats, edge_length_stats};
 use solidtex_mesh::topology::analyze;
 use solidtex_pipeline::MeshSummary;
@@ -41,6 +42,9 @@ struct InfoJson {
     euler_characteristic: i64,
     edge_length: EdgeStats,
     angles: AngleStats,
+    /// What makes the numbers above doubtful (a part larger than any printer: a corrupt
+    /// coordinate or the wrong units), also printed as `warning:` lines.
+    warnings: Vec<String>,
 }
 
 pub fn run(args: &InfoArgs) -> anyhow::Result<Outcome> {
@@ -73,11 +77,18 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<Outcome> {
         euler_characteristic: topo.euler_characteristic,
         edge_length: edge_length_stats(&mesh),
         angles: angle_stats(&mesh),
+        warnings: implausible_extent(&mesh)
+            .map(|e| e.to_string())
+            .into_iter()
+            .collect(),
     };
     if args.json {
         ui::out(&serde_json::to_string_pretty(&info)?);
     } else {
         ui::out(&text(&info));
+        for w in &info.warnings {
+            ui::warning(w);
+        }
     }
     Ok(Outcome::Success)
 }
@@ -87,9 +98,18 @@ fn yes_no(b: bool) -> &'static str {
 }
 
 fn text(i: &InfoJson) -> String {
-    let [sx, sy, sz] = i.bbox.size;
-    let [x0, y0, z0] = i.bbox.min;
-    let [x1, y1, z1] = i.bbox.max;
+    // Plain figures for any real part; a corrupt 1e30 coordinate in scientific notation, not
+    // 31 digits.
+    let [sx, sy, sz] = i.bbox.size.map(fmt_mm);
+    let [x0, y0, z0] = i.bbox.min.map(fmt_mm);
+    let [x1, y1, z1] = i.bbox.max.map(fmt_mm);
+    let big = |x: f64| {
+        if x.abs() < 1e15 {
+            format!("{x:.4}")
+        } else {
+            format!("{x:.3e}")
+        }
+    };
     let format = i.format.label();
     let winding = if i.consistently_oriented {
         if i.outward {
@@ -110,12 +130,10 @@ fn text(i: &InfoJson) -> String {
         ),
         format!("triangles              {}", i.triangles),
         format!("vertices (welded)      {}", i.vertices),
-        format!(
-            "bounding box           [{x0:.4}, {y0:.4}, {z0:.4}] .. [{x1:.4}, {y1:.4}, {z1:.4}] mm"
-        ),
-        format!("size                   {sx:.4} × {sy:.4} × {sz:.4} mm"),
-        format!("area                   {:.4} mm²", i.area_mm2),
-        format!("volume                 {:.4} mm³", i.volume_mm3),
+        format!("bounding box           [{x0}, {y0}, {z0}] .. [{x1}, {y1}, {z1}] mm"),
+        format!("size                   {sx} × {sy} × {sz} mm"),
+        format!("area                   {} mm²", big(i.area_mm2)),
+        format!("volume                 {} mm³", big(i.volume_mm3)),
         format!("components             {}", i.components),
         format!("watertight             {}", yes_no(i.watertight)),
         format!("open edges             {}", i.open_edges),
@@ -125,8 +143,12 @@ fn text(i: &InfoJson) -> String {
         format!("duplicate triangles    {}", i.duplicate_triangles),
         format!("winding                {winding}"),
         format!(
-            "edge length            min {:.4}  mean {:.4} ± {:.4}  max {:.4} mm ({} edges)",
-            e.min, e.mean, e.std, e.max, e.count
+            "edge length            min {}  mean {} ± {}  max {} mm ({} edges)",
+            fmt_mm(e.min),
+            fmt_mm(e.mean),
+            fmt_mm(e.std),
+            fmt_mm(e.max),
+            e.count
         ),
         format!(
             "angles                 min {:.2}°  1st percentile {:.2}°  max {:.2}°",

@@ -9,6 +9,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use serde::Serialize;
+use solidtex_pipeline::stages::texture::scale_checks;
 use solidtex_pipeline::{
     MeshEstimate, MeshSummary, Pipeline, Plan, RunReport, StageEstimate, apply_override, parse_json,
 };
@@ -154,8 +155,11 @@ pub fn execute(config: &RunConfig, plan: &Plan, mesh: Mesh) -> Result<Outcome> {
 }
 
 /// Once the input is known, before any work: refuses a plan that needs more memory than the
-/// machine has, and prints the warnings about memory and about a part far from the origin,
-/// keeping them with the plan's warnings for the report.
+/// machine has or a texture its mesh cannot carry (the texture stages' scale checks on the
+/// plan's estimates), and prints the warnings about memory, about a part far from the origin and
+/// the scale checks', keeping the first two with the plan's warnings for the report (the texture
+/// stage reports its scale warnings itself, measured on its mesh). Scale warnings the one-command
+/// path's choices printed already are not printed again.
 pub fn warn_before_running(
     plan: &mut Plan,
     input: &MeshEstimate,
@@ -163,19 +167,39 @@ pub fn warn_before_running(
     config: &RunConfig,
 ) -> Result<()> {
     let label = config.pipeline.label();
+    let scale = scale_checks(plan, input, estimates)
+        .map_err(|e| super::texture::refusal_error(e, config))?;
     let memory = match Memory::of_this_machine() {
         Some(m) => memory::check(estimates, m).with_context(|| format!("pipeline {label}"))?,
         None => None,
     };
+    let said: Vec<&str> = config
+        .choices
+        .as_ref()
+        .and_then(|c| c["warnings"].as_array())
+        .into_iter()
+        .flatten()
+        .filter_map(|w| w.as_str())
+        .collect();
+    let quiet = config.verbosity == Verbosity::Quiet;
     for w in plan
         .precision_warning(input, estimates)
         .into_iter()
         .chain(memory)
     {
-        if config.verbosity != Verbosity::Quiet {
+        if !quiet {
             ui::warning(&format!("pipeline {label}: {w}"));
         }
         plan.push_warning(w);
+    }
+    // Printed, not kept: the stage reports the same checks on the mesh it measures.
+    for w in scale {
+        let repeated = said
+            .iter()
+            .any(|s| w.message.strip_prefix("`texture`: ") == Some(*s));
+        if !quiet && !repeated {
+            ui::warning(&format!("pipeline {label}: {w}"));
+        }
     }
     Ok(())
 }

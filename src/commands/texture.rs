@@ -8,6 +8,7 @@
 use anyhow::{Context, Result, bail};
 use solidtex_mesh::Mesh;
 use solidtex_pipeline::auto::{AutoChoice, texture_pipeline};
+use solidtex_pipeline::stages::texture::scale::{self, Refusal};
 use solidtex_pipeline::{
     Budget, MAX_RUNNABLE_TRIANGLES, MeshEstimate, Pipeline, PipelineError, Plan,
 };
@@ -26,11 +27,16 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
     }
     let pattern = args.pattern_json()?;
     let auto = args.auto_params()?;
-    let (doc, choice) = texture_pipeline(&pattern, &auto)
-        .map_err(|e| {
+    let (doc, choice) = match texture_pipeline(&pattern, &auto) {
+        Ok(built) => built,
+        // Before the mesh is read: the planned edge length cannot carry the pattern.
+        Err(PipelineError::Refused { refusal, .. }) => {
+            bail!(refusal_in_flags(&refusal, &args.input))
+        }
+        Err(e) => {
             let missing = e.to_string().contains("missing field");
             let error = anyhow::Error::new(e);
-            if missing && args.pattern_json.is_some() {
+            let error = if missing && args.pattern_json.is_some() {
                 // The flags' defaults apply to --pattern only.
                 error.context(
                     "--pattern-json takes the whole pattern, every required field included \
@@ -38,9 +44,10 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
                 )
             } else {
                 error
-            }
-        })
-        .context("cannot build the pipeline")?;
+            };
+            return Err(error.context("cannot build the pipeline"));
+        }
+    };
     let text = serde_json::to_string_pretty(&doc)? + "\n";
     // The same parser and validation as `solidtex run`, so the printed JSON is what runs.
     let mut plan = Pipeline::from_value(doc)
@@ -141,6 +148,58 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         ));
     }
     execute(&config, &plan, mesh)
+}
+
+/// The scale checks' refusal before any work (`run` and `texture`): in the one-command path's
+/// terms (its flags) when it comes from there, else with the stage path and the override that
+/// forces it.
+pub fn refusal_error(e: PipelineError, config: &RunConfig) -> anyhow::Error {
+    let label = config.pipeline.label();
+    match e {
+        PipelineError::Refused { refusal, .. } if config.choices.is_some() => {
+            anyhow::anyhow!(refusal_in_flags(&refusal, &config.input))
+        }
+        PipelineError::Refused { ref path, .. } => anyhow::anyhow!(
+            "pipeline {label}: {e} (`--set {path}.force=true` forces it); nothing run, nothing \
+             written to {}",
+            config.output.display()
+        ),
+        e => anyhow::Error::new(e).context(format!("pipeline {label}")),
+    }
+}
+
+/// A refusal of the scale checks with the flags that change it: `--size`, `--height`,
+/// `--edge-length`, `--force`.
+fn refusal_in_flags(refusal: &Refusal, input: &std::path::Path) -> String {
+    let mm = solidtex_pipeline::auto::mm;
+    let advice = match *refusal {
+        Refusal::UnderSampled {
+            smallest_feature: s,
+            edge_length: l,
+            ..
+        } => format!(
+            "use a larger --size ({:.1}× or more for a resolved texture), or a finer \
+             --edge-length ({} mm, slow, and the process may not print it)",
+            l / (scale::EDGE_PER_FEATURE * s),
+            mm(scale::EDGE_PER_FEATURE * s)
+        ),
+        Refusal::Steep {
+            smallest_feature: s,
+            ..
+        } => format!(
+            "use a smaller --height (at most {} mm) or a larger --size",
+            mm(scale::WARN_RELIEF_PER_FEATURE * s)
+        ),
+        Refusal::ReliefOverPart { middle_side, .. } => format!(
+            "use a smaller --height (at most {} mm), or scale the part to millimetres first",
+            mm(scale::WARN_RELIEF_PER_PART * middle_side)
+        ),
+    };
+    format!(
+        "refusing to texture {}: {}; {advice}, or --force to texture it anyway; nothing written",
+        display_name(input),
+        refusal.problem()
+    )
 }
 
 /// `1234567` → `1.23 M`, `12345` → `12.3 k`.

@@ -1,6 +1,7 @@
 //! Integration tests of the `solidtex` binary, one module per topic. The binary is the one cargo
 //! built for this test run (`CARGO_BIN_EXE_solidtex`), run from the repository root.
 
+mod absurd_input;
 mod docs;
 mod errors;
 mod help;
@@ -9,6 +10,7 @@ mod pipelines;
 mod preview;
 mod ranges;
 mod regression;
+mod scale_checks;
 mod streams_paths;
 mod study;
 mod support;

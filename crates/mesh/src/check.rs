@@ -2,15 +2,20 @@
 //!
 //! A mesh is **print-ready** when all of these hold:
 //! - it has at least one triangle, every index is in range and every position is finite;
+//! - it is at most [`crate::extent::MAX_EXTENT_MM`] across (a larger one is a corrupt
+//!   coordinate or the wrong units: [`crate::extent`]);
 //! - watertight: every edge is used by exactly two triangles;
 //! - vertex-manifold: every vertex has a single fan of triangles;
 //! - consistently oriented: the two triangles on every edge wind oppositely;
-//! - outward: the total signed volume is positive beyond rounding, and every shell faces the
-//!   way its nesting asks (`crate::nesting`: inner shells of hollow parts are legitimately
-//!   negative, but a shell that no other contains, or one inside a cavity, must be positive —
-//!   the rule `repair` orients by);
+//! - outward: the total signed volume is positive beyond rounding (beyond its error bound and
+//!   1e-9 of the tetrahedra's absolute sum: [`crate::SignedVolume::zero_band`]), and every
+//!   shell faces the way its nesting asks (`crate::nesting`: inner shells of hollow parts are
+//!   legitimately negative, but a shell that no other contains, or one inside a cavity, must be
+//!   positive — the rule `repair` orients by);
 //! - no degenerate triangle (repeated vertex index or exactly zero area) and no duplicate;
-//! - no self-intersection in the exact sense of [`crate::intersect`] (when enabled).
+//! - no self-intersection in the exact sense of [`crate::intersect`] (when enabled). Pairs are
+//!   counted, not stored, and the count stops at [`MAX_COUNTED_PAIRS`] (a triangle soup has
+//!   millions: the scan would be quadratic), reported as "at least".
 //!
 //! Each failed condition adds a human-readable reason naming the first offending place.
 
@@ -19,12 +24,18 @@ use serde::{Deserialize, Serialize};
 
 use crate::adjacency::EdgeTable;
 use crate::bvh::TriangleBvh;
-use crate::intersect::self_intersections_with_edges;
+use crate::extent::{fmt_coords, implausible_extent};
+use crate::intersect::self_intersection_summary;
 use crate::nesting::{ShellProbe, nesting_depths, winding_number};
 use crate::params::{InvalidParam, Validate};
 use crate::topology::{Topology, analyze_with};
 use crate::{Mesh, Vec3};
 use glam::DVec3;
+
+/// The self-intersection scan stops once it has found this many pairs: enough to say the mesh is
+/// broken, and a bounded cost (about a CPU second on a triangle soup, whose pairs grow with
+/// the square of its size).
+pub const MAX_COUNTED_PAIRS: usize = 1_000_000;
 
 /// Parameters of the `check` stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -92,12 +103,21 @@ pub struct CheckReport {
     pub degenerate: usize,
     /// Duplicate triangles.
     pub duplicate: usize,
-    /// Intersecting triangle pairs (`None` when not tested).
+    /// Intersecting triangle pairs (`None` when not tested); when
+    /// `self_intersecting_pairs_capped`, [`MAX_COUNTED_PAIRS`] (there are at least that many).
     pub self_intersecting_pairs: Option<usize>,
-    /// Distinct triangles in intersecting pairs (`None` when not tested).
+    /// The count stopped at [`MAX_COUNTED_PAIRS`]. In the JSON only when `true`.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub self_intersecting_pairs_capped: bool,
+    /// Distinct triangles in intersecting pairs (`None` when not tested, or when the count was
+    /// capped: a stopped parallel scan sees a different subset each run).
     pub self_intersecting_triangles: Option<usize>,
-    /// The first intersecting pair, if any.
+    /// The first intersecting pair (lexicographically smallest), if any.
     pub first_self_intersection: Option<[u32; 2]>,
+    /// The mesh is larger than [`crate::extent::MAX_EXTENT_MM`]: corrupt coordinates or the
+    /// wrong units. In the JSON only when `true`.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub implausible_extent: bool,
     /// Vertices with a NaN or infinite coordinate.
     pub non_finite_vertices: usize,
     /// Triangle indices pointing past the vertex array.
@@ -157,8 +177,15 @@ pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
         },
         || want_bvh.then(|| TriangleBvh::build_morton(mesh)),
     );
-    r.volume = mesh.signed_volume();
-    fill_from_topology(&mut r, &topo, mesh);
+    if let Some(e) = implausible_extent(mesh) {
+        r.implausible_extent = true;
+        r.reasons.push(e.to_string());
+    }
+    let volume = mesh.signed_volume_bounded();
+    r.volume = volume.volume;
+    // Zero within rounding is not positive: two equal shells, one inside-out, sum to ~1e-12.
+    r.outward = r.volume > volume.zero_band();
+    fill_from_topology(&mut r, &topo, mesh, volume.zero_band());
     if topo.watertight && topo.consistently_oriented && topo.components > 1 {
         for reason in inside_out_shells(mesh, &topo) {
             r.outward = false;
@@ -166,21 +193,33 @@ pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
         }
     }
     if let Some(bvh) = bvh {
-        let pairs = self_intersections_with_edges(mesh, &bvh, &edges);
-        let mut tris: Vec<u32> = pairs.iter().flatten().copied().collect();
-        tris.sort_unstable();
-        tris.dedup();
-        r.self_intersecting_pairs = Some(pairs.len());
-        r.self_intersecting_triangles = Some(tris.len());
-        r.first_self_intersection = pairs.first().copied();
-        if let Some(&[i, j]) = pairs.first() {
-            let c = mesh.corners(i as usize);
-            r.reasons.push(format!(
-                "{} self-intersecting triangle pairs ({} triangles; first: triangles {i} and {j} near {})",
-                pairs.len(),
-                tris.len(),
-                fmt_point((c[0] + c[1] + c[2]) / 3.0)
-            ));
+        let s = self_intersection_summary(mesh, &bvh, &edges, MAX_COUNTED_PAIRS);
+        r.self_intersecting_pairs = Some(s.pairs);
+        r.self_intersecting_pairs_capped = s.capped;
+        r.self_intersecting_triangles = s.triangles;
+        r.first_self_intersection = s.first;
+        if s.pairs > 0 {
+            let count = match s.triangles {
+                Some(t) => format!(
+                    "{} self-intersecting triangle pairs ({t} triangles",
+                    s.pairs
+                ),
+                None => format!(
+                    "at least {} self-intersecting triangle pairs (counting stopped there",
+                    s.pairs
+                ),
+            };
+            let first = s
+                .first
+                .map(|[i, j]| {
+                    let c = mesh.corners(i as usize);
+                    format!(
+                        "; first: triangles {i} and {j} near {}",
+                        fmt_point((c[0] + c[1] + c[2]) / 3.0)
+                    )
+                })
+                .unwrap_or_default();
+            r.reasons.push(format!("{count}{first})"));
         }
     }
     r.print_ready = r.reasons.is_empty();
@@ -240,21 +279,18 @@ fn inside_out_shells(mesh: &Mesh, topo: &Topology) -> Vec<String> {
 }
 
 fn fmt_point(p: Vec3) -> String {
-    format!("({:.4}, {:.4}, {:.4})", p.x, p.y, p.z)
+    fmt_coords(p)
 }
 
 fn at_vertex(mesh: &Mesh, v: u32) -> String {
     format!("vertex {v} {}", fmt_point(mesh.positions[v as usize]))
 }
 
-fn fill_from_topology(r: &mut CheckReport, t: &Topology, mesh: &Mesh) {
+fn fill_from_topology(r: &mut CheckReport, t: &Topology, mesh: &Mesh, zero_band: f64) {
     r.watertight = t.watertight;
     r.edge_manifold = t.edge_manifold;
     r.vertex_manifold = t.vertex_manifold;
     r.consistently_oriented = t.consistently_oriented;
-    // Zero within rounding is not positive: two equal shells, one inside-out, sum to ~1e-12.
-    let bbox = mesh.bounding_box().size().as_dvec3();
-    r.outward = r.volume > 1e-9 * bbox.x * bbox.y * bbox.z;
     r.negative_volume_components = t
         .component_info
         .iter()
@@ -301,10 +337,20 @@ fn fill_from_topology(r: &mut CheckReport, t: &Topology, mesh: &Mesh) {
         ));
     }
     if !r.outward {
-        r.reasons.push(format!(
-            "signed volume {:.6} mm³ is not positive: the mesh is inside-out",
-            r.volume
-        ));
+        // Six decimals as always; a 1e32 volume (corrupt coordinates) in scientific notation.
+        let v = if r.volume.abs() < 1e9 {
+            format!("{:.6}", r.volume)
+        } else {
+            format!("{:.3e}", r.volume)
+        };
+        r.reasons.push(if r.volume < -zero_band {
+            format!("signed volume {v} mm³ is not positive: the mesh is inside-out")
+        } else {
+            format!(
+                "signed volume {v} mm³ is zero within rounding (|volume| ≤ {zero_band:.1e} \
+                 mm³): the mesh encloses nothing, or shells of opposite orientation cancel"
+            )
+        });
     }
     if t.degenerate_triangles > 0 {
         let f = t.first.degenerate_triangle.unwrap_or(0);

@@ -32,7 +32,7 @@
 //! CAD faces as cheap as curved regions. The result is exactly the set of pairs `(i, j)` for
 //! which [`triangles_intersect`] holds (tested against the O(n²) brute force).
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
 use glam::{Vec3, Vec3A};
 use obvhs::aabb::Aabb as BAabb;
@@ -266,7 +266,18 @@ pub fn self_intersections_with_edges(
     bvh: &TriangleBvh,
     edges: &EdgeTable,
 ) -> Vec<[u32; 2]> {
-    let (mut pairs, _) = scan(mesh, bvh, edges, usize::MAX, true);
+    let (mut pairs, _) = scan(
+        mesh,
+        bvh,
+        edges,
+        usize::MAX,
+        Vec::new,
+        |out: &mut Vec<[u32; 2]>, pair| out.push(pair),
+        |mut a, mut b| {
+            a.append(&mut b);
+            a
+        },
+    );
     pairs.par_sort_unstable();
     pairs
 }
@@ -274,14 +285,137 @@ pub fn self_intersections_with_edges(
 /// Number of intersecting pairs, stopping early once `limit` pairs are found (then the result is
 /// at least `limit`, not an exact count). `None` counts all.
 pub fn count_self_intersections(mesh: &Mesh, bvh: &TriangleBvh, limit: Option<usize>) -> usize {
+    let no_state = || ();
     scan(
         mesh,
         bvh,
         &EdgeTable::build(mesh),
         limit.unwrap_or(usize::MAX),
-        false,
+        no_state,
+        |_, _| {},
+        |_, _| {},
     )
     .1
+}
+
+/// What [`self_intersection_summary`] found: counts instead of the pairs, so its memory is
+/// linear in the mesh whatever the number of pairs (a triangle soup has millions).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SelfIntersectionSummary {
+    /// Intersecting pairs; exactly `limit` when `capped` (there are at least that many).
+    pub pairs: usize,
+    /// The scan stopped at the limit: `pairs` is a lower bound and `triangles` is unknown.
+    pub capped: bool,
+    /// Distinct triangles in intersecting pairs (`None` when `capped`: which pairs a stopped
+    /// parallel scan saw depends on the thread timing, so no count of it is reproducible).
+    pub triangles: Option<usize>,
+    /// The smallest intersecting pair `[i, j]` (`i < j`, lexicographic), the first of
+    /// [`self_intersections`]; found by a separate ordered search when `capped`.
+    pub first: Option<[u32; 2]>,
+}
+
+/// Counts the intersecting pairs (the pairs of [`self_intersections_with_edges`]), the triangles
+/// in them and the smallest pair, without storing the pairs; stops once `limit` pairs are found.
+/// Every reported number is the same on every run (see [`SelfIntersectionSummary`]).
+pub fn self_intersection_summary(
+    mesh: &Mesh,
+    bvh: &TriangleBvh,
+    edges: &EdgeTable,
+    limit: usize,
+) -> SelfIntersectionSummary {
+    // One bit per triangle, set from any thread.
+    let bits: Vec<AtomicU64> = (0..mesh.triangles.len().div_ceil(64))
+        .map(|_| AtomicU64::new(0))
+        .collect();
+    let mark = |t: u32| {
+        bits[t as usize / 64].fetch_or(1 << (t % 64), Ordering::Relaxed);
+    };
+    let min_pair = |a: Option<[u32; 2]>, b: Option<[u32; 2]>| match (a, b) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    };
+    let (first, found) = scan(
+        mesh,
+        bvh,
+        edges,
+        limit,
+        || None,
+        |first: &mut Option<[u32; 2]>, pair| {
+            mark(pair[0]);
+            mark(pair[1]);
+            *first = min_pair(*first, Some(pair));
+        },
+        min_pair,
+    );
+    if found >= limit {
+        return SelfIntersectionSummary {
+            pairs: limit,
+            capped: true,
+            triangles: None,
+            first: first_self_intersection(mesh, bvh),
+        };
+    }
+    let triangles = bits
+        .iter()
+        .map(|w| w.load(Ordering::Relaxed).count_ones() as usize)
+        .sum();
+    SelfIntersectionSummary {
+        pairs: found,
+        capped: false,
+        triangles: Some(triangles),
+        first,
+    }
+}
+
+/// The smallest intersecting pair `[i, j]` (`i < j`): the first triangle `i` that intersects
+/// anything, with its smallest partner. Triangles are searched in index order, in blocks that
+/// double in size, keeping only each triangle's smallest partner: as cheap as the prefix of the
+/// mesh before `i`, whatever the number of pairs after it.
+pub fn first_self_intersection(mesh: &Mesh, bvh: &TriangleBvh) -> Option<[u32; 2]> {
+    let n = mesh.triangles.len() as u32;
+    let (mut start, mut size) = (0u32, 64u32);
+    while start < n {
+        let end = start.saturating_add(size).min(n);
+        // No triangle before `start` intersects anything, so a partner of `t` is after it.
+        let hit = (start..end)
+            .into_par_iter()
+            .filter_map(|t| smallest_partner(mesh, bvh, t).map(|u| [t, u]))
+            .min();
+        if hit.is_some() {
+            return hit;
+        }
+        (start, size) = (end, size.saturating_mul(2));
+    }
+    None
+}
+
+/// The smallest triangle index that intersects triangle `t`, if any.
+fn smallest_partner(mesh: &Mesh, bvh: &TriangleBvh, t: u32) -> Option<u32> {
+    let c0 = mesh.corners(t as usize);
+    if collinear(c0[0], c0[1], c0[2]) {
+        return None;
+    }
+    let ids0 = mesh.triangles[t as usize];
+    let (lo, hi) = triangle_aabb(&c0);
+    let q = BAabb::new(Vec3A::from(lo), Vec3A::from(hi));
+    let mut best: Option<u32> = None;
+    bvh.for_each_leaf_overlapping(&q, |first, count| {
+        for s in first..first + count {
+            let u = bvh.triangle_of_slot(s);
+            if u == t || best.is_some_and(|b| b <= u) {
+                continue;
+            }
+            let c1 = bvh.slot_corners(s);
+            let (lo1, hi1) = triangle_aabb(c1);
+            if !(lo1.cmple(hi).all() && hi1.cmpge(lo).all()) || collinear(c1[0], c1[1], c1[2]) {
+                continue;
+            }
+            if intersect_nondegenerate(&c0, ids0, c1, mesh.triangles[u as usize], false) {
+                best = Some(u);
+            }
+        }
+    });
+    best
 }
 
 /// The intersecting pairs `[i, j]` (`i < j`, sorted, each once) that involve at least one of
@@ -402,15 +536,19 @@ fn flat_pair_intersects(
 
 /// The pair scan over BVH leaves: each leaf queries the tree with its box and tests its
 /// triangles against those of overlapping leaves at or after it in slot order, so every pair is
-/// seen once. Returns the pairs (unsorted; empty unless `keep`) and their number; stops early
-/// once `limit` pairs are found.
-fn scan(
+/// seen once. Each intersecting pair `[i, j]` (`i < j`, original indices) goes to `hit` on a
+/// per-task state (made by `init`, combined by `merge`). Returns the combined state and the
+/// number of pairs; stops early once `limit` pairs are found (the count is then at least
+/// `limit`, and which pairs were seen depends on the thread timing).
+fn scan<S: Send>(
     mesh: &Mesh,
     bvh: &TriangleBvh,
     edges: &EdgeTable,
     limit: usize,
-    keep: bool,
-) -> (Vec<[u32; 2]>, usize) {
+    init: impl Fn() -> S + Sync + Send,
+    hit: impl Fn(&mut S, [u32; 2]) + Sync + Send,
+    merge: impl Fn(S, S) -> S + Sync + Send,
+) -> (S, usize) {
     let slots = bvh.slot_triangles();
     let patch = flat_patches(mesh, edges);
     // Per-slot data in slot order: vertex ids (u32::MAX marks zero-area triangles, skipped), the
@@ -446,12 +584,13 @@ fn scan(
         .collect();
     let total = AtomicUsize::new(0);
     let tasks = bvh.self_join_tasks(4 * 64 * rayon::current_num_threads());
-    let pairs = tasks
+    let state = tasks
         .par_iter()
-        .fold(Vec::new, |mut out, &(a, b)| {
-            let mut n = 0;
+        .fold(&init, |mut state, &(a, b)| {
             let stop = || total.load(Ordering::Relaxed) >= limit;
             bvh.self_join(a, b, stop, |first0, count0, first1, count1| {
+                // Hits are added per leaf pair (not per task) so that `stop` sees them soon.
+                let mut n = 0;
                 for s0 in first0..first0 + count0 {
                     let i0 = ids[s0 as usize];
                     if i0.ids[0] == u32::MAX {
@@ -467,28 +606,25 @@ fn scan(
                             continue;
                         }
                         let (c0, c1) = (bvh.slot_corners(s0), bvh.slot_corners(s1));
-                        let hit = if i0.patch == i1.patch {
+                        let is_hit = if i0.patch == i1.patch {
                             let proj = Projection::ALL[i0.proj as usize];
                             flat_pair_intersects(proj, c0, i0.ids, i0.orient, c1, i1.ids, i1.orient)
                         } else {
                             intersect_nondegenerate(c0, i0.ids, c1, i1.ids, false)
                         };
-                        if hit {
+                        if is_hit {
                             let (a, b) = (slots[s0 as usize], slots[s1 as usize]);
                             n += 1;
-                            if keep {
-                                out.push([a.min(b), a.max(b)]);
-                            }
+                            hit(&mut state, [a.min(b), a.max(b)]);
                         }
                     }
                 }
+                if n > 0 {
+                    total.fetch_add(n, Ordering::Relaxed);
+                }
             });
-            total.fetch_add(n, Ordering::Relaxed);
-            out
+            state
         })
-        .reduce(Vec::new, |mut a, mut b| {
-            a.append(&mut b);
-            a
-        });
-    (pairs, total.into_inner())
+        .reduce(&init, &merge);
+    (state, total.into_inner())
 }

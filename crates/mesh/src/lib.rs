@@ -23,6 +23,8 @@
 //! - [`intersect`]: exact triangle–triangle intersection and the parallel mesh
 //!   self-intersection query.
 //! - [`check`](mod@check): the print-readiness verdict with reasons (`solidtex check`).
+//! - [`extent`]: coordinates no printer can mean (a corrupt vertex, wrong units), named the
+//!   same way by `check`, `repair` and `info`.
 //! - [`bench`]: CPU-time and per-phase timing helpers for the benchmark binaries.
 //! - [`order`]: spatially coherent triangle and vertex order (Morton curve), for output
 //!   formats that compress.
@@ -50,6 +52,7 @@ pub mod atomic_file;
 pub mod bench;
 pub mod bvh;
 pub mod check;
+pub mod extent;
 pub mod hausdorff;
 pub mod intersect;
 pub mod mesh;
@@ -65,7 +68,7 @@ pub mod triangle;
 
 pub use bvh::TriangleBvh;
 pub use check::{CheckParams, CheckReport, check};
-pub use mesh::{Aabb, Mesh};
+pub use mesh::{Aabb, Mesh, SignedVolume};
 pub use progress::{NoProgress, Progress};
 
 /// Re-export of the vector type used for positions, so downstream crates agree on one glam.

@@ -20,6 +20,27 @@ pub struct Mesh {
     pub triangles: Vec<[u32; 3]>,
 }
 
+/// A signed volume with the scale its sign is judged against ([`Mesh::signed_volume_bounded`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SignedVolume {
+    /// Signed volume in mm³, as [`Mesh::signed_volume`].
+    pub volume: f64,
+    /// Sum of the tetrahedra's absolute volumes (from the same origin), mm³: at least
+    /// `|volume|`, and equal to it for a convex part.
+    pub absolute: f64,
+    /// Bound on the `f64` rounding error of `volume`, mm³: a `volume` within it has no
+    /// trustworthy sign (terms of 1e61 cancelling to "-0.000000").
+    pub error_bound: f64,
+}
+
+impl SignedVolume {
+    /// Below this it is zero: two equal shells, one inside-out, sum to ~1e-12 of rounding; the
+    /// larger of the rounding bound and 1e-9 of `absolute`.
+    pub fn zero_band(&self) -> f64 {
+        self.error_bound.max(1e-9 * self.absolute)
+    }
+}
+
 /// An axis-aligned bounding box.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Aabb {
@@ -153,14 +174,54 @@ impl Mesh {
     /// Signed enclosed volume in mm³ (divergence theorem, `f64`), positive for a closed mesh
     /// whose triangles face outwards. Meaningful only for closed meshes.
     pub fn signed_volume(&self) -> f64 {
-        // Relative to the bounding-box centre, to keep the sum well-conditioned far from origin.
-        let o = self.bounding_box().center().as_dvec3();
+        let o = self.volume_origin();
         (0..self.triangles.len())
             .map(|t| {
                 let [a, b, c] = self.corners_f64(t).map(|p| p - o);
                 a.dot(b.cross(c)) / 6.0
             })
             .sum()
+    }
+
+    /// [`Self::signed_volume`] (the same value, bit for bit) with what it takes to trust its
+    /// sign; see [`SignedVolume`].
+    pub fn signed_volume_bounded(&self) -> SignedVolume {
+        let o = self.volume_origin();
+        let (mut volume, mut absolute, mut magnitude) = (0.0, 0.0, 0.0);
+        for t in 0..self.triangles.len() {
+            let [a, b, c] = self.corners_f64(t).map(|p| p - o);
+            let term = a.dot(b.cross(c)) / 6.0;
+            volume += term;
+            absolute += term.abs();
+            // The determinant's terms before they cancel: what its rounding is relative to.
+            let (a, b, c) = (a.abs(), b.abs(), c.abs());
+            magnitude += a.dot(DVec3::new(
+                b.y * c.z + b.z * c.y,
+                b.z * c.x + b.x * c.z,
+                b.x * c.y + b.y * c.x,
+            )) / 6.0;
+        }
+        // Each determinant is off by at most ~4 ulp of its terms, the running sum by n ulp.
+        let n = self.triangles.len() as f64;
+        SignedVolume {
+            volume,
+            absolute,
+            error_bound: (n + 4.0) * f64::EPSILON * magnitude,
+        }
+    }
+
+    /// The origin of the volume sums (here and in the topology's per-shell volumes): the
+    /// bounding-box centre keeps them well-conditioned far from the coordinate origin; for a
+    /// box larger than any part ([`crate::extent::MAX_EXTENT_MM`]: a corrupt vertex at 1e30) its
+    /// centre is far from every vertex and cancellation would decide the sign, so a median
+    /// vertex position is used instead.
+    pub fn volume_origin(&self) -> DVec3 {
+        let b = self.bounding_box();
+        if f64::from(b.size().max_element()) > crate::extent::MAX_EXTENT_MM {
+            crate::extent::robust_centre(self).as_dvec3()
+        } else {
+            b.center().as_dvec3()
+        }
     }
 
     /// Applies `f` to every position.

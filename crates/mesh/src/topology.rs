@@ -234,7 +234,7 @@ fn component_details(
     // Per component: non-manifold edges, and any defect that makes the genus meaningless.
     let mut non_manifold = vec![0usize; n];
     let mut bad = vec![false; n];
-    let o = mesh.bounding_box().center().as_dvec3();
+    let o = mesh.volume_origin();
     for (t, &l) in comps.triangle_label.iter().enumerate() {
         if (l as usize) < n {
             let c = &mut info[l as usize];

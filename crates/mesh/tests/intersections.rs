@@ -4,8 +4,10 @@
 mod common;
 
 use proptest::prelude::*;
+use solidtex_mesh::adjacency::EdgeTable;
 use solidtex_mesh::intersect::{
-    count_self_intersections, mesh_triangles_intersect, self_intersections,
+    SelfIntersectionSummary, count_self_intersections, first_self_intersection,
+    mesh_triangles_intersect, self_intersection_summary, self_intersections,
     self_intersections_among, triangles_intersect,
 };
 use solidtex_mesh::predicates::collinear;
@@ -232,6 +234,7 @@ proptest! {
         let bvh = TriangleBvh::build(&m);
         let all: Vec<u32> = (0..m.triangles.len() as u32).collect();
         prop_assert_eq!(self_intersections_among(&m, &bvh, &all), brute_force(&m));
+        summary_matches_pairs(&m, &brute_force(&m));
     }
 
     #[test]
@@ -244,5 +247,67 @@ proptest! {
         let triangles: Vec<[u32; 3]> = tris.iter().map(|&(a, b, c)| [a % n, b % n, c % n]).collect();
         let m = Mesh::new(pts, triangles);
         prop_assert_eq!(self_intersections(&m), brute_force(&m));
+        summary_matches_pairs(&m, &brute_force(&m));
     }
+}
+
+/// The summary's counts and first pair are those of the full pair list, exactly below the limit
+/// and as "at least `limit`" at or above it.
+fn summary_matches_pairs(m: &Mesh, pairs: &[[u32; 2]]) {
+    let bvh = TriangleBvh::build(m);
+    let edges = EdgeTable::build(m);
+    let mut tris: Vec<u32> = pairs.iter().flatten().copied().collect();
+    tris.sort_unstable();
+    tris.dedup();
+    let exact = SelfIntersectionSummary {
+        pairs: pairs.len(),
+        capped: false,
+        triangles: Some(tris.len()),
+        first: pairs.first().copied(),
+    };
+    assert_eq!(
+        self_intersection_summary(m, &bvh, &edges, usize::MAX),
+        exact
+    );
+    assert_eq!(first_self_intersection(m, &bvh), pairs.first().copied());
+    if let Some(limit) = pairs.len().checked_sub(1).filter(|&l| l > 0) {
+        let capped = SelfIntersectionSummary {
+            pairs: limit,
+            capped: true,
+            triangles: None,
+            first: pairs.first().copied(),
+        };
+        assert_eq!(self_intersection_summary(m, &bvh, &edges, limit), capped);
+    }
+}
+
+#[test]
+fn a_large_soup_is_counted_up_to_the_limit() {
+    // 1500 random triangles in a 10 mm box (what a corrupt file looks like): ~3·10⁵ pairs.
+    let mut seed = 12345u64;
+    let mut next = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 40) as f32 / (1u64 << 24) as f32 * 10.0
+    };
+    let positions: Vec<Vec3> = (0..4500)
+        .map(|_| Vec3::new(next(), next(), next()))
+        .collect();
+    let triangles = (0..1500u32)
+        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+        .collect();
+    let m = Mesh::new(positions, triangles);
+    let pairs = self_intersections(&m);
+    assert!(pairs.len() > 20_000, "{}", pairs.len());
+    summary_matches_pairs(&m, &pairs);
+    let (bvh, edges) = (TriangleBvh::build(&m), EdgeTable::build(&m));
+    let limit = 1000;
+    let runs: Vec<_> = (0..3)
+        .map(|_| self_intersection_summary(&m, &bvh, &edges, limit))
+        .collect();
+    assert!(runs.iter().all(|r| *r == runs[0]));
+    assert_eq!(runs[0].pairs, limit);
+    assert!(runs[0].capped);
+    assert_eq!(runs[0].first, pairs.first().copied());
 }

@@ -9,7 +9,7 @@ use proptest::prelude::*;
 use solidtex_mesh::adjacency::{EdgeTable, components, vertex_fans};
 use solidtex_mesh::stats::{angle_stats, edge_length_stats};
 use solidtex_mesh::topology::analyze;
-use solidtex_mesh::{CheckParams, Mesh, Vec3, check, primitives};
+use solidtex_mesh::{CheckParams, Mesh, TriangleBvh, Vec3, check, primitives};
 
 #[test]
 fn good_primitives_are_print_ready() {
@@ -370,4 +370,107 @@ fn a_shell_facing_inwards_is_refused_unless_it_is_a_cavity() {
         "{:?}",
         r.reasons
     );
+}
+
+/// One corrupt vertex at 1e30 (a broken exporter): the check names it and keeps the volume's
+/// sign (from an origin among the vertices, not the centre of the 1e30 box: there the terms of
+/// 1e61 cancelled to "-0.000000 mm³ ... inside-out"). The same cube scaled by 1e28 is called
+/// too large for any printer.
+#[test]
+fn a_corrupt_far_vertex_is_named_not_called_inside_out() {
+    let mut m = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 1);
+    let v = m
+        .positions
+        .iter()
+        .position(|&p| p == Vec3::splat(20.0))
+        .unwrap();
+    m.positions[v] = Vec3::splat(1e30);
+    let r = check(&m, &CheckParams::default());
+    assert!(!r.print_ready && r.implausible_extent);
+    assert!(r.outward && r.volume > 1e31, "{} {:?}", r.volume, r.reasons);
+    assert_eq!(r.reasons.len(), 1, "{:?}", r.reasons);
+    assert!(
+        r.reasons[0].starts_with(&format!(
+            "vertex {v} at (1.000e30, 1.000e30, 1.000e30) lies 1.000e30 mm from the rest of the part"
+        )),
+        "{:?}",
+        r.reasons
+    );
+    let v = m.signed_volume_bounded();
+    assert!(v.volume > v.zero_band() && v.volume == m.signed_volume());
+
+    let mut scaled = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 1);
+    scaled.transform_positions(|p| p * 5e28);
+    let r = check(&scaled, &CheckParams::default());
+    assert!(!r.print_ready && r.outward, "{:?}", r.reasons);
+    assert_eq!(r.reasons.len(), 1, "{:?}", r.reasons);
+    assert!(
+        r.reasons[0].starts_with("the part is 1.000e30 mm across, larger than any printer"),
+        "{:?}",
+        r.reasons
+    );
+    // 50 m is large but plausible.
+    scaled = primitives::box_mesh(Vec3::ZERO, Vec3::splat(50_000.0), 1);
+    assert!(check(&scaled, &CheckParams::default()).print_ready);
+}
+
+/// Two equal cubes, one inside-out: the total is zero within rounding and said so (not
+/// "inside-out", which would send the user to flip the whole mesh).
+#[test]
+fn a_volume_zero_within_rounding_is_called_zero() {
+    let a = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 2);
+    let mut b = a.clone();
+    b.transform_positions(|p| p + Vec3::new(30.0, 0.0, 0.0));
+    let r = check(&union(&[(a, false), (b, true)]), &CheckParams::default());
+    assert!(!r.outward && r.volume.abs() < 1e-6, "{}", r.volume);
+    assert!(
+        r.reasons
+            .iter()
+            .any(|s| s.contains("is zero within rounding")),
+        "{:?}",
+        r.reasons
+    );
+}
+
+/// A soup of 700 000 random small triangles has more than a million intersecting pairs: the
+/// count stops at the cap, said as "at least", with no triangle count (it would differ from run
+/// to run) and the same first pair as the full list.
+#[test]
+fn a_triangle_soup_is_counted_up_to_the_cap() {
+    use solidtex_mesh::check::MAX_COUNTED_PAIRS;
+    // Triangles of ~1 mm in a 6 mm box: about 3 pairs per triangle pair-candidate cell.
+    let mut seed = 7u64;
+    let mut next = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let n = 60_000u32;
+    let mut positions = Vec::new();
+    for _ in 0..n {
+        let c = Vec3::new(next(), next(), next()) * 6.0;
+        for _ in 0..3 {
+            positions.push(c + Vec3::new(next(), next(), next()) * 1.5);
+        }
+    }
+    let triangles = (0..n).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect();
+    let m = Mesh::new(positions, triangles);
+    let r = check(&m, &CheckParams::default());
+    assert_eq!(r.self_intersecting_pairs, Some(MAX_COUNTED_PAIRS));
+    assert!(r.self_intersecting_pairs_capped && r.self_intersecting_triangles.is_none());
+    let first = solidtex_mesh::intersect::first_self_intersection(&m, &TriangleBvh::build(&m));
+    assert_eq!(r.first_self_intersection, first);
+    let [i, j] = first.unwrap();
+    assert!(
+        r.reasons.iter().any(|s| s.starts_with(&format!(
+            "at least {MAX_COUNTED_PAIRS} self-intersecting triangle pairs (counting stopped \
+             there; first: triangles {i} and {j} near"
+        ))),
+        "{:?}",
+        r.reasons
+    );
+    let json = serde_json::to_value(&r).unwrap();
+    assert_eq!(json["self_intersecting_pairs_capped"], true);
+    assert!(json["self_intersecting_triangles"].is_null());
 }

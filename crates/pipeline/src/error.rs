@@ -47,6 +47,15 @@ pub enum PipelineError {
         /// The stage's `max_triangles`.
         limit: u64,
     },
+    /// A texture stage's scale checks refuse its pattern on the mesh the plan expects there
+    /// (before any work; the stage's `force` overrides).
+    #[error("{path} (texture): {refusal}")]
+    Refused {
+        /// JSON path of the texture stage (`stages[2]`), or `pattern` for the one-command path.
+        path: String,
+        /// What the checks refuse, with the figures.
+        refusal: solidtex_texture::scale::Refusal,
+    },
     /// The plan's estimate exceeds the triangle budget.
     #[error(
         "{path} ({stage}): estimated {triangles} triangles after this stage ({stl_mb:.0} MB as \
@@ -103,7 +112,8 @@ impl PipelineError {
         match self {
             PipelineError::Invalid { path, .. }
             | PipelineError::OverBudget { path, .. }
-            | PipelineError::OverStageLimit { path, .. } => Some(path),
+            | PipelineError::OverStageLimit { path, .. }
+            | PipelineError::Refused { path, .. } => Some(path),
             PipelineError::Syntax { .. } | PipelineError::Override { .. } => None,
         }
     }

@@ -310,7 +310,7 @@ pub fn closest_name<'a>(name: &str, names: &[&'a str]) -> Option<&'a str> {
 }
 
 fn unknown_stage_message(name: &str) -> String {
-    match closest_name(name, &Stage::NAMES) {
+    match closest_name(name, Stage::NAMES) {
         Some(c) => {
             format!(
                 "unknown stage `{name}` (did you mean `{c}`?); known stages: {}",

@@ -235,7 +235,8 @@ pub fn repair(
     Ok((out, report))
 }
 
-/// Indices in range and finite coordinates, before anything else looks at the mesh.
+/// Indices in range, finite coordinates and a plausible size, before anything else looks at the
+/// mesh.
 fn check_input(mesh: &Mesh) -> Result<(), RepairError> {
     let n = mesh.positions.len();
     for (triangle, t) in mesh.triangles.iter().enumerate() {
@@ -252,6 +253,9 @@ fn check_input(mesh: &Mesh) -> Result<(), RepairError> {
             vertex: v as u32,
             position: mesh.positions[v],
         });
+    }
+    if let Some(e) = solidtex_mesh::extent::implausible_extent(mesh) {
+        return Err(RepairError::ImplausibleExtent(e));
     }
     Ok(())
 }

@@ -127,6 +127,10 @@ pub enum RepairError {
     /// A vertex coordinate is NaN or infinite.
     #[error("vertex {vertex} has a non-finite position {position}")]
     NonFinite { vertex: u32, position: Vec3 },
+    /// The mesh is larger than any part (a corrupt coordinate or the wrong units): its
+    /// bounding box would also make the degeneracy tolerance blame sane triangles.
+    #[error("{0}")]
+    ImplausibleExtent(solidtex_mesh::extent::ImplausibleExtent),
     /// More than two triangles share an edge: splitting it would leave coincident vertices
     /// that any checker welds back, so it is refused.
     #[error(

@@ -185,6 +185,33 @@ fn bowtie_vertex_is_refused() {
     assert!(err.to_string().contains("[20, 20, 20]"), "{err}");
 }
 
+/// One corner of the 20 mm cube at 1e30 (a corrupt coordinate): refused with the vertex named,
+/// not "degenerate triangle ... [0, 0, 20]" (the tolerance relative to the 1e30 box called the
+/// 20 mm triangles degenerate).
+#[test]
+fn a_corrupt_far_vertex_is_refused_with_its_name() {
+    let mut m = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 1);
+    let v = m
+        .positions
+        .iter()
+        .position(|&p| p == Vec3::splat(20.0))
+        .unwrap();
+    m.positions[v] = Vec3::splat(1e30);
+    let err = run(&m).unwrap_err();
+    assert!(
+        matches!(err, RepairError::ImplausibleExtent(e) if e.vertex as usize == v && e.is_outlier()),
+        "{err}"
+    );
+    let text = err.to_string();
+    assert!(
+        text.starts_with(&format!(
+            "vertex {v} at (1.000e30, 1.000e30, 1.000e30) lies"
+        )),
+        "{text}"
+    );
+    assert!(text.contains("is a coordinate corrupt"), "{text}");
+}
+
 #[test]
 fn invalid_input_and_params_are_refused() {
     let mut m = cube();

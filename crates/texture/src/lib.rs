@@ -27,6 +27,7 @@ pub mod lattice;
 pub mod masks;
 pub mod noise;
 pub mod patterns;
+pub mod scale;
 mod stage;
 
 pub use frame::Frame;

@@ -12,6 +12,7 @@ use solidtex_setup::{
 use crate::displace;
 use crate::guard::{self, GuardParams, GuardReport};
 use crate::masks::{self, MaskParams};
+use crate::scale::{self, Refusal};
 use crate::{HeightField, Pattern};
 
 /// Default smoothing radius as a multiple of `max |d|`. The issue's measurement: 0.35 mm for
@@ -62,6 +63,12 @@ pub struct TextureParams {
     /// The print-ready guard (wall/gap caps, intersection attenuation). Default: on.
     #[serde(default)]
     pub guard: GuardParams,
+    /// Texture even what the scale checks refuse (a pattern finer than a quarter of the mesh's
+    /// edges, a
+    /// relief over 10× the smallest feature or over half the part's middle size); the refusals
+    /// become warnings. Default `false`.
+    #[serde(default)]
+    pub force: bool,
 }
 
 impl Validate for TextureParams {
@@ -89,6 +96,10 @@ pub enum TextureError {
     /// A parameter is out of range.
     #[error("invalid texture parameter: {0}")]
     InvalidParam(#[from] InvalidParam),
+    /// The scale checks refuse the pattern on this mesh (see [`crate::scale`]); `force`
+    /// overrides.
+    #[error("{0}")]
+    Refused(#[from] Refusal),
     /// A vertex position is NaN or infinite.
     #[error("vertex {vertex} has a non-finite position")]
     NonFinite {
@@ -196,6 +207,20 @@ fn field_and_bed(
     ))
 }
 
+/// Before any work: valid parameters, finite positions, and the scale checks on the mesh's
+/// (sampled) mean edge and box; their refusal is the error unless `force`, their warnings are
+/// the report's first.
+fn preflight(mesh: &Mesh, params: &TextureParams) -> Result<Vec<String>, TextureError> {
+    check_input(mesh, params)?;
+    let part = scale::Part::of_mesh(mesh);
+    let verdict = scale::check(
+        &params.pattern,
+        scale::EdgeLength::Measured(scale::sampled_mean_edge(mesh)),
+        part.as_ref(),
+    );
+    Ok(verdict.resolve(params.force)?)
+}
+
 /// Valid parameters and finite positions.
 fn check_input(mesh: &Mesh, params: &TextureParams) -> Result<(), TextureError> {
     params.validate()?;
@@ -285,6 +310,7 @@ pub fn texture(
         let (positions, report) = texture_unguarded(mesh, params, progress)?;
         return Ok((Mesh::new(positions, mesh.triangles.clone()), report));
     }
+    let early = preflight(mesh, params)?;
     let (mut field, setup, bed_faces) = field_and_bed(mesh, params, progress)?;
     let max_abs = params.pattern.height_field().max_abs_height();
     let (out, guard, clamped_vertices) = guard::guard_counted(
@@ -307,6 +333,7 @@ pub fn texture(
         bed_faces,
         guard,
         tally: tally(mesh, &out, &field),
+        early,
     };
     let report = report(mesh, params, counts);
     Ok((out, report))
@@ -336,7 +363,7 @@ fn texture_unguarded(
     params: &TextureParams,
     progress: &dyn Progress,
 ) -> Result<(Vec<Vec3>, TextureReport), TextureError> {
-    check_input(mesh, params)?;
+    let early = preflight(mesh, params)?;
     let field = params.pattern.height_field();
     let (dirs, setup, blocks) = directions(mesh, params, field.max_abs_height(), progress);
     progress.phase("masks", None);
@@ -353,6 +380,7 @@ fn texture_unguarded(
         bed_faces: marks.bed_faces,
         guard: GuardReport::default(),
         tally: d.tally,
+        early,
     };
     let report = report(mesh, params, counts);
     Ok((d.positions, report))
@@ -391,6 +419,8 @@ struct Counts {
     bed_faces: usize,
     guard: GuardReport,
     tally: Tally,
+    /// The scale checks' warnings, made before the work.
+    early: Vec<String>,
 }
 
 /// Per-vertex figures of the report, gathered in one pass.
@@ -444,45 +474,6 @@ fn tally(mesh: &Mesh, out: &Mesh, field: &Field) -> Tally {
         .reduce(|| Tally::EMPTY, Tally::merge)
 }
 
-/// Mistakes of scale a slicer would flag: a part smaller than one texture feature (exported in
-/// inches or metres?), a relief out of proportion with the part, a part so far from the origin
-/// that `f32` coordinates are coarse.
-fn scale_warnings(mesh: &Mesh, max_abs_height: f32, smallest_feature: f32) -> Vec<String> {
-    let mut out = Vec::new();
-    let b = mesh.bounding_box();
-    if b.is_empty() {
-        return out;
-    }
-    let size = b.size();
-    // The middle side, not the smallest: a thin plate (a coaster 2 mm thick) carries reliefs
-    // of half its thickness legitimately.
-    let mut sides = size.to_array();
-    sides.sort_by(f32::total_cmp);
-    let (middle_side, largest_side) = (sides[1], sides[2]);
-    if largest_side < smallest_feature {
-        out.push(format!(
-            "the part is only {largest_side:.3} mm across, smaller than one texture feature \
-             ({smallest_feature:.3} mm): was it exported in other units (inches: scale by 25.4)?"
-        ));
-    } else if max_abs_height > 0.25 * middle_side && middle_side > 0.0 {
-        out.push(format!(
-            "the texture moves the surface by up to {max_abs_height:.3} mm, more than a quarter \
-             of the part's middle size ({middle_side:.3} mm): a typo in the height, or other \
-             units?"
-        ));
-    }
-    let far = b.min.abs().max(b.max.abs()).max_element();
-    // Spacing of f32 values near `far`, within a factor 2 (`far·2^-23`).
-    let ulp = far * f32::EPSILON;
-    if ulp > 1e-3 {
-        out.push(format!(
-            "the part lies up to {far:.0} mm from the origin, where coordinates are only about \
-             {ulp:.4} mm apart: move it near the origin first (`place_on_bed`)"
-        ));
-    }
-    out
-}
-
 fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport {
     let Counts {
         setup,
@@ -490,19 +481,13 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
         bed_faces,
         guard,
         tally,
+        early,
     } = counts;
     let hf = params.pattern.height_field();
     let (min_d, max_d) = (tally.min_d, tally.max_d);
     let smallest = hf.smallest_feature();
     let needed = 0.25 * smallest;
-    let mut warnings = Vec::new();
-    if setup.mean_edge_length > needed {
-        warnings.push(format!(
-            "mesh too coarse for the pattern: mean edge length {:.3} mm exceeds a quarter of its \
-             smallest feature ({smallest:.3} mm); remesh to {needed:.3} mm or finer",
-            setup.mean_edge_length
-        ));
-    }
+    let mut warnings = early;
     if guard.input_intersecting_pairs > 0 {
         warnings.push(format!(
             "the input mesh itself has at least {} self-intersecting triangle pairs, so it is not \
@@ -531,7 +516,6 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
             setup.zero_direction_vertices
         ));
     }
-    warnings.extend(scale_warnings(mesh, hf.max_abs_height(), smallest));
     if params.mask.bed && bed_faces == 0 && !mesh.triangles.is_empty() {
         warnings
             .push("bed mask on, but no down-facing face at the lowest z: nothing kept flat".into());
@@ -577,6 +561,44 @@ mod tests {
         assert_eq!(first_non_finite(&ps), Some((1 << 14) + 2));
     }
 
+    /// The scale checks run first: a pattern finer than the mesh's edges is refused with the
+    /// guard on or off, and `force` turns the refusal into the report's first warning.
+    #[test]
+    fn a_pattern_finer_than_the_edges_is_refused_unless_forced() {
+        // 20 mm cube at 10 mm edges (mean 11.4 mm), dots with 1 mm features.
+        let cube = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 2);
+        let p = |extra: &str| -> TextureParams {
+            serde_json::from_str(&format!(
+                r#"{{"pattern": {{"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5}}{extra}}}"#
+            ))
+            .unwrap()
+        };
+        for guard in ["", r#", "guard": {"enabled": false}"#] {
+            let e = texture(&cube, &p(guard), &solidtex_mesh::NoProgress).unwrap_err();
+            assert!(
+                matches!(e, TextureError::Refused(Refusal::UnderSampled { .. })),
+                "{e}"
+            );
+            let owned = texture_owned(cube.clone(), &p(guard), &solidtex_mesh::NoProgress);
+            assert!(matches!(owned, Err(TextureError::Refused(_))));
+            let forced = format!(r#"{guard}, "force": true"#);
+            let (_, r) = texture(&cube, &p(&forced), &solidtex_mesh::NoProgress).unwrap();
+            assert!(
+                r.warnings[0].starts_with("textured anyway (`force`): the mesh cannot carry"),
+                "{:?}",
+                r.warnings
+            );
+        }
+        // Fine enough (0.5 mm edges for 1 mm features): a warning, no refusal.
+        let fine = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 40);
+        let (_, r) = texture(&fine, &p(""), &solidtex_mesh::NoProgress).unwrap();
+        assert!(
+            r.warnings[0].starts_with("mesh too coarse"),
+            "{:?}",
+            r.warnings
+        );
+    }
+
     /// The guard's attenuation reaches the user as a warning, with the report's numbers; a
     /// texture the guard leaves alone gets none.
     #[test]
@@ -617,28 +639,5 @@ mod tests {
         let (_, r) = texture(&cube, &p(""), &solidtex_mesh::NoProgress).unwrap();
         assert_eq!(r.guard.vertices_attenuated, 0);
         assert!(lowered(&r).is_empty(), "{:?}", r.warnings);
-    }
-
-    #[test]
-    fn mistakes_of_scale_are_warned_about() {
-        use solidtex_mesh::primitives::box_mesh;
-        let cube = |lo: Vec3, side: f32| box_mesh(lo, lo + Vec3::splat(side), 2);
-        // The 20 mm cube with 0.5 mm of relief and 1 mm features: nothing to say.
-        assert!(scale_warnings(&cube(Vec3::ZERO, 20.0), 0.5, 1.0).is_empty());
-        // Exported in inches: 0.79 mm across, smaller than a 1 mm feature.
-        let w = scale_warnings(&cube(Vec3::ZERO, 0.787), 0.5, 1.0);
-        assert_eq!(w.len(), 1, "{w:?}");
-        assert!(w[0].contains("inches"), "{}", w[0]);
-        // 6 mm of relief on a 20 mm cube (0.6 typed as 6?).
-        let w = scale_warnings(&cube(Vec3::ZERO, 20.0), 6.0, 4.0);
-        assert!(w.len() == 1 && w[0].contains("a quarter"), "{w:?}");
-        // A 100 × 100 × 2 mm coaster with 0.6 mm of relief is a normal part.
-        let coaster = box_mesh(Vec3::ZERO, Vec3::new(100.0, 100.0, 2.0), 2);
-        assert!(scale_warnings(&coaster, 0.6, 3.0).is_empty());
-        // 90 m from the origin: f32 steps of about 0.008 mm.
-        let w = scale_warnings(&cube(Vec3::splat(90_000.0), 20.0), 0.5, 1.0);
-        assert!(w.len() == 1 && w[0].contains("place_on_bed"), "{w:?}");
-        // 1 m away is fine (steps of 0.06 µm).
-        assert!(scale_warnings(&cube(Vec3::splat(1_000.0), 20.0), 0.5, 1.0).is_empty());
     }
 }

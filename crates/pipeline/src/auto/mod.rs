@@ -16,7 +16,7 @@ mod process;
 use serde::Serialize;
 use serde_json::{Value, json};
 use solidtex_mesh::params::Validate;
-use solidtex_texture::Pattern;
+use solidtex_texture::{Pattern, scale};
 
 pub use process::{Process, ProcessProfile};
 
@@ -30,7 +30,7 @@ pub const MAX_EDGE_LENGTH: f64 = 1.0;
 /// target `L` (measured: 0.764 mm for `L = 0.75`), hence the margin below 0.25.
 pub const EDGE_PER_FEATURE: f64 = 0.22;
 /// The texture stage's resolution rule: mean edge at most this fraction of the smallest feature.
-pub const STAGE_EDGE_PER_FEATURE: f64 = 0.25;
+pub const STAGE_EDGE_PER_FEATURE: f64 = scale::EDGE_PER_FEATURE;
 /// Decimation tolerance per relief height (2 %): invisible next to the relief.
 pub const TOLERANCE_PER_RELIEF: f64 = 0.02;
 /// A decimation tolerance above this fraction of the relief is warned about: the texture may
@@ -50,6 +50,8 @@ pub struct AutoParams {
     pub tolerance: Option<f64>,
     /// Start with a `repair` stage. Default true.
     pub repair: bool,
+    /// Texture even what the scale checks refuse (the texture stage's `force`). Default false.
+    pub force: bool,
 }
 
 impl AutoParams {
@@ -60,6 +62,7 @@ impl AutoParams {
             edge_length: None,
             tolerance: None,
             repair: true,
+            force: false,
         }
     }
 }
@@ -130,21 +133,32 @@ pub fn texture_pipeline(
             choose_tolerance(relief, process).0
         ));
     }
-    if edge_length > STAGE_EDGE_PER_FEATURE * smallest {
-        warnings.push(format!(
-            "edge length {edge_length} mm is coarser than a quarter of the smallest feature \
-             ({} mm / 4 = {} mm): the texture will be under-sampled",
-            mm(smallest),
-            mm(STAGE_EDGE_PER_FEATURE * smallest)
-        ));
-    }
+    // The texture stage's own scale checks at the planned edge length (as the remesh stage
+    // reads it, in f32), so the plan refuses what the stage would, before the mesh is read.
+    let planned = scale::check(
+        &typed,
+        scale::EdgeLength::Planned(f64::from(edge_length as f32)),
+        None,
+    );
+    let scale_warnings =
+        planned
+            .resolve(params.force)
+            .map_err(|refusal| PipelineError::Refused {
+                path: "pattern".into(),
+                refusal,
+            })?;
+    warnings.extend(scale_warnings);
 
     let mut stages = Vec::new();
     if params.repair {
         stages.push(json!({"stage": "repair"}));
     }
     stages.push(json!({"stage": "remesh", "edge_length": edge_length}));
-    stages.push(json!({"stage": "texture", "pattern": pattern}));
+    let mut texture = json!({"stage": "texture", "pattern": pattern});
+    if params.force {
+        texture["force"] = json!(true);
+    }
+    stages.push(texture);
     stages.push(json!({"stage": "decimate", "tolerance": tolerance}));
     stages.push(json!({"stage": "check"}));
     let description = format!(
@@ -194,26 +208,13 @@ fn check_length(name: &str, v: f64, max: f64) -> Result<(), PipelineError> {
 
 /// Peak-to-valley height of the relief (mm): the pattern's height or depth.
 pub fn relief(pattern: &Pattern) -> f64 {
-    match pattern {
-        Pattern::Scales(p) => p.height.abs(),
-        Pattern::Dots(p) => p.height.abs(),
-        Pattern::Dimples(p) => p.depth,
-        Pattern::Wood(p) => p.depth,
-        Pattern::Marble(p) => p.depth,
-        Pattern::Noise(p) => 2.0 * p.amplitude,
-        Pattern::Knurl(p) => p.depth,
-        Pattern::Cells(p) => p.depth,
-    }
+    pattern.relief()
 }
 
 /// A length in mm for messages: three decimals, or three significant digits below 0.01 mm (so
-/// 0.0025 does not print as 0.003 or 0.002).
+/// 0.0025 does not print as 0.003 or 0.002). The texture stage's own formatting.
 pub fn mm(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() || x.abs() >= 0.01 {
-        return format!("{x:.3}");
-    }
-    let decimals = (2 - x.abs().log10().floor() as i32).clamp(3, 12) as usize;
-    format!("{x:.decimals$}")
+    scale::mm(x)
 }
 
 /// `L = clamp(0.22 · smallest, lateral/2, 1 mm)`, rounded down to two significant digits.

@@ -51,7 +51,11 @@ fn the_process_bounds_edge_length_and_tolerance() {
     assert_eq!(c.warnings.len(), 3, "{:?}", c.warnings);
     assert!(c.warnings[0].contains("finer than 2 nozzle widths"));
     assert!(c.warnings[1].contains("less than one layer"));
-    assert!(c.warnings[2].contains("under-sampled"));
+    assert!(
+        c.warnings[2].starts_with("mesh too coarse"),
+        "{}",
+        c.warnings[2]
+    );
     // The same on PolyJet: fine enough, no warnings.
     let (_, c) = texture_pipeline(&knurl, &AutoParams::new(Process::Polyjet.profile())).unwrap();
     assert_eq!(c.edge_length, 0.044);
@@ -127,10 +131,16 @@ fn small_lengths_in_messages_keep_their_digits() {
     assert_eq!(mm(0.0025), "0.00250");
     assert_eq!(mm(0.00055), "0.000550");
     assert_eq!(mm(0.0), "0.000");
-    // Dots 0.01 mm wide on FFF: the floor branch names the feature and the product apart, and
-    // the under-sampling warning the quarter, each with its own digits.
-    let tiny = json!({"kind": "dots", "diameter": 0.01, "height": 0.5, "spacing": 0.02});
-    let (_, c) = texture_pipeline(&tiny, &fff()).unwrap();
+    // Dots 0.01 mm wide on FFF (forced: the floor of 0.2 mm is 40× the feature): the floor
+    // branch names the feature and the product apart, and the forced refusal the quarter to
+    // remesh to, each with its own digits.
+    let tiny = json!({"kind": "dots", "diameter": 0.01, "height": 0.005, "spacing": 0.02});
+    let forced = AutoParams {
+        force: true,
+        ..fff()
+    };
+    let (doc, c) = texture_pipeline(&tiny, &forced).unwrap();
+    assert_eq!(doc["stages"][2]["force"], true);
     let s = c.smallest_feature;
     assert!(s < 0.01, "{s}");
     assert!(
@@ -142,12 +152,47 @@ fn small_lengths_in_messages_keep_their_digits() {
     let under = c
         .warnings
         .iter()
-        .find(|w| w.contains("under-sampled"))
+        .find(|w| w.starts_with("textured anyway"))
         .unwrap();
     assert!(
-        under.contains(&format!("({} mm / 4 = {} mm)", mm(s), mm(s / 4.0))),
+        under.contains(&format!("smallest feature is {} mm", mm(s))),
         "{under}"
     );
+}
+
+#[test]
+fn a_pattern_the_planned_mesh_cannot_carry_is_refused_before_the_mesh_is_read() {
+    // audit11 G4: dots 0.05 mm wide and 5 mm high on FFF, planned at the 0.2 mm floor.
+    let needles = json!({"kind": "dots", "diameter": 0.05, "height": 5, "spacing": 0.0625});
+    let e = texture_pipeline(&needles, &fff()).unwrap_err();
+    assert_eq!(e.path(), Some("pattern"), "{e}");
+    assert!(
+        matches!(
+            &e,
+            PipelineError::Refused {
+                refusal: scale::Refusal::UnderSampled { .. },
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("0.200 mm long"), "{e}");
+    // audit11 G8: knurl of pitch 0.01, 10 mm deep.
+    let knurl = json!({"kind": "knurl", "pitch": 0.01, "depth": 10});
+    assert!(texture_pipeline(&knurl, &fff()).is_err());
+    // Both sides of the limit at the floor: features of 0.05 mm are carried (warned), 0.0495 not.
+    let knurl = |pitch: f64| json!({"kind": "knurl", "pitch": pitch, "depth": 0.1});
+    let (_, c) = texture_pipeline(&knurl(0.1), &fff()).unwrap();
+    assert_eq!(c.edge_length, 0.2);
+    assert!(c.warnings.iter().any(|w| w.starts_with("mesh too coarse")));
+    let e = texture_pipeline(&knurl(0.099), &fff()).unwrap_err();
+    assert!(e.to_string().contains("(4.0× that)"), "{e}");
+    // A finer given edge length carries it.
+    let fine = AutoParams {
+        edge_length: Some(0.05),
+        ..fff()
+    };
+    assert!(texture_pipeline(&knurl(0.099), &fine).is_ok());
 }
 
 #[test]

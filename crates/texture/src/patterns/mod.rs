@@ -70,6 +70,21 @@ impl Pattern {
         }
     }
 
+    /// Peak-to-valley height of the relief (mm): the pattern's height or depth (twice the
+    /// amplitude for `noise`).
+    pub fn relief(&self) -> f64 {
+        match self {
+            Pattern::Scales(p) => p.height.abs(),
+            Pattern::Dots(p) => p.height.abs(),
+            Pattern::Dimples(p) => p.depth,
+            Pattern::Wood(p) => p.depth,
+            Pattern::Marble(p) => p.depth,
+            Pattern::Noise(p) => 2.0 * p.amplitude,
+            Pattern::Knurl(p) => p.depth,
+            Pattern::Cells(p) => p.depth,
+        }
+    }
+
     /// Compiles the pattern into an evaluator. Call after [`Validate::validate`].
     pub fn height_field(&self) -> Box<dyn HeightField> {
         match self {

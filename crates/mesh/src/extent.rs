@@ -1,0 +1,194 @@
+//! Coordinates no printer can mean: a part larger than [`MAX_EXTENT_MM`], which is either in the
+//! wrong units or carries a corrupt coordinate (one vertex at 1e30 from a broken exporter).
+//!
+//! `check` makes it a reason, `repair` refuses it and `info` warns, all with the same sentence
+//! ([`ImplausibleExtent`]'s `Display`). Such a mesh also defeats the tolerances that scale with
+//! the bounding box, and the bounding-box centre as origin of the volume sum: [`robust_centre`]
+//! gives a point among the part's vertices instead.
+
+use std::fmt;
+
+use glam::Vec3;
+
+use crate::Mesh;
+
+/// Largest plausible part size in mm (100 m): the same bound as the translate stage's offsets.
+/// Ten times any printer, so an unusual but real part is never refused.
+pub const MAX_EXTENT_MM: f64 = 100_000.0;
+
+/// Sampled vertices for the median in [`robust_centre`].
+const MEDIAN_SAMPLES: usize = 4095;
+
+/// Fewer than this share of the vertices far from the median reads as corrupt vertices rather
+/// than a part in the wrong units (whose vertices are nearly all far from any one point; the
+/// cube of 8 vertices with one corrupt corner has 1 of 8).
+const OUTLIER_SHARE: f64 = 0.25;
+
+/// A mesh larger than [`MAX_EXTENT_MM`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImplausibleExtent {
+    /// Largest side of the bounding box, mm.
+    pub extent: f64,
+    /// The vertex farthest from [`robust_centre`] (largest coordinate difference).
+    pub vertex: u32,
+    /// Its position.
+    pub position: Vec3,
+    /// Its distance from the centre along that axis, mm.
+    pub distance: f64,
+    /// Vertices more than half of [`MAX_EXTENT_MM`] from the centre along some axis.
+    pub far_vertices: usize,
+    /// All vertices.
+    pub vertices: usize,
+}
+
+impl ImplausibleExtent {
+    /// A few vertices far from the rest (corrupt coordinates), rather than a whole part too large.
+    pub fn is_outlier(&self) -> bool {
+        (self.far_vertices as f64) < OUTLIER_SHARE * self.vertices as f64
+    }
+}
+
+impl fmt::Display for ImplausibleExtent {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let at = format!("vertex {} at {}", self.vertex, fmt_coords(self.position));
+        if self.is_outlier() {
+            write!(
+                f,
+                "{at} lies {} mm from the rest of the part ({} of {} vertices that far; the \
+                 part is {} mm across, limit {MAX_EXTENT_MM} mm): is a coordinate corrupt, or is \
+                 it in the wrong units?",
+                fmt_mm(self.distance),
+                self.far_vertices,
+                self.vertices,
+                fmt_mm(self.extent)
+            )
+        } else {
+            write!(
+                f,
+                "the part is {} mm across, larger than any printer (limit {MAX_EXTENT_MM} mm; \
+                 farthest from its middle: {at}): is it in the wrong units, or is a coordinate \
+                 corrupt?",
+                fmt_mm(self.extent)
+            )
+        }
+    }
+}
+
+/// `Some` when the bounding box of the finite positions is larger than [`MAX_EXTENT_MM`].
+pub fn implausible_extent(mesh: &Mesh) -> Option<ImplausibleExtent> {
+    let b = mesh.bounding_box();
+    let extent = f64::from(b.size().max_element());
+    if b.is_empty() || !extent.is_finite() || extent <= MAX_EXTENT_MM {
+        return None;
+    }
+    let c = robust_centre(mesh).as_dvec3();
+    let (mut vertex, mut distance, mut far_vertices) = (0u32, -1.0f64, 0usize);
+    for (v, p) in mesh.positions.iter().enumerate() {
+        if !p.is_finite() {
+            continue;
+        }
+        let d = (p.as_dvec3() - c).abs().max_element();
+        far_vertices += usize::from(d > 0.5 * MAX_EXTENT_MM);
+        if d > distance {
+            (vertex, distance) = (v as u32, d);
+        }
+    }
+    Some(ImplausibleExtent {
+        extent,
+        vertex,
+        position: mesh.positions[vertex as usize],
+        distance,
+        far_vertices,
+        vertices: mesh.positions.len(),
+    })
+}
+
+/// The per-axis median of (at most 4095 evenly spaced) finite vertex positions: a point in the
+/// middle of the part that a few corrupt vertices cannot move, unlike the bounding-box centre.
+/// The same on every run; `Vec3::ZERO` without finite positions.
+pub fn robust_centre(mesh: &Mesh) -> Vec3 {
+    let step = mesh.positions.len().div_ceil(MEDIAN_SAMPLES).max(1);
+    let sample: Vec<Vec3> = mesh
+        .positions
+        .iter()
+        .step_by(step)
+        .filter(|p| p.is_finite())
+        .copied()
+        .collect();
+    if sample.is_empty() {
+        return Vec3::ZERO;
+    }
+    let median = |axis: usize| {
+        let mut xs: Vec<f32> = sample.iter().map(|p| p[axis]).collect();
+        let mid = xs.len() / 2;
+        *xs.select_nth_unstable_by(mid, f32::total_cmp).1
+    };
+    Vec3::new(median(0), median(1), median(2))
+}
+
+/// Millimetres for messages: plain up to 1e6, scientific beyond (a 1e30 coordinate has 31 digits).
+pub fn fmt_mm(x: f64) -> String {
+    if x.abs() < 1e6 {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+/// `(x, y, z)` with [`fmt_mm`].
+pub fn fmt_coords(p: Vec3) -> String {
+    format!(
+        "({}, {}, {})",
+        fmt_mm(p.x.into()),
+        fmt_mm(p.y.into()),
+        fmt_mm(p.z.into())
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::primitives::box_mesh;
+
+    #[test]
+    fn a_normal_part_is_plausible() {
+        let m = box_mesh(Vec3::ZERO, Vec3::splat(20.0), 2);
+        assert_eq!(implausible_extent(&m), None);
+        // Far from the origin but small: plausible (the extent counts, not the position).
+        let mut far = m.clone();
+        far.transform_positions(|p| p + Vec3::splat(5e6));
+        assert_eq!(implausible_extent(&far), None);
+    }
+
+    #[test]
+    fn one_corrupt_vertex_is_named() {
+        let mut m = box_mesh(Vec3::ZERO, Vec3::splat(20.0), 8);
+        let v = m.positions.len() as u32 - 1;
+        m.positions[v as usize] = Vec3::splat(1e30);
+        let e = implausible_extent(&m).unwrap();
+        assert_eq!((e.vertex, e.far_vertices), (v, 1));
+        assert!(e.is_outlier());
+        assert!(robust_centre(&m).max_element() <= 20.0);
+        let text = e.to_string();
+        assert!(
+            text.starts_with(&format!(
+                "vertex {v} at (1.000e30, 1.000e30, 1.000e30) lies 1.000e30 mm from the rest"
+            )),
+            "{text}"
+        );
+        assert!(text.contains("is a coordinate corrupt"), "{text}");
+    }
+
+    #[test]
+    fn a_part_in_the_wrong_units_is_called_too_large() {
+        let mut m = box_mesh(Vec3::ZERO, Vec3::splat(20.0), 1);
+        m.transform_positions(|p| p * 1e28);
+        let e = implausible_extent(&m).unwrap();
+        assert!(!e.is_outlier());
+        assert!(
+            e.to_string()
+                .starts_with("the part is 2.000e29 mm across, larger than any printer"),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,369 @@
+//! Scale checks, made before any work: can the mesh carry the pattern, is the relief in
+//! proportion with the pattern's features and with the part?
+//!
+//! One function, [`check`], from figures known before the stage runs (the mesh's edge length and
+//! bounding box, or a plan's estimates of them), so the stage, the pipeline plan and the
+//! one-command path all refuse and warn by the same rules and words. Three refusals, each
+//! overridden by the stage's `force` field:
+//! - **under-sampled** ([`MAX_EDGE_PER_FEATURE`]): a feature narrower than a quarter of an edge
+//!   falls between vertices or on one, so the texture aliases into single-vertex spikes of the
+//!   full relief at wrong places (dots 0.05 mm wide at 0.2 mm edges gave 13 876 needles 5 mm high). A low-pass
+//!   alternative (each vertex takes the mean of `f` over its area, so unresolvable detail fades
+//!   to its mean) would turn that into a plain offset of the surface: a print nobody asked for
+//!   either, written without a word, so the stage refuses and says what to change;
+//! - **steep** ([`MAX_RELIEF_PER_FEATURE`]): a relief many times the feature width is a slot or
+//!   spike field no process prints, and a typo more often than not (5 for 0.5);
+//! - **relief against the part** ([`MAX_RELIEF_PER_PART`]): reliefs of opposite walls meet.
+//!
+//! Below those limits the same figures give warnings ([`EDGE_PER_FEATURE`],
+//! [`WARN_RELIEF_PER_FEATURE`], a quarter of the part), plus the part-size mistakes a slicer
+//! would flag (a part smaller than one feature: inches? a part far from the origin).
+
+use crate::Pattern;
+
+/// The resolution rule: the mean edge should be at most this fraction of the smallest feature
+/// (warned above).
+pub const EDGE_PER_FEATURE: f64 = 0.25;
+/// Edges longer than this multiple of the smallest feature are refused: 16× the resolution
+/// rule, where even the pattern whose smallest feature is its widest (knurl, half a period) is
+/// sampled less than once per period, and a scale or dot at most once, a spike of the full relief
+/// (dots 0.05 mm wide at 0.2 mm edges gave 13 876 needles 5 mm high). Below it the features are
+/// crude but in place: dots whose smallest feature is the 1 mm gap keep their 4 mm bumps at 2 mm
+/// edges (the unremeshed grid cube of the tests, 2.07×), and the guard's hard test cases run at
+/// 1.1–1.8×.
+pub const MAX_EDGE_PER_FEATURE: f64 = 4.0;
+/// Relief (peak to valley) per smallest feature above which the stage warns: steep flanks and
+/// deep narrow slots. The CLI's defaults are at most 0.8, aggressive settings (marble 1 mm wide,
+/// 1 mm deep) 4.
+pub const WARN_RELIEF_PER_FEATURE: f64 = 3.0;
+/// Relief per smallest feature above which the stage refuses.
+pub const MAX_RELIEF_PER_FEATURE: f64 = 10.0;
+/// `max |f|` per middle side of the part above which the stage warns (a typo, or other units).
+pub const WARN_RELIEF_PER_PART: f64 = 0.25;
+/// `max |f|` per middle side of the part above which the stage refuses: reliefs from opposite
+/// walls meet inside the part.
+pub const MAX_RELIEF_PER_PART: f64 = 0.5;
+
+/// The part as the checks see it: its bounding box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Part {
+    /// Bounding box minimum corner (mm).
+    pub min: [f64; 3],
+    /// Bounding box maximum corner (mm).
+    pub max: [f64; 3],
+}
+
+impl Part {
+    /// The box of `mesh`; `None` for an empty mesh.
+    pub fn of_mesh(mesh: &solidtex_mesh::Mesh) -> Option<Part> {
+        let b = mesh.bounding_box();
+        (!b.is_empty()).then(|| Part {
+            min: b.min.as_dvec3().to_array(),
+            max: b.max.as_dvec3().to_array(),
+        })
+    }
+
+    /// Sides sorted ascending (mm).
+    fn sorted_sides(&self) -> [f64; 3] {
+        let mut s: [f64; 3] = std::array::from_fn(|a| self.max[a] - self.min[a]);
+        s.sort_by(f64::total_cmp);
+        s
+    }
+
+    /// Largest absolute coordinate (mm).
+    fn far(&self) -> f64 {
+        self.min
+            .iter()
+            .chain(&self.max)
+            .fold(0.0f64, |m, c| m.max(c.abs()))
+    }
+}
+
+/// Why the stage will not texture this mesh with this pattern (unless `force` is set).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Refusal {
+    /// The mesh's edges are longer than 4× the pattern's smallest feature.
+    UnderSampled {
+        /// Pattern kind.
+        pattern: &'static str,
+        /// The pattern's smallest feature (mm).
+        smallest_feature: f64,
+        /// The mesh's (mean or planned) edge length (mm).
+        edge_length: f64,
+        /// Peak-to-valley relief (mm).
+        relief: f64,
+    },
+    /// The relief is many times the smallest feature.
+    Steep {
+        /// Pattern kind.
+        pattern: &'static str,
+        /// Peak-to-valley relief (mm).
+        relief: f64,
+        /// The pattern's smallest feature (mm).
+        smallest_feature: f64,
+    },
+    /// The surface would move by more than half the part's middle side.
+    ReliefOverPart {
+        /// Pattern kind.
+        pattern: &'static str,
+        /// The pattern's bound of `|f|` (mm).
+        max_abs_height: f64,
+        /// The part's middle bounding-box side (mm).
+        middle_side: f64,
+    },
+}
+
+impl Refusal {
+    /// What is wrong, with the figures (no advice).
+    pub fn problem(&self) -> String {
+        match *self {
+            Refusal::UnderSampled {
+                pattern,
+                smallest_feature: s,
+                edge_length: l,
+                relief,
+            } => format!(
+                "the mesh cannot carry pattern `{pattern}`: its smallest feature is {} mm but \
+                 the mesh's edges are {} mm long ({:.1}× that), so the texture would alias into \
+                 single-vertex spikes {} mm high in the wrong places instead of the pattern",
+                mm(s),
+                mm(l),
+                l / s,
+                mm(relief)
+            ),
+            Refusal::Steep {
+                pattern,
+                relief,
+                smallest_feature: s,
+            } => format!(
+                "pattern `{pattern}` has a relief of {} mm over features {} mm wide ({:.0}× the \
+                 smallest feature, more than {MAX_RELIEF_PER_FEATURE}×): spikes and slots no \
+                 process prints, and often a typo (5 for 0.5?)",
+                mm(relief),
+                mm(s),
+                relief / s
+            ),
+            Refusal::ReliefOverPart {
+                pattern,
+                max_abs_height,
+                middle_side,
+            } => format!(
+                "pattern `{pattern}` moves the surface by up to {} mm, more than half the part's \
+                 middle size ({} mm): the reliefs of opposite walls would meet (a typo in the \
+                 height, or a part in other units?)",
+                mm(max_abs_height),
+                mm(middle_side)
+            ),
+        }
+    }
+
+    /// What to change, in the stage's own terms (the CLI names its flags instead).
+    pub fn advice(&self) -> String {
+        match *self {
+            Refusal::UnderSampled {
+                smallest_feature: s,
+                edge_length: l,
+                ..
+            } => format!(
+                "remesh to {} mm or finer (a quarter of the feature), or enlarge the pattern \
+                 {:.1}× or more",
+                mm(EDGE_PER_FEATURE * s),
+                l / (EDGE_PER_FEATURE * s)
+            ),
+            Refusal::Steep {
+                smallest_feature: s,
+                ..
+            } => format!(
+                "use a relief of at most {} mm, or a larger pattern",
+                mm(WARN_RELIEF_PER_FEATURE * s)
+            ),
+            Refusal::ReliefOverPart { middle_side, .. } => format!(
+                "use a relief of at most {} mm, or scale the part to millimetres",
+                mm(WARN_RELIEF_PER_PART * middle_side)
+            ),
+        }
+    }
+}
+
+impl std::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}; {}, or set `force` to texture it anyway",
+            self.problem(),
+            self.advice()
+        )
+    }
+}
+
+impl std::error::Error for Refusal {}
+
+/// The outcome of [`check`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Verdict {
+    /// What stops the stage (the first is the error; with `force`, all become warnings).
+    pub refusals: Vec<Refusal>,
+    /// What the user should know; never includes a refusal's own subject.
+    pub warnings: Vec<String>,
+}
+
+impl Verdict {
+    /// The first refusal unless `force`; with `force` the refusals join the warnings.
+    pub fn resolve(mut self, force: bool) -> Result<Vec<String>, Refusal> {
+        if !force && let Some(r) = self.refusals.first() {
+            return Err(r.clone());
+        }
+        let forced = self
+            .refusals
+            .iter()
+            .map(|r| format!("textured anyway (`force`): {}", r.problem()));
+        let mut warnings: Vec<String> = forced.collect();
+        warnings.append(&mut self.warnings);
+        Ok(warnings)
+    }
+}
+
+/// The edge length the checks compare with the pattern (mm; 0 when unknown or empty).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EdgeLength {
+    /// The mean edge of the mesh itself (the stage).
+    Measured(f64),
+    /// A remesh target or a plan's estimate (before the mesh exists).
+    Planned(f64),
+}
+
+impl EdgeLength {
+    fn value(self) -> f64 {
+        match self {
+            EdgeLength::Measured(l) | EdgeLength::Planned(l) => l,
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            EdgeLength::Measured(_) => "mean edge length",
+            EdgeLength::Planned(_) => "edge length",
+        }
+    }
+}
+
+/// The checks for `pattern` (validated) on a mesh of edge length `edge` and box `part` (`None`
+/// when unknown).
+pub fn check(pattern: &Pattern, edge: EdgeLength, part: Option<&Part>) -> Verdict {
+    let edge_length = edge.value();
+    let field = pattern.height_field();
+    let smallest = f64::from(field.smallest_feature());
+    let max_abs = f64::from(field.max_abs_height());
+    let relief = pattern.relief();
+    let kind = pattern.kind();
+    let mut v = Verdict::default();
+    if edge_length > MAX_EDGE_PER_FEATURE * smallest {
+        v.refusals.push(Refusal::UnderSampled {
+            pattern: kind,
+            smallest_feature: smallest,
+            edge_length,
+            relief,
+        });
+    } else if edge_length > EDGE_PER_FEATURE * smallest {
+        v.warnings.push(format!(
+            "mesh too coarse for the pattern: {} {} mm exceeds a quarter of its smallest \
+             feature ({} mm); remesh to {} mm or finer",
+            edge.name(),
+            mm(edge_length),
+            mm(smallest),
+            mm(EDGE_PER_FEATURE * smallest)
+        ));
+    }
+    if relief > MAX_RELIEF_PER_FEATURE * smallest {
+        v.refusals.push(Refusal::Steep {
+            pattern: kind,
+            relief,
+            smallest_feature: smallest,
+        });
+    } else if relief > WARN_RELIEF_PER_FEATURE * smallest {
+        v.warnings.push(format!(
+            "the relief ({} mm) is {:.1}× the smallest feature of pattern `{kind}` ({} mm): steep \
+             flanks and deep narrow slots print poorly, and the print-ready guard may lower them; \
+             a smaller relief or a larger pattern prints cleaner",
+            mm(relief),
+            relief / smallest,
+            mm(smallest)
+        ));
+    }
+    if let Some(part) = part {
+        part_checks(kind, max_abs, smallest, part, &mut v);
+    }
+    v
+}
+
+/// Mistakes of scale a slicer would flag: a part smaller than one texture feature (exported in
+/// inches or metres?), a relief out of proportion with the part, a part so far from the origin
+/// that `f32` coordinates are coarse.
+fn part_checks(kind: &'static str, max_abs: f64, smallest: f64, part: &Part, v: &mut Verdict) {
+    // The middle side, not the smallest: a thin plate (a coaster 2 mm thick) carries reliefs
+    // of half its thickness legitimately.
+    let [_, middle_side, largest_side] = part.sorted_sides();
+    if largest_side < smallest {
+        v.warnings.push(format!(
+            "the part is only {largest_side:.3} mm across, smaller than one texture feature \
+             ({smallest:.3} mm): was it exported in other units (inches: scale by 25.4)?"
+        ));
+    } else if middle_side > 0.0 && max_abs > MAX_RELIEF_PER_PART * middle_side {
+        v.refusals.push(Refusal::ReliefOverPart {
+            pattern: kind,
+            max_abs_height: max_abs,
+            middle_side,
+        });
+    } else if middle_side > 0.0 && max_abs > WARN_RELIEF_PER_PART * middle_side {
+        v.warnings.push(format!(
+            "the texture moves the surface by up to {max_abs:.3} mm, more than a quarter \
+             of the part's middle size ({middle_side:.3} mm): a typo in the height, or other \
+             units?"
+        ));
+    }
+    let far = part.far();
+    // Spacing of f32 values near `far`, within a factor 2 (`far·2^-23`).
+    let ulp = far * f64::from(f32::EPSILON);
+    if ulp > 1e-3 {
+        v.warnings.push(format!(
+            "the part lies up to {far:.0} mm from the origin, where coordinates are only about \
+             {ulp:.4} mm apart: move it near the origin first (`place_on_bed`)"
+        ));
+    }
+}
+
+/// Mean edge length (mm) of `mesh`'s triangles, each edge counted once per incident triangle,
+/// over at most 2^16 triangles at a fixed stride (the stage's checks compare it with factors of
+/// 4; a strided sample covers every region of the triangle order in proportion). 0 for an empty
+/// mesh.
+pub fn sampled_mean_edge(mesh: &solidtex_mesh::Mesh) -> f64 {
+    const SAMPLES: usize = 1 << 16;
+    let t = mesh.triangles.len();
+    if t == 0 {
+        return 0.0;
+    }
+    let stride = t.div_ceil(SAMPLES);
+    let p = |i: u32| mesh.positions[i as usize].as_dvec3();
+    let (sum, n) = mesh
+        .triangles
+        .iter()
+        .step_by(stride)
+        .fold((0.0, 0usize), |(sum, n), tri| {
+            let [a, b, c] = tri.map(p);
+            (sum + a.distance(b) + b.distance(c) + c.distance(a), n + 1)
+        });
+    sum / (3 * n) as f64
+}
+
+/// A length in mm for messages: three decimals, or three significant digits below 0.01 mm (so
+/// 0.0025 does not print as 0.003 or 0.002).
+pub fn mm(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || x.abs() >= 0.01 {
+        return format!("{x:.3}");
+    }
+    let decimals = (2 - x.abs().log10().floor() as i32).clamp(3, 12) as usize;
+    format!("{x:.decimals$}")
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,206 @@
+use super::*;
+use solidtex_mesh::Vec3;
+use solidtex_mesh::primitives::box_mesh;
+
+/// Knurl of pitch 2: smallest feature exactly 1 mm, relief = `max |f|` = the depth.
+fn knurl(depth: f64) -> Pattern {
+    serde_json::from_value(serde_json::json!({"kind": "knurl", "pitch": 2.0, "depth": depth}))
+        .unwrap()
+}
+
+fn cube_part(lo: f64, side: f64) -> Part {
+    Part {
+        min: [lo; 3],
+        max: [lo + side; 3],
+    }
+}
+
+/// Just below and just above a limit (by more than an `f32` rounding: `max |f|` is one).
+fn around(limit: f64) -> (f64, f64) {
+    (limit * (1.0 - 1e-6), limit * (1.0 + 1e-6))
+}
+
+#[test]
+fn edges_over_four_times_the_smallest_feature_are_refused_shorter_ones_warned() {
+    let p = knurl(0.4);
+    let (below, above) = around(MAX_EDGE_PER_FEATURE);
+    let v = check(&p, EdgeLength::Planned(above), None);
+    assert_eq!(v.refusals.len(), 1, "{v:?}");
+    let Refusal::UnderSampled {
+        pattern,
+        smallest_feature,
+        edge_length,
+        relief,
+    } = v.refusals[0].clone()
+    else {
+        panic!("{v:?}")
+    };
+    assert_eq!(
+        (pattern, smallest_feature, edge_length, relief),
+        ("knurl", 1.0, above, 0.4)
+    );
+    // The refusal is not also a warning.
+    assert!(v.warnings.is_empty(), "{v:?}");
+    let msg = v.refusals[0].to_string();
+    for part in [
+        "`knurl`",
+        "smallest feature is 1.000 mm",
+        "4.000 mm long",
+        "0.250 mm",
+    ] {
+        assert!(msg.contains(part), "{part}: {msg}");
+    }
+    // Just under the limit: a warning only, with the quarter to remesh to.
+    let v = check(&p, EdgeLength::Planned(below), None);
+    assert!(v.refusals.is_empty(), "{v:?}");
+    assert_eq!(v.warnings.len(), 1, "{v:?}");
+    assert!(v.warnings[0].starts_with("mesh too coarse"), "{v:?}");
+    assert!(v.warnings[0].contains("remesh to 0.250 mm"), "{v:?}");
+    // Measured on the mesh (the stage): the mean edge is named as such.
+    let v = check(&p, EdgeLength::Measured(below), None);
+    assert!(v.warnings[0].contains("mean edge length 4.000 mm"), "{v:?}");
+    // The resolution rule itself: a quarter of the feature is fine, a hair more is warned.
+    let (fine, coarse) = around(EDGE_PER_FEATURE);
+    assert_eq!(
+        check(&p, EdgeLength::Planned(fine), None),
+        Verdict::default()
+    );
+    assert_eq!(
+        check(&p, EdgeLength::Planned(coarse), None).warnings.len(),
+        1
+    );
+    // Unknown edge length (0): nothing to say.
+    assert_eq!(
+        check(&p, EdgeLength::Planned(0.0), None),
+        Verdict::default()
+    );
+}
+
+#[test]
+fn a_relief_far_above_the_feature_width_is_refused_a_steep_one_warned() {
+    let (below, above) = around(MAX_RELIEF_PER_FEATURE);
+    let v = check(&knurl(above), EdgeLength::Planned(0.2), None);
+    assert!(
+        matches!(v.refusals[..], [Refusal::Steep { relief, smallest_feature: 1.0, .. }] if relief == above),
+        "{v:?}"
+    );
+    assert!(v.warnings.is_empty(), "{v:?}");
+    let v = check(&knurl(below), EdgeLength::Planned(0.2), None);
+    assert!(v.refusals.is_empty(), "{v:?}");
+    assert!(
+        v.warnings.len() == 1 && v.warnings[0].contains("steep flanks"),
+        "{v:?}"
+    );
+    let (gentle, steep) = around(WARN_RELIEF_PER_FEATURE);
+    assert_eq!(
+        check(&knurl(gentle), EdgeLength::Planned(0.2), None),
+        Verdict::default()
+    );
+    assert_eq!(
+        check(&knurl(steep), EdgeLength::Planned(0.2), None)
+            .warnings
+            .len(),
+        1
+    );
+}
+
+#[test]
+fn the_audits_needles_are_refused_for_both_reasons() {
+    // Dots 0.05 mm wide, 5 mm high at the FFF floor of 0.2 mm (audit11 G4).
+    let dots: Pattern = serde_json::from_value(serde_json::json!(
+        {"kind": "dots", "diameter": 0.05, "height": 5.0, "spacing": 0.0625}
+    ))
+    .unwrap();
+    let v = check(&dots, EdgeLength::Planned(0.2), Some(&cube_part(0.0, 20.0)));
+    assert!(
+        matches!(
+            v.refusals[..],
+            [Refusal::UnderSampled { .. }, Refusal::Steep { .. }]
+        ),
+        "{v:?}"
+    );
+    let err = v.clone().resolve(false).unwrap_err();
+    assert_eq!(err, v.refusals[0]);
+    assert!(err.to_string().contains("16.0× that"), "{err}");
+    // Forced: both refusals become warnings, the other warnings stay.
+    let w = v.resolve(true).unwrap();
+    assert_eq!(w.len(), 2, "{w:?}");
+    assert!(
+        w.iter().all(|w| w.starts_with("textured anyway (`force`)")),
+        "{w:?}"
+    );
+}
+
+#[test]
+fn reliefs_against_the_part_size() {
+    // max |f| over the middle side: a quarter is warned, a half refused.
+    let part = cube_part(0.0, 20.0);
+    let (below, above) = around(MAX_RELIEF_PER_PART * 20.0);
+    // A wide knurl (pitch 20: smallest feature 10 mm) isolates the part rule.
+    let wide = |depth: f64| -> Pattern {
+        serde_json::from_value(serde_json::json!({"kind": "knurl", "pitch": 20.0, "depth": depth}))
+            .unwrap()
+    };
+    let v = check(&wide(above), EdgeLength::Planned(0.0), Some(&part));
+    assert!(
+        matches!(v.refusals[..], [Refusal::ReliefOverPart { middle_side, .. }] if middle_side == 20.0),
+        "{v:?}"
+    );
+    let v = check(&wide(below), EdgeLength::Planned(0.0), Some(&part));
+    assert!(v.refusals.is_empty(), "{v:?}");
+    assert!(
+        v.warnings.len() == 1 && v.warnings[0].contains("a quarter"),
+        "{v:?}"
+    );
+    let (small, large) = around(WARN_RELIEF_PER_PART * 20.0);
+    assert!(
+        check(&wide(small), EdgeLength::Planned(0.0), Some(&part))
+            .warnings
+            .is_empty()
+    );
+    assert_eq!(
+        check(&wide(large), EdgeLength::Planned(0.0), Some(&part))
+            .warnings
+            .len(),
+        1
+    );
+}
+
+#[test]
+fn mistakes_of_scale_are_warned_about() {
+    let p = knurl(0.5);
+    let w = |part: Part| check(&p, EdgeLength::Planned(0.0), Some(&part)).warnings;
+    // The 20 mm cube with 0.5 mm of relief and 1 mm features: nothing to say.
+    assert!(w(cube_part(0.0, 20.0)).is_empty());
+    // Exported in inches: 0.79 mm across, smaller than a 1 mm feature.
+    let inches = w(cube_part(0.0, 0.787));
+    assert!(
+        inches.len() == 1 && inches[0].contains("inches"),
+        "{inches:?}"
+    );
+    // A 100 × 100 × 2 mm coaster with 0.5 mm of relief is a normal part.
+    let coaster = Part {
+        min: [0.0; 3],
+        max: [100.0, 100.0, 2.0],
+    };
+    assert!(w(coaster).is_empty());
+    // 90 m from the origin: f32 steps of about 0.01 mm.
+    let far = w(cube_part(90_000.0, 20.0));
+    assert!(far.len() == 1 && far[0].contains("place_on_bed"), "{far:?}");
+    // 1 m away is fine (steps of 0.06 µm).
+    assert!(w(cube_part(1_000.0, 20.0)).is_empty());
+}
+
+#[test]
+fn the_sampled_mean_edge_is_the_mean_on_uniform_meshes() {
+    // Every triangle of a box grid has legs h, h and diagonal h·√2, so any sample's mean is
+    // the mean; 172 800 triangles are sampled at stride 3.
+    for n in [4, 120] {
+        let m = box_mesh(Vec3::ZERO, Vec3::splat(12.0), n);
+        let h = 12.0 / f64::from(n);
+        let exact = h * (2.0 + 2f64.sqrt()) / 3.0;
+        let e = sampled_mean_edge(&m);
+        assert!((e - exact).abs() < 1e-5 * exact, "n {n}: {e} vs {exact}");
+    }
+    assert_eq!(sampled_mean_edge(&solidtex_mesh::Mesh::default()), 0.0);
+}
