@@ -147,15 +147,15 @@ pub struct GuardReport {
     /// print-ready). Only those the guard's scans reach (near displaced triangles) are counted;
     /// the `check` stage counts all.
     pub input_intersecting_pairs: usize,
-    /// Thinnest wall (mm) of the output along the inward rays pass 1 cast: from each displaced
+    /// Thinnest wall (mm) of the output along the inward rays of pass 1b: from each displaced
     /// vertex along its `−n`, the distance to the first displaced triangle that the re-check
     /// counts as the wall's other side (the ray leaves the displaced solid there and the
     /// triangle's undisplaced face opposes one around the vertex, `guard_wall`); `None` when
     /// none is within `min_wall + max|f|`. Below `min_wall` where the input's own wall along the
     /// ray is thinner (the texture thins it by less than 1 % of `min_wall`), or where the
     /// re-check's rounds hit their cap or the intersection rounds after it thinned a wall again.
-    /// Not in it: the rays the certificate skipped, faces at 84° or more to the vertex's faces
-    /// and direction (docs/textures.md, pass 1b).
+    /// Not in it: faces at 84° or more to the vertex's faces and direction (docs/textures.md,
+    /// pass 1b); the rays the certificate skipped are in it where a wall can come within reach.
     pub min_wall_after: Option<f32>,
     /// Resolution rounds run.
     pub rounds: u32,
@@ -234,7 +234,9 @@ pub(crate) fn guard_counted(
         None => TriangleBvh::build_morton(mesh),
     };
     progress.phase("guard: wall thickness", Some(mesh.positions.len() as u64));
-    let needed = cert.as_ref().map(|c| c.ray_needed.as_slice());
+    let needed = cert
+        .as_ref()
+        .map(|c| (c.ray_needed.as_slice(), c.recheck.as_slice()));
     let walls = limit_by_wall_thickness(mesh, &bvh, field, &rays, mean_edge, needed, &mut report);
     progress.advance(mesh.positions.len() as u64);
     progress.phase("guard: walls on the displaced surface", None);
@@ -246,7 +248,13 @@ pub(crate) fn guard_counted(
         mean_edge,
     };
     let rings = rings(mesh, &walls);
-    let thick = thicken_walls(mesh, field, &walls, &rings, &recheck);
+    // No cap: the certificate's displacement is the current one.
+    let uncapped = report.wall_limited_vertices + report.gap_limited_vertices == 0;
+    let moved = cert
+        .as_ref()
+        .filter(|_| uncapped)
+        .map(|c| (c.moved.as_slice(), c.largest));
+    let thick = thicken_walls(mesh, field, &walls, &rings, &recheck, moved);
     report.wall_limited_vertices += thick.lowered;
     // Capped weights change the lateral gradients the axis-plane patches rest on: certify the
     // pair tests again on the capped field (the reach only shrank; no rays are left to cast).
@@ -349,6 +357,13 @@ pub(crate) struct Ray {
     a: f32,
 }
 
+impl Ray {
+    /// Whether this is a wall ray (inward displacement), which pass 1b casts again.
+    pub(crate) fn inward(&self) -> bool {
+        self.kind == 1
+    }
+}
+
 impl Rays {
     /// The ray vertex `v` casts on the field's current weights (`None`: not displaced).
     pub(crate) fn ray(&self, field: &Field, v: usize) -> Option<Ray> {
@@ -375,16 +390,18 @@ impl Rays {
 
 /// Pass 1: caps `|m·f|` by the wall thickness behind inward-moving vertices and by the gap in
 /// front of outward-moving ones (rays on the undisplaced mesh `bvh`, see [`Rays`]). With
-/// `needed`, only the vertices marked there cast a ray (the others are certified to hit
-/// nothing). Returns the inward rays cast, by ascending vertex: the rays [`thicken_walls`] and
-/// [`thinnest_wall`] cast again on the displaced surface.
+/// `needed` (the certificate's `ray_needed` and `recheck`), only the vertices marked there cast
+/// a ray (the others are certified to hit nothing). Returns the inward rays cast, and those of
+/// `recheck` (certified to hit nothing here, but the far side may come within reach on the
+/// displaced surface), by ascending vertex: the rays [`thicken_walls`] and [`thinnest_wall`]
+/// cast again on the displaced surface.
 pub(crate) fn limit_by_wall_thickness(
     mesh: &Mesh,
     bvh: &TriangleBvh,
     field: &mut Field,
     rays: &Rays,
     mean_edge: f32,
-    needed: Option<&[bool]>,
+    needed: Option<(&[bool], &[u32])>,
     report: &mut GuardReport,
 ) -> Vec<WallRay> {
     let eps = 1e-3 * mean_edge.max(1e-6);
@@ -397,7 +414,7 @@ pub(crate) fn limit_by_wall_thickness(
     // The vertices that cast (all displaced ones without a certificate), ascending.
     let cast: Vec<u32> = (0..mesh.positions.len() as u32)
         .into_par_iter()
-        .filter(|&v| needed.is_none_or(|r| r[v as usize]))
+        .filter(|&v| needed.is_none_or(|r| r.0[v as usize]))
         .filter(|&v| rays.ray(field, v as usize).is_some())
         .collect();
     report.rays_cast = cast.len();
@@ -443,6 +460,17 @@ pub(crate) fn limit_by_wall_thickness(
                 capped: kind != 0,
             });
         }
+    }
+    // The re-checked rays: what the cast would have returned (no hit within reach), on the
+    // weights certified (pass 1 caps only cast vertices).
+    let recheck = needed.map_or(&[][..], |r| r.1);
+    if !recheck.is_empty() {
+        walls.extend(recheck.iter().map(|&v| WallRay {
+            vertex: v,
+            t: f32::INFINITY,
+            capped: false,
+        }));
+        walls.par_sort_unstable_by_key(|w| w.vertex);
     }
     walls
 }

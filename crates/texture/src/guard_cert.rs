@@ -5,10 +5,11 @@
 //! A *flat patch* is a set of triangles whose displaced copies cannot intersect each other. Two
 //! kinds, told apart by their key (docs/textures.md, "The flat-patch certificate"):
 //! - *constant direction*: corners exactly in one plane `n·x = c`, all moving along that same
-//!   unit `n` (bitwise equal; `|n·normal| > ½`): the key of `guard_scan`. Moving along `n` keeps
+//!   unit `n` (bitwise equal; `n·normal > ½`, out of the face): the key of `guard_scan`, which
+//!   also takes `n·normal < −½`. Moving along `n` keeps
 //!   each point's projection on the plane, so the displaced patch is a graph over it;
 //! - *axis plane* ([`axis_plane_key`]): corners sharing one coordinate bit for bit, directions
-//!   crossing that plane, and a lateral-displacement gradient `G` with `uᵀ·G·u > −1` for every
+//!   crossing that plane out of the face (one key per orientation), and a lateral-displacement gradient `G` with `uᵀ·G·u > −1` for every
 //!   unit `u` on every triangle (no direction compressed to nothing or folded back), so
 //!   that `x ↦ x + L(x)` is injective along covered segments: again a graph over the plane.
 //!
@@ -76,11 +77,17 @@ const FLAT_PENDING: u64 = u64::MAX - 1;
 const CLAMPED: u8 = 0x80;
 /// Vertex code bit of [`certify`]: the vertex has unmatched half-edges ([`open_vertices`]).
 const OPEN: u8 = 0x40;
+/// Vertex code bit of [`certify`]: its direction is exactly along `−e_axis` (with `1 + axis` in
+/// the low two bits).
+const NEGATIVE: u8 = 0x08;
 
 /// What the certificate leaves for the exact queries.
 pub(crate) struct Certificate {
     /// Per vertex: its ray may hit something (cast it). Empty when certified without rays.
     pub ray_needed: Vec<bool>,
+    /// Vertices whose inward ray hits nothing on the input but must be cast again on the
+    /// displaced surface (pass 1b), ascending (`guard_runs`).
+    pub recheck: Vec<u32>,
     /// Every vertex displaced by the weights certified (taken by the guard as its output).
     pub moved: Vec<Vec3>,
     /// Vertices the bed clamp moved in `moved` (the stage reports it).
@@ -159,8 +166,11 @@ impl Grid {
 }
 
 /// Constant-direction key of triangle `t` (`None` when it is not flat or not moved along its
-/// plane normal): direction bits and plane offset bits, as in `guard_scan`. (The caller excludes
-/// corners the bed clamp may move.)
+/// plane normal, towards its outer side): direction bits and plane offset bits, as in
+/// `guard_scan`. (The caller excludes corners the bed clamp may move.) The outer side: all
+/// triangles of a key then share one orientation, and a vertex's direction points out of its
+/// own faces, which pass 1b's exit rule needs to reject them as a wall's other side
+/// (`guard_runs`, the re-checked rays).
 fn flat_key(mesh: &Mesh, field: &Field, t: usize) -> Option<[u32; 5]> {
     let [a, b, c] = mesh.triangles[t].map(|v| v as usize);
     let n = field.directions[a];
@@ -175,7 +185,7 @@ fn flat_key(mesh: &Mesh, field: &Field, t: usize) -> Option<[u32; 5]> {
     let normal = mesh.triangle_normal_f64(t);
     let len = normal.length();
     // Also rejects zero-area (and NaN) triangles: the comparison is false for them.
-    if normal.dot(nd).abs().partial_cmp(&(0.5 * len)) != Some(std::cmp::Ordering::Greater) {
+    if normal.dot(nd).partial_cmp(&(0.5 * len)) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let o = off.to_bits();
@@ -235,6 +245,15 @@ fn open_vertices(mesh: &Mesh) -> Vec<bool> {
         .collect()
 }
 
+/// The axis-plane key of the plane `x_axis = c` (`c` as bits), for the triangles whose normal
+/// points along `−e_axis` (`negative`) or `+e_axis`: one orientation per key, so that a vertex
+/// whose direction points out of its faces (which the key requires) points out of every
+/// triangle of its key (pass 1b's exit rule then rejects them, `guard_runs`).
+#[inline]
+fn axis_key(axis: usize, c: u32, negative: bool) -> u64 {
+    AXIS_TAG | (negative as u64) << 34 | (axis as u64) << 32 | c as u64
+}
+
 /// Largest allowed compression of a triangle's lateral displacement: every unit `u` of its
 /// plane must have `uᵀ·G·u > −MAX_LATERAL_COMPRESSION` (`G` the gradient of `L`; below 1, with
 /// room for the `f64` rounding of its computation).
@@ -242,7 +261,8 @@ const MAX_LATERAL_COMPRESSION: f64 = 0.99;
 
 /// Key of an *axis-plane patch*: triangle `t` lies exactly in a plane `x_axis = c` (its three
 /// corners share that coordinate bit for bit), every corner's direction crosses the plane
-/// (`|n_axis| > ½`), and its lateral displacement `L` (the displaced corners `moved` minus the
+/// towards the triangle's outer side (`n_axis > ½` along its normal; one key per orientation,
+/// [`axis_key`]), and its lateral displacement `L` (the displaced corners `moved` minus the
 /// originals, in the plane's two coordinates) has a gradient `G` with `uᵀ·G·u > −1` for every
 /// unit `u` (the smallest eigenvalue of its symmetric part above −1). Within such a patch
 /// `x ↦ x + L(x)` is injective along any segment the patch covers: for `x ≠ y` on it,
@@ -256,18 +276,25 @@ fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Optio
     let tri = mesh.triangles[t].map(|v| v as usize);
     let [pa, pb, pc] = tri.map(|v| mesh.positions[v]);
     let axis = (0..3).find(|&i| pa[i] == pb[i] && pa[i] == pc[i])?;
-    if !tri.iter().all(|&v| field.directions[v][axis].abs() > 0.5) {
-        return None;
-    }
     let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
     let e = |x: Vec3, i: usize| x[i] as f64 - pa[i] as f64;
     // Edge matrix E = [b − a, c − a] (exact differences and products: `det` is 0 exactly for a
-    // degenerate triangle, which belongs to no patch).
+    // degenerate triangle, which belongs to no patch). `det` is the normal's `axis` component
+    // (`u, w` cyclic after `axis`): its sign is the orientation.
     let (e00, e01, e10, e11) = (e(pb, u), e(pc, u), e(pb, w), e(pc, w));
     let det = e00 * e11 - e01 * e10;
     if det == 0.0 || !det.is_finite() {
         return None;
     }
+    let negative = det < 0.0;
+    let out = |v: usize| {
+        let n = field.directions[v][axis];
+        if negative { -n } else { n }
+    };
+    if !tri.iter().all(|&v| out(v) > 0.5) {
+        return None;
+    }
+    let key = axis_key(axis, pa[axis].to_bits(), negative);
     // Directions along the axis exactly (the interior of an axis-aligned face): the displaced
     // in-plane coordinates are the original ones bit for bit (`p + 0·d` rounds to `p`), so the
     // lateral displacement and its gradient are 0 (a non-finite displacement is left to the
@@ -276,7 +303,7 @@ fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Optio
         let n = field.directions[v];
         n[u] == 0.0 && n[w] == 0.0 && (field.weights[v] * field.heights[v]).is_finite()
     }) {
-        return Some(AXIS_TAG | (axis as u64) << 32 | pa[axis].to_bits() as u64);
+        return Some(key);
     }
     // Lateral differences F = [L_b − L_a, L_c − L_a].
     let d = |v: usize, i: usize| moved[v][i] as f64 - mesh.positions[v][i] as f64;
@@ -321,28 +348,29 @@ fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Optio
     if !(bounded && a > 0.0 && a * a > h * h + o * o) {
         return None;
     }
-    Some(AXIS_TAG | (axis as u64) << 32 | pa[axis].to_bits() as u64)
+    Some(key)
 }
 
-/// [`axis_plane_key`] for a triangle whose three corners all move exactly along `axis` (checked
-/// per vertex by the caller, with finite displacements): the same key when its corners share
-/// that coordinate and it is not degenerate, `None` (try the general test) otherwise. A
-/// non-degenerate triangle shares at most one coordinate, so `axis` is the axis the general
-/// test would find, its direction test passes and its lateral displacement is 0.
+/// [`axis_plane_key`] for a triangle whose three corners all move exactly along `axis`, towards
+/// `−e_axis` when `negative` (checked per vertex by the caller, with finite displacements): the
+/// same key when its corners share that coordinate, it is not degenerate and its normal points
+/// the same way, `None` (try the general test) otherwise. A non-degenerate triangle shares at
+/// most one coordinate, so `axis` is the axis the general test would find, its direction test
+/// passes and its lateral displacement is 0.
 #[inline]
-fn axis_fast_key(mesh: &Mesh, tri: [u32; 3], axis: usize) -> Option<u64> {
+fn axis_fast_key(mesh: &Mesh, tri: [u32; 3], axis: usize, negative: bool) -> Option<u64> {
     // One copy per axis: with constant coordinate indices the corners' components are plain
     // loads (a run-time index goes through `Vec3`'s checked `Index`, most of this pass's cost).
     match axis {
-        0 => axis_fast_key_on::<0>(mesh, tri),
-        1 => axis_fast_key_on::<1>(mesh, tri),
-        _ => axis_fast_key_on::<2>(mesh, tri),
+        0 => axis_fast_key_on::<0>(mesh, tri, negative),
+        1 => axis_fast_key_on::<1>(mesh, tri, negative),
+        _ => axis_fast_key_on::<2>(mesh, tri, negative),
     }
 }
 
 /// [`axis_fast_key`] for `axis = A`.
 #[inline(always)]
-fn axis_fast_key_on<const A: usize>(mesh: &Mesh, tri: [u32; 3]) -> Option<u64> {
+fn axis_fast_key_on<const A: usize>(mesh: &Mesh, tri: [u32; 3], negative: bool) -> Option<u64> {
     let [pa, pb, pc] = tri.map(|v| mesh.positions[v as usize].to_array());
     if pa[A] != pb[A] || pa[A] != pc[A] {
         return None;
@@ -350,7 +378,10 @@ fn axis_fast_key_on<const A: usize>(mesh: &Mesh, tri: [u32; 3]) -> Option<u64> {
     let (u, w) = ((A + 1) % 3, (A + 2) % 3);
     let e = |x: [f32; 3], i: usize| x[i] as f64 - pa[i] as f64;
     let det = e(pb, u) * e(pc, w) - e(pc, u) * e(pb, w);
-    (det != 0.0 && det.is_finite()).then(|| AXIS_TAG | (A as u64) << 32 | pa[A].to_bits() as u64)
+    // Non-degenerate, finite, and the normal's sign the direction's: `det` with the sign of the
+    // direction flipped in (one xor) is finite and positive (NaN fails both comparisons).
+    let s = f64::from_bits(det.to_bits() ^ ((negative as u64) << 63));
+    (s > 0.0 && s < f64::INFINITY).then(|| axis_key(A, pa[A].to_bits(), negative))
 }
 
 /// Runs the certificate for reach `reach` (mm) on the field's current weights, and, with
@@ -380,8 +411,9 @@ pub(crate) fn certify_with(
     // A vertex may end up clamped for some lowered weight if it is clamped now or starts below
     // the bed (the clamp is monotone in the weight otherwise).
     // Per vertex, a code byte: CLAMPED (may be moved by the bed clamp), OPEN (set below), and
-    // in the low bits `1 + axis` when its direction is exactly along that axis with a finite
-    // displacement (the axis-plane fast path of `axis_plane_key`, decided once per vertex).
+    // in the low bits `1 + axis` (plus NEGATIVE towards `−e_axis`) when its direction is
+    // exactly along that axis with a finite displacement (the axis-plane fast path of
+    // `axis_plane_key`, decided once per vertex).
     // One pass writes both arrays in place and also counts the clamped vertices and takes the
     // largest displacement `max |moved − p|` (each a sweep of its own before).
     const CHUNK: usize = 1 << 13;
@@ -403,15 +435,15 @@ pub(crate) fn certify_with(
                     .is_some_and(|z| d != 0.0 && (p.z < z || clamped));
                 let n = field.directions[v];
                 // The one axis (if any) the direction is exactly along (`|n_a| > ½`, the other
-                // two components 0), with a finite displacement.
+                // two components 0), with a finite displacement, and which way.
                 let axis = if !d.is_finite() {
                     0
                 } else if n.y == 0.0 && n.z == 0.0 && n.x.abs() > 0.5 {
-                    1
+                    1 | ((n.x < 0.0) as u8 * NEGATIVE)
                 } else if n.z == 0.0 && n.x == 0.0 && n.y.abs() > 0.5 {
-                    2
+                    2 | ((n.y < 0.0) as u8 * NEGATIVE)
                 } else if n.x == 0.0 && n.y == 0.0 && n.z.abs() > 0.5 {
-                    3
+                    3 | ((n.z < 0.0) as u8 * NEGATIVE)
                 } else {
                     0
                 };
@@ -446,7 +478,8 @@ pub(crate) fn certify_with(
                 && c[0] != 0
                 && c[0] == c[1]
                 && c[1] == c[2]
-                && let Some(k) = axis_fast_key(mesh, tri, (c[0] - 1) as usize)
+                && let Some(k) =
+                    axis_fast_key(mesh, tri, ((c[0] & 3) - 1) as usize, c[0] & NEGATIVE != 0)
             {
                 return k;
             }
@@ -501,10 +534,12 @@ pub(crate) fn certify_with(
     let Classes {
         flagged,
         ray_needed,
+        recheck,
         support,
     } = classes;
     Certificate {
         ray_needed,
+        recheck,
         moved,
         clamped,
         largest,

@@ -19,7 +19,13 @@
 //!   foreign run's box meets the ray's (padded) segment box: every triangle the ray could hit
 //!   then has `T`'s key, lies in `T`'s plane through the vertex, which the ray crosses at
 //!   `t = 0` (no hit). A vertex is cast as soon as one of its triangles cannot skip it
-//!   (conservative: casting is always exact).
+//!   (conservative: casting is always exact);
+//! - a skipped *inward* ray is still **re-checked** on the displaced surface (pass 1b,
+//!   `guard_wall`) when a foreign run's box comes within `D` of its segment box: a displaced
+//!   triangle lies within `D` of its original, so only those can meet the re-cast segment (which
+//!   lies on the pass-1 one). Same-key triangles cannot be the wall's other side there: they
+//!   share the orientation of the vertex's own triangles, towards which its direction points
+//!   (the keys require both, `guard_cert`), so the re-check's exit rule rejects them.
 //!
 //! Nothing here needs a premise on the mesh beyond the keys' own (`guard_cert`); a shuffled
 //! triangle order only makes the runs short and the boxes large (more work, same answer).
@@ -105,6 +111,9 @@ pub(crate) struct Classes {
     pub flagged: Vec<u32>,
     /// Per vertex: cast its ray (empty without `rays`).
     pub ray_needed: Vec<bool>,
+    /// The vertices whose inward ray is certified empty on the input but must be re-cast on
+    /// the displaced surface (pass 1b), ascending, none with `ray_needed`.
+    pub recheck: Vec<u32>,
     /// Triangles the cast rays can reach, ascending.
     pub support: Vec<u32>,
 }
@@ -131,9 +140,18 @@ pub(crate) fn classify(
     crease: Option<&Crease>,
     progress: &dyn Progress,
 ) -> Classes {
+    // The re-check of a skipped inward ray looks `D` (half the pair reach) beyond its segment:
+    // the ray window covers that too (cells of that size: the window stays two cells wide).
     let reach = reach.max(pair_reach);
+    let recheck_d = 0.5 * pair_reach * 1.001;
+    let reach = if rays.is_some() {
+        reach + recheck_d
+    } else {
+        reach
+    };
     let grid = Grid::new(mesh, reach, CELLS_PER_REACH);
     let pad = grid.pad;
+    let recheck_pad = recheck_d + 2.0 * pad;
     let k = grid.radius(reach);
     let range = |lo: Vec3, hi: Vec3| {
         let p = Vec3::splat(pad);
@@ -258,7 +276,9 @@ pub(crate) fn classify(
         hit: Vec<u32>,
         rel: Vec<u32>,
         corners: Vec<u32>,
-        segs: Vec<(u32, (Vec3, Vec3))>,
+        /// Per corner with a ray: its segment box and whether the ray is inward.
+        segs: Vec<(u32, (Vec3, Vec3), bool)>,
+        recheck: Vec<u32>,
     }
     let per_job: Vec<Acc> = open
         .par_iter()
@@ -298,26 +318,33 @@ pub(crate) fn classify(
                 corners.dedup();
                 let segs = &mut acc.segs;
                 segs.clear();
-                segs.extend(
-                    corners.iter().filter_map(|&v| {
-                        Some((v, segment_box(mesh, field, rays, v as usize, pad)?))
-                    }),
-                );
-                let hull = segs.iter().fold(None, |h: Option<(Vec3, Vec3)>, &(_, s)| {
-                    Some(h.map_or(s, |h| (h.0.min(s.0), h.1.max(s.1))))
-                });
+                segs.extend(corners.iter().filter_map(|&v| {
+                    let (seg, inward) = segment_box(mesh, field, rays, v as usize, pad)?;
+                    Some((v, seg, inward))
+                }));
+                // Inward segments widened by the re-check's `D`.
+                let e = Vec3::splat(recheck_pad);
+                let hull = segs
+                    .iter()
+                    .fold(None, |h: Option<(Vec3, Vec3)>, &(_, s, inward)| {
+                        let s = if inward { (s.0 - e, s.1 + e) } else { s };
+                        Some(h.map_or(s, |h| (h.0.min(s.0), h.1.max(s.1))))
+                    });
                 acc.hit.clear();
                 if let Some(h) = hull.filter(|_| r.key != NO_KEY) {
                     foreign(h, r.key, true, &mut acc.hit);
                 }
                 let mut reach_box: Option<(Vec3, Vec3)> = None;
-                for &(v, seg) in segs.iter() {
+                for &(v, seg, inward) in segs.iter() {
                     if r.key == NO_KEY || acc.hit.iter().any(|&o| within(seg, boxed(o), 0.0)) {
                         acc.needed.push(v);
                         reach_box = Some(match reach_box {
                             Some((l, h)) => (l.min(seg.0), h.max(seg.1)),
                             None => seg,
                         });
+                    } else if inward && acc.hit.iter().any(|&o| within(seg, boxed(o), recheck_pad))
+                    {
+                        acc.recheck.push(v);
                     }
                 }
                 acc.reach.extend(reach_box.map(|b| (r.key, b)));
@@ -334,6 +361,7 @@ pub(crate) fn classify(
         return Classes {
             flagged,
             ray_needed: Vec::new(),
+            recheck: Vec::new(),
             support: Vec::new(),
         };
     };
@@ -343,6 +371,14 @@ pub(crate) fn classify(
             ray_needed[v as usize] = true;
         }
     }
+    // A vertex of several runs is cast if one of them cannot skip it.
+    let mut recheck: Vec<u32> = per_job
+        .iter()
+        .flat_map(|o| o.recheck.iter().copied())
+        .filter(|&v| !ray_needed[v as usize])
+        .collect();
+    recheck.par_sort_unstable();
+    recheck.dedup();
     progress.phase("guard: certificate: ray support", None);
     // The rays' BVH: every triangle whose box meets the segment box of an uncertified run's
     // rays (a ray can only hit a triangle whose box meets its segment's).
@@ -377,12 +413,14 @@ pub(crate) fn classify(
     Classes {
         flagged,
         ray_needed,
+        recheck,
         support,
     }
 }
 
 /// The box of vertex `v`'s ray segment (exactly the one pass 1 casts), padded for the rounding
-/// of its far end and of the hit test; `None` when `v` casts none.
+/// of its far end and of the hit test, and whether the ray is inward (a wall ray); `None` when
+/// `v` casts none.
 #[inline]
 fn segment_box(
     mesh: &Mesh,
@@ -390,12 +428,12 @@ fn segment_box(
     rays: &Rays,
     v: usize,
     pad: f32,
-) -> Option<(Vec3, Vec3)> {
+) -> Option<((Vec3, Vec3), bool)> {
     let ray = rays.ray(field, v)?;
     let p = mesh.positions[v];
     let q = p + ray.dir * ray.t_max;
     let e = Vec3::splat(pad + 1e-4 * ray.t_max.abs());
-    Some((p.min(q) - e, p.max(q) + e))
+    Some(((p.min(q) - e, p.max(q) + e), ray.inward()))
 }
 
 #[cfg(test)]
@@ -523,7 +561,7 @@ mod tests {
         let grid = Grid::new(&mesh, reach, CELLS_PER_REACH);
         let mut cast = 0;
         for (v, around) in star.iter().enumerate() {
-            let Some(seg) = segment_box(&mesh, &field, &rays, v, grid.pad) else {
+            let Some((seg, _)) = segment_box(&mesh, &field, &rays, v, grid.pad) else {
                 continue;
             };
             let clear = around.iter().any(|&t| {

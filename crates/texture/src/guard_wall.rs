@@ -206,11 +206,13 @@ fn near_rays_bvh(
         .max((union.max - union.min).max_element() / GRID_CELLS as f32)
         .max(1e-3);
     let dims = ((union.max - union.min) / cell).floor().as_uvec3() + 1;
+    // `floor(q)` clamped to the grid, as a truncation of `max(q, 0)` (the same for `q ≥ 0`;
+    // negatives and NaN go to 0 either way) without the non-inlined `floorf` calls: this runs
+    // twice per triangle of the mesh.
     let cell_of = |p: Vec3| {
-        ((p - union.min) / cell)
-            .floor()
-            .clamp(Vec3::ZERO, (dims - 1).as_vec3())
-            .as_uvec3()
+        let q = (p - union.min) / cell;
+        let c = |x: f32, n: u32| (x.max(0.0) as u32).min(n - 1);
+        glam::UVec3::new(c(q.x, dims.x), c(q.y, dims.y), c(q.z, dims.z))
     };
     let index = |c: glam::UVec3| ((c.z * dims.y + c.y) * dims.x + c.x) as usize;
     // Per cell, the signs of its rays' ring normals (0: no ray).
@@ -290,12 +292,15 @@ fn opposite(mask: u8) -> u8 {
 /// end; they are capped like the intersection rounds. Returns the vertices lowered here that
 /// pass 1 had not capped, and the first measure's thinnest wall. Nothing runs without inward
 /// rays; until a thin wall is found, the BVH covers only the triangles near the rays.
+/// `moved`: `mesh` displaced by the current weights and its largest displacement, when known
+/// (the certificate's, when pass 1 capped nothing).
 pub(crate) fn thicken_walls(
     mesh: &Mesh,
     field: &mut Field,
     walls: &[WallRay],
     rings: &Rings,
     check: &WallCheck,
+    moved: Option<(&[Vec3], f32)>,
 ) -> Thickened {
     let mut result = Thickened {
         lowered: 0,
@@ -310,7 +315,10 @@ pub(crate) fn thicken_walls(
     // slack of 1 % of min_wall (far below print resolution) lets the halving rounds settle
     // instead of chasing float-sized remainders.
     let tol = eps.max(WALL_SLACK * check.min_wall);
-    let (mut out, reach) = displaced(mesh, field);
+    let (mut out, reach) = match moved {
+        Some((p, largest)) => (Mesh::new(p.to_vec(), mesh.triangles.clone()), largest),
+        None => displaced(mesh, field),
+    };
     let mut bvh = near_rays_bvh(mesh, &out, field, walls, rings, check.report_reach);
     let mut full = false;
     let mut lowered = vec![false; mesh.positions.len()];
@@ -485,4 +493,135 @@ pub(crate) fn thinnest_wall(
             other_side_hit(mesh, out, &bvh, field, w.vertex, rings.of(i), eps, reach).map(|h| h.0)
         })
         .reduce_with(f32::min)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::guard::{GuardParams, Rays, guard_counted};
+    use crate::guard_cert::certify;
+    use solidtex_mesh::{NoProgress, primitives};
+
+    /// The truncated wedge `0 ≤ x ≤ 3`, `0 ≤ y ≤ 2`, `1.2·x ≤ z ≤ 4.64` (0.1 mm cells; the
+    /// bottom face at 50° to the flat top), triangles sorted by face and then by x (runs along
+    /// y: the tilted face's runs are one cell wide in x, so their boxes stay below the top's
+    /// rays), and unit vertex normals (the top's interior exactly `+z`).
+    fn truncated_wedge() -> (Mesh, Vec<Vec3>) {
+        let mut mesh =
+            primitives::box_mesh_cells(Vec3::ZERO, Vec3::new(3.0, 2.0, 1.0), [30, 20, 20]);
+        for p in &mut mesh.positions {
+            let bottom = 1.2 * p.x;
+            p.z = if p.z == 1.0 {
+                4.64
+            } else {
+                bottom + (4.64 - bottom) * p.z
+            };
+        }
+        let normal = |t: &[u32; 3]| face_normal(&mesh, *t);
+        let order = |t: &[u32; 3]| {
+            let n = normal(t);
+            let c = t
+                .iter()
+                .fold(Vec3::ZERO, |s, &u| s + mesh.positions[u as usize])
+                / 3.0;
+            let face = (n.x.round() + 2.0 * n.y.round() + 4.0 * n.z.round()) as i32;
+            (
+                face,
+                (c.x * 20.0) as i32,
+                (c.y * 20.0) as i32,
+                (c.z * 20.0) as i32,
+            )
+        };
+        let mut tris = mesh.triangles.clone();
+        tris.sort_by_key(order);
+        mesh.triangles = tris;
+        let mut sum = vec![Vec3::ZERO; mesh.positions.len()];
+        for t in &mesh.triangles {
+            let n = face_normal(&mesh, *t);
+            for &u in t {
+                sum[u as usize] += n;
+            }
+        }
+        (mesh, sum.into_iter().map(|s| s.normalize()).collect())
+    }
+
+    /// Nearest hit on `out` of the ray from vertex `v`'s displaced position along `dir`,
+    /// skipping its own triangles (brute force).
+    fn wall(out: &Mesh, v: usize, dir: Vec3) -> f32 {
+        let bvh = TriangleBvh::build(out);
+        let mut t_min = 1e-4;
+        while let Some(h) = bvh.ray_cast(out.positions[v], dir, t_min, 10.0) {
+            if !out.triangles[h.triangle as usize].contains(&(v as u32)) {
+                return h.t;
+            }
+            t_min = h.t;
+        }
+        f32::INFINITY
+    }
+
+    /// review10 2c / wall11 "left": an inward ray the certificate skips (its segment's box meets
+    /// no other key's run on the input: the tilted face lies 1.96 mm below the top at x = 2.2,
+    /// beyond the ray's 1.8 mm) whose far side comes within `min_wall` only on the displaced
+    /// surface (the tilted face moves 0.5 mm along its normal, 0.78 mm along the ray: the wall
+    /// is 0.72 mm). Pass 1b must re-cast it: the output keeps `min_wall` there, and the
+    /// certified run gives exactly the positions of the uncertified one.
+    #[test]
+    fn a_skipped_inward_ray_is_re_cast_on_the_displaced_surface() {
+        let (mesh, directions) = truncated_wedge();
+        let n = mesh.positions.len();
+        let field = Field {
+            directions,
+            heights: vec![-0.5; n],
+            weights: vec![1.0; n],
+            bed_z: None,
+        };
+        // The top's vertices at x = 2.2 away from the caps (y = 2 is 0.8 mm away).
+        let probe: Vec<usize> = (0..n)
+            .filter(|&v| {
+                let p = mesh.positions[v];
+                p.z == 4.64 && (p.x - 2.2).abs() < 1e-4 && (0.5..=1.5).contains(&p.y)
+            })
+            .collect();
+        assert!(probe.len() >= 9, "{}", probe.len());
+        let down = Vec3::new(0.0, 0.0, -1.0);
+        // The case: without the guard the wall there is below min_wall, and the certificate
+        // skips these rays.
+        let unguarded = crate::stage::apply(&mesh, &field);
+        for &v in &probe {
+            assert_eq!(field.directions[v], Vec3::Z);
+            let w = wall(&unguarded, v, down);
+            assert!(w > 0.6 && w < 0.75, "{w}");
+        }
+        let rays = Rays {
+            max_abs: 0.5,
+            min_wall: 0.8,
+            min_gap: 0.05,
+        };
+        let cert = certify(&mesh, &field, 1.8, Some(&rays), &NoProgress);
+        // Skipped in pass 1, re-checked in pass 1b.
+        assert!(probe.iter().all(|&v| !cert.ray_needed[v]));
+        assert!(
+            probe
+                .iter()
+                .all(|&v| cert.recheck.binary_search(&(v as u32)).is_ok())
+        );
+        let mut outs = Vec::new();
+        for certificate in [true, false] {
+            let mut f = field.clone();
+            let params = GuardParams {
+                certificate,
+                ..GuardParams::default()
+            };
+            let (out, report, _) = guard_counted(&mesh, &mut f, &params, 0.5, 0.1, &NoProgress);
+            for &v in &probe {
+                let w = wall(&out, v, down);
+                assert!(
+                    w >= 0.8 - 0.0081,
+                    "certificate {certificate}: {w} {report:?}"
+                );
+            }
+            outs.push(out.positions);
+        }
+        assert!(outs[0] == outs[1], "the certificate changed the output");
+    }
 }
