@@ -9,7 +9,9 @@
 //! tiny edges and flipping the caps moves the surface by less than the tolerance (the flip of a
 //! cap's longest edge re-splits the neighbour at the cap's apex: the same surface when the apex
 //! is exactly on the edge). Anything that would make the input non-manifold is not done: the
-//! merge falls back to the exact weld, a flip is skipped.
+//! merge falls back to the exact weld, a flip is skipped. Needles folded back onto a neighbour
+//! (a µm zig-zag of the export) are merged up to 5× the tolerance: kept, each became a strip
+//! between two feature lines that the refinement multiplied into thousands of folds.
 
 use glam::DVec3;
 use solidtex_mesh::Mesh;
@@ -33,10 +35,33 @@ pub(crate) struct Cleaned {
 pub(crate) fn clean(mesh: &Mesh, tol: f64) -> Cleaned {
     let (pos, tris, dropped) = weld(mesh);
     // The largest tolerance that keeps the input an oriented manifold wins.
-    let (tris, merged) = [1.0, 0.25, 0.025]
+    let (mut tris, mut merged) = match [1.0, 0.25, 0.025]
         .iter()
-        .find_map(|f| merge_short_edges(&pos, &tris, f * tol))
-        .unwrap_or((tris, 0));
+        .find_map(|f| merge_edges(&pos, &tris, short_edges(&pos, &tris, f * tol), f * tol))
+    {
+        Some(done) => done,
+        None => (tris, 0),
+    };
+    // A cluster stops growing at the box limit, so edges under `tol` can remain (the gear at
+    // L = 0.1: 48 after the first pass, strips 1.6 µm wide that folded). One more pass at
+    // most: a vertex then moves by at most 2·tol.
+    if merged > 0
+        && let Some((again, n)) = merge_edges(&pos, &tris, short_edges(&pos, &tris, tol), tol)
+    {
+        tris = again;
+        merged += n;
+    }
+    // Folded needles wider than `tol` (the gear at L = 0.1: 2.4 µm against L/50 = 2 µm) would
+    // be kept as strips between two feature lines and refined into thousands of folds.
+    let fold_tol = FOLD_TOL_FACTOR * tol;
+    let (tris, fold_merged) = match [1.0, 0.25].iter().find_map(|f| {
+        let edges = folded_needle_edges(&pos, &tris, f * fold_tol);
+        merge_edges(&pos, &tris, edges, f * fold_tol)
+    }) {
+        Some(done) => done,
+        None => (tris, 0),
+    };
+    let merged = merged + fold_merged;
     let mut out = Cleaned {
         pos,
         tris,
@@ -87,14 +112,13 @@ fn find(parent: &mut [u32], mut x: u32) -> u32 {
     x
 }
 
-/// Merges the ends of input edges shorter than `tol`, shortest first, as long as every merged
-/// cluster fits in a box of diagonal `tol` (union-find along edges only, so distinct sheets that
-/// merely come close never merge). Each cluster takes the position of one of its own vertices,
-/// so every vertex stays exactly on the input. Triangles that lose a corner are dropped, and
-/// pairs of opposite triangles on the same three vertices (a collapsed pillow) cancel. `None`
-/// when nothing is short, or when the result would not be an oriented manifold or would turn a
-/// triangle over.
-fn merge_short_edges(pos: &[DVec3], tris: &[[u32; 3]], tol: f64) -> Option<(Vec<[u32; 3]>, usize)> {
+/// The short edges of *folded needles* merge up to this many times the clean-up tolerance
+/// (L/10 with the driver's L/50): the remesh's deviation budget. A needle's short edge is its
+/// width, so the merge moves the surface by less than that.
+const FOLD_TOL_FACTOR: f64 = 5.0;
+
+/// Input edges shorter than `tol`, each once, as (squared length, smaller end, larger end).
+fn short_edges(pos: &[DVec3], tris: &[[u32; 3]], tol: f64) -> Vec<(f64, u32, u32)> {
     let tol2 = tol * tol;
     let mut edges: Vec<(f64, u32, u32)> = Vec::new();
     for t in tris {
@@ -106,6 +130,66 @@ fn merge_short_edges(pos: &[DVec3], tris: &[[u32; 3]], tol: f64) -> Option<(Vec<
             }
         }
     }
+    edges
+}
+
+/// The shortest edge, when shorter than `tol`, of every triangle folded onto a neighbour (unit
+/// normals' dot below [`FOLD_DOT`](crate::stats::FOLD_DOT)): such a needle is a zig-zag in the
+/// surface a few µm wide (CAD exports, at tooth roots of the spur gear), not a feature.
+fn folded_needle_edges(pos: &[DVec3], tris: &[[u32; 3]], tol: f64) -> Vec<(f64, u32, u32)> {
+    let (off, list) = crate::surface::vertex_triangles(pos.len(), tris);
+    let Ok(opp) = crate::surface::match_twins(tris, &off, &list) else {
+        return Vec::new();
+    };
+    let normal = |f: usize| {
+        let [a, b, c] = tris[f].map(|v| pos[v as usize]);
+        (b - a).cross(c - a).try_normalize()
+    };
+    let mut edges = Vec::new();
+    for (f, t) in tris.iter().enumerate() {
+        let Some(n) = normal(f) else {
+            continue;
+        };
+        let folded = (0..3).any(|k| {
+            let g = opp[3 * f + k];
+            g != NONE && normal(g as usize / 3).is_some_and(|m| m.dot(n) < crate::stats::FOLD_DOT)
+        });
+        if !folded {
+            continue;
+        }
+        let (d2, k) = (0..3)
+            .map(|k| {
+                (
+                    (pos[t[(k + 1) % 3] as usize] - pos[t[k] as usize]).length_squared(),
+                    k,
+                )
+            })
+            .min_by(|x, y| x.0.total_cmp(&y.0))
+            .unwrap_or((f64::INFINITY, 0));
+        if d2 < tol * tol {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            edges.push((d2, a.min(b), a.max(b)));
+        }
+    }
+    edges.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+    edges.dedup_by(|x, y| (x.1, x.2) == (y.1, y.2));
+    edges
+}
+
+/// Merges the ends of the given input `edges` (see [`short_edges`]), shortest first, as long as
+/// every merged cluster fits in a box of diagonal `tol` (union-find along edges only, so
+/// distinct sheets that merely come close never merge). Each cluster takes the position of one
+/// of its own vertices, so every vertex stays exactly on the input. Triangles that lose a corner are dropped, and
+/// pairs of opposite triangles on the same three vertices (a collapsed pillow) cancel. `None`
+/// when nothing is short, or when the result would not be an oriented manifold or would turn a
+/// triangle over.
+fn merge_edges(
+    pos: &[DVec3],
+    tris: &[[u32; 3]],
+    mut edges: Vec<(f64, u32, u32)>,
+    tol: f64,
+) -> Option<(Vec<[u32; 3]>, usize)> {
+    let tol2 = tol * tol;
     if edges.is_empty() {
         return None;
     }

@@ -98,6 +98,7 @@ pub fn remesh(
         edge_length,
         min_angle_deg,
         angle_p01_deg,
+        folded_edges: crate::stats::folded_edges_mesh(&out),
         max_deviation: surface_deviation(
             &out,
             mesh,

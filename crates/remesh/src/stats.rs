@@ -35,6 +35,11 @@ pub struct RemeshReport {
     pub min_angle_deg: f64,
     /// 1st percentile of the per-triangle minimum angles, degrees.
     pub angle_p01_deg: f64,
+    /// Edges whose two triangles are folded onto each other: their unit normals' dot product
+    /// is below −0.9 (turned back by more than about 154°). A fold is a sliver pair a few µm
+    /// deep where the surface has no defined normal; texturing grows them into fins. Counted
+    /// on the output; the input's own folds may survive where removing them would leave it.
+    pub folded_edges: usize,
     /// Two-sided distance between the output and the input surface, mm, measured with the BVH
     /// (not the projection's own bookkeeping) at samples: the output's vertices, edge midpoints
     /// and centroids against the input and the input's against the output. On the planar
@@ -157,4 +162,36 @@ pub(crate) fn surface_deviation(
     let out_bvh = TriangleBvh::build_morton(out);
     let inf = f32::INFINITY;
     hausdorff_with(out, &out_bvh, inf, input, input_bvh, inf, near).max
+}
+
+/// Unit normals of two faces sharing an edge with a dot product below this are a fold: the
+/// surface turns back on itself by more than about 154° there (a sliver pair folded over).
+pub(crate) const FOLD_DOT: f64 = -0.9;
+
+/// Edges of `m` shared by exactly two triangles whose unit normals' dot is below
+/// [`FOLD_DOT`]; zero-area triangles have no normal and count as not folded.
+pub(crate) fn folded_edges_mesh(m: &Mesh) -> usize {
+    let normal = |t: usize| {
+        let [a, b, c] = m.corners_f64(t);
+        (b - a).cross(c - a).try_normalize()
+    };
+    let mut edges: Vec<(u64, u32)> = Vec::with_capacity(3 * m.triangle_count());
+    for (t, tri) in m.triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            let key = ((a.min(b) as u64) << 32) | a.max(b) as u64;
+            edges.push((key, t as u32));
+        }
+    }
+    edges.par_sort_unstable();
+    edges
+        .par_chunk_by(|x, y| x.0 == y.0)
+        .filter(|run| {
+            run.len() == 2
+                && match (normal(run[0].1 as usize), normal(run[1].1 as usize)) {
+                    (Some(x), Some(y)) => x.dot(y) < FOLD_DOT,
+                    _ => false,
+                }
+        })
+        .count()
 }

@@ -88,8 +88,8 @@ pub(crate) struct Surface {
 }
 
 impl Surface {
-    /// Cleans the input (exact weld, tiny edges merged and caps flipped within `tol` mm, see
-    /// `clean`) and builds the adjacency; fails on non-manifold or inconsistently oriented input.
+    /// Cleans the input (exact weld, tiny edges merged and caps flipped within `tol` mm,
+    /// folded needles merged within 5·`tol`, see `clean`) and builds the adjacency; fails on non-manifold or inconsistently oriented input.
     pub fn build(mesh: &Mesh, feature_angle_deg: f32, tol: f64) -> Result<Surface, RemeshError> {
         let cleaned = crate::clean::clean(mesh, tol);
         let input_bvh = (cleaned.merged + cleaned.flipped > 0).then(|| TriangleBvh::build(mesh));

@@ -94,6 +94,7 @@ pub(crate) fn remesh_mixed(
         },
         min_angle_deg,
         angle_p01_deg,
+        folded_edges: crate::stats::folded_edges_mesh(&out),
         // The planar part's triangles lie in their faces (its vertices measure it); the curved
         // part's surface measure is against its share of the input, an upper bound.
         max_deviation: max_deviation(&out, s, 0.1 * params.edge_length)

@@ -111,6 +111,7 @@ pub(crate) fn remesh_planar_with(
         },
         min_angle_deg,
         angle_p01_deg,
+        folded_edges: crate::stats::folded_edges_mesh(&out),
         max_deviation: max_deviation(&out, &surface, 0.1 * params.edge_length),
         iterations: 0,
         feature_edges: run_edges.n,
