@@ -37,7 +37,7 @@ pub struct ImplausibleExtent {
     pub distance: f64,
     /// Vertices more than half of [`MAX_EXTENT_MM`] from the centre along some axis.
     pub far_vertices: usize,
-    /// All vertices.
+    /// The vertices triangles use.
     pub vertices: usize,
 }
 
@@ -74,19 +74,40 @@ impl fmt::Display for ImplausibleExtent {
     }
 }
 
-/// `Some` when the bounding box of the finite positions is larger than [`MAX_EXTENT_MM`].
+/// `Some` when the bounding box of the finite positions that triangles use is larger than
+/// [`MAX_EXTENT_MM`]. (An unused vertex is no part of the part: a 3MF vertex list may carry one,
+/// repair drops it.)
 pub fn implausible_extent(mesh: &Mesh) -> Option<ImplausibleExtent> {
-    let b = mesh.bounding_box();
-    let extent = f64::from(b.size().max_element());
-    if b.is_empty() || !extent.is_finite() || extent <= MAX_EXTENT_MM {
+    let all = mesh.bounding_box();
+    let all_extent = f64::from(all.size().max_element());
+    if all.is_empty() || !all_extent.is_finite() || all_extent <= MAX_EXTENT_MM {
+        return None;
+    }
+    // Rare from here on: the box of the used vertices only.
+    let mut used = vec![false; mesh.positions.len()];
+    for &v in mesh.triangles.iter().flatten() {
+        if let Some(u) = used.get_mut(v as usize) {
+            *u = true;
+        }
+    }
+    let is_used = |v: usize| used[v] && mesh.positions[v].is_finite();
+    let (lo, hi) = (0..mesh.positions.len())
+        .filter(|&v| is_used(v))
+        .map(|v| mesh.positions[v])
+        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p), hi.max(p))
+        });
+    let extent = f64::from((hi - lo).max_element());
+    if !extent.is_finite() || extent <= MAX_EXTENT_MM {
         return None;
     }
     let c = robust_centre(mesh).as_dvec3();
-    let (mut vertex, mut distance, mut far_vertices) = (0u32, -1.0f64, 0usize);
+    let (mut vertex, mut distance, mut far_vertices, mut vertices) = (0u32, -1.0f64, 0usize, 0);
     for (v, p) in mesh.positions.iter().enumerate() {
-        if !p.is_finite() {
+        if !is_used(v) {
             continue;
         }
+        vertices += 1;
         let d = (p.as_dvec3() - c).abs().max_element();
         far_vertices += usize::from(d > 0.5 * MAX_EXTENT_MM);
         if d > distance {
@@ -99,7 +120,7 @@ pub fn implausible_extent(mesh: &Mesh) -> Option<ImplausibleExtent> {
         position: mesh.positions[vertex as usize],
         distance,
         far_vertices,
-        vertices: mesh.positions.len(),
+        vertices,
     })
 }
 

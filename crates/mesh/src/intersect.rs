@@ -368,29 +368,20 @@ pub fn self_intersection_summary(
 }
 
 /// The smallest intersecting pair `[i, j]` (`i < j`): the first triangle `i` that intersects
-/// anything, with its smallest partner. Triangles are searched in index order, in blocks that
-/// double in size, keeping only each triangle's smallest partner: as cheap as the prefix of the
-/// mesh before `i`, whatever the number of pairs after it.
+/// anything, with its smallest partner. Each triangle's search stops at its first partner, so
+/// the cost is that of the triangles before `i` plus one full search, however many pairs follow.
 pub fn first_self_intersection(mesh: &Mesh, bvh: &TriangleBvh) -> Option<[u32; 2]> {
     let n = mesh.triangles.len() as u32;
-    let (mut start, mut size) = (0u32, 64u32);
-    while start < n {
-        let end = start.saturating_add(size).min(n);
-        // No triangle before `start` intersects anything, so a partner of `t` is after it.
-        let hit = (start..end)
-            .into_par_iter()
-            .filter_map(|t| smallest_partner(mesh, bvh, t).map(|u| [t, u]))
-            .min();
-        if hit.is_some() {
-            return hit;
-        }
-        (start, size) = (end, size.saturating_mul(2));
-    }
-    None
+    // A partner u < i of i would itself intersect something, so the partners of i are after it.
+    let i = (0..n)
+        .into_par_iter()
+        .find_first(|&t| partner(mesh, bvh, t, true).is_some())?;
+    partner(mesh, bvh, i, false).map(|j| [i, j])
 }
 
-/// The smallest triangle index that intersects triangle `t`, if any.
-fn smallest_partner(mesh: &Mesh, bvh: &TriangleBvh, t: u32) -> Option<u32> {
+/// A triangle index that intersects triangle `t`: any one when `any` (stops at the first),
+/// else the smallest.
+fn partner(mesh: &Mesh, bvh: &TriangleBvh, t: u32, any: bool) -> Option<u32> {
     let c0 = mesh.corners(t as usize);
     if collinear(c0[0], c0[1], c0[2]) {
         return None;
@@ -402,7 +393,7 @@ fn smallest_partner(mesh: &Mesh, bvh: &TriangleBvh, t: u32) -> Option<u32> {
     bvh.for_each_leaf_overlapping(&q, |first, count| {
         for s in first..first + count {
             let u = bvh.triangle_of_slot(s);
-            if u == t || best.is_some_and(|b| b <= u) {
+            if u == t || best.is_some_and(|b| any || b <= u) {
                 continue;
             }
             let c1 = bvh.slot_corners(s);

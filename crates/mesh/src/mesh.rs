@@ -201,12 +201,16 @@ impl Mesh {
                 b.x * c.y + b.y * c.x,
             )) / 6.0;
         }
-        // Each determinant is off by at most ~4 ulp of its terms, the running sum by n ulp.
+        // Each term is off by at most ~8 ulp of its unsigned products (the p − o rounding, three
+        // products, two sums, the division); the running sum by at most n ulp of the sum of the
+        // computed terms' magnitudes (recursive summation), which is `absolute`, not
+        // `magnitude`: small triangles far from `o` have magnitude/absolute ≈ n, so `n·magnitude`
+        // would grow as n² and call thin-walled parts with millions of triangles "zero".
         let n = self.triangles.len() as f64;
         SignedVolume {
             volume,
             absolute,
-            error_bound: (n + 4.0) * f64::EPSILON * magnitude,
+            error_bound: 8.0 * f64::EPSILON * magnitude + n * f64::EPSILON * absolute,
         }
     }
 

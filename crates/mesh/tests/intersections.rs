@@ -311,3 +311,35 @@ fn a_large_soup_is_counted_up_to_the_limit() {
     assert!(runs[0].capped);
     assert_eq!(runs[0].first, pairs.first().copied());
 }
+
+/// A clean part followed by a triangle soup (a corrupt region late in the file): the capped
+/// summary's first pair is the full list's, and the search for it does not test the soup's
+/// pairs (which would make the cap pointless).
+#[test]
+fn the_first_pair_after_a_clean_prefix_is_found_cheaply() {
+    let clean = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 30);
+    let mut seed = 99u64;
+    let mut next = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let mut positions = clean.positions.clone();
+    let mut triangles = clean.triangles.clone();
+    let base = positions.len() as u32;
+    for t in 0..1500u32 {
+        for _ in 0..3 {
+            positions.push(Vec3::splat(5.0) + Vec3::new(next(), next(), next()) * 10.0);
+        }
+        triangles.push([base + 3 * t, base + 3 * t + 1, base + 3 * t + 2]);
+    }
+    let m = Mesh::new(positions, triangles);
+    let pairs = self_intersections(&m);
+    let first = pairs.first().copied();
+    assert!(first.is_some_and(|[i, _]| i as usize >= clean.triangles.len()));
+    let (bvh, edges) = (TriangleBvh::build(&m), EdgeTable::build(&m));
+    assert_eq!(first_self_intersection(&m, &bvh), first);
+    let s = self_intersection_summary(&m, &bvh, &edges, 1000);
+    assert!(s.capped && s.first == first, "{s:?}");
+}

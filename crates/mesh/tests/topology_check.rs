@@ -474,3 +474,15 @@ fn a_triangle_soup_is_counted_up_to_the_cap() {
     assert_eq!(json["self_intersecting_pairs_capped"], true);
     assert!(json["self_intersecting_triangles"].is_null());
 }
+
+/// An unreferenced vertex far away (a 3MF vertex list may carry one; repair drops it) is no
+/// part of the part: its extent is that of the triangles. Fails until the extent ignores
+/// unreferenced vertices (review12b).
+#[test]
+fn an_unreferenced_far_vertex_is_not_an_implausible_extent() {
+    let mut m = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 1);
+    m.positions.push(Vec3::new(0.0, 0.0, 2e5));
+    let r = check(&m, &CheckParams::default());
+    assert!(!r.implausible_extent, "{:?}", r.reasons);
+    assert!(r.print_ready, "{:?}", r.reasons);
+}
