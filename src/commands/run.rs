@@ -131,7 +131,10 @@ pub fn execute(config: &RunConfig, plan: &Plan, mesh: Mesh) -> Result<Outcome> {
             Ok(Outcome::Success)
         }
         Err(failure) => {
-            let message = format!("{label}: {failure}");
+            let message = match failure.hint(plan) {
+                Some(hint) => format!("{label}: {failure}; {hint}"),
+                None => format!("{label}: {failure}"),
+            };
             let mut report = failure.report.clone();
             let warnings = all_warnings(plan, &report);
             name_files(&mut report, config);

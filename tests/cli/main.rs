@@ -4,6 +4,7 @@
 mod absurd_input;
 mod docs;
 mod errors;
+mod failed_check_hints;
 mod help;
 mod info_check;
 mod pipelines;

@@ -8,7 +8,7 @@ use solidtex_mesh::{Mesh, NoProgress, Progress};
 
 use crate::estimate::MeshEstimate;
 use crate::plan::Plan;
-use crate::stage::StageError;
+use crate::stage::{StageError, StageRole};
 use crate::summary::MeshSummary;
 
 /// Receives the run's events: the CLI shows progress bars and summaries with it.
@@ -103,6 +103,36 @@ impl RunFailure {
     /// Whether the run stopped because a check found the mesh not print-ready.
     pub fn is_check_failure(&self) -> bool {
         matches!(self.error, StageError::CheckFailed { .. })
+    }
+
+    /// What to try when a check failed on self-intersections with no `repair` stage before it:
+    /// the crossings may be the input's own, which the stages before carried through (a remesh
+    /// follows the input's surface, crossings included) and `repair` removes. With the count
+    /// when a stage before measured the input's (`input_self_intersecting_pairs`).
+    pub fn hint(&self, plan: &Plan) -> Option<String> {
+        let StageError::CheckFailed { metrics, .. } = &self.error else {
+            return None;
+        };
+        let pairs = metrics
+            .get("self_intersecting_pairs")
+            .and_then(Value::as_u64);
+        let stages = &plan.pipeline().stages[..self.index];
+        if pairs.unwrap_or(0) == 0 || stages.iter().any(|s| s.op().role() == StageRole::Repair) {
+            return None;
+        }
+        let measured = self.report.stages.iter().enumerate().find_map(|(i, r)| {
+            let n = r.metrics.get("input_self_intersecting_pairs")?.as_u64()?;
+            (n > 0).then(|| format!("stages[{i}] ({}) found {n} in its input", r.stage))
+        });
+        let fix = "add {\"stage\": \"repair\"} at the start of the pipeline (or run the `repair` \
+                   preset first)";
+        Some(match measured {
+            Some(found) => format!("the input already crosses itself ({found}): {fix}"),
+            None => format!(
+                "no `repair` stage ran: if the input already crosses itself (`solidtex check` \
+                 on it tells), {fix}"
+            ),
+        })
     }
 }
 
@@ -267,6 +297,34 @@ mod tests {
         assert_eq!(failure.report.stages.len(), 2);
         assert_eq!(failure.report.stages[1].metrics["watertight"], false);
         assert!(failure.report.output.is_none());
+    }
+
+    /// Two boxes crossing each other: the check fails on self-intersections.
+    fn crossing_boxes() -> Mesh {
+        let mut m = box_mesh(Vec3::ZERO, Vec3::splat(10.0), 2);
+        let other = box_mesh(Vec3::splat(5.0), Vec3::splat(15.0), 2);
+        let base = m.positions.len() as u32;
+        m.positions.extend(&other.positions);
+        m.triangles
+            .extend(other.triangles.iter().map(|t| t.map(|i| i + base)));
+        m
+    }
+
+    #[test]
+    fn a_failed_check_on_crossings_without_repair_hints_at_repair() {
+        let p = plan(r#"{"stages": [{"stage": "check"}]}"#);
+        let failure = p.run(crossing_boxes(), &mut Quiet).unwrap_err();
+        let hint = failure.hint(&p).expect("a hint");
+        assert!(hint.contains("no `repair` stage ran"), "{hint}");
+        // Not on a check that failed for another reason (an open plate: no crossings).
+        let failure = p.run(grid_plate(10.0, 3), &mut Quiet).unwrap_err();
+        assert!(failure.is_check_failure());
+        assert_eq!(failure.hint(&p), None);
+        // Not when a repair stage ran before the check.
+        let p = plan(r#"{"stages": [{"stage": "repair"}, {"stage": "check"}]}"#);
+        if let Err(failure) = p.run(crossing_boxes(), &mut Quiet) {
+            assert_eq!(failure.hint(&p), None, "{failure}");
+        }
     }
 
     #[test]
