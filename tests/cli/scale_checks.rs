@@ -37,7 +37,7 @@ fn texture_refuses_a_pattern_far_finer_than_its_edge_length() {
             "refusing to texture fixtures/cube20_grid.stl",
             "pattern `dots`",
             "smallest feature is 0.013 mm",
-            "edges are 0.200 mm long (16.0× that, more than 4×)",
+            "edges are 0.200 mm long (16.00× that, more than 4×)",
             "--size",
             "--edge-length (0.00313 mm",
             "--force",

@@ -124,7 +124,7 @@ impl Refusal {
                 relief,
             } => format!(
                 "the mesh cannot carry pattern `{pattern}`: its smallest feature is {} mm but \
-                 the mesh's edges are {} mm long ({:.1}× that, more than \
+                 the mesh's edges are {} mm long ({:.2}× that, more than \
                  {MAX_EDGE_PER_FEATURE}×), so the texture would alias into \
                  single-vertex spikes {} mm high in the wrong places instead of the pattern",
                 mm(s),

@@ -186,7 +186,7 @@ fn a_pattern_the_planned_mesh_cannot_carry_is_refused_before_the_mesh_is_read() 
     assert_eq!(c.edge_length, 0.2);
     assert!(c.warnings.iter().any(|w| w.starts_with("mesh too coarse")));
     let e = texture_pipeline(&knurl(0.099), &fff()).unwrap_err();
-    assert!(e.to_string().contains("(4.0× that)"), "{e}");
+    assert!(e.to_string().contains("(4.04× that, more than 4×)"), "{e}");
     // A finer given edge length carries it.
     let fine = AutoParams {
         edge_length: Some(0.05),

@@ -122,7 +122,7 @@ fn the_audits_needles_are_refused_for_both_reasons() {
     let err = v.clone().resolve(false).unwrap_err();
     assert_eq!(err, v.refusals[0]);
     assert!(
-        err.to_string().contains("16.0× that, more than 4×"),
+        err.to_string().contains("16.00× that, more than 4×"),
         "{err}"
     );
     // Forced: both refusals become warnings, the other warnings stay.
