@@ -25,6 +25,11 @@ smallest feature or over half the part; --force textures anyway), and writes OUT
 .3mf) only if the result is print-ready. --print-pipeline prints the equivalent pipeline JSON and exits:
 save it and use `solidtex run` to go further.
 
+Every face is textured except those on the print bed: bores, mating faces and threads get the
+relief too (the pulley's 5 mm bore with 0.5 mm dots narrows to about 4 mm). To keep them
+plain, save the pipeline with --print-pipeline and add a `mask` to its texture stage (box,
+facing, half_space, z_range; docs/textures.md, section Masks).
+
 Patterns, what --size and --height mean for each, and their defaults (mm):
   scales   size = sphere radius (3),     height (0.6)
   dots     size = diameter (4),          height (0.5),  spacing (1.25 × size)
