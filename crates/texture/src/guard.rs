@@ -157,6 +157,10 @@ pub struct GuardReport {
     /// Not in it: faces at 84° or more to the vertex's faces and direction (docs/textures.md,
     /// pass 1b); the rays the certificate skipped are in it where a wall can come within reach.
     pub min_wall_after: Option<f32>,
+    /// Where `min_wall_after` was measured: the displaced vertex whose inward ray found that
+    /// wall (mm; `None` with it), so a user can tell the input's own thin spot from the
+    /// texture's.
+    pub min_wall_after_at: Option<[f32; 3]>,
     /// Resolution rounds run.
     pub rounds: u32,
     /// Vertices whose ray the certificate could not skip (all displaced ones without it). A work
@@ -289,7 +293,7 @@ pub(crate) fn guard_counted(
     report.vertices_attenuated = count;
     report.max_attenuation = max_att;
     // Unchanged weights since the re-check's first measure: the output is what it measured.
-    report.min_wall_after = if !thick.changed && report.intersecting_pairs_before == 0 {
+    let thinnest = if !thick.changed && report.intersecting_pairs_before == 0 {
         thick.first_thinnest
     } else {
         progress.phase("guard: walls after", None);
@@ -303,6 +307,8 @@ pub(crate) fn guard_counted(
             mean_edge,
         )
     };
+    report.min_wall_after = thinnest.map(|(t, _)| t);
+    report.min_wall_after_at = thinnest.map(|(_, v)| out.positions[v as usize].to_array());
     // No pair: the output is the certificate's displacement, on the same weights.
     let clamped = match certified_clamped {
         Some(c) if report.intersecting_pairs_before == 0 => c,

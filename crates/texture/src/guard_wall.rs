@@ -352,7 +352,10 @@ pub(crate) fn thicken_walls(
             })
             .collect();
         if round == 0 {
-            result.first_thinnest = hits.iter().map(|h| h.1).reduce(f32::min);
+            result.first_thinnest = hits
+                .iter()
+                .map(|&(i, t, _)| (t, walls[i as usize].vertex))
+                .reduce(thinner);
         }
         for &i in &pending {
             last_hit[i as usize] = u32::MAX;
@@ -464,13 +467,21 @@ pub(crate) struct Thickened {
     pub lowered: usize,
     /// Whether it changed any weight.
     pub changed: bool,
-    /// The thinnest wall its first measure found, up to `report_reach` (before any change).
-    pub first_thinnest: Option<f32>,
+    /// The thinnest wall its first measure found, up to `report_reach` (before any change):
+    /// its thickness (mm) and the vertex whose ray found it.
+    pub first_thinnest: Option<(f32, u32)>,
+}
+
+/// The thinner of two (thickness, vertex) walls; of equal ones the lower vertex, so the place
+/// reported does not depend on the thread count.
+fn thinner(a: (f32, u32), b: (f32, u32)) -> (f32, u32) {
+    if (b.0, b.1) < (a.0, a.1) { b } else { a }
 }
 
 /// The thinnest wall of the output `out` (the displacement by `field`'s final weights) along the
 /// inward rays of pass 1, each cast again from the displaced vertex on the displaced triangles
-/// of the wall's other side ([`other_side_hit`]), up to `reach`; `None` when none is that close.
+/// of the wall's other side ([`other_side_hit`]), up to `reach`: its thickness (mm) and the
+/// vertex whose ray found it; `None` when none is that close.
 pub(crate) fn thinnest_wall(
     mesh: &Mesh,
     out: &Mesh,
@@ -479,7 +490,7 @@ pub(crate) fn thinnest_wall(
     rings: &Rings,
     reach: f32,
     mean_edge: f32,
-) -> Option<f32> {
+) -> Option<(f32, u32)> {
     if walls.is_empty() {
         return None;
     }
@@ -490,9 +501,10 @@ pub(crate) fn thinnest_wall(
         .enumerate()
         .with_min_len(256)
         .filter_map(|(i, w)| {
-            other_side_hit(mesh, out, &bvh, field, w.vertex, rings.of(i), eps, reach).map(|h| h.0)
+            other_side_hit(mesh, out, &bvh, field, w.vertex, rings.of(i), eps, reach)
+                .map(|h| (h.0, w.vertex))
         })
-        .reduce_with(f32::min)
+        .reduce_with(thinner)
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@
 use std::collections::HashMap;
 
 use solidtex_mesh::intersect::self_intersections;
+use solidtex_mesh::triangle::closest_point_on_triangle;
 use solidtex_mesh::{CheckParams, Mesh, Vec3, check, primitives};
 
 use crate::common::{PATTERNS, params, run};
@@ -118,6 +119,30 @@ fn thin_wall_keeps_min_wall() {
     // The report's estimate measures along tilted rays near the rims: same bound, looser slack.
     let w = rep.guard.min_wall_after.expect("rays found the wall");
     assert!(w >= 0.4 - 2e-3, "{w}");
+    // Where: an output vertex of one big face whose distance to the displaced other big face
+    // is at most the reported thickness (its ray met that face after `w`).
+    let at = Vec3::from(rep.guard.min_wall_after_at.expect("with its place"));
+    let v = out
+        .positions
+        .iter()
+        .position(|&p| p == at)
+        .expect("an output vertex");
+    let other_y = if mesh.positions[v].y == 0.0 { 0.8 } else { 0.0 };
+    assert!(mesh.positions[v].y == 0.8 - other_y, "not on a big face");
+    let to_other_face = mesh
+        .triangles
+        .iter()
+        .filter(|t| t.iter().all(|&i| mesh.positions[i as usize].y == other_y))
+        .map(|t| {
+            let [a, b, c] = t.map(|i| out.positions[i as usize].as_dvec3());
+            let (q, _) = closest_point_on_triangle(at.as_dvec3(), a, b, c);
+            q.distance(at.as_dvec3())
+        })
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        to_other_face <= w as f64 + 1e-4,
+        "{to_other_face} > {w} at {at}"
+    );
 }
 
 #[test]
