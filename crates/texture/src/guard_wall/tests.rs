@@ -105,24 +105,7 @@ fn a_skipped_inward_ray_is_re_cast_on_the_displaced_surface() {
             .iter()
             .all(|&v| cert.recheck.binary_search(&(v as u32)).is_ok())
     );
-    let mut outs = Vec::new();
-    for certificate in [true, false] {
-        let mut f = field.clone();
-        let params = GuardParams {
-            certificate,
-            ..GuardParams::default()
-        };
-        let (out, report, _) = guard_counted(&mesh, &mut f, &params, 0.5, 0.1, &NoProgress);
-        for &v in &probe {
-            let w = wall(&out, v, down);
-            assert!(
-                w >= 0.8 - 0.0081,
-                "certificate {certificate}: {w} {report:?}"
-            );
-        }
-        outs.push(out.positions);
-    }
-    assert!(outs[0] == outs[1], "the certificate changed the output");
+    walls_kept_with_and_without_certificate(&mesh, &field, &probe, down, 0.1);
 }
 
 /// Directions: the normalised sum of the normals of the triangles whose centroid is within
@@ -401,6 +384,19 @@ fn a_clamped_far_side_beyond_the_ray_is_re_checked() {
     let cert = certify(&mesh, &field, 1.8, Some(&rays), &NoProgress);
     assert!((cert.largest - 0.9).abs() < 1e-4, "{}", cert.largest);
     assert!(probe.iter().all(|&v| !cert.ray_needed[v]));
+    walls_kept_with_and_without_certificate(&mesh, &field, &probe, down, 0.5);
+}
+
+/// Guards `field` on `mesh` with and without the certificate (max |f| 0.5 mm, the given mean
+/// edge): the walls below the `probe` vertices along `down` must stay at `min_wall` (0.8 mm, up
+/// to the rounding of the measure), and both outputs must be the same.
+fn walls_kept_with_and_without_certificate(
+    mesh: &Mesh,
+    field: &Field,
+    probe: &[usize],
+    down: Vec3,
+    mean_edge: f32,
+) {
     let mut outs = Vec::new();
     for certificate in [true, false] {
         let mut f = field.clone();
@@ -408,8 +404,8 @@ fn a_clamped_far_side_beyond_the_ray_is_re_checked() {
             certificate,
             ..GuardParams::default()
         };
-        let (out, report, _) = guard_counted(&mesh, &mut f, &params, 0.5, 0.5, &NoProgress);
-        for &v in &probe {
+        let (out, report, _) = guard_counted(mesh, &mut f, &params, 0.5, mean_edge, &NoProgress);
+        for &v in probe {
             let w = wall(&out, v, down);
             assert!(
                 w >= 0.8 - 0.0081,
