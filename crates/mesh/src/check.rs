@@ -22,6 +22,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use crate::Mesh;
 use crate::adjacency::EdgeTable;
 use crate::bvh::TriangleBvh;
 use crate::extent::{fmt_coords, implausible_extent};
@@ -29,7 +30,6 @@ use crate::intersect::self_intersection_summary;
 use crate::nesting::{ShellProbe, nesting_depths, winding_number};
 use crate::params::{InvalidParam, Validate};
 use crate::topology::{Topology, analyze_with};
-use crate::{Mesh, Vec3};
 use glam::DVec3;
 
 /// The self-intersection scan stops once it has found this many pairs: enough to say the mesh is
@@ -215,7 +215,7 @@ pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
                     let c = mesh.corners(i as usize);
                     format!(
                         "; first: triangles {i} and {j} near {}",
-                        fmt_point((c[0] + c[1] + c[2]) / 3.0)
+                        fmt_coords((c[0] + c[1] + c[2]) / 3.0)
                     )
                 })
                 .unwrap_or_default();
@@ -271,19 +271,15 @@ fn inside_out_shells(mesh: &Mesh, topo: &Topology) -> Vec<String> {
                 "shell {} of {n} ({} triangles, near {}) is inside-out: signed volume {volume:.6} mm³ {where_}",
                 i + 1,
                 ts.len(),
-                fmt_point(probes[i].probe.as_vec3())
+                fmt_coords(probes[i].probe.as_vec3())
             ));
         }
     }
     out
 }
 
-fn fmt_point(p: Vec3) -> String {
-    fmt_coords(p)
-}
-
 fn at_vertex(mesh: &Mesh, v: u32) -> String {
-    format!("vertex {v} {}", fmt_point(mesh.positions[v as usize]))
+    format!("vertex {v} {}", fmt_coords(mesh.positions[v as usize]))
 }
 
 fn fill_from_topology(r: &mut CheckReport, t: &Topology, mesh: &Mesh, zero_band: f64) {

@@ -174,17 +174,10 @@ impl Mesh {
     /// Signed enclosed volume in mm³ (divergence theorem, `f64`), positive for a closed mesh
     /// whose triangles face outwards. Meaningful only for closed meshes.
     pub fn signed_volume(&self) -> f64 {
-        let o = self.volume_origin();
-        (0..self.triangles.len())
-            .map(|t| {
-                let [a, b, c] = self.corners_f64(t).map(|p| p - o);
-                a.dot(b.cross(c)) / 6.0
-            })
-            .sum()
+        self.signed_volume_bounded().volume
     }
 
-    /// [`Self::signed_volume`] (the same value, bit for bit) with what it takes to trust its
-    /// sign; see [`SignedVolume`].
+    /// The signed volume with what it takes to trust its sign; see [`SignedVolume`].
     pub fn signed_volume_bounded(&self) -> SignedVolume {
         let o = self.volume_origin();
         let (mut volume, mut absolute, mut magnitude) = (0.0, 0.0, 0.0);

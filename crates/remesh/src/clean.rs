@@ -35,13 +35,10 @@ pub(crate) struct Cleaned {
 pub(crate) fn clean(mesh: &Mesh, tol: f64) -> Cleaned {
     let (pos, tris, dropped) = weld(mesh);
     // The largest tolerance that keeps the input an oriented manifold wins.
-    let (mut tris, mut merged) = match [1.0, 0.25, 0.025]
+    let (mut tris, mut merged) = [1.0, 0.25, 0.025]
         .iter()
         .find_map(|f| merge_edges(&pos, &tris, short_edges(&pos, &tris, f * tol), f * tol))
-    {
-        Some(done) => done,
-        None => (tris, 0),
-    };
+        .unwrap_or((tris, 0));
     // A cluster stops growing at the box limit, so edges under `tol` can remain (the gear at
     // L = 0.1: 48 after the first pass, strips 1.6 µm wide that folded). One more pass at
     // most: a vertex then moves by at most 2·tol.
@@ -54,13 +51,13 @@ pub(crate) fn clean(mesh: &Mesh, tol: f64) -> Cleaned {
     // Folded needles wider than `tol` (the gear at L = 0.1: 2.4 µm against L/50 = 2 µm) would
     // be kept as strips between two feature lines and refined into thousands of folds.
     let fold_tol = FOLD_TOL_FACTOR * tol;
-    let (tris, fold_merged) = match [1.0, 0.25].iter().find_map(|f| {
-        let edges = folded_needle_edges(&pos, &tris, f * fold_tol);
-        merge_edges(&pos, &tris, edges, f * fold_tol)
-    }) {
-        Some(done) => done,
-        None => (tris, 0),
-    };
+    let (tris, fold_merged) = [1.0, 0.25]
+        .iter()
+        .find_map(|f| {
+            let edges = folded_needle_edges(&pos, &tris, f * fold_tol);
+            merge_edges(&pos, &tris, edges, f * fold_tol)
+        })
+        .unwrap_or((tris, 0));
     let merged = merged + fold_merged;
     let mut out = Cleaned {
         pos,
@@ -141,18 +138,21 @@ fn folded_needle_edges(pos: &[DVec3], tris: &[[u32; 3]], tol: f64) -> Vec<(f64, 
     let Ok(opp) = crate::surface::match_twins(tris, &off, &list) else {
         return Vec::new();
     };
-    let normal = |f: usize| {
-        let [a, b, c] = tris[f].map(|v| pos[v as usize]);
-        (b - a).cross(c - a).try_normalize()
-    };
+    let normals: Vec<Option<DVec3>> = tris
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|v| pos[v as usize]);
+            (b - a).cross(c - a).try_normalize()
+        })
+        .collect();
     let mut edges = Vec::new();
     for (f, t) in tris.iter().enumerate() {
-        let Some(n) = normal(f) else {
+        let Some(n) = normals[f] else {
             continue;
         };
         let folded = (0..3).any(|k| {
             let g = opp[3 * f + k];
-            g != NONE && normal(g as usize / 3).is_some_and(|m| m.dot(n) < crate::stats::FOLD_DOT)
+            g != NONE && normals[g as usize / 3].is_some_and(|m| m.dot(n) < crate::stats::FOLD_DOT)
         });
         if !folded {
             continue;
