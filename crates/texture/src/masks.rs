@@ -1,6 +1,7 @@
 //! Masks: the per-vertex weight `m ∈ [0, 1]` in `p' = p + m·f(p)·n`.
 //!
-//! Passes: **mark** masked vertices (bed faces, facing cone, box, half-space, z-range), then
+//! Passes: **mark** masked vertices (bed faces, facing cone, box, half-space, z-range, narrow
+//! gaps), then
 //! **blend**: with a `falloff`, unmasked vertices within `falloff` of a masked one get
 //! `m = smoothstep(distance / falloff)`. Masked vertices always get exactly `m = 0`, so they do
 //! not move at all. The weights stay an explicit array so later passes (local attenuation against
@@ -12,10 +13,10 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
-use solidtex_mesh::Mesh;
 use solidtex_mesh::params::{InvalidParam, Validate, check_range};
-use solidtex_setup::TriangleBlocks;
+use solidtex_mesh::{Mesh, TriangleBvh};
 use solidtex_setup::grid::{HashGrid, cell_of, dilated_cells, key};
+use solidtex_setup::{TriangleBlocks, vertex_normals};
 
 /// Faces within this many degrees of straight down count as bed faces.
 pub const BED_ANGLE_DEG: f64 = 5.0;
@@ -74,6 +75,13 @@ pub struct MaskParams {
     /// `[z_min, z_max]` (mm): vertices with z in this range are masked. Default: none.
     #[serde(default)]
     pub z_range: Option<[f64; 2]>,
+    /// Gap width (mm): vertices whose outward normal meets the part again, on a face turned
+    /// towards them, within this distance are masked. Bores, slots, grooves and threads narrower
+    /// than this keep their exact size (a 5 mm bore with `gap_below: 6`); outer faces and wide
+    /// openings stay textured. Default: none.
+    #[serde(default)]
+    #[schemars(range(min = 0, max = 1000))]
+    pub gap_below: Option<f64>,
     /// Texture only inside the selector regions instead of outside them. Default false.
     #[serde(default)]
     pub invert: bool,
@@ -100,6 +108,7 @@ impl Default for MaskParams {
             region_box: None,
             half_space: None,
             z_range: None,
+            gap_below: None,
             invert: false,
             falloff: 0.0,
         }
@@ -151,6 +160,12 @@ impl Validate for MaskParams {
             check_range("z_range[0]", lo, -1e6, 1e6, "mm")?;
             check_range("z_range[1]", hi, lo, 1e6, "mm (at least z_range[0])")?;
         }
+        if let Some(g) = self.gap_below {
+            check_range("gap_below", g, 0.0, 1000.0, "mm")?;
+            if g == 0.0 {
+                return Err(InvalidParam::new("gap_below", "must be above 0 mm"));
+            }
+        }
         check_range("falloff", self.falloff, 0.0, 1000.0, "mm")
     }
 }
@@ -161,6 +176,7 @@ impl MaskParams {
             || self.region_box.is_some()
             || self.half_space.is_some()
             || self.z_range.is_some()
+            || self.gap_below.is_some()
     }
 
     /// Whether any selector region contains vertex `p` with normal `n`.
@@ -239,6 +255,13 @@ pub(crate) fn marks(
     // Atomic flags so that the bed faces found in parallel mark their corners in parallel
     // (every store writes `true`: the result does not depend on the order).
     let n = mesh.positions.len();
+    // The gap test needs the normals even when the caller had no `facing` selector.
+    let own_normals =
+        (normals.is_none() && params.gap_below.is_some()).then(|| vertex_normals(mesh));
+    let normals = normals.or(own_normals.as_deref());
+    let in_gap = params
+        .gap_below
+        .map(|g| narrow_gap_vertices(mesh, normals.expect("normals for the gap test"), g));
     let flags: Vec<AtomicBool> = if params.has_selectors() {
         (0..n)
             .into_par_iter()
@@ -246,7 +269,8 @@ pub(crate) fn marks(
             .map(|v| {
                 let normal = normals.map_or(Vec3::ZERO, |ns| ns[v]);
                 let p = mesh.positions[v].as_dvec3();
-                AtomicBool::new(params.selected(p, normal) != params.invert)
+                let gap = in_gap.as_ref().is_some_and(|g| g[v]);
+                AtomicBool::new((gap || params.selected(p, normal)) != params.invert)
             })
             .collect()
     } else {
@@ -354,6 +378,35 @@ fn faces_down(n: DVec3, cos: f64) -> bool {
     }
     let len = n.length();
     len > 0.0 && -n.z / len >= cos
+}
+
+/// The vertices that look across a gap narrower than `gap` (mm): the ray from the vertex along
+/// its unit normal `n` first meets a triangle turned back towards it (`n_hit · n < 0`, the other
+/// wall of a bore or slot seen from the air) within `gap`. A ray cannot meet the vertex's own
+/// triangles after its start (their planes pass through it), so no self-hit needs excluding;
+/// the tiny start offset only keeps the neighbours that share the vertex out. A first hit on a
+/// face turned away (`n_hit · n ≥ 0`: the ray is inside the material, as from an inward-turned
+/// shell) selects nothing: the gap is measured through air only.
+fn narrow_gap_vertices(mesh: &Mesh, normals: &[Vec3], gap: f64) -> Vec<bool> {
+    let bvh = TriangleBvh::build(mesh);
+    let t_max = gap as f32;
+    let t_min = t_max * 1e-6;
+    (0..mesh.positions.len())
+        .into_par_iter()
+        .with_min_len(1 << 10)
+        .map(|v| {
+            let n = normals[v];
+            if n == Vec3::ZERO {
+                return false;
+            }
+            bvh.ray_cast(mesh.positions[v], n, t_min, t_max)
+                .is_some_and(|hit| {
+                    mesh.triangle_normal_f64(hit.triangle as usize)
+                        .dot(n.as_dvec3())
+                        < 0.0
+                })
+        })
+        .collect()
 }
 
 /// Weights with a smooth transition: `smoothstep(dist / falloff)` to the nearest masked vertex

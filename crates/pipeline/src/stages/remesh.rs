@@ -53,7 +53,7 @@ fn deviation_warning(max_deviation: f64, edge_length: f64) -> Option<String> {
     (max_deviation > WARN_DEVIATION_PER_EDGE * edge_length).then(|| {
         format!(
             "the remeshed surface lies up to {max_deviation:.3} mm from the input ({:.2} of the \
-             edge length {edge_length} mm): rounded edges or details finer than the edge length \
+             edge length {edge_length:.3} mm): rounded edges or details finer than the edge length \
              are cut by chords, not followed; a smaller edge_length keeps closer to them \
              (docs/remesh.md, \"Known limits\")",
             max_deviation / edge_length
@@ -72,7 +72,7 @@ mod tests {
         assert_eq!(deviation_warning(0.049, 0.2), None);
         let w = deviation_warning(0.133, 0.2).expect("warned");
         assert!(
-            w.contains("0.133 mm") && w.contains("0.67 of the edge length 0.2 mm"),
+            w.contains("0.133 mm") && w.contains("0.67 of the edge length 0.200 mm"),
             "{w}"
         );
     }

@@ -68,3 +68,77 @@ fn falloff_blends_between_masked_and_full_displacement() {
         assert!(((b.z - a.z) - m * f.height(*a)).abs() < 1e-5, "{a}");
     }
 }
+
+/// `gap_below` keeps the walls of a 1 mm bore exactly where they are and textures the walls of
+/// a 2–2.5 mm opening and the outside; rays are the selector's own business, so the expected
+/// sets come from the block's construction.
+#[test]
+fn gap_below_keeps_a_narrow_bore_and_textures_a_wide_opening() {
+    let h = 0.25;
+    // 8 × 5 × 3 mm block; a 1 × 1 mm bore at x 1.5–2.5, y 2–3, and a 2.5 × 2 mm opening at
+    // x 4.5–7, y 1.5–3.5, both through z.
+    let block = primitives::voxel_boundary([32, 20, 12], h, |i, j, _| {
+        let bore = (6..10).contains(&i) && (8..12).contains(&j);
+        let opening = (18..28).contains(&i) && (6..14).contains(&j);
+        !bore && !opening
+    });
+    let mask = r#""mask": {"bed": false, "gap_below": 1.5}"#;
+    let (out, rep) = run(&block, &params(PATTERNS[5].1, mask));
+    let strictly = |x: f32, lo: f32, hi: f32| x > lo + 1e-4 && x < hi - 1e-4;
+    let (mut bore_walls, mut opening_walls, mut moved_opening) = (0, 0, 0);
+    for (a, b) in block.positions.iter().zip(&out.positions) {
+        let inner_z = strictly(a.z, 0.0, 3.0);
+        let on_bore_x = (a.x == 1.5 || a.x == 2.5) && strictly(a.y, 2.0, 3.0);
+        let on_bore_y = (a.y == 2.0 || a.y == 3.0) && strictly(a.x, 1.5, 2.5);
+        if inner_z && (on_bore_x || on_bore_y) {
+            assert_eq!(a, b, "bore wall vertex moved");
+            bore_walls += 1;
+        }
+        let on_open_x = (a.x == 4.5 || a.x == 7.0) && strictly(a.y, 1.5, 3.5);
+        let on_open_y = (a.y == 1.5 || a.y == 3.5) && strictly(a.x, 4.5, 7.0);
+        if inner_z && (on_open_x || on_open_y) {
+            opening_walls += 1;
+            moved_opening += (a != b) as usize;
+        }
+    }
+    assert_eq!(
+        bore_walls,
+        4 * 3 * 11,
+        "the bore's wall vertices off its rims and corners"
+    );
+    assert!(opening_walls > 100);
+    // Noise is zero at isolated points only: nearly every wall vertex of the wide opening moves.
+    assert!(
+        moved_opening * 10 > opening_walls * 9,
+        "{moved_opening} of {opening_walls}"
+    );
+    // The outside is textured as without the mask.
+    let (plain, _) = run(&block, &params(PATTERNS[5].1, r#""mask": {"bed": false}"#));
+    for ((a, b), c) in block
+        .positions
+        .iter()
+        .zip(&out.positions)
+        .zip(&plain.positions)
+    {
+        let outside = a.x == 0.0 || a.x == 8.0 || a.y == 0.0 || a.y == 5.0;
+        if outside {
+            assert_eq!(b, c, "outer vertex {a} differs from the unmasked run");
+        }
+    }
+    assert!(rep.masked_vertices >= bore_walls);
+}
+
+#[test]
+fn gap_below_must_be_positive() {
+    for bad in ["0", "-1", "2000"] {
+        let json = format!(
+            r#"{{"pattern": {}, "mask": {{"gap_below": {bad}}}}}"#,
+            PATTERNS[0].1
+        );
+        let p: solidtex_texture::TextureParams = serde_json::from_str(&json).unwrap();
+        let err = solidtex_mesh::params::Validate::validate(&p)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("gap_below"), "{bad}: {err}");
+    }
+}
