@@ -13,7 +13,9 @@
 //! Times are CPU seconds of the process (both cores count) and wall seconds; the machine is
 //! shared, so compare the ratios measured in the same run. The last lines of each input give
 //! issue 6's two time ratios: ours against meshopt's fastest simplify call (target ≤ 2) and
-//! against PyMeshLab reducing the same input to 35 % (target ≤ 1/5).
+//! against PyMeshLab reducing the same input to 35 % (target ≤ 1/5), first for our full
+//! tolerance-driven job, then for the issue's reference job, all three down to 35 % of the
+//! input's triangles.
 #![allow(clippy::print_stdout)]
 
 #[path = "../tests/common/mod.rs"]
@@ -57,12 +59,18 @@ fn sound(out: &Mesh) -> bool {
 }
 
 fn meshopt_simplify(m: &Mesh, err: f32) -> Mesh {
+    meshopt_simplify_to(m, 0, err)
+}
+
+/// meshopt down to `target` triangles (0: no count target) or until its error estimate reaches
+/// `err` (mm), whichever comes first.
+fn meshopt_simplify_to(m: &Mesh, target: usize, err: f32) -> Mesh {
     let idx: Vec<u32> = m.triangles.iter().flatten().copied().collect();
     let adapter = VertexDataAdapter::new(typed_to_bytes(&m.positions), 12, 0).expect("positions");
     let out = simplify(
         &idx,
         &adapter,
-        0,
+        3 * target,
         err,
         SimplifyOptions::LockBorder | SimplifyOptions::ErrorAbsolute,
         None,
@@ -223,6 +231,26 @@ fn main() {
             wall / fastest_wall
         );
 
+        // The issue's reference job, the same for all three: the input down to 35 % of its
+        // triangles (ours also within the tolerance, meshopt with no error bound, unverified).
+        let ref_tris = (0.35 * input.triangles.len() as f64).round() as usize;
+        let ref_params = DecimateParams {
+            target_ratio: Some(0.35),
+            ..DecimateParams::with_tolerance(TOL)
+        };
+        let ((ref_out, ref_rep), ref_cpu, ref_wall) =
+            timed(|| decimate(&input, &ref_params, &phases).expect("decimate to 35 %"));
+        let ((mo, mo_cpu, mo_wall), _, _) =
+            timed(|| timed(|| meshopt_simplify_to(&input, ref_tris, f32::MAX)));
+        let mo_h = measure(&mo, &input, &input_bvh, spacing);
+        println!(
+            "reference job, 35 %: ours {} tris, Hausdorff {:.5}, {ref_cpu:.2} / {ref_wall:.2} s; meshopt {} tris, Hausdorff {mo_h:.5} (unverified), {mo_cpu:.2} / {mo_wall:.2} s; ours/meshopt CPU {:.2}, wall {:.2} (target ≤ 2)",
+            ref_out.triangles.len(),
+            ref_rep.max_deviation,
+            mo.triangles.len(),
+            ref_cpu / mo_cpu,
+            ref_wall / mo_wall
+        );
         if no_pml {
             continue;
         }
@@ -286,6 +314,11 @@ fn main() {
                 r.cpu,
                 r.wall,
                 cpu / r.cpu
+            );
+            println!(
+                "reference job, 35 %: ours/PyMeshLab CPU {:.3}, wall {:.3} (target ≤ 0.2)",
+                ref_cpu / r.cpu,
+                ref_wall / r.wall
             );
         }
     }
