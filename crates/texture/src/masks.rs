@@ -80,7 +80,7 @@ pub struct MaskParams {
     /// than this keep their exact size (a 5 mm bore with `gap_below: 6`); outer faces and wide
     /// openings stay textured. Default: none.
     #[serde(default)]
-    #[schemars(range(min = 0, max = 1000))]
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1000))]
     pub gap_below: Option<f64>,
     /// Texture only inside the selector regions instead of outside them. Default false.
     #[serde(default)]
