@@ -24,9 +24,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::Mesh;
 use crate::adjacency::EdgeTable;
-use crate::bvh::TriangleBvh;
 use crate::extent::{fmt_coords, implausible_extent};
-use crate::intersect::self_intersection_summary;
+use crate::intersect::{pair_scan_bvh, self_intersection_summary};
 use crate::nesting::{ShellProbe, nesting_depths, winding_number};
 use crate::params::{InvalidParam, Validate};
 use crate::topology::{Topology, analyze_with};
@@ -167,7 +166,8 @@ pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
 
     // Topology (linear, mostly sequential) overlaps the BVH build (parallel); then the
     // self-intersection scan; then the verdict. The Morton-order BVH: a third of PLOC's build
-    // CPU, and the self-join on it costs the same (examples/bench_check.rs).
+    // CPU, and the self-join on it costs the same (examples/bench_check.rs); over the proper
+    // triangles only, which the scan tests (`pair_scan_bvh`: degenerate ones are counted above).
     let want_bvh = params.self_intersections;
     let ((edges, topo), bvh) = rayon::join(
         || {
@@ -175,7 +175,7 @@ pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
             let topo = analyze_with(mesh, &edges);
             (edges, topo)
         },
-        || want_bvh.then(|| TriangleBvh::build_morton(mesh)),
+        || want_bvh.then(|| pair_scan_bvh(mesh)),
     );
     if let Some(e) = implausible_extent(mesh) {
         r.implausible_extent = true;

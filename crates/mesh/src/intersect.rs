@@ -39,7 +39,7 @@ use obvhs::aabb::Aabb as BAabb;
 use rayon::prelude::*;
 
 use crate::Mesh;
-use crate::adjacency::{EdgeTable, NONE, flat_patches};
+use crate::adjacency::{EdgeTable, NONE, degeneracy, flat_patches};
 use crate::bvh::{TriangleBvh, triangle_aabb};
 use crate::predicates::{Projection, collinear, orient3d, projection_of};
 
@@ -249,9 +249,23 @@ fn coplanar_triangles_meet(proj: Projection, t0: &[Vec3; 3], t1: &[Vec3; 3]) -> 
 }
 
 /// All intersecting triangle pairs `[i, j]` (`i < j`, original indices) of `mesh`, sorted. Builds
-/// a BVH; use [`self_intersections_with`] to reuse one.
+/// a BVH ([`pair_scan_bvh`]); use [`self_intersections_with`] to reuse one.
 pub fn self_intersections(mesh: &Mesh) -> Vec<[u32; 2]> {
-    self_intersections_with(mesh, &TriangleBvh::build(mesh))
+    self_intersections_with(mesh, &pair_scan_bvh(mesh))
+}
+
+/// The BVH a pair scan needs: a Morton-order BVH over the proper triangles only. The scan skips
+/// zero-area and repeated-vertex triangles anyway, but in the tree they still cost: a pile of
+/// them at one point (what the weld makes of an STL whose tail is zero bytes, an interrupted
+/// download) shares one box, so every pair of their leaves overlaps and the self-join visits
+/// all of them, quadratic in the pile (audit13: 100 000 such triangles took 8.9 s, now none of
+/// them is visited). Any BVH over a superset of the proper triangles gives the same pairs.
+pub fn pair_scan_bvh(mesh: &Mesh) -> TriangleBvh {
+    let proper: Vec<u32> = (0..mesh.triangles.len() as u32)
+        .into_par_iter()
+        .filter(|&t| degeneracy(mesh, t as usize).is_none())
+        .collect();
+    TriangleBvh::build_subset(mesh, &proper)
 }
 
 /// [`self_intersections`] with a BVH built from (or refitted to) this same mesh.

@@ -343,3 +343,55 @@ fn the_first_pair_after_a_clean_prefix_is_found_cheaply() {
     let s = self_intersection_summary(&m, &bvh, &edges, 1000);
     assert!(s.capped && s.first == first, "{s:?}");
 }
+
+/// audit13 A3: an STL whose tail is zero bytes (an interrupted, pre-allocated download) welds to
+/// a pile of zero-area triangles at one point. `check` must count them as degenerate and finish:
+/// before the fix the self-intersection scan visits every pair of them (they share one bounding
+/// box, so the BVH cannot split them): 8.9 CPU s for 100 000 in release, ×4 per doubling. Now the
+/// scan's BVH holds only the proper triangles (asserted), so none of the pile is visited.
+#[test]
+fn a_pile_of_zero_area_triangles_is_counted_not_paired() {
+    use solidtex_mesh::{CheckParams, check};
+    let cube = primitives::box_mesh(v(0.0, 0.0, 0.0), v(10.0, 10.0, 10.0), 1);
+    let real = cube.triangles.len();
+    let pile = 100_000;
+    // Repeated-index triangles: what the weld makes of all-zero STL facets.
+    let mut positions = cube.positions.clone();
+    let origin = positions.len() as u32;
+    positions.push(v(0.0, 0.0, 0.0));
+    let mut triangles = cube.triangles.clone();
+    triangles.extend(std::iter::repeat_n([origin, origin, origin], pile));
+    let piled = Mesh::new(positions, triangles);
+    // The scan's tree holds the real triangles only.
+    assert_eq!(
+        solidtex_mesh::intersect::pair_scan_bvh(&piled).triangle_count(),
+        real
+    );
+    let r = check(&piled, &CheckParams::default());
+    assert!(!r.print_ready);
+    assert_eq!(r.triangles, real + pile);
+    assert_eq!(r.degenerate, pile);
+    assert_eq!(r.self_intersecting_pairs, Some(0));
+    // Zero-area triangles with distinct ids at one point (a library caller's unwelded mesh).
+    let mut positions = cube.positions.clone();
+    let mut triangles = cube.triangles.clone();
+    for _ in 0..pile / 10 {
+        let b = positions.len() as u32;
+        positions.extend([v(20.0, 0.0, 0.0); 3]);
+        triangles.push([b, b + 1, b + 2]);
+    }
+    let r = check(&Mesh::new(positions, triangles), &CheckParams::default());
+    assert_eq!(r.degenerate, pile / 10);
+    assert_eq!(r.self_intersecting_pairs, Some(0));
+}
+
+/// A mesh whose every triangle is degenerate: the pair scan's BVH is empty and the scan finds
+/// nothing (no panic on an empty tree).
+#[test]
+fn only_degenerate_triangles_give_an_empty_scan() {
+    let m = Mesh::new(vec![v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0)], vec![[0, 0, 1]; 5]);
+    assert!(self_intersections(&m).is_empty());
+    let r = solidtex_mesh::check(&m, &solidtex_mesh::CheckParams::default());
+    assert_eq!(r.self_intersecting_pairs, Some(0));
+    assert_eq!(r.degenerate, 5);
+}
