@@ -1,48 +1,230 @@
-//! Atomic replacement of an output file, shared by every writer (STL, 3MF, PNG).
+//! Atomic replacement of an output file, shared by every writer (STL, 3MF, PNG, the report).
 //!
 //! The data goes to a temporary file in the target directory (so the final rename stays on one
 //! file system, atomic on POSIX), is flushed and synced, gets the permissions a user expects,
 //! and is renamed over the target only when complete. On any error the temporary file is
 //! deleted and an existing target is untouched: a reader never sees half a file.
+//!
+//! What the target is decides how it is written (audit13 A9, A14):
+//! - a regular file, or nothing yet: the atomic replacement above;
+//! - a symlink: followed (through every link, also a dangling one) to the file it names, and
+//!   that file is replaced atomically, its temporary beside it, the link kept. Replacing the
+//!   link would leave the target unwritten (`out.stl -> /mnt/printer/queue/out.stl`); `cp` and a
+//!   shell redirection write through links too;
+//! - a FIFO or a character device (`/dev/null`, `/dev/stdout`'s terminal): written into
+//!   directly, no temporary and no rename. Renaming a file over it would replace the device for
+//!   every process on the machine (as root, `--report /dev/null` left /dev/null a regular file);
+//!   writing into it is what the user asked for, as with `cp` or `>`. Opening a FIFO waits for
+//!   its reader, as a shell does;
+//! - a block device, a directory or a socket: refused before anything is written. A block
+//!   device holds a file system, so writing a report over its first bytes would destroy data
+//!   and is never what was meant.
+//!
+//! Temporaries being written are registered (with the target they will become) until they are
+//! renamed or deleted, so that a signal handler can delete them before the process ends:
+//! [`abandon_unfinished_writes`]. A signal's default action ends the process without running
+//! destructors, which is where [`tempfile`] deletes them.
 
-use std::fs::{self, File, Permissions};
+use std::fs::{self, File, OpenOptions, Permissions};
 use std::io::{self, BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard};
 
-/// Writes `path` atomically through `write`, which receives a buffered writer on the temporary
-/// file. `suffix` ends the temporary name (e.g. `".stl.tmp"`); `io_error` turns the I/O errors
-/// of creating, flushing, syncing and renaming into the caller's error type (they never name the
-/// temporary file: the caller names `path`). A new file gets mode 0644 on Unix; a replaced file
-/// keeps its permissions.
+use tempfile::NamedTempFile;
+
+/// Symlinks followed before giving up, as Linux's `MAXSYMLINKS`.
+const MAX_LINKS: usize = 40;
+
+/// Writes `path` through `write`, which receives a buffered writer on the file being written:
+/// a temporary file renamed over `path` when complete, or `path` itself when it is a FIFO or a
+/// character device (see the module documentation). `suffix` ends the temporary name (e.g.
+/// `".stl.tmp"`); `io_error` turns the I/O errors of creating, flushing, syncing and renaming
+/// into the caller's error type (they never name the temporary file: the caller names `path`).
+/// A new file gets mode 0644 on Unix; a replaced file keeps its permissions.
 pub fn write_atomically<E>(
     path: &Path,
     suffix: &str,
     io_error: impl Fn(io::Error) -> E,
     write: impl FnOnce(&mut BufWriter<&File>) -> Result<(), E>,
 ) -> Result<(), E> {
-    let dir = match path.parent() {
+    let target = follow_links(path).map_err(&io_error)?;
+    if let Ok(existing) = fs::symlink_metadata(&target) {
+        match Kind::of(&existing.file_type()) {
+            Kind::Regular => {}
+            Kind::WriteInto => return write_into(&target, io_error, write),
+            Kind::Refused(what) => {
+                let it = if target == path {
+                    "it".to_owned()
+                } else {
+                    format!("it links to {}, which", target.display())
+                };
+                return Err(io_error(io::Error::new(
+                    io::ErrorKind::InvalidInput,
+                    format!("{it} is {what}: give a regular file"),
+                )));
+            }
+        }
+    }
+    let dir = match target.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    let tmp = tempfile::Builder::new()
-        .prefix(".solidtex-")
-        .suffix(suffix)
-        .tempfile_in(dir)
+    let tmp = InFlight::create(dir, suffix, &target)
         // Without tempfile's "at path <temporary name>": the caller's message names `path`,
         // this one the directory, which is what a user has to fix.
         .map_err(|e| io_error(io::Error::new(e.kind(), cannot_create_in(dir, e.kind()))))?;
     {
-        let mut out = BufWriter::with_capacity(1 << 20, tmp.as_file());
+        let mut out = BufWriter::with_capacity(1 << 20, tmp.file());
         write(&mut out)?;
         out.flush().map_err(&io_error)?;
     }
-    let permissions = final_permissions(path, tmp.as_file()).map_err(&io_error)?;
-    tmp.as_file()
-        .set_permissions(permissions)
-        .map_err(&io_error)?;
-    tmp.as_file().sync_all().map_err(&io_error)?;
-    tmp.persist(path).map_err(|e| io_error(e.error))?;
+    let permissions = final_permissions(&target, tmp.file()).map_err(&io_error)?;
+    tmp.file().set_permissions(permissions).map_err(&io_error)?;
+    tmp.file().sync_all().map_err(&io_error)?;
+    tmp.persist(&target).map_err(io_error)?;
     Ok(())
+}
+
+/// Deletes every temporary file that a write has not finished, and returns the outputs they
+/// were to become. For a signal handler's thread right before the process ends (it locks a
+/// mutex and deletes files: not for an asynchronous signal handler itself). The registry stays
+/// locked afterwards, so no write starts or completes a rename any more: a write still running
+/// blocks until the process ends.
+pub fn abandon_unfinished_writes() -> Vec<PathBuf> {
+    let mut in_flight = registry();
+    let targets = in_flight
+        .drain(..)
+        .map(|(tmp, target)| {
+            let _ = fs::remove_file(tmp);
+            target
+        })
+        .collect();
+    std::mem::forget(in_flight);
+    targets
+}
+
+/// Temporaries being written and their targets; see [`abandon_unfinished_writes`].
+static IN_FLIGHT: Mutex<Vec<(PathBuf, PathBuf)>> = Mutex::new(Vec::new());
+
+fn registry() -> MutexGuard<'static, Vec<(PathBuf, PathBuf)>> {
+    // A panic while the lock was held leaves the list as valid as before it.
+    IN_FLIGHT.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A registered temporary file. Created, renamed and deleted with the registry locked, so a
+/// signal handler that locks it sees every temporary that exists, and none that was renamed.
+struct InFlight {
+    tmp: Option<NamedTempFile>,
+}
+
+impl InFlight {
+    fn create(dir: &Path, suffix: &str, target: &Path) -> io::Result<Self> {
+        let mut in_flight = registry();
+        let tmp = tempfile::Builder::new()
+            .prefix(".solidtex-")
+            .suffix(suffix)
+            .tempfile_in(dir)?;
+        in_flight.push((tmp.path().to_owned(), target.to_owned()));
+        Ok(InFlight { tmp: Some(tmp) })
+    }
+
+    fn file(&self) -> &File {
+        self.tmp
+            .as_ref()
+            .expect("present until persisted")
+            .as_file()
+    }
+
+    fn persist(mut self, target: &Path) -> io::Result<()> {
+        let mut in_flight = registry();
+        let tmp = self.tmp.take().expect("present until persisted");
+        unregister(&mut in_flight, tmp.path());
+        // On failure the temporary is dropped (deleted) here, still under the lock.
+        tmp.persist(target).map(drop).map_err(|e| e.error)
+    }
+}
+
+impl Drop for InFlight {
+    fn drop(&mut self) {
+        if let Some(tmp) = self.tmp.take() {
+            let mut in_flight = registry();
+            unregister(&mut in_flight, tmp.path());
+            drop(tmp);
+        }
+    }
+}
+
+fn unregister(in_flight: &mut Vec<(PathBuf, PathBuf)>, tmp: &Path) {
+    in_flight.retain(|(t, _)| t != tmp);
+}
+
+/// `path` with its symlinks followed to the name they end at, which need not exist yet (a
+/// dangling link is written through, as a shell redirection does).
+fn follow_links(path: &Path) -> io::Result<PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..MAX_LINKS {
+        match fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let to = fs::read_link(&p)?;
+                // A relative link is relative to the link's directory; joining an absolute
+                // one replaces the directory.
+                p = match p.parent() {
+                    Some(dir) => dir.join(to),
+                    None => to,
+                };
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(io::Error::other("too many levels of symbolic links"))
+}
+
+/// How an existing target (not a symlink) is written.
+enum Kind {
+    Regular,
+    WriteInto,
+    Refused(&'static str),
+}
+
+impl Kind {
+    fn of(t: &fs::FileType) -> Kind {
+        if t.is_file() {
+            return Kind::Regular;
+        }
+        if t.is_dir() {
+            return Kind::Refused("a directory");
+        }
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::FileTypeExt;
+            if t.is_fifo() || t.is_char_device() {
+                return Kind::WriteInto;
+            }
+            if t.is_block_device() {
+                return Kind::Refused("a block device (a disk)");
+            }
+            if t.is_socket() {
+                return Kind::Refused("a socket");
+            }
+        }
+        Kind::Refused("not a regular file")
+    }
+}
+
+/// Writes into an existing FIFO or character device: no temporary, no rename, no sync (fsync
+/// of a pipe fails with EINVAL, and there is nothing to make durable).
+fn write_into<E>(
+    path: &Path,
+    io_error: impl Fn(io::Error) -> E,
+    write: impl FnOnce(&mut BufWriter<&File>) -> Result<(), E>,
+) -> Result<(), E> {
+    let file = OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(&io_error)?;
+    let mut out = BufWriter::with_capacity(1 << 16, &file);
+    write(&mut out)?;
+    out.flush().map_err(&io_error)
 }
 
 /// Why no file can be created in `dir`, in the words a user acts on.
@@ -79,6 +261,141 @@ fn final_permissions(path: &Path, tmp: &File) -> io::Result<Permissions> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Whether a temporary file for `target` is registered (other tests write concurrently).
+    fn registered(target: &Path) -> bool {
+        registry().iter().any(|(_, t)| t == target)
+    }
+
+    #[test]
+    fn a_temporary_is_registered_exactly_while_it_is_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.bin");
+        let mut seen = false;
+        write_atomically(
+            &path,
+            ".tmp",
+            |e| e,
+            |w| {
+                seen = registered(&path);
+                w.write_all(b"data")
+            },
+        )
+        .unwrap();
+        assert!(seen);
+        assert!(!registered(&path));
+        let r: io::Result<()> =
+            write_atomically(&path, ".tmp", |e| e, |_| Err(io::Error::other("failed")));
+        assert!(r.is_err());
+        assert!(!registered(&path));
+        assert_eq!(fs::read(&path).unwrap(), b"data");
+    }
+
+    /// audit13 A9: the link is kept and its target (in another directory) replaced, with the
+    /// temporary beside the target and the target's permissions.
+    #[cfg(unix)]
+    #[test]
+    fn a_symlink_is_followed_and_kept() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let queue = dir.path().join("queue");
+        fs::create_dir(&queue).unwrap();
+        let target = queue.join("part.bin");
+        fs::write(&target, b"old").unwrap();
+        fs::set_permissions(&target, Permissions::from_mode(0o600)).unwrap();
+        let link = dir.path().join("link.bin");
+        // Relative, so it is resolved against the link's directory, not the working one.
+        std::os::unix::fs::symlink("queue/part.bin", &link).unwrap();
+        let mut tmp_dir = None;
+        write_atomically(
+            &link,
+            ".tmp",
+            |e| e,
+            |w| {
+                tmp_dir = registry()
+                    .iter()
+                    .find(|(_, t)| *t == target)
+                    .map(|(tmp, _)| tmp.parent().unwrap().to_owned());
+                w.write_all(b"new")
+            },
+        )
+        .unwrap();
+        assert_eq!(tmp_dir.as_deref(), Some(queue.as_path()));
+        assert!(
+            fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(fs::read(&target).unwrap(), b"new");
+        let mode = fs::metadata(&target).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o600);
+        assert_eq!(fs::read_dir(&queue).unwrap().count(), 1);
+        // A dangling link is written through too: its target is created.
+        let dangling = dir.path().join("dangling.bin");
+        std::os::unix::fs::symlink(queue.join("new.bin"), &dangling).unwrap();
+        write_atomically(&dangling, ".tmp", |e| e, |w| w.write_all(b"x")).unwrap();
+        assert!(
+            fs::symlink_metadata(&dangling)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(fs::read(queue.join("new.bin")).unwrap(), b"x");
+        // A loop is an error, not a hang.
+        let a = dir.path().join("a");
+        std::os::unix::fs::symlink("b", &a).unwrap();
+        std::os::unix::fs::symlink("a", dir.path().join("b")).unwrap();
+        let e = write_atomically(&a, ".tmp", |e| e, |w| w.write_all(b"x")).unwrap_err();
+        assert!(e.to_string().contains("symbolic links"), "{e}");
+    }
+
+    /// audit13 A14: a FIFO (standing for a device node, which needs root to make) is written
+    /// into, not replaced by a renamed regular file.
+    #[cfg(unix)]
+    #[test]
+    fn a_fifo_is_written_into_not_replaced() {
+        use std::io::Read;
+        use std::os::unix::fs::FileTypeExt;
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("pipe.json");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(made.success());
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || {
+                let mut data = Vec::new();
+                File::open(fifo).unwrap().read_to_end(&mut data).unwrap();
+                data
+            })
+        };
+        write_atomically(&fifo, ".tmp", |e| e, |w| w.write_all(b"through")).unwrap();
+        // Checked first: had the FIFO been replaced, its reader would wait for ever.
+        assert!(fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo());
+        assert_eq!(reader.join().unwrap(), b"through");
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn a_directory_is_refused_before_writing() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut called = false;
+        let e = write_atomically(
+            dir.path(),
+            ".tmp",
+            |e| e,
+            |_| {
+                called = true;
+                Ok(())
+            },
+        )
+        .unwrap_err();
+        assert!(!called);
+        assert_eq!(e.to_string(), "it is a directory: give a regular file");
+    }
 
     #[test]
     fn a_failed_write_leaves_the_old_file_and_no_temporary() {

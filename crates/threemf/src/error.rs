@@ -20,6 +20,10 @@ pub enum ErrorKind {
     /// The file could not be opened, read, created, written or renamed.
     #[error("{0}")]
     Io(#[from] std::io::Error),
+    /// Writing the package failed (creating, writing, syncing or renaming the file); an
+    /// existing file is untouched.
+    #[error("cannot write: {0}")]
+    Write(std::io::Error),
     /// The file is not a ZIP archive (every 3MF file is one), or a part could not be unpacked.
     #[error("not a readable 3MF (ZIP) package: {0}")]
     Zip(#[from] zip::result::ZipError),
@@ -87,6 +91,35 @@ pub enum ErrorKind {
         part: String,
         /// An object on the cycle.
         object: u64,
+    },
+    /// The build expands (components instantiate their objects once per reference, so nested
+    /// components multiply) to more than the reader builds: refused before allocating it.
+    #[error(
+        "the build expands to {triangles} triangles and {vertices} vertices (components nested {depth} levels deep), more than can be processed (at most {max_triangles} triangles and {max_vertices} vertices)"
+    )]
+    TooLarge {
+        /// Triangles of every instance (saturating at `u64::MAX`).
+        triangles: u64,
+        /// Vertices of every instance (saturating).
+        vertices: u64,
+        /// The deepest nesting of components: 0 for build items that are plain meshes.
+        depth: u64,
+        /// [`crate::MAX_TRIANGLES`].
+        max_triangles: u64,
+        /// [`crate::MAX_VERTICES`].
+        max_vertices: u64,
+    },
+    /// Components nest deeper than the reader follows.
+    #[error(
+        "`{part}`: object {object}'s components nest more than {max} levels deep, which no assembly needs"
+    )]
+    TooDeep {
+        /// Part name.
+        part: String,
+        /// The object at the deepest level reached.
+        object: u64,
+        /// [`crate::MAX_NESTING`].
+        max: u64,
     },
     /// The model's unit is not one of 3MF's.
     #[error("unknown unit `{0}` (3MF allows micron, millimeter, centimeter, inch, foot, meter)")]

@@ -36,6 +36,18 @@ pub use write::{
     WriteOptions, WriteOrder, write_3mf, write_3mf_to, write_3mf_to_with, write_3mf_with,
 };
 
+/// Most triangles [`read_3mf`] builds, counted over every instance of every component before
+/// anything is allocated: the pipeline's absolute limit (`solidtex_pipeline`'s
+/// `MAX_RUNNABLE_TRIANGLES`), ~24 GB of triangles alone. Nested components multiply, so a
+/// 1.4 kB file can describe 4·10¹⁰ triangles (audit13 A10); it is refused with
+/// [`ErrorKind::TooLarge`] instead of taking all the machine's memory.
+pub const MAX_TRIANGLES: u64 = 2_000_000_000;
+/// Most vertices [`read_3mf`] builds: [`Mesh`] indices are `u32`.
+pub const MAX_VERTICES: u64 = u32::MAX as u64;
+/// Deepest nesting of components [`read_3mf`] follows ([`ErrorKind::TooDeep`] beyond):
+/// instantiation recurses once per level, and real assemblies nest a handful of levels.
+pub const MAX_NESTING: u64 = 1000;
+
 /// XML namespace of the 3MF core specification.
 pub(crate) const CORE_NAMESPACE: &str = "http://schemas.microsoft.com/3dmanufacturing/core/2015/02";
 /// Relationship type of the package's root 3D model part.

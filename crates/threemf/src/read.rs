@@ -12,8 +12,9 @@ use solidtex_mesh::Mesh;
 use zip::ZipArchive;
 
 use crate::error::{ErrorKind, ThreeMfError};
+use crate::parse::Object;
 use crate::parse::{Part, Reference, parse_model};
-use crate::{MODEL_PART, MODEL_RELATIONSHIP_TYPE};
+use crate::{MAX_NESTING, MAX_TRIANGLES, MAX_VERTICES, MODEL_PART, MODEL_RELATIONSHIP_TYPE};
 
 /// Reads the printable model of a 3MF file as one mesh in millimetres: every build item's
 /// objects and components, transforms applied, merged (see the crate documentation).
@@ -38,17 +39,30 @@ fn read_package<R: Read + Seek>(reader: R) -> Result<Mesh, ErrorKind> {
     }
     let unit = root_part.unit_scale;
     let to_mm = (unit != 1.0).then(|| DAffine3::from_scale(glam::DVec3::splat(unit)));
-    let mut mesh = Mesh::default();
-    let mut stack = Vec::new();
+    let mut total = Expansion::default();
+    let mut memo = HashMap::new();
     for item in &root_part.build {
-        let transform = compose(to_mm, item.transform);
+        total.add(expansion(&parts, &root, item, &mut memo)?);
+    }
+    if total.triangles > MAX_TRIANGLES || total.vertices > MAX_VERTICES {
+        return Err(ErrorKind::TooLarge {
+            triangles: total.triangles,
+            vertices: total.vertices,
+            depth: total.depth,
+            max_triangles: MAX_TRIANGLES,
+            max_vertices: MAX_VERTICES,
+        });
+    }
+    let mut mesh = Mesh::default();
+    // Within the limits just checked, so the casts are exact.
+    mesh.positions.reserve_exact(total.vertices as usize);
+    mesh.triangles.reserve_exact(total.triangles as usize);
+    for item in &root_part.build {
         instantiate(
             &parts,
             &root,
-            "build item",
             item,
-            transform,
-            &mut stack,
+            compose(to_mm, item.transform),
             &mut mesh,
         )?;
     }
@@ -136,6 +150,143 @@ fn load_parts<R: Read + Seek>(
     Ok(parts)
 }
 
+/// What an object instantiates: its own mesh and every component's, once per reference.
+#[derive(Debug, Default, Clone, Copy)]
+struct Expansion {
+    triangles: u64,
+    vertices: u64,
+    /// Levels of components below the object (0 for a plain mesh).
+    depth: u64,
+}
+
+impl Expansion {
+    /// The object's own mesh, before its components are added; nothing for an object that is
+    /// not printed (its components are not instantiated either).
+    fn own(object: &Object) -> Self {
+        if !object.printable {
+            return Expansion::default();
+        }
+        Expansion {
+            triangles: object.triangles.len() as u64,
+            vertices: object.positions.len() as u64,
+            depth: 0,
+        }
+    }
+
+    /// Adds an instance of `other` (as a sibling: the depths do not add up). Saturating: the
+    /// counts are only compared with the limits.
+    fn add(&mut self, other: Expansion) {
+        self.triangles = self.triangles.saturating_add(other.triangles);
+        self.vertices = self.vertices.saturating_add(other.vertices);
+        self.depth = self.depth.max(other.depth);
+    }
+}
+
+/// The object a build item or component refers to, and the part it is in.
+fn resolve<'a>(
+    parts: &'a HashMap<String, Part>,
+    part: &'a str,
+    referrer: &dyn Fn() -> String,
+    r: &'a Reference,
+) -> Result<(&'a str, &'a Object), ErrorKind> {
+    let part = r.path.as_deref().unwrap_or(part);
+    let object = parts[part]
+        .objects
+        .get(&r.object)
+        .ok_or_else(|| ErrorKind::UnknownObject {
+            part: part.to_owned(),
+            referrer: referrer(),
+            object: r.object,
+        })?;
+    Ok((part, object))
+}
+
+/// What build item `item` of part `root` expands to, counted without building it: a
+/// depth-first walk of the component graph with an explicit stack (no recursion, whatever the
+/// nesting), each object counted once (`memo`) however many times it is referenced, so a
+/// file of nested components that describes 10¹⁰ triangles costs microseconds. Finds the
+/// errors that instantiation would (unknown objects, cycles) before anything is allocated.
+fn expansion<'a>(
+    parts: &'a HashMap<String, Part>,
+    root: &'a str,
+    item: &'a Reference,
+    memo: &mut HashMap<(&'a str, u64), Option<Expansion>>,
+) -> Result<Expansion, ErrorKind> {
+    struct Frame<'a> {
+        part: &'a str,
+        id: u64,
+        object: &'a Object,
+        next: usize,
+        sum: Expansion,
+    }
+    let (part, object) = resolve(parts, root, &|| "build item".to_owned(), item)?;
+    if let Some(&Some(done)) = memo.get(&(part, item.object)) {
+        return Ok(done);
+    }
+    // `None` in `memo`: on the current path, so meeting it again is a cycle.
+    memo.insert((part, item.object), None);
+    let mut path = vec![Frame {
+        part,
+        id: item.object,
+        object,
+        next: 0,
+        sum: Expansion::own(object),
+    }];
+    loop {
+        let top = path.last_mut().expect("the item's frame is popped last");
+        let component = if top.object.printable {
+            top.object.components.get(top.next)
+        } else {
+            None
+        };
+        if let Some(c) = component {
+            top.next += 1;
+            let id = top.id;
+            let referrer = || format!("a component of object {id}");
+            let (part, object) = resolve(parts, top.part, &referrer, c)?;
+            match memo.get(&(part, c.object)) {
+                Some(Some(done)) => top.sum.add(Expansion {
+                    depth: done.depth + 1,
+                    ..*done
+                }),
+                Some(None) => {
+                    return Err(ErrorKind::ComponentCycle {
+                        part: part.to_owned(),
+                        object: c.object,
+                    });
+                }
+                None => {
+                    if path.len() as u64 > MAX_NESTING {
+                        return Err(ErrorKind::TooDeep {
+                            part: part.to_owned(),
+                            object: c.object,
+                            max: MAX_NESTING,
+                        });
+                    }
+                    memo.insert((part, c.object), None);
+                    path.push(Frame {
+                        part,
+                        id: c.object,
+                        object,
+                        next: 0,
+                        sum: Expansion::own(object),
+                    });
+                }
+            }
+        } else {
+            let done = path.pop().expect("not empty in the loop");
+            memo.insert((done.part, done.id), Some(done.sum));
+            match path.last_mut() {
+                Some(parent) => parent.sum.add(Expansion {
+                    depth: done.sum.depth + 1,
+                    ..done.sum
+                }),
+                None => return Ok(done.sum),
+            }
+        }
+    }
+}
+
 /// `outer ∘ inner`, keeping `None` for the identity.
 fn compose(outer: Option<DAffine3>, inner: Option<DAffine3>) -> Option<DAffine3> {
     match (outer, inner) {
@@ -146,30 +297,16 @@ fn compose(outer: Option<DAffine3>, inner: Option<DAffine3>) -> Option<DAffine3>
 }
 
 /// Appends object `r.object` (of part `r.path`, else `part`) and its components to `mesh`.
+/// [`expansion`] has checked the references and the nesting (no cycle, at most
+/// [`MAX_NESTING`] levels) and that the result fits the limits.
 fn instantiate(
     parts: &HashMap<String, Part>,
     part: &str,
-    referrer: &str,
     r: &Reference,
     transform: Option<DAffine3>,
-    stack: &mut Vec<(String, u64)>,
     mesh: &mut Mesh,
 ) -> Result<(), ErrorKind> {
-    let part = r.path.as_deref().unwrap_or(part);
-    let object = parts[part]
-        .objects
-        .get(&r.object)
-        .ok_or_else(|| ErrorKind::UnknownObject {
-            part: part.to_owned(),
-            referrer: referrer.to_owned(),
-            object: r.object,
-        })?;
-    if stack.iter().any(|(p, o)| p == part && *o == r.object) {
-        return Err(ErrorKind::ComponentCycle {
-            part: part.to_owned(),
-            object: r.object,
-        });
-    }
+    let (part, object) = resolve(parts, part, &|| "build item".to_owned(), r)?;
     if !object.printable {
         return Ok(());
     }
@@ -181,20 +318,9 @@ fn instantiate(
         part,
         r.object,
     )?;
-    stack.push((part.to_owned(), r.object));
-    let referrer = format!("a component of object {}", r.object);
     for c in &object.components {
-        instantiate(
-            parts,
-            part,
-            &referrer,
-            c,
-            compose(transform, c.transform),
-            stack,
-            mesh,
-        )?;
+        instantiate(parts, part, c, compose(transform, c.transform), mesh)?;
     }
-    stack.pop();
     Ok(())
 }
 

@@ -99,7 +99,7 @@ pub fn write_3mf_with(path: &Path, mesh: &Mesh, opts: &WriteOptions) -> Result<(
     write_atomically(
         path,
         ".3mf.tmp",
-        |e| err(e.into()),
+        |e| err(ErrorKind::Write(e)),
         |out| write_package(out, mesh, opts).map(drop).map_err(err),
     )
 }
@@ -156,7 +156,37 @@ fn write_package<W: Write + Seek>(
     mesh: &Mesh,
     opts: &WriteOptions,
 ) -> Result<W, ErrorKind> {
-    let mut zip = ZipWriter::new(writer);
+    let mut zip = ZipWriter::new(QuietAfterError::new(writer).map_err(ErrorKind::Write)?);
+    let gate =
+        write_parts(&mut zip, mesh, opts).and_then(|()| zip.finish().map_err(write_error))?;
+    gate.into_inner()
+}
+
+/// A write error of the package: the operating system's error as it is, a ZIP one in words.
+fn write_error(e: zip::result::ZipError) -> ErrorKind {
+    match e {
+        zip::result::ZipError::Io(e) => ErrorKind::Write(e),
+        other => ErrorKind::Write(std::io::Error::other(other.to_string())),
+    }
+}
+
+fn write_parts<W: Write + Seek>(
+    zip: &mut ZipWriter<W>,
+    mesh: &Mesh,
+    opts: &WriteOptions,
+) -> Result<(), ErrorKind> {
+    write_entries(zip, mesh, opts).map_err(|e| match e {
+        ErrorKind::Io(e) => ErrorKind::Write(e),
+        ErrorKind::Zip(e) => write_error(e),
+        other => other,
+    })
+}
+
+fn write_entries<W: Write + Seek>(
+    zip: &mut ZipWriter<W>,
+    mesh: &Mesh,
+    opts: &WriteOptions,
+) -> Result<(), ErrorKind> {
     let small = SimpleFileOptions::default().compression_method(CompressionMethod::Deflated);
     zip.start_file("[Content_Types].xml", small)?;
     zip.write_all(CONTENT_TYPES.as_bytes())?;
@@ -187,11 +217,88 @@ fn write_package<W: Write + Seek>(
     match opts.order {
         WriteOrder::Compact => {
             let (positions, triangles) = compact_order(mesh);
-            write_model(&mut zip, &positions, &triangles, true)?;
+            write_model(zip, &positions, &triangles, true)?;
         }
-        WriteOrder::AsGiven => write_model(&mut zip, &mesh.positions, &mesh.triangles, false)?,
+        WriteOrder::AsGiven => write_model(zip, &mesh.positions, &mesh.triangles, false)?,
     }
-    Ok(zip.finish()?)
+    Ok(())
+}
+
+/// The writer under the [`ZipWriter`]: passes everything through until the first error, then
+/// accepts and discards everything. Why: `ZipWriter` finishes an unfinished archive in its
+/// `Drop` and prints to stderr when that fails (`ZipWriter::drop: failed to finalize archive`,
+/// audit13 A8), which on a full disk it always does. After an error the package is abandoned
+/// (the temporary file is deleted), so its finishing writes can go nowhere, silently. Positions
+/// are kept counting so the zip writer's offset arithmetic stays consistent.
+struct QuietAfterError<W> {
+    inner: W,
+    /// The first error, kept to refuse a package whose writer saw one even if `zip` went on.
+    failed: Option<std::io::Error>,
+    position: u64,
+    end: u64,
+}
+
+impl<W: Write + Seek> QuietAfterError<W> {
+    fn new(mut inner: W) -> std::io::Result<Self> {
+        let position = inner.stream_position()?;
+        Ok(QuietAfterError {
+            inner,
+            failed: None,
+            position,
+            end: position,
+        })
+    }
+
+    fn into_inner(self) -> Result<W, ErrorKind> {
+        match self.failed {
+            None => Ok(self.inner),
+            Some(e) => Err(ErrorKind::Write(e)),
+        }
+    }
+
+    /// Records the first error and passes it on; what follows is discarded.
+    fn fail(&mut self, e: std::io::Error) -> std::io::Error {
+        self.failed = Some(std::io::Error::new(e.kind(), e.to_string()));
+        e
+    }
+}
+
+impl<W: Write + Seek> Write for QuietAfterError<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = if self.failed.is_some() {
+            buf.len()
+        } else {
+            self.inner.write(buf).map_err(|e| self.fail(e))?
+        };
+        self.position += n as u64;
+        self.end = self.end.max(self.position);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if self.failed.is_some() {
+            return Ok(());
+        }
+        self.inner.flush().map_err(|e| self.fail(e))
+    }
+}
+
+impl<W: Write + Seek> Seek for QuietAfterError<W> {
+    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+        use std::io::SeekFrom;
+        if self.failed.is_none() {
+            self.position = self.inner.seek(to).map_err(|e| self.fail(e))?;
+        } else {
+            let from = |base: u64, delta: i64| base.saturating_add_signed(delta);
+            self.position = match to {
+                SeekFrom::Start(p) => p,
+                SeekFrom::Current(d) => from(self.position, d),
+                SeekFrom::End(d) => from(self.end, d),
+            };
+        }
+        self.end = self.end.max(self.position);
+        Ok(self.position)
+    }
 }
 
 /// The model part. It is formatted on a helper thread while this one compresses: formatting

@@ -6,8 +6,8 @@ use std::path::Path;
 
 use proptest::prelude::*;
 use solidtex_3mf::{
-    ErrorKind, InvalidMesh, WriteOptions, WriteOrder, read_3mf, read_3mf_from, write_3mf,
-    write_3mf_to, write_3mf_to_with, write_3mf_with,
+    ErrorKind, InvalidMesh, MAX_NESTING, WriteOptions, WriteOrder, read_3mf, read_3mf_from,
+    write_3mf, write_3mf_to, write_3mf_to_with, write_3mf_with,
 };
 use solidtex_mesh::order::spatially_ordered;
 use solidtex_mesh::primitives::{box_mesh, uv_sphere};
@@ -555,5 +555,91 @@ fn a_write_error_midway_is_reported_not_hung() {
         limit: 20_000,
     };
     let e = write_3mf_to(w, &m).err().expect("the write must fail");
-    assert!(e.to_string().contains("disk full"), "{e}");
+    // audit13 A8: said as the STL writer says it (was "<writer>: disk full", and a failure in
+    // the archive's finishing records read "not a readable 3MF (ZIP) package").
+    assert!(matches!(e.kind, ErrorKind::Write(_)), "{e:?}");
+    assert_eq!(e.to_string(), "<writer>: cannot write: disk full");
+}
+
+/// Objects 2..=`levels` + 1, each with ten components of the previous one (the first a
+/// tetrahedron), shifted apart; the last one is the build item: 4·10^`levels` triangles.
+fn nested_components(levels: u32) -> String {
+    let mut resources = tetra_object(1);
+    for level in 2..=levels + 1 {
+        let components: String = (0..10)
+            .map(|k| {
+                format!(
+                    r#"<component objectid="{}" transform="1 0 0 0 1 0 0 0 1 {} 0 0"/>"#,
+                    level - 1,
+                    2 * k * 10u64.pow(level - 2)
+                )
+            })
+            .collect();
+        resources.push_str(&format!(
+            r#"<object id="{level}" type="model"><components>{components}</components></object>"#
+        ));
+    }
+    model(
+        "millimeter",
+        &resources,
+        &format!(r#"<item objectid="{}"/>"#, levels + 1),
+    )
+}
+
+/// audit13 A10: components instantiate multiplicatively; ten levels of ten components of a
+/// tetrahedron (a 1.4 kB file) describe 4·10¹⁰ triangles. Refused with the count and the
+/// nesting before anything is allocated (before the fix `solidtex info` of such a file died
+/// with "memory allocation of 3221225472 bytes failed" under a 4 GB limit, and without one
+/// took all the machine's memory).
+#[test]
+fn components_that_expand_past_the_limit_are_refused_before_allocating() {
+    let e = read_model(&nested_components(10)).expect_err("4e10 triangles must be refused");
+    assert!(
+        matches!(
+            e.kind,
+            ErrorKind::TooLarge {
+                triangles: 40_000_000_000,
+                vertices: 40_000_000_000,
+                depth: 10,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    let text = e.to_string();
+    assert!(
+        text.contains("40000000000 triangles") && text.contains("nested 10 levels deep"),
+        "{text}"
+    );
+    // Within the limit a nested build reads with every instance, placed by its transform.
+    let m = read_model(&nested_components(3)).unwrap();
+    assert_eq!(m.triangles.len(), 4_000);
+    assert_eq!(m.positions.len(), 4_000);
+    let right = m.positions.iter().map(|p| p.x).fold(f32::MIN, f32::max);
+    assert_eq!(right, 1.0 + 2.0 * (9.0 + 90.0 + 900.0));
+}
+
+/// Each object one component of the previous: deeper than [`MAX_NESTING`] is an error (not a
+/// stack overflow), at the limit the single tetrahedron reads.
+#[test]
+fn a_chain_of_components_deeper_than_the_limit_is_refused() {
+    let chain = |levels: u64| {
+        let mut resources = tetra_object(1);
+        for id in 2..=levels + 1 {
+            resources.push_str(&format!(
+                r#"<object id="{id}" type="model"><components><component objectid="{}"/></components></object>"#,
+                id - 1
+            ));
+        }
+        model(
+            "millimeter",
+            &resources,
+            &format!(r#"<item objectid="{}"/>"#, levels + 1),
+        )
+    };
+    let m = read_model(&chain(MAX_NESTING)).unwrap();
+    assert_eq!(m.triangles.len(), 4);
+    let e = read_model(&chain(MAX_NESTING + 1)).unwrap_err();
+    assert!(matches!(e.kind, ErrorKind::TooDeep { .. }), "{e:?}");
+    assert!(e.to_string().contains("more than 1000 levels deep"), "{e}");
 }
