@@ -131,9 +131,12 @@ pub fn execute(config: &RunConfig, plan: &Plan, mesh: Mesh) -> Result<Outcome> {
             Ok(Outcome::Success)
         }
         Err(failure) => {
-            let message = match failure.hint(plan) {
-                Some(hint) => format!("{label}: {failure}; {hint}"),
-                None => format!("{label}: {failure}"),
+            let message = match (failure.refusal(), failure.hint(plan)) {
+                // The stage measured what the plan's estimate passed (a decimate before it
+                // lengthened the edges): the same words as the plan's refusal.
+                (Some(refusal), _) => super::texture::stage_refusal(refusal, failure.index, config),
+                (None, Some(hint)) => format!("{label}: {failure}; {hint}"),
+                (None, None) => format!("{label}: {failure}"),
             };
             let mut report = failure.report.clone();
             let warnings = all_warnings(plan, &report);
@@ -195,11 +198,11 @@ pub fn warn_before_running(
         }
         plan.push_warning(w);
     }
-    // Printed, not kept: the stage reports the same checks on the mesh it measures.
+    // Printed, not kept: the stage reports the same checks on the mesh it measures. The
+    // one-command path words the same problem with its flags: same figures, other advice.
     for w in scale {
-        let repeated = said
-            .iter()
-            .any(|s| w.message.strip_prefix("`texture`: ") == Some(*s));
+        let problem = w.warning.problem();
+        let repeated = said.iter().any(|s| s.starts_with(&problem));
         if !quiet && !repeated {
             ui::warning(&format!("pipeline {label}: {w}"));
         }

@@ -168,6 +168,23 @@ pub fn refusal_error(e: PipelineError, config: &RunConfig) -> anyhow::Error {
     }
 }
 
+/// A refusal of the texture stage itself at `stages[index]` (its mesh was coarser than the
+/// plan's estimate), worded as [`refusal_error`] words the plan's; the caller adds what was not
+/// written.
+pub fn stage_refusal(refusal: &Refusal, index: usize, config: &RunConfig) -> String {
+    if config.choices.is_some() {
+        let text = refusal_in_flags(refusal, &config.input);
+        return text
+            .strip_suffix("; nothing written")
+            .unwrap_or(&text)
+            .to_owned();
+    }
+    format!(
+        "{}: stages[{index}] (texture): {refusal} (`--set stages[{index}].force=true` forces it)",
+        config.pipeline.label()
+    )
+}
+
 /// A refusal of the scale checks with the flags that change it: `--size`, `--height`,
 /// `--edge-length`, `--force`.
 fn refusal_in_flags(refusal: &Refusal, input: &std::path::Path) -> String {

@@ -160,3 +160,75 @@ fn run_warns_about_a_steep_relief_before_the_stages() {
         );
     }
 }
+
+#[test]
+fn without_a_remesh_the_dry_run_refuses_what_the_run_refuses() {
+    // The fixture cylinder is a CAD mesh of slivers: mean edge 13.66 mm, while its area per
+    // triangle is that of 4.76 mm equilateral triangles. Knurl of pitch 4 is refused above 8 mm
+    // edges: the plan used to pass it on the 4.76 mm figure and the stage refused after repair.
+    let json = |pitch: &str| {
+        format!(
+            r#"{{"stages": [{{"stage": "repair"}},
+            {{"stage": "texture", "pattern": {{"kind": "knurl", "pitch": {pitch}, "depth": 0.5}}}},
+            {{"stage": "check"}}]}}"#
+        )
+    };
+    let refusal = "stages[1] (texture): the mesh cannot carry pattern `knurl`: its smallest \
+                   feature is 2.000 mm but the mesh's edges are 13.663 mm long";
+    for extra in [&["--dry-run"][..], &[][..]] {
+        let (r, dir, _, _) = run_inline(&json("4"), "fixtures/cyl_r10_h30.stl", extra);
+        r.assert_fails(2, &[refusal, "nothing run"]);
+        assert_only(dir.path(), &["p.json"]);
+    }
+    // Pitch 7.5 (refused above 15 mm): the dry run and the run both pass.
+    for extra in [&["--dry-run"][..], &[][..]] {
+        let (r, _dir, _, _) = run_inline(&json("7.5"), "fixtures/cyl_r10_h30.stl", extra);
+        r.assert_ok();
+    }
+}
+
+#[test]
+fn the_stages_own_refusal_names_the_override_too() {
+    // The plan passes the remesh target 0.99 mm (knurl of pitch 0.5: refused above 1 mm), the
+    // remeshed mean edge is 1.023 mm: the stage refuses, in the plan's words.
+    let json = r#"{"stages": [{"stage": "remesh", "edge_length": 0.99},
+        {"stage": "texture", "pattern": {"kind": "knurl", "pitch": 0.5, "depth": 0.1}}]}"#;
+    let (r, dir, _, report) = run_inline(json, CUBE, &[]);
+    r.assert_fails(
+        2,
+        &[
+            "stages[1] (texture): the mesh cannot carry pattern `knurl`",
+            "edges are 1.023 mm long",
+            "(`--set stages[1].force=true` forces it); nothing written to",
+        ],
+    );
+    assert!(!r.stderr.contains("nothing run"), "{}", r.stderr);
+    assert_only(dir.path(), &["p.json", "report.json"]);
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report).unwrap()).unwrap();
+    let error = rep["error"].as_str().unwrap();
+    assert!(error.contains("`--set stages[1].force=true`"), "{error}");
+}
+
+#[test]
+fn texture_names_its_flags_in_the_coarse_mesh_warning() {
+    // Cells of size 1 on FFF: the 0.2 mm nozzle floor is coarser than a quarter of the 0.2 mm
+    // wall; the warning names --edge-length, not the stage's remesh.
+    let r = solidtex(&[
+        "texture",
+        CUBE,
+        "--print-pipeline",
+        "--pattern",
+        "cells",
+        "--size",
+        "1",
+    ]);
+    r.assert_ok();
+    let text = &r.stderr;
+    assert!(
+        text.contains("mesh too coarse for the pattern: edge length 0.200 mm exceeds a quarter")
+            && text.contains("--edge-length 0.05 resolves it"),
+        "{text}"
+    );
+    assert!(!text.contains("remesh to"), "{text}");
+}

@@ -19,6 +19,7 @@
 
 use serde::Serialize;
 use solidtex_mesh::Mesh;
+use solidtex_texture::scale::sampled_mean_edge;
 
 /// Bytes of one binary STL triangle record.
 pub const STL_BYTES_PER_TRIANGLE: f64 = 50.0;
@@ -40,8 +41,12 @@ pub struct MeshEstimate {
     pub bbox_min: [f64; 3],
     /// Bounding box maximum corner, mm.
     pub bbox_max: [f64; 3],
-    /// Typical edge length, mm: the target after a remesh, else the equilateral edge that gives
-    /// this many triangles on this area.
+    /// Typical edge length, mm: the target after a remesh; else the input's mean edge as the
+    /// texture stage measures it ([`sampled_mean_edge`]), carried through the stages that keep
+    /// the triangles (repair, placement: the same edges to first order; `scale` multiplies it by
+    /// its largest factor). Not the equilateral edge of the area per triangle: on CAD meshes
+    /// (long slivers) that is several times shorter (a 256-triangle cylinder: 4.76 mm against a
+    /// mean of 13.66 mm), and the plan would pass a texture the stage then refuses.
     pub edge_length: f64,
     /// Peak memory while the stage that produced this state ran, bytes.
     pub peak_bytes: f64,
@@ -63,7 +68,7 @@ impl MeshEstimate {
             area_mm2,
             bbox_min,
             bbox_max,
-            edge_length: equilateral_edge(area_mm2, triangles),
+            edge_length: sampled_mean_edge(mesh),
             peak_bytes: mesh_bytes(triangles),
         }
     }
@@ -74,14 +79,20 @@ impl MeshEstimate {
     }
 
     /// The same surface, with a new triangle count and peak memory `working_bytes_per_triangle ×
-    /// max(before, after)` on top of the input and output meshes.
+    /// max(before, after)` on top of the input and output meshes. The edge length is kept when
+    /// the count is (the same triangles), else the equilateral edge of the new count.
     pub fn with_triangles(&self, triangles: f64, working_bytes_per_triangle: f64) -> Self {
         let peak = mesh_bytes(self.triangles)
             + mesh_bytes(triangles)
             + working_bytes_per_triangle * self.triangles.max(triangles);
+        let edge_length = if triangles == self.triangles {
+            self.edge_length
+        } else {
+            equilateral_edge(self.area_mm2, triangles)
+        };
         MeshEstimate {
             triangles,
-            edge_length: equilateral_edge(self.area_mm2, triangles),
+            edge_length,
             peak_bytes: peak,
             ..*self
         }

@@ -105,6 +105,17 @@ impl RunFailure {
         matches!(self.error, StageError::CheckFailed { .. })
     }
 
+    /// The texture stage's scale-check refusal, when that is what stopped the run.
+    pub fn refusal(&self) -> Option<&solidtex_texture::scale::Refusal> {
+        let StageError::Failed(e) = &self.error else {
+            return None;
+        };
+        match e.downcast_ref::<solidtex_texture::TextureError>()? {
+            solidtex_texture::TextureError::Refused(r) => Some(r),
+            _ => None,
+        }
+    }
+
     /// What to try when a check failed on self-intersections with no `repair` stage before it:
     /// the crossings may be the input's own, which the stages before carried through (a remesh
     /// follows the input's surface, crossings included) and `repair` removes. With the count

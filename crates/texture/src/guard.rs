@@ -38,6 +38,7 @@ use solidtex_mesh::params::{InvalidParam, Validate, check_range};
 use solidtex_mesh::{Aabb, Mesh, Progress, TriangleBvh, Vec3};
 
 use crate::guard_cert::{Certificate, certify, flagged_pairs};
+use crate::guard_fold::new_folds;
 use crate::guard_scan::full_scan;
 use crate::guard_sep::embedded_stars;
 use crate::guard_wall::{WallCheck, WallRay, rings, thicken_walls, thinnest_wall};
@@ -142,6 +143,13 @@ pub struct GuardReport {
     pub intersecting_pairs_before: usize,
     /// Intersecting pairs left in the output that the guard caused or could not resolve (0).
     pub intersecting_pairs_after: usize,
+    /// New folded edges after the ray caps, before resolution: edges whose two triangles turn
+    /// back onto each other (unit normals' dot product below −0.9, an opening under 26°: a
+    /// knife-edge fin) where the input's did not (`guard_fold`). The intersection rounds
+    /// resolve them like pairs.
+    pub folded_edges_before: usize,
+    /// New folded edges left in the output (0).
+    pub folded_edges_after: usize,
     /// Intersecting pairs left in the output whose two triangles intersect on the undisplaced
     /// input too: the input's own, which the texture neither caused nor can fix (the input is not
     /// print-ready). Only those the guard's scans reach (near displaced triangles) are counted;
@@ -258,7 +266,8 @@ pub(crate) fn guard_counted(
         .as_ref()
         .filter(|_| uncapped)
         .map(|c| (c.moved.as_slice(), c.largest));
-    let thick = thicken_walls(mesh, field, &walls, &rings, &recheck, moved);
+    let runs = cert.as_ref().map(|c| c.runs.as_slice());
+    let thick = thicken_walls(mesh, field, &walls, &rings, &recheck, moved, runs);
     report.wall_limited_vertices += thick.lowered;
     // Capped weights change the lateral gradients the axis-plane patches rest on: certify the
     // pair tests again on the capped field (the reach only shrank; no rays are left to cast).
@@ -293,7 +302,8 @@ pub(crate) fn guard_counted(
     report.vertices_attenuated = count;
     report.max_attenuation = max_att;
     // Unchanged weights since the re-check's first measure: the output is what it measured.
-    let thinnest = if !thick.changed && report.intersecting_pairs_before == 0 {
+    let conflicts = report.intersecting_pairs_before + report.folded_edges_before;
+    let thinnest = if !thick.changed && conflicts == 0 {
         thick.first_thinnest
     } else {
         progress.phase("guard: walls after", None);
@@ -311,7 +321,7 @@ pub(crate) fn guard_counted(
     report.min_wall_after_at = thinnest.map(|(_, v)| out.positions[v as usize].to_array());
     // No pair: the output is the certificate's displacement, on the same weights.
     let clamped = match certified_clamped {
-        Some(c) if report.intersecting_pairs_before == 0 => c,
+        Some(c) if conflicts == 0 => c,
         _ => (0..mesh.positions.len())
             .into_par_iter()
             .filter(|&v| displaced_position(mesh, field, v).1)
@@ -571,7 +581,10 @@ pub(crate) fn resolve_intersections(
         }
     };
     report.intersecting_pairs_before = pairs.len();
-    if pairs.is_empty() {
+    progress.phase("guard: folds", None);
+    let mut folds = new_folds(mesh, &out, &field.directions);
+    report.folded_edges_before = folds.len();
+    if pairs.is_empty() && folds.is_empty() {
         return out;
     }
     progress.phase("guard: resolution rounds", None);
@@ -583,18 +596,19 @@ pub(crate) fn resolve_intersections(
     }
     let mut local = false;
     let mut rounds = 0;
-    let (active, input) = loop {
-        let (input, active) = split_input_pairs(mesh, &out, &pairs);
-        if active.is_empty() && local {
+    let (active, input, folded) = loop {
+        let (input, mut active) = split_input_pairs(mesh, &out, &pairs);
+        if active.is_empty() && folds.is_empty() && local {
             // Local re-checks only see pairs touching changed triangles: confirm with a full scan.
             progress.phase("guard: confirmation scan", None);
             pairs = confirmation_scan(mesh, &out, field, &bvh, cert_reach, progress);
+            folds = new_folds(mesh, &out, &field.directions);
             progress.phase("guard: resolution rounds", None);
             local = false;
             continue;
         }
-        if active.is_empty() {
-            break (active.len(), input.len());
+        if active.is_empty() && folds.is_empty() {
+            break (0, input.len(), 0);
         }
         if rounds >= max_rounds + ZERO_ROUNDS + MAX_EXTRA_ZERO_ROUNDS {
             // Safety net (not reached in practice: every zero round flattens at least one more
@@ -604,21 +618,28 @@ pub(crate) fn resolve_intersections(
             bvh.refit(&out);
             pairs = full_scan(mesh, &out, field, &bvh);
             let (input, active) = split_input_pairs(mesh, &out, &pairs);
-            break (active.len(), input.len());
+            // The input itself: no new fold.
+            break (active.len(), input.len(), 0);
         }
         let strength = if rounds < max_rounds {
             ROUND_FACTOR
         } else {
             1.0
         };
+        // A fold is seeded like a pair: the corners of its two triangles. A new fold has a
+        // displaced corner (weight 0 everywhere on it would be the input's dihedral), so the
+        // zero rounds end for folds for the same reason as for pairs.
+        active.append(&mut folds);
         let changed = attenuate(mesh, &bvh, field, &active, report.falloff, reach, strength);
         let affected = reapply(mesh, field, &mut out, &changed);
         bvh.refit(&out);
         pairs = self_intersections_among(&out, &bvh, &affected);
+        folds = new_folds(mesh, &out, &field.directions);
         local = true;
         rounds += 1;
     };
     report.intersecting_pairs_after = active;
+    report.folded_edges_after = folded;
     report.input_intersecting_pairs = input;
     report.rounds = rounds;
     out

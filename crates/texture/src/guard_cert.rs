@@ -57,7 +57,7 @@ use solidtex_mesh::{Mesh, Progress, Vec3};
 use crate::guard::Rays;
 use crate::guard_crease::Crease;
 use crate::guard_join::box_pairs;
-use crate::guard_runs::{Classes, classify, runs};
+use crate::guard_runs::{Classes, Run, classify, runs};
 #[cfg(doc)]
 use crate::guard_sep::embedded_stars;
 use crate::guard_sep::projected_apart;
@@ -103,6 +103,10 @@ pub(crate) struct Certificate {
     /// The pair reach `2D` the pair part holds for (mm): the displaced mesh's largest vertex
     /// displacement must not exceed half of it.
     pub pair_reach: f32,
+    /// The runs of triangles (`guard_runs`, in triangle order, covering every triangle once)
+    /// with the boxes of their *original* corners: pass 1b finds the triangles near its rays
+    /// run by run (`guard_wall::thicken_walls`), for any weights.
+    pub runs: Vec<Run>,
 }
 
 /// A uniform grid over the mesh's box.
@@ -547,6 +551,7 @@ pub(crate) fn certify_with(
         support,
         reach,
         pair_reach,
+        runs,
     }
 }
 

@@ -8,6 +8,7 @@ use rayon::prelude::*;
 use solidtex_mesh::{Aabb, Mesh, TriangleBvh, Vec3};
 
 use crate::guard::{MAX_EXTRA_ZERO_ROUNDS, ROUND_FACTOR, ZERO_ROUNDS, lower_around};
+use crate::guard_runs::Run;
 use crate::stage::{Field, displaced_position};
 
 /// Hits a re-cast wall ray ([`other_side_hit`]) skips (its own side, entries) before it gives
@@ -175,6 +176,13 @@ fn displaced(mesh: &Mesh, field: &Field) -> (Mesh, f32) {
 /// one component product below `−MIN_OPPOSITION / 3`, hence opposite signs on some axis, both
 /// of size above that, so a triangle without such a sign in any of its cells is left out
 /// (a convex box's edges and corners: nothing, and the re-check casts on an empty tree).
+///
+/// With `runs` (the certificate's, `guard_runs`: consecutive stretches of triangles covering
+/// them all, with the boxes of their original corners), a run's triangles are looked at only
+/// when its box widened by the largest per-axis displacement (and rounding) passes the same
+/// two tests, union box and signs: a displaced triangle's box lies in that widened box, and
+/// `cell_of` is monotone, so its cells are among the run's. Same triangles, from a look at
+/// every run and at the triangles of the few runs near the rays instead of at every triangle.
 fn near_rays_bvh(
     mesh: &Mesh,
     out: &Mesh,
@@ -182,7 +190,22 @@ fn near_rays_bvh(
     walls: &[WallRay],
     rings: &Rings,
     len: f32,
+    runs: Option<&[Run]>,
 ) -> TriangleBvh {
+    let near = near_ray_triangles(mesh, out, field, walls, rings, len, runs);
+    TriangleBvh::build_subset(out, &near)
+}
+
+/// The triangles of [`near_rays_bvh`], ascending.
+fn near_ray_triangles(
+    mesh: &Mesh,
+    out: &Mesh,
+    field: &Field,
+    walls: &[WallRay],
+    rings: &Rings,
+    len: f32,
+    runs: Option<&[Run]>,
+) -> Vec<u32> {
     let boxes: Vec<Aabb> = walls
         .iter()
         .map(|w| {
@@ -232,11 +255,10 @@ fn near_rays_bvh(
             }
         }
     }
-    let meets = |t: &[u32; 3]| {
-        let [a, b, c] = t.map(|u| out.positions[u as usize]);
-        let (min, max) = (a.min(b).min(c), a.max(b).max(c));
+    // The signs of the cells a box meets (0 when it misses the union box).
+    let cell_signs = |min: Vec3, max: Vec3| {
         if !(min.cmple(union.max).all() && union.min.cmple(max).all()) {
-            return false;
+            return 0;
         }
         let (lo, hi) = (cell_of(min), cell_of(max));
         let mut near = 0u8;
@@ -247,15 +269,82 @@ fn near_rays_bvh(
                 }
             }
         }
+        near
+    };
+    let meets = |t: &[u32; 3]| {
+        let [a, b, c] = t.map(|u| out.positions[u as usize]);
+        let near = cell_signs(a.min(b).min(c), a.max(b).max(c));
         // The opposite signs of this face's normal, if any cell holds them.
         near != 0 && near & opposite(sign_mask(face_normal(mesh, *t))) != 0
     };
-    let near: Vec<u32> = (0..out.triangles.len() as u32)
+    if let Some((runs, e)) = runs.and_then(|r| run_widening(mesh, out, r).map(|e| (r, e))) {
+        let e = Vec3::splat(e);
+        return runs
+            .par_iter()
+            .with_min_len(256)
+            .flat_map_iter(|r| {
+                // An empty range for a run far from the rays: its triangles are not read.
+                let near = cell_signs(r.lo - e, r.hi + e) != 0;
+                let ts = if near { r.start..r.end } else { r.end..r.end };
+                ts.filter(|&t| meets(&out.triangles[t as usize]))
+            })
+            .collect();
+    }
+    (0..out.triangles.len() as u32)
         .into_par_iter()
         .with_min_len(4096)
         .filter(|&t| meets(&out.triangles[t as usize]))
-        .collect();
-    TriangleBvh::build_subset(out, &near)
+        .collect()
+}
+
+/// How far to widen the runs' original boxes so that each holds its triangles' boxes on `out`
+/// after the `f32` rounding of the widening: the largest per-axis displacement `|q − p|`, by
+/// 0.1 % more, plus a few ulps of the largest coordinate. `None` (look at every triangle) when
+/// `runs` are not consecutive stretches covering every triangle of `mesh` once, or a corner is
+/// not finite (the box tests of a NaN corner do not bound anything).
+fn run_widening(mesh: &Mesh, out: &Mesh, runs: &[Run]) -> Option<f32> {
+    let n = mesh.triangles.len() as u32;
+    let consecutive = runs
+        .windows(2)
+        .all(|w| w[0].end == w[1].start && w[0].start < w[0].end);
+    if out.positions.len() != mesh.positions.len()
+        || !consecutive
+        || runs.first().map_or(n != 0, |r| r.start != 0)
+        || runs.last().is_some_and(|r| r.end != n || r.start >= r.end)
+    {
+        return None;
+    }
+    const CHUNK: usize = 1 << 13;
+    let (shift, coord, finite) = mesh
+        .positions
+        .par_chunks(CHUNK)
+        .zip(out.positions.par_chunks(CHUNK))
+        .map(|(ps, qs)| {
+            let (mut shift, mut coord, mut finite) = (0.0f32, 0.0f32, true);
+            for (&p, &q) in ps.iter().zip(qs) {
+                finite &= p.is_finite() & q.is_finite();
+                // (A NaN never replaces the maximum; `finite` rejects it anyway.)
+                let d = (q - p).abs().max_element();
+                let c = p.abs().max(q.abs()).max_element();
+                if d > shift {
+                    shift = d;
+                }
+                if c > coord {
+                    coord = c;
+                }
+            }
+            (shift, coord, finite)
+        })
+        .reduce(
+            || (0.0, 0.0, true),
+            |a, b| (a.0.max(b.0), a.1.max(b.1), a.2 & b.2),
+        );
+    if !finite {
+        return None;
+    }
+    // `q − p` and `lo − e` each round by at most half an ulp of a value below `2·coord`.
+    let e = shift * 1.001 + 8.0 * f32::EPSILON * coord;
+    e.is_finite().then_some(e)
 }
 
 /// Bits `2k` (component `k` above `MIN_OPPOSITION / 3`) and `2k + 1` (below its negative) of a
@@ -293,7 +382,9 @@ fn opposite(mask: u8) -> u8 {
 /// pass 1 had not capped, and the first measure's thinnest wall. Nothing runs without inward
 /// rays; until a thin wall is found, the BVH covers only the triangles near the rays.
 /// `moved`: `mesh` displaced by the current weights and its largest displacement, when known
-/// (the certificate's, when pass 1 capped nothing).
+/// (the certificate's, when pass 1 capped nothing). `runs`: the certificate's (`guard_runs`),
+/// when there is one: the triangles near the rays are then found run by run
+/// ([`near_rays_bvh`]), the same ones.
 pub(crate) fn thicken_walls(
     mesh: &Mesh,
     field: &mut Field,
@@ -301,6 +392,7 @@ pub(crate) fn thicken_walls(
     rings: &Rings,
     check: &WallCheck,
     moved: Option<(&[Vec3], f32)>,
+    runs: Option<&[Run]>,
 ) -> Thickened {
     let mut result = Thickened {
         lowered: 0,
@@ -319,7 +411,7 @@ pub(crate) fn thicken_walls(
         Some((p, largest)) => (Mesh::new(p.to_vec(), mesh.triangles.clone()), largest),
         None => displaced(mesh, field),
     };
-    let mut bvh = near_rays_bvh(mesh, &out, field, walls, rings, check.report_reach);
+    let mut bvh = near_rays_bvh(mesh, &out, field, walls, rings, check.report_reach, runs);
     let mut full = false;
     let mut lowered = vec![false; mesh.positions.len()];
     // Rays to cast (indices into `walls`): all in the first round, then those whose result a
@@ -495,7 +587,7 @@ pub(crate) fn thinnest_wall(
         return None;
     }
     let eps = 1e-3 * mean_edge.max(1e-6);
-    let bvh = near_rays_bvh(mesh, out, field, walls, rings, reach);
+    let bvh = near_rays_bvh(mesh, out, field, walls, rings, reach, None);
     walls
         .par_iter()
         .enumerate()

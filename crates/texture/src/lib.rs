@@ -18,6 +18,7 @@ pub mod frame;
 pub mod guard;
 mod guard_cert;
 mod guard_crease;
+mod guard_fold;
 mod guard_join;
 mod guard_runs;
 mod guard_scan;

@@ -21,6 +21,8 @@
 
 use crate::Pattern;
 
+pub mod faces;
+
 /// The resolution rule: the mean edge should be at most this fraction of the smallest feature
 /// (warned above).
 pub const EDGE_PER_FEATURE: f64 = 0.25;
@@ -199,26 +201,82 @@ impl std::fmt::Display for Refusal {
 
 impl std::error::Error for Refusal {}
 
+/// A warning of the checks. Displayed in the stage's own terms; the mesh-too-coarse one is
+/// typed so that the one-command path can say which of its flags resolves it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Warning {
+    /// The edges are longer than [`EDGE_PER_FEATURE`] × the smallest feature: the features come
+    /// out crude.
+    Coarse {
+        /// The (measured or planned) edge length.
+        edge_length: EdgeLength,
+        /// The pattern's smallest feature (mm).
+        smallest_feature: f64,
+    },
+    /// Any other warning, complete with its advice.
+    Other(String),
+}
+
+impl Warning {
+    /// What is doubtful, with the figures; for [`Warning::Other`] the whole text.
+    pub fn problem(&self) -> String {
+        match self {
+            Warning::Coarse {
+                edge_length,
+                smallest_feature,
+            } => format!(
+                "mesh too coarse for the pattern: {} {} mm exceeds a quarter of its smallest \
+                 feature ({} mm)",
+                edge_length.name(),
+                mm(edge_length.value()),
+                mm(*smallest_feature)
+            ),
+            Warning::Other(s) => s.clone(),
+        }
+    }
+
+    /// The edge length that meets the resolution rule (mm), for [`Warning::Coarse`].
+    pub fn wanted_edge_length(&self) -> Option<f64> {
+        match self {
+            Warning::Coarse {
+                smallest_feature, ..
+            } => Some(EDGE_PER_FEATURE * smallest_feature),
+            Warning::Other(_) => None,
+        }
+    }
+}
+
+impl std::fmt::Display for Warning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match (self, self.wanted_edge_length()) {
+            (Warning::Coarse { .. }, Some(l)) => {
+                write!(f, "{}; remesh to {} mm or finer", self.problem(), mm(l))
+            }
+            _ => f.write_str(&self.problem()),
+        }
+    }
+}
+
 /// The outcome of [`check`].
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Verdict {
     /// What stops the stage (the first is the error; with `force`, all become warnings).
     pub refusals: Vec<Refusal>,
     /// What the user should know; never includes a refusal's own subject.
-    pub warnings: Vec<String>,
+    pub warnings: Vec<Warning>,
 }
 
 impl Verdict {
     /// The first refusal unless `force`; with `force` the refusals join the warnings.
-    pub fn resolve(mut self, force: bool) -> Result<Vec<String>, Refusal> {
+    pub fn resolve(mut self, force: bool) -> Result<Vec<Warning>, Refusal> {
         if !force && let Some(r) = self.refusals.first() {
             return Err(r.clone());
         }
         let forced = self
             .refusals
             .iter()
-            .map(|r| format!("textured anyway (`force`): {}", r.problem()));
-        let mut warnings: Vec<String> = forced.collect();
+            .map(|r| Warning::Other(format!("textured anyway (`force`): {}", r.problem())));
+        let mut warnings: Vec<Warning> = forced.collect();
         warnings.append(&mut self.warnings);
         Ok(warnings)
     }
@@ -266,14 +324,10 @@ pub fn check(pattern: &Pattern, edge: EdgeLength, part: Option<&Part>) -> Verdic
             relief,
         });
     } else if edge_length > EDGE_PER_FEATURE * smallest {
-        v.warnings.push(format!(
-            "mesh too coarse for the pattern: {} {} mm exceeds a quarter of its smallest \
-             feature ({} mm); remesh to {} mm or finer",
-            edge.name(),
-            mm(edge_length),
-            mm(smallest),
-            mm(EDGE_PER_FEATURE * smallest)
-        ));
+        v.warnings.push(Warning::Coarse {
+            edge_length: edge,
+            smallest_feature: smallest,
+        });
     }
     if relief > MAX_RELIEF_PER_FEATURE * smallest {
         v.refusals.push(Refusal::Steep {
@@ -282,14 +336,14 @@ pub fn check(pattern: &Pattern, edge: EdgeLength, part: Option<&Part>) -> Verdic
             smallest_feature: smallest,
         });
     } else if relief > WARN_RELIEF_PER_FEATURE * smallest {
-        v.warnings.push(format!(
+        v.warnings.push(Warning::Other(format!(
             "the relief ({} mm) is {:.1}× the smallest feature of pattern `{kind}` ({} mm): steep \
              flanks and deep narrow slots print poorly, and the print-ready guard may lower them; \
              a smaller relief or a larger pattern prints cleaner",
             mm(relief),
             relief / smallest,
             mm(smallest)
-        ));
+        )));
     }
     if let Some(part) = part {
         part_checks(kind, max_abs, smallest, part, &mut v);
@@ -305,10 +359,10 @@ fn part_checks(kind: &'static str, max_abs: f64, smallest: f64, part: &Part, v: 
     // of half its thickness legitimately.
     let [_, middle_side, largest_side] = part.sorted_sides();
     if largest_side < smallest {
-        v.warnings.push(format!(
+        v.warnings.push(Warning::Other(format!(
             "the part is only {largest_side:.3} mm across, smaller than one texture feature \
              ({smallest:.3} mm): was it exported in other units (inches: scale by 25.4)?"
-        ));
+        )));
     } else if middle_side > 0.0 && max_abs > MAX_RELIEF_PER_PART * middle_side {
         v.refusals.push(Refusal::ReliefOverPart {
             pattern: kind,
@@ -316,20 +370,20 @@ fn part_checks(kind: &'static str, max_abs: f64, smallest: f64, part: &Part, v: 
             middle_side,
         });
     } else if middle_side > 0.0 && max_abs > WARN_RELIEF_PER_PART * middle_side {
-        v.warnings.push(format!(
+        v.warnings.push(Warning::Other(format!(
             "the texture moves the surface by up to {max_abs:.3} mm, more than a quarter \
              of the part's middle size ({middle_side:.3} mm): a typo in the height, or other \
              units?"
-        ));
+        )));
     }
     let far = part.far();
     // Spacing of f32 values near `far`, within a factor 2 (`far·2^-23`).
     let ulp = far * f64::from(f32::EPSILON);
     if ulp > 1e-3 {
-        v.warnings.push(format!(
+        v.warnings.push(Warning::Other(format!(
             "the part lies up to {far:.0} mm from the origin, where coordinates are only about \
              {ulp:.4} mm apart: move it near the origin first (`place_on_bed`)"
-        ));
+        )));
     }
 }
 

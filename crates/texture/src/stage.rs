@@ -218,7 +218,8 @@ fn preflight(mesh: &Mesh, params: &TextureParams) -> Result<Vec<String>, Texture
         scale::EdgeLength::Measured(scale::sampled_mean_edge(mesh)),
         part.as_ref(),
     );
-    Ok(verdict.resolve(params.force)?)
+    let warnings = verdict.resolve(params.force)?;
+    Ok(warnings.iter().map(ToString::to_string).collect())
 }
 
 /// Valid parameters and finite positions.
@@ -310,8 +311,15 @@ pub fn texture(
         let (positions, report) = texture_unguarded(mesh, params, progress)?;
         return Ok((Mesh::new(positions, mesh.triangles.clone()), report));
     }
-    let early = preflight(mesh, params)?;
+    let mut early = preflight(mesh, params)?;
     let (mut field, setup, bed_faces) = field_and_bed(mesh, params, progress)?;
+    // The mask's weights, before the guard lowers any: the faces the user asked to texture.
+    early.extend(scale::faces::low_relief_faces(
+        mesh,
+        &params.pattern,
+        &|v| field.weights[v],
+        Some(&field.heights),
+    ));
     let max_abs = params.pattern.height_field().max_abs_height();
     let (out, guard, clamped_vertices) = guard::guard_counted(
         mesh,
@@ -370,6 +378,18 @@ fn texture_unguarded(
     let normals = params.mask.facing.is_some().then(|| vertex_normals(mesh));
     let marks = masks::marks(mesh, &params.mask, normals.as_deref(), &blocks);
     drop(normals);
+    let mut early = early;
+    early.extend(scale::faces::low_relief_faces(
+        mesh,
+        &params.pattern,
+        // As `Marks::weight` (test-only there) and the displacement pass.
+        &|v| match (&marks.blended, &marks.masked) {
+            (Some(w), _) => w[v],
+            (None, Some(m)) if m[v] => 0.0,
+            _ => 1.0,
+        },
+        None,
+    ));
     progress.phase("displace", Some(mesh.positions.len() as u64));
     // `dirs` is handed over: its buffer becomes the output positions (no 24 MB first touch).
     let d = displace::displace(&mesh.positions, dirs, field.as_ref(), &marks);
@@ -597,6 +617,40 @@ mod tests {
             "{:?}",
             r.warnings
         );
+    }
+
+    /// The flat faces between lattice layers are named in the report, guard on or off (the two
+    /// passes take `f` and the mask from different places): on the 20 mm cube the world frame's
+    /// dots (layers 4.33 mm apart) give the z = 20 and y = 20 faces a third of the height; the
+    /// bed face and the faces on layers are not named.
+    #[test]
+    fn faces_between_lattice_layers_are_warned_about() {
+        let cube = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 40);
+        for guard in ["", r#", "guard": {"enabled": false}"#] {
+            let p: TextureParams = serde_json::from_str(&format!(
+                r#"{{"pattern": {{"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5}}{guard}}}"#
+            ))
+            .unwrap();
+            let (_, r) = texture(&cube, &p, &solidtex_mesh::NoProgress).unwrap();
+            let faces: Vec<_> = r
+                .warnings
+                .iter()
+                .filter(|w| w.starts_with("the flat face"))
+                .collect();
+            assert_eq!(faces.len(), 2, "{guard}: {:?}", r.warnings);
+            for (w, normal, origin) in [
+                (faces[0], "(0.000, 0.000, 1.000)", "[0, 0, 20]"),
+                (faces[1], "(0.000, 1.000, 0.000)", "[0, 20, 0]"),
+            ] {
+                assert!(
+                    w.contains(&format!(
+                        "normal {normal} at offset 20.000 mm (17 % of the area)"
+                    )) && w.contains("gets 0.166 mm of the 0.500 mm relief of `dots` (33 %)")
+                        && w.contains(&format!("{{\"origin\": {origin}}}")),
+                    "{w}"
+                );
+            }
+        }
     }
 
     /// The guard's attenuation reaches the user as a warning, with the report's numbers; a

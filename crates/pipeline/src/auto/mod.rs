@@ -147,7 +147,7 @@ pub fn texture_pipeline(
                 path: "pattern".into(),
                 refusal,
             })?;
-    warnings.extend(scale_warnings);
+    warnings.extend(scale_warnings.iter().map(in_flags));
 
     let mut stages = Vec::new();
     if params.repair {
@@ -182,6 +182,37 @@ pub fn texture_pipeline(
         warnings,
     };
     Ok((doc, choice))
+}
+
+/// A scale warning in the terms of `solidtex texture`, whose user sets the remesh through
+/// `--edge-length` (the stage's "remesh to …" names a stage they never wrote).
+fn in_flags(w: &scale::Warning) -> String {
+    match w {
+        scale::Warning::Coarse { edge_length, .. } => {
+            let wanted = w.wanted_edge_length().unwrap_or(0.0);
+            let planned = match *edge_length {
+                scale::EdgeLength::Measured(l) | scale::EdgeLength::Planned(l) => l,
+            };
+            format!(
+                "{}; --edge-length {} resolves it (slow, and the process may not print it), or a \
+                 --size {:.1}× larger",
+                w.problem(),
+                flag_value(wanted),
+                planned / wanted
+            )
+        }
+        scale::Warning::Other(_) => w.to_string(),
+    }
+}
+
+/// A length as a flag value: [`mm`] without trailing zeros (`0.05`, not `0.050`).
+fn flag_value(x: f64) -> String {
+    let s = mm(x);
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_owned()
+    } else {
+        s
+    }
 }
 
 /// The pattern JSON → a validated [`Pattern`], errors at `pattern.<field>`.

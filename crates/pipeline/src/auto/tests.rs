@@ -56,6 +56,15 @@ fn the_process_bounds_edge_length_and_tolerance() {
         "{}",
         c.warnings[2]
     );
+    // In the flags of `solidtex texture`, not the stage's "remesh to 0.050 mm or finer".
+    assert!(
+        c.warnings[2].ends_with(
+            "; --edge-length 0.05 resolves it (slow, and the process may not print it), or a \
+             --size 4.0× larger"
+        ),
+        "{}",
+        c.warnings[2]
+    );
     // The same on PolyJet: fine enough, no warnings.
     let (_, c) = texture_pipeline(&knurl, &AutoParams::new(Process::Polyjet.profile())).unwrap();
     assert_eq!(c.edge_length, 0.044);

@@ -7,7 +7,7 @@ pub use solidtex_texture::scale;
 use crate::error::PipelineError;
 use crate::estimate::MeshEstimate;
 use crate::model::Stage;
-use crate::plan::{Plan, PlanWarning, StageEstimate};
+use crate::plan::{Plan, StageEstimate};
 use crate::stage::{StageError, StageOp, StageOutput, StageRole};
 
 pub use solidtex_texture::TextureParams;
@@ -38,12 +38,15 @@ impl StageOp for TextureParams {
 /// before each (its estimated edge length and box), once the input is known and before any
 /// work: the first refusal (unless the stage has `force`), else the warnings, each with the
 /// stage's path. The stage repeats the checks on the real mesh; a remesh before it makes the
-/// estimate the remesh target, within a few per cent of the mean edge it will measure.
+/// estimate the remesh target, within a few per cent of the mean edge it will measure; without
+/// one it is the input's mean edge sampled as the stage samples it, which repair and placement
+/// keep to first order (repair drops degenerate and duplicate triangles, placement moves the
+/// part rigidly), so the plan refuses what the stage would.
 pub fn scale_checks(
     plan: &Plan,
     input: &MeshEstimate,
     estimates: &[StageEstimate],
-) -> Result<Vec<PlanWarning>, PipelineError> {
+) -> Result<Vec<ScaleWarning>, PipelineError> {
     let before = std::iter::once(input).chain(estimates.iter().map(|e| &e.mesh));
     let mut warnings = Vec::new();
     for (i, (stage, state)) in plan.pipeline().stages.iter().zip(before).enumerate() {
@@ -64,12 +67,28 @@ pub fn scale_checks(
                 path: path.clone(),
                 refusal,
             })?;
-        warnings.extend(found.into_iter().map(|message| PlanWarning {
+        warnings.extend(found.into_iter().map(|warning| ScaleWarning {
             path: path.clone(),
-            message: format!("`texture`: {message}"),
+            warning,
         }));
     }
     Ok(warnings)
+}
+
+/// A warning of [`scale_checks`]: the texture stage's path and the warning (typed, so that a
+/// caller can tell the one-command path's own wording of the same problem).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScaleWarning {
+    /// JSON path of the texture stage (`stages[2]`).
+    pub path: String,
+    /// What the checks found.
+    pub warning: scale::Warning,
+}
+
+impl std::fmt::Display for ScaleWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: `texture`: {}", self.path, self.warning)
+    }
 }
 
 #[cfg(test)]
@@ -83,7 +102,7 @@ mod tests {
         Plan::new(Pipeline::from_json_str(json).unwrap()).unwrap()
     }
 
-    fn checks(json: &str, mesh: &Mesh) -> Result<Vec<PlanWarning>, PipelineError> {
+    fn checks(json: &str, mesh: &Mesh) -> Result<Vec<ScaleWarning>, PipelineError> {
         let p = plan(json);
         let input = MeshEstimate::of_mesh(mesh);
         scale_checks(&p, &input, &p.estimate(&input))
@@ -110,13 +129,51 @@ mod tests {
         );
         let w = checks(&pipeline(0.99, ""), &cube).unwrap();
         assert!(
-            w.len() == 1 && w[0].message.starts_with("`texture`: mesh too coarse"),
+            w.len() == 1
+                && w[0]
+                    .to_string()
+                    .starts_with("stages[1]: `texture`: mesh too coarse"),
             "{w:?}"
         );
         assert_eq!(w[0].path, "stages[1]");
         let w = checks(&pipeline(1.01, r#", "force": true"#), &cube).unwrap();
-        assert!(w[0].message.contains("textured anyway"), "{w:?}");
+        assert!(w[0].to_string().contains("textured anyway"), "{w:?}");
         assert!(checks(&pipeline(0.05, ""), &cube).unwrap().is_empty());
+    }
+
+    /// Without a remesh the plan uses the input's mean edge, as the stage does: on a cylinder
+    /// with fan caps and one stack (long slivers: mean edge 13.66 mm, equilateral edge of its
+    /// area per triangle 4.76 mm) knurl of pitch 4 (refused above 8 mm edges) is refused by the
+    /// plan as by the stage after repair; pitch 7.5 (refused above 15 mm) passes both.
+    #[test]
+    fn without_a_remesh_the_plan_refuses_what_the_stage_refuses() {
+        let cylinder = solidtex_mesh::primitives::cylinder(10.0, 30.0, 64, 1);
+        let json = |pitch: f64| {
+            format!(
+                r#"{{"stages": [{{"stage": "repair"}}, {{"stage": "rotate", "degrees": [90, 0, 0]}},
+                {{"stage": "texture", "pattern": {{"kind": "knurl", "pitch": {pitch}, "depth": 0.5}}}}]}}"#
+            )
+        };
+        let e = checks(&json(4.0), &cylinder).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("the mesh's edges are 13.663 mm long"),
+            "{e}"
+        );
+        let failure = plan(&json(4.0))
+            .run(cylinder.clone(), &mut crate::Quiet)
+            .unwrap_err();
+        assert_eq!(failure.index, 2);
+        assert!(
+            failure
+                .to_string()
+                .contains("the mesh's edges are 13.663 mm long"),
+            "{failure}"
+        );
+        assert!(checks(&json(7.5), &cylinder).is_ok());
+        plan(&json(7.5))
+            .run(cylinder, &mut crate::Quiet)
+            .expect("the stage accepts what the plan accepts");
     }
 
     /// The box after the placement stages before it: a relief over half the part is refused

@@ -416,3 +416,83 @@ fn walls_kept_with_and_without_certificate(
     }
     assert!(outs[0] == outs[1], "the certificate changed the output");
 }
+
+/// Session 13: with the certificate's runs, the triangles near the re-cast rays are found run by
+/// run (each run's original box widened by the largest displacement); the set must be exactly
+/// the one of the per-triangle sweep. Random soups whose triangles join nearby vertices (boxes
+/// of every size), a third of them far outside the rays' union box on one axis, displaced by
+/// up to 0.3 mm per axis against cells of 0.5–5.5 mm, runs of random keys and widths; with a
+/// NaN corner or runs that do not cover the triangles the sweep is taken (the same set
+/// trivially). Fails if the widening is halved or the displacement left out of it.
+#[test]
+fn near_ray_triangles_by_runs_match_the_sweep() {
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut rnd = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let mut total = 0;
+    for case in 0..8 {
+        let nv = 3000;
+        let far = |i: usize| i / 100 % 3 == 0;
+        let positions: Vec<Vec3> = (0..nv)
+            .map(|i| {
+                let p = Vec3::new(rnd(), rnd(), rnd()) * 10.0 - 5.0;
+                if far(i) {
+                    return p + [Vec3::X, -Vec3::Z, Vec3::Y][i / 300 % 3] * 12.0;
+                }
+                p
+            })
+            .collect();
+        let triangles: Vec<[u32; 3]> = (0..4000)
+            .map(|_| {
+                let a = (rnd() * nv as f32) as u32 % nv as u32;
+                let near =
+                    |r: f32| (a as i64 + (r * 40.0) as i64 - 20).rem_euclid(nv as i64) as u32;
+                [a, near(rnd()), near(rnd())]
+            })
+            .collect();
+        let mesh = Mesh::new(positions.clone(), triangles.clone());
+        let mut moved: Vec<Vec3> = positions
+            .iter()
+            .map(|&p| p + (Vec3::new(rnd(), rnd(), rnd()) - 0.5) * 0.6)
+            .collect();
+        if case == 6 {
+            moved[17] = Vec3::new(f32::NAN, 0.0, 0.0);
+        }
+        let out = Mesh::new(moved, triangles);
+        let directions: Vec<Vec3> = (0..nv)
+            .map(|_| (Vec3::new(rnd(), rnd(), rnd()) - 0.5).normalize_or_zero())
+            .collect();
+        let field = Field {
+            directions,
+            heights: vec![-0.3; nv],
+            weights: vec![1.0; nv],
+            bed_z: None,
+        };
+        let walls: Vec<WallRay> = (0..nv as u32)
+            .filter(|&v| v % 4 == case as u32 % 4 && !far(v as usize))
+            .map(|vertex| WallRay {
+                vertex,
+                t: f32::INFINITY,
+                capped: false,
+            })
+            .collect();
+        let rings = rings(&mesh, &walls);
+        let keys: Vec<u64> = (0..4000u64).map(|t| (t / 7) % 3).collect();
+        let mut runs = crate::guard_runs::runs(&mesh, &keys, 0.5 + case as f32);
+        if case == 7 {
+            runs.pop();
+        }
+        let len = 0.5 + 0.7 * case as f32;
+        let sweep = near_ray_triangles(&mesh, &out, &field, &walls, &rings, len, None);
+        let by_runs = near_ray_triangles(&mesh, &out, &field, &walls, &rings, len, Some(&runs));
+        assert_eq!(by_runs, sweep, "case {case}");
+        // Not vacuous: some are selected, some are not.
+        assert!(!sweep.is_empty() && sweep.len() < 4000, "{}", sweep.len());
+        total += sweep.len();
+    }
+    assert!(total > 1000, "{total}");
+}

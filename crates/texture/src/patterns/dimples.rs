@@ -1,4 +1,6 @@
-//! `dimples`: flat-bottomed random depressions (study: Ø 5.0 ± 1.5 mm on a 170 mm part).
+//! `dimples`: flat-bottomed random depressions (study: Ø 5.0 ± 1.5 mm on a 170 mm part; those
+//! are the balls' diameters: a face cuts them off-centre and shows smaller and shallower ones,
+//! see `a_face_shows_slices_of_the_dimples`).
 //!
 //! **Interpretation** (the study's "point location" with random diameters): a jittered cubic
 //! lattice of cell `spacing`; cell `c` holds one site at `(c + u)·spacing` with `u ∈ [0, 1)³`
@@ -219,6 +221,63 @@ mod tests {
             }
             assert!((f.height_local(q) - e).abs() < 1e-12, "{q}");
         }
+    }
+
+    /// What a face shows (audit12 H8): the slices of the balls its plane cuts, Ø `2√(R² − t²)`
+    /// for a site at distance `t`, full depth only where `t ≤ R − rim`. The study's dimples
+    /// (D 5, J 1.5, depth 1, spacing 7: rim 0.875) on 20 planes 60 × 60 mm: the figures
+    /// docs/textures.md quotes.
+    #[test]
+    fn a_face_shows_slices_of_the_dimples() {
+        let study = DimplesParams {
+            diameter: 5.0,
+            diameter_jitter: 1.5,
+            depth: 1.0,
+            spacing: 7.0,
+            rim: None,
+            seed: 0,
+            frame: None,
+        }
+        .build();
+        let (mut diameters, mut shallow, mut centre_checked) = (Vec::new(), 0, 0);
+        for plane in 0..20 {
+            let z0 = 0.37 * plane as f64 + 7.0 * plane as f64;
+            let k0 = (z0 / 7.0).floor() as i64;
+            for i in 0..9 {
+                for j in 0..9 {
+                    for k in [k0 - 1, k0, k0 + 1] {
+                        let (site, r) = study.site([i, j, k]);
+                        let t = (site.z - z0).abs();
+                        let inside = (0.0..60.0).contains(&site.x) && (0.0..60.0).contains(&site.y);
+                        if t >= r || !inside {
+                            continue;
+                        }
+                        let d = 2.0 * (r * r - t * t).sqrt();
+                        assert!(d <= 5.0 + 1.5, "{d}");
+                        diameters.push(d);
+                        let at_centre = study.height_local(DVec3::new(site.x, site.y, z0));
+                        if t > r - study.rim {
+                            shallow += 1;
+                        } else {
+                            // On the floor unless a neighbour is deeper (it cannot be: full depth).
+                            assert_eq!(at_centre, -1.0, "{site} {r} {t}");
+                            centre_checked += 1;
+                        }
+                    }
+                }
+            }
+        }
+        diameters.sort_by(f64::total_cmp);
+        let n = diameters.len();
+        assert_eq!((n, centre_checked), (1081, 705));
+        // Median Ø 4.22 mm, a tenth under 2.07 mm, a tenth over 5.79 mm: not "5 ± 1.5".
+        let at = |q: usize| diameters[q * n / 10];
+        assert!((4.1..4.3).contains(&at(5)), "{}", at(5));
+        assert!((2.0..2.2).contains(&at(1)), "{}", at(1));
+        assert!((5.7..5.9).contains(&at(9)), "{}", at(9));
+        // A third shallower than the depth: the share rim / R̄ = 0.875 / 2.5 of a uniform `t`.
+        let shallow = shallow as f64 / n as f64;
+        assert!((0.33..0.37).contains(&shallow), "{shallow}");
     }
 
     #[test]

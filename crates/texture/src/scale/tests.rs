@@ -1,6 +1,6 @@
 use super::*;
 use solidtex_mesh::Vec3;
-use solidtex_mesh::primitives::box_mesh;
+use solidtex_mesh::primitives::{box_mesh, box_mesh_cells};
 
 /// Knurl of pitch 2: smallest feature exactly 1 mm, relief = `max |f|` = the depth.
 fn knurl(depth: f64) -> Pattern {
@@ -54,11 +54,22 @@ fn edges_over_four_times_the_smallest_feature_are_refused_shorter_ones_warned() 
     let v = check(&p, EdgeLength::Planned(below), None);
     assert!(v.refusals.is_empty(), "{v:?}");
     assert_eq!(v.warnings.len(), 1, "{v:?}");
-    assert!(v.warnings[0].starts_with("mesh too coarse"), "{v:?}");
-    assert!(v.warnings[0].contains("remesh to 0.250 mm"), "{v:?}");
+    assert!(
+        v.warnings[0].to_string().starts_with("mesh too coarse"),
+        "{v:?}"
+    );
+    assert!(
+        v.warnings[0].to_string().contains("remesh to 0.250 mm"),
+        "{v:?}"
+    );
     // Measured on the mesh (the stage): the mean edge is named as such.
     let v = check(&p, EdgeLength::Measured(below), None);
-    assert!(v.warnings[0].contains("mean edge length 4.000 mm"), "{v:?}");
+    assert!(
+        v.warnings[0]
+            .to_string()
+            .contains("mean edge length 4.000 mm"),
+        "{v:?}"
+    );
     // The resolution rule itself: a quarter of the feature is fine, a hair more is warned.
     let (fine, coarse) = around(EDGE_PER_FEATURE);
     assert_eq!(
@@ -88,7 +99,7 @@ fn a_relief_far_above_the_feature_width_is_refused_a_steep_one_warned() {
     let v = check(&knurl(below), EdgeLength::Planned(0.2), None);
     assert!(v.refusals.is_empty(), "{v:?}");
     assert!(
-        v.warnings.len() == 1 && v.warnings[0].contains("steep flanks"),
+        v.warnings.len() == 1 && v.warnings[0].to_string().contains("steep flanks"),
         "{v:?}"
     );
     let (gentle, steep) = around(WARN_RELIEF_PER_FEATURE);
@@ -129,7 +140,8 @@ fn the_audits_needles_are_refused_for_both_reasons() {
     let w = v.resolve(true).unwrap();
     assert_eq!(w.len(), 2, "{w:?}");
     assert!(
-        w.iter().all(|w| w.starts_with("textured anyway (`force`)")),
+        w.iter()
+            .all(|w| w.to_string().starts_with("textured anyway (`force`)")),
         "{w:?}"
     );
 }
@@ -152,7 +164,7 @@ fn reliefs_against_the_part_size() {
     let v = check(&wide(below), EdgeLength::Planned(0.0), Some(&part));
     assert!(v.refusals.is_empty(), "{v:?}");
     assert!(
-        v.warnings.len() == 1 && v.warnings[0].contains("a quarter"),
+        v.warnings.len() == 1 && v.warnings[0].to_string().contains("a quarter"),
         "{v:?}"
     );
     let (small, large) = around(WARN_RELIEF_PER_PART * 20.0);
@@ -178,7 +190,7 @@ fn mistakes_of_scale_are_warned_about() {
     // Exported in inches: 0.79 mm across, smaller than a 1 mm feature.
     let inches = w(cube_part(0.0, 0.787));
     assert!(
-        inches.len() == 1 && inches[0].contains("inches"),
+        inches.len() == 1 && inches[0].to_string().contains("inches"),
         "{inches:?}"
     );
     // A 100 × 100 × 2 mm coaster with 0.5 mm of relief is a normal part.
@@ -189,7 +201,10 @@ fn mistakes_of_scale_are_warned_about() {
     assert!(w(coaster).is_empty());
     // 90 m from the origin: f32 steps of about 0.01 mm.
     let far = w(cube_part(90_000.0, 20.0));
-    assert!(far.len() == 1 && far[0].contains("place_on_bed"), "{far:?}");
+    assert!(
+        far.len() == 1 && far[0].to_string().contains("place_on_bed"),
+        "{far:?}"
+    );
     // 1 m away is fine (steps of 0.06 µm).
     assert!(w(cube_part(1_000.0, 20.0)).is_empty());
 }
@@ -206,4 +221,110 @@ fn the_sampled_mean_edge_is_the_mean_on_uniform_meshes() {
         assert!((e - exact).abs() < 1e-5 * exact, "n {n}: {e} vs {exact}");
     }
     assert_eq!(sampled_mean_edge(&solidtex_mesh::Mesh::default()), 0.0);
+}
+
+fn pattern(json: serde_json::Value) -> Pattern {
+    serde_json::from_value(json).unwrap()
+}
+
+/// `faces::low_relief_faces` with every vertex unmasked.
+fn low_relief(mesh: &solidtex_mesh::Mesh, p: &Pattern) -> Vec<String> {
+    faces::low_relief_faces(mesh, p, &|_| 1.0, None)
+}
+
+/// Dots 5 mm apart: sites on the planes x = 2.5·i, y = 4.33·j, z = 4.33·k.
+#[test]
+fn a_large_face_between_lattice_layers_is_named_one_on_a_layer_is_not() {
+    let dots = pattern(serde_json::json!(
+        {"kind": "dots", "diameter": 4.0, "height": 0.5, "spacing": 5.0}
+    ));
+    let layer = 0.75f32.sqrt() * 5.0;
+    let side = Vec3::new(20.0, 4.0 * layer, 4.0 * layer);
+    // Every face on a layer of sites: full dots everywhere (0.5 mm edges, so a vertex lies
+    // within 0.36 mm of every site on a face).
+    let on = box_mesh_cells(Vec3::ZERO, side, [40, 35, 35]);
+    assert_eq!(low_relief(&on, &dots), Vec::<String>::new());
+    // Half a layer up: the two z faces are 2.17 mm from the nearest sites, beyond the 2 mm dot
+    // radius, and get nothing; the other faces still lie on layers.
+    let lift = Vec3::new(0.0, 0.0, 0.5 * layer);
+    let off = box_mesh_cells(lift, side + lift, [40, 35, 35]);
+    let w = low_relief(&off, &dots);
+    assert_eq!(w.len(), 2, "{w:?}");
+    assert!(
+        w[0].starts_with("the flat face with normal (0.000, 0.000, -1.000) at offset -2.165 mm"),
+        "{w:?}"
+    );
+    assert!(
+        w[1].starts_with("the flat face with normal (0.000, 0.000, 1.000) at offset 19.486 mm"),
+        "{w:?}"
+    );
+    assert!(
+        w[1].contains("gets 0.000 mm of the 0.500 mm relief of `dots` (0 %)")
+            && w[1].contains(r#"`"frame": {"origin": [0, 0, 19.486]}` puts a layer on it"#)
+            && w[1].contains("2.500 mm apart along frame X, 4.330 mm along Y and Z"),
+        "{w:?}"
+    );
+    // A masked face (the bed) is not named.
+    let bottom = |v: usize| if off.positions[v].z < 3.0 { 0.0 } else { 1.0 };
+    let w = faces::low_relief_faces(&off, &dots, &bottom, None);
+    assert!(
+        w.len() == 1 && w[0].contains("(0.000, 0.000, 1.000)"),
+        "{w:?}"
+    );
+    // Knurl is 2-D in the face: the rule does not apply.
+    assert!(low_relief(&off, &knurl(0.5)).is_empty());
+}
+
+/// audit12 H9: the vase's flat top at z = 117 lies half-way between two layers of scales 3 mm
+/// (layers 5.196 mm apart: 117 / 5.196 = 22.52) and gets about 0.33 of the 0.6 mm.
+#[test]
+fn scales_on_a_top_between_layers_are_named() {
+    let scales = pattern(serde_json::json!({"kind": "scales", "size": 3.0, "height": 0.6}));
+    let top = box_mesh_cells(
+        Vec3::new(-20.0, -20.0, 97.0),
+        Vec3::new(20.0, 20.0, 117.0),
+        [100, 100, 50],
+    );
+    let w = low_relief(&top, &scales);
+    let named: Vec<_> = w
+        .iter()
+        .filter(|w| w.contains("(0.000, 0.000, 1.000) at offset 117.000 mm"))
+        .collect();
+    assert_eq!(named.len(), 1, "{w:?}");
+    assert!(
+        named[0].contains("gets 0.328 mm of the 0.600 mm relief of `scales` (55 %)"),
+        "{w:?}"
+    );
+    // The origin it suggests gives the face the full relief.
+    let moved = pattern(
+        serde_json::json!({"kind": "scales", "size": 3.0, "height": 0.6,
+        "frame": {"origin": [0, 0, 117]}}),
+    );
+    let w = low_relief(&top, &moved);
+    assert!(
+        !w.iter().any(|w| w.contains("at offset 117.000 mm")),
+        "{w:?}"
+    );
+}
+
+/// pipelines/study_small_dots.json's frame on the 40 × 20 × 30 part: the two 40 × 30 faces get
+/// 0.419 of the 0.5 mm (84 %), the others the full dots; nothing to say.
+#[test]
+fn the_study_dots_frame_leaves_no_face_under_the_limit() {
+    let dots = pattern(serde_json::json!(
+        {"kind": "dots", "diameter": 4.0, "height": 0.5, "spacing": 5.0,
+         "frame": {"origin": [0, 2.165, -0.311]}}
+    ));
+    let part = box_mesh_cells(
+        Vec3::new(-20.0, -10.0, 0.0),
+        Vec3::new(20.0, 10.0, 30.0),
+        [134, 67, 100],
+    );
+    assert_eq!(low_relief(&part, &dots), Vec::<String>::new());
+    // The same part without the frame: its 40 × 30 faces get less.
+    let world = pattern(serde_json::json!(
+        {"kind": "dots", "diameter": 4.0, "height": 0.5, "spacing": 5.0}
+    ));
+    let w = low_relief(&part, &world);
+    assert!(!w.is_empty(), "{w:?}");
 }

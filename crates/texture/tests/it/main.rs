@@ -3,6 +3,7 @@
 mod common;
 mod continuity;
 mod determinism;
+mod folds;
 mod guard;
 mod guard_wall;
 mod masks;

@@ -1,0 +1,254 @@
+//! The guard's fold rule: the texture must not turn two faces that share an edge back onto each
+//! other (a knife-edge fin). A fold across a shared edge is no intersection, so the pair tests
+//! do not see it, but a fin a few degrees wide cannot be printed. Audit 12 found them at the
+//! rims of grooves, recesses and steps: a rim vertex on a crest of the pattern and its
+//! neighbours one edge away in a trough, so each face turns by the pattern's slope (about 45°
+//! for `scales` 1 mm / 0.5 mm) and a 90° rim closes to a few degrees.
+//!
+//! An edge is a **new fold** when the unit normals of its two triangles have a dot product below
+//! [`FOLD_DOT`] (an opening under 26°) on the displaced mesh and not on the input. The guard
+//! seeds its intersection rounds with the corners of both triangles (`guard`), which lowers the
+//! weights there smoothly until no new fold is left.
+//!
+//! Finding them cheaply. Testing every edge needs the edge adjacency of the whole mesh (a sort
+//! of `3T` half-edges), several times the cost of the no-conflict guard's pair tests. Instead
+//! one pass over the displaced triangles keeps only those that can take part in a fold
+//! ([`fold_candidates`]), by the triangle inequality of angles on the unit sphere: if neither
+//! triangle of an edge has its displaced normal more than [`MAX_TURN_DEG`] (75°) from the
+//! direction of one of its corners, the two normals are within 150° of each other through the
+//! direction of a shared corner (dot ≥ −0.866): no fold. So every fold has a candidate on one
+//! side, and only the edges of candidates are tested ([`new_folds`]). On a flat face moved along its
+//! normal a candidate is a spot where the pattern itself is steeper than 75° (0.2 % of the
+//! bench cube's faces with `scales` 1 mm / 0.5 mm); near a sharp edge, a face the displacement
+//! turned far from its corners' smoothed directions.
+
+use rayon::prelude::*;
+use solidtex_mesh::{Mesh, Vec3};
+
+/// An edge folds when the unit normals of its two triangles have a dot product below this (the
+/// faces meet at less than ≈ 26°, a knife edge). The same threshold as the remesh's
+/// `folded_edges` count and audit 12's measure.
+pub(crate) const FOLD_DOT: f32 = -0.9;
+/// Largest angle (degrees) between a triangle's displaced normal and the direction of any of
+/// its corners for the triangle not to be a candidate: two such triangles sharing a corner have
+/// normals within `2 · 75° = 150°` of each other (via that corner's direction), a dot product
+/// above `cos 150° = −0.866 > FOLD_DOT`. The 4° left to `acos(FOLD_DOT) = 154.2°` cover the
+/// `f32` rounding many times over.
+const MAX_TURN_DEG: f32 = 75.0;
+/// A candidate's edge can fold against a non-candidate only if both its corners' directions
+/// are more than `acos(FOLD_DOT) − MAX_TURN_DEG = 79.2°` from the candidate's displaced normal
+/// (the non-candidate's normal is within 75° of both); 1° less for the rounding.
+const MIN_OPEN_DEG: f32 = 78.0;
+
+/// Unit normal of triangle `t` of `mesh` (zero when degenerate).
+fn unit_normal(mesh: &Mesh, t: u32) -> Vec3 {
+    let [a, b, c] = mesh.triangles[t as usize].map(|v| mesh.positions[v as usize]);
+    (b - a).cross(c - a).normalize_or_zero()
+}
+
+/// Whether the triangles `a` and `b` (sharing an edge) fold newly: their unit normals' dot
+/// product is below [`FOLD_DOT`] on `out` and not on `mesh` (same triangles).
+fn folds_newly(mesh: &Mesh, out: &Mesh, a: u32, b: u32) -> bool {
+    let folded = |m: &Mesh| unit_normal(m, a).dot(unit_normal(m, b)) < FOLD_DOT;
+    folded(out) && !folded(mesh)
+}
+
+/// The triangles of `out` (displaced along `directions`, unit or zero, never NaN) that may take
+/// part in a fold: the displaced normal more than [`MAX_TURN_DEG`] from a corner's direction
+/// (degenerate triangles and zero directions included). Ascending.
+pub(crate) fn fold_candidates(out: &Mesh, directions: &[Vec3]) -> Vec<u32> {
+    const CHUNK: usize = 1 << 14;
+    let cos_turn = MAX_TURN_DEG.to_radians().cos();
+    let parts: Vec<Vec<u32>> = out
+        .triangles
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(k, tris)| {
+            let mut found = Vec::new();
+            for (i, tri) in tris.iter().enumerate() {
+                let [a, b, c] = tri.map(|v| out.positions[v as usize]);
+                let n = (b - a).cross(c - a);
+                let [da, db, dc] = tri.map(|v| directions[v as usize]);
+                // Not normalised: `d·n > cos·|n|` for unit `d`; a zero `d` or `n`, or a NaN
+                // `n`, fails it.
+                let least = da.dot(n).min(db.dot(n)).min(dc.dot(n));
+                if !(least > cos_turn * n.length()) {
+                    found.push((k * CHUNK + i) as u32);
+                }
+            }
+            found
+        })
+        .collect();
+    parts.concat()
+}
+
+/// Every new fold of `out` (the input `mesh` displaced along `directions`; same triangles):
+/// pairs of triangles `[a, b]`, `a < b`, sharing an edge whose unit normals' dot product is
+/// below [`FOLD_DOT`] on `out` and not on `mesh`. Ascending. Edges with one triangle (open) or
+/// more than two (non-manifold) are not tested.
+///
+/// Every fold has a candidate ([`fold_candidates`]) on one side. Two candidates are paired by
+/// sorting their half-edges; a candidate's edge with no candidate across is tested only when
+/// both its corners' directions are more than [`MIN_OPEN_DEG`] from its displaced normal (else
+/// it cannot fold against a non-candidate), and then its neighbour is found among the triangles
+/// with both corners of such an edge (one pass over the triangles, only when there is one).
+pub(crate) fn new_folds(mesh: &Mesh, out: &Mesh, directions: &[Vec3]) -> Vec<[u32; 2]> {
+    let candidates = fold_candidates(out, directions);
+    if candidates.is_empty() {
+        return Vec::new();
+    }
+    let cos_open = MIN_OPEN_DEG.to_radians().cos();
+    // (edge key, triangle, whether a non-candidate across could fold against it).
+    let mut half_edges: Vec<(u64, u32, bool)> = candidates
+        .par_iter()
+        .flat_map_iter(|&t| {
+            let tri = out.triangles[t as usize];
+            let n = unit_normal(out, t);
+            let open = tri.map(|v| !(directions[v as usize].dot(n) >= cos_open));
+            [(0, 1), (1, 2), (2, 0)].map(|(i, j)| {
+                let (u, v) = (tri[i], tri[j]);
+                (key(u, v), t, open[i] && open[j])
+            })
+        })
+        .collect();
+    // By edge, then triangle: the same order on every thread count.
+    half_edges.par_sort_unstable();
+    let mut folds: Vec<[u32; 2]> = Vec::new();
+    let mut lonely: Vec<(u64, u32)> = Vec::new();
+    for run in half_edges.chunk_by(|x, y| x.0 == y.0) {
+        match *run {
+            [(_, a, _), (_, b, _)] if folds_newly(mesh, out, a, b) => folds.push([a, b]),
+            [(k, a, true)] => lonely.push((k, a)),
+            _ => {}
+        }
+    }
+    if !lonely.is_empty() {
+        folds.extend(lonely_folds(mesh, out, &lonely));
+    }
+    folds.par_sort_unstable();
+    folds
+}
+
+/// The edge key of `{u, v}`.
+fn key(u: u32, v: u32) -> u64 {
+    (u.min(v) as u64) << 32 | u.max(v) as u64
+}
+
+/// The new folds across the `edges` (key; candidate triangle) whose other triangle is not a
+/// candidate: it is found among the triangles with two corners on such edges (one pass over all
+/// triangles, a byte test each; a window of nearby indices tried first cost more on the bench
+/// cube, whose rows are 820 triangles apart).
+fn lonely_folds(mesh: &Mesh, out: &Mesh, edges: &[(u64, u32)]) -> Vec<[u32; 2]> {
+    let nt = mesh.triangles.len() as u32;
+    let mut far = edges.to_vec();
+    far.sort_unstable();
+    // Both corners of each edge.
+    let mut marked = vec![false; mesh.positions.len()];
+    for &(k, _) in &far {
+        marked[(k >> 32) as usize] = true;
+        marked[k as u32 as usize] = true;
+    }
+    // A plain filter first (the pass over all triangles), the edges of the few kept after.
+    let two_marked: Vec<u32> = (0..nt)
+        .into_par_iter()
+        .with_min_len(4096)
+        .filter(|&t| {
+            let [a, b, c] = mesh.triangles[t as usize].map(|v| marked[v as usize] as u8);
+            a + b + c >= 2
+        })
+        .collect();
+    let mut across: Vec<(u64, u32)> = two_marked
+        .iter()
+        .flat_map(|&t| {
+            let tri = mesh.triangles[t as usize];
+            [(0, 1), (1, 2), (2, 0)].map(|(i, j)| (key(tri[i], tri[j]), t))
+        })
+        .filter(|e| far.binary_search_by_key(&e.0, |l| l.0).is_ok())
+        .collect();
+    across.sort_unstable();
+    // Each run holds the candidate and, on a manifold edge, exactly one other triangle.
+    let mut folds = Vec::new();
+    for run in across.chunk_by(|x, y| x.0 == y.0) {
+        if let [(_, a), (_, b)] = *run
+            && folds_newly(mesh, out, a, b)
+        {
+            folds.push([a, b]);
+        }
+    }
+    folds
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Counts the new folds of `out` over every edge, by a plain map of the edges.
+    fn brute_force(mesh: &Mesh, out: &Mesh) -> Vec<[u32; 2]> {
+        let mut edges: std::collections::BTreeMap<(u32, u32), Vec<u32>> = Default::default();
+        for (t, tri) in mesh.triangles.iter().enumerate() {
+            for k in 0..3 {
+                let (u, v) = (tri[k], tri[(k + 1) % 3]);
+                edges
+                    .entry((u.min(v), u.max(v)))
+                    .or_default()
+                    .push(t as u32);
+            }
+        }
+        let mut folds: Vec<[u32; 2]> = edges
+            .values()
+            .filter(|ts| ts.len() == 2)
+            .filter(|ts| {
+                let d = |m: &Mesh| unit_normal(m, ts[0]).dot(unit_normal(m, ts[1]));
+                d(out) < FOLD_DOT && d(mesh) >= FOLD_DOT
+            })
+            .map(|ts| [ts[0].min(ts[1]), ts[0].max(ts[1])])
+            .collect();
+        folds.sort_unstable();
+        folds
+    }
+
+    /// A finely tessellated box whose vertices are moved by a steep random-ish field along
+    /// plain vertex normals (folds at its edges) or tilted ones: the candidates find exactly
+    /// the folds the brute-force count over all edges finds.
+    #[test]
+    fn candidates_find_every_fold() {
+        use solidtex_mesh::primitives;
+        let mesh = primitives::box_mesh(Vec3::ZERO, Vec3::new(4.0, 3.0, 2.0), 16);
+        let normals = solidtex_setup::vertex_normals(&mesh);
+        let (mut total, mut lonely) = (0, 0);
+        for (seed, amp) in [(1u32, 0.15f32), (2, 0.3), (3, 0.6)] {
+            let dirs: Vec<Vec3> = normals
+                .iter()
+                .enumerate()
+                .map(|(v, n)| {
+                    let s = ((v as u32).wrapping_mul(2_654_435_761) ^ seed) as f32;
+                    (*n + 0.3 * Vec3::new(s.sin(), (1.3 * s).cos(), (0.7 * s).sin()))
+                        .normalize_or_zero()
+                })
+                .collect();
+            let out = Mesh::new(
+                mesh.positions
+                    .iter()
+                    .zip(&dirs)
+                    .enumerate()
+                    .map(|(v, (p, d))| {
+                        let h = amp * (((v as u32).wrapping_mul(40_503) ^ seed) % 7) as f32 / 7.0;
+                        *p - h * *d
+                    })
+                    .collect(),
+                mesh.triangles.clone(),
+            );
+            let expected = brute_force(&mesh, &out);
+            assert_eq!(new_folds(&mesh, &out, &dirs), expected, "seed {seed}");
+            // Folds against a non-candidate (the pass over all triangles) are among them.
+            let candidates = fold_candidates(&out, &dirs);
+            lonely += expected
+                .iter()
+                .filter(|f| f.iter().any(|t| candidates.binary_search(t).is_err()))
+                .count();
+            total += expected.len();
+        }
+        assert!(lonely > 0, "the test needs folds with a non-candidate side");
+        assert!(total > 0, "the test needs some folds");
+    }
+}

@@ -1,0 +1,204 @@
+//! Large flat faces that get little of the relief (audit11 G1, audit12 H9).
+//!
+//! `dots` and `scales` are solid textures on a 3-D lattice of sites: a plane through a layer of
+//! sites shows full dots or scales, a plane between two layers only their off-centre slices (the
+//! vase's flat top, half-way between two scale layers, got 0.33 of 0.6 mm and sank by 0.3 mm).
+//! Their relief is reached on a layer, so on a large plane a shortfall is the frame's placement,
+//! not the pattern, and `frame.origin` fixes it. The other patterns do not reach their bound on a
+//! typical face (noise, marble), or are 2-D in the face (knurl, wood), so the rule would warn
+//! falsely there and is not applied.
+
+use std::collections::HashMap;
+
+use glam::DVec3;
+use rayon::prelude::*;
+use solidtex_mesh::{Mesh, Vec3};
+
+use crate::Pattern;
+
+/// Faces with more than this share of the part's area count as large.
+pub const LARGE_FACE_SHARE: f64 = 0.05;
+/// A large face whose relief (peak to valley over its vertices) is under this fraction of the
+/// pattern's is warned about.
+pub const MIN_RELIEF_SHARE: f64 = 0.7;
+
+/// Normals within about 0.06° and offsets within 0.01 mm count as one plane.
+const NORMAL_STEPS: f64 = 1000.0;
+const OFFSET_STEP: f64 = 0.01;
+
+/// One plane of the mesh: the triangles on it and their area.
+#[derive(Default)]
+struct Plane {
+    area: f64,
+    /// Area-weighted normal sum (its direction is the plane's normal).
+    normal: DVec3,
+    /// Area-weighted sum of the triangle centroids.
+    centroid: DVec3,
+    triangles: Vec<u32>,
+}
+
+/// The warnings for the large planes of `mesh` on which `pattern` (validated) gets less than
+/// [`MIN_RELIEF_SHARE`] of its relief, over the vertices whose mask weight (`weight`) is not 0;
+/// `heights` are `f` at every vertex when the caller has them. Empty for the patterns the rule
+/// does not apply to.
+pub fn low_relief_faces(
+    mesh: &Mesh,
+    pattern: &Pattern,
+    weight: &dyn Fn(usize) -> f32,
+    heights: Option<&[f32]>,
+) -> Vec<String> {
+    let layer = match pattern {
+        Pattern::Dots(p) => p.spacing,
+        Pattern::Scales(p) => 2.0 * p.size,
+        _ => return Vec::new(),
+    };
+    let relief = pattern.relief();
+    let (planes, total) = large_planes(mesh);
+    let field = pattern.height_field();
+    let mut out = Vec::new();
+    for plane in &planes {
+        let mut vertices: Vec<u32> = plane
+            .triangles
+            .iter()
+            .flat_map(|&t| mesh.triangles[t as usize])
+            .filter(|&v| weight(v as usize) > 0.0)
+            .collect();
+        vertices.sort_unstable();
+        vertices.dedup();
+        if vertices.is_empty() {
+            continue;
+        }
+        let f: Vec<f32> = match heights {
+            Some(h) => vertices.iter().map(|&v| h[v as usize]).collect(),
+            None => {
+                let ps: Vec<Vec3> = vertices
+                    .iter()
+                    .map(|&v| mesh.positions[v as usize])
+                    .collect();
+                let mut f = vec![0.0; ps.len()];
+                field.heights(&ps, &mut f);
+                f
+            }
+        };
+        let (lo, hi) = f
+            .iter()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &x| {
+                (lo.min(x), hi.max(x))
+            });
+        let got = f64::from(hi - lo);
+        if got >= MIN_RELIEF_SHARE * relief {
+            continue;
+        }
+        let n = plane.normal.normalize();
+        let centroid = plane.centroid / plane.area;
+        let offset = n.dot(centroid);
+        out.push(format!(
+            "the flat face with normal ({:.3}, {:.3}, {:.3}) at offset {offset:.3} mm ({:.0} % of \
+             the area) gets {} mm of the {} mm relief of `{}` ({:.0} %): it lies between two \
+             layers of the pattern's sites, so it shows their off-centre slices; {} (layers are \
+             {} mm apart along frame X, {} mm along Y and Z)",
+            n.x,
+            n.y,
+            n.z,
+            100.0 * plane.area / total,
+            super::mm(got),
+            super::mm(relief),
+            pattern.kind(),
+            100.0 * got / relief,
+            fix(pattern, n, centroid),
+            super::mm(0.5 * layer),
+            super::mm(0.75f64.sqrt() * layer),
+        ));
+    }
+    out
+}
+
+/// How to put a layer on the face: in an unrotated frame a face across axis `a` lies on a layer
+/// when `frame.origin[a]` is its coordinate (the lattice has a layer of sites through the
+/// frame's origin across every axis); otherwise the direction to move the origin in.
+fn fix(pattern: &Pattern, n: DVec3, centroid: DVec3) -> String {
+    let (origin, rotation) = pattern
+        .frame()
+        .map_or(([0.0; 3], [0.0; 3]), |f| (f.origin, f.rotation));
+    let axis = (0..3).find(|&a| n[a].abs() > 0.9999);
+    match axis {
+        Some(a) if rotation == [0.0; 3] => {
+            let mut origin = origin;
+            origin[a] = centroid[a];
+            format!(
+                "`\"frame\": {{\"origin\": [{}, {}, {}]}}` puts a layer on it (other faces may \
+                 then move off theirs)",
+                short(origin[0]),
+                short(origin[1]),
+                short(origin[2])
+            )
+        }
+        _ => "move `frame.origin` along that normal to put a layer on it".to_owned(),
+    }
+}
+
+/// `x` to 0.001 mm, without trailing zeros.
+fn short(x: f64) -> String {
+    let s = format!("{x:.3}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" {
+        "0".to_owned()
+    } else {
+        s.to_owned()
+    }
+}
+
+/// The plane key of a triangle (quantised unit normal and offset) and its area; `None` for a
+/// degenerate one.
+fn key(mesh: &Mesh, tri: [u32; 3]) -> Option<([i64; 4], f64, DVec3, DVec3)> {
+    let [a, b, c] = tri.map(|v| mesh.positions[v as usize].as_dvec3());
+    let cross = (b - a).cross(c - a);
+    let double_area = cross.length();
+    if !(double_area > 0.0) {
+        return None;
+    }
+    let n = cross / double_area;
+    let q = |x: f64| (x * NORMAL_STEPS).round() as i64;
+    let key = [
+        q(n.x),
+        q(n.y),
+        q(n.z),
+        (n.dot(a) / OFFSET_STEP).round() as i64,
+    ];
+    Some((key, 0.5 * double_area, n, (a + b + c) / 3.0))
+}
+
+/// The mesh's planes over [`LARGE_FACE_SHARE`] of its area, and the total area. Two passes: the
+/// area per key (a curved surface has about one key per triangle, so no triangle lists there),
+/// then the triangles of the few large keys.
+fn large_planes(mesh: &Mesh) -> (Vec<Plane>, f64) {
+    let keys: Vec<_> = mesh.triangles.par_iter().map(|&t| key(mesh, t)).collect();
+    let mut area: HashMap<[i64; 4], f64> = HashMap::new();
+    let mut total = 0.0;
+    for (k, a, _, _) in keys.iter().flatten() {
+        *area.entry(*k).or_default() += a;
+        total += a;
+    }
+    let mut large: Vec<[i64; 4]> = area
+        .into_iter()
+        .filter(|&(_, a)| a > LARGE_FACE_SHARE * total)
+        .map(|(k, _)| k)
+        .collect();
+    // In key order, not the hash map's: the warnings come in the same order every run.
+    large.sort_unstable();
+    let mut planes: Vec<Plane> = large.iter().map(|_| Plane::default()).collect();
+    for (t, found) in keys.iter().enumerate() {
+        let Some((k, a, n, centroid)) = found else {
+            continue;
+        };
+        // At most 19 large planes (each over 5 % of the area).
+        if let Some(i) = large.iter().position(|l| l == k) {
+            let plane = &mut planes[i];
+            plane.area += a;
+            plane.normal += *n * *a;
+            plane.centroid += *centroid * *a;
+            plane.triangles.push(t as u32);
+        }
+    }
+    (planes, total)
+}
