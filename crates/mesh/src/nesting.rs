@@ -37,16 +37,21 @@ pub fn nesting_depths(
         .enumerate()
         .map(|(i, s)| {
             grid.candidates(s.min)
-                .filter(|&j| {
-                    let r = &shells[j];
-                    j != i
-                        && s.min.cmpge(r.min).all()
-                        && s.max.cmple(r.max).all()
-                        && winding(j, s.probe).abs() > 0.5
-                })
+                .filter(|&j| j != i && inside(s, &shells[j], j, &winding))
                 .count()
         })
         .collect()
+}
+
+/// Whether shell `s` lies inside shell `r` (number `j`): its box within `r`'s and its probe
+/// point enclosed by `r` (winding number ±1, not 0).
+fn inside(
+    s: &ShellProbe,
+    r: &ShellProbe,
+    j: usize,
+    winding: &impl Fn(usize, DVec3) -> f64,
+) -> bool {
+    s.min.cmpge(r.min).all() && s.max.cmple(r.max).all() && winding(j, s.probe).abs() > 0.5
 }
 
 /// Shells whose boxes may contain a point: a uniform grid of about one cell per shell over all
@@ -215,13 +220,7 @@ mod tests {
             .map(|i| {
                 let s = &shells[i];
                 (0..shells.len())
-                    .filter(|&j| {
-                        let r = &shells[j];
-                        j != i
-                            && s.min.cmpge(r.min).all()
-                            && s.max.cmple(r.max).all()
-                            && winding(j, s.probe).abs() > 0.5
-                    })
+                    .filter(|&j| j != i && inside(s, &shells[j], j, &winding))
                     .count()
             })
             .collect()
