@@ -510,8 +510,10 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
     let mut warnings = early;
     if guard.input_intersecting_pairs > 0 {
         warnings.push(format!(
-            "the input mesh itself has at least {} self-intersecting triangle pairs, so it is not \
-             print-ready whatever the texture does (the texture added none); repair or re-export it",
+            "the mesh this stage was given (in a pipeline, the previous stage's output) already \
+             has at least {} self-intersecting triangle pairs, so the result is not print-ready \
+             whatever the texture does (the texture added none); a `repair` stage right before \
+             this one may remove them, or a remesh at another edge length avoid them",
             guard.input_intersecting_pairs
         ));
     }
@@ -520,14 +522,19 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
         // report's numbers.
         warnings.push(format!(
             "the print-ready guard lowered the texture at {} of {} vertices (by up to {:.0} %; \
-             {} capped by a thin wall, {} by a narrow gap, {} intersecting triangle pairs \
-             resolved) so the part stays printable; a smaller height or pattern keeps it whole",
+             {} capped by a thin wall, {} by a narrow gap, {} intersecting triangle pairs and \
+             {} knife-edge folds resolved) so the part stays printable; a smaller height or \
+             pattern keeps it whole",
             guard.vertices_attenuated,
             mesh.positions.len(),
             100.0 * guard.max_attenuation,
             guard.wall_limited_vertices,
             guard.gap_limited_vertices,
-            guard.intersecting_pairs_before
+            // The input's own pairs are not resolved (no weight removes them): reported above.
+            guard
+                .intersecting_pairs_before
+                .saturating_sub(guard.input_intersecting_pairs),
+            guard.folded_edges_before
         ));
     }
     if setup.zero_direction_vertices > 0 {
@@ -687,11 +694,19 @@ mod tests {
             cube.positions.len()
         );
         assert!(w[0].contains(&expected), "{}", w[0]);
-        let pairs = format!("{} intersecting", r.guard.intersecting_pairs_before);
+        let pairs = format!(
+            "{} intersecting triangle pairs and {} knife-edge folds",
+            r.guard.intersecting_pairs_before, r.guard.folded_edges_before
+        );
         assert!(w[0].contains(&pairs), "{}", w[0]);
-        // Smoothed directions: nothing to attenuate, nothing said.
-        let (_, r) = texture(&cube, &p(""), &solidtex_mesh::NoProgress).unwrap();
-        assert_eq!(r.guard.vertices_attenuated, 0);
+        // Smoothed directions and dots (scales raise this cube's edges into fins even so, see
+        // `tests/it/guard.rs`): nothing to attenuate, nothing said.
+        let dots: TextureParams = serde_json::from_str(
+            r#"{"pattern": {"kind": "dots", "diameter": 2.0, "height": 0.4, "spacing": 2.5}}"#,
+        )
+        .unwrap();
+        let (_, r) = texture(&cube, &dots, &solidtex_mesh::NoProgress).unwrap();
+        assert_eq!(r.guard.vertices_attenuated, 0, "{:?}", r.guard);
         assert!(lowered(&r).is_empty(), "{:?}", r.warnings);
     }
 }

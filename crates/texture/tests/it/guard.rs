@@ -194,16 +194,39 @@ fn guard_only_lowers_weights_near_the_conflict() {
     assert!(changed > 0 && changed <= rep.guard.vertices_attenuated);
 }
 
+/// Where the guard finds nothing to resolve, the output is the unguarded one bit for bit. On
+/// the 10 mm cube at 0.2 mm that is `dots`, `dimples`, `noise` and `knurl`. The others leave
+/// knife-edge fins along some of the cube's edges, which the fold rule opens: `scales` 1 / 0.5
+/// mm raises edge vertices into fins whose faces are 20° apart, pointing diagonally out of the
+/// edge (found by hand: faces (−0.12, 0.79, −0.60) and (−0.12, −0.60, 0.79) at y = z = 10,
+/// 11 edges), and `wood`, `marble` and `cells` leave 4–7 such edges each (counted by the
+/// guard's report, session 14).
 #[test]
 fn no_conflict_means_bit_identical() {
     let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(10.0), 50);
+    let mut quiet = Vec::new();
     for (name, json) in PATTERNS {
         let (bare, _) = run(&cube, &with_guard(json, false));
         let (out, rep) = run(&cube, &with_guard(json, true));
-        assert_eq!(rep.guard.vertices_attenuated, 0, "{name}: {:?}", rep.guard);
-        assert_eq!(rep.guard.intersecting_pairs_before, 0, "{name}");
-        assert!(bare.positions == out.positions, "{name}");
+        let g = &rep.guard;
+        let conflicts = g.intersecting_pairs_before
+            + g.folded_edges_before
+            + g.wall_limited_vertices
+            + g.gap_limited_vertices;
+        if conflicts == 0 {
+            assert_eq!(g.vertices_attenuated, 0, "{name}: {g:?}");
+            assert!(bare.positions == out.positions, "{name}");
+            quiet.push(name);
+        } else {
+            // Only folds here: no pair, no wall or gap, and none left.
+            assert!(
+                g.vertices_attenuated > 0 && g.folded_edges_after == 0,
+                "{name}: {g:?}"
+            );
+            assert_eq!(conflicts, g.folded_edges_before, "{name}: {g:?}");
+        }
     }
+    assert_eq!(quiet, ["dots", "dimples", "noise", "knurl"]);
 }
 
 #[test]
@@ -384,20 +407,38 @@ fn input_self_intersections_are_reported_not_blamed_on_the_texture() {
             g.input_intersecting_pairs,
             pairs.len()
         );
+        let said = format!(
+            "already has at least {} self-intersecting triangle pairs",
+            g.input_intersecting_pairs
+        );
         assert!(
-            rep.warnings.iter().any(|w| w.contains("input mesh itself")),
+            rep.warnings.iter().any(|w| w.contains(&said)),
             "{name}: {:?}",
             rep.warnings
         );
+        // The input's own pairs are not counted as resolved (audit14 B1).
+        let resolved = format!(
+            "{} intersecting triangle pairs and",
+            g.intersecting_pairs_before - g.input_intersecting_pairs
+        );
+        assert!(
+            g.vertices_attenuated == 0 || rep.warnings.iter().any(|w| w.contains(&resolved)),
+            "{name}: {resolved} {:?}",
+            rep.warnings
+        );
         // More than 2 mm below block b, block a's result is its guarded texture alone (same
-        // bed, so the same masks).
+        // bed, so the same masks). Within rounding: where the fold rule opens a fin at one of
+        // a's edges (marble), the kernel's radius is 3 mean edges of each mesh, and the two
+        // means differ in the last bit (1.3656855 against 1.3656853 mm alone), so a weight
+        // does (1e-9 mm here).
         let (alone, _) = run(&a, &p);
         let mut n = 0;
         for v in 0..a.positions.len() {
             if mesh.positions[v].z < 7.5 {
-                assert_eq!(
-                    out.positions[v], alone.positions[v],
-                    "{name}: far vertex {v}"
+                let (o, l) = (out.positions[v], alone.positions[v]);
+                assert!(
+                    (o - l).length() <= 1e-6,
+                    "{name}: far vertex {v}: {o} against {l} alone"
                 );
                 n += 1;
             }
