@@ -168,14 +168,36 @@ fn key(mesh: &Mesh, tri: [u32; 3]) -> Option<([i64; 4], f64, DVec3, DVec3)> {
     Some((key, 0.5 * double_area, n, (a + b + c) / 3.0))
 }
 
-/// The mesh's planes over [`LARGE_FACE_SHARE`] of its area, and the total area. Two passes: the
-/// area per key (a curved surface has about one key per triangle, so no triangle lists there),
-/// then the triangles of the few large keys.
+/// Triangles looked at, at most (about): a warning needs shares of the area and a peak to
+/// valley, not every triangle. On the 2 M-triangle bench cube all of them (a serial hash map
+/// over 2 M keys, and `f` again at every vertex of the unguarded stage) cost 0.27–0.32 s CPU,
+/// 5× the whole unguarded stage (session 14); 2¹⁷ of them leave a 40 mm face of that cube
+/// about 0.27 mm between samples, where `scales` 1 mm falls 0.01 mm short of its peak.
+pub(crate) const MAX_SAMPLED: usize = 1 << 17;
+
+/// Every `stride`-th triangle on average, chosen by a hash of its index rather than by its
+/// index itself, so that a regular tessellation (rows of a box's faces) is not sampled along
+/// columns that miss the pattern's peaks.
+fn sampled(t: usize, stride: u64) -> bool {
+    stride <= 1 || ((t as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 32) % stride == 0
+}
+
+/// The mesh's planes over [`LARGE_FACE_SHARE`] of its area, and the total area, both from a
+/// sample of about [`MAX_SAMPLED`] triangles (all of a smaller mesh; shares and centroids are
+/// unbiased estimates). Two passes: the area per key (a curved surface has about one key per
+/// triangle, so no triangle lists there), then the triangles of the few large keys.
 fn large_planes(mesh: &Mesh) -> (Vec<Plane>, f64) {
-    let keys: Vec<_> = mesh.triangles.par_iter().map(|&t| key(mesh, t)).collect();
+    let stride = mesh.triangles.len().div_ceil(MAX_SAMPLED) as u64;
+    let keys: Vec<(u32, ([i64; 4], f64, DVec3, DVec3))> = mesh
+        .triangles
+        .par_iter()
+        .enumerate()
+        .filter(|&(t, _)| sampled(t, stride))
+        .filter_map(|(t, &tri)| Some((t as u32, key(mesh, tri)?)))
+        .collect();
     let mut area: HashMap<[i64; 4], f64> = HashMap::new();
     let mut total = 0.0;
-    for (k, a, _, _) in keys.iter().flatten() {
+    for (_, (k, a, _, _)) in &keys {
         *area.entry(*k).or_default() += a;
         total += a;
     }
@@ -187,17 +209,14 @@ fn large_planes(mesh: &Mesh) -> (Vec<Plane>, f64) {
     // In key order, not the hash map's: the warnings come in the same order every run.
     large.sort_unstable();
     let mut planes: Vec<Plane> = large.iter().map(|_| Plane::default()).collect();
-    for (t, found) in keys.iter().enumerate() {
-        let Some((k, a, n, centroid)) = found else {
-            continue;
-        };
+    for (t, (k, a, n, centroid)) in &keys {
         // At most 19 large planes (each over 5 % of the area).
         if let Some(i) = large.iter().position(|l| l == k) {
             let plane = &mut planes[i];
             plane.area += a;
             plane.normal += *n * *a;
             plane.centroid += *centroid * *a;
-            plane.triangles.push(t as u32);
+            plane.triangles.push(*t);
         }
     }
     (planes, total)
