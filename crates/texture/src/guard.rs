@@ -38,7 +38,7 @@ use solidtex_mesh::params::{InvalidParam, Validate, check_range};
 use solidtex_mesh::{Aabb, Mesh, Progress, TriangleBvh, Vec3};
 
 use crate::guard_cert::{Certificate, certify, flagged_pairs};
-use crate::guard_fold::new_folds;
+use crate::guard_fold::{new_folds, new_folds_among};
 use crate::guard_scan::full_scan;
 use crate::guard_sep::embedded_stars;
 use crate::guard_wall::{WallCheck, WallRay, rings, thicken_walls, thinnest_wall};
@@ -278,10 +278,13 @@ pub(crate) fn guard_counted(
     {
         cert = Some(certify(mesh, field, reach, None, progress));
     }
-    // The certificate displaced every vertex by the current weights already: reuse that.
-    let moved = cert
-        .as_mut()
-        .map(|c| (std::mem::take(&mut c.moved), c.largest));
+    // The certificate displaced every vertex by the current weights already: reuse that, with
+    // the fold rule's candidates on it.
+    let moved = cert.as_mut().map(|c| Moved {
+        positions: std::mem::take(&mut c.moved),
+        largest: c.largest,
+        fold_candidates: std::mem::take(&mut c.fold_candidates),
+    });
     let certified_clamped = cert.as_ref().map(|c| c.clamped);
     let out = resolve_intersections(
         mesh,
@@ -513,33 +516,42 @@ fn first_foreign_hit(
     None
 }
 
+/// Every vertex displaced by the current weights, as the certificate computed it: the output's
+/// positions, their largest displacement (`max |p' − p|`, the same measure as
+/// [`resolve_intersections`]'s) and the fold rule's candidates on them (`guard_fold`).
+pub(crate) struct Moved {
+    pub positions: Vec<Vec3>,
+    pub largest: f32,
+    pub fold_candidates: Vec<u32>,
+}
+
 /// Pass 2: applies `field`, then lowers weights around intersecting pairs until none remain
 /// (see the module docs). `bvh` is the undisplaced mesh's BVH (over `cert`'s ray support when
 /// given); it is refitted to the output, or replaced by a full one when conflicts are found.
 /// With a certificate, the first scan tests only pairs of flagged triangles (`guard_join`).
-/// `moved`: the displaced positions on the current weights and their largest displacement, when
-/// the certificate computed them already.
+/// `moved`: the displaced positions on the current weights and what comes with them, when the
+/// certificate computed them already.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn resolve_intersections(
     mesh: &Mesh,
     mut bvh: TriangleBvh,
     cert: Option<&Certificate>,
-    moved: Option<(Vec<Vec3>, f32)>,
+    moved: Option<Moved>,
     field: &mut Field,
     max_rounds: u32,
     report: &mut GuardReport,
     progress: &dyn Progress,
 ) -> Mesh {
     progress.phase("guard: apply", None);
-    // `moved`: the displaced positions on the current weights and their largest displacement
-    // (`max |p' − p|`, the same measure as below), when already computed.
-    let (positions, largest) = match moved {
-        Some((p, d)) => (p, Some(d)),
+    // `moved`: the displaced positions on the current weights, when already computed.
+    let (positions, largest, candidates) = match moved {
+        Some(m) => (m.positions, Some(m.largest), Some(m.fold_candidates)),
         None => (
             (0..mesh.positions.len())
                 .into_par_iter()
                 .map(|v| displaced_position(mesh, field, v).0)
                 .collect(),
+            None,
             None,
         ),
     };
@@ -582,7 +594,10 @@ pub(crate) fn resolve_intersections(
     };
     report.intersecting_pairs_before = pairs.len();
     progress.phase("guard: folds", None);
-    let mut folds = new_folds(mesh, &out, &field.directions);
+    let mut folds = match candidates {
+        Some(c) => new_folds_among(mesh, &out, &field.directions, &c),
+        None => new_folds(mesh, &out, &field.directions),
+    };
     report.folded_edges_before = folds.len();
     if pairs.is_empty() && folds.is_empty() {
         return out;

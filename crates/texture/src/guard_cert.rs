@@ -56,6 +56,7 @@ use solidtex_mesh::{Mesh, Progress, Vec3};
 
 use crate::guard::Rays;
 use crate::guard_crease::Crease;
+use crate::guard_fold::{axis_turned, is_candidate};
 use crate::guard_join::box_pairs;
 use crate::guard_runs::{Classes, Run, classify, runs};
 #[cfg(doc)]
@@ -107,6 +108,8 @@ pub(crate) struct Certificate {
     /// with the boxes of their *original* corners: pass 1b finds the triangles near its rays
     /// run by run (`guard_wall::thicken_walls`), for any weights.
     pub runs: Vec<Run>,
+    /// The fold rule's candidates on `moved` (`guard_fold::fold_candidates`' set), ascending.
+    pub fold_candidates: Vec<u32>,
 }
 
 /// A uniform grid over the mesh's box.
@@ -360,21 +363,34 @@ fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Optio
 /// same key when its corners share that coordinate, it is not degenerate and its normal points
 /// the same way, `None` (try the general test) otherwise. A non-degenerate triangle shares at
 /// most one coordinate, so `axis` is the axis the general test would find, its direction test
-/// passes and its lateral displacement is 0.
+/// passes and its lateral displacement is 0. With the key, whether the fold rule must look at
+/// the triangle on `moved` (`guard_fold::axis_turned`: its corners keep their in-plane
+/// coordinates, so only their `axis` coordinates are read).
 #[inline]
-fn axis_fast_key(mesh: &Mesh, tri: [u32; 3], axis: usize, negative: bool) -> Option<u64> {
+fn axis_fast_key(
+    mesh: &Mesh,
+    moved: &[Vec3],
+    tri: [u32; 3],
+    axis: usize,
+    negative: bool,
+) -> Option<(u64, bool)> {
     // One copy per axis: with constant coordinate indices the corners' components are plain
     // loads (a run-time index goes through `Vec3`'s checked `Index`, most of this pass's cost).
     match axis {
-        0 => axis_fast_key_on::<0>(mesh, tri, negative),
-        1 => axis_fast_key_on::<1>(mesh, tri, negative),
-        _ => axis_fast_key_on::<2>(mesh, tri, negative),
+        0 => axis_fast_key_on::<0>(mesh, moved, tri, negative),
+        1 => axis_fast_key_on::<1>(mesh, moved, tri, negative),
+        _ => axis_fast_key_on::<2>(mesh, moved, tri, negative),
     }
 }
 
 /// [`axis_fast_key`] for `axis = A`.
 #[inline(always)]
-fn axis_fast_key_on<const A: usize>(mesh: &Mesh, tri: [u32; 3], negative: bool) -> Option<u64> {
+fn axis_fast_key_on<const A: usize>(
+    mesh: &Mesh,
+    moved: &[Vec3],
+    tri: [u32; 3],
+    negative: bool,
+) -> Option<(u64, bool)> {
     let [pa, pb, pc] = tri.map(|v| mesh.positions[v as usize].to_array());
     if pa[A] != pb[A] || pa[A] != pc[A] {
         return None;
@@ -385,7 +401,13 @@ fn axis_fast_key_on<const A: usize>(mesh: &Mesh, tri: [u32; 3], negative: bool) 
     // Non-degenerate, finite, and the normal's sign the direction's: `det` with the sign of the
     // direction flipped in (one xor) is finite and positive (NaN fails both comparisons).
     let s = f64::from_bits(det.to_bits() ^ ((negative as u64) << 63));
-    (s > 0.0 && s < f64::INFINITY).then(|| axis_key(A, pa[A].to_bits(), negative))
+    if !(s > 0.0 && s < f64::INFINITY) {
+        return None;
+    }
+    let [ha, hb, hc] = tri.map(|v| moved[v as usize].to_array()[A] as f64);
+    let lateral = [e(pb, u), e(pb, w), e(pc, u), e(pc, w)];
+    let turned = axis_turned(lateral, [hb - ha, hc - ha], det);
+    Some((axis_key(A, pa[A].to_bits(), negative), turned))
 }
 
 /// Runs the certificate for reach `reach` (mm) on the field's current weights, and, with
@@ -468,34 +490,60 @@ pub(crate) fn certify_with(
         .zip(&open)
         .for_each(|(c, &o)| *c |= o as u8 * OPEN);
     progress.phase("guard: certificate: patch keys", None);
-    let mut keys: Vec<u64> = (0..mesh.triangles.len())
-        .into_par_iter()
-        .with_min_len(4096)
-        .map(|t| {
-            let tri = mesh.triangles[t];
-            let c = tri.map(|v| code[v as usize]);
-            if (c[0] | c[1] | c[2]) & CLAMPED != 0 {
-                return NO_KEY;
+    // The same sweep finds the fold rule's candidates on `moved` (`guard_fold`), which the
+    // guard takes with the positions: the corners are read here once instead of in a sweep of
+    // their own, and the axis-plane fast path (most triangles of a flat face) decides it from
+    // the corners' heights alone, without reading directions (the rule then only looks at the
+    // few candidates).
+    let key = |t: usize| {
+        let tri = mesh.triangles[t];
+        let c = tri.map(|v| code[v as usize]);
+        if (c[0] | c[1] | c[2]) & CLAMPED != 0 {
+            return (NO_KEY, is_candidate(&moved, &field.directions, tri));
+        }
+        let closed = (c[0] | c[1] | c[2]) & OPEN == 0;
+        if closed
+            && c[0] != 0
+            && c[0] == c[1]
+            && c[1] == c[2]
+            && let Some(k) = axis_fast_key(
+                mesh,
+                &moved,
+                tri,
+                ((c[0] & 3) - 1) as usize,
+                c[0] & NEGATIVE != 0,
+            )
+        {
+            return k;
+        }
+        let k = closed
+            .then(|| axis_plane_key(mesh, field, &moved, t))
+            .flatten()
+            .unwrap_or_else(|| match flat_key(mesh, field, t) {
+                Some(_) => FLAT_PENDING,
+                None => NO_KEY,
+            });
+        (k, is_candidate(&moved, &field.directions, tri))
+    };
+    const KEY_CHUNK: usize = 1 << 13;
+    let mut keys = vec![0u64; mesh.triangles.len()];
+    let fold_candidates = keys
+        .par_chunks_mut(KEY_CHUNK)
+        .enumerate()
+        .map(|(k, out)| {
+            let mut found = Vec::new();
+            for (i, o) in out.iter_mut().enumerate() {
+                let t = k * KEY_CHUNK + i;
+                let (key, candidate) = key(t);
+                *o = key;
+                if candidate {
+                    found.push(t as u32);
+                }
             }
-            let closed = (c[0] | c[1] | c[2]) & OPEN == 0;
-            if closed
-                && c[0] != 0
-                && c[0] == c[1]
-                && c[1] == c[2]
-                && let Some(k) =
-                    axis_fast_key(mesh, tri, ((c[0] & 3) - 1) as usize, c[0] & NEGATIVE != 0)
-            {
-                return k;
-            }
-            closed
-                .then(|| axis_plane_key(mesh, field, &moved, t))
-                .flatten()
-                .unwrap_or_else(|| match flat_key(mesh, field, t) {
-                    Some(_) => FLAT_PENDING,
-                    None => NO_KEY,
-                })
+            found
         })
-        .collect();
+        .collect::<Vec<Vec<u32>>>()
+        .concat();
     drop(open);
     // Constant-direction keys are 160 bits: give each distinct one a dense id (exact compare).
     let mut flat: Vec<([u32; 5], u32)> = keys
@@ -552,6 +600,7 @@ pub(crate) fn certify_with(
         reach,
         pair_reach,
         runs,
+        fold_candidates,
     }
 }
 
@@ -716,6 +765,53 @@ mod tests {
     /// it. The band loses its key, which flags the crossing triangles (more than `2D` from every
     /// other face): every triangle of an intersecting pair (independent exact count) must be
     /// flagged. Fails if the band keeps its key (the lateral condition dropped or weakened).
+    #[test]
+    fn the_certificates_fold_candidates_find_the_folds() {
+        use crate::guard_fold::{fold_candidates, new_folds, new_folds_among};
+        let size = Vec3::new(4.0, 3.0, 2.0);
+        let mesh = solidtex_mesh::primitives::box_mesh_cells(Vec3::ZERO, size, [20, 15, 10]);
+        // Out of the box: exactly along an axis inside a face (the axis-plane fast path), the
+        // normalised sum at edges and corners.
+        let directions: Vec<Vec3> = mesh
+            .positions
+            .iter()
+            .map(|&p| {
+                let side = |i: usize| (p[i] == size[i]) as i32 as f32 - (p[i] == 0.0) as i32 as f32;
+                Vec3::new(side(0), side(1), side(2)).normalize_or_zero()
+            })
+            .collect();
+        // Steep spikes (up to 10 cells high), so that faces fold inside the faces too.
+        let heights: Vec<f32> = (0..mesh.positions.len() as u32)
+            .map(|v| 2.0 * ((v.wrapping_mul(40_503) ^ 7) % 7) as f32 / 7.0 - 1.0)
+            .collect();
+        let field = Field {
+            directions,
+            heights,
+            weights: vec![1.0; mesh.positions.len()],
+            bed_z: None,
+        };
+        let cert = certify_with(&mesh, &field, 2.0, None, true, &NoProgress);
+        let out = Mesh::new(cert.moved.clone(), mesh.triangles.clone());
+        let dirs = &field.directions;
+        assert_eq!(cert.fold_candidates, fold_candidates(&out, dirs));
+        let folds = new_folds(&mesh, &out, dirs);
+        assert_eq!(
+            new_folds_among(&mesh, &out, dirs, &cert.fold_candidates),
+            folds
+        );
+        // Folds between two face-interior triangles (all corners along one axis) are among them.
+        let axis = |t: u32| {
+            mesh.triangles[t as usize]
+                .iter()
+                .all(|&v| dirs[v as usize].abs().max_element() == 1.0)
+        };
+        assert!(
+            folds.iter().any(|f| f.iter().all(|&t| axis(t))),
+            "the test needs folds inside the faces ({} folds)",
+            folds.len()
+        );
+    }
+
     #[test]
     fn a_fold_inside_a_face_is_flagged() {
         let mesh = solidtex_mesh::primitives::box_mesh_cells(

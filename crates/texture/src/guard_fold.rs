@@ -20,7 +20,12 @@
 //! side, and only the edges of candidates are tested ([`new_folds`]). On a flat face moved along its
 //! normal a candidate is a spot where the pattern itself is steeper than 75° (0.2 % of the
 //! bench cube's faces with `scales` 1 mm / 0.5 mm); near a sharp edge, a face the displacement
-//! turned far from its corners' smoothed directions.
+//! turned far from its corners' smoothed directions. With the certificate the candidates of
+//! the guard's first fold test are found in its patch-key sweep instead (`guard_cert`), most of
+//! a flat face by [`axis_turned`] from the corners' heights alone (session 14: the rule's cost
+//! on the 2 M-triangle bench cube about halved, docs/textures.md "Cost").
+
+use std::cmp::Ordering;
 
 use rayon::prelude::*;
 use solidtex_mesh::{Mesh, Vec3};
@@ -53,26 +58,56 @@ fn folds_newly(mesh: &Mesh, out: &Mesh, a: u32, b: u32) -> bool {
     folded(out) && !folded(mesh)
 }
 
+/// Whether triangle `tri` of a mesh with the displaced `positions` (moved along `directions`,
+/// unit or zero, never NaN) may take part in a fold: its displaced normal is more than
+/// [`MAX_TURN_DEG`] from a corner's direction (degenerate triangles and zero directions
+/// included). The certificate's patch-key sweep calls it too (`guard_cert`), for the same set.
+#[inline]
+pub(crate) fn is_candidate(positions: &[Vec3], directions: &[Vec3], tri: [u32; 3]) -> bool {
+    let [a, b, c] = tri.map(|v| positions[v as usize]);
+    let n = (b - a).cross(c - a);
+    let [da, db, dc] = tri.map(|v| directions[v as usize]);
+    // Not normalised: `d·n > cos·|n|` for unit `d`; a zero `d` or `n`, or a NaN `n`, fails it.
+    let least = da.dot(n).min(db.dot(n)).min(dc.dot(n));
+    least.partial_cmp(&(COS_TURN * n.length())) != Some(Ordering::Greater)
+}
+
+/// [`is_candidate`] for a triangle whose corners all move along the same axis `e_A` (exactly;
+/// towards the triangle's outer side) and keep their other two coordinates: `lateral` holds
+/// its edges `b − a` and `c − a` in those two coordinates `(u, w)` (cyclic after `A`,
+/// `[b_u, b_w, c_u, c_w]`), `dh` the two edges' changes of the `A` coordinate on the displaced
+/// triangle, `det` the normal's `A` component (`b_u·c_w − c_u·b_w`, of the direction's sign).
+/// The displaced normal is `(b_w·Δh_c − Δh_b·c_w, Δh_b·c_u − b_u·Δh_c, det)` in `(u, w, A)`, so
+/// its angle to the axis is above [`MAX_TURN_DEG`] exactly when its lateral part is longer than
+/// `tan(75°)·|det|`: no square root and no direction read (the same set as [`is_candidate`]'s
+/// up to the rounding of its `f32` test; either set is complete, the margin of
+/// [`MAX_TURN_DEG`] covering both). NaN makes it a candidate.
+#[inline]
+pub(crate) fn axis_turned(lateral: [f64; 4], dh: [f64; 2], det: f64) -> bool {
+    let [bu, bw, cu, cw] = lateral;
+    let (nu, nw) = (bw * dh[1] - dh[0] * cw, dh[0] * cu - bu * dh[1]);
+    (nu * nu + nw * nw).partial_cmp(&(TAN2_TURN * (det * det))) != Some(Ordering::Less)
+}
+
+/// `tan²(MAX_TURN_DEG) = 7 + 4√3` (a test checks it).
+const TAN2_TURN: f64 = 13.928_203_230_275_509;
+
+/// `cos(MAX_TURN_DEG)` as `f32` (a test checks it against the computed one).
+const COS_TURN: f32 = 0.258_819_07;
+
 /// The triangles of `out` (displaced along `directions`, unit or zero, never NaN) that may take
-/// part in a fold: the displaced normal more than [`MAX_TURN_DEG`] from a corner's direction
-/// (degenerate triangles and zero directions included). Ascending.
+/// part in a fold ([`is_candidate`]). Ascending.
 pub(crate) fn fold_candidates(out: &Mesh, directions: &[Vec3]) -> Vec<u32> {
+    debug_assert_eq!(COS_TURN, MAX_TURN_DEG.to_radians().cos());
     const CHUNK: usize = 1 << 14;
-    let cos_turn = MAX_TURN_DEG.to_radians().cos();
     let parts: Vec<Vec<u32>> = out
         .triangles
         .par_chunks(CHUNK)
         .enumerate()
         .map(|(k, tris)| {
             let mut found = Vec::new();
-            for (i, tri) in tris.iter().enumerate() {
-                let [a, b, c] = tri.map(|v| out.positions[v as usize]);
-                let n = (b - a).cross(c - a);
-                let [da, db, dc] = tri.map(|v| directions[v as usize]);
-                // Not normalised: `d·n > cos·|n|` for unit `d`; a zero `d` or `n`, or a NaN
-                // `n`, fails it.
-                let least = da.dot(n).min(db.dot(n)).min(dc.dot(n));
-                if !(least > cos_turn * n.length()) {
+            for (i, &tri) in tris.iter().enumerate() {
+                if is_candidate(&out.positions, directions, tri) {
                     found.push((k * CHUNK + i) as u32);
                 }
             }
@@ -93,7 +128,17 @@ pub(crate) fn fold_candidates(out: &Mesh, directions: &[Vec3]) -> Vec<u32> {
 /// it cannot fold against a non-candidate), and then its neighbour is found among the triangles
 /// with both corners of such an edge (one pass over the triangles, only when there is one).
 pub(crate) fn new_folds(mesh: &Mesh, out: &Mesh, directions: &[Vec3]) -> Vec<[u32; 2]> {
-    let candidates = fold_candidates(out, directions);
+    new_folds_among(mesh, out, directions, &fold_candidates(out, directions))
+}
+
+/// [`new_folds`] from the `candidates` of `out`, already found ([`fold_candidates`]'s set,
+/// ascending; the certificate finds them in its patch-key sweep).
+pub(crate) fn new_folds_among(
+    mesh: &Mesh,
+    out: &Mesh,
+    directions: &[Vec3],
+    candidates: &[u32],
+) -> Vec<[u32; 2]> {
     if candidates.is_empty() {
         return Vec::new();
     }
@@ -104,7 +149,13 @@ pub(crate) fn new_folds(mesh: &Mesh, out: &Mesh, directions: &[Vec3]) -> Vec<[u3
         .flat_map_iter(|&t| {
             let tri = out.triangles[t as usize];
             let n = unit_normal(out, t);
-            let open = tri.map(|v| !(directions[v as usize].dot(n) >= cos_open));
+            let open = tri.map(|v| {
+                let d = directions[v as usize].dot(n);
+                !matches!(
+                    d.partial_cmp(&cos_open),
+                    Some(Ordering::Greater | Ordering::Equal)
+                )
+            });
             [(0, 1), (1, 2), (2, 0)].map(|(i, j)| {
                 let (u, v) = (tri[i], tri[j]);
                 (key(u, v), t, open[i] && open[j])
@@ -205,6 +256,64 @@ mod tests {
             .collect();
         folds.sort_unstable();
         folds
+    }
+
+    #[test]
+    fn turn_constants_are_those_of_the_largest_turn() {
+        assert_eq!(COS_TURN, MAX_TURN_DEG.to_radians().cos());
+        let tan = (MAX_TURN_DEG as f64).to_radians().tan();
+        assert!((TAN2_TURN - tan * tan).abs() < 1e-12, "{}", tan * tan);
+    }
+
+    /// The axis path of the candidate test agrees with the general one on random triangles of
+    /// a plane `x_A = 0.5` displaced along `±e_A`, except within a hair of the 75° boundary
+    /// (where either answer is right): both kinds occur.
+    #[test]
+    fn axis_turned_agrees_with_the_general_test() {
+        let mut seed = 12345u32;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1 << 24) as f32 - 0.5
+        };
+        let (mut turned, mut flat) = (0, 0);
+        for i in 0..20_000 {
+            let axis = i % 3;
+            let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
+            let mut p = [Vec3::ZERO; 3];
+            for q in &mut p {
+                q[axis] = 0.5;
+                q[u] = rnd();
+                q[w] = rnd();
+            }
+            let e = |x: Vec3, k: usize| x[k] as f64 - p[0][k] as f64;
+            let det = e(p[1], u) * e(p[2], w) - e(p[2], u) * e(p[1], w);
+            if det.abs() < 1e-4 {
+                continue;
+            }
+            // The direction out of the triangle, and heights up to a few times its size.
+            let mut d = Vec3::ZERO;
+            d[axis] = det.signum() as f32;
+            let moved: Vec<Vec3> = p.iter().map(|&q| q + 2.0 * rnd() * d).collect();
+            let dh = [
+                e(moved[1], axis) - e(moved[0], axis),
+                e(moved[2], axis) - e(moved[0], axis),
+            ];
+            let lateral = [e(p[1], u), e(p[1], w), e(p[2], u), e(p[2], w)];
+            let fast = axis_turned(lateral, dh, det);
+            let general = is_candidate(&moved, &[d; 3], [0, 1, 2]);
+            let n = (moved[1] - moved[0]).cross(moved[2] - moved[0]).normalize();
+            let angle = n.dot(d).clamp(-1.0, 1.0).acos().to_degrees();
+            if (angle - MAX_TURN_DEG).abs() > 1e-3 {
+                assert_eq!(fast, general, "angle {angle}");
+                assert_eq!(fast, angle > MAX_TURN_DEG, "angle {angle}");
+            }
+            if fast {
+                turned += 1;
+            } else {
+                flat += 1;
+            }
+        }
+        assert!(turned > 1000 && flat > 1000, "{turned} {flat}");
     }
 
     /// A finely tessellated box whose vertices are moved by a steep random-ish field along

@@ -436,7 +436,7 @@ fn near_ray_triangles_by_runs_match_the_sweep() {
     let mut total = 0;
     for case in 0..8 {
         let nv = 3000;
-        let far = |i: usize| i / 100 % 3 == 0;
+        let far = |i: usize| (i / 100).is_multiple_of(3);
         let positions: Vec<Vec3> = (0..nv)
             .map(|i| {
                 let p = Vec3::new(rnd(), rnd(), rnd()) * 10.0 - 5.0;
