@@ -1,5 +1,6 @@
-//! Decimates one STL file and prints the report with CPU seconds per phase, to iterate on the
-//! decimator alone (save the pre-decimate mesh once with a pipeline without the decimate stage).
+//! Decimates one STL file and prints the report with CPU and wall seconds per phase, to iterate
+//! on the decimator alone (save the pre-decimate mesh once with a pipeline without the decimate
+//! stage).
 //!
 //! ```text
 //! cargo run --release -p solidtex-decimate --example decimate_stl -- IN.stl [TOL] [--ratio R] [-o OUT.stl]
@@ -36,8 +37,14 @@ fn main() {
     let phases = PhaseTimer::default();
     let (c0, t0) = (cpu_seconds(), Instant::now());
     let result = decimate(&m, &params, &phases);
-    let (cpu, wall) = (cpu_seconds() - c0, t0.elapsed().as_secs_f64());
+    let (cpu, end) = (cpu_seconds() - c0, Instant::now());
+    let wall = (end - t0).as_secs_f64();
     let split = phases.cpu_summary("decimate: ");
+    let wall_split: String = phases
+        .phases(end)
+        .iter()
+        .map(|(name, s)| format!(" {}={s:.2}", name.trim_start_matches("decimate: ")))
+        .collect();
     match result {
         Ok((out, r)) => {
             let ready = check(&out, &CheckParams::default()).print_ready;
@@ -59,6 +66,7 @@ fn main() {
                 r.mode, r.collapses, r.rejected
             );
             println!("  phases (CPU s):{split}");
+            println!("  phases (wall s):{wall_split}");
             if let Some(p) = out_path {
                 solidtex_stl::write_stl(Path::new(p), &out, solidtex_stl::StlFormat::Binary)
                     .expect("write");

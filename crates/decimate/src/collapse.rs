@@ -349,10 +349,12 @@ impl<'a> Decimator<'a> {
         bed_z: Option<f32>,
     ) -> Self {
         let mut t = input.table.clone();
-        mark_sharp_edges(&mut t, mesh, s.cos_feature);
+        let faces = face_planes(mesh);
+        mark_sharp_edges(&mut t, &faces, s.cos_feature);
         let nv = mesh.positions.len();
         let nt = mesh.triangles.len();
-        let quad = vertex_quadrics(&t, mesh);
+        let quad = vertex_quadrics(&t, mesh, &faces);
+        drop(faces);
         let mut sample: Vec<Sample> = mesh
             .positions
             .iter()
@@ -743,14 +745,26 @@ fn best_of(q: &Quadric, a: Vec3, b: Vec3) -> (Vec3, f64) {
         )
 }
 
-/// Flags edges whose dihedral angle exceeds the feature angle (boundaries are flagged already).
-fn mark_sharp_edges(t: &mut Table, mesh: &Mesh, cos_feature: f64) {
-    // Each face normal once (an edge test needs two), in parallel.
-    let normals: Vec<DVec3> = (0..mesh.triangles.len())
+/// Unit normal and area of each triangle, in parallel: the feature test of each of its edges
+/// and the quadric of each of its corners read them (computed per corner, the quadrics took
+/// 1 560 instructions per vertex).
+fn face_planes(mesh: &Mesh) -> Vec<(DVec3, f64)> {
+    (0..mesh.triangles.len())
         .into_par_iter()
-        .map(|f| mesh.triangle_normal_f64(f).normalize_or_zero())
-        .collect();
-    let normal = |h: u32| normals[(h / 3) as usize];
+        .map(|f| face_plane(mesh.corners_f64(f)))
+        .collect()
+}
+
+/// Unit normal and area of the triangle with corners `[a, b, c]` (in this order: the same
+/// bits wherever the same triangle is met).
+fn face_plane([a, b, c]: [DVec3; 3]) -> (DVec3, f64) {
+    let n = (b - a).cross(c - a);
+    (n.normalize_or_zero(), 0.5 * n.length())
+}
+
+/// Flags edges whose dihedral angle exceeds the feature angle (boundaries are flagged already).
+fn mark_sharp_edges(t: &mut Table, faces: &[(DVec3, f64)], cos_feature: f64) {
+    let normal = |h: u32| faces[(h / 3) as usize].0;
     let sharp: Vec<bool> = (0..t.vert.len() as u32)
         .into_par_iter()
         .map(|h| {
@@ -764,26 +778,33 @@ fn mark_sharp_edges(t: &mut Table, mesh: &Mesh, cos_feature: f64) {
     }
 }
 
-/// Area-weighted face plane quadrics plus constraint planes along feature edges, per vertex.
-fn vertex_quadrics(t: &Table, mesh: &Mesh) -> Vec<Quadric> {
+/// Area-weighted face plane quadrics plus constraint planes along feature edges, per vertex,
+/// from the faces' planes (`face_planes`).
+fn vertex_quadrics(t: &Table, mesh: &Mesh, faces: &[(DVec3, f64)]) -> Vec<Quadric> {
     (0..mesh.positions.len() as u32)
         .into_par_iter()
         .map_init(Vec::new, |fan, v| {
-            vertex_quadric(t, &mesh.positions, v, fan)
+            let plane = |g: u32| faces[(g / 3) as usize];
+            vertex_quadric(t, &mesh.positions, v, fan, plane)
         })
         .collect()
 }
 
-/// The quadric of vertex `v` from its fan in `t` (see [`vertex_quadrics`]).
-fn vertex_quadric(t: &Table, positions: &[Vec3], v: u32, fan: &mut Vec<u32>) -> Quadric {
+/// The quadric of vertex `v` from its fan in `t` (see [`vertex_quadrics`]), with the unit
+/// normal and area of the triangle of each corner from `plane`.
+fn vertex_quadric(
+    t: &Table,
+    positions: &[Vec3],
+    v: u32,
+    fan: &mut Vec<u32>,
+    plane: impl Fn(u32) -> (DVec3, f64),
+) -> Quadric {
     let pos = |v: u32| positions[v as usize].as_dvec3();
     let mut q = Quadric::default();
     t.fan(v, fan);
     for &g in fan.iter() {
         let [a, b, c] = [g, next(g), prev(g)].map(|k| pos(t.vert[k as usize]));
-        let n = (b - a).cross(c - a);
-        let area = 0.5 * n.length();
-        let n = n.normalize_or_zero();
+        let (n, area) = plane(g);
         q += Quadric::face(n, a, area);
         // Constraint planes through the feature edges at v, perpendicular to each face beside
         // them.

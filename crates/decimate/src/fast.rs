@@ -131,6 +131,8 @@ pub(crate) fn run(
 /// same on every run.
 fn first_miss(out: &Mesh, out_bvh: &TriangleBvh, verify: &Verifier<'_>) -> Option<f64> {
     let tol = verify.tol as f32;
+    // Built before the parallel loops (`lazy_bvh`): the fast mode builds it up front.
+    let input_bvh = verify.input_bvh.get();
     let beyond = |to: &TriangleBvh, p: Vec3| -> Option<f64> {
         match to.closest_point_within(p, tol) {
             Some(_) => None,
@@ -150,7 +152,7 @@ fn first_miss(out: &Mesh, out_bvh: &TriangleBvh, verify: &Verifier<'_>) -> Optio
                 (c + a) * 0.5,
             ]
             .into_iter()
-            .find_map(|p| beyond(verify.input_bvh, p))
+            .find_map(|p| beyond(input_bvh, p))
         });
     out_samples.or_else(|| {
         (0..verify.input.triangles.len())
@@ -184,9 +186,10 @@ pub(crate) fn compact(mesh: &Mesh, idx: &[u32]) -> Mesh {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lazy_bvh::LazyBvh;
     use solidtex_mesh::primitives::box_mesh;
 
-    fn verifier<'a>(input: &'a Mesh, bvh: &'a TriangleBvh, tol: f64) -> Verifier<'a> {
+    fn verifier<'a>(input: &'a Mesh, bvh: &'a LazyBvh<'a>, tol: f64) -> Verifier<'a> {
         Verifier {
             input,
             input_bvh: bvh,
@@ -209,7 +212,7 @@ mod tests {
     fn the_screen_passes_a_copy_and_finds_a_bump_on_either_side() {
         let tol = 0.01;
         let input = box_mesh(Vec3::ZERO, Vec3::splat(4.0), 8);
-        let in_bvh = TriangleBvh::build(&input);
+        let in_bvh = LazyBvh::built(&input, TriangleBvh::build(&input));
         let v = verifier(&input, &in_bvh, tol);
         // The same surface: nothing beyond the tolerance.
         assert_eq!(first_miss(&input, &TriangleBvh::build(&input), &v), None);
@@ -235,7 +238,7 @@ mod tests {
         two.positions.extend(&shell.positions);
         two.triangles
             .extend(shell.triangles.iter().map(|t| t.map(|i| i + base)));
-        let two_bvh = TriangleBvh::build(&two);
+        let two_bvh = LazyBvh::built(&two, TriangleBvh::build(&two));
         let v = verifier(&two, &two_bvh, tol);
         let d = first_miss(&input, &TriangleBvh::build(&input), &v).expect("a miss");
         assert!(d > 3.0, "{d}");

@@ -14,6 +14,7 @@
 mod collapse;
 mod fast;
 mod geom;
+mod lazy_bvh;
 mod measure;
 mod params;
 mod prefetch;
@@ -23,14 +24,16 @@ mod surface;
 mod table;
 
 use serde::Serialize;
+use solidtex_mesh::adjacency::EdgeTable;
 use solidtex_mesh::bvh::TriangleBvh;
-use solidtex_mesh::intersect::{count_self_intersections, self_intersections_with};
+use solidtex_mesh::intersect::{count_self_intersections, self_intersections_with_edges};
 use solidtex_mesh::order::spatially_ordered;
 use solidtex_mesh::params::{InvalidParam, Validate};
-use solidtex_mesh::topology::analyze;
+use solidtex_mesh::topology::{analyze, analyze_with};
 use solidtex_mesh::{Mesh, Progress};
 
 pub use collapse::Rejected;
+use lazy_bvh::LazyBvh;
 pub use params::DecimateParams;
 pub use solidtex_mesh::hausdorff::{HausdorffReport, for_each_sample, hausdorff, hausdorff_with};
 
@@ -159,25 +162,17 @@ pub fn decimate(
     let mesh = &ordered;
     let target = target_triangles(n_in, params);
     let tol = params.tolerance as f64;
-    // Without the fast mode, the input's BVH serves only the measure's few exact searches and
-    // a self-intersection count on failure: the Morton build is ~2.7× cheaper and its slower
-    // closest-point queries do not matter there (the fast mode measures every sample with it).
-    let input_bvh = || {
-        if params.fast {
-            TriangleBvh::build(mesh)
-        } else {
-            TriangleBvh::build_morton(mesh)
-        }
-    };
-    // The input's BVH is built beside the collapse loop's first pass.
-    let (input_bvh, (input, first)) = if params.fast {
-        rayon::join(input_bvh, || (collapse::Input::new(mesh), None))
+    // The fast mode measures every sample of meshopt's results with the input's BVH (the SAH
+    // build, for its faster queries). Otherwise it serves only the measure's few exact searches
+    // and the failure paths, and is built (in Morton order, ~2.7× cheaper) only if one of them
+    // needs it (`lazy_bvh`).
+    let (input_bvh, input, first) = if params.fast {
+        let (bvh, input) = rayon::join(|| TriangleBvh::build(mesh), || collapse::Input::new(mesh));
+        (LazyBvh::built(mesh, bvh), input, None)
     } else {
-        rayon::join(input_bvh, || {
-            let s = settings(params, tol, target, FIRST_BUDGET, false);
-            let (input, out) = collapse::chunks::run(mesh, s, CHUNK_TRIANGLES, progress);
-            (input, Some(out))
-        })
+        let s = settings(params, tol, target, FIRST_BUDGET, false);
+        let (input, out) = collapse::chunks::run(mesh, s, CHUNK_TRIANGLES, progress);
+        (LazyBvh::new(mesh), input, Some(out))
     };
     let stage = Stage::new(mesh, &input, &input_bvh, params, target);
     let mut warnings = Vec::new();
@@ -235,7 +230,7 @@ fn out_spacing(tol: f64) -> f32 {
 pub(crate) struct Stage<'a> {
     pub mesh: &'a Mesh,
     pub input: &'a collapse::Input,
-    pub input_bvh: &'a TriangleBvh,
+    pub input_bvh: &'a LazyBvh<'a>,
     pub params: &'a DecimateParams,
     pub tol: f64,
     pub target: usize,
@@ -248,7 +243,7 @@ impl<'a> Stage<'a> {
     pub(crate) fn new(
         mesh: &'a Mesh,
         input: &'a collapse::Input,
-        input_bvh: &'a TriangleBvh,
+        input_bvh: &'a LazyBvh<'a>,
         params: &'a DecimateParams,
         target: usize,
     ) -> Self {
@@ -283,7 +278,7 @@ impl<'a> Stage<'a> {
 
     /// Whether the input has intersecting triangle pairs.
     pub(crate) fn input_intersects(&self) -> bool {
-        count_self_intersections(self.mesh, self.input_bvh, Some(1)) > 0
+        count_self_intersections(self.mesh, self.input_bvh.get(), Some(1)) > 0
     }
 
     /// The certified decimator: passes of the collapse loop (the first one given, or run here),
@@ -308,10 +303,19 @@ impl<'a> Stage<'a> {
                 }
             };
             progress.phase("decimate: measure", None);
-            let m = self.verify.measure_seeded(&out, self.input);
+            // The topology analysis runs on one core: beside the measure's parallel searches it
+            // costs no wall time, and its edge table also serves the pair scan.
+            let (m, (edges, topology)) = rayon::join(
+                || self.verify.measure_seeded(&out, self.input),
+                || {
+                    let edges = EdgeTable::build(&out.mesh);
+                    let topology = analyze_with(&out.mesh, &edges);
+                    (edges, topology)
+                },
+            );
             progress.phase("decimate: verify", None);
-            let watertight = analyze(&out.mesh).watertight;
-            let pairs = self_intersections_with(&out.mesh, &m.bvh);
+            let watertight = topology.watertight;
+            let pairs = self_intersections_with_edges(&out.mesh, &m.bvh, &edges);
             progress.phase("decimate: done", None);
             let new_pairs = !pairs.is_empty()
                 && !*input_intersects.get_or_insert_with(|| self.input_intersects());
@@ -334,7 +338,8 @@ impl<'a> Stage<'a> {
                 break;
             }
             if new_pairs {
-                freeze_around(&out, &pairs, self.input_bvh, mesh, tol as f32, &mut frozen);
+                let input_bvh = self.input_bvh.get();
+                freeze_around(&out, &pairs, input_bvh, mesh, tol as f32, &mut frozen);
                 last_error = Some(DecimateError::NewDefects {
                     defect: format!("{} intersecting triangle pairs", pairs.len()),
                     attempts: attempt,
@@ -372,7 +377,7 @@ impl<'a> Stage<'a> {
 #[derive(Clone, Copy)]
 pub(crate) struct Verifier<'a> {
     pub input: &'a Mesh,
-    pub input_bvh: &'a TriangleBvh,
+    pub input_bvh: &'a LazyBvh<'a>,
     pub spacing: f32,
     pub tol: f64,
 }
@@ -387,7 +392,11 @@ impl Verifier<'_> {
     /// (`measure`): the same samples and, above half the tolerance, the same exact values as
     /// [`Verifier::measure_with`].
     pub fn measure_seeded(&self, out: &collapse::Outcome, input: &collapse::Input) -> Measured {
-        let bvh = TriangleBvh::build(&out.mesh);
+        // The output's BVH serves the pair scan, whose cost is the same on the Morton build
+        // (docs/ARCHITECTURE.md), and the few exact searches for the maximum, for which its
+        // slower closest-point queries do not matter; the PLOC build took 0.31 CPU s on the
+        // 775 k-triangle output of the 0.05 mm scales cube at 35 %.
+        let bvh = TriangleBvh::build_morton(&out.mesh);
         let report = measure::measure_seeded(&out.mesh, &bvh, &out.seeds, self, input);
         Measured { report, bvh }
     }
@@ -400,7 +409,7 @@ impl Verifier<'_> {
             &bvh,
             self.spacing,
             self.input,
-            self.input_bvh,
+            self.input_bvh.get(),
             f32::INFINITY,
             self.tol as f32,
         );

@@ -39,6 +39,7 @@ use solidtex_mesh::bvh::TriangleBvh;
 
 use crate::Verifier;
 use crate::collapse::Input;
+use crate::lazy_bvh::LazyBvh;
 use crate::surface::Surface;
 use crate::table::NONE;
 use solidtex_mesh::hausdorff::{HausdorffReport, Partial, for_each_lattice_row, report};
@@ -61,10 +62,27 @@ pub(crate) struct Seeds {
     pub opp: Vec<u32>,
 }
 
+/// A target's BVH for the exact searches: built already (the output's), or built on first use
+/// (the input's: most runs search nothing exactly in that direction).
+#[derive(Clone, Copy)]
+enum Exact<'a> {
+    Built(&'a TriangleBvh),
+    Lazy(&'a LazyBvh<'a>),
+}
+
+impl Exact<'_> {
+    fn get(&self) -> &TriangleBvh {
+        match *self {
+            Exact::Built(b) => b,
+            Exact::Lazy(l) => l.get(),
+        }
+    }
+}
+
 /// One side of the measure: a surface to descend on and its BVH for the exact searches.
 struct Target<'a> {
     surface: &'a Surface,
-    bvh: &'a TriangleBvh,
+    bvh: Exact<'a>,
     exact_above: f64,
     /// A descent of an RMS sample stops at the first triangle this near (squared), or else at
     /// a local minimum of the distance.
@@ -199,9 +217,9 @@ impl Target<'_> {
     /// nothing is that near), and the triangle it lies on.
     fn exact(&self, p: DVec3, limit: f32) -> (f64, u32) {
         let q = p.as_vec3();
-        self.bvh
-            .closest_point_within(q, limit)
-            .or_else(|| self.bvh.closest_point(q))
+        let bvh = self.bvh.get();
+        bvh.closest_point_within(q, limit)
+            .or_else(|| bvh.closest_point(q))
             .map_or((f64::INFINITY, NONE), |c| (c.distance as f64, c.triangle))
     }
 
@@ -252,16 +270,21 @@ pub(crate) fn measure_seeded(
     } = *verifier;
     let out_surface = Surface::new(out, &seeds.opp);
     let exact_above = EXACT_ABOVE * tol;
+    // An unseeded output sample starts with an exact search, inside the parallel passes: the
+    // input's BVH is then built before them, never first from a task (`lazy_bvh`).
+    if seeds.vertex_anchor.contains(&NONE) || seeds.face_anchor.contains(&NONE) {
+        input_bvh.get();
+    }
     let to_input = Target {
         surface: &input_side.surface,
-        bvh: input_bvh,
+        bvh: Exact::Lazy(input_bvh),
         exact_above,
         stop2: (STOP_WITHIN * tol).powi(2),
         far2: tol * tol,
     };
     let to_output = Target {
         surface: &out_surface,
-        bvh: out_bvh,
+        bvh: Exact::Built(out_bvh),
         exact_above,
         stop2: (STOP_WITHIN * tol).powi(2),
         far2: tol * tol,
@@ -391,9 +414,11 @@ mod tests {
         assert!(out.mesh.triangles.len() < input.triangles.len() / 2);
         let (in_bvh, out_bvh) = (TriangleBvh::build(&input), TriangleBvh::build(&out.mesh));
         let (spacing, exact) = exact_measure(&out.mesh, &out_bvh, &input, &in_bvh, tol);
+        // The input's BVH built by the measure when it searches (the stage's way).
+        let lazy = LazyBvh::new(&input);
         let verifier = Verifier {
             input: &input,
-            input_bvh: &in_bvh,
+            input_bvh: &lazy,
             spacing,
             tol,
         };
@@ -432,8 +457,13 @@ mod tests {
     }
 
     /// The seeded measure of `out` against `input` (seeds from exact searches: the input's
-    /// vertices unseeded, the output's anchors on the nearest input triangle) and the exact one.
-    fn seeded_and_exact(out: &Mesh, input: &Mesh, tol: f64) -> (HausdorffReport, HausdorffReport) {
+    /// vertices unseeded, the output's anchors on the nearest input triangle), the exact one,
+    /// and whether the seeded measure built the input's BVH.
+    fn seeded_and_exact(
+        out: &Mesh,
+        input: &Mesh,
+        tol: f64,
+    ) -> (HausdorffReport, HausdorffReport, bool) {
         let (in_bvh, out_bvh) = (TriangleBvh::build(input), TriangleBvh::build(out));
         let (spacing, exact) = exact_measure(out, &out_bvh, input, &in_bvh, tol);
         let side = Input::new(input);
@@ -446,16 +476,34 @@ mod tests {
                 .collect(),
             opp: crate::table::Table::build(out).opp,
         };
+        let lazy = LazyBvh::new(input);
         let verifier = Verifier {
             input,
-            input_bvh: &in_bvh,
+            input_bvh: &lazy,
             spacing,
             tol,
         };
-        (
-            measure_seeded(out, &out_bvh, &seeds, &verifier, &side),
-            exact,
-        )
+        let m = measure_seeded(out, &out_bvh, &seeds, &verifier, &side);
+        (m, exact, lazy.is_built())
+    }
+
+    /// The input's BVH is built only when a bound calls for an exact search (above half the
+    /// tolerance): not for an output lying on the input, and for one a bump of 0.8 × the
+    /// tolerance away, whose exact maximum it then gives.
+    #[test]
+    fn input_bvh_is_built_only_for_exact_searches() {
+        let tol = 0.006;
+        let input = bumped_plate(40, (2.0, 2.0), 0.0);
+        let (m, exact, built) = seeded_and_exact(&input, &input, tol);
+        assert!(
+            !built && m.max <= EXACT_ABOVE * tol && exact.max < 1e-6,
+            "{m:?}"
+        );
+        let out = bumped_plate(40, (2.0, 2.0), 0.8 * tol as f32);
+        let (m, exact, built) = seeded_and_exact(&out, &input, tol);
+        assert!(built && exact.a_to_b > EXACT_ABOVE * tol, "{exact:?}");
+        assert!((m.a_to_b - exact.a_to_b).abs() < 1e-6, "{m:?} vs {exact:?}");
+        assert!((m.b_to_a - exact.b_to_a).abs() < 1e-6, "{m:?} vs {exact:?}");
     }
 
     /// Largest exact distance from the vertices and centroids of `m` to `other`.
@@ -480,7 +528,7 @@ mod tests {
         let input = bumped_plate(160, (1.6, 0.5), 0.005);
         let out = solidtex_mesh::primitives::grid_plate(4.0, 2);
         let tol = 0.006;
-        let (m, exact) = seeded_and_exact(&out, &input, tol);
+        let (m, exact, _) = seeded_and_exact(&out, &input, tol);
         // Vertices and centroids alone stay below the lattice's maximum here.
         let coarse_max = vertex_and_centroid_max(&out, &input);
         assert!(exact.a_to_b > EXACT_ABOVE * tol, "{exact:?}");
@@ -502,7 +550,7 @@ mod tests {
         let input = solidtex_mesh::primitives::grid_plate(4.0, 2);
         let out = bumped_plate(160, (4.0 / 3.0, 2.0 / 3.0), -0.005);
         let tol = 0.006;
-        let (m, exact) = seeded_and_exact(&out, &input, tol);
+        let (m, exact, _) = seeded_and_exact(&out, &input, tol);
         let vertex_max = input
             .positions
             .iter()

@@ -95,6 +95,57 @@ impl Table {
         t
     }
 
+    /// The table [`Table::build`] gives for the triangles `range` of the closed mesh whose table
+    /// this is, with their vertices renumbered by `local` (`NONE` for a vertex they do not use)
+    /// among `nv`, without its twin search (the chunks of the first pass: about half of their
+    /// set-up's table cost). In a closed mesh every edge has exactly one half-edge each way, so
+    /// the sub-mesh's twins are this table's inside the range and the others are cut (no twin,
+    /// a feature). `out` and `open` come from each vertex's outgoing half-edges in increasing
+    /// order, as `build` takes them, and `pinned` from the same fan walks.
+    pub fn restricted(&self, range: std::ops::Range<u32>, local: &[u32], nv: usize) -> Table {
+        debug_assert!(self.is_closed(), "restricted needs a closed table");
+        let (h0, h1) = (3 * range.start, 3 * range.end);
+        let corners = h0 as usize..h1 as usize;
+        let vert: Vec<u32> = self.vert[corners.clone()]
+            .iter()
+            .map(|&v| local[v as usize])
+            .collect();
+        let opp: Vec<u32> = self.opp[corners]
+            .iter()
+            .map(|&o| if (h0..h1).contains(&o) { o - h0 } else { NONE })
+            .collect();
+        let feature = opp.iter().map(|&o| o == NONE).collect();
+        let (mut out, mut open, mut count) = (vec![NONE; nv], vec![false; nv], vec![0u32; nv]);
+        for (h, &v) in vert.iter().enumerate() {
+            let v = v as usize;
+            let bare = opp[h] == NONE;
+            if out[v] == NONE || bare {
+                out[v] = h as u32;
+            }
+            open[v] |= bare || opp[prev(h as u32) as usize] == NONE;
+            count[v] += 1;
+        }
+        let mut t = Table {
+            vert,
+            opp,
+            out,
+            feature,
+            pinned: Vec::new(),
+            open,
+        };
+        t.pinned = (0..nv)
+            .into_par_iter()
+            .map_init(Vec::new, |fan, v| {
+                if t.out[v] == NONE {
+                    return false;
+                }
+                t.fan(v as u32, fan);
+                fan.len() != count[v] as usize
+            })
+            .collect();
+        t
+    }
+
     /// Whether every edge has a twin: each is shared by exactly two triangles in opposite
     /// directions (closed, edge-manifold and consistently oriented).
     pub fn is_closed(&self) -> bool {
@@ -503,6 +554,67 @@ mod tests {
             closed >= 2 && open > 100 && pinned > 5,
             "{closed} {open} {pinned}"
         );
+    }
+
+    /// A range of a closed mesh's triangles gets the table `build` gives its sub-mesh (every
+    /// field): ranges cut through a sphere's fans and across its poles, one triangle, the whole
+    /// mesh, and a range whose vertices pinch (two of its triangles meet at one vertex only).
+    #[test]
+    fn restricted_matches_the_sub_mesh_table() {
+        let m = solidtex_mesh::primitives::uv_sphere(glam::Vec3::ZERO, 1.0, 12, 8);
+        let full = Table::build(&m);
+        assert!(full.is_closed());
+        let n = m.triangles.len() as u32;
+        let (mut pinned, mut open) = (0, 0);
+        let mut ranges = vec![0..n, 0..1, 5..6, 0..n / 2, n / 3..n, 7..n - 9];
+        ranges.extend((0..n).step_by(17).map(|a| a..(a + 29).min(n)));
+        // Two triangles sharing only a vertex: the first and one across its corner's fan.
+        let v = m.triangles[0][0];
+        let apart = (2..n)
+            .find(|&t| {
+                let tri = m.triangles[t as usize];
+                tri.contains(&v)
+                    && tri.iter().filter(|&&w| m.triangles[0].contains(&w)).count() == 1
+            })
+            .expect("a triangle meeting the first at one vertex");
+        let mut pinch = m.clone();
+        pinch.triangles.swap(1, apart as usize);
+        let pinch_full = Table::build(&pinch);
+        for (mesh, table, range) in
+            ranges
+                .into_iter()
+                .map(|r| (&m, &full, r))
+                .chain([(&pinch, &pinch_full, 0..2)])
+        {
+            let mut local = vec![NONE; mesh.positions.len()];
+            let mut nv = 0;
+            let triangles: Vec<[u32; 3]> = mesh.triangles[range.start as usize..range.end as usize]
+                .iter()
+                .map(|tri| {
+                    tri.map(|v| {
+                        if local[v as usize] == NONE {
+                            local[v as usize] = nv;
+                            nv += 1;
+                        }
+                        local[v as usize]
+                    })
+                })
+                .collect();
+            let sub = Mesh::new(
+                (0..nv as usize)
+                    .map(|i| {
+                        let v = local.iter().position(|&l| l == i as u32).unwrap();
+                        mesh.positions[v]
+                    })
+                    .collect(),
+                triangles,
+            );
+            let derived = table.restricted(range.clone(), &local, nv as usize);
+            assert_same(&derived, &Table::build(&sub), &format!("range {range:?}"));
+            pinned += derived.pinned.iter().filter(|&&p| p).count();
+            open += derived.open.iter().filter(|&&o| o).count();
+        }
+        assert!(pinned >= 1 && open > 50, "{pinned} {open}");
     }
 
     /// Closed means every edge has exactly one twin: a box is, an open plate is not, and

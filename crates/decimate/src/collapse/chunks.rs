@@ -33,9 +33,11 @@ use rayon::prelude::*;
 use solidtex_mesh::{Mesh, Progress};
 
 use super::{
-    Decimator, Input, LoopState, Outcome, Rejected, Sample, Settings, bed_plane, vertex_quadric,
+    Decimator, Input, LoopState, Outcome, Rejected, Sample, Settings, bed_plane, face_plane,
+    vertex_quadric,
 };
 use crate::quadric::Quadric;
+use crate::surface::Surface;
 use crate::table::{NONE, Table};
 
 /// Where the mesh is cut: the chunks' triangle ranges and the vertices at the cuts.
@@ -130,15 +132,16 @@ fn reduce_chunks(
     bed_z: Option<f32>,
     progress: &dyn Progress,
 ) -> (Input, Vec<Piece>) {
-    rayon::join(
-        || Input::with_table(mesh, table),
+    let (surface, pieces) = rayon::join(
+        || Surface::new(mesh, &table.opp),
         || {
             (0..cuts.starts.len() - 1)
                 .into_par_iter()
-                .map(|c| reduce_chunk(mesh, cuts, c, s, bed_z, progress))
+                .map(|c| reduce_chunk(mesh, &table, cuts, c, s, bed_z, progress))
                 .collect()
         },
-    )
+    );
+    (Input { table, surface }, pieces)
 }
 
 /// Cuts the triangle order into `chunks` ranges of equal size and marks the vertices at the
@@ -188,6 +191,7 @@ fn grow(mesh: &Mesh, marked: &[bool]) -> Vec<bool> {
 /// returns its state.
 fn reduce_chunk(
     mesh: &Mesh,
+    table: &Table,
     cuts: &Cuts,
     c: usize,
     s: Settings,
@@ -210,13 +214,15 @@ fn reduce_chunk(
             })
         })
         .collect();
+    // The chunk's table from the mesh's (closed, or there would be no chunks).
+    let sub_table = table.restricted(first..end, &local, vmap.len());
     drop(local);
     let sub = Mesh {
         positions: vmap.iter().map(|&v| mesh.positions[v as usize]).collect(),
         triangles,
     };
     let frozen: Vec<bool> = vmap.iter().map(|&v| cuts.frozen[v as usize]).collect();
-    let input = Input::new(&sub);
+    let input = Input::with_table(&sub, sub_table);
     // Each chunk has its share of the target.
     let total = mesh.triangles.len() as f64;
     let s = Settings {
@@ -462,13 +468,17 @@ impl<'a> Decimator<'a> {
             open,
         };
         // The quadrics of the vertices on the cuts are the whole mesh's, from their fans in
-        // the joined table.
+        // the joined table (whose triangles there are the mesh's, corners in the same order).
+        let plane = |g: u32| {
+            let f = 3 * (g / 3) as usize;
+            face_plane([f, f + 1, f + 2].map(|k| pos[t.vert[k] as usize].as_dvec3()))
+        };
         let quad: Vec<Quadric> = (0..vmap.len())
             .into_par_iter()
             .map_init(Vec::new, |fan, nv| {
                 let v = vmap[nv] as usize;
                 match owned(v) {
-                    _ if cuts.border[v] => vertex_quadric(&t, &pos, nv as u32, fan),
+                    _ if cuts.border[v] => vertex_quadric(&t, &pos, nv as u32, fan, plane),
                     Some((p, o)) => p.quad[o.lv as usize],
                     None => unreachable!("a live vertex has an owner"),
                 }
