@@ -38,6 +38,7 @@ mod stats;
 mod surface;
 mod table;
 mod untangle;
+mod untangle_topo;
 
 pub use params::{PlanarMode, RemeshParams};
 pub use stats::{EdgeLengthStats, RemeshReport};

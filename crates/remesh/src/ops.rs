@@ -611,7 +611,7 @@ impl Table {
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct CollapsePlan {
     /// The collapsed half-edge.
-    h: u32,
+    pub h: u32,
     /// The removed vertex.
     pub rm: u32,
     /// The kept vertex.

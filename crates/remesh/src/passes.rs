@@ -90,6 +90,7 @@ pub fn remesh(
     debug_check(&table, "untangle");
     progress.phase("remesh: measure", None);
     let out = table.to_mesh();
+    let input_pairs = count_self_intersections(mesh, &TriangleBvh::build(mesh), None);
     let (edge_length, feature_edges) = edge_stats(&table);
     let (min_angle_deg, angle_p01_deg) = angle_stats(&out);
     let report = RemeshReport {
@@ -109,17 +110,48 @@ pub fn remesh(
         feature_edges,
         feature_corners: table.kind.iter().filter(|k| **k == Kind::Corner).count(),
         degenerate_dropped: surface.dropped_degenerate,
-        input_self_intersecting_pairs: Some(count_self_intersections(
-            mesh,
-            &TriangleBvh::build(mesh),
-            None,
-        )),
+        input_self_intersecting_pairs: Some(input_pairs),
         untangle_pairs_before: Some(untangled.pairs_before),
         self_intersecting_pairs: Some(untangled.pairs_after),
         untangled_vertices: Some(untangled.vertices_moved),
         untangle_splits: Some(untangled.splits),
+        untangle_changes: Some(untangled.topo_changes),
+        warnings: untangle_warning(&untangled, input_pairs, l)
+            .into_iter()
+            .collect(),
     };
     Ok((out, report))
+}
+
+/// The warning for self-intersecting pairs the untangle pass left (`input_pairs`: the input's
+/// own), if any: the sweeps check each change against its one-ring only, so where two sheets
+/// are closer than the edge length their triangles can cross, and another edge length usually
+/// meshes that spot differently (teapot at L = 0.26 before session 14; see docs/remesh.md).
+pub(crate) fn untangle_warning(
+    u: &crate::untangle::Untangled,
+    input_pairs: usize,
+    l: f64,
+) -> Option<String> {
+    if u.pairs_after == 0 {
+        return None;
+    }
+    let at = u
+        .first_left_at
+        .map(|[x, y, z]| format!(", the first near ({x:.3}, {y:.3}, {z:.3}) mm"))
+        .unwrap_or_default();
+    let input = match input_pairs {
+        0 => "the input had none".to_owned(),
+        n => format!("the input had {n}"),
+    };
+    Some(format!(
+        "the remeshed surface has {} self-intersecting triangle pairs{at} ({input}): two sheets \
+         closer than the edge length {l:.3} mm cross there and the untangle pass could not \
+         separate them; a slightly different edge_length (e.g. {:.3} or {:.3} mm) usually \
+         meshes that spot without them, a smaller one follows thin walls better",
+        u.pairs_after,
+        0.97 * l,
+        1.03 * l
+    ))
 }
 
 /// Largest distance between old and new diagonal of the flips before the refinement, in L.
@@ -556,5 +588,29 @@ mod tests {
         let angle = min_angle_deg(&t);
         repair_small_angles(&mut t, (4.0f64 / 3.0 * 0.5).powi(2), angle - 1.0);
         assert_eq!((t.vert.clone(), t.pos.clone()), before);
+    }
+
+    #[test]
+    fn pairs_left_by_the_untangle_pass_are_warned() {
+        let clean = crate::untangle::Untangled::default();
+        assert_eq!(untangle_warning(&clean, 0, 0.26), None);
+        let left = crate::untangle::Untangled {
+            pairs_before: 4,
+            pairs_after: 3,
+            first_left_at: Some([9.17, 0.04, 6.69]),
+            ..Default::default()
+        };
+        let w = untangle_warning(&left, 0, 0.26).expect("warned");
+        for part in [
+            "3 self-intersecting triangle pairs",
+            "near (9.170, 0.040, 6.690) mm",
+            "the input had none",
+            "edge length 0.260 mm",
+            "edge_length (e.g. 0.252 or 0.268 mm)",
+        ] {
+            assert!(w.contains(part), "{part:?} not in {w:?}");
+        }
+        let w = untangle_warning(&left, 35, 0.26).expect("warned");
+        assert!(w.contains("the input had 35"), "{w}");
     }
 }

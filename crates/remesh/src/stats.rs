@@ -71,6 +71,13 @@ pub struct RemeshReport {
     /// Edges the `untangle` pass split (where moves alone left pairs).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub untangle_splits: Option<usize>,
+    /// Edges the `untangle` pass collapsed or flipped (where moves and splits left pairs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub untangle_changes: Option<usize>,
+    /// What the user should know: self-intersecting pairs the remesh made and could not remove
+    /// (count, where, what to try). Empty (and left out of the JSON) when there is nothing.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 /// Edge lengths (each edge once) of the table.

@@ -24,6 +24,10 @@
 //! there by four, and the move rounds run again; a split round is kept only if the global count
 //! went down, otherwise the table is restored from a copy. Splitting without that guard (and
 //! before moves judged orientation against the input) raised the pulley's 5 pairs to 13.
+//!
+//! Pairs left after that are tried with collapses and flips (`untangle_topo`, session 14: the
+//! teapot's spout tip, where an edge of one side of a thin wall had both ends on the other side),
+//! with the same keep-only-if-the-global-count-drops guard.
 
 use glam::{DVec3, Vec3};
 use solidtex_mesh::intersect::{
@@ -38,7 +42,7 @@ use crate::surface::{Kind, NONE, Surface};
 use crate::table::{Table, prev};
 
 /// What the pass did.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(crate) struct Untangled {
     /// Intersecting pairs found before the pass.
     pub pairs_before: usize,
@@ -48,6 +52,10 @@ pub(crate) struct Untangled {
     pub vertices_moved: usize,
     /// Edges split (in split rounds that were kept).
     pub splits: usize,
+    /// Collapses and flips made (in rounds that were kept).
+    pub topo_changes: usize,
+    /// Centroid (mm) of a triangle of the first pair left, if any.
+    pub first_left_at: Option<[f32; 3]>,
 }
 
 /// A triangle may not get worse than this quality (or its old one) by an untangling move.
@@ -118,7 +126,8 @@ impl Snapshot {
 const SPLIT_ROUNDS: usize = 3;
 
 /// Runs the pass (see the [module docs](self)) for at most `max_rounds` rounds of moves, then
-/// up to [`SPLIT_ROUNDS`] rounds of splits where moves did not suffice.
+/// up to [`SPLIT_ROUNDS`] rounds of splits where moves did not suffice, then up to
+/// [`TOPO_ROUNDS`] rounds of collapses and flips.
 pub(crate) fn untangle(t: &mut Table, s: &Surface, l: f64, max_rounds: usize) -> Untangled {
     let mut out = Untangled::default();
     let mut moved = Vec::new();
@@ -160,12 +169,59 @@ pub(crate) fn untangle(t: &mut Table, s: &Surface, l: f64, max_rounds: usize) ->
             }
         } else {
             (*t, out) = backup;
+            // `pairs` index the snapshot of the restored table (same faces, same order).
+            snap = Snapshot::of(t);
+            break;
+        }
+    }
+    for _ in 0..TOPO_ROUNDS {
+        if pairs.is_empty() {
+            break;
+        }
+        // As the split rounds: kept only if the global count goes down.
+        let backup = (t.clone(), out);
+        let mut faces: Vec<u32> = pairs
+            .iter()
+            .flatten()
+            .map(|&j| snap.face[j as usize])
+            .collect();
+        faces.sort_unstable();
+        faces.dedup();
+        let hi2 = (4.0 / 3.0 * l).powi(2);
+        let made =
+            crate::untangle_topo::collapse_or_flip(t, &snap.bvh, &snap.face, &faces, hi2, 0.0);
+        if made == 0 {
+            break;
+        }
+        snap = Snapshot::of(t);
+        let again = self_intersections_with(&snap.mesh, &snap.bvh);
+        let again = move_rounds(t, s, &mut snap, again, max_rounds, &mut moved, &mut out);
+        if again.len() < pairs.len() {
+            pairs = again;
+            out.topo_changes += made;
+        } else {
+            (*t, out) = backup;
             break;
         }
     }
     out.pairs_after = pairs.len();
+    if !pairs.is_empty() {
+        // A restored round leaves `snap` behind the table: find the pair anew (rare).
+        let snap = Snapshot::of(t);
+        if let Some(&[i, _]) = self_intersections_with(&snap.mesh, &snap.bvh).first() {
+            let c = snap.mesh.triangles[i as usize]
+                .map(|v| snap.mesh.positions[v as usize])
+                .iter()
+                .sum::<Vec3>()
+                / 3.0;
+            out.first_left_at = Some(c.to_array());
+        }
+    }
     out
 }
+
+/// Rounds of collapses and flips (`untangle_topo`) tried when moves and splits leave pairs.
+const TOPO_ROUNDS: usize = 3;
 
 /// A round that removed less than a tenth of the pairs ends the rounds: on inputs whose
 /// tangles moves cannot undo (the vase's honeycomb relief: 4 290 pairs, 5 % removed per round)

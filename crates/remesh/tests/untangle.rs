@@ -126,3 +126,31 @@ fn probe() {
         fails.join("\n")
     );
 }
+
+/// Audit 14 (B1): the Utah teapot (`../shared/models`), repaired as the pipeline does, remeshed
+/// at L = 0.26 mm. Near the spout's tip its wall is 0.07–0.12 mm thick; the sweeps left an edge
+/// of the inner sheet whose two ends were also vertices of the outer sheet, and that ridge
+/// crossed the outer sheet's triangles there (4 pairs from an input with none; moves and splits
+/// could not separate them). The pass now flips that edge (`untangle_topo`). Counted by the mesh
+/// crate's exact check, independent of the pass's own count.
+#[test]
+fn teapot_spout_tip_at_0_26_is_untangled() {
+    let path = format!(
+        "{}/../../../shared/models/utah_teapot.stl",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let raw = solidtex_stl::read_stl(std::path::Path::new(&path)).expect("read the teapot");
+    let (input, _) =
+        solidtex_repair::repair(&raw, &Default::default(), &NoProgress).expect("repair the teapot");
+    let check_in = solidtex_mesh::check::check(&input, &Default::default());
+    assert!(check_in.print_ready, "{:?}", check_in.reasons);
+    let (out, r) = run(&input, 0.26, 45.0);
+    assert_eq!(r.input_self_intersecting_pairs, Some(0));
+    let check = solidtex_mesh::check::check(&out, &Default::default());
+    assert!(check.print_ready, "{:?}", check.reasons);
+    assert_eq!(r.self_intersecting_pairs, Some(0));
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+    let (ti, to) = (topology(&input), topology(&out));
+    assert_eq!((to.boundary_edges, to.defects), (0, 0));
+    assert_eq!((to.components, to.euler), (ti.components, ti.euler));
+}

@@ -108,6 +108,8 @@ pub(crate) fn remesh_mixed(
         self_intersecting_pairs: None,
         untangled_vertices: None,
         untangle_splits: None,
+        untangle_changes: None,
+        warnings: Vec::new(),
     };
     Ok(Some((out, report)))
 }

@@ -122,6 +122,8 @@ pub(crate) fn remesh_planar_with(
         self_intersecting_pairs: None,
         untangled_vertices: None,
         untangle_splits: None,
+        untangle_changes: None,
+        warnings: Vec::new(),
     };
     Ok(Some((out, report)))
 }
