@@ -51,11 +51,25 @@ fn unit_normal(mesh: &Mesh, t: u32) -> Vec3 {
     (b - a).cross(c - a).normalize_or_zero()
 }
 
-/// Whether the triangles `a` and `b` (sharing an edge) fold newly: their unit normals' dot
-/// product is below [`FOLD_DOT`] on `out` and not on `mesh` (same triangles).
+/// Whether the triangles `a` and `b` (sharing an edge) fold newly into a fin: their unit
+/// normals' dot product is below [`FOLD_DOT`] on `out` and not on `mesh` (same triangles), and
+/// the edge is convex on `out` (`b`'s third corner below `a`'s plane: the solid between the two
+/// faces is the knife). A concave fold is a crack a few degrees wide, which prints as a notch,
+/// and the creases between a pattern's features are such cracks: the texture, not a defect.
 fn folds_newly(mesh: &Mesh, out: &Mesh, a: u32, b: u32) -> bool {
     let folded = |m: &Mesh| unit_normal(m, a).dot(unit_normal(m, b)) < FOLD_DOT;
-    folded(out) && !folded(mesh)
+    folded(out) && !folded(mesh) && convex(out, a, b)
+}
+
+/// Whether the edge shared by triangles `a` and `b` of `m` is convex: the corner of `b` not on
+/// `a` lies strictly below `a`'s plane (outward normals, counter-clockwise corners).
+fn convex(m: &Mesh, a: u32, b: u32) -> bool {
+    let ta = m.triangles[a as usize];
+    let Some(&apex) = m.triangles[b as usize].iter().find(|v| !ta.contains(v)) else {
+        return false;
+    };
+    let [p, q, r] = ta.map(|v| m.positions[v as usize]);
+    (q - p).cross(r - p).dot(m.positions[apex as usize] - p) < 0.0
 }
 
 /// Whether triangle `tri` of a mesh with the displaced `positions` (moved along `directions`,
@@ -250,7 +264,12 @@ mod tests {
             .filter(|ts| ts.len() == 2)
             .filter(|ts| {
                 let d = |m: &Mesh| unit_normal(m, ts[0]).dot(unit_normal(m, ts[1]));
-                d(out) < FOLD_DOT && d(mesh) >= FOLD_DOT
+                // Convex, seen from the other side: the centroid of the first triangle below
+                // the second's plane.
+                let [a, b, c] = out.triangles[ts[0] as usize].map(|v| out.positions[v as usize]);
+                let [p, _, _] = out.triangles[ts[1] as usize].map(|v| out.positions[v as usize]);
+                let below = unit_normal(out, ts[1]).dot((a + b + c) / 3.0 - p) < 0.0;
+                d(out) < FOLD_DOT && d(mesh) >= FOLD_DOT && below
             })
             .map(|ts| [ts[0].min(ts[1]), ts[0].max(ts[1])])
             .collect();
@@ -359,5 +378,35 @@ mod tests {
         }
         assert!(lonely > 0, "the test needs folds with a non-candidate side");
         assert!(total > 0, "the test needs some folds");
+    }
+
+    /// Two flat triangles sharing the edge x ∈ [0, 1]; the second's apex folded back over the
+    /// first, 0.2 mm below its plane (a fin: the solid between the faces is a 13° knife) or
+    /// 0.2 mm above it (a crack of air as narrow): both fold (normals' dot −0.976), only the
+    /// fin counts.
+    #[test]
+    fn a_fin_counts_a_crack_does_not() {
+        let flat = Mesh::new(
+            vec![
+                Vec3::ZERO,
+                Vec3::X,
+                Vec3::new(0.5, 1.0, 0.0),
+                Vec3::new(0.5, -1.0, 0.0),
+            ],
+            vec![[0, 1, 2], [1, 0, 3]],
+        );
+        let dirs = vec![Vec3::Z; 4];
+        let folded = |z: f32| {
+            let mut m = flat.clone();
+            m.positions[3] = Vec3::new(0.5, 0.9, z);
+            m
+        };
+        let (fin, crack) = (folded(-0.2), folded(0.2));
+        for m in [&fin, &crack] {
+            let d = unit_normal(m, 0).dot(unit_normal(m, 1));
+            assert!(d < FOLD_DOT, "{d}");
+        }
+        assert_eq!(new_folds(&flat, &fin, &dirs), vec![[0, 1]]);
+        assert_eq!(new_folds(&flat, &crack, &dirs), Vec::<[u32; 2]>::new());
     }
 }
