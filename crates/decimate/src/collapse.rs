@@ -186,6 +186,9 @@ struct NewFace {
     edges: [glam::Vec3A; 2],
     /// Unit normal: the distance to the plane bounds the distance to the triangle from below.
     n: DVec3,
+    /// The vertices of `p[1]` and `p[2]` (`p[0]` is the new vertex): two new faces that share
+    /// a spoke meet across it, which the fold check compares.
+    ids: [u32; 2],
     /// Whether the collapse changes the triangle's geometry: `false` on the side of the end
     /// whose position the new vertex takes, where the triangle keeps its three corners (its
     /// samples keep their bounds and its edges and interior their certificates).

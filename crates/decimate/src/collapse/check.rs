@@ -183,6 +183,7 @@ impl Decimator<'_> {
                 continue;
             }
             let moved = if i < n_u { !still_u } else { !still_v };
+            let ids = [next(g), prev(g)].map(|k| self.t.vert[k as usize]);
             let [a, b, c] = [g, next(g), prev(g)].map(|k| self.pos_of(self.t.vert[k as usize]));
             let n_old = (b - a).cross(c - a);
             let n_new = (b - p).cross(c - p);
@@ -211,7 +212,22 @@ impl Decimator<'_> {
                 edges: [(b - p).as_vec3a(), (c - p).as_vec3a()],
                 n: n_new / ln,
                 moved,
+                ids,
             });
+        }
+        // Two new faces across a spoke (the new vertex and a neighbour) must not fold onto each
+        // other either: the test above sees only each face's outer edge. Without it a collapse
+        // could close a textured ridge into a knife-edge fin (3 on the drive frame with `wood`,
+        // session 14). Fans are a dozen faces: the pairs are found by their vertex ids.
+        if result.is_ok() {
+            'spokes: for f in faces.iter() {
+                for g in faces.iter() {
+                    if g.ids[0] == f.ids[1] && (f.moved || g.moved) && f.n.dot(g.n) < FOLD_COS {
+                        result = Err(Reject::Fold);
+                        break 'spokes;
+                    }
+                }
+            }
         }
         // The old triangles' quality matters only for a poor new one (rarely): computed then.
         if result.is_ok()
