@@ -284,9 +284,14 @@ pub enum Probe {
     Permissions,
 }
 
+/// The longest file name (bytes) that ext4, XFS, Btrfs, tmpfs, APFS and NTFS (in UTF-16 units)
+/// all take.
+pub const MAX_FILE_NAME_BYTES: usize = 255;
+
 /// Refuses, before any work, a file that could not be written at the end: a name ending in a
-/// path separator, a directory in its place, or a directory that is missing, not a directory,
-/// or takes no new file (the writers create a temporary file beside the target and rename it).
+/// path separator or longer than [`MAX_FILE_NAME_BYTES`], a directory in its place, or a
+/// directory that is missing, not a directory, or takes no new file (the writers create a
+/// temporary file beside the target and rename it).
 pub fn check_writable(what: &str, path: &Path, probe: Probe) -> Result<()> {
     let name = path.display();
     if path.is_dir() {
@@ -306,6 +311,18 @@ pub fn check_writable(what: &str, path: &Path, probe: Probe) -> Result<()> {
         bail!(
             "cannot write the {what} {name}: the name ends with a path separator, so it names a directory; give a file name, e.g. {name}{example}"
         );
+    }
+    // The probe below creates a file of another name, so a name the file system refuses
+    // (ENAMETOOLONG) would show only at the final write, after the work; a dry run never
+    // writes. Bytes, as the file systems count them.
+    if let Some(file) = path.file_name() {
+        let bytes = file.as_encoded_bytes().len();
+        if bytes > MAX_FILE_NAME_BYTES {
+            bail!(
+                "cannot write the {what} {name}: its file name is {bytes} bytes long, more than \
+                 the {MAX_FILE_NAME_BYTES} a file system takes; give a shorter name"
+            );
+        }
     }
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,

@@ -6,6 +6,7 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use solidtex_mesh::Mesh;
+use solidtex_mesh::atomic_file::Prepared;
 use solidtex_stl::{ReadOptions, StlFormat, read_stl_bytes_with, read_stl_with};
 
 /// A mesh file format, as read or to be written.
@@ -218,21 +219,22 @@ pub fn output_format(output: &Path, ascii: bool) -> Result<MeshFormat> {
     }
 }
 
-/// Writes `mesh` to `path` in `format`, atomically (both writers go through a temporary file).
-pub fn write_mesh(path: &Path, mesh: &Mesh, format: MeshFormat) -> Result<()> {
-    match format {
-        MeshFormat::Binary => solidtex_stl::write_stl(path, mesh, StlFormat::Binary)?,
-        MeshFormat::Ascii => solidtex_stl::write_stl(path, mesh, StlFormat::Ascii)?,
+/// Writes `mesh` in `format` completely into a temporary beside `path`, which changes only when
+/// the returned handle is committed (`solidtex_mesh::atomic_file`), so that it is replaced
+/// together with the outputs that go with it, or not at all.
+pub fn prepare_mesh(path: &Path, mesh: &Mesh, format: MeshFormat) -> Result<Prepared> {
+    Ok(match format {
+        MeshFormat::Binary => solidtex_stl::prepare_stl(path, mesh, StlFormat::Binary)?,
+        MeshFormat::Ascii => solidtex_stl::prepare_stl(path, mesh, StlFormat::Ascii)?,
         MeshFormat::ThreeMf => {
             if path.is_dir() {
                 bail!("cannot write {}: it is a directory", path.display());
             }
             // The writer orders the triangles for deflate itself (a pure permutation: the file
             // holds exactly the mesh that was checked).
-            solidtex_3mf::write_3mf(path, mesh)?
+            solidtex_3mf::prepare_3mf_with(path, mesh, &solidtex_3mf::WriteOptions::default())?
         }
-    }
-    Ok(())
+    })
 }
 
 #[cfg(test)]

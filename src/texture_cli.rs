@@ -26,9 +26,11 @@ smallest feature or over half the part; --force textures anyway), and writes OUT
 save it and use `solidtex run` to go further.
 
 Every face is textured except those on the print bed: bores, mating faces and threads get the
-relief too (the pulley's 5 mm bore with 0.5 mm dots narrows to about 4 mm). To keep them
-plain, save the pipeline with --print-pipeline and add a `mask` to its texture stage (box,
-facing, half_space, z_range; docs/textures.md, section Masks).
+relief too (the pulley's 5 mm bore with 0.5 mm dots narrows to about 4 mm). --keep-holes MM
+keeps every bore, slot, groove or thread narrower than MM plain (--keep-holes 6 for that bore;
+the texture stage's `mask.gap_below`). For other regions, save the pipeline with
+--print-pipeline and add a `mask` to its texture stage (box, facing, half_space, z_range;
+docs/textures.md, section Masks).
 
 Patterns, what --size and --height mean for each, and their defaults (mm):
   scales   size = sphere radius (3),     height (0.6)
@@ -48,7 +50,8 @@ sls 0.1 / 0.3 laser spot, polyjet 0.016 / 0.042 voxel, sla 0.05 / 0.14 laser spo
 
 Examples:
   $ solidtex texture part.stl -o part_scales.3mf --pattern scales --size 3 --height 0.6
-  $ solidtex texture part.stl -o part.stl --pattern dots --size 4 --height 0.5 --process polyjet
+  $ solidtex texture part.stl -o part_dots.stl --pattern dots --size 4 --height 0.5 --process polyjet
+  $ solidtex texture pulley.stl -o pulley_dots.stl --pattern dots --size 2 --height 0.5 --keep-holes 6
   $ solidtex texture part.3mf -o marble.3mf --pattern marble -p yaw=30 --preview marble.png
   $ solidtex texture part.stl -o out.stl --pattern-json '{\"kind\": \"cells\", \"cell_size\": 5,
         \"depth\": 0.5}'
@@ -119,6 +122,11 @@ pub struct TextureArgs {
     /// becomes a warning and the texture stage gets `"force": true`.
     #[arg(long)]
     pub force: bool,
+    /// Keep bores, slots, grooves and threads narrower than MM untextured, so they keep their
+    /// size (the texture stage's `mask.gap_below`): surfaces facing another part of the surface
+    /// across less than MM of air stay plain.
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub keep_holes: Option<f64>,
     /// Print the pipeline JSON that would run (accepted by `solidtex run`) and exit.
     #[arg(long)]
     pub print_pipeline: bool,
@@ -226,12 +234,16 @@ impl TextureArgs {
         if let Some(t) = self.tolerance {
             check("--tolerance", t, 100.0)?;
         }
+        if let Some(g) = self.keep_holes {
+            check("--keep-holes", g, 1000.0)?;
+        }
         Ok(AutoParams {
             process: profile,
             edge_length: self.edge_length,
             tolerance: self.tolerance,
             repair: !self.no_repair,
             force: self.force,
+            gap_below: self.keep_holes,
         })
     }
 }

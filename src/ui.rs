@@ -3,11 +3,17 @@
 
 use std::io::Write;
 
-/// Prints a result line (or block) to stdout.
-pub fn out(text: &str) {
+/// Prints a result line (or block) to stdout. A failed write (a full disk, `> /dev/full`, an I/O
+/// error) is an error: a script must not take a truncated or missing result for an answer. A
+/// closed pipe (`solidtex info x.stl | head`) is not: the reader has what it wanted.
+pub fn out(text: &str) -> anyhow::Result<()> {
     let mut stdout = std::io::stdout().lock();
-    // A closed pipe (`solidtex info x.stl | head`) is not an error worth a panic.
-    let _ = writeln!(stdout, "{text}");
+    match writeln!(stdout, "{text}").and_then(|()| stdout.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(anyhow::Error::new(e).context("cannot write the result to standard output"))
+        }
+        _ => Ok(()),
+    }
 }
 
 /// Prints `error: …` to stderr.

@@ -25,7 +25,7 @@ pub fn run(args: &CheckArgs) -> anyhow::Result<Outcome> {
                     "print_ready": false,
                     "reasons": [format!("{e:#}")],
                     "error": format!("{e:#}"),
-                }))?);
+                }))?)?;
             }
             return Err(e);
         }
@@ -36,19 +36,19 @@ pub fn run(args: &CheckArgs) -> anyhow::Result<Outcome> {
         ui::out(&serde_json::to_string_pretty(&CheckJson {
             file: args.file.display().to_string(),
             report: &report,
-        })?);
+        })?)?;
     } else if report.print_ready {
         ui::out(&format!(
             "{file}: print-ready ({} triangles)",
             report.triangles
-        ));
+        ))?;
     } else {
         let mut text = format!("{file}: NOT print-ready");
         for reason in &report.reasons {
             text.push_str("\n  - ");
             text.push_str(reason);
         }
-        ui::out(&text);
+        ui::out(&text)?;
     }
     Ok(if report.print_ready {
         Outcome::Success

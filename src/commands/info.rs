@@ -83,9 +83,9 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<Outcome> {
             .collect(),
     };
     if args.json {
-        ui::out(&serde_json::to_string_pretty(&info)?);
+        ui::out(&serde_json::to_string_pretty(&info)?)?;
     } else {
-        ui::out(&text(&info));
+        ui::out(&text(&info))?;
         for w in &info.warnings {
             ui::warning(w);
         }

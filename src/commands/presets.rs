@@ -15,7 +15,7 @@ pub fn run(args: &PresetsArgs) -> anyhow::Result<Outcome> {
                 presets::names()
             );
         };
-        ui::out(text.trim_end());
+        ui::out(text.trim_end())?;
         return Ok(Outcome::Success);
     }
     let width = presets::PRESETS
@@ -32,7 +32,7 @@ pub fn run(args: &PresetsArgs) -> anyhow::Result<Outcome> {
                     .map(str::to_owned)
             })
             .unwrap_or_default();
-        ui::out(&format!("{name:<width$}  {description}"));
+        ui::out(&format!("{name:<width$}  {description}"))?;
     }
     Ok(Outcome::Success)
 }

@@ -6,8 +6,9 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 use solidtex_mesh::Mesh;
+use solidtex_mesh::atomic_file::Prepared;
 use solidtex_mesh::bvh::TriangleBvh;
-use solidtex_preview::{ColorMode, Image, PreviewParams, render, write_png};
+use solidtex_preview::{ColorMode, Image, PreviewParams, prepare_png, render, write_png};
 
 use super::Outcome;
 use crate::cli::PreviewCmdArgs;
@@ -88,15 +89,15 @@ pub fn run(args: &PreviewCmdArgs) -> Result<Outcome> {
     Ok(Outcome::Success)
 }
 
-/// Renders `mesh` for a `--preview` file; the caller writes it once the mesh is written.
+/// Renders `mesh` for a `--preview` file, before any output is written.
 pub fn render_result(mesh: &Mesh, params: &PreviewParams) -> Result<Image> {
     render(mesh, params, None).context("cannot render the preview")
 }
 
-/// Writes a rendered `--preview` picture.
-pub fn write_result(path: &Path, image: &Image) -> Result<()> {
-    write_png(path, image)?;
-    Ok(())
+/// Writes a rendered `--preview` picture into a temporary beside `path`, to be committed with
+/// the mesh it shows.
+pub fn prepare_result(path: &Path, image: &Image) -> Result<Prepared> {
+    Ok(prepare_png(path, image)?)
 }
 
 /// Signed distance (mm) of every vertex of `mesh` from the surface of `base`: positive on the

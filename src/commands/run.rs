@@ -10,6 +10,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use serde::Serialize;
 use solidtex_pipeline::stages::texture::scale_checks;
+use solidtex_pipeline::unrepaired::{Unrepaired, unrepaired_input};
 use solidtex_pipeline::{
     MeshEstimate, MeshSummary, Pipeline, Plan, RunReport, StageEstimate, apply_override, parse_json,
 };
@@ -17,13 +18,13 @@ use solidtex_pipeline::{
 use std::io::Write;
 
 use solidtex_mesh::Mesh;
-use solidtex_mesh::atomic_file::write_atomically;
+use solidtex_mesh::atomic_file::{Prepared, commit_all, prepare_atomically};
 
 use super::{Outcome, preview};
 use crate::cli::RunArgs;
 use crate::config::{RunConfig, Verbosity};
 use crate::memory::{self, Memory};
-use crate::mesh_io::{display_name, read_mesh, write_mesh};
+use crate::mesh_io::{display_name, prepare_mesh, read_mesh};
 use crate::progress::CliObserver;
 use crate::ui;
 
@@ -52,6 +53,18 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
         }
     }
     let mesh = read_mesh(&config.input)?;
+    match unrepaired_input(&plan, &mesh) {
+        Some(Unrepaired::Refuse(m)) => {
+            anyhow::bail!(
+                "refusing pipeline {label} on {}: {m}; nothing run, nothing written",
+                display_name(&config.input)
+            )
+        }
+        Some(Unrepaired::Warn(m)) if config.verbosity != Verbosity::Quiet => {
+            ui::warning(&format!("pipeline {label}: {m}"));
+        }
+        _ => {}
+    }
     let input = MeshEstimate::of_mesh(&mesh);
     let estimates = plan
         .check_budget(&input, &config.budget)
@@ -73,9 +86,10 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
     execute(&config, &plan, mesh)
 }
 
-/// Runs a checked plan on the input mesh and writes the output (then the preview and the
-/// report). Nothing is written unless every stage succeeded; the preview is rendered before the
-/// output is written, so a rendering problem leaves no file behind.
+/// Runs a checked plan on the input mesh and writes the output, the preview and the report.
+/// Nothing is written unless every stage succeeded, and no file is replaced unless all of them
+/// were written completely (the preview is rendered first, then each is written into a
+/// temporary, then they are renamed into place).
 pub fn execute(config: &RunConfig, plan: &Plan, mesh: Mesh) -> Result<Outcome> {
     let label = config.pipeline.label();
     let mut observer = CliObserver::new(config.verbosity);
@@ -86,33 +100,11 @@ pub fn execute(config: &RunConfig, plan: &Plan, mesh: Mesh) -> Result<Outcome> {
                 Some(p) => Some((&p.path, preview::render_result(&mesh, &p.params)?)),
                 None => None,
             };
-            write_mesh(&config.output, &mesh, config.format)?;
-            if let Some((path, image)) = &picture
-                && let Err(e) = preview::write_result(path, image)
-            {
-                // The output and its preview go together: no output without the picture asked for.
-                let _ = std::fs::remove_file(&config.output);
-                return Err(e.context(format!(
-                    "nothing written to {} either",
-                    config.output.display()
-                )));
-            }
             name_files(&mut report, config);
-            if let Some(path) = &config.report
-                && let Err(e) = write_report(path, config, &report, warnings, None)
-            {
-                // As with the preview: a script that sees the failure must not find a mesh
-                // without the report it asked for (a previous file of that name is gone too:
-                // the new mesh had replaced it).
-                let _ = std::fs::remove_file(&config.output);
-                if let Some((picture, _)) = &picture {
-                    let _ = std::fs::remove_file(picture);
-                }
-                return Err(e.context(format!(
-                    "the output {} was removed again",
-                    config.output.display()
-                )));
-            }
+            let mut outputs = prepare_outputs(config, &mesh, picture.as_ref(), &report, warnings)?;
+            // The mesh last: once it is replaced, so are the picture and report that go with it.
+            outputs.rotate_left(1);
+            commit_all(outputs)?;
             // `run` stays silent off a terminal (scripts); `texture` talks to a person.
             let announce = config.verbosity == Verbosity::Verbose
                 || (config.choices.is_some() && config.verbosity == Verbosity::Normal);
@@ -158,6 +150,49 @@ pub fn execute(config: &RunConfig, plan: &Plan, mesh: Mesh) -> Result<Outcome> {
             }
         }
     }
+}
+
+/// Writes the output mesh, the preview and the report completely into temporaries beside
+/// them, replacing nothing yet (audit14 B6: a failed picture or report used to delete the
+/// user's previous mesh, which the new one had replaced already). On a failure the ones
+/// prepared are deleted and the error says that no file was changed. A FIFO or device output
+/// is written into at once, so the report (the one most likely `/dev/stdout`) comes last.
+fn prepare_outputs(
+    config: &RunConfig,
+    mesh: &Mesh,
+    picture: Option<&(&std::path::PathBuf, solidtex_preview::Image)>,
+    report: &RunReport,
+    warnings: Vec<String>,
+) -> Result<Vec<Prepared>> {
+    let mut prepared = Vec::new();
+    let prepare_all = || -> Result<()> {
+        prepared.push(prepare_mesh(&config.output, mesh, config.format)?);
+        if let Some((path, image)) = picture {
+            prepared.push(preview::prepare_result(path, image)?);
+        }
+        if let Some(path) = &config.report {
+            prepared.push(prepare_report(path, config, report, warnings, None)?);
+        }
+        Ok(())
+    };
+    let Err(e) = prepare_all() else {
+        return Ok(prepared);
+    };
+    let fed: Vec<String> = prepared
+        .iter()
+        .filter(|p| p.written_into())
+        .map(|p| p.path().display().to_string())
+        .collect();
+    drop(prepared);
+    let unchanged = if fed.is_empty() {
+        "no file was changed".to_owned()
+    } else {
+        format!(
+            "no file was replaced ({}, not a regular file, received its data already)",
+            fed.join(", ")
+        )
+    };
+    Err(anyhow::anyhow!("{e:#}; {unchanged}"))
 }
 
 /// Once the input is known, before any work: refuses a plan that needs more memory than the
@@ -268,6 +303,19 @@ fn write_report(
     warnings: Vec<String>,
     error: Option<String>,
 ) -> Result<()> {
+    prepare_report(path, config, report, warnings, error)?
+        .commit()
+        .with_context(|| format!("cannot write the report {}", path.display()))
+}
+
+/// The report written completely beside `path`, to be committed.
+fn prepare_report(
+    path: &Path,
+    config: &RunConfig,
+    report: &RunReport,
+    warnings: Vec<String>,
+    error: Option<String>,
+) -> Result<Prepared> {
     let json = ReportJson {
         pipeline: config.pipeline.label(),
         choices: config.choices.as_ref(),
@@ -281,7 +329,7 @@ fn write_report(
     let fail = |e: std::io::Error| {
         anyhow::Error::new(e).context(format!("cannot write the report {}", path.display()))
     };
-    write_atomically(path, ".json.tmp", fail, |w| {
+    prepare_atomically(path, ".json.tmp", fail, |w| {
         w.write_all(text.as_bytes()).map_err(fail)
     })
 }

@@ -7,6 +7,6 @@ use crate::cli::SchemaArgs;
 use crate::ui;
 
 pub fn run(_args: &SchemaArgs) -> anyhow::Result<Outcome> {
-    ui::out(&serde_json::to_string_pretty(&Pipeline::json_schema())?);
+    ui::out(&serde_json::to_string_pretty(&Pipeline::json_schema())?)?;
     Ok(Outcome::Success)
 }

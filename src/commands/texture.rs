@@ -58,7 +58,7 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         if verbosity != Verbosity::Quiet {
             print_choice(&choice);
         }
-        ui::out(text.trim_end());
+        ui::out(text.trim_end())?;
         return Ok(Outcome::Success);
     }
     let Some(output) = args.output.clone() else {

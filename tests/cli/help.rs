@@ -66,3 +66,36 @@ fn example_commands_are_not_wrapped() {
         }
     }
 }
+
+/// No example in any command's help writes over a file it reads: the value of `-o` / `--output`
+/// appears nowhere else on its line (the input, a pipeline or a report).
+#[test]
+fn no_help_example_writes_over_its_input() {
+    let mut checked = 0;
+    for cmd in [
+        "info", "check", "run", "texture", "preview", "schema", "presets",
+    ] {
+        let out = solidtex(&[cmd, "--help"]);
+        out.assert_ok();
+        for line in out.stdout.lines() {
+            let line = line.trim_start().trim_start_matches("$ ");
+            if !line.starts_with("solidtex ") {
+                continue;
+            }
+            let words: Vec<&str> = line.split_whitespace().collect();
+            for (i, w) in words.iter().enumerate() {
+                if (*w == "-o" || *w == "--output") && i + 1 < words.len() {
+                    let target = words[i + 1];
+                    let clash = words
+                        .iter()
+                        .enumerate()
+                        .any(|(j, other)| j != i + 1 && *other == target);
+                    assert!(!clash, "{cmd} --help: {line:?} writes over {target}");
+                    checked += 1;
+                }
+            }
+        }
+    }
+    // The texture, run and preview examples write files.
+    assert!(checked >= 5, "only {checked} examples with -o found");
+}

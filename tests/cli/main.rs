@@ -12,6 +12,7 @@ mod preview;
 mod ranges;
 mod regression;
 mod scale_checks;
+mod side_outputs;
 mod streams_paths;
 mod study;
 mod support;

@@ -317,3 +317,51 @@ fn the_final_mesh_is_checked_before_it_is_written_unless_the_pipeline_opts_out()
     assert_eq!(written.triangles.len(), input.triangles.len());
     assert!((written.positions[0].x - input.positions[0].x - 1.0).abs() < 1e-6);
 }
+
+/// A pipeline without `repair` on an open input is refused before any stage when a check
+/// would fail after the work (a remesh here), with the open edge count and the fix; without a
+/// check it is warned about; pipelines of checks or placements still run to the check, which
+/// reports the defect (exit 1); with a repair it runs.
+#[test]
+fn an_open_input_without_repair_is_refused_before_any_stage() {
+    let open = "fixtures/defects/bad_open.stl";
+    let (out, _dir, output, report) = run_inline(
+        r#"{"stages": [{"stage": "remesh", "edge_length": 2}, {"stage": "check"}]}"#,
+        open,
+        &["-v"],
+    );
+    out.assert_fails(
+        2,
+        &[
+            "4 open edges",
+            "no `repair` stage",
+            "add {\"stage\": \"repair\"}",
+        ],
+    );
+    assert!(!out.stderr.contains("[1/"), "a stage ran:\n{}", out.stderr);
+    assert!(!output.exists() && !report.exists());
+    let (out, _dir, _, _) = run_inline(
+        r#"{"final_check": false, "stages": [{"stage": "decimate", "tolerance": 0.01}]}"#,
+        open,
+        &["--dry-run"],
+    );
+    out.assert_ok();
+    assert!(
+        out.stderr.contains("will not be print-ready"),
+        "{}",
+        out.stderr
+    );
+    for json in [
+        r#"{"stages": [{"stage": "check"}]}"#,
+        r#"{"stages": [{"stage": "translate", "offset": [1, 0, 0]}]}"#,
+    ] {
+        let (out, _dir, _, _) = run_inline(json, open, &[]);
+        assert_eq!(out.code, 1, "{json}: {}", out.stderr);
+    }
+    let (out, _dir, _, _) = run_inline(
+        r#"{"stages": [{"stage": "repair"}, {"stage": "remesh", "edge_length": 2}, {"stage": "check"}]}"#,
+        open,
+        &[],
+    );
+    out.assert_ok();
+}

@@ -169,3 +169,104 @@ fn an_stl_without_triangles_is_refused_by_every_command() {
     }
     assert_only(dir.path(), &["zero.stl", "zero_ascii.stl"]);
 }
+
+/// A result that cannot be written to standard output (`> /dev/full`: no space left) is an
+/// error: exit 2 and a message on stderr, for every command that prints a result; a closed
+/// pipe stays quiet (the reader has what it wanted).
+#[cfg(target_os = "linux")]
+#[test]
+fn a_failed_write_to_standard_output_is_an_error() {
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
+        return; // no /dev/full in this sandbox
+    };
+    let cases: [&[&str]; 4] = [
+        &["check", CUBE, "--json"],
+        &["check", CUBE],
+        &["info", CUBE, "--json"],
+        &["schema"],
+    ];
+    for args in cases {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_solidtex"))
+            .args(args)
+            .current_dir(root())
+            .stdout(full.try_clone().unwrap())
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains("cannot write the result to standard output")
+                && stderr.contains("No space left on device"),
+            "{args:?}: {stderr}"
+        );
+    }
+    // A reader that has gone: no error (`solidtex schema | head -1`).
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_solidtex"))
+        .arg("schema")
+        .current_dir(root())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// An output, report or preview name longer than a file system takes (255 bytes) is refused
+/// before the input is read, in a dry run too, and nothing is created; 255 bytes are written.
+#[test]
+fn an_over_long_file_name_is_refused_before_any_work() {
+    let dir = tempdir();
+    let d = dir.path().display();
+    let long = format!("{d}/{}.stl", "a".repeat(252)); // 256 bytes
+    let output = format!("{d}/out.stl");
+    let long_report = format!("{d}/{}.json", "r".repeat(251));
+    let long_png = format!("{d}/{}.png", "p".repeat(252));
+    let cases: [(Vec<&str>, &str); 4] = [
+        (vec!["-o", &long], "output"),
+        (vec!["-o", &long, "--dry-run"], "output"),
+        (vec!["-o", &output, "--report", &long_report], "report"),
+        (
+            vec!["-o", &output, "--preview", &long_png, "--dry-run"],
+            "preview",
+        ),
+    ];
+    for (extra, what) in cases {
+        // The empty STL would fail at reading: the refusal must come first.
+        let mut args = vec!["run", "check_only", "fixtures/bad/empty.stl"];
+        args.extend(&extra);
+        let out = solidtex(&args);
+        out.assert_fails(
+            2,
+            &[
+                &format!("cannot write the {what}"),
+                "file name is 256 bytes long, more than the 255",
+            ],
+        );
+        assert!(!out.stderr.contains("empty"), "{}", out.stderr);
+        assert_only(dir.path(), &[]);
+    }
+    let texture = solidtex(&[
+        "texture",
+        CUBE,
+        "-o",
+        &long,
+        "--pattern",
+        "scales",
+        "--size",
+        "5",
+    ]);
+    texture.assert_fails(2, &["file name is 256 bytes long"]);
+    assert_only(dir.path(), &[]);
+    // 255 bytes: written.
+    let name = format!("{}.stl", "b".repeat(251));
+    let fits = format!("{d}/{name}");
+    solidtex(&["run", "check_only", CUBE, "-o", &fits, "-q"]).assert_ok();
+    assert_only(dir.path(), &[&name]);
+}

@@ -355,3 +355,31 @@ fn no_repair_on_a_broken_input_is_refused_before_any_stage() {
     ]);
     out.assert_ok();
 }
+
+/// `--keep-holes MM` becomes the texture stage's `mask.gap_below` (the bed mask stays on by
+/// default), shows in `--help`, and a value out of range is refused naming the flag.
+#[test]
+fn keep_holes_sets_the_texture_masks_gap_below() {
+    let mut args = vec!["--print-pipeline", "--keep-holes", "6"];
+    args.extend(SCALES);
+    let r = texture(&args);
+    r.assert_ok();
+    let doc = r.json();
+    assert_eq!(doc["stages"][2]["stage"], "texture");
+    assert_eq!(
+        doc["stages"][2]["mask"],
+        serde_json::json!({"gap_below": 6.0})
+    );
+    let mut plain = vec!["--print-pipeline"];
+    plain.extend(SCALES);
+    assert!(texture(&plain).json()["stages"][2].get("mask").is_none());
+    for bad in ["0", "-2", "5000", "nan"] {
+        let mut args = vec!["--print-pipeline", "--keep-holes", bad];
+        args.extend(SCALES);
+        texture(&args).assert_fails(2, &["--keep-holes must be in (0, 1000] mm"]);
+    }
+    let help = solidtex(&["texture", "--help"]);
+    help.assert_ok();
+    assert!(help.stdout.contains("--keep-holes <MM>"), "{}", help.stdout);
+    assert!(help.stdout.contains("mask.gap_below"), "{}", help.stdout);
+}

@@ -20,10 +20,14 @@
 //!   device holds a file system, so writing a report over its first bytes would destroy data
 //!   and is never what was meant.
 //!
+//! Outputs that go together (a mesh, its preview, its report) are written in two phases, so a
+//! failure of one replaces none (audit14 B6): [`prepare_atomically`] writes and syncs each into
+//! its temporary, and [`commit_all`] renames them only once all were prepared.
+//!
 //! Temporaries being written are registered (with the target they will become) until they are
-//! renamed or deleted, so that a signal handler can delete them before the process ends:
-//! [`abandon_unfinished_writes`]. A signal's default action ends the process without running
-//! destructors, which is where [`tempfile`] deletes them.
+//! renamed or deleted (a prepared one until its commit), so that a signal handler can delete
+//! them before the process ends: [`abandon_unfinished_writes`]. A signal's default action ends
+//! the process without running destructors, which is where [`tempfile`] deletes them.
 
 use std::fs::{self, File, OpenOptions, Permissions};
 use std::io::{self, BufWriter, Write};
@@ -47,11 +51,36 @@ pub fn write_atomically<E>(
     io_error: impl Fn(io::Error) -> E,
     write: impl FnOnce(&mut BufWriter<&File>) -> Result<(), E>,
 ) -> Result<(), E> {
+    prepare_atomically(path, suffix, &io_error, write)?
+        .commit()
+        .map_err(io_error)
+}
+
+/// The first phase of [`write_atomically`], for outputs that go together (a mesh, its preview
+/// and its report: audit14 B6): the complete data is written, flushed and synced into a
+/// temporary file beside the target, and the target is not touched until
+/// [`Prepared::commit`] (or [`commit_all`]). Dropping the handle instead deletes the temporary.
+/// The sync is done here, not at the commit, because it can fail too (a full disk on a file
+/// system that allocates late, an I/O error): every failure but the rename itself comes before
+/// anything is replaced. A FIFO or character device target is written into here, at once (it
+/// cannot be taken back: [`Prepared::written_into`]); other kinds are refused here.
+pub fn prepare_atomically<E>(
+    path: &Path,
+    suffix: &str,
+    io_error: impl Fn(io::Error) -> E,
+    write: impl FnOnce(&mut BufWriter<&File>) -> Result<(), E>,
+) -> Result<Prepared, E> {
     let target = follow_links(path).map_err(&io_error)?;
+    let done = |state| Prepared {
+        path: path.to_owned(),
+        state,
+    };
     if let Ok(existing) = fs::symlink_metadata(&target) {
         match Kind::of(&existing.file_type()) {
             Kind::Regular => {}
-            Kind::WriteInto => return write_into(&target, io_error, write),
+            Kind::WriteInto => {
+                return write_into(&target, io_error, write).map(|()| done(State::WrittenInto));
+            }
             Kind::Refused(what) => {
                 let it = if target == path {
                     "it".to_owned()
@@ -81,8 +110,105 @@ pub fn write_atomically<E>(
     let permissions = final_permissions(&target, tmp.file()).map_err(&io_error)?;
     tmp.file().set_permissions(permissions).map_err(&io_error)?;
     tmp.file().sync_all().map_err(&io_error)?;
-    tmp.persist(&target).map_err(io_error)?;
+    Ok(done(State::Pending { tmp, target }))
+}
+
+/// An output written completely but not yet in place; see [`prepare_atomically`]. Its
+/// temporary stays registered for [`abandon_unfinished_writes`] until it is renamed or dropped.
+#[derive(Debug)]
+#[must_use = "dropping a prepared write deletes it: commit it"]
+pub struct Prepared {
+    /// The name the caller gave, for messages.
+    path: PathBuf,
+    state: State,
+}
+
+#[derive(Debug)]
+enum State {
+    /// A complete temporary, renamed over `target` (the links followed) by the commit.
+    Pending { tmp: InFlight, target: PathBuf },
+    /// A FIFO or character device, written into already: nothing to commit or delete.
+    WrittenInto,
+}
+
+impl Prepared {
+    /// The output's name as the caller gave it.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Whether the output was a FIFO or a character device, written into at once: unlike a
+    /// file, it has received its data whether or not the write is committed.
+    pub fn written_into(&self) -> bool {
+        matches!(self.state, State::WrittenInto)
+    }
+
+    /// Renames the temporary over the target. On failure the temporary is deleted and the
+    /// target is as before.
+    pub fn commit(self) -> io::Result<()> {
+        match self.state {
+            State::Pending { tmp, target } => tmp.persist(&target),
+            State::WrittenInto => Ok(()),
+        }
+    }
+}
+
+/// Commits prepared writes in the order given, stopping at the first failure (the rest are
+/// dropped: their temporaries deleted, their targets untouched). Only a rename can fail here,
+/// which is rare (the temporary is in the target's directory); the error then says which
+/// outputs were replaced already.
+pub fn commit_all(prepared: Vec<Prepared>) -> Result<(), CommitError> {
+    let mut replaced = Vec::new();
+    let mut rest = prepared.into_iter();
+    while let Some(p) = rest.next() {
+        let path = p.path.clone();
+        let was_written_into = p.written_into();
+        if let Err(error) = p.commit() {
+            return Err(CommitError {
+                replaced,
+                failed: path,
+                error,
+                unchanged: rest.map(|p| p.path.clone()).collect(),
+            });
+        }
+        if !was_written_into {
+            replaced.push(path);
+        }
+    }
     Ok(())
+}
+
+/// A rename of [`commit_all`] failed.
+#[derive(Debug, thiserror::Error)]
+#[error("{}", commit_message(self))]
+pub struct CommitError {
+    /// Outputs replaced (renamed into place) before the failure.
+    pub replaced: Vec<PathBuf>,
+    /// The output whose rename failed: unchanged.
+    pub failed: PathBuf,
+    /// Why.
+    pub error: io::Error,
+    /// Outputs after it, not committed: unchanged.
+    pub unchanged: Vec<PathBuf>,
+}
+
+fn commit_message(e: &CommitError) -> String {
+    let names = |list: &mut dyn Iterator<Item = &PathBuf>| {
+        list.map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let unchanged = names(&mut std::iter::once(&e.failed).chain(&e.unchanged));
+    let replaced = if e.replaced.is_empty() {
+        "no file was replaced".to_owned()
+    } else {
+        format!("already replaced: {}", names(&mut e.replaced.iter()))
+    };
+    format!(
+        "cannot put {} in place: {}; unchanged: {unchanged}; {replaced}",
+        e.failed.display(),
+        e.error
+    )
 }
 
 /// Deletes every temporary file that a write has not finished, and returns the outputs they
@@ -113,6 +239,7 @@ fn registry() -> MutexGuard<'static, Vec<(PathBuf, PathBuf)>> {
 
 /// A registered temporary file. Created, renamed and deleted with the registry locked, so a
 /// signal handler that locks it sees every temporary that exists, and none that was renamed.
+#[derive(Debug)]
 struct InFlight {
     tmp: Option<NamedTempFile>,
 }
@@ -289,6 +416,93 @@ mod tests {
         assert!(r.is_err());
         assert!(!registered(&path));
         assert_eq!(fs::read(&path).unwrap(), b"data");
+    }
+
+    /// Names in `dir` other than `keep`: temporaries left behind.
+    fn others(dir: &Path, keep: &[&str]) -> Vec<String> {
+        fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| !keep.contains(&n.as_str()))
+            .collect()
+    }
+
+    /// audit14 B6: outputs that go together are all replaced or none. The second one fails
+    /// while the first is prepared: dropping the first leaves both targets as they were.
+    #[test]
+    fn a_failed_second_write_leaves_both_targets_unchanged() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a.bin"), dir.path().join("b.bin"));
+        fs::write(&a, b"old a").unwrap();
+        fs::write(&b, b"old b").unwrap();
+        let first = prepare_atomically(&a, ".tmp", |e| e, |w| w.write_all(b"new a")).unwrap();
+        // Complete and registered, but not in place yet.
+        assert!(registered(&a));
+        assert_eq!(fs::read(&a).unwrap(), b"old a");
+        assert_eq!(others(dir.path(), &["a.bin", "b.bin"]).len(), 1);
+        let second: io::Result<Prepared> = prepare_atomically(
+            &b,
+            ".tmp",
+            |e| e,
+            |w| {
+                w.write_all(b"half of b")?;
+                Err(io::Error::other("no space"))
+            },
+        );
+        assert_eq!(second.unwrap_err().to_string(), "no space");
+        drop(first);
+        assert!(!registered(&a) && !registered(&b));
+        assert_eq!(fs::read(&a).unwrap(), b"old a");
+        assert_eq!(fs::read(&b).unwrap(), b"old b");
+        assert!(others(dir.path(), &["a.bin", "b.bin"]).is_empty());
+        // Both prepared: both replaced by the commit.
+        let both = vec![
+            prepare_atomically(&a, ".tmp", |e| e, |w| w.write_all(b"new a")).unwrap(),
+            prepare_atomically(&b, ".tmp", |e| e, |w| w.write_all(b"new b")).unwrap(),
+        ];
+        assert_eq!(fs::read(&b).unwrap(), b"old b");
+        commit_all(both).unwrap();
+        assert_eq!(fs::read(&a).unwrap(), b"new a");
+        assert_eq!(fs::read(&b).unwrap(), b"new b");
+        assert!(others(dir.path(), &["a.bin", "b.bin"]).is_empty());
+    }
+
+    /// A rename that fails after another succeeded: the error says which output was replaced
+    /// and which were not, and no temporary is left.
+    #[test]
+    fn a_failed_rename_names_what_was_replaced() {
+        let dir = tempfile::tempdir().unwrap();
+        let [a, b, c] = ["a.bin", "b.bin", "c.bin"].map(|n| dir.path().join(n));
+        for p in [&a, &b, &c] {
+            fs::write(p, b"old").unwrap();
+        }
+        let prepared: Vec<Prepared> = [&a, &b, &c]
+            .into_iter()
+            .map(|p| prepare_atomically(p, ".tmp", |e| e, |w| w.write_all(b"new")).unwrap())
+            .collect();
+        // b becomes a directory after its preparation: renaming a file over it fails.
+        fs::remove_file(&b).unwrap();
+        fs::create_dir(&b).unwrap();
+        let e = commit_all(prepared).unwrap_err();
+        assert_eq!(e.replaced, vec![a.clone()]);
+        assert_eq!(e.failed, b);
+        assert_eq!(e.unchanged, vec![c.clone()]);
+        let text = e.to_string();
+        assert!(
+            text.starts_with(&format!("cannot put {} in place: ", b.display()))
+                && text.ends_with(&format!(
+                    "; unchanged: {}, {}; already replaced: {}",
+                    b.display(),
+                    c.display(),
+                    a.display()
+                )),
+            "{text}"
+        );
+        assert_eq!(fs::read(&a).unwrap(), b"new");
+        assert!(b.is_dir());
+        assert_eq!(fs::read(&c).unwrap(), b"old");
+        assert!(others(dir.path(), &["a.bin", "b.bin", "c.bin"]).is_empty());
+        assert!(![&a, &b, &c].iter().any(|p| registered(p)));
     }
 
     /// audit13 A9: the link is kept and its target (in another directory) replaced, with the

@@ -41,6 +41,7 @@ pub mod run;
 pub mod stage;
 pub mod stages;
 pub mod summary;
+pub mod unrepaired;
 
 pub use error::{MAX_RUNNABLE_TRIANGLES, PipelineError};
 pub use estimate::{DEFAULT_MAX_TRIANGLES, MeshEstimate};

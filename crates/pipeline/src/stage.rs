@@ -75,12 +75,48 @@ impl StageOutput {
 }
 
 /// Serialises a report struct into a flat metric map (a non-object report becomes `{"value": …}`).
+/// Numbers that are exactly `f32` values are written as the `f32`'s shortest decimal (see
+/// [`tidy_f32`]).
 pub fn metrics_of(report: &impl Serialize) -> Map<String, Value> {
-    match serde_json::to_value(report) {
-        Ok(Value::Object(map)) => map,
-        Ok(Value::Null) => Map::new(),
-        Ok(other) => Map::from_iter([("value".to_owned(), other)]),
-        Err(e) => Map::from_iter([("report_error".to_owned(), Value::String(e.to_string()))]),
+    let mut value = match serde_json::to_value(report) {
+        Ok(v) => v,
+        Err(e) => {
+            return Map::from_iter([("report_error".to_owned(), Value::String(e.to_string()))]);
+        }
+    };
+    tidy_f32(&mut value);
+    match value {
+        Value::Object(map) => map,
+        Value::Null => Map::new(),
+        other => Map::from_iter([("value".to_owned(), other)]),
+    }
+}
+
+/// Replaces every number in `value` that is exactly an `f32` (a parameter or result the
+/// libraries keep in `f32` and report as `f64`, `0.019999999552965164` for a tolerance of
+/// 0.02) by the `f32`'s shortest decimal (`0.02`): the digits past it are the cast's noise,
+/// not precision the value ever had. The change is below half an `f32` ulp; numbers computed
+/// in `f64` are practically never exact `f32`s and keep all their digits, and integers stay.
+pub fn tidy_f32(value: &mut Value) {
+    match value {
+        Value::Number(n) if n.is_f64() => {
+            let Some(x) = n.as_f64() else { return };
+            let narrow = x as f32;
+            if !x.is_finite() || f64::from(narrow) != x {
+                return;
+            }
+            if let Some(short) = narrow
+                .to_string()
+                .parse::<f64>()
+                .ok()
+                .and_then(serde_json::Number::from_f64)
+            {
+                *n = short;
+            }
+        }
+        Value::Array(items) => items.iter_mut().for_each(tidy_f32),
+        Value::Object(map) => map.values_mut().for_each(tidy_f32),
+        _ => {}
     }
 }
 
@@ -98,4 +134,47 @@ pub enum StageError {
     /// The stage's algorithm could not process this mesh.
     #[error("{0}")]
     Failed(Box<dyn std::error::Error + Send + Sync>),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Serialize)]
+    struct Report {
+        tolerance: f64,
+        nested: Inner,
+        list: Vec<f64>,
+        count: u64,
+        computed: f64,
+    }
+
+    #[derive(Serialize)]
+    struct Inner {
+        min_wall: f64,
+        label: &'static str,
+    }
+
+    /// f32 values cast to f64 come out as the f32's shortest decimal, at any depth; an f64
+    /// computation, integers and strings keep theirs.
+    #[test]
+    fn metrics_write_f32_values_with_their_own_digits() {
+        let m = metrics_of(&Report {
+            tolerance: f64::from(0.02f32),
+            nested: Inner {
+                min_wall: f64::from(0.8f32),
+                label: "0.800000011920929",
+            },
+            list: vec![f64::from(0.03f32), 0.5, f64::from(-125.0f32)],
+            count: 3,
+            computed: 1.0 / 3.0,
+        });
+        let text = serde_json::to_string(&m).unwrap();
+        assert_eq!(
+            text,
+            r#"{"computed":0.3333333333333333,"count":3,"list":[0.03,0.5,-125.0],"nested":{"label":"0.800000011920929","min_wall":0.8},"tolerance":0.02}"#
+        );
+        // The tidied value reads back to the same f32.
+        assert_eq!(m["tolerance"].as_f64().unwrap() as f32, 0.02f32);
+    }
 }

@@ -1,6 +1,6 @@
 //! The rendered image and its PNG encoding.
 
-use solidtex_mesh::atomic_file::write_atomically;
+use solidtex_mesh::atomic_file::{Prepared, prepare_atomically};
 use std::io::Write;
 use std::path::Path;
 
@@ -44,11 +44,23 @@ impl Image {
 /// Writes `image` as a PNG file, atomically: it is encoded into a temporary file next to `path`
 /// which is then renamed over `path`, so a failed write never leaves a truncated image.
 pub fn write_png(path: &Path, image: &Image) -> Result<(), PreviewError> {
+    prepare_png(path, image)?
+        .commit()
+        .map_err(|error| PreviewError::Io {
+            path: path.to_owned(),
+            error,
+        })
+}
+
+/// The first phase of [`write_png`], for a picture written together with other outputs: the
+/// complete PNG is written and synced beside `path`, which changes only at the commit
+/// ([`solidtex_mesh::atomic_file::commit_all`]); dropping the handle deletes the temporary.
+pub fn prepare_png(path: &Path, image: &Image) -> Result<Prepared, PreviewError> {
     let io_err = |error: std::io::Error| PreviewError::Io {
         path: path.to_owned(),
         error,
     };
-    write_atomically(path, ".png.tmp", io_err, |out| {
+    prepare_atomically(path, ".png.tmp", io_err, |out| {
         image.encode_png(out).map_err(|error| PreviewError::Encode {
             path: path.to_owned(),
             error,

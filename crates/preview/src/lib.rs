@@ -29,7 +29,7 @@ use rayon::prelude::*;
 use solidtex_mesh::Mesh;
 use solidtex_mesh::params::{InvalidParam, Validate};
 
-pub use image::{Image, write_png};
+pub use image::{Image, prepare_png, write_png};
 pub use params::{BackFaces, ColorMode, MAX_SAMPLES, PreviewParams, View, parse_size};
 
 use camera::Basis;

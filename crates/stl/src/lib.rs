@@ -74,7 +74,7 @@ pub use read::{
     ReadOptions, ReadReport, read_stl, read_stl_bytes, read_stl_bytes_with, read_stl_with,
 };
 pub use weld::{WeldMethod, weld, weld_by_sort, weld_with};
-pub use write::{write_stl, write_stl_to};
+pub use write::{prepare_stl, write_stl, write_stl_to};
 
 /// The two STL encodings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use rayon::prelude::*;
 use solidtex_mesh::Mesh;
-use solidtex_mesh::atomic_file::write_atomically;
+use solidtex_mesh::atomic_file::{Prepared, prepare_atomically};
 
 use crate::error::StlError;
 use crate::{StlFormat, ascii, binary};
@@ -18,6 +18,18 @@ const BATCH_TRIANGLES: usize = 64 * 1024;
 /// file is removed and an existing `path` is untouched. A new file gets mode 0644 (Unix); a
 /// replaced file keeps its permissions.
 pub fn write_stl(path: &Path, mesh: &Mesh, format: StlFormat) -> Result<(), StlError> {
+    prepare_stl(path, mesh, format)?
+        .commit()
+        .map_err(|source| StlError::Write {
+            file: path.display().to_string(),
+            source,
+        })
+}
+
+/// The first phase of [`write_stl`], for a mesh written together with other outputs: the
+/// complete file is written and synced beside `path`, which changes only at the commit
+/// ([`solidtex_mesh::atomic_file::commit_all`]); dropping the handle deletes the temporary.
+pub fn prepare_stl(path: &Path, mesh: &Mesh, format: StlFormat) -> Result<Prepared, StlError> {
     let file = path.display().to_string();
     check_mesh(mesh, format, &file)?;
     if path.is_dir() {
@@ -27,7 +39,7 @@ pub fn write_stl(path: &Path, mesh: &Mesh, format: StlFormat) -> Result<(), StlE
         file: file.clone(),
         source,
     };
-    write_atomically(path, ".stl.tmp", werr, |w| {
+    prepare_atomically(path, ".stl.tmp", werr, |w| {
         encode(w, mesh, format).map_err(werr)
     })
 }

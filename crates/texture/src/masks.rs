@@ -20,8 +20,16 @@ use solidtex_setup::{TriangleBlocks, vertex_normals};
 
 /// Faces within this many degrees of straight down count as bed faces.
 pub const BED_ANGLE_DEG: f64 = 5.0;
-/// Bed faces lie within this distance (mm) above the part's lowest z.
-pub const BED_TOLERANCE: f64 = 1e-3;
+/// Default [`MaskParams::bed_tolerance`] (mm). A 250 mm bed face exported 0.01° off level
+/// rises 0.044 mm across the part, and anything this close to the bed lies inside the first
+/// layer of every process (0.1 mm or more), so it prints flat anyway.
+pub const BED_TOLERANCE: f64 = 0.05;
+/// Largest accepted [`MaskParams::bed_tolerance`] (mm): beyond a millimetre the faces are not a
+/// bed but a part of the shape.
+pub const MAX_BED_TOLERANCE: f64 = 1.0;
+/// [`bed_coverage`] below this share of the part's downward-facing area is worth a warning: the
+/// bed mask found little or nothing to keep flat (a tilted part, a rounded or domed base).
+pub const SMALL_BED_SHARE: f64 = 0.2;
 
 /// An axis-aligned box region.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -54,10 +62,16 @@ pub struct HalfSpace {
 #[serde(deny_unknown_fields)]
 pub struct MaskParams {
     /// Keep the bed face flat: the down-facing faces (within 5°) at the part's lowest z (within
-    /// 1e-3 mm) are masked, and no vertex is moved below that z (displaced vertices are clamped
-    /// to it). Default true; `false` turns both off.
+    /// `bed_tolerance`) are masked, and no vertex is moved below that z (displaced vertices are
+    /// clamped to it). Default true; `false` turns both off.
     #[serde(default = "default_true")]
     pub bed: bool,
+    /// How far above the part's lowest z (mm) a down-facing face may reach and still count as
+    /// bed face: a bed exported slightly off level or a base that is not quite flat stays
+    /// untextured. Default 0.05, at most 1.
+    #[serde(default = "default_bed_tolerance")]
+    #[schemars(range(min = 0, max = 1))]
+    pub bed_tolerance: f64,
     /// Cone axis (any non-zero length): vertices whose normal lies within `within_deg` of it are
     /// masked. Default: none.
     #[serde(default)]
@@ -98,11 +112,15 @@ fn default_true() -> bool {
 fn default_within() -> f64 {
     30.0
 }
+fn default_bed_tolerance() -> f64 {
+    BED_TOLERANCE
+}
 
 impl Default for MaskParams {
     fn default() -> Self {
         MaskParams {
             bed: true,
+            bed_tolerance: BED_TOLERANCE,
             facing: None,
             within_deg: default_within(),
             region_box: None,
@@ -132,6 +150,13 @@ impl Validate for MaskParams {
             check_direction("facing", f)?;
         }
         check_range("within_deg", self.within_deg, 0.0, 180.0, "degrees")?;
+        check_range(
+            "bed_tolerance",
+            self.bed_tolerance,
+            0.0,
+            MAX_BED_TOLERANCE,
+            "mm",
+        )?;
         if let Some(b) = self.region_box {
             for a in 0..3 {
                 check_range(&format!("box.min[{a}]"), b.min[a], -1e6, 1e6, "mm")?;
@@ -277,7 +302,7 @@ pub(crate) fn marks(
         (0..n).map(|_| AtomicBool::new(false)).collect()
     };
     let (bed_z, bed_faces) = if params.bed {
-        mark_bed(mesh, &flags, blocks)
+        mark_bed(mesh, &flags, blocks, params.bed_tolerance)
     } else {
         (None, 0)
     };
@@ -321,20 +346,31 @@ pub(crate) fn weights(
 ///
 /// Both come from the triangle blocks: the bed z is the lowest of their boxes, and only the
 /// blocks whose box reaches down to the bed tolerance are read, face by face.
-fn mark_bed(mesh: &Mesh, masked: &[AtomicBool], blocks: &TriangleBlocks) -> (Option<f32>, usize) {
+fn mark_bed(
+    mesh: &Mesh,
+    masked: &[AtomicBool],
+    blocks: &TriangleBlocks,
+    tolerance: f64,
+) -> (Option<f32>, usize) {
     let Some(zmin) = blocks.min_z().filter(|z| z.is_finite()) else {
         return (None, 0);
     };
-    let beds = mark_bed_faces(mesh, zmin, blocks, masked);
+    let beds = mark_bed_faces(mesh, zmin, tolerance, blocks, masked);
     (Some(zmin), beds)
 }
 
-/// Marks the corners of the bed faces for bed height `zmin` (every corner within the bed
-/// tolerance above `zmin` and the normal within [`BED_ANGLE_DEG`] of straight down) and returns
-/// how many there are.
-fn mark_bed_faces(mesh: &Mesh, zmin: f32, blocks: &TriangleBlocks, masked: &[AtomicBool]) -> usize {
+/// Marks the corners of the bed faces for bed height `zmin` (every corner within `tolerance`
+/// above `zmin` and the normal within [`BED_ANGLE_DEG`] of straight down) and returns how many
+/// there are.
+fn mark_bed_faces(
+    mesh: &Mesh,
+    zmin: f32,
+    tolerance: f64,
+    blocks: &TriangleBlocks,
+    masked: &[AtomicBool],
+) -> usize {
     let cos = BED_ANGLE_DEG.to_radians().cos();
-    let limit = zmin as f64 + BED_TOLERANCE;
+    let limit = zmin as f64 + tolerance;
     let boxes = blocks.boxes();
     let triangles = mesh.triangles.len();
     assert_eq!(boxes.len(), triangles.div_ceil(TriangleBlocks::SIZE));
@@ -361,6 +397,113 @@ fn mark_bed_faces(mesh: &Mesh, zmin: f32, blocks: &TriangleBlocks, masked: &[Ato
             beds
         })
         .sum()
+}
+
+/// How much of the part the bed mask keeps flat: see [`bed_coverage`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BedCoverage {
+    /// The bed plane: the lowest z of any triangle corner (mm).
+    pub bed_z: f64,
+    /// Bed faces found (the faces the bed mask masks).
+    pub bed_faces: usize,
+    /// Their total area (mm²).
+    pub bed_area: f64,
+    /// The part's footprint: the area of all downward-facing faces projected onto the bed
+    /// (mm²; overhangs count too, so for a part standing on its base it is at least the base).
+    pub footprint: f64,
+}
+
+impl BedCoverage {
+    /// The bed faces' share of the footprint (1 for a part on its flat base; 0 without bed faces).
+    pub fn share(&self) -> f64 {
+        if self.footprint > 0.0 {
+            self.bed_area / self.footprint
+        } else {
+            0.0
+        }
+    }
+
+    /// A warning when the bed faces cover less than [`SMALL_BED_SHARE`] of the footprint (or
+    /// there are none): most of the bottom will be textured, which `tolerance` (the mask's
+    /// `bed_tolerance`) may be too small for.
+    pub fn warning(&self, tolerance: f64) -> Option<String> {
+        if self.footprint <= 0.0 || self.share() >= SMALL_BED_SHARE {
+            return None;
+        }
+        let found = if self.bed_faces == 0 {
+            "no bed face found".to_owned()
+        } else {
+            format!(
+                "the bed faces ({} mm², {} faces) cover only {:.0} % of the part's {} mm² footprint",
+                area(self.bed_area),
+                self.bed_faces,
+                100.0 * self.share(),
+                area(self.footprint)
+            )
+        };
+        Some(format!(
+            "bed mask: {found}: faces facing down within {BED_ANGLE_DEG}° and within {} mm of \
+             the lowest z ({} mm) stay flat, the rest of the bottom is textured; if the part \
+             should stand on a flat base, it may be tilted or its base not flat: raise \
+             `mask.bed_tolerance` (at most {MAX_BED_TOLERANCE} mm) or level the part",
+            crate::scale::mm(tolerance),
+            crate::scale::mm(self.bed_z),
+        ))
+    }
+}
+
+/// An area in mm² for messages: one decimal, or three significant digits below 1 mm².
+fn area(a: f64) -> String {
+    if a >= 1.0 || a == 0.0 {
+        format!("{a:.1}")
+    } else {
+        format!("{a:.3}")
+    }
+}
+
+/// The bed faces the mask of `params` finds on `mesh` (the same faces, by the same test, as the
+/// texture stage masks) and the part's footprint; `None` with the bed mask off or without
+/// triangles.
+pub fn bed_coverage(mesh: &Mesh, params: &MaskParams) -> Option<BedCoverage> {
+    if !params.bed || mesh.triangles.is_empty() {
+        return None;
+    }
+    let corners = |t: &[u32; 3]| t.map(|v| mesh.positions[v as usize].as_dvec3());
+    let zmin = mesh
+        .triangles
+        .par_iter()
+        .map(|t| corners(t).iter().fold(f64::INFINITY, |z, p| z.min(p.z)))
+        .reduce(|| f64::INFINITY, f64::min);
+    if !zmin.is_finite() {
+        return None;
+    }
+    // The bed z as the mask sees it: the lowest corner in f32, then the tolerance in f64.
+    let limit = (zmin as f32) as f64 + params.bed_tolerance;
+    let cos = BED_ANGLE_DEG.to_radians().cos();
+    let (bed_faces, bed_area, footprint) = mesh
+        .triangles
+        .par_iter()
+        .map(|t| {
+            let [a, b, c] = corners(t);
+            let n = (b - a).cross(c - a);
+            let down = if n.z < 0.0 { -0.5 * n.z } else { 0.0 };
+            let bed = a.z <= limit && b.z <= limit && c.z <= limit && faces_down(n, cos);
+            if bed {
+                (1, 0.5 * n.length(), down)
+            } else {
+                (0, 0.0, down)
+            }
+        })
+        .reduce(
+            || (0usize, 0.0, 0.0),
+            |x, y| (x.0 + y.0, x.1 + y.1, x.2 + y.2),
+        );
+    Some(BedCoverage {
+        bed_z: zmin,
+        bed_faces,
+        bed_area,
+        footprint,
+    })
 }
 
 /// Whether the area normal `n` lies within the angle of cosine `cos > 0` of straight down:

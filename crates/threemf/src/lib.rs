@@ -33,7 +33,8 @@ pub use error::{ErrorKind, InvalidMesh, ThreeMfError};
 pub use read::{read_3mf, read_3mf_from};
 pub use solidtex_mesh::Mesh;
 pub use write::{
-    WriteOptions, WriteOrder, write_3mf, write_3mf_to, write_3mf_to_with, write_3mf_with,
+    WriteOptions, WriteOrder, prepare_3mf_with, write_3mf, write_3mf_to, write_3mf_to_with,
+    write_3mf_with,
 };
 
 /// Most triangles [`read_3mf`] builds, counted over every instance of every component before

@@ -12,7 +12,7 @@
 //! longest leading digits with the previous triangle's. The file holds exactly the mesh's
 //! triangles, corner positions and orientations, only numbered and listed differently.
 
-use solidtex_mesh::atomic_file::write_atomically;
+use solidtex_mesh::atomic_file::{Prepared, prepare_atomically};
 use std::io::{Seek, Write};
 use std::path::Path;
 use std::sync::mpsc;
@@ -94,9 +94,22 @@ pub fn write_3mf(path: &Path, mesh: &Mesh) -> Result<(), ThreeMfError> {
 
 /// [`write_3mf`] with options.
 pub fn write_3mf_with(path: &Path, mesh: &Mesh, opts: &WriteOptions) -> Result<(), ThreeMfError> {
+    prepare_3mf_with(path, mesh, opts)?
+        .commit()
+        .map_err(|e| ThreeMfError::new(path, ErrorKind::Write(e)))
+}
+
+/// The first phase of [`write_3mf_with`], for a mesh written together with other outputs: the
+/// complete package is written and synced beside `path`, which changes only at the commit
+/// ([`solidtex_mesh::atomic_file::commit_all`]); dropping the handle deletes the temporary.
+pub fn prepare_3mf_with(
+    path: &Path,
+    mesh: &Mesh,
+    opts: &WriteOptions,
+) -> Result<Prepared, ThreeMfError> {
     let err = |kind: ErrorKind| ThreeMfError::new(path, kind);
     check(mesh, opts).map_err(err)?;
-    write_atomically(
+    prepare_atomically(
         path,
         ".3mf.tmp",
         |e| err(ErrorKind::Write(e)),

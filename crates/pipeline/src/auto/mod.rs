@@ -52,6 +52,9 @@ pub struct AutoParams {
     pub repair: bool,
     /// Texture even what the scale checks refuse (the texture stage's `force`). Default false.
     pub force: bool,
+    /// Keep bores, slots and grooves narrower than this (mm) untextured: the texture stage's
+    /// `mask.gap_below`. Default none.
+    pub gap_below: Option<f64>,
 }
 
 impl AutoParams {
@@ -63,6 +66,7 @@ impl AutoParams {
             tolerance: None,
             repair: true,
             force: false,
+            gap_below: None,
         }
     }
 }
@@ -122,6 +126,9 @@ pub fn texture_pipeline(
         }
         None => choose_tolerance(relief, process),
     };
+    if let Some(g) = params.gap_below {
+        check_length("gap_below", g, 1000.0)?;
+    }
     let mut warnings = process.warnings(smallest, relief);
     // Only a given tolerance can be this large (the automatic one is 2 % of the relief): 50 for
     // 0.05 decimates the texture away and still passes every check.
@@ -157,6 +164,9 @@ pub fn texture_pipeline(
     let mut texture = json!({"stage": "texture", "pattern": pattern});
     if params.force {
         texture["force"] = json!(true);
+    }
+    if let Some(g) = params.gap_below {
+        texture["mask"] = json!({"gap_below": g});
     }
     stages.push(texture);
     stages.push(json!({"stage": "decimate", "tolerance": tolerance}));

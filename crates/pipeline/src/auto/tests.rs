@@ -222,3 +222,33 @@ fn a_given_tolerance_above_half_the_relief_is_warned() {
     let (_, c) = texture_pipeline(&dots, &params).unwrap();
     assert!(c.warnings.is_empty(), "{:?}", c.warnings);
 }
+
+/// `gap_below` becomes the texture stage's mask (which the stage parses and validates), and a
+/// bad value is refused at its own name.
+#[test]
+fn gap_below_becomes_the_texture_stage_mask() {
+    let dots = json!({"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5});
+    let p = AutoParams {
+        gap_below: Some(6.0),
+        ..fff()
+    };
+    let (doc, _) = texture_pipeline(&dots, &p).unwrap();
+    assert_eq!(doc["stages"][2]["stage"], "texture");
+    assert_eq!(doc["stages"][2]["mask"], json!({"gap_below": 6.0}));
+    let pipeline = crate::Pipeline::from_value(doc).unwrap();
+    let crate::model::Stage::Texture(t) = &pipeline.stages[2] else {
+        panic!("stage 2 is not the texture");
+    };
+    assert_eq!(t.mask.gap_below, Some(6.0));
+    assert!(t.mask.bed, "the bed mask stays on");
+    let (plain, _) = texture_pipeline(&dots, &fff()).unwrap();
+    assert!(plain["stages"][2].get("mask").is_none());
+    for bad in [0.0, -1.0, 2000.0, f64::NAN] {
+        let p = AutoParams {
+            gap_below: Some(bad),
+            ..fff()
+        };
+        let e = texture_pipeline(&dots, &p).unwrap_err();
+        assert_eq!(e.path(), Some("gap_below"), "{bad}: {e}");
+    }
+}

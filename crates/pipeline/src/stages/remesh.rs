@@ -7,10 +7,15 @@ use crate::stage::{StageError, StageOp, StageOutput, StageRole};
 
 pub use solidtex_remesh::RemeshParams;
 
-/// Working memory of the remesher per output triangle. Calibrated: remesh + check of the 20 mm
-/// cube at 0.1 mm (530 k triangles) peaked at 222 MB resident (release build), ≈ 420 B per
-/// triangle in all, of which 36 B are the two meshes.
-const REMESH_BYTES_PER_TRIANGLE: f64 = 350.0;
+/// Working memory of the remesher per output triangle. Calibrated on curved parts, which cost
+/// most (more vertices move per pass and the untangling of self-intersections keeps its own
+/// tables): `solidtex run` of a lone remesh (release build, `/usr/bin/time -v`, maximum
+/// resident size) peaked at 635 MB for `curved_honeycomb_vase.stl` at 0.4 mm (780 k triangles
+/// made, 805 k estimated) and at 518 MB for `utah_teapot.stl` at 0.035 mm (695 k made, 733 k
+/// estimated): 771 and 689 B per estimated triangle beyond the two meshes, where the earlier
+/// 350 B (from the flat 20 mm cube at 0.1 mm: 222 MB for 530 k triangles) put both 1.9–2.1×
+/// low. A plane-faced part now gets about twice its need: the safe side of a memory refusal.
+const REMESH_BYTES_PER_TRIANGLE: f64 = 800.0;
 
 impl StageOp for RemeshParams {
     fn role(&self) -> StageRole {
@@ -34,8 +39,15 @@ impl StageOp for RemeshParams {
         let (out, report) = solidtex_remesh::remesh(&mesh, self, progress)
             .map_err(|e| StageError::Failed(e.into()))?;
         let mut output = StageOutput::new(out, &report);
-        if let Some(w) = deviation_warning(report.max_deviation, self.edge_length as f64) {
-            output.metrics.insert("warnings".into(), vec![w].into());
+        // The remesh's own warnings (pairs its untangle pass could not remove) and this
+        // wrapper's word on the deviation, together.
+        let mut warnings = report.warnings.clone();
+        warnings.extend(deviation_warning(
+            report.max_deviation,
+            self.edge_length as f64,
+        ));
+        if !warnings.is_empty() {
+            output.metrics.insert("warnings".into(), warnings.into());
         }
         Ok(output)
     }
@@ -75,6 +87,35 @@ mod tests {
             w.contains("0.133 mm") && w.contains("0.67 of the edge length 0.200 mm"),
             "{w}"
         );
+    }
+
+    /// The estimates of the two measured curved remeshes (see [`REMESH_BYTES_PER_TRIANGLE`]:
+    /// input triangles and area as `solidtex info` gives them, peak resident size from
+    /// `/usr/bin/time -v`) cover the measured peak, by at most 1.2×.
+    #[test]
+    fn the_peak_estimate_covers_the_measured_curved_remeshes() {
+        // (input triangles, area mm², edge length mm, measured peak bytes)
+        let measured = [
+            (8220.0, 55_761.206, 0.4, 620_432.0 * 1024.0),
+            (9438.0, 388.606, 0.035, 505_708.0 * 1024.0),
+        ];
+        for (triangles, area_mm2, l, peak) in measured {
+            let before = MeshEstimate {
+                triangles,
+                area_mm2,
+                bbox_min: [0.0; 3],
+                bbox_max: [100.0; 3],
+                edge_length: 1.0,
+                peak_bytes: 0.0,
+            };
+            let est = RemeshParams::new(l).estimate(&before).peak_bytes;
+            assert!(
+                est >= peak && est <= 1.2 * peak,
+                "L {l}: estimate {:.0} MB, measured {:.0} MB",
+                est / 1e6,
+                peak / 1e6
+            );
+        }
     }
 
     /// Through the stage: a box's faces are followed exactly (no warning); a sphere of radius

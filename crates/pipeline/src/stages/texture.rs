@@ -28,8 +28,13 @@ impl StageOp for TextureParams {
     }
 
     fn run(&self, mesh: Mesh, progress: &dyn Progress) -> Result<StageOutput, StageError> {
-        let (out, report) = solidtex_texture::texture_owned(mesh, self, progress)
+        // Measured before the work, on the mesh the mask sees (one pass over the triangles).
+        let bed = solidtex_texture::masks::bed_coverage(&mesh, &self.mask);
+        let (out, mut report) = solidtex_texture::texture_owned(mesh, self, progress)
             .map_err(|e| StageError::Failed(e.into()))?;
+        if let Some(w) = bed.and_then(|b| b.warning(self.mask.bed_tolerance)) {
+            report.warnings.push(w);
+        }
         Ok(StageOutput::new(out, &report))
     }
 }

@@ -142,3 +142,101 @@ fn gap_below_must_be_positive() {
         assert!(err.contains("gap_below"), "{bad}: {err}");
     }
 }
+
+/// A 100 mm box whose bottom is 0.01° off level (a CAD export's rounding: it rises 0.017 mm
+/// across the part).
+fn tilted_box() -> solidtex_mesh::Mesh {
+    let mut m = primitives::box_mesh(Vec3::new(0.0, 0.0, 0.0), Vec3::new(100.0, 100.0, 10.0), 20);
+    let (s, c) = 0.01f64.to_radians().sin_cos();
+    for p in &mut m.positions {
+        let (y, z) = (p.y as f64, p.z as f64);
+        *p = Vec3::new(p.x, (c * y - s * z) as f32, (s * y + c * z) as f32);
+    }
+    m
+}
+
+/// The bed tolerance keeps the whole of a slightly tilted bottom flat (the 1e-3 mm of before
+/// kept only its lowest strip), and a tolerance below the tilt does not.
+#[test]
+fn a_bed_slightly_off_level_stays_flat() {
+    let part = tilted_box();
+    let bottom: Vec<bool> = {
+        // The bottom face's vertices: those of the unrotated box at z = 0.
+        let flat = primitives::box_mesh(Vec3::ZERO, Vec3::new(100.0, 100.0, 10.0), 20);
+        flat.positions.iter().map(|p| p.z == 0.0).collect()
+    };
+    // `force`: the 5 mm faces are coarse for the noise; the mask does not care.
+    let (out, rep) = run(&part, &params(PATTERNS[5].1, r#""force": true"#));
+    assert_eq!(rep.bed_faces, 2 * 20 * 20);
+    for ((a, b), &on_bed) in part.positions.iter().zip(&out.positions).zip(&bottom) {
+        if on_bed {
+            assert_eq!(a, b, "bed vertex moved");
+        }
+    }
+    let (_, tight) = run(
+        &part,
+        &params(
+            PATTERNS[5].1,
+            r#""force": true, "mask": {"bed_tolerance": 0.001}"#,
+        ),
+    );
+    assert!(tight.bed_faces < 2 * 20 * 2, "{}", tight.bed_faces);
+}
+
+#[test]
+fn bed_tolerance_is_range_checked() {
+    for bad in ["-0.1", "1.5", "1e9"] {
+        let json = format!(
+            r#"{{"pattern": {}, "mask": {{"bed_tolerance": {bad}}}}}"#,
+            PATTERNS[0].1
+        );
+        let p: solidtex_texture::TextureParams = serde_json::from_str(&json).unwrap();
+        let err = solidtex_mesh::params::Validate::validate(&p)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("bed_tolerance"), "{bad}: {err}");
+    }
+}
+
+/// The coverage counts the faces the stage masks; a part on its flat base covers its
+/// footprint (no warning), a sphere or a part tilted by 10° has no bed face (a warning naming
+/// the tolerance).
+#[test]
+fn bed_coverage_warns_when_the_bed_is_small_or_missing() {
+    use solidtex_texture::masks::{MaskParams, bed_coverage};
+    let mask = MaskParams::default();
+    let part = tilted_box();
+    let (_, rep) = run(&part, &params(PATTERNS[5].1, r#""force": true"#));
+    let cov = bed_coverage(&part, &mask).unwrap();
+    assert_eq!(cov.bed_faces, rep.bed_faces);
+    // Bottom 100 × 100 mm (cos 0.01° ≈ 1); the footprint adds the side faces' slivers.
+    assert!((cov.bed_area - 1e4).abs() < 0.1, "{cov:?}");
+    assert!(cov.share() > 0.99 && cov.share() <= 1.0, "{cov:?}");
+    assert_eq!(cov.warning(mask.bed_tolerance), None);
+
+    let sphere = primitives::uv_sphere(Vec3::ZERO, 10.0, 48, 24);
+    let cov = bed_coverage(&sphere, &mask).unwrap();
+    // π r² within the polygon's shortfall.
+    assert!(
+        (cov.footprint - std::f64::consts::PI * 100.0).abs() < 5.0,
+        "{cov:?}"
+    );
+    assert!(cov.bed_area < 0.05 * cov.footprint, "{cov:?}");
+    let w = cov.warning(0.05).expect("a warning for a sphere");
+    assert!(w.contains("bed_tolerance") && w.contains("0.050 mm"), "{w}");
+
+    let mut tipped = primitives::box_mesh(Vec3::ZERO, Vec3::splat(10.0), 4);
+    let (s, c) = 10f32.to_radians().sin_cos();
+    for p in &mut tipped.positions {
+        *p = Vec3::new(p.x, c * p.y - s * p.z, s * p.y + c * p.z);
+    }
+    let cov = bed_coverage(&tipped, &mask).unwrap();
+    assert_eq!(cov.bed_faces, 0);
+    let w = cov.warning(0.05).unwrap();
+    assert!(w.starts_with("bed mask: no bed face found"), "{w}");
+    let off = MaskParams {
+        bed: false,
+        ..MaskParams::default()
+    };
+    assert_eq!(bed_coverage(&tipped, &off), None);
+}

@@ -1,0 +1,149 @@
+//! A pipeline without a `repair` stage on an input that is not closed: said before any work.
+//!
+//! Without repair nothing closes an open input (remesh, texture and decimate keep its holes),
+//! so a `check` stage would refuse it only after every stage before it ran, which on a large
+//! part is minutes of work for a known answer. Placement stages cost next to nothing: a
+//! pipeline of them still runs to its check, which reports the defects (exit 1, the report). With a check ahead the plan is refused; without
+//! one it runs (the user asked for no check) with a warning that the output is not print-ready.
+
+use solidtex_mesh::Mesh;
+use solidtex_mesh::topology::{Topology, analyze};
+
+use crate::plan::Plan;
+use crate::stage::StageRole;
+
+/// What [`unrepaired_input`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Unrepaired {
+    /// A check stage would fail after the work before it: refuse before any work.
+    Refuse(String),
+    /// No check stage: the output will not be print-ready; run with this warning.
+    Warn(String),
+}
+
+impl Unrepaired {
+    /// The message.
+    pub fn message(&self) -> &str {
+        match self {
+            Unrepaired::Refuse(m) | Unrepaired::Warn(m) => m,
+        }
+    }
+}
+
+/// The defects of `t` that only the repair stage fixes and every check refuses: open edges,
+/// non-manifold edges and vertices, inconsistent orientation.
+pub fn topology_defects(t: &Topology) -> Vec<String> {
+    let mut defects = Vec::new();
+    if t.open_edges > 0 {
+        defects.push(format!("{} open edges", t.open_edges));
+    }
+    if t.non_manifold_edges > 0 || t.non_manifold_vertices > 0 {
+        defects.push(format!(
+            "{} non-manifold edges and {} non-manifold vertices",
+            t.non_manifold_edges, t.non_manifold_vertices
+        ));
+    }
+    if t.inconsistent_edges > 0 {
+        defects.push(format!(
+            "{} inconsistently oriented edges",
+            t.inconsistent_edges
+        ));
+    }
+    defects
+}
+
+/// For a plan with no `repair` stage before its first `check` (or none at all) and some work
+/// (remesh, texture, decimate) before it: whether `mesh` has a defect only repair fixes, and
+/// what to do about it. `None` when there is a repair stage, no work to waste (a pipeline of
+/// checks or placements reports the defects at its check) or nothing to fix. The topology pass runs only in that case.
+pub fn unrepaired_input(plan: &Plan, mesh: &Mesh) -> Option<Unrepaired> {
+    let stages = &plan.pipeline().stages;
+    let first_check = stages
+        .iter()
+        .position(|s| s.op().role() == StageRole::Check);
+    let before = &stages[..first_check.unwrap_or(stages.len())];
+    let repaired = before.iter().any(|s| s.op().role() == StageRole::Repair);
+    let work = before.iter().any(|s| {
+        matches!(
+            s.op().role(),
+            StageRole::Remesh | StageRole::Texture | StageRole::Decimate
+        )
+    });
+    if repaired || !work {
+        return None;
+    }
+    let defects = topology_defects(&analyze(mesh));
+    if defects.is_empty() {
+        return None;
+    }
+    let fix = "add {\"stage\": \"repair\"} at the start of the pipeline";
+    let found = format!(
+        "the input is not closed ({}) and the pipeline has no `repair` stage",
+        defects.join(", ")
+    );
+    Some(match first_check {
+        Some(i) => Unrepaired::Refuse(format!(
+            "{found}: its `check` (stages[{i}]) would refuse the result after the {i} stage(s) \
+             before it ran; {fix}"
+        )),
+        None => Unrepaired::Warn(format!(
+            "{found}: the output will not be print-ready (no stage closes it); {fix}"
+        )),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Pipeline;
+    use solidtex_mesh::Vec3;
+    use solidtex_mesh::primitives::box_mesh;
+
+    fn plan(json: &str) -> Plan {
+        Plan::new(Pipeline::from_json_str(json).unwrap()).unwrap()
+    }
+
+    /// A box with its last two triangles (one square of the grid) removed: 4 open edges.
+    fn open_box() -> Mesh {
+        let mut m = box_mesh(Vec3::ZERO, Vec3::splat(10.0), 2);
+        m.triangles.truncate(m.triangles.len() - 2);
+        m
+    }
+
+    #[test]
+    fn an_open_input_without_repair_is_refused_before_a_check_and_warned_without_one() {
+        let open = open_box();
+        assert_eq!(analyze(&open).open_edges, 4, "the fixture");
+        let r = unrepaired_input(
+            &plan(r#"{"stages": [{"stage": "remesh", "edge_length": 2}, {"stage": "check"}]}"#),
+            &open,
+        );
+        let Some(Unrepaired::Refuse(m)) = &r else {
+            panic!("{r:?}")
+        };
+        assert!(m.contains("(4 open edges)"), "{m}");
+        assert!(m.contains("stages[1]") && m.contains("\"repair\""), "{m}");
+        let r = unrepaired_input(
+            &plan(
+                r#"{"final_check": false, "stages": [{"stage": "decimate", "tolerance": 0.01}]}"#,
+            ),
+            &open,
+        );
+        assert!(
+            matches!(&r, Some(Unrepaired::Warn(m)) if m.contains("not be print-ready")),
+            "{r:?}"
+        );
+        // A repair before the check, a pipeline of checks or placements only, or a closed
+        // input: nothing.
+        for json in [
+            r#"{"stages": [{"stage": "repair"}, {"stage": "remesh", "edge_length": 2}, {"stage": "check"}]}"#,
+            r#"{"stages": [{"stage": "check"}]}"#,
+            r#"{"stages": [{"stage": "place_on_bed"}, {"stage": "check"}]}"#,
+        ] {
+            assert_eq!(unrepaired_input(&plan(json), &open), None, "{json}");
+        }
+        let closed = box_mesh(Vec3::ZERO, Vec3::splat(10.0), 2);
+        let p = plan(r#"{"stages": [{"stage": "remesh", "edge_length": 2}, {"stage": "check"}]}"#);
+        assert_eq!(unrepaired_input(&p, &closed), None);
+    }
+}
