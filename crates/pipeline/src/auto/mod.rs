@@ -158,7 +158,12 @@ pub fn texture_pipeline(
 
     let mut stages = Vec::new();
     if params.repair {
-        stages.push(json!({"stage": "repair"}));
+        // Removing the input's own crossings may move the surface by up to the relief, which
+        // the texture moves it by anyway (audit14 B15: the teapot scaled 5×, as a print wants
+        // it, needs 0.28 mm, over the stage's fixed default of 0.2 mm, and the command has no
+        // flag for it). The default stays the floor for shallow patterns.
+        let deviation = REPAIR_DEVIATION.max(relief);
+        stages.push(json!({"stage": "repair", "max_self_intersection_deviation": deviation}));
     }
     stages.push(json!({"stage": "remesh", "edge_length": edge_length}));
     let mut texture = json!({"stage": "texture", "pattern": pattern});
@@ -224,6 +229,10 @@ fn flag_value(x: f64) -> String {
         s
     }
 }
+
+/// The repair stage's default `max_self_intersection_deviation` (mm), the least the one-command
+/// path allows it.
+const REPAIR_DEVIATION: f64 = 0.2;
 
 /// The pattern JSON → a validated [`Pattern`], errors at `pattern.<field>`.
 fn parse_pattern(pattern: &Value) -> Result<Pattern, PipelineError> {

@@ -252,3 +252,23 @@ fn gap_below_becomes_the_texture_stage_mask() {
         assert_eq!(e.path(), Some("gap_below"), "{bad}: {e}");
     }
 }
+
+/// audit14 B15: the repair may move the surface by up to the texture's relief, never by less
+/// than the stage's own default.
+#[test]
+fn the_repair_may_move_the_surface_by_the_relief() {
+    let allowed = |pattern: serde_json::Value| {
+        let (doc, _) = texture_pipeline(&pattern, &fff()).unwrap();
+        assert_eq!(doc["stages"][0]["stage"], "repair");
+        doc["stages"][0]["max_self_intersection_deviation"]
+            .as_f64()
+            .unwrap()
+    };
+    let dots = allowed(json!({"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5}));
+    assert_eq!(dots, 0.5);
+    let knurl = allowed(json!({"kind": "knurl", "pitch": 2, "depth": 0.1}));
+    assert_eq!(knurl, 0.2);
+    // The floor is the repair stage's own default.
+    let default = solidtex_repair::RepairParams::default().max_self_intersection_deviation;
+    assert_eq!(default, REPAIR_DEVIATION as f32);
+}
