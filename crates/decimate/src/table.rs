@@ -82,17 +82,23 @@ impl Table {
             pinned: Vec::new(),
             open,
         };
-        t.pinned = (0..nv)
+        t.pinned = t.pinned_vertices(nv, |v| outs.of(v).len());
+        t
+    }
+
+    /// Per vertex, whether its corners (`corners(v)` of them) do not all lie on the one fan the
+    /// walk from its `out` finds: pinned (several fans, a non-manifold vertex).
+    fn pinned_vertices(&self, nv: usize, corners: impl Fn(usize) -> usize + Sync) -> Vec<bool> {
+        (0..nv)
             .into_par_iter()
             .map_init(Vec::new, |fan, v| {
-                if t.out[v] == NONE {
+                if self.out[v] == NONE {
                     return false;
                 }
-                t.fan(v as u32, fan);
-                fan.len() != outs.of(v).len()
+                self.fan(v as u32, fan);
+                fan.len() != corners(v)
             })
-            .collect();
-        t
+            .collect()
     }
 
     /// The table [`Table::build`] gives for the triangles `range` of the closed mesh whose table
@@ -133,16 +139,7 @@ impl Table {
             pinned: Vec::new(),
             open,
         };
-        t.pinned = (0..nv)
-            .into_par_iter()
-            .map_init(Vec::new, |fan, v| {
-                if t.out[v] == NONE {
-                    return false;
-                }
-                t.fan(v as u32, fan);
-                fan.len() != count[v] as usize
-            })
-            .collect();
+        t.pinned = t.pinned_vertices(nv, |v| count[v] as usize);
         t
     }
 
