@@ -58,6 +58,18 @@ pub(crate) struct Untangled {
     pub first_left_at: Option<[f32; 3]>,
 }
 
+/// The table faces of the snapshot's triangles in `pairs`, ascending, each once.
+fn pair_faces(pairs: &[[u32; 2]], snap: &Snapshot) -> Vec<u32> {
+    let mut faces: Vec<u32> = pairs
+        .iter()
+        .flatten()
+        .map(|&j| snap.face[j as usize])
+        .collect();
+    faces.sort_unstable();
+    faces.dedup();
+    faces
+}
+
 /// A triangle may not get worse than this quality (or its old one) by an untangling move.
 const MIN_QUALITY: f64 = 1e-3;
 
@@ -142,13 +154,7 @@ pub(crate) fn untangle(t: &mut Table, s: &Surface, l: f64, max_rounds: usize) ->
         // Kept only if the global count goes down; otherwise the table is restored.
         let backup = (t.clone(), out);
         let mut split = 0;
-        let mut faces: Vec<u32> = pairs
-            .iter()
-            .flatten()
-            .map(|&j| snap.face[j as usize])
-            .collect();
-        faces.sort_unstable();
-        faces.dedup();
+        let faces = pair_faces(&pairs, &snap);
         for f in faces {
             if t.face_alive(f) && split_longest(t, s, f, l) {
                 split += 1;
@@ -180,13 +186,7 @@ pub(crate) fn untangle(t: &mut Table, s: &Surface, l: f64, max_rounds: usize) ->
         }
         // As the split rounds: kept only if the global count goes down.
         let backup = (t.clone(), out);
-        let mut faces: Vec<u32> = pairs
-            .iter()
-            .flatten()
-            .map(|&j| snap.face[j as usize])
-            .collect();
-        faces.sort_unstable();
-        faces.dedup();
+        let faces = pair_faces(&pairs, &snap);
         let hi2 = (4.0 / 3.0 * l).powi(2);
         let made =
             crate::untangle_topo::collapse_or_flip(t, &snap.bvh, &snap.face, &faces, hi2, 0.0);
