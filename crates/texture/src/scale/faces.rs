@@ -40,12 +40,23 @@ struct Plane {
 /// The warnings for the large planes of `mesh` on which `pattern` (validated) gets less than
 /// [`MIN_RELIEF_SHARE`] of its relief, over the vertices whose mask weight (`weight`) is not 0;
 /// `heights` are `f` at every vertex when the caller has them. Empty for the patterns the rule
-/// does not apply to.
+/// does not apply to. Judged from about [`MAX_SAMPLED`] of the triangles.
 pub fn low_relief_faces(
     mesh: &Mesh,
     pattern: &Pattern,
     weight: &dyn Fn(usize) -> f32,
     heights: Option<&[f32]>,
+) -> Vec<String> {
+    low_relief_faces_sampled(mesh, pattern, weight, heights, MAX_SAMPLED)
+}
+
+/// [`low_relief_faces`] from about `max_sampled` triangles.
+pub(crate) fn low_relief_faces_sampled(
+    mesh: &Mesh,
+    pattern: &Pattern,
+    weight: &dyn Fn(usize) -> f32,
+    heights: Option<&[f32]>,
+    max_sampled: usize,
 ) -> Vec<String> {
     let layer = match pattern {
         Pattern::Dots(p) => p.spacing,
@@ -53,7 +64,7 @@ pub fn low_relief_faces(
         _ => return Vec::new(),
     };
     let relief = pattern.relief();
-    let (planes, total) = large_planes(mesh);
+    let (planes, total) = large_planes(mesh, max_sampled);
     let field = pattern.height_field();
     let mut out = Vec::new();
     for plane in &planes {
@@ -171,9 +182,10 @@ fn key(mesh: &Mesh, tri: [u32; 3]) -> Option<([i64; 4], f64, DVec3, DVec3)> {
 /// Triangles looked at, at most (about): a warning needs shares of the area and a peak to
 /// valley, not every triangle. On the 2 M-triangle bench cube all of them (a serial hash map
 /// over 2 M keys, and `f` again at every vertex of the unguarded stage) cost 0.27–0.32 s CPU,
-/// 5× the whole unguarded stage (session 14); 2¹⁷ of them leave a 40 mm face of that cube
-/// about 0.27 mm between samples, where `scales` 1 mm falls 0.01 mm short of its peak.
-pub(crate) const MAX_SAMPLED: usize = 1 << 17;
+/// 5× the whole unguarded stage, and 2¹⁷ of them still 0.03 s (session 14); 2¹⁵ leave a 40 mm
+/// face of that cube about 0.5 mm between samples, where `scales` 1 mm falls 0.04 mm (7 %)
+/// short of its peak, far from the 70 % the warning starts at.
+pub(crate) const MAX_SAMPLED: usize = 1 << 15;
 
 /// Every `stride`-th triangle on average, chosen by a hash of its index rather than by its
 /// index itself, so that a regular tessellation (rows of a box's faces) is not sampled along
@@ -183,11 +195,11 @@ fn sampled(t: usize, stride: u64) -> bool {
 }
 
 /// The mesh's planes over [`LARGE_FACE_SHARE`] of its area, and the total area, both from a
-/// sample of about [`MAX_SAMPLED`] triangles (all of a smaller mesh; shares and centroids are
+/// sample of about `max_sampled` triangles (all of a smaller mesh; shares and centroids are
 /// unbiased estimates). Two passes: the area per key (a curved surface has about one key per
 /// triangle, so no triangle lists there), then the triangles of the few large keys.
-fn large_planes(mesh: &Mesh) -> (Vec<Plane>, f64) {
-    let stride = mesh.triangles.len().div_ceil(MAX_SAMPLED) as u64;
+fn large_planes(mesh: &Mesh, max_sampled: usize) -> (Vec<Plane>, f64) {
+    let stride = mesh.triangles.len().div_ceil(max_sampled.max(1)) as u64;
     let keys: Vec<(u32, ([i64; 4], f64, DVec3, DVec3))> = mesh
         .triangles
         .par_iter()

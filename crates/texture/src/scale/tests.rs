@@ -330,20 +330,19 @@ fn the_study_dots_frame_leaves_no_face_under_the_limit() {
 }
 
 /// A mesh over `faces::MAX_SAMPLED` triangles is judged from a sample of them: the vase's top
-/// (above) tessellated 3× finer (720 000 triangles, every 6th looked at) is named with the same
-/// share of the area and the same relief within 0.01 mm as the 80 000-triangle one, all of
-/// whose triangles count.
+/// (above) tessellated 3× finer (720 000 triangles, about every 22nd looked at) is named with
+/// the same share of the area and the same relief within 0.01 mm as from all its triangles.
 #[test]
 fn a_large_mesh_is_judged_from_a_sample_of_its_triangles() {
     let scales = pattern(serde_json::json!({"kind": "scales", "size": 3.0, "height": 0.6}));
-    let top = |cells: [u32; 3]| {
-        box_mesh_cells(
-            Vec3::new(-20.0, -20.0, 97.0),
-            Vec3::new(20.0, 20.0, 117.0),
-            cells,
-        )
-    };
-    let relief = |w: &[String]| -> (String, f64) {
+    let fine = box_mesh_cells(
+        Vec3::new(-20.0, -20.0, 97.0),
+        Vec3::new(20.0, 20.0, 117.0),
+        [300, 300, 150],
+    );
+    assert!(fine.triangles.len() > 20 * faces::MAX_SAMPLED);
+    let relief = |max_sampled: usize| -> (String, f64) {
+        let w = faces::low_relief_faces_sampled(&fine, &scales, &|_| 1.0, None, max_sampled);
         let named: Vec<_> = w
             .iter()
             .filter(|w| w.contains("(0.000, 0.000, 1.000) at offset 117.000 mm"))
@@ -365,12 +364,8 @@ fn a_large_mesh_is_judged_from_a_sample_of_its_triangles() {
             .unwrap();
         (share.to_owned(), got.parse().unwrap())
     };
-    let coarse = top([100, 100, 50]);
-    let fine = top([300, 300, 150]);
-    assert!(coarse.triangles.len() <= faces::MAX_SAMPLED);
-    assert!(fine.triangles.len() > 5 * faces::MAX_SAMPLED);
-    let (share, got) = relief(&low_relief(&coarse, &scales));
-    let (fine_share, fine_got) = relief(&low_relief(&fine, &scales));
-    assert_eq!(share, fine_share);
-    assert!((got - fine_got).abs() <= 0.01, "{got} {fine_got}");
+    let (share, got) = relief(usize::MAX);
+    let (sampled_share, sampled_got) = relief(faces::MAX_SAMPLED);
+    assert_eq!(share, sampled_share);
+    assert!((got - sampled_got).abs() <= 0.01, "{got} {sampled_got}");
 }
