@@ -15,7 +15,8 @@
 //! 7. fill the holes within the size limits ([`holes`], [`triangulate`], [`refine`]), then clean the patches
 //!    once more with pass 6;
 //! 8. turn each shell outward by containment parity ([`orient`]);
-//! 9. find intersecting triangles (exact test of `solidtex_mesh::intersect`) and, within a
+//! 9. find intersecting triangles (exact test of `solidtex_mesh::intersect`, the count capped
+//!    like `check`'s: [`pairs`]) and, within a
 //!    bounded change of shape, cut them out with a ring of neighbours and re-fill the holes
 //!    ([`untangle`], after MeshFix), refusing what is left; drop unreferenced vertices.
 //!
@@ -39,6 +40,7 @@ mod clean;
 mod degenerate;
 mod holes;
 mod orient;
+mod pairs;
 pub mod params;
 mod refine;
 pub mod report;
@@ -173,8 +175,37 @@ pub fn repair(
     let mut tris = table.live_triangles();
 
     progress.phase("repair: self-intersections", None);
-    let mut pairs =
-        solidtex_mesh::intersect::self_intersections(&Mesh::new(positions.clone(), tris.clone()));
+    let mut pairs = match pairs::scan(&Mesh::new(positions.clone(), tris.clone())) {
+        pairs::Pairs::All(pairs) => pairs,
+        pairs::Pairs::Capped {
+            first: [i, j],
+            between_shells,
+        } => {
+            let (first, second) = (tris[i as usize], tris[j as usize]);
+            let error = RepairError::TooManySelfIntersections {
+                at_least: pairs::LIMIT,
+                triangles_in: report.triangles_in,
+                first,
+                second,
+                position: first.iter().map(|&v| positions[v as usize]).sum::<Vec3>() / 3.0,
+                shells_hint: if between_shells {
+                    " (between two different shells: overlapping solids need a boolean union, \
+                     which repair does not do)"
+                } else {
+                    ""
+                },
+            };
+            if params.refuse_self_intersections {
+                return Err(error);
+            }
+            // Kept as they are, counted as at least the cap.
+            report.self_intersecting_pairs_capped = true;
+            if params.remove_self_intersections {
+                report.self_intersections_kept_because = Some(error.to_string());
+            }
+            Vec::new()
+        }
+    };
     if !pairs.is_empty() && params.remove_self_intersections {
         progress.phase(
             "repair: remove self-intersections",
@@ -214,7 +245,11 @@ pub fn repair(
             Err(e) => report.self_intersections_kept_because = Some(e.to_string()),
         }
     }
-    report.self_intersecting_pairs = Some(pairs.len());
+    report.self_intersecting_pairs = Some(if report.self_intersecting_pairs_capped {
+        pairs::LIMIT
+    } else {
+        pairs.len()
+    });
     if let (Some(&[i, j]), true) = (pairs.first(), params.refuse_self_intersections) {
         let (first, second) = (tris[i as usize], tris[j as usize]);
         let position = first.iter().map(|&v| positions[v as usize]).sum::<Vec3>() / 3.0;

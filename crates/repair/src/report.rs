@@ -50,6 +50,11 @@ pub struct RepairReport {
     pub volume_out: f64,
     /// Intersecting triangle pairs found in the output (`None` when not checked).
     pub self_intersecting_pairs: Option<usize>,
+    /// The count stopped at `solidtex_mesh::check::MAX_COUNTED_PAIRS`: `self_intersecting_pairs`
+    /// is a lower bound and the pairs were neither stored nor removed. In the JSON only when
+    /// `true`.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub self_intersecting_pairs_capped: bool,
     /// What `remove_self_intersections` changed (`None`, and absent from the JSON, when the
     /// input had no intersecting pairs or the option is off).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -246,6 +251,23 @@ pub enum RepairError {
         pairs: usize,
         between_shells: usize,
         position: Vec3,
+    },
+    /// So many triangle pairs intersect that the scan stopped counting: no bounded cut and
+    /// re-fill can remove them, and storing them all would take memory quadratic in the input.
+    #[error(
+        "self-intersecting surface: at least {at_least} intersecting triangle pairs (counting \
+         stopped there) in the {triangles_in}-triangle input after hole filling, e.g. the \
+         triangles with vertices {first:?} and {second:?} near {position}{shells_hint}; far too \
+         many to cut out and re-fill"
+    )]
+    TooManySelfIntersections {
+        at_least: usize,
+        triangles_in: usize,
+        first: [u32; 3],
+        second: [u32; 3],
+        position: Vec3,
+        /// Empty, or why no repair can help: the first pair joins two separate shells.
+        shells_hint: &'static str,
     },
     /// The self-intersections could not be cut out and re-filled.
     #[error(
