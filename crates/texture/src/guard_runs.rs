@@ -35,7 +35,7 @@ use solidtex_mesh::{Mesh, Progress, Vec3};
 
 use crate::guard::Rays;
 use crate::guard_cert::{Grid, NO_KEY, dilate};
-use crate::guard_crease::{Crease, RunTable};
+use crate::guard_crease::{Crease, Plane, RunTable};
 use crate::stage::Field;
 
 /// Most triangles per run: longer runs mean fewer boxes but coarser ones (a run near an edge is
@@ -105,6 +105,17 @@ pub(crate) fn runs(mesh: &Mesh, keys: &[u64], max_extent: f32) -> Vec<Run> {
     per_chunk.concat()
 }
 
+/// A run as registered in one cell of `classify`'s run grid: its box and key, its index, and
+/// per axis (bit `a`) whether the cell is the first of the run's range on that axis.
+#[derive(Clone, Copy, Default)]
+struct Entry {
+    lo: Vec3,
+    hi: Vec3,
+    key: u64,
+    run: u32,
+    first: u8,
+}
+
 /// What [`classify`] leaves for the exact queries.
 pub(crate) struct Classes {
     /// Triangles whose pairs must be tested, ascending.
@@ -124,6 +135,44 @@ pub(crate) struct Classes {
 fn within(a: (Vec3, Vec3), b: (Vec3, Vec3), r: f32) -> bool {
     let e = Vec3::splat(r);
     (b.0.cmple(a.1 + e) & a.0.cmple(b.1 + e)).all()
+}
+
+/// Whether the crease rule (`RunTable::clears`, `clears_run`) must fail for a triangle of the
+/// plane `own` (`None`: the rule does not apply to it: no table, or not an axis-plane key)
+/// whose foreign runs within reach include the runs [`Hopeless::add`]ed so far. The rule needs
+/// one common axis plane of all of them, other than `own`: it fails as soon as one keyed run's
+/// plane is `own`, is none, or differs from another's (unkeyed runs decide nothing here, their
+/// plane is found from their corners). Only a sufficient test: `false` decides nothing.
+struct Hopeless {
+    own: Option<Plane>,
+    seen: Option<Plane>,
+}
+
+impl Hopeless {
+    fn new(own: Option<Plane>) -> Hopeless {
+        Hopeless { own, seen: None }
+    }
+
+    /// Adds a foreign run of `key`; `true`: the rule fails with it among the runs.
+    #[inline]
+    fn add(&mut self, key: u64) -> bool {
+        let Some(own) = self.own else {
+            return true;
+        };
+        if key == NO_KEY {
+            return false;
+        }
+        match Crease::key_plane(key) {
+            Some(p) if p != own => match self.seen {
+                Some(q) => q != p,
+                None => {
+                    self.seen = Some(p);
+                    false
+                }
+            },
+            _ => true,
+        }
+    }
 }
 
 /// Flags triangles and rays from the runs (module docs). `crease`: clear flagged triangles by
@@ -185,12 +234,29 @@ pub(crate) fn classify(
     for c in 0..grid.cells() {
         starts[c + 1] += starts[c];
     }
+    // Each entry holds what the queries test (not an index into `runs`): on narrow gaps
+    // every cell holds many runs of other keys, and the scans below dominate the certificate.
     let mut fill = starts.clone();
-    let mut entries = vec![0u32; starts[grid.cells()] as usize];
-    for (i, &rg) in ranges.iter().enumerate() {
-        for c in cells_of(rg) {
-            entries[fill[c] as usize] = i as u32;
-            fill[c] += 1;
+    let mut entries = vec![Entry::default(); starts[grid.cells()] as usize];
+    for (i, (r, &rg)) in runs.iter().zip(&ranges).enumerate() {
+        for z in rg.0[2]..=rg.1[2] {
+            for y in rg.0[1]..=rg.1[1] {
+                for x in rg.0[0]..=rg.1[0] {
+                    let c = grid.index([x, y, z]);
+                    let first = [x, y, z].into_iter().zip(rg.0);
+                    entries[fill[c] as usize] = Entry {
+                        lo: r.lo,
+                        hi: r.hi,
+                        key: r.key,
+                        run: i as u32,
+                        first: first
+                            .enumerate()
+                            .map(|(a, (x, l))| ((x == l) as u8) << a)
+                            .sum(),
+                    };
+                    fill[c] += 1;
+                }
+            }
         }
     }
     drop(fill);
@@ -248,16 +314,19 @@ pub(crate) fn classify(
                     if skip_pure && (state[c] == key || state[c] == EMPTY) {
                         continue;
                     }
-                    for &s in cell_runs(c) {
-                        let o = &runs[s as usize];
-                        if (o.key != key || o.key == NO_KEY) && within(b, (o.lo, o.hi), 0.0) {
-                            let ol = ranges[s as usize].0;
-                            if lo[0].max(ol[0]) == x
-                                && lo[1].max(ol[1]) == y
-                                && lo[2].max(ol[2]) == z
-                            {
-                                out.push(s);
-                            }
+                    // The owner test `max(lo, ol) == (x, y, z)` per axis: this cell is in both
+                    // ranges (`ol ≤ x`, `lo ≤ x`), so it holds where either starts here.
+                    let here = [x, y, z].into_iter().zip(lo);
+                    let need = 7 & !here
+                        .enumerate()
+                        .map(|(a, (x, l))| ((x == l) as u8) << a)
+                        .sum::<u8>();
+                    for o in cell_runs(c) {
+                        if o.first & need == need
+                            && (o.key != key || o.key == NO_KEY)
+                            && within(b, (o.lo, o.hi), 0.0)
+                        {
+                            out.push(o.run);
                         }
                     }
                 }
@@ -296,15 +365,39 @@ pub(crate) fn classify(
             } else if !near.is_empty() && !table.as_ref().is_some_and(|c| c.clears_run(i, r, near))
             {
                 // A triangle with a foreign run within the pair reach is flagged unless the
-                // crease rule clears it against exactly those runs.
-                let rel = &mut acc.rel;
-                for t in r.start..r.end {
-                    let [a, b, c] = mesh.triangles[t as usize].map(|v| mesh.positions[v as usize]);
-                    let tb = (a.min(b).min(c), a.max(b).max(c));
-                    rel.clear();
-                    rel.extend(near.iter().filter(|&&o| within(tb, boxed(o), pair_r)));
-                    if !rel.is_empty() && !table.as_ref().is_some_and(|c| c.clears(t, r.key, rel)) {
-                        acc.flagged.push(t);
+                // crease rule clears it against exactly those runs. Where the rule cannot
+                // apply (see `Hopeless`), the answer is known before the list is complete:
+                // flagged, without reading the rest (narrow gaps make these lists long).
+                let own = table.as_ref().and(Crease::key_plane(r.key));
+                let (rel, (lo, hi)) = (&mut acc.rel, (r.lo, r.hi));
+                // The runs within reach of every triangle of `r` (their boxes lie in `r`'s):
+                // when they already make the rule fail, every triangle is flagged.
+                let mut whole = Hopeless::new(own);
+                if near.iter().any(|&o| {
+                    let (olo, ohi) = boxed(o);
+                    let e = Vec3::splat(pair_r);
+                    (olo.cmple(lo + e) & hi.cmple(ohi + e)).all() && whole.add(runs[o as usize].key)
+                }) {
+                    acc.flagged.extend(r.start..r.end);
+                } else {
+                    for t in r.start..r.end {
+                        let [a, b, c] =
+                            mesh.triangles[t as usize].map(|v| mesh.positions[v as usize]);
+                        let tb = (a.min(b).min(c), a.max(b).max(c));
+                        rel.clear();
+                        let mut tri = Hopeless::new(own);
+                        let hopeless = near.iter().any(|&o| {
+                            within(tb, boxed(o), pair_r) && {
+                                rel.push(o);
+                                tri.add(runs[o as usize].key)
+                            }
+                        });
+                        if hopeless
+                            || (!rel.is_empty()
+                                && !table.as_ref().is_some_and(|c| c.clears(t, r.key, rel)))
+                        {
+                            acc.flagged.push(t);
+                        }
                     }
                 }
             }
@@ -445,6 +538,26 @@ mod tests {
     fn tri_box(mesh: &Mesh, t: usize) -> (Vec3, Vec3) {
         let [a, b, c] = mesh.corners(t);
         (a.min(b).min(c), a.max(b).max(c))
+    }
+
+    /// The crease rule's early failure is decided by the planes of the keyed runs alone: one
+    /// other axis plane (with unkeyed runs) leaves it open; a second plane, the run's own plane
+    /// (the other side of it), a non-axis key, or no own plane ends it.
+    #[test]
+    fn hopeless_follows_the_planes_of_keyed_runs() {
+        use crate::guard_cert::AXIS_TAG;
+        let key =
+            |axis: u64, c: f32, neg: u64| AXIS_TAG | neg << 34 | axis << 32 | c.to_bits() as u64;
+        let own = Crease::key_plane(key(0, 1.0, 0));
+        assert!(own.is_some());
+        assert!(Hopeless::new(None).add(NO_KEY));
+        let mut h = Hopeless::new(own);
+        assert!(!h.add(key(0, 1.6, 1)));
+        assert!(!h.add(NO_KEY));
+        assert!(!h.add(key(0, 1.6, 0)));
+        assert!(h.add(key(2, 0.0, 0)));
+        assert!(Hopeless::new(own).add(key(0, 1.0, 1)));
+        assert!(Hopeless::new(own).add(2 << 62 | 5));
     }
 
     /// Two boxes 0.3 mm apart (their facing faces are different patches within the pair reach),
