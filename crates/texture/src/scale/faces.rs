@@ -159,13 +159,17 @@ fn short(x: f64) -> String {
     }
 }
 
+/// A triangle's plane key, area, unit normal and centroid ([`key`]).
+type Keyed = ([i64; 4], f64, DVec3, DVec3);
+
 /// The plane key of a triangle (quantised unit normal and offset) and its area; `None` for a
 /// degenerate one.
-fn key(mesh: &Mesh, tri: [u32; 3]) -> Option<([i64; 4], f64, DVec3, DVec3)> {
+fn key(mesh: &Mesh, tri: [u32; 3]) -> Option<Keyed> {
     let [a, b, c] = tri.map(|v| mesh.positions[v as usize].as_dvec3());
     let cross = (b - a).cross(c - a);
     let double_area = cross.length();
-    if !(double_area > 0.0) {
+    // Also NaN: `partial_cmp` is not `Greater`.
+    if double_area.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let n = cross / double_area;
@@ -191,7 +195,7 @@ pub(crate) const MAX_SAMPLED: usize = 1 << 15;
 /// index itself, so that a regular tessellation (rows of a box's faces) is not sampled along
 /// columns that miss the pattern's peaks.
 fn sampled(t: usize, stride: u64) -> bool {
-    stride <= 1 || ((t as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 32) % stride == 0
+    stride <= 1 || ((t as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 32).is_multiple_of(stride)
 }
 
 /// The mesh's planes over [`LARGE_FACE_SHARE`] of its area, and the total area, both from a
@@ -200,7 +204,7 @@ fn sampled(t: usize, stride: u64) -> bool {
 /// triangle, so no triangle lists there), then the triangles of the few large keys.
 fn large_planes(mesh: &Mesh, max_sampled: usize) -> (Vec<Plane>, f64) {
     let stride = mesh.triangles.len().div_ceil(max_sampled.max(1)) as u64;
-    let keys: Vec<(u32, ([i64; 4], f64, DVec3, DVec3))> = mesh
+    let keys: Vec<(u32, Keyed)> = mesh
         .triangles
         .par_iter()
         .enumerate()
