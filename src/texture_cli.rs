@@ -92,7 +92,7 @@ pub struct TextureArgs {
     /// Same as --height.
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub depth: Option<f64>,
-    /// Centre distance of dots and dimples in mm.
+    /// Centre distance of dots and dimples in mm; for wood and marble the same as --size.
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub spacing: Option<f64>,
     /// Any other pattern field, FIELD=VALUE (VALUE is JSON). Repeatable.
@@ -169,10 +169,24 @@ impl TextureArgs {
             .trim()
             .to_ascii_lowercase();
         let relief = self.height.or(self.depth);
-        let mut obj = defaults(&kind, self.size, relief)?;
-        if let Some(s) = self.spacing {
+        // Wood's and marble's size *is* their spacing: `--spacing` is then `--size` (so the
+        // values derived from the size, wood's width, follow it), and the two may not disagree.
+        let spacing_is_size = size_field(&kind) == Some("spacing");
+        let size = match (self.size, self.spacing) {
+            (Some(a), Some(b)) if spacing_is_size => bail!(
+                "--size {a} and --spacing {b} both set the {kind} pattern's `spacing`: give one of them"
+            ),
+            (None, Some(b)) if spacing_is_size => Some(b),
+            (a, _) => a,
+        };
+        let mut obj = defaults(&kind, size, relief)?;
+        if let Some(s) = self.spacing
+            && !spacing_is_size
+        {
             if !obj.contains_key("spacing") {
-                bail!("--spacing does not apply to pattern `{kind}` (dots and dimples take it)");
+                bail!(
+                    "--spacing does not apply to pattern `{kind}` (dots, dimples, wood and marble take it)"
+                );
             }
             obj.insert("spacing".into(), json!(s));
         }
@@ -351,5 +365,37 @@ mod tests {
         );
         assert!(defaults("paisley", None, None).is_err());
         assert!(defaults("scales", Some(-1.0), None).is_err());
+    }
+
+    /// `--spacing` on wood is its `--size`: the width follows, and both flags together are refused.
+    #[test]
+    fn spacing_is_the_size_of_wood_and_marble() {
+        use clap::Parser;
+        #[derive(Parser)]
+        struct Cli {
+            #[command(flatten)]
+            args: TextureArgs,
+        }
+        let json = |flags: &str| {
+            let argv = format!("t in.stl -o out.stl {flags}");
+            Cli::try_parse_from(argv.split_whitespace())
+                .expect("parsed")
+                .args
+                .pattern_json()
+        };
+        let by_spacing = json("--pattern wood --spacing 7").unwrap();
+        assert_eq!(by_spacing, json("--pattern wood --size 7").unwrap());
+        assert_eq!(by_spacing["width"], 2.8);
+        let e = json("--pattern wood --size 3 --spacing 7")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("both set"), "{e}");
+        assert_eq!(
+            json("--pattern marble --spacing 6").unwrap()["spacing"],
+            6.0
+        );
+        let e = json("--pattern knurl --spacing 7").unwrap_err().to_string();
+        assert!(e.contains("dots, dimples, wood and marble"), "{e}");
+        assert_eq!(json("--pattern dots --spacing 6").unwrap()["spacing"], 6.0);
     }
 }
