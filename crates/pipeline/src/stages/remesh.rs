@@ -139,3 +139,45 @@ mod tests {
         assert!(w, "sphere at 1.6: deviation {dev}");
     }
 }
+
+#[cfg(test)]
+mod model_tests {
+    use super::*;
+    use solidtex_mesh::NoProgress;
+
+    /// The remesher's own warnings survive next to the stage's deviation warning: the repaired
+    /// Utah teapot at L = 0.52 keeps 2 self-intersecting pairs (the spout tip's thin lip,
+    /// `docs/remesh.md`) and is cut by chords; both are said. (The stage used to replace the
+    /// report's warnings with its own.)
+    #[test]
+    fn the_remeshers_warnings_are_kept() {
+        let path = format!(
+            "{}/../../../shared/models/utah_teapot.stl",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let raw = solidtex_stl::read_stl(std::path::Path::new(&path)).expect("read the teapot");
+        let (input, _) = solidtex_repair::repair(&raw, &Default::default(), &NoProgress)
+            .expect("repair the teapot");
+        let out = RemeshParams::new(0.52)
+            .run(input, &NoProgress)
+            .expect("remeshed");
+        let warnings: Vec<&str> = out.metrics["warnings"]
+            .as_array()
+            .expect("warnings")
+            .iter()
+            .map(|w| w.as_str().unwrap())
+            .collect();
+        let pairs = out.metrics["self_intersecting_pairs"].as_u64().unwrap();
+        assert!(pairs > 0, "{warnings:?}");
+        assert!(
+            warnings.iter().any(|w| w.contains("self-intersecting")),
+            "{warnings:?}"
+        );
+        assert!(
+            warnings
+                .iter()
+                .any(|w| w.contains("the remeshed surface lies up to")),
+            "{warnings:?}"
+        );
+    }
+}
