@@ -250,7 +250,6 @@ pub(crate) struct Marks {
 
 impl Marks {
     /// The weight `m` of vertex `v` (the displacement pass computes the same per batch).
-    #[cfg(test)]
     pub fn weight(&self, v: usize) -> f32 {
         match (&self.blended, &self.masked) {
             (Some(w), _) => w[v],

@@ -382,12 +382,7 @@ fn texture_unguarded(
     early.extend(scale::faces::low_relief_faces(
         mesh,
         &params.pattern,
-        // As `Marks::weight` (test-only there) and the displacement pass.
-        &|v| match (&marks.blended, &marks.masked) {
-            (Some(w), _) => w[v],
-            (None, Some(m)) if m[v] => 0.0,
-            _ => 1.0,
-        },
+        &|v| marks.weight(v),
         None,
     ));
     progress.phase("displace", Some(mesh.positions.len() as u64));

@@ -128,19 +128,24 @@ fn gap_below_keeps_a_narrow_bore_and_textures_a_wide_opening() {
     assert!(rep.masked_vertices >= bore_walls);
 }
 
-#[test]
-fn gap_below_must_be_positive() {
-    for bad in ["0", "-1", "2000"] {
+/// Each of `bad` as the mask's `field` fails validation with an error naming the field.
+fn assert_mask_field_refused(field: &str, bad: &[&str]) {
+    for bad in bad {
         let json = format!(
-            r#"{{"pattern": {}, "mask": {{"gap_below": {bad}}}}}"#,
+            r#"{{"pattern": {}, "mask": {{"{field}": {bad}}}}}"#,
             PATTERNS[0].1
         );
         let p: solidtex_texture::TextureParams = serde_json::from_str(&json).unwrap();
         let err = solidtex_mesh::params::Validate::validate(&p)
             .unwrap_err()
             .to_string();
-        assert!(err.contains("gap_below"), "{bad}: {err}");
+        assert!(err.contains(field), "{bad}: {err}");
     }
+}
+
+#[test]
+fn gap_below_must_be_positive() {
+    assert_mask_field_refused("gap_below", &["0", "-1", "2000"]);
 }
 
 /// A 100 mm box whose bottom is 0.01° off level (a CAD export's rounding: it rises 0.017 mm
@@ -185,17 +190,7 @@ fn a_bed_slightly_off_level_stays_flat() {
 
 #[test]
 fn bed_tolerance_is_range_checked() {
-    for bad in ["-0.1", "1.5", "1e9"] {
-        let json = format!(
-            r#"{{"pattern": {}, "mask": {{"bed_tolerance": {bad}}}}}"#,
-            PATTERNS[0].1
-        );
-        let p: solidtex_texture::TextureParams = serde_json::from_str(&json).unwrap();
-        let err = solidtex_mesh::params::Validate::validate(&p)
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("bed_tolerance"), "{bad}: {err}");
-    }
+    assert_mask_field_refused("bed_tolerance", &["-0.1", "1.5", "1e9"]);
 }
 
 /// The coverage counts the faces the stage masks; a part on its flat base covers its
