@@ -58,9 +58,8 @@ pub enum PipelineError {
     },
     /// The plan's estimate exceeds the triangle budget.
     #[error(
-        "{path} ({stage}): estimated {triangles} triangles after this stage ({stl_mb:.0} MB as \
-         binary STL, about {memory_mb:.0} MB of memory while it runs) exceeds the budget of \
-         {limit} triangles; {}",
+        "{path} ({stage}): {} exceeds the budget of {limit} triangles; {}",
+        estimate_clause(*.triangles, *.stl_mb, *.memory_mb, .suggested.is_some()),
         budget_advice(*.suggested)
     )]
     OverBudget {
@@ -86,6 +85,30 @@ pub enum PipelineError {
 /// memory at the stages' few hundred bytes per triangle, and past the `u32` corner indices of
 /// the mesh type soon after.
 pub const MAX_RUNNABLE_TRIANGLES: u64 = 2_000_000_000;
+
+/// What an over-budget stage would hold. Beyond [`MAX_RUNNABLE_TRIANGLES`] the figures are
+/// saturated or meaningless (a corrupt coordinate gives `u64::MAX`), so they are not printed.
+fn estimate_clause(triangles: u64, stl_mb: f64, memory_mb: f64, runnable: bool) -> String {
+    if runnable {
+        format!(
+            "estimated {triangles} triangles after this stage ({} as binary STL, about {} of \
+             memory while it runs)",
+            megabytes(stl_mb),
+            megabytes(memory_mb)
+        )
+    } else {
+        format!("estimated far more than {MAX_RUNNABLE_TRIANGLES} triangles after this stage")
+    }
+}
+
+/// A size in MB for a message: `under 1 MB` rather than a rounded `0 MB`.
+pub fn megabytes(mb: f64) -> String {
+    if mb < 1.0 {
+        "under 1 MB".to_owned()
+    } else {
+        format!("{mb:.0} MB")
+    }
+}
 
 /// The end of an over-budget message: how to admit the plan, if anything can.
 fn budget_advice(suggested: Option<u64>) -> String {
@@ -145,5 +168,38 @@ mod tests {
         assert_eq!(join_path("stages[1]", "offset[2]"), "stages[1].offset[2]");
         assert_eq!(join_path("stages", "[0]"), "stages[0]");
         assert_eq!(join_path("", "stages"), "stages");
+    }
+
+    fn over_budget(triangles: u64, stl_mb: f64, suggested: Option<u64>) -> String {
+        PipelineError::OverBudget {
+            path: "stages[0]".into(),
+            stage: "remesh",
+            triangles,
+            stl_mb,
+            memory_mb: stl_mb * 16.0,
+            limit: 1000,
+            suggested,
+        }
+        .to_string()
+    }
+
+    #[test]
+    fn over_budget_messages_print_sizes_a_reader_can_use() {
+        let small = over_budget(1500, 0.07, Some(1500));
+        assert!(small.contains("estimated 1500 triangles"), "{small}");
+        assert!(
+            small.contains("(under 1 MB as binary STL, about 1 MB"),
+            "{small}"
+        );
+        assert!(small.contains("--max-triangles 1500"), "{small}");
+
+        // A corrupt coordinate saturates the estimate: no 20-digit figures.
+        let huge = over_budget(u64::MAX, 3.0e29, None);
+        assert!(
+            huge.contains("far more than 2000000000 triangles"),
+            "{huge}"
+        );
+        assert!(!huge.contains("18446744073709551615"), "{huge}");
+        assert!(!huge.contains(" MB"), "{huge}");
     }
 }

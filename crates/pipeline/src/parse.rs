@@ -184,6 +184,9 @@ pub(crate) fn plain_types(message: &str) -> String {
         "u8" | "u16" | "u32" | "u64" | "usize" => "a whole number, 0 or more",
         "i32" | "i64" => "a whole number",
         e if e.starts_with("struct ") => "an object",
+        "internally tagged enum Pattern" => r#"a pattern object such as {"kind": "dots", ...}"#,
+        "internally tagged enum Stage" => r#"a stage object such as {"stage": "remesh", ...}"#,
+        e if e.starts_with("internally tagged enum ") => "an object",
         _ => return message.to_owned(),
     };
     format!("{head}, expected {plain}")
@@ -750,6 +753,11 @@ mod tests {
             "stages[0].pattern.kind",
             "(did you mean `dots`?)",
             err(r#"{"stages": [{"stage": "texture", "pattern": {"kind": "dot"}}]}"#),
+        );
+        invalid(
+            "stages[0].pattern",
+            r#"invalid type: integer `5`, expected a pattern object such as {"kind": "dots", ...}"#,
+            err(r#"{"stages": [{"stage": "texture", "pattern": 5}]}"#),
         );
         // Messages that already speak JSON stay as they are.
         let m = "invalid length 2, expected an array of length 3";

@@ -128,7 +128,22 @@ impl RunFailure {
             .get("self_intersecting_pairs")
             .and_then(Value::as_u64);
         let stages = &plan.pipeline().stages[..self.index];
-        if pairs.unwrap_or(0) == 0 || stages.iter().any(|s| s.op().role() == StageRole::Repair) {
+        if pairs.unwrap_or(0) == 0 {
+            return None;
+        }
+        // A texture stage with its guard switched off is the likelier source: say that first.
+        let unguarded = stages.iter().enumerate().find_map(|(i, s)| match s {
+            crate::Stage::Texture(p) if !p.guard.enabled => Some(i),
+            _ => None,
+        });
+        if let Some(i) = unguarded {
+            return Some(format!(
+                "stages[{i}] (texture) ran with its print-ready guard off (`guard.enabled: \
+                 false`), so nothing kept its displacement from crossing itself: remove that \
+                 setting (or lower the pattern's height)"
+            ));
+        }
+        if stages.iter().any(|s| s.op().role() == StageRole::Repair) {
             return None;
         }
         let measured = self.report.stages.iter().enumerate().find_map(|(i, r)| {
@@ -336,6 +351,28 @@ mod tests {
         if let Err(failure) = p.run(crossing_boxes(), &mut Quiet) {
             assert_eq!(failure.hint(&p), None, "{failure}");
         }
+    }
+
+    #[test]
+    fn a_failed_check_after_an_unguarded_texture_names_the_guard() {
+        // A 0.4 mm slab under a 1 mm deep texture: with the guard off its faces cross.
+        let slab = || box_mesh(Vec3::ZERO, Vec3::new(10.0, 10.0, 0.4), 40);
+        let stages = |guard: &str| {
+            format!(
+                r#"{{"stages": [{{"stage": "texture", "pattern": {{"kind": "noise", "feature_size": 1,
+                "amplitude": 1}}, "guard": {{"enabled": {guard}}}}}, {{"stage": "check"}}]}}"#
+            )
+        };
+        let p = plan(&stages("false"));
+        let failure = p.run(slab(), &mut Quiet).unwrap_err();
+        let hint = failure.hint(&p).expect("a hint");
+        assert!(
+            hint.contains("stages[0] (texture) ran with its print-ready guard off"),
+            "{hint}"
+        );
+        // With the guard on, the same job passes its check: the hint was about the guard.
+        let p = plan(&stages("true"));
+        assert!(p.run(slab(), &mut Quiet).is_ok());
     }
 
     #[test]
