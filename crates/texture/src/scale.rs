@@ -26,6 +26,9 @@ pub mod faces;
 /// The resolution rule: the mean edge should be at most this fraction of the smallest feature
 /// (warned above).
 pub const EDGE_PER_FEATURE: f64 = 0.25;
+/// A measured mean edge length up to this factor over [`EDGE_PER_FEATURE`] × the smallest
+/// feature is not warned about (see `EdgeLength::slack`).
+pub const MEASURED_EDGE_SLACK: f64 = 1.05;
 /// Edges longer than this multiple of the smallest feature are refused: 16× the resolution
 /// rule, where even the pattern whose smallest feature is its widest (knurl, half a period) is
 /// sampled less than once per period, and a scale or dot at most once, a spike of the full relief
@@ -298,6 +301,16 @@ impl EdgeLength {
         }
     }
 
+    /// How far over the resolution rule the edge length may be before a warning. A remesher's
+    /// mean edge lands within a few % of its target (0.201 mm for 0.2 mm), so a measured mean
+    /// that close to the rule is the rule met, not a coarse mesh.
+    fn slack(self) -> f64 {
+        match self {
+            EdgeLength::Measured(_) => MEASURED_EDGE_SLACK,
+            EdgeLength::Planned(_) => 1.0,
+        }
+    }
+
     fn name(self) -> &'static str {
         match self {
             EdgeLength::Measured(_) => "mean edge length",
@@ -323,7 +336,7 @@ pub fn check(pattern: &Pattern, edge: EdgeLength, part: Option<&Part>) -> Verdic
             edge_length,
             relief,
         });
-    } else if edge_length > EDGE_PER_FEATURE * smallest {
+    } else if edge_length > edge.slack() * EDGE_PER_FEATURE * smallest {
         v.warnings.push(Warning::Coarse {
             edge_length: edge,
             smallest_feature: smallest,

@@ -489,6 +489,27 @@ fn tally(mesh: &Mesh, out: &Mesh, field: &Field) -> Tally {
         .reduce(|| Tally::EMPTY, Tally::merge)
 }
 
+/// What keeps more of the texture, for the causes the guard met. A smaller height does not
+/// help where a wall is already thinner than `min_wall`: no inward relief fits there at all.
+fn guard_advice(guard: &GuardReport) -> String {
+    let mut advice = Vec::new();
+    if guard.wall_limited_vertices > 0 {
+        advice.push(format!(
+            "inward relief stops guard.min_wall ({} mm) short of a wall's far side, so where the \
+             part is thinner than that none fits: a raised pattern, or a smaller \
+             guard.min_wall, keeps more there",
+            guard.min_wall
+        ));
+    }
+    let crowded = guard.gap_limited_vertices > 0
+        || guard.intersecting_pairs_before > guard.input_intersecting_pairs
+        || guard.folded_edges_before > 0;
+    if crowded || advice.is_empty() {
+        advice.push("a smaller height or a larger pattern keeps more where features meet".into());
+    }
+    advice.join("; ")
+}
+
 fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport {
     let Counts {
         setup,
@@ -518,8 +539,7 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
         warnings.push(format!(
             "the print-ready guard lowered the texture at {} of {} vertices (by up to {:.0} %; \
              {} capped by a thin wall, {} by a narrow gap, {} intersecting triangle pairs and \
-             {} knife-edge folds resolved) so the part stays printable; a smaller height or \
-             pattern keeps it whole",
+             {} knife-edge folds resolved) so the part stays printable; {}",
             guard.vertices_attenuated,
             mesh.positions.len(),
             100.0 * guard.max_attenuation,
@@ -529,7 +549,8 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
             guard
                 .intersecting_pairs_before
                 .saturating_sub(guard.input_intersecting_pairs),
-            guard.folded_edges_before
+            guard.folded_edges_before,
+            guard_advice(&guard)
         ));
     }
     if setup.zero_direction_vertices > 0 {
@@ -581,6 +602,37 @@ mod tests {
         assert_eq!(first_non_finite(&ps), Some((1 << 14) + 3));
         ps[(1 << 14) + 2] = Vec3::new(f32::INFINITY, f32::NEG_INFINITY, 0.0);
         assert_eq!(first_non_finite(&ps), Some((1 << 14) + 2));
+    }
+
+    /// A plate thinner than `min_wall` under an inward pattern: the guard caps it by the wall,
+    /// and the advice names `guard.min_wall`, not a smaller height (which cannot help there).
+    #[test]
+    fn a_part_thinner_than_min_wall_gets_advice_that_can_help() {
+        let plate = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::new(12.0, 12.0, 0.6), 60);
+        let p: TextureParams = serde_json::from_str(
+            r#"{"pattern": {"kind": "cells", "cell_size": 3.0, "depth": 0.3, "seed": 5}}"#,
+        )
+        .unwrap();
+        let (_, rep) = texture(&plate, &p, &solidtex_mesh::NoProgress).unwrap();
+        assert!(rep.guard.wall_limited_vertices > 0, "{:?}", rep.guard);
+        let w = rep
+            .warnings
+            .iter()
+            .find(|w| w.contains("lowered the texture"))
+            .expect("an attenuation warning");
+        assert!(
+            w.contains("guard.min_wall (0.8 mm) short of a wall's far side"),
+            "{w}"
+        );
+
+        // Only crowding (no wall cap): the height advice alone.
+        let crowded = GuardReport {
+            gap_limited_vertices: 3,
+            ..GuardReport::default()
+        };
+        let advice = guard_advice(&crowded);
+        assert!(advice.starts_with("a smaller height"), "{advice}");
+        assert!(!advice.contains("min_wall"), "{advice}");
     }
 
     /// The scale checks run first: a pattern finer than the mesh's edges is refused with the

@@ -80,6 +80,23 @@ fn edges_over_four_times_the_smallest_feature_are_refused_shorter_ones_warned() 
         check(&p, EdgeLength::Planned(coarse), None).warnings.len(),
         1
     );
+    // A measured mean a few % over the rule is a remesher that met it (audit14 B14: 0.201 mm
+    // after a 0.2 mm remesh); past the slack it is warned like a planned one.
+    let slack = EDGE_PER_FEATURE * MEASURED_EDGE_SLACK;
+    assert_eq!(
+        check(&p, EdgeLength::Measured(coarse), None),
+        Verdict::default()
+    );
+    assert_eq!(
+        check(&p, EdgeLength::Measured(around(slack).0), None),
+        Verdict::default()
+    );
+    assert_eq!(
+        check(&p, EdgeLength::Measured(around(slack).1), None)
+            .warnings
+            .len(),
+        1
+    );
     // Unknown edge length (0): nothing to say.
     assert_eq!(
         check(&p, EdgeLength::Planned(0.0), None),
