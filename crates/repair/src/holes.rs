@@ -1,6 +1,7 @@
 //! Hole filling: boundary loops, size limits, one triangulated patch per loop.
 
 use glam::{DVec3, Vec3};
+use rustc_hash::FxHashMap;
 
 use crate::report::{FilledHole, RepairError};
 use crate::table::{NONE, Table, next};
@@ -24,20 +25,91 @@ pub(crate) fn boundary_loops(table: &Table) -> Vec<Loop> {
         loop {
             seen[h as usize] = true;
             lp.push(table.origin(h));
-            // The boundary half-edge leaving dest(h): turn round dest(h) until the twin is missing.
-            let mut g = next(h);
-            let mut guard = 0;
-            while table.twin(g) != NONE && guard < 4096 {
-                g = next(table.twin(g));
-                guard += 1;
-            }
-            h = g;
+            h = boundary_successor(table, h);
             if h == h0 || seen[h as usize] || lp.len() > table.twin.len() {
                 break;
             }
         }
         loops.push(lp);
     }
+    loops
+}
+
+/// The holes through pinch vertices, where two fans of triangles meet with boundary edges at
+/// the same vertex: two dropped facets that share one corner, or three round a facet that is
+/// left joined to the rest only by its corners. At a vertex with two such fans the hole's
+/// boundary crosses over to the other fan (the triangle that is missing spans the two), so each
+/// hole comes out as its own loop; at a vertex with more fans the walk stays in its fan and the
+/// resulting closed walk is cut at its repeated vertices. Loops through no pinch vertex are
+/// left to the hole pass.
+pub(crate) fn pinched_loops(table: &Table) -> Vec<Loop> {
+    let open = |h: u32| table.twin(h) == NONE && table.alive[(h / 3) as usize];
+    let mut leaving: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
+    for h in (0..table.twin.len() as u32).filter(|&h| open(h)) {
+        leaving.entry(table.origin(h)).or_default().push(h);
+    }
+    leaving.retain(|_, hs| hs.len() >= 2);
+    let mut seen = vec![false; table.twin.len()];
+    let mut loops = Vec::new();
+    for (_, starts) in leaving.iter() {
+        for &h0 in starts {
+            if seen[h0 as usize] {
+                continue;
+            }
+            let mut lp = Vec::new();
+            let mut h = h0;
+            loop {
+                seen[h as usize] = true;
+                lp.push(table.origin(h));
+                let same_fan = boundary_successor(table, h);
+                h = match leaving.get(&table.dest(h)).map(Vec::as_slice) {
+                    Some(&[a, b]) => {
+                        if a == same_fan {
+                            b
+                        } else {
+                            a
+                        }
+                    }
+                    _ => same_fan,
+                };
+                if h == h0 || seen[h as usize] || lp.len() > table.twin.len() {
+                    break;
+                }
+            }
+            loops.extend(split_at_repeats(&lp));
+        }
+    }
+    loops
+}
+
+/// The boundary half-edge leaving `dest(h)` in the fan of `h`'s triangle: turn round `dest(h)`
+/// until the twin is missing.
+fn boundary_successor(table: &Table, h: u32) -> u32 {
+    let mut g = next(h);
+    let mut guard = 0;
+    while table.twin(g) != NONE && guard < 4096 {
+        g = next(table.twin(g));
+        guard += 1;
+    }
+    g
+}
+
+/// Cuts a closed walk into simple loops at its repeated vertices, in the walk's direction:
+/// `[a, v, d, c, v, b]` → `[v, d, c]` and `[a, v, b]`.
+fn split_at_repeats(lp: &Loop) -> Vec<Loop> {
+    let mut loops = Vec::new();
+    let mut stack: Vec<u32> = Vec::with_capacity(lp.len());
+    for &v in lp {
+        match stack.iter().position(|&w| w == v) {
+            Some(k) => {
+                loops.push(stack[k..].to_vec());
+                stack.truncate(k + 1);
+            }
+            None => stack.push(v),
+        }
+    }
+    loops.push(stack);
+    loops.retain(|l| l.len() >= 3);
     loops
 }
 
@@ -186,4 +258,23 @@ pub(crate) fn fill(
         });
     }
     Ok(filled)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_figure_eight_splits_into_its_two_holes() {
+        assert_eq!(
+            split_at_repeats(&vec![1, 9, 4, 3, 9, 2]),
+            vec![vec![9, 4, 3], vec![1, 9, 2]]
+        );
+        // Three holes round one vertex, and a simple loop left whole.
+        assert_eq!(
+            split_at_repeats(&vec![9, 1, 2, 9, 3, 4, 9, 5, 6]),
+            vec![vec![9, 1, 2], vec![9, 3, 4], vec![9, 5, 6]]
+        );
+        assert_eq!(split_at_repeats(&vec![1, 2, 3, 4]), vec![vec![1, 2, 3, 4]]);
+    }
 }

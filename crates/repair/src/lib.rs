@@ -105,11 +105,17 @@ pub fn repair(
     progress.phase("repair: orientation", None);
     table = unify_orientation(table, &positions, params, &mut report)?;
     progress.phase("repair: vertex fans", None);
+    if table.non_manifold_vertex().is_some() && params.fill_holes {
+        // Holes that touch at a corner make it a bowtie: filled here, before the passes that
+        // walk vertex fans, they close it.
+        fill_pinched_holes(&mut table, &mut positions, params, &mut report)?;
+    }
     if let Some((vertex, fans)) = table.non_manifold_vertex() {
         return Err(RepairError::NonManifoldVertex {
             vertex,
             position: positions[vertex as usize],
             fans,
+            open_edges: table.open_edges_at(vertex),
         });
     }
 
@@ -133,13 +139,14 @@ pub fn repair(
             params.max_hole_diameter,
         )?;
         let mut patches = Vec::new();
-        report.holes_filled = holes::fill(
+        let filled = holes::fill(
             &table,
             &loops,
             &mut positions,
             &mut patches,
             params.refine_holes,
         )?;
+        report.holes_filled.extend(filled);
         table
             .append(&patches, positions.len())
             .map_err(|e| nm(&positions, e))?;
@@ -272,6 +279,32 @@ pub fn repair(
 
 /// Indices in range, finite coordinates and a plausible size, before anything else looks at the
 /// mesh.
+/// Fills the holes that touch another at a corner (see [`holes::pinched_loops`]), within the
+/// same limits as the hole pass. What stays a bowtie after this is refused by the caller.
+fn fill_pinched_holes(
+    table: &mut Table,
+    positions: &mut Vec<Vec3>,
+    params: &RepairParams,
+    report: &mut RepairReport,
+) -> Result<(), RepairError> {
+    let loops = holes::pinched_loops(table);
+    if loops.is_empty() {
+        return Ok(());
+    }
+    holes::check_limits(
+        positions,
+        &loops,
+        params.max_hole_edges,
+        params.max_hole_diameter,
+    )?;
+    let mut patches = Vec::new();
+    let filled = holes::fill(table, &loops, positions, &mut patches, params.refine_holes)?;
+    report.holes_filled.extend(filled);
+    table
+        .append(&patches, positions.len())
+        .map_err(|e| nm(positions, e))
+}
+
 fn check_input(mesh: &Mesh) -> Result<(), RepairError> {
     let n = mesh.positions.len();
     for (triangle, t) in mesh.triangles.iter().enumerate() {

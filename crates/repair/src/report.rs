@@ -149,12 +149,19 @@ pub enum RepairError {
         pb: Vec3,
         faces: usize,
     },
-    /// A vertex joins several separate fans of triangles (a bowtie).
-    #[error("non-manifold vertex {vertex} at {position}: joins {fans} separate fans of triangles")]
+    /// A vertex joins several separate fans of triangles (a bowtie). With open edges there,
+    /// holes touch at it (or facets do not share their vertices exactly), and the hole filling
+    /// could not close them (off, or beyond its limits); without, two bodies touch at a corner.
+    #[error(
+        "non-manifold vertex {vertex} at {position}: joins {fans} separate fans of triangles{}",
+        bowtie_cause(*.open_edges)
+    )]
     NonManifoldVertex {
         vertex: u32,
         position: Vec3,
         fans: usize,
+        /// Open (boundary) edges that meet at the vertex.
+        open_edges: usize,
     },
     /// A shell is non-orientable (a Möbius-like strip), found at this edge.
     #[error(
@@ -281,4 +288,17 @@ pub enum RepairError {
         position: Vec3,
         reason: &'static str,
     },
+}
+
+/// Why a vertex has several fans, from the open edges that meet there.
+fn bowtie_cause(open_edges: usize) -> String {
+    if open_edges == 0 {
+        " (two bodies touching at a corner? move them apart or unite them in CAD)".to_owned()
+    } else {
+        format!(
+            ", and {open_edges} open edges meet there: holes touching at this corner that the \
+             hole filling could not close (is `fill_holes` off, or a hole beyond its limits?), \
+             or facets that do not share their vertices exactly (cracks)"
+        )
+    }
 }

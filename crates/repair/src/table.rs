@@ -265,6 +265,15 @@ impl Table {
             .collect()
     }
 
+    /// Open (boundary) edges of the live triangles that end at `v`. A scan of every half-edge:
+    /// for error messages.
+    pub fn open_edges_at(&self, v: u32) -> usize {
+        (0..self.twin.len() as u32)
+            .filter(|&h| self.alive[(h / 3) as usize] && self.twin(h) == NONE)
+            .filter(|&h| self.origin(h) == v || self.dest(h) == v)
+            .count()
+    }
+
     /// The first vertex that has more than one fan of triangles (a "bowtie"), with its number
     /// of fans. Needs consistent orientation (run after the
     /// winding pass): then a vertex is manifold exactly when one fan walk visits all its corners.

@@ -183,6 +183,8 @@ fn bowtie_vertex_is_refused() {
         "{err}"
     );
     assert!(err.to_string().contains("[20, 20, 20]"), "{err}");
+    // Closed fans on both sides: two bodies touch there, which the message suggests.
+    assert!(err.to_string().contains("two bodies touching"), "{err}");
 }
 
 /// One corner of the 20 mm cube at 1e30 (a corrupt coordinate): refused with the vertex named,

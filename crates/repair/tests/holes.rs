@@ -265,3 +265,77 @@ fn hole_wrapping_round_a_cylinder_uses_the_3d_fallback_and_closes() {
         "{v}"
     );
 }
+
+/// A UV sphere without two triangles that share only their vertex `v`: two holes touching at
+/// a corner, so `v` joins two fans (audit15 C1: refused as a "non-manifold vertex" before).
+fn sphere_with_pinched_holes() -> (Mesh, Mesh, Vec3) {
+    let full = primitives::uv_sphere(Vec3::ZERO, 15.0, 24, 12);
+    let v = full.triangles[100][0];
+    let fan: Vec<usize> = (0..full.triangles.len())
+        .filter(|&t| full.triangles[t].contains(&v))
+        .collect();
+    let (a, b) = (fan.iter())
+        .flat_map(|&a| fan.iter().map(move |&b| (a, b)))
+        .find(|&(a, b)| a < b && shared_vertices(&full, a, b) == 1)
+        .expect("two fan triangles that share only v");
+    let mut m = full.clone();
+    m.triangles = (0..full.triangles.len())
+        .filter(|&t| t != a && t != b)
+        .map(|t| full.triangles[t])
+        .collect();
+    let at = full.positions[v as usize];
+    (full, m, at)
+}
+
+#[test]
+fn holes_touching_at_a_corner_are_filled() {
+    let (full, m, at) = sphere_with_pinched_holes();
+    assert_eq!(open_edges(&m), 6);
+    let (out, r) = run(&m).unwrap();
+    assert!(closed_and_consistent(&out));
+    assert_eq!(r.holes_filled.len(), 2, "{:?}", r.holes_filled);
+    assert!(r.holes_filled.iter().all(|h| h.edges == 3));
+    assert_eq!(out.triangle_count(), full.triangle_count());
+    assert!(rel(out.signed_volume(), full.signed_volume()) < 1e-6);
+
+    // Three holes round a facet that they leave joined to the rest by its corners only.
+    let (t, around): (usize, Vec<usize>) = (100..full.triangles.len())
+        .map(|t| {
+            let edge_neighbours = (0..full.triangles.len())
+                .filter(|&u| u != t && shared_vertices(&full, t, u) == 2)
+                .collect::<Vec<_>>();
+            (t, edge_neighbours)
+        })
+        .find(|(_, n)| n.len() == 3)
+        .unwrap();
+    assert!((0..3).all(|i| shared_vertices(&full, around[i], around[(i + 1) % 3]) == 1));
+    let mut island = full.clone();
+    island.triangles = (0..full.triangles.len())
+        .filter(|u| !around.contains(u))
+        .map(|u| full.triangles[u])
+        .collect();
+    assert_eq!(open_edges(&island), 9, "round triangle {t}");
+    let (out, r) = run(&island).unwrap();
+    assert!(closed_and_consistent(&out));
+    assert_eq!(r.holes_filled.len(), 3, "{:?}", r.holes_filled);
+    assert_eq!(out.triangle_count(), full.triangle_count());
+    assert!(rel(out.signed_volume(), full.signed_volume()) < 1e-6);
+
+    // Filling off: refused, and the message says the open edges meet there.
+    let off = RepairParams {
+        fill_holes: false,
+        ..RepairParams::default()
+    };
+    let err = repair(&m, &off, &NoProgress).unwrap_err();
+    assert!(
+        matches!(err, RepairError::NonManifoldVertex { fans: 2, open_edges: 4, position, .. } if position == at),
+        "{err}"
+    );
+    assert!(err.to_string().contains("4 open edges meet there"), "{err}");
+}
+
+fn shared_vertices(m: &Mesh, a: usize, b: usize) -> usize {
+    (m.triangles[a].iter())
+        .filter(|x| m.triangles[b].contains(x))
+        .count()
+}
