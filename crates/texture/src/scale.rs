@@ -26,6 +26,9 @@ pub mod faces;
 /// The resolution rule: the mean edge should be at most this fraction of the smallest feature
 /// (warned above).
 pub const EDGE_PER_FEATURE: f64 = 0.25;
+/// A part whose largest side is under this many periods of the pattern ([`Pattern::period`])
+/// is warned about: it shows one or two features, the usual sign of a file in inches.
+pub const MIN_PERIODS_PER_PART: f64 = 2.0;
 /// A measured mean edge length up to this factor over [`EDGE_PER_FEATURE`] × the smallest
 /// feature is not warned about (see `EdgeLength::slack`).
 pub const MEASURED_EDGE_SLACK: f64 = 1.05;
@@ -359,7 +362,7 @@ pub fn check(pattern: &Pattern, edge: EdgeLength, part: Option<&Part>) -> Verdic
         )));
     }
     if let Some(part) = part {
-        part_checks(kind, max_abs, smallest, part, &mut v);
+        part_checks(pattern, max_abs, smallest, part, &mut v);
     }
     v
 }
@@ -367,7 +370,9 @@ pub fn check(pattern: &Pattern, edge: EdgeLength, part: Option<&Part>) -> Verdic
 /// Mistakes of scale a slicer would flag: a part smaller than one texture feature (exported in
 /// inches or metres?), a relief out of proportion with the part, a part so far from the origin
 /// that `f32` coordinates are coarse.
-fn part_checks(kind: &'static str, max_abs: f64, smallest: f64, part: &Part, v: &mut Verdict) {
+fn part_checks(pattern: &Pattern, max_abs: f64, smallest: f64, part: &Part, v: &mut Verdict) {
+    let kind = pattern.kind();
+    let period = pattern.period();
     // The middle side, not the smallest: a thin plate (a coaster 2 mm thick) carries reliefs
     // of half its thickness legitimately.
     let [_, middle_side, largest_side] = part.sorted_sides();
@@ -387,6 +392,17 @@ fn part_checks(kind: &'static str, max_abs: f64, smallest: f64, part: &Part, v: 
             "the texture moves the surface by up to {max_abs:.3} mm, more than a quarter \
              of the part's middle size ({middle_side:.3} mm): a typo in the height, or other \
              units?"
+        )));
+    }
+    if (smallest..MIN_PERIODS_PER_PART * period).contains(&largest_side) {
+        // A CAD part of 50–250 mm exported in inches is 2–10 units across: over the smallest
+        // feature, but about one period of the default patterns (audit15 C9).
+        v.warnings.push(Warning::Other(format!(
+            "the part is only {largest_side:.3} mm across, under {MIN_PERIODS_PER_PART} periods of \
+             pattern `{kind}` ({period:.3} mm), so it shows one or two of its features at most: \
+             was it exported in inches (scaled by 25.4 it would be {:.0} mm)? Otherwise a \
+             smaller pattern shows more of it",
+            largest_side * 25.4
         )));
     }
     let far = part.far();

@@ -85,6 +85,22 @@ impl Pattern {
         }
     }
 
+    /// The distance over which the pattern repeats (mm): its lattice spacing, scale size, ring
+    /// or vein spacing, knurl pitch, cell size or noise feature size. A part a few periods
+    /// across shows the pattern; one about a period across shows one feature or none.
+    pub fn period(&self) -> f64 {
+        match self {
+            Pattern::Scales(p) => p.size,
+            Pattern::Dots(p) => p.spacing,
+            Pattern::Dimples(p) => p.spacing,
+            Pattern::Wood(p) => p.spacing,
+            Pattern::Marble(p) => p.spacing,
+            Pattern::Noise(p) => p.feature_size,
+            Pattern::Knurl(p) => p.pitch,
+            Pattern::Cells(p) => p.cell_size,
+        }
+    }
+
     /// Compiles the pattern into an evaluator. Call after [`Validate::validate`].
     pub fn height_field(&self) -> Box<dyn HeightField> {
         match self {

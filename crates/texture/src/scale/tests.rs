@@ -168,9 +168,10 @@ fn reliefs_against_the_part_size() {
     // max |f| over the middle side: a quarter is warned, a half refused.
     let part = cube_part(0.0, 20.0);
     let (below, above) = around(MAX_RELIEF_PER_PART * 20.0);
-    // A wide knurl (pitch 20: smallest feature 10 mm) isolates the part rule.
+    // A wide knurl (pitch 10: smallest feature 5 mm, two periods on the part) isolates the
+    // part rule.
     let wide = |depth: f64| -> Pattern {
-        serde_json::from_value(serde_json::json!({"kind": "knurl", "pitch": 20.0, "depth": depth}))
+        serde_json::from_value(serde_json::json!({"kind": "knurl", "pitch": 10.0, "depth": depth}))
             .unwrap()
     };
     let v = check(&wide(above), EdgeLength::Planned(0.0), Some(&part));
@@ -210,6 +211,22 @@ fn mistakes_of_scale_are_warned_about() {
         inches.len() == 1 && inches[0].to_string().contains("inches"),
         "{inches:?}"
     );
+    // A 110 mm vase exported in inches (4.3 mm) under 5 mm dots: over the 1 mm feature, but
+    // under two periods (audit15 C9); 10 mm across (two periods) is a small part, not a slip.
+    let dots =
+        pattern(serde_json::json!({"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5}));
+    let dw =
+        |side: f64| check(&dots, EdgeLength::Planned(0.0), Some(&cube_part(0.0, side))).warnings;
+    let vase = dw(4.3);
+    assert!(
+        vase.len() == 1
+            && vase[0]
+                .to_string()
+                .contains("under 2 periods of pattern `dots` (5.000 mm)")
+            && vase[0].to_string().contains("109 mm"),
+        "{vase:?}"
+    );
+    assert!(dw(10.0).is_empty(), "{:?}", dw(10.0));
     // A 100 × 100 × 2 mm coaster with 0.5 mm of relief is a normal part.
     let coaster = Part {
         min: [0.0; 3],
