@@ -559,6 +559,22 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
             setup.zero_direction_vertices
         ));
     }
+    if tally.masked == mesh.positions.len() && !mesh.positions.is_empty() {
+        // A mask in the wrong coordinates (a CAD part far from the origin) or an inverted one
+        // that selects nothing: the output is the input, print-ready and plain (audit15 C7).
+        let bb = mesh.bounding_box();
+        warnings.push(format!(
+            "the mask keeps all {} vertices flat, so nothing was textured: the part spans \
+             [{}, {}, {}] to [{}, {}, {}] mm; do the mask's regions lie on it?",
+            mesh.positions.len(),
+            bb.min.x,
+            bb.min.y,
+            bb.min.z,
+            bb.max.x,
+            bb.max.y,
+            bb.max.z
+        ));
+    }
     if params.mask.bed && bed_faces == 0 && !mesh.triangles.is_empty() {
         warnings
             .push("bed mask on, but no down-facing face at the lowest z: nothing kept flat".into());
@@ -633,6 +649,32 @@ mod tests {
         let advice = guard_advice(&crowded);
         assert!(advice.starts_with("a smaller height"), "{advice}");
         assert!(!advice.contains("min_wall"), "{advice}");
+    }
+
+    /// A mask box away from the part, inverted (texture only inside it): nothing is textured,
+    /// and the report says so with the part's box; a box on the part gives no such warning.
+    #[test]
+    fn a_mask_that_leaves_nothing_to_texture_is_named() {
+        let cube = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::splat(10.0), 40);
+        let p = |lo: f32| -> TextureParams {
+            serde_json::from_str(&format!(
+                r#"{{"pattern": {{"kind": "dots", "diameter": 2, "height": 0.4, "spacing": 2.5}},
+                "mask": {{"box": {{"min": [{lo}, {lo}, {lo}], "max": [200, 200, 200]}}, "invert": true}}}}"#
+            ))
+            .unwrap()
+        };
+        let (out, rep) = texture(&cube, &p(100.0), &solidtex_mesh::NoProgress).unwrap();
+        assert_eq!(rep.displaced_vertices, 0);
+        assert_eq!(out.positions, cube.positions);
+        let w = rep.warnings.iter().find(|w| w.contains("mask keeps all"));
+        assert!(
+            w.is_some_and(|w| w.contains("[0, 0, 0] to [10, 10, 10] mm")),
+            "{:?}",
+            rep.warnings
+        );
+        let (_, rep) = texture(&cube, &p(5.0), &solidtex_mesh::NoProgress).unwrap();
+        assert!(rep.displaced_vertices > 0);
+        assert!(!rep.warnings.iter().any(|w| w.contains("mask keeps all")));
     }
 
     /// The scale checks run first: a pattern finer than the mesh's edges is refused with the
