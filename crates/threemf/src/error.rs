@@ -84,6 +84,15 @@ pub enum ErrorKind {
         /// The missing id.
         object: u64,
     },
+    /// Two objects of one model part have the same id (the specification requires unique
+    /// ids: which one a build item means would be arbitrary).
+    #[error("`{part}`: two objects have the id {object}; ids must be unique within a part")]
+    DuplicateObjectId {
+        /// Part name.
+        part: String,
+        /// The repeated id.
+        object: u64,
+    },
     /// Components refer to each other in a cycle.
     #[error("`{part}`: object {object} contains itself through its components")]
     ComponentCycle {

@@ -192,7 +192,12 @@ fn end_element(name: &str, cx: &mut Context, out: &mut Part, part: &str) -> Resu
         "object" => {
             if let Some((id, object)) = cx.object.take() {
                 check_object(id, &object, part)?;
-                out.objects.insert(id, object);
+                if out.objects.insert(id, object).is_some() {
+                    return Err(ErrorKind::DuplicateObjectId {
+                        part: part.to_owned(),
+                        object: id,
+                    });
+                }
             }
         }
         "build" => cx.in_build = false,

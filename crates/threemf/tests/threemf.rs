@@ -401,6 +401,13 @@ fn bad_inputs_give_clear_errors_naming_the_file() {
         matches!(kind, ErrorKind::UnknownObject { object: 9, .. }),
         "{text}"
     );
+    let twice = format!("{}{}", tetra_object(1), tetra_object(1));
+    let (kind, text) = err_of(&model("millimeter", &twice, r#"<item objectid="1"/>"#));
+    assert!(
+        matches!(kind, ErrorKind::DuplicateObjectId { object: 1, .. })
+            && text.contains("two objects have the id 1"),
+        "{text}"
+    );
     let (kind, _) = err_of(&model("millimeter", &tetra_object(1), ""));
     assert!(matches!(kind, ErrorKind::EmptyBuild));
     let (kind, _) = err_of(&good.replace("millimeter", "furlong"));
