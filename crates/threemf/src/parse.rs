@@ -248,10 +248,13 @@ fn numbers<T: std::str::FromStr + Default + Copy, const N: usize>(
         if let Some(k) = names.iter().position(|&n| n == a.key.as_ref()) {
             let text: &str = &a.value;
             out[k] = text.trim().parse().map_err(|_| {
-                err(format!(
-                    "{what} {n}: {}=\"{text}\" is not a number",
-                    names[k]
-                ))
+                // A number the type cannot hold: a vertex index that is negative or fractional.
+                let kind = if text.trim().parse::<f64>().is_ok() {
+                    "is not a vertex index (a whole number, 0 or more)"
+                } else {
+                    "is not a number"
+                };
+                err(format!("{what} {n}: {}=\"{text}\" {kind}", names[k]))
             })?;
             seen[k] = true;
         }

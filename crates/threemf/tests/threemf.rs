@@ -396,6 +396,11 @@ fn bad_inputs_give_clear_errors_naming_the_file() {
             && text.contains(r#"vertex 1: x="1,5" is not a number"#),
         "{text}"
     );
+    let (_, text) = err_of(&good.replacen(r#"v1="0""#, r#"v1="-1""#, 1));
+    assert!(
+        text.contains(r#"triangle 0: v1="-1" is not a vertex index (a whole number, 0 or more)"#),
+        "{text}"
+    );
     let (kind, text) = err_of(&good.replace(r#"objectid="1""#, r#"objectid="9""#));
     assert!(
         matches!(kind, ErrorKind::UnknownObject { object: 9, .. }),
