@@ -200,6 +200,13 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
 /// The format to write `output` in: from its extension (`.stl`, `.3mf`), ASCII STL with
 /// `ascii`. Refused before any work is done.
 pub fn output_format(output: &Path, ascii: bool) -> Result<MeshFormat> {
+    if output.is_dir() {
+        bail!(
+            "cannot write {}: it is a directory; give a file name such as {}",
+            output.display(),
+            output.join("out.stl").display()
+        );
+    }
     match extension(output).as_deref() {
         Some("stl") if ascii => Ok(MeshFormat::Ascii),
         Some("stl") => Ok(MeshFormat::Binary),

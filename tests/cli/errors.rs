@@ -540,6 +540,12 @@ fn an_output_directory_that_does_not_exist_is_refused_before_the_input_is_read()
     ]);
     out.assert_fails(2, &["cannot write the output", "is not a directory"]);
     assert_only(dir.path(), &["plain.txt"]);
+    // A directory given as the output (audit15 C3: it was told to add an extension).
+    let sub = dir.path().join("results");
+    std::fs::create_dir(&sub).unwrap();
+    let out = solidtex(&["run", "check_only", CUBE, "-o", sub.to_str().unwrap()]);
+    out.assert_fails(2, &["it is a directory; give a file name such as"]);
+    assert!(std::fs::read_dir(&sub).unwrap().next().is_none());
 }
 
 #[test]
