@@ -129,8 +129,14 @@ pub enum DecimateError {
 /// Passes of the quadric decimator before giving up.
 const MAX_ATTEMPTS: u32 = 4;
 /// Triangles per chunk of the first pass (`collapse::chunks`): meshes with fewer than twice as
-/// many run in one piece.
-const CHUNK_TRIANGLES: usize = 250_000;
+/// many run in one piece. Small enough that a chunk's working set (its input surface, corner
+/// table, quadrics, samples and queue: about 6 MB) stays in the last-level cache while its queue
+/// visits it in cost order, i.e. all over the chunk (with 250 k, about 50 MB, many steps of a
+/// walk or march waited for memory), and that the allocator reuses its arrays for the next
+/// chunk instead of fresh pages. On the 0.05 mm bench cube, two threads (docs/decimate.md,
+/// session 15): the collapse phase to 35 % took 0.70× the CPU; smaller chunks leave more
+/// collapses to the joined loop around the cuts, which runs on the whole mesh.
+const CHUNK_TRIANGLES: usize = 32_768;
 /// Share of the tolerance the tracked bound may use on the first pass; the rest covers the
 /// interpolation between samples.
 const FIRST_BUDGET: f64 = 0.85;

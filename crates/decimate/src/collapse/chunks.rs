@@ -26,7 +26,9 @@
 //!
 //! Measured on the 0.05 mm scales cube (2.2 M triangles, 8 chunks; docs/decimate.md, "Chunks,
 //! session 11"): on two threads 22 % less wall time and 20 % less CPU than the batches alone,
-//! 0.08 % more triangles; the joined loop takes 18 k collapses around the cuts.
+//! 0.08 % more triangles; the joined loop takes 18 k collapses around the cuts. Since session
+//! 15 the chunks are smaller (`CHUNK_TRIANGLES`), so that each one's working set stays in the
+//! cache, and the joined loop takes more (about 70 k collapses on the 0.05 mm bench cube).
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -655,6 +657,34 @@ mod tests {
         let (one, three) = (with(1), with(3));
         assert!(one.triangles.len() < n / 4);
         assert_eq!(one, three);
+    }
+
+    /// With a target count (the issue's reference job runs to 35 % in about 60 chunks), each
+    /// chunk stops at its share of the target: the pass ends within a triangle or two per chunk
+    /// of the target, inside the budget by an independent measure, closed. Four chunks, so
+    /// that the chunks, not the joined loop, do most of the collapses: fails if each chunk is
+    /// given the whole target (10 404 left: the joined loop cannot reach it around the cuts)
+    /// or none (4 552 left: the chunks go on below it).
+    #[test]
+    fn chunks_share_a_target_count() {
+        let input = bumpy_sphere();
+        let n = input.triangles.len();
+        let target = 35 * n / 100;
+        let s = Settings {
+            target_triangles: target,
+            ..settings_for_test(0.004, 0.004, 0.02, false)
+        };
+        let chunks = 4;
+        let (_, out) = run(&input, s, n / chunks, &NoProgress);
+        let left = out.mesh.triangles.len();
+        assert!(
+            left.abs_diff(target) <= 2 * chunks,
+            "{left} left, target {target}"
+        );
+        assert!(out.bound <= 0.004 * (1.0 + 1e-6), "bound {}", out.bound);
+        let h = crate::hausdorff(&out.mesh, &input, 0.01);
+        assert!(h.a_to_b.max(h.b_to_a) <= 0.0045, "{h:?}");
+        assert!(analyze(&out.mesh).watertight);
     }
 
     /// An open mesh is not cut (the cuts assume every edge has its twin): the pass is the one
