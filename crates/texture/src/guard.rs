@@ -37,11 +37,11 @@ use solidtex_mesh::intersect::{mesh_triangles_intersect, self_intersections_amon
 use solidtex_mesh::params::{InvalidParam, Validate, check_range};
 use solidtex_mesh::{Aabb, Mesh, Progress, TriangleBvh, Vec3};
 
-use crate::guard_cert::{Certificate, certify, flagged_pairs};
+use crate::guard_cert::{Certificate, certify, certify_rays, flagged_pairs};
 use crate::guard_fold::{new_folds, new_folds_among};
 use crate::guard_scan::full_scan;
 use crate::guard_sep::embedded_stars;
-use crate::guard_wall::{WallCheck, WallRay, rings, thicken_walls, thinnest_wall};
+use crate::guard_wall::{Displaced, WallCheck, WallRay, rings, thicken_walls, thinnest_wall};
 use crate::stage::{Field, displaced_position};
 
 /// Rounds after `max_rounds` in which the offending region is zeroed outright (seeds to 0, the
@@ -231,7 +231,6 @@ pub(crate) fn guard_counted(
         ..GuardReport::default()
     };
     let original = field.weights.clone();
-    let reach = reach(field, max_abs, &report);
     let rays = Rays {
         max_abs,
         min_wall: report.min_wall,
@@ -239,7 +238,7 @@ pub(crate) fn guard_counted(
     };
     let mut cert = params
         .certificate
-        .then(|| certify(mesh, field, reach, Some(&rays), progress));
+        .then(|| certify_rays(mesh, field, &rays, progress));
     progress.phase("guard: build BVH", None);
     let bvh = match &cert {
         Some(c) => TriangleBvh::build_subset(mesh, &c.support),
@@ -259,13 +258,27 @@ pub(crate) fn guard_counted(
         max_rounds: params.max_rounds,
         mean_edge,
     };
-    let rings = rings(mesh, &walls);
+    // The runs bound where the rays' vertices' triangles are (finite corners only).
+    let ring_runs = cert
+        .as_ref()
+        .filter(|c| c.finite)
+        .map(|c| c.runs.as_slice());
+    let rings = rings(mesh, &walls, ring_runs);
+    // The certificate's displaced positions as a mesh, built once (a copy of the triangles,
+    // which the output needs anyway): pass 1b reads it, pass 2 takes it as its output.
+    let mut displaced = cert
+        .as_mut()
+        .map(|c| Mesh::new(std::mem::take(&mut c.moved), mesh.triangles.clone()));
     // No cap: the certificate's displacement is the current one.
     let uncapped = report.wall_limited_vertices + report.gap_limited_vertices == 0;
     let moved = cert
         .as_ref()
+        .zip(displaced.as_ref())
         .filter(|_| uncapped)
-        .map(|c| (c.moved.as_slice(), c.largest));
+        .map(|(c, m)| Displaced {
+            mesh: m,
+            largest: c.largest,
+        });
     let runs = cert.as_ref().map(|c| c.runs.as_slice());
     let thick = thicken_walls(mesh, field, &walls, &rings, &recheck, moved, runs);
     report.wall_limited_vertices += thick.lowered;
@@ -276,12 +289,17 @@ pub(crate) fn guard_counted(
     if cert.is_some()
         && (thick.changed || report.wall_limited_vertices + report.gap_limited_vertices > 0)
     {
-        cert = Some(certify(mesh, field, reach, None, progress));
+        let reach = cert.as_ref().map_or(0.0, |c| c.reach);
+        let mut c = certify(mesh, field, reach, None, progress);
+        if let Some(m) = displaced.as_mut() {
+            m.positions = std::mem::take(&mut c.moved);
+        }
+        cert = Some(c);
     }
     // The certificate displaced every vertex by the current weights already: reuse that, with
     // the fold rule's candidates on it.
-    let moved = cert.as_mut().map(|c| Moved {
-        positions: std::mem::take(&mut c.moved),
+    let moved = cert.as_mut().zip(displaced).map(|(c, out)| Moved {
+        out,
         largest: c.largest,
         fold_candidates: std::mem::take(&mut c.fold_candidates),
     });
@@ -296,16 +314,22 @@ pub(crate) fn guard_counted(
         &mut report,
         progress,
     );
-    let (count, max_att) = original
-        .par_iter()
-        .zip(&field.weights)
-        .filter(|(a, b)| b < a)
-        .map(|(&a, &b)| (1usize, 1.0 - b / a))
-        .reduce(|| (0, 0.0), |x, y| (x.0 + y.0, x.1.max(y.1)));
-    report.vertices_attenuated = count;
-    report.max_attenuation = max_att;
-    // Unchanged weights since the re-check's first measure: the output is what it measured.
+    // Only the caps of pass 1 (each counted), the re-check's rounds (`thick.changed`) and the
+    // resolution rounds (only after a conflict) lower weights: without any, none is lower than
+    // before and the comparison over every vertex is skipped (it would find none).
     let conflicts = report.intersecting_pairs_before + report.folded_edges_before;
+    let capped = report.wall_limited_vertices + report.gap_limited_vertices > 0;
+    if capped || thick.changed || conflicts > 0 {
+        let (count, max_att) = original
+            .par_iter()
+            .zip(&field.weights)
+            .filter(|(a, b)| b < a)
+            .map(|(&a, &b)| (1usize, 1.0 - b / a))
+            .reduce(|| (0, 0.0), |x, y| (x.0 + y.0, x.1.max(y.1)));
+        report.vertices_attenuated = count;
+        report.max_attenuation = max_att;
+    }
+    // Unchanged weights since the re-check's first measure: the output is what it measured.
     let thinnest = if !thick.changed && conflicts == 0 {
         thick.first_thinnest
     } else {
@@ -331,26 +355,6 @@ pub(crate) fn guard_counted(
             .count(),
     };
     (out, report, clamped)
-}
-
-/// The reach `R` the certificate must cover: the longest wall/gap ray of pass 1 and twice the
-/// largest displacement (mm).
-fn reach(field: &Field, max_abs: f32, report: &GuardReport) -> f32 {
-    (0..field.weights.len())
-        .into_par_iter()
-        .map(|v| {
-            let d = field.weights[v] * field.heights[v];
-            if d == 0.0 || field.directions[v] == Vec3::ZERO {
-                return 0.0;
-            }
-            let margin = if d < 0.0 {
-                report.min_wall
-            } else {
-                report.min_gap
-            };
-            (margin + d.abs() + max_abs).max(2.0 * d.abs())
-        })
-        .reduce(|| 0.0, f32::max)
 }
 
 /// The wall/gap rays of pass 1: which vertex casts one, in which direction, how far. Shared by
@@ -384,6 +388,17 @@ impl Ray {
 }
 
 impl Rays {
+    /// The reach `R` the certificate must cover for a vertex displaced by `d = m·f` along `n`
+    /// (0 when it is not displaced): its wall/gap ray of pass 1 and twice its displacement (mm).
+    #[inline]
+    pub(crate) fn reach(&self, d: f32, n: Vec3) -> f32 {
+        if d == 0.0 || n == Vec3::ZERO {
+            return 0.0;
+        }
+        let margin = if d < 0.0 { self.min_wall } else { self.min_gap };
+        (margin + d.abs() + self.max_abs).max(2.0 * d.abs())
+    }
+
     /// The ray vertex `v` casts on the field's current weights (`None`: not displaced).
     pub(crate) fn ray(&self, field: &Field, v: usize) -> Option<Ray> {
         let d = field.weights[v] * field.heights[v];
@@ -520,7 +535,8 @@ fn first_foreign_hit(
 /// positions, their largest displacement (`max |p' − p|`, the same measure as
 /// [`resolve_intersections`]'s) and the fold rule's candidates on them (`guard_fold`).
 pub(crate) struct Moved {
-    pub positions: Vec<Vec3>,
+    /// The displaced mesh (the positions, on the input's triangles).
+    pub out: Mesh,
     pub largest: f32,
     pub fold_candidates: Vec<u32>,
 }
@@ -544,18 +560,20 @@ pub(crate) fn resolve_intersections(
 ) -> Mesh {
     progress.phase("guard: apply", None);
     // `moved`: the displaced positions on the current weights, when already computed.
-    let (positions, largest, candidates) = match moved {
-        Some(m) => (m.positions, Some(m.largest), Some(m.fold_candidates)),
+    let (mut out, largest, candidates) = match moved {
+        Some(m) => (m.out, Some(m.largest), Some(m.fold_candidates)),
         None => (
-            (0..mesh.positions.len())
-                .into_par_iter()
-                .map(|v| displaced_position(mesh, field, v).0)
-                .collect(),
+            Mesh::new(
+                (0..mesh.positions.len())
+                    .into_par_iter()
+                    .map(|v| displaced_position(mesh, field, v).0)
+                    .collect(),
+                mesh.triangles.clone(),
+            ),
             None,
             None,
         ),
     };
-    let mut out = Mesh::new(positions, mesh.triangles.clone());
     // Largest displacement: a vertex within ρ of a seed's undisplaced position is displaced to
     // within ρ + reach of it, so the one (refitted) BVH answers the neighbourhood queries.
     let reach = largest.unwrap_or_else(|| {

@@ -110,6 +110,10 @@ pub(crate) struct Certificate {
     pub runs: Vec<Run>,
     /// The fold rule's candidates on `moved` (`guard_fold::fold_candidates`' set), ascending.
     pub fold_candidates: Vec<u32>,
+    /// Every vertex position of the mesh is finite (`true` only then), so each run's box holds
+    /// its corners (a NaN corner drops out of `min`/`max`): pass 1b may find the 1-rings run by
+    /// run.
+    pub finite: bool,
 }
 
 /// A uniform grid over the mesh's box.
@@ -216,7 +220,9 @@ fn flat_key(mesh: &Mesh, field: &Field, t: usize) -> Option<[u32; 5]> {
 /// touching it gets an axis-plane key, so every boundary edge lies on a triangle of another key
 /// (or none), which flags the patch triangles within `2D` of it — which is what the coverage
 /// argument of the axis-plane patches needs (docs/textures.md, "The flat-patch certificate").
-fn open_vertices(mesh: &Mesh) -> Vec<bool> {
+/// Sets [`OPEN`] in the open vertices' `code` (one per vertex), in the pass that sums the
+/// residues (no array of its own).
+fn open_vertices(mesh: &Mesh, code: &mut [u8]) {
     // splitmix64's finaliser: a bijection on u64, so distinct indices never share a hash.
     let h = |v: u32| {
         let mut z = (v as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -245,11 +251,16 @@ fn open_vertices(mesh: &Mesh) -> Vec<bool> {
             residue
         })
         .collect();
-    (0..nv)
-        .into_par_iter()
-        .with_min_len(4096)
-        .map(|v| parts.iter().fold(0u64, |s, p| s.wrapping_add(p[v])) != 0)
-        .collect()
+    const CHUNK: usize = 1 << 13;
+    code.par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(k, code)| {
+            for (i, c) in code.iter_mut().enumerate() {
+                let v = k * CHUNK + i;
+                let open = parts.iter().fold(0u64, |s, p| s.wrapping_add(p[v])) != 0;
+                *c |= open as u8 * OPEN;
+            }
+        });
 }
 
 /// The axis-plane key of the plane `x_axis = c` (`c` as bits), for the triangles whose normal
@@ -424,11 +435,36 @@ pub(crate) fn certify(
     certify_with(mesh, field, reach, rays, true, progress)
 }
 
+/// [`certify`] with `rays`, for the reach those rays need: the largest [`Rays::reach`] over the
+/// vertices, taken in the certificate's displacement pass (which reads each vertex's weight,
+/// height and direction anyway) instead of a sweep of its own.
+pub(crate) fn certify_rays(
+    mesh: &Mesh,
+    field: &Field,
+    rays: &Rays,
+    progress: &dyn Progress,
+) -> Certificate {
+    certify_inner(mesh, field, None, Some(rays), true, progress)
+}
+
 /// [`certify`], with the crease rule (`guard_crease`) on or off (the tests compare both).
 pub(crate) fn certify_with(
     mesh: &Mesh,
     field: &Field,
     reach: f32,
+    rays: Option<&Rays>,
+    with_crease: bool,
+    progress: &dyn Progress,
+) -> Certificate {
+    certify_inner(mesh, field, Some(reach), rays, with_crease, progress)
+}
+
+/// [`certify_with`] for the given `reach`, or (`None`) for the one `rays` need
+/// ([`certify_rays`]).
+fn certify_inner(
+    mesh: &Mesh,
+    field: &Field,
+    reach: Option<f32>,
     rays: Option<&Rays>,
     with_crease: bool,
     progress: &dyn Progress,
@@ -445,12 +481,13 @@ pub(crate) fn certify_with(
     const CHUNK: usize = 1 << 13;
     let nv = mesh.positions.len();
     let (mut moved, mut code) = (vec![Vec3::ZERO; nv], vec![0u8; nv]);
-    let (clamped, largest) = moved
+    let measure = rays.filter(|_| reach.is_none());
+    let m = moved
         .par_chunks_mut(CHUNK)
         .zip(code.par_chunks_mut(CHUNK))
         .enumerate()
         .map(|(k, (moved, code))| {
-            let (mut clamped_now, mut largest) = (0usize, 0.0f32);
+            let mut m = Measures::default();
             for (i, (q_out, c_out)) in moved.iter_mut().zip(code.iter_mut()).enumerate() {
                 let v = k * CHUNK + i;
                 let (q, clamped) = displaced_position(mesh, field, v);
@@ -475,20 +512,25 @@ pub(crate) fn certify_with(
                 };
                 *q_out = q;
                 *c_out = (maybe as u8 * CLAMPED) | axis;
-                clamped_now += clamped as usize;
-                largest = largest.max(q.distance(p));
+                m.clamped += clamped as usize;
+                m.largest = m.largest.max(q.distance(p));
+                if let Some(rays) = measure {
+                    m.reach = m.reach.max(rays.reach(d, n));
+                }
+                // Branch-free: a NaN or infinite coordinate makes the sum non-finite (an
+                // overflowing sum of finite ones only gives up the shortcut it gates).
+                m.finite &= (p.x + p.y + p.z).is_finite();
             }
-            (clamped_now, largest)
+            m
         })
-        .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1.max(b.1)));
+        .reduce(Measures::default, Measures::join);
+    let (clamped, largest, finite) = (m.clamped, m.largest, m.finite);
+    let reach = reach.unwrap_or(m.reach);
     // The axis-plane argument needs every edge of the patch to have a second triangle (see
     // `open_vertices`): a corner with unmatched edges falls back to the constant-direction key,
     // which needs no such premise.
     progress.phase("guard: certificate: premise", None);
-    let open = open_vertices(mesh);
-    code.par_iter_mut()
-        .zip(&open)
-        .for_each(|(c, &o)| *c |= o as u8 * OPEN);
+    open_vertices(mesh, &mut code);
     progress.phase("guard: certificate: patch keys", None);
     // The same sweep finds the fold rule's candidates on `moved` (`guard_fold`), which the
     // guard takes with the positions: the corners are read here once instead of in a sweep of
@@ -544,7 +586,6 @@ pub(crate) fn certify_with(
         })
         .collect::<Vec<Vec<u32>>>()
         .concat();
-    drop(open);
     // Constant-direction keys are 160 bits: give each distinct one a dense id (exact compare).
     let mut flat: Vec<([u32; 5], u32)> = keys
         .par_iter()
@@ -601,6 +642,43 @@ pub(crate) fn certify_with(
         pair_reach,
         runs,
         fold_candidates,
+        finite,
+    }
+}
+
+/// What the certificate's displacement pass measures besides the positions (per chunk, then
+/// joined).
+#[derive(Clone, Copy)]
+struct Measures {
+    /// Vertices the bed clamp moved.
+    clamped: usize,
+    /// `max |q − p|` (`q` displaced, `p` original).
+    largest: f32,
+    /// The largest [`Rays::reach`] (when the certificate measures its reach).
+    reach: f32,
+    /// Every `p` finite (`false` may also be an overflowing coordinate sum).
+    finite: bool,
+}
+
+impl Default for Measures {
+    fn default() -> Self {
+        Measures {
+            clamped: 0,
+            largest: 0.0,
+            reach: 0.0,
+            finite: true,
+        }
+    }
+}
+
+impl Measures {
+    fn join(a: Measures, b: Measures) -> Measures {
+        Measures {
+            clamped: a.clamped + b.clamped,
+            largest: a.largest.max(b.largest),
+            reach: a.reach.max(b.reach),
+            finite: a.finite & b.finite,
+        }
     }
 }
 

@@ -304,8 +304,8 @@ pub(crate) fn classify(
     // `b`, each once: a run is taken in its *owner* cell only, the per-axis max of the lower
     // cells of the two ranges (`coord` is monotone, so that cell is `coord(max(lo_b, lo_o) −
     // pad)`, and `max(lo_b, lo_o) ≤ min(hi_b, hi_o)` for boxes that meet: it lies in both
-    // ranges, and it holds that run, so it is not skipped). Appended to `out`, in cell order.
-    let foreign = |b: (Vec3, Vec3), key: u64, skip_pure: bool, out: &mut Vec<u32>| {
+    // ranges, and it holds that run, so it is not skipped). Handed to `found`, in cell order.
+    let foreign = |b: (Vec3, Vec3), key: u64, skip_pure: bool, found: &mut dyn FnMut(&Entry)| {
         let (lo, hi) = range(b.0, b.1);
         for z in lo[2]..=hi[2] {
             for y in lo[1]..=hi[1] {
@@ -326,14 +326,13 @@ pub(crate) fn classify(
                             && (o.key != key || o.key == NO_KEY)
                             && within(b, (o.lo, o.hi), 0.0)
                         {
-                            out.push(o.run);
+                            found(o);
                         }
                     }
                 }
             }
         }
     };
-    let boxed = |s: u32| (runs[s as usize].lo, runs[s as usize].hi);
     /// One rayon job's output (runs in order) and its scratch buffers.
     #[derive(Default)]
     struct Acc {
@@ -342,7 +341,10 @@ pub(crate) fn classify(
         /// Per run with a cast ray: its key and the box of its cast segments.
         reach: Vec<(u64, (Vec3, Vec3))>,
         near: Vec<u32>,
-        hit: Vec<u32>,
+        /// `near`'s boxes and keys, in its order (read per triangle: no gather from `runs`).
+        near_boxes: Vec<(Vec3, Vec3, u64)>,
+        /// The boxes of the foreign runs that may stop one of the run's rays.
+        hit: Vec<(Vec3, Vec3)>,
         rel: Vec<u32>,
         corners: Vec<u32>,
         /// Per corner with a ray: its segment box and whether the ray is inward.
@@ -355,11 +357,16 @@ pub(crate) fn classify(
         .fold(Acc::default, |mut acc, &(i, pair_pure)| {
             let r = &runs[i as usize];
             acc.near.clear();
+            acc.near_boxes.clear();
             if !pair_pure && r.key != NO_KEY {
                 let e = Vec3::splat(pair_r);
-                foreign((r.lo - e, r.hi + e), r.key, true, &mut acc.near);
+                let (near, boxes) = (&mut acc.near, &mut acc.near_boxes);
+                foreign((r.lo - e, r.hi + e), r.key, true, &mut |o| {
+                    near.push(o.run);
+                    boxes.push((o.lo, o.hi, o.key));
+                });
             }
-            let near = &acc.near;
+            let (near, near_boxes) = (&acc.near, &acc.near_boxes);
             if r.key == NO_KEY {
                 acc.flagged.extend(r.start..r.end);
             } else if !near.is_empty() && !table.as_ref().is_some_and(|c| c.clears_run(i, r, near))
@@ -373,10 +380,9 @@ pub(crate) fn classify(
                 // The runs within reach of every triangle of `r` (their boxes lie in `r`'s):
                 // when they already make the rule fail, every triangle is flagged.
                 let mut whole = Hopeless::new(own);
-                if near.iter().any(|&o| {
-                    let (olo, ohi) = boxed(o);
+                if near_boxes.iter().any(|&(olo, ohi, key)| {
                     let e = Vec3::splat(pair_r);
-                    (olo.cmple(lo + e) & hi.cmple(ohi + e)).all() && whole.add(runs[o as usize].key)
+                    (olo.cmple(lo + e) & hi.cmple(ohi + e)).all() && whole.add(key)
                 }) {
                     acc.flagged.extend(r.start..r.end);
                 } else {
@@ -386,10 +392,10 @@ pub(crate) fn classify(
                         let tb = (a.min(b).min(c), a.max(b).max(c));
                         rel.clear();
                         let mut tri = Hopeless::new(own);
-                        let hopeless = near.iter().any(|&o| {
-                            within(tb, boxed(o), pair_r) && {
+                        let hopeless = near.iter().zip(near_boxes).any(|(&o, &(olo, ohi, key))| {
+                            within(tb, (olo, ohi), pair_r) && {
                                 rel.push(o);
-                                tri.add(runs[o as usize].key)
+                                tri.add(key)
                             }
                         });
                         if hopeless
@@ -425,18 +431,18 @@ pub(crate) fn classify(
                     });
                 acc.hit.clear();
                 if let Some(h) = hull.filter(|_| r.key != NO_KEY) {
-                    foreign(h, r.key, true, &mut acc.hit);
+                    let hit = &mut acc.hit;
+                    foreign(h, r.key, true, &mut |o| hit.push((o.lo, o.hi)));
                 }
                 let mut reach_box: Option<(Vec3, Vec3)> = None;
                 for &(v, seg, inward) in segs.iter() {
-                    if r.key == NO_KEY || acc.hit.iter().any(|&o| within(seg, boxed(o), 0.0)) {
+                    if r.key == NO_KEY || acc.hit.iter().any(|&o| within(seg, o, 0.0)) {
                         acc.needed.push(v);
                         reach_box = Some(match reach_box {
                             Some((l, h)) => (l.min(seg.0), h.max(seg.1)),
                             None => seg,
                         });
-                    } else if inward && acc.hit.iter().any(|&o| within(seg, boxed(o), recheck_pad))
-                    {
+                    } else if inward && acc.hit.iter().any(|&o| within(seg, o, recheck_pad)) {
                         acc.recheck.push(v);
                     }
                 }
@@ -487,7 +493,7 @@ pub(crate) fn classify(
         .flat_map_iter(|&(own, seg)| {
             // Runs of another key than `own` (every run when `own` has none), each once.
             let mut near: Vec<u32> = Vec::new();
-            foreign(seg, own, false, &mut near);
+            foreign(seg, own, false, &mut |o| near.push(o.run));
             let mut tris = Vec::new();
             for s in near {
                 let o = &runs[s as usize];

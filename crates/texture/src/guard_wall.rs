@@ -4,6 +4,8 @@
 //! (the report's `min_wall_after`). Both decide the other side of a wall with one rule,
 //! [`other_side_hit`].
 
+use std::borrow::Cow;
+
 use rayon::prelude::*;
 use solidtex_mesh::{Aabb, Mesh, TriangleBvh, Vec3};
 
@@ -63,8 +65,17 @@ fn face_normal(mesh: &Mesh, t: [u32; 3]) -> Vec3 {
     (b - a).cross(c - a).normalize_or_zero()
 }
 
-/// The 1-rings of the `walls` rays' vertices (one pass over the triangles).
-pub(crate) fn rings(mesh: &Mesh, walls: &[WallRay]) -> Rings {
+/// Cells per axis of the grid of the rays' vertices that [`rings`] tests the runs' boxes on, at
+/// most.
+const RING_GRID_CELLS: u32 = 64;
+
+/// The 1-rings of the `walls` rays' vertices (one pass over the triangles). With `runs` (the
+/// certificate's, on a mesh whose positions are all finite), only the triangles of the runs
+/// whose box meets a cell of a coarse grid holding one of those vertices are looked at: a
+/// triangle at a vertex has it among its corners, so inside its run's box, and the cell
+/// coordinates are monotone, so that vertex's cell is in the range of the box's. The same
+/// triangles, in the same (ascending) order.
+pub(crate) fn rings(mesh: &Mesh, walls: &[WallRay], runs: Option<&[Run]>) -> Rings {
     if walls.is_empty() {
         return Rings {
             start: vec![0],
@@ -76,15 +87,33 @@ pub(crate) fn rings(mesh: &Mesh, walls: &[WallRay]) -> Rings {
     for w in walls {
         is_ray[w.vertex as usize] = true;
     }
-    let touching: Vec<u32> = (0..mesh.triangles.len() as u32)
-        .into_par_iter()
-        .with_min_len(4096)
-        .filter(|&t| {
-            mesh.triangles[t as usize]
-                .iter()
-                .any(|&u| is_ray[u as usize])
-        })
-        .collect();
+    let touches = |t: &u32| {
+        mesh.triangles[*t as usize]
+            .iter()
+            .any(|&u| is_ray[u as usize])
+    };
+    let touching: Vec<u32> = match runs.filter(|r| covers(mesh, r)) {
+        Some(runs) => {
+            let grid = VertexGrid::new(mesh, walls);
+            runs.par_iter()
+                .with_min_len(256)
+                .flat_map_iter(|r| {
+                    // An empty range for a run far from every ray's vertex: not read.
+                    let ts = if grid.meets(r.lo, r.hi) {
+                        r.start..r.end
+                    } else {
+                        r.end..r.end
+                    };
+                    ts.filter(touches)
+                })
+                .collect()
+        }
+        None => (0..mesh.triangles.len() as u32)
+            .into_par_iter()
+            .with_min_len(4096)
+            .filter(touches)
+            .collect(),
+    };
     // `walls` is by ascending vertex (pass 1's order).
     let ray_of = |u: u32| walls.binary_search_by_key(&u, |w| w.vertex).ok();
     let mut pairs: Vec<(u32, Vec3)> = touching
@@ -109,6 +138,84 @@ pub(crate) fn rings(mesh: &Mesh, walls: &[WallRay]) -> Rings {
         start,
         normals: pairs.into_iter().map(|p| p.1).collect(),
     }
+}
+
+/// Which cells of a grid over the box of the `walls` rays' (undisplaced) vertices hold one
+/// ([`rings`]); at most [`RING_GRID_CELLS`] per axis.
+struct VertexGrid {
+    lo: Vec3,
+    hi: Vec3,
+    inv: f32,
+    dims: glam::UVec3,
+    occupied: Vec<bool>,
+}
+
+impl VertexGrid {
+    fn new(mesh: &Mesh, walls: &[WallRay]) -> VertexGrid {
+        let at = |w: &WallRay| mesh.positions[w.vertex as usize];
+        let first = at(&walls[0]);
+        let (lo, hi) = walls
+            .iter()
+            .fold((first, first), |(l, h), w| (l.min(at(w)), h.max(at(w))));
+        let inv = 1.0 / ((hi - lo).max_element() / RING_GRID_CELLS as f32).max(1e-6);
+        let dims = ((hi - lo) * inv)
+            .as_uvec3()
+            .min(glam::UVec3::splat(RING_GRID_CELLS))
+            + 1;
+        let mut grid = VertexGrid {
+            lo,
+            hi,
+            inv,
+            dims,
+            occupied: vec![false; dims.element_product() as usize],
+        };
+        for w in walls {
+            let i = grid.index(grid.coord(at(w)));
+            grid.occupied[i] = true;
+        }
+        grid
+    }
+
+    /// Cell coordinates of `p`, clamped to the grid (monotone in each coordinate: truncation of
+    /// `max(q, 0)` is `floor` there).
+    fn coord(&self, p: Vec3) -> glam::UVec3 {
+        let q = (p - self.lo) * self.inv;
+        let c = |x: f32, n: u32| (x.max(0.0) as u32).min(n - 1);
+        glam::UVec3::new(
+            c(q.x, self.dims.x),
+            c(q.y, self.dims.y),
+            c(q.z, self.dims.z),
+        )
+    }
+
+    fn index(&self, c: glam::UVec3) -> usize {
+        ((c.z * self.dims.y + c.y) * self.dims.x + c.x) as usize
+    }
+
+    /// Whether the box `lo..hi` meets an occupied cell (`false` when it misses the vertices'
+    /// box).
+    fn meets(&self, lo: Vec3, hi: Vec3) -> bool {
+        if !(lo.cmple(self.hi).all() && self.lo.cmple(hi).all()) {
+            return false;
+        }
+        let (a, b) = (self.coord(lo), self.coord(hi));
+        (a.z..=b.z).any(|z| {
+            (a.y..=b.y)
+                .any(|y| (a.x..=b.x).any(|x| self.occupied[self.index(glam::UVec3::new(x, y, z))]))
+        })
+    }
+}
+
+/// Whether `runs` are consecutive stretches of triangles covering every triangle of `mesh` once
+/// (the certificate's always are).
+fn covers(mesh: &Mesh, runs: &[Run]) -> bool {
+    let n = mesh.triangles.len() as u32;
+    let consecutive = runs
+        .windows(2)
+        .all(|w| w[0].end == w[1].start && w[0].start < w[0].end);
+    consecutive
+        && runs.first().map_or(n == 0, |r| r.start == 0)
+        && runs.last().is_none_or(|r| r.end == n && r.start < r.end)
 }
 
 /// The wall ray of vertex `v` cast again from its displaced position in `out`, in the same
@@ -303,15 +410,7 @@ fn near_ray_triangles(
 /// `runs` are not consecutive stretches covering every triangle of `mesh` once, or a corner is
 /// not finite (the box tests of a NaN corner do not bound anything).
 fn run_widening(mesh: &Mesh, out: &Mesh, runs: &[Run]) -> Option<f32> {
-    let n = mesh.triangles.len() as u32;
-    let consecutive = runs
-        .windows(2)
-        .all(|w| w[0].end == w[1].start && w[0].start < w[0].end);
-    if out.positions.len() != mesh.positions.len()
-        || !consecutive
-        || runs.first().map_or(n != 0, |r| r.start != 0)
-        || runs.last().is_some_and(|r| r.end != n || r.start >= r.end)
-    {
+    if out.positions.len() != mesh.positions.len() || !covers(mesh, runs) {
         return None;
     }
     const CHUNK: usize = 1 << 13;
@@ -381,8 +480,8 @@ fn opposite(mask: u8) -> u8 {
 /// end; they are capped like the intersection rounds. Returns the vertices lowered here that
 /// pass 1 had not capped, and the first measure's thinnest wall. Nothing runs without inward
 /// rays; until a thin wall is found, the BVH covers only the triangles near the rays.
-/// `moved`: `mesh` displaced by the current weights and its largest displacement, when known
-/// (the certificate's, when pass 1 capped nothing). `runs`: the certificate's (`guard_runs`),
+/// `moved`: `mesh` displaced by the current weights, when known (the certificate's, when pass
+/// 1 capped nothing; read only). `runs`: the certificate's (`guard_runs`),
 /// when there is one: the triangles near the rays are then found run by run
 /// ([`near_rays_bvh`]), the same ones.
 pub(crate) fn thicken_walls(
@@ -391,7 +490,7 @@ pub(crate) fn thicken_walls(
     walls: &[WallRay],
     rings: &Rings,
     check: &WallCheck,
-    moved: Option<(&[Vec3], f32)>,
+    moved: Option<Displaced>,
     runs: Option<&[Run]>,
 ) -> Thickened {
     let mut result = Thickened {
@@ -407,13 +506,18 @@ pub(crate) fn thicken_walls(
     // slack of 1 % of min_wall (far below print resolution) lets the halving rounds settle
     // instead of chasing float-sized remainders.
     let tol = eps.max(WALL_SLACK * check.min_wall);
+    // The given displaced mesh is copied only if a round changes it (not where no wall is thin).
     let (mut out, reach) = match moved {
-        Some((p, largest)) => (Mesh::new(p.to_vec(), mesh.triangles.clone()), largest),
-        None => displaced(mesh, field),
+        Some(m) => (Cow::Borrowed(m.mesh), m.largest),
+        None => {
+            let (m, largest) = displaced(mesh, field);
+            (Cow::Owned(m), largest)
+        }
     };
     let mut bvh = near_rays_bvh(mesh, &out, field, walls, rings, check.report_reach, runs);
     let mut full = false;
-    let mut lowered = vec![false; mesh.positions.len()];
+    // Allocated when a round first lowers a weight (most runs have no thin wall).
+    let mut lowered: Vec<bool> = Vec::new();
     // Rays to cast (indices into `walls`): all in the first round, then those whose result a
     // round's change can have changed (`affected_rays`): lowering a weight does not always
     // thicken a wall (a far side a signed pattern moved outwards comes back in; a cell rim
@@ -464,6 +568,9 @@ pub(crate) fn thicken_walls(
             break;
         }
         result.changed = true;
+        if lowered.is_empty() {
+            lowered = vec![false; mesh.positions.len()];
+        }
         // The kernel's neighbourhoods and the later re-casts need the whole displaced mesh.
         if !full {
             bvh = TriangleBvh::build_morton(&out);
@@ -481,8 +588,9 @@ pub(crate) fn thicken_walls(
             1.0
         };
         let changed = lower_around(mesh, &bvh, field, seeds, check.falloff, reach, strength);
+        let positions = &mut out.to_mut().positions;
         for &u in &changed {
-            out.positions[u as usize] = displaced_position(mesh, field, u as usize).0;
+            positions[u as usize] = displaced_position(mesh, field, u as usize).0;
             lowered[u as usize] = true;
         }
         bvh.refit(&out);
@@ -492,10 +600,13 @@ pub(crate) fn thicken_walls(
         next.dedup();
         pending = next;
     }
-    for w in walls.iter().filter(|w| w.capped) {
-        lowered[w.vertex as usize] = false;
+    // Nothing lowered without a change: no count over every vertex then.
+    if result.changed {
+        for w in walls.iter().filter(|w| w.capped) {
+            lowered[w.vertex as usize] = false;
+        }
+        result.lowered = lowered.iter().filter(|&&l| l).count();
     }
-    result.lowered = lowered.iter().filter(|&&l| l).count();
     result
 }
 
@@ -551,6 +662,13 @@ fn affected_rays(
                     .is_some()
         })
         .collect()
+}
+
+/// `mesh` displaced by the current weights, as the certificate computed it.
+pub(crate) struct Displaced<'a> {
+    pub mesh: &'a Mesh,
+    /// Its largest vertex displacement `max |q − p|` (mm).
+    pub largest: f32,
 }
 
 /// What [`thicken_walls`] did.

@@ -1,6 +1,6 @@
 use super::*;
 use crate::guard::{GuardParams, Rays, guard_counted};
-use crate::guard_cert::certify;
+use crate::guard_cert::{certify, certify_rays};
 use solidtex_mesh::{NoProgress, primitives};
 
 /// The truncated wedge `0 ≤ x ≤ 3`, `0 ≤ y ≤ 2`, `1.2·x ≤ z ≤ 4.64` (0.1 mm cells; the
@@ -211,7 +211,7 @@ fn skipped_inward_rays_find_no_wall_on_the_displaced_surface() {
                 min_wall: 0.8,
                 min_gap: 0.1 * max_abs,
             };
-            // The guard's own reach formula (guard::reach), recomputed here.
+            // The guard's own reach formula (`Rays::reach`), recomputed here.
             let reach = (0..mesh.positions.len())
                 .map(|v| {
                     let d = field.weights[v] * field.heights[v];
@@ -222,7 +222,9 @@ fn skipped_inward_rays_find_no_wall_on_the_displaced_surface() {
                     (m + d.abs() + max_abs).max(2.0 * d.abs())
                 })
                 .fold(0.0f32, f32::max);
-            let cert = certify(mesh, &field, reach, Some(&rays), &NoProgress);
+            // Session 15: the reach the certificate measures in its displacement pass is it.
+            let cert = certify_rays(mesh, &field, &rays, &NoProgress);
+            assert_eq!(cert.reach, reach);
             let skipped: Vec<WallRay> = (0..mesh.positions.len() as u32)
                 .filter(|&v| {
                     let d = field.weights[v as usize] * field.heights[v as usize];
@@ -238,8 +240,9 @@ fn skipped_inward_rays_find_no_wall_on_the_displaced_surface() {
                 })
                 .collect();
             let out = Mesh::new(cert.moved.clone(), mesh.triangles.clone());
+            assert!(cert.finite);
             let bvh = TriangleBvh::build(&out);
-            let ring = rings(mesh, &skipped);
+            let ring = rings(mesh, &skipped, None);
             let eps = 1e-3 * 0.25;
             for (i, w) in skipped.iter().enumerate() {
                 let hit = other_side_hit(
@@ -270,7 +273,7 @@ fn skipped_inward_rays_find_no_wall_on_the_displaced_surface() {
                     capped: false,
                 })
                 .collect();
-            let re_ring = rings(mesh, &re);
+            let re_ring = rings(mesh, &re, None);
             let re_hits = re
                 .iter()
                 .enumerate()
@@ -423,7 +426,8 @@ fn walls_kept_with_and_without_certificate(
 /// of every size), a third of them far outside the rays' union box on one axis, displaced by
 /// up to 0.3 mm per axis against cells of 0.5–5.5 mm, runs of random keys and widths; with a
 /// NaN corner or runs that do not cover the triangles the sweep is taken (the same set
-/// trivially). Fails if the widening is halved or the displacement left out of it.
+/// trivially). Fails if the widening is halved or the displacement left out of it. The same
+/// soups check the 1-rings found run by run (`rings` with runs, session 15) against the sweep's.
 #[test]
 fn near_ray_triangles_by_runs_match_the_sweep() {
     let mut seed = 0x2545_f491_4f6c_dd1du64;
@@ -480,13 +484,18 @@ fn near_ray_triangles_by_runs_match_the_sweep() {
                 capped: false,
             })
             .collect();
-        let rings = rings(&mesh, &walls);
+        let rings = rings(&mesh, &walls, None);
         let keys: Vec<u64> = (0..4000u64).map(|t| (t / 7) % 3).collect();
         let mut runs = crate::guard_runs::runs(&mesh, &keys, 0.5 + case as f32);
         if case == 7 {
             runs.pop();
         }
         let len = 0.5 + 0.7 * case as f32;
+        // Session 15: the 1-rings found run by run are those of the sweep, in the same order.
+        let ring_runs = super::rings(&mesh, &walls, Some(&runs));
+        assert_eq!(ring_runs.start, rings.start, "case {case}");
+        assert_eq!(ring_runs.normals, rings.normals, "case {case}");
+        assert!(!rings.normals.is_empty());
         let sweep = near_ray_triangles(&mesh, &out, &field, &walls, &rings, len, None);
         let by_runs = near_ray_triangles(&mesh, &out, &field, &walls, &rings, len, Some(&runs));
         assert_eq!(by_runs, sweep, "case {case}");
