@@ -4,11 +4,11 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use rayon::prelude::*;
 use solidtex_mesh::Mesh;
 use solidtex_mesh::atomic_file::Prepared;
-use solidtex_mesh::bvh::TriangleBvh;
-use solidtex_preview::{ColorMode, Image, PreviewParams, prepare_png, render, write_png};
+use solidtex_preview::{
+    ColorMode, Image, PreviewParams, prepare_png, render, signed_distances, write_png,
+};
 
 use super::Outcome;
 use crate::cli::PreviewCmdArgs;
@@ -62,7 +62,9 @@ pub fn run(args: &PreviewCmdArgs) -> Result<Outcome> {
     let scalars = match &args.reference {
         Some(reference) => {
             let base = read_mesh(reference)?;
-            Some(signed_distances(&mesh, &base))
+            // Signed by the closest feature's pseudo-normal, so a point beside an edge or
+            // corner of the reference is not drawn as inside it (audit14 B7).
+            Some(signed_distances(&mesh.positions, &base))
         }
         None => None,
     };
@@ -98,21 +100,4 @@ pub fn render_result(mesh: &Mesh, params: &PreviewParams) -> Result<Image> {
 /// the mesh it shows.
 pub fn prepare_result(path: &Path, image: &Image) -> Result<Prepared> {
     Ok(prepare_png(path, image)?)
-}
-
-/// Signed distance (mm) of every vertex of `mesh` from the surface of `base`: positive on the
-/// side its closest triangle faces (outside), negative inside.
-fn signed_distances(mesh: &Mesh, base: &Mesh) -> Vec<f32> {
-    let bvh = TriangleBvh::build(base);
-    mesh.positions
-        .par_iter()
-        .map(|&p| match bvh.closest_point(p) {
-            Some(c) => {
-                let n = base.triangle_normal_f64(c.triangle as usize);
-                let side = (p - c.point).as_dvec3().dot(n);
-                if side < 0.0 { -c.distance } else { c.distance }
-            }
-            None => 0.0,
-        })
-        .collect()
 }

@@ -15,12 +15,16 @@
 //!    each pixel.
 //!
 //! Output is deterministic: the same mesh and parameters give the same bytes.
+//!
+//! [`signed_distances`] gives the per-vertex scalars of `--color displacement`: the signed
+//! distance from a reference mesh, signed by the closest feature's angle-weighted pseudo-normal.
 
 mod camera;
 mod image;
 mod params;
 mod raster;
 mod shade;
+mod signed;
 mod surface;
 
 use std::path::PathBuf;
@@ -31,6 +35,7 @@ use solidtex_mesh::params::{InvalidParam, Validate};
 
 pub use image::{Image, prepare_png, write_png};
 pub use params::{BackFaces, ColorMode, MAX_SAMPLES, PreviewParams, View, parse_size};
+pub use signed::signed_distances;
 
 use camera::Basis;
 use shade::{Albedo, ColorMap, Shader};

@@ -147,3 +147,5 @@ pub fn mean_edge_length(mesh: &Mesh) -> f64 {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_walls;

@@ -24,6 +24,17 @@
 //!    direction is blended with the vertex normal by a smoothstep in `δ`: the full average
 //!    within `R`, the plain vertex normal from `2R` on. Everywhere else the direction is the
 //!    vertex normal unchanged — on a flat face exactly the face normal.
+//! 4. **in front**: a direction that points behind the vertex's tangent plane (`d·n_v < 0`) is
+//!    mirrored at that plane ([`in_front`]). The ball is Euclidean, not on the surface: across a
+//!    wall thinner than `R` it takes in the far side's faces, whose normals point the other way,
+//!    and the average can turn "outward" into the part (audit14 B5: a V-groove's apex line
+//!    0.45 mm in front of a channel got +y, straight into the wall, so a raised texture cut the
+//!    wall). Leaving those surfels out instead (`N_s·n_v < 0`) also drops the other face of
+//!    every edge whose normals are more than 90° apart (a knife edge, a V-groove's floor): the
+//!    vertices beside such an edge keep their own normal while the edge's own get the bisector,
+//!    a turn the smoothing exists to avoid (the guard's 23° wedge then came out 0.1 mm thin
+//!    against its 0.8 mm `min_wall`). The mirror changes only the directions that point into
+//!    the part; edges up to 180° keep their average (it lies between the faces' normals).
 //!
 //! Every sum runs over arrays in a fixed order (faces by id within a surfel, surfels by cell and
 //! position), so the result is identical for any thread count.
@@ -879,7 +890,8 @@ fn average(
                     continue;
                 }
                 let t = smoothstep(radius, 2.0 * radius, d2.sqrt());
-                let dir = (normals[v as usize] * t + avg * (1.0 - t)).normalize_or_zero();
+                let own = normals[v as usize];
+                let dir = in_front((own * t + avg * (1.0 - t)).normalize_or_zero(), own);
                 if dir != Vec3::ZERO {
                     out.push((v, dir));
                 }
@@ -1103,6 +1115,19 @@ fn ball_sum_generic(s: &Surfels, p: Vec3, inv_r2: f32) -> Vec3 {
         acc[2] = acc[2] + w * F8::load(&s.n[2], i);
     }
     Vec3::new(acc[0].sum(), acc[1].sum(), acc[2].sum())
+}
+
+/// `dir` mirrored at the tangent plane of the vertex normal `own` when it points behind it
+/// (`dir·own < 0`), unchanged otherwise: a direction never more than 90° from the vertex normal
+/// (see the module docs). Continuous: at `dir·own = 0` both sides agree, and straight into the
+/// part becomes `own` itself.
+fn in_front(dir: Vec3, own: Vec3) -> Vec3 {
+    let behind = dir.dot(own);
+    if behind < 0.0 {
+        (dir - own * (2.0 * behind)).normalize_or_zero()
+    } else {
+        dir
+    }
 }
 
 fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {

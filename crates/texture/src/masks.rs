@@ -3,9 +3,10 @@
 //! Passes: **mark** masked vertices (bed faces, facing cone, box, half-space, z-range, narrow
 //! gaps), then
 //! **blend**: with a `falloff`, unmasked vertices within `falloff` of a masked one get
-//! `m = smoothstep(distance / falloff)`. Masked vertices always get exactly `m = 0`, so they do
-//! not move at all. The weights stay an explicit array so later passes (local attenuation against
-//! self-intersection) can reduce them further.
+//! `m = smoothstep(distance / falloff)`, and vertices within `bed_falloff` of the bed faces
+//! (on by default) get that fade from them. Masked vertices always get exactly `m = 0`, so they
+//! do not move at all. The weights stay an explicit array so later passes (local attenuation
+//! against self-intersection) can reduce them further.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -27,6 +28,13 @@ pub const BED_TOLERANCE: f64 = 0.05;
 /// Largest accepted [`MaskParams::bed_tolerance`] (mm): beyond a millimetre the faces are not a
 /// bed but a part of the shape.
 pub const MAX_BED_TOLERANCE: f64 = 1.0;
+/// Automatic [`MaskParams::bed_falloff`]: this many mean edge lengths of the mesh. Over one edge
+/// length the first row of vertices above the bed gets the full relief next to bed vertices
+/// that do not move (a step of the whole relief, a sawtooth where it tilts down and is clamped
+/// to the bed); over three, the rows at one and two edge lengths get 26 % and 74 % of it.
+pub const BED_FALLOFF_EDGES: f64 = 3.0;
+/// Largest accepted [`MaskParams::bed_falloff`] (mm).
+pub const MAX_BED_FALLOFF: f64 = 100.0;
 /// [`bed_coverage`] below this share of the part's downward-facing area is worth a warning: the
 /// bed mask found little or nothing to keep flat (a tilted part, a rounded or domed base).
 pub const SMALL_BED_SHARE: f64 = 0.2;
@@ -72,6 +80,15 @@ pub struct MaskParams {
     #[serde(default = "default_bed_tolerance")]
     #[schemars(range(min = 0, max = 1))]
     pub bed_tolerance: f64,
+    /// Distance (mm) over which the texture fades in above the bed faces: a vertex at distance
+    /// `d` from the nearest bed-face vertex on the border of the bed gets its weight multiplied
+    /// by `smoothstep(d / bed_falloff)`, so the relief grows smoothly from the bed edge instead
+    /// of starting in one step (which leaves a ragged first-layer outline). Default: 3 mean edge
+    /// lengths of the mesh; `0` gives the hard edge; at most 100. With `falloff` as well, the
+    /// two weights multiply.
+    #[serde(default)]
+    #[schemars(range(min = 0, max = 100))]
+    pub bed_falloff: Option<f64>,
     /// Cone axis (any non-zero length): vertices whose normal lies within `within_deg` of it are
     /// masked. Default: none.
     #[serde(default)]
@@ -121,6 +138,7 @@ impl Default for MaskParams {
         MaskParams {
             bed: true,
             bed_tolerance: BED_TOLERANCE,
+            bed_falloff: None,
             facing: None,
             within_deg: default_within(),
             region_box: None,
@@ -157,6 +175,9 @@ impl Validate for MaskParams {
             MAX_BED_TOLERANCE,
             "mm",
         )?;
+        if let Some(f) = self.bed_falloff {
+            check_range("bed_falloff", f, 0.0, MAX_BED_FALLOFF, "mm")?;
+        }
         if let Some(b) = self.region_box {
             for a in 0..3 {
                 check_range(&format!("box.min[{a}]"), b.min[a], -1e6, 1e6, "mm")?;
@@ -196,6 +217,12 @@ impl Validate for MaskParams {
 }
 
 impl MaskParams {
+    /// The bed fade distance on `mesh` (mm): `bed_falloff`, or its automatic value.
+    pub fn bed_falloff_on(&self, mesh: &Mesh) -> f64 {
+        self.bed_falloff
+            .unwrap_or_else(|| BED_FALLOFF_EDGES * crate::scale::sampled_mean_edge(mesh))
+    }
+
     fn has_selectors(&self) -> bool {
         self.facing.is_some()
             || self.region_box.is_some()
@@ -300,14 +327,46 @@ pub(crate) fn marks(
     } else {
         (0..n).map(|_| AtomicBool::new(false)).collect()
     };
+    let bed_falloff = if params.bed {
+        params.bed_falloff_on(mesh)
+    } else {
+        0.0
+    };
+    // The bed faces fade in on their own distance, so with a fade they are marked apart first.
+    let bed_flags: Option<Vec<AtomicBool>> =
+        (bed_falloff > 0.0).then(|| (0..n).map(|_| AtomicBool::new(false)).collect());
     let (bed_z, bed_faces) = if params.bed {
-        mark_bed(mesh, &flags, blocks, params.bed_tolerance)
+        let into = bed_flags.as_deref().unwrap_or(&flags);
+        mark_bed(mesh, into, blocks, params.bed_tolerance)
     } else {
         (None, 0)
     };
+    let bed: Option<Vec<bool>> = bed_flags
+        .filter(|_| bed_faces > 0)
+        .map(|f| f.into_iter().map(AtomicBool::into_inner).collect());
     // Same layout: collected in place (no new allocation).
-    let masked: Vec<bool> = flags.into_iter().map(AtomicBool::into_inner).collect();
-    let blended = (params.falloff > 0.0).then(|| blend(mesh, &masked, params.falloff));
+    let mut masked: Vec<bool> = flags.into_iter().map(AtomicBool::into_inner).collect();
+    if let Some(bed) = &bed {
+        masked.par_iter_mut().zip(bed).for_each(|(m, &b)| *m |= b);
+    }
+    let general = (params.falloff > 0.0).then(|| blend(mesh, &masked, params.falloff));
+    let blended = match (general, bed.map(|b| blend(mesh, &b, bed_falloff))) {
+        (general, None) => general,
+        // `blend` of the bed alone is 1 at the other masked vertices: they stay 0.
+        (None, Some(fade)) => Some(
+            fade.par_iter()
+                .zip(&masked)
+                .map(|(&w, &m)| if m { 0.0 } else { w })
+                .collect(),
+        ),
+        (Some(general), Some(fade)) => Some(
+            general
+                .par_iter()
+                .zip(&fade)
+                .map(|(&g, &w)| g * w)
+                .collect(),
+        ),
+    };
     Marks {
         masked: Some(masked),
         blended,

@@ -25,7 +25,8 @@ fn bed_face_stays_flat_and_nothing_goes_below_it() {
     // downwards) are clamped rather than pushed below the plane.
     // Dots 0.5 mm high centred on the bottom edge (a lattice layer at z = 1 via the frame).
     let dots = r#"{"kind": "dots", "diameter": 2.0, "height": 0.5, "spacing": 2.5, "frame": {"origin": [0, 0, 1]}}"#;
-    let (out, rep) = run(&cube, &params(dots, ""));
+    // (Without the bed fade, which keeps the first rows above the bed low enough not to reach it.)
+    let (out, rep) = run(&cube, &params(dots, r#""mask": {"bed_falloff": 0}"#));
     assert!(rep.clamped_vertices > 0);
     assert!(out.positions.iter().all(|p| p.z >= 1.0));
     let (out, _) = run(&cube, &params(dots, r#""mask": {"bed": false}"#));
@@ -191,6 +192,71 @@ fn a_bed_slightly_off_level_stays_flat() {
 #[test]
 fn bed_tolerance_is_range_checked() {
     assert_mask_field_refused("bed_tolerance", &["-0.1", "1.5", "1e9"]);
+}
+
+/// The texture fades in above the bed (audit14 B12): on the side faces of a textured cube the
+/// displacement is `smoothstep(height / F)·|f|` with `F` three mean edge lengths by default, so
+/// it grows monotonically with height over the fade and the first row above the bed no longer
+/// gets the full relief; the bed face stays exactly flat. Wood rings about the Z axis make `f`
+/// the same all the way up each column of a side face; the guard is off, so the weights are
+/// the mask's alone.
+#[test]
+fn the_texture_fades_in_above_the_bed() {
+    let cube = primitives::box_mesh(Vec3::new(0.0, 0.0, 1.0), Vec3::new(5.0, 5.0, 6.0), 50);
+    let wood = r#"{"kind": "wood", "width": 1.6, "depth": 0.3, "spacing": 2.0}"#;
+    // The mean edge length, from every triangle: grid edges 0.1 and diagonals 0.1·√2.
+    let (sum, n) = cube.triangles.iter().fold((0.0, 0), |(sum, n), t| {
+        let [a, b, c] = t.map(|v| cube.positions[v as usize].as_dvec3());
+        (sum + a.distance(b) + b.distance(c) + c.distance(a), n + 3)
+    });
+    let auto = 3.0 * sum / n as f64;
+    assert!((auto - 0.1 * (2.0 + 2f64.sqrt())).abs() < 1e-6, "{auto}");
+    for (mask, fade) in [("", auto), (r#", "mask": {"bed_falloff": 0.5}"#, 0.5)] {
+        let p = params(wood, &format!(r#""guard": {{"enabled": false}}{mask}"#));
+        let mut f = vec![0.0; cube.positions.len()];
+        p.pattern.height_field().heights(&cube.positions, &mut f);
+        let (out, rep) = run(&cube, &p);
+        assert_eq!(rep.bed_faces, 2 * 50 * 50);
+        assert!(rep.blended_vertices > 0, "{mask}");
+        // Columns of side-face vertices (x, y) with f ≠ 0: (height, |displacement|).
+        let mut columns = std::collections::BTreeMap::<(u32, u32), Vec<(f64, f64)>>::new();
+        for ((a, b), &f) in cube.positions.iter().zip(&out.positions).zip(&f) {
+            if a.z == 1.0 {
+                assert_eq!(a, b, "{mask}: bed vertex moved");
+            }
+            let side = a.x == 0.0 || a.x == 5.0 || a.y == 0.0 || a.y == 5.0;
+            if !side || f == 0.0 || a.z >= 5.0 {
+                continue;
+            }
+            let h = (a.z - 1.0) as f64;
+            let moved = (*b - *a).length() as f64;
+            let t = (h / fade).min(1.0);
+            let expected = t * t * (3.0 - 2.0 * t) * f.abs() as f64;
+            assert!(
+                (moved - expected).abs() < 2e-5,
+                "{mask}: {a}: {moved} vs {expected}"
+            );
+            columns
+                .entry((a.x.to_bits(), a.y.to_bits()))
+                .or_default()
+                .push((h, moved));
+        }
+        assert!(columns.len() > 50, "{mask}");
+        for column in columns.values_mut() {
+            column.sort_by(|a, b| a.0.total_cmp(&b.0));
+            // Strictly growing over the fade, from below the full relief at the first row.
+            let within: Vec<f64> = column.iter().filter(|c| c.0 <= fade).map(|c| c.1).collect();
+            assert!(within.len() >= 3, "{mask}: {column:?}");
+            assert!(within.windows(2).all(|w| w[0] < w[1]), "{mask}: {column:?}");
+            let full = column.last().unwrap().1;
+            assert!(column[1].1 < 0.3 * full, "{mask}: {column:?}");
+        }
+    }
+}
+
+#[test]
+fn bed_falloff_is_range_checked() {
+    assert_mask_field_refused("bed_falloff", &["-0.1", "101", "1e9"]);
 }
 
 /// The coverage counts the faces the stage masks; a part on its flat base covers its
