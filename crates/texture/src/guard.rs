@@ -30,6 +30,8 @@
 //! Where no conflict is found no weight changes, so the output is bit-identical to the unguarded
 //! stage.
 
+use std::sync::atomic::{AtomicU32, Ordering};
+
 use rayon::prelude::*;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -760,43 +762,46 @@ pub(crate) fn lower_around(
     seeds.par_sort_unstable();
     seeds.dedup();
     let r = falloff.max(0.0);
-    let mut touched: Vec<(u32, f32)> = seeds
-        .par_iter()
-        .fold(Vec::new, |mut acc, &s| {
+    // The strongest kernel value per vertex, in one slot per vertex: a list of (vertex, k) per
+    // seed and neighbour grew with seeds × the vertices within the radius (audit15 C2: 809 MB
+    // for a 30 mm falloff on a 137 k-triangle box). Kernel values are in [0, 1], whose `f32`
+    // bit patterns order like the integers, so an integer maximum keeps the largest.
+    let best: Vec<AtomicU32> = (0..mesh.positions.len())
+        .map(|_| AtomicU32::new(0))
+        .collect();
+    let raise = |u: u32, k: f32| {
+        best[u as usize].fetch_max(k.to_bits(), Ordering::Relaxed);
+    };
+    seeds.par_iter().for_each(|&s| {
+        raise(s, 1.0);
+        if r > 0.0 {
             let c = mesh.positions[s as usize];
-            acc.push((s, 1.0));
-            if r > 0.0 {
-                let e = Vec3::splat(r + reach);
-                let aabb = Aabb {
-                    min: c - e,
-                    max: c + e,
-                };
-                bvh.for_each_in_aabb(&aabb, |t| {
-                    for u in mesh.triangles[t as usize] {
-                        let x = mesh.positions[u as usize].distance(c) / r;
-                        if x < 1.0 {
-                            let k = (1.0 - x * x) * (1.0 - x * x);
-                            acc.push((u, k));
-                        }
+            let e = Vec3::splat(r + reach);
+            let aabb = Aabb {
+                min: c - e,
+                max: c + e,
+            };
+            bvh.for_each_in_aabb(&aabb, |t| {
+                for u in mesh.triangles[t as usize] {
+                    let x = mesh.positions[u as usize].distance(c) / r;
+                    if x < 1.0 {
+                        raise(u, (1.0 - x * x) * (1.0 - x * x));
                     }
-                });
-            }
-            acc
-        })
-        .reduce(Vec::new, |mut a, mut b| {
-            a.append(&mut b);
-            a
-        });
-    // Strongest kernel value per vertex (sort by vertex, then by k descending).
-    touched.par_sort_unstable_by(|a, b| a.0.cmp(&b.0).then(b.1.total_cmp(&a.1)));
-    touched.dedup_by_key(|e| e.0);
-    let mut changed = Vec::with_capacity(touched.len());
-    for (u, k) in touched {
-        let w = &mut field.weights[u as usize];
+                }
+            });
+        }
+    });
+    let mut changed = Vec::new();
+    for (u, k) in best.iter().enumerate() {
+        let k = f32::from_bits(k.load(Ordering::Relaxed));
+        if k == 0.0 {
+            continue;
+        }
+        let w = &mut field.weights[u];
         let new = *w * (1.0 - strength * k);
         if new < *w {
             *w = new;
-            changed.push(u);
+            changed.push(u as u32);
         }
     }
     changed
