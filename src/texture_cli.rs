@@ -16,14 +16,21 @@ use crate::cli::PreviewArgs;
 pub const TEXTURE_EXAMPLES: &str = "\
 Builds and runs the pipeline repair → remesh → texture → decimate → check, choosing
   - the remesh edge length: 0.22 × the pattern's smallest feature (just under the quarter the
-    texture needs), never finer than half the process's lateral resolution, at most 1 mm;
+    texture needs), never finer than half the process's lateral resolution, at most 1 mm; then
+    fitted to the part: trial remeshes at smaller lengths while the remesh moves the surface by
+    more than 25 % of the relief (fine teeth, a small knob), within --max-triangles; a part
+    that no automatic length keeps is warned about with the --edge-length that would, and
+    refused (without --force) when the loss is the whole relief. --edge-length skips all this;
   - the decimation tolerance: 2 % of the relief, at most half a layer height;
+  - for wood, whose rings are circles about the frame's Z axis: that axis through the part's
+    bounding-box centre (x, y), not the world origin; -p frame='{\"origin\": [X, Y, 0]}' puts
+    it elsewhere (any pattern takes a frame; the others stay in the world frame);
 prints what it chose, warns when the process cannot reproduce the texture (features finer than
 2 nozzle widths / laser spots, relief below one layer), refuses before any work a pattern the
 mesh cannot carry (smallest feature under a quarter of the edge length, relief over 10× the
 smallest feature or over half the part; --force textures anyway), and writes OUTPUT (.stl or
-.3mf) only if the result is print-ready. --print-pipeline prints the equivalent pipeline JSON and exits:
-save it and use `solidtex run` to go further.
+.3mf) only if the result is print-ready. --print-pipeline prints the equivalent pipeline JSON
+(fitted to the part, which it reads) and exits: save it and use `solidtex run` to go further.
 
 Every face is textured except those on the print bed: bores, mating faces and threads get the
 relief too (the pulley's 5 mm bore with 0.5 mm dots narrows to about 4 mm). --keep-holes MM
@@ -107,7 +114,7 @@ pub struct TextureArgs {
     /// Nozzle width / lateral resolution in mm (overrides the process's).
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub nozzle: Option<f64>,
-    /// Remesh edge length in mm instead of the automatic choice.
+    /// Remesh edge length in mm instead of the automatic choice (no trial remeshes).
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub edge_length: Option<f64>,
     /// Decimation tolerance in mm instead of the automatic choice.
@@ -119,7 +126,8 @@ pub struct TextureArgs {
     pub no_repair: bool,
     /// Texture even a pattern the scale checks refuse (features finer than a quarter of the
     /// mesh's edges, a relief over 10× the smallest feature or over half the part): the refusal
-    /// becomes a warning and the texture stage gets `"force": true`.
+    /// becomes a warning and the texture stage gets `"force": true`. Also a part whose details
+    /// every automatic edge length loses by the whole relief.
     #[arg(long)]
     pub force: bool,
     /// Keep bores, slots, grooves and threads narrower than MM untextured, so they keep their

@@ -5,9 +5,15 @@
 //! checked with a refusal that says what to change, and the pipeline run exactly as
 //! `solidtex run` would run the printed JSON.
 
+use std::path::Path;
+
 use anyhow::{Context, Result, bail};
+use serde_json::Value;
 use solidtex_mesh::Mesh;
-use solidtex_pipeline::auto::{AutoChoice, texture_pipeline};
+use solidtex_pipeline::auto::{
+    AutoChoice, AutoParams, Trial, centre_on_part, fit_to_detail, piecewise_planar,
+    texture_pipeline,
+};
 use solidtex_pipeline::stages::texture::scale::{self, Refusal};
 use solidtex_pipeline::{
     Budget, MAX_RUNNABLE_TRIANGLES, MeshEstimate, Pipeline, PipelineError, Plan,
@@ -27,36 +33,24 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
     }
     let pattern = args.pattern_json()?;
     let auto = args.auto_params()?;
-    let (doc, choice) = match texture_pipeline(&pattern, &auto) {
-        Ok(built) => built,
-        // Before the mesh is read: the planned edge length cannot carry the pattern.
-        Err(PipelineError::Refused { refusal, .. }) => {
-            bail!(refusal_in_flags(&refusal, &args.input))
-        }
-        Err(e) => {
-            let missing = e.to_string().contains("missing field");
-            let error = anyhow::Error::new(e);
-            let error = if missing && args.pattern_json.is_some() {
-                // The flags' defaults apply to --pattern only.
-                error.context(
-                    "--pattern-json takes the whole pattern, every required field included \
-                     (the --pattern defaults do not apply)",
-                )
-            } else {
-                error
-            };
-            return Err(error.context("cannot build the pipeline"));
-        }
+    // Before the mesh is read: the pattern's own checks at its planned edge length.
+    let (doc, choice) = built(texture_pipeline(&pattern, &auto), &args)?;
+    let budget = Budget {
+        max_triangles: args.max_triangles,
     };
-    let text = serde_json::to_string_pretty(&doc)? + "\n";
-    // The same parser and validation as `solidtex run`, so the printed JSON is what runs.
-    let mut plan = Pipeline::from_value(doc)
-        .and_then(Plan::new)
-        .context("the generated pipeline is invalid (please report this)")?;
 
     if args.print_pipeline {
+        // The frame and the edge length are fitted to the part, so the printed pipeline is
+        // the one that runs: the part is read for it.
+        let mesh = read_mesh(&args.input)?;
+        print_pattern(&choice, verbosity);
+        let (doc, choice) = fitted(&args, &pattern, &auto, &mesh, doc, &budget, verbosity)?;
+        let text = serde_json::to_string_pretty(&doc)? + "\n";
+        Pipeline::from_value(doc)
+            .and_then(Plan::new)
+            .context("the generated pipeline is invalid (please report this)")?;
         if verbosity != Verbosity::Quiet {
-            print_choice(&choice);
+            print_lengths(&choice);
         }
         ui::out(text.trim_end())?;
         return Ok(Outcome::Success);
@@ -72,6 +66,22 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         &args.preview,
         Probe::CreateFile,
     )?;
+
+    let mesh = read_mesh(&args.input)?;
+    print_pattern(&choice, verbosity);
+    refuse_a_part_smaller_than_a_feature(&mesh, &choice, &args.input)?;
+    if args.no_repair {
+        refuse_what_repair_would_fix(&mesh, &args.input)?;
+    }
+    let (doc, choice) = fitted(&args, &pattern, &auto, &mesh, doc, &budget, verbosity)?;
+    if verbosity != Verbosity::Quiet {
+        print_lengths(&choice);
+    }
+    let text = serde_json::to_string_pretty(&doc)? + "\n";
+    // The same parser and validation as `solidtex run`, so the printed JSON is what runs.
+    let mut plan = Pipeline::from_value(doc)
+        .and_then(Plan::new)
+        .context("the generated pipeline is invalid (please report this)")?;
     let config = RunConfig {
         pipeline: PipelineSource::Generated(text),
         input: args.input.clone(),
@@ -80,22 +90,12 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         report: args.report.clone(),
         preview: outputs.preview,
         overrides: Vec::new(),
-        budget: Budget {
-            max_triangles: args.max_triangles,
-        },
+        budget,
         verbosity,
         dry_run: false,
         choices: Some(serde_json::to_value(&choice)?),
     };
 
-    let mesh = read_mesh(&config.input)?;
-    if verbosity != Verbosity::Quiet {
-        print_choice(&choice);
-    }
-    refuse_a_part_smaller_than_a_feature(&mesh, &choice, &config)?;
-    if args.no_repair {
-        refuse_what_repair_would_fix(&mesh, &config)?;
-    }
     let input = MeshEstimate::of_mesh(&mesh);
     let estimates = match plan.check_budget(&input, &config.budget) {
         Ok(e) => e,
@@ -148,6 +148,138 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         ));
     }
     execute(&config, &plan, mesh)
+}
+
+/// The built pipeline, or the error in the command's terms: a refusal of the scale checks
+/// with the flags that change it.
+fn built(
+    result: Result<(Value, AutoChoice), PipelineError>,
+    args: &TextureArgs,
+) -> Result<(Value, AutoChoice)> {
+    match result {
+        Ok(built) => Ok(built),
+        Err(PipelineError::Refused { refusal, .. }) => {
+            bail!(refusal_in_flags(&refusal, &args.input))
+        }
+        Err(e) => {
+            let missing = e.to_string().contains("missing field");
+            let error = anyhow::Error::new(e);
+            let error = if missing && args.pattern_json.is_some() {
+                // The flags' defaults apply to --pattern only.
+                error.context(
+                    "--pattern-json takes the whole pattern, every required field included \
+                     (the --pattern defaults do not apply)",
+                )
+            } else {
+                error
+            };
+            Err(error.context("cannot build the pipeline"))
+        }
+    }
+}
+
+/// The pipeline fitted to the part: an axis-bound pattern (wood) centred on it, and the
+/// automatic edge length fitted to its detail (trial remeshes,
+/// `solidtex_pipeline::auto::fit_to_detail`). The length is unchanged for a given
+/// `--edge-length`, and when the pattern's length is over the budget already (the budget
+/// check refuses that, before any remesh). A part whose best remesh still moves it by the
+/// whole relief is refused without `--force`, like the scale checks.
+fn fitted(
+    args: &TextureArgs,
+    pattern: &Value,
+    auto: &AutoParams,
+    mesh: &Mesh,
+    doc: Value,
+    budget: &Budget,
+    verbosity: Verbosity,
+) -> Result<(Value, AutoChoice)> {
+    let (pattern, origin) = centre_on_part(pattern, mesh);
+    let with_origin = |(doc, mut choice): (Value, AutoChoice)| {
+        if let Some([x, y, _]) = origin {
+            choice.frame_origin = origin;
+            if verbosity != Verbosity::Quiet {
+                ui::note(&format!(
+                    "{} rings centred on the vertical axis through the part's centre, (x, y) = \
+                     ({x}, {y}) mm (-p frame='{{\"origin\": [X, Y, 0]}}' moves it)",
+                    choice.pattern
+                ));
+            }
+        }
+        (doc, choice)
+    };
+    let first_length = doc["stages"]
+        .as_array()
+        .and_then(|s| s.iter().find(|s| s["stage"] == "remesh"))
+        .map(|s| s["edge_length"].clone())
+        .unwrap_or_default();
+    let over = Pipeline::from_value(doc)
+        .and_then(Plan::new)
+        .map(|p| {
+            p.check_budget(&MeshEstimate::of_mesh(mesh), budget)
+                .is_err()
+        })
+        .unwrap_or(true);
+    if auto.edge_length.is_some() || over {
+        return Ok(with_origin(built(texture_pipeline(&pattern, auto), args)?));
+    }
+    // A piecewise-planar part skips the trials (the fit finds the same after its repair).
+    if verbosity != Verbosity::Quiet && !piecewise_planar(mesh, REMESH_FEATURE_ANGLE) {
+        ui::note(&format!(
+            "checking that remeshing at {} mm keeps the part's shape (trial remeshes; \
+             --edge-length skips them)",
+            first_length
+        ));
+    }
+    let mut on_trial = |t: &Trial| {
+        if verbosity == Verbosity::Verbose {
+            ui::note(&format!(
+                "trial remesh at {} mm: {} triangles, deviation {} mm, {:.2} s",
+                t.edge_length,
+                t.triangles,
+                solidtex_pipeline::auto::mm(t.max_deviation),
+                t.seconds
+            ));
+        }
+    };
+    let (doc, fitted) = with_origin(built(
+        fit_to_detail(&pattern, auto, mesh, budget.max_triangles, &mut on_trial),
+        args,
+    )?);
+    if let Some(fit) = &fitted.detail
+        && let Some(best) = fit.chosen()
+        && !fit.kept
+        && best.max_deviation >= fitted.relief
+        && !args.force
+    {
+        let advice = match fit.suggested {
+            Some(l) => format!("use --edge-length {} (slow)", flag_value(l)),
+            None => "use a smaller --edge-length".to_owned(),
+        };
+        bail!(
+            "refusing to texture {}: the part has details finer than the automatic edge length \
+             can follow: at {} mm the remesh moves its surface by up to {} mm, as much as the \
+             {} mm relief, so the part would lose more shape than the texture adds; {advice}, \
+             a deeper --height, or --force to texture it anyway; nothing written",
+            display_name(&args.input),
+            best.edge_length,
+            solidtex_pipeline::auto::mm(best.max_deviation),
+            solidtex_pipeline::auto::mm(fitted.relief),
+        );
+    }
+    Ok((doc, fitted))
+}
+
+/// The remesh stage's default feature angle (degrees), above which it keeps an edge.
+const REMESH_FEATURE_ANGLE: f64 = 45.0;
+
+/// A length as a flag value, without trailing zeros.
+fn flag_value(x: f64) -> String {
+    let s = solidtex_pipeline::auto::mm(x);
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_owned()
+    } else {
+        s
+    }
 }
 
 /// The scale checks' refusal before any work (`run` and `texture`): in the one-command path's
@@ -235,7 +367,7 @@ fn millions(n: u64) -> String {
 fn refuse_a_part_smaller_than_a_feature(
     mesh: &Mesh,
     choice: &AutoChoice,
-    config: &RunConfig,
+    input: &Path,
 ) -> Result<()> {
     let b = mesh.bounding_box();
     let extent = f64::from(b.size().max_element());
@@ -253,7 +385,7 @@ fn refuse_a_part_smaller_than_a_feature(
          pattern ({} mm), so nothing would be textured; was it exported in {unit}? Scale it first \
          (`solidtex run` with {{\"stage\": \"scale\", \"factor\": {factor}}}), or give a smaller \
          --size; nothing written",
-        display_name(&config.input),
+        display_name(input),
         solidtex_pipeline::auto::mm(extent),
         solidtex_pipeline::auto::mm(choice.smallest_feature),
     )
@@ -262,7 +394,7 @@ fn refuse_a_part_smaller_than_a_feature(
 /// With `--no-repair` nothing fixes the input, and the final check would refuse a broken one
 /// only after every stage ran: its exact topological tests (open, non-manifold, misoriented,
 /// inside-out) come first. Degenerate triangles are left to that check (its area rule).
-fn refuse_what_repair_would_fix(mesh: &Mesh, config: &RunConfig) -> Result<()> {
+fn refuse_what_repair_would_fix(mesh: &Mesh, input: &Path) -> Result<()> {
     let t = solidtex_mesh::topology::analyze(mesh);
     let mut defects = Vec::new();
     if !t.watertight {
@@ -288,7 +420,7 @@ fn refuse_what_repair_would_fix(mesh: &Mesh, config: &RunConfig) -> Result<()> {
     bail!(
         "refusing to texture {} with --no-repair: the input is not print-ready ({}), which the \
          repair stage would fix; drop --no-repair; nothing written",
-        display_name(&config.input),
+        display_name(input),
         defects.join(", ")
     )
 }
@@ -306,7 +438,11 @@ fn size_hint(mesh: &Mesh) -> String {
     }
 }
 
-fn print_choice(c: &AutoChoice) {
+/// The pattern and process lines of the choices (before any trial remesh).
+fn print_pattern(c: &AutoChoice, verbosity: Verbosity) {
+    if verbosity == Verbosity::Quiet {
+        return;
+    }
     let p = &c.process;
     ui::note(&format!(
         "pattern {}: smallest feature {} mm, relief {} mm",
@@ -321,6 +457,10 @@ fn print_choice(c: &AutoChoice) {
         p.process.lateral_name(),
         p.lateral_resolution
     ));
+}
+
+/// The chosen lengths and the plan's warnings.
+fn print_lengths(c: &AutoChoice) {
     ui::note(&format!(
         "remesh edge length {} mm ({})",
         c.edge_length, c.edge_length_rule

@@ -11,13 +11,21 @@
 //! which is exactly what a user can save and give to `solidtex run`, with the [`AutoChoice`]s and
 //! the process warnings (features finer than two lateral resolutions, relief below one layer).
 
+mod centre;
+mod detail;
 mod process;
 
 use serde::Serialize;
 use serde_json::{Value, json};
+use solidtex_mesh::Mesh;
 use solidtex_mesh::params::Validate;
 use solidtex_texture::{Pattern, scale};
 
+pub use centre::{AXIS_PATTERNS, centre_on_part};
+pub use detail::{
+    DEVIATION_PER_RELIEF, DetailFit, FitParams, Limit, MAX_TRIALS, Trial, fit_edge_length,
+    next_edge_length, piecewise_planar,
+};
 pub use process::{Process, ProcessProfile};
 
 use crate::error::{PipelineError, join_path};
@@ -92,6 +100,14 @@ pub struct AutoChoice {
     pub tolerance_rule: String,
     /// What the process will not reproduce well, and what the choices could not honour.
     pub warnings: Vec<String>,
+    /// The trial remeshes that fitted the edge length to the part's detail
+    /// ([`fit_to_detail`]); none when the length was given or the part is not known yet.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detail: Option<DetailFit>,
+    /// The frame origin (mm) put at the part's centre for an axis-bound pattern
+    /// ([`centre_on_part`]); none when the pattern has no axis or sets its own `frame`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frame_origin: Option<[f64; 3]>,
 }
 
 /// Builds the pipeline for texturing with `pattern` (the JSON of a pattern, `{"kind": ...}`).
@@ -195,8 +211,138 @@ pub fn texture_pipeline(
         tolerance,
         tolerance_rule,
         warnings,
+        detail: None,
+        frame_origin: None,
     };
     Ok((doc, choice))
+}
+
+/// [`texture_pipeline`] with the automatic edge length fitted to `mesh`'s own detail
+/// ([`fit_edge_length`]): when the pattern's `L` moves the part by more than
+/// [`DEVIATION_PER_RELIEF`] of the relief, the first smaller length that keeps it (within the
+/// process's floor and `max_triangles`), else the best one tried, with a warning that gives
+/// the `--edge-length` that would. A given edge length is never changed (nothing is tried).
+/// `on_trial` sees each trial remesh as it finishes.
+pub fn fit_to_detail(
+    pattern: &Value,
+    params: &AutoParams,
+    mesh: &Mesh,
+    max_triangles: u64,
+    on_trial: &mut dyn FnMut(&Trial),
+) -> Result<(Value, AutoChoice), PipelineError> {
+    let (doc, choice) = texture_pipeline(pattern, params)?;
+    if params.edge_length.is_some() || !(choice.relief > 0.0) {
+        return Ok((doc, choice));
+    }
+    let fit_params = FitParams {
+        relief: choice.relief,
+        min_edge_length: edge_length_floor(&params.process),
+        max_triangles,
+    };
+    let fit = fit_edge_length(&doc, mesh, choice.edge_length, &fit_params, on_trial);
+    let (doc, mut fitted) = if fit.edge_length == choice.edge_length {
+        (doc, choice.clone())
+    } else {
+        let given = AutoParams {
+            edge_length: Some(fit.edge_length),
+            ..params.clone()
+        };
+        texture_pipeline(pattern, &given)?
+    };
+    fitted.edge_length_rule = detail_rule(&choice, &fit);
+    if !fit.kept && !fit.trials.is_empty() {
+        fitted
+            .warnings
+            .push(detail_warning(&fit, &fit_params, mesh.area()));
+    }
+    fitted.detail = Some(fit);
+    Ok((doc, fitted))
+}
+
+/// The finest automatic edge length: half the process's lateral resolution.
+pub fn edge_length_floor(process: &ProcessProfile) -> f64 {
+    round_down_2(0.5 * process.lateral_resolution)
+}
+
+/// Why the fitted length, for the printed choices.
+fn detail_rule(first: &AutoChoice, fit: &DetailFit) -> String {
+    let rule = &first.edge_length_rule;
+    let pct = |d: f64| 100.0 * d / first.relief;
+    match (fit.trials.first(), fit.chosen()) {
+        // Followed exactly: the pattern's rule stands as it was.
+        _ if fit.planar => rule.clone(),
+        (Some(t0), Some(t)) if t.edge_length != t0.edge_length => format!(
+            "fitted to the part's detail: {rule} gave {} mm, where the remesh moved the \
+             surface by up to {} mm ({:.0} % of the {} mm relief); at {} mm it moves {} mm \
+             ({:.0} %{}; {} trial remeshes)",
+            t0.edge_length,
+            mm(t0.max_deviation),
+            pct(t0.max_deviation),
+            mm(first.relief),
+            t.edge_length,
+            mm(t.max_deviation),
+            pct(t.max_deviation),
+            if fit.kept {
+                format!(", within {:.0} %", 100.0 * DEVIATION_PER_RELIEF)
+            } else {
+                ", the least found".to_owned()
+            },
+            fit.trials.len()
+        ),
+        (_, Some(t)) => format!(
+            "{rule}; the remesh moves the part by up to {} mm ({:.0} % of the relief)",
+            mm(t.max_deviation),
+            pct(t.max_deviation)
+        ),
+        _ => rule.clone(),
+    }
+}
+
+/// The warning for a part whose detail no automatic length kept, in the command's flags.
+fn detail_warning(fit: &DetailFit, p: &FitParams, area: f64) -> String {
+    let Some(best) = fit.chosen() else {
+        return String::new();
+    };
+    let why = match fit.limit {
+        Some(Limit::Floor) => format!(
+            "finer than {} mm is under half the process's lateral resolution",
+            p.min_edge_length
+        ),
+        Some(Limit::Budget) => format!(
+            "a finer one would exceed --max-triangles {}",
+            p.max_triangles
+        ),
+        Some(Limit::Trials) => format!("after {MAX_TRIALS} trial remeshes"),
+        Some(Limit::Failed) | None => "a trial remesh failed".to_owned(),
+    };
+    let crossings = if best.new_self_intersecting_pairs > 0 {
+        format!(
+            " and leaves {} self-intersecting triangle pairs",
+            best.new_self_intersecting_pairs
+        )
+    } else {
+        String::new()
+    };
+    let advice = match fit.suggested {
+        Some(l) => format!(
+            "--edge-length {} would probably keep it (about {} k triangles before \
+             decimation), or a deeper --height makes the loss relatively smaller",
+            flag_value(l),
+            (crate::estimate::triangles_for_edge_length(area, l) / 1e3).ceil()
+        ),
+        None => "a smaller --edge-length keeps closer to it".to_owned(),
+    };
+    format!(
+        "the part has details finer than the automatic edge length can follow: at {} mm \
+         the remesh moves the surface by up to {} mm{crossings}, {:.0} % of the {} mm relief \
+         (the automatic choice keeps it within {:.0} %, {} mm; {why}); {advice}",
+        best.edge_length,
+        mm(best.max_deviation),
+        100.0 * best.max_deviation / p.relief,
+        mm(p.relief),
+        100.0 * DEVIATION_PER_RELIEF,
+        mm(fit.max_deviation),
+    )
 }
 
 /// A scale warning in the terms of `solidtex texture`, whose user sets the remesh through
@@ -333,3 +479,5 @@ fn round_down_2(x: f64) -> f64 {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_fit;

@@ -60,17 +60,32 @@ impl StageOp for RemeshParams {
 const WARN_DEVIATION_PER_EDGE: f64 = 0.25;
 
 /// The warning for a remesh whose surface lies `max_deviation` mm from the input at target
-/// edge length `edge_length` mm, if that is more than [`WARN_DEVIATION_PER_EDGE`] of it.
+/// edge length `edge_length` mm, if that is more than [`WARN_DEVIATION_PER_EDGE`] of it. It
+/// gives a value (audit14 B2: "a smaller edge_length" left the user to guess; `solidtex
+/// texture` fits its own length to the part's detail and says so in its flags): chords stand off by `L²/8r`, so the deviation per
+/// edge length scales as `L` and `L · (0.25 L / deviation)` brings it to the quarter, where a
+/// detail is followed at all; a collapsed detail may need less.
 fn deviation_warning(max_deviation: f64, edge_length: f64) -> Option<String> {
     (max_deviation > WARN_DEVIATION_PER_EDGE * edge_length).then(|| {
+        let wanted = edge_length * WARN_DEVIATION_PER_EDGE * edge_length / max_deviation;
         format!(
             "the remeshed surface lies up to {max_deviation:.3} mm from the input ({:.2} of the \
              edge length {edge_length:.3} mm): rounded edges or details finer than the edge length \
-             are cut by chords, not followed; a smaller edge_length keeps closer to them \
+             are cut by chords, not followed; an edge_length of about {} mm follows them \
              (docs/remesh.md, \"Known limits\")",
-            max_deviation / edge_length
+            max_deviation / edge_length,
+            two_digits(wanted)
         )
     })
+}
+
+/// `x` to two significant digits, for a suggested value (`0.066`, `0.15`).
+fn two_digits(x: f64) -> String {
+    if !(x.is_finite() && x > 0.0) {
+        return format!("{x}");
+    }
+    let decimals = (1 - x.log10().floor() as i32).max(0) as usize;
+    format!("{x:.decimals$}")
 }
 
 #[cfg(test)]
@@ -87,6 +102,8 @@ mod tests {
             w.contains("0.133 mm") && w.contains("0.67 of the edge length 0.200 mm"),
             "{w}"
         );
+        // 0.2 · (0.25 · 0.2 / 0.133) = 0.075 mm: the quarter by the chords' L² law.
+        assert!(w.contains("an edge_length of about 0.075 mm"), "{w}");
     }
 
     /// The estimates of the two measured curved remeshes (see [`REMESH_BYTES_PER_TRIANGLE`]:

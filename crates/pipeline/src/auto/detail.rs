@@ -1,0 +1,281 @@
+//! Fitting the automatic edge length to the part's own detail (audit14 B2).
+//!
+//! The pattern alone gives `L` (0.22 × its smallest feature), but a part with details finer
+//! than `L` (a pulley's belt teeth, a teapot's lid knob) is cut by the remesh's chords: at the
+//! scales' 0.66 mm the GT2 pulley moved by 0.351 mm and the teapot by 0.598 mm, as much as the
+//! 0.6 mm relief, with nothing in the command's own terms to say so. [`fit_edge_length`]
+//! remeshes the (repaired) input at `L` and, while the measured deviation exceeds
+//! [`DEVIATION_PER_RELIEF`] of the relief, at smaller lengths, within the process's floor, the
+//! triangle budget and [`MAX_TRIALS`]. The deviation is the remesh stage's own measure (a
+//! Hausdorff distance to the input), so the chosen `L` is the one that kept it.
+//!
+//! The deviation is not smooth in `L`: a detail is either followed or collapsed (the teapot:
+//! 0.33 mm from 0.5 down to 0.26 mm, 0.13 mm at 0.2 mm; the gear: 0.58 mm at 0.5, 0.09 mm at
+//! 0.4), so no estimate from the input's curvature predicted it (sampled dihedral angles and
+//! facet widths were off by 10× either way on the shared models); a trial is the measurement.
+//! A piecewise-planar input (every edge either flat or sharper than the remesh's feature
+//! angle, which it keeps) is followed exactly and skips the trials.
+
+use serde::Serialize;
+use serde_json::Value;
+use solidtex_mesh::{Mesh, NoProgress};
+
+use crate::estimate::triangles_for_edge_length;
+use crate::model::{Pipeline, Stage};
+use crate::stage::StageOp;
+use crate::stages::remesh::RemeshParams;
+
+/// Largest remesh deviation accepted, per relief height: a shape error a quarter of the relief
+/// is small next to the texture that moves the surface by the relief anyway; beyond it a detail
+/// as deep as the texture is visibly lost (the teapot's knob at 100 %).
+pub const DEVIATION_PER_RELIEF: f64 = 0.25;
+/// Remeshes tried at most (the first at the pattern's `L` included): each finer one costs more
+/// than all before it, and three steps take `L` from 1 mm to the FFF floor of 0.2 mm.
+pub const MAX_TRIALS: usize = 4;
+/// Dihedral angle (radians) under which an input edge is flat (f32 noise on a CAD facet is
+/// about 1e-6): a surface of flat and sharp edges only is meshed exactly.
+const FLAT_ANGLE: f64 = 0.0035;
+
+/// Limits of [`fit_edge_length`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitParams {
+    /// The pattern's relief (mm).
+    pub relief: f64,
+    /// Smallest edge length tried (mm): the automatic rule's floor (half the process's lateral
+    /// resolution).
+    pub min_edge_length: f64,
+    /// Largest estimated remesh triangle count tried (the command's `--max-triangles`).
+    pub max_triangles: u64,
+}
+
+/// One trial remesh.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Trial {
+    /// Edge length (mm).
+    pub edge_length: f64,
+    /// The remeshed surface's largest distance from the input (mm).
+    pub max_deviation: f64,
+    /// Self-intersecting triangle pairs the remesh made beyond the input's own.
+    pub new_self_intersecting_pairs: u64,
+    /// Triangles made.
+    pub triangles: usize,
+    /// Wall time (s).
+    pub seconds: f64,
+}
+
+impl Trial {
+    fn keeps(&self, target: f64) -> bool {
+        self.max_deviation <= target && self.new_self_intersecting_pairs == 0
+    }
+}
+
+/// Why the fit stopped without keeping the shape.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Limit {
+    /// The next length would be under the process's floor.
+    Floor,
+    /// The next length would exceed the triangle budget.
+    Budget,
+    /// [`MAX_TRIALS`] remeshes ran.
+    Trials,
+    /// A trial stage failed (the run itself will report it).
+    Failed,
+}
+
+/// What [`fit_edge_length`] found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DetailFit {
+    /// The deviation accepted (mm): [`DEVIATION_PER_RELIEF`] × the relief.
+    pub max_deviation: f64,
+    /// The edge length to use (mm): the first trial that kept the shape, else the best one.
+    pub edge_length: f64,
+    /// Whether that length keeps the remesh within `max_deviation` (and adds no crossings).
+    pub kept: bool,
+    /// The input is piecewise planar: no trial was needed.
+    pub planar: bool,
+    /// The remeshes tried, in order.
+    pub trials: Vec<Trial>,
+    /// Why the fit stopped short (when not kept).
+    pub limit: Option<Limit>,
+    /// The edge length that would probably keep the shape (mm), extrapolated from the best
+    /// trial by the chords' `L²` law, when not kept.
+    pub suggested: Option<f64>,
+}
+
+impl DetailFit {
+    /// The trial at the chosen edge length.
+    pub fn chosen(&self) -> Option<&Trial> {
+        self.trials
+            .iter()
+            .find(|t| t.edge_length == self.edge_length)
+    }
+}
+
+/// Remeshes `mesh` as `doc` (a [`texture_pipeline`](super::texture_pipeline) document) would,
+/// starting at its `edge_length`, and lowers the length while the remesh moves the surface by
+/// more than [`DEVIATION_PER_RELIEF`] of the relief. `doc`'s leading repair stage, if any,
+/// runs once first, as in the pipeline.
+pub fn fit_edge_length(
+    doc: &Value,
+    mesh: &Mesh,
+    edge_length: f64,
+    params: &FitParams,
+    on_trial: &mut dyn FnMut(&Trial),
+) -> DetailFit {
+    let target = DEVIATION_PER_RELIEF * params.relief;
+    let mut fit = DetailFit {
+        max_deviation: target,
+        edge_length,
+        kept: true,
+        planar: false,
+        trials: Vec::new(),
+        limit: None,
+        suggested: None,
+    };
+    let repaired = match repaired(doc, mesh) {
+        Some(m) => m,
+        None => {
+            fit.kept = false;
+            fit.limit = Some(Limit::Failed);
+            return fit;
+        }
+    };
+    if piecewise_planar(&repaired, RemeshParams::new(1.0).feature_angle as f64) {
+        fit.planar = true;
+        return fit;
+    }
+    let area = repaired.area();
+    let mut l = edge_length;
+    loop {
+        let Some(trial) = remesh_trial(&repaired, l) else {
+            fit.limit = Some(Limit::Failed);
+            break;
+        };
+        let keeps = trial.keeps(target);
+        let next = next_edge_length(&trial, target);
+        on_trial(&trial);
+        fit.trials.push(trial);
+        if keeps {
+            break;
+        }
+        if fit.trials.len() >= MAX_TRIALS {
+            fit.limit = Some(Limit::Trials);
+            break;
+        }
+        if next < params.min_edge_length {
+            // One last try at the floor itself, unless that was this one.
+            if l <= params.min_edge_length {
+                fit.limit = Some(Limit::Floor);
+                break;
+            }
+            l = params.min_edge_length;
+        } else {
+            l = next;
+        }
+        if triangles_for_edge_length(area, l) > params.max_triangles as f64 {
+            fit.limit = Some(Limit::Budget);
+            break;
+        }
+    }
+    let best = fit
+        .trials
+        .iter()
+        .find(|t| t.keeps(target))
+        .or_else(|| {
+            // Crossings fail the final check: a length without them first, then the closest.
+            fit.trials.iter().min_by(|a, b| {
+                (a.new_self_intersecting_pairs > 0, a.max_deviation)
+                    .partial_cmp(&(b.new_self_intersecting_pairs > 0, b.max_deviation))
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+        })
+        .cloned();
+    if let Some(best) = best {
+        fit.edge_length = best.edge_length;
+        fit.kept = best.keeps(target);
+        if fit.kept {
+            fit.limit = None;
+        } else {
+            fit.suggested = Some(next_edge_length(&best, target));
+        }
+    } else {
+        fit.kept = false;
+    }
+    fit
+}
+
+/// The next length to try after `trial`: chords of length `L` on a radius `r` stand off by
+/// `L²/8r`, so the deviation scales as `L²`; 0.9 of that length for margin, between half and
+/// 0.85 of `L` (a collapsed detail does not follow the law: at least a real step), rounded
+/// down to two significant digits. A length whose remesh crossed itself (but kept the shape)
+/// moves by 5 %: another length meshes that spot differently.
+pub fn next_edge_length(trial: &Trial, target: f64) -> f64 {
+    let l = trial.edge_length;
+    let ratio = if trial.max_deviation <= target {
+        0.95
+    } else {
+        (0.9 * (target / trial.max_deviation).sqrt()).clamp(0.5, 0.85)
+    };
+    let next = super::round_down_2(l * ratio);
+    if next < l { next } else { l * ratio }
+}
+
+/// `mesh` after `doc`'s first stage when that is a repair (as the pipeline gives it to the
+/// remesh), else a copy; `None` when the repair fails (the run will say why).
+fn repaired(doc: &Value, mesh: &Mesh) -> Option<Mesh> {
+    let pipeline = Pipeline::from_value(doc.clone()).ok()?;
+    match pipeline.stages.first() {
+        Some(stage @ Stage::Repair(_)) => stage
+            .op()
+            .run(mesh.clone(), &NoProgress)
+            .ok()
+            .map(|o| o.mesh),
+        _ => Some(mesh.clone()),
+    }
+}
+
+fn remesh_trial(mesh: &Mesh, l: f64) -> Option<Trial> {
+    let start = std::time::Instant::now();
+    let out = RemeshParams::new(l as f32)
+        .run(mesh.clone(), &NoProgress)
+        .ok()?;
+    let metric = |k: &str| out.metrics.get(k).and_then(Value::as_f64);
+    let pairs = metric("self_intersecting_pairs").unwrap_or(0.0);
+    let input_pairs = metric("input_self_intersecting_pairs").unwrap_or(0.0);
+    Some(Trial {
+        edge_length: l,
+        max_deviation: metric("max_deviation")?,
+        new_self_intersecting_pairs: (pairs - input_pairs).max(0.0) as u64,
+        triangles: out.mesh.triangle_count(),
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Whether every edge of `mesh` joins exactly two triangles that are coplanar or meet at more
+/// than `feature_angle_deg` (a crease the remesh keeps): then the remesh follows it exactly.
+/// Anything else (open or unwelded edges included) is not proven planar.
+pub fn piecewise_planar(mesh: &Mesh, feature_angle_deg: f64) -> bool {
+    let sharp = feature_angle_deg.to_radians();
+    let mut edges: Vec<(u64, u32)> = Vec::with_capacity(3 * mesh.triangle_count());
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            edges.push((((a.min(b) as u64) << 32) | a.max(b) as u64, t as u32));
+        }
+    }
+    edges.sort_unstable();
+    let normal = |t: u32| mesh.triangle_normal_f64(t as usize).try_normalize();
+    edges.chunk_by(|x, y| x.0 == y.0).all(|run| {
+        if run.len() != 2 {
+            return false;
+        }
+        match (normal(run[0].1), normal(run[1].1)) {
+            (Some(x), Some(y)) => {
+                let angle = x.dot(y).clamp(-1.0, 1.0).acos();
+                angle < FLAT_ANGLE || angle > sharp
+            }
+            _ => false,
+        }
+    })
+}

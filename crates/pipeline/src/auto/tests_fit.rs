@@ -1,0 +1,188 @@
+//! The fitted edge length (audit14 B2) and the centred wood frame (audit14 B9).
+
+use serde_json::json;
+use solidtex_mesh::primitives::{box_mesh, cylinder};
+use solidtex_mesh::{Mesh, NoProgress, Vec3, hausdorff::hausdorff};
+
+use super::*;
+use crate::stage::StageOp;
+use crate::stages::remesh::RemeshParams;
+use crate::{Pipeline, Stage};
+
+fn fff() -> AutoParams {
+    AutoParams::new(Process::Fff.profile())
+}
+
+/// A 3 mm high wheel of radius 5 mm with 24 rounded teeth 0.6 mm from root to tip
+/// (`r = 5 + 0.3 sin 24θ`): tips of radius ≈ 0.15 mm, finer than the scales' 0.66 mm edges.
+/// Facets about 0.065 × 0.0625 mm (no needles), turning at most 25° at the tips (under the
+/// remesh's 45° feature angle: a smooth curve, as a CAD export gives it).
+fn toothed_wheel() -> Mesh {
+    let mut m = cylinder(5.0, 3.0, 480, 48);
+    for p in &mut m.positions {
+        let r = (p.x * p.x + p.y * p.y).sqrt();
+        if r > 1e-3 {
+            let theta = p.y.atan2(p.x);
+            let scale = (5.0 + 0.3 * (24.0 * theta).sin()) / r;
+            p.x *= scale;
+            p.y *= scale;
+        }
+    }
+    m
+}
+
+/// The surface's largest distance from `input` after a remesh at `l`, measured by sampling
+/// both surfaces every 0.02 mm (not the remesher's own measure).
+fn deviation_at(input: &Mesh, l: f64) -> f64 {
+    let out = RemeshParams::new(l as f32)
+        .run(input.clone(), &NoProgress)
+        .expect("remeshed");
+    hausdorff(input, &out.mesh, 0.02).max
+}
+
+#[test]
+fn the_edge_length_is_fitted_to_fine_teeth_and_the_pattern_rule_alone_loses_them() {
+    let scales = json!({"kind": "scales", "size": 3, "height": 0.6});
+    let wheel = toothed_wheel();
+    let allowed = DEVIATION_PER_RELIEF * 0.6;
+    // The old rule: 0.22 × 3 mm, whatever the part.
+    let (_, old) = texture_pipeline(&scales, &fff()).unwrap();
+    assert_eq!(old.edge_length, 0.66);
+    let lost = deviation_at(&wheel, old.edge_length);
+    assert!(lost > allowed, "the old rule kept the teeth: {lost} mm");
+
+    let mut trials = 0;
+    let (doc, c) =
+        fit_to_detail(&scales, &fff(), &wheel, 10_000_000, &mut |_| trials += 1).unwrap();
+    let fit = c.detail.as_ref().expect("fitted");
+    assert!(fit.kept && !fit.planar, "{fit:?}");
+    assert!(
+        c.edge_length < 0.66 && c.edge_length >= 0.2,
+        "{}",
+        c.edge_length
+    );
+    assert_eq!(trials, fit.trials.len());
+    assert_eq!(doc["stages"][1]["edge_length"], c.edge_length);
+    assert!(
+        c.edge_length_rule
+            .starts_with("fitted to the part's detail"),
+        "{}",
+        c.edge_length_rule
+    );
+    assert!(c.warnings.is_empty(), "{:?}", c.warnings);
+    // Independently: the chosen length keeps the teeth within the share of the relief.
+    let kept = deviation_at(&wheel, c.edge_length);
+    assert!(kept <= allowed, "at {} mm: {kept} mm", c.edge_length);
+}
+
+#[test]
+fn a_given_edge_length_is_never_changed_and_a_plain_box_needs_no_trial() {
+    let scales = json!({"kind": "scales", "size": 3, "height": 0.6});
+    let given = AutoParams {
+        edge_length: Some(0.66),
+        ..fff()
+    };
+    let mut trials = 0;
+    let (_, c) = fit_to_detail(&scales, &given, &toothed_wheel(), 10_000_000, &mut |_| {
+        trials += 1
+    })
+    .unwrap();
+    assert_eq!((c.edge_length, trials), (0.66, 0));
+    assert!(c.detail.is_none());
+    let block = box_mesh(Vec3::ZERO, Vec3::new(20.0, 10.0, 5.0), 3);
+    assert!(piecewise_planar(&block, 45.0));
+    assert!(!piecewise_planar(&toothed_wheel(), 45.0));
+    let (_, c) = fit_to_detail(&scales, &fff(), &block, 10_000_000, &mut |_| trials += 1).unwrap();
+    assert_eq!((c.edge_length, trials), (0.66, 0));
+    assert!(c.detail.unwrap().planar);
+}
+
+/// When the budget stops the fit, the warning gives the `--edge-length` that would keep it.
+#[test]
+fn a_part_finer_than_the_budget_allows_is_warned_in_the_commands_flags() {
+    let scales = json!({"kind": "scales", "size": 3, "height": 0.6});
+    let wheel = toothed_wheel();
+    // 0.66 mm makes 1.4 k triangles here; the next length tried (0.38 mm) would be 4 k.
+    let (_, c) = fit_to_detail(&scales, &fff(), &wheel, 2_000, &mut |_| {}).unwrap();
+    let fit = c.detail.as_ref().unwrap();
+    assert!(!fit.kept && fit.limit == Some(Limit::Budget), "{fit:?}");
+    assert_eq!(c.edge_length, 0.66);
+    let w = c.warnings.last().expect("warned");
+    assert!(
+        w.contains("--max-triangles 2000") && w.contains("--edge-length 0."),
+        "{w}"
+    );
+}
+
+#[test]
+fn the_next_length_follows_the_chords_law_within_bounds() {
+    let t = |l: f64, d: f64| Trial {
+        edge_length: l,
+        max_deviation: d,
+        new_self_intersecting_pairs: 0,
+        triangles: 0,
+        seconds: 0.0,
+    };
+    // 4× the allowed deviation: √(1/4) · 0.9 = 0.45, at least half.
+    assert_eq!(next_edge_length(&t(0.66, 0.6), 0.15), 0.33);
+    // Just over: at most 0.85 of it.
+    assert_eq!(next_edge_length(&t(0.66, 0.16), 0.15), 0.56);
+    // Kept but crossed itself: 5 % finer.
+    let crossed = Trial {
+        new_self_intersecting_pairs: 2,
+        ..t(0.26, 0.05)
+    };
+    assert_eq!(next_edge_length(&crossed, 0.15), 0.24);
+}
+
+/// Runs the texture stage of `doc` on `mesh`.
+fn textured(doc: &serde_json::Value, mesh: &Mesh) -> Mesh {
+    let pipeline = Pipeline::from_value(doc.clone()).unwrap();
+    let stage = pipeline
+        .stages
+        .iter()
+        .find(|s| matches!(s, Stage::Texture(_)))
+        .unwrap();
+    stage.op().run(mesh.clone(), &NoProgress).unwrap().mesh
+}
+
+#[test]
+fn wood_is_centred_on_the_part_so_a_moved_part_gets_the_same_rings() {
+    let wood = json!({"kind": "wood", "spacing": 3, "width": 1.2, "depth": 0.4});
+    let part = box_mesh(Vec3::ZERO, Vec3::new(20.0, 16.0, 8.0), 40);
+    let shift = Vec3::new(100.0, 100.0, 0.0);
+    let mut moved = part.clone();
+    for p in &mut moved.positions {
+        *p += shift;
+    }
+    let given = AutoParams {
+        edge_length: Some(0.5),
+        ..fff()
+    };
+    let doc_for = |mesh: &Mesh| {
+        let (pattern, origin) = centre_on_part(&wood, mesh);
+        (texture_pipeline(&pattern, &given).unwrap().0, origin)
+    };
+    let (doc_a, origin_a) = doc_for(&part);
+    let (doc_b, origin_b) = doc_for(&moved);
+    assert_eq!(origin_a, Some([10.0, 8.0, 0.0]));
+    assert_eq!(origin_b, Some([110.0, 108.0, 0.0]));
+    let (a, b) = (textured(&doc_a, &part), textured(&doc_b, &moved));
+    let max_gap = |x: &Mesh, y: &Mesh| {
+        x.positions
+            .iter()
+            .zip(&y.positions)
+            .map(|(p, q)| (*q - shift - *p).length())
+            .fold(0.0f32, f32::max)
+    };
+    assert!(max_gap(&a, &b) < 1e-4, "{}", max_gap(&a, &b));
+    // In the world frame (the old behaviour) the moved part's rings differ.
+    let (world, _) = texture_pipeline(&wood, &given).unwrap();
+    let gap = max_gap(&textured(&world, &part), &textured(&world, &moved));
+    assert!(gap > 0.05, "{gap}");
+    // A frame of the user's own is kept; other patterns stay in the world frame.
+    let own = json!({"kind": "wood", "spacing": 3, "depth": 0.4, "frame": {"origin": [1, 2, 3]}});
+    assert_eq!(centre_on_part(&own, &moved), (own.clone(), None));
+    let dots = json!({"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5});
+    assert_eq!(centre_on_part(&dots, &moved).1, None);
+}
