@@ -12,7 +12,8 @@ use serde::Serialize;
 use solidtex_pipeline::stages::texture::scale_checks;
 use solidtex_pipeline::unrepaired::{Unrepaired, unrepaired_input};
 use solidtex_pipeline::{
-    MeshEstimate, MeshSummary, Pipeline, Plan, RunReport, StageEstimate, apply_override, parse_json,
+    Head, MeshEstimate, MeshSummary, Pipeline, Plan, RunReport, StageEstimate, apply_override,
+    parse_json,
 };
 
 use std::io::Write;
@@ -91,9 +92,20 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
 /// were written completely (the preview is rendered first, then each is written into a
 /// temporary, then they are renamed into place).
 pub fn execute(config: &RunConfig, plan: &Plan, mesh: Mesh) -> Result<Outcome> {
+    execute_from(config, plan, mesh, None)
+}
+
+/// [`execute`], continuing after `head`'s stages when they are the plan's first ones
+/// ([`Plan::run_from`]).
+pub fn execute_from(
+    config: &RunConfig,
+    plan: &Plan,
+    mesh: Mesh,
+    head: Option<Head>,
+) -> Result<Outcome> {
     let label = config.pipeline.label();
     let mut observer = CliObserver::new(config.verbosity);
-    match plan.run(mesh, &mut observer) {
+    match plan.run_from(mesh, head, &mut observer) {
         Ok((mesh, mut report)) => {
             let warnings = all_warnings(plan, &report);
             let picture = match &config.preview {

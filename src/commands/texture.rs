@@ -20,7 +20,7 @@ use solidtex_pipeline::{
 };
 
 use super::Outcome;
-use super::run::{execute, print_estimates, warn_before_running};
+use super::run::{execute_from, print_estimates, warn_before_running};
 use crate::config::{Outputs, PipelineSource, Probe, RunConfig, Verbosity, verbosity};
 use crate::mesh_io::{display_name, read_mesh};
 use crate::texture_cli::TextureArgs;
@@ -73,7 +73,9 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
     if args.no_repair {
         refuse_what_repair_would_fix(&mesh, &args.input)?;
     }
-    let (doc, choice) = fitted(&args, &pattern, &auto, &mesh, doc, &budget, verbosity)?;
+    let (doc, mut choice) = fitted(&args, &pattern, &auto, &mesh, doc, &budget, verbosity)?;
+    // The trial remesh at the chosen length is the pipeline's remesh: continue from it.
+    let head = choice.detail.as_mut().and_then(|d| d.head.take());
     if verbosity != Verbosity::Quiet {
         print_lengths(&choice);
     }
@@ -147,7 +149,7 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
             e.stl_mb
         ));
     }
-    execute(&config, &plan, mesh)
+    execute_from(&config, &plan, mesh, head)
 }
 
 /// The built pipeline, or the error in the command's terms: a refusal of the scale checks

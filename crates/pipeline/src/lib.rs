@@ -48,7 +48,7 @@ pub use estimate::{DEFAULT_MAX_TRIANGLES, MeshEstimate};
 pub use model::{Pipeline, Stage};
 pub use parse::{apply_override, closest_name, parse_json};
 pub use plan::{Budget, Plan, PlanWarning, StageEstimate, order_rules};
-pub use run::{Quiet, RunFailure, RunObserver, RunReport, StageRecord, StageStatus};
+pub use run::{Head, Quiet, RunFailure, RunObserver, RunReport, StageRecord, StageStatus};
 pub use stage::{StageError, StageOp, StageOutput, StageRole, metrics_of};
 pub use stages::Pivot;
 pub use stages::check::CheckParams;

@@ -8,7 +8,7 @@ use solidtex_mesh::{Mesh, NoProgress, Progress};
 
 use crate::estimate::MeshEstimate;
 use crate::plan::Plan;
-use crate::stage::{StageError, StageRole};
+use crate::stage::{StageError, StageOutput, StageRole};
 use crate::summary::MeshSummary;
 
 /// Receives the run's events: the CLI shows progress bars and summaries with it.
@@ -46,7 +46,7 @@ pub struct RunReport {
 }
 
 /// One stage's entry in the report.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StageRecord {
     /// Stage name.
     pub stage: &'static str,
@@ -162,11 +162,62 @@ impl RunFailure {
     }
 }
 
+/// The first stages of a plan, already run on its input by someone else (the `texture`
+/// command's trial remesh at the chosen edge length): their records and the mesh after them.
+/// [`Plan::run_from`] continues from it when the stages are the plan's own.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Head {
+    /// Each stage run, as its JSON (with every parameter, defaults included), and its record.
+    pub stages: Vec<(Value, StageRecord)>,
+    /// The mesh after the last of them.
+    pub mesh: Mesh,
+}
+
+impl Head {
+    /// Whether the head's stages are the first stages of `stages`, parameters and all.
+    fn matches(&self, stages: &[crate::Stage]) -> bool {
+        self.stages.len() <= stages.len()
+            && (self.stages.iter().zip(stages))
+                .all(|((json, _), stage)| serde_json::to_value(stage).ok().as_ref() == Some(json))
+    }
+}
+
+impl StageRecord {
+    /// The record of a stage that succeeded, as the runner writes it.
+    pub fn finished(
+        stage: &crate::Stage,
+        seconds: f64,
+        triangles_in: usize,
+        out: &StageOutput,
+    ) -> Self {
+        StageRecord {
+            stage: stage.name(),
+            seconds,
+            triangles_in,
+            triangles_out: out.mesh.triangle_count(),
+            estimated_triangles: 0,
+            status: StageStatus::Ok,
+            metrics: without_reserved(out.metrics.clone()),
+        }
+    }
+}
+
 impl Plan {
     /// Runs every stage on `mesh`, in order. Stops at the first failure.
     pub fn run(
         &self,
         mesh: Mesh,
+        observer: &mut dyn RunObserver,
+    ) -> Result<(Mesh, RunReport), Box<RunFailure>> {
+        self.run_from(mesh, None, observer)
+    }
+
+    /// [`Plan::run`], continuing after `head`'s stages when they are this plan's first ones
+    /// (the report lists them as if they had run here); otherwise from the start.
+    pub fn run_from(
+        &self,
+        mesh: Mesh,
+        head: Option<Head>,
         observer: &mut dyn RunObserver,
     ) -> Result<(Mesh, RunReport), Box<RunFailure>> {
         let estimates = self.estimate(&MeshEstimate::of_mesh(&mesh));
@@ -177,7 +228,18 @@ impl Plan {
         };
         let stages = &self.pipeline().stages;
         let mut mesh = mesh;
-        for (index, (stage, estimate)) in stages.iter().zip(&estimates).enumerate() {
+        let mut first = 0;
+        if let Some(head) = head.filter(|h| h.matches(stages)) {
+            first = head.stages.len();
+            for (index, (_, mut record)) in head.stages.into_iter().enumerate() {
+                record.estimated_triangles = estimates[index].triangles;
+                drop(observer.stage_started(index, stages.len(), record.stage));
+                observer.stage_finished(&record);
+                report.stages.push(record);
+            }
+            mesh = head.mesh;
+        }
+        for (index, (stage, estimate)) in stages.iter().zip(&estimates).enumerate().skip(first) {
             let progress = observer.stage_started(index, stages.len(), stage.name());
             let triangles_in = mesh.triangle_count();
             let start = Instant::now();
@@ -373,6 +435,43 @@ mod tests {
         // With the guard on, the same job passes its check: the hint was about the guard.
         let p = plan(&stages("true"));
         assert!(p.run(slab(), &mut Quiet).is_ok());
+    }
+
+    /// A head whose stages are the plan's first ones is continued from (its mesh goes on, its
+    /// records head the report); one whose parameters differ is ignored and everything runs.
+    #[test]
+    fn a_matching_head_is_continued_from_a_different_one_ignored() {
+        let p = plan(r#"{"stages": [{"stage": "scale", "factor": 2}, {"stage": "check"}]}"#);
+        let stage = &p.pipeline().stages[0];
+        let input = box_mesh(Vec3::ZERO, Vec3::splat(10.0), 2);
+        // The head's mesh is not the input scaled (a bigger box): only continuing uses it.
+        let head_mesh = box_mesh(Vec3::ZERO, Vec3::splat(30.0), 3);
+        let out = StageOutput {
+            mesh: head_mesh.clone(),
+            metrics: Map::new(),
+        };
+        let record = StageRecord::finished(stage, 0.5, input.triangle_count(), &out);
+        let head = |json: Value| Head {
+            stages: vec![(json, record.clone())],
+            mesh: head_mesh.clone(),
+        };
+        let json = serde_json::to_value(stage).unwrap();
+        let (mesh, report) = p
+            .run_from(input.clone(), Some(head(json.clone())), &mut Quiet)
+            .unwrap();
+        assert_eq!(mesh, head_mesh);
+        assert_eq!(report.stages.len(), 2);
+        assert_eq!(report.stages[0].seconds, 0.5);
+        assert_eq!(report.stages[0].triangles_out, head_mesh.triangle_count());
+
+        let mut other = json;
+        other["factor"] = serde_json::json!(3.0);
+        let (mesh, report) = p
+            .run_from(input.clone(), Some(head(other)), &mut Quiet)
+            .unwrap();
+        let (plain, _) = p.run(input, &mut Quiet).unwrap();
+        assert_eq!(mesh, plain);
+        assert_ne!(report.stages[0].seconds, 0.5);
     }
 
     #[test]

@@ -22,7 +22,7 @@ use solidtex_mesh::{Mesh, NoProgress};
 
 use crate::estimate::triangles_for_edge_length;
 use crate::model::{Pipeline, Stage};
-use crate::stage::StageOp;
+use crate::run::{Head, StageRecord};
 use crate::stages::remesh::RemeshParams;
 
 /// Largest remesh deviation accepted, per relief height: a shape error a quarter of the relief
@@ -101,6 +101,11 @@ pub struct DetailFit {
     /// The edge length that would probably keep the shape (mm), extrapolated from the best
     /// trial by the chords' `L²` law, when not kept.
     pub suggested: Option<f64>,
+    /// The repair and the remesh at `edge_length` as the pipeline runs them, when that length
+    /// was the last trial: the run continues from there instead of remeshing again
+    /// ([`Plan::run_from`](crate::Plan::run_from)).
+    #[serde(skip)]
+    pub head: Option<Head>,
 }
 
 impl DetailFit {
@@ -132,8 +137,9 @@ pub fn fit_edge_length(
         trials: Vec::new(),
         limit: None,
         suggested: None,
+        head: None,
     };
-    let repaired = match repaired(doc, mesh) {
+    let (repaired, repair_record) = match repaired(doc, mesh) {
         Some(m) => m,
         None => {
             fit.kept = false;
@@ -147,11 +153,14 @@ pub fn fit_edge_length(
     }
     let area = repaired.area();
     let mut l = edge_length;
+    // The latest trial's stage and output: the chosen one whenever a length kept the shape.
+    let mut last = None;
     loop {
-        let Some(trial) = remesh_trial(&repaired, l) else {
+        let Some((trial, stage)) = remesh_trial(&repaired, l) else {
             fit.limit = Some(Limit::Failed);
             break;
         };
+        last = Some(stage);
         let keeps = trial.keeps(target);
         let next = next_edge_length(&trial, target);
         on_trial(&trial);
@@ -202,6 +211,14 @@ pub fn fit_edge_length(
     } else {
         fit.kept = false;
     }
+    if let (Some(t), Some((json, record, out))) = (fit.trials.last(), last)
+        && t.edge_length == fit.edge_length
+    {
+        fit.head = Some(Head {
+            stages: repair_record.into_iter().chain([(json, record)]).collect(),
+            mesh: out,
+        });
+    }
     fit
 }
 
@@ -222,34 +239,44 @@ pub fn next_edge_length(trial: &Trial, target: f64) -> f64 {
 }
 
 /// `mesh` after `doc`'s first stage when that is a repair (as the pipeline gives it to the
-/// remesh), else a copy; `None` when the repair fails (the run will say why).
-fn repaired(doc: &Value, mesh: &Mesh) -> Option<Mesh> {
+/// remesh), with that stage's JSON and record, else a copy; `None` when the repair fails (the
+/// run will say why).
+fn repaired(doc: &Value, mesh: &Mesh) -> Option<(Mesh, Option<(Value, StageRecord)>)> {
     let pipeline = Pipeline::from_value(doc.clone()).ok()?;
     match pipeline.stages.first() {
-        Some(stage @ Stage::Repair(_)) => stage
-            .op()
-            .run(mesh.clone(), &NoProgress)
-            .ok()
-            .map(|o| o.mesh),
-        _ => Some(mesh.clone()),
+        Some(stage @ Stage::Repair(_)) => {
+            let (record, out) = run_stage(stage, mesh)?;
+            Some((out, Some((serde_json::to_value(stage).ok()?, record))))
+        }
+        _ => Some((mesh.clone(), None)),
     }
 }
 
-fn remesh_trial(mesh: &Mesh, l: f64) -> Option<Trial> {
-    let start = std::time::Instant::now();
-    let out = RemeshParams::new(l as f32)
-        .run(mesh.clone(), &NoProgress)
-        .ok()?;
-    let metric = |k: &str| out.metrics.get(k).and_then(Value::as_f64);
+/// The remesh stage at `l` on `mesh`: the trial's figures, and the stage's JSON, record and
+/// output mesh.
+fn remesh_trial(mesh: &Mesh, l: f64) -> Option<(Trial, (Value, StageRecord, Mesh))> {
+    let stage = Stage::Remesh(RemeshParams::new(l as f32));
+    let (record, out) = run_stage(&stage, mesh)?;
+    let metric = |k: &str| record.metrics.get(k).and_then(Value::as_f64);
     let pairs = metric("self_intersecting_pairs").unwrap_or(0.0);
     let input_pairs = metric("input_self_intersecting_pairs").unwrap_or(0.0);
-    Some(Trial {
+    let trial = Trial {
         edge_length: l,
         max_deviation: metric("max_deviation")?,
         new_self_intersecting_pairs: (pairs - input_pairs).max(0.0) as u64,
-        triangles: out.mesh.triangle_count(),
-        seconds: start.elapsed().as_secs_f64(),
-    })
+        triangles: out.triangle_count(),
+        seconds: record.seconds,
+    };
+    Some((trial, (serde_json::to_value(&stage).ok()?, record, out)))
+}
+
+/// Runs one stage as the pipeline's runner does: its record and output mesh.
+fn run_stage(stage: &Stage, mesh: &Mesh) -> Option<(StageRecord, Mesh)> {
+    let start = std::time::Instant::now();
+    let out = stage.op().run(mesh.clone(), &NoProgress).ok()?;
+    let seconds = start.elapsed().as_secs_f64();
+    let record = StageRecord::finished(stage, seconds, mesh.triangle_count(), &out);
+    Some((record, out.mesh))
 }
 
 /// Whether every edge of `mesh` joins exactly two triangles that are coplanar or meet at more
