@@ -53,8 +53,9 @@ use solidtex_mesh::{Mesh, Progress};
 /// With [`PlanarMode::Auto`], an input whose every patch is planar (a polyhedral CAD part) is
 /// meshed directly by the `planar` module (its report then says `iterations: 0`); with
 /// [`PlanarMode::Mixed`], closed inputs with planar and curved patches are split (curved part
-/// iterated, planar patches meshed around it); anything else, or a result that fails its own
-/// checks, goes through the incremental iterations.
+/// iterated, planar patches meshed around it), and with `Auto` too when a planar patch is fanned
+/// from an inner vertex of more than 64 triangles (a finely segmented CAD cylinder's cap);
+/// anything else, or a result that fails its own checks, goes through the incremental iterations.
 pub fn remesh(
     mesh: &Mesh,
     params: &RemeshParams,

@@ -378,7 +378,16 @@ impl Table {
             if !ok {
                 return false;
             }
-            let reference = || self.ring_normal(rm) + self.ring_normal(keep);
+            // Computed once, when the first sliver needs it: per triangle it was quadratic
+            // in the valence (the 1 000-triangle fan at a CAD cylinder's cap centre).
+            let cached = std::cell::Cell::new(None);
+            let reference = || {
+                cached.get().unwrap_or_else(|| {
+                    let n = self.ring_normal(rm) + self.ring_normal(keep);
+                    cached.set(Some(n));
+                    n
+                })
+            };
             self.for_each_out(v, |g| {
                 let f = g / 3;
                 if !ok || f == f0 || f == f1 {

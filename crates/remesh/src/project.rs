@@ -81,32 +81,61 @@ pub(crate) fn onto_patch(s: &Surface, patch: u32, p: DVec3, home: u32) -> (DVec3
     walk_patch(s, patch, p, home)
 }
 
+/// Largest vertex fan a projection walk step scans whole: ordinary meshes have 4–12, CAD fans
+/// up to a 64-segment cylinder's cap centre (outputs unchanged up to there); larger ones are
+/// crossed by edge neighbours instead.
+const FAN_SCAN: usize = 64;
+
 /// Closest point to `p` on `patch`: a walk from `home`, confirmed by the BVH.
 fn walk_patch(s: &Surface, patch: u32, p: DVec3, home: u32) -> (DVec3, u32) {
     let [a, b, c] = s.tri_pos(home);
     let (mut best, mut region) = closest_on_triangle(p, a, b, c);
     let mut best_d = (best - p).length_squared();
     let mut best_t = home;
+    let visit = |t: u32, best_t_now: u32, state: &mut (DVec3, Region, f64, u32)| {
+        if t == best_t_now || s.tri_patch[t as usize] != patch {
+            return;
+        }
+        let [a, b, c] = s.tri_pos(t);
+        let (q, r) = closest_on_triangle(p, a, b, c);
+        let d = (q - p).length_squared();
+        let (_, region, best_d, _) = *state;
+        if d < best_d * (1.0 - 1e-12)
+            || (d <= best_d && r == Region::Inside && region != Region::Inside)
+        {
+            *state = (q, r, d, t);
+        }
+    };
     for _ in 0..16 {
         if region == Region::Inside {
             break;
         }
         let from = best_t;
+        let mut state = (best, region, best_d, best_t);
+        // Each step looks at the fans of the triangle's corners, except a large fan (a CAD
+        // cap's centre of valence 1 000, scanned for every corner of every step and vertex:
+        // 16 % of the run, plus the closest-point tests): there only the edge neighbours, and
+        // the BVH below finishes what the walk does not.
+        let mut edges = false;
         for v in s.tris[from as usize] {
-            for &t in s.tris_around(v) {
-                if t == best_t || s.tri_patch[t as usize] != patch {
-                    continue;
-                }
-                let [a, b, c] = s.tri_pos(t);
-                let (q, r) = closest_on_triangle(p, a, b, c);
-                let d = (q - p).length_squared();
-                if d < best_d * (1.0 - 1e-12)
-                    || (d <= best_d && r == Region::Inside && region != Region::Inside)
-                {
-                    (best, region, best_d, best_t) = (q, r, d, t);
+            let fan = s.tris_around(v);
+            if fan.len() > FAN_SCAN {
+                edges = true;
+                continue;
+            }
+            for &t in fan {
+                visit(t, from, &mut state);
+            }
+        }
+        if edges {
+            for k in 0..3 {
+                let o = s.opp[3 * from as usize + k];
+                if o != NONE {
+                    visit(o / 3, from, &mut state);
                 }
             }
         }
+        (best, region, best_d, best_t) = state;
         if best_t == from {
             break;
         }
@@ -222,4 +251,56 @@ pub(crate) fn segment_triangle(s: &Surface, l: u32, seg: u32, patch: u32) -> Opt
     let ends = [seg, (seg + 1) % line.len].map(|i| s.line_vid[(line.start + i) as usize]);
     ends.into_iter()
         .find_map(|v| s.patch_tri_at_vertex(v, patch))
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3;
+    use solidtex_mesh::Mesh;
+
+    use super::*;
+
+    /// A low cone fanned from its apex (valence 300, over `FAN_SCAN`), open at the rim.
+    fn cone() -> Surface {
+        let n = 300u32;
+        let mut positions = vec![Vec3::new(0.0, 0.0, 0.5)];
+        for i in 0..n {
+            let a = std::f32::consts::TAU * i as f32 / n as f32;
+            positions.push(Vec3::new(5.0 * a.cos(), 5.0 * a.sin(), 0.0));
+        }
+        let triangles = (0..n).map(|i| [0, 1 + i, 1 + (i + 1) % n]).collect();
+        Surface::build(&Mesh::new(positions, triangles), 45.0, 1e-4).expect("surface")
+    }
+
+    #[test]
+    fn walk_across_a_large_fan_finds_the_closest_point() {
+        let s = cone();
+        assert!(s.tris_around(0).len() > FAN_SCAN);
+        let patch = s.tri_patch[0];
+        let brute = |p: DVec3| {
+            (0..s.tris.len() as u32)
+                .map(|t| {
+                    let [a, b, c] = s.tri_pos(t);
+                    (closest_on_triangle(p, a, b, c).0 - p).length()
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        // Points above the cone all round it and near its apex, each walked from triangle 0
+        // (up to half the fan away).
+        let mut worst: f64 = 0.0;
+        for k in 0..200 {
+            let a = 0.37 * k as f64;
+            let r = 0.02 + 4.5 * ((k * 7919) % 200) as f64 / 200.0;
+            let p = DVec3::new(r * a.cos(), r * a.sin(), 0.6 - 0.1 * r);
+            let (q, t) = walk_patch(&s, patch, p, 0);
+            let [a3, b3, c3] = s.tri_pos(t);
+            // The point returned lies on the triangle returned.
+            assert!((closest_on_triangle(q, a3, b3, c3).0 - q).length() < 1e-9);
+            worst = worst.max((q - p).length() - brute(p));
+        }
+        assert!(
+            worst < 1e-9,
+            "walk farther than the closest point by {worst} mm"
+        );
+    }
 }

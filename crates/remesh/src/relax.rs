@@ -91,6 +91,16 @@ pub(crate) fn relax_and_project(t: &mut Table, s: &Surface, buf: &mut RelaxBuffe
             }
             let mut ok = true;
             if relax {
+                // The ring normal once per vertex, not once per sliver around it (quadratic in
+                // the valence at a 1 000-triangle cap fan).
+                let ring = std::cell::Cell::new(None);
+                let ring_normal = || {
+                    ring.get().unwrap_or_else(|| {
+                        let n = t.ring_normal(v);
+                        ring.set(Some(n));
+                        n
+                    })
+                };
                 t.for_each_out(v, |h| {
                     ok &= match face[(h / 3) as usize] {
                         FACE_OK => true,
@@ -99,7 +109,7 @@ pub(crate) fn relax_and_project(t: &mut Table, s: &Surface, buf: &mut RelaxBuffe
                             let (x, y) = (t.to(h) as usize, t.vert[prev(h) as usize] as usize);
                             let old = [t.pos[vi], t.pos[x], t.pos[y]];
                             let new = [target[vi].0, target[x].0, target[y].0];
-                            move_ok(old, new, || t.ring_normal(v))
+                            move_ok(old, new, ring_normal)
                         }
                     };
                 });

@@ -66,7 +66,7 @@ pub(crate) fn remesh_planar_with(
         return Ok(None);
     };
     if layout.patches.iter().any(|p| !p.planar) {
-        if params.planar != PlanarMode::Mixed {
+        if params.planar != PlanarMode::Mixed && !has_centre_fan(&surface) {
             return Ok(None);
         }
         return mixed::remesh_mixed(mesh, &surface, layout, params, progress, band, relax_rounds);
@@ -126,6 +126,24 @@ pub(crate) fn remesh_planar_with(
         warnings: Vec::new(),
     };
     Ok(Some((out, report)))
+}
+
+/// A planar patch has an inner vertex of more than this many triangles: the centre of a CAD
+/// fan (a cylinder's cap exported at 1 000 segments). The iterations never recover from it
+/// (audit15 C12: 0.04° slivers around the centre, and a cap 12 times over-refined at r 3 with
+/// 600 segments); ordinary meshes have 4–12 triangles per vertex.
+const CENTRE_FAN: usize = 64;
+
+/// Whether `s` has a planar patch fanned from an inner vertex (see [`CENTRE_FAN`]): with
+/// [`PlanarMode::Auto`] such a mixed input takes the mixed split, whose planar patches are
+/// meshed from their outline alone, and iterates everything only if that does not check out.
+fn has_centre_fan(s: &Surface) -> bool {
+    (0..s.pos.len() as u32).any(|v| {
+        let fan = s.tris_around(v);
+        fan.len() > CENTRE_FAN
+            && s.vkind[v as usize] == crate::surface::Kind::Smooth
+            && s.patch_plane[s.tri_patch[fan[0] as usize] as usize].is_some()
+    })
 }
 
 /// The patches tile the input's faces exactly, so the areas agree to rounding. The topology check
