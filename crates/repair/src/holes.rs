@@ -20,17 +20,9 @@ pub(crate) fn boundary_loops(table: &Table) -> Vec<Loop> {
         if seen[h0 as usize] || table.twin(h0) != NONE || !table.alive[(h0 / 3) as usize] {
             continue;
         }
-        let mut lp = Vec::new();
-        let mut h = h0;
-        loop {
-            seen[h as usize] = true;
-            lp.push(table.origin(h));
-            h = boundary_successor(table, h);
-            if h == h0 || seen[h as usize] || lp.len() > table.twin.len() {
-                break;
-            }
-        }
-        loops.push(lp);
+        loops.push(walk_loop(table, h0, &mut seen, |h| {
+            boundary_successor(table, h)
+        }));
     }
     loops
 }
@@ -56,30 +48,33 @@ pub(crate) fn pinched_loops(table: &Table) -> Vec<Loop> {
             if seen[h0 as usize] {
                 continue;
             }
-            let mut lp = Vec::new();
-            let mut h = h0;
-            loop {
-                seen[h as usize] = true;
-                lp.push(table.origin(h));
+            let lp = walk_loop(table, h0, &mut seen, |h| {
                 let same_fan = boundary_successor(table, h);
-                h = match leaving.get(&table.dest(h)).map(Vec::as_slice) {
-                    Some(&[a, b]) => {
-                        if a == same_fan {
-                            b
-                        } else {
-                            a
-                        }
-                    }
+                match leaving.get(&table.dest(h)).map(Vec::as_slice) {
+                    Some(&[a, b]) if a == same_fan => b,
+                    Some(&[a, _]) => a,
                     _ => same_fan,
-                };
-                if h == h0 || seen[h as usize] || lp.len() > table.twin.len() {
-                    break;
                 }
-            }
+            });
             loops.extend(split_at_repeats(&lp));
         }
     }
     loops
+}
+
+/// The loop of origins from boundary half-edge `h0`, following `successor` until it comes
+/// back (or meets a half-edge already walked), marking each half-edge in `seen`.
+fn walk_loop(table: &Table, h0: u32, seen: &mut [bool], successor: impl Fn(u32) -> u32) -> Loop {
+    let mut lp = Vec::new();
+    let mut h = h0;
+    loop {
+        seen[h as usize] = true;
+        lp.push(table.origin(h));
+        h = successor(h);
+        if h == h0 || seen[h as usize] || lp.len() > table.twin.len() {
+            return lp;
+        }
+    }
 }
 
 /// The boundary half-edge leaving `dest(h)` in the fan of `h`'s triangle: turn round `dest(h)`
