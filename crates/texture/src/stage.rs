@@ -501,6 +501,16 @@ fn guard_advice(guard: &GuardReport) -> String {
             guard.min_wall
         ));
     }
+    if guard.gap_limited_vertices > 0 {
+        // The gap rule keeps `min_gap` (0.1 × the relief by default), not what a process can
+        // print open: a slot or clearance narrowed to it may fuse (audit15 C6).
+        advice.push(format!(
+            "gaps to a facing surface are kept at least guard.min_gap ({} mm) wide, which a \
+             print may fuse: keep clearances plain with mask.gap_below (`texture --keep-holes \
+             MM`), or raise guard.min_gap",
+            guard.min_gap
+        ));
+    }
     let crowded = guard.gap_limited_vertices > 0
         || guard.intersecting_pairs_before > guard.input_intersecting_pairs
         || guard.folded_edges_before > 0;
@@ -647,8 +657,19 @@ mod tests {
             ..GuardReport::default()
         };
         let advice = guard_advice(&crowded);
-        assert!(advice.starts_with("a smaller height"), "{advice}");
+        assert!(
+            advice.contains("kept at least guard.min_gap (0 mm) wide"),
+            "{advice}"
+        );
+        assert!(advice.contains("--keep-holes"), "{advice}");
+        assert!(advice.contains("a smaller height"), "{advice}");
         assert!(!advice.contains("min_wall"), "{advice}");
+        // Folds only: the height advice alone.
+        let folds = GuardReport {
+            folded_edges_before: 2,
+            ..GuardReport::default()
+        };
+        assert!(guard_advice(&folds).starts_with("a smaller height"));
     }
 
     /// A mask box away from the part, inverted (texture only inside it): nothing is textured,
