@@ -120,8 +120,8 @@ pub struct TextureArgs {
     /// Decimation tolerance in mm instead of the automatic choice.
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub tolerance: Option<f64>,
-    /// Leave out the repair stage (for inputs known to be clean: an open, non-manifold or
-    /// inside-out input is then refused before any work).
+    /// Leave out the repair stage (for inputs known to be clean: an open, non-manifold,
+    /// inside-out or self-crossing input is then refused before any work).
     #[arg(long)]
     pub no_repair: bool,
     /// Texture even a pattern the scale checks refuse (features finer than a quarter of the

@@ -417,6 +417,14 @@ fn refuse_what_repair_would_fix(mesh: &Mesh, input: &Path) -> Result<()> {
         defects.push("inside-out (negative volume)".to_owned());
     }
     if defects.is_empty() {
+        // Crossings too: otherwise every stage runs and the final check fails on them
+        // (audit15 C8). One scan, as `check` does, stopping at the first pair.
+        use solidtex_mesh::intersect::{first_self_intersection, pair_scan_bvh};
+        if let Some([a, b]) = first_self_intersection(mesh, &pair_scan_bvh(mesh)) {
+            defects.push(format!("it crosses itself, e.g. triangles {a} and {b}"));
+        }
+    }
+    if defects.is_empty() {
         return Ok(());
     }
     bail!(

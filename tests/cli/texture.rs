@@ -325,6 +325,7 @@ fn no_repair_on_a_broken_input_is_refused_before_any_stage() {
     for (file, says) in [
         ("fixtures/defects/bad_inside_out.stl", "inside-out"),
         ("fixtures/defects/bad_open.stl", "open edges"),
+        ("fixtures/defects/bad_overlap.stl", "it crosses itself"),
     ] {
         let out = solidtex(&[
             "texture",
