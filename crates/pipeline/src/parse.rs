@@ -158,16 +158,24 @@ fn parse_stage(path: &str, value: Value) -> Result<Stage, PipelineError> {
             format!("{path}.stage"),
             unknown_stage_message(&name),
         )),
-        Some(Err(e)) => {
-            let message = e.inner().to_string();
-            let mut inner_path = join_path(path, &e.path().to_string());
-            if let Some(at) = value_at(&params, e.path()) {
-                inner_path.push_str(&locate_offender(at, &message).unwrap_or_default());
-            }
-            Err(PipelineError::invalid(inner_path, plain_types(&message)))
-        }
+        Some(Err(e)) => Err(located_error(path, &params, &e)),
         Some(Ok(stage)) => Ok(stage),
     }
+}
+
+/// A deserialisation error of `value` (found at `path`), at the JSON path of the offending
+/// field, inside buffered enums too, with its message in JSON terms.
+pub(crate) fn located_error(
+    path: &str,
+    value: &Value,
+    e: &serde_path_to_error::Error<serde_json::Error>,
+) -> PipelineError {
+    let message = e.inner().to_string();
+    let mut inner_path = join_path(path, &e.path().to_string());
+    if let Some(at) = value_at(value, e.path()) {
+        inner_path.push_str(&locate_offender(at, &message).unwrap_or_default());
+    }
+    PipelineError::invalid(inner_path, plain_types(&message))
 }
 
 /// serde's messages name Rust types (`expected f32`, `expected struct GuardParams`): say what

@@ -382,10 +382,8 @@ const REPAIR_DEVIATION: f64 = 0.2;
 
 /// The pattern JSON → a validated [`Pattern`], errors at `pattern.<field>`.
 fn parse_pattern(pattern: &Value) -> Result<Pattern, PipelineError> {
-    let typed: Pattern = serde_path_to_error::deserialize(pattern).map_err(|e| {
-        let path = join_path("pattern", &e.path().to_string());
-        PipelineError::invalid(path, crate::parse::plain_types(&e.into_inner().to_string()))
-    })?;
+    let typed: Pattern = serde_path_to_error::deserialize(pattern)
+        .map_err(|e| crate::parse::located_error("pattern", pattern, &e))?;
     typed
         .validate()
         .map_err(|e| PipelineError::invalid(join_path("pattern", &e.field), e.message))?;

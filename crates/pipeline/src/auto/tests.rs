@@ -108,6 +108,19 @@ fn pattern_errors_name_the_field() {
     )
     .unwrap_err();
     assert_eq!(e.path(), Some("pattern.size"), "{e}");
+    // Type errors inside the tagged pattern name their field too, as `run` does (audit15 C10).
+    let e = texture_pipeline(
+        &json!({"kind": "cells", "cell_size": 4, "depth": 0.4, "seed": -1}),
+        &fff(),
+    )
+    .unwrap_err();
+    assert_eq!(e.path(), Some("pattern.seed"), "{e}");
+    let e = texture_pipeline(
+        &json!({"kind": "dots", "diameter": 2, "height": 0.4, "spacing": 3, "frame": {"origin": [0, 0]}}),
+        &fff(),
+    )
+    .unwrap_err();
+    assert_eq!(e.path(), Some("pattern.frame.origin"), "{e}");
     let e = texture_pipeline(&json!({"kind": "paisley"}), &fff()).unwrap_err();
     assert!(e.to_string().contains("paisley"), "{e}");
     let bad_process = AutoParams::new(ProcessProfile {
