@@ -16,7 +16,7 @@ use solidtex_pipeline::auto::{
 };
 use solidtex_pipeline::stages::texture::scale::{self, Refusal};
 use solidtex_pipeline::{
-    Budget, MAX_RUNNABLE_TRIANGLES, MeshEstimate, Pipeline, PipelineError, Plan,
+    Budget, MAX_RUNNABLE_TRIANGLES, MeshEstimate, Pipeline, PipelineError, Plan, megabytes,
 };
 
 use super::Outcome;
@@ -112,10 +112,30 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         }) => {
             let what = if stage == "remesh" {
                 format!("remeshing at {} mm would make", choice.edge_length)
+            } else if stage == "repair" {
+                // Repair keeps the input's triangles: the input itself is over the limit.
+                "the input itself has".to_owned()
             } else {
                 format!("the {stage} stage would hold")
             };
+            // Past any machine the figures are saturated (a corrupt coordinate): not printed.
+            let size = match suggested {
+                Some(_) => format!(
+                    "about {} triangles ({} as binary STL, about {} of memory in {stage})",
+                    millions(triangles),
+                    megabytes(stl_mb),
+                    megabytes(memory_mb)
+                ),
+                None => format!(
+                    "far more than {} M triangles",
+                    MAX_RUNNABLE_TRIANGLES / 1_000_000
+                ),
+            };
             let advice = match suggested {
+                // No pattern or edge length changes the input's own size.
+                Some(n) if stage == "repair" => {
+                    format!("use --max-triangles {n} if the machine can take it")
+                }
                 Some(n) => format!(
                     "use a larger pattern (--size), a coarser --edge-length, or \
                      --max-triangles {n} if the machine can take it"
@@ -128,11 +148,9 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
                 ),
             };
             bail!(
-                "refusing to texture {}: {what} about {} triangles ({stl_mb:.0} MB as binary \
-                 STL, about {memory_mb:.0} MB of memory in {stage}), more than \
-                 --max-triangles {limit}; {advice}; nothing written",
+                "refusing to texture {}: {what} {size}, more than --max-triangles {limit}; \
+                 {advice}; nothing written",
                 config.input.display(),
-                millions(triangles),
             )
         }
         Err(e) => return Err(e.into()),

@@ -151,6 +151,28 @@ fn refuses_plans_over_the_triangle_budget_and_writes_nothing() {
         ],
     );
     assert_only(dir.path(), &[]);
+    // An input already over the limit: said in its own terms, with the one remedy that applies
+    // (audit14 B13: "the repair stage would hold ... 0 MB ... use a larger pattern").
+    let r = solidtex(&[
+        "texture",
+        "fixtures/cube20_grid.stl",
+        "-o",
+        out.to_str().unwrap(),
+        "--pattern",
+        "dots",
+        "--max-triangles",
+        "100",
+    ]);
+    r.assert_fails(
+        2,
+        &[
+            "the input itself has about",
+            "under 1 MB as binary STL",
+            "use --max-triangles",
+        ],
+    );
+    assert!(!r.stderr.contains("larger pattern"), "{}", r.stderr);
+    assert_only(dir.path(), &[]);
 }
 
 #[test]

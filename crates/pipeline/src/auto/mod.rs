@@ -231,7 +231,7 @@ pub fn fit_to_detail(
     on_trial: &mut dyn FnMut(&Trial),
 ) -> Result<(Value, AutoChoice), PipelineError> {
     let (doc, choice) = texture_pipeline(pattern, params)?;
-    if params.edge_length.is_some() || !(choice.relief > 0.0) {
+    if params.edge_length.is_some() || choice.relief.is_nan() || choice.relief <= 0.0 {
         return Ok((doc, choice));
     }
     let fit_params = FitParams {
