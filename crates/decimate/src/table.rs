@@ -74,6 +74,20 @@ impl Table {
                 (out, open)
             })
             .unzip();
+        Table::with_pinned(vert, opp, out, feature, open, |v| outs.of(v).len())
+    }
+
+    /// The table of these arrays, with `pinned` from each vertex's fan walk against its
+    /// `corners(v)` corners.
+    fn with_pinned(
+        vert: Vec<u32>,
+        opp: Vec<u32>,
+        out: Vec<u32>,
+        feature: Vec<bool>,
+        open: Vec<bool>,
+        corners: impl Fn(usize) -> usize + Sync,
+    ) -> Table {
+        let nv = out.len();
         let mut t = Table {
             vert,
             opp,
@@ -82,7 +96,7 @@ impl Table {
             pinned: Vec::new(),
             open,
         };
-        t.pinned = t.pinned_vertices(nv, |v| outs.of(v).len());
+        t.pinned = t.pinned_vertices(nv, corners);
         t
     }
 
@@ -131,16 +145,7 @@ impl Table {
             open[v] |= bare || opp[prev(h as u32) as usize] == NONE;
             count[v] += 1;
         }
-        let mut t = Table {
-            vert,
-            opp,
-            out,
-            feature,
-            pinned: Vec::new(),
-            open,
-        };
-        t.pinned = t.pinned_vertices(nv, |v| count[v] as usize);
-        t
+        Table::with_pinned(vert, opp, out, feature, open, |v| count[v] as usize)
     }
 
     /// Whether every edge has a twin: each is shared by exactly two triangles in opposite

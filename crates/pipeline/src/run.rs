@@ -183,22 +183,24 @@ impl Head {
 }
 
 impl StageRecord {
-    /// The record of a stage that succeeded, as the runner writes it.
+    /// The record of a stage that succeeded, as the runner writes it (`estimated_triangles`
+    /// is the plan's, set by the runner), and the stage's mesh.
     pub fn finished(
         stage: &crate::Stage,
         seconds: f64,
         triangles_in: usize,
-        out: &StageOutput,
-    ) -> Self {
-        StageRecord {
+        out: StageOutput,
+    ) -> (Self, Mesh) {
+        let record = StageRecord {
             stage: stage.name(),
             seconds,
             triangles_in,
             triangles_out: out.mesh.triangle_count(),
             estimated_triangles: 0,
             status: StageStatus::Ok,
-            metrics: without_reserved(out.metrics.clone()),
-        }
+            metrics: without_reserved(out.metrics),
+        };
+        (record, out.mesh)
     }
 }
 
@@ -245,28 +247,31 @@ impl Plan {
             let start = Instant::now();
             let result = stage.op().run(mesh, progress.as_ref());
             let seconds = start.elapsed().as_secs_f64();
-            let mut record = StageRecord {
-                stage: stage.name(),
-                seconds,
-                triangles_in,
-                triangles_out: triangles_in,
-                estimated_triangles: estimate.triangles,
-                status: StageStatus::Ok,
-                metrics: Map::new(),
-            };
             match result {
                 Ok(out) => {
-                    record.triangles_out = out.mesh.triangle_count();
-                    record.metrics = without_reserved(out.metrics);
+                    let (mut record, out_mesh) =
+                        StageRecord::finished(stage, seconds, triangles_in, out);
+                    record.estimated_triangles = estimate.triangles;
                     observer.stage_finished(&record);
                     report.stages.push(record);
-                    mesh = out.mesh;
+                    mesh = out_mesh;
                 }
                 Err(error) => {
-                    record.status = StageStatus::Failed;
-                    if let StageError::CheckFailed { metrics, .. } = &error {
-                        record.metrics = without_reserved(metrics.clone());
-                    }
+                    let metrics = match &error {
+                        StageError::CheckFailed { metrics, .. } => {
+                            without_reserved(metrics.clone())
+                        }
+                        _ => Map::new(),
+                    };
+                    let record = StageRecord {
+                        stage: stage.name(),
+                        seconds,
+                        triangles_in,
+                        triangles_out: triangles_in,
+                        estimated_triangles: estimate.triangles,
+                        status: StageStatus::Failed,
+                        metrics,
+                    };
                     observer.stage_finished(&record);
                     report.stages.push(record);
                     return Err(Box::new(RunFailure {
@@ -450,7 +455,7 @@ mod tests {
             mesh: head_mesh.clone(),
             metrics: Map::new(),
         };
-        let record = StageRecord::finished(stage, 0.5, input.triangle_count(), &out);
+        let (record, _) = StageRecord::finished(stage, 0.5, input.triangle_count(), out);
         let head = |json: Value| Head {
             stages: vec![(json, record.clone())],
             mesh: head_mesh.clone(),

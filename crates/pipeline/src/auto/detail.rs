@@ -275,8 +275,12 @@ fn run_stage(stage: &Stage, mesh: &Mesh) -> Option<(StageRecord, Mesh)> {
     let start = std::time::Instant::now();
     let out = stage.op().run(mesh.clone(), &NoProgress).ok()?;
     let seconds = start.elapsed().as_secs_f64();
-    let record = StageRecord::finished(stage, seconds, mesh.triangle_count(), &out);
-    Some((record, out.mesh))
+    Some(StageRecord::finished(
+        stage,
+        seconds,
+        mesh.triangle_count(),
+        out,
+    ))
 }
 
 /// Whether every edge of `mesh` joins exactly two triangles that are coplanar or meet at more
