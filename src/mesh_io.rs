@@ -78,11 +78,12 @@ pub fn read_mesh_with_format(path: &Path) -> Result<(Mesh, MeshFormat, u64)> {
         if path.is_dir() {
             bail!("cannot read {}: it is a directory", path.display());
         }
-        let mesh = solidtex_3mf::read_3mf(path).map_err(|e| with_sniffed_format(path, e.into()))?;
+        let (mesh, report) = solidtex_3mf::read_3mf_reported(path)
+            .map_err(|e| with_sniffed_format(path, e.into()))?;
         let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-        if mesh.triangles.is_empty() {
-            bail!("{}: the 3MF model has no triangles", path.display());
-        }
+        let name = path.display().to_string();
+        refuse_empty_3mf(&mesh, &report, &name)?;
+        note_left_out(&report, &name);
         return Ok((mesh, MeshFormat::ThreeMf, bytes));
     }
     let (mesh, read) = read_stl_with(path, &ReadOptions::default())
@@ -110,13 +111,13 @@ fn read_stdin() -> Result<(Mesh, MeshFormat, u64)> {
     }
     let size = bytes.len() as u64;
     if bytes.starts_with(ZIP_SIGNATURE) {
-        let mesh = solidtex_3mf::read_3mf_from(std::io::Cursor::new(bytes)).map_err(|mut e| {
-            e.path = STDIN_NAME.into();
-            e
-        })?;
-        if mesh.triangles.is_empty() {
-            bail!("{STDIN_NAME}: the 3MF model has no triangles");
-        }
+        let (mesh, report) = solidtex_3mf::read_3mf_from_reported(std::io::Cursor::new(bytes))
+            .map_err(|mut e| {
+                e.path = STDIN_NAME.into();
+                e
+            })?;
+        refuse_empty_3mf(&mesh, &report, STDIN_NAME)?;
+        note_left_out(&report, STDIN_NAME);
         return Ok((mesh, MeshFormat::ThreeMf, size));
     }
     let (mesh, read) =
@@ -131,6 +132,41 @@ fn read_stdin() -> Result<(Mesh, MeshFormat, u64)> {
         })?;
     refuse_empty(&mesh, STDIN_NAME)?;
     Ok((mesh, read.format.into(), read.bytes))
+}
+
+/// A 3MF build with nothing printable is refused; when it held only support or other objects
+/// the message says so, since the file is not empty to the eye.
+fn refuse_empty_3mf(mesh: &Mesh, report: &solidtex_3mf::ReadReport, name: &str) -> Result<()> {
+    if !mesh.triangles.is_empty() {
+        return Ok(());
+    }
+    if report.left_out_objects > 0 {
+        bail!(
+            "{name}: the 3MF model has no printable triangles: its build holds only objects of type \
+             `support` or `other` ({}, {}), which are not part of the printed model; mark the \
+             part `model` in the slicer or CAD export",
+            plural(report.left_out_objects, "object"),
+            plural(report.left_out_triangles, "triangle")
+        );
+    }
+    bail!("{name}: the 3MF model has no triangles")
+}
+
+/// Tells the user that support or other objects were not read: they would otherwise vanish
+/// from the textured file without a word.
+fn note_left_out(report: &solidtex_3mf::ReadReport, name: &str) {
+    if report.left_out_objects > 0 {
+        crate::ui::note(&format!(
+            "note: {name}: left out {} of type `support` or `other` ({}): only the printed \
+             model is read (and written)",
+            plural(report.left_out_objects, "object"),
+            plural(report.left_out_triangles, "triangle")
+        ));
+    }
+}
+
+fn plural(n: u64, word: &str) -> String {
+    format!("{n} {word}{}", if n == 1 { "" } else { "s" })
 }
 
 /// A well-formed STL without a triangle (`solid x` / `endsolid x`, or a binary count of 0) is

@@ -97,6 +97,42 @@ fn bad_3mf_input_is_refused_with_the_problem_named_and_nothing_written() {
 }
 
 #[test]
+fn support_objects_are_left_out_with_a_note_and_a_support_only_build_is_refused() {
+    // with_support.3mf: the 10 mm tetrahedron and a `support` copy (made by make_bad_3mf.py).
+    let with_support = "fixtures/bad3mf/with_support.3mf";
+    let info = solidtex(&["info", with_support, "--json"]);
+    info.assert_ok();
+    assert_eq!(info.json()["triangles"], 4);
+    assert!(
+        info.stderr
+            .contains("left out 1 object of type `support` or `other` (4 triangles)"),
+        "{}",
+        info.stderr
+    );
+    // Nothing left out, nothing said.
+    let plain = solidtex(&["info", "fixtures/bad3mf/good_tetra.3mf"]);
+    assert!(!plain.stderr.contains("left out"), "{}", plain.stderr);
+    // Only a support object: refused, saying why the file that is not empty has nothing to print.
+    let dir = tempdir();
+    let out = dir.path().join("o.stl");
+    solidtex(&[
+        "run",
+        "check_only",
+        "fixtures/bad3mf/only_support.3mf",
+        "-o",
+        out.to_str().unwrap(),
+    ])
+    .assert_fails(
+        2,
+        &[
+            "no printable triangles",
+            "only objects of type `support` or `other` (1 object, 4 triangles)",
+        ],
+    );
+    assert_only(dir.path(), &[]);
+}
+
+#[test]
 fn ascii_is_for_stl_only() {
     let dir = tempdir();
     let out = dir.path().join("x.3mf");

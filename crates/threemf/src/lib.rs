@@ -14,7 +14,8 @@
 //!   every build item — objects, nested components (also in other model parts, as the
 //!   production extension allows) with their transforms composed, mirrored ones re-oriented —
 //!   converts to millimetres and merges everything into one [`Mesh`]. Objects of type `support`
-//!   or `other` are not part of the printed model and are left out.
+//!   or `other` are not part of the printed model and are left out; [`read_3mf_reported`]
+//!   says how many instances and triangles.
 //!
 //! Errors ([`ThreeMfError`]) name the file and say what is wrong: not a ZIP package, no model
 //! part, malformed XML (with the part and byte offset), index out of range, non-finite values.
@@ -30,7 +31,7 @@ mod read;
 mod write;
 
 pub use error::{ErrorKind, InvalidMesh, ThreeMfError};
-pub use read::{read_3mf, read_3mf_from};
+pub use read::{ReadReport, read_3mf, read_3mf_from, read_3mf_from_reported, read_3mf_reported};
 pub use solidtex_mesh::Mesh;
 pub use write::{
     WriteOptions, WriteOrder, prepare_3mf_with, write_3mf, write_3mf_to, write_3mf_to_with,

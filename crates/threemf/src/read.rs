@@ -16,20 +16,43 @@ use crate::parse::Object;
 use crate::parse::{Part, Reference, parse_model};
 use crate::{MAX_NESTING, MAX_TRIANGLES, MAX_VERTICES, MODEL_PART, MODEL_RELATIONSHIP_TYPE};
 
+/// What [`read_3mf_reported`] read besides the mesh: what it left out, so a caller can say so
+/// (a part marked `support` or `other` by mistake would otherwise vanish without a word).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ReadReport {
+    /// Instances of objects of type `support` or `other` that the build refers to (directly or
+    /// as components), each counted once per reference.
+    pub left_out_objects: u64,
+    /// Triangles of those instances' own meshes.
+    pub left_out_triangles: u64,
+}
+
 /// Reads the printable model of a 3MF file as one mesh in millimetres: every build item's
 /// objects and components, transforms applied, merged (see the crate documentation).
 pub fn read_3mf(path: &Path) -> Result<Mesh, ThreeMfError> {
+    read_3mf_reported(path).map(|(mesh, _)| mesh)
+}
+
+/// Like [`read_3mf`] from any seekable reader; errors name the file as `<reader>`.
+pub fn read_3mf_from<R: Read + Seek>(reader: R) -> Result<Mesh, ThreeMfError> {
+    read_3mf_from_reported(reader).map(|(mesh, _)| mesh)
+}
+
+/// [`read_3mf`], also saying what was left out.
+pub fn read_3mf_reported(path: &Path) -> Result<(Mesh, ReadReport), ThreeMfError> {
     let file = File::open(path).map_err(|e| ThreeMfError::new(path, e))?;
     read_package(BufReader::with_capacity(1 << 16, file))
         .map_err(|kind| ThreeMfError::new(path, kind))
 }
 
-/// Like [`read_3mf`] from any seekable reader; errors name the file as `<reader>`.
-pub fn read_3mf_from<R: Read + Seek>(reader: R) -> Result<Mesh, ThreeMfError> {
+/// [`read_3mf_from`], also saying what was left out.
+pub fn read_3mf_from_reported<R: Read + Seek>(
+    reader: R,
+) -> Result<(Mesh, ReadReport), ThreeMfError> {
     read_package(reader).map_err(|kind| ThreeMfError::new("<reader>", kind))
 }
 
-fn read_package<R: Read + Seek>(reader: R) -> Result<Mesh, ErrorKind> {
+fn read_package<R: Read + Seek>(reader: R) -> Result<(Mesh, ReadReport), ErrorKind> {
     let mut zip = ZipArchive::new(reader)?;
     let root = root_model_part(&mut zip)?;
     let parts = load_parts(&mut zip, &root)?;
@@ -66,7 +89,11 @@ fn read_package<R: Read + Seek>(reader: R) -> Result<Mesh, ErrorKind> {
             &mut mesh,
         )?;
     }
-    Ok(mesh)
+    let report = ReadReport {
+        left_out_objects: total.left_out_objects,
+        left_out_triangles: total.left_out_triangles,
+    };
+    Ok((mesh, report))
 }
 
 /// The target of the package's 3D-model relationship, or failing that (packages written by
@@ -157,6 +184,9 @@ struct Expansion {
     vertices: u64,
     /// Levels of components below the object (0 for a plain mesh).
     depth: u64,
+    /// Instances of unprinted objects (`support`, `other`) met, and their own triangles.
+    left_out_objects: u64,
+    left_out_triangles: u64,
 }
 
 impl Expansion {
@@ -164,12 +194,16 @@ impl Expansion {
     /// not printed (its components are not instantiated either).
     fn own(object: &Object) -> Self {
         if !object.printable {
-            return Expansion::default();
+            return Expansion {
+                left_out_objects: 1,
+                left_out_triangles: object.triangles.len() as u64,
+                ..Expansion::default()
+            };
         }
         Expansion {
             triangles: object.triangles.len() as u64,
             vertices: object.positions.len() as u64,
-            depth: 0,
+            ..Expansion::default()
         }
     }
 
@@ -179,6 +213,10 @@ impl Expansion {
         self.triangles = self.triangles.saturating_add(other.triangles);
         self.vertices = self.vertices.saturating_add(other.vertices);
         self.depth = self.depth.max(other.depth);
+        self.left_out_objects = self.left_out_objects.saturating_add(other.left_out_objects);
+        self.left_out_triangles = self
+            .left_out_triangles
+            .saturating_add(other.left_out_triangles);
     }
 }
 

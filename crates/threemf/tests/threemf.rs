@@ -6,8 +6,9 @@ use std::path::Path;
 
 use proptest::prelude::*;
 use solidtex_3mf::{
-    ErrorKind, InvalidMesh, MAX_NESTING, WriteOptions, WriteOrder, read_3mf, read_3mf_from,
-    write_3mf, write_3mf_to, write_3mf_to_with, write_3mf_with,
+    ErrorKind, InvalidMesh, MAX_NESTING, ReadReport, WriteOptions, WriteOrder, read_3mf,
+    read_3mf_from, read_3mf_from_reported, write_3mf, write_3mf_to, write_3mf_to_with,
+    write_3mf_with,
 };
 use solidtex_mesh::order::spatially_ordered;
 use solidtex_mesh::primitives::{box_mesh, uv_sphere};
@@ -299,9 +300,38 @@ fn support_objects_are_left_out_and_other_parts_are_followed() {
         ("3D/3dmodel.model", &root),
         ("3D/Objects/a.model", &other),
     ]);
-    let m = read_3mf_from(Cursor::new(bytes)).unwrap();
+    let (m, report) = read_3mf_from_reported(Cursor::new(bytes.clone())).unwrap();
     assert_eq!(m.triangle_count(), 4);
     assert_eq!(m.positions[3], Vec3::new(0.0, 0.0, 4.0));
+    // The support tetrahedron is said to be left out, once, with its 4 triangles.
+    assert_eq!(
+        report,
+        ReadReport {
+            left_out_objects: 1,
+            left_out_triangles: 4
+        }
+    );
+    assert_eq!(read_3mf_from(Cursor::new(bytes)).unwrap(), m);
+}
+
+#[test]
+fn left_out_objects_are_counted_per_reference() {
+    // Object 3 (type other, 4 triangles) is a component of object 4, which two build items
+    // place: two instances left out; object 1 is printed once.
+    let other = tetra_object(3).replace(r#"type="model""#, r#"type="other""#);
+    let xml = model(
+        "millimeter",
+        &format!(
+            r#"{}{other}<object id="4"><components><component objectid="3"/></components></object>"#,
+            tetra_object(1)
+        ),
+        r#"<item objectid="1"/><item objectid="4"/><item objectid="4" transform="1 0 0 0 1 0 0 0 1 5 0 0"/>"#,
+    );
+    let bytes = package(&[("_rels/.rels", RELS), ("3D/3dmodel.model", &xml)]);
+    let (m, report) = read_3mf_from_reported(Cursor::new(bytes)).unwrap();
+    assert_eq!(m.triangle_count(), 4);
+    assert_eq!(report.left_out_objects, 2);
+    assert_eq!(report.left_out_triangles, 8);
 }
 
 #[test]
