@@ -118,6 +118,83 @@ fn diameter(positions: &[Vec3], lp: &Loop) -> f32 {
     d2.sqrt()
 }
 
+/// Refuses the first open shell that lies wholly in one plane (within 1e-5 of its size): a single
+/// facet, a flat surface body. Its hole is its own outline, which a missing-facet fill would accept
+/// whatever its size, and the patch would be the sheet's reversed copy: zero volume, reported later
+/// as crossings. One walk over the triangles of each shell that has a loop.
+pub(crate) fn refuse_flat_sheets(
+    table: &Table,
+    positions: &[Vec3],
+    loops: &[Loop],
+) -> Result<(), RepairError> {
+    let mut visited = vec![false; table.tris.len()];
+    let mut shell = Vec::new();
+    for lp in loops {
+        let seed = table.vhe[lp[0] as usize];
+        if seed == NONE || visited[(seed / 3) as usize] {
+            continue;
+        }
+        collect_shell(table, seed / 3, &mut visited, &mut shell);
+        if is_flat(table, positions, &shell) {
+            let vertex = lp[0];
+            return Err(RepairError::FlatSheet {
+                triangles: shell.len(),
+                edges: lp.len(),
+                vertex,
+                position: positions[vertex as usize],
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The live triangles connected to `t0` through shared edges, into `out`.
+fn collect_shell(table: &Table, t0: u32, visited: &mut [bool], out: &mut Vec<u32>) {
+    out.clear();
+    visited[t0 as usize] = true;
+    out.push(t0);
+    let mut i = 0;
+    while i < out.len() {
+        let t = out[i];
+        i += 1;
+        for h in 3 * t..3 * t + 3 {
+            let twin = table.twin(h);
+            if twin == NONE {
+                continue;
+            }
+            let u = twin / 3;
+            if table.alive[u as usize] && !visited[u as usize] {
+                visited[u as usize] = true;
+                out.push(u);
+            }
+        }
+    }
+}
+
+/// Whether every corner of `shell` lies within 1e-5 of the shell's size of one plane: the plane
+/// through its first corner normal to its summed vector area (for a flat sheet, its own normal;
+/// a curved open shell fails at its first corner off that plane).
+fn is_flat(table: &Table, positions: &[Vec3], shell: &[u32]) -> bool {
+    let corner = |t: u32, k: usize| positions[table.tris[t as usize][k] as usize].as_dvec3();
+    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+    let mut area2 = DVec3::ZERO;
+    for &t in shell {
+        let [a, b, c] = [corner(t, 0), corner(t, 1), corner(t, 2)];
+        area2 += (b - a).cross(c - a);
+        lo = lo.min(a.min(b).min(c));
+        hi = hi.max(a.max(b).max(c));
+    }
+    let size = lo.distance(hi);
+    if area2.length() <= 1e-9 * size * size {
+        return false;
+    }
+    let n = area2.normalize();
+    let p0 = corner(shell[0], 0);
+    shell
+        .iter()
+        .all(|&t| (0..3).all(|k| (corner(t, k) - p0).dot(n).abs() <= 1e-5 * size))
+}
+
 /// Refuses the largest hole beyond the limits, naming its size and a vertex.
 pub(crate) fn check_limits(
     positions: &[Vec3],

@@ -12,8 +12,9 @@
 //! 4. build the half-edge table, refusing non-manifold edges ([`table`]);
 //! 5. make each shell's winding consistent ([`orient`]), then refuse non-manifold vertices;
 //! 6. remove zero-area triangles by edge collapses and flips ([`degenerate`]);
-//! 7. fill the holes within the size limits ([`holes`], [`triangulate`], [`refine`]), then clean the patches
-//!    once more with pass 6;
+//! 7. refuse open shells that lie wholly in one plane (a single facet, a surface body: no fill
+//!    makes them solid), fill the holes within the size limits ([`holes`], [`triangulate`],
+//!    [`refine`]), then clean the patches once more with pass 6;
 //! 8. turn each shell outward by containment parity ([`orient`]);
 //! 9. find intersecting triangles (exact test of `solidtex_mesh::intersect`, the count capped
 //!    like `check`'s: [`pairs`]) and, within a
@@ -132,6 +133,7 @@ pub fn repair(
     progress.phase("repair: holes", None);
     let loops = holes::boundary_loops(&table);
     if params.fill_holes && !loops.is_empty() {
+        holes::refuse_flat_sheets(&table, &positions, &loops)?;
         holes::check_limits(
             &positions,
             &loops,

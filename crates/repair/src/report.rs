@@ -187,6 +187,21 @@ pub enum RepairError {
         position: Vec3,
         holes: usize,
     },
+    /// A shell with a boundary lies wholly in one plane: a surface, not a solid. Filling its
+    /// boundary would only back it with a reversed copy (no volume, every triangle touching its
+    /// twin), so it is refused before the hole pass.
+    #[error(
+        "open flat sheet: a shell of {triangles} triangle(s) lies wholly in one plane and its \
+         edge ({edges} boundary edges, at vertex {vertex} at {position}) is open, so it is a \
+         surface, not a solid: filling it cannot enclose a volume; export the part as a closed \
+         solid (a single facet or a surface body is not printable)"
+    )]
+    FlatSheet {
+        triangles: usize,
+        edges: usize,
+        vertex: u32,
+        position: Vec3,
+    },
     /// A hole could not be triangulated without creating a non-manifold edge.
     #[error(
         "hole of {edges} boundary edges at vertex {vertex} at {position} cannot be filled: {reason}"

@@ -5,14 +5,14 @@ use solidtex_mesh::check::MAX_COUNTED_PAIRS;
 use solidtex_mesh::{Mesh, NoProgress, Vec3};
 use solidtex_repair::{RepairError, RepairParams, repair};
 
-/// `n` separate equilateral triangles (circumradius 2 mm, inside the hole-size limit) centred
-/// on the origin in planes of different normals. Two of them share only the line through the
-/// origin of their planes, which runs through both interiors: every pair crosses. The hole fill
-/// backs each with a reversed copy, so the repaired surface has 2n triangles and
-/// 4 · n(n − 1)/2 crossing pairs between different shells.
+/// `n` separate flat tetrahedra: an equilateral base (circumradius 2 mm) centred on the origin
+/// in planes of different normals, and an apex 0.2 mm above its centre. Two bases share only
+/// the line through the origin of their planes, which runs through both interiors: every pair
+/// of bases crosses, so there are at least n(n − 1)/2 crossing pairs, all between different
+/// shells. (Lone triangles would be refused as open flat sheets before any pair is counted.)
 fn star(n: usize) -> Mesh {
-    let mut positions = Vec::with_capacity(3 * n);
-    let mut triangles = Vec::with_capacity(n);
+    let mut positions = Vec::with_capacity(4 * n);
+    let mut triangles = Vec::with_capacity(4 * n);
     for k in 0..n {
         // Normals spread over the sphere (a Fibonacci lattice): no two planes coincide.
         let z = 1.0 - (2 * k + 1) as f32 / n as f32;
@@ -26,7 +26,13 @@ fn star(n: usize) -> Mesh {
             let a = k as f32 * 0.7 + c as f32 * std::f32::consts::TAU / 3.0;
             positions.push(2.0 * (a.cos() * u + a.sin() * v));
         }
-        triangles.push([base, base + 1, base + 2]);
+        positions.push(0.2 * normal);
+        let apex = base + 3;
+        // Base facing away from the apex, sides round it: outward.
+        triangles.push([base, base + 2, base + 1]);
+        triangles.push([base, base + 1, apex]);
+        triangles.push([base + 1, base + 2, apex]);
+        triangles.push([base + 2, base, apex]);
     }
     Mesh::new(positions, triangles)
 }
@@ -34,12 +40,13 @@ fn star(n: usize) -> Mesh {
 #[test]
 fn a_star_of_crossing_triangles_is_refused_with_a_capped_count() {
     let n = 1000;
-    // The cap must actually be reached for the test to mean anything.
-    assert!(4 * n * (n - 1) / 2 > MAX_COUNTED_PAIRS);
+    // The cap must actually be reached for the test to mean anything: the bases alone cross in
+    // n(n − 1)/2 pairs, the sides of every two tetrahedra cross too, and `at_least` below must be
+    // the cap.
     let err = repair(&star(n), &RepairParams::default(), &NoProgress).unwrap_err();
     assert!(
         matches!(err, RepairError::TooManySelfIntersections { at_least, triangles_in, .. }
-            if at_least == MAX_COUNTED_PAIRS && triangles_in == n),
+            if at_least == MAX_COUNTED_PAIRS && triangles_in == 4 * n),
         "{err}"
     );
     let msg = err.to_string();
@@ -47,7 +54,7 @@ fn a_star_of_crossing_triangles_is_refused_with_a_capped_count() {
         msg.contains("at least 1000000 intersecting triangle pairs (counting stopped there)"),
         "{msg}"
     );
-    assert!(msg.contains("in the 1000-triangle input"), "{msg}");
+    assert!(msg.contains("in the 4000-triangle input"), "{msg}");
     assert!(msg.contains("between two different shells"), "{msg}");
 }
 
@@ -62,6 +69,6 @@ fn the_capped_count_is_reported_when_the_pairs_are_kept() {
     assert!(r.self_intersecting_pairs_capped);
     let why = r.self_intersections_kept_because.unwrap();
     assert!(why.contains("at least 1000000"), "{why}");
-    // Nothing was cut out: every input triangle and its backing are still there.
-    assert_eq!(out.triangle_count(), 2000);
+    // Nothing was cut out: every input triangle is still there.
+    assert_eq!(out.triangle_count(), 4000);
 }

@@ -53,6 +53,55 @@ fn a_missing_facet_is_filled_whatever_its_size() {
     ));
 }
 
+/// A lone facet, or a flat sheet (one face of the cube, open), is a surface, not a solid: its
+/// outline would pass as a missing facet or a small hole, and filling it would back the sheet
+/// with a reversed copy (zero volume, every triangle against its twin). Refused as a flat sheet,
+/// naming its size; a bent sheet (two faces of the cube) is not flat and gets the hole rule.
+#[test]
+fn an_open_flat_sheet_is_refused_as_a_surface_not_filled() {
+    let facet = Mesh::new(
+        vec![
+            Vec3::ZERO,
+            Vec3::new(10.0, 0.0, 0.0),
+            Vec3::new(0.0, 10.0, 0.0),
+        ],
+        vec![[0, 1, 2]],
+    );
+    let err = run(&facet).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            RepairError::FlatSheet {
+                triangles: 1,
+                edges: 3,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(err.to_string().contains("open flat sheet"), "{err}");
+    assert!(err.to_string().contains("not a solid"), "{err}");
+    // The cube's z = 0 face alone (its triangles with every corner at z = 0): refused as a
+    // sheet before the hole limits, which its 28 mm outline would exceed.
+    let full = cube();
+    let on_face = |t: &[u32; 3], axis: usize, at: f32| {
+        t.iter().all(|&v| full.positions[v as usize][axis] == at)
+    };
+    let mut sheet = full.clone();
+    sheet.triangles.retain(|t| on_face(t, 2, 0.0));
+    let face_triangles = sheet.triangle_count();
+    assert!(face_triangles > 2);
+    assert!(matches!(
+        run(&sheet),
+        Err(RepairError::FlatSheet { triangles, .. }) if triangles == face_triangles
+    ));
+    // Two faces meeting at an edge: not in one plane, so the hole rule applies instead.
+    let mut bent = full.clone();
+    bent.triangles
+        .retain(|t| on_face(t, 2, 0.0) || on_face(t, 0, 0.0));
+    assert!(matches!(run(&bent), Err(RepairError::HoleTooLarge { .. })));
+}
+
 /// A UV sphere whose north-pole fan (`segments` triangles) is removed: a planar loop.
 fn sphere_with_pole_hole(segments: u32) -> (Mesh, f64) {
     let full = primitives::uv_sphere(Vec3::ZERO, 15.0, segments, 16);
