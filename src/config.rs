@@ -212,7 +212,7 @@ impl Outputs {
         if same_file(input, output) {
             bail!(
                 "refusing to write the output over the input file {} (give another -o OUTPUT)",
-                input.display()
+                input_name(input)
             );
         }
         if let Some(report) = report {
@@ -436,6 +436,7 @@ fn resolve_pipeline(arg: &str) -> Result<PipelineSource> {
 /// Whether `a` and `b` name the same file: same canonical path, or (on Unix) the same inode, so
 /// symlinks, `./` prefixes and hard links are all caught. Neither need exist.
 pub fn same_file(a: &Path, b: &Path) -> bool {
+    let (a, b) = (comparable(a), comparable(b));
     if let (Some(ca), Some(cb)) = (canonical_target(a), canonical_target(b))
         && ca == cb
     {
@@ -449,6 +450,30 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
         }
     }
     false
+}
+
+/// How the refusals name an input: standard input is named with the file redirected into it.
+pub fn input_name(p: &Path) -> String {
+    if p == Path::new(STDIN) {
+        return match Path::new("/dev/stdin").canonicalize() {
+            Ok(file) if file.is_file() => {
+                format!("{} (read as standard input, `-`)", file.display())
+            }
+            _ => "standard input".to_owned(),
+        };
+    }
+    p.display().to_string()
+}
+
+/// `-` (standard input) as the file it reads, so that `texture - -o part.stl < part.stl` is
+/// caught as writing over the input: on Linux `/dev/stdin` resolves to the file behind
+/// descriptor 0 (a pipe or a terminal never equals a regular output file).
+fn comparable(p: &Path) -> &Path {
+    if cfg!(target_os = "linux") && p == Path::new(STDIN) {
+        Path::new("/dev/stdin")
+    } else {
+        p
+    }
 }
 
 /// The canonical path `p` would have: canonical parent + file name when `p` does not exist yet.

@@ -40,7 +40,7 @@ pub fn run(args: &PreviewCmdArgs) -> Result<Outcome> {
         if same_file(input, &args.output) {
             bail!(
                 "refusing to write the preview over the input file {} (give another -o FILE.png)",
-                input.display()
+                crate::config::input_name(input)
             );
         }
     }

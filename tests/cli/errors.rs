@@ -273,6 +273,49 @@ fn output_over_the_input_is_refused() {
     assert_only(dir.path(), &["in.stl", "sub"]);
 }
 
+/// `-` reads standard input: when that is the output file itself (`< in.stl`), the file is the
+/// input and must not be replaced (audit16 D1).
+#[cfg(target_os = "linux")]
+#[test]
+fn output_over_the_file_on_standard_input_is_refused() {
+    let dir = tempdir();
+    let input = dir.path().join("in.stl");
+    std::fs::copy(repo(CUBE), &input).unwrap();
+    let original = std::fs::read(&input).unwrap();
+    let target = input.to_str().unwrap();
+    for args in [
+        vec!["run", "place_on_bed", "-", "-o", target],
+        vec!["texture", "-", "-o", target, "--pattern", "dots"],
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_solidtex"))
+            .args(&args)
+            .stdin(std::fs::File::open(&input).unwrap())
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains("over the input file")
+                && stderr.contains("in.stl (read as standard input, `-`)"),
+            "{args:?}: {stderr}"
+        );
+        assert_eq!(std::fs::read(&input).unwrap(), original, "input changed");
+    }
+    // Another output from the same redirected input is still written.
+    let other = dir.path().join("out.stl");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_solidtex"))
+        .args(["run", "place_on_bed", "-", "-o", other.to_str().unwrap()])
+        .stdin(std::fs::File::open(&input).unwrap())
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 #[test]
 fn budget_is_enforced_with_the_estimate_and_the_flag() {
     let dir = tempdir();
