@@ -31,6 +31,38 @@ pub fn nesting_depths(
     shells: &[ShellProbe],
     winding: impl Fn(usize, DVec3) -> f64 + Sync,
 ) -> Vec<usize> {
+    containers(shells, winding).iter().map(Vec::len).collect()
+}
+
+/// Where a shell sits among the others: its [`nesting_depths`] depth and its immediate
+/// container (the containing shell of the greatest depth), `None` at depth 0.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Nesting {
+    pub depth: usize,
+    pub parent: Option<usize>,
+}
+
+/// The depth and immediate container of each shell (see [`nesting_depths`]): what a rule that
+/// follows a shell's container needs, e.g. the inner shells of an inside-out part.
+pub fn nesting(
+    shells: &[ShellProbe],
+    winding: impl Fn(usize, DVec3) -> f64 + Sync,
+) -> Vec<Nesting> {
+    let containers = containers(shells, winding);
+    containers
+        .iter()
+        .map(|c| Nesting {
+            depth: c.len(),
+            parent: c.iter().copied().max_by_key(|&j| containers[j].len()),
+        })
+        .collect()
+}
+
+/// The shells that contain each shell.
+fn containers(
+    shells: &[ShellProbe],
+    winding: impl Fn(usize, DVec3) -> f64 + Sync,
+) -> Vec<Vec<usize>> {
     let grid = ContainerGrid::new(shells);
     shells
         .par_iter()
@@ -38,7 +70,7 @@ pub fn nesting_depths(
         .map(|(i, s)| {
             grid.candidates(s.min)
                 .filter(|&j| j != i && inside(s, &shells[j], j, &winding))
-                .count()
+                .collect()
         })
         .collect()
 }
@@ -208,6 +240,13 @@ mod tests {
         let probes: Vec<ShellProbe> = shells.iter().map(|m| probe(m)).collect();
         let depths = nesting_depths(&probes, |j, p| winding_number(p, corners(shells[j])));
         assert_eq!(depths, vec![0, 1, 2, 0]);
+        // The immediate container is the nearest one, not the outermost.
+        let parents: Vec<Option<usize>> =
+            nesting(&probes, |j, p| winding_number(p, corners(shells[j])))
+                .iter()
+                .map(|n| n.parent)
+                .collect();
+        assert_eq!(parents, vec![None, Some(0), Some(1), None]);
         let w = |m: &Mesh, p: DVec3| winding_number(p, corners(m));
         assert!((w(&outer, DVec3::splat(15.0)) - 1.0).abs() < 1e-9);
         assert!((w(&middle, DVec3::splat(15.0)) + 1.0).abs() < 1e-9);

@@ -15,7 +15,8 @@
 //! 7. refuse open shells that lie wholly in one plane (a single facet, a surface body: no fill
 //!    makes them solid), fill the holes within the size limits ([`holes`], [`triangulate`],
 //!    [`refine`]), then clean the patches once more with pass 6;
-//! 8. turn each shell outward by containment parity ([`orient`]);
+//! 8. turn each shell outward by its nesting ([`orient`]: a cavity or a solid inside another is
+//!    kept, an odd-depth shell is reversed only with its container);
 //! 9. find intersecting triangles (exact test of `solidtex_mesh::intersect`, the count capped
 //!    like `check`'s: [`pairs`]) and, within a
 //!    bounded change of shape, cut them out with a ring of neighbours and re-fill the holes
@@ -168,11 +169,12 @@ pub fn repair(
         let (reversed, cavities) = orient::make_outward(&shells, &mut table.tris, &positions);
         report.shells_reoriented = reversed;
         for c in cavities {
-            // Nested solids are ambiguous in STL (a slicer may union them); say what was chosen.
+            // Nested shells are ambiguous in STL; say what was chosen.
             report.warnings.push(format!(
-                "a shell of {:.3} mm³ near ({:.3}, {:.3}, {:.3}) faced outwards but lies inside \
-                 another shell: it was reversed into a cavity (the signed volume drops by {:.3} \
-                 mm³); if it is meant as solid, merge the two bodies in CAD or set `orient` off",
+                "a shell of {:.3} mm³ near ({:.3}, {:.3}, {:.3}) faced outwards inside a shell \
+                 that was inside out: it was reversed with it, into a cavity (the signed volume \
+                 drops by {:.3} mm³); if it is meant as solid, fix the orientation in CAD or set \
+                 `orient` off",
                 c.volume,
                 c.at.x,
                 c.at.y,

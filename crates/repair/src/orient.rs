@@ -1,13 +1,15 @@
 //! Shell orientation: consistent winding by breadth-first search over manifold edges, then
-//! every shell outward by containment parity.
+//! every shell outward by its nesting.
 //!
-//! A closed shell that no other shell contains must have positive signed volume; a shell inside
-//! one other shell (a cavity) negative; inside two, positive again; and so on
-//! (`solidtex_mesh::nesting`, the rule `check` applies too). Shells are assumed not to intersect
-//! (that is refused elsewhere).
+//! A closed shell that no other shell contains (depth 0), or that lies inside an even number of
+//! shells, must have positive signed volume: the rule `check` applies (`solidtex_mesh::nesting`).
+//! A shell at an odd depth may be a cavity (negative) or a solid body inside another
+//! (positive: slicers print the union); it is reversed only with its immediate container, so
+//! an inside-out part's cavities stay cavities and a file `check` accepts keeps its meaning.
+//! Shells are assumed not to intersect (that is refused elsewhere).
 
 use glam::{DVec3, Vec3};
-use solidtex_mesh::nesting::{ShellProbe, nesting_depths, winding_number};
+use solidtex_mesh::nesting::{ShellProbe, nesting, winding_number};
 
 use crate::table::{NONE, Table};
 
@@ -127,8 +129,27 @@ fn shell_volume(shell: &Shell, tris: &[[u32; 3]], positions: &[Vec3], o: DVec3) 
         .sum()
 }
 
-/// A shell that faced outwards like a solid of its own but lies inside another shell, so
-/// containment parity made it a cavity: the part's volume changed meaning.
+/// Which shells to reverse: at an even depth, those with negative volume; at an odd depth,
+/// those whose immediate container is reversed (shells are decided in order of depth, so the
+/// container's verdict is known). A zero volume is left alone.
+fn reversals(nests: &[solidtex_mesh::nesting::Nesting], volumes: &[f64]) -> Vec<bool> {
+    let mut order: Vec<usize> = (0..nests.len()).collect();
+    order.sort_by_key(|&i| nests[i].depth);
+    let mut reverse = vec![false; nests.len()];
+    for i in order {
+        reverse[i] = volumes[i] != 0.0
+            && if nests[i].depth.is_multiple_of(2) {
+                volumes[i] < 0.0
+            } else {
+                nests[i].parent.is_some_and(|p| reverse[p])
+            };
+    }
+    reverse
+}
+
+/// A shell that faced outwards like a solid of its own but lies inside another shell and was
+/// reversed with it into a cavity (its container was inside out): said, since an STL cannot
+/// tell a cavity of an inside-out part from a solid body inside an inside-out one.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct MadeCavity {
     /// Its volume before the reversal (mm³, positive).
@@ -137,8 +158,8 @@ pub(crate) struct MadeCavity {
     pub at: Vec3,
 }
 
-/// Reverses whole shells so that each faces outwards by containment parity. Returns the number
-/// of shells reversed and those of them that were solids made cavities.
+/// Reverses whole shells so that each faces the way its nesting asks (module doc). Returns the
+/// number of shells reversed and those of them that were solids made cavities.
 pub(crate) fn make_outward(
     shells: &[Shell],
     tris: &mut [[u32; 3]],
@@ -150,7 +171,6 @@ pub(crate) fn make_outward(
             (lo.min(s.min), hi.max(s.max))
         });
     let o = (o.0 + o.1) * 0.5;
-    let (mut reversed, mut cavities) = (0, Vec::new());
     let probes: Vec<ShellProbe> = shells
         .iter()
         .map(|s| ShellProbe {
@@ -161,25 +181,30 @@ pub(crate) fn make_outward(
         .collect();
     let shared: &[[u32; 3]] = tris;
     let corners = |t: &u32| shared[*t as usize].map(|v| positions[v as usize].as_dvec3());
-    let wanted_positive: Vec<bool> = nesting_depths(&probes, |j, p| {
+    let nests = nesting(&probes, |j, p| {
         winding_number(p, shells[j].triangles.iter().map(corners))
-    })
-    .into_iter()
-    .map(|depth| depth % 2 == 0)
-    .collect();
-    for (s, &positive) in shells.iter().zip(&wanted_positive) {
-        let v = shell_volume(s, tris, positions, o);
-        if (v > 0.0) != positive && v != 0.0 {
-            if v > 0.0 {
-                let at = positions[tris[s.triangles[0] as usize][0] as usize];
-                cavities.push(MadeCavity { volume: v, at });
-            }
-            for &t in &s.triangles {
-                let [a, b, c] = tris[t as usize];
-                tris[t as usize] = [a, c, b];
-            }
-            reversed += 1;
+    });
+    let volumes: Vec<f64> = shells
+        .iter()
+        .map(|s| shell_volume(s, tris, positions, o))
+        .collect();
+    let reverse = reversals(&nests, &volumes);
+    let (mut reversed, mut cavities) = (0, Vec::new());
+    for ((s, &v), _) in shells
+        .iter()
+        .zip(&volumes)
+        .zip(&reverse)
+        .filter(|(_, r)| **r)
+    {
+        if v > 0.0 {
+            let at = positions[tris[s.triangles[0] as usize][0] as usize];
+            cavities.push(MadeCavity { volume: v, at });
         }
+        for &t in &s.triangles {
+            let [a, b, c] = tris[t as usize];
+            tris[t as usize] = [a, c, b];
+        }
+        reversed += 1;
     }
     (reversed, cavities)
 }

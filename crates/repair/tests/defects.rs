@@ -49,37 +49,62 @@ fn inside_out_cube_is_turned_outward() {
     assert!(rel(out.signed_volume(), 8000.0) < 1e-9);
 }
 
+/// `check` accepts a solid inside another, both facing outwards (slicers print the union), so
+/// repair keeps it: it must not turn the inner body into a sealed cavity (audit16 D2). A cavity
+/// facing inwards stays one. An inside-out part is turned outwards with its inner shells, so
+/// its cavity stays a cavity (said, since the file alone cannot tell).
 #[test]
-fn nested_shell_becomes_a_cavity() {
+fn nested_shells_keep_their_meaning_and_follow_an_inside_out_container() {
     let outer = cube();
     let inner = primitives::box_mesh(Vec3::splat(5.0), Vec3::splat(15.0), 2);
-    let mut m = outer.clone();
-    let base = m.positions.len() as u32;
-    m.positions.extend(&inner.positions);
-    m.triangles
-        .extend(inner.triangles.iter().map(|t| t.map(|v| v + base)));
-    let (out, r) = run(&m).unwrap();
-    assert_eq!((r.shells, r.shells_reoriented), (2, 1));
+    let nest = |outer: &Mesh, inner: &Mesh| {
+        let mut m = outer.clone();
+        let base = m.positions.len() as u32;
+        m.positions.extend(&inner.positions);
+        m.triangles
+            .extend(inner.triangles.iter().map(|t| t.map(|v| v + base)));
+        m
+    };
+    let reversed = |m: &Mesh| {
+        let mut r = m.clone();
+        for t in &mut r.triangles {
+            t.swap(1, 2);
+        }
+        r
+    };
+    // Solid in solid: nothing reversed, nothing said, volume 8000 + 1000.
+    let (out, r) = run(&nest(&outer, &inner)).unwrap();
+    assert_eq!((r.shells, r.shells_reoriented), (2, 0));
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
     assert!(
-        rel(out.signed_volume(), 8000.0 - 1000.0) < 1e-9,
+        rel(out.signed_volume(), 9000.0) < 1e-9,
         "{}",
         out.signed_volume()
     );
-    // The change of meaning is said: one warning, with the inner shell's volume.
+    // A cavity (inner shell inwards): nothing reversed, nothing said.
+    let (out, r) = run(&nest(&outer, &reversed(&inner))).unwrap();
+    assert_eq!(r.shells_reoriented, 0);
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+    assert!(rel(out.signed_volume(), 7000.0) < 1e-9);
+    // The hollow part inside out (outer inwards, cavity outwards): both reversed, the cavity
+    // kept, and the one positive shell made a cavity is said, with its volume.
+    let (out, r) = run(&reversed(&nest(&outer, &reversed(&inner)))).unwrap();
+    assert_eq!(r.shells_reoriented, 2);
+    assert!(
+        rel(out.signed_volume(), 7000.0) < 1e-9,
+        "{}",
+        out.signed_volume()
+    );
     assert_eq!(r.warnings.len(), 1, "{:?}", r.warnings);
     assert!(r.warnings[0].contains("cavity"), "{}", r.warnings[0]);
     assert!(r.warnings[0].contains("1000.000 mm³"), "{}", r.warnings[0]);
-    // Already a cavity (inner shell inwards): nothing reversed, nothing said.
-    let (again, r) = run(&out).unwrap();
-    assert_eq!(r.shells_reoriented, 0);
+    // Both bodies inside out: both turned outwards, a solid in a solid again, nothing said.
+    let (out, r) = run(&reversed(&nest(&outer, &inner))).unwrap();
+    assert_eq!(r.shells_reoriented, 2);
     assert!(r.warnings.is_empty(), "{:?}", r.warnings);
-    assert!(rel(again.signed_volume(), 7000.0) < 1e-9);
+    assert!(rel(out.signed_volume(), 9000.0) < 1e-9);
     // An inside-out part reversed to face outwards is no cavity: no warning.
-    let mut flipped = cube();
-    for t in &mut flipped.triangles {
-        t.swap(1, 2);
-    }
-    assert!(run(&flipped).unwrap().1.warnings.is_empty());
+    assert!(run(&reversed(&cube())).unwrap().1.warnings.is_empty());
 }
 
 #[test]
