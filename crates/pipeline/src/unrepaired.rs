@@ -1,4 +1,5 @@
-//! A pipeline without a `repair` stage on an input that is not closed: said before any work.
+//! A pipeline without a `repair` stage on an input that is not closed, or that crosses itself:
+//! said before any work.
 //!
 //! Without repair nothing closes an open input (remesh, texture and decimate keep its holes),
 //! so a `check` stage would refuse it only after every stage before it ran, which on a large
@@ -7,6 +8,7 @@
 //! one it runs (the user asked for no check) with a warning that the output is not print-ready.
 
 use solidtex_mesh::Mesh;
+use solidtex_mesh::intersect::{first_self_intersection, pair_scan_bvh};
 use solidtex_mesh::topology::{Topology, analyze};
 
 use crate::plan::Plan;
@@ -53,9 +55,11 @@ pub fn topology_defects(t: &Topology) -> Vec<String> {
 }
 
 /// For a plan with no `repair` stage before its first `check` (or none at all) and some work
-/// (remesh, texture, decimate) before it: whether `mesh` has a defect only repair fixes, and
-/// what to do about it. `None` when there is a repair stage, no work to waste (a pipeline of
-/// checks or placements reports the defects at its check) or nothing to fix. The topology pass runs only in that case.
+/// (remesh, texture, decimate) before it: whether `mesh` has a defect only repair fixes (open or
+/// non-manifold or inconsistent topology; else a self-intersection), and what to do about it.
+/// `None` when there is a repair stage, no work to waste (a pipeline of checks or placements
+/// reports the defects at its check) or nothing to fix. The topology pass and the crossing scan
+/// run only in that case.
 pub fn unrepaired_input(plan: &Plan, mesh: &Mesh) -> Option<Unrepaired> {
     let stages = &plan.pipeline().stages;
     let first_check = stages
@@ -73,14 +77,22 @@ pub fn unrepaired_input(plan: &Plan, mesh: &Mesh) -> Option<Unrepaired> {
         return None;
     }
     let defects = topology_defects(&analyze(mesh));
-    if defects.is_empty() {
+    let found = if !defects.is_empty() {
+        format!(
+            "the input is not closed ({}) and the pipeline has no `repair` stage",
+            defects.join(", ")
+        )
+    } else if let Some([a, b]) = first_self_intersection(mesh, &pair_scan_bvh(mesh)) {
+        // Crossings too: no stage but repair removes them, so the check would fail on them
+        // after all the work (audit16 D6). One scan, stopping at the first pair, as `check`.
+        format!(
+            "the input crosses itself (e.g. triangles {a} and {b}) and the pipeline has no \
+             `repair` stage"
+        )
+    } else {
         return None;
-    }
+    };
     let fix = "add {\"stage\": \"repair\"} at the start of the pipeline";
-    let found = format!(
-        "the input is not closed ({}) and the pipeline has no `repair` stage",
-        defects.join(", ")
-    );
     Some(match first_check {
         Some(i) => Unrepaired::Refuse(format!(
             "{found}: its `check` (stages[{i}]) would refuse the result after the {i} stage(s) \
@@ -145,5 +157,39 @@ mod tests {
         let closed = box_mesh(Vec3::ZERO, Vec3::splat(10.0), 2);
         let p = plan(r#"{"stages": [{"stage": "remesh", "edge_length": 2}, {"stage": "check"}]}"#);
         assert_eq!(unrepaired_input(&p, &closed), None);
+    }
+
+    /// Two closed boxes that overlap: closed and manifold, but crossing each other, which only
+    /// repair resolves (audit16 D6): refused before the work, naming a crossing pair.
+    #[test]
+    fn a_self_crossing_input_without_repair_is_refused_before_a_check() {
+        let mut m = box_mesh(Vec3::ZERO, Vec3::splat(10.0), 2);
+        let other = box_mesh(Vec3::splat(5.0), Vec3::splat(15.0), 2);
+        let base = m.positions.len() as u32;
+        m.positions.extend(&other.positions);
+        m.triangles
+            .extend(other.triangles.iter().map(|t| t.map(|v| v + base)));
+        assert!(
+            topology_defects(&analyze(&m)).is_empty(),
+            "the fixture is closed"
+        );
+        let p = plan(r#"{"stages": [{"stage": "remesh", "edge_length": 2}, {"stage": "check"}]}"#);
+        let r = unrepaired_input(&p, &m);
+        let Some(Unrepaired::Refuse(msg)) = &r else {
+            panic!("{r:?}")
+        };
+        assert!(
+            msg.contains("the input crosses itself (e.g. triangles"),
+            "{msg}"
+        );
+        assert!(
+            msg.contains("stages[1]") && msg.contains("\"repair\""),
+            "{msg}"
+        );
+        // With a repair stage first, nothing is said here (repair decides).
+        let repaired = plan(
+            r#"{"stages": [{"stage": "repair"}, {"stage": "remesh", "edge_length": 2}, {"stage": "check"}]}"#,
+        );
+        assert_eq!(unrepaired_input(&repaired, &m), None);
     }
 }
