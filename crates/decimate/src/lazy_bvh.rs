@@ -3,9 +3,10 @@
 //! Without the fast mode, the stage's input BVH serves only the exact searches of the final
 //! measure (output samples whose seeded bound is above half the tolerance) and the failure
 //! paths (a self-intersection count of the input, the regions to freeze). A run with no such
-//! sample does not build it (0.36–0.41 CPU s on the 2.2 M-triangle scales cube, session 7);
-//! one with any builds it once, in the measure instead of beside the collapse loop. On the
-//! scales cubes both the tolerance-driven run and the run to 35 % have a few such samples.
+//! sample does not build it (0.36–0.41 CPU s on the 2.2 M-triangle scales cube, session 7),
+//! nor does one with a few: the measure then searches them in a BVH of just the input triangles
+//! near them (`measure::near_balls`, session 16). Only many searches (more than 1/16 of the
+//! input's triangle count) build it, once, in the measure instead of beside the collapse loop.
 //!
 //! Re-entrancy: `get` blocks while another caller builds, and the Morton build runs rayon tasks,
 //! during which its thread may run other stolen tasks. A stolen task that called `get` on the

@@ -11,7 +11,9 @@
 //! tolerance are taken in decreasing order of their bounds and measured by an exact BVH search
 //! until the next bound is no larger than the largest exact distance found (no remaining sample
 //! can exceed it). So each direction's maximum is the exact maximum over the samples whenever it
-//! is above that share of the tolerance, and an upper bound otherwise.
+//! is above that share of the tolerance, and an upper bound otherwise. The input's BVH is built
+//! for those searches only when they are many: a few are answered by a BVH of just the input
+//! triangles within their reach ([`near_balls`]), which gives the same distances.
 //!
 //! The RMS is that of the bounds of the *RMS samples*: the vertices of both meshes and the
 //! output's centroids. Their descents
@@ -27,7 +29,7 @@
 //! midpoints likewise enter only the maximum, after the input vertices' exact maximum `M`: an
 //! input triangle whose three corners were bounded by one output triangle is within the
 //! largest of their distances to it (convexity), and needs no search when that is within
-//! `max(M, tol/2)`.
+//! `max(M, tol/2)`; so is an edge midpoint whose two ends were bounded by one output triangle.
 //!
 //! The tracking only decides where the searches start: a wrong seed makes a descent longer or
 //! its bound larger, never smaller than the truth.
@@ -81,6 +83,8 @@ impl Exact<'_> {
 
 /// One side of the measure: a surface to descend on and its BVH for the exact searches.
 struct Target<'a> {
+    /// The target mesh (of `surface`).
+    mesh: &'a Mesh,
     surface: &'a Surface,
     bvh: Exact<'a>,
     exact_above: f64,
@@ -213,6 +217,25 @@ impl Target<'_> {
         }
     }
 
+    /// A BVH over just the target triangles that may lie within [`search_limit`] of a
+    /// candidate (a superset: [`near_balls`]), when that is a small share of the target: it
+    /// answers those searches as the whole target's would (every triangle within the limit is
+    /// in it), and costs a scan of the triangles' boxes instead of a BVH of them all (on the
+    /// bench's 0.05 mm cube to 35 %, a few thousand candidates against 1.92 M input triangles).
+    /// `None` when most of the target would be in it: the whole BVH then.
+    fn local_bvh(&self, candidates: &[Candidate]) -> Option<TriangleBvh> {
+        if candidates.len() > self.mesh.triangles.len() / LOCAL_SHARE {
+            return None;
+        }
+        let balls: Vec<(glam::Vec3, f32)> = candidates
+            .iter()
+            .map(|c| (c.1, search_limit(c.0)))
+            .collect();
+        let near = near_balls(self.mesh, &balls)?;
+        (near.len() <= self.mesh.triangles.len() / LOCAL_SHARE)
+            .then(|| TriangleBvh::build_subset(self.mesh, &near))
+    }
+
     /// Exact distance from `p` to the target by a BVH search within `limit` (or unbounded if
     /// nothing is that near), and the triangle it lies on.
     fn exact(&self, p: DVec3, limit: f32) -> (f64, u32) {
@@ -234,13 +257,25 @@ impl Target<'_> {
             .par_sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then(x.1.x.total_cmp(&y.1.x)));
         // The other samples are within their bounds, all at most `below`.
         let mut max = b.below;
+        // `d` is the f64 bound rounded to f32: allow for the rounding.
+        let may_search = |d: f32, max: f64| d as f64 * (1.0 + 1e-6) > max;
+        let n = b.candidates.partition_point(|c| may_search(c.0, max));
+        let local = match self.bvh {
+            Exact::Lazy(_) if n > 0 => self.local_bvh(&b.candidates[..n]),
+            _ => None,
+        };
         let mut searched = 0;
         for &(d, p, rms) in &b.candidates {
-            // `d` is the f64 bound rounded to f32: allow for the rounding.
-            if d as f64 * (1.0 + 1e-6) <= max {
+            if !may_search(d, max) {
                 break;
             }
-            let exact = self.exact(p.as_dvec3(), d * (1.0 + 1e-5) + 1e-6).0;
+            let limit = search_limit(d);
+            let exact = match &local {
+                Some(bvh) => bvh
+                    .closest_point_within(p, limit)
+                    .map_or_else(|| self.exact(p.as_dvec3(), limit).0, |c| c.distance as f64),
+                None => self.exact(p.as_dvec3(), limit).0,
+            };
             max = max.max(exact);
             if rms {
                 b.partial = b.partial.add_to_rms(exact);
@@ -252,6 +287,97 @@ impl Target<'_> {
         }
         b.partial.with_max(max)
     }
+}
+
+/// A local BVH for the exact searches serves at most this share (`1 / LOCAL_SHARE`) of the
+/// target's triangles, from as many candidates at most.
+const LOCAL_SHARE: usize = 16;
+
+/// Radius of a candidate's exact search from its bound `d` (rounded to `f32`): a little above
+/// it, so that the triangle of the bound is always found.
+fn search_limit(d: f32) -> f32 {
+    d * (1.0 + 1e-5) + 1e-6
+}
+
+/// The triangles of `mesh` that may lie within some ball `(centre, radius)`: a superset of
+/// those within a ball's radius of its centre, by one scan of the triangles against a bitmap
+/// of the cells of a uniform grid that the balls' boxes meet. A triangle with a point in a
+/// ball meets that ball's box there, in a cell both boxes meet. Cells are about a triangle
+/// across, so that a triangle's box meets few of them. `None` for no balls, or balls so large
+/// that marking their cells would cost more than the whole BVH.
+fn near_balls(mesh: &Mesh, balls: &[(glam::Vec3, f32)]) -> Option<Vec<u32>> {
+    use glam::{IVec3, Vec3};
+    let (lo, hi) = balls
+        .iter()
+        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &(p, r)| {
+            (lo.min(p - r), hi.max(p + r))
+        });
+    if !(lo.is_finite() && hi.is_finite()) {
+        return None;
+    }
+    let step = (mesh.triangles.len() / 1024).max(1);
+    let (sum, n) = (0..mesh.triangles.len())
+        .step_by(step)
+        .map(|t| {
+            let [a, b, c] = mesh.corners(t);
+            (a.max(b).max(c) - a.min(b).min(c)).max_element()
+        })
+        .fold((0.0f32, 0u32), |(s, n), e| (s + e, n + 1));
+    let mut h = (sum / n.max(1) as f32).max(1e-6);
+    let dims = loop {
+        let d = ((hi - lo) / h).as_ivec3() + IVec3::ONE;
+        if (d.x as u64) * (d.y as u64) * (d.z as u64) <= 1 << 24 {
+            break d;
+        }
+        h *= 2.0;
+    };
+    // Monotonic in each coordinate (truncation, then clamping): a point of a box lies in a
+    // cell between those of the box's corners.
+    let inv = 1.0 / h;
+    let cell = |p: Vec3| ((p - lo) * inv).as_ivec3().clamp(IVec3::ZERO, dims - 1);
+    let (dy, dz) = (dims.y as usize, dims.z as usize);
+    let index = |x: i32, y: i32, z: i32| (x as usize * dy + y as usize) * dz + z as usize;
+    let mut marked = vec![0u64; (dims.x * dims.y * dims.z) as usize / 64 + 1];
+    let mut budget = mesh.triangles.len() as i64;
+    for &(p, r) in balls {
+        let (a, b) = (cell(p - r), cell(p + r));
+        let d = b - a + IVec3::ONE;
+        budget -= d.x as i64 * d.y as i64 * d.z as i64;
+        if budget < 0 {
+            return None;
+        }
+        for x in a.x..=b.x {
+            for y in a.y..=b.y {
+                for z in a.z..=b.z {
+                    let i = index(x, y, z);
+                    marked[i / 64] |= 1 << (i % 64);
+                }
+            }
+        }
+    }
+    let near = (0..mesh.triangles.len() as u32)
+        .into_par_iter()
+        .filter(|&t| {
+            let [a, b, c] = mesh.corners(t as usize);
+            let (min, max) = (a.min(b).min(c), a.max(b).max(c));
+            if min.cmpgt(hi).any() || max.cmplt(lo).any() {
+                return false;
+            }
+            let (c0, c1) = (cell(min), cell(max));
+            for x in c0.x..=c1.x {
+                for y in c0.y..=c1.y {
+                    for z in c0.z..=c1.z {
+                        let i = index(x, y, z);
+                        if marked[i / 64] >> (i % 64) & 1 != 0 {
+                            return true;
+                        }
+                    }
+                }
+            }
+            false
+        })
+        .collect();
+    Some(near)
 }
 
 /// Measures `out` (with its BVH and seeds) against the input, both directions.
@@ -276,6 +402,7 @@ pub(crate) fn measure_seeded(
         input_bvh.get();
     }
     let to_input = Target {
+        mesh: input,
         surface: &input_side.surface,
         bvh: Exact::Lazy(input_bvh),
         exact_above,
@@ -283,6 +410,7 @@ pub(crate) fn measure_seeded(
         far2: tol * tol,
     };
     let to_output = Target {
+        mesh: out,
         surface: &out_surface,
         bvh: Exact::Built(out_bvh),
         exact_above,
@@ -383,12 +511,26 @@ fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Pa
                 return acc;
             }
             let [a, b, c] = input.corners(t).map(|p| p.as_dvec3());
-            to.bound(la.1, (a + b + c) / 3.0, coarse, &mut acc);
+            // The centroid's search starts where a midpoint's ended (half as far from the
+            // centroid as a corner), or else on a corner's triangle.
+            let mut centre_seed = la.1;
             for (k, (p, q)) in [(a, b), (b, c), (c, a)].into_iter().enumerate() {
-                if representative(k) {
-                    to.bound(located[tri[k] as usize].1, (p + q) * 0.5, coarse, &mut acc);
+                if !representative(k) {
+                    continue;
+                }
+                // Both ends bounded by one output triangle: the midpoint is within the larger
+                // of the two (convexity along the edge).
+                let (lp, lq) = (located[tri[k] as usize], located[tri[(k + 1) % 3] as usize]);
+                let ends = lp.0.max(lq.0);
+                if lp.1 != NONE && lq.1 == lp.1 && ends <= coarse.above {
+                    acc.partial = acc.partial.add_to_max(ends);
+                    acc.below = acc.below.max(ends);
+                    centre_seed = lp.1;
+                } else {
+                    centre_seed = to.bound(lp.1, (p + q) * 0.5, coarse, &mut acc);
                 }
             }
+            to.bound(centre_seed, (a + b + c) / 3.0, coarse, &mut acc);
             acc
         })
         .reduce(Bounds::default, Bounds::merge);
@@ -487,11 +629,13 @@ mod tests {
         (m, exact, lazy.is_built())
     }
 
-    /// The input's BVH is built only when a bound calls for an exact search (above half the
-    /// tolerance): not for an output lying on the input, and for one a bump of 0.8 × the
-    /// tolerance away, whose exact maximum it then gives.
+    /// The input's BVH is built only when many bounds call for an exact search: not for an
+    /// output lying on the input (no search), nor for one with a bump 0.8 × the tolerance away
+    /// (a few searches, answered by a BVH of the triangles near them), and it is for a whole
+    /// plate 0.8 × the tolerance above the input (every output sample searched); the exact
+    /// maxima either way.
     #[test]
-    fn input_bvh_is_built_only_for_exact_searches() {
+    fn input_bvh_is_built_only_for_many_exact_searches() {
         let tol = 0.006;
         let input = bumped_plate(40, (2.0, 2.0), 0.0);
         let (m, exact, built) = seeded_and_exact(&input, &input, tol);
@@ -499,11 +643,55 @@ mod tests {
             !built && m.max <= EXACT_ABOVE * tol && exact.max < 1e-6,
             "{m:?}"
         );
-        let out = bumped_plate(40, (2.0, 2.0), 0.8 * tol as f32);
-        let (m, exact, built) = seeded_and_exact(&out, &input, tol);
-        assert!(built && exact.a_to_b > EXACT_ABOVE * tol, "{exact:?}");
-        assert!((m.a_to_b - exact.a_to_b).abs() < 1e-6, "{m:?} vs {exact:?}");
-        assert!((m.b_to_a - exact.b_to_a).abs() < 1e-6, "{m:?} vs {exact:?}");
+        let bumped = bumped_plate(40, (2.0, 2.0), 0.8 * tol as f32);
+        let mut lifted = input.clone();
+        lifted
+            .positions
+            .iter_mut()
+            .for_each(|p| p.z += 0.8 * tol as f32);
+        for (out, whole) in [(bumped, false), (lifted, true)] {
+            let (m, exact, built) = seeded_and_exact(&out, &input, tol);
+            assert_eq!(built, whole);
+            assert!(exact.a_to_b > EXACT_ABOVE * tol, "{exact:?}");
+            assert!((m.a_to_b - exact.a_to_b).abs() < 1e-6, "{m:?} vs {exact:?}");
+            assert!((m.b_to_a - exact.b_to_a).abs() < 1e-6, "{m:?} vs {exact:?}");
+        }
+    }
+
+    /// [`near_balls`] keeps every triangle within a ball's radius of its centre (brute force
+    /// over a sphere, balls of several sizes, some off the surface), and not most of the rest.
+    #[test]
+    fn near_balls_keeps_every_triangle_within_a_ball() {
+        let m = uv_sphere(glam::Vec3::ZERO, 2.0, 96, 48);
+        let s = Surface::new(&m, &crate::table::Table::build(&m).opp);
+        let balls: Vec<(glam::Vec3, f32)> = (0..8)
+            .map(|i| {
+                let a = i as f32 * 0.77;
+                let dir = glam::Vec3::new(a.cos(), a.sin(), (0.4 * a).sin()).normalize();
+                (
+                    dir * (2.0 + 0.02 * (i % 5) as f32),
+                    0.01 + 0.03 * (i % 4) as f32,
+                )
+            })
+            .collect();
+        let near = near_balls(&m, &balls).expect("a grid");
+        let within = (0..m.triangles.len() as u32)
+            .filter(|&t| {
+                balls
+                    .iter()
+                    .any(|&(p, r)| s.dist2(t, p.as_dvec3()) <= (r as f64).powi(2))
+            })
+            .collect::<Vec<_>>();
+        assert!(!within.is_empty());
+        for t in &within {
+            assert!(near.contains(t), "triangle {t} within a ball left out");
+        }
+        assert!(
+            near.len() < m.triangles.len() / 3,
+            "{} of {}",
+            near.len(),
+            m.triangles.len()
+        );
     }
 
     /// Largest exact distance from the vertices and centroids of `m` to `other`.
