@@ -825,6 +825,7 @@ fn vertex_quadric(
 mod batch;
 mod check;
 pub(crate) mod chunks;
+mod greedy;
 mod output;
 
 #[cfg(test)]

@@ -12,6 +12,7 @@ use rayon::prelude::*;
 use solidtex_mesh::Mesh;
 
 use crate::geom::point_triangle_dist2_rel;
+use crate::prefetch::prefetch;
 use crate::table::{NONE, next, prev};
 
 /// Greedy walks give up after this many steps.
@@ -160,6 +161,14 @@ impl Surface {
                 corners: [c0, ab, ac],
                 opp,
             } = self.tri[t as usize];
+            // The next triangle is behind one of the two edges the march did not come in by:
+            // both are asked for now, so the wait for the one taken overlaps this step's exit
+            // test (the load of the next triangle held about half of the march's time).
+            for (k, &o) in opp.iter().enumerate() {
+                if k != entry && o != NONE {
+                    prefetch(&self.tri, (o / 3) as usize);
+                }
+            }
             let q = (a - c0.as_dvec3()).as_vec3a();
             let (cut, k) = exit_parameter(ab, ac, q, dir32, entry);
             let cut = (cut as f64).max(s);

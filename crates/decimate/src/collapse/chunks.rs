@@ -1,7 +1,7 @@
 //! The first pass on both cores: the mesh cut into chunks, ranges of its Morton-ordered
-//! triangles (compact regions), each reduced alone by the same loop with the vertices on and
-//! next to the cuts frozen, then joined into one loop state in which the collapses go on
-//! around the cuts.
+//! triangles (compact regions), each reduced alone under the same rules, one collapse at a
+//! time (`greedy`), with the vertices on and next to the cuts frozen, then joined into one
+//! loop state in which the collapses go on around the cuts (in batches, `batch`).
 //!
 //! Why the result is what one loop would certify: a chunk's input samples are its own input
 //! vertices (each sample of a vertex on a cut is tracked by every chunk it is in; the join keeps
@@ -233,7 +233,8 @@ fn reduce_chunk(
     };
     let mut d = Decimator::new(&sub, &input, s, &frozen, bed_z);
     let heap = d.rank_edges(|_, _| true);
-    let collapses = d.collapse_all(heap, progress);
+    // On its own core: one collapse at a time (`greedy`), not in batches.
+    let collapses = d.collapse_greedy(heap, progress);
     d.into_piece(first, vmap, &cuts.owner, c as u32, collapses)
 }
 
