@@ -247,9 +247,13 @@ pub(crate) fn guard_counted(
         None => TriangleBvh::build_morton(mesh),
     };
     progress.phase("guard: wall thickness", Some(mesh.positions.len() as u64));
-    let needed = cert
-        .as_ref()
-        .map(|c| (c.ray_needed.as_slice(), c.recheck.as_slice()));
+    let needed = cert.as_ref().map(|c| {
+        (
+            c.ray_needed.as_slice(),
+            c.recheck.as_slice(),
+            c.quiet.as_slice(),
+        )
+    });
     let walls = limit_by_wall_thickness(mesh, &bvh, field, &rays, mean_edge, needed, &mut report);
     progress.advance(mesh.positions.len() as u64);
     progress.phase("guard: walls on the displaced surface", None);
@@ -426,18 +430,19 @@ impl Rays {
 
 /// Pass 1: caps `|m·f|` by the wall thickness behind inward-moving vertices and by the gap in
 /// front of outward-moving ones (rays on the undisplaced mesh `bvh`, see [`Rays`]). With
-/// `needed` (the certificate's `ray_needed` and `recheck`), only the vertices marked there cast
-/// a ray (the others are certified to hit nothing). Returns the inward rays cast, and those of
-/// `recheck` (certified to hit nothing here, but the far side may come within reach on the
-/// displaced surface), by ascending vertex: the rays [`thicken_walls`] and [`thinnest_wall`]
-/// cast again on the displaced surface.
+/// `needed` (the certificate's `ray_needed`, `recheck` and `quiet`), only the vertices marked
+/// there cast a ray (the others are certified to hit nothing). Returns the inward rays cast
+/// (except the uncapped ones of `quiet`, on which pass 1b's exit rule can accept no hit), and
+/// those of `recheck` (certified to hit nothing here, but the far side may come within reach on
+/// the displaced surface), by ascending vertex: the rays [`thicken_walls`] and
+/// [`thinnest_wall`] cast again on the displaced surface.
 pub(crate) fn limit_by_wall_thickness(
     mesh: &Mesh,
     bvh: &TriangleBvh,
     field: &mut Field,
     rays: &Rays,
     mean_edge: f32,
-    needed: Option<(&[bool], &[u32])>,
+    needed: Option<(&[bool], &[u32], &[u32])>,
     report: &mut GuardReport,
 ) -> Vec<WallRay> {
     let eps = 1e-3 * mean_edge.max(1e-6);
@@ -489,7 +494,10 @@ pub(crate) fn limit_by_wall_thickness(
                 report.gap_limited_vertices += 1;
             }
         }
-        if let Some(t) = hit {
+        // A quiet ray (the certificate's `quiet`) would find nothing pass 1b counts; a capped
+        // one stays (pass 1b's count of lowered vertices leaves out those pass 1 capped).
+        let quiet = |v: u32| kind == 0 && needed.is_some_and(|r| r.2.binary_search(&v).is_ok());
+        if let Some(t) = hit.filter(|_| !quiet(v)) {
             walls.push(WallRay {
                 vertex: v,
                 t,
@@ -513,7 +521,7 @@ pub(crate) fn limit_by_wall_thickness(
 
 /// First hit of the ray from vertex `v` along `dir` within `(eps, t_max]`, skipping triangles
 /// incident to `v` (its own 1-ring, which the ray may graze at `t ≈ 0`).
-fn first_foreign_hit(
+pub(crate) fn first_foreign_hit(
     mesh: &Mesh,
     bvh: &TriangleBvh,
     v: u32,

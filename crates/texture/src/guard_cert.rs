@@ -89,6 +89,9 @@ pub(crate) struct Certificate {
     /// Vertices whose inward ray hits nothing on the input but must be cast again on the
     /// displaced surface (pass 1b), ascending (`guard_runs`).
     pub recheck: Vec<u32>,
+    /// Vertices with `ray_needed` whose inward ray pass 1b need not cast again (`guard_runs`:
+    /// its exit rule can accept no hit there), ascending.
+    pub quiet: Vec<u32>,
     /// Every vertex displaced by the weights certified (taken by the guard as its output).
     pub moved: Vec<Vec3>,
     /// Vertices the bed clamp moved in `moved` (the stage reports it).
@@ -270,6 +273,21 @@ fn open_vertices(mesh: &Mesh, code: &mut [u8]) {
 #[inline]
 fn axis_key(axis: usize, c: u32, negative: bool) -> u64 {
     AXIS_TAG | (negative as u64) << 34 | (axis as u64) << 32 | c as u64
+}
+
+/// The unit normal `±e_axis` of the triangles of an [`axis_key`] (the sign of its
+/// orientation); `None` for a constant-direction key or none. A key's triangle has corners
+/// with one coordinate equal bit for bit, so its `f32` face normal (`guard_wall`) has exactly
+/// zero components off the axis, and its sign is the orientation `det` the key was given by
+/// (exact in `f64`) unless the triangle is degenerate to `f32` rounding (as pass 1b's exit
+/// rule already assumes for same-key triangles).
+pub(crate) fn axis_key_normal(key: u64) -> Option<Vec3> {
+    if key == NO_KEY || key & (3 << 62) != AXIS_TAG {
+        return None;
+    }
+    let mut n = Vec3::ZERO;
+    n[((key >> 32) & 3) as usize] = if (key >> 34) & 1 == 1 { -1.0 } else { 1.0 };
+    Some(n)
 }
 
 /// Largest allowed compression of a triangle's lateral displacement: every unit `u` of its
@@ -628,11 +646,13 @@ fn certify_inner(
         flagged,
         ray_needed,
         recheck,
+        quiet,
         support,
     } = classes;
     Certificate {
         ray_needed,
         recheck,
+        quiet,
         moved,
         clamped,
         largest,

@@ -15,17 +15,24 @@
 //!   the flat-patch argument needs (see `guard_cert`); a flagged triangle is cleared again
 //!   when the crease rule (`guard_crease`) proves it meets nothing (a whole run at once when
 //!   it can);
-//! - a vertex's ray may be **skipped** when it is a corner of a keyed triangle `T` and no
-//!   foreign run's box meets the ray's (padded) segment box: every triangle the ray could hit
-//!   then has `T`'s key, lies in `T`'s plane through the vertex, which the ray crosses at
-//!   `t = 0` (no hit). A vertex is cast as soon as one of its triangles cannot skip it
-//!   (conservative: casting is always exact);
+//! - a vertex's ray may be **skipped** when it is a corner of a keyed triangle `T` and every
+//!   foreign run's box either misses the ray's (padded) segment box or lies *behind* the
+//!   vertex on an axis the ray leaves at a slope of at least ½ ([`behind`], session 16: on a
+//!   convex edge the other face, for the outward rays and the crease's own vertices): every
+//!   other triangle the ray could hit then has `T`'s key, lies in `T`'s plane through the
+//!   vertex, which the ray crosses at `t = 0` (no hit). A vertex is cast as soon as one of its
+//!   triangles cannot skip it (conservative: casting is always exact);
 //! - a skipped *inward* ray is still **re-checked** on the displaced surface (pass 1b,
-//!   `guard_wall`) when a foreign run's box comes within `D` of its segment box: a displaced
-//!   triangle lies within `D` of its original, so only those can meet the re-cast segment (which
-//!   lies on the pass-1 one). Same-key triangles cannot be the wall's other side there: they
-//!   share the orientation of the vertex's own triangles, towards which its direction points
-//!   (the keys require both, `guard_cert`), so the re-check's exit rule rejects them.
+//!   `guard_wall`) when a foreign run's box comes within `D` of its segment box and pass 1b's
+//!   exit rule could accept a hit on that run ([`may_count`], session 16: decided exactly from
+//!   the undisplaced normals when that run, the vertex's faces and its own run are all in axis
+//!   planes; the other face of a convex edge never passes it): a displaced triangle lies within
+//!   `D` of its original, so only those can meet the re-cast segment (which lies on the pass-1
+//!   one). Same-key triangles cannot be the wall's other side there: they share the
+//!   orientation of the vertex's own triangles, towards which its direction points (the keys
+//!   require both, `guard_cert`), so the re-check's exit rule rejects them (unless a face of
+//!   the opposite orientation is around the vertex; that face's run is within `D` and passes
+//!   [`may_count`], so the ray is re-checked).
 //!
 //! Nothing here needs a premise on the mesh beyond the keys' own (`guard_cert`); a shuffled
 //! triangle order only makes the runs short and the boxes large (more work, same answer).
@@ -34,8 +41,9 @@ use rayon::prelude::*;
 use solidtex_mesh::{Mesh, Progress, Vec3};
 
 use crate::guard::Rays;
-use crate::guard_cert::{Grid, NO_KEY, dilate};
+use crate::guard_cert::{Grid, NO_KEY, axis_key_normal, dilate};
 use crate::guard_crease::{Crease, Plane, RunTable};
+use crate::guard_wall::MIN_OPPOSITION;
 use crate::stage::Field;
 
 /// Most triangles per run: longer runs mean fewer boxes but coarser ones (a run near an edge is
@@ -125,6 +133,9 @@ pub(crate) struct Classes {
     /// The vertices whose inward ray is certified empty on the input but must be re-cast on
     /// the displaced surface (pass 1b), ascending, none with `ray_needed`.
     pub recheck: Vec<u32>,
+    /// Vertices with `ray_needed` whose inward ray pass 1b need not cast again: its exit rule
+    /// can accept no hit within its reach ([`may_count`]), ascending.
+    pub quiet: Vec<u32>,
     /// Triangles the cast rays can reach, ascending.
     pub support: Vec<u32>,
 }
@@ -343,13 +354,15 @@ pub(crate) fn classify(
         near: Vec<u32>,
         /// `near`'s boxes and keys, in its order (read per triangle: no gather from `runs`).
         near_boxes: Vec<(Vec3, Vec3, u64)>,
-        /// The boxes of the foreign runs that may stop one of the run's rays.
-        hit: Vec<(Vec3, Vec3)>,
+        /// The boxes and [`run_normal`]s of the foreign runs that may stop one of the run's
+        /// rays.
+        hit: Vec<(Vec3, Vec3, u8)>,
         rel: Vec<u32>,
         corners: Vec<u32>,
-        /// Per corner with a ray: its segment box and whether the ray is inward.
-        segs: Vec<(u32, (Vec3, Vec3), bool)>,
+        /// Per corner with a ray: its segment box, direction and whether the ray is inward.
+        segs: Vec<(u32, (Vec3, Vec3), Vec3, bool)>,
         recheck: Vec<u32>,
+        quiet: Vec<u32>,
     }
     let per_job: Vec<Acc> = open
         .par_iter()
@@ -418,31 +431,70 @@ pub(crate) fn classify(
                 let segs = &mut acc.segs;
                 segs.clear();
                 segs.extend(corners.iter().filter_map(|&v| {
-                    let (seg, inward) = segment_box(mesh, field, rays, v as usize, pad)?;
-                    Some((v, seg, inward))
+                    let (seg, dir, inward) = segment_box(mesh, field, rays, v as usize, pad)?;
+                    Some((v, seg, dir, inward))
                 }));
                 // Inward segments widened by the re-check's `D`.
                 let e = Vec3::splat(recheck_pad);
                 let hull = segs
                     .iter()
-                    .fold(None, |h: Option<(Vec3, Vec3)>, &(_, s, inward)| {
+                    .fold(None, |h: Option<(Vec3, Vec3)>, &(_, s, _, inward)| {
                         let s = if inward { (s.0 - e, s.1 + e) } else { s };
                         Some(h.map_or(s, |h| (h.0.min(s.0), h.1.max(s.1))))
                     });
                 acc.hit.clear();
-                if let Some(h) = hull.filter(|_| r.key != NO_KEY) {
+                if let Some(h) = hull {
+                    // A run without a key casts every ray; its list (every run near its
+                    // segments, its own included) only decides which pass 1b may skip.
                     let hit = &mut acc.hit;
-                    foreign(h, r.key, true, &mut |o| hit.push((o.lo, o.hi)));
+                    foreign(h, r.key, r.key != NO_KEY, &mut |o| {
+                        hit.push((o.lo, o.hi, run_normal(mesh, &runs[o.run as usize])));
+                    });
                 }
                 let mut reach_box: Option<(Vec3, Vec3)> = None;
-                for &(v, seg, inward) in segs.iter() {
-                    if r.key == NO_KEY || acc.hit.iter().any(|&o| within(seg, o, 0.0)) {
+                let hit = &acc.hit;
+                let own_normal = run_normal(mesh, r);
+                for &(v, seg, dir, inward) in segs.iter() {
+                    let p = mesh.positions[v as usize];
+                    // A run can stop the ray when its box meets the segment's, unless it lies
+                    // behind the vertex on an axis the ray leaves steeply ([`behind`]).
+                    let stops = |&(lo, hi, _): &(Vec3, Vec3, u8)| {
+                        within(seg, (lo, hi), 0.0) && !behind(p, dir, (lo, hi))
+                    };
+                    // For an inward ray: whether pass 1b's exit rule may accept a hit within its
+                    // reach. The normals of the faces around the vertex are the run's own and
+                    // those of the runs of `hit` whose box holds it (any other run with a
+                    // triangle there meets the segment's box, so it is among `hit`); the runs
+                    // within `D` of the segment are those of `hit` and, for a keyed run, runs of
+                    // its own key, which the rule rejects (module docs).
+                    let counts = || {
+                        // Found once the first run within `D` asks for it (most rays have none).
+                        let mut ring = None;
+                        hit.iter().any(|&(lo, hi, n)| {
+                            within(seg, (lo, hi), recheck_pad)
+                                && may_count(
+                                    n,
+                                    dir,
+                                    *ring.get_or_insert_with(|| {
+                                        hit.iter()
+                                            .filter(|&&(lo, hi, _)| within((p, p), (lo, hi), 0.0))
+                                            .fold(normal_bit(own_normal), |m, h| {
+                                                m | normal_bit(h.2)
+                                            })
+                                    }),
+                                )
+                        })
+                    };
+                    if r.key == NO_KEY || hit.iter().any(stops) {
                         acc.needed.push(v);
                         reach_box = Some(match reach_box {
                             Some((l, h)) => (l.min(seg.0), h.max(seg.1)),
                             None => seg,
                         });
-                    } else if inward && acc.hit.iter().any(|&o| within(seg, o, recheck_pad)) {
+                        if inward && !counts() {
+                            acc.quiet.push(v);
+                        }
+                    } else if inward && counts() {
                         acc.recheck.push(v);
                     }
                 }
@@ -461,6 +513,7 @@ pub(crate) fn classify(
             flagged,
             ray_needed: Vec::new(),
             recheck: Vec::new(),
+            quiet: Vec::new(),
             support: Vec::new(),
         };
     };
@@ -478,6 +531,13 @@ pub(crate) fn classify(
         .collect();
     recheck.par_sort_unstable();
     recheck.dedup();
+    // One run's list proves a quiet ray (it holds every run near the segment).
+    let mut quiet: Vec<u32> = per_job
+        .iter()
+        .flat_map(|o| o.quiet.iter().copied())
+        .collect();
+    quiet.par_sort_unstable();
+    quiet.dedup();
     progress.phase("guard: certificate: ray support", None);
     // The rays' BVH: every triangle whose box meets the segment box of an uncertified run's
     // rays (a ray can only hit a triangle whose box meets its segment's).
@@ -513,13 +573,14 @@ pub(crate) fn classify(
         flagged,
         ray_needed,
         recheck,
+        quiet,
         support,
     }
 }
 
 /// The box of vertex `v`'s ray segment (exactly the one pass 1 casts), padded for the rounding
-/// of its far end and of the hit test, and whether the ray is inward (a wall ray); `None` when
-/// `v` casts none.
+/// of its far end and of the hit test, the ray's direction, and whether the ray is inward (a
+/// wall ray); `None` when `v` casts none.
 #[inline]
 fn segment_box(
     mesh: &Mesh,
@@ -527,12 +588,107 @@ fn segment_box(
     rays: &Rays,
     v: usize,
     pad: f32,
-) -> Option<((Vec3, Vec3), bool)> {
+) -> Option<((Vec3, Vec3), Vec3, bool)> {
     let ray = rays.ray(field, v)?;
     let p = mesh.positions[v];
     let q = p + ray.dir * ray.t_max;
     let e = Vec3::splat(pad + 1e-4 * ray.t_max.abs());
-    Some(((p.min(q) - e, p.max(q) + e), ray.inward()))
+    Some(((p.min(q) - e, p.max(q) + e), ray.dir, ray.inward()))
+}
+
+/// Whether the ray from `p` along the unit `dir` provably hits nothing of a run whose corners
+/// lie in the box `o` (pass 1, on the undisplaced mesh): on some axis `b` the ray leaves `p`'s
+/// coordinate at a slope of at least ½ (`|dir_b| ≥ ½`) towards the side away from the box,
+/// which lies in the closed half-space behind `p` there (`o.hi_b ≤ p_b` for `dir_b > 0`; exact
+/// `f32` comparisons). Every point of the ray at `t > 0` is strictly beyond that half-space, by
+/// at least `t/2`, so no hit at `t ≥ eps` — the argument of the plane through the vertex
+/// (`guard_cert`), which is the case of a box in that plane, extended to a box behind it: on a
+/// convex edge the other face lies behind the plane of this one for the outward rays
+/// (`b` the face's own axis), and behind the other face's plane through a crease vertex for
+/// its rays that leave both faces. Up to the `f32` rounding of the hit test, like that
+/// argument: the ray is `eps/2` (a 2000th of the mean edge) away from the box at `t = eps`.
+#[inline]
+fn behind(p: Vec3, dir: Vec3, o: (Vec3, Vec3)) -> bool {
+    let half = Vec3::splat(0.5);
+    ((dir.cmpge(half) & o.1.cmple(p)) | (dir.cmple(-half) & o.0.cmpge(p))).any()
+}
+
+/// A [`run_normal`] that is not known exactly.
+const ANY_NORMAL: u8 = 6;
+
+/// The undisplaced unit normal shared by every triangle of `run`, as a code `2·axis +
+/// negative` (`±e_axis`), or [`ANY_NORMAL`]: for an axis-plane key, its normal
+/// (`axis_key_normal`); for a run without a key, the axis plane all its corners lie in exactly
+/// and the one orientation of all its triangles (the sign of `det`, the normal's axis
+/// component, exact in `f64` as in `guard_cert`'s keys), when there are such. (Along a crease
+/// of a steep pattern many flat triangles lose their key to the lateral compression of their
+/// displacement; their undisplaced normal, all pass 1b's exit rule reads, is still the
+/// face's.) A key's triangle has `f32` face normal `±e_axis` (zero off the axis, a few ulps of
+/// length), the sign of `det` unless it is degenerate to `f32` rounding, which pass 1b's exit
+/// rule already assumes for same-key triangles.
+fn run_normal(mesh: &Mesh, run: &Run) -> u8 {
+    if let Some(n) = axis_key_normal(run.key) {
+        let axis = if n.x != 0.0 {
+            0
+        } else if n.y != 0.0 {
+            1
+        } else {
+            2
+        };
+        return 2 * axis as u8 + (n[axis] < 0.0) as u8;
+    }
+    if run.key != NO_KEY {
+        return ANY_NORMAL;
+    }
+    let tris = &mesh.triangles[run.start as usize..run.end as usize];
+    let corner = |t: &[u32; 3], k: usize| mesh.positions[t[k] as usize];
+    let p0 = corner(&tris[0], 0);
+    let Some(axis) = (0..3).find(|&a| {
+        tris.iter()
+            .all(|t| (0..3).all(|k| corner(t, k)[a] == p0[a]))
+    }) else {
+        return ANY_NORMAL;
+    };
+    let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
+    let mut sign = 0.0f64;
+    for t in tris {
+        let [a, b, c] = [0, 1, 2].map(|k| corner(t, k));
+        let e = |x: Vec3, i: usize| x[i] as f64 - a[i] as f64;
+        let det = e(b, u) * e(c, w) - e(c, u) * e(b, w);
+        // Non-zero, finite and of one sign over the run (NaN fails every comparison).
+        if !(det.abs() > 0.0 && det.abs() < f64::INFINITY) || det * sign < 0.0 {
+            return ANY_NORMAL;
+        }
+        sign = det;
+    }
+    2 * axis as u8 + (sign < 0.0) as u8
+}
+
+/// The bit of a [`run_normal`] in a set of them (one bit for [`ANY_NORMAL`]).
+#[inline]
+fn normal_bit(n: u8) -> u8 {
+    1 << n
+}
+
+/// Whether pass 1b's exit rule (`guard_wall::other_side_hit`) may accept a hit on a displaced
+/// triangle of a run of [`run_normal`] `n` for the inward ray along `dir` of a vertex that
+/// this ray's run does not stop, whose faces have the normals of the set `ring` (bits of
+/// [`normal_bit`]). The rule accepts a hit only if the hit triangle's *undisplaced* normal
+/// `n_hit` has `n_hit·dir > MIN_OPPOSITION` or opposes a face around the vertex
+/// (`n_hit·n_f < −MIN_OPPOSITION`). With all these normals `±e_axis` (up to a few ulps of
+/// length in `f32`) both tests are decided here: the first with 1 % slack for that length,
+/// the second exactly (the products are −1, 0 or 1: only the opposite orientation of the
+/// same axis opposes). `false` (the ray cannot count this run) needs every normal known; on a
+/// convex edge with directions smoothed across it, the other face's normal is at 90° to this
+/// face's and at an obtuse angle to the inward ray, which turns away from it.
+#[inline]
+fn may_count(n: u8, dir: Vec3, ring: u8) -> bool {
+    if n == ANY_NORMAL || ring & normal_bit(ANY_NORMAL) != 0 {
+        return true;
+    }
+    let axis = (n / 2) as usize;
+    let towards = if n & 1 == 1 { -dir[axis] } else { dir[axis] };
+    towards > 0.99 * MIN_OPPOSITION || ring & normal_bit(n ^ 1) != 0
 }
 
 #[cfg(test)]
@@ -544,6 +700,110 @@ mod tests {
     fn tri_box(mesh: &Mesh, t: usize) -> (Vec3, Vec3) {
         let [a, b, c] = mesh.corners(t);
         (a.min(b).min(c), a.max(b).max(c))
+    }
+
+    /// `may_count` never says "cannot count" where pass 1b's exit rule (`other_side_hit`'s test,
+    /// written out here on `f32` unit axis normals) accepts a hit: every axis normal of the hit
+    /// run, every set of face normals around the vertex (with or without an unknown one) and
+    /// directions spread over the sphere, several exactly at the rule's threshold. Not vacuous:
+    /// it also says "cannot count" where the rule rejects.
+    #[test]
+    fn may_count_covers_the_exit_rule() {
+        let axis_normal = |code: u8| {
+            let mut n = Vec3::ZERO;
+            n[(code / 2) as usize] = if code & 1 == 1 { -1.0 } else { 1.0 };
+            n
+        };
+        let mut dirs: Vec<Vec3> = Vec::new();
+        let steps = 24;
+        for i in 0..=steps {
+            for j in 0..2 * steps {
+                let (th, ph) = (
+                    std::f32::consts::PI * i as f32 / steps as f32,
+                    std::f32::consts::PI * j as f32 / steps as f32,
+                );
+                dirs.push(Vec3::new(
+                    th.sin() * ph.cos(),
+                    th.sin() * ph.sin(),
+                    th.cos(),
+                ));
+            }
+        }
+        for a in 0..3 {
+            for s in [-1.0f32, 1.0] {
+                for c in [MIN_OPPOSITION, 0.99 * MIN_OPPOSITION, 1.01 * MIN_OPPOSITION] {
+                    let mut d = Vec3::splat(0.3);
+                    d[a] = s * c;
+                    dirs.push(d);
+                }
+            }
+        }
+        let (mut rejected, mut silent) = (0, 0);
+        for n in 0..ANY_NORMAL {
+            for ring in 0u8..(1 << 7) {
+                for &dir in &dirs {
+                    let nh = axis_normal(n);
+                    let faces: Vec<Vec3> = (0..ANY_NORMAL)
+                        .filter(|&f| ring & normal_bit(f) != 0)
+                        .map(axis_normal)
+                        .collect();
+                    let unknown = ring & normal_bit(ANY_NORMAL) != 0;
+                    let rule = nh.dot(dir) > MIN_OPPOSITION
+                        || faces.iter().any(|f| f.dot(nh) < -MIN_OPPOSITION);
+                    let got = may_count(n, dir, ring);
+                    if rule || unknown {
+                        assert!(got, "normal {n}, ring {ring:#b}, dir {dir}");
+                    } else {
+                        rejected += 1;
+                        silent += !got as usize;
+                    }
+                }
+            }
+            assert!(may_count(ANY_NORMAL, Vec3::X, 0));
+        }
+        assert!(silent > rejected / 2, "{silent} of {rejected}");
+    }
+
+    /// `run_normal` of runs without a key: the face normal (`f32` cross product) of every
+    /// triangle of the run is that axis normal, with its sign; a run across two faces, or with
+    /// a triangle turned over, has none.
+    #[test]
+    fn run_normal_of_unkeyed_runs_is_their_face_normal() {
+        let mesh = primitives::box_mesh(Vec3::ZERO, Vec3::new(2.0, 3.0, 4.0), 6);
+        let keys = vec![NO_KEY; mesh.triangles.len()];
+        let all = runs(&mesh, &keys, 1.0);
+        let mut known = 0;
+        for r in &all {
+            let code = run_normal(&mesh, r);
+            let normals: Vec<Vec3> = (r.start..r.end)
+                .map(|t| {
+                    let [a, b, c] = mesh.corners(t as usize);
+                    (b - a).cross(c - a).normalize()
+                })
+                .collect();
+            if code == ANY_NORMAL {
+                continue;
+            }
+            known += 1;
+            let mut n = Vec3::ZERO;
+            n[(code / 2) as usize] = if code & 1 == 1 { -1.0 } else { 1.0 };
+            for f in &normals {
+                assert!(f.dot(n) > 0.999, "run {r:?}: {f} against {n}");
+            }
+        }
+        assert!(known > all.len() / 2, "{known} of {}", all.len());
+        // A run over two faces (`box_mesh` lists the faces one after another, 72 triangles
+        // each here), and one with a triangle turned over.
+        let run = |start: u32, end: u32| Run {
+            start,
+            end,
+            ..all[0]
+        };
+        assert_eq!(run_normal(&mesh, &run(70, 74)), ANY_NORMAL);
+        let mut turned = mesh.clone();
+        turned.triangles[10].swap(1, 2);
+        assert_eq!(run_normal(&turned, &run(8, 12)), ANY_NORMAL);
+        assert_ne!(run_normal(&turned, &run(12, 16)), ANY_NORMAL);
     }
 
     /// The crease rule's early failure is decided by the planes of the keyed runs alone: one
@@ -680,12 +940,17 @@ mod tests {
         let grid = Grid::new(&mesh, reach, CELLS_PER_REACH);
         let mut cast = 0;
         for (v, around) in star.iter().enumerate() {
-            let Some((seg, _)) = segment_box(&mesh, &field, &rays, v, grid.pad) else {
+            let Some((seg, dir, _)) = segment_box(&mesh, &field, &rays, v, grid.pad) else {
                 continue;
             };
+            let p = mesh.positions[v];
             let clear = around.iter().any(|&t| {
                 keys[t] != NO_KEY
-                    && (0..n).all(|f| keys[f] == keys[t] || !within(seg, boxes[f], 0.0))
+                    && (0..n).all(|f| {
+                        keys[f] == keys[t]
+                            || !within(seg, boxes[f], 0.0)
+                            || behind(p, dir, boxes[f])
+                    })
             });
             if !clear {
                 assert!(got.ray_needed[v], "vertex {v} must cast");

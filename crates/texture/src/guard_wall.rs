@@ -21,7 +21,7 @@ const MAX_SKIPPED_HITS: usize = 16;
 /// direction `n`) for the hit to be the other side of a wall: the two faces meet at less than
 /// ≈ 84° (a plate, a wedge, a bore's far side). The own side's relief, and the neighbouring face
 /// of a box edge, meet the vertex's faces at 90° or more (cosine ≥ 0).
-const MIN_OPPOSITION: f32 = 0.1;
+pub(crate) const MIN_OPPOSITION: f32 = 0.1;
 /// Slack of the wall re-check, relative to `min_wall`: a wall counts as thin below
 /// `min(min_wall, input wall) − WALL_SLACK · min_wall`.
 const WALL_SLACK: f32 = 0.01;

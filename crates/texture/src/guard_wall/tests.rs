@@ -1,5 +1,5 @@
 use super::*;
-use crate::guard::{GuardParams, Rays, guard_counted};
+use crate::guard::{GuardParams, Rays, first_foreign_hit, guard_counted};
 use crate::guard_cert::{certify, certify_rays};
 use solidtex_mesh::{NoProgress, primitives};
 
@@ -202,6 +202,12 @@ fn skipped_inward_rays_find_no_wall_on_the_displaced_surface() {
         ((-0.6, -0.3), 0.6, 5.0),
     ];
     let (mut checked, mut recheck_hits) = (0, 0);
+    // Session 16: rays skipped although their segment box meets a triangle outside every axis
+    // plane through the vertex (which the box test alone casts), and skipped inward rays not
+    // re-checked although such a triangle is within `D` of the segment box: the half-space
+    // rule (`guard_runs::behind`) and the exit-rule test (`guard_runs::may_count`) at work.
+    // And cast inward rays pass 1b skips (`quiet`): checked with the skipped ones below.
+    let (mut uncast, mut cleared, mut unchecked, mut quiets) = (0, 0, 0, 0);
     for (name, mesh) in &cases {
         for &(range, radius, k) in &fields {
             let field = smooth_field(mesh, radius, range, k);
@@ -228,10 +234,14 @@ fn skipped_inward_rays_find_no_wall_on_the_displaced_surface() {
             let skipped: Vec<WallRay> = (0..mesh.positions.len() as u32)
                 .filter(|&v| {
                     let d = field.weights[v as usize] * field.heights[v as usize];
+                    let quiet = cert.quiet.binary_search(&v).is_ok();
+                    assert!(!quiet || cert.ray_needed[v as usize]);
+                    quiets += quiet as usize;
                     d < 0.0
                         && field.directions[v as usize] != Vec3::ZERO
-                        && !cert.ray_needed[v as usize]
-                        && cert.recheck.binary_search(&v).is_err()
+                        && (quiet
+                            || !cert.ray_needed[v as usize]
+                                && cert.recheck.binary_search(&v).is_err())
                 })
                 .map(|v| WallRay {
                     vertex: v,
@@ -239,11 +249,54 @@ fn skipped_inward_rays_find_no_wall_on_the_displaced_surface() {
                     capped: false,
                 })
                 .collect();
+            // Every ray the certificate does not cast finds nothing on the undisplaced mesh
+            // (pass 1's cast, on a BVH of every triangle).
+            let full = TriangleBvh::build(mesh);
+            let eps = 1e-3 * 0.25;
+            let boxes: Vec<(Vec3, Vec3)> = (0..mesh.triangles.len())
+                .map(|t| {
+                    let [a, b, c] = mesh.corners(t);
+                    (a.min(b).min(c), a.max(b).max(c))
+                })
+                .collect();
+            let d_max = (0..mesh.positions.len())
+                .map(|v| (field.weights[v] * field.heights[v]).abs())
+                .fold(0.0f32, f32::max);
+            // Whether a triangle outside every axis plane through `p` has its box within `r`
+            // of the segment `p → q`'s box.
+            let off_plane_near = |p: Vec3, q: Vec3, r: f32| {
+                let (lo, hi) = (p.min(q) - r, p.max(q) + r);
+                mesh.triangles.iter().zip(&boxes).any(|(t, b)| {
+                    let in_plane =
+                        (0..3).any(|a| t.iter().all(|&u| mesh.positions[u as usize][a] == p[a]));
+                    !in_plane && b.0.cmple(hi).all() && lo.cmple(b.1).all()
+                })
+            };
+            for v in 0..mesh.positions.len() {
+                let Some(ray) = rays.ray(&field, v) else {
+                    continue;
+                };
+                if cert.ray_needed[v] {
+                    continue;
+                }
+                let hit = first_foreign_hit(mesh, &full, v as u32, ray.dir, eps, ray.t_max);
+                assert!(
+                    hit.is_none(),
+                    "{name} {range:?}: uncast vertex {v} at {} hits {hit:?}",
+                    mesh.positions[v]
+                );
+                uncast += 1;
+                let p = mesh.positions[v];
+                let q = p + ray.dir * ray.t_max;
+                cleared += off_plane_near(p, q, 1e-3) as usize;
+                if ray.inward() && cert.recheck.binary_search(&(v as u32)).is_err() {
+                    unchecked += off_plane_near(p, q, d_max) as usize;
+                }
+            }
             let out = Mesh::new(cert.moved.clone(), mesh.triangles.clone());
             assert!(cert.finite);
             let bvh = TriangleBvh::build(&out);
             let ring = rings(mesh, &skipped, None);
-            let eps = 1e-3 * 0.25;
             for (i, w) in skipped.iter().enumerate() {
                 let hit = other_side_hit(
                     mesh,
@@ -312,6 +365,10 @@ fn skipped_inward_rays_find_no_wall_on_the_displaced_surface() {
     }
     assert!(checked > 1000, "{checked}");
     assert!(recheck_hits > 0, "{recheck_hits}");
+    assert!(
+        uncast > 1000 && cleared > 100 && unchecked > 100 && quiets > 0,
+        "{uncast} {cleared} {unchecked} {quiets}"
+    );
 }
 
 /// review12a: the ray window must cover `R + D`. A plate `0 ≤ z ≤ 1.2` over a bottom at
