@@ -39,6 +39,13 @@ the texture stage's `mask.gap_below`). For other regions, save the pipeline with
 --print-pipeline and add a `mask` to its texture stage (box, facing, half_space, z_range;
 docs/textures.md, section Masks).
 
+A raised texture stops --min-gap short of a facing part of the surface (a slot's other wall,
+a second body): by default the process's lateral resolution (0.4 mm for fff; 0.1 × the
+pattern's largest height if that is wider), as a narrower clearance fuses in the print. A gap
+the part already has narrower than that stays as it is (the faces across it stay plain). Near
+a slot's rim, floor and open ends the walls can still come closer (a 0.4 mm slot with 4 mm
+dots: 0.15 mm) and the top face's texture overhangs its mouth: --keep-holes keeps it plain.
+
 Patterns, what --size and --height mean for each, and their defaults (mm):
   scales   size = sphere radius (3),     height (0.6)
   dots     size = diameter (4),          height (0.5),  spacing (1.25 × size)
@@ -135,6 +142,11 @@ pub struct TextureArgs {
     /// across less than MM of air stay plain.
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub keep_holes: Option<f64>,
+    /// Narrowest gap in mm a raised texture may leave to a facing part of the surface (the
+    /// texture guard's `min_gap`). Default: the process's lateral resolution (0.4 mm for fff),
+    /// or 0.1 × the pattern's largest height if that is wider.
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub min_gap: Option<f64>,
     /// Print the pipeline JSON that would run (accepted by `solidtex run`) and exit.
     #[arg(long)]
     pub print_pipeline: bool,
@@ -259,6 +271,12 @@ impl TextureArgs {
         if let Some(g) = self.keep_holes {
             check("--keep-holes", g, 1000.0)?;
         }
+        // 0 is the guard's own floor: gaps may close to nothing but crossings.
+        if let Some(g) = self.min_gap
+            && !(g.is_finite() && (0.0..=100.0).contains(&g))
+        {
+            bail!("--min-gap must be in [0, 100] mm, got {g}");
+        }
         Ok(AutoParams {
             process: profile,
             edge_length: self.edge_length,
@@ -266,6 +284,7 @@ impl TextureArgs {
             repair: !self.no_repair,
             force: self.force,
             gap_below: self.keep_holes,
+            min_gap: self.min_gap,
         })
     }
 }

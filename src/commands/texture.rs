@@ -497,6 +497,15 @@ fn print_lengths(c: &AutoChoice) {
         "decimate tolerance {} mm ({})",
         c.tolerance, c.tolerance_rule
     ));
+    let how = if c.min_gap_rule == "given" {
+        ""
+    } else {
+        "; --min-gap sets it"
+    };
+    ui::note(&format!(
+        "narrowest gap the texture leaves {} mm ({}{how})",
+        c.min_gap, c.min_gap_rule
+    ));
     for w in &c.warnings {
         ui::warning(w);
     }

@@ -406,3 +406,178 @@ fn keep_holes_sets_the_texture_masks_gap_below() {
     assert!(help.stdout.contains("--keep-holes <MM>"), "{}", help.stdout);
     assert!(help.stdout.contains("mask.gap_below"), "{}", help.stdout);
 }
+
+/// A 3 mm high wheel of radius 5 mm with 24 rounded teeth 0.6 mm from root to tip (`r = 5 +
+/// 0.3 sin 24θ`, 480 × 48 facets), written to `dir`: a curved part whose teeth the scales'
+/// 0.66 mm edges cut (auto::tests_fit has the same wheel).
+fn toothed_wheel(dir: &std::path::Path) -> std::path::PathBuf {
+    let mut m = solidtex_mesh::primitives::cylinder(5.0, 3.0, 480, 48);
+    for p in &mut m.positions {
+        let r = (p.x * p.x + p.y * p.y).sqrt();
+        if r > 1e-3 {
+            let scale = (5.0 + 0.3 * (24.0 * p.y.atan2(p.x)).sin()) / r;
+            p.x *= scale;
+            p.y *= scale;
+        }
+    }
+    let path = dir.join("wheel.stl");
+    solidtex_stl::write_stl(&path, &m, solidtex_stl::StlFormat::Binary).unwrap();
+    path
+}
+
+/// The fitted edge length as printed and reported, and one verdict on the remesh's deviation:
+/// the fit's (the remesh stage's own warning, a quarter of the edge length, would contradict
+/// it at the length the fit accepted).
+#[test]
+fn the_fitted_edge_length_is_printed_reported_and_the_only_verdict() {
+    let dir = tempdir();
+    let wheel = toothed_wheel(dir.path());
+    let out = dir.path().join("t.stl");
+    let report = dir.path().join("r.json");
+    let r = solidtex(&[
+        "texture",
+        wheel.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+        "--pattern",
+        "scales",
+        "--size",
+        "3",
+        "--height",
+        "0.6",
+        "-v",
+    ]);
+    r.assert_ok();
+    let rep: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let c = &rep["choices"];
+    let detail = &c["detail"];
+    let trials = detail["trials"].as_array().unwrap();
+    let l = c["edge_length"].as_f64().unwrap();
+    assert_eq!(detail["kept"], true, "{detail}");
+    assert_eq!(trials[0]["edge_length"], 0.66);
+    assert!(trials.len() >= 2 && l < 0.66, "{detail}");
+    assert_eq!(trials.last().unwrap()["edge_length"], l);
+    // The guard's gap from the process (audit15 C6), chosen and reported.
+    assert_eq!(c["min_gap"], 0.4);
+    // The remesh that ran is within the share.
+    let remesh = &rep["stages"][1];
+    assert_eq!(remesh["stage"], "remesh");
+    let dev = remesh["max_deviation"].as_f64().unwrap();
+    assert!(dev <= 0.25 * 0.6, "{remesh}");
+    for fragment in [
+        "checking that remeshing at 0.66 mm keeps the part's shape".to_owned(),
+        "trial remesh at 0.66 mm:".to_owned(),
+        format!(
+            "remesh edge length {l} mm (fitted to the part's detail: 0.22 × the smallest feature"
+        ),
+        "within 25 %".to_owned(),
+        "narrowest gap the texture leaves 0.4 mm (the nozzle width".to_owned(),
+    ] {
+        assert!(
+            r.stderr.contains(&fragment),
+            "lacks {fragment:?}:\n{}",
+            r.stderr
+        );
+    }
+    // The stage's own rule would have warned here (so this checks something), and did not.
+    assert!(
+        dev > 0.25 * l,
+        "{dev} at {l}: the stage would not warn anyway"
+    );
+    assert!(remesh.get("warnings").is_none(), "{remesh}");
+    assert!(!r.stderr.contains("remeshed surface lies"), "{}", r.stderr);
+    let top = rep["warnings"].as_array().unwrap();
+    assert!(
+        !top.iter()
+            .any(|w| w.as_str().unwrap().starts_with("stages[1]")),
+        "{top:?}"
+    );
+    let mesh = read_mesh(&out);
+    assert!(check(&mesh, &CheckParams::default()).print_ready);
+}
+
+/// A process whose floor (half its 1 mm line) still cuts the 0.6 mm teeth by more than a 0.15
+/// mm relief: refused without --force (nothing written), textured with the warning under it.
+#[test]
+fn a_part_whose_best_length_loses_the_whole_relief_is_refused_unless_forced() {
+    let dir = tempdir();
+    let wheel = toothed_wheel(dir.path());
+    let out = dir.path().join("t.stl");
+    let args = |force: bool| {
+        let mut a = vec![
+            "texture",
+            wheel.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--pattern",
+            "scales",
+            "--size",
+            "3",
+            "--height",
+            "0.15",
+            "--nozzle",
+            "1",
+        ];
+        if force {
+            a.push("--force");
+        }
+        a
+    };
+    let r = solidtex(&args(false));
+    r.assert_fails(
+        2,
+        &[
+            "refusing to texture",
+            "wheel.stl: the part has details finer than the automatic edge length can follow: at 0.5 mm",
+            "as much as the 0.150 mm relief",
+            "--force to texture it anyway; nothing written",
+        ],
+    );
+    assert!(!out.exists());
+    let r = solidtex(&args(true));
+    r.assert_ok();
+    assert!(
+        r.stderr.contains(
+            "the part has details finer than the automatic edge length can follow: at 0.5 mm"
+        ) && r
+            .stderr
+            .contains("under half the process's lateral resolution"),
+        "{}",
+        r.stderr
+    );
+    assert!(check(&read_mesh(&out), &CheckParams::default()).print_ready);
+}
+
+/// `--min-gap` replaces the process's gap in the guard of the printed pipeline; bad values are
+/// refused with the flag's name and range.
+#[test]
+fn min_gap_sets_the_guards_gap_and_is_checked() {
+    let mut args = vec!["--print-pipeline"];
+    args.extend(SCALES);
+    let r = texture(&args);
+    r.assert_ok();
+    assert_eq!(r.json()["stages"][2]["guard"]["min_gap"], 0.4);
+    assert!(
+        r.stderr
+            .contains("narrowest gap the texture leaves 0.4 mm (the nozzle width"),
+        "{}",
+        r.stderr
+    );
+    args.extend(["--min-gap", "0.25"]);
+    let r = texture(&args);
+    r.assert_ok();
+    assert_eq!(r.json()["stages"][2]["guard"]["min_gap"], 0.25);
+    assert!(
+        r.stderr
+            .contains("narrowest gap the texture leaves 0.25 mm (given)"),
+        "{}",
+        r.stderr
+    );
+    for bad in ["-1", "101", "nan"] {
+        let mut a = vec!["--print-pipeline", "--min-gap", bad];
+        a.extend(SCALES);
+        texture(&a).assert_fails(2, &["--min-gap must be in [0, 100] mm"]);
+    }
+}

@@ -101,9 +101,10 @@ pub struct DetailFit {
     /// The edge length that would probably keep the shape (mm), extrapolated from the best
     /// trial by the chords' `L²` law, when not kept.
     pub suggested: Option<f64>,
-    /// The repair and the remesh at `edge_length` as the pipeline runs them, when that length
-    /// was the last trial: the run continues from there instead of remeshing again
-    /// ([`Plan::run_from`](crate::Plan::run_from)).
+    /// The repair and the remesh at `edge_length` as the pipeline runs them (whenever a trial
+    /// ran): the run continues from there instead of remeshing again
+    /// ([`Plan::run_from`](crate::Plan::run_from)). The remesh record carries no deviation
+    /// warning of its own: the fit's verdict (the choice's rule or warning) is the one.
     #[serde(skip)]
     pub head: Option<Head>,
 }
@@ -153,15 +154,20 @@ pub fn fit_edge_length(
     }
     let area = repaired.area();
     let mut l = edge_length;
-    // The latest trial's stage and output: the chosen one whenever a length kept the shape.
-    let mut last = None;
+    // The best trial so far (index) with its stage and output: the run continues from it.
+    let mut best: Option<(usize, (Value, StageRecord, Mesh))> = None;
     loop {
         let Some((trial, stage)) = remesh_trial(&repaired, l) else {
             fit.limit = Some(Limit::Failed);
             break;
         };
-        last = Some(stage);
         let keeps = trial.keeps(target);
+        if best
+            .as_ref()
+            .is_none_or(|(i, _)| better(&trial, &fit.trials[*i], target))
+        {
+            best = Some((fit.trials.len(), stage));
+        }
         let next = next_edge_length(&trial, target);
         on_trial(&trial);
         fit.trials.push(trial);
@@ -187,39 +193,57 @@ pub fn fit_edge_length(
             break;
         }
     }
-    let best = fit
-        .trials
-        .iter()
-        .find(|t| t.keeps(target))
-        .or_else(|| {
-            // Crossings fail the final check: a length without them first, then the closest.
-            fit.trials.iter().min_by(|a, b| {
-                (a.new_self_intersecting_pairs > 0, a.max_deviation)
-                    .partial_cmp(&(b.new_self_intersecting_pairs > 0, b.max_deviation))
-                    .unwrap_or(std::cmp::Ordering::Equal)
-            })
-        })
-        .cloned();
-    if let Some(best) = best {
-        fit.edge_length = best.edge_length;
-        fit.kept = best.keeps(target);
-        if fit.kept {
-            fit.limit = None;
-        } else {
-            fit.suggested = Some(next_edge_length(&best, target));
-        }
-    } else {
+    let Some((i, (json, mut record, out))) = best else {
         fit.kept = false;
+        return fit;
+    };
+    let chosen = &fit.trials[i];
+    fit.edge_length = chosen.edge_length;
+    fit.kept = chosen.keeps(target);
+    if fit.kept {
+        fit.limit = None;
+    } else {
+        fit.suggested = Some(next_edge_length(chosen, target));
     }
-    if let (Some(t), Some((json, record, out))) = (fit.trials.last(), last)
-        && t.edge_length == fit.edge_length
-    {
-        fit.head = Some(Head {
-            stages: repair_record.into_iter().chain([(json, record)]).collect(),
-            mesh: out,
-        });
-    }
+    // The fit's verdict on the deviation (the choice's rule, or its warning in the command's
+    // flags) replaces the stage's own: its threshold is a share of the edge length, not of the
+    // relief, so it contradicted an accepted fit (a teapot at 0.2 mm: 22 % of the relief, "0.67
+    // of the edge length ... an edge_length of about 0.075 mm follows them").
+    drop_deviation_warning(&mut record);
+    fit.head = Some(Head {
+        stages: repair_record.into_iter().chain([(json, record)]).collect(),
+        mesh: out,
+    });
     fit
+}
+
+/// Whether trial `a` is a better choice than `b`: it keeps the shape (the fit stops at the
+/// first that does), else it adds no crossings where `b` does (they fail the final check),
+/// else it moves the surface less. Ties keep the earlier (coarser, cheaper) one.
+fn better(a: &Trial, b: &Trial, target: f64) -> bool {
+    if a.keeps(target) != b.keeps(target) {
+        return a.keeps(target);
+    }
+    let key = |t: &Trial| (t.new_self_intersecting_pairs > 0, t.max_deviation);
+    key(a).partial_cmp(&key(b)) == Some(std::cmp::Ordering::Less)
+}
+
+/// How the remesh stage's deviation warning begins (crates/pipeline/src/stages/remesh.rs);
+/// a test checks that the stage still words it so.
+pub(super) const REMESH_DEVIATION_WARNING: &str = "the remeshed surface lies up to";
+
+/// Removes the remesh stage's deviation warning from its record (its other warnings stay).
+fn drop_deviation_warning(record: &mut StageRecord) {
+    let Some(Value::Array(list)) = record.metrics.get_mut("warnings") else {
+        return;
+    };
+    list.retain(|w| {
+        !w.as_str()
+            .is_some_and(|w| w.starts_with(REMESH_DEVIATION_WARNING))
+    });
+    if list.is_empty() {
+        record.metrics.remove("warnings");
+    }
 }
 
 /// The next length to try after `trial`: chords of length `L` on a radius `r` stand off by

@@ -63,6 +63,9 @@ pub struct AutoParams {
     /// Keep bores, slots and grooves narrower than this (mm) untextured: the texture stage's
     /// `mask.gap_below`. Default none.
     pub gap_below: Option<f64>,
+    /// Smallest gap (mm) the texture may leave to a facing part of the surface (the texture
+    /// guard's `min_gap`) instead of the automatic choice ([`choose_min_gap`]).
+    pub min_gap: Option<f64>,
 }
 
 impl AutoParams {
@@ -75,6 +78,7 @@ impl AutoParams {
             repair: true,
             force: false,
             gap_below: None,
+            min_gap: None,
         }
     }
 }
@@ -98,6 +102,10 @@ pub struct AutoChoice {
     pub tolerance: f64,
     /// Why this tolerance.
     pub tolerance_rule: String,
+    /// The guard's smallest gap to a facing surface (mm).
+    pub min_gap: f64,
+    /// Why this gap.
+    pub min_gap_rule: String,
     /// What the process will not reproduce well, and what the choices could not honour.
     pub warnings: Vec<String>,
     /// The trial remeshes that fitted the edge length to the part's detail
@@ -145,6 +153,16 @@ pub fn texture_pipeline(
     if let Some(g) = params.gap_below {
         check_length("gap_below", g, 1000.0)?;
     }
+    let (min_gap, min_gap_rule) = match params.min_gap {
+        Some(g) if g.is_finite() && (0.0..=100.0).contains(&g) => (g, "given".to_owned()),
+        Some(g) => {
+            return Err(PipelineError::invalid(
+                "min_gap",
+                format!("must be in [0, 100] mm, got {g}"),
+            ));
+        }
+        None => choose_min_gap(f64::from(field.max_abs_height()), process),
+    };
     let mut warnings = process.warnings(smallest, relief);
     // Only a given tolerance can be this large (the automatic one is 2 % of the relief): 50 for
     // 0.05 decimates the texture away and still passes every check.
@@ -189,6 +207,7 @@ pub fn texture_pipeline(
     if let Some(g) = params.gap_below {
         texture["mask"] = json!({"gap_below": g});
     }
+    texture["guard"] = json!({"min_gap": min_gap});
     stages.push(texture);
     stages.push(json!({"stage": "decimate", "tolerance": tolerance}));
     stages.push(json!({"stage": "check"}));
@@ -210,6 +229,8 @@ pub fn texture_pipeline(
         edge_length_rule,
         tolerance,
         tolerance_rule,
+        min_gap,
+        min_gap_rule,
         warnings,
         detail: None,
         frame_origin: None,
@@ -463,6 +484,33 @@ fn choose_tolerance(relief: f64, process: &ProcessProfile) -> (f64, String) {
     (round_down_2(t), rule)
 }
 
+/// The guard's gap (audit15 C6): the process's narrowest line, as no process prints a clearance
+/// narrower than that open (the guard's own default, 0.1 × the largest height, closed a 0.4 mm
+/// slot to 0.05 mm, which any FFF print fuses); the guard's default when that is wider (a deep
+/// relief on PolyJet). The guard caps each outward displacement so the gap it faces stays at
+/// least this wide; a gap the part already has narrower than this is not narrowed at all (its
+/// faces stay plain), so no existing gap is asked to be wider than it was.
+pub fn choose_min_gap(max_abs_height: f64, process: &ProcessProfile) -> (f64, String) {
+    let line = process.lateral_resolution;
+    let default = 0.1 * max_abs_height;
+    if default.is_finite() && default > line {
+        return (
+            round_down_2(default),
+            format!(
+                "the guard's default, 0.1 × the pattern's largest height, wider than the {} ({line} mm)",
+                process.process.lateral_name()
+            ),
+        );
+    }
+    (
+        line,
+        format!(
+            "the {}: a narrower clearance fuses; narrower gaps of the part stay as they are",
+            process.process.lateral_name()
+        ),
+    )
+}
+
 /// `x` rounded down to two significant digits (0.4375 → 0.43), so printed pipelines read well.
 fn round_down_2(x: f64) -> f64 {
     if !(x.is_finite() && x > 0.0) {
@@ -479,3 +527,5 @@ fn round_down_2(x: f64) -> f64 {
 mod tests;
 #[cfg(test)]
 mod tests_fit;
+#[cfg(test)]
+mod tests_gap;

@@ -1,7 +1,7 @@
 //! The fitted edge length (audit14 B2) and the centred wood frame (audit14 B9).
 
 use serde_json::json;
-use solidtex_mesh::primitives::{box_mesh, cylinder};
+use solidtex_mesh::primitives::{box_mesh, cylinder, uv_sphere};
 use solidtex_mesh::{Mesh, NoProgress, Vec3, hausdorff::hausdorff};
 
 use super::*;
@@ -55,7 +55,7 @@ fn the_edge_length_is_fitted_to_fine_teeth_and_the_pattern_rule_alone_loses_them
     let (doc, c) =
         fit_to_detail(&scales, &fff(), &wheel, 10_000_000, &mut |_| trials += 1).unwrap();
     let fit = c.detail.as_ref().expect("fitted");
-    assert!(fit.kept && !fit.planar, "{fit:?}");
+    assert!(fit.kept && !fit.planar, "{:?} {:?}", fit.limit, fit.trials);
     assert!(
         c.edge_length < 0.66 && c.edge_length >= 0.2,
         "{}",
@@ -73,6 +73,32 @@ fn the_edge_length_is_fitted_to_fine_teeth_and_the_pattern_rule_alone_loses_them
     // Independently: the chosen length keeps the teeth within the share of the relief.
     let kept = deviation_at(&wheel, c.edge_length);
     assert!(kept <= allowed, "at {} mm: {kept} mm", c.edge_length);
+    // One verdict: the remesh stage alone warns at this length (its threshold is a quarter of
+    // the edge length), the record the run continues from does not.
+    let alone = Stage::Remesh(RemeshParams::new(c.edge_length as f32))
+        .op()
+        .run(wheel.clone(), &NoProgress)
+        .unwrap();
+    let warned = |m: &serde_json::Map<String, serde_json::Value>| {
+        m.get("warnings")
+            .and_then(|w| w.as_array())
+            .is_some_and(|w| {
+                w.iter().any(|w| {
+                    w.as_str()
+                        .is_some_and(|w| w.starts_with(detail::REMESH_DEVIATION_WARNING))
+                })
+            })
+    };
+    assert!(warned(&alone.metrics), "{:?}", alone.metrics);
+    let head = fit
+        .head
+        .as_ref()
+        .expect("the run continues from the chosen trial");
+    let (json, record) = head.stages.last().unwrap();
+    assert_eq!(json["stage"], "remesh");
+    let dev = record.metrics["max_deviation"].as_f64().unwrap();
+    assert!(dev > 0.25 * c.edge_length && dev <= allowed, "{dev}");
+    assert!(!warned(&record.metrics), "{:?}", record.metrics);
 }
 
 #[test]
@@ -105,7 +131,12 @@ fn a_part_finer_than_the_budget_allows_is_warned_in_the_commands_flags() {
     // 0.66 mm makes 1.4 k triangles here; the next length tried (0.38 mm) would be 4 k.
     let (_, c) = fit_to_detail(&scales, &fff(), &wheel, 2_000, &mut |_| {}).unwrap();
     let fit = c.detail.as_ref().unwrap();
-    assert!(!fit.kept && fit.limit == Some(Limit::Budget), "{fit:?}");
+    assert!(
+        !fit.kept && fit.limit == Some(Limit::Budget),
+        "{:?} {:?}",
+        fit.limit,
+        fit.trials
+    );
     assert_eq!(c.edge_length, 0.66);
     let w = c.warnings.last().expect("warned");
     assert!(
@@ -185,4 +216,83 @@ fn wood_is_centred_on_the_part_so_a_moved_part_gets_the_same_rings() {
     assert_eq!(centre_on_part(&own, &moved), (own.clone(), None));
     let dots = json!({"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5});
     assert_eq!(centre_on_part(&dots, &moved).1, None);
+}
+
+/// A process whose floor (half its 1 mm line) sits above the length that keeps the teeth: the
+/// fit tries the floor itself once, never below it, and warns in the floor's terms.
+#[test]
+fn the_fit_stops_at_the_process_floor_after_one_try_there() {
+    let scales = json!({"kind": "scales", "size": 3, "height": 0.6});
+    let wheel = toothed_wheel();
+    let coarse = AutoParams::new(ProcessProfile {
+        lateral_resolution: 1.0,
+        ..Process::Fff.profile()
+    });
+    assert_eq!(edge_length_floor(&coarse.process), 0.5);
+    let mut seen = Vec::new();
+    let (doc, c) = fit_to_detail(&scales, &coarse, &wheel, 10_000_000, &mut |t| {
+        seen.push(t.edge_length)
+    })
+    .unwrap();
+    let fit = c.detail.as_ref().unwrap();
+    assert_eq!(
+        fit.limit,
+        Some(Limit::Floor),
+        "{:?} {:?}",
+        fit.limit,
+        fit.trials
+    );
+    assert!(!fit.kept);
+    // 0.66 lost the teeth; the chords' law asks for about 0.38, under the floor: 0.5 instead.
+    assert_eq!(seen, [0.66, 0.5]);
+    assert_eq!(c.edge_length, 0.5);
+    assert_eq!(doc["stages"][1]["edge_length"], 0.5);
+    assert!(
+        fit.suggested.is_some_and(|l| l < 0.5),
+        "{:?} {:?}",
+        fit.limit,
+        fit.trials
+    );
+    let w = c.warnings.last().expect("warned");
+    assert!(
+        w.contains("at 0.5 mm") && w.contains("under half the process's lateral resolution"),
+        "{w}"
+    );
+    // Independently of the remesher's measure: 0.5 mm really loses more than the share.
+    let lost = deviation_at(&wheel, 0.5);
+    assert!(lost > DEVIATION_PER_RELIEF * 0.6, "{lost}");
+}
+
+/// A sphere (r 10 mm) from 4 mm with a share no length of this run keeps: four remeshes, each
+/// finer, then the fit stops on its trial limit with the best one.
+#[test]
+fn the_fit_runs_at_most_four_trial_remeshes() {
+    let sphere = uv_sphere(Vec3::ZERO, 10.0, 64, 32);
+    let doc = json!({"stages": [{"stage": "remesh", "edge_length": 4.0}]});
+    let params = FitParams {
+        relief: 0.0004,
+        min_edge_length: 0.01,
+        // Admits a fifth remesh (0.25 mm, ~46 k triangles), not a sixth: without the limit the
+        // fit would go on.
+        max_triangles: 100_000,
+    };
+    let mut seen = Vec::new();
+    let fit = fit_edge_length(&doc, &sphere, 4.0, &params, &mut |t| {
+        seen.push(t.edge_length)
+    });
+    assert_eq!(
+        seen,
+        [4.0, 2.0, 1.0, 0.5],
+        "{:?} {:?}",
+        fit.limit,
+        fit.trials
+    );
+    assert_eq!(fit.trials.len(), 4);
+    assert_eq!(fit.limit, Some(Limit::Trials));
+    assert!(!fit.kept);
+    // The best is the finest here (the deviation falls with the length), and the run
+    // continues from its remesh.
+    assert_eq!(fit.edge_length, 0.5);
+    let head = fit.head.as_ref().expect("head");
+    assert_eq!(head.mesh.triangle_count(), fit.trials[3].triangles);
 }
