@@ -6,7 +6,8 @@
 //! CASE one of `scales`, `noise`, `plain` (scales along plain normals: many conflicts); default
 //! all. A third argument `cert` skips the `certificate: false` runs. CPU figures are the best
 //! of REPEATS runs; the phase table is each phase's best CPU over REPEATS more runs (per-thread
-//! run times, nanosecond resolution: `solidtex_mesh::bench::PhaseTimer`).
+//! run times, nanosecond resolution: `solidtex_mesh::bench::PhaseTimer`). A fourth argument
+//! `off` also prints the phase table of the unguarded stage (which phases the two share).
 #![allow(clippy::print_stdout)]
 
 use std::time::Instant;
@@ -30,10 +31,46 @@ fn best_of<T>(repeats: usize, mut f: impl FnMut() -> T) -> (f64, f64, T) {
     (best, best_cpu, r)
 }
 
+/// Per phase, the best CPU (and its wall) over `repeats` runs of `run` (which returns the
+/// run's timer), and the sum of the guard's phases: phases are short, so single runs are
+/// dominated by the other users' load.
+fn phase_table(repeats: usize, mut run: impl FnMut() -> PhaseTimer) {
+    let mut best: Vec<(String, f64, f64)> = Vec::new();
+    for _ in 0..repeats {
+        let timer = run();
+        let end = Instant::now();
+        let times: Vec<(String, f64, f64)> = timer
+            .phases(end)
+            .into_iter()
+            .zip(timer.cpu_phases())
+            .map(|((name, wall), (_, cpu))| (name, wall, cpu))
+            .collect();
+        if best.is_empty() {
+            best = times;
+        } else {
+            for (b, t) in best.iter_mut().zip(times) {
+                if t.2 < b.2 {
+                    *b = t;
+                }
+            }
+        }
+    }
+    let guard: f64 = best
+        .iter()
+        .filter(|b| b.0.starts_with("guard"))
+        .map(|b| b.2)
+        .sum();
+    for (name, wall, cpu) in &best {
+        println!("    {name:<36} {wall:>5.2} s wall {cpu:>5.3} s CPU");
+    }
+    println!("    sum of the guard phases (best each)  {guard:>5.3} s CPU");
+}
+
 fn main() {
     let repeats: usize = std::env::args().nth(1).map_or(2, |s| s.parse().unwrap());
     let only = std::env::args().nth(2).filter(|s| s != "all");
     let cert_only = std::env::args().nth(3).is_some_and(|s| s == "cert");
+    let off_phases = std::env::args().nth(4).is_some_and(|s| s == "off");
     let mesh = primitives::box_mesh(Vec3::ZERO, Vec3::splat(40.0), 410);
     println!(
         "cube 40 mm, {} triangles, {} vertices, {} threads",
@@ -90,37 +127,19 @@ fn main() {
                 g.rounds
             );
         }
-        // Per phase, the best CPU (and its wall) over REPEATS runs: phases are short, so single
-        // runs are dominated by the other users' load.
-        let mut best: Vec<(String, f64, f64)> = Vec::new();
-        for _ in 0..repeats {
+        if off_phases {
+            println!("  phases, guard off:");
+            phase_table(repeats, || {
+                let timer = PhaseTimer::default();
+                texture(&mesh, &p(false, true), &timer).unwrap();
+                timer
+            });
+            println!("  phases, guard on:");
+        }
+        phase_table(repeats, || {
             let timer = PhaseTimer::default();
             texture(&mesh, &p(true, true), &timer).unwrap();
-            let end = Instant::now();
-            let times: Vec<(String, f64, f64)> = timer
-                .phases(end)
-                .into_iter()
-                .zip(timer.cpu_phases())
-                .map(|((name, wall), (_, cpu))| (name, wall, cpu))
-                .collect();
-            if best.is_empty() {
-                best = times;
-            } else {
-                for (b, t) in best.iter_mut().zip(times) {
-                    if t.2 < b.2 {
-                        *b = t;
-                    }
-                }
-            }
-        }
-        let guard: f64 = best
-            .iter()
-            .filter(|b| b.0.starts_with("guard"))
-            .map(|b| b.2)
-            .sum();
-        for (name, wall, cpu) in &best {
-            println!("    {name:<36} {wall:>5.2} s wall {cpu:>5.3} s CPU");
-        }
-        println!("    sum of the guard phases (best each)  {guard:>5.3} s CPU");
+            timer
+        });
     }
 }

@@ -62,7 +62,7 @@ use crate::guard_runs::{Classes, Run, classify, runs};
 #[cfg(doc)]
 use crate::guard_sep::embedded_stars;
 use crate::guard_sep::projected_apart;
-use crate::stage::{Field, displaced_position};
+use crate::stage::{Field, displaced_point};
 
 /// Most cells of the run grid (8 bytes each, plus two copies); coarser cells stay correct.
 const MAX_CELLS: usize = 1 << 21;
@@ -506,15 +506,21 @@ fn certify_inner(
         .enumerate()
         .map(|(k, (moved, code))| {
             let mut m = Measures::default();
-            for (i, (q_out, c_out)) in moved.iter_mut().zip(code.iter_mut()).enumerate() {
-                let v = k * CHUNK + i;
-                let (q, clamped) = displaced_position(mesh, field, v);
-                let p = mesh.positions[v];
-                let d = field.weights[v] * field.heights[v];
+            // The chunk's slices of the field, zipped: no index check per array and vertex.
+            let range = k * CHUNK..k * CHUNK + moved.len();
+            let input = mesh.positions[range.clone()]
+                .iter()
+                .zip(&field.weights[range.clone()])
+                .zip(&field.heights[range.clone()])
+                .zip(&field.directions[range]);
+            for ((q_out, c_out), (((&p, &w), &h), &n)) in
+                moved.iter_mut().zip(code.iter_mut()).zip(input)
+            {
+                let (q, clamped) = displaced_point(p, w, h, n, field.bed_z);
+                let d = w * h;
                 let maybe = field
                     .bed_z
                     .is_some_and(|z| d != 0.0 && (p.z < z || clamped));
-                let n = field.directions[v];
                 // The one axis (if any) the direction is exactly along (`|n_a| > ½`, the other
                 // two components 0), with a finite displacement, and which way.
                 let axis = if !d.is_finite() {

@@ -27,6 +27,8 @@
 
 use solidtex_mesh::{Mesh, Vec3};
 
+use std::sync::OnceLock;
+
 use crate::guard_cert::{AXIS_TAG, NO_KEY};
 use crate::guard_runs::Run;
 
@@ -42,7 +44,7 @@ pub(crate) struct Plane {
 }
 
 /// Interval `[lo, hi]` of a separating function over a set of corners.
-type Span = (f64, f64);
+pub(crate) type Span = (f64, f64);
 
 /// Widens `s` to hold `b` (finite: plain comparisons, no NaN handling needed).
 #[inline]
@@ -148,15 +150,23 @@ impl<'a> Crease<'a> {
     }
 }
 
+/// A run's entry in the [`RunTable`]: its plane and the spans over its displaced corners.
+type RunSpans = (Plane, [Span; 5]);
+
 /// The crease rule's data of the runs it may look at: per run, its plane `x_j = c` and the
 /// spans of `x_i − x_j` and `x_i + x_j` (`i = j + 1, j + 2`, mod 3) and of `x_j` over its
 /// displaced corners, from which `b₁` and `b₂` against any other axis plane follow by a
 /// constant shift.
 pub(crate) struct RunTable<'c, 'a> {
     crease: &'c Crease<'a>,
+    runs: &'c [Run],
     /// Per run: its entry in `info`, or `u32::MAX`.
     slot: Vec<u32>,
-    info: Vec<Option<(Plane, [Span; 5])>>,
+    /// The runs of the entries, and each entry, found when first asked for (session 17: half
+    /// of the runs not pure within the pair reach have no foreign run within it, and no run
+    /// asks about them).
+    asked: Vec<u32>,
+    info: Vec<OnceLock<Option<RunSpans>>>,
 }
 
 impl<'c, 'a> RunTable<'c, 'a> {
@@ -168,45 +178,49 @@ impl<'c, 'a> RunTable<'c, 'a> {
         runs: &'c [Run],
         open: &[(u32, bool)],
     ) -> RunTable<'c, 'a> {
-        use rayon::prelude::*;
         let asked: Vec<u32> = open.iter().filter(|o| !o.1).map(|o| o.0).collect();
         let mut slot = vec![u32::MAX; runs.len()];
         for (k, &r) in asked.iter().enumerate() {
             slot[r as usize] = k as u32;
         }
-        let (mesh, moved) = (crease.mesh, crease.moved);
-        let info = asked
-            .par_iter()
-            .with_min_len(64)
-            .map(|&r| {
-                let run = &runs[r as usize];
-                let plane = crease.run_plane(run)?;
-                let (j, u, w) = (plane.axis, (plane.axis + 1) % 3, (plane.axis + 2) % 3);
-                let mut s = [(f64::INFINITY, f64::NEG_INFINITY); 5];
-                for t in run.start..run.end {
-                    for v in mesh.triangles[t as usize] {
-                        let x = moved[v as usize];
-                        if !x.is_finite() {
-                            return None;
-                        }
-                        let (xj, xu, xw) = (x[j] as f64, x[u] as f64, x[w] as f64);
-                        widen(&mut s[0], xu - xj);
-                        widen(&mut s[1], xw - xj);
-                        widen(&mut s[2], xu + xj);
-                        widen(&mut s[3], xw + xj);
-                        widen(&mut s[4], xj);
-                    }
+        let info = (0..asked.len()).map(|_| OnceLock::new()).collect();
+        RunTable {
+            crease,
+            runs,
+            slot,
+            asked,
+            info,
+        }
+    }
+
+    /// The entry of `asked[k]`: its plane and the spans over its displaced corners.
+    fn entry(&self, k: usize) -> Option<RunSpans> {
+        let run = &self.runs[self.asked[k] as usize];
+        let (mesh, moved) = (self.crease.mesh, self.crease.moved);
+        let plane = self.crease.run_plane(run)?;
+        let (j, u, w) = (plane.axis, (plane.axis + 1) % 3, (plane.axis + 2) % 3);
+        let mut s = [(f64::INFINITY, f64::NEG_INFINITY); 5];
+        for t in run.start..run.end {
+            for v in mesh.triangles[t as usize] {
+                let x = moved[v as usize];
+                if !x.is_finite() {
+                    return None;
                 }
-                Some((plane, s))
-            })
-            .collect();
-        RunTable { crease, slot, info }
+                let (xj, xu, xw) = (x[j] as f64, x[u] as f64, x[w] as f64);
+                widen(&mut s[0], xu - xj);
+                widen(&mut s[1], xw - xj);
+                widen(&mut s[2], xu + xj);
+                widen(&mut s[3], xw + xj);
+                widen(&mut s[4], xj);
+            }
+        }
+        Some((plane, s))
     }
 
     /// The spans of `b₁ = f_a − f_p` and `b₂ = f_a + f_p` over the displaced corners of a run
     /// whose entry is `(q, s)` (`q` is `a` or `p`): a constant shift of the stored spans, three
     /// f64 roundings of terms below `4x`, as in a direct evaluation (within the margin).
-    fn spans(a: Plane, p: Plane, (q, s): &(Plane, [Span; 5])) -> [Span; 2] {
+    fn spans(a: Plane, p: Plane, (q, s): &RunSpans) -> [Span; 2] {
         let shift = |(lo, hi): Span, k: f64| (lo + k, hi + k);
         let neg = |(lo, hi): Span| (-hi, -lo);
         let (ca, cp) = (a.c as f64, p.c as f64);
@@ -239,8 +253,59 @@ impl<'c, 'a> RunTable<'c, 'a> {
         plane
     }
 
-    fn info(&self, r: u32) -> Option<&(Plane, [Span; 5])> {
-        self.info.get(self.slot[r as usize] as usize)?.as_ref()
+    fn info(&self, r: u32) -> Option<&RunSpans> {
+        let k = self.slot[r as usize] as usize;
+        self.info.get(k)?.get_or_init(|| self.entry(k)).as_ref()
+    }
+
+    /// What the crease rule reads of run `r` for a triangle of plane `a` whose foreign
+    /// runs all lie in `r`'s plane: that plane and the spans of `b₁`, `b₂` over `r` (`None`:
+    /// `r` has no entry, and the rule clears no triangle with `r` among its runs). Found once
+    /// per run and foreign run, for all the run's triangles ([`RunTable::clears_one_by_one`]).
+    pub(crate) fn near_spans(&self, a: Plane, r: u32) -> Option<(Plane, [Span; 2])> {
+        let i = self.info(r)?;
+        Some((i.0, Self::spans(a, i.0, i)))
+    }
+
+    /// Whether triangle `t` of plane `a` needs no pair test: `rel`, its foreign runs within the
+    /// pair reach, each given as its [`RunTable::near_spans`], is empty, or the crease rule
+    /// (module docs) clears `t` against them: every run of `rel` lies in one plane `p` other
+    /// than `a` (every triangle of another key, or none, within `2D` of `t` is in one of
+    /// them), `t`'s original corners lie strictly on one side of `p`, and each run's spans are
+    /// separated from `t`'s; read in order until the answer is known.
+    pub(crate) fn clears_one_by_one(
+        &self,
+        t: u32,
+        a: Plane,
+        rel: impl Iterator<Item = Option<(Plane, [Span; 2])>>,
+    ) -> bool {
+        let mut common: Option<(Plane, [Span; 2])> = None;
+        for r in rel {
+            let Some((q, s)) = r else {
+                return false;
+            };
+            if q == a {
+                return false;
+            }
+            let ts = match common {
+                Some((p, ts)) if p == q => ts,
+                Some(_) => return false,
+                None => {
+                    if !self.crease.off_plane(t, q) {
+                        return false;
+                    }
+                    let Some(ts) = self.crease.spans(a, q, t) else {
+                        return false;
+                    };
+                    common = Some((q, ts));
+                    ts
+                }
+            };
+            if !self.crease.separated(&ts, &s) {
+                return false;
+            }
+        }
+        true
     }
 
     /// Whether the spans `ts` (of `b₁`, `b₂` for planes `a`, `p`) are separated from those of
@@ -252,9 +317,9 @@ impl<'c, 'a> RunTable<'c, 'a> {
         })
     }
 
-    /// [`RunTable::clears`] for every triangle of run `r` at once, against all its foreign
-    /// runs `near` (a superset of each triangle's), with the run's box and spans: `true`
-    /// clears them all, `false` decides nothing.
+    /// [`RunTable::clears_one_by_one`] for every triangle of run `r` at once, against all its
+    /// foreign runs `near` (a superset of each triangle's), with the run's box and spans:
+    /// `true` clears them all, `false` decides nothing.
     pub(crate) fn clears_run(&self, r: u32, run: &Run, near: &[u32]) -> bool {
         let (Some(a), Some(own)) = (Crease::key_plane(run.key), self.info(r)) else {
             return false;
@@ -267,28 +332,6 @@ impl<'c, 'a> RunTable<'c, 'a> {
             return false;
         }
         self.apart(a, p, &Self::spans(a, p, own), near)
-    }
-
-    /// Whether triangle `t` (key `key`) provably meets no triangle after displacement (module
-    /// docs). `rel` are the runs whose boxes are within the pair reach of `t`'s box on every
-    /// axis among its foreign runs: every triangle of another key (or none) within `2D` of `t`
-    /// is in one of them.
-    pub(crate) fn clears(&self, t: u32, key: u64, rel: &[u32]) -> bool {
-        let Some(a) = Crease::key_plane(key) else {
-            return false;
-        };
-        // A third plane, or the patch's own (its unkeyed holes, which `off_plane` rejects
-        // too): the segment of the graph argument could leave the patch and come back.
-        let Some(p) = self.common_plane(rel).filter(|&p| p != a) else {
-            return false;
-        };
-        if !self.crease.off_plane(t, p) {
-            return false;
-        }
-        let Some(ts) = self.crease.spans(a, p, t) else {
-            return false;
-        };
-        self.apart(a, p, &ts, rel)
     }
 }
 

@@ -42,7 +42,7 @@ use solidtex_mesh::{Mesh, Progress, Vec3};
 
 use crate::guard::Rays;
 use crate::guard_cert::{Grid, NO_KEY, axis_key_normal, dilate};
-use crate::guard_crease::{Crease, Plane, RunTable};
+use crate::guard_crease::{Crease, Plane, RunTable, Span};
 use crate::guard_wall::MIN_OPPOSITION;
 use crate::stage::Field;
 
@@ -113,8 +113,9 @@ pub(crate) fn runs(mesh: &Mesh, keys: &[u64], max_extent: f32) -> Vec<Run> {
     per_chunk.concat()
 }
 
-/// A run as registered in one cell of `classify`'s run grid: its box and key, its index, and
-/// per axis (bit `a`) whether the cell is the first of the run's range on that axis.
+/// A run as registered in one cell of `classify`'s run grid: its box and key, its index, per
+/// axis (bit `a`) whether the cell is the first of the run's range on that axis, and its
+/// [`run_normal`] (found once per run, not per query that meets it; 0 without rays).
 #[derive(Clone, Copy, Default)]
 struct Entry {
     lo: Vec3,
@@ -122,6 +123,7 @@ struct Entry {
     key: u64,
     run: u32,
     first: u8,
+    normal: u8,
 }
 
 /// What [`classify`] leaves for the exact queries.
@@ -148,9 +150,9 @@ fn within(a: (Vec3, Vec3), b: (Vec3, Vec3), r: f32) -> bool {
     (b.0.cmple(a.1 + e) & a.0.cmple(b.1 + e)).all()
 }
 
-/// Whether the crease rule (`RunTable::clears`, `clears_run`) must fail for a triangle of the
-/// plane `own` (`None`: the rule does not apply to it: no table, or not an axis-plane key)
-/// whose foreign runs within reach include the runs [`Hopeless::add`]ed so far. The rule needs
+/// Whether the crease rule (`RunTable::clears_one_by_one`, `clears_run`) must fail for a
+/// triangle of the plane `own` (`None`: the rule does not apply to it: no table, or not an
+/// axis-plane key) whose foreign runs within reach include the runs [`Hopeless::add`]ed so far. The rule needs
 /// one common axis plane of all of them, other than `own`: it fails as soon as one keyed run's
 /// plane is `own`, is none, or differs from another's (unkeyed runs decide nothing here, their
 /// plane is found from their corners). Only a sufficient test: `false` decides nothing.
@@ -249,6 +251,14 @@ pub(crate) fn classify(
     // every cell holds many runs of other keys, and the scans below dominate the certificate.
     let mut fill = starts.clone();
     let mut entries = vec![Entry::default(); starts[grid.cells()] as usize];
+    let normals: Vec<u8> = if rays.is_some() {
+        runs.par_iter()
+            .with_min_len(1024)
+            .map(|r| run_normal(mesh, r))
+            .collect()
+    } else {
+        vec![0; runs.len()]
+    };
     for (i, (r, &rg)) in runs.iter().zip(&ranges).enumerate() {
         for z in rg.0[2]..=rg.1[2] {
             for y in rg.0[1]..=rg.1[1] {
@@ -264,6 +274,7 @@ pub(crate) fn classify(
                             .enumerate()
                             .map(|(a, (x, l))| ((x == l) as u8) << a)
                             .sum(),
+                        normal: normals[i],
                     };
                     fill[c] += 1;
                 }
@@ -312,37 +323,76 @@ pub(crate) fn classify(
     let table = crease.map(|c| RunTable::new(c, runs, &open));
     // The runs of `key` foreign to it (another key, or none; `skip_pure`: `key` is not NO_KEY,
     // so that a cell whose runs all have `key`, or an empty one, holds none) whose boxes meet
-    // `b`, each once: a run is taken in its *owner* cell only, the per-axis max of the lower
-    // cells of the two ranges (`coord` is monotone, so that cell is `coord(max(lo_b, lo_o) −
-    // pad)`, and `max(lo_b, lo_o) ≤ min(hi_b, hi_o)` for boxes that meet: it lies in both
-    // ranges, and it holds that run, so it is not skipped). Handed to `found`, in cell order.
-    let foreign = |b: (Vec3, Vec3), key: u64, skip_pure: bool, found: &mut dyn FnMut(&Entry)| {
-        let (lo, hi) = range(b.0, b.1);
+    // `boxes[i]`, each once per box: a run is taken in its *owner* cell only, the per-axis max
+    // of the lower cells of the two ranges (`coord` is monotone, so that cell is
+    // `coord(max(lo_b, lo_o) − pad)`, and `max(lo_b, lo_o) ≤ min(hi_b, hi_o)` for boxes that
+    // meet: it lies in both ranges, and it holds that run, so it is not skipped). Handed to
+    // `found` with the box's index `i`, in cell order per box: the same lists, in the same
+    // order, as one scan per box, from one pass over the cells of both ranges (the cells the
+    // two share are read once).
+    let foreign_in = |boxes: [Option<(Vec3, Vec3)>; 2],
+                      key: u64,
+                      skip_pure: bool,
+                      found: &mut dyn FnMut(usize, &Entry)| {
+        let ranges = boxes.map(|b| b.map(|b| range(b.0, b.1)));
+        let Some((lo, hi)) = ranges.iter().flatten().fold(None, |u, &(l, h)| {
+            Some(u.map_or((l, h), |(ul, uh): ([usize; 3], [usize; 3])| {
+                (
+                    [0, 1, 2].map(|a| ul[a].min(l[a])),
+                    [0, 1, 2].map(|a| uh[a].max(h[a])),
+                )
+            }))
+        }) else {
+            return;
+        };
         for z in lo[2]..=hi[2] {
             for y in lo[1]..=hi[1] {
                 for x in lo[0]..=hi[0] {
+                    // Per box: whether the cell is in its range, and the owner test
+                    // `max(lo, ol) == (x, y, z)` per axis: this cell is in both ranges
+                    // (`ol ≤ x`, `lo ≤ x`), so it holds where either starts here.
+                    let need = ranges.map(|rg| {
+                        rg.filter(|(l, h)| {
+                            (l[0]..=h[0]).contains(&x)
+                                && (l[1]..=h[1]).contains(&y)
+                                && (l[2]..=h[2]).contains(&z)
+                        })
+                        .map(|(l, _)| {
+                            7 & ![x, y, z]
+                                .into_iter()
+                                .zip(l)
+                                .enumerate()
+                                .map(|(a, (x, l))| ((x == l) as u8) << a)
+                                .sum::<u8>()
+                        })
+                    });
+                    if need == [None, None] {
+                        continue;
+                    }
                     let c = grid.index([x, y, z]);
                     if skip_pure && (state[c] == key || state[c] == EMPTY) {
                         continue;
                     }
-                    // The owner test `max(lo, ol) == (x, y, z)` per axis: this cell is in both
-                    // ranges (`ol ≤ x`, `lo ≤ x`), so it holds where either starts here.
-                    let here = [x, y, z].into_iter().zip(lo);
-                    let need = 7 & !here
-                        .enumerate()
-                        .map(|(a, (x, l))| ((x == l) as u8) << a)
-                        .sum::<u8>();
                     for o in cell_runs(c) {
-                        if o.first & need == need
-                            && (o.key != key || o.key == NO_KEY)
-                            && within(b, (o.lo, o.hi), 0.0)
-                        {
-                            found(o);
+                        if o.key == key && o.key != NO_KEY {
+                            continue;
+                        }
+                        for (i, (n, b)) in need.iter().zip(&boxes).enumerate() {
+                            if let (Some(n), Some(b)) = (n, b)
+                                && o.first & n == *n
+                                && within(*b, (o.lo, o.hi), 0.0)
+                            {
+                                found(i, o);
+                            }
                         }
                     }
                 }
             }
         }
+    };
+    // The same for one box.
+    let foreign = |b: (Vec3, Vec3), key: u64, skip_pure: bool, found: &mut dyn FnMut(&Entry)| {
+        foreign_in([Some(b), None], key, skip_pure, &mut |_, o| found(o));
     };
     /// One rayon job's output (runs in order) and its scratch buffers.
     #[derive(Default)]
@@ -357,28 +407,67 @@ pub(crate) fn classify(
         /// The boxes and [`run_normal`]s of the foreign runs that may stop one of the run's
         /// rays.
         hit: Vec<(Vec3, Vec3, u8)>,
-        rel: Vec<u32>,
+        /// `near`'s planes and spans for the crease rule (`RunTable::near_spans`).
+        near_spans: Vec<Option<(Plane, [Span; 2])>>,
         corners: Vec<u32>,
+        seen: CornerSet,
         /// Per corner with a ray: its segment box, direction and whether the ray is inward.
         segs: Vec<(u32, (Vec3, Vec3), Vec3, bool)>,
         recheck: Vec<u32>,
         quiet: Vec<u32>,
+        /// The entries of `hit` that may stop one of the run's rays, and those that may
+        /// count for one of its inward rays (`RayBounds`).
+        stop: Vec<u32>,
+        count: Vec<u32>,
     }
     let per_job: Vec<Acc> = open
         .par_iter()
         .with_min_len(16)
         .fold(Acc::default, |mut acc, &(i, pair_pure)| {
             let r = &runs[i as usize];
+            // The run's corners and their segments (with rays); only the foreign runs meeting
+            // the hull of those segments can stop one.
+            acc.segs.clear();
+            let hull = rays.and_then(|rays| {
+                let corners = &mut acc.corners;
+                corners.clear();
+                acc.seen.insert_all(
+                    (r.start..r.end).flat_map(|t| mesh.triangles[t as usize]),
+                    corners,
+                );
+                acc.segs.extend(corners.iter().filter_map(|&v| {
+                    let (seg, dir, inward) = segment_box(mesh, field, rays, v as usize, pad)?;
+                    Some((v, seg, dir, inward))
+                }));
+                // Inward segments widened by the re-check's `D`.
+                let e = Vec3::splat(recheck_pad);
+                acc.segs
+                    .iter()
+                    .fold(None, |h: Option<(Vec3, Vec3)>, &(_, s, _, inward)| {
+                        let s = if inward { (s.0 - e, s.1 + e) } else { s };
+                        Some(h.map_or(s, |h| (h.0.min(s.0), h.1.max(s.1))))
+                    })
+            });
+            // Both lists from one scan of the cells: the foreign runs within the pair reach
+            // (keyed runs not pure in the pair window) and those meeting the hull (a run
+            // without a key casts every ray; its list, every run near its segments, its own
+            // included, only decides which pass 1b may skip).
             acc.near.clear();
             acc.near_boxes.clear();
-            if !pair_pure && r.key != NO_KEY {
+            acc.hit.clear();
+            let pair_box = (!pair_pure && r.key != NO_KEY).then(|| {
                 let e = Vec3::splat(pair_r);
-                let (near, boxes) = (&mut acc.near, &mut acc.near_boxes);
-                foreign((r.lo - e, r.hi + e), r.key, true, &mut |o| {
+                (r.lo - e, r.hi + e)
+            });
+            let (near, boxes, hit) = (&mut acc.near, &mut acc.near_boxes, &mut acc.hit);
+            foreign_in([pair_box, hull], r.key, r.key != NO_KEY, &mut |which, o| {
+                if which == 0 {
                     near.push(o.run);
                     boxes.push((o.lo, o.hi, o.key));
-                });
-            }
+                } else {
+                    hit.push((o.lo, o.hi, o.normal));
+                }
+            });
             let (near, near_boxes) = (&acc.near, &acc.near_boxes);
             if r.key == NO_KEY {
                 acc.flagged.extend(r.start..r.end);
@@ -389,7 +478,7 @@ pub(crate) fn classify(
                 // apply (see `Hopeless`), the answer is known before the list is complete:
                 // flagged, without reading the rest (narrow gaps make these lists long).
                 let own = table.as_ref().and(Crease::key_plane(r.key));
-                let (rel, (lo, hi)) = (&mut acc.rel, (r.lo, r.hi));
+                let (lo, hi) = (r.lo, r.hi);
                 // The runs within reach of every triangle of `r` (their boxes lie in `r`'s):
                 // when they already make the rule fail, every triangle is flagged.
                 let mut whole = Hopeless::new(own);
@@ -398,67 +487,73 @@ pub(crate) fn classify(
                     (olo.cmple(lo + e) & hi.cmple(ohi + e)).all() && whole.add(key)
                 }) {
                     acc.flagged.extend(r.start..r.end);
-                } else {
+                } else if let (Some(table), Some(a)) = (&table, own) {
+                    // Each foreign run's plane and spans against `a`, once for all the
+                    // triangles (`RunTable::clears_one_by_one`).
+                    let spans = &mut acc.near_spans;
+                    spans.clear();
+                    spans.extend(near.iter().map(|&o| table.near_spans(a, o)));
                     for t in r.start..r.end {
-                        let [a, b, c] =
+                        let [p, q, c] =
                             mesh.triangles[t as usize].map(|v| mesh.positions[v as usize]);
-                        let tb = (a.min(b).min(c), a.max(b).max(c));
-                        rel.clear();
-                        let mut tri = Hopeless::new(own);
-                        let hopeless = near.iter().zip(near_boxes).any(|(&o, &(olo, ohi, key))| {
-                            within(tb, (olo, ohi), pair_r) && {
-                                rel.push(o);
-                                tri.add(key)
-                            }
-                        });
-                        if hopeless
-                            || (!rel.is_empty()
-                                && !table.as_ref().is_some_and(|c| c.clears(t, r.key, rel)))
+                        let tb = (p.min(q).min(c), p.max(q).max(c));
+                        let rel = near_boxes
+                            .iter()
+                            .zip(spans.iter())
+                            .filter(|(o, _)| within(tb, (o.0, o.1), pair_r))
+                            .map(|(_, &s)| s);
+                        if !table.clears_one_by_one(t, a, rel) {
+                            acc.flagged.push(t);
+                        }
+                    }
+                } else {
+                    // No rule: a triangle with a foreign run within the pair reach is flagged.
+                    for t in r.start..r.end {
+                        let [p, q, c] =
+                            mesh.triangles[t as usize].map(|v| mesh.positions[v as usize]);
+                        let tb = (p.min(q).min(c), p.max(q).max(c));
+                        if near_boxes
+                            .iter()
+                            .any(|&(olo, ohi, _)| within(tb, (olo, ohi), pair_r))
                         {
                             acc.flagged.push(t);
                         }
                     }
                 }
             }
-            if let Some(rays) = rays {
-                // The run's corners and their segments; only the foreign runs meeting the hull
-                // of those segments can stop one.
-                let corners = &mut acc.corners;
-                corners.clear();
-                corners.extend((r.start..r.end).flat_map(|t| mesh.triangles[t as usize]));
-                corners.sort_unstable();
-                corners.dedup();
-                let segs = &mut acc.segs;
-                segs.clear();
-                segs.extend(corners.iter().filter_map(|&v| {
-                    let (seg, dir, inward) = segment_box(mesh, field, rays, v as usize, pad)?;
-                    Some((v, seg, dir, inward))
-                }));
-                // Inward segments widened by the re-check's `D`.
-                let e = Vec3::splat(recheck_pad);
-                let hull = segs
-                    .iter()
-                    .fold(None, |h: Option<(Vec3, Vec3)>, &(_, s, _, inward)| {
-                        let s = if inward { (s.0 - e, s.1 + e) } else { s };
-                        Some(h.map_or(s, |h| (h.0.min(s.0), h.1.max(s.1))))
-                    });
-                acc.hit.clear();
-                if let Some(h) = hull {
-                    // A run without a key casts every ray; its list (every run near its
-                    // segments, its own included) only decides which pass 1b may skip.
-                    let hit = &mut acc.hit;
-                    foreign(h, r.key, r.key != NO_KEY, &mut |o| {
-                        hit.push((o.lo, o.hi, run_normal(mesh, &runs[o.run as usize])));
-                    });
-                }
+            if rays.is_some() {
                 let mut reach_box: Option<(Vec3, Vec3)> = None;
-                let hit = &acc.hit;
-                let own_normal = run_normal(mesh, r);
+                let (hit, segs) = (&acc.hit, &acc.segs);
+                let own_normal = normals[i as usize];
+                // Most entries of `hit` are decided for every corner at once (`RayBounds`):
+                // the per-corner tests below read only the others.
+                let (stop, count) = (&mut acc.stop, &mut acc.count);
+                stop.clear();
+                count.clear();
+                match RayBounds::new(mesh, r, segs) {
+                    Some(b) => {
+                        let ring = run_ring(own_normal, (r.lo, r.hi), hit);
+                        for (k, &(lo, hi, n)) in hit.iter().enumerate() {
+                            if b.may_stop(r, (lo, hi)) {
+                                stop.push(k as u32);
+                            }
+                            if b.may_count(n, (lo, hi), ring, recheck_pad) {
+                                count.push(k as u32);
+                            }
+                        }
+                    }
+                    None => {
+                        stop.extend(0..hit.len() as u32);
+                        count.extend(0..hit.len() as u32);
+                    }
+                }
+                let (stop, count) = (&acc.stop, &acc.count);
                 for &(v, seg, dir, inward) in segs.iter() {
                     let p = mesh.positions[v as usize];
                     // A run can stop the ray when its box meets the segment's, unless it lies
                     // behind the vertex on an axis the ray leaves steeply ([`behind`]).
-                    let stops = |&(lo, hi, _): &(Vec3, Vec3, u8)| {
+                    let stops = |&k: &u32| {
+                        let (lo, hi, _) = hit[k as usize];
                         within(seg, (lo, hi), 0.0) && !behind(p, dir, (lo, hi))
                     };
                     // For an inward ray: whether pass 1b's exit rule may accept a hit within its
@@ -470,7 +565,8 @@ pub(crate) fn classify(
                     let counts = || {
                         // Found once the first run within `D` asks for it (most rays have none).
                         let mut ring = None;
-                        hit.iter().any(|&(lo, hi, n)| {
+                        count.iter().any(|&k| {
+                            let (lo, hi, n) = hit[k as usize];
                             within(seg, (lo, hi), recheck_pad)
                                 && may_count(
                                     n,
@@ -485,7 +581,7 @@ pub(crate) fn classify(
                                 )
                         })
                     };
-                    if r.key == NO_KEY || hit.iter().any(stops) {
+                    if r.key == NO_KEY || stop.iter().any(stops) {
                         acc.needed.push(v);
                         reach_box = Some(match reach_box {
                             Some((l, h)) => (l.min(seg.0), h.max(seg.1)),
@@ -613,6 +709,140 @@ fn behind(p: Vec3, dir: Vec3, o: (Vec3, Vec3)) -> bool {
     ((dir.cmpge(half) & o.1.cmple(p)) | (dir.cmple(-half) & o.0.cmpge(p))).any()
 }
 
+/// The normals (bits of [`normal_bit`]) of the faces around any vertex of a run with normal
+/// `own` and box `b`: its own and those of the foreign runs of `hit` whose boxes meet `b` (a
+/// run with a triangle at a vertex holds it in its box, and the vertex lies in `b`). A superset
+/// of each vertex's ring in `classify` (the runs of `hit` whose box holds the vertex), which
+/// `RayBounds::may_count` needs.
+fn run_ring(own: u8, b: (Vec3, Vec3), hit: &[(Vec3, Vec3, u8)]) -> u8 {
+    hit.iter()
+        .filter(|&&(lo, hi, _)| within(b, (lo, hi), 0.0))
+        .fold(normal_bit(own), |m, h| m | normal_bit(h.2))
+}
+
+/// A set of a run's corners (at most `3·RUN_LEN`), for listing each once: open addressing
+/// in a table of [`CornerSet::SLOTS`] (session 17: sorting the corners of each uncertified run
+/// took a twelfth of its ray work; the order does not matter, every use of the list is a set).
+#[derive(Default)]
+struct CornerSet {
+    slots: Vec<u32>,
+}
+
+impl CornerSet {
+    /// Table size: a power of two, at least twice the most corners of a run.
+    const SLOTS: usize = 256;
+    const EMPTY: u32 = u32::MAX;
+
+    /// Appends each distinct vertex of `vs` to `out` once, in the order of first occurrence.
+    fn insert_all(&mut self, vs: impl Iterator<Item = u32>, out: &mut Vec<u32>) {
+        const { assert!(Self::SLOTS >= 6 * RUN_LEN && Self::SLOTS.is_power_of_two()) };
+        self.slots.clear();
+        self.slots.resize(Self::SLOTS, Self::EMPTY);
+        let mask = Self::SLOTS - 1;
+        for v in vs {
+            // Fibonacci hashing: the top bits of the product (consecutive ids spread out).
+            let mut h = (v.wrapping_mul(0x9E37_79B1) >> 24) as usize & mask;
+            loop {
+                let s = self.slots[h];
+                if s == v {
+                    break;
+                }
+                if s == Self::EMPTY {
+                    self.slots[h] = v;
+                    out.push(v);
+                    break;
+                }
+                h = (h + 1) & mask;
+            }
+        }
+    }
+}
+
+/// Bounds of a run's rays (session 17): the directions of all of them and of the inward ones
+/// (per-axis `min`/`max`), and the boxes of their segments, from which [`RayBounds::may_stop`]
+/// and [`RayBounds::may_count`] decide a foreign run for every ray of the run at once. Each is
+/// `true` whenever the per-ray test (`behind` and the segment box, `may_count` and the segment
+/// box widened by the re-check's reach) is `true` for one of the rays: every ray's direction
+/// lies in the bounds, its vertex in the run's box, its segment box in the hull, and both tests
+/// are monotone in those (the face normals around a vertex are among the normals of the
+/// foreign runs meeting the run's box).
+struct RayBounds {
+    /// Over all rays: direction bounds and the hull of the segment boxes.
+    dir: (Vec3, Vec3),
+    hull: (Vec3, Vec3),
+    /// The same over the inward rays (`None`: none).
+    inward: Option<((Vec3, Vec3), (Vec3, Vec3))>,
+}
+
+impl RayBounds {
+    /// The bounds of `segs` (vertex, segment box, direction, inward) of `run`; `None` when
+    /// there is no ray or a corner or direction is not finite (`min`/`max` would drop a NaN
+    /// that the per-ray tests see).
+    fn new(mesh: &Mesh, run: &Run, segs: &[(u32, (Vec3, Vec3), Vec3, bool)]) -> Option<RayBounds> {
+        let join = |a: Option<((Vec3, Vec3), (Vec3, Vec3))>, dir: Vec3, seg: (Vec3, Vec3)| {
+            Some(match a {
+                None => ((dir, dir), seg),
+                Some((d, h)) => (
+                    (d.0.min(dir), d.1.max(dir)),
+                    (h.0.min(seg.0), h.1.max(seg.1)),
+                ),
+            })
+        };
+        let (mut all, mut inward) = (None, None);
+        for &(v, seg, dir, is_inward) in segs {
+            let p = mesh.positions[v as usize];
+            if !(p.is_finite() && dir.is_finite() && seg.0.is_finite() && seg.1.is_finite()) {
+                return None;
+            }
+            all = join(all, dir, seg);
+            if is_inward {
+                inward = join(inward, dir, seg);
+            }
+        }
+        // The run's box holds its corners (finite here).
+        debug_assert!(segs.iter().all(|&(v, ..)| {
+            let p = mesh.positions[v as usize];
+            run.lo.cmple(p).all() && p.cmple(run.hi).all()
+        }));
+        let (dir, hull) = all?;
+        Some(RayBounds { dir, hull, inward })
+    }
+
+    /// Whether a run whose corners lie in `o` may stop a ray of `run` (pass 1's hit test): its
+    /// box meets the hull, and on no axis does every ray leave at a slope of at least ½ away
+    /// from `o`, which lies behind the run's box there ([`behind`] for every vertex at once).
+    #[inline]
+    fn may_stop(&self, run: &Run, o: (Vec3, Vec3)) -> bool {
+        let half = Vec3::splat(0.5);
+        let behind = (self.dir.0.cmpge(half) & o.1.cmple(run.lo))
+            | (self.dir.1.cmple(-half) & o.0.cmpge(run.hi));
+        within(self.hull, o, 0.0) && !behind.any()
+    }
+
+    /// Whether pass 1b's exit rule may accept a hit on a run of normal `n` with box `o` for an
+    /// inward ray of the run: `o` within `pad` of the inward hull, and [`may_count`] with the
+    /// largest component of the inward directions towards `n` and `ring`, the normals of the
+    /// run and of every foreign run meeting its box.
+    #[inline]
+    fn may_count(&self, n: u8, o: (Vec3, Vec3), ring: u8, pad: f32) -> bool {
+        let Some((dir, hull)) = self.inward else {
+            return false;
+        };
+        if !within(hull, o, pad) {
+            return false;
+        }
+        if n == ANY_NORMAL {
+            return true;
+        }
+        // The direction within the bounds that goes farthest towards `n`: `may_count` reads
+        // only that component.
+        let axis = (n / 2) as usize;
+        let mut towards = Vec3::ZERO;
+        towards[axis] = if n & 1 == 1 { dir.0[axis] } else { dir.1[axis] };
+        may_count(n, towards, ring)
+    }
+}
+
 /// A [`run_normal`] that is not known exactly.
 const ANY_NORMAL: u8 = 6;
 
@@ -700,6 +930,189 @@ mod tests {
     fn tri_box(mesh: &Mesh, t: usize) -> (Vec3, Vec3) {
         let [a, b, c] = mesh.corners(t);
         (a.min(b).min(c), a.max(b).max(c))
+    }
+
+    /// `RayBounds` decides a foreign run for all of a run's rays at once only where every ray's
+    /// own test decides the same: when `may_stop` says no, no ray's segment box meets the run
+    /// unless it lies behind the ray's vertex (`behind`); when `may_count` says no, no inward
+    /// ray's widened segment box meets it with `may_count` true for the ray's direction and the
+    /// run's ring (the largest set a ray's own ring can be). Random runs on an axis plane whose
+    /// rays leave it along jittered normals (outward and inward), with foreign boxes around and
+    /// behind them, every normal code and rings with and without the opposite normal. Not
+    /// vacuous: many foreign runs are cleared that some ray's segment box meets.
+    #[test]
+    fn ray_bounds_decide_only_what_every_ray_decides() {
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        const LEAST: usize = 300;
+        let (mut cleared_stop, mut cleared_count) = (0, 0);
+        let pad = 0.3;
+        for _ in 0..800 {
+            // A run's corners on the plane z = 1 (or a box around it), its rays along ±z
+            // tilted by up to 60° (some beyond the slope of ½), lengths up to 1.5.
+            let flat = next() < 0.7;
+            let corners: Vec<Vec3> = (0..12)
+                .map(|_| {
+                    let z = if flat { 1.0 } else { 0.8 + 0.4 * next() };
+                    Vec3::new(next(), next(), z)
+                })
+                .collect();
+            let tilt = 1.8 * next();
+            // All outward, all inward, or mixed.
+            let inward_share = [0.0, 1.0, 0.5][(3.0 * next()) as usize % 3];
+            let segs: Vec<(u32, (Vec3, Vec3), Vec3, bool)> = corners
+                .iter()
+                .enumerate()
+                .map(|(v, &p)| {
+                    let inward = next() < inward_share;
+                    let lateral = Vec3::new(next() - 0.5, next() - 0.5, 0.0) * tilt;
+                    let dir = (Vec3::Z + lateral).normalize() * if inward { -1.0 } else { 1.0 };
+                    let q = p + dir * (0.2 + 1.3 * next());
+                    let e = Vec3::splat(1e-4);
+                    (v as u32, (p.min(q) - e, p.max(q) + e), dir, inward)
+                })
+                .collect();
+            let mesh = Mesh::new(corners.clone(), Vec::new());
+            let (lo, hi) = corners
+                .iter()
+                .fold((corners[0], corners[0]), |(l, h), &p| (l.min(p), h.max(p)));
+            let run = Run {
+                lo,
+                hi,
+                key: 0,
+                start: 0,
+                end: 0,
+            };
+            let b = RayBounds::new(&mesh, &run, &segs).expect("finite rays");
+            for _ in 0..40 {
+                // Foreign boxes around the run, often flat and at or below its plane.
+                let c = Vec3::new(3.0 * next() - 1.0, 3.0 * next() - 1.0, 3.0 * next() - 0.5);
+                let mut size = Vec3::new(next(), next(), next()) * 0.6;
+                if next() < 0.5 {
+                    size.z = 0.0;
+                }
+                let mut o = (c, c + size);
+                let side = next();
+                if side < 0.3 {
+                    // Touching the plane from below, as the other face of a convex edge.
+                    o.1.z = lo.z;
+                    o.0.z = lo.z - size.z - 0.1;
+                } else if side < 0.45 {
+                    // From above.
+                    o.0.z = hi.z;
+                    o.1.z = hi.z + size.z + 0.1;
+                }
+                let stops = segs.iter().any(|&(v, seg, dir, _)| {
+                    within(seg, o, 0.0) && !behind(corners[v as usize], dir, o)
+                });
+                let meets = segs.iter().any(|&(_, seg, ..)| within(seg, o, 0.0));
+                if !b.may_stop(&run, o) {
+                    assert!(!stops, "a ray is stopped by a run its bounds cleared");
+                    cleared_stop += meets as usize;
+                }
+                for n in 0..=ANY_NORMAL {
+                    for ring in [1u8 << 4, 1 << 5, (1 << 4) | (1 << n), 1 << ANY_NORMAL] {
+                        let counts = segs.iter().any(|&(_, seg, dir, inward)| {
+                            inward && within(seg, o, pad) && may_count(n, dir, ring)
+                        });
+                        let near = segs
+                            .iter()
+                            .any(|&(_, seg, _, inward)| inward && within(seg, o, pad));
+                        if !b.may_count(n, o, ring, pad) {
+                            assert!(!counts, "an inward ray counts a run its bounds cleared");
+                            cleared_count += near as usize;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            cleared_stop > LEAST && cleared_count > LEAST,
+            "{cleared_stop} runs cleared for stopping, {cleared_count} for counting"
+        );
+    }
+
+    /// `run_ring` holds the ring of every vertex of the run's box (its own normal and those of
+    /// the foreign runs whose box holds the vertex, as `classify` finds it per vertex), on random
+    /// boxes around a run, some touching it at a face or corner only.
+    #[test]
+    fn run_ring_holds_every_vertex_ring() {
+        let mut state = 0x1234_5678_9abc_def1_u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut foreign_bits = 0;
+        for _ in 0..300 {
+            let b = (Vec3::ZERO, Vec3::new(1.0, 1.0, 0.0));
+            let hit: Vec<(Vec3, Vec3, u8)> = (0..8)
+                .map(|_| {
+                    let lo = Vec3::new(2.0 * next() - 0.5, 2.0 * next() - 0.5, next() - 0.5);
+                    let mut hi = lo + Vec3::new(next(), next(), next()) * 0.5;
+                    if next() < 0.3 {
+                        hi.z = 0.0;
+                    }
+                    (lo, hi, (7.0 * next()) as u8 % 7)
+                })
+                .collect();
+            let own = 4;
+            let ring = run_ring(own, b, &hit);
+            for _ in 0..50 {
+                let p = Vec3::new(next(), next(), 0.0);
+                let at_p = hit
+                    .iter()
+                    .filter(|&&(lo, hi, _)| within((p, p), (lo, hi), 0.0))
+                    .fold(normal_bit(own), |m, h| m | normal_bit(h.2));
+                assert_eq!(at_p & !ring, 0, "a vertex ring outside the run's");
+                foreign_bits += (at_p != normal_bit(own)) as usize;
+            }
+        }
+        assert!(
+            foreign_bits > 200,
+            "{foreign_bits} vertex rings with a foreign normal"
+        );
+    }
+
+    /// `CornerSet` lists each vertex once, in the order of first occurrence, for inputs with
+    /// many repeats, ids that collide in the table (multiples of a power of two) and the most
+    /// corners a run can have; and it starts empty for each run (the same set twice).
+    #[test]
+    fn corner_set_lists_each_vertex_once() {
+        let mut set = CornerSet::default();
+        let mut state = 0x9e37_79b9_u32;
+        for case in 0..300u32 {
+            let n = (case as usize * 7) % (3 * RUN_LEN + 1);
+            let vs: Vec<u32> = (0..n)
+                .map(|_| {
+                    state ^= state << 13;
+                    state ^= state >> 17;
+                    state ^= state << 5;
+                    match case % 3 {
+                        0 => state % 40,
+                        1 => (state % 64) << 8,
+                        _ => state,
+                    }
+                })
+                .collect();
+            let mut expected: Vec<u32> = Vec::new();
+            for &v in &vs {
+                if !expected.contains(&v) {
+                    expected.push(v);
+                }
+            }
+            for _ in 0..2 {
+                let mut out = Vec::new();
+                set.insert_all(vs.iter().copied(), &mut out);
+                assert_eq!(out, expected, "case {case}");
+            }
+        }
     }
 
     /// `may_count` never says "cannot count" where pass 1b's exit rule (`other_side_hit`'s test,

@@ -266,15 +266,32 @@ pub fn apply(mesh: &Mesh, field: &Field) -> Mesh {
 /// Vertex `v` moved by `m·f·n` (with the bed clamp), and whether it was clamped. The one place
 /// the displacement formula lives, shared by [`apply`] and the guard's local re-apply.
 pub(crate) fn displaced_position(mesh: &Mesh, field: &Field, v: usize) -> (Vec3, bool) {
-    let p = mesh.positions[v];
-    let d = field.weights[v] as f64 * field.heights[v] as f64;
-    let n = field.directions[v];
+    let (p, w, h, n) = (
+        mesh.positions[v],
+        field.weights[v],
+        field.heights[v],
+        field.directions[v],
+    );
+    displaced_point(p, w, h, n, field.bed_z)
+}
+
+/// [`displaced_position`] of a point `p` with weight `w`, height `h`, direction `n` and the
+/// field's `bed_z` (for loops over slices of the field, without an index per array).
+#[inline(always)]
+pub(crate) fn displaced_point(
+    p: Vec3,
+    w: f32,
+    h: f32,
+    n: Vec3,
+    bed_z: Option<f32>,
+) -> (Vec3, bool) {
+    let d = w as f64 * h as f64;
     if d == 0.0 || n == Vec3::ZERO {
         return (p, false);
     }
     let mut q = (p.as_dvec3() + n.as_dvec3() * d).as_vec3();
     let mut clamped = false;
-    if let Some(z) = field.bed_z.filter(|&z| q.z < z) {
+    if let Some(z) = bed_z.filter(|&z| q.z < z) {
         q.z = z;
         clamped = true;
     }
