@@ -23,6 +23,9 @@ use crate::table::{NONE, Table, next, prev};
 #[derive(Debug, Default, Clone, Copy)]
 pub(crate) struct DegenerateStats {
     pub collapsed: usize,
+    /// Triangles the collapses deleted: the two on each collapsed edge (one on a boundary
+    /// edge), degenerate or not, so that the triangle count can be accounted for.
+    pub collapse_removed: usize,
     pub flipped: usize,
     pub max_collapse_length: f32,
 }
@@ -133,8 +136,9 @@ fn try_remove(
         // Keep the lower-numbered endpoint first (deterministic); else try the other way.
         let keep_dest_first = table.dest(h) < table.origin(h);
         for keep_dest in [keep_dest_first, !keep_dest_first] {
-            if collapse(table, positions, rule, h, keep_dest, s, touched) {
+            if let Some(removed) = collapse(table, positions, rule, h, keep_dest, s, touched) {
                 stats.collapsed += 1;
+                stats.collapse_removed += removed;
                 stats.max_collapse_length = stats.max_collapse_length.max(len[shortest] as f32);
                 return true;
             }
@@ -190,7 +194,8 @@ fn flip(
 }
 
 /// Collapses the edge of half-edge `h` = `u→v`: removes `v` (moving its triangles onto `u`),
-/// or removes `u` when `keep_dest`.
+/// or removes `u` when `keep_dest`. Returns the number of triangles deleted (2, or 1 on a
+/// boundary edge), `None` when the collapse is refused.
 fn collapse(
     table: &mut Table,
     positions: &[Vec3],
@@ -199,11 +204,11 @@ fn collapse(
     keep_dest: bool,
     s: &mut Scratch,
     touched: &mut Vec<u32>,
-) -> bool {
+) -> Option<usize> {
     // Normalise so that `h` runs keep→gone.
     let h = if keep_dest {
         match table.twin(h) {
-            NONE => return false, // boundary edge collapses are only done towards the origin
+            NONE => return None, // boundary edge collapses are only done towards the origin
             g => g,
         }
     } else {
@@ -222,7 +227,7 @@ fn collapse(
     let boundary_keep = table.ring(keep, &mut s.fan2, &mut s.ring_u);
     let boundary_gone = table.ring(gone, &mut s.fan, &mut s.ring_v);
     if g != NONE && boundary_keep && boundary_gone {
-        return false; // an interior edge between two boundary vertices: would pinch the surface
+        return None; // an interior edge between two boundary vertices: would pinch the surface
     }
     let common = s
         .ring_u
@@ -231,14 +236,14 @@ fn collapse(
         .count();
     let expected = if g == NONE { 1 } else { 2 };
     if common != expected || !s.ring_u.contains(&c) || (d != NONE && !s.ring_u.contains(&d)) {
-        return false;
+        return None;
     }
     // A removed triangle whose two other edges are both boundary would leave a dangling vertex.
     if table.twin(next(h)) == NONE && table.twin(prev(h)) == NONE {
-        return false;
+        return None;
     }
     if g != NONE && table.twin(next(g)) == NONE && table.twin(prev(g)) == NONE {
-        return false;
+        return None;
     }
     // Geometry: no surviving triangle of `gone`'s fan may turn over.
     let (t, t2) = (h / 3, if g == NONE { NONE } else { g / 3 });
@@ -251,7 +256,7 @@ fn collapse(
         let new = old.map(|x| if x == gone { keep } else { x });
         let (n0, n1) = (normal(positions, old), normal(positions, new));
         if n0.length() > rule.area2_eps && n0.dot(n1) <= 0.0 {
-            return false;
+            return None;
         }
     }
     // Stitch the outer neighbours of the two removed triangles to each other.
@@ -295,5 +300,5 @@ fn collapse(
             touched.push(tri);
         }
     }
-    true
+    Some(if t2 == NONE { 1 } else { 2 })
 }

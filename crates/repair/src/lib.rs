@@ -421,6 +421,7 @@ fn remove_degenerate(
 ) -> Result<(), RepairError> {
     let (stats, mut left) = degenerate::remove_zero_area(table, positions, rule);
     report.edges_collapsed += stats.collapsed;
+    report.triangles_removed_by_collapses += stats.collapse_removed;
     report.edges_flipped += stats.flipped;
     report.max_collapse_length = report.max_collapse_length.max(stats.max_collapse_length);
     if defer_rim {

@@ -27,6 +27,13 @@ pub struct RepairReport {
     pub zero_area_triangles: usize,
     /// Edges collapsed to remove needles and tiny triangles.
     pub edges_collapsed: usize,
+    /// Triangles those collapses deleted: the two on each collapsed edge (one on a boundary
+    /// edge), the degenerate triangle and its neighbour. With them the counts add up:
+    /// `triangles_out = triangles_in − repeated_vertex_triangles − duplicates_removed −
+    /// triangles_removed_by_collapses + Σ holes_filled[].triangles +
+    /// self_intersections_removed.(triangles_added − triangles_removed)`. Zero-area triangles
+    /// removed by a flip leave the count as it is (the flip re-splits two triangles into two).
+    pub triangles_removed_by_collapses: usize,
     /// Largest distance a vertex moved in a collapse (mm).
     pub max_collapse_length: f32,
     /// Edges flipped to remove caps.

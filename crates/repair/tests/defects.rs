@@ -365,3 +365,72 @@ fn empty_mesh_passes_through() {
     let (out, r) = run(&Mesh::default()).unwrap();
     assert_eq!((out.triangle_count(), r.shells), (0, 0));
 }
+
+/// audit17 E7: a cube with needles (an axis-parallel edge split 0.1 % from its end, plus the
+/// cap that keeps it closed), zero-length edges (the split exactly at the end: welded into
+/// repeated-vertex triangles, or with the weld off a distinct vertex at the same place), a
+/// duplicate and a missing triangle. The report's counts add up to the output's triangle
+/// count, the collapses' share included (two triangles per collapsed edge; without it the sum
+/// is off by that much).
+#[test]
+fn needles_and_zero_length_edges_are_counted_in_the_triangle_balance() {
+    let clean = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 8);
+    let mut m = clean.clone();
+    for (k, f) in [
+        (30, 1e-3f32),
+        (71, 0.0),
+        (113, 1e-3),
+        (150, 0.0),
+        (201, 1e-3),
+    ] {
+        // Start the triangle at an axis-parallel edge, so the split point is exactly on it.
+        let t = m.triangles[k];
+        let p = t.map(|v| m.positions[v as usize]);
+        let along = |i: usize| {
+            let d = p[(i + 1) % 3] - p[i];
+            (d.x != 0.0) as u8 + (d.y != 0.0) as u8 + (d.z != 0.0) as u8 == 1
+        };
+        let i = (0..3).find(|&i| along(i)).unwrap();
+        let [a, b, c] = [t[i], t[(i + 1) % 3], t[(i + 2) % 3]];
+        let (pa, pb) = (m.positions[a as usize], m.positions[b as usize]);
+        let mid = m.positions.len() as u32;
+        m.positions.push(pa + (pb - pa) * f);
+        m.triangles[k] = [a, mid, c];
+        m.triangles.extend([[mid, b, c], [mid, a, b]]);
+    }
+    let t = m.triangles[260];
+    m.triangles.push(t);
+    m.triangles.remove(300);
+    for weld in [true, false] {
+        let params = RepairParams {
+            weld,
+            ..RepairParams::default()
+        };
+        let (out, r) = repair(&m, &params, &NoProgress).unwrap();
+        assert!(closed_and_consistent(&out), "weld {weld}");
+        assert_eq!(degenerate_count(&out), 0, "weld {weld}");
+        assert_eq!(r.triangles_out, out.triangle_count());
+        assert_eq!(r.duplicates_removed, 1);
+        assert_eq!(r.holes_filled.len(), 1);
+        // Welded, the two exact splits repeat a vertex (2 triangles each) and the three
+        // needles collapse; unwelded, all five short edges collapse.
+        let (repeated, collapses) = if weld { (4, 3) } else { (0, 5) };
+        assert_eq!(
+            (r.repeated_vertex_triangles, r.edges_collapsed),
+            (repeated, collapses),
+            "weld {weld}: {r:?}"
+        );
+        assert_eq!(r.triangles_removed_by_collapses, 2 * collapses);
+        assert_eq!(
+            accounted_triangles(&r),
+            out.triangle_count() as i64,
+            "weld {weld}: {r:?}"
+        );
+        // What was added comes back out: the sphere's count again, the hole's patch aside.
+        let patch = r.holes_filled[0].triangles as i64;
+        assert_eq!(
+            out.triangle_count() as i64,
+            clean.triangle_count() as i64 - 1 + patch
+        );
+    }
+}

@@ -19,6 +19,12 @@ fn check_model(name: &str, degenerate_in: usize, params: &RepairParams) {
     assert!(closed_and_consistent(&out), "{name}");
     assert_eq!(duplicate_count(&out), 0, "{name}");
     assert!(all_vertices_referenced(&out), "{name}");
+    assert_eq!(r.triangles_out, out.triangle_count(), "{name}");
+    assert_eq!(
+        accounted_triangles(&r),
+        r.triangles_out as i64,
+        "{name}: {r:?}"
+    );
     let (v0, v1) = (m.signed_volume(), out.signed_volume());
     assert!(((v1 - v0) / v0).abs() < 1e-6, "{name}: volume {v0} -> {v1}");
     assert!(
@@ -30,6 +36,21 @@ fn check_model(name: &str, degenerate_in: usize, params: &RepairParams) {
 #[test]
 fn spur_gear_loses_its_72_repeated_vertex_and_all_zero_area_triangles() {
     check_model("spur_gear_1m_28t.stl", 72, &RepairParams::default());
+}
+
+/// audit17 E7: 23 476 → 20 528 triangles, of which the report used to explain 1 608 (the
+/// degenerate ones); the other 1 340 went with the edge collapses, two triangles each.
+#[test]
+fn spur_gear_report_accounts_for_every_removed_triangle() {
+    let m = read_stl(&shared_model("spur_gear_1m_28t.stl"));
+    let (out, r) = repair(&m, &RepairParams::default(), &NoProgress).unwrap();
+    assert_eq!(
+        (r.triangles_in, r.triangles_out, out.triangle_count()),
+        (23_476, 20_528, 20_528)
+    );
+    assert_eq!(r.repeated_vertex_triangles, 72);
+    assert_eq!(r.triangles_removed_by_collapses, 2 * r.edges_collapsed);
+    assert_eq!(accounted_triangles(&r), 20_528, "{r:?}");
 }
 
 #[test]
@@ -76,6 +97,11 @@ fn teapot_and_vase_self_intersections_are_removed_by_default() {
         assert_eq!(degenerate_count(&out), 0, "{name}");
         assert_eq!(duplicate_count(&out), 0, "{name}");
         assert!(all_vertices_referenced(&out), "{name}");
+        assert_eq!(
+            accounted_triangles(&r),
+            out.triangle_count() as i64,
+            "{name}: {r:?}"
+        );
         let (v0, v1) = (m.signed_volume(), out.signed_volume());
         assert!(((v1 - v0) / v0).abs() < 1e-4, "{name}: volume {v0} -> {v1}");
     }

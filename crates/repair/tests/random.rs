@@ -59,8 +59,13 @@ fn random_defects_are_repaired_or_refused_for_a_stated_reason() {
             m.triangles.swap_remove(t);
         }
         match repair(&m, &params, &NoProgress) {
-            Ok((out, _)) => {
+            Ok((out, r)) => {
                 repaired += 1;
+                assert_eq!(
+                    accounted_triangles(&r),
+                    out.triangle_count() as i64,
+                    "seed {seed}: {r:?}"
+                );
                 assert!(closed_and_consistent(&out), "seed {seed}");
                 assert_eq!(degenerate_count(&out), 0, "seed {seed}");
                 assert_eq!(duplicate_count(&out), 0, "seed {seed}");

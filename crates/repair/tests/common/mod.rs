@@ -116,3 +116,20 @@ pub fn cap_at(f: f32) -> Mesh {
     m.triangles.extend([[a, mid, c], [mid, b, c], [mid, a, b]]);
     m
 }
+
+/// The output's triangle count as the report accounts for it (audit17 E7): the input's, less the
+/// triangles deleted (repeated vertex, duplicates, edge collapses), plus the hole patches and
+/// the self-intersection removal's net change. Flips change no count.
+pub fn accounted_triangles(r: &RepairReport) -> i64 {
+    let patches: usize = r.holes_filled.iter().map(|h| h.triangles).sum();
+    let untangled = r
+        .self_intersections_removed
+        .as_ref()
+        .map_or(0, |s| s.triangles_added as i64 - s.triangles_removed as i64);
+    r.triangles_in as i64
+        - r.repeated_vertex_triangles as i64
+        - r.duplicates_removed as i64
+        - r.triangles_removed_by_collapses as i64
+        + patches as i64
+        + untangled
+}

@@ -3,8 +3,13 @@
 //! Sites on the close-packed lattice of nearest-neighbour distance `spacing` (see
 //! [`crate::lattice`]); each dot is a solid of revolution of radius `a = diameter/2` around its
 //! site, evaluated at the 3-D distance `r` to the nearest site:
-//! - `cap`: a spherical cap of base radius `a` and height `|H|`:
-//!   `d = sign(H)·(√(R² − r²) − (R − |H|))`, `R = (a² + H²)/(2|H|)`, for `r < a`;
+//! - `cap`: for `|H| ≤ a` a spherical cap of base radius `a` and height `|H|`:
+//!   `d = sign(H)·(√(R² − r²) − (R − |H|))`, `R = (a² + H²)/(2|H|)`, for `r < a`; for `|H| > a`
+//!   the half-spheroid `d = H·√(1 − r²/a²)` (semi-axes `a`, `a`, `|H|`). A spherical cap taller
+//!   than its base radius is more than half a ball: it overhangs its base circle, so no height
+//!   over the surface describes it, and its upper half alone would end in a step of
+//!   `2(|H| − R)` at the rim. The spheroid is the hemisphere at `|H| = a`, so the profile is
+//!   continuous in `r` and in `H`, and the caps of `|H| ≤ a` are as before;
 //! - `flat`: `d = H` for `r ≤ a − rim`, a half-cosine rim down to 0 at `r = a`;
 //! - `d = 0` outside.
 //!
@@ -86,6 +91,7 @@ impl DotsParams {
             profile: self.profile,
             rim: self.rim.unwrap_or(hh.min(0.5 * a)),
             sphere: (a * a + hh * hh) / (2.0 * hh),
+            spheroid: hh > a,
             frame: FrameXform::new(self.frame.as_ref()),
         }
     }
@@ -101,6 +107,8 @@ pub struct Dots {
     rim: f64,
     /// Radius of the cap's sphere.
     sphere: f64,
+    /// `|H| > a`: the `cap` profile is the half-spheroid (see the module documentation).
+    spheroid: bool,
     frame: FrameXform,
 }
 
@@ -114,6 +122,7 @@ impl Dots {
         }
         let hh = self.h.abs();
         let unsigned = match self.profile {
+            DotProfile::Cap if self.spheroid => hh * (1.0 - r2 / (self.a * self.a)).max(0.0).sqrt(),
             DotProfile::Cap => {
                 ((self.sphere * self.sphere - r2).sqrt() - (self.sphere - hh)).max(0.0)
             }
@@ -183,6 +192,63 @@ mod tests {
         assert!(
             (dots(DotProfile::Cap, -0.5).height_local(DVec3::new(1.0, 0.0, 0.0)) + e).abs() < 1e-12
         );
+    }
+
+    /// audit17 E6: the `cap` profile reaches 0 at the rim for heights below, at and above the
+    /// radius `a` = 2 (the old formula stepped by `2(|H| − R)` there for `|H| > a`: 0.9 mm at
+    /// 2.5), and falls monotonically from the centre. Along a radius, sampled every `δ`, no
+    /// step exceeds the hemisphere's last one, `max(|H|, a)·√(2δ/a)`: the profile is concave
+    /// in `r`, so its largest step is the one onto the rim.
+    #[test]
+    fn cap_is_continuous_and_monotone() {
+        let a = 2.0;
+        for h in [0.5, 1.9, 2.0, 2.001, 2.5, 3.0, 40.0, -2.5, -0.5] {
+            let f = dots(DotProfile::Cap, h);
+            let d = |r: f64| f.height_local(DVec3::new(r, 0.0, 0.0));
+            assert!((d(0.0) - h).abs() < 1e-12, "{h}");
+            // Towards the rim: |d(a − ε)| → 0, at least as fast as the hemisphere's.
+            // (Below ε = 1e-9 the rounding of `a − ε` and `R² − r²` shows in the 4th digit.)
+            for eps in [1e-3, 1e-6, 1e-9] {
+                let bound = h.abs().max(a) * (2.0 * eps / a).sqrt() * (1.0 + 1e-4);
+                assert!(
+                    d(a - eps).abs() <= bound,
+                    "{h}: d({}) = {}",
+                    a - eps,
+                    d(a - eps)
+                );
+            }
+            let delta = 1e-4;
+            let step_bound = h.abs().max(a) * (2.0 * delta / a).sqrt() * (1.0 + 1e-6);
+            let mut last = d(0.0);
+            for i in 1..=(1.2 * a / delta) as usize {
+                let r = i as f64 * delta;
+                let v = d(r);
+                assert!(
+                    v.abs() <= last.abs() && v * h >= 0.0,
+                    "{h}: not monotone at {r}"
+                );
+                assert!(
+                    (v - last).abs() <= step_bound,
+                    "{h}: step {} at {r}",
+                    v - last
+                );
+                if r >= a {
+                    assert_eq!(v, 0.0, "{h}: {r}");
+                }
+                last = v;
+            }
+        }
+        // Up to |H| = a the spherical cap as before: at H = a it is the hemisphere, and so is
+        // the spheroid (continuous in H).
+        let hemi = |r: f64| (a * a - r * r).sqrt();
+        for r in [0.3, 1.0, 1.7, 1.99] {
+            let q = DVec3::new(r, 0.0, 0.0);
+            assert!((dots(DotProfile::Cap, 2.0).height_local(q) - hemi(r)).abs() < 1e-12);
+            assert!((dots(DotProfile::Cap, 2.0 + 1e-9).height_local(q) - hemi(r)).abs() < 1e-8);
+            // Above the radius: the spheroid of semi-axes a and H.
+            let e = 2.5 * (1.0 - r * r / (a * a)).sqrt();
+            assert!((dots(DotProfile::Cap, 2.5).height_local(q) - e).abs() < 1e-12);
+        }
     }
 
     #[test]

@@ -10,6 +10,8 @@ pub mod knurl;
 pub mod marble;
 pub mod noise;
 pub mod scales;
+#[cfg(test)]
+mod steps;
 pub mod wood;
 
 use schemars::JsonSchema;
