@@ -144,7 +144,8 @@ fn main() {
     let mut sizes: Vec<f32> = args
         .iter()
         .filter_map(|a| a.parse().ok())
-        .filter(|&l: &f32| l < 1.0)
+        // Edge lengths in (0, 1) mm: `--pml-iters 0` is a count, not a cube of infinite size.
+        .filter(|&l: &f32| l > 0.0 && l < 1.0)
         .collect();
     let stl_in = args
         .iter()

@@ -495,6 +495,24 @@ impl<'a> Decimator<'a> {
         q
     }
 
+    /// [`Decimator::rank_edges`] of every edge on this thread, each entry pushed as it is made:
+    /// the same queue (pushed in the same order), for a chunk, which has its core to itself.
+    /// The parallel ranking's collection (per-task vectors, joined, then copied into the
+    /// buckets) cost about a quarter of a chunk's ranking (docs/decimate.md, session 17).
+    fn rank_edges_here(&self) -> BucketQueue<Entry> {
+        let mut q = BucketQueue::new();
+        for h in (0..self.t.vert.len() as u32).rev() {
+            let o = self.t.opp[h as usize];
+            if self.t.vert[h as usize] != NONE
+                && (o == NONE || h < o)
+                && let Some(e) = self.entry(h)
+            {
+                q.push(e.key, e);
+            }
+        }
+        q
+    }
+
     /// The queue entry of `h` with its cost: the quadric error, plus a tie-break by squared
     /// length far below any error that matters (flat regions, where the quadric is zero,
     /// collapse short edges first and stay well shaped).
@@ -805,14 +823,16 @@ fn vertex_quadric(
     let pos = |v: u32| positions[v as usize].as_dvec3();
     let mut q = Quadric::default();
     t.fan(v, fan);
+    // The fan's half-edges all start at v.
+    let pv = pos(v);
     for &g in fan.iter() {
-        let [a, b, c] = [g, next(g), prev(g)].map(|k| pos(t.vert[k as usize]));
         let (n, area) = plane(g);
-        q += Quadric::face(n, a, area);
+        q += Quadric::face(n, pv, area);
         // Constraint planes through the feature edges at v, perpendicular to each face beside
-        // them.
-        for (e, p0, p1) in [(g, a, b), (prev(g), c, a)] {
+        // them: the edge from v and the edge into v (the other corners are read only then).
+        for (e, k0, k1) in [(g, g, next(g)), (prev(g), prev(g), g)] {
             if t.feature[e as usize] {
+                let (p0, p1) = (pos(t.vert[k0 as usize]), pos(t.vert[k1 as usize]));
                 let d = p1 - p0;
                 let m = d.cross(n).normalize_or_zero();
                 q += Quadric::plane(m, p0, FEATURE_WEIGHT * d.length_squared());
@@ -844,6 +864,14 @@ pub(crate) mod tests {
             &vec![false; input.positions.len()],
             &NoProgress,
         )
+    }
+
+    /// A bumpy sphere (radius 2 mm, `segments` × `rings`) in Morton order, as the stage gives
+    /// it to the loop: the chunk and greedy tests' input.
+    pub(crate) fn bumpy_sphere(segments: u32, rings: u32) -> Mesh {
+        let mut m = uv_sphere(glam::Vec3::ZERO, 2.0, segments, rings);
+        m.transform_positions(|p| p * (1.0 + 0.004 * (7.0 * p.x).sin() * (5.0 * p.y).cos()));
+        solidtex_mesh::order::spatially_ordered(&m)
     }
 
     /// Settings for tests: budgets `tol_in` and `tol_out` (mm), samples every `spacing`.

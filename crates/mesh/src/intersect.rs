@@ -29,8 +29,11 @@
 //! pairs whose exact triangle boxes overlap, and tests each once. Triangles of one *flat patch*
 //! (edge-connected, exactly coplanar: [`flat_patches`]) are
 //! tested in the patch's 2D projection with their orientations precomputed, which makes flat
-//! CAD faces as cheap as curved regions. The result is exactly the set of pairs `(i, j)` for
-//! which [`triangles_intersect`] holds (tested against the O(n²) brute force).
+//! CAD faces as cheap as curved regions. Pairs that share a *star* vertex (its triangles form
+//! one fan that winds once around it in a coordinate projection, all with the same orientation
+//! there: `intersect_star.rs`) cannot intersect and are skipped without a test: on a clean mesh
+//! those are most of the pairs whose boxes overlap. The result is exactly the set of pairs
+//! `(i, j)` for which [`triangles_intersect`] holds (tested against the O(n²) brute force).
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
@@ -42,6 +45,9 @@ use crate::Mesh;
 use crate::adjacency::{EdgeTable, NONE, degeneracy, flat_patches};
 use crate::bvh::{TriangleBvh, triangle_aabb};
 use crate::predicates::{Projection, collinear, orient3d, projection_of};
+
+#[path = "intersect_star.rs"]
+mod star;
 
 /// Whether triangles `t0` (vertex ids `ids0`) and `t1` (ids `ids1`) intersect, exactly, in the
 /// sense of the [module docs](self): sharing vertices or an edge is not an intersection, anything
@@ -476,6 +482,17 @@ struct SlotInfo {
     patch: u32,
     proj: u8,
     orient: i8,
+    /// Bit `k` set: corner `k` is a star vertex (`intersect_star`), so no triangle sharing it
+    /// intersects this one.
+    star: u8,
+}
+
+impl SlotInfo {
+    /// Whether the two triangles share a star corner (then they do not intersect).
+    #[inline(always)]
+    fn share_a_star(&self, other: &SlotInfo) -> bool {
+        (0..3).any(|k| self.star & (1 << k) != 0 && other.ids.contains(&self.ids[k]))
+    }
 }
 
 /// The intersection test for two proper triangles of one flat patch, given the patch's
@@ -556,8 +573,10 @@ fn scan<S: Send>(
 ) -> (S, usize) {
     let slots = bvh.slot_triangles();
     let patch = flat_patches(mesh, edges);
+    // Most pairs with overlapping boxes are neighbours; those sharing a star vertex need no test.
+    let star = star::star_vertices(mesh);
     // Per-slot data in slot order: vertex ids (u32::MAX marks zero-area triangles, skipped), the
-    // flat patch, and the patch's projection with the triangle's orientation in it.
+    // flat patch, the patch's projection with the triangle's orientation in it, the star corners.
     let ids: Vec<SlotInfo> = slots
         .par_iter()
         .map(|&t| {
@@ -568,21 +587,26 @@ fn scan<S: Send>(
                     patch: NONE,
                     proj: 0,
                     orient: 0,
+                    star: 0,
                 };
             }
             let root = mesh.corners(p as usize);
             let proj = projection_of(root[0], root[1], root[2]).unwrap_or(Projection::ALL[0]);
             let c = mesh.corners(t as usize);
             let orient = proj.orient2d(c[0], c[1], c[2]);
+            let tri = mesh.triangles[t as usize];
+            let star = (0..3).fold(0u8, |m, k| m | (u8::from(star[tri[k] as usize]) << k));
             SlotInfo {
-                ids: mesh.triangles[t as usize],
+                ids: tri,
                 patch: p,
                 proj: proj.index(),
                 orient,
+                star,
             }
         })
         .collect();
     drop(patch);
+    drop(star);
     let boxes: Vec<(Vec3, Vec3)> = (0..slots.len() as u32)
         .into_par_iter()
         .map(|s| triangle_aabb(bvh.slot_corners(s)))
@@ -606,7 +630,9 @@ fn scan<S: Send>(
                     for s1 in start..first1 + count1 {
                         let i1 = ids[s1 as usize];
                         let (lo1, hi1) = boxes[s1 as usize];
-                        if i1.ids[0] == u32::MAX || !(lo1.cmple(hi0).all() && hi1.cmpge(lo0).all())
+                        if i1.ids[0] == u32::MAX
+                            || !(lo1.cmple(hi0).all() && hi1.cmpge(lo0).all())
+                            || i0.share_a_star(&i1)
                         {
                             continue;
                         }

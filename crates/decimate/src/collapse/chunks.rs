@@ -232,8 +232,8 @@ fn reduce_chunk(
         ..s
     };
     let mut d = Decimator::new(&sub, &input, s, &frozen, bed_z);
-    let heap = d.rank_edges(|_, _| true);
-    // On its own core: one collapse at a time (`greedy`), not in batches.
+    // On its own core: ranked on it, then one collapse at a time (`greedy`), not in batches.
+    let heap = d.rank_edges_here();
     let collapses = d.collapse_greedy(heap, progress);
     d.into_piece(first, vmap, &cuts.owner, c as u32, collapses)
 }
@@ -541,18 +541,9 @@ fn add_rejected(sum: &mut Rejected, r: &Rejected) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::collapse::tests::{run_for_test, settings_for_test};
+    use crate::collapse::tests::{bumpy_sphere, run_for_test, settings_for_test};
     use solidtex_mesh::NoProgress;
-    use solidtex_mesh::order::spatially_ordered;
-    use solidtex_mesh::primitives::uv_sphere;
     use solidtex_mesh::topology::analyze;
-
-    /// A bumpy sphere in Morton order (as the stage gives it to the loop).
-    fn bumpy_sphere() -> Mesh {
-        let mut m = uv_sphere(glam::Vec3::ZERO, 2.0, 128, 64);
-        m.transform_positions(|p| p * (1.0 + 0.004 * (7.0 * p.x).sin() * (5.0 * p.y).cos()));
-        spatially_ordered(&m)
-    }
 
     /// Cut into 4 chunks, the pass keeps the tracked bound within its budget, the output
     /// within it by an independent measure, closed, and nearly as small as one loop over the
@@ -562,7 +553,7 @@ mod tests {
     /// current — run at the end of the pass.)
     #[test]
     fn chunks_reduce_like_one_loop() {
-        let input = bumpy_sphere();
+        let input = bumpy_sphere(128, 64);
         let side = Input::new(&input);
         let s = settings_for_test(0.004, 0.004, 0.02, false);
         let whole = run_for_test(&input, &side, s);
@@ -607,7 +598,7 @@ mod tests {
     /// cut or inside a chunk, or a sample list, is renumbered wrongly.
     #[test]
     fn joined_state_is_a_consistent_table() {
-        let input = bumpy_sphere();
+        let input = bumpy_sphere(128, 64);
         let s = settings_for_test(0.004, 0.004, 0.02, false);
         let cuts = cut(&input, 4);
         let bed_z = bed_plane(&input, s);
@@ -645,7 +636,7 @@ mod tests {
     /// The chunks are cut by size, not by threads: one thread and three give the same output.
     #[test]
     fn chunked_output_does_not_depend_on_threads() {
-        let input = bumpy_sphere();
+        let input = bumpy_sphere(128, 64);
         let s = settings_for_test(0.004, 0.004, 0.02, false);
         let n = input.triangles.len();
         let with = |threads: usize| {
@@ -668,7 +659,7 @@ mod tests {
     /// or none (4 552 left: the chunks go on below it).
     #[test]
     fn chunks_share_a_target_count() {
-        let input = bumpy_sphere();
+        let input = bumpy_sphere(128, 64);
         let n = input.triangles.len();
         let target = 35 * n / 100;
         let s = Settings {
@@ -692,7 +683,7 @@ mod tests {
     /// loop's.
     #[test]
     fn open_meshes_run_in_one_piece() {
-        let mut input = bumpy_sphere();
+        let mut input = bumpy_sphere(128, 64);
         input.triangles.truncate(input.triangles.len() - 40);
         let side = Input::new(&input);
         let s = settings_for_test(0.004, 0.004, 0.02, false);

@@ -117,18 +117,9 @@ impl Decimator<'_> {
 #[cfg(test)]
 mod tests {
     use super::super::{Decimator, Input, Outcome, Settings, bed_plane};
-    use crate::collapse::tests::{run_for_test, settings_for_test};
-    use solidtex_mesh::order::spatially_ordered;
-    use solidtex_mesh::primitives::uv_sphere;
+    use crate::collapse::tests::{bumpy_sphere, run_for_test, settings_for_test};
     use solidtex_mesh::topology::analyze;
     use solidtex_mesh::{Mesh, NoProgress};
-
-    /// A bumpy sphere in Morton order (as the stage gives it to the loop).
-    fn bumpy_sphere() -> Mesh {
-        let mut m = uv_sphere(glam::Vec3::ZERO, 2.0, 96, 48);
-        m.transform_positions(|p| p * (1.0 + 0.004 * (7.0 * p.x).sin() * (5.0 * p.y).cos()));
-        spatially_ordered(&m)
-    }
 
     /// The greedy loop over the whole of `input` (as a chunk runs it over its own part).
     fn greedy(input: &Mesh, side: &Input, s: Settings) -> Outcome {
@@ -139,6 +130,32 @@ mod tests {
         d.finish(collapses)
     }
 
+    /// The chunk's ranking on its own thread fills the same queue as the parallel one: the
+    /// same entries pop in the same order (with the bed plane locked, so some edges have no
+    /// entry). Fails if it skips an edge, ranks one twice or pushes in another order.
+    #[test]
+    fn ranking_here_fills_the_same_queue() {
+        let input = bumpy_sphere(48, 24);
+        let side = Input::new(&input);
+        let s = settings_for_test(0.004, 0.004, 0.02, false);
+        let frozen = vec![false; input.positions.len()];
+        let d = Decimator::new(&input, &side, s, &frozen, bed_plane(&input, s));
+        let (mut a, mut b) = (d.rank_edges(|_, _| true), d.rank_edges_here());
+        let mut n = 0;
+        loop {
+            let (x, y) = (a.pop(), b.pop());
+            match (x, y) {
+                (Some(x), Some(y)) => {
+                    assert_eq!((x.h, x.key.to_bits()), (y.h, y.key.to_bits()), "pop {n}");
+                    n += 1;
+                }
+                (None, None) => break,
+                _ => panic!("one queue ends at pop {n}"),
+            }
+        }
+        assert!(n > input.triangles.len(), "{n} entries");
+    }
+
     /// One collapse at a time reduces as far as the batches do (the same rules, in the serial
     /// order the batches approximate), inside the budget by an independent measure, closed,
     /// with two triangles gone per collapse. (The debug build's checks of the samples and
@@ -147,7 +164,7 @@ mod tests {
     /// pre-filter refuses what the batches' accepts.
     #[test]
     fn greedy_reduces_like_the_batches() {
-        let input = bumpy_sphere();
+        let input = bumpy_sphere(96, 48);
         let side = Input::new(&input);
         let s = settings_for_test(0.004, 0.004, 0.02, false);
         let batches = run_for_test(&input, &side, s);
@@ -167,7 +184,7 @@ mod tests {
     /// the loop ignores the count or goes below it.
     #[test]
     fn greedy_stops_at_the_target() {
-        let input = bumpy_sphere();
+        let input = bumpy_sphere(96, 48);
         let side = Input::new(&input);
         let target = 40 * input.triangles.len() / 100 + 1;
         let s = Settings {
