@@ -168,27 +168,27 @@ pub fn decimate(
     let mesh = &ordered;
     let target = target_triangles(n_in, params);
     let tol = params.tolerance as f64;
-    // The fast mode measures every sample of meshopt's results with the input's BVH (the SAH
-    // build, for its faster queries). Otherwise it serves only the measure's few exact searches
-    // and the failure paths, and is built (in Morton order, ~2.7× cheaper) only if one of them
-    // needs it (`lazy_bvh`).
-    let (input_bvh, input, first) = if params.fast {
-        let (bvh, input) = rayon::join(|| TriangleBvh::build(mesh), || collapse::Input::new(mesh));
-        (LazyBvh::built(mesh, bvh), input, None)
-    } else {
-        let s = settings(params, tol, target, FIRST_BUDGET, false);
-        let (input, out) = collapse::chunks::run(mesh, s, CHUNK_TRIANGLES, progress);
-        (LazyBvh::new(mesh), input, Some(out))
-    };
-    let stage = Stage::new(mesh, &input, &input_bvh, params, target);
     let mut warnings = Vec::new();
     if params.fast {
+        // The fast mode measures every sample of meshopt's results with the input's BVH (the
+        // SAH build, for its faster queries). Dropped before a fallback: the certified stage
+        // below is then the one `fast` off runs (audit17 E14: the fallback once skipped the
+        // chunked first pass and gave another output).
+        let (bvh, input) = rayon::join(|| TriangleBvh::build(mesh), || collapse::Input::new(mesh));
+        let input_bvh = LazyBvh::built(mesh, bvh);
+        let stage = Stage::new(mesh, &input, &input_bvh, params, target);
         match fast::run(mesh, target, &stage.verify, stage.input_closed, progress) {
             Ok((out, r)) => return Ok((out, counted_from(n_in, r))),
             Err(miss) => warnings.push(miss.warning(stage.verify.tol)),
         }
     }
-    stage.certified(first, progress).map(|(out, r)| {
+    // The input's BVH serves only the measure's few exact searches and the failure paths, and
+    // is built (in Morton order, ~2.7× cheaper) only if one of them needs it (`lazy_bvh`).
+    let s = settings(params, tol, target, FIRST_BUDGET, false);
+    let (input, first) = collapse::chunks::run(mesh, s, CHUNK_TRIANGLES, progress);
+    let input_bvh = LazyBvh::new(mesh);
+    let stage = Stage::new(mesh, &input, &input_bvh, params, target);
+    stage.certified(Some(first), progress).map(|(out, r)| {
         let mut r = counted_from(n_in, r);
         r.warnings.extend(warnings);
         (out.mesh, r)

@@ -162,6 +162,32 @@ fn fast_mode_is_verified() {
     assert!(r.warnings.is_empty(), "{:?}", r.warnings);
 }
 
+/// A fallback from `fast` runs the stage that `fast` off runs, its chunked first pass included,
+/// so it gives the same output (audit17 E14: it skipped the chunks, 15 168 triangles against
+/// 15 066 on a textured 20 mm cube). 145 k triangles: more than two chunks of 32 768.
+#[test]
+fn a_fast_fallback_gives_the_certified_output() {
+    let input = textured_cube(10.0, 110, 0.5, 2.5, 1.0);
+    assert!(
+        input.triangles.len() > 2 * 65_536,
+        "{}",
+        input.triangles.len()
+    );
+    let fast = DecimateParams {
+        fast: true,
+        ..DecimateParams::with_tolerance(0.01)
+    };
+    let (a, ra) = run(&input, &fast);
+    assert!(
+        matches!(ra.mode, Mode::Quadric),
+        "meshopt met the tolerance here: no fallback to compare"
+    );
+    let (b, rb) = run(&input, &DecimateParams::with_tolerance(0.01));
+    assert_eq!(a.triangles.len(), b.triangles.len());
+    assert!(a.triangles == b.triangles && a.positions == b.positions);
+    assert_eq!(ra.max_deviation, rb.max_deviation);
+}
+
 #[test]
 fn hausdorff_of_offset_plates_is_the_offset() {
     let a = grid_plate(4.0, 8);
