@@ -215,6 +215,30 @@ impl UnionFind {
     }
 }
 
+/// The triangles at each vertex, as a compressed list: those of vertex `v` are
+/// `list[off[v]..off[v + 1]]`, in increasing order (a counting sort of the corners; a triangle
+/// with a repeated vertex is listed at it twice).
+pub fn vertex_triangles(nv: usize, tris: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
+    let mut off = vec![0u32; nv + 1];
+    for t in tris {
+        for &v in t {
+            off[v as usize + 1] += 1;
+        }
+    }
+    for v in 0..nv {
+        off[v + 1] += off[v];
+    }
+    let mut fill = off.clone();
+    let mut list = vec![0u32; off[nv] as usize];
+    for (i, t) in tris.iter().enumerate() {
+        for &v in t {
+            list[fill[v as usize] as usize] = i as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    (off, list)
+}
+
 /// Number of corner fans around each vertex: corners of one vertex are in the same fan when
 /// their triangles are linked through manifold (2-face) edges at that vertex. A manifold vertex
 /// has exactly one fan (closed or, on a boundary, open); 0 means unreferenced (or only used by

@@ -29,6 +29,7 @@
 use rayon::prelude::*;
 
 use crate::Mesh;
+use crate::adjacency::vertex_triangles;
 use crate::predicates::Projection;
 
 /// Most triangles around one vertex that the test looks at; a vertex with more is no star (its
@@ -38,26 +39,7 @@ const MAX_FAN: usize = 32;
 /// Whether each vertex of `mesh` is a star (see the module docs).
 pub(crate) fn star_vertices(mesh: &Mesh) -> Vec<bool> {
     let nv = mesh.positions.len();
-    // Triangles by corner vertex (counting sort).
-    let mut start = vec![0u32; nv + 1];
-    for tri in &mesh.triangles {
-        for &v in tri {
-            start[v as usize + 1] += 1;
-        }
-    }
-    for v in 0..nv {
-        start[v + 1] += start[v];
-    }
-    let mut fill = start.clone();
-    let mut around = vec![0u32; start[nv] as usize];
-    for (t, tri) in mesh.triangles.iter().enumerate() {
-        for &v in tri {
-            let at = &mut fill[v as usize];
-            around[*at as usize] = t as u32;
-            *at += 1;
-        }
-    }
-    drop(fill);
+    let (start, around) = vertex_triangles(nv, &mesh.triangles);
     (0..nv)
         .into_par_iter()
         .with_min_len(1024)

@@ -134,7 +134,7 @@ fn short_edges(pos: &[DVec3], tris: &[[u32; 3]], tol: f64) -> Vec<(f64, u32, u32
 /// normals' dot below [`FOLD_DOT`](crate::stats::FOLD_DOT)): such a needle is a zig-zag in the
 /// surface a few µm wide (CAD exports, at tooth roots of the spur gear), not a feature.
 fn folded_needle_edges(pos: &[DVec3], tris: &[[u32; 3]], tol: f64) -> Vec<(f64, u32, u32)> {
-    let (off, list) = crate::surface::vertex_triangles(pos.len(), tris);
+    let (off, list) = solidtex_mesh::adjacency::vertex_triangles(pos.len(), tris);
     let Ok(opp) = crate::surface::match_twins(tris, &off, &list) else {
         return Vec::new();
     };
@@ -272,7 +272,7 @@ fn merge_edges(
 
 /// Every edge has at most one twin, consistently oriented, and every vertex one fan.
 fn manifold(nv: usize, tris: &[[u32; 3]]) -> bool {
-    let (off, list) = crate::surface::vertex_triangles(nv, tris);
+    let (off, list) = solidtex_mesh::adjacency::vertex_triangles(nv, tris);
     match crate::surface::match_twins(tris, &off, &list) {
         Ok(opp) => crate::surface::check_vertex_manifold(tris, &opp, &off).is_ok(),
         Err(_) => false,
@@ -293,7 +293,7 @@ fn prv(h: u32) -> u32 {
 /// neighbour, when the new diagonal does not exist yet; a few sweeps, as a flip can make the
 /// neighbour a cap in turn. Returns the number of flips.
 fn flip_caps(pos: &[DVec3], tris: &mut [[u32; 3]], tol: f64) -> usize {
-    let (off, list) = crate::surface::vertex_triangles(pos.len(), tris);
+    let (off, list) = solidtex_mesh::adjacency::vertex_triangles(pos.len(), tris);
     let Ok(mut opp) = crate::surface::match_twins(tris, &off, &list) else {
         return 0;
     };

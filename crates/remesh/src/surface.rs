@@ -7,6 +7,7 @@
 
 use glam::DVec3;
 use solidtex_mesh::Mesh;
+use solidtex_mesh::adjacency::vertex_triangles;
 use solidtex_mesh::bvh::TriangleBvh;
 
 use crate::RemeshError;
@@ -448,27 +449,6 @@ impl Surface {
             .all(|&t| self.tri_pos(t).iter().all(|p| (n.dot(*p) - d).abs() <= tol));
         flat.then_some((n, d))
     }
-}
-
-pub(crate) fn vertex_triangles(nv: usize, tris: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
-    let mut off = vec![0u32; nv + 1];
-    for t in tris {
-        for &v in t {
-            off[v as usize + 1] += 1;
-        }
-    }
-    for v in 0..nv {
-        off[v + 1] += off[v];
-    }
-    let mut fill = off.clone();
-    let mut list = vec![0u32; off[nv] as usize];
-    for (i, t) in tris.iter().enumerate() {
-        for &v in t {
-            list[fill[v as usize] as usize] = i as u32;
-            fill[v as usize] += 1;
-        }
-    }
-    (off, list)
 }
 
 /// Twin half-edges through the vertex → triangle lists (no hashing).

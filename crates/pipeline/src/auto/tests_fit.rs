@@ -167,7 +167,7 @@ fn the_next_length_follows_the_chords_law_within_bounds() {
 }
 
 /// Runs the texture stage of `doc` on `mesh`.
-fn textured(doc: &serde_json::Value, mesh: &Mesh) -> Mesh {
+pub(super) fn textured(doc: &serde_json::Value, mesh: &Mesh) -> Mesh {
     let pipeline = Pipeline::from_value(doc.clone()).unwrap();
     let stage = pipeline
         .stages

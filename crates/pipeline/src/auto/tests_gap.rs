@@ -2,11 +2,11 @@
 //! process's line wide, or as wide as it was when the part made it narrower.
 
 use serde_json::json;
+use solidtex_mesh::Mesh;
 use solidtex_mesh::primitives::voxel_boundary;
-use solidtex_mesh::{Mesh, NoProgress};
 
+use super::tests_fit::textured;
 use super::*;
-use crate::{Pipeline, Stage};
 
 /// A 6 × 6 × 5 mm block of 0.2 mm cells with a slot through y, `cells` cells (0.2 mm each)
 /// wide from x = 2.8 mm, from z = 1 mm up to the top.
@@ -14,17 +14,6 @@ fn slotted(cells: i32) -> Mesh {
     voxel_boundary([30, 30, 25], 0.2, |i, _, k| {
         !((14..14 + cells).contains(&i) && k >= 5)
     })
-}
-
-/// The texture stage of `doc` on `mesh`.
-fn textured(doc: &serde_json::Value, mesh: &Mesh) -> Mesh {
-    let pipeline = Pipeline::from_value(doc.clone()).unwrap();
-    let stage = pipeline
-        .stages
-        .iter()
-        .find(|s| matches!(s, Stage::Texture(_)))
-        .unwrap();
-    stage.op().run(mesh.clone(), &NoProgress).unwrap().mesh
 }
 
 /// The slot's width after the texture, as a lower bound: the textured slot walls (the input's

@@ -5,6 +5,7 @@
 //! (constrained Delaunay again), for a few rounds. Boundary points never move.
 
 use glam::DVec2;
+use solidtex_mesh::adjacency::vertex_triangles;
 
 use super::patch::triangulate;
 
@@ -76,25 +77,4 @@ pub(crate) fn relax_band(
         *tris = triangulate(pts, nb, on_outline, constraints)?;
     }
     Some(())
-}
-
-fn vertex_triangles(n: usize, tris: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
-    let mut off = vec![0u32; n + 1];
-    for t in tris {
-        for &v in t {
-            off[v as usize + 1] += 1;
-        }
-    }
-    for v in 0..n {
-        off[v + 1] += off[v];
-    }
-    let mut fill = off.clone();
-    let mut list = vec![0u32; off[n] as usize];
-    for (i, t) in tris.iter().enumerate() {
-        for &v in t {
-            list[fill[v as usize] as usize] = i as u32;
-            fill[v as usize] += 1;
-        }
-    }
-    (off, list)
 }
