@@ -39,8 +39,12 @@ impl PipelineSource {
     /// The pipeline's JSON text.
     pub fn text(&self) -> Result<String> {
         match self {
-            PipelineSource::File(p) => std::fs::read_to_string(p)
-                .with_context(|| format!("cannot read pipeline file {}", p.display())),
+            PipelineSource::File(p) => {
+                let bytes = std::fs::read(p)
+                    .with_context(|| format!("cannot read pipeline file {}", p.display()))?;
+                pipeline_text(bytes)
+                    .with_context(|| format!("cannot read pipeline file {}", p.display()))
+            }
             PipelineSource::Preset(name) => Ok(presets::find(name).unwrap_or_default().to_owned()),
             PipelineSource::Generated(text) => Ok(text.clone()),
             PipelineSource::Stdin => {
@@ -51,14 +55,39 @@ impl PipelineSource {
                         "the pipeline `-` means standard input, which is a terminal: pipe the JSON in (e.g. `solidtex texture part.stl --pattern dots --print-pipeline | solidtex run - part.stl -o out.stl`) or give a file"
                     );
                 }
-                let mut text = String::new();
+                let mut bytes = Vec::new();
                 stdin
-                    .read_to_string(&mut text)
+                    .read_to_end(&mut bytes)
                     .context("cannot read the pipeline from standard input")?;
-                Ok(text)
+                pipeline_text(bytes).context("cannot read the pipeline from standard input")
             }
         }
     }
+}
+
+/// A pipeline file's bytes as text. JSON is UTF-8 (a leading byte-order mark is skipped by the
+/// parser); a file saved as UTF-16 (Windows "Unicode") is named as such rather than failing as
+/// invalid UTF-8 or, without a byte-order mark, as a JSON syntax error at its first NUL byte.
+fn pipeline_text(bytes: Vec<u8>) -> Result<String> {
+    let utf16 = match bytes.as_slice() {
+        [0xFF, 0xFE, ..] => Some("UTF-16 little-endian (byte-order mark FF FE)"),
+        [0xFE, 0xFF, ..] => Some("UTF-16 big-endian (byte-order mark FE FF)"),
+        // ASCII JSON in UTF-16 without a mark: every other byte is zero.
+        [a, 0, ..] if *a != 0 => Some("UTF-16 little-endian (no byte-order mark)"),
+        [0, b, ..] if *b != 0 => Some("UTF-16 big-endian (no byte-order mark)"),
+        _ => None,
+    };
+    if let Some(encoding) = utf16 {
+        bail!("the text is {encoding}, not UTF-8: save the pipeline as UTF-8");
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        anyhow::anyhow!(
+            "the text is not UTF-8 (invalid byte 0x{:02X} at offset {}): save the pipeline as \
+             UTF-8",
+            e.as_bytes()[e.utf8_error().valid_up_to()],
+            e.utf8_error().valid_up_to()
+        )
+    })
 }
 
 /// How much the run prints.
@@ -207,6 +236,26 @@ impl Outputs {
         preview: &PreviewArgs,
         probe: Probe,
     ) -> Result<Outputs> {
+        // `-` reads standard input for the input and the pipeline; as an output it used to be
+        // an extension error (`-o -`) or a file named `-` (`--report -`).
+        let dash = |what: &str, flag: &str, path: Option<&Path>, example: &str| {
+            if path == Some(Path::new(STDIN)) {
+                bail!(
+                    "{flag} -: writing the {what} to standard output is not supported (outputs \
+                     are written to a temporary file and renamed into place); give a file name \
+                     such as {example}"
+                );
+            }
+            Ok(())
+        };
+        dash("mesh", "-o", Some(output), "out.stl or out.3mf")?;
+        dash("report", "--report", report, "report.json")?;
+        dash(
+            "preview",
+            "--preview",
+            preview.preview.as_deref(),
+            "preview.png",
+        )?;
         let format = output_format(output, ascii)?;
         check_writable("output", output, probe)?;
         if same_file(input, output) {

@@ -19,7 +19,7 @@ fn main() -> ExitCode {
     #[cfg(unix)]
     signals::install();
     // clap prints usage errors itself and exits with 2 (and 0 for --help / --version).
-    let cli = cli::Cli::parse();
+    let cli = cli::Cli::parse_from(help_args(std::env::args_os().collect()));
     match commands::dispatch(cli) {
         Ok(outcome) => outcome.exit_code(),
         Err(error) => {
@@ -27,6 +27,25 @@ fn main() -> ExitCode {
             ExitCode::from(commands::EXIT_INVALID)
         }
     }
+}
+
+/// clap's `help` subcommand takes command names only: `solidtex help --help` and `solidtex help
+/// run --help` were usage errors ("unrecognized subcommand '--help'", exit 2) where every other
+/// command accepts `--help`. A `--help`/`-h` after `help` is dropped (`help --help` becomes
+/// `help help`).
+fn help_args(mut args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString> {
+    if args.get(1).is_some_and(|a| a == "help") {
+        let before = args.len();
+        let mut i = 0;
+        args.retain(|a| {
+            i += 1;
+            i <= 2 || (a != "--help" && a != "-h")
+        });
+        if args.len() < before && args.len() == 2 {
+            args.push("help".into());
+        }
+    }
+    args
 }
 
 /// Signals that end a run: the unfinished output files are deleted first (audit13 A1, A8).

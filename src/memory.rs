@@ -41,7 +41,8 @@ fn parse_meminfo(text: &str) -> Option<Memory> {
 
 /// Refuses a plan whose largest peak-memory estimate exceeds all the memory there is; warns
 /// when it exceeds what is available now (other programs may free some, or the estimate may be
-/// high: the estimates are within about 10 % of measured peaks, docs/pipelines.md).
+/// high: within 4–20 % of measured peaks on curved parts, up to 8.6× high on piecewise-planar
+/// ones, docs/pipelines.md "Size estimate").
 pub fn check(estimates: &[StageEstimate], memory: Memory) -> Result<Option<PlanWarning>> {
     let Some((i, e)) = estimates
         .iter()

@@ -53,11 +53,14 @@ pub struct CliObserver {
     current: Option<ProgressBar>,
     index: usize,
     count: usize,
+    /// Warnings printed before the stages ran (the plan's, the one-command path's choices):
+    /// a stage's warning of the same problem is not printed again ([`same_problem`]).
+    said: Vec<String>,
 }
 
 impl CliObserver {
     /// Bars only when stderr is a terminal and not `--quiet`.
-    pub fn new(verbosity: Verbosity) -> Self {
+    pub fn new(verbosity: Verbosity, said: Vec<String>) -> Self {
         let bars = verbosity != Verbosity::Quiet && std::io::stderr().is_terminal();
         CliObserver {
             verbosity,
@@ -65,8 +68,33 @@ impl CliObserver {
             current: None,
             index: 0,
             count: 0,
+            said,
         }
     }
+}
+
+/// The problem a warning names, for telling repeats: its text up to the first figure, `:` or
+/// `;`, after a leading `` `stage`: `` (the plan's wording). The plan's estimate and the stage's
+/// measure of one problem differ in their figures ("middle size (10.927 mm)" before the run,
+/// "(10.918 mm)" after it) and the one-command path words its advice differently, but they open
+/// alike (audit17 E10/E12: the same warning printed twice in one run).
+fn problem_key(text: &str) -> &str {
+    let text = text
+        .strip_prefix('`')
+        .and_then(|t| t.split_once('`'))
+        .and_then(|(_, rest)| rest.strip_prefix(": "))
+        .unwrap_or(text);
+    let end = text
+        .find(|c: char| c.is_ascii_digit() || c == ':' || c == ';')
+        .unwrap_or(text.len());
+    text[..end].trim_end()
+}
+
+/// Whether two warnings name the same problem ([`problem_key`]); openings under 12 characters
+/// are too short to tell.
+pub fn same_problem(a: &str, b: &str) -> bool {
+    let (a, b) = (problem_key(a), problem_key(b));
+    a.len() >= 12 && a == b
 }
 
 impl RunObserver for CliObserver {
@@ -99,6 +127,9 @@ impl RunObserver for CliObserver {
         if self.verbosity != Verbosity::Quiet {
             let warnings = record.metrics.get("warnings").and_then(|w| w.as_array());
             for w in warnings.into_iter().flatten().filter_map(|w| w.as_str()) {
+                if self.said.iter().any(|s| same_problem(s, w)) {
+                    continue;
+                }
                 ui::warning(&format!("stages[{}] ({}): {w}", self.index, record.stage));
             }
         }
@@ -208,6 +239,33 @@ fn short(v: &serde_json::Value) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_problem_in_two_wordings_is_told_apart_from_another() {
+        // The plan's estimate and the stage's measure of one problem (audit17 E12).
+        assert!(same_problem(
+            "`texture`: the texture moves the surface by up to 3.000 mm, more than a quarter of \
+             the part's middle size (10.927 mm): a typo?",
+            "the texture moves the surface by up to 3.000 mm, more than a quarter of the part's \
+             middle size (10.918 mm): a typo?"
+        ));
+        // The command's wording and the stage's (audit17 E10).
+        assert!(same_problem(
+            "mesh too coarse for the pattern: edge length 0.200 mm exceeds ...; --edge-length 0.1",
+            "mesh too coarse for the pattern: mean edge length 0.207 mm exceeds ...; remesh to"
+        ));
+        assert!(!same_problem(
+            "mesh too coarse for the pattern: ...",
+            "the relief (3 mm) is 3.7× the smallest feature"
+        ));
+        // Too short an opening to tell.
+        assert!(!same_problem("the part 1", "the part 2"));
+        // A backquoted opening that is not a stage prefix is kept.
+        assert_eq!(
+            problem_key("`within_deg` is the half-angle: x"),
+            "`within_deg` is the half-angle"
+        );
+    }
 
     #[test]
     fn summary_numbers_have_four_significant_digits() {

@@ -26,7 +26,7 @@ use crate::cli::RunArgs;
 use crate::config::{RunConfig, Verbosity};
 use crate::memory::{self, Memory};
 use crate::mesh_io::{display_name, prepare_mesh, read_mesh};
-use crate::progress::CliObserver;
+use crate::progress::{CliObserver, same_problem};
 use crate::ui;
 
 /// The `--report` file.
@@ -67,9 +67,16 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
         _ => {}
     }
     let input = MeshEstimate::of_mesh(&mesh);
-    let estimates = plan
-        .check_budget(&input, &config.budget)
-        .with_context(|| format!("pipeline {label}"))?;
+    let estimates = match plan.check_budget(&input, &config.budget) {
+        Ok(e) => e,
+        Err(e) => {
+            let machine = Memory::of_this_machine().and_then(|m| e.over_machine(m.total));
+            match machine {
+                Some(m) => anyhow::bail!("pipeline {label}: {m}"),
+                None => return Err(anyhow::Error::new(e).context(format!("pipeline {label}"))),
+            }
+        }
+    };
     warn_before_running(&mut plan, &input, &estimates, &config)?;
     if config.verbosity == Verbosity::Verbose {
         print_estimates(&estimates);
@@ -104,10 +111,10 @@ pub fn execute_from(
     head: Option<Head>,
 ) -> Result<Outcome> {
     let label = config.pipeline.label();
-    let mut observer = CliObserver::new(config.verbosity);
+    let mut observer = CliObserver::new(config.verbosity, said_before(plan, config));
     match plan.run_from(mesh, head, &mut observer) {
         Ok((mesh, mut report)) => {
-            let warnings = all_warnings(plan, &report);
+            let warnings = all_warnings(plan, &report, config);
             let picture = match &config.preview {
                 Some(p) => Some((&p.path, preview::render_result(&mesh, &p.params)?)),
                 None => None,
@@ -143,7 +150,7 @@ pub fn execute_from(
                 (None, None) => format!("{label}: {failure}"),
             };
             let mut report = failure.report.clone();
-            let warnings = all_warnings(plan, &report);
+            let warnings = all_warnings(plan, &report, config);
             name_files(&mut report, config);
             if let Some(path) = &config.report {
                 write_report(path, config, &report, warnings, Some(message.clone()))?;
@@ -226,14 +233,6 @@ pub fn warn_before_running(
         Some(m) => memory::check(estimates, m).with_context(|| format!("pipeline {label}"))?,
         None => None,
     };
-    let said: Vec<&str> = config
-        .choices
-        .as_ref()
-        .and_then(|c| c["warnings"].as_array())
-        .into_iter()
-        .flatten()
-        .filter_map(|w| w.as_str())
-        .collect();
     let quiet = config.verbosity == Verbosity::Quiet;
     for w in plan
         .precision_warning(input, estimates)
@@ -245,31 +244,65 @@ pub fn warn_before_running(
         }
         plan.push_warning(w);
     }
-    // Printed, not kept: the stage reports the same checks on the mesh it measures. The
-    // one-command path words the same problem with its flags: same figures, other advice.
+    // Kept with the plan's warnings: the stage's own measure of the same problem, which it
+    // reports in its record, is then not printed again (the observer and `all_warnings` drop
+    // it). The one-command path words the same problem with its flags: same figures, other
+    // advice, printed once; so is a far part, whose precision warning above names the stage it
+    // hurts.
+    let said = said_before(plan, config);
     for w in scale {
         let problem = w.warning.problem();
-        let repeated = said.iter().any(|s| s.starts_with(&problem));
-        if !quiet && !repeated {
+        if said.iter().any(|s| same_problem(s, &problem)) {
+            continue;
+        }
+        if !quiet {
             ui::warning(&format!("pipeline {label}: {w}"));
         }
+        plan.push_warning(solidtex_pipeline::PlanWarning {
+            path: w.path.clone(),
+            message: format!("`texture`: {}", w.warning),
+        });
     }
     Ok(())
 }
 
-/// Every warning of a run for the report: the plan's, then each stage's with its path (the
-/// stages print theirs as they finish; a script reading the report sees them here at once).
-fn all_warnings(plan: &Plan, report: &RunReport) -> Vec<String> {
+/// The one-command path's choice warnings, as `solidtex texture` printed them.
+fn choice_warnings(config: &RunConfig) -> Vec<String> {
+    config
+        .choices
+        .as_ref()
+        .and_then(|c| c["warnings"].as_array())
+        .into_iter()
+        .flatten()
+        .filter_map(|w| w.as_str().map(str::to_owned))
+        .collect()
+}
+
+/// What was printed before the stages ran: the choices' warnings and the plan's.
+fn said_before(plan: &Plan, config: &RunConfig) -> Vec<String> {
+    let mut said = choice_warnings(config);
+    said.extend(plan.warnings().iter().map(|w| w.message.clone()));
+    said
+}
+
+/// Every warning the run printed, for the report: the choices' (`solidtex texture`), the plan's,
+/// then each stage's with its path (the stages print theirs as they finish; a script reading
+/// the report sees them here at once), less the stage warnings of a problem said before the
+/// run (the observer did not print them; the stage's record keeps them).
+fn all_warnings(plan: &Plan, report: &RunReport, config: &RunConfig) -> Vec<String> {
+    let said = said_before(plan, config);
     let stage_warnings = report.stages.iter().enumerate().flat_map(|(i, record)| {
         let list = record.metrics.get("warnings").and_then(|w| w.as_array());
+        let said = &said;
         list.into_iter()
             .flatten()
             .filter_map(|w| w.as_str())
+            .filter(move |w| !said.iter().any(|s| same_problem(s, w)))
             .map(move |w| format!("stages[{i}] ({}): {w}", record.stage))
     });
-    plan.warnings()
-        .iter()
-        .map(ToString::to_string)
+    choice_warnings(config)
+        .into_iter()
+        .chain(plan.warnings().iter().map(ToString::to_string))
         .chain(stage_warnings)
         .collect()
 }

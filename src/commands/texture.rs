@@ -22,6 +22,7 @@ use solidtex_pipeline::{
 use super::Outcome;
 use super::run::{execute_from, print_estimates, warn_before_running};
 use crate::config::{Outputs, PipelineSource, Probe, RunConfig, Verbosity, verbosity};
+use crate::memory::Memory;
 use crate::mesh_io::{display_name, read_mesh};
 use crate::texture_cli::TextureArgs;
 use crate::ui;
@@ -95,7 +96,7 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         budget,
         verbosity,
         dry_run: false,
-        choices: Some(serde_json::to_value(&choice)?),
+        choices: Some(report_choices(&choice)?),
     };
 
     let input = MeshEstimate::of_mesh(&mesh);
@@ -131,7 +132,20 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
                     MAX_RUNNABLE_TRIANGLES / 1_000_000
                 ),
             };
+            let machine = Memory::of_this_machine().map(|m| m.total);
             let advice = match suggested {
+                // No limit admits what the machine cannot hold (audit D5).
+                Some(_) if machine.is_some_and(|total| memory_mb * 1e6 > total) => format!(
+                    "it needs about {:.1} GB of memory, more than this machine has ({:.1} GB \
+                     with swap), so a higher --max-triangles cannot run it either; {}",
+                    memory_mb / 1e3,
+                    machine.unwrap_or(0.0) / 1e9,
+                    if stage == "repair" {
+                        "the input is too large for this machine".to_owned()
+                    } else {
+                        "use a larger pattern (--size) or a coarser --edge-length".to_owned()
+                    }
+                ),
                 // No pattern or edge length changes the input's own size.
                 Some(n) if stage == "repair" => {
                     format!("use --max-triangles {n} if the machine can take it")
@@ -168,6 +182,20 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         ));
     }
     execute_from(&config, &plan, mesh, head)
+}
+
+/// The choices as the report writes them. The fit's `max_deviation` is the deviation it
+/// accepted (25 % of the relief), not one it measured, while its trials' `max_deviation` and the
+/// remesh stage's are measured: the limit is reported as `allowed_deviation` (audit17 E5; the
+/// field keeps its name in `auto::DetailFit`).
+fn report_choices(choice: &AutoChoice) -> Result<Value> {
+    let mut value = serde_json::to_value(choice)?;
+    if let Some(detail) = value.get_mut("detail").and_then(Value::as_object_mut)
+        && let Some(allowed) = detail.remove("max_deviation")
+    {
+        detail.insert("allowed_deviation".to_owned(), allowed);
+    }
+    Ok(value)
 }
 
 /// The built pipeline, or the error in the command's terms: a refusal of the scale checks
@@ -220,8 +248,11 @@ fn fitted(
             if verbosity != Verbosity::Quiet {
                 ui::note(&format!(
                     "{} rings centred on the vertical axis through the part's centre, (x, y) = \
-                     ({x}, {y}) mm (-p frame='{{\"origin\": [X, Y, 0]}}' moves it)",
-                    choice.pattern
+                     ({}, {}) mm (-p frame='{{\"origin\": [X, Y, 0]}}' moves it)",
+                    choice.pattern,
+                    // f32 box corners halved: 60.000001 printed as 60.000 (audit17 E2).
+                    solidtex_pipeline::auto::mm(x),
+                    solidtex_pipeline::auto::mm(y)
                 ));
             }
         }

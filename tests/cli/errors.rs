@@ -462,12 +462,18 @@ fn remesh_beyond_the_default_budget_is_refused_before_any_work() {
         "--set",
         "stages[0].edge_length=0.01",
     ]);
+    // About 45.3 GB at the remesh's peak: a higher limit is advised only where it can run.
+    let advice = if machine_bytes().is_some_and(|b| b < 45.3e9) {
+        "more than this machine has"
+    } else {
+        "--max-triangles 56000000"
+    };
     out.assert_fails(
         2,
         &[
             "stages[0] (remesh): estimated 554256",
             "budget of 50000000",
-            "--max-triangles 56000000",
+            advice,
         ],
     );
     assert_only(dir.path(), &[]);
@@ -657,4 +663,138 @@ fn a_field_given_twice_is_refused_with_its_place() {
         r#"{"stages": [{"stage": "texture", "pattern": {"kind": "dots", "diameter": 4, "height": 0.5, "height": 5, "spacing": 5}}]}"#,
         &["stages[0].pattern.height: duplicate field `height` in stage `texture`"],
     );
+}
+
+/// A pipeline saved as UTF-16 (Windows "Unicode") is named as such: with its byte-order mark
+/// it failed as "stream did not contain valid UTF-8", without one as a JSON syntax error at
+/// line 1. A UTF-8 byte-order mark is accepted.
+#[test]
+fn a_utf16_pipeline_names_its_encoding() {
+    let dir = tempdir();
+    let json = r#"{"stages": [{"stage": "check"}]}"#;
+    let le: Vec<u8> = json.encode_utf16().flat_map(u16::to_le_bytes).collect();
+    let be: Vec<u8> = json.encode_utf16().flat_map(u16::to_be_bytes).collect();
+    let cases: [(&str, Vec<u8>, &str); 4] = [
+        (
+            "le_bom.json",
+            [&[0xFF, 0xFE][..], &le].concat(),
+            "UTF-16 little-endian (byte-order mark FF FE)",
+        ),
+        (
+            "be_bom.json",
+            [&[0xFE, 0xFF][..], &be].concat(),
+            "UTF-16 big-endian (byte-order mark FE FF)",
+        ),
+        ("le.json", le, "UTF-16 little-endian (no byte-order mark)"),
+        (
+            "latin1.json",
+            b"{\"description\": \"caf\xE9\", \"stages\": [{\"stage\": \"check\"}]}".to_vec(),
+            "not UTF-8 (invalid byte 0xE9 at offset 20)",
+        ),
+    ];
+    let input = repo("fixtures/cube20_12.stl");
+    for (name, bytes, expected) in cases {
+        let p = dir.path().join(name);
+        std::fs::write(&p, bytes).unwrap();
+        let out_path = dir.path().join("out.stl");
+        let out = solidtex(&[
+            "run",
+            p.to_str().unwrap(),
+            input.to_str().unwrap(),
+            "-o",
+            out_path.to_str().unwrap(),
+        ]);
+        out.assert_fails(2, &[expected, "save the pipeline as UTF-8"]);
+        assert!(!out.stderr.contains("syntax error"), "{}", out.stderr);
+        assert!(!out_path.exists());
+    }
+    let p = dir.path().join("utf8_bom.json");
+    std::fs::write(&p, [&[0xEF, 0xBB, 0xBF][..], json.as_bytes()].concat()).unwrap();
+    let out_path = dir.path().join("out.stl");
+    solidtex(&[
+        "run",
+        p.to_str().unwrap(),
+        input.to_str().unwrap(),
+        "-o",
+        out_path.to_str().unwrap(),
+    ])
+    .assert_ok();
+}
+
+/// All the memory this machine has (RAM and swap), bytes; `None` off Linux.
+fn machine_bytes() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let kb = |key: &str| -> Option<f64> {
+        let line = text.lines().find(|l| l.starts_with(key))?;
+        line[key.len()..]
+            .trim()
+            .trim_end_matches("kB")
+            .trim()
+            .parse()
+            .ok()
+    };
+    Some((kb("MemTotal:")? + kb("SwapTotal:").unwrap_or(0.0)) * 1024.0)
+}
+
+/// audit D5: over the budget AND over the machine's memory, "--max-triangles N if the machine
+/// can take it" was advice that cannot work. The message says how much memory the plan needs
+/// and how much the machine has, and only what can work. The 20 mm cube at 0.002 mm: 1.39 G
+/// triangles, about 1.1 TB at the remesh's peak.
+#[test]
+fn over_budget_beyond_the_machines_memory_does_not_advise_a_higher_limit() {
+    if machine_bytes().is_none_or(|b| b > 1.0e12) {
+        return; // no /proc/meminfo, or a machine that could hold it
+    }
+    let dir = tempdir();
+    let output = dir.path().join("out.stl");
+    let out = solidtex(&[
+        "run",
+        "remesh_0.1",
+        CUBE,
+        "-o",
+        output.to_str().unwrap(),
+        "--set",
+        "stages[0].edge_length=0.002",
+    ]);
+    out.assert_fails(
+        2,
+        &[
+            "stages[0] (remesh): estimated 1385640",
+            "budget of 50000000",
+            "needs about 1",
+            "GB of memory, more than this machine has (",
+            "a higher --max-triangles cannot run it either",
+            "coarser edge length or a larger pattern",
+        ],
+    );
+    assert!(
+        !out.stderr.contains("if the machine can take it"),
+        "{}",
+        out.stderr
+    );
+    let out = solidtex(&[
+        "texture",
+        CUBE,
+        "-o",
+        output.to_str().unwrap(),
+        "--pattern",
+        "dots",
+        "--edge-length",
+        "0.002",
+        "--force",
+    ]);
+    out.assert_fails(
+        2,
+        &[
+            "refusing to texture",
+            "GB of memory, more than this machine has (",
+            "larger pattern (--size) or a coarser --edge-length",
+        ],
+    );
+    assert!(
+        !out.stderr.contains("if the machine can take it"),
+        "{}",
+        out.stderr
+    );
+    assert_only(dir.path(), &[]);
 }

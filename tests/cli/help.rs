@@ -99,3 +99,29 @@ fn no_help_example_writes_over_its_input() {
     // The texture, run and preview examples write files.
     assert!(checked >= 5, "only {checked} examples with -o found");
 }
+
+/// `solidtex help --help` and `solidtex help run --help` were clap usage errors (exit 2,
+/// "unrecognized subcommand '--help'") where every command takes `--help`.
+#[test]
+fn help_takes_help_too() {
+    let out = solidtex(&["help", "--help"]);
+    out.assert_ok();
+    assert!(
+        out.stdout.contains("solidtex help [COMMAND]"),
+        "{}",
+        out.stdout
+    );
+    let out = solidtex(&["help", "run", "-h"]);
+    out.assert_ok();
+    assert_eq!(out.stdout, solidtex(&["run", "--help"]).stdout);
+    // Help on every command, both ways, the same text.
+    for cmd in [
+        "info", "check", "run", "texture", "preview", "schema", "presets",
+    ] {
+        assert_eq!(
+            solidtex(&["help", cmd]).stdout,
+            solidtex(&[cmd, "--help"]).stdout,
+            "{cmd}"
+        );
+    }
+}

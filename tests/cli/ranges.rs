@@ -260,8 +260,11 @@ fn documented_ranges_are_in_the_schema_and_enforced_by_the_binary() {
                     if allowed {
                         // It may still be refused for its size (a 1e-6 mm edge length, over
                         // `max_triangles: 1`), never as a parameter.
+                        // (A warning may name it: a `within_deg` without `facing` does nothing.)
                         assert!(
-                            !out.stderr.contains(&field),
+                            !out.stderr
+                                .lines()
+                                .any(|l| l.starts_with("error") && l.contains(&field)),
                             "{pipeline} refused:\n{}",
                             out.stderr
                         );

@@ -93,12 +93,14 @@ fn measure(name: &str, case: &Value) -> BTreeMap<String, Value> {
     let mut report: Value =
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     // The top-level `warnings` repeats each stage's (`stages[1] (texture): …`), which are
-    // compared where they come from, under `stages[i].warnings`; the plan's own stay.
+    // compared where they come from, under `stages[i].warnings`, and the plan's estimate of the
+    // texture stages' scale checks (`stages[1]: `texture`: …`), which the stage measures again
+    // in its own; the plan's other warnings stay.
     if let Some(list) = report["warnings"].as_array_mut() {
         let copied = |w: &str| {
             w.strip_prefix("stages[")
                 .map(|r| r.trim_start_matches(|c: char| c.is_ascii_digit()))
-                .is_some_and(|r| r.starts_with("] ("))
+                .is_some_and(|r| r.starts_with("] (") || r.starts_with("]: `texture`: "))
         };
         list.retain(|w| !w.as_str().is_some_and(copied));
     }

@@ -270,3 +270,46 @@ fn an_over_long_file_name_is_refused_before_any_work() {
     solidtex(&["run", "check_only", CUBE, "-o", &fits, "-q"]).assert_ok();
     assert_only(dir.path(), &[&name]);
 }
+
+/// `-` as an output: `-o -` was an extension error ("give the output an .stl or .3mf
+/// extension") and `--report -` wrote a file named `-`. Both are refused, saying stdout is not
+/// supported, before anything runs; nothing reaches stdout and no file `-` appears.
+#[test]
+fn dash_outputs_are_refused_not_written_as_files() {
+    let dir = tempdir();
+    let input = repo("fixtures/cube20_12.stl");
+    let input = input.to_str().unwrap();
+    let out = dir.path().join("out.stl");
+    let out = out.to_str().unwrap();
+    let cases: [(Vec<&str>, &str); 4] = [
+        (
+            vec!["run", "check_only", input, "-o", "-"],
+            "-o -: writing the mesh",
+        ),
+        (
+            vec!["run", "check_only", input, "-o", out, "--report", "-"],
+            "--report -: writing the report",
+        ),
+        (
+            vec!["run", "check_only", input, "-o", out, "--preview", "-"],
+            "--preview -: writing the preview",
+        ),
+        (
+            vec!["texture", input, "-o", "-", "--pattern", "dots"],
+            "-o -: writing the mesh",
+        ),
+    ];
+    for (args, expected) in cases {
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_solidtex"));
+        let o = cmd.args(&args).current_dir(dir.path()).output().unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(expected) && stderr.contains("standard output is not supported"),
+            "{args:?}: {stderr}"
+        );
+        assert!(o.stdout.is_empty(), "{args:?}");
+        assert!(!dir.path().join("-").exists(), "{args:?}");
+        assert!(!std::path::Path::new(out).exists(), "{args:?}");
+    }
+}

@@ -459,6 +459,14 @@ fn the_fitted_edge_length_is_printed_reported_and_the_only_verdict() {
     assert_eq!(trials[0]["edge_length"], 0.66);
     assert!(trials.len() >= 2 && l < 0.66, "{detail}");
     assert_eq!(trials.last().unwrap()["edge_length"], l);
+    // The limit the fit accepts is named as such, not like the measured values (audit17 E5).
+    let allowed = detail["allowed_deviation"].as_f64().unwrap();
+    assert!((allowed - 0.25 * 0.6).abs() < 1e-9, "{detail}");
+    assert!(detail.get("max_deviation").is_none(), "{detail}");
+    assert!(
+        trials[0]["max_deviation"].as_f64().unwrap() > 0.25 * 0.6,
+        "{detail}"
+    );
     // The guard's gap from the process (audit15 C6), chosen and reported.
     assert_eq!(c["min_gap"], 0.4);
     // The remesh that ran is within the share.
@@ -579,5 +587,63 @@ fn min_gap_sets_the_guards_gap_and_is_checked() {
         let mut a = vec!["--print-pipeline", "--min-gap", bad];
         a.extend(SCALES);
         texture(&a).assert_fails(2, &["--min-gap must be in [0, 100] mm"]);
+    }
+}
+
+/// audit17 E8/E10: the command's choice warnings were printed but missing from the report's
+/// top-level `warnings`, and the texture stage repeated the command's "mesh too coarse" in its
+/// own terms ("remesh to 0.100 mm or finer"). Now each problem is printed once, and the
+/// top-level list holds exactly the warnings printed.
+#[test]
+fn each_warning_is_printed_once_and_listed_at_the_top() {
+    let dir = tempdir();
+    let out = dir.path().join("c.stl");
+    let report = dir.path().join("r.json");
+    let r = solidtex(&[
+        "texture",
+        CUBE12,
+        "-o",
+        out.to_str().unwrap(),
+        "--pattern",
+        "cells",
+        "--size",
+        "2",
+        "--height",
+        "0.4",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    r.assert_ok();
+    let printed: Vec<&str> = r
+        .stderr
+        .lines()
+        .filter_map(|l| l.strip_prefix("warning: "))
+        .map(|w| w.strip_prefix("pipeline texture: ").unwrap_or(w))
+        .collect();
+    let coarse = printed
+        .iter()
+        .filter(|w| w.contains("mesh too coarse"))
+        .count();
+    assert_eq!(coarse, 1, "{}", r.stderr);
+    assert!(
+        printed
+            .iter()
+            .any(|w| w.contains("--edge-length 0.1 resolves it")),
+        "{}",
+        r.stderr
+    );
+    let json: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let top: Vec<&str> = json["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_str().unwrap())
+        .collect();
+    assert_eq!(top, printed, "report vs stderr");
+    for w in json["choices"]["warnings"].as_array().unwrap() {
+        assert!(
+            top.contains(&w.as_str().unwrap()),
+            "{w} missing from {top:?}"
+        );
     }
 }

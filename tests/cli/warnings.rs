@@ -10,15 +10,22 @@ fn report_json(path: &std::path::Path) -> Value {
 
 #[test]
 fn the_report_lists_every_stage_warning_at_the_top() {
-    // A texture on the unremeshed cube: the plan warns (no remesh before it), the stage too
-    // (mesh too coarse for the pattern).
+    // A texture on the unremeshed cube: the plan warns (no remesh before it; the mesh too
+    // coarse for the pattern, from its estimate), and the stage measures the coarse mesh again:
+    // that one is in its record but neither printed nor listed at the top a second time
+    // (audit17 E10/E12: one problem, two warnings).
     let (out, _dir, _, report) = run_inline(
         r#"{"stages": [{"stage": "texture", "pattern": {"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5}}]}"#,
         CUBE,
         &[],
     );
     out.assert_ok();
-    assert!(out.stderr.contains("mesh too coarse"), "{}", out.stderr);
+    assert_eq!(
+        out.stderr.matches("mesh too coarse").count(),
+        1,
+        "{}",
+        out.stderr
+    );
     let r = report_json(&report);
     let top: Vec<&str> = r["warnings"]
         .as_array()
@@ -32,15 +39,28 @@ fn the_report_lists_every_stage_warning_at_the_top() {
     );
     let stage = r["stages"][0]["warnings"][0].as_str().unwrap();
     assert!(stage.starts_with("mesh too coarse"), "{stage}");
+    let coarse: Vec<&&str> = top
+        .iter()
+        .filter(|w| w.contains("mesh too coarse"))
+        .collect();
+    assert_eq!(coarse.len(), 1, "{top:?}");
     assert!(
-        top.contains(&format!("stages[0] (texture): {stage}").as_str()),
+        coarse[0].starts_with("stages[0]: `texture`: mesh too coarse"),
         "{top:?}"
     );
+    // Every line printed is in the report, and nothing else.
+    let printed: Vec<&str> = out
+        .stderr
+        .lines()
+        .filter_map(|l| l.strip_prefix("warning: "))
+        .map(|l| l.split_once(": ").map_or(l, |(_, rest)| rest))
+        .collect();
+    assert_eq!(printed.len(), top.len(), "{printed:?} vs {top:?}");
 }
 
 #[test]
 fn a_part_far_from_the_origin_is_warned_before_the_stage_that_suffers() {
-    // 90 km out, f32 coordinates are 0.011 mm apart: a 0.01 mm tolerance cannot be held.
+    // 90 km out, f32 coordinates are 0.0078 mm apart: a 0.01 mm tolerance cannot be held.
     let far = r#"{"stages": [{"stage": "translate", "offset": [90000, 90000, 0]},
         {"stage": "decimate", "tolerance": 0.01}]}"#;
     let (out, _dir, _, _) = run_inline(far, "fixtures/cube20_12.stl", &["--dry-run"]);

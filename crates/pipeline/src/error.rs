@@ -110,6 +110,10 @@ pub fn megabytes(mb: f64) -> String {
     }
 }
 
+/// What shrinks a plan that no limit can admit on this machine.
+pub const MACHINE_ADVICE: &str =
+    "use a coarser edge length or a larger pattern (fewer, larger triangles)";
+
 /// The end of an over-budget message: how to admit the plan, if anything can.
 fn budget_advice(suggested: Option<u64>) -> String {
     match suggested {
@@ -122,6 +126,36 @@ fn budget_advice(suggested: Option<u64>) -> String {
 }
 
 impl PipelineError {
+    /// An [`PipelineError::OverBudget`] whose peak-memory estimate is beyond `machine_bytes`
+    /// (all the memory the machine has, swap included), reworded: raising the triangle limit
+    /// cannot help there (audit D5: the advice said "--max-triangles N if the machine can take
+    /// it" for a plan estimated at 2.4 TB). `None` for any other error, or when it fits.
+    pub fn over_machine(&self, machine_bytes: f64) -> Option<String> {
+        let PipelineError::OverBudget {
+            path,
+            stage,
+            triangles,
+            stl_mb,
+            memory_mb,
+            limit,
+            suggested: Some(_),
+        } = self
+        else {
+            return None;
+        };
+        (memory_mb * 1e6 > machine_bytes).then(|| {
+            format!(
+                "{path} ({stage}): {} exceeds the budget of {limit} triangles, and needs about \
+                 {:.1} GB of memory, more than this machine has ({:.1} GB with swap), so a \
+                 higher --max-triangles cannot run it either; {}",
+                estimate_clause(*triangles, *stl_mb, *memory_mb, true),
+                memory_mb / 1e3,
+                machine_bytes / 1e9,
+                MACHINE_ADVICE
+            )
+        })
+    }
+
     /// Builds an [`PipelineError::Invalid`].
     pub fn invalid(path: impl Into<String>, message: impl Into<String>) -> Self {
         PipelineError::Invalid {

@@ -34,7 +34,8 @@ pub struct Pipeline {
     #[schemars(length(min = 1))]
     pub stages: Vec<Stage>,
     /// Check the final mesh before it is written (default `true`): when the pipeline does not
-    /// end with a `check` (only placement stages may follow it), the plan appends one with its
+    /// end with a full `check` (one with the self-intersection test; a placement after the last
+    /// check counts, since its `f32` rounding can break the mesh), the plan appends one with its
     /// default parameters, so nothing that is not print-ready is ever written. `false` writes the
     /// result unchecked (with a warning), e.g. for open surfaces or one-stage regression runs.
     #[serde(default = "default_final_check")]

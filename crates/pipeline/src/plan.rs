@@ -73,7 +73,8 @@ pub struct StageEstimate {
 
 impl Plan {
     /// Validates every stage's parameters and the stage order, and appends the final check
-    /// unless the pipeline ends with one or opts out ([`Pipeline::final_check`]).
+    /// unless the pipeline ends with a full one (self-intersections tested) or opts out
+    /// ([`Pipeline::final_check`]).
     pub fn new(mut pipeline: Pipeline) -> Result<Plan, PipelineError> {
         for (i, stage) in pipeline.stages.iter().enumerate() {
             stage.op().validate().map_err(|e| {
@@ -85,11 +86,39 @@ impl Plan {
             .iter()
             .map(|s| (s.name(), s.op().role()))
             .collect();
-        let implicit_check = pipeline.final_check && !roles.is_empty() && !ends_checked(&roles);
+        // A last check without the self-intersection test certifies less than a write needs
+        // (audit17 E11): a full one follows it.
+        let partial_end = matches!(
+            pipeline.stages.last(),
+            Some(Stage::Check(p)) if !p.self_intersections
+        );
+        let implicit_check =
+            pipeline.final_check && !roles.is_empty() && (!ends_checked(&roles) || partial_end);
         if implicit_check {
             roles.push(("check", StageRole::Check));
         }
-        let warnings = order_rules(&roles)?;
+        let mut warnings = order_rules(&roles)?;
+        // Mask fields accepted but without effect (a `within_deg` with no `facing`): named by
+        // path, since nothing else would show the user's intent was lost.
+        for (i, stage) in pipeline.stages.iter().enumerate() {
+            if let Stage::Texture(p) = stage {
+                for (field, why) in p.mask.ignored_fields() {
+                    warnings.push(PlanWarning {
+                        path: format!("stages[{i}].mask.{field}"),
+                        message: format!("`{field}` {why}"),
+                    });
+                }
+            }
+        }
+        if partial_end && !pipeline.final_check {
+            warnings.push(PlanWarning {
+                path: format!("stages[{}]", roles.len() - 1),
+                message: "the last `check` has \"self_intersections\": false and \
+                          \"final_check\" is false: the result is written without a \
+                          self-intersection test"
+                    .to_owned(),
+            });
+        }
         if implicit_check {
             pipeline.stages.push(Stage::Check(CheckParams::default()));
         }
@@ -168,8 +197,9 @@ impl Plan {
                     .iter()
                     .chain(&state.bbox_max)
                     .fold(0.0f64, |m, c| m.max(c.abs()));
-                // Spacing of f32 values near `far`, within a factor 2.
-                let spacing = far * f64::from(f32::EPSILON);
+                // Spacing of f32 values at `far`: 2^-23 of the power of 2 at or below it (50 km:
+                // 2^15 mm, 3.9e-3 mm apart; `far·2^-23` said 6.0e-3, up to 2× high).
+                let spacing = f64::from(f32::EPSILON) * far.log2().floor().exp2();
                 (spacing > 0.1 * scale).then(|| PlanWarning {
                     path: format!("stages[{i}]"),
                     message: format!(
@@ -231,13 +261,13 @@ fn round_up_2_digits(n: u64) -> u64 {
     n.div_ceil(scale) * scale
 }
 
-/// Whether a `check` runs after every stage that changes the geometry or topology (only
-/// placement stages, which move the mesh rigidly or scale it, may follow it).
+/// Whether the pipeline ends with a `check`. Placement stages after it count as changes too:
+/// they move every vertex through `f32` rounding, which at a far offset or a tiny scale merges
+/// vertices and folds triangles (audit17 E4: a 0.05 scale, a check, then a 99 km translate wrote
+/// 9 082 degenerate triangles with exit 0), so the mesh written must be the mesh checked.
 fn ends_checked(roles: &[(&str, StageRole)]) -> bool {
     roles
-        .iter()
-        .rev()
-        .find(|(_, role)| *role != StageRole::Placement)
+        .last()
         .is_some_and(|(_, role)| *role == StageRole::Check)
 }
 
@@ -252,8 +282,8 @@ fn ends_checked(roles: &[(&str, StageRole)]) -> bool {
 /// - `texture` with no `remesh` before it: the texture is sampled only at the input's vertices;
 /// - `remesh` after `texture`: re-sampling smooths relief finer than the edge length;
 /// - `remesh` after `decimate`: undoes the decimation;
-/// - a geometry-changing stage (remesh, texture, decimate, repair) after the last `check`, or
-///   with no `check` at all: the output would be written unverified.
+/// - any stage but `check` (placements too: their `f32` rounding can break a mesh) after the
+///   last `check`, or with no `check` at all: the output would be written unverified.
 pub fn order_rules(stages: &[(&str, StageRole)]) -> Result<Vec<PlanWarning>, PipelineError> {
     use StageRole::*;
     if stages.is_empty() {
@@ -330,7 +360,7 @@ pub fn order_rules(stages: &[(&str, StageRole)]) -> Result<Vec<PlanWarning>, Pip
         .iter()
         .enumerate()
         .skip(last_check.map_or(0, |c| c + 1))
-        .filter(|(_, s)| !matches!(s.1, Check | Placement))
+        .filter(|(_, s)| s.1 != Check)
         .map(|(i, s)| (i, s.0))
         .collect();
     match last_check {
@@ -395,11 +425,16 @@ mod tests {
             plan.precision_warning(&input, &plan.estimate(&input))
         };
         let decimate = r#"{"stages": [{"stage": "remesh", "edge_length": 1}, {"stage": "decimate", "tolerance": 0.01}]}"#;
-        // At 90 km f32 coordinates are 0.0107 mm apart: a 0.01 mm tolerance cannot be held,
-        // a 1 mm edge length still can (0.1 mm is the limit).
+        // At 90 km f32 coordinates are 2^16 · 2^-23 = 0.0078 mm apart: a 0.01 mm tolerance
+        // cannot be held, a 1 mm edge length still can (0.1 mm is the limit).
         let w = warning(decimate, 90_000.0).expect("a warning");
         assert_eq!(w.path, "stages[1]");
         assert!(w.message.contains("tolerance (0.01 mm)"), "{}", w.message);
+        assert!(
+            w.message.contains("about 7.81e-3 mm apart"),
+            "{}",
+            w.message
+        );
         assert!(w.message.contains("place_on_bed"), "{}", w.message);
         // 800 mm away (a large bed): 1e-4 mm apart, fine.
         assert_eq!(warning(decimate, 800.0), None);
@@ -419,10 +454,15 @@ mod tests {
             vec![]
         );
         assert_eq!(rules(&[Check]).unwrap(), vec![]);
-        assert_eq!(
-            rules(&[Placement, Placement, Check, Placement]).unwrap(),
-            vec![]
-        );
+        assert_eq!(rules(&[Placement, Placement, Check]).unwrap(), vec![]);
+    }
+
+    #[test]
+    fn a_placement_after_the_last_check_is_unverified() {
+        let w = rules(&[Placement, Check, Placement]).unwrap();
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert_eq!(w[0].path, "stages[2]");
+        assert!(w[0].message.contains("after the last check (stages[1])"));
     }
 
     #[test]
@@ -470,10 +510,11 @@ mod tests {
         assert!(p.implicit_check());
         assert_eq!(stage_names(&p), ["remesh", "check"]);
         assert!(p.warnings().is_empty(), "{:?}", p.warnings());
-        // Checked, then only placed: nothing to add.
+        // Checked, then placed: checked again, since f32 rounding can break the mesh (E4).
         let p = plan(r#"{"stages": [{"stage": "check"}, {"stage": "place_on_bed"}]}"#);
-        assert!(!p.implicit_check());
-        assert_eq!(stage_names(&p), ["check", "place_on_bed"]);
+        assert!(p.implicit_check());
+        assert_eq!(stage_names(&p), ["check", "place_on_bed", "check"]);
+        assert!(p.warnings().is_empty(), "{:?}", p.warnings());
         // A decimation after the check is checked again.
         let p =
             plan(r#"{"stages": [{"stage": "check"}, {"stage": "decimate", "tolerance": 0.01}]}"#);
@@ -484,6 +525,51 @@ mod tests {
         assert!(!p.implicit_check());
         assert_eq!(stage_names(&p), ["remesh"]);
         assert!(p.warnings()[0].message.contains("no check stage"));
+    }
+
+    /// Mask fields accepted but without effect are warned about by their JSON path; the same
+    /// fields where they act are not.
+    #[test]
+    fn mask_fields_without_effect_are_named() {
+        let warnings = |mask: &str| -> Vec<String> {
+            let text = format!(
+                r#"{{"stages": [{{"stage": "remesh", "edge_length": 0.5}}, {{"stage": "texture",
+                    "pattern": {{"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5}},
+                    "mask": {mask}}}]}}"#
+            );
+            let plan = Plan::new(Pipeline::from_json_str(&text).unwrap()).unwrap();
+            plan.warnings().iter().map(ToString::to_string).collect()
+        };
+        let w = warnings(r#"{"within_deg": 10, "invert": true}"#);
+        assert_eq!(w.len(), 2, "{w:?}");
+        assert!(w[0].starts_with("stages[1].mask.within_deg: `within_deg` is the half-angle"));
+        assert!(
+            w[1].starts_with("stages[1].mask.invert: `invert` inverts"),
+            "{w:?}"
+        );
+        let w = warnings(r#"{"bed": false, "bed_falloff": 1, "bed_tolerance": 0.2, "falloff": 2}"#);
+        let paths: Vec<&str> = w.iter().map(|w| w.split(':').next().unwrap()).collect();
+        assert_eq!(
+            paths,
+            [
+                "stages[1].mask.bed_falloff",
+                "stages[1].mask.bed_tolerance",
+                "stages[1].mask.falloff"
+            ]
+        );
+        // Where they act: nothing to say.
+        assert_eq!(
+            warnings(r#"{"facing": [0, 0, 1], "within_deg": 10, "invert": true}"#),
+            Vec::<String>::new()
+        );
+        assert_eq!(
+            warnings(r#"{"bed_falloff": 1, "bed_tolerance": 0.2, "falloff": 2}"#),
+            Vec::<String>::new()
+        );
+        assert_eq!(
+            warnings(r#"{"bed": false, "z_range": [0, 1], "falloff": 2}"#),
+            Vec::<String>::new()
+        );
     }
 
     #[test]

@@ -124,10 +124,26 @@ impl RunFailure {
         let StageError::CheckFailed { metrics, .. } = &self.error else {
             return None;
         };
+        let stages = &plan.pipeline().stages[..self.index];
+        // Passed a check, then only placements: their f32 rounding broke it (audit17 E4).
+        let last_check = stages
+            .iter()
+            .rposition(|s| s.op().role() == StageRole::Check);
+        if let Some(c) = last_check
+            && c + 1 < stages.len()
+            && stages[c + 1..]
+                .iter()
+                .all(|s| s.op().role() == StageRole::Placement)
+        {
+            return Some(format!(
+                "stages[{c}] (check) passed and only placement stages ran after it: rounding \
+                 every vertex to f32 after the move or scale broke the mesh (vertices merged or \
+                 crossed); keep the part nearer the origin, or scale it less small"
+            ));
+        }
         let pairs = metrics
             .get("self_intersecting_pairs")
             .and_then(Value::as_u64);
-        let stages = &plan.pipeline().stages[..self.index];
         if pairs.unwrap_or(0) == 0 {
             return None;
         }

@@ -217,6 +217,56 @@ impl Validate for MaskParams {
 }
 
 impl MaskParams {
+    /// Fields that are set but change nothing, with why: `(field, message)`, the field relative
+    /// to the mask (`within_deg`). A `within_deg` without `facing`, an `invert` without a region,
+    /// the bed's fields with `bed: false`, a `falloff` with nothing masked. Values equal to the
+    /// default cannot be told from absent ones and are not named.
+    pub fn ignored_fields(&self) -> Vec<(&'static str, String)> {
+        let mut ignored = Vec::new();
+        if self.facing.is_none() && self.within_deg != default_within() {
+            ignored.push((
+                "within_deg",
+                "is the half-angle of the `facing` cone, and no `facing` is given: it does \
+                 nothing; give `facing` too, or leave it out"
+                    .to_owned(),
+            ));
+        }
+        if self.invert && !self.has_selectors() {
+            ignored.push((
+                "invert",
+                "inverts the selector regions, and there is none (`facing`, `box`, \
+                 `half_space`, `z_range`, `gap_below`): it does nothing, the whole part but \
+                 the bed is textured"
+                    .to_owned(),
+            ));
+        }
+        if !self.bed {
+            if self.bed_falloff.is_some() {
+                ignored.push((
+                    "bed_falloff",
+                    "fades the texture in above the bed faces, and `bed` is false: it does \
+                     nothing"
+                        .to_owned(),
+                ));
+            }
+            if self.bed_tolerance != BED_TOLERANCE {
+                ignored.push((
+                    "bed_tolerance",
+                    "widens the bed faces, and `bed` is false: it does nothing".to_owned(),
+                ));
+            }
+            if self.falloff > 0.0 && !self.has_selectors() {
+                ignored.push((
+                    "falloff",
+                    "blends the texture in away from masked vertices, and nothing is masked \
+                     (`bed` false, no region): it does nothing"
+                        .to_owned(),
+                ));
+            }
+        }
+        ignored
+    }
+
     /// The bed fade distance on `mesh` (mm): `bed_falloff`, or its automatic value.
     pub fn bed_falloff_on(&self, mesh: &Mesh) -> f64 {
         self.bed_falloff
