@@ -16,7 +16,8 @@ use solidtex_pipeline::auto::{
 };
 use solidtex_pipeline::stages::texture::scale::{self, Refusal};
 use solidtex_pipeline::{
-    Budget, MAX_RUNNABLE_TRIANGLES, MeshEstimate, Pipeline, PipelineError, Plan, megabytes,
+    Budget, MAX_RUNNABLE_TRIANGLES, MeshEstimate, Pipeline, PipelineError, Plan, beyond_machine,
+    megabytes,
 };
 
 use super::Outcome;
@@ -96,7 +97,7 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         budget,
         verbosity,
         dry_run: false,
-        choices: Some(report_choices(&choice)?),
+        choices: Some(serde_json::to_value(&choice)?),
     };
 
     let input = MeshEstimate::of_mesh(&mesh);
@@ -136,10 +137,8 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
             let advice = match suggested {
                 // No limit admits what the machine cannot hold (audit D5).
                 Some(_) if machine.is_some_and(|total| memory_mb * 1e6 > total) => format!(
-                    "it needs about {:.1} GB of memory, more than this machine has ({:.1} GB \
-                     with swap), so a higher --max-triangles cannot run it either; {}",
-                    memory_mb / 1e3,
-                    machine.unwrap_or(0.0) / 1e9,
+                    "it {}; {}",
+                    beyond_machine(memory_mb, machine.unwrap_or(0.0)),
                     if stage == "repair" {
                         "the input is too large for this machine".to_owned()
                     } else {
@@ -182,20 +181,6 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         ));
     }
     execute_from(&config, &plan, mesh, head)
-}
-
-/// The choices as the report writes them. The fit's `max_deviation` is the deviation it
-/// accepted (25 % of the relief), not one it measured, while its trials' `max_deviation` and the
-/// remesh stage's are measured: the limit is reported as `allowed_deviation` (audit17 E5; the
-/// field keeps its name in `auto::DetailFit`).
-fn report_choices(choice: &AutoChoice) -> Result<Value> {
-    let mut value = serde_json::to_value(choice)?;
-    if let Some(detail) = value.get_mut("detail").and_then(Value::as_object_mut)
-        && let Some(allowed) = detail.remove("max_deviation")
-    {
-        detail.insert("allowed_deviation".to_owned(), allowed);
-    }
-    Ok(value)
 }
 
 /// The built pipeline, or the error in the command's terms: a refusal of the scale checks

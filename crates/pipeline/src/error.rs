@@ -114,6 +114,17 @@ pub fn megabytes(mb: f64) -> String {
 pub const MACHINE_ADVICE: &str =
     "use a coarser edge length or a larger pattern (fewer, larger triangles)";
 
+/// Why no triangle limit admits a plan of `memory_mb` on a machine of `machine_bytes` (all its
+/// memory, swap included), worded for both commands' over-budget messages.
+pub fn beyond_machine(memory_mb: f64, machine_bytes: f64) -> String {
+    format!(
+        "needs about {:.1} GB of memory, more than this machine has ({:.1} GB with swap), so a \
+         higher --max-triangles cannot run it either",
+        memory_mb / 1e3,
+        machine_bytes / 1e9
+    )
+}
+
 /// The end of an over-budget message: how to admit the plan, if anything can.
 fn budget_advice(suggested: Option<u64>) -> String {
     match suggested {
@@ -145,12 +156,9 @@ impl PipelineError {
         };
         (memory_mb * 1e6 > machine_bytes).then(|| {
             format!(
-                "{path} ({stage}): {} exceeds the budget of {limit} triangles, and needs about \
-                 {:.1} GB of memory, more than this machine has ({:.1} GB with swap), so a \
-                 higher --max-triangles cannot run it either; {}",
+                "{path} ({stage}): {} exceeds the budget of {limit} triangles, and {}; {}",
                 estimate_clause(*triangles, *stl_mb, *memory_mb, true),
-                memory_mb / 1e3,
-                machine_bytes / 1e9,
+                beyond_machine(*memory_mb, machine_bytes),
                 MACHINE_ADVICE
             )
         })

@@ -43,7 +43,7 @@ pub mod stages;
 pub mod summary;
 pub mod unrepaired;
 
-pub use error::{MAX_RUNNABLE_TRIANGLES, PipelineError, megabytes};
+pub use error::{MAX_RUNNABLE_TRIANGLES, PipelineError, beyond_machine, megabytes};
 pub use estimate::{DEFAULT_MAX_TRIANGLES, MeshEstimate};
 pub use model::{Pipeline, Stage};
 pub use parse::{apply_override, closest_name, parse_json};

@@ -86,11 +86,12 @@ pub enum Limit {
 /// What [`fit_edge_length`] found.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DetailFit {
-    /// The deviation accepted (mm): [`DEVIATION_PER_RELIEF`] × the relief.
-    pub max_deviation: f64,
+    /// The deviation accepted (mm): [`DEVIATION_PER_RELIEF`] × the relief; a limit, not a
+    /// measure (the trials' `max_deviation` are measured; audit17 E5).
+    pub allowed_deviation: f64,
     /// The edge length to use (mm): the first trial that kept the shape, else the best one.
     pub edge_length: f64,
-    /// Whether that length keeps the remesh within `max_deviation` (and adds no crossings).
+    /// Whether that length keeps the remesh within `allowed_deviation` (and adds no crossings).
     pub kept: bool,
     /// The input is piecewise planar: no trial was needed.
     pub planar: bool,
@@ -131,7 +132,7 @@ pub fn fit_edge_length(
 ) -> DetailFit {
     let target = DEVIATION_PER_RELIEF * params.relief;
     let mut fit = DetailFit {
-        max_deviation: target,
+        allowed_deviation: target,
         edge_length,
         kept: true,
         planar: false,

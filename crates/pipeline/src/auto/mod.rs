@@ -362,7 +362,7 @@ fn detail_warning(fit: &DetailFit, p: &FitParams, area: f64) -> String {
         100.0 * best.max_deviation / p.relief,
         mm(p.relief),
         100.0 * DEVIATION_PER_RELIEF,
-        mm(fit.max_deviation),
+        mm(fit.allowed_deviation),
     )
 }
 
