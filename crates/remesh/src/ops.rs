@@ -467,18 +467,36 @@ impl Table {
         }
     }
 
-    /// Flips the interior non-feature edge of `h` if that lowers the valence deviation.
-    pub fn try_flip(&mut self, h: u32) -> bool {
+    /// The quad `[a, b, c, d]` around the edge `h` = (a, b) with opposite corners `c` and `d`,
+    /// if its flip is allowed by topology alone: an interior non-feature edge, distinct opposite
+    /// corners, both ends of valence above 3 (a flip lowers them), and `c`, `d` not on one
+    /// feature line (the new edge would run along it).
+    fn flip_quad(&self, h: u32) -> Option<[u32; 4]> {
         let ho = self.opp[h as usize];
         if ho == NONE || self.eline[h as usize] != NONE {
-            return false;
+            return None;
         }
         let (a, b) = (self.vert[h as usize], self.to(h));
         let (c, d) = (self.vert[prev(h) as usize], self.vert[prev(ho) as usize]);
         if c == d || self.val[a as usize] <= 3 || self.val[b as usize] <= 3 || self.same_line(c, d)
         {
-            return false;
+            return None;
         }
+        Some([a, b, c, d])
+    }
+
+    /// Whether `c` and `d` already share an edge (a flip to (c, d) would duplicate it).
+    fn adjacent(&self, c: u32, d: u32) -> bool {
+        let mut adjacent = false;
+        self.for_each_neighbor(c, |x, _| adjacent |= x == d);
+        adjacent
+    }
+
+    /// Flips the interior non-feature edge of `h` if that lowers the valence deviation.
+    pub fn try_flip(&mut self, h: u32) -> bool {
+        let Some([a, b, c, d]) = self.flip_quad(h) else {
+            return false;
+        };
         let dev = |v: u32, delta: i32| {
             let e = self.val[v as usize] as i32 + delta - self.target[v as usize] as i32;
             e * e
@@ -491,9 +509,7 @@ impl Table {
         if !self.flip_geometry_ok(a, b, c, d) {
             return false;
         }
-        let mut adjacent = false;
-        self.for_each_neighbor(c, |x, _| adjacent |= x == d);
-        if adjacent {
+        if self.adjacent(c, d) {
             return false;
         }
         self.flip(h);
@@ -503,25 +519,16 @@ impl Table {
     /// Flips the interior non-feature edge of `h` if that raises the worse shape quality of its
     /// two triangles (used only around badly shaped triangles).
     pub fn try_flip_for_quality(&mut self, h: u32) -> bool {
-        let ho = self.opp[h as usize];
-        if ho == NONE || self.eline[h as usize] != NONE {
+        let Some([a, b, c, d]) = self.flip_quad(h) else {
             return false;
-        }
-        let (a, b) = (self.vert[h as usize], self.to(h));
-        let (c, d) = (self.vert[prev(h) as usize], self.vert[prev(ho) as usize]);
-        if c == d || self.val[a as usize] <= 3 || self.val[b as usize] <= 3 || self.same_line(c, d)
-        {
-            return false;
-        }
+        };
         let (pa, pb, pc, pd) = (self.p(a), self.p(b), self.p(c), self.p(d));
         let before = quality(pa, pb, pc).min(quality(pb, pa, pd));
         let after = quality(pd, pb, pc).min(quality(pc, pa, pd));
         if after <= before * 1.05 || !self.flip_geometry_ok(a, b, c, d) {
             return false;
         }
-        let mut adjacent = false;
-        self.for_each_neighbor(c, |x, _| adjacent |= x == d);
-        if adjacent {
+        if self.adjacent(c, d) {
             return false;
         }
         self.flip(h);
@@ -532,22 +539,11 @@ impl Table {
     /// [`Table::try_flip_for_quality`] but its improvement rule): the largest angle cosine of
     /// its two triangles after the flip.
     pub fn flip_max_cos(&self, h: u32) -> Option<f64> {
-        let ho = self.opp[h as usize];
-        if ho == NONE || self.eline[h as usize] != NONE {
-            return None;
-        }
-        let (a, b) = (self.vert[h as usize], self.to(h));
-        let (c, d) = (self.vert[prev(h) as usize], self.vert[prev(ho) as usize]);
-        if c == d || self.val[a as usize] <= 3 || self.val[b as usize] <= 3 || self.same_line(c, d)
-        {
-            return None;
-        }
+        let [a, b, c, d] = self.flip_quad(h)?;
         if !self.flip_geometry_ok(a, b, c, d) {
             return None;
         }
-        let mut adjacent = false;
-        self.for_each_neighbor(c, |x, _| adjacent |= x == d);
-        if adjacent {
+        if self.adjacent(c, d) {
             return None;
         }
         let (pa, pb, pc, pd) = (self.p(a), self.p(b), self.p(c), self.p(d));

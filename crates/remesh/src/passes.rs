@@ -1,7 +1,6 @@
 //! The remeshing driver and its sweeps over the corner table.
 
 use solidtex_mesh::intersect::count_self_intersections;
-use solidtex_mesh::params::Validate;
 use solidtex_mesh::{Mesh, Progress, TriangleBvh};
 
 use crate::lines::{LineBuffers, resample_lines};
@@ -9,28 +8,19 @@ use crate::relax::{RelaxBuffers, relax_and_project};
 use crate::stats::{RemeshReport, angle_stats, edge_stats, surface_deviation};
 use crate::surface::{Kind, Surface};
 use crate::table::{Table, next};
-use crate::{RemeshError, RemeshParams, estimate_triangles};
+use crate::{RemeshError, RemeshParams};
 
-/// Remeshes `mesh` isotropically to `params.edge_length`, keeping sharp features, with every
-/// vertex on the input surface. The input must be an oriented manifold (closed or open); exactly
-/// coincident vertices are welded and triangles with a repeated corner dropped first.
+/// Remeshes `mesh` isotropically to `params.edge_length` by the incremental iterations, keeping
+/// sharp features, with every vertex on the input surface. The input must be an oriented
+/// manifold (closed or open); exactly coincident vertices are welded and triangles with a
+/// repeated corner dropped first. `params` were validated and the budget checked by the caller
+/// ([`crate::remesh`]; the mixed path's curved part is a subset of that input).
 pub fn remesh(
     mesh: &Mesh,
     params: &RemeshParams,
     progress: &dyn Progress,
 ) -> Result<(Mesh, RemeshReport), RemeshError> {
-    params.validate()?;
     let l = params.edge_length as f64;
-    if let Some(limit) = params.max_triangles {
-        let estimate = estimate_triangles(mesh.area(), params.edge_length);
-        if estimate > limit {
-            return Err(RemeshError::TooManyTriangles {
-                estimate,
-                limit,
-                edge_length: params.edge_length,
-            });
-        }
-    }
     progress.phase("remesh: analyse input", None);
     // Input edges under L/50 and caps under L/500 are invisible at edge length L but spoil
     // normals and features (see `clean`); L/5 merged too much (the Voron cube's engraving).
