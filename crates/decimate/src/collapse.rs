@@ -499,8 +499,8 @@ impl<'a> Decimator<'a> {
     /// the same queue (pushed in the same order), for a chunk, which has its core to itself.
     /// The parallel ranking's collection (per-task vectors, joined, then copied into the
     /// buckets) cost about a quarter of a chunk's ranking (docs/decimate.md, session 17).
-    fn rank_edges_here(&self) -> BucketQueue<Entry> {
-        let mut q = BucketQueue::new();
+    /// `q` must be empty: a cleared queue of an earlier chunk keeps its buckets' memory.
+    fn rank_edges_here(&self, q: &mut BucketQueue<Entry>) {
         for h in (0..self.t.vert.len() as u32).rev() {
             let o = self.t.opp[h as usize];
             if self.t.vert[h as usize] != NONE
@@ -510,7 +510,6 @@ impl<'a> Decimator<'a> {
                 q.push(e.key, e);
             }
         }
-        q
     }
 
     /// The queue entry of `h` with its cost: the quadric error, plus a tie-break by squared

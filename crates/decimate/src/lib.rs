@@ -29,7 +29,7 @@ use solidtex_mesh::bvh::TriangleBvh;
 use solidtex_mesh::intersect::{count_self_intersections, self_intersections_with_edges};
 use solidtex_mesh::order::spatially_ordered;
 use solidtex_mesh::params::{InvalidParam, Validate};
-use solidtex_mesh::topology::{analyze, analyze_with};
+use solidtex_mesh::topology::analyze;
 use solidtex_mesh::{Mesh, Progress};
 
 pub use collapse::Rejected;
@@ -309,18 +309,14 @@ impl<'a> Stage<'a> {
                 }
             };
             progress.phase("decimate: measure", None);
-            // The topology analysis runs on one core: beside the measure's parallel searches it
-            // costs no wall time, and its edge table also serves the pair scan.
-            let (m, (edges, topology)) = rayon::join(
+            // The output's edge table is built on one core: beside the measure's parallel
+            // searches it costs no wall time, and it also serves the pair scan.
+            let (m, edges) = rayon::join(
                 || self.verify.measure_seeded(&out, self.input),
-                || {
-                    let edges = EdgeTable::build(&out.mesh);
-                    let topology = analyze_with(&out.mesh, &edges);
-                    (edges, topology)
-                },
+                || EdgeTable::build(&out.mesh),
             );
             progress.phase("decimate: verify", None);
-            let watertight = topology.watertight;
+            let watertight = watertight(&edges);
             let pairs = self_intersections_with_edges(&out.mesh, &m.bvh, &edges);
             progress.phase("decimate: done", None);
             let new_pairs = !pairs.is_empty()
@@ -423,6 +419,16 @@ impl Verifier<'_> {
     }
 }
 
+/// Whether every edge in `edges` has exactly two triangles: no open edge and no non-manifold
+/// one, which is `topology::analyze`'s `watertight`, read from the output's own edge table
+/// (independent of the loop's corner table) without the rest of the analysis (degenerate and
+/// duplicate triangles, vertex fans, components, volume), which the stage never reported:
+/// 1.6 % of the stage's instructions on the 0.1 mm cube to 35 % (docs/decimate.md, session
+/// 18).
+fn watertight(edges: &EdgeTable) -> bool {
+    edges.edges.iter().all(|e| e.count == 2)
+}
+
 fn target_triangles(n: usize, p: &DecimateParams) -> usize {
     let by_ratio = p
         .target_ratio
@@ -465,5 +471,52 @@ fn freeze_around(
                 frozen[v as usize] = true;
             }
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use solidtex_mesh::primitives::{grid_plate, uv_sphere};
+
+    /// The edge table's watertight test says what the whole analysis says: yes for a closed
+    /// sphere, no for an open plate, for a sphere with a hole, for one with a third triangle
+    /// on an edge and for one with a closed tetrahedron glued on an edge (non-manifold, no
+    /// open edge), whatever a repeated-vertex triangle adds. Fails if it accepts an open or a
+    /// non-manifold edge.
+    #[test]
+    fn watertight_from_the_edge_table_is_the_analysis_verdict() {
+        let sphere = uv_sphere(glam::Vec3::ZERO, 1.0, 16, 8);
+        let mut holed = sphere.clone();
+        holed.triangles.remove(40);
+        let mut fin = sphere.clone();
+        let [a, b, _] = fin.triangles[10];
+        fin.positions.push(glam::Vec3::new(0.0, 0.0, 3.0));
+        fin.triangles.push([a, b, fin.positions.len() as u32 - 1]);
+        // A closed tetrahedron on the edge `ab`: four triangles there, no open edge.
+        let mut glued = sphere.clone();
+        let n = glued.positions.len() as u32;
+        glued.positions.extend([
+            glam::Vec3::new(0.0, 0.0, 3.0),
+            glam::Vec3::new(0.5, 0.0, 3.0),
+        ]);
+        let (x, y) = (n, n + 1);
+        glued
+            .triangles
+            .extend([[a, b, x], [b, a, y], [a, x, y], [b, y, x]]);
+        let mut stray = sphere.clone();
+        stray.triangles.push([a, a, b]);
+        let cases = [
+            (sphere, true),
+            (grid_plate(2.0, 4), false),
+            (holed, false),
+            (fin, false),
+            (glued, false),
+            (stray, true),
+        ];
+        for (i, (m, expected)) in cases.iter().enumerate() {
+            assert_eq!(analyze(m).watertight, *expected, "case {i}: the analysis");
+            assert_eq!(watertight(&EdgeTable::build(m)), *expected, "case {i}");
+        }
     }
 }

@@ -25,6 +25,16 @@ impl<T> BucketQueue<T> {
         }
     }
 
+    /// Empties the queue, keeping every bucket's memory: a queue used again for a similar job
+    /// (the next chunk on the same thread) then pushes into pages it has already touched
+    /// instead of growing fresh buckets (docs/decimate.md, session 18).
+    pub fn clear(&mut self) {
+        for b in &mut self.buckets[self.cursor.min(BUCKETS)..] {
+            b.clear();
+        }
+        self.cursor = BUCKETS;
+    }
+
     fn bucket(cost: f32) -> usize {
         // Negative zero, NaN and infinity land in the first or last bucket.
         let bits = if cost > 0.0 { cost.to_bits() } else { 0 };
@@ -82,6 +92,34 @@ mod tests {
             }
         }
         assert_eq!(n, costs.len());
+    }
+
+    /// A cleared queue pops nothing, and then what it is given as a new queue would: the
+    /// entries left behind (above and below the cursor) are gone. Fails if `clear` leaves a
+    /// bucket or the cursor behind.
+    #[test]
+    fn a_cleared_queue_is_a_new_queue() {
+        let mut q = BucketQueue::new();
+        for i in 0..50 {
+            q.push((i % 7) as f32 * 0.25, i);
+        }
+        for _ in 0..10 {
+            q.pop();
+        }
+        q.clear();
+        assert_eq!(q.pop(), None);
+        assert_eq!(q.peek(0), None);
+        let mut fresh = BucketQueue::new();
+        for i in 100..140 {
+            let c = ((i * 13) % 11) as f32 * 0.5;
+            q.push(c, i);
+            fresh.push(c, i);
+        }
+        assert_eq!(q.peek(0), fresh.peek(0));
+        while let Some(x) = fresh.pop() {
+            assert_eq!(q.pop(), Some(x));
+        }
+        assert_eq!(q.pop(), None);
     }
 
     /// `peek(k)` is what the `k + 1`-th pop returns while the bucket lasts, then `None`.

@@ -39,18 +39,30 @@ struct Tri {
 impl Surface {
     /// The surface of `mesh` with the twins `opp` of its corner table.
     pub(crate) fn new(mesh: &Mesh, opp: &[u32]) -> Surface {
+        let mut s = Surface::empty();
+        s.rebuild(mesh, opp);
+        s
+    }
+
+    /// A surface of no triangles (a placeholder that allocates nothing).
+    pub(crate) fn empty() -> Surface {
+        Surface { tri: Vec::new() }
+    }
+
+    /// Makes this the surface of `mesh` with the twins `opp`, in the memory it already has
+    /// where that is large enough: a chunk's surface reuses the previous chunk's pages on the
+    /// same thread instead of faulting in fresh ones (docs/decimate.md, session 18).
+    pub(crate) fn rebuild(&mut self, mesh: &Mesh, opp: &[u32]) {
         debug_assert_eq!(opp.len(), 3 * mesh.triangles.len());
-        let tri = (0..mesh.triangles.len())
-            .into_par_iter()
-            .map(|t| {
+        self.tri.clear();
+        self.tri
+            .par_extend((0..mesh.triangles.len()).into_par_iter().map(|t| {
                 let [a, b, c] = mesh.corners(t).map(Vec3A::from);
                 Tri {
                     corners: [a, b - a, c - a],
                     opp: [opp[3 * t], opp[3 * t + 1], opp[3 * t + 2]],
                 }
-            })
-            .collect();
-        Surface { tri }
+            }));
     }
 
     /// Twin of half-edge `h` (`NONE` if it has none).

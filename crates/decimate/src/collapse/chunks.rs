@@ -30,15 +30,18 @@
 //! 15 the chunks are smaller (`CHUNK_TRIANGLES`), so that each one's working set stays in the
 //! cache, and the joined loop takes more (about 70 k collapses on the 0.05 mm bench cube).
 
+use std::sync::Mutex;
+
 use glam::Vec3;
 use rayon::prelude::*;
 use solidtex_mesh::{Mesh, Progress};
 
 use super::{
-    Decimator, Input, LoopState, Outcome, Rejected, Sample, Settings, bed_plane, face_plane,
+    Decimator, Entry, Input, LoopState, Outcome, Rejected, Sample, Settings, bed_plane, face_plane,
     vertex_quadric,
 };
 use crate::quadric::Quadric;
+use crate::queue::BucketQueue;
 use crate::surface::Surface;
 use crate::table::{NONE, Table};
 
@@ -134,16 +137,48 @@ fn reduce_chunks(
     bed_z: Option<f32>,
     progress: &dyn Progress,
 ) -> (Input, Vec<Piece>) {
+    // At most one workspace per thread is in use at a time; each goes back for the next chunk.
+    let pool = Mutex::new(Vec::<Workspace>::new());
     let (surface, pieces) = rayon::join(
         || Surface::new(mesh, &table.opp),
         || {
             (0..cuts.starts.len() - 1)
                 .into_par_iter()
-                .map(|c| reduce_chunk(mesh, &table, cuts, c, s, bed_z, progress))
+                .map(|c| {
+                    let take = pool.lock().unwrap_or_else(|e| e.into_inner()).pop();
+                    let mut ws = take.unwrap_or_else(|| Workspace::new(mesh.positions.len()));
+                    let piece = reduce_chunk(mesh, &table, cuts, c, s, bed_z, &mut ws, progress);
+                    pool.lock().unwrap_or_else(|e| e.into_inner()).push(ws);
+                    piece
+                })
                 .collect()
         },
     );
     (Input { table, surface }, pieces)
+}
+
+/// What a chunk's loop needs only while it runs, kept for the next chunk on the same thread:
+/// the queue's buckets, the input surface's records and the map from the mesh's vertices to
+/// the chunk's. Fresh for every chunk, they were memory to allocate, grow and fill again and
+/// again (growing the queue's buckets, `realloc` with its copies and page faults, alone took
+/// about 7 % of the reference job's CPU samples; docs/decimate.md, session 18). Reuse changes
+/// no result: the queue pops by cost and push order only, the surface's records are written
+/// anew, and the map is `NONE` everywhere between chunks.
+struct Workspace {
+    queue: BucketQueue<Entry>,
+    surface: Surface,
+    /// `NONE` for every vertex of the mesh, but while a chunk numbers its vertices.
+    local: Vec<u32>,
+}
+
+impl Workspace {
+    fn new(vertices: usize) -> Self {
+        Workspace {
+            queue: BucketQueue::new(),
+            surface: Surface::empty(),
+            local: vec![NONE; vertices],
+        }
+    }
 }
 
 /// Cuts the triangle order into `chunks` ranges of equal size and marks the vertices at the
@@ -190,7 +225,9 @@ fn grow(mesh: &Mesh, marked: &[bool]) -> Vec<bool> {
 }
 
 /// Runs the loop on chunk `c` alone (its own corner table, input surface and samples) and
-/// returns its state.
+/// returns its state. (Every argument but `c` and `ws` is the same for all chunks; a struct
+/// of them would only be unpacked again here.)
+#[allow(clippy::too_many_arguments)]
 fn reduce_chunk(
     mesh: &Mesh,
     table: &Table,
@@ -198,10 +235,11 @@ fn reduce_chunk(
     c: usize,
     s: Settings,
     bed_z: Option<f32>,
+    ws: &mut Workspace,
     progress: &dyn Progress,
 ) -> Piece {
     let (first, end) = (cuts.starts[c], cuts.starts[c + 1]);
-    let mut local = vec![NONE; mesh.positions.len()];
+    let local = &mut ws.local;
     let mut vmap = Vec::new();
     let triangles: Vec<[u32; 3]> = mesh.triangles[first as usize..end as usize]
         .iter()
@@ -217,14 +255,21 @@ fn reduce_chunk(
         })
         .collect();
     // The chunk's table from the mesh's (closed, or there would be no chunks).
-    let sub_table = table.restricted(first..end, &local, vmap.len());
-    drop(local);
+    let sub_table = table.restricted(first..end, local, vmap.len());
+    for &v in &vmap {
+        local[v as usize] = NONE;
+    }
     let sub = Mesh {
         positions: vmap.iter().map(|&v| mesh.positions[v as usize]).collect(),
         triangles,
     };
     let frozen: Vec<bool> = vmap.iter().map(|&v| cuts.frozen[v as usize]).collect();
-    let input = Input::with_table(&sub, sub_table);
+    let mut surface = std::mem::replace(&mut ws.surface, Surface::empty());
+    surface.rebuild(&sub, &sub_table.opp);
+    let input = Input {
+        table: sub_table,
+        surface,
+    };
     // Each chunk has its share of the target.
     let total = mesh.triangles.len() as f64;
     let s = Settings {
@@ -233,9 +278,12 @@ fn reduce_chunk(
     };
     let mut d = Decimator::new(&sub, &input, s, &frozen, bed_z);
     // On its own core: ranked on it, then one collapse at a time (`greedy`), not in batches.
-    let heap = d.rank_edges_here();
-    let collapses = d.collapse_greedy(heap, progress);
-    d.into_piece(first, vmap, &cuts.owner, c as u32, collapses)
+    d.rank_edges_here(&mut ws.queue);
+    let collapses = d.collapse_greedy(&mut ws.queue, progress);
+    ws.queue.clear();
+    let piece = d.into_piece(first, vmap, &cuts.owner, c as u32, collapses);
+    ws.surface = input.surface;
+    piece
 }
 
 impl<'a> Decimator<'a> {

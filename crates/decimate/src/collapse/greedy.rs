@@ -24,10 +24,11 @@ const PREFETCH_NEAR: usize = 2;
 
 impl Decimator<'_> {
     /// Takes collapses from `heap` one at a time until the target is reached or nothing is
-    /// left; returns how many were applied.
+    /// left; returns how many were applied. What is left in `heap` is stale or above the
+    /// target: the caller clears it (to reuse its memory) or drops it.
     pub(super) fn collapse_greedy(
         &mut self,
-        mut heap: BucketQueue<Entry>,
+        heap: &mut BucketQueue<Entry>,
         progress: &dyn Progress,
     ) -> u64 {
         let target = self.s.target_triangles;
@@ -37,7 +38,7 @@ impl Decimator<'_> {
         let mut fan = Vec::new();
         // A collapse removes up to two triangles: stop while at least the target is left.
         while self.live >= target + 2 {
-            self.prefetch_next(&heap);
+            self.prefetch_next(heap);
             let Some(e) = heap.pop() else { break };
             if !self.current(&e) {
                 continue;
@@ -67,7 +68,7 @@ impl Decimator<'_> {
                 progress.advance(8192);
             }
             for &w in &changed {
-                self.rank_at(w, &mut fan, &mut heap);
+                self.rank_at(w, &mut fan, heap);
             }
         }
         collapses
@@ -125,8 +126,8 @@ mod tests {
     fn greedy(input: &Mesh, side: &Input, s: Settings) -> Outcome {
         let frozen = vec![false; input.positions.len()];
         let mut d = Decimator::new(input, side, s, &frozen, bed_plane(input, s));
-        let heap = d.rank_edges(|_, _| true);
-        let collapses = d.collapse_greedy(heap, &NoProgress);
+        let mut heap = d.rank_edges(|_, _| true);
+        let collapses = d.collapse_greedy(&mut heap, &NoProgress);
         d.finish(collapses)
     }
 
@@ -140,7 +141,8 @@ mod tests {
         let s = settings_for_test(0.004, 0.004, 0.02, false);
         let frozen = vec![false; input.positions.len()];
         let d = Decimator::new(&input, &side, s, &frozen, bed_plane(&input, s));
-        let (mut a, mut b) = (d.rank_edges(|_, _| true), d.rank_edges_here());
+        let (mut a, mut b) = (d.rank_edges(|_, _| true), crate::queue::BucketQueue::new());
+        d.rank_edges_here(&mut b);
         let mut n = 0;
         loop {
             let (x, y) = (a.pop(), b.pop());
