@@ -94,6 +94,7 @@ pub fn remesh(
             &out,
             mesh,
             surface.input_bvh.as_ref().unwrap_or(&surface.bvh),
+            params.edge_length,
             0.1 * params.edge_length,
         ),
         iterations: params.iterations,

@@ -155,20 +155,66 @@ pub(crate) fn angle_stats(m: &Mesh) -> (f64, f64) {
 
 /// Two-sided distance between the output and the input surface, mm, measured at samples
 /// with the BVHs: the output's vertices (as stored, `f32`), edge midpoints and centroids
-/// against the input, and the input's against the output. The vertices lie on the input by
-/// construction; a chord across a fillet or a cut-off corner shows only at the other samples.
-/// `near` (mm) bounds the first query of each sample, which prunes the walk; farther samples get
-/// an unbounded one.
+/// against the input, and the input's vertices, edge midpoints and centroids and points every
+/// `input_spacing` mm along each input edge against the output. The output's vertices lie on
+/// the input by construction; a chord across a fillet or a cut-off corner shows only at the
+/// other samples. The points along the input's edges are for coarse CAD input, whose long
+/// edges (a soft chamfer edge the output cuts across) are barely sampled by their midpoints
+/// (audit18 F1: the Voron cube at 0.22 mm reported 0.039 mm, a chamfer point is 0.047 mm from
+/// the output); a lattice over the input's faces as well found no more there and cost 12-18 %
+/// more CPU on the gear. `near` (mm) bounds the first query of each sample, which prunes the
+/// walk; farther samples get an unbounded one.
 pub(crate) fn surface_deviation(
     out: &Mesh,
     input: &Mesh,
     input_bvh: &TriangleBvh,
+    input_spacing: f32,
     near: f32,
 ) -> f64 {
     // Only the input's samples query the output: the cheaper Morton build.
     let out_bvh = TriangleBvh::build_morton(out);
     let inf = f32::INFINITY;
-    hausdorff_with(out, &out_bvh, inf, input, input_bvh, inf, near).max
+    let at_samples = hausdorff_with(out, &out_bvh, inf, input, input_bvh, inf, near).max;
+    at_samples.max(along_edges(input, &out_bvh, input_spacing, near))
+}
+
+/// The largest distance from points every `spacing` mm along each edge of `from` (its ends
+/// excluded: they are vertices, measured as such) to the surface of `to`. Each undirected edge
+/// of a closed mesh is visited once, from the triangle where it runs from the lower index to
+/// the higher; an open edge only when it runs that way in its triangle (the boundary's other
+/// edges are sampled by the midpoints).
+fn along_edges(from: &Mesh, to: &TriangleBvh, spacing: f32, near: f32) -> f64 {
+    from.triangles
+        .par_iter()
+        .map(|tri| {
+            let mut m = 0.0f64;
+            for k in 0..3 {
+                let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                if a >= b {
+                    continue;
+                }
+                let (pa, pb) = (from.positions[a as usize], from.positions[b as usize]);
+                let len = pa.distance(pb);
+                let n = (len / spacing).ceil() as u32;
+                let step = len / n.max(1) as f32;
+                // Consecutive points are close: the distance is 1-Lipschitz, so the previous
+                // point's distance plus the step bounds the next search (a miss falls back to
+                // the unbounded one, the result is exact at every point).
+                let mut prev: Option<f32> = None;
+                for i in 1..n {
+                    let p = pa.lerp(pb, i as f32 / n as f32);
+                    let limit = prev.map_or(near, |d| ((d + step) * (1.0 + 1e-5) + 1e-6).min(near));
+                    let d = to
+                        .closest_point_within(p, limit)
+                        .or_else(|| to.closest_point(p))
+                        .map_or(f32::INFINITY, |c| c.distance);
+                    m = m.max(d as f64);
+                    prev = Some(d);
+                }
+            }
+            m
+        })
+        .reduce(|| 0.0, f64::max)
 }
 
 /// Unit normals of two faces sharing an edge with a dot product below this are a fold: the

@@ -585,3 +585,21 @@ fn max_deviation_measures_the_chords_not_only_the_vertices() {
         report.max_deviation
     );
 }
+
+/// The report's deviation on a coarse CAD input (the Voron cube: long chamfer edges, large
+/// faces) is the two-sided distance at samples, and the input side needs a lattice along its
+/// edges and faces, not only their midpoints and centroids (audit18 F1: 22 % low at 0.22 mm;
+/// at 0.5 mm 83 % of a four times denser measure with those alone, 93 % with the lattice).
+#[test]
+fn coarse_cad_deviation_samples_the_input_edges() {
+    let input = read_model("voron_design_cube_v7");
+    let l = 0.5;
+    let (out, report) = run(&input, l);
+    let dense = solidtex_mesh::hausdorff::hausdorff(&input, &out, l / 4.0).max;
+    let ratio = report.max_deviation / dense;
+    assert!(
+        (0.9..=1.01).contains(&ratio),
+        "reported {} against {dense} measured densely",
+        report.max_deviation
+    );
+}
