@@ -44,7 +44,7 @@ use crate::guard_fold::{new_folds, new_folds_among};
 use crate::guard_scan::full_scan;
 use crate::guard_sep::embedded_stars;
 use crate::guard_wall::{Displaced, WallCheck, WallRay, rings, thicken_walls, thinnest_wall};
-use crate::stage::{Field, displaced_position};
+use crate::stage::{Field, Tally, displaced_position};
 
 /// Rounds after `max_rounds` in which the offending region is zeroed outright (seeds to 0, the
 /// falloff around them fully). Each such round sets every vertex of every new pair to weight 0,
@@ -205,9 +205,18 @@ pub fn guard(
     (out, report)
 }
 
-/// [`guard`], and the number of vertices the bed clamp moves on the final field (the flag of
-/// `displaced_position`), which the stage reports: taken from the certificate when its
-/// displacement is the output (no pair found), counted otherwise.
+/// What [`guard_counted`] hands the stage besides the output and the report.
+pub(crate) struct Counted {
+    /// The number of vertices the bed clamp moves on the final field (the flag of
+    /// `displaced_position`): taken from the certificate when its displacement is the output
+    /// (no pair or fold found), counted otherwise.
+    pub clamped: usize,
+    /// The stage's tally of the output on the final field, when the certificate's displacement
+    /// pass took it on the output's weights (`None`: the stage takes it).
+    pub tally: Option<Tally>,
+}
+
+/// [`guard`], and what the stage reports from its passes ([`Counted`]).
 pub(crate) fn guard_counted(
     mesh: &Mesh,
     field: &mut Field,
@@ -215,7 +224,7 @@ pub(crate) fn guard_counted(
     max_abs: f32,
     mean_edge: f32,
     progress: &dyn Progress,
-) -> (Mesh, GuardReport, usize) {
+) -> (Mesh, GuardReport, Counted) {
     // The certificate's ray reach (a displacement of at most `|f|` along each direction) needs
     // unit directions, as `Field` promises: checked in debug builds (the tests).
     debug_assert!(
@@ -309,7 +318,7 @@ pub(crate) fn guard_counted(
         largest: c.largest,
         fold_candidates: std::mem::take(&mut c.fold_candidates),
     });
-    let certified_clamped = cert.as_ref().map(|c| c.clamped);
+    let certified = cert.as_ref().map(|c| (c.clamped, c.tally));
     let out = resolve_intersections(
         mesh,
         bvh,
@@ -353,14 +362,20 @@ pub(crate) fn guard_counted(
     report.min_wall_after = thinnest.map(|(t, _)| t);
     report.min_wall_after_at = thinnest.map(|(_, v)| out.positions[v as usize].to_array());
     // No pair: the output is the certificate's displacement, on the same weights.
-    let clamped = match certified_clamped {
-        Some(c) if conflicts == 0 => c,
-        _ => (0..mesh.positions.len())
-            .into_par_iter()
-            .filter(|&v| displaced_position(mesh, field, v).1)
-            .count(),
+    let counted = match certified {
+        Some((clamped, tally)) if conflicts == 0 => Counted {
+            clamped,
+            tally: Some(tally),
+        },
+        _ => Counted {
+            clamped: (0..mesh.positions.len())
+                .into_par_iter()
+                .filter(|&v| displaced_position(mesh, field, v).1)
+                .count(),
+            tally: None,
+        },
     };
-    (out, report, clamped)
+    (out, report, counted)
 }
 
 /// The wall/gap rays of pass 1: which vertex casts one, in which direction, how far. Shared by
@@ -864,8 +879,9 @@ mod tests {
                 certificate,
                 ..GuardParams::default()
             };
-            let (out, report, clamped) =
+            let (out, report, counted) =
                 guard_counted(&mesh, &mut f, &params, 0.25, 0.2, &NoProgress);
+            let clamped = counted.clamped;
             let recount = (0..n)
                 .filter(|&v| displaced_position(&mesh, &f, v).1)
                 .count();
@@ -877,6 +893,68 @@ mod tests {
                 .filter(|&v| mesh.positions[v].z < 0.05 && out.positions[v].z > 0.05)
                 .count();
             assert!(risen > 0);
+        }
+    }
+
+    /// The stage's tally the guard hands over (from the certificate's displacement pass, whose
+    /// positions are the output when nothing conflicts) equals `stage::tally` of the output on
+    /// the final field: on the box of `clamped_count_matches_a_recount` with masked, blended
+    /// and full weights and heights of both signs (bed clamp included). Without the
+    /// certificate there is none (the stage counts). Fails if the pass counts a figure
+    /// differently.
+    #[test]
+    fn certified_tally_matches_a_recount() {
+        let mesh = primitives::box_mesh(Vec3::ZERO, Vec3::splat(5.0), 25);
+        let n = mesh.positions.len();
+        let field = Field {
+            directions: mesh
+                .positions
+                .iter()
+                .map(|p| (*p - Vec3::splat(2.5)).normalize())
+                .collect(),
+            heights: mesh
+                .positions
+                .iter()
+                .map(|p| 0.25 * (4.0 * p.x).sin() * (3.0 * p.y).cos())
+                .collect(),
+            weights: (0..n)
+                .map(|v| match v % 5 {
+                    0 => 0.0,
+                    1 => 0.5,
+                    2 => 0.25,
+                    _ => 1.0,
+                })
+                .collect(),
+            bed_z: Some(0.05),
+        };
+        let figures = |t: &Tally| {
+            (
+                t.displaced,
+                t.masked,
+                t.blended,
+                (t.min_d + 0.0).to_bits(),
+                (t.max_d + 0.0).to_bits(),
+            )
+        };
+        for certificate in [true, false] {
+            let mut f = field.clone();
+            let params = GuardParams {
+                certificate,
+                ..GuardParams::default()
+            };
+            let (out, report, counted) =
+                guard_counted(&mesh, &mut f, &params, 0.25, 0.2, &NoProgress);
+            assert_eq!(report.intersecting_pairs_before, 0, "{report:?}");
+            let recount = crate::stage::tally(&mesh, &out, &f);
+            assert!(recount.masked > 0 && recount.blended > 0 && recount.displaced > 0);
+            assert!(recount.min_d < 0.0 && recount.max_d > 0.0);
+            match counted.tally {
+                Some(t) => {
+                    assert!(certificate);
+                    assert_eq!(figures(&t), figures(&recount));
+                }
+                None => assert!(!certificate),
+            }
         }
     }
 

@@ -52,17 +52,21 @@
 
 use rayon::prelude::*;
 use solidtex_mesh::intersect::triangles_intersect;
-use solidtex_mesh::{Mesh, Progress, Vec3};
+use solidtex_mesh::{Aabb, Mesh, Progress, Vec3};
 
 use crate::guard::Rays;
 use crate::guard_crease::Crease;
 use crate::guard_fold::{axis_turned, is_candidate};
 use crate::guard_join::box_pairs;
-use crate::guard_runs::{Classes, Run, classify, runs};
+use crate::guard_runs::{Classes, RUN_CHUNK, RUN_LEN, Run, classify, runs};
 #[cfg(doc)]
 use crate::guard_sep::embedded_stars;
 use crate::guard_sep::projected_apart;
-use crate::stage::{Field, displaced_point};
+use crate::stage::{Field, Tally, displaced_point};
+
+/// The certificate's displacement pass in AVX2 lanes.
+#[cfg(target_arch = "x86_64")]
+mod lanes;
 
 /// Most cells of the run grid (8 bytes each, plus two copies); coarser cells stay correct.
 const MAX_CELLS: usize = 1 << 21;
@@ -96,6 +100,9 @@ pub(crate) struct Certificate {
     pub moved: Vec<Vec3>,
     /// Vertices the bed clamp moved in `moved` (the stage reports it).
     pub clamped: usize,
+    /// The stage's tally of `moved` on the weights certified (the stage reports it when
+    /// `moved` is its output).
+    pub tally: Tally,
     /// The largest vertex displacement in `moved` (mm), `max |moved − p|`.
     pub largest: f32,
     /// Triangles whose pairs must be tested.
@@ -130,10 +137,16 @@ pub(crate) struct Grid {
 }
 
 impl Grid {
-    /// Cells of about `reach / cells_per_reach` (`radius(reach)` is then `cells_per_reach`,
-    /// rounded up), coarser when there would be more than [`MAX_CELLS`].
+    /// [`Grid::over`] the mesh's box.
+    #[cfg(test)]
     pub(crate) fn new(mesh: &Mesh, reach: f32, cells_per_reach: f32) -> Grid {
-        let bb = mesh.bounding_box();
+        Grid::over(mesh.bounding_box(), reach, cells_per_reach)
+    }
+
+    /// Cells of about `reach / cells_per_reach` over the box `bb` of a mesh's positions
+    /// (`radius(reach)` is then `cells_per_reach`, rounded up), coarser when there would be
+    /// more than [`MAX_CELLS`].
+    pub(crate) fn over(bb: Aabb, reach: f32, cells_per_reach: f32) -> Grid {
         let size = bb.size().max(Vec3::splat(1e-6));
         let pad = bb.min.abs().max(bb.max.abs()).max_element() * 8.0 * f32::EPSILON;
         // Slightly over R / cells_per_reach, so that `radius(reach)` is exactly CELLS_PER_REACH.
@@ -223,47 +236,67 @@ fn flat_key(mesh: &Mesh, field: &Field, t: usize) -> Option<[u32; 5]> {
 /// touching it gets an axis-plane key, so every boundary edge lies on a triangle of another key
 /// (or none), which flags the patch triangles within `2D` of it — which is what the coverage
 /// argument of the axis-plane patches needs (docs/textures.md, "The flat-patch certificate").
-/// Sets [`OPEN`] in the open vertices' `code` (one per vertex), in the pass that sums the
-/// residues (no array of its own).
-fn open_vertices(mesh: &Mesh, code: &mut [u8]) {
-    // splitmix64's finaliser: a bijection on u64, so distinct indices never share a hash.
-    let h = |v: u32| {
-        let mut z = (v as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    };
-    // One plain array per part of the triangles (a part per thread, at most MAX_PARTS: 8 bytes
-    // per vertex each), summed per vertex at the end: the sums wrap, so the order does not
-    // matter, and plain adds cost about half of the atomic ones (a locked add per corner).
-    const MAX_PARTS: usize = 4;
-    let nv = mesh.positions.len();
-    let n_parts = rayon::current_num_threads().clamp(1, MAX_PARTS);
-    let per = mesh.triangles.len().div_ceil(n_parts).max(1);
-    let parts: Vec<Vec<u64>> = mesh
-        .triangles
-        .par_chunks(per)
-        .map(|part| {
-            let mut residue = vec![0u64; nv];
-            for &[a, b, c] in part {
-                for (v, out, inn) in [(a, b, c), (b, c, a), (c, a, b)] {
-                    let r = &mut residue[v as usize];
-                    *r = r.wrapping_add(h(out).wrapping_sub(h(inn)));
-                }
-            }
-            residue
-        })
-        .collect();
+/// The residues are summed in the certificate's sweep over the triangles ([`keyed_runs`], one
+/// plain array per part of the triangles, [`add_residues`]); this adds the parts up per vertex,
+/// sets [`OPEN`] in the open vertices' `code` (one per vertex) and says whether there is any.
+fn open_vertices(parts: &[&[u64]], code: &mut [u8]) -> bool {
     const CHUNK: usize = 1 << 13;
+    let nv = code.len();
+    // The per-vertex sums of one chunk (plain adds, vectorised), then their bits only where
+    // some sum is not 0: on a closed mesh nothing is written.
+    let sums = |k: usize, sum: &mut [u64]| {
+        let range = k * CHUNK..(k * CHUNK + CHUNK).min(nv);
+        sum.copy_from_slice(&parts[0][range.clone()]);
+        for p in &parts[1..] {
+            for (s, &r) in sum.iter_mut().zip(&p[range.clone()]) {
+                *s = s.wrapping_add(r);
+            }
+        }
+    };
     code.par_chunks_mut(CHUNK)
         .enumerate()
-        .for_each(|(k, code)| {
-            for (i, c) in code.iter_mut().enumerate() {
-                let v = k * CHUNK + i;
-                let open = parts.iter().fold(0u64, |s, p| s.wrapping_add(p[v])) != 0;
-                *c |= open as u8 * OPEN;
+        .map(|(k, code)| {
+            let mut sum = vec![0u64; code.len()];
+            sums(k, &mut sum);
+            if sum.iter().fold(0u64, |a, &s| a | s) == 0 {
+                return false;
             }
-        });
+            for (c, &s) in code.iter_mut().zip(&sum) {
+                *c |= (s != 0) as u8 * OPEN;
+            }
+            true
+        })
+        .reduce(|| false, |a, b| a | b)
+}
+
+/// The premise's hash `h` of vertex `v`: splitmix64's finaliser, a bijection on `u64`, so
+/// distinct indices never share a hash.
+#[inline(always)]
+fn residue_hash(v: u32) -> u64 {
+    let mut z = (v as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Adds triangle `(a, b, c)`'s terms to the residues ([`open_vertices`]): `h(out) − h(in)` at
+/// each corner (wrapping; the order of the additions does not matter).
+#[cfg(test)]
+fn add_residues(residue: &mut [u64], tri: [u32; 3]) {
+    add_hashed_residues(residue, tri, tri.map(residue_hash));
+}
+
+/// [`add_residues`] with the corners' hashes given.
+#[inline(always)]
+fn add_hashed_residues(residue: &mut [u64], [a, b, c]: [u32; 3], [ha, hb, hc]: [u64; 3]) {
+    for (v, d) in [
+        (a, hb.wrapping_sub(hc)),
+        (b, hc.wrapping_sub(ha)),
+        (c, ha.wrapping_sub(hb)),
+    ] {
+        let r = &mut residue[v as usize];
+        *r = r.wrapping_add(d);
+    }
 }
 
 /// The axis-plane key of the plane `x_axis = c` (`c` as bits), for the triangles whose normal
@@ -311,55 +344,69 @@ const MAX_LATERAL_COMPRESSION: f64 = 0.99;
 fn axis_plane_key(mesh: &Mesh, field: &Field, moved: &[Vec3], t: usize) -> Option<u64> {
     let tri = mesh.triangles[t].map(|v| v as usize);
     let [pa, pb, pc] = tri.map(|v| mesh.positions[v]);
-    let axis = (0..3).find(|&i| pa[i] == pb[i] && pa[i] == pc[i])?;
-    let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
-    let e = |x: Vec3, i: usize| x[i] as f64 - pa[i] as f64;
+    // One copy per axis, as `axis_fast_key`: constant coordinate indices (a run-time index goes
+    // through `Vec3`'s checked `Index`).
+    match (0..3).find(|&i| pa[i] == pb[i] && pa[i] == pc[i])? {
+        0 => axis_plane_key_on::<0>(mesh, field, moved, tri),
+        1 => axis_plane_key_on::<1>(mesh, field, moved, tri),
+        _ => axis_plane_key_on::<2>(mesh, field, moved, tri),
+    }
+}
+
+/// [`axis_plane_key`] for a triangle whose corners share coordinate `A`.
+#[inline(always)]
+fn axis_plane_key_on<const A: usize>(
+    mesh: &Mesh,
+    field: &Field,
+    moved: &[Vec3],
+    tri: [usize; 3],
+) -> Option<u64> {
+    let (u, w) = ((A + 1) % 3, (A + 2) % 3);
+    let [pa, pb, pc] = tri.map(|v| mesh.positions[v].to_array());
+    let e = |x: [f32; 3], i: usize| x[i] as f64 - pa[i] as f64;
     // Edge matrix E = [b − a, c − a] (exact differences and products: `det` is 0 exactly for a
-    // degenerate triangle, which belongs to no patch). `det` is the normal's `axis` component
-    // (`u, w` cyclic after `axis`): its sign is the orientation.
+    // degenerate triangle, which belongs to no patch). `det` is the normal's `A` component
+    // (`u, w` cyclic after `A`): its sign is the orientation.
     let (e00, e01, e10, e11) = (e(pb, u), e(pc, u), e(pb, w), e(pc, w));
     let det = e00 * e11 - e01 * e10;
     if det == 0.0 || !det.is_finite() {
         return None;
     }
     let negative = det < 0.0;
-    let out = |v: usize| {
-        let n = field.directions[v][axis];
-        if negative { -n } else { n }
-    };
-    if !tri.iter().all(|&v| out(v) > 0.5) {
+    let dirs = tri.map(|v| field.directions[v].to_array());
+    let out = |n: [f32; 3]| if negative { -n[A] } else { n[A] };
+    if !dirs.iter().all(|&n| out(n) > 0.5) {
         return None;
     }
-    let key = axis_key(axis, pa[axis].to_bits(), negative);
+    let key = axis_key(A, pa[A].to_bits(), negative);
     // Directions along the axis exactly (the interior of an axis-aligned face): the displaced
     // in-plane coordinates are the original ones bit for bit (`p + 0·d` rounds to `p`), so the
     // lateral displacement and its gradient are 0 (a non-finite displacement is left to the
     // general test below, which rejects it).
-    if tri.iter().all(|&v| {
-        let n = field.directions[v];
+    if tri.iter().zip(&dirs).all(|(&v, n)| {
         n[u] == 0.0 && n[w] == 0.0 && (field.weights[v] * field.heights[v]).is_finite()
     }) {
         return Some(key);
     }
     // Lateral differences F = [L_b − L_a, L_c − L_a].
-    let d = |v: usize, i: usize| moved[v][i] as f64 - mesh.positions[v][i] as f64;
-    let [a, b, c] = tri;
+    let q = tri.map(|v| moved[v].to_array());
+    let p = [pa, pb, pc];
+    let d = |k: usize, i: usize| q[k][i] as f64 - p[k][i] as f64;
     // The margin of MAX_LATERAL_COMPRESSION covers the f64 rounding of G only while the
     // triangle is not tiny against its coordinates: each rounding of `moved − p` and of the
     // products F·adj(E) is at most about `ε·X·|E|` (`X` the largest coordinate magnitude),
     // which `1/det` turns into an error of G of order `ε·X·e_max/|det|` (a loose constant:
     // a few thousand), ≤ 1e-3 here whatever ‖G‖ (review11b).
-    let x_max = tri
-        .iter()
-        .flat_map(|&v| [moved[v], mesh.positions[v]])
-        .fold(0.0f32, |m, q| m.max(q.abs().max_element())) as f64;
+    let x_max = (0..3).flat_map(|k| [q[k], p[k]]).fold(0.0f32, |m, x| {
+        m.max(Vec3::from_array(x).abs().max_element())
+    }) as f64;
     let e_max = e00.abs().max(e01.abs()).max(e10.abs()).max(e11.abs());
     let tiny = 1e-9 * x_max * e_max;
     if det.abs().is_nan() || tiny.is_nan() || det.abs() <= tiny {
         return None;
     }
-    let (f00, f01) = (d(b, u) - d(a, u), d(c, u) - d(a, u));
-    let (f10, f11) = (d(b, w) - d(a, w), d(c, w) - d(a, w));
+    let (f00, f01) = (d(1, u) - d(0, u), d(2, u) - d(0, u));
+    let (f10, f11) = (d(1, w) - d(0, w), d(2, w) - d(0, w));
     // G = F · E⁻¹, E⁻¹ = [[e11, −e01], [−e10, e00]] / det.
     let g = [
         (f00 * e11 - f01 * e10) / det,
@@ -420,7 +467,18 @@ fn axis_fast_key_on<const A: usize>(
     tri: [u32; 3],
     negative: bool,
 ) -> Option<(u64, bool)> {
-    let [pa, pb, pc] = tri.map(|v| mesh.positions[v as usize].to_array());
+    let p = tri.map(|v| mesh.positions[v as usize].to_array());
+    fast_key_of::<A>(p, || tri.map(|v| moved[v as usize].to_array()[A]), negative)
+}
+
+/// [`axis_fast_key_on`] from the corners `p` and, read only once the key is certain to be
+/// taken, their displaced coordinates along `A` (`heights`).
+#[inline(always)]
+fn fast_key_of<const A: usize>(
+    [pa, pb, pc]: [[f32; 3]; 3],
+    heights: impl FnOnce() -> [f32; 3],
+    negative: bool,
+) -> Option<(u64, bool)> {
     if pa[A] != pb[A] || pa[A] != pc[A] {
         return None;
     }
@@ -428,12 +486,14 @@ fn axis_fast_key_on<const A: usize>(
     let e = |x: [f32; 3], i: usize| x[i] as f64 - pa[i] as f64;
     let det = e(pb, u) * e(pc, w) - e(pc, u) * e(pb, w);
     // Non-degenerate, finite, and the normal's sign the direction's: `det` with the sign of the
-    // direction flipped in (one xor) is finite and positive (NaN fails both comparisons).
-    let s = f64::from_bits(det.to_bits() ^ ((negative as u64) << 63));
-    if !(s > 0.0 && s < f64::INFINITY) {
+    // direction flipped in (one xor) is finite and positive (`0 < s < ∞`: its bits lie in
+    // `1..=f64::MAX.to_bits()`, which excludes zeros, negatives, infinities and NaN; one
+    // unsigned comparison).
+    let s = det.to_bits() ^ ((negative as u64) << 63);
+    if s.wrapping_sub(1) >= f64::MAX.to_bits() {
         return None;
     }
-    let [ha, hb, hc] = tri.map(|v| moved[v as usize].to_array()[A] as f64);
+    let [ha, hb, hc] = heights().map(|h| h as f64);
     let lateral = [e(pb, u), e(pb, w), e(pc, u), e(pc, w)];
     let turned = axis_turned(lateral, [hb - ha, hc - ha], det);
     Some((axis_key(A, pa[A].to_bits(), negative), turned))
@@ -488,158 +548,31 @@ fn certify_inner(
     progress: &dyn Progress,
 ) -> Certificate {
     progress.phase("guard: certificate: displace", None);
-    // A vertex may end up clamped for some lowered weight if it is clamped now or starts below
-    // the bed (the clamp is monotone in the weight otherwise).
-    // Per vertex, a code byte: CLAMPED (may be moved by the bed clamp), OPEN (set below), and
-    // in the low bits `1 + axis` (plus NEGATIVE towards `−e_axis`) when its direction is
-    // exactly along that axis with a finite displacement (the axis-plane fast path of
-    // `axis_plane_key`, decided once per vertex).
-    // One pass writes both arrays in place and also counts the clamped vertices and takes the
-    // largest displacement `max |moved − p|` (each a sweep of its own before).
-    const CHUNK: usize = 1 << 13;
-    let nv = mesh.positions.len();
-    let (mut moved, mut code) = (vec![Vec3::ZERO; nv], vec![0u8; nv]);
     let measure = rays.filter(|_| reach.is_none());
-    let m = moved
-        .par_chunks_mut(CHUNK)
-        .zip(code.par_chunks_mut(CHUNK))
-        .enumerate()
-        .map(|(k, (moved, code))| {
-            let mut m = Measures::default();
-            // The chunk's slices of the field, zipped: no index check per array and vertex.
-            let range = k * CHUNK..k * CHUNK + moved.len();
-            let input = mesh.positions[range.clone()]
-                .iter()
-                .zip(&field.weights[range.clone()])
-                .zip(&field.heights[range.clone()])
-                .zip(&field.directions[range]);
-            for ((q_out, c_out), (((&p, &w), &h), &n)) in
-                moved.iter_mut().zip(code.iter_mut()).zip(input)
-            {
-                let (q, clamped) = displaced_point(p, w, h, n, field.bed_z);
-                let d = w * h;
-                let maybe = field
-                    .bed_z
-                    .is_some_and(|z| d != 0.0 && (p.z < z || clamped));
-                // The one axis (if any) the direction is exactly along (`|n_a| > ½`, the other
-                // two components 0), with a finite displacement, and which way.
-                let axis = if !d.is_finite() {
-                    0
-                } else if n.y == 0.0 && n.z == 0.0 && n.x.abs() > 0.5 {
-                    1 | ((n.x < 0.0) as u8 * NEGATIVE)
-                } else if n.z == 0.0 && n.x == 0.0 && n.y.abs() > 0.5 {
-                    2 | ((n.y < 0.0) as u8 * NEGATIVE)
-                } else if n.x == 0.0 && n.y == 0.0 && n.z.abs() > 0.5 {
-                    3 | ((n.z < 0.0) as u8 * NEGATIVE)
-                } else {
-                    0
-                };
-                *q_out = q;
-                *c_out = (maybe as u8 * CLAMPED) | axis;
-                m.clamped += clamped as usize;
-                m.largest = m.largest.max(q.distance(p));
-                if let Some(rays) = measure {
-                    m.reach = m.reach.max(rays.reach(d, n));
-                }
-                // Branch-free: a NaN or infinite coordinate makes the sum non-finite (an
-                // overflowing sum of finite ones only gives up the shortcut it gates).
-                m.finite &= (p.x + p.y + p.z).is_finite();
-            }
-            m
-        })
-        .reduce(Measures::default, Measures::join);
-    let (clamped, largest, finite) = (m.clamped, m.largest, m.finite);
+    let (moved, mut code, corners, m) = displace_and_code(mesh, field, measure);
+    let (clamped, largest, finite, tally) = (m.clamped, m.largest, m.finite, m.tally);
     let reach = reach.unwrap_or(m.reach);
-    // The axis-plane argument needs every edge of the patch to have a second triangle (see
-    // `open_vertices`): a corner with unmatched edges falls back to the constant-direction key,
-    // which needs no such premise.
-    progress.phase("guard: certificate: premise", None);
-    open_vertices(mesh, &mut code);
-    progress.phase("guard: certificate: patch keys", None);
-    // The same sweep finds the fold rule's candidates on `moved` (`guard_fold`), which the
-    // guard takes with the positions: the corners are read here once instead of in a sweep of
-    // their own, and the axis-plane fast path (most triangles of a flat face) decides it from
-    // the corners' heights alone, without reading directions (the rule then only looks at the
-    // few candidates).
-    let key = |t: usize| {
-        let tri = mesh.triangles[t];
-        let c = tri.map(|v| code[v as usize]);
-        if (c[0] | c[1] | c[2]) & CLAMPED != 0 {
-            return (NO_KEY, is_candidate(&moved, &field.directions, tri));
-        }
-        let closed = (c[0] | c[1] | c[2]) & OPEN == 0;
-        if closed
-            && c[0] != 0
-            && c[0] == c[1]
-            && c[1] == c[2]
-            && let Some(k) = axis_fast_key(
-                mesh,
-                &moved,
-                tri,
-                ((c[0] & 3) - 1) as usize,
-                c[0] & NEGATIVE != 0,
-            )
-        {
-            return k;
-        }
-        let k = closed
-            .then(|| axis_plane_key(mesh, field, &moved, t))
-            .flatten()
-            .unwrap_or_else(|| match flat_key(mesh, field, t) {
-                Some(_) => FLAT_PENDING,
-                None => NO_KEY,
-            });
-        (k, is_candidate(&moved, &field.directions, tri))
-    };
-    const KEY_CHUNK: usize = 1 << 13;
-    let mut keys = vec![0u64; mesh.triangles.len()];
-    let fold_candidates = keys
-        .par_chunks_mut(KEY_CHUNK)
-        .enumerate()
-        .map(|(k, out)| {
-            let mut found = Vec::new();
-            for (i, o) in out.iter_mut().enumerate() {
-                let t = k * KEY_CHUNK + i;
-                let (key, candidate) = key(t);
-                *o = key;
-                if candidate {
-                    found.push(t as u32);
-                }
-            }
-            found
-        })
-        .collect::<Vec<Vec<u32>>>()
-        .concat();
-    // Constant-direction keys are 160 bits: give each distinct one a dense id (exact compare).
-    let mut flat: Vec<([u32; 5], u32)> = keys
-        .par_iter()
-        .enumerate()
-        .filter(|(_, k)| **k == FLAT_PENDING)
-        .filter_map(|(t, _)| flat_key(mesh, field, t).map(|k| (k, t as u32)))
-        .collect();
-    flat.par_sort_unstable();
-    let mut id = 0u64;
-    for (i, &(k, t)) in flat.iter().enumerate() {
-        if i > 0 && flat[i - 1].0 != k {
-            id += 1;
-        }
-        keys[t as usize] = FLAT_TAG | id;
-    }
-    drop(flat);
+    // The mesh's box from the same pass; where a coordinate is not finite (or a sum
+    // overflowed), `Mesh::bounding_box` as before (its minima and maxima then depend on the
+    // order).
+    let bb = if finite { m.bb } else { mesh.bounding_box() };
     // Two displaced triangles can only meet if the originals are within 2D (D: the largest
     // displacement, measured exactly as the guard later measures the applied one, in the
     // displacement pass above), which is usually far below R: the pair part gets its own,
     // smaller neighbourhood radius.
     let pair_reach = 2.0 * largest;
-    progress.phase("guard: certificate: runs", None);
-    let runs = runs(mesh, &keys, 0.5 * reach);
-    drop(keys);
+    // The premise, the patch keys, the fold rule's candidates and the runs in one sweep over
+    // the triangles (`keyed_runs`).
+    progress.phase("guard: certificate: keys and runs", None);
+    let (runs, fold_candidates) = keyed_runs(mesh, field, &moved, &corners, &mut code, 0.5 * reach);
+    drop(corners);
     progress.phase("guard: certificate: classify", None);
     let crease = with_crease
-        .then(|| Crease::new(mesh, &moved, largest))
+        .then(|| Crease::new(mesh, &moved, largest, bb))
         .flatten();
     let classes = classify(
         mesh,
+        bb,
         field,
         &runs,
         pair_reach,
@@ -661,6 +594,7 @@ fn certify_inner(
         quiet,
         moved,
         clamped,
+        tally,
         largest,
         flagged,
         support,
@@ -672,12 +606,408 @@ fn certify_inner(
     }
 }
 
+/// Per vertex, what the triangle sweep ([`keyed_runs`]) reads of each corner, side by side: one
+/// bounds check and one cache line per corner instead of one per array. The position, the
+/// displaced coordinate along the axis of its code (`lift`; 0 without one), the premise's hash
+/// ([`residue_hash`]) and the code of the displacement pass (no [`OPEN`] bit).
+#[derive(Clone, Copy, Default)]
+pub(crate) struct Corner {
+    p: [f32; 3],
+    lift: f32,
+    hash: u64,
+    code: u8,
+}
+
+/// The certificate's pass over the vertices: every vertex displaced by the current weights,
+/// its code byte, what the triangle sweep reads of it ([`Corner`]), and the [`Measures`] (with
+/// `measure`, the largest [`Rays::reach`] too).
+fn displace_and_code(
+    mesh: &Mesh,
+    field: &Field,
+    measure: Option<&Rays>,
+) -> (Vec<Vec3>, Vec<u8>, Vec<Corner>, Measures) {
+    // Per vertex, a code byte: CLAMPED (may be moved by the bed clamp), OPEN (set by the
+    // premise), and in the low bits `1 + axis` (plus NEGATIVE towards `−e_axis`) when its
+    // direction is exactly along that axis with a finite displacement (the axis-plane fast
+    // path of `axis_plane_key`, decided once per vertex). One pass writes the arrays in place
+    // and takes every measure (each a sweep of its own before sessions 15 and 18).
+    const CHUNK: usize = 1 << 13;
+    let nv = mesh.positions.len();
+    let (mut moved, mut code) = (vec![Vec3::ZERO; nv], vec![0u8; nv]);
+    let mut corners = vec![Corner::default(); nv];
+    #[cfg(target_arch = "x86_64")]
+    let avx2 = std::is_x86_feature_detected!("avx2");
+    let m = moved
+        .par_chunks_mut(CHUNK)
+        .zip(code.par_chunks_mut(CHUNK))
+        .zip(corners.par_chunks_mut(CHUNK))
+        .enumerate()
+        .map(|(k, ((moved, code), corners))| {
+            let mut m = Measures::default();
+            let range = k * CHUNK..k * CHUNK + moved.len();
+            let input = VertexSlices {
+                base: k * CHUNK,
+                p: &mesh.positions[range.clone()],
+                w: &field.weights[range.clone()],
+                h: &field.heights[range.clone()],
+                n: &field.directions[range],
+            };
+            let mut done = 0;
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: the CPU supports AVX2 (checked above).
+                done = unsafe {
+                    lanes::vertices_avx2(&input, field.bed_z, measure, moved, code, corners, &mut m)
+                };
+            }
+            // The chunk's slices, zipped: no index check per array and vertex.
+            let rest = input.p[done..]
+                .iter()
+                .zip(&input.w[done..])
+                .zip(&input.h[done..])
+                .zip(&input.n[done..]);
+            let outputs = moved[done..]
+                .iter_mut()
+                .zip(&mut code[done..])
+                .zip(&mut corners[done..]);
+            for (v, (((q_out, c_out), corner), (((&p, &w), &h), &n))) in
+                (input.base + done..).zip(outputs.zip(rest))
+            {
+                (*q_out, *c_out, *corner) =
+                    vertex_step(v as u32, p, w, h, n, field.bed_z, measure, &mut m);
+            }
+            m
+        })
+        .reduce(Measures::default, Measures::join);
+    (moved, code, corners, m)
+}
+
+/// One chunk of the field's arrays, from vertex `base` on.
+struct VertexSlices<'a> {
+    base: usize,
+    p: &'a [Vec3],
+    w: &'a [f32],
+    h: &'a [f32],
+    n: &'a [Vec3],
+}
+
+/// [`displace_and_code`] for vertex `v` at `p` with weight `w`, height `h` and direction `n`:
+/// its displaced position, code and [`Corner`], its measures added to `m`. (The AVX2 lanes,
+/// `lanes::vertices_avx2`, do the same operations four vertices at a time.)
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn vertex_step(
+    v: u32,
+    p: Vec3,
+    w: f32,
+    h: f32,
+    n: Vec3,
+    bed_z: Option<f32>,
+    measure: Option<&Rays>,
+    m: &mut Measures,
+) -> (Vec3, u8, Corner) {
+    let (q, clamped) = displaced_point(p, w, h, n, bed_z);
+    let d = w * h;
+    // A vertex may end up clamped for some lowered weight if it is clamped now or starts below
+    // the bed (the clamp is monotone in the weight otherwise).
+    let maybe = bed_z.is_some_and(|z| d != 0.0 && (p.z < z || clamped));
+    // The one axis (if any) the direction is exactly along (`|n_a| > ½`, the other two
+    // components 0), with a finite displacement, and which way.
+    let axis = if !d.is_finite() {
+        0
+    } else if n.y == 0.0 && n.z == 0.0 && n.x.abs() > 0.5 {
+        1 | ((n.x < 0.0) as u8 * NEGATIVE)
+    } else if n.z == 0.0 && n.x == 0.0 && n.y.abs() > 0.5 {
+        2 | ((n.y < 0.0) as u8 * NEGATIVE)
+    } else if n.x == 0.0 && n.y == 0.0 && n.z.abs() > 0.5 {
+        3 | ((n.z < 0.0) as u8 * NEGATIVE)
+    } else {
+        0
+    };
+    let code = (maybe as u8 * CLAMPED) | axis;
+    let corner = Corner {
+        p: p.to_array(),
+        lift: match axis & 3 {
+            0 => 0.0,
+            a => q.to_array()[(a - 1) as usize],
+        },
+        hash: residue_hash(v),
+        code,
+    };
+    m.clamped += clamped as usize;
+    m.bb.grow(p);
+    let t = &mut m.tally;
+    t.displaced += (q != p) as usize;
+    t.masked += (w == 0.0) as usize;
+    t.blended += (w > 0.0 && w < 1.0) as usize;
+    t.min_d = t.min_d.min(d);
+    t.max_d = t.max_d.max(d);
+    m.largest = m.largest.max(q.distance(p));
+    if let Some(rays) = measure {
+        m.reach = m.reach.max(rays.reach(d, n));
+    }
+    // Branch-free: a NaN or infinite coordinate makes the sum non-finite (an overflowing sum
+    // of finite ones only gives up the shortcut it gates).
+    m.finite &= (p.x + p.y + p.z).is_finite();
+    (q, code, corner)
+}
+
+/// Patch key of triangle `t` and whether it is a fold candidate on `moved` (`guard_fold`'s
+/// set), from the vertex codes of the displacement pass: [`NO_KEY`] at a corner the bed clamp
+/// may move; an axis-plane key (the fast path of [`axis_fast_key`] where all three corners move
+/// exactly along one axis, else [`axis_plane_key`]) unless a corner is [`OPEN`]; else a
+/// constant-direction one ([`FLAT_PENDING`], with its 160-bit key) or none. Before the premise
+/// has set any [`OPEN`] bit, the key the triangle has on a closed mesh. The fast path decides
+/// the candidate from the corners' heights alone (`axis_turned`), without reading directions.
+#[inline(always)]
+fn triangle_key(
+    mesh: &Mesh,
+    field: &Field,
+    moved: &[Vec3],
+    code: &[u8],
+    t: usize,
+) -> (u64, Option<[u32; 5]>, bool) {
+    let tri = mesh.triangles[t];
+    let c = tri.map(|v| code[v as usize]);
+    if (c[0] | c[1] | c[2]) & CLAMPED != 0 {
+        return (NO_KEY, None, is_candidate(moved, &field.directions, tri));
+    }
+    let closed = (c[0] | c[1] | c[2]) & OPEN == 0;
+    if closed
+        && c[0] != 0
+        && c[0] == c[1]
+        && c[1] == c[2]
+        && let Some((k, turned)) = axis_fast_key(
+            mesh,
+            moved,
+            tri,
+            ((c[0] & 3) - 1) as usize,
+            c[0] & NEGATIVE != 0,
+        )
+    {
+        return (k, None, turned);
+    }
+    let candidate = is_candidate(moved, &field.directions, tri);
+    if let Some(k) = closed
+        .then(|| axis_plane_key(mesh, field, moved, t))
+        .flatten()
+    {
+        return (k, None, candidate);
+    }
+    match flat_key(mesh, field, t) {
+        Some(f) => (FLAT_PENDING, Some(f), candidate),
+        None => (NO_KEY, None, candidate),
+    }
+}
+
+/// Most parts of the triangles [`keyed_runs`] sums residues for, one `u64` per vertex each.
+const MAX_PARTS: usize = 4;
+
+/// The runs of the patch keys (`guard_runs::runs`: the same runs, in the same order, with the
+/// same keys) and the fold rule's candidates on `moved` (ascending), from one sweep over the
+/// triangles, which also sums the premise's residues ([`open_vertices`]) and sets the [`OPEN`]
+/// bits in `code`. Each triangle's corners are read once for all of it (session 18: the
+/// premise, the keys and the runs were three sweeps). The keys are taken before the premise
+/// is known, i.e. as on a closed mesh; when some vertex is open, they are taken again with its
+/// bits, by the separate passes ([`keyed_runs_by_passes`], the reference). A constant-direction
+/// key gets its dense id (the rank of its 160-bit key among the distinct ones, as there) once
+/// all are known; until then runs compare the 160-bit keys themselves.
+pub(crate) fn keyed_runs(
+    mesh: &Mesh,
+    field: &Field,
+    moved: &[Vec3],
+    corners: &[Corner],
+    code: &mut [u8],
+    max_extent: f32,
+) -> (Vec<Run>, Vec<u32>) {
+    /// One part's output: its runs, constant-direction triangles with their keys, fold
+    /// candidates, and residues.
+    struct Part {
+        runs: Vec<Run>,
+        flat: Vec<(u32, [u32; 5])>,
+        candidates: Vec<u32>,
+        residue: Vec<u64>,
+    }
+    let (nv, nt) = (mesh.positions.len(), mesh.triangles.len());
+    // Contiguous parts of whole run chunks (a run never crosses a chunk's start).
+    let n_parts = rayon::current_num_threads().clamp(1, MAX_PARTS);
+    let per = nt.div_ceil(n_parts).div_ceil(RUN_CHUNK).max(1) * RUN_CHUNK;
+    let code_now: &[u8] = code;
+    let parts: Vec<Part> = (0..n_parts)
+        .into_par_iter()
+        .map(|p| {
+            let range = (p * per).min(nt)..((p + 1) * per).min(nt);
+            let mut part = Part {
+                runs: Vec::with_capacity(range.len() / RUN_LEN + 8),
+                flat: Vec::new(),
+                candidates: Vec::new(),
+                residue: vec![0u64; nv],
+            };
+            for start in range.clone().step_by(RUN_CHUNK) {
+                let mut cur: Option<(Run, Option<[u32; 5]>)> = None;
+                for t in start..(start + RUN_CHUNK).min(range.end) {
+                    let tri = mesh.triangles[t];
+                    let c = tri.map(|v| corners[v as usize]);
+                    add_hashed_residues(&mut part.residue, tri, c.map(|c| c.hash));
+                    let [a, b, d] = c.map(|c| Vec3::from_array(c.p));
+                    let (lo, hi) = (a.min(b).min(d), a.max(b).max(d));
+                    // `triangle_key`'s fast path on the corners' copies (no OPEN bit yet); the
+                    // other triangles, and a fast path that fails, take the general one.
+                    let code0 = c[0].code;
+                    let fast = (code0 & CLAMPED == 0
+                        && code0 != 0
+                        && code0 == c[1].code
+                        && code0 == c[2].code)
+                        .then(|| {
+                            let (p, negative) = (c.map(|c| c.p), code0 & NEGATIVE != 0);
+                            let lifts = || c.map(|c| c.lift);
+                            match code0 & 3 {
+                                1 => fast_key_of::<0>(p, lifts, negative),
+                                2 => fast_key_of::<1>(p, lifts, negative),
+                                _ => fast_key_of::<2>(p, lifts, negative),
+                            }
+                        })
+                        .flatten();
+                    let (key, flat, candidate) = match fast {
+                        Some((key, turned)) => (key, None, turned),
+                        None => triangle_key(mesh, field, moved, code_now, t),
+                    };
+                    let t = t as u32;
+                    if candidate {
+                        part.candidates.push(t);
+                    }
+                    if let Some(f) = flat {
+                        part.flat.push((t, f));
+                    }
+                    match &mut cur {
+                        Some((r, f))
+                            if r.key == key
+                                && (key != FLAT_PENDING || *f == flat)
+                                && (t - r.start) < RUN_LEN as u32
+                                && (r.hi.max(hi) - r.lo.min(lo)).max_element() <= max_extent =>
+                        {
+                            r.lo = r.lo.min(lo);
+                            r.hi = r.hi.max(hi);
+                            r.end = t + 1;
+                        }
+                        _ => {
+                            part.runs.extend(cur.take().map(|c| c.0));
+                            let run = Run {
+                                lo,
+                                hi,
+                                key,
+                                start: t,
+                                end: t + 1,
+                            };
+                            cur = Some((run, flat));
+                        }
+                    }
+                }
+                part.runs.extend(cur.map(|c| c.0));
+            }
+            part
+        })
+        .collect();
+    let residues: Vec<&[u64]> = parts.iter().map(|p| p.residue.as_slice()).collect();
+    if open_vertices(&residues, code) {
+        drop(residues);
+        drop(parts);
+        return keyed_runs_by_passes(mesh, field, moved, code, max_extent);
+    }
+    drop(residues);
+    let mut runs = Vec::with_capacity(parts.iter().map(|p| p.runs.len()).sum());
+    let (mut flat, mut candidates) = (Vec::new(), Vec::new());
+    for p in parts {
+        runs.extend(p.runs);
+        flat.extend(p.flat);
+        candidates.extend(p.candidates);
+    }
+    if !flat.is_empty() {
+        let id = flat_ids(flat.iter().map(|f| f.1).collect());
+        for r in runs.iter_mut().filter(|r| r.key == FLAT_PENDING) {
+            let i = flat
+                .binary_search_by_key(&r.start, |f| f.0)
+                .expect("a constant-direction run starts at a listed triangle");
+            r.key = FLAT_TAG | id[i] as u64;
+        }
+    }
+    (runs, candidates)
+}
+
+/// Dense ids of constant-direction keys: per key, the rank of its value among the distinct
+/// ones (exact comparisons of all 160 bits).
+fn flat_ids(keys: Vec<[u32; 5]>) -> Vec<u32> {
+    let mut order: Vec<([u32; 5], u32)> = keys
+        .into_iter()
+        .enumerate()
+        .map(|(i, k)| (k, i as u32))
+        .collect();
+    order.par_sort_unstable();
+    let mut id = vec![0u32; order.len()];
+    let mut next = 0u32;
+    for (i, &(k, at)) in order.iter().enumerate() {
+        if i > 0 && order[i - 1].0 != k {
+            next += 1;
+        }
+        id[at as usize] = next;
+    }
+    id
+}
+
+/// Constant-direction triangles with their 160-bit keys, ascending.
+type FlatKeys = Vec<(u32, [u32; 5])>;
+
+/// [`keyed_runs`] by separate passes on the final vertex codes ([`OPEN`] bits set): the keys
+/// of every triangle (and the candidates), their dense ids, then the runs
+/// (`guard_runs::runs`). Where some vertex is open, and the reference the tests compare the
+/// sweep with.
+fn keyed_runs_by_passes(
+    mesh: &Mesh,
+    field: &Field,
+    moved: &[Vec3],
+    code: &[u8],
+    max_extent: f32,
+) -> (Vec<Run>, Vec<u32>) {
+    const KEY_CHUNK: usize = 1 << 13;
+    let mut keys = vec![0u64; mesh.triangles.len()];
+    let (candidates, flat): (Vec<Vec<u32>>, Vec<FlatKeys>) = keys
+        .par_chunks_mut(KEY_CHUNK)
+        .enumerate()
+        .map(|(k, out)| {
+            let (mut found, mut flat) = (Vec::new(), Vec::new());
+            for (i, o) in out.iter_mut().enumerate() {
+                let t = k * KEY_CHUNK + i;
+                let (key, f, candidate) = triangle_key(mesh, field, moved, code, t);
+                *o = key;
+                if candidate {
+                    found.push(t as u32);
+                }
+                if let Some(f) = f {
+                    flat.push((t as u32, f));
+                }
+            }
+            (found, flat)
+        })
+        .unzip();
+    let flat = flat.concat();
+    let id = flat_ids(flat.iter().map(|f| f.1).collect());
+    for (&(t, _), id) in flat.iter().zip(id) {
+        keys[t as usize] = FLAT_TAG | id as u64;
+    }
+    (runs(mesh, &keys, max_extent), candidates.concat())
+}
+
 /// What the certificate's displacement pass measures besides the positions (per chunk, then
 /// joined).
 #[derive(Clone, Copy)]
 struct Measures {
     /// Vertices the bed clamp moved.
     clamped: usize,
+    /// The box of the original positions (`Mesh::bounding_box`'s for finite ones: the same
+    /// minima and maxima, up to the sign of a zero, which neither of its users can see).
+    bb: Aabb,
+    /// The stage's tally of the displaced positions (`stage::tally`'s figures).
+    tally: Tally,
     /// `max |q − p|` (`q` displaced, `p` original).
     largest: f32,
     /// The largest [`Rays::reach`] (when the certificate measures its reach).
@@ -690,6 +1020,8 @@ impl Default for Measures {
     fn default() -> Self {
         Measures {
             clamped: 0,
+            bb: Aabb::EMPTY,
+            tally: Tally::EMPTY,
             largest: 0.0,
             reach: 0.0,
             finite: true,
@@ -701,6 +1033,11 @@ impl Measures {
     fn join(a: Measures, b: Measures) -> Measures {
         Measures {
             clamped: a.clamped + b.clamped,
+            bb: Aabb {
+                min: a.bb.min.min(b.bb.min),
+                max: a.bb.max.max(b.bb.max),
+            },
+            tally: a.tally.merge(b.tally),
             largest: a.largest.max(b.largest),
             reach: a.reach.max(b.reach),
             finite: a.finite & b.finite,
@@ -1185,5 +1522,283 @@ mod tests {
             bed_z: None,
         };
         assert!(axis_plane_key(&mesh, &field, &moved, 0).is_none());
+    }
+
+    /// A closed box sheared so that four of its faces are tilted planes (`x' = x + z`,
+    /// `y' = y + z/2`, exact on a grid of quarters): each face's interior moves along its unit
+    /// normal (constant-direction keys on the tilted faces, four distinct ones; axis-plane keys
+    /// on the top and bottom), edges and corners along the normalised sum of their faces' (no
+    /// key, or the general test), by heights steep enough for fold candidates, over a bed that
+    /// clamps part of the bottom. The field, its displacement pass and the residues of the
+    /// premise summed over all triangles (the reference's vertex codes).
+    fn sheared_box(cells: [u32; 3]) -> (Mesh, Field, Vec<Vec3>, Vec<Corner>, Vec<u8>, Vec<u8>) {
+        let size = Vec3::new(8.0, 8.0, 10.0);
+        let mut mesh = solidtex_mesh::primitives::box_mesh_cells(Vec3::ZERO, size, cells);
+        let normals = |p: Vec3| {
+            let mut n = Vec3::ZERO;
+            for (a, face) in [
+                (0, Vec3::new(-1.0, 0.0, 1.0)),
+                (1, Vec3::new(0.0, -1.0, 0.5)),
+                (2, Vec3::new(0.0, 0.0, -1.0)),
+            ] {
+                if p[a] == 0.0 {
+                    n += face.normalize();
+                }
+                if p[a] == size[a] {
+                    n -= face.normalize();
+                }
+            }
+            n.normalize_or_zero()
+        };
+        let directions: Vec<Vec3> = mesh.positions.iter().map(|&p| normals(p)).collect();
+        for p in &mut mesh.positions {
+            *p = Vec3::new(p.x + p.z, p.y + 0.5 * p.z, p.z);
+        }
+        let nv = mesh.positions.len();
+        let heights: Vec<f32> = (0..nv as u32)
+            .map(|v| ((v.wrapping_mul(2_654_435_761) >> 7) % 9) as f32 * 0.1 - 0.3)
+            .collect();
+        let field = Field {
+            directions,
+            heights,
+            weights: vec![1.0; nv],
+            bed_z: Some(0.0),
+        };
+        let (moved, code, corners, _) = displace_and_code(&mesh, &field, None);
+        let mut residue = vec![0u64; nv];
+        for &tri in &mesh.triangles {
+            add_residues(&mut residue, tri);
+        }
+        let mut with_premise = code.clone();
+        open_vertices(&[residue.as_slice()], &mut with_premise);
+        (mesh, field, moved, corners, code, with_premise)
+    }
+
+    /// A run as a comparable tuple: box, key, range.
+    type RunTuple = ([f32; 3], [f32; 3], u64, u32, u32);
+
+    /// The runs as comparable tuples.
+    fn run_list(runs: &[Run]) -> Vec<RunTuple> {
+        runs.iter()
+            .map(|r| (r.lo.to_array(), r.hi.to_array(), r.key, r.start, r.end))
+            .collect()
+    }
+
+    /// The one sweep over the triangles (`keyed_runs`) gives exactly the runs (boxes, keys,
+    /// ranges) and fold candidates of the separate passes on the final vertex codes
+    /// (`keyed_runs_by_passes`) and the same codes: on the sheared box (constant-direction,
+    /// axis-plane and no keys, clamped corners, candidates), with its triangle order shuffled
+    /// and corners rotated (runs of every kind next to each other), narrow and very wide runs,
+    /// 1, 2 and 3 threads (parts of the sweep), and with triangles removed (open vertices: the
+    /// fallback). Fails if the sweep merges two constant-direction keys, splits the triangles
+    /// off run chunks, or ignores open vertices.
+    #[test]
+    fn keyed_runs_match_the_separate_passes() {
+        let (mesh, field, moved, corners, code, with_premise) = sheared_box([32, 32, 40]);
+        let mut shuffled = mesh.clone();
+        let n = shuffled.triangles.len();
+        for i in (1..n).rev() {
+            let j = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) as usize % (i + 1);
+            shuffled.triangles.swap(i, j);
+        }
+        for (i, t) in shuffled.triangles.iter_mut().enumerate() {
+            t.rotate_left(i % 3);
+        }
+        let mut open = mesh.clone();
+        // Holes in a tilted face (constant-direction keys, which need no premise) and in the
+        // top face (axis-plane keys, which the open vertices take away).
+        open.triangles.drain(13_000..13_003);
+        open.triangles.drain(100..103);
+        let mut checked = 0;
+        for m in [&mesh, &shuffled, &open] {
+            let mut residue = vec![0u64; m.positions.len()];
+            for &tri in &m.triangles {
+                add_residues(&mut residue, tri);
+            }
+            let mut want_code = code.clone();
+            let any_open = open_vertices(&[residue.as_slice()], &mut want_code);
+            assert_eq!(any_open, std::ptr::eq(m, &open));
+            for extent in [1.0, 100.0] {
+                let (want_runs, want_candidates) =
+                    keyed_runs_by_passes(m, &field, &moved, &want_code, extent);
+                let keys: Vec<u64> = want_runs.iter().map(|r| r.key).collect();
+                let flat: std::collections::BTreeSet<u64> = keys
+                    .iter()
+                    .copied()
+                    .filter(|&k| k != NO_KEY && k & (3 << 62) == FLAT_TAG)
+                    .collect();
+                // Four tilted faces; the open copy's top face falls back to its plane's key.
+                assert!(flat.len() >= 4, "{flat:?}");
+                assert!(keys.iter().any(|&k| k & (3 << 62) == AXIS_TAG));
+                assert!(keys.contains(&NO_KEY));
+                assert!(!want_candidates.is_empty());
+                for threads in [1, 2, 3] {
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads)
+                        .build()
+                        .unwrap();
+                    let mut got_code = code.clone();
+                    let (got_runs, got_candidates) = pool
+                        .install(|| keyed_runs(m, &field, &moved, &corners, &mut got_code, extent));
+                    assert_eq!(got_code, want_code, "{threads} threads, extent {extent}");
+                    assert_eq!(got_candidates, want_candidates);
+                    assert_eq!(run_list(&got_runs), run_list(&want_runs));
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 18);
+        // The premise's codes are those of the whole sweep on the closed box.
+        let mut got = code.clone();
+        keyed_runs(&mesh, &field, &moved, &corners, &mut got, 1.0);
+        assert_eq!(got, with_premise);
+        // The clamp reached the bottom.
+        assert!(code.iter().any(|&c| c & CLAMPED != 0));
+    }
+
+    /// The AVX2 lanes of the displacement pass give the scalar step's bits: positions, codes,
+    /// corners and every measure (the minima and maxima up to the sign of a zero), on random
+    /// vertices with zero, negative, tiny, huge, infinite and NaN weights and heights,
+    /// directions along an axis (either sign, `-0.0` components), tilted or zero, below and
+    /// above a bed, with and without the reach, and chunks whose length is no multiple of 4.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn vertex_lanes_match_the_scalar_step() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            0.5,
+            -0.3,
+            1e-30,
+            3e38,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        let rays = Rays {
+            max_abs: 0.4,
+            min_wall: 0.8,
+            min_gap: 0.05,
+        };
+        let mut compared = 0;
+        for round in 0..400 {
+            let len = 1 + (next() % 23) as usize;
+            let pick = |r: u64, scale: f32| {
+                if r.is_multiple_of(5) {
+                    specials[(r >> 8) as usize % specials.len()]
+                } else {
+                    scale * ((r >> 11) as f32 / (1u64 << 53) as f32 * 2.0 - 1.0)
+                }
+            };
+            let mut p = Vec::new();
+            let (mut w, mut h, mut n) = (Vec::new(), Vec::new(), Vec::new());
+            for _ in 0..len {
+                let finite_p = round % 3 != 0;
+                let c = |x: f32| if finite_p && !x.is_finite() { 0.25 } else { x };
+                p.push(Vec3::new(
+                    c(pick(next(), 5.0)),
+                    c(pick(next(), 5.0)),
+                    c(pick(next(), 1.0)),
+                ));
+                w.push(pick(next(), 1.0).abs().min(1.0));
+                h.push(pick(next(), 0.5));
+                let kind = next() % 4;
+                let s = if next() % 2 == 0 { 1.0 } else { -1.0 };
+                n.push(match kind {
+                    0 => {
+                        let mut v = [if next() % 2 == 0 { 0.0 } else { -0.0 }; 3];
+                        v[(next() % 3) as usize] = s * 1.0;
+                        Vec3::from_array(v)
+                    }
+                    1 => Vec3::new(0.3, -0.4, 0.866).normalize() * s,
+                    2 => Vec3::ZERO,
+                    _ => Vec3::new(pick(next(), 1.0), pick(next(), 1.0), pick(next(), 1.0)),
+                });
+            }
+            let bed_z = (round % 2 == 0).then_some(0.1);
+            let measure = (round % 4 < 2).then_some(&rays);
+            let input = VertexSlices {
+                base: 1000 * round,
+                p: &p,
+                w: &w,
+                h: &h,
+                n: &n,
+            };
+            let mut lanes_m = Measures::default();
+            let (mut q, mut code, mut corners) = (
+                vec![Vec3::ZERO; len],
+                vec![0u8; len],
+                vec![Corner::default(); len],
+            );
+            // SAFETY: AVX2 is there (checked above).
+            let done = unsafe {
+                lanes::vertices_avx2(
+                    &input,
+                    bed_z,
+                    measure,
+                    &mut q,
+                    &mut code,
+                    &mut corners,
+                    &mut lanes_m,
+                )
+            };
+            assert_eq!(done, len / 4 * 4);
+            let mut scalar_m = Measures::default();
+            for i in 0..done {
+                let v = (input.base + i) as u32;
+                let (sq, sc, scorner) =
+                    vertex_step(v, p[i], w[i], h[i], n[i], bed_z, measure, &mut scalar_m);
+                let bits = |x: Vec3| x.to_array().map(f32::to_bits);
+                assert_eq!(
+                    bits(q[i]),
+                    bits(sq),
+                    "{round}/{i}: {:?} {} {} {:?}",
+                    p[i],
+                    w[i],
+                    h[i],
+                    n[i]
+                );
+                assert_eq!(code[i], sc, "{round}/{i}");
+                assert_eq!(
+                    (corners[i].p.map(f32::to_bits), corners[i].lift.to_bits()),
+                    (scorner.p.map(f32::to_bits), scorner.lift.to_bits())
+                );
+                assert_eq!(
+                    (corners[i].hash, corners[i].code),
+                    (scorner.hash, scorner.code)
+                );
+                compared += 1;
+            }
+            let z = |x: f32| (x + 0.0).to_bits();
+            let (a, b) = (&lanes_m, &scalar_m);
+            assert_eq!(a.clamped, b.clamped, "{round}");
+            assert_eq!(
+                (a.tally.displaced, a.tally.masked, a.tally.blended),
+                (b.tally.displaced, b.tally.masked, b.tally.blended),
+                "{round}"
+            );
+            assert_eq!(z(a.tally.min_d), z(b.tally.min_d), "{round}");
+            assert_eq!(z(a.tally.max_d), z(b.tally.max_d), "{round}");
+            assert_eq!(z(a.largest), z(b.largest), "{round}");
+            assert_eq!(z(a.reach), z(b.reach), "{round}");
+            assert_eq!(a.finite, b.finite, "{round}");
+            if b.finite {
+                let zb = |v: Vec3| v.to_array().map(z);
+                assert_eq!(zb(a.bb.min), zb(b.bb.min), "{round}");
+                assert_eq!(zb(a.bb.max), zb(b.bb.max), "{round}");
+            }
+        }
+        assert!(compared > 3000, "{compared}");
     }
 }

@@ -25,7 +25,7 @@
 //! triangle touching `P` keeps `t` flagged, and the exact tests decide as before.
 //! Constant-direction patches are not handled (their plane holds only up to rounding).
 
-use solidtex_mesh::{Mesh, Vec3};
+use solidtex_mesh::{Aabb, Mesh, Vec3};
 
 use std::sync::OnceLock;
 
@@ -66,10 +66,14 @@ pub(crate) struct Crease<'a> {
 }
 
 impl<'a> Crease<'a> {
-    /// `largest`: the largest vertex displacement of `moved` (mm). `None` when the coordinates
-    /// are not finite (then nothing is cleared).
-    pub(crate) fn new(mesh: &'a Mesh, moved: &'a [Vec3], largest: f32) -> Option<Crease<'a>> {
-        let bb = mesh.bounding_box();
+    /// `largest`: the largest vertex displacement of `moved` (mm), `bb` the box of `mesh`'s
+    /// positions. `None` when the coordinates are not finite (then nothing is cleared).
+    pub(crate) fn new(
+        mesh: &'a Mesh,
+        moved: &'a [Vec3],
+        largest: f32,
+        bb: Aabb,
+    ) -> Option<Crease<'a>> {
         // Largest coordinate magnitude of the originals, the displaced corners and the planes,
         // with slack for the f32 rounding of `moved` and of `largest`.
         let x = (bb.min.abs().max(bb.max.abs()).max_element() as f64 + largest as f64) * 1.001;

@@ -38,7 +38,7 @@
 //! triangle order only makes the runs short and the boxes large (more work, same answer).
 
 use rayon::prelude::*;
-use solidtex_mesh::{Mesh, Progress, Vec3};
+use solidtex_mesh::{Aabb, Mesh, Progress, Vec3};
 
 use crate::guard::Rays;
 use crate::guard_cert::{Grid, NO_KEY, axis_key_normal, dilate};
@@ -49,6 +49,10 @@ use crate::stage::Field;
 /// Most triangles per run: longer runs mean fewer boxes but coarser ones (a run near an edge is
 /// looked at triangle by triangle as a whole).
 pub(crate) const RUN_LEN: usize = 32;
+/// Triangles per chunk of [`runs`] (its parallel work items): a run never crosses the start of
+/// a chunk, so that the runs do not depend on the thread count (`guard_cert::keyed_runs`
+/// builds the same ones).
+pub(crate) const RUN_CHUNK: usize = 4096;
 /// Run-grid cells per reach `R`: finer cells leave fewer runs near another key to be looked
 /// at triangle by triangle, at more cells to dilate.
 const CELLS_PER_REACH: f32 = 2.0;
@@ -70,14 +74,13 @@ pub(crate) struct Run {
 /// The runs of `keys` (per triangle) on `mesh`, in triangle order, each at most `max_extent`
 /// wide (consecutive triangles need not be neighbours: a grid's next row starts at the far side).
 pub(crate) fn runs(mesh: &Mesh, keys: &[u64], max_extent: f32) -> Vec<Run> {
-    const CHUNK: usize = 4096;
     let per_chunk: Vec<Vec<Run>> = mesh
         .triangles
-        .par_chunks(CHUNK)
+        .par_chunks(RUN_CHUNK)
         .enumerate()
         .map(|(c, tris)| {
             let mut out = Vec::with_capacity(tris.len() / RUN_LEN + 8);
-            let base = c * CHUNK;
+            let base = c * RUN_CHUNK;
             let mut cur: Option<Run> = None;
             for (i, tri) in tris.iter().enumerate() {
                 let t = (base + i) as u32;
@@ -188,12 +191,14 @@ impl Hopeless {
     }
 }
 
-/// Flags triangles and rays from the runs (module docs). `crease`: clear flagged triangles by
-/// the crease rule (`guard_crease`) where it applies. `pair_reach` is `2D`, `reach` the
-/// longest ray (the larger of the two sets the run grid's cells).
+/// Flags triangles and rays from the runs (module docs). `bb` is the box of the mesh's
+/// positions (the run grid's extent). `crease`: clear flagged triangles by the crease rule
+/// (`guard_crease`) where it applies. `pair_reach` is `2D`, `reach` the longest ray (the larger
+/// of the two sets the run grid's cells).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn classify(
     mesh: &Mesh,
+    bb: Aabb,
     field: &Field,
     runs: &[Run],
     pair_reach: f32,
@@ -211,7 +216,7 @@ pub(crate) fn classify(
     } else {
         reach
     };
-    let grid = Grid::new(mesh, reach, CELLS_PER_REACH);
+    let grid = Grid::over(bb, reach, CELLS_PER_REACH);
     let pad = grid.pad;
     let recheck_pad = recheck_d + 2.0 * pad;
     let k = grid.radius(reach);
@@ -1322,6 +1327,7 @@ mod tests {
         let runs = runs(&mesh, &keys, 0.5 * reach);
         let got = classify(
             &mesh,
+            mesh.bounding_box(),
             &field,
             &runs,
             pair_reach,

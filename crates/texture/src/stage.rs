@@ -338,7 +338,7 @@ pub fn texture(
         Some(&field.heights),
     ));
     let max_abs = params.pattern.height_field().max_abs_height();
-    let (out, guard, clamped_vertices) = guard::guard_counted(
+    let (out, guard, counted) = guard::guard_counted(
         mesh,
         &mut field,
         &params.guard,
@@ -354,10 +354,10 @@ pub fn texture(
     }
     let counts = Counts {
         setup,
-        clamped_vertices,
+        clamped_vertices: counted.clamped,
         bed_faces,
         guard,
-        tally: tally(mesh, &out, &field),
+        tally: counted.tally.unwrap_or_else(|| tally(mesh, &out, &field)),
         early,
     };
     let report = report(mesh, params, counts);
@@ -485,7 +485,8 @@ impl Tally {
     }
 }
 
-fn tally(mesh: &Mesh, out: &Mesh, field: &Field) -> Tally {
+/// The report's per-vertex figures of `out` (`mesh` displaced by `field`), in one pass.
+pub(crate) fn tally(mesh: &Mesh, out: &Mesh, field: &Field) -> Tally {
     (0..mesh.positions.len())
         .into_par_iter()
         .with_min_len(1 << 13)
