@@ -134,8 +134,13 @@ impl RunConfig {
         } else {
             Probe::CreateFile
         };
+        let pipeline_file = match &pipeline {
+            PipelineSource::File(path) => Some(path.as_path()),
+            _ => None,
+        };
         let outputs = Outputs::check(
             &args.input,
+            pipeline_file,
             &args.output,
             args.ascii,
             args.report.as_deref(),
@@ -228,8 +233,11 @@ pub struct Outputs {
 }
 
 impl Outputs {
+    /// `pipeline` is the pipeline's JSON file, if it comes from one: like the input, no output
+    /// may overwrite it (audit18 F6: `--report p.json` replaced the pipeline with the report).
     pub fn check(
         input: &Path,
+        pipeline: Option<&Path>,
         output: &Path,
         ascii: bool,
         report: Option<&Path>,
@@ -258,15 +266,24 @@ impl Outputs {
         )?;
         let format = output_format(output, ascii)?;
         check_writable("output", output, probe)?;
-        if same_file(input, output) {
-            bail!(
-                "refusing to write the output over the input file {} (give another -o OUTPUT)",
-                input_name(input)
-            );
+        // What the run reads: no output may be written over it.
+        let mut read: Vec<(&str, &Path)> = vec![("input", input)];
+        read.extend(pipeline.map(|p| ("pipeline", p)));
+        for &(what, other) in &read {
+            if same_file(other, output) {
+                let name = if what == "input" {
+                    input_name(input)
+                } else {
+                    other.display().to_string()
+                };
+                bail!(
+                    "refusing to write the output over the {what} file {name} (give another -o OUTPUT)"
+                );
+            }
         }
         if let Some(report) = report {
             check_writable("report", report, probe)?;
-            for (what, other) in [("input", input), ("output", output)] {
+            for &(what, other) in read.iter().chain(&[("output", output)]) {
                 if same_file(other, report) {
                     bail!(
                         "the report {} would overwrite the {what} file",
@@ -290,7 +307,8 @@ impl Outputs {
             Some(path) => {
                 check_png_path(path)?;
                 check_writable("preview", path, probe)?;
-                let mut others = vec![("input", input), ("output", output)];
+                let mut others = read.clone();
+                others.push(("output", output));
                 if let Some(r) = report {
                     others.push(("report", r));
                 }

@@ -62,6 +62,7 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
     };
     let outputs = Outputs::check(
         &args.input,
+        None,
         &output,
         args.ascii,
         args.report.as_deref(),

@@ -462,8 +462,9 @@ fn remesh_beyond_the_default_budget_is_refused_before_any_work() {
         "--set",
         "stages[0].edge_length=0.01",
     ]);
-    // About 45.3 GB at the remesh's peak: a higher limit is advised only where it can run.
-    let advice = if machine_bytes().is_some_and(|b| b < 45.3e9) {
+    // About 8.2 GB at the remesh's peak (the planar path's figure: the cube is plane-faced):
+    // a higher limit is advised only where it can run.
+    let advice = if machine_bytes().is_some_and(|b| b < 8.3e9) {
         "more than this machine has"
     } else {
         "--max-triangles 56000000"
@@ -489,6 +490,28 @@ fn report_over_the_input_or_output_is_refused() {
     solidtex(&["run", "check_only", CUBE, "-o", o, "--report", o])
         .assert_fails(2, &["would overwrite the output file"]);
     assert_only(dir.path(), &[]);
+}
+
+#[test]
+fn no_output_overwrites_the_pipeline_file() {
+    // audit18 F6: `--report p.json` replaced the pipeline with the report, exit 0.
+    let dir = tempdir();
+    let pipeline = dir.path().join("p.json");
+    let text = r#"{"stages": [{"stage": "check"}]}"#;
+    std::fs::write(&pipeline, text).unwrap();
+    let (p, o) = (pipeline.to_str().unwrap(), dir.path().join("out.stl"));
+    let o = o.to_str().unwrap();
+    solidtex(&["run", p, CUBE, "-o", o, "--report", p])
+        .assert_fails(2, &["the report", "would overwrite the pipeline file"]);
+    // A pipeline file with a mesh's extension (any existing file is read as a pipeline).
+    let odd = dir.path().join("p.stl");
+    std::fs::write(&odd, text).unwrap();
+    let odd_name = odd.to_str().unwrap();
+    solidtex(&["run", odd_name, CUBE, "-o", odd_name])
+        .assert_fails(2, &["refusing to write the output over the pipeline file"]);
+    assert_eq!(std::fs::read_to_string(&pipeline).unwrap(), text);
+    assert_eq!(std::fs::read_to_string(&odd).unwrap(), text);
+    assert_only(dir.path(), &["p.json", "p.stl"]);
 }
 
 #[test]
@@ -761,7 +784,7 @@ fn over_budget_beyond_the_machines_memory_does_not_advise_a_higher_limit() {
         &[
             "stages[0] (remesh): estimated 1385640",
             "budget of 50000000",
-            "needs about 1",
+            "needs about 205",
             "GB of memory, more than this machine has (",
             "a higher --max-triangles cannot run it either",
             "coarser edge length or a larger pattern",

@@ -103,3 +103,40 @@ fn a_tolerance_above_half_the_relief_is_warned() {
         out.stderr
     );
 }
+
+#[test]
+fn a_tilted_part_gets_one_bed_mask_warning() {
+    // Tilted by 10°, the cube has no face flat on the bed: the texture library says "no
+    // down-facing face at the lowest z" and the pipeline's coverage check "no bed face found";
+    // one condition, one warning printed and listed (audit17 E12).
+    let tilted = r#"{"stages": [{"stage": "rotate", "degrees": [10, 0, 0]},
+        {"stage": "remesh", "edge_length": 0.25},
+        {"stage": "texture", "pattern": {"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5}}]}"#;
+    let (out, _dir, _, report) = run_inline(tilted, CUBE, &[]);
+    out.assert_ok();
+    let printed: Vec<&str> = out
+        .stderr
+        .lines()
+        .filter(|l| l.starts_with("warning") && l.contains("bed"))
+        .collect();
+    assert_eq!(printed.len(), 1, "{}", out.stderr);
+    assert!(
+        printed[0].contains("bed mask: no bed face found"),
+        "{printed:?}"
+    );
+    let r = report_json(&report);
+    let top: Vec<&str> = r["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_str().unwrap())
+        .collect();
+    let listed: Vec<&&str> = top.iter().filter(|w| w.contains("bed")).collect();
+    assert_eq!(listed.len(), 1, "{top:?}");
+    let all_printed = out
+        .stderr
+        .lines()
+        .filter(|l| l.starts_with("warning"))
+        .count();
+    assert_eq!(all_printed, top.len(), "{}\n{top:?}", out.stderr);
+}

@@ -17,6 +17,8 @@
 //! indices plus half a vertex of 12 B per triangle on a closed surface); each stage declares
 //! its own working memory per triangle on top of input and output meshes.
 
+pub mod planar;
+
 use serde::Serialize;
 use solidtex_mesh::Mesh;
 use solidtex_texture::scale::sampled_mean_edge;
@@ -50,6 +52,13 @@ pub struct MeshEstimate {
     pub edge_length: f64,
     /// Peak memory while the stage that produced this state ran, bytes.
     pub peak_bytes: f64,
+    /// When the surface is piecewise planar (flat faces meeting at creases, a polyhedral CAD
+    /// part), its smallest crease angle in degrees ([`planar::planar_crease_deg`]); `None` when
+    /// it is not, or not known (after a texture or decimation). A remesh whose feature angle is
+    /// below it takes the remesher's planar fast path, which needs far less memory. Kept by the
+    /// stages that keep the faces' planes and angles (placement but a non-uniform scale,
+    /// repair, check, remesh).
+    pub planar_crease_deg: Option<f64>,
 }
 
 impl MeshEstimate {
@@ -70,6 +79,7 @@ impl MeshEstimate {
             bbox_max,
             edge_length: sampled_mean_edge(mesh),
             peak_bytes: mesh_bytes(triangles),
+            planar_crease_deg: planar::planar_crease_deg(mesh),
         }
     }
 

@@ -601,6 +601,40 @@ mod tests {
         assert_eq!(Plan::new(p).unwrap_err().path(), Some("stages[0]"));
     }
 
+    /// Whether the input is plane-faced follows the stages: kept by a rotation and a uniform
+    /// scale, dropped by a texture and an unequal scale, after which a remesh is estimated
+    /// at the iterations' cost (6.2× the fast path's per triangle).
+    #[test]
+    fn the_planar_remesh_estimate_follows_the_stages() {
+        let cube = solidtex_mesh::primitives::box_mesh(
+            solidtex_mesh::Vec3::ZERO,
+            solidtex_mesh::Vec3::splat(20.0),
+            11,
+        );
+        let remesh_peaks = |json: &str| -> Vec<f64> {
+            let plan = Plan::new(Pipeline::from_json_str(json).unwrap()).unwrap();
+            let est = plan.estimate(&MeshEstimate::of_mesh(&cube));
+            est.iter()
+                .filter(|e| e.stage == "remesh")
+                .map(|e| e.peak_memory_mb)
+                .collect()
+        };
+        let peaks = remesh_peaks(
+            r#"{"stages": [{"stage": "rotate", "degrees": [10, 20, 30]}, {"stage": "scale", "factor": 2},
+            {"stage": "remesh", "edge_length": 0.4},
+            {"stage": "texture", "pattern": {"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5}},
+            {"stage": "remesh", "edge_length": 0.4}]}"#,
+        );
+        let per_triangle =
+            |mb: f64| mb * 1e6 / crate::estimate::triangles_for_edge_length(9600.0, 0.4);
+        assert!((per_triangle(peaks[0]) - 148.0).abs() < 1.0, "{peaks:?}");
+        assert!((per_triangle(peaks[1]) - 836.0).abs() < 1.0, "{peaks:?}");
+        let peaks = remesh_peaks(
+            r#"{"stages": [{"stage": "scale", "size": [20, 20, 40]}, {"stage": "remesh", "edge_length": 0.4}]}"#,
+        );
+        assert!(peaks[0] > 800e-6 * crate::estimate::triangles_for_edge_length(4000.0, 0.4));
+    }
+
     #[test]
     fn placement_estimates_follow_the_box() {
         let p = Pipeline::from_json_str(

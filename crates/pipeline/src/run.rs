@@ -522,8 +522,9 @@ mod tests {
         assert!((est[0].mesh.edge_length - 0.1).abs() < 1e-6);
         // Decimation's estimate is an upper bound: no reduction assumed.
         assert_eq!(est[1].triangles, est[0].triangles);
-        // Remesh working memory dominates: at least 250 B per output triangle plus both meshes.
-        assert!(est[0].peak_memory_mb > 250.0 * expected / 1e6);
+        // Remesh working memory dominates: on this plane-faced cube the planar path's figure,
+        // at least 100 B per output triangle (130 B) plus both meshes.
+        assert!(est[0].peak_memory_mb > 100.0 * expected / 1e6);
         let budget = crate::Budget {
             max_triangles: 500_000,
         };

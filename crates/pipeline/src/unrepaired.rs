@@ -82,6 +82,13 @@ pub fn unrepaired_input(plan: &Plan, mesh: &Mesh) -> Option<Unrepaired> {
             "the input is not closed ({}) and the pipeline has no `repair` stage",
             defects.join(", ")
         )
+    } else if let Some(v) = inside_out(mesh) {
+        // Every check refuses it, and the stages before would push the texture inwards and
+        // look for the bed at the top (audit18 F4).
+        format!(
+            "the input is inside-out (its signed volume is {v:.3} mm³: the triangles face \
+             inwards) and the pipeline has no `repair` stage"
+        )
     } else if let Some([a, b]) = first_self_intersection(mesh, &pair_scan_bvh(mesh)) {
         // Crossings too: no stage but repair removes them, so the check would fail on them
         // after all the work (audit16 D6). One scan, stopping at the first pair, as `check`.
@@ -102,6 +109,13 @@ pub fn unrepaired_input(plan: &Plan, mesh: &Mesh) -> Option<Unrepaired> {
             "{found}: the output will not be print-ready (no stage closes it); {fix}"
         )),
     })
+}
+
+/// The signed volume of a closed, consistently oriented `mesh` that is not positive beyond
+/// rounding (`check`'s `outward` rule for the whole mesh), or `None`.
+fn inside_out(mesh: &Mesh) -> Option<f64> {
+    let v = mesh.signed_volume_bounded();
+    (v.volume <= v.zero_band()).then_some(v.volume)
 }
 
 #[cfg(test)]
@@ -191,5 +205,37 @@ mod tests {
             r#"{"stages": [{"stage": "repair"}, {"stage": "remesh", "edge_length": 2}, {"stage": "check"}]}"#,
         );
         assert_eq!(unrepaired_input(&repaired, &m), None);
+    }
+
+    /// A closed box with every triangle turned over: closed, manifold, consistently oriented,
+    /// but inside-out, which every check refuses and only repair turns (audit18 F4): refused
+    /// before the work, with its volume; the same box the right way round is not.
+    #[test]
+    fn an_inside_out_input_without_repair_is_refused_before_a_check() {
+        let mut m = box_mesh(Vec3::ZERO, Vec3::splat(10.0), 2);
+        for t in &mut m.triangles {
+            t.swap(1, 2);
+        }
+        assert!(
+            topology_defects(&analyze(&m)).is_empty(),
+            "the fixture is closed"
+        );
+        let p = plan(r#"{"stages": [{"stage": "remesh", "edge_length": 2}, {"stage": "check"}]}"#);
+        let r = unrepaired_input(&p, &m);
+        let Some(Unrepaired::Refuse(msg)) = &r else {
+            panic!("{r:?}")
+        };
+        assert!(
+            msg.contains("the input is inside-out (its signed volume is -1000.000 mm³"),
+            "{msg}"
+        );
+        assert!(
+            msg.contains("stages[1]") && msg.contains("\"repair\""),
+            "{msg}"
+        );
+        for t in &mut m.triangles {
+            t.swap(1, 2);
+        }
+        assert_eq!(unrepaired_input(&p, &m), None);
     }
 }

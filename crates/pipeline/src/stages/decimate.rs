@@ -20,7 +20,11 @@ impl StageOp for DecimateParams {
     /// How far the tolerance lets the mesh shrink is not known in advance: the estimate is the
     /// input's count (an upper bound, the safe side for the budget).
     fn estimate(&self, before: &MeshEstimate) -> MeshEstimate {
-        before.with_triangles(before.triangles, DECIMATE_BYTES_PER_TRIANGLE)
+        MeshEstimate {
+            // Collapses within the tolerance need not keep a face's vertices on its plane.
+            planar_crease_deg: None,
+            ..before.with_triangles(before.triangles, DECIMATE_BYTES_PER_TRIANGLE)
+        }
     }
 
     fn run(&self, mesh: Mesh, progress: &dyn Progress) -> Result<StageOutput, StageError> {

@@ -5,29 +5,46 @@ use solidtex_mesh::{Mesh, Progress};
 use crate::estimate::{MeshEstimate, triangles_for_edge_length};
 use crate::stage::{StageError, StageOp, StageOutput, StageRole};
 
+use solidtex_remesh::PlanarMode;
 pub use solidtex_remesh::RemeshParams;
 
-/// Working memory of the remesher per output triangle. Calibrated on curved parts, which cost
-/// most (more vertices move per pass and the untangling of self-intersections keeps its own
-/// tables): `solidtex run` of a lone remesh (release build, `/usr/bin/time -v`, maximum
+/// Working memory of the remesher's iterations per output triangle. Calibrated on curved parts,
+/// which cost most (more vertices move per pass and the untangling of self-intersections keeps
+/// its own tables): `solidtex run` of a lone remesh (release build, `/usr/bin/time -v`, maximum
 /// resident size) peaked at 635 MB for `curved_honeycomb_vase.stl` at 0.4 mm (780 k triangles
 /// made, 805 k estimated) and at 518 MB for `utah_teapot.stl` at 0.035 mm (695 k made, 733 k
-/// estimated): 771 and 689 B per estimated triangle beyond the two meshes, where the earlier
-/// 350 B (from the flat 20 mm cube at 0.1 mm: 222 MB for 530 k triangles) put both 1.9–2.1×
-/// low. A plane-faced part now gets about twice its need: the safe side of a memory refusal.
+/// estimated): 771 and 689 B per estimated triangle beyond the two meshes.
 const REMESH_BYTES_PER_TRIANGLE: f64 = 800.0;
+
+/// Working memory per output triangle of the planar fast path, which meshes each flat face
+/// directly (lattice and a triangulation of the band along its boundary): a lone remesh of the
+/// 20 mm cube (`cube20_grid.stl`, release build, `/usr/bin/time -v`, session 18) peaked at
+/// 23.3 / 66.7 / 228 / 440 MB at 0.2 / 0.1 / 0.05 / 0.035 mm (137 k to 4.51 M triangles), about
+/// 100 B per triangle above the process's own 10 MB, the output mesh included. With the two
+/// meshes' 36 B the estimate is about 1.5× that (1.2–1.5× the whole peak from 0.1 mm on). When
+/// the fast path's result does not check out the remesher iterates instead (rare); a plane-faced
+/// part then needs about 350–400 B per triangle, some 2.5× this figure.
+const PLANAR_REMESH_BYTES_PER_TRIANGLE: f64 = 130.0;
 
 impl StageOp for RemeshParams {
     fn role(&self) -> StageRole {
         StageRole::Remesh
     }
 
+    /// The output of a plane-faced input is plane-faced with the same creases (the fast path
+    /// and the iterations both keep feature edges and project onto the input), so the field
+    /// stays for a later stage.
     fn estimate(&self, before: &MeshEstimate) -> MeshEstimate {
         let l = self.edge_length as f64;
         let triangles = triangles_for_edge_length(before.area_mm2, l);
+        let bytes = if takes_planar_path(self, before) {
+            PLANAR_REMESH_BYTES_PER_TRIANGLE
+        } else {
+            REMESH_BYTES_PER_TRIANGLE
+        };
         MeshEstimate {
             edge_length: l,
-            ..before.with_triangles(triangles, REMESH_BYTES_PER_TRIANGLE)
+            ..before.with_triangles(triangles, bytes)
         }
     }
 
@@ -51,6 +68,16 @@ impl StageOp for RemeshParams {
         }
         Ok(output)
     }
+}
+
+/// Whether the remesher's planar fast path applies to the estimated input: allowed (`planar`
+/// not `"off"`) and every crease of a piecewise planar input sharper than the feature angle,
+/// so that the remesher's patches are the input's flat faces.
+fn takes_planar_path(params: &RemeshParams, before: &MeshEstimate) -> bool {
+    params.planar != PlanarMode::Off
+        && before
+            .planar_crease_deg
+            .is_some_and(|c| c > f64::from(params.feature_angle))
 }
 
 /// The share of the edge length above which the remesh's deviation is worth a word. Chords of
@@ -124,6 +151,7 @@ mod tests {
                 bbox_max: [100.0; 3],
                 edge_length: 1.0,
                 peak_bytes: 0.0,
+                planar_crease_deg: None,
             };
             let est = RemeshParams::new(l).estimate(&before).peak_bytes;
             assert!(
@@ -133,6 +161,41 @@ mod tests {
                 peak / 1e6
             );
         }
+    }
+
+    /// The planar fast path's estimate covers the measured peaks of the 20 mm cube (see
+    /// [`PLANAR_REMESH_BYTES_PER_TRIANGLE`]) by at most 2×, where the iterations' figure put it
+    /// 7–8.6× high; without the fast path (`planar` off, or a feature angle over the input's
+    /// creases) the estimate is the iterations' again.
+    #[test]
+    fn the_peak_estimate_of_a_plane_faced_part_is_within_twice_the_measured() {
+        let cube = MeshEstimate::of_mesh(&box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11));
+        assert_eq!(cube.planar_crease_deg.map(f64::round), Some(90.0));
+        // (edge length mm, measured peak resident kB of `cube20_grid.stl`, 2 400 mm²)
+        for (l, peak_kb) in [(0.1, 65_144.0), (0.05, 222_996.0), (0.035, 429_712.0)] {
+            let peak = peak_kb * 1024.0;
+            let est = RemeshParams::new(l).estimate(&cube).peak_bytes;
+            assert!(
+                est >= peak && est <= 2.0 * peak,
+                "L {l}: estimate {:.0} MB, measured {:.0} MB",
+                est / 1e6,
+                peak / 1e6
+            );
+        }
+        let iterated = |p: RemeshParams| {
+            let planar = p.estimate(&cube).peak_bytes;
+            let curved = p.estimate(&MeshEstimate {
+                planar_crease_deg: None,
+                ..cube
+            });
+            assert_eq!(planar, curved.peak_bytes);
+        };
+        let mut off = RemeshParams::new(0.1);
+        off.planar = PlanarMode::Off;
+        iterated(off);
+        let mut blunt = RemeshParams::new(0.1);
+        blunt.feature_angle = 95.0;
+        iterated(blunt);
     }
 
     /// Through the stage: a box's faces are followed exactly (no warning); a sphere of radius

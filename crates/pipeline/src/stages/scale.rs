@@ -143,11 +143,15 @@ impl StageOp for ScaleParams {
         // Area scales by the product of two factors; the largest pair bounds it from above.
         let area_factor = (f[0] * f[1]).max(f[1] * f[2]).max(f[0] * f[2]);
         let max_f = f.iter().copied().fold(0.0, f64::max);
+        // Unequal factors keep flat faces flat but change the angles between them, so a crease
+        // may fall under a remesh's feature angle: not known any more.
+        let uniform = f.iter().all(|&x| x == f[0]);
         MeshEstimate {
             area_mm2: before.area_mm2 * area_factor,
             edge_length: before.edge_length * max_f,
             bbox_min,
             bbox_max,
+            planar_crease_deg: before.planar_crease_deg.filter(|_| uniform),
             ..*before
         }
     }

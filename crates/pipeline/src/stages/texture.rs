@@ -24,7 +24,11 @@ impl StageOp for TextureParams {
     /// Displacement moves vertices and keeps triangles; the area grows with the relief, but by a
     /// factor the plan cannot know (it is bounded by the slopes of the pattern): kept as is.
     fn estimate(&self, before: &MeshEstimate) -> MeshEstimate {
-        before.with_triangles(before.triangles, TEXTURE_BYTES_PER_TRIANGLE)
+        MeshEstimate {
+            // The relief bends the faces: a remesh after it iterates.
+            planar_crease_deg: None,
+            ..before.with_triangles(before.triangles, TEXTURE_BYTES_PER_TRIANGLE)
+        }
     }
 
     fn run(&self, mesh: Mesh, progress: &dyn Progress) -> Result<StageOutput, StageError> {
@@ -33,9 +37,32 @@ impl StageOp for TextureParams {
         let (out, mut report) = solidtex_texture::texture_owned(mesh, self, progress)
             .map_err(|e| StageError::Failed(e.into()))?;
         if let Some(w) = bed.and_then(|b| b.warning(self.mask.bed_tolerance)) {
-            report.warnings.push(w);
+            merge_bed_warning(&mut report.warnings, report.bed_faces, w);
         }
         Ok(StageOutput::new(out, &report))
+    }
+}
+
+/// The opening of the texture library's own warning for a bed mask that found no bed face
+/// ("bed mask on, but no down-facing face at the lowest z: nothing kept flat"), kept there for
+/// library callers.
+const NO_BED_FACE_OPENING: &str = "bed mask on, but no down-facing face";
+
+/// Adds the bed coverage warning `coverage` to the stage's `warnings`. When the stage found no
+/// bed face (`bed_faces` 0), the library has already said so in fewer words: the coverage
+/// warning, which also says what to do, takes its place (audit17 E12: one condition, two
+/// warnings printed and listed).
+fn merge_bed_warning(warnings: &mut Vec<String>, bed_faces: usize, coverage: String) {
+    let weaker = (bed_faces == 0)
+        .then(|| {
+            warnings
+                .iter()
+                .position(|w| w.starts_with(NO_BED_FACE_OPENING))
+        })
+        .flatten();
+    match weaker {
+        Some(i) => warnings[i] = coverage,
+        None => warnings.push(coverage),
     }
 }
 
@@ -179,6 +206,48 @@ mod tests {
         plan(&json(7.5))
             .run(cylinder, &mut crate::Quiet)
             .expect("the stage accepts what the plan accepts");
+    }
+
+    /// A cube tilted by 10° about x has no face flat on the bed: the stage says so once, in the
+    /// coverage warning's words (the library's own shorter warning, which library callers
+    /// still get, is replaced, not repeated); a level cube gets no bed warning at all.
+    #[test]
+    fn a_tilted_part_gets_one_bed_warning() {
+        let tilt = glam::Mat3::from_rotation_x(10f32.to_radians());
+        let mut cube = box_mesh(Vec3::ZERO, Vec3::splat(20.0), 20);
+        let level = cube.clone();
+        for p in &mut cube.positions {
+            *p = tilt * *p;
+        }
+        let params: TextureParams = serde_json::from_str(
+            r#"{"pattern": {"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5}}"#,
+        )
+        .unwrap();
+        let bed_warnings = |out: &StageOutput| -> Vec<String> {
+            let all = out.metrics.get("warnings").and_then(|w| w.as_array());
+            all.into_iter()
+                .flatten()
+                .filter_map(|w| w.as_str())
+                .filter(|w| w.contains("bed"))
+                .map(str::to_owned)
+                .collect()
+        };
+        let (_, library) =
+            solidtex_texture::texture(&cube, &params, &solidtex_mesh::NoProgress).unwrap();
+        assert!(
+            library
+                .warnings
+                .iter()
+                .any(|w| w.starts_with(NO_BED_FACE_OPENING)),
+            "the library's own warning: {:?}",
+            library.warnings
+        );
+        let out = params.run(cube, &solidtex_mesh::NoProgress).unwrap();
+        let w = bed_warnings(&out);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].starts_with("bed mask: no bed face found"), "{w:?}");
+        let out = params.run(level, &solidtex_mesh::NoProgress).unwrap();
+        assert!(bed_warnings(&out).is_empty(), "{:?}", bed_warnings(&out));
     }
 
     /// The box after the placement stages before it: a relief over half the part is refused
