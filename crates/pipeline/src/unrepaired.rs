@@ -173,6 +173,22 @@ mod tests {
         assert_eq!(unrepaired_input(&p, &closed), None);
     }
 
+    const REMESH_CHECK: &str =
+        r#"{"stages": [{"stage": "remesh", "edge_length": 2}, {"stage": "check"}]}"#;
+
+    /// The refusal of `m` by a remesh-then-check plan, which names the check and the fix.
+    fn refused_before_the_check(m: &Mesh) -> String {
+        let r = unrepaired_input(&plan(REMESH_CHECK), m);
+        let Some(Unrepaired::Refuse(msg)) = &r else {
+            panic!("{r:?}")
+        };
+        assert!(
+            msg.contains("stages[1]") && msg.contains("\"repair\""),
+            "{msg}"
+        );
+        msg.clone()
+    }
+
     /// Two closed boxes that overlap: closed and manifold, but crossing each other, which only
     /// repair resolves (audit16 D6): refused before the work, naming a crossing pair.
     #[test]
@@ -187,17 +203,9 @@ mod tests {
             topology_defects(&analyze(&m)).is_empty(),
             "the fixture is closed"
         );
-        let p = plan(r#"{"stages": [{"stage": "remesh", "edge_length": 2}, {"stage": "check"}]}"#);
-        let r = unrepaired_input(&p, &m);
-        let Some(Unrepaired::Refuse(msg)) = &r else {
-            panic!("{r:?}")
-        };
+        let msg = refused_before_the_check(&m);
         assert!(
             msg.contains("the input crosses itself (e.g. triangles"),
-            "{msg}"
-        );
-        assert!(
-            msg.contains("stages[1]") && msg.contains("\"repair\""),
             "{msg}"
         );
         // With a repair stage first, nothing is said here (repair decides).
@@ -220,22 +228,14 @@ mod tests {
             topology_defects(&analyze(&m)).is_empty(),
             "the fixture is closed"
         );
-        let p = plan(r#"{"stages": [{"stage": "remesh", "edge_length": 2}, {"stage": "check"}]}"#);
-        let r = unrepaired_input(&p, &m);
-        let Some(Unrepaired::Refuse(msg)) = &r else {
-            panic!("{r:?}")
-        };
+        let msg = refused_before_the_check(&m);
         assert!(
             msg.contains("the input is inside-out (its signed volume is -1000.000 mm³"),
-            "{msg}"
-        );
-        assert!(
-            msg.contains("stages[1]") && msg.contains("\"repair\""),
             "{msg}"
         );
         for t in &mut m.triangles {
             t.swap(1, 2);
         }
-        assert_eq!(unrepaired_input(&p, &m), None);
+        assert_eq!(unrepaired_input(&plan(REMESH_CHECK), &m), None);
     }
 }

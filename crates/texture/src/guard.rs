@@ -850,15 +850,10 @@ mod tests {
     use solidtex_mesh::intersect::self_intersections;
     use solidtex_mesh::{NoProgress, primitives};
 
-    /// The clamped-vertex count the guard hands to the stage equals a recount on the final field
-    /// (`displaced_position`'s flag), with and without the certificate, on a box whose bottom
-    /// face starts below the bed: its vertices moving down (radial directions) are clamped,
-    /// some moving up end above the bed and are not. No conflict, so the certified run takes the
-    /// count from the certificate.
-    #[test]
-    fn clamped_count_matches_a_recount() {
+    /// A 5 mm box on a 25-cell grid whose bottom face starts below the bed (`z = 0.05`), moved
+    /// along radial directions by heights of both signs, with `weight(vertex)`.
+    fn box_below_the_bed(weight: impl Fn(usize) -> f32) -> (Mesh, Field) {
         let mesh = primitives::box_mesh(Vec3::ZERO, Vec3::splat(5.0), 25);
-        let n = mesh.positions.len();
         let field = Field {
             directions: mesh
                 .positions
@@ -870,9 +865,21 @@ mod tests {
                 .iter()
                 .map(|p| 0.25 * (4.0 * p.x).sin() * (3.0 * p.y).cos())
                 .collect(),
-            weights: vec![1.0; n],
+            weights: (0..mesh.positions.len()).map(weight).collect(),
             bed_z: Some(0.05),
         };
+        (mesh, field)
+    }
+
+    /// The clamped-vertex count the guard hands to the stage equals a recount on the final field
+    /// (`displaced_position`'s flag), with and without the certificate, on a box whose bottom
+    /// face starts below the bed: its vertices moving down (radial directions) are clamped,
+    /// some moving up end above the bed and are not. No conflict, so the certified run takes the
+    /// count from the certificate.
+    #[test]
+    fn clamped_count_matches_a_recount() {
+        let (mesh, field) = box_below_the_bed(|_| 1.0);
+        let n = mesh.positions.len();
         for certificate in [true, false] {
             let mut f = field.clone();
             let params = GuardParams {
@@ -904,29 +911,12 @@ mod tests {
     /// differently.
     #[test]
     fn certified_tally_matches_a_recount() {
-        let mesh = primitives::box_mesh(Vec3::ZERO, Vec3::splat(5.0), 25);
-        let n = mesh.positions.len();
-        let field = Field {
-            directions: mesh
-                .positions
-                .iter()
-                .map(|p| (*p - Vec3::splat(2.5)).normalize())
-                .collect(),
-            heights: mesh
-                .positions
-                .iter()
-                .map(|p| 0.25 * (4.0 * p.x).sin() * (3.0 * p.y).cos())
-                .collect(),
-            weights: (0..n)
-                .map(|v| match v % 5 {
-                    0 => 0.0,
-                    1 => 0.5,
-                    2 => 0.25,
-                    _ => 1.0,
-                })
-                .collect(),
-            bed_z: Some(0.05),
-        };
+        let (mesh, field) = box_below_the_bed(|v| match v % 5 {
+            0 => 0.0,
+            1 => 0.5,
+            2 => 0.25,
+            _ => 1.0,
+        });
         let figures = |t: &Tally| {
             (
                 t.displaced,
