@@ -2,6 +2,7 @@
 //! built for this test run (`CARGO_BIN_EXE_solidtex`), run from the repository root.
 
 mod absurd_input;
+mod check_sliver;
 mod docs;
 mod errors;
 mod failed_check_hints;

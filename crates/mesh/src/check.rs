@@ -12,7 +12,9 @@
 //!   shell faces the way its nesting asks (`crate::nesting`: inner shells of hollow parts are
 //!   legitimately negative, but a shell that no other contains, or one inside a cavity, must be
 //!   positive — the rule `repair` orients by);
-//! - no degenerate triangle (repeated vertex index or exactly zero area) and no duplicate;
+//! - no degenerate triangle (a repeated vertex index, or an area of at most `1e-12 · d²`, d the
+//!   bounding-box diagonal: [`crate::topology::degenerate_area_threshold`], the rule of
+//!   `validate.py` and `repair`) and no duplicate;
 //! - no self-intersection in the exact sense of [`crate::intersect`] (when enabled). Pairs are
 //!   counted, not stored, and the count stops at [`MAX_COUNTED_PAIRS`] (a triangle soup has
 //!   millions: the scan would be quadratic), reported as "at least".
@@ -350,13 +352,34 @@ fn fill_from_topology(r: &mut CheckReport, t: &Topology, mesh: &Mesh, zero_band:
     }
     if t.degenerate_triangles > 0 {
         let f = t.first.degenerate_triangle.unwrap_or(0);
-        r.reasons.push(format!(
-            "{} degenerate triangles ({} with a repeated vertex, {} with zero area; first: triangle {f} at {})",
+        let at = |f: u32| at_vertex(mesh, mesh.triangles[f as usize][0]);
+        let mut reason = format!(
+            "{} degenerate triangles ({} with a repeated vertex, {} with zero area; first: triangle {f} at {}",
             t.degenerate_triangles,
             t.repeated_vertex_triangles,
             t.zero_area_triangles,
-            at_vertex(mesh, mesh.triangles[f as usize][0])
-        ));
+            at(f)
+        );
+        // A near-zero area is named with its figures: the triangle is not flat to the eye, the
+        // rule (validate.py's and repair's) is what makes it degenerate.
+        match t.first.zero_area_triangle {
+            Some((g, a)) if g == f => reason += &format!(", area {a:.2e} mm²"),
+            Some((g, a)) => {
+                reason += &format!(
+                    "; first of zero area: triangle {g} at {}, area {a:.2e} mm²",
+                    at(g)
+                )
+            }
+            None => {}
+        }
+        if t.zero_area_triangles > 0 {
+            reason += &format!(
+                "; an area of at most {:.2e} mm² (1e-12 of the bounding-box diagonal squared) counts as zero",
+                t.degenerate_area_threshold
+            );
+        }
+        reason.push(')');
+        r.reasons.push(reason);
     }
     if t.duplicate_triangles > 0 {
         let f = t.first.duplicate_triangle.unwrap_or(0);

@@ -8,19 +8,67 @@
 //!   direction (one of them is flipped). `consistently_oriented` = none.
 //! - **non-manifold vertex**: a vertex whose corners form more than one fan
 //!   ([`vertex_fans`](crate::adjacency::vertex_fans)).
-//! - **degenerate triangle**: a repeated vertex index, or zero area in exact arithmetic (the
-//!   corners are exactly collinear; see [`predicates::collinear`](crate::predicates::collinear)).
-//!   Repeated-vertex triangles are left out of every edge, fan and component count.
+//! - **degenerate triangle**: a repeated vertex index, or (near-)zero area: an area of at most
+//!   [`degenerate_area_threshold`] (`1e-12 · d²`, d the bounding-box diagonal: the rule of
+//!   `validate.py` and of `repair`), which includes every exactly collinear triangle
+//!   ([`predicates::collinear`](crate::predicates::collinear)). A sliver that thin prints as
+//!   nothing, and any `f32` transform of the mesh can turn it over (a translate by 10 mm made
+//!   one cross its neighbours, audit18 F3). Repeated-vertex triangles are left out of every
+//!   edge, fan and component count; near-zero-area ones are counted like proper triangles there
+//!   (the self-intersection scan skips only the exactly flat ones).
 //! - **duplicate triangle**: same vertex set as an earlier triangle (any order or winding); the
 //!   count is the number of such later copies.
 //! - **components**: vertex-connected. Per component: Euler characteristic `V − E + F`, and where
 //!   the component is closed, vertex-manifold and consistently oriented, its genus
 //!   `(2 − χ) / 2`.
 
+use glam::Vec3;
 use serde::Serialize;
 
 use crate::Mesh;
-use crate::adjacency::{self, Degeneracy, EdgeTable, NONE, degeneracy};
+use crate::adjacency::{self, EdgeTable, NONE, has_repeated_vertex};
+use crate::extent::MAX_EXTENT_MM;
+
+/// A triangle is degenerate when its area is at most this fraction of the square of the
+/// bounding-box diagonal: `validate.py`'s rule (its `--area-eps` default) and the default of
+/// `repair`'s `degenerate_area_ratio`, so that `check`, `repair` and `validate.py` agree.
+pub const DEGENERATE_AREA_RATIO: f64 = 1e-12;
+
+/// The largest area (mm²) of a degenerate triangle: `ratio · d²`, `d` the diagonal of the
+/// bounding box of the finite vertices that `triangles` use (0 when there are none). `check`
+/// uses [`DEGENERATE_AREA_RATIO`]; `repair` its `degenerate_area_ratio`.
+///
+/// `d` is capped at the diagonal of a cube [`MAX_EXTENT_MM`] across: a larger box is a corrupt
+/// coordinate or the wrong units, which `check` names as such ([`crate::extent`]) and `repair`
+/// refuses before this rule; its own diagonal would call every triangle flat (a cube with one
+/// corner at 1e30 gave a threshold of 3e48 mm² and twelve "degenerate" triangles of 200 mm²).
+///
+/// # Panics
+/// If a triangle index is out of range for `positions`.
+pub fn degenerate_area_threshold(positions: &[Vec3], triangles: &[[u32; 3]], ratio: f64) -> f64 {
+    let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+    for &v in triangles.iter().flatten() {
+        let p = positions[v as usize];
+        if p.is_finite() {
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+    }
+    if lo.x <= hi.x {
+        let cap = 3.0 * MAX_EXTENT_MM * MAX_EXTENT_MM;
+        ratio * lo.as_dvec3().distance_squared(hi.as_dvec3()).min(cap)
+    } else {
+        0.0
+    }
+}
+
+/// Twice the area of triangle `t` (the length of its corners' cross product), in `f64` from the
+/// `f32` corners: the quantity `validate.py` and `repair` compare.
+#[inline]
+pub fn doubled_area(mesh: &Mesh, t: usize) -> f64 {
+    let [a, b, c] = mesh.corners_f64(t);
+    (b - a).cross(c - a).length()
+}
 
 /// At most this many components are listed in [`Topology::component_info`].
 pub const MAX_COMPONENT_DETAILS: usize = 1000;
@@ -50,8 +98,12 @@ pub struct Topology {
     pub degenerate_triangles: usize,
     /// Triangles with a repeated vertex index.
     pub repeated_vertex_triangles: usize,
-    /// Triangles with distinct vertices but exactly zero area.
+    /// Triangles with distinct vertices and an area of at most
+    /// [`degenerate_area_threshold`](Topology::degenerate_area_threshold) (or exactly zero).
     pub zero_area_triangles: usize,
+    /// The area (mm²) at or below which a triangle counts as zero-area:
+    /// [`DEGENERATE_AREA_RATIO`] · (bounding-box diagonal)².
+    pub degenerate_area_threshold: f64,
     /// Later copies of a triangle with the same vertex set.
     pub duplicate_triangles: usize,
     /// Vertices no triangle uses.
@@ -106,8 +158,10 @@ pub struct FirstDefects {
     pub non_manifold_vertex: Option<u32>,
     /// First inconsistently wound edge.
     pub inconsistent_edge: Option<[u32; 2]>,
-    /// First degenerate triangle.
+    /// First degenerate triangle (of either kind).
     pub degenerate_triangle: Option<u32>,
+    /// First zero-area triangle (distinct vertices) and its area in mm².
+    pub zero_area_triangle: Option<(u32, f64)>,
     /// First duplicate triangle (a later copy).
     pub duplicate_triangle: Option<u32>,
 }
@@ -130,12 +184,26 @@ pub fn analyze_with(mesh: &Mesh, edges: &EdgeTable) -> Topology {
         ..Default::default()
     };
 
-    // Pass 1: degenerate triangles.
-    for t in 0..tris.len() {
-        match degeneracy(mesh, t) {
-            Some(Degeneracy::RepeatedVertex) => r.repeated_vertex_triangles += 1,
-            Some(Degeneracy::ZeroArea) => r.zero_area_triangles += 1,
-            None => continue,
+    // Pass 1: degenerate triangles: twice the area against twice the threshold.
+    r.degenerate_area_threshold =
+        degenerate_area_threshold(&mesh.positions, tris, DEGENERATE_AREA_RATIO);
+    let area2_max = 2.0 * r.degenerate_area_threshold;
+    for (t, tri) in tris.iter().enumerate() {
+        if has_repeated_vertex(tri) {
+            r.repeated_vertex_triangles += 1;
+        } else {
+            let area2 = doubled_area(mesh, t);
+            // This also catches every exactly flat triangle (`predicates::collinear`): for
+            // collinear corners the `f64` cross product is zero up to a rounding error of a few
+            // ε·d² (ε = 2.2e-16), far below 2e-12·d², and exactly zero for a box of no extent.
+            let flat = area2 <= area2_max;
+            if !flat {
+                continue;
+            }
+            r.zero_area_triangles += 1;
+            r.first
+                .zero_area_triangle
+                .get_or_insert((t as u32, 0.5 * area2));
         }
         r.first.degenerate_triangle.get_or_insert(t as u32);
     }

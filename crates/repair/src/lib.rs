@@ -332,24 +332,18 @@ fn check_input(mesh: &Mesh) -> Result<(), RepairError> {
     Ok(())
 }
 
-/// The degeneracy rule of the check: area at most `ratio · d²`, `d` the bounding-box diagonal of
-/// the referenced vertices. Twice the area is compared (|cross product|), with a margin of 2 so
-/// that the check's own rounding never finds one that this pass let through.
+/// The degeneracy rule of the check (`solidtex_mesh::topology::degenerate_area_threshold`, with
+/// this stage's ratio): area at most `ratio · d²`, `d` the bounding-box diagonal of the
+/// referenced vertices. Twice the area is compared (|cross product|), with a margin of 2 so that
+/// the check's own rounding never finds one that this pass let through.
 fn degeneracy_rule(positions: &[Vec3], tris: &[[u32; 3]], params: &RepairParams) -> Rule {
-    let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
-    for t in tris {
-        for &v in t {
-            lo = lo.min(positions[v as usize]);
-            hi = hi.max(positions[v as usize]);
-        }
-    }
-    let d2 = if lo.x <= hi.x {
-        lo.as_dvec3().distance_squared(hi.as_dvec3())
-    } else {
-        0.0
-    };
+    let area = solidtex_mesh::topology::degenerate_area_threshold(
+        positions,
+        tris,
+        params.degenerate_area_ratio,
+    );
     Rule {
-        area2_eps: 2.0 * 2.0 * params.degenerate_area_ratio * d2,
+        area2_eps: 2.0 * 2.0 * area,
         collapse_length: params.collapse_length as f64,
     }
 }

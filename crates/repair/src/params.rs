@@ -17,7 +17,8 @@ pub struct RepairParams {
     pub remove_degenerate: bool,
     /// A triangle is degenerate when it repeats a vertex or its area is at most
     /// `degenerate_area_ratio · d²`, `d` the bounding-box diagonal: the same rule as `check`
-    /// and `validate.py` (default `1e-12`).
+    /// and `validate.py` (default `1e-12`, `solidtex_mesh::topology::DEGENERATE_AREA_RATIO`,
+    /// the ratio `check` always uses).
     #[schemars(range(min = 0, max = 1e-3))]
     pub degenerate_area_ratio: f64,
     /// A degenerate triangle whose shortest edge is at most this long (mm) is removed by
@@ -69,7 +70,7 @@ impl Default for RepairParams {
         RepairParams {
             weld: true,
             remove_degenerate: true,
-            degenerate_area_ratio: 1e-12,
+            degenerate_area_ratio: solidtex_mesh::topology::DEGENERATE_AREA_RATIO,
             collapse_length: 0.01,
             remove_duplicates: true,
             orient: true,
