@@ -198,13 +198,6 @@ fn move_unmasked_avx2(
     use std::arch::x86_64::*;
     let n = out.len() / 4 * 4;
     assert!(ps.len() == out.len() && batch.unmasked == out.len() && out.len() <= BATCH);
-    let lanes =
-        |v: &[Vec3], c: fn(&Vec3) -> f32| _mm_set_ps(c(&v[3]), c(&v[2]), c(&v[1]), c(&v[0]));
-    let (clamp, bed) = match bed_z {
-        Some(z) => (true, _mm_set1_ps(z)),
-        None => (false, _mm_setzero_ps()),
-    };
-    let zero = _mm_setzero_ps();
     let one = _mm_set1_ps(1.0);
     let (mut lo, mut hi) = (_mm_set1_ps(f32::INFINITY), _mm_set1_ps(f32::NEG_INFINITY));
     let (mut blended, mut displaced, mut clamped) = (0u32, 0u32, 0u32);
@@ -222,50 +215,11 @@ fn move_unmasked_avx2(
         // `minps(a, b)` gives `b` when `a` is NaN.
         lo = _mm_min_ps(wd, lo);
         hi = _mm_max_ps(wd, hi);
-        let d = _mm256_mul_pd(_mm256_cvtps_pd(w), _mm256_cvtps_pd(h));
-        let p = [lanes(p4, |v| v.x), lanes(p4, |v| v.y), lanes(p4, |v| v.z)];
-        let dir = [lanes(o4, |v| v.x), lanes(o4, |v| v.y), lanes(o4, |v| v.z)];
-        let moved = |c: usize| {
-            _mm256_cvtpd_ps(_mm256_add_pd(
-                _mm256_cvtps_pd(p[c]),
-                _mm256_mul_pd(_mm256_cvtps_pd(dir[c]), d),
-            ))
-        };
-        let mut q = [moved(0), moved(1), moved(2)];
-        // Lanes that stay: `d = 0` or `n = 0`.
-        let stay_d = {
-            let m = _mm256_cmp_pd::<_CMP_EQ_OQ>(d, _mm256_setzero_pd());
-            // Four 64-bit masks → four 32-bit masks (lane order kept).
-            let m = _mm256_castpd_si256(m);
-            let packed = _mm256_permutevar8x32_epi32(m, _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7));
-            _mm_castsi128_ps(_mm256_castsi256_si128(packed))
-        };
-        let n_zero = _mm_and_ps(
-            _mm_and_ps(_mm_cmpeq_ps(dir[0], zero), _mm_cmpeq_ps(dir[1], zero)),
-            _mm_cmpeq_ps(dir[2], zero),
-        );
-        let stay = _mm_or_ps(stay_d, n_zero);
-        if clamp {
-            let below = _mm_andnot_ps(stay, _mm_cmplt_ps(q[2], bed));
-            clamped += _mm_movemask_ps(below).count_ones();
-            q[2] = _mm_blendv_ps(q[2], bed, below);
-        }
-        for c in 0..3 {
-            q[c] = _mm_blendv_ps(q[c], p[c], stay);
-        }
-        let differs = _mm_or_ps(
-            _mm_or_ps(_mm_cmpneq_ps(q[0], p[0]), _mm_cmpneq_ps(q[1], p[1])),
-            _mm_cmpneq_ps(q[2], p[2]),
-        );
-        displaced += _mm_movemask_ps(differs).count_ones();
-        let mut rows = [[0.0f32; 4]; 3];
-        for c in 0..3 {
-            // SAFETY: `rows[c]` holds four `f32` (unaligned store).
-            unsafe { _mm_storeu_ps(rows[c].as_mut_ptr(), q[c]) };
-        }
-        for (l, o) in o4.iter_mut().enumerate() {
-            *o = Vec3::new(rows[0][l], rows[1][l], rows[2][l]);
-        }
+        let (p, dir) = (axis_lanes(p4), axis_lanes(o4));
+        let (q, below) = displaced_lanes(&p, &dir, w, h, bed_z);
+        clamped += _mm_movemask_ps(below).count_ones();
+        displaced += _mm_movemask_ps(differ_lanes(&q, &p)).count_ones();
+        o4.copy_from_slice(&points_of_lanes(&q));
     }
     let mut v = [[0.0f32; 4]; 2];
     // SAFETY: `v[k]` holds four `f32` (unaligned stores).
@@ -279,6 +233,97 @@ fn move_unmasked_avx2(
     t.blended += blended as usize;
     t.displaced += displaced as usize;
     (n, clamped as usize)
+}
+
+/// The coordinates of four points, one register per axis (lane `l` is point `l`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(crate) fn axis_lanes(v: &[Vec3]) -> [std::arch::x86_64::__m128; 3] {
+    use std::arch::x86_64::_mm_set_ps;
+    let axis = |c: usize| _mm_set_ps(v[3][c], v[2][c], v[1][c], v[0][c]);
+    [axis(0), axis(1), axis(2)]
+}
+
+/// The four points whose coordinates `q` holds one register per axis.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(crate) fn points_of_lanes(q: &[std::arch::x86_64::__m128; 3]) -> [Vec3; 4] {
+    let mut rows = [[0.0f32; 4]; 3];
+    for c in 0..3 {
+        // SAFETY: `rows[c]` holds four `f32` (unaligned store).
+        unsafe { std::arch::x86_64::_mm_storeu_ps(rows[c].as_mut_ptr(), q[c]) };
+    }
+    std::array::from_fn(|l| Vec3::new(rows[0][l], rows[1][l], rows[2][l]))
+}
+
+/// `stage::displaced_point` for four vertices (positions `p`, directions `dir`, one register
+/// per axis; weights `w`, heights `h`), with the scalar step's operations, so the same bits:
+/// `d = f64(w)·f64(h)`; a vertex stays where `d = 0` or `n = 0`, else each coordinate is
+/// `f32(f64(p) + f64(n)·d)`, then clamped up to `bed_z`. Returns the moved coordinates and the
+/// lanes the bed clamp lowered onto the bed (none without a bed).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(crate) fn displaced_lanes(
+    p: &[std::arch::x86_64::__m128; 3],
+    dir: &[std::arch::x86_64::__m128; 3],
+    w: std::arch::x86_64::__m128,
+    h: std::arch::x86_64::__m128,
+    bed_z: Option<f32>,
+) -> ([std::arch::x86_64::__m128; 3], std::arch::x86_64::__m128) {
+    use std::arch::x86_64::*;
+    let zero = _mm_setzero_ps();
+    let d = _mm256_mul_pd(_mm256_cvtps_pd(w), _mm256_cvtps_pd(h));
+    let moved = |c: usize| {
+        _mm256_cvtpd_ps(_mm256_add_pd(
+            _mm256_cvtps_pd(p[c]),
+            _mm256_mul_pd(_mm256_cvtps_pd(dir[c]), d),
+        ))
+    };
+    let mut q = [moved(0), moved(1), moved(2)];
+    // Lanes that stay: `d = 0` or `n = 0`.
+    let stay_d = {
+        let m = _mm256_cmp_pd::<_CMP_EQ_OQ>(d, _mm256_setzero_pd());
+        // Four 64-bit masks → four 32-bit masks (lane order kept).
+        let m = _mm256_castpd_si256(m);
+        let packed = _mm256_permutevar8x32_epi32(m, _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7));
+        _mm_castsi128_ps(_mm256_castsi256_si128(packed))
+    };
+    let n_zero = _mm_and_ps(
+        _mm_and_ps(_mm_cmpeq_ps(dir[0], zero), _mm_cmpeq_ps(dir[1], zero)),
+        _mm_cmpeq_ps(dir[2], zero),
+    );
+    let stay = _mm_or_ps(stay_d, n_zero);
+    let below = match bed_z {
+        Some(z) => {
+            let bed = _mm_set1_ps(z);
+            let below = _mm_andnot_ps(stay, _mm_cmplt_ps(q[2], bed));
+            q[2] = _mm_blendv_ps(q[2], bed, below);
+            below
+        }
+        None => zero,
+    };
+    for c in 0..3 {
+        q[c] = _mm_blendv_ps(q[c], p[c], stay);
+    }
+    (q, below)
+}
+
+/// The lanes where some coordinate of `q` differs from `p` (a NaN differs).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(crate) fn differ_lanes(
+    q: &[std::arch::x86_64::__m128; 3],
+    p: &[std::arch::x86_64::__m128; 3],
+) -> std::arch::x86_64::__m128 {
+    use std::arch::x86_64::*;
+    _mm_or_ps(
+        _mm_or_ps(_mm_cmpneq_ps(q[0], p[0]), _mm_cmpneq_ps(q[1], p[1])),
+        _mm_cmpneq_ps(q[2], p[2]),
+    )
 }
 
 #[cfg(test)]

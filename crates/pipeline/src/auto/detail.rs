@@ -20,6 +20,7 @@ use serde::Serialize;
 use serde_json::Value;
 use solidtex_mesh::{Mesh, NoProgress};
 
+use crate::estimate::planar::planar_crease_deg;
 use crate::estimate::triangles_for_edge_length;
 use crate::model::{Pipeline, Stage};
 use crate::run::{Head, StageRecord};
@@ -32,9 +33,6 @@ pub const DEVIATION_PER_RELIEF: f64 = 0.25;
 /// Remeshes tried at most (the first at the pattern's `L` included): each finer one costs more
 /// than all before it, and three steps take `L` from 1 mm to the FFF floor of 0.2 mm.
 pub const MAX_TRIALS: usize = 4;
-/// Dihedral angle (radians) under which an input edge is flat (f32 noise on a CAD facet is
-/// about 1e-6): a surface of flat and sharp edges only is meshed exactly.
-const FLAT_ANGLE: f64 = 0.0035;
 
 /// Limits of [`fit_edge_length`].
 #[derive(Debug, Clone, PartialEq)]
@@ -308,30 +306,10 @@ fn run_stage(stage: &Stage, mesh: &Mesh) -> Option<(StageRecord, Mesh)> {
     ))
 }
 
-/// Whether every edge of `mesh` joins exactly two triangles that are coplanar or meet at more
-/// than `feature_angle_deg` (a crease the remesh keeps): then the remesh follows it exactly.
-/// Anything else (open or unwelded edges included) is not proven planar.
+/// Whether `mesh` is made of flat faces meeting at creases sharper than `feature_angle_deg`
+/// (creases the remesh keeps), each face on its plane: then the remesh follows it exactly. The
+/// plan's planar test ([`planar_crease_deg`]); anything else (open or unwelded edges included)
+/// is not proven planar.
 pub fn piecewise_planar(mesh: &Mesh, feature_angle_deg: f64) -> bool {
-    let sharp = feature_angle_deg.to_radians();
-    let mut edges: Vec<(u64, u32)> = Vec::with_capacity(3 * mesh.triangle_count());
-    for (t, tri) in mesh.triangles.iter().enumerate() {
-        for k in 0..3 {
-            let (a, b) = (tri[k], tri[(k + 1) % 3]);
-            edges.push((((a.min(b) as u64) << 32) | a.max(b) as u64, t as u32));
-        }
-    }
-    edges.sort_unstable();
-    let normal = |t: u32| mesh.triangle_normal_f64(t as usize).try_normalize();
-    edges.chunk_by(|x, y| x.0 == y.0).all(|run| {
-        if run.len() != 2 {
-            return false;
-        }
-        match (normal(run[0].1), normal(run[1].1)) {
-            (Some(x), Some(y)) => {
-                let angle = x.dot(y).clamp(-1.0, 1.0).acos();
-                angle < FLAT_ANGLE || angle > sharp
-            }
-            _ => false,
-        }
-    })
+    planar_crease_deg(mesh).is_some_and(|crease| crease > feature_angle_deg)
 }

@@ -20,6 +20,7 @@ use std::arch::x86_64::*;
 use solidtex_mesh::Vec3;
 
 use super::{CLAMPED, Corner, Measures, NEGATIVE, VertexSlices, residue_hash};
+use crate::displace::{axis_lanes, differ_lanes, displaced_lanes, points_of_lanes};
 use crate::guard::Rays;
 
 /// The first `4·⌊n/4⌋` vertices of the chunk `input` (`n` its length) into `moved`, `code`
@@ -47,8 +48,6 @@ pub(super) fn vertices_avx2(
             && corners.len() == len
     );
     let n = len / 4 * 4;
-    let lanes =
-        |v: &[Vec3], c: fn(&Vec3) -> f32| _mm_set_ps(c(&v[3]), c(&v[2]), c(&v[1]), c(&v[0]));
     let (clamp, bed) = match bed_z {
         Some(z) => (true, _mm_set1_ps(z)),
         None => (false, _mm_setzero_ps()),
@@ -81,38 +80,10 @@ pub(super) fn vertices_avx2(
                 _mm_loadu_ps(input.h.as_ptr().add(i)),
             )
         };
-        let p = [lanes(p4, |v| v.x), lanes(p4, |v| v.y), lanes(p4, |v| v.z)];
-        let dir = [lanes(n4, |v| v.x), lanes(n4, |v| v.y), lanes(n4, |v| v.z)];
-        // `displaced_point`: `d = f64(w)·f64(h)`, the point stays where `d = 0` or `n = 0`,
-        // else each coordinate `f32(f64(p) + f64(n)·d)`, then the bed clamp.
-        let d64 = _mm256_mul_pd(_mm256_cvtps_pd(w), _mm256_cvtps_pd(h));
-        let moved_c = |c: usize| {
-            _mm256_cvtpd_ps(_mm256_add_pd(
-                _mm256_cvtps_pd(p[c]),
-                _mm256_mul_pd(_mm256_cvtps_pd(dir[c]), d64),
-            ))
-        };
-        let mut q = [moved_c(0), moved_c(1), moved_c(2)];
-        let stay_d = {
-            let m = _mm256_cmp_pd::<_CMP_EQ_OQ>(d64, _mm256_setzero_pd());
-            // Four 64-bit masks → four 32-bit masks (lane order kept).
-            let m = _mm256_castpd_si256(m);
-            let packed = _mm256_permutevar8x32_epi32(m, _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7));
-            _mm_castsi128_ps(_mm256_castsi256_si128(packed))
-        };
+        let (p, dir) = (axis_lanes(p4), axis_lanes(n4));
+        let (q, below) = displaced_lanes(&p, &dir, w, h, bed_z);
         let is_zero = [0, 1, 2].map(|c| _mm_cmpeq_ps(dir[c], zero));
         let n_zero = _mm_and_ps(_mm_and_ps(is_zero[0], is_zero[1]), is_zero[2]);
-        let stay = _mm_or_ps(stay_d, n_zero);
-        let below = if clamp {
-            let below = _mm_andnot_ps(stay, _mm_cmplt_ps(q[2], bed));
-            q[2] = _mm_blendv_ps(q[2], bed, below);
-            below
-        } else {
-            zero
-        };
-        for c in 0..3 {
-            q[c] = _mm_blendv_ps(q[c], p[c], stay);
-        }
         clamped += _mm_movemask_ps(below).count_ones();
         // The code: CLAMPED where the clamp may move the vertex (`d ≠ 0` in `f32`, NaN
         // included, and below the bed or clamped), the axis the direction is exactly along
@@ -138,11 +109,7 @@ pub(super) fn vertices_avx2(
         let maybe = _mm_movemask_ps(maybe);
         // The tally: displaced (a coordinate differs), masked (`w = 0`), blended
         // (`0 < w < 1`), the range of `d` (a NaN `d` keeps the running value).
-        let differs = _mm_or_ps(
-            _mm_or_ps(_mm_cmpneq_ps(q[0], p[0]), _mm_cmpneq_ps(q[1], p[1])),
-            _mm_cmpneq_ps(q[2], p[2]),
-        );
-        displaced += _mm_movemask_ps(differs).count_ones();
+        displaced += _mm_movemask_ps(differ_lanes(&q, &p)).count_ones();
         masked += _mm_movemask_ps(_mm_cmpeq_ps(w, zero)).count_ones();
         blended +=
             _mm_movemask_ps(_mm_and_ps(_mm_cmpgt_ps(w, zero), _mm_cmplt_ps(w, one))).count_ones();
@@ -172,11 +139,7 @@ pub(super) fn vertices_avx2(
             bb_lo[c] = _mm_min_ps(bb_lo[c], p[c]);
             bb_hi[c] = _mm_max_ps(bb_hi[c], p[c]);
         }
-        let mut rows = [[0.0f32; 4]; 3];
-        for c in 0..3 {
-            // SAFETY: `rows[c]` holds four `f32` (unaligned store).
-            unsafe { _mm_storeu_ps(rows[c].as_mut_ptr(), q[c]) };
-        }
+        let points = points_of_lanes(&q);
         for l in 0..4 {
             let bit = |mask: i32| (mask >> l) & 1 != 0;
             let axis = match (bit(axes[0]), bit(axes[1]), bit(axes[2])) {
@@ -186,8 +149,8 @@ pub(super) fn vertices_avx2(
                 _ => 0,
             };
             let c = (bit(maybe) as u8 * CLAMPED) | axis;
-            let q = [rows[0][l], rows[1][l], rows[2][l]];
-            moved[i + l] = Vec3::from_array(q);
+            let q = points[l].to_array();
+            moved[i + l] = points[l];
             code[i + l] = c;
             corners[i + l] = Corner {
                 p: p4[l].to_array(),
