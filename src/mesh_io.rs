@@ -143,7 +143,7 @@ fn refuse_empty_3mf(mesh: &Mesh, report: &solidtex_3mf::ReadReport, name: &str) 
     if report.left_out_objects > 0 {
         bail!(
             "{name}: the 3MF model has no printable triangles: its build holds only objects of type \
-             `support` or `other` ({}, {}), which are not part of the printed model; mark the \
+             `solidsupport`, `support`, `surface` or `other` ({}, {}), which are not the part; mark the \
              part `model` in the slicer or CAD export",
             plural(report.left_out_objects, "object"),
             plural(report.left_out_triangles, "triangle")
@@ -152,13 +152,13 @@ fn refuse_empty_3mf(mesh: &Mesh, report: &solidtex_3mf::ReadReport, name: &str) 
     bail!("{name}: the 3MF model has no triangles")
 }
 
-/// Tells the user that support or other objects were not read: they would otherwise vanish
-/// from the textured file without a word.
+/// Tells the user that objects other than the part (supports, surfaces, other) were not read:
+/// they would otherwise vanish from the textured file without a word.
 fn note_left_out(report: &solidtex_3mf::ReadReport, name: &str) {
     if report.left_out_objects > 0 {
         crate::ui::note(&format!(
-            "note: {name}: left out {} of type `support` or `other` ({}): only the printed \
-             model is read (and written)",
+            "note: {name}: left out {} of type `solidsupport`, `support`, `surface` or `other` \
+             ({}): only objects of type `model`, the part, are read (and written)",
             plural(report.left_out_objects, "object"),
             plural(report.left_out_triangles, "triangle")
         ));

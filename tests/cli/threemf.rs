@@ -105,7 +105,7 @@ fn support_objects_are_left_out_with_a_note_and_a_support_only_build_is_refused(
     assert_eq!(info.json()["triangles"], 4);
     assert!(
         info.stderr
-            .contains("left out 1 object of type `support` or `other` (4 triangles)"),
+            .contains("left out 1 object of type `solidsupport`, `support`, `surface` or `other` (4 triangles)"),
         "{}",
         info.stderr
     );
@@ -126,7 +126,7 @@ fn support_objects_are_left_out_with_a_note_and_a_support_only_build_is_refused(
         2,
         &[
             "no printable triangles",
-            "only objects of type `support` or `other` (1 object, 4 triangles)",
+            "only objects of type `solidsupport`, `support`, `surface` or `other` (1 object, 4 triangles)",
         ],
     );
     assert_only(dir.path(), &[]);

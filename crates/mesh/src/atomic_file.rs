@@ -24,14 +24,24 @@
 //! failure of one replaces none (audit14 B6): [`prepare_atomically`] writes and syncs each into
 //! its temporary, and [`commit_all`] renames them only once all were prepared.
 //!
+//! On Linux the temporary has no name while it is written (`O_TMPFILE`, audit19 F2): a process
+//! killed outright (`kill -9`, the OOM killer, a power cut) leaves nothing behind, where a named
+//! temporary stayed beside the output for good. Only the complete, synced file gets a name, at
+//! the commit: the target's own when there is no target yet, else a hidden temporary name that
+//! is renamed over the target at once (a kill between those two calls leaves that complete
+//! file, `.solidtex-…`, beside the target). File systems without `O_TMPFILE` and other systems
+//! get a named temporary (`.solidtex-…` + the caller's suffix) from the start.
+//!
 //! Temporaries being written are registered (with the target they will become) until they are
 //! renamed or deleted (a prepared one until its commit), so that a signal handler can delete
-//! them before the process ends: [`abandon_unfinished_writes`]. A signal's default action ends
-//! the process without running destructors, which is where [`tempfile`] deletes them.
+//! the named ones before the process ends: [`abandon_unfinished_writes`]. A signal's default
+//! action ends the process without running destructors, which is where [`tempfile`] deletes
+//! them.
 
 use std::fs::{self, File, OpenOptions, Permissions};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, MutexGuard};
 
 use tempfile::NamedTempFile;
@@ -214,75 +224,209 @@ fn commit_message(e: &CommitError) -> String {
 /// Deletes every temporary file that a write has not finished, and returns the outputs they
 /// were to become. For a signal handler's thread right before the process ends (it locks a
 /// mutex and deletes files: not for an asynchronous signal handler itself). The registry stays
-/// locked afterwards, so no write starts or completes a rename any more: a write still running
-/// blocks until the process ends.
+/// locked afterwards, so no write starts or completes a commit any more: a write still running
+/// blocks until the process ends (an unnamed temporary vanishes with the process).
 pub fn abandon_unfinished_writes() -> Vec<PathBuf> {
     let mut in_flight = registry();
     let targets = in_flight
         .drain(..)
-        .map(|(tmp, target)| {
-            let _ = fs::remove_file(tmp);
-            target
+        .map(|entry| {
+            if let Some(name) = entry.name {
+                let _ = fs::remove_file(name);
+            }
+            entry.target
         })
         .collect();
     std::mem::forget(in_flight);
     targets
 }
 
-/// Temporaries being written and their targets; see [`abandon_unfinished_writes`].
-static IN_FLIGHT: Mutex<Vec<(PathBuf, PathBuf)>> = Mutex::new(Vec::new());
+/// A temporary being written: see [`abandon_unfinished_writes`].
+#[derive(Debug)]
+struct Entry {
+    id: u64,
+    /// Its name, if it has one (none for an unnamed temporary until its commit).
+    name: Option<PathBuf>,
+    target: PathBuf,
+}
 
-fn registry() -> MutexGuard<'static, Vec<(PathBuf, PathBuf)>> {
+/// Temporaries being written and their targets; see [`abandon_unfinished_writes`].
+static IN_FLIGHT: Mutex<Vec<Entry>> = Mutex::new(Vec::new());
+
+/// Ids of [`Entry`], also part of the names unnamed temporaries get at their commit.
+static NEXT_ID: AtomicU64 = AtomicU64::new(0);
+
+fn registry() -> MutexGuard<'static, Vec<Entry>> {
     // A panic while the lock was held leaves the list as valid as before it.
     IN_FLIGHT.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// A registered temporary file. Created, renamed and deleted with the registry locked, so a
-/// signal handler that locks it sees every temporary that exists, and none that was renamed.
+/// A registered temporary file. Created, committed and deleted with the registry locked, so a
+/// signal handler that locks it sees every named temporary that exists, and none that was
+/// renamed.
 #[derive(Debug)]
 struct InFlight {
-    tmp: Option<NamedTempFile>,
+    id: u64,
+    temp: Option<Temp>,
+}
+
+#[derive(Debug)]
+enum Temp {
+    /// Linux `O_TMPFILE`: a file in the target's directory with no name yet.
+    #[cfg(target_os = "linux")]
+    Unnamed {
+        file: File,
+        dir: PathBuf,
+    },
+    Named(NamedTempFile),
 }
 
 impl InFlight {
     fn create(dir: &Path, suffix: &str, target: &Path) -> io::Result<Self> {
         let mut in_flight = registry();
-        let tmp = tempfile::Builder::new()
-            .prefix(".solidtex-")
-            .suffix(suffix)
-            .tempfile_in(dir)?;
-        in_flight.push((tmp.path().to_owned(), target.to_owned()));
-        Ok(InFlight { tmp: Some(tmp) })
+        let id = NEXT_ID.fetch_add(1, Ordering::Relaxed);
+        let temp = match unnamed::create(dir) {
+            Some(file) => Temp::from_unnamed(file, dir),
+            None => Temp::Named(
+                tempfile::Builder::new()
+                    .prefix(".solidtex-")
+                    .suffix(suffix)
+                    .tempfile_in(dir)?,
+            ),
+        };
+        in_flight.push(Entry {
+            id,
+            name: match &temp {
+                Temp::Named(t) => Some(t.path().to_owned()),
+                #[cfg(target_os = "linux")]
+                Temp::Unnamed { .. } => None,
+            },
+            target: target.to_owned(),
+        });
+        Ok(InFlight {
+            id,
+            temp: Some(temp),
+        })
     }
 
     fn file(&self) -> &File {
-        self.tmp
-            .as_ref()
-            .expect("present until persisted")
-            .as_file()
+        match self.temp.as_ref().expect("present until persisted") {
+            Temp::Named(t) => t.as_file(),
+            #[cfg(target_os = "linux")]
+            Temp::Unnamed { file, .. } => file,
+        }
     }
 
     fn persist(mut self, target: &Path) -> io::Result<()> {
         let mut in_flight = registry();
-        let tmp = self.tmp.take().expect("present until persisted");
-        unregister(&mut in_flight, tmp.path());
-        // On failure the temporary is dropped (deleted) here, still under the lock.
-        tmp.persist(target).map(drop).map_err(|e| e.error)
+        let temp = self.temp.take().expect("present until persisted");
+        in_flight.retain(|e| e.id != self.id);
+        match temp {
+            // On failure the temporary is dropped (deleted) here, still under the lock.
+            Temp::Named(tmp) => tmp.persist(target).map(drop).map_err(|e| e.error),
+            #[cfg(target_os = "linux")]
+            Temp::Unnamed { file, dir } => unnamed::link(&file, &dir, target, self.id),
+        }
+    }
+}
+
+impl Temp {
+    #[cfg(target_os = "linux")]
+    fn from_unnamed(file: File, dir: &Path) -> Self {
+        Temp::Unnamed {
+            file,
+            dir: dir.to_owned(),
+        }
+    }
+
+    #[cfg(not(target_os = "linux"))]
+    fn from_unnamed(file: std::convert::Infallible, _: &Path) -> Self {
+        match file {}
     }
 }
 
 impl Drop for InFlight {
     fn drop(&mut self) {
-        if let Some(tmp) = self.tmp.take() {
+        if let Some(temp) = self.temp.take() {
             let mut in_flight = registry();
-            unregister(&mut in_flight, tmp.path());
-            drop(tmp);
+            in_flight.retain(|e| e.id != self.id);
+            drop(temp);
         }
     }
 }
 
-fn unregister(in_flight: &mut Vec<(PathBuf, PathBuf)>, tmp: &Path) {
-    in_flight.retain(|(t, _)| t != tmp);
+/// Unnamed temporaries (Linux `O_TMPFILE`).
+#[cfg(target_os = "linux")]
+mod unnamed {
+    use std::fs::File;
+    use std::io;
+    use std::path::Path;
+
+    use rustix::fs::{AtFlags, CWD, Mode, OFlags};
+
+    #[cfg(test)]
+    thread_local! {
+        /// Tests switch unnamed temporaries off (on their own thread) to exercise the named
+        /// ones on Linux too.
+        pub(super) static DISABLED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    }
+
+    /// An unnamed writable file in `dir`, or `None` where the file system (or the kernel) has
+    /// no `O_TMPFILE` or `/proc` is not mounted (the commit links through `/proc/self/fd`):
+    /// the caller then makes a named one, and reports its error if that fails too.
+    pub(super) fn create(dir: &Path) -> Option<File> {
+        #[cfg(test)]
+        if DISABLED.get() {
+            return None;
+        }
+        if !Path::new("/proc/self/fd").is_dir() {
+            return None;
+        }
+        let flags = OFlags::WRONLY | OFlags::TMPFILE | OFlags::CLOEXEC;
+        rustix::fs::openat(CWD, dir, flags, Mode::from_raw_mode(0o600))
+            .ok()
+            .map(File::from)
+    }
+
+    /// Gives the complete `file` the name `target`: linked there directly when `target` does
+    /// not exist (no other name ever), else linked to a hidden name in `dir` and renamed over
+    /// `target` (atomic; on failure that name is removed again).
+    pub(super) fn link(file: &File, dir: &Path, target: &Path, id: u64) -> io::Result<()> {
+        let fd = format!("/proc/self/fd/{}", std::os::fd::AsRawFd::as_raw_fd(file));
+        let link_to = |name: &Path| {
+            rustix::fs::linkat(CWD, fd.as_str(), CWD, name, AtFlags::SYMLINK_FOLLOW)
+                .map_err(io::Error::from)
+        };
+        match link_to(target) {
+            Ok(()) => return Ok(()),
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {}
+            Err(e) => return Err(e),
+        }
+        let pid = std::process::id();
+        for attempt in 0u32.. {
+            let name = dir.join(format!(".solidtex-{pid}-{id}-{attempt}.tmp"));
+            match link_to(&name) {
+                Ok(()) => {
+                    return std::fs::rename(&name, target).inspect_err(|_| {
+                        let _ = std::fs::remove_file(&name);
+                    });
+                }
+                Err(e) if e.kind() == io::ErrorKind::AlreadyExists && attempt < 100 => {}
+                Err(e) => return Err(e),
+            }
+        }
+        unreachable!("the loop returns by its 100th attempt")
+    }
+}
+
+/// Where unnamed temporaries do not exist, every temporary is named.
+#[cfg(not(target_os = "linux"))]
+mod unnamed {
+    use std::path::Path;
+
+    pub(super) fn create(_: &Path) -> Option<std::convert::Infallible> {
+        None
+    }
 }
 
 /// `path` with its symlinks followed to the name they end at, which need not exist yet (a
@@ -391,7 +535,79 @@ mod tests {
 
     /// Whether a temporary file for `target` is registered (other tests write concurrently).
     fn registered(target: &Path) -> bool {
-        registry().iter().any(|(_, t)| t == target)
+        registry().iter().any(|e| e.target == target)
+    }
+
+    /// The names in `dir`, sorted.
+    fn names(dir: &Path) -> Vec<String> {
+        let mut v: Vec<String> = fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    /// Writes `new.bin` (no target yet) and replaces `old.bin` in a directory holding only
+    /// `old.bin`; returns the names in the directory seen while each was being written.
+    fn names_while_writing(dir: &Path) -> [Vec<String>; 2] {
+        fs::write(dir.join("old.bin"), b"old").unwrap();
+        let seen = ["new.bin", "old.bin"].map(|name| {
+            let mut seen = Vec::new();
+            write_atomically(
+                &dir.join(name),
+                ".tmp",
+                |e| e,
+                |w| {
+                    w.write_all(b"new")?;
+                    w.flush()?;
+                    seen = names(dir);
+                    Ok(())
+                },
+            )
+            .unwrap();
+            seen
+        });
+        assert_eq!(fs::read(dir.join("new.bin")).unwrap(), b"new");
+        assert_eq!(fs::read(dir.join("old.bin")).unwrap(), b"new");
+        assert_eq!(names(dir), ["new.bin", "old.bin"]);
+        seen
+    }
+
+    /// audit19 F2: on Linux the file being written has no name, so a process killed during
+    /// the write (no handler runs on SIGKILL) leaves nothing beside the output; the outputs
+    /// come out complete, new or replacing.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn an_unfinished_write_has_no_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let old = || "old.bin".to_owned();
+        let new = || "new.bin".to_owned();
+        assert_eq!(
+            names_while_writing(dir.path()),
+            [vec![old()], vec![new(), old()]]
+        );
+    }
+
+    /// Without unnamed temporaries (other systems, file systems without `O_TMPFILE`), the
+    /// write goes through a hidden named temporary beside the target, gone after the commit.
+    #[test]
+    fn a_named_temporary_is_used_where_unnamed_ones_are_not() {
+        #[cfg(target_os = "linux")]
+        unnamed::DISABLED.set(true);
+        let dir = tempfile::tempdir().unwrap();
+        let seen = names_while_writing(dir.path());
+        #[cfg(target_os = "linux")]
+        unnamed::DISABLED.set(false);
+        let hidden = |v: &[String]| {
+            v.iter()
+                .filter(|n| n.starts_with(".solidtex-") && n.ends_with(".tmp"))
+                .count()
+        };
+        assert_eq!(
+            seen.each_ref().map(|v| (hidden(v), v.len())),
+            [(1, 2), (1, 3)]
+        );
     }
 
     #[test]
@@ -436,10 +652,11 @@ mod tests {
         fs::write(&a, b"old a").unwrap();
         fs::write(&b, b"old b").unwrap();
         let first = prepare_atomically(&a, ".tmp", |e| e, |w| w.write_all(b"new a")).unwrap();
-        // Complete and registered, but not in place yet.
+        // Complete and registered, but not in place yet (and with no name on Linux).
         assert!(registered(&a));
         assert_eq!(fs::read(&a).unwrap(), b"old a");
-        assert_eq!(others(dir.path(), &["a.bin", "b.bin"]).len(), 1);
+        let named = usize::from(!cfg!(target_os = "linux"));
+        assert_eq!(others(dir.path(), &["a.bin", "b.bin"]).len(), named);
         let second: io::Result<Prepared> = prepare_atomically(
             &b,
             ".tmp",
@@ -520,6 +737,10 @@ mod tests {
         let link = dir.path().join("link.bin");
         // Relative, so it is resolved against the link's directory, not the working one.
         std::os::unix::fs::symlink("queue/part.bin", &link).unwrap();
+        // Named temporaries, to see where the temporary is (an unnamed one is made in the same
+        // directory: `InFlight::create` gets one `dir` for both).
+        #[cfg(target_os = "linux")]
+        unnamed::DISABLED.set(true);
         let mut tmp_dir = None;
         write_atomically(
             &link,
@@ -528,12 +749,14 @@ mod tests {
             |w| {
                 tmp_dir = registry()
                     .iter()
-                    .find(|(_, t)| *t == target)
-                    .map(|(tmp, _)| tmp.parent().unwrap().to_owned());
+                    .find(|e| e.target == target)
+                    .and_then(|e| Some(e.name.as_ref()?.parent()?.to_owned()));
                 w.write_all(b"new")
             },
         )
         .unwrap();
+        #[cfg(target_os = "linux")]
+        unnamed::DISABLED.set(false);
         assert_eq!(tmp_dir.as_deref(), Some(queue.as_path()));
         assert!(
             fs::symlink_metadata(&link)

@@ -13,9 +13,9 @@
 //! - [`read_3mf`] reads the package's root model (found through `_rels/.rels`), instantiates
 //!   every build item — objects, nested components (also in other model parts, as the
 //!   production extension allows) with their transforms composed, mirrored ones re-oriented —
-//!   converts to millimetres and merges everything into one [`Mesh`]. Objects of type `support`
-//!   or `other` are not part of the printed model and are left out; [`read_3mf_reported`]
-//!   says how many instances and triangles.
+//!   converts to millimetres and merges everything into one [`Mesh`]. Only objects of type
+//!   `model` (the default) are the part: those of type `solidsupport`, `support`, `surface`
+//!   and `other` are left out; [`read_3mf_reported`] says how many instances and triangles.
 //!
 //! Errors ([`ThreeMfError`]) name the file and say what is wrong: not a ZIP package, no model
 //! part, malformed XML (with the part and byte offset), index out of range, non-finite values.

@@ -27,7 +27,7 @@ pub(crate) struct Part {
 /// A resource object: a mesh, components, or (in principle) both.
 #[derive(Debug, Default)]
 pub(crate) struct Object {
-    /// False for `support` and `other` objects, which are not printed as part of the model.
+    /// False for `solidsupport`, `support`, `surface` and `other` objects, which are not the part.
     pub printable: bool,
     pub positions: Vec<Vec3>,
     pub triangles: Vec<[u32; 3]>,
@@ -149,7 +149,12 @@ fn start_element(
             let id = required(e, "id", err)?;
             let id = parse_id(&id, "object id", err)?;
             let kind = attribute(e, "type", err)?;
-            let printable = !matches!(kind.as_deref(), Some("support" | "other"));
+            // Core specification 1.3's types: only `model` (the default) is the part; a solid
+            // support is printed in support material, a surface is open by definition.
+            let printable = !matches!(
+                kind.as_deref(),
+                Some("solidsupport" | "support" | "surface" | "other")
+            );
             cx.object = Some((
                 id,
                 Object {

@@ -17,10 +17,11 @@ use crate::parse::{Part, Reference, parse_model};
 use crate::{MAX_NESTING, MAX_TRIANGLES, MAX_VERTICES, MODEL_PART, MODEL_RELATIONSHIP_TYPE};
 
 /// What [`read_3mf_reported`] read besides the mesh: what it left out, so a caller can say so
-/// (a part marked `support` or `other` by mistake would otherwise vanish without a word).
+/// (a part marked `support`, `surface` or `other` by mistake would otherwise vanish without a word).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct ReadReport {
-    /// Instances of objects of type `support` or `other` that the build refers to (directly or
+    /// Instances of objects of a type other than `model` (`solidsupport`, `support`,
+    /// `surface`, `other`) that the build refers to (directly or
     /// as components), each counted once per reference.
     pub left_out_objects: u64,
     /// Triangles of those instances' own meshes.
@@ -184,7 +185,8 @@ struct Expansion {
     vertices: u64,
     /// Levels of components below the object (0 for a plain mesh).
     depth: u64,
-    /// Instances of unprinted objects (`support`, `other`) met, and their own triangles.
+    /// Instances of objects that are not the part (not of type `model`) met, and their own
+    /// triangles.
     left_out_objects: u64,
     left_out_triangles: u64,
 }

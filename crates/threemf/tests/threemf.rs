@@ -314,6 +314,44 @@ fn support_objects_are_left_out_and_other_parts_are_followed() {
     assert_eq!(read_3mf_from(Cursor::new(bytes)).unwrap(), m);
 }
 
+/// Of the core specification's object types (1.3: `model`, `solidsupport`, `support`,
+/// `surface`, `other`) only `model` (the default) is the part: a solid support is printed in
+/// support material and a surface object is open by definition, so neither may be textured
+/// and merged into the part.
+#[test]
+fn only_model_objects_are_the_part() {
+    for (kind, printed) in [
+        (None, true),
+        (Some("model"), true),
+        (Some("solidsupport"), false),
+        (Some("support"), false),
+        (Some("surface"), false),
+        (Some("other"), false),
+    ] {
+        let second = match kind {
+            Some(kind) => tetra_object(2).replace(r#"type="model""#, &format!(r#"type="{kind}""#)),
+            None => tetra_object(2).replace(r#" type="model""#, ""),
+        };
+        let xml = model(
+            "millimeter",
+            &format!("{}{second}", tetra_object(1)),
+            r#"<item objectid="1"/><item objectid="2" transform="1 0 0 0 1 0 0 0 1 5 0 0"/>"#,
+        );
+        let bytes = package(&[("_rels/.rels", RELS), ("3D/3dmodel.model", &xml)]);
+        let (m, report) = read_3mf_from_reported(Cursor::new(bytes)).unwrap();
+        let left_out = u64::from(!printed);
+        assert_eq!(m.triangle_count(), if printed { 8 } else { 4 }, "{kind:?}");
+        assert_eq!(
+            report,
+            ReadReport {
+                left_out_objects: left_out,
+                left_out_triangles: 4 * left_out
+            },
+            "{kind:?}"
+        );
+    }
+}
+
 #[test]
 fn left_out_objects_are_counted_per_reference() {
     // Object 3 (type other, 4 triangles) is a component of object 4, which two build items
