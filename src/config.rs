@@ -543,11 +543,16 @@ fn comparable(p: &Path) -> &Path {
     }
 }
 
-/// The canonical path `p` would have: canonical parent + file name when `p` does not exist yet.
+/// The canonical path of the file a write of `p` replaces: its links followed as the writer
+/// follows them (a dangling link too, to the file it will create: audit19 F3, where a report
+/// given as a dangling link to the preview's name was written over the preview), then the
+/// canonical parent + file name when that file does not exist yet.
 fn canonical_target(p: &Path) -> Option<PathBuf> {
     if let Ok(c) = p.canonicalize() {
         return Some(c);
     }
+    let followed = solidtex_mesh::atomic_file::follow_links(p).ok()?;
+    let p = followed.as_path();
     let name = p.file_name()?;
     let parent = match p.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.canonicalize().ok()?,
@@ -586,5 +591,37 @@ mod tests {
             &std::env::current_dir().unwrap().join("src/../Cargo.toml")
         ));
         assert!(!same_file(here, Path::new("does-not-exist.stl")));
+    }
+
+    /// audit19 F3: a dangling link is the file it will create, as the writer follows it, so
+    /// two outputs given as the link and its target (directly or through a chain, relative to
+    /// the link's directory) are one file; distinct names are not, and a loop is no match.
+    #[cfg(unix)]
+    #[test]
+    fn same_file_follows_dangling_links_as_the_writer_does() {
+        use std::os::unix::fs::symlink;
+        let dir = tempfile::tempdir().unwrap();
+        let at = |n: &str| dir.path().join(n);
+        symlink("o.png", at("lp.png")).unwrap();
+        symlink("lp.png", at("chain.json")).unwrap();
+        std::fs::create_dir(at("sub")).unwrap();
+        symlink("../o.png", at("sub/up.json")).unwrap();
+        symlink("loop2", at("loop1")).unwrap();
+        symlink("loop1", at("loop2")).unwrap();
+        assert!(same_file(&at("lp.png"), &at("o.png")));
+        assert!(same_file(&at("o.png"), &at("chain.json")));
+        assert!(same_file(&at("sub/up.json"), &at("lp.png")));
+        assert!(!same_file(&at("lp.png"), &at("other.png")));
+        assert!(!same_file(&at("loop1"), &at("o.png")));
+        // The writer creates what the link names: the check and the write agree.
+        solidtex_mesh::atomic_file::write_atomically(
+            &at("chain.json"),
+            ".tmp",
+            |e| e,
+            |w| std::io::Write::write_all(w, b"x"),
+        )
+        .unwrap();
+        assert_eq!(std::fs::read(at("o.png")).unwrap(), b"x");
+        assert!(same_file(&at("lp.png"), &at("o.png")));
     }
 }

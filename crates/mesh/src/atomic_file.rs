@@ -430,8 +430,9 @@ mod unnamed {
 }
 
 /// `path` with its symlinks followed to the name they end at, which need not exist yet (a
-/// dangling link is written through, as a shell redirection does).
-fn follow_links(path: &Path) -> io::Result<PathBuf> {
+/// dangling link is written through, as a shell redirection does): the file a write of `path`
+/// replaces, so callers that must tell whether two outputs are one file compare these.
+pub fn follow_links(path: &Path) -> io::Result<PathBuf> {
     let mut p = path.to_path_buf();
     for _ in 0..MAX_LINKS {
         match fs::symlink_metadata(&p) {
