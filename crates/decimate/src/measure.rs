@@ -162,11 +162,11 @@ impl Target<'_> {
     /// Bounds the samples of a lattice `row` (evenly spaced points on one segment) in `acc`,
     /// starting from triangle `seed`; returns the triangle of the row's first point.
     ///
-    /// Past the first point, the whole row is first marched across the target
-    /// ([`Surface::march_noting`]): a certificate that the segment, and so every point of the
-    /// row, is within the pass's `above`, which leaves the maximum unchanged. A row the march
-    /// cannot certify is sampled point by point, each descent starting where the previous one
-    /// ended.
+    /// Past the first point, a row of at least [`MARCH_FROM`] more points is first marched
+    /// across the target ([`Surface::march_noting`]): a certificate that the segment, and so
+    /// every point of the row, is within the pass's `above`, which leaves the maximum
+    /// unchanged. A shorter row, or one the march cannot certify, is sampled point by point,
+    /// each descent starting where the previous one ended.
     fn bound_row(&self, seed: u32, row: &[glam::Vec3], pass: Pass, acc: &mut Bounds) -> u32 {
         let Some((&first, rest)) = row.split_first() else {
             return seed;
@@ -175,6 +175,7 @@ impl Target<'_> {
         let (d, t) = self.distance(seed, p, pass);
         self.record(d, p, pass, acc);
         if let (Some(&last), false) = (rest.last(), pass.rms)
+            && rest.len() >= MARCH_FROM
             && d <= pass.above
             && t != NONE
             && let Some((w2, _)) =
@@ -289,6 +290,13 @@ impl Target<'_> {
     }
 }
 
+/// A lattice row is marched only when at least this many points follow its first. A single
+/// one is bounded by its own descent from the first point's triangle: mostly one distance,
+/// which costs less than the march's exit test and end distance. A third of the rows past
+/// their first point are such on the bench cube at 0.05 mm to 35 % (three or four lattice
+/// steps a side on 77 % of its output triangles).
+const MARCH_FROM: usize = 2;
+
 /// A local BVH for the exact searches serves at most this share (`1 / LOCAL_SHARE`) of the
 /// target's triangles, from as many candidates at most.
 const LOCAL_SHARE: usize = 16;
@@ -301,7 +309,8 @@ fn search_limit(d: f32) -> f32 {
 
 /// The triangles of `mesh` that may lie within some ball `(centre, radius)`: a superset of
 /// those within a ball's radius of its centre, by one scan of the triangles against a bitmap
-/// of the cells of a uniform grid that the balls' boxes meet. A triangle with a point in a
+/// of the cells of a uniform grid that the balls' boxes meet, each box grown by one cell
+/// downwards on every axis (for the one-cell test below). A triangle with a point in a
 /// ball meets that ball's box there, in a cell both boxes meet. Cells are about a triangle
 /// across, so that a triangle's box meets few of them. `None` for no balls, or balls so large
 /// that marking their cells would cost more than the whole BVH.
@@ -339,8 +348,12 @@ fn near_balls(mesh: &Mesh, balls: &[(glam::Vec3, f32)]) -> Option<Vec<u32>> {
     let index = |x: i32, y: i32, z: i32| (x as usize * dy + y as usize) * dz + z as usize;
     let mut marked = vec![0u64; (dims.x * dims.y * dims.z) as usize / 64 + 1];
     let mut budget = mesh.triangles.len() as i64;
+    // Each ball's box is marked with one more cell below it on every axis: a triangle whose
+    // box spans at most two cells a side (nearly all, cells being about a triangle across)
+    // and meets a ball's box there has its lowest cell among these, so that one cell decides
+    // it (the scan cost about 370 instructions a triangle with every cell of its box tested).
     for &(p, r) in balls {
-        let (a, b) = (cell(p - r), cell(p + r));
+        let (a, b) = ((cell(p - r) - IVec3::ONE).max(IVec3::ZERO), cell(p + r));
         let d = b - a + IVec3::ONE;
         budget -= d.x as i64 * d.y as i64 * d.z as i64;
         if budget < 0 {
@@ -364,6 +377,12 @@ fn near_balls(mesh: &Mesh, balls: &[(glam::Vec3, f32)]) -> Option<Vec<u32>> {
                 return false;
             }
             let (c0, c1) = (cell(min), cell(max));
+            // A point of both boxes lies in a cell `m` with `c0 ≤ m ≤ c1` and `a ≤ m ≤ b` (the
+            // ball's cells): with `c1 ≤ c0 + 1`, `a − 1 ≤ c0 ≤ b`, a marked cell.
+            if (c1 - c0).cmple(IVec3::ONE).all() {
+                let i = index(c0.x, c0.y, c0.z);
+                return marked[i / 64] >> (i % 64) & 1 != 0;
+            }
             for x in c0.x..=c1.x {
                 for y in c0.y..=c1.y {
                     for z in c0.z..=c1.z {
@@ -727,6 +746,48 @@ mod tests {
         assert!((m.a_to_b - exact.a_to_b).abs() < 1e-6, "{m:?} vs {exact:?}");
         assert!((m.b_to_a - exact.b_to_a).abs() < 1e-6, "{m:?} vs {exact:?}");
         assert_eq!(m.samples, exact.samples);
+    }
+
+    /// Rows of two points (most rows when output triangles span two or three lattice steps)
+    /// are not marched: the second point is bounded by its own descent. A bump under the
+    /// second point of such a row, its first point far from the bump: the row's bounds must
+    /// give the point's exact distance as the maximum (a row whose second point is skipped,
+    /// or bounded by the first point's triangle alone, fails), and a row whose both points
+    /// are near the plate stays within the pass's limit.
+    #[test]
+    fn two_point_rows_keep_the_exact_maximum() {
+        let (x, y) = (1.6, 0.5);
+        let input = bumped_plate(160, (x, y), 0.005);
+        let tol = 0.006;
+        let (side, bvh) = (Input::new(&input), TriangleBvh::build(&input));
+        let target = Target {
+            mesh: &input,
+            surface: &side.surface,
+            bvh: Exact::Built(&bvh),
+            exact_above: EXACT_ABOVE * tol,
+            stop2: (STOP_WITHIN * tol).powi(2),
+            far2: tol * tol,
+        };
+        let pass = target.coarse(0.0);
+        let exact = |p: glam::Vec3| bvh.closest_point(p).expect("nonempty");
+        let far = glam::Vec3::new(x - 0.2, y, 0.0);
+        let (peak, beside) = (
+            glam::Vec3::new(x, y, 0.0),
+            glam::Vec3::new(x - 0.23, y, 0.0),
+        );
+        let mut acc = Bounds::default();
+        target.bound_row(exact(far).triangle, &[far, peak], pass, &mut acc);
+        let max = target.maximum(acc).max();
+        let want = exact(peak).distance as f64;
+        assert!(want > pass.above, "{want} vs {}", pass.above);
+        assert!((max - want).abs() < 1e-6, "{max} vs {want}");
+        let mut acc = Bounds::default();
+        target.bound_row(exact(far).triangle, &[far, beside], pass, &mut acc);
+        let max = target.maximum(acc).max();
+        assert!(
+            max <= pass.above && max >= exact(beside).distance as f64 - 1e-7,
+            "{max}"
+        );
     }
 
     /// A coarse flat input against a fine output with a narrow dent under the centroid of one

@@ -183,8 +183,8 @@ impl Decimator<'_> {
                 continue;
             }
             let moved = if i < n_u { !still_u } else { !still_v };
-            let ids = [next(g), prev(g)].map(|k| self.t.vert[k as usize]);
-            let [a, b, c] = [g, next(g), prev(g)].map(|k| self.pos_of(self.t.vert[k as usize]));
+            let ids = [self.t.vert[next(g) as usize], self.t.vert[prev(g) as usize]];
+            let [a, b, c] = self.corners_from(g);
             let n_old = (b - a).cross(c - a);
             let n_new = (b - p).cross(c - p);
             let (lo, ln) = (n_old.length(), n_new.length());
@@ -198,7 +198,7 @@ impl Decimator<'_> {
             }
             let o = self.t.opp[next(g) as usize];
             if o != NONE && o / 3 != t0 && o / 3 != t1 {
-                let [x, y, z] = [o, next(o), prev(o)].map(|k| self.pos_of(self.t.vert[k as usize]));
+                let [x, y, z] = self.corners_from(o);
                 let n_nb = (y - x).cross(z - x);
                 if n_nb.dot(n_new) < FOLD_COS * n_nb.length() * ln {
                     result = Err(Reject::Fold);
@@ -243,7 +243,7 @@ impl Decimator<'_> {
     fn old_quality<'f>(&self, fan: impl Iterator<Item = &'f u32>, t0: u32, t1: u32) -> f64 {
         fan.filter(|&&g| g / 3 != t0 && g / 3 != t1)
             .map(|&g| {
-                let [a, b, c] = [g, next(g), prev(g)].map(|k| self.pos_of(self.t.vert[k as usize]));
+                let [a, b, c] = self.corners_from(g);
                 triangle_quality(a, b, c)
             })
             .fold(f64::INFINITY, f64::min)
@@ -514,6 +514,16 @@ impl Decimator<'_> {
 
     fn pos_of(&self, v: u32) -> DVec3 {
         self.pos[v as usize].as_dvec3()
+    }
+
+    /// The corners of the triangle of half-edge `g`, from `g`'s own (`g`, `next(g)`,
+    /// `prev(g)`). Written out rather than as an array `map`, which the code generator once
+    /// left out of line in `check` after an unrelated change elsewhere in the crate (about
+    /// 100 M more instructions on the 0.1 mm bench cube; docs/decimate.md, session 19).
+    #[inline(always)]
+    fn corners_from(&self, g: u32) -> [DVec3; 3] {
+        let corner = |h: u32| self.pos_of(self.t.vert[h as usize]);
+        [corner(g), corner(next(g)), corner(prev(g))]
     }
 
     /// The one or two triangles of the edge of `h` (`NONE` for the missing one).
