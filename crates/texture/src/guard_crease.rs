@@ -154,6 +154,17 @@ impl<'a> Crease<'a> {
     }
 }
 
+/// Scratch lists of [`RunTable::flag_one_by_one`] (indices into its foreign runs), kept
+/// between runs.
+#[derive(Default)]
+pub(crate) struct OneByOne {
+    tbs: Vec<(Vec3, Vec3)>,
+    always: Vec<u32>,
+    each: Vec<u32>,
+    bad: Vec<u32>,
+    good: Vec<u32>,
+}
+
 /// A run's entry in the [`RunTable`]: its plane and the spans over its displaced corners.
 type RunSpans = (Plane, [Span; 5]);
 
@@ -310,6 +321,160 @@ impl<'c, 'a> RunTable<'c, 'a> {
             }
         }
         true
+    }
+
+    /// [`RunTable::clears_one_by_one`] for every triangle of `run` (of plane `a`), each
+    /// against the foreign runs of `boxes` (box, key) within `reach` of its box, given with
+    /// their [`RunTable::near_spans`] `spans`; pushes the triangles it does not clear to
+    /// `flagged`, ascending. The same answer per triangle, with the work that does not depend
+    /// on the triangle done once for the run (session 19): a foreign box with
+    /// `lo ≤ u.lo + reach` and `u.hi ≤ hi + reach` on every axis, `u` the union of the
+    /// triangles' boxes, is within `reach` of every box inside `u`, so of every triangle's
+    /// (`f32` addition is monotone; a run with a corner that is not finite takes the
+    /// per-triangle path, since `min`/`max` drop a NaN). Such *always* runs
+    /// decide for all triangles at once when one has no entry or lies in `a`, or two lie in
+    /// different planes (every triangle flagged), and otherwise fix the common plane, so that
+    /// a run near the triangle in another plane flags it. The rule's answer does not depend
+    /// on the order in which it reads the runs (it clears `t` iff every run within reach has
+    /// an entry in one plane `p ≠ a`, `t` lies strictly on one side of `p` and is separated
+    /// from each), so each triangle is tested in the order that fails soonest: the common
+    /// plane's side and the always runs' separation (no box test), the runs that flag it when
+    /// near, then the others one by one.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn flag_one_by_one(
+        &self,
+        a: Plane,
+        run: &Run,
+        boxes: &[(Vec3, Vec3, u64)],
+        spans: &[Option<(Plane, [Span; 2])>],
+        reach: f32,
+        scratch: &mut OneByOne,
+        flagged: &mut Vec<u32>,
+    ) {
+        let (mesh, e) = (self.crease.mesh, Vec3::splat(reach));
+        let within = |tb: (Vec3, Vec3), k: u32| {
+            let (lo, hi, _) = boxes[k as usize];
+            (lo.cmple(tb.1 + e) & tb.0.cmple(hi + e)).all()
+        };
+        let OneByOne {
+            tbs,
+            always,
+            each,
+            bad,
+            good,
+        } = scratch;
+        // The triangles' boxes and their union, on finite corners only (then `min`/`max` are
+        // exact and the union holds every box); otherwise the per-triangle path.
+        tbs.clear();
+        let mut finite = true;
+        let mut union = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+        for t in run.start..run.end {
+            let [p, q, c] = mesh.triangles[t as usize].map(|v| mesh.positions[v as usize]);
+            finite &= p.is_finite() && q.is_finite() && c.is_finite();
+            let tb = (p.min(q).min(c), p.max(q).max(c));
+            union = (union.0.min(tb.0), union.1.max(tb.1));
+            tbs.push(tb);
+        }
+        if !finite {
+            for (t, &tb) in (run.start..run.end).zip(tbs.iter()) {
+                let rel = boxes
+                    .iter()
+                    .zip(spans)
+                    .filter(|(o, _)| (o.0.cmple(tb.1 + e) & tb.0.cmple(o.1 + e)).all())
+                    .map(|(_, &s)| s);
+                if !self.clears_one_by_one(t, a, rel) {
+                    flagged.push(t);
+                }
+            }
+            return;
+        }
+        always.clear();
+        each.clear();
+        bad.clear();
+        good.clear();
+        // The always runs: their common plane, or every triangle flagged.
+        let mut common = None;
+        for (k, (&(lo, hi, _), s)) in boxes.iter().zip(spans).enumerate() {
+            if !(lo.cmple(union.0 + e) & union.1.cmple(hi + e)).all() {
+                each.push(k as u32);
+                continue;
+            }
+            let Some((q, _)) = *s else {
+                flagged.extend(run.start..run.end);
+                return;
+            };
+            if q == a || common.is_some_and(|p| p != q) {
+                flagged.extend(run.start..run.end);
+                return;
+            }
+            common = Some(q);
+            always.push(k as u32);
+        }
+        // The others, split into those that flag every triangle near them and the rest.
+        for &k in each.iter() {
+            match spans[k as usize] {
+                Some((q, _)) if q != a && common.is_none_or(|p| p == q) => good.push(k),
+                _ => bad.push(k),
+            }
+        }
+        // Per triangle, the rule's conditions in the order that fails soonest: the common
+        // plane's side and the always runs' separation (no box test), the runs that flag,
+        // then each other run within reach as it is found.
+        let separated = |ts: &[Span; 2], k: u32| {
+            spans[k as usize].is_some_and(|(_, s)| self.crease.separated(ts, &s))
+        };
+        let side = |t: u32, p: Plane| {
+            if self.crease.off_plane(t, p) {
+                self.crease.spans(a, p, t)
+            } else {
+                None
+            }
+        };
+        'triangles: for (t, &tb) in (run.start..run.end).zip(tbs.iter()) {
+            let mut ts = None;
+            if let Some(p) = common {
+                match side(t, p) {
+                    Some(s) if always.iter().all(|&k| separated(&s, k)) => ts = Some((p, s)),
+                    _ => {
+                        flagged.push(t);
+                        continue;
+                    }
+                }
+            }
+            if bad.iter().any(|&k| within(tb, k)) {
+                flagged.push(t);
+                continue;
+            }
+            for &k in good.iter() {
+                if !within(tb, k) {
+                    continue;
+                }
+                let Some((q, _)) = spans[k as usize] else {
+                    continue;
+                };
+                let s = match ts {
+                    Some((p, s)) if p == q => s,
+                    Some(_) => {
+                        flagged.push(t);
+                        continue 'triangles;
+                    }
+                    None => match side(t, q) {
+                        Some(s) => {
+                            ts = Some((q, s));
+                            s
+                        }
+                        None => {
+                            flagged.push(t);
+                            continue 'triangles;
+                        }
+                    },
+                };
+                if !separated(&s, k) {
+                    flagged.push(t);
+                    continue 'triangles;
+                }
+            }
+        }
     }
 
     /// Whether the spans `ts` (of `b₁`, `b₂` for planes `a`, `p`) are separated from those of
@@ -576,5 +741,152 @@ mod tests {
         for threads in [2, 3, 5] {
             assert_eq!(run(threads), one, "{threads} threads");
         }
+    }
+}
+
+/// `RunTable::flag_one_by_one` against the per-triangle rule (`clears_one_by_one` over the
+/// foreign runs within reach of each triangle's box), on random foreign runs around runs of a
+/// box's top face: boxes inside, across and outside the run's reach, without an entry, in the
+/// run's own plane, in one or two other planes (one through the run's corners, so that some
+/// triangles touch it), a plane at NaN, spans from well apart to overlapping, and a run with a
+/// NaN corner.
+#[cfg(test)]
+mod one_by_one_tests {
+    use solidtex_mesh::Vec3;
+
+    use super::{Crease, OneByOne, Plane, RunTable, Span};
+    use crate::guard_runs::Run;
+    use crate::guard_sep::tests::xorshift;
+
+    #[test]
+    fn flag_one_by_one_is_the_per_triangle_rule() {
+        let mut mesh = solidtex_mesh::primitives::voxel_boundary([12, 12, 2], 0.25, |_, _, _| true);
+        let top = 0.5f32;
+        let bb = mesh.bounding_box();
+        let on_top = |mesh: &solidtex_mesh::Mesh, t: u32| {
+            mesh.corners(t as usize).iter().all(|p| p.z == top)
+        };
+        let tops: Vec<u32> = (0..mesh.triangles.len() as u32)
+            .filter(|&t| on_top(&mesh, t))
+            .collect();
+        // One corner of a top triangle in the middle of the list at NaN (x).
+        let odd = tops[tops.len() / 2];
+        mesh.positions[mesh.triangles[odd as usize][1] as usize].x = f32::NAN;
+        let mut rnd = xorshift(0x2545_f491);
+        let mut unit = move || rnd(1 << 20) as f32 / (1 << 20) as f32;
+        let moved: Vec<Vec3> = mesh
+            .positions
+            .iter()
+            .map(|p| *p + 0.2 * Vec3::new(unit() - 0.5, unit() - 0.5, unit()))
+            .collect();
+        let crease = Crease::new(&mesh, &moved, 0.3, bb).unwrap();
+        let table = RunTable::new(&crease, &[], &[]);
+        let reach = 0.3;
+        let e = Vec3::splat(reach);
+        let a = Plane { axis: 2, c: top };
+        let (mut cleared, mut flagged_n, mut always_seen, mut odd_runs) = (0, 0, 0, 0);
+        let mut scratch = OneByOne::default();
+        for trial in 0..3000 {
+            // Up to 12 consecutive top triangles (every 50th trial around the NaN corner).
+            let i = if trial % 50 == 0 {
+                tops.len() / 2 - (unit() * 6.0) as usize
+            } else {
+                (unit() * (tops.len() - 12) as f32) as usize
+            };
+            let first = tops[i];
+            let mut end = first + 1 + (unit() * 12.0) as u32;
+            while (first..end).any(|t| !tops.contains(&t)) {
+                end -= 1;
+            }
+            let tris: Vec<u32> = (first..end).collect();
+            let corners = tris.iter().flat_map(|&t| mesh.corners(t as usize));
+            let (lo, hi) = corners.fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(l, h), p| {
+                (l.min(p), h.max(p))
+            });
+            let run = Run {
+                lo,
+                hi,
+                key: 0,
+                start: first,
+                end,
+            };
+            // Planes: through a corner of the run (x), beside the part (y), NaN.
+            let x0 = mesh.corners(first as usize)[trial % 3].x;
+            let planes = [
+                Plane { axis: 0, c: x0 },
+                Plane { axis: 1, c: -0.5 },
+                Plane {
+                    axis: 0,
+                    c: f32::NAN,
+                },
+            ];
+            let n = (unit() * 10.0) as usize;
+            let mut boxes = Vec::new();
+            let mut spans: Vec<Option<(Plane, [Span; 2])>> = Vec::new();
+            for _ in 0..n {
+                let size = hi - lo + 2.0 * e;
+                let o_lo = lo - 2.0 * e + Vec3::new(unit(), unit(), unit()) * (size + e);
+                let o_hi = o_lo + Vec3::new(unit(), unit(), unit()) * size;
+                boxes.push((o_lo, o_hi, 0u64));
+                let p = match (unit() * 20.0) as u32 {
+                    0 => None,
+                    1 => Some(a),
+                    2 => Some(planes[2]),
+                    3..=5 => Some(planes[1]),
+                    _ => Some(planes[0]),
+                };
+                spans.push(p.map(|p| {
+                    // Around the run's own spans against `p`, from apart to overlapping.
+                    let own = tris
+                        .iter()
+                        .filter_map(|&t| crease.spans(a, p, t))
+                        .fold([(f64::INFINITY, f64::NEG_INFINITY); 2], |s, t| {
+                            [0, 1].map(|k| (s[k].0.min(t[k].0), s[k].1.max(t[k].1)))
+                        });
+                    let s = [0, 1].map(|k| {
+                        let (l, h) = own[k];
+                        let (l, h) = if l <= h { (l, h) } else { (0.0, 0.0) };
+                        let w = h - l + 0.01;
+                        let c = l - w + 3.0 * w * unit() as f64;
+                        let r = 0.3 * w * unit() as f64;
+                        (c - r, c + r)
+                    });
+                    (p, s)
+                }));
+            }
+            let mut got = Vec::new();
+            table.flag_one_by_one(a, &run, &boxes, &spans, reach, &mut scratch, &mut got);
+            let want: Vec<u32> = tris
+                .iter()
+                .copied()
+                .filter(|&t| {
+                    let [p, q, c] = mesh.corners(t as usize);
+                    let tb = (p.min(q).min(c), p.max(q).max(c));
+                    let rel = boxes
+                        .iter()
+                        .zip(&spans)
+                        .filter(|(o, _)| (o.0.cmple(tb.1 + e) & tb.0.cmple(o.1 + e)).all())
+                        .map(|(_, &s)| s);
+                    !table.clears_one_by_one(t, a, rel)
+                })
+                .collect();
+            assert_eq!(got, want, "trial {trial}");
+            flagged_n += want.len();
+            cleared += tris.len() - want.len();
+            always_seen += boxes
+                .iter()
+                .filter(|o| (o.0.cmple(lo + e) & hi.cmple(o.1 + e)).all())
+                .count();
+            odd_runs += tris.contains(&odd) as usize;
+        }
+        // Not vacuous: both answers, runs seen by every triangle, the NaN corner's runs.
+        assert!(
+            cleared > 300 && flagged_n > 1000,
+            "{cleared} cleared, {flagged_n} flagged"
+        );
+        assert!(
+            always_seen > 1000 && odd_runs > 5,
+            "{always_seen}, {odd_runs}"
+        );
     }
 }

@@ -42,7 +42,7 @@ use solidtex_mesh::{Aabb, Mesh, Progress, Vec3};
 
 use crate::guard::Rays;
 use crate::guard_cert::{Grid, NO_KEY, axis_key_normal, dilate};
-use crate::guard_crease::{Crease, Plane, RunTable, Span};
+use crate::guard_crease::{Crease, OneByOne, Plane, RunTable, Span};
 use crate::guard_wall::MIN_OPPOSITION;
 use crate::stage::Field;
 
@@ -414,6 +414,8 @@ pub(crate) fn classify(
         hit: Vec<(Vec3, Vec3, u8)>,
         /// `near`'s planes and spans for the crease rule (`RunTable::near_spans`).
         near_spans: Vec<Option<(Plane, [Span; 2])>>,
+        /// Scratch lists of `RunTable::flag_one_by_one`.
+        one_by_one: OneByOne,
         corners: Vec<u32>,
         seen: CornerSet,
         /// Per corner with a ray: its segment box, direction and whether the ray is inward.
@@ -494,23 +496,20 @@ pub(crate) fn classify(
                     acc.flagged.extend(r.start..r.end);
                 } else if let (Some(table), Some(a)) = (&table, own) {
                     // Each foreign run's plane and spans against `a`, once for all the
-                    // triangles (`RunTable::clears_one_by_one`).
+                    // triangles, and what does not depend on the triangle once for the run
+                    // (`RunTable::flag_one_by_one`).
                     let spans = &mut acc.near_spans;
                     spans.clear();
                     spans.extend(near.iter().map(|&o| table.near_spans(a, o)));
-                    for t in r.start..r.end {
-                        let [p, q, c] =
-                            mesh.triangles[t as usize].map(|v| mesh.positions[v as usize]);
-                        let tb = (p.min(q).min(c), p.max(q).max(c));
-                        let rel = near_boxes
-                            .iter()
-                            .zip(spans.iter())
-                            .filter(|(o, _)| within(tb, (o.0, o.1), pair_r))
-                            .map(|(_, &s)| s);
-                        if !table.clears_one_by_one(t, a, rel) {
-                            acc.flagged.push(t);
-                        }
-                    }
+                    table.flag_one_by_one(
+                        a,
+                        r,
+                        near_boxes,
+                        spans,
+                        pair_r,
+                        &mut acc.one_by_one,
+                        &mut acc.flagged,
+                    );
                 } else {
                     // No rule: a triangle with a foreign run within the pair reach is flagged.
                     for t in r.start..r.end {
