@@ -110,7 +110,12 @@ pub struct RunConfig {
     pub format: MeshFormat,
     pub report: Option<PathBuf>,
     pub preview: Option<PreviewTarget>,
+    /// The `--set` assignments, in order, as given (written into the report).
     pub overrides: Vec<String>,
+    /// The pipeline document that runs: the source's JSON with the overrides applied, before
+    /// defaults are filled in (written into the report, so a run can be repeated from it).
+    /// `Null` until the plan is loaded.
+    pub document: serde_json::Value,
     pub budget: Budget,
     pub verbosity: Verbosity,
     /// Stop after the plan and its estimate.
@@ -159,6 +164,7 @@ impl RunConfig {
             report: args.report,
             preview: outputs.preview,
             overrides: args.set,
+            document: serde_json::Value::Null,
             dry_run: args.dry_run,
             choices: None,
             budget: Budget {

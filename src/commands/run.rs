@@ -33,6 +33,12 @@ use crate::ui;
 #[derive(Serialize)]
 struct ReportJson<'a> {
     pipeline: String,
+    /// `run`'s `--set` assignments, in order, as given (audit18 F7: a report of a preset run
+    /// with overrides could not be reproduced).
+    overrides: &'a [String],
+    /// The document that ran: the pipeline with the overrides applied, defaults not filled in
+    /// (for `texture`, the generated pipeline): saved as a file, `solidtex run` repeats the run.
+    effective_pipeline: &'a serde_json::Value,
     /// `solidtex texture` only: the automatic choices and why.
     #[serde(skip_serializing_if = "Option::is_none")]
     choices: Option<&'a serde_json::Value>,
@@ -45,8 +51,9 @@ struct ReportJson<'a> {
 }
 
 pub fn run(args: RunArgs) -> Result<Outcome> {
-    let config = RunConfig::from_args(args)?;
-    let mut plan = load_plan(&config)?;
+    let mut config = RunConfig::from_args(args)?;
+    let (mut plan, document) = load_plan(&config)?;
+    config.document = document;
     let label = config.pipeline.label();
     if config.verbosity != Verbosity::Quiet {
         for w in plan.warnings() {
@@ -307,16 +314,19 @@ fn all_warnings(plan: &Plan, report: &RunReport, config: &RunConfig) -> Vec<Stri
         .collect()
 }
 
-/// Pipeline text → JSON → overrides → parsed → validated plan.
-fn load_plan(config: &RunConfig) -> Result<Plan> {
+/// Pipeline text → JSON → overrides → parsed → validated plan, and the document it was parsed
+/// from (overrides applied).
+fn load_plan(config: &RunConfig) -> Result<(Plan, serde_json::Value)> {
     let label = config.pipeline.label();
     let text = config.pipeline.text()?;
     let mut doc = parse_json(&text).with_context(|| format!("pipeline {label}"))?;
     for assignment in &config.overrides {
         apply_override(&mut doc, assignment).with_context(|| format!("pipeline {label}"))?;
     }
-    let pipeline = Pipeline::from_value(doc).with_context(|| format!("pipeline {label}"))?;
-    Plan::new(pipeline).with_context(|| format!("pipeline {label}"))
+    let pipeline =
+        Pipeline::from_value(doc.clone()).with_context(|| format!("pipeline {label}"))?;
+    let plan = Plan::new(pipeline).with_context(|| format!("pipeline {label}"))?;
+    Ok((plan, doc))
 }
 
 fn name_files(report: &mut RunReport, config: &RunConfig) {
@@ -363,6 +373,8 @@ fn prepare_report(
 ) -> Result<Prepared> {
     let json = ReportJson {
         pipeline: config.pipeline.label(),
+        overrides: &config.overrides,
+        effective_pipeline: &config.document,
         choices: config.choices.as_ref(),
         input: &report.input,
         stages: &report.stages,

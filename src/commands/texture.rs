@@ -83,6 +83,7 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         print_lengths(&choice);
     }
     let text = serde_json::to_string_pretty(&doc)? + "\n";
+    let document = doc.clone();
     // The same parser and validation as `solidtex run`, so the printed JSON is what runs.
     let mut plan = Pipeline::from_value(doc)
         .and_then(Plan::new)
@@ -95,6 +96,7 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         report: args.report.clone(),
         preview: outputs.preview,
         overrides: Vec::new(),
+        document,
         budget,
         verbosity,
         dry_run: false,

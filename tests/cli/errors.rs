@@ -532,6 +532,37 @@ fn errors_inside_a_texture_pattern_name_the_full_path() {
         r#"{"stages": [{"stage": "texture", "pattern": {"kind": "dotz"}}]}"#,
         &["stages[0].pattern.kind", "unknown variant `dotz`", "`dots`"],
     );
+    // A field's own enum: the path goes down to the field (audit18: it stopped at `.pattern`).
+    refused(
+        r#"{"stages": [{"stage": "texture", "pattern": {"kind": "dots", "diameter": 4, "height": 0.5,
+            "spacing": 5, "profile": "round"}}]}"#,
+        &["stages[0].pattern.profile: unknown variant `round`, expected `cap` or `flat`"],
+    );
+}
+
+#[test]
+fn an_override_with_a_number_beyond_f64_is_named_a_number() {
+    // audit18: `1e400` was taken as the string "1e400" and refused as "invalid type: string".
+    let dir = tempdir();
+    let output = dir.path().join("out.stl");
+    let out = solidtex(&[
+        "run",
+        "texture_dots",
+        CUBE,
+        "-o",
+        output.to_str().unwrap(),
+        "--set",
+        "stages[0].edge_length=1e400",
+    ]);
+    out.assert_fails(
+        2,
+        &[
+            "override `stages[0].edge_length=1e400`",
+            "the number in `1e400` is out of range",
+        ],
+    );
+    assert!(!out.stderr.contains("string"), "{}", out.stderr);
+    assert_only(dir.path(), &[]);
 }
 
 #[test]

@@ -66,6 +66,48 @@ fn the_schema_rejects_what_the_parser_rejects() {
     assert!(validator.is_valid(&good));
 }
 
+/// Scale's "exactly one of `factor`, `size` and `longest_side`" is in the schema too (audit18):
+/// on each document the schema and the parser give the same verdict (`null` is no target, as
+/// serde reads it).
+#[test]
+fn the_schema_and_the_parser_agree_on_scales_one_target() {
+    let validator = schema_validator();
+    let cases = [
+        (json!({}), false),
+        (json!({"factor": 2}), true),
+        (json!({"size": [10, 10, 10]}), true),
+        (json!({"longest_side": 10, "pivot": "center"}), true),
+        (json!({"factor": 2, "longest_side": 10}), false),
+        (
+            json!({"factor": 2, "size": [10, 10, 10], "longest_side": 10}),
+            false,
+        ),
+        (json!({"factor": null, "longest_side": 10}), true),
+        (json!({"factor": null}), false),
+    ];
+    for (params, valid) in cases {
+        let mut stage = params.clone();
+        stage["stage"] = json!("scale");
+        let doc = json!({"stages": [stage]});
+        assert_eq!(validator.is_valid(&doc), valid, "schema on {doc}");
+        let (out, _dir, _, _) = run_inline(&doc.to_string(), CUBE, &["--dry-run"]);
+        assert_eq!(
+            out.code,
+            if valid { 0 } else { 2 },
+            "parser on {doc}: {}",
+            out.stderr
+        );
+        if !valid {
+            assert!(
+                out.stderr
+                    .contains("give exactly one of `factor`, `size` and `longest_side`"),
+                "{}",
+                out.stderr
+            );
+        }
+    }
+}
+
 #[test]
 fn presets_are_exactly_the_shipped_files() {
     let out = solidtex(&["presets"]);
@@ -262,6 +304,51 @@ fn overrides_change_the_run() {
         (c.x - 125.0).abs() < 1e-4 && (c.y - 105.0).abs() < 1e-4,
         "{c:?}"
     );
+}
+
+/// audit18 F7: a report of a run with `--set` names the overrides, in order, and holds the
+/// document that ran, which `solidtex run` repeats byte for byte.
+#[test]
+fn the_report_records_the_overrides_and_the_document_that_ran() {
+    let dir = tempdir();
+    let out = dir.path().join("out.stl");
+    let report = dir.path().join("r.json");
+    let sets = ["stages[0].bed_center=[125, 105]", "final_check=false"];
+    solidtex(&[
+        "run",
+        "place_on_bed",
+        CUBE,
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+        "--set",
+        sets[0],
+        "--set",
+        sets[1],
+    ])
+    .assert_ok();
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(rep["pipeline"], "preset place_on_bed");
+    assert_eq!(rep["overrides"], serde_json::json!(sets));
+    let doc = &rep["effective_pipeline"];
+    assert_eq!(
+        doc["stages"][0]["bed_center"],
+        serde_json::json!([125, 105])
+    );
+    assert_eq!(doc["final_check"], false);
+    let saved = write(dir.path(), "ran.json", &doc.to_string());
+    let again = dir.path().join("again.stl");
+    solidtex(&[
+        "run",
+        saved.to_str().unwrap(),
+        CUBE,
+        "-o",
+        again.to_str().unwrap(),
+    ])
+    .assert_ok();
+    assert_eq!(std::fs::read(&out).unwrap(), std::fs::read(&again).unwrap());
 }
 
 #[test]

@@ -92,6 +92,18 @@ fn measure(name: &str, case: &Value) -> BTreeMap<String, Value> {
     assert_eq!(out.code, code, "{name}: exit code; stderr:\n{}", out.stderr);
     let mut report: Value =
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    // What was asked, not a metric: the case's own pipeline, run without overrides.
+    let asked = report.as_object_mut().map(|r| {
+        (
+            r.remove("effective_pipeline").unwrap_or_default(),
+            r.remove("overrides").unwrap_or_default(),
+        )
+    });
+    assert_eq!(
+        asked,
+        Some((case["pipeline"].clone(), Value::Array(vec![]))),
+        "{name}: the report's effective_pipeline and overrides"
+    );
     // The top-level `warnings` repeats each stage's (`stages[1] (texture): …`), which are
     // compared where they come from, under `stages[i].warnings`, and the plan's estimate of the
     // texture stages' scale checks (`stages[1]: `texture`: …`), which the stage measures again

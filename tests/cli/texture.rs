@@ -85,13 +85,24 @@ fn the_printed_pipeline_runs_in_solidtex_run_and_gives_the_same_bytes() {
     ])
     .assert_ok();
     let direct = dir.path().join("direct.stl");
-    let mut args = vec!["-o", direct.to_str().unwrap(), "-q"];
+    let report = dir.path().join("r.json");
+    let mut args = vec![
+        "-o",
+        direct.to_str().unwrap(),
+        "-q",
+        "--report",
+        report.to_str().unwrap(),
+    ];
     args.extend(SCALES);
     texture(&args).assert_ok();
     assert_eq!(
         std::fs::read(&via_run).unwrap(),
         std::fs::read(&direct).unwrap()
     );
+    // The report holds the same pipeline (audit18 F7), so the run can be repeated from it.
+    let rep: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(rep["effective_pipeline"], doc);
+    assert_eq!(rep["overrides"], serde_json::json!([]));
 }
 
 #[test]

@@ -106,9 +106,9 @@ fn a_tolerance_above_half_the_relief_is_warned() {
 
 #[test]
 fn a_tilted_part_gets_one_bed_mask_warning() {
-    // Tilted by 10°, the cube has no face flat on the bed: the texture library says "no
-    // down-facing face at the lowest z" and the pipeline's coverage check "no bed face found";
-    // one condition, one warning printed and listed (audit17 E12).
+    // Tilted by 10°, the cube has no face flat on the bed: one condition, one warning printed
+    // and listed, the texture library's coverage warning "no bed face found" (audit17 E12; the
+    // library's shorter "no down-facing face at the lowest z" is not added, audit18 F5).
     let tilted = r#"{"stages": [{"stage": "rotate", "degrees": [10, 0, 0]},
         {"stage": "remesh", "edge_length": 0.25},
         {"stage": "texture", "pattern": {"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5}}]}"#;

@@ -222,7 +222,8 @@ fn value_at<'a>(root: &'a Value, path: &serde_path_to_error::Path) -> Option<&'a
 /// serde buffers internally tagged enums nested in a stage (a texture's `pattern`, tagged by
 /// `kind`) and then loses the path inside them: an error in `pattern.height` comes back at
 /// `pattern`. When the error names the offending key (`unknown field `x``) or value
-/// (`invalid type: string "x"`, `invalid length 2`) and exactly one place below the reported one
+/// (`invalid type: string "x"`, `invalid length 2`, `unknown variant `x``) and exactly one place
+/// below the reported one
 /// matches it, that place's relative path (`.height`, `.frame.origin[2]`) is returned.
 fn locate_offender(at: &Value, message: &str) -> Option<String> {
     if !(at.is_object() || at.is_array()) {
@@ -276,6 +277,11 @@ fn offender_matcher(message: &str) -> Option<Matcher> {
         return Some(Box::new(move |v| {
             v.as_array().is_some_and(|a| a.len() == n)
         }));
+    }
+    // A string naming no variant of a field's enum (a dot `profile` of "round", audit18).
+    if let Some(rest) = message.strip_prefix("unknown variant `") {
+        let given = rest.split('`').next()?.to_owned();
+        return Some(Box::new(move |v| v.as_str() == Some(given.as_str())));
     }
     let rest = message
         .strip_prefix("invalid type: ")
@@ -383,8 +389,19 @@ pub fn apply_override(doc: &mut Value, assignment: &str) -> Result<(), PipelineE
         .split_once('=')
         .ok_or_else(|| fail("expected PATH=VALUE, e.g. stages[1].pattern.height=0.8".into()))?;
     let steps = parse_override_path(path.trim()).map_err(fail)?;
-    let value =
-        serde_json::from_str(raw_value).unwrap_or_else(|_| Value::String(raw_value.to_owned()));
+    let value = match serde_json::from_str(raw_value) {
+        Ok(v) => v,
+        // JSON with a number beyond `f64` (`1e400`): a number, not text (audit18: it was taken
+        // as the string "1e400" and refused as "invalid type: string").
+        Err(e) if e.to_string().starts_with("number out of range") => {
+            return Err(fail(format!(
+                "the number in `{}` is out of range: its magnitude exceeds {:e}, the largest double",
+                raw_value.trim(),
+                f64::MAX
+            )));
+        }
+        Err(_) => Value::String(raw_value.to_owned()),
+    };
     let (last, parents) = steps
         .split_last()
         .ok_or_else(|| fail("empty path".into()))?;
@@ -688,6 +705,12 @@ mod tests {
         assert!(msg(&mut doc, "stages[0]factor").contains("expected PATH=VALUE"));
         assert!(msg(&mut doc, "stages[0]factor=1").contains("cannot read the path"));
         assert!(msg(&mut doc, "stages[x]=1").contains("cannot read the path"));
+        // A number beyond `f64` is named as one, in an array too, and changes nothing.
+        for a in ["stages[0].factor=1e400", "stages[0].size=[1, -1e999, 1]"] {
+            let m = msg(&mut doc, a);
+            assert!(m.contains("out of range") && !m.contains("string"), "{m}");
+        }
+        assert_eq!(doc["stages"][0], json!({"stage": "scale", "factor": 2}));
         // A well-formed override of the wrong type fails later, in validation, with its path.
         apply_override(&mut doc, "stages[0].factor=big").unwrap();
         invalid(
@@ -716,6 +739,11 @@ mod tests {
         assert_eq!(
             at_msg("invalid length 3, expected 2").as_deref(),
             Some(".frame.origin")
+        );
+        let dots = json!({"kind": "dots", "diameter": 4, "height": 0.5, "profile": "round"});
+        assert_eq!(
+            locate_offender(&dots, "unknown variant `round`, expected `cap` or `flat`").as_deref(),
+            Some(".profile")
         );
         assert_eq!(
             at_msg("invalid type: integer `4`, expected a string").as_deref(),

@@ -91,6 +91,13 @@ pub(crate) fn parse(bytes: &[u8], file: &str) -> Result<Parsed, StlError> {
     })
 }
 
+/// Whether `token` is a decimal number (digits, maybe a sign, point and exponent) rather than
+/// a word Rust's float parser also reads (`inf`, `infinity`, `nan`).
+fn is_decimal(token: &[u8]) -> bool {
+    let unsigned = token.strip_prefix(b"-").or(token.strip_prefix(b"+"));
+    matches!(unsigned.unwrap_or(token).first(), Some(b'0'..=b'9' | b'.'))
+}
+
 fn lossy(token: &[u8]) -> String {
     // Keep messages short even for a binary blob mistaken for a token.
     let shown = &token[..token.len().min(40)];
@@ -190,7 +197,8 @@ impl<'a> Parser<'a> {
         }
     }
 
-    fn number(&mut self, what: impl Fn() -> String) -> Result<(f32, u64), StlError> {
+    /// The next token as an `f32`, its line and the token as written.
+    fn number(&mut self, what: impl Fn() -> String) -> Result<(f32, u64, &'a [u8]), StlError> {
         let line = self.line_of_next_token();
         let Some(t) = self.token() else {
             return Err(self.error(line, expected("a number", None)));
@@ -199,7 +207,7 @@ impl<'a> Parser<'a> {
             .ok()
             .and_then(|s| s.parse::<f32>().ok())
         {
-            Some(x) => Ok((x, line)),
+            Some(x) => Ok((x, line, t)),
             None => Err(self.error(
                 line,
                 AsciiProblem::MalformedNumber {
@@ -227,9 +235,20 @@ impl<'a> Parser<'a> {
                     let mut v = [0f32; 3];
                     for (a, x) in v.iter_mut().enumerate() {
                         let axis = ['x', 'y', 'z'][a];
-                        let (value, at) = self.number(|| {
-                            format!("{axis} coordinate of vertex {count} of facet {index}")
-                        })?;
+                        let what =
+                            || format!("{axis} coordinate of vertex {count} of facet {index}");
+                        let (value, at, written) = self.number(what)?;
+                        // A finite decimal beyond `f32` (`1e40`) parses as infinity: name it
+                        // as written (audit18: it was reported as "is inf").
+                        if value.is_infinite() && is_decimal(written) {
+                            return Err(self.error(
+                                at,
+                                AsciiProblem::OutOfRange {
+                                    token: lossy(written),
+                                    what: what(),
+                                },
+                            ));
+                        }
                         if !value.is_finite() {
                             return Err(StlError::NonFinite {
                                 file: self.file.to_owned(),
@@ -281,4 +300,47 @@ pub(crate) fn write(w: &mut impl Write, mesh: &Mesh, name: &str) -> io::Result<(
         writeln!(w, "  endfacet")?;
     }
     writeln!(w, "endsolid {name}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn facet_with(x: &str) -> String {
+        format!(
+            "solid s\nfacet normal 0 0 1\nouter loop\nvertex {x} 0 0\nvertex 1 0 0\nvertex 0 1 0\n\
+             endloop\nendfacet\nendsolid s\n"
+        )
+    }
+
+    /// A decimal beyond `f32` is named as written, with its line and coordinate; the words
+    /// `inf` and `nan` stay non-finite values (audit18: `1e40` was reported as "is inf").
+    #[test]
+    fn a_coordinate_beyond_f32_is_named_as_written() {
+        for written in ["1e40", "-3.5e38", "+1E39", ".9e39"] {
+            let e = parse(facet_with(written).as_bytes(), "f.stl")
+                .err()
+                .expect("refused");
+            let msg = e.to_string();
+            assert!(
+                matches!(&e, StlError::Ascii { line: 4, problem: AsciiProblem::OutOfRange { token, .. }, .. } if token == written),
+                "{msg}"
+            );
+            assert!(
+                msg.contains(&format!(
+                    "line 4: `{written}` (x coordinate of vertex 0 of facet 0) is out of the f32 range"
+                )),
+                "{msg}"
+            );
+            assert!(!msg.contains("is inf"), "{msg}");
+        }
+        for word in ["inf", "-infinity", "NaN"] {
+            let e = parse(facet_with(word).as_bytes(), "f.stl")
+                .err()
+                .expect("refused");
+            assert!(matches!(e, StlError::NonFinite { axis: 'x', .. }), "{e}");
+        }
+        // The largest f32 itself is in range.
+        assert!(parse(facet_with("3.4028235e38").as_bytes(), "f.stl").is_ok());
+    }
 }

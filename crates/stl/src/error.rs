@@ -38,6 +38,13 @@ pub enum AsciiProblem {
         /// Which number it should have been, e.g. `y coordinate of vertex 1 of facet 0`.
         what: String,
     },
+    /// A vertex coordinate written as a finite decimal (`1e40`) beyond the `f32` range.
+    OutOfRange {
+        /// The number as written.
+        token: String,
+        /// Which coordinate, e.g. `x coordinate of vertex 0 of facet 3`.
+        what: String,
+    },
     /// A facet whose `outer loop` holds other than three vertices.
     VertexCount {
         /// Facet index, counting from 0.
@@ -66,6 +73,12 @@ impl fmt::Display for AsciiProblem {
             AsciiProblem::MalformedNumber { token, what } => {
                 write!(f, "malformed number `{token}` ({what})")
             }
+            AsciiProblem::OutOfRange { token, what } => write!(
+                f,
+                "`{token}` ({what}) is out of the f32 range: STL stores 32-bit floats, whose \
+                 magnitude is at most {:e}",
+                f32::MAX
+            ),
             AsciiProblem::VertexCount { facet, count } => write!(
                 f,
                 "facet {facet} (counting from 0) has {count} vertices; an STL facet has exactly 3"

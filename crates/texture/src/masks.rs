@@ -571,7 +571,8 @@ fn area(a: f64) -> String {
 
 /// The bed faces the mask of `params` finds on `mesh` (the same faces, by the same test, as the
 /// texture stage masks) and the part's footprint; `None` with the bed mask off or without
-/// triangles.
+/// triangles. The texture stage's report takes its one bed warning from here
+/// ([`BedCoverage::warning`]), so every caller of the library gets the same single warning.
 pub fn bed_coverage(mesh: &Mesh, params: &MaskParams) -> Option<BedCoverage> {
     if !params.bed || mesh.triangles.is_empty() {
         return None;

@@ -603,7 +603,14 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
             bb.max.z
         ));
     }
-    if params.mask.bed && bed_faces == 0 && !mesh.triangles.is_empty() {
+    // One warning for a bed that keeps little or nothing flat, in the coverage check's words
+    // (areas and what to do), on the mesh the mask saw (audit17 E12, audit18 F5: the stage and
+    // its pipeline wrapper each said "no bed face"). The short form remains only for a mesh
+    // with no downward-facing area at all, where there is no footprint to compare with.
+    let bed = masks::bed_coverage(mesh, &params.mask);
+    if let Some(w) = bed.and_then(|b| b.warning(params.mask.bed_tolerance)) {
+        warnings.push(w);
+    } else if params.mask.bed && bed_faces == 0 && !mesh.triangles.is_empty() {
         warnings
             .push("bed mask on, but no down-facing face at the lowest z: nothing kept flat".into());
     }

@@ -6,8 +6,9 @@
 //! 0.6 mm relief, with nothing in the command's own terms to say so. [`fit_edge_length`]
 //! remeshes the (repaired) input at `L` and, while the measured deviation exceeds
 //! [`DEVIATION_PER_RELIEF`] of the relief, at smaller lengths, within the process's floor, the
-//! triangle budget and [`MAX_TRIALS`]. The deviation is the remesh stage's own measure (a
-//! Hausdorff distance to the input), so the chosen `L` is the one that kept it.
+//! triangle budget and [`MAX_TRIALS`]. The deviation is the remesh stage's own measure (the
+//! two-sided distance to the input at samples of both surfaces: a sampled maximum), so the
+//! chosen `L` is the one that kept it.
 //!
 //! The deviation is not smooth in `L`: a detail is either followed or collapsed (the teapot:
 //! 0.33 mm from 0.5 down to 0.26 mm, 0.13 mm at 0.2 mm; the gear: 0.58 mm at 0.5, 0.09 mm at

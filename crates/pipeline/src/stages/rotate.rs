@@ -3,8 +3,10 @@
 //! Order: about the fixed X axis first, then the fixed Y axis, then the fixed Z axis (extrinsic
 //! X-Y-Z), so `p' = Rz·Ry·Rx·(p − c) + c` with `c` the pivot. Positive angles turn
 //! counter-clockwise when looking from the positive end of the axis towards the origin
-//! (right-hand rule). Multiples of 90° use exact sines and cosines, so a quarter turn maps grid
-//! coordinates onto grid coordinates without rounding noise.
+//! (right-hand rule). Multiples of 90° use exact sines and cosines, so a quarter turn about the
+//! origin maps every `f32` coordinate onto one without rounding noise; about the centre the
+//! turned coordinate (`c_x + c_y − y` for a quarter turn about Z, exact in `f64`) is rounded to
+//! `f32`, which moves a vertex by up to half an ulp where it is not an `f32` (audit18).
 
 use glam::{DMat3, DVec3};
 use schemars::JsonSchema;
@@ -139,6 +141,31 @@ mod tests {
         assert_eq!(m.positions[0], Vec3::new(-2.0, -3.0, 1.0));
         rotate(&mut m, &rot([0.0, 90.0, 0.0]));
         assert_eq!(m.positions[0], Vec3::new(1.0, -3.0, 2.0));
+    }
+
+    /// Exact about the origin for any `f32` coordinates; about the centre of a 20 mm box the
+    /// quarter turn gives `20 − y`, rounded once to `f32` (what the docs say).
+    #[test]
+    fn quarter_turns_round_only_about_the_centre() {
+        let odd = Vec3::new(0.1, 0.3, 7.77);
+        let points = vec![Vec3::ZERO, Vec3::splat(20.0), odd];
+        let mut m = Mesh::new(points.clone(), vec![]);
+        rotate(&mut m, &rot([0.0, 0.0, 90.0]));
+        assert_eq!(m.positions[2], Vec3::new(-odd.y, odd.x, odd.z));
+        let mut m = Mesh::new(points, vec![]);
+        rotate(
+            &mut m,
+            &RotateParams {
+                degrees: [0.0, 0.0, 90.0],
+                pivot: Pivot::Center,
+            },
+        );
+        let exact_x = 20.0 - odd.y as f64;
+        let got = m.positions[2];
+        assert_eq!(got.x, exact_x as f32);
+        assert_ne!(got.x as f64, exact_x, "20 - 0.3f32 is not an f32");
+        assert!((got.x as f64 - exact_x).abs() <= 0.5 * f32::EPSILON as f64 * 16.0);
+        assert_eq!((got.y, got.z), (odd.x, odd.z));
     }
 
     #[test]

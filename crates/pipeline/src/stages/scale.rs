@@ -18,6 +18,7 @@ pub const MAX_SIZE_MM: f64 = 10_000.0;
 /// Parameters of the `scale` stage. Give exactly one of `factor`, `size` and `longest_side`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(transform = exactly_one_target)]
 pub struct ScaleParams {
     /// Uniform scale factor, dimensionless, greater than 0 and at most 1000 (e.g. 25.4 turns a
     /// model drawn in inches into millimetres).
@@ -37,6 +38,25 @@ pub struct ScaleParams {
     /// Fixed point of the scaling: `"origin"` (default) or `"center"` (of the bounding box).
     #[serde(default)]
     pub pivot: Pivot,
+}
+
+/// The targets of [`ScaleParams`], of which [`Validate`] wants exactly one.
+const TARGETS: [&str; 3] = ["factor", "size", "longest_side"];
+
+/// The "exactly one target" rule in the schema (audit18: the schema accepted none or two, the
+/// parser refused them): one `oneOf` branch per target, each requiring it with a value other
+/// than `null`, since serde reads `"factor": null` as no factor.
+fn exactly_one_target(schema: &mut schemars::Schema) {
+    let branches = TARGETS
+        .iter()
+        .map(|t| {
+            serde_json::json!({
+                "required": [t],
+                "properties": {*t: {"not": {"type": "null"}}}
+            })
+        })
+        .collect();
+    schema.insert("oneOf".into(), serde_json::Value::Array(branches));
 }
 
 /// What `scale` did.

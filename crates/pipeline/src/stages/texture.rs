@@ -32,37 +32,10 @@ impl StageOp for TextureParams {
     }
 
     fn run(&self, mesh: Mesh, progress: &dyn Progress) -> Result<StageOutput, StageError> {
-        // Measured before the work, on the mesh the mask sees (one pass over the triangles).
-        let bed = solidtex_texture::masks::bed_coverage(&mesh, &self.mask);
-        let (out, mut report) = solidtex_texture::texture_owned(mesh, self, progress)
+        // The library's warnings are the stage's: among them one bed-coverage warning.
+        let (out, report) = solidtex_texture::texture_owned(mesh, self, progress)
             .map_err(|e| StageError::Failed(e.into()))?;
-        if let Some(w) = bed.and_then(|b| b.warning(self.mask.bed_tolerance)) {
-            merge_bed_warning(&mut report.warnings, report.bed_faces, w);
-        }
         Ok(StageOutput::new(out, &report))
-    }
-}
-
-/// The opening of the texture library's own warning for a bed mask that found no bed face
-/// ("bed mask on, but no down-facing face at the lowest z: nothing kept flat"), kept there for
-/// library callers.
-const NO_BED_FACE_OPENING: &str = "bed mask on, but no down-facing face";
-
-/// Adds the bed coverage warning `coverage` to the stage's `warnings`. When the stage found no
-/// bed face (`bed_faces` 0), the library has already said so in fewer words: the coverage
-/// warning, which also says what to do, takes its place (audit17 E12: one condition, two
-/// warnings printed and listed).
-fn merge_bed_warning(warnings: &mut Vec<String>, bed_faces: usize, coverage: String) {
-    let weaker = (bed_faces == 0)
-        .then(|| {
-            warnings
-                .iter()
-                .position(|w| w.starts_with(NO_BED_FACE_OPENING))
-        })
-        .flatten();
-    match weaker {
-        Some(i) => warnings[i] = coverage,
-        None => warnings.push(coverage),
     }
 }
 
@@ -209,8 +182,9 @@ mod tests {
     }
 
     /// A cube tilted by 10° about x has no face flat on the bed: the stage says so once, in the
-    /// coverage warning's words (the library's own shorter warning, which library callers
-    /// still get, is replaced, not repeated); a level cube gets no bed warning at all.
+    /// coverage warning's words, and that is the library's own single warning (audit18 F5: the
+    /// wrapper used to replace the library's shorter one by matching its opening words); a
+    /// level cube gets no bed warning at all.
     #[test]
     fn a_tilted_part_gets_one_bed_warning() {
         let tilt = glam::Mat3::from_rotation_x(10f32.to_radians());
@@ -234,18 +208,20 @@ mod tests {
         };
         let (_, library) =
             solidtex_texture::texture(&cube, &params, &solidtex_mesh::NoProgress).unwrap();
-        assert!(
-            library
-                .warnings
-                .iter()
-                .any(|w| w.starts_with(NO_BED_FACE_OPENING)),
-            "the library's own warning: {:?}",
-            library.warnings
-        );
+        let from_library: Vec<&String> = library
+            .warnings
+            .iter()
+            .filter(|w| w.contains("bed"))
+            .collect();
         let out = params.run(cube, &solidtex_mesh::NoProgress).unwrap();
         let w = bed_warnings(&out);
         assert_eq!(w.len(), 1, "{w:?}");
         assert!(w[0].starts_with("bed mask: no bed face found"), "{w:?}");
+        assert_eq!(
+            from_library,
+            [&w[0]],
+            "the library's warnings are the stage's"
+        );
         let out = params.run(level, &solidtex_mesh::NoProgress).unwrap();
         assert!(bed_warnings(&out).is_empty(), "{:?}", bed_warnings(&out));
     }
