@@ -9,8 +9,10 @@ use solidtex_mesh::params::{InvalidParam, Validate, check_positive, check_range}
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct DecimateParams {
-    /// Certified geometric tolerance in mm: the two-sided Hausdorff distance between the output
-    /// and the input is at most this. Required; `(0, 100]`.
+    /// Geometric tolerance in mm: the output stays within this distance of the input and the
+    /// input within it of the output, bounded during the collapses and checked by the final
+    /// measure (exact distances at dense samples of both surfaces, see docs/decimate.md;
+    /// reported as `max_deviation`). Required; `(0, 100]`.
     #[schemars(extend("exclusiveMinimum" = 0), range(max = 100))]
     pub tolerance: f32,
     /// Optional additional stop: keep at least this fraction of the input triangles, `(0, 1]`.
@@ -38,7 +40,7 @@ pub struct DecimateParams {
     #[serde(default = "default_max_normal_rotation")]
     #[schemars(range(min = 1, max = 90))]
     pub max_normal_rotation: f32,
-    /// Fast mode: meshoptimizer's simplifier, accepted only if the measured Hausdorff distance,
+    /// Fast mode: meshoptimizer's simplifier, accepted only if the measured two-sided distance,
     /// topology and self-intersection checks pass (the tolerance is then tightened and retried);
     /// falls back to the quadric decimator otherwise. Default false.
     #[serde(default)]
