@@ -35,6 +35,57 @@ impl Progress for BarProgress {
     }
 }
 
+/// A spinner (or bar) for work outside the stages, such as the one-command path's trial
+/// remeshes (audit19 F5: minutes without a sign of life on a large part), showing the phases it
+/// is told about; nothing when stderr is not a terminal or with `--quiet`. Cleared when dropped.
+pub struct Spinner {
+    bar: Option<BarProgress>,
+}
+
+impl Spinner {
+    pub fn start(prefix: &str, verbosity: Verbosity) -> Self {
+        let shown = verbosity != Verbosity::Quiet && std::io::stderr().is_terminal();
+        let bar = shown.then(|| {
+            let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+            bar.set_style(spinner_style());
+            bar.set_prefix(prefix.to_owned());
+            bar.enable_steady_tick(Duration::from_millis(100));
+            BarProgress { bar }
+        });
+        Spinner { bar }
+    }
+
+    /// Runs `f` (which prints) with the spinner's line cleared, redrawn after it.
+    pub fn suspend<R>(&self, f: impl FnOnce() -> R) -> R {
+        match &self.bar {
+            Some(b) => b.bar.suspend(f),
+            None => f(),
+        }
+    }
+}
+
+impl Progress for Spinner {
+    fn phase(&self, name: &str, total: Option<u64>) {
+        if let Some(b) = &self.bar {
+            b.phase(name, total);
+        }
+    }
+
+    fn advance(&self, n: u64) {
+        if let Some(b) = &self.bar {
+            b.advance(n);
+        }
+    }
+}
+
+impl Drop for Spinner {
+    fn drop(&mut self) {
+        if let Some(b) = &self.bar {
+            b.bar.finish_and_clear();
+        }
+    }
+}
+
 fn spinner_style() -> ProgressStyle {
     ProgressStyle::with_template("{spinner} {prefix} {elapsed:>4} {msg}")
         .unwrap_or_else(|_| ProgressStyle::default_spinner())

@@ -149,13 +149,26 @@ pub fn execute_from(
             Ok(Outcome::Success)
         }
         Err(failure) => {
-            let message = match (failure.refusal(), failure.hint(plan)) {
+            let mut message = match (failure.refusal(), failure.hint(plan)) {
                 // The stage measured what the plan's estimate passed (a decimate before it
                 // lengthened the edges): the same words as the plan's refusal.
                 (Some(refusal), _) => super::texture::stage_refusal(refusal, failure.index, config),
                 (None, Some(hint)) => format!("{label}: {failure}; {hint}"),
                 (None, None) => format!("{label}: {failure}"),
             };
+            // A stage's advice is in its own parameters ("raise the repair stage's limits"),
+            // which the one-command path has no flags for (audit19 F9): say how to reach them.
+            if config.choices.is_some()
+                && failure.refusal().is_none()
+                && !failure.is_check_failure()
+            {
+                message.push_str(&format!(
+                    "; `solidtex texture` has no flags for stages[{}]'s own parameters: save the \
+                     pipeline with --print-pipeline, change them there and run it with \
+                     `solidtex run`",
+                    failure.index
+                ));
+            }
             let mut report = failure.report.clone();
             let warnings = all_warnings(plan, &report, config);
             name_files(&mut report, config);

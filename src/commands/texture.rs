@@ -269,21 +269,30 @@ fn fitted(
             first_length
         ));
     }
+    let spinner = crate::progress::Spinner::start("fitting the edge length", verbosity);
     let mut on_trial = |t: &Trial| {
         if verbosity == Verbosity::Verbose {
-            ui::note(&format!(
-                "trial remesh at {} mm: {} triangles, deviation {} mm, {:.2} s",
-                t.edge_length,
-                t.triangles,
-                solidtex_pipeline::auto::mm(t.max_deviation),
-                t.seconds
-            ));
+            spinner.suspend(|| {
+                ui::note(&format!(
+                    "trial remesh at {} mm: {} triangles, deviation {} mm, {:.2} s",
+                    t.edge_length,
+                    t.triangles,
+                    solidtex_pipeline::auto::mm(t.max_deviation),
+                    t.seconds
+                ))
+            });
         }
     };
-    let (doc, fitted) = with_origin(built(
-        fit_to_detail(&pattern, auto, mesh, budget.max_triangles, &mut on_trial),
-        args,
-    )?);
+    let fit = fit_to_detail(
+        &pattern,
+        auto,
+        mesh,
+        budget.max_triangles,
+        &mut on_trial,
+        &spinner,
+    );
+    drop(spinner);
+    let (doc, fitted) = with_origin(built(fit, args)?);
     if let Some(fit) = &fitted.detail
         && let Some(best) = fit.chosen()
         && !fit.kept

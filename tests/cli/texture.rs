@@ -390,6 +390,52 @@ fn no_repair_on_a_broken_input_is_refused_before_any_stage() {
     out.assert_ok();
 }
 
+/// A stage's own refusal advises on its parameters ("raise the repair stage's limits"), which
+/// the one-command path has no flags for: the message says how to reach them (audit19 F9).
+#[test]
+fn a_stage_refusal_says_how_to_reach_the_stages_parameters() {
+    let dir = tempdir();
+    // The 20 mm grid cube with a 10 x 10 mm window cut in its top face: a hole far over
+    // repair's 5 mm default.
+    let mut cube = read_mesh(std::path::Path::new("fixtures/cube20_grid.stl"));
+    let positions = cube.positions.clone();
+    cube.triangles.retain(|t| {
+        let c = t.map(|v| positions[v as usize]);
+        let m = (c[0] + c[1] + c[2]) / 3.0;
+        !(m.z > 19.99 && m.x > 5.0 && m.x < 15.0 && m.y > 5.0 && m.y < 15.0)
+    });
+    let input = dir.path().join("open.stl");
+    solidtex_stl::write_stl(&input, &cube, solidtex_stl::StlFormat::Binary).unwrap();
+    let output = dir.path().join("t.stl");
+    let out = solidtex(&[
+        "texture",
+        input.to_str().unwrap(),
+        "-o",
+        output.to_str().unwrap(),
+        "--pattern",
+        "dots",
+    ]);
+    out.assert_fails(
+        2,
+        &[
+            "hole too large to fill",
+            "has no flags for stages[0]'s own parameters: save the pipeline with \
+             --print-pipeline, change them there and run it with `solidtex run`",
+        ],
+    );
+    assert_only(dir.path(), &["open.stl"]);
+    // `run` names the stage's parameters itself: no such advice there.
+    let out = solidtex(&[
+        "run",
+        "repair",
+        input.to_str().unwrap(),
+        "-o",
+        output.to_str().unwrap(),
+    ]);
+    out.assert_fails(2, &["hole too large to fill"]);
+    assert!(!out.stderr.contains("--print-pipeline"), "{}", out.stderr);
+}
+
 /// `--keep-holes MM` becomes the texture stage's `mask.gap_below` (the bed mask stays on by
 /// default), shows in `--help`, and a value out of range is refused naming the flag.
 #[test]

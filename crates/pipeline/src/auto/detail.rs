@@ -19,7 +19,7 @@
 
 use serde::Serialize;
 use serde_json::Value;
-use solidtex_mesh::{Mesh, NoProgress};
+use solidtex_mesh::{Mesh, Progress};
 
 use crate::estimate::planar::planar_crease_deg;
 use crate::estimate::triangles_for_edge_length;
@@ -121,13 +121,15 @@ impl DetailFit {
 /// Remeshes `mesh` as `doc` (a [`texture_pipeline`](super::texture_pipeline) document) would,
 /// starting at its `edge_length`, and lowers the length while the remesh moves the surface by
 /// more than [`DEVIATION_PER_RELIEF`] of the relief. `doc`'s leading repair stage, if any,
-/// runs once first, as in the pipeline.
+/// runs once first, as in the pipeline. `progress` sees the stages' phases, named after the
+/// trial they belong to ([`Labelled`]): the trials can take minutes on a large part.
 pub fn fit_edge_length(
     doc: &Value,
     mesh: &Mesh,
     edge_length: f64,
     params: &FitParams,
     on_trial: &mut dyn FnMut(&Trial),
+    progress: &dyn Progress,
 ) -> DetailFit {
     let target = DEVIATION_PER_RELIEF * params.relief;
     let mut fit = DetailFit {
@@ -140,7 +142,11 @@ pub fn fit_edge_length(
         suggested: None,
         head: None,
     };
-    let (repaired, repair_record) = match repaired(doc, mesh) {
+    let label = |what: String| Labelled {
+        inner: progress,
+        what,
+    };
+    let (repaired, repair_record) = match repaired(doc, mesh, &label("before the trials".into())) {
         Some(m) => m,
         None => {
             fit.kept = false;
@@ -157,7 +163,8 @@ pub fn fit_edge_length(
     // The best trial so far (index) with its stage and output: the run continues from it.
     let mut best: Option<(usize, (Value, StageRecord, Mesh))> = None;
     loop {
-        let Some((trial, stage)) = remesh_trial(&repaired, l) else {
+        let what = format!("trial remesh {} at {l} mm", fit.trials.len() + 1);
+        let Some((trial, stage)) = remesh_trial(&repaired, l, &label(what)) else {
             fit.limit = Some(Limit::Failed);
             break;
         };
@@ -265,11 +272,15 @@ pub fn next_edge_length(trial: &Trial, target: f64) -> f64 {
 /// `mesh` after `doc`'s first stage when that is a repair (as the pipeline gives it to the
 /// remesh), with that stage's JSON and record, else a copy; `None` when the repair fails (the
 /// run will say why).
-fn repaired(doc: &Value, mesh: &Mesh) -> Option<(Mesh, Option<(Value, StageRecord)>)> {
+fn repaired(
+    doc: &Value,
+    mesh: &Mesh,
+    progress: &dyn Progress,
+) -> Option<(Mesh, Option<(Value, StageRecord)>)> {
     let pipeline = Pipeline::from_value(doc.clone()).ok()?;
     match pipeline.stages.first() {
         Some(stage @ Stage::Repair(_)) => {
-            let (record, out) = run_stage(stage, mesh)?;
+            let (record, out) = run_stage(stage, mesh, progress)?;
             Some((out, Some((serde_json::to_value(stage).ok()?, record))))
         }
         _ => Some((mesh.clone(), None)),
@@ -278,9 +289,13 @@ fn repaired(doc: &Value, mesh: &Mesh) -> Option<(Mesh, Option<(Value, StageRecor
 
 /// The remesh stage at `l` on `mesh`: the trial's figures, and the stage's JSON, record and
 /// output mesh.
-fn remesh_trial(mesh: &Mesh, l: f64) -> Option<(Trial, (Value, StageRecord, Mesh))> {
+fn remesh_trial(
+    mesh: &Mesh,
+    l: f64,
+    progress: &dyn Progress,
+) -> Option<(Trial, (Value, StageRecord, Mesh))> {
     let stage = Stage::Remesh(RemeshParams::new(l as f32));
-    let (record, out) = run_stage(&stage, mesh)?;
+    let (record, out) = run_stage(&stage, mesh, progress)?;
     let metric = |k: &str| record.metrics.get(k).and_then(Value::as_f64);
     let pairs = metric("self_intersecting_pairs").unwrap_or(0.0);
     let input_pairs = metric("input_self_intersecting_pairs").unwrap_or(0.0);
@@ -294,10 +309,27 @@ fn remesh_trial(mesh: &Mesh, l: f64) -> Option<(Trial, (Value, StageRecord, Mesh
     Some((trial, (serde_json::to_value(&stage).ok()?, record, out)))
 }
 
+/// A [`Progress`] that names each phase after what it is part of: "trial remesh 2 at 0.56 mm:
+/// remesh: iterate".
+struct Labelled<'a> {
+    inner: &'a dyn Progress,
+    what: String,
+}
+
+impl Progress for Labelled<'_> {
+    fn phase(&self, name: &str, total: Option<u64>) {
+        self.inner.phase(&format!("{}: {name}", self.what), total);
+    }
+
+    fn advance(&self, n: u64) {
+        self.inner.advance(n);
+    }
+}
+
 /// Runs one stage as the pipeline's runner does: its record and output mesh.
-fn run_stage(stage: &Stage, mesh: &Mesh) -> Option<(StageRecord, Mesh)> {
+fn run_stage(stage: &Stage, mesh: &Mesh, progress: &dyn Progress) -> Option<(StageRecord, Mesh)> {
     let start = std::time::Instant::now();
-    let out = stage.op().run(mesh.clone(), &NoProgress).ok()?;
+    let out = stage.op().run(mesh.clone(), progress).ok()?;
     let seconds = start.elapsed().as_secs_f64();
     Some(StageRecord::finished(
         stage,

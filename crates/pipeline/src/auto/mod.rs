@@ -17,8 +17,8 @@ mod process;
 
 use serde::Serialize;
 use serde_json::{Value, json};
-use solidtex_mesh::Mesh;
 use solidtex_mesh::params::Validate;
+use solidtex_mesh::{Mesh, Progress};
 use solidtex_texture::{Pattern, scale};
 
 pub use centre::{AXIS_PATTERNS, centre_on_part};
@@ -243,13 +243,14 @@ pub fn texture_pipeline(
 /// [`DEVIATION_PER_RELIEF`] of the relief, the first smaller length that keeps it (within the
 /// process's floor and `max_triangles`), else the best one tried, with a warning that gives
 /// the `--edge-length` that would. A given edge length is never changed (nothing is tried).
-/// `on_trial` sees each trial remesh as it finishes.
+/// `on_trial` sees each trial remesh as it finishes, `progress` the phases of its stages.
 pub fn fit_to_detail(
     pattern: &Value,
     params: &AutoParams,
     mesh: &Mesh,
     max_triangles: u64,
     on_trial: &mut dyn FnMut(&Trial),
+    progress: &dyn Progress,
 ) -> Result<(Value, AutoChoice), PipelineError> {
     let (doc, choice) = texture_pipeline(pattern, params)?;
     if params.edge_length.is_some() || choice.relief.is_nan() || choice.relief <= 0.0 {
@@ -260,7 +261,14 @@ pub fn fit_to_detail(
         min_edge_length: edge_length_floor(&params.process),
         max_triangles,
     };
-    let fit = fit_edge_length(&doc, mesh, choice.edge_length, &fit_params, on_trial);
+    let fit = fit_edge_length(
+        &doc,
+        mesh,
+        choice.edge_length,
+        &fit_params,
+        on_trial,
+        progress,
+    );
     let (doc, mut fitted) = if fit.edge_length == choice.edge_length {
         (doc, choice.clone())
     } else {

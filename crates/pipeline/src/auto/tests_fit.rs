@@ -9,6 +9,16 @@ use crate::stage::StageOp;
 use crate::stages::remesh::RemeshParams;
 use crate::{Pipeline, Stage};
 
+/// The phase names a run reports.
+#[derive(Default)]
+struct Phases(std::sync::Mutex<Vec<String>>);
+
+impl Progress for Phases {
+    fn phase(&self, name: &str, _: Option<u64>) {
+        self.0.lock().unwrap().push(name.to_owned());
+    }
+}
+
 fn fff() -> AutoParams {
     AutoParams::new(Process::Fff.profile())
 }
@@ -52,8 +62,15 @@ fn the_edge_length_is_fitted_to_fine_teeth_and_the_pattern_rule_alone_loses_them
     assert!(lost > allowed, "the old rule kept the teeth: {lost} mm");
 
     let mut trials = 0;
-    let (doc, c) =
-        fit_to_detail(&scales, &fff(), &wheel, 10_000_000, &mut |_| trials += 1).unwrap();
+    let (doc, c) = fit_to_detail(
+        &scales,
+        &fff(),
+        &wheel,
+        10_000_000,
+        &mut |_| trials += 1,
+        &NoProgress,
+    )
+    .unwrap();
     let fit = c.detail.as_ref().expect("fitted");
     assert!(fit.kept && !fit.planar, "{:?} {:?}", fit.limit, fit.trials);
     assert!(
@@ -109,16 +126,23 @@ fn a_given_edge_length_is_never_changed_and_a_plain_box_needs_no_trial() {
         ..fff()
     };
     let mut trials = 0;
-    let (_, c) = fit_to_detail(&scales, &given, &toothed_wheel(), 10_000_000, &mut |_| {
-        trials += 1
-    })
+    let on_trial = &mut |_: &Trial| trials += 1;
+    let (_, c) = fit_to_detail(
+        &scales,
+        &given,
+        &toothed_wheel(),
+        10_000_000,
+        on_trial,
+        &NoProgress,
+    )
     .unwrap();
     assert_eq!((c.edge_length, trials), (0.66, 0));
     assert!(c.detail.is_none());
     let block = box_mesh(Vec3::ZERO, Vec3::new(20.0, 10.0, 5.0), 3);
     assert!(piecewise_planar(&block, 45.0));
     assert!(!piecewise_planar(&toothed_wheel(), 45.0));
-    let (_, c) = fit_to_detail(&scales, &fff(), &block, 10_000_000, &mut |_| trials += 1).unwrap();
+    let on_trial = &mut |_: &Trial| trials += 1;
+    let (_, c) = fit_to_detail(&scales, &fff(), &block, 10_000_000, on_trial, &NoProgress).unwrap();
     assert_eq!((c.edge_length, trials), (0.66, 0));
     assert!(c.detail.unwrap().planar);
 }
@@ -129,7 +153,7 @@ fn a_part_finer_than_the_budget_allows_is_warned_in_the_commands_flags() {
     let scales = json!({"kind": "scales", "size": 3, "height": 0.6});
     let wheel = toothed_wheel();
     // 0.66 mm makes 1.4 k triangles here; the next length tried (0.38 mm) would be 4 k.
-    let (_, c) = fit_to_detail(&scales, &fff(), &wheel, 2_000, &mut |_| {}).unwrap();
+    let (_, c) = fit_to_detail(&scales, &fff(), &wheel, 2_000, &mut |_| {}, &NoProgress).unwrap();
     let fit = c.detail.as_ref().unwrap();
     assert!(
         !fit.kept && fit.limit == Some(Limit::Budget),
@@ -230,10 +254,9 @@ fn the_fit_stops_at_the_process_floor_after_one_try_there() {
     });
     assert_eq!(edge_length_floor(&coarse.process), 0.5);
     let mut seen = Vec::new();
-    let (doc, c) = fit_to_detail(&scales, &coarse, &wheel, 10_000_000, &mut |t| {
-        seen.push(t.edge_length)
-    })
-    .unwrap();
+    let on_trial = &mut |t: &Trial| seen.push(t.edge_length);
+    let (doc, c) =
+        fit_to_detail(&scales, &coarse, &wheel, 10_000_000, on_trial, &NoProgress).unwrap();
     let fit = c.detail.as_ref().unwrap();
     assert_eq!(
         fit.limit,
@@ -277,9 +300,15 @@ fn the_fit_runs_at_most_four_trial_remeshes() {
         max_triangles: 100_000,
     };
     let mut seen = Vec::new();
-    let fit = fit_edge_length(&doc, &sphere, 4.0, &params, &mut |t| {
-        seen.push(t.edge_length)
-    });
+    let phases = Phases::default();
+    let fit = fit_edge_length(
+        &doc,
+        &sphere,
+        4.0,
+        &params,
+        &mut |t| seen.push(t.edge_length),
+        &phases,
+    );
     assert_eq!(
         seen,
         [4.0, 2.0, 1.0, 0.5],
@@ -288,6 +317,16 @@ fn the_fit_runs_at_most_four_trial_remeshes() {
         fit.trials
     );
     assert_eq!(fit.trials.len(), 4);
+    // audit19 F5: the trials' stages report their phases, each named after its trial (minutes
+    // of silence on a large part before).
+    let phases = phases.0.into_inner().unwrap();
+    for (k, l) in seen.iter().enumerate() {
+        let trial = format!("trial remesh {} at {l} mm: remesh: ", k + 1);
+        assert!(
+            phases.iter().any(|p| p.starts_with(&trial)),
+            "{trial} {phases:?}"
+        );
+    }
     assert_eq!(fit.limit, Some(Limit::Trials));
     assert!(!fit.kept);
     // The best is the finest here (the deviation falls with the length), and the run
