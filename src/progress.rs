@@ -205,8 +205,10 @@ const SUMMARY_KEYS: &[&str] = &[
 /// Counters of what a stage changed, shown on the `-v` line only when non-zero (an array
 /// counts its items): what `repair` fixed is otherwise invisible in `46 → 50 triangles`.
 const CHANGE_KEYS: &[&str] = &[
+    "boundary_vertices_welded",
     "degenerate_removed",
     "duplicates_removed",
+    "opposite_duplicates_kept",
     "flipped_faces",
     "shells_reoriented",
     "holes_filled",

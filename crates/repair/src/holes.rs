@@ -195,15 +195,22 @@ fn is_flat(table: &Table, positions: &[Vec3], shell: &[u32]) -> bool {
         .all(|&t| (0..3).all(|k| (corner(t, k) - p0).dot(n).abs() <= 1e-5 * size))
 }
 
-/// Refuses the largest hole beyond the limits, naming its size and a vertex.
+/// Refuses the largest loop beyond the limits (a missing facet excepted, see
+/// [`is_missing_facet`]). A loop that is a slit between near-duplicate vertices (see
+/// [`crack_width`]) is refused as a crack, not as a hole to close in CAD: `weld` gives the
+/// boundary weld's tolerance (mm) and ratio for that message.
 pub(crate) fn check_limits(
     positions: &[Vec3],
     loops: &[Loop],
     max_edges: u32,
     max_diameter: f32,
+    weld: (f64, f64),
 ) -> Result<(), RepairError> {
-    let mut worst: Option<(usize, f32, u32)> = None;
-    for lp in loops.iter().filter(|lp| !is_missing_facet(positions, lp)) {
+    let mut worst: Option<(usize, f32, u32, usize)> = None;
+    for (i, lp) in loops.iter().enumerate() {
+        if is_missing_facet(positions, lp) {
+            continue;
+        }
         let d = if lp.len() > max_edges as usize {
             f32::INFINITY
         } else {
@@ -216,22 +223,83 @@ pub(crate) fn check_limits(
                 lp_bbox_diagonal(positions, lp)
             };
             if worst.is_none_or(|w| lp.len() > w.0) {
-                worst = Some((lp.len(), d, lp[0]));
+                worst = Some((lp.len(), d, lp[0], i));
             }
         }
     }
-    match worst {
-        None => Ok(()),
-        Some((edges, diameter, vertex)) => Err(RepairError::HoleTooLarge {
+    let Some((edges, diameter, vertex, i)) = worst else {
+        return Ok(());
+    };
+    if let Some((width, a, b)) = crack_width(positions, &loops[i]) {
+        let (tolerance, ratio) = weld;
+        return Err(RepairError::Crack {
+            width,
+            a,
+            b,
+            pa: positions[a as usize],
+            pb: positions[b as usize],
             edges,
-            diameter,
-            max_edges,
-            max_diameter,
-            vertex,
-            position: positions[vertex as usize],
+            length: diameter,
+            ratio,
+            tolerance,
+            why: if (width as f64) <= tolerance {
+                "did not merge them, since the merge would make an edge non-manifold or a \
+                 triangle turned over or degenerate"
+            } else if tolerance > 0.0 {
+                "merges only vertices closer than that"
+            } else {
+                "is off"
+            },
             holes: loops.len(),
-        }),
+        });
     }
+    Err(RepairError::HoleTooLarge {
+        edges,
+        diameter,
+        max_edges,
+        max_diameter,
+        vertex,
+        position: positions[vertex as usize],
+        holes: loops.len(),
+    })
+}
+
+/// Largest loop examined for a crack (the test compares every pair of its vertices).
+const MAX_CRACK_LOOP: usize = 4096;
+
+/// If the loop is a slit rather than a hole, its width and the widest pair of near-duplicate
+/// vertices across it. A slit encloses almost no area (vector area at most 1e-3 of its diameter
+/// squared) and has vertices on one side within 1e-3 of its diameter of vertices on the other
+/// (non-adjacent in the loop): unwelded copies of the same vertex. The width is the largest
+/// distance between such a vertex and its nearest copy across the slit.
+pub(crate) fn crack_width(positions: &[Vec3], lp: &Loop) -> Option<(f32, u32, u32)> {
+    let n = lp.len();
+    if !(4..=MAX_CRACK_LOOP).contains(&n) {
+        return None;
+    }
+    let p: Vec<DVec3> = lp
+        .iter()
+        .map(|&v| positions[v as usize].as_dvec3())
+        .collect();
+    let size = diameter(positions, lp) as f64;
+    let area2 = (0..n).map(|i| p[i].cross(p[(i + 1) % n])).sum::<DVec3>();
+    if size <= 0.0 || area2.length() > 2e-3 * size * size {
+        return None;
+    }
+    let near = 1e-3 * size;
+    let mut widest: Option<(f64, usize, usize)> = None;
+    for i in 0..n {
+        let nearest = (0..n)
+            .filter(|&j| j != i && j != (i + 1) % n && (j + 1) % n != i)
+            .map(|j| (p[i].distance(p[j]), j))
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some((d, j)) = nearest.filter(|&(d, _)| d <= near)
+            && widest.is_none_or(|w| d > w.0)
+        {
+            widest = Some((d, i, j));
+        }
+    }
+    widest.map(|(d, i, j)| (d as f32, lp[i], lp[j]))
 }
 
 /// Whether a loop is one missing facet: three edges, or four in one plane (within 1e-4 of its

@@ -8,7 +8,10 @@
 //! The passes, in order (each a function of its own module):
 //! 1. weld bit-identical vertices ([`clean`]);
 //! 2. delete triangles that repeat a vertex ([`clean`]);
-//! 3. delete duplicate triangles ([`clean`]);
+//! 3. delete duplicate triangles ([`clean`]), keeping one of a facet and its reversed copy
+//!    where the surface around needs it;
+//!    3b. merge near-duplicate vertices on open edges, within `weld_boundary_tolerance`
+//!    ([`weld`]), which zips the slits unwelded copies leave;
 //! 4. build the half-edge table, refusing non-manifold edges ([`table`]);
 //! 5. make each shell's winding consistent ([`orient`]), then refuse non-manifold vertices;
 //! 6. remove zero-area triangles by edge collapses and flips ([`degenerate`]);
@@ -49,6 +52,7 @@ pub mod report;
 mod table;
 mod triangulate;
 mod untangle;
+mod weld;
 
 use glam::Vec3;
 use solidtex_mesh::params::Validate;
@@ -95,7 +99,23 @@ pub fn repair(
     }
     report.repeated_vertex_triangles = clean::drop_repeated_vertex(&mut tris);
     if params.remove_duplicates {
-        report.duplicates_removed = clean::drop_duplicates(&mut tris);
+        let d = clean::drop_duplicates(&mut tris);
+        report.duplicates_removed = d.removed;
+        report.opposite_duplicates_kept = d.opposite_kept;
+    }
+    // The weld's tolerance in mm, and the ratio it comes from (for the crack message).
+    let weld_tolerance = if params.weld {
+        (
+            params.weld_boundary_tolerance * bounding_diagonal(&positions, &tris),
+            params.weld_boundary_tolerance,
+        )
+    } else {
+        (0.0, 0.0)
+    };
+    if weld_tolerance.0 > 0.0 {
+        let w = weld::weld_boundary(&positions, &mut tris, weld_tolerance.0, rule.area2_eps);
+        report.boundary_vertices_welded = w.merged;
+        report.max_boundary_weld_distance = w.max_distance;
     }
     report.zero_area_triangles = tris
         .iter()
@@ -110,7 +130,13 @@ pub fn repair(
     if table.non_manifold_vertex().is_some() && params.fill_holes {
         // Holes that touch at a corner make it a bowtie: filled here, before the passes that
         // walk vertex fans, they close it.
-        fill_pinched_holes(&mut table, &mut positions, params, &mut report)?;
+        fill_pinched_holes(
+            &mut table,
+            &mut positions,
+            params,
+            weld_tolerance,
+            &mut report,
+        )?;
     }
     if let Some((vertex, fans)) = table.non_manifold_vertex() {
         return Err(RepairError::NonManifoldVertex {
@@ -140,6 +166,7 @@ pub fn repair(
             &loops,
             params.max_hole_edges,
             params.max_hole_diameter,
+            weld_tolerance,
         )?;
         let mut patches = Vec::new();
         let filled = holes::fill(
@@ -289,6 +316,7 @@ fn fill_pinched_holes(
     table: &mut Table,
     positions: &mut Vec<Vec3>,
     params: &RepairParams,
+    weld_tolerance: (f64, f64),
     report: &mut RepairReport,
 ) -> Result<(), RepairError> {
     let loops = holes::pinched_loops(table);
@@ -300,6 +328,7 @@ fn fill_pinched_holes(
         &loops,
         params.max_hole_edges,
         params.max_hole_diameter,
+        weld_tolerance,
     )?;
     let mut patches = Vec::new();
     let filled = holes::fill(table, &loops, positions, &mut patches, params.refine_holes)?;
@@ -345,6 +374,20 @@ fn degeneracy_rule(positions: &[Vec3], tris: &[[u32; 3]], params: &RepairParams)
     Rule {
         area2_eps: 2.0 * 2.0 * area,
         collapse_length: params.collapse_length as f64,
+    }
+}
+
+/// Bounding-box diagonal of the referenced vertices (mm), the scale of the boundary weld.
+fn bounding_diagonal(positions: &[Vec3], tris: &[[u32; 3]]) -> f64 {
+    let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+    for &v in tris.iter().flatten() {
+        lo = lo.min(positions[v as usize]);
+        hi = hi.max(positions[v as usize]);
+    }
+    if lo.x > hi.x {
+        0.0
+    } else {
+        lo.as_dvec3().distance(hi.as_dvec3())
     }
 }
 

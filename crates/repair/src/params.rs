@@ -12,6 +12,14 @@ pub struct RepairParams {
     /// Merge vertices whose coordinates are bit-identical (`-0.0` and `+0.0` are the same).
     /// This is the weld the STL reader and the checkers do, so it is safe. Default `true`.
     pub weld: bool,
+    /// With `weld` on, also merge vertices on open edges that lie within this fraction of the
+    /// bounding-box diagonal of each other (a ratio, no unit; default `1e-5`, 1 µm on a 100 mm
+    /// part; `0` turns it off). Rounded ASCII digits and merged meshes leave copies of a vertex
+    /// a float step or so apart, which open slits along the facets' edges. Vertices of closed
+    /// edges are never moved, and a merge is made only when it pairs open edges without making
+    /// an edge non-manifold or a triangle turned over or degenerate.
+    #[schemars(range(min = 0, max = 1e-3))]
+    pub weld_boundary_tolerance: f64,
     /// Remove triangles that repeat a vertex, and zero-area triangles by collapsing their
     /// (near-)zero-length edges or flipping the long edge of caps. Default `true`.
     pub remove_degenerate: bool,
@@ -28,8 +36,9 @@ pub struct RepairParams {
     #[schemars(range(min = 0, max = 1))]
     pub collapse_length: f32,
     /// Remove duplicate triangles (same three vertices): one copy of the majority orientation
-    /// is kept, none when both orientations occur equally often (a zero-thickness fin).
-    /// Default `true`.
+    /// is kept. When both orientations occur equally often, one copy is kept if the surface
+    /// around needs it to close (a facet that also comes reversed), none otherwise (a
+    /// zero-thickness fin or sheet, the wall between two solids sharing a face). Default `true`.
     pub remove_duplicates: bool,
     /// Make the orientation of every shell consistent and outward. Default `true`.
     pub orient: bool,
@@ -69,6 +78,7 @@ impl Default for RepairParams {
     fn default() -> Self {
         RepairParams {
             weld: true,
+            weld_boundary_tolerance: 1e-5,
             remove_degenerate: true,
             degenerate_area_ratio: solidtex_mesh::topology::DEGENERATE_AREA_RATIO,
             collapse_length: 0.01,
@@ -87,6 +97,13 @@ impl Default for RepairParams {
 
 impl Validate for RepairParams {
     fn validate(&self) -> Result<(), InvalidParam> {
+        check_range(
+            "weld_boundary_tolerance",
+            self.weld_boundary_tolerance,
+            0.0,
+            1e-3,
+            "",
+        )?;
         check_range(
             "degenerate_area_ratio",
             self.degenerate_area_ratio,
@@ -153,6 +170,11 @@ mod tests {
             bad.validate().unwrap_err().field,
             "max_self_intersection_deviation"
         );
+        let bad = RepairParams {
+            weld_boundary_tolerance: 0.01,
+            ..RepairParams::default()
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "weld_boundary_tolerance");
         let p: RepairParams =
             serde_json::from_str(r#"{"remove_self_intersections": false}"#).unwrap();
         assert!(!p.remove_self_intersections && p.refuse_self_intersections);

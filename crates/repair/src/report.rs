@@ -18,6 +18,12 @@ pub struct RepairReport {
     pub vertices_out: usize,
     /// Vertices merged into an earlier vertex with bit-identical coordinates.
     pub vertices_welded: usize,
+    /// Vertices on open edges merged into a near one by the boundary weld (pass 3b,
+    /// `weld_boundary_tolerance`): copies a float step or so apart that left slits.
+    pub boundary_vertices_welded: usize,
+    /// Largest distance between two vertices the boundary weld merged (mm; the largest vertex
+    /// move it made).
+    pub max_boundary_weld_distance: f32,
     /// Degenerate triangles of the input (after the weld) that are gone from the output: those
     /// repeating a vertex plus the zero-area ones.
     pub degenerate_removed: usize,
@@ -40,6 +46,11 @@ pub struct RepairReport {
     pub edges_flipped: usize,
     /// Duplicate triangles removed.
     pub duplicates_removed: usize,
+    /// Vertex sets with as many copies one way round as the other (a facet and its reversed
+    /// copy) of which one copy was kept because the surface around needs it to close; the
+    /// orientation pass turns it like its neighbours. The other copies count in
+    /// `duplicates_removed`.
+    pub opposite_duplicates_kept: usize,
     /// Connected shells of the output.
     pub shells: usize,
     /// Triangles reversed to make each shell's orientation consistent.
@@ -192,6 +203,28 @@ pub enum RepairError {
         max_diameter: f32,
         vertex: u32,
         position: Vec3,
+        holes: usize,
+    },
+    /// A boundary loop beyond the hole limits is a slit between unwelded near-duplicate
+    /// vertices (rounded digits, merged meshes), not a missing surface.
+    #[error(
+        "crack of width {width:.2e} mm between near-duplicate vertices {a} at {pa} and {b} at \
+         {pb}: a slit of {edges} boundary edges, {length:.3} mm long, not a hole to close in \
+         CAD; the boundary weld (`weld_boundary_tolerance` = {ratio:e} of the bounding-box \
+         diagonal, {tolerance:.2e} mm) {why}; {holes} boundary loop(s) in all; raise \
+         `weld_boundary_tolerance`, or export the part with more digits"
+    )]
+    Crack {
+        width: f32,
+        a: u32,
+        b: u32,
+        pa: Vec3,
+        pb: Vec3,
+        edges: usize,
+        length: f32,
+        ratio: f64,
+        tolerance: f64,
+        why: &'static str,
         holes: usize,
     },
     /// A shell with a boundary lies wholly in one plane: a surface, not a solid. Filling its
