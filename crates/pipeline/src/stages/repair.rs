@@ -7,8 +7,11 @@ use crate::stage::{StageError, StageOp, StageOutput, StageRole};
 
 pub use solidtex_repair::RepairParams;
 
-/// Working memory of the repair per triangle: edge table, fans, BVH (a generous figure).
-const REPAIR_BYTES_PER_TRIANGLE: f64 = 150.0;
+/// Working memory of the repair per triangle: edge table, fans, the boundary weld's edge sort,
+/// BVH. Measured (a lone `run repair`, `/usr/bin/time`): 641 MB peak on a 1.98 M-triangle
+/// curved vase, 1 017 MB on a 3.46 M-triangle remeshed cube, where 150 B gave 368 and 643 MB
+/// (audit19 F10); 320 B gives 704 and 1 231 MB (1.10×, 1.21×).
+const REPAIR_BYTES_PER_TRIANGLE: f64 = 320.0;
 
 impl StageOp for RepairParams {
     fn role(&self) -> StageRole {
