@@ -516,7 +516,8 @@ fn guard_advice(guard: &GuardReport) -> String {
             "inward relief stops guard.min_wall ({} mm) short of a wall's far side, so where the \
              part is thinner than that none fits: a raised pattern, or a smaller \
              guard.min_wall, keeps more there",
-            guard.min_wall
+            // Three decimals: the f32 value itself prints as 0.80000001 or 0.030000001.
+            scale::mm(guard.min_wall as f64)
         ));
     }
     if guard.gap_limited_vertices > 0 {
@@ -526,7 +527,7 @@ fn guard_advice(guard: &GuardReport) -> String {
             "gaps to a facing surface are kept at least guard.min_gap ({} mm) wide, which a \
              print may fuse: keep clearances plain with mask.gap_below (`texture --keep-holes \
              MM`), or raise guard.min_gap",
-            guard.min_gap
+            scale::mm(guard.min_gap as f64)
         ));
     }
     let crowded = guard.gap_limited_vertices > 0
@@ -672,18 +673,20 @@ mod tests {
             .find(|w| w.contains("lowered the texture"))
             .expect("an attenuation warning");
         assert!(
-            w.contains("guard.min_wall (0.8 mm) short of a wall's far side"),
+            w.contains("guard.min_wall (0.800 mm) short of a wall's far side"),
             "{w}"
         );
 
-        // Only crowding (no wall cap): the height advice alone.
+        // Only crowding (no wall cap): the height advice alone. The default gap, 0.1 x a
+        // 0.3 mm height in f32, is named as the length it is (audit19 F7: "0.030000001 mm").
         let crowded = GuardReport {
             gap_limited_vertices: 3,
+            min_gap: 0.1f32 * 0.3f32,
             ..GuardReport::default()
         };
         let advice = guard_advice(&crowded);
         assert!(
-            advice.contains("kept at least guard.min_gap (0 mm) wide"),
+            advice.contains("kept at least guard.min_gap (0.030 mm) wide"),
             "{advice}"
         );
         assert!(advice.contains("--keep-holes"), "{advice}");
