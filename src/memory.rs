@@ -12,6 +12,8 @@ pub struct Memory {
     pub available: f64,
     /// `MemTotal + SwapTotal`: what can be allocated at all.
     pub total: f64,
+    /// `SwapTotal`, so that a refusal says "with swap" only when there is some.
+    pub swap: f64,
 }
 
 impl Memory {
@@ -33,9 +35,11 @@ fn parse_meminfo(text: &str) -> Option<Memory> {
             .ok()?;
         Some(n * 1024.0)
     };
+    let swap = kb("SwapTotal:").unwrap_or(0.0);
     Some(Memory {
         available: kb("MemAvailable:")?,
-        total: kb("MemTotal:")? + kb("SwapTotal:").unwrap_or(0.0),
+        total: kb("MemTotal:")? + swap,
+        swap,
     })
 }
 
@@ -54,9 +58,11 @@ pub fn check(estimates: &[StageEstimate], memory: Memory) -> Result<Option<PlanW
     let needed = e.peak_memory_mb * 1e6;
     let gb = |b: f64| b / 1e9;
     if needed > memory.total {
+        // audit19 F7: "with swap" was said on machines without any.
+        let swap = if memory.swap > 0.0 { " with swap" } else { "" };
         bail!(
             "stages[{i}] ({}): needs about {:.1} GB of memory at its peak, more than this machine \
-             has ({:.1} GB with swap); use a coarser edge length or a larger pattern",
+             has ({:.1} GB{swap}); use a coarser edge length or a larger pattern",
             e.stage,
             gb(needed),
             gb(memory.total)
@@ -98,6 +104,7 @@ mod tests {
             Some(Memory {
                 available: 12_000_000.0 * 1024.0,
                 total: 24_000_000.0 * 1024.0,
+                swap: 1_000_000.0 * 1024.0,
             })
         );
         assert_eq!(parse_meminfo("MemTotal: 1 kB\n"), None);
@@ -108,6 +115,7 @@ mod tests {
         let memory = Memory {
             available: 12e9,
             total: 24e9,
+            swap: 1e9,
         };
         let plan = |peak: f64| {
             check(
@@ -128,5 +136,15 @@ mod tests {
             e.starts_with("stages[1] (remesh): needs about 80.0 GB"),
             "{e}"
         );
+        assert!(e.contains("(24.0 GB with swap)"), "{e}");
+        // Without swap the total is the memory alone, and the message says no more.
+        let no_swap = Memory {
+            swap: 0.0,
+            ..memory
+        };
+        let e = check(&[estimate("remesh", 80_000.0)], no_swap)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("(24.0 GB);"), "{e}");
     }
 }

@@ -55,6 +55,18 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
             print_lengths(&choice);
         }
         ui::out(text.trim_end())?;
+        // The files named with it are not written (audit19 F7: said nowhere before).
+        let named: Vec<String> = [args.output.as_ref(), args.report.as_ref()]
+            .into_iter()
+            .flatten()
+            .map(|p| p.display().to_string())
+            .collect();
+        if !named.is_empty() && verbosity != Verbosity::Quiet {
+            ui::note(&format!(
+                "--print-pipeline prints the pipeline only: nothing written to {}",
+                named.join(" or ")
+            ));
+        }
         return Ok(Outcome::Success);
     }
     let Some(output) = args.output.clone() else {

@@ -390,6 +390,32 @@ fn no_repair_on_a_broken_input_is_refused_before_any_stage() {
     out.assert_ok();
 }
 
+/// `--print-pipeline` with `-o` and `--report`: the pipeline on stdout, nothing written, and
+/// a note that says so (audit19 F7: the files were silently not written).
+#[test]
+fn print_pipeline_says_that_it_writes_nothing() {
+    let dir = tempdir();
+    let (out, report) = (dir.path().join("t.stl"), dir.path().join("r.json"));
+    let run = texture(&[
+        "--pattern",
+        "dots",
+        "--print-pipeline",
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    run.assert_ok();
+    assert!(run.json()["stages"].is_array(), "{}", run.stdout);
+    let said = format!(
+        "--print-pipeline prints the pipeline only: nothing written to {} or {}",
+        out.display(),
+        report.display()
+    );
+    assert!(run.stderr.contains(&said), "{}", run.stderr);
+    assert_only(dir.path(), &[]);
+}
+
 /// A stage's own refusal advises on its parameters ("raise the repair stage's limits"), which
 /// the one-command path has no flags for: the message says how to reach them (audit19 F9).
 #[test]
