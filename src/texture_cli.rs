@@ -41,7 +41,8 @@ docs/textures.md, section Masks).
 
 A raised texture stops --min-gap short of a facing part of the surface (a slot's other wall,
 a second body): by default the process's lateral resolution (0.4 mm for fff; 0.1 × the
-pattern's largest height if that is wider), as a narrower clearance fuses in the print. A gap
+pattern's largest displacement if that is wider: max |f|, half the height of a pattern that
+goes both in and out such as scales), as a narrower clearance fuses in the print. A gap
 the part already has narrower than that stays as it is (the faces across it stay plain). Near
 a slot's rim, floor and open ends the walls can still come closer (a 0.4 mm slot with 4 mm
 dots: 0.15 mm) and the top face's texture overhangs its mouth: --keep-holes keeps it plain.
@@ -144,7 +145,7 @@ pub struct TextureArgs {
     pub keep_holes: Option<f64>,
     /// Narrowest gap in mm a raised texture may leave to a facing part of the surface (the
     /// texture guard's `min_gap`). Default: the process's lateral resolution (0.4 mm for fff),
-    /// or 0.1 × the pattern's largest height if that is wider.
+    /// or 0.1 × the pattern's largest displacement (max |f|) if that is wider.
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub min_gap: Option<f64>,
     /// Print the pipeline JSON that would run (accepted by `solidtex run`) and exit.
