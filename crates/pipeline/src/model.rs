@@ -104,13 +104,107 @@ stage_table! {
     Remesh(RemeshParams) = "remesh",
     /// Displace vertices by a procedural texture, `p' = p + m(p)·f(p)·n`.
     Texture(TextureParams) = "texture",
-    /// Quadric edge-collapse decimation within a certified tolerance.
+    /// Quadric edge-collapse decimation within a distance tolerance to its input.
     Decimate(DecimateParams) = "decimate",
 }
 
 impl Pipeline {
-    /// The JSON Schema of the pipeline format.
+    /// The JSON Schema of the pipeline format, its defaults written as the numbers the
+    /// parameters are documented with ([`tidy_f32_defaults`]).
     pub fn json_schema() -> Value {
-        serde_json::to_value(schemars::schema_for!(Pipeline)).unwrap_or(Value::Null)
+        let mut schema =
+            serde_json::to_value(schemars::schema_for!(Pipeline)).unwrap_or(Value::Null);
+        tidy_f32_defaults(&mut schema, false);
+        schema
+    }
+}
+
+/// Writes every number under a `default` that is an `f32` widened to `f64` as the shortest
+/// decimal of that `f32`: schemars serializes an `f32` default of 0.01 as 0.009999999776482582,
+/// which an editor shows as is (audit19 F7). The shorter number parses back to the same `f32`,
+/// so what the parser reads is unchanged; a genuine `f64` default is left as it is.
+fn tidy_f32_defaults(v: &mut Value, in_default: bool) {
+    match v {
+        Value::Object(map) => {
+            for (k, x) in map.iter_mut() {
+                tidy_f32_defaults(x, in_default || k == "default");
+            }
+        }
+        Value::Array(items) => items
+            .iter_mut()
+            .for_each(|x| tidy_f32_defaults(x, in_default)),
+        Value::Number(n) if in_default && !n.is_i64() && !n.is_u64() => {
+            let Some(x) = n.as_f64() else { return };
+            let narrow = x as f32;
+            if narrow as f64 != x {
+                return; // not an f32 value
+            }
+            if let Ok(short) = narrow.to_string().parse::<f64>()
+                && short as f32 == narrow
+                && let Some(tidy) = serde_json::Number::from_f64(short)
+            {
+                *n = tidy;
+            }
+        }
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod schema_tests {
+    use super::*;
+
+    /// The defaults of every property named `property` anywhere in `v`.
+    fn find<'a>(v: &'a Value, property: &str) -> Vec<&'a Value> {
+        let mut out = Vec::new();
+        match v {
+            Value::Object(map) => {
+                if let Some(p) = map.get("properties").and_then(|p| p.get(property)) {
+                    out.push(&p["default"]);
+                }
+                map.values().for_each(|x| out.extend(find(x, property)));
+            }
+            Value::Array(items) => items.iter().for_each(|x| out.extend(find(x, property))),
+            _ => {}
+        }
+        out
+    }
+
+    /// `f32` defaults read as documented (audit19 F7: 0.009999999776482582 for 0.01), and
+    /// each still parses to the parameter's own `f32` default.
+    #[test]
+    fn f32_defaults_are_written_as_documented() {
+        let schema = Pipeline::json_schema();
+        for (property, want, f32_default) in [
+            (
+                "collapse_length",
+                0.01,
+                RepairParams::default().collapse_length,
+            ),
+            (
+                "max_self_intersection_deviation",
+                0.2,
+                RepairParams::default().max_self_intersection_deviation,
+            ),
+        ] {
+            let got = find(&schema, property);
+            assert!(!got.is_empty(), "{property} not in the schema");
+            for d in got {
+                assert_eq!(d.as_f64(), Some(want), "{property}: {d}");
+                assert_eq!(d.as_f64().unwrap() as f32, f32_default, "{property}");
+            }
+        }
+        // A genuine f64 default keeps every digit; integers stay integers.
+        let mut v = serde_json::json!({"default": {"a": 0.1, "b": 64, "c": [0.5, 1e-12]}});
+        let before = v.clone();
+        tidy_f32_defaults(&mut v, false);
+        assert_eq!(v, before);
+        let mut v =
+            serde_json::json!({"x": {"default": 0.10000000149011612}, "y": 0.10000000149011612});
+        tidy_f32_defaults(&mut v, false);
+        assert_eq!(
+            v,
+            serde_json::json!({"x": {"default": 0.1}, "y": 0.10000000149011612})
+        );
     }
 }
