@@ -86,13 +86,19 @@ impl Drop for Spinner {
     }
 }
 
+/// The line of a phase without a known amount of work. `{elapsed_precise}`, not `{elapsed}`,
+/// which rounds to whole minutes after the first ("2m" for half a minute, audit19 F5).
+const SPINNER_TEMPLATE: &str = "{spinner} {prefix} {elapsed_precise} {msg}";
+/// The line of a phase with a known amount of work.
+const BAR_TEMPLATE: &str = "{spinner} {prefix} {elapsed_precise} [{bar:30}] {percent:>3}% {msg}";
+
 fn spinner_style() -> ProgressStyle {
-    ProgressStyle::with_template("{spinner} {prefix} {elapsed:>4} {msg}")
+    ProgressStyle::with_template(SPINNER_TEMPLATE)
         .unwrap_or_else(|_| ProgressStyle::default_spinner())
 }
 
 fn bar_style() -> ProgressStyle {
-    ProgressStyle::with_template("{spinner} {prefix} {elapsed:>4} [{bar:30}] {percent:>3}% {msg}")
+    ProgressStyle::with_template(BAR_TEMPLATE)
         .unwrap_or_else(|_| ProgressStyle::default_bar())
         .progress_chars("=> ")
 }
@@ -292,6 +298,17 @@ fn short(v: &serde_json::Value) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The styles fall back to indicatif's defaults on a template error, which would hide a
+    /// malformed template (a width or alignment that does not parse): both must parse.
+    #[test]
+    fn the_progress_templates_parse() {
+        for t in [SPINNER_TEMPLATE, BAR_TEMPLATE] {
+            assert!(ProgressStyle::with_template(t).is_ok(), "{t}");
+        }
+        // What the check catches: a width that is not a number.
+        assert!(ProgressStyle::with_template("{bar:x}").is_err());
+    }
 
     #[test]
     fn one_problem_in_two_wordings_is_told_apart_from_another() {
