@@ -45,12 +45,8 @@ pub struct Spinner {
 impl Spinner {
     pub fn start(prefix: &str, verbosity: Verbosity) -> Self {
         let shown = verbosity != Verbosity::Quiet && std::io::stderr().is_terminal();
-        let bar = shown.then(|| {
-            let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
-            bar.set_style(spinner_style());
-            bar.set_prefix(prefix.to_owned());
-            bar.enable_steady_tick(Duration::from_millis(100));
-            BarProgress { bar }
+        let bar = shown.then(|| BarProgress {
+            bar: ticking_spinner(prefix.to_owned()),
         });
         Spinner { bar }
     }
@@ -84,6 +80,16 @@ impl Drop for Spinner {
             b.bar.finish_and_clear();
         }
     }
+}
+
+/// A spinner on stderr, redrawn every 0.1 s, that phases turn into a bar when they know
+/// their amount of work ([`BarProgress`]).
+fn ticking_spinner(prefix: String) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+    bar.set_style(spinner_style());
+    bar.set_prefix(prefix);
+    bar.enable_steady_tick(Duration::from_millis(100));
+    bar
 }
 
 /// The line of a phase without a known amount of work. `{elapsed_precise}`, not `{elapsed}`,
@@ -165,10 +171,7 @@ impl RunObserver for CliObserver {
         if !self.bars {
             return Box::new(NoProgress);
         }
-        let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
-        bar.set_style(spinner_style());
-        bar.set_prefix(format!("[{}/{count}] {stage}", index + 1));
-        bar.enable_steady_tick(Duration::from_millis(100));
+        let bar = ticking_spinner(format!("[{}/{count}] {stage}", index + 1));
         self.current = Some(bar.clone());
         Box::new(BarProgress { bar })
     }

@@ -577,17 +577,28 @@ pub fn bed_coverage(mesh: &Mesh, params: &MaskParams) -> Option<BedCoverage> {
     if !params.bed || mesh.triangles.is_empty() {
         return None;
     }
-    let corners = |t: &[u32; 3]| t.map(|v| mesh.positions[v as usize].as_dvec3());
     let zmin = mesh
         .triangles
         .par_iter()
-        .map(|t| corners(t).iter().fold(f64::INFINITY, |z, p| z.min(p.z)))
-        .reduce(|| f64::INFINITY, f64::min);
-    if !zmin.is_finite() {
-        return None;
-    }
+        .map(|t| {
+            t.iter()
+                .fold(f32::INFINITY, |z, &v| z.min(mesh.positions[v as usize].z))
+        })
+        .reduce(|| f32::INFINITY, f32::min);
+    bed_coverage_at(mesh, params, Some(zmin).filter(|z| z.is_finite()))
+}
+
+/// [`bed_coverage`] with the bed z the mask pass found already (`Marks::bed_z`: the lowest
+/// triangle corner), so the texture stage does not search it again; `None` without a bed.
+pub(crate) fn bed_coverage_at(
+    mesh: &Mesh,
+    params: &MaskParams,
+    bed_z: Option<f32>,
+) -> Option<BedCoverage> {
+    let zmin = bed_z.filter(|_| params.bed && !mesh.triangles.is_empty())? as f64;
+    let corners = |t: &[u32; 3]| t.map(|v| mesh.positions[v as usize].as_dvec3());
     // The bed z as the mask sees it: the lowest corner in f32, then the tolerance in f64.
-    let limit = (zmin as f32) as f64 + params.bed_tolerance;
+    let limit = zmin + params.bed_tolerance;
     let cos = BED_ANGLE_DEG.to_radians().cos();
     let (bed_faces, bed_area, footprint) = mesh
         .triangles

@@ -330,6 +330,7 @@ pub fn texture(
     }
     let mut early = preflight(mesh, params)?;
     let (mut field, setup, bed_faces) = field_and_bed(mesh, params, progress)?;
+    let bed_z = field.bed_z;
     // The mask's weights, before the guard lowers any: the faces the user asked to texture.
     early.extend(scale::faces::low_relief_faces(
         mesh,
@@ -356,6 +357,7 @@ pub fn texture(
         setup,
         clamped_vertices: counted.clamped,
         bed_faces,
+        bed_z,
         guard,
         tally: counted.tally.unwrap_or_else(|| tally(mesh, &out, &field)),
         early,
@@ -410,6 +412,7 @@ fn texture_unguarded(
         setup,
         clamped_vertices: d.clamped,
         bed_faces: marks.bed_faces,
+        bed_z: marks.bed_z,
         guard: GuardReport::default(),
         tally: d.tally,
         early,
@@ -449,6 +452,8 @@ struct Counts {
     setup: SetupReport,
     clamped_vertices: usize,
     bed_faces: usize,
+    /// The bed z the mask pass found (with the bed mask on).
+    bed_z: Option<f32>,
     guard: GuardReport,
     tally: Tally,
     /// The scale checks' warnings, made before the work.
@@ -544,6 +549,7 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
         setup,
         clamped_vertices,
         bed_faces,
+        bed_z,
         guard,
         tally,
         early,
@@ -608,7 +614,7 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
     // (areas and what to do), on the mesh the mask saw (audit17 E12, audit18 F5: the stage and
     // its pipeline wrapper each said "no bed face"). The short form remains only for a mesh
     // with no downward-facing area at all, where there is no footprint to compare with.
-    let bed = masks::bed_coverage(mesh, &params.mask);
+    let bed = masks::bed_coverage_at(mesh, &params.mask, bed_z);
     if let Some(w) = bed.and_then(|b| b.warning(params.mask.bed_tolerance)) {
         warnings.push(w);
     } else if params.mask.bed && bed_faces == 0 && !mesh.triangles.is_empty() {
