@@ -381,7 +381,11 @@ fn part_checks(pattern: &Pattern, max_abs: f64, smallest: f64, part: &Part, v: &
             "the part is only {largest_side:.3} mm across, smaller than one texture feature \
              ({smallest:.3} mm): was it exported in other units (inches: scale by 25.4)?"
         )));
-    } else if middle_side > 0.0 && max_abs > MAX_RELIEF_PER_PART * middle_side {
+    }
+    // Independent of the size warning above: a feature larger than the part does not make a
+    // relief of many times the part's size printable (audit20 F2: a 15 mm relief on a 20 mm
+    // cube went on to the guard, which then ran for minutes).
+    if middle_side > 0.0 && max_abs > MAX_RELIEF_PER_PART * middle_side {
         v.refusals.push(Refusal::ReliefOverPart {
             pattern: kind,
             max_abs_height: max_abs,

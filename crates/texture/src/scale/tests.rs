@@ -185,6 +185,22 @@ fn reliefs_against_the_part_size() {
         v.warnings.len() == 1 && v.warnings[0].to_string().contains("a quarter"),
         "{v:?}"
     );
+    // A feature larger than the part (pitch 50: 25 mm) still gets the refusal, beside the
+    // warning about units (audit20 F2: the warning used to replace it).
+    let huge: Pattern =
+        serde_json::from_value(serde_json::json!({"kind": "knurl", "pitch": 50.0, "depth": above}))
+            .unwrap();
+    let v = check(&huge, EdgeLength::Planned(0.0), Some(&part));
+    assert!(
+        matches!(v.refusals[..], [Refusal::ReliefOverPart { middle_side, .. }] if middle_side == 20.0),
+        "{v:?}"
+    );
+    assert!(
+        v.warnings
+            .iter()
+            .any(|w| w.to_string().contains("smaller than one texture feature")),
+        "{v:?}"
+    );
     let (small, large) = around(WARN_RELIEF_PER_PART * 20.0);
     assert!(
         check(&wide(small), EdgeLength::Planned(0.0), Some(&part))
