@@ -28,6 +28,23 @@ use crate::mesh_io::{display_name, read_mesh};
 use crate::texture_cli::TextureArgs;
 use crate::ui;
 
+/// Reads the part and makes the command's own refusals, the same for a run and for
+/// `--print-pipeline` (audit20 F9: the printed pipeline of a part the command refuses ran in
+/// `solidtex run`).
+fn read_checked_part(
+    args: &TextureArgs,
+    choice: &AutoChoice,
+    verbosity: Verbosity,
+) -> Result<Mesh> {
+    let mesh = read_mesh(&args.input)?;
+    print_pattern(choice, verbosity);
+    refuse_a_part_smaller_than_a_feature(&mesh, choice, &args.input)?;
+    if args.no_repair {
+        refuse_what_repair_would_fix(&mesh, &args.input)?;
+    }
+    Ok(mesh)
+}
+
 pub fn run(args: TextureArgs) -> Result<Outcome> {
     let verbosity = verbosity(args.quiet, args.verbose);
     if args.max_triangles == 0 {
@@ -44,8 +61,7 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
     if args.print_pipeline {
         // The frame and the edge length are fitted to the part, so the printed pipeline is
         // the one that runs: the part is read for it.
-        let mesh = read_mesh(&args.input)?;
-        print_pattern(&choice, verbosity);
+        let mesh = read_checked_part(&args, &choice, verbosity)?;
         let (doc, choice) = fitted(&args, &pattern, &auto, &mesh, doc, &budget, verbosity)?;
         let text = serde_json::to_string_pretty(&doc)? + "\n";
         Pipeline::from_value(doc)
@@ -82,12 +98,7 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         Probe::CreateFile,
     )?;
 
-    let mesh = read_mesh(&args.input)?;
-    print_pattern(&choice, verbosity);
-    refuse_a_part_smaller_than_a_feature(&mesh, &choice, &args.input)?;
-    if args.no_repair {
-        refuse_what_repair_would_fix(&mesh, &args.input)?;
-    }
+    let mesh = read_checked_part(&args, &choice, verbosity)?;
     let (doc, mut choice) = fitted(&args, &pattern, &auto, &mesh, doc, &budget, verbosity)?;
     // The trial remesh at the chosen length is the pipeline's remesh: continue from it.
     let head = choice.detail.as_mut().and_then(|d| d.head.take());

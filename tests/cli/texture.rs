@@ -251,14 +251,9 @@ fn bad_arguments_name_the_problem_and_write_nothing() {
 }
 
 #[test]
-#[allow(clippy::print_stderr)] // a skipped test says so
+#[ignore = "needs prusa-slicer on the PATH (apt-get install prusa-slicer): cargo test -- --ignored"]
 fn the_textured_3mf_opens_in_prusa_slicer() {
-    let Some(slicer) = prusa_slicer() else {
-        eprintln!(
-            "SKIPPED the_textured_3mf_opens_in_prusa_slicer: prusa-slicer is not on the PATH"
-        );
-        return;
-    };
+    let slicer = prusa_slicer();
     let dir = tempdir();
     let out = dir.path().join("t.3mf");
     let mut args = vec!["-o", out.to_str().unwrap()];
@@ -348,6 +343,10 @@ fn a_part_smaller_than_one_feature_is_refused_with_the_likely_unit() {
             ],
         );
         assert!(!output.exists());
+        // The printed pipeline is refused alike (audit20 F9: it printed, and `run` textured it).
+        let printed = solidtex(&["texture", s, "--pattern", "dots", "--print-pipeline"]);
+        printed.assert_fails(2, &["smaller than one feature of the pattern"]);
+        assert!(!printed.stdout.contains("\"stages\""), "{}", printed.stdout);
     }
 }
 
@@ -373,6 +372,15 @@ fn no_repair_on_a_broken_input_is_refused_before_any_stage() {
         out.assert_fails(2, &[says, "drop --no-repair"]);
         assert!(!out.stderr.contains("[1/"), "a stage ran:\n{}", out.stderr);
         assert_only(dir.path(), &[]);
+        let printed = solidtex(&[
+            "texture",
+            file,
+            "--pattern",
+            "dots",
+            "--no-repair",
+            "--print-pipeline",
+        ]);
+        printed.assert_fails(2, &[says, "drop --no-repair"]);
     }
     // A clean input goes through.
     let out = solidtex(&[

@@ -156,12 +156,15 @@ fn ascii_is_for_stl_only() {
     assert_only(dir.path(), &[]);
 }
 
-/// `prusa-slicer` on the PATH, or None (the test is then skipped with a message).
-pub fn prusa_slicer() -> Option<std::path::PathBuf> {
-    let path = std::env::var_os("PATH")?;
+/// `prusa-slicer` on the PATH. The tests that need it are `#[ignore]`d, so that a machine
+/// without it does not count them as passed (audit20 F6: they returned early and showed
+/// `ok`); run with `--ignored` where it is installed, and they fail without it.
+pub fn prusa_slicer() -> std::path::PathBuf {
+    let path = std::env::var_os("PATH").unwrap_or_default();
     std::env::split_paths(&path)
         .map(|d| d.join("prusa-slicer"))
         .find(|p| p.is_file())
+        .expect("prusa-slicer is not on the PATH (apt-get install prusa-slicer)")
 }
 
 /// `prusa-slicer --info FILE` as `key = value` pairs.
@@ -185,14 +188,9 @@ pub fn prusa_info(slicer: &Path, file: &Path) -> std::collections::HashMap<Strin
 }
 
 #[test]
-#[allow(clippy::print_stderr)] // a skipped test says so
+#[ignore = "needs prusa-slicer on the PATH (apt-get install prusa-slicer): cargo test -- --ignored"]
 fn prusa_slicer_opens_the_written_3mf() {
-    let Some(slicer) = prusa_slicer() else {
-        eprintln!(
-            "SKIPPED prusa_slicer_opens_the_written_3mf: prusa-slicer is not on the PATH (apt-get install prusa-slicer)"
-        );
-        return;
-    };
+    let slicer = prusa_slicer();
     let dir = tempdir();
     let out = dir.path().join("cube.3mf");
     solidtex(&["run", "check_only", CUBE, "-o", out.to_str().unwrap()]).assert_ok();

@@ -551,20 +551,19 @@ fn unwritable_meshes_and_paths_are_refused() {
     }
 }
 
+/// Ignored by default, so that a machine without the slicer does not count it as passed
+/// (audit20 F6); `cargo test -- --ignored` runs it, and it fails without the slicer.
 #[test]
-#[allow(clippy::print_stdout)] // the skip notice is the point (shown with --nocapture)
+#[ignore = "needs prusa-slicer on the PATH (apt-get install prusa-slicer): cargo test -- --ignored"]
 fn prusa_slicer_opens_the_written_file() {
     let slicer = "prusa-slicer";
-    if std::process::Command::new(slicer)
-        .arg("--help")
-        .output()
-        .is_err()
-    {
-        println!(
-            "SKIPPED prusa_slicer_opens_the_written_file: `{slicer}` is not installed (apt-get install prusa-slicer)"
-        );
-        return;
-    }
+    assert!(
+        std::process::Command::new(slicer)
+            .arg("--help")
+            .output()
+            .is_ok(),
+        "`{slicer}` is not installed (apt-get install prusa-slicer)"
+    );
     let mut mesh = box_mesh(Vec3::new(-5.0, 0.0, 0.0), Vec3::new(15.0, 10.0, 5.0), 8);
     mesh.transform_positions(|p| p + Vec3::splat(0.05 * (p.x * 2.1).sin() * (p.y * 1.7).cos()));
     let dir = tempfile::tempdir().unwrap();
