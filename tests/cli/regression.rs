@@ -15,10 +15,7 @@ const UPDATE_VAR: &str = "SOLIDTEX_UPDATE_EXPECTED";
 /// Report keys that vary from run to run or name files, left out of the metrics.
 fn volatile(key: &str) -> bool {
     let last = key.rsplit('.').next().unwrap_or(key);
-    matches!(last, "seconds" | "file")
-        || key == "pipeline"
-        || key.starts_with("warnings")
-        || key == "error"
+    matches!(last, "seconds" | "file") || key == "pipeline" || key == "error"
 }
 
 /// The report flattened to `path: scalar`.
@@ -66,15 +63,20 @@ impl Tolerance {
         }
     }
 
+    /// `|want − got| ≤ abs + rel·|want|`. A key listed under `keys` takes its own `abs` (a
+    /// number), or its own `abs` and `rel` (`{"abs": …, "rel": …}`, each defaulting to the
+    /// case's): deterministic geometry can be held far tighter than counts that move with
+    /// the algorithm.
     fn agrees(&self, key: &str, want: &Value, got: &Value) -> bool {
+        let own = self.keys.get(key);
+        let field = |name: &str, default: f64| match own {
+            Some(Value::Number(n)) if name == "abs" => n.as_f64().unwrap_or(default),
+            Some(k) => k[name].as_f64().unwrap_or(default),
+            None => default,
+        };
         match (want.as_f64(), got.as_f64()) {
             (Some(w), Some(g)) => {
-                let abs = self
-                    .keys
-                    .get(key)
-                    .and_then(Value::as_f64)
-                    .unwrap_or(self.abs);
-                (w - g).abs() <= abs + self.rel * w.abs()
+                (w - g).abs() <= field("abs", self.abs) + field("rel", self.rel) * w.abs()
             }
             _ => want == got,
         }
@@ -215,4 +217,14 @@ fn tolerances_are_absolute_plus_relative() {
     assert!(!t.agrees("y", &Value::from(100.0), &Value::from(101.2)));
     assert!(t.agrees("x", &Value::from(0.0), &Value::from(0.9)));
     assert!(!t.agrees("y", &Value::from(true), &Value::from(false)));
+    // Its own abs and rel: 1e-6 + 1e-6 × 20 around 20, where the case's rel allows 0.2.
+    let case = serde_json::json!({"tolerance": {"abs": 0.1, "rel": 0.01,
+        "keys": {"z": {"abs": 1e-6, "rel": 1e-6}, "w": {"rel": 0.0}}}});
+    let t = Tolerance::of(&case);
+    assert!(t.agrees("z", &Value::from(20.0), &Value::from(20.00002)));
+    assert!(!t.agrees("z", &Value::from(20.0), &Value::from(20.0001)));
+    assert!(t.agrees("y", &Value::from(20.0), &Value::from(20.2)));
+    // A field left out takes the case's: abs 0.1, rel 0.
+    assert!(t.agrees("w", &Value::from(20.0), &Value::from(20.09)));
+    assert!(!t.agrees("w", &Value::from(20.0), &Value::from(20.15)));
 }
