@@ -421,6 +421,9 @@ impl Rays {
     }
 
     /// The ray vertex `v` casts on the field's current weights (`None`: not displaced).
+    /// Inlined: the run loop of `guard_runs::classify` calls it per corner (session 20: left to
+    /// itself the compiler stopped inlining it there, 4 M instructions more on the scales cube).
+    #[inline]
     pub(crate) fn ray(&self, field: &Field, v: usize) -> Option<Ray> {
         let d = field.weights[v] * field.heights[v];
         let n = field.directions[v];

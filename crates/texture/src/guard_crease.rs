@@ -19,9 +19,19 @@
 //!   lies on a triangle of another key (or none) within `2D` of `t`, hence in `P` (exactly: an
 //!   axis plane); `x ∉ P`, so the segment is not contained in `P` and meets it at most once: it
 //!   cannot leave and come back, so it stays on the patch.
+//! - **The lateral reach** (session 20): runs lying in `A`'s own plane (triangles of `A`'s plane
+//!   without the key: holes in the patch, where the lateral displacement may fold; or of the
+//!   other orientation) need not stop the rule when their box is more than `ℓ_t + D` from
+//!   `t`'s on one of `A`'s two axes, `ℓ_t` the largest lateral displacement (the in-plane part
+//!   of `p' − p`) of `t`'s corners. Both triangles lie in `A`'s plane, so a common displaced
+//!   point `x + v(x) = y + v(y)` (`x ∈ t`, `y` in the other, `v` the displacement, on each
+//!   triangle a convex combination of its corners') has `x − y = v_lat(y) − v_lat(x)`:
+//!   `|x − y| ≤ ℓ_t + D`, less than the boxes' distance. The same bound holds for the segment
+//!   of a same-patch pair (`|x − y| ≤ ℓ_t + ℓ_s ≤ ℓ_t + D`), so every point of it is within
+//!   `ℓ_t + D` of `t` and it never meets such a run: it leaves and re-enters only through `P`.
 //!
 //! A third plane within reach (a corner of the part, the end of a crease, a pocket), unkeyed
-//! triangles of `A`'s own plane (holes in the patch), a run in no common axis plane, or a
+//! triangles of `A`'s own plane within the lateral reach, a run in no common axis plane, or a
 //! triangle touching `P` keeps `t` flagged, and the exact tests decide as before.
 //! Constant-direction patches are not handled (their plane holds only up to rounding).
 
@@ -63,6 +73,9 @@ pub(crate) struct Crease<'a> {
     mesh: &'a Mesh,
     moved: &'a [Vec3],
     margin: f64,
+    /// `D`, the largest vertex displacement, with slack for its `f32` rounding: no displaced
+    /// point is farther than this from its original (the pair reach is `2D`).
+    reach: f64,
 }
 
 impl<'a> Crease<'a> {
@@ -80,10 +93,12 @@ impl<'a> Crease<'a> {
         // One evaluation of `(x_a − c_a) ± (x_p − c_p)` is three f64 roundings, each at most
         // `ε/2` of a result below `4x`: under `6·ε·x`; 32 leaves a factor of five.
         let margin = 32.0 * f64::EPSILON * x;
-        margin.is_finite().then_some(Crease {
+        let reach = largest as f64 * 1.001;
+        (margin.is_finite() && reach.is_finite()).then_some(Crease {
             mesh,
             moved,
             margin,
+            reach,
         })
     }
 
@@ -146,6 +161,66 @@ impl<'a> Crease<'a> {
             .any(|(t, r)| t.0 - r.1 > gap || r.0 - t.1 > gap)
     }
 
+    /// `ℓ_t`: the largest lateral displacement of triangle `t`'s corners (the part of
+    /// `moved − p` in the two axes of plane `a`), NaN when a corner is not finite.
+    fn lateral(&self, a: Plane, t: u32) -> f64 {
+        let (u, w) = ((a.axis + 1) % 3, (a.axis + 2) % 3);
+        let mut l2 = 0.0f64;
+        for v in self.mesh.triangles[t as usize] {
+            let (p, q) = (self.mesh.positions[v as usize], self.moved[v as usize]);
+            let (du, dw) = (q[u] as f64 - p[u] as f64, q[w] as f64 - p[w] as f64);
+            let s = du * du + dw * dw;
+            if s.is_nan() {
+                return f64::NAN;
+            }
+            l2 = l2.max(s);
+        }
+        l2.sqrt()
+    }
+
+    /// The lateral reach (session 20): whether a run of `a`'s own plane (box `o`) is more than
+    /// `ℓ_t + D` from triangle `t` (box `tb`, of plane `a` too) on one of `a`'s two axes
+    /// (`ℓ_t` from [`Crease::lateral`], found once per triangle in `lat`). Then no displaced
+    /// triangle of that run meets the displaced `t`, and no same-patch segment from `t` reaches
+    /// it (module docs). Slack: `ℓ_t` for its `f64` rounding, and twice the margin for the box
+    /// differences (exact below 2²⁹ ulps apart, else within it). NaN fails.
+    pub(crate) fn beyond_lateral_reach(
+        &self,
+        a: Plane,
+        t: u32,
+        tb: (Vec3, Vec3),
+        o: (Vec3, Vec3),
+        lat: &mut Option<f64>,
+    ) -> bool {
+        let (u, w) = ((a.axis + 1) % 3, (a.axis + 2) % 3);
+        let apart = |i: usize, r: f64| {
+            o.0[i] as f64 - tb.1[i] as f64 > r || tb.0[i] as f64 - o.1[i] as f64 > r
+        };
+        // `ℓ_t ≥ 0`: what cannot pass with it 0 is decided without it.
+        let r = self.reach + 2.0 * self.margin;
+        if !(apart(u, r) || apart(w, r)) {
+            return false;
+        }
+        let r = r + *lat.get_or_insert_with(|| self.lateral(a, t)) * (1.0 + 1e-9);
+        apart(u, r) || apart(w, r)
+    }
+
+    /// Whether [`Crease::beyond_lateral_reach`] fails for a run of `a`'s plane (box `o`) and
+    /// every triangle whose box lies in `u` whatever its `ℓ_t`: on both of `a`'s axes, `o` is
+    /// within `D` (and the margin) of `u`'s low side from above and of its high side from
+    /// below, so of every box inside `u` (`f64` differences of `f32` values are monotone).
+    pub(crate) fn within_lateral_reach_of_all(
+        &self,
+        a: Plane,
+        u: (Vec3, Vec3),
+        o: (Vec3, Vec3),
+    ) -> bool {
+        let r = self.reach + 2.0 * self.margin;
+        [(a.axis + 1) % 3, (a.axis + 2) % 3]
+            .into_iter()
+            .all(|i| o.0[i] as f64 - u.0[i] as f64 <= r && u.1[i] as f64 - o.1[i] as f64 <= r)
+    }
+
     /// The same-patch condition for triangle `t` next to plane `p`: its original corners
     /// strictly on one side of `p` (exact comparisons).
     pub(crate) fn off_plane(&self, t: u32, p: Plane) -> bool {
@@ -163,6 +238,7 @@ pub(crate) struct OneByOne {
     each: Vec<u32>,
     bad: Vec<u32>,
     good: Vec<u32>,
+    same: Vec<u32>,
 }
 
 /// A run's entry in the [`RunTable`]: its plane and the spans over its displaced corners.
@@ -282,24 +358,30 @@ impl<'c, 'a> RunTable<'c, 'a> {
         Some((i.0, Self::spans(a, i.0, i)))
     }
 
-    /// Whether triangle `t` of plane `a` needs no pair test: `rel`, its foreign runs within the
-    /// pair reach, each given as its [`RunTable::near_spans`], is empty, or the crease rule
-    /// (module docs) clears `t` against them: every run of `rel` lies in one plane `p` other
-    /// than `a` (every triangle of another key, or none, within `2D` of `t` is in one of
-    /// them), `t`'s original corners lie strictly on one side of `p`, and each run's spans are
-    /// separated from `t`'s; read in order until the answer is known.
+    /// Whether triangle `t` (box `tb`) of plane `a` needs no pair test: `rel`, its foreign runs
+    /// within the pair reach, each given as its box and [`RunTable::near_spans`], is empty, or
+    /// the crease rule (module docs) clears `t` against them: every run of `rel` lies either
+    /// in `a` beyond the lateral reach ([`Crease::beyond_lateral_reach`]) or in one plane `p`
+    /// other than `a` (every triangle of another key, or none, within `2D` of `t` is in one of
+    /// them), `t`'s original corners lie strictly on one side of `p`, and each run of `p` has
+    /// its spans separated from `t`'s; read in order until the answer is known.
     pub(crate) fn clears_one_by_one(
         &self,
         t: u32,
         a: Plane,
-        rel: impl Iterator<Item = Option<(Plane, [Span; 2])>>,
+        tb: (Vec3, Vec3),
+        rel: impl Iterator<Item = ((Vec3, Vec3), Option<(Plane, [Span; 2])>)>,
     ) -> bool {
         let mut common: Option<(Plane, [Span; 2])> = None;
-        for r in rel {
+        let mut lat = None;
+        for (o, r) in rel {
             let Some((q, s)) = r else {
                 return false;
             };
             if q == a {
+                if self.crease.beyond_lateral_reach(a, t, tb, o, &mut lat) {
+                    continue;
+                }
                 return false;
             }
             let ts = match common {
@@ -362,6 +444,7 @@ impl<'c, 'a> RunTable<'c, 'a> {
             each,
             bad,
             good,
+            same,
         } = scratch;
         // The triangles' boxes and their union, on finite corners only (then `min`/`max` are
         // exact and the union holds every box); otherwise the per-triangle path.
@@ -381,8 +464,8 @@ impl<'c, 'a> RunTable<'c, 'a> {
                     .iter()
                     .zip(spans)
                     .filter(|(o, _)| (o.0.cmple(tb.1 + e) & tb.0.cmple(o.1 + e)).all())
-                    .map(|(_, &s)| s);
-                if !self.clears_one_by_one(t, a, rel) {
+                    .map(|(o, &s)| ((o.0, o.1), s));
+                if !self.clears_one_by_one(t, a, tb, rel) {
                     flagged.push(t);
                 }
             }
@@ -392,7 +475,9 @@ impl<'c, 'a> RunTable<'c, 'a> {
         each.clear();
         bad.clear();
         good.clear();
-        // The always runs: their common plane, or every triangle flagged.
+        same.clear();
+        // The always runs: their common plane, or every triangle flagged; those in `a`'s own
+        // plane are tested per triangle (the lateral reach).
         let mut common = None;
         for (k, (&(lo, hi, _), s)) in boxes.iter().zip(spans).enumerate() {
             if !(lo.cmple(union.0 + e) & union.1.cmple(hi + e)).all() {
@@ -403,23 +488,36 @@ impl<'c, 'a> RunTable<'c, 'a> {
                 flagged.extend(run.start..run.end);
                 return;
             };
-            if q == a || common.is_some_and(|p| p != q) {
+            if q == a {
+                // Within the lateral reach of every triangle: all flagged (most such runs);
+                // otherwise per triangle.
+                if self.crease.within_lateral_reach_of_all(a, union, (lo, hi)) {
+                    flagged.extend(run.start..run.end);
+                    return;
+                }
+                same.push(k as u32);
+                continue;
+            }
+            if common.is_some_and(|p| p != q) {
                 flagged.extend(run.start..run.end);
                 return;
             }
             common = Some(q);
             always.push(k as u32);
         }
-        // The others, split into those that flag every triangle near them and the rest.
+        // The others, split into those that flag every triangle near them, those of `a`'s
+        // plane and the rest.
         for &k in each.iter() {
             match spans[k as usize] {
-                Some((q, _)) if q != a && common.is_none_or(|p| p == q) => good.push(k),
+                Some((q, _)) if q == a => same.push(k),
+                Some((q, _)) if common.is_none_or(|p| p == q) => good.push(k),
                 _ => bad.push(k),
             }
         }
         // Per triangle, the rule's conditions in the order that fails soonest: the common
         // plane's side and the always runs' separation (no box test), the runs that flag,
-        // then each other run within reach as it is found.
+        // the runs of `a`'s plane (most fail on the boxes alone), then each other run within
+        // reach as it is found.
         let separated = |ts: &[Span; 2], k: u32| {
             spans[k as usize].is_some_and(|(_, s)| self.crease.separated(ts, &s))
         };
@@ -442,6 +540,17 @@ impl<'c, 'a> RunTable<'c, 'a> {
                 }
             }
             if bad.iter().any(|&k| within(tb, k)) {
+                flagged.push(t);
+                continue;
+            }
+            let mut lat = None;
+            if same.iter().any(|&k| {
+                let (lo, hi, _) = boxes[k as usize];
+                within(tb, k)
+                    && !self
+                        .crease
+                        .beyond_lateral_reach(a, t, tb, (lo, hi), &mut lat)
+            }) {
                 flagged.push(t);
                 continue;
             }
@@ -724,6 +833,67 @@ mod tests {
         }
     }
 
+    /// The lateral reach (session 20) on a fold it must keep: the top face of a block, keyed on
+    /// the left (`x < 4.5`: directions tilted 58° towards +x, heights rising to the right), and
+    /// unkeyed on the right (directions 72° towards −x, `n_z < ½`, height `D` = 0.6 mm: it
+    /// moves 0.57 mm to the left, low; with the mixed triangles at `x ∈ [4.4, 4.5]`). The left
+    /// sheet crosses the right one above `x = 3.65`, where its height is 0.355 mm (`ℓ_t` ≈ 0.3
+    /// mm), 0.7 mm from the unkeyed triangles: within `ℓ_t + D` (0.9 mm) but beyond `D` and
+    /// beyond `ℓ_t` alone. Every triangle of an
+    /// intersecting pair must stay flagged, keyed ones more than `D` from the unkeyed part
+    /// among them, and the rule must still clear triangles beyond the reach. Fails with the
+    /// reach `D` or `ℓ_t` alone, or with the runs of the own plane ignored.
+    #[test]
+    fn the_lateral_reach_keeps_a_fold_across_unkeyed_triangles() {
+        let mesh = solidtex_mesh::primitives::box_mesh_cells(
+            Vec3::ZERO,
+            Vec3::new(8.0, 6.0, 2.0),
+            [80, 60, 20],
+        );
+        let (x1, d) = (4.5f32, 0.6f32);
+        let top = |p: Vec3| p.z == 2.0;
+        let left = |p: Vec3| top(p) && p.x < x1;
+        let tilt = |s: f32| Vec3::new(s, 0.0, (1.0 - s * s).sqrt());
+        let field = Field {
+            directions: mesh
+                .positions
+                .iter()
+                .map(|&p| match (top(p), left(p)) {
+                    (false, _) => Vec3::Z,
+                    (true, true) => tilt(0.85),
+                    (true, false) => tilt(-0.95),
+                })
+                .collect(),
+            heights: mesh
+                .positions
+                .iter()
+                .map(|&p| match (top(p), left(p)) {
+                    (false, _) => 0.0,
+                    (true, true) => (0.355 + 0.3 * (p.x - 3.65)).clamp(0.05, d),
+                    (true, false) => d,
+                })
+                .collect(),
+            weights: vec![1.0; mesh.positions.len()],
+            bed_z: None,
+        };
+        let (pairs, cleared) = check("lateral fold", &mesh, &field, 100);
+        assert!(pairs > 0 && cleared > 0);
+        // Intersecting keyed triangles more than `D` left of the unkeyed part (x ≥ 4.4).
+        let out = Mesh::new(
+            certify_with(&mesh, &field, 2.0 * d + 0.9, None, true, &NoProgress).moved,
+            mesh.triangles.clone(),
+        );
+        let far = self_intersections(&out)
+            .iter()
+            .flatten()
+            .filter(|&&t| {
+                let c = mesh.corners(t as usize);
+                c.iter().all(|&p| left(p) && p.x < x1 - 0.15 - d)
+            })
+            .count();
+        assert!(far > 10, "{far} intersecting triangles beyond D");
+    }
+
     /// The flagged triangles do not depend on the thread count.
     #[test]
     fn crease_rule_is_thread_count_independent() {
@@ -777,14 +947,17 @@ mod one_by_one_tests {
         let moved: Vec<Vec3> = mesh
             .positions
             .iter()
-            .map(|p| *p + 0.2 * Vec3::new(unit() - 0.5, unit() - 0.5, unit()))
+            .map(|p| *p + 0.12 * Vec3::new(unit() - 0.5, unit() - 0.5, unit()))
             .collect();
-        let crease = Crease::new(&mesh, &moved, 0.3, bb).unwrap();
+        // `D` = 0.15 (every displacement above is shorter), the reach `2D`: runs of the top's
+        // own plane within the reach can lie beyond the lateral reach `ℓ_t + D` or not.
+        let crease = Crease::new(&mesh, &moved, 0.15, bb).unwrap();
         let table = RunTable::new(&crease, &[], &[]);
         let reach = 0.3;
         let e = Vec3::splat(reach);
         let a = Plane { axis: 2, c: top };
         let (mut cleared, mut flagged_n, mut always_seen, mut odd_runs) = (0, 0, 0, 0);
+        let (mut beyond, mut near_own) = (0, 0);
         let mut scratch = OneByOne::default();
         for trial in 0..3000 {
             // Up to 12 consecutive top triangles (every 50th trial around the NaN corner).
@@ -828,11 +1001,11 @@ mod one_by_one_tests {
                 let o_lo = lo - 2.0 * e + Vec3::new(unit(), unit(), unit()) * (size + e);
                 let o_hi = o_lo + Vec3::new(unit(), unit(), unit()) * size;
                 boxes.push((o_lo, o_hi, 0u64));
-                let p = match (unit() * 20.0) as u32 {
+                let p = match (unit() * 21.0) as u32 {
                     0 => None,
-                    1 => Some(a),
-                    2 => Some(planes[2]),
-                    3..=5 => Some(planes[1]),
+                    1 | 2 => Some(a),
+                    3 => Some(planes[2]),
+                    4..=6 => Some(planes[1]),
                     _ => Some(planes[0]),
                 };
                 spans.push(p.map(|p| {
@@ -866,10 +1039,23 @@ mod one_by_one_tests {
                         .iter()
                         .zip(&spans)
                         .filter(|(o, _)| (o.0.cmple(tb.1 + e) & tb.0.cmple(o.1 + e)).all())
-                        .map(|(_, &s)| s);
-                    !table.clears_one_by_one(t, a, rel)
+                        .map(|(o, &s)| ((o.0, o.1), s));
+                    !table.clears_one_by_one(t, a, tb, rel)
                 })
                 .collect();
+            for &t in &tris {
+                let [p, q, c] = mesh.corners(t as usize);
+                let tb = (p.min(q).min(c), p.max(q).max(c));
+                for (o, s) in boxes.iter().zip(&spans) {
+                    if (o.0.cmple(tb.1 + e) & tb.0.cmple(o.1 + e)).all()
+                        && s.is_some_and(|s| s.0 == a)
+                    {
+                        let far = crease.beyond_lateral_reach(a, t, tb, (o.0, o.1), &mut None);
+                        beyond += far as usize;
+                        near_own += !far as usize;
+                    }
+                }
+            }
             assert_eq!(got, want, "trial {trial}");
             flagged_n += want.len();
             cleared += tris.len() - want.len();
@@ -888,5 +1074,62 @@ mod one_by_one_tests {
             always_seen > 1000 && odd_runs > 5,
             "{always_seen}, {odd_runs}"
         );
+        // Runs of the own plane both beyond and within the lateral reach.
+        assert!(beyond > 300 && near_own > 300, "{beyond}, {near_own}");
+    }
+
+    /// `Crease::within_lateral_reach_of_all` (a run of the own plane flags a whole run at
+    /// once) only where no triangle of the run is beyond the lateral reach of it: runs of up to
+    /// 12 consecutive top triangles of a fine grid (1/16 mm, so that triangles are narrower
+    /// than `D − ℓ_t`), boxes of the own plane around them. Fails with the high side's test
+    /// turned round.
+    #[test]
+    fn a_whole_run_is_flagged_only_if_each_triangle_is() {
+        let mesh = solidtex_mesh::primitives::voxel_boundary([40, 40, 8], 0.0625, |_, _, _| true);
+        let bb = mesh.bounding_box();
+        let tops: Vec<u32> = (0..mesh.triangles.len() as u32)
+            .filter(|&t| mesh.corners(t as usize).iter().all(|p| p.z == 0.5))
+            .collect();
+        let mut rnd = xorshift(0x5eed_1234);
+        let mut unit = move || rnd(1 << 20) as f32 / (1 << 20) as f32;
+        let moved: Vec<Vec3> = mesh
+            .positions
+            .iter()
+            .map(|p| *p + 0.12 * Vec3::new(unit() - 0.5, unit() - 0.5, unit()))
+            .collect();
+        let crease = Crease::new(&mesh, &moved, 0.15, bb).unwrap();
+        let a = Plane { axis: 2, c: 0.5 };
+        let (mut whole, mut split) = (0, 0);
+        for _ in 0..20_000 {
+            let i = (unit() * (tops.len() - 12) as f32) as usize;
+            let tris = &tops[i..i + 1 + (unit() * 11.0) as usize];
+            let tbs: Vec<(Vec3, Vec3)> = tris
+                .iter()
+                .map(|&t| {
+                    let [p, q, c] = mesh.corners(t as usize);
+                    (p.min(q).min(c), p.max(q).max(c))
+                })
+                .collect();
+            let u = tbs
+                .iter()
+                .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |u, b| {
+                    (u.0.min(b.0), u.1.max(b.1))
+                });
+            let size = u.1 - u.0 + Vec3::splat(0.8);
+            let o_lo = u.0 - Vec3::splat(0.4) + Vec3::new(unit(), unit(), 0.0) * size;
+            let o = (o_lo, o_lo + Vec3::new(unit(), unit(), 0.0) * size);
+            let beyond = tris
+                .iter()
+                .zip(&tbs)
+                .filter(|&(&t, &tb)| crease.beyond_lateral_reach(a, t, tb, o, &mut None))
+                .count();
+            if crease.within_lateral_reach_of_all(a, u, o) {
+                assert_eq!(beyond, 0, "run {tris:?}, box {o:?}");
+                whole += 1;
+            } else if beyond > 0 && beyond < tris.len() {
+                split += 1;
+            }
+        }
+        assert!(whole > 1000 && split > 300, "{whole}, {split}");
     }
 }

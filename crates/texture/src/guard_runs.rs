@@ -156,9 +156,11 @@ fn within(a: (Vec3, Vec3), b: (Vec3, Vec3), r: f32) -> bool {
 /// Whether the crease rule (`RunTable::clears_one_by_one`, `clears_run`) must fail for a
 /// triangle of the plane `own` (`None`: the rule does not apply to it: no table, or not an
 /// axis-plane key) whose foreign runs within reach include the runs [`Hopeless::add`]ed so far. The rule needs
-/// one common axis plane of all of them, other than `own`: it fails as soon as one keyed run's
-/// plane is `own`, is none, or differs from another's (unkeyed runs decide nothing here, their
-/// plane is found from their corners). Only a sufficient test: `false` decides nothing.
+/// one common axis plane of all of them other than `own`, except the runs of `own`'s plane
+/// beyond the lateral reach (session 20; per triangle): it fails as soon as one keyed run's
+/// plane is none or differs from another's other than `own` (unkeyed runs and keyed runs of
+/// `own`'s plane decide nothing here: the plane of the first is found from their corners, the
+/// second depend on the triangle). Only a sufficient test: `false` decides nothing.
 struct Hopeless {
     own: Option<Plane>,
     seen: Option<Plane>,
@@ -179,14 +181,15 @@ impl Hopeless {
             return false;
         }
         match Crease::key_plane(key) {
-            Some(p) if p != own => match self.seen {
+            Some(p) if p == own => false,
+            Some(p) => match self.seen {
                 Some(q) => q != p,
                 None => {
                     self.seen = Some(p);
                     false
                 }
             },
-            _ => true,
+            None => true,
         }
     }
 }
@@ -1239,7 +1242,8 @@ mod tests {
         assert!(!h.add(NO_KEY));
         assert!(!h.add(key(0, 1.6, 0)));
         assert!(h.add(key(2, 0.0, 0)));
-        assert!(Hopeless::new(own).add(key(0, 1.0, 1)));
+        // The other orientation of `own`'s plane: per triangle (the lateral reach).
+        assert!(!Hopeless::new(own).add(key(0, 1.0, 1)));
         assert!(Hopeless::new(own).add(2 << 62 | 5));
     }
 
