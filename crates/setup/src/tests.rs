@@ -98,7 +98,11 @@ fn smooth_sphere_has_no_features_and_radial_directions() {
 
 #[test]
 fn deterministic_across_thread_counts() {
-    let m = primitives::box_mesh(Vec3::ZERO, Vec3::splat(5.0), 40);
+    // 145 200 triangles: one chunk of the fixed-point sums on one thread, three on four
+    // (`MIN_CHUNK` is 65 536), so the chunks' reduction is what is compared (audit20 F13: at
+    // 19 200 triangles every thread count made one chunk).
+    let m = primitives::box_mesh(Vec3::ZERO, Vec3::splat(5.0), 110);
+    assert!(m.triangles.len() > 2 * 65_536);
     let one = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()

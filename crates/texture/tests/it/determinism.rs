@@ -24,6 +24,15 @@ fn identical_output_on_1_and_3_threads() {
         assert_eq!(a.0, c.0, "{name}");
         assert_eq!(a.1, b.1, "{name}");
     }
+    // Large enough for several chunks of the normals' sums on three threads and one on one
+    // (145 200 triangles; audit20 F13: the cube above makes one chunk on any count).
+    let large = primitives::box_mesh(Vec3::ZERO, Vec3::splat(5.0), 110);
+    let (name, json) = PATTERNS[0];
+    let p = params(json, "");
+    let a = one.install(|| run(&large, &p));
+    let b = three.install(|| run(&large, &p));
+    assert_eq!(a.0, b.0, "{name} on the large cube");
+    assert_eq!(a.1, b.1, "{name} on the large cube");
 }
 
 #[test]
