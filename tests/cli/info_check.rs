@@ -104,7 +104,7 @@ fn check_passes_on_every_good_fixture() {
 fn defect_shows(name: &str, j: &serde_json::Value) -> bool {
     let n = |k: &str| j[k].as_u64().unwrap_or(0);
     match name {
-        "bad_open.stl" => j["watertight"] == false && n("open_edges") > 0,
+        "bad_open.stl" | "bad_open_bent.stl" => j["watertight"] == false && n("open_edges") > 0,
         "bad_shared_edge.stl" => n("non_manifold_edges") > 0,
         "bad_bowtie_vertex.stl" => n("non_manifold_vertices") > 0,
         "bad_flipped_face.stl" => j["consistently_oriented"] == false,
