@@ -6,8 +6,10 @@
 //! bumps (wavelength 2.5 mm, faded out within 1 mm of the cube's edges); tolerance 0.01 mm.
 //!
 //! ```text
-//! cargo run --release -p solidtex-decimate --example bench_decimate -- [L ...] [--stl IN.stl] [--no-pml] [--pml-iters N]
+//! cargo run --release -p solidtex-decimate --example bench_decimate -- [L ...] [--stl IN.stl] [--no-pml] [--pml-iters N] [--save-inputs DIR]
 //! ```
+//! `--save-inputs DIR` writes each procedural cube to `DIR/cube_L.stl` (binary) first, e.g. to
+//! time the reference job alone with `decimate_stl DIR/cube_0.05.stl 0.01 --ratio 0.35`.
 //! With `--stl`, the input is that (binary) STL instead of the procedural cubes, e.g. the
 //! pipeline's own pre-decimate mesh saved by `solidtex run` with a pipeline without `decimate`.
 //! Times are CPU seconds of the process (both cores count) and wall seconds; the machine is
@@ -164,6 +166,16 @@ fn main() {
             (format!("20 mm cube at {l} mm, textured 0.5 mm"), l, m)
         })
         .collect();
+    let save = args
+        .iter()
+        .position(|a| a == "--save-inputs")
+        .and_then(|i| args.get(i + 1));
+    if let Some(dir) = save {
+        for (_, l, m) in &inputs {
+            let path = Path::new(dir).join(format!("cube_{l}.stl"));
+            solidtex_stl::write_stl(&path, m, solidtex_stl::StlFormat::Binary).expect("written");
+        }
+    }
     if let Some(p) = &stl_in {
         let m = solidtex_stl::read_stl(p).expect("readable STL");
         inputs.push((p.display().to_string(), 0.0, m));

@@ -265,9 +265,56 @@ pub(crate) fn run(
     progress.phase("decimate: prepare", None);
     let mut d = Decimator::new(mesh, input, s, frozen, bed_plane(mesh, s));
     let heap = d.rank_edges(|_, _| true);
-    progress.phase("decimate: collapse", Some(mesh.triangles.len() as u64));
-    let collapses = d.collapse_all(heap, progress);
+    let bar = CollapseBar::start(progress, mesh.triangles.len() as u64);
+    let collapses = d.collapse_all(heap, &bar);
+    bar.finish();
     d.finish(collapses)
+}
+
+/// The collapse phase's progress, counted in input triangles: a collapse removes two, so the
+/// loop's advances reach only the share of the triangles it removes (about 36 % when the
+/// tolerance stops it on the scales cube, audit19 F5). Advances beyond the total are dropped
+/// and [`CollapseBar::finish`] adds what is left, so the bar ends full and never goes back.
+pub(crate) struct CollapseBar<'a> {
+    inner: &'a dyn Progress,
+    total: u64,
+    done: std::sync::atomic::AtomicU64,
+}
+
+impl<'a> CollapseBar<'a> {
+    /// Starts the phase `decimate: collapse` of `total` units on `inner`.
+    pub(crate) fn start(inner: &'a dyn Progress, total: u64) -> Self {
+        inner.phase("decimate: collapse", Some(total));
+        CollapseBar {
+            inner,
+            total,
+            done: Default::default(),
+        }
+    }
+
+    /// The phase is over: the rest of its total.
+    pub(crate) fn finish(&self) {
+        let done = self
+            .done
+            .swap(self.total, std::sync::atomic::Ordering::Relaxed);
+        if done < self.total {
+            self.inner.advance(self.total - done);
+        }
+    }
+}
+
+impl Progress for CollapseBar<'_> {
+    fn phase(&self, name: &str, total: Option<u64>) {
+        self.inner.phase(name, total);
+    }
+
+    fn advance(&self, n: u64) {
+        let done = self.done.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+        let n = n.min(self.total.saturating_sub(done));
+        if n > 0 {
+            self.inner.advance(n);
+        }
+    }
 }
 
 /// The bed plane's `z` when the lock is on: the lowest `z` of the input.

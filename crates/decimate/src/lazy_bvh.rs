@@ -1,7 +1,7 @@
 //! The input's BVH, built on first use.
 //!
 //! Without the fast mode, the stage's input BVH serves only the exact searches of the final
-//! measure (output samples whose seeded bound is above half the tolerance) and the failure
+//! measure (samples whose seeded bound may be the maximum) and the failure
 //! paths (a self-intersection count of the input, the regions to freeze). A run with no such
 //! sample does not build it (0.36–0.41 CPU s on the 2.2 M-triangle scales cube, session 7),
 //! nor does one with a few: the measure then searches them in a BVH of just the input triangles

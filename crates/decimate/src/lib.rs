@@ -61,7 +61,8 @@ pub struct DecimateReport {
     pub tolerance: f64,
     /// Measured two-sided Hausdorff distance between output and input, mm: input vertices,
     /// edge midpoints and centroids against the output, output vertices and a lattice every
-    /// 3.5 × the tolerance against the input (exact above half the tolerance).
+    /// 3.5 × the tolerance against the input: the exact maximum over those samples (up to
+    /// `1e-9 ×` the tolerance and `f32` roundings).
     pub max_deviation: f64,
     /// Root mean square of the measured sample distances, mm: of upper bounds (each the
     /// distance to a nearest or locally nearest triangle, or the exact distance of a sample
@@ -391,8 +392,7 @@ pub(crate) struct Measured {
 
 impl Verifier<'_> {
     /// The measure of the collapse loop's result, its searches seeded by the loop's tracking
-    /// (`measure`): the same samples and, above half the tolerance, the same exact values as
-    /// [`Verifier::measure_with`].
+    /// (`measure`): the same samples and the same maxima as [`Verifier::measure_with`].
     pub fn measure_seeded(&self, out: &collapse::Outcome, input: &collapse::Input) -> Measured {
         // The output's BVH serves the pair scan, whose cost is the same on the Morton build
         // (docs/ARCHITECTURE.md), and the few exact searches for the maximum, for which its

@@ -10,8 +10,13 @@
 //! largest distance is then made exact: the samples whose bound is above [`EXACT_ABOVE`] of the
 //! tolerance are taken in decreasing order of their bounds and measured by an exact BVH search
 //! until the next bound is no larger than the largest exact distance found (no remaining sample
-//! can exceed it). So each direction's maximum is the exact maximum over the samples whenever it
-//! is above that share of the tolerance, and an upper bound otherwise. The input's BVH is built
+//! can exceed it). The maximum is the largest exact distance found, never a bound: when a bound
+//! left unsearched is above it (every exact distance below that share of the tolerance, and
+//! descents stopped early above them), the direction's RMS samples are bounded again by
+//! descents to a local minimum, in `f64`, and the largest of those searched ([`Target::refine`]).
+//! So each direction's maximum is the exact maximum over the samples, up to [`SLACK`] and
+//! `f32` roundings (before session 20 it was an upper bound below that share: 0.00417 mm for
+//! a true 5e-15 on the 12-triangle cube over its 1 mm remesh, docs/decimate.md). The input's BVH is built
 //! for those searches only when they are many: a few are answered by a BVH of just the input
 //! triangles within their reach ([`near_balls`]), which gives the same distances.
 //!
@@ -22,14 +27,14 @@
 //! interior lattice (about three quarters of the samples) enters only the maximum. It is measured
 //! after the vertices and centroids of its direction, whose exact maximum `M` is then known:
 //! each row (its points lie evenly on one segment) is first marched across the target from its
-//! first point ([`Surface::march_noting`]), and a row certified within `max(M, tol/2)` needs
+//! first point ([`Surface::march_noting`]), and a row certified within `M` needs
 //! none of its other points measured; otherwise its descents stop at the first triangle within
 //! that distance, since no nearer triangle could change the maximum. A candidate never stopped
 //! early, so it is a descent's local minimum either way. The input's centroids and edge
 //! midpoints likewise enter only the maximum, after the input vertices' exact maximum `M`: an
 //! input triangle whose three corners were bounded by one output triangle is within the
 //! largest of their distances to it (convexity), and needs no search when that is within
-//! `max(M, tol/2)`; so is an edge midpoint whose two ends were bounded by one output triangle.
+//! `M`; so is an edge midpoint whose two ends were bounded by one output triangle.
 //!
 //! The tracking only decides where the searches start: a wrong seed makes a descent longer or
 //! its bound larger, never smaller than the truth.
@@ -45,11 +50,19 @@ use crate::lazy_bvh::LazyBvh;
 use crate::surface::Surface;
 use crate::table::NONE;
 use solidtex_mesh::hausdorff::{HausdorffReport, Partial, for_each_lattice_row, report};
+use solidtex_mesh::triangle::closest_point_on_triangle;
 
 /// Share of the tolerance above which a descent's distance is replaced by the exact one.
 pub(crate) const EXACT_ABOVE: f64 = 0.5;
 /// Share of the tolerance within which a descent stops at the first triangle that near.
 const STOP_WITHIN: f64 = 0.1;
+/// Share of the tolerance within which a bound counts as no larger than an exact distance:
+/// the reported maxima are exact up to this (and the `f32` roundings of the sample points and
+/// of the exact searches' distances), far below any tolerance, and bounds that differ from
+/// the exact distance by `f64` rounding alone (1e-15 mm on a flat output) need no search.
+const SLACK: f64 = 1e-9;
+/// A refined direction searches first among this many of its largest bounds.
+const REFINE_TOP: usize = 256;
 
 /// Where the searches of the measure start, from the collapse loop's tracking.
 #[derive(Debug, Clone)]
@@ -93,6 +106,9 @@ struct Target<'a> {
     stop2: f64,
     /// A descent stuck farther than this (squared; the tolerance) goes on around corners.
     far2: f64,
+    /// Bounds within this of the largest exact distance need no search ([`SLACK`] of the
+    /// tolerance).
+    slack: f64,
 }
 
 /// A sample whose bound may be the largest distance: bound, position, whether it enters the
@@ -104,6 +120,8 @@ type Candidate = (f32, glam::Vec3, bool);
 struct Pass {
     /// The samples enter the RMS.
     rms: bool,
+    /// The largest bounds below `above` are kept for the maximum ([`Bounds::near`]).
+    near: bool,
     /// A descent stops at the first triangle this near (squared).
     stop2: f64,
     /// Samples whose bound is above this are candidates for the maximum.
@@ -114,9 +132,18 @@ struct Pass {
 #[derive(Default)]
 struct Bounds {
     partial: Partial,
-    /// Largest bound of the samples that are not candidates.
+    /// Largest bound of the samples that are neither candidates nor kept in `near`.
     below: f64,
     candidates: Vec<Candidate>,
+    /// A pass that keeps them ([`Pass::near`]): the largest bounds of its other samples (at
+    /// most `2 × REFINE_TOP`, the largest `REFINE_TOP` after each compaction, the rest going
+    /// to `below`). Searched with the candidates, they settle a maximum below the candidates'
+    /// limit but above the descents' early stops without measuring the samples again (the
+    /// reference job at 35 %: 0.003 mm at a tolerance of 0.01 mm).
+    near: Vec<(f64, glam::Vec3)>,
+    /// Bounds up to this go straight to `below` (the smallest of `near` at its last
+    /// compaction).
+    near_floor: f64,
 }
 
 impl Bounds {
@@ -124,7 +151,41 @@ impl Bounds {
         self.partial = self.partial.merge(o.partial);
         self.below = self.below.max(o.below);
         self.candidates.append(&mut o.candidates);
+        self.near.append(&mut o.near);
+        self.near_floor = self.near_floor.max(o.near_floor);
+        if self.near.len() >= 2 * REFINE_TOP {
+            self.compact_near();
+        }
         self
+    }
+
+    /// Keeps the bound `d` of the sample at `p` in `near`, or in `below` if it is no larger
+    /// than the kept ones.
+    fn keep_near(&mut self, d: f64, p: DVec3) {
+        if d <= self.near_floor {
+            self.below = self.below.max(d);
+            return;
+        }
+        self.near.push((d, p.as_vec3()));
+        if self.near.len() >= 2 * REFINE_TOP {
+            self.compact_near();
+        }
+    }
+
+    /// Keeps the `REFINE_TOP` largest of `near`, the others' largest in `below`.
+    fn compact_near(&mut self) {
+        if self.near.len() <= REFINE_TOP {
+            return;
+        }
+        self.near
+            .select_nth_unstable_by(REFINE_TOP - 1, |x, y| y.0.total_cmp(&x.0));
+        self.near_floor = self.near[REFINE_TOP - 1].0;
+        let dropped = self.near[REFINE_TOP..]
+            .iter()
+            .map(|x| x.0)
+            .fold(0.0, f64::max);
+        self.below = self.below.max(dropped);
+        self.near.truncate(REFINE_TOP);
     }
 }
 
@@ -133,19 +194,24 @@ impl Target<'_> {
     fn fine(&self) -> Pass {
         Pass {
             rms: true,
+            near: true,
             stop2: self.stop2,
             above: self.exact_above,
         }
     }
 
-    /// The pass of samples that enter only the maximum, once `known` (an exact distance of a
-    /// sample) is known: a descent stops at the first triangle within the larger of `known`
-    /// and `EXACT_ABOVE` of the tolerance, since no nearer triangle could change the maximum,
-    /// and only bounds above it are candidates.
+    /// The pass of samples that enter only the maximum, once `known` (the exact largest
+    /// distance of the direction's other samples) is known: a descent stops at the first
+    /// triangle within `known`, since no nearer triangle could change the maximum, and only
+    /// bounds above it are candidates. Not the larger of `known` and `EXACT_ABOVE` of the
+    /// tolerance, as before session 20: a bound between the two then entered the maximum, which
+    /// was no longer exact (the 12-triangle cube over its 1 mm remesh reported 0.00417 mm out →
+    /// in at a tolerance of 0.01 mm for a true 5e-15).
     fn coarse(&self, known: f64) -> Pass {
-        let above = self.exact_above.max(known);
+        let above = known;
         Pass {
             rms: false,
+            near: false,
             stop2: above * above,
             above,
         }
@@ -155,7 +221,7 @@ impl Target<'_> {
     /// the triangle where the next nearby sample should start; recorded in `acc`.
     fn bound(&self, seed: u32, p: DVec3, pass: Pass, acc: &mut Bounds) -> u32 {
         let (d, t) = self.distance(seed, p, pass);
-        self.record(d, p, pass, acc);
+        self.record(d, t, p, pass, acc);
         t
     }
 
@@ -173,7 +239,7 @@ impl Target<'_> {
         };
         let p = first.as_dvec3();
         let (d, t) = self.distance(seed, p, pass);
-        self.record(d, p, pass, acc);
+        self.record(d, t, p, pass, acc);
         if let (Some(&last), false) = (rest.last(), pass.rms)
             && rest.len() >= MARCH_FROM
             && d <= pass.above
@@ -203,9 +269,19 @@ impl Target<'_> {
         (d2.sqrt(), t)
     }
 
-    /// Records the bound `d` of the sample at `p` in `acc`.
-    fn record(&self, d: f64, p: DVec3, pass: Pass, acc: &mut Bounds) {
-        if d > pass.above {
+    /// Records the bound `d` of the sample at `p`, its distance to triangle `t`, in `acc`.
+    ///
+    /// A bound above the pass's limit (or kept in [`Bounds::near`]) is first recomputed in
+    /// `f64` ([`Target::dist64`]): the
+    /// descents' `f32` kernel strays by about 1e-7 of a triangle's size, far more than the
+    /// [`SLACK`] within which the maximum is exact, and a sample only that far above the
+    /// limit would otherwise be searched exactly for nothing (every lattice point of a flat
+    /// output whose exact maximum is 0).
+    fn record(&self, mut d: f64, t: u32, p: DVec3, pass: Pass, acc: &mut Bounds) {
+        if (d > pass.above || pass.near && d > acc.near_floor) && t != NONE {
+            d = d.min(self.dist64(t, p));
+        }
+        if d > pass.above + self.slack {
             acc.partial = acc.partial.add_to_max(d);
             acc.candidates.push((d as f32, p.as_vec3(), pass.rms));
         } else {
@@ -214,7 +290,11 @@ impl Target<'_> {
             } else {
                 acc.partial.add_to_max(d)
             };
-            acc.below = acc.below.max(d);
+            if pass.near {
+                acc.keep_near(d, p);
+            } else {
+                acc.below = acc.below.max(d);
+            }
         }
     }
 
@@ -237,6 +317,80 @@ impl Target<'_> {
             .then(|| TriangleBvh::build_subset(self.mesh, &near))
     }
 
+    /// Distance from `p` to the nearest of triangle `t` of the target and its edge
+    /// neighbours, in `f64` from the mesh's corners. The neighbours too: the `f32` kernel
+    /// cannot tell apart the triangles on either side of an edge that `p` lies on (within
+    /// about 1e-7 of their size), and the one a descent ended on may have `p` 1e-8 mm outside
+    /// it in `f64` (every lattice point of an output lying on its input, measured).
+    fn dist64(&self, t: u32, p: DVec3) -> f64 {
+        let d = |t: u32| {
+            let [a, b, c] = self.mesh.corners(t as usize).map(|x| x.as_dvec3());
+            (closest_point_on_triangle(p, a, b, c).0 - p).length()
+        };
+        self.surface
+            .neighbours(t)
+            .into_iter()
+            .filter(|&n| n != NONE)
+            .fold(d(t), |m, n| m.min(d(n)))
+    }
+
+    /// A descent from `seed` to a locally nearest triangle (never stopping early), and the
+    /// distance to it in `f64`: an upper bound of the distance to the target, almost always
+    /// the distance itself (an exact search without a seed).
+    fn local(&self, seed: u32, p: DVec3) -> (f64, u32) {
+        if seed == NONE {
+            return self.exact(p, f32::INFINITY);
+        }
+        let (t, _) = self.surface.locate(seed, p, 0.0, self.far2);
+        (self.dist64(t, p), t)
+    }
+
+    /// The RMS samples of one direction again, when their maximum from the fine pass is not
+    /// exact (a bound stopped early, within `STOP_WITHIN` of the tolerance, lies above every
+    /// exact distance found): each sample's distance from a descent to a local minimum
+    /// ([`Target::local`]), then exact searches of the largest, first among the
+    /// [`REFINE_TOP`] largest bounds and, should those not settle it (a descent stuck far
+    /// above the truth), among every bound above the largest exact distance found. `samples`
+    /// gives each sample's seed and point. Returns their statistics (the maximum exact, the
+    /// RMS of these tighter bounds) and each sample's bound and triangle.
+    fn refine(&self, samples: &[(u32, DVec3)]) -> (Partial, Vec<(f64, u32)>) {
+        let located: Vec<(f64, u32)> = samples
+            .par_iter()
+            .map(|&(seed, p)| self.local(seed, p))
+            .collect();
+        let mut ds: Vec<f64> = located.iter().map(|l| l.0).collect();
+        let k = REFINE_TOP.min(ds.len());
+        let mut above = 0.0;
+        if k > 0 && k < ds.len() {
+            let (_, kth, _) = ds.select_nth_unstable_by(k, |x, y| y.total_cmp(x));
+            above = *kth;
+        }
+        let mut known = 0.0;
+        loop {
+            let pass = Pass {
+                rms: true,
+                near: false,
+                stop2: 0.0,
+                above: above.max(known),
+            };
+            let b = located
+                .par_iter()
+                .zip(samples)
+                .fold(Bounds::default, |mut acc, (&(d, _), &(_, p))| {
+                    self.record(d, NONE, p, pass, &mut acc);
+                    acc
+                })
+                .reduce(Bounds::default, Bounds::merge);
+            let (partial, unsearched) = self.maximum(b, known);
+            if unsearched <= partial.max() + self.slack || pass.above <= known {
+                return (partial, located);
+            }
+            // Every bound above the largest exact distance is a candidate now: this ends.
+            known = partial.max();
+            above = 0.0;
+        }
+    }
+
     /// Exact distance from `p` to the target by a BVH search within `limit` (or unbounded if
     /// nothing is that near), and the triangle it lies on.
     fn exact(&self, p: DVec3, limit: f32) -> (f64, u32) {
@@ -253,21 +407,57 @@ impl Target<'_> {
     /// with their bound otherwise (then at most the maximum): a descent stuck in a far local
     /// minimum (thin walls, gear teeth) would otherwise put a bound far above every real
     /// distance into the RMS (0.17 mm against a maximum of 0.0084 mm on the shared vase).
-    fn maximum(&self, mut b: Bounds) -> Partial {
-        b.candidates
-            .par_sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then(x.1.x.total_cmp(&y.1.x)));
-        // The other samples are within their bounds, all at most `below`.
-        let mut max = b.below;
+    ///
+    /// `known` is an exact distance of a sample of the direction (or 0). Returns the statistics
+    /// with the largest exact distance found (at least `known`) as their maximum, and the
+    /// largest bound of the samples not searched: when that is within [`SLACK`] of the
+    /// maximum, the maximum is the exact one over all the samples (up to that and the `f32`
+    /// roundings). Before session 20 the maximum started at the largest bound of the
+    /// non-candidates, which made it an upper bound whenever those were above every exact
+    /// distance.
+    fn maximum(&self, mut b: Bounds, known: f64) -> (Partial, f64) {
+        b.compact_near();
+        let near = std::mem::take(&mut b.near);
+        // The candidates first, as before session 20: those whose bounds are below the largest
+        // bounds kept (almost always exact distances) wait, so that a local BVH is sized for
+        // the others only.
+        let guess = near.iter().map(|x| x.0).fold(b.below, f64::max);
+        let mut max = known;
+        let mut rest = self.search(&mut b.candidates, &mut max, guess, &mut b.partial);
+        // Then whatever may still exceed the largest exact distance, the kept bounds (already
+        // in the RMS) included.
+        rest.extend(near.into_iter().map(|(d, p)| (d as f32, p, false)));
+        let left = self.search(&mut rest, &mut max, 0.0, &mut b.partial);
+        for &(d, _, _) in left.iter().filter(|c| c.2) {
+            b.partial = b.partial.add_to_rms(d as f64);
+        }
+        let unsearched = left.iter().map(|c| c.0 as f64).fold(b.below, f64::max);
+        (b.partial.with_max(max), unsearched)
+    }
+
+    /// Exact searches of the `candidates` whose bound may exceed the larger of `max` and
+    /// `floor`, in decreasing order of their bounds, raising `max` to each distance found (and
+    /// entering it in the RMS for the RMS samples); returns the candidates not searched, whose
+    /// RMS is not yet counted.
+    fn search(
+        &self,
+        candidates: &mut Vec<Candidate>,
+        max: &mut f64,
+        floor: f64,
+        partial: &mut Partial,
+    ) -> Vec<Candidate> {
+        candidates.par_sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then(x.1.x.total_cmp(&y.1.x)));
         // `d` is the f64 bound rounded to f32: allow for the rounding.
-        let may_search = |d: f32, max: f64| d as f64 * (1.0 + 1e-6) > max;
-        let n = b.candidates.partition_point(|c| may_search(c.0, max));
+        let slack = self.slack;
+        let may_search = |d: f32, max: f64| d as f64 * (1.0 + 1e-6) > max.max(floor) + slack;
+        let n = candidates.partition_point(|c| may_search(c.0, *max));
         let local = match self.bvh {
-            Exact::Lazy(_) if n > 0 => self.local_bvh(&b.candidates[..n]),
+            Exact::Lazy(_) if n > 0 => self.local_bvh(&candidates[..n]),
             _ => None,
         };
         let mut searched = 0;
-        for &(d, p, rms) in &b.candidates {
-            if !may_search(d, max) {
+        for &(d, p, rms) in candidates.iter() {
+            if !may_search(d, *max) {
                 break;
             }
             let limit = search_limit(d);
@@ -277,16 +467,13 @@ impl Target<'_> {
                     .map_or_else(|| self.exact(p.as_dvec3(), limit).0, |c| c.distance as f64),
                 None => self.exact(p.as_dvec3(), limit).0,
             };
-            max = max.max(exact);
+            *max = max.max(exact);
             if rms {
-                b.partial = b.partial.add_to_rms(exact);
+                *partial = partial.add_to_rms(exact);
             }
             searched += 1;
         }
-        for &(d, _, _) in b.candidates[searched..].iter().filter(|c| c.2) {
-            b.partial = b.partial.add_to_rms(d as f64);
-        }
-        b.partial.with_max(max)
+        candidates.split_off(searched)
     }
 }
 
@@ -427,6 +614,7 @@ pub(crate) fn measure_seeded(
         exact_above,
         stop2: (STOP_WITHIN * tol).powi(2),
         far2: tol * tol,
+        slack: SLACK * tol,
     };
     let to_output = Target {
         mesh: out,
@@ -435,12 +623,18 @@ pub(crate) fn measure_seeded(
         exact_above,
         stop2: (STOP_WITHIN * tol).powi(2),
         far2: tol * tol,
+        slack: SLACK * tol,
     };
     let (ab, ba) = rayon::join(
         || output_to_input(out, seeds, spacing, &to_input),
         || input_to_output(input, input_side, seeds, &to_output),
     );
-    report(ab, ba)
+    let mut r = report(ab, ba);
+    // The RMS of bounds may exceed the exact maximum when both are far below the tolerance
+    // (descents stopped early within 0.1 × tol on a flat output whose maximum is 1e-15): the
+    // maximum bounds the exact RMS as well, and is then the tighter bound.
+    r.rms = r.rms.min(r.max);
+    r
 }
 
 /// Output vertices and a lattice on every output triangle, against the input: first the
@@ -458,21 +652,32 @@ fn output_to_input(out: &Mesh, seeds: &Seeds, spacing: f32, to: &Target) -> Part
         .reduce(Bounds::default, Bounds::merge);
     let centre = |t: usize| {
         let [a, b, c] = out.corners(t).map(|p| p.as_dvec3());
-        (a + b + c) / 3.0
+        // The sample is the centroid rounded to `f32`, as `hausdorff_with` samples it (and
+        // as the exact searches take it): the maximum is over the same points.
+        ((a + b + c) / 3.0).as_vec3().as_dvec3()
     };
-    let located: Vec<(f64, u32)> = (0..out.triangles.len())
+    let mut located: Vec<(f64, u32)> = (0..out.triangles.len())
         .into_par_iter()
         .map(|t| to.distance(seeds.face_anchor[t], centre(t), fine))
         .collect();
     let centroids = located
         .par_iter()
         .enumerate()
-        .fold(Bounds::default, |mut acc, (t, &(d, _))| {
-            to.record(d, centre(t), fine, &mut acc);
+        .fold(Bounds::default, |mut acc, (t, &(d, c))| {
+            to.record(d, c, centre(t), fine, &mut acc);
             acc
         })
         .reduce(Bounds::default, Bounds::merge);
-    let first = to.maximum(verts.merge(centroids));
+    let (mut first, unsearched) = to.maximum(verts.merge(centroids), 0.0);
+    if unsearched > first.max() + to.slack {
+        let samples: Vec<(u32, DVec3)> = (0..out.positions.len())
+            .map(|v| (seeds.vertex_anchor[v], out.positions[v].as_dvec3()))
+            .chain((0..out.triangles.len()).map(|t| (located[t].1, centre(t))))
+            .collect();
+        let (refined, mut l) = to.refine(&samples);
+        first = refined;
+        located = l.split_off(out.positions.len());
+    }
     let coarse = to.coarse(first.max());
     let lattice = (0..out.triangles.len())
         .into_par_iter()
@@ -486,7 +691,20 @@ fn output_to_input(out: &Mesh, seeds: &Seeds, spacing: f32, to: &Target) -> Part
             acc
         })
         .reduce(Bounds::default, Bounds::merge);
-    first.merge(to.maximum(lattice))
+    first.merge(rest_maximum(to, lattice, first.max()))
+}
+
+/// The exact maximum of the samples of a direction's coarse pass, given the exact maximum
+/// `known` of its other samples (the pass's limit: every sample left out of the candidates,
+/// certified by a march or a shortcut, is within it, which makes the result exact).
+fn rest_maximum(to: &Target, b: Bounds, known: f64) -> Partial {
+    let (partial, unsearched) = to.maximum(b, known);
+    debug_assert!(
+        unsearched <= partial.max() + to.slack,
+        "a bound {unsearched} above the maximum {}",
+        partial.max()
+    );
+    partial
 }
 
 /// Input vertices, edge midpoints (each edge once) and centroids, against the output.
@@ -494,7 +712,7 @@ fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Pa
     let fine = to.fine();
     let point = |v: u32| input.positions[v as usize].as_dvec3();
     // Each referenced vertex's bound and the output triangle it is the distance to.
-    let located: Vec<(f64, u32)> = (0..input.positions.len() as u32)
+    let mut located: Vec<(f64, u32)> = (0..input.positions.len() as u32)
         .into_par_iter()
         .map(|v| match side.table.out[v as usize] {
             NONE => (f64::INFINITY, NONE),
@@ -505,12 +723,26 @@ fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Pa
         .par_iter()
         .enumerate()
         .filter(|(_, l)| l.1 != NONE)
-        .fold(Bounds::default, |mut acc, (v, &(d, _))| {
-            to.record(d, point(v as u32), fine, &mut acc);
+        .fold(Bounds::default, |mut acc, (v, &(d, t))| {
+            to.record(d, t, point(v as u32), fine, &mut acc);
             acc
         })
         .reduce(Bounds::default, Bounds::merge);
-    let first = to.maximum(verts);
+    let (mut first, unsearched) = to.maximum(verts, 0.0);
+    if unsearched > first.max() + to.slack {
+        let ids: Vec<u32> = (0..input.positions.len() as u32)
+            .filter(|&v| located[v as usize].1 != NONE)
+            .collect();
+        let samples: Vec<(u32, DVec3)> = ids
+            .iter()
+            .map(|&v| (located[v as usize].1, point(v)))
+            .collect();
+        let (refined, l) = to.refine(&samples);
+        first = refined;
+        for (&v, &x) in ids.iter().zip(&l) {
+            located[v as usize] = x;
+        }
+    }
     let coarse = to.coarse(first.max());
     // Where a triangle's three corners were bounded by the same output triangle, the distance
     // to that triangle is convex over it, so its centroid and edge midpoints are within the
@@ -546,14 +778,16 @@ fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Pa
                     acc.below = acc.below.max(ends);
                     centre_seed = lp.1;
                 } else {
-                    centre_seed = to.bound(lp.1, (p + q) * 0.5, coarse, &mut acc);
+                    let mid = ((p + q) * 0.5).as_vec3().as_dvec3();
+                    centre_seed = to.bound(lp.1, mid, coarse, &mut acc);
                 }
             }
-            to.bound(centre_seed, (a + b + c) / 3.0, coarse, &mut acc);
+            let centre = ((a + b + c) / 3.0).as_vec3().as_dvec3();
+            to.bound(centre_seed, centre, coarse, &mut acc);
             acc
         })
         .reduce(Bounds::default, Bounds::merge);
-    first.merge(to.maximum(faces))
+    first.merge(rest_maximum(to, faces, first.max()))
 }
 
 #[cfg(test)]
@@ -767,8 +1001,9 @@ mod tests {
             exact_above: EXACT_ABOVE * tol,
             stop2: (STOP_WITHIN * tol).powi(2),
             far2: tol * tol,
+            slack: SLACK * tol,
         };
-        let pass = target.coarse(0.0);
+        let pass = target.coarse(EXACT_ABOVE * tol);
         let exact = |p: glam::Vec3| bvh.closest_point(p).expect("nonempty");
         let far = glam::Vec3::new(x - 0.2, y, 0.0);
         let (peak, beside) = (
@@ -777,16 +1012,20 @@ mod tests {
         );
         let mut acc = Bounds::default();
         target.bound_row(exact(far).triangle, &[far, peak], pass, &mut acc);
-        let max = target.maximum(acc).max();
+        let max = target.maximum(acc, 0.0).0.max();
         let want = exact(peak).distance as f64;
         assert!(want > pass.above, "{want} vs {}", pass.above);
         assert!((max - want).abs() < 1e-6, "{max} vs {want}");
         let mut acc = Bounds::default();
         target.bound_row(exact(far).triangle, &[far, beside], pass, &mut acc);
-        let max = target.maximum(acc).max();
+        // Both points within the pass's limit: so are the exact maximum and the bounds left
+        // unsearched (the second point's descent may end in a local minimum on the bump's
+        // flank, above the limit: it is then searched).
+        let (partial, unsearched) = target.maximum(acc, 0.0);
+        let got = partial.max().max(unsearched);
         assert!(
-            max <= pass.above && max >= exact(beside).distance as f64 - 1e-7,
-            "{max}"
+            got <= pass.above && got >= exact(beside).distance as f64 - 1e-7,
+            "{got}"
         );
     }
 

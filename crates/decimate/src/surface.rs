@@ -65,6 +65,13 @@ impl Surface {
             }));
     }
 
+    /// The edge neighbours of triangle `t` (`NONE` where an edge has no twin).
+    pub(crate) fn neighbours(&self, t: u32) -> [u32; 3] {
+        self.tri[t as usize]
+            .opp
+            .map(|o| if o == NONE { NONE } else { o / 3 })
+    }
+
     /// Twin of half-edge `h` (`NONE` if it has none).
     #[inline]
     fn opp(&self, h: u32) -> u32 {

@@ -303,3 +303,49 @@ fn rms_stays_below_the_maximum_on_a_thin_walled_model() {
         exact.rms
     );
 }
+
+/// The phases a run reports, with their totals and the sum of their advances.
+#[derive(Default)]
+struct Recorded(std::sync::Mutex<Vec<(String, Option<u64>, u64)>>);
+
+impl solidtex_mesh::Progress for Recorded {
+    fn phase(&self, name: &str, total: Option<u64>) {
+        self.0.lock().unwrap().push((name.to_owned(), total, 0));
+    }
+
+    fn advance(&self, n: u64) {
+        let mut phases = self.0.lock().unwrap();
+        let last = phases.last_mut().expect("an advance inside a phase");
+        last.2 += n;
+        // Never past the total: the bar would stop short of its end before the phase does.
+        assert!(last.1.is_none_or(|t| last.2 <= t), "{last:?}");
+    }
+}
+
+/// The collapse bar ends full when the tolerance stops the loop (audit19 F5: it ended at the
+/// share of the triangles removed, about 36 % on the scales cube), in one piece and in chunks
+/// (above two chunks of 32 768 triangles), and is started once per pass.
+#[test]
+fn the_collapse_bar_ends_at_its_total() {
+    for (segments, rings) in [(128, 64), (256, 140)] {
+        let input = uv_sphere(Vec3::ZERO, 10.0, segments, rings);
+        let rec = Recorded::default();
+        let (out, r) = decimate(&input, &DecimateParams::with_tolerance(0.02), &rec)
+            .expect("decimation succeeds");
+        // Stopped by the tolerance (there is no target), with enough collapses to advance the
+        // bar, not all the way.
+        assert!(
+            r.reduction > 0.3 && r.triangles_out > 1000,
+            "{} → {}",
+            input.triangles.len(),
+            out.triangles.len()
+        );
+        let phases = rec.0.into_inner().unwrap();
+        let bars: Vec<_> = phases.iter().filter(|p| p.1.is_some()).collect();
+        assert_eq!(bars.len(), r.attempts as usize, "{phases:?}");
+        for (name, total, done) in bars {
+            assert_eq!(name, "decimate: collapse");
+            assert_eq!(Some(*done), *total, "{phases:?}");
+        }
+    }
+}

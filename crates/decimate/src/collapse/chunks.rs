@@ -117,12 +117,13 @@ pub(crate) fn run(
     }
     let cuts = cut(mesh, chunks);
     let bed_z = bed_plane(mesh, s);
-    progress.phase("decimate: collapse", Some(n as u64));
-    let (input, pieces) = reduce_chunks(mesh, table, &cuts, s, bed_z, progress);
+    let bar = super::CollapseBar::start(progress, n as u64);
+    let (input, pieces) = reduce_chunks(mesh, table, &cuts, s, bed_z, &bar);
     let (mut d, collapses, vmap) = Decimator::join(mesh, &input, s, bed_z, &cuts, pieces);
     let zone = |v: u32| cuts.zone[vmap[v as usize] as usize];
     let heap = d.rank_edges(|u, v| zone(u) || zone(v));
-    let more = d.collapse_all(heap, progress);
+    let more = d.collapse_all(heap, &bar);
+    bar.finish();
     let out = d.finish(collapses + more);
     (input, out)
 }

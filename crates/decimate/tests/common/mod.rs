@@ -145,3 +145,53 @@ pub fn bed_area(m: &Mesh) -> f64 {
         .map(|t| 0.5 * m.triangle_normal_f64(t).length())
         .sum()
 }
+
+/// Exact largest distances (`f64`, every triangle of the other mesh, no BVH and no descents)
+/// at the samples of the stage's measure (`hausdorff_with`'s, with the stage's spacing of
+/// `3.5 × tol`): output → input from the output's vertices and each triangle's centroid and
+/// lattice (`for_each_sample`), input → output from the input's vertices, edge midpoints and
+/// centroids. Returns `(output → input, input → output)`.
+pub fn brute_at_stage_samples(out: &Mesh, input: &Mesh, tol: f32) -> (f64, f64) {
+    let spacing = 0.7 * (5.0 * tol as f64) as f32;
+    let mut fwd: Vec<Vec3> = out.positions.clone();
+    for t in 0..out.triangles.len() {
+        solidtex_mesh::hausdorff::for_each_sample(out.corners(t), spacing, |p| fwd.push(p));
+    }
+    let mut back: Vec<Vec3> = input.positions.clone();
+    for t in 0..input.triangles.len() {
+        let [a, b, c] = input.corners_f64(t);
+        back.push(((a + b + c) / 3.0).as_vec3());
+        for (p, q) in [(a, b), (b, c), (c, a)] {
+            back.push(((p + q) * 0.5).as_vec3());
+        }
+    }
+    (brute_max(&fwd, input), brute_max(&back, out))
+}
+
+/// Largest over `points` of the exact distance to `to`, scanning every triangle (those whose
+/// bounding sphere is farther than the best so far are passed over: the same minimum).
+fn brute_max(points: &[Vec3], to: &Mesh) -> f64 {
+    use rayon::prelude::*;
+    let tri: Vec<([DVec3; 3], DVec3, f64)> = (0..to.triangles.len())
+        .map(|t| {
+            let c = to.corners_f64(t);
+            let centre = (c[0] + c[1] + c[2]) / 3.0;
+            let r = c.iter().map(|x| x.distance(centre)).fold(0.0, f64::max);
+            (c, centre, r)
+        })
+        .collect();
+    points
+        .par_iter()
+        .map(|p| {
+            let p = p.as_dvec3();
+            tri.iter()
+                .fold(f64::INFINITY, |best, &([a, b, c], centre, r)| {
+                    if p.distance(centre) - r > best {
+                        best
+                    } else {
+                        best.min(dist_point_triangle(p, a, b, c))
+                    }
+                })
+        })
+        .reduce(|| 0.0, f64::max)
+}
