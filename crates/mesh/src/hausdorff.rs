@@ -34,21 +34,33 @@ pub struct HausdorffReport {
 pub struct Partial {
     max: f64,
     n: u64,
-    sum2: f64,
+    /// Sum of squares in fixed point ([`SUM2_SCALE`] units per mm²): integer addition is
+    /// associative, so the RMS does not depend on how a parallel fold split the samples
+    /// (audit20 F1: an `f64` sum changed in its last digits between runs on two threads).
+    sum2: u128,
     n_rms: u64,
+}
+
+/// Fixed-point units per mm² of [`Partial`]'s sum of squares: 2⁶⁴, a resolution of 5·10⁻²⁰
+/// mm² per sample, with room for 10⁹ samples of 100 mm (2⁶⁴ · 10⁴ · 10⁹ < 2¹²⁸).
+const SUM2_SCALE: f64 = 18_446_744_073_709_551_616.0;
+
+/// `d²` in [`SUM2_SCALE`] units, rounded (saturating: `as` clamps, NaN gives 0).
+fn fixed_square(d: f64) -> u128 {
+    (d * d * SUM2_SCALE).round() as u128
 }
 
 impl Partial {
     /// A sample that enters both the maximum and the RMS.
     pub fn add_sample(mut self, d: f64) -> Self {
-        self.sum2 += d * d;
+        self.sum2 = self.sum2.saturating_add(fixed_square(d));
         self.n_rms += 1;
         self.add_to_max(d)
     }
 
     /// A sample already counted by [`Partial::add_to_max`] that enters the RMS as well.
     pub fn add_to_rms(mut self, d: f64) -> Self {
-        self.sum2 += d * d;
+        self.sum2 = self.sum2.saturating_add(fixed_square(d));
         self.n_rms += 1;
         self
     }
@@ -79,7 +91,7 @@ impl Partial {
         Partial {
             max: self.max.max(o.max),
             n: self.n + o.n,
-            sum2: self.sum2 + o.sum2,
+            sum2: self.sum2.saturating_add(o.sum2),
             n_rms: self.n_rms + o.n_rms,
         }
     }
@@ -121,7 +133,7 @@ pub fn report(ab: Partial, ba: Partial) -> HausdorffReport {
         a_to_b: ab.max,
         b_to_a: ba.max,
         rms: if all.n_rms > 0 {
-            (all.sum2 / all.n_rms as f64).sqrt()
+            (all.sum2 as f64 / SUM2_SCALE / all.n_rms as f64).sqrt()
         } else {
             0.0
         },
@@ -329,5 +341,41 @@ mod tests {
             }
         }
         assert!(compared > 10_000, "{compared}");
+    }
+
+    /// The RMS is the same bits however the samples are split and merged (audit20 F1), where
+    /// an `f64` sum of the same squares is not.
+    #[test]
+    fn the_rms_does_not_depend_on_the_order_of_the_samples() {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let d: Vec<f64> = (0..10_000)
+            .map(|_| {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                (seed >> 11) as f64 / (1u64 << 53) as f64 * 0.01
+            })
+            .collect();
+        let forward = d.iter().fold(Partial::default(), |p, &x| p.add_sample(x));
+        let backward = d
+            .iter()
+            .rev()
+            .fold(Partial::default(), |p, &x| p.add_sample(x));
+        let (head, tail) = d.split_at(3_333);
+        let split = |xs: &[f64]| xs.iter().fold(Partial::default(), |p, &x| p.add_sample(x));
+        let merged = split(tail).merge(split(head));
+        let rms = |p: Partial| report(p, Partial::default()).rms;
+        assert_eq!(rms(forward).to_bits(), rms(backward).to_bits());
+        assert_eq!(rms(forward).to_bits(), rms(merged).to_bits());
+        // The same squares summed in f64 in the two orders differ: the test can tell.
+        let f64_sum = |xs: &mut dyn Iterator<Item = &f64>| xs.map(|x| x * x).sum::<f64>();
+        assert_ne!(f64_sum(&mut d.iter()), f64_sum(&mut d.iter().rev()));
+        // And the fixed point is the RMS: within 1e-12 relative of an exact-enough f64 one.
+        let exact = (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
+        assert!(
+            (rms(forward) - exact).abs() <= 1e-12 * exact,
+            "{} vs {exact}",
+            rms(forward)
+        );
     }
 }
