@@ -55,10 +55,16 @@ impl Validate for DimplesParams {
         )?;
         check_positive("depth", self.depth, 100.0, "mm")?;
         check_positive("spacing", self.spacing, 2000.0, "mm")?;
-        if self.spacing * 8.0 < self.diameter + self.diameter_jitter {
+        let largest = self.diameter + self.diameter_jitter;
+        if self.spacing * 8.0 < largest {
             return Err(InvalidParam::new(
                 "spacing",
-                "must be at least 1/8 of the largest diameter",
+                format!(
+                    "{} mm is below 1/8 of the largest diameter (diameter + diameter_jitter = \
+                     {largest} mm): at least {} mm",
+                    self.spacing,
+                    largest / 8.0
+                ),
             ));
         }
         if let Some(rim) = self.rim {
@@ -170,6 +176,26 @@ mod tests {
             frame: None,
         }
         .build()
+    }
+
+    #[test]
+    fn a_spacing_below_an_eighth_of_the_largest_diameter_is_refused_with_the_figures() {
+        let p = |spacing: f64| DimplesParams {
+            diameter: 5.0,
+            diameter_jitter: 1.0,
+            depth: 0.4,
+            spacing,
+            rim: None,
+            seed: 0,
+            frame: None,
+        };
+        let e = p(0.7).validate().unwrap_err();
+        assert_eq!(e.field, "spacing");
+        assert!(
+            e.message.contains("= 6 mm") && e.message.contains("at least 0.75 mm"),
+            "{e}"
+        );
+        assert!(p(0.75).validate().is_ok());
     }
 
     #[test]
