@@ -158,11 +158,16 @@ impl HeightField for Wood {
     }
     fn smallest_feature(&self) -> f32 {
         let ridge = self.s - self.w;
-        let s = if ridge > 0.0 {
+        let mut s = if ridge > 0.0 {
             self.w.min(ridge)
         } else {
             self.w
         };
+        // A flank narrower than its default (a quarter of the width) counts as a quarter of a
+        // feature: edges longer than it are warned about (the flanks print as vertex steps),
+        // over 16× it refused, as a narrow rim of `dots` is (audit20 F5: a 0.0001 mm flank, a
+        // cliff, passed in silence). The default and wider flanks change nothing.
+        s = s.min(4.0 * self.flank);
         (s / self.stretch) as f32
     }
 }
@@ -170,6 +175,24 @@ impl HeightField for Wood {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_narrow_flank_counts_as_a_quarter_of_a_feature() {
+        let with_flank = |flank: Option<f64>| {
+            WoodParams {
+                flank,
+                ..plain(1.5, 4.0)
+            }
+            .build()
+            .smallest_feature()
+        };
+        // The default flank (w/4) and wider ones leave the groove width.
+        assert_eq!(with_flank(None), 1.5);
+        assert_eq!(with_flank(Some(0.5)), 1.5);
+        // A cliff of a flank is a feature the mesh must resolve.
+        assert_eq!(with_flank(Some(0.1)), 0.4);
+        assert_eq!(with_flank(Some(0.0001)), 0.0004);
+    }
 
     fn plain(w: f64, s: f64) -> WoodParams {
         WoodParams {
