@@ -80,38 +80,53 @@ pub struct RemeshReport {
     pub warnings: Vec<String>,
 }
 
+/// Half-edges per part of [`edge_stats`]' sums: fixed, so the parts and their order (and so
+/// the `f64` sums) are the same on any number of threads.
+const STATS_CHUNK: u32 = 1 << 16;
+
 /// Edge lengths (each edge once) of the table.
 pub(crate) fn edge_stats(t: &Table) -> (EdgeLengthStats, usize) {
     let nh = t.vert.len() as u32;
-    let (n, sum, sum2, min, max, features) = (0..nh)
+    type Sums = (usize, f64, f64, f64, f64, usize);
+    let empty: Sums = (0, 0.0, 0.0, f64::INFINITY, 0.0, 0);
+    // Each part summed in order, the parts then in order: a reduce in rayon's stealing order
+    // changed the mean's last digits from run to run (audit20 F1).
+    let parts: Vec<Sums> = (0..nh.div_ceil(STATS_CHUNK))
         .into_par_iter()
-        .filter(|&h| {
-            t.vert[h as usize] != NONE && (t.opp[h as usize] == NONE || t.opp[h as usize] > h)
+        .map(|c| {
+            let (lo, hi) = (
+                c * STATS_CHUNK,
+                (c * STATS_CHUNK).saturating_add(STATS_CHUNK).min(nh),
+            );
+            let mut a = empty;
+            for h in lo..hi {
+                let (v, o) = (t.vert[h as usize], t.opp[h as usize]);
+                if v == NONE || (o != NONE && o < h) {
+                    continue;
+                }
+                let l = t.len2(h).sqrt();
+                a = (
+                    a.0 + 1,
+                    a.1 + l,
+                    a.2 + l * l,
+                    a.3.min(l),
+                    a.4.max(l),
+                    a.5 + (t.eline[h as usize] != NONE) as usize,
+                );
+            }
+            a
         })
-        .map(|h| {
-            let l = t.len2(h).sqrt();
-            (
-                1usize,
-                l,
-                l * l,
-                l,
-                l,
-                (t.eline[h as usize] != NONE) as usize,
-            )
-        })
-        .reduce(
-            || (0, 0.0, 0.0, f64::INFINITY, 0.0, 0),
-            |a, b| {
-                (
-                    a.0 + b.0,
-                    a.1 + b.1,
-                    a.2 + b.2,
-                    a.3.min(b.3),
-                    a.4.max(b.4),
-                    a.5 + b.5,
-                )
-            },
-        );
+        .collect();
+    let (n, sum, sum2, min, max, features) = parts.into_iter().fold(empty, |a, b| {
+        (
+            a.0 + b.0,
+            a.1 + b.1,
+            a.2 + b.2,
+            a.3.min(b.3),
+            a.4.max(b.4),
+            a.5 + b.5,
+        )
+    });
     let mean = sum / n.max(1) as f64;
     let std = (sum2 / n.max(1) as f64 - mean * mean).max(0.0).sqrt();
     (

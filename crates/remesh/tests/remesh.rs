@@ -603,3 +603,35 @@ fn coarse_cad_deviation_samples_the_input_edges() {
         report.max_deviation
     );
 }
+
+/// The report is the same bits on any number of threads, its sums included (audit20 F1: the
+/// mean and spread of the edge lengths were a float reduce in rayon's stealing order). The
+/// sphere's 46 k triangles give over 65 536 half-edges, several parts of the sums.
+#[test]
+fn the_report_does_not_depend_on_the_thread_count() {
+    let sphere = primitives::uv_sphere(Vec3::ZERO, 8.0, 48, 24);
+    let params = RemeshParams::new(0.2);
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| remesh(&sphere, &params, &NoProgress))
+            .unwrap()
+    };
+    let (one, one_report) = on(1);
+    assert!(
+        3 * one.triangles.len() > 2 * 65_536,
+        "{}",
+        one.triangles.len()
+    );
+    for threads in [2, 3, 4] {
+        let (other, report) = on(threads);
+        assert_eq!(other, one, "{threads} threads");
+        assert_eq!(
+            format!("{report:?}"),
+            format!("{one_report:?}"),
+            "{threads} threads"
+        );
+    }
+}
