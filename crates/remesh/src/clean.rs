@@ -29,49 +29,115 @@ pub(crate) struct Cleaned {
     pub merged: usize,
     /// Cap triangles flipped away.
     pub flipped: usize,
+    /// The triangles are the exact weld's: no merge and no flip changed them.
+    pub weld_only: bool,
+    /// The adjacency of `tris` when a pass already built it (and nothing changed them since):
+    /// `Surface::build` takes it instead of building it once more (each build matches every
+    /// half-edge's twin; four to six of them were ~10 % of a remesh of a 2 M-triangle vase).
+    pub adjacency: Option<Adjacency>,
 }
+
+/// Vertex → triangle lists (CSR, `solidtex_mesh::adjacency::vertex_triangles`) and the twin of
+/// every half-edge (`match_twins`) of a triangle list, as `Surface::build` makes them.
+#[derive(Debug)]
+pub(crate) struct Adjacency {
+    pub off: Vec<u32>,
+    pub list: Vec<u32>,
+    pub opp: Vec<u32>,
+}
+
+impl Adjacency {
+    /// The adjacency of `tris` over `nv` vertices; the defect when some edge has more than two
+    /// triangles or is oriented inconsistently.
+    pub fn build(nv: usize, tris: &[[u32; 3]]) -> Result<Adjacency, crate::surface::Defect> {
+        let (off, list) = solidtex_mesh::adjacency::vertex_triangles(nv, tris);
+        let opp = crate::surface::match_twins(tris, &off, &list)?;
+        Ok(Adjacency { off, list, opp })
+    }
+}
+
+/// The exact weld of an input: positions, triangles, triangles dropped for a repeated corner.
+pub(crate) type Welded = (Vec<DVec3>, Vec<[u32; 3]>, usize);
 
 /// Cleans `mesh` with tolerance `tol` (mm).
 pub(crate) fn clean(mesh: &Mesh, tol: f64) -> Cleaned {
-    let (pos, tris, dropped) = weld(mesh);
+    clean_welded(weld(mesh), tol)
+}
+
+/// [`clean`] of an input already welded (`weld`'s output, which does not depend on `tol`).
+pub(crate) fn clean_welded((pos, tris, dropped): Welded, tol: f64) -> Cleaned {
     // The largest tolerance that keeps the input an oriented manifold wins.
-    let (mut tris, mut merged) = [1.0, 0.25, 0.025]
+    let first = [1.0, 0.25, 0.025]
         .iter()
-        .find_map(|f| merge_edges(&pos, &tris, short_edges(&pos, &tris, f * tol), f * tol))
-        .unwrap_or((tris, 0));
+        .find_map(|f| merge_edges(&pos, &tris, short_edges(&pos, &tris, f * tol), f * tol));
+    let weld_only = first.is_none();
+    // The adjacency of the current `tris`, once some pass has built it.
+    let (mut tris, mut merged, mut adjacency) = match first {
+        Some((t, n, a)) => (t, n, Some(a)),
+        None => (tris, 0, None),
+    };
     // A cluster stops growing at the box limit, so edges under `tol` can remain (the gear at
     // L = 0.1: 48 after the first pass, strips 1.6 µm wide that folded). One more pass at
     // most: a vertex then moves by at most 2·tol.
     if merged > 0
-        && let Some((again, n)) = merge_edges(&pos, &tris, short_edges(&pos, &tris, tol), tol)
+        && let Some((again, n, a)) = merge_edges(&pos, &tris, short_edges(&pos, &tris, tol), tol)
     {
         tris = again;
         merged += n;
+        adjacency = Some(a);
     }
     // Folded needles wider than `tol` (the gear at L = 0.1: 2.4 µm against L/50 = 2 µm) would
-    // be kept as strips between two feature lines and refined into thousands of folds.
+    // be kept as strips between two feature lines and refined into thousands of folds. Without
+    // an oriented manifold adjacency there is no fold to find.
     let fold_tol = FOLD_TOL_FACTOR * tol;
-    let (tris, fold_merged) = [1.0, 0.25]
-        .iter()
-        .find_map(|f| {
-            let edges = folded_needle_edges(&pos, &tris, f * fold_tol);
+    let adjacency = adjacency.or_else(|| Adjacency::build(pos.len(), &tris).ok());
+    let fold = adjacency.as_ref().and_then(|a| {
+        [1.0, 0.25].iter().find_map(|f| {
+            let edges = folded_needle_edges(&pos, &tris, &a.opp, f * fold_tol);
             merge_edges(&pos, &tris, edges, f * fold_tol)
         })
-        .unwrap_or((tris, 0));
-    let merged = merged + fold_merged;
-    let mut out = Cleaned {
+    });
+    let weld_only = weld_only && fold.is_none();
+    let (mut tris, fold_merged, mut adjacency) = match fold {
+        Some((t, n, a)) => (t, n, Some(a)),
+        None => (tris, 0, adjacency),
+    };
+    // With no adjacency the twins cannot be matched and no cap is flipped.
+    let flipped = adjacency
+        .as_mut()
+        .map_or(0, |a| flip_caps(&pos, &mut tris, &mut a.opp, 0.1 * tol));
+    if flipped > 0 {
+        // The flips kept the twins but not the vertex → triangle lists.
+        adjacency = None;
+    }
+    Cleaned {
         pos,
         tris,
         dropped,
-        merged,
-        flipped: 0,
-    };
-    out.flipped = flip_caps(&out.pos, &mut out.tris, 0.1 * tol);
-    out
+        merged: merged + fold_merged,
+        flipped,
+        weld_only: weld_only && flipped == 0,
+        adjacency,
+    }
+}
+
+/// Whether [`clean`] at tolerance `tol` would leave the exact weld's `pos` and `tris` (with
+/// twins `opp`) as they are: no edge to merge, no folded needle, no cap. Every candidate set
+/// only grows with the tolerance (each is "shorter / lower than a multiple of `tol`"), so with
+/// none at `tol` there is none at the smaller factors `clean` tries either. Built from the same
+/// functions as `clean`, so the two cannot drift apart.
+pub(crate) fn untouched(pos: &[DVec3], tris: &[[u32; 3]], opp: &[u32], tol: f64) -> bool {
+    short_edges(pos, tris, tol).is_empty()
+        && folded_needle_edges(pos, tris, opp, FOLD_TOL_FACTOR * tol).is_empty()
+        && !tris.iter().any(|t| {
+            // As `flip_caps` reads it: a height that is not at least the limit is a cap.
+            let height = cap_edge(pos, t).1;
+            height.is_nan() || height < 0.1 * tol
+        })
 }
 
 /// Exact weld by sorting positions; drops triangles with repeated corners.
-fn weld(mesh: &Mesh) -> (Vec<DVec3>, Vec<[u32; 3]>, usize) {
+fn weld(mesh: &Mesh) -> Welded {
     let n = mesh.positions.len();
     let key = |i: u32| {
         let p = mesh.positions[i as usize];
@@ -131,13 +197,15 @@ fn short_edges(pos: &[DVec3], tris: &[[u32; 3]], tol: f64) -> Vec<(f64, u32, u32
 }
 
 /// The shortest edge, when shorter than `tol`, of every triangle folded onto a neighbour (unit
-/// normals' dot below [`FOLD_DOT`](crate::stats::FOLD_DOT)): such a needle is a zig-zag in the
-/// surface a few µm wide (CAD exports, at tooth roots of the spur gear), not a feature.
-fn folded_needle_edges(pos: &[DVec3], tris: &[[u32; 3]], tol: f64) -> Vec<(f64, u32, u32)> {
-    let (off, list) = solidtex_mesh::adjacency::vertex_triangles(pos.len(), tris);
-    let Ok(opp) = crate::surface::match_twins(tris, &off, &list) else {
-        return Vec::new();
-    };
+/// normals' dot below [`FOLD_DOT`](crate::stats::FOLD_DOT)) across the twins `opp`: such a
+/// needle is a zig-zag in the surface a few µm wide (CAD exports, at tooth roots of the spur
+/// gear), not a feature.
+fn folded_needle_edges(
+    pos: &[DVec3],
+    tris: &[[u32; 3]],
+    opp: &[u32],
+    tol: f64,
+) -> Vec<(f64, u32, u32)> {
     let normals: Vec<Option<DVec3>> = tris
         .iter()
         .map(|t| {
@@ -188,7 +256,7 @@ fn merge_edges(
     tris: &[[u32; 3]],
     mut edges: Vec<(f64, u32, u32)>,
     tol: f64,
-) -> Option<(Vec<[u32; 3]>, usize)> {
+) -> Option<(Vec<[u32; 3]>, usize, Adjacency)> {
     let tol2 = tol * tol;
     if edges.is_empty() {
         return None;
@@ -267,16 +335,17 @@ fn merge_edges(
         k += 1;
         !remove[k - 1]
     });
-    manifold(pos.len(), &out).then_some((out, merged))
+    let adjacency = manifold(pos.len(), &out)?;
+    Some((out, merged, adjacency))
 }
 
-/// Every edge has at most one twin, consistently oriented, and every vertex one fan.
-fn manifold(nv: usize, tris: &[[u32; 3]]) -> bool {
-    let (off, list) = solidtex_mesh::adjacency::vertex_triangles(nv, tris);
-    match crate::surface::match_twins(tris, &off, &list) {
-        Ok(opp) => crate::surface::check_vertex_manifold(tris, &opp, &off).is_ok(),
-        Err(_) => false,
-    }
+/// The adjacency of `tris` when every edge has at most one twin, consistently oriented, and
+/// every vertex one fan.
+fn manifold(nv: usize, tris: &[[u32; 3]]) -> Option<Adjacency> {
+    let a = Adjacency::build(nv, tris).ok()?;
+    crate::surface::check_vertex_manifold(tris, &a.opp, &a.off)
+        .is_ok()
+        .then_some(a)
 }
 
 #[inline]
@@ -291,24 +360,15 @@ fn prv(h: u32) -> u32 {
 
 /// Flips the longest edge of every cap (the opposite corner within `tol` of it) with its
 /// neighbour, when the new diagonal does not exist yet; a few sweeps, as a flip can make the
-/// neighbour a cap in turn. Returns the number of flips.
-fn flip_caps(pos: &[DVec3], tris: &mut [[u32; 3]], tol: f64) -> usize {
-    let (off, list) = solidtex_mesh::adjacency::vertex_triangles(pos.len(), tris);
-    let Ok(mut opp) = crate::surface::match_twins(tris, &off, &list) else {
-        return 0;
-    };
+/// neighbour a cap in turn. `opp` (the twins of `tris`) is kept up to date. Returns the number
+/// of flips.
+fn flip_caps(pos: &[DVec3], tris: &mut [[u32; 3]], opp: &mut [u32], tol: f64) -> usize {
     let vert = |tris: &[[u32; 3]], h: u32| tris[h as usize / 3][h as usize % 3];
     let mut flips = 0;
     for _ in 0..8 {
         let mut changed = false;
         for f in 0..tris.len() as u32 {
-            let p = tris[f as usize].map(|v| pos[v as usize]);
-            let len2 = [0, 1, 2].map(|k| (p[(k + 1) % 3] - p[k]).length_squared());
-            let k = (0..3)
-                .max_by(|&x, &y| len2[x].total_cmp(&len2[y]))
-                .unwrap_or(0);
-            let (a, b, c) = (p[k], p[(k + 1) % 3], p[(k + 2) % 3]);
-            let height = (b - a).cross(c - a).length() / len2[k].sqrt().max(1e-300);
+            let (k, height) = cap_edge(pos, &tris[f as usize]);
             if height >= tol {
                 continue;
             }
@@ -318,7 +378,7 @@ fn flip_caps(pos: &[DVec3], tris: &mut [[u32; 3]], tol: f64) -> usize {
                 continue;
             }
             let (vc, vd) = (vert(tris, prv(h)), vert(tris, prv(g)));
-            if vc == vd || fan_contains(tris, &opp, prv(h), vd) {
+            if vc == vd || fan_contains(tris, opp, prv(h), vd) {
                 continue;
             }
             // (a, b, c) + (b, a, d) → (d, b, c) + (c, a, d), as in the corner-table flip.
@@ -343,6 +403,21 @@ fn flip_caps(pos: &[DVec3], tris: &mut [[u32; 3]], tol: f64) -> usize {
         }
     }
     flips
+}
+
+/// The longest edge `k` (from corner `k` to `k + 1`) of triangle `t` and the height of the
+/// opposite corner over it: a cap when the height is under the tolerance.
+fn cap_edge(pos: &[DVec3], t: &[u32; 3]) -> (usize, f64) {
+    let p = t.map(|v| pos[v as usize]);
+    let len2 = [0, 1, 2].map(|k| (p[(k + 1) % 3] - p[k]).length_squared());
+    let k = (0..3)
+        .max_by(|&x, &y| len2[x].total_cmp(&len2[y]))
+        .unwrap_or(0);
+    let (a, b, c) = (p[k], p[(k + 1) % 3], p[(k + 2) % 3]);
+    (
+        k,
+        (b - a).cross(c - a).length() / len2[k].sqrt().max(1e-300),
+    )
 }
 
 /// `d` is a neighbour of `c`; `e` is a half-edge leaving `c`. Rotates both ways around `c`

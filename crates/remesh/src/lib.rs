@@ -72,12 +72,14 @@ pub fn remesh(
             });
         }
     }
-    if params.planar != PlanarMode::Off
-        && let Some(done) = planar::remesh_planar(mesh, params, progress)?
-    {
-        return Ok(done);
+    let mut analysed = None;
+    if params.planar != PlanarMode::Off {
+        match planar::remesh_planar(mesh, params, progress)? {
+            planar::Planar::Meshed(out, report) => return Ok((out, report)),
+            planar::Planar::Declined(surface) => analysed = Some(surface),
+        }
     }
-    passes::remesh(mesh, params, progress)
+    passes::remesh_reusing(mesh, params, progress, analysed)
 }
 
 /// The planar fast path with its band (in lattice spacings) and relaxation rounds given, for

@@ -20,11 +20,32 @@ pub fn remesh(
     params: &RemeshParams,
     progress: &dyn Progress,
 ) -> Result<(Mesh, RemeshReport), RemeshError> {
+    remesh_reusing(mesh, params, progress, None)
+}
+
+/// The iterative path's clean-up tolerance at edge length `l` (mm): input edges under L/50 and
+/// caps under L/500 are invisible at edge length L but spoil normals and features (see `clean`);
+/// L/5 merged too much (the Voron cube's engraving).
+pub(crate) fn clean_up_tolerance(l: f64) -> f64 {
+    0.02 * l
+}
+
+/// [`remesh`], given the surface the planar fast path analysed from the same `mesh` and feature
+/// angle with its own clean-up tolerance: this path's surface is made from it where they agree
+/// ([`Surface::rebuild_at`]), the same surface [`Surface::build`] makes.
+pub(crate) fn remesh_reusing(
+    mesh: &Mesh,
+    params: &RemeshParams,
+    progress: &dyn Progress,
+    analysed: Option<Surface>,
+) -> Result<(Mesh, RemeshReport), RemeshError> {
     let l = params.edge_length as f64;
     progress.phase("remesh: analyse input", None);
-    // Input edges under L/50 and caps under L/500 are invisible at edge length L but spoil
-    // normals and features (see `clean`); L/5 merged too much (the Voron cube's engraving).
-    let surface = Surface::build(mesh, params.feature_angle, 0.02 * l)?;
+    let tol = clean_up_tolerance(l);
+    let surface = match analysed {
+        Some(s) => s.rebuild_at(mesh, params.feature_angle, tol)?,
+        None => Surface::build(mesh, params.feature_angle, tol)?,
+    };
     let mut table = Table::from_surface(&surface);
     let (lo2, hi2) = ((0.8 * l).powi(2), (4.0 / 3.0 * l).powi(2));
     let mut buffers = RelaxBuffers::default();

@@ -86,26 +86,45 @@ pub(crate) struct Surface {
     /// BVH over the input as given, when the clean-up changed it: the report's deviation is
     /// measured against the input, not against the cleaned surface.
     pub input_bvh: Option<TriangleBvh>,
+    /// The clean-up left the exact weld's triangles as they were (see [`Surface::rebuild_at`]).
+    weld_only: bool,
 }
 
 impl Surface {
     /// Cleans the input (exact weld, tiny edges merged and caps flipped within `tol` mm,
     /// folded needles merged within 5·`tol`, see `clean`) and builds the adjacency; fails on non-manifold or inconsistently oriented input.
     pub fn build(mesh: &Mesh, feature_angle_deg: f32, tol: f64) -> Result<Surface, RemeshError> {
-        let cleaned = crate::clean::clean(mesh, tol);
+        Self::from_cleaned(mesh, crate::clean::clean(mesh, tol), feature_angle_deg, tol)
+    }
+
+    /// The rest of [`Surface::build`], from the clean-up of `mesh` at `tol`.
+    fn from_cleaned(
+        mesh: &Mesh,
+        cleaned: crate::clean::Cleaned,
+        feature_angle_deg: f32,
+        tol: f64,
+    ) -> Result<Surface, RemeshError> {
         let input_bvh = (cleaned.merged + cleaned.flipped > 0).then(|| TriangleBvh::build(mesh));
+        let weld_only = cleaned.weld_only;
         let (pos, tris, dropped) = (cleaned.pos, cleaned.tris, cleaned.dropped);
         if tris.is_empty() {
             return Err(RemeshError::EmptyMesh);
         }
-        let (vtri_off, vtri) = vertex_triangles(pos.len(), &tris);
         // The checks know the welded vertex ids only; the message needs the place.
         let locate = |d: Defect| RemeshError::NonManifold {
             count: d.count,
             what: d.what,
             at: pos[d.vertex as usize].as_vec3().to_array(),
         };
-        let opp = match_twins(&tris, &vtri_off, &vtri).map_err(locate)?;
+        // The clean-up's own adjacency of these triangles when it has one (the same lists).
+        let (vtri_off, vtri, opp) = match cleaned.adjacency {
+            Some(a) => (a.off, a.list, a.opp),
+            None => {
+                let (off, list) = vertex_triangles(pos.len(), &tris);
+                let opp = match_twins(&tris, &off, &list).map_err(locate)?;
+                (off, list, opp)
+            }
+        };
         check_vertex_manifold(&tris, &opp, &vtri_off).map_err(locate)?;
         // Welded positions are the input's f32 values, so this BVH sees the input exactly.
         let bvh = TriangleBvh::build(&Mesh::new(
@@ -132,12 +151,58 @@ impl Surface {
             bvh,
             confirm_beyond: tol / 20.0,
             input_bvh,
+            weld_only,
         };
         let feature = s.detect_feature_edges(feature_angle_deg);
         s.classify_vertices(&feature, feature_angle_deg);
         s.trace_lines(&feature);
         s.grow_patches();
         Ok(s)
+    }
+
+    /// What [`Surface::build`] of `mesh` (the input this surface was built from, with the same
+    /// feature angle) makes with clean-up tolerance `tol`, built from as much of this surface as
+    /// is the same. The tolerance enters only through the clean-up (and
+    /// [`Surface::confirm_beyond`]). When this surface's clean-up was the exact weld alone and
+    /// the one at `tol` would be too ([`crate::clean::untouched`]), it is the same surface and is
+    /// returned as it is; when only the first holds, the clean-up at `tol` starts from this
+    /// surface's vertices and triangles, which are then the weld's (the rest is dropped first,
+    /// so the peak memory is that of one surface); else `mesh` is built again. The planar fast
+    /// path's surface comes here when that path declines an input (audit19 F8: building it
+    /// twice was ~10 % of the remesh of a 2 M-triangle curved input).
+    pub fn rebuild_at(
+        self,
+        mesh: &Mesh,
+        feature_angle_deg: f32,
+        tol: f64,
+    ) -> Result<Surface, RemeshError> {
+        Ok(self.rebuild_how(mesh, feature_angle_deg, tol)?.0)
+    }
+
+    /// [`Surface::rebuild_at`], and which of its three ways it took.
+    fn rebuild_how(
+        mut self,
+        mesh: &Mesh,
+        feature_angle_deg: f32,
+        tol: f64,
+    ) -> Result<(Surface, Rebuilt), RemeshError> {
+        if !self.weld_only {
+            drop(self);
+            return Ok((Self::build(mesh, feature_angle_deg, tol)?, Rebuilt::Anew));
+        }
+        if crate::clean::untouched(&self.pos, &self.tris, &self.opp, tol) {
+            self.confirm_beyond = tol / 20.0;
+            return Ok((self, Rebuilt::HandedOn));
+        }
+        let cleaned = crate::clean::clean_welded(self.into_weld(), tol);
+        let s = Self::from_cleaned(mesh, cleaned, feature_angle_deg, tol)?;
+        Ok((s, Rebuilt::FromWeld))
+    }
+
+    /// The vertices, triangles and dropped count of a surface whose clean-up was the weld alone;
+    /// everything else is dropped here (a partly moved `self` would keep it to the caller's end).
+    fn into_weld(self) -> crate::clean::Welded {
+        (self.pos, self.tris, self.dropped_degenerate)
     }
 
     pub fn tri_pos(&self, t: u32) -> [DVec3; 3] {
@@ -451,6 +516,17 @@ impl Surface {
     }
 }
 
+/// How [`Surface::rebuild_at`] made its surface.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Rebuilt {
+    /// The same surface, handed on.
+    HandedOn,
+    /// Cleaned again from its vertices and triangles (the weld's).
+    FromWeld,
+    /// Built again from the input.
+    Anew,
+}
+
 /// Twin half-edges through the vertex → triangle lists (no hashing).
 pub(crate) fn match_twins(
     tris: &[[u32; 3]],
@@ -464,6 +540,26 @@ pub(crate) fn match_twins(
             let (mut same, mut twin, mut twins) = (0, NONE, 0);
             for &u in &list[off[b as usize] as usize..off[b as usize + 1] as usize] {
                 let tu = tris[u as usize];
+                if tu[0] != tu[1] && tu[1] != tu[2] && tu[2] != tu[0] {
+                    // `b` is exactly one corner `j` of `tu` (it is in `b`'s list): only the edge
+                    // leaving it can be (b, a), only the one entering it (a, b). Looking at
+                    // those two alone gives what the loop below does, at a third of the tests
+                    // (this function was ~10 % of a remesh of a 2 M-triangle input).
+                    let j = if tu[0] == b {
+                        0
+                    } else if tu[1] == b {
+                        1
+                    } else {
+                        2
+                    };
+                    if tu[(j + 1) % 3] == a {
+                        twin = 3 * u + j as u32;
+                        twins += 1;
+                    } else if tu[(j + 2) % 3] == a {
+                        same += 1;
+                    }
+                    continue;
+                }
                 for j in 0..3 {
                     let (x, y) = (tu[j], tu[(j + 1) % 3]);
                     if x == b && y == a {
@@ -543,4 +639,107 @@ pub(crate) fn check_vertex_manifold(
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use solidtex_mesh::{Vec3, primitives};
+
+    /// Edge length of these tests, mm: the planar path cleans at 1e-3, the iterations at 0.02.
+    const L: f64 = 1.0;
+
+    /// Every field (of the BVHs their sizes: both are built from the surface's own triangles).
+    fn same(a: &Surface, b: &Surface) -> bool {
+        format!("{a:?}") == format!("{b:?}")
+    }
+
+    /// The iterations' surface of `m` made from the planar path's (and how), and the one they
+    /// build themselves.
+    fn rebuilt_and_built(m: &Mesh) -> (Surface, Rebuilt, Surface) {
+        let tol = crate::passes::clean_up_tolerance(L);
+        let planar = Surface::build(m, 45.0, 1e-3 * L).expect("surface");
+        let (rebuilt, how) = planar.rebuild_how(m, 45.0, tol).expect("surface");
+        let built = Surface::build(m, 45.0, tol).expect("surface");
+        (rebuilt, how, built)
+    }
+
+    /// A UV sphere (radius 5, facets ~1 mm) with one equator vertex moved along its ring to
+    /// `d` mm from its neighbour: an edge of length `d`.
+    fn sphere_with_edge(d: f64) -> Mesh {
+        let mut m = primitives::uv_sphere(Vec3::ZERO, 5.0, 24, 12);
+        let (v, w) = (1 + 24 * 5, 2 + 24 * 5);
+        let (pv, pw) = (m.positions[v].as_dvec3(), m.positions[w].as_dvec3());
+        m.positions[v] = (pw + (pv - pw).normalize() * d).as_vec3();
+        let got = (m.positions[v].as_dvec3() - pw).length();
+        assert!((got - d).abs() < 1e-6 * L, "{got} vs {d}");
+        m
+    }
+
+    /// A UV sphere with one facet's neighbour across edge `a`–`b` split at a point `h` mm off
+    /// the middle of that edge: the cap (`b`, `a`, `m`) of height `h`.
+    fn sphere_with_cap(h: f64) -> Mesh {
+        let mut m = primitives::uv_sphere(Vec3::ZERO, 5.0, 24, 12);
+        let t = m.triangles.len() / 2;
+        let [a, b, _] = m.triangles[t];
+        let g = m
+            .triangles
+            .iter()
+            .position(|u| (0..3).any(|k| u[k] == b && u[(k + 1) % 3] == a))
+            .expect("twin");
+        let k = (0..3).find(|&k| m.triangles[g][k] == b).expect("corner");
+        let d = m.triangles[g][(k + 2) % 3];
+        let p = |v: u32| m.positions[v as usize].as_dvec3();
+        let (pa, pb, pd) = (p(a), p(b), p(d));
+        let mid = 0.5 * (pa + pb);
+        let axis = (pb - pa).normalize();
+        let towards = (pd - mid) - axis * axis.dot(pd - mid);
+        let apex = (mid + towards.normalize() * h).as_vec3();
+        let got = apex.as_dvec3() - pa;
+        let height = (got - axis * axis.dot(got)).length();
+        assert!((height - h).abs() < 1e-6 * L, "{height} vs {h}");
+        let mv = m.positions.len() as u32;
+        m.positions.push(apex);
+        m.triangles[g] = [b, a, mv];
+        m.triangles.push([mv, a, d]);
+        m.triangles.push([b, mv, d]);
+        m
+    }
+
+    /// The iterations' surface made from the planar path's is exactly the one they build
+    /// (every field, the clean-up's record and the projection limit too): handed on for curved,
+    /// planar and mixed inputs whose clean-ups change nothing (an edge just over L/50 and a cap
+    /// just over L/500 included), cleaned again from the weld where only the iterations'
+    /// clean-up merges an edge (just under L/50) or flips a cap (just under L/500), built again
+    /// where the planar path's clean-up merged one (under L/1000).
+    #[test]
+    fn the_iterations_surface_made_from_the_planar_one_is_their_own() {
+        let cases = [
+            (
+                primitives::uv_sphere(Vec3::ZERO, 5.0, 24, 12),
+                Rebuilt::HandedOn,
+            ),
+            (primitives::cylinder(5.0, 6.0, 32, 4), Rebuilt::HandedOn),
+            (
+                primitives::box_mesh(Vec3::ZERO, Vec3::splat(10.0), 3),
+                Rebuilt::HandedOn,
+            ),
+            (sphere_with_edge(0.0201 * L), Rebuilt::HandedOn),
+            (sphere_with_cap(0.00201 * L), Rebuilt::HandedOn),
+            (sphere_with_edge(0.0199 * L), Rebuilt::FromWeld),
+            (sphere_with_cap(0.00199 * L), Rebuilt::FromWeld),
+            (sphere_with_edge(0.0005 * L), Rebuilt::Anew),
+        ];
+        for (i, (m, how)) in cases.iter().enumerate() {
+            let (rebuilt, made, built) = rebuilt_and_built(m);
+            assert_eq!(made, *how, "input {i}");
+            assert!(same(&rebuilt, &built), "input {i}");
+        }
+        // Where the clean-ups differ the surfaces do: handing the planar one on would be wrong.
+        for m in [sphere_with_edge(0.0199 * L), sphere_with_cap(0.00199 * L)] {
+            let planar = Surface::build(&m, 45.0, 1e-3 * L).expect("surface");
+            let built = Surface::build(&m, 45.0, crate::passes::clean_up_tolerance(L));
+            assert!(!same(&planar, &built.expect("surface")));
+        }
+    }
 }

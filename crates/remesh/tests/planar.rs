@@ -213,6 +213,45 @@ fn curved_input_and_off_mode_take_the_iterations() {
     assert_eq!(topology(&out).euler, 2);
 }
 
+/// The default mode declines curved inputs after analysing them, and the iterations make their
+/// surface from that analysis (`Surface::rebuild_at`): the output is exactly that of
+/// `planar: "off"`, also on both sides of the iterations' clean-up limit (an edge at L/50 ± 0.5 %,
+/// merged only by the iterations' clean-up) and on a mixed planar/curved input.
+#[test]
+fn declined_inputs_mesh_exactly_as_with_the_fast_path_off() {
+    let l = 1.0f32;
+    let sphere = || primitives::uv_sphere(Vec3::ZERO, 5.0, 24, 12);
+    let with_edge = |d: f64| {
+        let mut m = sphere();
+        let (v, w) = (121, 122); // neighbours on the equator
+        let (pv, pw) = (m.positions[v].as_dvec3(), m.positions[w].as_dvec3());
+        m.positions[v] = (pw + (pv - pw).normalize() * d).as_vec3();
+        m
+    };
+    let inputs = [
+        ("sphere", sphere()),
+        ("edge under L/50", with_edge(0.0199 * l as f64)),
+        ("edge over L/50", with_edge(0.0201 * l as f64)),
+        ("cylinder", primitives::cylinder(5.0, 6.0, 32, 4)),
+    ];
+    for (what, m) in inputs {
+        let params = |planar| RemeshParams {
+            planar,
+            ..RemeshParams::new(l)
+        };
+        let (auto, auto_report) = remesh(&m, &params(PlanarMode::Auto), &NoProgress).expect(what);
+        let (off, off_report) = remesh(&m, &params(PlanarMode::Off), &NoProgress).expect(what);
+        assert_eq!(auto_report.iterations, 10, "{what}");
+        assert_eq!(auto.triangles, off.triangles, "{what}");
+        assert_eq!(auto.positions, off.positions, "{what}");
+        assert_eq!(
+            format!("{auto_report:?}"),
+            format!("{off_report:?}"),
+            "{what}"
+        );
+    }
+}
+
 #[test]
 fn fast_path_respects_the_budget_guard() {
     let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 2);

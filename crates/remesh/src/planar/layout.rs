@@ -53,12 +53,22 @@ pub(crate) struct Layout {
 }
 
 impl Layout {
-    /// `None` when a feature edge has a planar patch on both sides (a fin): the fast path
-    /// does not apply.
-    pub fn analyse(s: &Surface, feature_angle_deg: f32, l: f64) -> Option<Layout> {
+    /// `None` when a feature edge has a planar patch on both sides (a fin), or when some patch
+    /// is curved and `curved_ok()` says the caller has no use for that (the curved input the
+    /// default mode iterates: the rest of the analysis, runs and their points, is skipped):
+    /// the fast path does not apply.
+    pub fn analyse(
+        s: &Surface,
+        feature_angle_deg: f32,
+        l: f64,
+        curved_ok: impl FnOnce() -> bool,
+    ) -> Option<Layout> {
         let tol = tolerance(s);
         let feature = feature_edges(s, feature_angle_deg);
         let (tri_patch, patches) = patches_and_planes(s, &feature, tol);
+        if patches.iter().any(|p| !p.planar) && !curved_ok() {
+            return None;
+        }
         for (h, &f) in feature.iter().enumerate() {
             let o = s.opp[h];
             let p = tri_patch[h / 3];

@@ -40,17 +40,30 @@ const BAND: f64 = 0.6;
 /// Rounds of seam-band relaxation (each followed by a re-triangulation).
 const RELAX_ROUNDS: u32 = 1;
 
-/// Meshes `mesh` by the planar fast path, or `Ok(None)` when it does not apply (some patch is
-/// not planar) or its result fails the topology check; errors are those of the input analysis.
+/// What the planar fast path did with an input. One value per remesh, moved once: the size of
+/// the surface variant does not matter.
+#[allow(clippy::large_enum_variant)]
+pub(crate) enum Planar {
+    /// The output and its report.
+    Meshed(Mesh, RemeshReport),
+    /// The path does not apply (some patch is not planar) or its result failed the topology
+    /// check; the surface it analysed, from which the iterative path makes its own
+    /// ([`Surface::rebuild_at`]).
+    Declined(Surface),
+}
+
+/// Meshes `mesh` by the planar fast path, or declines (see [`Planar`]); errors are those of the
+/// input analysis.
 pub(crate) fn remesh_planar(
     mesh: &Mesh,
     params: &RemeshParams,
     progress: &dyn Progress,
-) -> Result<Option<(Mesh, RemeshReport)>, RemeshError> {
-    remesh_planar_with(mesh, params, progress, BAND, RELAX_ROUNDS)
+) -> Result<Planar, RemeshError> {
+    remesh_planar_in(mesh, params, progress, BAND, RELAX_ROUNDS)
 }
 
-/// [`remesh_planar`] with the band and relaxation rounds given (for measurements).
+/// [`remesh_planar`] with the band and relaxation rounds given (for measurements); `Ok(None)`
+/// when it declines.
 pub(crate) fn remesh_planar_with(
     mesh: &Mesh,
     params: &RemeshParams,
@@ -58,18 +71,41 @@ pub(crate) fn remesh_planar_with(
     band: f64,
     relax_rounds: u32,
 ) -> Result<Option<(Mesh, RemeshReport)>, RemeshError> {
+    Ok(
+        match remesh_planar_in(mesh, params, progress, band, relax_rounds)? {
+            Planar::Meshed(out, report) => Some((out, report)),
+            Planar::Declined(_) => None,
+        },
+    )
+}
+
+fn remesh_planar_in(
+    mesh: &Mesh,
+    params: &RemeshParams,
+    progress: &dyn Progress,
+    band: f64,
+    relax_rounds: u32,
+) -> Result<Planar, RemeshError> {
     let l = params.edge_length as f64;
     progress.phase("remesh: analyse input (planar)", None);
-    // The same input clean-up (tolerance 1e-3·L) as the iterative path, so both see one surface.
+    // A tighter clean-up (1e-3·L) than the iterative path's L/50
+    // (`passes::clean_up_tolerance`): the two surfaces are the same only when neither clean-up
+    // merges or flips anything (`Surface::rebuild_at`, when this path declines).
     let surface = Surface::build(mesh, params.feature_angle, 1e-3 * l)?;
-    let Some(layout) = Layout::analyse(&surface, params.feature_angle, l) else {
-        return Ok(None);
+    // A curved patch is meshed here only by the mixed split: with `Auto`, only around a fanned
+    // planar patch ([`has_centre_fan`]).
+    let curved_ok = || params.planar == PlanarMode::Mixed || has_centre_fan(&surface);
+    let Some(layout) = Layout::analyse(&surface, params.feature_angle, l, curved_ok) else {
+        return Ok(Planar::Declined(surface));
     };
     if layout.patches.iter().any(|p| !p.planar) {
-        if params.planar != PlanarMode::Mixed && !has_centre_fan(&surface) {
-            return Ok(None);
-        }
-        return mixed::remesh_mixed(mesh, &surface, layout, params, progress, band, relax_rounds);
+        return Ok(
+            match mixed::remesh_mixed(mesh, &surface, layout, params, progress, band, relax_rounds)?
+            {
+                Some((out, report)) => Planar::Meshed(out, report),
+                None => Planar::Declined(surface),
+            },
+        );
     }
     progress.phase(
         "remesh: mesh planar patches",
@@ -85,11 +121,11 @@ pub(crate) fn remesh_planar_with(
         })
         .collect();
     let Some(patches) = patches else {
-        return Ok(None);
+        return Ok(Planar::Declined(surface));
     };
     let (out, run_edges) = assemble(&layout, &patches);
     if !topology_matches(&surface, &out, &layout) || !area_matches(mesh, &out) {
-        return Ok(None);
+        return Ok(Planar::Declined(surface));
     }
     progress.phase("remesh: measure", None);
     let edges = patches
@@ -125,7 +161,7 @@ pub(crate) fn remesh_planar_with(
         untangle_changes: None,
         warnings: Vec::new(),
     };
-    Ok(Some((out, report)))
+    Ok(Planar::Meshed(out, report))
 }
 
 /// A planar patch has an inner vertex of more than this many triangles: the centre of a CAD
