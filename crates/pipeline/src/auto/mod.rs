@@ -493,8 +493,8 @@ fn choose_tolerance(relief: f64, process: &ProcessProfile) -> (f64, String) {
 }
 
 /// The guard's gap (audit15 C6): the process's narrowest line, as no process prints a clearance
-/// narrower than that open (the guard's own default, 0.1 × the largest height, closed a 0.4 mm
-/// slot to 0.05 mm, which any FFF print fuses); the guard's default when that is wider (a deep
+/// narrower than that open (the guard's own default, 0.1 × the largest displacement, closed a
+/// 0.4 mm slot to 0.05 mm, which any FFF print fuses); the guard's default when that is wider (a deep
 /// relief on PolyJet). The guard caps each outward displacement so the gap it faces stays at
 /// least this wide; a gap the part already has narrower than this is not narrowed at all (its
 /// faces stay plain), so no existing gap is asked to be wider than it was.
@@ -505,7 +505,7 @@ pub fn choose_min_gap(max_abs_height: f64, process: &ProcessProfile) -> (f64, St
         return (
             round_down_2(default),
             format!(
-                "the guard's default, 0.1 × the pattern's largest height, wider than the {} ({line} mm)",
+                "the guard's default, 0.1 × the pattern's largest displacement (max |f|), wider than the {} ({line} mm)",
                 process.process.lateral_name()
             ),
         );
