@@ -220,4 +220,7 @@ pub struct PreviewCmdArgs {
     /// Reference mesh for `--color displacement`: colour is the signed distance from it (mm).
     #[arg(long, value_name = "MESH")]
     pub reference: Option<PathBuf>,
+    /// Print nothing but errors (the "wrote …" line and the colour scale are left out).
+    #[arg(short, long)]
+    pub quiet: bool,
 }

@@ -71,6 +71,9 @@ pub fn run(args: &PreviewCmdArgs) -> Result<Outcome> {
     let image = render(&mesh, &params, scalars.as_deref())
         .with_context(|| format!("cannot render {}", args.mesh.display()))?;
     write_png(&args.output, &image)?;
+    if args.quiet {
+        return Ok(Outcome::Success);
+    }
     ui::note(&format!(
         "wrote {} ({}×{}, {} view, {} triangles)",
         args.output.display(),

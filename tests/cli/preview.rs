@@ -33,8 +33,26 @@ fn preview_draws_the_mesh_in_the_middle_on_a_white_background() {
         "160x120",
     ]);
     out.assert_ok();
+    assert!(out.stderr.contains("wrote "), "{}", out.stderr);
     let (w, h, px) = decode(&png);
     assert_eq!((w, h), (160, 120));
+    // -q: the same picture, nothing printed.
+    let quiet_png = dir.path().join("quiet.png");
+    let quiet = solidtex(&[
+        "preview",
+        CUBE,
+        "-o",
+        quiet_png.to_str().unwrap(),
+        "--size",
+        "160x120",
+        "-q",
+    ]);
+    quiet.assert_ok();
+    assert_eq!((quiet.stdout.as_str(), quiet.stderr.as_str()), ("", ""));
+    assert_eq!(
+        std::fs::read(&quiet_png).unwrap(),
+        std::fs::read(&png).unwrap()
+    );
     let at = |x: u32, y: u32| px[(y * w + x) as usize];
     assert_eq!(at(0, 0), [255, 255, 255], "corner is background");
     assert_ne!(at(80, 60), [255, 255, 255], "centre shows the cube");
