@@ -208,12 +208,11 @@ impl Target<'_> {
     /// was no longer exact (the 12-triangle cube over its 1 mm remesh reported 0.00417 mm out →
     /// in at a tolerance of 0.01 mm for a true 5e-15).
     fn coarse(&self, known: f64) -> Pass {
-        let above = known;
         Pass {
             rms: false,
             near: false,
-            stop2: above * above,
-            above,
+            stop2: known * known,
+            above: known,
         }
     }
 

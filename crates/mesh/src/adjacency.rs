@@ -182,20 +182,23 @@ impl EdgeTable {
     }
 }
 
-/// A union–find forest over `0..n` (path halving, union by index: deterministic roots).
-pub(crate) struct UnionFind {
+/// A union–find forest over `0..n` (path halving, union by index: deterministic roots, each
+/// the smallest index of its set).
+pub struct UnionFind {
     parent: Vec<u32>,
 }
 
 impl UnionFind {
-    pub(crate) fn new(n: usize) -> Self {
+    /// `n` singletons.
+    pub fn new(n: usize) -> Self {
         UnionFind {
             parent: (0..n as u32).collect(),
         }
     }
 
+    /// The root of `x`'s set.
     #[inline]
-    pub(crate) fn find(&mut self, mut x: u32) -> u32 {
+    pub fn find(&mut self, mut x: u32) -> u32 {
         while self.parent[x as usize] != x {
             let g = self.parent[self.parent[x as usize] as usize];
             self.parent[x as usize] = g;
@@ -204,8 +207,9 @@ impl UnionFind {
         x
     }
 
+    /// Joins the sets of `a` and `b`.
     #[inline]
-    pub(crate) fn union(&mut self, a: u32, b: u32) {
+    pub fn union(&mut self, a: u32, b: u32) {
         let (ra, rb) = (self.find(a), self.find(b));
         if ra != rb {
             // The smaller index becomes the root.

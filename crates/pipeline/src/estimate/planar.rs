@@ -10,7 +10,7 @@
 //! an open or non-manifold edge or a degenerate triangle is not proven so.
 
 use rayon::prelude::*;
-use solidtex_mesh::adjacency::{EdgeTable, NONE};
+use solidtex_mesh::adjacency::{EdgeTable, NONE, UnionFind};
 use solidtex_mesh::{DVec3, Mesh};
 
 /// Angle between face normals (radians) under which an edge joins two faces of one patch:
@@ -96,26 +96,17 @@ fn is_crease(dot: f64, cos_flat: f64) -> bool {
 /// of the edge table were most of this test's time at 8.86 M triangles. Every edge is manifold
 /// here (two half-edges).
 fn patches(mesh: &Mesh, edges: &EdgeTable, crease: &[bool]) -> Vec<u32> {
-    fn root(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            let up = parent[parent[x as usize] as usize];
-            parent[x as usize] = up;
-            x = up;
-        }
-        x
-    }
     let n = mesh.triangles.len();
-    let mut parent: Vec<u32> = (0..n as u32).collect();
+    let mut sets = UnionFind::new(n);
     for (e, _) in crease.iter().enumerate().filter(|(_, c)| !**c) {
         if let [h0, h1] = *edges.halfedges_of(e as u32) {
-            let (a, b) = (root(&mut parent, h0 / 3), root(&mut parent, h1 / 3));
-            parent[a.max(b) as usize] = a.min(b);
+            sets.union(h0 / 3, h1 / 3);
         }
     }
     let mut patch = vec![0u32; n];
     let mut next = 0;
     for t in 0..n as u32 {
-        let r = root(&mut parent, t);
+        let r = sets.find(t);
         patch[t as usize] = if r == t {
             next += 1;
             next - 1
