@@ -184,6 +184,7 @@ impl EdgeTable {
 
 /// A union–find forest over `0..n` (path halving, union by index: deterministic roots, each
 /// the smallest index of its set).
+#[derive(Debug)]
 pub struct UnionFind {
     parent: Vec<u32>,
 }
