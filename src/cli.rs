@@ -104,8 +104,8 @@ Example:
   $ solidtex schema > pipeline.schema.json
   then put \"$schema\": \"pipeline.schema.json\" in a pipeline file to get completion and
   validation in editors.
-The schema checks names, types, at least one stage and the parameter ranges (except the texture
-stage's); those and combinations of values are checked by solidtex itself:
+The schema checks names, types, at least one stage and every parameter's range (a bound that
+depends on another field at its widest); combinations of values are checked by solidtex itself:
 `solidtex run PIPELINE IN -o OUT --dry-run` checks everything without running.";
 
 const PRESETS_EXAMPLES: &str = "\

@@ -8,6 +8,7 @@ mod errors;
 mod failed_check_hints;
 mod help;
 mod info_check;
+mod pattern_ranges;
 mod pipelines;
 mod preview;
 mod ranges;

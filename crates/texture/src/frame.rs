@@ -13,10 +13,12 @@ use solidtex_mesh::params::{InvalidParam, Validate, check_range};
 pub struct Frame {
     /// Origin of the frame in world coordinates (mm). Default `[0, 0, 0]`.
     #[serde(default)]
+    #[schemars(inner(range(min = -1000000, max = 1000000)))]
     pub origin: [f64; 3],
     /// Rotation `[α, β, γ]` in degrees about X, Y and Z, composed as
     /// `rot(X, α) · rot(Y, β) · rot(Z, γ)`. Default `[0, 0, 0]`.
     #[serde(default)]
+    #[schemars(inner(range(min = -360, max = 360)))]
     pub rotation: [f64; 3],
 }
 

@@ -24,14 +24,18 @@ use crate::noise::{hash, unit};
 #[serde(deny_unknown_fields)]
 pub struct CellsParams {
     /// Mean cell size `C` (mm). Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1000))]
     pub cell_size: f64,
     /// Groove depth `h` (mm), positive. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 100))]
     pub depth: f64,
     /// Site jitter `j ∈ [0, 1]`: 0 gives a regular cubic lattice. Default 1.
     #[serde(default = "default_jitter")]
+    #[schemars(range(min = 0, max = 1))]
     pub jitter: f64,
     /// Groove width `g` (mm) across a border. Default `C / 5`.
     #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1000))]
     pub groove_width: Option<f64>,
     /// Seed. Default 0.
     #[serde(default)]

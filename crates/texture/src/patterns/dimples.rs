@@ -24,16 +24,21 @@ use crate::noise::{hash, signed, unit};
 #[serde(deny_unknown_fields)]
 pub struct DimplesParams {
     /// Mean diameter `D` (mm). Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1000))]
     pub diameter: f64,
     /// Diameter jitter `J` (mm): diameters are uniform in `D ± J`; `J < D`. Default 0.
     #[serde(default)]
+    #[schemars(range(min = 0, max = 990))]
     pub diameter_jitter: f64,
     /// Depth (mm), positive. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 100))]
     pub depth: f64,
     /// Lattice cell size (mm): one dimple per cell on average. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 2000))]
     pub spacing: f64,
     /// Width of the sloped rim (mm). Default `min(depth, (D − J)/4)`.
     #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 500))]
     pub rim: Option<f64>,
     /// Seed of the random sites and diameters. Default 0.
     #[serde(default)]

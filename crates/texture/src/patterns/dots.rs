@@ -42,16 +42,20 @@ pub enum DotProfile {
 #[serde(deny_unknown_fields)]
 pub struct DotsParams {
     /// Dot diameter (mm). Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1000))]
     pub diameter: f64,
     /// Dot height (mm); negative sinks the dots. Required, non-zero.
+    #[schemars(range(min = -100, max = 100), extend("not" = {"const": 0}))]
     pub height: f64,
     /// Centre distance of neighbouring dots (mm), close-packed; at least `diameter`. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 2000))]
     pub spacing: f64,
     /// `"cap"` (default) or `"flat"`.
     #[serde(default)]
     pub profile: DotProfile,
     /// Rim width of the `flat` profile (mm). Default `min(|height|, diameter/4)`.
     #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 500))]
     pub rim: Option<f64>,
     /// Texture frame. Default: world axes.
     #[serde(default)]

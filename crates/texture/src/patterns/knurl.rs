@@ -21,12 +21,15 @@ use crate::frame::{Frame, FrameXform};
 #[serde(deny_unknown_fields)]
 pub struct KnurlParams {
     /// Groove pitch `P` (mm): distance between neighbouring grooves of one family. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1000))]
     pub pitch: f64,
     /// Groove depth `h` (mm), positive. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 100))]
     pub depth: f64,
     /// Angle `θ` (degrees, 1–89) of each family to the frame's X axis. Default 30 (the
     /// common 30° diamond knurl).
     #[serde(default = "default_angle")]
+    #[schemars(range(min = 1, max = 89))]
     pub angle: f64,
     /// Texture frame. Default: world axes.
     #[serde(default)]

@@ -20,23 +20,30 @@ use crate::noise::turbulence;
 #[serde(deny_unknown_fields)]
 pub struct MarbleParams {
     /// Vein spacing `S` (mm). Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1000))]
     pub spacing: f64,
     /// Vein depth `h` (mm), positive. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 100))]
     pub depth: f64,
     /// Vein width `w` (mm), at most `spacing`. Default `spacing / 4`.
     #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1000))]
     pub width: Option<f64>,
     /// Turbulence `τ ∈ [0, 2]`: phase perturbation of amplitude `τ·S`. Default 0.5.
     #[serde(default = "default_turbulence")]
+    #[schemars(range(min = 0, max = 2))]
     pub turbulence: f64,
     /// Octaves `k` of the turbulence `T_k`, 1–8. Default 4.
     #[serde(default = "default_octaves")]
+    #[schemars(range(min = 1, max = 8))]
     pub octaves: u32,
     /// Pitch (degrees): tilt of the vein normal out of the XY plane. Default 0.
     #[serde(default)]
+    #[schemars(range(min = -360, max = 360))]
     pub pitch: f64,
     /// Yaw (degrees): turn of the vein normal about Z from X. Default 0.
     #[serde(default)]
+    #[schemars(range(min = -360, max = 360))]
     pub yaw: f64,
     /// Seed of the turbulence. Default 0.
     #[serde(default)]

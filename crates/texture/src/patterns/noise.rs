@@ -18,11 +18,14 @@ use crate::noise::turbulence;
 #[serde(deny_unknown_fields)]
 pub struct NoiseParams {
     /// Amplitude `A` (mm): `|d| ≤ A`. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 100))]
     pub amplitude: f64,
     /// Feature size `F` (mm): lattice spacing of the first octave. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1000))]
     pub feature_size: f64,
     /// Octaves `k`, 1–8. Default 4.
     #[serde(default = "default_octaves")]
+    #[schemars(range(min = 1, max = 8))]
     pub octaves: u32,
     /// Seed. Default 0.
     #[serde(default)]

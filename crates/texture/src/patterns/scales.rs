@@ -23,8 +23,10 @@ use crate::lattice::{nearest_close_packed_lanes, nearest_close_packed_x4};
 #[serde(deny_unknown_fields)]
 pub struct ScalesParams {
     /// Feature size `s` (mm): sphere radius; the lattice cell is `2s × √3s × √3s`. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1000))]
     pub size: f64,
     /// Height `h` (mm): peak-to-valley height of a scale. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 100))]
     pub height: f64,
     /// Concave scales (negated relief). Default false.
     #[serde(default)]
@@ -32,6 +34,7 @@ pub struct ScalesParams {
     /// Waviness `w ∈ [0, 1]`: strength of the smooth perturbation before point location.
     /// Default 0.
     #[serde(default)]
+    #[schemars(range(min = 0, max = 1))]
     pub waviness: f64,
     /// Texture frame. Default: world axes.
     #[serde(default)]

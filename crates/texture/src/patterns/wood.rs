@@ -28,26 +28,34 @@ const OFFSETS: [[f64; 3]; 3] = [[31.416, 0.0, 0.0], [0.0, 27.183, 0.0], [0.0, 0.
 #[serde(deny_unknown_fields)]
 pub struct WoodParams {
     /// Groove width `w` (mm), at most `spacing`. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1000))]
     pub width: f64,
     /// Groove depth `h` (mm), positive. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 100))]
     pub depth: f64,
     /// Ring spacing `s` (mm): period of the wave in `r`. Required.
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 1000))]
     pub spacing: f64,
     /// Rotation `[α, β, γ]` (degrees), `rot(X, α)·rot(Y, β)·rot(Z, γ)`; the study uses
     /// `[0°, 90°]`. Default `[0, 0, 0]`.
     #[serde(default)]
+    #[schemars(inner(range(min = -360, max = 360)))]
     pub rotation: [f64; 3],
     /// Translation `δ` (mm) along each axis after the rotation; study range `[0, 5s]`. Default 0.
     #[serde(default)]
+    #[schemars(range(min = -100000, max = 100000))]
     pub offset: f64,
     /// Anisotropy `ρ ∈ [0, 1]`: X is scaled by `1 + ρ/2`. Default 0.
     #[serde(default)]
+    #[schemars(range(min = 0, max = 1))]
     pub anisotropy: f64,
     /// Turbulence `τ ∈ [0, 1]`: noise translation of amplitude `τ·s`. Default 0.
     #[serde(default)]
+    #[schemars(range(min = 0, max = 1))]
     pub turbulence: f64,
     /// Flank width `φ` (mm) of the trapezoid, `0 < φ ≤ w/2`. Default `w/4`.
     #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0), range(max = 500))]
     pub flank: Option<f64>,
     /// Seed of the turbulence. Default 0.
     #[serde(default)]
