@@ -544,6 +544,40 @@ fn guard_advice(guard: &GuardReport) -> String {
     advice.join("; ")
 }
 
+/// The warning for a mask whose fades reach every textured vertex: which fades, and how much of
+/// the relief is left at most. `None` when no fade is on (the weights below 1 are then the
+/// guard's, which has its own warning).
+fn fade_everywhere_warning(
+    params: &TextureParams,
+    mesh: &Mesh,
+    bed_faces: usize,
+    tally: &Tally,
+) -> Option<String> {
+    let mask = &params.mask;
+    let mut fades = Vec::new();
+    if mask.falloff > 0.0 {
+        fades.push(format!("`mask.falloff` {} mm", mask.falloff));
+    }
+    if mask.bed && bed_faces > 0 {
+        let bed = mask.bed_falloff_on(mesh);
+        if bed > 0.0 {
+            fades.push(format!("`mask.bed_falloff` {bed:.3} mm"));
+        }
+    }
+    if fades.is_empty() {
+        return None;
+    }
+    let largest = tally.min_d.abs().max(tally.max_d.abs());
+    Some(format!(
+        "every one of the {} textured vertices lies within the fade ({}) of a masked vertex, so \
+         the texture nowhere reaches its full height (largest displacement {largest:.3} mm of \
+         the pattern's {:.3} mm); a shorter fade keeps the full relief",
+        tally.blended,
+        fades.join(", "),
+        params.pattern.height_field().max_abs_height()
+    ))
+}
+
 fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport {
     let Counts {
         setup,
@@ -609,6 +643,10 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
             bb.max.y,
             bb.max.z
         ));
+    } else if tally.masked + tally.blended == mesh.positions.len() && tally.blended > 0 {
+        // A fade longer than the part (audit20 nit): every textured vertex is below full weight,
+        // so the relief is lower everywhere than the pattern says, which no count above shows.
+        warnings.extend(fade_everywhere_warning(params, mesh, bed_faces, &tally));
     }
     // One warning for a bed that keeps little or nothing flat, in the coverage check's words
     // (areas and what to do), on the mesh the mask saw (audit17 E12, audit18 F5: the stage and
@@ -660,6 +698,40 @@ mod tests {
         assert_eq!(first_non_finite(&ps), Some((1 << 14) + 3));
         ps[(1 << 14) + 2] = Vec3::new(f32::INFINITY, f32::NEG_INFINITY, 0.0);
         assert_eq!(first_non_finite(&ps), Some((1 << 14) + 2));
+    }
+
+    /// A bed fade longer than the part fades every textured vertex: the report says so, with the
+    /// fade's length; a fade shorter than the part leaves full-height relief and no warning.
+    #[test]
+    fn a_fade_over_the_whole_part_is_warned_about() {
+        let cube = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::splat(6.0), 24);
+        let run = |bed_falloff: f64| {
+            let p: TextureParams = serde_json::from_value(serde_json::json!({
+                "pattern": {"kind": "dots", "diameter": 1.0, "height": 0.2, "spacing": 1.5},
+                "mask": {"bed_falloff": bed_falloff},
+                "guard": {"enabled": false}
+            }))
+            .unwrap();
+            texture(&cube, &p, &solidtex_mesh::NoProgress).unwrap().1
+        };
+        let faded = run(100.0);
+        let w = faded
+            .warnings
+            .iter()
+            .find(|w| w.contains("nowhere reaches its full height"))
+            .unwrap_or_else(|| panic!("no fade warning: {:?}", faded.warnings));
+        assert!(w.contains("`mask.bed_falloff` 100.000 mm"), "{w}");
+        assert_eq!(
+            faded.masked_vertices + faded.blended_vertices,
+            faded.vertices
+        );
+        let short = run(1.0);
+        assert!(short.blended_vertices > 0);
+        assert!(
+            !short.warnings.iter().any(|w| w.contains("full height")),
+            "{:?}",
+            short.warnings
+        );
     }
 
     /// A plate thinner than `min_wall` under an inward pattern: the guard caps it by the wall,
