@@ -73,7 +73,7 @@ pub fn run(args: RunArgs) -> Result<Outcome> {
         }
         _ => {}
     }
-    let input = MeshEstimate::of_mesh(&mesh);
+    let input = plan.input_estimate(&mesh);
     let estimates = match plan.check_budget(&input, &config.budget) {
         Ok(e) => e,
         Err(e) => {

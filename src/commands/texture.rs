@@ -16,8 +16,7 @@ use solidtex_pipeline::auto::{
 };
 use solidtex_pipeline::stages::texture::scale::{self, Refusal};
 use solidtex_pipeline::{
-    Budget, MAX_RUNNABLE_TRIANGLES, MeshEstimate, Pipeline, PipelineError, Plan, beyond_machine,
-    megabytes,
+    Budget, MAX_RUNNABLE_TRIANGLES, Pipeline, PipelineError, Plan, beyond_machine, megabytes,
 };
 
 use super::Outcome;
@@ -126,7 +125,7 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
         choices: Some(serde_json::to_value(&choice)?),
     };
 
-    let input = MeshEstimate::of_mesh(&mesh);
+    let input = plan.input_estimate(&mesh);
     let estimates = match plan.check_budget(&input, &config.budget) {
         Ok(e) => e,
         Err(PipelineError::OverBudget {
@@ -276,10 +275,7 @@ fn fitted(
         .unwrap_or_default();
     let over = Pipeline::from_value(doc)
         .and_then(Plan::new)
-        .map(|p| {
-            p.check_budget(&MeshEstimate::of_mesh(mesh), budget)
-                .is_err()
-        })
+        .map(|p| p.check_budget(&p.input_estimate(mesh), budget).is_err())
         .unwrap_or(true);
     if auto.edge_length.is_some() || over {
         return Ok(with_origin(built(texture_pipeline(&pattern, auto), args)?));

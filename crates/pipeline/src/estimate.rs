@@ -64,6 +64,13 @@ pub struct MeshEstimate {
 impl MeshEstimate {
     /// The measured state of an input mesh.
     pub fn of_mesh(mesh: &Mesh) -> Self {
+        Self::of_mesh_for(mesh, true)
+    }
+
+    /// [`MeshEstimate::of_mesh`], with the planarity test ([`planar::planar_crease_deg`], a pass
+    /// over every edge) only when `planarity` asks for it; without it `planar_crease_deg` is
+    /// `None` ("not known"), which only a remesh stage reads.
+    pub fn of_mesh_for(mesh: &Mesh, planarity: bool) -> Self {
         let bb = mesh.bounding_box();
         let (bbox_min, bbox_max) = if bb.is_empty() {
             ([0.0; 3], [0.0; 3])
@@ -79,7 +86,11 @@ impl MeshEstimate {
             bbox_max,
             edge_length: sampled_mean_edge(mesh),
             peak_bytes: mesh_bytes(triangles),
-            planar_crease_deg: planar::planar_crease_deg(mesh),
+            planar_crease_deg: if planarity {
+                planar::planar_crease_deg(mesh)
+            } else {
+                None
+            },
         }
     }
 
