@@ -162,9 +162,10 @@ fn short(x: f64) -> String {
 /// A triangle's plane key, area, unit normal and centroid ([`key`]).
 type Keyed = ([i64; 4], f64, DVec3, DVec3);
 
-/// The plane key of a triangle (quantised unit normal and offset) and its area; `None` for a
-/// degenerate one.
-fn key(mesh: &Mesh, tri: [u32; 3]) -> Option<Keyed> {
+/// The plane key of a triangle (quantised unit normal and offset from `origin`, the mesh's box
+/// centre: from the world origin, a turned face 100 mm away had its offsets scattered over two
+/// steps by the normals' `f32` noise, audit21 F2) and its area; `None` for a degenerate one.
+fn key(mesh: &Mesh, tri: [u32; 3], origin: DVec3) -> Option<Keyed> {
     let [a, b, c] = tri.map(|v| mesh.positions[v as usize].as_dvec3());
     let cross = (b - a).cross(c - a);
     let double_area = cross.length();
@@ -178,7 +179,7 @@ fn key(mesh: &Mesh, tri: [u32; 3]) -> Option<Keyed> {
         q(n.x),
         q(n.y),
         q(n.z),
-        (n.dot(a) / OFFSET_STEP).round() as i64,
+        (n.dot(a - origin) / OFFSET_STEP).round() as i64,
     ];
     Some((key, 0.5 * double_area, n, (a + b + c) / 3.0))
 }
@@ -200,16 +201,23 @@ fn sampled(t: usize, stride: u64) -> bool {
 
 /// The mesh's planes over [`LARGE_FACE_SHARE`] of its area, and the total area, both from a
 /// sample of about `max_sampled` triangles (all of a smaller mesh; shares and centroids are
-/// unbiased estimates). Two passes: the area per key (a curved surface has about one key per
-/// triangle, so no triangle lists there), then the triangles of the few large keys.
+/// unbiased estimates). Three passes: the area per key (a curved surface has about one key per
+/// triangle, so no triangle lists there), the keys gathered into planes ([`planes_of_keys`]),
+/// then the triangles of the few large planes.
 fn large_planes(mesh: &Mesh, max_sampled: usize) -> (Vec<Plane>, f64) {
     let stride = mesh.triangles.len().div_ceil(max_sampled.max(1)) as u64;
+    let bb = mesh.bounding_box();
+    let origin = if bb.is_empty() {
+        DVec3::ZERO
+    } else {
+        0.5 * (bb.min.as_dvec3() + bb.max.as_dvec3())
+    };
     let keys: Vec<(u32, Keyed)> = mesh
         .triangles
         .par_iter()
         .enumerate()
         .filter(|&(t, _)| sampled(t, stride))
-        .filter_map(|(t, &tri)| Some((t as u32, key(mesh, tri)?)))
+        .filter_map(|(t, &tri)| Some((t as u32, key(mesh, tri, origin)?)))
         .collect();
     let mut area: HashMap<[i64; 4], f64> = HashMap::new();
     let mut total = 0.0;
@@ -217,17 +225,11 @@ fn large_planes(mesh: &Mesh, max_sampled: usize) -> (Vec<Plane>, f64) {
         *area.entry(*k).or_default() += a;
         total += a;
     }
-    let mut large: Vec<[i64; 4]> = area
-        .into_iter()
-        .filter(|&(_, a)| a > LARGE_FACE_SHARE * total)
-        .map(|(k, _)| k)
-        .collect();
-    // In key order, not the hash map's: the warnings come in the same order every run.
-    large.sort_unstable();
-    let mut planes: Vec<Plane> = large.iter().map(|_| Plane::default()).collect();
+    let plane_of = planes_of_keys(&area, LARGE_FACE_SHARE * total);
+    let count = plane_of.values().max().map_or(0, |&p| p + 1);
+    let mut planes: Vec<Plane> = (0..count).map(|_| Plane::default()).collect();
     for (t, (k, a, n, centroid)) in &keys {
-        // At most 19 large planes (each over 5 % of the area).
-        if let Some(i) = large.iter().position(|l| l == k) {
+        if let Some(&i) = plane_of.get(k) {
             let plane = &mut planes[i];
             plane.area += a;
             plane.normal += *n * *a;
@@ -236,4 +238,57 @@ fn large_planes(mesh: &Mesh, max_sampled: usize) -> (Vec<Plane>, f64) {
         }
     }
     (planes, total)
+}
+
+/// The keys of the planes with more than `large` mm² of `area` (per key), each plane numbered
+/// from 0. A plane is a seed key and the keys within one step of it on every component: one
+/// face's triangles scatter over neighbouring keys when their values lie near a rounding
+/// boundary (audit21 F2: one face warned twice, as 11 % and 5 % of the area), while a curved
+/// surface, one key per triangle, stays in pieces of 3⁴ keys at most. Seeds are taken by area,
+/// largest first (ties by key, so the planes are the same every run); a plane over `large`
+/// has a key of at least `large / 81`, so smaller keys are never seeds.
+fn planes_of_keys(area: &HashMap<[i64; 4], f64>, large: f64) -> HashMap<[i64; 4], usize> {
+    const NEIGHBOURS: usize = 81;
+    let mut seeds: Vec<([i64; 4], f64)> = area
+        .iter()
+        .filter(|&(_, &a)| a * NEIGHBOURS as f64 >= large)
+        .map(|(&k, &a)| (k, a))
+        .collect();
+    seeds.sort_unstable_by(|x, y| y.1.total_cmp(&x.1).then(x.0.cmp(&y.0)));
+    let mut taken: HashMap<[i64; 4], Option<usize>> = HashMap::new();
+    let mut plane_of = HashMap::new();
+    let mut large_seeds = Vec::new();
+    for (seed, _) in seeds {
+        if taken.contains_key(&seed) {
+            continue;
+        }
+        let members: Vec<[i64; 4]> = (0..NEIGHBOURS)
+            .map(|i| {
+                let step = |d: usize| (i / 3usize.pow(d as u32)) as i64 % 3 - 1;
+                std::array::from_fn(|d| seed[d] + step(d))
+            })
+            .filter(|k| area.contains_key(k) && !taken.contains_key(k))
+            .collect();
+        let sum: f64 = members.iter().map(|k| area[k]).sum();
+        let id = (sum > large).then(|| {
+            large_seeds.push(seed);
+            large_seeds.len() - 1
+        });
+        for k in members {
+            taken.insert(k, id);
+            if let Some(id) = id {
+                plane_of.insert(k, id);
+            }
+        }
+    }
+    // Numbered in their seeds' key order: the warnings come in the same order every run, and
+    // in the order of the faces' normals.
+    let mut order: Vec<usize> = (0..large_seeds.len()).collect();
+    order.sort_unstable_by_key(|&i| large_seeds[i]);
+    let mut rank = vec![0; order.len()];
+    for (r, &i) in order.iter().enumerate() {
+        rank[i] = r;
+    }
+    plane_of.values_mut().for_each(|id| *id = rank[*id]);
+    plane_of
 }

@@ -419,3 +419,46 @@ fn a_large_mesh_is_judged_from_a_sample_of_its_triangles() {
     assert_eq!(share, sampled_share);
     assert!((got - sampled_got).abs() <= 0.01, "{got} {sampled_got}");
 }
+
+/// audit21 F2: the same part turned by odd angles and moved away from the origin, its texture
+/// frame turned and moved with it (so the texture is the same in part coordinates), gets the
+/// same two warnings, each for 17 % of the area, wherever it sits. Keys from the world origin
+/// scattered a face's offsets over rounding steps away from it: 1 m away the face was warned
+/// twice, as fragments of 7 % and less, and 10 m away not at all (every fragment under 5 %).
+#[test]
+fn a_turned_face_is_named_once_wherever_the_part_sits() {
+    let layer = 0.75f32.sqrt() * 5.0;
+    let side = Vec3::new(20.0, 4.0 * layer, 4.0 * layer);
+    let lift = Vec3::new(0.0, 0.0, 0.5 * layer);
+    let part = box_mesh_cells(lift, side + lift, [40, 35, 35]);
+    let degrees = [17.0, 33.0, 0.0];
+    let turn = glam::DMat3::from_rotation_x(17f64.to_radians())
+        * glam::DMat3::from_rotation_y(33f64.to_radians());
+    let mut counts = Vec::new();
+    for at in [
+        [0.0, 0.0, 0.0],
+        [300.0, -200.0, 40.0],
+        [1000.0, 0.0, 40.0],
+        [1e4, 0.0, 40.0],
+    ] {
+        let t = glam::DVec3::from_array(at);
+        let mut placed = part.clone();
+        for p in &mut placed.positions {
+            *p = (turn * p.as_dvec3() + t).as_vec3();
+        }
+        let dots = pattern(serde_json::json!(
+            {"kind": "dots", "diameter": 4.0, "height": 0.5, "spacing": 5.0,
+             "frame": {"origin": at, "rotation": degrees}}
+        ));
+        let w = low_relief(&placed, &dots);
+        counts.push(w.len());
+        assert_eq!(w.len(), 2, "at {at:?}: {w:?}");
+        for w in &w {
+            assert!(
+                w.contains("mm (17 % of the area)") && w.contains("(0 %)"),
+                "at {at:?}: {w}"
+            );
+        }
+    }
+    assert_eq!(counts, [2; 4]);
+}
