@@ -138,15 +138,18 @@ fn agrees_with_stl_io_on_shared_models_and_fixtures() {
         env!("CARGO_MANIFEST_DIR"),
         "/../../../shared/models"
     ));
-    if let Ok(entries) = std::fs::read_dir(models) {
-        for e in entries {
-            let path = e.unwrap().path();
-            if path.extension().is_some_and(|x| x == "stl") {
-                cross_check(&path);
-                checked += 1;
-            }
+    // Missing, the models' half would be skipped and the fixtures alone meet a bare count
+    // (audit21 F8): the README says these tests need `../shared/models`.
+    let entries = std::fs::read_dir(models)
+        .unwrap_or_else(|e| panic!("{}: {e} (README: ../shared/models)", models.display()));
+    for e in entries {
+        let path = e.unwrap().path();
+        if path.extension().is_some_and(|x| x == "stl") {
+            cross_check(&path);
+            checked += 1;
         }
     }
+    let shared = checked;
     for name in [
         "cube20_grid.stl",
         "sphere_r15.stl",
@@ -157,5 +160,9 @@ fn agrees_with_stl_io_on_shared_models_and_fixtures() {
         cross_check(&fixture(name));
         checked += 1;
     }
-    assert!(checked >= 5);
+    // The six models of ../shared/models/README.md, and the five fixtures.
+    assert!(
+        shared >= 6 && checked == shared + 5,
+        "{shared} models, {checked} files"
+    );
 }
