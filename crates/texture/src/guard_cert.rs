@@ -50,6 +50,7 @@
 //! planes meet; on a curved part nothing
 //! is flat and everything is flagged (the certificate then only costs its runs).
 
+use glam::Vec4;
 use rayon::prelude::*;
 use solidtex_mesh::intersect::triangles_intersect;
 use solidtex_mesh::{Aabb, Mesh, Progress, Vec3};
@@ -131,6 +132,9 @@ pub(crate) struct Grid {
     origin: Vec3,
     inv: f32,
     pub dims: [usize; 3],
+    /// The last cell's coordinate per axis, `dims − 1` as `f32` (exact: [`MAX_CELLS`] is far
+    /// below 2²⁴).
+    top: [f32; 3],
     /// A few ulps of the largest coordinate: points are registered over `p ± pad`, so rounding
     /// in the cell coordinates never drops a cell an exact point touches.
     pub pad: f32,
@@ -156,10 +160,12 @@ impl Grid {
             let dims = (size / s).ceil().as_uvec3().max(glam::UVec3::ONE) + 1;
             let cells = dims.x as usize * dims.y as usize * dims.z as usize;
             if cells <= MAX_CELLS {
+                let dims = [dims.x as usize, dims.y as usize, dims.z as usize];
                 return Grid {
                     origin: bb.min,
                     inv: 1.0 / s,
-                    dims: [dims.x as usize, dims.y as usize, dims.z as usize],
+                    dims,
+                    top: dims.map(|n| (n - 1) as f32),
                     pad,
                 };
             }
@@ -173,13 +179,16 @@ impl Grid {
     #[inline]
     pub(crate) fn coord(&self, p: Vec3) -> [usize; 3] {
         // For `q ≥ 0` truncation is `floor`; negatives and NaN go to 0 either way (`max`), so this
-        // is `floor(q).max(0)` without the (non-inlined, without SSE 4.1) `floorf` calls.
+        // is `floor(q).max(0)` without the (non-inlined, without SSE 4.1) `floorf` calls. Clamped
+        // to the last cell before the conversion (the same cell: truncation is monotone and
+        // `top` is an integer), so that it is the short `f32 → i32` one (x86 has no unsigned
+        // `f32 → u64` instruction: the `usize` one took about twice the instructions).
         let q = (p - self.origin) * self.inv;
-        let c = |x: f32, n: usize| (x.max(0.0) as usize).min(n - 1);
+        let c = |x: f32, top: f32| x.max(0.0).min(top) as i32 as usize;
         [
-            c(q.x, self.dims[0]),
-            c(q.y, self.dims[1]),
-            c(q.z, self.dims[2]),
+            c(q.x, self.top[0]),
+            c(q.y, self.top[1]),
+            c(q.z, self.top[2]),
         ]
     }
     pub(crate) fn index(&self, c: [usize; 3]) -> usize {
@@ -242,27 +251,32 @@ fn flat_key(mesh: &Mesh, field: &Field, t: usize) -> Option<[u32; 5]> {
 fn open_vertices(parts: &[&[u64]], code: &mut [u8]) -> bool {
     const CHUNK: usize = 1 << 13;
     let nv = code.len();
-    // The per-vertex sums of one chunk (plain adds, vectorised), then their bits only where
-    // some sum is not 0: on a closed mesh nothing is written.
-    let sums = |k: usize, sum: &mut [u64]| {
-        let range = k * CHUNK..(k * CHUNK + CHUNK).min(nv);
-        sum.copy_from_slice(&parts[0][range.clone()]);
-        for p in &parts[1..] {
-            for (s, &r) in sum.iter_mut().zip(&p[range.clone()]) {
-                *s = s.wrapping_add(r);
-            }
-        }
+    // Vertex `v`'s sum over the parts (wrapping adds).
+    let sum = |v: usize| {
+        parts[1..]
+            .iter()
+            .fold(parts[0][v], |s, p| s.wrapping_add(p[v]))
     };
+    // Per chunk, whether any sum is not 0 (an `or` of the sums as they are added, with no
+    // array of sums: a closed mesh reads the parts once and writes nothing), then the bits of
+    // a chunk where one is.
     code.par_chunks_mut(CHUNK)
         .enumerate()
         .map(|(k, code)| {
-            let mut sum = vec![0u64; code.len()];
-            sums(k, &mut sum);
-            if sum.iter().fold(0u64, |a, &s| a | s) == 0 {
+            let range = k * CHUNK..(k * CHUNK + CHUNK).min(nv);
+            let any = match parts {
+                [p] => p[range.clone()].iter().fold(0u64, |a, &s| a | s),
+                [p, q] => p[range.clone()]
+                    .iter()
+                    .zip(&q[range.clone()])
+                    .fold(0u64, |a, (&s, &r)| a | s.wrapping_add(r)),
+                _ => range.clone().fold(0u64, |a, v| a | sum(v)),
+            };
+            if any == 0 {
                 return false;
             }
-            for (c, &s) in code.iter_mut().zip(&sum) {
-                *c |= (s != 0) as u8 * OPEN;
+            for (c, v) in code.iter_mut().zip(range) {
+                *c |= (sum(v) != 0) as u8 * OPEN;
             }
             true
         })
@@ -611,11 +625,24 @@ fn certify_inner(
 /// displaced coordinate along the axis of its code (`lift`; 0 without one), the premise's hash
 /// ([`residue_hash`]) and the code of the displacement pass (no [`OPEN`] bit).
 #[derive(Clone, Copy, Default)]
+#[repr(C)]
 pub(crate) struct Corner {
     p: [f32; 3],
     lift: f32,
     hash: u64,
     code: u8,
+}
+
+impl Corner {
+    /// The position in the lanes `x, y, z` (and `lift` in `w`, which no box reads): one
+    /// 16-byte load (`repr(C)`: `p` and `lift` side by side), so that the sweep's boxes take
+    /// four-lane `min`/`max`. glam's `Vec4` and `Vec3` both compute `min` as
+    /// `if a < b { a } else { b }` per lane (SSE `minps` is that too, NaN and signed zeros
+    /// included; `max` likewise), so the boxes are those of `Vec3` bit for bit.
+    #[inline(always)]
+    fn lanes(&self) -> Vec4 {
+        Vec4::new(self.p[0], self.p[1], self.p[2], self.lift)
+    }
 }
 
 /// The certificate's pass over the vertices: every vertex displaced by the current weights,
@@ -800,6 +827,14 @@ fn triangle_key(
     }
 }
 
+/// `Vec3::max_element` of the lanes `x, y, z` of `d` (the same order of comparisons, so the
+/// same value for NaN lanes too): the width of a run's box ([`keyed_runs`]).
+#[inline(always)]
+fn extent(d: Vec4) -> f32 {
+    let max = |a, b| if a > b { a } else { b };
+    max(max(d.x, d.y), d.z)
+}
+
 /// Most parts of the triangles [`keyed_runs`] sums residues for, one `u64` per vertex each.
 const MAX_PARTS: usize = 4;
 
@@ -843,13 +878,22 @@ pub(crate) fn keyed_runs(
                 candidates: Vec::new(),
                 residue: vec![0u64; nv],
             };
+            // As long as `corners` (one per vertex): a corner's index check then covers its
+            // residue's too.
+            let residue = &mut part.residue[..corners.len()];
             for start in range.clone().step_by(RUN_CHUNK) {
-                let mut cur: Option<(Run, Option<[u32; 5]>)> = None;
-                for t in start..(start + RUN_CHUNK).min(range.end) {
-                    let tri = mesh.triangles[t];
+                // The current run, its constant-direction key, and its box in four lanes
+                // (`Corner::lanes`; `Run`'s box is written when the run ends).
+                let mut cur: Option<(Run, Option<[u32; 5]>, Vec4, Vec4)> = None;
+                let close = |(mut r, _, lo, hi): (Run, Option<[u32; 5]>, Vec4, Vec4)| {
+                    (r.lo, r.hi) = (lo.truncate(), hi.truncate());
+                    r
+                };
+                let end = (start + RUN_CHUNK).min(range.end);
+                for (t, &tri) in (start..end).zip(&mesh.triangles[start..end]) {
                     let c = tri.map(|v| corners[v as usize]);
-                    add_hashed_residues(&mut part.residue, tri, c.map(|c| c.hash));
-                    let [a, b, d] = c.map(|c| Vec3::from_array(c.p));
+                    add_hashed_residues(residue, tri, c.map(|c| c.hash));
+                    let [a, b, d] = c.map(|c| c.lanes());
                     let (lo, hi) = (a.min(b).min(d), a.max(b).max(d));
                     // `triangle_key`'s fast path on the corners' copies (no OPEN bit yet); the
                     // other triangles, and a fast path that fails, take the general one.
@@ -880,30 +924,30 @@ pub(crate) fn keyed_runs(
                         part.flat.push((t, f));
                     }
                     match &mut cur {
-                        Some((r, f))
+                        Some((r, f, r_lo, r_hi))
                             if r.key == key
                                 && (key != FLAT_PENDING || *f == flat)
                                 && (t - r.start) < RUN_LEN as u32
-                                && (r.hi.max(hi) - r.lo.min(lo)).max_element() <= max_extent =>
+                                && extent(r_hi.max(hi) - r_lo.min(lo)) <= max_extent =>
                         {
-                            r.lo = r.lo.min(lo);
-                            r.hi = r.hi.max(hi);
+                            *r_lo = r_lo.min(lo);
+                            *r_hi = r_hi.max(hi);
                             r.end = t + 1;
                         }
                         _ => {
-                            part.runs.extend(cur.take().map(|c| c.0));
+                            part.runs.extend(cur.take().map(close));
                             let run = Run {
-                                lo,
-                                hi,
+                                lo: Vec3::ZERO,
+                                hi: Vec3::ZERO,
                                 key,
                                 start: t,
                                 end: t + 1,
                             };
-                            cur = Some((run, flat));
+                            cur = Some((run, flat, lo, hi));
                         }
                     }
                 }
-                part.runs.extend(cur.map(|c| c.0));
+                part.runs.extend(cur.map(close));
             }
             part
         })
@@ -1318,6 +1362,7 @@ mod tests {
             origin: Vec3::ZERO,
             inv: 1.0,
             dims: [7, 5, 6],
+            top: [6.0, 4.0, 5.0],
             pad: 0.0,
         };
         let mut seed = 7u32;
@@ -1800,5 +1845,150 @@ mod tests {
             }
         }
         assert!(compared > 3000, "{compared}");
+    }
+
+    /// A small generator of `f32` values for the exactness tests below: ordinary values and,
+    /// one in three, a special one (signed zeros, infinities, NaN, a subnormal, the extremes).
+    fn value_source(seed: u64) -> impl FnMut() -> f32 {
+        const SPECIAL: [f32; 9] = [
+            0.0,
+            -0.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            1e-40,
+            f32::MAX,
+            f32::MIN,
+            2.5,
+        ];
+        let mut state = seed;
+        move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            let r = (state >> 33) as u32;
+            if r.is_multiple_of(3) {
+                SPECIAL[(r / 3) as usize % SPECIAL.len()]
+            } else {
+                (r % 2001) as f32 * 0.01 - 10.0
+            }
+        }
+    }
+
+    /// The sweep's boxes in four lanes (`Corner::lanes`, `Vec4` min/max, `extent`) are the
+    /// `Vec3` boxes and widths of `guard_runs::runs` bit for bit, for every mix of signed zeros,
+    /// infinities and NaN among the corners and the run's box, whatever the `w` lane holds.
+    #[test]
+    fn lane_boxes_are_the_vec3_boxes() {
+        let mut next = value_source(11);
+        let bits = |v: Vec3| v.to_array().map(f32::to_bits);
+        let (mut nan_widths, mut compared) = (0, 0);
+        for _ in 0..20_000 {
+            let corners: [Corner; 3] = std::array::from_fn(|_| Corner {
+                p: [next(), next(), next()],
+                lift: next(),
+                hash: 0,
+                code: 0,
+            });
+            let [a, b, d] = corners.map(|c| Vec3::from_array(c.p));
+            let (lo, hi) = (a.min(b).min(d), a.max(b).max(d));
+            let [a4, b4, d4] = corners.map(|c| c.lanes());
+            let (lo4, hi4) = (a4.min(b4).min(d4), a4.max(b4).max(d4));
+            assert_eq!(bits(lo4.truncate()), bits(lo));
+            assert_eq!(bits(hi4.truncate()), bits(hi));
+            // Joined with a run's box (its `w` lane arbitrary).
+            let (r_lo, r_hi) = (
+                Vec3::new(next(), next(), next()),
+                Vec3::new(next(), next(), next()),
+            );
+            let (r_lo4, r_hi4) = (r_lo.extend(next()), r_hi.extend(next()));
+            let width = (r_hi.max(hi) - r_lo.min(lo)).max_element();
+            let width4 = extent(r_hi4.max(hi4) - r_lo4.min(lo4));
+            assert_eq!(width4.to_bits(), width.to_bits(), "{r_lo} {r_hi} {lo} {hi}");
+            assert_eq!(bits(r_lo4.min(lo4).truncate()), bits(r_lo.min(lo)));
+            assert_eq!(bits(r_hi4.max(hi4).truncate()), bits(r_hi.max(hi)));
+            nan_widths += (r_hi.max(hi) - r_lo.min(lo)).is_nan_mask().any() as usize;
+            compared += 1;
+        }
+        assert_eq!(compared, 20_000);
+        assert!(nan_widths > 2_000, "{nan_widths}");
+    }
+
+    /// `Grid::coord` is `floor(q)` clamped to the grid per axis (`q` the point's cell
+    /// coordinate), 0 for NaN: the formula before session 21, `(q.max(0) as usize).min(n − 1)`,
+    /// on points inside, on cell boundaries, outside, far outside and not finite.
+    #[test]
+    fn grid_coord_is_the_clamped_floor() {
+        let bb = Aabb {
+            min: Vec3::new(-3.0, 0.5, 1e4),
+            max: Vec3::new(5.0, 2.5, 1e4 + 40.0),
+        };
+        let grid = Grid::over(bb, 0.5, 2.0);
+        let old = |p: Vec3| {
+            let q = (p - grid.origin) * grid.inv;
+            let c = |x: f32, n: usize| (x.max(0.0) as usize).min(n - 1);
+            [
+                c(q.x, grid.dims[0]),
+                c(q.y, grid.dims[1]),
+                c(q.z, grid.dims[2]),
+            ]
+        };
+        let mut next = value_source(5);
+        let (mut inside, mut clamped) = (0, 0);
+        for i in 0..30_000 {
+            let t = Vec3::new(next(), next(), next());
+            // Points spread over the box and twice its size around it, exact cell boundaries,
+            // and the generator's raw values (specials, far outside).
+            let p = match i % 3 {
+                0 => bb.min + (t * 0.05 + 0.5) * (bb.max - bb.min),
+                1 => grid.origin + (t * 3.0).round() / grid.inv,
+                _ => t * 1e3,
+            };
+            let got = grid.coord(p);
+            assert_eq!(got, old(p), "{p}");
+            let interior = (0..3).all(|a| got[a] > 0 && got[a] + 1 < grid.dims[a]);
+            inside += interior as usize;
+            clamped += (0..3).any(|a| got[a] + 1 == grid.dims[a]) as usize;
+        }
+        assert!(inside > 1_000 && clamped > 1_000, "{inside} {clamped}");
+    }
+
+    /// `open_vertices` sets [`OPEN`] exactly where the parts' wrapping sum is not 0, keeps the
+    /// other bits, and says whether it set any, for one to [`MAX_PARTS`] parts over several
+    /// chunks (one chunk with no open vertex).
+    #[test]
+    fn open_vertices_marks_exactly_the_nonzero_sums() {
+        const CHUNK: usize = 1 << 13;
+        let nv = 3 * CHUNK + 77;
+        let mut state = 3u64;
+        let mut rnd = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            state
+        };
+        for n_parts in 1..=MAX_PARTS {
+            for any in [true, false] {
+                let mut parts = vec![vec![0u64; nv]; n_parts];
+                let mut want = Vec::with_capacity(nv);
+                for v in 0..nv {
+                    let open = any && v % 997 == 5 && !(CHUNK..2 * CHUNK).contains(&v);
+                    // Random terms that cancel, but at an open vertex.
+                    let mut sum = 0u64;
+                    for part in parts.iter_mut().take(n_parts - 1) {
+                        part[v] = rnd();
+                        sum = sum.wrapping_add(part[v]);
+                    }
+                    let rest = if open { rnd() | 1 } else { 0 };
+                    parts[n_parts - 1][v] = rest.wrapping_sub(sum);
+                    let c = (v % 7) as u8 | if v % 5 == 0 { CLAMPED } else { 0 };
+                    want.push(c | if open { OPEN } else { 0 });
+                }
+                let mut code: Vec<u8> = want.iter().map(|&c| c & !OPEN).collect();
+                let slices: Vec<&[u64]> = parts.iter().map(|p| p.as_slice()).collect();
+                assert_eq!(open_vertices(&slices, &mut code), any, "{n_parts} parts");
+                assert_eq!(code, want, "{n_parts} parts, any {any}");
+            }
+        }
     }
 }
