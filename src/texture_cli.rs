@@ -286,6 +286,8 @@ impl TextureArgs {
             force: self.force,
             gap_below: self.keep_holes,
             min_gap: self.min_gap,
+            // Known once the part is read (`commands::texture::fitted`).
+            coordinate_spacing: 0.0,
         })
     }
 }

@@ -158,16 +158,26 @@ pub fn execute_from(
             };
             // A stage's advice is in its own parameters ("raise the repair stage's limits"),
             // which the one-command path has no flags for (audit19 F9): say how to reach them.
+            // The decimate tolerance and the edge length have flags (audit21 F7: a far part's
+            // tolerance failure was told there were none).
             if config.choices.is_some()
                 && failure.refusal().is_none()
                 && !failure.is_check_failure()
             {
-                message.push_str(&format!(
-                    "; `solidtex texture` has no flags for stages[{}]'s own parameters: save the \
-                     pipeline with --print-pipeline, change them there and run it with \
-                     `solidtex run`",
-                    failure.index
-                ));
+                message.push_str(&match failure.stage {
+                    "decimate" => "; `solidtex texture --tolerance MM` sets this stage's \
+                                   tolerance"
+                        .to_owned(),
+                    "remesh" => "; `solidtex texture --edge-length MM` sets this stage's edge \
+                                 length"
+                        .to_owned(),
+                    _ => format!(
+                        "; `solidtex texture` has no flags for stages[{}]'s own parameters: save \
+                         the pipeline with --print-pipeline, change them there and run it with \
+                         `solidtex run`",
+                        failure.index
+                    ),
+                });
             }
             let mut report = failure.report.clone();
             let warnings = all_warnings(plan, &report, config);

@@ -14,6 +14,7 @@ use solidtex_pipeline::auto::{
     AutoChoice, AutoParams, Trial, centre_on_part, fit_to_detail, piecewise_planar,
     texture_pipeline,
 };
+use solidtex_pipeline::estimate::f32_spacing;
 use solidtex_pipeline::stages::texture::scale::{self, Refusal};
 use solidtex_pipeline::{
     Budget, MAX_RUNNABLE_TRIANGLES, Pipeline, PipelineError, Plan, beyond_machine, megabytes,
@@ -251,6 +252,14 @@ fn fitted(
     budget: &Budget,
     verbosity: Verbosity,
 ) -> Result<(Value, AutoChoice)> {
+    let bb = mesh.bounding_box();
+    let far = [bb.min, bb.max]
+        .iter()
+        .fold(0.0f32, |m, c| m.max(c.abs().max_element()));
+    let auto = &AutoParams {
+        coordinate_spacing: f32_spacing(f64::from(far)),
+        ..auto.clone()
+    };
     let (pattern, origin) = centre_on_part(pattern, mesh);
     let with_origin = |(doc, mut choice): (Value, AutoChoice)| {
         if let Some([x, y, _]) = origin {

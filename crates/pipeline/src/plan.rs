@@ -211,16 +211,25 @@ impl Plan {
                     .iter()
                     .chain(&state.bbox_max)
                     .fold(0.0f64, |m, c| m.max(c.abs()));
-                // Spacing of f32 values at `far`: 2^-23 of the power of 2 at or below it (50 km:
-                // 2^15 mm, 3.9e-3 mm apart; `far·2^-23` said 6.0e-3, up to 2× high).
-                let spacing = f64::from(f32::EPSILON) * far.log2().floor().exp2();
+                let spacing = crate::estimate::f32_spacing(far);
+                let size = state.size().into_iter().fold(0.0f64, f64::max);
+                // Moving helps only a part far from the origin for its size (audit21 F6: a
+                // cube at the origin with a 1e-30 mm tolerance was told to move).
+                let advice = if far > 2.0 * size {
+                    "move the part near the origin first (a `place_on_bed` stage before it)"
+                        .to_owned()
+                } else {
+                    format!(
+                        "a {what} of at least {:.2e} mm holds at this size",
+                        10.0 * spacing
+                    )
+                };
                 (spacing > 0.1 * scale).then(|| PlanWarning {
                     path: format!("stages[{i}]"),
                     message: format!(
                         "`{}`: the part lies up to {far:.0} mm from the origin, where coordinates \
                          are only about {spacing:.2e} mm apart, more than a tenth of the {what} \
-                         ({written} mm): the stage will be slow and imprecise; move the part near \
-                         the origin first (a `place_on_bed` stage before it)",
+                         ({written} mm): the stage will be slow and imprecise; {advice}",
                         stage.name()
                     ),
                 })
@@ -459,6 +468,17 @@ mod tests {
         // Moved away by the pipeline itself: its remesh is named.
         let moved = r#"{"stages": [{"stage": "translate", "offset": [0, 0, 99000]}, {"stage": "remesh", "edge_length": 0.05}]}"#;
         assert_eq!(warning(moved, 0.0).unwrap().path, "stages[1]");
+        // At the origin, a tolerance below its own coordinates' spacing (audit21 F6): moving
+        // cannot help; the message says what holds instead.
+        let tiny = r#"{"stages": [{"stage": "decimate", "tolerance": 1e-7}]}"#;
+        let w = warning(tiny, 0.0).expect("a warning");
+        assert!(!w.message.contains("place_on_bed"), "{}", w.message);
+        assert!(
+            w.message
+                .contains("a tolerance of at least 1.91e-5 mm holds at this size"),
+            "{}",
+            w.message
+        );
     }
 
     #[test]

@@ -66,7 +66,16 @@ pub struct AutoParams {
     /// Smallest gap (mm) the texture may leave to a facing part of the surface (the texture
     /// guard's `min_gap`) instead of the automatic choice ([`choose_min_gap`]).
     pub min_gap: Option<f64>,
+    /// Spacing (mm) of `f32` coordinates where the part lies farthest from the origin
+    /// ([`crate::estimate::f32_spacing`]); 0 when not known. The automatic tolerance is at least
+    /// [`TOLERANCE_PER_SPACING`] times it: a part 100 km out, whose coordinates are 0.0078 mm
+    /// apart, failed its 0.004 mm decimation after every pass (audit21 F7). Default 0.
+    pub coordinate_spacing: f64,
 }
+
+/// The automatic tolerance is at least this many times the spacing of the part's coordinates:
+/// the plan warns below ten (the stage then is slow and imprecise, or fails).
+pub const TOLERANCE_PER_SPACING: f64 = 10.0;
 
 impl AutoParams {
     /// Automatic choices for `process`.
@@ -79,6 +88,7 @@ impl AutoParams {
             force: false,
             gap_below: None,
             min_gap: None,
+            coordinate_spacing: 0.0,
         }
     }
 }
@@ -148,7 +158,7 @@ pub fn texture_pipeline(
             check_length("tolerance", t, 100.0)?;
             (t, "given".to_owned())
         }
-        None => choose_tolerance(relief, process),
+        None => choose_tolerance(relief, process, params.coordinate_spacing),
     };
     if let Some(g) = params.gap_below {
         check_length("gap_below", g, 1000.0)?;
@@ -171,7 +181,7 @@ pub fn texture_pipeline(
             "decimate tolerance {tolerance} mm is more than half the {} mm relief: decimation \
              may flatten the texture (leave out the tolerance for {} mm)",
             mm(relief),
-            choose_tolerance(relief, process).0
+            choose_tolerance(relief, process, params.coordinate_spacing).0
         ));
     }
     // The texture stage's own scale checks at the planned edge length (as the remesh stage
@@ -471,8 +481,24 @@ fn choose_edge_length(smallest: f64, process: &ProcessProfile) -> (f64, String) 
     (round_down_2(l), rule)
 }
 
-/// `t = max(min(2 % of the relief, layer/2), 0.001 mm)`, rounded down to two significant digits.
-fn choose_tolerance(relief: f64, process: &ProcessProfile) -> (f64, String) {
+/// `t = max(min(2 % of the relief, layer/2), 0.001 mm)`, rounded down to two significant digits,
+/// and at least [`TOLERANCE_PER_SPACING`] × `spacing` (the part's coordinates), rounded up.
+fn choose_tolerance(relief: f64, process: &ProcessProfile, spacing: f64) -> (f64, String) {
+    let floor = TOLERANCE_PER_SPACING * spacing;
+    let (t, rule) = choose_tolerance_for_relief(relief, process);
+    if t < floor {
+        return (
+            round_up_2(floor),
+            format!(
+                "{TOLERANCE_PER_SPACING} × the spacing of the part's coordinates ({spacing:.2e} mm: it lies far from the origin; near it a finer one holds)"
+            ),
+        );
+    }
+    (t, rule)
+}
+
+/// [`choose_tolerance`] from the relief and the process alone.
+fn choose_tolerance_for_relief(relief: f64, process: &ProcessProfile) -> (f64, String) {
     let wanted = TOLERANCE_PER_RELIEF * relief;
     let cap = 0.5 * process.layer_height;
     let (t, rule) = if wanted > cap {
@@ -520,6 +546,19 @@ pub fn choose_min_gap(max_abs_height: f64, process: &ProcessProfile) -> (f64, St
 }
 
 /// `x` rounded down to two significant digits (0.4375 → 0.43), so printed pipelines read well.
+/// `x` rounded up to two significant digits (as [`round_down_2`], the other way).
+fn round_up_2(x: f64) -> f64 {
+    let down = round_down_2(x);
+    if down >= x {
+        return down;
+    }
+    let e = x.log10().floor() as i32 - 1;
+    let step = 10f64.powi(e);
+    format!("{:.*}", (-e).max(0) as usize, down + step)
+        .parse()
+        .unwrap_or(down + step)
+}
+
 fn round_down_2(x: f64) -> f64 {
     if !(x.is_finite() && x > 0.0) {
         return x;

@@ -285,3 +285,38 @@ fn the_repair_may_move_the_surface_by_the_relief() {
     let default = solidtex_repair::RepairParams::default().max_self_intersection_deviation;
     assert_eq!(default, REPAIR_DEVIATION as f32);
 }
+
+/// audit21 F7: a part 100 km out has coordinates 0.0078 mm apart; the automatic tolerance is
+/// then at least ten times that (0.004 mm failed after every pass), and says why; a given one
+/// is kept (the plan warns about it).
+#[test]
+fn the_automatic_tolerance_holds_at_the_parts_coordinates() {
+    let dots = json!({"kind": "dots", "diameter": 1, "height": 0.2, "spacing": 1.5});
+    let near = texture_pipeline(&dots, &fff()).unwrap().1;
+    let spacing = crate::estimate::f32_spacing(100_000.0);
+    assert_eq!(spacing, 2f64.powi(16 - 23));
+    let far = AutoParams {
+        coordinate_spacing: spacing,
+        ..fff()
+    };
+    let (doc, c) = texture_pipeline(&dots, &far).unwrap();
+    assert!(near.tolerance < 10.0 * spacing, "{}", near.tolerance);
+    assert_eq!(c.tolerance, 0.079);
+    assert!(
+        c.tolerance_rule
+            .contains("spacing of the part's coordinates (7.81e-3 mm"),
+        "{}",
+        c.tolerance_rule
+    );
+    let decimate = doc["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["stage"] == "decimate");
+    assert_eq!(decimate.unwrap()["tolerance"], 0.079);
+    let given = AutoParams {
+        tolerance: Some(0.004),
+        ..far
+    };
+    assert_eq!(texture_pipeline(&dots, &given).unwrap().1.tolerance, 0.004);
+}
