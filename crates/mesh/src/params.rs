@@ -85,7 +85,9 @@ pub fn check_range(
         return Err(InvalidParam::new(
             field,
             format!(
-                "must be between {min} and {max}{}, got {}",
+                "must be between {} and {}{}, got {}",
+                bound(min, value),
+                bound(max, value),
                 spaced(unit),
                 shortest(value)
             ),
@@ -100,7 +102,8 @@ pub fn check_positive(field: &str, value: f64, max: f64, unit: &str) -> Result<(
         return Err(InvalidParam::new(
             field,
             format!(
-                "must be greater than 0 and at most {max}{}, got {}",
+                "must be greater than 0 and at most {}{}, got {}",
+                bound(max, value),
                 spaced(unit),
                 shortest(value)
             ),
@@ -119,13 +122,39 @@ fn spaced(unit: &str) -> String {
 }
 
 /// `value` as the user most likely wrote it: fields parsed as `f32` arrive here widened
-/// (`0.1` as `0.10000000149011612`), so a value that is exactly an `f32` prints as one.
+/// (`0.1` as `0.10000000149011612`), so a value that is exactly an `f32` prints as one; far
+/// from 1 in exponent form (`1e300`, not 301 digits: audit21 F6).
 fn shortest(value: f64) -> String {
     let narrow = value as f32;
-    if f64::from(narrow) == value {
+    let exact_f32 = f64::from(narrow) == value;
+    let magnitude = value.abs();
+    if value != 0.0 && magnitude.is_finite() && !(1e-4..1e7).contains(&magnitude) {
+        return if exact_f32 {
+            format!("{narrow:e}")
+        } else {
+            format!("{value:e}")
+        };
+    }
+    if exact_f32 {
         narrow.to_string()
     } else {
         value.to_string()
+    }
+}
+
+/// A range bound for a message about `value`: six significant digits (a bound computed from
+/// other fields, `0.99 × 3`, reads 2.97, not 2.9699999999999998), unless that rounding would put
+/// it on the other side of, or onto, the value the message refuses; then all its digits.
+fn bound(b: f64, value: f64) -> String {
+    if !b.is_finite() || b == 0.0 {
+        return shortest(b);
+    }
+    let rounded: f64 = format!("{b:.5e}").parse().unwrap_or(b);
+    let same_side = rounded.partial_cmp(&value) == b.partial_cmp(&value);
+    if same_side || !value.is_finite() {
+        shortest(rounded)
+    } else {
+        shortest(b)
     }
 }
 
@@ -157,5 +186,21 @@ mod tests {
         let e = check_range("x", 0.1, 0.2, 1.0, "mm").unwrap_err();
         assert_eq!(e.message, "must be between 0.2 and 1 mm, got 0.1");
         assert!(check_positive("l", 0.5, 1.0, "mm").is_ok());
+        // audit21 F6: huge and tiny values in exponent form, computed bounds rounded.
+        let e = check_range("degrees", 1e300, -360.0, 360.0, "").unwrap_err();
+        assert_eq!(e.message, "must be between -360 and 360, got 1e300");
+        let e = check_range("offset", -1e-300, 0.0, 1000.0, "mm").unwrap_err();
+        assert_eq!(e.message, "must be between 0 and 1000 mm, got -1e-300");
+        let e = check_range("jitter", 3.0, 0.0, 0.99 * 3.0, "mm").unwrap_err();
+        assert_eq!(e.message, "must be between 0 and 2.97 mm, got 3");
+        // A value that the rounded bound would seem to allow: the bound keeps its digits.
+        let e = check_range("jitter", 2.97, 0.0, 0.99 * 3.0, "mm").unwrap_err();
+        assert_eq!(
+            e.message,
+            "must be between 0 and 2.9699999999999998 mm, got 2.97"
+        );
+        assert_eq!(shortest(1e7), "1e7");
+        assert_eq!(shortest(9_999_999.0), "9999999");
+        assert_eq!(shortest(0.0001), "0.0001");
     }
 }
