@@ -335,8 +335,9 @@ fn fill_from_topology(r: &mut CheckReport, t: &Topology, mesh: &Mesh, zero_band:
         ));
     }
     if !r.outward {
-        // Six decimals as always; a 1e32 volume (corrupt coordinates) in scientific notation.
-        let v = if r.volume.abs() < 1e9 {
+        // Six decimals as always; a 1e32 volume (corrupt coordinates) and one that six decimals
+        // show as -0.000000 (a collapsed part, audit21 F6) in scientific notation.
+        let v = if (1e-3..1e9).contains(&r.volume.abs()) {
             format!("{:.6}", r.volume)
         } else {
             format!("{:.3e}", r.volume)

@@ -82,13 +82,22 @@ pub fn unrepaired_input(plan: &Plan, mesh: &Mesh) -> Option<Unrepaired> {
             "the input is not closed ({}) and the pipeline has no `repair` stage",
             defects.join(", ")
         )
-    } else if let Some(v) = inside_out(mesh) {
+    } else if let Some((v, zero)) = inside_out(mesh) {
         // Every check refuses it, and the stages before would push the texture inwards and
-        // look for the bed at the top (audit18 F4).
-        format!(
-            "the input is inside-out (its signed volume is {v:.3} mm³: the triangles face \
-             inwards) and the pipeline has no `repair` stage"
-        )
+        // look for the bed at the top (audit18 F4). A volume of 0 is no orientation at all
+        // (audit21 F6: a flat closed sheet was called inside-out).
+        if v.abs() <= zero {
+            format!(
+                "the input encloses no volume (its signed volume is 0 within rounding: a flat \
+                 or collapsed closed surface, or shells of opposite orientation that cancel) \
+                 and the pipeline has no `repair` stage"
+            )
+        } else {
+            format!(
+                "the input is inside-out (its signed volume is {v:.3} mm³: the triangles face \
+                 inwards) and the pipeline has no `repair` stage"
+            )
+        }
     } else if let Some([a, b]) = first_self_intersection(mesh, &pair_scan_bvh(mesh)) {
         // Crossings too: no stage but repair removes them, so the check would fail on them
         // after all the work (audit16 D6). One scan, stopping at the first pair, as `check`.
@@ -113,9 +122,10 @@ pub fn unrepaired_input(plan: &Plan, mesh: &Mesh) -> Option<Unrepaired> {
 
 /// The signed volume of a closed, consistently oriented `mesh` that is not positive beyond
 /// rounding (`check`'s `outward` rule for the whole mesh), or `None`.
-fn inside_out(mesh: &Mesh) -> Option<f64> {
+/// The signed volume and its rounding band when the volume is not positive beyond rounding.
+fn inside_out(mesh: &Mesh) -> Option<(f64, f64)> {
     let v = mesh.signed_volume_bounded();
-    (v.volume <= v.zero_band()).then_some(v.volume)
+    (v.volume <= v.zero_band()).then_some((v.volume, v.zero_band()))
 }
 
 #[cfg(test)]
@@ -237,5 +247,27 @@ mod tests {
             t.swap(1, 2);
         }
         assert_eq!(unrepaired_input(&plan(REMESH_CHECK), &m), None);
+    }
+
+    /// A closed surface of no volume (a tetrahedron flattened into its base plane) is not called
+    /// inside-out (audit21 F6): it has no orientation to turn.
+    #[test]
+    fn a_flat_closed_input_encloses_no_volume() {
+        let m = Mesh {
+            positions: vec![
+                Vec3::ZERO,
+                Vec3::new(10.0, 0.0, 0.0),
+                Vec3::new(0.0, 10.0, 0.0),
+                Vec3::new(3.0, 3.0, 0.0),
+            ],
+            triangles: vec![[0, 2, 1], [0, 1, 3], [1, 2, 3], [2, 0, 3]],
+        };
+        assert!(
+            topology_defects(&analyze(&m)).is_empty(),
+            "the fixture is closed"
+        );
+        let msg = refused_before_the_check(&m);
+        assert!(msg.contains("the input encloses no volume"), "{msg}");
+        assert!(!msg.contains("inside-out"), "{msg}");
     }
 }
