@@ -1,7 +1,7 @@
 //! `solidtex info FILE [--json]`: what the mesh is, without a verdict.
 
 use serde::Serialize;
-use solidtex_mesh::extent::{fmt_mm, implausible_extent};
+use solidtex_mesh::extent::{fmt_mm, implausible_extent, small_extent_warning, tiny_extent};
 use solidtex_mesh::stats::{AngleStats, EdgeStats, angle_stats, edge_length_stats};
 use solidtex_mesh::topology::analyze;
 use solidtex_pipeline::MeshSummary;
@@ -80,6 +80,8 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<Outcome> {
         warnings: implausible_extent(&mesh)
             .map(|e| e.to_string())
             .into_iter()
+            .chain(tiny_extent(&mesh).map(|e| e.to_string()))
+            .chain(small_extent_warning(&mesh))
             .collect(),
     };
     if args.json {

@@ -146,3 +146,46 @@ fn a_triangle_soup_is_counted_up_to_the_cap() {
     let again = solidtex(&["check", file, "--json"]).json();
     assert_eq!(j, again);
 }
+
+/// audit21 F5: the 20 mm cube scaled to 20 nm is no part (check refuses it, `run` writes
+/// nothing); scaled to 0.02 mm (exported in metres) it is a part, and `info` says what to do.
+#[test]
+fn a_part_below_a_micrometre_is_refused_a_metres_export_warned() {
+    let dir = tempdir();
+    let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 1);
+    let scaled = |factor: f32, name: &str| {
+        let mut m = cube.clone();
+        m.transform_positions(|p| p * factor);
+        save(dir.path(), name, &m)
+    };
+    let nano = scaled(1e-6, "nano.stl");
+    let out = solidtex(&["check", nano.to_str().unwrap()]);
+    assert_eq!(out.code, 1, "{out:?}");
+    assert!(
+        out.stdout.contains("smaller than any printer can make"),
+        "{}",
+        out.stdout
+    );
+    let pipeline = write(dir.path(), "p.json", r#"{"stages": [{"stage": "check"}]}"#);
+    let output = dir.path().join("out.stl");
+    let out = solidtex(&[
+        "run",
+        pipeline.to_str().unwrap(),
+        nano.to_str().unwrap(),
+        "-o",
+        output.to_str().unwrap(),
+    ]);
+    assert_ne!(out.code, 0, "{out:?}");
+    assert!(!output.exists());
+
+    let metres = scaled(0.001, "metres.stl");
+    solidtex(&["check", metres.to_str().unwrap()]).assert_ok();
+    let out = solidtex(&["info", metres.to_str().unwrap()]);
+    out.assert_ok();
+    assert!(
+        out.stderr
+            .contains("the part is only 0.0200 mm across: if it was exported in metres"),
+        "{}",
+        out.stderr
+    );
+}

@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::Mesh;
 use crate::adjacency::EdgeTable;
-use crate::extent::{fmt_coords, implausible_extent};
+use crate::extent::{fmt_coords, implausible_extent, tiny_extent};
 use crate::intersect::{pair_scan_bvh, self_intersection_summary};
 use crate::nesting::{ShellProbe, nesting_depths, winding_number};
 use crate::params::{InvalidParam, Validate};
@@ -115,8 +115,9 @@ pub struct CheckReport {
     pub self_intersecting_triangles: Option<usize>,
     /// The first intersecting pair (lexicographically smallest), if any.
     pub first_self_intersection: Option<[u32; 2]>,
-    /// The mesh is larger than [`crate::extent::MAX_EXTENT_MM`]: corrupt coordinates or the
-    /// wrong units. In the JSON only when `true`.
+    /// The mesh is larger than [`crate::extent::MAX_EXTENT_MM`] or smaller than
+    /// [`crate::extent::MIN_EXTENT_MM`]: corrupt coordinates or the wrong units. In the JSON
+    /// only when `true`.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub implausible_extent: bool,
     /// Vertices with a NaN or infinite coordinate.
@@ -180,6 +181,10 @@ pub fn check(mesh: &Mesh, params: &CheckParams) -> CheckReport {
         || want_bvh.then(|| pair_scan_bvh(mesh)),
     );
     if let Some(e) = implausible_extent(mesh) {
+        r.implausible_extent = true;
+        r.reasons.push(e.to_string());
+    }
+    if let Some(e) = tiny_extent(mesh) {
         r.implausible_extent = true;
         r.reasons.push(e.to_string());
     }

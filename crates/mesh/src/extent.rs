@@ -16,6 +16,14 @@ use crate::Mesh;
 /// Ten times any printer, so an unusual but real part is never refused.
 pub const MAX_EXTENT_MM: f64 = 100_000.0;
 
+/// Smallest plausible part size in mm (1 µm): no printer makes anything smaller, so the
+/// coordinates are in the wrong units or corrupt (audit21 F5: a cube scaled to 2e-39 mm, every
+/// coordinate subnormal, passed `check` as print-ready).
+pub const MIN_EXTENT_MM: f64 = 0.001;
+
+/// Below this size (mm) a part is plausible but most likely exported in metres: `info` says so.
+pub const SMALL_EXTENT_MM: f64 = 1.0;
+
 /// Sampled vertices for the median in [`robust_centre`].
 const MEDIAN_SAMPLES: usize = 4095;
 
@@ -124,6 +132,51 @@ pub fn implausible_extent(mesh: &Mesh) -> Option<ImplausibleExtent> {
     })
 }
 
+/// A mesh smaller than [`MIN_EXTENT_MM`] across.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TinyExtent {
+    /// Largest side of the bounding box, mm.
+    pub extent: f64,
+}
+
+impl fmt::Display for TinyExtent {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "the part is only {:.3e} mm across, smaller than any printer can make (limit \
+             {MIN_EXTENT_MM} mm): is it in the wrong units, or are its coordinates corrupt?",
+            self.extent
+        )
+    }
+}
+
+/// The largest side of the bounding box of `mesh`'s finite positions (`None` without any).
+fn largest_side(mesh: &Mesh) -> Option<f64> {
+    let bb = mesh.bounding_box();
+    let extent = f64::from(bb.size().max_element());
+    (!bb.is_empty() && extent.is_finite()).then_some(extent)
+}
+
+/// `Some` when the part is smaller than [`MIN_EXTENT_MM`] across (`check` makes it a reason,
+/// as it does [`implausible_extent`]).
+pub fn tiny_extent(mesh: &Mesh) -> Option<TinyExtent> {
+    let extent = largest_side(mesh)?;
+    (extent < MIN_EXTENT_MM && !mesh.triangles.is_empty()).then_some(TinyExtent { extent })
+}
+
+/// A warning for a part between [`MIN_EXTENT_MM`] and [`SMALL_EXTENT_MM`] across: printable
+/// at most as a speck, far more likely a part exported in metres.
+pub fn small_extent_warning(mesh: &Mesh) -> Option<String> {
+    let extent = largest_side(mesh)?;
+    ((MIN_EXTENT_MM..SMALL_EXTENT_MM).contains(&extent) && !mesh.triangles.is_empty()).then(|| {
+        format!(
+            "the part is only {} mm across: if it was exported in metres, a `scale` stage with \
+             \"factor\": 1000 makes it millimetres",
+            fmt_mm(extent)
+        )
+    })
+}
+
 /// The per-axis median of (at most 4095 evenly spaced) finite vertex positions: a point in the
 /// middle of the part that a few corrupt vertices cannot move, unlike the bounding-box centre.
 /// The same on every run; `Vec3::ZERO` without finite positions.
@@ -179,6 +232,26 @@ mod tests {
         let mut far = m.clone();
         far.transform_positions(|p| p + Vec3::splat(5e6));
         assert_eq!(implausible_extent(&far), None);
+    }
+
+    /// audit21 F5: the cube at 20 nm and at 2e-39 mm (subnormal coordinates) is no part; at
+    /// 0.02 mm (a metres export) it is warned about; at 20 mm neither.
+    #[test]
+    fn a_part_below_a_micrometre_is_implausible_a_small_one_warned() {
+        let m = box_mesh(Vec3::ZERO, Vec3::splat(20.0), 2);
+        assert_eq!(tiny_extent(&m), None);
+        assert_eq!(small_extent_warning(&m), None);
+        for factor in [1e-6f32, 1e-40] {
+            let mut tiny = m.clone();
+            tiny.transform_positions(|p| p * factor);
+            let e = tiny_extent(&tiny).expect("tiny");
+            assert!(e.to_string().contains("smaller than any printer"), "{e}");
+        }
+        let mut metres = m.clone();
+        metres.transform_positions(|p| p * 0.001);
+        assert_eq!(tiny_extent(&metres), None);
+        let w = small_extent_warning(&metres).expect("a warning");
+        assert!(w.starts_with("the part is only 0.0200 mm across"), "{w}");
     }
 
     #[test]
