@@ -407,8 +407,10 @@ fn build_table(tris: Vec<[u32; 3]>, positions: &[Vec3]) -> Result<Table, RepairE
 
 fn unresolved(positions: &[Vec3], t: [u32; 3], remaining: usize) -> RepairError {
     let [p0, p1, p2] = t.map(|v| positions[v as usize]);
+    let [a, b, c] = [p0, p1, p2].map(Vec3::as_dvec3);
     RepairError::DegenerateUnresolved {
         vertices: t,
+        area: 0.5 * (b - a).cross(c - a).length(),
         p0,
         p1,
         p2,

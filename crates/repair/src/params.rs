@@ -26,8 +26,9 @@ pub struct RepairParams {
     /// A triangle is degenerate when it repeats a vertex or its area is at most
     /// `degenerate_area_ratio · d²`, `d` the bounding-box diagonal: the same rule as `check`
     /// and `validate.py` (default `1e-12`, `solidtex_mesh::topology::DEGENERATE_AREA_RATIO`,
-    /// the ratio `check` always uses).
-    #[schemars(range(min = 0, max = 1e-3))]
+    /// the ratio `check` always uses). At most `1e-8`: at 1e-3 ordinary 1.5 mm triangles of
+    /// the teapot counted as degenerate and every shared model was refused (audit21 F11).
+    #[schemars(range(min = 0, max = 1e-8))]
     pub degenerate_area_ratio: f64,
     /// A degenerate triangle whose shortest edge is at most this long (mm) is removed by
     /// collapsing that edge, which moves one vertex by at most this distance; longer ones
@@ -108,7 +109,7 @@ impl Validate for RepairParams {
             "degenerate_area_ratio",
             self.degenerate_area_ratio,
             0.0,
-            1e-3,
+            1e-8,
             "",
         )?;
         check_range(

@@ -265,11 +265,15 @@ pub enum RepairError {
     },
     /// A degenerate triangle could be neither collapsed nor flipped away.
     #[error(
-        "degenerate triangle with vertices {vertices:?} at {p0}, {p1}, {p2} cannot be removed \
-         without changing the shape or the topology ({remaining} degenerate triangle(s) left)"
+        "degenerate triangle with vertices {vertices:?} at {p0}, {p1}, {p2} (area {area:.3e} mm², \
+         degenerate when at most `degenerate_area_ratio` × the bounding-box diagonal²) cannot \
+         be removed without changing the shape or the topology ({remaining} degenerate \
+         triangle(s) left)"
     )]
     DegenerateUnresolved {
         vertices: [u32; 3],
+        /// Its area, mm² (0 for one that repeats a vertex).
+        area: f64,
         p0: Vec3,
         p1: Vec3,
         p2: Vec3,

@@ -283,6 +283,18 @@ fn cap_on_the_rim_of_a_hole_is_removed_after_the_fill() {
         matches!(err, RepairError::DegenerateUnresolved { remaining: 1, .. }),
         "{err}"
     );
+    // The refusal names the triangle's area and the parameter that makes it degenerate
+    // (audit21 F11).
+    let RepairError::DegenerateUnresolved { area, .. } = err else {
+        unreachable!()
+    };
+    assert!(area < 1e-9 * 8000.0, "{area}");
+    assert!(
+        err.to_string().contains(&format!(
+            "(area {area:.3e} mm², degenerate when at most `degenerate_area_ratio`"
+        )),
+        "{err}"
+    );
 }
 
 #[test]
