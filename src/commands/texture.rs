@@ -342,6 +342,17 @@ fn fitted(
             solidtex_pipeline::auto::mm(fitted.relief),
         );
     }
+    if let Some(crossing) = fitted.detail.as_ref().and_then(|f| f.every_trial_crosses())
+        && !args.force
+    {
+        bail!(
+            "refusing to texture {}: {crossing}; an --edge-length of your own may mesh it \
+             without crossings (the remesh stage's warning names lengths that usually do), or \
+             --force runs it anyway (the final check then refuses it if they remain); nothing \
+             written",
+            display_name(&args.input)
+        );
+    }
     Ok((doc, fitted))
 }
 

@@ -116,6 +116,27 @@ impl DetailFit {
             .iter()
             .find(|t| t.edge_length == self.edge_length)
     }
+
+    /// When every trial remesh made self-intersections (the chosen one is the best, so it
+    /// did too), a sentence saying so with each trial's count: no texture on such a surface
+    /// can pass the final check, which would refuse it only after the texture and the
+    /// decimation (audit21 F15: a tilted vase, a minute of work for nothing). `None` otherwise.
+    pub fn every_trial_crosses(&self) -> Option<String> {
+        let chosen = self.chosen()?;
+        if chosen.new_self_intersecting_pairs == 0 {
+            return None;
+        }
+        let tried: Vec<String> = self
+            .trials
+            .iter()
+            .map(|t| format!("{} mm: {}", t.edge_length, t.new_self_intersecting_pairs))
+            .collect();
+        Some(format!(
+            "every trial remesh of the part crosses itself (new self-intersecting triangle \
+             pairs at {}), so no texture on it can be print-ready",
+            tried.join(", ")
+        ))
+    }
 }
 
 /// Remeshes `mesh` as `doc` (a [`texture_pipeline`](super::texture_pipeline) document) would,

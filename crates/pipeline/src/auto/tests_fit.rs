@@ -335,3 +335,37 @@ fn the_fit_runs_at_most_four_trial_remeshes() {
     let head = fit.head.as_ref().expect("head");
     assert_eq!(head.mesh.triangle_count(), fit.trials[3].triangles);
 }
+
+/// audit21 F15: when every trial remesh made crossings, the fit says so with each trial's
+/// count (the command then refuses before texturing); one clean trial, chosen, says nothing.
+#[test]
+fn every_trial_crossing_is_said_one_clean_trial_is_not() {
+    let trial = |edge_length: f64, pairs: u64| Trial {
+        edge_length,
+        max_deviation: 0.01,
+        new_self_intersecting_pairs: pairs,
+        triangles: 1000,
+        seconds: 0.1,
+    };
+    let mut fit = DetailFit {
+        allowed_deviation: 0.05,
+        edge_length: 0.48,
+        kept: false,
+        planar: false,
+        trials: vec![trial(0.66, 102), trial(0.54, 147), trial(0.48, 61)],
+        limit: None,
+        suggested: None,
+        head: None,
+    };
+    let said = fit.every_trial_crosses().expect("a refusal");
+    assert!(
+        said.contains("pairs at 0.66 mm: 102, 0.54 mm: 147, 0.48 mm: 61)"),
+        "{said}"
+    );
+    fit.trials[2].new_self_intersecting_pairs = 0;
+    fit.kept = true;
+    assert_eq!(fit.every_trial_crosses(), None);
+    // A planar part has no trials: nothing to say.
+    fit.trials.clear();
+    assert_eq!(fit.every_trial_crosses(), None);
+}
