@@ -347,8 +347,7 @@ fn fitted(
     {
         bail!(
             "refusing to texture {}: {crossing}; an --edge-length of your own may mesh it \
-             without crossings (the remesh stage's warning names lengths that usually do), or \
-             --force runs it anyway (the final check then refuses it if they remain); nothing \
+             without crossings, or --force runs it anyway (the final check then refuses it if they remain); nothing \
              written",
             display_name(&args.input)
         );
