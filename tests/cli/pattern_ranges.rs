@@ -130,23 +130,35 @@ fn number(v: f64, integer: bool) -> Value {
 }
 
 /// One value, checked by the schema and by `solidtex run --dry-run`.
-struct Probe<'a> {
-    validator: &'a jsonschema::Validator,
-    dir: &'a std::path::Path,
+struct Probe {
+    schema: Value,
+    validator: jsonschema::Validator,
+    dir: tempfile::TempDir,
 }
 
-impl Probe<'_> {
+impl Probe {
+    /// `solidtex schema` and a scratch directory.
+    fn new() -> Probe {
+        let schema = solidtex(&["schema"]).json();
+        let validator = jsonschema::validator_for(&schema).expect("a valid JSON Schema");
+        Probe {
+            schema,
+            validator,
+            dir: tempdir(),
+        }
+    }
+
     /// Whether the schema accepts it, and whether the binary refuses it naming the field.
     fn verdicts(&self, field: &Field, v: Value) -> (bool, bool, String) {
         let p = pipeline(field, v);
         let schema_ok = self.validator.is_valid(&p);
-        let file = write(self.dir, "p.json", &p.to_string());
+        let file = write(self.dir.path(), "p.json", &p.to_string());
         let out = solidtex(&[
             "run",
             file.to_str().unwrap(),
             "fixtures/cube20_12.stl",
             "-o",
-            self.dir.join("out.stl").to_str().unwrap(),
+            self.dir.path().join("out.stl").to_str().unwrap(),
             "--dry-run",
         ]);
         let path = match field.items {
@@ -165,14 +177,8 @@ impl Probe<'_> {
 
 #[test]
 fn pattern_ranges_in_the_schema_are_the_binary_s() {
-    let schema = solidtex(&["schema"]).json();
-    let validator = jsonschema::validator_for(&schema).expect("a valid JSON Schema");
-    let dir = tempdir();
-    let probe = Probe {
-        validator: &validator,
-        dir: dir.path(),
-    };
-    let fields = numeric_fields(&schema);
+    let probe = Probe::new();
+    let fields = numeric_fields(&probe.schema);
     let (mut bounded, mut unbounded) = (0, 0);
     for field in &fields {
         let key = format!("{}.{}", field.kind, field.name);
@@ -223,13 +229,7 @@ fn pattern_ranges_in_the_schema_are_the_binary_s() {
 
 #[test]
 fn dots_height_zero_is_refused_by_both() {
-    let schema = solidtex(&["schema"]).json();
-    let validator = jsonschema::validator_for(&schema).expect("a valid JSON Schema");
-    let dir = tempdir();
-    let probe = Probe {
-        validator: &validator,
-        dir: dir.path(),
-    };
+    let probe = Probe::new();
     let field = Field {
         kind: "dots".to_owned(),
         name: "height".to_owned(),
