@@ -29,7 +29,8 @@
 //! each row (its points lie evenly on one segment) is first marched across the target from its
 //! first point ([`Surface::march_noting`]), and a row certified within `M` needs
 //! none of its other points measured; otherwise its descents stop at the first triangle within
-//! that distance, since no nearer triangle could change the maximum. A candidate never stopped
+//! that distance, since no nearer triangle could change the maximum, and one that ends in a
+//! local minimum above it goes on around corners ([`Target::escape`]). A candidate never stopped
 //! early, so it is a descent's local minimum either way. The input's centroids and edge
 //! midpoints likewise enter only the maximum, after the input vertices' exact maximum `M`: an
 //! input triangle whose three corners were bounded by one output triangle is within the
@@ -275,10 +276,14 @@ impl Target<'_> {
     /// descents' `f32` kernel strays by about 1e-7 of a triangle's size, far more than the
     /// [`SLACK`] within which the maximum is exact, and a sample only that far above the
     /// limit would otherwise be searched exactly for nothing (every lattice point of a flat
-    /// output whose exact maximum is 0).
+    /// output whose exact maximum is 0). A bound of a sample of a coarse pass still above the
+    /// limit then goes on around corners ([`Target::escape`]) before it becomes a candidate.
     fn record(&self, mut d: f64, t: u32, p: DVec3, pass: Pass, acc: &mut Bounds) {
         if (d > pass.above || pass.near && d > acc.near_floor) && t != NONE {
             d = d.min(self.dist64(t, p));
+        }
+        if !pass.rms && d > pass.above + self.slack && t != NONE {
+            d = d.min(self.escape(t, p, pass));
         }
         if d > pass.above + self.slack {
             acc.partial = acc.partial.add_to_max(d);
@@ -294,6 +299,27 @@ impl Target<'_> {
             } else {
                 acc.below = acc.below.max(d);
             }
+        }
+    }
+
+    /// Bound of the distance from `p` to the target by a descent from triangle `t` (where a
+    /// descent of a sample of the coarse `pass` ended above the pass's limit) that goes on
+    /// around corners while it stays above that limit: [`Surface::locate`] steps around
+    /// corners only beyond the tolerance, and below it a descent seeded across a crease or
+    /// beside a vertex may end in a local minimum. Such a sample would be searched exactly
+    /// with the BVH; a triangle within the limit certifies it instead, since it cannot raise
+    /// the maximum. On the bench's 0.05 mm cube to 35 % (session 21) 3 279 of the output
+    /// lattice's 6 958 candidates were such, bounded above half the tolerance for true
+    /// distances of at most 0.00304 mm, and every one was searched: they took the input's
+    /// whole BVH (1.08 G instructions to build) and 0.93 G of searches. The distance to one
+    /// triangle (infinite if the descent found none nearer): an upper bound, like every bound
+    /// here.
+    fn escape(&self, t: u32, p: DVec3, pass: Pass) -> f64 {
+        let (u, _) = self.surface.locate(t, p, pass.stop2, pass.stop2);
+        if u == t {
+            f64::INFINITY
+        } else {
+            self.dist64(u, p)
         }
     }
 
@@ -1025,6 +1051,78 @@ mod tests {
         assert!(
             got <= pass.above && got >= exact(beside).distance as f64 - 1e-7,
             "{got}"
+        );
+    }
+
+    /// A coarse pass's descents that end in a local minimum above the pass's limit go on
+    /// around corners ([`Target::escape`]) instead of becoming candidates for an exact search,
+    /// and their bounds stay upper bounds. Points within 0.001 mm of a sphere's triangles,
+    /// each seeded on the triangle nearest to a point 0.3 or 0.5 mm away; of these, the
+    /// pairs whose plain descent (no corner steps below the tolerance, 10 mm here) ends above
+    /// the pass's limit of 0.004 mm (about one sample in a thousand on the bench cube). With
+    /// the corner steps nearly none is left a candidate, and no bound is below the exact
+    /// distance.
+    #[test]
+    fn stuck_coarse_descents_go_around_corners() {
+        let m = uv_sphere(glam::Vec3::ZERO, 2.0, 48, 24);
+        let (side, bvh) = (Input::new(&m), TriangleBvh::build(&m));
+        let tol = 10.0;
+        let target = Target {
+            mesh: &m,
+            surface: &side.surface,
+            bvh: Exact::Built(&bvh),
+            exact_above: EXACT_ABOVE * tol,
+            stop2: (STOP_WITHIN * tol).powi(2),
+            far2: tol * tol,
+            slack: SLACK * tol,
+        };
+        let pass = target.coarse(0.004);
+        let exact = |p: DVec3| bvh.closest_point(p.as_vec3()).expect("nonempty");
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut unit = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut stuck, mut candidates) = (0, 0);
+        for _ in 0..6000 {
+            let t = (unit() * m.triangles.len() as f64) as usize;
+            let [a, b, c] = m.corners(t).map(|x| x.as_dvec3());
+            let (u, v) = (unit(), unit());
+            let (u, v) = if u + v > 1.0 {
+                (1.0 - u, 1.0 - v)
+            } else {
+                (u, v)
+            };
+            let normal = (b - a).cross(c - a).normalize();
+            let p = a + (b - a) * u + (c - a) * v + normal * (0.002 * (unit() - 0.5));
+            let want = exact(p).distance as f64;
+            for r in [0.3, 0.5] {
+                let dir = DVec3::new(unit() - 0.5, unit() - 0.5, unit() - 0.5);
+                let seed = exact(p + dir * r).triangle;
+                let (_, d2) = side.surface.locate(seed, p, pass.stop2, target.far2);
+                if d2 <= pass.stop2 {
+                    continue;
+                }
+                stuck += 1;
+                let mut acc = Bounds::default();
+                target.bound(seed, p, pass, &mut acc);
+                let got = match acc.candidates.as_slice() {
+                    [] => acc.below,
+                    [c] => {
+                        candidates += 1;
+                        c.0 as f64
+                    }
+                    more => panic!("{} candidates for one sample", more.len()),
+                };
+                assert!(got >= want - 1e-6, "{p}: bound {got} < {want}");
+            }
+        }
+        assert!(stuck >= 20, "only {stuck} plain descents stuck");
+        assert!(
+            candidates <= stuck / 10,
+            "{candidates} of {stuck} candidates"
         );
     }
 
