@@ -87,11 +87,10 @@ pub fn unrepaired_input(plan: &Plan, mesh: &Mesh) -> Option<Unrepaired> {
         // look for the bed at the top (audit18 F4). A volume of 0 is no orientation at all
         // (audit21 F6: a flat closed sheet was called inside-out).
         if v.abs() <= zero {
-            format!(
-                "the input encloses no volume (its signed volume is 0 within rounding: a flat \
-                 or collapsed closed surface, or shells of opposite orientation that cancel) \
-                 and the pipeline has no `repair` stage"
-            )
+            "the input encloses no volume (its signed volume is 0 within rounding: a flat or \
+             collapsed closed surface, or shells of opposite orientation that cancel) and the \
+             pipeline has no `repair` stage"
+                .to_owned()
         } else {
             format!(
                 "the input is inside-out (its signed volume is {v:.3} mm³: the triangles face \

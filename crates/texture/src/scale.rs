@@ -52,30 +52,57 @@ pub const WARN_RELIEF_PER_PART: f64 = 0.25;
 /// walls meet inside the part.
 pub const MAX_RELIEF_PER_PART: f64 = 0.5;
 
-/// The part as the checks see it: its bounding box.
+/// The part as the checks see it: its bounding box (where it lies) and its three sizes (how
+/// large it is, whichever way it lies).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Part {
     /// Bounding box minimum corner (mm).
     pub min: [f64; 3],
     /// Bounding box maximum corner (mm).
     pub max: [f64; 3],
+    /// The part's sizes, ascending (mm): the sides of the box with the part's volume second
+    /// moments ([`principal_sizes`]) when the mesh is known, else the box's sides. A box's
+    /// sides would make the verdict depend on how the part lies (audit21 F13: a 100 × 4 × 4 mm
+    /// rod was refused upright and textured turned 45°, its box 73 × 73 × 4 mm).
+    pub sizes: [f64; 3],
 }
 
 impl Part {
-    /// The box of `mesh`; `None` for an empty mesh.
+    /// The part known only by its box (a plan's estimate): its sizes are the box's sides.
+    pub fn of_box(min: [f64; 3], max: [f64; 3]) -> Part {
+        Part {
+            min,
+            max,
+            sizes: sorted_sides(min, max),
+        }
+    }
+
+    /// The box and the [`principal_sizes`] of `mesh`; `None` for an empty mesh.
     pub fn of_mesh(mesh: &solidtex_mesh::Mesh) -> Option<Part> {
         let b = mesh.bounding_box();
-        (!b.is_empty()).then(|| Part {
-            min: b.min.as_dvec3().to_array(),
-            max: b.max.as_dvec3().to_array(),
+        (!b.is_empty()).then(|| {
+            let (min, max) = (b.min.as_dvec3().to_array(), b.max.as_dvec3().to_array());
+            Part {
+                min,
+                max,
+                sizes: principal_sizes(mesh, min, max),
+            }
         })
     }
 
-    /// Sides sorted ascending (mm).
-    fn sorted_sides(&self) -> [f64; 3] {
-        let mut s: [f64; 3] = std::array::from_fn(|a| self.max[a] - self.min[a]);
-        s.sort_by(f64::total_cmp);
-        s
+    /// The middle size (mm): a thin plate's width, a rod's thickness.
+    pub fn middle_size(&self) -> f64 {
+        self.sizes[1]
+    }
+
+    /// The largest size (mm).
+    pub fn largest_size(&self) -> f64 {
+        self.sizes[2]
+    }
+
+    /// The middle side of the bounding box (mm), for messages: what a user reads in a slicer.
+    pub fn box_middle_side(&self) -> f64 {
+        sorted_sides(self.min, self.max)[1]
     }
 
     /// Largest absolute coordinate (mm).
@@ -85,6 +112,163 @@ impl Part {
             .chain(&self.max)
             .fold(0.0f64, |m, c| m.max(c.abs()))
     }
+}
+
+/// `middle` mm for a message, with the bounding box's middle side `box_middle` when they differ
+/// by over 1 %: a size measured however the part lies reads as a mistake next to the slicer's
+/// box otherwise (a turned rod 4 mm thick in a box 73 mm across; a sphere `0.775·d`).
+pub fn middle_size_text(middle: f64, box_middle: f64) -> String {
+    if (middle - box_middle).abs() <= 0.01 * box_middle {
+        format!("{} mm", mm(middle))
+    } else {
+        format!(
+            "{} mm, its size whichever way it lies; its bounding box's middle side is {} mm",
+            mm(middle),
+            mm(box_middle)
+        )
+    }
+}
+
+/// The box's sides, ascending (mm).
+fn sorted_sides(min: [f64; 3], max: [f64; 3]) -> [f64; 3] {
+    let mut s: [f64; 3] = std::array::from_fn(|a| max[a] - min[a]);
+    s.sort_by(f64::total_cmp);
+    s
+}
+
+/// Triangles the moments of [`principal_sizes`] read, at most (about).
+pub const MAX_MOMENT_TRIANGLES: usize = 1 << 17;
+
+/// Volume below which (as a share of the box's) the moments of a mesh say nothing about its
+/// size: an open or flat surface, whose divergence-theorem "volume" is noise or zero.
+const MIN_VOLUME_PER_BOX: f64 = 1e-3;
+
+/// Relative agreement with the box's sides under which those are taken as they are, so that an
+/// axis-aligned box keeps exactly the figures (and the verdicts at a limit) of its box.
+const BOX_AGREEMENT: f64 = 1e-9;
+
+/// The part's sizes, ascending (mm), whichever way it lies: the sides of the box that has the
+/// same volume second moments as the solid the mesh encloses, `sqrt(12 λ)` for each eigenvalue
+/// `λ` of its covariance (a box of side `a` has variance `a²/12` along it). The eigenvalues do
+/// not depend on the orientation, and unlike extents along principal axes they need no axes:
+/// a cube's or a cylinder's covariance has a repeated eigenvalue, whose axes are arbitrary, and
+/// a cube's extent along an arbitrary axis is anything from its side to its diagonal. For an
+/// axis-aligned box the result is its box's sides (exactly: within [`BOX_AGREEMENT`] they are
+/// taken as they are); elsewhere it differs from a box: a sphere of diameter `d` is
+/// `0.775·d` in every direction (`sqrt(12/20)·d`), a cylinder `0.866·d` across, a thin-walled
+/// shell larger than its box (its material lies at the outside: a tube `1.22·d` across, a
+/// square tube `1.41` of its side). From the triangles in one parallel pass (signed tetrahedra
+/// to the box centre, in `f64`, summed per fixed chunk in order: the same figures on any
+/// number of threads). The box's sides when the mesh encloses no volume worth the name
+/// ([`MIN_VOLUME_PER_BOX`]: open, flat or degenerate) or the moments are not finite.
+///
+/// A mesh over [`MAX_MOMENT_TRIANGLES`] is judged from a sample of about that many triangles
+/// (chosen by a hash of the index, as [`faces`] does): the sums are then estimates, whose
+/// ratios (the covariance) need no scaling. A full pass is about a hundred floating-point
+/// operations a triangle by its formulas (not measured), a sizeable share of the unguarded
+/// stage's ≈ 600 instructions a triangle on the 2 M-triangle bench cube, for a check that
+/// needs the sizes to a per cent.
+pub fn principal_sizes(mesh: &solidtex_mesh::Mesh, min: [f64; 3], max: [f64; 3]) -> [f64; 3] {
+    use rayon::prelude::*;
+    const CHUNK: usize = 1 << 14;
+    let stride = mesh.triangles.len().div_ceil(MAX_MOMENT_TRIANGLES) as u64;
+    let boxed = sorted_sides(min, max);
+    let o = std::array::from_fn::<f64, 3, _>(|a| 0.5 * (min[a] + max[a]));
+    let o = glam::DVec3::from_array(o);
+    let p = |i: u32| mesh.positions[i as usize].as_dvec3() - o;
+    // Volume, first moments (3), second moments xx yy zz xy xz yz (6).
+    let sums: Vec<[f64; 10]> = mesh
+        .triangles
+        .par_chunks(CHUNK)
+        .enumerate()
+        .map(|(k, chunk)| {
+            let mut m = [0.0f64; 10];
+            for (i, tri) in chunk.iter().enumerate() {
+                if !faces::sampled(k * CHUNK + i, stride) {
+                    continue;
+                }
+                let [a, b, c] = tri.map(p);
+                let v = a.dot(b.cross(c)) / 6.0;
+                let s = a + b + c;
+                // ∫ x_i x_j over the tetrahedron (0, a, b, c): V/20 · (Σ p_i p_j + s_i s_j).
+                let second = |i: usize, j: usize| {
+                    v / 20.0 * (a[i] * a[j] + b[i] * b[j] + c[i] * c[j] + s[i] * s[j])
+                };
+                let terms = [
+                    v,
+                    v / 4.0 * s.x,
+                    v / 4.0 * s.y,
+                    v / 4.0 * s.z,
+                    second(0, 0),
+                    second(1, 1),
+                    second(2, 2),
+                    second(0, 1),
+                    second(0, 2),
+                    second(1, 2),
+                ];
+                for (m, t) in m.iter_mut().zip(terms) {
+                    *m += t;
+                }
+            }
+            m
+        })
+        .collect();
+    let mut m = [0.0f64; 10];
+    for chunk in &sums {
+        for (m, t) in m.iter_mut().zip(chunk) {
+            *m += t;
+        }
+    }
+    let volume = m[0];
+    // The sample's volume against its share of the box's.
+    let box_volume = boxed.iter().product::<f64>() / stride.max(1) as f64;
+    if volume.is_nan() || volume.abs() <= MIN_VOLUME_PER_BOX * box_volume {
+        return boxed;
+    }
+    // Central second moments per volume (an inside-out mesh flips every sum's sign alike).
+    let c = [m[1] / volume, m[2] / volume, m[3] / volume];
+    let cov = |k: usize, i: usize, j: usize| m[k] / volume - c[i] * c[j];
+    let matrix = [
+        [cov(4, 0, 0), cov(7, 0, 1), cov(8, 0, 2)],
+        [cov(7, 0, 1), cov(5, 1, 1), cov(9, 1, 2)],
+        [cov(8, 0, 2), cov(9, 1, 2), cov(6, 2, 2)],
+    ];
+    let mut sizes = symmetric_eigenvalues(matrix).map(|l| (12.0 * l.max(0.0)).sqrt());
+    sizes.sort_by(f64::total_cmp);
+    if !sizes.iter().all(|s| s.is_finite()) {
+        return boxed;
+    }
+    let agree = sizes
+        .iter()
+        .zip(&boxed)
+        .all(|(s, b)| (s - b).abs() <= BOX_AGREEMENT * boxed[2]);
+    if agree { boxed } else { sizes }
+}
+
+/// The eigenvalues of the symmetric matrix `a` (any order), by the closed form for 3 × 3
+/// (trigonometric solution of the characteristic cubic about the mean eigenvalue, exact for a
+/// diagonal matrix).
+fn symmetric_eigenvalues(a: [[f64; 3]; 3]) -> [f64; 3] {
+    let off = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
+    if off == 0.0 {
+        return [a[0][0], a[1][1], a[2][2]];
+    }
+    let q = (a[0][0] + a[1][1] + a[2][2]) / 3.0;
+    let d = [a[0][0] - q, a[1][1] - q, a[2][2] - q];
+    let p = ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + 2.0 * off) / 6.0).sqrt();
+    if p == 0.0 {
+        return [q; 3];
+    }
+    // B = (A − qI)/p; its determinant / 2 is the cosine of three times the angle.
+    let b = |i: usize, j: usize| (if i == j { d[i] } else { a[i][j] }) / p;
+    let det = b(0, 0) * (b(1, 1) * b(2, 2) - b(1, 2) * b(1, 2))
+        - b(0, 1) * (b(0, 1) * b(2, 2) - b(1, 2) * b(0, 2))
+        + b(0, 2) * (b(0, 1) * b(1, 2) - b(1, 1) * b(0, 2));
+    let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
+    let third = 2.0 * std::f64::consts::PI / 3.0;
+    let largest = q + 2.0 * p * phi.cos();
+    let smallest = q + 2.0 * p * (phi + third).cos();
+    [smallest, 3.0 * q - largest - smallest, largest]
 }
 
 /// Why the stage will not texture this mesh with this pattern (unless `force` is set).
@@ -110,14 +294,16 @@ pub enum Refusal {
         /// The pattern's smallest feature (mm).
         smallest_feature: f64,
     },
-    /// The surface would move by more than half the part's middle side.
+    /// The surface would move by more than half the part's middle size.
     ReliefOverPart {
         /// Pattern kind.
         pattern: &'static str,
         /// The pattern's bound of `|f|` (mm).
         max_abs_height: f64,
-        /// The part's middle bounding-box side (mm).
+        /// The part's middle size (mm; [`Part::middle_size`]).
         middle_side: f64,
+        /// Its bounding box's middle side (mm; [`Part::box_middle_side`]), for the message.
+        box_middle_side: f64,
     },
 }
 
@@ -156,12 +342,13 @@ impl Refusal {
                 pattern,
                 max_abs_height,
                 middle_side,
+                box_middle_side,
             } => format!(
                 "pattern `{pattern}` moves the surface by up to {} mm, more than half the part's \
-                 middle size ({} mm): the reliefs of opposite walls would meet (a typo in the \
+                 middle size ({}): the reliefs of opposite walls would meet (a typo in the \
                  height, or a part in other units?)",
                 mm(max_abs_height),
-                mm(middle_side)
+                middle_size_text(middle_side, box_middle_side)
             ),
         }
     }
@@ -322,7 +509,7 @@ impl EdgeLength {
     }
 }
 
-/// The checks for `pattern` (validated) on a mesh of edge length `edge` and box `part` (`None`
+/// The checks for `pattern` (validated) on a mesh of edge length `edge` and size `part` (`None`
 /// when unknown).
 pub fn check(pattern: &Pattern, edge: EdgeLength, part: Option<&Part>) -> Verdict {
     let edge_length = edge.value();
@@ -375,7 +562,7 @@ fn part_checks(pattern: &Pattern, max_abs: f64, smallest: f64, part: &Part, v: &
     let period = pattern.period();
     // The middle side, not the smallest: a thin plate (a coaster 2 mm thick) carries reliefs
     // of half its thickness legitimately.
-    let [_, middle_side, largest_side] = part.sorted_sides();
+    let (middle_side, largest_side) = (part.middle_size(), part.largest_size());
     if largest_side < smallest {
         v.warnings.push(Warning::Other(format!(
             "the part is only {largest_side:.3} mm across, smaller than one texture feature \
@@ -390,12 +577,13 @@ fn part_checks(pattern: &Pattern, max_abs: f64, smallest: f64, part: &Part, v: &
             pattern: kind,
             max_abs_height: max_abs,
             middle_side,
+            box_middle_side: part.box_middle_side(),
         });
     } else if middle_side > 0.0 && max_abs > WARN_RELIEF_PER_PART * middle_side {
         v.warnings.push(Warning::Other(format!(
             "the texture moves the surface by up to {max_abs:.3} mm, more than a quarter \
-             of the part's middle size ({middle_side:.3} mm): a typo in the height, or other \
-             units?"
+             of the part's middle size ({}): a typo in the height, or other units?",
+            middle_size_text(middle_side, part.box_middle_side())
         )));
     }
     if (smallest..MIN_PERIODS_PER_PART * period).contains(&largest_side) {

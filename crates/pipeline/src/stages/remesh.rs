@@ -7,6 +7,7 @@ use crate::stage::{StageError, StageOp, StageOutput, StageRole};
 
 use solidtex_remesh::PlanarMode;
 pub use solidtex_remesh::RemeshParams;
+use solidtex_texture::scale::{self, Part};
 
 /// Working memory of the remesher's iterations per output triangle. Calibrated on curved parts,
 /// which cost most (more vertices move per pass and the untangling of self-intersections keeps
@@ -52,7 +53,13 @@ impl StageOp for RemeshParams {
         self.max_triangles
     }
 
+    /// Refuses first an edge length the part cannot take ([`CoarserThanPart`]), measured on
+    /// the mesh itself: the plan ([`coarser_than_part`] on its estimate) knows only the box,
+    /// which a part turned off its axes, or a rounded one, overstates.
     fn run(&self, mesh: Mesh, progress: &dyn Progress) -> Result<StageOutput, StageError> {
+        if let Some(e) = Part::of_mesh(&mesh).and_then(|p| coarser_than_part(self, &p)) {
+            return Err(StageError::Failed(e.into()));
+        }
         let (out, report) = solidtex_remesh::remesh(&mesh, self, progress)
             .map_err(|e| StageError::Failed(e.into()))?;
         let mut output = StageOutput::new(out, &report);
@@ -68,6 +75,48 @@ impl StageOp for RemeshParams {
         }
         Ok(output)
     }
+}
+
+/// The share of the part's middle size above which an edge length is refused. The remesher
+/// then keeps a handful of triangles across the part and collapses it: `fixtures/sphere_r15.stl`
+/// (Ø30 mm) at 20 mm came out a 13.7 mm³ tetrahedron (the sphere is 14 137 mm³) with exit 0,
+/// at 30–100 mm a flat one the check called inside-out (audit21 F4). At half the size a part's
+/// smallest section still spans two edges.
+pub const MAX_EDGE_PER_PART: f64 = 0.5;
+
+/// A remesh edge length over [`MAX_EDGE_PER_PART`] of the part's middle size.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "edge_length {} mm is over half the part's middle size ({}): the remesh would keep a \
+     handful of triangles and collapse the part; use an edge_length of at most {} mm (a \
+     twentieth of the size, {} mm, keeps its shape)",
+    scale::mm(*.edge_length),
+    scale::middle_size_text(*.middle_size, *.box_middle_side),
+    scale::mm(MAX_EDGE_PER_PART * *.middle_size),
+    two_digits(*.middle_size / 20.0)
+)]
+pub struct CoarserThanPart {
+    /// The stage's edge length (mm).
+    pub edge_length: f64,
+    /// The part's middle size (mm; [`Part::middle_size`]).
+    pub middle_size: f64,
+    /// Its bounding box's middle side (mm), for the message.
+    pub box_middle_side: f64,
+}
+
+/// The refusal of `params` on `part`, if its edge length is over [`MAX_EDGE_PER_PART`] of the
+/// part's middle size (the thickness of a rod or of a plate's width, as the texture's scale
+/// checks measure it). A part of no middle size (flat, empty) is the check's to refuse.
+pub fn coarser_than_part(params: &RemeshParams, part: &Part) -> Option<CoarserThanPart> {
+    let edge_length = f64::from(params.edge_length);
+    let middle_size = part.middle_size();
+    (middle_size > 0.0 && edge_length > MAX_EDGE_PER_PART * middle_size).then_some(
+        CoarserThanPart {
+            edge_length,
+            middle_size,
+            box_middle_side: part.box_middle_side(),
+        },
+    )
 }
 
 /// Whether the remesher's planar fast path applies to the estimated input: allowed (`planar`
@@ -201,6 +250,8 @@ mod tests {
     /// Through the stage: a box's faces are followed exactly (no warning); a sphere of radius
     /// 1 mm at edge length 1.6 mm is cut by chords (sagitta ≈ L²/8r = 0.32 mm = 0.2 L at the
     /// edge length, more where the remesher's edges are longer), a small one at 0.4 mm is not.
+    /// The sphere is a detail beside a 10 mm box in the same mesh: alone, 1.6 mm is over half
+    /// its size, which the stage refuses.
     #[test]
     fn the_stage_warns_where_chords_cut_a_curve() {
         let warned = |mesh: Mesh, l: f32| {
@@ -211,12 +262,106 @@ mod tests {
         };
         let (w, dev) = warned(box_mesh(Vec3::ZERO, Vec3::splat(4.0), 4), 0.5);
         assert!(!w, "box: deviation {dev}");
-        let sphere = || uv_sphere(Vec3::ZERO, 1.0, 48, 24);
+        let sphere = || {
+            let mut m = box_mesh(Vec3::new(3.0, -5.0, -5.0), Vec3::new(13.0, 5.0, 5.0), 5);
+            let s = uv_sphere(Vec3::ZERO, 1.0, 48, 24);
+            let base = m.positions.len() as u32;
+            m.positions.extend(s.positions);
+            m.triangles
+                .extend(s.triangles.iter().map(|t| t.map(|i| i + base)));
+            m
+        };
         let (w, dev) = warned(sphere(), 0.2);
         assert!(!w && dev < 0.05, "sphere at 0.2: deviation {dev}");
         let (w, dev) = warned(sphere(), 1.6);
         assert_eq!(w, dev > 0.4, "sphere at 1.6: deviation {dev}");
         assert!(w, "sphere at 1.6: deviation {dev}");
+    }
+
+    /// `mesh` turned by `z_deg` about z (in `f64`, rounded to `f32`).
+    fn turned(mut mesh: Mesh, z_deg: f64) -> Mesh {
+        let r = glam::DMat3::from_rotation_z(z_deg.to_radians());
+        mesh.transform_positions(|p| (r * p.as_dvec3()).as_vec3());
+        mesh
+    }
+
+    /// The plan's check (the box of the stage's estimated input) on `json` for `mesh`.
+    fn planned(json: &str, mesh: &Mesh) -> Result<(), crate::PipelineError> {
+        let plan = crate::Plan::new(crate::Pipeline::from_json_str(json).unwrap()).unwrap();
+        let input = MeshEstimate::of_mesh(mesh);
+        crate::stages::texture::scale_checks(&plan, &input, &plan.estimate(&input)).map(|_| ())
+    }
+
+    /// audit21 F4: the Ø30 mm sphere at edge length 20 mm became a 13.7 mm³ tetrahedron with
+    /// exit 0. An edge length over half the part's middle size is refused before any work,
+    /// naming the stage, both figures and the largest that passes; the estimate after a scale
+    /// counts; a part turned off its axes (box 73 mm across) passes the plan and is refused by
+    /// the stage, which measures the rod's 4 mm.
+    #[test]
+    fn an_edge_length_over_half_the_part_is_refused() {
+        let json = |l: f64| format!(r#"{{"stages": [{{"stage": "remesh", "edge_length": {l}}}]}}"#);
+        let sphere = uv_sphere(Vec3::ZERO, 15.0, 64, 32);
+        let e = planned(&json(20.0), &sphere).unwrap_err().to_string();
+        assert!(
+            e.starts_with(
+                "stages[0]: `remesh`: edge_length 20.000 mm is over half the part's \
+                           middle size (30.000 mm)"
+            ) && e.contains("at most 15.000 mm")
+                && e.contains("1.5 mm"),
+            "{e}"
+        );
+        assert!(planned(&json(14.9), &sphere).is_ok());
+        assert!(planned(&json(1.0), &sphere).is_ok());
+        let stage = RemeshParams::new(20.0)
+            .run(sphere, &NoProgress)
+            .unwrap_err();
+        assert!(
+            stage.to_string().contains("edge_length 20.000 mm"),
+            "{stage}"
+        );
+        // A placement before it: the 20 mm cube scaled to 2 mm takes at most 1 mm.
+        let cube = box_mesh(Vec3::ZERO, Vec3::splat(20.0), 4);
+        let scaled = |l: f64| {
+            format!(
+                r#"{{"stages": [{{"stage": "scale", "factor": 0.1}},
+                {{"stage": "remesh", "edge_length": {l}}}]}}"#
+            )
+        };
+        let e = planned(&scaled(1.5), &cube).unwrap_err().to_string();
+        assert!(
+            e.starts_with("stages[1]: `remesh`") && e.contains("(2.000 mm)"),
+            "{e}"
+        );
+        assert!(planned(&scaled(1.0), &cube).is_ok());
+        // The rod: refused upright by the plan; turned, by the stage before it remeshes.
+        let rod = || box_mesh(Vec3::ZERO, Vec3::new(100.0, 4.0, 4.0), 10);
+        let e = planned(&json(10.0), &rod()).unwrap_err().to_string();
+        assert!(e.contains("(4.000 mm)"), "{e}");
+        let rod45 = turned(rod(), 45.0);
+        assert!(
+            planned(&json(10.0), &rod45).is_ok(),
+            "the box is 73 mm across"
+        );
+        let e = RemeshParams::new(10.0)
+            .run(rod45, &NoProgress)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(
+                "middle size (4.000 mm, its size whichever way it lies; its bounding box's middle \
+                 side is 73."
+            ),
+            "{e}"
+        );
+        // Under 2 mm it is remeshed, whichever way it lies.
+        let out = RemeshParams::new(1.9)
+            .run(turned(rod(), 45.0), &NoProgress)
+            .expect("remeshed");
+        assert!(
+            out.mesh.triangle_count() > 100,
+            "{}",
+            out.mesh.triangle_count()
+        );
     }
 }
 

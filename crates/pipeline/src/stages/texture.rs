@@ -39,14 +39,18 @@ impl StageOp for TextureParams {
     }
 }
 
-/// The texture stages' scale checks ([`solidtex_texture::scale`]) on the mesh the plan expects
-/// before each (its estimated edge length and box), once the input is known and before any
-/// work: the first refusal (unless the stage has `force`), else the warnings, each with the
-/// stage's path. The stage repeats the checks on the real mesh; a remesh before it makes the
-/// estimate the remesh target, within a few per cent of the mean edge it will measure; without
-/// one it is the input's mean edge sampled as the stage samples it, which repair and placement
-/// keep to first order (repair drops degenerate and duplicate triangles, placement moves the
-/// part rigidly), so the plan refuses what the stage would.
+/// The plan's scale checks once the input is known and before any work: each remesh stage's
+/// edge length against the part it gets ([`super::remesh::coarser_than_part`]), and the texture
+/// stages' scale checks ([`solidtex_texture::scale`]) on the mesh the plan expects before each
+/// (its estimated edge length and box): the first refusal in stage order (a texture's unless
+/// the stage has `force`), else the texture's warnings, each with the stage's path. The stages
+/// repeat the checks on the real mesh; a remesh before a texture makes the estimate the remesh
+/// target, within a few per cent of the mean edge it will measure; without one it is the
+/// input's mean edge sampled as the stage samples it, which repair and placement keep to first
+/// order (repair drops degenerate and duplicate triangles, placement moves the part rigidly),
+/// so the plan refuses what the stage would. The plan knows the box only, where the stages
+/// measure the part's sizes whichever way it lies: a part turned off its axes (or a rounded one)
+/// can pass here and be refused by the stage.
 pub fn scale_checks(
     plan: &Plan,
     input: &MeshEstimate,
@@ -55,12 +59,15 @@ pub fn scale_checks(
     let before = std::iter::once(input).chain(estimates.iter().map(|e| &e.mesh));
     let mut warnings = Vec::new();
     for (i, (stage, state)) in plan.pipeline().stages.iter().zip(before).enumerate() {
-        let Stage::Texture(p) = stage else { continue };
         let path = format!("stages[{i}]");
-        let part = (state.triangles > 0.0).then_some(scale::Part {
-            min: state.bbox_min,
-            max: state.bbox_max,
-        });
+        let part =
+            (state.triangles > 0.0).then(|| scale::Part::of_box(state.bbox_min, state.bbox_max));
+        if let (Stage::Remesh(r), Some(part)) = (stage, &part)
+            && let Some(e) = super::remesh::coarser_than_part(r, part)
+        {
+            return Err(PipelineError::invalid(path, format!("`remesh`: {e}")));
+        }
+        let Stage::Texture(p) = stage else { continue };
         let verdict = scale::check(
             &p.pattern,
             scale::EdgeLength::Planned(state.edge_length),

@@ -195,7 +195,7 @@ pub(crate) const MAX_SAMPLED: usize = 1 << 15;
 /// Every `stride`-th triangle on average, chosen by a hash of its index rather than by its
 /// index itself, so that a regular tessellation (rows of a box's faces) is not sampled along
 /// columns that miss the pattern's peaks.
-fn sampled(t: usize, stride: u64) -> bool {
+pub(crate) fn sampled(t: usize, stride: u64) -> bool {
     stride <= 1 || ((t as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 32).is_multiple_of(stride)
 }
 

@@ -9,10 +9,7 @@ fn knurl(depth: f64) -> Pattern {
 }
 
 fn cube_part(lo: f64, side: f64) -> Part {
-    Part {
-        min: [lo; 3],
-        max: [lo + side; 3],
-    }
+    Part::of_box([lo; 3], [lo + side; 3])
 }
 
 /// Just below and just above a limit (by more than an `f32` rounding: `max |f|` is one).
@@ -215,6 +212,83 @@ fn reliefs_against_the_part_size() {
     );
 }
 
+/// `mesh` turned by `x_deg` about x, then by `z_deg` about z (in `f64`, rounded to `f32`).
+fn turned(mut mesh: solidtex_mesh::Mesh, x_deg: f64, z_deg: f64) -> solidtex_mesh::Mesh {
+    let r = glam::DMat3::from_rotation_z(z_deg.to_radians())
+        * glam::DMat3::from_rotation_x(x_deg.to_radians());
+    mesh.transform_positions(|p| (r * p.as_dvec3()).as_vec3());
+    mesh
+}
+
+/// audit21 F13: a 100 × 4 × 4 mm rod under a ±2.5 mm relief (scales 6 mm, 5 mm high) is
+/// refused however it lies, with the same figure: upright, and turned 45° about z (box
+/// 73 × 73 × 4 mm: accepted when the box was the measure) or by odd angles about two axes.
+#[test]
+fn a_rods_verdict_does_not_depend_on_how_it_lies() {
+    let rod = || box_mesh(Vec3::ZERO, Vec3::new(100.0, 4.0, 4.0), 10);
+    let scales = pattern(serde_json::json!({"kind": "scales", "size": 6, "height": 5}));
+    for (x, z) in [(0.0, 0.0), (0.0, 45.0), (33.0, 17.0), (-71.3, 128.9)] {
+        let part = Part::of_mesh(&turned(rod(), x, z)).unwrap();
+        let v = check(&scales, EdgeLength::Planned(0.5), Some(&part));
+        let [Refusal::ReliefOverPart { middle_side, .. }] = v.refusals[..] else {
+            panic!("turned {x}/{z}°: {v:?}");
+        };
+        assert!((middle_side - 4.0).abs() < 1e-4, "turned {x}/{z}°: {v:?}");
+        // Upright the box says the same; turned, the message names both.
+        let text = v.refusals[0].problem();
+        let both = text.contains("(4.000 mm, its size whichever way it lies; its bounding box");
+        assert_eq!(both, x != 0.0 || z != 0.0, "{text}");
+        assert!((part.largest_size() - 100.0).abs() < 1e-3, "{part:?}");
+    }
+}
+
+/// The sizes: an axis-aligned box's are its box's sides to the bit (the figures and verdicts
+/// of before); a cube keeps its side turned (its covariance has no axes of its own, where an
+/// extent along principal axes would be anything up to the diagonal); a sphere of diameter `d`
+/// is `sqrt(3/5)·d` in every direction; a flat open square falls back to its box.
+#[test]
+fn the_sizes_are_the_boxs_upright_and_the_same_turned() {
+    let plate = box_mesh(Vec3::new(-3.0, 10.0, 5.0), Vec3::new(97.0, 60.0, 7.0), 7);
+    let part = Part::of_mesh(&plate).unwrap();
+    assert_eq!(part.sizes, [2.0, 50.0, 100.0]);
+    assert_eq!(part, Part::of_box(part.min, part.max));
+    let cube = || box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11);
+    for (x, z) in [(45.0, 45.0), (33.0, 17.0), (10.0, 80.0)] {
+        let p = Part::of_mesh(&turned(cube(), x, z)).unwrap();
+        assert!(p.sizes.iter().all(|s| (s - 20.0).abs() < 1e-4), "{p:?}");
+        assert!(p.max[0] - p.min[0] > 24.0, "a turned box: {p:?}");
+    }
+    let sphere = solidtex_mesh::primitives::uv_sphere(Vec3::ZERO, 15.0, 96, 48);
+    let p = Part::of_mesh(&sphere).unwrap();
+    let expected = (0.6f64).sqrt() * 30.0;
+    assert!(
+        p.sizes.iter().all(|s| (s / expected - 1.0).abs() < 5e-3),
+        "{p:?} vs {expected}"
+    );
+    let square = box_mesh(Vec3::ZERO, Vec3::new(10.0, 10.0, 0.0), 2);
+    let p = Part::of_mesh(&square).unwrap();
+    assert_eq!(p.sizes, Part::of_box(p.min, p.max).sizes);
+}
+
+/// Over `MAX_MOMENT_TRIANGLES` the moments come from a sample of the triangles: a rod of
+/// 494 400 triangles turned 45° still reads 4 × 4 × 100 mm within 2 %, upright and turned alike.
+#[test]
+fn a_large_mesh_is_sized_from_a_sample() {
+    let rod = || box_mesh_cells(Vec3::ZERO, Vec3::new(100.0, 4.0, 4.0), [1000, 60, 60]);
+    assert!(rod().triangles.len() > 3 * super::MAX_MOMENT_TRIANGLES);
+    for (x, z) in [(0.0, 0.0), (0.0, 45.0), (33.0, 17.0)] {
+        let p = Part::of_mesh(&turned(rod(), x, z)).unwrap();
+        let want = [4.0, 4.0, 100.0];
+        assert!(
+            p.sizes
+                .iter()
+                .zip(want)
+                .all(|(s, w)| (s / w - 1.0).abs() < 0.02),
+            "turned {x}/{z}: {p:?}"
+        );
+    }
+}
+
 #[test]
 fn mistakes_of_scale_are_warned_about() {
     let p = knurl(0.5);
@@ -244,10 +318,7 @@ fn mistakes_of_scale_are_warned_about() {
     );
     assert!(dw(10.0).is_empty(), "{:?}", dw(10.0));
     // A 100 × 100 × 2 mm coaster with 0.5 mm of relief is a normal part.
-    let coaster = Part {
-        min: [0.0; 3],
-        max: [100.0, 100.0, 2.0],
-    };
+    let coaster = Part::of_box([0.0; 3], [100.0, 100.0, 2.0]);
     assert!(w(coaster).is_empty());
     // 90 m from the origin: f32 steps of about 0.01 mm.
     let far = w(cube_part(90_000.0, 20.0));
