@@ -822,6 +822,24 @@ mod tests {
     use crate::hausdorff_with;
     use solidtex_mesh::primitives::uv_sphere;
 
+    /// The measure's target on `mesh` with its BVH built, at tolerance `tol`.
+    fn built_target<'a>(
+        mesh: &'a Mesh,
+        side: &'a Input,
+        bvh: &'a TriangleBvh,
+        tol: f64,
+    ) -> Target<'a> {
+        Target {
+            mesh,
+            surface: &side.surface,
+            bvh: Exact::Built(bvh),
+            exact_above: EXACT_ABOVE * tol,
+            stop2: (STOP_WITHIN * tol).powi(2),
+            far2: tol * tol,
+            slack: SLACK * tol,
+        }
+    }
+
     /// The seeded measure gives the exact measure's maxima, whatever the seeds: the loop's own,
     /// or all pointing at one far triangle (longer descents, more exact searches).
     #[test]
@@ -1019,15 +1037,7 @@ mod tests {
         let input = bumped_plate(160, (x, y), 0.005);
         let tol = 0.006;
         let (side, bvh) = (Input::new(&input), TriangleBvh::build(&input));
-        let target = Target {
-            mesh: &input,
-            surface: &side.surface,
-            bvh: Exact::Built(&bvh),
-            exact_above: EXACT_ABOVE * tol,
-            stop2: (STOP_WITHIN * tol).powi(2),
-            far2: tol * tol,
-            slack: SLACK * tol,
-        };
+        let target = built_target(&input, &side, &bvh, tol);
         let pass = target.coarse(EXACT_ABOVE * tol);
         let exact = |p: glam::Vec3| bvh.closest_point(p).expect("nonempty");
         let far = glam::Vec3::new(x - 0.2, y, 0.0);
@@ -1067,15 +1077,7 @@ mod tests {
         let m = uv_sphere(glam::Vec3::ZERO, 2.0, 48, 24);
         let (side, bvh) = (Input::new(&m), TriangleBvh::build(&m));
         let tol = 10.0;
-        let target = Target {
-            mesh: &m,
-            surface: &side.surface,
-            bvh: Exact::Built(&bvh),
-            exact_above: EXACT_ABOVE * tol,
-            stop2: (STOP_WITHIN * tol).powi(2),
-            far2: tol * tol,
-            slack: SLACK * tol,
-        };
+        let target = built_target(&m, &side, &bvh, tol);
         let pass = target.coarse(0.004);
         let exact = |p: DVec3| bvh.closest_point(p.as_vec3()).expect("nonempty");
         let mut state = 0x9e37_79b9_7f4a_7c15u64;
