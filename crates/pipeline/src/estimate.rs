@@ -21,7 +21,7 @@ pub mod planar;
 
 use serde::Serialize;
 use solidtex_mesh::Mesh;
-use solidtex_texture::scale::sampled_mean_edge;
+use solidtex_texture::scale::{principal_sizes, sampled_mean_edge};
 
 /// Bytes of one binary STL triangle record.
 pub const STL_BYTES_PER_TRIANGLE: f64 = 50.0;
@@ -59,6 +59,13 @@ pub struct MeshEstimate {
     /// stages that keep the faces' planes and angles (placement but a non-uniform scale,
     /// repair, check, remesh).
     pub planar_crease_deg: Option<f64>,
+    /// The part's sizes whichever way it lies, ascending (mm;
+    /// [`solidtex_texture::scale::principal_sizes`]), when known: measured on the input, kept by
+    /// the stages that move or turn the part or keep its shape to within a tolerance, scaled by
+    /// a uniform `scale`; `None` after a non-uniform one (the box's sides are used then). The
+    /// scale checks of the plan use them, so that a part turned off the axes is judged before
+    /// any work as the stage judges it (audit21 F13).
+    pub sizes: Option<[f64; 3]>,
 }
 
 /// Spacing (mm) of `f32` values at `far` mm from the origin: 2⁻²³ of the power of 2 at or below
@@ -101,6 +108,7 @@ impl MeshEstimate {
             } else {
                 None
             },
+            sizes: (!bb.is_empty()).then(|| principal_sizes(mesh, bbox_min, bbox_max)),
         }
     }
 

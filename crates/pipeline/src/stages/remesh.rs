@@ -201,6 +201,7 @@ mod tests {
                 edge_length: 1.0,
                 peak_bytes: 0.0,
                 planar_crease_deg: None,
+                sizes: None,
             };
             let est = RemeshParams::new(l).estimate(&before).peak_bytes;
             assert!(
@@ -301,16 +302,19 @@ mod tests {
     fn an_edge_length_over_half_the_part_is_refused() {
         let json = |l: f64| format!(r#"{{"stages": [{{"stage": "remesh", "edge_length": {l}}}]}}"#);
         let sphere = uv_sphere(Vec3::ZERO, 15.0, 64, 32);
+        // The sphere's size is its solid's, 0.775 × its diameter (23.2 mm), in the plan as in
+        // the stage: the plan carries the input's measured sizes (`MeshEstimate::sizes`).
         let e = planned(&json(20.0), &sphere).unwrap_err().to_string();
         assert!(
             e.starts_with(
                 "stages[0]: `remesh`: edge_length 20.000 mm is over half the part's \
-                           middle size (30.000 mm)"
-            ) && e.contains("at most 15.000 mm")
-                && e.contains("1.5 mm"),
+                           middle size (23.2"
+            ) && e.contains("its bounding box's middle side is 30.000 mm")
+                && e.contains("at most 11.6"),
             "{e}"
         );
-        assert!(planned(&json(14.9), &sphere).is_ok());
+        assert!(planned(&json(12.0), &sphere).is_err());
+        assert!(planned(&json(11.5), &sphere).is_ok());
         assert!(planned(&json(1.0), &sphere).is_ok());
         let stage = RemeshParams::new(20.0)
             .run(sphere, &NoProgress)
@@ -333,14 +337,16 @@ mod tests {
             "{e}"
         );
         assert!(planned(&scaled(1.0), &cube).is_ok());
-        // The rod: refused upright by the plan; turned, by the stage before it remeshes.
+        // The rod: refused upright and turned by the plan (whose box is 73 mm across turned),
+        // and by the stage before it remeshes.
         let rod = || box_mesh(Vec3::ZERO, Vec3::new(100.0, 4.0, 4.0), 10);
         let e = planned(&json(10.0), &rod()).unwrap_err().to_string();
         assert!(e.contains("(4.000 mm)"), "{e}");
         let rod45 = turned(rod(), 45.0);
+        let e = planned(&json(10.0), &rod45).unwrap_err().to_string();
         assert!(
-            planned(&json(10.0), &rod45).is_ok(),
-            "the box is 73 mm across"
+            e.contains("(4.000 mm, its size whichever way it lies"),
+            "{e}"
         );
         let e = RemeshParams::new(10.0)
             .run(rod45, &NoProgress)

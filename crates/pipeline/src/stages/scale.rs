@@ -172,6 +172,10 @@ impl StageOp for ScaleParams {
             bbox_min,
             bbox_max,
             planar_crease_deg: before.planar_crease_deg.filter(|_| uniform),
+            sizes: before
+                .sizes
+                .filter(|_| uniform)
+                .map(|s| s.map(|x| x * f[0].abs())),
             ..*before
         }
     }

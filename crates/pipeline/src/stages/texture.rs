@@ -48,9 +48,10 @@ impl StageOp for TextureParams {
 /// target, within a few per cent of the mean edge it will measure; without one it is the
 /// input's mean edge sampled as the stage samples it, which repair and placement keep to first
 /// order (repair drops degenerate and duplicate triangles, placement moves the part rigidly),
-/// so the plan refuses what the stage would. The plan knows the box only, where the stages
-/// measure the part's sizes whichever way it lies: a part turned off its axes (or a rounded one)
-/// can pass here and be refused by the stage.
+/// so the plan refuses what the stage would. The part's sizes are the input's measured ones
+/// ([`MeshEstimate::sizes`], whichever way it lies, as the stages measure them), carried
+/// through the stages; after a non-uniform `scale` only the box is known, and a part turned off
+/// its axes can then pass here and be refused by the stage.
 pub fn scale_checks(
     plan: &Plan,
     input: &MeshEstimate,
@@ -60,8 +61,14 @@ pub fn scale_checks(
     let mut warnings = Vec::new();
     for (i, (stage, state)) in plan.pipeline().stages.iter().zip(before).enumerate() {
         let path = format!("stages[{i}]");
-        let part =
-            (state.triangles > 0.0).then(|| scale::Part::of_box(state.bbox_min, state.bbox_max));
+        let part = (state.triangles > 0.0).then(|| match state.sizes {
+            Some(sizes) => scale::Part {
+                min: state.bbox_min,
+                max: state.bbox_max,
+                sizes,
+            },
+            None => scale::Part::of_box(state.bbox_min, state.bbox_max),
+        });
         if let (Stage::Remesh(r), Some(part)) = (stage, &part)
             && let Some(e) = super::remesh::coarser_than_part(r, part)
         {
