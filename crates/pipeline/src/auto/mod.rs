@@ -545,7 +545,6 @@ pub fn choose_min_gap(max_abs_height: f64, process: &ProcessProfile) -> (f64, St
     )
 }
 
-/// `x` rounded down to two significant digits (0.4375 → 0.43), so printed pipelines read well.
 /// `x` rounded up to two significant digits (as [`round_down_2`], the other way).
 fn round_up_2(x: f64) -> f64 {
     let down = round_down_2(x);
@@ -559,6 +558,7 @@ fn round_up_2(x: f64) -> f64 {
         .unwrap_or(down + step)
 }
 
+/// `x` rounded down to two significant digits (0.4375 → 0.43), so printed pipelines read well.
 fn round_down_2(x: f64) -> f64 {
     if !(x.is_finite() && x > 0.0) {
         return x;

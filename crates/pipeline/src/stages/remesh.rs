@@ -54,8 +54,8 @@ impl StageOp for RemeshParams {
     }
 
     /// Refuses first an edge length the part cannot take ([`CoarserThanPart`]), measured on
-    /// the mesh itself: the plan ([`coarser_than_part`] on its estimate) knows only the box,
-    /// which a part turned off its axes, or a rounded one, overstates.
+    /// the mesh itself: the plan ([`coarser_than_part`] on its estimate) has the input's sizes
+    /// carried through the stages, or only the box after a non-uniform `scale`.
     fn run(&self, mesh: Mesh, progress: &dyn Progress) -> Result<StageOutput, StageError> {
         if let Some(e) = Part::of_mesh(&mesh).and_then(|p| coarser_than_part(self, &p)) {
             return Err(StageError::Failed(e.into()));
@@ -286,7 +286,7 @@ mod tests {
         mesh
     }
 
-    /// The plan's check (the box of the stage's estimated input) on `json` for `mesh`.
+    /// The plan's check (the sizes of the stage's estimated input) on `json` for `mesh`.
     fn planned(json: &str, mesh: &Mesh) -> Result<(), crate::PipelineError> {
         let plan = crate::Plan::new(crate::Pipeline::from_json_str(json).unwrap()).unwrap();
         let input = MeshEstimate::of_mesh(mesh);
@@ -296,8 +296,8 @@ mod tests {
     /// audit21 F4: the Ø30 mm sphere at edge length 20 mm became a 13.7 mm³ tetrahedron with
     /// exit 0. An edge length over half the part's middle size is refused before any work,
     /// naming the stage, both figures and the largest that passes; the estimate after a scale
-    /// counts; a part turned off its axes (box 73 mm across) passes the plan and is refused by
-    /// the stage, which measures the rod's 4 mm.
+    /// counts; a part turned off its axes (box 73 mm across) is refused by the plan and by the
+    /// stage, both by the rod's 4 mm.
     #[test]
     fn an_edge_length_over_half_the_part_is_refused() {
         let json = |l: f64| format!(r#"{{"stages": [{{"stage": "remesh", "edge_length": {l}}}]}}"#);

@@ -8,7 +8,7 @@
 //! typical face (noise, marble), or are 2-D in the face (knurl, wood), so the rule would warn
 //! falsely there and is not applied.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -255,11 +255,12 @@ fn planes_of_keys(area: &HashMap<[i64; 4], f64>, large: f64) -> HashMap<[i64; 4]
         .map(|(&k, &a)| (k, a))
         .collect();
     seeds.sort_unstable_by(|x, y| y.1.total_cmp(&x.1).then(x.0.cmp(&y.0)));
-    let mut taken: HashMap<[i64; 4], Option<usize>> = HashMap::new();
-    let mut plane_of = HashMap::new();
-    let mut large_seeds = Vec::new();
+    // Keys already in a plane, large or not: each key belongs to the first seed that reaches it.
+    let mut taken: HashSet<[i64; 4]> = HashSet::new();
+    // The large planes by seed, with their keys.
+    let mut planes: Vec<([i64; 4], Vec<[i64; 4]>)> = Vec::new();
     for (seed, _) in seeds {
-        if taken.contains_key(&seed) {
+        if taken.contains(&seed) {
             continue;
         }
         let members: Vec<[i64; 4]> = (0..NEIGHBOURS)
@@ -267,28 +268,19 @@ fn planes_of_keys(area: &HashMap<[i64; 4], f64>, large: f64) -> HashMap<[i64; 4]
                 let step = |d: usize| (i / 3usize.pow(d as u32)) as i64 % 3 - 1;
                 std::array::from_fn(|d| seed[d] + step(d))
             })
-            .filter(|k| area.contains_key(k) && !taken.contains_key(k))
+            .filter(|k| area.contains_key(k) && !taken.contains(k))
             .collect();
-        let sum: f64 = members.iter().map(|k| area[k]).sum();
-        let id = (sum > large).then(|| {
-            large_seeds.push(seed);
-            large_seeds.len() - 1
-        });
-        for k in members {
-            taken.insert(k, id);
-            if let Some(id) = id {
-                plane_of.insert(k, id);
-            }
+        taken.extend(&members);
+        if members.iter().map(|k| area[k]).sum::<f64>() > large {
+            planes.push((seed, members));
         }
     }
     // Numbered in their seeds' key order: the warnings come in the same order every run, and
     // in the order of the faces' normals.
-    let mut order: Vec<usize> = (0..large_seeds.len()).collect();
-    order.sort_unstable_by_key(|&i| large_seeds[i]);
-    let mut rank = vec![0; order.len()];
-    for (r, &i) in order.iter().enumerate() {
-        rank[i] = r;
-    }
-    plane_of.values_mut().for_each(|id| *id = rank[*id]);
-    plane_of
+    planes.sort_unstable_by_key(|&(seed, _)| seed);
+    planes
+        .into_iter()
+        .enumerate()
+        .flat_map(|(id, (_, keys))| keys.into_iter().map(move |k| (k, id)))
+        .collect()
 }
