@@ -12,8 +12,8 @@ use serde::Serialize;
 use solidtex_pipeline::stages::texture::scale_checks;
 use solidtex_pipeline::unrepaired::{Unrepaired, unrepaired_input};
 use solidtex_pipeline::{
-    Head, MeshEstimate, MeshSummary, Pipeline, Plan, RunReport, StageEstimate, apply_override,
-    parse_json,
+    Head, MeshEstimate, MeshSummary, Pipeline, Plan, RunReport, StageError, StageEstimate,
+    apply_override, parse_json,
 };
 
 use std::io::Write;
@@ -162,7 +162,7 @@ pub fn execute_from(
             // tolerance failure was told there were none).
             if config.choices.is_some()
                 && failure.refusal().is_none()
-                && !failure.is_check_failure()
+                && !matches!(failure.error, StageError::CheckFailed { .. })
             {
                 message.push_str(&match failure.stage {
                     "decimate" => "; `solidtex texture --tolerance MM` sets this stage's \

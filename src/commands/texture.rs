@@ -342,13 +342,12 @@ fn fitted(
             solidtex_pipeline::auto::mm(fitted.relief),
         );
     }
-    if let Some(crossing) = fitted.detail.as_ref().and_then(|f| f.every_trial_crosses())
-        && !args.force
-    {
+    // Not even with --force: the run would stop after the remesh, whose crossings no later
+    // stage removes (`Plan::run_from`'s check for doomed stages).
+    if let Some(crossing) = fitted.detail.as_ref().and_then(|f| f.every_trial_crosses()) {
         bail!(
             "refusing to texture {}: {crossing}; an --edge-length of your own may mesh it \
-             without crossings, or --force runs it anyway (the final check then refuses it if they remain); nothing \
-             written",
+             without crossings; nothing written",
             display_name(&args.input)
         );
     }

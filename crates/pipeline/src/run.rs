@@ -100,9 +100,13 @@ pub struct RunFailure {
 }
 
 impl RunFailure {
-    /// Whether the run stopped because a check found the mesh not print-ready.
+    /// Whether the run stopped because its output cannot be print-ready: a check refused the
+    /// mesh, or a stage's mesh crossed itself with a check ahead ([`StageError::Doomed`]).
     pub fn is_check_failure(&self) -> bool {
-        matches!(self.error, StageError::CheckFailed { .. })
+        matches!(
+            self.error,
+            StageError::CheckFailed { .. } | StageError::Doomed(_)
+        )
     }
 
     /// The texture stage's scale-check refusal, when that is what stopped the run.
@@ -253,7 +257,16 @@ impl Plan {
                 record.estimated_triangles = estimates[index].triangles;
                 drop(observer.stage_started(index, stages.len(), record.stage));
                 observer.stage_finished(&record);
+                let doomed = doomed(stages, index, &record);
                 report.stages.push(record);
+                if let Some(error) = doomed {
+                    return Err(Box::new(RunFailure {
+                        index,
+                        stage: stages[index].name(),
+                        error,
+                        report,
+                    }));
+                }
             }
             mesh = head.mesh;
         }
@@ -269,7 +282,16 @@ impl Plan {
                         StageRecord::finished(stage, seconds, triangles_in, out);
                     record.estimated_triangles = estimate.triangles;
                     observer.stage_finished(&record);
+                    let doomed = doomed(stages, index, &record);
                     report.stages.push(record);
+                    if let Some(error) = doomed {
+                        return Err(Box::new(RunFailure {
+                            index,
+                            stage: stage.name(),
+                            error,
+                            report,
+                        }));
+                    }
                     mesh = out_mesh;
                 }
                 Err(error) => {
@@ -302,6 +324,50 @@ impl Plan {
         report.output = Some(MeshSummary::of(&mesh));
         Ok((mesh, report))
     }
+}
+
+/// Whether stage `index`'s mesh, which its record says crosses itself
+/// (`self_intersecting_pairs`, counted by the remesh), can only be refused: a check stage comes
+/// later and no repair stage runs before it (placements, textures and decimations keep
+/// crossings; a pipeline without a check, or whose checks skip the self-intersection test,
+/// asked for none, and is written with its warnings).
+fn doomed(stages: &[crate::Stage], index: usize, record: &StageRecord) -> Option<StageError> {
+    if stages[index].op().role() == StageRole::Check {
+        return None;
+    }
+    let pairs = record
+        .metrics
+        .get("self_intersecting_pairs")
+        .and_then(Value::as_u64)
+        .filter(|&n| n > 0)?;
+    // A check without the self-intersection test lets crossings through.
+    let refuses = |s: &crate::Stage| matches!(s, crate::Stage::Check(p) if p.self_intersections);
+    let later = &stages[index + 1..];
+    let check = later
+        .iter()
+        .position(|s| refuses(s) || s.op().role() == StageRole::Repair)
+        .filter(|&k| refuses(&later[k]))?
+        + index
+        + 1;
+    let skipped = match check - index - 1 {
+        0 => String::new(),
+        1 => format!(", stages[{}] not run", index + 1),
+        _ => format!(", stages[{}..={}] not run", index + 1, check - 1),
+    };
+    let input = match record
+        .metrics
+        .get("input_self_intersecting_pairs")
+        .and_then(Value::as_u64)
+    {
+        Some(0) => " (its input had none)".to_owned(),
+        Some(n) => format!(" (its input had {n})"),
+        None => String::new(),
+    };
+    Some(StageError::Doomed(format!(
+        "its mesh has {pairs} self-intersecting triangle pairs{input}, which no stage before \
+         stages[{check}] (check) removes, so that check would refuse the output: the run stops \
+         here{skipped} (the stage's warning says what to change)"
+    )))
 }
 
 fn without_reserved(mut metrics: Map<String, Value>) -> Map<String, Value> {
@@ -456,6 +522,99 @@ mod tests {
         // With the guard on, the same job passes its check: the hint was about the guard.
         let p = plan(&stages("true"));
         assert!(p.run(slab(), &mut Quiet).is_ok());
+    }
+
+    /// A remesh of two crossing boxes keeps their crossings (it follows the input's surface):
+    /// with a check ahead and no repair before it the run stops after the remesh, saying which
+    /// stages it skipped; a pipeline without a check, or with a repair first, goes on.
+    #[test]
+    fn a_stage_that_leaves_crossings_stops_the_run_when_a_check_follows() {
+        // Corners off the other box's grid (`crossing_boxes` shares vertices, which the
+        // remesh refuses as non-manifold).
+        let crossing_boxes = || {
+            let mut m = box_mesh(Vec3::ZERO, Vec3::splat(10.0), 2);
+            let other = box_mesh(Vec3::splat(3.3), Vec3::splat(13.3), 2);
+            let base = m.positions.len() as u32;
+            m.positions.extend(&other.positions);
+            m.triangles
+                .extend(other.triangles.iter().map(|t| t.map(|i| i + base)));
+            m
+        };
+        let remesh = r#"{"stage": "remesh", "edge_length": 1, "planar": "off"}"#;
+        let p = plan(&format!(
+            r#"{{"stages": [{remesh}, {{"stage": "scale", "factor": 2}},
+                {{"stage": "translate", "offset": [1, 0, 0]}}, {{"stage": "check"}}]}}"#
+        ));
+        let mut rec = Recorder::default();
+        let failure = p.run(crossing_boxes(), &mut rec).unwrap_err();
+        assert!(matches!(failure.error, StageError::Doomed(_)), "{failure}");
+        assert!(failure.is_check_failure());
+        assert_eq!((failure.index, failure.stage), (0, "remesh"));
+        assert_eq!(rec.finished, vec![("remesh", StageStatus::Ok)]);
+        assert!(failure.report.output.is_none());
+        let pairs = failure.report.stages[0].metrics["self_intersecting_pairs"]
+            .as_u64()
+            .unwrap();
+        let text = failure.to_string();
+        assert!(
+            pairs > 0
+                && text.contains(&format!(
+                    "{pairs} self-intersecting triangle pairs (its input had"
+                ))
+                && text.contains("before stages[3] (check)")
+                && text.contains("stages[1..=2] not run"),
+            "{text}"
+        );
+        assert_eq!(failure.hint(&p), None);
+
+        // No check, or none that tests crossings: the user asked for none, the run goes on.
+        let p = plan(&format!(
+            r#"{{"final_check": false, "stages": [{remesh}, {{"stage": "scale", "factor": 2}}]}}"#
+        ));
+        assert!(p.run(crossing_boxes(), &mut Quiet).is_ok());
+        let p = plan(&format!(
+            r#"{{"final_check": false, "stages": [{remesh},
+                {{"stage": "check", "self_intersections": false}}]}}"#
+        ));
+        assert!(p.run(crossing_boxes(), &mut Quiet).is_ok());
+        // A repair before the check may remove them: not stopped at the remesh.
+        let p = plan(&format!(
+            r#"{{"stages": [{remesh}, {{"stage": "repair"}}, {{"stage": "check"}}]}}"#
+        ));
+        if let Err(failure) = p.run(crossing_boxes(), &mut Quiet) {
+            assert!(failure.index > 0, "{failure}");
+        }
+        // A check right after: stopped at the remesh, nothing skipped.
+        let p = plan(&format!(
+            r#"{{"stages": [{remesh}, {{"stage": "check"}}]}}"#
+        ));
+        let text = p.run(crossing_boxes(), &mut Quiet).unwrap_err().to_string();
+        assert!(
+            text.starts_with("stages[0] (remesh)") && text.contains("stops here (the"),
+            "{text}"
+        );
+    }
+
+    /// A continued head's stage that crossed itself stops the run before the stages after it.
+    #[test]
+    fn a_head_that_crossed_itself_stops_the_run() {
+        let p = plan(r#"{"stages": [{"stage": "scale", "factor": 2}, {"stage": "check"}]}"#);
+        let stage = &p.pipeline().stages[0];
+        let mesh = box_mesh(Vec3::ZERO, Vec3::splat(10.0), 2);
+        let mut metrics = Map::new();
+        metrics.insert("self_intersecting_pairs".into(), 7.into());
+        let out = StageOutput {
+            mesh: mesh.clone(),
+            metrics,
+        };
+        let (record, _) = StageRecord::finished(stage, 0.5, mesh.triangle_count(), out);
+        let head = Head {
+            stages: vec![(serde_json::to_value(stage).unwrap(), record)],
+            mesh: mesh.clone(),
+        };
+        let failure = p.run_from(mesh, Some(head), &mut Quiet).unwrap_err();
+        assert!(matches!(failure.error, StageError::Doomed(_)), "{failure}");
+        assert_eq!((failure.index, failure.report.stages.len()), (0, 1));
     }
 
     /// A head whose stages are the plan's first ones is continued from (its mesh goes on, its

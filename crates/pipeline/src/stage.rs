@@ -134,6 +134,11 @@ pub enum StageError {
     /// The stage's algorithm could not process this mesh.
     #[error("{0}")]
     Failed(Box<dyn std::error::Error + Send + Sync>),
+    /// The stage produced its mesh, but that mesh crosses itself and a later check, with no
+    /// repair stage before it, would refuse it: the run stops here rather than after the work
+    /// in between (audit21 F15: a minute of texture and decimation for a known refusal).
+    #[error("{0}")]
+    Doomed(String),
 }
 
 #[cfg(test)]
