@@ -21,9 +21,11 @@
 //! 8. turn each shell outward by its nesting ([`orient`]: a cavity or a solid inside another is
 //!    kept, an odd-depth shell is reversed only with its container);
 //! 9. find intersecting triangles (exact test of `solidtex_mesh::intersect`, the count capped
-//!    like `check`'s: [`pairs`]) and, within a
-//!    bounded change of shape, cut them out with a ring of neighbours and re-fill the holes
-//!    ([`untangle`], after MeshFix), refusing what is left; drop unreferenced vertices.
+//!    like `check`'s: [`pairs`]) and folds of flat faces ([`flat`]: one triangle turned over
+//!    onto its neighbour in a plane, which the exact test sees or not depending on how the
+//!    rounding of a turned part fell) and, within a bounded change of shape, cut them out with
+//!    a ring of neighbours and re-fill the holes ([`untangle`], after MeshFix), refusing what is
+//!    left; drop unreferenced vertices.
 //!
 //! What is refused rather than repaired, and why, is described in `docs/repair.md`.
 //!
@@ -43,6 +45,7 @@
 
 mod clean;
 mod degenerate;
+mod flat;
 mod holes;
 mod orient;
 mod pairs;
@@ -244,17 +247,33 @@ pub fn repair(
             Vec::new()
         }
     };
-    if !pairs.is_empty() && params.remove_self_intersections {
+    // Folds of flat faces are removed with the pairs: whether the exact test sees one depends on
+    // the rounding of a turned part (`flat::folds`).
+    let folds = if params.remove_self_intersections && !report.self_intersecting_pairs_capped {
+        let mesh = Mesh::new(positions.clone(), tris.clone());
+        flat::folds(
+            &mesh,
+            &solidtex_mesh::adjacency::EdgeTable::build(&mesh),
+            flat::tolerance(&mesh),
+        )
+    } else {
+        Vec::new()
+    };
+    if (!pairs.is_empty() || !folds.is_empty()) && params.remove_self_intersections {
         progress.phase(
             "repair: remove self-intersections",
             Some(pairs.len() as u64),
         );
+        let mut seeds = pairs.clone();
+        seeds.extend(&folds);
+        seeds.sort_unstable();
+        seeds.dedup();
         // On a copy: with `refuse_self_intersections` off a refusal leaves the surface as it was.
         let mut new_positions = positions.clone();
         match untangle::untangle(
             &mut new_positions,
             tris.clone(),
-            pairs.clone(),
+            seeds,
             rule,
             params.refine_holes,
             params.max_self_intersection_deviation,
@@ -262,6 +281,7 @@ pub fn repair(
             Ok(u) => {
                 report.self_intersections_removed = Some(SelfIntersectionRemoval {
                     pairs_in: pairs.len(),
+                    folds_in: folds.len(),
                     rounds: u.rounds,
                     triangles_removed: u.triangles_removed,
                     triangles_added: u.triangles_added,
@@ -279,8 +299,32 @@ pub fn repair(
                     tris.clone(),
                 ));
             }
-            Err(e) if params.refuse_self_intersections => return Err(e),
-            Err(e) => report.self_intersections_kept_because = Some(e.to_string()),
+            // Folds alone pass `check` (no exact pair), so they are left with a warning rather
+            // than refused.
+            Err(e) if pairs.is_empty() => {
+                let at = tris[folds[0][0] as usize]
+                    .iter()
+                    .map(|&v| positions[v as usize])
+                    .sum::<Vec3>()
+                    / 3.0;
+                report.warnings.push(format!(
+                    "{} folded flat face edge(s) (a triangle turned over onto its neighbour in \
+                     one plane, e.g. near ({:.3}, {:.3}, {:.3})) were left as they are: {}; a \
+                     remesh or texture of that face may cross itself there",
+                    folds.len(),
+                    at.x,
+                    at.y,
+                    at.z,
+                    with_folds(e, 0, folds.len())
+                ));
+            }
+            Err(e) if params.refuse_self_intersections => {
+                return Err(with_folds(e, pairs.len(), folds.len()));
+            }
+            Err(e) => {
+                report.self_intersections_kept_because =
+                    Some(with_folds(e, pairs.len(), folds.len()).to_string());
+            }
         }
     }
     report.self_intersecting_pairs = Some(if report.self_intersecting_pairs_capped {
@@ -306,6 +350,42 @@ pub fn repair(
     report.vertices_out = out.vertex_count();
     report.volume_out = out.signed_volume();
     Ok((out, report))
+}
+
+/// A removal error counted as the caller sees it: `pairs` intersecting pairs and `folds` flat
+/// folds (the removal itself was given both as one list of seeds).
+fn with_folds(e: RepairError, pairs: usize, folds: usize) -> RepairError {
+    match e {
+        RepairError::SelfIntersectionFixTooLarge {
+            deviation,
+            limit,
+            position,
+            rounds,
+            ..
+        } => RepairError::SelfIntersectionFixTooLarge {
+            pairs,
+            folds,
+            deviation,
+            limit,
+            position,
+            rounds,
+        },
+        RepairError::SelfIntersectionUnresolved {
+            left,
+            rounds,
+            position,
+            reason,
+            ..
+        } => RepairError::SelfIntersectionUnresolved {
+            pairs,
+            folds,
+            left,
+            rounds,
+            position,
+            reason,
+        },
+        e => e,
+    }
 }
 
 /// Indices in range, finite coordinates and a plausible size, before anything else looks at the

@@ -93,6 +93,12 @@ pub struct RepairReport {
 pub struct SelfIntersectionRemoval {
     /// Intersecting triangle pairs before the removal.
     pub pairs_in: usize,
+    /// Folds of flat faces removed with them: triangle pairs on an edge, in one plane up to the
+    /// coordinates' `f32` rounding, one turned over onto the other (a zero-thickness overlap the
+    /// exact test may or may not count, depending on the rounding: audit21 F14/F15). Left out
+    /// when 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub folds_in: usize,
     /// Rounds run: round `k` deleted the triangles still intersecting plus `k` vertex rings.
     pub rounds: usize,
     /// Triangles of the surface before the removal that were deleted (a patch may re-create a
@@ -110,6 +116,10 @@ pub struct SelfIntersectionRemoval {
     pub deviation_at: [f32; 3],
     /// Spacing of the deviation samples (mm): half of `max_self_intersection_deviation`.
     pub sample_spacing: f32,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// One filled hole.
@@ -295,12 +305,15 @@ pub enum RepairError {
     },
     /// Removing the self-intersections would move the surface further than the limit.
     #[error(
-        "removing the {pairs} self-intersecting triangle pair(s) would change the shape by \
+        "removing the {pairs} self-intersecting triangle pair(s){} would change the shape by \
          {deviation:.4} mm near {position} after {rounds} round(s), more than \
-         `max_self_intersection_deviation` = {limit} mm"
+         `max_self_intersection_deviation` = {limit} mm",
+        fold_note(*.folds)
     )]
     SelfIntersectionFixTooLarge {
         pairs: usize,
+        /// Folds of flat faces removed with the pairs (`SelfIntersectionRemoval::folds_in`).
+        folds: usize,
         deviation: f32,
         limit: f32,
         position: Vec3,
@@ -337,16 +350,28 @@ pub enum RepairError {
     },
     /// The self-intersections could not be cut out and re-filled.
     #[error(
-        "could not remove the {pairs} self-intersecting triangle pair(s): {reason} (round {rounds}, \
-         {left} pair(s) left, e.g. near {position})"
+        "could not remove the {pairs} self-intersecting triangle pair(s){}: {reason} (round \
+         {rounds}, {left} pair(s) left, e.g. near {position})",
+        fold_note(*.folds)
     )]
     SelfIntersectionUnresolved {
         pairs: usize,
+        /// Folds of flat faces removed with the pairs (`SelfIntersectionRemoval::folds_in`).
+        folds: usize,
         left: usize,
         rounds: usize,
         position: Vec3,
         reason: &'static str,
     },
+}
+
+/// The removal errors' mention of the flat folds it took with the pairs (none: nothing).
+fn fold_note(folds: usize) -> String {
+    if folds == 0 {
+        String::new()
+    } else {
+        format!(" and {folds} folded flat face edge(s)")
+    }
 }
 
 /// Why a vertex has several fans, from the open edges that meet there.

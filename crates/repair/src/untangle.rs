@@ -10,8 +10,9 @@
 //! between the surface before and after, and refused beyond a limit.
 //!
 //! The passes of each round:
-//! 1. select the triangles of the intersecting pairs, grown by `round` vertex rings, and the
-//!    flat patches they touch (a folded planar triangulation is re-triangulated as a whole);
+//! 1. select the triangles of the intersecting pairs (and of the flat folds, `flat::folds`),
+//!    grown by `round` vertex rings, and the flat patches they touch (a folded planar
+//!    triangulation is re-triangulated as a whole);
 //! 2. widen the selection until the kept triangles are manifold around every vertex (no two
 //!    holes meeting at a vertex) and every shell keeps one piece (no islands inside a hole);
 //! 3. fill the boundary loops ([`holes::fill`]) and remove degenerate patch triangles;
@@ -21,11 +22,12 @@
 use glam::Vec3;
 use rayon::prelude::*;
 use rustc_hash::{FxHashMap, FxHashSet};
-use solidtex_mesh::adjacency::{EdgeTable, components, flat_patches};
+use solidtex_mesh::adjacency::{EdgeTable, components};
 use solidtex_mesh::intersect::{self_intersections, self_intersections_among};
 use solidtex_mesh::{Mesh, TriangleBvh};
 
 use crate::degenerate::{self, Rule};
+use crate::flat;
 use crate::holes;
 use crate::orient;
 use crate::report::RepairError;
@@ -240,6 +242,7 @@ fn untangle_with(
         if deviation > max_deviation {
             return Err(RepairError::SelfIntersectionFixTooLarge {
                 pairs: pairs_in,
+                folds: 0,
                 deviation,
                 limit: max_deviation,
                 position: at,
@@ -323,6 +326,7 @@ fn unresolved(
 ) -> RepairError {
     RepairError::SelfIntersectionUnresolved {
         pairs: pairs_in,
+        folds: 0,
         left: pairs.len(),
         rounds,
         position: pairs.first().map_or(Vec3::ZERO, |p| centroid(mesh, p[0])),
@@ -331,9 +335,10 @@ fn unresolved(
 }
 
 /// Passes 1–2: the triangles to delete: those of the pairs, grown by `round` vertex rings, and
-/// every flat patch (exactly coplanar, edge-connected) they touch that is a topological disk:
-/// its outline is a planar loop, re-triangulated exactly in its plane, so a folded planar
-/// triangulation (a fan over a non-convex outline) is replaced without moving the surface.
+/// every flat patch (edge-connected, coplanar up to the coordinates' rounding: `flat.rs`) they
+/// touch that is a topological disk: its outline is a planar loop, re-triangulated in its
+/// plane, so a folded planar triangulation (a fan over a non-convex outline) is replaced
+/// without moving the surface, whichever way the part is turned.
 /// With `worse_first`, round 0 takes only the triangle of each pair with the smaller minimum
 /// angle and round `k ≥ 1` is round `k − 1` of the other strategy.
 fn select(mesh: &Mesh, pairs: &[[u32; 2]], round: usize, worse_first: bool) -> Vec<bool> {
@@ -405,7 +410,7 @@ fn select(mesh: &Mesh, pairs: &[[u32; 2]], round: usize, worse_first: bool) -> V
 /// Adds to the selection every flat patch of more than one triangle that it touches and that is
 /// a topological disk (`V − E + F = 1`; an annulus would need its loops triangulated together).
 fn add_flat_disks(mesh: &Mesh, remove: &mut [bool]) {
-    let patch = flat_patches(mesh, &EdgeTable::build(mesh));
+    let patch = flat::near_flat_patches(mesh, &EdgeTable::build(mesh), flat::tolerance(mesh));
     let mut members: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
     for (t, &p) in patch.iter().enumerate() {
         if p != NONE {

@@ -189,3 +189,89 @@ fn clean_input_is_not_touched_by_the_removal() {
     assert!(r.self_intersections_removed.is_none());
     assert_eq!(r.self_intersecting_pairs, Some(0));
 }
+
+/// `m` turned by `rx` then `ry` degrees about the x and y axes through the origin, in f64 and
+/// rounded to f32 as a CAD export of the turned part would be: a face that was exactly planar
+/// is then planar only to within the rounding.
+fn turned(m: &Mesh, rx: f64, ry: f64) -> Mesh {
+    let (sx, cx) = rx.to_radians().sin_cos();
+    let (sy, cy) = ry.to_radians().sin_cos();
+    let positions = m
+        .positions
+        .iter()
+        .map(|p| {
+            let p = p.as_dvec3();
+            let (y, z) = (cx * p.y - sx * p.z, sx * p.y + cx * p.z);
+            let (x, z) = (cy * p.x + sy * z, -sy * p.x + cy * z);
+            Vec3::new(x as f32, y as f32, z as f32)
+        })
+        .collect();
+    Mesh::new(positions, m.triangles.clone())
+}
+
+/// Edges whose two triangles are turned back onto each other (unit normals' dot < −0.9, the
+/// remesher's `folded_edges` rule): what is left of a folded fan.
+fn folded_edges(m: &Mesh) -> usize {
+    let n: Vec<_> = (0..m.triangle_count())
+        .map(|t| m.triangle_normal_f64(t).normalize_or_zero())
+        .collect();
+    let mut at: std::collections::HashMap<(u32, u32), Vec<usize>> = Default::default();
+    for (t, tri) in m.triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            at.entry((a.min(b), a.max(b))).or_default().push(t);
+        }
+    }
+    at.values()
+        .filter(|ts| ts.len() == 2 && n[ts[0]].dot(n[ts[1]]) < -0.9)
+        .count()
+}
+
+/// audit21 F14/F15: the vase tilted a few degrees kept its folded top fan (the fan was replaced
+/// only when it was *exactly* coplanar), so the later remesh crossed itself at the rim, and some
+/// turns were refused with a 10x larger change of shape. The folded prism, turned, must repair
+/// as it does upright: the whole top re-triangulated (the same triangles removed), no fold left,
+/// every vertex on the bottom or the top plane up to the rounding, the same small deviation.
+#[test]
+fn folded_fan_on_a_turned_flat_face_is_retriangulated_as_upright() {
+    let upright = prism_with_folded_top(5.0);
+    let (_, r0) = repair(&upright, &RepairParams::default(), &NoProgress).unwrap();
+    let r0 = r0.self_intersections_removed.expect("removal reported");
+    for (rx, ry) in [(5.0, 0.0), (33.0, 0.0), (17.0, 33.0), (0.3, 0.0)] {
+        let m = turned(&upright, rx, ry);
+        assert!(closed_and_consistent(&m));
+        assert!(folded_edges(&m) > 0, "the fixture must have a fold");
+        let (out, r) = repair(&m, &RepairParams::default(), &NoProgress)
+            .unwrap_or_else(|e| panic!("turned {rx}/{ry}: {e}"));
+        let removal = r
+            .self_intersections_removed
+            .clone()
+            .unwrap_or_else(|| panic!("turned {rx}/{ry}: no removal, {r:?}"));
+        assert_eq!(
+            removal.triangles_removed, r0.triangles_removed,
+            "turned {rx}/{ry}: {removal:?}, upright {r0:?}"
+        );
+        assert_eq!(folded_edges(&out), 0, "turned {rx}/{ry}");
+        assert!(self_intersections(&out).is_empty());
+        assert!(closed_and_consistent(&out));
+        assert!(
+            (removal.max_deviation - r0.max_deviation).abs() < 1e-3,
+            "turned {rx}/{ry}: {removal:?}, upright {r0:?}"
+        );
+        // On the turned bottom or top plane, up to the f32 rounding of the turn.
+        let bottom = turned(&Mesh::new(vec![Vec3::ZERO, Vec3::Z], vec![]), rx, ry).positions;
+        let normal = (bottom[1] - bottom[0]).as_dvec3();
+        let off = out
+            .positions
+            .iter()
+            .map(|p| {
+                let h = p.as_dvec3().dot(normal);
+                h.abs().min((h - 5.0).abs())
+            })
+            .fold(0.0, f64::max);
+        assert!(
+            off < 1e-5,
+            "turned {rx}/{ry}: a vertex {off} mm off the planes"
+        );
+    }
+}

@@ -1,0 +1,93 @@
+//! audit21 F15: the shared vase tilted 5° remeshed with 89–139 self-intersecting pairs at its top
+//! rim (upright 0). The rim is a flat disc triangulated as a fan folded over a non-convex
+//! outline; upright the fold's triangles are exactly coplanar, `repair` sees them (as
+//! intersecting pairs) and re-triangulates the whole disc, but on the turned file they are
+//! coplanar only up to the f32 rounding, so repair replaced only a fragment (or, at some turns,
+//! nothing) and the remesh of two sheets a rounding apart crossed itself. Here the same feature
+//! in small (a 24-gon prism whose top is such a fan, its curved side one patch, so the
+//! iterations run as on the vase), repaired then remeshed in several turns: every turn must
+//! come out as upright, without crossings or folds.
+
+mod common;
+
+use common::*;
+use solidtex_mesh::intersect::self_intersections;
+use solidtex_mesh::{Mesh, NoProgress, Vec3};
+use solidtex_remesh::{RemeshParams, remesh};
+use solidtex_repair::{RepairParams, repair};
+
+/// A prism of height `h` over a 24-gon of radius 10 whose vertex 2 is pulled in to radius 9.25,
+/// just inside the chord from vertex 0 to vertex 3: the top is a fan from vertex 0, whose
+/// triangle (0, 2, 3) turns over onto its neighbour in the plane (the repair tests' fixture).
+fn prism_with_folded_top(h: f32) -> Mesh {
+    let n = 24u32;
+    let outline: Vec<Vec3> = (0..n)
+        .map(|i| {
+            let a = i as f32 * std::f32::consts::TAU / n as f32;
+            let r = if i == 2 { 9.25 } else { 10.0 };
+            Vec3::new(r * a.cos(), r * a.sin(), 0.0)
+        })
+        .collect();
+    let mut positions: Vec<Vec3> = outline.clone();
+    positions.extend(outline.iter().map(|p| *p + Vec3::Z * h));
+    positions.push(Vec3::ZERO);
+    let c = 2 * n;
+    let mut tris = Vec::new();
+    for i in 0..n {
+        let j = (i + 1) % n;
+        tris.push([c, j, i]);
+        tris.push([i, j, n + j]);
+        tris.push([i, n + j, n + i]);
+    }
+    for i in 1..n - 1 {
+        tris.push([n, n + i, n + i + 1]);
+    }
+    Mesh::new(positions, tris)
+}
+
+/// `m` turned by `rx` then `ry` degrees about the x and y axes, in f64 and rounded to f32 (a CAD
+/// export of the turned part).
+fn turned(m: &Mesh, rx: f64, ry: f64) -> Mesh {
+    let (sx, cx) = rx.to_radians().sin_cos();
+    let (sy, cy) = ry.to_radians().sin_cos();
+    let positions = m
+        .positions
+        .iter()
+        .map(|p| {
+            let p = p.as_dvec3();
+            let (y, z) = (cx * p.y - sx * p.z, sx * p.y + cx * p.z);
+            let (x, z) = (cy * p.x + sy * z, -sy * p.x + cy * z);
+            Vec3::new(x as f32, y as f32, z as f32)
+        })
+        .collect();
+    Mesh::new(positions, m.triangles.clone())
+}
+
+#[test]
+fn a_turned_folded_rim_remeshes_without_crossings_as_upright() {
+    let upright = prism_with_folded_top(5.0);
+    let params = RemeshParams::new(0.5);
+    let remeshed = |m: &Mesh| {
+        let (fixed, _) = repair(m, &RepairParams::default(), &NoProgress).expect("repair");
+        remesh(&fixed, &params, &NoProgress).expect("remesh")
+    };
+    let (out0, r0) = remeshed(&upright);
+    assert!(r0.iterations > 0, "the iterative path, as on the vase");
+    assert_eq!(r0.self_intersecting_pairs, Some(0));
+    for (rx, ry) in [(5.0, 0.0), (33.0, 0.0), (17.0, 33.0)] {
+        let (out, r) = remeshed(&turned(&upright, rx, ry));
+        assert_eq!(
+            (r.self_intersecting_pairs, r.untangle_pairs_before),
+            (Some(0), Some(0)),
+            "turned {rx}/{ry}: {r:?}"
+        );
+        assert!(self_intersections(&out).is_empty(), "turned {rx}/{ry}");
+        assert_eq!(r.folded_edges, r0.folded_edges, "turned {rx}/{ry}");
+        let (t0, t) = (topology(&out0), topology(&out));
+        assert_eq!((t.boundary_edges, t.defects), (0, 0));
+        assert_eq!(t.euler, t0.euler);
+        // The same surface in part coordinates: about the same triangle count.
+        let ratio = out.triangle_count() as f64 / out0.triangle_count() as f64;
+        assert!((0.97..1.03).contains(&ratio), "turned {rx}/{ry}: {ratio}");
+    }
+}
