@@ -587,6 +587,7 @@ fn certify_inner(
     let classes = classify(
         mesh,
         bb,
+        finite,
         field,
         &runs,
         pair_reach,

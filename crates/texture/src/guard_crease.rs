@@ -49,7 +49,7 @@ const TAG_MASK: u64 = 3 << 62;
 /// has that coordinate exactly.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Plane {
-    axis: usize,
+    pub(crate) axis: usize,
     c: f32,
 }
 

@@ -195,13 +195,15 @@ impl Hopeless {
 }
 
 /// Flags triangles and rays from the runs (module docs). `bb` is the box of the mesh's
-/// positions (the run grid's extent). `crease`: clear flagged triangles by the crease rule
+/// positions (the run grid's extent); `finite`: every position is known to be finite (`false`
+/// only gives up [`axial_hull`]). `crease`: clear flagged triangles by the crease rule
 /// (`guard_crease`) where it applies. `pair_reach` is `2D`, `reach` the longest ray (the larger
 /// of the two sets the run grid's cells).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn classify(
     mesh: &Mesh,
     bb: Aabb,
+    finite: bool,
     field: &Field,
     runs: &[Run],
     pair_reach: f32,
@@ -438,26 +440,46 @@ pub(crate) fn classify(
             // The run's corners and their segments (with rays); only the foreign runs meeting
             // the hull of those segments can stop one.
             acc.segs.clear();
-            let hull = rays.and_then(|rays| {
+            let segments = |acc: &mut Acc, rays: &Rays| {
                 let corners = &mut acc.corners;
                 corners.clear();
                 acc.seen.insert_all(
-                    (r.start..r.end).flat_map(|t| mesh.triangles[t as usize]),
+                    mesh.triangles[r.start as usize..r.end as usize]
+                        .iter()
+                        .flatten()
+                        .copied(),
                     corners,
                 );
-                acc.segs.extend(corners.iter().filter_map(|&v| {
-                    let (seg, dir, inward) = segment_box(mesh, field, rays, v as usize, pad)?;
-                    Some((v, seg, dir, inward))
-                }));
-                // Inward segments widened by the re-check's `D`.
+                // One loop for the segments and their hull, inward segments widened by the
+                // re-check's `D` (session 22: `extend` of a `filter_map` and a second `fold`
+                // over the list cost a few more instructions per segment).
                 let e = Vec3::splat(recheck_pad);
-                acc.segs
-                    .iter()
-                    .fold(None, |h: Option<(Vec3, Vec3)>, &(_, s, _, inward)| {
-                        let s = if inward { (s.0 - e, s.1 + e) } else { s };
-                        Some(h.map_or(s, |h| (h.0.min(s.0), h.1.max(s.1))))
-                    })
-            });
+                let mut hull: Option<(Vec3, Vec3)> = None;
+                for &v in corners.iter() {
+                    let Some((seg, dir, inward)) = segment_box(mesh, field, rays, v as usize, pad)
+                    else {
+                        continue;
+                    };
+                    acc.segs.push((v, seg, dir, inward));
+                    let s = if inward { (seg.0 - e, seg.1 + e) } else { seg };
+                    hull = Some(match hull {
+                        Some(h) => (h.0.min(s.0), h.1.max(s.1)),
+                        None => s,
+                    });
+                }
+                hull
+            };
+            // Session 22: where every ray of a keyed run runs along its plane's axis, a box
+            // holding the hull is known from the run's box and three maxima over its corners
+            // ([`axial_hull`]); the scan takes that box, and the segments are only found when
+            // a foreign run meets it (most such runs have none: no ray of theirs needs a test).
+            let axial = rays
+                .filter(|_| finite && r.key != NO_KEY)
+                .and_then(|rays| axial_hull(mesh, field, rays, r, pad, recheck_pad));
+            let hull = match axial {
+                Some(b) => Some(b),
+                None => rays.and_then(|rays| segments(&mut acc, rays)),
+            };
             // Both lists from one scan of the cells: the foreign runs within the pair reach
             // (keyed runs not pure in the pair window) and those meeting the hull (a run
             // without a key casts every ray; its list, every run near its segments, its own
@@ -478,6 +500,16 @@ pub(crate) fn classify(
                     hit.push((o.lo, o.hi, o.normal));
                 }
             });
+            // The runs meeting the axial box, each once, are a superset of those meeting the
+            // hull: keep those (the same set as a scan of the hull, in another order, which no
+            // use of `hit` below depends on: each reads it through `any` or a union of bits).
+            if let (Some(rays), Some(_)) = (rays, axial)
+                && !acc.hit.is_empty()
+            {
+                let hull = segments(&mut acc, rays);
+                acc.hit
+                    .retain(|&(lo, hi, _)| hull.is_some_and(|h| within(h, (lo, hi), 0.0)));
+            }
             let (near, near_boxes) = (&acc.near, &acc.near_boxes);
             if r.key == NO_KEY {
                 acc.flagged.extend(r.start..r.end);
@@ -528,7 +560,10 @@ pub(crate) fn classify(
                     }
                 }
             }
-            if rays.is_some() {
+            // A keyed run whose rays' hull meets no foreign run (most open runs: the cells
+            // saw another key within the ray reach, the segments do not): every `stop` and
+            // `count` below would be empty, so no corner is cast, re-checked or quiet.
+            if rays.is_some() && !(r.key != NO_KEY && acc.hit.is_empty()) {
                 let mut reach_box: Option<(Vec3, Vec3)> = None;
                 let (hit, segs) = (&acc.hit, &acc.segs);
                 let own_normal = normals[i as usize];
@@ -555,6 +590,11 @@ pub(crate) fn classify(
                     }
                 }
                 let (stop, count) = (&acc.stop, &acc.count);
+                // The same when every entry of `hit` is decided for all rays at once: a keyed
+                // run's corner is cast only for an entry of `stop`, re-checked or quiet only
+                // for one of `count`.
+                let decided = r.key != NO_KEY && stop.is_empty() && count.is_empty();
+                let segs = if decided { &[][..] } else { &segs[..] };
                 for &(v, seg, dir, inward) in segs.iter() {
                     let p = mesh.positions[v as usize];
                     // A run can stop the ray when its box meets the segment's, unless it lies
@@ -679,6 +719,63 @@ pub(crate) fn classify(
         quiet,
         support,
     }
+}
+
+/// A box holding the segment box of every ray of `run` (each widened by `widen`, the re-check's
+/// reach, as in the hull of `classify`) without finding them, when `run` has an axis-plane key
+/// of axis `a` and every corner with a ray ([`Rays::ray`]: `d = w·h ≠ 0`) has a finite `d` and a
+/// direction `n` with `n_b = n_c = 0` exactly on the two other axes and `n_a` finite; `None`
+/// otherwise (and for negative margins or `widen`, or NaN). The corners must be finite (`classify`'s `finite`),
+/// so that `run`'s box holds them exactly. Every bound is one monotone `f32` operation on
+/// larger operands than the segment's own (IEEE rounding is monotone): with `T = (max(min_wall,
+/// min_gap) + max|d|) + max_abs ≥ t_max` and `X = max|n_a|·T ≥ |dir_a·t_max|`, a segment from
+/// `p` keeps `p_b`, `p_c` exactly (`p_b + (±0)·t_max = p_b`) and its far end's `q_a` lies in
+/// `[lo_a − X, hi_a + X]`; its box's padding `pad + 10⁻⁴·t_max` is at most `E = pad + 10⁻⁴·T`.
+/// The box is `run`'s box grown by `X` on axis `a`, then by `E`, then by `widen`. Reads `w`,
+/// `h` and `n` per corner instead of a segment box per distinct corner (session 22).
+fn axial_hull(
+    mesh: &Mesh,
+    field: &Field,
+    rays: &Rays,
+    run: &Run,
+    pad: f32,
+    widen: f32,
+) -> Option<(Vec3, Vec3)> {
+    let a = Crease::key_plane(run.key)?.axis;
+    let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+    // Non-negative margins make `T` bound every `t_max`; a non-negative `widen` makes the
+    // widened box hold the outward segments, which the hull takes unwidened.
+    if !(rays.min_wall >= 0.0 && rays.min_gap >= 0.0 && rays.max_abs >= 0.0 && widen >= 0.0) {
+        return None;
+    }
+    let (mut d_max, mut n_max) = (0.0f32, 0.0f32);
+    for tri in &mesh.triangles[run.start as usize..run.end as usize] {
+        for &v in tri {
+            let v = v as usize;
+            // As `Rays::ray` finds it: no ray where it is 0.
+            let d = field.weights[v] * field.heights[v];
+            if d == 0.0 {
+                continue;
+            }
+            let n = field.directions[v];
+            if !(d.is_finite() && n[b] == 0.0 && n[c] == 0.0 && n[a].is_finite()) {
+                return None;
+            }
+            d_max = d_max.max(d.abs());
+            n_max = n_max.max(n[a].abs());
+        }
+    }
+    let t = rays.min_wall.max(rays.min_gap) + d_max + rays.max_abs;
+    let x = n_max * t;
+    let e = pad + 1e-4 * t;
+    if !(t.is_finite() && x.is_finite() && e.is_finite()) {
+        return None;
+    }
+    let (mut lo, mut hi) = (run.lo, run.hi);
+    lo[a] -= x;
+    hi[a] += x;
+    let (e, w) = (Vec3::splat(e), Vec3::splat(widen));
+    Some(((lo - e) - w, (hi + e) + w))
 }
 
 /// The box of vertex `v`'s ray segment (exactly the one pass 1 casts), padded for the rounding
@@ -931,6 +1028,7 @@ fn may_count(n: u8, dir: Vec3, ring: u8) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::guard_cert::AXIS_TAG;
     use solidtex_mesh::primitives;
 
     /// Box of triangle `t`'s corners.
@@ -1247,6 +1345,237 @@ mod tests {
         assert!(Hopeless::new(own).add(2 << 62 | 5));
     }
 
+    /// The axis-plane key of triangle `t` of a voxel-boundary mesh (`guard_cert`'s layout:
+    /// tag, orientation, axis, coordinate bits).
+    fn axis_plane_key(mesh: &Mesh, t: usize) -> u64 {
+        let [p, q, r] = mesh.corners(t);
+        let axis = (0..3).find(|&i| p[i] == q[i] && p[i] == r[i]).unwrap();
+        let negative = (q - p).cross(r - p)[axis] < 0.0;
+        AXIS_TAG | (negative as u64) << 34 | (axis as u64) << 32 | p[axis].to_bits() as u64
+    }
+
+    /// `axial_hull`'s box holds every ray's segment box of the run (inward ones widened by
+    /// `widen`), as `classify`'s hull of them: random weights, heights (zero, signed, large),
+    /// margins, paddings and widths on the runs of a box whose directions run along one axis
+    /// (lengths 0 to 1.5, signed zeros off the axis, some corners tilted by 10⁻³⁰, where the
+    /// hull must be given up). Not vacuous: many runs with rays get a box, the box is tight on
+    /// the two other axes (some segment box reaches both bounds to within 10⁻³ of its size),
+    /// and many segments reach beyond the run's box along the axis by more than the padding,
+    /// so dropping the growth along the axis, the padding or the widening fails it.
+    #[test]
+    fn axial_hull_holds_every_segment_box() {
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mesh = primitives::box_mesh(Vec3::new(-1.5, 0.25, 2.0), Vec3::new(3.0, 2.0, 4.0), 6);
+        let keys: Vec<u64> = (0..mesh.triangles.len())
+            .map(|t| axis_plane_key(&mesh, t))
+            .collect();
+        let all = runs(&mesh, &keys, 1.0);
+        let nv = mesh.positions.len();
+        let (mut boxes, mut tight, mut given_up) = (0, [0usize; 2], 0);
+        for round in 0..300 {
+            let along = round % 3;
+            let pick = |x: f32, p: f32| x < p;
+            let directions: Vec<Vec3> = (0..nv)
+                .map(|_| {
+                    let mut n = Vec3::ZERO;
+                    for a in 0..3 {
+                        n[a] = if next() < 0.5 { -0.0 } else { 0.0 };
+                    }
+                    let len = if pick(next(), 0.1) { 0.0 } else { 1.5 * next() };
+                    n[along] = if next() < 0.5 { -len } else { len };
+                    if pick(next(), 0.003) {
+                        n[(along + 1 + (round / 3) % 2) % 3] = 1e-30;
+                    }
+                    n
+                })
+                .collect();
+            let heights: Vec<f32> = (0..nv)
+                .map(|_| match (4.0 * next()) as usize {
+                    0 => 0.0,
+                    1 => 3.0 * (next() - 0.5),
+                    _ => next() - 0.5,
+                })
+                .collect();
+            let weights: Vec<f32> = (0..nv)
+                .map(|_| match (5.0 * next()) as usize {
+                    0 => 0.0,
+                    1 => 1.0,
+                    _ => next(),
+                })
+                .collect();
+            let field = Field {
+                directions,
+                heights,
+                weights,
+                bed_z: None,
+            };
+            let rays = Rays {
+                max_abs: 1.5 * next(),
+                min_wall: next(),
+                min_gap: 0.2 * next(),
+            };
+            let pad = if round % 4 == 0 { 0.0 } else { 1e-3 * next() };
+            let widen = if round % 5 == 0 { 0.0 } else { 0.3 * next() };
+            for r in &all {
+                let Some(h) = axial_hull(&mesh, &field, &rays, r, pad, widen) else {
+                    given_up += 1;
+                    continue;
+                };
+                let mut hull: Option<(Vec3, Vec3)> = None;
+                for t in r.start..r.end {
+                    for v in mesh.triangles[t as usize] {
+                        let v = v as usize;
+                        let n = field.directions[v];
+                        let d = field.weights[v] * field.heights[v];
+                        let a = Crease::key_plane(r.key).unwrap().axis;
+                        assert!(
+                            d == 0.0 || (0..3).all(|b| b == a || n[b] == 0.0),
+                            "a box for a corner off the axis"
+                        );
+                        let Some((seg, _, inward)) = segment_box(&mesh, &field, &rays, v, pad)
+                        else {
+                            continue;
+                        };
+                        let e = Vec3::splat(if inward { widen } else { 0.0 });
+                        let s = (seg.0 - e, seg.1 + e);
+                        assert!(
+                            h.0.cmple(s.0).all() && s.1.cmple(h.1).all(),
+                            "round {round}: {s:?} not in {h:?}"
+                        );
+                        hull = Some(hull.map_or(s, |u| (u.0.min(s.0), u.1.max(s.1))));
+                    }
+                }
+                let Some(u) = hull else { continue };
+                boxes += 1;
+                let size = (h.1 - h.0).max(Vec3::splat(1e-3));
+                let close = |x: Vec3, y: Vec3| (x - y).abs().cmple(1e-3 * size).into();
+                let a = Crease::key_plane(r.key).unwrap().axis;
+                let lo: [bool; 3] = close(u.0, h.0);
+                let hi: [bool; 3] = close(u.1, h.1);
+                tight[0] += (0..3).all(|b| b == a || (lo[b] && hi[b])) as usize;
+                // A segment beyond the run's box by more than the padding along the axis.
+                tight[1] += ((u.1[a] - r.hi[a]).max(r.lo[a] - u.0[a]) > widen + 0.01) as usize;
+            }
+        }
+        assert!(boxes > 3000, "{boxes} boxes");
+        assert!(given_up > 3000, "{given_up} runs given up");
+        assert!(
+            tight[0] > boxes / 8 && tight[1] > boxes / 2,
+            "{tight:?} of {boxes} tight, reaching along the axis"
+        );
+    }
+
+    /// `classify` with the axial hulls (`finite`) finds exactly what it finds without them:
+    /// the same flagged triangles, cast, re-checked and quiet rays and support, with the crease
+    /// rule. A box and a slab 0.4 mm apart along x (the outward rays of the facing faces reach
+    /// across), shifted on y and z, the slab 1.33 mm thick (its inward rays, 1.3 mm, stop short
+    /// of its far face, but within the re-check's `D`), axis-plane keys, directions along the
+    /// axis of each vertex's largest offset from its box's centre (so the runs of a face have
+    /// the face's axis except at its rim), signed heights. Not vacuous: most runs get an axial
+    /// box, the facing faces cast rays from them and the slab's re-checks them, so a box not
+    /// grown along the axis fails it.
+    #[test]
+    fn axial_hulls_classify_as_the_segments_do() {
+        let (size, slab) = (Vec3::splat(8.0), Vec3::new(1.33, 8.0, 8.0));
+        let shift = Vec3::new(8.4, 0.7, -0.4);
+        let mut mesh = primitives::box_mesh(Vec3::ZERO, size, 20);
+        let b = primitives::box_mesh(shift, slab, 20);
+        let base = mesh.positions.len() as u32;
+        mesh.positions.extend(b.positions);
+        mesh.triangles
+            .extend(b.triangles.iter().map(|t| t.map(|v| v + base)));
+        let n = mesh.triangles.len();
+        let keys: Vec<u64> = (0..n).map(|t| axis_plane_key(&mesh, t)).collect();
+        let nv = mesh.positions.len();
+        let directions: Vec<Vec3> = (0..nv)
+            .map(|v| {
+                let c = if (v as u32) < base {
+                    0.5 * size
+                } else {
+                    shift + 0.5 * slab
+                };
+                let o = mesh.positions[v] - c;
+                let axis = (0..3)
+                    .max_by(|&i, &j| o[i].abs().total_cmp(&o[j].abs()).then(j.cmp(&i)))
+                    .unwrap();
+                let mut n = Vec3::ZERO;
+                n[axis] = o[axis].signum();
+                n
+            })
+            .collect();
+        let field = Field {
+            heights: (0..nv).map(|v| [-0.25, 0.25, 0.2, 0.0][v % 4]).collect(),
+            weights: vec![1.0; nv],
+            directions,
+            bed_z: None,
+        };
+        let rays = Rays {
+            max_abs: 0.25,
+            min_wall: 0.8,
+            min_gap: 0.05,
+        };
+        let (pair_reach, reach) = (0.1, 1.3);
+        let runs = runs(&mesh, &keys, 0.5 * reach);
+        let moved: Vec<Vec3> = (0..nv)
+            .map(|v| mesh.positions[v] + field.directions[v] * field.weights[v] * field.heights[v])
+            .collect();
+        let bb = mesh.bounding_box();
+        let crease = Crease::new(&mesh, &moved, 0.25, bb);
+        assert!(crease.is_some());
+        let classes = |finite: bool| {
+            classify(
+                &mesh,
+                bb,
+                finite,
+                &field,
+                &runs,
+                pair_reach,
+                reach,
+                Some(&rays),
+                crease.as_ref(),
+                &solidtex_mesh::NoProgress,
+            )
+        };
+        let (got, want) = (classes(true), classes(false));
+        assert_eq!(got.flagged, want.flagged);
+        assert_eq!(got.ray_needed, want.ray_needed);
+        assert_eq!(got.recheck, want.recheck);
+        assert_eq!(got.quiet, want.quiet);
+        assert_eq!(got.support, want.support);
+        // Not vacuous: axial boxes, and rays cast from their runs.
+        let grid = Grid::new(&mesh, reach, CELLS_PER_REACH);
+        let axial: Vec<&Run> = runs
+            .iter()
+            .filter(|r| axial_hull(&mesh, &field, &rays, r, grid.pad, 0.05).is_some())
+            .collect();
+        assert!(
+            axial.len() > runs.len() / 2,
+            "{} of {}",
+            axial.len(),
+            runs.len()
+        );
+        let cast = axial
+            .iter()
+            .flat_map(|r| r.start..r.end)
+            .flat_map(|t| mesh.triangles[t as usize])
+            .filter(|&v| got.ray_needed[v as usize])
+            .count();
+        assert!(cast > 100, "{cast} rays cast from axial runs");
+        assert!(
+            !got.flagged.is_empty() && !got.recheck.is_empty(),
+            "{} flagged, {} re-checked, {} quiet",
+            got.flagged.len(),
+            got.recheck.len(),
+            got.quiet.len()
+        );
+    }
+
     /// Two boxes 0.3 mm apart (their facing faces are different patches within the pair reach),
     /// part of the triangle order reversed (runs then jump across the mesh), some triangles
     /// without a key. The run classification must flag every triangle that has a triangle of
@@ -1331,6 +1660,7 @@ mod tests {
         let got = classify(
             &mesh,
             mesh.bounding_box(),
+            mesh.positions.iter().all(|p| p.is_finite()),
             &field,
             &runs,
             pair_reach,
