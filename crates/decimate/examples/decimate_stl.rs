@@ -65,6 +65,14 @@ fn main() {
                 "  mode {:?}, collapses {}, rejected {:?}",
                 r.mode, r.collapses, r.rejected
             );
+            // In full, to compare two builds' measures (the line above rounds them).
+            println!(
+                "  deviations: max {:?}, rms {:?}, in->out {:?}, out->in {:?}",
+                r.max_deviation,
+                r.rms_deviation,
+                r.deviation_input_to_output,
+                r.deviation_output_to_input
+            );
             println!("  phases (CPU s):{split}");
             println!("  phases (wall s):{wall_split}");
             if let Some(p) = out_path {

@@ -50,7 +50,7 @@ use crate::collapse::Input;
 use crate::lazy_bvh::LazyBvh;
 use crate::surface::Surface;
 use crate::table::NONE;
-use solidtex_mesh::hausdorff::{HausdorffReport, Partial, for_each_lattice_row, report};
+use solidtex_mesh::hausdorff::{HausdorffReport, Partial, for_each_placed_lattice_row, report};
 use solidtex_mesh::triangle::closest_point_on_triangle;
 
 /// Share of the tolerance above which a descent's distance is replaced by the exact one.
@@ -667,11 +667,18 @@ pub(crate) fn measure_seeded(
 /// descents stop early.
 fn output_to_input(out: &Mesh, seeds: &Seeds, spacing: f32, to: &Target) -> Partial {
     let fine = to.fine();
-    let verts = (0..out.positions.len())
+    let point = |v: usize| out.positions[v].as_dvec3();
+    // Each vertex's bound and the input triangle it is the distance to (where the marches of
+    // the edges from it start).
+    let mut at_vertex: Vec<(f64, u32)> = (0..out.positions.len())
         .into_par_iter()
-        .fold(Bounds::default, |mut acc, v| {
-            let p = out.positions[v].as_dvec3();
-            to.bound(seeds.vertex_anchor[v], p, fine, &mut acc);
+        .map(|v| to.distance(seeds.vertex_anchor[v], point(v), fine))
+        .collect();
+    let verts = at_vertex
+        .par_iter()
+        .enumerate()
+        .fold(Bounds::default, |mut acc, (v, &(d, t))| {
+            to.record(d, t, point(v), fine, &mut acc);
             acc
         })
         .reduce(Bounds::default, Bounds::merge);
@@ -702,21 +709,104 @@ fn output_to_input(out: &Mesh, seeds: &Seeds, spacing: f32, to: &Target) -> Part
         let (refined, mut l) = to.refine(&samples);
         first = refined;
         located = l.split_off(out.positions.len());
+        at_vertex = l;
     }
     let coarse = to.coarse(first.max());
+    let edges = EdgeCertificates::new(out, seeds, &at_vertex, to, first.max());
     let lattice = (0..out.triangles.len())
         .into_par_iter()
         .fold(Bounds::default, |mut acc, t| {
             // Each row starts where the previous row's first sample ended, every other sample
             // where the previous one did: one lattice step away, so the descents are short.
             let mut row_seed = located[t].1;
-            for_each_lattice_row(out.corners(t), spacing, |row| {
-                row_seed = to.bound_row(row_seed, row, coarse, &mut acc);
+            let h = 3 * t as u32;
+            for_each_placed_lattice_row(out.corners(t), spacing, |r, i, row| {
+                // Whether the edge from corner `r + k` to corner `r + k + 1` is certified.
+                let on = |k: usize| edges.within(h + ((r + k) % 3) as u32);
+                // Points on a certified edge are within the limit: only the others are bounded.
+                // Row 0 lies on the edge from corner `r + 1`; a later row (two points at least)
+                // starts on the edge from corner `r + 2` and ends on the one from corner `r`.
+                let inner = if i == 0 {
+                    if on(1) { &row[..0] } else { row }
+                } else {
+                    let start = usize::from(on(2));
+                    let end = row.len() - usize::from(on(0));
+                    &row[start..end.max(start)]
+                };
+                let skipped = row.len() - inner.len();
+                if skipped > 0 {
+                    acc.partial = acc.partial.add_many_to_max(skipped as u64, 0.0);
+                }
+                if !inner.is_empty() {
+                    row_seed = to.bound_row(row_seed, inner, coarse, &mut acc);
+                }
             });
             acc
         })
         .reduce(Bounds::default, Bounds::merge);
     first.merge(rest_maximum(to, lattice, first.max()))
+}
+
+/// Which edges of the output are within a distance limit of the input along their whole
+/// length (up to the `f32` rounding of the lattice points on them), each edge marched once
+/// ([`Surface::march_noting`]) from the input triangle its first end's descent ended on. The
+/// lattice of [`for_each_placed_lattice_row`] puts about three quarters of its points on the
+/// triangles' edges, and each edge's points twice, once from each triangle beside it: where the
+/// edge is certified within the exact maximum `M` of the direction's vertices and centroids,
+/// none of them can raise the maximum, and the rows' other points are bounded alone.
+struct EdgeCertificates<'o> {
+    /// Whether each half-edge's edge is certified, at the edge's representative (the half-edge
+    /// itself when it has no twin, else the lower of the two).
+    within: Vec<bool>,
+    opp: &'o [u32],
+}
+
+impl<'o> EdgeCertificates<'o> {
+    /// Marches the edges of `out` (twins in `seeds.opp`) on `to` from their first ends (each
+    /// vertex's bound and triangle in `at_vertex`), certifying those within `limit`.
+    fn new(
+        out: &Mesh,
+        seeds: &'o Seeds,
+        at_vertex: &[(f64, u32)],
+        to: &Target,
+        limit: f64,
+    ) -> Self {
+        let opp = &seeds.opp[..];
+        let within = (0..3 * out.triangles.len() as u32)
+            .into_par_iter()
+            .map(|h| {
+                let o = opp[h as usize];
+                if o != NONE && o < h {
+                    return false; // the twin stands for the edge
+                }
+                let (t, k) = ((h / 3) as usize, (h % 3) as usize);
+                let tri = out.triangles[t];
+                let (a, b) = (
+                    out.positions[tri[k] as usize],
+                    out.positions[tri[(k + 1) % 3] as usize],
+                );
+                // A lattice point on the edge is the `f64` point on it rounded to `f32`: at most
+                // half a unit in the last place off it in each coordinate, `|x|·2⁻²⁴`, so less
+                // than `√3·|x|·2⁻²⁴` away; `|x|·2⁻²²` is kept free below the limit.
+                let x = a.abs().max(b.abs()).max_element() as f64;
+                let lim = limit - 2.0 * (f32::EPSILON as f64) * x;
+                let (d, s) = at_vertex[tri[k] as usize];
+                lim > 0.0
+                    && s != NONE
+                    && to
+                        .surface
+                        .march_noting(s, d * d, a.as_dvec3(), b.as_dvec3(), lim * lim, 0.0)
+                        .is_some()
+            })
+            .collect();
+        EdgeCertificates { within, opp }
+    }
+
+    /// Whether the edge of half-edge `h` is certified.
+    fn within(&self, h: u32) -> bool {
+        let o = self.opp[h as usize];
+        self.within[if o != NONE && o < h { o } else { h } as usize]
+    }
 }
 
 /// The exact maximum of the samples of a direction's coarse pass, given the exact maximum
@@ -1023,6 +1113,94 @@ mod tests {
         assert!((m.a_to_b - exact.a_to_b).abs() < 1e-6, "{m:?} vs {exact:?}");
         assert!((m.b_to_a - exact.b_to_a).abs() < 1e-6, "{m:?} vs {exact:?}");
         assert_eq!(m.samples, exact.samples);
+    }
+
+    /// Points on the output's edges are left out where the edge's march certifies it within
+    /// the vertices' and centroids' exact maximum `M` ([`EdgeCertificates`]). A coarse plate
+    /// 0.001 mm above a fine one, with a dent under its corner vertex (4, 4) that makes `M`
+    /// about 0.003 mm (so that the flat edges, 0.001 mm away, are certified; with `M` at
+    /// 0.001 mm none would be) and a deeper, narrow dent under a point of one edge, far from
+    /// the vertices and centroids: three boundary edges, one for each role an edge has in the
+    /// rows of its triangle (the first row at (4, 1), the rows' first points at (0, 1), their
+    /// last points at (1, 0)), and inner edges along both axes and diagonals (two roles each,
+    /// one in each triangle beside it). The dented edge must not be certified, all but the
+    /// three edges at the dented vertex and it must be, and the maximum must still be the
+    /// exact one, at the dented edge's point
+    /// over the dent's deepest (a point inside the triangle, one lattice step off the edge, is
+    /// about 2e-4 mm nearer). Fails if a row leaves out the points of an edge that is not
+    /// certified (the wrong edge of a triangle asked for a role: session 22's draft asked the
+    /// first row's edge for the rows' last points) or an edge is certified without its march.
+    #[test]
+    fn edge_points_keep_the_exact_maximum() {
+        let tol = 0.006;
+        let mut out = solidtex_mesh::primitives::grid_plate(4.0, 2);
+        out.positions.iter_mut().for_each(|p| p.z += 0.001);
+        let dent = |m: &mut Mesh, (x, y): (f32, f32), depth: f32| {
+            for p in &mut m.positions {
+                let r2 = (p.x - x).powi(2) + (p.y - y).powi(2);
+                p.z += depth * (-r2 / (2.0 * 0.1f32.powi(2))).exp();
+            }
+        };
+        for at in [
+            (1.0, 0.0),
+            (0.0, 1.0),
+            (4.0, 1.0),
+            (2.0, 1.0),
+            (1.0, 2.0),
+            (1.0, 1.0),
+            (3.0, 1.0),
+        ] {
+            let mut input = bumped_plate(160, (4.0, 4.0), -0.002);
+            dent(&mut input, at, -0.004);
+            let (m, exact, _) = seeded_and_exact(&out, &input, tol);
+            let coarse_max = vertex_and_centroid_max(&out, &input);
+            assert!(
+                exact.a_to_b > 0.0045 && (0.0025..0.0035).contains(&coarse_max),
+                "{at:?}: {exact:?} vs {coarse_max}"
+            );
+            assert!(
+                (m.a_to_b - exact.a_to_b).abs() < 1e-7,
+                "{at:?}: {m:?} vs {exact:?}"
+            );
+            assert!((m.b_to_a - exact.b_to_a).abs() < 1e-7, "{m:?} vs {exact:?}");
+            assert_eq!(m.samples, exact.samples);
+            // The certificates themselves, from the vertices' exact distances.
+            let (side, bvh) = (Input::new(&input), TriangleBvh::build(&input));
+            let target = built_target(&input, &side, &bvh, tol);
+            let at_vertex: Vec<(f64, u32)> = out
+                .positions
+                .iter()
+                .map(|&p| target.exact(p.as_dvec3(), f32::INFINITY))
+                .collect();
+            let opp = crate::table::Table::build(&out).opp;
+            let seeds = Seeds {
+                vertex_face: Vec::new(),
+                vertex_anchor: Vec::new(),
+                face_anchor: Vec::new(),
+                opp,
+            };
+            let edges = EdgeCertificates::new(&out, &seeds, &at_vertex, &target, coarse_max);
+            let (mut certified, mut all) = (0, 0);
+            for h in 0..3 * out.triangles.len() {
+                let o = seeds.opp[h];
+                if o != NONE && (o as usize) < h {
+                    continue;
+                }
+                let tri = out.triangles[h / 3];
+                let [a, b] = [tri[h % 3], tri[(h + 1) % 3]].map(|v| out.positions[v as usize]);
+                let mid = glam::Vec2::new(at.0, at.1);
+                let on_edge = (mid - a.truncate()).perp_dot(b.truncate() - a.truncate()) == 0.0
+                    && (mid - a.truncate()).dot(mid - b.truncate()) < 0.0;
+                let within = edges.within(h as u32);
+                assert!(
+                    !(on_edge && within),
+                    "{at:?}: the dented edge {a} {b} certified"
+                );
+                certified += usize::from(within);
+                all += 1;
+            }
+            assert_eq!(certified, all - 4, "{at:?}");
+        }
     }
 
     /// Rows of two points (most rows when output triangles span two or three lattice steps)

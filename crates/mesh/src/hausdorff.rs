@@ -252,7 +252,23 @@ pub fn for_each_sample(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(Vec3)) {
 /// what the measure's row marches cost (9 % fewer instructions for the output → input half of
 /// the measure on the 0.2 mm scales cube).
 pub fn for_each_lattice_row(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(&[Vec3])) {
-    let [a, b, cc] = rows_along_shortest(c).map(|p| p.as_dvec3());
+    for_each_placed_lattice_row(c, spacing, |_, _, row| f(row));
+}
+
+/// [`for_each_lattice_row`] that also tells where each row lies: `f(r, i, row)`, with the corners
+/// turned to `c[r]`, `c[r + 1]`, `c[r + 2]` (mod 3; the last two joined by the shortest edge) and
+/// `i` the row's `i`. Row 0 lies on the edge from corner `r + 1` to corner `r + 2`; any other row
+/// runs from a point on the edge from corner `r + 2` to corner `r` to a point on the edge from
+/// corner `r` to corner `r + 1`, its other points inside the triangle. (Points on an edge up to
+/// their `f32` rounding: each is the barycentric combination in `f64`, rounded.) For a measure
+/// that certifies whole edges of a mesh once, each shared by two triangles (the decimate stage's).
+pub fn for_each_placed_lattice_row(
+    c: [Vec3; 3],
+    spacing: f32,
+    mut f: impl FnMut(usize, u32, &[Vec3]),
+) {
+    let r = shortest_turn(c);
+    let [a, b, cc] = [c[r], c[(r + 1) % 3], c[(r + 2) % 3]].map(|p| p.as_dvec3());
     let longest = (b - a)
         .length()
         .max((cc - b).length())
@@ -274,12 +290,13 @@ pub fn for_each_lattice_row(c: [Vec3; 3], spacing: f32, mut f: impl FnMut(&[Vec3
             row[n] = (a * u + b * v + cc * w).as_vec3();
             n += 1;
         }
-        f(&row[..n]);
+        f(r, i, &row[..n]);
     }
 }
 
-/// The corners turned so that the shortest edge joins the last two (ties keep the order).
-fn rows_along_shortest(c: [Vec3; 3]) -> [Vec3; 3] {
+/// The turn `r` of the corners that makes the shortest edge join the last two, `c[r + 1]` and
+/// `c[r + 2]` (ties keep the order).
+fn shortest_turn(c: [Vec3; 3]) -> usize {
     let [a, b, cc] = c;
     let (ab, bc, ca) = (
         a.distance_squared(b),
@@ -287,11 +304,11 @@ fn rows_along_shortest(c: [Vec3; 3]) -> [Vec3; 3] {
         cc.distance_squared(a),
     );
     if bc <= ab && bc <= ca {
-        [a, b, cc]
+        0
     } else if ca <= ab {
-        [b, cc, a]
+        1
     } else {
-        [cc, a, b]
+        2
     }
 }
 
