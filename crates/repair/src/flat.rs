@@ -26,12 +26,15 @@ use crate::table::NONE;
 const STEPS: f32 = 4.0;
 
 /// Largest distance (mm) from a common plane at which triangles still count as coplanar:
-/// [`STEPS`] float steps (`f32::EPSILON` relative) of the largest coordinate magnitude.
+/// [`STEPS`] float steps (`f32::EPSILON` relative) of the largest coordinate magnitude of a
+/// triangle's corner (unreferenced positions, which repair drops only at its end, would widen
+/// it: a stray vertex far away made every near-flat edge a fold; session 24's review).
 pub(crate) fn tolerance(mesh: &Mesh) -> f64 {
     let largest = mesh
-        .positions
+        .triangles
         .iter()
-        .map(|p| p.abs().max_element())
+        .flatten()
+        .map(|&v| mesh.positions[v as usize].abs().max_element())
         .fold(0.0f32, f32::max);
     f64::from(STEPS * f32::EPSILON * largest)
 }

@@ -268,20 +268,40 @@ pub fn repair(
         seeds.extend(&folds);
         seeds.sort_unstable();
         seeds.dedup();
+        // Upright a fold is also an intersecting pair: count only those the exact test missed.
+        let folds_in = seeds.len() - pairs.len();
         // On a copy: with `refuse_self_intersections` off a refusal leaves the surface as it was.
-        let mut new_positions = positions.clone();
-        match untangle::untangle(
-            &mut new_positions,
-            tris.clone(),
-            seeds,
-            rule,
-            params.refine_holes,
-            params.max_self_intersection_deviation,
-        ) {
-            Ok(u) => {
+        let removal = |seeds: Vec<[u32; 2]>, folds: bool| {
+            let mut new_positions = positions.clone();
+            untangle::untangle(
+                &mut new_positions,
+                tris.clone(),
+                seeds,
+                rule,
+                params.refine_holes,
+                params.max_self_intersection_deviation,
+                folds,
+            )
+            .map(|u| (new_positions, u))
+        };
+        let mut outcome = removal(seeds, true);
+        // Where the folds' region is what cannot be re-filled, the pairs alone may still be
+        // removable (session 24's review): then the folds are left, with a warning, as they
+        // would be without pairs.
+        let mut folds_left = 0;
+        if outcome.is_err()
+            && !pairs.is_empty()
+            && folds_in > 0
+            && let Ok(done) = removal(pairs.clone(), false)
+        {
+            folds_left = folds_in;
+            outcome = Ok(done);
+        }
+        match outcome {
+            Ok((new_positions, u)) => {
                 report.self_intersections_removed = Some(SelfIntersectionRemoval {
                     pairs_in: pairs.len(),
-                    folds_in: folds.len(),
+                    folds_in: folds_in - folds_left,
                     rounds: u.rounds,
                     triangles_removed: u.triangles_removed,
                     triangles_added: u.triangles_added,
@@ -292,6 +312,15 @@ pub fn repair(
                 });
                 positions = new_positions;
                 tris = u.tris;
+                if folds_left > 0 {
+                    report.warnings.push(format!(
+                        "{folds_left} folded flat face edge(s) (a triangle turned over onto its \
+                         neighbour in one plane) were left as they are: removing them with the \
+                         {} intersecting pair(s) was refused, the pairs alone were removed; a \
+                         remesh or texture of that face may cross itself there",
+                        pairs.len()
+                    ));
+                }
                 // The removal tested its patches; one full scan more makes the verdict of this
                 // pass independent of that bookkeeping.
                 pairs = solidtex_mesh::intersect::self_intersections(&Mesh::new(
@@ -315,15 +344,15 @@ pub fn repair(
                     at.x,
                     at.y,
                     at.z,
-                    with_folds(e, 0, folds.len())
+                    with_folds(e, 0, folds_in)
                 ));
             }
             Err(e) if params.refuse_self_intersections => {
-                return Err(with_folds(e, pairs.len(), folds.len()));
+                return Err(with_folds(e, pairs.len(), folds_in));
             }
             Err(e) => {
                 report.self_intersections_kept_because =
-                    Some(with_folds(e, pairs.len(), folds.len()).to_string());
+                    Some(with_folds(e, pairs.len(), folds_in).to_string());
             }
         }
     }

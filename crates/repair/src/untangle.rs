@@ -53,7 +53,9 @@ pub(crate) struct Untangled {
 }
 
 /// Removes every intersecting pair of `pairs` (pairs of `tris`, which must be closed, manifold
-/// and consistently oriented). New vertices are appended to `positions`.
+/// and consistently oriented). New vertices are appended to `positions`. With `folds`, a result
+/// with a flat fold left ([`flat::folds`], which the exact test does not see on a turned part)
+/// is not done: the folds seed another round, as pairs would.
 ///
 /// Two selection strategies are run and the one that moves the surface least is kept: MeshFix's
 /// (both triangles of every pair), and one that first deletes only the worse-shaped triangle of
@@ -66,6 +68,7 @@ pub(crate) fn untangle(
     rule: Rule,
     refine: bool,
     max_deviation: f32,
+    folds: bool,
 ) -> Result<Untangled, RepairError> {
     let original = Mesh::new(positions.clone(), tris);
     let original_bvh = TriangleBvh::build(&original);
@@ -74,24 +77,14 @@ pub(crate) fn untangle(
         bvh: &original_bvh,
     };
     let mut other = positions.clone();
-    let both = untangle_with(
-        positions,
-        &before,
-        pairs.clone(),
+    let options = Options {
         rule,
         refine,
         max_deviation,
-        false,
-    );
-    let worse = untangle_with(
-        &mut other,
-        &before,
-        pairs,
-        rule,
-        refine,
-        max_deviation,
-        true,
-    );
+        folds,
+    };
+    let both = untangle_with(positions, &before, pairs.clone(), options, false);
+    let worse = untangle_with(&mut other, &before, pairs, options, true);
     match (both, worse) {
         (Ok(b), Ok(w)) if w.max_deviation < b.max_deviation => {
             *positions = other;
@@ -119,15 +112,28 @@ struct Before<'a> {
     bvh: &'a TriangleBvh,
 }
 
+/// What a strategy is given besides the pairs: `untangle`'s own parameters.
+#[derive(Clone, Copy)]
+struct Options {
+    rule: Rule,
+    refine: bool,
+    max_deviation: f32,
+    folds: bool,
+}
+
 fn untangle_with(
     positions: &mut Vec<Vec3>,
     before: &Before,
     pairs: Vec<[u32; 2]>,
-    rule: Rule,
-    refine: bool,
-    max_deviation: f32,
+    options: Options,
     worse_first: bool,
 ) -> Result<Untangled, RepairError> {
+    let Options {
+        rule,
+        refine,
+        max_deviation,
+        folds,
+    } = options;
     let pairs_in = pairs.len();
     let original = before.mesh;
     // Samples half the limit apart: the distance to a surface is 1-Lipschitz, so between samples
@@ -251,6 +257,12 @@ fn untangle_with(
         }
         // Pass 5.
         pairs = self_intersections_among(&mesh, &bvh, &new_ids);
+        if pairs.is_empty() && folds {
+            // A fold the exact test cannot see (a turned part) may still be there: a lone
+            // folded triangle cut out leaves a three-edge hole, whose one filling is that
+            // triangle again (session 24's review; test: the turned tube).
+            pairs = flat::folds(&mesh, &EdgeTable::build(&mesh), flat::tolerance(&mesh));
+        }
         if pairs.is_empty() {
             // Belt and braces: the patches were tested against everything, the rest was clean.
             debug_assert!(self_intersections(&mesh).is_empty());

@@ -275,3 +275,94 @@ fn folded_fan_on_a_turned_flat_face_is_retriangulated_as_upright() {
         );
     }
 }
+
+/// A tube (outer radius 10, inner 5, height `h`, 24 sides) whose top annulus is a strip, but
+/// one quad of it is a fan from a point 0.05 mm outside its outer edge: the fan's triangle on
+/// that edge turns over onto its two neighbours in the plane (a sliver, smaller angle than
+/// they). The top is a flat patch that is not a disk (an annulus), so it is not re-triangulated
+/// as a whole, and the fold crosses nothing else.
+fn tube_with_folded_top(h: f32) -> Mesh {
+    let n = 24u32;
+    let ring = |r: f32| -> Vec<Vec3> {
+        (0..n)
+            .map(|i| {
+                let a = i as f32 * std::f32::consts::TAU / n as f32;
+                Vec3::new(r * a.cos(), r * a.sin(), 0.0)
+            })
+            .collect()
+    };
+    let (outer, inner) = (ring(10.0), ring(5.0));
+    // Bottom outer 0..n, top outer n..2n, bottom inner 2n..3n, top inner 3n..4n, the fan's
+    // point 4n.
+    let mut positions = outer.clone();
+    positions.extend(outer.iter().map(|p| *p + Vec3::Z * h));
+    positions.extend(inner.iter().copied());
+    positions.extend(inner.iter().map(|p| *p + Vec3::Z * h));
+    let mid = (outer[2] + outer[3]) * 0.5;
+    positions.push(mid + mid.normalize() * 0.05 + Vec3::Z * h);
+    let o = |k: u32| k % n;
+    let to = |k: u32| n + k % n;
+    let bi = |k: u32| 2 * n + k % n;
+    let ti = |k: u32| 3 * n + k % n;
+    let p = 4 * n;
+    let mut tris = Vec::new();
+    for k in 0..n {
+        let j = k + 1;
+        tris.push([o(k), o(j), to(j)]);
+        tris.push([o(k), to(j), to(k)]);
+        tris.push([bi(k), ti(j), bi(j)]);
+        tris.push([bi(k), ti(k), ti(j)]);
+        tris.push([o(k), bi(j), o(j)]);
+        tris.push([o(k), bi(k), bi(j)]);
+        if k == 2 {
+            for (a, b) in [
+                (to(k), to(j)),
+                (to(j), ti(j)),
+                (ti(j), ti(k)),
+                (ti(k), to(k)),
+            ] {
+                tris.push([a, b, p]);
+            }
+        } else {
+            tris.push([to(k), to(j), ti(j)]);
+            tris.push([to(k), ti(j), ti(k)]);
+        }
+    }
+    Mesh::new(positions, tris)
+}
+
+/// Review of session 24: a removed fold must be checked again. On a turned part the exact test
+/// does not see the fold, and the annulus is not re-triangulated as one flat disk, so the
+/// removal deleted the fold's sliver, filled the three-edge hole with the same triangle, found
+/// no pair and reported the fold removed, still there. Upright the fold is removed (its pairs);
+/// turned, the repaired tube must have no fold left, or say in a warning that it left one
+/// (today it does: the next ring of the removal cuts into the walls and is refused, see
+/// docs/repair.md, Limits), and never report a removal that left one.
+#[test]
+fn a_fold_on_a_turned_flat_annulus_is_not_left_behind() {
+    let upright = tube_with_folded_top(5.0);
+    assert!(closed_and_consistent(&upright));
+    assert!(folded_edges(&upright) > 0, "the fixture must have a fold");
+    assert!(
+        !self_intersections(&upright).is_empty(),
+        "upright the fold is a pair"
+    );
+    for (rx, ry) in [(0.0, 0.0), (5.0, 0.0), (33.0, 0.0), (17.0, 33.0)] {
+        let m = turned(&upright, rx, ry);
+        let (out, r) = repair(&m, &RepairParams::default(), &NoProgress)
+            .unwrap_or_else(|e| panic!("turned {rx}/{ry}: {e}"));
+        assert!(self_intersections(&out).is_empty(), "turned {rx}/{ry}");
+        assert!(closed_and_consistent(&out), "turned {rx}/{ry}");
+        let warned = r.warnings.iter().any(|w| w.contains("folded flat face"));
+        if rx == 0.0 {
+            assert!(r.self_intersections_removed.is_some(), "{r:?}");
+            assert_eq!(folded_edges(&out), 0, "upright: {r:?}");
+        } else if folded_edges(&out) > 0 {
+            assert!(warned, "turned {rx}/{ry}: a fold left silently, {r:?}");
+            assert!(
+                r.self_intersections_removed.is_none(),
+                "turned {rx}/{ry}: a removal reported with a fold left, {r:?}"
+            );
+        }
+    }
+}
