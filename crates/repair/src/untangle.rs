@@ -421,6 +421,10 @@ fn select(mesh: &Mesh, pairs: &[[u32; 2]], round: usize, worse_first: bool) -> V
 
 /// Adds to the selection every flat patch of more than one triangle that it touches and that is
 /// a topological disk (`V − E + F = 1`; an annulus would need its loops triangulated together).
+/// Of a touched flat patch that is not a disk, it adds the triangles that share a vertex with
+/// the selected ones (a ring within the plane): a fold's triangles alone leave a hole whose
+/// loop overlaps itself in the plane (session 24: the turned tube's folded fan), while the
+/// ring's outline is a simple loop in the plane that the hole filler re-triangulates there.
 fn add_flat_disks(mesh: &Mesh, remove: &mut [bool]) {
     let patch = flat::near_flat_patches(mesh, &EdgeTable::build(mesh), flat::tolerance(mesh));
     let mut members: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
@@ -453,6 +457,20 @@ fn add_flat_disks(mesh: &Mesh, remove: &mut [bool]) {
         if vertices.len() + tris.len() == edges.len() + 1 {
             for &t in tris {
                 remove[t as usize] = true;
+            }
+        } else {
+            let selected: FxHashSet<u32> = tris
+                .iter()
+                .filter(|&&t| remove[t as usize])
+                .flat_map(|&t| mesh.triangles[t as usize])
+                .collect();
+            for &t in tris {
+                if mesh.triangles[t as usize]
+                    .iter()
+                    .any(|v| selected.contains(v))
+                {
+                    remove[t as usize] = true;
+                }
             }
         }
     }

@@ -334,10 +334,10 @@ fn tube_with_folded_top(h: f32) -> Mesh {
 /// Review of session 24: a removed fold must be checked again. On a turned part the exact test
 /// does not see the fold, and the annulus is not re-triangulated as one flat disk, so the
 /// removal deleted the fold's sliver, filled the three-edge hole with the same triangle, found
-/// no pair and reported the fold removed, still there. Upright the fold is removed (its pairs);
-/// turned, the repaired tube must have no fold left, or say in a warning that it left one
-/// (today it does: the next ring of the removal cuts into the walls and is refused, see
-/// docs/repair.md, Limits), and never report a removal that left one.
+/// no pair and reported the fold removed, still there (the old code fails this at 5°); and the
+/// fold's triangles alone left a loop overlapping itself in the plane, whose fill was refused
+/// (a ring within the flat patch fixes that). Turned or not, the repaired tube must be as
+/// upright: the same triangles removed, the same small change of shape, no fold or crossing.
 #[test]
 fn a_fold_on_a_turned_flat_annulus_is_not_left_behind() {
     let upright = tube_with_folded_top(5.0);
@@ -347,22 +347,26 @@ fn a_fold_on_a_turned_flat_annulus_is_not_left_behind() {
         !self_intersections(&upright).is_empty(),
         "upright the fold is a pair"
     );
+    let (_, r0) = repair(&upright, &RepairParams::default(), &NoProgress).unwrap();
+    let r0 = r0.self_intersections_removed.expect("upright: a removal");
     for (rx, ry) in [(0.0, 0.0), (5.0, 0.0), (33.0, 0.0), (17.0, 33.0)] {
         let m = turned(&upright, rx, ry);
         let (out, r) = repair(&m, &RepairParams::default(), &NoProgress)
             .unwrap_or_else(|e| panic!("turned {rx}/{ry}: {e}"));
+        let removal = r
+            .self_intersections_removed
+            .clone()
+            .unwrap_or_else(|| panic!("turned {rx}/{ry}: no removal, {r:?}"));
+        assert_eq!(folded_edges(&out), 0, "turned {rx}/{ry}: {r:?}");
         assert!(self_intersections(&out).is_empty(), "turned {rx}/{ry}");
         assert!(closed_and_consistent(&out), "turned {rx}/{ry}");
-        let warned = r.warnings.iter().any(|w| w.contains("folded flat face"));
-        if rx == 0.0 {
-            assert!(r.self_intersections_removed.is_some(), "{r:?}");
-            assert_eq!(folded_edges(&out), 0, "upright: {r:?}");
-        } else if folded_edges(&out) > 0 {
-            assert!(warned, "turned {rx}/{ry}: a fold left silently, {r:?}");
-            assert!(
-                r.self_intersections_removed.is_none(),
-                "turned {rx}/{ry}: a removal reported with a fold left, {r:?}"
-            );
-        }
+        assert_eq!(
+            removal.triangles_removed, r0.triangles_removed,
+            "turned {rx}/{ry}: {removal:?}, upright {r0:?}"
+        );
+        assert!(
+            (removal.max_deviation - r0.max_deviation).abs() < 1e-3 && r0.max_deviation < 0.06,
+            "turned {rx}/{ry}: {removal:?}, upright {r0:?}"
+        );
     }
 }
