@@ -65,6 +65,15 @@ pub struct EdgeTable {
 }
 
 impl EdgeTable {
+    /// The two half-edges `(h1, h2)` of every manifold edge (two triangles: `h1 / 3` and
+    /// `h2 / 3`), in parallel.
+    pub fn manifold_pairs(&self) -> impl ParallelIterator<Item = (u32, u32)> + '_ {
+        self.edges.par_iter().filter(|e| e.count == 2).map(|e| {
+            let i = e.first as usize;
+            (self.halfedges[i], self.halfedges[i + 1])
+        })
+    }
+
     /// Builds the table with a counting sort by lower vertex, then small per-vertex sorts: linear
     /// in the mesh size for bounded valence.
     pub fn build(mesh: &Mesh) -> Self {
@@ -348,28 +357,32 @@ pub fn components(mesh: &Mesh) -> Components {
 /// triangle of one label lies in one plane (coplanarity through a shared edge of proper
 /// triangles is transitive). Zero-area and repeated-vertex triangles get [`NONE`].
 pub fn flat_patches(mesh: &Mesh, edges: &EdgeTable) -> Vec<u32> {
+    patches_joined(mesh, edges, |t, opposite| {
+        let [a, b, c] = mesh.corners(t as usize);
+        crate::predicates::orient3d(a, b, c, mesh.positions[opposite as usize]) == 0
+    })
+}
+
+/// Patches of proper triangles joined across the manifold edges where `joined(t1, v)` holds,
+/// `v` being the vertex of the other triangle `t2` opposite the edge (tested in parallel; the
+/// unions are sequential, so the labels are deterministic): each triangle is labelled by the
+/// smallest triangle index of its patch, zero-area and repeated-vertex triangles by [`NONE`].
+pub fn patches_joined(
+    mesh: &Mesh,
+    edges: &EdgeTable,
+    joined: impl Fn(u32, u32) -> bool + Sync,
+) -> Vec<u32> {
     let tris = &mesh.triangles;
     let proper: Vec<bool> = (0..tris.len())
         .into_par_iter()
         .map(|t| degeneracy(mesh, t).is_none())
         .collect();
-    // Coplanar manifold edges, tested in parallel; the unions are sequential.
     let joins: Vec<(u32, u32)> = edges
-        .edges
-        .par_iter()
-        .filter(|e| e.count == 2)
-        .filter_map(|e| {
-            let (h1, h2) = (
-                edges.halfedges[e.first as usize],
-                edges.halfedges[e.first as usize + 1],
-            );
+        .manifold_pairs()
+        .filter_map(|(h1, h2)| {
             let (t1, t2) = (h1 / 3, h2 / 3);
-            if !proper[t1 as usize] || !proper[t2 as usize] {
-                return None;
-            }
-            let [a, b, c] = mesh.corners(t1 as usize);
-            let opposite = mesh.positions[tris[t2 as usize][((h2 % 3 + 2) % 3) as usize] as usize];
-            (crate::predicates::orient3d(a, b, c, opposite) == 0).then_some((t1, t2))
+            let opposite = tris[t2 as usize][((h2 % 3 + 2) % 3) as usize];
+            (proper[t1 as usize] && proper[t2 as usize] && joined(t1, opposite)).then_some((t1, t2))
         })
         .collect();
     let mut uf = UnionFind::new(tris.len());

@@ -15,7 +15,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 use rustc_hash::FxHashMap;
 use solidtex_mesh::Mesh;
-use solidtex_mesh::adjacency::{EdgeTable, UnionFind, degeneracy, flat_patches};
+use solidtex_mesh::adjacency::{EdgeTable, degeneracy, flat_patches, patches_joined};
 
 use crate::table::NONE;
 
@@ -47,38 +47,10 @@ pub(crate) fn tolerance(mesh: &Mesh) -> f64 {
 /// exact patches. Exactly coplanar triangles are always joined, so the upright result is a
 /// coarsening of `flat_patches`' at most, and unchanged where no face is off its axes.
 pub(crate) fn near_flat_patches(mesh: &Mesh, edges: &EdgeTable, tol: f64) -> Vec<u32> {
-    let tris = &mesh.triangles;
-    let proper: Vec<bool> = (0..tris.len())
-        .into_par_iter()
-        .map(|t| degeneracy(mesh, t).is_none())
-        .collect();
-    // The joins tested in parallel, the unions sequential (deterministic roots).
-    let joins: Vec<(u32, u32)> = edges
-        .edges
-        .par_iter()
-        .filter(|e| e.count == 2)
-        .filter_map(|e| {
-            let (h1, h2) = (
-                edges.halfedges[e.first as usize],
-                edges.halfedges[e.first as usize + 1],
-            );
-            let (t1, t2) = (h1 / 3, h2 / 3);
-            if !proper[t1 as usize] || !proper[t2 as usize] {
-                return None;
-            }
-            let [a, b, c] = mesh.corners_f64(t1 as usize);
-            let d =
-                mesh.positions[tris[t2 as usize][((h2 % 3 + 2) % 3) as usize] as usize].as_dvec3();
-            coplanar_within([a, b, c, d], tol).then_some((t1, t2))
-        })
-        .collect();
-    let mut uf = UnionFind::new(tris.len());
-    for (a, b) in joins {
-        uf.union(a, b);
-    }
-    let mut label: Vec<u32> = (0..tris.len() as u32)
-        .map(|t| if proper[t as usize] { uf.find(t) } else { NONE })
-        .collect();
+    let mut label = patches_joined(mesh, edges, |t, opposite| {
+        let [a, b, c] = mesh.corners_f64(t as usize);
+        coplanar_within([a, b, c, mesh.positions[opposite as usize].as_dvec3()], tol)
+    });
     let mut members: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
     for (t, &p) in label.iter().enumerate() {
         if p != NONE {
@@ -114,14 +86,8 @@ pub(crate) fn near_flat_patches(mesh: &Mesh, edges: &EdgeTable, tol: f64) -> Vec
 pub(crate) fn folds(mesh: &Mesh, edges: &EdgeTable, tol: f64) -> Vec<[u32; 2]> {
     let tris = &mesh.triangles;
     let mut out: Vec<[u32; 2]> = edges
-        .edges
-        .par_iter()
-        .filter(|e| e.count == 2)
-        .filter_map(|e| {
-            let (h1, h2) = (
-                edges.halfedges[e.first as usize],
-                edges.halfedges[e.first as usize + 1],
-            );
+        .manifold_pairs()
+        .filter_map(|(h1, h2)| {
             let (t1, t2) = (h1 / 3, h2 / 3);
             let (n1, n2) = (
                 mesh.triangle_normal_f64(t1 as usize),
