@@ -250,6 +250,25 @@ pub fn voxel_boundary(dims: [u32; 3], h: f32, filled: impl Fn(i32, i32, i32) -> 
     mesh
 }
 
+/// `m` turned by `rx` then `ry` degrees about the x and y axes through the origin, in `f64` and
+/// rounded to `f32` as a CAD export of the turned part would be: a face that was exactly planar
+/// is then planar only to within the rounding (the turned-part tests of repair and remesh).
+pub fn turned(m: &Mesh, rx: f64, ry: f64) -> Mesh {
+    let (sx, cx) = rx.to_radians().sin_cos();
+    let (sy, cy) = ry.to_radians().sin_cos();
+    let positions = m
+        .positions
+        .iter()
+        .map(|p| {
+            let p = p.as_dvec3();
+            let (y, z) = (cx * p.y - sx * p.z, sx * p.y + cx * p.z);
+            let (x, z) = (cy * p.x + sy * z, -sy * p.x + cy * z);
+            Vec3::new(x as f32, y as f32, z as f32)
+        })
+        .collect();
+    Mesh::new(positions, m.triangles.clone())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

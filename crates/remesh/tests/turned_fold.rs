@@ -12,6 +12,7 @@ mod common;
 
 use common::*;
 use solidtex_mesh::intersect::self_intersections;
+use solidtex_mesh::primitives::turned;
 use solidtex_mesh::{Mesh, NoProgress, Vec3};
 use solidtex_remesh::{RemeshParams, remesh};
 use solidtex_repair::{RepairParams, repair};
@@ -43,24 +44,6 @@ fn prism_with_folded_top(h: f32) -> Mesh {
         tris.push([n, n + i, n + i + 1]);
     }
     Mesh::new(positions, tris)
-}
-
-/// `m` turned by `rx` then `ry` degrees about the x and y axes, in f64 and rounded to f32 (a CAD
-/// export of the turned part).
-fn turned(m: &Mesh, rx: f64, ry: f64) -> Mesh {
-    let (sx, cx) = rx.to_radians().sin_cos();
-    let (sy, cy) = ry.to_radians().sin_cos();
-    let positions = m
-        .positions
-        .iter()
-        .map(|p| {
-            let p = p.as_dvec3();
-            let (y, z) = (cx * p.y - sx * p.z, sx * p.y + cx * p.z);
-            let (x, z) = (cy * p.x + sy * z, -sy * p.x + cy * z);
-            Vec3::new(x as f32, y as f32, z as f32)
-        })
-        .collect();
-    Mesh::new(positions, m.triangles.clone())
 }
 
 #[test]

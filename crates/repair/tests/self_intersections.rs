@@ -8,6 +8,7 @@ mod common;
 
 use common::*;
 use solidtex_mesh::intersect::self_intersections;
+use solidtex_mesh::primitives::turned;
 use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
 use solidtex_repair::{RepairError, RepairParams, repair};
 
@@ -188,25 +189,6 @@ fn clean_input_is_not_touched_by_the_removal() {
     assert!(out == m);
     assert!(r.self_intersections_removed.is_none());
     assert_eq!(r.self_intersecting_pairs, Some(0));
-}
-
-/// `m` turned by `rx` then `ry` degrees about the x and y axes through the origin, in f64 and
-/// rounded to f32 as a CAD export of the turned part would be: a face that was exactly planar
-/// is then planar only to within the rounding.
-fn turned(m: &Mesh, rx: f64, ry: f64) -> Mesh {
-    let (sx, cx) = rx.to_radians().sin_cos();
-    let (sy, cy) = ry.to_radians().sin_cos();
-    let positions = m
-        .positions
-        .iter()
-        .map(|p| {
-            let p = p.as_dvec3();
-            let (y, z) = (cx * p.y - sx * p.z, sx * p.y + cx * p.z);
-            let (x, z) = (cy * p.x + sy * z, -sy * p.x + cy * z);
-            Vec3::new(x as f32, y as f32, z as f32)
-        })
-        .collect();
-    Mesh::new(positions, m.triangles.clone())
 }
 
 /// Edges whose two triangles are turned back onto each other (unit normals' dot < −0.9, the
