@@ -315,8 +315,8 @@ pub fn repair(
                 if folds_left > 0 {
                     report.warnings.push(format!(
                         "{folds_left} folded flat face edge(s) (a triangle turned over onto its \
-                         neighbour in one plane) were left as they are: removing them with the \
-                         {} intersecting pair(s) was refused, the pairs alone were removed; a \
+                         neighbour in one plane) may be left: removing them with the {} \
+                         intersecting pair(s) was refused, the pairs alone were removed; a \
                          remesh or texture of that face may cross itself there",
                         pairs.len()
                     ));
