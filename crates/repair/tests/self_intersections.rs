@@ -264,6 +264,14 @@ fn folded_fan_on_a_turned_flat_face_is_retriangulated_as_upright() {
 /// they). The top is a flat patch that is not a disk (an annulus), so it is not re-triangulated
 /// as a whole, and the fold crosses nothing else.
 fn tube_with_folded_top(h: f32) -> Mesh {
+    tube_with_fans(h, 0.05, None)
+}
+
+/// The tube of [`tube_with_folded_top`] with the top fan's point `top_out` mm outside the rim,
+/// and, with `bottom = Some((into, up))`, one quad of the bottom annulus a fan from a point
+/// `into` mm inside the bore and `up` mm above the bottom: its triangles from the outer ring
+/// cross the bore's wall (intersecting pairs, whichever way the tube is turned).
+fn tube_with_fans(h: f32, top_out: f32, bottom: Option<(f32, f32)>) -> Mesh {
     let n = 24u32;
     let ring = |r: f32| -> Vec<Vec3> {
         (0..n)
@@ -274,19 +282,22 @@ fn tube_with_folded_top(h: f32) -> Mesh {
             .collect()
     };
     let (outer, inner) = (ring(10.0), ring(5.0));
-    // Bottom outer 0..n, top outer n..2n, bottom inner 2n..3n, top inner 3n..4n, the fan's
-    // point 4n.
+    // Bottom outer 0..n, top outer n..2n, bottom inner 2n..3n, top inner 3n..4n, the top fan's
+    // point 4n, the bottom fan's 4n + 1.
     let mut positions = outer.clone();
     positions.extend(outer.iter().map(|p| *p + Vec3::Z * h));
     positions.extend(inner.iter().copied());
     positions.extend(inner.iter().map(|p| *p + Vec3::Z * h));
     let mid = (outer[2] + outer[3]) * 0.5;
-    positions.push(mid + mid.normalize() * 0.05 + Vec3::Z * h);
+    positions.push(mid + mid.normalize() * top_out + Vec3::Z * h);
+    let (bk, (into, up)) = (12, bottom.unwrap_or((0.0, 0.0)));
+    let bmid = (inner[bk as usize] + inner[bk as usize + 1]) * 0.5;
+    positions.push(bmid - bmid.normalize() * into + Vec3::Z * up);
     let o = |k: u32| k % n;
     let to = |k: u32| n + k % n;
     let bi = |k: u32| 2 * n + k % n;
     let ti = |k: u32| 3 * n + k % n;
-    let p = 4 * n;
+    let (p, q) = (4 * n, 4 * n + 1);
     let mut tris = Vec::new();
     for k in 0..n {
         let j = k + 1;
@@ -294,8 +305,14 @@ fn tube_with_folded_top(h: f32) -> Mesh {
         tris.push([o(k), to(j), to(k)]);
         tris.push([bi(k), ti(j), bi(j)]);
         tris.push([bi(k), ti(k), ti(j)]);
-        tris.push([o(k), bi(j), o(j)]);
-        tris.push([o(k), bi(k), bi(j)]);
+        if k == bk && bottom.is_some() {
+            for (a, b) in [(o(k), bi(k)), (bi(k), bi(j)), (bi(j), o(j)), (o(j), o(k))] {
+                tris.push([a, b, q]);
+            }
+        } else {
+            tris.push([o(k), bi(j), o(j)]);
+            tris.push([o(k), bi(k), bi(j)]);
+        }
         if k == 2 {
             for (a, b) in [
                 (to(k), to(j)),
@@ -309,6 +326,9 @@ fn tube_with_folded_top(h: f32) -> Mesh {
             tris.push([to(k), to(j), ti(j)]);
             tris.push([to(k), ti(j), ti(k)]);
         }
+    }
+    if bottom.is_none() {
+        positions.pop(); // no bottom fan: its point would be unreferenced
     }
     Mesh::new(positions, tris)
 }
@@ -351,4 +371,37 @@ fn a_fold_on_a_turned_flat_annulus_is_not_left_behind() {
             "turned {rx}/{ry}: {removal:?}, upright {r0:?}"
         );
     }
+}
+
+/// Review of session 24: pairs and folds are removed together, and where the folds' part cannot
+/// be re-filled within the limit, the pairs alone must still be removed (before, the pairs were
+/// refused with them). The tube turned 5°: a fan on the bottom crosses the bore's wall (pairs;
+/// their removal re-fills a wall triangle too, about 0.3 mm, so the limit here is 0.6 mm), the
+/// top's folded fan reaches 2 mm past the rim (a fold the exact test does not see; removing it
+/// would move the surface by about 2 mm).
+#[test]
+fn pairs_are_removed_even_where_a_fold_beside_them_cannot_be() {
+    let upright = tube_with_fans(5.0, 2.0, Some((0.05, 0.05)));
+    let params = RepairParams {
+        max_self_intersection_deviation: 0.6,
+        ..RepairParams::default()
+    };
+    assert!(closed_and_consistent(&upright));
+    let m = turned(&upright, 5.0, 0.0);
+    let pairs_in = self_intersections(&m).len();
+    assert!(pairs_in > 0, "the bottom fan must cross the wall");
+    assert!(folded_edges(&m) > 0, "the top fan must be folded");
+    let (out, r) = repair(&m, &params, &NoProgress).unwrap_or_else(|e| panic!("refused: {e}"));
+    let removal = r.self_intersections_removed.clone().expect("a removal");
+    assert_eq!(removal.pairs_in, pairs_in);
+    assert_eq!(removal.folds_in, 0, "{r:?}");
+    assert!(removal.max_deviation < 0.6, "{removal:?}");
+    assert!(self_intersections(&out).is_empty());
+    assert!(closed_and_consistent(&out));
+    assert!(folded_edges(&out) > 0, "the fold is left");
+    assert!(
+        r.warnings.iter().any(|w| w.contains("may be left")),
+        "{:?}",
+        r.warnings
+    );
 }
