@@ -25,6 +25,9 @@ use crate::table::NONE;
 /// within [−1, 1] and the error is at most a few corner errors).
 const STEPS: f32 = 4.0;
 
+/// Cosine of the largest angle between a fold's two normals and exactly opposite ones (8.1°).
+const FOLD_COS: f64 = 0.99;
+
 /// Largest distance (mm) from a common plane at which triangles still count as coplanar:
 /// [`STEPS`] float steps (`f32::EPSILON` relative) of the largest coordinate magnitude of a
 /// triangle's corner (unreferenced positions, which repair drops only at its end, would widen
@@ -93,8 +96,12 @@ pub(crate) fn folds(mesh: &Mesh, edges: &EdgeTable, tol: f64) -> Vec<[u32; 2]> {
                 mesh.triangle_normal_f64(t1 as usize),
                 mesh.triangle_normal_f64(t2 as usize),
             );
-            // Cheap filter first: most edges are far from folded.
-            if n1.dot(n2) >= 0.0
+            // Cheap filter first: most edges are far from folded. Nearly opposite normals, not
+            // just opposite-ish: four corners within `tol` of one plane make two triangles'
+            // normals parallel only to within about `tol / height`, and a needle whose height
+            // is near `tol` may point anywhere (session 24's audit: 334 needles of the spur
+            // gear, upright, at 15°–105° to their neighbours, were taken for folds).
+            if n1.dot(n2) > -FOLD_COS * n1.length() * n2.length()
                 || degeneracy(mesh, t1 as usize).is_some()
                 || degeneracy(mesh, t2 as usize).is_some()
             {
@@ -230,6 +237,35 @@ mod tests {
             vec![[0, 1, 2], [1, 0, 3]],
         );
         assert!(folds(&m, &EdgeTable::build(&m), 1e-5).is_empty());
+    }
+
+    /// Session 24's audit: the upright spur gear's needles (heights near the tolerance) next to
+    /// proper triangles, their four corners within `tol` of one plane and their normals 15°–105°
+    /// off opposite, were taken for 334 folds and warned about. A needle folded back over the
+    /// edge (0, 1), its apex 1e-5 from the edge in the plane and 6e-6 off it (within `tol` =
+    /// 1e-5): normals 31° off opposite, not a fold; the apex 1e-7 off the plane: 0.6°, a fold.
+    #[test]
+    fn a_needle_within_the_rounding_is_not_a_fold_unless_it_faces_back() {
+        let pair = |apex: Vec3| {
+            let m = Mesh::new(
+                vec![
+                    Vec3::ZERO,
+                    Vec3::new(10.0, 0.0, 0.0),
+                    Vec3::new(5.0, 5.0, 0.0),
+                    apex,
+                ],
+                vec![[0, 1, 2], [1, 0, 3]],
+            );
+            let normal = |t: usize| m.triangle_normal_f64(t).normalize();
+            (
+                folds(&m, &EdgeTable::build(&m), 1e-5),
+                normal(0).dot(normal(1)),
+            )
+        };
+        let (found, cos) = pair(Vec3::new(4.0, 1e-5, 6e-6));
+        assert!(found.is_empty() && cos > -0.9, "{found:?} {cos}");
+        let (found, cos) = pair(Vec3::new(4.0, 1e-5, 1e-7));
+        assert!(found == vec![[0, 1]] && cos < -0.99, "{found:?} {cos}");
     }
 
     #[test]

@@ -351,7 +351,7 @@ pub enum RepairError {
     /// The self-intersections could not be cut out and re-filled.
     #[error(
         "could not remove the {pairs} self-intersecting triangle pair(s){}: {reason} (round \
-         {rounds}, {left} pair(s) left, e.g. near {position})",
+         {rounds}, {left} of them left, e.g. near {position})",
         fold_note(*.folds)
     )]
     SelfIntersectionUnresolved {
