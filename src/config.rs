@@ -297,6 +297,19 @@ impl Outputs {
                     );
                 }
             }
+            // The report is JSON: a mesh's or picture's extension is a slip of the command line
+            // that would replace such a file with JSON (session 24's audit: an unrelated STL).
+            if let Some(ext) = report
+                .extension()
+                .and_then(|e| e.to_str())
+                .map(str::to_ascii_lowercase)
+                .filter(|e| ["stl", "3mf", "obj", "ply", "png"].contains(&e.as_str()))
+            {
+                bail!(
+                    "the report {} is written as JSON, not .{ext}: give --report FILE.json",
+                    report.display()
+                );
+            }
         }
         let preview = match &preview.preview {
             None => {

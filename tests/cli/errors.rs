@@ -492,6 +492,28 @@ fn report_over_the_input_or_output_is_refused() {
     assert_only(dir.path(), &[]);
 }
 
+/// Session 24's audit: `--report other.stl` replaced an unrelated STL with the JSON report.
+#[test]
+fn a_report_with_a_mesh_or_picture_extension_is_refused() {
+    let dir = tempdir();
+    let output = dir.path().join("out.stl");
+    let o = output.to_str().unwrap();
+    for name in ["other.stl", "other.3MF", "other.png"] {
+        let report = dir.path().join(name);
+        solidtex(&[
+            "run",
+            "check_only",
+            CUBE,
+            "-o",
+            o,
+            "--report",
+            report.to_str().unwrap(),
+        ])
+        .assert_fails(2, &["is written as JSON", "--report FILE.json"]);
+    }
+    assert_only(dir.path(), &[]);
+}
+
 #[test]
 fn no_output_overwrites_the_pipeline_file() {
     // audit18 F6: `--report p.json` replaced the pipeline with the report, exit 0.

@@ -119,7 +119,7 @@ pub struct MaskParams {
     /// Blend distance (mm): the weight rises from 0 at a masked vertex to 1 at this distance,
     /// smoothly (smoothstep). Default 0 (hard edge).
     #[serde(default)]
-    #[schemars(range(min = 0))]
+    #[schemars(range(min = 0, max = 1000))]
     pub falloff: f64,
 }
 
