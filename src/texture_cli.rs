@@ -66,7 +66,7 @@ sls 0.1 / 0.3 laser spot, polyjet 0.016 / 0.042 voxel, sla 0.05 / 0.14 laser spo
 Examples:
   $ solidtex texture part.stl -o part_scales.3mf --pattern scales --size 3 --height 0.6
   $ solidtex texture part.stl -o part_dots.stl --pattern dots --size 4 --height 0.5 --process polyjet
-  $ solidtex texture pulley.stl -o pulley_dots.stl --pattern dots --size 2 --height 0.5 --keep-holes 6
+  $ solidtex texture pulley.stl -o pulley_dots.stl --pattern dots --size 4 --height 0.5 --keep-holes 6
   $ solidtex texture part.3mf -o marble.3mf --pattern marble -p yaw=30 --preview marble.png
   $ solidtex texture part.stl -o out.stl --pattern-json '{\"kind\": \"cells\", \"cell_size\": 5,
         \"depth\": 0.5}'
