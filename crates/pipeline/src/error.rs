@@ -129,10 +129,11 @@ pub fn beyond_machine(memory_mb: f64, machine_bytes: f64) -> String {
 fn budget_advice(suggested: Option<u64>) -> String {
     match suggested {
         Some(n) => format!("raise the limit with --max-triangles {n} if the machine can take it"),
-        None => format!(
-            "that is more than any machine can run (over {MAX_RUNNABLE_TRIANGLES} triangles): \
-             use a coarser edge length, or check the input's units and size"
-        ),
+        // The estimate already says "far more than MAX_RUNNABLE_TRIANGLES" (audit of session
+        // 24: the number came twice in one message).
+        None => "no machine can run that: use a coarser edge length, or check the input's \
+                 units and size"
+            .to_owned(),
     }
 }
 
@@ -243,5 +244,8 @@ mod tests {
         );
         assert!(!huge.contains("18446744073709551615"), "{huge}");
         assert!(!huge.contains(" MB"), "{huge}");
+        // The limit's figure once, not again in the advice (audit of session 24).
+        assert_eq!(huge.matches("2000000000").count(), 1, "{huge}");
+        assert!(huge.contains("no machine can run that"), "{huge}");
     }
 }
