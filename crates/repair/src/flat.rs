@@ -243,7 +243,8 @@ mod tests {
     /// proper triangles, their four corners within `tol` of one plane and their normals 15°–105°
     /// off opposite, were taken for 334 folds and warned about. A needle folded back over the
     /// edge (0, 1), its apex 1e-5 from the edge in the plane and 6e-6 off it (within `tol` =
-    /// 1e-5): normals 31° off opposite, not a fold; the apex 1e-7 off the plane: 0.6°, a fold.
+    /// 1e-5): normals 31° off opposite, not a fold; the apex 1e-7 off the plane: 0.6°, a fold;
+    /// and 10° and 5° off, either side of the bound.
     #[test]
     fn a_needle_within_the_rounding_is_not_a_fold_unless_it_faces_back() {
         let pair = |apex: Vec3| {
@@ -266,6 +267,28 @@ mod tests {
         assert!(found.is_empty() && cos > -0.9, "{found:?} {cos}");
         let (found, cos) = pair(Vec3::new(4.0, 1e-5, 1e-7));
         assert!(found == vec![[0, 1]] && cos < -0.99, "{found:?} {cos}");
+        // Either side of the 8.1° bound: 10° off is not a fold, 5° off is.
+        let (found, cos) = pair(Vec3::new(4.0, 1e-5, 1.76e-6));
+        assert!(
+            found.is_empty() && (-0.99..-0.98).contains(&cos),
+            "{found:?} {cos}"
+        );
+        let (found, cos) = pair(Vec3::new(4.0, 1e-5, 8.7e-7));
+        assert!(found == vec![[0, 1]] && cos < -0.995, "{found:?} {cos}");
+    }
+
+    /// The tolerance is the triangles' corners' (repair drops unreferenced positions only at its
+    /// end): a stray vertex 1e5 mm away must not widen it.
+    #[test]
+    fn the_tolerance_ignores_unreferenced_vertices() {
+        let mut m = Mesh::new(
+            vec![Vec3::ZERO, Vec3::X * 10.0, Vec3::Y * 10.0],
+            vec![[0, 1, 2]],
+        );
+        let tol = tolerance(&m);
+        assert!(tol > 0.0 && tol < 1e-5, "{tol}");
+        m.positions.push(Vec3::splat(1e5));
+        assert_eq!(tolerance(&m), tol);
     }
 
     #[test]

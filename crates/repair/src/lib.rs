@@ -285,23 +285,29 @@ pub fn repair(
             .map(|u| (new_positions, u))
         };
         let mut outcome = removal(seeds, true);
-        // Where the folds' region is what cannot be re-filled, the pairs alone may still be
-        // removable (session 24's review): then the folds are left, with a warning, as they
-        // would be without pairs.
-        let mut folds_left = 0;
+        // Where the folds cannot be re-filled (the input's, or ones the patches made on a
+        // turned face), the pairs alone may still be removable (session 24's reviews): then
+        // the folds left are counted on the result and warned about, as without pairs.
+        let mut folds_left = None;
         if outcome.is_err()
             && !pairs.is_empty()
-            && folds_in > 0
-            && let Ok(done) = removal(pairs.clone(), false)
+            && let Ok((p, u)) = removal(pairs.clone(), false)
         {
-            folds_left = folds_in;
-            outcome = Ok(done);
+            let result = Mesh::new(p.clone(), u.tris.clone());
+            let left = flat::folds(
+                &result,
+                &solidtex_mesh::adjacency::EdgeTable::build(&result),
+                flat::tolerance(&result),
+            );
+            folds_left = Some(left.len());
+            outcome = Ok((p, u));
         }
         match outcome {
             Ok((new_positions, u)) => {
                 report.self_intersections_removed = Some(SelfIntersectionRemoval {
                     pairs_in: pairs.len(),
-                    folds_in: folds_in - folds_left,
+                    // Without the folds as seeds, none was removed as one.
+                    folds_in: if folds_left.is_some() { 0 } else { folds_in },
                     rounds: u.rounds,
                     triangles_removed: u.triangles_removed,
                     triangles_added: u.triangles_added,
@@ -312,10 +318,10 @@ pub fn repair(
                 });
                 positions = new_positions;
                 tris = u.tris;
-                if folds_left > 0 {
+                if let Some(left) = folds_left.filter(|&n| n > 0) {
                     report.warnings.push(format!(
-                        "{folds_left} folded flat face edge(s) (a triangle turned over onto its \
-                         neighbour in one plane) may be left: removing them with the {} \
+                        "{left} folded flat face edge(s) (a triangle turned over onto its \
+                         neighbour in one plane) are left: removing them with the {} \
                          intersecting pair(s) was refused, the pairs alone were removed; a \
                          remesh or texture of that face may cross itself there",
                         pairs.len()

@@ -297,7 +297,7 @@ fn untangle_with(
         &pairs,
         pairs_in,
         MAX_ROUNDS,
-        "patches still intersect after the widest ring",
+        "patches still intersect (or fold) after the widest ring",
     ))
 }
 

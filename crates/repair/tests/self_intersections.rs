@@ -400,7 +400,7 @@ fn pairs_are_removed_even_where_a_fold_beside_them_cannot_be() {
     assert!(closed_and_consistent(&out));
     assert!(folded_edges(&out) > 0, "the fold is left");
     assert!(
-        r.warnings.iter().any(|w| w.contains("may be left")),
+        r.warnings.iter().any(|w| w.contains("are left")),
         "{:?}",
         r.warnings
     );
