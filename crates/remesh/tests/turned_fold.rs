@@ -12,39 +12,10 @@ mod common;
 
 use common::*;
 use solidtex_mesh::intersect::self_intersections;
-use solidtex_mesh::primitives::turned;
-use solidtex_mesh::{Mesh, NoProgress, Vec3};
+use solidtex_mesh::primitives::{prism_with_folded_top, turned};
+use solidtex_mesh::{Mesh, NoProgress};
 use solidtex_remesh::{RemeshParams, remesh};
 use solidtex_repair::{RepairParams, repair};
-
-/// A prism of height `h` over a 24-gon of radius 10 whose vertex 2 is pulled in to radius 9.25,
-/// just inside the chord from vertex 0 to vertex 3: the top is a fan from vertex 0, whose
-/// triangle (0, 2, 3) turns over onto its neighbour in the plane (the repair tests' fixture).
-fn prism_with_folded_top(h: f32) -> Mesh {
-    let n = 24u32;
-    let outline: Vec<Vec3> = (0..n)
-        .map(|i| {
-            let a = i as f32 * std::f32::consts::TAU / n as f32;
-            let r = if i == 2 { 9.25 } else { 10.0 };
-            Vec3::new(r * a.cos(), r * a.sin(), 0.0)
-        })
-        .collect();
-    let mut positions: Vec<Vec3> = outline.clone();
-    positions.extend(outline.iter().map(|p| *p + Vec3::Z * h));
-    positions.push(Vec3::ZERO);
-    let c = 2 * n;
-    let mut tris = Vec::new();
-    for i in 0..n {
-        let j = (i + 1) % n;
-        tris.push([c, j, i]);
-        tris.push([i, j, n + j]);
-        tris.push([i, n + j, n + i]);
-    }
-    for i in 1..n - 1 {
-        tris.push([n, n + i, n + i + 1]);
-    }
-    Mesh::new(positions, tris)
-}
 
 #[test]
 fn a_turned_folded_rim_remeshes_without_crossings_as_upright() {

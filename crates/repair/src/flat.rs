@@ -54,12 +54,7 @@ pub(crate) fn near_flat_patches(mesh: &Mesh, edges: &EdgeTable, tol: f64) -> Vec
         let [a, b, c] = mesh.corners_f64(t as usize);
         coplanar_within([a, b, c, mesh.positions[opposite as usize].as_dvec3()], tol)
     });
-    let mut members: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
-    for (t, &p) in label.iter().enumerate() {
-        if p != NONE {
-            members.entry(p).or_default().push(t as u32);
-        }
-    }
+    let members = members(&label);
     let mut failed: Vec<&Vec<u32>> = members
         .values()
         .filter(|m| m.len() > 1 && !is_flat(mesh, m, tol))
@@ -77,6 +72,22 @@ pub(crate) fn near_flat_patches(mesh: &Mesh, edges: &EdgeTable, tol: f64) -> Vec
         }
     }
     label
+}
+
+/// The triangles of each patch label (`NONE` left out).
+pub(crate) fn members(label: &[u32]) -> FxHashMap<u32, Vec<u32>> {
+    let mut members: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
+    for (t, &p) in label.iter().enumerate() {
+        if p != NONE {
+            members.entry(p).or_default().push(t as u32);
+        }
+    }
+    members
+}
+
+/// [`folds`] of `mesh` at its own [`tolerance`].
+pub(crate) fn folds_of(mesh: &Mesh) -> Vec<[u32; 2]> {
+    folds(mesh, &EdgeTable::build(mesh), tolerance(mesh))
 }
 
 /// Folds of flat faces: the pairs of proper triangles across a manifold edge whose four corners
@@ -123,8 +134,9 @@ pub(crate) fn folds(mesh: &Mesh, edges: &EdgeTable, tol: f64) -> Vec<[u32; 2]> {
 fn coplanar_within(p: [DVec3; 4], tol: f64) -> bool {
     let (mut best, mut normal, mut rest) = (0.0, DVec3::ZERO, 0);
     for skip in 0..4 {
-        let q: Vec<DVec3> = (0..4).filter(|&k| k != skip).map(|k| p[k]).collect();
-        let n = (q[1] - q[0]).cross(q[2] - q[0]);
+        // The other three corners, in order (called once per edge of the mesh: no allocation).
+        let [q0, q1, q2] = [1, 2, 3].map(|k| p[(skip + k) % 4]);
+        let n = (q1 - q0).cross(q2 - q0);
         if n.length_squared() > best {
             (best, normal, rest) = (n.length_squared(), n, skip);
         }

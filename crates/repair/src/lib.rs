@@ -216,7 +216,9 @@ pub fn repair(
     let mut tris = table.live_triangles();
 
     progress.phase("repair: self-intersections", None);
-    let mut pairs = match pairs::scan(&Mesh::new(positions.clone(), tris.clone())) {
+    // The mesh as it stands before the removal: scanned for pairs, then for folds.
+    let scanned = Mesh::new(positions.clone(), tris.clone());
+    let mut pairs = match pairs::scan(&scanned) {
         pairs::Pairs::All(pairs) => pairs,
         pairs::Pairs::Capped {
             first: [i, j],
@@ -250,12 +252,7 @@ pub fn repair(
     // Folds of flat faces are removed with the pairs: whether the exact test sees one depends on
     // the rounding of a turned part (`flat::folds`).
     let folds = if params.remove_self_intersections && !report.self_intersecting_pairs_capped {
-        let mesh = Mesh::new(positions.clone(), tris.clone());
-        flat::folds(
-            &mesh,
-            &solidtex_mesh::adjacency::EdgeTable::build(&mesh),
-            flat::tolerance(&mesh),
-        )
+        flat::folds_of(&scanned)
     } else {
         Vec::new()
     };
@@ -293,13 +290,7 @@ pub fn repair(
             && !pairs.is_empty()
             && let Ok((p, u)) = removal(pairs.clone(), false)
         {
-            let result = Mesh::new(p.clone(), u.tris.clone());
-            let left = flat::folds(
-                &result,
-                &solidtex_mesh::adjacency::EdgeTable::build(&result),
-                flat::tolerance(&result),
-            );
-            folds_left = Some(left.len());
+            folds_left = Some(flat::folds_of(&Mesh::new(p.clone(), u.tris.clone())).len());
             outcome = Ok((p, u));
         }
         match outcome {
@@ -337,11 +328,7 @@ pub fn repair(
             // Folds alone pass `check` (no exact pair), so they are left with a warning rather
             // than refused.
             Err(e) if pairs.is_empty() => {
-                let at = tris[folds[0][0] as usize]
-                    .iter()
-                    .map(|&v| positions[v as usize])
-                    .sum::<Vec3>()
-                    / 3.0;
+                let at = untangle::centroid(&scanned, folds[0][0]);
                 report.warnings.push(format!(
                     "{} folded flat face edge(s) (a triangle turned over onto its neighbour in \
                      one plane, e.g. near ({:.3}, {:.3}, {:.3})) were left as they are: {}; a \

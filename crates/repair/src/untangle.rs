@@ -261,7 +261,7 @@ fn untangle_with(
             // A fold the exact test cannot see (a turned part) may still be there: a lone
             // folded triangle cut out leaves a three-edge hole, whose one filling is that
             // triangle again (session 24's review; test: the turned tube).
-            pairs = flat::folds(&mesh, &EdgeTable::build(&mesh), flat::tolerance(&mesh));
+            pairs = flat::folds_of(&mesh);
         }
         if pairs.is_empty() {
             // Belt and braces: the patches were tested against everything, the rest was clean.
@@ -325,7 +325,7 @@ fn refuse_between_shells(
     }
 }
 
-fn centroid(mesh: &Mesh, t: u32) -> Vec3 {
+pub(crate) fn centroid(mesh: &Mesh, t: u32) -> Vec3 {
     mesh.corners(t as usize).iter().sum::<Vec3>() / 3.0
 }
 
@@ -427,12 +427,7 @@ fn select(mesh: &Mesh, pairs: &[[u32; 2]], round: usize, worse_first: bool) -> V
 /// ring's outline is a simple loop in the plane that the hole filler re-triangulates there.
 fn add_flat_disks(mesh: &Mesh, remove: &mut [bool]) {
     let patch = flat::near_flat_patches(mesh, &EdgeTable::build(mesh), flat::tolerance(mesh));
-    let mut members: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
-    for (t, &p) in patch.iter().enumerate() {
-        if p != NONE {
-            members.entry(p).or_default().push(t as u32);
-        }
-    }
+    let members = flat::members(&patch);
     let touched: FxHashSet<u32> = (0..remove.len())
         .filter(|&t| remove[t] && patch[t] != NONE)
         .map(|t| patch[t])

@@ -8,7 +8,7 @@ mod common;
 
 use common::*;
 use solidtex_mesh::intersect::self_intersections;
-use solidtex_mesh::primitives::turned;
+use solidtex_mesh::primitives::{prism_with_folded_top, turned};
 use solidtex_mesh::{Mesh, NoProgress, Vec3, primitives};
 use solidtex_repair::{RepairError, RepairParams, repair};
 
@@ -17,37 +17,6 @@ fn off() -> RepairParams {
         remove_self_intersections: false,
         ..RepairParams::default()
     }
-}
-
-/// A prism of height `h` over a 24-gon of radius 10 whose vertex 2 is pulled in to radius 9.25,
-/// just inside the chord from vertex 0 to vertex 3 (at 9.32 in that direction): the outline is
-/// non-convex there. The bottom is a fan from the centre (correct), the top a fan from vertex 0,
-/// whose triangle (0, 2, 3) turns over and overlaps (0, 3, 4) in the plane, and (0, 3, 4)
-/// pokes 0.07 mm out through the side walls: the vase's top in small.
-fn prism_with_folded_top(h: f32) -> Mesh {
-    let n = 24u32;
-    let outline: Vec<Vec3> = (0..n)
-        .map(|i| {
-            let a = i as f32 * std::f32::consts::TAU / n as f32;
-            let r = if i == 2 { 9.25 } else { 10.0 };
-            Vec3::new(r * a.cos(), r * a.sin(), 0.0)
-        })
-        .collect();
-    let mut positions: Vec<Vec3> = outline.clone(); // bottom ring 0..n
-    positions.extend(outline.iter().map(|p| *p + Vec3::Z * h)); // top ring n..2n
-    positions.push(Vec3::ZERO); // bottom centre
-    let c = 2 * n;
-    let mut tris = Vec::new();
-    for i in 0..n {
-        let j = (i + 1) % n;
-        tris.push([c, j, i]);
-        tris.push([i, j, n + j]);
-        tris.push([i, n + j, n + i]);
-    }
-    for i in 1..n - 1 {
-        tris.push([n, n + i, n + i + 1]);
-    }
-    Mesh::new(positions, tris)
 }
 
 #[test]

@@ -318,7 +318,7 @@ fn add_hashed_residues(residue: &mut [u64], [a, b, c]: [u32; 3], [ha, hb, hc]: [
 /// whose direction points out of its faces (which the key requires) points out of every
 /// triangle of its key (pass 1b's exit rule then rejects them, `guard_runs`).
 #[inline]
-fn axis_key(axis: usize, c: u32, negative: bool) -> u64 {
+pub(crate) fn axis_key(axis: usize, c: u32, negative: bool) -> u64 {
     AXIS_TAG | (negative as u64) << 34 | (axis as u64) << 32 | c as u64
 }
 

@@ -1028,7 +1028,7 @@ fn may_count(n: u8, dir: Vec3, ring: u8) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::guard_cert::AXIS_TAG;
+    use crate::guard_cert::axis_key;
     use solidtex_mesh::primitives;
 
     /// Box of triangle `t`'s corners.
@@ -1329,9 +1329,7 @@ mod tests {
     /// (the other side of it), a non-axis key, or no own plane ends it.
     #[test]
     fn hopeless_follows_the_planes_of_keyed_runs() {
-        use crate::guard_cert::AXIS_TAG;
-        let key =
-            |axis: u64, c: f32, neg: u64| AXIS_TAG | neg << 34 | axis << 32 | c.to_bits() as u64;
+        let key = |axis: u64, c: f32, neg: u64| axis_key(axis as usize, c.to_bits(), neg == 1);
         let own = Crease::key_plane(key(0, 1.0, 0));
         assert!(own.is_some());
         assert!(Hopeless::new(None).add(NO_KEY));
@@ -1351,7 +1349,7 @@ mod tests {
         let [p, q, r] = mesh.corners(t);
         let axis = (0..3).find(|&i| p[i] == q[i] && p[i] == r[i]).unwrap();
         let negative = (q - p).cross(r - p)[axis] < 0.0;
-        AXIS_TAG | (negative as u64) << 34 | (axis as u64) << 32 | p[axis].to_bits() as u64
+        axis_key(axis, p[axis].to_bits(), negative)
     }
 
     /// `axial_hull`'s box holds every ray's segment box of the run (inward ones widened by
