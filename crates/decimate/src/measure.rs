@@ -48,7 +48,7 @@ use solidtex_mesh::bvh::TriangleBvh;
 use crate::Verifier;
 use crate::collapse::Input;
 use crate::lazy_bvh::LazyBvh;
-use crate::surface::Surface;
+use crate::surface::{KERNEL_ERROR, Surface};
 use crate::table::NONE;
 use solidtex_mesh::hausdorff::{HausdorffReport, Partial, for_each_placed_lattice_row, report};
 use solidtex_mesh::triangle::closest_point_on_triangle;
@@ -110,6 +110,15 @@ struct Target<'a> {
     /// Bounds within this of the largest exact distance need no search ([`SLACK`] of the
     /// tolerance).
     slack: f64,
+    /// How far the `f32` kernels may fall below the truth on the surface's longest edge `S`:
+    /// `KERNEL_ERROR · ε · S` ([`kernel_slack`]; the share of the distance itself is added per
+    /// march, [`Target::march_margin`]).
+    kernel: f64,
+}
+
+/// [`Target::kernel`] for `surface`.
+fn kernel_slack(surface: &Surface) -> f64 {
+    KERNEL_ERROR * f32::EPSILON as f64 * surface.max_edge()
 }
 
 /// A sample whose bound may be the largest distance: bound, position, whether it enters the
@@ -192,6 +201,18 @@ impl Bounds {
 
 impl Target<'_> {
     /// The pass of the RMS samples: descents stop within `STOP_WITHIN` of the tolerance.
+    /// How far below the truth a march's bound may be, for a segment between `f32` points of
+    /// coordinates at most `x` in magnitude marched within `limit`: the lattice points on it
+    /// are the `f64` points rounded to `f32`, under `√3·2⁻²⁴·x` off it (`2·ε·x` kept), and each
+    /// distance the march takes is the `f32` kernels' ([`KERNEL_ERROR`]`·ε·(S + d)`, `d` within
+    /// `limit`). A march within `limit − margin` whose bound is raised by the margin is a
+    /// certificate of every lattice point on the segment, whatever the rounding (until session
+    /// 25 the marches were trusted to the kernel's ~1e-7 of a triangle's size).
+    fn march_margin(&self, limit: f64, x: f64) -> f64 {
+        let eps = f32::EPSILON as f64;
+        2.0 * eps * x + KERNEL_ERROR * eps * limit + self.kernel
+    }
+
     fn fine(&self) -> Pass {
         Pass {
             rms: true,
@@ -242,15 +263,23 @@ impl Target<'_> {
         self.record(d, t, p, pass, acc);
         if let (Some(&last), false) = (rest.last(), pass.rms)
             && rest.len() >= MARCH_FROM
-            && d <= pass.above
             && t != NONE
-            && let Some((w2, _)) =
-                self.surface
-                    .march_noting(t, d * d, p, last.as_dvec3(), pass.stop2, 0.0)
         {
-            acc.partial = acc.partial.add_many_to_max(rest.len() as u64, w2.sqrt());
-            acc.below = acc.below.max(w2.sqrt());
-            return t;
+            let limit = pass.stop2.sqrt();
+            let x = first.abs().max(last.abs()).max_element() as f64;
+            let margin = self.march_margin(limit, x);
+            let lim = limit - margin;
+            if lim > 0.0
+                && d <= lim
+                && let Some((w2, _)) =
+                    self.surface
+                        .march_noting(t, d * d, p, last.as_dvec3(), lim * lim, 0.0)
+            {
+                let w = w2.sqrt() + margin;
+                acc.partial = acc.partial.add_many_to_max(rest.len() as u64, w);
+                acc.below = acc.below.max(w);
+                return t;
+            }
         }
         let mut at = t;
         for &q in rest {
@@ -632,6 +661,10 @@ pub(crate) fn measure_seeded(
     if seeds.vertex_anchor.contains(&NONE) || seeds.face_anchor.contains(&NONE) {
         input_bvh.get();
     }
+    let (kernel_in, kernel_out) = rayon::join(
+        || kernel_slack(&input_side.surface),
+        || kernel_slack(&out_surface),
+    );
     let to_input = Target {
         mesh: input,
         surface: &input_side.surface,
@@ -640,6 +673,7 @@ pub(crate) fn measure_seeded(
         stop2: (STOP_WITHIN * tol).powi(2),
         far2: tol * tol,
         slack: SLACK * tol,
+        kernel: kernel_in,
     };
     let to_output = Target {
         mesh: out,
@@ -649,6 +683,7 @@ pub(crate) fn measure_seeded(
         stop2: (STOP_WITHIN * tol).powi(2),
         far2: tol * tol,
         slack: SLACK * tol,
+        kernel: kernel_out,
     };
     let (ab, ba) = rayon::join(
         || output_to_input(out, seeds, spacing, &to_input),
@@ -785,11 +820,10 @@ impl<'o> EdgeCertificates<'o> {
                     out.positions[tri[k] as usize],
                     out.positions[tri[(k + 1) % 3] as usize],
                 );
-                // A lattice point on the edge is the `f64` point on it rounded to `f32`: at most
-                // half a unit in the last place off it in each coordinate, `|x|·2⁻²⁴`, so less
-                // than `√3·|x|·2⁻²⁴` away; `|x|·2⁻²²` is kept free below the limit.
+                // The lattice points' rounding and the kernels' (`Target::march_margin`) are
+                // kept free below the limit.
                 let x = a.abs().max(b.abs()).max_element() as f64;
-                let lim = limit - 2.0 * (f32::EPSILON as f64) * x;
+                let lim = limit - to.march_margin(limit, x);
                 let (d, s) = at_vertex[tri[k] as usize];
                 lim > 0.0
                     && s != NONE
@@ -927,6 +961,7 @@ mod tests {
             stop2: (STOP_WITHIN * tol).powi(2),
             far2: tol * tol,
             slack: SLACK * tol,
+            kernel: kernel_slack(&side.surface),
         }
     }
 

@@ -19,6 +19,14 @@ use crate::table::{NONE, next, prev};
 pub(crate) const MAX_WALK: usize = 512;
 /// A march across the input under one segment gives up after this many triangles.
 const MAX_MARCH: usize = 256;
+/// How far below the true distance the `f32` kernels ([`Surface::dist2`] and the march's edge
+/// distances) may fall, in units of `f32::EPSILON · (S + d)`, `S` the triangle's largest edge
+/// and `d` the distance. The stored edges `b − a`, `c − a` and the query relative to `a` are
+/// each rounded once (under `0.87·ε` of their length), the nearest point's arithmetic adds a
+/// few roundings of terms below `S + d`: about 6 in all; the randomised test
+/// `kernels_stay_within_their_error_bound` (slivers and corners 60 mm from the origin included)
+/// sees at most 1.1.
+pub(crate) const KERNEL_ERROR: f64 = 8.0;
 
 /// Corners and edge twins of a triangle mesh.
 pub(crate) struct Surface {
@@ -63,6 +71,22 @@ impl Surface {
                     opp: [opp[3 * t], opp[3 * t + 1], opp[3 * t + 2]],
                 }
             }));
+    }
+
+    /// The largest edge length of its triangles (0 without any): with [`KERNEL_ERROR`], what
+    /// bounds the kernels' rounding anywhere on the surface.
+    pub(crate) fn max_edge(&self) -> f64 {
+        self.tri
+            .par_iter()
+            .with_min_len(4096)
+            .map(|t| {
+                let [_, ab, ac] = t.corners;
+                ab.length_squared()
+                    .max(ac.length_squared())
+                    .max((ac - ab).length_squared())
+            })
+            .reduce(|| 0.0, f32::max)
+            .sqrt() as f64
     }
 
     /// The edge neighbours of triangle `t` (`NONE` where an edge has no twin).
@@ -520,5 +544,80 @@ mod tests {
             })
             .min_by(|u, v| u.distance_squared(p).total_cmp(&v.distance_squared(p)))
             .unwrap()
+    }
+
+    /// The `f32` kernels fall below the exact `f64` distance to the triangle by less than
+    /// `KERNEL_ERROR · ε · (S + d)`: random triangles of 0.01–40 mm, a third of them slivers
+    /// (the third corner 1e-4 of the size off the first edge), 0–60 mm from the origin, points
+    /// around them. The worst seen is about 1.1 (a factor of 1 fails the test).
+    #[test]
+    fn kernels_stay_within_their_error_bound() {
+        use solidtex_mesh::triangle::closest_point_on_triangle;
+        let mut seed = 987_654_321u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let eps = f32::EPSILON as f64;
+        let mut worst = 0.0f64;
+        for i in 0..100_000 {
+            let size = [0.01, 0.1, 1.0, 10.0, 40.0][i % 5];
+            let off = [0.0, 1.0, 20.0, 60.0][(i / 5) % 4];
+            let mut v = || DVec3::new(rnd(), rnd(), rnd());
+            let o = v() * 2.0 * off;
+            let (a, b) = (o, o + v() * size);
+            let (a, b) = (a.as_vec3().as_dvec3(), b.as_vec3().as_dvec3());
+            let c = if i % 3 == 0 {
+                a + (b - a) * (v().x + 0.5) + v() * size * 1e-4
+            } else {
+                o + v() * size
+            };
+            let c = c.as_vec3().as_dvec3();
+            let p = a + v() * size * 1.5 + v() * 0.02;
+            // The surface's record of the triangle, as `Surface::rebuild` stores it.
+            let [a3, b3, c3] = [a, b, c].map(|x| Vec3A::from(x.as_vec3()));
+            let (ab, ac) = (b3 - a3, c3 - a3);
+            let q = (p - a3.as_dvec3()).as_vec3a();
+            let s = ab.length().max(ac.length()).max((ac - ab).length()) as f64;
+            let exact = (closest_point_on_triangle(p, a, b, c).0 - p).length();
+            let kernel = (point_triangle_dist2_rel(q, ab, ac) as f64).sqrt();
+            worst = worst.max((exact - kernel) / (eps * (s + exact)));
+            for (k, (x, y)) in [(a, b), (b, c), (c, a)].into_iter().enumerate() {
+                let d = y - x;
+                let t = ((p - x).dot(d) / d.length_squared()).clamp(0.0, 1.0);
+                let exact = (p - (x + d * t)).length();
+                let kernel = (edge_dist2(ab, ac, k, q) as f64).sqrt();
+                worst = worst.max((exact - kernel) / (eps * (s + exact)));
+            }
+        }
+        assert!(
+            worst < KERNEL_ERROR,
+            "a kernel fell {worst} ε·(S + d) short"
+        );
+        assert!(
+            worst > 0.5,
+            "the rounding was never seen ({worst}): the test tests nothing"
+        );
+    }
+
+    /// `max_edge` is the longest edge of the surface's triangles.
+    #[test]
+    fn max_edge_is_the_longest_edge() {
+        let m = uv_sphere(glam::Vec3::ZERO, 2.0, 12, 6);
+        let s = Surface::new(&m, &Table::build(&m).opp);
+        let longest = (0..m.triangles.len())
+            .flat_map(|t| {
+                let [a, b, c] = m.corners(t);
+                [a.distance(b), b.distance(c), c.distance(a)]
+            })
+            .fold(0.0f32, f32::max) as f64;
+        assert!(
+            (s.max_edge() - longest).abs() <= 1e-6 * longest,
+            "{} vs {longest}",
+            s.max_edge()
+        );
+        assert_eq!(Surface::empty().max_edge(), 0.0);
     }
 }
