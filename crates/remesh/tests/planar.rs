@@ -313,3 +313,30 @@ fn mixed_mode_meshes_planar_caps_around_the_iterated_side() {
     assert!(p01 >= 30.0, "caps 1st percentile angle {p01}");
     assert!((out.signed_volume() - input.signed_volume()).abs() < 0.01 * input.signed_volume());
 }
+
+/// The fast path's triangles come in a spatial order: consecutive triangles are neighbours,
+/// which the later stages' passes over stretches of triangles rely on (the texture guard's
+/// runs, session 25). On the study cube at 0.25 mm the steps from one triangle's centroid to the
+/// next average 1.75 L and 1.15 % of them exceed 10 L (a lattice row's end jumps back); with
+/// spade's own order, which the band triangles had before, 10.9 L and 15.7 %.
+#[test]
+fn fast_path_triangles_come_in_spatial_order() {
+    let input = primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 11);
+    let l = 0.25;
+    let (out, report) = run(&input, l);
+    assert!(took_fast_path(&report), "{report:?}");
+    let centre = |t: usize| {
+        let [a, b, c] = out.corners(t);
+        (a + b + c).as_dvec3() / 3.0
+    };
+    let steps: Vec<f64> = (1..out.triangles.len())
+        .map(|t| centre(t).distance(centre(t - 1)) / l as f64)
+        .collect();
+    let mean = steps.iter().sum::<f64>() / steps.len() as f64;
+    let big = steps.iter().filter(|&&s| s > 10.0).count() as f64 / steps.len() as f64;
+    assert!(
+        mean < 3.0 && big < 0.03,
+        "mean step {mean} L, {} % over 10 L",
+        100.0 * big
+    );
+}

@@ -197,7 +197,39 @@ fn mesh_whole(
     if rounds > 0 {
         relax_band(pts, &mut tris, nb, rounds, constraints, &[])?;
     }
+    order_spatially(pts, &mut tris);
     Some(tris)
+}
+
+/// Puts `tris` (corners indexing `pts`) in the Z-order of their centroids over the triangles'
+/// box. Spade lists its triangles in the order its flips made them, scattered along the
+/// boundary; the stages after the remesh work on stretches of consecutive triangles (the
+/// texture guard's runs, whose boxes a scattered order blows up, the decimator's chunks), and
+/// on the 20 mm cube at 0.05 mm the guard's certificate took 3.3× longer on spade's order
+/// (session 25). Ties keep spade's order, so the result is deterministic.
+fn order_spatially(pts: &[DVec2], tris: &mut [[u32; 3]]) {
+    let centre = |t: &[u32; 3]| t.iter().map(|&v| pts[v as usize]).sum::<DVec2>() / 3.0;
+    let (lo, hi) = tris.iter().fold(
+        (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
+        |(lo, hi), t| {
+            let c = centre(t);
+            (lo.min(c), hi.max(c))
+        },
+    );
+    // 31 bits per axis; a NaN centroid (none on a patch that triangulated) maps to 0.
+    let scale = f64::from(u32::MAX >> 1) / (hi - lo).max_element().max(f64::MIN_POSITIVE);
+    let spread = |x: u64| {
+        let mut x = x & 0x7fff_ffff;
+        x = (x | x << 16) & 0x0000_ffff_0000_ffff;
+        x = (x | x << 8) & 0x00ff_00ff_00ff_00ff;
+        x = (x | x << 4) & 0x0f0f_0f0f_0f0f_0f0f;
+        x = (x | x << 2) & 0x3333_3333_3333_3333;
+        (x | x << 1) & 0x5555_5555_5555_5555
+    };
+    tris.sort_by_cached_key(|t| {
+        let q = (centre(t) - lo) * scale;
+        spread(q.x as u64) | spread(q.y as u64) << 1
+    });
 }
 
 /// Only the band triangulated (and relaxed), with the core's outline as constraints: the core's
@@ -227,6 +259,7 @@ fn mesh_band(
             &core.on_outline,
         )?;
     }
+    order_spatially(&band_pts, &mut tris);
     for (&v, &q) in core.band.iter().zip(&band_pts) {
         pts[v as usize] = q;
     }
