@@ -257,6 +257,8 @@ pub fn warn_before_running(
     config: &RunConfig,
 ) -> Result<()> {
     let label = config.pipeline.label();
+    plan.precision_refusal(input, estimates)
+        .with_context(|| format!("pipeline {label}"))?;
     let scale = scale_checks(plan, input, estimates)
         .map_err(|e| super::texture::refusal_error(e, config))?;
     let memory = match Memory::of_this_machine() {

@@ -189,3 +189,54 @@ fn a_part_below_a_micrometre_is_refused_a_metres_export_warned() {
         out.stderr
     );
 }
+
+/// A decimate tolerance below the spacing of the part's `f32` coordinates is refused before any
+/// work, with exit 2 and no output (audit25 F3: 1e-9 mm on the pulley ran 23 s and four passes
+/// before it failed); `texture --tolerance` goes through the same check.
+#[test]
+fn a_tolerance_below_the_coordinate_spacing_is_refused_before_any_work() {
+    let dir = tempdir();
+    let input = save(
+        dir.path(),
+        "cube.stl",
+        &primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 4),
+    );
+    let pipeline = dir.path().join("tiny.json");
+    std::fs::write(
+        &pipeline,
+        r#"{"stages": [{"stage": "decimate", "tolerance": 1e-9}]}"#,
+    )
+    .unwrap();
+    let out_path = dir.path().join("out.stl");
+    let (p, i, o) = (
+        pipeline.to_str().unwrap(),
+        input.to_str().unwrap(),
+        out_path.to_str().unwrap(),
+    );
+    let out = solidtex(&["run", p, i, "-o", o]);
+    assert_eq!(out.code, 2, "{out:?}");
+    assert!(
+        out.stderr
+            .contains("stages[0].tolerance: 0.000000001 mm is below the spacing"),
+        "{}",
+        out.stderr
+    );
+    assert!(!out_path.exists());
+    let out = solidtex(&[
+        "texture",
+        i,
+        "-o",
+        o,
+        "--pattern",
+        "dots",
+        "--tolerance",
+        "1e-9",
+    ]);
+    assert_eq!(out.code, 2, "{out:?}");
+    assert!(
+        out.stderr.contains("is below the spacing"),
+        "{}",
+        out.stderr
+    );
+    assert!(!out_path.exists());
+}

@@ -192,46 +192,86 @@ impl Plan {
         input: &MeshEstimate,
         estimates: &[StageEstimate],
     ) -> Option<PlanWarning> {
+        self.precision(input, estimates)
+            .find(|p| p.spacing > 0.1 * f64::from(p.written))
+            .map(|p| PlanWarning {
+                path: format!("stages[{}]", p.index),
+                message: format!(
+                    "`{}`: the part lies up to {:.0} mm from the origin, where coordinates are \
+                     only about {:.2e} mm apart, more than a tenth of the {} ({} mm): the stage \
+                     will be slow and imprecise; {}",
+                    p.stage,
+                    p.far,
+                    p.spacing,
+                    p.what,
+                    p.written,
+                    p.advice()
+                ),
+            })
+    }
+
+    /// Refuses a decimate stage whose tolerance is below the `f32` coordinate spacing where the
+    /// part lies (audit25 F3: 1e-9 mm on the pulley ran 23 s and four passes before failing at
+    /// a measured 5.8e-7 mm, since a moved vertex can only land on a coordinate of that grid):
+    /// no decimation can be certified there, so the refusal comes before any work.
+    pub fn precision_refusal(
+        &self,
+        input: &MeshEstimate,
+        estimates: &[StageEstimate],
+    ) -> Result<(), PipelineError> {
+        match self
+            .precision(input, estimates)
+            .find(|p| p.what == "tolerance" && p.spacing > f64::from(p.written))
+        {
+            Some(p) => Err(PipelineError::Invalid {
+                path: format!("stages[{}].tolerance", p.index),
+                message: format!(
+                    "{} mm is below the spacing of `f32` coordinates where the part lies (about \
+                     {:.2e} mm, up to {:.0} mm from the origin): no decimation can be held to it \
+                     (a moved vertex lands on that grid); {}, or drop the decimate stage",
+                    p.written,
+                    p.spacing,
+                    p.far,
+                    p.advice()
+                ),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Per remesh and decimate stage, its length scale against the `f32` spacing of the
+    /// coordinates it works on (`estimates` as for [`Plan::precision_warning`]).
+    fn precision<'p>(
+        &'p self,
+        input: &'p MeshEstimate,
+        estimates: &'p [StageEstimate],
+    ) -> impl Iterator<Item = Precision> + 'p {
         let before = std::iter::once(input).chain(estimates.iter().map(|e| &e.mesh));
         self.pipeline
             .stages
             .iter()
             .zip(before)
             .enumerate()
-            .find_map(|(i, (stage, state))| {
+            .filter_map(|(index, (stage, state))| {
                 // The f32 value as written (0.01, not 0.009999999776482582).
                 let (what, written) = match stage {
                     Stage::Remesh(p) => ("edge length", p.edge_length),
                     Stage::Decimate(p) => ("tolerance", p.tolerance),
                     _ => return None,
                 };
-                let scale = f64::from(written);
                 let far = state
                     .bbox_min
                     .iter()
                     .chain(&state.bbox_max)
                     .fold(0.0f64, |m, c| m.max(c.abs()));
-                let spacing = crate::estimate::f32_spacing(far);
-                let size = state.size().into_iter().fold(0.0f64, f64::max);
-                // Moving helps only a part far from the origin for its size (audit21 F6: a
-                // cube at the origin with a 1e-30 mm tolerance was told to move).
-                let advice = if far > 2.0 * size {
-                    "move the part near the origin first (a `place_on_bed` stage before it)"
-                        .to_owned()
-                } else {
-                    format!(
-                        "a {what} of at least {:.2e} mm holds at this size",
-                        10.0 * spacing
-                    )
-                };
-                (spacing > 0.1 * scale).then(|| PlanWarning {
-                    path: format!("stages[{i}]"),
-                    message: format!(
-                        "`{}`: the part lies up to {far:.0} mm from the origin, where coordinates \
-                         are only about {spacing:.2e} mm apart, more than a tenth of the {what} \
-                         ({written} mm): the stage will be slow and imprecise; {advice}",
-                        stage.name()
-                    ),
+                Some(Precision {
+                    index,
+                    stage: stage.name(),
+                    what,
+                    written,
+                    far,
+                    spacing: crate::estimate::f32_spacing(far),
+                    size: state.size().into_iter().fold(0.0f64, f64::max),
                 })
             })
     }
@@ -415,6 +455,39 @@ pub fn order_rules(stages: &[(&str, StageRole)]) -> Result<Vec<PlanWarning>, Pip
     Ok(warnings)
 }
 
+/// A remesh or decimate stage's length scale against the `f32` spacing where it works
+/// ([`Plan::precision_warning`], [`Plan::precision_refusal`]).
+struct Precision {
+    index: usize,
+    stage: &'static str,
+    /// "edge length" or "tolerance".
+    what: &'static str,
+    /// The length as written (mm).
+    written: f32,
+    /// The largest coordinate magnitude of the mesh the stage gets (mm).
+    far: f64,
+    /// The `f32` spacing there (mm).
+    spacing: f64,
+    /// The part's largest extent (mm).
+    size: f64,
+}
+
+impl Precision {
+    /// What to do: move the part, when it is far from the origin for its size (audit21 F6: a
+    /// cube at the origin with a 1e-30 mm tolerance was told to move), or the length that holds.
+    fn advice(&self) -> String {
+        if self.far > 2.0 * self.size {
+            "move the part near the origin first (a `place_on_bed` stage before it)".to_owned()
+        } else {
+            format!(
+                "a {} of at least {:.2e} mm holds at this size",
+                self.what,
+                10.0 * self.spacing
+            )
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -479,6 +552,41 @@ mod tests {
             "{}",
             w.message
         );
+    }
+
+    /// A decimate tolerance below the `f32` spacing where the part lies is refused (audit25
+    /// F3), one above it only warned; edge lengths are the budget's business.
+    #[test]
+    fn a_tolerance_below_the_coordinate_spacing_is_refused() {
+        use solidtex_mesh::{Vec3, primitives::box_mesh};
+        let refusal = |text: &str, at: f32| {
+            let plan = Plan::new(Pipeline::from_json_str(text).unwrap()).unwrap();
+            let mesh = box_mesh(Vec3::splat(at), Vec3::splat(at + 20.0), 2);
+            let input = MeshEstimate::of_mesh(&mesh);
+            plan.precision_refusal(&input, &plan.estimate(&input))
+        };
+        let tol = |t: &str| {
+            format!(
+                r#"{{"stages": [{{"stage": "remesh", "edge_length": 1}}, {{"stage": "decimate", "tolerance": {t}}}]}}"#
+            )
+        };
+        // The cube at the origin reaches 20 mm: coordinates 2^4 · 2^-23 = 1.91e-6 mm apart.
+        let e = refusal(&tol("1e-9"), 0.0).unwrap_err().to_string();
+        assert!(
+            e.starts_with("stages[1].tolerance: 0.000000001 mm is below"),
+            "{e}"
+        );
+        assert!(e.contains("about 1.91e-6 mm"), "{e}");
+        assert!(e.contains("at least 1.91e-5 mm holds"), "{e}");
+        assert!(refusal(&tol("1.8e-6"), 0.0).is_err());
+        assert!(refusal(&tol("2e-6"), 0.0).is_ok());
+        assert!(refusal(&tol("0.01"), 0.0).is_ok());
+        // At 90 km (7.81e-3 mm apart) 0.005 mm is refused, with the advice to move the part.
+        let e = refusal(&tol("0.005"), 90_000.0).unwrap_err().to_string();
+        assert!(e.contains("place_on_bed"), "{e}");
+        // No decimate stage: nothing to refuse, however far.
+        let remesh = r#"{"stages": [{"stage": "remesh", "edge_length": 0.001}]}"#;
+        assert!(refusal(remesh, 90_000.0).is_ok());
     }
 
     #[test]
