@@ -34,8 +34,9 @@ smallest feature or over half the part; --force textures anyway), and writes OUT
 
 Every face is textured except those on the print bed: bores, mating faces and threads get the
 relief too (the pulley's 5 mm bore with 0.5 mm dots narrows to about 4 mm). --keep-holes MM
-keeps every bore, slot, groove or thread narrower than MM plain (--keep-holes 6 for that bore;
-the texture stage's `mask.gap_below`). For other regions, save the pipeline with
+keeps every bore, slot, groove or thread narrower than MM plain, its mouth included (the
+texture around the rim moves along the wall or away from it, never over the opening;
+--keep-holes 6 for that bore; the texture stage's `mask.gap_below`). For other regions, save the pipeline with
 --print-pipeline and add a `mask` to its texture stage (box, facing, half_space, z_range;
 docs/textures.md, section Masks).
 
@@ -45,7 +46,8 @@ pattern's largest displacement if that is wider: max |f|, half the height of a p
 goes both in and out such as scales), as a narrower clearance fuses in the print. A gap
 the part already has narrower than that stays as it is (the faces across it stay plain). Near
 a slot's rim, floor and open ends the walls can still come closer (a 0.4 mm slot with 4 mm
-dots: 0.15 mm) and the top face's texture overhangs its mouth: --keep-holes keeps it plain.
+dots: 0.15 mm) and the top face's texture overhangs its mouth: --keep-holes keeps its walls
+plain and the texture around its rim from leaning over the opening.
 
 Patterns, what --size and --height mean for each, and their defaults (mm):
   scales   size = sphere radius (3),     height (0.6)

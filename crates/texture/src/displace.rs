@@ -350,6 +350,7 @@ mod tests {
 
     fn marks(masked: Option<Vec<bool>>, blended: Option<Vec<f32>>) -> Marks {
         Marks {
+            gaps: None,
             masked,
             blended,
             bed_z: None,

@@ -308,6 +308,8 @@ pub(crate) struct Weights {
     pub bed_z: Option<f32>,
     /// Number of bed faces found.
     pub bed_faces: usize,
+    /// See [`Marks::gaps`].
+    pub gaps: Option<Gaps>,
 }
 
 /// The mask before the weights are materialised: which vertices are masked, and the blended
@@ -323,6 +325,17 @@ pub(crate) struct Marks {
     pub bed_z: Option<f32>,
     /// Number of bed faces found.
     pub bed_faces: usize,
+    /// The vertices `gap_below` keeps plain and every vertex's unsmoothed normal, with that
+    /// selector on (and not inverted): the walls [`turn_away_from_gaps`] keeps the texture off.
+    pub gaps: Option<Gaps>,
+}
+
+/// The vertices a `gap_below` mask keeps plain (the walls of bores and slots), with the
+/// unsmoothed vertex normals their rays were cast along (pointing into the gap's air).
+#[derive(Debug, Clone)]
+pub(crate) struct Gaps {
+    pub walls: Vec<bool>,
+    pub normals: Vec<Vec3>,
 }
 
 impl Marks {
@@ -351,6 +364,7 @@ pub(crate) fn marks(
             blended: None,
             bed_z: None,
             bed_faces: 0,
+            gaps: None,
         };
     }
     // Atomic flags so that the bed faces found in parallel mark their corners in parallel
@@ -417,12 +431,72 @@ pub(crate) fn marks(
                 .collect(),
         ),
     };
+    // The walls the texture must keep off, with the normals their rays took (the caller's, or
+    // the ones computed for the test).
+    let gaps = in_gap.filter(|_| !params.invert).map(|walls| Gaps {
+        walls,
+        normals: normals.expect("normals for the gap test").to_vec(),
+    });
     Marks {
         masked: Some(masked),
         blended,
         bed_z,
         bed_faces,
+        gaps,
     }
+}
+
+/// Turns the displacement directions near the walls a `gap_below` mask keeps plain away from
+/// them (audit25 F1). The directions are smoothed across sharp edges, so those of a bore's rim
+/// and of the face around it lean into the bore, and a raised texture there overhangs the mouth:
+/// the pulley's 5 mm bore with dots 4 / 0.5 mm kept Ø 4.98 mm at mid-height but only Ø 4.32 at
+/// its top, no wider than without the mask. Within `radius` (mm) of a wall vertex, an unmasked
+/// vertex loses the part of its direction along the nearest wall vertex's normal (which points
+/// into the gap's air) when that part is positive, and is normalised again (zero if nothing is
+/// left): such a vertex then moves along the wall or away from it, never into the opening. The
+/// walls' own directions are left alone (their weight is 0).
+pub(crate) fn turn_away_from_gaps(mesh: &Mesh, dirs: &mut [Vec3], gaps: &Gaps, radius: f64) {
+    let walls: Vec<u32> = (0..mesh.positions.len() as u32)
+        .filter(|&v| gaps.walls[v as usize])
+        .collect();
+    if walls.is_empty() || radius.is_nan() || radius <= 0.0 {
+        return;
+    }
+    let inv = 1.0 / radius;
+    let cell = |v: u32| cell_of(mesh.positions[v as usize].as_dvec3(), inv);
+    let grid = HashGrid::build(inv, walls.iter().map(|&v| (key(cell(v)), v)).collect());
+    dirs.par_iter_mut()
+        .enumerate()
+        .with_min_len(1 << 12)
+        .filter(|(v, d)| !gaps.walls[*v] && **d != Vec3::ZERO)
+        .for_each(|(v, d)| {
+            let p = mesh.positions[v].as_dvec3();
+            let c = cell_of(p, inv);
+            // The nearest wall vertex within the radius (ties: the lowest index, the grid's
+            // order), so the result does not depend on the thread count.
+            let mut best: Option<(f64, u32)> = None;
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dz in -1..=1 {
+                        for &w in grid.get([c[0] + dx, c[1] + dy, c[2] + dz]) {
+                            let d2 = (mesh.positions[w as usize].as_dvec3() - p).length_squared();
+                            if d2 <= radius * radius && best.is_none_or(|(b, bw)| (d2, w) < (b, bw))
+                            {
+                                best = Some((d2, w));
+                            }
+                        }
+                    }
+                }
+            }
+            let Some((_, w)) = best else {
+                return;
+            };
+            let n = gaps.normals[w as usize];
+            let into = d.dot(n);
+            if into > 0.0 {
+                *d = (*d - n * into).normalize_or_zero();
+            }
+        });
 }
 
 /// Computes the per-vertex weights (arguments as [`marks`]).
@@ -445,6 +519,7 @@ pub(crate) fn weights(
         weights,
         bed_z: marks.bed_z,
         bed_faces: marks.bed_faces,
+        gaps: marks.gaps,
     }
 }
 
@@ -542,10 +617,10 @@ impl BedCoverage {
             "no bed face found".to_owned()
         } else {
             format!(
-                "the bed faces ({} mm², {} faces) cover only {:.0} % of the part's {} mm² footprint",
+                "the bed faces ({} mm², {} faces) cover only {} % of the part's {} mm² footprint",
                 area(self.bed_area),
                 self.bed_faces,
-                100.0 * self.share(),
+                percent(100.0 * self.share()),
                 area(self.footprint)
             )
         };
@@ -624,6 +699,16 @@ pub(crate) fn bed_coverage_at(
         bed_area,
         footprint,
     })
+}
+
+/// A share in per cent for a message: whole per cents, but two decimals below 1 %
+/// (a "0 %" next to 96 bed faces read as none found; audit25 F7).
+fn percent(p: f64) -> String {
+    if p > 0.0 && p < 1.0 {
+        format!("{p:.2}")
+    } else {
+        format!("{p:.0}")
+    }
 }
 
 /// Whether the area normal `n` lies within the angle of cosine `cos > 0` of straight down:

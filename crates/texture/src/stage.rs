@@ -195,6 +195,11 @@ fn field_and_bed(
     progress.phase("masks", None);
     let normals = params.mask.facing.is_some().then(|| vertex_normals(mesh));
     let w = masks::weights(mesh, &params.mask, normals.as_deref(), &blocks);
+    let mut directions = directions;
+    if let Some(g) = &w.gaps {
+        let radius = gap_radius(params, field.max_abs_height(), &setup);
+        masks::turn_away_from_gaps(mesh, &mut directions, g, radius);
+    }
     Ok((
         Field {
             directions,
@@ -395,8 +400,13 @@ fn texture_unguarded(
     let (dirs, setup, blocks) = directions(mesh, params, field.max_abs_height(), progress);
     progress.phase("masks", None);
     let normals = params.mask.facing.is_some().then(|| vertex_normals(mesh));
-    let marks = masks::marks(mesh, &params.mask, normals.as_deref(), &blocks);
+    let mut marks = masks::marks(mesh, &params.mask, normals.as_deref(), &blocks);
     drop(normals);
+    let mut dirs = dirs;
+    if let Some(g) = marks.gaps.take() {
+        let radius = gap_radius(params, field.max_abs_height(), &setup);
+        masks::turn_away_from_gaps(mesh, &mut dirs, &g, radius);
+    }
     let mut early = early;
     early.extend(scale::faces::low_relief_faces(
         mesh,
@@ -419,6 +429,18 @@ fn texture_unguarded(
     };
     let report = report(mesh, params, counts);
     Ok((d.positions, report))
+}
+
+/// How far from a `gap_below` wall the directions may lean into the gap (mm): the direction
+/// smoothing's radius, over which a sharp edge's normals are blended, plus four mean edge
+/// lengths (the rim vertex and the first rows of the wall, whose rays may escape the gap, lie
+/// between the smoothed band and the nearest masked wall vertex).
+fn gap_radius(params: &TextureParams, max_abs: f32, setup: &SetupReport) -> f64 {
+    let smoothing = params
+        .direction_smoothing
+        .radius
+        .unwrap_or(RADIUS_PER_MAX_HEIGHT * max_abs as f64);
+    smoothing + 4.0 * setup.mean_edge_length as f64
 }
 
 /// The displacement directions, and the triangle blocks the masks use.
@@ -636,12 +658,13 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
             "the mask keeps all {} vertices flat, so nothing was textured: the part spans \
              [{}, {}, {}] to [{}, {}, {}] mm; do the mask's regions lie on it?",
             mesh.positions.len(),
-            bb.min.x,
-            bb.min.y,
-            bb.min.z,
-            bb.max.x,
-            bb.max.y,
-            bb.max.z
+            // `+ 0.0` prints a negative zero as 0 (audit25 F7: "[-0, -0, -0]").
+            bb.min.x + 0.0,
+            bb.min.y + 0.0,
+            bb.min.z + 0.0,
+            bb.max.x + 0.0,
+            bb.max.y + 0.0,
+            bb.max.z + 0.0
         ));
     } else if tally.masked + tally.blended == mesh.positions.len() && tally.blended > 0 {
         // A fade longer than the part (audit20 nit): every textured vertex is below full weight,

@@ -129,6 +129,52 @@ fn gap_below_keeps_a_narrow_bore_and_textures_a_wide_opening() {
     assert!(rep.masked_vertices >= bore_walls);
 }
 
+/// `gap_below` keeps a bore's mouth at its drawn size too (audit25 F1): the directions of its
+/// rim and of the top face around it, smoothed across the rim's edge, lean into the bore, and a
+/// raised texture there overhung the opening (the pulley's 5 mm bore with dots: Ø 4.98 mm at
+/// mid-height, Ø 4.32 at the top). A block with a 2 × 2 mm bore through it, scales raised up to
+/// 0.5 mm: no vertex ends up inside the bore's footprint, at any height; without the mask many
+/// do, and with the mask before the fix (directions left leaning) some of the rim's did.
+#[test]
+fn gap_below_keeps_a_bores_mouth_clear() {
+    let h = 0.25;
+    // 6 × 6 × 3 mm block; a 2 × 2 mm bore at x, y 2–4, through z.
+    let block = primitives::voxel_boundary([24, 24, 12], h, |i, j, _| {
+        !((8..16).contains(&i) && (8..16).contains(&j))
+    });
+    let scales = r#"{"kind": "scales", "size": 1.0, "height": 1.0}"#;
+    let inside =
+        |p: &Vec3| p.x > 2.0 + 1e-4 && p.x < 4.0 - 1e-4 && p.y > 2.0 + 1e-4 && p.y < 4.0 - 1e-4;
+    let (out, rep) = run(
+        &block,
+        &params(scales, r#""mask": {"bed": false, "gap_below": 3}"#),
+    );
+    assert!(
+        rep.masked_vertices > 0 && rep.displaced_vertices > 1000,
+        "{rep:?}"
+    );
+    let intruding: Vec<&Vec3> = out.positions.iter().filter(|p| inside(p)).collect();
+    assert!(
+        intruding.is_empty(),
+        "{} vertices inside the bore, e.g. {:?}",
+        intruding.len(),
+        intruding.first()
+    );
+    // The top face around the bore is still textured right up to it.
+    let near_rim_moved = block
+        .positions
+        .iter()
+        .zip(&out.positions)
+        .filter(|(a, b)| a.z == 3.0 && (a.x - 3.0).abs().max((a.y - 3.0).abs()) < 1.5 && a != b)
+        .count();
+    assert!(
+        near_rim_moved > 20,
+        "{near_rim_moved} top vertices near the rim moved"
+    );
+    let (plain, _) = run(&block, &params(scales, r#""mask": {"bed": false}"#));
+    assert!(plain.positions.iter().filter(|p| inside(p)).count() > 100);
+}
+
 /// Each of `bad` as the mask's `field` fails validation with an error naming the field.
 fn assert_mask_field_refused(field: &str, bad: &[&str]) {
     for bad in bad {
@@ -285,6 +331,16 @@ fn bed_coverage_warns_when_the_bed_is_small_or_missing() {
     assert!(cov.bed_area < 0.05 * cov.footprint, "{cov:?}");
     let w = cov.warning(0.05).expect("a warning for a sphere");
     assert!(w.contains("bed_tolerance") && w.contains("0.050 mm"), "{w}");
+    // A share under 1 % is given with two decimals, not as "0 %" beside a count of bed faces
+    // (audit25 F7): a 10.2 mm block on a 0.6 × 0.6 mm foot, 0.35 % of its footprint.
+    let footed = primitives::voxel_boundary([34, 34, 34], 0.3, |i, j, k| {
+        k >= 1 || ((16..18).contains(&i) && (16..18).contains(&j))
+    });
+    let cov = bed_coverage(&footed, &mask).unwrap();
+    assert!(cov.bed_faces > 0 && cov.share() < 0.01, "{cov:?}");
+    let w = cov.warning(0.05).expect("a warning for a small foot");
+    let share = format!("cover only {:.2} %", 100.0 * cov.bed_area / cov.footprint);
+    assert!(w.contains(&share) && share.contains("0.35"), "{w}");
 
     let mut tipped = primitives::box_mesh(Vec3::ZERO, Vec3::splat(10.0), 4);
     let (s, c) = 10f32.to_radians().sin_cos();
