@@ -347,7 +347,7 @@ impl Outputs {
                 .params("--preview-")?;
                 if params.color == ColorMode::Displacement {
                     bail!(
-                        "--color displacement is only available in `solidtex preview MESH --reference BASE` (after decimation the pipeline's displacement has no per-vertex form); use shade or curvature"
+                        "--preview-color displacement is not available here (after decimation the pipeline's displacement has no per-vertex form): use shade or curvature, or `solidtex preview OUTPUT --color displacement --reference INPUT` afterwards"
                     );
                 }
                 Some(PreviewTarget {

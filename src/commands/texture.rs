@@ -421,8 +421,10 @@ fn refusal_in_flags(refusal: &Refusal, input: &std::path::Path) -> String {
             smallest_feature: s,
             ..
         } => format!(
-            "use a smaller --height (at most {} mm) or a larger --size",
-            mm(scale::WARN_RELIEF_PER_FEATURE * s)
+            "use a smaller --height (at most {} mm; up to {} mm is textured with a warning) or a \
+             larger --size",
+            mm(scale::WARN_RELIEF_PER_FEATURE * s),
+            mm(scale::MAX_RELIEF_PER_FEATURE * s)
         ),
         Refusal::ReliefOverPart { middle_side, .. } => format!(
             "use a smaller --height (at most {} mm), or scale the part to millimetres first",

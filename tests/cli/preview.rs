@@ -236,7 +236,7 @@ fn run_preview_writes_the_picture_with_the_output_and_never_alone() {
         (&["--preview-view", "top"], "give --preview FILE.png too"),
         (
             &["--preview", "p.png", "--preview-color", "displacement"],
-            "--color displacement is only available",
+            "--preview-color displacement is not available here",
         ),
         (
             &["--preview", "p.png", "--preview-size", "5x5"],

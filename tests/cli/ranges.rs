@@ -259,12 +259,14 @@ fn documented_ranges_are_in_the_schema_and_enforced_by_the_binary() {
                     ]);
                     if allowed {
                         // It may still be refused for its size (a 1e-6 mm edge length, over
-                        // `max_triangles: 1`), never as a parameter.
+                        // `max_triangles: 1`; a 1e-6 mm tolerance, below the 20 mm cube's
+                        // `f32` spacing), never as a parameter.
                         // (A warning may name it: a `within_deg` without `facing` does nothing.)
+                        let for_the_part = |l: &str| l.contains("is below the spacing of `f32`");
                         assert!(
-                            !out.stderr
-                                .lines()
-                                .any(|l| l.starts_with("error") && l.contains(&field)),
+                            !out.stderr.lines().any(|l| l.starts_with("error")
+                                && l.contains(&field)
+                                && !for_the_part(l)),
                             "{pipeline} refused:\n{}",
                             out.stderr
                         );

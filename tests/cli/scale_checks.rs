@@ -102,7 +102,7 @@ fn texture_refuses_a_relief_many_times_the_feature_width() {
         2,
         &[
             "relief of 6.000 mm over features 0.500 mm wide (12×",
-            "--height (at most 1.500 mm)",
+            "--height (at most 1.500 mm; up to 5.000 mm is textured with a warning)",
             "--force",
         ],
     );

@@ -370,8 +370,10 @@ impl Refusal {
                 smallest_feature: s,
                 ..
             } => format!(
-                "use a relief of at most {} mm, or a larger pattern",
-                mm(WARN_RELIEF_PER_FEATURE * s)
+                "use a relief of at most {} mm ({WARN_RELIEF_PER_FEATURE}× the smallest feature; \
+                 up to {} mm is textured with a warning), or a larger pattern",
+                mm(WARN_RELIEF_PER_FEATURE * s),
+                mm(MAX_RELIEF_PER_FEATURE * s)
             ),
             Refusal::ReliefOverPart { middle_side, .. } => format!(
                 "use a relief of at most {} mm, or scale the part to millimetres",

@@ -231,7 +231,7 @@ pub fn fit_edge_length(
     if fit.kept {
         fit.limit = None;
     } else {
-        fit.suggested = Some(next_edge_length(chosen, target));
+        fit.suggested = Some(suggested_edge_length(chosen, target));
     }
     // The fit's verdict on the deviation (the choice's rule, or its warning in the command's
     // flags) replaces the stage's own: its threshold is a share of the edge length, not of the
@@ -285,6 +285,23 @@ pub fn next_edge_length(trial: &Trial, target: f64) -> f64 {
         0.95
     } else {
         (0.9 * (target / trial.max_deviation).sqrt()).clamp(0.5, 0.85)
+    };
+    let next = super::round_down_2(l * ratio);
+    if next < l { next } else { l * ratio }
+}
+
+/// The edge length the warning suggests after the fit gave up at `trial`: its deviation
+/// scaled down *linearly* with the edge length (`0.9 · target / deviation`, at most 0.85 and
+/// at least 0.3 of it), where the trials' own step takes the square root. Details finer than
+/// the edge length (a teapot's spout tip, a lid's seam) are cut by chords whose depth falls
+/// with `L` rather than `L²`: audit25 F5 followed the square-root suggestion (0.2 → 0.16 mm
+/// on the teapot, marble 2 / 0.4) and got 26 % of the relief against the 25 % it promised.
+pub fn suggested_edge_length(trial: &Trial, target: f64) -> f64 {
+    let l = trial.edge_length;
+    let ratio = if trial.max_deviation <= target {
+        0.95
+    } else {
+        (0.9 * target / trial.max_deviation).clamp(0.3, 0.85)
     };
     let next = super::round_down_2(l * ratio);
     if next < l { next } else { l * ratio }

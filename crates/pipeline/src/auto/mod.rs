@@ -24,7 +24,7 @@ use solidtex_texture::{Pattern, scale};
 pub use centre::{AXIS_PATTERNS, centre_on_part};
 pub use detail::{
     DEVIATION_PER_RELIEF, DetailFit, FitParams, Limit, MAX_TRIALS, Trial, fit_edge_length,
-    next_edge_length, piecewise_planar,
+    next_edge_length, piecewise_planar, suggested_edge_length,
 };
 pub use process::{Process, ProcessProfile};
 

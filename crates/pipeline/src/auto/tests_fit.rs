@@ -188,6 +188,11 @@ fn the_next_length_follows_the_chords_law_within_bounds() {
         ..t(0.26, 0.05)
     };
     assert_eq!(next_edge_length(&crossed, 0.15), 0.24);
+    // The warning's suggestion scales linearly: the teapot's 0.2 mm trial at 0.123 mm against
+    // 0.1 (audit25 F5: the square root's 0.16 gave 0.105) is 0.9 · 0.1 / 0.123 = 0.73 of it.
+    assert_eq!(suggested_edge_length(&t(0.2, 0.123), 0.1), 0.14);
+    assert_eq!(suggested_edge_length(&t(0.66, 0.6), 0.15), 0.19);
+    assert_eq!(suggested_edge_length(&t(0.66, 0.16), 0.15), 0.55);
 }
 
 /// Runs the texture stage of `doc` on `mesh`.
