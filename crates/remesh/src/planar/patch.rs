@@ -203,9 +203,9 @@ fn mesh_whole(
 
 /// Puts `tris` (corners indexing `pts`) in the Z-order of their centroids over the triangles'
 /// box. Spade lists its triangles in the order its flips made them, scattered along the
-/// boundary; the stages after the remesh work on stretches of consecutive triangles (the
-/// texture guard's runs, whose boxes a scattered order blows up, the decimator's chunks), and
-/// on the 20 mm cube at 0.05 mm the guard's certificate took 3.3× longer on spade's order
+/// boundary; the texture guard's certificate works on *runs* of consecutive triangles, whose
+/// boxes a scattered order blows up, and on the 20 mm cube at 0.05 mm the texture stage took
+/// 2.6× longer on spade's order
 /// (session 25). Ties keep spade's order, so the result is deterministic.
 fn order_spatially(pts: &[DVec2], tris: &mut [[u32; 3]]) {
     let centre = |t: &[u32; 3]| t.iter().map(|&v| pts[v as usize]).sum::<DVec2>() / 3.0;
