@@ -42,8 +42,19 @@ impl PipelineSource {
             PipelineSource::File(p) => {
                 let bytes = std::fs::read(p)
                     .with_context(|| format!("cannot read pipeline file {}", p.display()))?;
-                pipeline_text(bytes)
-                    .with_context(|| format!("cannot read pipeline file {}", p.display()))
+                let mesh_like = crate::mesh_io::is_3mf(p)
+                    || p.extension().is_some_and(|e| e.eq_ignore_ascii_case("stl"));
+                pipeline_text(bytes).with_context(|| {
+                    // A mesh where the pipeline goes: the arguments in the wrong order (audit25
+                    // F7: `run part.stl part.stl` was told the text is not UTF-8).
+                    let hint = if mesh_like {
+                        " (it looks like a mesh: the usage is `solidtex run PIPELINE INPUT -o \
+                         OUTPUT`, the pipeline a JSON file or a preset name first)"
+                    } else {
+                        ""
+                    };
+                    format!("cannot read pipeline file {}{hint}", p.display())
+                })
             }
             PipelineSource::Preset(name) => Ok(presets::find(name).unwrap_or_default().to_owned()),
             PipelineSource::Generated(text) => Ok(text.clone()),

@@ -209,13 +209,27 @@ fn sniffed_format(head: &[u8]) -> Option<&'static str> {
     None
 }
 
+/// Whether a file of `len` bytes starting with `head` has a binary STL's layout: an 84-byte
+/// header whose triangle count makes the length exactly `84 + 50·count` (audit25 F7: a binary
+/// STL named `.3mf` got only the ZIP reader's "could not find EOCD").
+fn looks_like_binary_stl(head: &[u8], len: u64) -> bool {
+    head.len() >= 84 && {
+        let count = u32::from_le_bytes([head[80], head[81], head[82], head[83]]);
+        count > 0 && len == 84 + 50 * u64::from(count)
+    }
+}
+
 /// Adds to a read error what the file looks like, if its first bytes show another format.
 fn with_sniffed_format(path: &Path, error: anyhow::Error) -> anyhow::Error {
     let mut head = [0u8; 512];
     let n = std::fs::File::open(path)
         .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
         .unwrap_or(0);
-    let looks = sniffed_format(&head[..n]);
+    let looks = sniffed_format(&head[..n]).or_else(|| {
+        let len = std::fs::metadata(path).map_or(0, |m| m.len());
+        (is_3mf(path) && looks_like_binary_stl(&head[..n], len))
+            .then_some("a binary STL file: give it the .stl extension")
+    });
     // An STL read as STL, or a ZIP read as 3MF, is no news.
     let own = match looks {
         Some(l) if l.starts_with("an STL") => !is_3mf(path),

@@ -711,10 +711,16 @@ fn a_file_in_another_format_is_named_for_what_it_is() {
     );
     let stl_as_3mf = dir.path().join("cube.3mf");
     std::fs::copy(repo("fixtures/ascii/cube20_12_ascii.stl"), &stl_as_3mf).unwrap();
+    let binary_as_3mf = dir.path().join("binary.3mf");
+    std::fs::copy(repo("fixtures/cube20_12.stl"), &binary_as_3mf).unwrap();
     for (path, says) in [
         (&zip, "looks like a ZIP package (a 3MF file?)"),
         (&obj, "looks like an OBJ file"),
         (&stl_as_3mf, "looks like an STL file"),
+        (
+            &binary_as_3mf,
+            "looks like a binary STL file: give it the .stl extension",
+        ),
     ] {
         solidtex(&["info", path.to_str().unwrap()]).assert_fails(2, &[says]);
     }
@@ -873,4 +879,24 @@ fn over_budget_beyond_the_machines_memory_does_not_advise_a_higher_limit() {
         out.stderr
     );
     assert_only(dir.path(), &[]);
+}
+
+/// A mesh given where the pipeline goes (the arguments swapped) is named as such, with the
+/// usage, not only as a pipeline file that is not UTF-8 (audit25 F7).
+#[test]
+fn a_mesh_in_the_pipelines_place_is_named_with_the_usage() {
+    let dir = tempdir();
+    let o = dir.path().join("o.stl");
+    let out = solidtex(&[
+        "run",
+        "fixtures/cube20_12.stl",
+        "fixtures/cube20_12.stl",
+        "-o",
+        o.to_str().unwrap(),
+    ]);
+    out.assert_fails(
+        2,
+        &["it looks like a mesh: the usage is `solidtex run PIPELINE INPUT -o OUTPUT`"],
+    );
+    assert!(!o.exists());
 }

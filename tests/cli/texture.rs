@@ -738,3 +738,35 @@ fn each_warning_is_printed_once_and_listed_at_the_top() {
         );
     }
 }
+
+/// The report's choices give an `f32` figure of the pattern as its shortest decimal (audit25
+/// F7: dots 2.4 mm wide, spacing 3 mm leave a 0.6 mm gap, reported as 0.6000000238418579).
+#[test]
+fn the_reports_smallest_feature_is_the_written_decimal() {
+    let dir = tempdir();
+    let out = dir.path().join("t.stl");
+    let report = dir.path().join("r.json");
+    let r = texture(&[
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+        "--pattern",
+        "dots",
+        "--size",
+        "2.4",
+        "--height",
+        "0.3",
+        "--edge-length",
+        "1",
+        "--force",
+    ]);
+    r.assert_ok();
+    let rep: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(
+        rep["choices"]["smallest_feature"].as_f64(),
+        Some(0.6),
+        "{}",
+        rep["choices"]
+    );
+}

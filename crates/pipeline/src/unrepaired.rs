@@ -79,7 +79,8 @@ pub fn unrepaired_input(plan: &Plan, mesh: &Mesh) -> Option<Unrepaired> {
     let defects = topology_defects(&analyze(mesh));
     let found = if !defects.is_empty() {
         format!(
-            "the input is not closed ({}) and the pipeline has no `repair` stage",
+            "the input is not a closed, consistently oriented manifold ({}) and the pipeline has \
+             no `repair` stage",
             defects.join(", ")
         )
     } else if let Some((v, zero)) = inside_out(mesh) {

@@ -93,12 +93,20 @@ impl AutoParams {
     }
 }
 
+/// Serialises an `f64` that holds an `f32` as that `f32`'s shortest decimal.
+fn as_f32<S: serde::Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+    let short: f64 = (*x as f32).to_string().parse().unwrap_or(*x);
+    s.serialize_f64(short)
+}
+
 /// What [`texture_pipeline`] chose, and why.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AutoChoice {
     /// Pattern kind.
     pub pattern: &'static str,
-    /// The pattern's smallest lateral feature (mm).
+    /// The pattern's smallest lateral feature (mm), an `f32` of the pattern's (written as its
+    /// shortest decimal: 0.4, not 0.4000000059604645; audit25 F7).
+    #[serde(serialize_with = "as_f32")]
     pub smallest_feature: f64,
     /// Peak-to-valley relief of the pattern (mm).
     pub relief: f64,
