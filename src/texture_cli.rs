@@ -178,8 +178,8 @@ impl TextureArgs {
     /// defaults of the table in the help.
     pub fn pattern_json(&self) -> Result<Value> {
         if let Some(text) = &self.pattern_json {
-            let v: Value =
-                serde_json::from_str(text).context("--pattern-json is not valid JSON")?;
+            // With the pipeline files' reader: a repeated key is refused, not silently the last.
+            let v: Value = solidtex_pipeline::parse_json(text).context("--pattern-json")?;
             if !v.is_object() {
                 bail!("--pattern-json must be a JSON object with a \"kind\", got {v}");
             }
@@ -213,6 +213,7 @@ impl TextureArgs {
             }
             obj.insert("spacing".into(), json!(s));
         }
+        let mut seen: Vec<&str> = Vec::new();
         for assignment in &self.param {
             let (key, value) = assignment.split_once('=').with_context(|| {
                 format!("-p {assignment}: expected FIELD=VALUE, e.g. -p seed=3")
@@ -221,6 +222,11 @@ impl TextureArgs {
             if key.is_empty() || key == "kind" {
                 bail!("-p {assignment}: give a pattern field other than `kind` (use --pattern)");
             }
+            // Which of two values was meant would be a guess (audit25 F4: the last was kept).
+            if seen.contains(&key) {
+                bail!("-p {key}=… is given twice: give each pattern field once");
+            }
+            seen.push(key);
             // A field a flag has set already: which one wins would be a guess.
             let flags = [
                 ("--size", self.size, size_field(&kind)),

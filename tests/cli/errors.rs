@@ -745,6 +745,20 @@ fn a_field_given_twice_is_refused_with_its_place() {
         r#"{"stages": [{"stage": "texture", "pattern": {"kind": "dots", "diameter": 4, "height": 0.5, "height": 5, "spacing": 5}}]}"#,
         &["stages[0].pattern.height: duplicate field `height` in stage `texture`"],
     );
+    // In a `--set` value too (audit25 F4).
+    let dir = tempdir();
+    let o = dir.path().join("o.stl");
+    let out = solidtex(&[
+        "run",
+        "texture_dots",
+        "fixtures/cube20_grid.stl",
+        "-o",
+        o.to_str().unwrap(),
+        "--set",
+        r#"stages[1].pattern={"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5, "diameter": 3}"#,
+        "--dry-run",
+    ]);
+    out.assert_fails(2, &["duplicate field `diameter` in the value (column"]);
 }
 
 /// A pipeline saved as UTF-16 (Windows "Unicode") is named as such: with its byte-order mark

@@ -191,7 +191,7 @@ fn bad_arguments_name_the_problem_and_write_nothing() {
     let dir = tempdir();
     let out = dir.path().join("t.stl");
     let o = out.to_str().unwrap();
-    let cases: [(&[&str], &str); 10] = [
+    let cases: [(&[&str], &str); 12] = [
         (
             &["-o", o, "--pattern", "paisley"],
             "unknown pattern `paisley`",
@@ -202,7 +202,30 @@ fn bad_arguments_name_the_problem_and_write_nothing() {
         ),
         (
             &["-o", o, "--pattern-json", "{kind: scales"],
-            "--pattern-json is not valid JSON",
+            "--pattern-json: JSON syntax error at line 1, column 2",
+        ),
+        // Repeated keys and fields, as in pipeline files (audit25 F4: the last was kept).
+        (
+            &[
+                "-o",
+                o,
+                "--pattern-json",
+                r#"{"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5, "diameter": 3}"#,
+            ],
+            "--pattern-json: diameter: duplicate field `diameter`",
+        ),
+        (
+            &[
+                "-o",
+                o,
+                "--pattern",
+                "noise",
+                "-p",
+                "seed=1",
+                "-p",
+                "seed=2",
+            ],
+            "-p seed=… is given twice",
         ),
         (
             &[

@@ -390,6 +390,21 @@ pub fn apply_override(doc: &mut Value, assignment: &str) -> Result<(), PipelineE
         .ok_or_else(|| fail("expected PATH=VALUE, e.g. stages[1].pattern.height=0.8".into()))?;
     let steps = parse_override_path(path.trim()).map_err(fail)?;
     let value = match serde_json::from_str(raw_value) {
+        // A value with a repeated key is refused as in a pipeline file (audit25 F4: the last
+        // one was kept silently).
+        Ok(_) if let Some(d) = first_duplicate(raw_value) => {
+            return Err(fail(format!(
+                "duplicate field `{}` in the value{} (column {}): give each field once (JSON \
+                 would silently keep the last)",
+                d.key,
+                if d.object.is_empty() {
+                    String::new()
+                } else {
+                    format!(" at `{}`", d.object)
+                },
+                d.column
+            )));
+        }
         Ok(v) => v,
         // JSON with a number beyond `f64` (`1e400`): a number, not text (audit18: it was taken
         // as the string "1e400" and refused as "invalid type: string").
