@@ -358,7 +358,7 @@ impl Outputs {
                 .params("--preview-")?;
                 if params.color == ColorMode::Displacement {
                     bail!(
-                        "--preview-color displacement is not available here (after decimation the pipeline's displacement has no per-vertex form): use shade or curvature, or `solidtex preview OUTPUT --color displacement --reference INPUT` afterwards"
+                        "--preview-color displacement is not available here (after decimation the pipeline's displacement has no per-vertex form): use shade or curvature, or `solidtex preview OUTPUT -o OUT.png --color displacement --reference INPUT` afterwards"
                     );
                 }
                 Some(PreviewTarget {

@@ -262,7 +262,9 @@ fn documented_ranges_are_in_the_schema_and_enforced_by_the_binary() {
                         // `max_triangles: 1`; a 1e-6 mm tolerance, below the 20 mm cube's
                         // `f32` spacing), never as a parameter.
                         // (A warning may name it: a `within_deg` without `facing` does nothing.)
-                        let for_the_part = |l: &str| l.contains("is below the spacing of `f32`");
+                        let for_the_part = |l: &str| {
+                            name == "tolerance" && l.contains("is below the spacing of `f32`")
+                        };
                         assert!(
                             !out.stderr.lines().any(|l| l.starts_with("error")
                                 && l.contains(&field)

@@ -448,20 +448,46 @@ pub(crate) fn marks(
 
 /// Turns the displacement directions near the walls a `gap_below` mask keeps plain away from
 /// them (audit25 F1). The directions are smoothed across sharp edges, so those of a bore's rim
-/// and of the face around it lean into the bore, and a raised texture there overhangs the mouth:
+/// and of the face around it lean into the bore, and a raised texture there overhung the mouth:
 /// the pulley's 5 mm bore with dots 4 / 0.5 mm kept Ø 4.98 mm at mid-height but only Ø 4.32 at
-/// its top, no wider than without the mask. Within `radius` (mm) of a wall vertex, an unmasked
-/// vertex loses the part of its direction along the nearest wall vertex's normal (which points
-/// into the gap's air) when that part is positive, and is normalised again (zero if nothing is
-/// left): such a vertex then moves along the wall or away from it, never into the opening. The
-/// walls' own directions are left alone (their weight is 0).
-pub(crate) fn turn_away_from_gaps(mesh: &Mesh, dirs: &mut [Vec3], gaps: &Gaps, radius: f64) {
+/// its top, no wider than without the mask.
+///
+/// Within `radius` (mm) of a wall vertex, take the nearest wall vertex's normal `n` (pointing
+/// into the gap's air). An unmasked vertex whose displacement `f·d` (`height(v)` = `f`) moves
+/// into the gap (`f · d·n > 0`) keeps of `d·n` only what its own unsmoothed normal has
+/// (`max(0, n_v·n)`: a counterbore's wider wall faces the same way as the masked bore below it
+/// and moves along its own normal as without the mask), none for a vertex sharing a triangle
+/// with a wall vertex (the rim itself: its normal is half the wall's), and is normalised again;
+/// when less than half of it is left (a direction smoothed almost onto the wall's normal),
+/// its direction becomes zero rather than a blown-up remainder pointing anywhere. A vertex whose
+/// displacement leaves the gap (an inward pattern at the rim) is left alone: turning it would
+/// slide it along the wall into the masked rows (the first version of this change did, and
+/// made 163 crossing pairs on a bored block with scales; review of session 25). The walls' own
+/// directions are not touched (their weight is 0).
+pub(crate) fn turn_away_from_gaps(
+    mesh: &Mesh,
+    dirs: &mut [Vec3],
+    gaps: &Gaps,
+    radius: f64,
+    height: &(dyn Fn(usize) -> f32 + Sync),
+) {
     let walls: Vec<u32> = (0..mesh.positions.len() as u32)
         .filter(|&v| gaps.walls[v as usize])
         .collect();
     if walls.is_empty() || radius.is_nan() || radius <= 0.0 {
         return;
     }
+    // The rim: vertices that share a triangle with a wall vertex.
+    let rim: Vec<AtomicBool> = (0..mesh.positions.len())
+        .map(|_| AtomicBool::new(false))
+        .collect();
+    mesh.triangles.par_iter().for_each(|t| {
+        if t.iter().any(|&v| gaps.walls[v as usize]) {
+            for &v in t {
+                rim[v as usize].store(true, Ordering::Relaxed);
+            }
+        }
+    });
     let inv = 1.0 / radius;
     let cell = |v: u32| cell_of(mesh.positions[v as usize].as_dvec3(), inv);
     let grid = HashGrid::build(inv, walls.iter().map(|&v| (key(cell(v)), v)).collect());
@@ -493,9 +519,23 @@ pub(crate) fn turn_away_from_gaps(mesh: &Mesh, dirs: &mut [Vec3], gaps: &Gaps, r
             };
             let n = gaps.normals[w as usize];
             let into = d.dot(n);
-            if into > 0.0 {
-                *d = (*d - n * into).normalize_or_zero();
+            if into <= 0.0 || height(v) <= 0.0 {
+                return;
             }
+            let allowed = if rim[v].load(Ordering::Relaxed) {
+                0.0
+            } else {
+                gaps.normals[v].dot(n).max(0.0)
+            };
+            if into <= allowed {
+                return;
+            }
+            let turned = *d - n * (into - allowed);
+            *d = if turned.length_squared() < 0.25 {
+                Vec3::ZERO
+            } else {
+                turned.normalize()
+            };
         });
 }
 
@@ -704,7 +744,9 @@ pub(crate) fn bed_coverage_at(
 /// A share in per cent for a message: whole per cents, but two decimals below 1 %
 /// (a "0 %" next to 96 bed faces read as none found; audit25 F7).
 fn percent(p: f64) -> String {
-    if p > 0.0 && p < 1.0 {
+    if p > 0.0 && p < 0.01 {
+        "under 0.01".to_owned()
+    } else if p > 0.0 && p < 1.0 {
         format!("{p:.2}")
     } else {
         format!("{p:.0}")

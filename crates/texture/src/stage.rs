@@ -123,7 +123,8 @@ pub enum TextureError {
 /// The three per-vertex arrays of `p' = p + m·f·n`, plus the bed clamp.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Field {
-    /// Unit displacement directions `n` (zero where undefined). The guard relies on it: its
+    /// Unit displacement directions `n` (zero where undefined, or where `mask.gap_below`'s turn
+    /// left too little of one: `masks::turn_away_from_gaps`). The guard relies on it: its
     /// certificate bounds how far a vertex moves by `|m·f|`.
     pub directions: Vec<Vec3>,
     /// Heights `f(p)` (mm).
@@ -198,7 +199,7 @@ fn field_and_bed(
     let mut directions = directions;
     if let Some(g) = &w.gaps {
         let radius = gap_radius(params, field.max_abs_height(), &setup);
-        masks::turn_away_from_gaps(mesh, &mut directions, g, radius);
+        masks::turn_away_from_gaps(mesh, &mut directions, g, radius, &|v| heights[v]);
     }
     Ok((
         Field {
@@ -405,7 +406,11 @@ fn texture_unguarded(
     let mut dirs = dirs;
     if let Some(g) = marks.gaps.take() {
         let radius = gap_radius(params, field.max_abs_height(), &setup);
-        masks::turn_away_from_gaps(mesh, &mut dirs, &g, radius);
+        // `f` where a direction may turn (near the walls only; the fused pass computes it
+        // again with the rest).
+        masks::turn_away_from_gaps(mesh, &mut dirs, &g, radius, &|v| {
+            field.height(mesh.positions[v])
+        });
     }
     let mut early = early;
     early.extend(scale::faces::low_relief_faces(

@@ -18,6 +18,12 @@ use crate::Pattern;
 
 /// Faces with more than this share of the part's area count as large.
 pub const LARGE_FACE_SHARE: f64 = 0.05;
+/// So do faces of more than this many squared lattice spacings (`dots.spacing`, twice the
+/// `scales` size), whatever their share: on a large part a face of a few per cent is still many
+/// sites wide (audit25 F2: the Voron drive frame's boss tops, one plane of 517 mm² and 3.9 % of
+/// its area, 21 squared spacings of 4 mm dots 5 mm apart, got none of the relief without a
+/// word).
+pub const LARGE_FACE_LAYERS: f64 = 8.0;
 /// A large face whose relief (peak to valley over its vertices) is under this fraction of the
 /// pattern's is warned about.
 pub const MIN_RELIEF_SHARE: f64 = 0.7;
@@ -64,7 +70,7 @@ pub(crate) fn low_relief_faces_sampled(
         _ => return Vec::new(),
     };
     let relief = pattern.relief();
-    let (planes, total) = large_planes(mesh, max_sampled);
+    let (planes, total) = large_planes(mesh, max_sampled, LARGE_FACE_LAYERS * layer * layer);
     let field = pattern.height_field();
     let mut out = Vec::new();
     for plane in &planes {
@@ -100,7 +106,8 @@ pub(crate) fn low_relief_faces_sampled(
         if got >= MIN_RELIEF_SHARE * relief {
             continue;
         }
-        let n = plane.normal.normalize();
+        // `+ 0.0`: no "-0.000" in the message.
+        let n = plane.normal.normalize() + DVec3::ZERO;
         let centroid = plane.centroid / plane.area;
         let offset = n.dot(centroid);
         out.push(format!(
@@ -199,12 +206,13 @@ pub(crate) fn sampled(t: usize, stride: u64) -> bool {
     stride <= 1 || ((t as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 32).is_multiple_of(stride)
 }
 
-/// The mesh's planes over [`LARGE_FACE_SHARE`] of its area, and the total area, both from a
+/// The mesh's planes over [`LARGE_FACE_SHARE`] of its area or over `large_area` mm², and the
+/// total area, both from a
 /// sample of about `max_sampled` triangles (all of a smaller mesh; shares and centroids are
 /// unbiased estimates). Three passes: the area per key (a curved surface has about one key per
 /// triangle, so no triangle lists there), the keys gathered into planes ([`planes_of_keys`]),
 /// then the triangles of the few large planes.
-fn large_planes(mesh: &Mesh, max_sampled: usize) -> (Vec<Plane>, f64) {
+fn large_planes(mesh: &Mesh, max_sampled: usize, large_area: f64) -> (Vec<Plane>, f64) {
     let stride = mesh.triangles.len().div_ceil(max_sampled.max(1)) as u64;
     let bb = mesh.bounding_box();
     let origin = if bb.is_empty() {
@@ -225,7 +233,15 @@ fn large_planes(mesh: &Mesh, max_sampled: usize) -> (Vec<Plane>, f64) {
         *area.entry(*k).or_default() += a;
         total += a;
     }
-    let plane_of = planes_of_keys(&area, LARGE_FACE_SHARE * total);
+    // The sampled triangles' areas stand for `total / area` of the part's: the absolute bound
+    // scaled alike (the whole area only when sampling).
+    let sampled_share = if stride > 1 {
+        total / mesh.area().max(f64::MIN_POSITIVE)
+    } else {
+        1.0
+    };
+    let large = (LARGE_FACE_SHARE * total).min(large_area * sampled_share);
+    let plane_of = planes_of_keys(&area, large);
     let count = plane_of.values().max().map_or(0, |&p| p + 1);
     let mut planes: Vec<Plane> = (0..count).map(|_| Plane::default()).collect();
     for (t, (k, a, n, centroid)) in &keys {

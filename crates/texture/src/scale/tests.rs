@@ -396,6 +396,39 @@ fn a_large_face_between_lattice_layers_is_named_one_on_a_layer_is_not() {
     assert!(low_relief(&off, &knurl(0.5)).is_empty());
 }
 
+/// A face under 5 % of the area but many sites wide is named too (audit25 F2: the Voron drive
+/// frame's boss tops, 3.9 % of its area, got none of the relief without a warning). A tall
+/// 15 × 17.3 × 100 mm box whose top (260 mm², 3.7 %, over `LARGE_FACE_LAYERS` = 8 squared
+/// spacings of 25 mm²) lies half-way between two layers of dots 5 mm apart; 56 k triangles, so
+/// the area bound is scaled to the sampled share as well.
+#[test]
+fn a_face_many_sites_wide_is_named_under_five_per_cent() {
+    let dots = pattern(serde_json::json!(
+        {"kind": "dots", "diameter": 4.0, "height": 0.5, "spacing": 5.0}
+    ));
+    let layer = 0.75f32.sqrt() * 5.0;
+    let top = 24.0 * layer + 0.5 * layer;
+    let tall = box_mesh_cells(
+        Vec3::new(0.0, 0.0, top - 100.0),
+        Vec3::new(15.0, 4.0 * layer, top),
+        [30, 35, 200],
+    );
+    assert!(
+        tall.triangles.len() > faces::MAX_SAMPLED,
+        "the test should sample"
+    );
+    let w = low_relief(&tall, &dots);
+    let named: Vec<_> = w
+        .iter()
+        .filter(|w| w.contains("(0.000, 0.000, 1.000)"))
+        .collect();
+    assert_eq!(named.len(), 1, "{w:?}");
+    assert!(
+        named[0].contains("(4 % of the area)") && named[0].contains("(0 %)"),
+        "{named:?}"
+    );
+}
+
 /// audit12 H9: the vase's flat top at z = 117 lies half-way between two layers of scales 3 mm
 /// (layers 5.196 mm apart: 117 / 5.196 = 22.52) and gets about 0.33 of the 0.6 mm.
 #[test]

@@ -132,11 +132,14 @@ fn gap_below_keeps_a_narrow_bore_and_textures_a_wide_opening() {
 /// `gap_below` keeps a bore's mouth at its drawn size too (audit25 F1): the directions of its
 /// rim and of the top face around it, smoothed across the rim's edge, lean into the bore, and a
 /// raised texture there overhung the opening (the pulley's 5 mm bore with dots: Ø 4.98 mm at
-/// mid-height, Ø 4.32 at the top). A block with a 2 × 2 mm bore through it, scales raised up to
-/// 0.5 mm: no vertex ends up inside the bore's footprint, at any height; without the mask many
-/// do, and with the mask before the fix (directions left leaning) some of the rim's did.
+/// mid-height, Ø 4.32 at the top). A block with a 2 × 2 mm bore through it, scales 1 / 1 mm:
+/// no vertex ends up inside the bore's footprint, at any height (42 did before, over 100
+/// without the mask); the turn makes no crossing for the guard to resolve, and without the
+/// guard the output passes `check` (the first version turned inward-going rims too, which then
+/// slid down the wall into the masked rows: 163 crossing pairs; review of session 25).
 #[test]
 fn gap_below_keeps_a_bores_mouth_clear() {
+    use solidtex_mesh::check::{CheckParams, check};
     let h = 0.25;
     // 6 × 6 × 3 mm block; a 2 × 2 mm bore at x, y 2–4, through z.
     let block = primitives::voxel_boundary([24, 24, 12], h, |i, j, _| {
@@ -145,10 +148,8 @@ fn gap_below_keeps_a_bores_mouth_clear() {
     let scales = r#"{"kind": "scales", "size": 1.0, "height": 1.0}"#;
     let inside =
         |p: &Vec3| p.x > 2.0 + 1e-4 && p.x < 4.0 - 1e-4 && p.y > 2.0 + 1e-4 && p.y < 4.0 - 1e-4;
-    let (out, rep) = run(
-        &block,
-        &params(scales, r#""mask": {"bed": false, "gap_below": 3}"#),
-    );
+    let mask = r#""mask": {"bed": false, "gap_below": 3}"#;
+    let (out, rep) = run(&block, &params(scales, mask));
     assert!(
         rep.masked_vertices > 0 && rep.displaced_vertices > 1000,
         "{rep:?}"
@@ -160,6 +161,7 @@ fn gap_below_keeps_a_bores_mouth_clear() {
         intruding.len(),
         intruding.first()
     );
+    assert_eq!(rep.guard.intersecting_pairs_before, 0, "{:?}", rep.guard);
     // The top face around the bore is still textured right up to it.
     let near_rim_moved = block
         .positions
@@ -173,6 +175,72 @@ fn gap_below_keeps_a_bores_mouth_clear() {
     );
     let (plain, _) = run(&block, &params(scales, r#""mask": {"bed": false}"#));
     assert!(plain.positions.iter().filter(|p| inside(p)).count() > 100);
+    // Without the guard, every pattern that goes in or out stays print-ready.
+    for (name, json) in [PATTERNS[0], PATTERNS[2], PATTERNS[5]] {
+        let (out, _) = run(
+            &block,
+            &params(json, &format!(r#"{mask}, "guard": {{"enabled": false}}"#)),
+        );
+        let c = check(&out, &CheckParams::default());
+        assert!(c.print_ready, "{name}: {c:?}");
+    }
+}
+
+/// A counterbore's wider wall faces the same way as the masked bore below it: it keeps its own
+/// displacement (the first version turned 122 of its 560 vertices by more than 60° and zeroed
+/// 14, having normalised what was left of a direction parallel to the masked wall's normal;
+/// review of session 25): with the guard off in both runs, at least 90 % of its vertices bit for
+/// bit as without the mask, the others (near the counterbore's corners, where the nearest masked
+/// vertex is a corner of the hole with a diagonal normal) by as much, within 15° of it.
+#[test]
+fn gap_below_leaves_a_counterbores_wide_wall_alone() {
+    let h = 0.25;
+    // 8 × 8 × 4 mm block: a 2 mm hole (x, y 3–5) through it, a 5 mm counterbore (x, y 1.5–6.5)
+    // from z = 2 up.
+    let block = primitives::voxel_boundary([32, 32, 16], h, |i, j, k| {
+        let hole = (12..20).contains(&i) && (12..20).contains(&j);
+        let counterbore = k >= 8 && (6..26).contains(&i) && (6..26).contains(&j);
+        !hole && !counterbore
+    });
+    let scales = r#"{"kind": "scales", "size": 1.0, "height": 1.0}"#;
+    // Directions alone: the guard off in both runs (it may lower weights differently).
+    let off = r#""guard": {"enabled": false}"#;
+    let (masked, rep) = run(
+        &block,
+        &params(
+            scales,
+            &format!(r#""mask": {{"bed": false, "gap_below": 3}}, {off}"#),
+        ),
+    );
+    assert!(rep.masked_vertices > 0);
+    let (plain, _) = run(
+        &block,
+        &params(scales, &format!(r#""mask": {{"bed": false}}, {off}"#)),
+    );
+    let (mut wide_wall, mut same) = (0, 0);
+    for ((a, b), c) in block
+        .positions
+        .iter()
+        .zip(&masked.positions)
+        .zip(&plain.positions)
+    {
+        let on_x = (a.x == 1.5 || a.x == 6.5) && a.y > 1.5 && a.y < 6.5;
+        let on_y = (a.y == 1.5 || a.y == 6.5) && a.x > 1.5 && a.x < 6.5;
+        if (on_x || on_y) && a.z > 2.25 && a.z < 3.75 {
+            let (u, w) = (*b - *a, *c - *a);
+            assert!(
+                u.dot(w) >= 15f32.to_radians().cos() * u.length() * w.length()
+                    && (u.length() - w.length()).abs() <= 1e-4 * w.length() + 1e-6,
+                "wide wall vertex {a}: moved by {u}, without the mask {w}"
+            );
+            wide_wall += 1;
+            same += usize::from(b == c);
+        }
+    }
+    assert!(
+        wide_wall > 200 && same * 10 >= wide_wall * 9,
+        "{same} of {wide_wall} unchanged"
+    );
 }
 
 /// Each of `bad` as the mask's `field` fails validation with an error naming the field.
