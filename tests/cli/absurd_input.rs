@@ -191,16 +191,12 @@ fn a_part_below_a_micrometre_is_refused_a_metres_export_warned() {
 }
 
 /// A decimate tolerance below the spacing of the part's `f32` coordinates is refused before any
-/// work, with exit 2 and no output (audit25 F3: 1e-9 mm on the pulley ran 23 s and four passes
-/// before it failed); `texture --tolerance` goes through the same check.
+/// collapse on a part with faces off the axis planes, with no output (audit25 F3: 1e-9 mm on the
+/// pulley ran 23 s and four passes before it failed); a box, whose faces hold any tolerance,
+/// decimates; `texture --tolerance` is refused before any stage runs.
 #[test]
 fn a_tolerance_below_the_coordinate_spacing_is_refused_before_any_work() {
     let dir = tempdir();
-    let input = save(
-        dir.path(),
-        "cube.stl",
-        &primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 4),
-    );
     let pipeline = dir.path().join("tiny.json");
     std::fs::write(
         &pipeline,
@@ -208,23 +204,35 @@ fn a_tolerance_below_the_coordinate_spacing_is_refused_before_any_work() {
     )
     .unwrap();
     let out_path = dir.path().join("out.stl");
-    let (p, i, o) = (
-        pipeline.to_str().unwrap(),
-        input.to_str().unwrap(),
-        out_path.to_str().unwrap(),
+    let (p, o) = (pipeline.to_str().unwrap(), out_path.to_str().unwrap());
+    let sphere = save(
+        dir.path(),
+        "sphere.stl",
+        &primitives::uv_sphere(Vec3::splat(5.0), 10.0, 24, 12),
     );
-    let out = solidtex(&["run", p, i, "-o", o]);
-    assert_eq!(out.code, 2, "{out:?}");
+    let out = solidtex(&["run", p, sphere.to_str().unwrap(), "-o", o]);
+    assert_ne!(out.code, 0, "{out:?}");
     assert!(
         out.stderr
-            .contains("stages[0].tolerance: 0.000000001 mm is below the spacing"),
+            .contains("the tolerance 0.000000001 mm is below the spacing of `f32` coordinates")
+            && out.stderr.contains("faces off the axis planes"),
         "{}",
         out.stderr
     );
     assert!(!out_path.exists());
+    let cube = save(
+        dir.path(),
+        "cube.stl",
+        &primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 4),
+    );
+    let out = solidtex(&["run", p, cube.to_str().unwrap(), "-o", o]);
+    out.assert_ok();
+    assert!(out_path.exists());
+    std::fs::remove_file(&out_path).unwrap();
+    let c = cube.to_str().unwrap();
     let out = solidtex(&[
         "texture",
-        i,
+        c,
         "-o",
         o,
         "--pattern",

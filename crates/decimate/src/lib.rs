@@ -102,8 +102,9 @@ pub enum DecimateError {
     /// Every pass missed the tolerance when measured (not expected: the tracked bound keeps a
     /// margin); the best measured deviation is given.
     #[error(
-        "measured deviation {measured} mm (input to output {input_to_output}, output to input \
-         {output_to_input}) exceeds the tolerance {tolerance} mm after {attempts} passes"
+        "measured deviation {measured:.3e} mm (input to output {input_to_output:.3e}, output to \
+         input {output_to_input:.3e}) exceeds the tolerance {} mm after {attempts} passes",
+        *tolerance as f32
     )]
     ToleranceNotMet {
         /// Measured deviation of the last pass, mm.
@@ -117,6 +118,27 @@ pub enum DecimateError {
         /// Passes run.
         attempts: u32,
     },
+    /// The tolerance is below the spacing of `f32` coordinates where the part lies and the part
+    /// has a face off the axis planes: a moved vertex lands on that grid, off such a face, so
+    /// no decimation can hold it (audit25 F3: 1e-9 mm on the pulley ran four passes, 23 s, and
+    /// failed at 5.8e-7 mm). Refused before any collapse.
+    #[error(
+        "the tolerance {} mm is below the spacing of `f32` coordinates where the part lies \
+         (about {spacing:.2e} mm, up to {far:.0} mm from the origin), and the part has faces off \
+         the axis planes, where a moved vertex cannot land within it: no decimation can be held \
+         to it; a tolerance of at least {:.2e} mm holds",
+        // The value as written (1e-9, not its `f64` expansion 0.0000000009999999717…).
+        *tolerance as f32,
+        10.0 * spacing
+    )]
+    BelowCoordinateSpacing {
+        /// Requested tolerance, mm.
+        tolerance: f64,
+        /// The `f32` spacing at the part's largest coordinate magnitude, mm.
+        spacing: f64,
+        /// That magnitude, mm.
+        far: f64,
+    },
     /// The output would have self-intersections or topology defects that the input did not have.
     #[error("decimation could not avoid new defects after {attempts} passes: {defect}")]
     NewDefects {
@@ -125,6 +147,42 @@ pub enum DecimateError {
         /// Passes run.
         attempts: u32,
     },
+}
+
+/// [`DecimateError::BelowCoordinateSpacing`] when it applies: a tolerance below the `f32`
+/// spacing at the part's largest coordinate, on a part with a triangle whose corners share no
+/// coordinate exactly (off every axis plane). A part made only of axis-plane faces holds any
+/// tolerance (collapses within a plane keep its coordinate: the 20 mm cube decimates at 1e-9 mm
+/// with a deviation of 5e-15; review of session 25), so it is not refused.
+fn refuse_below_coordinate_spacing(mesh: &Mesh, tol: f64) -> Result<(), DecimateError> {
+    use rayon::prelude::*;
+    let far = mesh
+        .positions
+        .par_iter()
+        .map(|p| p.abs().max_element())
+        .reduce(|| 0.0, f32::max) as f64;
+    // The spacing of `f32` values in [2^e, 2^(e+1)) holding `far` (0 for a part at the origin).
+    let spacing = if far > 0.0 && far.is_finite() {
+        f64::from(f32::EPSILON) * far.log2().floor().exp2()
+    } else {
+        0.0
+    };
+    if tol >= spacing {
+        return Ok(());
+    }
+    let off_axis_planes = mesh.triangles.par_iter().any(|&t| {
+        let [a, b, c] = t.map(|v| mesh.positions[v as usize]);
+        !(0..3).any(|k| a[k] == b[k] && a[k] == c[k])
+    });
+    if off_axis_planes {
+        Err(DecimateError::BelowCoordinateSpacing {
+            tolerance: tol,
+            spacing,
+            far,
+        })
+    } else {
+        Ok(())
+    }
 }
 
 /// Passes of the quadric decimator before giving up.
@@ -154,6 +212,7 @@ pub fn decimate(
     progress: &dyn Progress,
 ) -> Result<(Mesh, DecimateReport), DecimateError> {
     params.validate()?;
+    refuse_below_coordinate_spacing(mesh, params.tolerance as f64)?;
     // Every pass walks the mesh by adjacency: with triangles and vertices in Morton order those
     // walks stay in cache (measured: 27 % less CPU on a remeshed, textured cube whose planar
     // remesh left its triangles in patch order). A pure permutation: the same surface.

@@ -200,10 +200,9 @@ impl Bounds {
 }
 
 impl Target<'_> {
-    /// The pass of the RMS samples: descents stop within `STOP_WITHIN` of the tolerance.
     /// How far below the truth a march's bound may be, for a segment between `f32` points of
     /// coordinates at most `x` in magnitude marched within `limit`: the lattice points on it
-    /// are the `f64` points rounded to `f32`, under `√3·2⁻²⁴·x` off it (`2·ε·x` kept), and each
+    /// are the `f64` points rounded to `f32` (the segment's ends too), under `2·ε·x` off it, and each
     /// distance the march takes is the `f32` kernels' ([`KERNEL_ERROR`]`·ε·(S + d)`, `d` within
     /// `limit`). A march within `limit − margin` whose bound is raised by the margin is a
     /// certificate of every lattice point on the segment, whatever the rounding (until session
@@ -213,6 +212,7 @@ impl Target<'_> {
         2.0 * eps * x + KERNEL_ERROR * eps * limit + self.kernel
     }
 
+    /// The pass of the RMS samples: descents stop within `STOP_WITHIN` of the tolerance.
     fn fine(&self) -> Pass {
         Pass {
             rms: true,

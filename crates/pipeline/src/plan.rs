@@ -210,19 +210,26 @@ impl Plan {
             })
     }
 
-    /// Refuses a decimate stage whose tolerance is below the `f32` coordinate spacing where the
-    /// part lies (audit25 F3: 1e-9 mm on the pulley ran 23 s and four passes before failing at
-    /// a measured 5.8e-7 mm, since a moved vertex can only land on a coordinate of that grid):
-    /// no decimation can be certified there, so the refusal comes before any work.
+    /// Refuses a decimate stage after a texture stage whose tolerance is below the `f32`
+    /// coordinate spacing where the part lies (audit25 F3: 1e-9 mm after a texture ran 83 s in
+    /// the decimate stage before failing, since a moved vertex off an axis plane can only land on
+    /// a coordinate of that grid): before any work. A part made of axis-plane faces holds any
+    /// tolerance, which only its mesh tells, so without a texture before it the decimate stage
+    /// decides itself (`DecimateError::BelowCoordinateSpacing`, before its first collapse).
     pub fn precision_refusal(
         &self,
         input: &MeshEstimate,
         estimates: &[StageEstimate],
     ) -> Result<(), PipelineError> {
-        match self
-            .precision(input, estimates)
-            .find(|p| p.what == "tolerance" && p.spacing > f64::from(p.written))
-        {
+        let stages = &self.pipeline.stages;
+        let textured_before = |i: usize| {
+            stages[..i]
+                .iter()
+                .any(|s| s.op().role() == StageRole::Texture)
+        };
+        match self.precision(input, estimates).find(|p| {
+            p.what == "tolerance" && p.spacing > f64::from(p.written) && textured_before(p.index)
+        }) {
             Some(p) => Err(PipelineError::Invalid {
                 path: format!("stages[{}].tolerance", p.index),
                 message: format!(
@@ -554,8 +561,9 @@ mod tests {
         );
     }
 
-    /// A decimate tolerance below the `f32` spacing where the part lies is refused (audit25
-    /// F3), one above it only warned; edge lengths are the budget's business.
+    /// A decimate tolerance below the `f32` spacing where the part lies, after a texture stage,
+    /// is refused (audit25 F3), one above it only warned; edge lengths are the budget's
+    /// business.
     #[test]
     fn a_tolerance_below_the_coordinate_spacing_is_refused() {
         use solidtex_mesh::{Vec3, primitives::box_mesh};
@@ -567,13 +575,13 @@ mod tests {
         };
         let tol = |t: &str| {
             format!(
-                r#"{{"stages": [{{"stage": "remesh", "edge_length": 1}}, {{"stage": "decimate", "tolerance": {t}}}]}}"#
+                r#"{{"stages": [{{"stage": "remesh", "edge_length": 1}}, {{"stage": "texture", "pattern": {{"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5}}}}, {{"stage": "decimate", "tolerance": {t}}}]}}"#
             )
         };
         // The cube at the origin reaches 20 mm: coordinates 2^4 · 2^-23 = 1.91e-6 mm apart.
         let e = refusal(&tol("1e-9"), 0.0).unwrap_err().to_string();
         assert!(
-            e.starts_with("stages[1].tolerance: 0.000000001 mm is below"),
+            e.starts_with("stages[2].tolerance: 0.000000001 mm is below"),
             "{e}"
         );
         assert!(e.contains("about 1.91e-6 mm"), "{e}");
@@ -584,9 +592,12 @@ mod tests {
         // At 90 km (7.81e-3 mm apart) 0.005 mm is refused, with the advice to move the part.
         let e = refusal(&tol("0.005"), 90_000.0).unwrap_err().to_string();
         assert!(e.contains("place_on_bed"), "{e}");
-        // No decimate stage: nothing to refuse, however far.
+        // No decimate stage: nothing to refuse, however far; no texture before it: the stage
+        // decides on its mesh (a box holds any tolerance).
         let remesh = r#"{"stages": [{"stage": "remesh", "edge_length": 0.001}]}"#;
         assert!(refusal(remesh, 90_000.0).is_ok());
+        let plain = r#"{"stages": [{"stage": "decimate", "tolerance": 1e-9}]}"#;
+        assert!(refusal(plain, 0.0).is_ok());
     }
 
     #[test]

@@ -371,6 +371,14 @@ fn detail_warning(fit: &DetailFit, p: &FitParams, area: f64) -> String {
         String::new()
     };
     let advice = match fit.suggested {
+        // Past the floor or the budget the suggestion is beyond the limit just named: say so
+        // rather than "would keep it" (review of session 25).
+        Some(l) if matches!(fit.limit, Some(Limit::Floor) | Some(Limit::Budget)) => format!(
+            "keeping it would need about --edge-length {} (about {} k triangles before \
+             decimation), past that limit; a deeper --height makes the loss relatively smaller",
+            flag_value(l),
+            (crate::estimate::triangles_for_edge_length(area, l) / 1e3).ceil()
+        ),
         Some(l) => format!(
             "--edge-length {} would probably keep it (about {} k triangles before \
              decimation), or a deeper --height makes the loss relatively smaller",

@@ -167,6 +167,12 @@ fn a_part_finer_than_the_budget_allows_is_warned_in_the_commands_flags() {
         w.contains("--max-triangles 2000") && w.contains("--edge-length 0."),
         "{w}"
     );
+    // The suggestion lies past the budget just named: it is not called a fix.
+    assert!(
+        w.contains("keeping it would need about --edge-length 0.")
+            && !w.contains("would probably keep"),
+        "{w}"
+    );
 }
 
 #[test]
