@@ -88,6 +88,12 @@ impl fmt::Display for AsciiProblem {
                 "file ends without `endsolid` (the `solid` on line {opened} is never closed); \
                  the file may be truncated"
             ),
+            // NUL padding (some exporters and transfers append it) is named, not printed.
+            AsciiProblem::TrailingData { found } if found.bytes().all(|b| b == 0) => write!(
+                f,
+                "{} NUL bytes after `endsolid` (padding: trailing data)",
+                found.len()
+            ),
             AsciiProblem::TrailingData { found } => {
                 write!(f, "unexpected `{found}` after `endsolid` (trailing data)")
             }

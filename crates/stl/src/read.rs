@@ -131,8 +131,12 @@ fn detect<'a>(bytes: &'a [u8], file: &str) -> Result<Detected<'a>, StlError> {
             Err(e) => e,
         };
         // A binary file with a `solid…` header and a wrong count: report the binary problem.
+        // NUL bytes at the very end are padding, not binary data (audit25 F7: an ASCII file
+        // with ten NULs appended was reported as a binary header claiming 170 929 712
+        // triangles): such a file's ASCII error is the one to give.
+        let unpadded = &bytes[..bytes.iter().rposition(|&b| b != 0).map_or(0, |i| i + 1)];
         return match claimed {
-            Some(n) if !ascii::looks_like_text(bytes) => Err(binary::size_mismatch(
+            Some(n) if !ascii::looks_like_text(unpadded) => Err(binary::size_mismatch(
                 file,
                 bytes,
                 n,

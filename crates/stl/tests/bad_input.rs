@@ -294,6 +294,25 @@ fn ascii_trailing_garbage() {
     assert_contains(&msg, &["line 10", "after `endsolid`"]);
 }
 
+/// NUL padding after an ASCII file's `endsolid` is named as such, not read as a binary header
+/// with an absurd triangle count (audit25 F7: "binary STL header claims 170929712 triangles").
+#[test]
+fn ascii_with_nul_padding() {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/ascii/cube20_12_ascii.stl");
+    let mut bytes = std::fs::read(path).unwrap();
+    bytes.extend_from_slice(&[0; 10]);
+    let e = read_stl_bytes(&bytes, "padded.stl").unwrap_err();
+    assert!(
+        matches!(&e, StlError::Ascii { problem: AsciiProblem::TrailingData { found }, .. } if found.len() == 10),
+        "{e:?}"
+    );
+    assert!(
+        e.to_string().contains("10 NUL bytes after `endsolid`"),
+        "{e}"
+    );
+}
+
 #[test]
 fn directory() {
     let path = bad("directory.stl");

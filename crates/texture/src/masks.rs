@@ -281,6 +281,37 @@ impl MaskParams {
             || self.gap_below.is_some()
     }
 
+    /// The regions (`box`, `half_space`, `z_range`) that contain no vertex of `mesh`, by name:
+    /// such a region keeps nothing flat, which is as likely a mistake (a region in other
+    /// coordinates, a box off the part) as a mask that keeps everything (audit25 F7: a
+    /// `z_range` above the part was not mentioned). Empty with `invert` (then the region is what
+    /// gets textured, and a whole plain part has its own warning).
+    pub(crate) fn empty_regions(&self, mesh: &Mesh) -> Vec<&'static str> {
+        if self.invert {
+            return Vec::new();
+        }
+        let any = |inside: &(dyn Fn(DVec3) -> bool + Sync)| {
+            mesh.positions.par_iter().any(|p| inside(p.as_dvec3()))
+        };
+        let mut empty = Vec::new();
+        if let Some(b) = self.region_box
+            && !any(&|p| p.cmpge(DVec3::from(b.min)).all() && p.cmple(DVec3::from(b.max)).all())
+        {
+            empty.push("box");
+        }
+        if let Some(h) = self.half_space
+            && !any(&|p| (p - DVec3::from(h.point)).dot(DVec3::from(h.normal)) >= 0.0)
+        {
+            empty.push("half_space");
+        }
+        if let Some([lo, hi]) = self.z_range
+            && !any(&|p| p.z >= lo && p.z <= hi)
+        {
+            empty.push("z_range");
+        }
+        empty
+    }
+
     /// Whether any selector region contains vertex `p` with normal `n`.
     fn selected(&self, p: DVec3, n: Vec3) -> bool {
         if let Some(axis) = self.facing {

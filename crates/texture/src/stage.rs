@@ -655,6 +655,31 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
             setup.zero_direction_vertices
         ));
     }
+    let empty = params.mask.empty_regions(mesh);
+    if !empty.is_empty() && !mesh.positions.is_empty() {
+        let bb = mesh.bounding_box();
+        warnings.push(format!(
+            "the mask's {} contain{} no vertex of the part, so {} nothing flat: the part spans \
+             [{}, {}, {}] to [{}, {}, {}] mm; do the regions lie on it?",
+            empty
+                .iter()
+                .map(|r| format!("`{r}`"))
+                .collect::<Vec<_>>()
+                .join(" and "),
+            if empty.len() == 1 { "s" } else { "" },
+            if empty.len() == 1 {
+                "it keeps"
+            } else {
+                "they keep"
+            },
+            bb.min.x + 0.0,
+            bb.min.y + 0.0,
+            bb.min.z + 0.0,
+            bb.max.x + 0.0,
+            bb.max.y + 0.0,
+            bb.max.z + 0.0
+        ));
+    }
     if tally.masked == mesh.positions.len() && !mesh.positions.is_empty() {
         // A mask in the wrong coordinates (a CAD part far from the origin) or an inverted one
         // that selects nothing: the output is the input, print-ready and plain (audit15 C7).

@@ -425,3 +425,37 @@ fn bed_coverage_warns_when_the_bed_is_small_or_missing() {
     };
     assert_eq!(bed_coverage(&tipped, &off), None);
 }
+
+/// A region that holds no vertex is named (audit25 F7: a `z_range` above the part was silent),
+/// with the part's box; one on the part, or an inverted mask, is not.
+#[test]
+fn an_empty_mask_region_is_named() {
+    let cube = primitives::box_mesh(Vec3::ZERO, Vec3::splat(4.0), 8);
+    let warned = |mask: &str| {
+        let (_, rep) = run(&cube, &params(PATTERNS[1].1, mask));
+        rep.warnings
+            .iter()
+            .find(|w| w.contains("no vertex of the part"))
+            .cloned()
+    };
+    let w = warned(r#""mask": {"z_range": [100, 200]}"#).expect("a warning");
+    assert!(
+        w.starts_with(
+            "the mask's `z_range` contains no vertex of the part, so it keeps nothing flat"
+        ) && w.contains("[0, 0, 0] to [4, 4, 4] mm"),
+        "{w}"
+    );
+    let w = warned(
+        r#""mask": {"z_range": [100, 200], "box": {"min": [9, 9, 9], "max": [10, 10, 10]}}"#,
+    )
+    .expect("a warning");
+    assert!(
+        w.starts_with("the mask's `box` and `z_range` contain no vertex"),
+        "{w}"
+    );
+    assert_eq!(warned(r#""mask": {"z_range": [1, 2]}"#), None);
+    assert_eq!(
+        warned(r#""mask": {"z_range": [100, 200], "invert": true}"#),
+        None
+    );
+}
