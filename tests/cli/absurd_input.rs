@@ -211,7 +211,7 @@ fn a_tolerance_below_the_coordinate_spacing_is_refused_before_any_work() {
         &primitives::uv_sphere(Vec3::splat(5.0), 10.0, 24, 12),
     );
     let out = solidtex(&["run", p, sphere.to_str().unwrap(), "-o", o]);
-    assert_ne!(out.code, 0, "{out:?}");
+    assert_eq!(out.code, 2, "{out:?}");
     assert!(
         out.stderr
             .contains("the tolerance 0.000000001 mm is below the spacing of `f32` coordinates")
