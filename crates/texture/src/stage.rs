@@ -436,6 +436,17 @@ fn texture_unguarded(
     Ok((d.positions, report))
 }
 
+/// The part's box for a message: `[x, y, z] to [x, y, z] mm` (`+ 0.0` prints a negative zero
+/// as 0; audit25 F7: "[-0, -0, -0]").
+fn part_box(mesh: &Mesh) -> String {
+    let bb = mesh.bounding_box();
+    let (lo, hi) = (bb.min + Vec3::ZERO, bb.max + Vec3::ZERO);
+    format!(
+        "[{}, {}, {}] to [{}, {}, {}] mm",
+        lo.x, lo.y, lo.z, hi.x, hi.y, hi.z
+    )
+}
+
 /// How far from a `gap_below` wall the directions may lean into the gap (mm): the direction
 /// smoothing's radius, over which a sharp edge's normals are blended, plus four mean edge
 /// lengths (the rim vertex and the first rows of the wall, whose rays may escape the gap, lie
@@ -657,44 +668,28 @@ fn report(mesh: &Mesh, params: &TextureParams, counts: Counts) -> TextureReport 
     }
     let empty = params.mask.empty_regions(mesh);
     if !empty.is_empty() && !mesh.positions.is_empty() {
-        let bb = mesh.bounding_box();
+        let one = empty.len() == 1;
         warnings.push(format!(
             "the mask's {} contain{} no vertex of the part, so {} nothing flat: the part spans \
-             [{}, {}, {}] to [{}, {}, {}] mm; do the regions lie on it?",
+             {}; do the regions lie on it?",
             empty
                 .iter()
                 .map(|r| format!("`{r}`"))
                 .collect::<Vec<_>>()
                 .join(" and "),
-            if empty.len() == 1 { "s" } else { "" },
-            if empty.len() == 1 {
-                "it keeps"
-            } else {
-                "they keep"
-            },
-            bb.min.x + 0.0,
-            bb.min.y + 0.0,
-            bb.min.z + 0.0,
-            bb.max.x + 0.0,
-            bb.max.y + 0.0,
-            bb.max.z + 0.0
+            if one { "s" } else { "" },
+            if one { "it keeps" } else { "they keep" },
+            part_box(mesh)
         ));
     }
     if tally.masked == mesh.positions.len() && !mesh.positions.is_empty() {
         // A mask in the wrong coordinates (a CAD part far from the origin) or an inverted one
         // that selects nothing: the output is the input, print-ready and plain (audit15 C7).
-        let bb = mesh.bounding_box();
         warnings.push(format!(
-            "the mask keeps all {} vertices flat, so nothing was textured: the part spans \
-             [{}, {}, {}] to [{}, {}, {}] mm; do the mask's regions lie on it?",
+            "the mask keeps all {} vertices flat, so nothing was textured: the part spans {}; \
+             do the mask's regions lie on it?",
             mesh.positions.len(),
-            // `+ 0.0` prints a negative zero as 0 (audit25 F7: "[-0, -0, -0]").
-            bb.min.x + 0.0,
-            bb.min.y + 0.0,
-            bb.min.z + 0.0,
-            bb.max.x + 0.0,
-            bb.max.y + 0.0,
-            bb.max.z + 0.0
+            part_box(mesh)
         ));
     } else if tally.masked + tally.blended == mesh.positions.len() && tally.blended > 0 {
         // A fade longer than the part (audit20 nit): every textured vertex is below full weight,
