@@ -914,3 +914,30 @@ fn a_mesh_in_the_pipelines_place_is_named_with_the_usage() {
     );
     assert!(!o.exists());
 }
+
+/// An STL of nothing but degenerate triangles is refused by the repair stage as invalid input
+/// (exit 2, the count named), not by the final check as an empty mesh (exit 1; audit25 F7).
+#[test]
+fn a_file_of_only_degenerate_triangles_is_invalid_input() {
+    let dir = tempdir();
+    let input = dir.path().join("degenerate.stl");
+    let mesh = solidtex_mesh::Mesh::new(
+        vec![
+            solidtex_mesh::Vec3::ZERO,
+            solidtex_mesh::Vec3::X,
+            solidtex_mesh::Vec3::Y,
+        ],
+        vec![[0, 0, 1], [1, 2, 2]],
+    );
+    solidtex_stl::write_stl(&input, &mesh, solidtex_stl::StlFormat::Binary).unwrap();
+    let o = dir.path().join("o.stl");
+    let out = solidtex(&[
+        "run",
+        "repair",
+        input.to_str().unwrap(),
+        "-o",
+        o.to_str().unwrap(),
+    ]);
+    out.assert_fails(2, &["all 2 triangles of the input are degenerate"]);
+    assert!(!o.exists());
+}

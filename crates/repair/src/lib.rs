@@ -101,6 +101,15 @@ pub fn repair(
         ));
     }
     report.repeated_vertex_triangles = clean::drop_repeated_vertex(&mut tris);
+    let all_zero_area = || {
+        tris.iter()
+            .all(|t| degenerate::is_degenerate(&positions, *t, rule))
+    };
+    if !mesh.triangles.is_empty() && (tris.is_empty() || all_zero_area()) {
+        return Err(RepairError::NothingLeft {
+            triangles: mesh.triangle_count(),
+        });
+    }
     if params.remove_duplicates {
         let d = clean::drop_duplicates(&mut tris);
         report.duplicates_removed = d.removed;

@@ -157,6 +157,14 @@ pub enum RepairError {
         index: u32,
         vertex_count: usize,
     },
+    /// Every triangle of the input is degenerate (a repeated vertex or zero area): nothing of a
+    /// part is left to repair (audit25 F7: such a file went through `repair` and was refused
+    /// only by the check, with exit 1 where other unusable inputs get exit 2).
+    #[error(
+        "all {triangles} triangles of the input are degenerate (repeated vertices or zero area): \
+         no surface is left to repair; the file is damaged or not a mesh of a part"
+    )]
+    NothingLeft { triangles: usize },
     /// A vertex coordinate is NaN or infinite.
     #[error("vertex {vertex} has a non-finite position {position}")]
     NonFinite { vertex: u32, position: Vec3 },

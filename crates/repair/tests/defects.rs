@@ -434,3 +434,33 @@ fn needles_and_zero_length_edges_are_counted_in_the_triangle_balance() {
         );
     }
 }
+
+/// A file of nothing but degenerate triangles (repeated vertices, or every one of zero area) is
+/// refused by the repair itself, naming the count (audit25 F7: it went through and only the
+/// check refused the empty mesh); one degenerate triangle among good ones is just removed.
+#[test]
+fn a_mesh_of_only_degenerate_triangles_is_refused() {
+    let repeated = Mesh::new(
+        vec![Vec3::ZERO, Vec3::X, Vec3::Y],
+        vec![[0, 0, 1], [1, 2, 2], [2, 0, 2]],
+    );
+    let e = run(&repeated).unwrap_err();
+    assert_eq!(e, RepairError::NothingLeft { triangles: 3 });
+    assert!(
+        e.to_string()
+            .starts_with("all 3 triangles of the input are degenerate"),
+        "{e}"
+    );
+    // Collinear corners: zero area, no repeated vertex.
+    let flat = Mesh::new(
+        vec![Vec3::ZERO, Vec3::X, Vec3::X * 2.0, Vec3::X * 3.0],
+        vec![[0, 1, 2], [1, 2, 3], [0, 2, 3]],
+    );
+    assert_eq!(
+        run(&flat).unwrap_err(),
+        RepairError::NothingLeft { triangles: 3 }
+    );
+    let mut cube = cube();
+    cube.triangles.push([0, 0, 1]);
+    assert!(run(&cube).is_ok());
+}
