@@ -362,9 +362,15 @@ fn name_files(report: &mut RunReport, config: &RunConfig) {
 }
 
 pub fn print_estimates(estimates: &[StageEstimate]) {
+    // A decimation's output is estimated as its input (how much it removes depends on the
+    // surface): from there on the figures are bounds, not estimates (audit25 F7: "~554 257"
+    // printed for a decimate stage that kept 17 566).
+    let mut bound = false;
     for (i, e) in estimates.iter().enumerate() {
+        bound |= e.stage == "decimate";
+        let about = if bound { "≤" } else { "~" };
         ui::note(&format!(
-            "plan [{}/{}] {:<12} ~{} triangles, ~{:.1} MB STL, ~{:.1} MB peak memory",
+            "plan [{}/{}] {:<12} {about}{} triangles, {about}{:.1} MB STL, ~{:.1} MB peak memory",
             i + 1,
             estimates.len(),
             e.stage,

@@ -452,3 +452,40 @@ fn an_open_input_without_repair_is_refused_before_any_stage() {
     );
     out.assert_ok();
 }
+
+/// The plan's figures from a decimate stage on are bounds (the decimation's output is estimated
+/// as its input), printed with ≤ rather than ~ (audit25 F7: "~554 257" for a stage that kept
+/// 17 566).
+#[test]
+fn the_plan_bounds_the_figures_from_a_decimation_on() {
+    let dir = tempdir();
+    let o = dir.path().join("o.stl");
+    let out = solidtex(&[
+        "run",
+        "texture_dots",
+        "fixtures/cube20_grid.stl",
+        "-o",
+        o.to_str().unwrap(),
+        "--dry-run",
+        "-v",
+    ]);
+    out.assert_ok();
+    let plan: Vec<&str> = out
+        .stderr
+        .lines()
+        .filter(|l| l.starts_with("plan ["))
+        .collect();
+    assert_eq!(plan.len(), 4, "{}", out.stderr);
+    assert!(
+        plan[1].contains("texture") && plan[1].contains(" ~554257 triangles"),
+        "{plan:?}"
+    );
+    assert!(
+        plan[2].contains("decimate") && plan[2].contains(" ≤554257 triangles"),
+        "{plan:?}"
+    );
+    assert!(
+        plan[3].contains("check") && plan[3].contains(" ≤554257 triangles"),
+        "{plan:?}"
+    );
+}
