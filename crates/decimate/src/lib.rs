@@ -161,12 +161,7 @@ fn refuse_below_coordinate_spacing(mesh: &Mesh, tol: f64) -> Result<(), Decimate
         .par_iter()
         .map(|p| p.abs().max_element())
         .reduce(|| 0.0, f32::max) as f64;
-    // The spacing of `f32` values in [2^e, 2^(e+1)) holding `far` (0 for a part at the origin).
-    let spacing = if far > 0.0 && far.is_finite() {
-        f64::from(f32::EPSILON) * far.log2().floor().exp2()
-    } else {
-        0.0
-    };
+    let spacing = solidtex_mesh::extent::f32_spacing(far);
     if tol >= spacing {
         return Ok(());
     }

@@ -12,6 +12,18 @@ use glam::Vec3;
 
 use crate::Mesh;
 
+/// Spacing (mm) of `f32` values at `far` mm from the origin: 2⁻²³ of the power of 2 at or below
+/// it (50 km: 2¹⁵ mm, 3.9e-3 mm apart; `far·2⁻²³` said 6.0e-3, up to 2× high). 0 at 0 and for a
+/// non-finite `far`. One definition for the plan's precision checks, the texture stage's scale
+/// checks and the decimate stage's tolerance refusal.
+pub fn f32_spacing(far: f64) -> f64 {
+    if far > 0.0 && far.is_finite() {
+        f64::from(f32::EPSILON) * far.log2().floor().exp2()
+    } else {
+        0.0
+    }
+}
+
 /// Largest plausible part size in mm (100 m): the same bound as the translate stage's offsets.
 /// Ten times any printer, so an unusual but real part is never refused.
 pub const MAX_EXTENT_MM: f64 = 100_000.0;

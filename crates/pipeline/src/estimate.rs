@@ -68,15 +68,7 @@ pub struct MeshEstimate {
     pub sizes: Option<[f64; 3]>,
 }
 
-/// Spacing (mm) of `f32` values at `far` mm from the origin: 2⁻²³ of the power of 2 at or below
-/// it (50 km: 2¹⁵ mm, 3.9e-3 mm apart; `far·2⁻²³` said 6.0e-3, up to 2× high). 0 at 0.
-pub fn f32_spacing(far: f64) -> f64 {
-    if far > 0.0 && far.is_finite() {
-        f64::from(f32::EPSILON) * far.log2().floor().exp2()
-    } else {
-        0.0
-    }
-}
+pub use solidtex_mesh::extent::f32_spacing;
 
 impl MeshEstimate {
     /// The measured state of an input mesh.

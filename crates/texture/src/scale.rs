@@ -600,8 +600,7 @@ fn part_checks(pattern: &Pattern, max_abs: f64, smallest: f64, part: &Part, v: &
         )));
     }
     let far = part.far();
-    // Spacing of f32 values near `far`, within a factor 2 (`far·2^-23`).
-    let ulp = f64::from(f32::EPSILON) * far.log2().floor().exp2();
+    let ulp = solidtex_mesh::extent::f32_spacing(far);
     if ulp > 1e-3 {
         v.warnings.push(Warning::Other(format!(
             "the part lies up to {far:.0} mm from the origin, where coordinates are only about \
