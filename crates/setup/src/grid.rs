@@ -75,6 +75,16 @@ impl<T: Send> HashGrid<T> {
             None => &[],
         }
     }
+
+    /// Items in the 27 cells around `c` (itself included), cell by cell in a fixed order: with
+    /// cells as large as the query radius, every item within it of a point of `c`.
+    pub fn around(&self, c: Cell) -> impl Iterator<Item = &T> {
+        (-1..=1).flat_map(move |dx| {
+            (-1..=1).flat_map(move |dy| {
+                (-1..=1).flat_map(move |dz| self.get([c[0] + dx, c[1] + dy, c[2] + dz]))
+            })
+        })
+    }
 }
 
 /// The set of cells within `dilate` cells (Chebyshev) of any cell in `seeds`.

@@ -529,22 +529,18 @@ pub(crate) fn turn_away_from_gaps(
         .for_each(|(v, d)| {
             let p = mesh.positions[v].as_dvec3();
             let c = cell_of(p, inv);
-            // The nearest wall vertex within the radius (ties: the lowest index, the grid's
-            // order), so the result does not depend on the thread count.
-            let mut best: Option<(f64, u32)> = None;
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    for dz in -1..=1 {
-                        for &w in grid.get([c[0] + dx, c[1] + dy, c[2] + dz]) {
-                            let d2 = (mesh.positions[w as usize].as_dvec3() - p).length_squared();
-                            if d2 <= radius * radius && best.is_none_or(|(b, bw)| (d2, w) < (b, bw))
-                            {
-                                best = Some((d2, w));
-                            }
-                        }
-                    }
-                }
-            }
+            // The nearest wall vertex within the radius (ties: the lowest index), so the
+            // result does not depend on the thread count.
+            let best = grid
+                .around(c)
+                .map(|&w| {
+                    (
+                        (mesh.positions[w as usize].as_dvec3() - p).length_squared(),
+                        w,
+                    )
+                })
+                .filter(|&(d2, _)| d2 <= radius * radius)
+                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             let Some((_, w)) = best else {
                 return;
             };
@@ -864,17 +860,10 @@ fn blend(mesh: &Mesh, masked: &[bool], falloff: f64) -> Vec<f32> {
             if !near.contains(&key(c)) {
                 return 1.0;
             }
-            let mut best = falloff * falloff;
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    for dz in -1..=1 {
-                        for &b in grid.get([c[0] + dx, c[1] + dy, c[2] + dz]) {
-                            best = best
-                                .min((mesh.positions[b as usize].as_dvec3() - p).length_squared());
-                        }
-                    }
-                }
-            }
+            let best = grid
+                .around(c)
+                .map(|&b| (mesh.positions[b as usize].as_dvec3() - p).length_squared())
+                .fold(falloff * falloff, f64::min);
             crate::patterns::smoothstep(best.sqrt() / falloff) as f32
         })
         .collect()
