@@ -452,11 +452,16 @@ fn part_box(mesh: &Mesh) -> String {
 /// lengths (the rim vertex and the first rows of the wall, whose rays may escape the gap, lie
 /// between the smoothed band and the nearest masked wall vertex).
 fn gap_radius(params: &TextureParams, max_abs: f32, setup: &SetupReport) -> f64 {
-    let smoothing = params
+    smoothing_radius(params, max_abs) + 4.0 * setup.mean_edge_length as f64
+}
+
+/// The direction smoothing's radius (mm): the given one, or its default for the pattern's
+/// largest height `max_abs`.
+fn smoothing_radius(params: &TextureParams, max_abs: f32) -> f64 {
+    params
         .direction_smoothing
         .radius
-        .unwrap_or(RADIUS_PER_MAX_HEIGHT * max_abs as f64);
-    smoothing + 4.0 * setup.mean_edge_length as f64
+        .unwrap_or(RADIUS_PER_MAX_HEIGHT * max_abs as f64)
 }
 
 /// The displacement directions, and the triangle blocks the masks use.
@@ -466,11 +471,9 @@ fn directions(
     max_abs: f32,
     progress: &dyn Progress,
 ) -> (Vec<Vec3>, SetupReport, TriangleBlocks) {
-    let s = &params.direction_smoothing;
-    let radius = s.radius.unwrap_or(RADIUS_PER_MAX_HEIGHT * max_abs as f64);
     let setup = SetupParams {
-        smoothing_radius: Some(radius as f32),
-        feature_angle_deg: s.feature_angle_deg as f32,
+        smoothing_radius: Some(smoothing_radius(params, max_abs) as f32),
+        feature_angle_deg: params.direction_smoothing.feature_angle_deg as f32,
     };
     displacement_directions_and_blocks(mesh, &setup, progress)
 }

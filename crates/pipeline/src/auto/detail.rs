@@ -280,12 +280,16 @@ fn drop_deviation_warning(record: &mut StageRecord) {
 /// down to two significant digits. A length whose remesh crossed itself (but kept the shape)
 /// moves by 5 %: another length meshes that spot differently.
 pub fn next_edge_length(trial: &Trial, target: f64) -> f64 {
-    let l = trial.edge_length;
     let ratio = if trial.max_deviation <= target {
         0.95
     } else {
         (0.9 * (target / trial.max_deviation).sqrt()).clamp(0.5, 0.85)
     };
+    finer(trial.edge_length, ratio)
+}
+
+/// `l · ratio` (`ratio < 1`) rounded down to two digits, unless that rounding reaches `l`.
+fn finer(l: f64, ratio: f64) -> f64 {
     let next = super::round_down_2(l * ratio);
     if next < l { next } else { l * ratio }
 }
@@ -297,14 +301,12 @@ pub fn next_edge_length(trial: &Trial, target: f64) -> f64 {
 /// with `L` rather than `L²`: audit25 F5 followed the square-root suggestion (0.2 → 0.16 mm
 /// on the teapot, marble 2 / 0.4) and got 26 % of the relief against the 25 % it promised.
 pub fn suggested_edge_length(trial: &Trial, target: f64) -> f64 {
-    let l = trial.edge_length;
     let ratio = if trial.max_deviation <= target {
         0.95
     } else {
         (0.9 * target / trial.max_deviation).clamp(0.3, 0.85)
     };
-    let next = super::round_down_2(l * ratio);
-    if next < l { next } else { l * ratio }
+    finer(trial.edge_length, ratio)
 }
 
 /// `mesh` after `doc`'s first stage when that is a repair (as the pipeline gives it to the
