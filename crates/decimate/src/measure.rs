@@ -661,10 +661,10 @@ pub(crate) fn measure_seeded(
     if seeds.vertex_anchor.contains(&NONE) || seeds.face_anchor.contains(&NONE) {
         input_bvh.get();
     }
-    let (kernel_in, kernel_out) = rayon::join(
-        || kernel_slack(&input_side.surface),
-        || kernel_slack(&out_surface),
-    );
+    // Only the output → input direction marches (rows and edges of the output across the
+    // input): the output side gets an infinite margin, which certifies nothing, rather than a
+    // pass over its triangles for a value no march reads.
+    let kernel_in = kernel_slack(&input_side.surface);
     let to_input = Target {
         mesh: input,
         surface: &input_side.surface,
@@ -683,7 +683,7 @@ pub(crate) fn measure_seeded(
         stop2: (STOP_WITHIN * tol).powi(2),
         far2: tol * tol,
         slack: SLACK * tol,
-        kernel: kernel_out,
+        kernel: f64::INFINITY,
     };
     let (ab, ba) = rayon::join(
         || output_to_input(out, seeds, spacing, &to_input),
