@@ -170,10 +170,10 @@ impl Bounds {
     }
 
     /// Keeps the bound `d` of the sample at `p` in `near`, or in `below` if it is no larger
-    /// than the kept ones.
-    fn keep_near(&mut self, d: f64, p: DVec3) {
+    /// than the kept ones (as `raised`, `d` plus the kernels' error when `d` is theirs).
+    fn keep_near(&mut self, d: f64, raised: f64, p: DVec3) {
         if d <= self.near_floor {
-            self.below = self.below.max(d);
+            self.below = self.below.max(raised);
             return;
         }
         self.near.push((d, p.as_vec3()));
@@ -308,11 +308,24 @@ impl Target<'_> {
     /// output whose exact maximum is 0). A bound of a sample of a coarse pass still above the
     /// limit then goes on around corners ([`Target::escape`]) before it becomes a candidate.
     fn record(&self, mut d: f64, t: u32, p: DVec3, pass: Pass, acc: &mut Bounds) {
-        if (d > pass.above || pass.near && d > acc.near_floor) && t != NONE {
-            d = d.min(self.dist64(t, p));
+        // A bound from the `f32` kernels may lie below the truth by `f32_error`: within that of
+        // the limit it is recomputed in `f64` too, and one left as it is enters `below` raised
+        // by it, so the maximum stays exact (until session 26 a sample up to `f32_error` above
+        // the limit could be taken as within it).
+        let mut raised = d;
+        if t != NONE {
+            let error = self.f32_error(d);
+            if d + error > pass.above || pass.near && d > acc.near_floor {
+                // The `f64` distance alone: the kernel's may be the smaller by its error.
+                d = self.dist64(t, p);
+                raised = d;
+            } else {
+                raised = d + error;
+            }
         }
         if !pass.rms && d > pass.above + self.slack && t != NONE {
             d = d.min(self.escape(t, p, pass));
+            raised = d;
         }
         if d > pass.above + self.slack {
             acc.partial = acc.partial.add_to_max(d);
@@ -324,9 +337,9 @@ impl Target<'_> {
                 acc.partial.add_to_max(d)
             };
             if pass.near {
-                acc.keep_near(d, p);
+                acc.keep_near(d, raised, p);
             } else {
-                acc.below = acc.below.max(d);
+                acc.below = acc.below.max(raised);
             }
         }
     }
@@ -377,6 +390,14 @@ impl Target<'_> {
     /// about 1e-7 of their size), and the one a descent ended on may have `p` 1e-8 mm outside
     /// it in `f64` (every lattice point of an output lying on its input, measured).
     fn dist64(&self, t: u32, p: DVec3) -> f64 {
+        self.nearest64(t, p).0
+    }
+
+    /// [`Target::dist64`] and the triangle it is the distance to: the distance *to that
+    /// triangle*, which the convexity shortcuts of [`input_to_output`] and the edges' marches
+    /// (started from it) need. Until session 26 a refined sample kept the triangle its descent
+    /// ended on with the smaller distance of a neighbour.
+    fn nearest64(&self, t: u32, p: DVec3) -> (f64, u32) {
         let d = |t: u32| {
             let [a, b, c] = self.mesh.corners(t as usize).map(|x| x.as_dvec3());
             (closest_point_on_triangle(p, a, b, c).0 - p).length()
@@ -385,7 +406,16 @@ impl Target<'_> {
             .neighbours(t)
             .into_iter()
             .filter(|&n| n != NONE)
-            .fold(d(t), |m, n| m.min(d(n)))
+            .fold((d(t), t), |m, n| {
+                let dn = d(n);
+                if dn < m.0 { (dn, n) } else { m }
+            })
+    }
+
+    /// How far below the true distance to its triangle a distance `d` from the `f32` kernels
+    /// (a descent's, a march's start, a BVH search's) may be: [`KERNEL_ERROR`]`·ε·(S + d)`.
+    fn f32_error(&self, d: f64) -> f64 {
+        KERNEL_ERROR * f32::EPSILON as f64 * d + self.kernel
     }
 
     /// A descent from `seed` to a locally nearest triangle (never stopping early), and the
@@ -396,7 +426,7 @@ impl Target<'_> {
             return self.exact(p, f32::INFINITY);
         }
         let (t, _) = self.surface.locate(seed, p, 0.0, self.far2);
-        (self.dist64(t, p), t)
+        self.nearest64(t, p)
     }
 
     /// The RMS samples of one direction again, when their maximum from the fine pass is not
@@ -446,13 +476,16 @@ impl Target<'_> {
     }
 
     /// Exact distance from `p` to the target by a BVH search within `limit` (or unbounded if
-    /// nothing is that near), and the triangle it lies on.
+    /// nothing is that near), and the triangle it lies on. The search's `f32` distance picks
+    /// the triangle; the distance is [`Target::nearest64`]'s from it, an upper bound of the
+    /// truth within [`Target::f32_error`] of it (the search's own distance may be below the
+    /// truth by as much, and a maximum of such distances below the true maximum).
     fn exact(&self, p: DVec3, limit: f32) -> (f64, u32) {
         let q = p.as_vec3();
         let bvh = self.bvh.get();
         bvh.closest_point_within(q, limit)
             .or_else(|| bvh.closest_point(q))
-            .map_or((f64::INFINITY, NONE), |c| (c.distance as f64, c.triangle))
+            .map_or((f64::INFINITY, NONE), |c| self.nearest64(c.triangle, p))
     }
 
     /// The largest distance of a direction: exact searches of the candidates in decreasing
@@ -516,9 +549,10 @@ impl Target<'_> {
             }
             let limit = search_limit(d);
             let exact = match &local {
-                Some(bvh) => bvh
-                    .closest_point_within(p, limit)
-                    .map_or_else(|| self.exact(p.as_dvec3(), limit).0, |c| c.distance as f64),
+                Some(bvh) => bvh.closest_point_within(p, limit).map_or_else(
+                    || self.exact(p.as_dvec3(), limit).0,
+                    |c| self.nearest64(c.triangle, p.as_dvec3()).0,
+                ),
                 None => self.exact(p.as_dvec3(), limit).0,
             };
             *max = max.max(exact);
@@ -661,10 +695,10 @@ pub(crate) fn measure_seeded(
     if seeds.vertex_anchor.contains(&NONE) || seeds.face_anchor.contains(&NONE) {
         input_bvh.get();
     }
-    // Only the output → input direction marches (rows and edges of the output across the
-    // input): the output side gets an infinite margin, which certifies nothing, rather than a
-    // pass over its triangles for a value no march reads.
+    // Both sides' kernel errors: the output → input direction's marches and every bound of
+    // either direction left without an `f64` recomputation are raised by them.
     let kernel_in = kernel_slack(&input_side.surface);
+    let kernel_out = kernel_slack(&out_surface);
     let to_input = Target {
         mesh: input,
         surface: &input_side.surface,
@@ -683,7 +717,7 @@ pub(crate) fn measure_seeded(
         stop2: (STOP_WITHIN * tol).powi(2),
         far2: tol * tol,
         slack: SLACK * tol,
-        kernel: f64::INFINITY,
+        kernel: kernel_out,
     };
     let (ab, ba) = rayon::join(
         || output_to_input(out, seeds, spacing, &to_input),
@@ -903,11 +937,20 @@ fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Pa
             let representative =
                 |k: usize| side.surface.is_edge_representative(3 * t as u32 + k as u32);
             let [la, lb, lc] = tri.map(|v| located[v as usize]);
+            // The corners' distances may be the `f32` kernels' (below the truth by their
+            // error), and the samples are the centroid and midpoints rounded to `f32` (off the
+            // triangle by `2·ε·x`): `march_margin` is both.
+            let x = input
+                .corners(t)
+                .map(|p| p.abs().max_element())
+                .into_iter()
+                .fold(0.0, f32::max);
+            let margin = to.march_margin(coarse.above, x as f64);
             let bound = la.0.max(lb.0).max(lc.0);
-            if la.1 != NONE && lb.1 == la.1 && lc.1 == la.1 && bound <= coarse.above {
+            if la.1 != NONE && lb.1 == la.1 && lc.1 == la.1 && bound + margin <= coarse.above {
                 let count = 1 + (0..3).filter(|&k| representative(k)).count() as u64;
                 acc.partial = acc.partial.add_many_to_max(count, bound);
-                acc.below = acc.below.max(bound);
+                acc.below = acc.below.max(bound + margin);
                 return acc;
             }
             let [a, b, c] = input.corners(t).map(|p| p.as_dvec3());
@@ -922,9 +965,9 @@ fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Pa
                 // of the two (convexity along the edge).
                 let (lp, lq) = (located[tri[k] as usize], located[tri[(k + 1) % 3] as usize]);
                 let ends = lp.0.max(lq.0);
-                if lp.1 != NONE && lq.1 == lp.1 && ends <= coarse.above {
+                if lp.1 != NONE && lq.1 == lp.1 && ends + margin <= coarse.above {
                     acc.partial = acc.partial.add_to_max(ends);
-                    acc.below = acc.below.max(ends);
+                    acc.below = acc.below.max(ends + margin);
                     centre_seed = lp.1;
                 } else {
                     let mid = ((p + q) * 0.5).as_vec3().as_dvec3();
@@ -963,6 +1006,79 @@ mod tests {
             slack: SLACK * tol,
             kernel: kernel_slack(&side.surface),
         }
+    }
+
+    /// `f64` distance from `p` to triangle `t` of `mesh` alone.
+    fn dist_to(mesh: &Mesh, t: u32, p: DVec3) -> f64 {
+        let [a, b, c] = mesh.corners(t as usize).map(|x| x.as_dvec3());
+        (closest_point_on_triangle(p, a, b, c).0 - p).length()
+    }
+
+    /// A refined sample's distance is to the triangle it names: the convexity shortcuts and
+    /// the edges' marches start from that pair. Points on the edges of a plate 50 mm off the
+    /// origin, where `f32` cannot tell the two sides of an edge apart: a version that kept the
+    /// descent's triangle with a neighbour's smaller distance fails.
+    #[test]
+    fn refined_distances_are_to_their_own_triangle() {
+        let mut m = solidtex_mesh::primitives::grid_plate(4.0, 40);
+        for p in &mut m.positions {
+            *p += glam::Vec3::new(50.0, -37.0, 23.0);
+            p.z += 0.02 * (3.0 * p.x).sin() * (2.0 * p.y).cos();
+        }
+        let side = Input::new(&m);
+        let bvh = TriangleBvh::build(&m);
+        let to = built_target(&m, &side, &bvh, 0.01);
+        let mut mismatched_before = 0;
+        for t in 0..m.triangles.len() as u32 {
+            let [a, b, _] = m.corners(t as usize).map(|x| x.as_dvec3());
+            for s in [0.13, 0.5, 0.77] {
+                let p = (a + (b - a) * s).as_vec3().as_dvec3() + DVec3::new(0.0, 0.0, 1e-9);
+                let (d, u) = to.local(t, p);
+                assert_eq!(d, dist_to(&m, u, p), "triangle {t}, {s}");
+                let ring = to.dist64(u, p);
+                assert_eq!(ring, d, "the named triangle is the ring's nearest");
+                let (end, _) = to.surface.locate(t, p, 0.0, to.far2);
+                if dist_to(&m, end, p) > d {
+                    mismatched_before += 1;
+                }
+            }
+        }
+        // The case this guards against occurs here: a descent's end is not the nearest of its
+        // ring for some of these points.
+        assert!(mismatched_before > 0);
+    }
+
+    /// A bound from the `f32` kernels within their error of the limit is recomputed in `f64`:
+    /// a sample whose kernel distance came out just below the limit (here: handed in lowered by
+    /// half the error bound) while its true distance is above becomes a candidate, and one
+    /// left alone enters `below` raised by the error, so the maximum cannot miss it.
+    #[test]
+    fn kernel_bounds_near_the_limit_are_recomputed() {
+        let m = solidtex_mesh::primitives::grid_plate(4.0, 8);
+        let side = Input::new(&m);
+        let bvh = TriangleBvh::build(&m);
+        let to = built_target(&m, &side, &bvh, 0.01);
+        let t = 5;
+        let centre = m.corners(t).iter().map(|x| x.as_dvec3()).sum::<DVec3>() / 3.0;
+        let truth = 0.004;
+        let p = centre + DVec3::new(0.0, 0.0, truth);
+        let pass = to.coarse(truth - 0.25 * to.f32_error(truth));
+        let mut acc = Bounds::default();
+        to.record(
+            truth - 0.5 * to.f32_error(truth),
+            t as u32,
+            p,
+            pass,
+            &mut acc,
+        );
+        assert_eq!(acc.candidates.len(), 1, "{:?}", acc.below);
+        assert!((acc.candidates[0].0 as f64 - truth).abs() < 1e-9);
+        // Well below the limit: not recomputed, in `below` with the error on top.
+        let mut acc = Bounds::default();
+        let low = 0.5 * truth;
+        to.record(low, t as u32, p, pass, &mut acc);
+        assert!(acc.candidates.is_empty());
+        assert_eq!(acc.below, low + to.f32_error(low));
     }
 
     /// The seeded measure gives the exact measure's maxima, whatever the seeds: the loop's own,
