@@ -56,7 +56,8 @@ pub struct StageRecord {
     pub triangles_in: usize,
     /// Triangles after the stage (equal to `triangles_in` when it failed).
     pub triangles_out: usize,
-    /// The plan's estimate of `triangles_out`.
+    /// The plan's estimate of `triangles_out`; from a decimate stage on an upper bound (the
+    /// count before decimation: what a tolerance removes is known only after the stage).
     pub estimated_triangles: u64,
     /// `"ok"` or `"failed"`.
     pub status: StageStatus,
