@@ -17,7 +17,8 @@ use solidtex_pipeline::auto::{
 use solidtex_pipeline::estimate::f32_spacing;
 use solidtex_pipeline::stages::texture::scale::{self, Refusal};
 use solidtex_pipeline::{
-    Budget, MAX_RUNNABLE_TRIANGLES, Pipeline, PipelineError, Plan, beyond_machine, megabytes,
+    Budget, MAX_RUNNABLE_TRIANGLES, Pipeline, PipelineError, Plan, StageEstimate, beyond_machine,
+    megabytes,
 };
 
 use super::Outcome;
@@ -205,6 +206,14 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
             millions(e.triangles),
             e.stl_mb
         ));
+    }
+    if verbosity != Verbosity::Quiet
+        && let Some(note) = estimates
+            .iter()
+            .find(|e| e.stage == "remesh")
+            .and_then(large_job_note)
+    {
+        ui::note(&note);
     }
     execute_from(&config, &plan, mesh, head)
 }
@@ -439,6 +448,64 @@ fn refusal_in_flags(refusal: &Refusal, input: &std::path::Path) -> String {
 }
 
 /// `1234567` → `1.23 M`, `12345` → `12.3 k`.
+/// Remeshed triangles from which the plan says how long the run will take (audit25 F6: the
+/// vase with the defaults ran 1–3 minutes without a word on it).
+const LARGE_JOB_TRIANGLES: u64 = 1_000_000;
+
+/// CPU microseconds per remeshed triangle of a whole run (remesh, texture with the guard,
+/// decimate, check, write), measured on 2 cores: a plane-faced part through the remesher's
+/// planar path (the study cube, 2.2–7 M triangles: 6.5–8.2, docs/performance.md), and a curved
+/// one through its iterations (the shared vase, 2.5–3.2 M triangles: 29 to over 35).
+const MICROSECONDS_PER_TRIANGLE_PLANAR: (f64, f64) = (6.0, 9.0);
+/// See [`MICROSECONDS_PER_TRIANGLE_PLANAR`].
+const MICROSECONDS_PER_TRIANGLE_CURVED: (f64, f64) = (25.0, 45.0);
+
+/// A note on how long a large run takes, and the coarser edge length that halves its size;
+/// `None` below [`LARGE_JOB_TRIANGLES`]. CPU seconds on two cores: the wall time on a
+/// laptop of more cores is shorter, on a loaded machine longer.
+fn large_job_note(remesh: &StageEstimate) -> Option<String> {
+    if remesh.triangles < LARGE_JOB_TRIANGLES {
+        return None;
+    }
+    // The remesh estimate keeps the input's crease angle only for a plane-faced part.
+    let planar = remesh.mesh.planar_crease_deg.is_some();
+    let (lo, hi) = if planar {
+        MICROSECONDS_PER_TRIANGLE_PLANAR
+    } else {
+        MICROSECONDS_PER_TRIANGLE_CURVED
+    };
+    let n = remesh.triangles as f64;
+    let coarser = next_round_edge(remesh.mesh.edge_length * std::f64::consts::SQRT_2);
+    Some(format!(
+        "a large job: {} triangles take about {} of CPU on 2 cores ({}); --edge-length {} \
+         makes about half as many",
+        millions(remesh.triangles),
+        duration_range(n * lo * 1e-6, n * hi * 1e-6),
+        if planar {
+            "flat faces remesh fast"
+        } else {
+            "curved surfaces remesh by iterations, the slow part"
+        },
+        coarser,
+    ))
+}
+
+/// `edge` rounded up to two significant digits, as a flag value.
+fn next_round_edge(edge: f64) -> String {
+    let scale = 10f64.powf(edge.log10().floor() - 1.0);
+    let rounded = (edge / scale).ceil() * scale;
+    format!("{}", (rounded * 1e6).round() / 1e6)
+}
+
+/// A range of seconds in one unit: `"37–55 s"`, or `"1.3–2.4 min"` once its top reaches 90 s.
+fn duration_range(lo: f64, hi: f64) -> String {
+    if hi < 90.0 {
+        format!("{:.0}–{:.0} s", lo.max(1.0), hi.max(1.0))
+    } else {
+        format!("{:.1}–{:.1} min", lo / 60.0, hi / 60.0)
+    }
+}
+
 fn millions(n: u64) -> String {
     match n {
         n if n >= 1_000_000 => format!("{:.2} M", n as f64 / 1e6),
@@ -575,5 +642,57 @@ fn print_lengths(c: &AutoChoice) {
     ));
     for w in &c.warnings {
         ui::warning(w);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use solidtex_pipeline::MeshEstimate;
+
+    /// A remesh estimate of `triangles` at edge `l`, plane-faced or not.
+    fn remesh_estimate(triangles: u64, l: f64, planar: bool) -> StageEstimate {
+        let mesh = MeshEstimate {
+            triangles: triangles as f64,
+            area_mm2: 2400.0,
+            bbox_min: [0.0; 3],
+            bbox_max: [20.0; 3],
+            edge_length: l,
+            peak_bytes: 0.0,
+            planar_crease_deg: planar.then_some(90.0),
+            sizes: None,
+        };
+        StageEstimate {
+            stage: "remesh",
+            triangles,
+            stl_mb: 0.0,
+            peak_memory_mb: 0.0,
+            mesh,
+        }
+    }
+
+    /// Large runs get their time range (the path's rate times the count) and the edge length
+    /// of half the triangles (√2 × L rounded up, so that it does halve them); small ones none.
+    #[test]
+    fn large_jobs_say_how_long_they_take() {
+        assert_eq!(large_job_note(&remesh_estimate(999_999, 0.05, true)), None);
+        let planar = large_job_note(&remesh_estimate(6_160_000, 0.03, true)).unwrap();
+        // 6.16 M × 6–9 µs.
+        assert!(planar.contains("about 37–55 s of CPU"), "{planar}");
+        assert!(planar.contains("flat faces"), "{planar}");
+        assert!(planar.contains("--edge-length 0.043 "), "{planar}");
+        let curved = large_job_note(&remesh_estimate(3_220_000, 0.2, false)).unwrap();
+        // 3.22 M × 25–45 µs = 80–145 s.
+        assert!(curved.contains("about 1.3–2.4 min of CPU"), "{curved}");
+        assert!(curved.contains("curved surfaces"), "{curved}");
+        assert!(curved.contains("--edge-length 0.29 "), "{curved}");
+    }
+
+    #[test]
+    fn round_edges_round_up_to_two_digits() {
+        assert_eq!(next_round_edge(0.2828), "0.29");
+        assert_eq!(next_round_edge(0.0424), "0.043");
+        assert_eq!(next_round_edge(1.414), "1.5");
+        assert_eq!(next_round_edge(0.15), "0.15");
     }
 }
