@@ -570,12 +570,24 @@ mod tests {
             let (a, b) = (o, o + v() * size);
             let (a, b) = (a.as_vec3().as_dvec3(), b.as_vec3().as_dvec3());
             let c = if i % 3 == 0 {
-                a + (b - a) * (v().x + 0.5) + v() * size * 1e-4
+                let aspect = [1e-4, 1e-5][(i / 3) % 2];
+                a + (b - a) * (v().x + 0.5) + v() * size * aspect
             } else {
                 o + v() * size
             };
             let c = c.as_vec3().as_dvec3();
-            let p = a + v() * size * 1.5 + v() * 0.02;
+            // Every fourth query lies just off the triangle's plane (1e-7 to 1e-3 of its size
+            // above a point of it), where the nearest point is inside and its distance is all
+            // rounding: the regime a review found the random queries sampled little.
+            let p = if i % 4 == 1 {
+                let (u, w) = (v().x + 0.5, v().y + 0.5);
+                let (u, w) = if u + w > 1.0 { (1.0 - u, 1.0 - w) } else { (u, w) };
+                let n = (b - a).cross(c - a).normalize_or_zero();
+                let above = size * 10f64.powi(-3 - (i / 4 % 5) as i32);
+                a + (b - a) * u + (c - a) * w + n * above
+            } else {
+                a + v() * size * 1.5 + v() * 0.02
+            };
             // The surface's record of the triangle, as `Surface::rebuild` stores it.
             let [a3, b3, c3] = [a, b, c].map(|x| Vec3A::from(x.as_vec3()));
             let (ab, ac) = (b3 - a3, c3 - a3);

@@ -43,6 +43,10 @@ fn closest_on_segment(p: DVec3, a: DVec3, b: DVec3) -> (DVec3, f64) {
 /// Detection", 5.1.5), in `f64`; degenerate (collinear) triangles fall back to their edges.
 pub fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3]) {
     let (ab, ac, ap) = (b - a, c - a, p - a);
+    let n = ab.cross(ac);
+    if n.length_squared() < THIN_SIN2 * ab.length_squared() * ac.length_squared() {
+        return thin_closest(p, a, b, c, n);
+    }
     let (d1, d2) = (ab.dot(ap), ac.dot(ap));
     if d1 <= 0.0 && d2 <= 0.0 {
         return (a, [1.0, 0.0, 0.0]);
@@ -86,7 +90,37 @@ pub fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVe
     degenerate_closest(p, a, b, c)
 }
 
-/// Closest point on a zero-area triangle: the best of its three edges.
+/// Below this squared sine of the angle at `a`, a triangle is thin enough for the Voronoi
+/// regions' tests to fail: their terms (`d1·d4 − d3·d2` and the like) cancel to about
+/// `sin²` of their size, and at `sin ≈ 1e-7` (a sliver 1e-5 of its length wide, rounded to
+/// `f32` 60 mm off the origin) the method picked a corner 2.4e-4 mm away for a point 1e-7 mm
+/// above the triangle (session 26, found by the decimate kernels' error test). Above it the
+/// method's errors are below 1e-10 of the triangle's size.
+const THIN_SIN2: f64 = 1e-6;
+
+/// [`closest_point_on_triangle`] of a thin triangle (normal `n = ab × ac`): the foot of the
+/// perpendicular when its barycentric coordinates, from triple products with the normal
+/// (each accurate to about `ε / sin` of the angle at `a`), are all non-negative; else the
+/// nearest point of the three edges, which is then the nearest point of the triangle.
+fn thin_closest(p: DVec3, a: DVec3, b: DVec3, c: DVec3, n: DVec3) -> (DVec3, [f64; 3]) {
+    let nn = n.length_squared();
+    if nn == 0.0 || !nn.is_finite() {
+        return degenerate_closest(p, a, b, c);
+    }
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let v = ap.cross(ac).dot(n) / nn;
+    let w = ab.cross(ap).dot(n) / nn;
+    let u = 1.0 - v - w;
+    if u >= 0.0 && v >= 0.0 && w >= 0.0 {
+        // The foot itself, not `a + ab·v + ac·w`: the coordinates' error along the sliver's
+        // narrow side would move that point off the foot by more than the distance's rounding.
+        return (p - n * (ap.dot(n) / nn), [u, v, w]);
+    }
+    degenerate_closest(p, a, b, c)
+}
+
+/// Closest point on a zero-area triangle, or outside a thin one's interior: the best of its
+/// three edges.
 fn degenerate_closest(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3]) {
     let (qab, t) = closest_on_segment(p, a, b);
     let mut best = (qab, [1.0 - t, t, 0.0]);
@@ -99,4 +133,63 @@ fn degenerate_closest(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3
         best = (qca, [t, 0.0, 1.0 - t]);
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Distances to triangles of every shape, from wide to slivers whose width is 1e-9 of
+    /// their length, 60 mm off the origin or at it, rounded to `f32` as meshes store them,
+    /// against answers known by construction: a point `h` above an interior point (its
+    /// distance is `h`), and a point `s` beyond an edge's interior in the plane and `h` above
+    /// it (its distance is `√(s² + h²)`). Ericson's regions alone fail the slivers.
+    #[test]
+    fn distances_are_right_on_slivers() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let v = |r: &mut dyn FnMut() -> f64| DVec3::new(r() - 0.5, r() - 0.5, r() - 0.5);
+        let mut worst = 0.0f64;
+        for i in 0..60_000 {
+            let aspect = 10f64.powi(-((i % 10) as i32));
+            let off = [0.0, 60.0][(i / 10) % 2];
+            let o = v(&mut rnd) * 2.0 * off;
+            let (a, b) = (o, o + v(&mut rnd));
+            let c = a + (b - a) * (0.1 + 0.8 * rnd()) + v(&mut rnd) * (b - a).length() * aspect;
+            let [a, b, c] = [a, b, c].map(|x| x.as_vec3().as_dvec3());
+            let n = (b - a).cross(c - a);
+            if n.length_squared() == 0.0 {
+                continue;
+            }
+            let n = n.normalize();
+            let h = 10f64.powi(-((i / 20 % 7) as i32)) * if rnd() < 0.5 { -1.0 } else { 1.0 };
+            // Interior: barycentric coordinates at least 0.1.
+            let (x, y) = (0.1 + 0.8 * rnd(), 0.1 + 0.8 * rnd());
+            let (x, y) = if x + y > 0.9 { (0.9 - y, 0.9 - x) } else { (x, y) };
+            let foot = a + (b - a) * x + (c - a) * y;
+            let p = foot + n * h;
+            let d = (closest_point_on_triangle(p, a, b, c).0 - p).length();
+            let scale = (b - a).length() + p.abs().max_element();
+            worst = worst.max((d - h.abs()).abs() / (f64::EPSILON * scale));
+            // Beyond the middle of edge ab, in the plane (away from c), then above.
+            let e = (b - a).normalize();
+            let mut out = n.cross(e);
+            if out.dot(c - a) > 0.0 {
+                out = -out;
+            }
+            let s = 10f64.powi(-((i / 7 % 6) as i32));
+            let p = a + (b - a) * (0.3 + 0.4 * rnd()) + out * s + n * h;
+            let d = (closest_point_on_triangle(p, a, b, c).0 - p).length();
+            let truth = (s * s + h * h).sqrt();
+            worst = worst.max((d - truth).abs() / (f64::EPSILON * scale));
+        }
+        // 13.6 with the thin path; Ericson's regions alone: 1.4e15 (a corner for a point on
+        // the triangle).
+        assert!(worst < 100.0, "off by {worst} ε of the size");
+    }
 }
