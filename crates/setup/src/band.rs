@@ -426,20 +426,37 @@ fn grid_for(mesh: &Mesh, features: &[u32], radius: f32) -> CellGrid {
         // Margin: the reach dilation plus one cell for centroids and rounding.
         let margin = (3.5 * radius / b + 1e-3).ceil() as i32 + 2;
         let inv = 1.0 / b;
-        let cell = |p: Vec3| IVec3::new(floor(p.x * inv), floor(p.y * inv), floor(p.z * inv));
-        let (c0, c1) = (cell(lo) - margin, cell(hi) + margin);
-        let dims = (c1 - c0 + 1).to_array();
-        let cells: u64 = dims.iter().map(|&d| d.max(1) as u64).product();
-        if cells <= MAX_CELLS {
+        // The cell count first in `f64`, from coordinates that cannot saturate: a tiny radius
+        // (a relief of 1e-9 mm, whose default radius is twice it) gave cell coordinates past
+        // `i32`, dimensions that wrapped, and an allocation of 2^61 bytes (audit26 F2).
+        let span = |a: usize| {
+            let (l, h) = (f64::from(lo[a] * inv), f64::from(hi[a] * inv));
+            (
+                l.abs().max(h.abs()),
+                h.floor() - l.floor() + 1.0 + 2.0 * f64::from(margin),
+            )
+        };
+        let spans = [span(0), span(1), span(2)];
+        let cells = spans.iter().map(|s| s.1.max(1.0)).product::<f64>();
+        if cells <= MAX_CELLS as f64 && spans.iter().all(|s| s.0 < MAX_COORDINATE) {
+            let cell = |p: Vec3| IVec3::new(floor(p.x * inv), floor(p.y * inv), floor(p.z * inv));
+            let (c0, c1) = (cell(lo) - margin, cell(hi) + margin);
             return CellGrid {
                 inv,
                 origin: c0.to_array(),
-                dims,
+                dims: (c1 - c0 + 1).to_array(),
             };
         }
-        b *= (cells as f64 / MAX_CELLS as f64).cbrt().max(1.01) as f32;
+        let fits = spans.iter().all(|s| s.0 < MAX_COORDINATE);
+        b *= (cells / MAX_CELLS as f64)
+            .cbrt()
+            .max(if fits { 1.01 } else { 2.0 }) as f32;
     }
 }
+
+/// Cell coordinates stay below this in magnitude, so that their `i32` arithmetic (the margins,
+/// the dimensions, the dilations' offsets) cannot overflow.
+const MAX_COORDINATE: f64 = (1u32 << 30) as f64;
 
 /// `x.floor() as i32` without the library call `floorf` is on targets without SSE4.1. Like
 /// `as i32` it saturates, except below `i32::MIN`, where the step down wraps to `i32::MAX` as
@@ -544,6 +561,37 @@ mod tests {
 
     /// A block the box test rejects has no corner the band reaches (so skipping it in the
     /// surfel collection changes nothing), and the test does reject blocks.
+    /// A radius far below the part's size (a relief of 1e-9 mm, whose default radius is twice
+    /// it), also off the origin: the grid is coarsened to at most `MAX_CELLS` cells of sane
+    /// coordinates, and every feature vertex lies in it. The first version wrapped `i32`
+    /// dimensions and asked for 2^61 bytes (audit26 F2).
+    #[test]
+    fn tiny_radii_get_a_bounded_grid() {
+        for off in [0.0f32, 5000.0] {
+            let mut m = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 4);
+            for p in &mut m.positions {
+                *p += Vec3::new(off, -off, 0.5 * off);
+            }
+            let features: Vec<u32> = (0..m.positions.len() as u32).collect();
+            for radius in [2e-9f32, 1e-30, 1e-3, 0.5] {
+                let grid = grid_for(&m, &features, radius);
+                assert!(grid.dims.iter().all(|&d| d > 0), "{:?}", grid.dims);
+                assert!(
+                    grid.cells() as u64 <= MAX_CELLS,
+                    "{radius}: {:?}",
+                    grid.dims
+                );
+                for &v in &features {
+                    let p = m.positions[v as usize];
+                    assert!(grid.index(grid.cell(p)).is_some(), "{radius}: {p}");
+                }
+            }
+            // And the band itself: every vertex of the box is a feature vertex or not, no abort.
+            let band = find(&m, &features, 2e-9);
+            drop(band);
+        }
+    }
+
     #[test]
     fn rejected_blocks_hold_no_reached_vertex() {
         let mut m = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 100);
