@@ -291,9 +291,16 @@ fn fitted(
         .and_then(|s| s.iter().find(|s| s["stage"] == "remesh"))
         .map(|s| s["edge_length"].clone())
         .unwrap_or_default();
+    // A plan the run would refuse (the triangle budget, or more memory than the machine has)
+    // gets no trials either: they are its remesh, and would fill the machine first (audit26
+    // F3: a 300 mm part at 0.22 mm grew to 6.3 GB in a trial before the run's refusal).
     let over = Pipeline::from_value(doc)
         .and_then(Plan::new)
-        .map(|p| p.check_budget(&p.input_estimate(mesh), budget).is_err())
+        .map(|p| match p.check_budget(&p.input_estimate(mesh), budget) {
+            Err(_) => true,
+            Ok(estimates) => Memory::of_this_machine()
+                .is_some_and(|m| crate::memory::check(&estimates, m).is_err()),
+        })
         .unwrap_or(true);
     if auto.edge_length.is_some() || over {
         return Ok(with_origin(built(texture_pipeline(&pattern, auto), args)?));

@@ -941,3 +941,44 @@ fn a_file_of_only_degenerate_triangles_is_invalid_input() {
     out.assert_fails(2, &["all 2 triangles of the input are degenerate"]);
     assert!(!o.exists());
 }
+
+/// audit26 F3: `texture` without `--edge-length` ran its trial remeshes before the plan's
+/// memory check, which `run` and `texture --edge-length` apply first: a 300 mm part grew to
+/// 6.3 GB in its first trial before the refusal. A sphere scaled until the plan needs three
+/// times the machine's memory (within the triangle budget given) is refused before any trial.
+/// Run under a 4 GB address-space limit, so that a regression fails instead of filling the
+/// machine.
+#[test]
+fn texture_refuses_a_plan_beyond_the_machine_before_its_trial_remeshes() {
+    let Some(machine) = machine_bytes().filter(|&b| b < 5.0e11) else {
+        return; // no /proc/meminfo, or a machine the plan's triangle cap would not exceed
+    };
+    let dir = tempdir();
+    let input = dir.path().join("big_sphere.stl");
+    // About 1.35e5·k² triangles at the automatic 0.22 mm and ~1.2 kB each at the remesh's peak.
+    let k = (3.0 * machine / 1200.0 / 1.35e5).sqrt() as f32;
+    let mut mesh = read_mesh(&repo("fixtures/sphere_r15.stl"));
+    for p in &mut mesh.positions {
+        *p *= k;
+    }
+    solidtex_stl::write_stl(&input, &mesh, solidtex_stl::StlFormat::Binary).unwrap();
+    let o = dir.path().join("o.stl");
+    let command = format!(
+        "ulimit -v 4000000; exec '{}' texture '{}' -o '{}' --pattern dots --max-triangles 2000000000",
+        env!("CARGO_BIN_EXE_solidtex"),
+        input.display(),
+        o.display()
+    );
+    let out = std::process::Command::new("sh")
+        .args(["-c", &command])
+        .output()
+        .expect("run sh");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("GB of memory at its peak, more than this machine has"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("trial remesh"), "{stderr}");
+    assert!(!o.exists());
+}

@@ -581,7 +581,11 @@ mod tests {
             // rounding: the regime a review found the random queries sampled little.
             let p = if i % 4 == 1 {
                 let (u, w) = (v().x + 0.5, v().y + 0.5);
-                let (u, w) = if u + w > 1.0 { (1.0 - u, 1.0 - w) } else { (u, w) };
+                let (u, w) = if u + w > 1.0 {
+                    (1.0 - u, 1.0 - w)
+                } else {
+                    (u, w)
+                };
                 let n = (b - a).cross(c - a).normalize_or_zero();
                 let above = size * 10f64.powi(-3 - (i / 4 % 5) as i32);
                 a + (b - a) * u + (c - a) * w + n * above

@@ -170,7 +170,11 @@ mod tests {
             let h = 10f64.powi(-((i / 20 % 7) as i32)) * if rnd() < 0.5 { -1.0 } else { 1.0 };
             // Interior: barycentric coordinates at least 0.1.
             let (x, y) = (0.1 + 0.8 * rnd(), 0.1 + 0.8 * rnd());
-            let (x, y) = if x + y > 0.9 { (0.9 - y, 0.9 - x) } else { (x, y) };
+            let (x, y) = if x + y > 0.9 {
+                (0.9 - y, 0.9 - x)
+            } else {
+                (x, y)
+            };
             let foot = a + (b - a) * x + (c - a) * y;
             let p = foot + n * h;
             let d = (closest_point_on_triangle(p, a, b, c).0 - p).length();
