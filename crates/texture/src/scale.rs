@@ -493,9 +493,10 @@ impl EdgeLength {
         }
     }
 
-    /// How far over the resolution rule the edge length may be before a warning. A remesher's
-    /// mean edge lands within a few % of its target (0.201 mm for 0.2 mm), so a measured mean
-    /// that close to the rule is the rule met, not a coarse mesh.
+    /// How far over the resolution rule the edge length may be before a warning, and over
+    /// [`MAX_EDGE_PER_FEATURE`] before a refusal. A remesher's mean edge lands within a few % of
+    /// its target (0.201 mm for 0.2 mm), so a measured mean that close to a limit is the limit
+    /// met, not a coarser mesh.
     fn slack(self) -> f64 {
         match self {
             EdgeLength::Measured(_) => MEASURED_EDGE_SLACK,
@@ -521,7 +522,10 @@ pub fn check(pattern: &Pattern, edge: EdgeLength, part: Option<&Part>) -> Verdic
     let relief = pattern.relief();
     let kind = pattern.kind();
     let mut v = Verdict::default();
-    if edge_length > MAX_EDGE_PER_FEATURE * smallest {
+    // A measured mean gets the same slack over the refusal's limit as over the rule: the plan
+    // passes a remesh targeted at the limit, whose mean then lands a few % above it (audit26
+    // F1: 0.206 mm after a 0.2 mm remesh, refused after the work as 4.12× a 0.05 mm feature).
+    if edge_length > edge.slack() * MAX_EDGE_PER_FEATURE * smallest {
         v.refusals.push(Refusal::UnderSampled {
             pattern: kind,
             smallest_feature: smallest,

@@ -411,7 +411,7 @@ fn in_flags(w: &scale::Warning) -> String {
             };
             format!(
                 "{}; --edge-length {} resolves it (slow, and the process may not print it), or a \
-                 --size {:.1}× larger",
+                 --size {:.1}× larger (with any length set by a pattern flag or -p scaled alike)",
                 w.problem(),
                 flag_value(wanted),
                 planned / wanted

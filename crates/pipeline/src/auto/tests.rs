@@ -60,7 +60,7 @@ fn the_process_bounds_edge_length_and_tolerance() {
     assert!(
         c.warnings[2].ends_with(
             "; --edge-length 0.05 resolves it (slow, and the process may not print it), or a \
-             --size 4.0× larger"
+             --size 4.0× larger (with any length set by a pattern flag or -p scaled alike)"
         ),
         "{}",
         c.warnings[2]

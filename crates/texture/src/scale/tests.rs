@@ -47,6 +47,24 @@ fn edges_over_four_times_the_smallest_feature_are_refused_shorter_ones_warned() 
     ] {
         assert!(msg.contains(part), "{part}: {msg}");
     }
+    // A measured mean within the slack over the limit is a remesh targeted at it (the plan let
+    // it through): warned, not refused; past the slack it is refused.
+    let (_, slack_above) = around(MAX_EDGE_PER_FEATURE * MEASURED_EDGE_SLACK);
+    let v = check(&p, EdgeLength::Measured(above), None);
+    assert!(v.refusals.is_empty(), "{v:?}");
+    assert_eq!(v.warnings.len(), 1, "{v:?}");
+    let v = check(
+        &p,
+        EdgeLength::Measured(around(MAX_EDGE_PER_FEATURE * MEASURED_EDGE_SLACK).0),
+        None,
+    );
+    assert!(v.refusals.is_empty(), "{v:?}");
+    assert_eq!(
+        check(&p, EdgeLength::Measured(slack_above), None)
+            .refusals
+            .len(),
+        1
+    );
     // Just under the limit: a warning only, with the quarter to remesh to.
     let v = check(&p, EdgeLength::Planned(below), None);
     assert!(v.refusals.is_empty(), "{v:?}");
