@@ -152,14 +152,22 @@ impl Default for MaskParams {
 }
 
 fn check_direction(field: &str, v: [f64; 3]) -> Result<(), InvalidParam> {
-    let d = DVec3::from(v);
-    if !d.is_finite() || d.length() == 0.0 {
+    if unit(v).is_none() {
         return Err(InvalidParam::new(
             field,
             "must be a finite, non-zero vector",
         ));
     }
     Ok(())
+}
+
+/// The unit vector along `v`, `None` when `v` is zero or not finite. Divided by its largest
+/// component first: the squared length of `[1e200, 0, 0]` overflows (the mask then matched
+/// nothing) and that of `[1e-200, 0, 0]` underflows to 0 (refused as zero; audit26 F4).
+fn unit(v: [f64; 3]) -> Option<DVec3> {
+    let d = DVec3::from(v);
+    let largest = d.abs().max_element();
+    (d.is_finite() && largest > 0.0).then(|| (d / largest).normalize())
 }
 
 impl Validate for MaskParams {
@@ -299,8 +307,10 @@ impl MaskParams {
         {
             empty.push("box");
         }
-        if let Some(h) = self.half_space
-            && !any(&|p| (p - DVec3::from(h.point)).dot(DVec3::from(h.normal)) >= 0.0)
+        if let Some((point, normal)) = self
+            .half_space
+            .and_then(|h| Some((h.point, unit(h.normal)?)))
+            && !any(&|p| (p - DVec3::from(point)).dot(normal) >= 0.0)
         {
             empty.push("half_space");
         }
@@ -314,8 +324,7 @@ impl MaskParams {
 
     /// Whether any selector region contains vertex `p` with normal `n`.
     fn selected(&self, p: DVec3, n: Vec3) -> bool {
-        if let Some(axis) = self.facing {
-            let axis = DVec3::from(axis).normalize();
+        if let Some(axis) = self.facing.and_then(unit) {
             if n != Vec3::ZERO && n.as_dvec3().dot(axis) >= self.within_deg.to_radians().cos() {
                 return true;
             }
@@ -325,7 +334,8 @@ impl MaskParams {
         });
         let in_half = self
             .half_space
-            .is_some_and(|h| (p - DVec3::from(h.point)).dot(DVec3::from(h.normal)) >= 0.0);
+            .and_then(|h| Some((h.point, unit(h.normal)?)))
+            .is_some_and(|(point, normal)| (p - DVec3::from(point)).dot(normal) >= 0.0);
         let in_z = self.z_range.is_some_and(|[lo, hi]| p.z >= lo && p.z <= hi);
         in_box || in_half || in_z
     }
@@ -996,6 +1006,45 @@ mod tests {
         );
         for (a, b) in w.weights.iter().zip(&inv.weights) {
             assert_eq!(*a, 1.0 - *b);
+        }
+    }
+
+    /// Directions of any finite, non-zero size select the same vertices as their unit vector:
+    /// `[1e200, 0, 0]` matched nothing (its squared length overflows) and `[1e-200, 0, 0]` was
+    /// refused as zero (audit26 F4).
+    #[test]
+    fn directions_of_extreme_size_are_their_unit_vectors() {
+        let m = primitives::box_mesh(Vec3::ZERO, Vec3::splat(2.0), 4);
+        let normals = solidtex_setup::vertex_normals(&m);
+        let with = |facing: [f64; 3], normal: [f64; 3]| {
+            let params = MaskParams {
+                bed: false,
+                facing: Some(facing),
+                within_deg: 10.0,
+                half_space: Some(HalfSpace {
+                    point: [0.0, 0.0, 1.5],
+                    normal,
+                }),
+                ..MaskParams::default()
+            };
+            assert_eq!(params.validate(), Ok(()), "{facing:?} {normal:?}");
+            weights(&m, &params, Some(&normals)).weights
+        };
+        let unit = with([1.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+        assert!(unit.iter().filter(|&&w| w == 0.0).count() > 0);
+        for (f, n) in [
+            ([1e200, 0.0, 0.0], [0.0, 0.0, 1e200]),
+            ([1e-200, 0.0, 0.0], [0.0, 0.0, 1e-300]),
+            ([1e308, 1e-300, 0.0], [-1e-320, 0.0, 1e308]),
+        ] {
+            assert_eq!(with(f, n), unit, "{f:?} {n:?}");
+        }
+        for bad in [[0.0; 3], [f64::NAN, 0.0, 1.0], [f64::INFINITY, 0.0, 0.0]] {
+            let params = MaskParams {
+                facing: Some(bad),
+                ..MaskParams::default()
+            };
+            assert!(params.validate().is_err(), "{bad:?}");
         }
     }
 
