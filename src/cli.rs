@@ -203,7 +203,7 @@ pub struct PreviewArgs {
 /// `solidtex preview`.
 #[derive(Debug, Args)]
 pub struct PreviewCmdArgs {
-    /// The mesh file: STL (binary or ASCII) or 3MF.
+    /// The mesh file: STL (binary or ASCII) or 3MF; `-` reads it from standard input.
     pub mesh: PathBuf,
     /// The PNG file to write.
     #[arg(short, long, value_name = "FILE.png")]

@@ -72,7 +72,8 @@ pub(crate) fn low_relief_faces_sampled(
     let relief = pattern.relief();
     let (planes, total) = large_planes(mesh, max_sampled, LARGE_FACE_LAYERS * layer * layer);
     let field = pattern.height_field();
-    let mut out = Vec::new();
+    // (share of the area, warning) per plane that lost its relief.
+    let mut out: Vec<(f64, String)> = Vec::new();
     for plane in &planes {
         let mut vertices: Vec<u32> = plane
             .triangles
@@ -110,7 +111,8 @@ pub(crate) fn low_relief_faces_sampled(
         let n = plane.normal.normalize() + DVec3::ZERO;
         let centroid = plane.centroid / plane.area;
         let offset = n.dot(centroid);
-        out.push(format!(
+        let share = plane.area / total;
+        out.push((share, format!(
             "the flat face with normal ({:.3}, {:.3}, {:.3}) at offset {offset:.3} mm ({:.0} % of \
              the area) gets {} mm of the {} mm relief of `{}` ({:.0} %): it lies between two \
              layers of the pattern's sites, so it shows their off-centre slices; {} (layers are \
@@ -126,6 +128,37 @@ pub(crate) fn low_relief_faces_sampled(
             fix(pattern, n, centroid),
             super::mm(0.5 * layer),
             super::mm(0.75f64.sqrt() * layer),
+        )));
+    }
+    summarised(out, relief, pattern.kind())
+}
+
+/// At most this many faces are named one by one, the largest first; the others are counted in
+/// one more warning. The facets of a faceted round part (a Ø 60 mm cylinder of 24 facets) gave
+/// one warning each, every one asking for a frame origin of its own (audit26 F7).
+pub const MAX_NAMED_FACES: usize = 3;
+
+/// The warnings of `faces` (share of the area, warning), the [`MAX_NAMED_FACES`] largest in
+/// full and the rest summed up.
+fn summarised(mut faces: Vec<(f64, String)>, relief: f64, kind: &str) -> Vec<String> {
+    faces.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let rest: Vec<f64> = faces.iter().skip(MAX_NAMED_FACES).map(|f| f.0).collect();
+    let mut out: Vec<String> = faces
+        .into_iter()
+        .take(MAX_NAMED_FACES)
+        .map(|f| f.1)
+        .collect();
+    if !rest.is_empty() {
+        out.push(format!(
+            "{} more flat faces ({:.0} % of the area together) get less than {:.0} % of the {} mm \
+             relief of `{kind}` for the same reason; many such faces are usually the facets of a \
+             curved surface, which no frame origin puts on layers all at once: a finer \
+             tessellation of the input, or a pattern such as noise or marble, textures them \
+             evenly",
+            rest.len(),
+            100.0 * rest.iter().sum::<f64>(),
+            100.0 * MIN_RELIEF_SHARE,
+            super::mm(relief),
         ));
     }
     out

@@ -414,6 +414,36 @@ fn a_large_face_between_lattice_layers_is_named_one_on_a_layer_is_not() {
     assert!(low_relief(&off, &knurl(0.5)).is_empty());
 }
 
+/// The facets of a faceted round part are named three at a time, the largest first, and the
+/// rest counted (audit26 F7: a Ø 60 mm cylinder of 24 facets gave 24 warnings).
+#[test]
+fn many_facets_are_summed_up() {
+    let dots = pattern(serde_json::json!(
+        {"kind": "dots", "diameter": 4.0, "height": 0.5, "spacing": 5.0}
+    ));
+    let cyl = solidtex_mesh::primitives::cylinder(30.0, 30.0, 24, 10);
+    let w = low_relief(&cyl, &dots);
+    assert_eq!(w.len(), faces::MAX_NAMED_FACES + 1, "{w:#?}");
+    for named in &w[..faces::MAX_NAMED_FACES] {
+        assert!(named.starts_with("the flat face with normal"), "{named}");
+    }
+    let last = w.last().unwrap();
+    assert!(last.contains("more flat faces ("), "{last}");
+    assert!(last.contains("facets of a curved surface"), "{last}");
+    // The count is the rest of the faces the rule names: at least 4 (24 facets, most of them
+    // off the layers), and the largest come first.
+    let more: usize = last.split(' ').next().unwrap().parse().unwrap();
+    assert!(more >= 4, "{last}");
+    let share = |w: &str| -> f64 {
+        let i = w.find(" % of the area)").unwrap();
+        w[..i].rsplit('(').next().unwrap().parse().unwrap()
+    };
+    assert!(
+        share(&w[0]) >= share(&w[1]) && share(&w[1]) >= share(&w[2]),
+        "{w:#?}"
+    );
+}
+
 /// A face under 5 % of the area but many sites wide is named too (audit25 F2: the Voron drive
 /// frame's boss tops, 3.9 % of its area, got none of the relief without a warning). A tall
 /// 15 × 17.3 × 100 mm box whose top (260 mm², 3.7 %, over `LARGE_FACE_LAYERS` = 8 squared
