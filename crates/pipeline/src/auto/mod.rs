@@ -182,9 +182,17 @@ pub fn texture_pipeline(
         None => choose_min_gap(f64::from(field.max_abs_height()), process),
     };
     let mut warnings = process.warnings(smallest, relief);
-    // Only a given tolerance can be this large (the automatic one is 2 % of the relief): 50 for
-    // 0.05 decimates the texture away and still passes every check.
-    if tolerance > TOLERANCE_LIMIT_PER_RELIEF * relief {
+    // A given tolerance can be this large (the automatic one is 2 % of the relief): 50 for
+    // 0.05 decimates the texture away and still passes every check. The automatic one only on
+    // a relief under twice its floor, where its advice would be to give what was taken
+    // (audit26 F5: "leave out the tolerance for 0.001 mm" when none was given).
+    if tolerance > TOLERANCE_LIMIT_PER_RELIEF * relief && params.tolerance.is_none() {
+        warnings.push(format!(
+            "the {} mm relief is under twice the smallest automatic decimate tolerance \
+             ({tolerance} mm): decimation may flatten it; a smaller --tolerance keeps it",
+            mm(relief),
+        ));
+    } else if tolerance > TOLERANCE_LIMIT_PER_RELIEF * relief {
         warnings.push(format!(
             "decimate tolerance {tolerance} mm is more than half the {} mm relief: decimation \
              may flatten the texture (leave out the tolerance for {} mm)",

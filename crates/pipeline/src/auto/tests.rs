@@ -320,3 +320,42 @@ fn the_automatic_tolerance_holds_at_the_parts_coordinates() {
     };
     assert_eq!(texture_pipeline(&dots, &given).unwrap().1.tolerance, 0.004);
 }
+
+/// A tolerance over half the relief is warned about with advice that fits how it came: a given
+/// one can be left out; the automatic one, at its floor on a tiny relief, cannot (audit26 F5:
+/// "leave out the tolerance for 0.001 mm" when none was given).
+#[test]
+fn a_tolerance_over_half_the_relief_gets_advice_that_fits_its_origin() {
+    let tiny = json!({"kind": "dots", "diameter": 4, "height": 0.0015, "spacing": 5});
+    let (_, c) = texture_pipeline(&tiny, &fff()).unwrap();
+    assert_eq!(c.tolerance, 0.001);
+    let w: Vec<&String> = c
+        .warnings
+        .iter()
+        .filter(|w| w.contains("tolerance"))
+        .collect();
+    assert_eq!(w.len(), 1, "{:?}", c.warnings);
+    assert!(
+        w[0].contains("under twice the smallest automatic"),
+        "{}",
+        w[0]
+    );
+    assert!(!w[0].contains("leave out"), "{}", w[0]);
+    let given = AutoParams {
+        tolerance: Some(0.4),
+        ..fff()
+    };
+    let dots = json!({"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5});
+    let (_, c) = texture_pipeline(&dots, &given).unwrap();
+    let w: Vec<&String> = c
+        .warnings
+        .iter()
+        .filter(|w| w.contains("tolerance"))
+        .collect();
+    assert_eq!(w.len(), 1, "{:?}", c.warnings);
+    assert!(
+        w[0].contains("leave out the tolerance for 0.01 mm"),
+        "{}",
+        w[0]
+    );
+}
