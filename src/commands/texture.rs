@@ -112,6 +112,17 @@ pub fn run(args: TextureArgs) -> Result<Outcome> {
     let mut plan = Pipeline::from_value(doc)
         .and_then(Plan::new)
         .context("the generated pipeline is invalid (please report this)")?;
+    // Pattern fields given (by `-p` or `--pattern-json`) that do nothing with the others, in
+    // the command's terms: no stage path (audit26 F6).
+    if verbosity != Verbosity::Quiet {
+        for w in plan
+            .warnings()
+            .iter()
+            .filter(|w| w.path.contains(".pattern."))
+        {
+            ui::warning(&format!("pattern field {}", w.message));
+        }
+    }
     let config = RunConfig {
         pipeline: PipelineSource::Generated(text),
         input: args.input.clone(),

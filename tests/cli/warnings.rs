@@ -140,3 +140,40 @@ fn a_tilted_part_gets_one_bed_mask_warning() {
         .count();
     assert_eq!(all_printed, top.len(), "{}\n{top:?}", out.stderr);
 }
+
+/// audit26 F6: a pattern field that does nothing with the others (a dots `rim` without the flat
+/// profile) gave a byte-identical file and no word. `solidtex texture` says so in its own terms
+/// (no stage path) and lists it in the report.
+#[test]
+fn texture_names_a_pattern_field_without_effect() {
+    let dir = tempdir();
+    let (o, report) = (dir.path().join("o.stl"), dir.path().join("r.json"));
+    let out = solidtex(&[
+        "texture",
+        CUBE,
+        "-o",
+        o.to_str().unwrap(),
+        "--pattern",
+        "dots",
+        "-p",
+        "rim=1",
+        "--edge-length",
+        "0.5",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    out.assert_ok();
+    assert!(
+        out.stderr
+            .contains("warning: pattern field `rim` is the rim width of the `flat` profile"),
+        "{}",
+        out.stderr
+    );
+    let r = report_json(&report);
+    let listed = r["warnings"].as_array().unwrap().iter().any(|w| {
+        w.as_str()
+            .unwrap()
+            .contains(".pattern.rim: `rim` is the rim width")
+    });
+    assert!(listed, "{r:#}");
+}

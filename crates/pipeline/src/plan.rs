@@ -100,13 +100,20 @@ impl Plan {
             roles.push(("check", StageRole::Check));
         }
         let mut warnings = order_rules(&roles)?;
-        // Mask fields accepted but without effect (a `within_deg` with no `facing`): named by
+        // Mask and pattern fields accepted but without effect (a `within_deg` with no `facing`,
+        // a dots `rim` without the flat profile): named by
         // path, since nothing else would show the user's intent was lost.
         for (i, stage) in pipeline.stages.iter().enumerate() {
             if let Stage::Texture(p) = stage {
                 for (field, why) in p.mask.ignored_fields() {
                     warnings.push(PlanWarning {
                         path: format!("stages[{i}].mask.{field}"),
+                        message: format!("`{field}` {why}"),
+                    });
+                }
+                for (field, why) in p.pattern.ignored_fields() {
+                    warnings.push(PlanWarning {
+                        path: format!("stages[{i}].pattern.{field}"),
                         message: format!("`{field}` {why}"),
                     });
                 }
@@ -678,6 +685,43 @@ mod tests {
         assert!(!p.implicit_check());
         assert_eq!(stage_names(&p), ["remesh"]);
         assert!(p.warnings()[0].message.contains("no check stage"));
+    }
+
+    /// Pattern fields accepted but without effect likewise (audit26 F6), and not where they
+    /// act: a dots `rim` with the flat profile, a seed or octaves with turbulence.
+    #[test]
+    fn pattern_fields_without_effect_are_named() {
+        let warnings = |pattern: &str| -> Vec<String> {
+            let text = format!(
+                r#"{{"stages": [{{"stage": "remesh", "edge_length": 0.5}},
+                    {{"stage": "texture", "pattern": {pattern}}}]}}"#
+            );
+            let plan = Plan::new(Pipeline::from_json_str(&text).unwrap()).unwrap();
+            plan.warnings().iter().map(ToString::to_string).collect()
+        };
+        let w =
+            warnings(r#"{"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5, "rim": 1}"#);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].starts_with("stages[1].pattern.rim: `rim` is the rim width of the `flat`"));
+        let w = warnings(r#"{"kind": "wood", "spacing": 4, "width": 2, "depth": 0.3, "seed": 7}"#);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].starts_with("stages[1].pattern.seed: `seed` seeds the turbulence"));
+        let w = warnings(
+            r#"{"kind": "marble", "spacing": 4, "depth": 0.5, "turbulence": 0, "seed": 3, "octaves": 2}"#,
+        );
+        let paths: Vec<&str> = w.iter().map(|w| w.split(':').next().unwrap()).collect();
+        assert_eq!(
+            paths,
+            ["stages[1].pattern.seed", "stages[1].pattern.octaves"]
+        );
+        for acting in [
+            r#"{"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5, "rim": 1, "profile": "flat"}"#,
+            r#"{"kind": "wood", "spacing": 4, "width": 2, "depth": 0.3, "seed": 7, "turbulence": 0.2}"#,
+            r#"{"kind": "marble", "spacing": 4, "depth": 0.5, "seed": 3, "octaves": 2}"#,
+            r#"{"kind": "marble", "spacing": 4, "depth": 0.5, "turbulence": 0}"#,
+        ] {
+            assert_eq!(warnings(acting), Vec::<String>::new(), "{acting}");
+        }
     }
 
     /// Mask fields accepted but without effect are warned about by their JSON path; the same

@@ -56,8 +56,11 @@ pub struct MarbleParams {
 fn default_turbulence() -> f64 {
     0.5
 }
+/// The turbulence's octaves when none are given.
+pub const DEFAULT_OCTAVES: u32 = 4;
+
 fn default_octaves() -> u32 {
-    4
+    DEFAULT_OCTAVES
 }
 
 impl Validate for MarbleParams {

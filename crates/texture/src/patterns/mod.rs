@@ -103,6 +103,43 @@ impl Pattern {
         }
     }
 
+    /// Fields given that change nothing with the others as they are, each with why (the plan
+    /// warns about them by path, as about a mask's; audit26 F6: a dots `rim` without the flat
+    /// profile gave a byte-identical file and no word). Seeds count when non-zero, the default.
+    pub fn ignored_fields(&self) -> Vec<(&'static str, String)> {
+        let mut out = Vec::new();
+        let unseeded = "seeds the turbulence, and `turbulence` is 0: it does nothing; give a \
+                        turbulence too, or leave it out";
+        match self {
+            Pattern::Dots(p) if p.rim.is_some() && p.profile == dots::DotProfile::Cap => {
+                out.push((
+                    "rim",
+                    "is the rim width of the `flat` profile, and the profile is `cap`: it does \
+                     nothing; give \"profile\": \"flat\" too, or leave it out"
+                        .to_owned(),
+                ));
+            }
+            Pattern::Wood(p) if p.turbulence == 0.0 && p.seed != 0 => {
+                out.push(("seed", unseeded.to_owned()));
+            }
+            Pattern::Marble(p) if p.turbulence == 0.0 => {
+                if p.seed != 0 {
+                    out.push(("seed", unseeded.to_owned()));
+                }
+                if p.octaves != marble::DEFAULT_OCTAVES {
+                    out.push((
+                        "octaves",
+                        "are the turbulence's, and `turbulence` is 0: they do nothing; give a \
+                         turbulence too, or leave them out"
+                            .to_owned(),
+                    ));
+                }
+            }
+            _ => {}
+        }
+        out
+    }
+
     /// Compiles the pattern into an evaluator. Call after [`Validate::validate`].
     pub fn height_field(&self) -> Box<dyn HeightField> {
         match self {
