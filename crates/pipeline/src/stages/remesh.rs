@@ -147,8 +147,9 @@ fn deviation_warning(max_deviation: f64, edge_length: f64) -> Option<String> {
         format!(
             "the remeshed surface lies up to {max_deviation:.3} mm from the input ({:.2} of the \
              edge length {edge_length:.3} mm): rounded edges or details finer than the edge length \
-             are cut by chords, not followed; an edge_length of about {} mm follows them \
-             (docs/remesh.md, \"Known limits\")",
+             are cut by chords, not followed; an edge_length of about {} mm follows them to \
+             within a quarter of that edge length, the remesh's own criterion (a texture judges \
+             the loss against its relief instead; docs/remesh.md, \"Known limits\")",
             max_deviation / edge_length,
             two_digits(wanted)
         )
