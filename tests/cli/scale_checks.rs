@@ -187,18 +187,42 @@ fn without_a_remesh_the_dry_run_refuses_what_the_run_refuses() {
     }
 }
 
+/// The stage's own refusal (after the plan passed) names the override in the plan's words. A
+/// remesh's overshoot no longer makes one (audit26 F1: the measured mean gets 5 % over the
+/// limit); a repair that removes the triangles which made the input's mean edge short still
+/// does: the 12-triangle cube plus 200 degenerate triangles with 0.1 mm edges, whose mean the
+/// plan carries through the repair, then the cube's own 22.761 mm edges.
 #[test]
 fn the_stages_own_refusal_names_the_override_too() {
-    // The plan passes the remesh target 0.99 mm (knurl of pitch 0.5: refused above 1 mm), the
-    // remeshed mean edge is 1.023 mm: the stage refuses, in the plan's words.
+    // Remesh target 0.99 mm, knurl of pitch 0.5 (refused above 1 mm): the remeshed mean edge is
+    // 1.023 mm, within the slack: warned, textured.
     let json = r#"{"stages": [{"stage": "remesh", "edge_length": 0.99},
         {"stage": "texture", "pattern": {"kind": "knurl", "pitch": 0.5, "depth": 0.1}}]}"#;
-    let (r, dir, _, report) = run_inline(json, CUBE, &[]);
+    let (r, _dir, out, _) = run_inline(json, CUBE, &[]);
+    r.assert_ok();
+    assert!(out.exists());
+    assert!(r.stderr.contains("mesh too coarse"), "{}", r.stderr);
+    // The degenerate triangles: a repeated corner and a 0.1 mm edge each, on the top face.
+    let dir = tempdir();
+    let input = dir.path().join("cube_degenerate.stl");
+    let mut mesh = read_mesh(&repo("fixtures/cube20_12.stl"));
+    for i in 0..200 {
+        let x = (0.05 * i as f32) % 19.0 + 0.5;
+        let a = mesh.positions.len() as u32;
+        mesh.positions.push(solidtex_mesh::Vec3::new(x, 0.5, 20.0));
+        mesh.positions
+            .push(solidtex_mesh::Vec3::new(x + 0.1, 0.5, 20.0));
+        mesh.triangles.push([a, a, a + 1]);
+    }
+    solidtex_stl::write_stl(&input, &mesh, solidtex_stl::StlFormat::Binary).unwrap();
+    let json = r#"{"stages": [{"stage": "repair"},
+        {"stage": "texture", "pattern": {"kind": "knurl", "pitch": 8, "depth": 0.1}}]}"#;
+    let (r, dir, _, report) = run_inline(json, input.to_str().unwrap(), &[]);
     r.assert_fails(
         2,
         &[
             "stages[1] (texture): the mesh cannot carry pattern `knurl`",
-            "edges are 1.023 mm long",
+            "edges are 22.761 mm long",
             "(`--set stages[1].force=true` forces it); nothing written to",
         ],
     );
