@@ -40,12 +40,22 @@ fn closest_on_segment(p: DVec3, a: DVec3, b: DVec3) -> (DVec3, f64) {
 
 /// Closest point to `p` on the closed triangle `abc`, with its barycentric coordinates
 /// `[u, v, w]` (`point = u·a + v·b + w·c`). Ericson's Voronoi-region method ("Real-Time Collision
-/// Detection", 5.1.5), in `f64`; degenerate (collinear) triangles fall back to their edges.
+/// Detection", 5.1.5), in `f64`; a triangle whose smallest angle is under 0.57° ([`THIN_SIN2`])
+/// takes the perpendicular's foot or its edges instead, degenerate (collinear) ones their edges.
 pub fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3]) {
     let (ab, ac, ap) = (b - a, c - a, p - a);
     let n = ab.cross(ac);
-    if n.length_squared() < THIN_SIN2 * ab.length_squared() * ac.length_squared() {
-        return thin_closest(p, a, b, c, n);
+    // `|n|²` over the squared lengths of the two longest edges: the squared sine of the
+    // smallest angle, wherever it is (a needle is thin at the corner across its short edge,
+    // not at `a`: the review of session 26 found 7.6 % errors on those).
+    let [e0, e1, e2] = [
+        ab.length_squared(),
+        ac.length_squared(),
+        (c - b).length_squared(),
+    ];
+    let longest_two = e0 * e1 * e2 / e0.min(e1).min(e2);
+    if n.length_squared() < THIN_SIN2 * longest_two || !longest_two.is_finite() {
+        return thin_closest(p, a, b, c);
     }
     let (d1, d2) = (ab.dot(ap), ac.dot(ap));
     if d1 <= 0.0 && d2 <= 0.0 {
@@ -90,31 +100,52 @@ pub fn closest_point_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVe
     degenerate_closest(p, a, b, c)
 }
 
-/// Below this squared sine of the angle at `a`, a triangle is thin enough for the Voronoi
+/// Below this squared sine of its smallest angle, a triangle is thin enough for the Voronoi
 /// regions' tests to fail: their terms (`d1·d4 − d3·d2` and the like) cancel to about
 /// `sin²` of their size, and at `sin ≈ 1e-7` (a sliver 1e-5 of its length wide, rounded to
 /// `f32` 60 mm off the origin) the method picked a corner 2.4e-4 mm away for a point 1e-7 mm
-/// above the triangle (session 26, found by the decimate kernels' error test). Above it the
-/// method's errors are below 1e-10 of the triangle's size.
-const THIN_SIN2: f64 = 1e-6;
+/// above the triangle (session 26, found by the decimate kernels' error test). The method's
+/// errors grow as `ε / sin²` (its interior point slides along a needle): at `sin² = 1e-6` they
+/// reached 126 ε of the triangle's size on needles; from `1e-4` (an angle of 0.57°) on, the
+/// tests `distances_are_right_on_slivers` and `…_on_needles` see at most 13.6 and 2.4 ε. A
+/// remeshed or decimated mesh has no such angle; CAD slivers do.
+const THIN_SIN2: f64 = 1e-4;
 
-/// [`closest_point_on_triangle`] of a thin triangle (normal `n = ab × ac`): the foot of the
-/// perpendicular when its barycentric coordinates, from triple products with the normal
-/// (each accurate to about `ε / sin` of the angle at `a`), are all non-negative; else the
-/// nearest point of the three edges, which is then the nearest point of the triangle.
-fn thin_closest(p: DVec3, a: DVec3, b: DVec3, c: DVec3, n: DVec3) -> (DVec3, [f64; 3]) {
+/// [`closest_point_on_triangle`] of a thin triangle: the foot of the perpendicular when its
+/// barycentric coordinates are all non-negative, else the nearest point of the three edges,
+/// which is then the nearest point of the triangle. The normal is the cross product at the
+/// corner across the longest edge, whose two edges are the shortest pair: `ab × ac` of two
+/// nearly parallel long edges (a needle thin at `a`) cancels to `ε / sin` of its length and
+/// tilts the plane (2.3 % too far for a point 1e-5 mm above a needle 1.9e-10 mm wide). Each
+/// coordinate is the triple product of one edge with the point relative to its start.
+fn thin_closest(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3]) {
+    let (bc, ca, ab) = (c - b, a - c, b - a);
+    let [lbc, lca, lab] = [bc, ca, ab].map(DVec3::length_squared);
+    let (corner, n) = if lbc >= lca && lbc >= lab {
+        (a, ab.cross(-ca))
+    } else if lca >= lab {
+        (b, bc.cross(-ab))
+    } else {
+        (c, ca.cross(-bc))
+    };
     let nn = n.length_squared();
     if nn == 0.0 || !nn.is_finite() {
         return degenerate_closest(p, a, b, c);
     }
-    let (ab, ac, ap) = (b - a, c - a, p - a);
-    let v = ap.cross(ac).dot(n) / nn;
-    let w = ab.cross(ap).dot(n) / nn;
-    let u = 1.0 - v - w;
-    if u >= 0.0 && v >= 0.0 && w >= 0.0 {
-        // The foot itself, not `a + ab·v + ac·w`: the coordinates' error along the sliver's
-        // narrow side would move that point off the foot by more than the distance's rounding.
-        return (p - n * (ap.dot(n) / nn), [u, v, w]);
+    let weights = [
+        bc.cross(p - b).dot(n),
+        ca.cross(p - c).dot(n),
+        ab.cross(p - a).dot(n),
+    ];
+    if weights.iter().all(|&w| w >= 0.0) {
+        let sum: f64 = weights.iter().sum();
+        let foot = p - n * ((p - corner).dot(n) / nn);
+        let bary = if sum > 0.0 {
+            weights.map(|w| w / sum)
+        } else {
+            [1.0 / 3.0; 3]
+        };
+        return (foot, bary);
     }
     degenerate_closest(p, a, b, c)
 }
@@ -194,6 +225,50 @@ mod tests {
         }
         // 13.6 with the thin path; Ericson's regions alone: 1.4e15 (a corner for a point on
         // the triangle).
+        assert!(worst < 100.0, "off by {worst} ε of the size");
+    }
+
+    /// Needles: one edge 1 to 1e-9 of the others, so the triangle is thin at the corner across
+    /// it only, with every rotation of the corners (the thin angle at `a`, `b` or `c`), a point
+    /// `h` above an interior point (review of session 26: a criterion on the angle at `a`
+    /// alone left the needles thin at `b` to the regions, 7.6 % off at 53 mm from the origin).
+    #[test]
+    fn distances_are_right_on_needles() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let v = |r: &mut dyn FnMut() -> f64| DVec3::new(r() - 0.5, r() - 0.5, r() - 0.5);
+        let mut worst = 0.0f64;
+        for i in 0..60_000 {
+            let aspect = 10f64.powi(-((i % 10) as i32));
+            let off = [0.0, 60.0][(i / 10) % 2];
+            let o = v(&mut rnd) * 2.0 * off;
+            let (a, b) = (o, o + v(&mut rnd));
+            let c = a + v(&mut rnd) * (b - a).length() * aspect;
+            let [a, b, c] = [a, b, c].map(|x| x.as_vec3().as_dvec3());
+            let n = (b - a).cross(c - a);
+            if n.length_squared() == 0.0 {
+                continue;
+            }
+            let n = n.normalize();
+            let h = 10f64.powi(-((i / 20 % 10) as i32));
+            let (x, y) = (0.1 + 0.8 * rnd(), 0.1 + 0.8 * rnd());
+            let (x, y) = if x + y > 0.9 {
+                (0.9 - y, 0.9 - x)
+            } else {
+                (x, y)
+            };
+            let p = a + (b - a) * x + (c - a) * y + n * h;
+            let scale = (b - a).length() + p.abs().max_element();
+            for (x, y, z) in [(a, b, c), (b, c, a), (c, a, b)] {
+                let d = (closest_point_on_triangle(p, x, y, z).0 - p).length();
+                worst = worst.max((d - h).abs() / (f64::EPSILON * scale));
+            }
+        }
         assert!(worst < 100.0, "off by {worst} ε of the size");
     }
 }
