@@ -314,8 +314,8 @@ impl Target<'_> {
         // the limit could be taken as within it).
         let mut raised = d;
         if t != NONE {
-            let error = self.f32_error(d);
-            if d + error > pass.above || pass.near && d > acc.near_floor {
+            let error = self.rigour(d, self.f32_error(d));
+            if d > pass.above || d + error > pass.above || pass.near && d > acc.near_floor {
                 // The `f64` distance alone: the kernel's may be the smaller by its error.
                 d = self.dist64(t, p);
                 raised = d;
@@ -416,6 +416,20 @@ impl Target<'_> {
     /// (a descent's, a march's start, a BVH search's) may be: [`KERNEL_ERROR`]`·ε·(S + d)`.
     fn f32_error(&self, d: f64) -> f64 {
         KERNEL_ERROR * f32::EPSILON as f64 * d + self.kernel
+    }
+
+    /// The `error` of a bound `d` where it is taken into account: from [`EXACT_ABOVE`] of the
+    /// tolerance up (within `error` of it), where the maximum is certified, so that no sample
+    /// there can lie above the reported maximum or the tolerance unseen. Below it the maximum
+    /// is exact up to the kernels' error (1e-7 mm at 0.1 mm edges), as before session 26: with
+    /// the error everywhere an output lying on its input (maximum ≈ 0, every bound within
+    /// 1e-7 of it) had every sample recomputed and refined, its measure 5× slower (review26).
+    fn rigour(&self, d: f64, error: f64) -> f64 {
+        if d + error > self.exact_above {
+            error
+        } else {
+            0.0
+        }
     }
 
     /// A descent from `seed` to a locally nearest triangle (never stopping early), and the
@@ -945,8 +959,9 @@ fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Pa
                 .map(|p| p.abs().max_element())
                 .into_iter()
                 .fold(0.0, f32::max);
-            let margin = to.march_margin(coarse.above, x as f64);
             let bound = la.0.max(lb.0).max(lc.0);
+            let rounding = to.march_margin(coarse.above, x as f64);
+            let margin = to.rigour(bound, rounding);
             if la.1 != NONE && lb.1 == la.1 && lc.1 == la.1 && bound + margin <= coarse.above {
                 let count = 1 + (0..3).filter(|&k| representative(k)).count() as u64;
                 acc.partial = acc.partial.add_many_to_max(count, bound);
@@ -965,6 +980,7 @@ fn input_to_output(input: &Mesh, side: &Input, seeds: &Seeds, to: &Target) -> Pa
                 // of the two (convexity along the edge).
                 let (lp, lq) = (located[tri[k] as usize], located[tri[(k + 1) % 3] as usize]);
                 let ends = lp.0.max(lq.0);
+                let margin = to.rigour(ends, rounding);
                 if lp.1 != NONE && lq.1 == lp.1 && ends + margin <= coarse.above {
                     acc.partial = acc.partial.add_to_max(ends);
                     acc.below = acc.below.max(ends + margin);
@@ -1048,10 +1064,12 @@ mod tests {
         assert!(mismatched_before > 0);
     }
 
-    /// A bound from the `f32` kernels within their error of the limit is recomputed in `f64`:
-    /// a sample whose kernel distance came out just below the limit (here: handed in lowered by
-    /// half the error bound) while its true distance is above becomes a candidate, and one
-    /// left alone enters `below` raised by the error, so the maximum cannot miss it.
+    /// A bound from the `f32` kernels within their error of the limit is recomputed in `f64`
+    /// where the maximum is certified (above half the tolerance): a sample whose kernel
+    /// distance came out just below the limit (here: handed in lowered by half the error bound)
+    /// while its true distance is above becomes a candidate, and one left alone there enters
+    /// `below` raised by the error, so the maximum cannot miss it. Below half the tolerance
+    /// bounds are taken as they are (exact up to the kernels' error).
     #[test]
     fn kernel_bounds_near_the_limit_are_recomputed() {
         let m = solidtex_mesh::primitives::grid_plate(4.0, 8);
@@ -1060,25 +1078,31 @@ mod tests {
         let to = built_target(&m, &side, &bvh, 0.01);
         let t = 5;
         let centre = m.corners(t).iter().map(|x| x.as_dvec3()).sum::<DVec3>() / 3.0;
-        let truth = 0.004;
-        let p = centre + DVec3::new(0.0, 0.0, truth);
+        let at = |h: f64| centre + DVec3::new(0.0, 0.0, h);
+        let truth = 0.006;
         let pass = to.coarse(truth - 0.25 * to.f32_error(truth));
         let mut acc = Bounds::default();
         to.record(
             truth - 0.5 * to.f32_error(truth),
             t as u32,
-            p,
+            at(truth),
             pass,
             &mut acc,
         );
         assert_eq!(acc.candidates.len(), 1, "{:?}", acc.below);
         assert!((acc.candidates[0].0 as f64 - truth).abs() < 1e-9);
-        // Well below the limit: not recomputed, in `below` with the error on top.
+        // In the certified zone, not near the limit: in `below` with the error on top.
         let mut acc = Bounds::default();
-        let low = 0.5 * truth;
-        to.record(low, t as u32, p, pass, &mut acc);
+        let high = 0.0055;
+        to.record(high, t as u32, at(high), to.coarse(0.009), &mut acc);
         assert!(acc.candidates.is_empty());
-        assert_eq!(acc.below, low + to.f32_error(low));
+        assert_eq!(acc.below, high + to.f32_error(high));
+        // Below half the tolerance: as it is.
+        let mut acc = Bounds::default();
+        let low = 0.003;
+        to.record(low, t as u32, at(low), to.coarse(0.0031), &mut acc);
+        assert!(acc.candidates.is_empty());
+        assert_eq!(acc.below, low);
     }
 
     /// The seeded measure gives the exact measure's maxima, whatever the seeds: the loop's own,
