@@ -465,7 +465,6 @@ fn refusal_in_flags(refusal: &Refusal, input: &std::path::Path) -> String {
     )
 }
 
-/// `1234567` → `1.23 M`, `12345` → `12.3 k`.
 /// Remeshed triangles from which the plan says how long the run will take (audit25 F6: the
 /// vase with the defaults ran 1–3 minutes without a word on it).
 const LARGE_JOB_TRIANGLES: u64 = 1_000_000;
@@ -496,7 +495,7 @@ fn large_job_note(remesh: &StageEstimate) -> Option<String> {
     let coarser = next_round_edge(remesh.mesh.edge_length * std::f64::consts::SQRT_2);
     Some(format!(
         "a large job: {} triangles take about {} of CPU on 2 cores ({}); --edge-length {} \
-         makes about half as many",
+         makes about half as many (coarser than the pattern asks: it comes out cruder)",
         millions(remesh.triangles),
         duration_range(n * lo * 1e-6, n * hi * 1e-6),
         if planar {
@@ -524,6 +523,7 @@ fn duration_range(lo: f64, hi: f64) -> String {
     }
 }
 
+/// `1234567` → `1.23 M`, `12345` → `12.3 k`.
 fn millions(n: u64) -> String {
     match n {
         n if n >= 1_000_000 => format!("{:.2} M", n as f64 / 1e6),

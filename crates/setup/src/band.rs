@@ -559,8 +559,6 @@ fn set_run(bits: &mut [u64], start: u32, len: u32) {
 mod tests {
     use super::*;
 
-    /// A block the box test rejects has no corner the band reaches (so skipping it in the
-    /// surfel collection changes nothing), and the test does reject blocks.
     /// A radius far below the part's size (a relief of 1e-9 mm, whose default radius is twice
     /// it), also off the origin: the grid is coarsened to at most `MAX_CELLS` cells of sane
     /// coordinates, and every feature vertex lies in it. The first version wrapped `i32`
@@ -592,6 +590,8 @@ mod tests {
         }
     }
 
+    /// A block the box test rejects has no corner the band reaches (so skipping it in the
+    /// surfel collection changes nothing), and the test does reject blocks.
     #[test]
     fn rejected_blocks_hold_no_reached_vertex() {
         let mut m = solidtex_mesh::primitives::box_mesh(Vec3::ZERO, Vec3::splat(20.0), 100);

@@ -187,10 +187,23 @@ pub fn texture_pipeline(
     // a relief under twice its floor, where its advice would be to give what was taken
     // (audit26 F5: "leave out the tolerance for 0.001 mm" when none was given).
     if tolerance > TOLERANCE_LIMIT_PER_RELIEF * relief && params.tolerance.is_none() {
+        // At the coordinates' floor (a part far from the origin) no smaller tolerance holds
+        // (audit21 F7): moving the part is the way then (review26).
+        let far = choose_tolerance_for_relief(relief, process).0 < tolerance;
         warnings.push(format!(
             "the {} mm relief is under twice the smallest automatic decimate tolerance \
-             ({tolerance} mm): decimation may flatten it; a smaller --tolerance keeps it",
+             ({tolerance} mm{}): decimation may flatten it; {}",
             mm(relief),
+            if far {
+                ", the coordinates' floor there"
+            } else {
+                ""
+            },
+            if far {
+                "the part nearer the origin takes a smaller one"
+            } else {
+                "a smaller --tolerance keeps it"
+            },
         ));
     } else if tolerance > TOLERANCE_LIMIT_PER_RELIEF * relief {
         warnings.push(format!(

@@ -341,6 +341,23 @@ fn a_tolerance_over_half_the_relief_gets_advice_that_fits_its_origin() {
         w[0]
     );
     assert!(!w[0].contains("leave out"), "{}", w[0]);
+    assert!(w[0].contains("a smaller --tolerance keeps it"), "{}", w[0]);
+    // Far from the origin the floor is the coordinates': no smaller tolerance holds there.
+    let far = AutoParams {
+        coordinate_spacing: 4e-4,
+        ..fff()
+    };
+    let (_, c) = texture_pipeline(&tiny, &far).unwrap();
+    assert_eq!(c.tolerance, 0.004);
+    let w: Vec<&String> = c
+        .warnings
+        .iter()
+        .filter(|w| w.contains("tolerance"))
+        .collect();
+    assert_eq!(w.len(), 1, "{:?}", c.warnings);
+    assert!(w[0].contains("the coordinates' floor there"), "{}", w[0]);
+    assert!(w[0].contains("nearer the origin"), "{}", w[0]);
+    assert!(!w[0].contains("a smaller --tolerance"), "{}", w[0]);
     let given = AutoParams {
         tolerance: Some(0.4),
         ..fff()
