@@ -324,10 +324,11 @@ impl MaskParams {
 
     /// Whether any selector region contains vertex `p` with normal `n`.
     fn selected(&self, p: DVec3, n: Vec3) -> bool {
-        if let Some(axis) = self.facing.and_then(unit) {
-            if n != Vec3::ZERO && n.as_dvec3().dot(axis) >= self.within_deg.to_radians().cos() {
-                return true;
-            }
+        if let Some(axis) = self.facing.and_then(unit)
+            && n != Vec3::ZERO
+            && n.as_dvec3().dot(axis) >= self.within_deg.to_radians().cos()
+        {
+            return true;
         }
         let in_box = self.region_box.is_some_and(|b| {
             p.cmpge(DVec3::from(b.min)).all() && p.cmple(DVec3::from(b.max)).all()
