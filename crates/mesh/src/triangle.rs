@@ -170,6 +170,46 @@ fn degenerate_closest(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3
 mod tests {
     use super::*;
 
+    /// xorshift64: uniform `f64` in `[0, 1)` and vectors in the unit cube around 0.
+    struct Rng(u64);
+
+    impl Rng {
+        fn f(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+
+        fn v(&mut self) -> DVec3 {
+            DVec3::new(self.f() - 0.5, self.f() - 0.5, self.f() - 0.5)
+        }
+
+        /// A point of triangle `abc` with every barycentric coordinate at least 0.1.
+        fn interior(&mut self, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+            let (x, y) = (0.1 + 0.8 * self.f(), 0.1 + 0.8 * self.f());
+            let (x, y) = if x + y > 0.9 {
+                (0.9 - y, 0.9 - x)
+            } else {
+                (x, y)
+            };
+            a + (b - a) * x + (c - a) * y
+        }
+    }
+
+    /// Triangle `o, o + v, c(o, v)` rounded to `f32` as meshes store it, with its unit normal;
+    /// `None` when the rounding collapsed it.
+    fn rounded(a: DVec3, b: DVec3, c: DVec3) -> Option<([DVec3; 3], DVec3)> {
+        let [a, b, c] = [a, b, c].map(|x| x.as_vec3().as_dvec3());
+        let n = (b - a).cross(c - a);
+        (n.length_squared() > 0.0).then(|| ([a, b, c], n.normalize()))
+    }
+
+    /// `|d − truth|` in units of `ε` of `scale`.
+    fn error(d: f64, truth: f64, scale: f64) -> f64 {
+        (d - truth).abs() / (f64::EPSILON * scale)
+    }
+
     /// Distances to triangles of every shape, from wide to slivers whose width is 1e-9 of
     /// their length, 60 mm off the origin or at it, rounded to `f32` as meshes store them,
     /// against answers known by construction: a point `h` above an interior point (its
@@ -177,51 +217,30 @@ mod tests {
     /// it (its distance is `√(s² + h²)`). Ericson's regions alone fail the slivers.
     #[test]
     fn distances_are_right_on_slivers() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let v = |r: &mut dyn FnMut() -> f64| DVec3::new(r() - 0.5, r() - 0.5, r() - 0.5);
+        let mut r = Rng(0x2545_f491_4f6c_dd1d);
         let mut worst = 0.0f64;
         for i in 0..60_000 {
             let aspect = 10f64.powi(-((i % 10) as i32));
-            let off = [0.0, 60.0][(i / 10) % 2];
-            let o = v(&mut rnd) * 2.0 * off;
-            let (a, b) = (o, o + v(&mut rnd));
-            let c = a + (b - a) * (0.1 + 0.8 * rnd()) + v(&mut rnd) * (b - a).length() * aspect;
-            let [a, b, c] = [a, b, c].map(|x| x.as_vec3().as_dvec3());
-            let n = (b - a).cross(c - a);
-            if n.length_squared() == 0.0 {
+            let o = r.v() * 2.0 * [0.0, 60.0][(i / 10) % 2];
+            let (a, b) = (o, o + r.v());
+            let c = a + (b - a) * (0.1 + 0.8 * r.f()) + r.v() * (b - a).length() * aspect;
+            let Some(([a, b, c], n)) = rounded(a, b, c) else {
                 continue;
-            }
-            let n = n.normalize();
-            let h = 10f64.powi(-((i / 20 % 7) as i32)) * if rnd() < 0.5 { -1.0 } else { 1.0 };
-            // Interior: barycentric coordinates at least 0.1.
-            let (x, y) = (0.1 + 0.8 * rnd(), 0.1 + 0.8 * rnd());
-            let (x, y) = if x + y > 0.9 {
-                (0.9 - y, 0.9 - x)
-            } else {
-                (x, y)
             };
-            let foot = a + (b - a) * x + (c - a) * y;
-            let p = foot + n * h;
+            let h = 10f64.powi(-((i / 20 % 7) as i32)) * if r.f() < 0.5 { -1.0 } else { 1.0 };
+            let p = r.interior(a, b, c) + n * h;
             let d = (closest_point_on_triangle(p, a, b, c).0 - p).length();
             let scale = (b - a).length() + p.abs().max_element();
-            worst = worst.max((d - h.abs()).abs() / (f64::EPSILON * scale));
+            worst = worst.max(error(d, h.abs(), scale));
             // Beyond the middle of edge ab, in the plane (away from c), then above.
-            let e = (b - a).normalize();
-            let mut out = n.cross(e);
+            let mut out = n.cross((b - a).normalize());
             if out.dot(c - a) > 0.0 {
                 out = -out;
             }
             let s = 10f64.powi(-((i / 7 % 6) as i32));
-            let p = a + (b - a) * (0.3 + 0.4 * rnd()) + out * s + n * h;
+            let p = a + (b - a) * (0.3 + 0.4 * r.f()) + out * s + n * h;
             let d = (closest_point_on_triangle(p, a, b, c).0 - p).length();
-            let truth = (s * s + h * h).sqrt();
-            worst = worst.max((d - truth).abs() / (f64::EPSILON * scale));
+            worst = worst.max(error(d, (s * s + h * h).sqrt(), scale));
         }
         // 13.6 with the thin path; Ericson's regions alone: 1.4e15 (a corner for a point on
         // the triangle).
@@ -234,41 +253,25 @@ mod tests {
     /// alone left the needles thin at `b` to the regions, 7.6 % off at 53 mm from the origin).
     #[test]
     fn distances_are_right_on_needles() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let v = |r: &mut dyn FnMut() -> f64| DVec3::new(r() - 0.5, r() - 0.5, r() - 0.5);
+        let mut r = Rng(0x9e37_79b9_7f4a_7c15);
         let mut worst = 0.0f64;
         for i in 0..60_000 {
             let aspect = 10f64.powi(-((i % 10) as i32));
-            let off = [0.0, 60.0][(i / 10) % 2];
-            let o = v(&mut rnd) * 2.0 * off;
-            let (a, b) = (o, o + v(&mut rnd));
-            let c = a + v(&mut rnd) * (b - a).length() * aspect;
-            let [a, b, c] = [a, b, c].map(|x| x.as_vec3().as_dvec3());
-            let n = (b - a).cross(c - a);
-            if n.length_squared() == 0.0 {
+            let o = r.v() * 2.0 * [0.0, 60.0][(i / 10) % 2];
+            let (a, b) = (o, o + r.v());
+            let c = a + r.v() * (b - a).length() * aspect;
+            let Some(([a, b, c], n)) = rounded(a, b, c) else {
                 continue;
-            }
-            let n = n.normalize();
-            let h = 10f64.powi(-((i / 20 % 10) as i32));
-            let (x, y) = (0.1 + 0.8 * rnd(), 0.1 + 0.8 * rnd());
-            let (x, y) = if x + y > 0.9 {
-                (0.9 - y, 0.9 - x)
-            } else {
-                (x, y)
             };
-            let p = a + (b - a) * x + (c - a) * y + n * h;
+            let h = 10f64.powi(-((i / 20 % 10) as i32));
+            let p = r.interior(a, b, c) + n * h;
             let scale = (b - a).length() + p.abs().max_element();
             for (x, y, z) in [(a, b, c), (b, c, a), (c, a, b)] {
                 let d = (closest_point_on_triangle(p, x, y, z).0 - p).length();
-                worst = worst.max((d - h).abs() / (f64::EPSILON * scale));
+                worst = worst.max(error(d, h, scale));
             }
         }
+        // 2.4; with the angle at `a` alone 2e9, with a threshold of 1e-6 126.
         assert!(worst < 100.0, "off by {worst} ε of the size");
     }
 }

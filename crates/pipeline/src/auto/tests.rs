@@ -321,6 +321,17 @@ fn the_automatic_tolerance_holds_at_the_parts_coordinates() {
     assert_eq!(texture_pipeline(&dots, &given).unwrap().1.tolerance, 0.004);
 }
 
+/// The one warning of `c` about the decimate tolerance.
+fn tolerance_warning(c: &AutoChoice) -> &str {
+    let w: Vec<&String> = c
+        .warnings
+        .iter()
+        .filter(|w| w.contains("tolerance"))
+        .collect();
+    assert_eq!(w.len(), 1, "{:?}", c.warnings);
+    w[0]
+}
+
 /// A tolerance over half the relief is warned about with advice that fits how it came: a given
 /// one can be left out; the automatic one, at its floor on a tiny relief, cannot (audit26 F5:
 /// "leave out the tolerance for 0.001 mm" when none was given).
@@ -329,19 +340,10 @@ fn a_tolerance_over_half_the_relief_gets_advice_that_fits_its_origin() {
     let tiny = json!({"kind": "dots", "diameter": 4, "height": 0.0015, "spacing": 5});
     let (_, c) = texture_pipeline(&tiny, &fff()).unwrap();
     assert_eq!(c.tolerance, 0.001);
-    let w: Vec<&String> = c
-        .warnings
-        .iter()
-        .filter(|w| w.contains("tolerance"))
-        .collect();
-    assert_eq!(w.len(), 1, "{:?}", c.warnings);
-    assert!(
-        w[0].contains("under twice the smallest automatic"),
-        "{}",
-        w[0]
-    );
-    assert!(!w[0].contains("leave out"), "{}", w[0]);
-    assert!(w[0].contains("a smaller --tolerance keeps it"), "{}", w[0]);
+    let w = tolerance_warning(&c);
+    assert!(w.contains("under twice the smallest automatic"), "{}", w);
+    assert!(!w.contains("leave out"), "{}", w);
+    assert!(w.contains("a smaller --tolerance keeps it"), "{}", w);
     // Far from the origin the floor is the coordinates': no smaller tolerance holds there.
     let far = AutoParams {
         coordinate_spacing: 4e-4,
@@ -349,30 +351,16 @@ fn a_tolerance_over_half_the_relief_gets_advice_that_fits_its_origin() {
     };
     let (_, c) = texture_pipeline(&tiny, &far).unwrap();
     assert_eq!(c.tolerance, 0.004);
-    let w: Vec<&String> = c
-        .warnings
-        .iter()
-        .filter(|w| w.contains("tolerance"))
-        .collect();
-    assert_eq!(w.len(), 1, "{:?}", c.warnings);
-    assert!(w[0].contains("the coordinates' floor there"), "{}", w[0]);
-    assert!(w[0].contains("nearer the origin"), "{}", w[0]);
-    assert!(!w[0].contains("a smaller --tolerance"), "{}", w[0]);
+    let w = tolerance_warning(&c);
+    assert!(w.contains("the coordinates' floor there"), "{}", w);
+    assert!(w.contains("nearer the origin"), "{}", w);
+    assert!(!w.contains("a smaller --tolerance"), "{}", w);
     let given = AutoParams {
         tolerance: Some(0.4),
         ..fff()
     };
     let dots = json!({"kind": "dots", "diameter": 4, "height": 0.5, "spacing": 5});
     let (_, c) = texture_pipeline(&dots, &given).unwrap();
-    let w: Vec<&String> = c
-        .warnings
-        .iter()
-        .filter(|w| w.contains("tolerance"))
-        .collect();
-    assert_eq!(w.len(), 1, "{:?}", c.warnings);
-    assert!(
-        w[0].contains("leave out the tolerance for 0.01 mm"),
-        "{}",
-        w[0]
-    );
+    let w = tolerance_warning(&c);
+    assert!(w.contains("leave out the tolerance for 0.01 mm"), "{}", w);
 }
