@@ -253,12 +253,16 @@ fn large_planes(mesh: &Mesh, max_sampled: usize, large_area: f64) -> (Vec<Plane>
     } else {
         0.5 * (bb.min.as_dvec3() + bb.max.as_dvec3())
     };
-    let keys: Vec<(u32, Keyed)> = mesh
+    let sampled_triangles: Vec<(u32, [u32; 3])> = mesh
         .triangles
         .par_iter()
         .enumerate()
         .filter(|&(t, _)| sampled(t, stride))
-        .filter_map(|(t, &tri)| Some((t as u32, key(mesh, tri, origin)?)))
+        .map(|(t, &tri)| (t as u32, tri))
+        .collect();
+    let keys: Vec<(u32, Keyed)> = sampled_triangles
+        .par_iter()
+        .filter_map(|&(t, tri)| Some((t, key(mesh, tri, origin)?)))
         .collect();
     let mut area: HashMap<[i64; 4], f64> = HashMap::new();
     let mut total = 0.0;
@@ -266,13 +270,11 @@ fn large_planes(mesh: &Mesh, max_sampled: usize, large_area: f64) -> (Vec<Plane>
         *area.entry(*k).or_default() += a;
         total += a;
     }
-    // The sampled triangles' areas stand for `total / area` of the part's: the absolute bound
-    // scaled alike (the whole area only when sampling).
-    let sampled_share = if stride > 1 {
-        total / mesh.area().max(f64::MIN_POSITIVE)
-    } else {
-        1.0
-    };
+    // The sampled triangles stand for their share of the part's, in expectation its share
+    // of the area too (the sample is uniform over the triangles): the absolute bound scaled
+    // alike. Not `total / mesh.area()`: that pass over every triangle was 90 M instructions
+    // of the 2 M-triangle bench cube's stage (7 % of the unguarded stage; session 26).
+    let sampled_share = sampled_triangles.len() as f64 / mesh.triangles.len().max(1) as f64;
     let large = (LARGE_FACE_SHARE * total).min(large_area * sampled_share);
     let plane_of = planes_of_keys(&area, large);
     let count = plane_of.values().max().map_or(0, |&p| p + 1);
