@@ -24,10 +24,21 @@ pub fn key(c: Cell) -> u64 {
 #[inline]
 pub fn cell_of(p: DVec3, inv: f64) -> Cell {
     [
-        (p.x * inv).floor() as i32,
-        (p.y * inv).floor() as i32,
-        (p.z * inv).floor() as i32,
+        floor_i32(p.x * inv),
+        floor_i32(p.y * inv),
+        floor_i32(p.z * inv),
     ]
+}
+
+/// `x.floor() as i32` without the `floor` library call it is on x86-64 targets without SSE4.1
+/// (the default): 59 M instructions, 2.5 M calls, of the 2 M-triangle bench cube's mask phase
+/// (session 26). Truncate, step down for negative non-integers, saturate as `as i32` does (NaN
+/// to 0).
+#[inline(always)]
+fn floor_i32(x: f64) -> i32 {
+    let t = x as i64;
+    let f = t.saturating_sub(i64::from((t as f64) > x));
+    f.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
 }
 
 /// Items bucketed by cell.
@@ -100,4 +111,52 @@ pub fn dilated_cells(seeds: &[Cell], dilate: i32) -> FxHashSet<u64> {
         }
     }
     set
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The same cells as `floor() as i32`, for integers, halves, values next to them, signed
+    /// zeros, subnormals, saturating magnitudes and NaN.
+    #[test]
+    fn floor_i32_is_floor_as_i32() {
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+            1e-310,
+            -1e-310,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MAX,
+            f64::MIN,
+            2147483647.0,
+            2147483647.5,
+            2147483648.0,
+            -2147483648.0,
+            -2147483648.5,
+            -2147483649.0,
+            9.3e18,
+            -9.3e18,
+            1e300,
+            -1e300,
+        ];
+        for k in -2000..=2000 {
+            let x = k as f64 * 0.25;
+            xs.extend([x, x.next_up(), x.next_down()]);
+        }
+        let mut seed = 0x853c_49e6_748f_ea9bu64;
+        for _ in 0..20_000 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let x = f64::from_bits(seed);
+            xs.push(x);
+            xs.push((seed >> 11) as f64 / (1u64 << 40) as f64 - 4096.0);
+        }
+        for x in xs {
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x:e}");
+        }
+    }
 }
