@@ -39,7 +39,11 @@ impl MeshSummary {
         let (min, max) = if bb.is_empty() {
             ([0.0; 3], [0.0; 3])
         } else {
-            (bb.min.as_dvec3().to_array(), bb.max.as_dvec3().to_array())
+            // `+ 0.0`: no `-0.0` in the report (audit26b F3).
+            (
+                (bb.min.as_dvec3() + 0.0).to_array(),
+                (bb.max.as_dvec3() + 0.0).to_array(),
+            )
         };
         MeshSummary {
             file: None,
