@@ -150,7 +150,9 @@ mod tests {
         }
         let mut seed = 0x853c_49e6_748f_ea9bu64;
         for _ in 0..20_000 {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             let x = f64::from_bits(seed);
             xs.push(x);
             xs.push((seed >> 11) as f64 / (1u64 << 40) as f64 - 4096.0);
