@@ -158,3 +158,95 @@ fn walls_kept(mesh: &Mesh, slope: f32) {
         assert!(after >= min_wall - 1e-3, "{after} {:?}", rep.guard);
     }
 }
+
+/// The thinnest wall of the plate `out` (a displaced `plate`, whose faces y = 0 and y = `thick`
+/// are its two sides) along lines parallel to y through `(x, z)`: each consecutive pair of
+/// crossings that enters the solid through a triangle of the front face and leaves it through
+/// one of the back face (told by the undisplaced corners) is a wall of the plate itself, not a
+/// cut across a carved corner. Returns the wall and its line.
+fn thinnest_plate_wall(
+    plate: &Mesh,
+    out: &Mesh,
+    thick: f32,
+    lines: &[(f32, f32)],
+) -> (f64, f32, f32) {
+    // 1 front, 2 back, 0 any other face.
+    let label: Vec<u8> = plate
+        .triangles
+        .iter()
+        .map(|t| {
+            let ys = t.map(|v| plate.positions[v as usize].y);
+            if ys.iter().all(|&y| y == 0.0) {
+                1
+            } else if ys.iter().all(|&y| y == thick) {
+                2
+            } else {
+                0
+            }
+        })
+        .collect();
+    let mut thinnest = (f64::INFINITY, 0.0, 0.0);
+    for &(x, z) in lines {
+        let (px, pz) = (f64::from(x), f64::from(z));
+        // (y, entering the solid, label) per crossing.
+        let mut hits: Vec<(f64, bool, u8)> = Vec::new();
+        for (t, tri) in out.triangles.iter().enumerate() {
+            let [a, b, c] = tri.map(|v| out.positions[v as usize].as_dvec3());
+            let det = (b.z - c.z) * (a.x - c.x) + (c.x - b.x) * (a.z - c.z);
+            if det.abs() < 1e-14 {
+                continue;
+            }
+            let l1 = ((b.z - c.z) * (px - c.x) + (c.x - b.x) * (pz - c.z)) / det;
+            let l2 = ((c.z - a.z) * (px - c.x) + (a.x - c.x) * (pz - c.z)) / det;
+            let l3 = 1.0 - l1 - l2;
+            if l1.min(l2).min(l3) < 0.0 {
+                continue;
+            }
+            let y = l1 * a.y + l2 * b.y + l3 * c.y;
+            // Moving along +y, a face whose normal points to −y is entered.
+            hits.push((y, (b - a).cross(c - a).y < 0.0, label[t]));
+        }
+        hits.sort_by(|p, q| p.0.total_cmp(&q.0));
+        for w in hits.windows(2) {
+            let ((y0, enter, l0), (y1, enter1, l1)) = (w[0], w[1]);
+            if enter && l0 == 1 && !enter1 && l1 == 2 && y1 - y0 < thinnest.0 {
+                thinnest = (y1 - y0, x, z);
+            }
+        }
+    }
+    thinnest
+}
+
+/// audit26b F1, **a known limit, not fixed**: near the free edges of a thin plate the smoothed
+/// directions tilt towards the edge, the inward rays leave through the end faces (no wall by
+/// the exit rule) and both sides are pushed in: a 20 × 1.2 × 15 mm plate remeshed at 0.3 mm
+/// with cells 3 / 0.5 kept walls of 0.63 mm within 0.7 mm of its end and top faces (`min_wall`
+/// 0.8), which `min_wall_after` did not see. This grid plate (0.3 mm cells) at session 26:
+/// 0.6833 mm at x = 9.77, z = 14.67, `min_wall_after` 0.80006. Run with `--ignored` to see it;
+/// it passes once the guard measures walls across the solid where the directions turn.
+#[test]
+#[ignore = "audit26b F1: walls near a thin plate's free edges thinner than min_wall (known limit)"]
+fn a_thin_plate_keeps_min_wall_near_its_free_edges() {
+    let thick = 1.2;
+    let plate = primitives::box_mesh_cells(Vec3::ZERO, Vec3::new(20.0, thick, 15.0), [67, 4, 50]);
+    let p = params(r#"{"kind": "cells", "cell_size": 3.0, "depth": 0.5}"#, "");
+    let (out, rep) = run(&plate, &p);
+    assert!(check(&out, &CheckParams::default()).print_ready);
+    let min_wall = f64::from(rep.guard.min_wall);
+    let mut lines = Vec::new();
+    for i in 0..40 {
+        for j in 0..40 {
+            let x = [0.05 + 0.04 * i as f32, 19.95 - 0.04 * i as f32][j % 2];
+            let z = 0.5 + 14.45 * (j as f32 / 39.0);
+            lines.push((x, z));
+            lines.push((1.0 + 18.0 * (i as f32 / 39.0), 14.95 - 0.04 * j as f32));
+        }
+    }
+    let (wall, x, z) = thinnest_plate_wall(&plate, &out, thick, &lines);
+    assert!(wall.is_finite(), "no wall found");
+    assert!(
+        wall >= min_wall - 1e-3,
+        "a wall of {wall:.4} mm at x = {x}, z = {z} (min_wall {min_wall}; min_wall_after {:?})",
+        rep.guard.min_wall_after
+    );
+}
