@@ -11,7 +11,7 @@ use anyhow::{Context, Result, bail};
 use serde_json::Value;
 use solidtex_mesh::Mesh;
 use solidtex_pipeline::auto::{
-    AutoChoice, AutoParams, Trial, centre_on_part, fit_to_detail, piecewise_planar,
+    AutoChoice, AutoParams, Trial, centre_on_part, fit_to_detail, piecewise_planar, round_up_2,
     texture_pipeline,
 };
 use solidtex_pipeline::estimate::f32_spacing;
@@ -492,7 +492,7 @@ fn large_job_note(remesh: &StageEstimate) -> Option<String> {
         MICROSECONDS_PER_TRIANGLE_CURVED
     };
     let n = remesh.triangles as f64;
-    let coarser = next_round_edge(remesh.mesh.edge_length * std::f64::consts::SQRT_2);
+    let coarser = round_up_2(remesh.mesh.edge_length * std::f64::consts::SQRT_2);
     Some(format!(
         "a large job: {} triangles take about {} of CPU on 2 cores ({}); --edge-length {} \
          makes about half as many (coarser than the pattern asks: it comes out cruder)",
@@ -505,13 +505,6 @@ fn large_job_note(remesh: &StageEstimate) -> Option<String> {
         },
         coarser,
     ))
-}
-
-/// `edge` rounded up to two significant digits, as a flag value.
-fn next_round_edge(edge: f64) -> String {
-    let scale = 10f64.powf(edge.log10().floor() - 1.0);
-    let rounded = (edge / scale).ceil() * scale;
-    format!("{}", (rounded * 1e6).round() / 1e6)
 }
 
 /// A range of seconds in one unit: `"37–55 s"`, or `"1.3–2.4 min"` once its top reaches 90 s.
@@ -704,13 +697,5 @@ mod tests {
         assert!(curved.contains("about 1.3–2.4 min of CPU"), "{curved}");
         assert!(curved.contains("curved surfaces"), "{curved}");
         assert!(curved.contains("--edge-length 0.29 "), "{curved}");
-    }
-
-    #[test]
-    fn round_edges_round_up_to_two_digits() {
-        assert_eq!(next_round_edge(0.2828), "0.29");
-        assert_eq!(next_round_edge(0.0424), "0.043");
-        assert_eq!(next_round_edge(1.414), "1.5");
-        assert_eq!(next_round_edge(0.15), "0.15");
     }
 }

@@ -315,7 +315,7 @@ impl Target<'_> {
         let mut raised = d;
         if t != NONE {
             let error = self.rigour(d, self.f32_error(d));
-            if d > pass.above || d + error > pass.above || pass.near && d > acc.near_floor {
+            if d + error > pass.above || pass.near && d > acc.near_floor {
                 // The `f64` distance alone: the kernel's may be the smaller by its error.
                 d = self.dist64(t, p);
                 raised = d;

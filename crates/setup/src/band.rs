@@ -438,7 +438,8 @@ fn grid_for(mesh: &Mesh, features: &[u32], radius: f32) -> CellGrid {
         };
         let spans = [span(0), span(1), span(2)];
         let cells = spans.iter().map(|s| s.1.max(1.0)).product::<f64>();
-        if cells <= MAX_CELLS as f64 && spans.iter().all(|s| s.0 < MAX_COORDINATE) {
+        let fits = spans.iter().all(|s| s.0 < MAX_COORDINATE);
+        if cells <= MAX_CELLS as f64 && fits {
             let cell = |p: Vec3| IVec3::new(floor(p.x * inv), floor(p.y * inv), floor(p.z * inv));
             let (c0, c1) = (cell(lo) - margin, cell(hi) + margin);
             return CellGrid {
@@ -447,7 +448,6 @@ fn grid_for(mesh: &Mesh, features: &[u32], radius: f32) -> CellGrid {
                 dims: (c1 - c0 + 1).to_array(),
             };
         }
-        let fits = spans.iter().all(|s| s.0 < MAX_COORDINATE);
         b *= (cells / MAX_CELLS as f64)
             .cbrt()
             .max(if fits { 1.01 } else { 2.0 }) as f32;

@@ -23,22 +23,23 @@ pub fn key(c: Cell) -> u64 {
 /// The cell of `p` for cells of size `1 / inv`.
 #[inline]
 pub fn cell_of(p: DVec3, inv: f64) -> Cell {
+    // `as i32` saturates (NaN to 0), as after the library `floor`.
     [
-        floor_i32(p.x * inv),
-        floor_i32(p.y * inv),
-        floor_i32(p.z * inv),
+        floor(p.x * inv) as i32,
+        floor(p.y * inv) as i32,
+        floor(p.z * inv) as i32,
     ]
 }
 
-/// `x.floor() as i32` without the `floor` library call it is on x86-64 targets without SSE4.1
-/// (the default): 59 M instructions, 2.5 M calls, of the 2 M-triangle bench cube's mask phase
-/// (session 26). Truncate, step down for negative non-integers, saturate as `as i32` does (NaN
-/// to 0).
+/// `x.floor()` without the `floor` library call it is on x86-64 targets without SSE4.1 (the
+/// default): truncate, then step down for negative non-integers. Exact for `|x| < 2^63`;
+/// beyond that (or NaN) it saturates like `as i64`, far outside any part. The library call was
+/// 59 M instructions, 2.5 M calls, of the 2 M-triangle bench cube's mask phase in `cell_of`
+/// (session 26); the texture's lattices use this one too (`solidtex_texture::lattice`).
 #[inline(always)]
-fn floor_i32(x: f64) -> i32 {
-    let t = x as i64;
-    let f = t.saturating_sub(i64::from((t as f64) > x));
-    f.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
+pub fn floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x { t - 1.0 } else { t }
 }
 
 /// Items bucketed by cell.
@@ -117,10 +118,10 @@ pub fn dilated_cells(seeds: &[Cell], dilate: i32) -> FxHashSet<u64> {
 mod tests {
     use super::*;
 
-    /// The same cells as `floor() as i32`, for integers, halves, values next to them, signed
-    /// zeros, subnormals, saturating magnitudes and NaN.
+    /// `cell_of`'s `floor(x) as i32` is the library's `x.floor() as i32`, for integers,
+    /// halves, values next to them, signed zeros, subnormals, saturating magnitudes and NaN.
     #[test]
-    fn floor_i32_is_floor_as_i32() {
+    fn cells_are_the_library_floors() {
         let mut xs = vec![
             0.0,
             -0.0,
@@ -158,7 +159,7 @@ mod tests {
             xs.push((seed >> 11) as f64 / (1u64 << 40) as f64 - 4096.0);
         }
         for x in xs {
-            assert_eq!(floor_i32(x), x.floor() as i32, "{x:e}");
+            assert_eq!(floor(x) as i32, x.floor() as i32, "{x:e}");
         }
     }
 }

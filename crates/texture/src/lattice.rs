@@ -10,14 +10,7 @@ use glam::DVec3;
 
 const HALF_SQRT3: f64 = 0.866_025_403_784_438_6;
 
-/// `x.floor()` without the `floor` library call it is on x86-64 targets without SSE4.1 (the
-/// default): truncate, then step down for negative non-integers. Exact for `|x| < 2^63`;
-/// beyond that (or NaN) it saturates like `as i64`, far outside any part.
-#[inline(always)]
-pub fn floor(x: f64) -> f64 {
-    let t = x as i64 as f64;
-    if t > x { t - 1.0 } else { t }
-}
+pub use solidtex_setup::grid::floor;
 
 /// The nearest integer to `x`, ties upwards (`floor(x + ½)`): for the nearest lattice site
 /// either neighbour of a tie is equally near.

@@ -583,7 +583,7 @@ pub fn choose_min_gap(max_abs_height: f64, process: &ProcessProfile) -> (f64, St
 }
 
 /// `x` rounded up to two significant digits (as [`round_down_2`], the other way).
-fn round_up_2(x: f64) -> f64 {
+pub fn round_up_2(x: f64) -> f64 {
     let down = round_down_2(x);
     if down >= x {
         return down;
