@@ -253,15 +253,17 @@ fn large_planes(mesh: &Mesh, max_sampled: usize, large_area: f64) -> (Vec<Plane>
     } else {
         0.5 * (bb.min.as_dvec3() + bb.max.as_dvec3())
     };
-    // Every sampled triangle, its key `None` when it is degenerate (it counts in the share).
-    let sample: Vec<(u32, Option<Keyed>)> = mesh
+    let sampled_triangles: Vec<(u32, [u32; 3])> = mesh
         .triangles
         .par_iter()
         .enumerate()
         .filter(|&(t, _)| sampled(t, stride))
-        .map(|(t, &tri)| (t as u32, key(mesh, tri, origin)))
+        .map(|(t, &tri)| (t as u32, tri))
         .collect();
-    let keys: Vec<(u32, Keyed)> = sample.iter().filter_map(|&(t, k)| Some((t, k?))).collect();
+    let keys: Vec<(u32, Keyed)> = sampled_triangles
+        .par_iter()
+        .filter_map(|&(t, tri)| Some((t, key(mesh, tri, origin)?)))
+        .collect();
     let mut area: HashMap<[i64; 4], f64> = HashMap::new();
     let mut total = 0.0;
     for (_, (k, a, _, _)) in &keys {
@@ -272,7 +274,7 @@ fn large_planes(mesh: &Mesh, max_sampled: usize, large_area: f64) -> (Vec<Plane>
     // of the area too (the sample is uniform over the triangles): the absolute bound scaled
     // alike. Not `total / mesh.area()`: that pass over every triangle was 90 M instructions
     // of the 2 M-triangle bench cube's stage (7 % of the unguarded stage; session 26).
-    let sampled_share = sample.len() as f64 / mesh.triangles.len().max(1) as f64;
+    let sampled_share = sampled_triangles.len() as f64 / mesh.triangles.len().max(1) as f64;
     let large = (LARGE_FACE_SHARE * total).min(large_area * sampled_share);
     let plane_of = planes_of_keys(&area, large);
     let count = plane_of.values().max().map_or(0, |&p| p + 1);
